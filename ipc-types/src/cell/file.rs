@@ -1,0 +1,175 @@
+//! The cell file as written: the serde schema of the TOML, before any check.
+//!
+//! Every table rejects unknown fields, so that a typo is an error rather than a silently ignored setting. Values
+//! here are as the integrator wrote them (degrees, optional rotations, part names); `validate` turns them into the
+//! model.
+
+use serde::Deserialize;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct CellFile {
+    pub format: u32,
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub tolerances: TolerancesFile,
+    pub limits: LimitsFile,
+    pub simulation: SimulationFile,
+    pub robot: RobotFile,
+    pub gripper: GripperFile,
+    pub parts: Vec<PartFile>,
+    #[serde(default)]
+    pub fixtures: Vec<FixtureFile>,
+    pub skills: Vec<SkillFile>,
+    pub demonstrated_order: Vec<String>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct TolerancesFile {
+    pub goal_position: f64,
+    pub goal_angle_deg: f64,
+    pub penetration: f64,
+    pub rest_speed: f64,
+    pub rest_angular_speed_deg: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct LimitsFile {
+    pub segment_time: f64,
+    pub settle_time: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct SimulationFile {
+    pub steps_per_second: f64,
+    pub length_unit: f64,
+    pub solver_iterations: u32,
+    pub gravity: [f64; 3],
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RobotFile {
+    pub model: String,
+    pub base: PoseFile,
+    pub reach: f64,
+    pub max_tool_speed: f64,
+    pub max_tool_acceleration: f64,
+    pub transit_speed: f64,
+    pub transit_acceleration: f64,
+    pub home: PoseFile,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct GripperFile {
+    pub name: String,
+    pub open_width: f64,
+    pub closed_width: f64,
+    pub actuation_time: f64,
+    pub tool_point: PoseFile,
+    pub palm: PlacedShapeFile,
+    pub finger: FingerFile,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct FingerFile {
+    pub size: [f64; 3],
+    pub tip: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct PlacedShapeFile {
+    pub shape: ShapeFile,
+    pub pose: Option<PoseFile>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct PoseFile {
+    pub position: [f64; 3],
+    pub rpy_deg: Option<[f64; 3]>,
+    pub quaternion_wxyz: Option<[f64; 4]>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub(crate) enum ShapeFile {
+    Box { size: [f64; 3] },
+    Cylinder { radius: f64, height: f64 },
+    Compound { children: Vec<ChildFile> },
+    Mesh { path: String, scale: f64 },
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct ChildFile {
+    pub shape: ShapeFile,
+    pub pose: Option<PoseFile>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct PartFile {
+    pub name: String,
+    pub mass: f64,
+    pub friction: f64,
+    pub restitution: f64,
+    pub colour: String,
+    pub symmetry_axis: Option<AxisFile>,
+    pub initial: PoseFile,
+    pub goal: PoseFile,
+    pub shape: ShapeFile,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub(crate) enum AxisFile {
+    X,
+    Y,
+    Z,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct FixtureFile {
+    pub name: String,
+    pub friction: f64,
+    pub restitution: f64,
+    pub colour: String,
+    pub pose: PoseFile,
+    pub shape: ShapeFile,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct SkillFile {
+    pub part: String,
+    pub waypoints: Vec<WaypointFile>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct WaypointFile {
+    pub label: Option<String>,
+    pub position: [f64; 3],
+    pub rpy_deg: Option<[f64; 3]>,
+    pub quaternion_wxyz: Option<[f64; 4]>,
+    pub gripper: GripperActionFile,
+    pub speed: Option<f64>,
+    pub acceleration: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub(crate) enum GripperActionFile {
+    Open,
+    Close,
+    Keep,
+}

@@ -1,0 +1,238 @@
+//! The validated cell: SI units, radians, resolved poses, ids instead of names.
+//!
+//! Everything here has passed `validate`: numbers are finite and in range, every part has exactly one skill, each
+//! skill has a grasp and a release, meshes are closed. Consumers never re-check.
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use serde::Serialize;
+
+use super::fingerprint::Fingerprint;
+use crate::ids::PartId;
+
+/// A rigid transform in the world (or a parent) frame, in metres.
+pub type Pose = Isometry3<f64>;
+
+#[derive(Debug, Clone)]
+pub struct Cell {
+    pub name: String,
+    pub description: String,
+    /// Parts in id order.
+    pub parts: Vec<Part>,
+    pub fixtures: Vec<Fixture>,
+    pub gripper: Gripper,
+    pub robot: Robot,
+    /// Skills in part id order: `skills[i]` handles `parts[i]`.
+    pub skills: Vec<Skill>,
+    pub demonstrated_order: Vec<PartId>,
+    pub tolerances: Tolerances,
+    pub limits: Limits,
+    pub simulation: Simulation,
+    /// Names everything that can change a simulated outcome (CONTRACT: `cell_fingerprint`).
+    pub fingerprint: Fingerprint,
+    /// Names everything that can change an execution time (CONTRACT: `motion_fingerprint`).
+    pub motion_fingerprint: Fingerprint,
+}
+
+impl Cell {
+    pub fn part_count(&self) -> usize {
+        self.parts.len()
+    }
+
+    pub fn part(&self, id: PartId) -> &Part {
+        &self.parts[id.index()]
+    }
+
+    pub fn skill(&self, id: PartId) -> &Skill {
+        &self.skills[id.index()]
+    }
+
+    /// The id of the part called `name`.
+    pub fn part_id(&self, name: &str) -> Option<PartId> {
+        self.parts
+            .iter()
+            .position(|p| p.name == name)
+            .and_then(|i| u8::try_from(i).ok())
+            .map(PartId)
+    }
+
+    pub fn part_ids(&self) -> impl Iterator<Item = PartId> + use<> {
+        (0..self.parts.len())
+            .filter_map(|i| u8::try_from(i).ok())
+            .map(PartId)
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Part {
+    pub name: String,
+    pub mass: f64,
+    pub friction: f64,
+    pub restitution: f64,
+    /// `#rrggbb`, for pictures only.
+    pub colour: String,
+    /// An axis of the part frame about which the part looks the same: rotation about it is ignored at the goal.
+    pub symmetry_axis: Option<Axis>,
+    pub initial: Pose,
+    pub goal: Pose,
+    pub shape: Shape,
+}
+
+#[derive(Debug, Clone)]
+pub struct Fixture {
+    pub name: String,
+    pub friction: f64,
+    pub restitution: f64,
+    pub colour: String,
+    pub pose: Pose,
+    pub shape: Shape,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    X,
+    Y,
+    Z,
+}
+
+impl Axis {
+    pub fn unit(self) -> Vector3<f64> {
+        match self {
+            Axis::X => Vector3::x(),
+            Axis::Y => Vector3::y(),
+            Axis::Z => Vector3::z(),
+        }
+    }
+}
+
+/// A solid, in its own frame. Cylinders stand along their local z axis with their centre at the origin; boxes are
+/// centred at the origin.
+#[derive(Debug, Clone)]
+pub enum Shape {
+    Primitive(Primitive),
+    Compound(Vec<(Pose, Primitive)>),
+    Mesh(Mesh),
+}
+
+#[derive(Debug, Clone, Copy)]
+pub enum Primitive {
+    /// Full edge lengths.
+    Box {
+        size: Vector3<f64>,
+    },
+    Cylinder {
+        radius: f64,
+        height: f64,
+    },
+}
+
+/// A closed triangle mesh, already scaled to metres.
+#[derive(Debug, Clone)]
+pub struct Mesh {
+    /// As written in the cell file, relative to it.
+    pub source: String,
+    pub vertices: Vec<Point3<f64>>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Gripper {
+    pub name: String,
+    /// Gap between the finger pads when open.
+    pub open_width: f64,
+    /// Gap between the finger pads when closed on nothing.
+    pub closed_width: f64,
+    /// Time for a full open or close stroke.
+    pub actuation_time: f64,
+    /// The tool point (TCP) in the flange frame; the twin moves the tool frame, the controller needs this offset.
+    pub tool_point: Pose,
+    /// The palm, in the tool frame.
+    pub palm: (Pose, Shape),
+    pub finger: Finger,
+}
+
+/// Two mirrored box fingers closing along the tool frame's y axis, their pads facing each other.
+///
+/// In the tool frame (z from the palm towards the fingertips), a finger spans `size.x` along x, `size.y` outward
+/// from its pad along y, and `size.z` back from its tip at `z = tip`.
+#[derive(Debug, Clone, Copy)]
+pub struct Finger {
+    pub size: Vector3<f64>,
+    pub tip: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Robot {
+    pub model: String,
+    pub base: Pose,
+    pub reach: f64,
+    pub max_tool_speed: f64,
+    pub max_tool_acceleration: f64,
+    pub transit_speed: f64,
+    pub transit_acceleration: f64,
+    /// Where the tool point starts an episode.
+    pub home: Pose,
+}
+
+#[derive(Debug, Clone)]
+pub struct Skill {
+    pub part: PartId,
+    pub waypoints: Vec<Waypoint>,
+    /// Index of the waypoint at which the fingers close on the part.
+    pub grasp: usize,
+    /// Index of the first waypoint after the grasp at which the fingers open.
+    pub release: usize,
+}
+
+#[derive(Debug, Clone)]
+pub struct Waypoint {
+    pub label: Option<String>,
+    /// Tool point pose in the world frame.
+    pub pose: Pose,
+    /// What the fingers do on arrival.
+    pub gripper: GripperAction,
+    /// How the tool moves from the previous waypoint; `None` for the first, which the transit reaches.
+    pub motion: Option<Motion>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GripperAction {
+    Open,
+    Close,
+    Keep,
+}
+
+/// A linear Cartesian move's limits: the trapezoid's cruise speed and its acceleration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Motion {
+    pub speed: f64,
+    pub acceleration: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct Tolerances {
+    pub goal_position: f64,
+    /// Radians.
+    pub goal_angle: f64,
+    pub penetration: f64,
+    pub rest_speed: f64,
+    /// Radians per second.
+    pub rest_angular_speed: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct Limits {
+    /// The longest a segment may take; a longer one is a `waypoint_timeout`.
+    pub segment_time: f64,
+    /// The longest the twin waits after release for the part to come to rest.
+    pub settle_time: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct Simulation {
+    pub steps_per_second: f64,
+    pub length_unit: f64,
+    pub solver_iterations: u32,
+    pub gravity: Vector3<f64>,
+}

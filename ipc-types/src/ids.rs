@@ -1,0 +1,81 @@
+//! Part identities and assembly states.
+//!
+//! A part's id is its 0-based position in the cell file's `[[parts]]` list, so ids are stable for a given file and
+//! small enough for a bitmask: an assembly state is the set of assembled parts, bit `i` for part `i`.
+
+use serde::{Deserialize, Serialize};
+
+/// The most parts a cell may have: a state must fit one `u64` on the wire.
+pub const MAX_PARTS: usize = 64;
+
+/// A part, and the one skill that handles it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct PartId(pub u8);
+
+impl PartId {
+    pub fn index(self) -> usize {
+        usize::from(self.0)
+    }
+}
+
+/// The set of assembled parts.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize,
+)]
+pub struct AssemblyState(pub u64);
+
+impl AssemblyState {
+    pub const EMPTY: AssemblyState = AssemblyState(0);
+
+    /// Every one of `part_count` parts assembled.
+    pub fn full(part_count: usize) -> AssemblyState {
+        if part_count >= MAX_PARTS {
+            AssemblyState(u64::MAX)
+        } else {
+            AssemblyState((1u64 << part_count) - 1)
+        }
+    }
+
+    pub fn contains(self, part: PartId) -> bool {
+        part.index() < MAX_PARTS && self.0 & (1u64 << part.0) != 0
+    }
+
+    #[must_use]
+    pub fn with(self, part: PartId) -> AssemblyState {
+        AssemblyState(self.0 | (1u64 << part.0))
+    }
+
+    pub fn count(self) -> u32 {
+        self.0.count_ones()
+    }
+
+    /// The assembled parts in id order.
+    pub fn parts(self) -> impl Iterator<Item = PartId> {
+        (0..MAX_PARTS as u8)
+            .filter(move |&i| self.0 & (1u64 << i) != 0)
+            .map(PartId)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn full_state_has_one_bit_per_part() {
+        assert_eq!(AssemblyState::full(9).0, 0b1_1111_1111);
+        assert_eq!(AssemblyState::full(64).0, u64::MAX);
+        assert_eq!(AssemblyState::full(0), AssemblyState::EMPTY);
+    }
+
+    #[test]
+    fn parts_are_listed_in_id_order() {
+        let state = AssemblyState::EMPTY.with(PartId(5)).with(PartId(1));
+        assert_eq!(
+            state.parts().collect::<Vec<_>>(),
+            vec![PartId(1), PartId(5)]
+        );
+        assert!(state.contains(PartId(5)) && !state.contains(PartId(2)));
+        assert_eq!(state.count(), 2);
+    }
+}

@@ -1,0 +1,16 @@
+//! What every twinplan process agrees on.
+//!
+//! The planner, the twin simulators and the robot bridge are separate processes that may be restarted, swapped or
+//! written in another language. They agree on two things, and both live here: the *cell model* (the one TOML file
+//! in which an integrator describes parts, fixtures, gripper, robot and demonstrated skills, loaded and validated
+//! the same way by every process, with the fingerprints that name it) and, later, the *wire messages* that cross
+//! iceoryx2 services. Nothing here simulates, learns or talks to a robot: this crate only describes.
+//!
+//! Identities follow the contract: a part's id is its position in the cell file, a skill is named and numbered by
+//! its part, and an assembly state is a bitmask of assembled parts.
+
+pub mod cell;
+pub mod ids;
+
+pub use cell::{Cell, CellError, Diagnostic};
+pub use ids::{AssemblyState, PartId};

@@ -1,0 +1,42 @@
+//! `twinplan`: one binary for every role and every operator command.
+//!
+//! This file only parses arguments, sets up logging and turns results into the exit codes of the contract; each
+//! command's logic lives in its crate, and `commands/` holds the thin glue that calls it and prints.
+
+mod cli;
+mod commands;
+mod exit;
+mod output;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+use cli::{Cli, Command};
+use exit::Failure;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    init_logging();
+    let result = match &cli.command {
+        Command::Check => commands::check::run(&cli.global),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(failure) => failure.report(&cli.global),
+    }
+}
+
+/// Logs are structured, one line per event, on stderr, so that `--format json` keeps stdout for the document.
+fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_env("TWINPLAN_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .init();
+}
+
+// `Failure` is the binary's error type; commands return it so the exit code is decided in one place.
+type Outcome = Result<(), Failure>;
