@@ -11,6 +11,9 @@
 
 pub mod cell;
 pub mod ids;
+pub mod outcome;
+pub mod trajectory;
 
 pub use cell::{Cell, CellError, Diagnostic};
 pub use ids::{AssemblyState, PartId};
+pub use outcome::{Evidence, EvidenceKind, Outcome, PoseRecord};

@@ -46,4 +46,39 @@ pub enum Format {
 pub enum Command {
     /// Validate a cell file and summarise it.
     Check,
+    /// Evaluate one skill, one transit, or a whole sequence in the digital twin.
+    Eval(EvalArgs),
+    /// Map every state reachable from the empty assembly, evaluating each skill there once.
+    Feasibility(FeasibilityArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct FeasibilityArgs {
+    /// Worker threads (default: the machine's cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Also list every evaluated pair with its outcome and evidence.
+    #[arg(long)]
+    pub list: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// The assembled parts, comma-separated part names (empty: nothing assembled).
+    #[arg(long, value_name = "PARTS", conflicts_with = "sequence")]
+    pub assembled: Option<String>,
+    /// The skill to evaluate (named by its part).
+    #[arg(long, value_name = "SKILL", required_unless_present = "sequence")]
+    pub skill: Option<String>,
+    /// Evaluate the transit from the end of this skill to the start of --skill instead of the skill itself.
+    #[arg(
+        long,
+        value_name = "SKILL",
+        requires = "skill",
+        conflicts_with = "sequence"
+    )]
+    pub from: Option<String>,
+    /// A sequence from the empty state: `demonstrated`, or comma-separated skills.
+    #[arg(long, value_name = "ORDER", conflicts_with = "skill")]
+    pub sequence: Option<String>,
 }

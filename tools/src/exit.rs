@@ -10,6 +10,10 @@ use crate::cli::{Format, Global};
 /// Why a command did not succeed, and so which exit code it ends with.
 #[derive(Debug)]
 pub enum Failure {
+    /// 1: the operation ran and failed (an evaluated skill failed, ...).
+    Failed(anyhow::Error),
+    /// 2: bad arguments.
+    BadInput(anyhow::Error),
     /// 2, with the cell file's findings.
     BadCell(CellError),
     /// 70: a bug.
@@ -19,7 +23,8 @@ pub enum Failure {
 impl Failure {
     fn code(&self) -> u8 {
         match self {
-            Failure::BadCell(_) => 2,
+            Failure::Failed(_) => 1,
+            Failure::BadInput(_) | Failure::BadCell(_) => 2,
             Failure::Internal(_) => 70,
         }
     }
@@ -27,7 +32,7 @@ impl Failure {
     /// Prints the failure (on stderr; with `--format json` also as a document on stdout) and gives its exit code.
     pub fn report(&self, global: &Global) -> ExitCode {
         let message = match self {
-            Failure::Internal(e) => format!("{e:#}"),
+            Failure::Failed(e) | Failure::BadInput(e) | Failure::Internal(e) => format!("{e:#}"),
             Failure::BadCell(e) => e.to_string(),
         };
         eprintln!("error: {message}");

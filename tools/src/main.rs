@@ -7,6 +7,7 @@ mod cli;
 mod commands;
 mod exit;
 mod output;
+mod progress;
 
 use std::process::ExitCode;
 
@@ -20,6 +21,8 @@ fn main() -> ExitCode {
     init_logging();
     let result = match &cli.command {
         Command::Check => commands::check::run(&cli.global),
+        Command::Eval(args) => commands::eval::run(&cli.global, args),
+        Command::Feasibility(args) => commands::feasibility::run(&cli.global, args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -13,8 +13,11 @@ use std::fmt;
 use super::model::{Cell, Finger, GripperAction, Pose, Primitive, Shape, Skill};
 
 /// Bumped whenever the encoding below changes meaning.
-const OUTCOME_ENCODING: &str = "twinplan/cell-outcome/v1";
-const MOTION_ENCODING: &str = "twinplan/cell-motion/v1";
+const OUTCOME_ENCODING: &str = "twinplan/cell-outcome/v2";
+const MOTION_ENCODING: &str = "twinplan/cell-motion/v2";
+
+/// Rotations are encoded as quaternion components rounded to this many steps per unit.
+const ROTATION_STEPS: f64 = 1e9;
 
 /// A BLAKE3 hash; the wire carries its first 8 bytes (big-endian, so the hex of the `u64` is the hash's prefix).
 #[derive(Clone, Copy, PartialEq, Eq, Hash)]
@@ -176,10 +179,16 @@ impl Encoder {
         for v in pose.translation.vector.iter() {
             self.f64(*v);
         }
-        // q and -q are one rotation: keep the one with w >= 0.
+        // A rotation is encoded to 1e-9 (a nanometre at a metre's lever): roll-pitch-yaw and the quaternion a
+        // person writes for it differ in the last bits (rpy [180, 0, 0] gives w = 6e-17, not 0).
         let q = pose.rotation.quaternion();
-        let sign = if q.w < 0.0 { -1.0 } else { 1.0 };
-        for v in [q.w, q.i, q.j, q.k] {
+        let rounded = [q.w, q.i, q.j, q.k].map(|v| (v * ROTATION_STEPS).round());
+        // q and -q are one rotation: keep the one whose first non-zero component is positive.
+        let sign = match rounded.iter().find(|v| **v != 0.0) {
+            Some(v) if *v < 0.0 => -1.0,
+            _ => 1.0,
+        };
+        for v in rounded {
             self.f64(sign * v);
         }
     }

@@ -102,7 +102,19 @@ pub fn parse(text: &str, origin: &Path, files: &dyn CellFiles) -> Result<LoadedC
     let doc = Document::new(tree.clone());
     let file = file::CellFile::deserialize(toml::de::Deserializer::from(tree)).map_err(|e| {
         let offset = e.span().map_or(0, |s| s.start);
-        at(offset, doc.path_at(offset), e.message().to_string())
+        let mut field = doc.path_at(offset);
+        // serde points a missing field at the table that lacks it: name the field itself, as every other finding does.
+        if let Some(missing) = e
+            .message()
+            .strip_prefix("missing field `")
+            .and_then(|rest| rest.split('`').next())
+        {
+            if !field.is_empty() {
+                field.push('.');
+            }
+            field.push_str(missing);
+        }
+        at(offset, field, e.message().to_string())
     })?;
     let mut checker = Checker {
         file: origin.to_path_buf(),

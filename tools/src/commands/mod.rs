@@ -1,6 +1,8 @@
 //! One module per subcommand: glue between the command line and the crates that do the work.
 
 pub mod check;
+pub mod eval;
+pub mod feasibility;
 
 use ipc_types::cell::{LoadedCell, builtin};
 
@@ -13,4 +15,26 @@ pub fn load_cell(global: &Global) -> Result<(LoadedCell, String), Failure> {
         Some(path) => Ok((ipc_types::cell::load(path)?, path.display().to_string())),
         None => Ok((builtin::cranfield()?, builtin::CRANFIELD_ORIGIN.to_string())),
     }
+}
+
+/// Parses a comma-separated list of part names (empty string: none) into ids, in the order given.
+pub fn part_list(
+    cell: &ipc_types::Cell,
+    list: &str,
+    option: &str,
+) -> Result<Vec<ipc_types::PartId>, Failure> {
+    list.split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|name| {
+            cell.part_id(name).ok_or_else(|| {
+                let known: Vec<&str> = cell.parts.iter().map(|p| p.name.as_str()).collect();
+                Failure::BadInput(anyhow::anyhow!(
+                    "{option}: there is no part called {name:?} in cell {} (parts: {})",
+                    cell.name,
+                    known.join(", ")
+                ))
+            })
+        })
+        .collect()
 }

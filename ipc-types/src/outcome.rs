@@ -1,0 +1,168 @@
+//! What an evaluation says: the outcome codes of the contract and the evidence behind a failure.
+//!
+//! Codes are fixed by CONTRACT.md (they cross shared memory and land in journals): never renumber. Evidence is
+//! what an operator needs to believe a failure: which colliders, where along the skill, how deep, and the poses
+//! of gripper and part at that moment (the report draws them).
+
+use serde::{Deserialize, Serialize};
+
+/// The outcome of one skill (or one transit) in one assembly state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    Success,
+    PreconditionFailed,
+    Collision,
+    WaypointTimeout,
+    PostconditionFailed,
+    /// The simulation could not run; counts as infeasible.
+    Error,
+}
+
+impl Outcome {
+    pub const ALL: [Outcome; 6] = [
+        Outcome::Success,
+        Outcome::PreconditionFailed,
+        Outcome::Collision,
+        Outcome::WaypointTimeout,
+        Outcome::PostconditionFailed,
+        Outcome::Error,
+    ];
+
+    /// The wire code of CONTRACT.md.
+    pub fn code(self) -> u8 {
+        match self {
+            Outcome::Success => 0,
+            Outcome::PreconditionFailed => 1,
+            Outcome::Collision => 2,
+            Outcome::WaypointTimeout => 3,
+            Outcome::PostconditionFailed => 4,
+            Outcome::Error => 5,
+        }
+    }
+
+    /// The outcome of a wire code; `None` for a code the contract does not define.
+    pub fn from_code(code: u8) -> Option<Outcome> {
+        Outcome::ALL.into_iter().find(|o| o.code() == code)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::PreconditionFailed => "precondition_failed",
+            Outcome::Collision => "collision",
+            Outcome::WaypointTimeout => "waypoint_timeout",
+            Outcome::PostconditionFailed => "postcondition_failed",
+            Outcome::Error => "error",
+        }
+    }
+
+    pub fn is_success(self) -> bool {
+        self == Outcome::Success
+    }
+}
+
+impl std::fmt::Display for Outcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What kind of fact a piece of evidence records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EvidenceKind {
+    /// The outcome is a success: nothing to explain.
+    None,
+    AlreadyAssembled,
+    /// The part's initial pose overlaps something already there.
+    InitialPoseBlocked,
+    /// Two colliders that must not touch did, deeper than the tolerance.
+    Contact,
+    OutOfReach,
+    /// A segment takes longer than the cell's limit.
+    SegmentTooSlow,
+    /// At the grasp the part was not between the fingers.
+    GraspMissed,
+    /// After release the part came to rest away from its goal.
+    NotAtGoal,
+    /// After release the part did not come to rest within the settle time.
+    NotAtRest,
+    SimulationError,
+}
+
+/// A pose as evidence carries it: metres, and a unit quaternion `[w, x, y, z]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseRecord {
+    pub position: [f64; 3],
+    pub quaternion_wxyz: [f64; 4],
+}
+
+/// Why an evaluation ended as it did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evidence {
+    pub kind: EvidenceKind,
+    /// One sentence for an operator.
+    pub message: String,
+    /// The two colliders that touched, as `part:collider` or `gripper:finger_left` names.
+    pub pair: Option<[String; 2]>,
+    /// The segment (the move that ends at waypoint `segment`), when the failure happened on one.
+    pub segment: Option<usize>,
+    pub segment_label: Option<String>,
+    /// The waypoint, when the failure happened at one (a grasp, a release, a reach).
+    pub waypoint: Option<usize>,
+    /// Fraction of the segment (0 to 1) at the first touch.
+    pub time_of_impact: Option<f64>,
+    /// Deepest penetration along the segment, metres.
+    pub depth: Option<f64>,
+    /// Tool point pose at the failure.
+    pub gripper_pose: Option<PoseRecord>,
+    /// Pose of the handled part at the failure.
+    pub part_pose: Option<PoseRecord>,
+    /// Opening between the finger pads at the failure.
+    pub gripper_opening: Option<f64>,
+    /// Distance of the part's final position from its goal, metres.
+    pub position_error: Option<f64>,
+    /// Angle of the part's final orientation from its goal (symmetry ignored), radians.
+    pub angle_error: Option<f64>,
+}
+
+impl Evidence {
+    pub fn new(kind: EvidenceKind, message: impl Into<String>) -> Evidence {
+        Evidence {
+            kind,
+            message: message.into(),
+            pair: None,
+            segment: None,
+            segment_label: None,
+            waypoint: None,
+            time_of_impact: None,
+            depth: None,
+            gripper_pose: None,
+            part_pose: None,
+            gripper_opening: None,
+            position_error: None,
+            angle_error: None,
+        }
+    }
+
+    pub fn none() -> Evidence {
+        Evidence::new(EvidenceKind::None, "")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_are_the_contracts_and_round_trip() {
+        let codes: Vec<u8> = Outcome::ALL.iter().map(|o| o.code()).collect();
+        assert_eq!(codes, vec![0, 1, 2, 3, 4, 5]);
+        for o in Outcome::ALL {
+            assert_eq!(Outcome::from_code(o.code()), Some(o));
+        }
+        assert_eq!(Outcome::from_code(6), None);
+        assert_eq!(Outcome::PostconditionFailed.name(), "postcondition_failed");
+    }
+}

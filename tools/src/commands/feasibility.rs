@@ -1,0 +1,118 @@
+//! `twinplan feasibility`: the full map of what the twin allows, with the figures of CONTRACT.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use ipc_types::{Evidence, Outcome};
+use twin_sim::{Twin, explore};
+
+use super::load_cell;
+use crate::Outcome as CommandOutcome;
+use crate::cli::{FeasibilityArgs, Global};
+use crate::exit::Failure;
+use crate::output::emit;
+use crate::progress::bar;
+
+#[derive(Debug, Serialize)]
+struct FeasibilityReport {
+    cell: String,
+    fingerprint: String,
+    parts: usize,
+    reachable_states: usize,
+    feasible_pairs: usize,
+    complete_sequences: u128,
+    pairs_on_complete_paths: usize,
+    dead_end_states: usize,
+    evaluations: usize,
+    failures_by_outcome: BTreeMap<&'static str, usize>,
+    jobs: usize,
+    wall_ms: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pairs: Option<Vec<PairReport>>,
+}
+
+#[derive(Debug, Serialize)]
+struct PairReport {
+    assembled: Vec<String>,
+    skill: String,
+    outcome: Outcome,
+    evidence: Evidence,
+    sim_time_s: f64,
+}
+
+pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
+    let (loaded, _) = load_cell(global)?;
+    let cell = &loaded.cell;
+    let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?;
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let progress = bar(global, "evaluating");
+    let started = Instant::now();
+    let map = explore(&twin, jobs, &|done, known| {
+        progress.set_length(known as u64);
+        progress.set_position(done as u64);
+    });
+    let wall_ms = started.elapsed().as_secs_f64() * 1000.0;
+    progress.finish_and_clear();
+    let summary = map.summary();
+    let names = |state: ipc_types::AssemblyState| {
+        state.parts().map(|id| cell.part(id).name.clone()).collect()
+    };
+    let report = FeasibilityReport {
+        cell: cell.name.clone(),
+        fingerprint: cell.fingerprint.hex16(),
+        parts: map.parts,
+        reachable_states: summary.reachable_states,
+        feasible_pairs: summary.feasible_pairs,
+        complete_sequences: summary.complete_sequences,
+        pairs_on_complete_paths: summary.pairs_on_complete_paths,
+        dead_end_states: summary.dead_end_states,
+        evaluations: summary.evaluations,
+        failures_by_outcome: summary.failures_by_outcome,
+        jobs,
+        wall_ms,
+        pairs: args.list.then(|| {
+            map.pairs
+                .iter()
+                .map(|p| PairReport {
+                    assembled: names(p.state),
+                    skill: cell.part(p.skill).name.clone(),
+                    outcome: p.evaluation.outcome,
+                    evidence: p.evaluation.evidence.clone(),
+                    sim_time_s: p.evaluation.sim_time_s,
+                })
+                .collect()
+        }),
+    };
+    emit(global, &report, |r| {
+        println!(
+            "cell {} ({} parts), {} evaluations in {:.0} ms with {} jobs",
+            r.cell, r.parts, r.evaluations, r.wall_ms, r.jobs
+        );
+        println!("  reachable states        {}", r.reachable_states);
+        println!("  feasible pairs          {}", r.feasible_pairs);
+        println!("  complete sequences      {}", r.complete_sequences);
+        println!("  pairs on complete paths {}", r.pairs_on_complete_paths);
+        println!("  dead-end states         {}", r.dead_end_states);
+        for (outcome, n) in &r.failures_by_outcome {
+            println!("  {outcome:<23} {n}");
+        }
+        if let Some(pairs) = &r.pairs {
+            for p in pairs {
+                let state = if p.assembled.is_empty() {
+                    "-".to_string()
+                } else {
+                    p.assembled.join(",")
+                };
+                println!(
+                    "  [{state}] {} {} {}",
+                    p.skill, p.outcome, p.evidence.message
+                );
+            }
+        }
+    })
+}

@@ -1,0 +1,132 @@
+//! Dynamics where contact decides: the insertion that ends at release, and the settling after it.
+//!
+//! The handled part becomes a dynamic body held to a kinematic tool by a fixed joint (constraint-based, so it
+//! can slip or jam when the part is pressed against something), the tool follows the release segment on its
+//! trapezoidal profile along the same `ToolPath` the sweeps used, the joint is removed at release, and the part
+//! is stepped until it rests or the cell's settle time runs out. Everything else is fixed: rapier's fixed bodies
+//! with the scene's pieces. Pieces are inserted in scene order, so a run is bit-for-bit repeatable.
+
+use ipc_types::cell::{Cell, Part};
+use ipc_types::trajectory::Trapezoid;
+use parry3d_f64::math::Pose3;
+use rapier3d_f64::prelude::{
+    ColliderBuilder, FixedJointBuilder, PhysicsWorld, RigidBodyBuilder, SharedShape,
+};
+
+use crate::geometry::pieces;
+use crate::motion::ToolPath;
+use crate::scene::Scene;
+
+/// Where the part ended up.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Placement {
+    pub pose: Pose3,
+    /// How far the part moved in the grasp during the insertion (slip or jamming).
+    pub slip: f64,
+    pub at_rest: bool,
+    /// Simulated time from release to rest (or to the settle limit).
+    pub settle_time: f64,
+    pub speed: f64,
+    pub angular_speed: f64,
+}
+
+/// How many consecutive steps the part must be below the rest thresholds: about 50 ms at 240 Hz.
+const REST_STEPS: u32 = 12;
+
+/// Runs the release segment `path` with the part held at `grip` (its pose in the tool frame), releases, settles.
+pub(crate) fn insert_and_settle(
+    cell: &Cell,
+    scene: &Scene,
+    part: &Part,
+    grip: &Pose3,
+    path: &ToolPath,
+    profile: &Trapezoid,
+) -> Result<Placement, String> {
+    let sim = &cell.simulation;
+    let dt = 1.0 / sim.steps_per_second;
+    let mut world = PhysicsWorld::new();
+    world.gravity = glam_vector(sim.gravity);
+    world.integration_parameters.dt = dt;
+    world.integration_parameters.length_unit = sim.length_unit;
+    world.integration_parameters.num_solver_iterations = sim.solver_iterations as usize;
+
+    let ground = world.insert_body(RigidBodyBuilder::fixed());
+    for solid in &scene.solids {
+        let collider = ColliderBuilder::new(solid.shape.clone())
+            .position(solid.pose)
+            .friction(solid.friction)
+            .restitution(solid.restitution);
+        world.insert_collider(collider, Some(ground));
+    }
+
+    let tool = world.insert_body(RigidBodyBuilder::kinematic_position_based().pose(path.from));
+    let start = path.from * *grip;
+    let body = world.insert_body(RigidBodyBuilder::dynamic().pose(start).can_sleep(true));
+    let shape = SharedShape::compound(pieces(&part.shape)?);
+    let collider = ColliderBuilder::new(shape)
+        .mass(part.mass)
+        .friction(part.friction)
+        .restitution(part.restitution);
+    world.insert_collider(collider, Some(body));
+    let joint = world.insert_impulse_joint(
+        tool,
+        body,
+        FixedJointBuilder::new()
+            .local_frame1(*grip)
+            .contacts_enabled(false),
+    );
+
+    let steps = (profile.duration() * sim.steps_per_second).ceil() as usize;
+    for k in 1..=steps {
+        let fraction = profile.fraction_at(k as f64 * dt);
+        world.bodies[tool].set_next_kinematic_position(path.at(fraction));
+        world.step();
+        check_finite(&world, body)?;
+    }
+    let held = path.to * *grip;
+    let slip = (world.bodies[body].position().translation - held.translation).length();
+
+    world.remove_impulse_joint(joint);
+    let max_steps = (cell.limits.settle_time * sim.steps_per_second).ceil() as u32;
+    let tolerances = &cell.tolerances;
+    let mut calm = 0;
+    let mut taken = 0;
+    while taken < max_steps {
+        world.step();
+        taken += 1;
+        check_finite(&world, body)?;
+        let rb = &world.bodies[body];
+        let slow = rb.linvel().length() < tolerances.rest_speed
+            && rb.angvel().length() < tolerances.rest_angular_speed;
+        calm = if slow { calm + 1 } else { 0 };
+        if rb.is_sleeping() || calm >= REST_STEPS {
+            break;
+        }
+    }
+    let rb = &world.bodies[body];
+    let speed = rb.linvel().length();
+    let angular_speed = rb.angvel().length();
+    Ok(Placement {
+        pose: *rb.position(),
+        slip,
+        at_rest: rb.is_sleeping() || calm >= REST_STEPS,
+        settle_time: f64::from(taken) * dt,
+        speed,
+        angular_speed,
+    })
+}
+
+fn glam_vector(v: nalgebra::Vector3<f64>) -> rapier3d_f64::math::Vector {
+    rapier3d_f64::math::Vector::new(v.x, v.y, v.z)
+}
+
+fn check_finite(
+    world: &PhysicsWorld,
+    body: rapier3d_f64::prelude::RigidBodyHandle,
+) -> Result<(), String> {
+    if world.bodies[body].position().is_finite() {
+        Ok(())
+    } else {
+        Err("the part's pose became non-finite during the simulation".into())
+    }
+}

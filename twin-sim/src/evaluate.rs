@@ -1,0 +1,736 @@
+//! The world evaluator: one skill, or one transit, in one assembly state.
+//!
+//! A skill is walked along its demonstrated waypoints in time order and stops at the first failure:
+//! preconditions, reach and segment times, then each segment swept (gripper, and the carried part once grasped),
+//! the fingers' closing and opening strokes swept at their waypoints, the grasp checked geometrically, the release
+//! segment and the settling simulated with dynamics, the rest pose compared with the goal, and the retreat swept
+//! against the part where it came to rest. Everything depends only on the cell, the state and the skill.
+
+use ipc_types::cell::{Axis, Cell, GripperAction, Pose};
+use ipc_types::trajectory::Trapezoid;
+use ipc_types::{AssemblyState, Evidence, EvidenceKind, Outcome, PartId};
+use parry3d_f64::math::{Pose3, Vector};
+use parry3d_f64::query::{self, ShapeCastOptions};
+use parry3d_f64::shape::{Cuboid, SharedShape};
+
+use crate::dynamics::{Placement, insert_and_settle};
+use crate::geometry::{pieces, record, to_glam};
+use crate::motion::{PALM, SIDES, ToolPath, finger_pose, finger_stroke};
+use crate::scene::{Owner, Scene, Solid};
+use crate::sweep::{Hit, Mover, sweep};
+
+/// What the twin says about one skill or transit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    pub outcome: Outcome,
+    pub evidence: Evidence,
+    /// Simulated time the skill took (to the failure, if it failed).
+    pub sim_time_s: f64,
+}
+
+/// Why a twin could not be made for a cell.
+#[derive(Debug, thiserror::Error)]
+pub enum TwinError {
+    #[error("cannot build the shape of {name}: {why}")]
+    Shape { name: String, why: String },
+}
+
+/// The digital twin of one cell: shapes are prepared once, every evaluation builds its world afresh.
+pub struct Twin<'a> {
+    cell: &'a Cell,
+    part_pieces: Vec<Vec<(Pose3, SharedShape)>>,
+    palm_pieces: Vec<(Pose3, SharedShape)>,
+    finger: SharedShape,
+}
+
+impl std::fmt::Debug for Twin<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Twin")
+            .field("cell", &self.cell.name)
+            .finish_non_exhaustive()
+    }
+}
+
+/// A failure on the way through a skill: the outcome and its evidence.
+type Failure = (Outcome, Evidence);
+
+impl<'a> Twin<'a> {
+    pub fn new(cell: &'a Cell) -> Result<Twin<'a>, TwinError> {
+        let part_pieces = cell
+            .parts
+            .iter()
+            .map(|p| {
+                pieces(&p.shape).map_err(|why| TwinError::Shape {
+                    name: p.name.clone(),
+                    why,
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let (palm_pose, palm_shape) = &cell.gripper.palm;
+        let palm_pose = to_glam(palm_pose);
+        let palm_pieces = pieces(palm_shape)
+            .map_err(|why| TwinError::Shape {
+                name: "gripper palm".into(),
+                why,
+            })?
+            .into_iter()
+            .map(|(local, shape)| (palm_pose * local, shape))
+            .collect();
+        let size = cell.gripper.finger.size;
+        let finger = SharedShape::new(Cuboid::new(Vector::new(
+            size.x / 2.0,
+            size.y / 2.0,
+            size.z / 2.0,
+        )));
+        Ok(Twin {
+            cell,
+            part_pieces,
+            palm_pieces,
+            finger,
+        })
+    }
+
+    pub fn cell(&self) -> &Cell {
+        self.cell
+    }
+
+    /// Evaluates `skill` (the skill of that part) starting in `state`.
+    pub fn evaluate_skill(&self, state: AssemblyState, skill: PartId) -> Evaluation {
+        let mut sim_time = 0.0;
+        match self.run_skill(state, skill, &mut sim_time) {
+            Ok(()) => Evaluation {
+                outcome: Outcome::Success,
+                evidence: Evidence::none(),
+                sim_time_s: sim_time,
+            },
+            Err((outcome, evidence)) => Evaluation {
+                outcome,
+                evidence,
+                sim_time_s: sim_time,
+            },
+        }
+    }
+
+    /// Evaluates the straight transit from the end of `from` (or from home) to the start of `to`, in `state`.
+    pub fn evaluate_transit(
+        &self,
+        state: AssemblyState,
+        from: Option<PartId>,
+        to: PartId,
+    ) -> Evaluation {
+        let mut sim_time = 0.0;
+        match self.run_transit(state, from, to, &mut sim_time) {
+            Ok(()) => Evaluation {
+                outcome: Outcome::Success,
+                evidence: Evidence::none(),
+                sim_time_s: sim_time,
+            },
+            Err((outcome, evidence)) => Evaluation {
+                outcome,
+                evidence,
+                sim_time_s: sim_time,
+            },
+        }
+    }
+
+    fn run_transit(
+        &self,
+        state: AssemblyState,
+        from: Option<PartId>,
+        to: PartId,
+        sim_time: &mut f64,
+    ) -> Result<(), Failure> {
+        let cell = self.cell;
+        self.known(to)?;
+        if let Some(from) = from {
+            self.known(from)?;
+            if !state.contains(from) {
+                let why = format!(
+                    "the transit after {} needs {} assembled, and it is not in this state",
+                    cell.part(from).name,
+                    cell.part(from).name
+                );
+                return Err((
+                    Outcome::PreconditionFailed,
+                    Evidence::new(EvidenceKind::AlreadyAssembled, why),
+                ));
+            }
+        }
+        if state.contains(to) {
+            return Err(already_assembled(&cell.part(to).name));
+        }
+        let start = match from {
+            Some(from) => cell
+                .skill(from)
+                .waypoints
+                .last()
+                .map(|w| w.pose)
+                .unwrap_or(cell.robot.home),
+            None => cell.robot.home,
+        };
+        let end = cell
+            .skill(to)
+            .waypoints
+            .first()
+            .map(|w| w.pose)
+            .unwrap_or(cell.robot.home);
+        let robot = &cell.robot;
+        let path = ToolPath::new(to_glam(&start), to_glam(&end));
+        let profile = Trapezoid::new(
+            path.length(),
+            robot.transit_speed,
+            robot.transit_acceleration,
+        );
+        let from_name = from.map_or("home".to_string(), |f| {
+            format!("the end of {}", cell.part(f).name)
+        });
+        let label = format!("transit from {from_name} to {}", cell.part(to).name);
+        for (pose, what) in [(&start, "start"), (&end, "end")] {
+            self.reach(pose, None, &format!("the {what} of the {label}"))?;
+        }
+        if profile.duration() > cell.limits.segment_time {
+            let mut e = Evidence::new(
+                EvidenceKind::SegmentTooSlow,
+                format!(
+                    "the {label} takes {:.2} s, longer than the limit of {:.2} s",
+                    profile.duration(),
+                    cell.limits.segment_time
+                ),
+            );
+            e.segment_label = Some(label);
+            return Err((Outcome::WaypointTimeout, e));
+        }
+        let scene = Scene::build(cell, state, None).map_err(simulation_error)?;
+        let movers = self.gripper_movers(&path, cell.gripper.open_width);
+        if let Some(hit) = sweep(&movers, &scene, &|_, _| false, cell.tolerances.penetration)
+            .map_err(simulation_error)?
+        {
+            let solid = &scene.solids[hit.solid];
+            let mut e = Evidence::new(
+                EvidenceKind::Contact,
+                format!(
+                    "{}: {} hits {} on the {label}, {:.1} mm deep",
+                    cell.part(to).name,
+                    hit.mover,
+                    solid.name,
+                    hit.depth * 1000.0
+                ),
+            );
+            fill_hit(&mut e, &hit, solid, &path, cell.gripper.open_width);
+            e.segment_label = Some(label);
+            return Err((Outcome::Collision, e));
+        }
+        *sim_time = profile.duration();
+        Ok(())
+    }
+
+    fn run_skill(
+        &self,
+        state: AssemblyState,
+        id: PartId,
+        sim_time: &mut f64,
+    ) -> Result<(), Failure> {
+        let cell = self.cell;
+        self.known(id)?;
+        let part = cell.part(id);
+        let skill = cell.skill(id);
+        let tol = &cell.tolerances;
+        let pieces = &self.part_pieces[id.index()];
+        if state.contains(id) {
+            return Err(already_assembled(&part.name));
+        }
+        let mut scene = Scene::build(cell, state, Some(id)).map_err(simulation_error)?;
+        let initial = to_glam(&part.initial);
+        let goal = to_glam(&part.goal);
+        if let Some((depth, solid)) = scene.deepest_overlap(&initial, pieces)
+            && depth > tol.penetration
+        {
+            let mut e = Evidence::new(
+                EvidenceKind::InitialPoseBlocked,
+                format!(
+                    "{} cannot be at its initial pose: it overlaps {} by {:.1} mm",
+                    part.name,
+                    solid.name,
+                    depth * 1000.0
+                ),
+            );
+            e.pair = Some([part.name.clone(), solid.name.clone()]);
+            e.depth = Some(depth);
+            e.part_pose = Some(record(&initial));
+            return Err((Outcome::PreconditionFailed, e));
+        }
+
+        // Reach and time are known before anything moves: the controller would refuse the program.
+        let robot = &cell.robot;
+        let mut profiles = vec![Trapezoid::new(0.0, 1.0, 1.0)];
+        for (j, w) in skill.waypoints.iter().enumerate() {
+            self.reach(
+                &w.pose,
+                Some(j),
+                &format!("waypoint {j}{}", label_suffix(w.label.as_deref())),
+            )?;
+            if let (Some(m), Some(prev)) = (w.motion, j.checked_sub(1).map(|p| &skill.waypoints[p]))
+            {
+                let length = (w.pose.translation.vector - prev.pose.translation.vector).norm();
+                let profile = Trapezoid::new(
+                    length,
+                    m.speed.min(robot.max_tool_speed),
+                    m.acceleration.min(robot.max_tool_acceleration),
+                );
+                if profile.duration() > cell.limits.segment_time {
+                    let mut e = Evidence::new(
+                        EvidenceKind::SegmentTooSlow,
+                        format!(
+                            "{}: segment {j} takes {:.2} s, longer than the limit of {:.2} s",
+                            part.name,
+                            profile.duration(),
+                            cell.limits.segment_time
+                        ),
+                    );
+                    e.segment = Some(j);
+                    e.segment_label = w.label.clone();
+                    return Err((Outcome::WaypointTimeout, e));
+                }
+                profiles.push(profile);
+            }
+        }
+
+        let gap = tol.goal_position;
+        let initial_supports = scene.touching(&initial, pieces, gap);
+        let goal_supports = scene.touching(&goal, pieces, gap);
+        let gripper = &cell.gripper;
+        let mut opening = gripper.open_width;
+        let mut grip: Option<Pose3> = None;
+        let tool_at = |j: usize| to_glam(&skill.waypoints[j].pose);
+
+        for j in 0..skill.waypoints.len() {
+            let waypoint = &skill.waypoints[j];
+            if j > 0 {
+                let path = ToolPath::new(tool_at(j - 1), tool_at(j));
+                let profile = profiles[j];
+                let movers = self.gripper_movers(&path, opening);
+                let context = Context {
+                    part: &part.name,
+                    segment: Some(j),
+                    label: waypoint.label.as_deref(),
+                };
+                let hit = sweep(&movers, &scene, &|_, _| false, tol.penetration)
+                    .map_err(simulation_error)?;
+                if let Some(hit) = hit {
+                    return Err(collision(
+                        &context,
+                        &hit,
+                        &scene,
+                        &path,
+                        opening,
+                        grip.as_ref(),
+                    ));
+                }
+                if let Some(held) = grip {
+                    let carried = self.part_movers(id, &path, &held);
+                    let allowed: &[Owner] = if j == skill.release {
+                        &goal_supports
+                    } else if j == skill.grasp + 1 {
+                        &initial_supports
+                    } else {
+                        &[]
+                    };
+                    let ignore = |_: usize, s: &Solid| allowed.contains(&s.owner);
+                    let hit = sweep(&carried, &scene, &ignore, tol.penetration)
+                        .map_err(simulation_error)?;
+                    if let Some(hit) = hit {
+                        return Err(collision(
+                            &context,
+                            &hit,
+                            &scene,
+                            &path,
+                            opening,
+                            grip.as_ref(),
+                        ));
+                    }
+                }
+                *sim_time += profile.duration();
+                if j == skill.release
+                    && let Some(held) = grip
+                {
+                    let placement = insert_and_settle(cell, &scene, part, &held, &path, &profile)
+                        .map_err(simulation_error)?;
+                    *sim_time += gripper.actuation_time;
+                    // The fingers open beside the part before it has settled.
+                    self.finger_strokes(
+                        &tool_at(j),
+                        opening,
+                        gripper.open_width,
+                        &scene,
+                        &part.name,
+                        j,
+                        "opening",
+                    )?;
+                    *sim_time += placement.settle_time;
+                    self.check_goal(id, &placement, &goal)?;
+                    scene
+                        .add(
+                            Owner::Part(id),
+                            &part.name,
+                            &placement.pose,
+                            &part.shape,
+                            part.friction,
+                            part.restitution,
+                        )
+                        .map_err(simulation_error)?;
+                    grip = None;
+                    opening = gripper.open_width;
+                    continue;
+                }
+            }
+            match waypoint.gripper {
+                GripperAction::Close => {
+                    let tool = tool_at(j);
+                    let (width, shift) = self.close_on_part(id, &tool, opening, &initial)?;
+                    self.finger_strokes(
+                        &tool,
+                        opening,
+                        width.unwrap_or(gripper.closed_width),
+                        &scene,
+                        &part.name,
+                        j,
+                        "closing",
+                    )?;
+                    *sim_time += gripper.actuation_time;
+                    let Some(width) = width.filter(|w| *w > gripper.closed_width) else {
+                        let mut e = Evidence::new(
+                            EvidenceKind::GraspMissed,
+                            format!(
+                                "{}: the part is not between the fingers at the grasp (waypoint {j})",
+                                part.name
+                            ),
+                        );
+                        e.waypoint = Some(j);
+                        e.gripper_pose = Some(record(&tool));
+                        e.part_pose = Some(record(&initial));
+                        e.gripper_opening = Some(gripper.closed_width);
+                        return Err((Outcome::PostconditionFailed, e));
+                    };
+                    let centred = tool
+                        * Pose3::from_translation(Vector::new(0.0, shift, 0.0))
+                        * tool.inverse()
+                        * initial;
+                    grip = Some(tool.inverse() * centred);
+                    opening = width;
+                }
+                GripperAction::Open if opening < gripper.open_width => {
+                    self.finger_strokes(
+                        &tool_at(j),
+                        opening,
+                        gripper.open_width,
+                        &scene,
+                        &part.name,
+                        j,
+                        "opening",
+                    )?;
+                    *sim_time += gripper.actuation_time;
+                    opening = gripper.open_width;
+                }
+                GripperAction::Open | GripperAction::Keep => {}
+            }
+        }
+        Ok(())
+    }
+
+    fn known(&self, id: PartId) -> Result<(), Failure> {
+        if id.index() < self.cell.parts.len() {
+            Ok(())
+        } else {
+            Err(simulation_error(format!("the cell has no skill {}", id.0)))
+        }
+    }
+
+    fn reach(&self, pose: &Pose, waypoint: Option<usize>, what: &str) -> Result<(), Failure> {
+        let robot = &self.cell.robot;
+        let distance = (pose.translation.vector - robot.base.translation.vector).norm();
+        if distance <= robot.reach {
+            return Ok(());
+        }
+        let mut e = Evidence::new(
+            EvidenceKind::OutOfReach,
+            format!(
+                "{what} is {distance:.3} m from the robot base, beyond its reach of {:.3} m",
+                robot.reach
+            ),
+        );
+        e.waypoint = waypoint;
+        e.gripper_pose = Some(record(&to_glam(pose)));
+        Err((Outcome::WaypointTimeout, e))
+    }
+
+    /// The gripper's pieces moving along `path` with the pads `opening` apart.
+    fn gripper_movers(&self, path: &ToolPath, opening: f64) -> Vec<Mover> {
+        let finger = &self.cell.gripper.finger;
+        let mut movers: Vec<Mover> = self
+            .palm_pieces
+            .iter()
+            .map(|(local, shape)| Mover {
+                name: PALM.into(),
+                motion: path.carrying(local),
+                shape: shape.clone(),
+            })
+            .collect();
+        for (side, name) in SIDES {
+            let local = finger_pose(finger, opening, side);
+            movers.push(Mover {
+                name: name.into(),
+                motion: path.carrying(&local),
+                shape: self.finger.clone(),
+            });
+        }
+        movers
+    }
+
+    /// The handled part's pieces carried along `path` at `grip`.
+    fn part_movers(&self, id: PartId, path: &ToolPath, grip: &Pose3) -> Vec<Mover> {
+        let name = &self.cell.part(id).name;
+        self.part_pieces[id.index()]
+            .iter()
+            .map(|(local, shape)| Mover {
+                name: name.clone(),
+                motion: path.carrying(&(*grip * *local)),
+                shape: shape.clone(),
+            })
+            .collect()
+    }
+
+    /// How far each finger travels before touching the part: the grasp width (None if a finger misses) and how far
+    /// the closing pushes the part along the tool's y axis to centre it.
+    fn close_on_part(
+        &self,
+        id: PartId,
+        tool: &Pose3,
+        opening: f64,
+        part_pose: &Pose3,
+    ) -> Result<(Option<f64>, f64), Failure> {
+        let gripper = &self.cell.gripper;
+        let stroke = (opening - gripper.closed_width) / 2.0;
+        let mut travel = [None, None];
+        for (slot, (side, _)) in travel.iter_mut().zip(SIDES) {
+            let motion = finger_stroke(tool, &gripper.finger, side, opening, gripper.closed_width);
+            for (local, shape) in &self.part_pieces[id.index()] {
+                let pose = *part_pose * *local;
+                let options = ShapeCastOptions {
+                    max_time_of_impact: 1.0,
+                    target_distance: 0.0,
+                    stop_at_penetration: true,
+                    compute_impact_geometry_on_penetration: false,
+                };
+                let hit = query::cast_shapes(
+                    &motion.start,
+                    motion.linvel,
+                    &*self.finger.0,
+                    &pose,
+                    Vector::ZERO,
+                    &*shape.0,
+                    options,
+                )
+                .map_err(|_| {
+                    simulation_error("parry cannot cast a finger against the part".into())
+                })?;
+                if let Some(hit) = hit {
+                    let d = hit.time_of_impact.clamp(0.0, 1.0) * stroke;
+                    if slot.is_none_or(|t| d < t) {
+                        *slot = Some(d);
+                    }
+                }
+            }
+        }
+        match travel {
+            [Some(left), Some(right)] => Ok((Some(opening - left - right), (left - right) / 2.0)),
+            _ => Ok((None, 0.0)),
+        }
+    }
+
+    /// Sweeps both fingers from one opening to another at waypoint `j`.
+    #[allow(clippy::too_many_arguments)]
+    fn finger_strokes(
+        &self,
+        tool: &Pose3,
+        from: f64,
+        to: f64,
+        scene: &Scene,
+        part: &str,
+        j: usize,
+        what: &str,
+    ) -> Result<(), Failure> {
+        let finger = &self.cell.gripper.finger;
+        let movers: Vec<Mover> = SIDES
+            .iter()
+            .map(|&(side, name)| Mover {
+                name: name.into(),
+                motion: finger_stroke(tool, finger, side, from, to),
+                shape: self.finger.clone(),
+            })
+            .collect();
+        let hit = sweep(
+            &movers,
+            scene,
+            &|_, _| false,
+            self.cell.tolerances.penetration,
+        )
+        .map_err(simulation_error)?;
+        let Some(hit) = hit else { return Ok(()) };
+        let solid = &scene.solids[hit.solid];
+        let label = self
+            .cell
+            .parts
+            .iter()
+            .find(|p| p.name == part)
+            .and_then(|p| {
+                let id = self.cell.part_id(&p.name)?;
+                self.cell.skill(id).waypoints.get(j)?.label.clone()
+            });
+        let mut e = Evidence::new(
+            EvidenceKind::Contact,
+            format!(
+                "{part}: {} hits {} while {what} at waypoint {j}{}, {:.1} mm deep",
+                hit.mover,
+                solid.name,
+                label_suffix(label.as_deref()),
+                hit.depth * 1000.0
+            ),
+        );
+        e.pair = Some([hit.mover.clone(), solid.name.clone()]);
+        e.waypoint = Some(j);
+        e.time_of_impact = Some(hit.time_of_impact);
+        e.depth = Some(hit.depth);
+        e.gripper_pose = Some(record(tool));
+        e.gripper_opening = Some(from + (to - from) * hit.exceeded_at);
+        Err((Outcome::Collision, e))
+    }
+
+    fn check_goal(&self, id: PartId, placement: &Placement, goal: &Pose3) -> Result<(), Failure> {
+        let cell = self.cell;
+        let part = cell.part(id);
+        let tol = &cell.tolerances;
+        let position_error = (placement.pose.translation - goal.translation).length();
+        let angle_error = angle_error(&placement.pose, goal, part.symmetry_axis);
+        let at_goal = position_error <= tol.goal_position && angle_error <= tol.goal_angle;
+        if placement.at_rest && at_goal {
+            return Ok(());
+        }
+        let mut message = if !placement.at_rest {
+            format!(
+                "{} is still moving {:.2} s after release ({:.1} mm/s, {:.1} deg/s)",
+                part.name,
+                placement.settle_time,
+                placement.speed * 1000.0,
+                placement.angular_speed.to_degrees()
+            )
+        } else {
+            format!(
+                "{} came to rest {:.1} mm and {:.1} degrees from its goal",
+                part.name,
+                position_error * 1000.0,
+                angle_error.to_degrees()
+            )
+        };
+        if placement.slip > tol.goal_position {
+            message.push_str(&format!(
+                " (it moved {:.1} mm in the grasp during insertion: jammed)",
+                placement.slip * 1000.0
+            ));
+        }
+        let kind = if placement.at_rest {
+            EvidenceKind::NotAtGoal
+        } else {
+            EvidenceKind::NotAtRest
+        };
+        let mut e = Evidence::new(kind, message);
+        e.waypoint = Some(cell.skill(id).release);
+        e.part_pose = Some(record(&placement.pose));
+        e.position_error = Some(position_error);
+        e.angle_error = Some(angle_error);
+        Err((Outcome::PostconditionFailed, e))
+    }
+}
+
+/// The angle between two orientations, ignoring rotation about a symmetry axis of the part frame.
+pub(crate) fn angle_error(pose: &Pose3, goal: &Pose3, symmetry: Option<Axis>) -> f64 {
+    match symmetry {
+        Some(axis) => {
+            let a = axis.unit();
+            let local = Vector::new(a.x, a.y, a.z);
+            let now = pose.rotation * local;
+            let want = goal.rotation * local;
+            now.dot(want).clamp(-1.0, 1.0).acos()
+        }
+        None => pose.rotation.angle_between(goal.rotation),
+    }
+}
+
+struct Context<'a> {
+    part: &'a str,
+    segment: Option<usize>,
+    label: Option<&'a str>,
+}
+
+fn collision(
+    context: &Context<'_>,
+    hit: &Hit,
+    scene: &Scene,
+    path: &ToolPath,
+    opening: f64,
+    grip: Option<&Pose3>,
+) -> Failure {
+    let solid = &scene.solids[hit.solid];
+    let who = if hit.mover == context.part {
+        context.part.to_string()
+    } else {
+        hit.mover.clone()
+    };
+    let segment = context.segment.map_or(String::new(), |s| {
+        format!(" on segment {s}{}", label_suffix(context.label))
+    });
+    let mut e = Evidence::new(
+        EvidenceKind::Contact,
+        format!(
+            "{}: {who} hits {}{segment}, {:.1} mm deep",
+            context.part,
+            solid.name,
+            hit.depth * 1000.0
+        ),
+    );
+    fill_hit(&mut e, hit, solid, path, opening);
+    e.segment = context.segment;
+    e.segment_label = context.label.map(str::to_string);
+    if let Some(grip) = grip {
+        e.part_pose = Some(record(&(path.at(hit.exceeded_at) * *grip)));
+    }
+    (Outcome::Collision, e)
+}
+
+fn fill_hit(e: &mut Evidence, hit: &Hit, solid: &Solid, path: &ToolPath, opening: f64) {
+    e.pair = Some([hit.mover.clone(), solid.name.clone()]);
+    e.time_of_impact = Some(hit.time_of_impact);
+    e.depth = Some(hit.depth);
+    e.gripper_pose = Some(record(&path.at(hit.exceeded_at)));
+    e.gripper_opening = Some(opening);
+}
+
+fn label_suffix(label: Option<&str>) -> String {
+    label.map_or(String::new(), |l| format!(" ({l})"))
+}
+
+fn already_assembled(name: &str) -> Failure {
+    (
+        Outcome::PreconditionFailed,
+        Evidence::new(
+            EvidenceKind::AlreadyAssembled,
+            format!("{name} is already assembled"),
+        ),
+    )
+}
+
+fn simulation_error(why: String) -> Failure {
+    (
+        Outcome::Error,
+        Evidence::new(EvidenceKind::SimulationError, why),
+    )
+}

@@ -1,0 +1,189 @@
+//! The feasibility map: every state reachable from the empty assembly through successful skills, with every
+//! (state, skill) pair evaluated once.
+//!
+//! This is the ground truth that learning is checked against. States are explored layer by layer (a layer is the
+//! states with the same number of parts assembled); the pairs of a layer are spread over worker threads, and
+//! results are stored by their position in the layer, so the map is the same for any number of threads.
+
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use ipc_types::{AssemblyState, Outcome, PartId};
+
+use crate::evaluate::{Evaluation, Twin};
+
+/// One evaluated pair.
+#[derive(Debug, Clone)]
+pub struct Pair {
+    pub state: AssemblyState,
+    pub skill: PartId,
+    pub evaluation: Evaluation,
+}
+
+/// Every reachable state's pairs, in exploration order (layer by layer, states ascending, skills ascending).
+#[derive(Debug, Clone)]
+pub struct FeasibilityMap {
+    pub parts: usize,
+    pub pairs: Vec<Pair>,
+}
+
+/// Progress of an exploration: pairs evaluated so far, and pairs known so far.
+pub type Progress<'p> = &'p (dyn Fn(usize, usize) + Sync);
+
+/// Explores the map of `twin`'s cell with `jobs` worker threads.
+pub fn explore(twin: &Twin<'_>, jobs: usize, progress: Progress<'_>) -> FeasibilityMap {
+    let parts = twin.cell().part_count();
+    let jobs = jobs.max(1);
+    let mut layer = vec![AssemblyState::EMPTY];
+    let mut pairs = Vec::new();
+    let done = AtomicUsize::new(0);
+    while !layer.is_empty() {
+        let work: Vec<(AssemblyState, PartId)> = layer
+            .iter()
+            .flat_map(|&state| {
+                twin.cell()
+                    .part_ids()
+                    .filter(move |&id| !state.contains(id))
+                    .map(move |id| (state, id))
+            })
+            .collect();
+        let known = done.load(Ordering::Relaxed) + work.len();
+        let results: Vec<Mutex<Option<Evaluation>>> =
+            work.iter().map(|_| Mutex::new(None)).collect();
+        let next = AtomicUsize::new(0);
+        std::thread::scope(|scope| {
+            for _ in 0..jobs.min(work.len().max(1)) {
+                scope.spawn(|| {
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(&(state, skill)) = work.get(i) else {
+                            break;
+                        };
+                        let evaluation = twin.evaluate_skill(state, skill);
+                        if let Ok(mut slot) = results[i].lock() {
+                            *slot = Some(evaluation);
+                        }
+                        progress(done.fetch_add(1, Ordering::Relaxed) + 1, known);
+                    }
+                });
+            }
+        });
+        let mut successors = Vec::new();
+        for ((state, skill), slot) in work.into_iter().zip(results) {
+            let evaluation = slot
+                .into_inner()
+                .ok()
+                .flatten()
+                .unwrap_or_else(|| lost_evaluation());
+            if evaluation.outcome.is_success() {
+                successors.push(state.with(skill));
+            }
+            pairs.push(Pair {
+                state,
+                skill,
+                evaluation,
+            });
+        }
+        successors.sort_unstable();
+        successors.dedup();
+        layer = successors;
+    }
+    FeasibilityMap { parts, pairs }
+}
+
+/// A worker thread that panicked left no result: that pair counts as an error, never as a success.
+fn lost_evaluation() -> Evaluation {
+    Evaluation {
+        outcome: Outcome::Error,
+        evidence: ipc_types::Evidence::new(
+            ipc_types::EvidenceKind::SimulationError,
+            "the evaluation did not finish",
+        ),
+        sim_time_s: 0.0,
+    }
+}
+
+/// The map's figures, as CONTRACT defines them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MapSummary {
+    pub reachable_states: usize,
+    pub feasible_pairs: usize,
+    pub complete_sequences: u128,
+    pub pairs_on_complete_paths: usize,
+    pub dead_end_states: usize,
+    pub evaluations: usize,
+    pub failures_by_outcome: BTreeMap<&'static str, usize>,
+}
+
+impl FeasibilityMap {
+    /// Every reachable state (the empty one, and each reached by a successful skill) with its successful skills.
+    pub fn successes(&self) -> BTreeMap<AssemblyState, Vec<PartId>> {
+        let mut out: BTreeMap<AssemblyState, Vec<PartId>> = BTreeMap::new();
+        out.insert(AssemblyState::EMPTY, Vec::new());
+        for pair in &self.pairs {
+            if pair.evaluation.outcome.is_success() {
+                out.entry(pair.state).or_default().push(pair.skill);
+                out.entry(pair.state.with(pair.skill)).or_default();
+            }
+        }
+        out
+    }
+
+    /// Whether each reachable state lies on a path to the full assembly, and how many complete paths leave it.
+    pub fn completions(&self) -> BTreeMap<AssemblyState, u128> {
+        let successes = self.successes();
+        let full = AssemblyState::full(self.parts);
+        let mut count: BTreeMap<AssemblyState, u128> = BTreeMap::new();
+        // Larger states first: a state's successors all have one more part.
+        let mut states: Vec<AssemblyState> = successes.keys().copied().collect();
+        states.sort_by_key(|s| std::cmp::Reverse(s.count()));
+        for state in states {
+            let n = if state == full {
+                1
+            } else {
+                successes[&state]
+                    .iter()
+                    .map(|&k| count.get(&state.with(k)).copied().unwrap_or(0))
+                    .sum()
+            };
+            count.insert(state, n);
+        }
+        count
+    }
+
+    pub fn summary(&self) -> MapSummary {
+        let successes = self.successes();
+        let completions = self.completions();
+        let full = AssemblyState::full(self.parts);
+        let on_path = |s: &AssemblyState| completions.get(s).copied().unwrap_or(0) > 0;
+        let mut failures_by_outcome = BTreeMap::new();
+        for pair in &self.pairs {
+            if !pair.evaluation.outcome.is_success() {
+                *failures_by_outcome
+                    .entry(pair.evaluation.outcome.name())
+                    .or_insert(0) += 1;
+            }
+        }
+        MapSummary {
+            reachable_states: successes.len(),
+            feasible_pairs: self
+                .pairs
+                .iter()
+                .filter(|p| p.evaluation.outcome.is_success())
+                .count(),
+            complete_sequences: completions.get(&AssemblyState::EMPTY).copied().unwrap_or(0),
+            pairs_on_complete_paths: self
+                .pairs
+                .iter()
+                .filter(|p| p.evaluation.outcome.is_success() && on_path(&p.state.with(p.skill)))
+                .count(),
+            dead_end_states: successes
+                .keys()
+                .filter(|s| **s != full && !on_path(s))
+                .count(),
+            evaluations: self.pairs.len(),
+            failures_by_outcome,
+        }
+    }
+}
