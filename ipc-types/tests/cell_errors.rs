@@ -970,3 +970,100 @@ fn a_mesh_in_an_unknown_format_is_rejected() {
         &[".stl or .obj"],
     );
 }
+
+// ===============================================================================================================
+// Inside shapes (read in place, so that what is wrong inside a compound is found on its own line).
+
+#[test]
+fn a_wrong_type_inside_a_compound_shape_is_rejected_at_its_line() {
+    let offset = after(
+        CRANFIELD_TOML,
+        "name = \"faceplate_bottom\"\n",
+        "size = [0.248, 0.195, 0.012]",
+    );
+    let edit = Edit::replace(
+        CRANFIELD_TOML,
+        offset,
+        "size = [0.248, 0.195, 0.012]",
+        "size = [0.248, 0.195, \"thin\"]",
+    );
+    let d = rejected(&edit.text);
+    check(
+        only(&d),
+        edit.line(),
+        "parts[0].shape.children[0].shape.size[2]",
+        &["invalid type", "f64"],
+    );
+}
+
+#[test]
+fn a_child_shape_without_its_size_is_rejected_at_its_line() {
+    let old = "{ shape = { type = \"box\", size = [0.095, 0.024, 0.010] }";
+    let edit = Edit::replace(
+        CRANFIELD_TOML,
+        unique(CRANFIELD_TOML, old),
+        old,
+        "{ shape = { type = \"box\" }",
+    );
+    let d = rejected(&edit.text);
+    check(
+        only(&d),
+        edit.line(),
+        "parts[6].shape.children[4].shape.size",
+        &["missing field `size`"],
+    );
+}
+
+#[test]
+fn a_field_of_another_shape_type_is_rejected() {
+    let old = "shape = { type = \"box\", size = [1.2, 0.8, 0.04] }";
+    let edit = Edit::replace(
+        CRANFIELD_TOML,
+        unique(CRANFIELD_TOML, old),
+        old,
+        "shape = { type = \"box\", size = [1.2, 0.8, 0.04], radius = 0.1 }",
+    );
+    let d = rejected(&edit.text);
+    check(
+        only(&d),
+        edit.line(),
+        "fixtures[0].shape.radius",
+        &["unknown field `radius`"],
+    );
+}
+
+#[test]
+fn an_unknown_field_in_a_child_shape_is_rejected_at_its_line() {
+    let old = "{ shape = { type = \"box\", size = [0.025, 0.040, 0.010] }";
+    let edit = Edit::replace(
+        CRANFIELD_TOML,
+        unique(CRANFIELD_TOML, old),
+        old,
+        "{ shape = { type = \"box\", size = [0.025, 0.040, 0.010], colour = \"#ffffff\" }",
+    );
+    let d = rejected(&edit.text);
+    check(
+        only(&d),
+        edit.line(),
+        "parts[6].shape.children[5].shape.colour",
+        &["unknown field `colour`"],
+    );
+}
+
+#[test]
+fn an_unknown_shape_type_is_rejected() {
+    let old = "shape = { type = \"box\", size = [1.2, 0.8, 0.04] }";
+    let edit = Edit::replace(
+        CRANFIELD_TOML,
+        unique(CRANFIELD_TOML, old),
+        old,
+        "shape = { type = \"sphere\", size = [1.2, 0.8, 0.04] }",
+    );
+    let d = rejected(&edit.text);
+    check(
+        only(&d),
+        edit.line(),
+        "fixtures[0].shape.type",
+        &["unknown variant `sphere`"],
+    );
+}

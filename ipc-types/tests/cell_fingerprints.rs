@@ -131,25 +131,75 @@ fn comments_whitespace_and_key_order_change_no_fingerprint() {
     assert_eq!(fingerprints(&crlf), reference);
 }
 
+/// `text` with every `rpy_deg = [roll, pitch, yaw]` for which `write` gives a quaternion (w, x, y, z, written
+/// out) rewritten as that `quaternion_wxyz`, and how many were rewritten.
+fn rewrite_rotations(
+    text: &str,
+    write: impl Fn([f64; 3], [f64; 4]) -> Option<String>,
+) -> (String, usize) {
+    const KEY: &str = "rpy_deg = [";
+    let mut out = String::with_capacity(text.len());
+    let mut rewritten = 0;
+    let mut rest = text;
+    while let Some(start) = rest.find(KEY) {
+        let Some(len) = rest[start..].find(']') else {
+            panic!("an rpy_deg does not end");
+        };
+        let angles: Vec<f64> = rest[start + KEY.len()..start + len]
+            .split(',')
+            .map(|a| {
+                a.trim()
+                    .parse()
+                    .unwrap_or_else(|e| panic!("{a:?} is not an angle: {e}"))
+            })
+            .collect();
+        let [roll, pitch, yaw] = angles[..] else {
+            panic!("an rpy_deg with {} angles", angles.len());
+        };
+        let q = nalgebra::UnitQuaternion::from_euler_angles(
+            roll.to_radians(),
+            pitch.to_radians(),
+            yaw.to_radians(),
+        );
+        out.push_str(&rest[..start]);
+        match write([roll, pitch, yaw], [q.w, q.i, q.j, q.k]) {
+            Some(quaternion) => {
+                out.push_str(&format!("quaternion_wxyz = {quaternion}"));
+                rewritten += 1;
+            }
+            None => out.push_str(&rest[start..=start + len]),
+        }
+        rest = &rest[start + len + 1..];
+    }
+    out.push_str(rest);
+    (out, rewritten)
+}
+
 #[test]
 fn a_rotation_written_as_a_quaternion_changes_no_fingerprint() {
     let reference = fingerprints(CRANFIELD_TOML);
 
-    // Every rotation in the file rewritten as the quaternion a person would write for it.
-    let mut text = replace(
-        CRANFIELD_TOML,
-        "rpy_deg = [180.0, 0.0, 0.0]",
-        "quaternion_wxyz = [0.0, 1.0, 0.0, 0.0]",
-        33,
+    // Every rotation in the file rewritten as its quaternion, to the last digit.
+    let (exact, rewritten) = rewrite_rotations(CRANFIELD_TOML, |_, [w, x, y, z]| {
+        Some(format!("[{w:?}, {x:?}, {y:?}, {z:?}]"))
+    });
+    assert!(rewritten > 0 && !exact.contains("rpy_deg"));
+    assert_eq!(fingerprints(&exact), reference);
+
+    // Every right-angle rotation rewritten as the quaternion a person writes for it, with zeros where nalgebra's
+    // roll-pitch-yaw leaves 6e-17 and 0.7071068 for the square root of a half.
+    let (by_hand, rewritten) = rewrite_rotations(CRANFIELD_TOML, |angles, q| {
+        angles
+            .iter()
+            .all(|a| a % 90.0 == 0.0)
+            .then(|| format!("[{:.7}, {:.7}, {:.7}, {:.7}]", q[0], q[1], q[2], q[3]))
+    });
+    assert!(
+        rewritten > 0,
+        "the reference cell has no right-angle rotation"
     );
-    text = replace(
-        &text,
-        "rpy_deg = [180.0, 0.0, 90.0]",
-        "quaternion_wxyz = [0.0, 0.7071068, 0.7071068, 0.0]",
-        40,
-    );
-    assert!(!text.contains("rpy_deg"));
-    assert_eq!(fingerprints(&text), reference);
+    assert_eq!(fingerprints(&by_hand), reference);
+    assert!(!by_hand.contains("e-17"), "not written by hand");
 
     // q and -q are the same rotation, and so is roll -180 for roll 180.
     let negated = replace(

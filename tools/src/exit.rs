@@ -41,7 +41,8 @@ impl Failure {
                 "this is a bug in twinplan: please report it with the command that caused it"
             );
         }
-        if global.format == Format::Json {
+        // A failed operation has already printed its own document; the others print an error document.
+        if global.format == Format::Json && !matches!(self, Failure::Failed(_)) {
             let diagnostics: Vec<_> = match self {
                 Failure::BadCell(e) => e
                     .diagnostics()

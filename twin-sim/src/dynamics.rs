@@ -13,6 +13,7 @@ use rapier3d_f64::prelude::{
     ColliderBuilder, FixedJointBuilder, PhysicsWorld, RigidBodyBuilder, SharedShape,
 };
 
+use crate::evaluate::angle_error;
 use crate::geometry::pieces;
 use crate::motion::ToolPath;
 use crate::scene::Scene;
@@ -33,7 +34,12 @@ pub(crate) struct Placement {
 /// How many consecutive steps the part must be below the rest thresholds: about 50 ms at 240 Hz.
 const REST_STEPS: u32 = 12;
 
+/// How far past its tolerances a part may stray while settling before it counts as gone: a part this far off its
+/// goal (a peg falling over, a plate tipping off its supports) does not come back, so simulating on is wasted.
+const GONE_FACTOR: f64 = 10.0;
+
 /// Runs the release segment `path` with the part held at `grip` (its pose in the tool frame), releases, settles.
+/// Settling ends when the part rests, when it is clearly off its `goal`, or at the cell's settle limit.
 pub(crate) fn insert_and_settle(
     cell: &Cell,
     scene: &Scene,
@@ -41,6 +47,7 @@ pub(crate) fn insert_and_settle(
     grip: &Pose3,
     path: &ToolPath,
     profile: &Trapezoid,
+    goal: &Pose3,
 ) -> Result<Placement, String> {
     let sim = &cell.simulation;
     let dt = 1.0 / sim.steps_per_second;
@@ -49,6 +56,10 @@ pub(crate) fn insert_and_settle(
     world.integration_parameters.dt = dt;
     world.integration_parameters.length_unit = sim.length_unit;
     world.integration_parameters.num_solver_iterations = sim.solver_iterations as usize;
+    // rapier's continuous collision detection sweeps any body it deems fast against the fixed ones with nonlinear
+    // casts; a plate tipping off a pin spent 2 ms a step there. Parts here move millimetres per step, far less
+    // than any part is thick, so discrete contacts at the cell's step rate are enough.
+    world.integration_parameters.max_ccd_substeps = 0;
 
     let ground = world.insert_body(RigidBodyBuilder::fixed());
     for solid in &scene.solids {
@@ -100,6 +111,12 @@ pub(crate) fn insert_and_settle(
             && rb.angvel().length() < tolerances.rest_angular_speed;
         calm = if slow { calm + 1 } else { 0 };
         if rb.is_sleeping() || calm >= REST_STEPS {
+            break;
+        }
+        let pose = rb.position();
+        let gone = (pose.translation - goal.translation).length() > GONE_FACTOR * tolerances.goal_position
+            || angle_error(pose, goal, part.symmetry_axis) > GONE_FACTOR * tolerances.goal_angle;
+        if gone {
             break;
         }
     }

@@ -353,7 +353,7 @@ impl<'a> Twin<'a> {
                 if j == skill.release
                     && let Some(held) = grip
                 {
-                    let placement = insert_and_settle(cell, &scene, part, &held, &path, &profile)
+                    let placement = insert_and_settle(cell, &scene, part, &held, &path, &profile, &goal)
                         .map_err(simulation_error)?;
                     *sim_time += gripper.actuation_time;
                     // The fingers open beside the part before it has settled.
@@ -615,7 +615,7 @@ impl<'a> Twin<'a> {
         if placement.at_rest && at_goal {
             return Ok(());
         }
-        let mut message = if !placement.at_rest {
+        let mut message = if !placement.at_rest && at_goal {
             format!(
                 "{} is still moving {:.2} s after release ({:.1} mm/s, {:.1} deg/s)",
                 part.name,
@@ -624,8 +624,9 @@ impl<'a> Twin<'a> {
                 placement.angular_speed.to_degrees()
             )
         } else {
+            let verb = if placement.at_rest { "came to rest" } else { "left its goal: it is" };
             format!(
-                "{} came to rest {:.1} mm and {:.1} degrees from its goal",
+                "{} {verb} {:.1} mm and {:.1} degrees from its goal",
                 part.name,
                 position_error * 1000.0,
                 angle_error.to_degrees()
@@ -637,11 +638,7 @@ impl<'a> Twin<'a> {
                 placement.slip * 1000.0
             ));
         }
-        let kind = if placement.at_rest {
-            EvidenceKind::NotAtGoal
-        } else {
-            EvidenceKind::NotAtRest
-        };
+        let kind = if !placement.at_rest && at_goal { EvidenceKind::NotAtRest } else { EvidenceKind::NotAtGoal };
         let mut e = Evidence::new(kind, message);
         e.waypoint = Some(cell.skill(id).release);
         e.part_pose = Some(record(&placement.pose));

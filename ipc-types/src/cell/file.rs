@@ -99,12 +99,85 @@ pub(crate) struct PoseFile {
 }
 
 #[derive(Debug, Clone, Deserialize)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(try_from = "ShapeFields")]
 pub(crate) enum ShapeFile {
     Box { size: [f64; 3] },
     Cylinder { radius: f64, height: f64 },
     Compound { children: Vec<ChildFile> },
     Mesh { path: String, scale: f64 },
+}
+
+/// A shape's table with the fields of every type. serde buffers an internally tagged enum before reading it, and
+/// errors inside the buffer lose their place in the file (serde-rs/serde#1621): read as a struct, a mistake deep in
+/// a compound is reported on its own line.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct ShapeFields {
+    #[serde(rename = "type")]
+    kind: ShapeKind,
+    size: Option<[f64; 3]>,
+    radius: Option<f64>,
+    height: Option<f64>,
+    children: Option<Vec<ChildFile>>,
+    path: Option<String>,
+    scale: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum ShapeKind {
+    Box,
+    Cylinder,
+    Compound,
+    Mesh,
+}
+
+impl TryFrom<ShapeFields> for ShapeFile {
+    type Error = String;
+
+    fn try_from(s: ShapeFields) -> Result<ShapeFile, String> {
+        let (kind, fields): (&str, &[&str]) = match s.kind {
+            ShapeKind::Box => ("box", &["size"]),
+            ShapeKind::Cylinder => ("cylinder", &["radius", "height"]),
+            ShapeKind::Compound => ("compound", &["children"]),
+            ShapeKind::Mesh => ("mesh", &["path", "scale"]),
+        };
+        let given = [
+            ("size", s.size.is_some()),
+            ("radius", s.radius.is_some()),
+            ("height", s.height.is_some()),
+            ("children", s.children.is_some()),
+            ("path", s.path.is_some()),
+            ("scale", s.scale.is_some()),
+        ];
+        if let Some((field, _)) = given
+            .iter()
+            .find(|(field, present)| *present && !fields.contains(field))
+        {
+            let fields: Vec<String> = fields.iter().map(|f| format!("`{f}`")).collect();
+            return Err(format!(
+                "unknown field `{field}`: a {kind} has {}",
+                fields.join(" and ")
+            ));
+        }
+        let missing = |field: &str| format!("missing field `{field}`");
+        Ok(match s.kind {
+            ShapeKind::Box => ShapeFile::Box {
+                size: s.size.ok_or_else(|| missing("size"))?,
+            },
+            ShapeKind::Cylinder => ShapeFile::Cylinder {
+                radius: s.radius.ok_or_else(|| missing("radius"))?,
+                height: s.height.ok_or_else(|| missing("height"))?,
+            },
+            ShapeKind::Compound => ShapeFile::Compound {
+                children: s.children.ok_or_else(|| missing("children"))?,
+            },
+            ShapeKind::Mesh => ShapeFile::Mesh {
+                path: s.path.ok_or_else(|| missing("path"))?,
+                scale: s.scale.ok_or_else(|| missing("scale"))?,
+            },
+        })
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]

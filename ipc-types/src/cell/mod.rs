@@ -103,16 +103,22 @@ pub fn parse(text: &str, origin: &Path, files: &dyn CellFiles) -> Result<LoadedC
     let file = file::CellFile::deserialize(toml::de::Deserializer::from(tree)).map_err(|e| {
         let offset = e.span().map_or(0, |s| s.start);
         let mut field = doc.path_at(offset);
-        // serde points a missing field at the table that lacks it: name the field itself, as every other finding does.
-        if let Some(missing) = e
-            .message()
-            .strip_prefix("missing field `")
-            .and_then(|rest| rest.split('`').next())
+        // A missing field (and a shape's field of another type) is pointed at the table that lacks (or holds) it:
+        // name the field itself, as every other finding does.
+        let named = ["missing field `", "unknown field `"]
+            .iter()
+            .find_map(|prefix| {
+                e.message()
+                    .strip_prefix(prefix)
+                    .and_then(|rest| rest.split('`').next())
+            });
+        if let Some(name) = named
+            && field.rsplit('.').next() != Some(name)
         {
             if !field.is_empty() {
                 field.push('.');
             }
-            field.push_str(missing);
+            field.push_str(name);
         }
         at(offset, field, e.message().to_string())
     })?;
