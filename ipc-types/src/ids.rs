@@ -19,9 +19,7 @@ impl PartId {
 }
 
 /// The set of assembled parts.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize)]
 pub struct AssemblyState(pub u64);
 
 impl AssemblyState {
@@ -29,11 +27,7 @@ impl AssemblyState {
 
     /// Every one of `part_count` parts assembled.
     pub fn full(part_count: usize) -> AssemblyState {
-        if part_count >= MAX_PARTS {
-            AssemblyState(u64::MAX)
-        } else {
-            AssemblyState((1u64 << part_count) - 1)
-        }
+        if part_count >= MAX_PARTS { AssemblyState(u64::MAX) } else { AssemblyState((1u64 << part_count) - 1) }
     }
 
     pub fn contains(self, part: PartId) -> bool {
@@ -51,9 +45,7 @@ impl AssemblyState {
 
     /// The assembled parts in id order.
     pub fn parts(self) -> impl Iterator<Item = PartId> {
-        (0..MAX_PARTS as u8)
-            .filter(move |&i| self.0 & (1u64 << i) != 0)
-            .map(PartId)
+        (0..MAX_PARTS as u8).filter(move |&i| self.0 & (1u64 << i) != 0).map(PartId)
     }
 }
 
@@ -71,10 +63,7 @@ mod tests {
     #[test]
     fn parts_are_listed_in_id_order() {
         let state = AssemblyState::EMPTY.with(PartId(5)).with(PartId(1));
-        assert_eq!(
-            state.parts().collect::<Vec<_>>(),
-            vec![PartId(1), PartId(5)]
-        );
+        assert_eq!(state.parts().collect::<Vec<_>>(), vec![PartId(1), PartId(5)]);
         assert!(state.contains(PartId(5)) && !state.contains(PartId(2)));
         assert_eq!(state.count(), 2);
     }

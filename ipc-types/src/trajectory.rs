@@ -28,13 +28,7 @@ impl Trapezoid {
             let peak = (length * acceleration).sqrt();
             (peak, peak / acceleration, 0.0)
         };
-        Trapezoid {
-            length,
-            peak,
-            acceleration,
-            accel_time,
-            cruise_time,
-        }
+        Trapezoid { length, peak, acceleration, accel_time, cruise_time }
     }
 
     pub fn duration(&self) -> f64 {

@@ -65,22 +65,13 @@ struct Edit {
 impl Edit {
     /// Replaces `old`, which must be at `offset` in `text`, by `new`.
     fn replace(text: &str, offset: usize, old: &str, new: &str) -> Edit {
-        assert!(
-            text[offset..].starts_with(old),
-            "{old:?} is not at offset {offset}"
-        );
-        Edit {
-            text: format!("{}{new}{}", &text[..offset], &text[offset + old.len()..]),
-            at: offset,
-        }
+        assert!(text[offset..].starts_with(old), "{old:?} is not at offset {offset}");
+        Edit { text: format!("{}{new}{}", &text[..offset], &text[offset + old.len()..]), at: offset }
     }
 
     /// Replaces the byte range `range` of `text` by `new`.
     fn splice(text: &str, range: std::ops::Range<usize>, new: &str) -> Edit {
-        Edit {
-            text: format!("{}{new}{}", &text[..range.start], &text[range.end..]),
-            at: range.start,
-        }
+        Edit { text: format!("{}{new}{}", &text[..range.start], &text[range.end..]), at: range.start }
     }
 
     /// Inserts `new` at `offset`.
@@ -137,12 +128,7 @@ fn rejected(text: &str) -> Vec<Diagnostic> {
 
 /// The only finding.
 fn only(diagnostics: &[Diagnostic]) -> &Diagnostic {
-    assert_eq!(
-        diagnostics.len(),
-        1,
-        "expected exactly one finding, got:\n{}",
-        render(diagnostics)
-    );
+    assert_eq!(diagnostics.len(), 1, "expected exactly one finding, got:\n{}", render(diagnostics));
     &diagnostics[0]
 }
 
@@ -159,10 +145,7 @@ fn check(d: &Diagnostic, line: usize, field: &str, words: &[&str]) {
     assert_eq!(d.line, line, "wrong line: {d}");
     assert_eq!(d.field, field, "wrong field: {d}");
     for word in words {
-        assert!(
-            d.message.contains(word),
-            "the message does not say {word:?}: {d}"
-        );
+        assert!(d.message.contains(word), "the message does not say {word:?}: {d}");
     }
 }
 
@@ -178,9 +161,7 @@ fn mesh_shape(path: &str) -> String {
 fn separator_as_mesh(path: &str) -> Edit {
     let start = after(CRANFIELD_TOML, "name = \"separator\"\n", "shape = {");
     let end = start
-        + CRANFIELD_TOML[start..]
-            .find("] }\n")
-            .unwrap_or_else(|| panic!("the separator's shape does not end"))
+        + CRANFIELD_TOML[start..].find("] }\n").unwrap_or_else(|| panic!("the separator's shape does not end"))
         + "] }".len();
     Edit::splice(CRANFIELD_TOML, start..end, &mesh_shape(path))
 }
@@ -189,8 +170,7 @@ fn separator_as_mesh(path: &str) -> Edit {
 fn folder(files: &[(&str, &[u8])]) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("no temporary folder: {e}"));
     for (name, bytes) in files {
-        std::fs::write(dir.path().join(name), bytes)
-            .unwrap_or_else(|e| panic!("cannot write {name}: {e}"));
+        std::fs::write(dir.path().join(name), bytes).unwrap_or_else(|e| panic!("cannot write {name}: {e}"));
     }
     dir
 }
@@ -199,8 +179,7 @@ fn in_folder(dir: &tempfile::TempDir) -> Directory {
     Directory(dir.path().to_path_buf())
 }
 
-const TETRAHEDRON_OBJ: &str =
-    "v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n";
+const TETRAHEDRON_OBJ: &str = "v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n";
 
 /// An ASCII STL facet (the normal is not used).
 fn facet(vertices: [[f64; 3]; 3]) -> String {
@@ -240,11 +219,8 @@ fn cell_with_parts(total: usize) -> String {
         ));
         names.push_str(&format!(" \"extra_{i}\","));
     }
-    let with_parts = Edit::insert(
-        CRANFIELD_TOML,
-        unique(CRANFIELD_TOML, "# Skills as a worker demonstrates them"),
-        &parts,
-    );
+    let with_parts =
+        Edit::insert(CRANFIELD_TOML, unique(CRANFIELD_TOML, "# Skills as a worker demonstrates them"), &parts);
     let with_order = Edit::replace(
         &with_parts.text,
         unique(&with_parts.text, "\"faceplate_top\",\n]"),
@@ -266,43 +242,26 @@ fn the_reference_cell_is_valid() {
 
 #[test]
 fn a_toml_syntax_error_is_rejected_at_its_line_and_column() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "name = \"square_peg_right\"\n",
-        "mass = 0.13",
-    );
+    let offset = after(CRANFIELD_TOML, "name = \"square_peg_right\"\n", "mass = 0.13");
     let edit = Edit::replace(CRANFIELD_TOML, offset, "mass = 0.13", "mass = = 0.13");
     let d = rejected(&edit.text);
     let d = only(&d);
     // Syntax errors come before any tree exists, so they name no field.
     check(d, edit.line(), "", &["TOML syntax error"]);
-    assert_eq!(
-        d.column,
-        "mass = =".len(),
-        "the column of the second `=`: {d}"
-    );
+    assert_eq!(d.column, "mass = =".len(), "the column of the second `=`: {d}");
 }
 
 #[test]
 fn an_unterminated_string_is_a_syntax_error_at_its_line() {
     let offset = after(CRANFIELD_TOML, "name = \"shaft\"\n", "colour = \"#8d99ae\"");
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        offset,
-        "colour = \"#8d99ae\"",
-        "colour = \"#8d99ae",
-    );
+    let edit = Edit::replace(CRANFIELD_TOML, offset, "colour = \"#8d99ae\"", "colour = \"#8d99ae");
     let d = rejected(&edit.text);
     check(only(&d), edit.line(), "", &["TOML syntax error", "string"]);
 }
 
 #[test]
 fn a_missing_field_is_named_at_its_table() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "name = \"square_peg_right\"\n",
-        "mass = 0.13\n",
-    );
+    let offset = after(CRANFIELD_TOML, "name = \"square_peg_right\"\n", "mass = 0.13\n");
     let edit = Edit::replace(CRANFIELD_TOML, offset, "mass = 0.13\n", "");
     let d = rejected(&edit.text);
     // The field is not there to point at: the finding points at the header of the part that lacks it.
@@ -317,29 +276,15 @@ fn a_missing_field_is_named_at_its_table() {
 #[test]
 fn a_missing_field_of_an_inline_table_is_named_at_its_line() {
     let old = "finger = { size = [0.020, 0.008, 0.045], tip = 0.0 }";
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        unique(CRANFIELD_TOML, old),
-        old,
-        "finger = { size = [0.020, 0.008, 0.045] }",
-    );
+    let edit =
+        Edit::replace(CRANFIELD_TOML, unique(CRANFIELD_TOML, old), old, "finger = { size = [0.020, 0.008, 0.045] }");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "gripper.finger.tip",
-        &["missing field `tip`"],
-    );
+    check(only(&d), edit.line(), "gripper.finger.tip", &["missing field `tip`"]);
 }
 
 #[test]
 fn a_missing_top_level_field_is_named() {
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        unique(CRANFIELD_TOML, "format = 1\n"),
-        "format = 1\n",
-        "",
-    );
+    let edit = Edit::replace(CRANFIELD_TOML, unique(CRANFIELD_TOML, "format = 1\n"), "format = 1\n", "");
     let d = rejected(&edit.text);
     // The top-level table has no header: the finding points at the start of the file.
     check(only(&d), 1, "format", &["missing field `format`"]);
@@ -347,70 +292,34 @@ fn a_missing_top_level_field_is_named() {
 
 #[test]
 fn an_unknown_field_is_rejected() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "name = \"square_peg_right\"\n",
-        "mass = 0.13\n",
-    ) + "mass = 0.13\n".len();
+    let offset = after(CRANFIELD_TOML, "name = \"square_peg_right\"\n", "mass = 0.13\n") + "mass = 0.13\n".len();
     let edit = Edit::insert(CRANFIELD_TOML, offset, "weight = 0.13\n");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "parts[2].weight",
-        &["unknown field `weight`"],
-    );
+    check(only(&d), edit.line(), "parts[2].weight", &["unknown field `weight`"]);
 }
 
 #[test]
 fn an_unknown_field_in_a_waypoint_is_rejected() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "label = \"lift\", position = [0.15,",
-        "gripper",
-    );
+    let offset = after(CRANFIELD_TOML, "label = \"lift\", position = [0.15,", "gripper");
     let edit = Edit::insert(CRANFIELD_TOML, offset, "force = 2.0, ");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "skills[5].waypoints[3].force",
-        &["unknown field `force`"],
-    );
+    check(only(&d), edit.line(), "skills[5].waypoints[3].force", &["unknown field `force`"]);
 }
 
 #[test]
 fn a_value_of_the_wrong_type_is_rejected() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "name = \"square_peg_right\"\n",
-        "mass = 0.13",
-    );
+    let offset = after(CRANFIELD_TOML, "name = \"square_peg_right\"\n", "mass = 0.13");
     let edit = Edit::replace(CRANFIELD_TOML, offset, "mass = 0.13", "mass = \"heavy\"");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "parts[2].mass",
-        &["invalid type", "string", "f64"],
-    );
+    check(only(&d), edit.line(), "parts[2].mass", &["invalid type", "string", "f64"]);
 }
 
 #[test]
 fn an_unknown_gripper_action_is_rejected() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "label = \"grasp\", position = [0.15,",
-        "\"close\"",
-    );
+    let offset = after(CRANFIELD_TOML, "label = \"grasp\", position = [0.15,", "\"close\"");
     let edit = Edit::replace(CRANFIELD_TOML, offset, "\"close\"", "\"shut\"");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "skills[5].waypoints[2].gripper",
-        &["unknown variant `shut`"],
-    );
+    check(only(&d), edit.line(), "skills[5].waypoints[2].gripper", &["unknown variant `shut`"]);
 }
 
 // ===============================================================================================================
@@ -419,12 +328,7 @@ fn an_unknown_gripper_action_is_rejected() {
 #[test]
 fn a_duplicate_part_name_is_rejected() {
     let old = "name = \"round_peg_right\"";
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        unique(CRANFIELD_TOML, old),
-        old,
-        "name = \"round_peg_left\"",
-    );
+    let edit = Edit::replace(CRANFIELD_TOML, unique(CRANFIELD_TOML, old), old, "name = \"round_peg_left\"");
     let d = rejected(&edit.text);
     // The rename also leaves round_peg_right's skill without a part; the finding about the name is the one here.
     check(
@@ -438,37 +342,17 @@ fn a_duplicate_part_name_is_rejected() {
 #[test]
 fn a_part_named_like_a_fixture_is_rejected() {
     let old = "name = \"jig\"";
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        unique(CRANFIELD_TOML, old),
-        old,
-        "name = \"shaft\"",
-    );
+    let edit = Edit::replace(CRANFIELD_TOML, unique(CRANFIELD_TOML, old), old, "name = \"shaft\"");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "fixtures[1].name",
-        &["\"shaft\"", "already used by parts[5]"],
-    );
+    check(only(&d), edit.line(), "fixtures[1].name", &["\"shaft\"", "already used by parts[5]"]);
 }
 
 #[test]
 fn a_skill_for_an_unknown_part_is_rejected() {
     let old = "part = \"separator\"";
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        unique(CRANFIELD_TOML, old),
-        old,
-        "part = \"spacer\"",
-    );
+    let edit = Edit::replace(CRANFIELD_TOML, unique(CRANFIELD_TOML, old), old, "part = \"spacer\"");
     let d = rejected(&edit.text);
-    check(
-        about(&d, "skills[7].part"),
-        edit.line(),
-        "skills[7].part",
-        &["no part called \"spacer\""],
-    );
+    check(about(&d, "skills[7].part"), edit.line(), "skills[7].part", &["no part called \"spacer\""]);
     // And the separator, whose skill that was, now has none.
     check(
         about(&d, "parts[7]"),
@@ -484,12 +368,7 @@ fn a_part_without_a_skill_is_rejected() {
     let edit = Edit::splice(CRANFIELD_TOML, block, "");
     let d = rejected(&edit.text);
     // Nothing is left where the skill was: the finding points at the part.
-    check(
-        only(&d),
-        line_at(&edit.text, part_header(&edit.text, "shaft")),
-        "parts[5]",
-        &["\"shaft\" has no skill"],
-    );
+    check(only(&d), line_at(&edit.text, part_header(&edit.text, "shaft")), "parts[5]", &["\"shaft\" has no skill"]);
 }
 
 #[test]
@@ -498,81 +377,34 @@ fn a_part_with_two_skills_is_rejected() {
     let copy = format!("\n{}", &CRANFIELD_TOML[block]);
     let edit = Edit::insert(CRANFIELD_TOML, CRANFIELD_TOML.len(), &copy);
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line_of("part = \"shaft\""),
-        "skills[9].part",
-        &["\"shaft\" already has a skill (skills[5])"],
-    );
+    check(only(&d), edit.line_of("part = \"shaft\""), "skills[9].part", &["\"shaft\" already has a skill (skills[5])"]);
 }
 
 #[test]
 fn a_skill_without_a_grasp_is_rejected() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "label = \"grasp\", position = [0.15,",
-        "gripper = \"close\"",
-    );
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        offset,
-        "gripper = \"close\"",
-        "gripper = \"keep\"",
-    );
+    let offset = after(CRANFIELD_TOML, "label = \"grasp\", position = [0.15,", "gripper = \"close\"");
+    let edit = Edit::replace(CRANFIELD_TOML, offset, "gripper = \"close\"", "gripper = \"keep\"");
     let d = rejected(&edit.text);
     // A grasp that is not there cannot be pointed at: the finding points at the skill's waypoints.
     let waypoints = after(&edit.text, "part = \"shaft\"", "waypoints = [");
-    check(
-        only(&d),
-        line_at(&edit.text, waypoints),
-        "skills[5].waypoints",
-        &["no grasp", "gripper = \"close\""],
-    );
+    check(only(&d), line_at(&edit.text, waypoints), "skills[5].waypoints", &["no grasp", "gripper = \"close\""]);
 }
 
 #[test]
 fn a_skill_without_a_release_is_rejected() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "label = \"release\", position = [-0.09, 0.0,",
-        "gripper = \"open\"",
-    );
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        offset,
-        "gripper = \"open\"",
-        "gripper = \"keep\"",
-    );
+    let offset = after(CRANFIELD_TOML, "label = \"release\", position = [-0.09, 0.0,", "gripper = \"open\"");
+    let edit = Edit::replace(CRANFIELD_TOML, offset, "gripper = \"open\"", "gripper = \"keep\"");
     let d = rejected(&edit.text);
     let waypoints = after(&edit.text, "part = \"shaft\"", "waypoints = [");
-    check(
-        only(&d),
-        line_at(&edit.text, waypoints),
-        "skills[5].waypoints",
-        &["no release", "\"open\" after the grasp"],
-    );
+    check(only(&d), line_at(&edit.text, waypoints), "skills[5].waypoints", &["no release", "\"open\" after the grasp"]);
 }
 
 #[test]
 fn a_skill_that_grasps_twice_is_rejected() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "label = \"lift\", position = [0.15,",
-        "gripper = \"keep\"",
-    );
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        offset,
-        "gripper = \"keep\"",
-        "gripper = \"close\"",
-    );
+    let offset = after(CRANFIELD_TOML, "label = \"lift\", position = [0.15,", "gripper = \"keep\"");
+    let edit = Edit::replace(CRANFIELD_TOML, offset, "gripper = \"keep\"", "gripper = \"close\"");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "skills[5].waypoints[3]",
-        &["closes the gripper twice"],
-    );
+    check(only(&d), edit.line(), "skills[5].waypoints[3]", &["closes the gripper twice"]);
 }
 
 #[test]
@@ -582,12 +414,7 @@ fn more_than_64_parts_are_rejected_at_the_65th() {
         panic!("the generated cell does not have 65 parts");
     };
     let d = rejected(&text);
-    check(
-        only(&d),
-        line_at(&text, header),
-        "parts[64]",
-        &["at most 64 parts", "this one has 65"],
-    );
+    check(only(&d), line_at(&text, header), "parts[64]", &["at most 64 parts", "this one has 65"]);
 }
 
 #[test]
@@ -618,37 +445,17 @@ fn a_demonstrated_order_missing_a_part_is_rejected() {
 #[test]
 fn a_demonstrated_order_naming_a_part_twice_is_rejected() {
     let old = "\"faceplate_top\",\n]";
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        unique(CRANFIELD_TOML, old),
-        old,
-        "\"faceplate_top\", \"shaft\",\n]",
-    );
+    let edit = Edit::replace(CRANFIELD_TOML, unique(CRANFIELD_TOML, old), old, "\"faceplate_top\", \"shaft\",\n]");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "demonstrated_order[9]",
-        &["\"shaft\" appears twice"],
-    );
+    check(only(&d), edit.line(), "demonstrated_order[9]", &["\"shaft\" appears twice"]);
 }
 
 #[test]
 fn a_demonstrated_order_naming_an_unknown_part_is_rejected() {
     let old = "\"faceplate_top\",\n]";
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        unique(CRANFIELD_TOML, old),
-        old,
-        "\"faceplate_top\", \"spacer\",\n]",
-    );
+    let edit = Edit::replace(CRANFIELD_TOML, unique(CRANFIELD_TOML, old), old, "\"faceplate_top\", \"spacer\",\n]");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "demonstrated_order[9]",
-        &["no part called \"spacer\""],
-    );
+    check(only(&d), edit.line(), "demonstrated_order[9]", &["no part called \"spacer\""]);
 }
 
 // ===============================================================================================================
@@ -664,30 +471,16 @@ fn a_nan_is_rejected() {
 
 #[test]
 fn an_infinity_is_rejected() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "label = \"lift\", position = [0.15,",
-        "speed = 0.25",
-    );
+    let offset = after(CRANFIELD_TOML, "label = \"lift\", position = [0.15,", "speed = 0.25");
     let edit = Edit::replace(CRANFIELD_TOML, offset, "speed = 0.25", "speed = inf");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "skills[5].waypoints[3].speed",
-        &["finite", "inf"],
-    );
+    check(only(&d), edit.line(), "skills[5].waypoints[3].speed", &["finite", "inf"]);
 }
 
 #[test]
 fn a_negative_infinity_in_an_array_is_rejected() {
     let old = "gravity = [0.0, 0.0, -9.81]";
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        unique(CRANFIELD_TOML, old),
-        old,
-        "gravity = [0.0, 0.0, -inf]",
-    );
+    let edit = Edit::replace(CRANFIELD_TOML, unique(CRANFIELD_TOML, old), old, "gravity = [0.0, 0.0, -inf]");
     let d = rejected(&edit.text);
     check(only(&d), edit.line(), "simulation.gravity[2]", &["finite"]);
 }
@@ -695,12 +488,7 @@ fn a_negative_infinity_in_an_array_is_rejected() {
 #[test]
 fn a_number_too_large_for_a_float_is_rejected() {
     let old = "reach = 0.85";
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        unique(CRANFIELD_TOML, old),
-        old,
-        "reach = 1e400",
-    );
+    let edit = Edit::replace(CRANFIELD_TOML, unique(CRANFIELD_TOML, old), old, "reach = 1e400");
     let d = rejected(&edit.text);
     check(only(&d), edit.line(), "robot.reach", &["overflow"]);
 }
@@ -715,34 +503,16 @@ fn a_zero_quaternion_on_a_goal_is_rejected() {
         "goal = { position = [-0.09, 0.0, 0.042], quaternion_wxyz = [0.0, 0.0, 0.0, 0.0] }",
     );
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "parts[6].goal.quaternion_wxyz",
-        &["quaternion is zero"],
-    );
+    check(only(&d), edit.line(), "parts[6].goal.quaternion_wxyz", &["quaternion is zero"]);
 }
 
 #[test]
 fn a_zero_quaternion_on_a_waypoint_is_rejected() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "label = \"grasp\", position = [0.27,",
-        "rpy_deg = [180.0, 0.0, 90.0]",
-    );
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        offset,
-        "rpy_deg = [180.0, 0.0, 90.0]",
-        "quaternion_wxyz = [0.0, 0.0, 0.0, 0.0]",
-    );
+    let offset = after(CRANFIELD_TOML, "label = \"grasp\", position = [0.27,", "rpy_deg = [180.0, 0.0, 90.0]");
+    let edit =
+        Edit::replace(CRANFIELD_TOML, offset, "rpy_deg = [180.0, 0.0, 90.0]", "quaternion_wxyz = [0.0, 0.0, 0.0, 0.0]");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "skills[7].waypoints[2].quaternion_wxyz",
-        &["quaternion is zero"],
-    );
+    check(only(&d), edit.line(), "skills[7].waypoints[2].quaternion_wxyz", &["quaternion is zero"]);
 }
 
 #[test]
@@ -755,12 +525,7 @@ fn a_quaternion_that_is_not_unit_is_rejected() {
         "home = { position = [0.0, -0.25, 0.40], quaternion_wxyz = [0.0, 2.0, 0.0, 0.0] }",
     );
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "robot.home.quaternion_wxyz",
-        &["norm 2"],
-    );
+    check(only(&d), edit.line(), "robot.home.quaternion_wxyz", &["norm 2"]);
 }
 
 #[test]
@@ -768,84 +533,37 @@ fn a_zero_mass_is_rejected() {
     let offset = after(CRANFIELD_TOML, "name = \"pendulum\"\n", "mass = 0.05");
     let edit = Edit::replace(CRANFIELD_TOML, offset, "mass = 0.05", "mass = 0.0");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "parts[6].mass",
-        &["greater than zero", "got 0"],
-    );
+    check(only(&d), edit.line(), "parts[6].mass", &["greater than zero", "got 0"]);
 }
 
 #[test]
 fn a_negative_speed_is_rejected() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "label = \"lift\", position = [0.15,",
-        "speed = 0.25",
-    );
+    let offset = after(CRANFIELD_TOML, "label = \"lift\", position = [0.15,", "speed = 0.25");
     let edit = Edit::replace(CRANFIELD_TOML, offset, "speed = 0.25", "speed = -0.25");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "skills[5].waypoints[3].speed",
-        &["greater than zero", "got -0.25"],
-    );
+    check(only(&d), edit.line(), "skills[5].waypoints[3].speed", &["greater than zero", "got -0.25"]);
 }
 
 #[test]
 fn a_zero_acceleration_is_rejected() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "label = \"descend\", position = [0.36,",
-        "acceleration = 1.2",
-    );
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        offset,
-        "acceleration = 1.2",
-        "acceleration = 0.0",
-    );
+    let offset = after(CRANFIELD_TOML, "label = \"descend\", position = [0.36,", "acceleration = 1.2");
+    let edit = Edit::replace(CRANFIELD_TOML, offset, "acceleration = 1.2", "acceleration = 0.0");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "skills[8].waypoints[1].acceleration",
-        &["greater than zero", "got 0"],
-    );
+    check(only(&d), edit.line(), "skills[8].waypoints[1].acceleration", &["greater than zero", "got 0"]);
 }
 
 #[test]
 fn a_negative_tolerance_is_rejected() {
     let old = "penetration = 0.0005";
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        unique(CRANFIELD_TOML, old),
-        old,
-        "penetration = -0.0005",
-    );
+    let edit = Edit::replace(CRANFIELD_TOML, unique(CRANFIELD_TOML, old), old, "penetration = -0.0005");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "tolerances.penetration",
-        &["greater than zero", "got -0.0005"],
-    );
+    check(only(&d), edit.line(), "tolerances.penetration", &["greater than zero", "got -0.0005"]);
 }
 
 #[test]
 fn a_waypoint_out_of_reach_is_a_warning_not_an_error() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "label = \"above goal\", position = [-0.09, 0.0, 0.25]",
-        "[-0.09, 0.0, 0.25]",
-    );
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        offset,
-        "[-0.09, 0.0, 0.25]",
-        "[-0.09, 0.6, 0.25]",
-    );
+    let offset = after(CRANFIELD_TOML, "label = \"above goal\", position = [-0.09, 0.0, 0.25]", "[-0.09, 0.0, 0.25]");
+    let edit = Edit::replace(CRANFIELD_TOML, offset, "[-0.09, 0.0, 0.25]", "[-0.09, 0.6, 0.25]");
     let loaded = parse_with(&edit.text, &Embedded(&[])).unwrap();
     check(
         only(&loaded.warnings),
@@ -875,12 +593,7 @@ fn a_missing_mesh_file_is_rejected() {
     let edit = separator_as_mesh("x.obj");
     let dir = folder(&[]);
     let d = rejected_with(&edit.text, &in_folder(&dir));
-    check(
-        only(&d),
-        edit.line(),
-        "parts[7].shape.path",
-        &["cannot read mesh file \"x.obj\""],
-    );
+    check(only(&d), edit.line(), "parts[7].shape.path", &["cannot read mesh file \"x.obj\""]);
 }
 
 #[test]
@@ -888,12 +601,7 @@ fn an_empty_mesh_file_is_rejected() {
     let edit = separator_as_mesh("x.obj");
     let dir = folder(&[("x.obj", b"")]);
     let d = rejected_with(&edit.text, &in_folder(&dir));
-    check(
-        only(&d),
-        edit.line(),
-        "parts[7].shape.path",
-        &["\"x.obj\"", "empty"],
-    );
+    check(only(&d), edit.line(), "parts[7].shape.path", &["\"x.obj\"", "empty"]);
 }
 
 #[test]
@@ -903,43 +611,23 @@ fn a_mesh_with_a_degenerate_triangle_is_rejected() {
     let edit = separator_as_mesh("x.obj");
     let dir = folder(&[("x.obj", flat.as_bytes())]);
     let d = rejected_with(&edit.text, &in_folder(&dir));
-    check(
-        only(&d),
-        edit.line(),
-        "parts[7].shape.path",
-        &["\"x.obj\"", "triangle 0 is degenerate"],
-    );
+    check(only(&d), edit.line(), "parts[7].shape.path", &["\"x.obj\"", "triangle 0 is degenerate"]);
 }
 
 #[test]
 fn a_mesh_that_is_not_closed_is_rejected() {
-    let (o, x, y, z) = (
-        [0.0, 0.0, 0.0],
-        [10.0, 0.0, 0.0],
-        [0.0, 10.0, 0.0],
-        [0.0, 0.0, 10.0],
-    );
+    let (o, x, y, z) = ([0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 10.0, 0.0], [0.0, 0.0, 10.0]);
     // A tetrahedron whose last face has a corner moved off the solid: the surface has a hole.
     let stl = ascii_stl(&[[o, y, x], [o, x, z], [x, y, z], [o, z, [5.0, 5.0, 5.0]]]);
     let edit = separator_as_mesh("x.stl");
     let dir = folder(&[("x.stl", stl.as_bytes())]);
     let d = rejected_with(&edit.text, &in_folder(&dir));
-    check(
-        only(&d),
-        edit.line(),
-        "parts[7].shape.path",
-        &["\"x.stl\"", "not closed"],
-    );
+    check(only(&d), edit.line(), "parts[7].shape.path", &["\"x.stl\"", "not closed"]);
 }
 
 #[test]
 fn a_closed_ascii_stl_is_accepted() {
-    let (o, x, y, z) = (
-        [0.0, 0.0, 0.0],
-        [10.0, 0.0, 0.0],
-        [0.0, 10.0, 0.0],
-        [0.0, 0.0, 10.0],
-    );
+    let (o, x, y, z) = ([0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 10.0, 0.0], [0.0, 0.0, 10.0]);
     let stl = ascii_stl(&[[o, y, x], [o, x, z], [x, y, z], [o, z, y]]);
     let edit = separator_as_mesh("x.stl");
     let dir = folder(&[("x.stl", stl.as_bytes())]);
@@ -963,12 +651,7 @@ impl CellFiles for OneFile {
 fn a_mesh_in_an_unknown_format_is_rejected() {
     let edit = separator_as_mesh("x.ply");
     let d = rejected_with(&edit.text, &OneFile("x.ply", b"ply\n".to_vec()));
-    check(
-        only(&d),
-        edit.line(),
-        "parts[7].shape.path",
-        &[".stl or .obj"],
-    );
+    check(only(&d), edit.line(), "parts[7].shape.path", &[".stl or .obj"]);
 }
 
 // ===============================================================================================================
@@ -976,42 +659,18 @@ fn a_mesh_in_an_unknown_format_is_rejected() {
 
 #[test]
 fn a_wrong_type_inside_a_compound_shape_is_rejected_at_its_line() {
-    let offset = after(
-        CRANFIELD_TOML,
-        "name = \"faceplate_bottom\"\n",
-        "size = [0.248, 0.195, 0.012]",
-    );
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        offset,
-        "size = [0.248, 0.195, 0.012]",
-        "size = [0.248, 0.195, \"thin\"]",
-    );
+    let offset = after(CRANFIELD_TOML, "name = \"faceplate_bottom\"\n", "size = [0.248, 0.195, 0.012]");
+    let edit = Edit::replace(CRANFIELD_TOML, offset, "size = [0.248, 0.195, 0.012]", "size = [0.248, 0.195, \"thin\"]");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "parts[0].shape.children[0].shape.size[2]",
-        &["invalid type", "f64"],
-    );
+    check(only(&d), edit.line(), "parts[0].shape.children[0].shape.size[2]", &["invalid type", "f64"]);
 }
 
 #[test]
 fn a_child_shape_without_its_size_is_rejected_at_its_line() {
     let old = "{ shape = { type = \"box\", size = [0.095, 0.024, 0.010] }";
-    let edit = Edit::replace(
-        CRANFIELD_TOML,
-        unique(CRANFIELD_TOML, old),
-        old,
-        "{ shape = { type = \"box\" }",
-    );
+    let edit = Edit::replace(CRANFIELD_TOML, unique(CRANFIELD_TOML, old), old, "{ shape = { type = \"box\" }");
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "parts[6].shape.children[4].shape.size",
-        &["missing field `size`"],
-    );
+    check(only(&d), edit.line(), "parts[6].shape.children[4].shape.size", &["missing field `size`"]);
 }
 
 #[test]
@@ -1024,12 +683,7 @@ fn a_field_of_another_shape_type_is_rejected() {
         "shape = { type = \"box\", size = [1.2, 0.8, 0.04], radius = 0.1 }",
     );
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "fixtures[0].shape.radius",
-        &["unknown field `radius`"],
-    );
+    check(only(&d), edit.line(), "fixtures[0].shape.radius", &["unknown field `radius`"]);
 }
 
 #[test]
@@ -1042,12 +696,7 @@ fn an_unknown_field_in_a_child_shape_is_rejected_at_its_line() {
         "{ shape = { type = \"box\", size = [0.025, 0.040, 0.010], colour = \"#ffffff\" }",
     );
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "parts[6].shape.children[5].shape.colour",
-        &["unknown field `colour`"],
-    );
+    check(only(&d), edit.line(), "parts[6].shape.children[5].shape.colour", &["unknown field `colour`"]);
 }
 
 #[test]
@@ -1060,10 +709,5 @@ fn an_unknown_shape_type_is_rejected() {
         "shape = { type = \"sphere\", size = [1.2, 0.8, 0.04] }",
     );
     let d = rejected(&edit.text);
-    check(
-        only(&d),
-        edit.line(),
-        "fixtures[0].shape.type",
-        &["unknown variant `sphere`"],
-    );
+    check(only(&d), edit.line(), "fixtures[0].shape.type", &["unknown variant `sphere`"]);
 }

@@ -17,21 +17,14 @@ struct Fingerprints {
 
 fn fingerprints(text: &str) -> Fingerprints {
     match cell::parse(text, Path::new("edited.toml"), &Embedded(&[])) {
-        Ok(loaded) => Fingerprints {
-            cell: loaded.cell.fingerprint,
-            motion: loaded.cell.motion_fingerprint,
-        },
+        Ok(loaded) => Fingerprints { cell: loaded.cell.fingerprint, motion: loaded.cell.motion_fingerprint },
         Err(e) => panic!("the edited cell does not load:\n{e}"),
     }
 }
 
 /// `text` with `old`, which must occur exactly `count` times, replaced by `new` everywhere.
 fn replace(text: &str, old: &str, new: &str, count: usize) -> String {
-    assert_eq!(
-        text.matches(old).count(),
-        count,
-        "{old:?} does not occur {count} times"
-    );
+    assert_eq!(text.matches(old).count(), count, "{old:?} does not occur {count} times");
     text.replace(old, new)
 }
 
@@ -74,18 +67,10 @@ fn comments_whitespace_and_key_order_change_no_fingerprint() {
 
     // No comments at all.
     let mut text = strip_comments(CRANFIELD_TOML);
-    assert!(
-        !text.contains("# The Cranfield"),
-        "the comments are still there"
-    );
+    assert!(!text.contains("# The Cranfield"), "the comments are still there");
 
     // New comments and blank lines.
-    text = replace(
-        &text,
-        "format = 1\n",
-        "format = 1 # the only format there is\n\n\n# A note.\n",
-        1,
-    );
+    text = replace(&text, "format = 1\n", "format = 1 # the only format there is\n\n\n# A note.\n", 1);
 
     // Keys of a table in another order, with other spacing.
     let tolerances = block(&text, "[tolerances]\n", "[limits]\n").to_string();
@@ -133,10 +118,7 @@ fn comments_whitespace_and_key_order_change_no_fingerprint() {
 
 /// `text` with every `rpy_deg = [roll, pitch, yaw]` for which `write` gives a quaternion (w, x, y, z, written
 /// out) rewritten as that `quaternion_wxyz`, and how many were rewritten.
-fn rewrite_rotations(
-    text: &str,
-    write: impl Fn([f64; 3], [f64; 4]) -> Option<String>,
-) -> (String, usize) {
+fn rewrite_rotations(text: &str, write: impl Fn([f64; 3], [f64; 4]) -> Option<String>) -> (String, usize) {
     const KEY: &str = "rpy_deg = [";
     let mut out = String::with_capacity(text.len());
     let mut rewritten = 0;
@@ -147,20 +129,12 @@ fn rewrite_rotations(
         };
         let angles: Vec<f64> = rest[start + KEY.len()..start + len]
             .split(',')
-            .map(|a| {
-                a.trim()
-                    .parse()
-                    .unwrap_or_else(|e| panic!("{a:?} is not an angle: {e}"))
-            })
+            .map(|a| a.trim().parse().unwrap_or_else(|e| panic!("{a:?} is not an angle: {e}")))
             .collect();
         let [roll, pitch, yaw] = angles[..] else {
             panic!("an rpy_deg with {} angles", angles.len());
         };
-        let q = nalgebra::UnitQuaternion::from_euler_angles(
-            roll.to_radians(),
-            pitch.to_radians(),
-            yaw.to_radians(),
-        );
+        let q = nalgebra::UnitQuaternion::from_euler_angles(roll.to_radians(), pitch.to_radians(), yaw.to_radians());
         out.push_str(&rest[..start]);
         match write([roll, pitch, yaw], [q.w, q.i, q.j, q.k]) {
             Some(quaternion) => {
@@ -180,24 +154,17 @@ fn a_rotation_written_as_a_quaternion_changes_no_fingerprint() {
     let reference = fingerprints(CRANFIELD_TOML);
 
     // Every rotation in the file rewritten as its quaternion, to the last digit.
-    let (exact, rewritten) = rewrite_rotations(CRANFIELD_TOML, |_, [w, x, y, z]| {
-        Some(format!("[{w:?}, {x:?}, {y:?}, {z:?}]"))
-    });
+    let (exact, rewritten) =
+        rewrite_rotations(CRANFIELD_TOML, |_, [w, x, y, z]| Some(format!("[{w:?}, {x:?}, {y:?}, {z:?}]")));
     assert!(rewritten > 0 && !exact.contains("rpy_deg"));
     assert_eq!(fingerprints(&exact), reference);
 
     // Every right-angle rotation rewritten as the quaternion a person writes for it, with zeros where nalgebra's
     // roll-pitch-yaw leaves 6e-17 and 0.7071068 for the square root of a half.
     let (by_hand, rewritten) = rewrite_rotations(CRANFIELD_TOML, |angles, q| {
-        angles
-            .iter()
-            .all(|a| a % 90.0 == 0.0)
-            .then(|| format!("[{:.7}, {:.7}, {:.7}, {:.7}]", q[0], q[1], q[2], q[3]))
+        angles.iter().all(|a| a % 90.0 == 0.0).then(|| format!("[{:.7}, {:.7}, {:.7}, {:.7}]", q[0], q[1], q[2], q[3]))
     });
-    assert!(
-        rewritten > 0,
-        "the reference cell has no right-angle rotation"
-    );
+    assert!(rewritten > 0, "the reference cell has no right-angle rotation");
     assert_eq!(fingerprints(&by_hand), reference);
     assert!(!by_hand.contains("e-17"), "not written by hand");
 
@@ -232,12 +199,7 @@ fn a_rotation_written_as_a_quaternion_changes_no_fingerprint() {
 #[test]
 fn a_tolerance_changes_the_cell_fingerprint_but_not_the_motion_fingerprint() {
     let reference = fingerprints(CRANFIELD_TOML);
-    let text = replace(
-        CRANFIELD_TOML,
-        "goal_position = 0.001",
-        "goal_position = 0.002",
-        1,
-    );
+    let text = replace(CRANFIELD_TOML, "goal_position = 0.001", "goal_position = 0.002", 1);
     let changed = fingerprints(&text);
     assert_ne!(changed.cell, reference.cell);
     assert_eq!(changed.motion, reference.motion);
@@ -259,11 +221,6 @@ fn a_waypoint_speed_changes_both_fingerprints() {
 fn a_colour_changes_no_fingerprint() {
     // A colour is for pictures only.
     let reference = fingerprints(CRANFIELD_TOML);
-    let recoloured = replace(
-        CRANFIELD_TOML,
-        "colour = \"#2a9d8f\"",
-        "colour = \"#ff0000\"",
-        1,
-    );
+    let recoloured = replace(CRANFIELD_TOML, "colour = \"#2a9d8f\"", "colour = \"#ff0000\"", 1);
     assert_eq!(fingerprints(&recoloured), reference);
 }

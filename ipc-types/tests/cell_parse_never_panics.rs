@@ -18,19 +18,13 @@ fn parse_checked(text: &str, files: &dyn CellFiles) -> Result<(), TestCaseError>
             prop_assert!(!diagnostics.is_empty(), "rejected without a finding");
             let lines = text.matches('\n').count() + 1;
             for d in &diagnostics {
-                prop_assert!(
-                    (1..=lines).contains(&d.line),
-                    "line {} outside the text: {d}",
-                    d.line
-                );
+                prop_assert!((1..=lines).contains(&d.line), "line {} outside the text: {d}", d.line);
                 prop_assert!(d.column >= 1, "column 0: {d}");
                 prop_assert!(!d.message.is_empty(), "no message: {d}");
             }
             Ok(())
         }
-        Err(e) => Err(TestCaseError::fail(format!(
-            "parse cannot fail to read: {e}"
-        ))),
+        Err(e) => Err(TestCaseError::fail(format!("parse cannot fail to read: {e}"))),
     }
 }
 
@@ -56,12 +50,7 @@ fn number_tokens(text: &str) -> Vec<Range<usize>> {
             in_string = true;
         } else if b.is_ascii_digit() || b == b'-' || b == b'+' {
             let start = i;
-            while i < bytes.len()
-                && matches!(
-                    bytes[i],
-                    b'0'..=b'9' | b'.' | b'e' | b'E' | b'-' | b'+' | b'_'
-                )
-            {
+            while i < bytes.len() && matches!(bytes[i], b'0'..=b'9' | b'.' | b'e' | b'E' | b'-' | b'+' | b'_') {
                 i += 1;
             }
             tokens.push(start..i);
@@ -134,10 +123,7 @@ fn the_number_scanner_finds_every_number_of_the_reference_cell() {
     );
     for range in tokens {
         let token = &CRANFIELD_TOML[range];
-        assert!(
-            token.replace('_', "").parse::<f64>().is_ok(),
-            "{token:?} is not a number"
-        );
+        assert!(token.replace('_', "").parse::<f64>().is_ok(), "{token:?} is not a number");
     }
 }
 

@@ -5,11 +5,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Debug, Parser)]
-#[command(
-    name = "twinplan",
-    version,
-    about = "Finds a robot cell's fastest collision-free assembly order"
-)]
+#[command(name = "twinplan", version, about = "Finds a robot cell's fastest collision-free assembly order")]
 pub struct Cli {
     #[command(flatten)]
     pub global: Global,
@@ -27,12 +23,7 @@ pub struct Global {
     #[arg(long, global = true, value_enum, default_value_t = Format::Text)]
     pub format: Format,
     /// The iceoryx2 prefix that separates one run's services from another's.
-    #[arg(
-        long,
-        global = true,
-        env = "TWINPLAN_IPC_PREFIX",
-        default_value = "twinplan_"
-    )]
+    #[arg(long, global = true, env = "TWINPLAN_IPC_PREFIX", default_value = "twinplan_")]
     pub ipc_prefix: String,
 }
 
@@ -71,12 +62,7 @@ pub struct EvalArgs {
     #[arg(long, value_name = "SKILL", required_unless_present = "sequence")]
     pub skill: Option<String>,
     /// Evaluate the transit from the end of this skill to the start of --skill instead of the skill itself.
-    #[arg(
-        long,
-        value_name = "SKILL",
-        requires = "skill",
-        conflicts_with = "sequence"
-    )]
+    #[arg(long, value_name = "SKILL", requires = "skill", conflicts_with = "sequence")]
     pub from: Option<String>,
     /// A sequence from the empty state: `demonstrated`, or comma-separated skills.
     #[arg(long, value_name = "ORDER", conflicts_with = "skill")]

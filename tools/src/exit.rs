@@ -37,9 +37,7 @@ impl Failure {
         };
         eprintln!("error: {message}");
         if let Failure::Internal(_) = self {
-            eprintln!(
-                "this is a bug in twinplan: please report it with the command that caused it"
-            );
+            eprintln!("this is a bug in twinplan: please report it with the command that caused it");
         }
         // A failed operation has already printed its own document; the others print an error document.
         if global.format == Format::Json && !matches!(self, Failure::Failed(_)) {
@@ -54,8 +52,7 @@ impl Failure {
                     .collect(),
                 _ => Vec::new(),
             };
-            let doc =
-                json!({"error": message, "exit_code": self.code(), "diagnostics": diagnostics});
+            let doc = json!({"error": message, "exit_code": self.code(), "diagnostics": diagnostics});
             println!("{doc}");
         }
         ExitCode::from(self.code())

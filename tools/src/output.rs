@@ -9,8 +9,7 @@ use crate::exit::Failure;
 pub fn emit<T: Serialize>(global: &Global, doc: &T, text: impl FnOnce(&T)) -> Result<(), Failure> {
     match global.format {
         Format::Json => {
-            let rendered =
-                serde_json::to_string_pretty(doc).map_err(|e| Failure::Internal(e.into()))?;
+            let rendered = serde_json::to_string_pretty(doc).map_err(|e| Failure::Internal(e.into()))?;
             println!("{rendered}");
         }
         Format::Text => text(doc),

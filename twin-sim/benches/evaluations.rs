@@ -7,7 +7,7 @@
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use twin_sim::{explore, Twin};
+use twin_sim::{Twin, explore};
 
 const ROUNDS: usize = 3;
 /// Evaluations slower than this are listed by name.
@@ -45,8 +45,13 @@ fn main() {
         rounds.sort_by(f64::total_cmp);
         if rounds[ROUNDS / 2] > SLOW_MS {
             let names: Vec<&str> = pair.state.parts().map(|id| loaded.cell.part(id).name.as_str()).collect();
-            println!("slow: {:.1} ms  [{}] {}: {}", rounds[ROUNDS / 2], names.join(","),
-                loaded.cell.part(pair.skill).name, pair.evaluation.evidence.message);
+            println!(
+                "slow: {:.1} ms  [{}] {}: {}",
+                rounds[ROUNDS / 2],
+                names.join(","),
+                loaded.cell.part(pair.skill).name,
+                pair.evaluation.evidence.message
+            );
         }
         by_outcome.entry(pair.evaluation.outcome.name()).or_default().push(rounds[ROUNDS / 2]);
     }
@@ -56,12 +61,23 @@ fn main() {
     for (outcome, mut times) in by_outcome {
         times.sort_by(f64::total_cmp);
         all.extend_from_slice(&times);
-        println!("{outcome:<22} {:>6} {:>10.2} {:>10.2} {:>10.2}", times.len(), quantile(&times, 0.5),
-            quantile(&times, 0.95), times[times.len() - 1]);
+        println!(
+            "{outcome:<22} {:>6} {:>10.2} {:>10.2} {:>10.2}",
+            times.len(),
+            quantile(&times, 0.5),
+            quantile(&times, 0.95),
+            times[times.len() - 1]
+        );
     }
     all.sort_by(f64::total_cmp);
-    println!("{:<22} {:>6} {:>10.2} {:>10.2} {:>10.2}", "all", all.len(), quantile(&all, 0.5), quantile(&all, 0.95),
-        all[all.len() - 1]);
+    println!(
+        "{:<22} {:>6} {:>10.2} {:>10.2} {:>10.2}",
+        "all",
+        all.len(),
+        quantile(&all, 0.5),
+        quantile(&all, 0.95),
+        all[all.len() - 1]
+    );
 }
 
 fn quantile(sorted: &[f64], q: f64) -> f64 {

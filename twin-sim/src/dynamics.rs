@@ -9,9 +9,7 @@
 use ipc_types::cell::{Cell, Part};
 use ipc_types::trajectory::Trapezoid;
 use parry3d_f64::math::Pose3;
-use rapier3d_f64::prelude::{
-    ColliderBuilder, FixedJointBuilder, PhysicsWorld, RigidBodyBuilder, SharedShape,
-};
+use rapier3d_f64::prelude::{ColliderBuilder, FixedJointBuilder, PhysicsWorld, RigidBodyBuilder, SharedShape};
 
 use crate::evaluate::angle_error;
 use crate::geometry::pieces;
@@ -74,18 +72,10 @@ pub(crate) fn insert_and_settle(
     let start = path.from * *grip;
     let body = world.insert_body(RigidBodyBuilder::dynamic().pose(start).can_sleep(true));
     let shape = SharedShape::compound(pieces(&part.shape)?);
-    let collider = ColliderBuilder::new(shape)
-        .mass(part.mass)
-        .friction(part.friction)
-        .restitution(part.restitution);
+    let collider = ColliderBuilder::new(shape).mass(part.mass).friction(part.friction).restitution(part.restitution);
     world.insert_collider(collider, Some(body));
-    let joint = world.insert_impulse_joint(
-        tool,
-        body,
-        FixedJointBuilder::new()
-            .local_frame1(*grip)
-            .contacts_enabled(false),
-    );
+    let joint =
+        world.insert_impulse_joint(tool, body, FixedJointBuilder::new().local_frame1(*grip).contacts_enabled(false));
 
     let steps = (profile.duration() * sim.steps_per_second).ceil() as usize;
     for k in 1..=steps {
@@ -107,8 +97,7 @@ pub(crate) fn insert_and_settle(
         taken += 1;
         check_finite(&world, body)?;
         let rb = &world.bodies[body];
-        let slow = rb.linvel().length() < tolerances.rest_speed
-            && rb.angvel().length() < tolerances.rest_angular_speed;
+        let slow = rb.linvel().length() < tolerances.rest_speed && rb.angvel().length() < tolerances.rest_angular_speed;
         calm = if slow { calm + 1 } else { 0 };
         if rb.is_sleeping() || calm >= REST_STEPS {
             break;
@@ -137,10 +126,7 @@ fn glam_vector(v: nalgebra::Vector3<f64>) -> rapier3d_f64::math::Vector {
     rapier3d_f64::math::Vector::new(v.x, v.y, v.z)
 }
 
-fn check_finite(
-    world: &PhysicsWorld,
-    body: rapier3d_f64::prelude::RigidBodyHandle,
-) -> Result<(), String> {
+fn check_finite(world: &PhysicsWorld, body: rapier3d_f64::prelude::RigidBodyHandle) -> Result<(), String> {
     if world.bodies[body].position().is_finite() {
         Ok(())
     } else {

@@ -45,9 +45,7 @@ pub struct Twin<'a> {
 
 impl std::fmt::Debug for Twin<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Twin")
-            .field("cell", &self.cell.name)
-            .finish_non_exhaustive()
+        f.debug_struct("Twin").field("cell", &self.cell.name).finish_non_exhaustive()
     }
 }
 
@@ -59,35 +57,18 @@ impl<'a> Twin<'a> {
         let part_pieces = cell
             .parts
             .iter()
-            .map(|p| {
-                pieces(&p.shape).map_err(|why| TwinError::Shape {
-                    name: p.name.clone(),
-                    why,
-                })
-            })
+            .map(|p| pieces(&p.shape).map_err(|why| TwinError::Shape { name: p.name.clone(), why }))
             .collect::<Result<Vec<_>, _>>()?;
         let (palm_pose, palm_shape) = &cell.gripper.palm;
         let palm_pose = to_glam(palm_pose);
         let palm_pieces = pieces(palm_shape)
-            .map_err(|why| TwinError::Shape {
-                name: "gripper palm".into(),
-                why,
-            })?
+            .map_err(|why| TwinError::Shape { name: "gripper palm".into(), why })?
             .into_iter()
             .map(|(local, shape)| (palm_pose * local, shape))
             .collect();
         let size = cell.gripper.finger.size;
-        let finger = SharedShape::new(Cuboid::new(Vector::new(
-            size.x / 2.0,
-            size.y / 2.0,
-            size.z / 2.0,
-        )));
-        Ok(Twin {
-            cell,
-            part_pieces,
-            palm_pieces,
-            finger,
-        })
+        let finger = SharedShape::new(Cuboid::new(Vector::new(size.x / 2.0, size.y / 2.0, size.z / 2.0)));
+        Ok(Twin { cell, part_pieces, palm_pieces, finger })
     }
 
     pub fn cell(&self) -> &Cell {
@@ -98,38 +79,17 @@ impl<'a> Twin<'a> {
     pub fn evaluate_skill(&self, state: AssemblyState, skill: PartId) -> Evaluation {
         let mut sim_time = 0.0;
         match self.run_skill(state, skill, &mut sim_time) {
-            Ok(()) => Evaluation {
-                outcome: Outcome::Success,
-                evidence: Evidence::none(),
-                sim_time_s: sim_time,
-            },
-            Err((outcome, evidence)) => Evaluation {
-                outcome,
-                evidence,
-                sim_time_s: sim_time,
-            },
+            Ok(()) => Evaluation { outcome: Outcome::Success, evidence: Evidence::none(), sim_time_s: sim_time },
+            Err((outcome, evidence)) => Evaluation { outcome, evidence, sim_time_s: sim_time },
         }
     }
 
     /// Evaluates the straight transit from the end of `from` (or from home) to the start of `to`, in `state`.
-    pub fn evaluate_transit(
-        &self,
-        state: AssemblyState,
-        from: Option<PartId>,
-        to: PartId,
-    ) -> Evaluation {
+    pub fn evaluate_transit(&self, state: AssemblyState, from: Option<PartId>, to: PartId) -> Evaluation {
         let mut sim_time = 0.0;
         match self.run_transit(state, from, to, &mut sim_time) {
-            Ok(()) => Evaluation {
-                outcome: Outcome::Success,
-                evidence: Evidence::none(),
-                sim_time_s: sim_time,
-            },
-            Err((outcome, evidence)) => Evaluation {
-                outcome,
-                evidence,
-                sim_time_s: sim_time,
-            },
+            Ok(()) => Evaluation { outcome: Outcome::Success, evidence: Evidence::none(), sim_time_s: sim_time },
+            Err((outcome, evidence)) => Evaluation { outcome, evidence, sim_time_s: sim_time },
         }
     }
 
@@ -150,40 +110,21 @@ impl<'a> Twin<'a> {
                     cell.part(from).name,
                     cell.part(from).name
                 );
-                return Err((
-                    Outcome::PreconditionFailed,
-                    Evidence::new(EvidenceKind::AlreadyAssembled, why),
-                ));
+                return Err((Outcome::PreconditionFailed, Evidence::new(EvidenceKind::AlreadyAssembled, why)));
             }
         }
         if state.contains(to) {
             return Err(already_assembled(&cell.part(to).name));
         }
         let start = match from {
-            Some(from) => cell
-                .skill(from)
-                .waypoints
-                .last()
-                .map(|w| w.pose)
-                .unwrap_or(cell.robot.home),
+            Some(from) => cell.skill(from).waypoints.last().map(|w| w.pose).unwrap_or(cell.robot.home),
             None => cell.robot.home,
         };
-        let end = cell
-            .skill(to)
-            .waypoints
-            .first()
-            .map(|w| w.pose)
-            .unwrap_or(cell.robot.home);
+        let end = cell.skill(to).waypoints.first().map(|w| w.pose).unwrap_or(cell.robot.home);
         let robot = &cell.robot;
         let path = ToolPath::new(to_glam(&start), to_glam(&end));
-        let profile = Trapezoid::new(
-            path.length(),
-            robot.transit_speed,
-            robot.transit_acceleration,
-        );
-        let from_name = from.map_or("home".to_string(), |f| {
-            format!("the end of {}", cell.part(f).name)
-        });
+        let profile = Trapezoid::new(path.length(), robot.transit_speed, robot.transit_acceleration);
+        let from_name = from.map_or("home".to_string(), |f| format!("the end of {}", cell.part(f).name));
         let label = format!("transit from {from_name} to {}", cell.part(to).name);
         for (pose, what) in [(&start, "start"), (&end, "end")] {
             self.reach(pose, None, &format!("the {what} of the {label}"))?;
@@ -202,8 +143,8 @@ impl<'a> Twin<'a> {
         }
         let scene = Scene::build(cell, state, None).map_err(simulation_error)?;
         let movers = self.gripper_movers(&path, cell.gripper.open_width);
-        if let Some(hit) = sweep(&movers, &scene, &|_, _| false, cell.tolerances.penetration)
-            .map_err(simulation_error)?
+        if let Some(hit) =
+            sweep(&movers, &scene, &|_, _| false, cell.tolerances.penetration).map_err(simulation_error)?
         {
             let solid = &scene.solids[hit.solid];
             let mut e = Evidence::new(
@@ -224,12 +165,7 @@ impl<'a> Twin<'a> {
         Ok(())
     }
 
-    fn run_skill(
-        &self,
-        state: AssemblyState,
-        id: PartId,
-        sim_time: &mut f64,
-    ) -> Result<(), Failure> {
+    fn run_skill(&self, state: AssemblyState, id: PartId, sim_time: &mut f64) -> Result<(), Failure> {
         let cell = self.cell;
         self.known(id)?;
         let part = cell.part(id);
@@ -264,13 +200,8 @@ impl<'a> Twin<'a> {
         let robot = &cell.robot;
         let mut profiles = vec![Trapezoid::new(0.0, 1.0, 1.0)];
         for (j, w) in skill.waypoints.iter().enumerate() {
-            self.reach(
-                &w.pose,
-                Some(j),
-                &format!("waypoint {j}{}", label_suffix(w.label.as_deref())),
-            )?;
-            if let (Some(m), Some(prev)) = (w.motion, j.checked_sub(1).map(|p| &skill.waypoints[p]))
-            {
+            self.reach(&w.pose, Some(j), &format!("waypoint {j}{}", label_suffix(w.label.as_deref())))?;
+            if let (Some(m), Some(prev)) = (w.motion, j.checked_sub(1).map(|p| &skill.waypoints[p])) {
                 let length = (w.pose.translation.vector - prev.pose.translation.vector).norm();
                 let profile = Trapezoid::new(
                     length,
@@ -309,22 +240,10 @@ impl<'a> Twin<'a> {
                 let path = ToolPath::new(tool_at(j - 1), tool_at(j));
                 let profile = profiles[j];
                 let movers = self.gripper_movers(&path, opening);
-                let context = Context {
-                    part: &part.name,
-                    segment: Some(j),
-                    label: waypoint.label.as_deref(),
-                };
-                let hit = sweep(&movers, &scene, &|_, _| false, tol.penetration)
-                    .map_err(simulation_error)?;
+                let context = Context { part: &part.name, segment: Some(j), label: waypoint.label.as_deref() };
+                let hit = sweep(&movers, &scene, &|_, _| false, tol.penetration).map_err(simulation_error)?;
                 if let Some(hit) = hit {
-                    return Err(collision(
-                        &context,
-                        &hit,
-                        &scene,
-                        &path,
-                        opening,
-                        grip.as_ref(),
-                    ));
+                    return Err(collision(&context, &hit, &scene, &path, opening, grip.as_ref()));
                 }
                 if let Some(held) = grip {
                     let carried = self.part_movers(id, &path, &held);
@@ -336,17 +255,9 @@ impl<'a> Twin<'a> {
                         &[]
                     };
                     let ignore = |_: usize, s: &Solid| allowed.contains(&s.owner);
-                    let hit = sweep(&carried, &scene, &ignore, tol.penetration)
-                        .map_err(simulation_error)?;
+                    let hit = sweep(&carried, &scene, &ignore, tol.penetration).map_err(simulation_error)?;
                     if let Some(hit) = hit {
-                        return Err(collision(
-                            &context,
-                            &hit,
-                            &scene,
-                            &path,
-                            opening,
-                            grip.as_ref(),
-                        ));
+                        return Err(collision(&context, &hit, &scene, &path, opening, grip.as_ref()));
                     }
                 }
                 *sim_time += profile.duration();
@@ -357,26 +268,11 @@ impl<'a> Twin<'a> {
                         .map_err(simulation_error)?;
                     *sim_time += gripper.actuation_time;
                     // The fingers open beside the part before it has settled.
-                    self.finger_strokes(
-                        &tool_at(j),
-                        opening,
-                        gripper.open_width,
-                        &scene,
-                        &part.name,
-                        j,
-                        "opening",
-                    )?;
+                    self.finger_strokes(&tool_at(j), opening, gripper.open_width, &scene, &part.name, j, "opening")?;
                     *sim_time += placement.settle_time;
                     self.check_goal(id, &placement, &goal)?;
                     scene
-                        .add(
-                            Owner::Part(id),
-                            &part.name,
-                            &placement.pose,
-                            &part.shape,
-                            part.friction,
-                            part.restitution,
-                        )
+                        .add(Owner::Part(id), &part.name, &placement.pose, &part.shape, part.friction, part.restitution)
                         .map_err(simulation_error)?;
                     grip = None;
                     opening = gripper.open_width;
@@ -400,10 +296,7 @@ impl<'a> Twin<'a> {
                     let Some(width) = width.filter(|w| *w > gripper.closed_width) else {
                         let mut e = Evidence::new(
                             EvidenceKind::GraspMissed,
-                            format!(
-                                "{}: the part is not between the fingers at the grasp (waypoint {j})",
-                                part.name
-                            ),
+                            format!("{}: the part is not between the fingers at the grasp (waypoint {j})", part.name),
                         );
                         e.waypoint = Some(j);
                         e.gripper_pose = Some(record(&tool));
@@ -411,23 +304,13 @@ impl<'a> Twin<'a> {
                         e.gripper_opening = Some(gripper.closed_width);
                         return Err((Outcome::PostconditionFailed, e));
                     };
-                    let centred = tool
-                        * Pose3::from_translation(Vector::new(0.0, shift, 0.0))
-                        * tool.inverse()
-                        * initial;
+                    let centred =
+                        tool * Pose3::from_translation(Vector::new(0.0, shift, 0.0)) * tool.inverse() * initial;
                     grip = Some(tool.inverse() * centred);
                     opening = width;
                 }
                 GripperAction::Open if opening < gripper.open_width => {
-                    self.finger_strokes(
-                        &tool_at(j),
-                        opening,
-                        gripper.open_width,
-                        &scene,
-                        &part.name,
-                        j,
-                        "opening",
-                    )?;
+                    self.finger_strokes(&tool_at(j), opening, gripper.open_width, &scene, &part.name, j, "opening")?;
                     *sim_time += gripper.actuation_time;
                     opening = gripper.open_width;
                 }
@@ -453,10 +336,7 @@ impl<'a> Twin<'a> {
         }
         let mut e = Evidence::new(
             EvidenceKind::OutOfReach,
-            format!(
-                "{what} is {distance:.3} m from the robot base, beyond its reach of {:.3} m",
-                robot.reach
-            ),
+            format!("{what} is {distance:.3} m from the robot base, beyond its reach of {:.3} m", robot.reach),
         );
         e.waypoint = waypoint;
         e.gripper_pose = Some(record(&to_glam(pose)));
@@ -469,19 +349,11 @@ impl<'a> Twin<'a> {
         let mut movers: Vec<Mover> = self
             .palm_pieces
             .iter()
-            .map(|(local, shape)| Mover {
-                name: PALM.into(),
-                motion: path.carrying(local),
-                shape: shape.clone(),
-            })
+            .map(|(local, shape)| Mover { name: PALM.into(), motion: path.carrying(local), shape: shape.clone() })
             .collect();
         for (side, name) in SIDES {
             let local = finger_pose(finger, opening, side);
-            movers.push(Mover {
-                name: name.into(),
-                motion: path.carrying(&local),
-                shape: self.finger.clone(),
-            });
+            movers.push(Mover { name: name.into(), motion: path.carrying(&local), shape: self.finger.clone() });
         }
         movers
     }
@@ -530,9 +402,7 @@ impl<'a> Twin<'a> {
                     &*shape.0,
                     options,
                 )
-                .map_err(|_| {
-                    simulation_error("parry cannot cast a finger against the part".into())
-                })?;
+                .map_err(|_| simulation_error("parry cannot cast a finger against the part".into()))?;
                 if let Some(hit) = hit {
                     let d = hit.time_of_impact.clamp(0.0, 1.0) * stroke;
                     if slot.is_none_or(|t| d < t) {
@@ -568,24 +438,13 @@ impl<'a> Twin<'a> {
                 shape: self.finger.clone(),
             })
             .collect();
-        let hit = sweep(
-            &movers,
-            scene,
-            &|_, _| false,
-            self.cell.tolerances.penetration,
-        )
-        .map_err(simulation_error)?;
+        let hit = sweep(&movers, scene, &|_, _| false, self.cell.tolerances.penetration).map_err(simulation_error)?;
         let Some(hit) = hit else { return Ok(()) };
         let solid = &scene.solids[hit.solid];
-        let label = self
-            .cell
-            .parts
-            .iter()
-            .find(|p| p.name == part)
-            .and_then(|p| {
-                let id = self.cell.part_id(&p.name)?;
-                self.cell.skill(id).waypoints.get(j)?.label.clone()
-            });
+        let label = self.cell.parts.iter().find(|p| p.name == part).and_then(|p| {
+            let id = self.cell.part_id(&p.name)?;
+            self.cell.skill(id).waypoints.get(j)?.label.clone()
+        });
         let mut e = Evidence::new(
             EvidenceKind::Contact,
             format!(
@@ -677,22 +536,11 @@ fn collision(
     grip: Option<&Pose3>,
 ) -> Failure {
     let solid = &scene.solids[hit.solid];
-    let who = if hit.mover == context.part {
-        context.part.to_string()
-    } else {
-        hit.mover.clone()
-    };
-    let segment = context.segment.map_or(String::new(), |s| {
-        format!(" on segment {s}{}", label_suffix(context.label))
-    });
+    let who = if hit.mover == context.part { context.part.to_string() } else { hit.mover.clone() };
+    let segment = context.segment.map_or(String::new(), |s| format!(" on segment {s}{}", label_suffix(context.label)));
     let mut e = Evidence::new(
         EvidenceKind::Contact,
-        format!(
-            "{}: {who} hits {}{segment}, {:.1} mm deep",
-            context.part,
-            solid.name,
-            hit.depth * 1000.0
-        ),
+        format!("{}: {who} hits {}{segment}, {:.1} mm deep", context.part, solid.name, hit.depth * 1000.0),
     );
     fill_hit(&mut e, hit, solid, path, opening);
     e.segment = context.segment;
@@ -716,18 +564,9 @@ fn label_suffix(label: Option<&str>) -> String {
 }
 
 fn already_assembled(name: &str) -> Failure {
-    (
-        Outcome::PreconditionFailed,
-        Evidence::new(
-            EvidenceKind::AlreadyAssembled,
-            format!("{name} is already assembled"),
-        ),
-    )
+    (Outcome::PreconditionFailed, Evidence::new(EvidenceKind::AlreadyAssembled, format!("{name} is already assembled")))
 }
 
 fn simulation_error(why: String) -> Failure {
-    (
-        Outcome::Error,
-        Evidence::new(EvidenceKind::SimulationError, why),
-    )
+    (Outcome::Error, Evidence::new(EvidenceKind::SimulationError, why))
 }

@@ -41,16 +41,10 @@ pub fn explore(twin: &Twin<'_>, jobs: usize, progress: Progress<'_>) -> Feasibil
     while !layer.is_empty() {
         let work: Vec<(AssemblyState, PartId)> = layer
             .iter()
-            .flat_map(|&state| {
-                twin.cell()
-                    .part_ids()
-                    .filter(move |&id| !state.contains(id))
-                    .map(move |id| (state, id))
-            })
+            .flat_map(|&state| twin.cell().part_ids().filter(move |&id| !state.contains(id)).map(move |id| (state, id)))
             .collect();
         let known = done.load(Ordering::Relaxed) + work.len();
-        let results: Vec<Mutex<Option<Evaluation>>> =
-            work.iter().map(|_| Mutex::new(None)).collect();
+        let results: Vec<Mutex<Option<Evaluation>>> = work.iter().map(|_| Mutex::new(None)).collect();
         let next = AtomicUsize::new(0);
         std::thread::scope(|scope| {
             for _ in 0..jobs.min(work.len().max(1)) {
@@ -71,19 +65,11 @@ pub fn explore(twin: &Twin<'_>, jobs: usize, progress: Progress<'_>) -> Feasibil
         });
         let mut successors = Vec::new();
         for ((state, skill), slot) in work.into_iter().zip(results) {
-            let evaluation = slot
-                .into_inner()
-                .ok()
-                .flatten()
-                .unwrap_or_else(|| lost_evaluation());
+            let evaluation = slot.into_inner().ok().flatten().unwrap_or_else(|| lost_evaluation());
             if evaluation.outcome.is_success() {
                 successors.push(state.with(skill));
             }
-            pairs.push(Pair {
-                state,
-                skill,
-                evaluation,
-            });
+            pairs.push(Pair { state, skill, evaluation });
         }
         successors.sort_unstable();
         successors.dedup();
@@ -96,10 +82,7 @@ pub fn explore(twin: &Twin<'_>, jobs: usize, progress: Progress<'_>) -> Feasibil
 fn lost_evaluation() -> Evaluation {
     Evaluation {
         outcome: Outcome::Error,
-        evidence: ipc_types::Evidence::new(
-            ipc_types::EvidenceKind::SimulationError,
-            "the evaluation did not finish",
-        ),
+        evidence: ipc_types::Evidence::new(ipc_types::EvidenceKind::SimulationError, "the evaluation did not finish"),
         sim_time_s: 0.0,
     }
 }
@@ -142,10 +125,7 @@ impl FeasibilityMap {
             let n = if state == full {
                 1
             } else {
-                successes[&state]
-                    .iter()
-                    .map(|&k| count.get(&state.with(k)).copied().unwrap_or(0))
-                    .sum()
+                successes[&state].iter().map(|&k| count.get(&state.with(k)).copied().unwrap_or(0)).sum()
             };
             count.insert(state, n);
         }
@@ -160,30 +140,59 @@ impl FeasibilityMap {
         let mut failures_by_outcome = BTreeMap::new();
         for pair in &self.pairs {
             if !pair.evaluation.outcome.is_success() {
-                *failures_by_outcome
-                    .entry(pair.evaluation.outcome.name())
-                    .or_insert(0) += 1;
+                *failures_by_outcome.entry(pair.evaluation.outcome.name()).or_insert(0) += 1;
             }
         }
         MapSummary {
             reachable_states: successes.len(),
-            feasible_pairs: self
-                .pairs
-                .iter()
-                .filter(|p| p.evaluation.outcome.is_success())
-                .count(),
+            feasible_pairs: self.pairs.iter().filter(|p| p.evaluation.outcome.is_success()).count(),
             complete_sequences: completions.get(&AssemblyState::EMPTY).copied().unwrap_or(0),
             pairs_on_complete_paths: self
                 .pairs
                 .iter()
                 .filter(|p| p.evaluation.outcome.is_success() && on_path(&p.state.with(p.skill)))
                 .count(),
-            dead_end_states: successes
-                .keys()
-                .filter(|s| **s != full && !on_path(s))
-                .count(),
+            dead_end_states: successes.keys().filter(|s| **s != full && !on_path(s)).count(),
             evaluations: self.pairs.len(),
             failures_by_outcome,
         }
+    }
+}
+
+/// A transit checked on a complete path: from the end of `from` (None: home) to the start of `to`, in `state`.
+#[derive(Debug, Clone)]
+pub struct Transit {
+    pub state: AssemblyState,
+    pub from: Option<PartId>,
+    pub to: PartId,
+    pub evaluation: Evaluation,
+}
+
+impl FeasibilityMap {
+    /// Every transit that a complete sequence makes: between each pair of consecutive skills on a complete path
+    /// (and from home to each first skill), evaluated in the state where it happens.
+    pub fn transits_on_complete_paths(&self, twin: &Twin<'_>) -> Vec<Transit> {
+        let completions = self.completions();
+        let on_path = |s: AssemblyState| completions.get(&s).copied().unwrap_or(0) > 0;
+        let edges: Vec<(AssemblyState, PartId)> = self
+            .pairs
+            .iter()
+            .filter(|p| p.evaluation.outcome.is_success() && on_path(p.state.with(p.skill)))
+            .map(|p| (p.state, p.skill))
+            .collect();
+        let mut transits = Vec::new();
+        for &(state, to) in &edges {
+            let previous: Vec<Option<PartId>> = if state == AssemblyState::EMPTY {
+                vec![None]
+            } else {
+                // A skill `from` that led into `state` on a complete path.
+                edges.iter().filter(|(before, from)| before.with(*from) == state).map(|&(_, from)| Some(from)).collect()
+            };
+            for from in previous {
+                let evaluation = twin.evaluate_transit(state, from, to);
+                transits.push(Transit { state, from, to, evaluation });
+            }
+        }
+        transits
     }
 }

@@ -10,20 +10,14 @@ use parry3d_f64::shape::{SharedShape, TriMeshFlags};
 pub(crate) fn to_glam(pose: &Pose) -> Pose3 {
     let t = pose.translation.vector;
     let q = pose.rotation.quaternion();
-    Pose3::from_parts(
-        Vector::new(t.x, t.y, t.z),
-        Rot3::from_xyzw(q.i, q.j, q.k, q.w).normalize(),
-    )
+    Pose3::from_parts(Vector::new(t.x, t.y, t.z), Rot3::from_xyzw(q.i, q.j, q.k, q.w).normalize())
 }
 
 /// A parry pose as evidence records it.
 pub(crate) fn record(pose: &Pose3) -> PoseRecord {
     let t = pose.translation;
     let q = pose.rotation;
-    PoseRecord {
-        position: [t.x, t.y, t.z],
-        quaternion_wxyz: [q.w, q.x, q.y, q.z],
-    }
+    PoseRecord { position: [t.x, t.y, t.z], quaternion_wxyz: [q.w, q.x, q.y, q.z] }
 }
 
 /// The convex pieces of a shape, each with its pose in the shape's frame.
@@ -33,16 +27,9 @@ pub(crate) fn record(pose: &Pose3) -> PoseRecord {
 pub(crate) fn pieces(shape: &Shape) -> Result<Vec<(Pose3, SharedShape)>, String> {
     match shape {
         Shape::Primitive(p) => Ok(vec![primitive(&Pose3::IDENTITY, p)]),
-        Shape::Compound(children) => Ok(children
-            .iter()
-            .map(|(pose, p)| primitive(&to_glam(pose), p))
-            .collect()),
+        Shape::Compound(children) => Ok(children.iter().map(|(pose, p)| primitive(&to_glam(pose), p)).collect()),
         Shape::Mesh(mesh) => {
-            let vertices = mesh
-                .vertices
-                .iter()
-                .map(|v| Vector::new(v.x, v.y, v.z))
-                .collect();
+            let vertices = mesh.vertices.iter().map(|v| Vector::new(v.x, v.y, v.z)).collect();
             let flags = TriMeshFlags::MERGE_DUPLICATE_VERTICES
                 | TriMeshFlags::DELETE_DEGENERATE_TRIANGLES
                 | TriMeshFlags::FIX_INTERNAL_EDGES
@@ -57,10 +44,7 @@ pub(crate) fn pieces(shape: &Shape) -> Result<Vec<(Pose3, SharedShape)>, String>
 /// A primitive placed at `pose`; parry's cylinders stand along y, ours along z.
 fn primitive(pose: &Pose3, p: &Primitive) -> (Pose3, SharedShape) {
     match p {
-        Primitive::Box { size } => (
-            *pose,
-            SharedShape::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0),
-        ),
+        Primitive::Box { size } => (*pose, SharedShape::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0)),
         Primitive::Cylinder { radius, height } => {
             let y_to_z = Pose3::from_rotation(Rot3::from_rotation_x(std::f64::consts::FRAC_PI_2));
             (*pose * y_to_z, SharedShape::cylinder(height / 2.0, *radius))
@@ -75,10 +59,8 @@ mod tests {
 
     #[test]
     fn poses_convert_without_changing_what_they_do() {
-        let pose = Pose::from_parts(
-            Translation3::new(0.1, -0.2, 0.3),
-            UnitQuaternion::from_euler_angles(0.3, -0.5, 1.2),
-        );
+        let pose =
+            Pose::from_parts(Translation3::new(0.1, -0.2, 0.3), UnitQuaternion::from_euler_angles(0.3, -0.5, 1.2));
         let p = nalgebra::Point3::new(0.02, 0.05, -0.01);
         let expected = pose * p;
         let got = to_glam(&pose).transform_point(Vector::new(p.x, p.y, p.z));
@@ -87,13 +69,7 @@ mod tests {
 
     #[test]
     fn cylinders_stand_along_z() {
-        let (pose, shape) = primitive(
-            &Pose3::IDENTITY,
-            &Primitive::Cylinder {
-                radius: 0.01,
-                height: 0.1,
-            },
-        );
+        let (pose, shape) = primitive(&Pose3::IDENTITY, &Primitive::Cylinder { radius: 0.01, height: 0.1 });
         let aabb = shape.compute_aabb(&pose);
         assert!((aabb.maxs.z - 0.05).abs() < 1e-9 && (aabb.maxs.x - 0.01).abs() < 1e-9);
     }

@@ -25,12 +25,7 @@ impl ToolPath {
         if turn.w < 0.0 {
             turn = -turn;
         }
-        ToolPath {
-            from,
-            to,
-            linvel: to.translation - from.translation,
-            angvel: turn.to_scaled_axis(),
-        }
+        ToolPath { from, to, linvel: to.translation - from.translation, angvel: turn.to_scaled_axis() }
     }
 
     /// The motion of a body fixed to the tool at `local` (its pose in the tool frame).
@@ -58,21 +53,10 @@ pub(crate) fn finger_pose(finger: &Finger, opening: f64, side: f64) -> Pose3 {
 }
 
 /// The straight motion of a finger from one opening to another while the tool stands at `tool`.
-pub(crate) fn finger_stroke(
-    tool: &Pose3,
-    finger: &Finger,
-    side: f64,
-    from: f64,
-    to: f64,
-) -> NonlinearRigidMotion {
+pub(crate) fn finger_stroke(tool: &Pose3, finger: &Finger, side: f64, from: f64, to: f64) -> NonlinearRigidMotion {
     let start = *tool * finger_pose(finger, from, side);
     let end = *tool * finger_pose(finger, to, side);
-    NonlinearRigidMotion::new(
-        start,
-        Vector::ZERO,
-        end.translation - start.translation,
-        Vector::ZERO,
-    )
+    NonlinearRigidMotion::new(start, Vector::ZERO, end.translation - start.translation, Vector::ZERO)
 }
 
 /// A motion that does not move.
@@ -99,14 +83,8 @@ mod tests {
 
     #[test]
     fn a_body_on_the_tool_follows_the_tool_exactly() {
-        let from = Pose3::from_parts(
-            Vector::new(0.0, 0.0, 0.3),
-            Rot3::from_rotation_x(std::f64::consts::PI),
-        );
-        let to = Pose3::from_parts(
-            Vector::new(0.2, 0.1, 0.1),
-            Rot3::from_rotation_x(std::f64::consts::PI) * yaw(1.0),
-        );
+        let from = Pose3::from_parts(Vector::new(0.0, 0.0, 0.3), Rot3::from_rotation_x(std::f64::consts::PI));
+        let to = Pose3::from_parts(Vector::new(0.2, 0.1, 0.1), Rot3::from_rotation_x(std::f64::consts::PI) * yaw(1.0));
         let path = ToolPath::new(from, to);
         let local = Pose3::from_translation(Vector::new(0.0, 0.03, -0.02));
         let body = path.carrying(&local);

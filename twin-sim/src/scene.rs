@@ -35,10 +35,7 @@ pub(crate) struct Solid {
 
 impl std::fmt::Debug for Solid {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Solid")
-            .field("owner", &self.owner)
-            .field("name", &self.name)
-            .finish_non_exhaustive()
+        f.debug_struct("Solid").field("owner", &self.owner).field("name", &self.name).finish_non_exhaustive()
     }
 }
 
@@ -49,11 +46,7 @@ pub(crate) struct Scene {
 
 impl Scene {
     /// The fixed world in `state`, without `handled` (the part the skill moves).
-    pub fn build(
-        cell: &Cell,
-        state: AssemblyState,
-        handled: Option<PartId>,
-    ) -> Result<Scene, String> {
+    pub fn build(cell: &Cell, state: AssemblyState, handled: Option<PartId>) -> Result<Scene, String> {
         let mut scene = Scene::default();
         for (i, fixture) in cell.fixtures.iter().enumerate() {
             scene.add(
@@ -70,19 +63,8 @@ impl Scene {
                 continue;
             }
             let part = cell.part(id);
-            let pose = if state.contains(id) {
-                part.goal
-            } else {
-                part.initial
-            };
-            scene.add(
-                Owner::Part(id),
-                &part.name,
-                &to_glam(&pose),
-                &part.shape,
-                part.friction,
-                part.restitution,
-            )?;
+            let pose = if state.contains(id) { part.goal } else { part.initial };
+            scene.add(Owner::Part(id), &part.name, &to_glam(&pose), &part.shape, part.friction, part.restitution)?;
         }
         Ok(scene)
     }
@@ -114,12 +96,7 @@ impl Scene {
     }
 
     /// Owners with a piece within `gap` of the shape at `pose`: what the shape rests on or leans against there.
-    pub fn touching(
-        &self,
-        pose: &Pose3,
-        shape_pieces: &[(Pose3, SharedShape)],
-        gap: f64,
-    ) -> Vec<Owner> {
+    pub fn touching(&self, pose: &Pose3, shape_pieces: &[(Pose3, SharedShape)], gap: f64) -> Vec<Owner> {
         let mut owners: Vec<Owner> = Vec::new();
         for (local, piece) in shape_pieces {
             let world = *pose * *local;
@@ -128,9 +105,7 @@ impl Scene {
                 if owners.contains(&solid.owner) || !aabb.intersects(&solid.aabb) {
                     continue;
                 }
-                if let Ok(Some(_)) =
-                    query::contact(&world, &*piece.0, &solid.pose, &*solid.shape.0, gap)
-                {
+                if let Ok(Some(_)) = query::contact(&world, &*piece.0, &solid.pose, &*solid.shape.0, gap) {
                     owners.push(solid.owner);
                 }
             }
@@ -139,11 +114,7 @@ impl Scene {
     }
 
     /// The deepest overlap of the shape at `pose` with any fixed piece: `(depth, solid)`.
-    pub fn deepest_overlap(
-        &self,
-        pose: &Pose3,
-        shape_pieces: &[(Pose3, SharedShape)],
-    ) -> Option<(f64, &Solid)> {
+    pub fn deepest_overlap(&self, pose: &Pose3, shape_pieces: &[(Pose3, SharedShape)]) -> Option<(f64, &Solid)> {
         let mut deepest: Option<(f64, &Solid)> = None;
         for (local, piece) in shape_pieces {
             let world = *pose * *local;
@@ -152,9 +123,7 @@ impl Scene {
                 if !aabb.intersects(&solid.aabb) {
                     continue;
                 }
-                if let Ok(Some(c)) =
-                    query::contact(&world, &*piece.0, &solid.pose, &*solid.shape.0, 0.0)
-                {
+                if let Ok(Some(c)) = query::contact(&world, &*piece.0, &solid.pose, &*solid.shape.0, 0.0) {
                     let depth = -c.dist;
                     if depth > 0.0 && deepest.is_none_or(|(d, _)| depth > d) {
                         deepest = Some((depth, solid));

@@ -58,9 +58,7 @@ pub(crate) fn sweep(
                 continue;
             };
             if let Some(hit) = depth_after(mover, solid, s, toi, reach, tolerance)?
-                && earliest
-                    .as_ref()
-                    .is_none_or(|e| hit.exceeded_at < e.exceeded_at)
+                && earliest.as_ref().is_none_or(|e| hit.exceeded_at < e.exceeded_at)
             {
                 earliest = Some(hit);
             }
@@ -107,22 +105,11 @@ fn first_touch(mover: &Mover, solid: &Solid) -> Result<Option<f64>, String> {
         )
     } else {
         let fixed = crate::motion::standing(solid.pose);
-        query::cast_shapes_nonlinear(
-            motion,
-            &*mover.shape.0,
-            &fixed,
-            &*solid.shape.0,
-            0.0,
-            1.0,
-            true,
-        )
+        query::cast_shapes_nonlinear(motion, &*mover.shape.0, &fixed, &*solid.shape.0, 0.0, 1.0, true)
     };
     match hit {
         Ok(hit) => Ok(hit.map(|h| h.time_of_impact.clamp(0.0, 1.0))),
-        Err(_) => Err(format!(
-            "parry cannot sweep {} against {}",
-            mover.name, solid.name
-        )),
+        Err(_) => Err(format!("parry cannot sweep {} against {}", mover.name, solid.name)),
     }
 }
 
@@ -143,12 +130,7 @@ fn depth_after(
         let t = toi + (1.0 - toi) * k as f64 / samples as f64;
         let pose = motion.position_at_time(t);
         let contact = query::contact(&pose, &*mover.shape.0, &solid.pose, &*solid.shape.0, 0.0)
-            .map_err(|_| {
-                format!(
-                    "parry cannot measure contact of {} with {}",
-                    mover.name, solid.name
-                )
-            })?;
+            .map_err(|_| format!("parry cannot measure contact of {} with {}", mover.name, solid.name))?;
         if let Some(c) = contact {
             let depth = -c.dist;
             deepest = deepest.max(depth);

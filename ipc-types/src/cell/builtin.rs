@@ -15,11 +15,7 @@ pub const CRANFIELD_ORIGIN: &str = "<built-in>/cells/cranfield/cell.toml";
 
 /// The Cranfield reference cell.
 pub fn cranfield() -> Result<LoadedCell, CellError> {
-    parse(
-        CRANFIELD_TOML,
-        Path::new(CRANFIELD_ORIGIN),
-        &CRANFIELD_FILES,
-    )
+    parse(CRANFIELD_TOML, Path::new(CRANFIELD_ORIGIN), &CRANFIELD_FILES)
 }
 
 #[cfg(test)]

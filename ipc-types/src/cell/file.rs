@@ -150,28 +150,18 @@ impl TryFrom<ShapeFields> for ShapeFile {
             ("path", s.path.is_some()),
             ("scale", s.scale.is_some()),
         ];
-        if let Some((field, _)) = given
-            .iter()
-            .find(|(field, present)| *present && !fields.contains(field))
-        {
+        if let Some((field, _)) = given.iter().find(|(field, present)| *present && !fields.contains(field)) {
             let fields: Vec<String> = fields.iter().map(|f| format!("`{f}`")).collect();
-            return Err(format!(
-                "unknown field `{field}`: a {kind} has {}",
-                fields.join(" and ")
-            ));
+            return Err(format!("unknown field `{field}`: a {kind} has {}", fields.join(" and ")));
         }
         let missing = |field: &str| format!("missing field `{field}`");
         Ok(match s.kind {
-            ShapeKind::Box => ShapeFile::Box {
-                size: s.size.ok_or_else(|| missing("size"))?,
-            },
+            ShapeKind::Box => ShapeFile::Box { size: s.size.ok_or_else(|| missing("size"))? },
             ShapeKind::Cylinder => ShapeFile::Cylinder {
                 radius: s.radius.ok_or_else(|| missing("radius"))?,
                 height: s.height.ok_or_else(|| missing("height"))?,
             },
-            ShapeKind::Compound => ShapeFile::Compound {
-                children: s.children.ok_or_else(|| missing("children"))?,
-            },
+            ShapeKind::Compound => ShapeFile::Compound { children: s.children.ok_or_else(|| missing("children"))? },
             ShapeKind::Mesh => ShapeFile::Mesh {
                 path: s.path.ok_or_else(|| missing("path"))?,
                 scale: s.scale.ok_or_else(|| missing("scale"))?,

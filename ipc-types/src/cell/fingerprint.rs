@@ -94,13 +94,7 @@ pub(crate) fn outcome_fingerprint(cell: &Cell) -> Fingerprint {
     e.pose(&r.home);
     e.skills(&cell.skills);
     let t = &cell.tolerances;
-    for v in [
-        t.goal_position,
-        t.goal_angle,
-        t.penetration,
-        t.rest_speed,
-        t.rest_angular_speed,
-    ] {
+    for v in [t.goal_position, t.goal_angle, t.penetration, t.rest_speed, t.rest_angular_speed] {
         e.f64(v);
     }
     e.f64(cell.limits.segment_time);
@@ -141,9 +135,7 @@ struct Encoder {
 
 impl Encoder {
     fn new(version: &str) -> Encoder {
-        let mut e = Encoder {
-            hasher: blake3::Hasher::new(),
-        };
+        let mut e = Encoder { hasher: blake3::Hasher::new() };
         e.str(version);
         e
     }

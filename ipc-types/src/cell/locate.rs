@@ -163,26 +163,14 @@ fn walk_value(value: &DeValue<'_>, offset: usize, out: &mut String) {
     }
 }
 
-fn collect_non_finite_table(
-    table: &DeTable<'_>,
-    prefix: String,
-    found: &mut Vec<(String, Range<usize>)>,
-) {
+fn collect_non_finite_table(table: &DeTable<'_>, prefix: String, found: &mut Vec<(String, Range<usize>)>) {
     for (key, value) in table.iter() {
-        let path = if prefix.is_empty() {
-            key.get_ref().to_string()
-        } else {
-            format!("{prefix}.{}", key.get_ref())
-        };
+        let path = if prefix.is_empty() { key.get_ref().to_string() } else { format!("{prefix}.{}", key.get_ref()) };
         collect_non_finite_value(value, path, found);
     }
 }
 
-fn collect_non_finite_value(
-    value: &Spanned<DeValue<'_>>,
-    path: String,
-    found: &mut Vec<(String, Range<usize>)>,
-) {
+fn collect_non_finite_value(value: &Spanned<DeValue<'_>>, path: String, found: &mut Vec<(String, Range<usize>)>) {
     match value.get_ref() {
         DeValue::Float(f) => {
             let text = f.as_str().trim_start_matches(['+', '-']);
@@ -226,11 +214,7 @@ mod tests {
     fn reports_nan_and_inf_with_their_paths() {
         let text = "a = nan\nb = [1.0, -inf]\nc = { d = 2.0 }\n";
         let doc = Document::new(DeTable::parse(text).unwrap_or_else(|e| panic!("{e}")));
-        let found: Vec<String> = doc
-            .non_finite_numbers()
-            .into_iter()
-            .map(|(p, _)| p)
-            .collect();
+        let found: Vec<String> = doc.non_finite_numbers().into_iter().map(|(p, _)| p).collect();
         assert_eq!(found, vec!["a".to_string(), "b[1]".to_string()]);
     }
 }

@@ -28,21 +28,14 @@ impl std::fmt::Display for MeshProblem {
             MeshProblem::UnknownFormat => write!(f, "a mesh must be an .stl or .obj file"),
             MeshProblem::Unreadable(why) => write!(f, "cannot read the mesh: {why}"),
             MeshProblem::TooFewTriangles(n) => {
-                write!(
-                    f,
-                    "a closed solid needs at least 4 triangles, the mesh has {n}"
-                )
+                write!(f, "a closed solid needs at least 4 triangles, the mesh has {n}")
             }
             MeshProblem::Degenerate { triangle } => {
-                write!(
-                    f,
-                    "triangle {triangle} is degenerate (zero area or a repeated vertex)"
-                )
+                write!(f, "triangle {triangle} is degenerate (zero area or a repeated vertex)")
             }
-            MeshProblem::Unclosed { edges } => write!(
-                f,
-                "the mesh is not closed: {edges} edge(s) do not border exactly two triangles"
-            ),
+            MeshProblem::Unclosed { edges } => {
+                write!(f, "the mesh is not closed: {edges} edge(s) do not border exactly two triangles")
+            }
         }
     }
 }
@@ -60,66 +53,42 @@ pub(crate) fn load_mesh(source: &str, bytes: &[u8], scale: f64) -> Result<Mesh, 
     } else {
         return Err(MeshProblem::UnknownFormat);
     };
-    let vertices: Vec<Point3<f64>> = raw_vertices
-        .iter()
-        .map(|p| Point3::from(p.coords * scale))
-        .collect();
+    let vertices: Vec<Point3<f64>> = raw_vertices.iter().map(|p| Point3::from(p.coords * scale)).collect();
     check_solid(&vertices, &triangles)?;
-    Ok(Mesh {
-        source: source.to_string(),
-        vertices,
-        triangles,
-    })
+    Ok(Mesh { source: source.to_string(), vertices, triangles })
 }
 
 type RawMesh = (Vec<Point3<f64>>, Vec<[u32; 3]>);
 
 fn read_stl(bytes: &[u8]) -> Result<RawMesh, MeshProblem> {
-    let mesh = stl_io::read_stl(&mut Cursor::new(bytes))
-        .map_err(|e| MeshProblem::Unreadable(e.to_string()))?;
-    let vertices = mesh
-        .vertices
-        .iter()
-        .map(|v| Point3::new(f64::from(v[0]), f64::from(v[1]), f64::from(v[2])))
-        .collect();
+    let mesh = stl_io::read_stl(&mut Cursor::new(bytes)).map_err(|e| MeshProblem::Unreadable(e.to_string()))?;
+    let vertices =
+        mesh.vertices.iter().map(|v| Point3::new(f64::from(v[0]), f64::from(v[1]), f64::from(v[2]))).collect();
     let mut triangles = Vec::with_capacity(mesh.faces.len());
     for face in &mesh.faces {
         let [a, b, c] = face.vertices;
-        let index = |i: usize| {
-            u32::try_from(i).map_err(|_| MeshProblem::Unreadable("too many vertices".into()))
-        };
+        let index = |i: usize| u32::try_from(i).map_err(|_| MeshProblem::Unreadable("too many vertices".into()));
         triangles.push([index(a)?, index(b)?, index(c)?]);
     }
     Ok((vertices, triangles))
 }
 
 fn read_obj(bytes: &[u8]) -> Result<RawMesh, MeshProblem> {
-    let options = tobj::LoadOptions {
-        triangulate: true,
-        single_index: true,
-        ..Default::default()
-    };
-    let (models, _materials) = tobj::load_obj_buf(&mut Cursor::new(bytes), &options, |_| {
-        Err(tobj::LoadError::OpenFileFailed)
-    })
-    .map_err(|e| MeshProblem::Unreadable(e.to_string()))?;
+    let options = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+    let (models, _materials) =
+        tobj::load_obj_buf(&mut Cursor::new(bytes), &options, |_| Err(tobj::LoadError::OpenFileFailed))
+            .map_err(|e| MeshProblem::Unreadable(e.to_string()))?;
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
     for model in &models {
-        let base = u32::try_from(vertices.len())
-            .map_err(|_| MeshProblem::Unreadable("too many vertices".into()))?;
+        let base = u32::try_from(vertices.len()).map_err(|_| MeshProblem::Unreadable("too many vertices".into()))?;
         let positions = &model.mesh.positions;
-        vertices.extend(
-            positions
-                .chunks_exact(3)
-                .map(|p| Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))),
-        );
+        vertices
+            .extend(positions.chunks_exact(3).map(|p| Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))));
         let count = u32::try_from(positions.len() / 3).unwrap_or(u32::MAX);
         for t in model.mesh.indices.chunks_exact(3) {
             if t.iter().any(|&i| i >= count) {
-                return Err(MeshProblem::Unreadable(
-                    "a face names a vertex that does not exist".into(),
-                ));
+                return Err(MeshProblem::Unreadable("a face names a vertex that does not exist".into()));
             }
             triangles.push([base + t[0], base + t[1], base + t[2]]);
         }
@@ -149,11 +118,7 @@ fn check_solid(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> Result<(), M
         let (Some(a), Some(b), Some(c)) = (a, b, c) else {
             return Err(MeshProblem::Degenerate { triangle: i });
         };
-        let (pa, pb, pc) = (
-            vertices[t[0] as usize],
-            vertices[t[1] as usize],
-            vertices[t[2] as usize],
-        );
+        let (pa, pb, pc) = (vertices[t[0] as usize], vertices[t[1] as usize], vertices[t[2] as usize]);
         let area = (pb - pa).cross(&(pc - pa)).norm() * 0.5;
         if a == b || b == c || a == c || area <= min_area {
             return Err(MeshProblem::Degenerate { triangle: i });
@@ -176,19 +141,14 @@ fn bounding_diagonal(vertices: &[Point3<f64>]) -> f64 {
         min = min.inf(p);
         max = max.sup(p);
     }
-    if vertices.is_empty() {
-        0.0
-    } else {
-        (max - min).norm()
-    }
+    if vertices.is_empty() { 0.0 } else { (max - min).norm() }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    const TETRAHEDRON: &str =
-        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n";
+    const TETRAHEDRON: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n";
 
     #[test]
     fn a_closed_obj_tetrahedron_loads_scaled() {
@@ -200,29 +160,19 @@ mod tests {
 
     #[test]
     fn an_open_mesh_is_rejected() {
-        let open =
-            "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 5 5 5\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 5\n";
-        assert!(matches!(
-            load_mesh("t.obj", open.as_bytes(), 1.0),
-            Err(MeshProblem::Unclosed { .. })
-        ));
+        let open = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 5 5 5\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 5\n";
+        assert!(matches!(load_mesh("t.obj", open.as_bytes(), 1.0), Err(MeshProblem::Unclosed { .. })));
     }
 
     #[test]
     fn a_degenerate_triangle_is_rejected() {
         let flat = "v 0 0 0\nv 1 0 0\nv 2 0 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 2 3 4\nf 1 4 3\n";
-        assert_eq!(
-            load_mesh("t.obj", flat.as_bytes(), 1.0).err(),
-            Some(MeshProblem::Degenerate { triangle: 0 })
-        );
+        assert_eq!(load_mesh("t.obj", flat.as_bytes(), 1.0).err(), Some(MeshProblem::Degenerate { triangle: 0 }));
     }
 
     #[test]
     fn an_empty_file_and_an_unknown_format_are_rejected() {
         assert_eq!(load_mesh("t.stl", b"", 1.0).err(), Some(MeshProblem::Empty));
-        assert_eq!(
-            load_mesh("t.ply", b"ply", 1.0).err(),
-            Some(MeshProblem::UnknownFormat)
-        );
+        assert_eq!(load_mesh("t.ply", b"ply", 1.0).err(), Some(MeshProblem::UnknownFormat));
     }
 }

@@ -54,9 +54,7 @@ impl CellFiles for Embedded {
             .iter()
             .find(|(name, _)| *name == relative)
             .map(|(_, bytes)| bytes.to_vec())
-            .ok_or_else(|| {
-                io::Error::new(io::ErrorKind::NotFound, "not among the embedded cell files")
-            })
+            .ok_or_else(|| io::Error::new(io::ErrorKind::NotFound, "not among the embedded cell files"))
     }
 }
 
@@ -69,10 +67,7 @@ pub struct LoadedCell {
 
 /// Loads and validates the cell file at `path`, with meshes relative to its folder.
 pub fn load(path: &Path) -> Result<LoadedCell, CellError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CellError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = std::fs::read_to_string(path).map_err(|source| CellError::Read { path: path.to_path_buf(), source })?;
     let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
     parse(&text, path, &Directory(folder))
 }
@@ -82,22 +77,12 @@ pub fn parse(text: &str, origin: &Path, files: &dyn CellFiles) -> Result<LoadedC
     let at = |offset: usize, field: String, message: String| {
         let (line, column) = line_column(text, offset);
         CellError::Invalid {
-            diagnostics: vec![Diagnostic {
-                file: origin.to_path_buf(),
-                line,
-                column,
-                field,
-                message,
-            }],
+            diagnostics: vec![Diagnostic { file: origin.to_path_buf(), line, column, field, message }],
         }
     };
     let tree = DeTable::parse(text).map_err(|e| {
         let offset = e.span().map_or(0, |s| s.start);
-        at(
-            offset,
-            String::new(),
-            format!("TOML syntax error: {}", e.message()),
-        )
+        at(offset, String::new(), format!("TOML syntax error: {}", e.message()))
     })?;
     let doc = Document::new(tree.clone());
     let file = file::CellFile::deserialize(toml::de::Deserializer::from(tree)).map_err(|e| {
@@ -107,11 +92,7 @@ pub fn parse(text: &str, origin: &Path, files: &dyn CellFiles) -> Result<LoadedC
         // name the field itself, as every other finding does.
         let named = ["missing field `", "unknown field `"]
             .iter()
-            .find_map(|prefix| {
-                e.message()
-                    .strip_prefix(prefix)
-                    .and_then(|rest| rest.split('`').next())
-            });
+            .find_map(|prefix| e.message().strip_prefix(prefix).and_then(|rest| rest.split('`').next()));
         if let Some(name) = named
             && field.rsplit('.').next() != Some(name)
         {
@@ -122,23 +103,14 @@ pub fn parse(text: &str, origin: &Path, files: &dyn CellFiles) -> Result<LoadedC
         }
         at(offset, field, e.message().to_string())
     })?;
-    let mut checker = Checker {
-        file: origin.to_path_buf(),
-        text,
-        doc: &doc,
-        files,
-        errors: Vec::new(),
-        warnings: Vec::new(),
-    };
+    let mut checker =
+        Checker { file: origin.to_path_buf(), text, doc: &doc, files, errors: Vec::new(), warnings: Vec::new() };
     let cell = validate(&mut checker, &file);
     match cell {
         Some(mut cell) if checker.errors.is_empty() => {
             cell.fingerprint = fingerprint::outcome_fingerprint(&cell);
             cell.motion_fingerprint = fingerprint::motion_fingerprint(&cell);
-            Ok(LoadedCell {
-                cell,
-                warnings: checker.warnings,
-            })
+            Ok(LoadedCell { cell, warnings: checker.warnings })
         }
         _ => {
             let mut diagnostics = checker.errors;

@@ -48,17 +48,11 @@ impl Cell {
 
     /// The id of the part called `name`.
     pub fn part_id(&self, name: &str) -> Option<PartId> {
-        self.parts
-            .iter()
-            .position(|p| p.name == name)
-            .and_then(|i| u8::try_from(i).ok())
-            .map(PartId)
+        self.parts.iter().position(|p| p.name == name).and_then(|i| u8::try_from(i).ok()).map(PartId)
     }
 
     pub fn part_ids(&self) -> impl Iterator<Item = PartId> + use<> {
-        (0..self.parts.len())
-            .filter_map(|i| u8::try_from(i).ok())
-            .map(PartId)
+        (0..self.parts.len()).filter_map(|i| u8::try_from(i).ok()).map(PartId)
     }
 }
 

@@ -25,10 +25,7 @@ impl std::fmt::Display for PoseProblem {
                 write!(f, "the quaternion is zero, which is no rotation at all")
             }
             PoseProblem::NotUnit(norm) => {
-                write!(
-                    f,
-                    "the quaternion has norm {norm}, a rotation's quaternion has norm 1 (within 0.001)"
-                )
+                write!(f, "the quaternion has norm {norm}, a rotation's quaternion has norm 1 (within 0.001)")
             }
         }
     }
@@ -42,9 +39,7 @@ pub(crate) fn pose_from(
 ) -> Result<Pose, PoseProblem> {
     let rotation = match (rpy_deg, quaternion_wxyz) {
         (Some(_), Some(_)) => return Err(PoseProblem::BothRotations),
-        (Some([r, p, y]), None) => {
-            UnitQuaternion::from_euler_angles(r.to_radians(), p.to_radians(), y.to_radians())
-        }
+        (Some([r, p, y]), None) => UnitQuaternion::from_euler_angles(r.to_radians(), p.to_radians(), y.to_radians()),
         (None, Some([w, x, y, z])) => {
             let q = Quaternion::new(w, x, y, z);
             let norm = q.norm();
@@ -58,10 +53,7 @@ pub(crate) fn pose_from(
         }
         (None, None) => UnitQuaternion::identity(),
     };
-    Ok(Pose::from_parts(
-        Translation3::new(position[0], position[1], position[2]),
-        rotation,
-    ))
+    Ok(Pose::from_parts(Translation3::new(position[0], position[1], position[2]), rotation))
 }
 
 /// A UR rotation vector (axis × angle in radians) as a rotation.
@@ -97,18 +89,9 @@ mod tests {
 
     #[test]
     fn bad_rotations_are_named() {
-        assert_eq!(
-            pose_from([0.0; 3], None, Some([0.0; 4])),
-            Err(PoseProblem::ZeroQuaternion)
-        );
-        assert!(matches!(
-            pose_from([0.0; 3], None, Some([2.0, 0.0, 0.0, 0.0])),
-            Err(PoseProblem::NotUnit(_))
-        ));
-        assert_eq!(
-            pose_from([0.0; 3], Some([0.0; 3]), Some([1.0, 0.0, 0.0, 0.0])),
-            Err(PoseProblem::BothRotations)
-        );
+        assert_eq!(pose_from([0.0; 3], None, Some([0.0; 4])), Err(PoseProblem::ZeroQuaternion));
+        assert!(matches!(pose_from([0.0; 3], None, Some([2.0, 0.0, 0.0, 0.0])), Err(PoseProblem::NotUnit(_))));
+        assert_eq!(pose_from([0.0; 3], Some([0.0; 3]), Some([1.0, 0.0, 0.0, 0.0])), Err(PoseProblem::BothRotations));
     }
 
     #[test]

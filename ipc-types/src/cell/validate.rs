@@ -30,13 +30,7 @@ impl Checker<'_> {
     fn diagnostic(&self, path: &FieldPath, message: String) -> Diagnostic {
         let span = self.doc.span_of(path);
         let (line, column) = line_column(self.text, span.start);
-        Diagnostic {
-            file: self.file.clone(),
-            line,
-            column,
-            field: path.render(),
-            message,
-        }
+        Diagnostic { file: self.file.clone(), line, column, field: path.render(), message }
     }
 
     fn error(&mut self, path: &FieldPath, message: impl Into<String>) {
@@ -77,11 +71,7 @@ impl Checker<'_> {
         match pose_from(position, rpy, quaternion) {
             Ok(pose) => pose,
             Err(problem) => {
-                let field = if quaternion.is_some() {
-                    path.key("quaternion_wxyz")
-                } else {
-                    path.clone()
-                };
+                let field = if quaternion.is_some() { path.key("quaternion_wxyz") } else { path.clone() };
                 self.error(&field, problem.to_string());
                 Pose::identity()
             }
@@ -91,9 +81,7 @@ impl Checker<'_> {
     fn colour(&mut self, path: &FieldPath, colour: &str) -> String {
         let ok = colour.len() == 7
             && colour.starts_with('#')
-            && colour
-                .get(1..)
-                .is_some_and(|hex| hex.chars().all(|c| c.is_ascii_hexdigit()));
+            && colour.get(1..).is_some_and(|hex| hex.chars().all(|c| c.is_ascii_hexdigit()));
         if !ok {
             self.error(path, format!("a colour is written #rrggbb, got {colour:?}"));
         }
@@ -106,23 +94,15 @@ impl Checker<'_> {
                 for (i, v) in size.iter().enumerate() {
                     self.positive(&path.key("size").index(i), *v);
                 }
-                Some(Primitive::Box {
-                    size: Vector3::from(*size),
-                })
+                Some(Primitive::Box { size: Vector3::from(*size) })
             }
             ShapeFile::Cylinder { radius, height } => {
                 self.positive(&path.key("radius"), *radius);
                 self.positive(&path.key("height"), *height);
-                Some(Primitive::Cylinder {
-                    radius: *radius,
-                    height: *height,
-                })
+                Some(Primitive::Cylinder { radius: *radius, height: *height })
             }
             ShapeFile::Compound { .. } | ShapeFile::Mesh { .. } => {
-                self.error(
-                    &path.key("type"),
-                    "a compound's children are boxes or cylinders",
-                );
+                self.error(&path.key("type"), "a compound's children are boxes or cylinders");
                 None
             }
         }
@@ -132,9 +112,7 @@ impl Checker<'_> {
         match shape {
             ShapeFile::Box { .. } | ShapeFile::Cylinder { .. } => {
                 let p = self.primitive(path, shape);
-                Shape::Primitive(p.unwrap_or(Primitive::Box {
-                    size: Vector3::repeat(1.0),
-                }))
+                Shape::Primitive(p.unwrap_or(Primitive::Box { size: Vector3::repeat(1.0) }))
             }
             ShapeFile::Compound { children } => {
                 if children.is_empty() {
@@ -153,32 +131,21 @@ impl Checker<'_> {
                 }
                 Shape::Compound(out)
             }
-            ShapeFile::Mesh {
-                path: source,
-                scale,
-            } => {
+            ShapeFile::Mesh { path: source, scale } => {
                 self.positive(&path.key("scale"), *scale);
                 let field = path.key("path");
                 let bytes = match self.files.read(source) {
                     Ok(bytes) => bytes,
                     Err(e) => {
                         self.error(&field, format!("cannot read mesh file {source:?}: {e}"));
-                        return Shape::Mesh(Mesh {
-                            source: source.clone(),
-                            vertices: vec![],
-                            triangles: vec![],
-                        });
+                        return Shape::Mesh(Mesh { source: source.clone(), vertices: vec![], triangles: vec![] });
                     }
                 };
                 match load_mesh(source, &bytes, *scale) {
                     Ok(mesh) => Shape::Mesh(mesh),
                     Err(problem) => {
                         self.error(&field, format!("mesh {source:?}: {problem}"));
-                        Shape::Mesh(Mesh {
-                            source: source.clone(),
-                            vertices: vec![],
-                            triangles: vec![],
-                        })
+                        Shape::Mesh(Mesh { source: source.clone(), vertices: vec![], triangles: vec![] })
                     }
                 }
             }
@@ -189,8 +156,7 @@ impl Checker<'_> {
 fn is_name(s: &str, extra: &[char]) -> bool {
     let mut chars = s.chars();
     matches!(chars.next(), Some('a'..='z'))
-        && chars
-            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_' || extra.contains(&c))
+        && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_' || extra.contains(&c))
 }
 
 /// Checks `file` and, when nothing is wrong, builds the model (fingerprints still unset: `mod.rs` adds them).
@@ -207,19 +173,10 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
         });
     }
     if file.format != 1 {
-        c.error(
-            &root.key("format"),
-            format!(
-                "this twinplan reads cell format 1, the file says {}",
-                file.format
-            ),
-        );
+        c.error(&root.key("format"), format!("this twinplan reads cell format 1, the file says {}", file.format));
     }
     if !is_name(&file.name, &['-']) {
-        c.error(
-            &root.key("name"),
-            format!("a cell name is [a-z][a-z0-9_-]*, got {:?}", file.name),
-        );
+        c.error(&root.key("name"), format!("a cell name is [a-z][a-z0-9_-]*, got {:?}", file.name));
     }
 
     let tolerances = tolerances(c, &file.tolerances);
@@ -247,17 +204,11 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
     for (i, p) in file.parts.iter().enumerate() {
         let path = parts_path.index(i);
         if !is_name(&p.name, &[]) {
-            c.error(
-                &path.key("name"),
-                format!("a part name is [a-z][a-z0-9_]*, got {:?}", p.name),
-            );
+            c.error(&path.key("name"), format!("a part name is [a-z][a-z0-9_]*, got {:?}", p.name));
         }
         if let Some(first) = names.get(p.name.as_str()) {
             let first = first.render();
-            c.error(
-                &path.key("name"),
-                format!("the name {:?} is already used by {first}", p.name),
-            );
+            c.error(&path.key("name"), format!("the name {:?} is already used by {first}", p.name));
         } else {
             names.insert(&p.name, path.clone());
         }
@@ -282,17 +233,11 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
     for (i, f) in file.fixtures.iter().enumerate() {
         let path = root.key("fixtures").index(i);
         if !is_name(&f.name, &[]) {
-            c.error(
-                &path.key("name"),
-                format!("a fixture name is [a-z][a-z0-9_]*, got {:?}", f.name),
-            );
+            c.error(&path.key("name"), format!("a fixture name is [a-z][a-z0-9_]*, got {:?}", f.name));
         }
         if let Some(first) = names.get(f.name.as_str()) {
             let first = first.render();
-            c.error(
-                &path.key("name"),
-                format!("the name {:?} is already used by {first}", f.name),
-            );
+            c.error(&path.key("name"), format!("the name {:?} is already used by {first}", f.name));
         } else {
             names.insert(&f.name, path.clone());
         }
@@ -331,10 +276,7 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
 
 fn restitution(c: &mut Checker<'_>, path: &FieldPath, value: f64) -> f64 {
     if value.is_finite() && !(0.0..=1.0).contains(&value) {
-        c.error(
-            path,
-            format!("a restitution lies between 0 and 1, got {value}"),
-        );
+        c.error(path, format!("a restitution lies between 0 and 1, got {value}"));
     }
     value
 }
@@ -343,17 +285,10 @@ fn tolerances(c: &mut Checker<'_>, t: &TolerancesFile) -> Tolerances {
     let path = FieldPath::root().key("tolerances");
     Tolerances {
         goal_position: c.positive(&path.key("goal_position"), t.goal_position),
-        goal_angle: c
-            .positive(&path.key("goal_angle_deg"), t.goal_angle_deg)
-            .to_radians(),
+        goal_angle: c.positive(&path.key("goal_angle_deg"), t.goal_angle_deg).to_radians(),
         penetration: c.positive(&path.key("penetration"), t.penetration),
         rest_speed: c.positive(&path.key("rest_speed"), t.rest_speed),
-        rest_angular_speed: c
-            .positive(
-                &path.key("rest_angular_speed_deg"),
-                t.rest_angular_speed_deg,
-            )
-            .to_radians(),
+        rest_angular_speed: c.positive(&path.key("rest_angular_speed_deg"), t.rest_angular_speed_deg).to_radians(),
     }
 }
 
@@ -369,10 +304,7 @@ fn simulation(c: &mut Checker<'_>, s: &SimulationFile) -> Simulation {
     let path = FieldPath::root().key("simulation");
     let steps = c.positive(&path.key("steps_per_second"), s.steps_per_second);
     if steps.is_finite() && steps > 0.0 && !(30.0..=100_000.0).contains(&steps) {
-        c.error(
-            &path.key("steps_per_second"),
-            format!("use between 30 and 100000 steps per second, got {steps}"),
-        );
+        c.error(&path.key("steps_per_second"), format!("use between 30 and 100000 steps per second, got {steps}"));
     }
     if s.solver_iterations == 0 {
         c.error(&path.key("solver_iterations"), "must be at least 1");
@@ -392,8 +324,7 @@ fn robot(c: &mut Checker<'_>, r: &RobotFile) -> Robot {
         base: c.pose(&path.key("base"), &r.base),
         reach: c.positive(&path.key("reach"), r.reach),
         max_tool_speed: c.positive(&path.key("max_tool_speed"), r.max_tool_speed),
-        max_tool_acceleration: c
-            .positive(&path.key("max_tool_acceleration"), r.max_tool_acceleration),
+        max_tool_acceleration: c.positive(&path.key("max_tool_acceleration"), r.max_tool_acceleration),
         transit_speed: c.positive(&path.key("transit_speed"), r.transit_speed),
         transit_acceleration: c.positive(&path.key("transit_acceleration"), r.transit_acceleration),
         home: c.pose(&path.key("home"), &r.home),
@@ -405,10 +336,7 @@ fn gripper(c: &mut Checker<'_>, g: &GripperFile) -> Gripper {
     let open = c.positive(&path.key("open_width"), g.open_width);
     let closed = c.non_negative(&path.key("closed_width"), g.closed_width);
     if open.is_finite() && closed.is_finite() && closed >= open {
-        c.error(
-            &path.key("closed_width"),
-            format!("must be smaller than open_width ({open}), got {closed}"),
-        );
+        c.error(&path.key("closed_width"), format!("must be smaller than open_width ({open}), got {closed}"));
     }
     let finger_path = path.key("finger");
     for (i, v) in g.finger.size.iter().enumerate() {
@@ -424,14 +352,8 @@ fn gripper(c: &mut Checker<'_>, g: &GripperFile) -> Gripper {
         closed_width: closed,
         actuation_time: c.positive(&path.key("actuation_time"), g.actuation_time),
         tool_point: c.pose(&path.key("tool_point"), &g.tool_point),
-        palm: (
-            palm_pose,
-            c.shape(&path.key("palm").key("shape"), &g.palm.shape),
-        ),
-        finger: Finger {
-            size: Vector3::from(g.finger.size),
-            tip: g.finger.tip,
-        },
+        palm: (palm_pose, c.shape(&path.key("palm").key("shape"), &g.palm.shape)),
+        finger: Finger { size: Vector3::from(g.finger.size), tip: g.finger.tip },
     }
 }
 
@@ -442,19 +364,13 @@ fn skills(c: &mut Checker<'_>, file: &CellFile, robot: &Robot) -> Option<Vec<Ski
     for (i, s) in file.skills.iter().enumerate() {
         let path = root.index(i);
         let Some(part) = file.parts.iter().position(|p| p.name == s.part) else {
-            c.error(
-                &path.key("part"),
-                format!("there is no part called {:?}", s.part),
-            );
+            c.error(&path.key("part"), format!("there is no part called {:?}", s.part));
             continue;
         };
         if let Some(first) = first_for_part[part] {
             c.error(
                 &path.key("part"),
-                format!(
-                    "part {:?} already has a skill (skills[{first}]); a part has exactly one skill",
-                    s.part
-                ),
+                format!("part {:?} already has a skill (skills[{first}]); a part has exactly one skill", s.part),
             );
             continue;
         }
@@ -463,32 +379,16 @@ fn skills(c: &mut Checker<'_>, file: &CellFile, robot: &Robot) -> Option<Vec<Ski
     }
     for (i, p) in file.parts.iter().enumerate() {
         if first_for_part[i].is_none() {
-            c.error(
-                &FieldPath::root().key("parts").index(i),
-                format!("part {:?} has no skill", p.name),
-            );
+            c.error(&FieldPath::root().key("parts").index(i), format!("part {:?} has no skill", p.name));
         }
     }
     by_part.into_iter().collect()
 }
 
-fn skill(
-    c: &mut Checker<'_>,
-    path: &FieldPath,
-    s: &SkillFile,
-    part: usize,
-    robot: &Robot,
-) -> Option<Skill> {
+fn skill(c: &mut Checker<'_>, path: &FieldPath, s: &SkillFile, part: usize, robot: &Robot) -> Option<Skill> {
     let wp_path = path.key("waypoints");
     if s.waypoints.len() < 2 {
-        c.error(
-            &wp_path,
-            format!(
-                "a skill needs at least 2 waypoints, skill {:?} has {}",
-                s.part,
-                s.waypoints.len()
-            ),
-        );
+        c.error(&wp_path, format!("a skill needs at least 2 waypoints, skill {:?} has {}", s.part, s.waypoints.len()));
     }
     let mut waypoints = Vec::with_capacity(s.waypoints.len());
     for (j, w) in s.waypoints.iter().enumerate() {
@@ -497,11 +397,7 @@ fn skill(
         let motion = if j == 0 {
             if w.speed.is_some() || w.acceleration.is_some() {
                 c.error(
-                    &wpath.key(if w.speed.is_some() {
-                        "speed"
-                    } else {
-                        "acceleration"
-                    }),
+                    &wpath.key(if w.speed.is_some() { "speed" } else { "acceleration" }),
                     "the first waypoint is reached by the transit, at robot.transit_speed and \
                      robot.transit_acceleration: leave out its speed and acceleration",
                 );
@@ -511,27 +407,18 @@ fn skill(
             let speed = match w.speed {
                 Some(v) => c.positive(&wpath.key("speed"), v),
                 None => {
-                    c.error(
-                        &wpath,
-                        "missing field `speed` (the tool speed of the move to this waypoint)",
-                    );
+                    c.error(&wpath.key("speed"), "missing field `speed` (the tool speed of the move to this waypoint)");
                     1.0
                 }
             };
             let acceleration = match w.acceleration {
                 Some(v) => c.positive(&wpath.key("acceleration"), v),
                 None => {
-                    c.error(
-                        &wpath,
-                        "missing field `acceleration` (of the move to this waypoint)",
-                    );
+                    c.error(&wpath.key("acceleration"), "missing field `acceleration` (of the move to this waypoint)");
                     1.0
                 }
             };
-            Some(Motion {
-                speed,
-                acceleration,
-            })
+            Some(Motion { speed, acceleration })
         };
         let distance = (pose.translation.vector - robot.base.translation.vector).norm();
         if distance.is_finite() && robot.reach.is_finite() && distance > robot.reach {
@@ -555,55 +442,30 @@ fn skill(
             motion,
         });
     }
-    let closes: Vec<usize> = waypoints
-        .iter()
-        .enumerate()
-        .filter(|(_, w)| w.gripper == GripperAction::Close)
-        .map(|(j, _)| j)
-        .collect();
+    let closes: Vec<usize> =
+        waypoints.iter().enumerate().filter(|(_, w)| w.gripper == GripperAction::Close).map(|(j, _)| j).collect();
     let grasp = match closes.as_slice() {
         [] => {
-            c.error(
-                &wp_path,
-                format!(
-                    "skill {:?} has no grasp: no waypoint with gripper = \"close\"",
-                    s.part
-                ),
-            );
+            c.error(&wp_path, format!("skill {:?} has no grasp: no waypoint with gripper = \"close\"", s.part));
             return None;
         }
         [one] => *one,
         [_, second, ..] => {
             c.error(
                 &wp_path.index(*second),
-                format!(
-                    "skill {:?} closes the gripper twice; a skill has exactly one grasp",
-                    s.part
-                ),
+                format!("skill {:?} closes the gripper twice; a skill has exactly one grasp", s.part),
             );
             return None;
         }
     };
-    let Some(release) = waypoints
-        .iter()
-        .skip(grasp + 1)
-        .position(|w| w.gripper == GripperAction::Open)
-    else {
+    let Some(release) = waypoints.iter().skip(grasp + 1).position(|w| w.gripper == GripperAction::Open) else {
         c.error(
             &wp_path,
-            format!(
-                "skill {:?} has no release: no waypoint with gripper = \"open\" after the grasp",
-                s.part
-            ),
+            format!("skill {:?} has no release: no waypoint with gripper = \"open\" after the grasp", s.part),
         );
         return None;
     };
-    Some(Skill {
-        part: PartId(u8::try_from(part).ok()?),
-        waypoints,
-        grasp,
-        release: grasp + 1 + release,
-    })
+    Some(Skill { part: PartId(u8::try_from(part).ok()?), waypoints, grasp, release: grasp + 1 + release })
 }
 
 fn demonstrated_order(c: &mut Checker<'_>, file: &CellFile) -> Vec<PartId> {
@@ -622,18 +484,9 @@ fn demonstrated_order(c: &mut Checker<'_>, file: &CellFile) -> Vec<PartId> {
             }
         }
     }
-    let missing: Vec<&str> = file
-        .parts
-        .iter()
-        .zip(&seen)
-        .filter(|(_, s)| !**s)
-        .map(|(p, _)| p.name.as_str())
-        .collect();
+    let missing: Vec<&str> = file.parts.iter().zip(&seen).filter(|(_, s)| !**s).map(|(p, _)| p.name.as_str()).collect();
     if !missing.is_empty() {
-        c.error(
-            &path,
-            format!("must name every part once; missing: {}", missing.join(", ")),
-        );
+        c.error(&path, format!("must name every part once; missing: {}", missing.join(", ")));
     }
     order
 }

@@ -79,35 +79,17 @@ pub fn run(global: &Global) -> Outcome {
                 release: s.release,
             })
             .collect(),
-        demonstrated_order: cell
-            .demonstrated_order
-            .iter()
-            .map(|&id| name_of(id))
-            .collect(),
+        demonstrated_order: cell.demonstrated_order.iter().map(|&id| name_of(id)).collect(),
         warnings: loaded.warnings.iter().map(ToString::to_string).collect(),
     };
     emit(global, &report, |r| {
         println!("cell {} ({}): {}", r.cell, r.source, r.description);
-        println!(
-            "  fingerprint {}  motion fingerprint {}",
-            r.fingerprint, r.motion_fingerprint
-        );
-        println!(
-            "  {} parts, {} fixtures, {} skills",
-            r.parts.len(),
-            r.fixtures.len(),
-            r.skills.len()
-        );
+        println!("  fingerprint {}  motion fingerprint {}", r.fingerprint, r.motion_fingerprint);
+        println!("  {} parts, {} fixtures, {} skills", r.parts.len(), r.fixtures.len(), r.skills.len());
         for (part, skill) in r.parts.iter().zip(&r.skills) {
             println!(
                 "  {:>2} {:<18} {:>6.3} kg  {:<9}  skill: {} waypoints, grasp at {}, release at {}",
-                part.id,
-                part.name,
-                part.mass,
-                part.shape,
-                skill.waypoints,
-                skill.grasp,
-                skill.release
+                part.id, part.name, part.mass, part.shape, skill.waypoints, skill.grasp, skill.release
             );
         }
         println!("  demonstrated order: {}", r.demonstrated_order.join(", "));

@@ -55,12 +55,7 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
     let (loaded, _) = load_cell(global)?;
     let cell = &loaded.cell;
     let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?;
-    let names = |state: AssemblyState| {
-        state
-            .parts()
-            .map(|id| cell.part(id).name.clone())
-            .collect::<Vec<_>>()
-    };
+    let names = |state: AssemblyState| state.parts().map(|id| cell.part(id).name.clone()).collect::<Vec<_>>();
 
     if let Some(sequence) = &args.sequence {
         let order = if sequence == "demonstrated" {
@@ -76,24 +71,12 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
         let mut total = 0.0;
         for (i, &id) in order.iter().enumerate() {
             let transit = twin.evaluate_transit(state, previous, id);
-            let skill = if transit.outcome.is_success() {
-                twin.evaluate_skill(state, id)
-            } else {
-                transit.clone()
-            };
-            total += transit.sim_time_s
-                + if transit.outcome.is_success() {
-                    skill.sim_time_s
-                } else {
-                    0.0
-                };
+            let skill = if transit.outcome.is_success() { twin.evaluate_skill(state, id) } else { transit.clone() };
+            total += transit.sim_time_s + if transit.outcome.is_success() { skill.sim_time_s } else { 0.0 };
             steps.push(Step {
                 skill: cell.part(id).name.clone(),
                 assembled: names(state),
-                transit: StepPart {
-                    outcome: transit.outcome,
-                    evidence: transit.evidence,
-                },
+                transit: StepPart { outcome: transit.outcome, evidence: transit.evidence },
                 outcome: skill.outcome,
                 evidence: skill.evidence,
                 sim_time_s: skill.sim_time_s,
@@ -115,11 +98,8 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
         emit(global, &report, |r| {
             println!("sequence {}", r.sequence.join(" -> "));
             for (i, step) in r.steps.iter().enumerate() {
-                let detail = if step.outcome.is_success() {
-                    String::new()
-                } else {
-                    format!(": {}", step.evidence.message)
-                };
+                let detail =
+                    if step.outcome.is_success() { String::new() } else { format!(": {}", step.evidence.message) };
                 println!("  {i}. {:<18} {}{detail}", step.skill, step.outcome);
             }
             match r.first_failure {
@@ -128,10 +108,7 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
             }
         })?;
         return match report.first_failure {
-            Some(i) => Err(Failure::Failed(anyhow!(
-                "the sequence fails at step {i} ({})",
-                report.steps[i].skill
-            ))),
+            Some(i) => Err(Failure::Failed(anyhow!("the sequence fails at step {i} ({})", report.steps[i].skill))),
             None => Ok(()),
         };
     }
@@ -141,14 +118,8 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
     };
     let skill = single(cell, skill_name, "--skill")?;
     let assembled = part_list(cell, args.assembled.as_deref().unwrap_or(""), "--assembled")?;
-    let state = assembled
-        .iter()
-        .fold(AssemblyState::EMPTY, |s, &id| s.with(id));
-    let from = args
-        .from
-        .as_deref()
-        .map(|f| single(cell, f, "--from"))
-        .transpose()?;
+    let state = assembled.iter().fold(AssemblyState::EMPTY, |s, &id| s.with(id));
+    let from = args.from.as_deref().map(|f| single(cell, f, "--from")).transpose()?;
     let started = Instant::now();
     let evaluation: Evaluation = match from {
         Some(from) => twin.evaluate_transit(state, Some(from), skill),
@@ -168,11 +139,7 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
             Some(from) => format!("transit {from} -> {}", r.skill),
             None => r.skill.clone(),
         };
-        let state = if r.assembled.is_empty() {
-            "nothing".to_string()
-        } else {
-            r.assembled.join(", ")
-        };
+        let state = if r.assembled.is_empty() { "nothing".to_string() } else { r.assembled.join(", ") };
         println!("{what} with {state} assembled: {}", r.outcome);
         if !r.outcome.is_success() {
             println!("  {}", r.evidence.message);
@@ -182,19 +149,13 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
     if report.outcome.is_success() {
         Ok(())
     } else {
-        Err(Failure::Failed(anyhow!(
-            "{} is {}",
-            report.skill,
-            report.outcome
-        )))
+        Err(Failure::Failed(anyhow!("{} is {}", report.skill, report.outcome)))
     }
 }
 
 fn single(cell: &ipc_types::Cell, name: &str, option: &str) -> Result<PartId, Failure> {
     match part_list(cell, name, option)?.as_slice() {
         [one] => Ok(*one),
-        _ => Err(Failure::BadInput(anyhow!(
-            "{option} takes exactly one skill name, got {name:?}"
-        ))),
+        _ => Err(Failure::BadInput(anyhow!("{option} takes exactly one skill name, got {name:?}"))),
     }
 }

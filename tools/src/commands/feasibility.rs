@@ -27,10 +27,22 @@ struct FeasibilityReport {
     dead_end_states: usize,
     evaluations: usize,
     failures_by_outcome: BTreeMap<&'static str, usize>,
+    /// Transits between consecutive skills on complete sequences (and from home), and how many fail.
+    transits_checked: usize,
+    transit_failures: Vec<TransitReport>,
     jobs: usize,
     wall_ms: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pairs: Option<Vec<PairReport>>,
+}
+
+#[derive(Debug, Serialize)]
+struct TransitReport {
+    assembled: Vec<String>,
+    from: Option<String>,
+    to: String,
+    outcome: Outcome,
+    evidence: Evidence,
 }
 
 #[derive(Debug, Serialize)]
@@ -46,10 +58,7 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
     let (loaded, _) = load_cell(global)?;
     let cell = &loaded.cell;
     let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?;
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     let progress = bar(global, "evaluating");
     let started = Instant::now();
     let map = explore(&twin, jobs, &|done, known| {
@@ -59,9 +68,19 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
     let wall_ms = started.elapsed().as_secs_f64() * 1000.0;
     progress.finish_and_clear();
     let summary = map.summary();
-    let names = |state: ipc_types::AssemblyState| {
-        state.parts().map(|id| cell.part(id).name.clone()).collect()
-    };
+    let names = |state: ipc_types::AssemblyState| state.parts().map(|id| cell.part(id).name.clone()).collect();
+    let transits = map.transits_on_complete_paths(&twin);
+    let transit_failures = transits
+        .iter()
+        .filter(|t| !t.evaluation.outcome.is_success())
+        .map(|t| TransitReport {
+            assembled: names(t.state),
+            from: t.from.map(|f| cell.part(f).name.clone()),
+            to: cell.part(t.to).name.clone(),
+            outcome: t.evaluation.outcome,
+            evidence: t.evaluation.evidence.clone(),
+        })
+        .collect::<Vec<_>>();
     let report = FeasibilityReport {
         cell: cell.name.clone(),
         fingerprint: cell.fingerprint.hex16(),
@@ -73,6 +92,8 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
         dead_end_states: summary.dead_end_states,
         evaluations: summary.evaluations,
         failures_by_outcome: summary.failures_by_outcome,
+        transits_checked: transits.len(),
+        transit_failures,
         jobs,
         wall_ms,
         pairs: args.list.then(|| {
@@ -101,17 +122,14 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
         for (outcome, n) in &r.failures_by_outcome {
             println!("  {outcome:<23} {n}");
         }
+        println!("  transits on complete paths: {} checked, {} failed", r.transits_checked, r.transit_failures.len());
+        for t in &r.transit_failures {
+            println!("    {}", t.evidence.message);
+        }
         if let Some(pairs) = &r.pairs {
             for p in pairs {
-                let state = if p.assembled.is_empty() {
-                    "-".to_string()
-                } else {
-                    p.assembled.join(",")
-                };
-                println!(
-                    "  [{state}] {} {} {}",
-                    p.skill, p.outcome, p.evidence.message
-                );
+                let state = if p.assembled.is_empty() { "-".to_string() } else { p.assembled.join(",") };
+                println!("  [{state}] {} {} {}", p.skill, p.outcome, p.evidence.message);
             }
         }
     })

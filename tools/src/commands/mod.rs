@@ -18,11 +18,7 @@ pub fn load_cell(global: &Global) -> Result<(LoadedCell, String), Failure> {
 }
 
 /// Parses a comma-separated list of part names (empty string: none) into ids, in the order given.
-pub fn part_list(
-    cell: &ipc_types::Cell,
-    list: &str,
-    option: &str,
-) -> Result<Vec<ipc_types::PartId>, Failure> {
+pub fn part_list(cell: &ipc_types::Cell, list: &str, option: &str) -> Result<Vec<ipc_types::PartId>, Failure> {
     list.split(',')
         .map(str::trim)
         .filter(|s| !s.is_empty())
