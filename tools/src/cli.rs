@@ -41,6 +41,26 @@ pub enum Command {
     Eval(EvalArgs),
     /// Map every state reachable from the empty assembly, evaluating each skill there once.
     Feasibility(FeasibilityArgs),
+    /// Generate a cell of a chosen size, for measuring growth.
+    GenCell(GenCellArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct GenCellArgs {
+    /// The kind of cell; only `pegboard` exists.
+    #[arg(value_enum)]
+    pub kind: GeneratedCell,
+    /// How many pegs.
+    #[arg(long)]
+    pub pegs: usize,
+    /// The folder to write `cell.toml` into.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GeneratedCell {
+    Pegboard,
 }
 
 #[derive(Debug, Args)]

@@ -23,6 +23,7 @@ fn main() -> ExitCode {
         Command::Check => commands::check::run(&cli.global),
         Command::Eval(args) => commands::eval::run(&cli.global, args),
         Command::Feasibility(args) => commands::feasibility::run(&cli.global, args),
+        Command::GenCell(args) => commands::gen_cell::run(&cli.global, args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -3,6 +3,7 @@
 pub mod check;
 pub mod eval;
 pub mod feasibility;
+pub mod gen_cell;
 
 use ipc_types::cell::{LoadedCell, builtin};
 

@@ -1,0 +1,255 @@
+//! `twinplan gen-cell pegboard --pegs K --out DIR`: cells of growing size, for measuring how the twin's cost grows.
+//!
+//! A pegboard is a plate in a fixed place, K round pegs on a grid of five columns, and a cover that rests on the
+//! pegs. Physics gives its relations (pegs stand on the plate, the cover needs its pegs and closes the board), so
+//! its map has K! complete sequences and about 2^K states: the growth the paper's 9-part benchmark hides. The
+//! generated text is validated like any cell file before it is written.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::{Context, anyhow};
+use serde::Serialize;
+
+use crate::Outcome;
+use crate::cli::{GenCellArgs, Global};
+use crate::exit::Failure;
+use crate::output::emit;
+
+const SPACING: f64 = 0.07;
+const COLUMNS: usize = 5;
+const PEG_RADIUS: f64 = 0.015;
+const PEG_HEIGHT: f64 = 0.06;
+const PLATE_THICKNESS: f64 = 0.01;
+const COVER_THICKNESS: f64 = 0.008;
+const TRAVEL_Z: f64 = 0.25;
+
+#[derive(Debug, Serialize)]
+struct GenReport {
+    cell: String,
+    path: String,
+    parts: usize,
+    fingerprint: String,
+}
+
+pub fn run(global: &Global, args: &GenCellArgs) -> Outcome {
+    if !(1..=62).contains(&args.pegs) {
+        return Err(Failure::BadInput(anyhow!("--pegs must be between 1 and 62 (a cell has at most 64 parts)")));
+    }
+    let text = pegboard(args.pegs);
+    let path = args.out.join("cell.toml");
+    // The generator's output must be a valid cell: a failure here is a bug in the generator.
+    let loaded = ipc_types::cell::parse(&text, &path, &ipc_types::cell::Embedded(&[]))
+        .map_err(|e| Failure::Internal(anyhow!("the generated pegboard is not a valid cell:\n{e}")))?;
+    write(&args.out, &path, &text).map_err(Failure::Failed)?;
+    let report = GenReport {
+        cell: loaded.cell.name.clone(),
+        path: path.display().to_string(),
+        parts: loaded.cell.part_count(),
+        fingerprint: loaded.cell.fingerprint.hex16(),
+    };
+    emit(global, &report, |r| println!("wrote {} ({} parts) to {}", r.cell, r.parts, r.path))
+}
+
+fn write(dir: &Path, path: &Path, text: &str) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// The cell text of a pegboard with `pegs` pegs.
+pub fn pegboard(pegs: usize) -> String {
+    let rows = pegs.div_ceil(COLUMNS);
+    let columns = pegs.min(COLUMNS);
+    let grid: Vec<(f64, f64)> = (0..pegs)
+        .map(|i| {
+            let (r, c) = (i / COLUMNS, i % COLUMNS);
+            let in_row = if r + 1 == rows { pegs - r * COLUMNS } else { columns };
+            let x = (c as f64 - (in_row as f64 - 1.0) / 2.0) * SPACING;
+            let y = (r as f64 - (rows as f64 - 1.0) / 2.0) * SPACING;
+            (x, y)
+        })
+        .collect();
+    let front = -(rows as f64 - 1.0) / 2.0 * SPACING;
+    let back = -front;
+    let width = columns as f64 * SPACING + 0.06;
+    // The plate reaches in front of the first row far enough to carry its handling boss.
+    let plate_front = front - 0.075;
+    let plate_back = back + 0.035;
+    let depth = plate_back - plate_front;
+    let plate_centre_y = (plate_front + plate_back) / 2.0;
+    let boss_y = front - 0.05;
+    let plate_initial_x = -(width + 0.12);
+    let cover_initial_x = width + 0.12;
+    let peg_top = PLATE_THICKNESS + PEG_HEIGHT;
+    let name = format!("pegboard-{pegs}");
+
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        r##"# A generated pegboard: a plate, {pegs} round pegs on a grid of {COLUMNS} columns, and a cover resting on the pegs.
+# Written by `twinplan gen-cell pegboard --pegs {pegs}`; edit the generator, not this file.
+format = 1
+name = "{name}"
+description = "pegboard with {pegs} pegs, for measuring how the twin's cost grows"
+demonstrated_order = [{order}]
+
+[tolerances]
+goal_position = 0.001
+goal_angle_deg = 1.0
+penetration = 0.0005
+rest_speed = 0.005
+rest_angular_speed_deg = 3.0
+
+[limits]
+segment_time = 10.0
+settle_time = 1.5
+
+[simulation]
+steps_per_second = 240.0
+length_unit = 0.01
+solver_iterations = 8
+gravity = [0.0, 0.0, -9.81]
+
+[robot]
+model = "ur10e"
+base = {{ position = [0.0, -0.6, 0.0] }}
+reach = 1.3
+max_tool_speed = 1.0
+max_tool_acceleration = 4.0
+transit_speed = 0.5
+transit_acceleration = 1.5
+home = {{ position = [0.0, -0.4, 0.4], rpy_deg = [180.0, 0.0, 0.0] }}
+
+[gripper]
+name = "parallel gripper, 60 mm stroke, 45 mm fingers"
+open_width = 0.060
+closed_width = 0.0
+actuation_time = 0.35
+tool_point = {{ position = [0.0, 0.0, 0.175] }}
+finger = {{ size = [0.020, 0.008, 0.045], tip = 0.0 }}
+[gripper.palm]
+shape = {{ type = "compound", children = [
+  {{ shape = {{ type = "box", size = [0.040, 0.090, 0.030] }}, pose = {{ position = [0.0, 0.0, -0.060] }} }},
+  {{ shape = {{ type = "cylinder", radius = 0.035, height = 0.055 }}, pose = {{ position = [0.0, 0.0, -0.1025] }} }},
+] }}
+
+[[fixtures]]
+name = "bench"
+friction = 0.6
+restitution = 0.0
+colour = "#9c8b73"
+pose = {{ position = [0.0, 0.0, -0.02] }}
+shape = {{ type = "box", size = [2.0, 1.2, 0.04] }}
+
+[[parts]]
+name = "plate"
+mass = 0.5
+friction = 0.5
+restitution = 0.0
+colour = "#3b6ea5"
+initial = {{ position = [{plate_initial_x:.4}, 0.0, 0.0] }}
+goal = {{ position = [0.0, 0.0, 0.0] }}
+shape = {{ type = "compound", children = [
+  {{ shape = {{ type = "box", size = [{width:.4}, {depth:.4}, {PLATE_THICKNESS}] }}, pose = {{ position = [0.0, {plate_centre_y:.4}, {half_plate}] }} }},
+  {{ shape = {{ type = "box", size = [0.02, 0.02, 0.02] }}, pose = {{ position = [0.0, {boss_y:.4}, {boss_z}] }} }},
+] }}
+"##,
+        order = std::iter::once("\"plate\"".to_string())
+            .chain((0..pegs).map(|i| format!("\"peg_{i}\"")))
+            .chain(std::iter::once("\"cover\"".to_string()))
+            .collect::<Vec<_>>()
+            .join(", "),
+        half_plate = PLATE_THICKNESS / 2.0,
+        boss_z = PLATE_THICKNESS + 0.01,
+    );
+    for (i, (x, y)) in grid.iter().enumerate() {
+        let _ = write!(
+            s,
+            r##"
+[[parts]]
+name = "peg_{i}"
+mass = 0.05
+friction = 0.5
+restitution = 0.0
+colour = "#e0a458"
+symmetry_axis = "z"
+initial = {{ position = [{x:.4}, {iy:.4}, 0.0] }}
+goal = {{ position = [{x:.4}, {y:.4}, {PLATE_THICKNESS}] }}
+shape = {{ type = "compound", children = [
+  {{ shape = {{ type = "cylinder", radius = {PEG_RADIUS}, height = {PEG_HEIGHT} }}, pose = {{ position = [0.0, 0.0, {hh}] }} }},
+] }}
+"##,
+            iy = y - 0.33,
+            hh = PEG_HEIGHT / 2.0,
+        );
+    }
+    let cover_width = width;
+    let cover_depth = (rows as f64) * SPACING + 0.03;
+    let _ = write!(
+        s,
+        r##"
+[[parts]]
+name = "cover"
+mass = 0.3
+friction = 0.5
+restitution = 0.0
+colour = "#3b6ea5"
+initial = {{ position = [{cover_initial_x:.4}, 0.0, 0.0] }}
+goal = {{ position = [0.0, 0.0, {peg_top}] }}
+shape = {{ type = "compound", children = [
+  {{ shape = {{ type = "box", size = [{cover_width:.4}, {cover_depth:.4}, {COVER_THICKNESS}] }}, pose = {{ position = [0.0, 0.0, {hc}] }} }},
+  {{ shape = {{ type = "box", size = [0.02, 0.02, 0.02] }}, pose = {{ position = [0.0, 0.0, {kc}] }} }},
+] }}
+"##,
+        hc = COVER_THICKNESS / 2.0,
+        kc = COVER_THICKNESS + 0.01,
+    );
+    // Skills: (part, grasp point at the initial pose, grasp point at the goal, grasp height, fingers along x?).
+    let mut skills =
+        vec![("plate".to_string(), (plate_initial_x, boss_y), (0.0, boss_y), PLATE_THICKNESS + 0.002, 0.0, true)];
+    for (i, (x, y)) in grid.iter().enumerate() {
+        skills.push((format!("peg_{i}"), (*x, y - 0.33), (*x, *y), 0.04, PLATE_THICKNESS, true));
+    }
+    skills.push(("cover".to_string(), (cover_initial_x, 0.0), (0.0, 0.0), COVER_THICKNESS + 0.002, peg_top, false));
+    for (part, from, to, grasp_z, goal_z, along_x) in skills {
+        let yaw = if along_x { 90.0 } else { 180.0 };
+        let release_z = goal_z + grasp_z;
+        let _ = write!(s, "\n[[skills]]\npart = \"{part}\"\nwaypoints = [\n");
+        let waypoints = [
+            ("approach", from, TRAVEL_Z, "open", None),
+            ("descend", from, grasp_z + 0.03, "keep", Some((0.25, 1.2))),
+            ("grasp", from, grasp_z, "close", Some((0.05, 0.5))),
+            ("lift", from, TRAVEL_Z, "keep", Some((0.25, 1.2))),
+            ("above goal", to, TRAVEL_Z, "keep", Some((0.5, 1.5))),
+            ("descend to goal", to, release_z + 0.03, "keep", Some((0.25, 1.2))),
+            ("release", to, release_z, "open", Some((0.05, 0.5))),
+            ("retreat", to, TRAVEL_Z, "keep", Some((0.25, 1.2))),
+        ];
+        for (label, (x, y), z, gripper, motion) in waypoints {
+            let motion = motion.map_or(String::new(), |(v, a)| format!(", speed = {v}, acceleration = {a}"));
+            let _ = writeln!(
+                s,
+                "  {{ label = \"{label}\", position = [{x:.4}, {y:.4}, {z:.4}], rpy_deg = [180.0, 0.0, {yaw:.1}], \
+                 gripper = \"{gripper}\"{motion} }},"
+            );
+        }
+        s.push_str("]\n");
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_size_generates_a_valid_cell() {
+        for pegs in [1, 2, 5, 6, 10, 20] {
+            let text = pegboard(pegs);
+            let loaded = ipc_types::cell::parse(&text, Path::new("gen.toml"), &ipc_types::cell::Embedded(&[]))
+                .unwrap_or_else(|e| panic!("{pegs} pegs:\n{e}"));
+            assert_eq!(loaded.cell.part_count(), pegs + 2);
+            assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
+        }
+    }
+}
