@@ -1,1 +1,48 @@
-//! placeholder
+//! Plumbing for twinplan's cross-process tests.
+//!
+//! The tests themselves live in `tests/cross_process/` and are compiled as test targets of the `twinplan` package
+//! (so that Cargo builds the binary first and hands its path over as `CARGO_BIN_EXE_twinplan`); this crate holds
+//! what they share: running the binary with a clean environment, reading its one JSON document, and finding the
+//! workspace's cells.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The outcome of one run of the binary.
+#[derive(Debug)]
+pub struct Run {
+    pub code: Option<i32>,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+impl Run {
+    /// The one JSON document on stdout; panics (failing the test) with both streams when there is none.
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::from_str(&self.stdout).unwrap_or_else(|e| {
+            panic!("stdout is not one JSON document ({e}):\n--- stdout\n{}\n--- stderr\n{}", self.stdout, self.stderr)
+        })
+    }
+}
+
+/// Runs `binary` with `args`, without the caller's `TWINPLAN_*` variables so each test says what it means.
+pub fn run(binary: &str, args: &[&str]) -> Run {
+    let mut command = Command::new(binary);
+    command.args(args).env_remove("TWINPLAN_CELL").env_remove("TWINPLAN_IPC_PREFIX").env_remove("TWINPLAN_LOG");
+    let output: Output = command.output().unwrap_or_else(|e| panic!("cannot start {binary}: {e}"));
+    Run {
+        code: output.status.code(),
+        stdout: String::from_utf8_lossy(&output.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&output.stderr).into_owned(),
+    }
+}
+
+/// The workspace root (this crate sits one level below it).
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
+}
+
+/// `cells/<name>/cell.toml` in the workspace, as a string for the command line.
+pub fn cell(name: &str) -> String {
+    workspace().join("cells").join(name).join("cell.toml").display().to_string()
+}

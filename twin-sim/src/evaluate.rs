@@ -6,6 +6,9 @@
 //! segment and the settling simulated with dynamics, the rest pose compared with the goal, and the retreat swept
 //! against the part where it came to rest. Everything depends only on the cell, the state and the skill.
 
+// A failed skill is an ordinary answer here, not an exceptional path: its evidence travels by value.
+#![allow(clippy::result_large_err)]
+
 use ipc_types::cell::{Axis, Cell, GripperAction, Pose};
 use ipc_types::trajectory::Trapezoid;
 use ipc_types::{AssemblyState, Evidence, EvidenceKind, Outcome, PartId};
@@ -234,8 +237,7 @@ impl<'a> Twin<'a> {
         let mut grip: Option<Pose3> = None;
         let tool_at = |j: usize| to_glam(&skill.waypoints[j].pose);
 
-        for j in 0..skill.waypoints.len() {
-            let waypoint = &skill.waypoints[j];
+        for (j, waypoint) in skill.waypoints.iter().enumerate() {
             if j > 0 {
                 let path = ToolPath::new(tool_at(j - 1), tool_at(j));
                 let profile = profiles[j];
@@ -270,6 +272,7 @@ impl<'a> Twin<'a> {
                     // The fingers open beside the part before it has settled.
                     self.finger_strokes(&tool_at(j), opening, gripper.open_width, &scene, &part.name, j, "opening")?;
                     *sim_time += placement.settle_time;
+                    self.check_not_forced_through(id, &placement, &goal, &scene)?;
                     self.check_goal(id, &placement, &goal)?;
                     scene
                         .add(Owner::Part(id), &part.name, &placement.pose, &part.shape, part.friction, part.restitution)
@@ -462,6 +465,46 @@ impl<'a> Twin<'a> {
         e.gripper_pose = Some(record(tool));
         e.gripper_opening = Some(from + (to - from) * hit.exceeded_at);
         Err((Outcome::Collision, e))
+    }
+
+    /// The kinematic tool pushes a held part through anything in its way (the joint gives, the fixed pieces do
+    /// not), so a part wider than its hole can be driven into the hole's walls and come to rest inside them, near
+    /// enough to its goal to pass. A part at rest inside a fixed piece deeper than the tolerance was forced: it
+    /// jammed.
+    fn check_not_forced_through(
+        &self,
+        id: PartId,
+        placement: &Placement,
+        goal: &Pose3,
+        scene: &Scene,
+    ) -> Result<(), Failure> {
+        let cell = self.cell;
+        let part = cell.part(id);
+        if !placement.at_rest {
+            return Ok(());
+        }
+        let Some((depth, solid)) = scene.deepest_overlap(&placement.pose, &self.part_pieces[id.index()]) else {
+            return Ok(());
+        };
+        if depth <= cell.tolerances.penetration {
+            return Ok(());
+        }
+        let mut e = Evidence::new(
+            EvidenceKind::Contact,
+            format!(
+                "{} came to rest {:.1} mm inside {}: the insertion forced it through (jammed)",
+                part.name,
+                depth * 1000.0,
+                solid.name
+            ),
+        );
+        e.pair = Some([part.name.clone(), solid.name.clone()]);
+        e.waypoint = Some(cell.skill(id).release);
+        e.depth = Some(depth);
+        e.part_pose = Some(record(&placement.pose));
+        e.position_error = Some((placement.pose.translation - goal.translation).length());
+        e.angle_error = Some(angle_error(&placement.pose, goal, part.symmetry_axis));
+        Err((Outcome::PostconditionFailed, e))
     }
 
     fn check_goal(&self, id: PartId, placement: &Placement, goal: &Pose3) -> Result<(), Failure> {

@@ -65,7 +65,7 @@ pub fn explore(twin: &Twin<'_>, jobs: usize, progress: Progress<'_>) -> Feasibil
         });
         let mut successors = Vec::new();
         for ((state, skill), slot) in work.into_iter().zip(results) {
-            let evaluation = slot.into_inner().ok().flatten().unwrap_or_else(|| lost_evaluation());
+            let evaluation = slot.into_inner().ok().flatten().unwrap_or_else(lost_evaluation);
             if evaluation.outcome.is_success() {
                 successors.push(state.with(skill));
             }

@@ -93,10 +93,10 @@ mod tests {
             let expected = path.at(t) * local;
             let got = body.position_at_time(t);
             assert!((got.translation - expected.translation).length() < 1e-12);
-            assert!(got.rotation.angle_between(expected.rotation) < 1e-9);
+            assert!(1.0 - got.rotation.dot(expected.rotation).abs() < 1e-12);
         }
         let end = path.at(1.0);
         assert!((end.translation - to.translation).length() < 1e-12);
-        assert!(end.rotation.angle_between(to.rotation) < 1e-9);
+        assert!(1.0 - end.rotation.dot(to.rotation).abs() < 1e-12);
     }
 }

@@ -1,0 +1,60 @@
+//! `twinplan eval` in its three forms.
+
+use twinplan_tests::run;
+
+use crate::TWINPLAN;
+
+#[test]
+fn the_demonstrated_order_fails_at_the_pendulum_because_of_a_round_peg() {
+    let out = run(TWINPLAN, &["eval", "--sequence", "demonstrated", "--format", "json"]);
+    assert_eq!(out.code, Some(1), "a failing sequence exits 1: {}", out.stderr);
+    let doc = out.json();
+    let first = doc["first_failure"].as_u64().expect("the demonstrated order fails") as usize;
+    let step = &doc["steps"][first];
+    assert_eq!(step["skill"], "pendulum");
+    assert_eq!(step["outcome"], "collision");
+    let pair: Vec<&str> =
+        step["evidence"]["pair"].as_array().expect("a pair").iter().filter_map(|v| v.as_str()).collect();
+    assert!(pair.iter().any(|n| n.starts_with("round_peg")), "a round peg is named: {pair:?}");
+    assert!(pair.iter().any(|n| n.starts_with("finger")), "a finger is named: {pair:?}");
+    assert!(step["evidence"]["depth"].as_f64().unwrap_or(0.0) > 0.0005);
+    for earlier in &doc["steps"].as_array().expect("steps")[..first] {
+        assert_eq!(earlier["outcome"], "success");
+    }
+}
+
+#[test]
+fn one_skill_one_transit_and_bad_names() {
+    let ok = run(TWINPLAN, &["eval", "--assembled", "faceplate_bottom", "--skill", "shaft", "--format", "json"]);
+    assert_eq!(ok.code, Some(0), "{}", ok.stderr);
+    let doc = ok.json();
+    assert_eq!(doc["outcome"], "success");
+    assert!(doc["sim_time_s"].as_f64().unwrap_or(0.0) > 1.0);
+    assert!(doc["wall_ms"].as_f64().is_some());
+
+    let already =
+        run(TWINPLAN, &["eval", "--assembled", "faceplate_bottom", "--skill", "faceplate_bottom", "--format", "json"]);
+    assert_eq!(already.code, Some(1));
+    assert_eq!(already.json()["outcome"], "precondition_failed");
+
+    let transit = run(
+        TWINPLAN,
+        &[
+            "eval",
+            "--assembled",
+            "faceplate_bottom",
+            "--from",
+            "faceplate_bottom",
+            "--skill",
+            "shaft",
+            "--format",
+            "json",
+        ],
+    );
+    assert_eq!(transit.code, Some(0), "{}", transit.stderr);
+    assert_eq!(transit.json()["outcome"], "success");
+
+    let unknown = run(TWINPLAN, &["eval", "--skill", "flywheel"]);
+    assert_eq!(unknown.code, Some(2));
+    assert!(unknown.stderr.contains("flywheel"));
+}

@@ -1,0 +1,11 @@
+//! Cross-process tests: each starts the real `twinplan` binary, as users and scripts do.
+
+// Test helpers outside #[test] functions may fail the test by panicking.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod check;
+mod eval;
+mod feasibility;
+
+/// The binary Cargo built for these tests.
+pub const TWINPLAN: &str = env!("CARGO_BIN_EXE_twinplan");
