@@ -13,6 +13,7 @@ pub mod cell;
 pub mod ids;
 pub mod outcome;
 pub mod trajectory;
+pub mod wire;
 
 pub use cell::{Cell, CellError, Diagnostic};
 pub use ids::{AssemblyState, PartId};

@@ -91,6 +91,30 @@ pub enum EvidenceKind {
     SimulationError,
 }
 
+impl EvidenceKind {
+    pub const ALL: [EvidenceKind; 10] = [
+        EvidenceKind::None,
+        EvidenceKind::AlreadyAssembled,
+        EvidenceKind::InitialPoseBlocked,
+        EvidenceKind::Contact,
+        EvidenceKind::OutOfReach,
+        EvidenceKind::SegmentTooSlow,
+        EvidenceKind::GraspMissed,
+        EvidenceKind::NotAtGoal,
+        EvidenceKind::NotAtRest,
+        EvidenceKind::SimulationError,
+    ];
+
+    /// The wire code (docs/wire.md): the position in `ALL`. Never renumbered; new kinds are appended.
+    pub fn code(self) -> u8 {
+        Self::ALL.iter().position(|k| *k == self).and_then(|i| u8::try_from(i).ok()).unwrap_or(u8::MAX)
+    }
+
+    pub fn from_code(code: u8) -> Option<EvidenceKind> {
+        Self::ALL.get(usize::from(code)).copied()
+    }
+}
+
 /// A pose as evidence carries it: metres, and a unit quaternion `[w, x, y, z]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PoseRecord {
@@ -164,5 +188,14 @@ mod tests {
         }
         assert_eq!(Outcome::from_code(6), None);
         assert_eq!(Outcome::PostconditionFailed.name(), "postcondition_failed");
+    }
+
+    #[test]
+    fn evidence_kinds_round_trip_their_codes() {
+        for (i, k) in EvidenceKind::ALL.iter().enumerate() {
+            assert_eq!(usize::from(k.code()), i);
+            assert_eq!(EvidenceKind::from_code(k.code()), Some(*k));
+        }
+        assert_eq!(EvidenceKind::from_code(200), None);
     }
 }

@@ -1,0 +1,73 @@
+//! The messages that cross iceoryx2 services, and the names of those services.
+//!
+//! Every message is a fixed-size `#[repr(C)]` value of plain integers, floats and byte arrays, with explicit
+//! reserved bytes where alignment would otherwise leave padding, and an explicit `#[type_name]`: so a process
+//! written in C, C++ or Python can serve or call the same service from `docs/wire.md` alone, which lists every
+//! size and offset (a test checks the types against that file). Codes travel as raw integers and are validated on
+//! receipt: no Rust enum is ever read from shared memory.
+//!
+//! Every request carries a request id and the fingerprint of the cell it is about; an answer for another cell is a
+//! transport status (`cell_mismatch`), never a result.
+
+mod eval;
+mod names;
+mod status;
+mod text;
+
+pub use eval::{EvalKind, EvalQuery, EvalRequest, EvalResult, NO_PREVIOUS, WireEvidence};
+pub use names::{EVENT_REQUEST, ServiceNames};
+pub use status::{MAX_PLAN, PlannerStatus, SimAnnouncement};
+pub use text::{read_text, write_text};
+
+/// Transport statuses: whether an answer carries a result at all. Never cached, never journalled as outcomes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TransportStatus {
+    Ok,
+    /// The server loaded another cell (its fingerprint is in the answer).
+    CellMismatch,
+    /// The server cannot take the request now; ask again or elsewhere.
+    Busy,
+    /// The request did not validate (unknown code, id out of range, state bits beyond the part count).
+    Malformed,
+}
+
+impl TransportStatus {
+    pub fn code(self) -> u8 {
+        match self {
+            TransportStatus::Ok => 0,
+            TransportStatus::CellMismatch => 1,
+            TransportStatus::Busy => 2,
+            TransportStatus::Malformed => 3,
+        }
+    }
+
+    pub fn from_code(code: u8) -> Option<TransportStatus> {
+        [TransportStatus::Ok, TransportStatus::CellMismatch, TransportStatus::Busy, TransportStatus::Malformed]
+            .into_iter()
+            .find(|s| s.code() == code)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            TransportStatus::Ok => "ok",
+            TransportStatus::CellMismatch => "cell_mismatch",
+            TransportStatus::Busy => "busy",
+            TransportStatus::Malformed => "malformed",
+        }
+    }
+}
+
+/// Why a message read from shared memory was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WireError {
+    #[error("field {field}: unknown code {code}")]
+    UnknownCode { field: &'static str, code: u8 },
+    #[error("field {field}: {value} is out of range (the cell has {parts} parts)")]
+    OutOfRange { field: &'static str, value: u64, parts: usize },
+    #[error("field state: bits {bits:#x} name parts beyond the cell's {parts}")]
+    StateBeyondParts { bits: u64, parts: usize },
+    #[error("field {field}: not UTF-8 text")]
+    NotText { field: &'static str },
+    #[error("field {field}: {value} is not a finite number")]
+    NotFinite { field: &'static str, value: f64 },
+}

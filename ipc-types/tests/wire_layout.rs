@@ -1,0 +1,177 @@
+//! The wire types must match `docs/wire.md`, the document another language implements them from: every type's
+//! name, size and alignment, and every field's offset, size and type.
+
+use std::mem::{align_of, offset_of, size_of, size_of_val};
+
+use ipc_types::wire::{EvalRequest, EvalResult, PlannerStatus, SimAnnouncement, WireEvidence};
+
+struct Layout {
+    name: &'static str,
+    size: usize,
+    align: usize,
+    fields: Vec<(&'static str, usize, usize, &'static str)>,
+}
+
+macro_rules! layout {
+    ($ty:ident, $value:expr, [$(($field:ident, $kind:literal)),* $(,)?]) => {{
+        let value: $ty = $value;
+        Layout {
+            name: stringify!($ty),
+            size: size_of::<$ty>(),
+            align: align_of::<$ty>(),
+            fields: vec![$((stringify!($field), offset_of!($ty, $field), size_of_val(&value.$field), $kind)),*],
+        }
+    }};
+}
+
+fn layouts() -> Vec<Layout> {
+    use ipc_types::wire::EvalQuery;
+    use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
+    let request = EvalRequest::new(0, 0, EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) });
+    let result = EvalResult::answer(&request, Outcome::Success, &Evidence::none(), 0.0, (0, 0));
+    vec![
+        layout!(
+            EvalRequest,
+            request,
+            [
+                (request_id, "u64"),
+                (cell_fingerprint, "u64"),
+                (state, "u64"),
+                (kind, "u8"),
+                (skill, "u8"),
+                (previous, "u8"),
+                (reserved, "u8[5]"),
+            ]
+        ),
+        layout!(
+            EvalResult,
+            result,
+            [
+                (request_id, "u64"),
+                (cell_fingerprint, "u64"),
+                (state, "u64"),
+                (server_pid, "u32"),
+                (server_instance, "u32"),
+                (sim_time_s, "f64"),
+                (evidence, "WireEvidence"),
+                (kind, "u8"),
+                (skill, "u8"),
+                (previous, "u8"),
+                (status, "u8"),
+                (outcome, "u8"),
+                (reserved, "u8[3]"),
+            ]
+        ),
+        layout!(
+            WireEvidence,
+            result.evidence,
+            [
+                (time_of_impact, "f64"),
+                (depth, "f64"),
+                (gripper_opening, "f64"),
+                (position_error, "f64"),
+                (angle_error, "f64"),
+                (gripper_pose, "f64[7]"),
+                (part_pose, "f64[7]"),
+                (present, "u32"),
+                (segment, "u16"),
+                (waypoint, "u16"),
+                (kind, "u8"),
+                (reserved, "u8[7]"),
+                (pair_first, "u8[48]"),
+                (pair_second, "u8[48]"),
+                (segment_label, "u8[48]"),
+                (message, "u8[320]"),
+            ]
+        ),
+        layout!(
+            SimAnnouncement,
+            SimAnnouncement { cell_fingerprint: 0, started_unix_ns: 0, pid: 0, instance: 0 },
+            [(cell_fingerprint, "u64"), (started_unix_ns, "u64"), (pid, "u32"), (instance, "u32"),]
+        ),
+        layout!(
+            PlannerStatus,
+            PlannerStatus {
+                cell_fingerprint: 0,
+                sequence: 0,
+                twin_episodes: 0,
+                physical_episodes: 0,
+                evaluations: 0,
+                plan_expected_time_s: 0.0,
+                plan: [0; 64],
+                plan_len: 0,
+                phase: 0,
+                simulators_alive: 0,
+                valid_sequence_known: 0,
+                reserved: [0; 4],
+            },
+            [
+                (cell_fingerprint, "u64"),
+                (sequence, "u64"),
+                (twin_episodes, "u64"),
+                (physical_episodes, "u64"),
+                (evaluations, "u64"),
+                (plan_expected_time_s, "f64"),
+                (plan, "u8[64]"),
+                (plan_len, "u8"),
+                (phase, "u8"),
+                (simulators_alive, "u8"),
+                (valid_sequence_known, "u8"),
+                (reserved, "u8[4]"),
+            ]
+        ),
+    ]
+}
+
+/// The markdown `docs/wire.md` must contain for `layout`.
+fn render(layout: &Layout, type_name: &str) -> String {
+    let mut out = format!(
+        "### {}\n\nType name `{type_name}`, {} bytes, alignment {}.\n\n| offset | size | field | type |\n| ---: | ---: | --- | --- |\n",
+        layout.name, layout.size, layout.align
+    );
+    for (field, offset, size, kind) in &layout.fields {
+        out.push_str(&format!("| {offset} | {size} | `{field}` | {kind} |\n"));
+    }
+    out
+}
+
+/// The `#[type_name]` written above `pub struct NAME` in the wire sources.
+fn declared_type_name(name: &str) -> String {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/wire");
+    for entry in std::fs::read_dir(&dir).expect("wire sources") {
+        let text = std::fs::read_to_string(entry.expect("entry").path()).expect("source");
+        if let Some(at) = text.find(&format!("pub struct {name} {{")) {
+            let before = &text[..at];
+            let start = before.rfind("#[type_name(\"").expect("a type_name attribute") + "#[type_name(\"".len();
+            let end = start + before[start..].find('"').expect("closing quote");
+            return before[start..end].to_string();
+        }
+    }
+    panic!("no wire type {name}");
+}
+
+#[test]
+fn docs_wire_md_describes_every_wire_type_exactly() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/wire.md");
+    let doc = std::fs::read_to_string(&path).expect("docs/wire.md exists");
+    let mut missing = Vec::new();
+    for layout in layouts() {
+        let expected = render(&layout, &declared_type_name(layout.name));
+        if !doc.contains(&expected) {
+            missing.push(expected);
+        }
+    }
+    assert!(missing.is_empty(), "docs/wire.md must contain, verbatim:\n\n{}", missing.join("\n"));
+}
+
+#[test]
+fn no_wire_type_has_hidden_padding() {
+    for layout in layouts() {
+        let mut end = 0;
+        for (field, offset, size, _) in &layout.fields {
+            assert_eq!(*offset, end, "{}.{field} starts after a gap", layout.name);
+            end = offset + size;
+        }
+        assert_eq!(end, layout.size, "{} ends with padding", layout.name);
+    }
+}
