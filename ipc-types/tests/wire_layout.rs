@@ -1,6 +1,8 @@
 //! The wire types must match `docs/wire.md`, the document another language implements them from: every type's
 //! name, size and alignment, and every field's offset, size and type.
 
+#![allow(clippy::expect_used)]
+
 use std::mem::{align_of, offset_of, size_of, size_of_val};
 
 use ipc_types::wire::{EvalRequest, EvalResult, PlannerStatus, SimAnnouncement, WireEvidence};
