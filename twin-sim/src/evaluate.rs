@@ -272,8 +272,7 @@ impl<'a> Twin<'a> {
                     // The fingers open beside the part before it has settled.
                     self.finger_strokes(&tool_at(j), opening, gripper.open_width, &scene, &part.name, j, "opening")?;
                     *sim_time += placement.settle_time;
-                    self.check_not_forced_through(id, &placement, &goal, &scene)?;
-                    self.check_goal(id, &placement, &goal)?;
+                    self.check_goal(id, &placement, &goal, &scene)?;
                     scene
                         .add(Owner::Part(id), &part.name, &placement.pose, &part.shape, part.friction, part.restitution)
                         .map_err(simulation_error)?;
@@ -467,54 +466,24 @@ impl<'a> Twin<'a> {
         Err((Outcome::Collision, e))
     }
 
-    /// The kinematic tool pushes a held part through anything in its way (the joint gives, the fixed pieces do
-    /// not), so a part wider than its hole can be driven into the hole's walls and come to rest inside them, near
-    /// enough to its goal to pass. A part at rest inside a fixed piece deeper than the tolerance was forced: it
-    /// jammed.
-    fn check_not_forced_through(
-        &self,
-        id: PartId,
-        placement: &Placement,
-        goal: &Pose3,
-        scene: &Scene,
-    ) -> Result<(), Failure> {
-        let cell = self.cell;
-        let part = cell.part(id);
-        if !placement.at_rest {
-            return Ok(());
-        }
-        let Some((depth, solid)) = scene.deepest_overlap(&placement.pose, &self.part_pieces[id.index()]) else {
-            return Ok(());
-        };
-        if depth <= cell.tolerances.penetration {
-            return Ok(());
-        }
-        let mut e = Evidence::new(
-            EvidenceKind::Contact,
-            format!(
-                "{} came to rest {:.1} mm inside {}: the insertion forced it through (jammed)",
-                part.name,
-                depth * 1000.0,
-                solid.name
-            ),
-        );
-        e.pair = Some([part.name.clone(), solid.name.clone()]);
-        e.waypoint = Some(cell.skill(id).release);
-        e.depth = Some(depth);
-        e.part_pose = Some(record(&placement.pose));
-        e.position_error = Some((placement.pose.translation - goal.translation).length());
-        e.angle_error = Some(angle_error(&placement.pose, goal, part.symmetry_axis));
-        Err((Outcome::PostconditionFailed, e))
-    }
-
-    fn check_goal(&self, id: PartId, placement: &Placement, goal: &Pose3) -> Result<(), Failure> {
+    /// After release the part must rest at its goal, and not inside a fixed piece: the kinematic tool pushes a
+    /// held part through anything in its way (the joint gives, fixed pieces do not), so a peg wider than its hole
+    /// can be driven into the hole's walls and come to rest inside them, near enough to its goal to pass.
+    fn check_goal(&self, id: PartId, placement: &Placement, goal: &Pose3, scene: &Scene) -> Result<(), Failure> {
         let cell = self.cell;
         let part = cell.part(id);
         let tol = &cell.tolerances;
         let position_error = (placement.pose.translation - goal.translation).length();
         let angle_error = angle_error(&placement.pose, goal, part.symmetry_axis);
         let at_goal = position_error <= tol.goal_position && angle_error <= tol.goal_angle;
-        if placement.at_rest && at_goal {
+        let inside = if placement.at_rest {
+            scene
+                .deepest_overlap(&placement.pose, &self.part_pieces[id.index()])
+                .filter(|(depth, _)| *depth > tol.penetration)
+        } else {
+            None
+        };
+        if placement.at_rest && at_goal && inside.is_none() {
             return Ok(());
         }
         let mut message = if !placement.at_rest && at_goal {
@@ -534,14 +503,25 @@ impl<'a> Twin<'a> {
                 angle_error.to_degrees()
             )
         };
+        if let Some((depth, solid)) = inside {
+            message.push_str(&format!(", {:.1} mm inside {}", depth * 1000.0, solid.name));
+        }
         if placement.slip > tol.goal_position {
             message.push_str(&format!(
                 " (it moved {:.1} mm in the grasp during insertion: jammed)",
                 placement.slip * 1000.0
             ));
         }
-        let kind = if !placement.at_rest && at_goal { EvidenceKind::NotAtRest } else { EvidenceKind::NotAtGoal };
+        let kind = match (placement.at_rest, at_goal) {
+            (false, true) => EvidenceKind::NotAtRest,
+            (true, true) => EvidenceKind::Contact,
+            (_, false) => EvidenceKind::NotAtGoal,
+        };
         let mut e = Evidence::new(kind, message);
+        if let Some((depth, solid)) = inside {
+            e.pair = Some([part.name.clone(), solid.name.clone()]);
+            e.depth = Some(depth);
+        }
         e.waypoint = Some(cell.skill(id).release);
         e.part_pose = Some(record(&placement.pose));
         e.position_error = Some(position_error);
