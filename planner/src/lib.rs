@@ -1,1 +1,47 @@
-//! placeholder
+//! The planner: it owns all of twinplan's learning and decides what the twin evaluates and what the robot does.
+//!
+//! This crate is the planner's sans-IO core: plain values in, decisions out, no threads, no files, no clocks. The
+//! twin and the robot are traits ([`TwinEvaluator`], [`PhysicalTwin`]) that the caller serves, in-process for
+//! experiments and tests, over iceoryx2 in the daemon (which comes later, beside this core).
+//!
+//! What it holds ([`LearningState`], everything a snapshot needs): the PP table of phase 1 (state = assembled
+//! bitmask) and the ET table of phase 2 (bitmask and last skill), both sparse ([`tables`]); the evaluation cache
+//! (outcome and evidence per cell fingerprint, state and skill, and per transit) and the timing cache (count, mean
+//! and variance of the measured durations per motion fingerprint, state, last skill and skill) ([`caches`]); the
+//! operator's flags, which feed back into the PP values ([`flags`]); the hyperparameters, Table 2 of the paper by
+//! default ([`params`]); and the one seeded generator behind every random choice ([`rng`]).
+//!
+//! What it does: the paper's agents ([`agents`]: phase 1 in the twin, phase 2a on the robot, phase 2b the twin
+//! learning in parallel); the exact optimum over the feasible states as the yardstick ([`optimum`]); and the
+//! learning experiments of CONTRACT.md ([`experiment`]).
+//!
+//! Determinism: a run is a function of its seed and its inputs. Every random choice is drawn from
+//! [`LearningState::rng`], maps are ordered (`BTreeMap`), and the agents never depend on when or in which order
+//! results arrived, only on what was recorded.
+
+pub mod agents;
+pub mod caches;
+pub mod daemon;
+mod entries;
+pub mod error;
+pub mod experiment;
+pub mod flags;
+pub mod learning;
+pub mod optimum;
+pub mod params;
+pub mod phase1;
+pub mod physical;
+pub mod rng;
+pub mod tables;
+pub mod twin;
+
+pub use agents::{ActionSet, DtAgent, PhysicalEpisode, PtAgent, TwinEpisode};
+pub use caches::{Evaluated, EvaluationCache, TimingCache, Welford};
+pub use error::PlannerError;
+pub use flags::OperatorFlags;
+pub use learning::{CellKey, LearningState};
+pub use params::{Hyperparameters, Phase1Variant, QParams};
+pub use physical::{Execution, PhysicalTwin, SimulatedRobot};
+pub use rng::SeededRng;
+pub use tables::{EtState, EtTable, PpTable};
+pub use twin::{ReplayTwin, TwinEvaluator};

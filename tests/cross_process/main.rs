@@ -6,6 +6,8 @@
 mod check;
 mod eval;
 mod feasibility;
+mod planner;
+mod sim;
 
 /// The binary Cargo built for these tests.
 pub const TWINPLAN: &str = env!("CARGO_BIN_EXE_twinplan");

@@ -46,3 +46,7 @@ pub fn workspace() -> PathBuf {
 pub fn cell(name: &str) -> String {
     workspace().join("cells").join(name).join("cell.toml").display().to_string()
 }
+
+pub mod ipc;
+pub mod learning;
+pub mod process;

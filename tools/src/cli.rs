@@ -43,6 +43,44 @@ pub enum Command {
     Feasibility(FeasibilityArgs),
     /// Generate a cell of a chosen size, for measuring growth.
     GenCell(GenCellArgs),
+    /// The twin simulator role: serve evaluations of the cell over iceoryx2 until SIGTERM or SIGINT.
+    Sim(SimArgs),
+    /// The planner role: learn from the simulators (and later the robot), keeping everything in --data.
+    Planner(PlannerArgs),
+    /// Run the learning experiments of CONTRACT.md over seeded runs and write their figures.
+    Experiment(ExperimentArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct SimArgs {
+    /// This simulator's instance number; each serves `twinplan/<cell>/twin/<instance>/eval`.
+    #[arg(long, default_value_t = 0, env = "TWINPLAN_SIM_INSTANCE")]
+    pub instance: u32,
+    /// iceoryx2's root folder (default: iceoryx2's own, /tmp/iceoryx2/).
+    #[arg(long, env = "TWINPLAN_IPC_ROOT")]
+    pub ipc_root: Option<String>,
+}
+
+#[derive(Debug, Args)]
+pub struct PlannerArgs {
+    /// The data folder: journal and snapshots. A planner started again on the same folder carries on.
+    #[arg(long, env = "TWINPLAN_DATA")]
+    pub data: PathBuf,
+    /// The seed of every random choice (a snapshot's own generator state wins over it on restart).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Phase 1 stops after this many twin episodes even if it has not settled.
+    #[arg(long, default_value_t = 20_000)]
+    pub phase1_episodes: u64,
+    /// How long to wait for a simulator's answer before asking again elsewhere, in milliseconds.
+    #[arg(long, default_value_t = 2000)]
+    pub eval_timeout_ms: u64,
+    /// A snapshot every this many twin episodes.
+    #[arg(long, default_value_t = 25)]
+    pub snapshot_every: u64,
+    /// iceoryx2's root folder (default: iceoryx2's own, /tmp/iceoryx2/).
+    #[arg(long, env = "TWINPLAN_IPC_ROOT")]
+    pub ipc_root: Option<String>,
 }
 
 #[derive(Debug, Args)]
@@ -87,4 +125,70 @@ pub struct EvalArgs {
     /// A sequence from the empty state: `demonstrated`, or comma-separated skills.
     #[arg(long, value_name = "ORDER", conflicts_with = "skill")]
     pub sequence: Option<String>,
+}
+
+#[derive(Debug, Args)]
+pub struct ExperimentArgs {
+    /// Seeded runs per variant.
+    #[arg(long, default_value_t = 30)]
+    pub runs: usize,
+    /// The experiment's seed: run i learns with a seed derived from it, and the simulated controller's hidden
+    /// timing parameters are drawn from it.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Only this strategy (default: every strategy; only `paper` exists).
+    #[arg(long, value_name = "NAME")]
+    pub strategy: Option<String>,
+    /// Only these variants (repeatable; default: pretrained_parallel, pretrained_sequential, no_pretraining).
+    #[arg(long, value_name = "NAME")]
+    pub variant: Vec<String>,
+    /// Physical episodes per run.
+    #[arg(long, default_value_t = 3000)]
+    pub episodes: usize,
+    /// The folder for summary.json, runs.json and runs/*.csv.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Worker threads for the runs (default: the machine's cores); the result does not depend on it.
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Phase 1's learning rate α (Table 2: 1.0).
+    #[arg(long)]
+    pub phase1_alpha: Option<f64>,
+    /// Phase 1's discount γ (Table 2: 1.0).
+    #[arg(long)]
+    pub phase1_gamma: Option<f64>,
+    /// Phase 1's exploration ε (Table 2: 0.0).
+    #[arg(long)]
+    pub phase1_epsilon: Option<f64>,
+    /// How phase 1 reads a failed skill: the episode ends there (terminal), or goes on (continue).
+    #[arg(long, value_enum, default_value_t = Phase1Reading::Terminal)]
+    pub phase1_reading: Phase1Reading,
+    /// Phase 1 gives up after this many twin episodes without its goal.
+    #[arg(long, default_value_t = 20_000)]
+    pub phase1_max_episodes: usize,
+    /// Phase 2's learning rate α (Table 2: 0.88).
+    #[arg(long)]
+    pub alpha: Option<f64>,
+    /// Phase 2's discount γ (Table 2: 0.68).
+    #[arg(long)]
+    pub gamma: Option<f64>,
+    /// Phase 2's exploration ε (Table 2: 0.01).
+    #[arg(long)]
+    pub epsilon: Option<f64>,
+    /// The weight w of a mistake (default: twice a bound of any complete assembly's time, so that a mistake
+    /// costs more than any assembly).
+    #[arg(long)]
+    pub mistake_weight: Option<f64>,
+    /// Twin episodes per physical episode in phase 2b.
+    #[arg(long, default_value_t = 4)]
+    pub twin_episodes: usize,
+    /// The simulated controller's relative timing noise σ.
+    #[arg(long, default_value_t = 0.02)]
+    pub noise: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Phase1Reading {
+    Terminal,
+    Continue,
 }

@@ -24,6 +24,9 @@ fn main() -> ExitCode {
         Command::Eval(args) => commands::eval::run(&cli.global, args),
         Command::Feasibility(args) => commands::feasibility::run(&cli.global, args),
         Command::GenCell(args) => commands::gen_cell::run(&cli.global, args),
+        Command::Sim(args) => commands::sim::run(&cli.global, args),
+        Command::Planner(args) => commands::planner::run(&cli.global, args),
+        Command::Experiment(args) => commands::experiment::run(&cli.global, args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -35,7 +38,14 @@ fn main() -> ExitCode {
 fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_env("TWINPLAN_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).init();
+    // Colour only for a person at a terminal: logs in files and in the journal stay plain text.
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(ansi)
+        .with_target(false)
+        .init();
 }
 
 // `Failure` is the binary's error type; commands return it so the exit code is decided in one place.

@@ -10,6 +10,7 @@
 //!
 //! This crate does no IO: cells arrive as values, results leave as values.
 
+pub mod daemon;
 mod dynamics;
 mod evaluate;
 pub mod feasibility;

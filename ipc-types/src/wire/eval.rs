@@ -35,7 +35,7 @@ impl EvalKind {
 }
 
 /// A validated request: what the twin is asked, in typed form.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 pub enum EvalQuery {
     Skill { state: AssemblyState, skill: PartId },
     Transit { state: AssemblyState, previous: Option<PartId>, skill: PartId },

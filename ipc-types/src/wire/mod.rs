@@ -11,6 +11,7 @@
 
 mod eval;
 mod names;
+pub mod open;
 mod status;
 mod text;
 

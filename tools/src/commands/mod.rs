@@ -2,8 +2,11 @@
 
 pub mod check;
 pub mod eval;
+pub mod experiment;
 pub mod feasibility;
 pub mod gen_cell;
+pub mod planner;
+pub mod sim;
 
 use ipc_types::cell::{LoadedCell, builtin};
 

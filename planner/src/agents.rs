@@ -1,0 +1,402 @@
+//! The paper's agents (sections 4.3 to 4.5).
+//!
+//! - [`DtAgent`], phase 1: Q-learning on the PP table in the twin, greedy with random ties, reward `-w` for a
+//!   failed skill and 0 for a success, the action set the skills of the parts not yet assembled. In phase 2b the
+//!   same agent keeps exploring and applies a second rule to the ET table, the PT agent's, with the mean measured
+//!   time from the timing cache as reward, wherever a measurement exists.
+//! - [`PtAgent`], phase 2a: Q-learning on the ET table on the physical twin, ε-greedy among the allowed skills,
+//!   reward `-t` for a skill that took `t` seconds. Without pre-training (the paper's section 5.2) the same agent
+//!   chooses among every unassembled part's skill, with the combined reward: `-w` for a failed skill (terminal),
+//!   `-t` for a success.
+//!
+//! Agents act on a [`LearningState`] and draw every random choice from its generator.
+
+use ipc_types::{AssemblyState, Outcome, PartId};
+use serde::{Deserialize, Serialize};
+
+use crate::learning::LearningState;
+use crate::params::{Hyperparameters, Phase1Variant, QParams};
+use crate::physical::{Execution, PhysicalTwin};
+use crate::tables::{EtState, unassembled};
+use crate::twin::TwinEvaluator;
+
+/// The digital twin's agent.
+#[derive(Debug, Clone, Copy)]
+pub struct DtAgent {
+    pub params: QParams,
+    pub mistake_weight: f64,
+    pub variant: Phase1Variant,
+}
+
+/// What one twin episode did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TwinEpisode {
+    /// Physically impossible skills (or transits) the agent tried.
+    pub failures: u32,
+    /// The episode assembled the product without a mistake.
+    pub valid: bool,
+    /// Skills performed successfully.
+    pub steps: u32,
+    /// Second-rule updates applied to the ET table (phase 2b).
+    pub et_updates: u32,
+}
+
+impl DtAgent {
+    pub fn new(params: &Hyperparameters) -> DtAgent {
+        DtAgent { params: params.phase1, mistake_weight: params.mistake_weight, variant: params.phase1_variant }
+    }
+
+    /// One episode in the twin from the empty state. With `second_rule` (phase 2b), each successful step whose
+    /// (state, last, skill) the robot has measured also updates the ET table as that PT agent would, with the mean
+    /// measured time as reward.
+    pub fn episode(
+        &self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator,
+        second_rule: Option<&PtAgent>,
+    ) -> TwinEpisode {
+        let parts = ls.parts();
+        let full = ls.cell.full();
+        let w = self.mistake_weight;
+        let p = self.params;
+        let mut at = EtState::START;
+        let mut episode = TwinEpisode { failures: 0, valid: false, steps: 0, et_updates: 0 };
+        // The continue-after-failure reading needs a bound: every skill of every state once, at most.
+        let max_attempts = parts * (parts + 1);
+        let mut attempts = 0;
+        ls.counters.twin_episodes += 1;
+        while at.state != full && attempts < max_attempts {
+            attempts += 1;
+            let Some(k) = self.choose(ls, at) else {
+                break;
+            };
+            let s = at.state;
+            let possible = !ls.flags.is_flagged(s, k) && ls.skill(twin, s, k).is_success();
+            if !possible {
+                episode.failures += 1;
+                let q = ls.pp.get(s, k);
+                match self.variant {
+                    Phase1Variant::Terminal => {
+                        ls.pp.set(s, k, p.update(q, -w));
+                        return episode;
+                    }
+                    Phase1Variant::Continue => {
+                        let target = -w + p.gamma * ls.pp.value(s, parts);
+                        ls.pp.set(s, k, p.update(q, target));
+                        if self.all_known_to_fail(ls, at) {
+                            return episode;
+                        }
+                        continue;
+                    }
+                }
+            }
+            if !ls.transit(twin, s, at.last, k).is_success() {
+                // The skill is possible, the move into it from this last skill is not: the PP table (state only)
+                // keeps the skill's value; the transit cache remembers, and `choose` avoids it from now on.
+                episode.failures += 1;
+                match self.variant {
+                    Phase1Variant::Terminal => return episode,
+                    Phase1Variant::Continue => continue,
+                }
+            }
+            let next = at.after(k);
+            let target = p.gamma * ls.pp.value(next.state, parts);
+            let q = ls.pp.get(s, k);
+            ls.pp.set(s, k, p.update(q, target));
+            if let Some(pt) = second_rule
+                && let Some(mean) = ls.timings.mean(ls.cell.motion_fingerprint, s, at.last, k)
+            {
+                pt.learn(ls, twin, at, k, -mean);
+                episode.et_updates += 1;
+            }
+            episode.steps += 1;
+            at = next;
+        }
+        episode.valid = at.state == full && episode.failures == 0;
+        episode
+    }
+
+    /// Greedy on the PP table with random ties (ε-greedy if ε > 0), among the unassembled parts' skills whose
+    /// transit from the last skill is not known to fail.
+    fn choose(&self, ls: &mut LearningState, at: EtState) -> Option<PartId> {
+        let candidates: Vec<PartId> = unassembled(at.state, ls.parts())
+            .filter(|&k| ls.known_transit(at.state, at.last, k).is_none_or(Outcome::is_success))
+            .collect();
+        if ls.rng.chance(self.params.epsilon) {
+            return ls.rng.choose(&candidates);
+        }
+        let best = candidates.iter().map(|&k| ls.pp.get(at.state, k)).reduce(f64::max)?;
+        let ties: Vec<PartId> = candidates.into_iter().filter(|&k| ls.pp.get(at.state, k) == best).collect();
+        ls.rng.choose(&ties)
+    }
+
+    fn all_known_to_fail(&self, ls: &LearningState, at: EtState) -> bool {
+        unassembled(at.state, ls.parts()).all(|k| {
+            ls.flags.is_flagged(at.state, k)
+                || ls.known_skill(at.state, k).is_some_and(|o| !o.is_success())
+                || ls.known_transit(at.state, at.last, k).is_some_and(|o| !o.is_success())
+        })
+    }
+}
+
+/// Which skills the physical twin's agent chooses from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionSet {
+    /// The allowed skills of DESIGN §5 (with pre-training).
+    Allowed,
+    /// Every unassembled part's skill (without pre-training).
+    Unassembled,
+}
+
+/// The physical twin's agent.
+#[derive(Debug, Clone, Copy)]
+pub struct PtAgent {
+    pub params: QParams,
+    pub mistake_weight: f64,
+    pub actions: ActionSet,
+}
+
+/// One executed skill.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Step {
+    pub state: AssemblyState,
+    pub last: Option<PartId>,
+    pub skill: PartId,
+    /// Measured seconds; None if the skill failed or was interrupted.
+    pub duration_s: Option<f64>,
+    /// The twin had not passed it (skill, transit) before it was sent, or an operator had flagged it.
+    pub unvetted: bool,
+    /// It failed on the robot.
+    pub failed: bool,
+}
+
+/// What one physical episode did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhysicalEpisode {
+    pub steps: Vec<Step>,
+    /// Sum of the measured durations.
+    pub total_time_s: f64,
+    /// Sum of the rewards received.
+    pub reward: f64,
+    pub completed: bool,
+    /// Skills that failed on the robot.
+    pub failed: u32,
+    /// The episode ended because no skill was allowed (a dead end the agent walked into).
+    pub stuck: bool,
+    /// The episode ended because the robot was lost mid-skill.
+    pub interrupted: bool,
+}
+
+impl PtAgent {
+    pub fn new(params: &Hyperparameters, actions: ActionSet) -> PtAgent {
+        PtAgent { params: params.phase2, mistake_weight: params.mistake_weight, actions }
+    }
+
+    /// The skills this agent may choose from at `at`.
+    pub fn actions(&self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator, at: EtState) -> Vec<PartId> {
+        match self.actions {
+            ActionSet::Allowed => ls.allowed(twin, at),
+            ActionSet::Unassembled => unassembled(at.state, ls.parts()).collect(),
+        }
+    }
+
+    /// The update rule on the ET table: `Q(at, k) <- (1 - α) Q + α (reward + γ max Q(at + k, ·))`, the max over
+    /// the actions of the next state (0 in the full state).
+    pub fn learn(&self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator, at: EtState, k: PartId, reward: f64) {
+        let next = at.after(k);
+        let next_actions = if next.state == ls.cell.full() { Vec::new() } else { self.actions(ls, twin, next) };
+        let target = reward + self.params.gamma * ls.et.value(next, &next_actions);
+        let q = ls.et.get(at, k);
+        ls.et.set(at, k, self.params.update(q, target));
+    }
+
+    /// One assembly on the physical twin from the empty state.
+    pub fn episode(
+        &self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator,
+        robot: &mut dyn PhysicalTwin,
+    ) -> PhysicalEpisode {
+        let full = ls.cell.full();
+        let mut at = EtState::START;
+        let mut ep = PhysicalEpisode {
+            steps: Vec::new(),
+            total_time_s: 0.0,
+            reward: 0.0,
+            completed: false,
+            failed: 0,
+            stuck: false,
+            interrupted: false,
+        };
+        ls.counters.physical_episodes += 1;
+        while at.state != full {
+            let actions = self.actions(ls, twin, at);
+            let Some(k) = self.choose(ls, at, &actions) else {
+                ep.stuck = true;
+                return ep;
+            };
+            let unvetted = !ls.vetted(at, k);
+            match robot.execute(at.state, at.last, k) {
+                Execution::Completed { duration_s } => {
+                    ls.timings.record(ls.cell.motion_fingerprint, at.state, at.last, k, duration_s);
+                    ep.steps.push(Step {
+                        state: at.state,
+                        last: at.last,
+                        skill: k,
+                        duration_s: Some(duration_s),
+                        unvetted,
+                        failed: false,
+                    });
+                    ep.total_time_s += duration_s;
+                    ep.reward -= duration_s;
+                    self.learn(ls, twin, at, k, -duration_s);
+                    at = at.after(k);
+                }
+                Execution::Failed { .. } => {
+                    ep.steps.push(Step {
+                        state: at.state,
+                        last: at.last,
+                        skill: k,
+                        duration_s: None,
+                        unvetted,
+                        failed: true,
+                    });
+                    ep.failed += 1;
+                    ep.reward -= self.mistake_weight;
+                    // A mistake ends the episode: the product is mis-assembled and the cell must be reset.
+                    let q = ls.et.get(at, k);
+                    ls.et.set(at, k, self.params.update(q, -self.mistake_weight));
+                    if self.actions == ActionSet::Allowed {
+                        // The reality gap: the operator removes the skill from the allowed set (paper, §4.4).
+                        ls.flag_fail(at.state, k);
+                    }
+                    return ep;
+                }
+                Execution::Interrupted { .. } => {
+                    // The skill teaches nothing; the skills before it keep their measured times (DESIGN §2).
+                    ep.steps.push(Step {
+                        state: at.state,
+                        last: at.last,
+                        skill: k,
+                        duration_s: None,
+                        unvetted,
+                        failed: false,
+                    });
+                    ep.interrupted = true;
+                    return ep;
+                }
+            }
+        }
+        ep.completed = true;
+        ep
+    }
+
+    /// ε-greedy on the ET table among `actions`, ties at random.
+    fn choose(&self, ls: &mut LearningState, at: EtState, actions: &[PartId]) -> Option<PartId> {
+        if ls.rng.chance(self.params.epsilon) {
+            return ls.rng.choose(actions);
+        }
+        let best = actions.iter().map(|&k| ls.et.get(at, k)).reduce(f64::max)?;
+        let ties: Vec<PartId> = actions.iter().copied().filter(|&k| ls.et.get(at, k) == best).collect();
+        ls.rng.choose(&ties)
+    }
+
+    /// The plan the agent would follow without exploring: the best ET value at each step, ties to the lowest id,
+    /// only through the actions it may take. Draws nothing from the generator. Ends early (incomplete) where no
+    /// action is left.
+    pub fn greedy_plan(&self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator) -> Vec<PartId> {
+        let full = ls.cell.full();
+        let mut at = EtState::START;
+        let mut plan = Vec::new();
+        while at.state != full {
+            let actions = self.actions(ls, twin, at);
+            let mut best: Option<(PartId, f64)> = None;
+            for k in actions {
+                let q = ls.et.get(at, k);
+                if best.is_none_or(|(_, b)| q > b) {
+                    best = Some((k, q));
+                }
+            }
+            let Some((k, _)) = best else {
+                break;
+            };
+            plan.push(k);
+            at = at.after(k);
+        }
+        plan
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learning::tests::{FP, tiny_state, tiny_world};
+    use crate::physical::Execution;
+    use crate::twin::ReplayTwin;
+
+    /// A robot on which every skill takes one second more than its id, and part 2 right after part 0 is slow.
+    struct Bench;
+
+    impl PhysicalTwin for Bench {
+        fn execute(&mut self, _: AssemblyState, last: Option<PartId>, skill: PartId) -> Execution {
+            let slow = if last == Some(PartId(0)) && skill == PartId(2) { 5.0 } else { 0.0 };
+            Execution::Completed { duration_s: 1.0 + f64::from(skill.0) + slow }
+        }
+    }
+
+    #[test]
+    fn phase_1_learns_the_tiny_world_and_then_never_fails() {
+        let world = tiny_world();
+        let mut ls = tiny_state(3);
+        let mut twin = ReplayTwin::new(&world, FP);
+        let dt = DtAgent::new(&ls.params);
+        let mut episodes = Vec::new();
+        while !ls.phase1_settled() {
+            episodes.push(dt.episode(&mut ls, &mut twin, None));
+            assert!(episodes.len() < 100);
+        }
+        // Two failing first skills: at least two failed episodes, each ending at its failure (terminal).
+        assert!(episodes.iter().filter(|e| e.failures == 1).count() >= 2);
+        assert!(episodes.iter().all(|e| e.failures <= 1));
+        assert_eq!(ls.pp.get(AssemblyState::EMPTY, PartId(1)), -1.0);
+        assert_eq!(ls.pp.get(AssemblyState::EMPTY, PartId(0)), 0.0);
+        for _ in 0..20 {
+            let e = dt.episode(&mut ls, &mut twin, None);
+            assert!(e.valid && e.failures == 0);
+        }
+    }
+
+    #[test]
+    fn the_continue_reading_goes_on_after_a_failure() {
+        let world = tiny_world();
+        let mut ls = tiny_state(3);
+        ls.params.phase1_variant = Phase1Variant::Continue;
+        let mut twin = ReplayTwin::new(&world, FP);
+        let dt = DtAgent::new(&ls.params);
+        // Whatever it tries first, the episode ends with the assembly complete.
+        let e = dt.episode(&mut ls, &mut twin, None);
+        assert_eq!(e.steps, 3);
+        assert!(e.failures <= 2);
+    }
+
+    #[test]
+    fn the_physical_agent_only_sends_vetted_skills_and_finds_the_fast_order() {
+        let world = tiny_world();
+        let mut ls = tiny_state(5);
+        let mut twin = ReplayTwin::new(&world, FP);
+        let dt = DtAgent::new(&ls.params);
+        while !ls.phase1_settled() {
+            dt.episode(&mut ls, &mut twin, None);
+        }
+        let mut pt = PtAgent::new(&ls.params, ActionSet::Allowed);
+        pt.params.epsilon = 0.0;
+        for _ in 0..10 {
+            let ep = pt.episode(&mut ls, &mut twin, &mut Bench);
+            assert!(ep.completed && ep.steps.iter().all(|s| !s.unvetted));
+        }
+        // 0, 1, 2 costs 1 + 2 + 3 = 6; 0, 2, 1 costs 1 + 8 + 2 = 11.
+        assert_eq!(pt.greedy_plan(&mut ls, &mut twin), vec![PartId(0), PartId(1), PartId(2)]);
+        assert!(ls.timings.mean(1, AssemblyState(0b001), Some(PartId(0)), PartId(2)) == Some(8.0));
+    }
+}

@@ -1,0 +1,222 @@
+//! What the planner has been told: the twin's evaluations and the robot's measured times.
+//!
+//! The evaluation cache holds the outcome and evidence of each (cell fingerprint, state, skill) and of each
+//! transit (cell fingerprint, state, last skill, skill). The twin is deterministic, so a result is recorded once,
+//! whichever simulator answered, and never re-asked. The timing cache holds, per (motion fingerprint, state,
+//! last skill, skill), the count, mean and variance of the measured durations (Welford's online algorithm), so
+//! tightening a tolerance (a new cell fingerprint) keeps every measured time, and a changed waypoint (a new motion
+//! fingerprint) starts afresh.
+
+use std::collections::BTreeMap;
+
+use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
+use serde::{Deserialize, Serialize};
+
+/// One evaluation result as the planner keeps it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluated {
+    pub outcome: Outcome,
+    pub evidence: Evidence,
+}
+
+impl Evaluated {
+    pub fn success() -> Evaluated {
+        Evaluated { outcome: Outcome::Success, evidence: Evidence::none() }
+    }
+
+    pub fn failure(outcome: Outcome, evidence: Evidence) -> Evaluated {
+        Evaluated { outcome, evidence }
+    }
+}
+
+type SkillKey = (u64, AssemblyState, PartId);
+type TransitKey = (u64, AssemblyState, Option<PartId>, PartId);
+
+/// The twin's answers, by cell fingerprint.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct EvaluationCache {
+    #[serde(with = "crate::entries")]
+    skills: BTreeMap<SkillKey, Evaluated>,
+    #[serde(with = "crate::entries")]
+    transits: BTreeMap<TransitKey, Evaluated>,
+}
+
+impl EvaluationCache {
+    pub fn skill(&self, fingerprint: u64, state: AssemblyState, skill: PartId) -> Option<&Evaluated> {
+        self.skills.get(&(fingerprint, state, skill))
+    }
+
+    pub fn transit(
+        &self,
+        fingerprint: u64,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+    ) -> Option<&Evaluated> {
+        self.transits.get(&(fingerprint, state, last, skill))
+    }
+
+    /// Records a skill's evaluation; false (and the first result kept) if it was already known.
+    pub fn insert_skill(&mut self, fingerprint: u64, state: AssemblyState, skill: PartId, result: Evaluated) -> bool {
+        let key = (fingerprint, state, skill);
+        if self.skills.contains_key(&key) {
+            return false;
+        }
+        self.skills.insert(key, result);
+        true
+    }
+
+    /// Records a transit's evaluation; false (and the first result kept) if it was already known.
+    pub fn insert_transit(
+        &mut self,
+        fingerprint: u64,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+        result: Evaluated,
+    ) -> bool {
+        let key = (fingerprint, state, last, skill);
+        if self.transits.contains_key(&key) {
+            return false;
+        }
+        self.transits.insert(key, result);
+        true
+    }
+
+    pub fn skill_count(&self) -> usize {
+        self.skills.len()
+    }
+
+    pub fn transit_count(&self) -> usize {
+        self.transits.len()
+    }
+
+    /// Every skill evaluation of `fingerprint`, in (state, skill) order.
+    pub fn skills_of(&self, fingerprint: u64) -> impl Iterator<Item = (AssemblyState, PartId, &Evaluated)> + '_ {
+        self.skills
+            .range((fingerprint, AssemblyState(0), PartId(0))..)
+            .take_while(move |(k, _)| k.0 == fingerprint)
+            .map(|(k, v)| (k.1, k.2, v))
+    }
+}
+
+/// Count, mean and variance of a stream of measurements, updated one at a time (Welford 1962), so that neither
+/// the sum of squares nor the list of samples is kept.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Welford {
+    pub count: u64,
+    pub mean: f64,
+    /// Sum of squared differences from the running mean.
+    pub m2: f64,
+}
+
+impl Welford {
+    pub fn push(&mut self, x: f64) {
+        self.count += 1;
+        let delta = x - self.mean;
+        self.mean += delta / self.count as f64;
+        self.m2 += delta * (x - self.mean);
+    }
+
+    /// The sample variance (n - 1 in the denominator); None below two samples.
+    pub fn variance(&self) -> Option<f64> {
+        (self.count >= 2).then(|| self.m2 / (self.count - 1) as f64)
+    }
+}
+
+/// The robot's measured durations, by motion fingerprint.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimingCache {
+    #[serde(with = "crate::entries")]
+    entries: BTreeMap<TransitKey, Welford>,
+}
+
+impl TimingCache {
+    pub fn record(&mut self, motion: u64, state: AssemblyState, last: Option<PartId>, skill: PartId, seconds: f64) {
+        self.entries.entry((motion, state, last, skill)).or_default().push(seconds);
+    }
+
+    pub fn get(&self, motion: u64, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Option<&Welford> {
+        self.entries.get(&(motion, state, last, skill))
+    }
+
+    /// The mean measured duration, where a measurement exists.
+    pub fn mean(&self, motion: u64, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Option<f64> {
+        self.get(motion, state, last, skill).filter(|w| w.count > 0).map(|w| w.mean)
+    }
+
+    /// Distinct (state, last, skill) triples measured.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc_types::EvidenceKind;
+
+    #[test]
+    fn welford_matches_the_two_pass_figures() {
+        let xs = [4.0, 7.0, 13.0, 16.0, 1e-3, 5.5];
+        let mut w = Welford::default();
+        assert_eq!(w.variance(), None);
+        for x in xs {
+            w.push(x);
+        }
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        assert_eq!(w.count, 6);
+        assert!((w.mean - mean).abs() < 1e-12);
+        assert!((w.variance().unwrap() - var).abs() < 1e-9);
+    }
+
+    #[test]
+    fn welford_stays_exact_on_a_large_offset() {
+        // The naive sum of squares loses every digit here.
+        let mut w = Welford::default();
+        for x in [1e9 + 4.0, 1e9 + 7.0, 1e9 + 13.0, 1e9 + 16.0] {
+            w.push(x);
+        }
+        assert!((w.variance().unwrap() - 30.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn an_evaluation_is_recorded_once_per_fingerprint() {
+        let mut cache = EvaluationCache::default();
+        let s = AssemblyState(1);
+        let fail = Evaluated::failure(Outcome::Collision, Evidence::new(EvidenceKind::Contact, "hit"));
+        assert!(cache.insert_skill(7, s, PartId(1), fail.clone()));
+        assert!(!cache.insert_skill(7, s, PartId(1), Evaluated::success()));
+        assert_eq!(cache.skill(7, s, PartId(1)), Some(&fail));
+        // Another cell (another fingerprint) knows nothing of it.
+        assert_eq!(cache.skill(8, s, PartId(1)), None);
+        assert!(cache.insert_transit(7, s, Some(PartId(0)), PartId(1), Evaluated::success()));
+        assert!(cache.transit(7, s, None, PartId(1)).is_none());
+        assert_eq!(cache.skill_count(), 1);
+        assert_eq!(cache.transit_count(), 1);
+        assert_eq!(cache.skills_of(7).count(), 1);
+        assert_eq!(cache.skills_of(8).count(), 0);
+        let json = serde_json::to_string(&cache).unwrap();
+        assert_eq!(serde_json::from_str::<EvaluationCache>(&json).unwrap(), cache);
+    }
+
+    #[test]
+    fn timings_are_kept_per_motion_fingerprint_and_last_skill() {
+        let mut t = TimingCache::default();
+        let s = AssemblyState(1);
+        t.record(1, s, Some(PartId(0)), PartId(1), 2.0);
+        t.record(1, s, Some(PartId(0)), PartId(1), 4.0);
+        t.record(1, s, None, PartId(1), 10.0);
+        assert_eq!(t.mean(1, s, Some(PartId(0)), PartId(1)), Some(3.0));
+        assert_eq!(t.get(1, s, Some(PartId(0)), PartId(1)).and_then(Welford::variance), Some(2.0));
+        assert_eq!(t.mean(1, s, None, PartId(1)), Some(10.0));
+        assert_eq!(t.mean(2, s, None, PartId(1)), None);
+        assert_eq!(t.len(), 2);
+    }
+}

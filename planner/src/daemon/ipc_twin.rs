@@ -1,0 +1,374 @@
+//! The twin as the planner daemon sees it: simulator processes behind iceoryx2.
+//!
+//! Each simulator serves its own evaluation service and announces itself; this evaluator keeps a link to every
+//! simulator of this cell it heard from, sends each query to one of them (round robin over the live ones), waits
+//! for the answer on the "answered" event with a timeout, and on a timeout cleans dead nodes and sends the same
+//! request again, elsewhere. An answer is journalled (and fsynced) before the agent sees it; a query answered
+//! before a restart is answered from the journal and never asked again. A simulator that loaded another cell is
+//! never asked: it is logged once and ignored until it re-announces with this cell's fingerprint.
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::port::client::Client;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use ipc_types::wire::open::{self, EvalService, EventService, Node, ServiceError, failure};
+use ipc_types::wire::{
+    EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus,
+};
+use ipc_types::{AssemblyState, PartId};
+
+use super::journal::{Journal, JournalError, Record};
+use crate::caches::{Evaluated, EvaluationCache};
+use crate::twin::TwinEvaluator;
+
+/// Why the evaluator could not answer.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcTwinError {
+    #[error(transparent)]
+    Service(#[from] ServiceError),
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+    #[error("stopped by a termination request")]
+    Terminated,
+}
+
+/// A link to one simulator.
+struct SimLink {
+    pid: u32,
+    fingerprint: u64,
+    _service: EvalService,
+    _requested: EventService,
+    client: Client<ipc::Service, EvalRequest, (), EvalResult, ()>,
+    notifier: Notifier<ipc::Service>,
+    /// Timed out since its last announcement: not asked again until it announces anew.
+    suspect: bool,
+}
+
+/// Counters for the status and the tests.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct IpcTwinStats {
+    pub sent: u64,
+    pub answered: u64,
+    pub timeouts: u64,
+    pub refused_cells: u64,
+    pub replayed: u64,
+}
+
+pub struct IpcTwin {
+    node: Node,
+    names: ServiceNames,
+    fingerprint: u64,
+    parts: usize,
+    sims: BTreeMap<u32, SimLink>,
+    mismatched: BTreeMap<u32, u64>,
+    announcements: Subscriber<ipc::Service, SimAnnouncement, ()>,
+    _announced: EventService,
+    announced: Listener<ipc::Service>,
+    _answered: EventService,
+    answered: Listener<ipc::Service>,
+    journal: Journal,
+    /// Results journalled before a restart, answered without asking.
+    recorded: EvaluationCache,
+    next_request: u64,
+    turn: u64,
+    timeout: Duration,
+    pub stats: IpcTwinStats,
+    failed: Option<IpcTwinError>,
+}
+
+impl std::fmt::Debug for IpcTwin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("IpcTwin")
+            .field("sims", &self.sims.keys().collect::<Vec<_>>())
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+impl IpcTwin {
+    pub fn new(
+        node: Node,
+        cell: &ipc_types::Cell,
+        journal: Journal,
+        recorded: EvaluationCache,
+        timeout: Duration,
+    ) -> Result<IpcTwin, IpcTwinError> {
+        let names = ServiceNames::new(&cell.name);
+        let announce_name = names.announcements();
+        let announcements = open::announcements(&node, &names)?
+            .subscriber_builder()
+            .create()
+            .map_err(failure("subscriber", &announce_name))?;
+        let announced_name = names.announced();
+        let announced_service = open::event(&node, &announced_name)?;
+        let announced = announced_service.listener_builder().create().map_err(failure("listener", &announced_name))?;
+        let answered_name = names.eval_answered();
+        let answered_service = open::event(&node, &answered_name)?;
+        let answered = answered_service.listener_builder().create().map_err(failure("listener", &answered_name))?;
+        Ok(IpcTwin {
+            node,
+            names,
+            fingerprint: cell.fingerprint.short(),
+            parts: cell.part_count(),
+            sims: BTreeMap::new(),
+            mismatched: BTreeMap::new(),
+            announcements,
+            _announced: announced_service,
+            announced,
+            _answered: answered_service,
+            answered,
+            journal,
+            recorded,
+            // Request ids only need to be unique within this planner process's life.
+            next_request: 1,
+            turn: 0,
+            timeout,
+            stats: IpcTwinStats::default(),
+            failed: None,
+        })
+    }
+
+    /// The error that stopped the evaluator, if any (the agent only sees failed evaluations).
+    pub fn take_failure(&mut self) -> Option<IpcTwinError> {
+        self.failed.take()
+    }
+
+    /// Appends a record that is not an evaluation (an episode boundary, a flag, a timing sample).
+    pub fn journal(&mut self, record: &Record) -> Result<(), JournalError> {
+        self.journal.append(record)
+    }
+
+    /// Records in the journal.
+    pub fn journal_len(&self) -> u64 {
+        self.journal.len()
+    }
+
+    /// Simulators heard from and not suspected dead.
+    pub fn alive(&self) -> usize {
+        self.sims.values().filter(|s| !s.suspect).count()
+    }
+
+    fn terminated(&self) -> bool {
+        matches!(self.node.wait(Duration::ZERO), Err(NodeWaitFailure::TerminationRequest))
+    }
+
+    /// Reads the announcements that arrived and links every simulator of this cell.
+    fn refresh(&mut self) -> Result<(), IpcTwinError> {
+        let name = self.names.announcements();
+        while let Some(sample) = self.announcements.receive().map_err(failure("receive", &name))? {
+            let a = *sample.payload();
+            if a.instance >= open::MAX_SIMULATORS {
+                tracing::warn!(
+                    instance = a.instance,
+                    pid = a.pid,
+                    "announcement with an out-of-range instance ignored"
+                );
+                continue;
+            }
+            if a.cell_fingerprint != self.fingerprint {
+                if self.mismatched.insert(a.instance, a.pid as u64) != Some(a.pid as u64) {
+                    self.stats.refused_cells += 1;
+                    tracing::warn!(
+                        instance = a.instance,
+                        pid = a.pid,
+                        theirs = format!("{:016x}", a.cell_fingerprint),
+                        ours = format!("{:016x}", self.fingerprint),
+                        "simulator loaded another cell: refused"
+                    );
+                }
+                self.sims.remove(&a.instance);
+                continue;
+            }
+            self.mismatched.remove(&a.instance);
+            let known =
+                self.sims.get(&a.instance).is_some_and(|s| s.pid == a.pid && s.fingerprint == a.cell_fingerprint);
+            if known {
+                continue;
+            }
+            let link = self.link(a)?;
+            tracing::info!(instance = a.instance, pid = a.pid, "simulator linked");
+            self.sims.insert(a.instance, link);
+        }
+        Ok(())
+    }
+
+    fn link(&self, a: SimAnnouncement) -> Result<SimLink, IpcTwinError> {
+        let eval_name = self.names.eval(a.instance);
+        let service = open::eval(&self.node, &self.names, a.instance)?;
+        let client = service.client_builder().create().map_err(failure("client", &eval_name))?;
+        let requested_name = self.names.eval_requested(a.instance);
+        let requested = open::event(&self.node, &requested_name)?;
+        let notifier = requested.notifier_builder().create().map_err(failure("notifier", &requested_name))?;
+        Ok(SimLink {
+            pid: a.pid,
+            fingerprint: a.cell_fingerprint,
+            _service: service,
+            _requested: requested,
+            client,
+            notifier,
+            suspect: false,
+        })
+    }
+
+    /// The next simulator to ask, round robin over the live ones; waits for one if there is none.
+    fn pick(&mut self) -> Result<u32, IpcTwinError> {
+        let mut waiting_since: Option<Instant> = None;
+        loop {
+            self.refresh()?;
+            let live: Vec<u32> = self.sims.iter().filter(|(_, s)| !s.suspect).map(|(i, _)| *i).collect();
+            if !live.is_empty() {
+                let choice = live[(self.turn % live.len() as u64) as usize];
+                self.turn += 1;
+                return Ok(choice);
+            }
+            if self.terminated() {
+                return Err(IpcTwinError::Terminated);
+            }
+            if waiting_since.is_none() {
+                tracing::info!("waiting for a simulator of this cell");
+                waiting_since = Some(Instant::now());
+            }
+            let name = self.names.announced();
+            self.announced.timed_wait(|_| {}, Duration::from_millis(200)).map_err(failure("wait", &name))?;
+        }
+    }
+
+    /// Asks until some simulator answers `query` with a result; journals it before returning it.
+    fn ask(&mut self, query: EvalQuery) -> Result<Evaluated, IpcTwinError> {
+        if let Some(found) = recorded(&self.recorded, self.fingerprint, query) {
+            self.stats.replayed += 1;
+            return Ok(found);
+        }
+        let request_id = self.next_request;
+        self.next_request += 1;
+        let request = EvalRequest::new(request_id, self.fingerprint, query);
+        loop {
+            let instance = self.pick()?;
+            match self.exchange(instance, request)? {
+                Some(result) => {
+                    let (outcome, evidence, sim_time_s) = match result.result() {
+                        Ok(r) => r,
+                        Err(why) => {
+                            tracing::warn!(instance, request = request_id, %why, "invalid result: asking again");
+                            continue;
+                        }
+                    };
+                    self.journal.append(&Record::Evaluation {
+                        query,
+                        outcome,
+                        evidence: evidence.clone(),
+                        sim_time_s,
+                    })?;
+                    self.stats.answered += 1;
+                    return Ok(Evaluated { outcome, evidence });
+                }
+                None => continue,
+            }
+        }
+    }
+
+    /// One request to one simulator: its valid answer, or None (timed out, refused: ask again elsewhere).
+    fn exchange(&mut self, instance: u32, request: EvalRequest) -> Result<Option<EvalResult>, IpcTwinError> {
+        let eval_name = self.names.eval(instance);
+        let Some(link) = self.sims.get(&instance) else { return Ok(None) };
+        let pending = link.client.send_copy(request).map_err(failure("send", &eval_name))?;
+        link.notifier
+            .notify_with_custom_event_id(EventId::new(EVENT_REQUEST))
+            .map_err(failure("notify", &eval_name))?;
+        self.stats.sent += 1;
+        let deadline = Instant::now() + self.timeout;
+        let answered_name = self.names.eval_answered();
+        loop {
+            while let Some(response) = pending.receive().map_err(failure("receive", &eval_name))? {
+                let result = *response.payload();
+                if result.request_id != request.request_id {
+                    continue;
+                }
+                match result.status() {
+                    Ok(TransportStatus::Ok) if result.query(self.parts).ok() == request.query(self.parts).ok() => {
+                        return Ok(Some(result));
+                    }
+                    Ok(TransportStatus::CellMismatch) => {
+                        tracing::warn!(
+                            instance,
+                            theirs = format!("{:016x}", result.cell_fingerprint),
+                            "simulator answered for another cell"
+                        );
+                        self.stats.refused_cells += 1;
+                        self.sims.remove(&instance);
+                        return Ok(None);
+                    }
+                    other => {
+                        tracing::warn!(instance, request = request.request_id, status = ?other, "simulator could not answer");
+                        return Ok(None);
+                    }
+                }
+            }
+            if self.terminated() {
+                return Err(IpcTwinError::Terminated);
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                self.stats.timeouts += 1;
+                let cleaned = self.node.try_cleanup_dead_nodes();
+                tracing::warn!(
+                    instance,
+                    request = request.request_id,
+                    cleaned = cleaned.cleanups,
+                    "no answer in time: asking again"
+                );
+                if let Some(link) = self.sims.get_mut(&instance) {
+                    link.suspect = true;
+                }
+                return Ok(None);
+            }
+            self.answered
+                .timed_wait(|_| {}, (deadline - now).min(Duration::from_millis(50)))
+                .map_err(failure("wait", &answered_name))?;
+        }
+    }
+
+    fn answer(&mut self, query: EvalQuery) -> Evaluated {
+        if self.failed.is_some() {
+            return stopped();
+        }
+        match self.ask(query) {
+            Ok(result) => result,
+            Err(e) => {
+                self.failed = Some(e);
+                stopped()
+            }
+        }
+    }
+}
+
+/// What the agent sees once the evaluator has stopped: an error outcome, which never counts as a success. The
+/// caller checks `take_failure` after each episode and stops before anything is learned from it.
+fn stopped() -> Evaluated {
+    Evaluated::failure(
+        ipc_types::Outcome::Error,
+        ipc_types::Evidence::new(ipc_types::EvidenceKind::SimulationError, "the planner is stopping"),
+    )
+}
+
+fn recorded(cache: &EvaluationCache, fingerprint: u64, query: EvalQuery) -> Option<Evaluated> {
+    match query {
+        EvalQuery::Skill { state, skill } => cache.skill(fingerprint, state, skill).cloned(),
+        EvalQuery::Transit { state, previous, skill } => cache.transit(fingerprint, state, previous, skill).cloned(),
+    }
+}
+
+impl TwinEvaluator for IpcTwin {
+    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Evaluated {
+        self.answer(EvalQuery::Skill { state, skill })
+    }
+
+    fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated {
+        self.answer(EvalQuery::Transit { state, previous: last, skill })
+    }
+}

@@ -1,0 +1,463 @@
+//! The planner's journal: everything learned, appended as checksummed records and on disk before it is used.
+//!
+//! A file `journal.tpj` in the data folder: a header record naming the cell (both fingerprints and the part
+//! names), then one record per evaluation result, timing sample, operator flag and episode boundary. A record is
+//! `[length: u32 LE][crc32 of the body: u32 LE][body: postcard]`. Each append is followed by `fsync` (data), so a
+//! result is durable before the planner acts on it or acknowledges it.
+//!
+//! Opening checks everything: a torn last record (a crash mid-append) is cut off with a warning; a bad record
+//! anywhere else, another format version, or another cell stops with an error that says where. A cell with the
+//! same parts but a changed outcome fingerprint keeps its timing samples and flags (measured on the real robot,
+//! keyed by the motion fingerprint) and drops the twin's results, which are re-learned; a changed motion
+//! fingerprint drops the measured times instead.
+
+use std::fs::{File, OpenOptions};
+use std::io::{self, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+use ipc_types::wire::EvalQuery;
+use ipc_types::{Evidence, Outcome};
+use serde::{Deserialize, Serialize};
+
+/// Bumped when a record's meaning changes.
+pub const JOURNAL_VERSION: u32 = 1;
+const MAGIC: [u8; 8] = *b"TWPLJRNL";
+/// No record is larger than this; a length beyond it is corruption, not a reason to allocate.
+const MAX_RECORD: u32 = 1 << 20;
+pub const FILE_NAME: &str = "journal.tpj";
+
+/// The first record: which cell this journal belongs to.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Header {
+    pub magic: [u8; 8],
+    pub version: u32,
+    pub cell_fingerprint: [u8; 32],
+    pub motion_fingerprint: [u8; 32],
+    pub parts: Vec<String>,
+}
+
+impl Header {
+    pub fn of(cell: &ipc_types::Cell) -> Header {
+        Header {
+            magic: MAGIC,
+            version: JOURNAL_VERSION,
+            cell_fingerprint: cell.fingerprint.0,
+            motion_fingerprint: cell.motion_fingerprint.0,
+            parts: cell.parts.iter().map(|p| p.name.clone()).collect(),
+        }
+    }
+}
+
+/// One thing learned.
+// Records are written one at a time and read once at start-up: their size in memory does not matter.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Record {
+    /// The twin's answer to one query, whichever simulator gave it.
+    Evaluation { query: EvalQuery, outcome: Outcome, evidence: Evidence, sim_time_s: f64 },
+    /// A measured execution time on the robot, keyed by the motion fingerprint.
+    Timing { request_id: u64, state: u64, last: Option<u8>, skill: u8, seconds: f64 },
+    /// An operator set (or cleared) a failed-skill flag.
+    Flag { state: u64, skill: u8, set: bool, reason: String },
+    /// An episode ended (phase 1: twin episodes; phase 2: physical episodes).
+    EpisodeEnd { phase: u8, episode: u64 },
+}
+
+impl Record {
+    /// Whether the record is about the twin's physics (dropped when the cell's outcome fingerprint changes).
+    pub fn is_twin_result(&self) -> bool {
+        matches!(self, Record::Evaluation { .. })
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum JournalError {
+    #[error("journal {path}: {source}")]
+    Io { path: PathBuf, source: io::Error },
+    #[error(
+        "journal {path}: record {index} at byte {offset} is corrupt ({why}); the records after it are intact, so this is not a torn write: stopping rather than guessing"
+    )]
+    Corrupt { path: PathBuf, index: u64, offset: u64, why: String },
+    #[error("journal {path}: not a twinplan journal (bad header: {why})")]
+    NotAJournal { path: PathBuf, why: String },
+    #[error("journal {path}: format version {found}, this twinplan reads version {JOURNAL_VERSION}")]
+    Version { path: PathBuf, found: u32 },
+    #[error("journal {path} belongs to another cell (parts {found:?}, this cell has {expected:?})")]
+    OtherCell { path: PathBuf, found: Vec<String>, expected: Vec<String> },
+}
+
+/// What opening found.
+#[derive(Debug)]
+pub struct Opened {
+    pub journal: Journal,
+    /// Every record after the header, in order.
+    pub records: Vec<Record>,
+    /// A torn last record was cut off (its bytes at this offset).
+    pub torn_at: Option<u64>,
+    /// The cell changed (same parts): what no longer applied was dropped and the journal rewritten.
+    pub changed_cell: Option<Dropped>,
+}
+
+/// What a changed cell made obsolete.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Dropped {
+    /// Evaluations, when the physics changed (outcome fingerprint).
+    pub twin_results: usize,
+    /// Measured times, when the motions changed (motion fingerprint).
+    pub timings: usize,
+}
+
+/// An open journal, appending.
+#[derive(Debug)]
+pub struct Journal {
+    file: File,
+    path: PathBuf,
+    records: u64,
+}
+
+impl Journal {
+    /// Opens (or creates) the journal in `dir` for `cell`.
+    pub fn open(dir: &Path, cell: &ipc_types::Cell) -> Result<Opened, JournalError> {
+        let path = dir.join(FILE_NAME);
+        let io = |source| JournalError::Io { path: path.clone(), source };
+        std::fs::create_dir_all(dir).map_err(io)?;
+        let header = Header::of(cell);
+        if !path.exists() {
+            let journal = Journal::create(&path, &header, &[])?;
+            return Ok(Opened { journal, records: Vec::new(), torn_at: None, changed_cell: None });
+        }
+        let mut bytes = Vec::new();
+        File::open(&path).and_then(|mut f| f.read_to_end(&mut bytes)).map_err(io)?;
+        let scan = scan(&path, &bytes)?;
+        let found: Header = scan.header;
+        if found.magic != MAGIC {
+            return Err(JournalError::NotAJournal { path, why: "wrong magic".into() });
+        }
+        if found.version != JOURNAL_VERSION {
+            return Err(JournalError::Version { path, found: found.version });
+        }
+        if found.parts != header.parts {
+            return Err(JournalError::OtherCell { path, found: found.parts, expected: header.parts });
+        }
+        if found.cell_fingerprint != header.cell_fingerprint || found.motion_fingerprint != header.motion_fingerprint {
+            // Same parts, changed cell: the twin's results hold only for the same physics, the measured times
+            // only for the same motions; the operator's flags always hold. Episode boundaries are re-run.
+            let physics_same = found.cell_fingerprint == header.cell_fingerprint;
+            let motions_same = found.motion_fingerprint == header.motion_fingerprint;
+            let mut dropped = Dropped::default();
+            let kept: Vec<Record> = scan
+                .records
+                .into_iter()
+                .filter(|r| {
+                    let keep = match r {
+                        Record::Evaluation { .. } => physics_same,
+                        Record::Timing { .. } => motions_same,
+                        Record::Flag { .. } => true,
+                        Record::EpisodeEnd { .. } => false,
+                    };
+                    if !keep {
+                        match r {
+                            Record::Evaluation { .. } => dropped.twin_results += 1,
+                            Record::Timing { .. } => dropped.timings += 1,
+                            _ => {}
+                        }
+                    }
+                    keep
+                })
+                .collect();
+            let journal = Journal::rewrite(&path, &header, &kept)?;
+            return Ok(Opened { journal, records: kept, torn_at: scan.torn_at, changed_cell: Some(dropped) });
+        }
+        if let Some(end) = scan.torn_at {
+            let file = OpenOptions::new().write(true).open(&path).map_err(io)?;
+            file.set_len(end).and_then(|()| file.sync_all()).map_err(io)?;
+        }
+        let file = OpenOptions::new().append(true).open(&path).map_err(io)?;
+        let records = scan.records.len() as u64;
+        Ok(Opened {
+            journal: Journal { file, path, records },
+            records: scan.records,
+            torn_at: scan.torn_at,
+            changed_cell: None,
+        })
+    }
+
+    fn create(path: &Path, header: &Header, records: &[Record]) -> Result<Journal, JournalError> {
+        let io = |source| JournalError::Io { path: path.to_path_buf(), source };
+        let mut file = OpenOptions::new().create(true).truncate(true).write(true).open(path).map_err(io)?;
+        let mut out = Vec::new();
+        frame(&mut out, &encode(header));
+        for r in records {
+            frame(&mut out, &encode(r));
+        }
+        file.write_all(&out).and_then(|()| file.sync_all()).map_err(io)?;
+        sync_dir(path).map_err(io)?;
+        file.seek(SeekFrom::End(0)).map_err(io)?;
+        Ok(Journal { file, path: path.to_path_buf(), records: records.len() as u64 })
+    }
+
+    /// Replaces the journal with `records` under a new header, atomically (write aside, fsync, rename).
+    fn rewrite(path: &Path, header: &Header, records: &[Record]) -> Result<Journal, JournalError> {
+        let io = |source| JournalError::Io { path: path.to_path_buf(), source };
+        let aside = path.with_extension("tpj.new");
+        drop(Journal::create(&aside, header, records)?);
+        std::fs::rename(&aside, path).map_err(io)?;
+        sync_dir(path).map_err(io)?;
+        let file = OpenOptions::new().append(true).open(path).map_err(io)?;
+        Ok(Journal { file, path: path.to_path_buf(), records: records.len() as u64 })
+    }
+
+    /// Appends `record` and makes it durable before returning.
+    pub fn append(&mut self, record: &Record) -> Result<(), JournalError> {
+        let mut out = Vec::new();
+        frame(&mut out, &encode(record));
+        let io = |source| JournalError::Io { path: self.path.clone(), source };
+        self.file.write_all(&out).map_err(io)?;
+        self.file.sync_data().map_err(|source| JournalError::Io { path: self.path.clone(), source })?;
+        self.records += 1;
+        Ok(())
+    }
+
+    /// Records after the header.
+    pub fn len(&self) -> u64 {
+        self.records
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.records == 0
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+/// Reads a journal file's records without opening it for writing (for tests and reports).
+pub fn read(path: &Path) -> Result<(Header, Vec<Record>), JournalError> {
+    let mut bytes = Vec::new();
+    File::open(path)
+        .and_then(|mut f| f.read_to_end(&mut bytes))
+        .map_err(|source| JournalError::Io { path: path.to_path_buf(), source })?;
+    let scan = scan(path, &bytes)?;
+    Ok((scan.header, scan.records))
+}
+
+struct Scan {
+    header: Header,
+    records: Vec<Record>,
+    torn_at: Option<u64>,
+}
+
+fn scan(path: &Path, bytes: &[u8]) -> Result<Scan, JournalError> {
+    let not_a_journal = |why: String| JournalError::NotAJournal { path: path.to_path_buf(), why };
+    let (header, mut offset) = match next_frame(bytes, 0) {
+        Frame::Complete { body, next } => {
+            let header: Header = postcard::from_bytes(body).map_err(|e| not_a_journal(e.to_string()))?;
+            (header, next)
+        }
+        Frame::Torn => return Err(not_a_journal("the header is incomplete".into())),
+        Frame::Bad(why) => return Err(not_a_journal(why)),
+    };
+    let mut records = Vec::new();
+    while offset < bytes.len() {
+        let index = records.len() as u64 + 1;
+        match next_frame(bytes, offset) {
+            Frame::Complete { body, next } => {
+                let record: Record = postcard::from_bytes(body).map_err(|e| JournalError::Corrupt {
+                    path: path.to_path_buf(),
+                    index,
+                    offset: offset as u64,
+                    why: format!("undecodable body: {e}"),
+                })?;
+                records.push(record);
+                offset = next;
+            }
+            Frame::Torn => return Ok(Scan { header, records, torn_at: Some(offset as u64) }),
+            // A bad frame that ends the file is a torn write (a crash can leave zeros there); elsewhere, corruption.
+            Frame::Bad(_) if is_last_frame(bytes, offset) => {
+                return Ok(Scan { header, records, torn_at: Some(offset as u64) });
+            }
+            Frame::Bad(why) => {
+                return Err(JournalError::Corrupt { path: path.to_path_buf(), index, offset: offset as u64, why });
+            }
+        }
+    }
+    Ok(Scan { header, records, torn_at: None })
+}
+
+enum Frame<'a> {
+    Complete {
+        body: &'a [u8],
+        next: usize,
+    },
+    /// The bytes end inside the frame.
+    Torn,
+    Bad(String),
+}
+
+fn next_frame(bytes: &[u8], offset: usize) -> Frame<'_> {
+    let Some(head) = bytes.get(offset..offset + 8) else { return Frame::Torn };
+    let length = u32::from_le_bytes([head[0], head[1], head[2], head[3]]);
+    let crc = u32::from_le_bytes([head[4], head[5], head[6], head[7]]);
+    if length > MAX_RECORD {
+        return Frame::Bad(format!("length {length} exceeds the largest record ({MAX_RECORD})"));
+    }
+    let start = offset + 8;
+    let end = start + length as usize;
+    let Some(body) = bytes.get(start..end) else { return Frame::Torn };
+    if crc32fast::hash(body) != crc {
+        return Frame::Bad("checksum mismatch".into());
+    }
+    Frame::Complete { body, next: end }
+}
+
+/// Whether the bad frame at `offset` is the file's last: nothing decodable follows where its length says it ends.
+fn is_last_frame(bytes: &[u8], offset: usize) -> bool {
+    let Some(head) = bytes.get(offset..offset + 8) else { return true };
+    let length = u32::from_le_bytes([head[0], head[1], head[2], head[3]]) as usize;
+    offset.saturating_add(8).saturating_add(length) >= bytes.len()
+}
+
+fn encode<T: Serialize>(value: &T) -> Vec<u8> {
+    // Serialising our own plain types into a Vec cannot fail.
+    postcard::to_allocvec(value).unwrap_or_default()
+}
+
+fn frame(out: &mut Vec<u8>, body: &[u8]) {
+    let length = u32::try_from(body.len()).unwrap_or(u32::MAX);
+    out.extend_from_slice(&length.to_le_bytes());
+    out.extend_from_slice(&crc32fast::hash(body).to_le_bytes());
+    out.extend_from_slice(body);
+}
+
+/// Makes a rename or a creation in `path`'s folder durable.
+pub(crate) fn sync_dir(path: &Path) -> io::Result<()> {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => File::open(dir)?.sync_all(),
+        _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc_types::{AssemblyState, EvidenceKind, PartId};
+
+    fn cell() -> ipc_types::Cell {
+        ipc_types::cell::builtin::cranfield().map(|l| l.cell).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn evaluation(skill: u8) -> Record {
+        Record::Evaluation {
+            query: EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(skill) },
+            outcome: Outcome::Collision,
+            evidence: Evidence::new(EvidenceKind::Contact, format!("skill {skill}")),
+            sim_time_s: 1.25,
+        }
+    }
+
+    fn timing() -> Record {
+        Record::Timing { request_id: 9, state: 1, last: Some(0), skill: 3, seconds: 4.5 }
+    }
+
+    fn flag() -> Record {
+        Record::Flag { state: 1, skill: 6, set: true, reason: "finger hit the peg".into() }
+    }
+
+    fn written(dir: &Path, records: &[Record]) -> PathBuf {
+        let opened = Journal::open(dir, &cell()).expect("a new journal");
+        let mut journal = opened.journal;
+        for r in records {
+            journal.append(r).expect("append");
+        }
+        dir.join(FILE_NAME)
+    }
+
+    #[test]
+    fn records_survive_a_reopen_in_order() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let records = vec![evaluation(0), timing(), flag(), Record::EpisodeEnd { phase: 1, episode: 1 }];
+        written(dir.path(), &records);
+        let opened = Journal::open(dir.path(), &cell()).expect("reopen");
+        assert_eq!(opened.records, records);
+        assert_eq!(opened.journal.len(), 4);
+        assert!(opened.torn_at.is_none() && opened.changed_cell.is_none());
+    }
+
+    #[test]
+    fn a_torn_last_record_is_dropped_and_the_file_cut() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = written(dir.path(), &[evaluation(0), evaluation(1)]);
+        let full = std::fs::metadata(&path).expect("size").len();
+        let file = OpenOptions::new().write(true).open(&path).expect("open");
+        file.set_len(full - 3).expect("tear the last record");
+        let opened = Journal::open(dir.path(), &cell()).expect("a torn tail is not fatal");
+        assert_eq!(opened.records, vec![evaluation(0)]);
+        assert!(opened.torn_at.is_some());
+        let mut journal = opened.journal;
+        journal.append(&evaluation(2)).expect("append after the cut");
+        assert_eq!(read(&path).expect("read").1, vec![evaluation(0), evaluation(2)]);
+    }
+
+    #[test]
+    fn a_corrupt_record_before_the_end_stops_with_its_place() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = written(dir.path(), &[evaluation(0), evaluation(1), evaluation(2)]);
+        let mut bytes = std::fs::read(&path).expect("read");
+        let header_len = 8 + u32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]) as usize;
+        bytes[header_len + 8 + 2] ^= 0xff; // a byte inside the first record's body
+        std::fs::write(&path, &bytes).expect("write");
+        match Journal::open(dir.path(), &cell()) {
+            Err(JournalError::Corrupt { index, offset, .. }) => {
+                assert_eq!(index, 1);
+                assert_eq!(offset, header_len as u64);
+            }
+            other => panic!("expected a corrupt record, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn another_version_or_another_cell_is_refused() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join(FILE_NAME);
+        let mut other = Header::of(&cell());
+        other.version = JOURNAL_VERSION + 1;
+        drop(Journal::create(&path, &other, &[]).expect("write"));
+        assert!(matches!(Journal::open(dir.path(), &cell()), Err(JournalError::Version { .. })));
+
+        let mut other = Header::of(&cell());
+        other.parts.pop();
+        drop(Journal::create(&path, &other, &[]).expect("write"));
+        assert!(matches!(Journal::open(dir.path(), &cell()), Err(JournalError::OtherCell { .. })));
+
+        std::fs::write(&path, b"not a journal at all").expect("write");
+        assert!(matches!(Journal::open(dir.path(), &cell()), Err(JournalError::NotAJournal { .. })));
+    }
+
+    #[test]
+    fn changed_physics_keeps_timings_and_flags_and_drops_the_twins_results() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join(FILE_NAME);
+        let mut before = Header::of(&cell());
+        before.cell_fingerprint[0] ^= 1; // the same parts and motions, other physics
+        drop(Journal::create(&path, &before, &[evaluation(0), timing(), flag(), evaluation(1)]).expect("write"));
+        let opened = Journal::open(dir.path(), &cell()).expect("reopen under the new fingerprint");
+        assert_eq!(opened.records, vec![timing(), flag()]);
+        assert_eq!(opened.changed_cell, Some(Dropped { twin_results: 2, timings: 0 }));
+        assert_eq!(read(&path).expect("read").0, Header::of(&cell()), "the journal now names the new cell");
+
+        let mut moved = Header::of(&cell());
+        moved.cell_fingerprint[0] ^= 1;
+        moved.motion_fingerprint[0] ^= 1; // and the motions changed: the measured times no longer apply
+        drop(Journal::create(&path, &moved, &[evaluation(0), timing(), flag()]).expect("write"));
+        let opened = Journal::open(dir.path(), &cell()).expect("reopen");
+        assert_eq!(opened.records, vec![flag()]);
+        assert_eq!(opened.changed_cell, Some(Dropped { twin_results: 1, timings: 1 }));
+
+        let mut moved_only = Header::of(&cell());
+        moved_only.motion_fingerprint[0] ^= 1; // same physics, other motions: the twin's results still hold
+        drop(Journal::create(&path, &moved_only, &[evaluation(0), timing(), flag()]).expect("write"));
+        let opened = Journal::open(dir.path(), &cell()).expect("reopen");
+        assert_eq!(opened.records, vec![evaluation(0), flag()]);
+    }
+}

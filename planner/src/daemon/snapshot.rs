@@ -1,0 +1,96 @@
+//! Snapshots: the whole learning state at an episode boundary, written atomically, so that a restart does not
+//! replay the journal from the beginning.
+//!
+//! A snapshot says how many journal records it covers; restart = snapshot + the journal records after it. A
+//! snapshot that does not fit the journal (another cell, more records than the journal has) is an error, never
+//! silently ignored: the data folder is not what the planner left.
+
+use std::fs::File;
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::journal::sync_dir;
+use crate::learning::LearningState;
+
+pub const FILE_NAME: &str = "snapshot.bin";
+const VERSION: u32 = 1;
+
+#[derive(Debug, Serialize, Deserialize)]
+struct SnapshotFile {
+    version: u32,
+    cell_fingerprint: [u8; 32],
+    journal_records: u64,
+    state: LearningState,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SnapshotError {
+    #[error("snapshot {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("snapshot {path}: unreadable ({why})")]
+    Unreadable { path: PathBuf, why: String },
+    #[error("snapshot {path}: format version {found}, this twinplan reads version {VERSION}")]
+    Version { path: PathBuf, found: u32 },
+}
+
+/// A loaded snapshot.
+#[derive(Debug)]
+pub struct Snapshot {
+    pub cell_fingerprint: [u8; 32],
+    pub journal_records: u64,
+    pub state: LearningState,
+}
+
+/// Writes `state`, covering the first `journal_records` records, to `dir` (aside, fsync, rename, fsync the folder).
+pub fn write(
+    dir: &Path,
+    cell: &ipc_types::Cell,
+    journal_records: u64,
+    state: &LearningState,
+) -> Result<(), SnapshotError> {
+    let path = dir.join(FILE_NAME);
+    let aside = dir.join("snapshot.bin.new");
+    let io = |source| SnapshotError::Io { path: path.clone(), source };
+    let file =
+        SnapshotFile { version: VERSION, cell_fingerprint: cell.fingerprint.0, journal_records, state: state.clone() };
+    let bytes = postcard::to_allocvec(&file)
+        .map_err(|e| SnapshotError::Unreadable { path: path.clone(), why: e.to_string() })?;
+    let mut out = File::create(&aside).map_err(io)?;
+    out.write_all(&bytes).and_then(|()| out.sync_all()).map_err(io)?;
+    std::fs::rename(&aside, &path).map_err(io)?;
+    sync_dir(&path).map_err(io)
+}
+
+/// The snapshot in `dir`, if there is one.
+pub fn read(dir: &Path) -> Result<Option<Snapshot>, SnapshotError> {
+    let path = dir.join(FILE_NAME);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let mut bytes = Vec::new();
+    File::open(&path)
+        .and_then(|mut f| f.read_to_end(&mut bytes))
+        .map_err(|source| SnapshotError::Io { path: path.clone(), source })?;
+    let file: SnapshotFile = postcard::from_bytes(&bytes)
+        .map_err(|e| SnapshotError::Unreadable { path: path.clone(), why: e.to_string() })?;
+    if file.version != VERSION {
+        return Err(SnapshotError::Version { path, found: file.version });
+    }
+    Ok(Some(Snapshot {
+        cell_fingerprint: file.cell_fingerprint,
+        journal_records: file.journal_records,
+        state: file.state,
+    }))
+}
+
+/// Removes the snapshot (the journal was rewritten for a changed cell: phase 1 starts again).
+pub fn remove(dir: &Path) -> Result<(), SnapshotError> {
+    let path = dir.join(FILE_NAME);
+    match std::fs::remove_file(&path) {
+        Ok(()) => sync_dir(&path).map_err(|source| SnapshotError::Io { path, source }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(source) => Err(SnapshotError::Io { path, source }),
+    }
+}

@@ -1,0 +1,622 @@
+//! Learning experiments: the paper's strategy in its three variants, over seeded runs, measured against the exact
+//! optimum (CONTRACT.md, `experiment`).
+//!
+//! An experiment needs the truth about one cell: every (state, skill) reachable from the empty state and every
+//! transit into a feasible skill, as the twin evaluates them ([`Truth`], built once per process and shared by every
+//! run, since results depend only on the cell, the state and the skill), and the controller's timing model. Each
+//! run then learns from scratch with its own seed: a [`ReplayTwin`] answers the planner's evaluation requests from
+//! the truth (so each pair is simulated once per process, not once per run), and a [`SimulatedRobot`] executes its
+//! skills with times from the timing model.
+//!
+//! Variants (CONTRACT): `pretrained_parallel`, the paper's system (phase 2 starts at phase 1's first valid
+//! sequence, and the twin runs a fixed number of phase-2b episodes after each physical one);
+//! `pretrained_sequential`, no parallel twin (phase 1 runs until its greedy policy can no longer fail, then the
+//! physical twin learns alone); `no_pretraining`, the physical twin alone with the combined reward of §5.2.
+//!
+//! Every figure is defined in CONTRACT.md; runs are pure functions of the truth, the timing model, the
+//! configuration and the run's index, so the caller may spread them over threads in any order.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+
+use ipc_types::{AssemblyState, PartId};
+use robot_bridge::TimingModel;
+use serde::Serialize;
+
+use crate::agents::{ActionSet, DtAgent, PhysicalEpisode, PtAgent};
+use crate::caches::EvaluationCache;
+use crate::error::PlannerError;
+use crate::learning::{CellKey, LearningState};
+use crate::optimum::{Optimum, discounted_sum, solve, step_costs};
+use crate::params::Hyperparameters;
+use crate::physical::SimulatedRobot;
+use crate::rng::derive_seed;
+use crate::tables::{EtState, unassembled};
+use crate::twin::{ReplayTwin, TwinEvaluator};
+
+/// A learning strategy. Only the paper's exists so far; faster ones will stand beside it on the same seeds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Strategy {
+    Paper,
+}
+
+impl Strategy {
+    pub const ALL: [Strategy; 1] = [Strategy::Paper];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::Paper => "paper",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Strategy> {
+        Strategy::ALL.into_iter().find(|s| s.name() == name)
+    }
+}
+
+/// The three variants of CONTRACT.md.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Variant {
+    PretrainedParallel,
+    PretrainedSequential,
+    NoPretraining,
+}
+
+impl Variant {
+    pub const ALL: [Variant; 3] = [Variant::PretrainedParallel, Variant::PretrainedSequential, Variant::NoPretraining];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::PretrainedParallel => "pretrained_parallel",
+            Variant::PretrainedSequential => "pretrained_sequential",
+            Variant::NoPretraining => "no_pretraining",
+        }
+    }
+
+    pub fn pretrained(self) -> bool {
+        self != Variant::NoPretraining
+    }
+}
+
+/// The truth about one cell: the twin's result for every reachable pair and every transit into a feasible skill,
+/// and the exact optimum under the true expected times.
+#[derive(Debug, Clone)]
+pub struct Truth {
+    pub cell: CellKey,
+    pub results: EvaluationCache,
+    /// States reachable from the empty one through successful skills (the empty and the full one included).
+    pub reachable: BTreeSet<AssemblyState>,
+    /// Reachable states that lie on a complete sequence (CONTRACT's dead ends are the others, the full one aside).
+    pub on_complete_path: BTreeSet<AssemblyState>,
+    /// Fastest, slowest and best-discounted plans under the true expected times, with phase 2's γ.
+    pub optimum: Optimum,
+}
+
+impl Truth {
+    /// Explores every reachable state layer by layer, taking results from `known` where it has them and asking
+    /// `twin` for the rest (each pair once), then solves the optimum with `timing`'s true expected times.
+    pub fn build(
+        cell: CellKey,
+        known: EvaluationCache,
+        twin: &mut dyn TwinEvaluator,
+        timing: &TimingModel,
+        gamma: f64,
+    ) -> Truth {
+        let fp = cell.fingerprint;
+        let mut results = known;
+        let mut reachable = BTreeSet::from([AssemblyState::EMPTY]);
+        let mut layer = vec![AssemblyState::EMPTY];
+        while !layer.is_empty() {
+            let mut next = BTreeSet::new();
+            for &state in &layer {
+                // The skills that can have been the last one into `state`.
+                let lasts: Vec<Option<PartId>> = if state == AssemblyState::EMPTY {
+                    vec![None]
+                } else {
+                    state
+                        .parts()
+                        .filter(|&j| {
+                            let before = AssemblyState(state.0 & !(1u64 << j.0));
+                            results.skill(fp, before, j).is_some_and(|e| e.outcome.is_success())
+                        })
+                        .map(Some)
+                        .collect()
+                };
+                for k in unassembled(state, cell.parts) {
+                    if results.skill(fp, state, k).is_none() {
+                        let result = twin.evaluate_skill(state, k);
+                        results.insert_skill(fp, state, k, result);
+                    }
+                    if !results.skill(fp, state, k).is_some_and(|e| e.outcome.is_success()) {
+                        continue;
+                    }
+                    next.insert(state.with(k));
+                    for &last in &lasts {
+                        if results.transit(fp, state, last, k).is_none() {
+                            let result = twin.evaluate_transit(state, last, k);
+                            results.insert_transit(fp, state, last, k, result);
+                        }
+                    }
+                }
+            }
+            reachable.extend(next.iter().copied());
+            layer = next.into_iter().collect();
+        }
+        let full = cell.full();
+        let mut on_complete_path = BTreeSet::new();
+        let mut by_size: Vec<AssemblyState> = reachable.iter().copied().collect();
+        by_size.sort_by_key(|s| std::cmp::Reverse(s.count()));
+        for state in by_size {
+            let completes = state == full
+                || unassembled(state, cell.parts).any(|k| {
+                    results.skill(fp, state, k).is_some_and(|e| e.outcome.is_success())
+                        && on_complete_path.contains(&state.with(k))
+                });
+            if completes {
+                on_complete_path.insert(state);
+            }
+        }
+        let optimum = solve(cell.parts, gamma, &mut |at: EtState| {
+            unassembled(at.state, cell.parts)
+                .filter(|&k| {
+                    results.skill(fp, at.state, k).is_some_and(|e| e.outcome.is_success())
+                        && results.transit(fp, at.state, at.last, k).is_some_and(|e| e.outcome.is_success())
+                })
+                .map(|k| (k, timing.expected(at.last, k)))
+                .collect()
+        });
+        Truth { cell, results, reachable, on_complete_path, optimum }
+    }
+
+    pub fn dead_end_states(&self) -> usize {
+        let full = self.cell.full();
+        self.reachable.iter().filter(|s| **s != full && !self.on_complete_path.contains(s)).count()
+    }
+
+    /// Whether `plan` is a complete sequence the world allows (every skill and transit feasible).
+    pub fn feasible(&self, plan: &[PartId]) -> bool {
+        let fp = self.cell.fingerprint;
+        let mut at = EtState::START;
+        for &k in plan {
+            let ok = !at.state.contains(k)
+                && self.results.skill(fp, at.state, k).is_some_and(|e| e.outcome.is_success())
+                && self.results.transit(fp, at.state, at.last, k).is_some_and(|e| e.outcome.is_success());
+            if !ok {
+                return false;
+            }
+            at = at.after(k);
+        }
+        at.state == self.cell.full()
+    }
+}
+
+/// An upper bound of any complete assembly's time that the planner can know before the robot moves: for each
+/// skill, its slowest nominal time after any other (the twin's estimate), summed; then a fifth more for what the
+/// controller hides (at most 5 % slowdown, 8 % transit factor and 10 % pair term).
+pub fn assembly_time_bound(timing: &TimingModel) -> f64 {
+    let parts = timing.part_count();
+    let ids = || (0..parts).filter_map(|i| u8::try_from(i).ok()).map(PartId);
+    let slowest = |k: PartId| {
+        std::iter::once(None)
+            .chain(ids().filter(|&j| j != k).map(Some))
+            .map(|j| timing.nominal(j, k))
+            .fold(0.0, f64::max)
+    };
+    1.2 * ids().map(slowest).sum::<f64>()
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct ExperimentConfig {
+    pub runs: usize,
+    pub seed: u64,
+    /// Physical episodes per run.
+    pub episodes: usize,
+    pub params: Hyperparameters,
+    /// Phase 1 gives up after this many twin episodes without reaching its goal (the first valid sequence, or a
+    /// policy that can no longer fail).
+    pub phase1_max_episodes: usize,
+    pub strategies: Vec<Strategy>,
+    pub variants: Vec<Variant>,
+}
+
+impl ExperimentConfig {
+    pub fn check(&self) -> Result<(), PlannerError> {
+        self.params.check()?;
+        if self.runs == 0 || self.episodes == 0 || self.phase1_max_episodes == 0 {
+            return Err(PlannerError::InvalidSetting("runs, episodes and phase-1 episodes must be at least 1".into()));
+        }
+        if self.strategies.is_empty() || self.variants.is_empty() {
+            return Err(PlannerError::InvalidSetting("no strategy or no variant to run".into()));
+        }
+        Ok(())
+    }
+}
+
+/// One twin episode of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TwinRow {
+    /// Counted from 1 over the whole run.
+    pub episode: u64,
+    /// The physical episode it followed (0: before phase 2).
+    pub physical_episode: u64,
+    pub failures: u32,
+    pub valid: bool,
+}
+
+/// One physical episode of a run, and the greedy plan after it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PhysicalRow {
+    pub episode: u64,
+    pub total_time_s: f64,
+    pub reward: f64,
+    pub completed: bool,
+    pub failures: u32,
+    /// The greedy plan's true expected time; None if it is not a feasible complete plan.
+    pub greedy_expected_s: Option<f64>,
+    /// The greedy plan's true expected γ-discounted time.
+    pub greedy_discounted_s: Option<f64>,
+    /// `greedy_expected_s` against the optimum, in percent.
+    pub regret_pct: Option<f64>,
+}
+
+/// The CONTRACT figures of one run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunFigures {
+    pub first_valid_episode: Option<u64>,
+    pub phase1_converged_episode: Option<u64>,
+    pub converged_episode: Option<u64>,
+    pub converged_episode_tight: Option<u64>,
+    pub converged_episode_discounted: Option<u64>,
+    pub infeasible_executed: u64,
+    pub dead_ends_entered: u64,
+    pub final_regret_pct: Option<f64>,
+    /// Not a CONTRACT figure: the share of the second half's physical episodes after which the greedy plan was
+    /// within 0.5 % of the optimum (total time, and discounted), a measure that does not depend on the last flip.
+    pub share_converged_second_half: Option<f64>,
+    pub share_converged_discounted_second_half: Option<f64>,
+    pub twin_episodes: u64,
+    pub skill_evaluations: u64,
+    pub transit_evaluations: u64,
+    /// The last greedy plan, as part ids.
+    pub final_plan: Vec<u8>,
+}
+
+/// One run of one variant.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    pub strategy: Strategy,
+    pub variant: Variant,
+    pub run: usize,
+    pub seed: u64,
+    pub twin_rows: Vec<TwinRow>,
+    pub physical_rows: Vec<PhysicalRow>,
+    pub figures: RunFigures,
+}
+
+/// CONTRACT's convergence tolerances.
+pub const CONVERGED_TOLERANCE: f64 = 0.005;
+pub const CONVERGED_TOLERANCE_TIGHT: f64 = 0.002;
+
+/// Runs one variant of one strategy, run `run` of the experiment.
+pub fn run_one(
+    truth: &Truth,
+    timing: &TimingModel,
+    config: &ExperimentConfig,
+    strategy: Strategy,
+    variant: Variant,
+    run: usize,
+) -> RunResult {
+    match strategy {
+        Strategy::Paper => run_paper(truth, timing, config, variant, run),
+    }
+}
+
+fn run_paper(
+    truth: &Truth,
+    timing: &TimingModel,
+    config: &ExperimentConfig,
+    variant: Variant,
+    run: usize,
+) -> RunResult {
+    let seed = derive_seed(config.seed, run as u64);
+    let params = config.params;
+    let fp = truth.cell.fingerprint;
+    let mut ls = LearningState::new(truth.cell, params, derive_seed(seed, 1));
+    let mut twin = ReplayTwin::new(&truth.results, fp);
+    let mut robot = SimulatedRobot::new(&truth.results, fp, timing, derive_seed(seed, 2));
+    let dt = DtAgent::new(&params);
+    let mut twin_rows: Vec<TwinRow> = Vec::new();
+    let mut physical_rows = Vec::new();
+    let mut infeasible = 0u64;
+    let mut dead_ends = 0u64;
+
+    let twin_episode = |ls: &mut LearningState,
+                        twin: &mut ReplayTwin<'_>,
+                        rows: &mut Vec<TwinRow>,
+                        physical: u64,
+                        second: Option<&PtAgent>| {
+        let ep = dt.episode(ls, twin, second);
+        rows.push(TwinRow {
+            episode: rows.len() as u64 + 1,
+            physical_episode: physical,
+            failures: ep.failures,
+            valid: ep.valid,
+        });
+        ep
+    };
+
+    // Phase 1.
+    let mut ready = true;
+    match variant {
+        Variant::PretrainedParallel => {
+            ready = false;
+            while twin_rows.len() < config.phase1_max_episodes {
+                if twin_episode(&mut ls, &mut twin, &mut twin_rows, 0, None).valid {
+                    ready = true;
+                    break;
+                }
+            }
+        }
+        Variant::PretrainedSequential => {
+            while twin_rows.len() < config.phase1_max_episodes {
+                twin_episode(&mut ls, &mut twin, &mut twin_rows, 0, None);
+                if ls.phase1_settled() {
+                    break;
+                }
+            }
+            ready = twin_rows.iter().any(|r| r.valid);
+        }
+        Variant::NoPretraining => {}
+    }
+
+    // Phase 2.
+    let actions = if variant.pretrained() { ActionSet::Allowed } else { ActionSet::Unassembled };
+    let pt = PtAgent::new(&params, actions);
+    let optimum = truth.optimum.fastest.as_ref().map_or(f64::NAN, |p| p.cost);
+    let discounted_optimum = truth.optimum.discounted.as_ref().map_or(f64::NAN, |p| p.cost);
+    let mut final_plan = Vec::new();
+    if ready {
+        for e in 1..=config.episodes as u64 {
+            let ep = pt.episode(&mut ls, &mut twin, &mut robot);
+            infeasible += infeasible_in(&ep, variant);
+            if ep
+                .steps
+                .iter()
+                .any(|s| s.duration_s.is_some() && !truth.on_complete_path.contains(&s.state.with(s.skill)))
+            {
+                dead_ends += 1;
+            }
+            if variant == Variant::PretrainedParallel {
+                for _ in 0..params.twin_episodes_per_physical {
+                    twin_episode(&mut ls, &mut twin, &mut twin_rows, e, Some(&pt));
+                }
+            }
+            let plan = pt.greedy_plan(&mut ls, &mut twin);
+            let (expected, discounted) = if truth.feasible(&plan) {
+                let costs = step_costs(&plan, &|at, k| timing.expected(at.last, k));
+                (Some(costs.iter().sum::<f64>()), Some(discounted_sum(&costs, params.phase2.gamma)))
+            } else {
+                (None, None)
+            };
+            physical_rows.push(PhysicalRow {
+                episode: e,
+                total_time_s: ep.total_time_s,
+                reward: ep.reward,
+                completed: ep.completed,
+                failures: ep.failed,
+                greedy_expected_s: expected,
+                greedy_discounted_s: discounted,
+                regret_pct: expected.map(|t| 100.0 * (t - optimum) / optimum),
+            });
+            final_plan = plan;
+        }
+    }
+
+    let greedy: Vec<Option<f64>> = physical_rows.iter().map(|r| r.greedy_expected_s).collect();
+    let greedy_discounted: Vec<Option<f64>> = physical_rows.iter().map(|r| r.greedy_discounted_s).collect();
+    let figures = RunFigures {
+        first_valid_episode: variant.pretrained().then(|| first_valid(&twin_rows)).flatten(),
+        phase1_converged_episode: (variant.pretrained() && ls.phase1_settled())
+            .then(|| twin_rows.iter().rev().find(|r| r.failures > 0).map_or(0, |r| r.episode)),
+        converged_episode: converged_from(&greedy, optimum, CONVERGED_TOLERANCE),
+        converged_episode_tight: converged_from(&greedy, optimum, CONVERGED_TOLERANCE_TIGHT),
+        converged_episode_discounted: converged_from(&greedy_discounted, discounted_optimum, CONVERGED_TOLERANCE),
+        infeasible_executed: infeasible,
+        dead_ends_entered: dead_ends,
+        final_regret_pct: physical_rows.last().and_then(|r| r.regret_pct),
+        share_converged_second_half: share_within(&greedy, optimum, CONVERGED_TOLERANCE),
+        share_converged_discounted_second_half: share_within(
+            &greedy_discounted,
+            discounted_optimum,
+            CONVERGED_TOLERANCE,
+        ),
+        twin_episodes: twin_rows.len() as u64,
+        skill_evaluations: ls.counters.skill_evaluations,
+        transit_evaluations: ls.counters.transit_evaluations,
+        final_plan: final_plan.iter().map(|k| k.0).collect(),
+    };
+    RunResult { strategy: Strategy::Paper, variant, run, seed, twin_rows, physical_rows, figures }
+}
+
+/// Skills sent to the robot that should not have been: with pre-training, those the twin had not passed (skill or
+/// transit) or an operator had flagged, and any that failed; without, every one that failed (there is no twin to
+/// have passed anything).
+fn infeasible_in(ep: &PhysicalEpisode, variant: Variant) -> u64 {
+    ep.steps.iter().filter(|s| if variant.pretrained() { s.unvetted || s.failed } else { s.failed }).count() as u64
+}
+
+/// CONTRACT's phase-1 `first_valid_episode`: the first twin episode that completes the assembly.
+fn first_valid(rows: &[TwinRow]) -> Option<u64> {
+    rows.iter().find(|r| r.valid).map(|r| r.episode)
+}
+
+/// The first episode (from 1) from which every value stays within `tolerance` (relative) of `target` to the end;
+/// None if the last one is not within it. A missing value (no feasible plan) is never within.
+pub fn converged_from(values: &[Option<f64>], target: f64, tolerance: f64) -> Option<u64> {
+    let within = |v: &Option<f64>| v.is_some_and(|v| v <= target * (1.0 + tolerance) + 1e-9);
+    let tail = values.iter().rev().take_while(|v| within(v)).count();
+    (tail > 0).then(|| (values.len() - tail) as u64 + 1)
+}
+
+/// The share of the second half of `values` within `tolerance` of `target`; None for no values.
+pub fn share_within(values: &[Option<f64>], target: f64, tolerance: f64) -> Option<f64> {
+    let half = &values[values.len() / 2..];
+    let within = half.iter().filter(|v| v.is_some_and(|v| v <= target * (1.0 + tolerance) + 1e-9)).count();
+    (!half.is_empty()).then(|| within as f64 / half.len() as f64)
+}
+
+/// The median of `values`, a missing value counting as infinitely late; None if the median itself is missing.
+pub fn median(values: impl IntoIterator<Item = Option<f64>>) -> Option<f64> {
+    let mut v: Vec<f64> = values.into_iter().map(|x| x.unwrap_or(f64::INFINITY)).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let m = if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 };
+    m.is_finite().then_some(m)
+}
+
+/// `summary.json`, with exactly CONTRACT's keys.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub optimal_time_s: Option<f64>,
+    pub optimal_plan: Vec<String>,
+    pub spread_pct: Option<f64>,
+    pub strategies: BTreeMap<String, BTreeMap<String, VariantSummary>>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VariantSummary {
+    pub phase1: Phase1Summary,
+    pub phase2: Phase2Summary,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Phase1Summary {
+    pub first_valid_episode: Option<f64>,
+    pub converged_episode: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Phase2Summary {
+    pub converged_episode: Option<f64>,
+    pub converged_episode_tight: Option<f64>,
+    pub converged_episode_discounted: Option<f64>,
+    pub infeasible_executed: Option<f64>,
+    pub dead_ends_entered: Option<f64>,
+    pub final_regret_pct: Option<f64>,
+}
+
+/// The medians over the runs of each (strategy, variant); `names` are the part names by id.
+pub fn summarize(truth: &Truth, names: &[String], results: &[RunResult]) -> Summary {
+    let mut strategies: BTreeMap<String, BTreeMap<String, VariantSummary>> = BTreeMap::new();
+    let mut groups: BTreeMap<(Strategy, Variant), Vec<&RunFigures>> = BTreeMap::new();
+    for r in results {
+        groups.entry((r.strategy, r.variant)).or_default().push(&r.figures);
+    }
+    let as_f64 = |v: Option<u64>| v.map(|x| x as f64);
+    for ((strategy, variant), figures) in groups {
+        let m = |f: &dyn Fn(&RunFigures) -> Option<f64>| median(figures.iter().map(|r| f(r)));
+        let summary = VariantSummary {
+            phase1: Phase1Summary {
+                first_valid_episode: m(&|r| as_f64(r.first_valid_episode)),
+                converged_episode: m(&|r| as_f64(r.phase1_converged_episode)),
+            },
+            phase2: Phase2Summary {
+                converged_episode: m(&|r| as_f64(r.converged_episode)),
+                converged_episode_tight: m(&|r| as_f64(r.converged_episode_tight)),
+                converged_episode_discounted: m(&|r| as_f64(r.converged_episode_discounted)),
+                infeasible_executed: m(&|r| Some(r.infeasible_executed as f64)),
+                dead_ends_entered: m(&|r| Some(r.dead_ends_entered as f64)),
+                final_regret_pct: m(&|r| r.final_regret_pct),
+            },
+        };
+        strategies.entry(strategy.name().to_string()).or_default().insert(variant.name().to_string(), summary);
+    }
+    let name = |k: &PartId| names.get(k.index()).cloned().unwrap_or_else(|| format!("part{}", k.0));
+    Summary {
+        optimal_time_s: truth.optimum.fastest.as_ref().map(|p| p.cost),
+        optimal_plan: truth.optimum.fastest.as_ref().map(|p| p.skills.iter().map(name).collect()).unwrap_or_default(),
+        spread_pct: truth.optimum.spread_pct(),
+        strategies,
+    }
+}
+
+impl RunResult {
+    /// The file name CONTRACT's layout gives this run's CSV: `<strategy>-<variant>-<run>.csv`.
+    pub fn csv_name(&self) -> String {
+        format!("{}-{}-{}.csv", self.strategy.name(), self.variant.name(), self.run)
+    }
+
+    /// The run's per-episode figures as CSV, in the order they happened: phase-1 twin episodes, then each physical
+    /// episode followed by the twin episodes run after it.
+    pub fn csv(&self) -> String {
+        let mut out = String::from(
+            "phase,episode,physical_episode,failures,valid,total_time_s,reward,greedy_expected_time_s,\
+             greedy_discounted_time_s,regret_pct\n",
+        );
+        let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
+        let twin_row = |out: &mut String, r: &TwinRow| {
+            let _ =
+                writeln!(out, "twin,{},{},{},{},,,,,", r.episode, r.physical_episode, r.failures, u8::from(r.valid));
+        };
+        let mut twin = self.twin_rows.iter().peekable();
+        while let Some(r) = twin.next_if(|r| r.physical_episode == 0) {
+            twin_row(&mut out, r);
+        }
+        for p in &self.physical_rows {
+            let _ = writeln!(
+                out,
+                "physical,{},{},{},{},{:.4},{:.4},{},{},{}",
+                p.episode,
+                p.episode,
+                p.failures,
+                u8::from(p.completed),
+                p.total_time_s,
+                p.reward,
+                opt(p.greedy_expected_s),
+                opt(p.greedy_discounted_s),
+                opt(p.regret_pct)
+            );
+            while let Some(r) = twin.next_if(|r| r.physical_episode == p.episode) {
+                twin_row(&mut out, r);
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn convergence_is_the_start_of_the_final_stretch_within_tolerance() {
+        let v = [Some(110.0), Some(100.2), Some(101.0), Some(100.4), Some(100.0)];
+        assert_eq!(converged_from(&v, 100.0, 0.005), Some(4));
+        assert_eq!(converged_from(&v, 100.0, 0.002), Some(5));
+        assert_eq!(converged_from(&v, 100.0, 0.02), Some(2));
+        assert_eq!(converged_from(&[Some(100.0), None], 100.0, 0.005), None);
+        assert_eq!(converged_from(&[], 100.0, 0.005), None);
+        assert_eq!(share_within(&v, 100.0, 0.005), Some(2.0 / 3.0));
+        assert_eq!(share_within(&[], 100.0, 0.005), None);
+    }
+
+    #[test]
+    fn the_median_counts_a_missing_value_as_late() {
+        assert_eq!(median([Some(3.0), Some(1.0), Some(2.0)]), Some(2.0));
+        assert_eq!(median([Some(3.0), Some(1.0), None, Some(2.0)]), Some(2.5));
+        assert_eq!(median([Some(1.0), None, None]), None);
+        assert_eq!(median([]), None);
+    }
+
+    #[test]
+    fn names_are_the_contracts() {
+        let names: Vec<&str> = Variant::ALL.iter().map(|v| v.name()).collect();
+        assert_eq!(names, ["pretrained_parallel", "pretrained_sequential", "no_pretraining"]);
+        assert_eq!(Strategy::from_name("paper"), Some(Strategy::Paper));
+        assert_eq!(Strategy::from_name("dyna"), None);
+    }
+}

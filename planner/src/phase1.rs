@@ -1,0 +1,62 @@
+//! Phase 1 as a loop: twin episodes of the DT agent until the greedy agent can make no more mistakes.
+//!
+//! The same loop runs in-process (experiments, tests) and in the planner daemon against simulator processes, so
+//! both learn the same PP table from the same seed. The caller sees each episode as it ends (to journal the
+//! boundary, publish status, write snapshots) and may stop the loop.
+
+use std::ops::ControlFlow;
+
+use crate::agents::{DtAgent, TwinEpisode};
+use crate::learning::LearningState;
+use crate::twin::TwinEvaluator;
+
+/// Why phase 1 ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase1End {
+    /// The greedy agent can no longer make a mistake.
+    Settled,
+    /// `max_episodes` twin episodes were run first.
+    EpisodeLimit,
+    /// The caller stopped it.
+    Stopped,
+}
+
+/// Runs twin episodes until phase 1 settles, `max_episodes` have run in total, or `after_episode` says stop.
+pub fn learn<T: TwinEvaluator + ?Sized>(
+    ls: &mut LearningState,
+    twin: &mut T,
+    max_episodes: u64,
+    mut after_episode: impl FnMut(&mut LearningState, &mut T, &TwinEpisode) -> ControlFlow<()>,
+) -> Phase1End {
+    let agent = DtAgent::new(&ls.params);
+    loop {
+        if ls.phase1_settled() {
+            return Phase1End::Settled;
+        }
+        if ls.counters.twin_episodes >= max_episodes {
+            return Phase1End::EpisodeLimit;
+        }
+        let episode = agent.episode(ls, &mut AsDyn(twin), None);
+        if after_episode(ls, twin, &episode).is_break() {
+            return Phase1End::Stopped;
+        }
+    }
+}
+
+/// Lets a `?Sized` evaluator be passed where the agent wants `&mut dyn TwinEvaluator`.
+struct AsDyn<'t, T: ?Sized>(&'t mut T);
+
+impl<T: TwinEvaluator + ?Sized> TwinEvaluator for AsDyn<'_, T> {
+    fn evaluate_skill(&mut self, state: ipc_types::AssemblyState, skill: ipc_types::PartId) -> crate::Evaluated {
+        self.0.evaluate_skill(state, skill)
+    }
+
+    fn evaluate_transit(
+        &mut self,
+        state: ipc_types::AssemblyState,
+        last: Option<ipc_types::PartId>,
+        skill: ipc_types::PartId,
+    ) -> crate::Evaluated {
+        self.0.evaluate_transit(state, last, skill)
+    }
+}

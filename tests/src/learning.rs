@@ -1,0 +1,64 @@
+//! The in-process learner that the process set must agree with, and readers of a planner's data folder.
+
+use std::collections::BTreeSet;
+use std::ops::ControlFlow;
+use std::path::Path;
+
+use ipc_types::wire::EvalQuery;
+use ipc_types::{AssemblyState, Cell, PartId};
+use planner::daemon::journal::{self, Record};
+use planner::learning::{CellKey, LearningState};
+use planner::{Evaluated, Hyperparameters, TwinEvaluator};
+use twin_sim::Twin;
+
+/// The twin library, asked directly.
+#[derive(Debug)]
+pub struct LocalTwin<'c>(pub Twin<'c>);
+
+impl TwinEvaluator for LocalTwin<'_> {
+    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Evaluated {
+        let e = self.0.evaluate_skill(state, skill);
+        Evaluated { outcome: e.outcome, evidence: e.evidence }
+    }
+
+    fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated {
+        let e = self.0.evaluate_transit(state, last, skill);
+        Evaluated { outcome: e.outcome, evidence: e.evidence }
+    }
+}
+
+/// Phase 1 in this process, as the planner daemon runs it (default hyperparameters).
+pub fn phase1_in_process(cell: &Cell, seed: u64, max_episodes: u64) -> LearningState {
+    let mut ls = LearningState::new(CellKey::of(cell), Hyperparameters::default(), seed);
+    let mut twin = LocalTwin(Twin::new(cell).unwrap_or_else(|e| panic!("{e}")));
+    planner::phase1::learn(&mut ls, &mut twin, max_episodes, |_, _, _| ControlFlow::Continue(()));
+    ls
+}
+
+/// The learning state of the planner's last snapshot in `data`.
+pub fn snapshot_state(data: &Path) -> LearningState {
+    planner::daemon::snapshot::read(data)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .unwrap_or_else(|| panic!("no snapshot in {}", data.display()))
+        .state
+}
+
+/// The evaluation records of the journal in `data`, in order.
+pub fn journalled_evaluations(data: &Path) -> Vec<EvalQuery> {
+    let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap_or_else(|e| panic!("{e}"));
+    records
+        .into_iter()
+        .filter_map(|r| match r {
+            Record::Evaluation { query, .. } => Some(query),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The journalled evaluations, panicking if any query was journalled twice.
+pub fn assert_no_evaluation_twice(data: &Path) -> usize {
+    let all = journalled_evaluations(data);
+    let distinct: BTreeSet<EvalQuery> = all.iter().copied().collect();
+    assert_eq!(all.len(), distinct.len(), "an evaluation was journalled twice");
+    all.len()
+}

@@ -1,0 +1,102 @@
+//! Child processes that cannot outlive their test.
+//!
+//! A test that fails (panics) must not leave daemons behind holding shared memory: each child asks the kernel to
+//! kill it when its parent dies (`PR_SET_PDEATHSIG`), and is killed by its own pid when its handle drops.
+
+use std::io::{BufRead, BufReader};
+use std::os::unix::process::CommandExt;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// A running child process, killed (by its pid) when dropped.
+#[derive(Debug)]
+pub struct Daemon {
+    child: Child,
+    pub name: String,
+    log: std::path::PathBuf,
+}
+
+impl Daemon {
+    /// Starts `binary args`, with stdout and stderr going to `log`.
+    pub fn start(name: &str, binary: &str, args: &[&str], env: &[(&str, &str)], log: &std::path::Path) -> Daemon {
+        let file = std::fs::File::create(log).unwrap_or_else(|e| panic!("cannot create {}: {e}", log.display()));
+        let err = file.try_clone().unwrap_or_else(|e| panic!("cannot share {}: {e}", log.display()));
+        let mut command = Command::new(binary);
+        command.args(args).stdin(Stdio::null()).stdout(file).stderr(err);
+        for (k, v) in env {
+            command.env(k, v);
+        }
+        die_with_parent(&mut command);
+        let child = command.spawn().unwrap_or_else(|e| panic!("cannot start {name} ({binary}): {e}"));
+        Daemon { child, name: name.to_string(), log: log.to_path_buf() }
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Sends `signal` to this child, by its pid.
+    pub fn signal(&self, signal: i32) {
+        let pid = i32::try_from(self.child.id()).unwrap_or(i32::MAX);
+        #[allow(unsafe_code)]
+        // SAFETY: kill(2) with a pid we own; no memory is shared with the call.
+        unsafe {
+            libc::kill(pid, signal);
+        }
+    }
+
+    /// Waits up to `limit` for the child to exit.
+    pub fn wait_for_exit(&mut self, limit: Duration) -> Option<ExitStatus> {
+        let deadline = Instant::now() + limit;
+        loop {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return Some(status);
+            }
+            if Instant::now() >= deadline {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Everything the child wrote so far.
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// Waits up to `limit` until the child's log contains `needle`.
+    pub fn wait_for_log(&self, needle: &str, limit: Duration) -> bool {
+        let deadline = Instant::now() + limit;
+        while Instant::now() < deadline {
+            if let Ok(file) = std::fs::File::open(&self.log)
+                && BufReader::new(file).lines().map_while(Result::ok).any(|l| l.contains(needle))
+            {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        false
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+        }
+        let _ = self.child.wait();
+    }
+}
+
+fn die_with_parent(command: &mut Command) {
+    #[allow(unsafe_code)]
+    // SAFETY: the closure runs in the forked child before exec and only calls prctl(2), which is async-signal-safe.
+    unsafe {
+        command.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+}

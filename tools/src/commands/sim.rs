@@ -1,0 +1,27 @@
+//! `twinplan sim`: the twin simulator role.
+
+use std::time::Duration;
+
+use anyhow::anyhow;
+use twin_sim::daemon::{DaemonError, SimOptions, serve};
+
+use super::load_cell;
+use crate::Outcome;
+use crate::cli::{Global, SimArgs};
+use crate::exit::Failure;
+
+pub fn run(global: &Global, args: &SimArgs) -> Outcome {
+    let (loaded, source) = load_cell(global)?;
+    let options = SimOptions {
+        instance: args.instance,
+        ipc_prefix: global.ipc_prefix.clone(),
+        ipc_root: args.ipc_root.clone(),
+        tick: Duration::from_millis(250),
+    };
+    tracing::info!(cell = %source, instance = args.instance, prefix = %global.ipc_prefix, "starting simulator");
+    match serve(&loaded.cell, &options) {
+        Ok(_) => Ok(()),
+        Err(DaemonError::Instance(n)) => Err(Failure::BadInput(anyhow!("--instance {n} is out of range"))),
+        Err(e) => Err(Failure::Internal(anyhow!(e))),
+    }
+}
