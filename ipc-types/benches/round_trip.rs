@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use ipc_types::wire::open;
-use ipc_types::wire::{EvalQuery, EvalRequest, EvalResult, ServiceNames, EVENT_REQUEST};
+use ipc_types::wire::{EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames};
 use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
 
 const WARMUP: usize = 500;
