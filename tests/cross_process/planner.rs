@@ -161,3 +161,24 @@ fn a_killed_planner_carries_on_from_its_journal() {
     assert_learned_like_in_process(&data);
     assert!(second.log().contains("planner started"), "{}", second.log());
 }
+
+#[test]
+fn a_corrupt_journal_stops_the_planner_with_status_2_and_says_where() {
+    let world = IpcWorld::new("corrupt");
+    let data = data_dir(&world);
+    {
+        let _sim = start_sim(&world, "sim-0", 0, None);
+        let mut planner = start_planner(&world, "planner", &data, "2000");
+        finish(&mut planner);
+    }
+    let path = data.join("journal.tpj");
+    let mut bytes = std::fs::read(&path).expect("the journal");
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0x5a;
+    std::fs::write(&path, &bytes).expect("damage the journal");
+    let mut planner = start_planner(&world, "planner-again", &data, "2000");
+    let status = planner.wait_for_exit(LIMIT).expect("the planner stops");
+    assert_eq!(status.code(), Some(2), "bad data exits 2:\n{}", planner.log());
+    let log = planner.log();
+    assert!(log.contains("journal.tpj") && log.contains("corrupt"), "the error says which file and why:\n{log}");
+}
