@@ -56,3 +56,44 @@ fn the_maps_differ_exactly_where_the_grasp_mattered() {
     }
     assert!(changed > 0, "the safe grasp changes some outcome");
 }
+
+#[test]
+fn the_listed_transits_are_every_one_a_learning_agent_can_ask() {
+    let out =
+        run(TWINPLAN, &["feasibility", "--list", "--list-transits", "--format", "json", "--cell", &cell("cranfield")]);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    let doc = out.json();
+    let names: Vec<&str> =
+        doc["part_names"].as_array().expect("part names").iter().filter_map(|n| n.as_str()).collect();
+    assert_eq!(names.len(), 9);
+    let id = |v: &serde_json::Value| names.iter().position(|n| Some(*n) == v.as_str()).expect("a part name");
+    let state = |v: &serde_json::Value| v.as_array().expect("assembled").iter().fold(0u64, |s, n| s | 1 << id(n));
+    let successes: std::collections::BTreeSet<(u64, usize)> = doc["pairs"]
+        .as_array()
+        .expect("pairs")
+        .iter()
+        .filter(|p| p["outcome"] == "success")
+        .map(|p| (state(&p["assembled"]), id(&p["skill"])))
+        .collect();
+    // Into each successful skill: from home in the empty state, else from each skill that succeeded into the state.
+    let mut expected = std::collections::BTreeSet::new();
+    for &(s, k) in &successes {
+        if s == 0 {
+            expected.insert((s, None, k));
+        }
+        for &(before, j) in &successes {
+            if before | 1 << j == s && before != s {
+                expected.insert((s, Some(j), k));
+            }
+        }
+    }
+    let transits = doc["transits"].as_array().expect("transits");
+    let listed: std::collections::BTreeSet<(u64, Option<usize>, usize)> = transits
+        .iter()
+        .map(|t| (state(&t["assembled"]), (!t["from"].is_null()).then(|| id(&t["from"])), id(&t["to"])))
+        .collect();
+    assert_eq!(listed.len(), transits.len(), "each transit is listed once");
+    assert_eq!(listed, expected);
+    assert!(transits.len() >= doc["transits_checked"].as_u64().unwrap_or(u64::MAX) as usize);
+    assert!(transits.iter().all(|t| t["outcome"].is_string() && t["evidence"]["kind"].is_string()));
+}

@@ -4,9 +4,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod check;
+mod controller_sim;
 mod eval;
 mod feasibility;
 mod planner;
+mod python;
 mod sim;
 
 /// The binary Cargo built for these tests.

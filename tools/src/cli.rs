@@ -49,6 +49,8 @@ pub enum Command {
     Planner(PlannerArgs),
     /// Run the learning experiments of CONTRACT.md over seeded runs and write their figures.
     Experiment(ExperimentArgs),
+    /// A simulated Universal Robots controller: Dashboard, primary, secondary and RTDE on TCP until SIGTERM.
+    ControllerSim(ControllerSimArgs),
 }
 
 #[derive(Debug, Args)]
@@ -109,6 +111,10 @@ pub struct FeasibilityArgs {
     /// Also list every evaluated pair with its outcome and evidence.
     #[arg(long)]
     pub list: bool,
+    /// Also list every transit a learning agent can ask (into each feasible skill, from home or from each skill
+    /// that led into the state) with its outcome and evidence: with --list, a twin's every answer.
+    #[arg(long)]
+    pub list_transits: bool,
 }
 
 #[derive(Debug, Args)]
@@ -191,4 +197,35 @@ pub struct ExperimentArgs {
 pub enum Phase1Reading {
     Terminal,
     Continue,
+}
+
+#[derive(Debug, Args)]
+pub struct ControllerSimArgs {
+    /// Where to listen: HOST binds UR's standard ports (29999, 30001, 30002, 30004), HOST:0 free ones; a ur://
+    /// address names each port (0: a free one). The first line on stdout is the address to connect to.
+    #[arg(long, value_name = "HOST[:0]")]
+    pub listen: String,
+    /// How many times faster than real time the controller clock runs.
+    #[arg(long, default_value_t = 1.0)]
+    pub time_scale: f64,
+    /// The controller's seed: its hidden timing parameters, its timing noise, where faults strike.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The relative standard deviation of skill execution times.
+    #[arg(long, default_value_t = 0.02)]
+    pub noise: f64,
+    /// Inject a fault (repeatable).
+    ///
+    /// Program faults strike the first program that matches skill=K (named skill_K...) or program=N (the N-th
+    /// received, from 0), in its segment=S-th movel (from 0, the transit; default 0), at=F of the way through it
+    /// (default: drawn from --seed), once unless `repeat` is given: protective-stop@skill=3,segment=2 (the program
+    /// pauses, unlock after 5 s from the Dashboard), estop@skill=1, drop@skill=2 (every connection is closed),
+    /// runtime-exception@skill=0, never-ends@skill=4. Controller: local-mode (programs refused). Streams, on the
+    /// N-th package (from 1) of the conn=C-th connection (default 1): malformed-rtde@n=5, truncated-rtde@n=5,
+    /// malformed-primary@n=3, truncated-primary@n=3.
+    #[arg(long, value_name = "FAULT")]
+    pub fault: Vec<String>,
+    /// Write the run log: one JSON line per program (program, name, skill, start, end, outcome), controller time.
+    #[arg(long, value_name = "PATH")]
+    pub log: Option<PathBuf>,
 }

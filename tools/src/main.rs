@@ -27,6 +27,7 @@ fn main() -> ExitCode {
         Command::Sim(args) => commands::sim::run(&cli.global, args),
         Command::Planner(args) => commands::planner::run(&cli.global, args),
         Command::Experiment(args) => commands::experiment::run(&cli.global, args),
+        Command::ControllerSim(args) => commands::controller_sim::run(&cli.global, args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -196,3 +196,35 @@ impl FeasibilityMap {
         transits
     }
 }
+
+impl FeasibilityMap {
+    /// Every transit a learning agent can ask of the twin: into each successful skill of each reachable state,
+    /// from home in the empty state, else from the end of each skill that led into that state with success. The
+    /// agent reaches a state only through successful skills, and asks a transit only into a skill the twin passed
+    /// there, so it asks no other. Ordered like the pairs (state, then skill), then by the skill before.
+    pub fn transits_into_feasible_skills(&self, twin: &Twin<'_>) -> Vec<Transit> {
+        let succeeded = |p: &&Pair| p.evaluation.outcome.is_success();
+        let mut transits = Vec::new();
+        for pair in self.pairs.iter().filter(succeeded) {
+            let (state, to) = (pair.state, pair.skill);
+            let previous: Vec<Option<PartId>> = if state == AssemblyState::EMPTY {
+                vec![None]
+            } else {
+                let mut before: Vec<PartId> = self
+                    .pairs
+                    .iter()
+                    .filter(succeeded)
+                    .filter(|p| p.state.with(p.skill) == state)
+                    .map(|p| p.skill)
+                    .collect();
+                before.sort_unstable();
+                before.into_iter().map(Some).collect()
+            };
+            for from in previous {
+                let evaluation = twin.evaluate_transit(state, from, to);
+                transits.push(Transit { state, from, to, evaluation });
+            }
+        }
+        transits
+    }
+}

@@ -20,4 +20,4 @@ mod scene;
 mod sweep;
 
 pub use evaluate::{Evaluation, Twin, TwinError};
-pub use feasibility::{FeasibilityMap, MapSummary, explore};
+pub use feasibility::{FeasibilityMap, MapSummary, Transit, explore};

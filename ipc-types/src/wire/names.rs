@@ -22,7 +22,7 @@ impl ServiceNames {
         format!("{}/twin/{instance}/eval/requested", self.root)
     }
 
-    /// Event: a simulator notifies the planner that an answer is waiting (event id = the simulator's instance).
+    /// Event: a simulator notifies the planner that an answer is waiting (event id = the simulator's instance + 1).
     pub fn eval_answered(&self) -> String {
         format!("{}/twin/answered", self.root)
     }
@@ -32,7 +32,7 @@ impl ServiceNames {
         format!("{}/twin/announce", self.root)
     }
 
-    /// Event paired with `announcements` (event id = the simulator's instance).
+    /// Event paired with `announcements` (event id = the simulator's instance + 1).
     pub fn announced(&self) -> String {
         format!("{}/twin/announced", self.root)
     }

@@ -6,7 +6,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use ipc_types::{Evidence, Outcome};
-use twin_sim::{Twin, explore};
+use twin_sim::{Transit, Twin, explore};
 
 use super::load_cell;
 use crate::Outcome as CommandOutcome;
@@ -20,6 +20,8 @@ struct FeasibilityReport {
     cell: String,
     fingerprint: String,
     parts: usize,
+    /// The parts' names by id (a state's bit i is `part_names[i]`).
+    part_names: Vec<String>,
     reachable_states: usize,
     feasible_pairs: usize,
     complete_sequences: u128,
@@ -34,6 +36,8 @@ struct FeasibilityReport {
     wall_ms: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pairs: Option<Vec<PairReport>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    transits: Option<Vec<TransitReport>>,
 }
 
 #[derive(Debug, Serialize)]
@@ -69,22 +73,24 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
     progress.finish_and_clear();
     let summary = map.summary();
     let names = |state: ipc_types::AssemblyState| state.parts().map(|id| cell.part(id).name.clone()).collect();
+    let transit_report = |t: &Transit| TransitReport {
+        assembled: names(t.state),
+        from: t.from.map(|f| cell.part(f).name.clone()),
+        to: cell.part(t.to).name.clone(),
+        outcome: t.evaluation.outcome,
+        evidence: t.evaluation.evidence.clone(),
+    };
     let transits = map.transits_on_complete_paths(&twin);
-    let transit_failures = transits
-        .iter()
-        .filter(|t| !t.evaluation.outcome.is_success())
-        .map(|t| TransitReport {
-            assembled: names(t.state),
-            from: t.from.map(|f| cell.part(f).name.clone()),
-            to: cell.part(t.to).name.clone(),
-            outcome: t.evaluation.outcome,
-            evidence: t.evaluation.evidence.clone(),
-        })
-        .collect::<Vec<_>>();
+    let transit_failures =
+        transits.iter().filter(|t| !t.evaluation.outcome.is_success()).map(transit_report).collect::<Vec<_>>();
+    let listed_transits = args
+        .list_transits
+        .then(|| map.transits_into_feasible_skills(&twin).iter().map(transit_report).collect::<Vec<_>>());
     let report = FeasibilityReport {
         cell: cell.name.clone(),
         fingerprint: cell.fingerprint.hex16(),
         parts: map.parts,
+        part_names: cell.parts.iter().map(|p| p.name.clone()).collect(),
         reachable_states: summary.reachable_states,
         feasible_pairs: summary.feasible_pairs,
         complete_sequences: summary.complete_sequences,
@@ -108,6 +114,7 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
                 })
                 .collect()
         }),
+        transits: listed_transits,
     };
     emit(global, &report, |r| {
         println!(
@@ -130,6 +137,13 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
             for p in pairs {
                 let state = if p.assembled.is_empty() { "-".to_string() } else { p.assembled.join(",") };
                 println!("  [{state}] {} {} {}", p.skill, p.outcome, p.evidence.message);
+            }
+        }
+        if let Some(transits) = &r.transits {
+            for t in transits {
+                let state = if t.assembled.is_empty() { "-".to_string() } else { t.assembled.join(",") };
+                let from = t.from.as_deref().unwrap_or("home");
+                println!("  [{state}] {from} -> {} {} {}", t.to, t.outcome, t.evidence.message);
             }
         }
     })

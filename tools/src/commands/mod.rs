@@ -1,6 +1,7 @@
 //! One module per subcommand: glue between the command line and the crates that do the work.
 
 pub mod check;
+pub mod controller_sim;
 pub mod eval;
 pub mod experiment;
 pub mod feasibility;

@@ -1,0 +1,48 @@
+//! `twinplan controller-sim`: a simulated Universal Robots controller (robot_bridge::controller_sim) until SIGTERM
+//! or SIGINT. The first stdout line is its `ur://` address.
+
+use std::io::Write;
+use std::sync::Arc;
+
+use anyhow::anyhow;
+use robot_bridge::controller_sim::{ControllerSim, Fault, ListenAddress, SimConfig, SimError, stop_on_signals};
+
+use super::load_cell;
+use crate::Outcome;
+use crate::cli::{ControllerSimArgs, Global};
+use crate::exit::Failure;
+
+pub fn run(global: &Global, args: &ControllerSimArgs) -> Outcome {
+    let (loaded, source) = load_cell(global)?;
+    let listen: ListenAddress = args.listen.parse().map_err(|e: SimError| Failure::BadInput(anyhow!(e)))?;
+    let faults = args
+        .fault
+        .iter()
+        .map(|f| f.parse::<Fault>())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| Failure::BadInput(anyhow!(e)))?;
+    if !(args.noise.is_finite() && args.noise >= 0.0) {
+        return Err(Failure::BadInput(anyhow!("--noise {}: give a standard deviation of 0 or more", args.noise)));
+    }
+    let config = SimConfig {
+        listen,
+        time_scale: args.time_scale,
+        seed: args.seed,
+        noise_sigma: args.noise,
+        faults,
+        log: args.log.clone(),
+        cell: Arc::new(loaded.cell),
+    };
+    let sim = ControllerSim::start(config).map_err(|e| match e {
+        SimError::Bind { .. } | SimError::Log { .. } => Failure::Failed(anyhow!(e)),
+        _ => Failure::BadInput(anyhow!(e)),
+    })?;
+    stop_on_signals(&sim.stop_flag()).map_err(|e| Failure::Internal(anyhow!("cannot handle SIGTERM: {e}")))?;
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{}", sim.address()).and_then(|()| out.flush()).map_err(|e| Failure::Internal(anyhow!(e)))?;
+    drop(out);
+    tracing::info!(cell = %source, address = %sim.address(), time_scale = args.time_scale, seed = args.seed,
+                   faults = args.fault.len(), "controller simulator listening");
+    sim.wait();
+    Ok(())
+}
