@@ -122,6 +122,19 @@ impl Welford {
     pub fn variance(&self) -> Option<f64> {
         (self.count >= 2).then(|| self.m2 / (self.count - 1) as f64)
     }
+
+    /// Adds another stream's figures, as if its samples had been pushed here (Chan, Golub and LeVeque 1979).
+    pub fn merge(&mut self, other: &Welford) {
+        if other.count == 0 {
+            return;
+        }
+        let count = self.count + other.count;
+        let delta = other.mean - self.mean;
+        let share = other.count as f64 / count as f64;
+        self.mean += delta * share;
+        self.m2 += other.m2 + delta * delta * self.count as f64 * share;
+        self.count = count;
+    }
 }
 
 /// The robot's measured durations, by motion fingerprint.
@@ -143,6 +156,19 @@ impl TimingCache {
     /// The mean measured duration, where a measurement exists.
     pub fn mean(&self, motion: u64, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Option<f64> {
         self.get(motion, state, last, skill).filter(|w| w.count > 0).map(|w| w.mean)
+    }
+
+    /// The measurements of each (last skill, skill) pair under `motion`, pooled over every state in which it was
+    /// measured (merged in key order, so the figures are a function of what was recorded): the shared estimate of a
+    /// timing model in which a skill's time depends on the skill before it and not on what is assembled, as
+    /// CONTRACT's does. Computed from the exact entries, so snapshots carry nothing more.
+    pub fn shared_of(&self, motion: u64) -> BTreeMap<(Option<PartId>, PartId), Welford> {
+        let mut out: BTreeMap<(Option<PartId>, PartId), Welford> = BTreeMap::new();
+        let from = (motion, AssemblyState(0), None, PartId(0));
+        for ((_, _, last, skill), w) in self.entries.range(from..).take_while(|(k, _)| k.0 == motion) {
+            out.entry((*last, *skill)).or_default().merge(w);
+        }
+        out
     }
 
     /// Distinct (state, last, skill) triples measured.
@@ -204,6 +230,41 @@ mod tests {
         assert_eq!(cache.skills_of(8).count(), 0);
         let json = serde_json::to_string(&cache).unwrap();
         assert_eq!(serde_json::from_str::<EvaluationCache>(&json).unwrap(), cache);
+    }
+
+    #[test]
+    fn merged_figures_are_those_of_the_pooled_samples() {
+        let (a, b) = ([4.0, 7.0, 13.0], [16.0, 1e-3, 5.5, 9.0]);
+        let (mut wa, mut wb, mut all) = (Welford::default(), Welford::default(), Welford::default());
+        a.iter().for_each(|&x| wa.push(x));
+        b.iter().for_each(|&x| wb.push(x));
+        a.iter().chain(&b).for_each(|&x| all.push(x));
+        let mut merged = wa;
+        merged.merge(&wb);
+        merged.merge(&Welford::default());
+        assert_eq!(merged.count, all.count);
+        assert!((merged.mean - all.mean).abs() < 1e-12);
+        assert!((merged.m2 - all.m2).abs() < 1e-9);
+        let mut empty = Welford::default();
+        empty.merge(&wa);
+        assert_eq!(empty, wa);
+    }
+
+    #[test]
+    fn the_shared_estimate_pools_the_states_of_one_pair() {
+        let mut t = TimingCache::default();
+        let (s1, s2) = (AssemblyState(1), AssemblyState(5));
+        t.record(1, s1, Some(PartId(0)), PartId(1), 2.0);
+        t.record(1, s2, Some(PartId(0)), PartId(1), 4.0);
+        t.record(1, s2, None, PartId(1), 10.0);
+        t.record(2, s1, Some(PartId(0)), PartId(1), 99.0);
+        let shared = t.shared_of(1);
+        assert_eq!(shared.len(), 2);
+        let pair = shared[&(Some(PartId(0)), PartId(1))];
+        assert_eq!((pair.count, pair.mean, pair.variance()), (2, 3.0, Some(2.0)));
+        assert_eq!(shared[&(None, PartId(1))].count, 1);
+        assert_eq!(t.shared_of(2).len(), 1);
+        assert!(t.shared_of(3).is_empty());
     }
 
     #[test]

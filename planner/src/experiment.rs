@@ -8,10 +8,18 @@
 //! the truth (so each pair is simulated once per process, not once per run), and a [`SimulatedRobot`] executes its
 //! skills with times from the timing model.
 //!
+//! Strategies: `paper`, the paper's Q-learning agents ([`crate::agents`]); `model`, the model-based learner
+//! ([`crate::model_based`]: the twin's complete map, a timing model with the twin's estimate as prior, an optimistic
+//! dynamic program, a stopping rule). Both run on the same seeds: run i of either strategy draws its planner's and
+//! its robot's generators from the same streams.
+//!
 //! Variants (CONTRACT): `pretrained_parallel`, the paper's system (phase 2 starts at phase 1's first valid
 //! sequence, and the twin runs a fixed number of phase-2b episodes after each physical one);
 //! `pretrained_sequential`, no parallel twin (phase 1 runs until its greedy policy can no longer fail, then the
-//! physical twin learns alone); `no_pretraining`, the physical twin alone with the combined reward of §5.2.
+//! physical twin learns alone); `no_pretraining`, the physical twin alone with the combined reward of §5.2. For
+//! `model` the same three mean: the robot starts at the map's first complete sequence while the twin goes on
+//! mapping (the same number of twin episodes after each physical one); the robot starts once the map is complete;
+//! no twin at all (no map, no duration prior: feasibility is learned on the robot, a failure costs `w`).
 //!
 //! Every figure is defined in CONTRACT.md; runs are pure functions of the truth, the timing model, the
 //! configuration and the run's index, so the caller may spread them over threads in any order.
@@ -27,6 +35,7 @@ use crate::agents::{ActionSet, DtAgent, PhysicalEpisode, PtAgent};
 use crate::caches::EvaluationCache;
 use crate::error::PlannerError;
 use crate::learning::{CellKey, LearningState};
+use crate::model_based::{DurationPrior, ModelLearner, ModelParams, StateGraph, TwinMap};
 use crate::optimum::{Optimum, discounted_sum, solve, step_costs};
 use crate::params::Hyperparameters;
 use crate::physical::SimulatedRobot;
@@ -34,18 +43,22 @@ use crate::rng::derive_seed;
 use crate::tables::{EtState, unassembled};
 use crate::twin::{ReplayTwin, TwinEvaluator};
 
-/// A learning strategy. Only the paper's exists so far; faster ones will stand beside it on the same seeds.
+/// A learning strategy.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Strategy {
+    /// The paper's Q-learning agents.
     Paper,
+    /// The model-based learner of [`crate::model_based`].
+    Model,
 }
 
 impl Strategy {
-    pub const ALL: [Strategy; 1] = [Strategy::Paper];
+    pub const ALL: [Strategy; 2] = [Strategy::Paper, Strategy::Model];
 
     pub fn name(self) -> &'static str {
         match self {
             Strategy::Paper => "paper",
+            Strategy::Model => "model",
         }
     }
 
@@ -168,6 +181,22 @@ impl Truth {
         Truth { cell, results, reachable, on_complete_path, optimum }
     }
 
+    /// The same truth with the optimum of another discount (the fastest and slowest plans do not change).
+    #[must_use]
+    pub fn with_gamma(&self, timing: &TimingModel, gamma: f64) -> Truth {
+        let (fp, parts, results) = (self.cell.fingerprint, self.cell.parts, &self.results);
+        let optimum = solve(parts, gamma, &mut |at: EtState| {
+            unassembled(at.state, parts)
+                .filter(|&k| {
+                    results.skill(fp, at.state, k).is_some_and(|e| e.outcome.is_success())
+                        && results.transit(fp, at.state, at.last, k).is_some_and(|e| e.outcome.is_success())
+                })
+                .map(|k| (k, timing.expected(at.last, k)))
+                .collect()
+        });
+        Truth { optimum, ..self.clone() }
+    }
+
     pub fn dead_end_states(&self) -> usize {
         let full = self.cell.full();
         self.reachable.iter().filter(|s| **s != full && !self.on_complete_path.contains(s)).count()
@@ -218,11 +247,14 @@ pub struct ExperimentConfig {
     pub phase1_max_episodes: usize,
     pub strategies: Vec<Strategy>,
     pub variants: Vec<Variant>,
+    /// The model strategy's settings.
+    pub model: ModelParams,
 }
 
 impl ExperimentConfig {
     pub fn check(&self) -> Result<(), PlannerError> {
         self.params.check()?;
+        self.model.check()?;
         if self.runs == 0 || self.episodes == 0 || self.phase1_max_episodes == 0 {
             return Err(PlannerError::InvalidSetting("runs, episodes and phase-1 episodes must be at least 1".into()));
         }
@@ -258,6 +290,11 @@ pub struct PhysicalRow {
     pub greedy_discounted_s: Option<f64>,
     /// `greedy_expected_s` against the optimum, in percent.
     pub regret_pct: Option<f64>,
+    /// Model strategy, while exploring: the stopping rule's posterior probability that the greedy plan is within
+    /// the tolerance of the best.
+    pub stop_p_within: Option<f64>,
+    /// Model strategy, while exploring: the learner's own estimate of its greedy plan's regret, percent.
+    pub estimated_regret_pct: Option<f64>,
 }
 
 /// The CONTRACT figures of one run.
@@ -280,6 +317,16 @@ pub struct RunFigures {
     pub transit_evaluations: u64,
     /// The last greedy plan, as part ids.
     pub final_plan: Vec<u8>,
+    /// Model strategy: the physical episode after which the stopping rule fired (None: it did not).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stopped_episode: Option<u64>,
+    /// Model strategy: the greedy plan's true regret when the rule fired, percent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub regret_at_stop_pct: Option<f64>,
+    /// Model strategy: the true regret of the plan the learner would follow before any physical episode (the
+    /// twin's duration estimate alone over what it had mapped), percent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub prior_regret_pct: Option<f64>,
 }
 
 /// One run of one variant.
@@ -309,6 +356,7 @@ pub fn run_one(
 ) -> RunResult {
     match strategy {
         Strategy::Paper => run_paper(truth, timing, config, variant, run),
+        Strategy::Model => run_model(truth, timing, config, variant, run),
     }
 }
 
@@ -408,6 +456,8 @@ fn run_paper(
                 greedy_expected_s: expected,
                 greedy_discounted_s: discounted,
                 regret_pct: expected.map(|t| 100.0 * (t - optimum) / optimum),
+                stop_p_within: None,
+                estimated_regret_pct: None,
             });
             final_plan = plan;
         }
@@ -435,8 +485,205 @@ fn run_paper(
         skill_evaluations: ls.counters.skill_evaluations,
         transit_evaluations: ls.counters.transit_evaluations,
         final_plan: final_plan.iter().map(|k| k.0).collect(),
+        stopped_episode: None,
+        regret_at_stop_pct: None,
+        prior_regret_pct: None,
     };
     RunResult { strategy: Strategy::Paper, variant, run, seed, twin_rows, physical_rows, figures }
+}
+
+/// The true expected time of `plan` and its γ-discounted sum, if it is a feasible complete plan.
+fn true_times(truth: &Truth, timing: &TimingModel, plan: &[PartId], gamma: f64) -> (Option<f64>, Option<f64>) {
+    if !truth.feasible(plan) {
+        return (None, None);
+    }
+    let costs = step_costs(plan, &|at, k| timing.expected(at.last, k));
+    (Some(costs.iter().sum::<f64>()), Some(discounted_sum(&costs, gamma)))
+}
+
+/// The twin's own duration estimate of every pair (CONTRACT's nominal time), as the model strategy's prior.
+pub fn twin_duration_prior(timing: &TimingModel) -> DurationPrior {
+    DurationPrior::from_fn(timing.part_count(), |last, k| timing.nominal(last, k))
+}
+
+fn run_model(
+    truth: &Truth,
+    timing: &TimingModel,
+    config: &ExperimentConfig,
+    variant: Variant,
+    run: usize,
+) -> RunResult {
+    let seed = derive_seed(config.seed, run as u64);
+    let params = config.params;
+    let fp = truth.cell.fingerprint;
+    let mut ls = LearningState::new(truth.cell, params, derive_seed(seed, 1));
+    let mut twin = ReplayTwin::new(&truth.results, fp);
+    let mut robot = SimulatedRobot::new(&truth.results, fp, timing, derive_seed(seed, 2));
+    let mut map = TwinMap::default();
+    let mut twin_rows: Vec<TwinRow> = Vec::new();
+    let map_episode = |ls: &mut LearningState,
+                       twin: &mut ReplayTwin<'_>,
+                       map: &mut TwinMap,
+                       rows: &mut Vec<TwinRow>,
+                       physical: u64| {
+        let ep = map.episode(ls, twin);
+        rows.push(TwinRow {
+            episode: rows.len() as u64 + 1,
+            physical_episode: physical,
+            failures: ep.failures,
+            valid: ep.valid,
+        });
+        ep
+    };
+
+    // Phase 1: the map, up to its first complete sequence (parallel) or complete (sequential).
+    let ready = match variant {
+        Variant::PretrainedParallel => {
+            let mut valid = false;
+            while !valid && twin_rows.len() < config.phase1_max_episodes && !map.is_complete(&ls) {
+                valid = map_episode(&mut ls, &mut twin, &mut map, &mut twin_rows, 0).valid;
+            }
+            twin_rows.iter().any(|r| r.valid)
+        }
+        Variant::PretrainedSequential => {
+            while twin_rows.len() < config.phase1_max_episodes && !map.is_complete(&ls) {
+                map_episode(&mut ls, &mut twin, &mut map, &mut twin_rows, 0);
+            }
+            twin_rows.iter().any(|r| r.valid)
+        }
+        Variant::NoPretraining => true,
+    };
+
+    // Phase 2.
+    let pretrained = variant.pretrained();
+    let prior = pretrained.then(|| twin_duration_prior(timing));
+    let mut learner = ModelLearner::new(config.model, prior, pretrained);
+    let gamma = params.phase2.gamma;
+    let optimum = truth.optimum.fastest.as_ref().map_or(f64::NAN, |p| p.cost);
+    let discounted_optimum = truth.optimum.discounted.as_ref().map_or(f64::NAN, |p| p.cost);
+    // The optimum's own plan, summed in another order, can differ from it in the last bits: that is no regret.
+    let regret = |t: f64| {
+        let r = 100.0 * (t - optimum) / optimum;
+        if r.abs() < 1e-9 { 0.0 } else { r }
+    };
+    let prior_regret_pct = if pretrained && ready {
+        learner.greedy_plan(&ls).and_then(|(plan, _)| true_times(truth, timing, &plan, gamma).0).map(regret)
+    } else {
+        None
+    };
+    let mut physical_rows = Vec::new();
+    let mut infeasible = 0u64;
+    let mut dead_ends = 0u64;
+    let mut regret_at_stop_pct = None;
+    let mut final_plan = Vec::new();
+    if ready {
+        for e in 1..=config.episodes as u64 {
+            let ep = learner.episode(&mut ls, &mut robot);
+            infeasible += infeasible_in(&ep, variant);
+            if ep
+                .steps
+                .iter()
+                .any(|s| s.duration_s.is_some() && !truth.on_complete_path.contains(&s.state.with(s.skill)))
+            {
+                dead_ends += 1;
+            }
+            if variant == Variant::PretrainedParallel {
+                for _ in 0..params.twin_episodes_per_physical {
+                    if map.is_complete(&ls) {
+                        break;
+                    }
+                    map_episode(&mut ls, &mut twin, &mut map, &mut twin_rows, e);
+                }
+            }
+            let map_complete = !pretrained || map.is_complete(&ls);
+            let review = learner.review(&mut ls, e, map_complete);
+            let plan = review.greedy.unwrap_or_default();
+            let (expected, discounted) = true_times(truth, timing, &plan, gamma);
+            if learner.stopped_at == Some(e) {
+                regret_at_stop_pct = expected.map(regret);
+            }
+            physical_rows.push(PhysicalRow {
+                episode: e,
+                total_time_s: ep.total_time_s,
+                reward: ep.reward,
+                completed: ep.completed,
+                failures: ep.failed,
+                greedy_expected_s: expected,
+                greedy_discounted_s: discounted,
+                regret_pct: expected.map(regret),
+                stop_p_within: review.check.map(|c| c.p_within),
+                estimated_regret_pct: review.check.map(|c| c.expected_regret_pct),
+            });
+            final_plan = plan;
+        }
+    }
+
+    let greedy: Vec<Option<f64>> = physical_rows.iter().map(|r| r.greedy_expected_s).collect();
+    let greedy_discounted: Vec<Option<f64>> = physical_rows.iter().map(|r| r.greedy_discounted_s).collect();
+    let figures = RunFigures {
+        first_valid_episode: pretrained.then(|| first_valid(&twin_rows)).flatten(),
+        phase1_converged_episode: (pretrained && map.is_complete(&ls))
+            .then(|| twin_rows.iter().rev().find(|r| r.failures > 0).map_or(0, |r| r.episode)),
+        converged_episode: converged_from(&greedy, optimum, CONVERGED_TOLERANCE),
+        converged_episode_tight: converged_from(&greedy, optimum, CONVERGED_TOLERANCE_TIGHT),
+        converged_episode_discounted: converged_from(&greedy_discounted, discounted_optimum, CONVERGED_TOLERANCE),
+        infeasible_executed: infeasible,
+        dead_ends_entered: dead_ends,
+        final_regret_pct: physical_rows.last().and_then(|r| r.regret_pct),
+        share_converged_second_half: share_within(&greedy, optimum, CONVERGED_TOLERANCE),
+        share_converged_discounted_second_half: share_within(
+            &greedy_discounted,
+            discounted_optimum,
+            CONVERGED_TOLERANCE,
+        ),
+        twin_episodes: twin_rows.len() as u64,
+        skill_evaluations: ls.counters.skill_evaluations,
+        transit_evaluations: ls.counters.transit_evaluations,
+        final_plan: final_plan.iter().map(|k| k.0).collect(),
+        stopped_episode: learner.stopped_at,
+        regret_at_stop_pct,
+        prior_regret_pct,
+    };
+    RunResult { strategy: Strategy::Model, variant, run, seed, twin_rows, physical_rows, figures }
+}
+
+/// The plan of the twin's duration estimate alone over the twin's whole map, before any physical episode: what
+/// the model strategy would do without measuring anything.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TwinEstimatePlan {
+    pub plan: Vec<String>,
+    /// The twin's estimate of its time.
+    pub estimated_time_s: f64,
+    /// Its true expected time on the simulated controller.
+    pub expected_time_s: Option<f64>,
+    /// Against the optimum, percent.
+    pub regret_pct: Option<f64>,
+}
+
+/// The [`TwinEstimatePlan`] of `truth` under `timing`; `names` are the part names by id.
+pub fn twin_estimate_plan(truth: &Truth, timing: &TimingModel, names: &[String]) -> Option<TwinEstimatePlan> {
+    let fp = truth.cell.fingerprint;
+    let parts = truth.cell.parts;
+    let graph = StateGraph::build(parts, |at| {
+        unassembled(at.state, parts)
+            .filter(|&k| {
+                truth.results.skill(fp, at.state, k).is_some_and(|e| e.outcome.is_success())
+                    && truth.results.transit(fp, at.state, at.last, k).is_some_and(|e| e.outcome.is_success())
+            })
+            .map(|k| (k, true))
+            .collect()
+    });
+    let prior = twin_duration_prior(timing);
+    let (plan, estimated) = graph.best_plan(|e: &crate::model_based::Edge| prior.by_index(e.pair as usize))?;
+    let (expected, _) = true_times(truth, timing, &plan, 1.0);
+    let optimum = truth.optimum.fastest.as_ref().map(|p| p.cost);
+    let name = |k: &PartId| names.get(k.index()).cloned().unwrap_or_else(|| format!("part{}", k.0));
+    Some(TwinEstimatePlan {
+        plan: plan.iter().map(name).collect(),
+        estimated_time_s: estimated,
+        expected_time_s: expected,
+        regret_pct: expected.zip(optimum).map(|(t, o)| 100.0 * (t - o) / o),
+    })
 }
 
 /// Skills sent to the robot that should not have been: with pre-training, those the twin had not passed (skill or
@@ -484,6 +731,9 @@ pub struct Summary {
     pub optimal_time_s: Option<f64>,
     pub optimal_plan: Vec<String>,
     pub spread_pct: Option<f64>,
+    /// The plan the twin's duration estimate alone gives over the whole map, before any physical episode.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub twin_estimate: Option<TwinEstimatePlan>,
     pub strategies: BTreeMap<String, BTreeMap<String, VariantSummary>>,
 }
 
@@ -491,6 +741,25 @@ pub struct Summary {
 pub struct VariantSummary {
     pub phase1: Phase1Summary,
     pub phase2: Phase2Summary,
+    /// Strategies with a stopping rule (model): when it fired, and how good the plan was then.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stopping: Option<StoppingSummary>,
+}
+
+/// The stopping rule over the runs of one (strategy, variant): medians, a run whose rule never fired counting as
+/// infinitely late.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StoppingSummary {
+    /// The physical episode after which the rule fired.
+    pub stopped_episode: Option<f64>,
+    /// Runs in which it fired.
+    pub stopped_runs: usize,
+    /// Runs in which it fired with the greedy plan truly within CONTRACT's 0.5 % of the optimum.
+    pub stopped_within_tolerance: usize,
+    /// The greedy plan's true regret when it fired, percent (over the runs in which it fired).
+    pub regret_at_stop_pct: Option<f64>,
+    /// The true regret of the plan before any physical episode (the twin's estimate alone), percent.
+    pub prior_regret_pct: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -532,6 +801,16 @@ pub fn summarize(truth: &Truth, names: &[String], results: &[RunResult]) -> Summ
                 dead_ends_entered: m(&|r| Some(r.dead_ends_entered as f64)),
                 final_regret_pct: m(&|r| r.final_regret_pct),
             },
+            stopping: (strategy == Strategy::Model).then(|| StoppingSummary {
+                stopped_episode: m(&|r| as_f64(r.stopped_episode)),
+                stopped_runs: figures.iter().filter(|r| r.stopped_episode.is_some()).count(),
+                stopped_within_tolerance: figures
+                    .iter()
+                    .filter(|r| r.regret_at_stop_pct.is_some_and(|x| x <= 100.0 * CONVERGED_TOLERANCE + 1e-9))
+                    .count(),
+                regret_at_stop_pct: median(figures.iter().filter_map(|r| r.regret_at_stop_pct).map(Some)),
+                prior_regret_pct: m(&|r| r.prior_regret_pct),
+            }),
         };
         strategies.entry(strategy.name().to_string()).or_default().insert(variant.name().to_string(), summary);
     }
@@ -540,6 +819,7 @@ pub fn summarize(truth: &Truth, names: &[String], results: &[RunResult]) -> Summ
         optimal_time_s: truth.optimum.fastest.as_ref().map(|p| p.cost),
         optimal_plan: truth.optimum.fastest.as_ref().map(|p| p.skills.iter().map(name).collect()).unwrap_or_default(),
         spread_pct: truth.optimum.spread_pct(),
+        twin_estimate: None,
         strategies,
     }
 }
@@ -555,12 +835,12 @@ impl RunResult {
     pub fn csv(&self) -> String {
         let mut out = String::from(
             "phase,episode,physical_episode,failures,valid,total_time_s,reward,greedy_expected_time_s,\
-             greedy_discounted_time_s,regret_pct\n",
+             greedy_discounted_time_s,regret_pct,stop_p_within,estimated_regret_pct\n",
         );
         let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
         let twin_row = |out: &mut String, r: &TwinRow| {
             let _ =
-                writeln!(out, "twin,{},{},{},{},,,,,", r.episode, r.physical_episode, r.failures, u8::from(r.valid));
+                writeln!(out, "twin,{},{},{},{},,,,,,,", r.episode, r.physical_episode, r.failures, u8::from(r.valid));
         };
         let mut twin = self.twin_rows.iter().peekable();
         while let Some(r) = twin.next_if(|r| r.physical_episode == 0) {
@@ -569,7 +849,7 @@ impl RunResult {
         for p in &self.physical_rows {
             let _ = writeln!(
                 out,
-                "physical,{},{},{},{},{:.4},{:.4},{},{},{}",
+                "physical,{},{},{},{},{:.4},{:.4},{},{},{},{},{}",
                 p.episode,
                 p.episode,
                 p.failures,
@@ -578,7 +858,9 @@ impl RunResult {
                 p.reward,
                 opt(p.greedy_expected_s),
                 opt(p.greedy_discounted_s),
-                opt(p.regret_pct)
+                opt(p.regret_pct),
+                opt(p.stop_p_within),
+                opt(p.estimated_regret_pct)
             );
             while let Some(r) = twin.next_if(|r| r.physical_episode == p.episode) {
                 twin_row(&mut out, r);

@@ -12,8 +12,11 @@
 //! default ([`params`]); and the one seeded generator behind every random choice ([`rng`]).
 //!
 //! What it does: the paper's agents ([`agents`]: phase 1 in the twin, phase 2a on the robot, phase 2b the twin
-//! learning in parallel); the exact optimum over the feasible states as the yardstick ([`optimum`]); and the
-//! learning experiments of CONTRACT.md ([`experiment`]).
+//! learning in parallel); twinplan's own learner, which needs far fewer physical episodes ([`model_based`]: the
+//! twin's complete map, a timing model with the twin's estimate as prior, an optimistic dynamic program over the
+//! feasible states, a stopping rule without ground truth); the exact optimum over the feasible states as the
+//! yardstick ([`optimum`]); and the learning experiments of CONTRACT.md ([`experiment`]), both strategies side by
+//! side.
 //!
 //! Determinism: a run is a function of its seed and its inputs. Every random choice is drawn from
 //! [`LearningState::rng`], maps are ordered (`BTreeMap`), and the agents never depend on when or in which order
@@ -27,6 +30,7 @@ pub mod error;
 pub mod experiment;
 pub mod flags;
 pub mod learning;
+pub mod model_based;
 pub mod optimum;
 pub mod params;
 pub mod phase1;
@@ -40,8 +44,9 @@ pub use caches::{Evaluated, EvaluationCache, TimingCache, Welford};
 pub use error::PlannerError;
 pub use flags::OperatorFlags;
 pub use learning::{CellKey, LearningState};
+pub use model_based::{AfterStop, DurationPrior, ModelLearner, ModelParams, TwinMap};
 pub use params::{Hyperparameters, Phase1Variant, QParams};
 pub use physical::{Execution, PhysicalTwin, SimulatedRobot};
 pub use rng::SeededRng;
 pub use tables::{EtState, EtTable, PpTable};
-pub use twin::{ReplayTwin, TwinEvaluator};
+pub use twin::{LocalTwin, ReplayTwin, TwinEvaluator};

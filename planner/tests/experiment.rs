@@ -4,27 +4,10 @@
 use std::sync::OnceLock;
 
 use ipc_types::cell::builtin::cranfield;
-use ipc_types::{AssemblyState, PartId};
 use planner::experiment::{ExperimentConfig, RunResult, Strategy, Truth, Variant, assembly_time_bound, run_one};
-use planner::{
-    CellKey, DtAgent, Evaluated, EvaluationCache, Hyperparameters, LearningState, ReplayTwin, TwinEvaluator,
-};
+use planner::{CellKey, DtAgent, EvaluationCache, Hyperparameters, LearningState, LocalTwin, ModelParams, ReplayTwin};
 use robot_bridge::TimingModel;
 use twin_sim::Twin;
-
-struct LiveTwin<'t, 'c>(&'t Twin<'c>);
-
-impl TwinEvaluator for LiveTwin<'_, '_> {
-    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Evaluated {
-        let e = self.0.evaluate_skill(state, skill);
-        Evaluated { outcome: e.outcome, evidence: e.evidence }
-    }
-
-    fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated {
-        let e = self.0.evaluate_transit(state, last, skill);
-        Evaluated { outcome: e.outcome, evidence: e.evidence }
-    }
-}
 
 /// The twin's truth about the reference cell and its simulated controller, built once for every test here.
 fn world() -> &'static (Truth, TimingModel) {
@@ -33,7 +16,7 @@ fn world() -> &'static (Truth, TimingModel) {
         let cell = cranfield().unwrap_or_else(|e| panic!("{e}")).cell;
         let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
         let timing = TimingModel::new(&cell, 1);
-        let truth = Truth::build(CellKey::of(&cell), EvaluationCache::default(), &mut LiveTwin(&twin), &timing, 0.68);
+        let truth = Truth::build(CellKey::of(&cell), EvaluationCache::default(), &mut LocalTwin(&twin), &timing, 0.68);
         (truth, timing)
     })
 }
@@ -48,6 +31,7 @@ fn config(seed: u64, episodes: usize) -> ExperimentConfig {
         phase1_max_episodes: 5000,
         strategies: vec![Strategy::Paper],
         variants: Variant::ALL.to_vec(),
+        model: ModelParams::default(),
     }
 }
 
@@ -119,4 +103,48 @@ fn a_restored_snapshot_continues_exactly() {
     let mut twin2 = ReplayTwin::new(&truth.results, truth.cell.fingerprint);
     assert_eq!(go_on(&mut ls, &mut twin), go_on(&mut restored, &mut twin2));
     assert_eq!(ls.pp, restored.pp);
+}
+
+fn model_config(seed: u64, episodes: usize) -> ExperimentConfig {
+    ExperimentConfig { strategies: vec![Strategy::Model], ..config(seed, episodes) }
+}
+
+#[test]
+fn the_model_strategy_never_sends_an_infeasible_skill_nor_enters_a_dead_end() {
+    let (truth, timing) = world();
+    let config = model_config(1, 25);
+    for variant in [Variant::PretrainedParallel, Variant::PretrainedSequential] {
+        for r in 0..config.runs {
+            let result = run_one(truth, timing, &config, Strategy::Model, variant, r);
+            let f = &result.figures;
+            assert_eq!(f.infeasible_executed, 0, "{variant:?} run {r}");
+            assert_eq!(f.dead_ends_entered, 0, "{variant:?} run {r}");
+            assert_eq!(result.physical_rows.len(), 25);
+            assert!(result.physical_rows.iter().all(|p| p.completed && p.greedy_expected_s.is_some()));
+            // Every pair and every transit the map needs, asked once: no more than the truth holds.
+            assert!(f.skill_evaluations <= truth.results.skill_count() as u64);
+            assert!(f.transit_evaluations <= truth.results.transit_count() as u64);
+            assert!(f.prior_regret_pct.is_some());
+        }
+    }
+    // With the complete map first, phase 1 ends before the robot moves, and every reachable pair is known.
+    let result = run_one(truth, timing, &config, Strategy::Model, Variant::PretrainedSequential, 0);
+    assert_eq!(result.figures.skill_evaluations, truth.results.skill_count() as u64);
+    assert!(result.twin_rows.iter().all(|r| r.physical_episode == 0));
+    assert!(result.figures.phase1_converged_episode.is_some());
+}
+
+#[test]
+fn a_model_run_is_a_function_of_its_seed_and_the_papers_runs_do_not_change_with_it() {
+    let (truth, timing) = world();
+    let a = run_one(truth, timing, &model_config(3, 15), Strategy::Model, Variant::PretrainedParallel, 1);
+    let b = run_one(truth, timing, &model_config(3, 15), Strategy::Model, Variant::PretrainedParallel, 1);
+    assert_eq!(a.figures, b.figures);
+    assert_eq!(a.twin_rows, b.twin_rows);
+    assert_eq!(a.physical_rows, b.physical_rows);
+    assert_eq!(a.csv(), b.csv());
+    // The paper's strategy on the same seed is the same whether the model runs beside it or not.
+    let alone = run_one(truth, timing, &config(3, 15), Strategy::Paper, Variant::PretrainedParallel, 1);
+    let beside = run_one(truth, timing, &model_config(3, 15), Strategy::Paper, Variant::PretrainedParallel, 1);
+    assert_eq!(alone.physical_rows, beside.physical_rows);
 }

@@ -4,33 +4,18 @@ use std::collections::BTreeSet;
 use std::ops::ControlFlow;
 use std::path::Path;
 
+use ipc_types::Cell;
 use ipc_types::wire::EvalQuery;
-use ipc_types::{AssemblyState, Cell, PartId};
 use planner::daemon::journal::{self, Record};
 use planner::learning::{CellKey, LearningState};
-use planner::{Evaluated, Hyperparameters, TwinEvaluator};
+use planner::{Hyperparameters, LocalTwin};
 use twin_sim::Twin;
-
-/// The twin library, asked directly.
-#[derive(Debug)]
-pub struct LocalTwin<'c>(pub Twin<'c>);
-
-impl TwinEvaluator for LocalTwin<'_> {
-    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Evaluated {
-        let e = self.0.evaluate_skill(state, skill);
-        Evaluated { outcome: e.outcome, evidence: e.evidence }
-    }
-
-    fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated {
-        let e = self.0.evaluate_transit(state, last, skill);
-        Evaluated { outcome: e.outcome, evidence: e.evidence }
-    }
-}
 
 /// Phase 1 in this process, as the planner daemon runs it (default hyperparameters).
 pub fn phase1_in_process(cell: &Cell, seed: u64, max_episodes: u64) -> LearningState {
     let mut ls = LearningState::new(CellKey::of(cell), Hyperparameters::default(), seed);
-    let mut twin = LocalTwin(Twin::new(cell).unwrap_or_else(|e| panic!("{e}")));
+    let twin = Twin::new(cell).unwrap_or_else(|e| panic!("{e}"));
+    let mut twin = LocalTwin(&twin);
     planner::phase1::learn(&mut ls, &mut twin, max_episodes, |_, _, _| ControlFlow::Continue(()));
     ls
 }

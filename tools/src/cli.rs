@@ -142,7 +142,9 @@ pub struct ExperimentArgs {
     /// timing parameters are drawn from it.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Only this strategy (default: every strategy; only `paper` exists).
+    /// Only this strategy (default: every strategy): `paper` (the paper's Q-learning) or `model` (the twin's
+    /// complete map, a timing model with the twin's estimate as prior, an optimistic dynamic program, a stopping
+    /// rule).
     #[arg(long, value_name = "NAME")]
     pub strategy: Option<String>,
     /// Only these variants (repeatable; default: pretrained_parallel, pretrained_sequential, no_pretraining).
@@ -191,6 +193,32 @@ pub struct ExperimentArgs {
     /// The simulated controller's relative timing noise σ.
     #[arg(long, default_value_t = 0.02)]
     pub noise: f64,
+    /// Model strategy: optimism, the standard deviations below the mean of an exploring episode's costs.
+    #[arg(long, value_name = "BETA", default_value_t = planner::ModelParams::default().beta)]
+    pub model_beta: f64,
+    /// Model strategy: stop exploring once the posterior probability that the greedy plan is within 0.5 % of the
+    /// best reaches this.
+    #[arg(long, value_name = "P", default_value_t = planner::ModelParams::default().confidence)]
+    pub model_confidence: f64,
+    /// Model strategy: after the stopping rule fires, follow the greedy plan (exploit) or keep exploring.
+    #[arg(long, value_enum, default_value_t = AfterStopMode::Exploit)]
+    pub after_stop: AfterStopMode,
+    /// Also draw the paper's figures (Fig. 5, 7, 9, 10, each with every strategy run) as SVG in DIR/figures/.
+    #[arg(long)]
+    pub figures: bool,
+    /// The hyper-parameter search of the paper's section 4.6 instead of one experiment: every combination of
+    /// phase 2's α, γ and ε given as `alpha=A,B;gamma=G,H;epsilon=E,F` (a name left out keeps its value from
+    /// --alpha/--gamma/--epsilon or Table 2), over the simulated robot, each with --runs runs of --episodes
+    /// physical episodes of the paper's strategy (variant pretrained_parallel unless --variant is given), ranked
+    /// by median convergence into DIR/sweep.json. Without a value: a default grid of 36 combinations.
+    #[arg(long, value_name = "GRID", num_args = 0..=1, default_missing_value = "default")]
+    pub sweep: Option<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum AfterStopMode {
+    Exploit,
+    Explore,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -14,35 +14,20 @@ use std::time::Instant;
 use anyhow::{Context, anyhow};
 use serde::Serialize;
 
-use ipc_types::{AssemblyState, PartId};
 use planner::experiment::{
-    ExperimentConfig, RunFigures, RunResult, Strategy, Summary, Truth, Variant, assembly_time_bound, run_one, summarize,
+    ExperimentConfig, RunFigures, RunResult, Strategy, Summary, Truth, Variant, assembly_time_bound, run_one,
+    summarize, twin_estimate_plan,
 };
-use planner::{CellKey, Evaluated, EvaluationCache, Hyperparameters, Phase1Variant, TwinEvaluator};
+use planner::{AfterStop, CellKey, Evaluated, EvaluationCache, Hyperparameters, LocalTwin, ModelParams, Phase1Variant};
 use robot_bridge::TimingModel;
 use twin_sim::{Twin, explore};
 
 use super::load_cell;
 use crate::Outcome;
-use crate::cli::{ExperimentArgs, Global, Phase1Reading};
+use crate::cli::{AfterStopMode, ExperimentArgs, Global, Phase1Reading};
 use crate::exit::Failure;
 use crate::output::emit;
 use crate::progress::bar;
-
-/// The twin of this process, answering the truth builder's requests.
-struct LiveTwin<'t, 'c>(&'t Twin<'c>);
-
-impl TwinEvaluator for LiveTwin<'_, '_> {
-    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Evaluated {
-        let e = self.0.evaluate_skill(state, skill);
-        Evaluated { outcome: e.outcome, evidence: e.evidence }
-    }
-
-    fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated {
-        let e = self.0.evaluate_transit(state, last, skill);
-        Evaluated { outcome: e.outcome, evidence: e.evidence }
-    }
-}
 
 #[derive(Debug, Serialize)]
 struct RunEntry<'a> {
@@ -103,46 +88,26 @@ pub fn run(global: &Global, args: &ExperimentArgs) -> Outcome {
         let result = Evaluated { outcome: pair.evaluation.outcome, evidence: pair.evaluation.evidence.clone() };
         known.insert_skill(key.fingerprint, pair.state, pair.skill, result);
     }
-    let truth = Truth::build(key, known, &mut LiveTwin(&twin), &timing, config.params.phase2.gamma);
+    let truth = Truth::build(key, known, &mut LocalTwin(&twin), &timing, config.params.phase2.gamma);
     let truth_wall_s = started.elapsed().as_secs_f64();
 
-    // The runs, spread over threads and collected by index.
-    let work: Vec<(Strategy, Variant, usize)> = config
-        .strategies
-        .iter()
-        .flat_map(|&s| config.variants.iter().flat_map(move |&v| (0..config.runs).map(move |r| (s, v, r))))
-        .collect();
-    let progress = bar(global, "learning");
-    progress.set_length(work.len() as u64);
-    let started = Instant::now();
-    let slots: Vec<Mutex<Option<RunResult>>> = work.iter().map(|_| Mutex::new(None)).collect();
-    let next = AtomicUsize::new(0);
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.min(work.len()) {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&(strategy, variant, run)) = work.get(i) else {
-                        break;
-                    };
-                    let result = run_one(&truth, &timing, &config, strategy, variant, run);
-                    if let Ok(mut slot) = slots[i].lock() {
-                        *slot = Some(result);
-                    }
-                    progress.inc(1);
-                }
-            });
-        }
-    });
-    progress.finish_and_clear();
-    let runs_wall_s = started.elapsed().as_secs_f64();
-    let results: Vec<RunResult> = slots.into_iter().filter_map(|s| s.into_inner().ok().flatten()).collect();
-    if results.len() != work.len() {
-        return Err(Failure::Internal(anyhow!("{} of {} runs did not finish", work.len() - results.len(), work.len())));
+    if let Some(grid) = &args.sweep {
+        return super::sweep::run(global, args, &config, grid, &truth, &timing, jobs);
     }
 
+    // The runs, spread over threads and collected by index.
+    let work: Vec<Work> = config
+        .strategies
+        .iter()
+        .flat_map(|&s| config.variants.iter().flat_map(move |&v| (0..config.runs).map(move |r| (0, s, v, r))))
+        .collect();
+    let started = Instant::now();
+    let results = run_work(global, &truth, &timing, std::slice::from_ref(&config), &work, jobs)?;
+    let runs_wall_s = started.elapsed().as_secs_f64();
+
     let names: Vec<String> = cell.parts.iter().map(|p| p.name.clone()).collect();
-    let summary = summarize(&truth, &names, &results);
+    let mut summary = summarize(&truth, &names, &results);
+    summary.twin_estimate = twin_estimate_plan(&truth, &timing, &names);
     let discounted = truth.optimum.discounted.as_ref();
     let runs_file = RunsFile {
         cell: cell.name.clone(),
@@ -175,7 +140,55 @@ pub fn run(global: &Global, args: &ExperimentArgs) -> Outcome {
             .collect(),
     };
     write_out(&args.out, &summary, &runs_file, &results).map_err(Failure::Failed)?;
+    if args.figures {
+        super::figures::write(&args.out).map_err(Failure::Failed)?;
+    }
     emit(global, &summary, |s| print_text(s, &args.out, runs_wall_s))
+}
+
+/// One run to do: the index of its configuration, the strategy, the variant and the run's index.
+pub(crate) type Work = (usize, Strategy, Variant, usize);
+
+/// Runs `work` over `jobs` threads and returns the results in the order of `work`, whatever order they finished
+/// in: the result does not depend on the number of threads.
+pub(crate) fn run_work(
+    global: &Global,
+    truth: &Truth,
+    timing: &TimingModel,
+    configs: &[ExperimentConfig],
+    work: &[Work],
+    jobs: usize,
+) -> Result<Vec<RunResult>, Failure> {
+    let progress = bar(global, "learning");
+    progress.set_length(work.len() as u64);
+    let slots: Vec<Mutex<Option<RunResult>>> = work.iter().map(|_| Mutex::new(None)).collect();
+    let next = AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.min(work.len()) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&(c, strategy, variant, run)) = work.get(i) else {
+                        break;
+                    };
+                    let Some(config) = configs.get(c) else {
+                        break;
+                    };
+                    let result = run_one(truth, timing, config, strategy, variant, run);
+                    if let Ok(mut slot) = slots[i].lock() {
+                        *slot = Some(result);
+                    }
+                    progress.inc(1);
+                }
+            });
+        }
+    });
+    progress.finish_and_clear();
+    let results: Vec<RunResult> = slots.into_iter().filter_map(|s| s.into_inner().ok().flatten()).collect();
+    if results.len() != work.len() {
+        return Err(Failure::Internal(anyhow!("{} of {} runs did not finish", work.len() - results.len(), work.len())));
+    }
+    Ok(results)
 }
 
 fn config_of(args: &ExperimentArgs) -> Result<ExperimentConfig, Failure> {
@@ -223,6 +236,15 @@ fn config_of(args: &ExperimentArgs) -> Result<ExperimentConfig, Failure> {
     if !(args.noise.is_finite() && (0.0..0.5).contains(&args.noise)) {
         return Err(Failure::BadInput(anyhow!("--noise must be in [0, 0.5), not {}", args.noise)));
     }
+    let model = ModelParams {
+        beta: args.model_beta,
+        confidence: args.model_confidence,
+        after_stop: match args.after_stop {
+            AfterStopMode::Exploit => AfterStop::Exploit,
+            AfterStopMode::Explore => AfterStop::Explore,
+        },
+        ..ModelParams::default()
+    };
     Ok(ExperimentConfig {
         runs: args.runs,
         seed: args.seed,
@@ -231,6 +253,7 @@ fn config_of(args: &ExperimentArgs) -> Result<ExperimentConfig, Failure> {
         phase1_max_episodes: args.phase1_max_episodes,
         strategies,
         variants,
+        model,
     })
 }
 
@@ -283,6 +306,41 @@ fn print_text(s: &Summary, out: &Path, wall_s: f64) {
                 fmt(v.phase2.infeasible_executed),
                 fmt(v.phase2.dead_ends_entered),
                 v.phase2.final_regret_pct.map_or("-".into(), |x| format!("{x:.2}")),
+            );
+        }
+    }
+    if let Some(t) = &s.twin_estimate {
+        println!(
+            "the twin's estimate alone (before any physical episode): {:.1} s estimated, {} s expected, regret {} % \
+             ({})",
+            t.estimated_time_s,
+            fmt(t.expected_time_s),
+            t.regret_pct.map_or("-".into(), |x| format!("{x:.2}")),
+            t.plan.join(" ")
+        );
+    }
+    let stops: Vec<_> = s
+        .strategies
+        .iter()
+        .flat_map(|(name, variants)| variants.iter().map(move |(v, f)| (name, v, f)))
+        .filter_map(|(name, v, f)| f.stopping.as_ref().map(|st| (name, v, st)))
+        .collect();
+    if !stops.is_empty() {
+        println!(
+            "{:<8} {:<22} {:>12} {:>8} {:>14} {:>15} {:>15}",
+            "strategy", "variant", "stopped at", "runs", "within 0.5 %", "regret@stop %", "prior regret %"
+        );
+        for (name, v, st) in stops {
+            let pct = |x: Option<f64>| x.map_or("-".into(), |x| format!("{x:.2}"));
+            println!(
+                "{:<8} {:<22} {:>12} {:>8} {:>14} {:>15} {:>15}",
+                name,
+                v,
+                fmt(st.stopped_episode),
+                st.stopped_runs,
+                st.stopped_within_tolerance,
+                pct(st.regret_at_stop_pct),
+                pct(st.prior_regret_pct)
             );
         }
     }

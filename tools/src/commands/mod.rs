@@ -5,9 +5,11 @@ pub mod controller_sim;
 pub mod eval;
 pub mod experiment;
 pub mod feasibility;
+pub mod figures;
 pub mod gen_cell;
 pub mod planner;
 pub mod sim;
+pub mod sweep;
 
 use ipc_types::cell::{LoadedCell, builtin};
 
