@@ -463,32 +463,19 @@ fn run_paper(
         }
     }
 
-    let greedy: Vec<Option<f64>> = physical_rows.iter().map(|r| r.greedy_expected_s).collect();
-    let greedy_discounted: Vec<Option<f64>> = physical_rows.iter().map(|r| r.greedy_discounted_s).collect();
-    let figures = RunFigures {
-        first_valid_episode: variant.pretrained().then(|| first_valid(&twin_rows)).flatten(),
-        phase1_converged_episode: (variant.pretrained() && ls.phase1_settled())
-            .then(|| twin_rows.iter().rev().find(|r| r.failures > 0).map_or(0, |r| r.episode)),
-        converged_episode: converged_from(&greedy, optimum, CONVERGED_TOLERANCE),
-        converged_episode_tight: converged_from(&greedy, optimum, CONVERGED_TOLERANCE_TIGHT),
-        converged_episode_discounted: converged_from(&greedy_discounted, discounted_optimum, CONVERGED_TOLERANCE),
-        infeasible_executed: infeasible,
-        dead_ends_entered: dead_ends,
-        final_regret_pct: physical_rows.last().and_then(|r| r.regret_pct),
-        share_converged_second_half: share_within(&greedy, optimum, CONVERGED_TOLERANCE),
-        share_converged_discounted_second_half: share_within(
-            &greedy_discounted,
-            discounted_optimum,
-            CONVERGED_TOLERANCE,
-        ),
-        twin_episodes: twin_rows.len() as u64,
-        skill_evaluations: ls.counters.skill_evaluations,
-        transit_evaluations: ls.counters.transit_evaluations,
-        final_plan: final_plan.iter().map(|k| k.0).collect(),
-        stopped_episode: None,
-        regret_at_stop_pct: None,
-        prior_regret_pct: None,
-    };
+    let phase1_converged = (variant.pretrained() && ls.phase1_settled()).then_some(());
+    let figures = RunFigures::measured(&Measured {
+        twin_rows: &twin_rows,
+        physical_rows: &physical_rows,
+        pretrained: variant.pretrained(),
+        phase1_converged,
+        optimum,
+        discounted_optimum,
+        infeasible,
+        dead_ends,
+        ls: &ls,
+        final_plan: &final_plan,
+    });
     RunResult { strategy: Strategy::Paper, variant, run, seed, twin_rows, physical_rows, figures }
 }
 
@@ -618,31 +605,23 @@ fn run_model(
         }
     }
 
-    let greedy: Vec<Option<f64>> = physical_rows.iter().map(|r| r.greedy_expected_s).collect();
-    let greedy_discounted: Vec<Option<f64>> = physical_rows.iter().map(|r| r.greedy_discounted_s).collect();
+    let phase1_converged = (pretrained && map.is_complete(&ls)).then_some(());
     let figures = RunFigures {
-        first_valid_episode: pretrained.then(|| first_valid(&twin_rows)).flatten(),
-        phase1_converged_episode: (pretrained && map.is_complete(&ls))
-            .then(|| twin_rows.iter().rev().find(|r| r.failures > 0).map_or(0, |r| r.episode)),
-        converged_episode: converged_from(&greedy, optimum, CONVERGED_TOLERANCE),
-        converged_episode_tight: converged_from(&greedy, optimum, CONVERGED_TOLERANCE_TIGHT),
-        converged_episode_discounted: converged_from(&greedy_discounted, discounted_optimum, CONVERGED_TOLERANCE),
-        infeasible_executed: infeasible,
-        dead_ends_entered: dead_ends,
-        final_regret_pct: physical_rows.last().and_then(|r| r.regret_pct),
-        share_converged_second_half: share_within(&greedy, optimum, CONVERGED_TOLERANCE),
-        share_converged_discounted_second_half: share_within(
-            &greedy_discounted,
-            discounted_optimum,
-            CONVERGED_TOLERANCE,
-        ),
-        twin_episodes: twin_rows.len() as u64,
-        skill_evaluations: ls.counters.skill_evaluations,
-        transit_evaluations: ls.counters.transit_evaluations,
-        final_plan: final_plan.iter().map(|k| k.0).collect(),
         stopped_episode: learner.stopped_at,
         regret_at_stop_pct,
         prior_regret_pct,
+        ..RunFigures::measured(&Measured {
+            twin_rows: &twin_rows,
+            physical_rows: &physical_rows,
+            pretrained,
+            phase1_converged,
+            optimum,
+            discounted_optimum,
+            infeasible,
+            dead_ends,
+            ls: &ls,
+            final_plan: &final_plan,
+        })
     };
     RunResult { strategy: Strategy::Model, variant, run, seed, twin_rows, physical_rows, figures }
 }
@@ -694,6 +673,54 @@ fn infeasible_in(ep: &PhysicalEpisode, variant: Variant) -> u64 {
 }
 
 /// CONTRACT's phase-1 `first_valid_episode`: the first twin episode that completes the assembly.
+/// What a run's figures are computed from, whatever the strategy.
+struct Measured<'a> {
+    twin_rows: &'a [TwinRow],
+    physical_rows: &'a [PhysicalRow],
+    pretrained: bool,
+    /// Some when phase 1 ended with nothing left to learn.
+    phase1_converged: Option<()>,
+    optimum: f64,
+    discounted_optimum: f64,
+    infeasible: u64,
+    dead_ends: u64,
+    ls: &'a LearningState,
+    final_plan: &'a [PartId],
+}
+
+impl RunFigures {
+    /// The CONTRACT figures of a run; the strategy-specific ones (the stopping rule's) are left empty.
+    fn measured(m: &Measured<'_>) -> RunFigures {
+        let greedy: Vec<Option<f64>> = m.physical_rows.iter().map(|r| r.greedy_expected_s).collect();
+        let greedy_discounted: Vec<Option<f64>> = m.physical_rows.iter().map(|r| r.greedy_discounted_s).collect();
+        RunFigures {
+            first_valid_episode: m.pretrained.then(|| first_valid(m.twin_rows)).flatten(),
+            phase1_converged_episode: m
+                .phase1_converged
+                .map(|()| m.twin_rows.iter().rev().find(|r| r.failures > 0).map_or(0, |r| r.episode)),
+            converged_episode: converged_from(&greedy, m.optimum, CONVERGED_TOLERANCE),
+            converged_episode_tight: converged_from(&greedy, m.optimum, CONVERGED_TOLERANCE_TIGHT),
+            converged_episode_discounted: converged_from(&greedy_discounted, m.discounted_optimum, CONVERGED_TOLERANCE),
+            infeasible_executed: m.infeasible,
+            dead_ends_entered: m.dead_ends,
+            final_regret_pct: m.physical_rows.last().and_then(|r| r.regret_pct),
+            share_converged_second_half: share_within(&greedy, m.optimum, CONVERGED_TOLERANCE),
+            share_converged_discounted_second_half: share_within(
+                &greedy_discounted,
+                m.discounted_optimum,
+                CONVERGED_TOLERANCE,
+            ),
+            twin_episodes: m.twin_rows.len() as u64,
+            skill_evaluations: m.ls.counters.skill_evaluations,
+            transit_evaluations: m.ls.counters.transit_evaluations,
+            final_plan: m.final_plan.iter().map(|k| k.0).collect(),
+            stopped_episode: None,
+            regret_at_stop_pct: None,
+            prior_regret_pct: None,
+        }
+    }
+}
+
 fn first_valid(rows: &[TwinRow]) -> Option<u64> {
     rows.iter().find(|r| r.valid).map(|r| r.episode)
 }
