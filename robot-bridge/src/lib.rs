@@ -10,9 +10,11 @@
 //! framing and the Dashboard, the `ur://` addresses, and the URScript program of a skill. It is the only place that
 //! knows the controller's wire formats. `controller_sim` is `twinplan controller-sim`: a virtual UR controller (a
 //! sans-IO robot on a virtual clock timed by `timing`, with injectable faults) served over those protocols on TCP,
-//! so that the bridge and UR's own client libraries are tested through the real code path.
+//! so that the bridge and UR's own client libraries are tested through the real code path. `outbox` keeps every
+//! execution result on disk, by request id, from before it is sent until the planner acknowledges it.
 
 pub mod controller_sim;
+pub mod outbox;
 pub mod timing;
 pub mod ur;
 
