@@ -171,8 +171,8 @@ pub struct Step {
     pub failed: bool,
 }
 
-/// What one physical episode did.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// What one physical episode did (`default()`: an episode that has not done anything yet).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PhysicalEpisode {
     pub steps: Vec<Step>,
     /// Sum of the measured durations.
@@ -220,15 +220,7 @@ impl PtAgent {
     ) -> PhysicalEpisode {
         let full = ls.cell.full();
         let mut at = EtState::START;
-        let mut ep = PhysicalEpisode {
-            steps: Vec::new(),
-            total_time_s: 0.0,
-            reward: 0.0,
-            completed: false,
-            failed: 0,
-            stuck: false,
-            interrupted: false,
-        };
+        let mut ep = PhysicalEpisode::default();
         ls.counters.physical_episodes += 1;
         while at.state != full {
             let actions = self.actions(ls, twin, at);

@@ -669,15 +669,7 @@ impl ModelLearner {
     /// as the paper's operator does), without it the learner remembers it failed there.
     pub fn episode(&mut self, ls: &mut LearningState, robot: &mut dyn PhysicalTwin) -> PhysicalEpisode {
         ls.counters.physical_episodes += 1;
-        let mut ep = PhysicalEpisode {
-            steps: Vec::new(),
-            total_time_s: 0.0,
-            reward: 0.0,
-            completed: false,
-            failed: 0,
-            stuck: false,
-            interrupted: false,
-        };
+        let mut ep = PhysicalEpisode::default();
         let Some(plan) = self.next_plan(ls) else {
             ep.stuck = true;
             return ep;
