@@ -127,6 +127,17 @@ impl Rtde {
         self.send(r);
         self.next()
     }
+
+    /// Asks while the stream runs: data packages already on the wire arrive before the answer.
+    fn ask_while_streaming(&mut self, r: &Request) -> Reply {
+        self.send(r);
+        loop {
+            match self.next() {
+                Reply::Data(_) => {}
+                other => return other,
+            }
+        }
+    }
 }
 
 const RECIPE: [&str; 5] = ["timestamp", "runtime_state", "actual_TCP_pose", "robot_status_bits", "safety_status_bits"];
@@ -221,8 +232,8 @@ fn rtde_reports_program_edges_at_the_run_logs_controller_times() {
     let expected = TimingModel::new(&cell, 5).expected(None, PartId(0));
     let measured = stop.t - start.t;
     assert!((measured / expected - 1.0).abs() < 0.1, "{measured} vs {expected}");
-    // Pause stops the stream; the controller answers a second pause too.
-    assert_eq!(r.ask(&Request::Pause), Reply::Paused { accepted: true });
+    // Pause stops the stream (packages already sent still arrive before its answer).
+    assert_eq!(r.ask_while_streaming(&Request::Pause), Reply::Paused { accepted: true });
 }
 
 #[test]
@@ -281,7 +292,7 @@ fn rtde_recipes_answer_not_found_and_inputs_write_outputs() {
         }
         assert!(Instant::now() < deadline);
     }
-    assert!(matches!(r.ask(&Request::GetUrControlVersion), Reply::UrControlVersion(_) | Reply::Data(_)));
+    assert!(matches!(r.ask_while_streaming(&Request::GetUrControlVersion), Reply::UrControlVersion(_)));
 }
 
 struct Primary {
