@@ -10,11 +10,13 @@
 //! its part, and an assembly state is a bitmask of assembled parts.
 
 pub mod cell;
+pub mod execution;
 pub mod ids;
 pub mod outcome;
 pub mod trajectory;
 pub mod wire;
 
 pub use cell::{Cell, CellError, Diagnostic};
+pub use execution::{ExecOutcome, ExecutionRecord};
 pub use ids::{AssemblyState, PartId};
 pub use outcome::{Evidence, EvidenceKind, Outcome, PoseRecord};

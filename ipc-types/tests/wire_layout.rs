@@ -5,7 +5,10 @@
 
 use std::mem::{align_of, offset_of, size_of, size_of_val};
 
-use ipc_types::wire::{EvalRequest, EvalResult, PlannerStatus, SimAnnouncement, WireEvidence};
+use ipc_types::wire::{
+    BridgeReply, BridgeRequest, BridgeStatus, EvalRequest, EvalResult, PlannerStatus, SimAnnouncement, TimingSample,
+    WireEvidence,
+};
 
 struct Layout {
     name: &'static str,
@@ -27,10 +30,36 @@ macro_rules! layout {
 }
 
 fn layouts() -> Vec<Layout> {
-    use ipc_types::wire::EvalQuery;
+    use ipc_types::wire::{BridgeInfo, BridgeQuery, BridgeReport, BridgeState, EvalQuery, TransportStatus};
     use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
     let request = EvalRequest::new(0, 0, EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) });
     let result = EvalResult::answer(&request, Outcome::Success, &Evidence::none(), 0.0, (0, 0));
+    let bridge_request = BridgeRequest::new(0, 0, 0, 0, BridgeQuery::Home);
+    let bridge = BridgeInfo { cell_fingerprint: 0, pid: 0, state: BridgeState::Idle, pending: 0 };
+    let bridge_reply = BridgeReply::refusal(&bridge_request, TransportStatus::Busy, &bridge, "");
+    let bridge_status = BridgeStatus::new(&BridgeReport {
+        cell_fingerprint: 0,
+        sequence: 0,
+        executed: 0,
+        started_unix_ns: 0,
+        pid: 0,
+        pending: 0,
+        state: BridgeState::Idle,
+        fault: None,
+    });
+    let timing = TimingSample {
+        cell_fingerprint: 0,
+        motion_fingerprint: 0,
+        request_id: 0,
+        episode: 0,
+        assembled: 0,
+        duration_s: 0.0,
+        start_s: 0.0,
+        end_s: 0.0,
+        skill: 0,
+        previous: 0,
+        reserved: [0; 6],
+    };
     vec![
         layout!(
             EvalRequest,
@@ -122,6 +151,80 @@ fn layouts() -> Vec<Layout> {
                 (reserved, "u8[4]"),
             ]
         ),
+        layout!(
+            BridgeRequest,
+            bridge_request,
+            [
+                (request_id, "u64"),
+                (cell_fingerprint, "u64"),
+                (motion_fingerprint, "u64"),
+                (episode, "u64"),
+                (assembled, "u64"),
+                (subject, "u64"),
+                (command, "u8"),
+                (skill, "u8"),
+                (previous, "u8"),
+                (reserved, "u8[5]"),
+            ]
+        ),
+        layout!(
+            BridgeReply,
+            bridge_reply,
+            [
+                (request_id, "u64"),
+                (cell_fingerprint, "u64"),
+                (result_request_id, "u64"),
+                (episode, "u64"),
+                (assembled, "u64"),
+                (start_s, "f64"),
+                (end_s, "f64"),
+                (duration_s, "f64"),
+                (final_pose, "f64[6]"),
+                (pending, "u32"),
+                (bridge_pid, "u32"),
+                (status, "u8"),
+                (outcome, "u8"),
+                (command, "u8"),
+                (skill, "u8"),
+                (previous, "u8"),
+                (has_result, "u8"),
+                (bridge_state, "u8"),
+                (found, "u8"),
+                (detail, "u8[160]"),
+            ]
+        ),
+        layout!(
+            TimingSample,
+            timing,
+            [
+                (cell_fingerprint, "u64"),
+                (motion_fingerprint, "u64"),
+                (request_id, "u64"),
+                (episode, "u64"),
+                (assembled, "u64"),
+                (duration_s, "f64"),
+                (start_s, "f64"),
+                (end_s, "f64"),
+                (skill, "u8"),
+                (previous, "u8"),
+                (reserved, "u8[6]"),
+            ]
+        ),
+        layout!(
+            BridgeStatus,
+            bridge_status,
+            [
+                (cell_fingerprint, "u64"),
+                (sequence, "u64"),
+                (executed, "u64"),
+                (started_unix_ns, "u64"),
+                (pid, "u32"),
+                (pending, "u32"),
+                (state, "u8"),
+                (fault, "u8"),
+                (reserved, "u8[6]"),
+            ]
+        ),
     ]
 }
 
@@ -189,20 +292,22 @@ fn qos_rows() -> Vec<String> {
     let root_str = format!("{}/", root.path().display());
     let node = open::node(&prefix, Some(&root_str), "wire-qos").expect("a node");
     let names = ServiceNames::new("qos");
+    let request_response = |c: &iceoryx2::service::static_config::request_response::StaticConfig| {
+        format!(
+            "max_servers {}, max_clients {}, max_nodes {}, max_active_requests_per_client {}, \
+             max_response_buffer_size {}",
+            c.max_servers(),
+            c.max_clients(),
+            c.max_nodes(),
+            c.max_active_requests_per_client(),
+            c.max_response_buffer_size()
+        )
+    };
     let eval = open::eval(&node, &names, 0).expect("eval");
-    let c = eval.static_config();
-    let eval_row = format!(
-        "| `twin/<instance>/eval` | max_servers {}, max_clients {}, max_nodes {}, max_active_requests_per_client {}, \
-         max_response_buffer_size {} |",
-        c.max_servers(),
-        c.max_clients(),
-        c.max_nodes(),
-        c.max_active_requests_per_client(),
-        c.max_response_buffer_size()
-    );
-    let event_row = |name: &str| {
-        let event = open::event(&node, name).expect("event");
-        let c = event.static_config();
+    let eval_row = format!("| `twin/<instance>/eval` | {} |", request_response(eval.static_config()));
+    let bridge_exec = open::bridge_exec(&node, &names).expect("bridge exec");
+    let bridge_exec_row = format!("| `bridge/exec` | {} |", request_response(bridge_exec.static_config()));
+    let event_settings = |c: &iceoryx2::service::static_config::event::StaticConfig| {
         format!(
             "max_notifiers {}, max_listeners {}, max_nodes {}, event_id_max_value {}",
             c.max_notifiers(),
@@ -211,9 +316,15 @@ fn qos_rows() -> Vec<String> {
             c.event_id_max_value()
         )
     };
+    let event_row = |name: &str| event_settings(open::event(&node, name).expect("event").static_config());
     let events = [names.eval_requested(0), names.eval_answered(), names.announced()].map(|n| event_row(&n));
     assert!(events.iter().all(|e| *e == events[0]), "every event service has the same settings: {events:?}");
     let events_row = format!("| `twin/<instance>/eval/requested`, `twin/answered`, `twin/announced` | {} |", events[0]);
+    let bridge_event_row =
+        |name: &str| event_settings(open::bridge_event(&node, name).expect("bridge event").static_config());
+    let bridge_events = [names.bridge_requested(), names.bridge_answered()].map(|n| bridge_event_row(&n));
+    assert!(bridge_events[0] == bridge_events[1], "both bridge events have the same settings: {bridge_events:?}");
+    let bridge_events_row = format!("| `bridge/exec/requested`, `bridge/answered` | {} |", bridge_events[0]);
     let pubsub = |c: &iceoryx2::service::static_config::publish_subscribe::StaticConfig| {
         format!(
             "history_size {}, subscriber_max_buffer_size {}, max_publishers {}, max_subscribers {}, max_nodes {}",
@@ -226,13 +337,19 @@ fn qos_rows() -> Vec<String> {
     };
     let announce = open::announcements(&node, &names).expect("announcements");
     let status = open::status(&node, &names).expect("status");
+    let timing = open::timing(&node, &names).expect("timing");
+    let bridge_status = open::bridge_status(&node, &names).expect("bridge status");
     let rows = vec![
         eval_row,
         events_row,
         format!("| `twin/announce` | {} |", pubsub(announce.static_config())),
         format!("| `planner/status` | {} |", pubsub(status.static_config())),
+        bridge_exec_row,
+        bridge_events_row,
+        format!("| `bridge/timing` | {} |", pubsub(timing.static_config())),
+        format!("| `bridge/status` | {} |", pubsub(bridge_status.static_config())),
     ];
-    drop((eval, announce, status, node));
+    drop((eval, bridge_exec, announce, status, timing, bridge_status, node));
     if let Ok(entries) = std::fs::read_dir("/dev/shm") {
         for entry in entries.flatten() {
             if entry.file_name().to_string_lossy().starts_with(&prefix) {

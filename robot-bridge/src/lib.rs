@@ -13,8 +13,10 @@
 //! so that the bridge and UR's own client libraries are tested through the real code path. `outbox` keeps every
 //! execution result on disk, by request id, from before it is sent until the planner acknowledges it.
 
+pub mod controller;
 pub mod controller_sim;
 pub mod outbox;
+pub mod state;
 pub mod timing;
 pub mod ur;
 

@@ -112,7 +112,7 @@ impl EvalRequest {
     }
 }
 
-fn valid_state(bits: u64, parts: usize) -> Result<AssemblyState, WireError> {
+pub(super) fn valid_state(bits: u64, parts: usize) -> Result<AssemblyState, WireError> {
     let full = AssemblyState::full(parts).0;
     if bits & !full != 0 {
         return Err(WireError::StateBeyondParts { bits: bits & !full, parts });
@@ -120,7 +120,7 @@ fn valid_state(bits: u64, parts: usize) -> Result<AssemblyState, WireError> {
     Ok(AssemblyState(bits))
 }
 
-fn valid_part(id: u8, field: &'static str, parts: usize) -> Result<PartId, WireError> {
+pub(super) fn valid_part(id: u8, field: &'static str, parts: usize) -> Result<PartId, WireError> {
     if usize::from(id) < parts.min(MAX_PARTS) {
         Ok(PartId(id))
     } else {

@@ -9,14 +9,19 @@
 //! Every request carries a request id and the fingerprint of the cell it is about; an answer for another cell is a
 //! transport status (`cell_mismatch`), never a result.
 
+mod bridge;
 mod eval;
 mod names;
 pub mod open;
 mod status;
 mod text;
 
+pub use bridge::{
+    BridgeAnswer, BridgeCommand, BridgeInfo, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState,
+    BridgeStatus, DETAIL_LEN, NO_OUTCOME, NO_SKILL, SkillTiming, TimingSample,
+};
 pub use eval::{EvalKind, EvalQuery, EvalRequest, EvalResult, NO_PREVIOUS, WireEvidence};
-pub use names::{EVENT_REQUEST, ServiceNames};
+pub use names::{EVENT_BRIDGE_ANSWER, EVENT_REQUEST, ServiceNames};
 pub use status::{MAX_PLAN, PlannerStatus, SimAnnouncement};
 pub use text::{read_text, write_text};
 

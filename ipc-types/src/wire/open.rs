@@ -4,22 +4,36 @@
 //! so the planner, the simulators and any tool must ask for exactly the same settings. They all come through here.
 
 use iceoryx2::node::Node as IoxNode;
+use iceoryx2::port::client::Client;
+use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::server::ServerCreateError;
 use iceoryx2::service::port_factory::{event, publish_subscribe, request_response};
 
 use super::names::ServiceNames;
-use super::{EvalRequest, EvalResult, PlannerStatus, SimAnnouncement};
+use super::{
+    BridgeReply, BridgeRequest, BridgeStatus, EvalRequest, EvalResult, PlannerStatus, SimAnnouncement, TimingSample,
+};
 
 pub type Node = IoxNode<ipc::Service>;
 pub type EvalService = request_response::PortFactory<ipc::Service, EvalRequest, (), EvalResult, ()>;
 pub type EventService = event::PortFactory<ipc::Service>;
 pub type AnnouncementService = publish_subscribe::PortFactory<ipc::Service, SimAnnouncement, ()>;
 pub type StatusService = publish_subscribe::PortFactory<ipc::Service, PlannerStatus, ()>;
+pub type BridgeExecService = request_response::PortFactory<ipc::Service, BridgeRequest, (), BridgeReply, ()>;
+pub type BridgeServer = Server<ipc::Service, BridgeRequest, (), BridgeReply, ()>;
+pub type BridgeClient = Client<ipc::Service, BridgeRequest, (), BridgeReply, ()>;
+pub type TimingService = publish_subscribe::PortFactory<ipc::Service, TimingSample, ()>;
+pub type BridgeStatusService = publish_subscribe::PortFactory<ipc::Service, BridgeStatus, ()>;
 
 /// The most simulators one cell's set may run (instance numbers below this; they are also event ids).
 pub const MAX_SIMULATORS: u32 = 32;
 /// Requests the planner keeps in flight to one simulator.
 pub const MAX_PENDING_PER_SIMULATOR: usize = 4;
+/// Requests one caller keeps in flight to the bridge (an execute, and collects or acknowledgements beside it).
+pub const MAX_PENDING_PER_BRIDGE_CLIENT: usize = 4;
+/// Callers of the bridge at once: the planner and operator commands.
+pub const MAX_BRIDGE_CLIENTS: usize = 4;
 
 /// An iceoryx2 call that failed, with the service (or node) it was about.
 #[derive(Debug, thiserror::Error)]
@@ -34,6 +48,16 @@ impl ServiceError {
     pub fn new(what: &'static str, name: &str, why: impl std::fmt::Debug) -> ServiceError {
         ServiceError { what, name: name.to_string(), why: format!("{why:?}") }
     }
+}
+
+/// Why a server could not be created.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// A live process already serves the service: for the bridge, another bridge runs for this cell.
+    #[error("iceoryx2 service {name:?} already has its {max} server(s): another process serves it")]
+    AlreadyServed { name: String, max: usize },
+    #[error(transparent)]
+    Service(#[from] ServiceError),
 }
 
 /// A `map_err` adapter: `port.create().map_err(failure("listener", &name))?`.
@@ -115,4 +139,143 @@ pub fn status(node: &Node, names: &ServiceNames) -> Result<StatusService, Servic
         .max_nodes(20)
         .open_or_create()
         .map_err(|e| ServiceError::new("service", &name, e))
+}
+
+/// The bridge's command service. One server only: a controller has one bridge, and a second must fail to start
+/// rather than share the requests (iceoryx2 would deliver each request to both).
+pub fn bridge_exec(node: &Node, names: &ServiceNames) -> Result<BridgeExecService, ServiceError> {
+    let name = names.bridge_exec();
+    node.service_builder(&service_name(&name)?)
+        .request_response::<BridgeRequest, BridgeReply>()
+        .max_servers(1)
+        .max_clients(MAX_BRIDGE_CLIENTS)
+        .max_nodes(2 * MAX_BRIDGE_CLIENTS)
+        .max_active_requests_per_client(MAX_PENDING_PER_BRIDGE_CLIENT)
+        .max_response_buffer_size(MAX_PENDING_PER_BRIDGE_CLIENT)
+        .open_or_create()
+        .map_err(|e| ServiceError::new("service", &name, e))
+}
+
+/// The bridge's side of its command service; `ServeError::AlreadyServed` when another bridge is alive.
+pub fn bridge_server(node: &Node, names: &ServiceNames) -> Result<BridgeServer, ServeError> {
+    let name = names.bridge_exec();
+    let service = bridge_exec(node, names)?;
+    match service.server_builder().create() {
+        Ok(server) => Ok(server),
+        Err(ServerCreateError::ExceedsMaxSupportedServers) => {
+            // The server in the way may be a bridge that died without cleaning up (opening cleans dead nodes,
+            // but one may have died since): only a server that is still there after a cleanup is a live bridge.
+            if service.try_cleanup_dead_nodes().cleanups > 0 {
+                match service.server_builder().create() {
+                    Ok(server) => return Ok(server),
+                    Err(ServerCreateError::ExceedsMaxSupportedServers) => {}
+                    Err(e) => return Err(ServiceError::new("server", &name, e).into()),
+                }
+            }
+            Err(ServeError::AlreadyServed { name, max: service.static_config().max_servers() })
+        }
+        Err(e) => Err(ServiceError::new("server", &name, e).into()),
+    }
+}
+
+/// A caller's side of the bridge's command service (the planner, or an operator command).
+pub fn bridge_client(node: &Node, names: &ServiceNames) -> Result<BridgeClient, ServiceError> {
+    let name = names.bridge_exec();
+    bridge_exec(node, names)?.client_builder().create().map_err(failure("client", &name))
+}
+
+/// An event service of the bridge (`bridge_requested`, `bridge_answered`): callers notify one, the bridge the other.
+pub fn bridge_event(node: &Node, name: &str) -> Result<EventService, ServiceError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(MAX_BRIDGE_CLIENTS)
+        .max_listeners(MAX_BRIDGE_CLIENTS)
+        .max_nodes(2 * MAX_BRIDGE_CLIENTS)
+        .event_id_max_value(1)
+        .open_or_create()
+        .map_err(|e| ServiceError::new("service", name, e))
+}
+
+/// Completed runs' times, for observers: no history, since nothing may learn from a sample it did not see happen.
+pub fn timing(node: &Node, names: &ServiceNames) -> Result<TimingService, ServiceError> {
+    let name = names.timing();
+    node.service_builder(&service_name(&name)?)
+        .publish_subscribe::<TimingSample>()
+        .history_size(0)
+        .subscriber_max_buffer_size(16)
+        // A restarted bridge may come up before the dead one is cleaned away.
+        .max_publishers(2)
+        .max_subscribers(8)
+        .max_nodes(10)
+        .open_or_create()
+        .map_err(|e| ServiceError::new("service", &name, e))
+}
+
+/// The bridge's status, history 1: a late subscriber sees the latest.
+pub fn bridge_status(node: &Node, names: &ServiceNames) -> Result<BridgeStatusService, ServiceError> {
+    let name = names.bridge_status();
+    node.service_builder(&service_name(&name)?)
+        .publish_subscribe::<BridgeStatus>()
+        .history_size(1)
+        .subscriber_max_buffer_size(1)
+        .max_publishers(2)
+        .max_subscribers(16)
+        .max_nodes(20)
+        .open_or_create()
+        .map_err(|e| ServiceError::new("service", &name, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A prefix and root folder of this test alone; its shared memory is removed on drop.
+    struct World {
+        prefix: String,
+        root: tempfile::TempDir,
+    }
+
+    impl World {
+        fn new(test: &str) -> World {
+            let prefix = format!("tpo{}{test}_", std::process::id());
+            World { prefix, root: tempfile::tempdir().unwrap() }
+        }
+
+        fn node(&self, name: &str) -> Node {
+            node(&self.prefix, Some(&format!("{}/", self.root.path().display())), name).unwrap()
+        }
+    }
+
+    impl Drop for World {
+        fn drop(&mut self) {
+            // Shared memory ignores the root folder: it lives in /dev/shm under the prefix.
+            if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+                for entry in entries.flatten() {
+                    if entry.file_name().to_string_lossy().starts_with(&self.prefix) {
+                        let _ = std::fs::remove_file(entry.path());
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_second_bridge_server_is_refused_while_the_first_lives() {
+        let world = World::new("bridge2");
+        let names = ServiceNames::new("serve");
+        let first_node = world.node("bridge-a");
+        let second_node = world.node("bridge-b");
+        let first = bridge_server(&first_node, &names).unwrap();
+        match bridge_server(&second_node, &names) {
+            Err(ServeError::AlreadyServed { name, max }) => {
+                assert_eq!((name.as_str(), max), ("twinplan/serve/bridge/exec", 1));
+            }
+            other => panic!("a second server must be refused as AlreadyServed, got {other:?}"),
+        }
+        // Callers still connect beside the one server.
+        let client = bridge_client(&second_node, &names).unwrap();
+        drop(first);
+        let again = bridge_server(&second_node, &names).unwrap();
+        drop((client, again));
+    }
 }

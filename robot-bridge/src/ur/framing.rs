@@ -41,6 +41,11 @@ impl FrameBuffer {
         self.buf.len()
     }
 
+    /// Whether a whole frame is there, without taking it.
+    pub fn has_frame<E>(&self, frame_len: impl Fn(&[u8]) -> Result<Option<usize>, E>) -> Result<bool, E> {
+        Ok(frame_len(&self.buf)?.is_some_and(|len| self.buf.len() >= len))
+    }
+
     /// The next whole frame, if one is there. `frame_len` reads a frame's total length from its first bytes
     /// (`Ok(None)`: not enough bytes to tell yet); its error is passed on, and the stream cannot be resynchronised
     /// after one.

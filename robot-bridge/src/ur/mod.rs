@@ -7,10 +7,12 @@
 //! messages and typed messages into bytes, and does no IO; decoders take one whole frame and never panic or
 //! allocate more than the frame they were given (property tests in `tests/ur_decoders_never_panic.rs`).
 
+pub mod adapter;
 pub mod address;
 mod cursor;
 pub mod dashboard;
 pub mod framing;
+pub mod link;
 pub mod modes;
 pub mod primary;
 pub mod rtde;
@@ -18,6 +20,7 @@ pub mod rtde_variables;
 pub mod secondary;
 pub mod skill_program;
 pub mod urscript;
+pub mod watch;
 
 pub use address::ControllerAddress;
 pub use cursor::Truncated;

@@ -13,6 +13,7 @@
 
 use ipc_types::PartId;
 use ipc_types::cell::{Cell, GripperAction, Pose};
+use ipc_types::trajectory::Trapezoid;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 
 use super::urscript::{Instruction, OutputBank, Program, ProgramKind, Statement, UrPose};
@@ -108,6 +109,36 @@ pub fn home_program(cell: &Cell, name: String) -> Program {
     }
 }
 
+/// How long `program` takes when it starts with the tool at `from` (base frame): each `movel` under the
+/// trapezoidal profile, clamped to the robot's limits, and each `sleep`. For a skill program started at the end of
+/// the previous skill this is the timing model's nominal time; the bridge derives its deadlines from it.
+pub fn nominal_duration(cell: &Cell, program: &Program, from: &Pose) -> f64 {
+    let robot = &cell.robot;
+    let mut at = from.translation.vector;
+    let mut total = 0.0;
+    for s in &program.statements {
+        match &s.instruction {
+            Instruction::MoveL { pose, a, v, .. } => {
+                let to = from_ur_pose(pose).translation.vector;
+                let (v, a) = (v.min(robot.max_tool_speed), a.min(robot.max_tool_acceleration));
+                total += Trapezoid::new((to - at).norm(), v, a).duration();
+                at = to;
+            }
+            Instruction::Sleep { seconds } => total += seconds,
+            _ => {}
+        }
+    }
+    total
+}
+
+/// Where the program's last `movel` takes the tool (base frame).
+pub fn final_target(program: &Program) -> Option<Pose> {
+    program.statements.iter().rev().find_map(|s| match &s.instruction {
+        Instruction::MoveL { pose, .. } => Some(from_ur_pose(pose)),
+        _ => None,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -151,5 +182,20 @@ mod tests {
         let Instruction::MoveL { pose, .. } = program.statements[1].instruction else { panic!("not a move") };
         let world = cell.robot.base * from_ur_pose(&pose);
         assert!((world.translation.vector - skill.waypoints[0].pose.translation.vector).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_skill_programs_nominal_duration_is_the_timing_models() {
+        let cell = cranfield().unwrap().cell;
+        let model = crate::TimingModel::new(&cell, 1);
+        let home = in_base(&cell, &cell.robot.home);
+        for k in cell.part_ids() {
+            let program = skill_program(&cell, k, program_name(k, 1));
+            let from_home = nominal_duration(&cell, &program, &home);
+            assert!((from_home - model.nominal(None, k)).abs() < 1e-9, "skill {}", k.0);
+            let last = final_target(&program).expect("a skill moves");
+            let end = in_base(&cell, &cell.skill(k).waypoints.last().expect("waypoints").pose);
+            assert!((last.translation.vector - end.translation.vector).norm() < 1e-12);
+        }
     }
 }
