@@ -6,6 +6,7 @@
 mod check;
 mod controller_sim;
 mod eval;
+mod exec_skill;
 mod feasibility;
 mod planner;
 mod python;

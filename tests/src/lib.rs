@@ -47,6 +47,7 @@ pub fn cell(name: &str) -> String {
     workspace().join("cells").join(name).join("cell.toml").display().to_string()
 }
 
+pub mod controller;
 pub mod ipc;
 pub mod learning;
 pub mod process;

@@ -51,6 +51,22 @@ pub enum Command {
     Experiment(ExperimentArgs),
     /// A simulated Universal Robots controller: Dashboard, primary, secondary and RTDE on TCP until SIGTERM.
     ControllerSim(ControllerSimArgs),
+    /// Run one skill on a controller and report its outcome, its duration on the controller clock and the final
+    /// tool pose.
+    ExecSkill(ExecSkillArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ExecSkillArgs {
+    /// The controller: ur://HOST (UR's standard ports) or ur://HOST?dashboard=P&primary=P&secondary=P&rtde=P.
+    #[arg(long, value_name = "ADDR")]
+    pub controller: String,
+    /// The skill, named by its part.
+    #[arg(long)]
+    pub skill: String,
+    /// Move home first, as an episode's first skill starts.
+    #[arg(long)]
+    pub home: bool,
 }
 
 #[derive(Debug, Args)]

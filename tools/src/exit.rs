@@ -16,6 +16,11 @@ pub enum Failure {
     BadInput(anyhow::Error),
     /// 2, with the cell file's findings.
     BadCell(CellError),
+    /// 3: a needed peer (planner, controller, simulator) is not there.
+    Unreachable(anyhow::Error),
+    /// 4: refused, with the reason (an operator command the planner will not take, a second bridge, a controller
+    /// that holds a stop).
+    Refused(anyhow::Error),
     /// 70: a bug.
     Internal(anyhow::Error),
 }
@@ -25,6 +30,8 @@ impl Failure {
         match self {
             Failure::Failed(_) => 1,
             Failure::BadInput(_) | Failure::BadCell(_) => 2,
+            Failure::Unreachable(_) => 3,
+            Failure::Refused(_) => 4,
             Failure::Internal(_) => 70,
         }
     }
@@ -32,7 +39,11 @@ impl Failure {
     /// Prints the failure (on stderr; with `--format json` also as a document on stdout) and gives its exit code.
     pub fn report(&self, global: &Global) -> ExitCode {
         let message = match self {
-            Failure::Failed(e) | Failure::BadInput(e) | Failure::Internal(e) => format!("{e:#}"),
+            Failure::Failed(e)
+            | Failure::BadInput(e)
+            | Failure::Unreachable(e)
+            | Failure::Refused(e)
+            | Failure::Internal(e) => format!("{e:#}"),
             Failure::BadCell(e) => e.to_string(),
         };
         eprintln!("error: {message}");

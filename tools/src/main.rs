@@ -28,6 +28,7 @@ fn main() -> ExitCode {
         Command::Planner(args) => commands::planner::run(&cli.global, args),
         Command::Experiment(args) => commands::experiment::run(&cli.global, args),
         Command::ControllerSim(args) => commands::controller_sim::run(&cli.global, args),
+        Command::ExecSkill(args) => commands::exec_skill::run(&cli.global, args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

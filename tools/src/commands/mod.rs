@@ -3,6 +3,7 @@
 pub mod check;
 pub mod controller_sim;
 pub mod eval;
+pub mod exec_skill;
 pub mod experiment;
 pub mod feasibility;
 pub mod figures;
