@@ -26,70 +26,26 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
+use std::ops::ControlFlow;
 
 use ipc_types::{AssemblyState, PartId};
 use robot_bridge::TimingModel;
 use serde::Serialize;
 
-use crate::agents::{ActionSet, DtAgent, PhysicalEpisode, PtAgent};
+use crate::agents::{PhysicalEpisode, TwinEpisode};
 use crate::caches::EvaluationCache;
 use crate::error::PlannerError;
 use crate::learning::{CellKey, LearningState};
-use crate::model_based::{DurationPrior, ModelLearner, ModelParams, StateGraph, TwinMap};
+use crate::model_based::{DurationPrior, ModelParams, StateGraph};
 use crate::optimum::{Optimum, discounted_sum, solve, step_costs};
 use crate::params::Hyperparameters;
 use crate::physical::SimulatedRobot;
-use crate::rng::derive_seed;
+use crate::rng::RunSeeds;
+use crate::session::Session;
 use crate::tables::{EtState, unassembled};
 use crate::twin::{ReplayTwin, TwinEvaluator};
 
-/// A learning strategy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Strategy {
-    /// The paper's Q-learning agents.
-    Paper,
-    /// The model-based learner of [`crate::model_based`].
-    Model,
-}
-
-impl Strategy {
-    pub const ALL: [Strategy; 2] = [Strategy::Paper, Strategy::Model];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Strategy::Paper => "paper",
-            Strategy::Model => "model",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<Strategy> {
-        Strategy::ALL.into_iter().find(|s| s.name() == name)
-    }
-}
-
-/// The three variants of CONTRACT.md.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Variant {
-    PretrainedParallel,
-    PretrainedSequential,
-    NoPretraining,
-}
-
-impl Variant {
-    pub const ALL: [Variant; 3] = [Variant::PretrainedParallel, Variant::PretrainedSequential, Variant::NoPretraining];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Variant::PretrainedParallel => "pretrained_parallel",
-            Variant::PretrainedSequential => "pretrained_sequential",
-            Variant::NoPretraining => "no_pretraining",
-        }
-    }
-
-    pub fn pretrained(self) -> bool {
-        self != Variant::NoPretraining
-    }
-}
+pub use crate::session::{Strategy, Variant};
 
 /// The truth about one cell: the twin's result for every reachable pair and every transit into a feasible skill,
 /// and the exact optimum under the true expected times.
@@ -345,7 +301,8 @@ pub struct RunResult {
 pub const CONVERGED_TOLERANCE: f64 = 0.005;
 pub const CONVERGED_TOLERANCE_TIGHT: f64 = 0.002;
 
-/// Runs one variant of one strategy, run `run` of the experiment.
+/// Runs one variant of one strategy, run `run` of the experiment: the same [`Session`] the planner daemon drives,
+/// here against the twin's recorded results and the in-process robot.
 pub fn run_one(
     truth: &Truth,
     timing: &TimingModel,
@@ -354,80 +311,56 @@ pub fn run_one(
     variant: Variant,
     run: usize,
 ) -> RunResult {
-    match strategy {
-        Strategy::Paper => run_paper(truth, timing, config, variant, run),
-        Strategy::Model => run_model(truth, timing, config, variant, run),
-    }
-}
-
-fn run_paper(
-    truth: &Truth,
-    timing: &TimingModel,
-    config: &ExperimentConfig,
-    variant: Variant,
-    run: usize,
-) -> RunResult {
-    let seed = derive_seed(config.seed, run as u64);
+    let seeds = RunSeeds::of(config.seed, run as u64);
     let params = config.params;
     let fp = truth.cell.fingerprint;
-    let mut ls = LearningState::new(truth.cell, params, derive_seed(seed, 1));
+    let pretrained = variant.pretrained();
+    let mut ls = LearningState::new(truth.cell, params, seeds.learning);
     let mut twin = ReplayTwin::new(&truth.results, fp);
-    let mut robot = SimulatedRobot::new(&truth.results, fp, timing, derive_seed(seed, 2));
-    let dt = DtAgent::new(&params);
+    let mut robot = SimulatedRobot::new(&truth.results, fp, timing, seeds.robot_noise);
+    let prior = (strategy == Strategy::Model).then(|| twin_duration_prior(timing));
+    let mut session = Session::new(strategy, variant, &params, config.model, prior);
     let mut twin_rows: Vec<TwinRow> = Vec::new();
-    let mut physical_rows = Vec::new();
-    let mut infeasible = 0u64;
-    let mut dead_ends = 0u64;
-
-    let twin_episode = |ls: &mut LearningState,
-                        twin: &mut ReplayTwin<'_>,
-                        rows: &mut Vec<TwinRow>,
-                        physical: u64,
-                        second: Option<&PtAgent>| {
-        let ep = dt.episode(ls, twin, second);
+    let row = |rows: &mut Vec<TwinRow>, ep: &TwinEpisode, physical: u64| {
         rows.push(TwinRow {
             episode: rows.len() as u64 + 1,
             physical_episode: physical,
             failures: ep.failures,
             valid: ep.valid,
         });
-        ep
     };
 
-    // Phase 1.
-    let mut ready = true;
-    match variant {
-        Variant::PretrainedParallel => {
-            ready = false;
-            while twin_rows.len() < config.phase1_max_episodes {
-                if twin_episode(&mut ls, &mut twin, &mut twin_rows, 0, None).valid {
-                    ready = true;
-                    break;
-                }
-            }
-        }
-        Variant::PretrainedSequential => {
-            while twin_rows.len() < config.phase1_max_episodes {
-                twin_episode(&mut ls, &mut twin, &mut twin_rows, 0, None);
-                if ls.phase1_settled() {
-                    break;
-                }
-            }
-            ready = twin_rows.iter().any(|r| r.valid);
-        }
-        Variant::NoPretraining => {}
-    }
+    let max = config.phase1_max_episodes as u64;
+    let ready = session
+        .phase1(&mut ls, &mut twin, max, |_, _, ep| {
+            row(&mut twin_rows, ep, 0);
+            ControlFlow::Continue(())
+        })
+        .ready;
 
-    // Phase 2.
-    let actions = if variant.pretrained() { ActionSet::Allowed } else { ActionSet::Unassembled };
-    let pt = PtAgent::new(&params, actions);
+    let gamma = params.phase2.gamma;
     let optimum = truth.optimum.fastest.as_ref().map_or(f64::NAN, |p| p.cost);
     let discounted_optimum = truth.optimum.discounted.as_ref().map_or(f64::NAN, |p| p.cost);
+    // The optimum's own plan, summed in another order, can differ from it in the last bits: that is no regret.
+    let regret = |t: f64| {
+        let r = 100.0 * (t - optimum) / optimum;
+        if r.abs() < 1e-9 { 0.0 } else { r }
+    };
+    let prior_regret_pct = if pretrained && ready {
+        session.prior_plan(&ls).and_then(|plan| true_times(truth, timing, &plan, gamma).0).map(regret)
+    } else {
+        None
+    };
+    let mut physical_rows = Vec::new();
+    let mut infeasible = 0u64;
+    let mut dead_ends = 0u64;
+    let mut regret_at_stop_pct = None;
     let mut final_plan = Vec::new();
     if ready {
         for e in 1..=config.episodes as u64 {
-            let ep = pt.episode(&mut ls, &mut twin, &mut robot);
-            infeasible += infeasible_in(&ep, variant);
+            let step = session.physical(&mut ls, &mut twin, &mut robot, e);
+            let ep = &step.episode;
+            infeasible += infeasible_in(ep, variant);
             if ep
                 .steps
                 .iter()
@@ -435,18 +368,14 @@ fn run_paper(
             {
                 dead_ends += 1;
             }
-            if variant == Variant::PretrainedParallel {
-                for _ in 0..params.twin_episodes_per_physical {
-                    twin_episode(&mut ls, &mut twin, &mut twin_rows, e, Some(&pt));
-                }
+            for t in &step.twin_episodes {
+                row(&mut twin_rows, t, e);
             }
-            let plan = pt.greedy_plan(&mut ls, &mut twin);
-            let (expected, discounted) = if truth.feasible(&plan) {
-                let costs = step_costs(&plan, &|at, k| timing.expected(at.last, k));
-                (Some(costs.iter().sum::<f64>()), Some(discounted_sum(&costs, params.phase2.gamma)))
-            } else {
-                (None, None)
-            };
+            let (expected, discounted) = true_times(truth, timing, &step.plan, gamma);
+            if session.stopped_at() == Some(e) {
+                regret_at_stop_pct = expected.map(regret);
+            }
+            let check = step.review.as_ref().and_then(|r| r.check);
             physical_rows.push(PhysicalRow {
                 episode: e,
                 total_time_s: ep.total_time_s,
@@ -455,19 +384,19 @@ fn run_paper(
                 failures: ep.failed,
                 greedy_expected_s: expected,
                 greedy_discounted_s: discounted,
-                regret_pct: expected.map(|t| 100.0 * (t - optimum) / optimum),
-                stop_p_within: None,
-                estimated_regret_pct: None,
+                regret_pct: expected.map(regret),
+                stop_p_within: check.map(|c| c.p_within),
+                estimated_regret_pct: check.map(|c| c.expected_regret_pct),
             });
-            final_plan = plan;
+            final_plan = step.plan;
         }
     }
 
-    let phase1_converged = (variant.pretrained() && ls.phase1_settled()).then_some(());
-    let figures = RunFigures::measured(&Measured {
+    let phase1_converged = (pretrained && session.twin_done(&ls)).then_some(());
+    let measured = RunFigures::measured(&Measured {
         twin_rows: &twin_rows,
         physical_rows: &physical_rows,
-        pretrained: variant.pretrained(),
+        pretrained,
         phase1_converged,
         optimum,
         discounted_optimum,
@@ -476,7 +405,13 @@ fn run_paper(
         ls: &ls,
         final_plan: &final_plan,
     });
-    RunResult { strategy: Strategy::Paper, variant, run, seed, twin_rows, physical_rows, figures }
+    let figures = match strategy {
+        Strategy::Paper => measured,
+        Strategy::Model => {
+            RunFigures { stopped_episode: session.stopped_at(), regret_at_stop_pct, prior_regret_pct, ..measured }
+        }
+    };
+    RunResult { strategy, variant, run, seed: seeds.run, twin_rows, physical_rows, figures }
 }
 
 /// The true expected time of `plan` and its γ-discounted sum, if it is a feasible complete plan.
@@ -491,139 +426,6 @@ fn true_times(truth: &Truth, timing: &TimingModel, plan: &[PartId], gamma: f64) 
 /// The twin's own duration estimate of every pair (CONTRACT's nominal time), as the model strategy's prior.
 pub fn twin_duration_prior(timing: &TimingModel) -> DurationPrior {
     DurationPrior::from_fn(timing.part_count(), |last, k| timing.nominal(last, k))
-}
-
-fn run_model(
-    truth: &Truth,
-    timing: &TimingModel,
-    config: &ExperimentConfig,
-    variant: Variant,
-    run: usize,
-) -> RunResult {
-    let seed = derive_seed(config.seed, run as u64);
-    let params = config.params;
-    let fp = truth.cell.fingerprint;
-    let mut ls = LearningState::new(truth.cell, params, derive_seed(seed, 1));
-    let mut twin = ReplayTwin::new(&truth.results, fp);
-    let mut robot = SimulatedRobot::new(&truth.results, fp, timing, derive_seed(seed, 2));
-    let mut map = TwinMap::default();
-    let mut twin_rows: Vec<TwinRow> = Vec::new();
-    let map_episode = |ls: &mut LearningState,
-                       twin: &mut ReplayTwin<'_>,
-                       map: &mut TwinMap,
-                       rows: &mut Vec<TwinRow>,
-                       physical: u64| {
-        let ep = map.episode(ls, twin);
-        rows.push(TwinRow {
-            episode: rows.len() as u64 + 1,
-            physical_episode: physical,
-            failures: ep.failures,
-            valid: ep.valid,
-        });
-        ep
-    };
-
-    // Phase 1: the map, up to its first complete sequence (parallel) or complete (sequential).
-    let ready = match variant {
-        Variant::PretrainedParallel => {
-            let mut valid = false;
-            while !valid && twin_rows.len() < config.phase1_max_episodes && !map.is_complete(&ls) {
-                valid = map_episode(&mut ls, &mut twin, &mut map, &mut twin_rows, 0).valid;
-            }
-            twin_rows.iter().any(|r| r.valid)
-        }
-        Variant::PretrainedSequential => {
-            while twin_rows.len() < config.phase1_max_episodes && !map.is_complete(&ls) {
-                map_episode(&mut ls, &mut twin, &mut map, &mut twin_rows, 0);
-            }
-            twin_rows.iter().any(|r| r.valid)
-        }
-        Variant::NoPretraining => true,
-    };
-
-    // Phase 2.
-    let pretrained = variant.pretrained();
-    let prior = pretrained.then(|| twin_duration_prior(timing));
-    let mut learner = ModelLearner::new(config.model, prior, pretrained);
-    let gamma = params.phase2.gamma;
-    let optimum = truth.optimum.fastest.as_ref().map_or(f64::NAN, |p| p.cost);
-    let discounted_optimum = truth.optimum.discounted.as_ref().map_or(f64::NAN, |p| p.cost);
-    // The optimum's own plan, summed in another order, can differ from it in the last bits: that is no regret.
-    let regret = |t: f64| {
-        let r = 100.0 * (t - optimum) / optimum;
-        if r.abs() < 1e-9 { 0.0 } else { r }
-    };
-    let prior_regret_pct = if pretrained && ready {
-        learner.greedy_plan(&ls).and_then(|(plan, _)| true_times(truth, timing, &plan, gamma).0).map(regret)
-    } else {
-        None
-    };
-    let mut physical_rows = Vec::new();
-    let mut infeasible = 0u64;
-    let mut dead_ends = 0u64;
-    let mut regret_at_stop_pct = None;
-    let mut final_plan = Vec::new();
-    if ready {
-        for e in 1..=config.episodes as u64 {
-            let ep = learner.episode(&mut ls, &mut robot);
-            infeasible += infeasible_in(&ep, variant);
-            if ep
-                .steps
-                .iter()
-                .any(|s| s.duration_s.is_some() && !truth.on_complete_path.contains(&s.state.with(s.skill)))
-            {
-                dead_ends += 1;
-            }
-            if variant == Variant::PretrainedParallel {
-                for _ in 0..params.twin_episodes_per_physical {
-                    if map.is_complete(&ls) {
-                        break;
-                    }
-                    map_episode(&mut ls, &mut twin, &mut map, &mut twin_rows, e);
-                }
-            }
-            let map_complete = !pretrained || map.is_complete(&ls);
-            let review = learner.review(&mut ls, e, map_complete);
-            let plan = review.greedy.unwrap_or_default();
-            let (expected, discounted) = true_times(truth, timing, &plan, gamma);
-            if learner.stopped_at == Some(e) {
-                regret_at_stop_pct = expected.map(regret);
-            }
-            physical_rows.push(PhysicalRow {
-                episode: e,
-                total_time_s: ep.total_time_s,
-                reward: ep.reward,
-                completed: ep.completed,
-                failures: ep.failed,
-                greedy_expected_s: expected,
-                greedy_discounted_s: discounted,
-                regret_pct: expected.map(regret),
-                stop_p_within: review.check.map(|c| c.p_within),
-                estimated_regret_pct: review.check.map(|c| c.expected_regret_pct),
-            });
-            final_plan = plan;
-        }
-    }
-
-    let phase1_converged = (pretrained && map.is_complete(&ls)).then_some(());
-    let figures = RunFigures {
-        stopped_episode: learner.stopped_at,
-        regret_at_stop_pct,
-        prior_regret_pct,
-        ..RunFigures::measured(&Measured {
-            twin_rows: &twin_rows,
-            physical_rows: &physical_rows,
-            pretrained,
-            phase1_converged,
-            optimum,
-            discounted_optimum,
-            infeasible,
-            dead_ends,
-            ls: &ls,
-            final_plan: &final_plan,
-        })
-    };
-    RunResult { strategy: Strategy::Model, variant, run, seed, twin_rows, physical_rows, figures }
 }
 
 /// The plan of the twin's duration estimate alone over the twin's whole map, before any physical episode: what

@@ -36,6 +36,7 @@ pub mod params;
 pub mod phase1;
 pub mod physical;
 pub mod rng;
+pub mod session;
 pub mod tables;
 pub mod twin;
 
@@ -47,6 +48,7 @@ pub use learning::{CellKey, LearningState};
 pub use model_based::{AfterStop, DurationPrior, ModelLearner, ModelParams, TwinMap};
 pub use params::{Hyperparameters, Phase1Variant, QParams};
 pub use physical::{Execution, PhysicalTwin, SimulatedRobot};
-pub use rng::SeededRng;
+pub use rng::{RunSeeds, SeededRng};
+pub use session::{Session, Strategy, Variant};
 pub use tables::{EtState, EtTable, PpTable};
 pub use twin::{LocalTwin, ReplayTwin, TwinEvaluator};

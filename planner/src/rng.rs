@@ -107,6 +107,23 @@ pub fn derive_seed(seed: u64, stream: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The seeds of run `run` of an experiment seeded `seed`. `twinplan run --seed S` is run 0 of
+/// `twinplan experiment --seed S`: its planner learns from `learning` and its controller simulator draws its noise
+/// from `robot_noise`, so that the process set and the in-process experiment meet the same robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunSeeds {
+    pub run: u64,
+    pub learning: u64,
+    pub robot_noise: u64,
+}
+
+impl RunSeeds {
+    pub fn of(seed: u64, run: u64) -> RunSeeds {
+        let r = derive_seed(seed, run);
+        RunSeeds { run: r, learning: derive_seed(r, 1), robot_noise: derive_seed(r, 2) }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
