@@ -4,7 +4,7 @@
 //! robot bridge (the daemon module, later); in experiments it is [`SimulatedRobot`], served in-process by the
 //! timing model of CONTRACT.md (`robot_bridge::timing`) over a world whose physics is the twin's recorded results.
 
-use ipc_types::{AssemblyState, Outcome, PartId};
+use ipc_types::{AssemblyState, ExecOutcome, Outcome, PartId};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use robot_bridge::TimingModel;
@@ -20,6 +20,26 @@ pub enum Execution {
     Failed { outcome: Outcome, message: String },
     /// The bridge or the controller was lost mid-skill: the skill teaches nothing.
     Interrupted { why: String },
+}
+
+impl Execution {
+    /// What a robot's outcome means to the learning. A protective stop or a program the controller aborted is
+    /// the skill failing on the real robot (the reality gap: it is flagged); anything that says nothing about the
+    /// skill (an emergency stop, a lost connection, a timeout, a refusal) interrupts the episode and teaches
+    /// nothing.
+    pub fn from_outcome(outcome: ExecOutcome, duration_s: f64, detail: &str) -> Execution {
+        match outcome {
+            ExecOutcome::Completed => Execution::Completed { duration_s },
+            ExecOutcome::ProtectiveStop | ExecOutcome::RuntimeException => {
+                Execution::Failed { outcome: Outcome::Collision, message: format!("{outcome} on the robot: {detail}") }
+            }
+            ExecOutcome::EmergencyStop
+            | ExecOutcome::ConnectionLost
+            | ExecOutcome::Timeout
+            | ExecOutcome::Rejected
+            | ExecOutcome::Interrupted => Execution::Interrupted { why: format!("{outcome}: {detail}") },
+        }
+    }
 }
 
 /// Executes skills on a robot.

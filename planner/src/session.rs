@@ -148,12 +148,12 @@ impl Session {
 
     /// Phase 1 by the variant's rule, at most until `ls` has counted `max_episodes` twin episodes. `after` sees
     /// each episode and may stop the loop.
-    pub fn phase1(
+    pub fn phase1<T: TwinEvaluator>(
         &mut self,
         ls: &mut LearningState,
-        twin: &mut dyn TwinEvaluator,
+        twin: &mut T,
         max_episodes: u64,
-        mut after: impl FnMut(&mut LearningState, &mut dyn TwinEvaluator, &TwinEpisode) -> ControlFlow<()>,
+        mut after: impl FnMut(&mut LearningState, &mut T, &TwinEpisode) -> ControlFlow<()>,
     ) -> Phase1Outcome {
         if !self.variant.pretrained() {
             return Phase1Outcome { ready: true, stopped: false };
@@ -169,7 +169,7 @@ impl Session {
             if finished || ls.counters.twin_episodes >= max_episodes || (parallel && valid) {
                 break;
             }
-            let episode = self.twin_episode(ls, twin, false);
+            let episode = self.twin_episode(ls, &mut *twin, false);
             valid |= episode.valid;
             if after(ls, twin, &episode).is_break() {
                 return Phase1Outcome { ready: valid, stopped: true };

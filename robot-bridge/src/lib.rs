@@ -11,12 +11,15 @@
 //! knows the controller's wire formats. `controller_sim` is `twinplan controller-sim`: a virtual UR controller (a
 //! sans-IO robot on a virtual clock timed by `timing`, with injectable faults) served over those protocols on TCP,
 //! so that the bridge and UR's own client libraries are tested through the real code path. `outbox` keeps every
-//! execution result on disk, by request id, from before it is sent until the planner acknowledges it.
+//! execution result on disk, by request id, from before it is sent until the planner acknowledges it. `teach` turns
+//! the observations an operator marks while guiding the robot by hand into a skill in cell-file syntax.
 
 pub mod controller;
 pub mod controller_sim;
+pub mod daemon;
 pub mod outbox;
 pub mod state;
+pub mod teach;
 pub mod timing;
 pub mod ur;
 

@@ -66,6 +66,26 @@ impl Outbox {
         File::open(&self.dir).and_then(|d| d.sync_all()).map_err(io)
     }
 
+    /// The unacknowledged result of `request_id`, if it is there.
+    pub fn get<T: DeserializeOwned>(&self, request_id: u64) -> Result<Option<T>, OutboxError> {
+        let path = self.path(request_id, EXTENSION);
+        match fs::read(&path) {
+            Ok(bytes) => decode(&path, &bytes).map(Some),
+            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
+            Err(source) => Err(OutboxError::Io { path, source }),
+        }
+    }
+
+    /// How many results wait for an acknowledgement.
+    pub fn count(&self) -> Result<usize, OutboxError> {
+        let io = |source| OutboxError::Io { path: self.dir.clone(), source };
+        let mut n = 0;
+        for entry in fs::read_dir(&self.dir).map_err(io)? {
+            n += usize::from(entry.map_err(io)?.path().extension().is_some_and(|e| e == EXTENSION));
+        }
+        Ok(n)
+    }
+
     /// Every unacknowledged result, by ascending request id.
     pub fn pending<T: DeserializeOwned>(&self) -> Result<Vec<(u64, T)>, OutboxError> {
         let io = |source| OutboxError::Io { path: self.dir.clone(), source };
@@ -85,12 +105,7 @@ impl Outbox {
             File::open(&path)
                 .and_then(|mut f| f.read_to_end(&mut bytes))
                 .map_err(|source| OutboxError::Io { path: path.clone(), source })?;
-            let (crc, body) = bytes.split_at_checked(4).ok_or_else(|| damaged("shorter than its checksum"))?;
-            if crc32fast::hash(body).to_le_bytes() != crc {
-                return Err(damaged("checksum mismatch"));
-            }
-            let value = postcard::from_bytes(body).map_err(|e| damaged(&e.to_string()))?;
-            found.push((id, value));
+            found.push((id, decode(&path, &bytes)?));
         }
         found.sort_by_key(|(id, _)| *id);
         Ok(found)
@@ -108,6 +123,15 @@ impl Outbox {
             Err(source) => Err(OutboxError::Io { path, source }),
         }
     }
+}
+
+fn decode<T: DeserializeOwned>(path: &Path, bytes: &[u8]) -> Result<T, OutboxError> {
+    let damaged = |why: &str| OutboxError::Damaged { path: path.to_path_buf(), why: why.to_string() };
+    let (crc, body) = bytes.split_at_checked(4).ok_or_else(|| damaged("shorter than its checksum"))?;
+    if crc32fast::hash(body).to_le_bytes() != crc {
+        return Err(damaged("checksum mismatch"));
+    }
+    postcard::from_bytes(body).map_err(|e| damaged(&e.to_string()))
 }
 
 #[cfg(test)]
@@ -128,6 +152,9 @@ mod tests {
         outbox.put(7, &Measured { skill: 1, seconds: 6.5 }).expect("put");
 
         let again = Outbox::open(dir.path()).expect("reopen after a restart");
+        assert_eq!(again.count().expect("count"), 2);
+        assert_eq!(again.get::<Measured>(7).expect("get"), Some(Measured { skill: 1, seconds: 6.5 }));
+        assert_eq!(again.get::<Measured>(8).expect("get"), None);
         let pending: Vec<(u64, Measured)> = again.pending().expect("pending");
         assert_eq!(pending, vec![(7, Measured { skill: 1, seconds: 6.5 }), (12, Measured { skill: 3, seconds: 8.25 })]);
 

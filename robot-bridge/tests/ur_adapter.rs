@@ -28,6 +28,7 @@ impl Sim {
             listen: "127.0.0.1:0".parse().unwrap(),
             time_scale,
             seed: 11,
+            noise_seed: None,
             noise_sigma: 0.02,
             faults: faults.iter().map(|f| f.parse().unwrap()).collect(),
             log: Some(log.clone()),

@@ -11,6 +11,7 @@ mod feasibility;
 mod planner;
 mod python;
 mod sim;
+mod teach;
 
 /// The binary Cargo built for these tests.
 pub const TWINPLAN: &str = env!("CARGO_BIN_EXE_twinplan");

@@ -51,9 +51,28 @@ pub enum Command {
     Experiment(ExperimentArgs),
     /// A simulated Universal Robots controller: Dashboard, primary, secondary and RTDE on TCP until SIGTERM.
     ControllerSim(ControllerSimArgs),
+    /// The robot bridge role: run skills on the controller for the planner over iceoryx2, keeping every result in
+    /// an outbox until the planner has journalled it.
+    Bridge(BridgeArgs),
     /// Run one skill on a controller and report its outcome, its duration on the controller clock and the final
     /// tool pose.
     ExecSkill(ExecSkillArgs),
+    /// Record a demonstrated skill: guide the robot by hand, press Enter at each waypoint, and get the skill in
+    /// cell-file syntax.
+    Teach(TeachArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BridgeArgs {
+    /// The controller: ur://HOST (UR's standard ports) or ur://HOST?dashboard=P&primary=P&secondary=P&rtde=P.
+    #[arg(long, value_name = "ADDR")]
+    pub controller: String,
+    /// The data folder; the outbox is its `outbox/` folder.
+    #[arg(long, env = "TWINPLAN_DATA")]
+    pub data: PathBuf,
+    /// iceoryx2's root folder (default: iceoryx2's own, /tmp/iceoryx2/).
+    #[arg(long, env = "TWINPLAN_IPC_ROOT")]
+    pub ipc_root: Option<String>,
 }
 
 #[derive(Debug, Args)]
@@ -67,6 +86,22 @@ pub struct ExecSkillArgs {
     /// Move home first, as an episode's first skill starts.
     #[arg(long)]
     pub home: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct TeachArgs {
+    /// The controller: ur://HOST (UR's standard ports) or ur://HOST?dashboard=P&primary=P&secondary=P&rtde=P.
+    #[arg(long, value_name = "ADDR")]
+    pub controller: String,
+    /// The part whose skill is demonstrated.
+    #[arg(long)]
+    pub part: String,
+    /// Tool speed (m/s) of every move after the first waypoint (default: the cell's robot.transit_speed).
+    #[arg(long, value_name = "V")]
+    pub speed: Option<f64>,
+    /// Tool acceleration (m/s²) of every move after the first waypoint (default: robot.transit_acceleration).
+    #[arg(long, value_name = "A")]
+    pub acceleration: Option<f64>,
 }
 
 #[derive(Debug, Args)]
@@ -99,6 +134,16 @@ pub struct PlannerArgs {
     /// iceoryx2's root folder (default: iceoryx2's own, /tmp/iceoryx2/).
     #[arg(long, env = "TWINPLAN_IPC_ROOT")]
     pub ipc_root: Option<String>,
+    /// Physical episodes on the robot, through the bridge (0: phase 1 alone, until it settles).
+    #[arg(long, default_value_t = 0)]
+    pub episodes: u64,
+    /// The learning strategy: `model` (the twin's map, a timing model with the twin's estimate as prior, an
+    /// optimistic dynamic program) or `paper` (the paper's Q-learning).
+    #[arg(long, default_value = "model")]
+    pub strategy: String,
+    /// How long one skill may go unanswered by the bridge before the planner asks it what it holds, in seconds.
+    #[arg(long, default_value_t = 300.0)]
+    pub exec_timeout_s: f64,
 }
 
 #[derive(Debug, Args)]
@@ -272,4 +317,8 @@ pub struct ControllerSimArgs {
     /// Write the run log: one JSON line per program (program, name, skill, start, end, outcome), controller time.
     #[arg(long, value_name = "PATH")]
     pub log: Option<PathBuf>,
+    /// Seed the timing noise on its own (default: derived from --seed). `twinplan run` sets it so that the
+    /// simulator's robot is the one of `experiment`'s run 0.
+    #[arg(long)]
+    pub noise_seed: Option<u64>,
 }

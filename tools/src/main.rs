@@ -28,7 +28,9 @@ fn main() -> ExitCode {
         Command::Planner(args) => commands::planner::run(&cli.global, args),
         Command::Experiment(args) => commands::experiment::run(&cli.global, args),
         Command::ControllerSim(args) => commands::controller_sim::run(&cli.global, args),
+        Command::Bridge(args) => commands::bridge::run(&cli.global, args),
         Command::ExecSkill(args) => commands::exec_skill::run(&cli.global, args),
+        Command::Teach(args) => commands::teach::run(&cli.global, args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

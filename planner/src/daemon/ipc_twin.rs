@@ -22,7 +22,7 @@ use ipc_types::wire::{
 };
 use ipc_types::{AssemblyState, PartId};
 
-use super::journal::{Journal, JournalError, Record};
+use super::journal::{JournalError, Record, SharedJournal};
 use crate::caches::{Evaluated, EvaluationCache};
 use crate::twin::TwinEvaluator;
 
@@ -71,7 +71,7 @@ pub struct IpcTwin {
     announced: Listener<ipc::Service>,
     _answered: EventService,
     answered: Listener<ipc::Service>,
-    journal: Journal,
+    journal: SharedJournal,
     /// Results journalled before a restart, answered without asking.
     recorded: EvaluationCache,
     next_request: u64,
@@ -94,7 +94,7 @@ impl IpcTwin {
     pub fn new(
         node: Node,
         cell: &ipc_types::Cell,
-        journal: Journal,
+        journal: SharedJournal,
         recorded: EvaluationCache,
         timeout: Duration,
     ) -> Result<IpcTwin, IpcTwinError> {
@@ -140,12 +140,12 @@ impl IpcTwin {
 
     /// Appends a record that is not an evaluation (an episode boundary, a flag, a timing sample).
     pub fn journal(&mut self, record: &Record) -> Result<(), JournalError> {
-        self.journal.append(record)
+        self.journal.borrow_mut().append(record)
     }
 
     /// Records in the journal.
     pub fn journal_len(&self) -> u64 {
-        self.journal.len()
+        self.journal.borrow().len()
     }
 
     /// Simulators heard from and not suspected dead.
@@ -258,7 +258,7 @@ impl IpcTwin {
                             continue;
                         }
                     };
-                    self.journal.append(&Record::Evaluation {
+                    self.journal.borrow_mut().append(&Record::Evaluation {
                         query,
                         outcome,
                         evidence: evidence.clone(),

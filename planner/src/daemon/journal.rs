@@ -16,7 +16,7 @@ use std::io::{self, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use ipc_types::wire::EvalQuery;
-use ipc_types::{Evidence, Outcome};
+use ipc_types::{Evidence, ExecOutcome, Outcome};
 use serde::{Deserialize, Serialize};
 
 /// Bumped when a record's meaning changes.
@@ -61,6 +61,8 @@ pub enum Record {
     Flag { state: u64, skill: u8, set: bool, reason: String },
     /// An episode ended (phase 1: twin episodes; phase 2: physical episodes).
     EpisodeEnd { phase: u8, episode: u64 },
+    /// A skill sent to the robot did not complete: why, so that a restart replays the same episode.
+    ExecutionEnded { request_id: u64, state: u64, last: Option<u8>, skill: u8, outcome: ExecOutcome, detail: String },
 }
 
 impl Record {
@@ -69,6 +71,10 @@ impl Record {
         matches!(self, Record::Evaluation { .. })
     }
 }
+
+/// The one journal of a planner process, shared by the twin's and the robot's adapters (each appends what it
+/// learned before the agent sees it).
+pub type SharedJournal = std::rc::Rc<std::cell::RefCell<Journal>>;
 
 #[derive(Debug, thiserror::Error)]
 pub enum JournalError {
@@ -151,7 +157,7 @@ impl Journal {
                 .filter(|r| {
                     let keep = match r {
                         Record::Evaluation { .. } => physics_same,
-                        Record::Timing { .. } => motions_same,
+                        Record::Timing { .. } | Record::ExecutionEnded { .. } => motions_same,
                         Record::Flag { .. } => true,
                         Record::EpisodeEnd { .. } => false,
                     };

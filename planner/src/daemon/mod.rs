@@ -9,6 +9,7 @@
 //! operators. SIGTERM and SIGINT stop it between two requests; the episode in progress is discarded (everything it
 //! asked is in the journal, so it is replayed for free on restart).
 
+pub mod bridge_robot;
 pub mod ipc_twin;
 pub mod journal;
 pub mod snapshot;
@@ -23,10 +24,17 @@ use ipc_types::Cell;
 use ipc_types::wire::open::{self, ServiceError, failure};
 use ipc_types::wire::{MAX_PLAN, PlannerStatus, ServiceNames};
 
+use bridge_robot::{BridgeRobot, BridgeRobotError, PastExecution, RobotStats};
+use ipc_types::PartId;
+
 use crate::caches::{Evaluated, EvaluationCache};
+use crate::experiment::{assembly_time_bound, twin_duration_prior};
 use crate::learning::{CellKey, LearningState};
+use crate::model_based::ModelParams;
 use crate::params::Hyperparameters;
 use crate::phase1::{self, Phase1End};
+use crate::rng::RunSeeds;
+use crate::session::{Session, Strategy, Variant};
 use ipc_twin::{IpcTwin, IpcTwinError, IpcTwinStats};
 use journal::{Journal, JournalError, Record};
 use snapshot::SnapshotError;
@@ -44,12 +52,25 @@ pub struct PlannerOptions {
     pub eval_timeout: Duration,
     /// A snapshot every this many twin episodes (and at the end).
     pub snapshot_every: u64,
+    /// Physical episodes on the robot through the bridge; 0 runs phase 1 alone, until it settles.
+    pub episodes: u64,
+    /// The learning strategy of phase 2 (the paper's system runs phase 1 up to its first valid sequence, then
+    /// both in parallel).
+    pub strategy: Strategy,
+    /// The model strategy's settings.
+    pub model: ModelParams,
+    /// How long one skill may go unanswered by the bridge (wall clock) before the planner asks what it holds.
+    pub exec_timeout: Duration,
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlannerError {
     #[error(transparent)]
     Journal(#[from] JournalError),
+    #[error(transparent)]
+    Robot(#[from] BridgeRobotError),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
     #[error(transparent)]
     Snapshot(#[from] SnapshotError),
     #[error(transparent)]
@@ -86,11 +107,28 @@ pub struct PlannerReport {
     /// The cell changed since the journal was written: what was dropped at start-up.
     pub changed_cell: Option<journal::Dropped>,
     pub state: LearningState,
+    /// Phase 2, when it ran.
+    pub phase2: Option<Phase2Report>,
+}
+
+/// What phase 2 did.
+#[derive(Debug, Clone)]
+pub struct Phase2Report {
+    pub episodes: u64,
+    /// The greedy plan after the last episode.
+    pub plan: Vec<PartId>,
+    /// Its expected time from the measurements (the timing cache's means), when every step has one.
+    pub plan_expected_time_s: Option<f64>,
+    pub robot: RobotStats,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PlannerEnd {
     Phase1(Phase1End),
+    /// Phase 1 ended without a valid sequence: there is nothing the robot may do.
+    NoValidSequence,
+    /// Every physical episode asked for has run.
+    Phase2Done,
     TerminationRequested,
 }
 
@@ -157,12 +195,18 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
     let status_name = names.status();
     let status_service = open::status(&node, &names)?;
     let publisher = status_service.publisher_builder().create().map_err(failure("publisher", &status_name))?;
-    let mut twin = IpcTwin::new(node, cell, opened.journal, recorded, options.eval_timeout).map_err(|e| match e {
+    let journal = std::rc::Rc::new(std::cell::RefCell::new(opened.journal));
+    let mut twin = IpcTwin::new(node, cell, journal.clone(), recorded, options.eval_timeout).map_err(|e| match e {
         IpcTwinError::Service(s) => PlannerError::Service(s),
         IpcTwinError::Journal(j) => PlannerError::Journal(j),
         IpcTwinError::Terminated => PlannerError::Inconsistent("terminated during start-up".into()),
     })?;
     tracing::info!(cell = %cell.name, journal_records = records, seed = options.seed, "planner started");
+    if options.episodes > 0 {
+        let robot_node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner-robot")?;
+        let report = with_robot(cell, options, &opened.records, &mut twin, journal, robot_node, &publisher)?;
+        return Ok(PlannerReport { torn_record_dropped, changed_cell, ..report });
+    }
 
     let mut sequence = 0u64;
     let mut stopped: Option<Result<(), PlannerError>> = None;
@@ -210,7 +254,221 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
         torn_record_dropped,
         changed_cell,
         state: ls,
+        phase2: None,
     })
+}
+
+/// One line of `phase2.jsonl`: a physical episode as the report and `twinplan run` read it.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct Phase2Line {
+    pub episode: u64,
+    pub twin_episodes: u64,
+    pub physical: crate::agents::PhysicalEpisode,
+    /// The greedy plan after the episode, by part id.
+    pub plan: Vec<u8>,
+}
+
+/// Phase 1 by the strategy's rule for the paper's system (up to the first valid sequence), then `episodes`
+/// physical episodes through the bridge with the twin learning in parallel. Start-up replays everything the
+/// journal holds through the same [`Session`], so the state after a restart is the one before it.
+fn with_robot(
+    cell: &Cell,
+    options: &PlannerOptions,
+    records: &[Record],
+    twin: &mut IpcTwin,
+    journal: journal::SharedJournal,
+    robot_node: open::Node,
+    publisher: &Publisher<ipc::Service, PlannerStatus, ()>,
+) -> Result<PlannerReport, PlannerError> {
+    let seeds = RunSeeds::of(options.seed, 0);
+    let timing = robot_bridge::TimingModel::new(cell, 0);
+    let mut params = options.params;
+    params.mistake_weight = Hyperparameters::for_assembly_time(assembly_time_bound(&timing)).mistake_weight;
+    let mut ls = LearningState::new(CellKey::of(cell), params, seeds.learning);
+    let prior = (options.strategy == Strategy::Model).then(|| twin_duration_prior(&timing));
+    let mut session = Session::new(options.strategy, Variant::PretrainedParallel, &params, options.model, prior);
+    let done = |phase: u8| {
+        records.iter().filter(|r| matches!(r, Record::EpisodeEnd { phase: p, .. } if *p == phase)).count() as u64
+    };
+    let (phase1_before, phase2_before) = (done(1), done(2));
+    let past = PastExecution::from_journal(records);
+    tracing::info!(
+        executions = past.len(),
+        physical_episodes = phase2_before,
+        strategy = options.strategy.name(),
+        "replaying the journal"
+    );
+    let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout)?;
+
+    let mut sequence = 0u64;
+    let mut stopped: Option<PlannerError> = None;
+    let mut terminated = false;
+    let phase1 = session.phase1(&mut ls, twin, options.phase1_max_episodes, |ls, twin, episode| {
+        match twin.take_failure() {
+            Some(IpcTwinError::Terminated) => {
+                terminated = true;
+                return ControlFlow::Break(());
+            }
+            Some(IpcTwinError::Service(e)) => stopped = Some(e.into()),
+            Some(IpcTwinError::Journal(e)) => stopped = Some(e.into()),
+            None => {}
+        }
+        if stopped.is_some() {
+            return ControlFlow::Break(());
+        }
+        if ls.counters.twin_episodes > phase1_before
+            && let Err(e) = twin.journal(&Record::EpisodeEnd { phase: 1, episode: ls.counters.twin_episodes })
+        {
+            stopped = Some(e.into());
+            return ControlFlow::Break(());
+        }
+        sequence += 1;
+        publish(publisher, cell, ls, twin, sequence, 1, episode.valid);
+        ControlFlow::Continue(())
+    });
+    if let Some(e) = stopped.take() {
+        return Err(e);
+    }
+    let report = |end, ls: LearningState, twin: &IpcTwin, phase2| PlannerReport {
+        end,
+        twin_episodes: ls.counters.twin_episodes,
+        journal_records: twin.journal_len(),
+        stats: twin.stats,
+        torn_record_dropped: false,
+        changed_cell: None,
+        state: ls,
+        phase2,
+    };
+    if terminated || phase1.stopped {
+        return Ok(report(PlannerEnd::TerminationRequested, ls, twin, None));
+    }
+    if !phase1.ready {
+        tracing::warn!(episodes = ls.counters.twin_episodes, "phase 1 found no valid sequence: nothing for the robot");
+        return Ok(report(PlannerEnd::NoValidSequence, ls, twin, None));
+    }
+
+    // Phase 2 starts against a connected bridge, after taking in what it still holds.
+    match robot.start() {
+        Ok(()) => {}
+        Err(BridgeRobotError::Terminated) => return Ok(report(PlannerEnd::TerminationRequested, ls, twin, None)),
+        Err(e) => return Err(e.into()),
+    }
+    let log_path = options.data.join(PHASE2_LOG);
+    let mut log = Phase2Log::open(&log_path)?;
+    let mut plan = Vec::new();
+    let mut end = PlannerEnd::Phase2Done;
+    for e in 1..=options.episodes {
+        robot.episode = e;
+        let step = session.physical(&mut ls, twin, &mut robot, e);
+        for past in robot.diverged.drain(..) {
+            if let crate::physical::Execution::Completed { duration_s } = past.execution {
+                ls.timings.record(ls.cell.motion_fingerprint, past.state, past.last, past.skill, duration_s);
+            }
+        }
+        let failure = robot.take_failure().map(PlannerError::from).or_else(|| match twin.take_failure() {
+            Some(IpcTwinError::Terminated) => Some(PlannerError::Robot(BridgeRobotError::Terminated)),
+            Some(IpcTwinError::Service(s)) => Some(s.into()),
+            Some(IpcTwinError::Journal(j)) => Some(j.into()),
+            None => None,
+        });
+        match failure {
+            Some(PlannerError::Robot(BridgeRobotError::Terminated)) => {
+                end = PlannerEnd::TerminationRequested;
+                break;
+            }
+            Some(e) => return Err(e),
+            None => {}
+        }
+        plan = step.plan.clone();
+        if e > phase2_before {
+            twin.journal(&Record::EpisodeEnd { phase: 2, episode: e })?;
+        }
+        log.append(&Phase2Line {
+            episode: e,
+            twin_episodes: ls.counters.twin_episodes,
+            physical: step.episode.clone(),
+            plan: step.plan.iter().map(|k| k.0).collect(),
+        })?;
+        sequence += 1;
+        publish_plan(publisher, cell, &ls, twin, sequence, &plan);
+        tracing::info!(
+            episode = e,
+            completed = step.episode.completed,
+            time_s = step.episode.total_time_s,
+            replayed = robot.replaying(),
+            "physical episode done"
+        );
+    }
+    let plan_expected_time_s = expected_time(&ls, &plan);
+    sequence += 1;
+    publish_plan(publisher, cell, &ls, twin, sequence, &plan);
+    let phase2 =
+        Phase2Report { episodes: ls.counters.physical_episodes, plan, plan_expected_time_s, robot: robot.stats };
+    tracing::info!(end = ?end, episodes = phase2.episodes, "planner done");
+    Ok(report(end, ls, twin, Some(phase2)))
+}
+
+/// The file of phase 2's episodes, in the data folder.
+pub const PHASE2_LOG: &str = "phase2.jsonl";
+
+/// `phase2.jsonl`, appended a line per physical episode; a restart skips the lines it already has.
+struct Phase2Log {
+    path: PathBuf,
+    lines: u64,
+}
+
+impl Phase2Log {
+    fn open(path: &std::path::Path) -> Result<Phase2Log, PlannerError> {
+        let lines = match std::fs::read_to_string(path) {
+            Ok(text) => text.lines().count() as u64,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => 0,
+            Err(source) => return Err(PlannerError::Io { path: path.to_path_buf(), source }),
+        };
+        Ok(Phase2Log { path: path.to_path_buf(), lines })
+    }
+
+    fn append(&mut self, line: &Phase2Line) -> Result<(), PlannerError> {
+        use std::io::Write;
+        if line.episode <= self.lines {
+            return Ok(());
+        }
+        let io = |source| PlannerError::Io { path: self.path.clone(), source };
+        let text = serde_json::to_string(line).map_err(|e| io(std::io::Error::other(e)))?;
+        let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&self.path).map_err(io)?;
+        writeln!(file, "{text}").map_err(io)?;
+        self.lines = line.episode;
+        Ok(())
+    }
+}
+
+/// The plan's expected time from the measured means, if every step of it was measured.
+fn expected_time(ls: &LearningState, plan: &[PartId]) -> Option<f64> {
+    let mut at = crate::tables::EtState::START;
+    let mut total = 0.0;
+    for &k in plan {
+        total += ls.timings.get(ls.cell.motion_fingerprint, at.state, at.last, k)?.mean;
+        at = at.after(k);
+    }
+    (!plan.is_empty()).then_some(total)
+}
+
+fn publish_plan(
+    publisher: &Publisher<ipc::Service, PlannerStatus, ()>,
+    cell: &Cell,
+    ls: &LearningState,
+    twin: &IpcTwin,
+    sequence: u64,
+    plan: &[PartId],
+) {
+    let mut status = status_of(cell, ls, twin, sequence, 2, true);
+    for (slot, k) in status.plan.iter_mut().zip(plan) {
+        *slot = k.0;
+    }
+    status.plan_len = u8::try_from(plan.len()).unwrap_or(u8::MAX);
+    status.plan_expected_time_s = expected_time(ls, plan).unwrap_or(0.0);
+    if let Err(e) = publisher.send_copy(status) {
+        tracing::warn!(error = ?e, "cannot publish the planner status");
+    }
 }
 
 fn publish(
@@ -222,11 +480,17 @@ fn publish(
     phase: u8,
     valid: bool,
 ) {
-    let status = PlannerStatus {
+    if let Err(e) = publisher.send_copy(status_of(cell, ls, twin, sequence, phase, valid)) {
+        tracing::warn!(error = ?e, "cannot publish the planner status");
+    }
+}
+
+fn status_of(cell: &Cell, ls: &LearningState, twin: &IpcTwin, sequence: u64, phase: u8, valid: bool) -> PlannerStatus {
+    PlannerStatus {
         cell_fingerprint: cell.fingerprint.short(),
         sequence,
         twin_episodes: ls.counters.twin_episodes,
-        physical_episodes: 0,
+        physical_episodes: ls.counters.physical_episodes,
         evaluations: twin.journal_len(),
         plan_expected_time_s: 0.0,
         plan: [u8::MAX; MAX_PLAN],
@@ -235,8 +499,5 @@ fn publish(
         simulators_alive: u8::try_from(twin.alive()).unwrap_or(u8::MAX),
         valid_sequence_known: u8::from(valid),
         reserved: [0; 4],
-    };
-    if let Err(e) = publisher.send_copy(status) {
-        tracing::warn!(error = ?e, "cannot publish the planner status");
     }
 }

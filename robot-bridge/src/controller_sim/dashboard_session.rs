@@ -104,6 +104,7 @@ mod tests {
         VirtualRobot::new(&RobotConfig {
             cell: Arc::new(cranfield().unwrap().cell),
             seed: 1,
+            noise_seed: None,
             noise_sigma: 0.0,
             faults: faults.iter().map(|f| f.parse::<Fault>().unwrap()).collect(),
         })

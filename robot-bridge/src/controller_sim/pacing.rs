@@ -39,10 +39,12 @@ pub struct Pacing {
 }
 
 impl Pacing {
-    pub fn new(cell: &Cell, seed: u64, noise_sigma: f64) -> Pacing {
+    /// The pacing of the controller seeded `seed`; its noise from `noise_seed` when given (so that a run can meet
+    /// the robot of an in-process experiment), else from a stream of `seed`.
+    pub fn new(cell: &Cell, seed: u64, noise_seed: Option<u64>, noise_sigma: f64) -> Pacing {
         Pacing {
             model: TimingModel::new(cell, seed).with_noise(noise_sigma),
-            noise: ChaCha8Rng::seed_from_u64(seed ^ NOISE_STREAM),
+            noise: ChaCha8Rng::seed_from_u64(noise_seed.unwrap_or(seed ^ NOISE_STREAM)),
             home: in_base(cell, &cell.robot.home),
             skill_ends: cell
                 .part_ids()
@@ -92,7 +94,7 @@ mod tests {
     #[test]
     fn the_previous_skill_is_read_from_the_tool_pose() {
         let cell = cranfield().unwrap().cell;
-        let p = Pacing::new(&cell, 1, 0.02);
+        let p = Pacing::new(&cell, 1, None, 0.02);
         assert_eq!(p.previous(&p.home(), None), None);
         let end0 = in_base(&cell, &cell.skill(PartId(0)).waypoints.last().unwrap().pose);
         assert_eq!(p.previous(&end0, None), Some(PartId(0)));
@@ -104,15 +106,15 @@ mod tests {
     #[test]
     fn skills_stretch_by_the_models_observed_time_and_others_not_at_all() {
         let cell = cranfield().unwrap().cell;
-        let mut quiet = Pacing::new(&cell, 3, 0.0);
+        let mut quiet = Pacing::new(&cell, 3, None, 0.0);
         let k = PartId(2);
         let expected = quiet.model().expected(Some(PartId(0)), k) / quiet.model().nominal(Some(PartId(0)), k);
         assert!((quiet.stretch(Some(k), Some(PartId(0))) - expected).abs() < 1e-12);
         assert_eq!(quiet.stretch(None, None), 1.0);
         assert_eq!(quiet.stretch(Some(PartId(200)), None), 1.0);
         // The same seed draws the same noise in the same order.
-        let mut a = Pacing::new(&cell, 9, 0.02);
-        let mut b = Pacing::new(&cell, 9, 0.02);
+        let mut a = Pacing::new(&cell, 9, None, 0.02);
+        let mut b = Pacing::new(&cell, 9, None, 0.02);
         let xs: Vec<f64> = (0..5).map(|_| a.stretch(Some(k), None)).collect();
         let ys: Vec<f64> = (0..5).map(|_| b.stretch(Some(k), None)).collect();
         assert_eq!(xs, ys);

@@ -167,6 +167,7 @@ mod tests {
         VirtualRobot::new(&RobotConfig {
             cell: Arc::new(cranfield().unwrap().cell),
             seed: 1,
+            noise_seed: None,
             noise_sigma: 0.0,
             faults: Vec::new(),
         })

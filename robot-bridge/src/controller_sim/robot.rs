@@ -51,8 +51,10 @@ const FAULT_STREAM: u64 = 0x6661_756c_7400_0001;
 #[derive(Debug, Clone)]
 pub struct RobotConfig {
     pub cell: Arc<Cell>,
-    /// The controller's seed: its hidden timing parameters, its noise, where faults strike.
+    /// The controller's seed: its hidden timing parameters, noise_seed: None, its noise, where faults strike.
     pub seed: u64,
+    /// Seeds the timing noise on its own; None derives it from `seed`.
+    pub noise_seed: Option<u64>,
     pub noise_sigma: f64,
     pub faults: Vec<Fault>,
 }
@@ -305,7 +307,7 @@ pub struct VirtualRobot {
 impl VirtualRobot {
     /// A robot at home, powered, brakes released, in normal safety mode, at controller time 0.
     pub fn new(config: &RobotConfig) -> VirtualRobot {
-        let pacing = Pacing::new(&config.cell, config.seed, config.noise_sigma);
+        let pacing = Pacing::new(&config.cell, config.seed, config.noise_seed, config.noise_sigma);
         let faults = FaultPlan::new(&config.faults);
         VirtualRobot {
             now: 0.0,
@@ -906,6 +908,7 @@ mod tests {
         VirtualRobot::new(&RobotConfig {
             cell: Arc::clone(cell),
             seed: 7,
+            noise_seed: None,
             noise_sigma: noise,
             faults: faults.iter().map(|f| f.parse().unwrap()).collect(),
         })
@@ -939,7 +942,7 @@ mod tests {
         assert_eq!(rec[1].start, 1000.0);
         // With noise, the sequence of durations is the model's sample sequence for the seed.
         let mut noisy = robot_with(&cell, 0.02, &[]);
-        let mut pacing = Pacing::new(&cell, 7, 0.02);
+        let mut pacing = Pacing::new(&cell, 7, None, 0.02);
         send(&mut noisy, &cell, 0, 1);
         noisy.advance_to(1000.0);
         let rec = records(&noisy.drain_events());

@@ -92,6 +92,8 @@ pub struct SimConfig {
     /// How many times faster than wall time the controller clock runs.
     pub time_scale: f64,
     pub seed: u64,
+    /// Seeds the timing noise on its own; None derives it from `seed`.
+    pub noise_seed: Option<u64>,
     pub noise_sigma: f64,
     pub faults: Vec<Fault>,
     /// The run log (JSON lines), if any.
@@ -294,6 +296,7 @@ impl ControllerSim {
         let robot = VirtualRobot::new(&RobotConfig {
             cell: Arc::clone(&config.cell),
             seed: config.seed,
+            noise_seed: config.noise_seed,
             noise_sigma: config.noise_sigma,
             faults: config.faults.clone(),
         });

@@ -28,6 +28,7 @@ pub fn run(global: &Global, args: &ControllerSimArgs) -> Outcome {
         listen,
         time_scale: args.time_scale,
         seed: args.seed,
+        noise_seed: args.noise_seed,
         noise_sigma: args.noise,
         faults,
         log: args.log.clone(),

@@ -1,5 +1,6 @@
 //! One module per subcommand: glue between the command line and the crates that do the work.
 
+pub mod bridge;
 pub mod check;
 pub mod controller_sim;
 pub mod eval;
@@ -11,6 +12,7 @@ pub mod gen_cell;
 pub mod planner;
 pub mod sim;
 pub mod sweep;
+pub mod teach;
 
 use ipc_types::cell::{LoadedCell, builtin};
 

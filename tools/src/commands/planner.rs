@@ -3,8 +3,8 @@
 use std::time::Duration;
 
 use anyhow::anyhow;
-use planner::Hyperparameters;
 use planner::daemon::{PlannerEnd, PlannerOptions, run as run_planner};
+use planner::{Hyperparameters, ModelParams, Strategy};
 use serde::Serialize;
 
 use super::load_cell;
@@ -25,6 +25,18 @@ struct PlannerSummary {
     torn_record_dropped: bool,
     dropped_twin_results: Option<usize>,
     dropped_timings: Option<usize>,
+    phase2: Option<Phase2Summary>,
+}
+
+#[derive(Debug, Serialize)]
+struct Phase2Summary {
+    episodes: u64,
+    plan: Vec<String>,
+    plan_expected_time_s: Option<f64>,
+    skills_sent: u64,
+    replayed_from_journal: u64,
+    collected_from_bridge: u64,
+    lost_with_the_bridge: u64,
 }
 
 #[derive(Debug, Serialize)]
@@ -33,8 +45,22 @@ struct Phase1Summary {
     evaluations: usize,
 }
 
+/// The strategy named on the command line.
+pub fn strategy(name: &str) -> Result<Strategy, Failure> {
+    Strategy::from_name(name).ok_or_else(|| {
+        let known: Vec<&str> = Strategy::ALL.iter().map(|s| s.name()).collect();
+        Failure::BadInput(anyhow!("--strategy: there is no strategy {name:?} (strategies: {})", known.join(", ")))
+    })
+}
+
 pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
     let (loaded, _) = load_cell(global)?;
+    if !(args.exec_timeout_s.is_finite() && args.exec_timeout_s > 0.0) {
+        return Err(Failure::BadInput(anyhow!(
+            "--exec-timeout-s {}: give a positive number of seconds",
+            args.exec_timeout_s
+        )));
+    }
     let options = PlannerOptions {
         data: args.data.clone(),
         ipc_prefix: global.ipc_prefix.clone(),
@@ -44,13 +70,20 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         phase1_max_episodes: args.phase1_episodes,
         eval_timeout: Duration::from_millis(args.eval_timeout_ms.max(1)),
         snapshot_every: args.snapshot_every,
+        episodes: args.episodes,
+        strategy: strategy(&args.strategy)?,
+        model: ModelParams::default(),
+        exec_timeout: Duration::from_secs_f64(args.exec_timeout_s),
     };
+    let names: Vec<String> = loaded.cell.parts.iter().map(|p| p.name.clone()).collect();
     let report = run_planner(&loaded.cell, &options)
         .map_err(|e| if e.is_bad_data() { Failure::BadInput(anyhow!(e)) } else { Failure::Internal(anyhow!(e)) })?;
     let summary = PlannerSummary {
         end: match report.end {
             PlannerEnd::Phase1(end) => format!("phase1 {end:?}").to_lowercase(),
             PlannerEnd::TerminationRequested => "termination requested".into(),
+            PlannerEnd::NoValidSequence => "no valid sequence".into(),
+            PlannerEnd::Phase2Done => "phase2 done".into(),
         },
         phase1: Phase1Summary {
             episodes: report.twin_episodes,
@@ -64,6 +97,15 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         torn_record_dropped: report.torn_record_dropped,
         dropped_twin_results: report.changed_cell.map(|d| d.twin_results),
         dropped_timings: report.changed_cell.map(|d| d.timings),
+        phase2: report.phase2.as_ref().map(|p| Phase2Summary {
+            episodes: p.episodes,
+            plan: p.plan.iter().map(|k| names.get(k.index()).cloned().unwrap_or_default()).collect(),
+            plan_expected_time_s: p.plan_expected_time_s,
+            skills_sent: p.robot.sent,
+            replayed_from_journal: p.robot.replayed,
+            collected_from_bridge: p.robot.collected,
+            lost_with_the_bridge: p.robot.lost,
+        }),
     };
     emit(global, &summary, |s| {
         println!("planner: {} after {} twin episodes, {} evaluations", s.end, s.phase1.episodes, s.phase1.evaluations);
@@ -71,5 +113,8 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
             "  journal: {} records; {} requests sent, {} timed out, {} answered from the journal",
             s.journal_records, s.requests_sent, s.timeouts, s.answered_from_journal
         );
+        if let Some(p) = &s.phase2 {
+            println!("  phase 2: {} physical episodes; plan {}", p.episodes, p.plan.join(" > "));
+        }
     })
 }

@@ -1,0 +1,493 @@
+//! The robot as the planner daemon sees it: the bridge process behind iceoryx2.
+//!
+//! A skill is sent once. Its result is journalled (fsynced) before the agent learns from it and only then
+//! acknowledged to the bridge, which keeps it in its outbox until then; so a result is learned exactly once
+//! whichever process dies when. At start-up, everything the journal says the robot did is *replayed* to the agent
+//! in order (the learning is deterministic, so it asks for the same skills again), and before acting the planner
+//! collects what the bridge still holds: results it never journalled (it died between the bridge's answer and its
+//! own fsync) are journalled and replayed last. If the bridge goes away while a skill runs, the planner asks the
+//! restarted bridge what it holds: the skill's result if it was stored, otherwise the skill is lost by design (it
+//! is in the controller's log, not in the journal) and the episode is interrupted. A request the bridge answers
+//! `busy` (not connected, a stop not yet acknowledged) ran nothing and is sent again once the bridge is idle.
+
+use std::collections::{BTreeSet, VecDeque};
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use ipc_types::wire::open::{self, BridgeClient, BridgeExecService, EventService, Node, ServiceError, failure};
+use ipc_types::wire::{
+    BridgeAnswer, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState, BridgeStatus, EVENT_REQUEST,
+    ServiceNames, TransportStatus,
+};
+use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
+
+use super::journal::{JournalError, Record, SharedJournal};
+use crate::physical::{Execution, PhysicalTwin};
+
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeRobotError {
+    #[error(transparent)]
+    Service(#[from] ServiceError),
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+    #[error("stopped by a termination request")]
+    Terminated,
+    #[error("the bridge refuses this planner's requests: {0}")]
+    Refused(String),
+}
+
+/// One execution the journal (or the bridge's outbox, at start-up) says happened, in the order it happened.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PastExecution {
+    pub request_id: u64,
+    pub state: AssemblyState,
+    pub last: Option<PartId>,
+    pub skill: PartId,
+    pub execution: Execution,
+}
+
+impl PastExecution {
+    /// The journal's executions, in order.
+    pub fn from_journal(records: &[Record]) -> Vec<PastExecution> {
+        records
+            .iter()
+            .filter_map(|r| match r {
+                Record::Timing { request_id, state, last, skill, seconds } => Some(PastExecution {
+                    request_id: *request_id,
+                    state: AssemblyState(*state),
+                    last: last.map(PartId),
+                    skill: PartId(*skill),
+                    execution: Execution::Completed { duration_s: *seconds },
+                }),
+                Record::ExecutionEnded { request_id, state, last, skill, outcome, detail } => Some(PastExecution {
+                    request_id: *request_id,
+                    state: AssemblyState(*state),
+                    last: last.map(PartId),
+                    skill: PartId(*skill),
+                    execution: Execution::from_outcome(*outcome, 0.0, detail),
+                }),
+                _ => None,
+            })
+            .collect()
+    }
+}
+
+/// Counters for the status, the report and the tests.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RobotStats {
+    /// Skills sent to the bridge by this process.
+    pub sent: u64,
+    /// Executions served again from the journal.
+    pub replayed: u64,
+    /// Results found in the bridge's outbox that this planner had not journalled.
+    pub collected: u64,
+    /// Results found in the outbox that were already journalled (acknowledged again, learned once).
+    pub already_journalled: u64,
+    /// Skills lost with the bridge (not in the journal, by design).
+    pub lost: u64,
+    /// Replayed executions that no longer matched the agent's choice (the cell changed): imported as measurements.
+    pub diverged: u64,
+}
+
+pub struct BridgeRobot {
+    node: Node,
+    names: ServiceNames,
+    cell_fingerprint: u64,
+    motion_fingerprint: u64,
+    parts: usize,
+    _service: BridgeExecService,
+    client: BridgeClient,
+    _requested: EventService,
+    notifier: Notifier<ipc::Service>,
+    _answered: EventService,
+    answered: Listener<ipc::Service>,
+    _status: open::BridgeStatusService,
+    status: Subscriber<ipc::Service, BridgeStatus, ()>,
+    latest: Option<BridgeReport>,
+    journal: SharedJournal,
+    replay: VecDeque<PastExecution>,
+    journalled: BTreeSet<u64>,
+    next_request: u64,
+    /// The physical episode being run (for the bridge's records).
+    pub episode: u64,
+    exec_timeout: Duration,
+    pub stats: RobotStats,
+    failed: Option<BridgeRobotError>,
+    /// Executions replayed out of step with the agent, for the caller to put in the timing cache.
+    pub diverged: Vec<PastExecution>,
+}
+
+impl std::fmt::Debug for BridgeRobot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BridgeRobot").field("stats", &self.stats).field("replay", &self.replay.len()).finish()
+    }
+}
+
+/// How long an acknowledgement or a collect may take: they touch only the bridge's disk.
+const BOOKKEEPING_TIMEOUT: Duration = Duration::from_secs(10);
+const POLL: Duration = Duration::from_millis(50);
+
+enum Exchange {
+    Answer(BridgeAnswer),
+    /// The bridge process that had the request is gone.
+    BridgeRestarted,
+    TimedOut,
+}
+
+impl BridgeRobot {
+    /// A robot behind the bridge of `cell`, replaying `past` first. `next_request` must exceed every request id
+    /// the journal holds.
+    pub fn new(
+        node: Node,
+        cell: &ipc_types::Cell,
+        journal: SharedJournal,
+        past: Vec<PastExecution>,
+        exec_timeout: Duration,
+    ) -> Result<BridgeRobot, BridgeRobotError> {
+        let names = ServiceNames::new(&cell.name);
+        let service = open::bridge_exec(&node, &names)?;
+        let exec_name = names.bridge_exec();
+        let client = service.client_builder().create().map_err(failure("client", &exec_name))?;
+        let requested_name = names.bridge_requested();
+        let requested = open::bridge_event(&node, &requested_name)?;
+        let notifier = requested.notifier_builder().create().map_err(failure("notifier", &requested_name))?;
+        let answered_name = names.bridge_answered();
+        let answered_service = open::bridge_event(&node, &answered_name)?;
+        let answered = answered_service.listener_builder().create().map_err(failure("listener", &answered_name))?;
+        let status_name = names.bridge_status();
+        let status_service = open::bridge_status(&node, &names)?;
+        let status = status_service.subscriber_builder().create().map_err(failure("subscriber", &status_name))?;
+        let journalled: BTreeSet<u64> = past.iter().map(|p| p.request_id).collect();
+        // Ids must not meet one the bridge may still hold from before: above everything journalled, and spread by
+        // the start time so that an unjournalled id of a previous life is not reused either.
+        let started = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+        let next_request = journalled.last().map_or(0, |m| m + 1).max(started << 20);
+        Ok(BridgeRobot {
+            node,
+            names,
+            cell_fingerprint: cell.fingerprint.short(),
+            motion_fingerprint: cell.motion_fingerprint.short(),
+            parts: cell.part_count(),
+            _service: service,
+            client,
+            _requested: requested,
+            notifier,
+            _answered: answered_service,
+            answered,
+            _status: status_service,
+            status,
+            latest: None,
+            journal,
+            replay: past.into(),
+            journalled,
+            next_request,
+            episode: 0,
+            exec_timeout,
+            stats: RobotStats::default(),
+            failed: None,
+            diverged: Vec::new(),
+        })
+    }
+
+    /// The error that stopped the robot, if any (the agent only saw interrupted episodes).
+    pub fn take_failure(&mut self) -> Option<BridgeRobotError> {
+        self.failed.take()
+    }
+
+    /// Executions still to replay.
+    pub fn replaying(&self) -> bool {
+        !self.replay.is_empty()
+    }
+
+    /// The bridge's latest status, if one was heard.
+    pub fn bridge(&mut self) -> Option<BridgeReport> {
+        self.read_status();
+        self.latest
+    }
+
+    fn terminated(&self) -> bool {
+        matches!(self.node.wait(Duration::ZERO), Err(NodeWaitFailure::TerminationRequest))
+    }
+
+    fn read_status(&mut self) {
+        while let Ok(Some(sample)) = self.status.receive() {
+            match sample.payload().decode() {
+                Ok(report) if report.cell_fingerprint == self.cell_fingerprint => self.latest = Some(report),
+                Ok(report) => {
+                    tracing::warn!(theirs = format!("{:016x}", report.cell_fingerprint), "a bridge of another cell")
+                }
+                Err(why) => tracing::warn!(%why, "unreadable bridge status"),
+            }
+        }
+    }
+
+    /// Waits until a bridge of this cell is connected to its controller and free to run a motion.
+    pub fn wait_for_bridge(&mut self, idle_only: bool) -> Result<BridgeReport, BridgeRobotError> {
+        let mut said = None;
+        loop {
+            self.read_status();
+            if let Some(r) = self.latest {
+                let ready = match r.state {
+                    BridgeState::Idle => true,
+                    BridgeState::Faulted | BridgeState::Executing => !idle_only,
+                    BridgeState::Disconnected | BridgeState::Connecting => false,
+                };
+                if ready {
+                    return Ok(r);
+                }
+                if said != Some(r.state) {
+                    tracing::info!(state = %r.state, pid = r.pid, "waiting for the bridge to be ready");
+                    said = Some(r.state);
+                }
+            } else if said.is_none() {
+                tracing::info!("waiting for a bridge of this cell");
+                said = Some(BridgeState::Disconnected);
+            }
+            if self.terminated() {
+                return Err(BridgeRobotError::Terminated);
+            }
+            std::thread::sleep(POLL * 4);
+        }
+    }
+
+    fn request_id(&mut self) -> u64 {
+        let id = self.next_request;
+        self.next_request += 1;
+        id
+    }
+
+    /// Sends one request and waits for its answer, for a restart of the bridge, or for `timeout`.
+    fn exchange(&mut self, request: BridgeRequest, timeout: Duration) -> Result<Exchange, BridgeRobotError> {
+        let name = self.names.bridge_exec();
+        let pid = self.latest.map(|r| r.pid);
+        let pending = self.client.send_copy(request).map_err(failure("send", &name))?;
+        self.notifier.notify_with_custom_event_id(EventId::new(EVENT_REQUEST)).map_err(failure("notify", &name))?;
+        let deadline = Instant::now() + timeout;
+        loop {
+            while let Some(response) = pending.receive().map_err(failure("receive", &name))? {
+                let reply: BridgeReply = *response.payload();
+                if !reply.answers(&request) {
+                    continue;
+                }
+                return match reply.decode(self.parts) {
+                    Ok(answer) => Ok(Exchange::Answer(answer)),
+                    Err(why) => Err(BridgeRobotError::Refused(format!("an unreadable answer: {why}"))),
+                };
+            }
+            self.read_status();
+            if pid.is_some() && self.latest.map(|r| r.pid) != pid {
+                tracing::warn!(request = request.request_id, "the bridge was restarted while it had the request");
+                return Ok(Exchange::BridgeRestarted);
+            }
+            if self.terminated() {
+                return Err(BridgeRobotError::Terminated);
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                self.node.try_cleanup_dead_nodes();
+                return Ok(Exchange::TimedOut);
+            }
+            let listen = self.names.bridge_answered();
+            self.answered.timed_wait(|_| {}, (deadline - now).min(POLL)).map_err(failure("wait", &listen))?;
+        }
+    }
+
+    fn ask(&mut self, query: BridgeQuery, timeout: Duration) -> Result<Exchange, BridgeRobotError> {
+        let id = self.request_id();
+        let request = BridgeRequest::new(id, self.cell_fingerprint, self.motion_fingerprint, self.episode, query);
+        self.exchange(request, timeout)
+    }
+
+    /// Tells the bridge that `request_id`'s result is journalled. A lost acknowledgement only leaves the result in
+    /// the outbox, where the next collect finds it already journalled.
+    fn acknowledge(&mut self, request_id: u64) -> Result<(), BridgeRobotError> {
+        match self.ask(BridgeQuery::Acknowledge { request_id }, BOOKKEEPING_TIMEOUT)? {
+            Exchange::Answer(a) if a.status == TransportStatus::Ok => Ok(()),
+            Exchange::Answer(a) => {
+                tracing::warn!(request = request_id, status = ?a.status, detail = %a.detail, "acknowledgement refused");
+                Ok(())
+            }
+            Exchange::BridgeRestarted | Exchange::TimedOut => {
+                tracing::warn!(request = request_id, "acknowledgement unanswered; the outbox keeps the result");
+                Ok(())
+            }
+        }
+    }
+
+    /// Journals a result the agent will learn from.
+    fn journal_result(&mut self, record: &ExecutionRecord, detail: &str) -> Result<(), BridgeRobotError> {
+        let Some(skill) = record.skill else { return Ok(()) };
+        let entry = if record.outcome == ExecOutcome::Completed {
+            Record::Timing {
+                request_id: record.request_id,
+                state: record.assembled.0,
+                last: record.previous.map(|p| p.0),
+                skill: skill.0,
+                seconds: record.duration_s,
+            }
+        } else {
+            Record::ExecutionEnded {
+                request_id: record.request_id,
+                state: record.assembled.0,
+                last: record.previous.map(|p| p.0),
+                skill: skill.0,
+                outcome: record.outcome,
+                detail: detail.to_string(),
+            }
+        };
+        self.journal.borrow_mut().append(&entry)?;
+        self.journalled.insert(record.request_id);
+        Ok(())
+    }
+
+    /// Empties the bridge's outbox. Results this planner never journalled are journalled and replayed after the
+    /// journal's own; `looking_for`'s result, if found, is returned instead.
+    fn collect(&mut self, looking_for: Option<u64>) -> Result<Option<(ExecutionRecord, String)>, BridgeRobotError> {
+        let mut found = None;
+        loop {
+            let answer = match self.ask(BridgeQuery::Collect, BOOKKEEPING_TIMEOUT)? {
+                Exchange::Answer(a) if a.status == TransportStatus::Ok => a,
+                Exchange::Answer(a) => {
+                    return Err(BridgeRobotError::Refused(format!("collect: {:?}: {}", a.status, a.detail)));
+                }
+                Exchange::BridgeRestarted | Exchange::TimedOut => {
+                    self.wait_for_bridge(false)?;
+                    continue;
+                }
+            };
+            let Some(record) = answer.result else { return Ok(found) };
+            let id = record.request_id;
+            if record.skill.is_none() {
+                // A move home teaches nothing.
+            } else if self.journalled.contains(&id) {
+                self.stats.already_journalled += 1;
+            } else if Some(id) == looking_for {
+                self.journal_result(&record, &answer.detail)?;
+                found = Some((record.clone(), answer.detail.clone()));
+            } else if looking_for.is_none() {
+                self.journal_result(&record, &answer.detail)?;
+                self.stats.collected += 1;
+                tracing::info!(request = id, "collected a result the planner had not journalled");
+                let (skill, state, last) = (record.skill.unwrap_or(PartId(0)), record.assembled, record.previous);
+                let execution = Execution::from_outcome(record.outcome, record.duration_s, &answer.detail);
+                self.replay.push_back(PastExecution { request_id: id, state, last, skill, execution });
+            } else {
+                tracing::warn!(request = id, "an unjournalled result of an earlier request: acknowledged, not learned");
+            }
+            self.acknowledge(id)?;
+        }
+    }
+
+    /// Before acting: wait for the bridge and take in what its outbox holds.
+    pub fn start(&mut self) -> Result<(), BridgeRobotError> {
+        self.wait_for_bridge(false)?;
+        self.collect(None)?;
+        Ok(())
+    }
+
+    /// Runs one motion to its result, sending it again only when the bridge ran nothing (`busy`).
+    fn run(&mut self, id: u64, query: BridgeQuery) -> Result<Option<(ExecutionRecord, String)>, BridgeRobotError> {
+        let request = BridgeRequest::new(id, self.cell_fingerprint, self.motion_fingerprint, self.episode, query);
+        loop {
+            self.wait_for_bridge(true)?;
+            match self.exchange(request, self.exec_timeout)? {
+                Exchange::Answer(a) => match a.status {
+                    TransportStatus::Ok => {
+                        return match a.result {
+                            Some(record) => Ok(Some((record, a.detail))),
+                            None => Err(BridgeRobotError::Refused(format!("an answer without a result: {}", a.detail))),
+                        };
+                    }
+                    TransportStatus::Busy => {
+                        tracing::info!(request = id, detail = %a.detail, "the bridge ran nothing; waiting to send again");
+                        std::thread::sleep(POLL * 4);
+                    }
+                    TransportStatus::CellMismatch | TransportStatus::Malformed => {
+                        return Err(BridgeRobotError::Refused(format!("{:?}: {}", a.status, a.detail)));
+                    }
+                },
+                Exchange::BridgeRestarted | Exchange::TimedOut => {
+                    self.wait_for_bridge(false)?;
+                    return self.collect(Some(id));
+                }
+            }
+        }
+    }
+
+    fn live(
+        &mut self,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+    ) -> Result<Execution, BridgeRobotError> {
+        if last.is_none() && state == AssemblyState::EMPTY {
+            let id = self.request_id();
+            match self.run(id, BridgeQuery::Home)? {
+                Some((home, _)) if home.outcome == ExecOutcome::Completed => {}
+                Some((home, detail)) => {
+                    return Ok(Execution::Interrupted {
+                        why: format!("the move home ended {}: {detail}", home.outcome),
+                    });
+                }
+                None => return Ok(Execution::Interrupted { why: "the move home was lost with the bridge".into() }),
+            }
+        }
+        self.stats.sent += 1;
+        let id = self.request_id();
+        match self.run(id, BridgeQuery::Execute { skill, previous: last, assembled: state })? {
+            Some((record, detail)) => {
+                if !self.journalled.contains(&record.request_id) {
+                    self.journal_result(&record, &detail)?;
+                }
+                self.acknowledge(record.request_id)?;
+                Ok(Execution::from_outcome(record.outcome, record.duration_s, &detail))
+            }
+            None => {
+                self.stats.lost += 1;
+                let why = "the bridge was lost while the skill ran; the skill teaches nothing".to_string();
+                let record = Record::ExecutionEnded {
+                    request_id: id,
+                    state: state.0,
+                    last: last.map(|p| p.0),
+                    skill: skill.0,
+                    outcome: ExecOutcome::ConnectionLost,
+                    detail: why.clone(),
+                };
+                self.journal.borrow_mut().append(&record)?;
+                self.journalled.insert(id);
+                Ok(Execution::Interrupted { why })
+            }
+        }
+    }
+}
+
+impl PhysicalTwin for BridgeRobot {
+    fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Execution {
+        if self.failed.is_some() {
+            return Execution::Interrupted { why: "the planner is stopping".into() };
+        }
+        while let Some(past) = self.replay.pop_front() {
+            if (past.state, past.last, past.skill) == (state, last, skill) {
+                self.stats.replayed += 1;
+                return past.execution;
+            }
+            // The journal's robot did something else here: the learning that chose it no longer exists (the
+            // cell changed). What was measured is still true: the caller puts it in the timing cache.
+            tracing::warn!(request = past.request_id, "a journalled execution no longer matches the learning");
+            self.stats.diverged += 1;
+            self.diverged.push(past);
+        }
+        match self.live(state, last, skill) {
+            Ok(execution) => execution,
+            Err(e) => {
+                let why = e.to_string();
+                self.failed = Some(e);
+                Execution::Interrupted { why }
+            }
+        }
+    }
+}

@@ -1,0 +1,335 @@
+//! `twinplan bridge`: the one process that talks to a controller, serving the cell's bridge service over iceoryx2.
+//!
+//! Requests arrive on `twinplan/<cell>/bridge/exec` (one server only: a second bridge fails to start). A skill is
+//! run through the [`Controller`]; its result is written to the outbox (fsynced) *before* it is answered, and stays
+//! there until the planner acknowledges it, so that a result survives the bridge, the planner or the message being
+//! lost; `collect` hands back the oldest one still there. A request whose id already has a result in the outbox is
+//! answered from it and never run twice. Each completed run is also published as a timing sample for observers
+//! (learning never takes samples from there), and the bridge's state every tick on `bridge/status`.
+//!
+//! While disconnected the bridge keeps trying to connect, with back-off, and answers `busy`; it never exits over
+//! a missing controller (systemd would only restart it into the same state). SIGTERM or SIGINT ends the loop after
+//! the motion in progress, if any, has ended: a skill is never abandoned half-watched.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use ipc_types::cell::Cell;
+use ipc_types::wire::open::{self, BridgeServer, ServeError, ServiceError, failure};
+use ipc_types::wire::{
+    BridgeInfo, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeStatus, ServiceNames, TimingSample,
+    TransportStatus,
+};
+use ipc_types::{AssemblyState, ExecutionRecord, PartId};
+use serde::{Deserialize, Serialize};
+
+use crate::controller::{Controller, ControllerError, Execution};
+use crate::outbox::{Outbox, OutboxError};
+use crate::state::{BridgeState, Motion};
+use crate::ur::skill_program::ur_pose;
+
+/// How the bridge process is set up.
+#[derive(Debug, Clone)]
+pub struct BridgeOptions {
+    /// Where the outbox lives (one file per unacknowledged result).
+    pub outbox: PathBuf,
+    pub ipc_prefix: String,
+    pub ipc_root: Option<String>,
+    /// The WaitSet's tick: status publication and the longest a lost notification delays a request.
+    pub tick: Duration,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeDaemonError {
+    #[error(transparent)]
+    Service(#[from] ServiceError),
+    /// Another bridge serves this cell's controller (CONTRACT: exit status 4).
+    #[error("another bridge already serves {name}: one controller has one bridge")]
+    AlreadyServed { name: String },
+    #[error(transparent)]
+    Outbox(#[from] OutboxError),
+}
+
+impl From<ServeError> for BridgeDaemonError {
+    fn from(e: ServeError) -> BridgeDaemonError {
+        match e {
+            ServeError::AlreadyServed { name, .. } => BridgeDaemonError::AlreadyServed { name },
+            ServeError::Service(e) => BridgeDaemonError::Service(e),
+        }
+    }
+}
+
+/// What the outbox keeps for one request: the record and the controller's words about it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StoredResult {
+    pub record: ExecutionRecord,
+    pub detail: String,
+}
+
+/// Reconnection waits grow to this.
+const MAX_RECONNECT_WAIT: Duration = Duration::from_secs(10);
+
+/// The bridge's serving state: the controller, the outbox and the counters it publishes.
+#[derive(Debug)]
+pub struct Bridge<C: Controller> {
+    controller: C,
+    outbox: Outbox,
+    cell_fingerprint: u64,
+    motion_fingerprint: u64,
+    parts: usize,
+    executed: u64,
+    next_connect: Instant,
+    reconnect_wait: Duration,
+}
+
+impl<C: Controller> Bridge<C> {
+    pub fn new(controller: C, outbox: Outbox, cell: &Cell) -> Bridge<C> {
+        Bridge {
+            controller,
+            outbox,
+            cell_fingerprint: cell.fingerprint.short(),
+            motion_fingerprint: cell.motion_fingerprint.short(),
+            parts: cell.part_count(),
+            executed: 0,
+            next_connect: Instant::now(),
+            reconnect_wait: Duration::from_millis(500),
+        }
+    }
+
+    pub fn controller(&self) -> &C {
+        &self.controller
+    }
+
+    fn pending(&self) -> u32 {
+        self.outbox.count().map_or(u32::MAX, |n| u32::try_from(n).unwrap_or(u32::MAX))
+    }
+
+    fn info(&self) -> BridgeInfo {
+        BridgeInfo {
+            cell_fingerprint: self.cell_fingerprint,
+            pid: std::process::id(),
+            state: self.controller.state().wire(),
+            pending: self.pending(),
+        }
+    }
+
+    /// Tries to connect when disconnected and the back-off allows.
+    pub fn keep_connected(&mut self) {
+        if !matches!(self.controller.state(), BridgeState::Disconnected) || Instant::now() < self.next_connect {
+            return;
+        }
+        match self.controller.connect() {
+            Ok(()) => self.reconnect_wait = Duration::from_millis(500),
+            Err(e) => {
+                tracing::warn!(error = %e, retry_in_s = self.reconnect_wait.as_secs_f64(), "controller not reachable");
+                self.next_connect = Instant::now() + self.reconnect_wait;
+                self.reconnect_wait = (self.reconnect_wait * 2).min(MAX_RECONNECT_WAIT);
+            }
+        }
+    }
+
+    /// The status the bridge publishes.
+    pub fn report(&self, sequence: u64, started_unix_ns: u64) -> BridgeReport {
+        BridgeReport {
+            cell_fingerprint: self.cell_fingerprint,
+            sequence,
+            executed: self.executed,
+            started_unix_ns,
+            pid: std::process::id(),
+            pending: self.pending(),
+            state: self.controller.state().wire(),
+            fault: match self.controller.state() {
+                BridgeState::Faulted(f) => Some(f.outcome()),
+                _ => None,
+            },
+        }
+    }
+
+    /// The answer to one request, and the timing sample to publish if a skill completed.
+    pub fn answer(&mut self, request: &BridgeRequest) -> (BridgeReply, Option<TimingSample>) {
+        if request.cell_fingerprint != self.cell_fingerprint || request.motion_fingerprint != self.motion_fingerprint {
+            tracing::warn!(
+                request = request.request_id,
+                cell = format!("{:016x}", request.cell_fingerprint),
+                motion = format!("{:016x}", request.motion_fingerprint),
+                "request for another cell or motion"
+            );
+            let detail = format!(
+                "the bridge runs cell {:016x} with motion {:016x}",
+                self.cell_fingerprint, self.motion_fingerprint
+            );
+            return (BridgeReply::refusal(request, TransportStatus::CellMismatch, &self.info(), &detail), None);
+        }
+        let query = match request.decode(self.parts) {
+            Ok(q) => q,
+            Err(why) => {
+                tracing::warn!(request = request.request_id, %why, "malformed bridge request");
+                let reply = BridgeReply::refusal(request, TransportStatus::Malformed, &self.info(), &why.to_string());
+                return (reply, None);
+            }
+        };
+        match query {
+            BridgeQuery::Execute { skill, previous, assembled } => {
+                self.run(request, Motion::Skill(skill), Some(skill), previous, assembled)
+            }
+            BridgeQuery::Home => self.run(request, Motion::Home, None, None, AssemblyState::EMPTY),
+            BridgeQuery::Acknowledge { request_id } => match self.outbox.acknowledge(request_id) {
+                Ok(found) => {
+                    tracing::info!(request = request_id, found, "result acknowledged");
+                    (BridgeReply::acknowledged(request, found, &self.info()), None)
+                }
+                Err(e) => (self.busy(request, &e.to_string()), None),
+            },
+            BridgeQuery::Collect => match self.outbox.pending::<StoredResult>() {
+                Ok(pending) => match pending.first() {
+                    Some((_, stored)) => {
+                        (BridgeReply::result(request, &stored.record, &self.info(), &stored.detail), None)
+                    }
+                    None => (BridgeReply::nothing_to_collect(request, &self.info()), None),
+                },
+                Err(e) => (self.busy(request, &e.to_string()), None),
+            },
+            BridgeQuery::ClearFault => {
+                let detail = match self.controller.clear_fault() {
+                    Ok(()) => "fault cleared".to_string(),
+                    Err(e) => e.to_string(),
+                };
+                (BridgeReply::fault_handled(request, &self.info(), &detail), None)
+            }
+        }
+    }
+
+    fn busy(&self, request: &BridgeRequest, detail: &str) -> BridgeReply {
+        BridgeReply::refusal(request, TransportStatus::Busy, &self.info(), detail)
+    }
+
+    fn run(
+        &mut self,
+        request: &BridgeRequest,
+        motion: Motion,
+        skill: Option<PartId>,
+        previous: Option<PartId>,
+        assembled: AssemblyState,
+    ) -> (BridgeReply, Option<TimingSample>) {
+        match self.outbox.get::<StoredResult>(request.request_id) {
+            // Asked again (the caller timed out or restarted): the answer it missed, never a second run.
+            Ok(Some(stored)) => {
+                return (BridgeReply::result(request, &stored.record, &self.info(), &stored.detail), None);
+            }
+            Ok(None) => {}
+            Err(e) => return (self.busy(request, &e.to_string()), None),
+        }
+        let execution: Execution = match self.controller.execute(motion, request.request_id) {
+            Ok(e) => e,
+            Err(e @ (ControllerError::NotAllowed(_) | ControllerError::Busy { .. })) => {
+                return (self.busy(request, &e.to_string()), None);
+            }
+            Err(e) => {
+                self.next_connect = Instant::now();
+                return (self.busy(request, &e.to_string()), None);
+            }
+        };
+        self.executed += 1;
+        let record = ExecutionRecord {
+            request_id: request.request_id,
+            episode: request.episode,
+            assembled,
+            skill,
+            previous,
+            outcome: execution.outcome,
+            start_s: execution.start_s,
+            end_s: execution.end_s,
+            duration_s: execution.duration_s(),
+            final_pose: execution.final_pose.as_ref().map_or([0.0; 6], ur_pose),
+        };
+        let stored = StoredResult { record, detail: execution.detail };
+        if let Err(e) = self.outbox.put(request.request_id, &stored) {
+            // The run happened and cost a real assembly: the result still goes out (the planner journals it with
+            // its own fsync), but without the outbox's second copy. Say so loudly.
+            tracing::error!(request = request.request_id, error = %e, "the result could not be stored in the outbox");
+        }
+        tracing::info!(request = request.request_id, episode = request.episode, skill = ?skill.map(|k| k.0),
+            outcome = %stored.record.outcome, duration_s = stored.record.duration_s, "result stored");
+        let sample = TimingSample::from_record(self.cell_fingerprint, self.motion_fingerprint, &stored.record);
+        (BridgeReply::result(request, &stored.record, &self.info(), &stored.detail), sample)
+    }
+}
+
+/// Why the serving loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BridgeExit {
+    TerminationRequested,
+}
+
+/// Serves the bridge of `cell` through `controller` until SIGTERM or SIGINT.
+pub fn serve<C: Controller>(
+    cell: &Cell,
+    controller: C,
+    options: &BridgeOptions,
+) -> Result<BridgeExit, BridgeDaemonError> {
+    let names = ServiceNames::new(&cell.name);
+    let node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-bridge")?;
+    let server: BridgeServer = open::bridge_server(&node, &names)?;
+    let exec_name = names.bridge_exec();
+    let requested_name = names.bridge_requested();
+    let requested = open::bridge_event(&node, &requested_name)?;
+    let listener = requested.listener_builder().create().map_err(failure("listener", &requested_name))?;
+    let answered_name = names.bridge_answered();
+    let answered = open::bridge_event(&node, &answered_name)?;
+    let notifier = answered.notifier_builder().create().map_err(failure("notifier", &answered_name))?;
+    let timing_name = names.timing();
+    let timing = open::timing(&node, &names)?;
+    let timing_publisher = timing.publisher_builder().create().map_err(failure("publisher", &timing_name))?;
+    let status_name = names.bridge_status();
+    let status = open::bridge_status(&node, &names)?;
+    let status_publisher = status.publisher_builder().create().map_err(failure("publisher", &status_name))?;
+
+    let outbox = Outbox::open(&options.outbox)?;
+    let mut bridge = Bridge::new(controller, outbox, cell);
+    let started_unix_ns = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
+    tracing::info!(cell = %cell.name, outbox = %options.outbox.display(), pending = bridge.pending(), pid = std::process::id(), "bridge serving");
+
+    let waitset = WaitSetBuilder::new().create::<ipc::Service>().map_err(failure("waitset", &requested_name))?;
+    let _wake = waitset.attach_notification(&listener).map_err(failure("waitset attach", &requested_name))?;
+    let _tick = waitset.attach_interval(options.tick).map_err(failure("waitset interval", &requested_name))?;
+    let mut sequence = 0u64;
+    loop {
+        bridge.keep_connected();
+        sequence += 1;
+        status_publisher
+            .send_copy(BridgeStatus::new(&bridge.report(sequence, started_unix_ns)))
+            .map_err(|e| ServiceError::new("publish", &status_name, e))?;
+        let mut answered_any = false;
+        while let Some(active) = server.receive().map_err(|e| ServiceError::new("receive", &exec_name, e))? {
+            let request = *active.payload();
+            let (reply, sample) = bridge.answer(&request);
+            active.send_copy(reply).map_err(|e| ServiceError::new("respond", &exec_name, e))?;
+            answered_any = true;
+            if let Some(sample) = sample {
+                timing_publisher.send_copy(sample).map_err(|e| ServiceError::new("publish", &timing_name, e))?;
+            }
+        }
+        if answered_any {
+            notifier.notify_with_custom_event_id(EventId::new(1)).map_err(failure("notify", &answered_name))?;
+        }
+        let run = waitset
+            .wait_and_process_once_with_timeout(
+                |_| {
+                    let _ = listener.try_wait(|_| {});
+                    CallbackProgression::Continue
+                },
+                options.tick,
+            )
+            .map_err(failure("waitset wait", &requested_name))?;
+        if matches!(run, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+            tracing::info!(
+                executed = bridge.executed,
+                pending = bridge.pending(),
+                "bridge stopping on a termination request"
+            );
+            return Ok(BridgeExit::TerminationRequested);
+        }
+    }
+}

@@ -1,0 +1,35 @@
+//! `twinplan bridge`: the robot bridge role (robot_bridge::daemon) on the UR adapter.
+
+use std::time::Duration;
+
+use anyhow::anyhow;
+use robot_bridge::daemon::{BridgeDaemonError, BridgeOptions, serve};
+use robot_bridge::state::Backoff;
+use robot_bridge::ur::adapter::UrController;
+
+use super::exec_skill::parse_address;
+use super::load_cell;
+use crate::Outcome;
+use crate::cli::{BridgeArgs, Global};
+use crate::exit::Failure;
+
+pub fn run(global: &Global, args: &BridgeArgs) -> Outcome {
+    let (loaded, source) = load_cell(global)?;
+    let address = parse_address(&args.controller)?;
+    let options = BridgeOptions {
+        outbox: args.data.join("outbox"),
+        ipc_prefix: global.ipc_prefix.clone(),
+        ipc_root: args.ipc_root.clone(),
+        tick: Duration::from_millis(100),
+    };
+    tracing::info!(cell = %source, controller = %address, prefix = %global.ipc_prefix, "starting bridge");
+    // Few attempts per round: the daemon retries with its own, longer back-off and keeps serving meanwhile.
+    let backoff = Backoff { first: Duration::from_millis(100), max: Duration::from_millis(400), attempts: 3 };
+    let controller = UrController::new(address, loaded.cell.clone(), backoff);
+    match serve(&loaded.cell, controller, &options) {
+        Ok(_) => Ok(()),
+        Err(e @ BridgeDaemonError::AlreadyServed { .. }) => Err(Failure::Refused(anyhow!(e))),
+        Err(e @ BridgeDaemonError::Outbox(_)) => Err(Failure::Failed(anyhow!(e))),
+        Err(e) => Err(Failure::Internal(anyhow!(e))),
+    }
+}
