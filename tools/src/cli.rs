@@ -51,6 +51,9 @@ pub enum Command {
     Experiment(ExperimentArgs),
     /// A simulated Universal Robots controller: Dashboard, primary, secondary and RTDE on TCP until SIGTERM.
     ControllerSim(ControllerSimArgs),
+    /// The whole process set on this machine: controller simulator (or a real controller), bridge, simulators and
+    /// planner, supervised; prints the learned plan against the demonstrated one and the first episode's.
+    Run(RunArgs),
     /// The robot bridge role: run skills on the controller for the planner over iceoryx2, keeping every result in
     /// an outbox until the planner has journalled it.
     Bridge(BridgeArgs),
@@ -60,6 +63,31 @@ pub enum Command {
     /// Record a demonstrated skill: guide the robot by hand, press Enter at each waypoint, and get the skill in
     /// cell-file syntax.
     Teach(TeachArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// `sim` (the controller simulator, started here) or a controller address (ur://HOST...).
+    #[arg(long, default_value = "sim", value_name = "sim|ADDR")]
+    pub robot: String,
+    /// Twin simulator processes.
+    #[arg(long, default_value_t = 2)]
+    pub sims: u32,
+    /// `model` (the default: fewest physical episodes) or `paper`.
+    #[arg(long, default_value = "model")]
+    pub strategy: String,
+    /// Physical episodes.
+    #[arg(long, default_value_t = 20)]
+    pub episodes: u64,
+    /// How many times faster than real time the simulated controller runs.
+    #[arg(long, default_value_t = 200.0)]
+    pub time_scale: f64,
+    /// The run's seed: the planner's learning and the simulated controller's robot, as `experiment --seed` run 0.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The data folder (journal, outbox, logs); default: a new `twinplan-run-PID` folder here.
+    #[arg(long, env = "TWINPLAN_DATA")]
+    pub data: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

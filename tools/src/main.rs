@@ -8,6 +8,7 @@ mod commands;
 mod exit;
 mod output;
 mod progress;
+mod supervisor;
 
 use std::process::ExitCode;
 
@@ -28,6 +29,7 @@ fn main() -> ExitCode {
         Command::Planner(args) => commands::planner::run(&cli.global, args),
         Command::Experiment(args) => commands::experiment::run(&cli.global, args),
         Command::ControllerSim(args) => commands::controller_sim::run(&cli.global, args),
+        Command::Run(args) => commands::run::run(&cli.global, args),
         Command::Bridge(args) => commands::bridge::run(&cli.global, args),
         Command::ExecSkill(args) => commands::exec_skill::run(&cli.global, args),
         Command::Teach(args) => commands::teach::run(&cli.global, args),

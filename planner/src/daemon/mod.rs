@@ -114,6 +114,8 @@ pub struct PlannerReport {
 /// What phase 2 did.
 #[derive(Debug, Clone)]
 pub struct Phase2Report {
+    /// Twin episodes before the first physical one.
+    pub phase1_episodes: u64,
     pub episodes: u64,
     /// The greedy plan after the last episode.
     pub plan: Vec<PartId>,
@@ -201,7 +203,7 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
         IpcTwinError::Journal(j) => PlannerError::Journal(j),
         IpcTwinError::Terminated => PlannerError::Inconsistent("terminated during start-up".into()),
     })?;
-    tracing::info!(cell = %cell.name, journal_records = records, seed = options.seed, "planner started");
+    tracing::info!(cell = %cell.name, journal_records = records, seed = options.seed, pid = std::process::id(), "planner started");
     if options.episodes > 0 {
         let robot_node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner-robot")?;
         let report = with_robot(cell, options, &opened.records, &mut twin, journal, robot_node, &publisher)?;
@@ -353,6 +355,7 @@ fn with_robot(
         Err(BridgeRobotError::Terminated) => return Ok(report(PlannerEnd::TerminationRequested, ls, twin, None)),
         Err(e) => return Err(e.into()),
     }
+    let phase1_episodes = ls.counters.twin_episodes;
     let log_path = options.data.join(PHASE2_LOG);
     let mut log = Phase2Log::open(&log_path)?;
     let mut plan = Vec::new();
@@ -402,8 +405,13 @@ fn with_robot(
     let plan_expected_time_s = expected_time(&ls, &plan);
     sequence += 1;
     publish_plan(publisher, cell, &ls, twin, sequence, &plan);
-    let phase2 =
-        Phase2Report { episodes: ls.counters.physical_episodes, plan, plan_expected_time_s, robot: robot.stats };
+    let phase2 = Phase2Report {
+        phase1_episodes,
+        episodes: ls.counters.physical_episodes,
+        plan,
+        plan_expected_time_s,
+        robot: robot.stats,
+    };
     tracing::info!(end = ?end, episodes = phase2.episodes, "planner done");
     Ok(report(end, ls, twin, Some(phase2)))
 }

@@ -10,6 +10,7 @@ pub mod feasibility;
 pub mod figures;
 pub mod gen_cell;
 pub mod planner;
+pub mod run;
 pub mod sim;
 pub mod sweep;
 pub mod teach;

@@ -13,36 +13,37 @@ use crate::cli::{Global, PlannerArgs};
 use crate::exit::Failure;
 use crate::output::emit;
 
-#[derive(Debug, Serialize)]
-struct PlannerSummary {
-    end: String,
-    phase1: Phase1Summary,
-    journal_records: u64,
-    requests_sent: u64,
-    timeouts: u64,
-    refused_cells: u64,
-    answered_from_journal: u64,
-    torn_record_dropped: bool,
-    dropped_twin_results: Option<usize>,
-    dropped_timings: Option<usize>,
-    phase2: Option<Phase2Summary>,
+#[derive(Debug, Serialize, serde::Deserialize)]
+pub struct PlannerSummary {
+    pub end: String,
+    pub phase1: Phase1Summary,
+    pub journal_records: u64,
+    pub requests_sent: u64,
+    pub timeouts: u64,
+    pub refused_cells: u64,
+    pub answered_from_journal: u64,
+    pub torn_record_dropped: bool,
+    pub dropped_twin_results: Option<usize>,
+    pub dropped_timings: Option<usize>,
+    pub phase2: Option<Phase2Summary>,
 }
 
-#[derive(Debug, Serialize)]
-struct Phase2Summary {
-    episodes: u64,
-    plan: Vec<String>,
-    plan_expected_time_s: Option<f64>,
-    skills_sent: u64,
-    replayed_from_journal: u64,
-    collected_from_bridge: u64,
-    lost_with_the_bridge: u64,
+#[derive(Debug, Serialize, serde::Deserialize)]
+pub struct Phase2Summary {
+    pub phase1_episodes: u64,
+    pub episodes: u64,
+    pub plan: Vec<String>,
+    pub plan_expected_time_s: Option<f64>,
+    pub skills_sent: u64,
+    pub replayed_from_journal: u64,
+    pub collected_from_bridge: u64,
+    pub lost_with_the_bridge: u64,
 }
 
-#[derive(Debug, Serialize)]
-struct Phase1Summary {
-    episodes: u64,
-    evaluations: usize,
+#[derive(Debug, Serialize, serde::Deserialize)]
+pub struct Phase1Summary {
+    pub episodes: u64,
+    pub evaluations: usize,
 }
 
 /// The strategy named on the command line.
@@ -98,6 +99,7 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         dropped_twin_results: report.changed_cell.map(|d| d.twin_results),
         dropped_timings: report.changed_cell.map(|d| d.timings),
         phase2: report.phase2.as_ref().map(|p| Phase2Summary {
+            phase1_episodes: p.phase1_episodes,
             episodes: p.episodes,
             plan: p.plan.iter().map(|k| names.get(k.index()).cloned().unwrap_or_default()).collect(),
             plan_expected_time_s: p.plan_expected_time_s,

@@ -1,0 +1,431 @@
+//! `twinplan run`: the whole process set on this machine, as children of this binary: the controller simulator
+//! (with `--robot sim`, the default), the bridge, N twin simulators and the planner, each logging to its own file
+//! under `DATA/logs/`, supervised as systemd would (a role that dies is restarted with back-off, and counted),
+//! stopped cleanly at the end or on Ctrl-C. Then it says what a user wants to know: the demonstrated order and why
+//! it fails, the learned plan, its time against the first physical episode's plan and (with the simulated robot)
+//! against the optimum.
+//!
+//! With `--robot sim`, the controller simulator is seeded so that its robot is the one of
+//! `twinplan experiment --seed S`'s run 0: the process set and the in-process experiment learn the same plan.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, anyhow};
+use ipc_types::{AssemblyState, PartId};
+use planner::daemon::{PHASE2_LOG, Phase2Line};
+use planner::experiment::{CONVERGED_TOLERANCE, Truth, converged_from};
+use planner::optimum::step_costs;
+use planner::{CellKey, EvaluationCache, LocalTwin, RunSeeds};
+use robot_bridge::TimingModel;
+use serde::Serialize;
+use twin_sim::Twin;
+
+use super::load_cell;
+use super::planner::PlannerSummary;
+use crate::Outcome;
+use crate::cli::{Global, RunArgs};
+use crate::exit::Failure;
+use crate::output::emit;
+use crate::supervisor::{Event, Restart, Supervisor, log_path};
+
+#[derive(Debug, Serialize)]
+struct RunReport {
+    cell: String,
+    data: String,
+    strategy: String,
+    seed: u64,
+    phase1: Phase1Keys,
+    phase2: Phase2Keys,
+    plan: Vec<String>,
+    plan_expected_time_s: Option<f64>,
+    /// The first physical episode's greedy plan and its time: the paper's comparison.
+    first_plan: Vec<String>,
+    first_plan_expected_time_s: Option<f64>,
+    improvement_over_first_pct: Option<f64>,
+    /// Simulated robot only: the fastest feasible plan's true expected time, and the learned plan's.
+    optimal_time_s: Option<f64>,
+    optimal_plan: Option<Vec<String>>,
+    plan_true_time_s: Option<f64>,
+    regret_pct: Option<f64>,
+    demonstrated: Demonstrated,
+    infeasible_executed: u64,
+    dead_ends_entered: Option<u64>,
+    sim_restarts: u32,
+    role_restarts: u32,
+    evaluations_recorded_twice: u64,
+    wall_s: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct Phase1Keys {
+    evaluations: usize,
+    episodes: u64,
+}
+
+#[derive(Debug, Serialize)]
+struct Phase2Keys {
+    episodes: u64,
+    converged_episode: Option<u64>,
+}
+
+#[derive(Debug, Serialize)]
+struct Demonstrated {
+    order: Vec<String>,
+    feasible: bool,
+    first_failure: Option<usize>,
+    why: Option<String>,
+}
+
+/// The simulated robot's seed: the same as experiment run 0's.
+fn controller_seeds(seed: u64) -> (u64, u64) {
+    (seed, RunSeeds::of(seed, 0).robot_noise)
+}
+
+fn stop_flag() -> Result<Arc<AtomicBool>, Failure> {
+    let flag = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&flag))
+            .map_err(|e| Failure::Internal(anyhow!("cannot handle signal {signal}: {e}")))?;
+    }
+    Ok(flag)
+}
+
+fn internal(e: anyhow::Error) -> Failure {
+    Failure::Internal(e)
+}
+
+/// Waits for the controller simulator's first stdout line, its address.
+fn controller_address(stdout: &Path, sup: &mut Supervisor) -> Result<String, Failure> {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        if let Ok(text) = std::fs::read_to_string(stdout)
+            && let Some(line) = text.lines().next()
+            && text.contains('\n')
+        {
+            return Ok(line.trim().to_string());
+        }
+        for e in sup.poll().map_err(internal)? {
+            if let Event::Died { role, status } = e {
+                return Err(Failure::Failed(anyhow!("{role} ended before listening ({status}); see its log")));
+            }
+        }
+        if Instant::now() > deadline {
+            return Err(Failure::Failed(anyhow!("the controller simulator printed no address in 30 s")));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+pub fn run(global: &Global, args: &RunArgs) -> Outcome {
+    let started = Instant::now();
+    let (loaded, source) = load_cell(global)?;
+    let cell = &loaded.cell;
+    let strategy = super::planner::strategy(&args.strategy)?;
+    if !(args.time_scale.is_finite() && args.time_scale > 0.0) {
+        return Err(Failure::BadInput(anyhow!("--time-scale {}: give a positive factor", args.time_scale)));
+    }
+    if args.sims == 0 {
+        return Err(Failure::BadInput(anyhow!("--sims 0: the planner needs at least one simulator")));
+    }
+    let data = match &args.data {
+        Some(d) => d.clone(),
+        None => PathBuf::from(format!("twinplan-run-{}", std::process::id())),
+    };
+    let logs = data.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display())).map_err(internal)?;
+    let binary = std::env::current_exe().context("cannot find this binary").map_err(internal)?;
+
+    let mut common = vec!["--ipc-prefix".to_string(), global.ipc_prefix.clone()];
+    if let Some(path) = &global.cell {
+        common.extend(["--cell".into(), path.display().to_string()]);
+    }
+    let mut env: Vec<(String, String)> = Vec::new();
+    if let Ok(root) = std::env::var("TWINPLAN_IPC_ROOT") {
+        env.push(("TWINPLAN_IPC_ROOT".into(), root));
+    }
+    if let Ok(filter) = std::env::var("TWINPLAN_LOG") {
+        env.push(("TWINPLAN_LOG".into(), filter));
+    }
+    let with = |role: &[&str]| -> Vec<String> { role.iter().map(|s| s.to_string()).chain(common.clone()).collect() };
+    let stop = stop_flag()?;
+    let mut sup = Supervisor::new(binary, env);
+
+    let simulated = args.robot == "sim";
+    let controller = if simulated {
+        let (seed, noise_seed) = controller_seeds(args.seed);
+        let out = logs.join("controller-sim.out");
+        let run_log = data.join("controller-runs.jsonl");
+        let role = with(&[
+            "controller-sim",
+            "--listen",
+            "127.0.0.1:0",
+            "--time-scale",
+            &args.time_scale.to_string(),
+            "--seed",
+            &seed.to_string(),
+            "--noise-seed",
+            &noise_seed.to_string(),
+            "--log",
+            &run_log.display().to_string(),
+        ]);
+        sup.start("controller-sim", role, log_path(&logs, "controller-sim"), Some(out.clone()), Restart::Never)
+            .map_err(internal)?;
+        controller_address(&out, &mut sup)?
+    } else {
+        args.robot.clone()
+    };
+    tracing::info!(cell = %source, controller = %controller, data = %data.display(), "starting the process set");
+    let data_arg = data.display().to_string();
+    sup.start(
+        "bridge",
+        with(&["bridge", "--controller", &controller, "--data", &data_arg]),
+        log_path(&logs, "bridge"),
+        None,
+        Restart::Always,
+    )
+    .map_err(internal)?;
+    for i in 0..args.sims {
+        let name = format!("sim-{i}");
+        sup.start(&name, with(&["sim", "--instance", &i.to_string()]), log_path(&logs, &name), None, Restart::Always)
+            .map_err(internal)?;
+    }
+    let planner_json = logs.join("planner.json");
+    let planner_args = with(&[
+        "planner",
+        "--data",
+        &data_arg,
+        "--seed",
+        &args.seed.to_string(),
+        "--episodes",
+        &args.episodes.to_string(),
+        "--strategy",
+        strategy.name(),
+        "--format",
+        "json",
+    ]);
+    sup.start("planner", planner_args, log_path(&logs, "planner"), Some(planner_json.clone()), Restart::OnFailure)
+        .map_err(internal)?;
+
+    let bar = crate::progress::bar(global, "physical episodes");
+    bar.set_length(args.episodes);
+    let terminal = global.format == crate::cli::Format::Text && std::io::stderr().is_terminal();
+    let phase2_log = data.join(PHASE2_LOG);
+    let planner_status = loop {
+        if stop.load(Ordering::Relaxed) {
+            bar.finish_and_clear();
+            sup.stop(&["planner", "bridge"]);
+            return Err(Failure::Failed(anyhow!(
+                "stopped by a signal; the data folder {} keeps the run",
+                data.display()
+            )));
+        }
+        let mut ended = None;
+        for e in sup.poll().map_err(internal)? {
+            match e {
+                Event::Ended { role, status } if role == "planner" => ended = Some(status),
+                Event::Ended { role, status } => {
+                    bar.finish_and_clear();
+                    sup.stop(&["planner", "bridge"]);
+                    return Err(Failure::Failed(anyhow!("{role} ended ({status}); see {}", logs.display())));
+                }
+                Event::Died { .. } => {}
+            }
+        }
+        if let Some(status) = ended {
+            break status;
+        }
+        if terminal {
+            let done = std::fs::read_to_string(&phase2_log).map_or(0, |t| t.lines().count() as u64);
+            bar.set_position(done);
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    bar.finish_and_clear();
+    sup.stop(&["bridge", "controller-sim"]);
+    if !planner_status.success() {
+        return Err(Failure::Failed(anyhow!(
+            "the planner ended {planner_status}; see {}",
+            log_path(&logs, "planner").display()
+        )));
+    }
+    let summary: PlannerSummary = std::fs::read_to_string(&planner_json)
+        .map_err(anyhow::Error::from)
+        .and_then(|t| serde_json::from_str(&t).map_err(anyhow::Error::from))
+        .with_context(|| format!("the planner's summary {}", planner_json.display()))
+        .map_err(internal)?;
+    let report = build_report(cell, &data, args, strategy.name(), &summary, &sup, simulated, started)?;
+    emit(global, &report, print_text)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build_report(
+    cell: &ipc_types::Cell,
+    data: &Path,
+    args: &RunArgs,
+    strategy: &str,
+    summary: &PlannerSummary,
+    sup: &Supervisor,
+    simulated: bool,
+    started: Instant,
+) -> Result<RunReport, Failure> {
+    let names = |plan: &[PartId]| plan.iter().map(|k| cell.part(*k).name.clone()).collect::<Vec<_>>();
+    let lines: Vec<Phase2Line> = std::fs::read_to_string(data.join(PHASE2_LOG))
+        .unwrap_or_default()
+        .lines()
+        .map(serde_json::from_str)
+        .collect::<Result<_, _>>()
+        .context("phase2.jsonl")
+        .map_err(internal)?;
+    let plan_of = |l: &Phase2Line| l.plan.iter().map(|&k| PartId(k)).collect::<Vec<_>>();
+
+    // The twin's own verdict on the demonstrated order, and (simulated robot) the truth to measure against.
+    let twin = Twin::new(cell).map_err(|e| internal(e.into()))?;
+    let demonstrated = demonstrated(cell, &twin);
+    let timing = TimingModel::new(cell, controller_seeds(args.seed).0);
+    let key = CellKey::of(cell);
+    let truth = simulated.then(|| {
+        Truth::build(
+            key,
+            EvaluationCache::default(),
+            &mut LocalTwin(&twin),
+            &timing,
+            planner::Hyperparameters::default().phase2.gamma,
+        )
+    });
+    let true_time = |plan: &[PartId]| -> Option<f64> {
+        let t = truth.as_ref()?;
+        t.feasible(plan).then(|| step_costs(plan, &|at, k| timing.expected(at.last, k)).iter().sum())
+    };
+    let optimal = truth.as_ref().and_then(|t| t.optimum.fastest.clone());
+    let plan: Vec<PartId> = lines.last().map(plan_of).unwrap_or_default();
+    let first_plan: Vec<PartId> = lines.first().map(plan_of).unwrap_or_default();
+    let per_episode: Vec<Option<f64>> = lines.iter().map(|l| true_time(&plan_of(l))).collect();
+    let converged = optimal.as_ref().and_then(|o| converged_from(&per_episode, o.cost, CONVERGED_TOLERANCE));
+    let dead_ends = truth.as_ref().map(|t| {
+        lines
+            .iter()
+            .filter(|l| {
+                l.physical
+                    .steps
+                    .iter()
+                    .any(|s| s.duration_s.is_some() && !t.on_complete_path.contains(&s.state.with(s.skill)))
+            })
+            .count() as u64
+    });
+    let infeasible = lines.iter().map(|l| l.physical.steps.iter().filter(|s| s.unvetted).count() as u64).sum();
+    let (p2, first_time) = (summary.phase2.as_ref(), true_time(&first_plan));
+    let plan_true = true_time(&plan);
+    let measured_plan_time = p2.and_then(|p| p.plan_expected_time_s);
+    // The paper compares the final plan with the first episode's, both under the same clock: the truth when the
+    // robot is simulated, the planner's measurements otherwise.
+    let (final_t, first_t) = match (plan_true, first_time) {
+        (Some(a), Some(b)) => (Some(a), Some(b)),
+        _ => (measured_plan_time, None),
+    };
+    Ok(RunReport {
+        cell: cell.name.clone(),
+        data: data.display().to_string(),
+        strategy: strategy.to_string(),
+        seed: args.seed,
+        phase1: Phase1Keys {
+            evaluations: summary.phase1.evaluations,
+            episodes: p2.map_or(summary.phase1.episodes, |p| p.phase1_episodes),
+        },
+        phase2: Phase2Keys { episodes: p2.map_or(0, |p| p.episodes), converged_episode: converged },
+        plan: names(&plan),
+        plan_expected_time_s: measured_plan_time,
+        first_plan: names(&first_plan),
+        first_plan_expected_time_s: first_t,
+        improvement_over_first_pct: final_t.zip(first_t).map(|(a, b)| 100.0 * (b - a) / b),
+        optimal_time_s: optimal.as_ref().map(|o| o.cost),
+        optimal_plan: optimal.as_ref().map(|o| names(&o.skills)),
+        plan_true_time_s: plan_true,
+        regret_pct: plan_true.zip(optimal.as_ref()).map(|(t, o)| 100.0 * (t - o.cost) / o.cost),
+        demonstrated,
+        infeasible_executed: infeasible,
+        dead_ends_entered: dead_ends,
+        sim_restarts: sup.restarts("sim-"),
+        role_restarts: sup.restarts(""),
+        evaluations_recorded_twice: evaluations_recorded_twice(data)?,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+fn demonstrated(cell: &ipc_types::Cell, twin: &Twin<'_>) -> Demonstrated {
+    let mut state = AssemblyState::EMPTY;
+    let mut previous = None;
+    for (i, &k) in cell.demonstrated_order.iter().enumerate() {
+        let transit = twin.evaluate_transit(state, previous, k);
+        let step = if transit.outcome.is_success() { twin.evaluate_skill(state, k) } else { transit };
+        if !step.outcome.is_success() {
+            return Demonstrated {
+                order: cell.demonstrated_order.iter().map(|k| cell.part(*k).name.clone()).collect(),
+                feasible: false,
+                first_failure: Some(i),
+                why: Some(format!("{} ({}): {}", cell.part(k).name, step.outcome, step.evidence.message)),
+            };
+        }
+        state = state.with(k);
+        previous = Some(k);
+    }
+    Demonstrated {
+        order: cell.demonstrated_order.iter().map(|k| cell.part(*k).name.clone()).collect(),
+        feasible: true,
+        first_failure: None,
+        why: None,
+    }
+}
+
+/// Evaluations the journal holds more than once (CONTRACT: a result is recorded once, whichever simulator answered).
+fn evaluations_recorded_twice(data: &Path) -> Result<u64, Failure> {
+    let path = data.join(planner::daemon::journal::FILE_NAME);
+    let (_, records) = planner::daemon::journal::read(&path)
+        .with_context(|| format!("reading {}", path.display()))
+        .map_err(internal)?;
+    let mut seen = std::collections::BTreeSet::new();
+    let mut twice = 0;
+    for r in &records {
+        if let planner::daemon::journal::Record::Evaluation { query, .. } = r
+            && !seen.insert(format!("{query:?}"))
+        {
+            twice += 1;
+        }
+    }
+    Ok(twice)
+}
+
+fn print_text(r: &RunReport) {
+    println!("cell {} ({} strategy, seed {}), data in {}", r.cell, r.strategy, r.seed, r.data);
+    let d = &r.demonstrated;
+    match (&d.why, d.first_failure) {
+        (Some(why), Some(i)) => println!("demonstrated order {}: fails at step {} ({why})", d.order.join(" > "), i + 1),
+        _ => println!("demonstrated order {}: feasible", d.order.join(" > ")),
+    }
+    println!(
+        "phase 1: {} twin episodes, {} evaluations; phase 2: {} physical episodes",
+        r.phase1.episodes, r.phase1.evaluations, r.phase2.episodes
+    );
+    println!("learned plan: {}", r.plan.join(" > "));
+    if let Some(t) = r.plan_expected_time_s {
+        println!("  expected {t:.2} s (measured)");
+    }
+    if let (Some(first), Some(gain)) = (r.first_plan_expected_time_s, r.improvement_over_first_pct) {
+        println!("  {gain:.1} % faster than the first episode's plan ({first:.2} s)");
+    }
+    if let (Some(opt), Some(regret)) = (r.optimal_time_s, r.regret_pct) {
+        println!(
+            "  {regret:.2} % above the optimum ({opt:.2} s); converged at episode {:?}",
+            r.phase2.converged_episode
+        );
+    }
+    println!(
+        "infeasible skills executed: {}; dead ends entered: {}; simulator restarts: {}",
+        r.infeasible_executed,
+        r.dead_ends_entered.map_or("-".into(), |d| d.to_string()),
+        r.sim_restarts
+    );
+}
