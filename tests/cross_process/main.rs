@@ -10,6 +10,7 @@ mod exec_skill;
 mod feasibility;
 mod planner;
 mod python;
+mod run;
 mod sim;
 mod teach;
 

@@ -31,6 +31,28 @@ impl Daemon {
         Daemon { child, name: name.to_string(), log: log.to_path_buf() }
     }
 
+    /// Starts `binary args` with stdout going to `stdout` and stderr to `log`.
+    pub fn start_split(
+        name: &str,
+        binary: &str,
+        args: &[&str],
+        env: &[(&str, &str)],
+        stdout: &std::path::Path,
+        log: &std::path::Path,
+    ) -> Daemon {
+        let open = |p: &std::path::Path| {
+            std::fs::File::create(p).unwrap_or_else(|e| panic!("cannot create {}: {e}", p.display()))
+        };
+        let mut command = Command::new(binary);
+        command.args(args).stdin(Stdio::null()).stdout(open(stdout)).stderr(open(log));
+        for (k, v) in env {
+            command.env(k, v);
+        }
+        die_with_parent(&mut command);
+        let child = command.spawn().unwrap_or_else(|e| panic!("cannot start {name} ({binary}): {e}"));
+        Daemon { child, name: name.to_string(), log: log.to_path_buf() }
+    }
+
     pub fn pid(&self) -> u32 {
         self.child.id()
     }

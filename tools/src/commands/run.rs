@@ -147,9 +147,8 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
     if let Ok(root) = std::env::var("TWINPLAN_IPC_ROOT") {
         env.push(("TWINPLAN_IPC_ROOT".into(), root));
     }
-    if let Ok(filter) = std::env::var("TWINPLAN_LOG") {
-        env.push(("TWINPLAN_LOG".into(), filter));
-    }
+    // The roles' logs are files: they say what each did (info), unless the user chose otherwise.
+    env.push(("TWINPLAN_LOG".into(), std::env::var("TWINPLAN_LOG").unwrap_or_else(|_| "info".into())));
     let with = |role: &[&str]| -> Vec<String> { role.iter().map(|s| s.to_string()).chain(common.clone()).collect() };
     let stop = stop_flag()?;
     let mut sup = Supervisor::new(binary, env);

@@ -1,0 +1,209 @@
+//! `twinplan run`, the whole process set started by the real binary (issue 10): it learns the plan the in-process
+//! experiment learns from the same seed, loses no timing sample and learns none twice when the bridge or the
+//! planner is killed mid-phase-2, and two runs side by side (other prefixes) do not meet.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use planner::daemon::Phase2Line;
+use planner::daemon::journal::{self, Record};
+use robot_bridge::controller_sim::{RunOutcome, run_log};
+use twinplan_tests::ipc::IpcWorld;
+use twinplan_tests::process::Daemon;
+
+use crate::TWINPLAN;
+
+const LIMIT: Duration = Duration::from_secs(240);
+
+struct RunProcess {
+    daemon: Daemon,
+    stdout: PathBuf,
+    data: PathBuf,
+}
+
+fn start_run(world: &IpcWorld, name: &str, args: &[&str]) -> RunProcess {
+    let data = world.path(&format!("{name}-data"));
+    let data_arg = data.display().to_string();
+    let mut all = vec!["run", "--data", &data_arg, "--format", "json"];
+    all.extend(args);
+    let env = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let stdout = world.path(&format!("{name}.json"));
+    let daemon = Daemon::start_split(name, TWINPLAN, &all, &env, &stdout, &world.path(&format!("{name}.log")));
+    RunProcess { daemon, stdout, data }
+}
+
+fn finish(run: &mut RunProcess) -> serde_json::Value {
+    let status = run.daemon.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.daemon.log()));
+    let stdout = std::fs::read_to_string(&run.stdout).unwrap_or_default();
+    assert!(status.success(), "run succeeds: {status:?}\n{stdout}\n{}\n{}", run.daemon.log(), logs(&run.data));
+    serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("run prints one JSON document ({e}):\n{stdout}"))
+}
+
+fn logs(data: &Path) -> String {
+    let mut out = String::new();
+    for role in ["planner", "bridge", "controller-sim"] {
+        let text = std::fs::read_to_string(data.join("logs").join(format!("{role}.log"))).unwrap_or_default();
+        let tail: Vec<&str> = text.lines().rev().take(15).collect();
+        out += &format!("--- {role}\n{}\n", tail.into_iter().rev().collect::<Vec<_>>().join("\n"));
+    }
+    out
+}
+
+/// The final plan of `twinplan experiment`'s run 0 of the paper's system with this seed and episode count.
+fn experiment_plan(world: &IpcWorld, strategy: &str, seed: u64, episodes: u64) -> Vec<String> {
+    let out = world.path(&format!("experiment-{strategy}"));
+    let status = Command::new(TWINPLAN)
+        .args(["experiment", "--strategy", strategy, "--variant", "pretrained_parallel", "--runs", "1"])
+        .args(["--seed", &seed.to_string(), "--episodes", &episodes.to_string(), "--out"])
+        .arg(&out)
+        .args(["--format", "json"])
+        .env_remove("TWINPLAN_CELL")
+        .output()
+        .unwrap();
+    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    let runs: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("runs.json")).unwrap()).unwrap();
+    let cell = ipc_types::cell::builtin::cranfield().unwrap().cell;
+    runs["results"][0]["final_plan"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| cell.parts[k.as_u64().unwrap() as usize].name.clone())
+        .collect()
+}
+
+fn names(v: &serde_json::Value) -> Vec<String> {
+    v.as_array().unwrap().iter().map(|s| s.as_str().unwrap().to_string()).collect()
+}
+
+#[test]
+fn the_process_set_learns_the_experiments_plan_for_both_strategies() {
+    let world = IpcWorld::new("run-vs-experiment");
+    for (strategy, episodes, seed) in [("paper", 30u64, 3u64), ("model", 10, 5)] {
+        let (e, s) = (episodes.to_string(), seed.to_string());
+        let mut run = start_run(&world, strategy, &["--strategy", strategy, "--episodes", &e, "--seed", &s]);
+        let doc = finish(&mut run);
+        assert_eq!(names(&doc["plan"]), experiment_plan(&world, strategy, seed, episodes), "{strategy}");
+        assert_eq!(doc["phase2"]["episodes"], episodes);
+        assert_eq!(doc["infeasible_executed"], 0, "{strategy}");
+        assert_eq!(doc["dead_ends_entered"], 0, "{strategy}");
+        assert_eq!(doc["evaluations_recorded_twice"], 0);
+        assert_eq!(doc["demonstrated"]["feasible"], false);
+        assert!(doc["demonstrated"]["why"].as_str().unwrap().contains("round_peg"), "{}", doc["demonstrated"]);
+        assert!(doc["optimal_time_s"].as_f64().unwrap() <= doc["plan_true_time_s"].as_f64().unwrap() + 1e-9);
+    }
+}
+
+/// The pid a role logged in its line containing `marker` (the last such line: the role may have restarted).
+fn logged_pid(path: &Path, marker: &str) -> Option<u32> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let line = text.lines().rev().find(|l| l.contains(marker))?;
+    let at = line.find("pid=")? + 4;
+    line[at..].chars().take_while(char::is_ascii_digit).collect::<String>().parse().ok()
+}
+
+fn episodes_done(data: &Path) -> usize {
+    std::fs::read_to_string(data.join("phase2.jsonl")).map_or(0, |t| t.lines().count())
+}
+
+fn wait_for_episodes(run: &RunProcess, n: usize) {
+    let deadline = Instant::now() + LIMIT;
+    while episodes_done(&run.data) < n {
+        assert!(Instant::now() < deadline, "{} episodes in time:\n{}", n, logs(&run.data));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn kill(pid: u32) {
+    #[allow(unsafe_code)]
+    // SAFETY: kill(2) on a pid the run under test logged for its own child; no memory is shared.
+    unsafe {
+        libc::kill(pid as i32, libc::SIGKILL);
+    }
+}
+
+/// Waits until the skill program of the current episode is out, so that the kill lands mid-skill.
+fn wait_mid_skill(data: &Path) {
+    let log = data.join("controller-runs.jsonl");
+    let before = run_log::read(&log).map_or(0, |r| r.len());
+    let deadline = Instant::now() + LIMIT;
+    while run_log::read(&log).map_or(0, |r| r.len()) == before {
+        assert!(Instant::now() < deadline, "no program ended");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    // A program just ended; the next one starts within a few milliseconds of wall time.
+    std::thread::sleep(Duration::from_millis(15));
+}
+
+#[test]
+fn killed_bridge_and_planner_lose_no_timing_sample_and_learn_none_twice() {
+    let world = IpcWorld::new("run-kills");
+    let mut run = start_run(&world, "kills", &["--strategy", "paper", "--episodes", "30", "--time-scale", "150"]);
+    let logs_dir = run.data.join("logs");
+    wait_for_episodes(&run, 5);
+    wait_mid_skill(&run.data);
+    let bridge = logged_pid(&logs_dir.join("bridge.log"), "bridge serving").expect("the bridge logged its pid");
+    kill(bridge);
+    wait_for_episodes(&run, 15);
+    wait_mid_skill(&run.data);
+    let planner = logged_pid(&logs_dir.join("planner.log"), "planner started").expect("the planner logged its pid");
+    kill(planner);
+    let doc = finish(&mut run);
+    assert_eq!(doc["phase2"]["episodes"], 30);
+    assert!(doc["role_restarts"].as_u64().unwrap() >= 2, "{doc}");
+
+    // Every completed skill the controller ran is in the journal once, with the controller's own duration; the
+    // only ones missing are those interrupted with the bridge (by design).
+    let (_, records) = journal::read(&run.data.join(journal::FILE_NAME)).unwrap();
+    let mut journalled: BTreeMap<u64, f64> = BTreeMap::new();
+    for r in &records {
+        if let Record::Timing { request_id, seconds, .. } = r {
+            assert!(journalled.insert(*request_id, *seconds).is_none(), "request {request_id} learned twice");
+        }
+    }
+    let runs = run_log::read(&run.data.join("controller-runs.jsonl")).unwrap();
+    let mut missing = Vec::new();
+    for r in runs.iter().filter(|r| r.skill.is_some() && r.outcome == RunOutcome::Completed) {
+        let id: u64 = r.name.rsplit('_').next().unwrap().parse().unwrap();
+        match journalled.remove(&id) {
+            Some(seconds) => assert!((seconds - (r.end - r.start)).abs() <= 2e-3, "{}: {seconds} vs the log", r.name),
+            None => missing.push(r.name.clone()),
+        }
+    }
+    assert!(journalled.is_empty(), "journalled samples the controller never completed: {journalled:?}");
+    assert!(missing.len() <= 1, "only a skill interrupted with the bridge may be missing: {missing:?}");
+    let lost = records.iter().filter(|r| matches!(r, Record::ExecutionEnded { .. })).count();
+    eprintln!("missing from the journal: {missing:?}; lost executions journalled: {lost}; {}", doc["role_restarts"]);
+    assert!(lost <= 1, "at most the skill the bridge died with is lost: {lost}");
+}
+
+#[test]
+fn two_runs_at_once_with_other_prefixes_do_not_interfere() {
+    let a = IpcWorld::new("run-a");
+    let b = IpcWorld::new("run-b");
+    let args = ["--strategy", "model", "--episodes", "8", "--seed", "9"];
+    let mut first = start_run(&a, "a", &args);
+    let mut second = start_run(&b, "b", &args);
+    let (da, db) = (finish(&mut first), finish(&mut second));
+    assert_eq!(da["plan"], db["plan"]);
+    // Both learned the same, episode by episode: the same skills, the same times (up to the last bits, since a
+    // program's start and end times on the controller clock depend on when it arrived).
+    let read = |p: &Path| -> Vec<Phase2Line> {
+        std::fs::read_to_string(p.join("phase2.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    let (ea, eb) = (read(&first.data), read(&second.data));
+    assert_eq!(ea.len(), 8);
+    for (x, y) in ea.iter().zip(&eb) {
+        assert_eq!(x.plan, y.plan);
+        let skills = |l: &Phase2Line| l.physical.steps.iter().map(|s| (s.state, s.skill)).collect::<Vec<_>>();
+        assert_eq!(skills(x), skills(y));
+        assert!((x.physical.total_time_s - y.physical.total_time_s).abs() < 1e-9);
+    }
+}
