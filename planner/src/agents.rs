@@ -223,6 +223,9 @@ impl PtAgent {
         let mut ep = PhysicalEpisode::default();
         ls.counters.physical_episodes += 1;
         while at.state != full {
+            for change in robot.operator_flags() {
+                change.apply(ls);
+            }
             let actions = self.actions(ls, twin, at);
             let Some(k) = self.choose(ls, at, &actions) else {
                 ep.stuck = true;

@@ -45,6 +45,25 @@ impl OperatorFlags {
     }
 }
 
+/// A change of an operator flag, for the agent to apply before its next choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FlagChange {
+    pub state: AssemblyState,
+    pub skill: PartId,
+    pub set: bool,
+}
+
+impl FlagChange {
+    /// Applies the change to the learning (set: out of the allowed set, its PP value propagated upstream).
+    pub fn apply(&self, ls: &mut crate::learning::LearningState) {
+        if self.set {
+            ls.flag_fail(self.state, self.skill);
+        } else {
+            ls.flag_clear(self.state, self.skill);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

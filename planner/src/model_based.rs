@@ -670,6 +670,9 @@ impl ModelLearner {
     pub fn episode(&mut self, ls: &mut LearningState, robot: &mut dyn PhysicalTwin) -> PhysicalEpisode {
         ls.counters.physical_episodes += 1;
         let mut ep = PhysicalEpisode::default();
+        for change in robot.operator_flags() {
+            change.apply(ls);
+        }
         let Some(plan) = self.next_plan(ls) else {
             ep.stuck = true;
             return ep;
@@ -677,6 +680,15 @@ impl ModelLearner {
         let motion = ls.cell.motion_fingerprint;
         let mut at = EtState::START;
         for k in plan {
+            for change in robot.operator_flags() {
+                change.apply(ls);
+            }
+            if ls.flags.is_flagged(at.state, k) {
+                // Flagged while the episode ran: the plan no longer holds. The episode ends here, as an
+                // interruption (the operator resets the cell), and the next one is planned without the pair.
+                ep.interrupted = true;
+                return ep;
+            }
             let unvetted = !ls.vetted(at, k);
             let step =
                 |duration_s, failed| Step { state: at.state, last: at.last, skill: k, duration_s, unvetted, failed };

@@ -10,6 +10,7 @@ use rand::rngs::ChaCha8Rng;
 use robot_bridge::TimingModel;
 
 use crate::caches::EvaluationCache;
+pub use crate::flags::FlagChange;
 
 /// How one skill ended on the robot.
 #[derive(Debug, Clone, PartialEq)]
@@ -46,6 +47,12 @@ impl Execution {
 pub trait PhysicalTwin {
     /// Executes `skill` in `state`, the robot standing where `last` ended (None: home).
     fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Execution;
+
+    /// Flags the cell's operators set or cleared since the last call: the agent applies them before each choice.
+    /// A robot without operators (experiments) has none.
+    fn operator_flags(&mut self) -> Vec<FlagChange> {
+        Vec::new()
+    }
 }
 
 /// The in-process robot of experiments: physics as the twin recorded it (no reality gap), times from the timing

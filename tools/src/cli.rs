@@ -54,6 +54,20 @@ pub enum Command {
     /// The whole process set on this machine: controller simulator (or a real controller), bridge, simulators and
     /// planner, supervised; prints the learned plan against the demonstrated one and the first episode's.
     Run(RunArgs),
+    /// Flag a skill that failed on the real robot in a state (it is never sent there again until cleared), clear
+    /// a flag, or list them.
+    Flag(FlagArgs),
+    /// Acknowledge the protective (or emergency) stop that holds the bridge, once the cause is inspected.
+    Ack(OperatorArgs),
+    /// Tell the planner the cell is reset (the product is off): the next assembly may start.
+    ResetDone(OperatorArgs),
+    /// What runs, the phase, episodes, evaluations, the bridge's state, and the best plan.
+    Status(OperatorArgs),
+    /// The best plan with each skill's expected time.
+    Plan(OperatorArgs),
+    /// Check what the process set needs: prefix and root, shared memory and its owner, the processes, the
+    /// controller and its remote control.
+    Doctor(DoctorArgs),
     /// The robot bridge role: run skills on the controller for the planner over iceoryx2, keeping every result in
     /// an outbox until the planner has journalled it.
     Bridge(BridgeArgs),
@@ -63,6 +77,58 @@ pub enum Command {
     /// Record a demonstrated skill: guide the robot by hand, press Enter at each waypoint, and get the skill in
     /// cell-file syntax.
     Teach(TeachArgs),
+}
+
+/// How an operator command finds the process set.
+#[derive(Debug, Args)]
+pub struct OperatorArgs {
+    /// iceoryx2's root folder of the set (the systemd units use /run/twinplan/iceoryx2/).
+    #[arg(long, env = "TWINPLAN_IPC_ROOT")]
+    pub ipc_root: Option<String>,
+}
+
+#[derive(Debug, Args)]
+pub struct FlagArgs {
+    #[command(subcommand)]
+    pub command: FlagCommand,
+    #[command(flatten)]
+    pub operator: OperatorArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum FlagCommand {
+    /// The skill fails on the real robot in this state: take it out of the allowed set.
+    Fail {
+        /// The skill, named by its part.
+        #[arg(long)]
+        skill: String,
+        /// The parts already assembled, comma-separated ('' or omitted: none).
+        #[arg(long, default_value = "")]
+        assembled: String,
+        /// Why, for the journal.
+        #[arg(long)]
+        reason: Option<String>,
+    },
+    /// Allow the skill again in this state.
+    Clear {
+        #[arg(long)]
+        skill: String,
+        #[arg(long, default_value = "")]
+        assembled: String,
+        #[arg(long)]
+        reason: Option<String>,
+    },
+    /// Every flag in force.
+    List,
+}
+
+#[derive(Debug, Args)]
+pub struct DoctorArgs {
+    /// Also check this controller: reachable, and in remote control.
+    #[arg(long, value_name = "ADDR")]
+    pub controller: Option<String>,
+    #[command(flatten)]
+    pub operator: OperatorArgs,
 }
 
 #[derive(Debug, Args)]
@@ -172,6 +238,10 @@ pub struct PlannerArgs {
     /// How long one skill may go unanswered by the bridge before the planner asks it what it holds, in seconds.
     #[arg(long, default_value_t = 300.0)]
     pub exec_timeout_s: f64,
+    /// Who says the cell is ready for the next assembly: `operator` (`twinplan reset-done`) or `auto` (the
+    /// simulated robot's products are virtual).
+    #[arg(long, value_enum, default_value_t = Reset::Operator)]
+    pub reset: Reset,
 }
 
 #[derive(Debug, Args)]
@@ -185,6 +255,12 @@ pub struct GenCellArgs {
     /// The folder to write `cell.toml` into.
     #[arg(long)]
     pub out: PathBuf,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Reset {
+    Operator,
+    Auto,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -13,6 +13,7 @@ mod bridge;
 mod eval;
 mod names;
 pub mod open;
+mod operator;
 mod status;
 mod text;
 
@@ -22,6 +23,10 @@ pub use bridge::{
 };
 pub use eval::{EvalKind, EvalQuery, EvalRequest, EvalResult, NO_PREVIOUS, WireEvidence};
 pub use names::{EVENT_BRIDGE_ANSWER, EVENT_REQUEST, ServiceNames};
+pub use operator::{
+    FLAGS_PER_REPLY, FlagEntry, OPERATOR_DETAIL_LEN, OperatorAnswer, OperatorCommand, OperatorQuery, OperatorReply,
+    OperatorRequest, REASON_LEN,
+};
 pub use status::{MAX_PLAN, PlannerStatus, SimAnnouncement};
 pub use text::{read_text, write_text};
 

@@ -37,6 +37,11 @@ impl ServiceNames {
         format!("{}/twin/announced", self.root)
     }
 
+    /// Request-response `OperatorRequest` -> `OperatorReply`, served by the planner.
+    pub fn planner_command(&self) -> String {
+        format!("{}/planner/command", self.root)
+    }
+
     /// Publish-subscribe `PlannerStatus`, history 1.
     pub fn status(&self) -> String {
         format!("{}/planner/status", self.root)

@@ -3,7 +3,7 @@
 //! iceoryx2 fixes a service's limits when the first process creates it and refuses an opener that asks for more,
 //! so the planner, the simulators and any tool must ask for exactly the same settings. They all come through here.
 
-use iceoryx2::node::Node as IoxNode;
+use iceoryx2::node::{Node as IoxNode, NodeView};
 use iceoryx2::port::client::Client;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
@@ -12,7 +12,8 @@ use iceoryx2::service::port_factory::{event, publish_subscribe, request_response
 
 use super::names::ServiceNames;
 use super::{
-    BridgeReply, BridgeRequest, BridgeStatus, EvalRequest, EvalResult, PlannerStatus, SimAnnouncement, TimingSample,
+    BridgeReply, BridgeRequest, BridgeStatus, EvalRequest, EvalResult, OperatorReply, OperatorRequest, PlannerStatus,
+    SimAnnouncement, TimingSample,
 };
 
 pub type Node = IoxNode<ipc::Service>;
@@ -20,6 +21,7 @@ pub type EvalService = request_response::PortFactory<ipc::Service, EvalRequest, 
 pub type EventService = event::PortFactory<ipc::Service>;
 pub type AnnouncementService = publish_subscribe::PortFactory<ipc::Service, SimAnnouncement, ()>;
 pub type StatusService = publish_subscribe::PortFactory<ipc::Service, PlannerStatus, ()>;
+pub type OperatorService = request_response::PortFactory<ipc::Service, OperatorRequest, (), OperatorReply, ()>;
 pub type BridgeExecService = request_response::PortFactory<ipc::Service, BridgeRequest, (), BridgeReply, ()>;
 pub type BridgeServer = Server<ipc::Service, BridgeRequest, (), BridgeReply, ()>;
 pub type BridgeClient = Client<ipc::Service, BridgeRequest, (), BridgeReply, ()>;
@@ -82,6 +84,40 @@ pub fn node(prefix: &str, root: Option<&str>, name: &str) -> Result<Node, Servic
         .map_err(|e| ServiceError::new("node", name, e))
 }
 
+/// A node of one run, as `twinplan status` lists them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeEntry {
+    pub name: String,
+    pub pid: i32,
+    /// False: its process died without cleaning up (the next process of the run removes it).
+    pub alive: bool,
+}
+
+/// Every node under `prefix` (and `root`), alive or dead.
+pub fn nodes(prefix: &str, root: Option<&str>) -> Result<Vec<NodeEntry>, ServiceError> {
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| ServiceError::new("prefix", prefix, e))?;
+    if let Some(root) = root {
+        let path = Path::new(root.as_bytes()).map_err(|e| ServiceError::new("root path", root, e))?;
+        config.global.set_root_path(&path);
+    }
+    let mut found = Vec::new();
+    IoxNode::<ipc::Service>::list(&config, |state| {
+        let (details, alive) = match &state {
+            NodeState::Alive(view) => (view.details().clone(), true),
+            NodeState::Dead(view) => (view.details().clone(), false),
+            _ => (None, false),
+        };
+        if let Some(d) = details {
+            found.push(NodeEntry { name: d.name().to_string(), pid: d.process_id().value(), alive });
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| ServiceError::new("node list", prefix, e))?;
+    found.sort_by(|a, b| a.name.cmp(&b.name));
+    Ok(found)
+}
+
 fn service_name(name: &str) -> Result<ServiceName, ServiceError> {
     ServiceName::new(name).map_err(|e| ServiceError::new("service name", name, e))
 }
@@ -137,6 +173,20 @@ pub fn status(node: &Node, names: &ServiceNames) -> Result<StatusService, Servic
         .max_publishers(2)
         .max_subscribers(16)
         .max_nodes(20)
+        .open_or_create()
+        .map_err(|e| ServiceError::new("service", &name, e))
+}
+
+/// The planner's operator service: one planner per cell and prefix, a few operator commands at once.
+pub fn planner_commands(node: &Node, names: &ServiceNames) -> Result<OperatorService, ServiceError> {
+    let name = names.planner_command();
+    node.service_builder(&service_name(&name)?)
+        .request_response::<OperatorRequest, OperatorReply>()
+        .max_servers(1)
+        .max_clients(8)
+        .max_nodes(16)
+        .max_active_requests_per_client(2)
+        .max_response_buffer_size(2)
         .open_or_create()
         .map_err(|e| ServiceError::new("service", &name, e))
 }

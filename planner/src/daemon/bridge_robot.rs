@@ -26,6 +26,7 @@ use ipc_types::wire::{
 use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
 use super::journal::{JournalError, Record, SharedJournal};
+use super::operators::{DeskError, FlagChange, OperatorDesk, OperatorState};
 use crate::physical::{Execution, PhysicalTwin};
 
 #[derive(Debug, thiserror::Error)]
@@ -38,6 +39,8 @@ pub enum BridgeRobotError {
     Terminated,
     #[error("the bridge refuses this planner's requests: {0}")]
     Refused(String),
+    #[error(transparent)]
+    Desk(#[from] DeskError),
 }
 
 /// One execution the journal (or the bridge's outbox, at start-up) says happened, in the order it happened.
@@ -119,6 +122,9 @@ pub struct BridgeRobot {
     failed: Option<BridgeRobotError>,
     /// Executions replayed out of step with the agent, for the caller to put in the timing cache.
     pub diverged: Vec<PastExecution>,
+    desk: OperatorDesk,
+    /// What the operators said, and the plan they may ask for.
+    pub operators: OperatorState,
 }
 
 impl std::fmt::Debug for BridgeRobot {
@@ -147,6 +153,8 @@ impl BridgeRobot {
         journal: SharedJournal,
         past: Vec<PastExecution>,
         exec_timeout: Duration,
+        desk: OperatorDesk,
+        flags: BTreeSet<(AssemblyState, PartId)>,
     ) -> Result<BridgeRobot, BridgeRobotError> {
         let names = ServiceNames::new(&cell.name);
         let service = open::bridge_exec(&node, &names)?;
@@ -190,7 +198,45 @@ impl BridgeRobot {
             stats: RobotStats::default(),
             failed: None,
             diverged: Vec::new(),
+            desk,
+            operators: OperatorState { flags, ..OperatorState::default() },
         })
+    }
+
+    /// Publishes the planner's status through the operator desk.
+    pub fn publish(&self, status: ipc_types::wire::PlannerStatus) {
+        self.desk.publish(status);
+    }
+
+    /// Answers the operators' waiting requests.
+    pub fn serve_operators(&mut self) -> Result<(), BridgeRobotError> {
+        self.desk.serve(&mut self.operators, &self.journal)?;
+        Ok(())
+    }
+
+    /// The flag changes operators asked for, now (outside an episode).
+    pub fn operator_flags_now(&mut self) -> Result<Vec<FlagChange>, BridgeRobotError> {
+        self.serve_operators()?;
+        Ok(std::mem::take(&mut self.operators.pending))
+    }
+
+    /// Waits until an operator says the cell is reset (the product taken off), answering other requests meanwhile.
+    pub fn wait_for_reset(&mut self) -> Result<(), BridgeRobotError> {
+        let mut said = false;
+        loop {
+            self.serve_operators()?;
+            if std::mem::take(&mut self.operators.reset_done) {
+                return Ok(());
+            }
+            if !said {
+                tracing::info!(episode = self.episode, "waiting for an operator's reset-done");
+                said = true;
+            }
+            if self.terminated() {
+                return Err(BridgeRobotError::Terminated);
+            }
+            std::thread::sleep(POLL * 2);
+        }
     }
 
     /// The error that stopped the robot, if any (the agent only saw interrupted episodes).
@@ -250,6 +296,7 @@ impl BridgeRobot {
             if self.terminated() {
                 return Err(BridgeRobotError::Terminated);
             }
+            self.serve_operators()?;
             std::thread::sleep(POLL * 4);
         }
     }
@@ -286,6 +333,7 @@ impl BridgeRobot {
             if self.terminated() {
                 return Err(BridgeRobotError::Terminated);
             }
+            self.serve_operators()?;
             let now = Instant::now();
             if now >= deadline {
                 self.node.try_cleanup_dead_nodes();
@@ -426,7 +474,12 @@ impl BridgeRobot {
     ) -> Result<Execution, BridgeRobotError> {
         if last.is_none() && state == AssemblyState::EMPTY {
             let id = self.request_id();
-            match self.run(id, BridgeQuery::Home)? {
+            let home = self.run(id, BridgeQuery::Home)?;
+            if home.is_some() {
+                // A move home teaches nothing: nothing to journal, only the outbox to empty.
+                self.acknowledge(id)?;
+            }
+            match home {
                 Some((home, _)) if home.outcome == ExecOutcome::Completed => {}
                 Some((home, detail)) => {
                     return Ok(Execution::Interrupted {
@@ -466,6 +519,15 @@ impl BridgeRobot {
 }
 
 impl PhysicalTwin for BridgeRobot {
+    fn operator_flags(&mut self) -> Vec<FlagChange> {
+        if self.failed.is_none()
+            && let Err(e) = self.serve_operators()
+        {
+            self.failed = Some(e);
+        }
+        std::mem::take(&mut self.operators.pending)
+    }
+
     fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Execution {
         if self.failed.is_some() {
             return Execution::Interrupted { why: "the planner is stopping".into() };
@@ -480,6 +542,10 @@ impl PhysicalTwin for BridgeRobot {
             tracing::warn!(request = past.request_id, "a journalled execution no longer matches the learning");
             self.stats.diverged += 1;
             self.diverged.push(past);
+        }
+        if self.operators.flags.contains(&(state, skill)) {
+            // The agent chose before the flag reached it; the robot never runs a flagged pair.
+            return Execution::Interrupted { why: "an operator flagged this skill here: not sent".into() };
         }
         match self.live(state, last, skill) {
             Ok(execution) => execution,

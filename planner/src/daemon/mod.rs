@@ -12,6 +12,7 @@
 pub mod bridge_robot;
 pub mod ipc_twin;
 pub mod journal;
+pub mod operators;
 pub mod snapshot;
 
 use std::ops::ControlFlow;
@@ -26,6 +27,7 @@ use ipc_types::wire::{MAX_PLAN, PlannerStatus, ServiceNames};
 
 use bridge_robot::{BridgeRobot, BridgeRobotError, PastExecution, RobotStats};
 use ipc_types::PartId;
+use operators::OperatorDesk;
 
 use crate::caches::{Evaluated, EvaluationCache};
 use crate::experiment::{assembly_time_bound, twin_duration_prior};
@@ -61,6 +63,17 @@ pub struct PlannerOptions {
     pub model: ModelParams,
     /// How long one skill may go unanswered by the bridge (wall clock) before the planner asks what it holds.
     pub exec_timeout: Duration,
+    /// Who says the cell is ready for the next assembly.
+    pub reset: ResetMode,
+}
+
+/// Who takes the product off between two physical episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ResetMode {
+    /// An operator, who says so with `twinplan reset-done`.
+    Operator,
+    /// Nobody needs to: the simulated robot's products are virtual.
+    Automatic,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -206,7 +219,7 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
     tracing::info!(cell = %cell.name, journal_records = records, seed = options.seed, pid = std::process::id(), "planner started");
     if options.episodes > 0 {
         let robot_node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner-robot")?;
-        let report = with_robot(cell, options, &opened.records, &mut twin, journal, robot_node, &publisher)?;
+        let report = with_robot(cell, options, &opened.records, &mut twin, journal, robot_node, publisher)?;
         return Ok(PlannerReport { torn_record_dropped, changed_cell, ..report });
     }
 
@@ -280,7 +293,7 @@ fn with_robot(
     twin: &mut IpcTwin,
     journal: journal::SharedJournal,
     robot_node: open::Node,
-    publisher: &Publisher<ipc::Service, PlannerStatus, ()>,
+    publisher: Publisher<ipc::Service, PlannerStatus, ()>,
 ) -> Result<PlannerReport, PlannerError> {
     let seeds = RunSeeds::of(options.seed, 0);
     let timing = robot_bridge::TimingModel::new(cell, 0);
@@ -300,7 +313,12 @@ fn with_robot(
         strategy = options.strategy.name(),
         "replaying the journal"
     );
-    let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout)?;
+    let flags = operators::journalled_flags(records);
+    for (state, skill) in &flags {
+        ls.flag_fail(*state, *skill);
+    }
+    let desk = OperatorDesk::new(&robot_node, cell, publisher)?;
+    let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout, desk, flags)?;
 
     let mut sequence = 0u64;
     let mut stopped: Option<PlannerError> = None;
@@ -315,6 +333,13 @@ fn with_robot(
             Some(IpcTwinError::Journal(e)) => stopped = Some(e.into()),
             None => {}
         }
+        if stopped.is_none() {
+            // Operators may flag skills before the robot starts too: the twin's next episode already obeys them.
+            match robot.operator_flags_now() {
+                Ok(changes) => changes.iter().for_each(|c| c.apply(ls)),
+                Err(e) => stopped = Some(e.into()),
+            }
+        }
         if stopped.is_some() {
             return ControlFlow::Break(());
         }
@@ -325,7 +350,7 @@ fn with_robot(
             return ControlFlow::Break(());
         }
         sequence += 1;
-        publish(publisher, cell, ls, twin, sequence, 1, episode.valid);
+        robot.publish(status_of(cell, ls, twin, sequence, 1, episode.valid));
         ControlFlow::Continue(())
     });
     if let Some(e) = stopped.take() {
@@ -362,6 +387,7 @@ fn with_robot(
     let mut end = PlannerEnd::Phase2Done;
     for e in 1..=options.episodes {
         robot.episode = e;
+        let (sent_before, replaying_before) = (robot.stats.sent, robot.replaying());
         let step = session.physical(&mut ls, twin, &mut robot, e);
         for past in robot.diverged.drain(..) {
             if let crate::physical::Execution::Completed { duration_s } = past.execution {
@@ -393,7 +419,7 @@ fn with_robot(
             plan: step.plan.iter().map(|k| k.0).collect(),
         })?;
         sequence += 1;
-        publish_plan(publisher, cell, &ls, twin, sequence, &plan);
+        robot.publish(plan_status(cell, &ls, twin, sequence, &plan, 2));
         tracing::info!(
             episode = e,
             completed = step.episode.completed,
@@ -401,10 +427,25 @@ fn with_robot(
             replayed = robot.replaying(),
             "physical episode done"
         );
+        robot.operators.plan = plan_times(&ls, &plan);
+        // The product comes off before the next assembly; after a restart, the episode the planner was in when it
+        // stopped waits too (the operator cannot know the planner caught up).
+        let ran_live = robot.stats.sent > sent_before || (replaying_before && !robot.replaying());
+        if options.reset == ResetMode::Operator && ran_live && e < options.episodes {
+            robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PHASE_WAITING_FOR_RESET));
+            match robot.wait_for_reset() {
+                Ok(()) => {}
+                Err(BridgeRobotError::Terminated) => {
+                    end = PlannerEnd::TerminationRequested;
+                    break;
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
     }
     let plan_expected_time_s = expected_time(&ls, &plan);
     sequence += 1;
-    publish_plan(publisher, cell, &ls, twin, sequence, &plan);
+    robot.publish(plan_status(cell, &ls, twin, sequence, &plan, 3));
     let phase2 = Phase2Report {
         phase1_episodes,
         episodes: ls.counters.physical_episodes,
@@ -449,6 +490,21 @@ impl Phase2Log {
     }
 }
 
+/// `PlannerStatus::phase` while an assembly waits for an operator's reset-done.
+pub const PHASE_WAITING_FOR_RESET: u8 = 4;
+
+/// Each step of `plan` with its measured mean, where there is one.
+fn plan_times(ls: &LearningState, plan: &[PartId]) -> Vec<(PartId, Option<f64>)> {
+    let mut at = crate::tables::EtState::START;
+    plan.iter()
+        .map(|&k| {
+            let t = ls.timings.get(ls.cell.motion_fingerprint, at.state, at.last, k).map(|w| w.mean);
+            at = at.after(k);
+            (k, t)
+        })
+        .collect()
+}
+
 /// The plan's expected time from the measured means, if every step of it was measured.
 fn expected_time(ls: &LearningState, plan: &[PartId]) -> Option<f64> {
     let mut at = crate::tables::EtState::START;
@@ -460,23 +516,21 @@ fn expected_time(ls: &LearningState, plan: &[PartId]) -> Option<f64> {
     (!plan.is_empty()).then_some(total)
 }
 
-fn publish_plan(
-    publisher: &Publisher<ipc::Service, PlannerStatus, ()>,
+fn plan_status(
     cell: &Cell,
     ls: &LearningState,
     twin: &IpcTwin,
     sequence: u64,
     plan: &[PartId],
-) {
-    let mut status = status_of(cell, ls, twin, sequence, 2, true);
+    phase: u8,
+) -> PlannerStatus {
+    let mut status = status_of(cell, ls, twin, sequence, phase, true);
     for (slot, k) in status.plan.iter_mut().zip(plan) {
         *slot = k.0;
     }
     status.plan_len = u8::try_from(plan.len()).unwrap_or(u8::MAX);
     status.plan_expected_time_s = expected_time(ls, plan).unwrap_or(0.0);
-    if let Err(e) = publisher.send_copy(status) {
-        tracing::warn!(error = ?e, "cannot publish the planner status");
-    }
+    status
 }
 
 fn publish(

@@ -3,7 +3,7 @@
 use std::time::Duration;
 
 use anyhow::anyhow;
-use planner::daemon::{PlannerEnd, PlannerOptions, run as run_planner};
+use planner::daemon::{PlannerEnd, PlannerOptions, ResetMode, run as run_planner};
 use planner::{Hyperparameters, ModelParams, Strategy};
 use serde::Serialize;
 
@@ -75,6 +75,10 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         strategy: strategy(&args.strategy)?,
         model: ModelParams::default(),
         exec_timeout: Duration::from_secs_f64(args.exec_timeout_s),
+        reset: match args.reset {
+            crate::cli::Reset::Operator => ResetMode::Operator,
+            crate::cli::Reset::Auto => ResetMode::Automatic,
+        },
     };
     let names: Vec<String> = loaded.cell.parts.iter().map(|p| p.name.clone()).collect();
     let report = run_planner(&loaded.cell, &options)

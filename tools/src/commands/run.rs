@@ -203,6 +203,9 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
         &args.episodes.to_string(),
         "--strategy",
         strategy.name(),
+        // The simulated robot's products are virtual; a real cell's come off by hand.
+        "--reset",
+        if simulated { "auto" } else { "operator" },
         "--format",
         "json",
     ]);

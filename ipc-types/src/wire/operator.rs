@@ -1,0 +1,319 @@
+//! What the cell's people tell the planner, and what it answers: failed-skill flags, "the cell is reset", and the
+//! plan with its per-skill expected times.
+//!
+//! One request-response service, `twinplan/<cell>/planner/command`, served by the planner. A flag is answered
+//! only once it is in the planner's journal (fsynced), so an accepted flag survives any crash.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use super::eval::{NO_PREVIOUS, valid_part, valid_state};
+use super::text::{read_text, write_text};
+use super::{TransportStatus, WireError};
+use crate::ids::{AssemblyState, MAX_PARTS, PartId};
+
+/// Bytes of an operator's reason.
+pub const REASON_LEN: usize = 120;
+/// Bytes of the planner's explanation.
+pub const OPERATOR_DETAIL_LEN: usize = 160;
+/// Flags per `flag_list` answer; ask again from `offset` for more.
+pub const FLAGS_PER_REPLY: usize = 16;
+
+/// What an operator asks of the planner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OperatorCommand {
+    FlagFail,
+    FlagClear,
+    FlagList,
+    ResetDone,
+    Plan,
+}
+
+impl OperatorCommand {
+    pub const ALL: [OperatorCommand; 5] = [
+        OperatorCommand::FlagFail,
+        OperatorCommand::FlagClear,
+        OperatorCommand::FlagList,
+        OperatorCommand::ResetDone,
+        OperatorCommand::Plan,
+    ];
+
+    pub fn code(self) -> u8 {
+        match self {
+            OperatorCommand::FlagFail => 0,
+            OperatorCommand::FlagClear => 1,
+            OperatorCommand::FlagList => 2,
+            OperatorCommand::ResetDone => 3,
+            OperatorCommand::Plan => 4,
+        }
+    }
+
+    pub fn from_code(code: u8) -> Option<OperatorCommand> {
+        OperatorCommand::ALL.into_iter().find(|c| c.code() == code)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            OperatorCommand::FlagFail => "flag_fail",
+            OperatorCommand::FlagClear => "flag_clear",
+            OperatorCommand::FlagList => "flag_list",
+            OperatorCommand::ResetDone => "reset_done",
+            OperatorCommand::Plan => "plan",
+        }
+    }
+}
+
+/// An operator's request, decoded.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum OperatorQuery {
+    FlagFail { state: AssemblyState, skill: PartId, reason: String },
+    FlagClear { state: AssemblyState, skill: PartId, reason: String },
+    FlagList { offset: u32 },
+    ResetDone,
+    Plan,
+}
+
+/// Operator to planner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[type_name("twinplan.OperatorRequest.v1")]
+#[repr(C)]
+pub struct OperatorRequest {
+    pub request_id: u64,
+    pub cell_fingerprint: u64,
+    /// The flagged pair's state (flag commands).
+    pub state: u64,
+    /// `flag_list`: the first flag wanted.
+    pub offset: u32,
+    /// `OperatorCommand` code.
+    pub command: u8,
+    /// The flagged pair's skill (flag commands), else `NO_PREVIOUS`.
+    pub skill: u8,
+    pub reserved: [u8; 2],
+    pub reason: [u8; REASON_LEN],
+}
+
+impl OperatorRequest {
+    pub fn new(request_id: u64, cell_fingerprint: u64, query: &OperatorQuery) -> OperatorRequest {
+        let mut r = OperatorRequest {
+            request_id,
+            cell_fingerprint,
+            state: 0,
+            offset: 0,
+            command: 0,
+            skill: NO_PREVIOUS,
+            reserved: [0; 2],
+            reason: [0; REASON_LEN],
+        };
+        let (command, reason) = match query {
+            OperatorQuery::FlagFail { state, skill, reason } | OperatorQuery::FlagClear { state, skill, reason } => {
+                r.state = state.0;
+                r.skill = skill.0;
+                let c = if matches!(query, OperatorQuery::FlagFail { .. }) {
+                    OperatorCommand::FlagFail
+                } else {
+                    OperatorCommand::FlagClear
+                };
+                (c, reason.as_str())
+            }
+            OperatorQuery::FlagList { offset } => {
+                r.offset = *offset;
+                (OperatorCommand::FlagList, "")
+            }
+            OperatorQuery::ResetDone => (OperatorCommand::ResetDone, ""),
+            OperatorQuery::Plan => (OperatorCommand::Plan, ""),
+        };
+        r.command = command.code();
+        write_text(&mut r.reason, reason);
+        r
+    }
+
+    /// The request in typed form, if every field it uses validates for a cell of `parts` parts.
+    pub fn decode(&self, parts: usize) -> Result<OperatorQuery, WireError> {
+        let command = OperatorCommand::from_code(self.command)
+            .ok_or(WireError::UnknownCode { field: "command", code: self.command })?;
+        let pair = || -> Result<(AssemblyState, PartId, String), WireError> {
+            let state = valid_state(self.state, parts)?;
+            let skill = valid_part(self.skill, "skill", parts)?;
+            Ok((state, skill, read_text(&self.reason, "reason")?))
+        };
+        Ok(match command {
+            OperatorCommand::FlagFail => {
+                let (state, skill, reason) = pair()?;
+                OperatorQuery::FlagFail { state, skill, reason }
+            }
+            OperatorCommand::FlagClear => {
+                let (state, skill, reason) = pair()?;
+                OperatorQuery::FlagClear { state, skill, reason }
+            }
+            OperatorCommand::FlagList => OperatorQuery::FlagList { offset: self.offset },
+            OperatorCommand::ResetDone => OperatorQuery::ResetDone,
+            OperatorCommand::Plan => OperatorQuery::Plan,
+        })
+    }
+}
+
+/// One flagged pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[type_name("twinplan.FlagEntry.v1")]
+#[repr(C)]
+pub struct FlagEntry {
+    pub state: u64,
+    pub skill: u8,
+    pub reserved: [u8; 7],
+}
+
+/// Planner to operator.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("twinplan.OperatorReply.v1")]
+#[repr(C)]
+pub struct OperatorReply {
+    pub request_id: u64,
+    pub cell_fingerprint: u64,
+    /// `flag_list`: flags in all.
+    pub total: u32,
+    /// `TransportStatus` code.
+    pub status: u8,
+    /// 1: done (a flag stored, a reset taken); 0: refused, `detail` says why.
+    pub accepted: u8,
+    /// The request's command, echoed.
+    pub command: u8,
+    /// `flag_list`: entries in `flags`; `plan`: skills in `plan`.
+    pub count: u8,
+    pub flags: [FlagEntry; FLAGS_PER_REPLY],
+    /// `plan`: the greedy plan's skills, `count` of them meaningful.
+    pub plan: [u8; MAX_PARTS],
+    /// `plan`: each step's expected seconds (NaN: not measured yet).
+    pub plan_times_s: [f64; MAX_PARTS],
+    pub detail: [u8; OPERATOR_DETAIL_LEN],
+}
+
+/// An operator reply, decoded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OperatorAnswer {
+    pub status: TransportStatus,
+    pub accepted: bool,
+    pub total: u32,
+    pub flags: Vec<(AssemblyState, PartId)>,
+    pub plan: Vec<(PartId, Option<f64>)>,
+    pub detail: String,
+}
+
+impl OperatorReply {
+    /// An answer to `request`: `accepted` with `detail`, and nothing else yet.
+    pub fn new(
+        request: &OperatorRequest,
+        cell_fingerprint: u64,
+        status: TransportStatus,
+        accepted: bool,
+        detail: &str,
+    ) -> OperatorReply {
+        let mut r = OperatorReply {
+            request_id: request.request_id,
+            cell_fingerprint,
+            total: 0,
+            status: status.code(),
+            accepted: u8::from(accepted),
+            command: request.command,
+            count: 0,
+            flags: [FlagEntry { state: 0, skill: 0, reserved: [0; 7] }; FLAGS_PER_REPLY],
+            plan: [NO_PREVIOUS; MAX_PARTS],
+            plan_times_s: [f64::NAN; MAX_PARTS],
+            detail: [0; OPERATOR_DETAIL_LEN],
+        };
+        write_text(&mut r.detail, detail);
+        r
+    }
+
+    /// Fills a `flag_list` answer: `flags` from the request's offset on, at most [`FLAGS_PER_REPLY`].
+    pub fn with_flags(mut self, all: &[(AssemblyState, PartId)], offset: usize) -> OperatorReply {
+        self.total = u32::try_from(all.len()).unwrap_or(u32::MAX);
+        let page = all.iter().skip(offset).take(FLAGS_PER_REPLY);
+        let mut n = 0u8;
+        for (slot, (state, skill)) in self.flags.iter_mut().zip(page) {
+            *slot = FlagEntry { state: state.0, skill: skill.0, reserved: [0; 7] };
+            n += 1;
+        }
+        self.count = n;
+        self
+    }
+
+    /// Fills a `plan` answer.
+    pub fn with_plan(mut self, plan: &[(PartId, Option<f64>)]) -> OperatorReply {
+        let mut n = 0u8;
+        for ((slot, time), (k, t)) in self.plan.iter_mut().zip(self.plan_times_s.iter_mut()).zip(plan) {
+            *slot = k.0;
+            *time = t.unwrap_or(f64::NAN);
+            n += 1;
+        }
+        self.count = n;
+        self
+    }
+
+    pub fn decode(&self, parts: usize) -> Result<OperatorAnswer, WireError> {
+        let status = TransportStatus::from_code(self.status)
+            .ok_or(WireError::UnknownCode { field: "status", code: self.status })?;
+        let accepted = match self.accepted {
+            0 => false,
+            1 => true,
+            code => return Err(WireError::UnknownCode { field: "accepted", code }),
+        };
+        let command = OperatorCommand::from_code(self.command)
+            .ok_or(WireError::UnknownCode { field: "command", code: self.command })?;
+        let count = usize::from(self.count);
+        let mut flags = Vec::new();
+        let mut plan = Vec::new();
+        match command {
+            OperatorCommand::FlagList => {
+                for f in self.flags.iter().take(count.min(FLAGS_PER_REPLY)) {
+                    flags.push((valid_state(f.state, parts)?, valid_part(f.skill, "flags.skill", parts)?));
+                }
+            }
+            OperatorCommand::Plan => {
+                for (k, t) in self.plan.iter().zip(&self.plan_times_s).take(count.min(MAX_PARTS)) {
+                    let time = if t.is_nan() {
+                        None
+                    } else if t.is_finite() {
+                        Some(*t)
+                    } else {
+                        return Err(WireError::NotFinite { field: "plan_times_s", value: *t });
+                    };
+                    plan.push((valid_part(*k, "plan", parts)?, time));
+                }
+            }
+            _ => {}
+        }
+        Ok(OperatorAnswer {
+            status,
+            accepted,
+            total: self.total,
+            flags,
+            plan,
+            detail: read_text(&self.detail, "detail")?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn requests_and_answers_round_trip_and_bad_fields_are_refused() {
+        let q = OperatorQuery::FlagFail { state: AssemblyState(5), skill: PartId(6), reason: "finger hit".into() };
+        let r = OperatorRequest::new(1, 9, &q);
+        assert_eq!(r.decode(9), Ok(q));
+        assert_eq!(r.decode(6), Err(WireError::OutOfRange { field: "skill", value: 6, parts: 6 }));
+        assert!(OperatorRequest { command: 9, ..r }.decode(9).is_err());
+        assert!(OperatorRequest { state: 1 << 20, ..r }.decode(9).is_err());
+
+        let list = OperatorRequest::new(2, 9, &OperatorQuery::FlagList { offset: 1 });
+        let flags: Vec<(AssemblyState, PartId)> = (0..20).map(|i| (AssemblyState(i), PartId(1))).collect();
+        let a = OperatorReply::new(&list, 9, TransportStatus::Ok, true, "").with_flags(&flags, 1).decode(9).unwrap();
+        assert_eq!((a.total, a.flags.len()), (20, FLAGS_PER_REPLY));
+        assert_eq!(a.flags[0], (AssemblyState(1), PartId(1)));
+
+        let plan = OperatorRequest::new(3, 9, &OperatorQuery::Plan);
+        let steps = [(PartId(0), Some(9.5)), (PartId(5), None)];
+        let a = OperatorReply::new(&plan, 9, TransportStatus::Ok, true, "").with_plan(&steps).decode(9).unwrap();
+        assert_eq!(a.plan, steps.to_vec());
+    }
+}

@@ -1,0 +1,181 @@
+//! The planner's operator desk: the `planner/command` service through which the cell's people flag failed skills,
+//! say the cell is reset, and ask for the plan.
+//!
+//! The planner is busy running skills, so the desk is polled wherever it waits (for the bridge's answer, for the
+//! bridge to be ready, for the reset) and before each skill is chosen. A flag is journalled (fsynced) before it is
+//! acknowledged, so an accepted flag survives any crash; it reaches the agent before its next choice and the robot
+//! adapter refuses to send a flagged pair even if asked.
+
+use std::collections::BTreeSet;
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::server::Server;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use ipc_types::wire::open::{self, Node, OperatorService, ServiceError};
+use ipc_types::wire::{OperatorQuery, OperatorReply, OperatorRequest, PlannerStatus, ServiceNames, TransportStatus};
+use ipc_types::{AssemblyState, PartId};
+
+use super::journal::{JournalError, Record, SharedJournal};
+pub use crate::flags::FlagChange;
+
+/// What the operators said that the planner has not acted on yet, and what it tells them.
+#[derive(Debug, Default)]
+pub struct OperatorState {
+    /// Every flag in force.
+    pub flags: BTreeSet<(AssemblyState, PartId)>,
+    /// Flag changes the agent has not applied yet.
+    pub pending: Vec<FlagChange>,
+    /// An operator said the cell is reset since the last episode.
+    pub reset_done: bool,
+    /// The latest plan with each step's expected seconds, for `twinplan plan`.
+    pub plan: Vec<(PartId, Option<f64>)>,
+}
+
+pub struct OperatorDesk {
+    /// The planner's status: published through the desk, whose polling also serves late subscribers their
+    /// history (iceoryx2 hands it over when the publisher next looks at its connections).
+    status: Publisher<ipc::Service, PlannerStatus, ()>,
+    _service: OperatorService,
+    server: Server<ipc::Service, OperatorRequest, (), OperatorReply, ()>,
+    name: String,
+    cell_fingerprint: u64,
+    parts: usize,
+}
+
+impl std::fmt::Debug for OperatorDesk {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OperatorDesk").field("service", &self.name).finish()
+    }
+}
+
+impl OperatorDesk {
+    pub fn new(
+        node: &Node,
+        cell: &ipc_types::Cell,
+        status: Publisher<ipc::Service, PlannerStatus, ()>,
+    ) -> Result<OperatorDesk, ServiceError> {
+        let names = ServiceNames::new(&cell.name);
+        let name = names.planner_command();
+        let service = open::planner_commands(node, &names)?;
+        let server = service.server_builder().create().map_err(open::failure("server", &name))?;
+        Ok(OperatorDesk {
+            status,
+            _service: service,
+            server,
+            name,
+            cell_fingerprint: cell.fingerprint.short(),
+            parts: cell.part_count(),
+        })
+    }
+
+    /// Publishes the planner's status.
+    pub fn publish(&self, status: PlannerStatus) {
+        if let Err(e) = self.status.send_copy(status) {
+            tracing::warn!(error = ?e, "cannot publish the planner status");
+        }
+    }
+
+    /// Answers every waiting request, changing `state` (and the journal) as they say.
+    pub fn serve(&self, state: &mut OperatorState, journal: &SharedJournal) -> Result<(), DeskError> {
+        if let Err(e) = self.status.update_connections() {
+            tracing::warn!(error = ?e, "cannot reach the status subscribers");
+        }
+        while let Some(active) = self.server.receive().map_err(|e| ServiceError::new("receive", &self.name, e))? {
+            let request = *active.payload();
+            let reply = self.answer(&request, state, journal)?;
+            active.send_copy(reply).map_err(|e| ServiceError::new("respond", &self.name, e))?;
+        }
+        Ok(())
+    }
+
+    fn answer(
+        &self,
+        request: &OperatorRequest,
+        state: &mut OperatorState,
+        journal: &SharedJournal,
+    ) -> Result<OperatorReply, DeskError> {
+        let reply = |status, accepted, detail: &str| {
+            OperatorReply::new(request, self.cell_fingerprint, status, accepted, detail)
+        };
+        if request.cell_fingerprint != self.cell_fingerprint {
+            let detail = format!("the planner learns cell {:016x}", self.cell_fingerprint);
+            return Ok(reply(TransportStatus::CellMismatch, false, &detail));
+        }
+        let query = match request.decode(self.parts) {
+            Ok(q) => q,
+            Err(why) => return Ok(reply(TransportStatus::Malformed, false, &why.to_string())),
+        };
+        Ok(match query {
+            OperatorQuery::FlagFail { state: s, skill, reason } => {
+                self.flag(state, journal, s, skill, true, &reason, reply)?
+            }
+            OperatorQuery::FlagClear { state: s, skill, reason } => {
+                self.flag(state, journal, s, skill, false, &reason, reply)?
+            }
+            OperatorQuery::FlagList { offset } => {
+                let all: Vec<(AssemblyState, PartId)> = state.flags.iter().copied().collect();
+                reply(TransportStatus::Ok, true, "").with_flags(&all, offset as usize)
+            }
+            OperatorQuery::ResetDone => {
+                state.reset_done = true;
+                tracing::info!("an operator says the cell is reset");
+                reply(TransportStatus::Ok, true, "reset taken")
+            }
+            OperatorQuery::Plan => reply(TransportStatus::Ok, true, "").with_plan(&state.plan),
+        })
+    }
+
+    /// Sets or clears one flag: journalled first, then in force, then the agent is told.
+    #[allow(clippy::too_many_arguments)]
+    fn flag(
+        &self,
+        state: &mut OperatorState,
+        journal: &SharedJournal,
+        s: AssemblyState,
+        skill: PartId,
+        set: bool,
+        reason: &str,
+        reply: impl Fn(TransportStatus, bool, &str) -> OperatorReply,
+    ) -> Result<OperatorReply, DeskError> {
+        let present = state.flags.contains(&(s, skill));
+        if !set && !present {
+            return Ok(reply(TransportStatus::Ok, false, "no such flag"));
+        }
+        if set && present {
+            return Ok(reply(TransportStatus::Ok, true, "already flagged"));
+        }
+        journal.borrow_mut().append(&Record::Flag { state: s.0, skill: skill.0, set, reason: reason.to_string() })?;
+        if set {
+            state.flags.insert((s, skill));
+        } else {
+            state.flags.remove(&(s, skill));
+        }
+        state.pending.push(FlagChange { state: s, skill, set });
+        tracing::info!(state = s.0, skill = skill.0, set, reason = %reason, "operator flag stored");
+        Ok(reply(TransportStatus::Ok, true, if set { "flag stored" } else { "flag cleared" }))
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DeskError {
+    #[error(transparent)]
+    Service(#[from] ServiceError),
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+}
+
+/// The flags in force after the journal's flag records, in order.
+pub fn journalled_flags(records: &[Record]) -> BTreeSet<(AssemblyState, PartId)> {
+    let mut flags = BTreeSet::new();
+    for r in records {
+        if let Record::Flag { state, skill, set, .. } = r {
+            if *set {
+                flags.insert((AssemblyState(*state), PartId(*skill)));
+            } else {
+                flags.remove(&(AssemblyState(*state), PartId(*skill)));
+            }
+        }
+    }
+    flags
+}

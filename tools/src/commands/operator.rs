@@ -1,0 +1,425 @@
+//! The operator's commands against a running process set: `flag fail|clear|list`, `ack`, `reset-done`, `status`,
+//! `plan` and `doctor`. They meet the set under its `--ipc-prefix` (and `TWINPLAN_IPC_ROOT`) and must run as the
+//! set's user: iceoryx2's shared memory is owner-only.
+//!
+//! Exit statuses: 3 when nothing answers (the planner or the bridge is not running under this prefix, or runs as
+//! another user), 4 when the planner or the bridge refuses (a flag that is not set, nothing to acknowledge).
+
+use std::io::{BufRead, BufReader, Write};
+use std::net::TcpStream;
+use std::os::unix::fs::MetadataExt;
+use std::time::{Duration, Instant};
+
+use anyhow::anyhow;
+use ipc_types::wire::open::{self, Node};
+use ipc_types::wire::{
+    BridgeAnswer, BridgeQuery, BridgeRequest, EVENT_REQUEST, OperatorAnswer, OperatorQuery, OperatorRequest,
+    PlannerStatus, ServiceNames, TransportStatus,
+};
+use ipc_types::{AssemblyState, Cell};
+use serde::Serialize;
+use serde_json::json;
+
+use super::{load_cell, part_list};
+use crate::Outcome;
+use crate::cli::{DoctorArgs, FlagArgs, FlagCommand, Global, OperatorArgs};
+use crate::exit::Failure;
+use crate::output::emit;
+
+const ANSWER_TIMEOUT: Duration = Duration::from_secs(5);
+
+fn node(global: &Global, root: Option<&str>) -> Result<Node, Failure> {
+    let name = format!("twinplan-operator-{}", std::process::id());
+    open::node(&global.ipc_prefix, root, &name).map_err(|e| Failure::Internal(anyhow!(e)))
+}
+
+fn unreachable(what: &str, service: &str, global: &Global) -> Failure {
+    Failure::Unreachable(anyhow!(
+        "no {what} answered on {service} (prefix {:?}) within {} s: is it running, and are you its user?",
+        global.ipc_prefix,
+        ANSWER_TIMEOUT.as_secs()
+    ))
+}
+
+/// Asks the planner one thing.
+fn ask_planner(
+    global: &Global,
+    args: &OperatorArgs,
+    cell: &Cell,
+    query: &OperatorQuery,
+) -> Result<OperatorAnswer, Failure> {
+    let node = node(global, args.ipc_root.as_deref())?;
+    let names = ServiceNames::new(&cell.name);
+    let service_name = names.planner_command();
+    let service = open::planner_commands(&node, &names).map_err(|e| Failure::Internal(anyhow!(e)))?;
+    let client = service.client_builder().create().map_err(|e| Failure::Internal(anyhow!("{service_name}: {e:?}")))?;
+    let request = OperatorRequest::new(u64::from(std::process::id()), cell.fingerprint.short(), query);
+    let pending = client.send_copy(request).map_err(|e| Failure::Internal(anyhow!("{service_name}: {e:?}")))?;
+    let deadline = Instant::now() + ANSWER_TIMEOUT;
+    while Instant::now() < deadline {
+        while let Some(response) = pending.receive().map_err(|e| Failure::Internal(anyhow!("{service_name}: {e:?}")))? {
+            let reply = *response.payload();
+            if reply.request_id != request.request_id {
+                continue;
+            }
+            let answer =
+                reply.decode(cell.part_count()).map_err(|e| Failure::Internal(anyhow!("an unreadable answer: {e}")))?;
+            return match answer.status {
+                TransportStatus::Ok => Ok(answer),
+                TransportStatus::CellMismatch => {
+                    Err(Failure::Refused(anyhow!("the planner runs another cell: {}", answer.detail)))
+                }
+                other => Err(Failure::Internal(anyhow!("the planner answered {}: {}", other.name(), answer.detail))),
+            };
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Err(unreachable("planner", &service_name, global))
+}
+
+/// Asks the bridge one thing.
+fn ask_bridge(global: &Global, args: &OperatorArgs, cell: &Cell, query: BridgeQuery) -> Result<BridgeAnswer, Failure> {
+    let internal = |e: &dyn std::fmt::Debug| Failure::Internal(anyhow!("{e:?}"));
+    let node = node(global, args.ipc_root.as_deref())?;
+    let names = ServiceNames::new(&cell.name);
+    let exec = names.bridge_exec();
+    let client = open::bridge_client(&node, &names).map_err(|e| internal(&e))?;
+    let requested = open::bridge_event(&node, &names.bridge_requested()).map_err(|e| internal(&e))?;
+    let notifier = requested.notifier_builder().create().map_err(|e| internal(&e))?;
+    let id = u64::from(std::process::id()) << 16;
+    let request = BridgeRequest::new(id, cell.fingerprint.short(), cell.motion_fingerprint.short(), 0, query);
+    let pending = client.send_copy(request).map_err(|e| internal(&e))?;
+    notifier.notify_with_custom_event_id(iceoryx2::prelude::EventId::new(EVENT_REQUEST)).map_err(|e| internal(&e))?;
+    let deadline = Instant::now() + ANSWER_TIMEOUT * 3;
+    while Instant::now() < deadline {
+        while let Some(response) = pending.receive().map_err(|e| internal(&e))? {
+            let reply = *response.payload();
+            if !reply.answers(&request) {
+                continue;
+            }
+            return reply
+                .decode(cell.part_count())
+                .map_err(|e| Failure::Internal(anyhow!("an unreadable answer: {e}")));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Err(unreachable("bridge", &exec, global))
+}
+
+pub fn flag(global: &Global, args: &FlagArgs) -> Outcome {
+    let (loaded, _) = load_cell(global)?;
+    let cell = &loaded.cell;
+    let pair = |skill: &str, assembled: &str| -> Result<(AssemblyState, ipc_types::PartId), Failure> {
+        let skill = match part_list(cell, skill, "--skill")?.as_slice() {
+            [k] => *k,
+            _ => return Err(Failure::BadInput(anyhow!("--skill {skill:?}: name exactly one part"))),
+        };
+        let state = part_list(cell, assembled, "--assembled")?.into_iter().fold(AssemblyState::EMPTY, |s, k| s.with(k));
+        if state.contains(skill) {
+            return Err(Failure::BadInput(anyhow!("--skill {}: it is in --assembled already", cell.part(skill).name)));
+        }
+        Ok((state, skill))
+    };
+    let names = |s: AssemblyState| s.parts().map(|k| cell.part(k).name.clone()).collect::<Vec<_>>();
+    match &args.command {
+        FlagCommand::Fail { skill, assembled, reason } | FlagCommand::Clear { skill, assembled, reason } => {
+            let (state, k) = pair(skill, assembled)?;
+            let reason = reason.clone().unwrap_or_default();
+            let set = matches!(args.command, FlagCommand::Fail { .. });
+            let query = if set {
+                OperatorQuery::FlagFail { state, skill: k, reason }
+            } else {
+                OperatorQuery::FlagClear { state, skill: k, reason }
+            };
+            let answer = ask_planner(global, &args.operator, cell, &query)?;
+            let doc = json!({"skill": cell.part(k).name, "assembled": names(state), "set": set,
+                             "accepted": answer.accepted, "detail": answer.detail});
+            emit(global, &doc, |_| println!("{}: {} after {:?}", answer.detail, cell.part(k).name, names(state)))?;
+            if answer.accepted { Ok(()) } else { Err(Failure::Refused(anyhow!("{}", answer.detail))) }
+        }
+        FlagCommand::List => {
+            let mut flags = Vec::new();
+            loop {
+                let offset = u32::try_from(flags.len()).unwrap_or(u32::MAX);
+                let answer = ask_planner(global, &args.operator, cell, &OperatorQuery::FlagList { offset })?;
+                let got = answer.flags.len();
+                flags.extend(answer.flags);
+                if got == 0 || flags.len() >= answer.total as usize {
+                    break;
+                }
+            }
+            let doc: Vec<_> =
+                flags.iter().map(|(s, k)| json!({"skill": cell.part(*k).name, "assembled": names(*s)})).collect();
+            emit(global, &json!({"flags": doc}), |_| {
+                if flags.is_empty() {
+                    println!("no skill is flagged");
+                }
+                for (s, k) in &flags {
+                    println!("{} after {:?}", cell.part(*k).name, names(*s));
+                }
+            })
+        }
+    }
+}
+
+pub fn reset_done(global: &Global, args: &OperatorArgs) -> Outcome {
+    let (loaded, _) = load_cell(global)?;
+    let answer = ask_planner(global, args, &loaded.cell, &OperatorQuery::ResetDone)?;
+    emit(global, &json!({"accepted": answer.accepted, "detail": answer.detail}), |_| println!("{}", answer.detail))
+}
+
+pub fn ack(global: &Global, args: &OperatorArgs) -> Outcome {
+    let (loaded, _) = load_cell(global)?;
+    let answer = ask_bridge(global, args, &loaded.cell, BridgeQuery::ClearFault)?;
+    let cleared = answer.status == TransportStatus::Ok && answer.detail == "fault cleared";
+    emit(global, &json!({"cleared": cleared, "bridge_state": answer.state.name(), "detail": answer.detail}), |_| {
+        println!("{} (the bridge is {})", answer.detail, answer.state.name())
+    })?;
+    if cleared { Ok(()) } else { Err(Failure::Refused(anyhow!("{}", answer.detail))) }
+}
+
+pub fn plan(global: &Global, args: &OperatorArgs) -> Outcome {
+    let (loaded, _) = load_cell(global)?;
+    let cell = &loaded.cell;
+    let answer = ask_planner(global, args, cell, &OperatorQuery::Plan)?;
+    let total: Option<f64> = answer.plan.iter().map(|(_, t)| *t).sum();
+    let steps: Vec<_> =
+        answer.plan.iter().map(|(k, t)| json!({"skill": cell.part(*k).name, "expected_s": t})).collect();
+    emit(global, &json!({"plan": steps, "expected_time_s": total}), |_| {
+        if answer.plan.is_empty() {
+            println!("no plan yet (phase 2 has not run an episode)");
+        }
+        for (i, (k, t)) in answer.plan.iter().enumerate() {
+            let t = t.map_or("not measured yet".to_string(), |t| format!("{t:.2} s"));
+            println!("{:>2}. {:<20} {t}", i + 1, cell.part(*k).name);
+        }
+        if let Some(t) = total {
+            println!("    expected {t:.2} s in all");
+        }
+    })
+}
+
+#[derive(Debug, Serialize)]
+struct StatusDoc {
+    prefix: String,
+    processes: Vec<serde_json::Value>,
+    planner: Option<serde_json::Value>,
+    bridge: Option<serde_json::Value>,
+}
+
+fn latest<T: std::fmt::Debug + Copy + iceoryx2::prelude::ZeroCopySend>(
+    subscriber: &iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, T, ()>,
+) -> Option<T> {
+    let deadline = Instant::now() + Duration::from_millis(500);
+    let mut last = None;
+    while Instant::now() < deadline {
+        while let Ok(Some(sample)) = subscriber.receive() {
+            last = Some(*sample.payload());
+        }
+        if last.is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    last
+}
+
+pub fn status(global: &Global, args: &OperatorArgs) -> Outcome {
+    let (loaded, _) = load_cell(global)?;
+    let cell = &loaded.cell;
+    let internal = |e: &dyn std::fmt::Debug| Failure::Internal(anyhow!("{e:?}"));
+    let nodes = open::nodes(&global.ipc_prefix, args.ipc_root.as_deref()).map_err(|e| internal(&e))?;
+    let node = node(global, args.ipc_root.as_deref())?;
+    let names = ServiceNames::new(&cell.name);
+    let planner_sub = open::status(&node, &names)
+        .map_err(|e| internal(&e))?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| internal(&e))?;
+    let bridge_sub = open::bridge_status(&node, &names)
+        .map_err(|e| internal(&e))?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| internal(&e))?;
+    let planner: Option<PlannerStatus> =
+        latest(&planner_sub).filter(|s| s.cell_fingerprint == cell.fingerprint.short());
+    let bridge =
+        latest(&bridge_sub).and_then(|s| s.decode().ok()).filter(|r| r.cell_fingerprint == cell.fingerprint.short());
+    let me = format!("twinplan-operator-{}", std::process::id());
+    let processes: Vec<_> = nodes
+        .iter()
+        .filter(|n| n.name != me)
+        .map(|n| json!({"name": n.name, "pid": n.pid, "alive": n.alive}))
+        .collect();
+    let phase = |p: u8| match p {
+        0 => "starting",
+        1 => "phase 1",
+        2 => "phase 2",
+        3 => "finished",
+        4 => "waiting for reset-done",
+        _ => "unknown",
+    };
+    let planner_doc = planner.map(|s| {
+        let plan: Vec<String> = s.plan.iter().take(usize::from(s.plan_len)).filter_map(|&k| cell.parts.get(usize::from(k))).map(|p| p.name.clone()).collect();
+        json!({"phase": phase(s.phase), "twin_episodes": s.twin_episodes, "physical_episodes": s.physical_episodes,
+               "evaluations": s.evaluations, "simulators_alive": s.simulators_alive, "plan": plan,
+               "plan_expected_time_s": (s.plan_len > 0 && s.plan_expected_time_s > 0.0).then_some(s.plan_expected_time_s)})
+    });
+    let bridge_doc = bridge.map(|r| {
+        json!({"state": r.state.name(), "fault": r.fault.map(|f| f.name()), "pending": r.pending,
+               "executed": r.executed, "pid": r.pid})
+    });
+    let doc = StatusDoc { prefix: global.ipc_prefix.clone(), processes, planner: planner_doc, bridge: bridge_doc };
+    if doc.processes.is_empty() && doc.planner.is_none() && doc.bridge.is_none() {
+        return Err(Failure::Unreachable(anyhow!(
+            "nothing runs under prefix {:?}: no process, no status (are you the set's user?)",
+            global.ipc_prefix
+        )));
+    }
+    emit(global, &doc, |d| {
+        println!("prefix {:?}", d.prefix);
+        for p in &d.processes {
+            println!(
+                "  {:<28} pid {:<8} {}",
+                p["name"].as_str().unwrap_or("?"),
+                p["pid"],
+                if p["alive"] == true { "alive" } else { "dead" }
+            );
+        }
+        match &d.planner {
+            Some(p) => println!(
+                "planner: {}, {} twin and {} physical episodes, {} evaluations, {} simulators; plan {} ({} s)",
+                p["phase"].as_str().unwrap_or("?"),
+                p["twin_episodes"],
+                p["physical_episodes"],
+                p["evaluations"],
+                p["simulators_alive"],
+                p["plan"],
+                p["plan_expected_time_s"]
+            ),
+            None => println!("planner: no status"),
+        }
+        match &d.bridge {
+            Some(b) => println!(
+                "bridge: {} (fault {}), {} results pending, {} executed",
+                b["state"].as_str().unwrap_or("?"),
+                b["fault"],
+                b["pending"],
+                b["executed"]
+            ),
+            None => println!("bridge: no status"),
+        }
+    })
+}
+
+#[derive(Debug, Serialize)]
+struct Check {
+    check: String,
+    ok: bool,
+    detail: String,
+}
+
+pub fn doctor(global: &Global, args: &DoctorArgs) -> Outcome {
+    let mut checks = Vec::new();
+    let root = args.operator.ipc_root.clone();
+    checks.push(Check {
+        check: "prefix and root".into(),
+        ok: true,
+        detail: format!(
+            "prefix {:?}, root {}",
+            global.ipc_prefix,
+            root.as_deref().unwrap_or("/tmp/iceoryx2/ (iceoryx2's default)")
+        ),
+    });
+    // Shared memory lives in /dev/shm under the prefix, owner-only: every process must be the same user.
+    let me = effective_uid();
+    let mut owners = std::collections::BTreeSet::new();
+    let mut files = 0;
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&global.ipc_prefix) {
+                files += 1;
+                if let Ok(m) = e.metadata() {
+                    owners.insert(m.uid());
+                }
+            }
+        }
+    }
+    checks.push(Check {
+        check: "shared memory".into(),
+        ok: files > 0,
+        detail: format!("{files} segments under the prefix in /dev/shm"),
+    });
+    let same = owners.iter().all(|&o| Some(o) == me);
+    checks.push(Check {
+        check: "same user for all processes".into(),
+        ok: same,
+        detail: format!("owners {owners:?}, this command runs as {}", me.map_or("?".into(), |u| u.to_string())),
+    });
+    match open::nodes(&global.ipc_prefix, root.as_deref()) {
+        Ok(nodes) => {
+            let dead: Vec<&str> = nodes.iter().filter(|n| !n.alive).map(|n| n.name.as_str()).collect();
+            let roles = ["twinplan-planner", "twinplan-bridge"];
+            let missing: Vec<&str> =
+                roles.iter().copied().filter(|r| !nodes.iter().any(|n| n.alive && n.name == *r)).collect();
+            let sims = nodes.iter().filter(|n| n.alive && n.name.starts_with("twinplan-sim-")).count();
+            checks.push(Check {
+                check: "processes".into(),
+                ok: missing.is_empty() && sims > 0,
+                detail: format!(
+                    "{} alive, {sims} simulators; missing {missing:?}; dead {dead:?}",
+                    nodes.len() - dead.len()
+                ),
+            });
+        }
+        Err(e) => checks.push(Check { check: "processes".into(), ok: false, detail: e.to_string() }),
+    }
+    if let Some(address) = &args.controller {
+        let address = super::exec_skill::parse_address(address)?;
+        let (ok, detail) = dashboard_remote(&address);
+        checks.push(Check { check: "controller reachable, remote control on".into(), ok, detail });
+    }
+    let all_ok = checks.iter().all(|c| c.ok);
+    emit(global, &json!({"ok": all_ok, "checks": checks}), |_| {
+        for c in &checks {
+            println!("[{}] {}: {}", if c.ok { " ok " } else { "FAIL" }, c.check, c.detail);
+        }
+    })?;
+    if all_ok { Ok(()) } else { Err(Failure::Failed(anyhow!("some checks failed"))) }
+}
+
+/// This process's user, as the owner of its /proc entry.
+fn effective_uid() -> Option<u32> {
+    std::fs::metadata("/proc/self").ok().map(|m| m.uid())
+}
+
+fn dashboard_remote(address: &robot_bridge::ur::ControllerAddress) -> (bool, String) {
+    let socket = address.socket(address.dashboard);
+    let stream = match socket.parse().map(|a| TcpStream::connect_timeout(&a, Duration::from_secs(3))) {
+        Ok(Ok(s)) => s,
+        Ok(Err(e)) => return (false, format!("dashboard {socket}: {e}")),
+        Err(_) => match TcpStream::connect(&socket) {
+            Ok(s) => s,
+            Err(e) => return (false, format!("dashboard {socket}: {e}")),
+        },
+    };
+    let _ = stream.set_read_timeout(Some(Duration::from_secs(5)));
+    let mut writer = match stream.try_clone() {
+        Ok(w) => w,
+        Err(e) => return (false, e.to_string()),
+    };
+    let mut reader = BufReader::new(stream);
+    let mut greeting = String::new();
+    if reader.read_line(&mut greeting).is_err() {
+        return (false, format!("dashboard {socket}: no greeting"));
+    }
+    if writer.write_all(b"is in remote control\n").is_err() {
+        return (false, format!("dashboard {socket}: cannot ask"));
+    }
+    let mut answer = String::new();
+    match reader.read_line(&mut answer) {
+        Ok(_) if answer.trim() == "true" => (true, format!("dashboard {socket}: remote control on")),
+        Ok(_) => (false, format!("dashboard {socket}: remote control is off ({})", answer.trim())),
+        Err(e) => (false, format!("dashboard {socket}: {e}")),
+    }
+}
