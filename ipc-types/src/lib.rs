@@ -13,6 +13,7 @@ pub mod cell;
 pub mod execution;
 pub mod ids;
 pub mod outcome;
+pub mod supervision;
 pub mod trajectory;
 pub mod wire;
 

@@ -6,8 +6,8 @@
 use std::mem::{align_of, offset_of, size_of, size_of_val};
 
 use ipc_types::wire::{
-    BridgeReply, BridgeRequest, BridgeStatus, EvalRequest, EvalResult, PlannerStatus, SimAnnouncement, TimingSample,
-    WireEvidence,
+    BridgeReply, BridgeRequest, BridgeStatus, EvalRequest, EvalResult, FlagEntry, OperatorReply, OperatorRequest,
+    PlannerStatus, SimAnnouncement, TimingSample, WireEvidence,
 };
 
 struct Layout {
@@ -60,6 +60,8 @@ fn layouts() -> Vec<Layout> {
         previous: 0,
         reserved: [0; 6],
     };
+    let operator_request = OperatorRequest::new(0, 0, &ipc_types::wire::OperatorQuery::ResetDone);
+    let operator_reply = OperatorReply::new(&operator_request, 0, ipc_types::wire::TransportStatus::Ok, true, "");
     vec![
         layout!(
             EvalRequest,
@@ -211,6 +213,38 @@ fn layouts() -> Vec<Layout> {
             ]
         ),
         layout!(
+            OperatorRequest,
+            operator_request,
+            [
+                (request_id, "u64"),
+                (cell_fingerprint, "u64"),
+                (state, "u64"),
+                (offset, "u32"),
+                (command, "u8"),
+                (skill, "u8"),
+                (reserved, "u8[2]"),
+                (reason, "u8[120]"),
+            ]
+        ),
+        layout!(FlagEntry, operator_reply.flags[0], [(state, "u64"), (skill, "u8"), (reserved, "u8[7]")]),
+        layout!(
+            OperatorReply,
+            operator_reply,
+            [
+                (request_id, "u64"),
+                (cell_fingerprint, "u64"),
+                (total, "u32"),
+                (status, "u8"),
+                (accepted, "u8"),
+                (command, "u8"),
+                (count, "u8"),
+                (flags, "FlagEntry[16]"),
+                (plan, "u8[64]"),
+                (plan_times_s, "f64[64]"),
+                (detail, "u8[160]"),
+            ]
+        ),
+        layout!(
             BridgeStatus,
             bridge_status,
             [
@@ -307,6 +341,8 @@ fn qos_rows() -> Vec<String> {
     let eval_row = format!("| `twin/<instance>/eval` | {} |", request_response(eval.static_config()));
     let bridge_exec = open::bridge_exec(&node, &names).expect("bridge exec");
     let bridge_exec_row = format!("| `bridge/exec` | {} |", request_response(bridge_exec.static_config()));
+    let commands = open::planner_commands(&node, &names).expect("planner commands");
+    let commands_row = format!("| `planner/command` | {} |", request_response(commands.static_config()));
     let event_settings = |c: &iceoryx2::service::static_config::event::StaticConfig| {
         format!(
             "max_notifiers {}, max_listeners {}, max_nodes {}, event_id_max_value {}",
@@ -344,12 +380,13 @@ fn qos_rows() -> Vec<String> {
         events_row,
         format!("| `twin/announce` | {} |", pubsub(announce.static_config())),
         format!("| `planner/status` | {} |", pubsub(status.static_config())),
+        commands_row,
         bridge_exec_row,
         bridge_events_row,
         format!("| `bridge/timing` | {} |", pubsub(timing.static_config())),
         format!("| `bridge/status` | {} |", pubsub(bridge_status.static_config())),
     ];
-    drop((eval, bridge_exec, announce, status, timing, bridge_status, node));
+    drop((eval, bridge_exec, commands, announce, status, timing, bridge_status, node));
     if let Ok(entries) = std::fs::read_dir("/dev/shm") {
         for entry in entries.flatten() {
             if entry.file_name().to_string_lossy().starts_with(&prefix) {

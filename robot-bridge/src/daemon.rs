@@ -295,7 +295,9 @@ pub fn serve<C: Controller>(
     let _wake = waitset.attach_notification(&listener).map_err(failure("waitset attach", &requested_name))?;
     let _tick = waitset.attach_interval(options.tick).map_err(failure("waitset interval", &requested_name))?;
     let mut sequence = 0u64;
+    ipc_types::supervision::ready(&format!("bridge serving cell {}", cell.name));
     loop {
+        ipc_types::supervision::alive();
         bridge.keep_connected();
         sequence += 1;
         status_publisher
@@ -324,6 +326,7 @@ pub fn serve<C: Controller>(
             )
             .map_err(failure("waitset wait", &requested_name))?;
         if matches!(run, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+            ipc_types::supervision::stopping();
             tracing::info!(
                 executed = bridge.executed,
                 pending = bridge.pending(),

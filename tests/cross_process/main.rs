@@ -8,10 +8,12 @@ mod controller_sim;
 mod eval;
 mod exec_skill;
 mod feasibility;
+mod operator;
 mod planner;
 mod python;
 mod run;
 mod sim;
+mod systemd;
 mod teach;
 
 /// The binary Cargo built for these tests.

@@ -68,6 +68,9 @@ pub enum Command {
     /// Check what the process set needs: prefix and root, shared memory and its owner, the processes, the
     /// controller and its remote control.
     Doctor(DoctorArgs),
+    /// Stage the cell PC's installation under a root: binary, systemd units, sysusers.d and tmpfiles.d snippets,
+    /// configuration, cell, state folder.
+    Install(InstallArgs),
     /// The robot bridge role: run skills on the controller for the planner over iceoryx2, keeping every result in
     /// an outbox until the planner has journalled it.
     Bridge(BridgeArgs),
@@ -77,6 +80,13 @@ pub enum Command {
     /// Record a demonstrated skill: guide the robot by hand, press Enter at each waypoint, and get the skill in
     /// cell-file syntax.
     Teach(TeachArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct InstallArgs {
+    /// The root to stage under (`/` installs for real).
+    #[arg(long)]
+    pub root: PathBuf,
 }
 
 /// How an operator command finds the process set.
@@ -154,6 +164,9 @@ pub struct RunArgs {
     /// The data folder (journal, outbox, logs); default: a new `twinplan-run-PID` folder here.
     #[arg(long, env = "TWINPLAN_DATA")]
     pub data: Option<PathBuf>,
+    /// A fault for the simulated controller to inject (repeatable; `twinplan controller-sim --help` lists them).
+    #[arg(long, value_name = "FAULT")]
+    pub fault: Vec<String>,
 }
 
 #[derive(Debug, Args)]

@@ -86,6 +86,7 @@ pub fn serve(cell: &Cell, options: &SimOptions) -> Result<SimExit, DaemonError> 
     };
     announce()?;
     tracing::info!(instance, cell = %cell.name, fingerprint = %cell.fingerprint, pid = announcement.pid, "simulator serving");
+    ipc_types::supervision::ready(&format!("simulator {instance} serving cell {}", cell.name));
 
     let waitset = WaitSetBuilder::new().create::<ipc::Service>().map_err(failure("waitset", &requested_name))?;
     let _wake = waitset.attach_notification(&listener).map_err(failure("waitset attach", &requested_name))?;
@@ -104,9 +105,11 @@ pub fn serve(cell: &Cell, options: &SimOptions) -> Result<SimExit, DaemonError> 
             )
             .map_err(failure("waitset wait", &requested_name))?;
         if matches!(run, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+            ipc_types::supervision::stopping();
             tracing::info!(instance, served, "simulator stopping on a termination request");
             return Ok(SimExit::TerminationRequested);
         }
+        ipc_types::supervision::alive();
         served += drain(&server, &twin, cell, server_id, &eval_name)?;
         if served > 0 {
             notifier.notify_with_custom_event_id(event_id).map_err(failure("notify", &answered_name))?;

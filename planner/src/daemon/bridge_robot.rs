@@ -210,6 +210,8 @@ impl BridgeRobot {
 
     /// Answers the operators' waiting requests.
     pub fn serve_operators(&mut self) -> Result<(), BridgeRobotError> {
+        // Every wait of phase 2 passes here: the planner's loop is alive while it serves its operators.
+        ipc_types::supervision::alive();
         self.desk.serve(&mut self.operators, &self.journal)?;
         Ok(())
     }

@@ -229,6 +229,7 @@ impl IpcTwin {
             if self.terminated() {
                 return Err(IpcTwinError::Terminated);
             }
+            ipc_types::supervision::alive();
             if waiting_since.is_none() {
                 tracing::info!("waiting for a simulator of this cell");
                 waiting_since = Some(Instant::now());
@@ -312,6 +313,7 @@ impl IpcTwin {
             if self.terminated() {
                 return Err(IpcTwinError::Terminated);
             }
+            ipc_types::supervision::alive();
             let now = Instant::now();
             if now >= deadline {
                 self.stats.timeouts += 1;

@@ -217,6 +217,7 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
         IpcTwinError::Terminated => PlannerError::Inconsistent("terminated during start-up".into()),
     })?;
     tracing::info!(cell = %cell.name, journal_records = records, seed = options.seed, pid = std::process::id(), "planner started");
+    ipc_types::supervision::ready(&format!("planner learning cell {}", cell.name));
     if options.episodes > 0 {
         let robot_node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner-robot")?;
         let report = with_robot(cell, options, &opened.records, &mut twin, journal, robot_node, publisher)?;
@@ -227,6 +228,7 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
     let mut stopped: Option<Result<(), PlannerError>> = None;
     let mut last_good = ls.clone();
     let end = phase1::learn(&mut ls, &mut twin, options.phase1_max_episodes, |ls, twin, episode| {
+        ipc_types::supervision::alive();
         if let Some(failure) = twin.take_failure() {
             // The episode learned from "the planner is stopping": forget it; its questions are journalled.
             *ls = last_good.clone();
@@ -324,6 +326,7 @@ fn with_robot(
     let mut stopped: Option<PlannerError> = None;
     let mut terminated = false;
     let phase1 = session.phase1(&mut ls, twin, options.phase1_max_episodes, |ls, twin, episode| {
+        ipc_types::supervision::alive();
         match twin.take_failure() {
             Some(IpcTwinError::Terminated) => {
                 terminated = true;
@@ -386,6 +389,7 @@ fn with_robot(
     let mut plan = Vec::new();
     let mut end = PlannerEnd::Phase2Done;
     for e in 1..=options.episodes {
+        ipc_types::supervision::alive();
         robot.episode = e;
         let (sent_before, replaying_before) = (robot.stats.sent, robot.replaying());
         let step = session.physical(&mut ls, twin, &mut robot, e);

@@ -9,6 +9,7 @@ pub mod experiment;
 pub mod feasibility;
 pub mod figures;
 pub mod gen_cell;
+pub mod install;
 pub mod operator;
 pub mod planner;
 pub mod run;

@@ -154,11 +154,14 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
     let mut sup = Supervisor::new(binary, env);
 
     let simulated = args.robot == "sim";
+    if !simulated && !args.fault.is_empty() {
+        return Err(Failure::BadInput(anyhow!("--fault: only the simulated robot (--robot sim) injects faults")));
+    }
     let controller = if simulated {
         let (seed, noise_seed) = controller_seeds(args.seed);
         let out = logs.join("controller-sim.out");
         let run_log = data.join("controller-runs.jsonl");
-        let role = with(&[
+        let mut role = with(&[
             "controller-sim",
             "--listen",
             "127.0.0.1:0",
@@ -171,6 +174,9 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
             "--log",
             &run_log.display().to_string(),
         ]);
+        for fault in &args.fault {
+            role.extend(["--fault".to_string(), fault.clone()]);
+        }
         sup.start("controller-sim", role, log_path(&logs, "controller-sim"), Some(out.clone()), Restart::Never)
             .map_err(internal)?;
         controller_address(&out, &mut sup)?

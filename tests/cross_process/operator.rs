@@ -1,0 +1,183 @@
+//! The operator's commands against a running process set (issue 11): a flag set during phase 2 is obeyed from the
+//! next skill on and after a planner restart; `ack` clears a protective stop and the run goes on; with a real
+//! cell's reset, every assembly waits for `reset-done`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use planner::daemon::journal::{self, Record};
+use twinplan_tests::controller::ControllerSimProcess;
+use twinplan_tests::ipc::IpcWorld;
+use twinplan_tests::process::Daemon;
+
+use crate::TWINPLAN;
+
+const LIMIT: Duration = Duration::from_secs(180);
+
+fn operator(world: &IpcWorld, args: &[&str]) -> (Option<i32>, String, String) {
+    let out = Command::new(TWINPLAN)
+        .args(args)
+        .args(["--ipc-prefix", &world.prefix, "--format", "json"])
+        .env("TWINPLAN_IPC_ROOT", world.root_str())
+        .env_remove("TWINPLAN_CELL")
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+struct Run {
+    daemon: Daemon,
+    stdout: PathBuf,
+    data: PathBuf,
+}
+
+fn start_run(world: &IpcWorld, args: &[&str]) -> Run {
+    let data = world.path("data");
+    let data_arg = data.display().to_string();
+    let mut all = vec!["run", "--data", &data_arg, "--format", "json"];
+    all.extend(args);
+    let env = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let stdout = world.path("run.json");
+    Run { daemon: Daemon::start_split("run", TWINPLAN, &all, &env, &stdout, &world.path("run.log")), stdout, data }
+}
+
+fn finish(run: &mut Run) -> serde_json::Value {
+    let status = run.daemon.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.daemon.log()));
+    let out = std::fs::read_to_string(&run.stdout).unwrap_or_default();
+    let planner = std::fs::read_to_string(run.data.join("logs/planner.log")).unwrap_or_default();
+    assert!(status.success(), "run succeeds: {status:?}\n{out}\n{}\n{planner}", run.daemon.log());
+    serde_json::from_str(&out).unwrap()
+}
+
+fn lines(data: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(data.join("phase2.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
+
+fn wait_until(what: &str, mut done: impl FnMut() -> bool) {
+    let deadline = Instant::now() + LIMIT;
+    while !done() {
+        assert!(Instant::now() < deadline, "{what} in time");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn logged_pid(path: &Path, marker: &str) -> Option<u32> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let line = text.lines().rev().find(|l| l.contains(marker))?;
+    let at = line.find("pid=")? + 4;
+    line[at..].chars().take_while(char::is_ascii_digit).collect::<String>().parse().ok()
+}
+
+#[test]
+fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
+    let world = IpcWorld::new("flag");
+    let cell = ipc_types::cell::builtin::cranfield().unwrap().cell;
+    let mut run = start_run(&world, &["--strategy", "model", "--episodes", "14", "--time-scale", "80"]);
+    wait_until("two episodes", || lines(&run.data).len() >= 2);
+    let plan: Vec<u64> =
+        lines(&run.data).last().unwrap()["plan"].as_array().unwrap().iter().map(|k| k.as_u64().unwrap()).collect();
+    let (first, second) = (cell.parts[plan[0] as usize].name.clone(), cell.parts[plan[1] as usize].name.clone());
+    let (code, out, err) = operator(
+        &world,
+        &["flag", "fail", "--skill", &second, "--assembled", &first, "--reason", "finger hits the jig"],
+    );
+    assert_eq!(code, Some(0), "{out}{err}");
+    let (code, out, _) = operator(&world, &["flag", "list"]);
+    assert_eq!(code, Some(0));
+    assert!(out.contains(&second), "{out}");
+    // Clearing a flag that is not set is refused.
+    let (code, _, _) = operator(&world, &["flag", "clear", "--skill", &first]);
+    assert_eq!(code, Some(4));
+
+    let flagged_at = lines(&run.data).len();
+    wait_until("three more episodes", || lines(&run.data).len() >= flagged_at + 3);
+    let planner = logged_pid(&run.data.join("logs/planner.log"), "planner started").unwrap();
+    #[allow(unsafe_code)]
+    // SAFETY: kill(2) on the planner the run under test logged for its own child.
+    unsafe {
+        libc::kill(planner as i32, libc::SIGKILL);
+    }
+    wait_until("the planner restarted", || {
+        std::fs::read_to_string(run.data.join("logs/planner.log"))
+            .unwrap_or_default()
+            .matches("planner started")
+            .count()
+            >= 2
+    });
+    wait_until("the restarted planner serves", || {
+        let (code, out, _) = operator(&world, &["flag", "list"]);
+        code == Some(0) && out.contains(&second)
+    });
+    let doc = finish(&mut run);
+    assert_eq!(doc["phase2"]["episodes"], 14);
+
+    // In the journal's order: after the flag, the flagged pair never ran again.
+    let (_, records) = journal::read(&run.data.join(journal::FILE_NAME)).unwrap();
+    let pair = (1u64 << plan[0], plan[1] as u8);
+    let at = records
+        .iter()
+        .position(|r| matches!(r, Record::Flag { state, skill, set: true, .. } if (*state, *skill) == pair))
+        .expect("the flag is journalled");
+    let ran = |r: &Record| matches!(r, Record::Timing { state, skill, .. } if (*state, *skill) == pair);
+    assert!(records[..at].iter().any(ran), "the pair was on the plan before the flag");
+    assert!(!records[at..].iter().any(ran), "the flagged pair ran after the flag");
+}
+
+#[test]
+fn ack_clears_a_protective_stop_and_the_run_goes_on() {
+    let world = IpcWorld::new("ack");
+    let mut run = start_run(
+        &world,
+        &[
+            "--strategy",
+            "model",
+            "--episodes",
+            "4",
+            "--time-scale",
+            "100",
+            "--fault",
+            "protective-stop@skill=1,segment=2",
+        ],
+    );
+    wait_until("the bridge faulted", || {
+        let (code, out, _) = operator(&world, &["status"]);
+        code == Some(0) && out.contains("\"faulted\"")
+    });
+    wait_until("ack accepted", || operator(&world, &["ack"]).0 == Some(0));
+    let (code, _, err) = operator(&world, &["ack"]);
+    assert_eq!(code, Some(4), "nothing left to acknowledge: {err}");
+    let doc = finish(&mut run);
+    assert_eq!(doc["phase2"]["episodes"], 4);
+}
+
+#[test]
+fn with_a_real_cells_reset_every_assembly_waits_for_reset_done() {
+    let world = IpcWorld::new("reset");
+    let sim = ControllerSimProcess::start(TWINPLAN, &world.dir, 100.0, 4, &[]);
+    let mut run = start_run(&world, &["--robot", &sim.address, "--strategy", "model", "--episodes", "3"]);
+    for e in 1..=2usize {
+        wait_until("waiting for reset-done", || {
+            let (code, out, _) = operator(&world, &["status"]);
+            code == Some(0) && out.contains("waiting for reset-done") && lines(&run.data).len() == e
+        });
+        let programs = sim.runs().len();
+        std::thread::sleep(Duration::from_millis(300));
+        assert_eq!(sim.runs().len(), programs, "nothing moves before the reset");
+        assert_eq!(lines(&run.data).len(), e);
+        let (code, out, err) = operator(&world, &["reset-done"]);
+        assert_eq!(code, Some(0), "{out}{err}");
+    }
+    let doc = finish(&mut run);
+    assert_eq!(doc["phase2"]["episodes"], 3);
+    assert!(doc["optimal_time_s"].is_null(), "no truth for a controller the run did not start");
+}
