@@ -153,6 +153,27 @@ impl Truth {
         Truth { optimum, ..self.clone() }
     }
 
+    /// The fastest plan that avoids `excluded` (state, skill) pairs: the best a cell can still do once operators (or
+    /// the learning) flagged them.
+    pub fn fastest_without(
+        &self,
+        timing: &TimingModel,
+        excluded: &BTreeSet<(AssemblyState, PartId)>,
+    ) -> Option<crate::optimum::Plan> {
+        let (fp, parts, results) = (self.cell.fingerprint, self.cell.parts, &self.results);
+        solve(parts, self.optimum.gamma, &mut |at: EtState| {
+            unassembled(at.state, parts)
+                .filter(|&k| {
+                    !excluded.contains(&(at.state, k))
+                        && results.skill(fp, at.state, k).is_some_and(|e| e.outcome.is_success())
+                        && results.transit(fp, at.state, at.last, k).is_some_and(|e| e.outcome.is_success())
+                })
+                .map(|k| (k, timing.expected(at.last, k)))
+                .collect()
+        })
+        .fastest
+    }
+
     pub fn dead_end_states(&self) -> usize {
         let full = self.cell.full();
         self.reachable.iter().filter(|s| **s != full && !self.on_complete_path.contains(s)).count()

@@ -11,8 +11,10 @@ mod feasibility;
 mod operator;
 mod planner;
 mod python;
+mod report;
 mod run;
 mod sim;
+mod soak;
 mod systemd;
 mod teach;
 

@@ -80,6 +80,19 @@ pub enum Command {
     /// Record a demonstrated skill: guide the robot by hand, press Enter at each waypoint, and get the skill in
     /// cell-file syntax.
     Teach(TeachArgs),
+    /// Draw what a run learned as one self-contained HTML page: the plan against the demonstrated order, the
+    /// learning curves, the feasibility map and a picture of every infeasible pair.
+    Report(ReportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// The run's data folder (of `twinplan run --data` or `twinplan planner --data`).
+    #[arg(long, env = "TWINPLAN_DATA")]
+    pub data: PathBuf,
+    /// The folder to write `report.html` into (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 #[derive(Debug, Args)]

@@ -8,6 +8,7 @@ mod commands;
 mod exit;
 mod output;
 mod progress;
+mod report;
 mod supervisor;
 
 use std::process::ExitCode;
@@ -40,6 +41,7 @@ fn main() -> ExitCode {
         Command::Bridge(args) => commands::bridge::run(&cli.global, args),
         Command::ExecSkill(args) => commands::exec_skill::run(&cli.global, args),
         Command::Teach(args) => commands::teach::run(&cli.global, args),
+        Command::Report(args) => commands::report::run(&cli.global, args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

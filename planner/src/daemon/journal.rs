@@ -213,8 +213,26 @@ impl Journal {
         Ok(Journal { file, path: path.to_path_buf(), records: records.len() as u64 })
     }
 
+    /// The test hook `TWINPLAN_TEST_JOURNAL_FULL_AT=N`: the append that would write record N fails as a full file
+    /// system would, once per data folder (a marker beside the journal remembers it fired).
+    fn injected_full(&self) -> Result<(), JournalError> {
+        let Some(at) = std::env::var("TWINPLAN_TEST_JOURNAL_FULL_AT").ok().and_then(|v| v.parse::<u64>().ok()) else {
+            return Ok(());
+        };
+        let marker = self.path.with_extension("tpj.full-fired");
+        if self.records + 1 < at || marker.exists() {
+            return Ok(());
+        }
+        let _ = File::create(&marker);
+        Err(JournalError::Io {
+            path: self.path.clone(),
+            source: io::Error::new(io::ErrorKind::StorageFull, "no space left on device (test hook)"),
+        })
+    }
+
     /// Appends `record` and makes it durable before returning.
     pub fn append(&mut self, record: &Record) -> Result<(), JournalError> {
+        self.injected_full()?;
         let mut out = Vec::new();
         frame(&mut out, &encode(record));
         let io = |source| JournalError::Io { path: self.path.clone(), source };

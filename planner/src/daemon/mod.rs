@@ -26,7 +26,7 @@ use ipc_types::wire::open::{self, ServiceError, failure};
 use ipc_types::wire::{MAX_PLAN, PlannerStatus, ServiceNames};
 
 use bridge_robot::{BridgeRobot, BridgeRobotError, PastExecution, RobotStats};
-use ipc_types::PartId;
+use ipc_types::{AssemblyState, PartId};
 use operators::OperatorDesk;
 
 use crate::caches::{Evaluated, EvaluationCache};
@@ -129,6 +129,9 @@ pub struct PlannerReport {
 pub struct Phase2Report {
     /// Twin episodes before the first physical one.
     pub phase1_episodes: u64,
+    /// Every pair out of the allowed set at the end: an operator's flags and those the learning set itself when a
+    /// skill failed on the robot.
+    pub flags: Vec<(AssemblyState, PartId)>,
     pub episodes: u64,
     /// The greedy plan after the last episode.
     pub plan: Vec<PartId>,
@@ -283,6 +286,9 @@ pub struct Phase2Line {
     pub physical: crate::agents::PhysicalEpisode,
     /// The greedy plan after the episode, by part id.
     pub plan: Vec<u8>,
+    /// When the episode ended (wall clock, milliseconds since the Unix epoch): for operators and stall figures.
+    #[serde(default)]
+    pub finished_unix_ms: u64,
 }
 
 /// Phase 1 by the strategy's rule for the paper's system (up to the first valid sequence), then `episodes`
@@ -421,6 +427,9 @@ fn with_robot(
             twin_episodes: ls.counters.twin_episodes,
             physical: step.episode.clone(),
             plan: step.plan.iter().map(|k| k.0).collect(),
+            finished_unix_ms: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_millis() as u64),
         })?;
         sequence += 1;
         robot.publish(plan_status(cell, &ls, twin, sequence, &plan, 2));
@@ -452,6 +461,7 @@ fn with_robot(
     robot.publish(plan_status(cell, &ls, twin, sequence, &plan, 3));
     let phase2 = Phase2Report {
         phase1_episodes,
+        flags: ls.flags.iter().collect(),
         episodes: ls.counters.physical_episodes,
         plan,
         plan_expected_time_s,

@@ -12,6 +12,7 @@ pub mod gen_cell;
 pub mod install;
 pub mod operator;
 pub mod planner;
+pub mod report;
 pub mod run;
 pub mod sim;
 pub mod sweep;

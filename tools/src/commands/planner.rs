@@ -31,6 +31,8 @@ pub struct PlannerSummary {
 #[derive(Debug, Serialize, serde::Deserialize)]
 pub struct Phase2Summary {
     pub phase1_episodes: u64,
+    /// The pairs out of the allowed set at the end (operators' and learned), as state bits and skill ids.
+    pub flags: Vec<(u64, u8)>,
     pub episodes: u64,
     pub plan: Vec<String>,
     pub plan_expected_time_s: Option<f64>,
@@ -104,6 +106,7 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         dropped_timings: report.changed_cell.map(|d| d.timings),
         phase2: report.phase2.as_ref().map(|p| Phase2Summary {
             phase1_episodes: p.phase1_episodes,
+            flags: p.flags.iter().map(|(s, k)| (s.0, k.0)).collect(),
             episodes: p.episodes,
             plan: p.plan.iter().map(|k| names.get(k.index()).cloned().unwrap_or_default()).collect(),
             plan_expected_time_s: p.plan_expected_time_s,

@@ -51,6 +51,11 @@ struct RunReport {
     optimal_plan: Option<Vec<String>>,
     plan_true_time_s: Option<f64>,
     regret_pct: Option<f64>,
+    /// Simulated robot only: the fastest plan that avoids every pair flagged by the end (by operators, or by the
+    /// learning when a skill failed on the robot), and the learned plan against it: the learning band.
+    optimal_allowed_time_s: Option<f64>,
+    regret_allowed_pct: Option<f64>,
+    flagged_pairs: usize,
     demonstrated: Demonstrated,
     infeasible_executed: u64,
     dead_ends_entered: Option<u64>,
@@ -309,6 +314,12 @@ fn build_report(
         t.feasible(plan).then(|| step_costs(plan, &|at, k| timing.expected(at.last, k)).iter().sum())
     };
     let optimal = truth.as_ref().and_then(|t| t.optimum.fastest.clone());
+    let flags: std::collections::BTreeSet<(AssemblyState, PartId)> = summary
+        .phase2
+        .as_ref()
+        .map(|p| p.flags.iter().map(|(s, k)| (AssemblyState(*s), PartId(*k))).collect())
+        .unwrap_or_default();
+    let allowed = truth.as_ref().and_then(|t| t.fastest_without(&timing, &flags));
     let plan: Vec<PartId> = lines.last().map(plan_of).unwrap_or_default();
     let first_plan: Vec<PartId> = lines.first().map(plan_of).unwrap_or_default();
     let per_episode: Vec<Option<f64>> = lines.iter().map(|l| true_time(&plan_of(l))).collect();
@@ -353,6 +364,9 @@ fn build_report(
         optimal_plan: optimal.as_ref().map(|o| names(&o.skills)),
         plan_true_time_s: plan_true,
         regret_pct: plan_true.zip(optimal.as_ref()).map(|(t, o)| 100.0 * (t - o.cost) / o.cost),
+        optimal_allowed_time_s: allowed.as_ref().map(|o| o.cost),
+        regret_allowed_pct: plan_true.zip(allowed.as_ref()).map(|(t, o)| 100.0 * (t - o.cost) / o.cost),
+        flagged_pairs: flags.len(),
         demonstrated,
         infeasible_executed: infeasible,
         dead_ends_entered: dead_ends,

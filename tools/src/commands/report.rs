@@ -1,0 +1,48 @@
+//! `twinplan report --data DIR --out DIR`: the run in DIR as one self-contained HTML page, OUT/report.html.
+
+use std::path::PathBuf;
+
+use anyhow::anyhow;
+use serde::Serialize;
+
+use super::load_cell;
+use crate::Outcome;
+use crate::cli::{Global, ReportArgs};
+use crate::exit::Failure;
+use crate::output::emit;
+use crate::report;
+
+/// The page's file name in the output folder.
+pub const PAGE: &str = "report.html";
+
+#[derive(Debug, Serialize)]
+struct Written {
+    report: PathBuf,
+    bytes: usize,
+    #[serde(flatten)]
+    summary: report::Summary,
+}
+
+pub fn run(global: &Global, args: &ReportArgs) -> Outcome {
+    let (loaded, origin) = load_cell(global)?;
+    let cell = &loaded.cell;
+    let data = report::data::read(&args.data).map_err(Failure::BadInput)?;
+    report::data::check_cell(&data, cell, &origin).map_err(Failure::BadInput)?;
+    let twin = twin_sim::Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?;
+    let page = report::build(cell, &data, &twin).map_err(Failure::Internal)?;
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| Failure::BadInput(anyhow!("--out {}: cannot create the folder: {e}", args.out.display())))?;
+    let path = args.out.join(PAGE);
+    std::fs::write(&path, &page.html)
+        .map_err(|e| Failure::BadInput(anyhow!("--out {}: cannot write {PAGE}: {e}", args.out.display())))?;
+    let written = Written { report: path, bytes: page.html.len(), summary: page.summary };
+    emit(global, &written, |w| {
+        println!(
+            "{} ({} figures, {} of them failures; {:.1} MB)",
+            w.report.display(),
+            w.summary.figures,
+            w.summary.failure_figures,
+            w.bytes as f64 / 1e6
+        );
+    })
+}

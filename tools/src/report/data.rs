@@ -1,0 +1,191 @@
+//! What a data folder holds, read once: the planner's journal (every twin answer, episode boundary and measured
+//! time) and `phase2.jsonl` (one line per physical episode), and what the report derives from them.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, anyhow, bail};
+use ipc_types::wire::EvalQuery;
+use ipc_types::{AssemblyState, Cell, Evidence, Outcome, PartId};
+use planner::daemon::journal::{self, Header, Record};
+use planner::daemon::{PHASE2_LOG, Phase2Line};
+
+/// One evaluation as the journal recorded it (the first answer to a query; the contract records each once).
+#[derive(Debug, Clone)]
+pub struct Answer {
+    pub query: EvalQuery,
+    pub outcome: Outcome,
+    pub evidence: Evidence,
+}
+
+/// The twin's map as it grew: after each episode boundary, how many evaluations and infeasible answers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    pub twin_episode: u64,
+    pub evaluations: u64,
+    pub infeasible: u64,
+}
+
+/// An ordered step key of the timing model: (state, last skill, skill), as the planner keys its measured means.
+pub type StepKey = (AssemblyState, Option<PartId>, PartId);
+
+#[derive(Debug)]
+pub struct RunData {
+    pub dir: PathBuf,
+    pub header: Header,
+    pub records: usize,
+    /// Every distinct query in journal order.
+    pub answers: Vec<Answer>,
+    pub skills: BTreeMap<(AssemblyState, PartId), usize>,
+    pub transits: BTreeMap<(AssemblyState, Option<PartId>, PartId), usize>,
+    pub progress: Vec<Progress>,
+    pub phase1_episodes: u64,
+    pub phase2: Vec<Phase2Line>,
+}
+
+impl RunData {
+    pub fn skill(&self, state: AssemblyState, skill: PartId) -> Option<&Answer> {
+        self.skills.get(&(state, skill)).and_then(|&i| self.answers.get(i))
+    }
+
+    pub fn transit(&self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Option<&Answer> {
+        self.transits.get(&(state, last, skill)).and_then(|&i| self.answers.get(i))
+    }
+
+    /// The mean measured duration of each step over the first `episodes` physical episodes (all: `usize::MAX`).
+    pub fn means(&self, episodes: usize) -> BTreeMap<StepKey, f64> {
+        let mut sums: BTreeMap<StepKey, (f64, u32)> = BTreeMap::new();
+        for line in self.phase2.iter().take(episodes) {
+            for s in &line.physical.steps {
+                if let Some(d) = s.duration_s.filter(|d| d.is_finite()) {
+                    let e = sums.entry((s.state, s.last, s.skill)).or_insert((0.0, 0));
+                    e.0 += d;
+                    e.1 += 1;
+                }
+            }
+        }
+        sums.into_iter().map(|(k, (sum, n))| (k, sum / f64::from(n))).collect()
+    }
+
+    /// The plan of the last physical episode, and the first's.
+    pub fn plans(&self) -> (Option<Vec<PartId>>, Option<Vec<PartId>>) {
+        let plan = |l: &Phase2Line| l.plan.iter().map(|&k| PartId(k)).collect::<Vec<_>>();
+        (self.phase2.last().map(plan), self.phase2.first().map(plan))
+    }
+}
+
+/// Reads the data folder `dir`; every error says which file and why.
+pub fn read(dir: &Path) -> anyhow::Result<RunData> {
+    match std::fs::metadata(dir) {
+        Ok(m) if m.is_dir() => {}
+        Ok(_) => bail!("--data {}: not a folder", dir.display()),
+        Err(e) => bail!("--data {}: {e}", dir.display()),
+    }
+    let path = dir.join(journal::FILE_NAME);
+    if !path.exists() {
+        bail!(
+            "--data {}: there is no {} in it, so it is not a twinplan data folder (give the folder of `twinplan run \
+             --data` or `twinplan planner --data`)",
+            dir.display(),
+            journal::FILE_NAME
+        );
+    }
+    let (header, records) = journal::read(&path).map_err(|e| anyhow!("{e}"))?;
+    let phase2 = read_phase2(&dir.join(PHASE2_LOG))?;
+
+    let mut answers = Vec::new();
+    let mut skills = BTreeMap::new();
+    let mut transits = BTreeMap::new();
+    let mut progress = Vec::new();
+    let (mut evaluations, mut infeasible, mut phase1_episodes) = (0u64, 0u64, 0u64);
+    for record in &records {
+        match record {
+            Record::Evaluation { query, outcome, evidence, .. } => {
+                let index = answers.len();
+                let fresh = match *query {
+                    EvalQuery::Skill { state, skill } => first(&mut skills, (state, skill), index),
+                    EvalQuery::Transit { state, previous, skill } => {
+                        first(&mut transits, (state, previous, skill), index)
+                    }
+                };
+                if fresh {
+                    evaluations += 1;
+                    infeasible += u64::from(!outcome.is_success());
+                    answers.push(Answer { query: *query, outcome: *outcome, evidence: evidence.clone() });
+                }
+            }
+            Record::EpisodeEnd { phase: 1, episode } => {
+                phase1_episodes = phase1_episodes.max(*episode);
+                progress.push(Progress { twin_episode: *episode, evaluations, infeasible });
+            }
+            Record::EpisodeEnd { phase: 2, episode } => {
+                // Phase 2's twin episodes run beside the robot's; the log says how many had run at each.
+                let at = usize::try_from(*episode).ok().and_then(|e| e.checked_sub(1)).and_then(|i| phase2.get(i));
+                if let Some(line) = at {
+                    progress.push(Progress { twin_episode: line.twin_episodes, evaluations, infeasible });
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(RunData {
+        dir: dir.to_path_buf(),
+        header,
+        records: records.len(),
+        answers,
+        skills,
+        transits,
+        progress,
+        phase1_episodes,
+        phase2,
+    })
+}
+
+/// Records `index` under `key` unless the key has one already; whether it was the first.
+fn first<K: Ord>(map: &mut BTreeMap<K, usize>, key: K, index: usize) -> bool {
+    match map.entry(key) {
+        std::collections::btree_map::Entry::Vacant(v) => {
+            v.insert(index);
+            true
+        }
+        std::collections::btree_map::Entry::Occupied(_) => false,
+    }
+}
+
+fn read_phase2(path: &Path) -> anyhow::Result<Vec<Phase2Line>> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        // Phase 1 alone (`twinplan planner --episodes 0`) writes no such file: a report without physical episodes.
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
+    };
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| serde_json::from_str(l).with_context(|| format!("{} line {}", path.display(), i + 1)))
+        .collect()
+}
+
+/// Whether the journal was written for `cell`: the same parts and the same physics (evidence is only true of the
+/// cell that produced it).
+pub fn check_cell(data: &RunData, cell: &Cell, origin: &str) -> anyhow::Result<()> {
+    let names: Vec<String> = cell.parts.iter().map(|p| p.name.clone()).collect();
+    let path = data.dir.join(journal::FILE_NAME);
+    if data.header.parts != names {
+        bail!(
+            "{} belongs to another cell than {origin} (its parts: {}); give the run's cell with --cell",
+            path.display(),
+            data.header.parts.join(", ")
+        );
+    }
+    if data.header.cell_fingerprint != cell.fingerprint.0 {
+        let written = ipc_types::cell::Fingerprint(data.header.cell_fingerprint);
+        bail!(
+            "{} was written for cell fingerprint {written}, {origin} has {}: the cell changed since the run; give \
+             the run's cell with --cell",
+            path.display(),
+            cell.fingerprint
+        );
+    }
+    Ok(())
+}
