@@ -13,6 +13,7 @@ mod planner;
 mod python;
 mod report;
 mod run;
+mod security;
 mod sim;
 mod soak;
 mod systemd;
