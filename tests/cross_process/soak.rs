@@ -79,8 +79,9 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
     let program = |fraction: f64| (at(fraction) * 10).to_string();
     let faults = [
         format!("drop@program={}", program(0.15)),
-        format!("protective-stop@program={},segment=3", program(0.25)),
-        format!("runtime-exception@program={},segment=2", program(0.4)),
+        // Never the first skill (the base plate goes first in every order): a stop there would flag the only way in.
+        format!("protective-stop@skill=5,from={},segment=3", program(0.25)),
+        format!("runtime-exception@skill=6,from={},segment=2", program(0.4)),
         format!("never-ends@program={}", program(0.5)),
         format!("drop@program={}", program(0.65)),
     ];
@@ -221,7 +222,7 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
         "the flagged pair ran after the flag"
     );
     // Within the learning band: the learned plan against the best plan the flags still allow.
-    let regret = doc["regret_allowed_pct"].as_f64().unwrap();
+    let regret = doc["regret_allowed_pct"].as_f64().unwrap_or_else(|| panic!("no learning band in {doc:#}"));
     assert!(regret < 1.0, "the plan is {regret} % above the best allowed one");
     // The planner's memory after its last restart did not grow with the episodes beyond a few tables.
     if let [first, last] = rss[..] {

@@ -79,6 +79,33 @@ impl PastExecution {
     }
 }
 
+/// What the journal says happened, in its order: the robot's executions and the operators' flags between them (and
+/// the twin episodes' ends, which place the flags of phase 1).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Past {
+    Execution(PastExecution),
+    Flag(FlagChange),
+    TwinEpisodeEnd(u64),
+}
+
+impl Past {
+    pub fn from_journal(records: &[Record]) -> Vec<Past> {
+        let executions = PastExecution::from_journal(records);
+        let mut executions = executions.into_iter();
+        records
+            .iter()
+            .filter_map(|r| match r {
+                Record::Timing { .. } | Record::ExecutionEnded { .. } => executions.next().map(Past::Execution),
+                Record::Flag { state, skill, set, .. } => {
+                    Some(Past::Flag(FlagChange { state: AssemblyState(*state), skill: PartId(*skill), set: *set }))
+                }
+                Record::EpisodeEnd { phase: 1, episode } => Some(Past::TwinEpisodeEnd(*episode)),
+                _ => None,
+            })
+            .collect()
+    }
+}
+
 /// Counters for the status, the report and the tests.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct RobotStats {
@@ -112,7 +139,7 @@ pub struct BridgeRobot {
     status: Subscriber<ipc::Service, BridgeStatus, ()>,
     latest: Option<BridgeReport>,
     journal: SharedJournal,
-    replay: VecDeque<PastExecution>,
+    replay: VecDeque<Past>,
     journalled: BTreeSet<u64>,
     next_request: u64,
     /// The physical episode being run (for the bridge's records).
@@ -151,10 +178,9 @@ impl BridgeRobot {
         node: Node,
         cell: &ipc_types::Cell,
         journal: SharedJournal,
-        past: Vec<PastExecution>,
+        past: Vec<Past>,
         exec_timeout: Duration,
         desk: OperatorDesk,
-        flags: BTreeSet<(AssemblyState, PartId)>,
     ) -> Result<BridgeRobot, BridgeRobotError> {
         let names = ServiceNames::new(&cell.name);
         let service = open::bridge_exec(&node, &names)?;
@@ -169,7 +195,13 @@ impl BridgeRobot {
         let status_name = names.bridge_status();
         let status_service = open::bridge_status(&node, &names)?;
         let status = status_service.subscriber_builder().create().map_err(failure("subscriber", &status_name))?;
-        let journalled: BTreeSet<u64> = past.iter().map(|p| p.request_id).collect();
+        let journalled: BTreeSet<u64> = past
+            .iter()
+            .filter_map(|p| match p {
+                Past::Execution(e) => Some(e.request_id),
+                _ => None,
+            })
+            .collect();
         // Ids must not meet one the bridge may still hold from before: above everything journalled, and spread by
         // the start time so that an unjournalled id of a previous life is not reused either.
         let started = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
@@ -199,7 +231,7 @@ impl BridgeRobot {
             failed: None,
             diverged: Vec::new(),
             desk,
-            operators: OperatorState { flags, ..OperatorState::default() },
+            operators: OperatorState::default(),
         })
     }
 
@@ -208,25 +240,53 @@ impl BridgeRobot {
         self.desk.publish(status);
     }
 
-    /// Answers the operators' waiting requests.
-    pub fn serve_operators(&mut self) -> Result<(), BridgeRobotError> {
+    /// Answers the operators' waiting requests; flags only when `flags_now` (see [`OperatorDesk::serve`]).
+    pub fn serve_operators(&mut self, flags_now: bool) -> Result<(), BridgeRobotError> {
         // Every wait of phase 2 passes here: the planner's loop is alive while it serves its operators.
         ipc_types::supervision::alive();
-        self.desk.serve(&mut self.operators, &self.journal)?;
+        self.desk.serve(&mut self.operators, &self.journal, flags_now)?;
         Ok(())
     }
 
-    /// The flag changes operators asked for, now (outside an episode).
-    pub fn operator_flags_now(&mut self) -> Result<Vec<FlagChange>, BridgeRobotError> {
-        self.serve_operators()?;
-        Ok(std::mem::take(&mut self.operators.pending))
+    /// Replayed flags at the head of the journal's events (up to twin episode `twin_episodes`, when given), then
+    /// the operators' new ones.
+    fn flags_due(&mut self, twin_episodes: Option<u64>) -> Result<Vec<FlagChange>, BridgeRobotError> {
+        let mut due = Vec::new();
+        loop {
+            match self.replay.front() {
+                Some(Past::Flag(f)) => {
+                    due.push(*f);
+                    self.replay.pop_front();
+                }
+                Some(Past::TwinEpisodeEnd(t)) if twin_episodes.is_none_or(|now| *t <= now) => {
+                    self.replay.pop_front();
+                }
+                _ => break,
+            }
+        }
+        self.serve_operators(true)?;
+        due.append(&mut self.operators.pending);
+        for f in &due {
+            if f.set {
+                self.operators.flags.insert((f.state, f.skill));
+            } else {
+                self.operators.flags.remove(&(f.state, f.skill));
+            }
+        }
+        Ok(due)
+    }
+
+    /// The flag changes due after twin episode `twin_episodes` of phase 1.
+    pub fn operator_flags_now(&mut self, twin_episodes: u64) -> Result<Vec<FlagChange>, BridgeRobotError> {
+        self.flags_due(Some(twin_episodes))
     }
 
     /// Waits until an operator says the cell is reset (the product taken off), answering other requests meanwhile.
     pub fn wait_for_reset(&mut self) -> Result<(), BridgeRobotError> {
         let mut said = false;
         loop {
-            self.serve_operators()?;
+            // Between episodes: flags are taken now, and reach the agent before the next episode's first choice.
+            self.serve_operators(true)?;
             if std::mem::take(&mut self.operators.reset_done) {
                 return Ok(());
             }
@@ -248,7 +308,7 @@ impl BridgeRobot {
 
     /// Executions still to replay.
     pub fn replaying(&self) -> bool {
-        !self.replay.is_empty()
+        self.replay.iter().any(|p| matches!(p, Past::Execution(_)))
     }
 
     /// The bridge's latest status, if one was heard.
@@ -298,7 +358,7 @@ impl BridgeRobot {
             if self.terminated() {
                 return Err(BridgeRobotError::Terminated);
             }
-            self.serve_operators()?;
+            self.serve_operators(false)?;
             std::thread::sleep(POLL * 4);
         }
     }
@@ -335,7 +395,7 @@ impl BridgeRobot {
             if self.terminated() {
                 return Err(BridgeRobotError::Terminated);
             }
-            self.serve_operators()?;
+            self.serve_operators(false)?;
             let now = Instant::now();
             if now >= deadline {
                 self.node.try_cleanup_dead_nodes();
@@ -424,7 +484,7 @@ impl BridgeRobot {
                 tracing::info!(request = id, "collected a result the planner had not journalled");
                 let (skill, state, last) = (record.skill.unwrap_or(PartId(0)), record.assembled, record.previous);
                 let execution = Execution::from_outcome(record.outcome, record.duration_s, &answer.detail);
-                self.replay.push_back(PastExecution { request_id: id, state, last, skill, execution });
+                self.replay.push_back(Past::Execution(PastExecution { request_id: id, state, last, skill, execution }));
             } else {
                 tracing::warn!(request = id, "an unjournalled result of an earlier request: acknowledged, not learned");
             }
@@ -522,19 +582,32 @@ impl BridgeRobot {
 
 impl PhysicalTwin for BridgeRobot {
     fn operator_flags(&mut self) -> Vec<FlagChange> {
-        if self.failed.is_none()
-            && let Err(e) = self.serve_operators()
-        {
-            self.failed = Some(e);
+        if self.failed.is_some() {
+            return Vec::new();
         }
-        std::mem::take(&mut self.operators.pending)
+        match self.flags_due(None) {
+            Ok(due) => due,
+            Err(e) => {
+                self.failed = Some(e);
+                Vec::new()
+            }
+        }
     }
 
     fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Execution {
         if self.failed.is_some() {
             return Execution::Interrupted { why: "the planner is stopping".into() };
         }
-        while let Some(past) = self.replay.pop_front() {
+        while let Some(event) = self.replay.pop_front() {
+            let past = match event {
+                Past::Execution(past) => past,
+                // Not taken before this choice (an agent that did not ask): they apply after it, as they would have.
+                Past::Flag(f) => {
+                    self.operators.pending.push(f);
+                    continue;
+                }
+                Past::TwinEpisodeEnd(_) => continue,
+            };
             if (past.state, past.last, past.skill) == (state, last, skill) {
                 self.stats.replayed += 1;
                 return past.execution;

@@ -25,7 +25,7 @@ use ipc_types::Cell;
 use ipc_types::wire::open::{self, ServiceError, failure};
 use ipc_types::wire::{MAX_PLAN, PlannerStatus, ServiceNames};
 
-use bridge_robot::{BridgeRobot, BridgeRobotError, PastExecution, RobotStats};
+use bridge_robot::{BridgeRobot, BridgeRobotError, Past, RobotStats};
 use ipc_types::{AssemblyState, PartId};
 use operators::OperatorDesk;
 
@@ -314,19 +314,15 @@ fn with_robot(
         records.iter().filter(|r| matches!(r, Record::EpisodeEnd { phase: p, .. } if *p == phase)).count() as u64
     };
     let (phase1_before, phase2_before) = (done(1), done(2));
-    let past = PastExecution::from_journal(records);
+    let past = Past::from_journal(records);
     tracing::info!(
         executions = past.len(),
         physical_episodes = phase2_before,
         strategy = options.strategy.name(),
         "replaying the journal"
     );
-    let flags = operators::journalled_flags(records);
-    for (state, skill) in &flags {
-        ls.flag_fail(*state, *skill);
-    }
     let desk = OperatorDesk::new(&robot_node, cell, publisher)?;
-    let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout, desk, flags)?;
+    let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout, desk)?;
 
     let mut sequence = 0u64;
     let mut stopped: Option<PlannerError> = None;
@@ -342,13 +338,6 @@ fn with_robot(
             Some(IpcTwinError::Journal(e)) => stopped = Some(e.into()),
             None => {}
         }
-        if stopped.is_none() {
-            // Operators may flag skills before the robot starts too: the twin's next episode already obeys them.
-            match robot.operator_flags_now() {
-                Ok(changes) => changes.iter().for_each(|c| c.apply(ls)),
-                Err(e) => stopped = Some(e.into()),
-            }
-        }
         if stopped.is_some() {
             return ControlFlow::Break(());
         }
@@ -357,6 +346,15 @@ fn with_robot(
         {
             stopped = Some(e.into());
             return ControlFlow::Break(());
+        }
+        // Operators may flag skills before the robot starts too: journalled after this episode's end, they reach
+        // the twin's next episode, live and on replay alike.
+        match robot.operator_flags_now(ls.counters.twin_episodes) {
+            Ok(changes) => changes.iter().for_each(|c| c.apply(ls)),
+            Err(e) => {
+                stopped = Some(e.into());
+                return ControlFlow::Break(());
+            }
         }
         sequence += 1;
         robot.publish(status_of(cell, ls, twin, sequence, 1, episode.valid));

@@ -8,12 +8,15 @@
 
 use std::collections::BTreeSet;
 
+use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use ipc_types::wire::open::{self, Node, OperatorService, ServiceError};
-use ipc_types::wire::{OperatorQuery, OperatorReply, OperatorRequest, PlannerStatus, ServiceNames, TransportStatus};
+use ipc_types::wire::{
+    OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, PlannerStatus, ServiceNames, TransportStatus,
+};
 use ipc_types::{AssemblyState, PartId};
 
 use super::journal::{JournalError, Record, SharedJournal};
@@ -41,6 +44,8 @@ pub struct OperatorDesk {
     name: String,
     cell_fingerprint: u64,
     parts: usize,
+    /// Flag requests received while a skill was out, answered at the next choice.
+    deferred: Vec<ActiveRequest<ipc::Service, OperatorRequest, (), OperatorReply, ()>>,
 }
 
 impl std::fmt::Debug for OperatorDesk {
@@ -66,6 +71,7 @@ impl OperatorDesk {
             name,
             cell_fingerprint: cell.fingerprint.short(),
             parts: cell.part_count(),
+            deferred: Vec::new(),
         })
     }
 
@@ -77,12 +83,34 @@ impl OperatorDesk {
     }
 
     /// Answers every waiting request, changing `state` (and the journal) as they say.
-    pub fn serve(&self, state: &mut OperatorState, journal: &SharedJournal) -> Result<(), DeskError> {
+    ///
+    /// Flags are taken only when `flags_now` (the agent is about to choose, or between episodes): a flag that
+    /// arrives while a skill is out waits, unanswered, until then. So every flag in the journal sits right before
+    /// the choice it changed, and a restart that replays the journal applies it at the same point.
+    pub fn serve(
+        &mut self,
+        state: &mut OperatorState,
+        journal: &SharedJournal,
+        flags_now: bool,
+    ) -> Result<(), DeskError> {
         if let Err(e) = self.status.update_connections() {
             tracing::warn!(error = ?e, "cannot reach the status subscribers");
         }
+        if flags_now {
+            for active in std::mem::take(&mut self.deferred) {
+                let request = *active.payload();
+                let reply = self.answer(&request, state, journal)?;
+                active.send_copy(reply).map_err(|e| ServiceError::new("respond", &self.name, e))?;
+            }
+        }
         while let Some(active) = self.server.receive().map_err(|e| ServiceError::new("receive", &self.name, e))? {
             let request = *active.payload();
+            let is_flag =
+                [OperatorCommand::FlagFail.code(), OperatorCommand::FlagClear.code()].contains(&request.command);
+            if is_flag && !flags_now && request.cell_fingerprint == self.cell_fingerprint {
+                self.deferred.push(active);
+                continue;
+            }
             let reply = self.answer(&request, state, journal)?;
             active.send_copy(reply).map_err(|e| ServiceError::new("respond", &self.name, e))?;
         }
@@ -163,19 +191,4 @@ pub enum DeskError {
     Service(#[from] ServiceError),
     #[error(transparent)]
     Journal(#[from] JournalError),
-}
-
-/// The flags in force after the journal's flag records, in order.
-pub fn journalled_flags(records: &[Record]) -> BTreeSet<(AssemblyState, PartId)> {
-    let mut flags = BTreeSet::new();
-    for r in records {
-        if let Record::Flag { state, skill, set, .. } = r {
-            if *set {
-                flags.insert((AssemblyState(*state), PartId(*skill)));
-            } else {
-                flags.remove(&(AssemblyState(*state), PartId(*skill)));
-            }
-        }
-    }
-    flags
 }

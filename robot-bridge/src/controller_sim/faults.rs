@@ -1,7 +1,8 @@
 //! Faults the controller simulator injects on request, and the `--fault` syntax that names them.
 //!
 //! `KIND[@key=value,...]`. Program faults fire once (add `repeat` to fire on every match), on the first program
-//! that matches `skill=K` (a program named `skill_K...`) or `program=N` (the N-th program received, from 0), at
+//! that matches `skill=K` (a program named `skill_K...`) or `program=N` (the N-th program received, from 0), from
+//! the `from=N`-th program on if given, at
 //! `segment=S` (the S-th `movel` of that program, from 0: the transit is 0; default 0), `at=F` of the way through
 //! that move (0 < F < 1; default drawn from the simulator's seed, so the same seed fires at the same point):
 //!
@@ -48,6 +49,8 @@ pub struct ProgramFault {
     pub segment: usize,
     pub at: Option<f64>,
     pub repeat: bool,
+    /// Armed only from the `from`-th program on (from 0): `skill=K,from=N` is skill K's first program after N.
+    pub from: u64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -114,7 +117,7 @@ impl FromStr for Fault {
             get(k).map(|v| v.parse::<u64>().map_err(|_| err(format!("{k}={v:?} is not a whole number")))).transpose()
         };
         let program = |kind: ProgramFaultKind| -> Result<Fault, FaultError> {
-            allow(&["skill", "program", "segment", "at", "repeat"])?;
+            allow(&["skill", "program", "from", "segment", "at", "repeat"])?;
             let selector = match (int("skill")?, int("program")?) {
                 (Some(k), None) => {
                     Selector::Skill(u8::try_from(k).map_err(|_| err(format!("skill={k} is not a part id")))?)
@@ -135,7 +138,8 @@ impl FromStr for Fault {
                 Some("" | "true") => true,
                 Some(v) => return Err(err(format!("repeat takes no value, not {v:?}"))),
             };
-            Ok(Fault::Program(ProgramFault { kind, selector, segment, at, repeat }))
+            let from = int("from")?.unwrap_or(0);
+            Ok(Fault::Program(ProgramFault { kind, selector, segment, at, repeat, from }))
         };
         let stream = |kind: StreamFaultKind, interface: Interface| -> Result<Fault, FaultError> {
             allow(&["n", "conn"])?;
@@ -206,7 +210,7 @@ impl FaultPlan {
                 Selector::Skill(k) => skill == Some(k),
                 Selector::Program(n) => n == index,
             };
-            if matches && (f.repeat || !*fired) {
+            if matches && index >= f.from && (f.repeat || !*fired) {
                 *fired = true;
                 out.push(f.clone());
             }
@@ -222,7 +226,8 @@ impl FaultPlan {
 
 /// The `--fault` values, for the command's help.
 pub const HELP: &str = "protective-stop@skill=K[,segment=S][,at=F][,repeat] | estop@... | drop@... | \
-runtime-exception@... | never-ends@... (each also with program=N instead of skill=K) | local-mode | \
+runtime-exception@... | never-ends@... (each also with program=N instead of skill=K, and from=N to arm it from \
+the N-th program on) | local-mode | \
 malformed-rtde@n=N[,conn=C] | truncated-rtde@n=N | malformed-primary@n=N | truncated-primary@n=N";
 
 #[cfg(test)]
@@ -238,8 +243,16 @@ mod tests {
                 selector: Selector::Skill(3),
                 segment: 2,
                 at: None,
-                repeat: false
+                repeat: false,
+                from: 0
             }))
+        );
+        assert_eq!(
+            "runtime-exception@skill=6,from=4000".parse::<Fault>().map(|f| match f {
+                Fault::Program(p) => (p.selector, p.from),
+                _ => (Selector::Program(0), 0),
+            }),
+            Ok((Selector::Skill(6), 4000))
         );
         assert_eq!(
             "never-ends@program=4,at=0.5,repeat".parse::<Fault>(),
@@ -248,7 +261,8 @@ mod tests {
                 selector: Selector::Program(4),
                 segment: 0,
                 at: Some(0.5),
-                repeat: true
+                repeat: true,
+                from: 0
             }))
         );
         assert_eq!("local-mode".parse::<Fault>(), Ok(Fault::LocalMode));

@@ -41,6 +41,10 @@ fn unreachable(what: &str, service: &str, global: &Global) -> Failure {
     ))
 }
 
+/// How long a flag may wait for the planner: it takes flags between skills, so a skill in progress (or a bridge
+/// that is away) delays the answer.
+const FLAG_TIMEOUT: Duration = Duration::from_secs(600);
+
 /// Asks the planner one thing.
 fn ask_planner(
     global: &Global,
@@ -48,6 +52,7 @@ fn ask_planner(
     cell: &Cell,
     query: &OperatorQuery,
 ) -> Result<OperatorAnswer, Failure> {
+    let flag = matches!(query, OperatorQuery::FlagFail { .. } | OperatorQuery::FlagClear { .. });
     let node = node(global, args.ipc_root.as_deref())?;
     let names = ServiceNames::new(&cell.name);
     let service_name = names.planner_command();
@@ -55,8 +60,14 @@ fn ask_planner(
     let client = service.client_builder().create().map_err(|e| Failure::Internal(anyhow!("{service_name}: {e:?}")))?;
     let request = OperatorRequest::new(u64::from(std::process::id()), cell.fingerprint.short(), query);
     let pending = client.send_copy(request).map_err(|e| Failure::Internal(anyhow!("{service_name}: {e:?}")))?;
-    let deadline = Instant::now() + ANSWER_TIMEOUT;
+    let started = Instant::now();
+    let deadline = started + if flag { FLAG_TIMEOUT } else { ANSWER_TIMEOUT };
+    let mut told = false;
     while Instant::now() < deadline {
+        if flag && !told && started.elapsed() > ANSWER_TIMEOUT {
+            eprintln!("waiting for the planner: it takes a flag between two skills");
+            told = true;
+        }
         while let Some(response) = pending.receive().map_err(|e| Failure::Internal(anyhow!("{service_name}: {e:?}")))? {
             let reply = *response.payload();
             if reply.request_id != request.request_id {
