@@ -95,6 +95,12 @@ fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
     let (code, out, _) = operator(&world, &["flag", "list"]);
     assert_eq!(code, Some(0));
     assert!(out.contains(&second), "{out}");
+    let (code, out, _) = operator(&world, &["plan"]);
+    assert_eq!(code, Some(0), "{out}");
+    let plan_doc: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(plan_doc["plan"].as_array().unwrap().len(), cell.parts.len(), "{out}");
+    // The first step has been measured since the first episode; after the flag, later ones may not be yet.
+    assert!(plan_doc["plan"][0]["expected_s"].as_f64().is_some_and(|t| t > 0.0), "{out}");
     // Clearing a flag that is not set is refused.
     let (code, _, _) = operator(&world, &["flag", "clear", "--skill", &first]);
     assert_eq!(code, Some(4));

@@ -138,3 +138,37 @@ fn the_bridge_talks_to_its_configured_controller_only() {
     // It listens on nothing: every socket it holds is one of its four connections.
     assert_eq!(peers, allowed, "one connection per interface");
 }
+
+#[test]
+fn one_controller_has_one_bridge_and_a_second_refuses_with_status_4() {
+    let world = IpcWorld::new("second-bridge");
+    let sim = ControllerSimProcess::start(TWINPLAN, &world.dir, 50.0, 1, &[]);
+    let data = world.path("data").display().to_string();
+    let first = start(&world, "bridge-1", &["bridge", "--controller", &sim.address, "--data", &data]);
+    assert!(first.wait_for_log("bridge serving", Duration::from_secs(20)), "{}", first.log());
+    let mut second = start(&world, "bridge-2", &["bridge", "--controller", &sim.address, "--data", &data]);
+    let status = second.wait_for_exit(Duration::from_secs(20)).expect("the second bridge stops by itself");
+    assert_eq!(status.code(), Some(4), "{}", second.log());
+    assert!(second.log().contains("another bridge already serves"), "{}", second.log());
+    // The first one still serves, and `doctor` finds the set's pieces (no planner here: that check fails).
+    let out = Command::new(TWINPLAN)
+        .args(["doctor", "--controller", &sim.address, "--ipc-prefix", &world.prefix, "--format", "json"])
+        .env("TWINPLAN_IPC_ROOT", world.root_str())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "a planner is missing");
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let check = |name: &str| {
+        doc["checks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["check"].as_str().unwrap().starts_with(name))
+            .cloned()
+            .unwrap()
+    };
+    assert_eq!(check("controller reachable")["ok"], true, "{doc}");
+    assert_eq!(check("same user")["ok"], true, "{doc}");
+    assert_eq!(check("processes")["ok"], false, "{doc}");
+    assert!(check("processes")["detail"].as_str().unwrap().contains("twinplan-planner"), "{doc}");
+}
