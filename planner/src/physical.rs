@@ -31,8 +31,13 @@ impl Execution {
     pub fn from_outcome(outcome: ExecOutcome, duration_s: f64, detail: &str) -> Execution {
         match outcome {
             ExecOutcome::Completed => Execution::Completed { duration_s },
-            ExecOutcome::ProtectiveStop | ExecOutcome::RuntimeException => {
+            // A stop means the arm met something the twin did not (the reality gap); an aborted program, that the
+            // skill cannot run as taught on this robot. Either way the skill failed there.
+            ExecOutcome::ProtectiveStop => {
                 Execution::Failed { outcome: Outcome::Collision, message: format!("{outcome} on the robot: {detail}") }
+            }
+            ExecOutcome::RuntimeException => {
+                Execution::Failed { outcome: Outcome::Error, message: format!("{outcome} on the robot: {detail}") }
             }
             ExecOutcome::EmergencyStop
             | ExecOutcome::ConnectionLost
