@@ -4,17 +4,19 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::sync::Arc;
 use std::time::Duration;
 
 use ipc_types::cell::builtin::cranfield;
 use ipc_types::wire::{BridgeQuery, BridgeRequest, TransportStatus};
 use ipc_types::{AssemblyState, ExecOutcome, PartId};
-use robot_bridge::controller_sim::{ControllerSim, SimConfig, run_log};
+use robot_bridge::controller_sim::run_log;
 use robot_bridge::daemon::{Bridge, StoredResult};
 use robot_bridge::outbox::Outbox;
 use robot_bridge::state::Backoff;
 use robot_bridge::ur::adapter::UrController;
+use support::Sim;
+
+mod support;
 
 fn request(id: u64, query: BridgeQuery) -> BridgeRequest {
     let cell = cranfield().unwrap().cell;
@@ -35,21 +37,11 @@ fn execute(id: u64, skill: u8, previous: Option<u8>, assembled: u64) -> BridgeRe
 #[test]
 fn results_are_stored_before_they_are_answered_and_never_run_twice() {
     let dir = tempfile::tempdir().unwrap();
-    let log = dir.path().join("runs.jsonl");
     let cell = cranfield().unwrap().cell;
-    let sim = ControllerSim::start(SimConfig {
-        listen: "127.0.0.1:0".parse().unwrap(),
-        time_scale: 200.0,
-        seed: 2,
-        noise_seed: None,
-        noise_sigma: 0.02,
-        faults: Vec::new(),
-        log: Some(log.clone()),
-        cell: Arc::new(cell.clone()),
-    })
-    .unwrap();
+    let sim = Sim::start(&[], 200.0, 2);
+    let log = sim.log.clone();
     let backoff = Backoff { first: Duration::from_millis(20), max: Duration::from_millis(100), attempts: 3 };
-    let controller = UrController::new(sim.address().clone(), cell.clone(), backoff);
+    let controller = UrController::new(sim.address(), cell.clone(), backoff);
     let outbox_dir = dir.path().join("outbox");
     let mut bridge = Bridge::new(controller, Outbox::open(&outbox_dir).unwrap(), &cell);
 
@@ -78,7 +70,7 @@ fn results_are_stored_before_they_are_answered_and_never_run_twice() {
 
     // A restarted bridge has the same outbox; collect gives the oldest, acknowledge removes it once.
     drop(bridge);
-    let controller = UrController::new(sim.address().clone(), cell.clone(), backoff);
+    let controller = UrController::new(sim.address(), cell.clone(), backoff);
     let mut bridge = Bridge::new(controller, Outbox::open(&outbox_dir).unwrap(), &cell);
     let (collected, _) = bridge.answer(&request(12, BridgeQuery::Collect));
     let collected = collected.decode(cell.part_count()).unwrap();
@@ -99,5 +91,4 @@ fn results_are_stored_before_they_are_answered_and_never_run_twice() {
     let bad = BridgeRequest { skill: 40, ..execute(19, 1, None, 1) };
     assert_eq!(bridge.answer(&bad).0.decode(cell.part_count()).unwrap().status, TransportStatus::Malformed);
     assert_eq!(run_log::read(&log).unwrap().len(), 2);
-    sim.shutdown();
 }

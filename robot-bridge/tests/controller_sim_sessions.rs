@@ -8,13 +8,11 @@
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
-use std::path::PathBuf;
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use ipc_types::PartId;
 use ipc_types::cell::builtin::cranfield;
-use robot_bridge::controller_sim::{ControllerSim, RunOutcome, RunRecord, SimConfig, run_log};
+use robot_bridge::controller_sim::RunOutcome;
 use robot_bridge::timing::TimingModel;
 use robot_bridge::ur::ControllerAddress;
 use robot_bridge::ur::dashboard::{self, Command, Reply as DashReply};
@@ -28,61 +26,8 @@ use robot_bridge::ur::skill_program::{program_name, skill_program};
 
 const WAIT: Duration = Duration::from_secs(20);
 
-struct Sim {
-    sim: Option<ControllerSim>,
-    log: PathBuf,
-    _dir: tempfile::TempDir,
-}
-
-impl Sim {
-    fn start(faults: &[&str], time_scale: f64) -> Sim {
-        let dir = tempfile::tempdir().unwrap();
-        let log = dir.path().join("runs.jsonl");
-        let sim = ControllerSim::start(SimConfig {
-            listen: "127.0.0.1:0".parse().unwrap(),
-            time_scale,
-            seed: 5,
-            noise_seed: None,
-            noise_sigma: 0.02,
-            faults: faults.iter().map(|f| f.parse().unwrap()).collect(),
-            log: Some(log.clone()),
-            cell: Arc::new(cranfield().unwrap().cell),
-        })
-        .unwrap();
-        Sim { sim: Some(sim), log, _dir: dir }
-    }
-
-    fn address(&self) -> ControllerAddress {
-        self.sim.as_ref().unwrap().address().clone()
-    }
-
-    fn records(&self) -> Vec<RunRecord> {
-        run_log::read(&self.log).unwrap()
-    }
-
-    /// Waits until the run log has `n` records.
-    fn wait_records(&self, n: usize) -> Vec<RunRecord> {
-        let deadline = Instant::now() + WAIT;
-        loop {
-            let r = self.records();
-            if r.len() >= n {
-                return r;
-            }
-            assert!(Instant::now() < deadline, "the run log has {} records, not {n}", r.len());
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-}
-
-impl Drop for Sim {
-    fn drop(&mut self) {
-        if let Some(sim) = self.sim.take() {
-            let t = Instant::now();
-            sim.shutdown();
-            assert!(t.elapsed() < Duration::from_secs(2), "shutdown took {:?}", t.elapsed());
-        }
-    }
-}
+mod support;
+use support::Sim;
 
 fn connect(a: &ControllerAddress, port: u16) -> TcpStream {
     let s = TcpStream::connect(a.socket(port)).unwrap();
@@ -199,7 +144,7 @@ fn send_script(a: &ControllerAddress, port: u16, text: &str) -> TcpStream {
 
 #[test]
 fn rtde_reports_program_edges_at_the_run_logs_controller_times() {
-    let sim = Sim::start(&[], 20.0);
+    let sim = Sim::start(&[], 20.0, 5);
     let a = sim.address();
     let mut r = rtde_session(&a, 125.0);
     let first = next_sample(&mut r);
@@ -239,7 +184,7 @@ fn rtde_reports_program_edges_at_the_run_logs_controller_times() {
 
 #[test]
 fn rtde_recipes_answer_not_found_and_inputs_write_outputs() {
-    let sim = Sim::start(&[], 1.0);
+    let sim = Sim::start(&[], 1.0, 5);
     let a = sim.address();
     let mut r = Rtde::connect(&a);
     let variables = vec!["timestamp".to_string(), "no_such_thing".to_string()];
@@ -353,7 +298,7 @@ impl Primary {
 
 #[test]
 fn the_primary_interface_greets_streams_state_and_tells_program_runs() {
-    let sim = Sim::start(&[], 50.0);
+    let sim = Sim::start(&[], 50.0, 5);
     let a = sim.address();
     let mut p = Primary::connect(&a, a.primary);
     let Package::RobotState(items) = p.try_next().unwrap() else { panic!("no robot state") };
@@ -418,7 +363,7 @@ impl Dashboard {
 
 #[test]
 fn the_dashboard_pauses_resumes_and_stops_programs() {
-    let sim = Sim::start(&[], 10.0);
+    let sim = Sim::start(&[], 10.0, 5);
     let a = sim.address();
     let mut d = Dashboard::connect(&a);
     assert_eq!(d.say(&Command::RobotMode), DashReply::RobotMode(robot_bridge::ur::modes::RobotMode::Running));
@@ -445,7 +390,7 @@ fn the_dashboard_pauses_resumes_and_stops_programs() {
 
 #[test]
 fn a_protective_stop_is_told_everywhere_and_unlocked_from_the_dashboard() {
-    let sim = Sim::start(&["protective-stop@skill=0,segment=1"], 20.0);
+    let sim = Sim::start(&["protective-stop@skill=0,segment=1"], 20.0, 5);
     let a = sim.address();
     let mut p = Primary::connect(&a, a.primary);
     let mut d = Dashboard::connect(&a);
@@ -472,7 +417,7 @@ fn a_protective_stop_is_told_everywhere_and_unlocked_from_the_dashboard() {
         assert!(Instant::now() < deadline);
         std::thread::sleep(Duration::from_millis(20));
     }
-    let unlocked = sim.sim.as_ref().unwrap().controller_time();
+    let unlocked = sim.controller_time();
     assert!(unlocked - rec[0].end >= 5.0);
     assert_eq!(d.text(&Command::Stop), "Stopped");
     assert_eq!(p.key(), (primary::PROGRAM_STOPPED.to_string(), "skill_0_9".to_string()));
@@ -481,7 +426,7 @@ fn a_protective_stop_is_told_everywhere_and_unlocked_from_the_dashboard() {
 
 #[test]
 fn a_connection_drop_closes_every_client_and_the_program_goes_on() {
-    let sim = Sim::start(&["drop@skill=1"], 20.0);
+    let sim = Sim::start(&["drop@skill=1"], 20.0, 5);
     let a = sim.address();
     let mut r = rtde_session(&a, 125.0);
     let mut p = Primary::connect(&a, a.primary);
@@ -503,7 +448,7 @@ fn a_connection_drop_closes_every_client_and_the_program_goes_on() {
 
 #[test]
 fn local_mode_refuses_programs_with_c210() {
-    let sim = Sim::start(&["local-mode"], 1.0);
+    let sim = Sim::start(&["local-mode"], 1.0, 5);
     let a = sim.address();
     let mut p = Primary::connect(&a, a.primary);
     let _s = send_script(&a, a.secondary, "def probe():\n  sleep(1)\nend");
@@ -520,7 +465,7 @@ fn local_mode_refuses_programs_with_c210() {
 
 #[test]
 fn spoiled_packages_reach_the_client_as_decode_errors() {
-    let sim = Sim::start(&["malformed-rtde@n=3", "truncated-primary@n=2", "malformed-primary@n=3,conn=2"], 1.0);
+    let sim = Sim::start(&["malformed-rtde@n=3", "truncated-primary@n=2", "malformed-primary@n=3,conn=2"], 1.0, 5);
     let a = sim.address();
     let mut r = rtde_session(&a, 250.0);
     let results: Vec<Result<Reply, String>> = (0..5).map(|_| r.try_next()).collect();
@@ -547,7 +492,7 @@ fn spoiled_packages_reach_the_client_as_decode_errors() {
 #[test]
 fn faults_and_times_are_reproducible_from_flags_and_seed() {
     let run = || {
-        let sim = Sim::start(&["protective-stop@skill=2"], 50.0);
+        let sim = Sim::start(&["protective-stop@skill=2"], 50.0, 5);
         let a = sim.address();
         let cell = cranfield().unwrap().cell;
         let _s = send_script(&a, a.secondary, &skill_program(&cell, PartId(2), "skill_2_1".into()).to_script());

@@ -3,58 +3,21 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::PathBuf;
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use ipc_types::cell::builtin::cranfield;
 use ipc_types::{ExecOutcome, PartId};
 use robot_bridge::controller::{Controller, ControllerError};
-use robot_bridge::controller_sim::{ControllerSim, RunOutcome, RunRecord, SimConfig, run_log};
+use robot_bridge::controller_sim::RunOutcome;
 use robot_bridge::state::{Backoff, BridgeState, Fault, Motion};
 use robot_bridge::ur::adapter::UrController;
+use support::Sim;
 
-struct Sim {
-    sim: Option<ControllerSim>,
-    log: PathBuf,
-    _dir: tempfile::TempDir,
-}
+mod support;
 
-impl Sim {
-    fn start(faults: &[&str], time_scale: f64) -> Sim {
-        let dir = tempfile::tempdir().unwrap();
-        let log = dir.path().join("runs.jsonl");
-        let sim = ControllerSim::start(SimConfig {
-            listen: "127.0.0.1:0".parse().unwrap(),
-            time_scale,
-            seed: 11,
-            noise_seed: None,
-            noise_sigma: 0.02,
-            faults: faults.iter().map(|f| f.parse().unwrap()).collect(),
-            log: Some(log.clone()),
-            cell: Arc::new(cranfield().unwrap().cell),
-        })
-        .unwrap();
-        Sim { sim: Some(sim), log, _dir: dir }
-    }
-
-    fn controller(&self) -> UrController {
-        let address = self.sim.as_ref().unwrap().address().clone();
-        let backoff = Backoff { first: Duration::from_millis(20), max: Duration::from_millis(200), attempts: 5 };
-        UrController::new(address, cranfield().unwrap().cell, backoff)
-    }
-
-    fn records(&self) -> Vec<RunRecord> {
-        run_log::read(&self.log).unwrap()
-    }
-}
-
-impl Drop for Sim {
-    fn drop(&mut self) {
-        if let Some(sim) = self.sim.take() {
-            sim.shutdown();
-        }
-    }
+fn controller(sim: &Sim) -> UrController {
+    let backoff = Backoff { first: Duration::from_millis(20), max: Duration::from_millis(200), attempts: 5 };
+    UrController::new(sim.address(), cranfield().unwrap().cell, backoff)
 }
 
 fn skill(k: u8) -> Motion {
@@ -64,8 +27,8 @@ fn skill(k: u8) -> Motion {
 #[test]
 fn measured_durations_are_the_controllers_own_at_time_scales_10_and_1000() {
     for scale in [10.0, 1000.0] {
-        let sim = Sim::start(&[], scale);
-        let mut c = sim.controller();
+        let sim = Sim::start(&[], scale, 11);
+        let mut c = controller(&sim);
         let mut runs = vec![c.execute(Motion::Home, 1).unwrap()];
         for (tag, k) in [(2, 0), (3, 1), (4, 2)] {
             runs.push(c.execute(skill(k), tag).unwrap());
@@ -106,8 +69,8 @@ fn clear(c: &mut UrController) {
 
 #[test]
 fn a_protective_stop_holds_the_bridge_until_an_operator_clears_it() {
-    let sim = Sim::start(&["protective-stop@skill=1,segment=2"], 100.0);
-    let mut c = sim.controller();
+    let sim = Sim::start(&["protective-stop@skill=1,segment=2"], 100.0, 11);
+    let mut c = controller(&sim);
     assert_eq!(c.execute(skill(0), 1).unwrap().outcome, ExecOutcome::Completed);
     let stopped = c.execute(skill(1), 2).unwrap();
     assert_eq!(stopped.outcome, ExecOutcome::ProtectiveStop, "{}", stopped.detail);
@@ -116,7 +79,7 @@ fn a_protective_stop_holds_the_bridge_until_an_operator_clears_it() {
     assert!(matches!(refused, ControllerError::NotAllowed(_)), "{refused}");
 
     // A bridge restarted now comes up faulted too: the stop is the controller's, not the bridge's memory.
-    let mut again = sim.controller();
+    let mut again = controller(&sim);
     again.connect().unwrap();
     assert_eq!(again.state(), BridgeState::Faulted(Fault::ProtectiveStop));
     drop(again);
@@ -136,8 +99,8 @@ fn a_protective_stop_holds_the_bridge_until_an_operator_clears_it() {
 
 #[test]
 fn an_emergency_stop_is_recovered_on_acknowledgement() {
-    let sim = Sim::start(&["estop@skill=1"], 100.0);
-    let mut c = sim.controller();
+    let sim = Sim::start(&["estop@skill=1"], 100.0, 11);
+    let mut c = controller(&sim);
     let stopped = c.execute(skill(1), 1).unwrap();
     assert_eq!(stopped.outcome, ExecOutcome::EmergencyStop, "{}", stopped.detail);
     assert_eq!(c.state(), BridgeState::Faulted(Fault::EmergencyStop));
@@ -147,8 +110,8 @@ fn an_emergency_stop_is_recovered_on_acknowledgement() {
 
 #[test]
 fn runtime_exceptions_timeouts_and_refusals_are_classified_and_the_next_skill_runs() {
-    let sim = Sim::start(&["runtime-exception@skill=1,segment=1", "never-ends@skill=2"], 100.0);
-    let mut c = sim.controller();
+    let sim = Sim::start(&["runtime-exception@skill=1,segment=1", "never-ends@skill=2"], 100.0, 11);
+    let mut c = controller(&sim);
     let failed = c.execute(skill(1), 1).unwrap();
     assert_eq!(failed.outcome, ExecOutcome::RuntimeException);
     assert!(failed.detail.contains("line"), "{}", failed.detail);
@@ -160,8 +123,8 @@ fn runtime_exceptions_timeouts_and_refusals_are_classified_and_the_next_skill_ru
     let records = sim.records();
     assert_eq!(records[1].outcome, RunOutcome::Stopped, "the hung program was stopped");
 
-    let local = Sim::start(&["local-mode"], 100.0);
-    let mut c = local.controller();
+    let local = Sim::start(&["local-mode"], 100.0, 11);
+    let mut c = controller(&local);
     let refused = c.execute(Motion::Home, 1).unwrap();
     assert_eq!(refused.outcome, ExecOutcome::Rejected);
     assert!(refused.detail.contains("local control"), "{}", refused.detail);
@@ -169,8 +132,8 @@ fn runtime_exceptions_timeouts_and_refusals_are_classified_and_the_next_skill_ru
 
 #[test]
 fn a_dropped_connection_loses_the_skill_and_the_next_one_runs_after_reconnecting() {
-    let sim = Sim::start(&["drop@skill=1"], 100.0);
-    let mut c = sim.controller();
+    let sim = Sim::start(&["drop@skill=1"], 100.0, 11);
+    let mut c = controller(&sim);
     let lost = c.execute(skill(1), 1).unwrap();
     assert_eq!(lost.outcome, ExecOutcome::ConnectionLost, "{}", lost.detail);
     assert_eq!(c.state(), BridgeState::Disconnected);
@@ -184,8 +147,8 @@ fn a_dropped_connection_loses_the_skill_and_the_next_one_runs_after_reconnecting
 
 #[test]
 fn an_unreachable_controller_is_an_error_after_bounded_attempts() {
-    let sim = Sim::start(&[], 100.0);
-    let mut c = sim.controller();
+    let sim = Sim::start(&[], 100.0, 11);
+    let mut c = controller(&sim);
     drop(sim);
     let t = Instant::now();
     let e = c.execute(Motion::Home, 1).unwrap_err();

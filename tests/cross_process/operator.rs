@@ -3,32 +3,16 @@
 //! cell's reset, every assembly waits for `reset-done`.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 use planner::daemon::journal::{self, Record};
 use twinplan_tests::controller::ControllerSimProcess;
 use twinplan_tests::ipc::IpcWorld;
-use twinplan_tests::process::Daemon;
+use twinplan_tests::process::{Daemon, kill, logged_pid};
 
 use crate::TWINPLAN;
 
 const LIMIT: Duration = Duration::from_secs(180);
-
-fn operator(world: &IpcWorld, args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(TWINPLAN)
-        .args(args)
-        .args(["--ipc-prefix", &world.prefix, "--format", "json"])
-        .env("TWINPLAN_IPC_ROOT", world.root_str())
-        .env_remove("TWINPLAN_CELL")
-        .output()
-        .unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 struct Run {
     daemon: Daemon,
@@ -71,13 +55,6 @@ fn wait_until(what: &str, mut done: impl FnMut() -> bool) {
     }
 }
 
-fn logged_pid(path: &Path, marker: &str) -> Option<u32> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let line = text.lines().rev().find(|l| l.contains(marker))?;
-    let at = line.find("pid=")? + 4;
-    line[at..].chars().take_while(char::is_ascii_digit).collect::<String>().parse().ok()
-}
-
 #[test]
 fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
     let world = IpcWorld::new("flag");
@@ -87,32 +64,28 @@ fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
     let plan: Vec<u64> =
         lines(&run.data).last().unwrap()["plan"].as_array().unwrap().iter().map(|k| k.as_u64().unwrap()).collect();
     let (first, second) = (cell.parts[plan[0] as usize].name.clone(), cell.parts[plan[1] as usize].name.clone());
-    let (code, out, err) = operator(
-        &world,
+    let (code, out, err) = world.operator(
+        TWINPLAN,
         &["flag", "fail", "--skill", &second, "--assembled", &first, "--reason", "finger hits the jig"],
     );
     assert_eq!(code, Some(0), "{out}{err}");
-    let (code, out, _) = operator(&world, &["flag", "list"]);
+    let (code, out, _) = world.operator(TWINPLAN, &["flag", "list"]);
     assert_eq!(code, Some(0));
     assert!(out.contains(&second), "{out}");
-    let (code, out, _) = operator(&world, &["plan"]);
+    let (code, out, _) = world.operator(TWINPLAN, &["plan"]);
     assert_eq!(code, Some(0), "{out}");
     let plan_doc: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(plan_doc["plan"].as_array().unwrap().len(), cell.parts.len(), "{out}");
     // The first step has been measured since the first episode; after the flag, later ones may not be yet.
     assert!(plan_doc["plan"][0]["expected_s"].as_f64().is_some_and(|t| t > 0.0), "{out}");
     // Clearing a flag that is not set is refused.
-    let (code, _, _) = operator(&world, &["flag", "clear", "--skill", &first]);
+    let (code, _, _) = world.operator(TWINPLAN, &["flag", "clear", "--skill", &first]);
     assert_eq!(code, Some(4));
 
     let flagged_at = lines(&run.data).len();
     wait_until("three more episodes", || lines(&run.data).len() >= flagged_at + 3);
     let planner = logged_pid(&run.data.join("logs/planner.log"), "planner started").unwrap();
-    #[allow(unsafe_code)]
-    // SAFETY: kill(2) on the planner the run under test logged for its own child.
-    unsafe {
-        libc::kill(planner as i32, libc::SIGKILL);
-    }
+    kill(planner);
     wait_until("the planner restarted", || {
         std::fs::read_to_string(run.data.join("logs/planner.log"))
             .unwrap_or_default()
@@ -121,7 +94,7 @@ fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
             >= 2
     });
     wait_until("the restarted planner serves", || {
-        let (code, out, _) = operator(&world, &["flag", "list"]);
+        let (code, out, _) = world.operator(TWINPLAN, &["flag", "list"]);
         code == Some(0) && out.contains(&second)
     });
     let doc = finish(&mut run);
@@ -156,11 +129,11 @@ fn ack_clears_a_protective_stop_and_the_run_goes_on() {
         ],
     );
     wait_until("the bridge faulted", || {
-        let (code, out, _) = operator(&world, &["status"]);
+        let (code, out, _) = world.operator(TWINPLAN, &["status"]);
         code == Some(0) && out.contains("\"faulted\"")
     });
-    wait_until("ack accepted", || operator(&world, &["ack"]).0 == Some(0));
-    let (code, _, err) = operator(&world, &["ack"]);
+    wait_until("ack accepted", || world.operator(TWINPLAN, &["ack"]).0 == Some(0));
+    let (code, _, err) = world.operator(TWINPLAN, &["ack"]);
     assert_eq!(code, Some(4), "nothing left to acknowledge: {err}");
     let doc = finish(&mut run);
     assert_eq!(doc["phase2"]["episodes"], 4);
@@ -173,14 +146,14 @@ fn with_a_real_cells_reset_every_assembly_waits_for_reset_done() {
     let mut run = start_run(&world, &["--robot", &sim.address, "--strategy", "model", "--episodes", "3"]);
     for e in 1..=2usize {
         wait_until("waiting for reset-done", || {
-            let (code, out, _) = operator(&world, &["status"]);
+            let (code, out, _) = world.operator(TWINPLAN, &["status"]);
             code == Some(0) && out.contains("waiting for reset-done") && lines(&run.data).len() == e
         });
         let programs = sim.runs().len();
         std::thread::sleep(Duration::from_millis(300));
         assert_eq!(sim.runs().len(), programs, "nothing moves before the reset");
         assert_eq!(lines(&run.data).len(), e);
-        let (code, out, err) = operator(&world, &["reset-done"]);
+        let (code, out, err) = world.operator(TWINPLAN, &["reset-done"]);
         assert_eq!(code, Some(0), "{out}{err}");
     }
     let doc = finish(&mut run);

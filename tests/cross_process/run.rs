@@ -11,7 +11,7 @@ use planner::daemon::Phase2Line;
 use planner::daemon::journal::{self, Record};
 use robot_bridge::controller_sim::{RunOutcome, run_log};
 use twinplan_tests::ipc::IpcWorld;
-use twinplan_tests::process::Daemon;
+use twinplan_tests::process::{Daemon, kill, logged_pid};
 
 use crate::TWINPLAN;
 
@@ -97,14 +97,6 @@ fn the_process_set_learns_the_experiments_plan_for_both_strategies() {
     }
 }
 
-/// The pid a role logged in its line containing `marker` (the last such line: the role may have restarted).
-fn logged_pid(path: &Path, marker: &str) -> Option<u32> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let line = text.lines().rev().find(|l| l.contains(marker))?;
-    let at = line.find("pid=")? + 4;
-    line[at..].chars().take_while(char::is_ascii_digit).collect::<String>().parse().ok()
-}
-
 fn episodes_done(data: &Path) -> usize {
     std::fs::read_to_string(data.join("phase2.jsonl")).map_or(0, |t| t.lines().count())
 }
@@ -114,14 +106,6 @@ fn wait_for_episodes(run: &RunProcess, n: usize) {
     while episodes_done(&run.data) < n {
         assert!(Instant::now() < deadline, "{} episodes in time:\n{}", n, logs(&run.data));
         std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn kill(pid: u32) {
-    #[allow(unsafe_code)]
-    // SAFETY: kill(2) on a pid the run under test logged for its own child; no memory is shared.
-    unsafe {
-        libc::kill(pid as i32, libc::SIGKILL);
     }
 }
 

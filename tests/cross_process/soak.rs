@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 use planner::daemon::Phase2Line;
 use planner::daemon::journal::{self, Record};
 use twinplan_tests::ipc::IpcWorld;
-use twinplan_tests::process::Daemon;
+use twinplan_tests::process::{Daemon, kill, logged_pid};
 
 use crate::TWINPLAN;
 
@@ -26,34 +26,8 @@ fn episodes_wanted() -> u64 {
     std::env::var("TWINPLAN_SOAK_EPISODES").ok().and_then(|v| v.parse().ok()).unwrap_or(1000)
 }
 
-fn operator(world: &IpcWorld, args: &[&str]) -> (Option<i32>, String) {
-    let out = Command::new(TWINPLAN)
-        .args(args)
-        .args(["--ipc-prefix", &world.prefix, "--format", "json"])
-        .env("TWINPLAN_IPC_ROOT", world.root_str())
-        .env_remove("TWINPLAN_CELL")
-        .output()
-        .unwrap();
-    (out.status.code(), String::from_utf8_lossy(&out.stdout).into_owned())
-}
-
 fn done(data: &Path) -> u64 {
     std::fs::read_to_string(data.join("phase2.jsonl")).map_or(0, |t| t.lines().count() as u64)
-}
-
-fn logged_pid(path: &Path, marker: &str) -> Option<i32> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let line = text.lines().rev().find(|l| l.contains(marker))?;
-    let at = line.find("pid=")? + 4;
-    line[at..].chars().take_while(char::is_ascii_digit).collect::<String>().parse().ok()
-}
-
-fn kill(pid: i32) {
-    #[allow(unsafe_code)]
-    // SAFETY: kill(2) on a pid the run under test logged for its own child; no memory is shared.
-    unsafe {
-        libc::kill(pid, libc::SIGKILL);
-    }
 }
 
 fn rss_kb(pid: i32) -> Option<u64> {
@@ -155,7 +129,8 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
                 .unwrap();
                 let (a, b) = (line.plan[0], line.plan[1]);
                 let (names, skill) = (cell.parts[a as usize].name.clone(), cell.parts[b as usize].name.clone());
-                let (code, out) = operator(&world, &["flag", "fail", "--skill", &skill, "--assembled", &names]);
+                let (code, out, _) =
+                    world.operator(TWINPLAN, &["flag", "fail", "--skill", &skill, "--assembled", &names]);
                 assert_eq!(code, Some(0), "{out}");
                 flagged = Some((1u64 << a, b));
             }
@@ -175,9 +150,9 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
     let replayed = at(0.88);
     wait_for(replayed);
     if let Some(pid) = logged_pid(&logs.join("planner.log"), "planner started") {
-        rss.extend(rss_kb(pid));
+        rss.extend(rss_kb(pid as i32));
         wait_for(at(0.98));
-        rss.extend(rss_kb(pid));
+        rss.extend(rss_kb(pid as i32));
     }
     let status = run.daemon_wait(limit);
     stop.store(true, Ordering::Relaxed);

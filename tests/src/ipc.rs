@@ -33,6 +33,20 @@ impl IpcWorld {
         vec![("TWINPLAN_IPC_PREFIX", self.prefix.clone()), ("TWINPLAN_IPC_ROOT", self.root_str())]
     }
 
+    /// Runs an operator command (`binary args`) against this world's process set, with `--format json`: its exit
+    /// code, stdout and stderr.
+    pub fn operator(&self, binary: &str, args: &[&str]) -> (Option<i32>, String, String) {
+        let out = std::process::Command::new(binary)
+            .args(args)
+            .args(["--ipc-prefix", &self.prefix, "--format", "json"])
+            .env("TWINPLAN_IPC_ROOT", self.root_str())
+            .env_remove("TWINPLAN_CELL")
+            .output()
+            .unwrap_or_else(|e| panic!("cannot start {binary}: {e}"));
+        let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+        (out.status.code(), text(&out.stdout), text(&out.stderr))
+    }
+
     /// A file in this test's folder.
     pub fn path(&self, name: &str) -> PathBuf {
         self.dir.join(name)

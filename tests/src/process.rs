@@ -122,3 +122,21 @@ fn die_with_parent(command: &mut Command) {
         });
     }
 }
+
+/// The pid a role logged (`pid=N`) on its last line containing `marker`: the last, since a role may have restarted.
+pub fn logged_pid(log: &std::path::Path, marker: &str) -> Option<u32> {
+    let text = std::fs::read_to_string(log).ok()?;
+    let line = text.lines().rev().find(|l| l.contains(marker))?;
+    let at = line.find("pid=")? + 4;
+    line[at..].chars().take_while(char::is_ascii_digit).collect::<String>().parse().ok()
+}
+
+/// SIGKILLs `pid`: a role of a run under test, which logged that pid itself.
+pub fn kill(pid: u32) {
+    let pid = i32::try_from(pid).unwrap_or(i32::MAX);
+    #[allow(unsafe_code)]
+    // SAFETY: kill(2) with a pid; no memory is shared with the call.
+    unsafe {
+        libc::kill(pid, libc::SIGKILL);
+    }
+}
