@@ -25,7 +25,7 @@ use ipc_types::wire::{
 use ipc_types::{AssemblyState, ExecutionRecord, PartId};
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{Controller, ControllerError, Execution};
+use crate::controller::{Controller, Execution};
 use crate::outbox::{Outbox, OutboxError};
 use crate::state::{BridgeState, Motion};
 use crate::ur::skill_program::ur_pose;
@@ -223,13 +223,8 @@ impl<C: Controller> Bridge<C> {
         }
         let execution: Execution = match self.controller.execute(motion, request.request_id) {
             Ok(e) => e,
-            Err(e @ (ControllerError::NotAllowed(_) | ControllerError::Busy { .. })) => {
-                return (self.busy(request, &e.to_string()), None);
-            }
-            Err(e) => {
-                self.next_connect = Instant::now();
-                return (self.busy(request, &e.to_string()), None);
-            }
+            // Nothing ran: the caller asks again once the bridge says it is idle.
+            Err(e) => return (self.busy(request, &e.to_string()), None),
         };
         self.executed += 1;
         let record = ExecutionRecord {

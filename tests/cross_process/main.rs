@@ -3,6 +3,7 @@
 // Test helpers outside #[test] functions may fail the test by panicking.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod bad_input;
 mod check;
 mod controller_sim;
 mod eval;

@@ -256,18 +256,18 @@ impl OperatorReply {
             1 => true,
             code => return Err(WireError::UnknownCode { field: "accepted", code }),
         };
-        let command = OperatorCommand::from_code(self.command)
-            .ok_or(WireError::UnknownCode { field: "command", code: self.command })?;
+        // The command is the request's, echoed: the refusal of an unknown one must still be readable.
+        let command = OperatorCommand::from_code(self.command);
         let count = usize::from(self.count);
         let mut flags = Vec::new();
         let mut plan = Vec::new();
         match command {
-            OperatorCommand::FlagList => {
+            Some(OperatorCommand::FlagList) => {
                 for f in self.flags.iter().take(count.min(FLAGS_PER_REPLY)) {
                     flags.push((valid_state(f.state, parts)?, valid_part(f.skill, "flags.skill", parts)?));
                 }
             }
-            OperatorCommand::Plan => {
+            Some(OperatorCommand::Plan) => {
                 for (k, t) in self.plan.iter().zip(&self.plan_times_s).take(count.min(MAX_PARTS)) {
                     let time = if t.is_nan() {
                         None

@@ -285,7 +285,27 @@ fn scan(path: &Path, bytes: &[u8]) -> Result<Scan, JournalError> {
     let mut records = Vec::new();
     while offset < bytes.len() {
         let index = records.len() as u64 + 1;
-        match next_frame(bytes, offset) {
+        let frame = next_frame(bytes, offset);
+        // A frame that runs past the end, or a bad frame that ends the file, is a torn write (a crash can leave zeros
+        // there), unless an intact record follows: then the damage is in the middle (a flipped length byte makes a
+        // frame look torn), and cutting the file there would lose every record after it.
+        let torn = match &frame {
+            Frame::Torn => true,
+            Frame::Bad(_) => is_last_frame(bytes, offset),
+            Frame::Complete { .. } => false,
+        };
+        if torn {
+            if let Some(at) = intact_record_after(bytes, offset) {
+                return Err(JournalError::Corrupt {
+                    path: path.to_path_buf(),
+                    index,
+                    offset: offset as u64,
+                    why: format!("its frame is damaged, yet an intact record follows at byte {at}"),
+                });
+            }
+            return Ok(Scan { header, records, torn_at: Some(offset as u64) });
+        }
+        match frame {
             Frame::Complete { body, next } => {
                 let record: Record = postcard::from_bytes(body).map_err(|e| JournalError::Corrupt {
                     path: path.to_path_buf(),
@@ -297,10 +317,6 @@ fn scan(path: &Path, bytes: &[u8]) -> Result<Scan, JournalError> {
                 offset = next;
             }
             Frame::Torn => return Ok(Scan { header, records, torn_at: Some(offset as u64) }),
-            // A bad frame that ends the file is a torn write (a crash can leave zeros there); elsewhere, corruption.
-            Frame::Bad(_) if is_last_frame(bytes, offset) => {
-                return Ok(Scan { header, records, torn_at: Some(offset as u64) });
-            }
             Frame::Bad(why) => {
                 return Err(JournalError::Corrupt { path: path.to_path_buf(), index, offset: offset as u64, why });
             }
@@ -333,6 +349,14 @@ fn next_frame(bytes: &[u8], offset: usize) -> Frame<'_> {
         return Frame::Bad("checksum mismatch".into());
     }
     Frame::Complete { body, next: end }
+}
+
+/// The offset of the first intact record (its checksum matches and it decodes) after `offset`, if any.
+fn intact_record_after(bytes: &[u8], offset: usize) -> Option<usize> {
+    (offset + 1..bytes.len().saturating_sub(8)).find(|&p| match next_frame(bytes, p) {
+        Frame::Complete { body, .. } => !body.is_empty() && postcard::from_bytes::<Record>(body).is_ok(),
+        _ => false,
+    })
 }
 
 /// Whether the bad frame at `offset` is the file's last: nothing decodable follows where its length says it ends.

@@ -107,7 +107,9 @@ impl OperatorDesk {
             let request = *active.payload();
             let is_flag =
                 [OperatorCommand::FlagFail.code(), OperatorCommand::FlagClear.code()].contains(&request.command);
-            if is_flag && !flags_now && request.cell_fingerprint == self.cell_fingerprint {
+            // Only a flag that could be taken waits: a malformed one (or another cell's) is refused at once.
+            let valid = request.cell_fingerprint == self.cell_fingerprint && request.decode(self.parts).is_ok();
+            if is_flag && !flags_now && valid {
                 self.deferred.push(active);
                 continue;
             }
