@@ -398,18 +398,24 @@ impl StateGraph {
 
     /// The plan of least total cost from the start, and that cost; None if no complete plan is usable.
     pub fn best_plan(&self, cost: impl Fn(&Edge) -> f64) -> Option<(Vec<PartId>, f64)> {
-        let (mut value, mut choice) = (Vec::new(), Vec::new());
-        self.solve(cost, &mut value, &mut choice);
-        self.follow(&value, &choice)
+        self.best_plan_from(EtState::START, cost)
     }
 
-    fn follow(&self, value: &[f64], choice: &[usize]) -> Option<(Vec<PartId>, f64)> {
-        let total = *value.get(START)?;
+    /// The plan of least total cost from node `at` (a state the robot is in) to the full assembly.
+    pub fn best_plan_from(&self, at: EtState, cost: impl Fn(&Edge) -> f64) -> Option<(Vec<PartId>, f64)> {
+        let from = self.nodes.iter().position(|n| *n == at)?;
+        let (mut value, mut choice) = (Vec::new(), Vec::new());
+        self.solve(cost, &mut value, &mut choice);
+        self.follow(from, &value, &choice)
+    }
+
+    fn follow(&self, from: usize, value: &[f64], choice: &[usize]) -> Option<(Vec<PartId>, f64)> {
+        let total = *value.get(from)?;
         if !total.is_finite() {
             return None;
         }
         let mut plan = Vec::new();
-        let mut node = START;
+        let mut node = from;
         while let Some(e) = choice.get(node).and_then(|&c| self.edges.get(c)) {
             plan.push(e.skill);
             node = e.to as usize;
@@ -655,13 +661,22 @@ impl ModelLearner {
 
     /// The plan the next episode follows: optimistic while exploring, greedy after the stop in exploit mode.
     pub fn next_plan(&mut self, ls: &LearningState) -> Option<Vec<PartId>> {
-        if !self.exploring() {
-            return self.greedy_plan(ls).map(|(p, _)| p);
-        }
+        self.next_plan_from(ls, EtState::START)
+    }
+
+    /// The same from `at`, a state the robot is in (after an operator's flag changed the plan mid-episode).
+    pub fn next_plan_from(&mut self, ls: &LearningState, at: EtState) -> Option<Vec<PartId>> {
         let est = self.estimates(ls);
-        let cost = est.optimistic(self.params.beta);
+        let exploring = self.exploring();
+        let optimistic = est.optimistic(self.params.beta);
         let graph = self.graph(ls);
-        graph.best_plan(|e: &Edge| cost[e.pair as usize]).map(|(p, _)| p)
+        if exploring {
+            graph.best_plan_from(at, |e: &Edge| optimistic[e.pair as usize]).map(|(p, _)| p)
+        } else {
+            graph
+                .best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
+                .map(|(p, _)| p)
+        }
     }
 
     /// One assembly on the robot, following [`Self::next_plan`]. Measured times go to the timing cache (exact and,
@@ -679,15 +694,24 @@ impl ModelLearner {
         };
         let motion = ls.cell.motion_fingerprint;
         let mut at = EtState::START;
-        for k in plan {
+        let mut plan: std::collections::VecDeque<PartId> = plan.into();
+        while let Some(mut k) = plan.pop_front() {
             for change in robot.operator_flags() {
                 change.apply(ls);
             }
             if ls.flags.is_flagged(at.state, k) {
-                // Flagged while the episode ran: the plan no longer holds. The episode ends here, as an
-                // interruption (the operator resets the cell), and the next one is planned without the pair.
-                ep.interrupted = true;
-                return ep;
+                // Flagged while the episode ran: plan again from where the product is, without the pair, so the
+                // assembly goes on; only when no way on is left does the episode end (the operator resets the cell).
+                match self.next_plan_from(ls, at) {
+                    Some(rest) if !rest.is_empty() => {
+                        plan = rest.into();
+                        k = plan.pop_front().unwrap_or(k);
+                    }
+                    _ => {
+                        ep.interrupted = true;
+                        return ep;
+                    }
+                }
             }
             let unvetted = !ls.vetted(at, k);
             let step =
