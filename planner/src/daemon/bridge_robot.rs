@@ -140,7 +140,11 @@ pub struct BridgeRobot {
     latest: Option<BridgeReport>,
     journal: SharedJournal,
     replay: VecDeque<Past>,
+    /// Journalled results the bridge may still hand back (not yet acknowledged): a collected one of these is not
+    /// learned again.
     journalled: BTreeSet<u64>,
+    /// Acknowledgements that failed: those results are still in the outbox.
+    unacknowledged: BTreeSet<u64>,
     next_request: u64,
     /// The physical episode being run (for the bridge's records).
     pub episode: u64,
@@ -224,6 +228,7 @@ impl BridgeRobot {
             journal,
             replay: past.into(),
             journalled,
+            unacknowledged: BTreeSet::new(),
             next_request,
             episode: 0,
             exec_timeout,
@@ -416,13 +421,19 @@ impl BridgeRobot {
     /// the outbox, where the next collect finds it already journalled.
     fn acknowledge(&mut self, request_id: u64) -> Result<(), BridgeRobotError> {
         match self.ask(BridgeQuery::Acknowledge { request_id }, BOOKKEEPING_TIMEOUT)? {
-            Exchange::Answer(a) if a.status == TransportStatus::Ok => Ok(()),
+            Exchange::Answer(a) if a.status == TransportStatus::Ok => {
+                // Gone from the outbox: it can never be collected again, so it needs no remembering.
+                self.journalled.remove(&request_id);
+                Ok(())
+            }
             Exchange::Answer(a) => {
                 tracing::warn!(request = request_id, status = ?a.status, detail = %a.detail, "acknowledgement refused");
+                self.unacknowledged.insert(request_id);
                 Ok(())
             }
             Exchange::BridgeRestarted | Exchange::TimedOut => {
                 tracing::warn!(request = request_id, "acknowledgement unanswered; the outbox keeps the result");
+                self.unacknowledged.insert(request_id);
                 Ok(())
             }
         }
@@ -496,6 +507,10 @@ impl BridgeRobot {
     pub fn start(&mut self) -> Result<(), BridgeRobotError> {
         self.wait_for_bridge(false)?;
         self.collect(None)?;
+        // The outbox is empty now but for results whose acknowledgement failed: only those can come back, so only
+        // they stay remembered (the set would otherwise grow with every execution ever journalled).
+        let outbox: BTreeSet<u64> = self.unacknowledged.iter().copied().collect();
+        self.journalled.retain(|id| outbox.contains(id));
         Ok(())
     }
 

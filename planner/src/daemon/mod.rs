@@ -152,7 +152,7 @@ pub enum PlannerEnd {
 
 /// Runs the planner for `cell` until phase 1 ends or a termination request.
 pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, PlannerError> {
-    let opened = Journal::open(&options.data, cell)?;
+    let mut opened = Journal::open(&options.data, cell)?;
     if let Some(at) = opened.torn_at {
         tracing::warn!(journal = %opened.journal.path().display(), offset = at, "dropped a torn last record");
     }
@@ -223,7 +223,8 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
     ipc_types::supervision::ready(&format!("planner learning cell {}", cell.name));
     if options.episodes > 0 {
         let robot_node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner-robot")?;
-        let report = with_robot(cell, options, &opened.records, &mut twin, journal, robot_node, publisher)?;
+        let records = std::mem::take(&mut opened.records);
+        let report = with_robot(cell, options, records, &mut twin, journal, robot_node, publisher)?;
         return Ok(PlannerReport { torn_record_dropped, changed_cell, ..report });
     }
 
@@ -297,7 +298,7 @@ pub struct Phase2Line {
 fn with_robot(
     cell: &Cell,
     options: &PlannerOptions,
-    records: &[Record],
+    records: Vec<Record>,
     twin: &mut IpcTwin,
     journal: journal::SharedJournal,
     robot_node: open::Node,
@@ -314,7 +315,9 @@ fn with_robot(
         records.iter().filter(|r| matches!(r, Record::EpisodeEnd { phase: p, .. } if *p == phase)).count() as u64
     };
     let (phase1_before, phase2_before) = (done(1), done(2));
-    let past = Past::from_journal(records);
+    let past = Past::from_journal(&records);
+    // The journal's records are all in `past` and the caches now: holding them for the run would grow with it.
+    drop(records);
     tracing::info!(
         executions = past.len(),
         physical_episodes = phase2_before,
