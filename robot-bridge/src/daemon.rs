@@ -331,3 +331,46 @@ pub fn serve<C: Controller>(
         }
     }
 }
+
+/// Why a question to the bridge got no usable answer.
+#[derive(Debug, thiserror::Error)]
+pub enum AskError {
+    #[error(transparent)]
+    Service(#[from] ServiceError),
+    #[error("no bridge answered on {service} within {waited_s} s: is it running, and are you its user?")]
+    NoAnswer { service: String, waited_s: u64 },
+    #[error("an unreadable answer on {service}: {why}")]
+    Unreadable { service: String, why: ipc_types::wire::WireError },
+}
+
+/// Asks the bridge of `cell` under `prefix` (and `root`) one thing, as an operator command does (`ack`).
+pub fn ask_bridge(
+    prefix: &str,
+    root: Option<&str>,
+    cell: &Cell,
+    query: BridgeQuery,
+    limit: Duration,
+) -> Result<ipc_types::wire::BridgeAnswer, AskError> {
+    let node = open::node(prefix, root, &format!("twinplan-operator-{}", std::process::id()))?;
+    let names = ServiceNames::new(&cell.name);
+    let service = names.bridge_exec();
+    let client = open::bridge_client(&node, &names)?;
+    let requested_name = names.bridge_requested();
+    let requested = open::bridge_event(&node, &requested_name)?;
+    let notifier = requested.notifier_builder().create().map_err(failure("notifier", &requested_name))?;
+    let id = u64::from(std::process::id()) << 16;
+    let request = BridgeRequest::new(id, cell.fingerprint.short(), cell.motion_fingerprint.short(), 0, query);
+    let pending = client.send_copy(request).map_err(failure("send", &service))?;
+    notifier.notify_with_custom_event_id(EventId::new(1)).map_err(failure("notify", &requested_name))?;
+    let started = Instant::now();
+    while started.elapsed() < limit {
+        while let Some(response) = pending.receive().map_err(failure("receive", &service))? {
+            let reply = *response.payload();
+            if reply.answers(&request) {
+                return reply.decode(cell.part_count()).map_err(|why| AskError::Unreadable { service, why });
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Err(AskError::NoAnswer { service, waited_s: limit.as_secs() })
+}

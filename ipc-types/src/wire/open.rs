@@ -118,6 +118,46 @@ pub fn nodes(prefix: &str, root: Option<&str>) -> Result<Vec<NodeEntry>, Service
     Ok(found)
 }
 
+/// The latest sample of a history-1 status service (the planner's or the bridge's), waiting up to `wait` for it.
+pub fn latest<T: std::fmt::Debug + Copy + ZeroCopySend>(
+    subscriber: &iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    wait: std::time::Duration,
+) -> Option<T> {
+    let deadline = std::time::Instant::now() + wait;
+    loop {
+        let mut last = None;
+        while let Ok(Some(sample)) = subscriber.receive() {
+            last = Some(*sample.payload());
+        }
+        if last.is_some() || std::time::Instant::now() >= deadline {
+            return last;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// The planner's latest status under this node's prefix.
+pub fn planner_status(
+    node: &Node,
+    names: &ServiceNames,
+    wait: std::time::Duration,
+) -> Result<Option<PlannerStatus>, ServiceError> {
+    let subscriber =
+        status(node, names)?.subscriber_builder().create().map_err(failure("subscriber", &names.status()))?;
+    Ok(latest(&subscriber, wait))
+}
+
+/// The bridge's latest status under this node's prefix.
+pub fn bridge_status_now(
+    node: &Node,
+    names: &ServiceNames,
+    wait: std::time::Duration,
+) -> Result<Option<BridgeStatus>, ServiceError> {
+    let name = names.bridge_status();
+    let subscriber = bridge_status(node, names)?.subscriber_builder().create().map_err(failure("subscriber", &name))?;
+    Ok(latest(&subscriber, wait))
+}
+
 fn service_name(name: &str) -> Result<ServiceName, ServiceError> {
     ServiceName::new(name).map_err(|e| ServiceError::new("service name", name, e))
 }

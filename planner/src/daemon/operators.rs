@@ -194,3 +194,57 @@ pub enum DeskError {
     #[error(transparent)]
     Journal(#[from] JournalError),
 }
+
+/// Why an operator's question got no usable answer.
+#[derive(Debug, thiserror::Error)]
+pub enum AskError {
+    #[error(transparent)]
+    Service(#[from] ServiceError),
+    #[error("no planner answered on {service} within {waited_s} s: is it running, and are you its user?")]
+    NoAnswer { service: String, waited_s: u64 },
+    #[error("an unreadable answer on {service}: {why}")]
+    Unreadable { service: String, why: ipc_types::wire::WireError },
+}
+
+/// How long an operator waits for most answers.
+pub const ANSWER_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(5);
+/// How long a flag may wait: the planner takes flags between skills, so a skill in progress (or a bridge that is
+/// away) delays the answer.
+pub const FLAG_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(600);
+
+/// Asks the planner of `cell` under `prefix` (and `root`) one thing, as an operator command does; `slow` is called
+/// once if the answer takes longer than [`ANSWER_TIMEOUT`] (a flag waits for the end of a skill).
+pub fn ask_planner(
+    prefix: &str,
+    root: Option<&str>,
+    cell: &ipc_types::Cell,
+    query: &OperatorQuery,
+    slow: impl FnOnce(),
+) -> Result<ipc_types::wire::OperatorAnswer, AskError> {
+    let flag = matches!(query, OperatorQuery::FlagFail { .. } | OperatorQuery::FlagClear { .. });
+    let node = open::node(prefix, root, &format!("twinplan-operator-{}", std::process::id()))?;
+    let names = ServiceNames::new(&cell.name);
+    let service = names.planner_command();
+    let port = open::planner_commands(&node, &names)?;
+    let client = port.client_builder().create().map_err(open::failure("client", &service))?;
+    let request = OperatorRequest::new(u64::from(std::process::id()), cell.fingerprint.short(), query);
+    let pending = client.send_copy(request).map_err(open::failure("send", &service))?;
+    let started = std::time::Instant::now();
+    let limit = if flag { FLAG_TIMEOUT } else { ANSWER_TIMEOUT };
+    let mut slow = Some(slow);
+    while started.elapsed() < limit {
+        if started.elapsed() > ANSWER_TIMEOUT
+            && let Some(tell) = slow.take()
+        {
+            tell();
+        }
+        while let Some(response) = pending.receive().map_err(open::failure("receive", &service))? {
+            let reply = *response.payload();
+            if reply.request_id == request.request_id {
+                return reply.decode(cell.part_count()).map_err(|why| AskError::Unreadable { service, why });
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    Err(AskError::NoAnswer { service, waited_s: limit.as_secs() })
+}

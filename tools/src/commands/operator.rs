@@ -8,15 +8,14 @@
 use std::io::{BufRead, BufReader, Write};
 use std::net::TcpStream;
 use std::os::unix::fs::MetadataExt;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::anyhow;
-use ipc_types::wire::open::{self, Node};
-use ipc_types::wire::{
-    BridgeAnswer, BridgeQuery, BridgeRequest, EVENT_REQUEST, OperatorAnswer, OperatorQuery, OperatorRequest,
-    PlannerStatus, ServiceNames, TransportStatus,
-};
+use ipc_types::wire::open;
+use ipc_types::wire::{BridgeAnswer, BridgeQuery, OperatorAnswer, OperatorQuery, ServiceNames, TransportStatus};
 use ipc_types::{AssemblyState, Cell};
+use planner::daemon::operators;
+use robot_bridge::daemon;
 use serde::Serialize;
 use serde_json::json;
 
@@ -26,95 +25,34 @@ use crate::cli::{DoctorArgs, FlagArgs, FlagCommand, Global, OperatorArgs};
 use crate::exit::Failure;
 use crate::output::emit;
 
-const ANSWER_TIMEOUT: Duration = Duration::from_secs(5);
-
-fn node(global: &Global, root: Option<&str>) -> Result<Node, Failure> {
-    let name = format!("twinplan-operator-{}", std::process::id());
-    open::node(&global.ipc_prefix, root, &name).map_err(|e| Failure::Internal(anyhow!(e)))
-}
-
-fn unreachable(what: &str, service: &str, global: &Global) -> Failure {
-    Failure::Unreachable(anyhow!(
-        "no {what} answered on {service} (prefix {:?}) within {} s: is it running, and are you its user?",
-        global.ipc_prefix,
-        ANSWER_TIMEOUT.as_secs()
-    ))
-}
-
-/// How long a flag may wait for the planner: it takes flags between skills, so a skill in progress (or a bridge
-/// that is away) delays the answer.
-const FLAG_TIMEOUT: Duration = Duration::from_secs(600);
-
-/// Asks the planner one thing.
 fn ask_planner(
     global: &Global,
     args: &OperatorArgs,
     cell: &Cell,
     query: &OperatorQuery,
 ) -> Result<OperatorAnswer, Failure> {
-    let flag = matches!(query, OperatorQuery::FlagFail { .. } | OperatorQuery::FlagClear { .. });
-    let node = node(global, args.ipc_root.as_deref())?;
-    let names = ServiceNames::new(&cell.name);
-    let service_name = names.planner_command();
-    let service = open::planner_commands(&node, &names).map_err(|e| Failure::Internal(anyhow!(e)))?;
-    let client = service.client_builder().create().map_err(|e| Failure::Internal(anyhow!("{service_name}: {e:?}")))?;
-    let request = OperatorRequest::new(u64::from(std::process::id()), cell.fingerprint.short(), query);
-    let pending = client.send_copy(request).map_err(|e| Failure::Internal(anyhow!("{service_name}: {e:?}")))?;
-    let started = Instant::now();
-    let deadline = started + if flag { FLAG_TIMEOUT } else { ANSWER_TIMEOUT };
-    let mut told = false;
-    while Instant::now() < deadline {
-        if flag && !told && started.elapsed() > ANSWER_TIMEOUT {
-            eprintln!("waiting for the planner: it takes a flag between two skills");
-            told = true;
+    let slow = || eprintln!("waiting for the planner: it takes a flag between two skills");
+    let answer = operators::ask_planner(&global.ipc_prefix, args.ipc_root.as_deref(), cell, query, slow).map_err(
+        |e| match e {
+            operators::AskError::NoAnswer { .. } => Failure::Unreachable(anyhow!(e)),
+            _ => Failure::Internal(anyhow!(e)),
+        },
+    )?;
+    match answer.status {
+        TransportStatus::Ok => Ok(answer),
+        TransportStatus::CellMismatch => {
+            Err(Failure::Refused(anyhow!("the planner runs another cell: {}", answer.detail)))
         }
-        while let Some(response) = pending.receive().map_err(|e| Failure::Internal(anyhow!("{service_name}: {e:?}")))? {
-            let reply = *response.payload();
-            if reply.request_id != request.request_id {
-                continue;
-            }
-            let answer =
-                reply.decode(cell.part_count()).map_err(|e| Failure::Internal(anyhow!("an unreadable answer: {e}")))?;
-            return match answer.status {
-                TransportStatus::Ok => Ok(answer),
-                TransportStatus::CellMismatch => {
-                    Err(Failure::Refused(anyhow!("the planner runs another cell: {}", answer.detail)))
-                }
-                other => Err(Failure::Internal(anyhow!("the planner answered {}: {}", other.name(), answer.detail))),
-            };
-        }
-        std::thread::sleep(Duration::from_millis(20));
+        other => Err(Failure::Internal(anyhow!("the planner answered {}: {}", other.name(), answer.detail))),
     }
-    Err(unreachable("planner", &service_name, global))
 }
 
-/// Asks the bridge one thing.
 fn ask_bridge(global: &Global, args: &OperatorArgs, cell: &Cell, query: BridgeQuery) -> Result<BridgeAnswer, Failure> {
-    let internal = |e: &dyn std::fmt::Debug| Failure::Internal(anyhow!("{e:?}"));
-    let node = node(global, args.ipc_root.as_deref())?;
-    let names = ServiceNames::new(&cell.name);
-    let exec = names.bridge_exec();
-    let client = open::bridge_client(&node, &names).map_err(|e| internal(&e))?;
-    let requested = open::bridge_event(&node, &names.bridge_requested()).map_err(|e| internal(&e))?;
-    let notifier = requested.notifier_builder().create().map_err(|e| internal(&e))?;
-    let id = u64::from(std::process::id()) << 16;
-    let request = BridgeRequest::new(id, cell.fingerprint.short(), cell.motion_fingerprint.short(), 0, query);
-    let pending = client.send_copy(request).map_err(|e| internal(&e))?;
-    notifier.notify_with_custom_event_id(iceoryx2::prelude::EventId::new(EVENT_REQUEST)).map_err(|e| internal(&e))?;
-    let deadline = Instant::now() + ANSWER_TIMEOUT * 3;
-    while Instant::now() < deadline {
-        while let Some(response) = pending.receive().map_err(|e| internal(&e))? {
-            let reply = *response.payload();
-            if !reply.answers(&request) {
-                continue;
-            }
-            return reply
-                .decode(cell.part_count())
-                .map_err(|e| Failure::Internal(anyhow!("an unreadable answer: {e}")));
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    Err(unreachable("bridge", &exec, global))
+    daemon::ask_bridge(&global.ipc_prefix, args.ipc_root.as_deref(), cell, query, operators::ANSWER_TIMEOUT * 3)
+        .map_err(|e| match e {
+            daemon::AskError::NoAnswer { .. } => Failure::Unreachable(anyhow!(e)),
+            _ => Failure::Internal(anyhow!(e)),
+        })
 }
 
 pub fn flag(global: &Global, args: &FlagArgs) -> Outcome {
@@ -218,44 +156,23 @@ struct StatusDoc {
     bridge: Option<serde_json::Value>,
 }
 
-fn latest<T: std::fmt::Debug + Copy + iceoryx2::prelude::ZeroCopySend>(
-    subscriber: &iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, T, ()>,
-) -> Option<T> {
-    let deadline = Instant::now() + Duration::from_millis(500);
-    let mut last = None;
-    while Instant::now() < deadline {
-        while let Ok(Some(sample)) = subscriber.receive() {
-            last = Some(*sample.payload());
-        }
-        if last.is_some() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    last
-}
-
 pub fn status(global: &Global, args: &OperatorArgs) -> Outcome {
     let (loaded, _) = load_cell(global)?;
     let cell = &loaded.cell;
     let internal = |e: &dyn std::fmt::Debug| Failure::Internal(anyhow!("{e:?}"));
     let nodes = open::nodes(&global.ipc_prefix, args.ipc_root.as_deref()).map_err(|e| internal(&e))?;
-    let node = node(global, args.ipc_root.as_deref())?;
+    let node =
+        open::node(&global.ipc_prefix, args.ipc_root.as_deref(), &format!("twinplan-operator-{}", std::process::id()))
+            .map_err(|e| internal(&e))?;
     let names = ServiceNames::new(&cell.name);
-    let planner_sub = open::status(&node, &names)
+    let wait = Duration::from_millis(500);
+    let planner = open::planner_status(&node, &names, wait)
         .map_err(|e| internal(&e))?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| internal(&e))?;
-    let bridge_sub = open::bridge_status(&node, &names)
+        .filter(|s| s.cell_fingerprint == cell.fingerprint.short());
+    let bridge = open::bridge_status_now(&node, &names, wait)
         .map_err(|e| internal(&e))?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| internal(&e))?;
-    let planner: Option<PlannerStatus> =
-        latest(&planner_sub).filter(|s| s.cell_fingerprint == cell.fingerprint.short());
-    let bridge =
-        latest(&bridge_sub).and_then(|s| s.decode().ok()).filter(|r| r.cell_fingerprint == cell.fingerprint.short());
+        .and_then(|s| s.decode().ok())
+        .filter(|r| r.cell_fingerprint == cell.fingerprint.short());
     let me = format!("twinplan-operator-{}", std::process::id());
     let processes: Vec<_> = nodes
         .iter()
