@@ -297,7 +297,7 @@ fn build_report(
 
     // The twin's own verdict on the demonstrated order, and (simulated robot) the truth to measure against.
     let twin = Twin::new(cell).map_err(|e| internal(e.into()))?;
-    let demonstrated = demonstrated(cell, &twin);
+    let demonstrated = demonstrated(cell, data, &twin)?;
     let timing = TimingModel::new(cell, controller_seeds(args.seed).0);
     let key = CellKey::of(cell);
     let truth = simulated.then(|| {
@@ -377,29 +377,22 @@ fn build_report(
     })
 }
 
-fn demonstrated(cell: &ipc_types::Cell, twin: &Twin<'_>) -> Demonstrated {
-    let mut state = AssemblyState::EMPTY;
-    let mut previous = None;
-    for (i, &k) in cell.demonstrated_order.iter().enumerate() {
-        let transit = twin.evaluate_transit(state, previous, k);
-        let step = if transit.outcome.is_success() { twin.evaluate_skill(state, k) } else { transit };
-        if !step.outcome.is_success() {
-            return Demonstrated {
-                order: cell.demonstrated_order.iter().map(|k| cell.part(*k).name.clone()).collect(),
+/// The demonstrated order, judged as the report judges it: the journal's answers, the twin's where it has none.
+fn demonstrated(cell: &ipc_types::Cell, data: &Path, twin: &Twin<'_>) -> Result<Demonstrated, Failure> {
+    let run = crate::report::data::read(data).map_err(internal)?;
+    let order: Vec<String> = cell.demonstrated_order.iter().map(|k| cell.part(*k).name.clone()).collect();
+    Ok(match crate::report::demonstrated(cell, &run, twin) {
+        Some(f) => {
+            let k = cell.demonstrated_order[f.index];
+            Demonstrated {
+                order,
                 feasible: false,
-                first_failure: Some(i),
-                why: Some(format!("{} ({}): {}", cell.part(k).name, step.outcome, step.evidence.message)),
-            };
+                first_failure: Some(f.index),
+                why: Some(format!("{} ({}): {}", cell.part(k).name, f.outcome, f.evidence.message)),
+            }
         }
-        state = state.with(k);
-        previous = Some(k);
-    }
-    Demonstrated {
-        order: cell.demonstrated_order.iter().map(|k| cell.part(*k).name.clone()).collect(),
-        feasible: true,
-        first_failure: None,
-        why: None,
-    }
+        None => Demonstrated { order, feasible: true, first_failure: None, why: None },
+    })
 }
 
 /// Evaluations the journal holds more than once (CONTRACT: a result is recorded once, whichever simulator answered).
