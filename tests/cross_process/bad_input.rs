@@ -244,7 +244,8 @@ fn the_bridge_refuses_bad_requests_and_keeps_serving() {
         let gone = BridgeCaller::new(&world, &cell, "test-bad-bridge-gone");
         drop(gone.send(BridgeRequest { request_id: 21, ..collect }));
     }
-    std::thread::sleep(Duration::from_millis(500));
+    // Requests of one client are served in order: an answer to the next one comes after the bridge took those in.
+    caller.ask(BridgeRequest { request_id: 29, ..collect }, &bridge);
 
     let reply = caller.ask(BridgeRequest { request_id: 30, ..collect }, &bridge);
     let answer = reply.decode(parts).unwrap_or_else(|e| panic!("an unreadable reply ({e})"));

@@ -2,8 +2,6 @@
 //! duration against the simulator's own run log, and the exit statuses of a failed skill, a stop the controller
 //! holds, an unreachable controller and bad arguments.
 
-use std::time::Duration;
-
 use twinplan_tests::controller::ControllerSimProcess;
 use twinplan_tests::run;
 
@@ -58,7 +56,9 @@ fn failures_stops_and_missing_controllers_have_their_exit_statuses() {
     let refused = exec("faceplate_bottom");
     assert_eq!(refused.code, Some(4), "{}", refused.stderr);
     assert!(refused.stderr.contains("protective stop"), "{}", refused.stderr);
-    std::thread::sleep(Duration::from_millis(100));
+    // Refused by the bridge's state, before any program: a program it had sent would have been refused by the
+    // stopped controller, which logs a refusal at once, before exec-skill could have its verdict and exit.
+    assert!(refused.stderr.contains("cannot run a motion"), "{}", refused.stderr);
     assert_eq!(sim.runs().len(), before, "nothing was sent");
 
     drop(sim);

@@ -145,16 +145,19 @@ fn with_a_real_cells_reset_every_assembly_waits_for_reset_done() {
     let sim = ControllerSimProcess::start(TWINPLAN, &world.dir, 100.0, 4, &[]);
     let mut run = start_run(&world, &["--robot", &sim.address, "--strategy", "model", "--episodes", "3"]);
     for e in 1..=2usize {
+        // Waiting: the planner says so, the bridge has nothing out, and the controller ran exactly the episodes so
+        // far (each one program home and nine skills), so nothing moves before the reset.
         wait_until("waiting for reset-done", || {
             let (code, out, _) = world.operator(TWINPLAN, &["status"]);
             code == Some(0) && out.contains("waiting for reset-done") && lines(&run.data).len() == e
         });
-        let programs = sim.runs().len();
-        std::thread::sleep(Duration::from_millis(300));
-        assert_eq!(sim.runs().len(), programs, "nothing moves before the reset");
-        assert_eq!(lines(&run.data).len(), e);
+        let (_, status, _) = world.operator(TWINPLAN, &["status"]);
+        let status: serde_json::Value = serde_json::from_str(&status).unwrap();
+        assert_eq!(status["bridge"]["state"], "idle", "{status}");
+        assert_eq!(sim.runs().len(), 10 * e, "nothing ran past the episode's end");
         let (code, out, err) = world.operator(TWINPLAN, &["reset-done"]);
         assert_eq!(code, Some(0), "{out}{err}");
+        wait_until("the next assembly starts", || sim.runs().len() > 10 * e);
     }
     let doc = finish(&mut run);
     assert_eq!(doc["phase2"]["episodes"], 3);

@@ -109,8 +109,9 @@ fn wait_for_episodes(run: &RunProcess, n: usize) {
     }
 }
 
-/// Waits until the skill program of the current episode is out, so that the kill lands mid-skill.
-fn wait_mid_skill(data: &Path) {
+/// Waits until a program ends: the next one is sent within milliseconds, so a kill now lands between two programs
+/// or inside the next one. The checks below hold either way; this only aims the fault into phase 2's traffic.
+fn wait_for_a_program_end(data: &Path) {
     let log = data.join("controller-runs.jsonl");
     let before = run_log::read(&log).map_or(0, |r| r.len());
     let deadline = Instant::now() + LIMIT;
@@ -118,8 +119,6 @@ fn wait_mid_skill(data: &Path) {
         assert!(Instant::now() < deadline, "no program ended");
         std::thread::sleep(Duration::from_millis(2));
     }
-    // A program just ended; the next one starts within a few milliseconds of wall time.
-    std::thread::sleep(Duration::from_millis(15));
 }
 
 #[test]
@@ -128,11 +127,11 @@ fn killed_bridge_and_planner_lose_no_timing_sample_and_learn_none_twice() {
     let mut run = start_run(&world, "kills", &["--strategy", "paper", "--episodes", "30", "--time-scale", "150"]);
     let logs_dir = run.data.join("logs");
     wait_for_episodes(&run, 5);
-    wait_mid_skill(&run.data);
+    wait_for_a_program_end(&run.data);
     let bridge = logged_pid(&logs_dir.join("bridge.log"), "bridge serving").expect("the bridge logged its pid");
     kill(bridge);
     wait_for_episodes(&run, 15);
-    wait_mid_skill(&run.data);
+    wait_for_a_program_end(&run.data);
     let planner = logged_pid(&logs_dir.join("planner.log"), "planner started").expect("the planner logged its pid");
     kill(planner);
     let doc = finish(&mut run);

@@ -43,6 +43,14 @@ def trapezoid(length, v, a):
     return 2.0 * math.sqrt(length / a)
 
 
+def wait_until(done, what, limit=10.0):
+    """Polls `done` until it holds, failing with `what` after `limit` seconds."""
+    deadline = time.monotonic() + limit
+    while not done():
+        assert time.monotonic() < deadline, f"{what}: not within {limit} s"
+        time.sleep(0.01)
+
+
 def close(a, b, tol=1e-9):
     return all(abs(x - y) <= tol for x, y in zip(a, b))
 
@@ -73,17 +81,15 @@ def run(sim, log):
 
     # ur_rtde's full default recipe: every variable it knows must be one the controller documents.
     full = rtde_receive.RTDEReceiveInterface(HOST)
-    time.sleep(0.2)
-    assert full.isConnected()
+    wait_until(lambda: full.isConnected() and full.getRobotMode() == 7, "the full recipe's stream")
     assert full.getRobotMode() == 7 and full.getSafetyMode() == 1 and full.getRuntimeState() == 1
     assert close(full.getActualTCPPose(), HOME), full.getActualTCPPose()
     full.disconnect()
 
     r = rtde_receive.RTDEReceiveInterface(HOST, 500.0, ["timestamp", "actual_TCP_pose", "runtime_state"])
     t1 = r.getTimestamp()
-    time.sleep(0.2)
-    t2 = r.getTimestamp()
-    assert t2 > t1 >= 0.0, (t1, t2)
+    assert t1 >= 0.0, t1
+    wait_until(lambda: r.getTimestamp() > t1, "the controller clock advancing")
     assert close(r.getActualTCPPose(), HOME), r.getActualTCPPose()
 
     dash = dashboard_client.DashboardClient(HOST, ports["dashboard"])
