@@ -162,88 +162,138 @@ fn service_name(name: &str) -> Result<ServiceName, ServiceError> {
     ServiceName::new(name).map_err(|e| ServiceError::new("service name", name, e))
 }
 
-/// Simulator `instance`'s evaluation service.
-pub fn eval(node: &Node, names: &ServiceNames, instance: u32) -> Result<EvalService, ServiceError> {
-    let name = names.eval(instance);
-    node.service_builder(&service_name(&name)?)
-        .request_response::<EvalRequest, EvalResult>()
-        // A restarted simulator may come up before the dead one is cleaned away.
-        .max_servers(2)
-        .max_clients(4)
-        .max_nodes(8)
-        .max_active_requests_per_client(MAX_PENDING_PER_SIMULATOR)
-        .max_response_buffer_size(MAX_PENDING_PER_SIMULATOR)
-        .open_or_create()
-        .map_err(|e| ServiceError::new("service", &name, e))
+/// A request-response service's limits, fixed by its creator.
+#[derive(Debug, Clone, Copy)]
+struct RequestResponseLimits {
+    servers: usize,
+    clients: usize,
+    nodes: usize,
+    /// Requests in flight per client, and answers buffered per request.
+    in_flight: usize,
 }
 
-/// An event service of the set (requested, answered, announced).
-pub fn event(node: &Node, name: &str) -> Result<EventService, ServiceError> {
+/// A publish-subscribe service's limits.
+#[derive(Debug, Clone, Copy)]
+struct PublishSubscribeLimits {
+    history: usize,
+    buffer: usize,
+    publishers: usize,
+    subscribers: usize,
+    nodes: usize,
+}
+
+/// An event service's limits.
+#[derive(Debug, Clone, Copy)]
+struct EventLimits {
+    notifiers: usize,
+    listeners: usize,
+    nodes: usize,
+    max_event_id: usize,
+}
+
+fn request_response<Req, Res>(
+    node: &Node,
+    name: &str,
+    l: RequestResponseLimits,
+) -> Result<request_response::PortFactory<ipc::Service, Req, (), Res, ()>, ServiceError>
+where
+    Req: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+    Res: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+{
     node.service_builder(&service_name(name)?)
-        .event()
-        .max_notifiers(MAX_SIMULATORS as usize + 4)
-        .max_listeners(4)
-        .max_nodes(MAX_SIMULATORS as usize + 8)
-        .event_id_max_value(MAX_SIMULATORS as usize + 1)
+        .request_response::<Req, Res>()
+        .max_servers(l.servers)
+        .max_clients(l.clients)
+        .max_nodes(l.nodes)
+        .max_active_requests_per_client(l.in_flight)
+        .max_response_buffer_size(l.in_flight)
         .open_or_create()
         .map_err(|e| ServiceError::new("service", name, e))
 }
 
-/// Simulators' announcements; history keeps one per simulator for a planner that starts later.
-pub fn announcements(node: &Node, names: &ServiceNames) -> Result<AnnouncementService, ServiceError> {
-    let name = names.announcements();
-    node.service_builder(&service_name(&name)?)
-        .publish_subscribe::<SimAnnouncement>()
-        .history_size(MAX_SIMULATORS as usize)
-        .subscriber_max_buffer_size(MAX_SIMULATORS as usize)
-        .max_publishers(MAX_SIMULATORS as usize + 4)
-        .max_subscribers(8)
-        .max_nodes(MAX_SIMULATORS as usize + 8)
+fn publish_subscribe<T>(
+    node: &Node,
+    name: &str,
+    l: PublishSubscribeLimits,
+) -> Result<publish_subscribe::PortFactory<ipc::Service, T, ()>, ServiceError>
+where
+    T: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+{
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .history_size(l.history)
+        .subscriber_max_buffer_size(l.buffer)
+        .max_publishers(l.publishers)
+        .max_subscribers(l.subscribers)
+        .max_nodes(l.nodes)
         .open_or_create()
-        .map_err(|e| ServiceError::new("service", &name, e))
+        .map_err(|e| ServiceError::new("service", name, e))
 }
 
-/// The planner's status, history 1: a late subscriber sees the latest.
-pub fn status(node: &Node, names: &ServiceNames) -> Result<StatusService, ServiceError> {
-    let name = names.status();
-    node.service_builder(&service_name(&name)?)
-        .publish_subscribe::<PlannerStatus>()
-        .history_size(1)
-        .subscriber_max_buffer_size(1)
-        .max_publishers(2)
-        .max_subscribers(16)
-        .max_nodes(20)
+fn events(node: &Node, name: &str, l: EventLimits) -> Result<EventService, ServiceError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(l.notifiers)
+        .max_listeners(l.listeners)
+        .max_nodes(l.nodes)
+        .event_id_max_value(l.max_event_id)
         .open_or_create()
-        .map_err(|e| ServiceError::new("service", &name, e))
+        .map_err(|e| ServiceError::new("service", name, e))
+}
+
+/// A status service (history 1: a late subscriber sees the latest); a restarted publisher may come up before the
+/// dead one is cleaned away.
+const STATUS: PublishSubscribeLimits =
+    PublishSubscribeLimits { history: 1, buffer: 1, publishers: 2, subscribers: 16, nodes: 20 };
+
+const SIMULATORS: usize = MAX_SIMULATORS as usize;
+
+/// Simulator `instance`'s evaluation service; a restarted simulator may come up before the dead one is cleaned away.
+pub fn eval(node: &Node, names: &ServiceNames, instance: u32) -> Result<EvalService, ServiceError> {
+    let limits = RequestResponseLimits { servers: 2, clients: 4, nodes: 8, in_flight: MAX_PENDING_PER_SIMULATOR };
+    request_response(node, &names.eval(instance), limits)
+}
+
+/// An event service of the set (requested, answered, announced).
+pub fn event(node: &Node, name: &str) -> Result<EventService, ServiceError> {
+    let limits =
+        EventLimits { notifiers: SIMULATORS + 4, listeners: 4, nodes: SIMULATORS + 8, max_event_id: SIMULATORS + 1 };
+    events(node, name, limits)
+}
+
+/// Simulators' announcements; history keeps one per simulator for a planner that starts later.
+pub fn announcements(node: &Node, names: &ServiceNames) -> Result<AnnouncementService, ServiceError> {
+    let limits = PublishSubscribeLimits {
+        history: SIMULATORS,
+        buffer: SIMULATORS,
+        publishers: SIMULATORS + 4,
+        subscribers: 8,
+        nodes: SIMULATORS + 8,
+    };
+    publish_subscribe(node, &names.announcements(), limits)
+}
+
+/// The planner's status.
+pub fn status(node: &Node, names: &ServiceNames) -> Result<StatusService, ServiceError> {
+    publish_subscribe(node, &names.status(), STATUS)
 }
 
 /// The planner's operator service: one planner per cell and prefix, a few operator commands at once.
 pub fn planner_commands(node: &Node, names: &ServiceNames) -> Result<OperatorService, ServiceError> {
-    let name = names.planner_command();
-    node.service_builder(&service_name(&name)?)
-        .request_response::<OperatorRequest, OperatorReply>()
-        .max_servers(1)
-        .max_clients(8)
-        .max_nodes(16)
-        .max_active_requests_per_client(2)
-        .max_response_buffer_size(2)
-        .open_or_create()
-        .map_err(|e| ServiceError::new("service", &name, e))
+    let limits = RequestResponseLimits { servers: 1, clients: 8, nodes: 16, in_flight: 2 };
+    request_response(node, &names.planner_command(), limits)
 }
 
 /// The bridge's command service. One server only: a controller has one bridge, and a second must fail to start
 /// rather than share the requests (iceoryx2 would deliver each request to both).
 pub fn bridge_exec(node: &Node, names: &ServiceNames) -> Result<BridgeExecService, ServiceError> {
-    let name = names.bridge_exec();
-    node.service_builder(&service_name(&name)?)
-        .request_response::<BridgeRequest, BridgeReply>()
-        .max_servers(1)
-        .max_clients(MAX_BRIDGE_CLIENTS)
-        .max_nodes(2 * MAX_BRIDGE_CLIENTS)
-        .max_active_requests_per_client(MAX_PENDING_PER_BRIDGE_CLIENT)
-        .max_response_buffer_size(MAX_PENDING_PER_BRIDGE_CLIENT)
-        .open_or_create()
-        .map_err(|e| ServiceError::new("service", &name, e))
+    let limits = RequestResponseLimits {
+        servers: 1,
+        clients: MAX_BRIDGE_CLIENTS,
+        nodes: 2 * MAX_BRIDGE_CLIENTS,
+        in_flight: MAX_PENDING_PER_BRIDGE_CLIENT,
+    };
+    request_response(node, &names.bridge_exec(), limits)
 }
 
 /// The bridge's side of its command service; `ServeError::AlreadyServed` when another bridge is alive.
@@ -276,43 +326,24 @@ pub fn bridge_client(node: &Node, names: &ServiceNames) -> Result<BridgeClient, 
 
 /// An event service of the bridge (`bridge_requested`, `bridge_answered`): callers notify one, the bridge the other.
 pub fn bridge_event(node: &Node, name: &str) -> Result<EventService, ServiceError> {
-    node.service_builder(&service_name(name)?)
-        .event()
-        .max_notifiers(MAX_BRIDGE_CLIENTS)
-        .max_listeners(MAX_BRIDGE_CLIENTS)
-        .max_nodes(2 * MAX_BRIDGE_CLIENTS)
-        .event_id_max_value(1)
-        .open_or_create()
-        .map_err(|e| ServiceError::new("service", name, e))
+    let limits = EventLimits {
+        notifiers: MAX_BRIDGE_CLIENTS,
+        listeners: MAX_BRIDGE_CLIENTS,
+        nodes: 2 * MAX_BRIDGE_CLIENTS,
+        max_event_id: 1,
+    };
+    events(node, name, limits)
 }
 
 /// Completed runs' times, for observers: no history, since nothing may learn from a sample it did not see happen.
 pub fn timing(node: &Node, names: &ServiceNames) -> Result<TimingService, ServiceError> {
-    let name = names.timing();
-    node.service_builder(&service_name(&name)?)
-        .publish_subscribe::<TimingSample>()
-        .history_size(0)
-        .subscriber_max_buffer_size(16)
-        // A restarted bridge may come up before the dead one is cleaned away.
-        .max_publishers(2)
-        .max_subscribers(8)
-        .max_nodes(10)
-        .open_or_create()
-        .map_err(|e| ServiceError::new("service", &name, e))
+    let limits = PublishSubscribeLimits { history: 0, buffer: 16, publishers: 2, subscribers: 8, nodes: 10 };
+    publish_subscribe(node, &names.timing(), limits)
 }
 
-/// The bridge's status, history 1: a late subscriber sees the latest.
+/// The bridge's status.
 pub fn bridge_status(node: &Node, names: &ServiceNames) -> Result<BridgeStatusService, ServiceError> {
-    let name = names.bridge_status();
-    node.service_builder(&service_name(&name)?)
-        .publish_subscribe::<BridgeStatus>()
-        .history_size(1)
-        .subscriber_max_buffer_size(1)
-        .max_publishers(2)
-        .max_subscribers(16)
-        .max_nodes(20)
-        .open_or_create()
-        .map_err(|e| ServiceError::new("service", &name, e))
+    publish_subscribe(node, &names.bridge_status(), STATUS)
 }
 
 #[cfg(test)]
