@@ -232,31 +232,19 @@ impl PtAgent {
                 return ep;
             };
             let unvetted = !ls.vetted(at, k);
+            let step =
+                |duration_s, failed| Step { state: at.state, last: at.last, skill: k, duration_s, unvetted, failed };
             match robot.execute(at.state, at.last, k) {
                 Execution::Completed { duration_s } => {
                     ls.timings.record(ls.cell.motion_fingerprint, at.state, at.last, k, duration_s);
-                    ep.steps.push(Step {
-                        state: at.state,
-                        last: at.last,
-                        skill: k,
-                        duration_s: Some(duration_s),
-                        unvetted,
-                        failed: false,
-                    });
+                    ep.steps.push(step(Some(duration_s), false));
                     ep.total_time_s += duration_s;
                     ep.reward -= duration_s;
                     self.learn(ls, twin, at, k, -duration_s);
                     at = at.after(k);
                 }
                 Execution::Failed { .. } => {
-                    ep.steps.push(Step {
-                        state: at.state,
-                        last: at.last,
-                        skill: k,
-                        duration_s: None,
-                        unvetted,
-                        failed: true,
-                    });
+                    ep.steps.push(step(None, true));
                     ep.failed += 1;
                     ep.reward -= self.mistake_weight;
                     // A mistake ends the episode: the product is mis-assembled and the cell must be reset.
@@ -270,14 +258,7 @@ impl PtAgent {
                 }
                 Execution::Interrupted { .. } => {
                     // The skill teaches nothing; the skills before it keep their measured times (DESIGN §2).
-                    ep.steps.push(Step {
-                        state: at.state,
-                        last: at.last,
-                        skill: k,
-                        duration_s: None,
-                        unvetted,
-                        failed: false,
-                    });
+                    ep.steps.push(step(None, false));
                     ep.interrupted = true;
                     return ep;
                 }

@@ -150,17 +150,7 @@ penetration = {PENETRATION:?}
 rest_speed = 0.005
 rest_angular_speed_deg = 3.0
 
-[limits]
-segment_time = 10.0
-settle_time = 1.5
-
-[simulation]
-steps_per_second = 240.0
-length_unit = 0.01
-solver_iterations = 8
-gravity = [0.0, 0.0, -9.81]
-
-[robot]
+{rig}[robot]
 model = "ur5e"
 base = {{ position = [0.0, -0.45, 0.0] }}
 reach = 0.85
@@ -170,19 +160,7 @@ transit_speed = 0.5
 transit_acceleration = 1.5
 home = {{ position = [0.0, -0.25, 0.40], rpy_deg = [180.0, 0.0, 0.0] }}
 
-[gripper]
-name = "parallel gripper, 60 mm stroke, 45 mm fingers"
-open_width = 0.060
-closed_width = 0.0
-actuation_time = 0.35
-tool_point = {{ position = [0.0, 0.0, 0.175] }}
-finger = {{ size = [0.020, 0.008, 0.045], tip = 0.0 }}
-[gripper.palm]
-shape = {{ type = "compound", children = [
-  {{ shape = {{ type = "box", size = [0.040, 0.090, 0.030] }}, pose = {{ position = [0.0, 0.0, -0.060] }} }},
-  {{ shape = {{ type = "cylinder", radius = 0.035, height = 0.055 }}, pose = {{ position = [0.0, 0.0, -0.1025] }} }},
-] }}
-
+{gripper}
 [[fixtures]]
 name = "bench"
 friction = 0.6
@@ -191,7 +169,9 @@ colour = "#9c8b73"
 pose = {{ position = [0.0, 0.0, -0.02] }}
 shape = {{ type = "box", size = [0.6, 0.6, 0.04] }}
 "##,
-            names.join(", ")
+            names.join(", "),
+            rig = ipc_types::cell::builtin::STANDARD_SIMULATION_TOML,
+            gripper = ipc_types::cell::builtin::STANDARD_GRIPPER_TOML,
         );
         for (name, at, shape) in &self.fixtures {
             let _ = write!(
