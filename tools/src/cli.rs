@@ -182,11 +182,18 @@ pub struct RunArgs {
     pub fault: Vec<String>,
 }
 
+/// Which controller a command talks to.
+#[derive(Debug, Args)]
+pub struct ControllerArg {
+    /// The controller: ur://HOST (UR's standard ports) or ur://HOST?dashboard=P&primary=P&secondary=P&rtde=P.
+    #[arg(long = "controller", value_name = "ADDR")]
+    pub address: String,
+}
+
 #[derive(Debug, Args)]
 pub struct BridgeArgs {
-    /// The controller: ur://HOST (UR's standard ports) or ur://HOST?dashboard=P&primary=P&secondary=P&rtde=P.
-    #[arg(long, value_name = "ADDR")]
-    pub controller: String,
+    #[command(flatten)]
+    pub controller: ControllerArg,
     /// The data folder; the outbox is its `outbox/` folder.
     #[arg(long, env = "TWINPLAN_DATA")]
     pub data: PathBuf,
@@ -197,9 +204,8 @@ pub struct BridgeArgs {
 
 #[derive(Debug, Args)]
 pub struct ExecSkillArgs {
-    /// The controller: ur://HOST (UR's standard ports) or ur://HOST?dashboard=P&primary=P&secondary=P&rtde=P.
-    #[arg(long, value_name = "ADDR")]
-    pub controller: String,
+    #[command(flatten)]
+    pub controller: ControllerArg,
     /// The skill, named by its part.
     #[arg(long)]
     pub skill: String,
@@ -210,9 +216,8 @@ pub struct ExecSkillArgs {
 
 #[derive(Debug, Args)]
 pub struct TeachArgs {
-    /// The controller: ur://HOST (UR's standard ports) or ur://HOST?dashboard=P&primary=P&secondary=P&rtde=P.
-    #[arg(long, value_name = "ADDR")]
-    pub controller: String,
+    #[command(flatten)]
+    pub controller: ControllerArg,
     /// The part whose skill is demonstrated.
     #[arg(long)]
     pub part: String,

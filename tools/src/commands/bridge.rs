@@ -15,7 +15,7 @@ use crate::exit::Failure;
 
 pub fn run(global: &Global, args: &BridgeArgs) -> Outcome {
     let (loaded, source) = load_cell(global)?;
-    let address = parse_address(&args.controller)?;
+    let address = parse_address(&args.controller.address)?;
     let options = BridgeOptions {
         outbox: args.data.join("outbox"),
         ipc_prefix: global.ipc_prefix.clone(),

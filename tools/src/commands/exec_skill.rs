@@ -54,7 +54,7 @@ pub fn parse_address(text: &str) -> Result<ControllerAddress, Failure> {
 pub fn run(global: &Global, args: &ExecSkillArgs) -> Outcome {
     let (loaded, _) = load_cell(global)?;
     let cell = loaded.cell;
-    let address = parse_address(&args.controller)?;
+    let address = parse_address(&args.controller.address)?;
     let skill = match part_list(&cell, &args.skill, "--skill")?.as_slice() {
         [k] => *k,
         _ => return Err(Failure::BadInput(anyhow!("--skill {:?}: name exactly one part", args.skill))),

@@ -60,7 +60,7 @@ fn input(line: &str) -> Input {
 pub fn run(global: &Global, args: &TeachArgs) -> Outcome {
     let (loaded, origin) = load_cell(global)?;
     let cell = loaded.cell;
-    let address = parse_address(&args.controller)?;
+    let address = parse_address(&args.controller.address)?;
     let part = match part_list(&cell, &args.part, "--part")?.as_slice() {
         [k] => *k,
         _ => return Err(Failure::BadInput(anyhow!("--part {:?}: name exactly one part", args.part))),
