@@ -14,6 +14,7 @@ pub mod execution;
 pub mod ids;
 pub mod outcome;
 pub mod supervision;
+pub mod test_hooks;
 pub mod trajectory;
 pub mod wire;
 

@@ -247,6 +247,12 @@ impl<C: Controller> Bridge<C> {
         }
         tracing::info!(request = request.request_id, episode = request.episode, skill = ?skill.map(|k| k.0),
             outcome = %stored.record.outcome, duration_s = stored.record.duration_s, "result stored");
+        // The test hook `TWINPLAN_TEST_BRIDGE_EXIT_AFTER_STORING=N`: the bridge ends as a kill would, with its N-th
+        // motion's result stored and not yet answered (once per outbox).
+        let marker = self.outbox.dir().with_extension("exit-fired");
+        if ipc_types::test_hooks::fires("TWINPLAN_TEST_BRIDGE_EXIT_AFTER_STORING", || self.executed, &marker) {
+            ipc_types::test_hooks::exit_as_killed("the bridge, with a result stored and not yet answered");
+        }
         let sample = TimingSample::from_record(self.cell_fingerprint, self.motion_fingerprint, &stored.record);
         (BridgeReply::result(request, &stored.record, &self.info(), &stored.detail), sample)
     }

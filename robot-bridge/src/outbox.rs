@@ -46,6 +46,11 @@ impl Outbox {
         Ok(Outbox { dir: dir.to_path_buf() })
     }
 
+    /// The folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
     fn path(&self, request_id: u64, extension: &str) -> PathBuf {
         self.dir.join(format!("{request_id:020}.{extension}"))
     }

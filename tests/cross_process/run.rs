@@ -24,11 +24,17 @@ struct RunProcess {
 }
 
 fn start_run(world: &IpcWorld, name: &str, args: &[&str]) -> RunProcess {
+    start_run_with(world, name, args, &[])
+}
+
+/// `twinplan run` with test hooks (or other variables) in its environment, which its children inherit.
+fn start_run_with(world: &IpcWorld, name: &str, args: &[&str], hooks: &[(&'static str, String)]) -> RunProcess {
     let data = world.path(&format!("{name}-data"));
     let data_arg = data.display().to_string();
     let mut all = vec!["run", "--data", &data_arg, "--format", "json"];
     all.extend(args);
-    let env = world.env();
+    let mut env = world.env();
+    env.extend(hooks.iter().cloned());
     let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
     let stdout = world.path(&format!("{name}.json"));
     let daemon = Daemon::start_split(name, TWINPLAN, &all, &env, &stdout, &world.path(&format!("{name}.log")));
@@ -138,16 +144,34 @@ fn killed_bridge_and_planner_lose_no_timing_sample_and_learn_none_twice() {
     assert_eq!(doc["phase2"]["episodes"], 30);
     assert!(doc["role_restarts"].as_u64().unwrap() >= 2, "{doc}");
 
-    // Every completed skill the controller ran is in the journal once, with the controller's own duration; the
-    // only ones missing are those interrupted with the bridge (by design).
-    let (_, records) = journal::read(&run.data.join(journal::FILE_NAME)).unwrap();
+    let books = check_books(&run.data);
+    eprintln!(
+        "missing from the journal: {:?}; lost executions journalled: {}; {}",
+        books.missing, books.lost, doc["role_restarts"]
+    );
+    assert!(books.missing.len() <= 1, "only a skill interrupted with the bridge may be missing: {:?}", books.missing);
+    assert!(books.lost <= 1, "at most the skill the bridge died with is lost: {}", books.lost);
+}
+
+/// What the journal and the controller's own run log say, side by side.
+struct Books {
+    /// Completed programs of the controller that the journal lacks.
+    missing: Vec<String>,
+    /// Executions the journal records as not completed.
+    lost: usize,
+}
+
+/// Every completed skill the controller ran is in the journal once, with the controller's own duration, and the
+/// journal holds no sample the controller never completed; `twinplan journal` finds the journal clean.
+fn check_books(data: &Path) -> Books {
+    let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap();
     let mut journalled: BTreeMap<u64, f64> = BTreeMap::new();
     for r in &records {
         if let Record::Timing { request_id, seconds, .. } = r {
             assert!(journalled.insert(*request_id, *seconds).is_none(), "request {request_id} learned twice");
         }
     }
-    let runs = run_log::read(&run.data.join("controller-runs.jsonl")).unwrap();
+    let runs = run_log::read(&data.join("controller-runs.jsonl")).unwrap();
     let mut missing = Vec::new();
     for r in runs.iter().filter(|r| r.skill.is_some() && r.outcome == RunOutcome::Completed) {
         let id: u64 = r.name.rsplit('_').next().unwrap().parse().unwrap();
@@ -157,10 +181,42 @@ fn killed_bridge_and_planner_lose_no_timing_sample_and_learn_none_twice() {
         }
     }
     assert!(journalled.is_empty(), "journalled samples the controller never completed: {journalled:?}");
-    assert!(missing.len() <= 1, "only a skill interrupted with the bridge may be missing: {missing:?}");
+
+    let out = Command::new(TWINPLAN).args(["journal", "--format", "json", "--data"]).arg(data).output().unwrap();
+    let seen: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("journal prints JSON ({e}): {}", String::from_utf8_lossy(&out.stderr)));
+    assert_eq!(out.status.code(), Some(0), "twinplan journal finds it clean: {}", seen["integrity"]);
+    assert_eq!(seen["integrity"]["samples_recorded_twice"], 0);
     let lost = records.iter().filter(|r| matches!(r, Record::ExecutionEnded { .. })).count();
-    eprintln!("missing from the journal: {missing:?}; lost executions journalled: {lost}; {}", doc["role_restarts"]);
-    assert!(lost <= 1, "at most the skill the bridge died with is lost: {lost}");
+    Books { missing, lost }
+}
+
+/// The interleaving that journalled a sample twice, placed by test hooks instead of by timing: the bridge ends
+/// right after it stored a skill's result and before it answered, so the planner collects the result from the
+/// restarted bridge's outbox (journalling and acknowledging it there) and then holds it as the skill's answer; and
+/// the planner ends right after it journalled a result and before it acknowledged it, so that its next life finds
+/// the result in the outbox, already journalled. Each must leave the sample in the journal exactly once, and lose
+/// nothing: the controller completed every skill and the result was stored before either process ended.
+#[test]
+fn a_result_collected_after_a_bridge_restart_and_one_journalled_before_a_planner_restart_are_learned_once() {
+    let world = IpcWorld::new("run-hooks");
+    // Motion 23 is the second skill of the third assembly (each is a move home and nine skills); the 45th
+    // journalled execution lies in the fifth.
+    let hooks = [
+        ("TWINPLAN_TEST_BRIDGE_EXIT_AFTER_STORING", "23".to_string()),
+        ("TWINPLAN_TEST_PLANNER_EXIT_AFTER_JOURNALLING", "45".to_string()),
+    ];
+    let args = ["--strategy", "paper", "--episodes", "8", "--time-scale", "150"];
+    let mut run = start_run_with(&world, "hooks", &args, &hooks);
+    let doc = finish(&mut run);
+    assert!(run.data.join("outbox.exit-fired").exists(), "the bridge's hook fired");
+    assert!(run.data.join("journal.tpj.exit-fired").exists(), "the planner's hook fired");
+    assert!(doc["role_restarts"].as_u64().unwrap() >= 2, "{doc}");
+    assert_eq!(doc["samples_recorded_twice"], 0);
+    assert_eq!(doc["phase2"]["episodes"], 8);
+    let books = check_books(&run.data);
+    assert!(books.missing.is_empty(), "every result was stored before a process ended: {:?}", books.missing);
+    assert_eq!(books.lost, 0, "no skill was lost");
 }
 
 #[test]

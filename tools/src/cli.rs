@@ -83,6 +83,16 @@ pub enum Command {
     /// Draw what a run learned as one self-contained HTML page: the plan against the demonstrated order, the
     /// learning curves, the feasibility map and a picture of every infeasible pair.
     Report(ReportArgs),
+    /// What the planner's journal holds (records by kind, episodes, flags, samples per pair) and whether it is
+    /// whole (checksums, a torn tail, a request recorded twice, records for another cell); exit 1 if not.
+    Journal(JournalArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct JournalArgs {
+    /// The data folder of `twinplan planner --data` or `twinplan run --data`.
+    #[arg(long, env = "TWINPLAN_DATA")]
+    pub data: PathBuf,
 }
 
 #[derive(Debug, Args)]

@@ -42,6 +42,7 @@ fn main() -> ExitCode {
         Command::ExecSkill(args) => commands::exec_skill::run(&cli.global, args),
         Command::Teach(args) => commands::teach::run(&cli.global, args),
         Command::Report(args) => commands::report::run(&cli.global, args),
+        Command::Journal(args) => commands::journal::run(&cli.global, args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -25,7 +25,7 @@ use ipc_types::wire::{
 };
 use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
-use super::journal::{JournalError, Record, SharedJournal};
+use super::journal::{Appended, JournalError, Record, SharedJournal};
 use super::operators::{DeskError, FlagChange, OperatorDesk, OperatorState};
 use crate::physical::{Execution, PhysicalTwin};
 
@@ -89,13 +89,18 @@ pub enum Past {
 }
 
 impl Past {
+    /// The journal's events in order. A request's second execution record (a journal written before the journal
+    /// refused them) is not replayed: the agent learned that request once.
     pub fn from_journal(records: &[Record]) -> Vec<Past> {
         let executions = PastExecution::from_journal(records);
         let mut executions = executions.into_iter();
+        let mut seen = BTreeSet::new();
         records
             .iter()
             .filter_map(|r| match r {
-                Record::Timing { .. } | Record::ExecutionEnded { .. } => executions.next().map(Past::Execution),
+                Record::Timing { .. } | Record::ExecutionEnded { .. } => {
+                    executions.next().filter(|e| seen.insert(e.request_id)).map(Past::Execution)
+                }
                 Record::Flag { state, skill, set, .. } => {
                     Some(Past::Flag(FlagChange { state: AssemblyState(*state), skill: PartId(*skill), set: *set }))
                 }
@@ -138,13 +143,9 @@ pub struct BridgeRobot {
     _status: open::BridgeStatusService,
     status: Subscriber<ipc::Service, BridgeStatus, ()>,
     latest: Option<BridgeReport>,
+    /// Also what decides whether a result is new: it holds every request id it has an execution record for.
     journal: SharedJournal,
     replay: VecDeque<Past>,
-    /// Journalled results the bridge may still hand back (not yet acknowledged): a collected one of these is not
-    /// learned again.
-    journalled: BTreeSet<u64>,
-    /// Acknowledgements that failed: those results are still in the outbox.
-    unacknowledged: BTreeSet<u64>,
     next_request: u64,
     /// The physical episode being run (for the bridge's records).
     pub episode: u64,
@@ -199,17 +200,11 @@ impl BridgeRobot {
         let status_name = names.bridge_status();
         let status_service = open::bridge_status(&node, &names)?;
         let status = status_service.subscriber_builder().create().map_err(failure("subscriber", &status_name))?;
-        let journalled: BTreeSet<u64> = past
-            .iter()
-            .filter_map(|p| match p {
-                Past::Execution(e) => Some(e.request_id),
-                _ => None,
-            })
-            .collect();
         // Ids must not meet one the bridge may still hold from before: above everything journalled, and spread by
         // the start time so that an unjournalled id of a previous life is not reused either.
         let started = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
-        let next_request = journalled.last().map_or(0, |m| m + 1).max(started << 20);
+        let last_journalled = journal.borrow().last_execution();
+        let next_request = last_journalled.map_or(0, |m| m + 1).max(started << 20);
         Ok(BridgeRobot {
             node,
             names,
@@ -227,8 +222,6 @@ impl BridgeRobot {
             latest: None,
             journal,
             replay: past.into(),
-            journalled,
-            unacknowledged: BTreeSet::new(),
             next_request,
             episode: 0,
             exec_timeout,
@@ -421,27 +414,22 @@ impl BridgeRobot {
     /// the outbox, where the next collect finds it already journalled.
     fn acknowledge(&mut self, request_id: u64) -> Result<(), BridgeRobotError> {
         match self.ask(BridgeQuery::Acknowledge { request_id }, BOOKKEEPING_TIMEOUT)? {
-            Exchange::Answer(a) if a.status == TransportStatus::Ok => {
-                // Gone from the outbox: it can never be collected again, so it needs no remembering.
-                self.journalled.remove(&request_id);
-                Ok(())
-            }
+            Exchange::Answer(a) if a.status == TransportStatus::Ok => Ok(()),
             Exchange::Answer(a) => {
                 tracing::warn!(request = request_id, status = ?a.status, detail = %a.detail, "acknowledgement refused");
-                self.unacknowledged.insert(request_id);
                 Ok(())
             }
             Exchange::BridgeRestarted | Exchange::TimedOut => {
                 tracing::warn!(request = request_id, "acknowledgement unanswered; the outbox keeps the result");
-                self.unacknowledged.insert(request_id);
                 Ok(())
             }
         }
     }
 
-    /// Journals a result the agent will learn from.
-    fn journal_result(&mut self, record: &ExecutionRecord, detail: &str) -> Result<(), BridgeRobotError> {
-        let Some(skill) = record.skill else { return Ok(()) };
+    /// Journals a result the agent will learn from; `AlreadyHeld` when the journal has this request's result (the
+    /// result reached the planner twice: collected after a restart of the bridge, say), which is learned once.
+    fn journal_result(&mut self, record: &ExecutionRecord, detail: &str) -> Result<Appended, BridgeRobotError> {
+        let Some(skill) = record.skill else { return Ok(Appended::AlreadyHeld) };
         let entry = if record.outcome == ExecOutcome::Completed {
             Record::Timing {
                 request_id: record.request_id,
@@ -460,9 +448,11 @@ impl BridgeRobot {
                 detail: detail.to_string(),
             }
         };
-        self.journal.borrow_mut().append(&entry)?;
-        self.journalled.insert(record.request_id);
-        Ok(())
+        let appended = self.journal.borrow_mut().append(&entry)?;
+        if appended == Appended::Written {
+            exit_for_test_after_journalling(self.journal.borrow().path());
+        }
+        Ok(appended)
     }
 
     /// Empties the bridge's outbox. Results this planner never journalled are journalled and replayed after the
@@ -484,12 +474,14 @@ impl BridgeRobot {
             let id = record.request_id;
             if record.skill.is_none() {
                 // A move home teaches nothing.
-            } else if self.journalled.contains(&id) {
-                self.stats.already_journalled += 1;
             } else if Some(id) == looking_for {
+                // Journalled here, or already: either way its caller learns it, once.
                 self.journal_result(&record, &answer.detail)?;
                 found = Some((record.clone(), answer.detail.clone()));
+            } else if self.journal.borrow().holds_execution(id) {
+                self.stats.already_journalled += 1;
             } else if looking_for.is_none() {
+                // Not held (checked just above), so this writes it.
                 self.journal_result(&record, &answer.detail)?;
                 self.stats.collected += 1;
                 tracing::info!(request = id, "collected a result the planner had not journalled");
@@ -507,10 +499,6 @@ impl BridgeRobot {
     pub fn start(&mut self) -> Result<(), BridgeRobotError> {
         self.wait_for_bridge(false)?;
         self.collect(None)?;
-        // The outbox is empty now but for results whose acknowledgement failed: only those can come back, so only
-        // they stay remembered (the set would otherwise grow with every execution ever journalled).
-        let outbox: BTreeSet<u64> = self.unacknowledged.iter().copied().collect();
-        self.journalled.retain(|id| outbox.contains(id));
         Ok(())
     }
 
@@ -570,9 +558,10 @@ impl BridgeRobot {
         let id = self.request_id();
         match self.run(id, BridgeQuery::Execute { skill, previous: last, assembled: state })? {
             Some((record, detail)) => {
-                if !self.journalled.contains(&record.request_id) {
-                    self.journal_result(&record, &detail)?;
-                }
+                // A result collected after a restart of the bridge is journalled already: the journal refuses the
+                // second record (before it did, this path wrote it again once the collect's acknowledgement had
+                // made the planner forget it).
+                self.journal_result(&record, &detail)?;
                 self.acknowledge(record.request_id)?;
                 Ok(Execution::from_outcome(record.outcome, record.duration_s, &detail))
             }
@@ -587,11 +576,25 @@ impl BridgeRobot {
                     outcome: ExecOutcome::ConnectionLost,
                     detail: why.clone(),
                 };
-                self.journal.borrow_mut().append(&record)?;
-                self.journalled.insert(id);
+                // A result that reaches the outbox later is refused by the journal: this request ended as lost.
+                let _ = self.journal.borrow_mut().append(&record)?;
                 Ok(Execution::Interrupted { why })
             }
         }
+    }
+}
+
+/// The test hook `TWINPLAN_TEST_PLANNER_EXIT_AFTER_JOURNALLING=N`: the planner ends as a kill would, right after it
+/// journalled its N-th execution record of this data folder and before it acknowledged it to the bridge; once per
+/// data folder (a marker beside the journal).
+fn exit_for_test_after_journalling(journal: &std::path::Path) {
+    let marker = journal.with_extension("tpj.exit-fired");
+    let count = || {
+        crate::daemon::journal::read(journal)
+            .map_or(0, |(_, r)| r.iter().filter(|r| r.execution_request().is_some()).count() as u64)
+    };
+    if ipc_types::test_hooks::fires("TWINPLAN_TEST_PLANNER_EXIT_AFTER_JOURNALLING", count, &marker) {
+        ipc_types::test_hooks::exit_as_killed("the planner, after journalling a result and before acknowledging it");
     }
 }
 

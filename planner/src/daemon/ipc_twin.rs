@@ -138,9 +138,9 @@ impl IpcTwin {
         self.failed.take()
     }
 
-    /// Appends a record that is not an evaluation (an episode boundary, a flag, a timing sample).
+    /// Appends a record that is not an evaluation (an episode boundary).
     pub fn journal(&mut self, record: &Record) -> Result<(), JournalError> {
-        self.journal.borrow_mut().append(record)
+        self.journal.borrow_mut().append(record).map(drop)
     }
 
     /// Records in the journal.

@@ -10,6 +10,7 @@ pub mod feasibility;
 pub mod figures;
 pub mod gen_cell;
 pub mod install;
+pub mod journal;
 pub mod operator;
 pub mod planner;
 pub mod report;

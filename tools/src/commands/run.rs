@@ -62,6 +62,7 @@ struct RunReport {
     sim_restarts: u32,
     role_restarts: u32,
     evaluations_recorded_twice: u64,
+    samples_recorded_twice: u64,
     wall_s: f64,
 }
 
@@ -337,6 +338,7 @@ fn build_report(
     });
     let infeasible = lines.iter().map(|l| l.physical.steps.iter().filter(|s| s.unvetted).count() as u64).sum();
     let (p2, first_time) = (summary.phase2.as_ref(), true_time(&first_plan));
+    let integrity = journal_integrity(data)?;
     let plan_true = true_time(&plan);
     let measured_plan_time = p2.and_then(|p| p.plan_expected_time_s);
     // The paper compares the final plan with the first episode's, both under the same clock: the truth when the
@@ -372,7 +374,8 @@ fn build_report(
         dead_ends_entered: dead_ends,
         sim_restarts: sup.restarts("sim-"),
         role_restarts: sup.restarts(""),
-        evaluations_recorded_twice: evaluations_recorded_twice(data)?,
+        evaluations_recorded_twice: integrity.evaluations_recorded_twice,
+        samples_recorded_twice: integrity.samples_recorded_twice,
         wall_s: started.elapsed().as_secs_f64(),
     })
 }
@@ -395,22 +398,14 @@ fn demonstrated(cell: &ipc_types::Cell, data: &Path, twin: &Twin<'_>) -> Result<
     })
 }
 
-/// Evaluations the journal holds more than once (CONTRACT: a result is recorded once, whichever simulator answered).
-fn evaluations_recorded_twice(data: &Path) -> Result<u64, Failure> {
+/// The journal's integrity verdict, as `twinplan journal` gives it: a result is recorded once, whichever simulator
+/// answered it, and a measured skill once, whatever was killed when.
+fn journal_integrity(data: &Path) -> Result<planner::daemon::journal::Integrity, Failure> {
     let path = data.join(planner::daemon::journal::FILE_NAME);
-    let (_, records) = planner::daemon::journal::read(&path)
+    let seen = planner::daemon::journal::inspect(&path, None)
         .with_context(|| format!("reading {}", path.display()))
         .map_err(internal)?;
-    let mut seen = std::collections::BTreeSet::new();
-    let mut twice = 0;
-    for r in &records {
-        if let planner::daemon::journal::Record::Evaluation { query, .. } = r
-            && !seen.insert(format!("{query:?}"))
-        {
-            twice += 1;
-        }
-    }
-    Ok(twice)
+    Ok(seen.integrity)
 }
 
 fn print_text(r: &RunReport) {

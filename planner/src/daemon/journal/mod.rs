@@ -10,7 +10,16 @@
 //! same parts but a changed outcome fingerprint keeps its timing samples and flags (measured on the real robot,
 //! keyed by the motion fingerprint) and drops the twin's results, which are re-learned; a changed motion
 //! fingerprint drops the measured times instead.
+//!
+//! A request's result is learned once: the journal refuses a second execution record (a timing sample, or an
+//! execution that did not complete) for a request id it already holds, at append time, whichever path of the
+//! planner offers it ([`Appended::AlreadyHeld`]). [`inspect`] is the journal as operators and tests see it.
 
+mod inspect;
+
+pub use inspect::{FlagInForce, Inspection, Integrity, SampleGroup, inspect};
+
+use std::collections::BTreeSet;
 use std::fs::{File, OpenOptions};
 use std::io::{self, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -70,6 +79,25 @@ impl Record {
     pub fn is_twin_result(&self) -> bool {
         matches!(self, Record::Evaluation { .. })
     }
+
+    /// The request id of a record of what the robot did with one request (a timing sample, or an execution that
+    /// did not complete): the id the journal holds at most once.
+    pub fn execution_request(&self) -> Option<u64> {
+        match self {
+            Record::Timing { request_id, .. } | Record::ExecutionEnded { request_id, .. } => Some(*request_id),
+            _ => None,
+        }
+    }
+}
+
+/// What [`Journal::append`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Appended {
+    /// The record is on disk.
+    Written,
+    /// An execution record for a request id the journal already holds: nothing was written, and the result must
+    /// not be learned again.
+    AlreadyHeld,
 }
 
 /// The one journal of a planner process, shared by the twin's and the robot's adapters (each appends what it
@@ -119,6 +147,13 @@ pub struct Journal {
     file: File,
     path: PathBuf,
     records: u64,
+    /// The request ids of every execution record in the file (8 bytes and the set's overhead per measured skill:
+    /// each is a real assembly step, so this grows by megabytes only over years of a cell's work).
+    executions: BTreeSet<u64>,
+}
+
+fn execution_ids(records: &[Record]) -> BTreeSet<u64> {
+    records.iter().filter_map(Record::execution_request).collect()
 }
 
 impl Journal {
@@ -132,9 +167,7 @@ impl Journal {
             let journal = Journal::create(&path, &header, &[])?;
             return Ok(Opened { journal, records: Vec::new(), torn_at: None, changed_cell: None });
         }
-        let mut bytes = Vec::new();
-        File::open(&path).and_then(|mut f| f.read_to_end(&mut bytes)).map_err(io)?;
-        let scan = scan(&path, &bytes)?;
+        let scan = scan(&path, &read_bytes(&path)?)?.strict()?;
         let found: Header = scan.header;
         if found.magic != MAGIC {
             return Err(JournalError::NotAJournal { path, why: "wrong magic".into() });
@@ -180,8 +213,9 @@ impl Journal {
         }
         let file = OpenOptions::new().append(true).open(&path).map_err(io)?;
         let records = scan.records.len() as u64;
+        let executions = execution_ids(&scan.records);
         Ok(Opened {
-            journal: Journal { file, path, records },
+            journal: Journal { file, path, records, executions },
             records: scan.records,
             torn_at: scan.torn_at,
             changed_cell: None,
@@ -199,7 +233,8 @@ impl Journal {
         file.write_all(&out).and_then(|()| file.sync_all()).map_err(io)?;
         sync_dir(path).map_err(io)?;
         file.seek(SeekFrom::End(0)).map_err(io)?;
-        Ok(Journal { file, path: path.to_path_buf(), records: records.len() as u64 })
+        let executions = execution_ids(records);
+        Ok(Journal { file, path: path.to_path_buf(), records: records.len() as u64, executions })
     }
 
     /// Replaces the journal with `records` under a new header, atomically (write aside, fsync, rename).
@@ -210,7 +245,8 @@ impl Journal {
         std::fs::rename(&aside, path).map_err(io)?;
         sync_dir(path).map_err(io)?;
         let file = OpenOptions::new().append(true).open(path).map_err(io)?;
-        Ok(Journal { file, path: path.to_path_buf(), records: records.len() as u64 })
+        let executions = execution_ids(records);
+        Ok(Journal { file, path: path.to_path_buf(), records: records.len() as u64, executions })
     }
 
     /// The test hook `TWINPLAN_TEST_JOURNAL_FULL_AT=N`: the append that would write record N fails as a full file
@@ -230,8 +266,13 @@ impl Journal {
         })
     }
 
-    /// Appends `record` and makes it durable before returning.
-    pub fn append(&mut self, record: &Record) -> Result<(), JournalError> {
+    /// Appends `record` and makes it durable before returning; refuses an execution record for a request id the
+    /// journal already holds.
+    pub fn append(&mut self, record: &Record) -> Result<Appended, JournalError> {
+        let request = record.execution_request();
+        if request.is_some_and(|id| self.executions.contains(&id)) {
+            return Ok(Appended::AlreadyHeld);
+        }
         self.injected_full()?;
         let mut out = Vec::new();
         frame(&mut out, &encode(record));
@@ -239,7 +280,20 @@ impl Journal {
         self.file.write_all(&out).map_err(io)?;
         self.file.sync_data().map_err(|source| JournalError::Io { path: self.path.clone(), source })?;
         self.records += 1;
-        Ok(())
+        if let Some(id) = request {
+            self.executions.insert(id);
+        }
+        Ok(Appended::Written)
+    }
+
+    /// Whether the journal holds an execution record for `request_id`.
+    pub fn holds_execution(&self, request_id: u64) -> bool {
+        self.executions.contains(&request_id)
+    }
+
+    /// The largest request id of an execution record, if any.
+    pub fn last_execution(&self) -> Option<u64> {
+        self.executions.last().copied()
     }
 
     /// Records after the header.
@@ -258,20 +312,40 @@ impl Journal {
 
 /// Reads a journal file's records without opening it for writing (for tests and reports).
 pub fn read(path: &Path) -> Result<(Header, Vec<Record>), JournalError> {
+    let scan = scan(path, &read_bytes(path)?)?.strict()?;
+    Ok((scan.header, scan.records))
+}
+
+fn read_bytes(path: &Path) -> Result<Vec<u8>, JournalError> {
     let mut bytes = Vec::new();
     File::open(path)
         .and_then(|mut f| f.read_to_end(&mut bytes))
         .map_err(|source| JournalError::Io { path: path.to_path_buf(), source })?;
-    let scan = scan(path, &bytes)?;
-    Ok((scan.header, scan.records))
+    Ok(bytes)
 }
 
+/// What a pass over a journal's bytes found: the records up to the end, a torn tail, or a corrupt record.
 struct Scan {
     header: Header,
+    /// Every intact record before the end (or before the corrupt one).
     records: Vec<Record>,
     torn_at: Option<u64>,
+    /// A damaged record with intact records after it: where the scan stopped.
+    corrupt: Option<JournalError>,
 }
 
+impl Scan {
+    /// The scan, unless it stopped at a corrupt record: the planner never acts on a journal it cannot read whole.
+    fn strict(self) -> Result<Scan, JournalError> {
+        match self.corrupt {
+            Some(e) => Err(e),
+            None => Ok(self),
+        }
+    }
+}
+
+/// Reads every record after the header. Only an unreadable header is an error here; a corrupt record ends the
+/// scan with what came before it (see [`Scan::strict`]).
 fn scan(path: &Path, bytes: &[u8]) -> Result<Scan, JournalError> {
     let not_a_journal = |why: String| JournalError::NotAJournal { path: path.to_path_buf(), why };
     let (header, mut offset) = match next_frame(bytes, 0) {
@@ -283,6 +357,12 @@ fn scan(path: &Path, bytes: &[u8]) -> Result<Scan, JournalError> {
         Frame::Bad(why) => return Err(not_a_journal(why)),
     };
     let mut records = Vec::new();
+    let corrupt = |records, index, offset: usize, why| Scan {
+        header: header.clone(),
+        records,
+        torn_at: None,
+        corrupt: Some(JournalError::Corrupt { path: path.to_path_buf(), index, offset: offset as u64, why }),
+    };
     while offset < bytes.len() {
         let index = records.len() as u64 + 1;
         let frame = next_frame(bytes, offset);
@@ -296,33 +376,24 @@ fn scan(path: &Path, bytes: &[u8]) -> Result<Scan, JournalError> {
         };
         if torn {
             if let Some(at) = intact_record_after(bytes, offset) {
-                return Err(JournalError::Corrupt {
-                    path: path.to_path_buf(),
-                    index,
-                    offset: offset as u64,
-                    why: format!("its frame is damaged, yet an intact record follows at byte {at}"),
-                });
+                let why = format!("its frame is damaged, yet an intact record follows at byte {at}");
+                return Ok(corrupt(records, index, offset, why));
             }
-            return Ok(Scan { header, records, torn_at: Some(offset as u64) });
+            return Ok(Scan { header, records, torn_at: Some(offset as u64), corrupt: None });
         }
         match frame {
-            Frame::Complete { body, next } => {
-                let record: Record = postcard::from_bytes(body).map_err(|e| JournalError::Corrupt {
-                    path: path.to_path_buf(),
-                    index,
-                    offset: offset as u64,
-                    why: format!("undecodable body: {e}"),
-                })?;
-                records.push(record);
-                offset = next;
-            }
-            Frame::Torn => return Ok(Scan { header, records, torn_at: Some(offset as u64) }),
-            Frame::Bad(why) => {
-                return Err(JournalError::Corrupt { path: path.to_path_buf(), index, offset: offset as u64, why });
-            }
+            Frame::Complete { body, next } => match postcard::from_bytes::<Record>(body) {
+                Ok(record) => {
+                    records.push(record);
+                    offset = next;
+                }
+                Err(e) => return Ok(corrupt(records, index, offset, format!("undecodable body: {e}"))),
+            },
+            Frame::Torn => return Ok(Scan { header, records, torn_at: Some(offset as u64), corrupt: None }),
+            Frame::Bad(why) => return Ok(corrupt(records, index, offset, why)),
         }
     }
-    Ok(Scan { header, records, torn_at: None })
+    Ok(Scan { header, records, torn_at: None, corrupt: None })
 }
 
 enum Frame<'a> {

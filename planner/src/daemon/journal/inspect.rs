@@ -1,0 +1,333 @@
+//! The journal as an operator (`twinplan journal`) and the tests see it from outside: what it holds (records by
+//! kind, episodes, the flags in force, the measured samples per (previous skill, skill)) and whether it is whole
+//! (checksums, a torn tail, request ids recorded twice, records that cannot belong to its cell).
+//!
+//! It only reads: a torn tail is reported, not cut, and nothing is dropped.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+use ipc_types::wire::EvalQuery;
+use serde::Serialize;
+
+use super::{Header, JOURNAL_VERSION, JournalError, Record, read_bytes, scan};
+
+/// What a journal holds and whether it is whole.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Inspection {
+    pub path: String,
+    /// The cell the header names: its parts in id order and its fingerprints (16 hex digits, as on the wire).
+    pub parts: Vec<String>,
+    pub cell_fingerprint: String,
+    pub motion_fingerprint: String,
+    pub version: u32,
+    /// Intact records after the header.
+    pub records: u64,
+    pub evaluations: u64,
+    pub timing_samples: u64,
+    pub executions_not_completed: u64,
+    pub flag_changes: u64,
+    /// Episode boundaries: twin episodes of phase 1, physical episodes of phase 2.
+    pub twin_episodes: u64,
+    pub physical_episodes: u64,
+    /// The flags set and not cleared, in journal order.
+    pub flags_in_force: Vec<FlagInForce>,
+    /// Timing samples by (previous skill, skill), counted once per request id.
+    pub samples: Vec<SampleGroup>,
+    pub integrity: Integrity,
+}
+
+/// One failed-skill flag an operator set.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FlagInForce {
+    pub skill: String,
+    pub assembled: Vec<String>,
+    pub reason: String,
+}
+
+/// The measured times of one (previous skill, skill) pair.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SampleGroup {
+    /// None: the skill started an assembly (from home).
+    pub previous: Option<String>,
+    pub skill: String,
+    pub count: u64,
+    pub mean_s: f64,
+    pub min_s: f64,
+    pub max_s: f64,
+}
+
+/// The verdict: clean when every field below says nothing is wrong.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Integrity {
+    pub clean: bool,
+    /// A record whose checksum or body is bad while intact records follow it: where, and why.
+    pub corrupt: Option<String>,
+    /// A torn last record (a crash mid-append) at this byte offset; the planner cuts it on its next start.
+    pub torn_tail_at: Option<u64>,
+    /// Execution records (timing samples or executions that did not complete) beyond the first for their
+    /// request id: a measured skill learned twice.
+    pub samples_recorded_twice: u64,
+    /// The request ids concerned, ascending.
+    pub duplicate_request_ids: Vec<u64>,
+    /// Evaluations of a query the journal already answered (a result is recorded once, whichever simulator
+    /// answered it).
+    pub evaluations_recorded_twice: u64,
+    /// Records that name a part or an assembled part beyond the header's cell.
+    pub records_for_another_cell: u64,
+    /// The header's cell against the cell given to the inspection: None when it matches or none was given.
+    pub other_cell: Option<String>,
+    /// The cell given has the header's parts but other fingerprints: the planner will migrate the journal
+    /// (dropping the twin's results or the measured times). Reported, not a fault.
+    pub cell_changed: bool,
+}
+
+/// Inspects the journal at `path`, against `cell` when one is given. An error only when the file cannot be read or
+/// has no readable header; everything else is in the verdict.
+pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection, JournalError> {
+    let scan = scan(path, &read_bytes(path)?)?;
+    let header = &scan.header;
+    let parts = header.parts.len();
+    let name = |k: u8| header.parts.get(usize::from(k)).cloned().unwrap_or_else(|| format!("#{k}"));
+    let assembled = |state: u64| -> Vec<String> { (0..64u8).filter(|k| state & (1u64 << k) != 0).map(name).collect() };
+    let beyond_parts = |state: u64, skills: &[Option<u8>]| {
+        let mask = if parts >= 64 { u64::MAX } else { (1u64 << parts) - 1 };
+        state & !mask != 0 || skills.iter().flatten().any(|k| usize::from(*k) >= parts)
+    };
+
+    let mut counts = Counts::default();
+    let mut executions = BTreeSet::new();
+    let mut duplicate_ids = BTreeSet::new();
+    let mut evaluations = BTreeSet::new();
+    let mut flags: BTreeMap<(u64, u8), (u64, String)> = BTreeMap::new();
+    let mut samples: BTreeMap<(Option<u8>, u8), Vec<f64>> = BTreeMap::new();
+    for (index, record) in scan.records.iter().enumerate() {
+        if let Some(id) = record.execution_request()
+            && !executions.insert(id)
+        {
+            counts.recorded_twice += 1;
+            duplicate_ids.insert(id);
+            continue;
+        }
+        match record {
+            Record::Evaluation { query, .. } => {
+                counts.evaluations += 1;
+                let key = match *query {
+                    EvalQuery::Skill { state, skill } => (state.0, None, skill.0, false),
+                    EvalQuery::Transit { state, previous, skill } => (state.0, previous.map(|p| p.0), skill.0, true),
+                };
+                if !evaluations.insert(key) {
+                    counts.evaluations_twice += 1;
+                }
+                counts.foreign += u64::from(beyond_parts(key.0, &[key.1, Some(key.2)]));
+            }
+            Record::Timing { state, last, skill, seconds, .. } => {
+                counts.timings += 1;
+                counts.foreign += u64::from(beyond_parts(*state, &[*last, Some(*skill)]));
+                samples.entry((*last, *skill)).or_default().push(*seconds);
+            }
+            Record::ExecutionEnded { state, last, skill, .. } => {
+                counts.ended += 1;
+                counts.foreign += u64::from(beyond_parts(*state, &[*last, Some(*skill)]));
+            }
+            Record::Flag { state, skill, set, reason } => {
+                counts.flags += 1;
+                counts.foreign += u64::from(beyond_parts(*state, &[Some(*skill)]));
+                if *set {
+                    flags.insert((*state, *skill), (index as u64, reason.clone()));
+                } else {
+                    flags.remove(&(*state, *skill));
+                }
+            }
+            Record::EpisodeEnd { phase: 1, .. } => counts.twin_episodes += 1,
+            Record::EpisodeEnd { .. } => counts.physical_episodes += 1,
+        }
+    }
+
+    let mut in_force: Vec<(u64, FlagInForce)> = flags
+        .into_iter()
+        .map(|((state, skill), (at, reason))| {
+            (at, FlagInForce { skill: name(skill), assembled: assembled(state), reason })
+        })
+        .collect();
+    in_force.sort_by_key(|(at, _)| *at);
+    let samples = samples
+        .into_iter()
+        .map(|((previous, skill), times)| {
+            let count = times.len() as u64;
+            let mean_s = times.iter().sum::<f64>() / times.len() as f64;
+            let min_s = times.iter().copied().fold(f64::INFINITY, f64::min);
+            let max_s = times.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            SampleGroup { previous: previous.map(name), skill: name(skill), count, mean_s, min_s, max_s }
+        })
+        .collect();
+
+    let (other_cell, cell_changed) = match cell {
+        None => (None, false),
+        Some(cell) => compare(header, cell),
+    };
+    let mut integrity = Integrity {
+        clean: false,
+        corrupt: scan.corrupt.as_ref().map(ToString::to_string),
+        torn_tail_at: scan.torn_at,
+        samples_recorded_twice: counts.recorded_twice,
+        duplicate_request_ids: duplicate_ids.into_iter().collect(),
+        evaluations_recorded_twice: counts.evaluations_twice,
+        records_for_another_cell: counts.foreign,
+        other_cell,
+        cell_changed,
+    };
+    integrity.clean = header.version == JOURNAL_VERSION
+        && integrity.corrupt.is_none()
+        && integrity.torn_tail_at.is_none()
+        && integrity.samples_recorded_twice == 0
+        && integrity.evaluations_recorded_twice == 0
+        && integrity.records_for_another_cell == 0
+        && integrity.other_cell.is_none();
+    Ok(Inspection {
+        path: path.display().to_string(),
+        parts: header.parts.clone(),
+        cell_fingerprint: short_hex(&header.cell_fingerprint),
+        motion_fingerprint: short_hex(&header.motion_fingerprint),
+        version: header.version,
+        records: scan.records.len() as u64,
+        evaluations: counts.evaluations,
+        timing_samples: counts.timings,
+        executions_not_completed: counts.ended,
+        flag_changes: counts.flags,
+        twin_episodes: counts.twin_episodes,
+        physical_episodes: counts.physical_episodes,
+        flags_in_force: in_force.into_iter().map(|(_, f)| f).collect(),
+        samples,
+        integrity,
+    })
+}
+
+#[derive(Debug, Default)]
+struct Counts {
+    evaluations: u64,
+    evaluations_twice: u64,
+    timings: u64,
+    ended: u64,
+    flags: u64,
+    twin_episodes: u64,
+    physical_episodes: u64,
+    recorded_twice: u64,
+    foreign: u64,
+}
+
+/// Whether the header names `cell`: another cell's parts, or the same parts under changed fingerprints.
+fn compare(header: &Header, cell: &ipc_types::Cell) -> (Option<String>, bool) {
+    let expected = Header::of(cell);
+    if header.parts != expected.parts {
+        let why = format!(
+            "the journal belongs to another cell (parts {}; cell {} has {})",
+            header.parts.join(", "),
+            cell.name,
+            expected.parts.join(", ")
+        );
+        return (Some(why), false);
+    }
+    let changed = header.cell_fingerprint != expected.cell_fingerprint
+        || header.motion_fingerprint != expected.motion_fingerprint;
+    (None, changed)
+}
+
+fn short_hex(fingerprint: &[u8; 32]) -> String {
+    ipc_types::cell::Fingerprint(*fingerprint).hex16()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{FILE_NAME, Journal};
+    use super::*;
+    use std::io::Write;
+
+    fn cell() -> ipc_types::Cell {
+        ipc_types::cell::builtin::cranfield().map(|l| l.cell).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn timing(request_id: u64, seconds: f64) -> Record {
+        Record::Timing { request_id, state: 1, last: Some(0), skill: 3, seconds }
+    }
+
+    #[test]
+    fn a_journal_the_planner_wrote_is_clean_and_counted() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let mut journal = Journal::open(dir.path(), &cell()).expect("new journal").journal;
+        for r in [
+            timing(1, 4.0),
+            timing(2, 5.0),
+            Record::Flag { state: 1, skill: 6, set: true, reason: "finger hit the peg".into() },
+            Record::Flag { state: 0, skill: 2, set: true, reason: "x".into() },
+            Record::Flag { state: 0, skill: 2, set: false, reason: String::new() },
+            Record::EpisodeEnd { phase: 1, episode: 1 },
+            Record::EpisodeEnd { phase: 2, episode: 1 },
+        ] {
+            assert_eq!(journal.append(&r).expect("append"), super::super::Appended::Written);
+        }
+        let seen = inspect(&dir.path().join(FILE_NAME), Some(&cell())).expect("inspect");
+        assert!(seen.integrity.clean, "{:?}", seen.integrity);
+        assert_eq!((seen.records, seen.timing_samples, seen.flag_changes), (7, 2, 3));
+        assert_eq!((seen.twin_episodes, seen.physical_episodes), (1, 1));
+        assert_eq!(seen.flags_in_force.len(), 1);
+        assert_eq!(seen.flags_in_force[0].skill, cell().parts[6].name);
+        assert_eq!(seen.samples.len(), 1);
+        let group = &seen.samples[0];
+        assert_eq!((group.count, group.mean_s, group.min_s, group.max_s), (2, 4.5, 4.0, 5.0));
+        assert_eq!(group.previous.as_deref(), Some(cell().parts[0].name.as_str()));
+    }
+
+    #[test]
+    fn the_journal_refuses_a_second_sample_for_a_request_and_an_old_journal_with_one_is_not_clean() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let mut journal = Journal::open(dir.path(), &cell()).expect("new journal").journal;
+        assert_eq!(journal.append(&timing(7, 4.0)).expect("append"), super::super::Appended::Written);
+        let ended = Record::ExecutionEnded {
+            request_id: 7,
+            state: 1,
+            last: Some(0),
+            skill: 3,
+            outcome: ipc_types::ExecOutcome::ConnectionLost,
+            detail: String::new(),
+        };
+        for again in [timing(7, 4.0), ended] {
+            assert_eq!(journal.append(&again).expect("append"), super::super::Appended::AlreadyHeld);
+        }
+        assert_eq!(journal.len(), 1);
+        drop(journal);
+        assert!(Journal::open(dir.path(), &cell()).expect("reopen").journal.holds_execution(7));
+
+        // A journal written before the refusal existed: the same frame twice, appended by hand.
+        let path = dir.path().join(FILE_NAME);
+        let mut frame = Vec::new();
+        super::super::frame(&mut frame, &super::super::encode(&timing(7, 4.0)));
+        std::fs::OpenOptions::new().append(true).open(&path).and_then(|mut f| f.write_all(&frame)).expect("append");
+        let seen = inspect(&path, None).expect("inspect");
+        assert!(!seen.integrity.clean);
+        assert_eq!(seen.integrity.samples_recorded_twice, 1);
+        assert_eq!(seen.integrity.duplicate_request_ids, vec![7]);
+        assert_eq!(seen.samples[0].count, 1, "a duplicate is not counted as a sample");
+    }
+
+    #[test]
+    fn a_torn_tail_foreign_records_and_another_cell_are_each_named() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let mut journal = Journal::open(dir.path(), &cell()).expect("new journal").journal;
+        let parts = cell().parts.len() as u8;
+        journal.append(&Record::Timing { request_id: 1, state: 1, last: None, skill: parts, seconds: 1.0 }).expect("a");
+        journal.append(&timing(2, 1.0)).expect("append");
+        drop(journal);
+        let path = dir.path().join(FILE_NAME);
+        let full = std::fs::metadata(&path).expect("size").len();
+        std::fs::OpenOptions::new().write(true).open(&path).and_then(|f| f.set_len(full - 2)).expect("tear");
+        let mut other = cell();
+        other.parts.pop();
+        let seen = inspect(&path, Some(&other)).expect("inspect");
+        assert_eq!(seen.integrity.records_for_another_cell, 1);
+        assert!(seen.integrity.torn_tail_at.is_some());
+        assert!(seen.integrity.other_cell.as_deref().is_some_and(|w| w.contains("another cell")));
+        assert!(!seen.integrity.clean);
+        assert_eq!(std::fs::metadata(&path).expect("size").len(), full - 2, "inspecting cuts nothing");
+    }
+}
