@@ -74,6 +74,7 @@ impl std::fmt::Display for Outcome {
 pub enum EvidenceKind {
     /// The outcome is a success: nothing to explain.
     None,
+    /// The skill's own part is already assembled in this state.
     AlreadyAssembled,
     /// The part's initial pose overlaps something already there.
     InitialPoseBlocked,
@@ -89,10 +90,12 @@ pub enum EvidenceKind {
     /// After release the part did not come to rest within the settle time.
     NotAtRest,
     SimulationError,
+    /// A transit after a skill whose part is not assembled in this state (so that skill cannot have come before).
+    PreviousNotAssembled,
 }
 
 impl EvidenceKind {
-    pub const ALL: [EvidenceKind; 10] = [
+    pub const ALL: [EvidenceKind; 11] = [
         EvidenceKind::None,
         EvidenceKind::AlreadyAssembled,
         EvidenceKind::InitialPoseBlocked,
@@ -103,6 +106,7 @@ impl EvidenceKind {
         EvidenceKind::NotAtGoal,
         EvidenceKind::NotAtRest,
         EvidenceKind::SimulationError,
+        EvidenceKind::PreviousNotAssembled,
     ];
 
     /// The wire code (docs/wire.md): the position in `ALL`. Never renumbered; new kinds are appended.

@@ -188,6 +188,17 @@ pub struct PhysicalEpisode {
     pub interrupted: bool,
 }
 
+impl PhysicalEpisode {
+    /// The skills the learner should not have sent, the one definition behind every `infeasible_executed` figure
+    /// (`run`, `experiment`, the sweep). With the twin's map (`pretrained`): every skill the twin had not passed,
+    /// skill and transit, or that an operator had flagged when it was sent; a skill the twin had passed that then
+    /// failed on the robot is the reality gap (it gets flagged), not the learner sending an infeasible skill.
+    /// Without the map there is nothing to have passed: every skill that failed on the robot.
+    pub fn infeasible_executed(&self, pretrained: bool) -> u64 {
+        self.steps.iter().filter(|s| if pretrained { s.unvetted } else { s.failed }).count() as u64
+    }
+}
+
 impl PtAgent {
     pub fn new(params: &Hyperparameters, actions: ActionSet) -> PtAgent {
         PtAgent { params: params.phase2, mistake_weight: params.mistake_weight, actions }
@@ -374,5 +385,23 @@ mod tests {
         // 0, 1, 2 costs 1 + 2 + 3 = 6; 0, 2, 1 costs 1 + 8 + 2 = 11.
         assert_eq!(pt.greedy_plan(&mut ls, &mut twin), vec![PartId(0), PartId(1), PartId(2)]);
         assert!(ls.timings.mean(1, AssemblyState(0b001), Some(PartId(0)), PartId(2)) == Some(8.0));
+    }
+
+    #[test]
+    fn infeasible_executed_counts_what_the_twin_had_not_passed_not_the_reality_gap() {
+        let step = |unvetted, failed| Step {
+            state: AssemblyState::EMPTY,
+            last: None,
+            skill: PartId(0),
+            duration_s: None,
+            unvetted,
+            failed,
+        };
+        let ep = PhysicalEpisode {
+            steps: vec![step(false, false), step(true, false), step(false, true), step(true, true)],
+            ..PhysicalEpisode::default()
+        };
+        assert_eq!(ep.infeasible_executed(true), 2, "the two the twin had not passed");
+        assert_eq!(ep.infeasible_executed(false), 2, "the two that failed");
     }
 }

@@ -12,6 +12,8 @@ use std::collections::BTreeMap;
 use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
 use serde::{Deserialize, Serialize};
 
+use crate::stamp::Stamp;
+
 /// One evaluation result as the planner keeps it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Evaluated {
@@ -33,15 +35,28 @@ type SkillKey = (u64, AssemblyState, PartId);
 type TransitKey = (u64, AssemblyState, Option<PartId>, PartId);
 
 /// The twin's answers, by cell fingerprint.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct EvaluationCache {
     #[serde(with = "crate::entries")]
     skills: BTreeMap<SkillKey, Evaluated>,
     #[serde(with = "crate::entries")]
     transits: BTreeMap<TransitKey, Evaluated>,
+    #[serde(skip)]
+    stamp: Stamp,
+}
+
+impl PartialEq for EvaluationCache {
+    fn eq(&self, other: &EvaluationCache) -> bool {
+        self.skills == other.skills && self.transits == other.transits
+    }
 }
 
 impl EvaluationCache {
+    /// The version of what the cache holds: new after every insertion.
+    pub fn stamp(&self) -> Stamp {
+        self.stamp
+    }
+
     pub fn skill(&self, fingerprint: u64, state: AssemblyState, skill: PartId) -> Option<&Evaluated> {
         self.skills.get(&(fingerprint, state, skill))
     }
@@ -63,6 +78,7 @@ impl EvaluationCache {
             return false;
         }
         self.skills.insert(key, result);
+        self.stamp = Stamp::fresh();
         true
     }
 
@@ -80,6 +96,7 @@ impl EvaluationCache {
             return false;
         }
         self.transits.insert(key, result);
+        self.stamp = Stamp::fresh();
         true
     }
 
@@ -138,15 +155,29 @@ impl Welford {
 }
 
 /// The robot's measured durations, by motion fingerprint.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct TimingCache {
     #[serde(with = "crate::entries")]
     entries: BTreeMap<TransitKey, Welford>,
+    #[serde(skip)]
+    stamp: Stamp,
+}
+
+impl PartialEq for TimingCache {
+    fn eq(&self, other: &TimingCache) -> bool {
+        self.entries == other.entries
+    }
 }
 
 impl TimingCache {
     pub fn record(&mut self, motion: u64, state: AssemblyState, last: Option<PartId>, skill: PartId, seconds: f64) {
         self.entries.entry((motion, state, last, skill)).or_default().push(seconds);
+        self.stamp = Stamp::fresh();
+    }
+
+    /// The version of what the cache holds: new after every measurement.
+    pub fn stamp(&self) -> Stamp {
+        self.stamp
     }
 
     pub fn get(&self, motion: u64, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Option<&Welford> {

@@ -32,7 +32,7 @@ use ipc_types::{AssemblyState, PartId};
 use robot_bridge::TimingModel;
 use serde::Serialize;
 
-use crate::agents::{PhysicalEpisode, TwinEpisode};
+use crate::agents::TwinEpisode;
 use crate::caches::EvaluationCache;
 use crate::error::PlannerError;
 use crate::learning::{CellKey, LearningState};
@@ -381,7 +381,7 @@ pub fn run_one(
         for e in 1..=config.episodes as u64 {
             let step = session.physical(&mut ls, &mut twin, &mut robot, e);
             let ep = &step.episode;
-            infeasible += infeasible_in(ep, variant);
+            infeasible += ep.infeasible_executed(variant.pretrained());
             if ep
                 .steps
                 .iter()
@@ -486,13 +486,6 @@ pub fn twin_estimate_plan(truth: &Truth, timing: &TimingModel, names: &[String])
         expected_time_s: expected,
         regret_pct: expected.zip(optimum).map(|(t, o)| 100.0 * (t - o) / o),
     })
-}
-
-/// Skills sent to the robot that should not have been: with pre-training, those the twin had not passed (skill or
-/// transit) or an operator had flagged, and any that failed; without, every one that failed (there is no twin to
-/// have passed anything).
-fn infeasible_in(ep: &PhysicalEpisode, variant: Variant) -> u64 {
-    ep.steps.iter().filter(|s| if variant.pretrained() { s.unvetted || s.failed } else { s.failed }).count() as u64
 }
 
 /// CONTRACT's phase-1 `first_valid_episode`: the first twin episode that completes the assembly.

@@ -10,21 +10,46 @@ use std::collections::BTreeSet;
 use ipc_types::{AssemblyState, PartId};
 use serde::{Deserialize, Serialize};
 
+use crate::stamp::Stamp;
+
 /// The skills an operator has flagged as failing, by state.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct OperatorFlags {
     flagged: BTreeSet<(AssemblyState, PartId)>,
+    #[serde(skip)]
+    stamp: Stamp,
 }
+
+impl PartialEq for OperatorFlags {
+    fn eq(&self, other: &OperatorFlags) -> bool {
+        self.flagged == other.flagged
+    }
+}
+
+impl Eq for OperatorFlags {}
 
 impl OperatorFlags {
     /// Flags `skill` in `state`; false if it already was.
     pub fn fail(&mut self, state: AssemblyState, skill: PartId) -> bool {
-        self.flagged.insert((state, skill))
+        let changed = self.flagged.insert((state, skill));
+        if changed {
+            self.stamp = Stamp::fresh();
+        }
+        changed
     }
 
     /// Clears the flag; false if there was none.
     pub fn clear(&mut self, state: AssemblyState, skill: PartId) -> bool {
-        self.flagged.remove(&(state, skill))
+        let changed = self.flagged.remove(&(state, skill));
+        if changed {
+            self.stamp = Stamp::fresh();
+        }
+        changed
+    }
+
+    /// The version of the flags: new after every change.
+    pub fn stamp(&self) -> Stamp {
+        self.stamp
     }
 
     pub fn is_flagged(&self, state: AssemblyState, skill: PartId) -> bool {

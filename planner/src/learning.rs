@@ -311,7 +311,7 @@ pub(crate) mod tests {
     }
 
     /// Everything about the tiny world known, as phase 1 would end.
-    fn learned(world: &EvaluationCache) -> LearningState {
+    pub(crate) fn learned(world: &EvaluationCache) -> LearningState {
         let mut ls = tiny_state(1);
         let mut twin = ReplayTwin::new(world, FP);
         for (s, k, _) in world.skills_of(FP).map(|(s, k, e)| (s, k, e.outcome)).collect::<Vec<_>>() {

@@ -37,6 +37,7 @@ pub mod phase1;
 pub mod physical;
 pub mod rng;
 pub mod session;
+pub mod stamp;
 pub mod tables;
 pub mod twin;
 

@@ -37,6 +37,7 @@ use crate::caches::TimingCache;
 use crate::learning::LearningState;
 use crate::physical::{Execution, PhysicalTwin};
 use crate::rng::SeededRng;
+use crate::stamp::Stamp;
 use crate::tables::{EtState, unassembled};
 use crate::twin::TwinEvaluator;
 
@@ -601,7 +602,9 @@ pub struct Review {
     pub check: Option<StopCheck>,
 }
 
-type GraphKey = (usize, usize, usize, usize, usize);
+/// What the state graph was built from: the versions of the twin's answers, the flags, the robot's failures and
+/// (without pre-training, where measured pairs are the known edges) the measured times.
+type GraphKey = (Stamp, Stamp, Stamp, Option<Stamp>);
 
 /// The model-based learner of phase 2.
 #[derive(Debug, Clone)]
@@ -612,6 +615,8 @@ pub struct ModelLearner {
     pretrained: bool,
     /// Without pre-training: (node, skill) that failed on the robot.
     failed: BTreeSet<(EtState, PartId)>,
+    /// The version of `failed`.
+    failed_stamp: Stamp,
     /// The physical episode after which the stopping rule fired.
     pub stopped_at: Option<u64>,
     graph: Option<(GraphKey, StateGraph)>,
@@ -620,7 +625,15 @@ pub struct ModelLearner {
 impl ModelLearner {
     /// A learner with the twin's map and its duration estimate (`prior`), or without either.
     pub fn new(params: ModelParams, prior: Option<DurationPrior>, pretrained: bool) -> ModelLearner {
-        ModelLearner { params, prior, pretrained, failed: BTreeSet::new(), stopped_at: None, graph: None }
+        ModelLearner {
+            params,
+            prior,
+            pretrained,
+            failed: BTreeSet::new(),
+            failed_stamp: Stamp::fresh(),
+            stopped_at: None,
+            graph: None,
+        }
     }
 
     /// Whether the next episode explores.
@@ -629,8 +642,8 @@ impl ModelLearner {
     }
 
     fn key(&self, ls: &LearningState) -> GraphKey {
-        let measured = if self.pretrained { 0 } else { ls.timings.len() };
-        (ls.evaluations.skill_count(), ls.evaluations.transit_count(), ls.flags.len(), self.failed.len(), measured)
+        let measured = (!self.pretrained).then(|| ls.timings.stamp());
+        (ls.evaluations.stamp(), ls.flags.stamp(), self.failed_stamp, measured)
     }
 
     /// The state graph as far as the learner knows it, rebuilt only when what it knows has changed.
@@ -731,7 +744,9 @@ impl ModelLearner {
                     if self.pretrained {
                         ls.flag_fail(at.state, k);
                     } else {
-                        self.failed.insert((at, k));
+                        if self.failed.insert((at, k)) {
+                            self.failed_stamp = Stamp::fresh();
+                        }
                     }
                     return ep;
                 }
@@ -810,6 +825,33 @@ mod tests {
             e.sd[p] = s;
         }
         e
+    }
+
+    #[test]
+    fn the_cached_graph_follows_a_flag_cleared_and_another_set_in_its_place() {
+        let world = tiny_world();
+        let mut ls = crate::learning::tests::learned(&world);
+        let mut twin = ReplayTwin::new(&world, FP);
+        for (state, last, k) in [
+            (0b000, None, P0),
+            (0b001, Some(P0), P1),
+            (0b001, Some(P0), P2),
+            (0b011, Some(P1), P2),
+            (0b101, Some(P2), P1),
+        ] {
+            assert!(ls.transit(&mut twin, AssemblyState(state), last, k).is_success());
+        }
+        let mut learner = ModelLearner::new(ModelParams::default(), None, true);
+        let s0 = AssemblyState(0b001);
+        // Flag A: 2 after 0 fails on the robot, so the only way is 0, 1, 2.
+        assert!(ls.flag_fail(s0, P2));
+        assert_eq!(learner.greedy_plan(&ls).map(|p| p.0), Some(vec![P0, P1, P2]));
+        // Clear A, flag B (1 after 0): as many flags as before, and the only way is now 0, 2, 1. A graph cached by
+        // counts still routed through B here.
+        assert!(ls.flag_clear(s0, P2));
+        assert!(ls.flag_fail(s0, P1));
+        assert_eq!(learner.greedy_plan(&ls).map(|p| p.0), Some(vec![P0, P2, P1]));
+        assert_eq!(learner.greedy_plan(&ls).map(|p| p.0), Some(vec![P0, P2, P1]), "and cached, it stays right");
     }
 
     #[test]

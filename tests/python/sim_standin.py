@@ -123,6 +123,7 @@ EVIDENCE_KINDS = [
     "not at goal",
     "not at rest",
     "simulation error",
+    "previous not assembled",
 ]
 MAX_SIMULATORS = 32
 

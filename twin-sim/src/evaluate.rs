@@ -113,7 +113,7 @@ impl<'a> Twin<'a> {
                     cell.part(from).name,
                     cell.part(from).name
                 );
-                return Err((Outcome::PreconditionFailed, Evidence::new(EvidenceKind::AlreadyAssembled, why)));
+                return Err((Outcome::PreconditionFailed, Evidence::new(EvidenceKind::PreviousNotAssembled, why)));
             }
         }
         if state.contains(to) {

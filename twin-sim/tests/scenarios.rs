@@ -391,6 +391,17 @@ fn already_assembled_part_fails_its_precondition() {
     assert!(depth(&e) > PENETRATION, "{e:#?}");
 }
 
+#[test]
+fn a_transit_after_a_skill_whose_part_is_not_assembled_names_that_precondition() {
+    let a = part("peg_a", PEG_START, PEG_GOAL, square_peg(), PEG_GRIP);
+    let b = part("peg_b", [0.1, 0.3, 0.0], [-0.1, 0.3, 0.0], square_peg(), PEG_GRIP);
+    let cell = Scene::new().part(a).part(b).cell();
+    let twin = Twin::new(&cell).expect("twin");
+    let e = twin.evaluate_transit(AssemblyState::EMPTY, Some(id(&cell, "peg_a")), id(&cell, "peg_b"));
+    assert_outcome(&e, Outcome::PreconditionFailed, EvidenceKind::PreviousNotAssembled);
+    assert!(e.evidence.message.contains("needs peg_a assembled"), "{e:#?}");
+}
+
 /// A 30 x 20 x 10 mm tile picked off the bench and placed on a plate fixture, the fingertips `below` its bottom.
 fn tile_scene(below: f64) -> Cell {
     let plate = vec![cuboid([0.1, 0.1, 0.01], [0.0, 0.0, 0.005])];

@@ -336,7 +336,8 @@ fn build_report(
             })
             .count() as u64
     });
-    let infeasible = lines.iter().map(|l| l.physical.steps.iter().filter(|s| s.unvetted).count() as u64).sum();
+    // The planner's daemon always runs the pre-trained variant (the twin's map first).
+    let infeasible = lines.iter().map(|l| l.physical.infeasible_executed(true)).sum();
     let (p2, first_time) = (summary.phase2.as_ref(), true_time(&first_plan));
     let integrity = journal_integrity(data)?;
     let plan_true = true_time(&plan);

@@ -211,7 +211,7 @@ pub fn render(data: &RunData) -> anyhow::Result<Vec<(&'static str, String, Strin
             Series {
                 label: "skills the twin had not passed".into(),
                 colour: RGBColor(148, 103, 189),
-                points: per(&|p| p.steps.iter().filter(|s| s.unvetted).count() as f64),
+                points: per(&|p| p.infeasible_executed(true) as f64),
             },
             Series {
                 label: "dead ends (stuck)".into(),
