@@ -1,6 +1,6 @@
 //! What an evaluation says: the outcome codes of the contract and the evidence behind a failure.
 //!
-//! Codes are fixed by CONTRACT.md (they cross shared memory and land in journals): never renumber. Evidence is
+//! Codes are fixed by docs/codes.md (they cross shared memory and land in journals): never renumber. Evidence is
 //! what an operator needs to believe a failure: which colliders, where along the skill, how deep, and the poses
 //! of gripper and part at that moment (the report draws them).
 
@@ -29,7 +29,7 @@ impl Outcome {
         Outcome::Error,
     ];
 
-    /// The wire code of CONTRACT.md.
+    /// The wire code of docs/codes.md.
     pub fn code(self) -> u8 {
         match self {
             Outcome::Success => 0,

@@ -143,7 +143,7 @@ impl DtAgent {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ActionSet {
-    /// The allowed skills of DESIGN §5 (with pre-training).
+    /// The allowed skills (with pre-training): passed by the twin, skill and transit, not flagged, completable.
     Allowed,
     /// Every unassembled part's skill (without pre-training).
     Unassembled,
@@ -268,7 +268,7 @@ impl PtAgent {
                     return ep;
                 }
                 Execution::Interrupted { .. } => {
-                    // The skill teaches nothing; the skills before it keep their measured times (DESIGN §2).
+                    // The skill teaches nothing; the skills before it keep their measured times.
                     ep.steps.push(step(None, false));
                     ep.interrupted = true;
                     return ep;

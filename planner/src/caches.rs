@@ -192,7 +192,7 @@ impl TimingCache {
     /// The measurements of each (last skill, skill) pair under `motion`, pooled over every state in which it was
     /// measured (merged in key order, so the figures are a function of what was recorded): the shared estimate of a
     /// timing model in which a skill's time depends on the skill before it and not on what is assembled, as
-    /// CONTRACT's does. Computed from the exact entries, so snapshots carry nothing more.
+    /// docs/controller.md's does. Computed from the exact entries, so snapshots carry nothing more.
     pub fn shared_of(&self, motion: u64) -> BTreeMap<(Option<PartId>, PartId), Welford> {
         let mut out: BTreeMap<(Option<PartId>, PartId), Welford> = BTreeMap::new();
         let from = (motion, AssemblyState(0), None, PartId(0));

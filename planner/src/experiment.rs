@@ -1,5 +1,5 @@
 //! Learning experiments: the paper's strategy in its three variants, over seeded runs, measured against the exact
-//! optimum (CONTRACT.md, `experiment`).
+//! optimum (docs/commands.md, `experiment`).
 //!
 //! An experiment needs the truth about one cell: every (state, skill) reachable from the empty state and every
 //! transit into a feasible skill, as the twin evaluates them ([`Truth`], built once per process and shared by every
@@ -13,7 +13,7 @@
 //! dynamic program, a stopping rule). Both run on the same seeds: run i of either strategy draws its planner's and
 //! its robot's generators from the same streams.
 //!
-//! Variants (CONTRACT): `pretrained_parallel`, the paper's system (phase 2 starts at phase 1's first valid
+//! Variants: `pretrained_parallel`, the paper's system (phase 2 starts at phase 1's first valid
 //! sequence, and the twin runs a fixed number of phase-2b episodes after each physical one);
 //! `pretrained_sequential`, no parallel twin (phase 1 runs until its greedy policy can no longer fail, then the
 //! physical twin learns alone); `no_pretraining`, the physical twin alone with the combined reward of §5.2. For
@@ -21,7 +21,7 @@
 //! mapping (the same number of twin episodes after each physical one); the robot starts once the map is complete;
 //! no twin at all (no map, no duration prior: feasibility is learned on the robot, a failure costs `w`).
 //!
-//! Every figure is defined in CONTRACT.md; runs are pure functions of the truth, the timing model, the
+//! Every figure is defined in docs/commands.md (`experiment`); runs are pure functions of the truth, the timing model, the
 //! configuration and the run's index, so the caller may spread them over threads in any order.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -55,7 +55,7 @@ pub struct Truth {
     pub results: EvaluationCache,
     /// States reachable from the empty one through successful skills (the empty and the full one included).
     pub reachable: BTreeSet<AssemblyState>,
-    /// Reachable states that lie on a complete sequence (CONTRACT's dead ends are the others, the full one aside).
+    /// Reachable states that lie on a complete sequence (the dead ends are the others, the full one aside).
     pub on_complete_path: BTreeSet<AssemblyState>,
     /// Fastest, slowest and best-discounted plans under the true expected times, with phase 2's γ.
     pub optimum: Optimum,
@@ -274,7 +274,7 @@ pub struct PhysicalRow {
     pub estimated_regret_pct: Option<f64>,
 }
 
-/// The CONTRACT figures of one run.
+/// The documented figures of one run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunFigures {
     pub first_valid_episode: Option<u64>,
@@ -285,7 +285,7 @@ pub struct RunFigures {
     pub infeasible_executed: u64,
     pub dead_ends_entered: u64,
     pub final_regret_pct: Option<f64>,
-    /// Not a CONTRACT figure: the share of the second half's physical episodes after which the greedy plan was
+    /// Not a documented figure: the share of the second half's physical episodes after which the greedy plan was
     /// within 0.5 % of the optimum (total time, and discounted), a measure that does not depend on the last flip.
     pub share_converged_second_half: Option<f64>,
     pub share_converged_discounted_second_half: Option<f64>,
@@ -318,7 +318,7 @@ pub struct RunResult {
     pub figures: RunFigures,
 }
 
-/// CONTRACT's convergence tolerances.
+/// The convergence tolerances of `experiment`'s figures.
 pub const CONVERGED_TOLERANCE: f64 = 0.005;
 pub const CONVERGED_TOLERANCE_TIGHT: f64 = 0.002;
 
@@ -444,7 +444,7 @@ fn true_times(truth: &Truth, timing: &TimingModel, plan: &[PartId], gamma: f64) 
     (Some(costs.iter().sum::<f64>()), Some(discounted_sum(&costs, gamma)))
 }
 
-/// The twin's own duration estimate of every pair (CONTRACT's nominal time), as the model strategy's prior.
+/// The twin's own duration estimate of every pair (the nominal time of docs/controller.md), as the model strategy's prior.
 pub fn twin_duration_prior(timing: &TimingModel) -> DurationPrior {
     DurationPrior::from_fn(timing.part_count(), |last, k| timing.nominal(last, k))
 }
@@ -488,7 +488,7 @@ pub fn twin_estimate_plan(truth: &Truth, timing: &TimingModel, names: &[String])
     })
 }
 
-/// CONTRACT's phase-1 `first_valid_episode`: the first twin episode that completes the assembly.
+/// Phase 1's `first_valid_episode`: the first twin episode that completes the assembly.
 /// What a run's figures are computed from, whatever the strategy.
 struct Measured<'a> {
     twin_rows: &'a [TwinRow],
@@ -505,7 +505,7 @@ struct Measured<'a> {
 }
 
 impl RunFigures {
-    /// The CONTRACT figures of a run; the strategy-specific ones (the stopping rule's) are left empty.
+    /// The documented figures of a run; the strategy-specific ones (the stopping rule's) are left empty.
     fn measured(m: &Measured<'_>) -> RunFigures {
         let greedy: Vec<Option<f64>> = m.physical_rows.iter().map(|r| r.greedy_expected_s).collect();
         let greedy_discounted: Vec<Option<f64>> = m.physical_rows.iter().map(|r| r.greedy_discounted_s).collect();
@@ -568,7 +568,7 @@ pub fn median(values: impl IntoIterator<Item = Option<f64>>) -> Option<f64> {
     m.is_finite().then_some(m)
 }
 
-/// `summary.json`, with exactly CONTRACT's keys.
+/// `summary.json`, with exactly the keys docs/commands.md lists.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
     pub optimal_time_s: Option<f64>,
@@ -597,7 +597,7 @@ pub struct StoppingSummary {
     pub stopped_episode: Option<f64>,
     /// Runs in which it fired.
     pub stopped_runs: usize,
-    /// Runs in which it fired with the greedy plan truly within CONTRACT's 0.5 % of the optimum.
+    /// Runs in which it fired with the greedy plan truly within 0.5 % of the optimum.
     pub stopped_within_tolerance: usize,
     /// The greedy plan's true regret when it fired, percent (over the runs in which it fired).
     pub regret_at_stop_pct: Option<f64>,
@@ -668,7 +668,7 @@ pub fn summarize(truth: &Truth, names: &[String], results: &[RunResult]) -> Summ
 }
 
 impl RunResult {
-    /// The file name CONTRACT's layout gives this run's CSV: `<strategy>-<variant>-<run>.csv`.
+    /// The file name the output folder's layout gives this run's CSV: `<strategy>-<variant>-<run>.csv`.
     pub fn csv_name(&self) -> String {
         format!("{}-{}-{}.csv", self.strategy.name(), self.variant.name(), self.run)
     }

@@ -2,7 +2,7 @@
 //!
 //! [`LearningState`] is everything a snapshot must hold to continue a run as if it had never stopped: both
 //! Q-tables, both caches, the operator's flags, the hyperparameters and the one random generator. Its methods
-//! answer the questions the agents ask: which skills the physical twin may choose from (DESIGN §5), whether a
+//! answer the questions the agents ask: which skills the physical twin may choose from, whether a
 //! state has a known completion, and whether phase 1 can still make a mistake.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -144,7 +144,7 @@ impl LearningState {
             && !self.flags.is_flagged(at.state, skill)
     }
 
-    /// The skills the physical twin may choose from at `at` (DESIGN §5): evaluated `success` in this state, with a
+    /// The skills the physical twin may choose from at `at`: evaluated `success` in this state, with a
     /// passed transit from the last skill, not flagged, and leading to a state from which the twin has found a
     /// completion. A PP value of 0 alone is never enough: an untried pair reads 0 too. Transits the question needs
     /// are asked of the twin (the twin explores the physical twin's frontier first); skills are not.

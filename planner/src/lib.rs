@@ -15,7 +15,7 @@
 //! learning in parallel); twinplan's own learner, which needs far fewer physical episodes ([`model_based`]: the
 //! twin's complete map, a timing model with the twin's estimate as prior, an optimistic dynamic program over the
 //! feasible states, a stopping rule without ground truth); the exact optimum over the feasible states as the
-//! yardstick ([`optimum`]); and the learning experiments of CONTRACT.md ([`experiment`]), both strategies side by
+//! yardstick ([`optimum`]); and the learning experiments of `twinplan experiment` ([`experiment`]), both strategies side by
 //! side.
 //!
 //! Determinism: a run is a function of its seed and its inputs. Every random choice is drawn from

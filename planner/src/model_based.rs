@@ -7,7 +7,7 @@
 //!   done), then walk on to a state below which something is still unknown. Each (state, skill) and each transit
 //!   is evaluated once; the map is complete when nothing reachable is unknown.
 //! - Phase 2 keeps a model of the robot's timing ([`Estimates`]): the time of a skill after a given previous skill,
-//!   shared over every state (CONTRACT's timing model: it depends on the two skills, not on what is assembled),
+//!   shared over every state (the simulated robot's timing model of docs/controller.md: it depends on the two skills, not on what is assembled),
 //!   with the twin's own estimate ([`DurationPrior`], the nominal time: biased, since the controller has parameters
 //!   the twin does not see) as prior, shifted by the offset measured for the same skill after other skills; a
 //!   Gaussian posterior per pair, its noise and its spread estimated from the measurements.
@@ -56,7 +56,7 @@ pub enum AfterStop {
 pub struct ModelParams {
     /// Optimism: an exploring episode follows the plan of least `mean - beta * sd`.
     pub beta: f64,
-    /// The stopping rule's tolerance, relative (CONTRACT's convergence tolerance, 0.5 %).
+    /// The stopping rule's tolerance, relative (the convergence tolerance of `experiment`, 0.5 %).
     pub tolerance: f64,
     /// Exploration stops once the posterior probability that the greedy plan is within the tolerance of the best
     /// reaches this.
@@ -65,7 +65,7 @@ pub struct ModelParams {
     pub samples: usize,
     pub after_stop: AfterStop,
     /// Prior relative spread of one pair's time around the twin's estimate shifted by its skill's offset (the
-    /// hidden per-pair effects: CONTRACT allows up to 10 % of a skill's nominal time).
+    /// hidden per-pair effects: docs/controller.md allows up to 10 % of a skill's nominal time).
     pub prior_spread: f64,
     /// Prior relative spread of a skill's offset from the twin's estimate, before the skill is measured.
     pub prior_offset_spread: f64,
@@ -126,7 +126,7 @@ pub fn pair_index(parts: usize, last: Option<PartId>, skill: PartId) -> usize {
 }
 
 /// The twin's own estimate of every pair's duration, in seconds: what it computes from the cell alone (the
-/// nominal time of CONTRACT's timing model), without the controller's hidden parameters.
+/// nominal time of the timing model in docs/controller.md), without the controller's hidden parameters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DurationPrior {
     parts: usize,

@@ -50,7 +50,7 @@ impl QParams {
 #[serde(rename_all = "snake_case")]
 pub enum Phase1Variant {
     /// The episode ends at the first failed skill, whose target is `-w` (terminal): the reading of the paper that
-    /// reproduces its figures, and the default (DESIGN §5).
+    /// reproduces its figures, and the default.
     Terminal,
     /// The episode goes on from the same state after a failure (target `-w + γ max Q(s, ·)`) and ends when the
     /// assembly is complete or every skill of the state is known to fail.
@@ -67,7 +67,7 @@ pub struct Hyperparameters {
     /// time (`Hyperparameters::for_assembly_time` chooses such a value).
     pub mistake_weight: f64,
     pub phase1_variant: Phase1Variant,
-    /// Twin episodes the DT agent runs per physical episode in phase 2b (DESIGN §2: a fixed number, not "as fast as
+    /// Twin episodes the DT agent runs per physical episode in phase 2b (a fixed number, not "as fast as
     /// it can"). The paper's twin simulated a sequence in about 50 s and its robot took about 3 minutes: about 4.
     pub twin_episodes_per_physical: usize,
 }

@@ -2,7 +2,7 @@
 //!
 //! The planner decides which skill to send; a [`PhysicalTwin`] executes it. In the running system that is the
 //! robot bridge (the daemon module, later); in experiments it is [`SimulatedRobot`], served in-process by the
-//! timing model of CONTRACT.md (`robot_bridge::timing`) over a world whose physics is the twin's recorded results.
+//! timing model of docs/controller.md (`robot_bridge::timing`) over a world whose physics is the twin's recorded results.
 
 use ipc_types::{AssemblyState, ExecOutcome, Outcome, PartId};
 use rand::SeedableRng;

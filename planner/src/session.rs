@@ -4,7 +4,7 @@
 //!
 //! A [`Session`] holds a strategy's agents (the paper's DT and PT agents, or the model-based learner with its twin
 //! map) and knows its variant's phase-1 rule: the paper's system starts phase 2 at the first valid twin episode and
-//! keeps the twin learning in parallel, a fixed number of twin episodes per physical one (DESIGN §2: a parameter,
+//! keeps the twin learning in parallel, a fixed number of twin episodes per physical one (a parameter,
 //! not "as fast as it can"); the sequential variant first lets phase 1 finish; without pre-training there is no
 //! phase 1. Everything the agents learn lives in the caller's [`LearningState`]; the session adds only the agents'
 //! own memory (the model learner's failures and stop).
@@ -44,7 +44,7 @@ impl Strategy {
     }
 }
 
-/// The three variants of CONTRACT.md.
+/// The three variants of `experiment` (docs/commands.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Variant {
     PretrainedParallel,

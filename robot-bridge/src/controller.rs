@@ -64,7 +64,7 @@ pub enum ControllerError {
 }
 
 impl ControllerError {
-    /// Whether the controller could not be reached at all (CONTRACT exit status 3).
+    /// Whether the controller could not be reached at all (exit status 3, docs/codes.md).
     pub fn is_unreachable(&self) -> bool {
         matches!(self, ControllerError::Unreachable { .. } | ControllerError::Lost { .. })
     }

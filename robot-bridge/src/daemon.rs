@@ -45,7 +45,7 @@ pub struct BridgeOptions {
 pub enum BridgeDaemonError {
     #[error(transparent)]
     Service(#[from] ServiceError),
-    /// Another bridge serves this cell's controller (CONTRACT: exit status 4).
+    /// Another bridge serves this cell's controller (exit status 4, docs/codes.md).
     #[error("another bridge already serves {name}: one controller has one bridge")]
     AlreadyServed { name: String },
     #[error(transparent)]

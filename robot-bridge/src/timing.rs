@@ -1,4 +1,4 @@
-//! The simulated robot's timing, as CONTRACT.md defines it.
+//! The simulated robot's timing, as docs/controller.md defines it.
 //!
 //! The *nominal* duration of skill `k` after skill `j` is what the twin can compute from the cell alone: the
 //! straight transit (the cell's transit speed and acceleration) from `j`'s last waypoint (home for the first
@@ -23,7 +23,7 @@ use rand::{Rng, SeedableRng};
 /// The default relative standard deviation of an observed duration.
 pub const DEFAULT_NOISE_SIGMA: f64 = 0.02;
 
-/// Bounds of the hidden parameters (CONTRACT: "a few percent", "up to 10 %").
+/// Bounds of the hidden parameters (docs/controller.md: "a few percent", "up to 10 %").
 const SLOWDOWN: (f64, f64) = (1.0, 1.05);
 const TRANSIT_FACTOR: (f64, f64) = (0.97, 1.08);
 const PAIR_TERM_MAX: f64 = 0.10;

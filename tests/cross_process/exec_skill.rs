@@ -1,4 +1,4 @@
-//! `twinplan exec-skill` against `twinplan controller-sim`, both as processes: the CONTRACT keys, the measured
+//! `twinplan exec-skill` against `twinplan controller-sim`, both as processes: the documented keys, the measured
 //! duration against the simulator's own run log, and the exit statuses of a failed skill, a stop the controller
 //! holds, an unreachable controller and bad arguments.
 

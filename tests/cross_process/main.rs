@@ -6,9 +6,11 @@
 mod bad_input;
 mod check;
 mod controller_sim;
+mod docs_keys;
 mod eval;
 mod exec_skill;
 mod feasibility;
+mod logging;
 mod operator;
 mod planner;
 mod python;

@@ -1,4 +1,4 @@
-//! The command line of CONTRACT.md, as clap definitions.
+//! The command line of docs/commands.md, as clap definitions.
 
 use std::path::PathBuf;
 
@@ -13,8 +13,59 @@ pub struct Cli {
     pub command: Command,
 }
 
+/// Who uses which subcommand: the top-level `--help` lists them in these groups, in this order (clap lists
+/// subcommands in one block; a test checks that every one is in exactly one group).
+pub const GROUPS: [(&str, &[&str]); 4] = [
+    ("The operator's commands", &["status", "plan", "flag", "ack", "reset-done", "doctor", "journal", "report"]),
+    (
+        "The integrator's tools",
+        &["check", "eval", "feasibility", "exec-skill", "teach", "controller-sim", "install", "completions"],
+    ),
+    ("The process set's roles", &["run", "planner", "sim", "bridge"]),
+    ("Research", &["experiment", "gen-cell"]),
+];
+
+/// The command line, its subcommands grouped by who uses them in `--help`.
+pub fn command() -> clap::Command {
+    let command = <Cli as clap::CommandFactory>::command();
+    let mut groups = String::new();
+    for (title, names) in GROUPS {
+        groups += &format!("{title}:\n");
+        for name in names {
+            let about = command.find_subcommand(name).and_then(|c| c.get_about()).map(|a| a.to_string());
+            groups += &listed(name, &about.unwrap_or_default());
+        }
+        groups += "\n";
+    }
+    command.help_template(format!(
+        "{{about-with-newline}}\n{{usage-heading}} {{usage}}\n\n{groups}Options:\n{{options}}\n{{after-help}}"
+    ))
+    .after_help("`twinplan COMMAND --help` for a command's options and examples; docs/commands.md in the repository for its JSON keys and exit statuses.")
+}
+
+/// One subcommand's line in the grouped list: its name, then its description wrapped at 100 columns.
+fn listed(name: &str, about: &str) -> String {
+    const INDENT: usize = 18;
+    let mut out = format!("  {name:<width$}", width = INDENT - 2);
+    let mut column = INDENT;
+    for word in about.split_whitespace() {
+        if column + word.len() + 1 > 100 && column > INDENT {
+            out += &format!("\n{:INDENT$}", "");
+            column = INDENT;
+        }
+        if column > INDENT {
+            out.push(' ');
+            column += 1;
+        }
+        out += word;
+        column += word.len();
+    }
+    out + "\n"
+}
+
 /// Options every subcommand takes.
 #[derive(Debug, Args)]
+#[command(next_help_heading = "Global options")]
 pub struct Global {
     /// The cell file; without it, the built-in Cranfield reference cell.
     #[arg(long, global = true, env = "TWINPLAN_CELL")]
@@ -25,6 +76,13 @@ pub struct Global {
     /// The iceoryx2 prefix that separates one run's services from another's.
     #[arg(long, global = true, env = "TWINPLAN_IPC_PREFIX", default_value = "twinplan_")]
     pub ipc_prefix: String,
+    /// More logging on stderr: -v info, -vv debug, -vvv trace (TWINPLAN_LOG, a tracing filter such as
+    /// `info` or `twinplan=debug,warn`, overrides both this and --quiet; a malformed one is refused).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count, conflicts_with = "quiet")]
+    pub verbose: u8,
+    /// Errors only on stderr.
+    #[arg(short, long, global = true)]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -36,10 +94,17 @@ pub enum Format {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Validate a cell file and summarise it.
+    #[command(
+        after_help = "Examples:\n  twinplan check --cell cells/cranfield/cell.toml\n  twinplan check --format json | jq .fingerprint"
+    )]
     Check,
     /// Evaluate one skill, one transit, or a whole sequence in the digital twin.
+    #[command(
+        after_help = "Examples:\n  twinplan eval --assembled faceplate_bottom,shaft --skill pendulum\n  twinplan eval --assembled faceplate_bottom --from faceplate_bottom --skill shaft\n  twinplan eval --sequence demonstrated"
+    )]
     Eval(EvalArgs),
     /// Map every state reachable from the empty assembly, evaluating each skill there once.
+    #[command(after_help = "Examples:\n  twinplan feasibility\n  twinplan feasibility --list --format json > map.json")]
     Feasibility(FeasibilityArgs),
     /// Generate a cell of a chosen size, for measuring growth.
     GenCell(GenCellArgs),
@@ -47,21 +112,31 @@ pub enum Command {
     Sim(SimArgs),
     /// The planner role: learn from the simulators (and later the robot), keeping everything in --data.
     Planner(PlannerArgs),
-    /// Run the learning experiments of CONTRACT.md over seeded runs and write their figures.
+    /// Run seeded learning experiments of both strategies and write their figures.
+    #[command(after_help = "Examples:\n  twinplan experiment --strategy model --runs 30 --figures --out /tmp/exp")]
     Experiment(ExperimentArgs),
     /// A simulated Universal Robots controller: Dashboard, primary, secondary and RTDE on TCP until SIGTERM.
     ControllerSim(ControllerSimArgs),
     /// The whole process set on this machine: controller simulator (or a real controller), bridge, simulators and
     /// planner, supervised; prints the learned plan against the demonstrated one and the first episode's.
+    #[command(
+        after_help = "Examples:\n  twinplan run\n  twinplan run --strategy paper --episodes 100 --data /tmp/run\n  twinplan run --robot ur://192.0.2.10 --data /var/lib/twinplan"
+    )]
     Run(RunArgs),
     /// Flag a skill that failed on the real robot in a state (it is never sent there again until cleared), clear
     /// a flag, or list them.
+    #[command(
+        after_help = "Examples:\n  twinplan flag fail --skill pendulum --assembled faceplate_bottom,shaft --reason \"finger hits the peg\"\n  twinplan flag list\n  twinplan flag clear --skill pendulum --assembled faceplate_bottom,shaft"
+    )]
     Flag(FlagArgs),
     /// Acknowledge the protective (or emergency) stop that holds the bridge, once the cause is inspected.
     Ack(OperatorArgs),
     /// Tell the planner the cell is reset (the product is off): the next assembly may start.
     ResetDone(OperatorArgs),
     /// What runs, the phase, episodes, evaluations, the bridge's state, and the best plan.
+    #[command(
+        after_help = "Examples:\n  twinplan status\n  sudo -u twinplan env TWINPLAN_IPC_ROOT=/run/twinplan/iceoryx2/ twinplan status --format json"
+    )]
     Status(OperatorArgs),
     /// The best plan with each skill's expected time.
     Plan(OperatorArgs),
@@ -76,16 +151,34 @@ pub enum Command {
     Bridge(BridgeArgs),
     /// Run one skill on a controller and report its outcome, its duration on the controller clock and the final
     /// tool pose.
+    #[command(
+        after_help = "Examples:\n  twinplan exec-skill --controller ur://192.0.2.10 --skill faceplate_bottom --home"
+    )]
     ExecSkill(ExecSkillArgs),
     /// Record a demonstrated skill: guide the robot by hand, press Enter at each waypoint, and get the skill in
     /// cell-file syntax.
     Teach(TeachArgs),
     /// Draw what a run learned as one self-contained HTML page: the plan against the demonstrated order, the
     /// learning curves, the feasibility map and a picture of every infeasible pair.
+    #[command(
+        after_help = "Examples:\n  twinplan run --data /tmp/run && twinplan report --data /tmp/run --out /tmp/report"
+    )]
     Report(ReportArgs),
     /// What the planner's journal holds (records by kind, episodes, flags, samples per pair) and whether it is
     /// whole (checksums, a torn tail, a request recorded twice, records for another cell); exit 1 if not.
+    #[command(
+        after_help = "Examples:\n  twinplan journal --data /var/lib/twinplan\n  twinplan journal --data /tmp/run --format json | jq .integrity"
+    )]
     Journal(JournalArgs),
+    /// Print the shell completion script for bash, zsh or fish (`twinplan install` stages them system-wide).
+    Completions(CompletionsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct CompletionsArgs {
+    /// The shell.
+    #[arg(value_enum)]
+    pub shell: clap_complete::Shell,
 }
 
 #[derive(Debug, Args)]
@@ -466,4 +559,23 @@ pub struct ControllerSimArgs {
     /// simulator's robot is the one of `experiment`'s run 0.
     #[arg(long)]
     pub noise_seed: Option<u64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_subcommand_is_listed_in_exactly_one_group() {
+        let command = command();
+        for sub in command.get_subcommands().map(|c| c.get_name()).filter(|n| *n != "help") {
+            let groups = GROUPS.iter().filter(|(_, names)| names.contains(&sub)).count();
+            assert_eq!(groups, 1, "{sub} is in {groups} groups of the help");
+        }
+        for (_, names) in GROUPS {
+            for name in names {
+                assert!(command.find_subcommand(name).is_some(), "the help lists {name}, which is no subcommand");
+            }
+        }
+    }
 }

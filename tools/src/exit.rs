@@ -1,4 +1,4 @@
-//! The exit codes of CONTRACT.md, decided in one place.
+//! The exit statuses of docs/codes.md, decided in one place.
 
 use std::process::ExitCode;
 
@@ -23,11 +23,21 @@ pub enum Failure {
     Refused(anyhow::Error),
     /// 70: a bug.
     Internal(anyhow::Error),
+    /// The command's own document (text or JSON) already says what failed: exit with the inner failure's code
+    /// and print nothing more, so that a failure is told once (an evaluated skill that fails prints its outcome,
+    /// not an error).
+    Shown(Box<Failure>),
 }
 
 impl Failure {
+    /// A failure that the document the command printed explains.
+    pub fn shown(inner: Failure) -> Failure {
+        Failure::Shown(Box::new(inner))
+    }
+
     fn code(&self) -> u8 {
         match self {
+            Failure::Shown(inner) => inner.code(),
             Failure::Failed(_) => 1,
             Failure::BadInput(_) | Failure::BadCell(_) => 2,
             Failure::Unreachable(_) => 3,
@@ -39,6 +49,7 @@ impl Failure {
     /// Prints the failure (on stderr; with `--format json` also as a document on stdout) and gives its exit code.
     pub fn report(&self, global: &Global) -> ExitCode {
         let message = match self {
+            Failure::Shown(_) => return ExitCode::from(self.code()),
             Failure::Failed(e)
             | Failure::BadInput(e)
             | Failure::Unreachable(e)
@@ -50,8 +61,7 @@ impl Failure {
         if let Failure::Internal(_) = self {
             eprintln!("this is a bug in twinplan: please report it with the command that caused it");
         }
-        // A failed operation has already printed its own document; the others print an error document.
-        if global.format == Format::Json && !matches!(self, Failure::Failed(_)) {
+        if global.format == Format::Json {
             let diagnostics: Vec<_> = match self {
                 Failure::BadCell(e) => e
                     .diagnostics()
@@ -76,4 +86,31 @@ impl From<CellError> for Failure {
             CellError::Read { .. } | CellError::Invalid { .. } => Failure::BadCell(e),
         }
     }
+}
+
+/// A command line clap could not take (or a request for help or the version). With `--format json` among the
+/// arguments, an error is one JSON error document, as every other failure is; help and version print as text.
+pub fn argument_error(e: clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    let wants_json = {
+        let args: Vec<String> = std::env::args().collect();
+        args.iter().any(|a| a == "--format=json") || args.windows(2).any(|w| w[0] == "--format" && w[1] == "json")
+    };
+    if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) || !wants_json {
+        e.exit()
+    }
+    let message = e.kind().as_str().map_or_else(
+        || e.to_string(),
+        |kind| {
+            // clap's rendering without its usage block and colours: the first line says what is wrong.
+            e.render()
+                .to_string()
+                .lines()
+                .next()
+                .map_or(kind.to_string(), |l| l.trim_start_matches("error: ").to_string())
+        },
+    );
+    println!("{}", json!({"error": message, "exit_code": 2, "diagnostics": []}));
+    eprintln!("error: {message}");
+    ExitCode::from(2)
 }

@@ -6,6 +6,8 @@
 mod cli;
 mod commands;
 mod exit;
+mod logging;
+mod manuals;
 mod output;
 mod progress;
 mod report;
@@ -13,14 +15,20 @@ mod supervisor;
 
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::FromArgMatches;
 
 use cli::{Cli, Command};
 use exit::Failure;
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    init_logging();
+    let cli = match cli::command().try_get_matches().and_then(|m| Cli::from_arg_matches(&m)) {
+        Ok(cli) => cli,
+        Err(e) => return exit::argument_error(e),
+    };
+    match logging::filter(cli.global.verbose, cli.global.quiet) {
+        Ok(filter) => logging::init(filter),
+        Err(why) => return Failure::BadInput(anyhow::anyhow!(why)).report(&cli.global),
+    }
     let result = match &cli.command {
         Command::Check => commands::check::run(&cli.global),
         Command::Eval(args) => commands::eval::run(&cli.global, args),
@@ -43,25 +51,12 @@ fn main() -> ExitCode {
         Command::Teach(args) => commands::teach::run(&cli.global, args),
         Command::Report(args) => commands::report::run(&cli.global, args),
         Command::Journal(args) => commands::journal::run(&cli.global, args),
+        Command::Completions(args) => commands::completions::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(failure) => failure.report(&cli.global),
     }
-}
-
-/// Logs are structured, one line per event, on stderr, so that `--format json` keeps stdout for the document.
-fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_env("TWINPLAN_LOG")
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    // Colour only for a person at a terminal: logs in files and in the journal stay plain text.
-    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(ansi)
-        .with_target(false)
-        .init();
 }
 
 // `Failure` is the binary's error type; commands return it so the exit code is decided in one place.

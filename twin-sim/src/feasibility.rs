@@ -87,7 +87,7 @@ fn lost_evaluation() -> Evaluation {
     }
 }
 
-/// The map's figures, as CONTRACT defines them.
+/// The map's figures, as docs/commands.md (`feasibility`) defines them.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct MapSummary {
     pub reachable_states: usize,

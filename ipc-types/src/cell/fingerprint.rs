@@ -31,7 +31,7 @@ impl Fingerprint {
         u64::from_be_bytes(head)
     }
 
-    /// The truncation as 16 hex digits, as CONTRACT prints it.
+    /// The truncation as 16 hex digits, as every command prints it.
     pub fn hex16(&self) -> String {
         format!("{:016x}", self.short())
     }

@@ -27,9 +27,9 @@ pub struct Cell {
     pub tolerances: Tolerances,
     pub limits: Limits,
     pub simulation: Simulation,
-    /// Names everything that can change a simulated outcome (CONTRACT: `cell_fingerprint`).
+    /// Names everything that can change a simulated outcome (`cell_fingerprint`, docs/codes.md).
     pub fingerprint: Fingerprint,
-    /// Names everything that can change an execution time (CONTRACT: `motion_fingerprint`).
+    /// Names everything that can change an execution time (`motion_fingerprint`, docs/codes.md).
     pub motion_fingerprint: Fingerprint,
 }
 

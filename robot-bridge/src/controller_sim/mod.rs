@@ -1,7 +1,7 @@
 //! `twinplan controller-sim`: a simulated Universal Robots e-Series controller that speaks the real protocols.
 //!
 //! [`robot`] is the sans-IO core, a [`robot::VirtualRobot`] that runs the URScript subset on a virtual controller
-//! clock, times it by the CONTRACT model ([`pacing`]), injects the faults of [`faults`] and reports every change as
+//! clock, times it by the model of docs/controller.md ([`pacing`]), injects the faults of [`faults`] and reports every change as
 //! a time-stamped event. The interface sessions are sans-IO too: [`rtde_session`] (recipes over the documented
 //! variables, data packages, the edge packages), [`primary_session`] (robot state, robot messages, stream faults)
 //! and [`dashboard_session`] (the Dashboard's commands). [`server`] is the only IO: TCP listeners on the four ports,

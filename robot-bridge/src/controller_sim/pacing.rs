@@ -1,4 +1,4 @@
-//! How long the simulated robot takes: the CONTRACT timing model applied to the programs it runs.
+//! How long the simulated robot takes: the timing model of docs/controller.md applied to the programs it runs.
 //!
 //! A program's own motion is timed exactly as the program says (each `movel` under the trapezoidal profile of
 //! [`ipc_types::trajectory::Trapezoid`], each `sleep` as written). A program that runs a skill of the cell

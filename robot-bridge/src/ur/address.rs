@@ -1,4 +1,4 @@
-//! Controller addresses (CONTRACT.md): `ur://HOST` for UR's standard ports, `ur://HOST?dashboard=P&primary=P&
+//! Controller addresses (docs/controller.md): `ur://HOST` for UR's standard ports, `ur://HOST?dashboard=P&primary=P&
 //! secondary=P&rtde=P` to name them; a port left out of the query is the standard one.
 
 use std::fmt;

@@ -108,7 +108,10 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
             }
         })?;
         return match report.first_failure {
-            Some(i) => Err(Failure::Failed(anyhow!("the sequence fails at step {i} ({})", report.steps[i].skill))),
+            Some(i) => Err(Failure::shown(Failure::Failed(anyhow!(
+                "the sequence fails at step {i} ({})",
+                report.steps[i].skill
+            )))),
             None => Ok(()),
         };
     }
@@ -149,7 +152,7 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
     if report.outcome.is_success() {
         Ok(())
     } else {
-        Err(Failure::Failed(anyhow!("{} is {}", report.skill, report.outcome)))
+        Err(Failure::shown(Failure::Failed(anyhow!("{} is {}", report.skill, report.outcome))))
     }
 }
 

@@ -103,6 +103,6 @@ pub fn run(global: &Global, args: &ExecSkillArgs) -> Outcome {
     if run.outcome.is_completed() {
         Ok(())
     } else {
-        Err(Failure::Failed(anyhow!("skill {} ended {}: {}", report.skill, run.outcome, run.detail)))
+        Err(Failure::shown(Failure::Failed(anyhow!("skill {} ended {}: {}", report.skill, run.outcome, run.detail))))
     }
 }

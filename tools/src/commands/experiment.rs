@@ -1,4 +1,4 @@
-//! `twinplan experiment`: the learning experiments of CONTRACT.md, over seeded runs.
+//! `twinplan experiment`: the learning experiments of docs/commands.md, over seeded runs.
 //!
 //! The twin maps the cell once (every reachable pair, and every transit into a feasible skill), the controller's
 //! timing model is drawn from `--seed`, and then every run of every variant learns from scratch, its twin

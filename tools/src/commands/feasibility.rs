@@ -1,4 +1,4 @@
-//! `twinplan feasibility`: the full map of what the twin allows, with the figures of CONTRACT.
+//! `twinplan feasibility`: the full map of what the twin allows, with the figures of docs/commands.md.
 
 use std::collections::BTreeMap;
 use std::time::Instant;

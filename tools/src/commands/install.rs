@@ -122,6 +122,18 @@ pub fn run(global: &Global, args: &InstallArgs) -> Outcome {
             written.push(path.display().to_string());
         }
     }
+    // Completions and man pages, generated from this binary's own command line.
+    let mut generated: Vec<(String, Vec<u8>)> = crate::manuals::SHELLS
+        .iter()
+        .map(|(shell, rel)| (rel.to_string(), crate::manuals::completion(*shell)))
+        .collect();
+    let pages = crate::manuals::man_pages().context("cannot render the man pages").map_err(failed)?;
+    generated.extend(pages.into_iter().map(|(name, roff)| (format!("usr/share/man/man1/{name}"), roff)));
+    for (rel, bytes) in generated {
+        let path = root.join(rel);
+        write(&path, &bytes, 0o644).map_err(failed)?;
+        written.push(path.display().to_string());
+    }
     let state = root.join("var/lib/twinplan");
     std::fs::create_dir_all(&state).with_context(|| format!("cannot create {}", state.display())).map_err(failed)?;
     let doc = Installed { root: root.display().to_string(), written, kept };

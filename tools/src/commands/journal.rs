@@ -28,7 +28,11 @@ pub fn run(global: &Global, args: &JournalArgs) -> Outcome {
         other => Failure::Failed(other.into()),
     })?;
     emit(global, &seen, print_text)?;
-    if seen.integrity.clean { Ok(()) } else { Err(Failure::Failed(anyhow!("the journal {} is not clean", seen.path))) }
+    if seen.integrity.clean {
+        Ok(())
+    } else {
+        Err(Failure::shown(Failure::Failed(anyhow!("the journal {} is not clean", seen.path))))
+    }
 }
 
 fn print_text(j: &Inspection) {

@@ -2,6 +2,7 @@
 
 pub mod bridge;
 pub mod check;
+pub mod completions;
 pub mod controller_sim;
 pub mod eval;
 pub mod exec_skill;

@@ -84,7 +84,7 @@ pub fn flag(global: &Global, args: &FlagArgs) -> Outcome {
             let doc = json!({"skill": cell.part(k).name, "assembled": names(state), "set": set,
                              "accepted": answer.accepted, "detail": answer.detail});
             emit(global, &doc, |_| println!("{}: {} after {:?}", answer.detail, cell.part(k).name, names(state)))?;
-            if answer.accepted { Ok(()) } else { Err(Failure::Refused(anyhow!("{}", answer.detail))) }
+            if answer.accepted { Ok(()) } else { Err(Failure::shown(Failure::Refused(anyhow!("{}", answer.detail)))) }
         }
         FlagCommand::List => {
             let mut flags = Vec::new();
@@ -124,7 +124,7 @@ pub fn ack(global: &Global, args: &OperatorArgs) -> Outcome {
     emit(global, &json!({"cleared": cleared, "bridge_state": answer.state.name(), "detail": answer.detail}), |_| {
         println!("{} (the bridge is {})", answer.detail, answer.state.name())
     })?;
-    if cleared { Ok(()) } else { Err(Failure::Refused(anyhow!("{}", answer.detail))) }
+    if cleared { Ok(()) } else { Err(Failure::shown(Failure::Refused(anyhow!("{}", answer.detail)))) }
 }
 
 pub fn plan(global: &Global, args: &OperatorArgs) -> Outcome {
@@ -313,7 +313,7 @@ pub fn doctor(global: &Global, args: &DoctorArgs) -> Outcome {
             println!("[{}] {}: {}", if c.ok { " ok " } else { "FAIL" }, c.check, c.detail);
         }
     })?;
-    if all_ok { Ok(()) } else { Err(Failure::Failed(anyhow!("some checks failed"))) }
+    if all_ok { Ok(()) } else { Err(Failure::shown(Failure::Failed(anyhow!("some checks failed")))) }
 }
 
 /// This process's user, as the owner of its /proc entry.

@@ -2,9 +2,9 @@
 //!
 //! The paper tried phase 2's α, γ and ε exhaustively on a dummy robot (a reward linear in the trajectory's length,
 //! plus noise) and kept the fastest-converging set, Table 2 (α = 0.88, γ = 0.68, ε = 0.01). Here the dummy is the
-//! in-process simulated controller of CONTRACT's timing model, the learner is the paper's strategy, and every
+//! in-process simulated controller of the timing model of docs/controller.md, the learner is the paper's strategy, and every
 //! combination of the grid runs `--runs` seeded runs of `--episodes` physical episodes on the same seeds. The
-//! combinations are ranked by median convergence (CONTRACT's `converged_episode`, a run that never converges
+//! combinations are ranked by median convergence (`experiment`'s `converged_episode`, a run that never converges
 //! counting as infinitely late), then by how many runs converged, then by the median discounted convergence and
 //! the median final regret; `sweep.json` holds the ranking.
 
