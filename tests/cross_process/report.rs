@@ -224,7 +224,9 @@ fn the_report_of_a_cranfield_run_shows_the_finger_inside_the_round_peg_and_loads
     assert_eq!(kinds("timeline"), 1);
     assert_eq!(kinds("curve"), 3);
     assert_eq!(kinds("map"), 1);
-    assert!(kinds("failure") > 10, "a picture per infeasible pair: {}", kinds("failure"));
+    assert!(kinds("failure") > 5, "a picture per skill and cause: {}", kinds("failure"));
+    // One picture per cause, not per state: the reference run's page stays small enough to mail.
+    assert!(html.len() < 500_000, "the page is {} bytes", html.len());
     assert_eq!(kinds("failure") as u64, summary["failure_figures"].as_u64().unwrap());
     for f in &figs {
         assert_eq!(f.body.matches("<svg").count().min(1), 1, "{} holds an svg", f.tag);
@@ -253,7 +255,7 @@ fn the_report_of_a_cranfield_run_shows_the_finger_inside_the_round_peg_and_loads
     assert!(check_pendulum(demo), "the demonstrated failure is a finger against a round peg");
     let pendulum_against_pegs =
         figs.iter().filter(|f| f.attr("data-skill") == Some("pendulum")).filter(|f| check_pendulum(f)).count();
-    assert!(pendulum_against_pegs >= 3, "every pendulum-against-peg picture overlaps: {pendulum_against_pegs}");
+    assert!(pendulum_against_pegs >= 2, "every pendulum-against-peg picture overlaps: {pendulum_against_pegs}");
     // Both views of the demonstrated failure say how deep and on which segment.
     assert!(demo.body.contains("mm deep") && demo.body.contains("segment 5 (descend to goal)"), "{}", demo.body.len());
 
@@ -261,6 +263,9 @@ fn the_report_of_a_cranfield_run_shows_the_finger_inside_the_round_peg_and_loads
     eprintln!("opening the page in {}", browser.display());
     let dom = browse(&world, "dump-dom", &page, &["--dump-dom"]);
     assert_eq!(figures(&dom).len(), figs.len(), "chromium's DOM holds every figure");
+    let groups = dom.matches("<details").count();
+    assert!(groups >= kinds("failure") - 1, "the failures are grouped: {groups} groups");
+    assert!(!dom.contains("<details open"), "every group starts collapsed");
     for f in figures(&dom) {
         assert!(drawn(f.body) >= 5, "{} is not empty in chromium's DOM", f.tag);
     }
@@ -307,4 +312,43 @@ fn a_missing_or_foreign_data_folder_is_bad_input() {
     let r = Command::new(TWINPLAN).args(["report", "--data"]).arg(&empty).arg("--out").arg(&out).output().unwrap();
     assert_eq!(r.status.code(), Some(2), "{}", String::from_utf8_lossy(&r.stderr));
     assert!(!out.join("report.html").exists());
+}
+
+#[test]
+fn the_report_reads_the_runs_own_cell_from_its_data_folder() {
+    let world = IpcWorld::new("report-cell");
+    let cell_dir = world.path("pegboard");
+    let generated =
+        Command::new(TWINPLAN).args(["gen-cell", "pegboard", "--pegs", "3", "--out"]).arg(&cell_dir).output().unwrap();
+    assert!(generated.status.success(), "{}", String::from_utf8_lossy(&generated.stderr));
+    let cell = cell_dir.join("cell.toml");
+    let data = world.path("data");
+    let data_arg = data.display().to_string();
+    let cell_arg = cell.display().to_string();
+    let env = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let mut run = Daemon::start_split(
+        "run",
+        TWINPLAN,
+        &["run", "--cell", &cell_arg, "--episodes", "2", "--data", &data_arg, "--format", "json"],
+        &env,
+        &world.path("run.json"),
+        &world.path("run.log"),
+    );
+    let status = run.wait_for_exit(RUN_LIMIT).unwrap_or_else(|| panic!("the run ends:\n{}", run.log()));
+    assert!(status.success(), "the run succeeds: {status:?}\n{}", run.log());
+    std::fs::remove_dir_all(&cell_dir).unwrap();
+
+    // The cell file is gone from where it was; the data folder kept it, and no --cell is needed.
+    let out = world.path("out");
+    let r = Command::new(TWINPLAN)
+        .args(["report", "--data", &data_arg, "--out"])
+        .arg(&out)
+        .args(["--format", "json"])
+        .env_remove("TWINPLAN_CELL")
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert!(summary["cell"].as_str().is_some_and(|c| c.starts_with("pegboard")), "{summary}");
 }

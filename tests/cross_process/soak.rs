@@ -17,6 +17,7 @@ use std::time::{Duration, Instant};
 
 use planner::daemon::Phase2Line;
 use planner::daemon::journal::{self, Record};
+use robot_bridge::controller_sim::{RunOutcome, run_log};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::process::{Daemon, kill, logged_pid};
 
@@ -180,7 +181,26 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
         assert!(journalled.contains_key(&id), "the bridge reported request {id}, the journal lacks it");
         reported += 1;
     }
-    assert_eq!(reported, journalled.len(), "the journal holds only what the bridge reported");
+    // The journal holds only what the controller completed. A bridge killed between storing a result and logging
+    // it reports nothing, yet its result is in the outbox and collected: at most one such result per kill.
+    let runs = run_log::read(&data.join("controller-runs.jsonl")).unwrap();
+    let completed: BTreeMap<u64, f64> = runs
+        .iter()
+        .filter(|r| r.skill.is_some() && r.outcome == RunOutcome::Completed)
+        .map(|r| (r.name.rsplit('_').next().unwrap().parse().unwrap(), r.end - r.start))
+        .collect();
+    for (id, seconds) in &journalled {
+        let ran = completed
+            .get(id)
+            .unwrap_or_else(|| panic!("request {id} is journalled, the controller never completed it"));
+        assert!((seconds - ran).abs() <= 2e-3, "request {id}: {seconds} s journalled, {ran} s on the controller");
+    }
+    let unlogged = journalled.len() - reported;
+    let bridge_kills = killed.get("bridge").copied().unwrap_or(0) as usize;
+    assert!(
+        unlogged <= bridge_kills,
+        "{unlogged} results journalled that no bridge reported, {bridge_kills} bridge kills"
+    );
 
     // No infeasible skill, no dead end, and nothing after the operator's flag on the flagged pair.
     assert_eq!(doc["infeasible_executed"], 0);
@@ -212,7 +232,8 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
         lines.windows(2).map(|w| w[1].finished_unix_ms.saturating_sub(w[0].finished_unix_ms)).max().unwrap_or(0);
     eprintln!(
         "soak: {n} episodes in {:.1} s; faults {faults:?}, kills {killed:?}, journal full once at record {}, \
-         {} protective stops acknowledged; {} samples journalled, {reported} reported, 0 lost; {} pairs flagged; \
+         {} protective stops acknowledged; {} samples journalled, {reported} reported by the bridge's log ({unlogged} stored by a bridge killed before \
+         it logged them), 0 lost; {} pairs flagged; \
          regret against the allowed optimum {regret:.3} %; planner RSS {rss:?} kB; longest stall {stall_ms} ms",
         doc["wall_s"].as_f64().unwrap_or(0.0),
         env.iter().find(|(k, _)| *k == "TWINPLAN_TEST_JOURNAL_FULL_AT").map_or("", |(_, v)| v),

@@ -34,6 +34,25 @@ pub struct Cell {
 }
 
 impl Cell {
+    /// The mesh files the cell names, relative to its file, each once, in the order of the file.
+    pub fn mesh_sources(&self) -> Vec<&str> {
+        let shapes = self
+            .parts
+            .iter()
+            .map(|p| &p.shape)
+            .chain(self.fixtures.iter().map(|f| &f.shape))
+            .chain(std::iter::once(&self.gripper.palm.1));
+        let mut out: Vec<&str> = Vec::new();
+        for shape in shapes {
+            if let Shape::Mesh(mesh) = shape
+                && !out.contains(&mesh.source.as_str())
+            {
+                out.push(&mesh.source);
+            }
+        }
+        out
+    }
+
     pub fn part_count(&self) -> usize {
         self.parts.len()
     }

@@ -27,7 +27,7 @@ use crate::Outcome;
 use crate::cli::{AfterStopMode, ExperimentArgs, Global, Phase1Reading};
 use crate::exit::Failure;
 use crate::output::emit;
-use crate::progress::bar;
+use crate::progress::{bar, counter};
 
 #[derive(Debug, Serialize)]
 struct RunEntry<'a> {
@@ -77,12 +77,9 @@ pub fn run(global: &Global, args: &ExperimentArgs) -> Outcome {
     // The truth: the twin's whole map, then the transits into every feasible skill.
     let started = Instant::now();
     let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?;
-    let mapping = bar(global, "mapping the twin");
-    let map = explore(&twin, jobs, &|done, known| {
-        mapping.set_length(known as u64);
-        mapping.set_position(done as u64);
-    });
-    mapping.finish_and_clear();
+    let mapping = counter(global, "mapping the twin");
+    let map = explore(&twin, jobs, &|done, known| mapping.update(done, known));
+    mapping.finish();
     let mut known = EvaluationCache::default();
     for pair in &map.pairs {
         let result = Evaluated { outcome: pair.evaluation.outcome, evidence: pair.evaluation.evidence.clone() };
@@ -159,8 +156,7 @@ pub(crate) fn run_work(
     work: &[Work],
     jobs: usize,
 ) -> Result<Vec<RunResult>, Failure> {
-    let progress = bar(global, "learning");
-    progress.set_length(work.len() as u64);
+    let progress = bar(global, "learning", work.len() as u64);
     let slots: Vec<Mutex<Option<RunResult>>> = work.iter().map(|_| Mutex::new(None)).collect();
     let next = AtomicUsize::new(0);
     std::thread::scope(|scope| {

@@ -13,7 +13,7 @@ use crate::Outcome as CommandOutcome;
 use crate::cli::{FeasibilityArgs, Global};
 use crate::exit::Failure;
 use crate::output::emit;
-use crate::progress::bar;
+use crate::progress::counter;
 
 #[derive(Debug, Serialize)]
 struct FeasibilityReport {
@@ -63,14 +63,11 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
     let cell = &loaded.cell;
     let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?;
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
-    let progress = bar(global, "evaluating");
+    let progress = counter(global, "evaluating");
     let started = Instant::now();
-    let map = explore(&twin, jobs, &|done, known| {
-        progress.set_length(known as u64);
-        progress.set_position(done as u64);
-    });
+    let map = explore(&twin, jobs, &|done, known| progress.update(done, known));
     let wall_ms = started.elapsed().as_secs_f64() * 1000.0;
-    progress.finish_and_clear();
+    progress.finish();
     let summary = map.summary();
     let names = |state: ipc_types::AssemblyState| state.parts().map(|id| cell.part(id).name.clone()).collect();
     let transit_report = |t: &Transit| TransitReport {

@@ -33,6 +33,37 @@ pub fn load_cell(global: &Global) -> Result<(LoadedCell, String), Failure> {
     }
 }
 
+/// Where a data folder keeps the cell its run learned (`cell.toml` and the meshes it names): `report` reads it
+/// from there, so a run's folder explains itself wherever it is copied.
+pub const KEPT_CELL: &str = "cell";
+
+/// Keeps the cell of `global` in `data/cell/` (the file and its meshes), replacing an older copy whole.
+pub fn keep_cell(global: &Global, cell: &ipc_types::Cell, data: &std::path::Path) -> Result<(), Failure> {
+    let failed =
+        |what: &str, e: std::io::Error| Failure::Failed(anyhow::anyhow!("cannot keep the cell in {what}: {e}"));
+    let kept = data.join(KEPT_CELL);
+    let aside = data.join(format!("{KEPT_CELL}.new"));
+    let _ = std::fs::remove_dir_all(&aside);
+    std::fs::create_dir_all(&aside).map_err(|e| failed(&aside.display().to_string(), e))?;
+    let (text, folder) = match &global.cell {
+        Some(path) => (
+            std::fs::read_to_string(path).map_err(|e| failed(&path.display().to_string(), e))?,
+            path.parent().map(std::path::Path::to_path_buf).unwrap_or_default(),
+        ),
+        None => (builtin::CRANFIELD_TOML.to_string(), std::path::PathBuf::new()),
+    };
+    std::fs::write(aside.join("cell.toml"), text).map_err(|e| failed(&aside.display().to_string(), e))?;
+    for source in cell.mesh_sources() {
+        let to = aside.join(source);
+        if let Some(dir) = to.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| failed(&dir.display().to_string(), e))?;
+        }
+        std::fs::copy(folder.join(source), &to).map_err(|e| failed(&to.display().to_string(), e))?;
+    }
+    let _ = std::fs::remove_dir_all(&kept);
+    std::fs::rename(&aside, &kept).map_err(|e| failed(&kept.display().to_string(), e))
+}
+
 /// Parses a comma-separated list of part names (empty string: none) into ids, in the order given.
 pub fn part_list(cell: &ipc_types::Cell, list: &str, option: &str) -> Result<Vec<ipc_types::PartId>, Failure> {
     list.split(',')

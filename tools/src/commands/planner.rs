@@ -82,6 +82,15 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
             crate::cli::Reset::Auto => ResetMode::Automatic,
         },
     };
+    // The data folder keeps the cell its journal was learned for (a journal of another cell is refused below, and
+    // its kept cell stays as it was).
+    let journal = args.data.join(planner::daemon::journal::FILE_NAME);
+    let same_parts = |h: planner::daemon::journal::Header| h.parts.iter().eq(loaded.cell.parts.iter().map(|p| &p.name));
+    if !journal.exists() || planner::daemon::journal::read_header(&journal).is_ok_and(same_parts) {
+        std::fs::create_dir_all(&args.data)
+            .map_err(|e| Failure::BadInput(anyhow!("--data {}: {e}", args.data.display())))?;
+        super::keep_cell(global, &loaded.cell, &args.data)?;
+    }
     let names: Vec<String> = loaded.cell.parts.iter().map(|p| p.name.clone()).collect();
     let report = run_planner(&loaded.cell, &options)
         .map_err(|e| if e.is_bad_data() { Failure::BadInput(anyhow!(e)) } else { Failure::Internal(anyhow!(e)) })?;

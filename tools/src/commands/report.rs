@@ -24,7 +24,12 @@ struct Written {
 }
 
 pub fn run(global: &Global, args: &ReportArgs) -> Outcome {
-    let (loaded, origin) = load_cell(global)?;
+    // The run's own cell, kept in its data folder, unless another is named.
+    let kept = args.data.join(super::KEPT_CELL).join("cell.toml");
+    let (loaded, origin) = match &global.cell {
+        None if kept.exists() => (ipc_types::cell::load(&kept)?, kept.display().to_string()),
+        _ => load_cell(global)?,
+    };
     let cell = &loaded.cell;
     let data = report::data::read(&args.data).map_err(Failure::BadInput)?;
     report::data::check_cell(&data, cell, &origin).map_err(Failure::BadInput)?;

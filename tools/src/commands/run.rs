@@ -224,8 +224,7 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
     sup.start("planner", planner_args, log_path(&logs, "planner"), Some(planner_json.clone()), Restart::OnFailure)
         .map_err(internal)?;
 
-    let bar = crate::progress::bar(global, "physical episodes");
-    bar.set_length(args.episodes);
+    let bar = crate::progress::bar(global, "physical episodes", args.episodes);
     let terminal = global.format == crate::cli::Format::Text && std::io::stderr().is_terminal();
     let phase2_log = data.join(PHASE2_LOG);
     let planner_status = loop {

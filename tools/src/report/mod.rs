@@ -133,7 +133,21 @@ pub fn pair_overlaps_from_above(cell: &Cell, query: &EvalQuery, evidence: &Evide
     Some(pa.iter().any(|x| pb.iter().any(|y| geometry::overlaps(x, y))))
 }
 
-/// An evidence kind as the contract's JSON spells it.
+/// A skill's failures by cause (the outcome and the pair that touched, or the evidence's kind), causes in name
+/// order, each group's answers in the journal's order.
+fn by_cause<'a>(list: &[&'a data::Answer]) -> BTreeMap<String, Vec<&'a data::Answer>> {
+    let mut causes: BTreeMap<String, Vec<&data::Answer>> = BTreeMap::new();
+    for a in list {
+        let cause = match &a.evidence.pair {
+            Some([x, y]) => format!("{} ({x} \u{d7} {y})", a.outcome),
+            None => format!("{} ({})", a.outcome, kind_name(a.evidence.kind)),
+        };
+        causes.entry(cause).or_default().push(a);
+    }
+    causes
+}
+
+/// An evidence kind as docs/codes.md spells it.
 fn kind_name(kind: ipc_types::EvidenceKind) -> String {
     serde_json::to_value(kind).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_else(|| format!("{kind:?}"))
 }
@@ -347,18 +361,12 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
             "<p>Each picture is the twin's scene at the moment it stopped: parts in place at their goals, waiting \
              parts where they wait, the gripper and the part it carries at the recorded poses. The colliding pair is \
              outlined in red; dashed is where the failing motion was going (the end of its segment, or the part's \
-             goal).</p><table><tr><th>skill</th><th>infeasible in</th><th>why</th></tr>",
+             goal). A skill's failures are grouped by cause, one picture each, with every state it happens in; \
+             open a group to see it.</p><table><tr><th>skill</th><th>infeasible in</th><th>why</th></tr>",
         );
         for (k, list) in &by_skill {
-            let mut causes: BTreeMap<String, usize> = BTreeMap::new();
-            for a in list {
-                let cause = match &a.evidence.pair {
-                    Some([x, y]) => format!("{} ({x} \u{d7} {y})", a.outcome),
-                    None => format!("{} ({})", a.outcome, kind_name(a.evidence.kind)),
-                };
-                *causes.entry(cause).or_default() += 1;
-            }
-            let causes: Vec<String> = causes.into_iter().map(|(c, n)| format!("{n}\u{d7} {}", esc(&c))).collect();
+            let causes: Vec<String> =
+                by_cause(list).into_iter().map(|(c, answers)| format!("{}\u{d7} {}", answers.len(), esc(&c))).collect();
             let _ = write!(
                 body,
                 "<tr><td><a href=\"#skill-{}\">{}</a></td><td>{} states</td><td>{}</td></tr>",
@@ -370,38 +378,55 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
         }
         body.push_str("</table>");
     }
+    // One picture per skill and cause (the same pair touching the same way looks alike in every state it happens
+    // in), the states it happens in listed beside it, each group collapsed: a cell of many parts fails in many
+    // states, and a picture per state made the page megabytes long without showing more.
     let shown = demo.as_ref().filter(|d| d.journalled).map(|d| d.query);
     for (k, list) in &by_skill {
-        let _ = write!(body, "<h3 id=\"skill-{}\">{}</h3><div class=\"grid\">", k.0, esc(&cell.part(*k).name));
-        for (i, a) in list.iter().enumerate() {
-            if Some(a.query) == shown {
-                let _ = write!(
-                    body,
-                    "<p class=\"note\">{} ({}): the demonstrated order's failure, <a href=\"#fig-demonstrated\">drawn \
-                     above</a>.</p>",
-                    esc(&query_words(cell, &a.query)),
-                    a.outcome
-                );
-                continue;
+        let _ = write!(body, "<h3 id=\"skill-{}\">{}</h3>", k.0, esc(&cell.part(*k).name));
+        for (g, (cause, answers)) in by_cause(list).into_iter().enumerate() {
+            let _ = write!(
+                body,
+                "<details data-group=\"{}\"><summary>{} in {} state{}</summary>",
+                esc(&cause),
+                esc(&cause),
+                answers.len(),
+                if answers.len() == 1 { "" } else { "s" }
+            );
+            match answers.iter().find(|a| Some(a.query) != shown) {
+                Some(a) => {
+                    let id = format!("fig-failure-{}-{g}", k.0);
+                    let svg = scene::render(cell, &a.query, a.outcome, &a.evidence, &id, 300.0);
+                    let caption = format!(
+                        "{}: <span class=\"bad\">{}</span>. {}",
+                        esc(&query_words(cell, &a.query)),
+                        a.outcome,
+                        esc(&a.evidence.message)
+                    );
+                    let extra = format!(
+                        " data-skill=\"{}\" data-state=\"{}\" data-query=\"{}\" data-states=\"{}\"",
+                        esc(&cell.part(*k).name),
+                        a.query.state().0,
+                        if matches!(a.query, EvalQuery::Transit { .. }) { "transit" } else { "skill" },
+                        answers.len()
+                    );
+                    failure_figures += 1;
+                    figure(&mut body, "failure", &id, &extra, &svg, &caption);
+                }
+                None => {
+                    let _ = write!(
+                        body,
+                        "<p class=\"note\">The demonstrated order's failure, <a href=\"#fig-demonstrated\">drawn \
+                         above</a>.</p>"
+                    );
+                }
             }
-            let id = format!("fig-failure-{}-{i}", k.0);
-            let svg = scene::render(cell, &a.query, a.outcome, &a.evidence, &id, 300.0);
-            let caption = format!(
-                "{}: <span class=\"bad\">{}</span>. {}",
-                esc(&query_words(cell, &a.query)),
-                a.outcome,
-                esc(&a.evidence.message)
-            );
-            let extra = format!(
-                " data-skill=\"{}\" data-state=\"{}\" data-query=\"{}\"",
-                esc(&cell.part(*k).name),
-                a.query.state().0,
-                if matches!(a.query, EvalQuery::Transit { .. }) { "transit" } else { "skill" }
-            );
-            failure_figures += 1;
-            figure(&mut body, "failure", &id, &extra, &svg, &caption);
+            body.push_str("<ul class=\"states\">");
+            for a in &answers {
+                let _ = write!(body, "<li>{}</li>", esc(&query_words(cell, &a.query)));
+            }
+            body.push_str("</ul></details>");
         }
-        body.push_str("</div>");
     }
 
     let html = format!(
@@ -506,12 +531,26 @@ mod tests {
         assert_eq!(s.physical_episodes, 0);
         assert!(s.plan.is_empty());
         assert_eq!(s.demonstrated_first_failure, Some(6));
-        let failures = data.answers.iter().filter(|a| !a.outcome.is_success()).count();
-        // The demonstrated failure is drawn once, at the top; every other failure in the gallery.
-        assert_eq!(s.failure_figures, failures);
-        assert_eq!(s.figures, 1 + 3 + 1 + failures);
+        let failed: Vec<&data::Answer> = data.answers.iter().filter(|a| !a.outcome.is_success()).collect();
+        let demo = demonstrated(&cell, &data, &twin).filter(|d| d.journalled).map(|d| d.query);
+        let (mut groups, mut drawn) = (0, 0);
+        for skill in cell.part_ids() {
+            let of_skill: Vec<&data::Answer> = failed.iter().copied().filter(|a| a.query.skill() == skill).collect();
+            for answers in by_cause(&of_skill).values() {
+                groups += 1;
+                drawn += usize::from(answers.iter().any(|a| Some(a.query) != demo));
+            }
+        }
+        // The demonstrated failure is drawn once, at the top; then one picture per skill and cause, collapsed.
+        assert!(groups < failed.len(), "{groups} groups for {} failures", failed.len());
+        assert_eq!(s.failure_figures, 1 + drawn);
+        assert_eq!(s.figures, 1 + 3 + 1 + s.failure_figures);
         let html = &page.html;
         assert_eq!(html.matches("<figure").count(), s.figures);
+        assert_eq!(html.matches("<details data-group").count(), groups);
+        assert!(!html.contains("<details open"), "every group starts collapsed");
+        assert_eq!(html.matches("<ul class=\"states\"><li>").count(), groups);
+        assert_eq!(html.matches("<li>").count(), failed.len(), "every failing state is named");
         assert!(html.contains("data-query=\"transit\""));
         assert!(html.contains("no physical episode in this data folder"));
         assert!(html.contains("data-demonstrated=\"true\" data-skill=\"pendulum\""));

@@ -316,6 +316,27 @@ pub fn read(path: &Path) -> Result<(Header, Vec<Record>), JournalError> {
     Ok((scan.header, scan.records))
 }
 
+/// Reads only a journal's header (which cell it belongs to), without reading its records.
+pub fn read_header(path: &Path) -> Result<Header, JournalError> {
+    let io = |source| JournalError::Io { path: path.to_path_buf(), source };
+    let not_a_journal = |why: String| JournalError::NotAJournal { path: path.to_path_buf(), why };
+    let mut file = File::open(path).map_err(io)?;
+    let mut head = [0u8; 8];
+    file.read_exact(&mut head).map_err(|_| not_a_journal("the header is incomplete".into()))?;
+    let length = u32::from_le_bytes([head[0], head[1], head[2], head[3]]);
+    if length > MAX_RECORD {
+        return Err(not_a_journal(format!("header length {length}")));
+    }
+    let mut frame = head.to_vec();
+    frame.resize(8 + length as usize, 0);
+    file.read_exact(&mut frame[8..]).map_err(|_| not_a_journal("the header is incomplete".into()))?;
+    match next_frame(&frame, 0) {
+        Frame::Complete { body, .. } => postcard::from_bytes(body).map_err(|e| not_a_journal(e.to_string())),
+        Frame::Torn => Err(not_a_journal("the header is incomplete".into())),
+        Frame::Bad(why) => Err(not_a_journal(why)),
+    }
+}
+
 fn read_bytes(path: &Path) -> Result<Vec<u8>, JournalError> {
     let mut bytes = Vec::new();
     File::open(path)
