@@ -88,4 +88,59 @@ fn install_stages_the_units_and_keeps_the_integrators_files() {
     assert_eq!(again.code, Some(0), "{}", again.stderr);
     assert_eq!(std::fs::read_to_string(root.join("etc/twinplan/twinplan.env")).unwrap(), "TWINPLAN_EPISODES=7\n");
     assert_eq!(again.json()["kept"].as_array().unwrap().len(), 2);
+
+    // What a user of the installed set finds: completions, a man page per command, the pages the units name.
+    for file in [
+        "usr/share/bash-completion/completions/twinplan",
+        "usr/share/zsh/vendor-completions/_twinplan",
+        "usr/share/fish/vendor_completions.d/twinplan.fish",
+        "usr/share/man/man1/twinplan.1",
+        "usr/share/man/man1/twinplan-planner.1",
+        "usr/share/man/man1/twinplan-flag-fail.1",
+        "usr/share/doc/twinplan/README.md",
+        "usr/share/doc/twinplan/commands.md",
+    ] {
+        assert!(root.join(file).exists(), "{file} is installed");
+    }
+    let planner = std::fs::read_to_string(root.join("usr/lib/systemd/system/twinplan-planner.service")).unwrap();
+    for line in planner.lines().filter(|l| l.starts_with("Documentation=")) {
+        for doc in line["Documentation=".len()..].split_whitespace() {
+            let installed = match doc.split_once(':') {
+                Some(("file", path)) => root.join(path.trim_start_matches("//").trim_start_matches('/')),
+                Some(("man", page)) => root.join("usr/share/man/man1").join(page.replace("(1)", ".1")),
+                _ => panic!("an unknown documentation link {doc}"),
+            };
+            assert!(installed.exists(), "{doc} points at {}, which install wrote", installed.display());
+        }
+    }
+    assert!(planner.contains("StateDirectory=twinplan"), "systemd owns the state folder");
+    assert!(!root.join("var/lib/twinplan").exists(), "install leaves the state folder to systemd");
+
+    // Uninstall removes what install wrote and keeps the configuration and the data.
+    std::fs::create_dir_all(root.join("var/lib/twinplan")).unwrap();
+    std::fs::write(root.join("var/lib/twinplan/journal.tpj"), b"learned").unwrap();
+    let gone = twinplan_tests::run(TWINPLAN, &["uninstall", "--root", &root.display().to_string(), "--format", "json"]);
+    assert_eq!(gone.code, Some(0), "{}", gone.stderr);
+    assert!(!root.join("usr/bin/twinplan").exists() && !root.join("usr/share/man/man1/twinplan.1").exists());
+    assert!(!root.join("usr/lib/systemd/system/twinplan-planner.service").exists());
+    assert!(root.join("etc/twinplan/twinplan.env").exists() && root.join("etc/twinplan/cell.toml").exists());
+    assert_eq!(std::fs::read(root.join("var/lib/twinplan/journal.tpj")).unwrap(), b"learned");
+    assert_eq!(gone.json()["kept"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn a_local_install_under_usr_local_points_its_units_at_its_own_binary() {
+    let world = IpcWorld::new("install-local");
+    let root = world.path("root");
+    let args = ["install", "--root", &root.display().to_string(), "--prefix", "/usr/local", "--format", "json"];
+    let run = twinplan_tests::run(TWINPLAN, &args);
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    assert!(root.join("usr/local/bin/twinplan").exists() && !root.join("usr/bin/twinplan").exists());
+    let unit = std::fs::read_to_string(root.join("usr/local/lib/systemd/system/twinplan-bridge.service")).unwrap();
+    assert!(unit.contains("ExecStart=/usr/local/bin/twinplan bridge"), "{unit}");
+    assert!(unit.contains("file:///usr/local/share/doc/twinplan/README.md"), "{unit}");
+    assert!(root.join("usr/local/share/man/man1/twinplan-bridge.1").exists());
+    let relative =
+        twinplan_tests::run(TWINPLAN, &["install", "--root", &root.display().to_string(), "--prefix", "usr"]);
+    assert_eq!(relative.code, Some(2), "a relative prefix is bad input");
 }

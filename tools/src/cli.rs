@@ -19,7 +19,17 @@ pub const GROUPS: [(&str, &[&str]); 4] = [
     ("The operator's commands", &["status", "plan", "flag", "ack", "reset-done", "doctor", "journal", "report"]),
     (
         "The integrator's tools",
-        &["check", "eval", "feasibility", "exec-skill", "teach", "controller-sim", "install", "completions"],
+        &[
+            "check",
+            "eval",
+            "feasibility",
+            "exec-skill",
+            "teach",
+            "controller-sim",
+            "install",
+            "uninstall",
+            "completions",
+        ],
     ),
     ("The process set's roles", &["run", "planner", "sim", "bridge"]),
     ("Research", &["experiment", "gen-cell"]),
@@ -146,6 +156,8 @@ pub enum Command {
     /// Stage the cell PC's installation under a root: binary, systemd units, sysusers.d and tmpfiles.d snippets,
     /// configuration, cell, state folder.
     Install(InstallArgs),
+    /// Remove what `install` wrote under the root and prefix; the configuration and the learned data stay.
+    Uninstall(InstallArgs),
     /// The robot bridge role: run skills on the controller for the planner over iceoryx2, keeping every result in
     /// an outbox until the planner has journalled it.
     Bridge(BridgeArgs),
@@ -203,6 +215,10 @@ pub struct InstallArgs {
     /// The root to stage under (`/` installs for real).
     #[arg(long)]
     pub root: PathBuf,
+    /// Where the binary, units, pages and completions go under the root: `/usr` for a package, `/usr/local` for a
+    /// local install (the configuration stays in /etc, the data in /var/lib).
+    #[arg(long, default_value = "/usr")]
+    pub prefix: PathBuf,
 }
 
 /// How an operator command finds the process set.

@@ -39,6 +39,7 @@ fn main() -> ExitCode {
         Command::Experiment(args) => commands::experiment::run(&cli.global, args),
         Command::ControllerSim(args) => commands::controller_sim::run(&cli.global, args),
         Command::Install(args) => commands::install::run(&cli.global, args),
+        Command::Uninstall(args) => commands::install::uninstall(&cli.global, args),
         Command::Flag(args) => commands::operator::flag(&cli.global, args),
         Command::Ack(args) => commands::operator::ack(&cli.global, args),
         Command::ResetDone(args) => commands::operator::reset_done(&cli.global, args),

@@ -1,7 +1,10 @@
-//! `twinplan install --root DIR`: stages the cell PC's installation under DIR (a package's build root, or `/`):
-//! the binary, the systemd units, the sysusers.d and tmpfiles.d snippets, the configuration and the cell, and the
-//! state folder. Existing configuration and cell files are kept: an installation never overwrites what an
-//! integrator wrote.
+//! `twinplan install --root DIR [--prefix P]`: stages the cell PC's installation under DIR (a package's build
+//! root, or `/`): under the prefix (`/usr`, or `/usr/local` for a local install) the binary, the systemd units, the
+//! sysusers.d and tmpfiles.d snippets, the reference pages, the man pages and the shell completions; in `/etc` the
+//! configuration and the cell. Existing configuration and cell files are kept: an installation never overwrites
+//! what an integrator wrote. The state folder `/var/lib/twinplan` is systemd's (`StateDirectory=`), created with
+//! the right owner at the first start. `twinplan uninstall` removes what install wrote under the prefix and keeps
+//! the configuration and the data.
 
 use std::path::{Path, PathBuf};
 
@@ -37,6 +40,56 @@ const FILES: &[(&str, &str, u32)] = &[
 ];
 
 const ENV_FILE: (&str, &str) = ("etc/twinplan/twinplan.env", include_str!("../../../deploy/twinplan.env"));
+
+/// The reference pages, installed where the units' `Documentation=` points.
+const DOCS: &[(&str, &str)] = &[
+    ("README.md", include_str!("../../../README.md")),
+    ("commands.md", include_str!("../../../docs/commands.md")),
+    ("codes.md", include_str!("../../../docs/codes.md")),
+    ("data-folder.md", include_str!("../../../docs/data-folder.md")),
+    ("controller.md", include_str!("../../../docs/controller.md")),
+    ("wire.md", include_str!("../../../docs/wire.md")),
+];
+
+/// Everything install writes under the prefix, as (path under the root, bytes, mode): one list, so that
+/// uninstall removes exactly what install wrote. The units and snippets are written for `/usr`; another prefix is
+/// put into their paths.
+fn staged(prefix: &Path) -> anyhow::Result<Vec<(PathBuf, Vec<u8>, u32)>> {
+    let under = prefix.strip_prefix("/").unwrap_or(prefix).to_path_buf();
+    let prefix_text = prefix.display().to_string();
+    let relocate = |text: &str| {
+        text.replace("/usr/bin/twinplan", &format!("{prefix_text}/bin/twinplan"))
+            .replace("file:///usr/share/doc/twinplan", &format!("file://{prefix_text}/share/doc/twinplan"))
+    };
+    let mut out = Vec::new();
+    let binary = std::env::current_exe().context("cannot find this binary")?;
+    let bytes = std::fs::read(&binary).with_context(|| format!("cannot read {}", binary.display()))?;
+    out.push((under.join("bin/twinplan"), bytes, 0o755));
+    for (rel, text, mode) in FILES {
+        let rel = rel.strip_prefix("usr/").unwrap_or(rel);
+        out.push((under.join(rel), relocate(text).into_bytes(), *mode));
+    }
+    for (name, text) in DOCS {
+        out.push((under.join("share/doc/twinplan").join(name), text.as_bytes().to_vec(), 0o644));
+    }
+    for (shell, rel) in crate::manuals::SHELLS {
+        let rel = rel.strip_prefix("usr/").unwrap_or(rel);
+        out.push((under.join(rel), crate::manuals::completion(shell), 0o644));
+    }
+    for (name, roff) in crate::manuals::man_pages().context("cannot render the man pages")? {
+        out.push((under.join("share/man/man1").join(name), roff, 0o644));
+    }
+    Ok(out)
+}
+
+/// The prefix as given: absolute, or refused.
+fn prefix(given: &Path) -> Result<&Path, Failure> {
+    if given.is_absolute() {
+        Ok(given)
+    } else {
+        Err(Failure::BadInput(anyhow!("--prefix {}: give an absolute path such as /usr/local", given.display())))
+    }
+}
 
 #[derive(Debug, Serialize)]
 struct Installed {
@@ -90,14 +143,9 @@ pub fn run(global: &Global, args: &InstallArgs) -> Outcome {
     let failed = |e: anyhow::Error| Failure::Failed(e);
     let mut written = Vec::new();
     let mut kept = Vec::new();
-    let binary = std::env::current_exe().context("cannot find this binary").map_err(failed)?;
-    let bytes = std::fs::read(&binary).with_context(|| format!("cannot read {}", binary.display())).map_err(failed)?;
-    let target = root.join("usr/bin/twinplan");
-    write(&target, &bytes, 0o755).map_err(failed)?;
-    written.push(target.display().to_string());
-    for (rel, text, mode) in FILES {
+    for (rel, bytes, mode) in staged(prefix(&args.prefix)?).map_err(failed)? {
         let path = root.join(rel);
-        write(&path, text.as_bytes(), *mode).map_err(failed)?;
+        write(&path, &bytes, mode).map_err(failed)?;
         written.push(path.display().to_string());
     }
     // The integrator's files: the configuration and the cell, only where there are none yet.
@@ -122,20 +170,6 @@ pub fn run(global: &Global, args: &InstallArgs) -> Outcome {
             written.push(path.display().to_string());
         }
     }
-    // Completions and man pages, generated from this binary's own command line.
-    let mut generated: Vec<(String, Vec<u8>)> = crate::manuals::SHELLS
-        .iter()
-        .map(|(shell, rel)| (rel.to_string(), crate::manuals::completion(*shell)))
-        .collect();
-    let pages = crate::manuals::man_pages().context("cannot render the man pages").map_err(failed)?;
-    generated.extend(pages.into_iter().map(|(name, roff)| (format!("usr/share/man/man1/{name}"), roff)));
-    for (rel, bytes) in generated {
-        let path = root.join(rel);
-        write(&path, &bytes, 0o644).map_err(failed)?;
-        written.push(path.display().to_string());
-    }
-    let state = root.join("var/lib/twinplan");
-    std::fs::create_dir_all(&state).with_context(|| format!("cannot create {}", state.display())).map_err(failed)?;
     let doc = Installed { root: root.display().to_string(), written, kept };
     emit(global, &doc, |d| {
         println!("staged twinplan under {}", d.root);
@@ -148,5 +182,43 @@ pub fn run(global: &Global, args: &InstallArgs) -> Outcome {
         println!(
             "then: systemd-sysusers, systemd-tmpfiles --create, systemctl daemon-reload, systemctl enable --now twinplan.target"
         );
+    })
+}
+
+#[derive(Debug, Serialize)]
+struct Uninstalled {
+    root: String,
+    removed: Vec<String>,
+    kept: Vec<String>,
+}
+
+/// `twinplan uninstall --root DIR [--prefix P]`: removes what install wrote under the prefix; the configuration in
+/// `/etc/twinplan` and the data in `/var/lib/twinplan` stay (learned data costs real assemblies).
+pub fn uninstall(global: &Global, args: &InstallArgs) -> Outcome {
+    let root = &args.root;
+    let prefix = prefix(&args.prefix)?;
+    let failed = |e: anyhow::Error| Failure::Failed(e);
+    let mut removed = Vec::new();
+    for (rel, _, _) in staged(prefix).map_err(failed)? {
+        let path = root.join(rel);
+        match std::fs::remove_file(&path) {
+            Ok(()) => removed.push(path.display().to_string()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(failed(anyhow!("cannot remove {}: {e}", path.display()))),
+        }
+    }
+    let _ = std::fs::remove_dir(root.join(prefix.strip_prefix("/").unwrap_or(prefix)).join("share/doc/twinplan"));
+    let kept: Vec<String> = ["etc/twinplan", "var/lib/twinplan"]
+        .iter()
+        .map(|rel| root.join(rel))
+        .filter(|p| p.exists())
+        .map(|p| p.display().to_string())
+        .collect();
+    let doc = Uninstalled { root: root.display().to_string(), removed, kept };
+    emit(global, &doc, |d| {
+        println!("removed {} files of twinplan under {}", d.removed.len(), d.root);
+        for k in &d.kept {
+            println!("  kept {k} (configuration and learned data)");
+        }
     })
 }
