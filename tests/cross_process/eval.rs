@@ -58,3 +58,27 @@ fn one_skill_one_transit_and_bad_names() {
     assert_eq!(unknown.code, Some(2));
     assert!(unknown.stderr.contains("flywheel"));
 }
+
+#[test]
+fn a_failing_evaluation_is_told_once_and_bad_arguments_are_one_json_document() {
+    // The command did its job: its outcome on stdout, the exit status says the skill failed, no error line.
+    let args = ["eval", "--assembled", "faceplate_bottom,shaft,round_peg_right", "--skill", "pendulum"];
+    let failed = run(TWINPLAN, &args);
+    assert_eq!(failed.code, Some(1));
+    assert!(failed.stdout.contains("collision"), "{}", failed.stdout);
+    assert!(!failed.stderr.contains("error"), "told once, on stdout: {}", failed.stderr);
+    let json = run(TWINPLAN, &[&args[..], &["--format", "json"]].concat());
+    assert_eq!(json.code, Some(1));
+    assert_eq!(json.json()["outcome"], "collision", "one document: {}", json.stdout);
+
+    // An argument clap cannot take, with --format json: one JSON error document, exit 2.
+    let bad = run(TWINPLAN, &["eval", "--no-such-option", "--format", "json"]);
+    assert_eq!(bad.code, Some(2));
+    let doc = bad.json();
+    assert_eq!(doc["exit_code"], 2);
+    assert!(doc["error"].as_str().is_some_and(|e| e.contains("--no-such-option")), "{doc}");
+    // Help is still help.
+    let help = run(TWINPLAN, &["eval", "--help", "--format", "json"]);
+    assert_eq!(help.code, Some(0));
+    assert!(help.stdout.contains("Examples:"), "{}", help.stdout);
+}
