@@ -650,3 +650,52 @@ impl PhysicalTwin for BridgeRobot {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn timing(request_id: u64, skill: u8, seconds: f64) -> Record {
+        Record::Timing { request_id, state: 0, last: None, skill, seconds }
+    }
+
+    #[test]
+    fn the_past_keeps_the_journals_order_of_executions_flags_and_twin_episodes() {
+        let records = vec![
+            Record::EpisodeEnd { phase: 1, episode: 3 },
+            timing(10, 0, 4.0),
+            Record::Flag { state: 1, skill: 2, set: true, reason: "jig".into() },
+            Record::ExecutionEnded {
+                request_id: 11,
+                state: 1,
+                last: Some(0),
+                skill: 1,
+                outcome: ExecOutcome::ProtectiveStop,
+                detail: "stop".into(),
+            },
+            Record::EpisodeEnd { phase: 2, episode: 1 },
+        ];
+        let past = Past::from_journal(&records);
+        assert_eq!(past.len(), 4, "a physical episode's end is not an event of the replay: {past:?}");
+        assert_eq!(past[0], Past::TwinEpisodeEnd(3));
+        assert!(matches!(&past[1], Past::Execution(e) if e.request_id == 10
+            && e.execution == Execution::Completed { duration_s: 4.0 }));
+        assert_eq!(past[2], Past::Flag(FlagChange { state: AssemblyState(1), skill: PartId(2), set: true }));
+        assert!(matches!(&past[3], Past::Execution(e) if e.request_id == 11
+            && matches!(e.execution, Execution::Failed { .. }) && e.last == Some(PartId(0))));
+    }
+
+    #[test]
+    fn a_request_journalled_twice_by_an_older_planner_is_replayed_once() {
+        // The first record of a request wins; the agent learned from it, and only from it.
+        let records = vec![timing(7, 0, 4.0), timing(8, 1, 5.0), timing(7, 0, 4.0), timing(9, 2, 6.0)];
+        let ids: Vec<u64> = Past::from_journal(&records)
+            .iter()
+            .filter_map(|p| match p {
+                Past::Execution(e) => Some(e.request_id),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(ids, vec![7, 8, 9]);
+    }
+}
