@@ -2,8 +2,9 @@
 //! SIGTERM stops it with status 0, bad flags give status 2; and UR's own client library, ur_rtde from PyPI,
 //! reads `timestamp` and `actual_TCP_pose` from it (`tests/python/ur_rtde_reads_sim.py`).
 //!
-//! The ur_rtde test needs `python3` on PATH with `python3 -m pip install ur_rtde==1.6.5`, and 127.0.0.9:30004
-//! free (ur_rtde's receive interface always dials port 30004); without the package it fails and says so.
+//! The ur_rtde test runs the Python the test command's setup provides (`TWINPLAN_TEST_PYTHON`: a virtual
+//! environment with `tests/setup/requirements.txt`), and needs 127.0.0.9:30004 free (ur_rtde's receive interface
+//! always dials port 30004).
 
 use std::io::{BufRead, BufReader, Write};
 use std::net::TcpStream;
@@ -12,12 +13,9 @@ use std::time::Duration;
 
 use robot_bridge::ur::ControllerAddress;
 use twinplan_tests::process::Daemon;
-use twinplan_tests::{run, workspace};
+use twinplan_tests::{provisioned, run, workspace};
 
 use crate::TWINPLAN;
-
-const PYTHON: &str = "python3";
-const INSTALL: &str = "python3 -m pip install ur_rtde==1.6.5";
 
 fn address_of(sim: &Daemon) -> ControllerAddress {
     assert!(sim.wait_for_log("ur://", Duration::from_secs(20)), "no address printed:\n{}", sim.log());
@@ -73,17 +71,9 @@ fn controller_sim_refuses_bad_flags_with_status_2() {
 
 #[test]
 fn ur_rtde_reads_timestamp_and_tcp_pose_from_the_simulator() {
-    let probe =
-        Command::new(PYTHON).args(["-c", "import rtde_receive, dashboard_client"]).output().unwrap_or_else(|e| {
-            panic!("this test needs {PYTHON} on PATH with UR's ur_rtde package ({INSTALL}): cannot start it: {e}")
-        });
-    assert!(
-        probe.status.success(),
-        "this test needs UR's ur_rtde package ({INSTALL}); {PYTHON} says:\n{}",
-        String::from_utf8_lossy(&probe.stderr)
-    );
+    let python = provisioned("TWINPLAN_TEST_PYTHON");
     let script = workspace().join("tests/python/ur_rtde_reads_sim.py");
-    let out = Command::new(PYTHON).arg(&script).arg(TWINPLAN).output().unwrap();
+    let out = Command::new(&python).arg(&script).arg(TWINPLAN).output().unwrap();
     let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success() && stdout.contains("ur_rtde_reads_sim: ok"), "{script:?} failed:\n{stdout}\n{stderr}");
 }

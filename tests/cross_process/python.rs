@@ -2,10 +2,10 @@
 //! iceoryx2's Python package, answers from the tables of `twinplan feasibility --list --list-transits`, and phase 1
 //! through it learns what it learns through `twinplan sim`.
 //!
-//! Needs `python3` on PATH with `python3 -m pip install iceoryx2==0.10.0`; without them these tests fail and say so.
+//! They run the Python the test command's setup provides (`TWINPLAN_TEST_PYTHON`: a virtual environment with
+//! `tests/setup/requirements.txt`, whose iceoryx2 is the Rust side's version).
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::Duration;
 
 use ipc_types::wire::{EvalQuery, EvalRequest, EvalResult, TransportStatus};
@@ -14,30 +14,16 @@ use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::ipc::caller::EvalCaller;
 use twinplan_tests::learning::{assert_no_evaluation_twice, journalled_evaluations, phase1_in_process, snapshot_state};
 use twinplan_tests::process::Daemon;
-use twinplan_tests::{run, workspace};
+use twinplan_tests::{provisioned, run, workspace};
 
 use crate::TWINPLAN;
 
 const SEED: u64 = 7;
 const MAX_EPISODES: u64 = 20_000;
 const LIMIT: Duration = Duration::from_secs(120);
-const PYTHON: &str = "python3";
-const INSTALL: &str = "python3 -m pip install iceoryx2==0.10.0";
 
 fn reference() -> ipc_types::Cell {
     ipc_types::cell::builtin::cranfield().map(|l| l.cell).unwrap_or_else(|e| panic!("{e}"))
-}
-
-/// Fails the test with what to install unless `python3` imports iceoryx2 0.10.0.
-fn require_python_iceoryx2() {
-    let probe = "import importlib.metadata as m, iceoryx2; print(m.version('iceoryx2'))";
-    let out = Command::new(PYTHON).args(["-c", probe]).output().unwrap_or_else(|e| {
-        panic!("this test needs {PYTHON} on PATH with iceoryx2's Python package ({INSTALL}): cannot start it: {e}")
-    });
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "this test needs iceoryx2's Python package ({INSTALL}); {PYTHON} says:\n{stderr}");
-    let version = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(version.trim(), "0.10.0", "the Python iceoryx2 must be the Rust side's version ({INSTALL})");
 }
 
 /// The cell's name and fingerprint, as `twinplan check --format json` prints them.
@@ -61,7 +47,7 @@ fn write_tables(world: &IpcWorld) -> PathBuf {
     path
 }
 
-fn start_standin(world: &IpcWorld, instance: u32, tables: &Path) -> Daemon {
+fn start_standin(world: &IpcWorld, python: &str, instance: u32, tables: &Path) -> Daemon {
     let (cell, fingerprint) = cell_identity();
     let script = workspace().join("tests/python/sim_standin.py").display().to_string();
     let tables = tables.display().to_string();
@@ -81,7 +67,7 @@ fn start_standin(world: &IpcWorld, instance: u32, tables: &Path) -> Daemon {
     ];
     let env = world.env();
     let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let sim = Daemon::start("python-sim", PYTHON, &args, &env, &world.path("python-sim.log"));
+    let sim = Daemon::start("python-sim", python, &args, &env, &world.path("python-sim.log"));
     assert!(sim.wait_for_log("simulator serving", Duration::from_secs(20)), "the stand-in starts:\n{}", sim.log());
     sim
 }
@@ -101,10 +87,10 @@ fn stop(sim: &mut Daemon) -> u64 {
 
 #[test]
 fn phase1_through_a_python_simulator_learns_the_table_of_twinplan_sim() {
-    require_python_iceoryx2();
+    let python = provisioned("TWINPLAN_TEST_PYTHON");
     let world = IpcWorld::new("python-sim");
     let tables = write_tables(&world);
-    let mut sim = start_standin(&world, 0, &tables);
+    let mut sim = start_standin(&world, &python, 0, &tables);
 
     let data = world.path("data").display().to_string();
     let seed = SEED.to_string();
@@ -142,10 +128,10 @@ fn meaning(result: &EvalResult) -> (u8, u8, u8, u8, u64, u8, String) {
 
 #[test]
 fn the_python_simulator_answers_and_refuses_like_twinplan_sim() {
-    require_python_iceoryx2();
+    let python = provisioned("TWINPLAN_TEST_PYTHON");
     let world = IpcWorld::new("python-answers");
     let tables = write_tables(&world);
-    let mut sim = start_standin(&world, 2, &tables);
+    let mut sim = start_standin(&world, &python, 2, &tables);
     let caller = EvalCaller::new(&world, "cranfield", 2);
     let cell = reference();
     let twin = twin_sim::Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));

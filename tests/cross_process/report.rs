@@ -1,14 +1,16 @@
 //! `twinplan report` on the data folder of a real `twinplan run` of the Cranfield cell (issue 12): the page holds
 //! every figure, each drawing something; the picture of why the demonstrated order fails shows the pendulum's
 //! finger inside a round peg (their top-view outlines overlap); and headless Chromium loads the page without an
-//! error and takes its screenshot, kept as a test artefact (`target/test-artefacts/report.png`).
+//! error and takes its screenshot, kept as a test artefact (`target/test-artefacts/report.png`). The Chromium is the
+//! one the test command's setup found or installed (`TWINPLAN_TEST_CHROMIUM`).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::process::Daemon;
+use twinplan_tests::provisioned;
 
 use crate::TWINPLAN;
 
@@ -129,17 +131,9 @@ fn overlap(a: &[[f64; 2]], b: &[[f64; 2]]) -> bool {
     true
 }
 
-fn chromium() -> PathBuf {
-    let path = std::env::var_os("PATH").unwrap_or_default();
-    std::env::split_paths(&path)
-        .flat_map(|dir| ["chromium", "chromium-browser"].map(|name| dir.join(name)))
-        .find(|p| p.is_file())
-        .unwrap_or_else(|| {
-            panic!(
-                "this test opens the report in headless Chromium, and there is no chromium on PATH: install Debian's \
-                 package with `apt-get install -y --no-install-recommends chromium` (.ci/run does)"
-            )
-        })
+/// The Chromium the test command's setup found or installed.
+fn chromium() -> String {
+    provisioned("TWINPLAN_TEST_CHROMIUM")
 }
 
 /// Runs headless Chromium on `page` with `args`; returns its stdout. As root it needs --no-sandbox; without the
@@ -167,7 +161,7 @@ fn browse(world: &IpcWorld, name: &str, page: &Path, args: &[&str]) -> String {
     all.push(&url);
     let (stdout, stderr) = (world.path(&format!("{name}.out")), world.path(&format!("{name}.err")));
     let binary = chromium();
-    let mut browser = Daemon::start_split(name, &binary.display().to_string(), &all, &[], &stdout, &stderr);
+    let mut browser = Daemon::start_split(name, &binary, &all, &[], &stdout, &stderr);
     let status = browser
         .wait_for_exit(BROWSER_LIMIT)
         .unwrap_or_else(|| panic!("chromium ({name}) ends within {BROWSER_LIMIT:?}:\n{}", browser.log()));
@@ -260,7 +254,7 @@ fn the_report_of_a_cranfield_run_shows_the_finger_inside_the_round_peg_and_loads
     assert!(demo.body.contains("mm deep") && demo.body.contains("segment 5 (descend to goal)"), "{}", demo.body.len());
 
     // Chromium builds the same page (nothing dropped by its parser), then takes the screenshot.
-    eprintln!("opening the page in {}", browser.display());
+    eprintln!("opening the page in {browser}");
     let dom = browse(&world, "dump-dom", &page, &["--dump-dom"]);
     assert_eq!(figures(&dom).len(), figs.len(), "chromium's DOM holds every figure");
     let groups = dom.matches("<details").count();

@@ -10,7 +10,8 @@ A request it cannot validate is answered `malformed`; a request for another cell
 that is not in its tables (the phase-1 agent never asks one) `busy`, with a line `not in the table` on stderr, so
 that the planner asks elsewhere and a test can see it.
 
-Needs iceoryx2's Python package, the version of the Rust side: pip install iceoryx2==0.10.0
+Needs iceoryx2's Python package, the version of the Rust side, as tests/setup/requirements.txt pins it (the test
+command runs this with TWINPLAN_TEST_PYTHON).
 """
 
 import argparse
@@ -23,7 +24,7 @@ import time
 try:
     import iceoryx2 as iox2
 except ImportError as error:  # the test reports this line
-    sys.stderr.write(f"sim_standin: the iceoryx2 Python package is missing ({error}); pip install iceoryx2==0.10.0\n")
+    sys.stderr.write(f"sim_standin: the iceoryx2 Python package is missing ({error}); run it with the tests' Python\n")
     sys.exit(3)
 
 u8, u16, u32, u64, f64 = ctypes.c_uint8, ctypes.c_uint16, ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double

@@ -9,7 +9,7 @@ every variable it knows); ur_rtde's Dashboard client talks to the Dashboard; a `
 interface moves the pose ur_rtde reads to the target, with timestamps that bracket the run-log entry of the program.
 
 Usage: ur_rtde_reads_sim.py TWINPLAN_BINARY. Exit 0 and a last line `ur_rtde_reads_sim: ok` on success.
-Needs: python3 -m pip install ur_rtde==1.6.5
+Needs: ur_rtde, as tests/setup/requirements.txt pins it (the test command runs this with TWINPLAN_TEST_PYTHON).
 """
 
 import json
@@ -27,7 +27,7 @@ try:
     import dashboard_client
     import rtde_receive
 except ImportError as error:  # the Rust test reports this line
-    sys.stderr.write(f"ur_rtde_reads_sim: ur_rtde is missing ({error}); python3 -m pip install ur_rtde==1.6.5\n")
+    sys.stderr.write(f"ur_rtde_reads_sim: ur_rtde is missing ({error}); run it with the tests' TWINPLAN_TEST_PYTHON\n")
     sys.exit(3)
 
 HOST = "127.0.0.9"

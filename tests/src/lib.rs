@@ -42,6 +42,20 @@ pub fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
 }
 
+/// A program the test command's setup scripts provide (`.config/nextest.toml`, `tests/setup/`): the path they
+/// exported in `variable`. No test looks for one on its own, so every run uses the provisioned one; a run without
+/// the setup (`cargo test`, or nextest with another configuration) fails here with one line saying how to run.
+#[track_caller]
+pub fn provisioned(variable: &str) -> String {
+    match std::env::var(variable) {
+        Ok(path) if !path.is_empty() => path,
+        _ => panic!(
+            "{variable} is not set: run the tests with the README's command, `cargo nextest run --workspace`, whose \
+             setup scripts (tests/setup/) provide it"
+        ),
+    }
+}
+
 /// `cells/<name>/cell.toml` in the workspace, as a string for the command line.
 pub fn cell(name: &str) -> String {
     workspace().join("cells").join(name).join("cell.toml").display().to_string()
