@@ -21,6 +21,15 @@ fn the_demonstrated_order_fails_at_the_pendulum_because_of_a_round_peg() {
     for earlier in &doc["steps"].as_array().expect("steps")[..first] {
         assert_eq!(earlier["outcome"], "success");
     }
+
+    // People count from 1: the text says step first + 1, as `twinplan run` and the report do; the JSON index stays
+    // 0-based.
+    let text = run(TWINPLAN, &["eval", "--sequence", "demonstrated"]);
+    assert_eq!(text.code, Some(1), "{}", text.stderr);
+    let step = first + 1;
+    assert!(text.stdout.contains(&format!("\n  {step}. pendulum ")), "{}", text.stdout);
+    assert!(text.stdout.contains(&format!("fails at step {step} (pendulum)")), "{}", text.stdout);
+    assert!(text.stdout.contains("\n  1. "), "the first step is 1: {}", text.stdout);
 }
 
 #[test]

@@ -100,16 +100,18 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
             for (i, step) in r.steps.iter().enumerate() {
                 let detail =
                     if step.outcome.is_success() { String::new() } else { format!(": {}", step.evidence.message) };
-                println!("  {i}. {:<18} {}{detail}", step.skill, step.outcome);
+                // People count steps from 1; `first_failure` in the JSON document is the 0-based index in `steps`.
+                println!("  {}. {:<18} {}{detail}", i + 1, step.skill, step.outcome);
             }
             match r.first_failure {
-                Some(i) => println!("fails at step {i} ({})", r.steps[i].skill),
+                Some(i) => println!("fails at step {} ({})", i + 1, r.steps[i].skill),
                 None => println!("feasible: {:.2} s simulated", r.sim_time_s),
             }
         })?;
         return match report.first_failure {
             Some(i) => Err(Failure::shown(Failure::Failed(anyhow!(
-                "the sequence fails at step {i} ({})",
+                "the sequence fails at step {} ({})",
+                i + 1,
                 report.steps[i].skill
             )))),
             None => Ok(()),

@@ -153,7 +153,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure<'_>) -> 
 where
     DB::ErrorType: 'static,
 {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{}: {e:?}", fig.file);
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{}: {e}", fig.file);
     root.fill(&WHITE).map_err(err)?;
     let x_max = fig.lines.iter().map(|l| l.points.len()).max().unwrap_or(1).max(2) as f64;
     let (y_lo, y_hi) = y_range(fig);

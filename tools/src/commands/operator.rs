@@ -23,7 +23,7 @@ use super::{load_cell, part_list};
 use crate::Outcome;
 use crate::cli::{DoctorArgs, FlagArgs, FlagCommand, Global, OperatorArgs};
 use crate::exit::Failure;
-use crate::output::emit;
+use crate::output::{emit, listed};
 
 fn ask_planner(
     global: &Global,
@@ -83,7 +83,9 @@ pub fn flag(global: &Global, args: &FlagArgs) -> Outcome {
             let answer = ask_planner(global, &args.operator, cell, &query)?;
             let doc = json!({"skill": cell.part(k).name, "assembled": names(state), "set": set,
                              "accepted": answer.accepted, "detail": answer.detail});
-            emit(global, &doc, |_| println!("{}: {} after {:?}", answer.detail, cell.part(k).name, names(state)))?;
+            emit(global, &doc, |_| {
+                println!("{}: {} with {} assembled", answer.detail, cell.part(k).name, listed(names(state), "nothing"));
+            })?;
             if answer.accepted { Ok(()) } else { Err(Failure::shown(Failure::Refused(anyhow!("{}", answer.detail)))) }
         }
         FlagCommand::List => {
@@ -104,7 +106,7 @@ pub fn flag(global: &Global, args: &FlagArgs) -> Outcome {
                     println!("no skill is flagged");
                 }
                 for (s, k) in &flags {
-                    println!("{} after {:?}", cell.part(*k).name, names(*s));
+                    println!("{} with {} assembled", cell.part(*k).name, listed(names(*s), "nothing"));
                 }
             })
         }
@@ -215,23 +217,31 @@ pub fn status(global: &Global, args: &OperatorArgs) -> Outcome {
             );
         }
         match &d.planner {
-            Some(p) => println!(
-                "planner: {}, {} twin and {} physical episodes, {} evaluations, {} simulators; plan {} ({} s)",
-                p["phase"].as_str().unwrap_or("?"),
-                p["twin_episodes"],
-                p["physical_episodes"],
-                p["evaluations"],
-                p["simulators_alive"],
-                p["plan"],
-                p["plan_expected_time_s"]
-            ),
+            Some(p) => {
+                // The JSON document's values, written for people: no brackets, quotes or nulls.
+                let steps = p["plan"].as_array().into_iter().flatten().filter_map(|s| s.as_str());
+                let plan = steps.collect::<Vec<_>>().join(" > ");
+                let plan = match p["plan_expected_time_s"].as_f64() {
+                    Some(t) if !plan.is_empty() => format!("{plan} ({t:.2} s)"),
+                    _ if !plan.is_empty() => plan,
+                    _ => "none yet".into(),
+                };
+                println!(
+                    "planner: {}, {} twin and {} physical episodes, {} evaluations, {} simulators; plan {plan}",
+                    p["phase"].as_str().unwrap_or("?"),
+                    p["twin_episodes"],
+                    p["physical_episodes"],
+                    p["evaluations"],
+                    p["simulators_alive"],
+                )
+            }
             None => println!("planner: no status"),
         }
         match &d.bridge {
             Some(b) => println!(
                 "bridge: {} (fault {}), {} results pending, {} executed",
                 b["state"].as_str().unwrap_or("?"),
-                b["fault"],
+                b["fault"].as_str().unwrap_or("none"),
                 b["pending"],
                 b["executed"]
             ),
@@ -282,7 +292,11 @@ pub fn doctor(global: &Global, args: &DoctorArgs) -> Outcome {
     checks.push(Check {
         check: "same user for all processes".into(),
         ok: same,
-        detail: format!("owners {owners:?}, this command runs as {}", me.map_or("?".into(), |u| u.to_string())),
+        detail: format!(
+            "owners {}, this command runs as {}",
+            listed(owners.iter().map(|uid| format!("uid {uid}")), "none"),
+            me.map_or("?".into(), |u| format!("uid {u}"))
+        ),
     });
     match open::nodes(&global.ipc_prefix, root.as_deref()) {
         Ok(nodes) => {
@@ -295,8 +309,10 @@ pub fn doctor(global: &Global, args: &DoctorArgs) -> Outcome {
                 check: "processes".into(),
                 ok: missing.is_empty() && sims > 0,
                 detail: format!(
-                    "{} alive, {sims} simulators; missing {missing:?}; dead {dead:?}",
-                    nodes.len() - dead.len()
+                    "{} alive, {sims} simulators; missing {}; dead {}",
+                    nodes.len() - dead.len(),
+                    listed(&missing, "none"),
+                    listed(&dead, "none")
                 ),
             });
         }

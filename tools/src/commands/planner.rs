@@ -4,6 +4,7 @@ use std::time::Duration;
 
 use anyhow::anyhow;
 use planner::daemon::{PlannerEnd, PlannerOptions, ResetMode, run as run_planner};
+use planner::phase1::Phase1End;
 use planner::{Hyperparameters, ModelParams, Strategy};
 use serde::Serialize;
 
@@ -96,7 +97,9 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         .map_err(|e| if e.is_bad_data() { Failure::BadInput(anyhow!(e)) } else { Failure::Internal(anyhow!(e)) })?;
     let summary = PlannerSummary {
         end: match report.end {
-            PlannerEnd::Phase1(end) => format!("phase1 {end:?}").to_lowercase(),
+            PlannerEnd::Phase1(Phase1End::Settled) => "phase1 settled".into(),
+            PlannerEnd::Phase1(Phase1End::EpisodeLimit) => "phase1 episode limit".into(),
+            PlannerEnd::Phase1(Phase1End::Stopped) => "phase1 stopped".into(),
             PlannerEnd::TerminationRequested => "termination requested".into(),
             PlannerEnd::NoValidSequence => "no valid sequence".into(),
             PlannerEnd::Phase2Done => "phase2 done".into(),

@@ -409,33 +409,96 @@ fn journal_integrity(data: &Path) -> Result<planner::daemon::journal::Integrity,
 }
 
 fn print_text(r: &RunReport) {
-    println!("cell {} ({} strategy, seed {}), data in {}", r.cell, r.strategy, r.seed, r.data);
+    print!("{}", text(r));
+}
+
+/// The run's report for people: steps and episodes counted from 1 (the JSON document's `first_failure` is an
+/// index), "not yet" and "-" where the document has null.
+fn text(r: &RunReport) -> String {
+    let mut out = format!("cell {} ({} strategy, seed {}), data in {}\n", r.cell, r.strategy, r.seed, r.data);
     let d = &r.demonstrated;
-    match (&d.why, d.first_failure) {
-        (Some(why), Some(i)) => println!("demonstrated order {}: fails at step {} ({why})", d.order.join(" > "), i + 1),
-        _ => println!("demonstrated order {}: feasible", d.order.join(" > ")),
-    }
-    println!(
-        "phase 1: {} twin episodes, {} evaluations; phase 2: {} physical episodes",
+    out += &match (&d.why, d.first_failure) {
+        (Some(why), Some(i)) => {
+            format!("demonstrated order {}: fails at step {} ({why})\n", d.order.join(" > "), i + 1)
+        }
+        _ => format!("demonstrated order {}: feasible\n", d.order.join(" > ")),
+    };
+    out += &format!(
+        "phase 1: {} twin episodes, {} evaluations; phase 2: {} physical episodes\n",
         r.phase1.episodes, r.phase1.evaluations, r.phase2.episodes
     );
-    println!("learned plan: {}", r.plan.join(" > "));
+    out += &format!("learned plan: {}\n", r.plan.join(" > "));
     if let Some(t) = r.plan_expected_time_s {
-        println!("  expected {t:.2} s (measured)");
+        out += &format!("  expected {t:.2} s (measured)\n");
     }
     if let (Some(first), Some(gain)) = (r.first_plan_expected_time_s, r.improvement_over_first_pct) {
-        println!("  {gain:.1} % faster than the first episode's plan ({first:.2} s)");
+        out += &format!("  {gain:.1} % faster than the first episode's plan ({first:.2} s)\n");
     }
     if let (Some(opt), Some(regret)) = (r.optimal_time_s, r.regret_pct) {
-        println!(
-            "  {regret:.2} % above the optimum ({opt:.2} s); converged at episode {:?}",
-            r.phase2.converged_episode
-        );
+        let converged =
+            r.phase2.converged_episode.map_or("converged: not yet".into(), |e| format!("converged at episode {e}"));
+        out += &format!("  {regret:.2} % above the optimum ({opt:.2} s); {converged}\n");
     }
-    println!(
-        "infeasible skills executed: {}; dead ends entered: {}; simulator restarts: {}",
+    out += &format!(
+        "infeasible skills executed: {}; dead ends entered: {}; simulator restarts: {}\n",
         r.infeasible_executed,
         r.dead_ends_entered.map_or("-".into(), |d| d.to_string()),
         r.sim_restarts
     );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(first_failure: Option<usize>, converged_episode: Option<u64>) -> RunReport {
+        let names = |n: &[&str]| n.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        RunReport {
+            cell: "cranfield".into(),
+            data: "/tmp/run".into(),
+            strategy: "model".into(),
+            seed: 1,
+            phase1: Phase1Keys { evaluations: 300, episodes: 60 },
+            phase2: Phase2Keys { episodes: 5, converged_episode },
+            plan: names(&["a", "b"]),
+            plan_expected_time_s: Some(20.0),
+            first_plan: names(&["b", "a"]),
+            first_plan_expected_time_s: Some(22.0),
+            improvement_over_first_pct: Some(9.1),
+            optimal_time_s: Some(20.0),
+            optimal_plan: Some(names(&["a", "b"])),
+            plan_true_time_s: Some(20.0),
+            regret_pct: Some(0.0),
+            optimal_allowed_time_s: Some(20.0),
+            regret_allowed_pct: Some(0.0),
+            flagged_pairs: 0,
+            demonstrated: Demonstrated {
+                order: names(&["b", "a"]),
+                feasible: first_failure.is_none(),
+                first_failure,
+                why: first_failure.map(|_| "a (collision): finger against peg".into()),
+            },
+            infeasible_executed: 0,
+            dead_ends_entered: None,
+            sim_restarts: 0,
+            role_restarts: 0,
+            evaluations_recorded_twice: 0,
+            samples_recorded_twice: 0,
+            wall_s: 1.0,
+        }
+    }
+
+    #[test]
+    fn the_text_counts_from_one_and_says_not_yet_instead_of_none() {
+        let t = text(&report(Some(1), Some(1)));
+        assert!(t.contains("demonstrated order b > a: fails at step 2 (a (collision)"), "{t}");
+        assert!(t.contains("converged at episode 1\n"), "{t}");
+        assert!(!t.contains("Some(") && !t.contains("None"), "{t}");
+
+        let t = text(&report(None, None));
+        assert!(t.contains("demonstrated order b > a: feasible"), "{t}");
+        assert!(t.contains("converged: not yet\n"), "{t}");
+        assert!(t.contains("dead ends entered: -;"), "{t}");
+    }
 }

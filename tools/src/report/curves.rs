@@ -55,7 +55,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, chart: &Chart<'_>) ->
 where
     DB::ErrorType: 'static,
 {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{}: {e:?}", chart.title);
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{}: {e}", chart.title);
     root.fill(&WHITE).map_err(err)?;
     let Some(((x0, x1), (y0, y1))) = ranges(chart) else {
         root.draw(&Text::new(chart.title, (20, 24), ("sans-serif", 16))).map_err(err)?;
