@@ -34,7 +34,8 @@ fn measured_durations_are_the_controllers_own_at_time_scales_10_and_1000() {
             runs.push(c.execute(skill(k), tag).unwrap());
         }
         assert_eq!(c.state(), BridgeState::Idle);
-        let records = sim.records();
+        // The adapter hears a program end over RTDE before the simulator has appended its record: wait for it.
+        let records = sim.wait_records(runs.len());
         assert_eq!(records.len(), runs.len());
         for (run, record) in runs.iter().zip(&records) {
             assert_eq!(run.outcome, ExecOutcome::Completed, "{}: {}", record.name, run.detail);
@@ -88,7 +89,7 @@ fn a_protective_stop_holds_the_bridge_until_an_operator_clears_it() {
     assert_eq!(c.state(), BridgeState::Idle);
     assert_eq!(c.execute(Motion::Home, 4).unwrap().outcome, ExecOutcome::Completed);
     assert_eq!(c.execute(skill(1), 5).unwrap().outcome, ExecOutcome::Completed, "the fault fired once");
-    let records = sim.records();
+    let records = sim.wait_records(4);
     let outcomes: Vec<RunOutcome> = records.iter().map(|r| r.outcome).collect();
     // The paused program was ended, never resumed: it has its one record, of the stop.
     assert_eq!(
@@ -120,7 +121,7 @@ fn runtime_exceptions_timeouts_and_refusals_are_classified_and_the_next_skill_ru
     assert_eq!(hung.outcome, ExecOutcome::Timeout, "{}", hung.detail);
     assert_eq!(c.execute(Motion::Home, 3).unwrap().outcome, ExecOutcome::Completed);
     assert_eq!(c.execute(skill(2), 4).unwrap().outcome, ExecOutcome::Completed);
-    let records = sim.records();
+    let records = sim.wait_records(4);
     assert_eq!(records[1].outcome, RunOutcome::Stopped, "the hung program was stopped");
 
     let local = Sim::start(&["local-mode"], 100.0, 11);
@@ -141,7 +142,7 @@ fn a_dropped_connection_loses_the_skill_and_the_next_one_runs_after_reconnecting
     assert_eq!(home.outcome, ExecOutcome::Completed, "{}", home.detail);
     assert_eq!(c.execute(skill(1), 3).unwrap().outcome, ExecOutcome::Completed);
     // The lost skill was never sent again: one program named after request 1.
-    let records = sim.records();
+    let records = sim.wait_records(3);
     assert_eq!(records.iter().filter(|r| r.name == "skill_1_1").count(), 1);
 }
 

@@ -142,6 +142,24 @@ fn a_simulator_of_another_cell_is_refused_until_a_matching_one_comes() {
     assert_learned_like_in_process(&data);
 }
 
+/// The only simulator misses the planner's deadline once (the test hook delays its first answer, as a loaded
+/// machine would) and then keeps up: it is asked again, and phase 1 finishes. The planner used to hold it suspect
+/// forever and wait for another simulator that never came.
+#[test]
+fn a_simulator_that_answered_late_once_is_asked_again() {
+    let world = IpcWorld::new("slow-sim");
+    let mut env = env(&world);
+    env.push(("TWINPLAN_TEST_SIM_STALL_FIRST_ANSWER_MS", "1500".to_string()));
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let sim = Daemon::start("sim-slow", TWINPLAN, &["sim", "--instance", "0"], &env, &world.path("sim-slow.log"));
+    assert!(sim.wait_for_log("simulator serving", Duration::from_secs(20)), "{}", sim.log());
+    let data = data_dir(&world);
+    let mut planner = start_planner(&world, "planner", &data, "300");
+    finish(&mut planner);
+    assert!(planner.log().contains("no answer in time"), "the first answer came late:\n{}", planner.log());
+    assert_learned_like_in_process(&data);
+}
+
 #[test]
 fn a_killed_planner_carries_on_from_its_journal() {
     let world = IpcWorld::new("kill-planner");

@@ -128,12 +128,25 @@ fn drain(
 ) -> Result<u64, ServiceError> {
     let mut count = 0;
     while let Some(active) = server.receive().map_err(|e| ServiceError::new("receive", service, e))? {
+        stall_once_for_test();
         let request = *active.payload();
         let result = answer(&request, twin, cell, server_id);
         active.send_copy(result).map_err(|e| ServiceError::new("respond", service, e))?;
         count += 1;
     }
     Ok(count)
+}
+
+/// The test hook `TWINPLAN_TEST_SIM_STALL_FIRST_ANSWER_MS=N`: this process's first answer comes N ms late, as from a
+/// simulator on a loaded machine that misses the planner's deadline once and then keeps up.
+fn stall_once_for_test() {
+    static STALLED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    if STALLED.swap(true, std::sync::atomic::Ordering::Relaxed) {
+        return;
+    }
+    if let Some(ms) = std::env::var("TWINPLAN_TEST_SIM_STALL_FIRST_ANSWER_MS").ok().and_then(|v| v.parse().ok()) {
+        std::thread::sleep(std::time::Duration::from_millis(ms));
+    }
 }
 
 /// The answer to one request: a refusal for another cell or an invalid request, else the twin's evaluation.

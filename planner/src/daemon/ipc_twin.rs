@@ -226,6 +226,18 @@ impl IpcTwin {
                 self.turn += 1;
                 return Ok(choice);
             }
+            // Every simulator missed a deadline. One that is only slow (a loaded machine) must be asked again, or
+            // the planner would wait for a new one forever: after one more timeout's wait, the suspects get another
+            // chance. A dead one times out again (its node is cleaned away on every timeout) and a restarted one
+            // announces itself anew.
+            let suspects = self.sims.values().any(|s| s.suspect);
+            if suspects && waiting_since.is_some_and(|t| t.elapsed() >= self.timeout) {
+                tracing::info!(suspects = self.sims.len(), "no simulator left but suspects: asking them again");
+                for sim in self.sims.values_mut() {
+                    sim.suspect = false;
+                }
+                continue;
+            }
             if self.terminated() {
                 return Err(IpcTwinError::Terminated);
             }
