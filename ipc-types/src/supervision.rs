@@ -5,7 +5,7 @@
 //! the unit's `WatchdogSec=`, from wherever the role's loop passes [`alive`]; a role whose loop can block for a long
 //! time (a skill on the robot) says so in its unit's `WatchdogSec=`.
 //!
-//! `TWINPLAN_TEST_STALL_LOOP_AFTER_MS=N` is a test hook: after N milliseconds the next [`alive`] blocks forever, so
+//! `TWINPLAN_TEST_STALL_LOOP_AFTER_MS=N` is a test hook (in builds with the `test-hooks` feature only): after N milliseconds the next [`alive`] blocks forever, so
 //! the loop stalls while the process lives, which is what the watchdog must catch.
 
 use std::sync::Mutex;
@@ -29,10 +29,7 @@ fn with_watchdog<R>(f: impl FnOnce(&mut Watchdog) -> R) -> R {
         every: sd_notify::watchdog_enabled().map(|d| d / 2),
         last: None,
         started: Instant::now(),
-        stall_after: std::env::var("TWINPLAN_TEST_STALL_LOOP_AFTER_MS")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .map(Duration::from_millis),
+        stall_after: crate::test_hooks::armed_number("TWINPLAN_TEST_STALL_LOOP_AFTER_MS").map(Duration::from_millis),
     });
     f(dog)
 }

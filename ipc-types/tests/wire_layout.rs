@@ -136,7 +136,8 @@ fn layouts() -> Vec<Layout> {
                 phase: 0,
                 simulators_alive: 0,
                 valid_sequence_known: 0,
-                reserved: [0; 4],
+                simulation_errors: 0,
+                reserved: [0; 2],
             },
             [
                 (cell_fingerprint, "u64"),
@@ -150,7 +151,8 @@ fn layouts() -> Vec<Layout> {
                 (phase, "u8"),
                 (simulators_alive, "u8"),
                 (valid_sequence_known, "u8"),
-                (reserved, "u8[4]"),
+                (simulation_errors, "u16"),
+                (reserved, "u8[2]"),
             ]
         ),
         layout!(

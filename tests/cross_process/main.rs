@@ -13,6 +13,7 @@ mod feasibility;
 mod logging;
 mod operator;
 mod planner;
+mod poison;
 mod python;
 mod report;
 mod run;

@@ -12,7 +12,9 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
+use ipc_types::Outcome;
 use ipc_types::cell::Cell;
+use ipc_types::test_hooks::{self, SimFault};
 use ipc_types::wire::open::{self, ServiceError, failure};
 use ipc_types::wire::{EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus};
 
@@ -165,16 +167,26 @@ pub fn answer(request: &EvalRequest, twin: &Twin<'_>, cell: &Cell, server_id: (u
         }
     };
     let evaluation = match query {
-        EvalQuery::Skill { state, skill } => twin.evaluate_skill(state, skill),
+        EvalQuery::Skill { state, skill } => match test_hooks::sim_fault(state.0, skill.0) {
+            Some(SimFault::Crash) => test_hooks::die_by_segfault("the simulator, asked the armed pair"),
+            Some(SimFault::Panic) => {
+                twin.evaluate_skill_after(state, skill, || panic!("test hook: a panic inside the evaluation"))
+            }
+            None => twin.evaluate_skill(state, skill),
+        },
         EvalQuery::Transit { state, previous, skill } => twin.evaluate_transit(state, previous, skill),
     };
+    if evaluation.outcome == Outcome::Error {
+        tracing::warn!(request = request.request_id, query = ?query, evidence = %evaluation.evidence.message,
+            "the evaluation could not run: answered error");
+    }
     EvalResult::answer(request, evaluation.outcome, &evaluation.evidence, evaluation.sim_time_s, server_id)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_types::{AssemblyState, Outcome, PartId};
+    use ipc_types::{AssemblyState, PartId};
 
     #[test]
     fn answers_refuse_another_cell_and_malformed_requests() {

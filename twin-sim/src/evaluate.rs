@@ -18,6 +18,7 @@ use parry3d_f64::shape::{Cuboid, SharedShape};
 
 use crate::dynamics::{Placement, insert_and_settle};
 use crate::geometry::{pieces, record, to_glam};
+use crate::guard::{self, Stage};
 use crate::motion::{PALM, SIDES, ToolPath, finger_pose, finger_stroke};
 use crate::scene::{Owner, Scene, Solid};
 use crate::sweep::{Hit, Mover, sweep};
@@ -57,6 +58,13 @@ type Failure = (Outcome, Evidence);
 
 impl<'a> Twin<'a> {
     pub fn new(cell: &'a Cell) -> Result<Twin<'a>, TwinError> {
+        // Convex decomposition happens in parry: a shape it cannot handle is this cell's error, not a crash.
+        guard::catch(|| Twin::prepare(cell)).unwrap_or_else(|why| {
+            Err(TwinError::Shape { name: "the cell's shapes".into(), why: format!("parry panicked: {why}") })
+        })
+    }
+
+    fn prepare(cell: &'a Cell) -> Result<Twin<'a>, TwinError> {
         let part_pieces = cell
             .parts
             .iter()
@@ -80,20 +88,26 @@ impl<'a> Twin<'a> {
 
     /// Evaluates `skill` (the skill of that part) starting in `state`.
     pub fn evaluate_skill(&self, state: AssemblyState, skill: PartId) -> Evaluation {
+        self.evaluate_skill_after(state, skill, || {})
+    }
+
+    /// Evaluates `skill` in `state` with `first` run inside the evaluation's guard, before the scene is built: the
+    /// simulator's test hook that panics there, as a library's bug would.
+    pub(crate) fn evaluate_skill_after(&self, state: AssemblyState, skill: PartId, first: impl FnOnce()) -> Evaluation {
+        let stage = std::cell::Cell::new(Stage::Scene);
         let mut sim_time = 0.0;
-        match self.run_skill(state, skill, &mut sim_time) {
-            Ok(()) => Evaluation { outcome: Outcome::Success, evidence: Evidence::none(), sim_time_s: sim_time },
-            Err((outcome, evidence)) => Evaluation { outcome, evidence, sim_time_s: sim_time },
-        }
+        let run = guard::catch(|| {
+            first();
+            self.run_skill(state, skill, &mut sim_time, &stage)
+        });
+        conclude(run, sim_time, stage.get())
     }
 
     /// Evaluates the straight transit from the end of `from` (or from home) to the start of `to`, in `state`.
     pub fn evaluate_transit(&self, state: AssemblyState, from: Option<PartId>, to: PartId) -> Evaluation {
         let mut sim_time = 0.0;
-        match self.run_transit(state, from, to, &mut sim_time) {
-            Ok(()) => Evaluation { outcome: Outcome::Success, evidence: Evidence::none(), sim_time_s: sim_time },
-            Err((outcome, evidence)) => Evaluation { outcome, evidence, sim_time_s: sim_time },
-        }
+        let run = guard::catch(|| self.run_transit(state, from, to, &mut sim_time));
+        conclude(run, sim_time, Stage::Transit)
     }
 
     fn run_transit(
@@ -168,7 +182,13 @@ impl<'a> Twin<'a> {
         Ok(())
     }
 
-    fn run_skill(&self, state: AssemblyState, id: PartId, sim_time: &mut f64) -> Result<(), Failure> {
+    fn run_skill(
+        &self,
+        state: AssemblyState,
+        id: PartId,
+        sim_time: &mut f64,
+        stage: &std::cell::Cell<Stage>,
+    ) -> Result<(), Failure> {
         let cell = self.cell;
         self.known(id)?;
         let part = cell.part(id);
@@ -178,7 +198,9 @@ impl<'a> Twin<'a> {
         if state.contains(id) {
             return Err(already_assembled(&part.name));
         }
+        stage.set(Stage::Scene);
         let mut scene = Scene::build(cell, state, Some(id)).map_err(simulation_error)?;
+        stage.set(Stage::InitialPose);
         let initial = to_glam(&part.initial);
         let goal = to_glam(&part.goal);
         if let Some((depth, solid)) = scene.deepest_overlap(&initial, pieces)
@@ -200,6 +222,7 @@ impl<'a> Twin<'a> {
         }
 
         // Reach and time are known before anything moves: the controller would refuse the program.
+        stage.set(Stage::ReachAndTimes);
         let robot = &cell.robot;
         let mut profiles = vec![Trapezoid::new(0.0, 1.0, 1.0)];
         for (j, w) in skill.waypoints.iter().enumerate() {
@@ -243,6 +266,7 @@ impl<'a> Twin<'a> {
                 let profile = profiles[j];
                 let movers = self.gripper_movers(&path, opening);
                 let context = Context { part: &part.name, segment: Some(j), label: waypoint.label.as_deref() };
+                stage.set(Stage::Gripper(j));
                 let hit = sweep(&movers, &scene, &|_, _| false, tol.penetration).map_err(simulation_error)?;
                 if let Some(hit) = hit {
                     return Err(collision(&context, &hit, &scene, &path, opening, grip.as_ref()));
@@ -257,6 +281,7 @@ impl<'a> Twin<'a> {
                         &[]
                     };
                     let ignore = |_: usize, s: &Solid| allowed.contains(&s.owner);
+                    stage.set(Stage::Carried(j));
                     let hit = sweep(&carried, &scene, &ignore, tol.penetration).map_err(simulation_error)?;
                     if let Some(hit) = hit {
                         return Err(collision(&context, &hit, &scene, &path, opening, grip.as_ref()));
@@ -266,12 +291,15 @@ impl<'a> Twin<'a> {
                 if j == skill.release
                     && let Some(held) = grip
                 {
+                    stage.set(Stage::Settling(j));
                     let placement = insert_and_settle(cell, &scene, part, &held, &path, &profile, &goal)
                         .map_err(simulation_error)?;
                     *sim_time += gripper.actuation_time;
                     // The fingers open beside the part before it has settled.
+                    stage.set(Stage::Opening(j));
                     self.finger_strokes(&tool_at(j), opening, gripper.open_width, &scene, &part.name, j, "opening")?;
                     *sim_time += placement.settle_time;
+                    stage.set(Stage::Goal(j));
                     self.check_goal(id, &placement, &goal, &scene)?;
                     scene
                         .add(Owner::Part(id), &part.name, &placement.pose, &part.shape, part.friction, part.restitution)
@@ -283,6 +311,7 @@ impl<'a> Twin<'a> {
             }
             match waypoint.gripper {
                 GripperAction::Close => {
+                    stage.set(Stage::Closing(j));
                     let tool = tool_at(j);
                     let (width, shift) = self.close_on_part(id, &tool, opening, &initial)?;
                     self.finger_strokes(
@@ -312,6 +341,7 @@ impl<'a> Twin<'a> {
                     opening = width;
                 }
                 GripperAction::Open if opening < gripper.open_width => {
+                    stage.set(Stage::Opening(j));
                     self.finger_strokes(&tool_at(j), opening, gripper.open_width, &scene, &part.name, j, "opening")?;
                     *sim_time += gripper.actuation_time;
                     opening = gripper.open_width;
@@ -588,6 +618,51 @@ fn label_suffix(label: Option<&str>) -> String {
 
 fn already_assembled(name: &str) -> Failure {
     (Outcome::PreconditionFailed, Evidence::new(EvidenceKind::AlreadyAssembled, format!("{name} is already assembled")))
+}
+
+/// The evaluation's answer from how its run ended: a panic, or a non-finite number in what it would answer, is an
+/// `error` that names the stage, never a result built on it.
+fn conclude(run: Result<Result<(), Failure>, String>, sim_time_s: f64, stage: Stage) -> Evaluation {
+    let (outcome, evidence) = match run {
+        Ok(Ok(())) => (Outcome::Success, Evidence::none()),
+        Ok(Err(failure)) => failure,
+        Err(panic) => {
+            let mut e =
+                Evidence::new(EvidenceKind::SimulationError, format!("the simulation panicked while {stage}: {panic}"));
+            e.segment = stage.segment();
+            e.waypoint = stage.waypoint();
+            return Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0 };
+        }
+    };
+    if let Some((name, value)) = guard::first_non_finite(numbers(sim_time_s, &evidence)) {
+        let mut e = Evidence::new(
+            EvidenceKind::SimulationError,
+            format!("the simulation produced a non-finite {name} ({value}) while {stage}"),
+        );
+        e.segment = stage.segment();
+        e.waypoint = stage.waypoint();
+        return Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0 };
+    }
+    Evaluation { outcome, evidence, sim_time_s }
+}
+
+/// Every number an evaluation answers, named as an operator reads it.
+fn numbers(sim_time_s: f64, e: &Evidence) -> Vec<(&'static str, f64)> {
+    let mut out = vec![("simulated time", sim_time_s)];
+    let optional = [
+        ("time of impact", e.time_of_impact),
+        ("penetration depth", e.depth),
+        ("gripper opening", e.gripper_opening),
+        ("position error", e.position_error),
+        ("angle error", e.angle_error),
+    ];
+    out.extend(optional.into_iter().filter_map(|(name, v)| v.map(|v| (name, v))));
+    for (name, pose) in [("gripper pose", e.gripper_pose), ("part pose", e.part_pose)] {
+        if let Some(p) = pose {
+            out.extend(p.position.iter().chain(&p.quaternion_wxyz).map(|v| (name, *v)));
+        }
+    }
+    out
 }
 
 fn simulation_error(why: String) -> Failure {

@@ -15,6 +15,7 @@ mod dynamics;
 mod evaluate;
 pub mod feasibility;
 mod geometry;
+mod guard;
 mod motion;
 mod scene;
 mod sweep;

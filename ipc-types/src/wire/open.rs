@@ -118,6 +118,27 @@ pub fn nodes(prefix: &str, root: Option<&str>) -> Result<Vec<NodeEntry>, Service
     Ok(found)
 }
 
+/// Whether the process `pid` still holds a live node under `node`'s configuration: false once it has died (its
+/// node is dead, or already cleaned away) or never had one. A node whose state cannot be read counts as alive:
+/// only a known death is reported.
+pub fn process_alive(node: &Node, pid: u32) -> Result<bool, ServiceError> {
+    let mut alive = false;
+    IoxNode::<ipc::Service>::list(node.config(), |state| {
+        let live = match &state {
+            NodeState::Alive(view) => view.id().pid::<ipc::Service>().ok(),
+            NodeState::Inaccessible(id) | NodeState::Undefined(id) => id.pid::<ipc::Service>().ok(),
+            NodeState::Dead(_) => None,
+        };
+        if live.is_some_and(|p| i64::from(p.value()) == i64::from(pid)) {
+            alive = true;
+            return CallbackProgression::Stop;
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| ServiceError::new("node list", "liveness", e))?;
+    Ok(alive)
+}
+
 /// The latest sample of a history-1 status service (the planner's or the bridge's), waiting up to `wait` for it.
 pub fn latest<T: std::fmt::Debug + Copy + ZeroCopySend>(
     subscriber: &iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,

@@ -40,5 +40,8 @@ pub struct PlannerStatus {
     pub simulators_alive: u8,
     /// 1 once phase 1 has found a complete valid sequence.
     pub valid_sequence_known: u8,
-    pub reserved: [u8; 4],
+    /// Skill pairs journalled `error`: the simulation could not run them (a panic inside the twin, a simulator that
+    /// died twice on them); they count as infeasible.
+    pub simulation_errors: u16,
+    pub reserved: [u8; 2],
 }

@@ -6,6 +6,12 @@
 //! request again, elsewhere. An answer is journalled (and fsynced) before the agent sees it; a query answered
 //! before a restart is answered from the journal and never asked again. A simulator that loaded another cell is
 //! never asked: it is logged once and ignored until it re-announces with this cell's fingerprint.
+//!
+//! A simulator that dies while it holds a request (its node is found dead while the planner waits: a segfault or
+//! an abort in a dependency, which the twin's own guard cannot catch) is counted against that request; the request
+//! goes to the next simulator, and after the second death the pair is answered `error` ("the simulator died
+//! twice evaluating it"), journalled like any answer, so that learning carries on past a pair that kills every
+//! simulator it reaches, and a restarted planner replays the same decision from its journal.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -57,6 +63,27 @@ pub struct IpcTwinStats {
     pub timeouts: u64,
     pub refused_cells: u64,
     pub replayed: u64,
+    /// Simulators found dead while they held a request.
+    pub deaths: u64,
+    /// Pairs answered `error` because simulators died twice on them.
+    pub died_twice: u64,
+}
+
+/// How many simulator deaths on one request make its pair an `error`.
+pub const DEATHS_PER_REQUEST: u32 = 2;
+
+/// How often the planner, waiting for an answer, looks whether the simulator it asked is still alive.
+const LIVENESS_EVERY: Duration = Duration::from_millis(100);
+
+/// How one request to one simulator ended.
+enum Exchange {
+    Answered(EvalResult),
+    /// Timed out or refused: ask again elsewhere.
+    Retry,
+    /// The simulator's process died holding the request.
+    Died {
+        pid: u32,
+    },
 }
 
 pub struct IpcTwin {
@@ -78,6 +105,8 @@ pub struct IpcTwin {
     turn: u64,
     timeout: Duration,
     pub stats: IpcTwinStats,
+    /// Skill pairs the journal holds as `error` (replayed and new): the status shows them.
+    pub simulation_errors: u64,
     failed: Option<IpcTwinError>,
 }
 
@@ -110,10 +139,13 @@ impl IpcTwin {
         let answered_name = names.eval_answered();
         let answered_service = open::event(&node, &answered_name)?;
         let answered = answered_service.listener_builder().create().map_err(failure("listener", &answered_name))?;
+        let fingerprint = cell.fingerprint.short();
+        let simulation_errors =
+            recorded.skills_of(fingerprint).filter(|(_, _, e)| e.outcome == ipc_types::Outcome::Error).count() as u64;
         Ok(IpcTwin {
             node,
             names,
-            fingerprint: cell.fingerprint.short(),
+            fingerprint,
             parts: cell.part_count(),
             sims: BTreeMap::new(),
             mismatched: BTreeMap::new(),
@@ -129,6 +161,7 @@ impl IpcTwin {
             turn: 0,
             timeout,
             stats: IpcTwinStats::default(),
+            simulation_errors,
             failed: None,
         })
     }
@@ -260,41 +293,85 @@ impl IpcTwin {
         let request_id = self.next_request;
         self.next_request += 1;
         let request = EvalRequest::new(request_id, self.fingerprint, query);
+        let mut died: Vec<u32> = Vec::new();
         loop {
             let instance = self.pick()?;
-            match self.exchange(instance, request)? {
-                Some(result) => {
-                    let (outcome, evidence, sim_time_s) = match result.result() {
-                        Ok(r) => r,
-                        Err(why) => {
-                            tracing::warn!(instance, request = request_id, %why, "invalid result: asking again");
-                            continue;
-                        }
-                    };
-                    self.journal.borrow_mut().append(&Record::Evaluation {
-                        query,
-                        outcome,
-                        evidence: evidence.clone(),
-                        sim_time_s,
-                    })?;
-                    self.stats.answered += 1;
-                    return Ok(Evaluated { outcome, evidence });
+            let (outcome, evidence, sim_time_s) = match self.exchange(instance, request)? {
+                Exchange::Answered(result) => match result.result() {
+                    Ok(r) => r,
+                    Err(why) => {
+                        tracing::warn!(instance, request = request_id, %why, "invalid result: asking again");
+                        continue;
+                    }
+                },
+                Exchange::Retry => continue,
+                Exchange::Died { pid } => {
+                    self.stats.deaths += 1;
+                    died.push(pid);
+                    tracing::warn!(instance, pid, request = request_id, query = ?query, deaths = died.len(),
+                        "the simulator died holding a request");
+                    if died.len() < DEATHS_PER_REQUEST as usize {
+                        continue;
+                    }
+                    self.stats.died_twice += 1;
+                    let pids: Vec<String> = died.iter().map(u32::to_string).collect();
+                    let evidence = ipc_types::Evidence::new(
+                        ipc_types::EvidenceKind::SimulationError,
+                        format!(
+                            "the simulator died twice evaluating it (processes {}): recorded as error, not asked again",
+                            pids.join(" and ")
+                        ),
+                    );
+                    tracing::error!(request = request_id, query = ?query,
+                        "simulators died twice on one pair: it is journalled as error and learning goes on");
+                    (ipc_types::Outcome::Error, evidence, 0.0)
                 }
-                None => continue,
+            };
+            self.journal.borrow_mut().append(&Record::Evaluation {
+                query,
+                outcome,
+                evidence: evidence.clone(),
+                sim_time_s,
+            })?;
+            self.stats.answered += 1;
+            if outcome == ipc_types::Outcome::Error && matches!(query, EvalQuery::Skill { .. }) {
+                self.simulation_errors += 1;
+            }
+            return Ok(Evaluated { outcome, evidence });
+        }
+    }
+
+    /// Whether the process of simulator `instance` has died; its link and node are then cleaned away, so that the
+    /// restarted simulator's announcement links anew.
+    fn dead(&mut self, instance: u32) -> Option<u32> {
+        let pid = self.sims.get(&instance)?.pid;
+        match open::process_alive(&self.node, pid) {
+            Ok(true) => None,
+            Ok(false) => {
+                self.sims.remove(&instance);
+                let cleaned = self.node.try_cleanup_dead_nodes();
+                tracing::debug!(instance, pid, cleaned = cleaned.cleanups, "dead simulator unlinked");
+                Some(pid)
+            }
+            Err(e) => {
+                tracing::warn!(instance, pid, error = %e, "cannot tell whether the simulator lives");
+                None
             }
         }
     }
 
-    /// One request to one simulator: its valid answer, or None (timed out, refused: ask again elsewhere).
-    fn exchange(&mut self, instance: u32, request: EvalRequest) -> Result<Option<EvalResult>, IpcTwinError> {
+    /// One request to one simulator: its valid answer, a retry (timed out, refused: ask again elsewhere), or its
+    /// death.
+    fn exchange(&mut self, instance: u32, request: EvalRequest) -> Result<Exchange, IpcTwinError> {
         let eval_name = self.names.eval(instance);
-        let Some(link) = self.sims.get(&instance) else { return Ok(None) };
+        let Some(link) = self.sims.get(&instance) else { return Ok(Exchange::Retry) };
         let pending = link.client.send_copy(request).map_err(failure("send", &eval_name))?;
         link.notifier
             .notify_with_custom_event_id(EventId::new(EVENT_REQUEST))
             .map_err(failure("notify", &eval_name))?;
         self.stats.sent += 1;
         let deadline = Instant::now() + self.timeout;
+        let mut look_at = Instant::now() + LIVENESS_EVERY;
         let answered_name = self.names.eval_answered();
         loop {
             while let Some(response) = pending.receive().map_err(failure("receive", &eval_name))? {
@@ -304,7 +381,7 @@ impl IpcTwin {
                 }
                 match result.status() {
                     Ok(TransportStatus::Ok) if result.query(self.parts).ok() == request.query(self.parts).ok() => {
-                        return Ok(Some(result));
+                        return Ok(Exchange::Answered(result));
                     }
                     Ok(TransportStatus::CellMismatch) => {
                         tracing::warn!(
@@ -314,11 +391,11 @@ impl IpcTwin {
                         );
                         self.stats.refused_cells += 1;
                         self.sims.remove(&instance);
-                        return Ok(None);
+                        return Ok(Exchange::Retry);
                     }
                     other => {
                         tracing::warn!(instance, request = request.request_id, status = ?other, "simulator could not answer");
-                        return Ok(None);
+                        return Ok(Exchange::Retry);
                     }
                 }
             }
@@ -327,8 +404,17 @@ impl IpcTwin {
             }
             ipc_types::supervision::alive();
             let now = Instant::now();
+            if now >= look_at {
+                look_at = now + LIVENESS_EVERY;
+                if let Some(pid) = self.dead(instance) {
+                    return Ok(Exchange::Died { pid });
+                }
+            }
             if now >= deadline {
                 self.stats.timeouts += 1;
+                if let Some(pid) = self.dead(instance) {
+                    return Ok(Exchange::Died { pid });
+                }
                 let cleaned = self.node.try_cleanup_dead_nodes();
                 tracing::warn!(
                     instance,
@@ -339,7 +425,7 @@ impl IpcTwin {
                 if let Some(link) = self.sims.get_mut(&instance) {
                     link.suspect = true;
                 }
-                return Ok(None);
+                return Ok(Exchange::Retry);
             }
             self.answered
                 .timed_wait(|_| {}, (deadline - now).min(Duration::from_millis(50)))

@@ -575,6 +575,7 @@ fn status_of(cell: &Cell, ls: &LearningState, twin: &IpcTwin, sequence: u64, pha
         phase,
         simulators_alive: u8::try_from(twin.alive()).unwrap_or(u8::MAX),
         valid_sequence_known: u8::from(valid),
-        reserved: [0; 4],
+        simulation_errors: u16::try_from(twin.simulation_errors).unwrap_or(u16::MAX),
+        reserved: [0; 2],
     }
 }

@@ -192,7 +192,8 @@ pub fn status(global: &Global, args: &OperatorArgs) -> Outcome {
     let planner_doc = planner.map(|s| {
         let plan: Vec<String> = s.plan.iter().take(usize::from(s.plan_len)).filter_map(|&k| cell.parts.get(usize::from(k))).map(|p| p.name.clone()).collect();
         json!({"phase": phase(s.phase), "twin_episodes": s.twin_episodes, "physical_episodes": s.physical_episodes,
-               "evaluations": s.evaluations, "simulators_alive": s.simulators_alive, "plan": plan,
+               "evaluations": s.evaluations, "simulators_alive": s.simulators_alive,
+               "simulation_errors": s.simulation_errors, "plan": plan,
                "plan_expected_time_s": (s.plan_len > 0 && s.plan_expected_time_s > 0.0).then_some(s.plan_expected_time_s)})
     });
     let bridge_doc = bridge.map(|r| {
@@ -236,6 +237,12 @@ pub fn status(global: &Global, args: &OperatorArgs) -> Outcome {
                 )
             }
             None => println!("planner: no status"),
+        }
+        if let Some(n) = d.planner.as_ref().and_then(|p| p["simulation_errors"].as_u64()).filter(|n| *n > 0) {
+            println!(
+                "simulation errors: {n} pairs could not be simulated and count as infeasible (`twinplan report` shows
+                 each with its cause)"
+            );
         }
         match &d.bridge {
             Some(b) => println!(

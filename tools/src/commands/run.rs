@@ -63,6 +63,10 @@ struct RunReport {
     role_restarts: u32,
     evaluations_recorded_twice: u64,
     samples_recorded_twice: u64,
+    /// Pairs the journal holds as `error` (the simulation could not run them), in words, with their cause.
+    simulation_errors: Vec<String>,
+    /// How the planner ended (`no valid sequence` when the twin found no order that assembles every part).
+    planner_end: String,
     wall_s: f64,
 }
 
@@ -297,7 +301,8 @@ fn build_report(
 
     // The twin's own verdict on the demonstrated order, and (simulated robot) the truth to measure against.
     let twin = Twin::new(cell).map_err(|e| internal(e.into()))?;
-    let demonstrated = demonstrated(cell, data, &twin)?;
+    let run_data = crate::report::data::read(data).map_err(internal)?;
+    let demonstrated = demonstrated(cell, &run_data, &twin);
     let timing = TimingModel::new(cell, controller_seeds(args.seed).0);
     let key = CellKey::of(cell);
     let truth = simulated.then(|| {
@@ -376,15 +381,16 @@ fn build_report(
         role_restarts: sup.restarts(""),
         evaluations_recorded_twice: integrity.evaluations_recorded_twice,
         samples_recorded_twice: integrity.samples_recorded_twice,
+        simulation_errors: crate::report::simulation_errors(cell, &run_data),
+        planner_end: summary.end.clone(),
         wall_s: started.elapsed().as_secs_f64(),
     })
 }
 
 /// The demonstrated order, judged as the report judges it: the journal's answers, the twin's where it has none.
-fn demonstrated(cell: &ipc_types::Cell, data: &Path, twin: &Twin<'_>) -> Result<Demonstrated, Failure> {
-    let run = crate::report::data::read(data).map_err(internal)?;
+fn demonstrated(cell: &ipc_types::Cell, run: &crate::report::data::RunData, twin: &Twin<'_>) -> Demonstrated {
     let order: Vec<String> = cell.demonstrated_order.iter().map(|k| cell.part(*k).name.clone()).collect();
-    Ok(match crate::report::demonstrated(cell, &run, twin) {
+    match crate::report::demonstrated(cell, run, twin) {
         Some(f) => {
             let k = cell.demonstrated_order[f.index];
             Demonstrated {
@@ -395,7 +401,7 @@ fn demonstrated(cell: &ipc_types::Cell, data: &Path, twin: &Twin<'_>) -> Result<
             }
         }
         None => Demonstrated { order, feasible: true, first_failure: None, why: None },
-    })
+    }
 }
 
 /// The journal's integrity verdict, as `twinplan journal` gives it: a result is recorded once, whichever simulator
@@ -427,7 +433,12 @@ fn text(r: &RunReport) -> String {
         "phase 1: {} twin episodes, {} evaluations; phase 2: {} physical episodes\n",
         r.phase1.episodes, r.phase1.evaluations, r.phase2.episodes
     );
-    out += &format!("learned plan: {}\n", r.plan.join(" > "));
+    if r.plan.is_empty() && r.planner_end == "no valid sequence" {
+        out += "learned plan: none: no complete sequence (the twin found no order that assembles every part; \
+                `twinplan feasibility` names the skills that never succeed and why)\n";
+    } else {
+        out += &format!("learned plan: {}\n", r.plan.join(" > "));
+    }
     if let Some(t) = r.plan_expected_time_s {
         out += &format!("  expected {t:.2} s (measured)\n");
     }
@@ -445,6 +456,17 @@ fn text(r: &RunReport) -> String {
         r.dead_ends_entered.map_or("-".into(), |d| d.to_string()),
         r.sim_restarts
     );
+    // A cell that spoils one part's every evaluation gives one line per state: the first few say it.
+    const SHOWN: usize = 5;
+    for e in r.simulation_errors.iter().take(SHOWN) {
+        out += &format!("simulation error (counted infeasible): {e}\n");
+    }
+    if r.simulation_errors.len() > SHOWN {
+        out += &format!(
+            "  and {} more simulation errors (`--format json` lists them)\n",
+            r.simulation_errors.len() - SHOWN
+        );
+    }
     out
 }
 
@@ -485,6 +507,8 @@ mod tests {
             role_restarts: 0,
             evaluations_recorded_twice: 0,
             samples_recorded_twice: 0,
+            simulation_errors: Vec::new(),
+            planner_end: "phase2 done".into(),
             wall_s: 1.0,
         }
     }

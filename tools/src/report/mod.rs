@@ -57,6 +57,8 @@ pub struct Summary {
     pub demonstrated_feasible: bool,
     pub demonstrated_first_failure: Option<usize>,
     pub demonstrated_why: Option<String>,
+    /// Every pair the journal holds as `error` (the simulation could not run it), in words, with its cause.
+    pub simulation_errors: Vec<String>,
 }
 
 #[derive(Debug)]
@@ -118,6 +120,16 @@ fn query_words(cell: &Cell, query: &EvalQuery) -> String {
             state_names(cell, state)
         ),
     }
+}
+
+/// Every pair the journal holds as `error`: the simulation could not run it (a panic inside the twin, a simulator
+/// that died twice on it), so it counts as infeasible; each in words with its cause.
+pub fn simulation_errors(cell: &Cell, data: &RunData) -> Vec<String> {
+    data.answers
+        .iter()
+        .filter(|a| a.outcome == Outcome::Error)
+        .map(|a| format!("{}: {}", query_words(cell, &a.query), a.evidence.message))
+        .collect()
 }
 
 /// Whether the colliding pair's outlines overlap seen from above (None: the evidence names no pair, or a piece of
@@ -261,6 +273,14 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
             transit_failures
         ),
     );
+    let errors = simulation_errors(cell, data);
+    if !errors.is_empty() {
+        let list: Vec<String> = errors.iter().map(|e| esc(e)).collect();
+        fact(
+            "simulation errors",
+            format!("{} pairs could not be simulated and count as infeasible: {}", errors.len(), list.join("; ")),
+        );
+    }
     let failed_on_robot: u32 = data.phase2.iter().map(|l| l.physical.failed).sum();
     fact(
         "phase 2 (robot)",
@@ -450,6 +470,7 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
         demonstrated_feasible: demo.is_none(),
         demonstrated_first_failure: demo.as_ref().map(|d| d.index),
         demonstrated_why: why,
+        simulation_errors: simulation_errors(cell, data),
     };
     Ok(Page { html, summary })
 }
