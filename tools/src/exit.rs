@@ -80,6 +80,38 @@ impl Failure {
     }
 }
 
+/// A reader that went away (`twinplan check | head -1`) ends the command as it ends `yes`: by SIGPIPE, quietly (a
+/// shell reports 141), never with a panic. Rust ignores SIGPIPE, so a write to a closed pipe fails with EPIPE and
+/// `println!` panics; this hook, installed first thing in `main`, recognises that panic and ends the process by
+/// SIGPIPE's default action instead. Every other panic goes on to the hook before it.
+pub fn quiet_on_broken_pipe() {
+    let previous = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let message = info.payload_as_str().unwrap_or("");
+        // std's message for a failed print: "failed printing to stdout: Broken pipe (os error 32)".
+        if message.starts_with("failed printing to std") && message.contains("(os error 32)") {
+            end_on_broken_pipe();
+        }
+        previous(info)
+    }));
+}
+
+/// Ends the process as SIGPIPE's default action does.
+pub fn end_on_broken_pipe() -> ! {
+    let _ = signal_hook::low_level::emulate_default_handler(signal_hook::consts::SIGPIPE);
+    // Only reached if the signal could not be raised: the status a shell gives a process SIGPIPE ended.
+    std::process::exit(141)
+}
+
+/// A failed write of a command's output: a reader that went away ends the process quietly, anything else is a
+/// failure.
+pub fn output_error(e: std::io::Error) -> Failure {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        end_on_broken_pipe();
+    }
+    Failure::Failed(anyhow::anyhow!("cannot write the output: {e}"))
+}
+
 impl From<CellError> for Failure {
     fn from(e: CellError) -> Failure {
         match e {

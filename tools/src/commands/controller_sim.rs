@@ -40,7 +40,7 @@ pub fn run(global: &Global, args: &ControllerSimArgs) -> Outcome {
     })?;
     stop_on_signals(&sim.stop_flag()).map_err(|e| Failure::Internal(anyhow!("cannot handle SIGTERM: {e}")))?;
     let mut out = std::io::stdout().lock();
-    writeln!(out, "{}", sim.address()).and_then(|()| out.flush()).map_err(|e| Failure::Internal(anyhow!(e)))?;
+    writeln!(out, "{}", sim.address()).and_then(|()| out.flush()).map_err(crate::exit::output_error)?;
     drop(out);
     tracing::info!(cell = %source, address = %sim.address(), time_scale = args.time_scale, seed = args.seed,
                    faults = args.fault.len(), "controller simulator listening");
