@@ -8,6 +8,7 @@ mod broken_pipe;
 mod check;
 mod controller_sim;
 mod docs_keys;
+mod env_file;
 mod eval;
 mod exec_skill;
 mod feasibility;

@@ -267,7 +267,7 @@ pub enum FlagCommand {
 #[derive(Debug, Args)]
 pub struct DoctorArgs {
     /// Also check this controller: reachable, and in remote control.
-    #[arg(long, value_name = "ADDR")]
+    #[arg(long, value_name = "ADDR", env = "TWINPLAN_CONTROLLER")]
     pub controller: Option<String>,
     #[command(flatten)]
     pub operator: OperatorArgs,
@@ -305,7 +305,7 @@ pub struct RunArgs {
 #[derive(Debug, Args)]
 pub struct ControllerArg {
     /// The controller: ur://HOST (UR's standard ports) or ur://HOST?dashboard=P&primary=P&secondary=P&rtde=P.
-    #[arg(long = "controller", value_name = "ADDR")]
+    #[arg(long = "controller", value_name = "ADDR", env = "TWINPLAN_CONTROLLER")]
     pub address: String,
 }
 
@@ -379,11 +379,11 @@ pub struct PlannerArgs {
     #[arg(long, env = "TWINPLAN_IPC_ROOT")]
     pub ipc_root: Option<String>,
     /// Physical episodes on the robot, through the bridge (0: phase 1 alone, until it settles).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, env = "TWINPLAN_EPISODES")]
     pub episodes: u64,
     /// The learning strategy: `model` (the twin's map, a timing model with the twin's estimate as prior, an
     /// optimistic dynamic program) or `paper` (the paper's Q-learning).
-    #[arg(long, default_value = "model")]
+    #[arg(long, default_value = "model", env = "TWINPLAN_STRATEGY")]
     pub strategy: String,
     /// How long one skill may go unanswered by the bridge before the planner asks it what it holds, in seconds.
     #[arg(long, default_value_t = 300.0)]
