@@ -10,6 +10,7 @@
 //! its part, and an assembly state is a bitmask of assembled parts.
 
 pub mod cell;
+pub mod data_lock;
 pub mod execution;
 pub mod ids;
 pub mod outcome;

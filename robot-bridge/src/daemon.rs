@@ -50,6 +50,9 @@ pub enum BridgeDaemonError {
     AlreadyServed { name: String },
     #[error(transparent)]
     Outbox(#[from] OutboxError),
+    /// Another bridge works on this data folder (CONTRACT: exit status 4).
+    #[error(transparent)]
+    Locked(#[from] ipc_types::data_lock::LockError),
 }
 
 impl From<ServeError> for BridgeDaemonError {
@@ -273,6 +276,9 @@ pub fn serve<C: Controller>(
     let names = ServiceNames::new(&cell.name);
     let node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-bridge")?;
     let server: BridgeServer = open::bridge_server(&node, &names)?;
+    // Held for the bridge's life, beside its outbox: two bridges must not share one (another cell's, another
+    // prefix's bridge passes the service's check above).
+    let _lock = ipc_types::data_lock::lock(&options.outbox.with_extension("lock"), "bridge")?;
     let exec_name = names.bridge_exec();
     let requested_name = names.bridge_requested();
     let requested = open::bridge_event(&node, &requested_name)?;

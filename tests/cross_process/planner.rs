@@ -200,3 +200,24 @@ fn a_corrupt_journal_stops_the_planner_with_status_2_and_says_where() {
     let log = planner.log();
     assert!(log.contains("journal.tpj") && log.contains("corrupt"), "the error says which file and why:\n{log}");
 }
+
+#[test]
+fn a_second_planner_on_a_data_folder_in_use_exits_4_naming_the_holder() {
+    let world = IpcWorld::new("planner-lock");
+    let data = data_dir(&world);
+    // No simulator: the first planner waits for one, holding its folder.
+    let first = start_planner(&world, "planner-1", &data, "2000");
+    assert!(first.wait_for_log("waiting for a simulator", Duration::from_secs(20)), "{}", first.log());
+    let mut second = start_planner(&world, "planner-2", &data, "2000");
+    let status = second.wait_for_exit(Duration::from_secs(20)).expect("the second planner stops by itself");
+    assert_eq!(status.code(), Some(4), "refused:\n{}", second.log());
+    let log = second.log();
+    assert!(log.contains(&format!("in use by planner process {}", first.pid())), "the holder's pid is named:\n{log}");
+    // Once the holder is gone (killed: the kernel drops its lock), the folder is free.
+    first.signal(libc::SIGKILL);
+    let mut first = first;
+    let _ = first.wait_for_exit(Duration::from_secs(10));
+    let _sim = start_sim(&world, "sim-0", 0, None);
+    let mut third = start_planner(&world, "planner-3", &data, "2000");
+    finish(&mut third);
+}

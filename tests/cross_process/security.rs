@@ -150,6 +150,15 @@ fn one_controller_has_one_bridge_and_a_second_refuses_with_status_4() {
     let status = second.wait_for_exit(Duration::from_secs(20)).expect("the second bridge stops by itself");
     assert_eq!(status.code(), Some(4), "{}", second.log());
     assert!(second.log().contains("another bridge already serves"), "{}", second.log());
+    // A bridge under another prefix (so another service) on the same data folder is refused too, naming the holder.
+    let mut env = world.env();
+    env[0].1 = format!("{}other_", world.prefix);
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let args = ["bridge", "--controller", &sim.address, "--data", &data];
+    let mut third = Daemon::start("bridge-3", TWINPLAN, &args, &env, &world.path("bridge-3.log"));
+    let status = third.wait_for_exit(Duration::from_secs(20)).expect("the third bridge stops by itself");
+    assert_eq!(status.code(), Some(4), "{}", third.log());
+    assert!(third.log().contains(&format!("in use by bridge process {}", first.pid())), "{}", third.log());
     // The first one still serves, and `doctor` finds the set's pieces (no planner here: that check fails).
     let out = Command::new(TWINPLAN)
         .args(["doctor", "--controller", &sim.address, "--ipc-prefix", &world.prefix, "--format", "json"])

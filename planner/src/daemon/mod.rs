@@ -90,6 +90,9 @@ pub enum PlannerError {
     Service(#[from] ServiceError),
     #[error("the data folder does not fit together: {0}")]
     Inconsistent(String),
+    /// Another planner works on this data folder (CONTRACT: exit status 4).
+    #[error(transparent)]
+    Locked(#[from] ipc_types::data_lock::LockError),
 }
 
 impl PlannerError {
@@ -152,6 +155,8 @@ pub enum PlannerEnd {
 
 /// Runs the planner for `cell` until phase 1 ends or a termination request.
 pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, PlannerError> {
+    // Held for the planner's life: a second planner on this folder would write the same journal.
+    let _lock = ipc_types::data_lock::lock(&options.data.join(LOCK_FILE), "planner")?;
     let mut opened = Journal::open(&options.data, cell)?;
     if let Some(at) = opened.torn_at {
         tracing::warn!(journal = %opened.journal.path().display(), offset = at, "dropped a torn last record");
@@ -471,6 +476,9 @@ fn with_robot(
     tracing::info!(end = ?end, episodes = phase2.episodes, "planner done");
     Ok(report(end, ls, twin, Some(phase2)))
 }
+
+/// The planner's lock file in its data folder (`ipc_types::data_lock`).
+pub const LOCK_FILE: &str = "planner.lock";
 
 /// The file of phase 2's episodes, in the data folder.
 pub const PHASE2_LOG: &str = "phase2.jsonl";

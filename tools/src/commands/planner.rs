@@ -3,7 +3,7 @@
 use std::time::Duration;
 
 use anyhow::anyhow;
-use planner::daemon::{PlannerEnd, PlannerOptions, ResetMode, run as run_planner};
+use planner::daemon::{PlannerEnd, PlannerError, PlannerOptions, ResetMode, run as run_planner};
 use planner::phase1::Phase1End;
 use planner::{Hyperparameters, ModelParams, Strategy};
 use serde::Serialize;
@@ -85,6 +85,12 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
     };
     // The data folder keeps the cell its journal was learned for (a journal of another cell is refused below, and
     // its kept cell stays as it was).
+    // A folder another planner holds is refused before anything is written into it (the planner takes the lock for
+    // its life below; this look only spares the kept cell).
+    drop(ipc_types::data_lock::lock(&args.data.join(planner::daemon::LOCK_FILE), "planner").map_err(|e| match e {
+        ipc_types::data_lock::LockError::Held { .. } => Failure::Refused(anyhow!(e)),
+        e => Failure::BadInput(anyhow!(e)),
+    })?);
     let journal = args.data.join(planner::daemon::journal::FILE_NAME);
     let same_parts = |h: planner::daemon::journal::Header| h.parts.iter().eq(loaded.cell.parts.iter().map(|p| &p.name));
     if !journal.exists() || planner::daemon::journal::read_header(&journal).is_ok_and(same_parts) {
@@ -93,8 +99,11 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         super::keep_cell(global, &loaded.cell, &args.data)?;
     }
     let names: Vec<String> = loaded.cell.parts.iter().map(|p| p.name.clone()).collect();
-    let report = run_planner(&loaded.cell, &options)
-        .map_err(|e| if e.is_bad_data() { Failure::BadInput(anyhow!(e)) } else { Failure::Internal(anyhow!(e)) })?;
+    let report = run_planner(&loaded.cell, &options).map_err(|e| match e {
+        PlannerError::Locked(ipc_types::data_lock::LockError::Held { .. }) => Failure::Refused(anyhow!(e)),
+        e if e.is_bad_data() => Failure::BadInput(anyhow!(e)),
+        e => Failure::Internal(anyhow!(e)),
+    })?;
     let summary = PlannerSummary {
         end: match report.end {
             PlannerEnd::Phase1(Phase1End::Settled) => "phase1 settled".into(),
