@@ -711,3 +711,41 @@ fn an_unknown_shape_type_is_rejected() {
     let d = rejected(&edit.text);
     check(only(&d), edit.line(), "fixtures[0].shape.type", &["unknown variant `sphere`"]);
 }
+
+// Issue 17, finding 3: what used to pass or be refused wrongly.
+
+#[test]
+fn a_mesh_vertex_that_is_not_a_number_is_rejected_with_its_index() {
+    let nan = "v 0 0 0\nv 10 0 0\nv 0 nan 0\nv 0 0 10\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n";
+    let edit = separator_as_mesh("x.obj");
+    let dir = folder(&[("x.obj", nan.as_bytes())]);
+    let d = rejected_with(&edit.text, &in_folder(&dir));
+    check(only(&d), edit.line(), "parts[7].shape.path", &["\"x.obj\"", "is not a finite number", "triangle 0"]);
+}
+
+#[test]
+fn minus_zero_and_zero_are_one_vertex() {
+    let (o, x, y, z) = ([0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 10.0, 0.0], [0.0, 0.0, 10.0]);
+    // The closed tetrahedron, one facet naming the origin as (-0, -0, 0).
+    let stl = ascii_stl(&[[o, y, x], [[-0.0, -0.0, 0.0], x, z], [x, y, z], [o, z, y]]);
+    assert!(stl.contains("vertex -0 -0 0"), "{stl}");
+    let edit = separator_as_mesh("x.stl");
+    let dir = folder(&[("x.stl", stl.as_bytes())]);
+    parse_with(&edit.text, &in_folder(&dir)).unwrap();
+}
+
+#[test]
+fn a_mesh_triangle_with_flipped_winding_is_rejected_with_its_index() {
+    let (o, x, y, z) = ([0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 10.0, 0.0], [0.0, 0.0, 10.0]);
+    // The closed tetrahedron with its third facet wound the other way.
+    let stl = ascii_stl(&[[o, y, x], [o, x, z], [x, z, y], [o, z, y]]);
+    let edit = separator_as_mesh("x.stl");
+    let dir = folder(&[("x.stl", stl.as_bytes())]);
+    let d = rejected_with(&edit.text, &in_folder(&dir));
+    check(only(&d), edit.line(), "parts[7].shape.path", &["\"x.stl\"", "triangle 2 is wound against"]);
+    // Every facet reversed: consistent, but inside out.
+    let inward = ascii_stl(&[[o, x, y], [o, z, x], [x, z, y], [o, y, z]]);
+    let dir = folder(&[("x.stl", inward.as_bytes())]);
+    let d = rejected_with(&edit.text, &in_folder(&dir));
+    check(only(&d), edit.line(), "parts[7].shape.path", &["\"x.stl\"", "normals inwards"]);
+}

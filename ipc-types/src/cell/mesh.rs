@@ -1,7 +1,9 @@
 //! Loading STL and OBJ meshes named by a cell file, and rejecting the ones physics cannot use.
 //!
 //! The twin treats a mesh as a solid: a mesh with holes in its surface or with zero-area triangles gives contacts
-//! that are wrong in ways that look like physics, so both are input errors here rather than surprises later.
+//! that are wrong in ways that look like physics, so both are input errors here rather than surprises later. So
+//! are a vertex that is not a finite number, and a surface that is not consistently wound with its normals
+//! outwards (the twin builds the mesh as an oriented solid: a flipped triangle turns its inside out there).
 
 use std::collections::HashMap;
 use std::io::Cursor;
@@ -11,14 +13,31 @@ use nalgebra::Point3;
 use super::model::Mesh;
 
 /// Why a mesh cannot be used.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub(crate) enum MeshProblem {
     Empty,
     UnknownFormat,
     Unreadable(String),
     TooFewTriangles(usize),
-    Degenerate { triangle: usize },
-    Unclosed { edges: usize },
+    Degenerate {
+        triangle: usize,
+    },
+    Unclosed {
+        edges: usize,
+    },
+    NonFinite {
+        vertex: usize,
+        triangle: Option<usize>,
+    },
+    /// Triangle `triangle` runs an edge the same way as its neighbour `neighbour`: one of the two is flipped.
+    Flipped {
+        triangle: usize,
+        neighbour: usize,
+    },
+    /// Consistently wound, but with the normals inwards (a negative signed volume).
+    Inward {
+        volume: f64,
+    },
 }
 
 impl std::fmt::Display for MeshProblem {
@@ -36,6 +55,23 @@ impl std::fmt::Display for MeshProblem {
             MeshProblem::Unclosed { edges } => {
                 write!(f, "the mesh is not closed: {edges} edge(s) do not border exactly two triangles")
             }
+            MeshProblem::NonFinite { vertex, triangle } => {
+                write!(f, "vertex {vertex} (counting from 0 in the order triangles use them) is not a finite number")?;
+                match triangle {
+                    Some(t) => write!(f, "; triangle {t} uses it"),
+                    None => Ok(()),
+                }
+            }
+            MeshProblem::Flipped { triangle, neighbour } => write!(
+                f,
+                "triangle {triangle} is wound against its neighbour, triangle {neighbour} (they run their shared \
+                 edge the same way): every triangle must be counter-clockwise seen from outside"
+            ),
+            MeshProblem::Inward { volume } => write!(
+                f,
+                "the triangles are wound with their normals inwards (signed volume {volume:.3e} m³ from triangle 0 \
+                 on): reverse every triangle's winding, counter-clockwise seen from outside"
+            ),
         }
     }
 }
@@ -54,6 +90,11 @@ pub(crate) fn load_mesh(source: &str, bytes: &[u8], scale: f64) -> Result<Mesh, 
         return Err(MeshProblem::UnknownFormat);
     };
     let vertices: Vec<Point3<f64>> = raw_vertices.iter().map(|p| Point3::from(p.coords * scale)).collect();
+    if let Some(vertex) = vertices.iter().position(|p| !p.coords.iter().all(|c| c.is_finite())) {
+        let used = u32::try_from(vertex).ok();
+        let triangle = triangles.iter().position(|t| used.is_some_and(|v| t.contains(&v)));
+        return Err(MeshProblem::NonFinite { vertex, triangle });
+    }
     check_solid(&vertices, &triangles)?;
     Ok(Mesh { source: source.to_string(), vertices, triangles })
 }
@@ -106,13 +147,16 @@ fn check_solid(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> Result<(), M
     let mut canonical: HashMap<[u64; 3], u32> = HashMap::new();
     let mut merged = Vec::with_capacity(vertices.len());
     for p in vertices {
-        let key = [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+        // By exact value: -0.0 and 0.0 are one coordinate (their bits differ).
+        let bits = |c: f64| if c == 0.0 { 0u64 } else { c.to_bits() };
+        let key = [bits(p.x), bits(p.y), bits(p.z)];
         let next = u32::try_from(canonical.len()).unwrap_or(u32::MAX);
         merged.push(*canonical.entry(key).or_insert(next));
     }
     let extent = bounding_diagonal(vertices);
     let min_area = (extent * extent * 1e-12).max(f64::MIN_POSITIVE);
     let mut edges: HashMap<(u32, u32), usize> = HashMap::new();
+    let mut corners: Vec<[u32; 3]> = Vec::with_capacity(triangles.len());
     for (i, t) in triangles.iter().enumerate() {
         let [a, b, c] = t.map(|k| merged.get(k as usize).copied());
         let (Some(a), Some(b), Some(c)) = (a, b, c) else {
@@ -126,10 +170,93 @@ fn check_solid(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> Result<(), M
         for (u, v) in [(a, b), (b, c), (c, a)] {
             *edges.entry((u.min(v), u.max(v))).or_insert(0) += 1;
         }
+        corners.push([a, b, c]);
     }
     let open = edges.values().filter(|&&n| n != 2).count();
     if open > 0 {
         return Err(MeshProblem::Unclosed { edges: open });
+    }
+    check_winding(&corners)?;
+    // Consistent: the sign of the enclosed volume says whether the normals point out.
+    let volume: f64 = triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|k| vertices[k as usize].coords);
+            a.dot(&b.cross(&c)) / 6.0
+        })
+        .sum();
+    if volume < 0.0 {
+        return Err(MeshProblem::Inward { volume });
+    }
+    Ok(())
+}
+
+/// Every edge of a closed surface borders two triangles; consistently wound, they run it in opposite directions.
+/// Orientations are propagated from triangle 0 over shared edges: the triangles that disagree with it are the
+/// flipped ones when they are fewer (else the others are), and the first of them is named with its neighbour.
+fn check_winding(corners: &[[u32; 3]]) -> Result<(), MeshProblem> {
+    let directed = |t: &[u32; 3]| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])];
+    let mut by_edge: HashMap<(u32, u32), Vec<(usize, bool)>> = HashMap::new();
+    for (i, t) in corners.iter().enumerate() {
+        for (u, v) in directed(t) {
+            by_edge.entry((u.min(v), u.max(v))).or_default().push((i, u < v));
+        }
+    }
+    // flip[i]: whether triangle i must be reversed to agree with triangle 0 (None: not reached yet).
+    let mut flip: Vec<Option<bool>> = vec![None; corners.len()];
+    let mut conflict: Option<(usize, usize)> = None;
+    for start in 0..corners.len() {
+        if flip[start].is_some() {
+            continue;
+        }
+        flip[start] = Some(false);
+        let mut stack = vec![start];
+        while let Some(i) = stack.pop() {
+            let mine = flip[i].unwrap_or(false);
+            for (u, v) in directed(&corners[i]) {
+                let forward = (u < v) != mine;
+                for &(j, their_forward) in by_edge.get(&(u.min(v), u.max(v))).map_or(&[][..], Vec::as_slice) {
+                    if j == i {
+                        continue;
+                    }
+                    // Agreeing neighbours run the shared edge the other way.
+                    let needed = their_forward == forward;
+                    match flip[j] {
+                        None => {
+                            flip[j] = Some(needed);
+                            stack.push(j);
+                        }
+                        Some(f) if f != needed => conflict = conflict.or(Some((j, i))),
+                        Some(_) => {}
+                    }
+                }
+            }
+        }
+    }
+    let flipped: Vec<usize> = (0..corners.len()).filter(|&i| flip[i] == Some(true)).collect();
+    let kept = corners.len() - flipped.len();
+    let odd_one = if flipped.is_empty() {
+        None
+    } else if flipped.len() <= kept {
+        flipped.first().copied()
+    } else {
+        (0..corners.len()).find(|i| flip[*i] == Some(false))
+    };
+    let neighbour_of = |t: usize| {
+        directed(&corners[t]).iter().find_map(|(u, v)| {
+            by_edge
+                .get(&((*u).min(*v), (*u).max(*v)))?
+                .iter()
+                .find(|(j, forward)| *j != t && *forward == (u < v))
+                .map(|(j, _)| *j)
+        })
+    };
+    if let Some(t) = odd_one {
+        return Err(MeshProblem::Flipped { triangle: t, neighbour: neighbour_of(t).unwrap_or(t) });
+    }
+    // A surface that cannot be wound consistently at all (one-sided).
+    if let Some((t, neighbour)) = conflict {
+        return Err(MeshProblem::Flipped { triangle: t, neighbour });
     }
     Ok(())
 }
@@ -168,6 +295,46 @@ mod tests {
     fn a_degenerate_triangle_is_rejected() {
         let flat = "v 0 0 0\nv 1 0 0\nv 2 0 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 2 3 4\nf 1 4 3\n";
         assert_eq!(load_mesh("t.obj", flat.as_bytes(), 1.0).err(), Some(MeshProblem::Degenerate { triangle: 0 }));
+    }
+
+    #[test]
+    fn a_non_finite_vertex_is_named() {
+        let nan = "v 0 0 0\nv 1 0 0\nv 0 nan 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n";
+        // The index is the loaded mesh's (an OBJ's vertices are numbered by first use); the triangle is the file's.
+        let problem = load_mesh("t.obj", nan.as_bytes(), 1.0).err();
+        assert!(matches!(problem, Some(MeshProblem::NonFinite { triangle: Some(0), .. })), "{problem:?}");
+        // A binary STL carries any bits: one facet whose third corner's x is NaN.
+        let mut stl = vec![0u8; 80];
+        stl.extend(1u32.to_le_bytes());
+        for v in [0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, f32::NAN, 0.0, 0.0] {
+            stl.extend(v.to_le_bytes());
+        }
+        stl.extend([0, 0]);
+        let problem = load_mesh("t.stl", &stl, 1.0).err();
+        assert!(matches!(problem, Some(MeshProblem::NonFinite { triangle: Some(0), .. })), "{problem:?}");
+    }
+
+    #[test]
+    fn minus_zero_is_zero_when_vertices_merge() {
+        // The same tetrahedron, with one face naming the origin as -0: one vertex, a closed solid.
+        let signed = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv -0 -0 0\nf 1 3 2\nf 5 2 4\nf 2 3 4\nf 1 4 3\n";
+        assert!(load_mesh("t.obj", signed.as_bytes(), 1.0).is_ok());
+    }
+
+    #[test]
+    fn a_flipped_triangle_and_an_inward_surface_are_rejected() {
+        let one_flipped = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 4 3\nf 1 4 3\n";
+        assert!(matches!(
+            load_mesh("t.obj", one_flipped.as_bytes(), 1.0),
+            Err(MeshProblem::Flipped { triangle: 2, .. })
+        ));
+        let first_flipped = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 2 3 4\nf 1 4 3\n";
+        assert!(matches!(
+            load_mesh("t.obj", first_flipped.as_bytes(), 1.0),
+            Err(MeshProblem::Flipped { triangle: 0, .. })
+        ));
+        let inward = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 4 2\nf 2 4 3\nf 1 3 4\n";
+        assert!(matches!(load_mesh("t.obj", inward.as_bytes(), 1.0), Err(MeshProblem::Inward { .. })));
     }
 
     #[test]
