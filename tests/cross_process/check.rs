@@ -70,3 +70,45 @@ fn bad_arguments_exit_2() {
     let out = run(TWINPLAN, &["check", "--format", "yaml"]);
     assert_eq!(out.code, Some(2));
 }
+
+/// The reference cell with `old` (first occurrence) replaced by `new`, written to a file of its own.
+fn edited_cell(name: &str, old: &str, new: &str) -> (std::path::PathBuf, usize) {
+    let dir = std::env::temp_dir().join(format!("twinplan-check-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("cell.toml");
+    let original =
+        std::fs::read_to_string(twinplan_tests::workspace().join("cells/cranfield/cell.toml")).expect("cell");
+    assert!(original.contains(old), "{old:?}");
+    let text = original.replacen(old, new, 1);
+    std::fs::write(&path, &text).expect("write cell");
+    let line = text.lines().position(|l| l.contains(new)).expect("edited line") + 1;
+    (path, line)
+}
+
+#[test]
+fn a_units_mistake_exits_2_with_the_likely_cause_and_an_unusual_value_only_warns() {
+    // A 40 mm peg written in millimetres (issue 17, finding 2): refused where it is written, with why.
+    let (path, line) = edited_cell("mm", "size = [0.040, 0.040, 0.080]", "size = [40.0, 40.0, 40.0]");
+    let out = run(TWINPLAN, &["check", "--cell", &path.display().to_string()]);
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+    assert!(
+        out.stderr.contains(&format!("cell.toml:{line}:"))
+            && out.stderr.contains("parts[1].shape.children[0].shape.size[2]")
+            && out.stderr.contains("the cell is in metres; 40.0 m is larger than the robot's reach 0.85 m"),
+        "{}",
+        out.stderr
+    );
+    // And feasibility refuses it as well, rather than mapping nothing.
+    let out = run(TWINPLAN, &["feasibility", "--cell", &path.display().to_string()]);
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+
+    // A half-gram part is unusual, not impossible: check prints a warning and succeeds.
+    let (path, line) = edited_cell("light", "mass = 0.13", "mass = 0.0005");
+    let out = run(TWINPLAN, &["check", "--cell", &path.display().to_string()]);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    assert!(
+        out.stdout.contains(&format!("cell.toml:{line}:")) && out.stdout.contains("below a gram"),
+        "{}",
+        out.stdout
+    );
+}

@@ -62,6 +62,9 @@ pub(crate) struct RobotFile {
     pub transit_speed: f64,
     pub transit_acceleration: f64,
     pub home: PoseFile,
+    /// The heaviest part the robot may carry, kilograms (optional: without it, masses are not checked against it).
+    #[serde(default)]
+    pub payload: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -12,6 +12,7 @@ mod fingerprint;
 mod locate;
 mod mesh;
 mod model;
+mod plausible;
 pub mod pose;
 mod validate;
 

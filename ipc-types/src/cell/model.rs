@@ -185,6 +185,8 @@ pub struct Robot {
     pub transit_acceleration: f64,
     /// Where the tool point starts an episode.
     pub home: Pose,
+    /// The heaviest part it may carry, kilograms; checked by `check` only (it changes no simulated outcome).
+    pub payload: Option<f64>,
 }
 
 #[derive(Debug, Clone)]

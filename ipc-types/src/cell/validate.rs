@@ -33,12 +33,12 @@ impl Checker<'_> {
         Diagnostic { file: self.file.clone(), line, column, field: path.render(), message }
     }
 
-    fn error(&mut self, path: &FieldPath, message: impl Into<String>) {
+    pub(super) fn error(&mut self, path: &FieldPath, message: impl Into<String>) {
         let d = self.diagnostic(path, message.into());
         self.errors.push(d);
     }
 
-    fn warn(&mut self, path: &FieldPath, message: impl Into<String>) {
+    pub(super) fn warn(&mut self, path: &FieldPath, message: impl Into<String>) {
         let d = self.diagnostic(path, message.into());
         self.warnings.push(d);
     }
@@ -257,7 +257,7 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
     if !c.errors.is_empty() {
         return None;
     }
-    Some(Cell {
+    let cell = Cell {
         name: file.name.clone(),
         description: file.description.clone(),
         parts,
@@ -271,7 +271,10 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
         simulation,
         fingerprint: super::Fingerprint([0; 32]),
         motion_fingerprint: super::Fingerprint([0; 32]),
-    })
+    };
+    // Plausibility needs finite, positive numbers and resolved poses: it runs on the model, once it exists.
+    super::plausible::check(c, file, &cell);
+    c.errors.is_empty().then_some(cell)
 }
 
 fn restitution(c: &mut Checker<'_>, path: &FieldPath, value: f64) -> f64 {
@@ -328,6 +331,7 @@ fn robot(c: &mut Checker<'_>, r: &RobotFile) -> Robot {
         transit_speed: c.positive(&path.key("transit_speed"), r.transit_speed),
         transit_acceleration: c.positive(&path.key("transit_acceleration"), r.transit_acceleration),
         home: c.pose(&path.key("home"), &r.home),
+        payload: r.payload.map(|p| c.positive(&path.key("payload"), p)),
     }
 }
 
@@ -421,7 +425,8 @@ fn skill(c: &mut Checker<'_>, path: &FieldPath, s: &SkillFile, part: usize, robo
             Some(Motion { speed, acceleration })
         };
         let distance = (pose.translation.vector - robot.base.translation.vector).norm();
-        if distance.is_finite() && robot.reach.is_finite() && distance > robot.reach {
+        // Beyond twice the reach it is a units mistake, refused by the plausibility checks.
+        if distance.is_finite() && robot.reach.is_finite() && distance > robot.reach && distance <= 2.0 * robot.reach {
             c.warn(
                 &wpath.key("position"),
                 format!(
