@@ -97,3 +97,41 @@ fn the_listed_transits_are_every_one_a_learning_agent_can_ask() {
     assert!(transits.len() >= doc["transits_checked"].as_u64().unwrap_or(u64::MAX) as usize);
     assert!(transits.iter().all(|t| t["outcome"].is_string() && t["evidence"]["kind"].is_string()));
 }
+
+#[test]
+fn a_map_with_no_complete_sequence_says_which_skill_never_succeeds_and_where_it_got_stuck() {
+    // The separator's goal 100 mm above the pegs it must rest on (issue 17, finding 2's second half): it can never
+    // come to rest there, so no order completes.
+    let dir = std::env::temp_dir().join(format!("twinplan-feasibility-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("cell.toml");
+    let text = std::fs::read_to_string(cell("cranfield")).expect("the reference cell");
+    let old = "goal = { position = [0.09, 0.0, 0.092] }";
+    assert!(text.contains(old));
+    std::fs::write(&path, text.replacen(old, "goal = { position = [0.09, 0.0, 0.192] }", 1)).expect("write");
+    let path = path.display().to_string();
+
+    let out = run(TWINPLAN, &["feasibility", "--format", "json", "--jobs", "2", "--cell", &path]);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    let doc = out.json();
+    assert_eq!(doc["complete_sequences"], 0);
+    let why = &doc["no_complete_sequence"];
+    let never = why["never_succeeds"].as_array().expect("the skills that never succeed");
+    let separator = never.iter().find(|n| n["skill"] == "separator").unwrap_or_else(|| panic!("{why}"));
+    assert_eq!(separator["most_common_outcome"], "postcondition_failed", "{separator}");
+    assert!(separator["first_evidence"]["message"].as_str().is_some_and(|m| m.contains("separator")), "{separator}");
+    let stuck = why["stuck_states"].as_array().expect("stuck states");
+    assert!(!stuck.is_empty(), "{why}");
+    assert!(
+        stuck.iter().all(|s| s.as_array().is_some_and(|a| !a.iter().any(|p| p == "separator"))),
+        "the search is stuck before the separator: {why}"
+    );
+
+    let out = run(TWINPLAN, &["feasibility", "--jobs", "2", "--cell", &path]);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    assert!(out.stdout.contains("no complete sequence:"), "{}", out.stdout);
+    assert!(out.stdout.contains("separator never succeeds: mostly postcondition_failed"), "{}", out.stdout);
+    assert!(out.stdout.contains("stuck with ["), "{}", out.stdout);
+    // The reference map has complete sequences and no such explanation.
+    assert!(map("cranfield").get("no_complete_sequence").is_none());
+}

@@ -159,6 +159,67 @@ impl FeasibilityMap {
     }
 }
 
+/// A skill that succeeds in no reachable state: how it fails most often, and the first failure's evidence.
+#[derive(Debug, Clone)]
+pub struct NeverSucceeds {
+    pub skill: PartId,
+    /// Its most common outcome over the reachable states (ties: the lower code).
+    pub most_common: Outcome,
+    /// How many of its evaluations ended so, of how many.
+    pub count: usize,
+    pub evaluations: usize,
+    /// The first evaluation of it (exploration order: fewest parts assembled first), its state and evidence.
+    pub first_state: AssemblyState,
+    pub first_evidence: ipc_types::Evidence,
+}
+
+/// Why a map has no complete sequence: the skills that never succeed, and the states where the search got stuck
+/// (reached, not complete, and no skill succeeds there), the most assembled first.
+#[derive(Debug, Clone)]
+pub struct NoCompleteSequence {
+    pub never_succeeds: Vec<NeverSucceeds>,
+    pub stuck: Vec<AssemblyState>,
+}
+
+impl FeasibilityMap {
+    /// The explanation of a map without a complete sequence; None when it has one.
+    pub fn why_no_complete_sequence(&self) -> Option<NoCompleteSequence> {
+        if self.completions().get(&AssemblyState::EMPTY).copied().unwrap_or(0) > 0 {
+            return None;
+        }
+        let mut never_succeeds = Vec::new();
+        for skill in (0..self.parts).filter_map(|i| u8::try_from(i).ok()).map(PartId) {
+            let tried: Vec<&Pair> = self.pairs.iter().filter(|p| p.skill == skill).collect();
+            if tried.is_empty() || tried.iter().any(|p| p.evaluation.outcome.is_success()) {
+                continue;
+            }
+            let mut by_outcome: BTreeMap<u8, usize> = BTreeMap::new();
+            for p in &tried {
+                *by_outcome.entry(p.evaluation.outcome.code()).or_insert(0) += 1;
+            }
+            let (code, count) = by_outcome.iter().fold((0, 0), |best, (&c, &n)| if n > best.1 { (c, n) } else { best });
+            let first = tried[0];
+            never_succeeds.push(NeverSucceeds {
+                skill,
+                most_common: Outcome::from_code(code).unwrap_or(Outcome::Error),
+                count,
+                evaluations: tried.len(),
+                first_state: first.state,
+                first_evidence: first.evaluation.evidence.clone(),
+            });
+        }
+        let full = AssemblyState::full(self.parts);
+        let mut stuck: Vec<AssemblyState> = self
+            .successes()
+            .into_iter()
+            .filter(|(state, ok)| *state != full && ok.is_empty())
+            .map(|(state, _)| state)
+            .collect();
+        stuck.sort_by_key(|s| (std::cmp::Reverse(s.count()), s.0));
+        Some(NoCompleteSequence { never_succeeds, stuck })
+    }
+}
+
 /// A transit checked on a complete path: from the end of `from` (None: home) to the start of `to`, in `state`.
 #[derive(Debug, Clone)]
 pub struct Transit {

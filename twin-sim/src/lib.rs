@@ -21,4 +21,4 @@ mod scene;
 mod sweep;
 
 pub use evaluate::{Evaluation, Twin, TwinError};
-pub use feasibility::{FeasibilityMap, MapSummary, Transit, explore};
+pub use feasibility::{FeasibilityMap, MapSummary, NeverSucceeds, NoCompleteSequence, Transit, explore};

@@ -34,6 +34,9 @@ struct FeasibilityReport {
     transit_failures: Vec<TransitReport>,
     jobs: usize,
     wall_ms: f64,
+    /// Without a complete sequence: why.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    no_complete_sequence: Option<NoCompleteReport>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pairs: Option<Vec<PairReport>>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -47,6 +50,23 @@ struct TransitReport {
     to: String,
     outcome: Outcome,
     evidence: Evidence,
+}
+
+#[derive(Debug, Serialize)]
+struct NoCompleteReport {
+    /// Skills that succeed in no reachable state.
+    never_succeeds: Vec<NeverSucceedsReport>,
+    /// Reachable, incomplete states where no skill succeeds, the most assembled first.
+    stuck_states: Vec<Vec<String>>,
+}
+
+#[derive(Debug, Serialize)]
+struct NeverSucceedsReport {
+    skill: String,
+    most_common_outcome: Outcome,
+    of_evaluations: String,
+    first_assembled: Vec<String>,
+    first_evidence: Evidence,
 }
 
 #[derive(Debug, Serialize)]
@@ -99,6 +119,20 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
         transit_failures,
         jobs,
         wall_ms,
+        no_complete_sequence: map.why_no_complete_sequence().map(|why| NoCompleteReport {
+            never_succeeds: why
+                .never_succeeds
+                .iter()
+                .map(|n| NeverSucceedsReport {
+                    skill: cell.part(n.skill).name.clone(),
+                    most_common_outcome: n.most_common,
+                    of_evaluations: format!("{} of {}", n.count, n.evaluations),
+                    first_assembled: names(n.first_state),
+                    first_evidence: n.first_evidence.clone(),
+                })
+                .collect(),
+            stuck_states: why.stuck.iter().map(|s| names(*s)).collect(),
+        }),
         pairs: args.list.then(|| {
             map.pairs
                 .iter()
@@ -127,6 +161,28 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
             println!("  {outcome:<23} {n}");
         }
         println!("  transits on complete paths: {} checked, {} failed", r.transits_checked, r.transit_failures.len());
+        if let Some(why) = &r.no_complete_sequence {
+            println!("no complete sequence:");
+            for n in &why.never_succeeds {
+                let first = if n.first_assembled.is_empty() {
+                    "with nothing assembled".to_string()
+                } else {
+                    format!("with [{}] assembled", n.first_assembled.join(","))
+                };
+                println!(
+                    "  {} never succeeds: mostly {} ({}); first, {first}: {}",
+                    n.skill, n.most_common_outcome, n.of_evaluations, n.first_evidence.message
+                );
+            }
+            // The deepest states say where the search got stuck; all of them are in the JSON.
+            const SHOWN: usize = 5;
+            for s in why.stuck_states.iter().take(SHOWN) {
+                println!("  stuck with [{}] assembled: no skill succeeds there", s.join(","));
+            }
+            if why.stuck_states.len() > SHOWN {
+                println!("  and {} more stuck states (`--format json` lists them)", why.stuck_states.len() - SHOWN);
+            }
+        }
         for t in &r.transit_failures {
             println!("    {}", t.evidence.message);
         }
