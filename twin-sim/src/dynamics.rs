@@ -81,6 +81,7 @@ pub(crate) fn insert_and_settle(
     for k in 1..=steps {
         let fraction = profile.fraction_at(k as f64 * dt);
         world.bodies[tool].set_next_kinematic_position(path.at(fraction));
+        crate::guard::in_time()?;
         world.step();
         check_finite(&world, body)?;
     }
@@ -93,6 +94,7 @@ pub(crate) fn insert_and_settle(
     let mut calm = 0;
     let mut taken = 0;
     while taken < max_steps {
+        crate::guard::in_time()?;
         world.step();
         taken += 1;
         check_finite(&world, body)?;

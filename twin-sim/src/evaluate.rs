@@ -45,6 +45,8 @@ pub struct Twin<'a> {
     part_pieces: Vec<Vec<(Pose3, SharedShape)>>,
     palm_pieces: Vec<(Pose3, SharedShape)>,
     finger: SharedShape,
+    /// The longest one evaluation may take (`guard`): past it, the evaluation is an error.
+    time_bound: std::time::Duration,
 }
 
 impl std::fmt::Debug for Twin<'_> {
@@ -59,7 +61,7 @@ type Failure = (Outcome, Evidence);
 impl<'a> Twin<'a> {
     pub fn new(cell: &'a Cell) -> Result<Twin<'a>, TwinError> {
         // Convex decomposition happens in parry: a shape it cannot handle is this cell's error, not a crash.
-        guard::catch(|| Twin::prepare(cell)).unwrap_or_else(|why| {
+        guard::catch(guard::TIME_BOUND, || Twin::prepare(cell)).unwrap_or_else(|why| {
             Err(TwinError::Shape { name: "the cell's shapes".into(), why: format!("parry panicked: {why}") })
         })
     }
@@ -79,11 +81,18 @@ impl<'a> Twin<'a> {
             .collect();
         let size = cell.gripper.finger.size;
         let finger = SharedShape::new(Cuboid::new(Vector::new(size.x / 2.0, size.y / 2.0, size.z / 2.0)));
-        Ok(Twin { cell, part_pieces, palm_pieces, finger })
+        Ok(Twin { cell, part_pieces, palm_pieces, finger, time_bound: guard::TIME_BOUND })
     }
 
     pub fn cell(&self) -> &Cell {
         self.cell
+    }
+
+    /// The same twin with another time bound per evaluation (the default, [`TIME_BOUND`](crate::TIME_BOUND), is
+    /// far above what a plausible cell needs).
+    pub fn with_time_bound(mut self, bound: std::time::Duration) -> Twin<'a> {
+        self.time_bound = bound;
+        self
     }
 
     /// Evaluates `skill` (the skill of that part) starting in `state`.
@@ -96,7 +105,7 @@ impl<'a> Twin<'a> {
     pub(crate) fn evaluate_skill_after(&self, state: AssemblyState, skill: PartId, first: impl FnOnce()) -> Evaluation {
         let stage = std::cell::Cell::new(Stage::Scene);
         let mut sim_time = 0.0;
-        let run = guard::catch(|| {
+        let run = guard::catch(self.time_bound, || {
             first();
             self.run_skill(state, skill, &mut sim_time, &stage)
         });
@@ -106,7 +115,7 @@ impl<'a> Twin<'a> {
     /// Evaluates the straight transit from the end of `from` (or from home) to the start of `to`, in `state`.
     pub fn evaluate_transit(&self, state: AssemblyState, from: Option<PartId>, to: PartId) -> Evaluation {
         let mut sim_time = 0.0;
-        let run = guard::catch(|| self.run_transit(state, from, to, &mut sim_time));
+        let run = guard::catch(self.time_bound, || self.run_transit(state, from, to, &mut sim_time));
         conclude(run, sim_time, Stage::Transit)
     }
 
@@ -623,6 +632,15 @@ fn already_assembled(name: &str) -> Failure {
 /// The evaluation's answer from how its run ended: a panic, or a non-finite number in what it would answer, is an
 /// `error` that names the stage, never a result built on it.
 fn conclude(run: Result<Result<(), Failure>, String>, sim_time_s: f64, stage: Stage) -> Evaluation {
+    if let Some(bound) = guard::timed_out() {
+        let mut e = Evidence::new(
+            EvidenceKind::SimulationError,
+            format!("the evaluation ran past its time bound of {} s while {stage}", bound.as_secs_f64()),
+        );
+        e.segment = stage.segment();
+        e.waypoint = stage.waypoint();
+        return Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0 };
+    }
     let (outcome, evidence) = match run {
         Ok(Ok(())) => (Outcome::Success, Evidence::none()),
         Ok(Err(failure)) => failure,

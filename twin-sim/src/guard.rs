@@ -10,6 +10,12 @@
 use std::cell::{Cell, RefCell};
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::Once;
+use std::time::{Duration, Instant};
+
+/// The time bound of one evaluation: far above any evaluation of a plausible cell (milliseconds), so that it never
+/// decides a real outcome and the twin stays deterministic in practice; what makes a cell run this long (millions of
+/// depth samples on a huge part) is an `error`, not a hang.
+pub const TIME_BOUND: Duration = Duration::from_secs(20);
 
 /// Where an evaluation is: what a panic or a non-finite value is reported against.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -76,6 +82,30 @@ thread_local! {
     static INSIDE: Cell<bool> = const { Cell::new(false) };
     /// The last panic recorded on this thread inside an evaluation: its message and where it was raised.
     static LAST: RefCell<Option<String>> = const { RefCell::new(None) };
+    /// When the evaluation on this thread must have ended, and whether it ran past it.
+    static DEADLINE: Cell<Option<Instant>> = const { Cell::new(None) };
+    static TIMED_OUT: Cell<Option<Duration>> = const { Cell::new(None) };
+}
+
+/// The loops of an evaluation (depth samples, simulation steps) ask this between steps: past the time bound, the
+/// evaluation stops with an error.
+pub(crate) fn in_time() -> Result<(), String> {
+    match DEADLINE.with(Cell::get) {
+        Some(deadline) if Instant::now() > deadline => {
+            TIMED_OUT.with(|t| t.set(Some(BOUND.with(Cell::get))));
+            Err("the evaluation ran past its time bound".into())
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Whether the evaluation just caught ran past its time bound (and which bound).
+pub(crate) fn timed_out() -> Option<Duration> {
+    TIMED_OUT.with(Cell::get)
+}
+
+thread_local! {
+    static BOUND: Cell<Duration> = const { Cell::new(TIME_BOUND) };
 }
 
 static HOOK: Once = Once::new();
@@ -108,12 +138,17 @@ fn short_path(file: &str) -> &str {
     }
 }
 
-/// Runs `f`; a panic inside it becomes `Err(message)` (with its place when the hook saw it).
-pub(crate) fn catch<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+/// Runs `f`; a panic inside it becomes `Err(message)` (with its place when the hook saw it). `bound` is its time
+/// bound ([`in_time`]).
+pub(crate) fn catch<T>(bound: Duration, f: impl FnOnce() -> T) -> Result<T, String> {
     install_hook();
     let outer = INSIDE.with(|inside| inside.replace(true));
     LAST.with(|last| last.borrow_mut().take());
+    BOUND.with(|b| b.set(bound));
+    TIMED_OUT.with(|t| t.set(None));
+    let outer_deadline = DEADLINE.with(|d| d.replace(Instant::now().checked_add(bound)));
     let result = panic::catch_unwind(AssertUnwindSafe(f));
+    DEADLINE.with(|d| d.set(outer_deadline));
     INSIDE.with(|inside| inside.set(outer));
     result.map_err(|payload| {
         LAST.with(|last| last.borrow_mut().take()).unwrap_or_else(|| {
@@ -137,11 +172,24 @@ mod tests {
 
     #[test]
     fn a_panic_inside_is_caught_with_its_message_and_place() {
-        let caught = catch(|| -> u32 { panic!("index out of bounds: the len is 3 but the index is 3") });
+        let caught = catch(TIME_BOUND, || -> u32 { panic!("index out of bounds: the len is 3 but the index is 3") });
         let message = caught.err().unwrap_or_default();
         assert!(message.starts_with("index out of bounds: the len is 3"), "{message}");
         assert!(message.contains("guard.rs:"), "the place is named: {message}");
-        assert_eq!(catch(|| 7), Ok(7));
+        assert_eq!(catch(TIME_BOUND, || 7), Ok(7));
+    }
+
+    #[test]
+    fn a_loop_past_the_time_bound_stops() {
+        let run = catch(Duration::from_millis(20), || {
+            loop {
+                in_time()?;
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        });
+        assert_eq!(run, Ok(Err::<(), String>("the evaluation ran past its time bound".into())));
+        assert_eq!(timed_out(), Some(Duration::from_millis(20)));
+        assert_eq!(in_time(), Ok(()), "no bound outside an evaluation");
     }
 
     #[test]

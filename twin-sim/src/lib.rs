@@ -22,3 +22,4 @@ mod sweep;
 
 pub use evaluate::{Evaluation, Twin, TwinError};
 pub use feasibility::{FeasibilityMap, MapSummary, NeverSucceeds, NoCompleteSequence, Transit, explore};
+pub use guard::TIME_BOUND;

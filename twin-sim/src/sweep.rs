@@ -54,6 +54,7 @@ pub(crate) fn sweep(
             if !swept.intersects(&solid.aabb) || ignore(m, solid) {
                 continue;
             }
+            crate::guard::in_time()?;
             let Some(toi) = first_touch(mover, solid)? else {
                 continue;
             };
@@ -127,6 +128,7 @@ fn depth_after(
     let mut deepest = 0.0f64;
     let mut exceeded_at = None;
     for k in 0..=samples {
+        crate::guard::in_time()?;
         let t = toi + (1.0 - toi) * k as f64 / samples as f64;
         let pose = motion.position_at_time(t);
         let contact = query::contact(&pose, &*mover.shape.0, &solid.pose, &*solid.shape.0, 0.0)

@@ -162,7 +162,7 @@ pub(crate) fn check(c: &mut Checker<'_>, file: &CellFile, cell: &Cell) {
     }
 
     // A position the tool (or a part it carries) must reach: warning beyond the reach, error far beyond it.
-    let mut place = |c: &mut Checker<'_>, path: FieldPath, what: &str, at: Vector3<f64>, slack: f64| {
+    let place = |c: &mut Checker<'_>, path: FieldPath, what: &str, at: Vector3<f64>, slack: f64| {
         let distance = (at - base).norm();
         if distance > FAR * reach + slack {
             c.error(
