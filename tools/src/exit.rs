@@ -87,7 +87,10 @@ impl Failure {
 pub fn quiet_on_broken_pipe() {
     let previous = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
-        let message = info.payload_as_str().unwrap_or("");
+        let payload = info.payload();
+        let message =
+            payload.downcast_ref::<&str>().copied().or_else(|| payload.downcast_ref::<String>().map(String::as_str));
+        let message = message.unwrap_or("");
         // std's message for a failed print: "failed printing to stdout: Broken pipe (os error 32)".
         if message.starts_with("failed printing to std") && message.contains("(os error 32)") {
             end_on_broken_pipe();

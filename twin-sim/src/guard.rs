@@ -115,7 +115,7 @@ fn install_hook() {
         let previous = panic::take_hook();
         panic::set_hook(Box::new(move |info| {
             if INSIDE.with(Cell::get) {
-                let message = info.payload_as_str().unwrap_or("a panic without a message").to_string();
+                let message = payload_text(info.payload()).unwrap_or("a panic without a message").to_string();
                 let place = info.location().map(|l| format!(" ({}:{})", short_path(l.file()), l.line()));
                 LAST.with(|last| *last.borrow_mut() = Some(format!("{message}{}", place.unwrap_or_default())));
             } else {
@@ -123,6 +123,11 @@ fn install_hook() {
             }
         }));
     });
+}
+
+/// A panic's message, when it has one (`&str` or `String`, as `panic!` makes them).
+fn payload_text(payload: &(dyn std::any::Any + Send)) -> Option<&str> {
+    payload.downcast_ref::<&str>().copied().or_else(|| payload.downcast_ref::<String>().map(String::as_str))
 }
 
 /// A dependency's source path from the crate's own folder on (`parry3d-f64-0.31.1/src/query/epa/epa3.rs`): the
@@ -151,13 +156,8 @@ pub(crate) fn catch<T>(bound: Duration, f: impl FnOnce() -> T) -> Result<T, Stri
     DEADLINE.with(|d| d.set(outer_deadline));
     INSIDE.with(|inside| inside.set(outer));
     result.map_err(|payload| {
-        LAST.with(|last| last.borrow_mut().take()).unwrap_or_else(|| {
-            payload
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| payload.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "a panic without a message".into())
-        })
+        LAST.with(|last| last.borrow_mut().take())
+            .unwrap_or_else(|| payload_text(&*payload).unwrap_or("a panic without a message").to_string())
     })
 }
 

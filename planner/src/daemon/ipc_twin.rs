@@ -75,7 +75,8 @@ pub const DEATHS_PER_REQUEST: u32 = 2;
 /// How often the planner, waiting for an answer, looks whether the simulator it asked is still alive.
 const LIVENESS_EVERY: Duration = Duration::from_millis(100);
 
-/// How one request to one simulator ended.
+/// How one request to one simulator ended. Short-lived and returned once per exchange: the answer's size is fine.
+#[allow(clippy::large_enum_variant)]
 enum Exchange {
     Answered(EvalResult),
     /// Timed out or refused: ask again elsewhere.
