@@ -133,5 +133,5 @@ fn a_map_with_no_complete_sequence_says_which_skill_never_succeeds_and_where_it_
     assert!(out.stdout.contains("separator never succeeds: mostly postcondition_failed"), "{}", out.stdout);
     assert!(out.stdout.contains("stuck with ["), "{}", out.stdout);
     // The reference map has complete sequences and no such explanation.
-    assert!(map("cranfield").get("no_complete_sequence").is_none());
+    assert!(map("cranfield")["no_complete_sequence"].is_null());
 }

@@ -34,8 +34,7 @@ struct FeasibilityReport {
     transit_failures: Vec<TransitReport>,
     jobs: usize,
     wall_ms: f64,
-    /// Without a complete sequence: why.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// Without a complete sequence: why (null when there is one).
     no_complete_sequence: Option<NoCompleteReport>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pairs: Option<Vec<PairReport>>,
