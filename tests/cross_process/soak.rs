@@ -195,6 +195,12 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
             .unwrap_or_else(|| panic!("request {id} is journalled, the controller never completed it"));
         assert!((seconds - ran).abs() <= 2e-3, "request {id}: {seconds} s journalled, {ran} s on the controller");
     }
+    // And `twinplan journal`, from outside, finds the journal whole after every kill: no request recorded twice.
+    let inspected = Command::new(TWINPLAN).args(["journal", "--format", "json", "--data"]).arg(&data).output().unwrap();
+    let verdict: serde_json::Value = serde_json::from_slice(&inspected.stdout).unwrap();
+    assert_eq!(inspected.status.code(), Some(0), "the journal's verdict: {}", verdict["integrity"]);
+    assert_eq!(verdict["integrity"]["samples_recorded_twice"], 0);
+    assert_eq!(verdict["timing_samples"].as_u64(), Some(journalled.len() as u64));
     let unlogged = journalled.len() - reported;
     let bridge_kills = killed.get("bridge").copied().unwrap_or(0) as usize;
     assert!(

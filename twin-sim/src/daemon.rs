@@ -146,7 +146,7 @@ fn stall_once_for_test() {
     if STALLED.swap(true, std::sync::atomic::Ordering::Relaxed) {
         return;
     }
-    if let Some(ms) = std::env::var("TWINPLAN_TEST_SIM_STALL_FIRST_ANSWER_MS").ok().and_then(|v| v.parse().ok()) {
+    if let Some(ms) = ipc_types::test_hooks::armed_number("TWINPLAN_TEST_SIM_STALL_FIRST_ANSWER_MS") {
         std::thread::sleep(std::time::Duration::from_millis(ms));
     }
 }
