@@ -173,33 +173,36 @@ fn browse(world: &IpcWorld, name: &str, page: &Path, args: &[&str]) -> String {
     std::fs::read_to_string(&stdout).unwrap_or_default()
 }
 
+/// `twinplan run ARGS` in `world` to its end, successful; its data folder.
+fn run_to_end(world: &IpcWorld, args: &[&str]) -> String {
+    let data_arg = world.path("data").display().to_string();
+    let env = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let all = [&["run"], args, &["--data", &data_arg, "--format", "json"]].concat();
+    let mut run = Daemon::start_split("run", TWINPLAN, &all, &env, &world.path("run.json"), &world.path("run.log"));
+    let status = run.wait_for_exit(RUN_LIMIT).unwrap_or_else(|| panic!("the run ends:\n{}", run.log()));
+    assert!(status.success(), "the run succeeds: {status:?}\n{}", run.log());
+    data_arg
+}
+
+/// `twinplan report` of the data folder into `out`, with no cell named.
+fn report_of(data: &str, out: &Path) -> std::process::Output {
+    Command::new(TWINPLAN)
+        .args(["report", "--data", data, "--out"])
+        .arg(out)
+        .args(["--format", "json"])
+        .env_remove("TWINPLAN_CELL")
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn the_report_of_a_cranfield_run_shows_the_finger_inside_the_round_peg_and_loads_in_chromium() {
     let browser = chromium();
     let world = IpcWorld::new("report");
-    let data = world.path("data");
-    let data_arg = data.display().to_string();
-    let env = world.env();
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let mut run = Daemon::start_split(
-        "run",
-        TWINPLAN,
-        &["run", "--strategy", "model", "--episodes", "5", "--data", &data_arg, "--format", "json"],
-        &env,
-        &world.path("run.json"),
-        &world.path("run.log"),
-    );
-    let status = run.wait_for_exit(RUN_LIMIT).unwrap_or_else(|| panic!("the run ends:\n{}", run.log()));
-    assert!(status.success(), "the run succeeds: {status:?}\n{}", run.log());
-
+    let data_arg = run_to_end(&world, &["--strategy", "model", "--episodes", "5"]);
     let out = world.path("report");
-    let report = Command::new(TWINPLAN)
-        .args(["report", "--data", &data_arg, "--out"])
-        .arg(&out)
-        .args(["--format", "json"])
-        .env_remove("TWINPLAN_CELL")
-        .output()
-        .unwrap();
+    let report = report_of(&data_arg, &out);
     assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&report.stdout).unwrap();
     let page = out.join("report.html");
@@ -316,32 +319,12 @@ fn the_report_reads_the_runs_own_cell_from_its_data_folder() {
         Command::new(TWINPLAN).args(["gen-cell", "pegboard", "--pegs", "3", "--out"]).arg(&cell_dir).output().unwrap();
     assert!(generated.status.success(), "{}", String::from_utf8_lossy(&generated.stderr));
     let cell = cell_dir.join("cell.toml");
-    let data = world.path("data");
-    let data_arg = data.display().to_string();
     let cell_arg = cell.display().to_string();
-    let env = world.env();
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let mut run = Daemon::start_split(
-        "run",
-        TWINPLAN,
-        &["run", "--cell", &cell_arg, "--episodes", "2", "--data", &data_arg, "--format", "json"],
-        &env,
-        &world.path("run.json"),
-        &world.path("run.log"),
-    );
-    let status = run.wait_for_exit(RUN_LIMIT).unwrap_or_else(|| panic!("the run ends:\n{}", run.log()));
-    assert!(status.success(), "the run succeeds: {status:?}\n{}", run.log());
+    let data_arg = run_to_end(&world, &["--cell", &cell_arg, "--episodes", "2"]);
     std::fs::remove_dir_all(&cell_dir).unwrap();
 
     // The cell file is gone from where it was; the data folder kept it, and no --cell is needed.
-    let out = world.path("out");
-    let r = Command::new(TWINPLAN)
-        .args(["report", "--data", &data_arg, "--out"])
-        .arg(&out)
-        .args(["--format", "json"])
-        .env_remove("TWINPLAN_CELL")
-        .output()
-        .unwrap();
+    let r = report_of(&data_arg, &world.path("out"));
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     assert!(summary["cell"].as_str().is_some_and(|c| c.starts_with("pegboard")), "{summary}");
