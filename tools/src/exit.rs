@@ -134,17 +134,9 @@ pub fn argument_error(e: clap::Error) -> ExitCode {
     if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) || !wants_json {
         e.exit()
     }
-    let message = e.kind().as_str().map_or_else(
-        || e.to_string(),
-        |kind| {
-            // clap's rendering without its usage block and colours: the first line says what is wrong.
-            e.render()
-                .to_string()
-                .lines()
-                .next()
-                .map_or(kind.to_string(), |l| l.trim_start_matches("error: ").to_string())
-        },
-    );
+    // clap's rendering without its usage block: the first line says what is wrong.
+    let rendered = e.render().to_string();
+    let message = rendered.lines().next().unwrap_or_default().trim_start_matches("error: ").to_string();
     println!("{}", json!({"error": message, "exit_code": 2, "diagnostics": []}));
     eprintln!("error: {message}");
     ExitCode::from(2)

@@ -426,10 +426,10 @@ impl BridgeRobot {
         }
     }
 
-    /// Journals a result the agent will learn from; `AlreadyHeld` when the journal has this request's result (the
-    /// result reached the planner twice: collected after a restart of the bridge, say), which is learned once.
-    fn journal_result(&mut self, record: &ExecutionRecord, detail: &str) -> Result<Appended, BridgeRobotError> {
-        let Some(skill) = record.skill else { return Ok(Appended::AlreadyHeld) };
+    /// Journals a result the agent will learn from. The journal refuses it when it holds this request's result
+    /// already (the result reached the planner twice: collected after a restart of the bridge, say): learned once.
+    fn journal_result(&mut self, record: &ExecutionRecord, detail: &str) -> Result<(), BridgeRobotError> {
+        let Some(skill) = record.skill else { return Ok(()) };
         let entry = if record.outcome == ExecOutcome::Completed {
             Record::Timing {
                 request_id: record.request_id,
@@ -448,11 +448,10 @@ impl BridgeRobot {
                 detail: detail.to_string(),
             }
         };
-        let appended = self.journal.borrow_mut().append(&entry)?;
-        if appended == Appended::Written {
-            exit_for_test_after_journalling(self.journal.borrow().path());
+        if self.journal.borrow_mut().append(&entry)? == Appended::Written {
+            exit_for_test_after_journalling(&self.journal.borrow());
         }
-        Ok(appended)
+        Ok(())
     }
 
     /// Empties the bridge's outbox. Results this planner never journalled are journalled and replayed after the
@@ -587,12 +586,9 @@ impl BridgeRobot {
 /// The test hook `TWINPLAN_TEST_PLANNER_EXIT_AFTER_JOURNALLING=N`: the planner ends as a kill would, right after it
 /// journalled its N-th execution record of this data folder and before it acknowledged it to the bridge; once per
 /// data folder (a marker beside the journal).
-fn exit_for_test_after_journalling(journal: &std::path::Path) {
-    let marker = journal.with_extension("tpj.exit-fired");
-    let count = || {
-        crate::daemon::journal::read(journal)
-            .map_or(0, |(_, r)| r.iter().filter(|r| r.execution_request().is_some()).count() as u64)
-    };
+fn exit_for_test_after_journalling(journal: &super::journal::Journal) {
+    let marker = journal.path().with_extension("tpj.exit-fired");
+    let count = || journal.execution_count() as u64;
     if ipc_types::test_hooks::fires("TWINPLAN_TEST_PLANNER_EXIT_AFTER_JOURNALLING", count, &marker) {
         ipc_types::test_hooks::exit_as_killed("the planner, after journalling a result and before acknowledging it");
     }

@@ -291,6 +291,11 @@ impl Journal {
         self.executions.contains(&request_id)
     }
 
+    /// How many execution records the journal holds (one per request id).
+    pub fn execution_count(&self) -> usize {
+        self.executions.len()
+    }
+
     /// The largest request id of an execution record, if any.
     pub fn last_execution(&self) -> Option<u64> {
         self.executions.last().copied()
