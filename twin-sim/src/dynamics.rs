@@ -8,6 +8,7 @@
 
 use ipc_types::cell::{Cell, Part};
 use ipc_types::trajectory::Trapezoid;
+use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::math::Pose3;
 use rapier3d_f64::prelude::{ColliderBuilder, FixedJointBuilder, PhysicsWorld, RigidBodyBuilder, SharedShape};
 
@@ -34,10 +35,26 @@ const REST_STEPS: u32 = 12;
 
 /// How far past its tolerances a part may stray while settling before it counts as gone: a part this far off its
 /// goal (a peg falling over, a plate tipping off its supports) does not come back, so simulating on is wasted.
-const GONE_FACTOR: f64 = 10.0;
+pub(crate) const GONE_FACTOR: f64 = 10.0;
+
+/// Why the dynamics gave no placement.
+#[derive(Debug)]
+pub(crate) enum Unsettled {
+    /// The part left `within`, the box the scene was built for (`locality`): the answer needs the full scene.
+    LeftRegion,
+    Failed(String),
+}
+
+impl From<String> for Unsettled {
+    fn from(why: String) -> Unsettled {
+        Unsettled::Failed(why)
+    }
+}
 
 /// Runs the release segment `path` with the part held at `grip` (its pose in the tool frame), releases, settles.
-/// Settling ends when the part rests, when it is clearly off its `goal`, or at the cell's settle limit.
+/// Settling ends when the part rests, when it is clearly off its `goal`, or at the cell's settle limit. With
+/// `within`, the part must stay inside that box at every step.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn insert_and_settle(
     cell: &Cell,
     scene: &Scene,
@@ -46,7 +63,8 @@ pub(crate) fn insert_and_settle(
     path: &ToolPath,
     profile: &Trapezoid,
     goal: &Pose3,
-) -> Result<Placement, String> {
+    within: Option<&Aabb>,
+) -> Result<Placement, Unsettled> {
     let sim = &cell.simulation;
     let dt = 1.0 / sim.steps_per_second;
     let mut world = PhysicsWorld::new();
@@ -60,7 +78,12 @@ pub(crate) fn insert_and_settle(
     world.integration_parameters.max_ccd_substeps = 0;
 
     let ground = world.insert_body(RigidBodyBuilder::fixed());
-    for solid in &scene.solids {
+    // With a settling box, the world holds only what the part can touch from inside it: every scene that holds
+    // the box's parts (the interaction set's, or the full one) then gives rapier the same bodies in the same
+    // order, and the same answer to the last bit (the fixed body's colliders change its mass properties, and with
+    // them the rounding of every contact).
+    let reach = within.map(|b| b.loosened(crate::locality::CONTACT_REACH));
+    for solid in scene.solids.iter().filter(|s| reach.is_none_or(|r| r.intersects(&s.aabb))) {
         let collider = ColliderBuilder::new(solid.shape.clone())
             .position(solid.pose)
             .friction(solid.friction)
@@ -73,7 +96,15 @@ pub(crate) fn insert_and_settle(
     let body = world.insert_body(RigidBodyBuilder::dynamic().pose(start).can_sleep(true));
     let shape = SharedShape::compound(pieces(&part.shape)?);
     let collider = ColliderBuilder::new(shape).mass(part.mass).friction(part.friction).restitution(part.restitution);
-    world.insert_collider(collider, Some(body));
+    let part_collider = world.insert_collider(collider, Some(body));
+    let stays = |world: &PhysicsWorld| -> Result<(), Unsettled> {
+        match within {
+            Some(region) if !region.contains(&world.colliders[part_collider].compute_aabb()) => {
+                Err(Unsettled::LeftRegion)
+            }
+            _ => Ok(()),
+        }
+    };
     let joint =
         world.insert_impulse_joint(tool, body, FixedJointBuilder::new().local_frame1(*grip).contacts_enabled(false));
 
@@ -84,6 +115,7 @@ pub(crate) fn insert_and_settle(
         crate::guard::in_time()?;
         world.step();
         check_finite(&world, body)?;
+        stays(&world)?;
     }
     let held = path.to * *grip;
     let slip = (world.bodies[body].position().translation - held.translation).length();
@@ -98,6 +130,7 @@ pub(crate) fn insert_and_settle(
         world.step();
         taken += 1;
         check_finite(&world, body)?;
+        stays(&world)?;
         let rb = &world.bodies[body];
         let slow = rb.linvel().length() < tolerances.rest_speed && rb.angvel().length() < tolerances.rest_angular_speed;
         calm = if slow { calm + 1 } else { 0 };

@@ -16,7 +16,8 @@ use parry3d_f64::math::{Pose3, Vector};
 use parry3d_f64::query::{self, ShapeCastOptions};
 use parry3d_f64::shape::{Cuboid, SharedShape};
 
-use crate::dynamics::{Placement, insert_and_settle};
+use crate::dynamics::{Placement, Unsettled, insert_and_settle};
+use crate::locality::Locality;
 use crate::geometry::{pieces, record, to_glam};
 use crate::guard::{self, Stage};
 use crate::motion::{PALM, SIDES, ToolPath, finger_pose, finger_stroke};
@@ -30,6 +31,9 @@ pub struct Evaluation {
     pub evidence: Evidence,
     /// Simulated time the skill took (to the failure, if it failed).
     pub sim_time_s: f64,
+    /// The skill's part left the region its interaction set bounds (`Locality`) while it settled, so this
+    /// answer comes from the full scene, and the skill's set does not hold (the evidence says so too).
+    pub full_scene_fallback: bool,
 }
 
 /// Why a twin could not be made for a cell.
@@ -45,6 +49,8 @@ pub struct Twin<'a> {
     part_pieces: Vec<Vec<(Pose3, SharedShape)>>,
     palm_pieces: Vec<(Pose3, SharedShape)>,
     finger: SharedShape,
+    /// The interaction sets: which parts each evaluation's scene holds.
+    locality: Locality,
     /// The longest one evaluation may take (`guard`): past it, the evaluation is an error.
     time_bound: std::time::Duration,
 }
@@ -81,7 +87,25 @@ impl<'a> Twin<'a> {
             .collect();
         let size = cell.gripper.finger.size;
         let finger = SharedShape::new(Cuboid::new(Vector::new(size.x / 2.0, size.y / 2.0, size.z / 2.0)));
-        Ok(Twin { cell, part_pieces, palm_pieces, finger, time_bound: guard::TIME_BOUND })
+        let mut twin = Twin {
+            cell,
+            part_pieces,
+            palm_pieces,
+            finger,
+            locality: Locality::everything(cell.part_count()),
+            time_bound: guard::TIME_BOUND,
+        };
+        twin.locality = Locality::compute(&twin);
+        Ok(twin)
+    }
+
+    /// The interaction set of every skill and transit (`locality`).
+    pub fn locality(&self) -> &Locality {
+        &self.locality
+    }
+
+    pub(crate) fn part_pieces(&self, id: PartId) -> &[(Pose3, SharedShape)] {
+        &self.part_pieces[id.index()]
     }
 
     pub fn cell(&self) -> &Cell {
@@ -95,27 +119,89 @@ impl<'a> Twin<'a> {
         self
     }
 
-    /// Evaluates `skill` (the skill of that part) starting in `state`.
+    /// Evaluates `skill` (the skill of that part) starting in `state`: in the scene of its interaction set, so the
+    /// answer is that of the key `locality().skill_key(state, skill)`, the same as the full scene's.
     pub fn evaluate_skill(&self, state: AssemblyState, skill: PartId) -> Evaluation {
         self.evaluate_skill_after(state, skill, || {})
+    }
+
+    /// Evaluates `skill` in `state` in the scene of every part: the reference that locality is proved against.
+    pub fn evaluate_skill_in_full_scene(&self, state: AssemblyState, skill: PartId) -> Evaluation {
+        let settling = self.locality.skill_interaction(skill).and_then(|i| i.settling);
+        let scope = Scope { members: AssemblyState::full(self.cell.part_count()), settling };
+        self.evaluate_skill_scoped(state, skill, &scope, || {}).unwrap_or_else(|| self.unbounded(state, skill))
     }
 
     /// Evaluates `skill` in `state` with `first` run inside the evaluation's guard, before the scene is built: the
     /// simulator's test hook that panics there, as a library's bug would.
     pub(crate) fn evaluate_skill_after(&self, state: AssemblyState, skill: PartId, first: impl FnOnce()) -> Evaluation {
+        let scope = match self.locality.skill_interaction(skill) {
+            Some(interaction) => Scope { members: interaction.set, settling: interaction.settling },
+            None => Scope { members: AssemblyState::full(self.cell.part_count()), settling: None },
+        };
+        let key = AssemblyState(state.0 & scope.members.0);
+        self.evaluate_skill_scoped(key, skill, &scope, first).unwrap_or_else(|| self.unbounded(state, skill))
+    }
+
+    /// The evaluation of a part that left its settling box: the full scene, and a settling world of every solid.
+    fn unbounded(&self, state: AssemblyState, skill: PartId) -> Evaluation {
+        tracing::debug!(skill = skill.0, state = state.0, "the part left its interaction region: full scene");
+        let scope = Scope { members: AssemblyState::full(self.cell.part_count()), settling: None };
+        let mut evaluation = self.evaluate_skill_scoped(state, skill, &scope, || {}).unwrap_or_else(unreachable_region);
+        evaluation.full_scene_fallback = true;
+        let note = "simulated in the full scene: the part left the region its interaction set bounds";
+        if evaluation.evidence.kind == EvidenceKind::None {
+            evaluation.evidence = Evidence::new(EvidenceKind::None, note);
+        } else {
+            evaluation.evidence.message = format!("{} ({note})", evaluation.evidence.message);
+        }
+        evaluation
+    }
+
+    /// None when the part left `scope`'s settling box: the answer needs a wider scene.
+    fn evaluate_skill_scoped(
+        &self,
+        state: AssemblyState,
+        skill: PartId,
+        scope: &Scope,
+        first: impl FnOnce(),
+    ) -> Option<Evaluation> {
         let stage = std::cell::Cell::new(Stage::Scene);
         let mut sim_time = 0.0;
         let run = guard::catch(self.time_bound, || {
             first();
-            self.run_skill(state, skill, &mut sim_time, &stage)
+            self.run_skill(state, skill, scope, &mut sim_time, &stage)
         });
-        conclude(run, sim_time, stage.get())
+        let run = match run {
+            Ok(Err(Stop::LeftRegion)) => return None,
+            Ok(Err(Stop::Failed(failure))) => Ok(Err(failure)),
+            Ok(Ok(())) => Ok(Ok(())),
+            Err(panic) => Err(panic),
+        };
+        Some(conclude(run, sim_time, stage.get()))
     }
 
-    /// Evaluates the straight transit from the end of `from` (or from home) to the start of `to`, in `state`.
+    /// Evaluates the straight transit from the end of `from` (or from home) to the start of `to`, in `state`, in
+    /// the scene of its interaction set.
     pub fn evaluate_transit(&self, state: AssemblyState, from: Option<PartId>, to: PartId) -> Evaluation {
+        let members = self.locality.transit_set(from, to);
+        self.evaluate_transit_scoped(AssemblyState(state.0 & members.0), from, to, members)
+    }
+
+    /// Evaluates the transit in the scene of every part: the reference that locality is proved against.
+    pub fn evaluate_transit_in_full_scene(&self, state: AssemblyState, from: Option<PartId>, to: PartId) -> Evaluation {
+        self.evaluate_transit_scoped(state, from, to, AssemblyState::full(self.cell.part_count()))
+    }
+
+    fn evaluate_transit_scoped(
+        &self,
+        state: AssemblyState,
+        from: Option<PartId>,
+        to: PartId,
+        members: AssemblyState,
+    ) -> Evaluation {
         let mut sim_time = 0.0;
-        let run = guard::catch(self.time_bound, || self.run_transit(state, from, to, &mut sim_time));
+        let run = guard::catch(self.time_bound, || self.run_transit(state, from, to, members, &mut sim_time));
         conclude(run, sim_time, Stage::Transit)
     }
 
@@ -124,6 +210,7 @@ impl<'a> Twin<'a> {
         state: AssemblyState,
         from: Option<PartId>,
         to: PartId,
+        members: AssemblyState,
         sim_time: &mut f64,
     ) -> Result<(), Failure> {
         let cell = self.cell;
@@ -142,11 +229,7 @@ impl<'a> Twin<'a> {
         if state.contains(to) {
             return Err(already_assembled(&cell.part(to).name));
         }
-        let start = match from {
-            Some(from) => cell.skill(from).waypoints.last().map(|w| w.pose).unwrap_or(cell.robot.home),
-            None => cell.robot.home,
-        };
-        let end = cell.skill(to).waypoints.first().map(|w| w.pose).unwrap_or(cell.robot.home);
+        let (start, end) = transit_ends(cell, from, to);
         let robot = &cell.robot;
         let path = ToolPath::new(to_glam(&start), to_glam(&end));
         let profile = Trapezoid::new(path.length(), robot.transit_speed, robot.transit_acceleration);
@@ -167,7 +250,7 @@ impl<'a> Twin<'a> {
             e.segment_label = Some(label);
             return Err((Outcome::WaypointTimeout, e));
         }
-        let scene = Scene::build(cell, state, None).map_err(simulation_error)?;
+        let scene = Scene::build(cell, state, None, members).map_err(simulation_error)?;
         let movers = self.gripper_movers(&path, cell.gripper.open_width);
         if let Some(hit) =
             sweep(&movers, &scene, &|_, _| false, cell.tolerances.penetration).map_err(simulation_error)?
@@ -195,9 +278,10 @@ impl<'a> Twin<'a> {
         &self,
         state: AssemblyState,
         id: PartId,
+        scope: &Scope,
         sim_time: &mut f64,
         stage: &std::cell::Cell<Stage>,
-    ) -> Result<(), Failure> {
+    ) -> Result<(), Stop> {
         let cell = self.cell;
         self.known(id)?;
         let part = cell.part(id);
@@ -205,10 +289,10 @@ impl<'a> Twin<'a> {
         let tol = &cell.tolerances;
         let pieces = &self.part_pieces[id.index()];
         if state.contains(id) {
-            return Err(already_assembled(&part.name));
+            return Err(already_assembled(&part.name).into());
         }
         stage.set(Stage::Scene);
-        let mut scene = Scene::build(cell, state, Some(id)).map_err(simulation_error)?;
+        let mut scene = Scene::build(cell, state, Some(id), scope.members).map_err(simulation_error)?;
         stage.set(Stage::InitialPose);
         let initial = to_glam(&part.initial);
         let goal = to_glam(&part.goal);
@@ -227,7 +311,7 @@ impl<'a> Twin<'a> {
             e.pair = Some([part.name.clone(), solid.name.clone()]);
             e.depth = Some(depth);
             e.part_pose = Some(record(&initial));
-            return Err((Outcome::PreconditionFailed, e));
+            return Err((Outcome::PreconditionFailed, e).into());
         }
 
         // Reach and time are known before anything moves: the controller would refuse the program.
@@ -255,7 +339,7 @@ impl<'a> Twin<'a> {
                     );
                     e.segment = Some(j);
                     e.segment_label = w.label.clone();
-                    return Err((Outcome::WaypointTimeout, e));
+                    return Err((Outcome::WaypointTimeout, e).into());
                 }
                 profiles.push(profile);
             }
@@ -278,7 +362,7 @@ impl<'a> Twin<'a> {
                 stage.set(Stage::Gripper(j));
                 let hit = sweep(&movers, &scene, &|_, _| false, tol.penetration).map_err(simulation_error)?;
                 if let Some(hit) = hit {
-                    return Err(collision(&context, &hit, &scene, &path, opening, grip.as_ref()));
+                    return Err(collision(&context, &hit, &scene, &path, opening, grip.as_ref()).into());
                 }
                 if let Some(held) = grip {
                     let carried = self.part_movers(id, &path, &held);
@@ -293,7 +377,7 @@ impl<'a> Twin<'a> {
                     stage.set(Stage::Carried(j));
                     let hit = sweep(&carried, &scene, &ignore, tol.penetration).map_err(simulation_error)?;
                     if let Some(hit) = hit {
-                        return Err(collision(&context, &hit, &scene, &path, opening, grip.as_ref()));
+                        return Err(collision(&context, &hit, &scene, &path, opening, grip.as_ref()).into());
                     }
                 }
                 *sim_time += profile.duration();
@@ -301,8 +385,14 @@ impl<'a> Twin<'a> {
                     && let Some(held) = grip
                 {
                     stage.set(Stage::Settling(j));
-                    let placement = insert_and_settle(cell, &scene, part, &held, &path, &profile, &goal)
-                        .map_err(simulation_error)?;
+                    let within = scope.settling.as_ref();
+                    let placement =
+                        insert_and_settle(cell, &scene, part, &held, &path, &profile, &goal, within).map_err(
+                            |why| match why {
+                                Unsettled::LeftRegion => Stop::LeftRegion,
+                                Unsettled::Failed(why) => Stop::Failed(simulation_error(why)),
+                            },
+                        )?;
                     *sim_time += gripper.actuation_time;
                     // The fingers open beside the part before it has settled.
                     stage.set(Stage::Opening(j));
@@ -342,7 +432,7 @@ impl<'a> Twin<'a> {
                         e.gripper_pose = Some(record(&tool));
                         e.part_pose = Some(record(&initial));
                         e.gripper_opening = Some(gripper.closed_width);
-                        return Err((Outcome::PostconditionFailed, e));
+                        return Err((Outcome::PostconditionFailed, e).into());
                     };
                     let centred =
                         tool * Pose3::from_translation(Vector::new(0.0, shift, 0.0)) * tool.inverse() * initial;
@@ -385,7 +475,7 @@ impl<'a> Twin<'a> {
     }
 
     /// The gripper's pieces moving along `path` with the pads `opening` apart.
-    fn gripper_movers(&self, path: &ToolPath, opening: f64) -> Vec<Mover> {
+    pub(crate) fn gripper_movers(&self, path: &ToolPath, opening: f64) -> Vec<Mover> {
         let finger = &self.cell.gripper.finger;
         let mut movers: Vec<Mover> = self
             .palm_pieces
@@ -400,7 +490,7 @@ impl<'a> Twin<'a> {
     }
 
     /// The handled part's pieces carried along `path` at `grip`.
-    fn part_movers(&self, id: PartId, path: &ToolPath, grip: &Pose3) -> Vec<Mover> {
+    pub(crate) fn part_movers(&self, id: PartId, path: &ToolPath, grip: &Pose3) -> Vec<Mover> {
         let name = &self.cell.part(id).name;
         self.part_pieces[id.index()]
             .iter()
@@ -583,6 +673,44 @@ pub(crate) fn angle_error(pose: &Pose3, goal: &Pose3, symmetry: Option<Axis>) ->
     }
 }
 
+/// Which parts an evaluation's scene holds, and the box the handled part must stay in while it settles.
+struct Scope {
+    members: AssemblyState,
+    settling: Option<parry3d_f64::bounding_volume::Aabb>,
+}
+
+/// How a skill's walk ended early: a failure, or the part leaving its settling box (only with a scope that has one).
+enum Stop {
+    Failed(Failure),
+    LeftRegion,
+}
+
+impl From<Failure> for Stop {
+    fn from(failure: Failure) -> Stop {
+        Stop::Failed(failure)
+    }
+}
+
+/// The full scene has no settling box, so its evaluation always answers.
+fn unreachable_region() -> Evaluation {
+    Evaluation {
+        outcome: Outcome::Error,
+        evidence: Evidence::new(EvidenceKind::SimulationError, "the full scene's evaluation asked for a wider scene"),
+        sim_time_s: 0.0,
+        full_scene_fallback: true,
+    }
+}
+
+/// Where a transit starts and ends: the last waypoint of `from` (or home) and the first of `to`.
+pub(crate) fn transit_ends(cell: &Cell, from: Option<PartId>, to: PartId) -> (Pose, Pose) {
+    let start = match from {
+        Some(from) => cell.skill(from).waypoints.last().map(|w| w.pose).unwrap_or(cell.robot.home),
+        None => cell.robot.home,
+    };
+    let end = cell.skill(to).waypoints.first().map(|w| w.pose).unwrap_or(cell.robot.home);
+    (start, end)
+}
+
 struct Context<'a> {
     part: &'a str,
     segment: Option<usize>,
@@ -639,7 +767,7 @@ fn conclude(run: Result<Result<(), Failure>, String>, sim_time_s: f64, stage: St
         );
         e.segment = stage.segment();
         e.waypoint = stage.waypoint();
-        return Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0 };
+        return Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0, full_scene_fallback: false };
     }
     let (outcome, evidence) = match run {
         Ok(Ok(())) => (Outcome::Success, Evidence::none()),
@@ -649,7 +777,7 @@ fn conclude(run: Result<Result<(), Failure>, String>, sim_time_s: f64, stage: St
                 Evidence::new(EvidenceKind::SimulationError, format!("the simulation panicked while {stage}: {panic}"));
             e.segment = stage.segment();
             e.waypoint = stage.waypoint();
-            return Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0 };
+            return Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0, full_scene_fallback: false };
         }
     };
     if let Some((name, value)) = guard::first_non_finite(numbers(sim_time_s, &evidence)) {
@@ -659,9 +787,9 @@ fn conclude(run: Result<Result<(), Failure>, String>, sim_time_s: f64, stage: St
         );
         e.segment = stage.segment();
         e.waypoint = stage.waypoint();
-        return Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0 };
+        return Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0, full_scene_fallback: false };
     }
-    Evaluation { outcome, evidence, sim_time_s }
+    Evaluation { outcome, evidence, sim_time_s, full_scene_fallback: false }
 }
 
 /// Every number an evaluation answers, named as an operator reads it.

@@ -84,6 +84,7 @@ fn lost_evaluation() -> Evaluation {
         outcome: Outcome::Error,
         evidence: ipc_types::Evidence::new(ipc_types::EvidenceKind::SimulationError, "the evaluation did not finish"),
         sim_time_s: 0.0,
+        full_scene_fallback: false,
     }
 }
 

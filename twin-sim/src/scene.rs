@@ -45,8 +45,14 @@ pub(crate) struct Scene {
 }
 
 impl Scene {
-    /// The fixed world in `state`, without `handled` (the part the skill moves).
-    pub fn build(cell: &Cell, state: AssemblyState, handled: Option<PartId>) -> Result<Scene, String> {
+    /// The fixed world in `state` of the parts in `members` (every fixture, whatever the members), without
+    /// `handled` (the part the skill moves).
+    pub fn build(
+        cell: &Cell,
+        state: AssemblyState,
+        handled: Option<PartId>,
+        members: AssemblyState,
+    ) -> Result<Scene, String> {
         let mut scene = Scene::default();
         for (i, fixture) in cell.fixtures.iter().enumerate() {
             scene.add(
@@ -59,7 +65,7 @@ impl Scene {
             )?;
         }
         for id in cell.part_ids() {
-            if Some(id) == handled {
+            if Some(id) == handled || !members.contains(id) {
                 continue;
             }
             let part = cell.part(id);

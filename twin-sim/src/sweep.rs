@@ -69,7 +69,7 @@ pub(crate) fn sweep(
 }
 
 /// A box around everything the mover covers, and the farthest any of its points lies from the motion's pivot.
-fn swept_aabb(mover: &Mover) -> (Aabb, f64) {
+pub(crate) fn swept_aabb(mover: &Mover) -> (Aabb, f64) {
     let motion = &mover.motion;
     let start = mover.shape.compute_aabb(&motion.start);
     let end_pose = motion.position_at_time(1.0);

@@ -1,0 +1,71 @@
+//! Proof by equivalence: an evaluation in the scene of its interaction set answers exactly what the full scene
+//! answers, for every reachable (state, skill) pair and every transit a learning agent can ask, on the cells of
+//! `cells/`. The full scene (`evaluate_*_in_full_scene`) is the oracle; the scenario scenes are checked the same
+//! way by `scenarios.rs`, whose every evaluation is compared with the full scene.
+
+use ipc_types::cell::{self, Cell, Embedded};
+use ipc_types::{AssemblyState, PartId};
+use twin_sim::Twin;
+
+fn load(name: &str) -> Cell {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../cells").join(name).join("cell.toml");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    cell::parse(&text, &path, &Embedded(&[])).unwrap_or_else(|e| panic!("{e}")).cell
+}
+
+/// Every reachable state's every pair and every transit into a successful skill, local against full.
+fn assert_equivalent(cell: &Cell) -> (usize, usize) {
+    let twin = Twin::new(cell).expect("twin");
+    let map = twin_sim::explore(&twin, 2, &|_, _| {});
+    let mut pairs = 0;
+    for pair in &map.pairs {
+        let full = twin.evaluate_skill_in_full_scene(pair.state, pair.skill);
+        assert_eq!(
+            pair.evaluation,
+            full,
+            "{}: skill {} in state {:#x} (key {:#x})",
+            cell.name,
+            cell.part(pair.skill).name,
+            pair.state.0,
+            twin.locality().skill_key(pair.state, pair.skill).0
+        );
+        pairs += 1;
+    }
+    let transits = map.transits_into_feasible_skills(&twin);
+    for t in &transits {
+        let full = twin.evaluate_transit_in_full_scene(t.state, t.from, t.to);
+        assert_eq!(t.evaluation, full, "{}: transit {:?} -> {:?} in {:#x}", cell.name, t.from, t.to, t.state.0);
+    }
+    (pairs, transits.len())
+}
+
+#[test]
+fn the_reference_cells_answer_locally_what_the_full_scene_answers() {
+    for name in ["cranfield", "cranfield-safe-grasp"] {
+        let cell = load(name);
+        let (pairs, transits) = assert_equivalent(&cell);
+        assert!(pairs > 100 && transits > 100, "{name}: {pairs} pairs, {transits} transits compared");
+    }
+}
+
+#[test]
+fn a_set_holds_its_own_part_and_what_the_skill_needs() {
+    let cell = load("cranfield");
+    let twin = Twin::new(&cell).expect("twin");
+    let id = |name: &str| cell.part_id(name).unwrap_or_else(|| panic!("no part {name}"));
+    let names = |set: AssemblyState| set.parts().map(|p| cell.part(p).name.clone()).collect::<Vec<_>>();
+    let pendulum = twin.locality().skill_set(id("pendulum"));
+    for needed in ["pendulum", "shaft", "round_peg_left", "round_peg_right"] {
+        assert!(pendulum.contains(id(needed)), "the pendulum's set {:?} lacks {needed}", names(pendulum));
+    }
+    // Locality pays only if some set is smaller than the cell.
+    let smaller = cell.part_ids().filter(|&s| twin.locality().skill_set(s).count() < cell.part_count() as u32).count();
+    assert!(smaller > 0, "every set is the whole cell");
+    for s in cell.part_ids() {
+        let set = twin.locality().skill_set(s);
+        assert!(set.contains(s), "{}'s set lacks its own part", cell.part(s).name);
+        let key = twin.locality().skill_key(AssemblyState::full(cell.part_count()), s);
+        assert_eq!(key, set, "the key of the full state is the set");
+        let _: Option<PartId> = None;
+    }
+}
