@@ -2,8 +2,10 @@
 """A minimal twinplan simulator stand-in, written from docs/wire.md alone.
 
 It serves `twinplan/<cell>/twin/<instance>/eval` like `twinplan sim --instance <instance>`, but answers from tables
-instead of physics: the pairs of `twinplan feasibility --list --format json` and the transits of
-`twinplan feasibility --list-transits --format json` (one file may carry both). Every layout, code, service name and
+instead of physics: the keyed pairs of `twinplan feasibility --list --format json` and the keyed transits of
+`twinplan feasibility --list-transits --format json` (one file may carry both). A key is the state masked by the
+skill's (or the transit's) interaction set, which the same documents list: a request's state is masked the same
+way before it is looked up. Every layout, code, service name and
 quality-of-service setting below comes from docs/wire.md.
 
 A request it cannot validate is answered `malformed`; a request for another cell `cell_mismatch`; a valid request
@@ -172,6 +174,12 @@ class Tables:
         self.cell = pairs_doc.get("cell")
         self.fingerprint = pairs_doc.get("fingerprint")
         self.answers = {}
+        # What each skill's and each transit's outcome can depend on (docs/commands.md, `feasibility`).
+        self.skill_sets = {self.ids[s["skill"]]: self.state(s["parts"]) for s in pairs_doc["interaction_sets"]}
+        self.transit_sets = {
+            (NO_PREVIOUS if t["from"] is None else self.ids[t["from"]], self.ids[t["to"]]): self.state(t["parts"])
+            for t in transits_doc["transit_sets"]
+        }
         for p in pairs_doc["pairs"]:
             key = (KIND_SKILL, self.state(p["assembled"]), self.ids[p["skill"]], NO_PREVIOUS)
             self.answers[key] = self.answer(p, p.get("sim_time_s", 0.0))
@@ -181,6 +189,14 @@ class Tables:
             self.answers[key] = self.answer(t, 0.0)
         self.pairs = len(pairs_doc["pairs"])
         self.transits = len(transits_doc["transits"])
+
+    def key(self, kind, state, skill, previous):
+        """The request's state masked by the interaction set its answer was keyed by."""
+        if kind == KIND_SKILL:
+            mask = self.skill_sets.get(skill, ~0)
+        else:
+            mask = self.transit_sets.get((previous, skill), ~0)
+        return state & mask
 
     def state(self, names):
         bits = 0
@@ -290,7 +306,8 @@ class StandIn:
             return result
         # `previous` means nothing for a skill.
         previous = NO_PREVIOUS if request.kind == KIND_SKILL else request.previous
-        found = self.tables.answers.get((request.kind, request.state, request.skill, previous))
+        key = self.tables.key(request.kind, request.state, request.skill, previous)
+        found = self.tables.answers.get((request.kind, key, request.skill, previous))
         if found is None:
             self.unknown += 1
             sys.stderr.write(

@@ -423,13 +423,19 @@ pub struct FeasibilityArgs {
     /// Worker threads (default: the machine's cores).
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// Also list every evaluated pair with its outcome and evidence.
+    /// Also list every evaluated key (a skill and the state masked by its interaction set) with its outcome and
+    /// evidence.
     #[arg(long)]
     pub list: bool,
     /// Also list every transit a learning agent can ask (into each feasible skill, from home or from each skill
-    /// that led into the state) with its outcome and evidence: with --list, a twin's every answer.
+    /// that led into the state) by key, with its outcome and evidence, and every transit's interaction set: with
+    /// --list, a twin's every answer.
     #[arg(long)]
     pub list_transits: bool,
+    /// The most reachable states one group of interacting parts may have for its states to be walked; a larger
+    /// group's figures become bounds.
+    #[arg(long, default_value_t = 1 << 21, value_name = "N")]
+    pub max_states: usize,
 }
 
 #[derive(Debug, Args)]

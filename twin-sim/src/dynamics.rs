@@ -53,7 +53,7 @@ impl From<String> for Unsettled {
 
 /// Runs the release segment `path` with the part held at `grip` (its pose in the tool frame), releases, settles.
 /// Settling ends when the part rests, when it is clearly off its `goal`, or at the cell's settle limit. With
-/// `within`, the part must stay inside that box at every step.
+/// `within`, the part must be inside that box at the start of every step.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn insert_and_settle(
     cell: &Cell,
@@ -130,7 +130,6 @@ pub(crate) fn insert_and_settle(
         world.step();
         taken += 1;
         check_finite(&world, body)?;
-        stays(&world)?;
         let rb = &world.bodies[body];
         let slow = rb.linvel().length() < tolerances.rest_speed && rb.angvel().length() < tolerances.rest_angular_speed;
         calm = if slow { calm + 1 } else { 0 };
@@ -143,6 +142,10 @@ pub(crate) fn insert_and_settle(
         if gone {
             break;
         }
+        // Checked last: a step that starts inside the box sees only what the box's scene holds (rapier makes its
+        // contacts from where the step starts), so a part that ends outside it and is done, gone or at rest, has
+        // its answer; one that goes on needs the full scene for its next step.
+        stays(&world)?;
     }
     let rb = &world.bodies[body];
     let speed = rb.linvel().length();

@@ -69,3 +69,53 @@ fn a_set_holds_its_own_part_and_what_the_skill_needs() {
         let _: Option<PartId> = None;
     }
 }
+
+/// The map by keys has the full map's figures and transits: every transit (state, from, to) of the full map is
+/// answered by a key the keyed map evaluated, with the same outcome, and every key it evaluated occurs.
+fn assert_same_map(cell: &Cell) {
+    use twin_sim::key_map::{Limits, TransitWalk};
+    let twin = Twin::new(cell).expect("twin");
+    let full = twin_sim::explore(&twin, 2, &|_, _| {});
+    let summary = full.summary();
+    let keyed = twin_sim::explore_by_keys(&twin, 2, &Limits::default(), &|_, _| {});
+    let counts = keyed.counts();
+    let exact = |f: &twin_sim::key_map::Figure| f.exact.as_ref().map(|n| n.to_string());
+    assert_eq!(exact(&counts.reachable_states), Some(summary.reachable_states.to_string()), "{}", cell.name);
+    assert_eq!(exact(&counts.feasible_pairs), Some(summary.feasible_pairs.to_string()));
+    assert_eq!(exact(&counts.complete_sequences), Some(summary.complete_sequences.to_string()));
+    assert_eq!(exact(&counts.pairs_on_complete_paths), Some(summary.pairs_on_complete_paths.to_string()));
+    assert_eq!(exact(&counts.dead_end_states), Some(summary.dead_end_states.to_string()));
+    assert_eq!(exact(&counts.pairs_answered), Some(summary.evaluations.to_string()));
+    assert!(keyed.evaluations() <= summary.evaluations);
+    // Every pair of the full map is answered by its key, with the same outcome.
+    for pair in &full.pairs {
+        let key = keyed.locality.skill_key(pair.state, pair.skill);
+        let by_key = keyed.keys[pair.skill.index()].get(&key).unwrap_or_else(|| panic!("key {:#x} missing", key.0));
+        assert_eq!(by_key, &pair.evaluation);
+    }
+    for (walk, transits) in [
+        (TransitWalk::OnCompletePaths, full.transits_on_complete_paths(&twin)),
+        (TransitWalk::Reachable, full.transits_into_feasible_skills(&twin)),
+    ] {
+        let mut limited = Vec::new();
+        let by_key = keyed.transits(&twin, walk, 2, &Limits::default(), &mut limited, &|_, _| {}).expect("walked");
+        assert!(limited.is_empty(), "{limited:?}");
+        let index: std::collections::BTreeMap<_, _> =
+            by_key.iter().map(|t| ((t.from, t.to, t.key), &t.evaluation)).collect();
+        let mut used = std::collections::BTreeSet::new();
+        for t in &transits {
+            let key = keyed.locality.transit_key(t.state, t.from, t.to);
+            let found = index.get(&(t.from, t.to, key)).unwrap_or_else(|| panic!("{walk:?}: transit key missing"));
+            assert_eq!(*found, &t.evaluation);
+            used.insert((t.from, t.to, key));
+        }
+        assert_eq!(used.len(), by_key.len(), "{walk:?}: every keyed transit occurs in the full map");
+    }
+}
+
+#[test]
+fn the_map_by_keys_has_the_full_maps_figures_and_transits() {
+    for name in ["cranfield", "cranfield-safe-grasp"] {
+        assert_same_map(&load(name));
+    }
+}

@@ -229,10 +229,14 @@ fn id(cell: &Cell, name: &str) -> PartId {
     cell.part_id(name).unwrap_or_else(|| panic!("no part {name}"))
 }
 
-/// Evaluates the skill of `name` in the state where the parts `assembled` are in place.
+/// Evaluates the skill of `name` in the state where the parts `assembled` are in place, in the scene of its
+/// interaction set; every scenario is also a proof of locality: the full scene must answer the same, to the bit.
 fn evaluate(cell: &Cell, assembled: &[&str], name: &str) -> Evaluation {
     let twin = Twin::new(cell).unwrap_or_else(|e| panic!("no twin: {e}"));
-    twin.evaluate_skill(state(cell, assembled), id(cell, name))
+    let (state, skill) = (state(cell, assembled), id(cell, name));
+    let local = twin.evaluate_skill(state, skill);
+    assert_eq!(local, twin.evaluate_skill_in_full_scene(state, skill), "{name} with {assembled:?}: local and full differ");
+    local
 }
 
 fn state(cell: &Cell, assembled: &[&str]) -> AssemblyState {
@@ -508,4 +512,34 @@ fn reference_cell_demonstrated_order_fails_at_the_pendulum() {
         state = state.with(skill);
     }
     panic!("the demonstrated order has no pendulum");
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Locality: groups that never interact.
+
+#[test]
+fn pegs_far_apart_form_groups_whose_figures_compose() {
+    // Three pegs, each into its own block, 200 mm apart: no skill of one comes near another's parts.
+    let mut scene = Scene::new();
+    for (i, name) in ["peg_a", "peg_b", "peg_c"].into_iter().enumerate() {
+        let x = -0.2 + 0.2 * i as f64;
+        let fixture = ["block_a", "block_b", "block_c"][i];
+        let mut peg = part(name, [x, -0.15, 0.0], [x, 0.1, 0.0], vec![cylinder(0.010, 0.050, [0.0, 0.0, 0.025])], PEG_GRIP);
+        peg.symmetric = true;
+        scene = scene.fixture(fixture, [x, 0.1, 0.0], block(0.0208)).part(peg);
+    }
+    let cell = scene.cell();
+    let twin = Twin::new(&cell).expect("twin");
+    let keyed = twin_sim::explore_by_keys(&twin, 2, &twin_sim::key_map::Limits::default(), &|_, _| {});
+    assert_eq!(keyed.groups.len(), 3, "{:?}", keyed.groups);
+    assert_eq!(keyed.evaluations(), 3, "one key per peg: nothing else can change its outcome");
+    let full = twin_sim::explore(&twin, 2, &|_, _| {}).summary();
+    let counts = keyed.counts();
+    let exact = |f: &twin_sim::key_map::Figure| f.exact.as_ref().map(|n| n.to_string());
+    assert_eq!(exact(&counts.complete_sequences), Some("6".to_string()));
+    assert_eq!(exact(&counts.complete_sequences), Some(full.complete_sequences.to_string()));
+    assert_eq!(exact(&counts.reachable_states), Some(full.reachable_states.to_string()));
+    assert_eq!(exact(&counts.feasible_pairs), Some(full.feasible_pairs.to_string()));
+    assert_eq!(exact(&counts.pairs_on_complete_paths), Some(full.pairs_on_complete_paths.to_string()));
+    assert_eq!(exact(&counts.pairs_answered), Some(full.evaluations.to_string()));
 }

@@ -1,12 +1,14 @@
-//! `twinplan feasibility`: the full map of what the twin allows, with the figures of docs/commands.md.
+//! `twinplan feasibility`: the twin's map by keys, with the figures and the rules of docs/commands.md.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use serde::Serialize;
+use num_bigint::BigUint;
+use serde::{Serialize, Serializer};
 
-use ipc_types::{Evidence, Outcome};
-use twin_sim::{Transit, Twin, explore};
+use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
+use twin_sim::key_map::{Figure, KeyedTransit, Limits, Rule, TransitWalk};
+use twin_sim::{KeyMap, Twin, explore_by_keys};
 
 use super::load_cell;
 use crate::Outcome as CommandOutcome;
@@ -15,6 +17,30 @@ use crate::exit::Failure;
 use crate::output::emit;
 use crate::progress::counter;
 
+/// An exact count as a JSON number of any size (a reader such as Python's `json` reads it exactly; 24
+/// independent parts have more orders than 2^64).
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Count(BigUint);
+
+impl Serialize for Count {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        if let Ok(small) = u64::try_from(&self.0) {
+            return serializer.serialize_u64(small);
+        }
+        if let Ok(large) = u128::try_from(&self.0) {
+            return serializer.serialize_u128(large);
+        }
+        let digits = serde_json::value::RawValue::from_string(self.0.to_string()).map_err(serde::ser::Error::custom)?;
+        digits.serialize(serializer)
+    }
+}
+
+impl std::fmt::Display for Count {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
 #[derive(Debug, Serialize)]
 struct FeasibilityReport {
     cell: String,
@@ -22,16 +48,34 @@ struct FeasibilityReport {
     parts: usize,
     /// The parts' names by id (a state's bit i is `part_names[i]`).
     part_names: Vec<String>,
-    reachable_states: usize,
-    feasible_pairs: usize,
-    complete_sequences: u128,
-    pairs_on_complete_paths: usize,
-    dead_end_states: usize,
+    reachable_states: Option<Count>,
+    reachable_states_bound: Count,
+    feasible_pairs: Option<Count>,
+    feasible_pairs_bound: Count,
+    complete_sequences: Option<Count>,
+    complete_sequences_bound: Count,
+    pairs_on_complete_paths: Option<Count>,
+    pairs_on_complete_paths_bound: Count,
+    dead_end_states: Option<Count>,
+    dead_end_states_bound: Count,
+    /// Distinct keys evaluated (skills).
     evaluations: usize,
+    /// The (reachable state, skill) pairs those keys answered.
+    pairs_answered: Option<Count>,
+    pairs_answered_bound: Count,
+    /// Evaluated keys that failed, by outcome.
     failures_by_outcome: BTreeMap<&'static str, usize>,
-    /// Transits between consecutive skills on complete sequences (and from home), and how many fail.
-    transits_checked: usize,
+    /// Transit keys on complete sequences (and from home), and the failing ones; null when unknown.
+    transits_checked: Option<usize>,
     transit_failures: Vec<TransitReport>,
+    /// Parts that never interact with the rest, each a list of names.
+    groups: Vec<Vec<String>>,
+    interaction_sets: Vec<SetReport>,
+    rules: Vec<RuleReport>,
+    /// What the map's limits stopped, one sentence each.
+    limited: Vec<String>,
+    /// Skills whose part left its interaction region, so that their set became the whole cell.
+    full_scene_fallbacks: Vec<String>,
     jobs: usize,
     wall_ms: f64,
     /// Without a complete sequence: why (null when there is one).
@@ -40,6 +84,38 @@ struct FeasibilityReport {
     pairs: Option<Vec<PairReport>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     transits: Option<Vec<TransitReport>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    transit_sets: Option<Vec<TransitSetReport>>,
+}
+
+#[derive(Debug, Serialize)]
+struct SetReport {
+    skill: String,
+    parts: Vec<String>,
+}
+
+#[derive(Debug, Serialize)]
+struct TransitSetReport {
+    from: Option<String>,
+    to: String,
+    parts: Vec<String>,
+}
+
+#[derive(Debug, Serialize)]
+struct RuleReport {
+    skill: String,
+    words: String,
+    needs: Vec<String>,
+    blocked_by: Vec<String>,
+    also_fails_with: Vec<Vec<LiteralReport>>,
+    never_succeeds: bool,
+    known: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct LiteralReport {
+    part: String,
+    in_place: bool,
 }
 
 #[derive(Debug, Serialize)]
@@ -53,7 +129,7 @@ struct TransitReport {
 
 #[derive(Debug, Serialize)]
 struct NoCompleteReport {
-    /// Skills that succeed in no reachable state.
+    /// Skills that succeed in no evaluated key.
     never_succeeds: Vec<NeverSucceedsReport>,
     /// Reachable, incomplete states where no skill succeeds, the most assembled first.
     stuck_states: Vec<Vec<String>>,
@@ -77,126 +153,235 @@ struct PairReport {
     sim_time_s: f64,
 }
 
+/// The most stuck states listed (the deepest first).
+const STUCK_LISTED: usize = 1000;
+
 pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
     let (loaded, _) = load_cell(global)?;
     let cell = &loaded.cell;
     let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?;
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    let limits = Limits { states_per_group: args.max_states, ..Limits::default() };
     let progress = counter(global, "evaluating");
     let started = Instant::now();
-    let map = explore(&twin, jobs, &|done, known| progress.update(done, known));
+    let map = explore_by_keys(&twin, jobs, &limits, &|done, known| progress.update(done, known));
+    let mut limited = map.limited.clone();
+    let transits = map.transits(&twin, TransitWalk::OnCompletePaths, jobs, &limits, &mut limited, &|done, known| {
+        progress.update(done, known)
+    });
+    let listed_transits = args.list_transits.then(|| {
+        map.transits(&twin, TransitWalk::Reachable, jobs, &limits, &mut limited, &|d, k| progress.update(d, k))
+    });
     let wall_ms = started.elapsed().as_secs_f64() * 1000.0;
     progress.finish();
-    let summary = map.summary();
-    let names = |state: ipc_types::AssemblyState| state.parts().map(|id| cell.part(id).name.clone()).collect();
-    let transit_report = |t: &Transit| TransitReport {
-        assembled: names(t.state),
-        from: t.from.map(|f| cell.part(f).name.clone()),
-        to: cell.part(t.to).name.clone(),
+    limited.dedup();
+
+    let name = |p: PartId| cell.part(p).name.clone();
+    let names = |state: AssemblyState| state.parts().map(name).collect::<Vec<_>>();
+    let transit_report = |t: &KeyedTransit| TransitReport {
+        assembled: names(t.key),
+        from: t.from.map(name),
+        to: name(t.to),
         outcome: t.evaluation.outcome,
         evidence: t.evaluation.evidence.clone(),
     };
-    let transits = map.transits_on_complete_paths(&twin);
-    let transit_failures =
-        transits.iter().filter(|t| !t.evaluation.outcome.is_success()).map(transit_report).collect::<Vec<_>>();
-    let listed_transits = args
-        .list_transits
-        .then(|| map.transits_into_feasible_skills(&twin).iter().map(transit_report).collect::<Vec<_>>());
+    let counts = map.counts();
+    let exact = |f: &Figure| f.exact.clone().map(Count);
+    let bound = |f: &Figure| Count(f.bound.clone());
+    let mut failures_by_outcome = BTreeMap::new();
+    for (_, _, e) in map.evaluated().filter(|(_, _, e)| !e.outcome.is_success()) {
+        *failures_by_outcome.entry(e.outcome.name()).or_insert(0) += 1;
+    }
+    let rules = map.rules();
     let report = FeasibilityReport {
         cell: cell.name.clone(),
         fingerprint: cell.fingerprint.hex16(),
         parts: map.parts,
         part_names: cell.parts.iter().map(|p| p.name.clone()).collect(),
-        reachable_states: summary.reachable_states,
-        feasible_pairs: summary.feasible_pairs,
-        complete_sequences: summary.complete_sequences,
-        pairs_on_complete_paths: summary.pairs_on_complete_paths,
-        dead_end_states: summary.dead_end_states,
-        evaluations: summary.evaluations,
-        failures_by_outcome: summary.failures_by_outcome,
-        transits_checked: transits.len(),
-        transit_failures,
+        reachable_states: exact(&counts.reachable_states),
+        reachable_states_bound: bound(&counts.reachable_states),
+        feasible_pairs: exact(&counts.feasible_pairs),
+        feasible_pairs_bound: bound(&counts.feasible_pairs),
+        complete_sequences: exact(&counts.complete_sequences),
+        complete_sequences_bound: bound(&counts.complete_sequences),
+        pairs_on_complete_paths: exact(&counts.pairs_on_complete_paths),
+        pairs_on_complete_paths_bound: bound(&counts.pairs_on_complete_paths),
+        dead_end_states: exact(&counts.dead_end_states),
+        dead_end_states_bound: bound(&counts.dead_end_states),
+        evaluations: map.evaluations(),
+        pairs_answered: exact(&counts.pairs_answered),
+        pairs_answered_bound: bound(&counts.pairs_answered),
+        failures_by_outcome,
+        transits_checked: transits.as_ref().map(Vec::len),
+        transit_failures: transits
+            .iter()
+            .flatten()
+            .filter(|t| !t.evaluation.outcome.is_success())
+            .map(transit_report)
+            .collect(),
+        groups: map.groups.iter().map(|g| names(g.parts)).collect(),
+        interaction_sets: cell
+            .part_ids()
+            .map(|s| SetReport { skill: name(s), parts: names(map.locality.skill_set(s)) })
+            .collect(),
+        rules: rules.iter().map(|(skill, rule)| rule_report(&name(*skill), rule, &name)).collect(),
+        limited,
+        full_scene_fallbacks: map.widened.iter().map(|s| name(*s)).collect(),
         jobs,
         wall_ms,
-        no_complete_sequence: map.why_no_complete_sequence().map(|why| NoCompleteReport {
-            never_succeeds: why
-                .never_succeeds
-                .iter()
-                .map(|n| NeverSucceedsReport {
-                    skill: cell.part(n.skill).name.clone(),
-                    most_common_outcome: n.most_common,
-                    of_evaluations: format!("{} of {}", n.count, n.evaluations),
-                    first_assembled: names(n.first_state),
-                    first_evidence: n.first_evidence.clone(),
-                })
-                .collect(),
-            stuck_states: why.stuck.iter().map(|s| names(*s)).collect(),
-        }),
+        no_complete_sequence: no_complete_sequence(&map, &rules, &names),
         pairs: args.list.then(|| {
-            map.pairs
-                .iter()
-                .map(|p| PairReport {
-                    assembled: names(p.state),
-                    skill: cell.part(p.skill).name.clone(),
-                    outcome: p.evaluation.outcome,
-                    evidence: p.evaluation.evidence.clone(),
-                    sim_time_s: p.evaluation.sim_time_s,
+            map.evaluated()
+                .map(|(skill, key, e)| PairReport {
+                    assembled: names(key),
+                    skill: name(skill),
+                    outcome: e.outcome,
+                    evidence: e.evidence.clone(),
+                    sim_time_s: e.sim_time_s,
                 })
                 .collect()
         }),
-        transits: listed_transits,
+        transits: listed_transits.as_ref().map(|t| t.iter().flatten().map(transit_report).collect()),
+        transit_sets: args.list_transits.then(|| {
+            std::iter::once(None)
+                .chain(cell.part_ids().map(Some))
+                .flat_map(|from| cell.part_ids().filter(move |to| Some(*to) != from).map(move |to| (from, to)))
+                .map(|(from, to)| TransitSetReport {
+                    from: from.map(name),
+                    to: name(to),
+                    parts: names(map.locality.transit_set(from, to)),
+                })
+                .collect()
+        }),
     };
-    emit(global, &report, |r| {
-        println!(
-            "cell {} ({} parts), {} evaluations in {:.0} ms with {} jobs",
-            r.cell, r.parts, r.evaluations, r.wall_ms, r.jobs
-        );
-        println!("  reachable states        {}", r.reachable_states);
-        println!("  feasible pairs          {}", r.feasible_pairs);
-        println!("  complete sequences      {}", r.complete_sequences);
-        println!("  pairs on complete paths {}", r.pairs_on_complete_paths);
-        println!("  dead-end states         {}", r.dead_end_states);
-        for (outcome, n) in &r.failures_by_outcome {
-            println!("  {outcome:<23} {n}");
+    emit(global, &report, print_text)
+}
+
+fn rule_report(skill: &str, rule: &Rule, name: &dyn Fn(PartId) -> String) -> RuleReport {
+    let names = |set: AssemblyState| set.parts().map(name).collect::<Vec<_>>();
+    let (needs, blocked_by, also_fails_with) = match rule {
+        Rule::Succeeds { needs, blocked_by, also_fails } => (
+            names(*needs),
+            names(*blocked_by),
+            also_fails
+                .iter()
+                .map(|term| term.iter().map(|l| LiteralReport { part: name(l.part), in_place: l.in_place }).collect())
+                .collect(),
+        ),
+        Rule::Never { .. } | Rule::Unknown => (Vec::new(), Vec::new(), Vec::new()),
+    };
+    RuleReport {
+        skill: skill.to_string(),
+        words: rule.words(skill, name),
+        needs,
+        blocked_by,
+        also_fails_with,
+        never_succeeds: matches!(rule, Rule::Never { .. }),
+        known: !matches!(rule, Rule::Unknown),
+    }
+}
+
+/// Why a map whose groups were all walked has no complete sequence; None when it has one or is not known.
+fn no_complete_sequence(
+    map: &KeyMap,
+    rules: &[(PartId, Rule)],
+    names: &dyn Fn(AssemblyState) -> Vec<String>,
+) -> Option<NoCompleteReport> {
+    if map.counts().complete_sequences.exact.as_ref().is_none_or(|c| *c != BigUint::ZERO) {
+        return None;
+    }
+    let never_succeeds = rules
+        .iter()
+        .filter_map(|(skill, rule)| {
+            let Rule::Never { most_common, of } = rule else { return None };
+            // The first key: fewest parts assembled, then the lowest.
+            let (key, first) = map.keys[skill.index()].iter().min_by_key(|(k, _)| (k.count(), k.0))?;
+            let count = map.keys[skill.index()].values().filter(|e| e.outcome == *most_common).count();
+            Some(NeverSucceedsReport {
+                skill: names(AssemblyState::EMPTY.with(*skill)).concat(),
+                most_common_outcome: *most_common,
+                of_evaluations: format!("{count} of {of}"),
+                first_assembled: names(*key),
+                first_evidence: first.evidence.clone(),
+            })
+        })
+        .collect();
+    Some(NoCompleteReport { never_succeeds, stuck_states: map.stuck_states(STUCK_LISTED).into_iter().map(names).collect() })
+}
+
+fn print_text(r: &FeasibilityReport) {
+    let figure = |exact: &Option<Count>, bound: &Count| match exact {
+        Some(n) => n.to_string(),
+        None => format!("unknown (at most {bound})"),
+    };
+    println!(
+        "cell {} ({} parts, {} groups), {} evaluations in {:.0} ms with {} jobs",
+        r.cell,
+        r.parts,
+        r.groups.len(),
+        r.evaluations,
+        r.wall_ms,
+        r.jobs
+    );
+    println!("  reachable states        {}", figure(&r.reachable_states, &r.reachable_states_bound));
+    println!("  feasible pairs          {}", figure(&r.feasible_pairs, &r.feasible_pairs_bound));
+    println!("  complete sequences      {}", figure(&r.complete_sequences, &r.complete_sequences_bound));
+    println!("  pairs on complete paths {}", figure(&r.pairs_on_complete_paths, &r.pairs_on_complete_paths_bound));
+    println!("  dead-end states         {}", figure(&r.dead_end_states, &r.dead_end_states_bound));
+    println!("  pairs answered          {}", figure(&r.pairs_answered, &r.pairs_answered_bound));
+    for (outcome, n) in &r.failures_by_outcome {
+        println!("  {outcome:<23} {n} keys");
+    }
+    match r.transits_checked {
+        Some(n) => println!("  transits on complete paths: {n} keys checked, {} failed", r.transit_failures.len()),
+        None => println!("  transits on complete paths: not checked (a group was too large to walk)"),
+    }
+    for t in &r.transit_failures {
+        println!("    {}", t.evidence.message);
+    }
+    println!("rules:");
+    for rule in &r.rules {
+        println!("  {}", rule.words);
+    }
+    for why in &r.limited {
+        println!("limit: {why}");
+    }
+    for skill in &r.full_scene_fallbacks {
+        println!("note: {skill}'s part left its interaction region; it was mapped in the full scene");
+    }
+    if let Some(why) = &r.no_complete_sequence {
+        println!("no complete sequence:");
+        for n in &why.never_succeeds {
+            let first = if n.first_assembled.is_empty() {
+                "with nothing assembled".to_string()
+            } else {
+                format!("with [{}] assembled", n.first_assembled.join(","))
+            };
+            println!(
+                "  {} never succeeds: mostly {} ({}); first, {first}: {}",
+                n.skill, n.most_common_outcome, n.of_evaluations, n.first_evidence.message
+            );
         }
-        println!("  transits on complete paths: {} checked, {} failed", r.transits_checked, r.transit_failures.len());
-        if let Some(why) = &r.no_complete_sequence {
-            println!("no complete sequence:");
-            for n in &why.never_succeeds {
-                let first = if n.first_assembled.is_empty() {
-                    "with nothing assembled".to_string()
-                } else {
-                    format!("with [{}] assembled", n.first_assembled.join(","))
-                };
-                println!(
-                    "  {} never succeeds: mostly {} ({}); first, {first}: {}",
-                    n.skill, n.most_common_outcome, n.of_evaluations, n.first_evidence.message
-                );
-            }
-            // The deepest states say where the search got stuck; all of them are in the JSON.
-            const SHOWN: usize = 5;
-            for s in why.stuck_states.iter().take(SHOWN) {
-                println!("  stuck with [{}] assembled: no skill succeeds there", s.join(","));
-            }
-            if why.stuck_states.len() > SHOWN {
-                println!("  and {} more stuck states (`--format json` lists them)", why.stuck_states.len() - SHOWN);
-            }
+        // The deepest states say where the search got stuck; the JSON lists more.
+        const SHOWN: usize = 5;
+        for s in why.stuck_states.iter().take(SHOWN) {
+            println!("  stuck with [{}] assembled: no skill succeeds there", s.join(","));
         }
-        for t in &r.transit_failures {
-            println!("    {}", t.evidence.message);
+        if why.stuck_states.len() > SHOWN {
+            println!("  and {} more stuck states (`--format json` lists them)", why.stuck_states.len() - SHOWN);
         }
-        if let Some(pairs) = &r.pairs {
-            for p in pairs {
-                let state = if p.assembled.is_empty() { "-".to_string() } else { p.assembled.join(",") };
-                println!("  [{state}] {} {} {}", p.skill, p.outcome, p.evidence.message);
-            }
+    }
+    if let Some(pairs) = &r.pairs {
+        for p in pairs {
+            let state = if p.assembled.is_empty() { "-".to_string() } else { p.assembled.join(",") };
+            println!("  [{state}] {} {} {}", p.skill, p.outcome, p.evidence.message);
         }
-        if let Some(transits) = &r.transits {
-            for t in transits {
-                let state = if t.assembled.is_empty() { "-".to_string() } else { t.assembled.join(",") };
-                let from = t.from.as_deref().unwrap_or("home");
-                println!("  [{state}] {from} -> {} {} {}", t.to, t.outcome, t.evidence.message);
-            }
+    }
+    if let Some(transits) = &r.transits {
+        for t in transits {
+            let state = if t.assembled.is_empty() { "-".to_string() } else { t.assembled.join(",") };
+            let from = t.from.as_deref().unwrap_or("home");
+            println!("  [{state}] {from} -> {} {} {}", t.to, t.outcome, t.evidence.message);
         }
-    })
+    }
 }
