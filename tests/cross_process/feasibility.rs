@@ -19,10 +19,22 @@ fn the_reference_cell_has_the_benchmarks_relations() {
     assert!(doc["dead_end_states"].as_u64().unwrap_or(0) > 0, "round pegs before the pendulum are dead ends");
     assert!(doc["transits_checked"].as_u64().unwrap_or(0) > 0);
     assert_eq!(doc["transit_failures"].as_array().map(Vec::len), Some(0), "{}", doc["transit_failures"]);
-    let feasible = doc["feasible_pairs"].as_u64().unwrap_or(0);
     let failed: u64 =
         doc["failures_by_outcome"].as_object().expect("failures").values().filter_map(|v| v.as_u64()).sum();
-    assert_eq!(feasible + failed, doc["evaluations"].as_u64().unwrap_or(0));
+    let evaluations = doc["evaluations"].as_u64().unwrap_or(0);
+    assert!(failed > 0 && failed < evaluations, "{failed} failing keys of {evaluations}");
+    // Keys pay: fewer evaluations than the (state, skill) pairs they answer.
+    let answered = doc["pairs_answered"].as_u64().unwrap_or(0);
+    assert!(evaluations < answered, "{evaluations} keys for {answered} pairs");
+    assert_eq!(doc["complete_sequences_bound"], doc["complete_sequences"]);
+    // The rules come from physics: the pendulum's finger trap between the round pegs, its shaft beneath it.
+    let rules = doc["rules"].as_array().expect("rules");
+    let pendulum = rules.iter().find(|r| r["skill"] == "pendulum").expect("the pendulum's rule");
+    let listed = |key: &str| pendulum[key].as_array().expect("a list").iter().filter_map(|v| v.as_str()).collect::<Vec<_>>();
+    assert!(listed("needs").contains(&"shaft"), "{pendulum}");
+    assert!(listed("blocked_by").contains(&"round_peg_left") && listed("blocked_by").contains(&"round_peg_right"), "{pendulum}");
+    assert!(pendulum["words"].as_str().is_some_and(|w| w.starts_with("pendulum needs")), "{pendulum}");
+    assert_eq!(doc["full_scene_fallbacks"].as_array().map(Vec::len), Some(0));
 }
 
 #[test]
@@ -58,44 +70,37 @@ fn the_maps_differ_exactly_where_the_grasp_mattered() {
 }
 
 #[test]
-fn the_listed_transits_are_every_one_a_learning_agent_can_ask() {
+fn the_listed_transits_are_keys_of_their_sets() {
+    // That the keys are every transit a learning agent can ask, no more, is proved against the full map in
+    // twin-sim's tests/locality.rs; here: the listing's shape, as a table-driven simulator reads it.
     let out =
         run(TWINPLAN, &["feasibility", "--list", "--list-transits", "--format", "json", "--cell", &cell("cranfield")]);
     assert_eq!(out.code, Some(0), "{}", out.stderr);
     let doc = out.json();
-    let names: Vec<&str> =
-        doc["part_names"].as_array().expect("part names").iter().filter_map(|n| n.as_str()).collect();
-    assert_eq!(names.len(), 9);
-    let id = |v: &serde_json::Value| names.iter().position(|n| Some(*n) == v.as_str()).expect("a part name");
-    let state = |v: &serde_json::Value| v.as_array().expect("assembled").iter().fold(0u64, |s, n| s | 1 << id(n));
-    let successes: std::collections::BTreeSet<(u64, usize)> = doc["pairs"]
+    let sets: std::collections::BTreeMap<(String, String), Vec<String>> = doc["transit_sets"]
         .as_array()
-        .expect("pairs")
+        .expect("transit sets")
         .iter()
-        .filter(|p| p["outcome"] == "success")
-        .map(|p| (state(&p["assembled"]), id(&p["skill"])))
+        .map(|t| {
+            let parts = t["parts"].as_array().expect("parts").iter().filter_map(|p| p.as_str().map(str::to_string));
+            ((t["from"].to_string(), t["to"].to_string()), parts.collect())
+        })
         .collect();
-    // Into each successful skill: from home in the empty state, else from each skill that succeeded into the state.
-    let mut expected = std::collections::BTreeSet::new();
-    for &(s, k) in &successes {
-        if s == 0 {
-            expected.insert((s, None, k));
-        }
-        for &(before, j) in &successes {
-            if before | 1 << j == s && before != s {
-                expected.insert((s, Some(j), k));
-            }
-        }
-    }
+    assert_eq!(sets.len(), 9 * 9, "from home or from another skill, into each skill");
     let transits = doc["transits"].as_array().expect("transits");
-    let listed: std::collections::BTreeSet<(u64, Option<usize>, usize)> = transits
-        .iter()
-        .map(|t| (state(&t["assembled"]), (!t["from"].is_null()).then(|| id(&t["from"])), id(&t["to"])))
-        .collect();
-    assert_eq!(listed.len(), transits.len(), "each transit is listed once");
-    assert_eq!(listed, expected);
+    let mut listed = std::collections::BTreeSet::new();
+    for t in transits {
+        let set = &sets[&(t["from"].to_string(), t["to"].to_string())];
+        let key: Vec<&str> = t["assembled"].as_array().expect("assembled").iter().filter_map(|p| p.as_str()).collect();
+        assert!(key.iter().all(|p| set.iter().any(|s| s == p)), "{t} is not a key of its set {set:?}");
+        if let Some(from) = t["from"].as_str() {
+            assert!(key.contains(&from), "a transit after {from} happens with it in place: {t}");
+        }
+        assert!(t["outcome"].is_string() && t["evidence"]["kind"].is_string());
+        listed.insert((t["from"].to_string(), t["to"].to_string(), t["assembled"].to_string()));
+    }
+    assert_eq!(listed.len(), transits.len(), "each key is listed once");
     assert!(transits.len() >= doc["transits_checked"].as_u64().unwrap_or(u64::MAX) as usize);
-    assert!(transits.iter().all(|t| t["outcome"].is_string() && t["evidence"]["kind"].is_string()));
 }
 
 #[test]
