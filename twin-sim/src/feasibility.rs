@@ -31,8 +31,24 @@ pub struct FeasibilityMap {
 /// Progress of an exploration: pairs evaluated so far, and pairs known so far.
 pub type Progress<'p> = &'p (dyn Fn(usize, usize) + Sync);
 
-/// Explores the map of `twin`'s cell with `jobs` worker threads.
+/// Explores the map of `twin`'s cell with `jobs` worker threads, every pair evaluated (in its skill's
+/// interaction set: the same answers as the full scene's).
 pub fn explore(twin: &Twin<'_>, jobs: usize, progress: Progress<'_>) -> FeasibilityMap {
+    explore_with(twin, jobs, progress, &|state, skill| twin.evaluate_skill(state, skill))
+}
+
+/// The same map with every pair evaluated in the full scene: the path before locality, kept as the reference
+/// that benchmarks and the equivalence tests measure against.
+pub fn explore_in_full_scene(twin: &Twin<'_>, jobs: usize, progress: Progress<'_>) -> FeasibilityMap {
+    explore_with(twin, jobs, progress, &|state, skill| twin.evaluate_skill_in_full_scene(state, skill))
+}
+
+fn explore_with(
+    twin: &Twin<'_>,
+    jobs: usize,
+    progress: Progress<'_>,
+    evaluate: &(dyn Fn(AssemblyState, PartId) -> Evaluation + Sync),
+) -> FeasibilityMap {
     let parts = twin.cell().part_count();
     let jobs = jobs.max(1);
     let mut layer = vec![AssemblyState::EMPTY];
@@ -54,7 +70,7 @@ pub fn explore(twin: &Twin<'_>, jobs: usize, progress: Progress<'_>) -> Feasibil
                         let Some(&(state, skill)) = work.get(i) else {
                             break;
                         };
-                        let evaluation = twin.evaluate_skill(state, skill);
+                        let evaluation = evaluate(state, skill);
                         if let Ok(mut slot) = results[i].lock() {
                             *slot = Some(evaluation);
                         }
