@@ -39,12 +39,18 @@ struct SkillSummary {
     waypoints: usize,
     grasp: usize,
     release: usize,
+    /// The parts that can change the skill's outcome (its own among them), from geometry; null when the twin
+    /// cannot be built from the cell's shapes.
+    interaction_set: Option<Vec<String>>,
 }
 
 pub fn run(global: &Global) -> Outcome {
     let (loaded, source) = load_cell(global)?;
     let cell = &loaded.cell;
     let name_of = |id: ipc_types::PartId| cell.part(id).name.clone();
+    // Geometry only, no evaluation: check stays instant; `feasibility` reads the rules off the evaluated keys.
+    let twin = twin_sim::Twin::new(cell).ok();
+    let set_of = |id: ipc_types::PartId| twin.as_ref().map(|t| t.locality().skill_set(id).parts().map(name_of).collect());
     let report = CheckReport {
         cell: cell.name.clone(),
         source,
@@ -77,6 +83,7 @@ pub fn run(global: &Global) -> Outcome {
                 waypoints: s.waypoints.len(),
                 grasp: s.grasp,
                 release: s.release,
+                interaction_set: set_of(s.part),
             })
             .collect(),
         demonstrated_order: cell.demonstrated_order.iter().map(|&id| name_of(id)).collect(),
@@ -91,6 +98,11 @@ pub fn run(global: &Global) -> Outcome {
                 "  {:>2} {:<18} {:>6.3} kg  {:<9}  skill: {} waypoints, grasp at {}, release at {}",
                 part.id, part.name, part.mass, part.shape, skill.waypoints, skill.grasp, skill.release
             );
+        }
+        for skill in &r.skills {
+            if let Some(set) = &skill.interaction_set {
+                println!("  {} can be changed by {}", skill.part, set.join(", "));
+            }
         }
         println!("  demonstrated order: {}", r.demonstrated_order.join(", "));
         for w in &r.warnings {

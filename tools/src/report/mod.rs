@@ -203,6 +203,32 @@ th,td{text-align:left;padding:3px 10px;border-bottom:1px solid #e4e4e4;vertical-
 .bad{color:#a00000}.ok{color:#1b6e3a}.note{color:#555;font-size:13px}code{font-size:12px}";
 
 /// Builds the page for `data`, whose journal was written for `cell` (checked by [`data::check_cell`]).
+/// Each skill's rule in words, read off the journal's answers by key (the state masked by the skill's interaction
+/// set): what the map shows state by state, said once per skill.
+fn rules(body: &mut String, cell: &Cell, data: &RunData, twin: &Twin<'_>) {
+    let mut outcomes: BTreeMap<PartId, BTreeMap<AssemblyState, Outcome>> = BTreeMap::new();
+    for answer in &data.answers {
+        if let EvalQuery::Skill { state, skill } = answer.query {
+            let key = twin.locality().skill_key(state, skill);
+            outcomes.entry(skill).or_default().insert(key, answer.outcome);
+        }
+    }
+    body.push_str(
+        "<h3 id=\"rules\">The rules</h3><p>Each skill's rule as the twin's answers in the journal show it: the parts it \
+         needs, the parts that block it, and combinations only where those do not say it all.</p><ul class=\"rules\">",
+    );
+    let name = |p: PartId| cell.part(p).name.clone();
+    for skill in cell.part_ids() {
+        let rule = twin_sim::key_map::rule_of(
+            outcomes.get(&skill).unwrap_or(&BTreeMap::new()),
+            twin.locality().skill_set(skill),
+            skill,
+        );
+        let _ = write!(body, "<li data-skill=\"{}\">{}</li>", esc(&name(skill)), esc(&rule.words(&name(skill), &name)));
+    }
+    body.push_str("</ul>");
+}
+
 pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Page> {
     let means = data.means(usize::MAX);
     let (plan, first_plan) = data.plans();
@@ -366,6 +392,7 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
         }
     );
     figure(&mut body, "map", "fig-map", "", &map_svg, &esc(&map_caption));
+    rules(&mut body, cell, data, twin);
 
     // Every infeasible pair.
     body.push_str("<h2 id=\"failures\">Why skills fail: every infeasible pair</h2>");

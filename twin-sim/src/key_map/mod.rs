@@ -24,7 +24,7 @@ use crate::evaluate::{Evaluation, Twin};
 use crate::locality::Locality;
 
 pub use counts::{Counts, Figure};
-pub use rules::Rule;
+pub use rules::{Literal, Rule, rule_of};
 pub use transits::{KeyedTransit, TransitWalk};
 
 /// How much the map may hold and try.

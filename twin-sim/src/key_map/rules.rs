@@ -12,7 +12,6 @@ use std::collections::BTreeMap;
 use ipc_types::{AssemblyState, Outcome, PartId};
 
 use super::KeyMap;
-use crate::evaluate::Evaluation;
 
 /// One part of a combination: in place or not.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -40,31 +39,34 @@ impl KeyMap {
             .enumerate()
             .map(|(i, keys)| {
                 let skill = PartId(u8::try_from(i).unwrap_or(u8::MAX));
-                let others = AssemblyState(self.locality.skill_set(skill).0 & !(1u64 << i));
-                (skill, rule(keys, others))
+                let outcomes = keys.iter().map(|(key, e)| (*key, e.outcome)).collect();
+                (skill, rule_of(&outcomes, self.locality.skill_set(skill), skill))
             })
             .collect()
     }
 }
 
-fn rule(keys: &BTreeMap<AssemblyState, Evaluation>, others: AssemblyState) -> Rule {
-    if keys.is_empty() {
+/// The rule of `skill` from the outcomes of its keys (states masked by its interaction set `set`, or any states:
+/// they are masked here); the report reads one from a journal's answers this way.
+pub fn rule_of(outcomes: &BTreeMap<AssemblyState, Outcome>, set: AssemblyState, skill: PartId) -> Rule {
+    let others = AssemblyState(set.0 & !(1u64 << skill.0));
+    if outcomes.is_empty() {
         return Rule::Unknown;
     }
-    let successes: Vec<u64> = keys.iter().filter(|(_, e)| e.outcome.is_success()).map(|(k, _)| k.0 & others.0).collect();
+    let successes: Vec<u64> = outcomes.iter().filter(|(_, o)| o.is_success()).map(|(k, _)| k.0 & others.0).collect();
     if successes.is_empty() {
         let mut by_outcome: BTreeMap<u8, usize> = BTreeMap::new();
-        for e in keys.values() {
-            *by_outcome.entry(e.outcome.code()).or_insert(0) += 1;
+        for o in outcomes.values() {
+            *by_outcome.entry(o.code()).or_insert(0) += 1;
         }
         let (code, _) = by_outcome.iter().fold((0, 0), |best, (&c, &n)| if n > best.1 { (c, n) } else { best });
-        return Rule::Never { most_common: Outcome::from_code(code).unwrap_or(Outcome::Error), of: keys.len() };
+        return Rule::Never { most_common: Outcome::from_code(code).unwrap_or(Outcome::Error), of: outcomes.len() };
     }
     let needs = successes.iter().fold(others.0, |all, k| all & k);
     let blocked_by = others.0 & !successes.iter().fold(0, |any, k| any | k);
     let free = others.0 & !needs & !blocked_by;
     let mut also_fails: Vec<Vec<Literal>> = Vec::new();
-    for (key, _) in keys.iter().filter(|(_, e)| !e.outcome.is_success()) {
+    for (key, _) in outcomes.iter().filter(|(_, o)| !o.is_success()) {
         let k = key.0 & others.0;
         if k & needs != needs || k & blocked_by != 0 {
             continue;
@@ -142,19 +144,14 @@ impl Rule {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_types::Evidence;
 
-    fn evaluation(ok: bool) -> Evaluation {
-        Evaluation {
-            outcome: if ok { Outcome::Success } else { Outcome::Collision },
-            evidence: Evidence::none(),
-            sim_time_s: 0.0,
-            full_scene_fallback: false,
-        }
+    fn keys(table: &[(u64, bool)]) -> BTreeMap<AssemblyState, Outcome> {
+        table.iter().map(|&(k, ok)| (AssemblyState(k), if ok { Outcome::Success } else { Outcome::Collision })).collect()
     }
 
-    fn keys(table: &[(u64, bool)]) -> BTreeMap<AssemblyState, Evaluation> {
-        table.iter().map(|&(k, ok)| (AssemblyState(k), evaluation(ok))).collect()
+    /// The skill is part 3, its set parts 0 to 3.
+    fn rule(outcomes: &BTreeMap<AssemblyState, Outcome>, others: AssemblyState) -> Rule {
+        rule_of(outcomes, AssemblyState(others.0 | 1 << 3), PartId(3))
     }
 
     fn name(p: PartId) -> String {
