@@ -15,7 +15,7 @@ fn load(name: &str) -> Cell {
 
 /// Every reachable state's every pair and every transit into a successful skill, local against full.
 fn assert_equivalent(cell: &Cell) -> (usize, usize) {
-    let twin = Twin::new(cell).expect("twin");
+    let twin = Twin::new(cell).unwrap_or_else(|e| panic!("no twin: {e}"));
     let map = twin_sim::explore(&twin, 2, &|_, _| {});
     let mut pairs = 0;
     for pair in &map.pairs {
@@ -74,7 +74,7 @@ fn a_set_holds_its_own_part_and_what_the_skill_needs() {
 /// answered by a key the keyed map evaluated, with the same outcome, and every key it evaluated occurs.
 fn assert_same_map(cell: &Cell) {
     use twin_sim::key_map::{Limits, TransitWalk};
-    let twin = Twin::new(cell).expect("twin");
+    let twin = Twin::new(cell).unwrap_or_else(|e| panic!("no twin: {e}"));
     let full = twin_sim::explore(&twin, 2, &|_, _| {});
     let summary = full.summary();
     let keyed = twin_sim::explore_by_keys(&twin, 2, &Limits::default(), &|_, _| {});
@@ -98,7 +98,9 @@ fn assert_same_map(cell: &Cell) {
         (TransitWalk::Reachable, full.transits_into_feasible_skills(&twin)),
     ] {
         let mut limited = Vec::new();
-        let by_key = keyed.transits(&twin, walk, 2, &Limits::default(), &mut limited, &|_, _| {}).expect("walked");
+        let by_key = keyed
+            .transits(&twin, walk, 2, &Limits::default(), &mut limited, &|_, _| {})
+            .unwrap_or_else(|| panic!("every group is walked"));
         assert!(limited.is_empty(), "{limited:?}");
         let index: std::collections::BTreeMap<_, _> =
             by_key.iter().map(|t| ((t.from, t.to, t.key), &t.evaluation)).collect();

@@ -50,7 +50,8 @@ pub fn run(global: &Global) -> Outcome {
     let name_of = |id: ipc_types::PartId| cell.part(id).name.clone();
     // Geometry only, no evaluation: check stays instant; `feasibility` reads the rules off the evaluated keys.
     let twin = twin_sim::Twin::new(cell).ok();
-    let set_of = |id: ipc_types::PartId| twin.as_ref().map(|t| t.locality().skill_set(id).parts().map(name_of).collect());
+    let set_of =
+        |id: ipc_types::PartId| twin.as_ref().map(|t| t.locality().skill_set(id).parts().map(name_of).collect());
     let report = CheckReport {
         cell: cell.name.clone(),
         source,

@@ -71,13 +71,10 @@ pub fn rule_of(outcomes: &BTreeMap<AssemblyState, Outcome>, set: AssemblyState, 
         if k & needs != needs || k & blocked_by != 0 {
             continue;
         }
-        let mut term: Vec<Literal> = AssemblyState(free)
-            .parts()
-            .map(|part| Literal { part, in_place: k & (1 << part.0) != 0 })
-            .collect();
-        let excludes_every_success = |term: &[Literal]| {
-            successes.iter().all(|s| !term.iter().all(|l| (s & (1 << l.part.0) != 0) == l.in_place))
-        };
+        let mut term: Vec<Literal> =
+            AssemblyState(free).parts().map(|part| Literal { part, in_place: k & (1 << part.0) != 0 }).collect();
+        let excludes_every_success =
+            |term: &[Literal]| successes.iter().all(|s| !term.iter().all(|l| (s & (1 << l.part.0) != 0) == l.in_place));
         // Parts in place first: "fails when A and B are in place" reads better than naming what is missing.
         let order: Vec<usize> = (0..term.len()).rev().collect();
         for i in order {
@@ -146,7 +143,10 @@ mod tests {
     use super::*;
 
     fn keys(table: &[(u64, bool)]) -> BTreeMap<AssemblyState, Outcome> {
-        table.iter().map(|&(k, ok)| (AssemblyState(k), if ok { Outcome::Success } else { Outcome::Collision })).collect()
+        table
+            .iter()
+            .map(|&(k, ok)| (AssemblyState(k), if ok { Outcome::Success } else { Outcome::Collision }))
+            .collect()
     }
 
     /// The skill is part 3, its set parts 0 to 3.
