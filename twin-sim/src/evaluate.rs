@@ -36,6 +36,18 @@ pub struct Evaluation {
     pub full_scene_fallback: bool,
 }
 
+impl Evaluation {
+    /// What a worker thread that panicked leaves for its pair: an error, never a success.
+    pub(crate) fn did_not_finish() -> Evaluation {
+        Evaluation {
+            outcome: Outcome::Error,
+            evidence: Evidence::new(EvidenceKind::SimulationError, "the evaluation did not finish"),
+            sim_time_s: 0.0,
+            full_scene_fallback: false,
+        }
+    }
+}
+
 /// Why a twin could not be made for a cell.
 #[derive(Debug, thiserror::Error)]
 pub enum TwinError {

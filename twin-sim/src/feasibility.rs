@@ -81,7 +81,7 @@ fn explore_with(
         });
         let mut successors = Vec::new();
         for ((state, skill), slot) in work.into_iter().zip(results) {
-            let evaluation = slot.into_inner().ok().flatten().unwrap_or_else(lost_evaluation);
+            let evaluation = slot.into_inner().ok().flatten().unwrap_or_else(Evaluation::did_not_finish);
             if evaluation.outcome.is_success() {
                 successors.push(state.with(skill));
             }
@@ -92,16 +92,6 @@ fn explore_with(
         layer = successors;
     }
     FeasibilityMap { parts, pairs }
-}
-
-/// A worker thread that panicked left no result: that pair counts as an error, never as a success.
-fn lost_evaluation() -> Evaluation {
-    Evaluation {
-        outcome: Outcome::Error,
-        evidence: ipc_types::Evidence::new(ipc_types::EvidenceKind::SimulationError, "the evaluation did not finish"),
-        sim_time_s: 0.0,
-        full_scene_fallback: false,
-    }
 }
 
 /// The map's figures, as docs/commands.md (`feasibility`) defines them.

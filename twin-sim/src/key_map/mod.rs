@@ -18,7 +18,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use ipc_types::{AssemblyState, Outcome, PartId};
+use ipc_types::{AssemblyState, PartId};
 
 use crate::evaluate::{Evaluation, Twin};
 use crate::locality::Locality;
@@ -273,17 +273,10 @@ fn in_parallel<T: Sync>(
             });
         }
     });
-    results.into_iter().map(|slot| slot.into_inner().ok().flatten().unwrap_or_else(lost_evaluation)).collect()
-}
-
-/// A worker thread that panicked left no result: that key counts as an error, never as a success.
-fn lost_evaluation() -> Evaluation {
-    Evaluation {
-        outcome: Outcome::Error,
-        evidence: ipc_types::Evidence::new(ipc_types::EvidenceKind::SimulationError, "the evaluation did not finish"),
-        sim_time_s: 0.0,
-        full_scene_fallback: false,
-    }
+    results
+        .into_iter()
+        .map(|slot| slot.into_inner().ok().flatten().unwrap_or_else(Evaluation::did_not_finish))
+        .collect()
 }
 
 pub(crate) fn names(cell: &ipc_types::cell::Cell, set: AssemblyState) -> String {
