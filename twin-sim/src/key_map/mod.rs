@@ -32,7 +32,8 @@ pub use transits::{KeyedTransit, TransitWalk};
 pub struct Limits {
     /// The most states one group's walk may hold; a larger group is not walked.
     pub states_per_group: usize,
-    /// The most keys tried for one skill of a group that is not walked (the subsets of its set).
+    /// The most keys one skill may need: in a group's walk (beyond it the group is not walked), and in a group
+    /// that is not walked (the subsets of its set).
     pub keys_per_skill: usize,
     /// The most keys tried for one transit (from, to).
     pub keys_per_transit: usize,
@@ -40,7 +41,7 @@ pub struct Limits {
 
 impl Default for Limits {
     fn default() -> Limits {
-        Limits { states_per_group: 1 << 21, keys_per_skill: 1 << 12, keys_per_transit: 1 << 12 }
+        Limits { states_per_group: 1 << 21, keys_per_skill: 1 << 14, keys_per_transit: 1 << 12 }
     }
 }
 
@@ -146,7 +147,7 @@ fn walk_group(
     let skills: Vec<PartId> = group.parts().collect();
     let mut states: BTreeMap<AssemblyState, GroupState> = BTreeMap::new();
     let mut layer = vec![AssemblyState::EMPTY];
-    let mut too_many = false;
+    let mut stopped: Option<String> = None;
     while !layer.is_empty() {
         let mut needed: BTreeSet<(PartId, AssemblyState)> = BTreeSet::new();
         for &state in &layer {
@@ -156,6 +157,19 @@ fn walk_group(
                     needed.insert((skill, key));
                 }
             }
+        }
+        // Checked before the layer is evaluated: a skill whose outcome depends on most of the group (a cover on
+        // every peg) has as many keys as the group has states, and the walk would cost what the full map costs.
+        let crowded = skills.iter().find(|s| {
+            keys[s.index()].len() + needed.iter().filter(|(k, _)| k == *s).count() > limits.keys_per_skill
+        });
+        if let Some(skill) = crowded {
+            stopped = Some(format!("{} needs more than {} keys in it", cell.part(*skill).name, limits.keys_per_skill));
+            break;
+        }
+        if states.len() + layer.len() > limits.states_per_group {
+            stopped = Some(format!("it has more than {} reachable states", limits.states_per_group));
+            break;
         }
         evaluate_keys(twin, needed.into_iter().collect(), jobs, keys, counter);
         let mut next = BTreeSet::new();
@@ -170,19 +184,13 @@ fn walk_group(
             }
             states.insert(state, GroupState { successes, completions: num_bigint::BigUint::default() });
         }
-        if states.len() + next.len() > limits.states_per_group {
-            too_many = true;
-            break;
-        }
         layer = next.into_iter().collect();
     }
-    if too_many {
+    if let Some(why) = stopped {
         limited.push(format!(
-            "the group of {} parts ({}) has more than {} reachable states: it is not walked, and the figures that \
-             need it are bounds",
+            "the group of {} parts ({}) is not walked: {why}; the figures that need it are bounds",
             group.count(),
             names(cell, group),
-            limits.states_per_group
         ));
         evaluate_subsets(twin, locality, &skills, jobs, limits, keys, limited, counter);
         return Group { parts: group, states: None };
