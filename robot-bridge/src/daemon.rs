@@ -16,8 +16,8 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
+use ipc_services::open::{self, BridgeServer, ServeError, ServiceError, failure};
 use ipc_types::cell::Cell;
-use ipc_types::wire::open::{self, BridgeServer, ServeError, ServiceError, failure};
 use ipc_types::wire::{
     BridgeInfo, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeStatus, ServiceNames, TimingSample,
     TransportStatus,
@@ -52,7 +52,7 @@ pub enum BridgeDaemonError {
     Outbox(#[from] OutboxError),
     /// Another bridge works on this data folder (CONTRACT: exit status 4).
     #[error(transparent)]
-    Locked(#[from] ipc_types::data_lock::LockError),
+    Locked(#[from] ipc_services::data_lock::LockError),
 }
 
 impl From<ServeError> for BridgeDaemonError {
@@ -253,8 +253,8 @@ impl<C: Controller> Bridge<C> {
         // The test hook `TWINPLAN_TEST_BRIDGE_EXIT_AFTER_STORING=N`: the bridge ends as a kill would, with its N-th
         // motion's result stored and not yet answered (once per outbox).
         let marker = self.outbox.dir().with_extension("exit-fired");
-        if ipc_types::test_hooks::fires("TWINPLAN_TEST_BRIDGE_EXIT_AFTER_STORING", || self.executed, &marker) {
-            ipc_types::test_hooks::exit_as_killed("the bridge, with a result stored and not yet answered");
+        if ipc_services::test_hooks::fires("TWINPLAN_TEST_BRIDGE_EXIT_AFTER_STORING", || self.executed, &marker) {
+            ipc_services::test_hooks::exit_as_killed("the bridge, with a result stored and not yet answered");
         }
         let sample = TimingSample::from_record(self.cell_fingerprint, self.motion_fingerprint, &stored.record);
         (BridgeReply::result(request, &stored.record, &self.info(), &stored.detail), sample)
@@ -278,7 +278,7 @@ pub fn serve<C: Controller>(
     let server: BridgeServer = open::bridge_server(&node, &names)?;
     // Held for the bridge's life, beside its outbox: two bridges must not share one (another cell's, another
     // prefix's bridge passes the service's check above).
-    let _lock = ipc_types::data_lock::lock(&options.outbox.with_extension("lock"), "bridge")?;
+    let _lock = ipc_services::data_lock::lock(&options.outbox.with_extension("lock"), "bridge")?;
     let exec_name = names.bridge_exec();
     let requested_name = names.bridge_requested();
     let requested = open::bridge_event(&node, &requested_name)?;
@@ -302,9 +302,9 @@ pub fn serve<C: Controller>(
     let _wake = waitset.attach_notification(&listener).map_err(failure("waitset attach", &requested_name))?;
     let _tick = waitset.attach_interval(options.tick).map_err(failure("waitset interval", &requested_name))?;
     let mut sequence = 0u64;
-    ipc_types::supervision::ready(&format!("bridge serving cell {}", cell.name));
+    ipc_services::supervision::ready(&format!("bridge serving cell {}", cell.name));
     loop {
-        ipc_types::supervision::alive();
+        ipc_services::supervision::alive();
         bridge.keep_connected();
         sequence += 1;
         status_publisher
@@ -333,7 +333,7 @@ pub fn serve<C: Controller>(
             )
             .map_err(failure("waitset wait", &requested_name))?;
         if matches!(run, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
-            ipc_types::supervision::stopping();
+            ipc_services::supervision::stopping();
             tracing::info!(
                 executed = bridge.executed,
                 pending = bridge.pending(),

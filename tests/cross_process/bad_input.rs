@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
-use ipc_types::wire::open::{self, BridgeClient, Node, OperatorService};
+use ipc_services::open::{self, BridgeClient, Node, OperatorService};
 use ipc_types::wire::{
     BridgeQuery, BridgeReply, BridgeRequest, EVENT_REQUEST, OperatorQuery, OperatorReply, OperatorRequest,
     ServiceNames, TransportStatus, read_text,

@@ -75,7 +75,7 @@ pub mod caller {
     use iceoryx2::port::listener::Listener;
     use iceoryx2::port::notifier::Notifier;
     use iceoryx2::prelude::*;
-    use ipc_types::wire::open::{self, EvalService, EventService, Node};
+    use ipc_services::open::{self, EvalService, EventService, Node};
     use ipc_types::wire::{EVENT_REQUEST, EvalRequest, EvalResult, ServiceNames};
 
     /// Sends requests to simulator `instance` and waits for the answers, without spinning.

@@ -12,10 +12,10 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
+use ipc_services::open::{self, ServiceError, failure};
+use ipc_services::test_hooks::{self, SimFault};
 use ipc_types::Outcome;
 use ipc_types::cell::Cell;
-use ipc_types::test_hooks::{self, SimFault};
-use ipc_types::wire::open::{self, ServiceError, failure};
 use ipc_types::wire::{EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus};
 
 use crate::evaluate::{Twin, TwinError};
@@ -88,7 +88,7 @@ pub fn serve(cell: &Cell, options: &SimOptions) -> Result<SimExit, DaemonError> 
     };
     announce()?;
     tracing::info!(instance, cell = %cell.name, fingerprint = %cell.fingerprint, pid = announcement.pid, "simulator serving");
-    ipc_types::supervision::ready(&format!("simulator {instance} serving cell {}", cell.name));
+    ipc_services::supervision::ready(&format!("simulator {instance} serving cell {}", cell.name));
 
     let waitset = WaitSetBuilder::new().create::<ipc::Service>().map_err(failure("waitset", &requested_name))?;
     let _wake = waitset.attach_notification(&listener).map_err(failure("waitset attach", &requested_name))?;
@@ -107,11 +107,11 @@ pub fn serve(cell: &Cell, options: &SimOptions) -> Result<SimExit, DaemonError> 
             )
             .map_err(failure("waitset wait", &requested_name))?;
         if matches!(run, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
-            ipc_types::supervision::stopping();
+            ipc_services::supervision::stopping();
             tracing::info!(instance, served, "simulator stopping on a termination request");
             return Ok(SimExit::TerminationRequested);
         }
-        ipc_types::supervision::alive();
+        ipc_services::supervision::alive();
         served += drain(&server, &twin, cell, server_id, &eval_name)?;
         if served > 0 {
             notifier.notify_with_custom_event_id(event_id).map_err(failure("notify", &answered_name))?;
@@ -146,7 +146,7 @@ fn stall_once_for_test() {
     if STALLED.swap(true, std::sync::atomic::Ordering::Relaxed) {
         return;
     }
-    if let Some(ms) = ipc_types::test_hooks::armed_number("TWINPLAN_TEST_SIM_STALL_FIRST_ANSWER_MS") {
+    if let Some(ms) = ipc_services::test_hooks::armed_number("TWINPLAN_TEST_SIM_STALL_FIRST_ANSWER_MS") {
         std::thread::sleep(std::time::Duration::from_millis(ms));
     }
 }

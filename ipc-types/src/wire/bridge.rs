@@ -4,7 +4,8 @@
 //! A result can outlive the request that asked for it (the caller timed out, or restarted): the bridge keeps every
 //! result in its outbox until it is acknowledged, so `collect` returns it later under its own request id.
 
-use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
 use super::eval::{NO_PREVIOUS, valid_part, valid_state};

@@ -1,6 +1,7 @@
 //! Evaluation requests and results: the planner asks a twin simulator about one skill or one transit.
 
-use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 use super::text::{read_text, write_text};
 use super::{TransportStatus, WireError};

@@ -12,7 +12,6 @@
 mod bridge;
 mod eval;
 mod names;
-pub mod open;
 mod operator;
 mod status;
 mod text;

@@ -4,7 +4,8 @@
 //! One request-response service, `twinplan/<cell>/planner/command`, served by the planner. A flag is answered
 //! only once it is in the planner's journal (fsynced), so an accepted flag survives any crash.
 
-use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 use super::eval::{NO_PREVIOUS, valid_part, valid_state};
 use super::text::{read_text, write_text};

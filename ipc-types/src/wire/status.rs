@@ -1,6 +1,7 @@
 //! What processes say about themselves: a simulator's announcement and the planner's status.
 
-use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 /// The longest plan the status carries: one skill per part.
 pub const MAX_PLAN: usize = crate::ids::MAX_PARTS;

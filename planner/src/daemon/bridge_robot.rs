@@ -18,7 +18,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use ipc_types::wire::open::{self, BridgeClient, BridgeExecService, EventService, Node, ServiceError, failure};
+use ipc_services::open::{self, BridgeClient, BridgeExecService, EventService, Node, ServiceError, failure};
 use ipc_types::wire::{
     BridgeAnswer, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState, BridgeStatus, EVENT_REQUEST,
     ServiceNames, TransportStatus,
@@ -241,7 +241,7 @@ impl BridgeRobot {
     /// Answers the operators' waiting requests; flags only when `flags_now` (see [`OperatorDesk::serve`]).
     pub fn serve_operators(&mut self, flags_now: bool) -> Result<(), BridgeRobotError> {
         // Every wait of phase 2 passes here: the planner's loop is alive while it serves its operators.
-        ipc_types::supervision::alive();
+        ipc_services::supervision::alive();
         self.desk.serve(&mut self.operators, &self.journal, flags_now)?;
         Ok(())
     }
@@ -589,8 +589,8 @@ impl BridgeRobot {
 fn exit_for_test_after_journalling(journal: &super::journal::Journal) {
     let marker = journal.path().with_extension("tpj.exit-fired");
     let count = || journal.execution_count() as u64;
-    if ipc_types::test_hooks::fires("TWINPLAN_TEST_PLANNER_EXIT_AFTER_JOURNALLING", count, &marker) {
-        ipc_types::test_hooks::exit_as_killed("the planner, after journalling a result and before acknowledging it");
+    if ipc_services::test_hooks::fires("TWINPLAN_TEST_PLANNER_EXIT_AFTER_JOURNALLING", count, &marker) {
+        ipc_services::test_hooks::exit_as_killed("the planner, after journalling a result and before acknowledging it");
     }
 }
 

@@ -22,7 +22,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use ipc_types::wire::open::{self, EvalService, EventService, Node, ServiceError, failure};
+use ipc_services::open::{self, EvalService, EventService, Node, ServiceError, failure};
 use ipc_types::wire::{
     EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus,
 };
@@ -275,7 +275,7 @@ impl IpcTwin {
             if self.terminated() {
                 return Err(IpcTwinError::Terminated);
             }
-            ipc_types::supervision::alive();
+            ipc_services::supervision::alive();
             if waiting_since.is_none() {
                 tracing::info!("waiting for a simulator of this cell");
                 waiting_since = Some(Instant::now());
@@ -403,7 +403,7 @@ impl IpcTwin {
             if self.terminated() {
                 return Err(IpcTwinError::Terminated);
             }
-            ipc_types::supervision::alive();
+            ipc_services::supervision::alive();
             let now = Instant::now();
             if now >= look_at {
                 look_at = now + LIVENESS_EVERY;

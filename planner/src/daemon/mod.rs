@@ -21,8 +21,8 @@ use std::time::Duration;
 
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
+use ipc_services::open::{self, ServiceError, failure};
 use ipc_types::Cell;
-use ipc_types::wire::open::{self, ServiceError, failure};
 use ipc_types::wire::{MAX_PLAN, PlannerStatus, ServiceNames};
 
 use bridge_robot::{BridgeRobot, BridgeRobotError, Past, RobotStats};
@@ -92,7 +92,7 @@ pub enum PlannerError {
     Inconsistent(String),
     /// Another planner works on this data folder (CONTRACT: exit status 4).
     #[error(transparent)]
-    Locked(#[from] ipc_types::data_lock::LockError),
+    Locked(#[from] ipc_services::data_lock::LockError),
 }
 
 impl PlannerError {
@@ -156,7 +156,7 @@ pub enum PlannerEnd {
 /// Runs the planner for `cell` until phase 1 ends or a termination request.
 pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, PlannerError> {
     // Held for the planner's life: a second planner on this folder would write the same journal.
-    let _lock = ipc_types::data_lock::lock(&options.data.join(LOCK_FILE), "planner")?;
+    let _lock = ipc_services::data_lock::lock(&options.data.join(LOCK_FILE), "planner")?;
     let mut opened = Journal::open(&options.data, cell)?;
     if let Some(at) = opened.torn_at {
         tracing::warn!(journal = %opened.journal.path().display(), offset = at, "dropped a torn last record");
@@ -225,7 +225,7 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
         IpcTwinError::Terminated => PlannerError::Inconsistent("terminated during start-up".into()),
     })?;
     tracing::info!(cell = %cell.name, journal_records = records, seed = options.seed, pid = std::process::id(), "planner started");
-    ipc_types::supervision::ready(&format!("planner learning cell {}", cell.name));
+    ipc_services::supervision::ready(&format!("planner learning cell {}", cell.name));
     if options.episodes > 0 {
         let robot_node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner-robot")?;
         let records = std::mem::take(&mut opened.records);
@@ -237,7 +237,7 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
     let mut stopped: Option<Result<(), PlannerError>> = None;
     let mut last_good = ls.clone();
     let end = phase1::learn(&mut ls, &mut twin, options.phase1_max_episodes, |ls, twin, episode| {
-        ipc_types::supervision::alive();
+        ipc_services::supervision::alive();
         if let Some(failure) = twin.take_failure() {
             // The episode learned from "the planner is stopping": forget it; its questions are journalled.
             *ls = last_good.clone();
@@ -336,7 +336,7 @@ fn with_robot(
     let mut stopped: Option<PlannerError> = None;
     let mut terminated = false;
     let phase1 = session.phase1(&mut ls, twin, options.phase1_max_episodes, |ls, twin, episode| {
-        ipc_types::supervision::alive();
+        ipc_services::supervision::alive();
         match twin.take_failure() {
             Some(IpcTwinError::Terminated) => {
                 terminated = true;
@@ -401,7 +401,7 @@ fn with_robot(
     let mut plan = Vec::new();
     let mut end = PlannerEnd::Phase2Done;
     for e in 1..=options.episodes {
-        ipc_types::supervision::alive();
+        ipc_services::supervision::alive();
         robot.episode = e;
         let (sent_before, replaying_before) = (robot.stats.sent, robot.replaying());
         let step = session.physical(&mut ls, twin, &mut robot, e);
@@ -477,7 +477,7 @@ fn with_robot(
     Ok(report(end, ls, twin, Some(phase2)))
 }
 
-/// The planner's lock file in its data folder (`ipc_types::data_lock`).
+/// The planner's lock file in its data folder (`ipc_services::data_lock`).
 pub const LOCK_FILE: &str = "planner.lock";
 
 /// The file of phase 2's episodes, in the data folder.

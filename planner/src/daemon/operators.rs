@@ -13,7 +13,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
-use ipc_types::wire::open::{self, Node, OperatorService, ServiceError};
+use ipc_services::open::{self, Node, OperatorService, ServiceError};
 use ipc_types::wire::{
     OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, PlannerStatus, ServiceNames, TransportStatus,
 };

@@ -29,7 +29,7 @@ pub fn run(global: &Global, args: &BridgeArgs) -> Outcome {
     match serve(&loaded.cell, controller, &options) {
         Ok(_) => Ok(()),
         Err(e @ BridgeDaemonError::AlreadyServed { .. }) => Err(Failure::Refused(anyhow!(e))),
-        Err(e @ BridgeDaemonError::Locked(ipc_types::data_lock::LockError::Held { .. })) => {
+        Err(e @ BridgeDaemonError::Locked(ipc_services::data_lock::LockError::Held { .. })) => {
             Err(Failure::Refused(anyhow!(e)))
         }
         Err(e @ BridgeDaemonError::Outbox(_)) => Err(Failure::Failed(anyhow!(e))),

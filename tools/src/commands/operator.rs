@@ -11,7 +11,7 @@ use std::os::unix::fs::MetadataExt;
 use std::time::Duration;
 
 use anyhow::anyhow;
-use ipc_types::wire::open;
+use ipc_services::open;
 use ipc_types::wire::{BridgeAnswer, BridgeQuery, OperatorAnswer, OperatorQuery, ServiceNames, TransportStatus};
 use ipc_types::{AssemblyState, Cell};
 use planner::daemon::operators;

@@ -87,10 +87,12 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
     // its kept cell stays as it was).
     // A folder another planner holds is refused before anything is written into it (the planner takes the lock for
     // its life below; this look only spares the kept cell).
-    drop(ipc_types::data_lock::lock(&args.data.join(planner::daemon::LOCK_FILE), "planner").map_err(|e| match e {
-        ipc_types::data_lock::LockError::Held { .. } => Failure::Refused(anyhow!(e)),
-        e => Failure::BadInput(anyhow!(e)),
-    })?);
+    drop(ipc_services::data_lock::lock(&args.data.join(planner::daemon::LOCK_FILE), "planner").map_err(
+        |e| match e {
+            ipc_services::data_lock::LockError::Held { .. } => Failure::Refused(anyhow!(e)),
+            e => Failure::BadInput(anyhow!(e)),
+        },
+    )?);
     let journal = args.data.join(planner::daemon::journal::FILE_NAME);
     let same_parts = |h: planner::daemon::journal::Header| h.parts.iter().eq(loaded.cell.parts.iter().map(|p| &p.name));
     if !journal.exists() || planner::daemon::journal::read_header(&journal).is_ok_and(same_parts) {
@@ -100,7 +102,7 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
     }
     let names: Vec<String> = loaded.cell.parts.iter().map(|p| p.name.clone()).collect();
     let report = run_planner(&loaded.cell, &options).map_err(|e| match e {
-        PlannerError::Locked(ipc_types::data_lock::LockError::Held { .. }) => Failure::Refused(anyhow!(e)),
+        PlannerError::Locked(ipc_services::data_lock::LockError::Held { .. }) => Failure::Refused(anyhow!(e)),
         e if e.is_bad_data() => Failure::BadInput(anyhow!(e)),
         e => Failure::Internal(anyhow!(e)),
     })?;

@@ -252,7 +252,7 @@ impl Journal {
     /// The test hook `TWINPLAN_TEST_JOURNAL_FULL_AT=N`: the append that would write record N fails as a full file
     /// system would, once per data folder (a marker beside the journal remembers it fired).
     fn injected_full(&self) -> Result<(), JournalError> {
-        let Some(at) = ipc_types::test_hooks::armed_number("TWINPLAN_TEST_JOURNAL_FULL_AT") else {
+        let Some(at) = ipc_services::test_hooks::armed_number("TWINPLAN_TEST_JOURNAL_FULL_AT") else {
             return Ok(());
         };
         let marker = self.path.with_extension("tpj.full-fired");

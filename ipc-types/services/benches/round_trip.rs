@@ -1,7 +1,7 @@
 //! An evaluation request's round trip through iceoryx2, against a loopback TCP round trip of the same bytes, in
 //! one run.
 //!
-//! Run with `cargo bench -p ipc-types --bench round_trip`. It measures; it asserts nothing. Both sides are set up
+//! Run with `cargo bench -p ipc-services --bench round_trip`. It measures; it asserts nothing. Both sides are set up
 //! the way twinplan's processes are: the iceoryx2 server waits on a WaitSet for the "requested" event and answers
 //! with an `EvalResult`, the client waits for the "answered" event (no spinning); the TCP server reads the
 //! request's 32 bytes and writes the result's 680 bytes on a loopback socket with Nagle off. The server runs on a
@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
-use ipc_types::wire::open;
+use ipc_services::open;
 use ipc_types::wire::{EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames};
 use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
 

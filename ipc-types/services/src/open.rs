@@ -10,10 +10,9 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::server::ServerCreateError;
 use iceoryx2::service::port_factory::{event, publish_subscribe, request_response};
 
-use super::names::ServiceNames;
-use super::{
+use ipc_types::wire::{
     BridgeReply, BridgeRequest, BridgeStatus, EvalRequest, EvalResult, OperatorReply, OperatorRequest, PlannerStatus,
-    SimAnnouncement, TimingSample,
+    ServiceNames, SimAnnouncement, TimingSample,
 };
 
 pub type Node = IoxNode<ipc::Service>;
