@@ -4,6 +4,13 @@
 //! timing model all use this one profile, so that a move's shape in time is defined once. A move accelerates at
 //! `acceleration` up to `speed`, cruises, and brakes symmetrically; a move too short to reach `speed` is a
 //! triangle.
+//!
+//! [`NominalTimes`] applies it to a cell's skills: the duration of each skill and of each transit as the cell alone
+//! says (docs/controller.md, "nominal"), which is the twin's own estimate and what a controller's time is measured
+//! against.
+
+use crate::cell::{Cell, GripperAction, Pose};
+use crate::ids::PartId;
 
 /// The time profile of one straight move of `length` metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,6 +63,92 @@ impl Trapezoid {
         };
         (distance / self.length).clamp(0.0, 1.0)
     }
+}
+
+/// The nominal durations of one cell's skills: what can be computed from the cell alone, without a controller.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NominalTimes {
+    /// Each skill's own motion (segments and gripper), by part id.
+    skill: Vec<f64>,
+    /// The transit into skill `k`: `transit[j + 1][k]`, row 0 from home.
+    transit: Vec<Vec<f64>>,
+}
+
+impl NominalTimes {
+    pub fn new(cell: &Cell) -> NominalTimes {
+        let skill = cell.part_ids().map(|k| skill_nominal(cell, k)).collect();
+        let transit = std::iter::once(None)
+            .chain(cell.part_ids().map(Some))
+            .map(|from| cell.part_ids().map(|to| transit_nominal(cell, from, to)).collect())
+            .collect();
+        NominalTimes { skill, transit }
+    }
+
+    pub fn part_count(&self) -> usize {
+        self.skill.len()
+    }
+
+    /// Skill `skill` after `prev` (None: the first skill, from home): the transit into it plus its own motion.
+    ///
+    /// # Panics
+    /// If either id is not a part of the cell the times were computed for.
+    pub fn after(&self, prev: Option<PartId>, skill: PartId) -> f64 {
+        self.transit(prev, skill) + self.skill(skill)
+    }
+
+    /// The skill's own motion, without the transit into it.
+    pub fn skill(&self, skill: PartId) -> f64 {
+        self.skill[skill.index()]
+    }
+
+    /// The transit from the end of `prev` (None: home) to the start of `skill`.
+    pub fn transit(&self, prev: Option<PartId>, skill: PartId) -> f64 {
+        self.transit[prev.map_or(0, |p| p.index() + 1)][skill.index()]
+    }
+}
+
+/// The nominal time of a skill's own motion: every segment under the trapezoid profile, and the gripper's strokes.
+pub fn skill_nominal(cell: &Cell, skill: PartId) -> f64 {
+    let robot = &cell.robot;
+    let waypoints = &cell.skill(skill).waypoints;
+    let mut total = 0.0;
+    let mut closed = false;
+    for (j, w) in waypoints.iter().enumerate() {
+        if let (Some(m), Some(prev)) = (w.motion, j.checked_sub(1).and_then(|p| waypoints.get(p))) {
+            let length = distance(&prev.pose, &w.pose);
+            total += Trapezoid::new(
+                length,
+                m.speed.min(robot.max_tool_speed),
+                m.acceleration.min(robot.max_tool_acceleration),
+            )
+            .duration();
+        }
+        // As the twin does: a close always strokes, an open only when the fingers are closed.
+        match w.gripper {
+            GripperAction::Close => {
+                total += cell.gripper.actuation_time;
+                closed = true;
+            }
+            GripperAction::Open if closed => {
+                total += cell.gripper.actuation_time;
+                closed = false;
+            }
+            GripperAction::Open | GripperAction::Keep => {}
+        }
+    }
+    total
+}
+
+/// The nominal time of the straight transit from the end of `from` (None: home) to the start of `to`.
+pub fn transit_nominal(cell: &Cell, from: Option<PartId>, to: PartId) -> f64 {
+    let robot = &cell.robot;
+    let start = from.and_then(|f| cell.skill(f).waypoints.last()).map_or(robot.home, |w| w.pose);
+    let end = cell.skill(to).waypoints.first().map_or(robot.home, |w| w.pose);
+    Trapezoid::new(distance(&start, &end), robot.transit_speed, robot.transit_acceleration).duration()
+}
+
+fn distance(a: &Pose, b: &Pose) -> f64 {
+    (b.translation.vector - a.translation.vector).norm()
 }
 
 #[cfg(test)]

@@ -1,8 +1,10 @@
 //! The planner: it owns all of twinplan's learning and decides what the twin evaluates and what the robot does.
 //!
 //! This crate is the planner's sans-IO core: plain values in, decisions out, no threads, no files, no clocks. The
-//! twin and the robot are traits ([`TwinEvaluator`], [`PhysicalTwin`]) that the caller serves, in-process for
-//! experiments and tests, over iceoryx2 in the daemon (which comes later, beside this core).
+//! twin and the robot are traits ([`TwinEvaluator`], [`PhysicalTwin`]) that the caller serves: in-process for
+//! experiments and tests (crate `planner-experiment`, beside this one), over iceoryx2 in the daemon (crate
+//! `planner-daemon`). It knows no physics engine, no IPC and no controller: its dependencies say so, and a test
+//! (`tests/cross_process/boundaries.rs`) keeps them that way.
 //!
 //! What it holds ([`LearningState`], everything a snapshot needs): the PP table of phase 1 (state = assembled
 //! bitmask) and the ET table of phase 2 (bitmask and last skill), both sparse ([`tables`]); the evaluation cache
@@ -15,8 +17,7 @@
 //! learning in parallel); twinplan's own learner, which needs far fewer physical episodes ([`model_based`]: the
 //! twin's complete map, a timing model with the twin's estimate as prior, an optimistic dynamic program over the
 //! feasible states, a stopping rule without ground truth); the exact optimum over the feasible states as the
-//! yardstick ([`optimum`]); and the learning experiments of `twinplan experiment` ([`experiment`]), both strategies side by
-//! side.
+//! yardstick ([`optimum`]); and what the twin's nominal times mean before the robot moves ([`nominal`]).
 //!
 //! Determinism: a run is a function of its seed and its inputs. Every random choice is drawn from
 //! [`LearningState::rng`], maps are ordered (`BTreeMap`), and the agents never depend on when or in which order
@@ -24,13 +25,12 @@
 
 pub mod agents;
 pub mod caches;
-pub mod daemon;
 mod entries;
 pub mod error;
-pub mod experiment;
 pub mod flags;
 pub mod learning;
 pub mod model_based;
+pub mod nominal;
 pub mod optimum;
 pub mod params;
 pub mod phase1;
@@ -48,8 +48,8 @@ pub use flags::OperatorFlags;
 pub use learning::{CellKey, LearningState};
 pub use model_based::{AfterStop, DurationPrior, ModelLearner, ModelParams, TwinMap};
 pub use params::{Hyperparameters, Phase1Variant, QParams};
-pub use physical::{Execution, PhysicalTwin, SimulatedRobot};
+pub use physical::{Execution, PhysicalTwin};
 pub use rng::{RunSeeds, SeededRng};
 pub use session::{Session, Strategy, Variant};
 pub use tables::{EtState, EtTable, PpTable};
-pub use twin::{LocalTwin, ReplayTwin, TwinEvaluator};
+pub use twin::{ReplayTwin, TwinEvaluator};

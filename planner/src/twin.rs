@@ -1,9 +1,9 @@
 //! The digital twin as the planner sees it: something that answers evaluation requests.
 //!
 //! The planner decides which (state, skill) and which transit it needs to know; a [`TwinEvaluator`] answers. In
-//! the running system that is a simulator process behind iceoryx2 (`daemon::ipc_twin`); in experiments and tests
-//! it is [`LocalTwin`] (the twin library in this process) or [`ReplayTwin`], which answers from a table of the
-//! twin's own results. Because the twin is deterministic, answering from its recorded results is the same as
+//! the running system that is a simulator process behind iceoryx2 (`planner_daemon::ipc_twin`); in experiments
+//! and tests it is the twin library in this process (`planner_experiment::LocalTwin`) or [`ReplayTwin`], which
+//! answers from a table of the twin's own results. Because the twin is deterministic, answering from its recorded results is the same as
 //! asking it again.
 
 use ipc_types::{AssemblyState, Evidence, EvidenceKind, Outcome, PartId};
@@ -16,22 +16,6 @@ pub trait TwinEvaluator {
     fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Evaluated;
     /// The outcome of the straight transit from the end of `last` (None: home) to the start of `skill`, in `state`.
     fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated;
-}
-
-/// The twin library, asked in this process.
-#[derive(Debug)]
-pub struct LocalTwin<'t, 'c>(pub &'t twin_sim::Twin<'c>);
-
-impl TwinEvaluator for LocalTwin<'_, '_> {
-    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Evaluated {
-        let e = self.0.evaluate_skill(state, skill);
-        Evaluated { outcome: e.outcome, evidence: e.evidence }
-    }
-
-    fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated {
-        let e = self.0.evaluate_transit(state, last, skill);
-        Evaluated { outcome: e.outcome, evidence: e.evidence }
-    }
 }
 
 /// A twin that answers from recorded results (an [`EvaluationCache`] filled by the real twin), counting the

@@ -4,7 +4,9 @@
 //! straight transit (the cell's transit speed and acceleration) from `j`'s last waypoint (home for the first
 //! skill) to `k`'s first, plus each demonstrated segment of `k` under the trapezoidal profile of
 //! [`ipc_types::trajectory::Trapezoid`] (the waypoint's speed and acceleration, clamped to the robot's limits),
-//! plus the gripper's actuation time for every close, and every open of closed fingers.
+//! plus the gripper's actuation time for every close, and every open of closed fingers. Those are
+//! [`NominalTimes`], in `ipc-types`, so that the planner takes the same estimate as its prior without knowing the
+//! controller.
 //!
 //! A controller is slower than that in ways an end-effector twin cannot see. Its hidden parameters are drawn from
 //! the controller's seed: a slowdown of a few percent per skill, one factor on every transit, and a term per
@@ -15,8 +17,8 @@
 //! Everything here is a pure function of the cell, the seed and the caller's generator: no clock, no IO.
 
 use ipc_types::PartId;
-use ipc_types::cell::{Cell, GripperAction, Pose};
-use ipc_types::trajectory::Trapezoid;
+use ipc_types::cell::Cell;
+use ipc_types::trajectory::NominalTimes;
 use rand::rngs::ChaCha8Rng;
 use rand::{Rng, SeedableRng};
 
@@ -43,10 +45,7 @@ pub struct HiddenParameters {
 /// The timing of one cell's skills on one (simulated) controller.
 #[derive(Debug, Clone)]
 pub struct TimingModel {
-    /// Nominal time of each skill's own motion (segments and gripper), by part id.
-    skill_nominal: Vec<f64>,
-    /// Nominal transit time into skill `k`: `transit_nominal[j + 1][k]`, row 0 from home.
-    transit_nominal: Vec<Vec<f64>>,
+    nominal: NominalTimes,
     hidden: HiddenParameters,
     noise_sigma: f64,
 }
@@ -56,22 +55,17 @@ impl TimingModel {
     /// noise.
     pub fn new(cell: &Cell, controller_seed: u64) -> TimingModel {
         let n = cell.part_count();
-        let skill_nominal: Vec<f64> = cell.part_ids().map(|k| skill_nominal(cell, k)).collect();
-        let transit_nominal: Vec<Vec<f64>> = std::iter::once(None)
-            .chain(cell.part_ids().map(Some))
-            .map(|from| cell.part_ids().map(|to| transit_nominal(cell, from, to)).collect())
-            .collect();
+        let nominal = NominalTimes::new(cell);
         // The draw order is fixed (slowdowns by id, the transit factor, then pair terms row by row) so that a seed
         // names one controller on every platform.
         let mut rng = ChaCha8Rng::seed_from_u64(controller_seed);
         let slowdown = (0..n).map(|_| uniform(&mut rng, SLOWDOWN)).collect();
         let transit_factor = uniform(&mut rng, TRANSIT_FACTOR);
         let pair_term = (0..=n)
-            .map(|_| skill_nominal.iter().map(|&t| t * uniform(&mut rng, (0.0, PAIR_TERM_MAX))).collect())
+            .map(|_| cell.part_ids().map(|k| nominal.skill(k) * uniform(&mut rng, (0.0, PAIR_TERM_MAX))).collect())
             .collect();
         TimingModel {
-            skill_nominal,
-            transit_nominal,
+            nominal,
             hidden: HiddenParameters { slowdown, transit_factor, pair_term },
             noise_sigma: DEFAULT_NOISE_SIGMA,
         }
@@ -89,7 +83,12 @@ impl TimingModel {
     }
 
     pub fn part_count(&self) -> usize {
-        self.skill_nominal.len()
+        self.nominal.part_count()
+    }
+
+    /// The twin's own estimate of every skill's time: the cell's nominal times, which this controller stretches.
+    pub fn nominal_times(&self) -> &NominalTimes {
+        &self.nominal
     }
 
     pub fn hidden(&self) -> &HiddenParameters {
@@ -102,25 +101,25 @@ impl TimingModel {
     /// # Panics
     /// If either id is not a part of the cell the model was made for.
     pub fn nominal(&self, prev: Option<PartId>, skill: PartId) -> f64 {
-        self.transit_nominal[row(prev)][skill.index()] + self.skill_nominal[skill.index()]
+        self.nominal.after(prev, skill)
     }
 
     /// The nominal time of the skill's own motion, without the transit into it.
     pub fn skill_nominal(&self, skill: PartId) -> f64 {
-        self.skill_nominal[skill.index()]
+        self.nominal.skill(skill)
     }
 
     /// The nominal time of the transit from the end of `prev` (None: home) to the start of `skill`.
     pub fn transit_nominal(&self, prev: Option<PartId>, skill: PartId) -> f64 {
-        self.transit_nominal[row(prev)][skill.index()]
+        self.nominal.transit(prev, skill)
     }
 
     /// The true expected duration of `skill` after `prev` on this controller.
     pub fn expected(&self, prev: Option<PartId>, skill: PartId) -> f64 {
         let k = skill.index();
         let h = &self.hidden;
-        self.skill_nominal[k] * h.slowdown[k]
-            + self.transit_nominal[row(prev)][k] * h.transit_factor
+        self.nominal.skill(skill) * h.slowdown[k]
+            + self.nominal.transit(prev, skill) * h.transit_factor
             + h.pair_term[row(prev)][k]
     }
 
@@ -134,50 +133,6 @@ impl TimingModel {
 
 fn row(prev: Option<PartId>) -> usize {
     prev.map_or(0, |p| p.index() + 1)
-}
-
-/// The nominal time of a skill's own motion: every segment under the trapezoid profile, and the gripper's strokes.
-pub fn skill_nominal(cell: &Cell, skill: PartId) -> f64 {
-    let robot = &cell.robot;
-    let waypoints = &cell.skill(skill).waypoints;
-    let mut total = 0.0;
-    let mut closed = false;
-    for (j, w) in waypoints.iter().enumerate() {
-        if let (Some(m), Some(prev)) = (w.motion, j.checked_sub(1).and_then(|p| waypoints.get(p))) {
-            let length = distance(&prev.pose, &w.pose);
-            total += Trapezoid::new(
-                length,
-                m.speed.min(robot.max_tool_speed),
-                m.acceleration.min(robot.max_tool_acceleration),
-            )
-            .duration();
-        }
-        // As the twin does: a close always strokes, an open only when the fingers are closed.
-        match w.gripper {
-            GripperAction::Close => {
-                total += cell.gripper.actuation_time;
-                closed = true;
-            }
-            GripperAction::Open if closed => {
-                total += cell.gripper.actuation_time;
-                closed = false;
-            }
-            GripperAction::Open | GripperAction::Keep => {}
-        }
-    }
-    total
-}
-
-/// The nominal time of the straight transit from the end of `from` (None: home) to the start of `to`.
-pub fn transit_nominal(cell: &Cell, from: Option<PartId>, to: PartId) -> f64 {
-    let robot = &cell.robot;
-    let start = from.and_then(|f| cell.skill(f).waypoints.last()).map_or(robot.home, |w| w.pose);
-    let end = cell.skill(to).waypoints.first().map_or(robot.home, |w| w.pose);
-    Trapezoid::new(distance(&start, &end), robot.transit_speed, robot.transit_acceleration).duration()
-}
-
-fn distance(a: &Pose, b: &Pose) -> f64 {
-    (b.translation.vector - a.translation.vector).norm()
 }
 
 /// A uniform draw in `[lo, hi)`, from the generator's top 53 bits.
@@ -200,7 +155,9 @@ fn standard_normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ipc_types::cell::GripperAction;
     use ipc_types::cell::builtin::cranfield;
+    use ipc_types::trajectory::Trapezoid;
 
     fn cell() -> Cell {
         cranfield().unwrap_or_else(|e| panic!("{e}")).cell
@@ -245,7 +202,7 @@ mod tests {
         assert!(model.skill_nominal(k) > (2 * strokes) as f64 * cell.gripper.actuation_time - 1e-9);
         // The transit from home is the trapezoid over the straight distance.
         let first = skill.waypoints[0].pose;
-        let d = distance(&cell.robot.home, &first);
+        let d = (first.translation.vector - cell.robot.home.translation.vector).norm();
         let t = Trapezoid::new(d, cell.robot.transit_speed, cell.robot.transit_acceleration).duration();
         assert!((model.transit_nominal(None, k) - t).abs() < 1e-12);
         assert!((model.nominal(None, k) - t - model.skill_nominal(k)).abs() < 1e-12);

@@ -12,8 +12,8 @@ use ipc_types::wire::{
     ServiceNames, TransportStatus, read_text,
 };
 use ipc_types::{AssemblyState, Cell, PartId};
-use planner::daemon::journal::{self, Record};
 use planner::rng::SeededRng;
+use planner_daemon::journal::{self, Record};
 use twinplan_tests::controller::ControllerSimProcess;
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::process::Daemon;

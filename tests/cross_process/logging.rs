@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-use planner::daemon::journal::{self, Journal};
+use planner_daemon::journal::{self, Journal};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::process::Daemon;
 

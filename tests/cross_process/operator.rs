@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use planner::daemon::journal::{self, Record};
+use planner_daemon::journal::{self, Record};
 use twinplan_tests::controller::ControllerSimProcess;
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::process::{Daemon, kill, logged_pid};

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use ipc_types::wire::{EvalQuery, EvalRequest, TransportStatus};
 use ipc_types::{AssemblyState, EvidenceKind, Outcome, PartId};
-use planner::daemon::journal::{self, Record};
+use planner_daemon::journal::{self, Record};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::ipc::caller::EvalCaller;
 use twinplan_tests::process::Daemon;

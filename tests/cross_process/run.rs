@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use planner::daemon::Phase2Line;
-use planner::daemon::journal::{self, Record};
+use planner_daemon::Phase2Line;
+use planner_daemon::journal::{self, Record};
 use robot_bridge::controller_sim::{RunOutcome, run_log};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::process::{Daemon, kill, logged_pid};

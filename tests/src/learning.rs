@@ -6,9 +6,10 @@ use std::path::Path;
 
 use ipc_types::Cell;
 use ipc_types::wire::EvalQuery;
-use planner::daemon::journal::{self, Record};
+use planner::Hyperparameters;
 use planner::learning::{CellKey, LearningState};
-use planner::{Hyperparameters, LocalTwin};
+use planner_daemon::journal::{self, Record};
+use planner_experiment::LocalTwin;
 use twin_sim::Twin;
 
 /// Phase 1 in this process, as the planner daemon runs it (default hyperparameters).
@@ -22,7 +23,7 @@ pub fn phase1_in_process(cell: &Cell, seed: u64, max_episodes: u64) -> LearningS
 
 /// The learning state of the planner's last snapshot in `data`.
 pub fn snapshot_state(data: &Path) -> LearningState {
-    planner::daemon::snapshot::read(data)
+    planner_daemon::snapshot::read(data)
         .unwrap_or_else(|e| panic!("{e}"))
         .unwrap_or_else(|| panic!("no snapshot in {}", data.display()))
         .state

@@ -14,11 +14,12 @@ use std::time::Instant;
 use anyhow::{Context, anyhow};
 use serde::Serialize;
 
-use planner::experiment::{
-    ExperimentConfig, RunFigures, RunResult, Strategy, Summary, Truth, Variant, assembly_time_bound, run_one,
-    summarize, twin_estimate_plan,
+use planner::nominal::assembly_time_bound;
+use planner::{AfterStop, CellKey, Evaluated, EvaluationCache, Hyperparameters, ModelParams, Phase1Variant};
+use planner_experiment::{
+    ExperimentConfig, LocalTwin, RunFigures, RunResult, Strategy, Summary, Truth, Variant, run_one, summarize,
+    twin_estimate_plan,
 };
-use planner::{AfterStop, CellKey, Evaluated, EvaluationCache, Hyperparameters, LocalTwin, ModelParams, Phase1Variant};
 use robot_bridge::TimingModel;
 use twin_sim::{Twin, explore};
 
@@ -69,7 +70,8 @@ pub fn run(global: &Global, args: &ExperimentArgs) -> Outcome {
     let timing = TimingModel::new(cell, args.seed).with_noise(args.noise);
     let mut config = config;
     if args.mistake_weight.is_none() {
-        config.params.mistake_weight = Hyperparameters::for_assembly_time(assembly_time_bound(&timing)).mistake_weight;
+        config.params.mistake_weight =
+            Hyperparameters::for_assembly_time(assembly_time_bound(timing.nominal_times())).mistake_weight;
     }
     config.check().map_err(|e| Failure::BadInput(e.into()))?;
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);

@@ -2,7 +2,7 @@
 //! and for tests from outside. Exit 0 when the verdict is clean, 1 when it is not, 2 when DIR holds no journal.
 
 use anyhow::anyhow;
-use planner::daemon::journal::{self, Inspection, JournalError};
+use planner_daemon::journal::{self, Inspection, JournalError};
 
 use crate::Outcome;
 use crate::cli::{Global, JournalArgs};

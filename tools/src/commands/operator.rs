@@ -14,7 +14,7 @@ use anyhow::anyhow;
 use ipc_services::open;
 use ipc_types::wire::{BridgeAnswer, BridgeQuery, OperatorAnswer, OperatorQuery, ServiceNames, TransportStatus};
 use ipc_types::{AssemblyState, Cell};
-use planner::daemon::operators;
+use planner_daemon::operators;
 use robot_bridge::daemon;
 use serde::Serialize;
 use serde_json::json;

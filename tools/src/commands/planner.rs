@@ -3,9 +3,9 @@
 use std::time::Duration;
 
 use anyhow::anyhow;
-use planner::daemon::{PlannerEnd, PlannerError, PlannerOptions, ResetMode, run as run_planner};
 use planner::phase1::Phase1End;
 use planner::{Hyperparameters, ModelParams, Strategy};
+use planner_daemon::{PlannerEnd, PlannerError, PlannerOptions, ResetMode, run as run_planner};
 use serde::Serialize;
 
 use super::load_cell;
@@ -87,15 +87,15 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
     // its kept cell stays as it was).
     // A folder another planner holds is refused before anything is written into it (the planner takes the lock for
     // its life below; this look only spares the kept cell).
-    drop(ipc_services::data_lock::lock(&args.data.join(planner::daemon::LOCK_FILE), "planner").map_err(
+    drop(ipc_services::data_lock::lock(&args.data.join(planner_daemon::LOCK_FILE), "planner").map_err(
         |e| match e {
             ipc_services::data_lock::LockError::Held { .. } => Failure::Refused(anyhow!(e)),
             e => Failure::BadInput(anyhow!(e)),
         },
     )?);
-    let journal = args.data.join(planner::daemon::journal::FILE_NAME);
-    let same_parts = |h: planner::daemon::journal::Header| h.parts.iter().eq(loaded.cell.parts.iter().map(|p| &p.name));
-    if !journal.exists() || planner::daemon::journal::read_header(&journal).is_ok_and(same_parts) {
+    let journal = args.data.join(planner_daemon::journal::FILE_NAME);
+    let same_parts = |h: planner_daemon::journal::Header| h.parts.iter().eq(loaded.cell.parts.iter().map(|p| &p.name));
+    if !journal.exists() || planner_daemon::journal::read_header(&journal).is_ok_and(same_parts) {
         std::fs::create_dir_all(&args.data)
             .map_err(|e| Failure::BadInput(anyhow!("--data {}: {e}", args.data.display())))?;
         super::keep_cell(global, &loaded.cell, &args.data)?;

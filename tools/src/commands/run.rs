@@ -16,10 +16,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow};
 use ipc_types::{AssemblyState, PartId};
-use planner::daemon::{PHASE2_LOG, Phase2Line};
-use planner::experiment::{CONVERGED_TOLERANCE, Truth, converged_from};
 use planner::optimum::step_costs;
-use planner::{CellKey, EvaluationCache, LocalTwin, RunSeeds};
+use planner::{CellKey, EvaluationCache, RunSeeds};
+use planner_daemon::{PHASE2_LOG, Phase2Line};
+use planner_experiment::{CONVERGED_TOLERANCE, LocalTwin, Truth, converged_from};
 use robot_bridge::TimingModel;
 use serde::Serialize;
 use twin_sim::Twin;
@@ -406,9 +406,9 @@ fn demonstrated(cell: &ipc_types::Cell, run: &crate::report::data::RunData, twin
 
 /// The journal's integrity verdict, as `twinplan journal` gives it: a result is recorded once, whichever simulator
 /// answered it, and a measured skill once, whatever was killed when.
-fn journal_integrity(data: &Path) -> Result<planner::daemon::journal::Integrity, Failure> {
-    let path = data.join(planner::daemon::journal::FILE_NAME);
-    let seen = planner::daemon::journal::inspect(&path, None)
+fn journal_integrity(data: &Path) -> Result<planner_daemon::journal::Integrity, Failure> {
+    let path = data.join(planner_daemon::journal::FILE_NAME);
+    let seen = planner_daemon::journal::inspect(&path, None)
         .with_context(|| format!("reading {}", path.display()))
         .map_err(internal)?;
     Ok(seen.integrity)

@@ -14,7 +14,7 @@ use std::time::Instant;
 use anyhow::anyhow;
 use serde::Serialize;
 
-use planner::experiment::{ExperimentConfig, RunFigures, RunResult, Strategy, Truth, Variant, median};
+use planner_experiment::{ExperimentConfig, RunFigures, RunResult, Strategy, Truth, Variant, median};
 use robot_bridge::TimingModel;
 
 use super::experiment::{Work, run_work};

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, anyhow, bail};
 use ipc_types::wire::EvalQuery;
 use ipc_types::{AssemblyState, Cell, Evidence, Outcome, PartId};
-use planner::daemon::journal::{self, Header, Record};
-use planner::daemon::{PHASE2_LOG, Phase2Line};
+use planner_daemon::journal::{self, Header, Record};
+use planner_daemon::{PHASE2_LOG, Phase2Line};
 
 /// One evaluation as the journal recorded it (the first answer to a query; the contract records each once).
 #[derive(Debug, Clone)]

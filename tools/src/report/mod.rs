@@ -179,7 +179,7 @@ fn row(
         let reached = fails_at.is_none_or(|f| i < f);
         let measured = means.get(&(at.state, at.last, k)).copied().filter(|_| reached);
         let estimate =
-            robot_bridge::timing::transit_nominal(cell, at.last, k) + robot_bridge::timing::skill_nominal(cell, k);
+            ipc_types::trajectory::transit_nominal(cell, at.last, k) + ipc_types::trajectory::skill_nominal(cell, k);
         bars.push(Bar {
             skill: k,
             seconds: measured.unwrap_or(estimate),
@@ -480,7 +480,7 @@ mod tests {
     use super::*;
     use ipc_types::cell::builtin;
     use ipc_types::{EvidenceKind, PoseRecord};
-    use planner::daemon::journal::Header;
+    use planner_daemon::journal::Header;
 
     fn cranfield() -> Cell {
         builtin::cranfield().unwrap_or_else(|e| panic!("{e}")).cell

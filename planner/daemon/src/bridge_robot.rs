@@ -25,9 +25,9 @@ use ipc_types::wire::{
 };
 use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
-use super::journal::{Appended, JournalError, Record, SharedJournal};
-use super::operators::{DeskError, FlagChange, OperatorDesk, OperatorState};
-use crate::physical::{Execution, PhysicalTwin};
+use crate::journal::{Appended, JournalError, Record, SharedJournal};
+use crate::operators::{DeskError, FlagChange, OperatorDesk, OperatorState};
+use planner::physical::{Execution, PhysicalTwin};
 
 #[derive(Debug, thiserror::Error)]
 pub enum BridgeRobotError {
@@ -586,7 +586,7 @@ impl BridgeRobot {
 /// The test hook `TWINPLAN_TEST_PLANNER_EXIT_AFTER_JOURNALLING=N`: the planner ends as a kill would, right after it
 /// journalled its N-th execution record of this data folder and before it acknowledged it to the bridge; once per
 /// data folder (a marker beside the journal).
-fn exit_for_test_after_journalling(journal: &super::journal::Journal) {
+fn exit_for_test_after_journalling(journal: &crate::journal::Journal) {
     let marker = journal.path().with_extension("tpj.exit-fired");
     let count = || journal.execution_count() as u64;
     if ipc_services::test_hooks::fires("TWINPLAN_TEST_PLANNER_EXIT_AFTER_JOURNALLING", count, &marker) {

@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::journal::sync_dir;
-use crate::learning::LearningState;
+use crate::journal::sync_dir;
+use planner::learning::LearningState;
 
 pub const FILE_NAME: &str = "snapshot.bin";
 const VERSION: u32 = 1;

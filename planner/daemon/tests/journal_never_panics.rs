@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 
 use ipc_types::wire::EvalQuery;
 use ipc_types::{AssemblyState, Cell, Evidence, EvidenceKind, ExecOutcome, Outcome, PartId, PoseRecord};
-use planner::daemon::journal::{self, FILE_NAME, Header, Journal, JournalError, Record};
 use planner::rng::SeededRng;
+use planner_daemon::journal::{self, FILE_NAME, Header, Journal, JournalError, Record};
 
 fn cell() -> Cell {
     ipc_types::cell::builtin::cranfield().map(|l| l.cell).unwrap_or_else(|e| panic!("{e}"))

@@ -23,22 +23,23 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, ServiceError, failure};
 use ipc_types::Cell;
+use ipc_types::trajectory::NominalTimes;
 use ipc_types::wire::{MAX_PLAN, PlannerStatus, ServiceNames};
 
 use bridge_robot::{BridgeRobot, BridgeRobotError, Past, RobotStats};
 use ipc_types::{AssemblyState, PartId};
 use operators::OperatorDesk;
 
-use crate::caches::{Evaluated, EvaluationCache};
-use crate::experiment::{assembly_time_bound, twin_duration_prior};
-use crate::learning::{CellKey, LearningState};
-use crate::model_based::ModelParams;
-use crate::params::Hyperparameters;
-use crate::phase1::{self, Phase1End};
-use crate::rng::RunSeeds;
-use crate::session::{Session, Strategy, Variant};
 use ipc_twin::{IpcTwin, IpcTwinError, IpcTwinStats};
 use journal::{Journal, JournalError, Record};
+use planner::caches::{Evaluated, EvaluationCache};
+use planner::learning::{CellKey, LearningState};
+use planner::model_based::ModelParams;
+use planner::nominal::{assembly_time_bound, twin_duration_prior};
+use planner::params::Hyperparameters;
+use planner::phase1::{self, Phase1End};
+use planner::rng::RunSeeds;
+use planner::session::{Session, Strategy, Variant};
 use snapshot::SnapshotError;
 
 #[derive(Debug, Clone)]
@@ -289,7 +290,7 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
 pub struct Phase2Line {
     pub episode: u64,
     pub twin_episodes: u64,
-    pub physical: crate::agents::PhysicalEpisode,
+    pub physical: planner::agents::PhysicalEpisode,
     /// The greedy plan after the episode, by part id.
     pub plan: Vec<u8>,
     /// When the episode ended (wall clock, milliseconds since the Unix epoch): for operators and stall figures.
@@ -310,11 +311,12 @@ fn with_robot(
     publisher: Publisher<ipc::Service, PlannerStatus, ()>,
 ) -> Result<PlannerReport, PlannerError> {
     let seeds = RunSeeds::of(options.seed, 0);
-    let timing = robot_bridge::TimingModel::new(cell, 0);
+    // The twin's estimate, from the cell alone: the controller's own timing is what the robot measures.
+    let nominal = NominalTimes::new(cell);
     let mut params = options.params;
-    params.mistake_weight = Hyperparameters::for_assembly_time(assembly_time_bound(&timing)).mistake_weight;
+    params.mistake_weight = Hyperparameters::for_assembly_time(assembly_time_bound(&nominal)).mistake_weight;
     let mut ls = LearningState::new(CellKey::of(cell), params, seeds.learning);
-    let prior = (options.strategy == Strategy::Model).then(|| twin_duration_prior(&timing));
+    let prior = (options.strategy == Strategy::Model).then(|| twin_duration_prior(&nominal));
     let mut session = Session::new(options.strategy, Variant::PretrainedParallel, &params, options.model, prior);
     let done = |phase: u8| {
         records.iter().filter(|r| matches!(r, Record::EpisodeEnd { phase: p, .. } if *p == phase)).count() as u64
@@ -406,7 +408,7 @@ fn with_robot(
         let (sent_before, replaying_before) = (robot.stats.sent, robot.replaying());
         let step = session.physical(&mut ls, twin, &mut robot, e);
         for past in robot.diverged.drain(..) {
-            if let crate::physical::Execution::Completed { duration_s } = past.execution {
+            if let planner::physical::Execution::Completed { duration_s } = past.execution {
                 ls.timings.record(ls.cell.motion_fingerprint, past.state, past.last, past.skill, duration_s);
             }
         }
@@ -518,7 +520,7 @@ pub const PHASE_WAITING_FOR_RESET: u8 = 4;
 
 /// Each step of `plan` with its measured mean, where there is one.
 fn plan_times(ls: &LearningState, plan: &[PartId]) -> Vec<(PartId, Option<f64>)> {
-    let mut at = crate::tables::EtState::START;
+    let mut at = planner::tables::EtState::START;
     plan.iter()
         .map(|&k| {
             let t = ls.timings.get(ls.cell.motion_fingerprint, at.state, at.last, k).map(|w| w.mean);
@@ -530,7 +532,7 @@ fn plan_times(ls: &LearningState, plan: &[PartId]) -> Vec<(PartId, Option<f64>)>
 
 /// The plan's expected time from the measured means, if every step of it was measured.
 fn expected_time(ls: &LearningState, plan: &[PartId]) -> Option<f64> {
-    let mut at = crate::tables::EtState::START;
+    let mut at = planner::tables::EtState::START;
     let mut total = 0.0;
     for &k in plan {
         total += ls.timings.get(ls.cell.motion_fingerprint, at.state, at.last, k)?.mean;

@@ -28,9 +28,9 @@ use ipc_types::wire::{
 };
 use ipc_types::{AssemblyState, PartId};
 
-use super::journal::{JournalError, Record, SharedJournal};
-use crate::caches::{Evaluated, EvaluationCache};
-use crate::twin::TwinEvaluator;
+use crate::journal::{JournalError, Record, SharedJournal};
+use planner::caches::{Evaluated, EvaluationCache};
+use planner::twin::TwinEvaluator;
 
 /// Why the evaluator could not answer.
 #[derive(Debug, thiserror::Error)]

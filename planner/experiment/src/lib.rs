@@ -8,8 +8,8 @@
 //! the truth (so each pair is simulated once per process, not once per run), and a [`SimulatedRobot`] executes its
 //! skills with times from the timing model.
 //!
-//! Strategies: `paper`, the paper's Q-learning agents ([`crate::agents`]); `model`, the model-based learner
-//! ([`crate::model_based`]: the twin's complete map, a timing model with the twin's estimate as prior, an optimistic
+//! Strategies: `paper`, the paper's Q-learning agents ([`planner::agents`]); `model`, the model-based learner
+//! ([`planner::model_based`]: the twin's complete map, a timing model with the twin's estimate as prior, an optimistic
 //! dynamic program, a stopping rule). Both run on the same seeds: run i of either strategy draws its planner's and
 //! its robot's generators from the same streams.
 //!
@@ -28,24 +28,26 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::ops::ControlFlow;
 
+mod in_process;
+
 use ipc_types::{AssemblyState, PartId};
+use planner::agents::TwinEpisode;
+use planner::caches::EvaluationCache;
+use planner::error::PlannerError;
+use planner::learning::{CellKey, LearningState};
+use planner::model_based::{ModelParams, StateGraph};
+use planner::nominal::twin_duration_prior;
+use planner::optimum::{Optimum, discounted_sum, solve, step_costs};
+use planner::params::Hyperparameters;
+use planner::rng::RunSeeds;
+use planner::session::Session;
+use planner::tables::{EtState, unassembled};
+use planner::twin::{ReplayTwin, TwinEvaluator};
 use robot_bridge::TimingModel;
 use serde::Serialize;
 
-use crate::agents::TwinEpisode;
-use crate::caches::EvaluationCache;
-use crate::error::PlannerError;
-use crate::learning::{CellKey, LearningState};
-use crate::model_based::{DurationPrior, ModelParams, StateGraph};
-use crate::optimum::{Optimum, discounted_sum, solve, step_costs};
-use crate::params::Hyperparameters;
-use crate::physical::SimulatedRobot;
-use crate::rng::RunSeeds;
-use crate::session::Session;
-use crate::tables::{EtState, unassembled};
-use crate::twin::{ReplayTwin, TwinEvaluator};
-
-pub use crate::session::{Strategy, Variant};
+pub use in_process::{LocalTwin, SimulatedRobot};
+pub use planner::session::{Strategy, Variant};
 
 /// The truth about one cell: the twin's result for every reachable pair and every transit into a feasible skill,
 /// and the exact optimum under the true expected times.
@@ -159,7 +161,7 @@ impl Truth {
         &self,
         timing: &TimingModel,
         excluded: &BTreeSet<(AssemblyState, PartId)>,
-    ) -> Option<crate::optimum::Plan> {
+    ) -> Option<planner::optimum::Plan> {
         let (fp, parts, results) = (self.cell.fingerprint, self.cell.parts, &self.results);
         solve(parts, self.optimum.gamma, &mut |at: EtState| {
             unassembled(at.state, parts)
@@ -194,21 +196,6 @@ impl Truth {
         }
         at.state == self.cell.full()
     }
-}
-
-/// An upper bound of any complete assembly's time that the planner can know before the robot moves: for each
-/// skill, its slowest nominal time after any other (the twin's estimate), summed; then a fifth more for what the
-/// controller hides (at most 5 % slowdown, 8 % transit factor and 10 % pair term).
-pub fn assembly_time_bound(timing: &TimingModel) -> f64 {
-    let parts = timing.part_count();
-    let ids = || (0..parts).filter_map(|i| u8::try_from(i).ok()).map(PartId);
-    let slowest = |k: PartId| {
-        std::iter::once(None)
-            .chain(ids().filter(|&j| j != k).map(Some))
-            .map(|j| timing.nominal(j, k))
-            .fold(0.0, f64::max)
-    };
-    1.2 * ids().map(slowest).sum::<f64>()
 }
 
 /// What to run.
@@ -339,7 +326,7 @@ pub fn run_one(
     let mut ls = LearningState::new(truth.cell, params, seeds.learning);
     let mut twin = ReplayTwin::new(&truth.results, fp);
     let mut robot = SimulatedRobot::new(&truth.results, fp, timing, seeds.robot_noise);
-    let prior = (strategy == Strategy::Model).then(|| twin_duration_prior(timing));
+    let prior = (strategy == Strategy::Model).then(|| twin_duration_prior(timing.nominal_times()));
     let mut session = Session::new(strategy, variant, &params, config.model, prior);
     let mut twin_rows: Vec<TwinRow> = Vec::new();
     let row = |rows: &mut Vec<TwinRow>, ep: &TwinEpisode, physical: u64| {
@@ -444,11 +431,6 @@ fn true_times(truth: &Truth, timing: &TimingModel, plan: &[PartId], gamma: f64) 
     (Some(costs.iter().sum::<f64>()), Some(discounted_sum(&costs, gamma)))
 }
 
-/// The twin's own duration estimate of every pair (the nominal time of docs/controller.md), as the model strategy's prior.
-pub fn twin_duration_prior(timing: &TimingModel) -> DurationPrior {
-    DurationPrior::from_fn(timing.part_count(), |last, k| timing.nominal(last, k))
-}
-
 /// The plan of the twin's duration estimate alone over the twin's whole map, before any physical episode: what
 /// the model strategy would do without measuring anything.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -475,8 +457,8 @@ pub fn twin_estimate_plan(truth: &Truth, timing: &TimingModel, names: &[String])
             .map(|k| (k, true))
             .collect()
     });
-    let prior = twin_duration_prior(timing);
-    let (plan, estimated) = graph.best_plan(|e: &crate::model_based::Edge| prior.by_index(e.pair as usize))?;
+    let prior = twin_duration_prior(timing.nominal_times());
+    let (plan, estimated) = graph.best_plan(|e: &planner::model_based::Edge| prior.by_index(e.pair as usize))?;
     let (expected, _) = true_times(truth, timing, &plan, 1.0);
     let optimum = truth.optimum.fastest.as_ref().map(|p| p.cost);
     let name = |k: &PartId| names.get(k.index()).cloned().unwrap_or_else(|| format!("part{}", k.0));

@@ -4,8 +4,9 @@
 use std::sync::OnceLock;
 
 use ipc_types::cell::builtin::cranfield;
-use planner::experiment::{ExperimentConfig, RunResult, Strategy, Truth, Variant, assembly_time_bound, run_one};
-use planner::{CellKey, DtAgent, EvaluationCache, Hyperparameters, LearningState, LocalTwin, ModelParams, ReplayTwin};
+use planner::nominal::assembly_time_bound;
+use planner::{CellKey, DtAgent, EvaluationCache, Hyperparameters, LearningState, ModelParams, ReplayTwin};
+use planner_experiment::{ExperimentConfig, LocalTwin, RunResult, Strategy, Truth, Variant, run_one};
 use robot_bridge::TimingModel;
 use twin_sim::Twin;
 
@@ -27,7 +28,7 @@ fn config(seed: u64, episodes: usize) -> ExperimentConfig {
         runs: 2,
         seed,
         episodes,
-        params: Hyperparameters::for_assembly_time(assembly_time_bound(timing)),
+        params: Hyperparameters::for_assembly_time(assembly_time_bound(timing.nominal_times())),
         phase1_max_episodes: 5000,
         strategies: vec![Strategy::Paper],
         variants: Variant::ALL.to_vec(),
@@ -88,7 +89,7 @@ fn a_run_is_a_function_of_its_seed() {
 #[test]
 fn a_restored_snapshot_continues_exactly() {
     let (truth, timing) = world();
-    let params = Hyperparameters::for_assembly_time(assembly_time_bound(timing));
+    let params = Hyperparameters::for_assembly_time(assembly_time_bound(timing.nominal_times()));
     let dt = DtAgent::new(&params);
     let mut twin = ReplayTwin::new(&truth.results, truth.cell.fingerprint);
     let mut ls = LearningState::new(truth.cell, params, 99);

@@ -19,8 +19,8 @@ use ipc_types::wire::{
 };
 use ipc_types::{AssemblyState, PartId};
 
-use super::journal::{JournalError, Record, SharedJournal};
-pub use crate::flags::FlagChange;
+use crate::journal::{JournalError, Record, SharedJournal};
+pub use planner::flags::FlagChange;
 
 /// What the operators said that the planner has not acted on yet, and what it tells them.
 #[derive(Debug, Default)]
