@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 use crate::controller::{Controller, Execution};
 use crate::outbox::{Outbox, OutboxError};
 use crate::state::{BridgeState, Motion};
-use crate::ur::skill_program::ur_pose;
+use ur_proto::skill_program::ur_pose;
 
 /// How the bridge process is set up.
 #[derive(Debug, Clone)]

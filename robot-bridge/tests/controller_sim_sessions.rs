@@ -10,19 +10,19 @@ use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
+use controller_sim::RunOutcome;
+use controller_sim::TimingModel;
 use ipc_types::PartId;
 use ipc_types::cell::builtin::cranfield;
-use robot_bridge::controller_sim::RunOutcome;
-use robot_bridge::timing::TimingModel;
-use robot_bridge::ur::ControllerAddress;
-use robot_bridge::ur::dashboard::{self, Command, Reply as DashReply};
-use robot_bridge::ur::framing::FrameBuffer;
-use robot_bridge::ur::modes::{RuntimeState, SafetyMode, robot_status, safety_status};
-use robot_bridge::ur::primary::{self, MessageBody, Package, PrimaryError, RobotMessage, StateItem};
-use robot_bridge::ur::rtde::{self, DataPackage, RecipeType, Reply, Request};
-use robot_bridge::ur::rtde_variables::{Value, VarType};
-use robot_bridge::ur::secondary::encode_program;
-use robot_bridge::ur::skill_program::{program_name, skill_program};
+use ur_proto::ControllerAddress;
+use ur_proto::dashboard::{self, Command, Reply as DashReply};
+use ur_proto::framing::FrameBuffer;
+use ur_proto::modes::{RuntimeState, SafetyMode, robot_status, safety_status};
+use ur_proto::primary::{self, MessageBody, Package, PrimaryError, RobotMessage, StateItem};
+use ur_proto::rtde::{self, DataPackage, RecipeType, Reply, Request};
+use ur_proto::rtde_variables::{Value, VarType};
+use ur_proto::secondary::encode_program;
+use ur_proto::skill_program::{program_name, skill_program};
 
 const WAIT: Duration = Duration::from_secs(20);
 
@@ -172,7 +172,7 @@ fn rtde_reports_program_edges_at_the_run_logs_controller_times() {
     assert_eq!(stop.status & robot_status::PROGRAM_RUNNING, 0);
     // Timestamps never go back, and the tool ends at the skill's last waypoint.
     assert!(samples.windows(2).all(|w| w[0].t <= w[1].t));
-    let last = robot_bridge::ur::skill_program::in_base(&cell, &cell.skill(PartId(0)).waypoints.last().unwrap().pose);
+    let last = ur_proto::skill_program::in_base(&cell, &cell.skill(PartId(0)).waypoints.last().unwrap().pose);
     assert!((stop.pose[2] - last.translation.z).abs() < 1e-9);
     // The measured time is the timing model's, within its noise.
     let expected = TimingModel::new(&cell, 5).expected(None, PartId(0));
@@ -366,7 +366,7 @@ fn the_dashboard_pauses_resumes_and_stops_programs() {
     let sim = Sim::start(&[], 10.0, 5);
     let a = sim.address();
     let mut d = Dashboard::connect(&a);
-    assert_eq!(d.say(&Command::RobotMode), DashReply::RobotMode(robot_bridge::ur::modes::RobotMode::Running));
+    assert_eq!(d.say(&Command::RobotMode), DashReply::RobotMode(ur_proto::modes::RobotMode::Running));
     assert_eq!(d.say(&Command::SafetyStatus), DashReply::SafetyStatus(SafetyMode::Normal));
     assert_eq!(d.say(&Command::IsInRemoteControl), DashReply::RemoteControl(true));
     assert_eq!(d.say(&Command::Running), DashReply::Running(false));

@@ -5,10 +5,10 @@
 
 use std::time::{Duration, Instant};
 
+use controller_sim::RunOutcome;
 use ipc_types::cell::builtin::cranfield;
 use ipc_types::{ExecOutcome, PartId};
 use robot_bridge::controller::{Controller, ControllerError};
-use robot_bridge::controller_sim::RunOutcome;
 use robot_bridge::state::{Backoff, BridgeState, Fault, Motion};
 use robot_bridge::ur::adapter::UrController;
 use support::Sim;

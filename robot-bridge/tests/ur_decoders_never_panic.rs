@@ -5,19 +5,17 @@
 // Test helpers outside #[test] functions may fail the test by panicking.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use controller_sim::Fault;
 use proptest::prelude::*;
-use robot_bridge::controller_sim::Fault;
-use robot_bridge::ur::ControllerAddress;
-use robot_bridge::ur::dashboard::{Command, LineFramer, Reply as DashReply};
-use robot_bridge::ur::framing::FrameBuffer;
-use robot_bridge::ur::modes::{RobotMode, SafetyMode};
-use robot_bridge::ur::primary::{self, MessageBody, Package, RobotMessage, RobotModeData, StateItem};
-use robot_bridge::ur::rtde::{
-    self, ControllerVersion, DataPackage, RecipeType, Reply, Request, TextLevel, TextMessage,
-};
-use robot_bridge::ur::rtde_variables::VarType;
-use robot_bridge::ur::secondary::ScriptFramer;
-use robot_bridge::ur::urscript;
+use ur_proto::ControllerAddress;
+use ur_proto::dashboard::{Command, LineFramer, Reply as DashReply};
+use ur_proto::framing::FrameBuffer;
+use ur_proto::modes::{RobotMode, SafetyMode};
+use ur_proto::primary::{self, MessageBody, Package, RobotMessage, RobotModeData, StateItem};
+use ur_proto::rtde::{self, ControllerVersion, DataPackage, RecipeType, Reply, Request, TextLevel, TextMessage};
+use ur_proto::rtde_variables::VarType;
+use ur_proto::secondary::ScriptFramer;
+use ur_proto::urscript;
 
 fn var_type() -> impl Strategy<Value = VarType> {
     prop_oneof![
@@ -227,7 +225,7 @@ proptest! {
         let mut f = ScriptFramer::new();
         for chunk in f.push(&bytes).into_iter().chain(f.push(s.as_bytes())).flatten() {
             let _ = match chunk {
-                robot_bridge::ur::secondary::Chunk::Program(p) | robot_bridge::ur::secondary::Chunk::Statement(p) => urscript::parse(&p),
+                ur_proto::secondary::Chunk::Program(p) | ur_proto::secondary::Chunk::Statement(p) => urscript::parse(&p),
             };
         }
         let _ = urscript::parse(&s);

@@ -11,9 +11,9 @@ use std::net::TcpStream;
 use std::process::Command;
 use std::time::Duration;
 
-use robot_bridge::ur::ControllerAddress;
 use twinplan_tests::process::Daemon;
 use twinplan_tests::{provisioned, run, workspace};
+use ur_proto::ControllerAddress;
 
 use crate::TWINPLAN;
 

@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+use controller_sim::{RunOutcome, run_log};
 use planner_daemon::Phase2Line;
 use planner_daemon::journal::{self, Record};
-use robot_bridge::controller_sim::{RunOutcome, run_log};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::process::{Daemon, kill, logged_pid};
 

@@ -127,7 +127,7 @@ fn tcp_peers(pid: u32) -> BTreeSet<u16> {
 fn the_bridge_talks_to_its_configured_controller_only() {
     let world = IpcWorld::new("security-bridge");
     let sim = ControllerSimProcess::start(TWINPLAN, &world.dir, 50.0, 1, &[]);
-    let address: robot_bridge::ur::ControllerAddress = sim.address.parse().unwrap();
+    let address: ur_proto::ControllerAddress = sim.address.parse().unwrap();
     let data = world.path("data").display().to_string();
     let bridge = start(&world, "bridge", &["bridge", "--controller", &sim.address, "--data", &data]);
     assert!(bridge.wait_for_log("connected", Duration::from_secs(20)), "{}", bridge.log());

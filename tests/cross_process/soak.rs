@@ -15,9 +15,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+use controller_sim::{RunOutcome, run_log};
 use planner_daemon::Phase2Line;
 use planner_daemon::journal::{self, Record};
-use robot_bridge::controller_sim::{RunOutcome, run_log};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::process::{Daemon, kill, logged_pid};
 

@@ -14,10 +14,10 @@ use std::time::{Duration, Instant};
 use ipc_types::cell::builtin::{CRANFIELD_ORIGIN, CRANFIELD_TOML};
 use ipc_types::cell::{Cell, Embedded, GripperAction, Pose, parse};
 use robot_bridge::teach::splice_skill;
-use robot_bridge::ur::ControllerAddress;
-use robot_bridge::ur::skill_program::{GRIPPER_OUTPUT, in_base, ur_pose};
 use twinplan_tests::controller::ControllerSimProcess;
 use twinplan_tests::run;
+use ur_proto::ControllerAddress;
+use ur_proto::skill_program::{GRIPPER_OUTPUT, in_base, ur_pose};
 
 use crate::TWINPLAN;
 

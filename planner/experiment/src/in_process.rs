@@ -3,11 +3,11 @@
 //! simulator's timing model (docs/controller.md), so that an experiment and `twinplan controller-sim` can never
 //! disagree on how long a skill takes.
 
+use controller_sim::TimingModel;
 use ipc_types::{AssemblyState, Outcome, PartId};
 use planner::{Evaluated, EvaluationCache, Execution, PhysicalTwin, TwinEvaluator};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
-use robot_bridge::TimingModel;
 
 /// The twin library, asked in this process.
 #[derive(Debug)]

@@ -30,6 +30,7 @@ use std::ops::ControlFlow;
 
 mod in_process;
 
+use controller_sim::TimingModel;
 use ipc_types::{AssemblyState, PartId};
 use planner::agents::TwinEpisode;
 use planner::caches::EvaluationCache;
@@ -43,7 +44,6 @@ use planner::rng::RunSeeds;
 use planner::session::Session;
 use planner::tables::{EtState, unassembled};
 use planner::twin::{ReplayTwin, TwinEvaluator};
-use robot_bridge::TimingModel;
 use serde::Serialize;
 
 pub use in_process::{LocalTwin, SimulatedRobot};

@@ -3,11 +3,11 @@
 
 use std::sync::OnceLock;
 
+use controller_sim::TimingModel;
 use ipc_types::cell::builtin::cranfield;
 use planner::nominal::assembly_time_bound;
 use planner::{CellKey, DtAgent, EvaluationCache, Hyperparameters, LearningState, ModelParams, ReplayTwin};
 use planner_experiment::{ExperimentConfig, LocalTwin, RunResult, Strategy, Truth, Variant, run_one};
-use robot_bridge::TimingModel;
 use twin_sim::Twin;
 
 /// The twin's truth about the reference cell and its simulated controller, built once for every test here.

@@ -12,16 +12,16 @@ use std::time::{Duration, Instant};
 
 use ipc_types::cell::Cell;
 
-use super::address::ControllerAddress;
-use super::dashboard::Command;
 use super::link::{Link, LinkError, LinkEvent, Tagged};
-use super::modes::RuntimeState;
-use super::skill_program::{
-    GRIPPER_OUTPUT, final_target, from_ur_pose, home_program, in_base, nominal_duration, program_name, skill_program,
-};
 use super::watch::{self, Sample, Verdict, Watch};
 use crate::controller::{Controller, ControllerError, Execution, Observation};
 use crate::state::{Backoff, BridgeState, Fault, Motion, NotAllowed, StateMachine};
+use ur_proto::address::ControllerAddress;
+use ur_proto::dashboard::Command;
+use ur_proto::modes::RuntimeState;
+use ur_proto::skill_program::{
+    GRIPPER_OUTPUT, final_target, from_ur_pose, home_program, in_base, nominal_duration, program_name, skill_program,
+};
 
 /// How often a waiting loop looks at the wall clock when nothing arrives.
 const POLL: Duration = Duration::from_millis(20);

@@ -12,15 +12,15 @@ use std::sync::mpsc::Sender;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use super::address::ControllerAddress;
-use super::dashboard::{self, Command, Reply};
-use super::framing::FrameBuffer;
-use super::modes::RuntimeState;
-use super::primary::{self, MessageBody, Package};
-use super::rtde::{self, DataPackage, Request};
-use super::rtde_variables::{Value, VarType};
-use super::secondary::encode_program;
 use super::watch::{ControllerMessage, Sample};
+use ur_proto::address::ControllerAddress;
+use ur_proto::dashboard::{self, Command, Reply};
+use ur_proto::framing::FrameBuffer;
+use ur_proto::modes::RuntimeState;
+use ur_proto::primary::{self, MessageBody, Package};
+use ur_proto::rtde::{self, DataPackage, Request};
+use ur_proto::rtde_variables::{Value, VarType};
+use ur_proto::secondary::encode_program;
 
 /// The RTDE outputs the bridge subscribes to, in recipe order.
 pub const RECIPE: [(&str, VarType); 6] = [

@@ -1,26 +1,10 @@
-//! Universal Robots e-Series: the wire protocols, sans-IO.
+//! The Universal Robots adapter behind [`crate::controller::Controller`]: one motion at a time over the codecs of
+//! `ur-proto`.
 //!
-//! One module per interface: [`rtde`] (port 30004, with the documented variables in [`rtde_variables`]),
-//! [`primary`] (the message stream of port 30001 and the robot state of 30002), [`secondary`] (URScript framing),
-//! [`dashboard`] (port 29999), and [`address`] for `ur://` addresses. [`urscript`] is the URScript subset that
-//! twinplan sends and [`skill_program`] the translation of a cell's skill into it. Each codec turns bytes into typed
-//! messages and typed messages into bytes, and does no IO; decoders take one whole frame and never panic or
-//! allocate more than the frame they were given (property tests in `tests/ur_decoders_never_panic.rs`).
+//! [`adapter`] drives a program through the interfaces (secondary for the script, RTDE for the edges and the pose,
+//! primary for the reasons, Dashboard for recovery); [`link`] is the only IO (a reader thread per socket that always
+//! drains it); [`watch`] is the sans-IO verdict on one program from the events the link delivers.
 
 pub mod adapter;
-pub mod address;
-mod cursor;
-pub mod dashboard;
-pub mod framing;
 pub mod link;
-pub mod modes;
-pub mod primary;
-pub mod rtde;
-pub mod rtde_variables;
-pub mod secondary;
-pub mod skill_program;
-pub mod urscript;
 pub mod watch;
-
-pub use address::ControllerAddress;
-pub use cursor::Truncated;

@@ -15,10 +15,10 @@
 use ipc_types::ExecOutcome;
 use ipc_types::cell::Pose;
 
-use super::modes::{RuntimeState, robot_status, safety_status};
-use super::primary::ReportLevel;
-use super::skill_program::from_ur_pose;
-use super::urscript::UrPose;
+use ur_proto::modes::{RuntimeState, robot_status, safety_status};
+use ur_proto::primary::ReportLevel;
+use ur_proto::skill_program::from_ur_pose;
+use ur_proto::urscript::UrPose;
 
 /// Wall seconds a sent program has to start.
 pub const START_GUARD_WALL_S: f64 = 5.0;

@@ -7,9 +7,9 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use controller_sim::{ControllerSim, RunRecord, SimConfig, run_log};
 use ipc_types::cell::builtin::cranfield;
-use robot_bridge::controller_sim::{ControllerSim, RunRecord, SimConfig, run_log};
-use robot_bridge::ur::ControllerAddress;
+use ur_proto::ControllerAddress;
 
 const WAIT: Duration = Duration::from_secs(20);
 

@@ -1,11 +1,11 @@
-//! `twinplan controller-sim`: a simulated Universal Robots controller (robot_bridge::controller_sim) until SIGTERM
+//! `twinplan controller-sim`: a simulated Universal Robots controller (controller_sim) until SIGTERM
 //! or SIGINT. The first stdout line is its `ur://` address.
 
 use std::io::Write;
 use std::sync::Arc;
 
 use anyhow::anyhow;
-use robot_bridge::controller_sim::{ControllerSim, Fault, ListenAddress, SimConfig, SimError, stop_on_signals};
+use controller_sim::{ControllerSim, Fault, ListenAddress, SimConfig, SimError, stop_on_signals};
 
 use super::load_cell;
 use crate::Outcome;

@@ -6,10 +6,10 @@ use anyhow::anyhow;
 use ipc_types::ExecOutcome;
 use robot_bridge::controller::{Controller, ControllerError, Execution};
 use robot_bridge::state::{Backoff, Motion};
-use robot_bridge::ur::ControllerAddress;
 use robot_bridge::ur::adapter::UrController;
-use robot_bridge::ur::skill_program::ur_pose;
 use serde::Serialize;
+use ur_proto::ControllerAddress;
+use ur_proto::skill_program::ur_pose;
 
 use super::{load_cell, part_list};
 use crate::Outcome;

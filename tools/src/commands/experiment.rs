@@ -14,13 +14,13 @@ use std::time::Instant;
 use anyhow::{Context, anyhow};
 use serde::Serialize;
 
+use controller_sim::TimingModel;
 use planner::nominal::assembly_time_bound;
 use planner::{AfterStop, CellKey, Evaluated, EvaluationCache, Hyperparameters, ModelParams, Phase1Variant};
 use planner_experiment::{
     ExperimentConfig, LocalTwin, RunFigures, RunResult, Strategy, Summary, Truth, Variant, run_one, summarize,
     twin_estimate_plan,
 };
-use robot_bridge::TimingModel;
 use twin_sim::{Twin, explore};
 
 use super::load_cell;

@@ -344,7 +344,7 @@ fn effective_uid() -> Option<u32> {
     std::fs::metadata("/proc/self").ok().map(|m| m.uid())
 }
 
-fn dashboard_remote(address: &robot_bridge::ur::ControllerAddress) -> (bool, String) {
+fn dashboard_remote(address: &ur_proto::ControllerAddress) -> (bool, String) {
     let socket = address.socket(address.dashboard);
     let stream = match socket.parse().map(|a| TcpStream::connect_timeout(&a, Duration::from_secs(3))) {
         Ok(Ok(s)) => s,

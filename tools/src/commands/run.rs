@@ -15,12 +15,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow};
+use controller_sim::TimingModel;
 use ipc_types::{AssemblyState, PartId};
 use planner::optimum::step_costs;
 use planner::{CellKey, EvaluationCache, RunSeeds};
 use planner_daemon::{PHASE2_LOG, Phase2Line};
 use planner_experiment::{CONVERGED_TOLERANCE, LocalTwin, Truth, converged_from};
-use robot_bridge::TimingModel;
 use serde::Serialize;
 use twin_sim::Twin;
 

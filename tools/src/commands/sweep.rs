@@ -14,8 +14,8 @@ use std::time::Instant;
 use anyhow::anyhow;
 use serde::Serialize;
 
+use controller_sim::TimingModel;
 use planner_experiment::{ExperimentConfig, RunFigures, RunResult, Strategy, Truth, Variant, median};
-use robot_bridge::TimingModel;
 
 use super::experiment::{Work, run_work};
 use crate::Outcome;

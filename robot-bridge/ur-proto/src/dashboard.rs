@@ -11,7 +11,7 @@
 //! `PolyscopeVersion` → `URSoftware ...`, `addToLog <text>` → `Added log message`, `quit` → `Disconnected`.
 //! An unknown command is answered `could not understand: '<line>'`.
 
-use super::modes::{RobotMode, SafetyMode};
+use crate::modes::{RobotMode, SafetyMode};
 
 pub const GREETING: &str = "Connected: Universal Robots Dashboard Server";
 /// The longest line either side accepts.

@@ -593,7 +593,7 @@ fn header(line: &str) -> Option<(ProgramKind, String)> {
     is_valid_name(name).then(|| (kind, name.to_string()))
 }
 
-/// Parses one whole program (as [`super::secondary::ScriptFramer`] hands it over).
+/// Parses one whole program (as [`crate::secondary::ScriptFramer`] hands it over).
 pub fn parse(source: &str) -> Result<Program, ScriptError> {
     let mut lines = source.lines().enumerate().map(|(i, l)| (u32::try_from(i + 1).unwrap_or(u32::MAX), l));
     let blank = |l: &str| {

@@ -8,11 +8,11 @@
 //! program's name as text), 10 runtime exception (UR's client library `primary/primary_parser.h`,
 //! `primary/robot_message/*.cpp`, `tests/fake_primary_server.cpp`). Strings that end a message run to its end.
 //!
-//! The client side of this interface only sends URScript, framed by [`super::secondary`].
+//! The client side of this interface only sends URScript, framed by [`crate::secondary`].
 
-use super::cursor::{Cursor, Truncated};
-use super::framing::Overflow;
-use super::modes::{RobotMode, SafetyMode};
+use crate::cursor::{Cursor, Truncated};
+use crate::framing::Overflow;
+use crate::modes::{RobotMode, SafetyMode};
 
 pub const HEADER_LEN: usize = 5;
 /// The largest package accepted. A robot state package of an e-Series controller is about 1.5 kB.

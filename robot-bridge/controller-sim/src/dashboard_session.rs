@@ -4,9 +4,9 @@
 //! has no `.urp` files, so a `load`ed program is only remembered). In local control mode the commands that would
 //! change the robot are refused, as PolyScope refuses them, and queries still answer.
 
-use super::robot::VirtualRobot;
-use crate::ur::dashboard::{Command, ProgramState, Reply};
-use crate::ur::modes::RuntimeState;
+use crate::robot::VirtualRobot;
+use ur_proto::dashboard::{Command, ProgramState, Reply};
+use ur_proto::modes::RuntimeState;
 
 /// What PolyScope's version answer reads like.
 pub const POLYSCOPE_VERSION: &str = "URSoftware 5.21.0.0 (controller-sim)";
@@ -31,7 +31,7 @@ pub fn handle(line: &str, robot: &mut VirtualRobot) -> (Reply, bool) {
     if changes_robot && !robot.is_remote() {
         return (text("Command is not allowed due to safety reasons: the robot is in local control mode"), false);
     }
-    let refused = |r: Result<(), super::robot::Refused>, ok: &str| match r {
+    let refused = |r: Result<(), crate::robot::Refused>, ok: &str| match r {
         Ok(()) => Reply::Text(ok.to_string()),
         Err(e) => Reply::Text(e.0),
     };
@@ -94,11 +94,11 @@ mod tests {
     use std::sync::Arc;
 
     use super::*;
-    use crate::controller_sim::faults::Fault;
-    use crate::controller_sim::robot::RobotConfig;
-    use crate::ur::modes::{RobotMode, SafetyMode};
-    use crate::ur::secondary::Chunk;
+    use crate::faults::Fault;
+    use crate::robot::RobotConfig;
     use ipc_types::cell::builtin::cranfield;
+    use ur_proto::modes::{RobotMode, SafetyMode};
+    use ur_proto::secondary::Chunk;
 
     fn robot(faults: &[&str]) -> VirtualRobot {
         VirtualRobot::new(&RobotConfig {
@@ -147,7 +147,7 @@ mod tests {
     fn a_protective_stop_unlocks_only_after_five_seconds() {
         let mut r = robot(&["protective-stop@program=0,at=0.5"]);
         let cell = cranfield().unwrap().cell;
-        let program = crate::ur::skill_program::skill_program(&cell, ipc_types::PartId(0), "skill_0_1".into());
+        let program = ur_proto::skill_program::skill_program(&cell, ipc_types::PartId(0), "skill_0_1".into());
         r.submit(Chunk::Program(program.to_script()));
         r.advance_to(100.0);
         assert_eq!(say(&mut r, "safetymode"), "Safetymode: PROTECTIVE_STOP");

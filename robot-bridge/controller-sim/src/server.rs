@@ -23,17 +23,17 @@ use std::time::{Duration, Instant};
 
 use ipc_types::Cell;
 
-use super::dashboard_session;
-use super::faults::{Fault, Interface};
-use super::outgoing::Outgoing;
-use super::primary_session::{Port, PrimarySession};
-use super::robot::{EventKind, RobotConfig, VirtualRobot};
-use super::rtde_session::{InputOwners, RtdeSession};
-use super::run_log::RunLog;
-use crate::ur::address::{AddressError, ControllerAddress};
-use crate::ur::dashboard::{self, LineFramer, Reply};
-use crate::ur::framing::FrameBuffer;
-use crate::ur::rtde::{self, TextLevel, TextMessage};
+use crate::dashboard_session;
+use crate::faults::{Fault, Interface};
+use crate::outgoing::Outgoing;
+use crate::primary_session::{Port, PrimarySession};
+use crate::robot::{EventKind, RobotConfig, VirtualRobot};
+use crate::rtde_session::{InputOwners, RtdeSession};
+use crate::run_log::RunLog;
+use ur_proto::address::{AddressError, ControllerAddress};
+use ur_proto::dashboard::{self, LineFramer, Reply};
+use ur_proto::framing::FrameBuffer;
+use ur_proto::rtde::{self, TextLevel, TextMessage};
 
 /// Concurrent connections per interface; more are accepted and closed at once.
 pub const MAX_CONNECTIONS: usize = 8;

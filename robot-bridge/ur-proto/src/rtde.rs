@@ -13,9 +13,9 @@
 //! there are two decoders. A data package is decoded in two steps: [`DataPackage`] keeps the recipe id and the raw
 //! fields, and [`DataPackage::values`] reads them against the recipe's types.
 
-use super::cursor::{Cursor, Truncated};
-use super::framing::Overflow;
-use super::rtde_variables::{Value, ValueError, VarType};
+use crate::cursor::{Cursor, Truncated};
+use crate::framing::Overflow;
+use crate::rtde_variables::{Value, ValueError, VarType};
 
 pub const HEADER_LEN: usize = 3;
 /// The largest package the 16-bit size can describe.

@@ -6,7 +6,7 @@
 //! for N in 0..=47, `output_bit_register_N` for N in 64..=127, and the same with `input_`; input registers may also
 //! be read in an output recipe (the controller echoes their last value).
 
-use super::cursor::{Cursor, Truncated};
+use crate::cursor::{Cursor, Truncated};
 
 /// A variable's wire type, as named in recipe replies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

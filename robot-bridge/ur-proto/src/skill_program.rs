@@ -16,7 +16,7 @@ use ipc_types::cell::{Cell, GripperAction, Pose};
 use ipc_types::trajectory::Trapezoid;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 
-use super::urscript::{Instruction, OutputBank, Program, ProgramKind, Statement, UrPose};
+use crate::urscript::{Instruction, OutputBank, Program, ProgramKind, Statement, UrPose};
 
 /// The standard digital output that closes the gripper.
 pub const GRIPPER_OUTPUT: u8 = 0;
@@ -142,7 +142,7 @@ pub fn final_target(program: &Program) -> Option<Pose> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ur::urscript;
+    use crate::urscript;
     use ipc_types::cell::builtin::cranfield;
 
     #[test]
@@ -185,14 +185,14 @@ mod tests {
     }
 
     #[test]
-    fn a_skill_programs_nominal_duration_is_the_timing_models() {
+    fn a_skill_programs_nominal_duration_is_the_cells() {
         let cell = cranfield().unwrap().cell;
-        let model = crate::TimingModel::new(&cell, 1);
+        let model = ipc_types::trajectory::NominalTimes::new(&cell);
         let home = in_base(&cell, &cell.robot.home);
         for k in cell.part_ids() {
             let program = skill_program(&cell, k, program_name(k, 1));
             let from_home = nominal_duration(&cell, &program, &home);
-            assert!((from_home - model.nominal(None, k)).abs() < 1e-9, "skill {}", k.0);
+            assert!((from_home - model.after(None, k)).abs() < 1e-9, "skill {}", k.0);
             let last = final_target(&program).expect("a skill moves");
             let end = in_base(&cell, &cell.skill(k).waypoints.last().expect("waypoints").pose);
             assert!((last.translation.vector - end.translation.vector).norm() < 1e-12);

@@ -20,14 +20,14 @@ use ipc_types::trajectory::Trapezoid;
 use rand::rngs::ChaCha8Rng;
 use rand::{Rng, SeedableRng};
 
-use super::faults::{Fault, FaultPlan, ProgramFaultKind};
-use super::pacing::Pacing;
-use super::run_log::{RunOutcome, RunRecord};
-use crate::ur::modes::{RobotMode, RuntimeState, SafetyMode};
-use crate::ur::primary::ReportLevel;
-use crate::ur::secondary::Chunk;
-use crate::ur::skill_program::{from_ur_pose, skill_of, ur_pose};
-use crate::ur::urscript::{self, Instruction, OutputBank, ProgramKind, UrPose};
+use crate::faults::{Fault, FaultPlan, ProgramFaultKind};
+use crate::pacing::Pacing;
+use crate::run_log::{RunOutcome, RunRecord};
+use ur_proto::modes::{RobotMode, RuntimeState, SafetyMode};
+use ur_proto::primary::ReportLevel;
+use ur_proto::secondary::Chunk;
+use ur_proto::skill_program::{from_ur_pose, skill_of, ur_pose};
+use ur_proto::urscript::{self, Instruction, OutputBank, ProgramKind, UrPose};
 
 /// The controller time after a protective stop before it may be unlocked (PolyScope refuses earlier).
 pub const PROTECTIVE_STOP_HOLD: f64 = 5.0;
@@ -897,8 +897,8 @@ fn unit(rng: &mut ChaCha8Rng) -> f64 {
 mod tests {
     use super::*;
     use crate::timing::TimingModel;
-    use crate::ur::skill_program::{home_program, program_name, skill_program};
     use ipc_types::cell::builtin::cranfield;
+    use ur_proto::skill_program::{home_program, program_name, skill_program};
 
     fn cell() -> Arc<Cell> {
         Arc::new(cranfield().unwrap().cell)
@@ -970,7 +970,7 @@ mod tests {
         assert_eq!(edges[1].snapshot.timestamp, rec.end);
         assert_eq!(edges[1].snapshot.runtime_state, RuntimeState::Stopped);
         // The tool ends at the skill's last waypoint, in the base frame.
-        let last = crate::ur::skill_program::in_base(&cell, &cell.skill(PartId(2)).waypoints.last().unwrap().pose);
+        let last = ur_proto::skill_program::in_base(&cell, &cell.skill(PartId(2)).waypoints.last().unwrap().pose);
         let end = from_ur_pose(&edges[1].snapshot.tcp_pose);
         assert!((end.translation.vector - last.translation.vector).norm() < 1e-12);
         assert_eq!(r.snapshot().timestamp, 500.0);

@@ -1,7 +1,7 @@
 //! One RTDE connection, as the controller sees it: protocol negotiation, recipes, start and pause, input data,
 //! and the data packages it owes the client.
 //!
-//! Recipes are generic over the documented variables of [`crate::ur::rtde_variables`]: each name is resolved once,
+//! Recipes are generic over the documented variables of [`ur_proto::rtde_variables`]: each name is resolved once,
 //! at set-up, to where its value comes from; a name the controller does not know is answered `NOT_FOUND` and makes
 //! the recipe invalid (recipe id 0, no data is ever sent for it), as is a frequency outside (0, 500] Hz or a name
 //! list over [`rtde::MAX_NAMES_LEN`] bytes. An input another connection already writes is answered `IN_USE`.
@@ -13,13 +13,13 @@
 
 use std::collections::BTreeMap;
 
-use super::faults::{StreamFault, StreamFaultKind};
-use super::outgoing::Outgoing;
-use super::robot::{Snapshot, VirtualRobot};
-use crate::ur::modes::{SafetyMode, robot_status, safety_status};
-use crate::ur::rtde::{self, ControllerVersion, DataPackage, RecipeType, Reply, Request, TextLevel, TextMessage};
-use crate::ur::rtde_variables::{self, Register, Side, Value, VarType};
-use crate::ur::urscript::OutputBank;
+use crate::faults::{StreamFault, StreamFaultKind};
+use crate::outgoing::Outgoing;
+use crate::robot::{Snapshot, VirtualRobot};
+use ur_proto::modes::{SafetyMode, robot_status, safety_status};
+use ur_proto::rtde::{self, ControllerVersion, DataPackage, RecipeType, Reply, Request, TextLevel, TextMessage};
+use ur_proto::rtde_variables::{self, Register, Side, Value, VarType};
+use ur_proto::urscript::OutputBank;
 
 /// The controller version reported (`v`): an e-Series on PolyScope 5.21.
 pub const CONTROLLER_VERSION: ControllerVersion = ControllerVersion { major: 5, minor: 21, bugfix: 0, build: 0 };
@@ -426,9 +426,9 @@ mod tests {
     use std::sync::Arc;
 
     use super::*;
-    use crate::controller_sim::robot::RobotConfig;
-    use crate::ur::rtde::decode_reply;
+    use crate::robot::RobotConfig;
     use ipc_types::cell::builtin::cranfield;
+    use ur_proto::rtde::decode_reply;
 
     fn robot() -> VirtualRobot {
         VirtualRobot::new(&RobotConfig {
@@ -540,7 +540,7 @@ mod tests {
         let (mut r, mut owners) = (robot(), InputOwners::default());
         let fault = StreamFault {
             kind: StreamFaultKind::Malformed,
-            interface: super::super::faults::Interface::Rtde,
+            interface: crate::faults::Interface::Rtde,
             n: 2,
             connection: 1,
         };

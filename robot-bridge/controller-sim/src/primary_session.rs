@@ -7,13 +7,13 @@
 //! the primary interface spoils the N-th package of one connection: `malformed` gives its first sub-package a
 //! length that overruns the package, `truncated` sends half of it and closes the connection.
 
-use super::faults::{StreamFault, StreamFaultKind};
-use super::outgoing::Outgoing;
-use super::robot::{Event, EventKind, Snapshot};
-use crate::ur::primary::{
+use crate::faults::{StreamFault, StreamFaultKind};
+use crate::outgoing::Outgoing;
+use crate::robot::{Event, EventKind, Snapshot};
+use ur_proto::primary::{
     CartesianInfo, MessageBody, PROGRAM_STARTED, PROGRAM_STOPPED, Package, RobotMessage, RobotModeData, StateItem,
 };
-use crate::ur::secondary::{Chunk, FrameError, ScriptFramer};
+use ur_proto::secondary::{Chunk, FrameError, ScriptFramer};
 
 /// The source the simulator gives its robot messages.
 pub const MESSAGE_SOURCE: i8 = -2;
@@ -94,7 +94,7 @@ impl PrimarySession {
             real_robot_enabled: true,
             power_on: s.power_on(),
             emergency_stopped: s.safety_mode.is_emergency_stop(),
-            protective_stopped: s.safety_mode == crate::ur::modes::SafetyMode::ProtectiveStop,
+            protective_stopped: s.safety_mode == ur_proto::modes::SafetyMode::ProtectiveStop,
             program_running: s.program_running(),
             program_paused: s.program_paused(),
             robot_mode: s.robot_mode,
@@ -158,10 +158,10 @@ mod tests {
     use std::sync::Arc;
 
     use super::*;
-    use crate::controller_sim::faults::Interface;
-    use crate::controller_sim::robot::{RobotConfig, VirtualRobot};
-    use crate::ur::primary::{PrimaryError, decode};
+    use crate::faults::Interface;
+    use crate::robot::{RobotConfig, VirtualRobot};
     use ipc_types::cell::builtin::cranfield;
+    use ur_proto::primary::{PrimaryError, decode};
 
     fn robot() -> VirtualRobot {
         VirtualRobot::new(&RobotConfig {

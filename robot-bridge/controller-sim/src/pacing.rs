@@ -2,9 +2,9 @@
 //!
 //! A program's own motion is timed exactly as the program says (each `movel` under the trapezoidal profile of
 //! [`ipc_types::trajectory::Trapezoid`], each `sleep` as written). A program that runs a skill of the cell
-//! (named `skill_K...`, see [`crate::ur::skill_program`]) is then stretched, uniformly in time, by
+//! (named `skill_K...`, see [`ur_proto::skill_program`]) is then stretched, uniformly in time, by
 //! `observed / nominal` of [`TimingModel`]: the controller's hidden parameters and the noise, drawn in program order
-//! from the seed. A skill program as [`crate::ur::skill_program::skill_program`] writes it lasts its nominal time
+//! from the seed. A skill program as [`ur_proto::skill_program::skill_program`] writes it lasts its nominal time
 //! before stretching, so on the controller clock it lasts exactly the model's observed time. Other programs (a move
 //! home, a test's own script) run at their nominal time.
 //!
@@ -18,7 +18,7 @@ use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 
 use crate::timing::TimingModel;
-use crate::ur::skill_program::in_base;
+use ur_proto::skill_program::in_base;
 
 /// How close (metres) the tool must stand to a waypoint to be "there".
 const AT_WAYPOINT: f64 = 1e-3;
