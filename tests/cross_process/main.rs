@@ -4,6 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod bad_input;
+mod boundaries;
 mod broken_pipe;
 mod check;
 mod controller_sim;
