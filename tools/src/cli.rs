@@ -120,7 +120,7 @@ pub enum Command {
     GenCell(GenCellArgs),
     /// The twin simulator role: serve evaluations of the cell over iceoryx2 until SIGTERM or SIGINT.
     Sim(SimArgs),
-    /// The planner role: learn from the simulators (and later the robot), keeping everything in --data.
+    /// The planner role: learn from the simulators and the robot, keeping everything in --data.
     Planner(PlannerArgs),
     /// Run seeded learning experiments of both strategies and write their figures.
     #[command(after_help = "Examples:\n  twinplan experiment --strategy model --runs 30 --figures --out /tmp/exp")]
@@ -282,8 +282,8 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 2)]
     pub sims: u32,
     /// `model` (the default: fewest physical episodes) or `paper`.
-    #[arg(long, default_value = "model")]
-    pub strategy: String,
+    #[arg(long, value_enum, default_value_t = StrategyName::Model)]
+    pub strategy: StrategyName,
     /// Physical episodes.
     #[arg(long, default_value_t = 20)]
     pub episodes: u64,
@@ -383,8 +383,8 @@ pub struct PlannerArgs {
     pub episodes: u64,
     /// The learning strategy: `model` (the twin's map, a timing model with the twin's estimate as prior, an
     /// optimistic dynamic program) or `paper` (the paper's Q-learning).
-    #[arg(long, default_value = "model", env = "TWINPLAN_STRATEGY")]
-    pub strategy: String,
+    #[arg(long, value_enum, default_value_t = StrategyName::Model, env = "TWINPLAN_STRATEGY")]
+    pub strategy: StrategyName,
     /// How long one skill may go unanswered by the bridge before the planner asks it what it holds, in seconds.
     #[arg(long, default_value_t = 300.0)]
     pub exec_timeout_s: f64,
@@ -405,6 +405,22 @@ pub struct GenCellArgs {
     /// The folder to write `cell.toml` into.
     #[arg(long)]
     pub out: PathBuf,
+}
+
+/// A learning strategy as the command line names it; the learning's own is `planner::Strategy`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum StrategyName {
+    Model,
+    Paper,
+}
+
+impl From<StrategyName> for planner::Strategy {
+    fn from(name: StrategyName) -> planner::Strategy {
+        match name {
+            StrategyName::Model => planner::Strategy::Model,
+            StrategyName::Paper => planner::Strategy::Paper,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -460,8 +476,8 @@ pub struct ExperimentArgs {
     /// Only this strategy (default: every strategy): `paper` (the paper's Q-learning) or `model` (the twin's
     /// complete map, a timing model with the twin's estimate as prior, an optimistic dynamic program, a stopping
     /// rule).
-    #[arg(long, value_name = "NAME")]
-    pub strategy: Option<String>,
+    #[arg(long, value_enum)]
+    pub strategy: Option<StrategyName>,
     /// Only these variants (repeatable; default: pretrained_parallel, pretrained_sequential, no_pretraining).
     #[arg(long, value_name = "NAME")]
     pub variant: Vec<String>,

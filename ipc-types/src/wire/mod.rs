@@ -26,7 +26,7 @@ pub use operator::{
     FLAGS_PER_REPLY, FlagEntry, OPERATOR_DETAIL_LEN, OperatorAnswer, OperatorCommand, OperatorQuery, OperatorReply,
     OperatorRequest, REASON_LEN,
 };
-pub use status::{MAX_PLAN, PlannerStatus, SimAnnouncement};
+pub use status::{MAX_PLAN, PlannerPhase, PlannerStatus, SimAnnouncement};
 pub use text::{read_text, write_text};
 
 /// Transport statuses: whether an answer carries a result at all. Never cached, never journalled as outcomes.

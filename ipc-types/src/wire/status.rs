@@ -3,6 +3,55 @@
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
+/// What the planner is doing: `PlannerStatus.phase` carries its code, and a journal's episode boundary the code of
+/// the phase whose episode ended (docs/wire.md, docs/data-folder.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PlannerPhase {
+    Starting,
+    /// Phase 1: the twin learns feasibility.
+    Twin,
+    /// Phase 2: the robot learns times, the twin beside it.
+    Robot,
+    Finished,
+    /// Between two physical episodes, until an operator says the cell is ready (`reset_done`).
+    WaitingForReset,
+}
+
+impl PlannerPhase {
+    pub const ALL: [PlannerPhase; 5] = [
+        PlannerPhase::Starting,
+        PlannerPhase::Twin,
+        PlannerPhase::Robot,
+        PlannerPhase::Finished,
+        PlannerPhase::WaitingForReset,
+    ];
+
+    pub const fn code(self) -> u8 {
+        match self {
+            PlannerPhase::Starting => 0,
+            PlannerPhase::Twin => 1,
+            PlannerPhase::Robot => 2,
+            PlannerPhase::Finished => 3,
+            PlannerPhase::WaitingForReset => 4,
+        }
+    }
+
+    pub fn from_code(code: u8) -> Option<PlannerPhase> {
+        PlannerPhase::ALL.into_iter().find(|p| p.code() == code)
+    }
+
+    /// The phase as `twinplan status` shows it.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlannerPhase::Starting => "starting",
+            PlannerPhase::Twin => "phase 1",
+            PlannerPhase::Robot => "phase 2",
+            PlannerPhase::Finished => "finished",
+            PlannerPhase::WaitingForReset => "waiting for reset-done",
+        }
+    }
+}
+
 /// The longest plan the status carries: one skill per part.
 pub const MAX_PLAN: usize = crate::ids::MAX_PARTS;
 
@@ -35,7 +84,7 @@ pub struct PlannerStatus {
     /// The best plan's skills in order; `plan_len` of them are meaningful.
     pub plan: [u8; MAX_PLAN],
     pub plan_len: u8,
-    /// 0 starting, 1 phase 1 (the twin learns feasibility), 2 phase 2 (the robot learns times), 3 finished.
+    /// A [`PlannerPhase`] code.
     pub phase: u8,
     /// Simulators the planner heard from and considers alive.
     pub simulators_alive: u8,
@@ -45,4 +94,19 @@ pub struct PlannerStatus {
     /// died twice on them); they count as infeasible.
     pub simulation_errors: u16,
     pub reserved: [u8; 2],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_phase_has_its_own_code_and_no_other_code_is_a_phase() {
+        let codes: std::collections::BTreeSet<u8> = PlannerPhase::ALL.iter().map(|p| p.code()).collect();
+        assert_eq!(codes.len(), PlannerPhase::ALL.len());
+        for phase in PlannerPhase::ALL {
+            assert_eq!(PlannerPhase::from_code(phase.code()), Some(phase));
+        }
+        assert_eq!(PlannerPhase::from_code(5), None);
+    }
 }

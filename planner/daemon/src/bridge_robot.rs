@@ -21,7 +21,7 @@ use iceoryx2::prelude::*;
 use ipc_services::open::{self, BridgeClient, BridgeExecService, EventService, Node, ServiceError, failure};
 use ipc_types::wire::{
     BridgeAnswer, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState, BridgeStatus, EVENT_REQUEST,
-    ServiceNames, TransportStatus,
+    PlannerPhase, ServiceNames, TransportStatus,
 };
 use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
@@ -104,7 +104,9 @@ impl Past {
                 Record::Flag { state, skill, set, .. } => {
                     Some(Past::Flag(FlagChange { state: AssemblyState(*state), skill: PartId(*skill), set: *set }))
                 }
-                Record::EpisodeEnd { phase: 1, episode } => Some(Past::TwinEpisodeEnd(*episode)),
+                Record::EpisodeEnd { phase, episode } if *phase == PlannerPhase::Twin.code() => {
+                    Some(Past::TwinEpisodeEnd(*episode))
+                }
                 _ => None,
             })
             .collect()

@@ -24,7 +24,7 @@ use iceoryx2::prelude::*;
 use ipc_services::open::{self, ServiceError, failure};
 use ipc_types::Cell;
 use ipc_types::trajectory::NominalTimes;
-use ipc_types::wire::{MAX_PLAN, PlannerStatus, ServiceNames};
+use ipc_types::wire::{MAX_PLAN, PlannerPhase, PlannerStatus, ServiceNames};
 
 use bridge_robot::{BridgeRobot, BridgeRobotError, Past, RobotStats};
 use ipc_types::{AssemblyState, PartId};
@@ -77,8 +77,10 @@ pub enum ResetMode {
     Automatic,
 }
 
+/// Why the planner daemon stopped before its end: its data folder, the bridge, a service or the lock (the core's
+/// own refusals are `planner::PlannerError`).
 #[derive(Debug, thiserror::Error)]
-pub enum PlannerError {
+pub enum DaemonError {
     #[error(transparent)]
     Journal(#[from] JournalError),
     #[error(transparent)]
@@ -96,18 +98,18 @@ pub enum PlannerError {
     Locked(#[from] ipc_services::data_lock::LockError),
 }
 
-impl PlannerError {
+impl DaemonError {
     /// Whether the data folder (not the machine) is at fault: the operator must look at it (exit status 2).
     pub fn is_bad_data(&self) -> bool {
         matches!(
             self,
-            PlannerError::Journal(
+            DaemonError::Journal(
                 JournalError::Corrupt { .. }
                     | JournalError::NotAJournal { .. }
                     | JournalError::Version { .. }
                     | JournalError::OtherCell { .. }
-            ) | PlannerError::Snapshot(SnapshotError::Unreadable { .. } | SnapshotError::Version { .. })
-                | PlannerError::Inconsistent(_)
+            ) | DaemonError::Snapshot(SnapshotError::Unreadable { .. } | SnapshotError::Version { .. })
+                | DaemonError::Inconsistent(_)
         )
     }
 }
@@ -155,7 +157,7 @@ pub enum PlannerEnd {
 }
 
 /// Runs the planner for `cell` until phase 1 ends or a termination request.
-pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, PlannerError> {
+pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, DaemonError> {
     // Held for the planner's life: a second planner on this folder would write the same journal.
     let _lock = ipc_services::data_lock::lock(&options.data.join(LOCK_FILE), "planner")?;
     let mut opened = Journal::open(&options.data, cell)?;
@@ -173,13 +175,13 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
     let records = opened.records.len() as u64;
     let mut ls = match snapshot::read(&options.data)? {
         Some(s) if s.cell_fingerprint != cell.fingerprint.0 => {
-            return Err(PlannerError::Inconsistent(format!(
+            return Err(DaemonError::Inconsistent(format!(
                 "{} was written for another cell than the journal's",
                 options.data.join(snapshot::FILE_NAME).display()
             )));
         }
         Some(s) if s.journal_records > records => {
-            return Err(PlannerError::Inconsistent(format!(
+            return Err(DaemonError::Inconsistent(format!(
                 "the snapshot covers {} journal records, the journal has {records}",
                 s.journal_records
             )));
@@ -221,9 +223,9 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
     let publisher = status_service.publisher_builder().create().map_err(failure("publisher", &status_name))?;
     let journal = std::rc::Rc::new(std::cell::RefCell::new(opened.journal));
     let mut twin = IpcTwin::new(node, cell, journal.clone(), recorded, options.eval_timeout).map_err(|e| match e {
-        IpcTwinError::Service(s) => PlannerError::Service(s),
-        IpcTwinError::Journal(j) => PlannerError::Journal(j),
-        IpcTwinError::Terminated => PlannerError::Inconsistent("terminated during start-up".into()),
+        IpcTwinError::Service(s) => DaemonError::Service(s),
+        IpcTwinError::Journal(j) => DaemonError::Journal(j),
+        IpcTwinError::Terminated => DaemonError::Inconsistent("terminated during start-up".into()),
     })?;
     tracing::info!(cell = %cell.name, journal_records = records, seed = options.seed, pid = std::process::id(), "planner started");
     ipc_services::supervision::ready(&format!("planner learning cell {}", cell.name));
@@ -235,7 +237,7 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
     }
 
     let mut sequence = 0u64;
-    let mut stopped: Option<Result<(), PlannerError>> = None;
+    let mut stopped: Option<Result<(), DaemonError>> = None;
     let mut last_good = ls.clone();
     let end = phase1::learn(&mut ls, &mut twin, options.phase1_max_episodes, |ls, twin, episode| {
         ipc_services::supervision::alive();
@@ -244,12 +246,12 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
             *ls = last_good.clone();
             stopped = Some(match failure {
                 IpcTwinError::Terminated => Ok(()),
-                IpcTwinError::Service(e) => Err(PlannerError::Service(e)),
-                IpcTwinError::Journal(e) => Err(PlannerError::Journal(e)),
+                IpcTwinError::Service(e) => Err(DaemonError::Service(e)),
+                IpcTwinError::Journal(e) => Err(DaemonError::Journal(e)),
             });
             return ControlFlow::Break(());
         }
-        let boundary = Record::EpisodeEnd { phase: 1, episode: ls.counters.twin_episodes };
+        let boundary = Record::EpisodeEnd { phase: PlannerPhase::Twin.code(), episode: ls.counters.twin_episodes };
         if let Err(e) = twin.journal(&boundary) {
             stopped = Some(Err(e.into()));
             return ControlFlow::Break(());
@@ -261,7 +263,7 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
             return ControlFlow::Break(());
         }
         sequence += 1;
-        publish(&publisher, cell, ls, twin, sequence, 1, episode.valid);
+        publish(&publisher, cell, ls, twin, sequence, PlannerPhase::Twin, episode.valid);
         last_good = ls.clone();
         ControlFlow::Continue(())
     });
@@ -271,7 +273,7 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Plann
     let end = if end == Phase1End::Stopped { PlannerEnd::TerminationRequested } else { PlannerEnd::Phase1(end) };
     snapshot::write(&options.data, cell, twin.journal_len(), &ls)?;
     sequence += 1;
-    publish(&publisher, cell, &ls, &twin, sequence, 3, false);
+    publish(&publisher, cell, &ls, &twin, sequence, PlannerPhase::Finished, false);
     tracing::info!(end = ?end, episodes = ls.counters.twin_episodes, journal_records = twin.journal_len(), "planner done");
     Ok(PlannerReport {
         end,
@@ -309,7 +311,7 @@ fn with_robot(
     journal: journal::SharedJournal,
     robot_node: open::Node,
     publisher: Publisher<ipc::Service, PlannerStatus, ()>,
-) -> Result<PlannerReport, PlannerError> {
+) -> Result<PlannerReport, DaemonError> {
     let seeds = RunSeeds::of(options.seed, 0);
     // The twin's estimate, from the cell alone: the controller's own timing is what the robot measures.
     let nominal = NominalTimes::new(cell);
@@ -318,10 +320,10 @@ fn with_robot(
     let mut ls = LearningState::new(CellKey::of(cell), params, seeds.learning);
     let prior = (options.strategy == Strategy::Model).then(|| twin_duration_prior(&nominal));
     let mut session = Session::new(options.strategy, Variant::PretrainedParallel, &params, options.model, prior);
-    let done = |phase: u8| {
-        records.iter().filter(|r| matches!(r, Record::EpisodeEnd { phase: p, .. } if *p == phase)).count() as u64
+    let done = |phase: PlannerPhase| {
+        records.iter().filter(|r| matches!(r, Record::EpisodeEnd { phase: p, .. } if *p == phase.code())).count() as u64
     };
-    let (phase1_before, phase2_before) = (done(1), done(2));
+    let (phase1_before, phase2_before) = (done(PlannerPhase::Twin), done(PlannerPhase::Robot));
     let past = Past::from_journal(&records);
     // The journal's records are all in `past` and the caches now: holding them for the run would grow with it.
     drop(records);
@@ -335,7 +337,7 @@ fn with_robot(
     let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout, desk)?;
 
     let mut sequence = 0u64;
-    let mut stopped: Option<PlannerError> = None;
+    let mut stopped: Option<DaemonError> = None;
     let mut terminated = false;
     let phase1 = session.phase1(&mut ls, twin, options.phase1_max_episodes, |ls, twin, episode| {
         ipc_services::supervision::alive();
@@ -352,7 +354,8 @@ fn with_robot(
             return ControlFlow::Break(());
         }
         if ls.counters.twin_episodes > phase1_before
-            && let Err(e) = twin.journal(&Record::EpisodeEnd { phase: 1, episode: ls.counters.twin_episodes })
+            && let Err(e) = twin
+                .journal(&Record::EpisodeEnd { phase: PlannerPhase::Twin.code(), episode: ls.counters.twin_episodes })
         {
             stopped = Some(e.into());
             return ControlFlow::Break(());
@@ -367,7 +370,7 @@ fn with_robot(
             }
         }
         sequence += 1;
-        robot.publish(status_of(cell, ls, twin, sequence, 1, episode.valid));
+        robot.publish(status_of(cell, ls, twin, sequence, PlannerPhase::Twin, episode.valid));
         ControlFlow::Continue(())
     });
     if let Some(e) = stopped.take() {
@@ -412,14 +415,14 @@ fn with_robot(
                 ls.timings.record(ls.cell.motion_fingerprint, past.state, past.last, past.skill, duration_s);
             }
         }
-        let failure = robot.take_failure().map(PlannerError::from).or_else(|| match twin.take_failure() {
-            Some(IpcTwinError::Terminated) => Some(PlannerError::Robot(BridgeRobotError::Terminated)),
+        let failure = robot.take_failure().map(DaemonError::from).or_else(|| match twin.take_failure() {
+            Some(IpcTwinError::Terminated) => Some(DaemonError::Robot(BridgeRobotError::Terminated)),
             Some(IpcTwinError::Service(s)) => Some(s.into()),
             Some(IpcTwinError::Journal(j)) => Some(j.into()),
             None => None,
         });
         match failure {
-            Some(PlannerError::Robot(BridgeRobotError::Terminated)) => {
+            Some(DaemonError::Robot(BridgeRobotError::Terminated)) => {
                 end = PlannerEnd::TerminationRequested;
                 break;
             }
@@ -428,7 +431,7 @@ fn with_robot(
         }
         plan = step.plan.clone();
         if e > phase2_before {
-            twin.journal(&Record::EpisodeEnd { phase: 2, episode: e })?;
+            twin.journal(&Record::EpisodeEnd { phase: PlannerPhase::Robot.code(), episode: e })?;
         }
         log.append(&Phase2Line {
             episode: e,
@@ -440,7 +443,7 @@ fn with_robot(
                 .map_or(0, |d| d.as_millis() as u64),
         })?;
         sequence += 1;
-        robot.publish(plan_status(cell, &ls, twin, sequence, &plan, 2));
+        robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::Robot));
         tracing::info!(
             episode = e,
             completed = step.episode.completed,
@@ -453,7 +456,7 @@ fn with_robot(
         // stopped waits too (the operator cannot know the planner caught up).
         let ran_live = robot.stats.sent > sent_before || (replaying_before && !robot.replaying());
         if options.reset == ResetMode::Operator && ran_live && e < options.episodes {
-            robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PHASE_WAITING_FOR_RESET));
+            robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::WaitingForReset));
             match robot.wait_for_reset() {
                 Ok(()) => {}
                 Err(BridgeRobotError::Terminated) => {
@@ -466,7 +469,7 @@ fn with_robot(
     }
     let plan_expected_time_s = expected_time(&ls, &plan);
     sequence += 1;
-    robot.publish(plan_status(cell, &ls, twin, sequence, &plan, 3));
+    robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::Finished));
     let phase2 = Phase2Report {
         phase1_episodes,
         flags: ls.flags.iter().collect(),
@@ -492,21 +495,21 @@ struct Phase2Log {
 }
 
 impl Phase2Log {
-    fn open(path: &std::path::Path) -> Result<Phase2Log, PlannerError> {
+    fn open(path: &std::path::Path) -> Result<Phase2Log, DaemonError> {
         let lines = match std::fs::read_to_string(path) {
             Ok(text) => text.lines().count() as u64,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => 0,
-            Err(source) => return Err(PlannerError::Io { path: path.to_path_buf(), source }),
+            Err(source) => return Err(DaemonError::Io { path: path.to_path_buf(), source }),
         };
         Ok(Phase2Log { path: path.to_path_buf(), lines })
     }
 
-    fn append(&mut self, line: &Phase2Line) -> Result<(), PlannerError> {
+    fn append(&mut self, line: &Phase2Line) -> Result<(), DaemonError> {
         use std::io::Write;
         if line.episode <= self.lines {
             return Ok(());
         }
-        let io = |source| PlannerError::Io { path: self.path.clone(), source };
+        let io = |source| DaemonError::Io { path: self.path.clone(), source };
         let text = serde_json::to_string(line).map_err(|e| io(std::io::Error::other(e)))?;
         let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&self.path).map_err(io)?;
         writeln!(file, "{text}").map_err(io)?;
@@ -514,9 +517,6 @@ impl Phase2Log {
         Ok(())
     }
 }
-
-/// `PlannerStatus::phase` while an assembly waits for an operator's reset-done.
-pub const PHASE_WAITING_FOR_RESET: u8 = 4;
 
 /// Each step of `plan` with its measured mean, where there is one.
 fn plan_times(ls: &LearningState, plan: &[PartId]) -> Vec<(PartId, Option<f64>)> {
@@ -547,7 +547,7 @@ fn plan_status(
     twin: &IpcTwin,
     sequence: u64,
     plan: &[PartId],
-    phase: u8,
+    phase: PlannerPhase,
 ) -> PlannerStatus {
     let mut status = status_of(cell, ls, twin, sequence, phase, true);
     for (slot, k) in status.plan.iter_mut().zip(plan) {
@@ -564,7 +564,7 @@ fn publish(
     ls: &LearningState,
     twin: &IpcTwin,
     sequence: u64,
-    phase: u8,
+    phase: PlannerPhase,
     valid: bool,
 ) {
     if let Err(e) = publisher.send_copy(status_of(cell, ls, twin, sequence, phase, valid)) {
@@ -572,7 +572,14 @@ fn publish(
     }
 }
 
-fn status_of(cell: &Cell, ls: &LearningState, twin: &IpcTwin, sequence: u64, phase: u8, valid: bool) -> PlannerStatus {
+fn status_of(
+    cell: &Cell,
+    ls: &LearningState,
+    twin: &IpcTwin,
+    sequence: u64,
+    phase: PlannerPhase,
+    valid: bool,
+) -> PlannerStatus {
     PlannerStatus {
         cell_fingerprint: cell.fingerprint.short(),
         sequence,
@@ -582,7 +589,7 @@ fn status_of(cell: &Cell, ls: &LearningState, twin: &IpcTwin, sequence: u64, pha
         plan_expected_time_s: 0.0,
         plan: [u8::MAX; MAX_PLAN],
         plan_len: 0,
-        phase,
+        phase: phase.code(),
         simulators_alive: u8::try_from(twin.alive()).unwrap_or(u8::MAX),
         valid_sequence_known: u8::from(valid),
         simulation_errors: u16::try_from(twin.simulation_errors).unwrap_or(u16::MAX),

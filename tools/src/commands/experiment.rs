@@ -190,12 +190,9 @@ pub(crate) fn run_work(
 }
 
 fn config_of(args: &ExperimentArgs) -> Result<ExperimentConfig, Failure> {
-    let strategies = match &args.strategy {
+    let strategies = match args.strategy {
         None => Strategy::ALL.to_vec(),
-        Some(name) => vec![Strategy::from_name(name).ok_or_else(|| {
-            let known: Vec<&str> = Strategy::ALL.iter().map(|s| s.name()).collect();
-            Failure::BadInput(anyhow!("--strategy: there is no strategy {name:?} (strategies: {})", known.join(", ")))
-        })?],
+        Some(name) => vec![name.into()],
     };
     let variants = if args.variant.is_empty() {
         Variant::ALL.to_vec()

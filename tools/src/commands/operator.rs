@@ -12,7 +12,9 @@ use std::time::Duration;
 
 use anyhow::anyhow;
 use ipc_services::open;
-use ipc_types::wire::{BridgeAnswer, BridgeQuery, OperatorAnswer, OperatorQuery, ServiceNames, TransportStatus};
+use ipc_types::wire::{
+    BridgeAnswer, BridgeQuery, OperatorAnswer, OperatorQuery, PlannerPhase, ServiceNames, TransportStatus,
+};
 use ipc_types::{AssemblyState, Cell};
 use planner_daemon::operators;
 use robot_bridge::daemon;
@@ -181,14 +183,7 @@ pub fn status(global: &Global, args: &OperatorArgs) -> Outcome {
         .filter(|n| n.name != me)
         .map(|n| json!({"name": n.name, "pid": n.pid, "alive": n.alive}))
         .collect();
-    let phase = |p: u8| match p {
-        0 => "starting",
-        1 => "phase 1",
-        2 => "phase 2",
-        3 => "finished",
-        4 => "waiting for reset-done",
-        _ => "unknown",
-    };
+    let phase = |code: u8| PlannerPhase::from_code(code).map_or("unknown", PlannerPhase::name);
     let planner_doc = planner.map(|s| {
         let plan: Vec<String> = s.plan.iter().take(usize::from(s.plan_len)).filter_map(|&k| cell.parts.get(usize::from(k))).map(|p| p.name.clone()).collect();
         json!({"phase": phase(s.phase), "twin_episodes": s.twin_episodes, "physical_episodes": s.physical_episodes,

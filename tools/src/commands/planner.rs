@@ -4,8 +4,8 @@ use std::time::Duration;
 
 use anyhow::anyhow;
 use planner::phase1::Phase1End;
-use planner::{Hyperparameters, ModelParams, Strategy};
-use planner_daemon::{PlannerEnd, PlannerError, PlannerOptions, ResetMode, run as run_planner};
+use planner::{Hyperparameters, ModelParams};
+use planner_daemon::{DaemonError, PlannerEnd, PlannerOptions, ResetMode, run as run_planner};
 use serde::Serialize;
 
 use super::load_cell;
@@ -49,14 +49,6 @@ pub struct Phase1Summary {
     pub evaluations: usize,
 }
 
-/// The strategy named on the command line.
-pub fn strategy(name: &str) -> Result<Strategy, Failure> {
-    Strategy::from_name(name).ok_or_else(|| {
-        let known: Vec<&str> = Strategy::ALL.iter().map(|s| s.name()).collect();
-        Failure::BadInput(anyhow!("--strategy: there is no strategy {name:?} (strategies: {})", known.join(", ")))
-    })
-}
-
 pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
     let (loaded, _) = load_cell(global)?;
     if !(args.exec_timeout_s.is_finite() && args.exec_timeout_s > 0.0) {
@@ -75,7 +67,7 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         eval_timeout: Duration::from_millis(args.eval_timeout_ms.max(1)),
         snapshot_every: args.snapshot_every,
         episodes: args.episodes,
-        strategy: strategy(&args.strategy)?,
+        strategy: args.strategy.into(),
         model: ModelParams::default(),
         exec_timeout: Duration::from_secs_f64(args.exec_timeout_s),
         reset: match args.reset {
@@ -102,7 +94,7 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
     }
     let names: Vec<String> = loaded.cell.parts.iter().map(|p| p.name.clone()).collect();
     let report = run_planner(&loaded.cell, &options).map_err(|e| match e {
-        PlannerError::Locked(ipc_services::data_lock::LockError::Held { .. }) => Failure::Refused(anyhow!(e)),
+        DaemonError::Locked(ipc_services::data_lock::LockError::Held { .. }) => Failure::Refused(anyhow!(e)),
         e if e.is_bad_data() => Failure::BadInput(anyhow!(e)),
         e => Failure::Internal(anyhow!(e)),
     })?;

@@ -18,7 +18,7 @@ use anyhow::{Context, anyhow};
 use controller_sim::TimingModel;
 use ipc_types::{AssemblyState, PartId};
 use planner::optimum::step_costs;
-use planner::{CellKey, EvaluationCache, RunSeeds};
+use planner::{CellKey, EvaluationCache, RunSeeds, Strategy};
 use planner_daemon::{PHASE2_LOG, Phase2Line};
 use planner_experiment::{CONVERGED_TOLERANCE, LocalTwin, Truth, converged_from};
 use serde::Serialize;
@@ -134,7 +134,7 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
     let started = Instant::now();
     let (loaded, source) = load_cell(global)?;
     let cell = &loaded.cell;
-    let strategy = super::planner::strategy(&args.strategy)?;
+    let strategy: Strategy = args.strategy.into();
     if !(args.time_scale.is_finite() && args.time_scale > 0.0) {
         return Err(Failure::BadInput(anyhow!("--time-scale {}: give a positive factor", args.time_scale)));
     }

@@ -148,7 +148,7 @@ pub fn run(
     timing: &TimingModel,
     jobs: usize,
 ) -> Outcome {
-    if args.strategy.as_deref().is_some_and(|s| s != Strategy::Paper.name()) {
+    if args.strategy.is_some_and(|s| Strategy::from(s) != Strategy::Paper) {
         return Err(Failure::BadInput(anyhow!(
             "--sweep searches the paper's Q-learning parameters: it runs --strategy paper only"
         )));
