@@ -6,14 +6,14 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
-use ipc_types::wire::open::{self, BridgeClient, Node, OperatorService};
+use ipc_services::open::{self, BridgeClient, Node, OperatorService};
 use ipc_types::wire::{
     BridgeQuery, BridgeReply, BridgeRequest, EVENT_REQUEST, OperatorQuery, OperatorReply, OperatorRequest,
     ServiceNames, TransportStatus, read_text,
 };
 use ipc_types::{AssemblyState, Cell, PartId};
-use planner::daemon::journal::{self, Record};
 use planner::rng::SeededRng;
+use planner_daemon::journal::{self, Record};
 use twinplan_tests::controller::ControllerSimProcess;
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::process::Daemon;

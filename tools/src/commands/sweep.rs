@@ -14,8 +14,8 @@ use std::time::Instant;
 use anyhow::anyhow;
 use serde::Serialize;
 
-use planner::experiment::{ExperimentConfig, RunFigures, RunResult, Strategy, Truth, Variant, median};
-use robot_bridge::TimingModel;
+use controller_sim::TimingModel;
+use planner_experiment::{ExperimentConfig, RunFigures, RunResult, Strategy, Truth, Variant, median};
 
 use super::experiment::{Work, run_work};
 use crate::Outcome;
@@ -148,7 +148,7 @@ pub fn run(
     timing: &TimingModel,
     jobs: usize,
 ) -> Outcome {
-    if args.strategy.as_deref().is_some_and(|s| s != Strategy::Paper.name()) {
+    if args.strategy.is_some_and(|s| Strategy::from(s) != Strategy::Paper) {
         return Err(Failure::BadInput(anyhow!(
             "--sweep searches the paper's Q-learning parameters: it runs --strategy paper only"
         )));
