@@ -396,12 +396,20 @@ pub struct PlannerArgs {
 
 #[derive(Debug, Args)]
 pub struct GenCellArgs {
-    /// The kind of cell; only `pegboard` exists.
+    /// The kind of cell: `pegboard` (a plate, pegs and a cover) or `structured` (independent groups of stacks,
+    /// pins with caps, covers on posts and finger traps).
     #[arg(value_enum)]
     pub kind: GeneratedCell,
-    /// How many pegs.
+    /// How many pegs (pegboard only).
     #[arg(long)]
-    pub pegs: usize,
+    pub pegs: Option<usize>,
+    /// How many parts, 1 to 48 (structured only).
+    #[arg(long)]
+    pub parts: Option<usize>,
+    /// The seed that chooses the structures and their places (structured only; the same seed writes the same
+    /// text).
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// The folder to write `cell.toml` into.
     #[arg(long)]
     pub out: PathBuf,
@@ -416,6 +424,7 @@ pub enum Reset {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum GeneratedCell {
     Pegboard,
+    Structured,
 }
 
 #[derive(Debug, Args)]

@@ -1,9 +1,12 @@
-//! `twinplan gen-cell pegboard --pegs K --out DIR`: cells of growing size, for measuring how the twin's cost grows.
+//! `twinplan gen-cell KIND --out DIR`: generated cells of growing size, for measuring how the twin's cost grows.
 //!
 //! A pegboard is a plate in a fixed place, K round pegs on a grid of five columns, and a cover that rests on the
 //! pegs. Physics gives its relations (pegs stand on the plate, the cover needs its pegs and closes the board), so
 //! its map has K! complete sequences and about 2^K states: the growth the paper's 9-part benchmark hides. The
-//! generated text is validated like any cell file before it is written.
+//! structured kind (`structured`) is made of small structures with real dependencies, each in its own tile of the
+//! bench. Every kind's text is validated like any cell file before it is written; beside the cell the command
+//! prints (never writes into the cell) the precedences that the physics of the generated geometry implies, so
+//! that a test can hold the twin's map against them.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -12,9 +15,13 @@ use anyhow::{Context, anyhow};
 use serde::Serialize;
 
 use crate::Outcome;
-use crate::cli::{GenCellArgs, Global};
+use crate::cli::{GenCellArgs, GeneratedCell, Global};
 use crate::exit::Failure;
 use crate::output::emit;
+
+mod structured;
+
+pub use structured::MAX_STRUCTURED_PARTS;
 
 const SPACING: f64 = 0.07;
 const COLUMNS: usize = 5;
@@ -30,25 +37,101 @@ struct GenReport {
     path: String,
     parts: usize,
     fingerprint: String,
+    groups: Vec<Vec<String>>,
+    precedences: Vec<Precedence>,
+}
+
+/// A generated cell's text, its groups of parts (no skill of one group can touch a part of another), and the
+/// precedences its geometry implies: what its feasibility map must show, derived from how it was built.
+#[derive(Debug, Clone)]
+pub struct Generated {
+    pub text: String,
+    pub groups: Vec<Vec<String>>,
+    pub precedences: Vec<Precedence>,
+}
+
+/// `before` must be in place before `after` can be, for the reason `why`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Precedence {
+    pub before: String,
+    pub after: String,
+    pub why: Why,
+}
+
+/// Which physics makes a precedence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Why {
+    /// `after` rests on `before`: without it, `after` falls or tips away from its goal.
+    RestsOn,
+    /// `after` closes over `before`: once it is in place, the gripper cannot reach under it.
+    Covers,
+    /// `before`'s gripper finger comes down where `after` stands: once `after` is in place, it is in the way.
+    FingerTrap,
 }
 
 pub fn run(global: &Global, args: &GenCellArgs) -> Outcome {
-    if !(1..=62).contains(&args.pegs) {
-        return Err(Failure::BadInput(anyhow!("--pegs must be between 1 and 62 (a cell has at most 64 parts)")));
-    }
-    let text = pegboard(args.pegs);
+    let generated = match args.kind {
+        GeneratedCell::Pegboard => {
+            refuse(args.parts.is_some(), "--parts", "pegboard", "--pegs")?;
+            refuse(args.seed.is_some(), "--seed", "pegboard", "--pegs")?;
+            let pegs = args.pegs.ok_or_else(|| {
+                Failure::BadInput(anyhow!("a pegboard needs --pegs K: how many pegs, between 1 and 62"))
+            })?;
+            if !(1..=62).contains(&pegs) {
+                return Err(Failure::BadInput(anyhow!(
+                    "--pegs must be between 1 and 62 (a cell has at most 64 parts), got {pegs}"
+                )));
+            }
+            pegboard_cell(pegs)
+        }
+        GeneratedCell::Structured => {
+            refuse(args.pegs.is_some(), "--pegs", "structured", "--parts")?;
+            let parts = args.parts.ok_or_else(|| {
+                Failure::BadInput(anyhow!(
+                    "a structured cell needs --parts N: how many parts, between 1 and {MAX_STRUCTURED_PARTS}"
+                ))
+            })?;
+            if !(1..=MAX_STRUCTURED_PARTS).contains(&parts) {
+                return Err(Failure::BadInput(anyhow!(
+                    "--parts must be between 1 and {MAX_STRUCTURED_PARTS} (the structured kind is laid out for at \
+                     most {MAX_STRUCTURED_PARTS}), got {parts}"
+                )));
+            }
+            structured::structured(parts, args.seed.unwrap_or(0))
+        }
+    };
     let path = args.out.join("cell.toml");
     // The generator's output must be a valid cell: a failure here is a bug in the generator.
-    let loaded = ipc_types::cell::parse(&text, &path, &ipc_types::cell::Embedded(&[]))
-        .map_err(|e| Failure::Internal(anyhow!("the generated pegboard is not a valid cell:\n{e}")))?;
-    write(&args.out, &path, &text).map_err(Failure::Failed)?;
+    let loaded = ipc_types::cell::parse(&generated.text, &path, &ipc_types::cell::Embedded(&[]))
+        .map_err(|e| Failure::Internal(anyhow!("the generated cell is not a valid cell:\n{e}")))?;
+    write(&args.out, &path, &generated.text).map_err(Failure::Failed)?;
     let report = GenReport {
         cell: loaded.cell.name.clone(),
         path: path.display().to_string(),
         parts: loaded.cell.part_count(),
         fingerprint: loaded.cell.fingerprint.hex16(),
+        groups: generated.groups,
+        precedences: generated.precedences,
     };
-    emit(global, &report, |r| println!("wrote {} ({} parts) to {}", r.cell, r.parts, r.path))
+    emit(global, &report, |r| {
+        println!(
+            "wrote {} ({} parts in {} groups, {} precedences) to {}",
+            r.cell,
+            r.parts,
+            r.groups.len(),
+            r.precedences.len(),
+            r.path
+        )
+    })
+}
+
+/// A flag that the kind does not take is refused rather than ignored: the cell would not be the one asked for.
+fn refuse(given: bool, flag: &str, kind: &str, instead: &str) -> Result<(), Failure> {
+    if given {
+        return Err(Failure::BadInput(anyhow!("{flag} is not an option of a {kind} cell (it takes {instead})")));
+    }
+    Ok(())
 }
 
 fn write(dir: &Path, path: &Path, text: &str) -> anyhow::Result<()> {
@@ -83,42 +166,27 @@ pub fn pegboard(pegs: usize) -> String {
     let peg_top = PLATE_THICKNESS + PEG_HEIGHT;
     let name = format!("pegboard-{pegs}");
 
-    let mut s = String::new();
+    let order: Vec<String> = std::iter::once("plate".to_string())
+        .chain((0..pegs).map(|i| format!("peg_{i}")))
+        .chain(std::iter::once("cover".to_string()))
+        .collect();
+    let mut s = header(&Header {
+        comment: &format!(
+            "A generated pegboard: a plate, {pegs} round pegs on a grid of {COLUMNS} columns, and a cover resting on \
+             the pegs.\nWritten by `twinplan gen-cell pegboard --pegs {pegs}`; edit the generator, not this file."
+        ),
+        name: &name,
+        description: &format!("pegboard with {pegs} pegs, for measuring how the twin's cost grows"),
+        order: &order,
+        model: "ur10e",
+        base: [0.0, -0.6, 0.0],
+        reach: 1.3,
+        home: [0.0, -0.4, 0.4],
+        bench: [2.0, 1.2],
+    });
     let _ = write!(
         s,
-        r##"# A generated pegboard: a plate, {pegs} round pegs on a grid of {COLUMNS} columns, and a cover resting on the pegs.
-# Written by `twinplan gen-cell pegboard --pegs {pegs}`; edit the generator, not this file.
-format = 1
-name = "{name}"
-description = "pegboard with {pegs} pegs, for measuring how the twin's cost grows"
-demonstrated_order = [{order}]
-
-[tolerances]
-goal_position = 0.001
-goal_angle_deg = 1.0
-penetration = 0.0005
-rest_speed = 0.005
-rest_angular_speed_deg = 3.0
-
-{rig}[robot]
-model = "ur10e"
-base = {{ position = [0.0, -0.6, 0.0] }}
-reach = 1.3
-max_tool_speed = 1.0
-max_tool_acceleration = 4.0
-transit_speed = 0.5
-transit_acceleration = 1.5
-home = {{ position = [0.0, -0.4, 0.4], rpy_deg = [180.0, 0.0, 0.0] }}
-
-{gripper}
-[[fixtures]]
-name = "bench"
-friction = 0.6
-restitution = 0.0
-colour = "#9c8b73"
-pose = {{ position = [0.0, 0.0, -0.02] }}
-shape = {{ type = "box", size = [2.0, 1.2, 0.04] }}
-
+        r##"
 [[parts]]
 name = "plate"
 mass = 0.5
@@ -132,15 +200,8 @@ shape = {{ type = "compound", children = [
   {{ shape = {{ type = "box", size = [0.02, 0.02, 0.02] }}, pose = {{ position = [0.0, {boss_y:.4}, {boss_z}] }} }},
 ] }}
 "##,
-        order = std::iter::once("\"plate\"".to_string())
-            .chain((0..pegs).map(|i| format!("\"peg_{i}\"")))
-            .chain(std::iter::once("\"cover\"".to_string()))
-            .collect::<Vec<_>>()
-            .join(", "),
         half_plate = PLATE_THICKNESS / 2.0,
         boss_z = PLATE_THICKNESS + 0.01,
-        rig = ipc_types::cell::builtin::STANDARD_SIMULATION_TOML,
-        gripper = ipc_types::cell::builtin::STANDARD_GRIPPER_TOML,
     );
     for (i, (x, y)) in grid.iter().enumerate() {
         let _ = write!(
@@ -192,30 +253,129 @@ shape = {{ type = "compound", children = [
     }
     skills.push(("cover".to_string(), (cover_initial_x, 0.0), (0.0, 0.0), COVER_THICKNESS + 0.002, peg_top, false));
     for (part, from, to, grasp_z, goal_z, along_x) in skills {
-        let yaw = if along_x { 90.0 } else { 180.0 };
-        let release_z = goal_z + grasp_z;
-        let _ = write!(s, "\n[[skills]]\npart = \"{part}\"\nwaypoints = [\n");
-        let waypoints = [
-            ("approach", from, TRAVEL_Z, "open", None),
-            ("descend", from, grasp_z + 0.03, "keep", Some((0.25, 1.2))),
-            ("grasp", from, grasp_z, "close", Some((0.05, 0.5))),
-            ("lift", from, TRAVEL_Z, "keep", Some((0.25, 1.2))),
-            ("above goal", to, TRAVEL_Z, "keep", Some((0.5, 1.5))),
-            ("descend to goal", to, release_z + 0.03, "keep", Some((0.25, 1.2))),
-            ("release", to, release_z, "open", Some((0.05, 0.5))),
-            ("retreat", to, TRAVEL_Z, "keep", Some((0.25, 1.2))),
-        ];
-        for (label, (x, y), z, gripper, motion) in waypoints {
-            let motion = motion.map_or(String::new(), |(v, a)| format!(", speed = {v}, acceleration = {a}"));
-            let _ = writeln!(
-                s,
-                "  {{ label = \"{label}\", position = [{x:.4}, {y:.4}, {z:.4}], rpy_deg = [180.0, 0.0, {yaw:.1}], \
-                 gripper = \"{gripper}\"{motion} }},"
-            );
-        }
-        s.push_str("]\n");
+        skill(&mut s, &Move { part: &part, from, to, grasp_z, goal_z, yaw: if along_x { 90.0 } else { 180.0 } });
     }
     s
+}
+
+/// The pegboard with its groups (one: the cover touches every peg) and the precedences its geometry implies.
+fn pegboard_cell(pegs: usize) -> Generated {
+    let pegs_named = (0..pegs).map(|i| format!("peg_{i}"));
+    let mut precedences: Vec<Precedence> =
+        pegs_named.clone().map(|peg| Precedence { before: "plate".into(), after: peg, why: Why::RestsOn }).collect();
+    precedences.extend(pegs_named.clone().map(|peg| Precedence {
+        before: peg,
+        after: "cover".into(),
+        why: Why::Covers,
+    }));
+    let group = std::iter::once("plate".to_string()).chain(pegs_named).chain(std::iter::once("cover".into())).collect();
+    Generated { text: pegboard(pegs), groups: vec![group], precedences }
+}
+
+/// What a generated cell says before its fixtures' parts: the file's comment, its name and order, tolerances,
+/// simulation, robot and gripper, and a bench whose top is z = 0.
+struct Header<'a> {
+    /// Lines without their `# `.
+    comment: &'a str,
+    name: &'a str,
+    description: &'a str,
+    order: &'a [String],
+    model: &'a str,
+    base: [f64; 3],
+    reach: f64,
+    home: [f64; 3],
+    /// The bench's size along x and y, centred on the origin.
+    bench: [f64; 2],
+}
+
+fn header(h: &Header<'_>) -> String {
+    let mut s = String::new();
+    for line in h.comment.lines() {
+        let _ = writeln!(s, "# {line}");
+    }
+    let order = h.order.iter().map(|p| format!("\"{p}\"")).collect::<Vec<_>>().join(", ");
+    let [bx, by, bz] = h.base;
+    let [hx, hy, hz] = h.home;
+    let [width, depth] = h.bench;
+    let _ = write!(
+        s,
+        r##"format = 1
+name = "{name}"
+description = "{description}"
+demonstrated_order = [{order}]
+
+[tolerances]
+goal_position = 0.001
+goal_angle_deg = 1.0
+penetration = 0.0005
+rest_speed = 0.005
+rest_angular_speed_deg = 3.0
+
+{rig}[robot]
+model = "{model}"
+base = {{ position = [{bx:?}, {by:?}, {bz:?}] }}
+reach = {reach:?}
+max_tool_speed = 1.0
+max_tool_acceleration = 4.0
+transit_speed = 0.5
+transit_acceleration = 1.5
+home = {{ position = [{hx:?}, {hy:?}, {hz:?}], rpy_deg = [180.0, 0.0, 0.0] }}
+
+{gripper}
+[[fixtures]]
+name = "bench"
+friction = 0.6
+restitution = 0.0
+colour = "#9c8b73"
+pose = {{ position = [0.0, 0.0, -0.02] }}
+shape = {{ type = "box", size = [{width:?}, {depth:?}, 0.04] }}
+"##,
+        name = h.name,
+        description = h.description,
+        model = h.model,
+        reach = h.reach,
+        rig = ipc_types::cell::builtin::STANDARD_SIMULATION_TOML,
+        gripper = ipc_types::cell::builtin::STANDARD_GRIPPER_TOML,
+    );
+    s
+}
+
+/// One demonstrated pick and place: from a part lying on the bench at `from` to its goal at `to`, `goal_z` high,
+/// gripped with the tool point `grasp_z` above the part's base, the tool turned `yaw` degrees about the vertical
+/// (90: the fingers close along x; 0 or 180: along y).
+struct Move<'a> {
+    part: &'a str,
+    from: (f64, f64),
+    to: (f64, f64),
+    grasp_z: f64,
+    goal_z: f64,
+    yaw: f64,
+}
+
+/// The `[[skills]]` block of `m`: approach, descend, grasp, lift, above the goal, descend, release, retreat.
+fn skill(s: &mut String, m: &Move<'_>) {
+    let Move { part, from, to, grasp_z, goal_z, yaw } = *m;
+    let release_z = goal_z + grasp_z;
+    let _ = write!(s, "\n[[skills]]\npart = \"{part}\"\nwaypoints = [\n");
+    let waypoints = [
+        ("approach", from, TRAVEL_Z, "open", None),
+        ("descend", from, grasp_z + 0.03, "keep", Some((0.25, 1.2))),
+        ("grasp", from, grasp_z, "close", Some((0.05, 0.5))),
+        ("lift", from, TRAVEL_Z, "keep", Some((0.25, 1.2))),
+        ("above goal", to, TRAVEL_Z, "keep", Some((0.5, 1.5))),
+        ("descend to goal", to, release_z + 0.03, "keep", Some((0.25, 1.2))),
+        ("release", to, release_z, "open", Some((0.05, 0.5))),
+        ("retreat", to, TRAVEL_Z, "keep", Some((0.25, 1.2))),
+    ];
+    for (label, (x, y), z, gripper, motion) in waypoints {
+        let motion = motion.map_or(String::new(), |(v, a)| format!(", speed = {v}, acceleration = {a}"));
+        let _ = writeln!(
+            s,
+            "  {{ label = \"{label}\", position = [{x:.4}, {y:.4}, {z:.4}], rpy_deg = [180.0, 0.0, {yaw:.1}], \
+             gripper = \"{gripper}\"{motion} }},"
+        );
+    }
+    s.push_str("]\n");
 }
 
 #[cfg(test)]
