@@ -455,3 +455,138 @@ fn part(s: &mut String, p: &Placed<'_>) {
     }
     s.push_str("] }\n");
 }
+
+#[cfg(test)]
+mod tests {
+    use std::collections::{BTreeSet, HashMap};
+    use std::path::Path;
+
+    use ipc_types::cell::{Cell, Embedded};
+    use ipc_types::{AssemblyState, Outcome, PartId};
+    use twin_sim::Twin;
+
+    use super::*;
+
+    fn load(generated: &Generated) -> Cell {
+        match ipc_types::cell::parse(&generated.text, Path::new("structured.toml"), &Embedded(&[])) {
+            Ok(loaded) => {
+                assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
+                loaded.cell
+            }
+            Err(e) => panic!("the generated cell is not valid:\n{e}\n{}", generated.text),
+        }
+    }
+
+    fn id(cell: &Cell, name: &str) -> PartId {
+        cell.part_id(name).unwrap_or_else(|| panic!("no part {name}"))
+    }
+
+    /// For each part, the mask of the parts the precedences put before it.
+    fn before_masks(cell: &Cell, precedences: &[Precedence]) -> Vec<u64> {
+        let mut masks = vec![0u64; cell.part_count()];
+        for p in precedences {
+            masks[id(cell, &p.after).index()] |= 1 << id(cell, &p.before).index();
+        }
+        masks
+    }
+
+    /// Every state closed under the precedences (each part in it has what must precede it).
+    fn closed_states(masks: &[u64]) -> BTreeSet<u64> {
+        (0..1u64 << masks.len())
+            .filter(|&s| (0..masks.len()).all(|i| s & (1 << i) == 0 || masks[i] & !s == 0))
+            .collect()
+    }
+
+    /// The orders of all parts that keep the precedences, counted over the closed states.
+    fn linear_extensions(masks: &[u64]) -> u128 {
+        let full = (1u64 << masks.len()) - 1;
+        let mut count: HashMap<u64, u128> = HashMap::from([(0, 1)]);
+        let mut states: Vec<u64> = closed_states(masks).into_iter().collect();
+        states.sort_by_key(|s| s.count_ones());
+        for s in states {
+            let Some(&n) = count.get(&s) else { continue };
+            for (i, &mask) in masks.iter().enumerate() {
+                if s & (1 << i) == 0 && mask & !s == 0 {
+                    *count.entry(s | 1 << i).or_insert(0) += n;
+                }
+            }
+        }
+        count.get(&full).copied().unwrap_or(0)
+    }
+
+    /// The twin's whole map of `generated` against its expected precedences: the states on a complete path are
+    /// exactly the closed ones, the complete sequences are the linear extensions, and each precedence is seen in
+    /// the map as the physics that makes it (a support's absence fails the part on it, a placed neighbour fails
+    /// the trapped part's release with a finger on it).
+    fn check_map(generated: &Generated) {
+        let cell = load(generated);
+        let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
+        let map = twin_sim::explore(&twin, 2, &|_, _| {});
+        let masks = before_masks(&cell, &generated.precedences);
+        let on_path: BTreeSet<u64> = map.completions().into_iter().filter(|(_, n)| *n > 0).map(|(s, _)| s.0).collect();
+        let closed = closed_states(&masks);
+        let name = |s: u64| AssemblyState(s).parts().map(|p| cell.part(p).name.clone()).collect::<Vec<_>>();
+        let unexpected: Vec<Vec<String>> = on_path.difference(&closed).map(|&s| name(s)).take(3).collect();
+        assert!(
+            unexpected.is_empty(),
+            "{}: states on a complete path that break a precedence: {unexpected:?}",
+            cell.name
+        );
+        let missing: Vec<Vec<String>> = closed.difference(&on_path).map(|&s| name(s)).take(3).collect();
+        assert!(
+            missing.is_empty(),
+            "{}: states the precedences allow that no complete path has: {missing:?}",
+            cell.name
+        );
+        assert_eq!(map.summary().complete_sequences, linear_extensions(&masks), "{}", cell.name);
+
+        let reachable: BTreeSet<u64> = map.successes().keys().map(|s| s.0).collect();
+        let outcome = |s: u64, part: PartId| twin.evaluate_skill(AssemblyState(s), part);
+        for p in &generated.precedences {
+            let (before, after) = (id(&cell, &p.before), id(&cell, &p.after));
+            let (b, a) = (1u64 << before.index(), 1u64 << after.index());
+            let seen = match p.why {
+                // Some reachable state without the support fails the part on it and succeeds once it is added.
+                Why::RestsOn => reachable.iter().any(|&s| {
+                    s & (a | b) == 0
+                        && reachable.contains(&(s | b))
+                        && outcome(s, after).outcome == Outcome::PostconditionFailed
+                        && outcome(s | b, after).outcome.is_success()
+                }),
+                // Some reachable state with the neighbour in place fails the trapped part on it (a finger hits
+                // it), and succeeds without it.
+                Why::FingerTrap | Why::Covers => reachable.iter().any(|&s| {
+                    s & a != 0 && s & b == 0 && reachable.contains(&(s & !a)) && {
+                        let blocked = outcome(s, before);
+                        blocked.outcome == Outcome::Collision
+                            && blocked.evidence.pair.as_ref().is_some_and(|pair| pair[1] == p.after)
+                            && outcome(s & !a, before).outcome.is_success()
+                    }
+                }),
+            };
+            assert!(
+                seen,
+                "{}: the map does not show that {} goes before {} ({:?})",
+                cell.name, p.before, p.after, p.why
+            );
+        }
+    }
+
+    #[test]
+    fn the_map_of_every_kind_of_structure_follows_its_expected_precedences() {
+        let mixes: [&[Kind]; 2] = [
+            &[Kind::Stack(3), Kind::Beam, Kind::TrapTriple],
+            &[Kind::Disc, Kind::TrapPair { mirrored: true }, Kind::PinCap, Kind::Block],
+        ];
+        for (i, mix) in mixes.iter().enumerate() {
+            check_map(&build(&format!("mix-{i}"), "test", mix));
+        }
+    }
+
+    #[test]
+    fn the_map_of_seeded_cells_follows_their_expected_precedences() {
+        for (parts, seed) in [(10, 2), (8, 5)] {
+            check_map(&structured(parts, seed));
+        }
+    }
+}
