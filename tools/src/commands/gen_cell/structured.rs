@@ -573,6 +573,68 @@ mod tests {
     }
 
     #[test]
+    fn the_same_seed_writes_the_same_text_and_another_seed_another_cell() {
+        assert_eq!(structured(24, 7).text, structured(24, 7).text);
+        assert_ne!(choose(24, &mut SeededRng::from_seed(7)), choose(24, &mut SeededRng::from_seed(8)));
+    }
+
+    #[test]
+    fn every_size_is_a_valid_cell_of_separate_groups() {
+        for parts in 1..=MAX_STRUCTURED_PARTS {
+            for seed in [0, 1] {
+                let generated = structured(parts, seed);
+                let cell = load(&generated);
+                assert_eq!(cell.part_count(), parts);
+                let grouped: Vec<&String> = generated.groups.iter().flatten().collect();
+                let names: Vec<&String> = cell.parts.iter().map(|p| &p.name).collect();
+                assert_eq!(grouped, names, "the groups hold every part once, in the cell's order");
+                let group_of: HashMap<&str, usize> = generated
+                    .groups
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(g, members)| members.iter().map(move |m| (m.as_str(), g)))
+                    .collect();
+                for p in &generated.precedences {
+                    assert_eq!(group_of[p.before.as_str()], group_of[p.after.as_str()], "{p:?}");
+                }
+                // Where a part lies and where it goes, against every part of another group: apart by the two
+                // grippers' reaches and the gap between tiles, so that no skill of one group touches another.
+                let places: Vec<(usize, [f64; 2])> = cell
+                    .parts
+                    .iter()
+                    .flat_map(|p| {
+                        let g = group_of[p.name.as_str()];
+                        [p.initial, p.goal].map(|pose| (g, [pose.translation.x, pose.translation.y]))
+                    })
+                    .collect();
+                for (i, (g, a)) in places.iter().enumerate() {
+                    for (h, b) in &places[i + 1..] {
+                        let distance = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+                        assert!(
+                            g == h || distance >= TILE_GAP + 2.0 * GRIPPER_FOOTPRINT,
+                            "{}: groups {g} and {h} are {distance:.3} m apart",
+                            cell.name
+                        );
+                    }
+                }
+                // Every move between two skills is within the cell's time limit for one segment.
+                let starts: Vec<_> =
+                    cell.skills.iter().flat_map(|k| [k.waypoints.first(), k.waypoints.last()]).flatten().collect();
+                let longest = starts
+                    .iter()
+                    .flat_map(|a| {
+                        starts.iter().map(move |b| (a.pose.translation.vector - b.pose.translation.vector).norm())
+                    })
+                    .fold(0.0, f64::max);
+                let robot = &cell.robot;
+                let profile =
+                    ipc_types::trajectory::Trapezoid::new(longest, robot.transit_speed, robot.transit_acceleration);
+                assert!(profile.duration() < cell.limits.segment_time, "{}: {longest:.2} m", cell.name);
+            }
+        }
+    }
+
+    #[test]
     fn the_map_of_every_kind_of_structure_follows_its_expected_precedences() {
         let mixes: [&[Kind]; 2] = [
             &[Kind::Stack(3), Kind::Beam, Kind::TrapTriple],
