@@ -414,7 +414,7 @@ fn more_than_64_parts_are_rejected_at_the_65th() {
         panic!("the generated cell does not have 65 parts");
     };
     let d = rejected(&text);
-    check(only(&d), line_at(&text, header), "parts[64]", &["at most 64 parts", "this one has 65"]);
+    check(only(&d), line_at(&text, header), "parts[64]", &["at most 64 parts", "64-bit sets", "this one has 65"]);
 }
 
 #[test]

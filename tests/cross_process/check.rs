@@ -1,4 +1,5 @@
-//! `twinplan check`: the reference cell's summary, and bad cells exiting 2 with their findings.
+//! `twinplan check`: the reference cell's summary, bad cells exiting 2 with their findings, and what `gen-cell` refuses
+//! and writes.
 
 use twinplan_tests::{cell, run};
 
@@ -111,4 +112,68 @@ fn a_units_mistake_exits_2_with_the_likely_cause_and_an_unusual_value_only_warns
         "{}",
         out.stdout
     );
+}
+
+#[test]
+fn a_cell_of_65_parts_exits_2_at_the_65th_with_why() {
+    let dir = std::env::temp_dir().join(format!("twinplan-check-{}-65", std::process::id()));
+    let generated = run(TWINPLAN, &["gen-cell", "pegboard", "--pegs", "62", "--out", &dir.display().to_string()]);
+    assert_eq!(generated.code, Some(0), "{}", generated.stderr);
+    let path = dir.join("cell.toml");
+    let sixty_four = std::fs::read_to_string(&path).expect("the generated cell");
+    // One more peg: a copy of the first one's part and skill, under another name, in the demonstrated order too.
+    let block = |header: &str| {
+        let start = sixty_four.find(header).expect("peg_0's block");
+        let end = sixty_four[start + 1..].find("\n[[").map_or(sixty_four.len(), |e| start + 1 + e);
+        sixty_four[start..end].trim_end().to_string()
+    };
+    let part = block("[[parts]]\nname = \"peg_0\"").replace("\"peg_0\"", "\"extra_peg\"");
+    let skill = block("[[skills]]\npart = \"peg_0\"").replace("\"peg_0\"", "\"extra_peg\"");
+    let text = format!("{}\n{part}\n\n{skill}\n", sixty_four.replacen("\"cover\"]", "\"cover\", \"extra_peg\"]", 1));
+    std::fs::write(&path, &text).expect("write the 65-part cell");
+    let line = text.find("name = \"extra_peg\"").map(|at| text[..at].lines().count()).expect("the 65th part");
+
+    let out = run(TWINPLAN, &["check", "--format", "json", "--cell", &path.display().to_string()]);
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+    let doc = out.json();
+    let diagnostics = doc["diagnostics"].as_array().expect("diagnostics");
+    assert_eq!(diagnostics.len(), 1, "{doc:#}");
+    let d = &diagnostics[0];
+    assert_eq!((d["line"].as_u64(), d["field"].as_str()), (Some(line as u64), Some("parts[64]")), "{d}");
+    let message = d["message"].as_str().unwrap_or("");
+    assert!(message.contains("at most 64 parts: assembly states are 64-bit sets") && message.contains("has 65"), "{d}");
+    assert!(out.stderr.contains(&format!("cell.toml:{line}:")), "stderr says where: {}", out.stderr);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn gen_cell_says_which_flag_is_wrong_and_why() {
+    let dir = std::env::temp_dir().join(format!("twinplan-gen-{}", std::process::id()));
+    let out = dir.display().to_string();
+    for (args, words) in [
+        (&["structured", "--parts", "49"][..], &["--parts", "between 1 and 48", "got 49"][..]),
+        (&["structured", "--parts", "0"], &["--parts", "between 1 and 48", "got 0"]),
+        (&["structured", "--seed", "3"], &["needs --parts N"]),
+        (&["structured", "--parts", "4", "--pegs", "3"], &["--pegs is not an option of a structured cell"]),
+        (&["pegboard", "--pegs", "63"], &["--pegs", "between 1 and 62", "got 63"]),
+        (&["pegboard", "--pegs", "3", "--seed", "1"], &["--seed is not an option of a pegboard cell"]),
+    ] {
+        let result = run(TWINPLAN, &[&["gen-cell"], args, &["--out", &out]].concat());
+        assert_eq!(result.code, Some(2), "{args:?}: {}", result.stderr);
+        for word in words {
+            assert!(result.stderr.contains(word), "{args:?} does not say {word:?}: {}", result.stderr);
+        }
+    }
+    assert!(!dir.exists(), "a refused cell writes nothing");
+
+    // The same seed writes the same file, and the cell it writes passes check.
+    let first = run(TWINPLAN, &["gen-cell", "structured", "--parts", "24", "--seed", "5", "--out", &out]);
+    assert_eq!(first.code, Some(0), "{}", first.stderr);
+    let text = std::fs::read(dir.join("cell.toml")).expect("the cell");
+    let again = run(TWINPLAN, &["gen-cell", "structured", "--parts", "24", "--seed", "5", "--out", &out]);
+    assert_eq!(again.code, Some(0), "{}", again.stderr);
+    assert_eq!(std::fs::read(dir.join("cell.toml")).expect("the cell again"), text);
+    let check = run(TWINPLAN, &["check", "--cell", &dir.join("cell.toml").display().to_string()]);
+    assert_eq!(check.code, Some(0), "{}", check.stderr);
+    let _ = std::fs::remove_dir_all(dir);
 }
