@@ -366,9 +366,8 @@ pub(crate) fn build(name: &str, command: &str, kinds: &[Kind]) -> Generated {
         placed.push(tile);
     }
     // Centre the bench on the origin, where the robot stands.
-    let points = || placed.iter().flatten().flat_map(|p| [p.initial, [p.goal[0], p.goal[1]]]);
     let (mut low, mut high) = ([f64::MAX; 2], [f64::MIN; 2]);
-    for point in points() {
+    for point in points(&placed) {
         for axis in 0..2 {
             low[axis] = low[axis].min(point[axis]);
             high[axis] = high[axis].max(point[axis]);
@@ -376,18 +375,14 @@ pub(crate) fn build(name: &str, command: &str, kinds: &[Kind]) -> Generated {
     }
     let centre = [millimetres((low[0] + high[0]) / 2.0), millimetres((low[1] + high[1]) / 2.0)];
     for p in placed.iter_mut().flatten() {
-        for axis in 0..2 {
-            p.initial[axis] -= centre[axis];
-            p.goal[axis] -= centre[axis];
+        for (axis, shift) in centre.iter().enumerate() {
+            p.initial[axis] -= shift;
+            p.goal[axis] -= shift;
         }
     }
     // A gantry over the bench: its reach is a sphere about the bench's centre, large enough for every waypoint.
-    let farthest = placed
-        .iter()
-        .flatten()
-        .flat_map(|p| [p.initial, [p.goal[0], p.goal[1]]])
-        .map(|[x, y]| (x * x + y * y + super::TRAVEL_Z * super::TRAVEL_Z).sqrt())
-        .fold(0.0, f64::max);
+    let farthest =
+        points(&placed).map(|[x, y]| (x * x + y * y + super::TRAVEL_Z * super::TRAVEL_Z).sqrt()).fold(0.0, f64::max);
     let reach = ((farthest + 0.1) * 10.0).ceil() / 10.0;
     let bench = [((high[0] - low[0] + 0.4) * 10.0).ceil() / 10.0, ((high[1] - low[1] + 0.4) * 10.0).ceil() / 10.0];
     let order: Vec<String> = placed.iter().flatten().map(|p| p.piece.name.clone()).collect();
@@ -429,6 +424,11 @@ pub(crate) fn build(name: &str, command: &str, kinds: &[Kind]) -> Generated {
         })
         .collect();
     Generated { text: s, groups, precedences }
+}
+
+/// Where the parts lie and where they go, seen from above.
+fn points<'a>(placed: &'a [Vec<Placed<'_>>]) -> impl Iterator<Item = [f64; 2]> + 'a {
+    placed.iter().flatten().flat_map(|p| [p.initial, [p.goal[0], p.goal[1]]])
 }
 
 fn part(s: &mut String, p: &Placed<'_>) {
