@@ -30,9 +30,13 @@ fn the_reference_cell_has_the_benchmarks_relations() {
     // The rules come from physics: the pendulum's finger trap between the round pegs, its shaft beneath it.
     let rules = doc["rules"].as_array().expect("rules");
     let pendulum = rules.iter().find(|r| r["skill"] == "pendulum").expect("the pendulum's rule");
-    let listed = |key: &str| pendulum[key].as_array().expect("a list").iter().filter_map(|v| v.as_str()).collect::<Vec<_>>();
+    let listed =
+        |key: &str| pendulum[key].as_array().expect("a list").iter().filter_map(|v| v.as_str()).collect::<Vec<_>>();
     assert!(listed("needs").contains(&"shaft"), "{pendulum}");
-    assert!(listed("blocked_by").contains(&"round_peg_left") && listed("blocked_by").contains(&"round_peg_right"), "{pendulum}");
+    assert!(
+        listed("blocked_by").contains(&"round_peg_left") && listed("blocked_by").contains(&"round_peg_right"),
+        "{pendulum}"
+    );
     assert!(pendulum["words"].as_str().is_some_and(|w| w.starts_with("pendulum needs")), "{pendulum}");
     assert_eq!(doc["full_scene_fallbacks"].as_array().map(Vec::len), Some(0));
 }

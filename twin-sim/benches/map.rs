@@ -20,7 +20,9 @@ fn main() {
         eprintln!("usage: cargo bench -p twin-sim --bench map -- CELL.toml...");
         std::process::exit(2);
     }
-    println!("| cell | parts | groups | full: evaluations | full: s | keys: evaluations | keys: s | speed-up | complete sequences |");
+    println!(
+        "| cell | parts | groups | full: evaluations | full: s | keys: evaluations | keys: s | speed-up | complete sequences |"
+    );
     println!("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |");
     for path in paths {
         let path = std::path::PathBuf::from(path);

@@ -17,9 +17,9 @@ use parry3d_f64::query::{self, ShapeCastOptions};
 use parry3d_f64::shape::{Cuboid, SharedShape};
 
 use crate::dynamics::{Placement, Unsettled, insert_and_settle};
-use crate::locality::Locality;
 use crate::geometry::{pieces, record, to_glam};
 use crate::guard::{self, Stage};
+use crate::locality::Locality;
 use crate::motion::{PALM, SIDES, ToolPath, finger_pose, finger_stroke};
 use crate::scene::{Owner, Scene, Solid};
 use crate::sweep::{Hit, Mover, sweep};
@@ -386,13 +386,11 @@ impl<'a> Twin<'a> {
                 {
                     stage.set(Stage::Settling(j));
                     let within = scope.settling.as_ref();
-                    let placement =
-                        insert_and_settle(cell, &scene, part, &held, &path, &profile, &goal, within).map_err(
-                            |why| match why {
-                                Unsettled::LeftRegion => Stop::LeftRegion,
-                                Unsettled::Failed(why) => Stop::Failed(simulation_error(why)),
-                            },
-                        )?;
+                    let placement = insert_and_settle(cell, &scene, part, &held, &path, &profile, &goal, within)
+                        .map_err(|why| match why {
+                            Unsettled::LeftRegion => Stop::LeftRegion,
+                            Unsettled::Failed(why) => Stop::Failed(simulation_error(why)),
+                        })?;
                     *sim_time += gripper.actuation_time;
                     // The fingers open beside the part before it has settled.
                     stage.set(Stage::Opening(j));

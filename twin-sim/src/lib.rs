@@ -23,7 +23,9 @@ mod scene;
 mod sweep;
 
 pub use evaluate::{Evaluation, Twin, TwinError};
-pub use feasibility::{FeasibilityMap, MapSummary, NeverSucceeds, NoCompleteSequence, Transit, explore, explore_in_full_scene};
+pub use feasibility::{
+    FeasibilityMap, MapSummary, NeverSucceeds, NoCompleteSequence, Transit, explore, explore_in_full_scene,
+};
 pub use guard::TIME_BOUND;
 pub use key_map::{KeyMap, explore_by_keys};
 pub use locality::Locality;

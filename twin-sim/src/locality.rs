@@ -202,7 +202,11 @@ fn skill_interaction(twin: &Twin<'_>, boxes: &PartBoxes, id: PartId) -> SkillInt
     let mut region: Vec<Aabb> = Vec::new();
     // What rests on, leans against or overlaps the part where it waits and where it goes.
     for pose in [&initial, &goal] {
-        region.extend(pieces.iter().map(|(local, shape)| shape.compute_aabb(&(*pose * *local)).loosened(tolerances.goal_position)));
+        region.extend(
+            pieces
+                .iter()
+                .map(|(local, shape)| shape.compute_aabb(&(*pose * *local)).loosened(tolerances.goal_position)),
+        );
     }
     let mut settling: Option<Aabb> = None;
     for j in 0..skill.waypoints.len() {
@@ -251,11 +255,8 @@ fn transit_set(twin: &Twin<'_>, boxes: &PartBoxes, from: Option<PartId>, to: Par
     let cell = twin.cell();
     let (start, end) = crate::evaluate::transit_ends(cell, from, to);
     let path = ToolPath::new(to_glam(&start), to_glam(&end));
-    let region: Vec<Aabb> = twin
-        .gripper_movers(&path, cell.gripper.open_width)
-        .iter()
-        .map(|m| swept_aabb(m).0.loosened(MARGIN))
-        .collect();
+    let region: Vec<Aabb> =
+        twin.gripper_movers(&path, cell.gripper.open_width).iter().map(|m| swept_aabb(m).0.loosened(MARGIN)).collect();
     let own: Vec<PartId> = from.into_iter().chain(std::iter::once(to)).collect();
     boxes.meeting(cell, &own, &region)
 }

@@ -235,7 +235,11 @@ fn evaluate(cell: &Cell, assembled: &[&str], name: &str) -> Evaluation {
     let twin = Twin::new(cell).unwrap_or_else(|e| panic!("no twin: {e}"));
     let (state, skill) = (state(cell, assembled), id(cell, name));
     let local = twin.evaluate_skill(state, skill);
-    assert_eq!(local, twin.evaluate_skill_in_full_scene(state, skill), "{name} with {assembled:?}: local and full differ");
+    assert_eq!(
+        local,
+        twin.evaluate_skill_in_full_scene(state, skill),
+        "{name} with {assembled:?}: local and full differ"
+    );
     local
 }
 
@@ -524,7 +528,8 @@ fn pegs_far_apart_form_groups_whose_figures_compose() {
     for (i, name) in ["peg_a", "peg_b", "peg_c"].into_iter().enumerate() {
         let x = -0.2 + 0.2 * i as f64;
         let fixture = ["block_a", "block_b", "block_c"][i];
-        let mut peg = part(name, [x, -0.15, 0.0], [x, 0.1, 0.0], vec![cylinder(0.010, 0.050, [0.0, 0.0, 0.025])], PEG_GRIP);
+        let mut peg =
+            part(name, [x, -0.15, 0.0], [x, 0.1, 0.0], vec![cylinder(0.010, 0.050, [0.0, 0.0, 0.025])], PEG_GRIP);
         peg.symmetric = true;
         scene = scene.fixture(fixture, [x, 0.1, 0.0], block(0.0208)).part(peg);
     }

@@ -306,7 +306,10 @@ fn no_complete_sequence(
             })
         })
         .collect();
-    Some(NoCompleteReport { never_succeeds, stuck_states: map.stuck_states(STUCK_LISTED).into_iter().map(names).collect() })
+    Some(NoCompleteReport {
+        never_succeeds,
+        stuck_states: map.stuck_states(STUCK_LISTED).into_iter().map(names).collect(),
+    })
 }
 
 fn print_text(r: &FeasibilityReport) {

@@ -105,7 +105,11 @@ fn factorial(n: u32) -> BigUint {
 }
 
 /// `Σ_g own(g) · Π_{h≠g} others(h)`: a pair of one group with any state of the others.
-fn spread(groups: &[GroupFigures], own: impl Fn(&GroupFigures) -> &BigUint, others: impl Fn(&GroupFigures) -> &BigUint) -> BigUint {
+fn spread(
+    groups: &[GroupFigures],
+    own: impl Fn(&GroupFigures) -> &BigUint,
+    others: impl Fn(&GroupFigures) -> &BigUint,
+) -> BigUint {
     let mut total = BigUint::zero();
     for (g, group) in groups.iter().enumerate() {
         let rest = groups.iter().enumerate().filter(|(h, _)| *h != g).fold(BigUint::one(), |p, (_, x)| p * others(x));
@@ -151,7 +155,9 @@ mod tests {
     fn group(parts: u64, states: &[(u64, u64)]) -> Group {
         let mut map: BTreeMap<AssemblyState, GroupState> = states
             .iter()
-            .map(|&(s, ok)| (AssemblyState(s), GroupState { successes: AssemblyState(ok), completions: BigUint::zero() }))
+            .map(|&(s, ok)| {
+                (AssemblyState(s), GroupState { successes: AssemblyState(ok), completions: BigUint::zero() })
+            })
             .collect();
         complete(&mut map, AssemblyState(parts));
         Group { parts: AssemblyState(parts), states: Some(map) }

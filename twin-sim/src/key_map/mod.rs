@@ -102,8 +102,7 @@ pub fn explore_by_keys(twin: &Twin<'_>, jobs: usize, limits: &Limits, progress: 
         let mut limited = Vec::new();
         let mut fell_back = BTreeSet::new();
         for parts_of_group in locality.groups() {
-            let group =
-                walk_group(twin, &locality, parts_of_group, jobs, limits, &mut keys, &mut limited, &counter);
+            let group = walk_group(twin, &locality, parts_of_group, jobs, limits, &mut keys, &mut limited, &counter);
             groups.push(group);
         }
         for (skill, evaluated) in keys.iter().enumerate() {

@@ -51,7 +51,8 @@ fn rule(keys: &BTreeMap<AssemblyState, Evaluation>, others: AssemblyState) -> Ru
     if keys.is_empty() {
         return Rule::Unknown;
     }
-    let successes: Vec<u64> = keys.iter().filter(|(_, e)| e.outcome.is_success()).map(|(k, _)| k.0 & others.0).collect();
+    let successes: Vec<u64> =
+        keys.iter().filter(|(_, e)| e.outcome.is_success()).map(|(k, _)| k.0 & others.0).collect();
     if successes.is_empty() {
         let mut by_outcome: BTreeMap<u8, usize> = BTreeMap::new();
         for e in keys.values() {
@@ -69,13 +70,10 @@ fn rule(keys: &BTreeMap<AssemblyState, Evaluation>, others: AssemblyState) -> Ru
         if k & needs != needs || k & blocked_by != 0 {
             continue;
         }
-        let mut term: Vec<Literal> = AssemblyState(free)
-            .parts()
-            .map(|part| Literal { part, in_place: k & (1 << part.0) != 0 })
-            .collect();
-        let excludes_every_success = |term: &[Literal]| {
-            successes.iter().all(|s| !term.iter().all(|l| (s & (1 << l.part.0) != 0) == l.in_place))
-        };
+        let mut term: Vec<Literal> =
+            AssemblyState(free).parts().map(|part| Literal { part, in_place: k & (1 << part.0) != 0 }).collect();
+        let excludes_every_success =
+            |term: &[Literal]| successes.iter().all(|s| !term.iter().all(|l| (s & (1 << l.part.0) != 0) == l.in_place));
         // Parts in place first: "fails when A and B are in place" reads better than naming what is missing.
         let order: Vec<usize> = (0..term.len()).rev().collect();
         for i in order {

@@ -82,7 +82,8 @@ impl KeyMap {
         progress: Progress<'_>,
     ) -> Option<Vec<KeyedTransit>> {
         let cell = twin.cell();
-        let ends: Vec<Ends> = self.groups.iter().map(|g| g.states.as_ref().map(|s| Ends::of(s, walk))).collect::<Option<_>>()?;
+        let ends: Vec<Ends> =
+            self.groups.iter().map(|g| g.states.as_ref().map(|s| Ends::of(s, walk))).collect::<Option<_>>()?;
         if walk == TransitWalk::OnCompletePaths && ends.iter().any(|e| e.states.is_empty()) {
             return Some(Vec::new());
         }
@@ -101,7 +102,9 @@ impl KeyMap {
                 };
                 let mut factors: Vec<BTreeSet<u64>> = Vec::new();
                 if gf == gt {
-                    factors.push(project(&mut ends[gf].states.iter().filter(|s| ends[gf].last(**s, from) && ends[gf].next(**s, to))));
+                    factors.push(project(
+                        &mut ends[gf].states.iter().filter(|s| ends[gf].last(**s, from) && ends[gf].next(**s, to)),
+                    ));
                 } else {
                     factors.push(project(&mut ends[gf].states.iter().filter(|s| ends[gf].last(**s, from))));
                     factors.push(project(&mut ends[gt].states.iter().filter(|s| ends[gt].next(**s, to))));
@@ -134,8 +137,7 @@ impl KeyMap {
         }
         let work: Vec<(Option<PartId>, PartId, AssemblyState)> = needed.into_iter().collect();
         let counter = Counter { done: AtomicUsize::new(0), known: AtomicUsize::new(0), progress };
-        let results =
-            in_parallel(&work, jobs, &counter, |&(from, to, key)| twin.evaluate_transit(key, from, to));
+        let results = in_parallel(&work, jobs, &counter, |&(from, to, key)| twin.evaluate_transit(key, from, to));
         Some(
             work.into_iter()
                 .zip(results)

@@ -634,6 +634,43 @@ mod tests {
         }
     }
 
+    /// The groups the twin's interaction sets find are the generator's structures, and the key map's exact count
+    /// of complete sequences is the composition of theirs: the multinomial of the group sizes times the orders of
+    /// each group that keep its precedences.
+    #[test]
+    fn the_key_map_of_a_24_part_cell_finds_its_structures_and_counts_its_sequences() {
+        let generated = structured(24, 0);
+        let cell = load(&generated);
+        let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
+        let map = twin_sim::explore_by_keys(&twin, 2, &twin_sim::key_map::Limits::default(), &|_, _| {});
+        let mask = |names: &[String]| names.iter().fold(0u64, |m, n| m | 1 << id(&cell, n).index());
+        let found: BTreeSet<u64> = map.groups.iter().map(|g| g.parts.0).collect();
+        let built: BTreeSet<u64> = generated.groups.iter().map(|g| mask(g)).collect();
+        assert_eq!(found, built, "the twin's groups are the structures");
+
+        let masks = before_masks(&cell, &generated.precedences);
+        let mut expected: u128 = 1;
+        let mut placed = 0u128;
+        for group in &generated.groups {
+            // Orders within the group, renumbered to its own parts.
+            let ids: Vec<usize> = group.iter().map(|n| id(&cell, n).index()).collect();
+            let local: Vec<u64> = ids
+                .iter()
+                .map(|&i| {
+                    ids.iter().enumerate().filter(|(_, j)| masks[i] & 1 << **j != 0).fold(0, |m, (k, _)| m | 1 << k)
+                })
+                .collect();
+            // Interleavings: choose the group's places among all parts placed so far.
+            for k in 1..=ids.len() as u128 {
+                placed += 1;
+                expected = expected * placed / k;
+            }
+            expected *= linear_extensions(&local);
+        }
+        let exact = map.counts().complete_sequences.exact;
+        assert_eq!(exact, Some(num_bigint::BigUint::from(expected)));
+    }
+
     #[test]
     fn the_map_of_every_kind_of_structure_follows_its_expected_precedences() {
         let mixes: [&[Kind]; 2] = [
