@@ -21,7 +21,7 @@ use crate::output::emit;
 
 mod structured;
 
-pub use structured::MAX_STRUCTURED_PARTS;
+use structured::MAX_STRUCTURED_PARTS;
 
 const SPACING: f64 = 0.07;
 const COLUMNS: usize = 5;

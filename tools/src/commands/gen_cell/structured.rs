@@ -545,24 +545,32 @@ mod tests {
         for p in &generated.precedences {
             let (before, after) = (id(&cell, &p.before), id(&cell, &p.after));
             let (b, a) = (1u64 << before.index(), 1u64 << after.index());
-            let seen = match p.why {
-                // Some reachable state without the support fails the part on it and succeeds once it is added.
-                Why::RestsOn => reachable.iter().any(|&s| {
+            // Some reachable state without the support fails the part on it and succeeds once it is added.
+            let supported = || {
+                reachable.iter().any(|&s| {
                     s & (a | b) == 0
                         && reachable.contains(&(s | b))
                         && outcome(s, after).outcome == Outcome::PostconditionFailed
                         && outcome(s | b, after).outcome.is_success()
-                }),
-                // Some reachable state with the neighbour in place fails the trapped part on it (a finger hits
-                // it), and succeeds without it.
-                Why::FingerTrap | Why::Covers => reachable.iter().any(|&s| {
+                })
+            };
+            // Some reachable state with `after` in place fails `before` on it (the gripper hits it), and succeeds
+            // without it.
+            let blocked = || {
+                reachable.iter().any(|&s| {
                     s & a != 0 && s & b == 0 && reachable.contains(&(s & !a)) && {
-                        let blocked = outcome(s, before);
-                        blocked.outcome == Outcome::Collision
-                            && blocked.evidence.pair.as_ref().is_some_and(|pair| pair[1] == p.after)
+                        let hit = outcome(s, before);
+                        hit.outcome == Outcome::Collision
+                            && hit.evidence.pair.as_ref().is_some_and(|pair| pair[1] == p.after)
                             && outcome(s & !a, before).outcome.is_success()
                     }
-                }),
+                })
+            };
+            let seen = match p.why {
+                Why::RestsOn => supported(),
+                Why::FingerTrap => blocked(),
+                // A cover may also need what it covers: then no state has it in place without it.
+                Why::Covers => blocked() || supported(),
             };
             assert!(
                 seen,
@@ -683,9 +691,10 @@ mod tests {
     }
 
     #[test]
-    fn the_map_of_seeded_cells_follows_their_expected_precedences() {
+    fn the_map_of_seeded_cells_and_of_a_pegboard_follows_their_expected_precedences() {
         for (parts, seed) in [(10, 2), (8, 5)] {
             check_map(&structured(parts, seed));
         }
+        check_map(&super::super::pegboard_cell(3));
     }
 }
