@@ -65,3 +65,9 @@ fn the_ur_codecs_the_bridge_and_the_controller_simulator_stay_apart() {
 fn the_twin_knows_no_planner_and_no_controller() {
     holds("twin-sim", "rapier3d-f64", &["planner", "robot-bridge", "ur-proto", "controller-sim"]);
 }
+
+#[test]
+fn the_twin_does_no_io_its_daemon_does() {
+    holds("twin-sim", "parry3d-f64", &["iceoryx2", "ipc-services", "twin-sim-daemon"]);
+    holds("twin-sim-daemon", "iceoryx2", &["planner", "robot-bridge", "controller-sim"]);
+}

@@ -152,7 +152,7 @@ fn the_python_simulator_answers_and_refuses_like_twinplan_sim() {
         assert_eq!(answer.request_id, request.request_id);
         assert_eq!(answer.status(), Ok(TransportStatus::Ok), "{query:?}");
         assert_eq!((answer.server_pid, answer.server_instance), (sim.pid(), 2));
-        let rust = twin_sim::daemon::answer(&request, &twin, &cell, (0, 2));
+        let rust = twin_sim_daemon::answer(&request, &twin, &cell, (0, 2));
         assert_eq!(meaning(&answer), meaning(&rust), "{query:?}: the stand-in says what twinplan sim says");
     }
 

@@ -146,7 +146,7 @@ impl<'a> Twin<'a> {
 
     /// Evaluates `skill` in `state` with `first` run inside the evaluation's guard, before the scene is built: the
     /// simulator's test hook that panics there, as a library's bug would.
-    pub(crate) fn evaluate_skill_after(&self, state: AssemblyState, skill: PartId, first: impl FnOnce()) -> Evaluation {
+    pub fn evaluate_skill_after(&self, state: AssemblyState, skill: PartId, first: impl FnOnce()) -> Evaluation {
         let scope = match self.locality.skill_interaction(skill) {
             Some(interaction) => Scope { members: interaction.set, settling: interaction.settling },
             None => Scope { members: AssemblyState::full(self.cell.part_count()), settling: None },

@@ -10,7 +10,6 @@
 //!
 //! This crate does no IO: cells arrive as values, results leave as values.
 
-pub mod daemon;
 mod dynamics;
 mod evaluate;
 pub mod feasibility;

@@ -3,7 +3,7 @@
 use std::time::Duration;
 
 use anyhow::anyhow;
-use twin_sim::daemon::{DaemonError, SimOptions, serve};
+use twin_sim_daemon::{DaemonError, SimOptions, serve};
 
 use super::load_cell;
 use crate::Outcome;

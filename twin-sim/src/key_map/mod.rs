@@ -160,9 +160,9 @@ fn walk_group(
         }
         // Checked before the layer is evaluated: a skill whose outcome depends on most of the group (a cover on
         // every peg) has as many keys as the group has states, and the walk would cost what the full map costs.
-        let crowded = skills.iter().find(|s| {
-            keys[s.index()].len() + needed.iter().filter(|(k, _)| k == *s).count() > limits.keys_per_skill
-        });
+        let crowded = skills
+            .iter()
+            .find(|s| keys[s.index()].len() + needed.iter().filter(|(k, _)| k == *s).count() > limits.keys_per_skill);
         if let Some(skill) = crowded {
             stopped = Some(format!("{} needs more than {} keys in it", cell.part(*skill).name, limits.keys_per_skill));
             break;

@@ -18,7 +18,7 @@ use ipc_types::Outcome;
 use ipc_types::cell::Cell;
 use ipc_types::wire::{EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus};
 
-use crate::evaluate::{Twin, TwinError};
+use twin_sim::{Twin, TwinError};
 
 /// How the simulator process is set up.
 #[derive(Debug, Clone)]
