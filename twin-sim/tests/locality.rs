@@ -39,9 +39,24 @@ fn assert_equivalent(cell: &Cell) -> (usize, usize) {
     (pairs, transits.len())
 }
 
+/// Every cell of `cells/`.
+fn shipped_cells() -> Vec<String> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../cells");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .filter_map(|entry| entry.ok())
+        .filter(|entry| entry.path().join("cell.toml").is_file())
+        .filter_map(|entry| entry.file_name().to_str().map(str::to_string))
+        .collect();
+    names.sort();
+    names
+}
+
 #[test]
-fn the_reference_cells_answer_locally_what_the_full_scene_answers() {
-    for name in ["cranfield", "cranfield-safe-grasp"] {
+fn the_shipped_cells_answer_locally_what_the_full_scene_answers() {
+    let names = shipped_cells();
+    assert!(names.iter().any(|n| n == "cranfield"), "{names:?}");
+    for name in &names {
         let cell = load(name);
         let (pairs, transits) = assert_equivalent(&cell);
         assert!(pairs > 100 && transits > 100, "{name}: {pairs} pairs, {transits} transits compared");
@@ -117,7 +132,7 @@ fn assert_same_map(cell: &Cell) {
 
 #[test]
 fn the_map_by_keys_has_the_full_maps_figures_and_transits() {
-    for name in ["cranfield", "cranfield-safe-grasp"] {
-        assert_same_map(&load(name));
+    for name in shipped_cells() {
+        assert_same_map(&load(&name));
     }
 }

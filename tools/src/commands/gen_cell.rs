@@ -19,6 +19,8 @@ use crate::cli::{GenCellArgs, GeneratedCell, Global};
 use crate::exit::Failure;
 use crate::output::emit;
 
+#[cfg(test)]
+mod equivalence;
 mod structured;
 
 use structured::MAX_STRUCTURED_PARTS;
