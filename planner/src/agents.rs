@@ -199,6 +199,55 @@ impl PhysicalEpisode {
     }
 }
 
+/// How one step sent to the robot ended, as the agent's own learning needs it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StepEnd {
+    Completed {
+        duration_s: f64,
+    },
+    /// The skill failed on the robot: the episode ends.
+    Failed,
+    /// The robot was lost mid-skill: the skill teaches nothing, and the episode ends.
+    Interrupted,
+}
+
+impl PhysicalEpisode {
+    /// Sends `skill` to the robot in `at` and records what it did, the same for every strategy: the step (and
+    /// whether the twin had vetted it), a measured time in the episode's totals and in the timing cache (exact
+    /// and shared), a failure's penalty `mistake_weight` in the reward, an interruption.
+    pub fn execute(
+        &mut self,
+        ls: &mut LearningState,
+        robot: &mut dyn PhysicalTwin,
+        at: EtState,
+        skill: PartId,
+        mistake_weight: f64,
+    ) -> StepEnd {
+        let unvetted = !ls.vetted(at, skill);
+        let step = |duration_s, failed| Step { state: at.state, last: at.last, skill, duration_s, unvetted, failed };
+        match robot.execute(at.state, at.last, skill) {
+            Execution::Completed { duration_s } => {
+                ls.timings.record(ls.cell.motion_fingerprint, at.state, at.last, skill, duration_s);
+                self.steps.push(step(Some(duration_s), false));
+                self.total_time_s += duration_s;
+                self.reward -= duration_s;
+                StepEnd::Completed { duration_s }
+            }
+            Execution::Failed { .. } => {
+                self.steps.push(step(None, true));
+                self.failed += 1;
+                self.reward -= mistake_weight;
+                StepEnd::Failed
+            }
+            Execution::Interrupted { .. } => {
+                self.steps.push(step(None, false));
+                self.interrupted = true;
+                StepEnd::Interrupted
+            }
+        }
+    }
+}
+
 impl PtAgent {
     pub fn new(params: &Hyperparameters, actions: ActionSet) -> PtAgent {
         PtAgent { params: params.phase2, mistake_weight: params.mistake_weight, actions }
@@ -242,22 +291,12 @@ impl PtAgent {
                 ep.stuck = true;
                 return ep;
             };
-            let unvetted = !ls.vetted(at, k);
-            let step =
-                |duration_s, failed| Step { state: at.state, last: at.last, skill: k, duration_s, unvetted, failed };
-            match robot.execute(at.state, at.last, k) {
-                Execution::Completed { duration_s } => {
-                    ls.timings.record(ls.cell.motion_fingerprint, at.state, at.last, k, duration_s);
-                    ep.steps.push(step(Some(duration_s), false));
-                    ep.total_time_s += duration_s;
-                    ep.reward -= duration_s;
+            match ep.execute(ls, robot, at, k, self.mistake_weight) {
+                StepEnd::Completed { duration_s } => {
                     self.learn(ls, twin, at, k, -duration_s);
                     at = at.after(k);
                 }
-                Execution::Failed { .. } => {
-                    ep.steps.push(step(None, true));
-                    ep.failed += 1;
-                    ep.reward -= self.mistake_weight;
+                StepEnd::Failed => {
                     // A mistake ends the episode: the product is mis-assembled and the cell must be reset.
                     let q = ls.et.get(at, k);
                     ls.et.set(at, k, self.params.update(q, -self.mistake_weight));
@@ -267,12 +306,7 @@ impl PtAgent {
                     }
                     return ep;
                 }
-                Execution::Interrupted { .. } => {
-                    // The skill teaches nothing; the skills before it keep their measured times.
-                    ep.steps.push(step(None, false));
-                    ep.interrupted = true;
-                    return ep;
-                }
+                StepEnd::Interrupted => return ep,
             }
         }
         ep.completed = true;

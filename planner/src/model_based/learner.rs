@@ -1,0 +1,190 @@
+//! The model-based learner of phase 2: plans each physical episode, and reviews what it learned after it.
+
+use std::collections::BTreeSet;
+
+use ipc_types::PartId;
+
+use crate::agents::{PhysicalEpisode, StepEnd};
+use crate::learning::LearningState;
+use crate::physical::PhysicalTwin;
+use crate::stamp::Stamp;
+use crate::tables::EtState;
+
+use super::{AfterStop, DurationPrior, Edge, Estimates, ModelParams, StateGraph, StopCheck, stop_check};
+
+/// What the learner concluded after a physical episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Review {
+    /// The plan of least posterior-mean time through what is known to be feasible.
+    pub greedy: Option<Vec<PartId>>,
+    /// Its posterior-mean total time.
+    pub estimated_s: Option<f64>,
+    /// The stopping rule's statistic, while the learner was still exploring.
+    pub check: Option<StopCheck>,
+}
+
+/// What the state graph was built from: the versions of the twin's answers, the flags, the robot's failures and
+/// (without pre-training, where measured pairs are the known edges) the measured times.
+type GraphKey = (Stamp, Stamp, Stamp, Option<Stamp>);
+
+/// The model-based learner of phase 2.
+#[derive(Debug, Clone)]
+pub struct ModelLearner {
+    pub params: ModelParams,
+    prior: Option<DurationPrior>,
+    /// With the twin's map: send only vetted skills. Without: learn feasibility on the robot.
+    pretrained: bool,
+    /// Without pre-training: (node, skill) that failed on the robot.
+    failed: BTreeSet<(EtState, PartId)>,
+    /// The version of `failed`.
+    failed_stamp: Stamp,
+    /// The physical episode after which the stopping rule fired.
+    pub stopped_at: Option<u64>,
+    graph: Option<(GraphKey, StateGraph)>,
+}
+
+impl ModelLearner {
+    /// A learner with the twin's map and its duration estimate (`prior`), or without either.
+    pub fn new(params: ModelParams, prior: Option<DurationPrior>, pretrained: bool) -> ModelLearner {
+        ModelLearner {
+            params,
+            prior,
+            pretrained,
+            failed: BTreeSet::new(),
+            failed_stamp: Stamp::fresh(),
+            stopped_at: None,
+            graph: None,
+        }
+    }
+
+    /// Whether the next episode explores.
+    pub fn exploring(&self) -> bool {
+        self.stopped_at.is_none() || self.params.after_stop == AfterStop::Explore
+    }
+
+    fn key(&self, ls: &LearningState) -> GraphKey {
+        let measured = (!self.pretrained).then(|| ls.timings.stamp());
+        (ls.evaluations.stamp(), ls.flags.stamp(), self.failed_stamp, measured)
+    }
+
+    /// The state graph as far as the learner knows it, rebuilt only when what it knows has changed.
+    pub fn graph(&mut self, ls: &LearningState) -> &StateGraph {
+        let key = self.key(ls);
+        if self.graph.as_ref().is_some_and(|(k, _)| *k != key) {
+            self.graph = None;
+        }
+        let (pretrained, failed) = (self.pretrained, &self.failed);
+        &self
+            .graph
+            .get_or_insert_with(|| {
+                (key, if pretrained { StateGraph::vetted(ls) } else { StateGraph::belief(ls, failed) })
+            })
+            .1
+    }
+
+    pub fn estimates(&self, ls: &LearningState) -> Estimates {
+        Estimates::new(&ls.timings, ls.cell.motion_fingerprint, ls.parts(), self.prior.as_ref(), &self.params)
+    }
+
+    /// The plan of least posterior-mean time through what is known to be feasible, and that time.
+    pub fn greedy_plan(&mut self, ls: &LearningState) -> Option<(Vec<PartId>, f64)> {
+        let est = self.estimates(ls);
+        let graph = self.graph(ls);
+        graph.best_plan(|e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
+    }
+
+    /// The plan the next episode follows: optimistic while exploring, greedy after the stop in exploit mode.
+    pub fn next_plan(&mut self, ls: &LearningState) -> Option<Vec<PartId>> {
+        self.next_plan_from(ls, EtState::START)
+    }
+
+    /// The same from `at`, a state the robot is in (after an operator's flag changed the plan mid-episode).
+    pub fn next_plan_from(&mut self, ls: &LearningState, at: EtState) -> Option<Vec<PartId>> {
+        let est = self.estimates(ls);
+        let exploring = self.exploring();
+        let optimistic = est.optimistic(self.params.beta);
+        let graph = self.graph(ls);
+        if exploring {
+            graph.best_plan_from(at, |e: &Edge| optimistic[e.pair as usize]).map(|(p, _)| p)
+        } else {
+            graph
+                .best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
+                .map(|(p, _)| p)
+        }
+    }
+
+    /// One assembly on the robot, following [`Self::next_plan`]. Measured times go to the timing cache (exact and,
+    /// through it, shared); a failure ends the episode: with pre-training the skill is flagged (the reality gap,
+    /// as the paper's operator does), without it the learner remembers it failed there.
+    pub fn episode(&mut self, ls: &mut LearningState, robot: &mut dyn PhysicalTwin) -> PhysicalEpisode {
+        ls.counters.physical_episodes += 1;
+        let mut ep = PhysicalEpisode::default();
+        for change in robot.operator_flags() {
+            change.apply(ls);
+        }
+        let Some(plan) = self.next_plan(ls) else {
+            ep.stuck = true;
+            return ep;
+        };
+        let mut at = EtState::START;
+        let mut plan: std::collections::VecDeque<PartId> = plan.into();
+        while let Some(mut k) = plan.pop_front() {
+            for change in robot.operator_flags() {
+                change.apply(ls);
+            }
+            if ls.flags.is_flagged(at.state, k) {
+                // Flagged while the episode ran: plan again from where the product is, without the pair, so the
+                // assembly goes on; only when no way on is left does the episode end (the operator resets the cell).
+                match self.next_plan_from(ls, at) {
+                    Some(rest) if !rest.is_empty() => {
+                        plan = rest.into();
+                        k = plan.pop_front().unwrap_or(k);
+                    }
+                    _ => {
+                        ep.interrupted = true;
+                        return ep;
+                    }
+                }
+            }
+            match ep.execute(ls, robot, at, k, ls.params.mistake_weight) {
+                StepEnd::Completed { .. } => at = at.after(k),
+                StepEnd::Failed => {
+                    if self.pretrained {
+                        ls.flag_fail(at.state, k);
+                    } else if self.failed.insert((at, k)) {
+                        self.failed_stamp = Stamp::fresh();
+                    }
+                    return ep;
+                }
+                StepEnd::Interrupted => return ep,
+            }
+        }
+        ep.completed = at.state == ls.cell.full();
+        ep
+    }
+
+    /// After physical episode `episode`: the greedy plan, and while exploring the stopping rule, which stops
+    /// exploration once it reaches the confidence. With pre-training the rule waits for the twin's map to be
+    /// complete (`map_complete`): over a partial map, its confidence would say nothing of the states not mapped.
+    pub fn review(&mut self, ls: &mut LearningState, episode: u64, map_complete: bool) -> Review {
+        let est = self.estimates(ls);
+        let greedy = {
+            let graph = self.graph(ls);
+            graph.best_plan(|e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
+        };
+        let mut check = None;
+        if self.stopped_at.is_none()
+            && (map_complete || !self.pretrained)
+            && let Some((plan, _)) = &greedy
+        {
+            let p = self.params;
+            let c = stop_check(self.graph(ls), &est, plan, p.tolerance, p.samples, Some(p.confidence), &mut ls.rng);
+            if c.p_within >= p.confidence {
+                self.stopped_at = Some(episode);
+            }
+            check = Some(c);
+        }
+        let (greedy, estimated_s) = greedy.map_or((None, None), |(p, t)| (Some(p), Some(t)));
+        Review { greedy, estimated_s, check }
+    }
+}

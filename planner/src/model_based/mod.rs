@@ -1,0 +1,53 @@
+//! The model-based strategy, `model`: the fastest feasible plan in far fewer physical episodes than the paper's
+//! Q-learning, by planning over everything the twin and the robot have said instead of learning values one sample
+//! at a time.
+//!
+//! - Phase 1 maps the twin completely before the robot moves ([`TwinMap`]): twin episodes from the empty state that
+//!   evaluate every skill of each state they pass (and the transit into each feasible one from the skill just
+//!   done), then walk on to a state below which something is still unknown. Each (state, skill) and each transit
+//!   is evaluated once; the map is complete when nothing reachable is unknown.
+//! - Phase 2 keeps a model of the robot's timing ([`Estimates`]): the time of a skill after a given previous skill,
+//!   shared over every state (the simulated robot's timing model of docs/controller.md: it depends on the two skills, not on what is assembled),
+//!   with the twin's own estimate ([`DurationPrior`], the nominal time: biased, since the controller has parameters
+//!   the twin does not see) as prior, shifted by the offset measured for the same skill after other skills; a
+//!   Gaussian posterior per pair, its noise and its spread estimated from the measurements.
+//! - Each physical episode follows the plan of a dynamic program over the feasible states ([`StateGraph`]) on
+//!   optimistic costs (posterior mean minus β standard deviations): what is unmeasured looks as good as it
+//!   plausibly can, so it is tried where it could change the plan, and only there.
+//! - The stopping rule ([`stop_check`]) needs no ground truth: over posterior draws of every pair's time, the share
+//!   in which the greedy plan (the dynamic program on posterior means) is within the tolerance of the best plan of
+//!   the same draw. Once that share reaches the confidence, exploration stops, and by default every later episode
+//!   follows the greedy plan (exploit-only), which still refines the times of what it executes.
+//!
+//! With pre-training the learner sends only skills the twin passed (skill and transit), in states from which the
+//! twin has found a completion: never an infeasible skill, never a dead end. Without it (no twin: no map, no
+//! prior) the same learner treats every untried skill as possible and learns feasibility on the robot, a failure
+//! ending the episode.
+//!
+//! Sans-IO and deterministic: every random choice (the map's walk, the posterior draws) comes from
+//! [`LearningState::rng`](crate::learning::LearningState::rng), every map is ordered, and ties go to the lowest skill id.
+
+mod estimates;
+mod graph;
+mod learner;
+mod map;
+mod parameters;
+mod prior;
+mod stopping;
+#[cfg(test)]
+mod tests;
+
+use ipc_types::PartId;
+
+pub use estimates::Estimates;
+pub use graph::{Edge, StateGraph, plan_pairs};
+pub use learner::{ModelLearner, Review};
+pub use map::TwinMap;
+pub use parameters::{AfterStop, ModelParams};
+pub use prior::DurationPrior;
+pub use stopping::{StopCheck, stop_check};
+
+/// The index of the pair (skill after `last`) among `(parts + 1) * parts`: row 0 for the first skill (from home).
+pub fn pair_index(parts: usize, last: Option<PartId>, skill: PartId) -> usize {
+    last.map_or(0, |j| j.index() + 1) * parts + skill.index()
+}

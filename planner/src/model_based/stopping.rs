@@ -1,0 +1,70 @@
+//! The stopping rule: how sure the learner is that its greedy plan is within the tolerance of the best.
+
+use ipc_types::PartId;
+use serde::Serialize;
+
+use crate::rng::SeededRng;
+
+use super::graph::START;
+use super::{Edge, Estimates, StateGraph, plan_pairs};
+
+/// What the stopping rule found.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StopCheck {
+    /// The share of posterior draws in which the plan is within the tolerance of the draw's best plan.
+    pub p_within: f64,
+    /// The mean over the draws of the plan's excess over the draw's best, percent: the learner's own estimate of
+    /// its regret.
+    pub expected_regret_pct: f64,
+}
+
+/// A standard normal draw (Box-Muller) from two uniform draws of `rng`.
+fn standard_normal(rng: &mut SeededRng) -> f64 {
+    let u1 = 1.0 - rng.unit();
+    let u2 = rng.unit();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// The stopping rule's statistic, from the learner's own estimates only: up to `samples` draws of every pair's
+/// time from the posterior (independent normals, never below 0); in each, the best plan over `graph` (every edge
+/// usable: what is untried counts as possible) and the cost of `plan`.
+///
+/// With `confidence`, the draws end as soon as more than `(1 - confidence) * samples` of them have the plan
+/// outside the tolerance: the rule cannot fire then, whatever the remaining draws say, and the figures are those
+/// of the draws made. Without, all `samples` are drawn.
+pub fn stop_check(
+    graph: &StateGraph,
+    estimates: &Estimates,
+    plan: &[PartId],
+    tolerance: f64,
+    samples: usize,
+    confidence: Option<f64>,
+    rng: &mut SeededRng,
+) -> StopCheck {
+    let pairs = plan_pairs(estimates.parts, plan);
+    let mut draw = vec![0.0; estimates.mean.len()];
+    let (mut value, mut choice) = (Vec::new(), Vec::new());
+    let (mut within, mut regret) = (0usize, 0.0);
+    let allowed_misses = confidence.map_or(f64::INFINITY, |c| (1.0 - c) * samples as f64);
+    let mut drawn = 0usize;
+    while drawn < samples {
+        drawn += 1;
+        for (p, d) in draw.iter_mut().enumerate() {
+            *d = (estimates.mean[p] + estimates.sd[p] * standard_normal(rng)).max(0.0);
+        }
+        graph.solve(|e: &Edge| draw[e.pair as usize], &mut value, &mut choice);
+        let best = value.get(START).copied().unwrap_or(f64::INFINITY);
+        let cost: f64 = pairs.iter().map(|&p| draw[p]).sum();
+        if cost <= best * (1.0 + tolerance) + 1e-9 {
+            within += 1;
+        }
+        if best.is_finite() && best > 0.0 {
+            regret += (cost - best) / best;
+        }
+        if (drawn - within) as f64 > allowed_misses {
+            break;
+        }
+    }
+    let n = drawn.max(1) as f64;
+    StopCheck { p_within: within as f64 / n, expected_regret_pct: 100.0 * regret / n }
+}

@@ -1,0 +1,242 @@
+use ipc_types::{AssemblyState, PartId};
+
+use super::*;
+use crate::caches::TimingCache;
+use crate::learning::tests::{FP, tiny_state, tiny_world};
+use crate::physical::{Execution, PhysicalTwin};
+use crate::rng::SeededRng;
+use crate::twin::ReplayTwin;
+
+const P0: PartId = PartId(0);
+const P1: PartId = PartId(1);
+const P2: PartId = PartId(2);
+
+/// The tiny world's graph: part 0 first, then 1 and 2 in either order.
+fn tiny_graph() -> StateGraph {
+    StateGraph::build(3, |at| match at.state.0 {
+        0b000 => vec![(P0, true)],
+        0b001 => vec![(P1, true), (P2, true)],
+        0b011 => vec![(P2, true)],
+        0b101 => vec![(P1, true)],
+        _ => vec![],
+    })
+}
+
+/// Estimates with the given means and standard deviations per pair (others free and certain).
+fn estimates(pairs: &[(Option<PartId>, PartId, f64, f64)]) -> Estimates {
+    let n = 4 * 3;
+    let mut e =
+        Estimates { parts: 3, mean: vec![0.0; n], sd: vec![0.0; n], measured: vec![0; n], noise: 0.02, spread: 0.03 };
+    for &(last, k, m, s) in pairs {
+        let p = pair_index(3, last, k);
+        e.mean[p] = m;
+        e.sd[p] = s;
+    }
+    e
+}
+
+#[test]
+fn the_cached_graph_follows_a_flag_cleared_and_another_set_in_its_place() {
+    let world = tiny_world();
+    let mut ls = crate::learning::tests::learned(&world);
+    let mut twin = ReplayTwin::new(&world, FP);
+    for (state, last, k) in
+        [(0b000, None, P0), (0b001, Some(P0), P1), (0b001, Some(P0), P2), (0b011, Some(P1), P2), (0b101, Some(P2), P1)]
+    {
+        assert!(ls.transit(&mut twin, AssemblyState(state), last, k).is_success());
+    }
+    let mut learner = ModelLearner::new(ModelParams::default(), None, true);
+    let s0 = AssemblyState(0b001);
+    // Flag A: 2 after 0 fails on the robot, so the only way is 0, 1, 2.
+    assert!(ls.flag_fail(s0, P2));
+    assert_eq!(learner.greedy_plan(&ls).map(|p| p.0), Some(vec![P0, P1, P2]));
+    // Clear A, flag B (1 after 0): as many flags as before, and the only way is now 0, 2, 1. A graph cached by
+    // counts still routed through B here.
+    assert!(ls.flag_clear(s0, P2));
+    assert!(ls.flag_fail(s0, P1));
+    assert_eq!(learner.greedy_plan(&ls).map(|p| p.0), Some(vec![P0, P2, P1]));
+    assert_eq!(learner.greedy_plan(&ls).map(|p| p.0), Some(vec![P0, P2, P1]), "and cached, it stays right");
+}
+
+#[test]
+fn the_dynamic_program_finds_the_cheapest_order_on_the_estimates() {
+    let g = tiny_graph();
+    // 0, 1, 2 costs 1 + 5 + 1 = 7; 0, 2, 1 costs 1 + 2 + 4.5 = 7.5.
+    let est = estimates(&[
+        (None, P0, 1.0, 0.0),
+        (Some(P0), P1, 5.0, 0.0),
+        (Some(P0), P2, 2.0, 3.0),
+        (Some(P1), P2, 1.0, 0.0),
+        (Some(P2), P1, 4.5, 0.0),
+    ]);
+    let (plan, cost) = g.best_plan(|e: &Edge| est.mean[e.pair as usize]).unwrap();
+    assert_eq!(plan, vec![P0, P1, P2]);
+    assert!((cost - 7.0).abs() < 1e-12);
+    // Optimism: the uncertain pair (2 after 0) looks 3 s cheaper at beta = 1, and the other order wins.
+    let optimistic = est.optimistic(1.0);
+    let (plan, cost) = g.best_plan(|e: &Edge| optimistic[e.pair as usize]).unwrap();
+    assert_eq!(plan, vec![P0, P2, P1]);
+    assert!((cost - 5.5).abs() < 1e-12);
+    // An unusable edge is never taken; without any usable completion there is no plan.
+    let banned = pair_index(3, Some(P0), P1) as u32;
+    let (plan, _) = g.best_plan(|e: &Edge| if e.pair == banned { f64::INFINITY } else { 1.0 }).unwrap();
+    assert_eq!(plan, vec![P0, P2, P1]);
+    assert_eq!(g.best_plan(|_: &Edge| f64::INFINITY), None);
+    assert_eq!(plan_pairs(3, &[P0, P2, P1]), vec![0, 3 + 2, 3 * 3 + 1]);
+}
+
+#[test]
+fn the_stopping_rule_waits_for_the_evidence() {
+    let g = tiny_graph();
+    let mut rng = SeededRng::from_seed(5);
+    // The two orders differ by 0.5 s in 7: far beyond 0.5 % if the estimates are sure.
+    let sure = estimates(&[
+        (None, P0, 1.0, 0.01),
+        (Some(P0), P1, 5.0, 0.01),
+        (Some(P0), P2, 2.5, 0.01),
+        (Some(P1), P2, 1.0, 0.01),
+        (Some(P2), P1, 4.0, 0.01),
+    ]);
+    let c = stop_check(&g, &sure, &[P0, P1, P2], 0.005, 200, None, &mut rng);
+    assert!(c.p_within > 0.99, "{c:?}");
+    assert!(c.expected_regret_pct < 0.01);
+    // The wrong plan: certainly 0.5 s worse.
+    let c = stop_check(&g, &sure, &[P0, P2, P1], 0.005, 200, None, &mut rng);
+    assert!(c.p_within < 0.01, "{c:?}");
+    assert!((c.expected_regret_pct - 100.0 * 0.5 / 7.0).abs() < 0.1);
+    // The same means, but the pair that decides (2 after 0) barely known: the rule cannot stop yet.
+    let unsure = estimates(&[
+        (None, P0, 1.0, 0.01),
+        (Some(P0), P1, 5.0, 0.01),
+        (Some(P0), P2, 2.5, 1.0),
+        (Some(P1), P2, 1.0, 0.01),
+        (Some(P2), P1, 4.0, 0.01),
+    ]);
+    let c = stop_check(&g, &unsure, &[P0, P1, P2], 0.005, 400, None, &mut rng);
+    assert!(c.p_within > 0.5 && c.p_within < 0.8, "{c:?}");
+}
+
+#[test]
+fn estimates_start_from_the_twin_and_follow_the_measurements() {
+    let mut ls = tiny_state(1);
+    // The twin says 10 s for everything after home and 4 s otherwise; the robot is 10 % slower on part 0.
+    let prior = DurationPrior::from_fn(3, |last, _| if last.is_none() { 10.0 } else { 4.0 });
+    let params = ModelParams::default();
+    let fresh = Estimates::new(&ls.timings, 1, 3, Some(&prior), &params);
+    assert_eq!(fresh.mean[pair_index(3, None, P1)], 10.0);
+    assert_eq!(fresh.mean[pair_index(3, Some(P2), P1)], 4.0);
+    assert!(fresh.sd[pair_index(3, Some(P2), P1)] > 0.1);
+    for _ in 0..3 {
+        ls.timings.record(1, AssemblyState::EMPTY, None, P0, 11.0);
+    }
+    ls.timings.record(1, AssemblyState(0b110), Some(P1), P0, 4.4);
+    let est = Estimates::new(&ls.timings, 1, 3, Some(&prior), &params);
+    // Measured: close to the measurement. Unmeasured pairs of part 0 inherit its offset; others the global one.
+    assert!((est.mean[pair_index(3, None, P0)] - 11.0).abs() < 0.2, "{est:?}");
+    let unmeasured = est.mean[pair_index(3, Some(P2), P0)];
+    assert!(unmeasured > 4.3 && unmeasured < 5.6, "{unmeasured}");
+    assert!(est.sd[pair_index(3, None, P0)] < fresh.sd[pair_index(3, None, P0)]);
+    assert!(est.mean[pair_index(3, Some(P0), P1)] > 4.0);
+    assert_eq!(est.measured[pair_index(3, None, P0)], 3);
+    // Without a twin: a measured pair is mostly its measurement, a skill never measured gets the mean of
+    // every measured pair; with nothing measured at all, everything is free.
+    let bare = Estimates::new(&ls.timings, 1, 3, None, &params);
+    let m = bare.mean[pair_index(3, None, P0)];
+    assert!(m > 10.0 && m <= 11.0 + 1e-9, "{m}");
+    assert!((bare.mean[pair_index(3, None, P1)] - 7.7).abs() < 1e-9);
+    let nothing = Estimates::new(&TimingCache::default(), 1, 3, None, &params);
+    assert!(nothing.mean.iter().chain(&nothing.sd).all(|&x| x == 0.0));
+}
+
+/// A noise-free robot: skill k takes 10 + k seconds, and part 1 right after part 0 one second more (a
+/// joint-space effect the twin cannot see).
+struct Robot;
+
+impl PhysicalTwin for Robot {
+    fn execute(&mut self, _: AssemblyState, last: Option<PartId>, skill: PartId) -> Execution {
+        let slow = if last == Some(P0) && skill == P1 { 1.0 } else { 0.0 };
+        Execution::Completed { duration_s: 10.0 + f64::from(skill.0) + slow }
+    }
+}
+
+/// Learns the tiny world with the twin's estimate 10 + k for every pair: both orders tie for the twin (34 s
+/// against 33 s on the robot: 0, 2, 1 is faster). Returns each episode's plan, the greedy plan after it, and
+/// the episode after which the rule fired.
+type Learned = (Vec<Vec<PartId>>, Vec<Option<Vec<PartId>>>, Option<u64>);
+
+fn learn_tiny(seed: u64) -> Learned {
+    let world = tiny_world();
+    let mut ls = tiny_state(seed);
+    let mut twin = ReplayTwin::new(&world, FP);
+    let mut map = TwinMap::default();
+    while !map.is_complete(&ls) {
+        map.episode(&mut ls, &mut twin);
+    }
+    let prior = DurationPrior::from_fn(3, |_, k| 10.0 + f64::from(k.0));
+    let mut learner = ModelLearner::new(ModelParams::default(), Some(prior), true);
+    // The twin's own plan: the tie goes to the lowest id.
+    assert_eq!(learner.greedy_plan(&ls).map(|(p, _)| p), Some(vec![P0, P1, P2]));
+    let (mut plans, mut greedy) = (Vec::new(), Vec::new());
+    for e in 1..=30 {
+        let ep = learner.episode(&mut ls, &mut Robot);
+        assert!(ep.completed && ep.steps.iter().all(|s| !s.unvetted && !s.failed));
+        plans.push(ep.steps.iter().map(|s| s.skill).collect());
+        greedy.push(learner.review(&mut ls, e, true).greedy);
+    }
+    (plans, greedy, learner.stopped_at)
+}
+
+#[test]
+fn the_learner_measures_what_could_be_better_stops_and_then_exploits() {
+    let (plans, greedy, stopped) = learn_tiny(4);
+    // The twin's plan first: its pair of part 1 after part 0 is slow, so optimism tries the other order, whose
+    // pairs are still unmeasured, and keeps it.
+    assert_eq!(plans[0], vec![P0, P1, P2]);
+    assert_eq!(plans[1], vec![P0, P2, P1]);
+    assert!(greedy[1..].iter().all(|g| g.as_deref() == Some(&[P0, P2, P1][..])), "{greedy:?}");
+    let stopped = stopped.unwrap_or_else(|| panic!("the rule never fired: {greedy:?}"));
+    assert!(stopped < 30);
+    // Exploit-only after the stop: the greedy plan every time.
+    assert!(plans[stopped as usize..].iter().all(|p| p == &[P0, P2, P1]));
+    // A function of its seed.
+    assert_eq!(learn_tiny(4), (plans, greedy, Some(stopped)));
+}
+
+#[test]
+fn the_stopping_rule_stops_drawing_once_it_cannot_fire() {
+    let g = tiny_graph();
+    let est = estimates(&[
+        (None, P0, 1.0, 0.01),
+        (Some(P0), P1, 5.0, 0.01),
+        (Some(P0), P2, 2.5, 0.01),
+        (Some(P1), P2, 1.0, 0.01),
+        (Some(P2), P1, 4.0, 0.01),
+    ]);
+    let (mut a, mut b) = (SeededRng::from_seed(9), SeededRng::from_seed(9));
+    let all = stop_check(&g, &est, &[P0, P2, P1], 0.005, 200, None, &mut a);
+    let early = stop_check(&g, &est, &[P0, P2, P1], 0.005, 200, Some(0.95), &mut b);
+    assert_eq!((all.p_within, early.p_within), (0.0, 0.0));
+    // Eleven draws outside the tolerance are more than 5 % of 200 may be: the rule has its answer.
+    assert!(b.position() < a.position() / 10, "{} {}", b.position(), a.position());
+}
+
+#[test]
+fn the_map_is_complete_after_a_few_twin_episodes_and_evaluates_everything_once() {
+    let world = tiny_world();
+    let mut ls = tiny_state(2);
+    let mut twin = ReplayTwin::new(&world, FP);
+    let mut map = TwinMap::default();
+    let mut episodes = Vec::new();
+    while !map.is_complete(&ls) {
+        episodes.push(map.episode(&mut ls, &mut twin));
+        assert!(episodes.len() < 10);
+    }
+    // Every skill once, and the transits from each skill that can have come last (5 of the world's 7).
+    assert_eq!(twin.skill_requests, world.skill_count());
+    assert_eq!(twin.transit_requests, 5);
+    assert_eq!(ls.counters.transit_evaluations, 5);
+    assert_eq!(episodes.iter().map(|e| e.failures).sum::<u32>(), 2);
+    assert!(episodes[0].valid, "{episodes:?}");
+    // Both orders of the tiny world, one per episode.
+    assert_eq!(episodes.len(), 2);
+}
