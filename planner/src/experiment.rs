@@ -444,9 +444,10 @@ fn true_times(truth: &Truth, timing: &TimingModel, plan: &[PartId], gamma: f64) 
     (Some(costs.iter().sum::<f64>()), Some(discounted_sum(&costs, gamma)))
 }
 
-/// The twin's own duration estimate of every pair (the nominal time of docs/controller.md), as the model strategy's prior.
+/// The twin's own duration estimate of every pair (the nominal transit and motion of docs/controller.md), as the model
+/// strategy's prior.
 pub fn twin_duration_prior(timing: &TimingModel) -> DurationPrior {
-    DurationPrior::from_fn(timing.part_count(), |last, k| timing.nominal(last, k))
+    DurationPrior::new(timing.part_count(), |last, k| timing.transit_nominal(last, k), |k| timing.skill_nominal(k))
 }
 
 /// The plan of the twin's duration estimate alone over the twin's whole map, before any physical episode: what

@@ -46,7 +46,7 @@ pub use caches::{Evaluated, EvaluationCache, TimingCache, Welford};
 pub use error::PlannerError;
 pub use flags::OperatorFlags;
 pub use learning::{CellKey, LearningState};
-pub use model_based::{AfterStop, DurationPrior, ModelLearner, ModelParams, TwinMap};
+pub use model_based::{AfterStop, DurationPrior, ExploreRule, ModelLearner, ModelParams, TwinMap};
 pub use params::{Hyperparameters, Phase1Variant, QParams};
 pub use physical::{Execution, PhysicalTwin, SimulatedRobot};
 pub use rng::{RunSeeds, SeededRng};

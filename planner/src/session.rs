@@ -133,7 +133,7 @@ impl Session {
     pub fn twin_episode(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator, phase2: bool) -> TwinEpisode {
         match &mut self.agents {
             Agents::Paper { dt, pt } => dt.episode(ls, twin, phase2.then_some(&*pt)),
-            Agents::Model { map, .. } => map.episode(ls, twin),
+            Agents::Model { map, learner } => map_episode(map, learner, ls, twin),
         }
     }
 
@@ -210,7 +210,7 @@ impl Session {
                         if map.is_complete(ls) {
                             break;
                         }
-                        twin_episodes.push(map.episode(ls, twin));
+                        twin_episodes.push(map_episode(map, learner, ls, twin));
                     }
                 }
                 let map_complete = !self.variant.pretrained() || map.is_complete(ls);
@@ -235,5 +235,19 @@ impl Session {
             Agents::Paper { .. } => None,
             Agents::Model { learner, .. } => learner.stopped_at,
         }
+    }
+}
+
+/// One twin episode of the model strategy's map: guided by the learner's estimated times where it has the twin's
+/// prior (see [`TwinMap::guided_episode`]), at random without.
+fn map_episode(
+    map: &mut TwinMap,
+    learner: &ModelLearner,
+    ls: &mut LearningState,
+    twin: &mut dyn TwinEvaluator,
+) -> TwinEpisode {
+    match learner.map_guide(ls) {
+        Some(costs) => map.guided_episode(ls, twin, &costs),
+        None => map.episode(ls, twin),
     }
 }

@@ -515,6 +515,13 @@ pub struct ExperimentArgs {
     /// best reaches this.
     #[arg(long, value_name = "P", default_value_t = planner::ModelParams::default().confidence)]
     pub model_confidence: f64,
+    /// Model strategy: the stopping rule's tolerance, relative (0.005: within 0.5 % of the best).
+    #[arg(long, value_name = "T", default_value_t = planner::ModelParams::default().tolerance)]
+    pub model_tolerance: f64,
+    /// Model strategy: how an exploring episode chooses its plan, by the knowledge gradient (the plan whose
+    /// measurement is expected to improve the chosen plan the most) or by optimism (least mean - beta sd).
+    #[arg(long, value_enum, default_value_t = ExploreMode::KnowledgeGradient)]
+    pub model_explore: ExploreMode,
     /// Model strategy: after the stopping rule fires, follow the greedy plan (exploit) or keep exploring.
     #[arg(long, value_enum, default_value_t = AfterStopMode::Exploit)]
     pub after_stop: AfterStopMode,
@@ -528,6 +535,12 @@ pub struct ExperimentArgs {
     /// by median convergence into DIR/sweep.json. Without a value: a default grid of 36 combinations.
     #[arg(long, value_name = "GRID", num_args = 0..=1, default_missing_value = "default")]
     pub sweep: Option<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ExploreMode {
+    KnowledgeGradient,
+    Optimism,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -84,6 +84,26 @@ impl StateGraph {
         })
     }
 
+    /// The graph of every skill the twin has not ruled out (an unknown one counts as possible): where the map may
+    /// still find a completion.
+    pub fn possible(ls: &LearningState) -> StateGraph {
+        StateGraph::build(ls.parts(), |at| {
+            unassembled(at.state, ls.parts())
+                .filter(|&k| {
+                    !ls.flags.is_flagged(at.state, k)
+                        && ls.known_skill(at.state, k).is_none_or(|o| o.is_success())
+                        && ls.known_transit(at.state, at.last, k).is_none_or(|o| o.is_success())
+                })
+                .map(|k| (k, true))
+                .collect()
+        })
+    }
+
+    /// The index of node `at`, if the graph has it.
+    pub fn node_of(&self, at: EtState) -> Option<usize> {
+        self.nodes.iter().position(|n| *n == at)
+    }
+
     pub fn node_count(&self) -> usize {
         self.nodes.len()
     }
@@ -127,7 +147,7 @@ impl StateGraph {
 
     /// The plan of least total cost from node `at` (a state the robot is in) to the full assembly.
     pub fn best_plan_from(&self, at: EtState, cost: impl Fn(&Edge) -> f64) -> Option<(Vec<PartId>, f64)> {
-        let from = self.nodes.iter().position(|n| *n == at)?;
+        let from = self.node_of(at)?;
         let (mut value, mut choice) = (Vec::new(), Vec::new());
         self.solve(cost, &mut value, &mut choice);
         self.follow(from, &value, &choice)
@@ -150,7 +170,11 @@ impl StateGraph {
 
 /// The pair indices of a plan's steps, from the start.
 pub fn plan_pairs(parts: usize, plan: &[PartId]) -> Vec<usize> {
-    let mut last = None;
+    plan_pairs_after(parts, None, plan)
+}
+
+/// The pair indices of a plan's steps, the first after `last`.
+pub fn plan_pairs_after(parts: usize, mut last: Option<PartId>, plan: &[PartId]) -> Vec<usize> {
     plan.iter()
         .map(|&k| {
             let p = pair_index(parts, last, k);

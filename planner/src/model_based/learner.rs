@@ -10,7 +10,10 @@ use crate::physical::PhysicalTwin;
 use crate::stamp::Stamp;
 use crate::tables::EtState;
 
-use super::{AfterStop, DurationPrior, Edge, Estimates, ModelParams, StateGraph, StopCheck, stop_check};
+use super::{
+    AfterStop, DurationPrior, Edge, Estimates, ExploreRule, ModelParams, StateGraph, StopCheck, most_informative_plan,
+    stop_check,
+};
 
 /// What the learner concluded after a physical episode.
 #[derive(Debug, Clone, PartialEq)]
@@ -86,6 +89,12 @@ impl ModelLearner {
         Estimates::new(&ls.timings, ls.cell.motion_fingerprint, ls.parts(), self.prior.as_ref(), &self.params)
     }
 
+    /// What the twin's map should be guided by: the posterior-mean time of every pair, where the learner has the
+    /// twin's prior (without it there is no map).
+    pub fn map_guide(&self, ls: &LearningState) -> Option<Vec<f64>> {
+        self.prior.is_some().then(|| self.estimates(ls).mean)
+    }
+
     /// The plan of least posterior-mean time through what is known to be feasible, and that time.
     pub fn greedy_plan(&mut self, ls: &LearningState) -> Option<(Vec<PartId>, f64)> {
         let est = self.estimates(ls);
@@ -93,23 +102,31 @@ impl ModelLearner {
         graph.best_plan(|e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
     }
 
-    /// The plan the next episode follows: optimistic while exploring, greedy after the stop in exploit mode.
-    pub fn next_plan(&mut self, ls: &LearningState) -> Option<Vec<PartId>> {
+    /// The plan the next episode follows: while exploring, the most informative plan (with the twin's prior and
+    /// the knowledge-gradient rule) or the optimistic one; greedy after the stop in exploit mode.
+    pub fn next_plan(&mut self, ls: &mut LearningState) -> Option<Vec<PartId>> {
         self.next_plan_from(ls, EtState::START)
     }
 
     /// The same from `at`, a state the robot is in (after an operator's flag changed the plan mid-episode).
-    pub fn next_plan_from(&mut self, ls: &LearningState, at: EtState) -> Option<Vec<PartId>> {
+    pub fn next_plan_from(&mut self, ls: &mut LearningState, at: EtState) -> Option<Vec<PartId>> {
         let est = self.estimates(ls);
         let exploring = self.exploring();
-        let optimistic = est.optimistic(self.params.beta);
+        let (params, prior) = (self.params, self.prior.clone());
         let graph = self.graph(ls);
-        if exploring {
-            graph.best_plan_from(at, |e: &Edge| optimistic[e.pair as usize]).map(|(p, _)| p)
-        } else {
-            graph
+        if !exploring {
+            return graph
                 .best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
-                .map(|(p, _)| p)
+                .map(|(p, _)| p);
+        }
+        match (params.explore, &prior) {
+            (ExploreRule::KnowledgeGradient, Some(prior)) => {
+                most_informative_plan(graph, &est, Some(prior), &params, at, &mut ls.rng)
+            }
+            _ => {
+                let optimistic = est.optimistic(params.beta);
+                graph.best_plan_from(at, |e: &Edge| optimistic[e.pair as usize]).map(|(p, _)| p)
+            }
         }
     }
 

@@ -9,6 +9,8 @@ use crate::learning::LearningState;
 use crate::tables::{EtState, unassembled};
 use crate::twin::TwinEvaluator;
 
+use super::{Edge, StateGraph, pair_index};
+
 /// Phase 1 of the model strategy: the twin's complete map, in twin episodes.
 #[derive(Debug, Clone, Default)]
 pub struct TwinMap {
@@ -28,6 +30,29 @@ impl TwinMap {
     /// (a dead end the twin has now mapped, or a known part of the map). Failures are the impossible skills and
     /// transits evaluated; valid means the walk reached the full assembly.
     pub fn episode(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator) -> TwinEpisode {
+        self.walk(ls, twin, None)
+    }
+
+    /// The same walk, guided by `costs` (seconds per pair, by pair index) instead of chance: at each node, the
+    /// skill on the cheapest completion as far as the twin has not ruled anything out (every skill not known to
+    /// fail counts as possible), ties to the lowest id. While the robot learns beside the twin, the map then
+    /// reaches the states of the plans that are likely best first, and the robot can use them episodes earlier.
+    pub fn guided_episode(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator,
+        costs: &[f64],
+    ) -> TwinEpisode {
+        self.walk(ls, twin, Some(costs))
+    }
+
+    fn walk(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator, costs: Option<&[f64]>) -> TwinEpisode {
+        let guide = costs.map(|costs| {
+            let graph = StateGraph::possible(ls);
+            let (mut value, mut choice) = (Vec::new(), Vec::new());
+            graph.solve(|e: &Edge| costs.get(e.pair as usize).copied().unwrap_or(0.0), &mut value, &mut choice);
+            (graph, value, costs)
+        });
         let full = ls.cell.full();
         let mut at = EtState::START;
         let mut ep = TwinEpisode { failures: 0, valid: false, steps: 0, et_updates: 0 };
@@ -62,7 +87,24 @@ impl TwinMap {
                 .into_iter()
                 .filter(|&k| at.after(k).state == full || !self.is_done(ls, at.after(k), &mut memo))
                 .collect();
-            let Some(k) = ls.rng.choose(&open) else {
+            let next = match &guide {
+                Some((graph, value, costs)) => open
+                    .iter()
+                    .map(|&k| {
+                        let pair = pair_index(ls.parts(), at.last, k);
+                        let rest = graph.node_of(at.after(k)).map_or(f64::INFINITY, |n| value[n]);
+                        (costs.get(pair).copied().unwrap_or(0.0) + rest, k)
+                    })
+                    .fold(
+                        None,
+                        |best: Option<(f64, PartId)>, (v, k)| {
+                            if best.is_none_or(|(b, _)| v < b) { Some((v, k)) } else { best }
+                        },
+                    )
+                    .map(|(_, k)| k),
+                None => ls.rng.choose(&open),
+            };
+            let Some(k) = next else {
                 self.done.insert(at);
                 break;
             };

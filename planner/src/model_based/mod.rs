@@ -28,6 +28,7 @@
 //! [`LearningState::rng`](crate::learning::LearningState::rng), every map is ordered, and ties go to the lowest skill id.
 
 mod estimates;
+mod explore;
 mod graph;
 mod learner;
 mod map;
@@ -40,10 +41,11 @@ mod tests;
 use ipc_types::PartId;
 
 pub use estimates::Estimates;
-pub use graph::{Edge, StateGraph, plan_pairs};
+pub use explore::most_informative_plan;
+pub use graph::{Edge, StateGraph, plan_pairs, plan_pairs_after};
 pub use learner::{ModelLearner, Review};
 pub use map::TwinMap;
-pub use parameters::{AfterStop, ModelParams};
+pub use parameters::{AfterStop, ExploreRule, ModelParams};
 pub use prior::DurationPrior;
 pub use stopping::{StopCheck, stop_check};
 

@@ -12,10 +12,23 @@ pub enum AfterStop {
     Explore,
 }
 
-/// The model-based learner's settings.
+/// How an exploring episode chooses its plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExploreRule {
+    /// The plan whose measurement is expected to improve the chosen plan the most (with the twin's prior; without
+    /// it, optimism).
+    KnowledgeGradient,
+    /// The plan of least `mean - beta * sd`.
+    Optimism,
+}
+
+/// The model-based learner's settings (a snapshot from before a setting existed takes its default).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct ModelParams {
-    /// Optimism: an exploring episode follows the plan of least `mean - beta * sd`.
+    pub explore: ExploreRule,
+    /// Optimism: an optimistic episode follows the plan of least `mean - beta * sd`.
     pub beta: f64,
     /// The stopping rule's tolerance, relative (the convergence tolerance of `experiment`, 0.5 %).
     pub tolerance: f64,
@@ -25,11 +38,19 @@ pub struct ModelParams {
     /// Posterior draws per check of the stopping rule.
     pub samples: usize,
     pub after_stop: AfterStop,
-    /// Prior relative spread of one pair's time around the twin's estimate shifted by its skill's offset (the
-    /// hidden per-pair effects: docs/controller.md allows up to 10 % of a skill's nominal time).
+    /// Relative spread of a pair's own term, of its skill's nominal motion (the hidden per-pair effects:
+    /// docs/controller.md allows up to 10 % of a skill's nominal time; without the twin, of the skill's mean, a
+    /// prior the measurements revise).
     pub prior_spread: f64,
-    /// Prior relative spread of a skill's offset from the twin's estimate, before the skill is measured.
+    /// Prior spread of the factor shared by every skill's motion, and of the transit factor, around 1; without the
+    /// twin, of a skill never measured around the mean of those measured.
     pub prior_offset_spread: f64,
+    /// Prior spread of each skill's own factor around the shared one.
+    pub prior_skill_spread: f64,
+    /// Knowledge gradient: posterior draws whose best plans are the candidates.
+    pub candidate_draws: usize,
+    /// Knowledge gradient: what-if outcomes each candidate is scored on.
+    pub outcome_draws: usize,
     /// Prior relative standard deviation of one measurement (the learner estimates it from repeats).
     pub prior_noise: f64,
 }
@@ -37,6 +58,7 @@ pub struct ModelParams {
 impl Default for ModelParams {
     fn default() -> ModelParams {
         ModelParams {
+            explore: ExploreRule::KnowledgeGradient,
             beta: 1.0,
             tolerance: 0.005,
             confidence: 0.95,
@@ -44,6 +66,9 @@ impl Default for ModelParams {
             after_stop: AfterStop::Exploit,
             prior_spread: 0.03,
             prior_offset_spread: 0.05,
+            prior_skill_spread: 0.03,
+            candidate_draws: 32,
+            outcome_draws: 16,
             prior_noise: 0.03,
         }
     }
@@ -71,6 +96,7 @@ impl ModelParams {
         for (name, v) in [
             ("prior spread", self.prior_spread),
             ("prior offset spread", self.prior_offset_spread),
+            ("prior skill spread", self.prior_skill_spread),
             ("prior noise", self.prior_noise),
         ] {
             if !(v.is_finite() && v > 0.0 && v < 1.0) {

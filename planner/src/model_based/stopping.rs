@@ -18,15 +18,8 @@ pub struct StopCheck {
     pub expected_regret_pct: f64,
 }
 
-/// A standard normal draw (Box-Muller) from two uniform draws of `rng`.
-fn standard_normal(rng: &mut SeededRng) -> f64 {
-    let u1 = 1.0 - rng.unit();
-    let u2 = rng.unit();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
-
 /// The stopping rule's statistic, from the learner's own estimates only: up to `samples` draws of every pair's
-/// time from the posterior (independent normals, never below 0); in each, the best plan over `graph` (every edge
+/// time from the posterior ([`Estimates::draw`]: jointly where pairs share what the robot shows); in each, the best plan over `graph` (every edge
 /// usable: what is untried counts as possible) and the cost of `plan`.
 ///
 /// With `confidence`, the draws end as soon as more than `(1 - confidence) * samples` of them have the plan
@@ -49,9 +42,7 @@ pub fn stop_check(
     let mut drawn = 0usize;
     while drawn < samples {
         drawn += 1;
-        for (p, d) in draw.iter_mut().enumerate() {
-            *d = (estimates.mean[p] + estimates.sd[p] * standard_normal(rng)).max(0.0);
-        }
+        estimates.draw(rng, &mut draw);
         graph.solve(|e: &Edge| draw[e.pair as usize], &mut value, &mut choice);
         let best = value.get(START).copied().unwrap_or(f64::INFINITY);
         let cost: f64 = pairs.iter().map(|&p| draw[p]).sum();

@@ -25,8 +25,16 @@ fn tiny_graph() -> StateGraph {
 /// Estimates with the given means and standard deviations per pair (others free and certain).
 fn estimates(pairs: &[(Option<PartId>, PartId, f64, f64)]) -> Estimates {
     let n = 4 * 3;
-    let mut e =
-        Estimates { parts: 3, mean: vec![0.0; n], sd: vec![0.0; n], measured: vec![0; n], noise: 0.02, spread: 0.03 };
+    let mut e = Estimates {
+        parts: 3,
+        mean: vec![0.0; n],
+        sd: vec![0.0; n],
+        measured: vec![0; n],
+        noise: 0.02,
+        spread: 0.03,
+        measurements: vec![crate::caches::Welford::default(); n],
+        joint: None,
+    };
     for &(last, k, m, s) in pairs {
         let p = pair_index(3, last, k);
         e.mean[p] = m;
@@ -120,11 +128,11 @@ fn the_stopping_rule_waits_for_the_evidence() {
 fn estimates_start_from_the_twin_and_follow_the_measurements() {
     let mut ls = tiny_state(1);
     // The twin says 10 s for everything after home and 4 s otherwise; the robot is 10 % slower on part 0.
-    let prior = DurationPrior::from_fn(3, |last, _| if last.is_none() { 10.0 } else { 4.0 });
+    let prior = DurationPrior::new(3, |last, _| if last.is_none() { 7.0 } else { 1.0 }, |_| 3.0);
     let params = ModelParams::default();
     let fresh = Estimates::new(&ls.timings, 1, 3, Some(&prior), &params);
-    assert_eq!(fresh.mean[pair_index(3, None, P1)], 10.0);
-    assert_eq!(fresh.mean[pair_index(3, Some(P2), P1)], 4.0);
+    assert!((fresh.mean[pair_index(3, None, P1)] - 10.0).abs() < 1e-9);
+    assert!((fresh.mean[pair_index(3, Some(P2), P1)] - 4.0).abs() < 1e-9);
     assert!(fresh.sd[pair_index(3, Some(P2), P1)] > 0.1);
     for _ in 0..3 {
         ls.timings.record(1, AssemblyState::EMPTY, None, P0, 11.0);
@@ -172,7 +180,7 @@ fn learn_tiny(seed: u64) -> Learned {
     while !map.is_complete(&ls) {
         map.episode(&mut ls, &mut twin);
     }
-    let prior = DurationPrior::from_fn(3, |_, k| 10.0 + f64::from(k.0));
+    let prior = DurationPrior::new(3, |_, _| 2.0, |k| 8.0 + f64::from(k.0));
     let mut learner = ModelLearner::new(ModelParams::default(), Some(prior), true);
     // The twin's own plan: the tie goes to the lowest id.
     assert_eq!(learner.greedy_plan(&ls).map(|(p, _)| p), Some(vec![P0, P1, P2]));

@@ -18,13 +18,15 @@ use planner::experiment::{
     ExperimentConfig, RunFigures, RunResult, Strategy, Summary, Truth, Variant, assembly_time_bound, run_one,
     summarize, twin_estimate_plan,
 };
-use planner::{AfterStop, CellKey, Evaluated, EvaluationCache, Hyperparameters, LocalTwin, ModelParams, Phase1Variant};
+use planner::{
+    AfterStop, CellKey, Evaluated, EvaluationCache, ExploreRule, Hyperparameters, LocalTwin, ModelParams, Phase1Variant,
+};
 use robot_bridge::TimingModel;
 use twin_sim::{Twin, explore};
 
 use super::load_cell;
 use crate::Outcome;
-use crate::cli::{AfterStopMode, ExperimentArgs, Global, Phase1Reading};
+use crate::cli::{AfterStopMode, ExperimentArgs, ExploreMode, Global, Phase1Reading};
 use crate::exit::Failure;
 use crate::output::emit;
 use crate::progress::{bar, counter};
@@ -233,7 +235,12 @@ fn config_of(args: &ExperimentArgs) -> Result<ExperimentConfig, Failure> {
         return Err(Failure::BadInput(anyhow!("--noise must be in [0, 0.5), not {}", args.noise)));
     }
     let model = ModelParams {
+        explore: match args.model_explore {
+            ExploreMode::KnowledgeGradient => ExploreRule::KnowledgeGradient,
+            ExploreMode::Optimism => ExploreRule::Optimism,
+        },
         beta: args.model_beta,
+        tolerance: args.model_tolerance,
         confidence: args.model_confidence,
         after_stop: match args.after_stop {
             AfterStopMode::Exploit => AfterStop::Exploit,
