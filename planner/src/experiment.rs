@@ -9,8 +9,8 @@
 //! skills with times from the timing model.
 //!
 //! Strategies: `paper`, the paper's Q-learning agents ([`crate::agents`]); `model`, the model-based learner
-//! ([`crate::model_based`]: the twin's complete map, a timing model with the twin's estimate as prior, an optimistic
-//! dynamic program, a stopping rule). Both run on the same seeds: run i of either strategy draws its planner's and
+//! ([`crate::model_based`]: the twin's complete map, a timing model with the twin's estimate as prior, exploration
+//! by the knowledge gradient, a stopping rule). Both run on the same seeds: run i of either strategy draws its planner's and
 //! its robot's generators from the same streams.
 //!
 //! Variants: `pretrained_parallel`, the paper's system (phase 2 starts at phase 1's first valid

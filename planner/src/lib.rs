@@ -13,8 +13,8 @@
 //!
 //! What it does: the paper's agents ([`agents`]: phase 1 in the twin, phase 2a on the robot, phase 2b the twin
 //! learning in parallel); twinplan's own learner, which needs far fewer physical episodes ([`model_based`]: the
-//! twin's complete map, a timing model with the twin's estimate as prior, an optimistic dynamic program over the
-//! feasible states, a stopping rule without ground truth); the exact optimum over the feasible states as the
+//! twin's complete map, a timing model with the twin's estimate as prior, exploration by the knowledge gradient over
+//! the feasible states' plans, a stopping rule without ground truth); the exact optimum over the feasible states as the
 //! yardstick ([`optimum`]); and the learning experiments of `twinplan experiment` ([`experiment`]), both strategies side by
 //! side.
 //!

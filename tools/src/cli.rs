@@ -381,8 +381,8 @@ pub struct PlannerArgs {
     /// Physical episodes on the robot, through the bridge (0: phase 1 alone, until it settles).
     #[arg(long, default_value_t = 0, env = "TWINPLAN_EPISODES")]
     pub episodes: u64,
-    /// The learning strategy: `model` (the twin's map, a timing model with the twin's estimate as prior, an
-    /// optimistic dynamic program) or `paper` (the paper's Q-learning).
+    /// The learning strategy: `model` (the twin's map, a timing model with the twin's estimate as prior,
+    /// exploration by the knowledge gradient) or `paper` (the paper's Q-learning).
     #[arg(long, default_value = "model", env = "TWINPLAN_STRATEGY")]
     pub strategy: String,
     /// How long one skill may go unanswered by the bridge before the planner asks it what it holds, in seconds.
@@ -458,8 +458,8 @@ pub struct ExperimentArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Only this strategy (default: every strategy): `paper` (the paper's Q-learning) or `model` (the twin's
-    /// complete map, a timing model with the twin's estimate as prior, an optimistic dynamic program, a stopping
-    /// rule).
+    /// complete map, a timing model with the twin's estimate as prior, exploration by the knowledge gradient, a
+    /// stopping rule).
     #[arg(long, value_name = "NAME")]
     pub strategy: Option<String>,
     /// Only these variants (repeatable; default: pretrained_parallel, pretrained_sequential, no_pretraining).

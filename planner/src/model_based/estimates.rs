@@ -123,6 +123,18 @@ impl Estimates {
         Estimates::from_measurements(measurements, self.parts, prior, params)
     }
 
+    fn assemble(
+        parts: usize,
+        (mean, sd): (Vec<f64>, Vec<f64>),
+        measurements: Vec<Welford>,
+        noise: f64,
+        spread: f64,
+        joint: Option<JointPosterior>,
+    ) -> Estimates {
+        let measured = measurements.iter().map(|m| m.count).collect();
+        Estimates { parts, mean, sd, measured, noise, spread, measurements, joint }
+    }
+
     /// The optimistic cost of each pair: mean minus `beta` standard deviations, never below zero.
     pub fn optimistic(&self, beta: f64) -> Vec<f64> {
         self.mean.iter().zip(&self.sd).map(|(m, s)| (m - beta * s).max(0.0)).collect()
@@ -240,16 +252,8 @@ fn with_twin(
             own_sd: own_given.max(0.0).sqrt(),
         });
     }
-    Estimates {
-        parts,
-        mean,
-        sd,
-        measured: measurements.iter().map(|m| m.count).collect(),
-        noise,
-        spread,
-        measurements,
-        joint: Some(JointPosterior { factor_mean, factor_chol, pairs: given }),
-    }
+    let joint = JointPosterior { factor_mean, factor_chol, pairs: given };
+    Estimates::assemble(parts, (mean, sd), measurements, noise, spread, Some(joint))
 }
 
 /// The posterior without the twin: each pair's prior is the mean of its skill's other measured pairs (spread
@@ -313,16 +317,7 @@ fn without_twin(measurements: Vec<Welford>, parts: usize, noise: f64, params: &M
         mean[p] = mu.max(0.0);
         sd[p] = variance.max(0.0).sqrt();
     }
-    Estimates {
-        parts,
-        mean,
-        sd,
-        measured: measurements.iter().map(|m| m.count).collect(),
-        noise,
-        spread,
-        measurements,
-        joint: None,
-    }
+    Estimates::assemble(parts, (mean, sd), measurements, noise, spread, None)
 }
 
 /// The lower Cholesky factor of the symmetric positive definite `a` (n × n, row-major). A pivot that rounding

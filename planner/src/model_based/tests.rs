@@ -5,6 +5,7 @@ use crate::caches::TimingCache;
 use crate::learning::tests::{FP, tiny_state, tiny_world};
 use crate::physical::{Execution, PhysicalTwin};
 use crate::rng::SeededRng;
+use crate::tables::EtState;
 use crate::twin::ReplayTwin;
 
 const P0: PartId = PartId(0);
@@ -247,4 +248,94 @@ fn the_map_is_complete_after_a_few_twin_episodes_and_evaluates_everything_once()
     assert!(episodes[0].valid, "{episodes:?}");
     // Both orders of the tiny world, one per episode.
     assert_eq!(episodes.len(), 2);
+}
+
+/// The correlation of two pairs' times over `n` posterior draws.
+fn draw_correlation(est: &Estimates, a: usize, b: usize, n: usize, rng: &mut SeededRng) -> f64 {
+    let mut draw = vec![0.0; est.mean.len()];
+    let (mut xs, mut ys) = (Vec::new(), Vec::new());
+    for _ in 0..n {
+        est.draw(rng, &mut draw);
+        xs.push(draw[a]);
+        ys.push(draw[b]);
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (mx, my) = (mean(&xs), mean(&ys));
+    let cov: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let vx: f64 = xs.iter().map(|x| (x - mx).powi(2)).sum();
+    let vy: f64 = ys.iter().map(|y| (y - my).powi(2)).sum();
+    cov / (vx * vy).sqrt()
+}
+
+#[test]
+fn posterior_draws_move_the_pairs_of_one_skill_together() {
+    // No transits: a pair's time is its skill's motion times the skill's factor, plus its own term.
+    let prior = DurationPrior::new(3, |_, _| 0.0, |k| 8.0 + f64::from(k.0));
+    let params = ModelParams::default();
+    let est = Estimates::new(&TimingCache::default(), 1, 3, Some(&prior), &params);
+    let mut rng = SeededRng::from_seed(3);
+    let same_skill = draw_correlation(&est, pair_index(3, None, P1), pair_index(3, Some(P0), P1), 4000, &mut rng);
+    let other_skill = draw_correlation(&est, pair_index(3, None, P1), pair_index(3, Some(P0), P2), 4000, &mut rng);
+    // The prior: same skill 0.05² + 0.03² of 0.05² + 0.03² + 0.03² (0.79); other skills share only the common
+    // 0.05² (0.58). Independent draws would give 0 for both.
+    assert!((same_skill - 0.79).abs() < 0.06, "{same_skill}");
+    assert!((other_skill - 0.58).abs() < 0.06, "{other_skill}");
+    let mut ls = tiny_state(1);
+    for (last, k, t) in [(None, P1, 9.0), (Some(P0), P1, 9.5), (None, P0, 8.0)] {
+        ls.timings.record(1, AssemblyState::EMPTY, last, k, t);
+    }
+    let without_twin = Estimates::new(&ls.timings, 1, 3, None, &params);
+    let r = draw_correlation(&without_twin, pair_index(3, None, P1), pair_index(3, Some(P0), P1), 4000, &mut rng);
+    assert!(r.abs() < 0.06, "without the twin the draws are independent: {r}");
+}
+
+#[test]
+fn the_knowledge_gradient_measures_the_plan_that_could_change_the_choice() {
+    let world = tiny_world();
+    let mut ls = tiny_state(6);
+    let mut twin = ReplayTwin::new(&world, FP);
+    let mut map = TwinMap::default();
+    while !map.is_complete(&ls) {
+        map.episode(&mut ls, &mut twin);
+    }
+    let prior = DurationPrior::new(3, |_, _| 2.0, |_| 8.0);
+    let params = ModelParams::default();
+    let graph = StateGraph::vetted(&ls);
+    // The order 0, 1, 2 measured ten times at the twin's 10 s a pair; 0, 2, 1 never.
+    for _ in 0..10 {
+        for (state, last, k) in [(0b000, None, P0), (0b001, Some(P0), P1), (0b011, Some(P1), P2)] {
+            ls.timings.record(1, AssemblyState(state), last, k, 10.0);
+        }
+    }
+    let est = Estimates::new(&ls.timings, 1, 3, Some(&prior), &params);
+    let chosen = most_informative_plan(&graph, &est, Some(&prior), &params, EtState::START, &mut ls.rng);
+    assert_eq!(chosen, Some(vec![P0, P2, P1]), "measuring the known order again changes nothing");
+    // Once the other order is known to be 5 % slower, no measurement is expected to change the choice: the
+    // optimistic plan, which is the known order.
+    for _ in 0..10 {
+        for (state, last, k) in [(0b001, Some(P0), P2), (0b101, Some(P2), P1)] {
+            ls.timings.record(1, AssemblyState(state), last, k, 10.5);
+        }
+    }
+    let est = Estimates::new(&ls.timings, 1, 3, Some(&prior), &params);
+    let chosen = most_informative_plan(&graph, &est, Some(&prior), &params, EtState::START, &mut ls.rng);
+    assert_eq!(chosen, Some(vec![P0, P1, P2]));
+}
+
+#[test]
+fn the_guided_map_walks_the_cheap_order_first() {
+    let world = tiny_world();
+    for (cheap, dear) in [(P2, P1), (P1, P2)] {
+        let mut ls = tiny_state(7);
+        let mut twin = ReplayTwin::new(&world, FP);
+        let mut costs = vec![1.0; 4 * 3];
+        costs[pair_index(3, Some(P0), dear)] = 5.0;
+        let mut map = TwinMap::default();
+        let ep = map.guided_episode(&mut ls, &mut twin, &costs);
+        assert!(ep.valid, "{ep:?}");
+        let walked = |first: PartId, second: PartId| {
+            ls.known_transit(AssemblyState::EMPTY.with(P0).with(first), Some(first), second).is_some()
+        };
+        assert!(walked(cheap, dear) && !walked(dear, cheap), "{cheap:?} first");
+    }
 }
