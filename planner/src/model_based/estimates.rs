@@ -269,7 +269,13 @@ fn without_twin(measurements: Vec<Welford>, parts: usize, noise: f64, params: &M
         skill_sum[skill_of(p)] += measurements[p].mean;
         skill_pairs[skill_of(p)] += 1;
     }
-    let overall_mean = if measured.is_empty() { 0.0 } else { skill_sum.iter().sum::<f64>() / measured.len() as f64 };
+    // Summed in pair order, as before the twin's geometry came in: the pairs of every skill never measured tie at
+    // this mean, and a sum grouped otherwise rounds differently and breaks those ties another way.
+    let overall_mean = if measured.is_empty() {
+        0.0
+    } else {
+        measured.iter().map(|&p| measurements[p].mean).sum::<f64>() / measured.len() as f64
+    };
     // The spread of a pair around the mean of its skill's other pairs, relative to that mean, less what the noise
     // on the pair's own mean explains.
     let (mut squares, mut weight) = (PRIOR_WEIGHT * params.prior_spread.powi(2), PRIOR_WEIGHT);
