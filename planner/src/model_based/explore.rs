@@ -5,7 +5,8 @@
 //! measurement is expected to lower the estimated time of the plan the learner would then choose the most:
 //! `E[mean'(greedy) - min over plans of mean']`, the knowledge gradient of Frazier, Powell and Dayanik (2009) with a
 //! whole plan as one measurement. The expectation is over what-if outcomes drawn from the joint posterior (each
-//! pair's time times its noise); every candidate is scored on the same outcomes, so the comparison is not noise.
+//! pair's time times its noise); every candidate is scored on the same outcomes, so candidates differ by what they
+//! measure, not by the luck of their draws.
 //! A plan whose pairs are all known well changes nothing and scores 0; where nothing can change the plan, the
 //! optimistic plan is followed.
 
@@ -18,6 +19,9 @@ use crate::tables::EtState;
 
 use super::estimates::standard_normal;
 use super::{DurationPrior, Edge, Estimates, ModelParams, StateGraph, plan_pairs_after};
+
+/// Relative differences of times below this are rounding, not knowledge.
+pub(super) const RESOLUTION: f64 = 1e-9;
 
 /// Costs of the edges known to be feasible; the others are not usable.
 fn usable(costs: &[f64]) -> impl Fn(&Edge) -> f64 + '_ {
@@ -56,6 +60,9 @@ pub fn most_informative_plan(
         })
         .collect();
     let greedy_pairs = plan_pairs_after(estimates.parts, at.last, &greedy);
+    // Gains within rounding of each other must not decide: the measured times of a run and of its replay through
+    // processes differ in their last bits, and the plan must not.
+    let resolution = RESOLUTION * greedy_pairs.iter().map(|&p| estimates.mean[p]).sum::<f64>().max(1.0);
     let mut best: Option<(f64, &Vec<PartId>)> = None;
     for plan in &candidates {
         let pairs = plan_pairs_after(estimates.parts, at.last, plan);
@@ -69,12 +76,12 @@ pub fn most_informative_plan(
             gain += greedy_after - best_after;
         }
         let gain = gain / outcomes.len().max(1) as f64;
-        if best.is_none_or(|(g, _)| gain > g) {
+        if best.is_none_or(|(g, _)| gain > g + resolution) {
             best = Some((gain, plan));
         }
     }
     match best {
-        Some((gain, plan)) if gain > 0.0 => Some(plan.clone()),
+        Some((gain, plan)) if gain > resolution => Some(plan.clone()),
         _ => Some(fallback),
     }
 }

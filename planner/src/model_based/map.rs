@@ -9,6 +9,7 @@ use crate::learning::LearningState;
 use crate::tables::{EtState, unassembled};
 use crate::twin::TwinEvaluator;
 
+use super::explore::RESOLUTION;
 use super::{Edge, StateGraph, pair_index};
 
 /// Phase 1 of the model strategy: the twin's complete map, in twin episodes.
@@ -95,12 +96,13 @@ impl TwinMap {
                         let rest = graph.node_of(at.after(k)).map_or(f64::INFINITY, |n| value[n]);
                         (costs.get(pair).copied().unwrap_or(0.0) + rest, k)
                     })
-                    .fold(
-                        None,
-                        |best: Option<(f64, PartId)>, (v, k)| {
-                            if best.is_none_or(|(b, _)| v < b) { Some((v, k)) } else { best }
-                        },
-                    )
+                    // Within rounding of each other (symmetric parts, times that differ in their last bits
+                    // between a run and its replay) the lower id goes first.
+                    .fold(None, |best: Option<(f64, PartId)>, (v, k)| {
+                        let margin = |b: f64| if b.is_finite() { RESOLUTION * b.abs().max(1.0) } else { 0.0 };
+                        let better = best.is_none_or(|(b, _)| v < b - margin(b));
+                        if better { Some((v, k)) } else { best }
+                    })
                     .map(|(_, k)| k),
                 None => ls.rng.choose(&open),
             };
