@@ -120,7 +120,7 @@ pub enum Command {
     GenCell(GenCellArgs),
     /// The twin simulator role: serve evaluations of the cell over iceoryx2 until SIGTERM or SIGINT.
     Sim(SimArgs),
-    /// The planner role: learn from the simulators (and later the robot), keeping everything in --data.
+    /// The planner role: learn from the simulators and the robot, keeping everything in --data.
     Planner(PlannerArgs),
     /// Run seeded learning experiments of both strategies and write their figures.
     #[command(after_help = "Examples:\n  twinplan experiment --strategy model --runs 30 --figures --out /tmp/exp")]
@@ -282,8 +282,8 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 2)]
     pub sims: u32,
     /// `model` (the default: fewest physical episodes) or `paper`.
-    #[arg(long, default_value = "model")]
-    pub strategy: String,
+    #[arg(long, value_enum, default_value_t = StrategyName::Model)]
+    pub strategy: StrategyName,
     /// Physical episodes.
     #[arg(long, default_value_t = 20)]
     pub episodes: u64,
@@ -383,8 +383,8 @@ pub struct PlannerArgs {
     pub episodes: u64,
     /// The learning strategy: `model` (the twin's map, a timing model with the twin's estimate as prior,
     /// exploration by the knowledge gradient) or `paper` (the paper's Q-learning).
-    #[arg(long, default_value = "model", env = "TWINPLAN_STRATEGY")]
-    pub strategy: String,
+    #[arg(long, value_enum, default_value_t = StrategyName::Model, env = "TWINPLAN_STRATEGY")]
+    pub strategy: StrategyName,
     /// How long one skill may go unanswered by the bridge before the planner asks it what it holds, in seconds.
     #[arg(long, default_value_t = 300.0)]
     pub exec_timeout_s: f64,
@@ -396,15 +396,39 @@ pub struct PlannerArgs {
 
 #[derive(Debug, Args)]
 pub struct GenCellArgs {
-    /// The kind of cell; only `pegboard` exists.
+    /// The kind of cell: `pegboard` (a plate, pegs and a cover) or `structured` (independent groups of stacks,
+    /// pins with caps, covers on posts and finger traps).
     #[arg(value_enum)]
     pub kind: GeneratedCell,
-    /// How many pegs.
+    /// How many pegs (pegboard only).
     #[arg(long)]
-    pub pegs: usize,
+    pub pegs: Option<usize>,
+    /// How many parts, 1 to 48 (structured only).
+    #[arg(long)]
+    pub parts: Option<usize>,
+    /// The seed that chooses the structures and their places (structured only; the same seed writes the same
+    /// text).
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// The folder to write `cell.toml` into.
     #[arg(long)]
     pub out: PathBuf,
+}
+
+/// A learning strategy as the command line names it; the learning's own is `planner::Strategy`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum StrategyName {
+    Model,
+    Paper,
+}
+
+impl From<StrategyName> for planner::Strategy {
+    fn from(name: StrategyName) -> planner::Strategy {
+        match name {
+            StrategyName::Model => planner::Strategy::Model,
+            StrategyName::Paper => planner::Strategy::Paper,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -416,6 +440,7 @@ pub enum Reset {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum GeneratedCell {
     Pegboard,
+    Structured,
 }
 
 #[derive(Debug, Args)]
@@ -423,13 +448,19 @@ pub struct FeasibilityArgs {
     /// Worker threads (default: the machine's cores).
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// Also list every evaluated pair with its outcome and evidence.
+    /// Also list every evaluated key (a skill and the state masked by its interaction set) with its outcome and
+    /// evidence.
     #[arg(long)]
     pub list: bool,
     /// Also list every transit a learning agent can ask (into each feasible skill, from home or from each skill
-    /// that led into the state) with its outcome and evidence: with --list, a twin's every answer.
+    /// that led into the state) by key, with its outcome and evidence, and every transit's interaction set: with
+    /// --list, a twin's every answer.
     #[arg(long)]
     pub list_transits: bool,
+    /// The most reachable states one group of interacting parts may have for its states to be walked; a larger
+    /// group's figures become bounds.
+    #[arg(long, default_value_t = 1 << 21, value_name = "N")]
+    pub max_states: usize,
 }
 
 #[derive(Debug, Args)]
@@ -460,8 +491,8 @@ pub struct ExperimentArgs {
     /// Only this strategy (default: every strategy): `paper` (the paper's Q-learning) or `model` (the twin's
     /// complete map, a timing model with the twin's estimate as prior, exploration by the knowledge gradient, a
     /// stopping rule).
-    #[arg(long, value_name = "NAME")]
-    pub strategy: Option<String>,
+    #[arg(long, value_enum)]
+    pub strategy: Option<StrategyName>,
     /// Only these variants (repeatable; default: pretrained_parallel, pretrained_sequential, no_pretraining).
     #[arg(long, value_name = "NAME")]
     pub variant: Vec<String>,

@@ -10,16 +10,21 @@
 //!
 //! This crate does no IO: cells arrive as values, results leave as values.
 
-pub mod daemon;
 mod dynamics;
 mod evaluate;
 pub mod feasibility;
 mod geometry;
 mod guard;
+pub mod key_map;
+pub mod locality;
 mod motion;
 mod scene;
 mod sweep;
 
 pub use evaluate::{Evaluation, Twin, TwinError};
-pub use feasibility::{FeasibilityMap, MapSummary, NeverSucceeds, NoCompleteSequence, Transit, explore};
+pub use feasibility::{
+    FeasibilityMap, MapSummary, NeverSucceeds, NoCompleteSequence, Transit, explore, explore_in_full_scene,
+};
 pub use guard::TIME_BOUND;
+pub use key_map::{KeyMap, explore_by_keys};
+pub use locality::Locality;

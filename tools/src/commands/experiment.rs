@@ -14,14 +14,15 @@ use std::time::Instant;
 use anyhow::{Context, anyhow};
 use serde::Serialize;
 
-use planner::experiment::{
-    ExperimentConfig, RunFigures, RunResult, Strategy, Summary, Truth, Variant, assembly_time_bound, run_one,
-    summarize, twin_estimate_plan,
-};
+use controller_sim::TimingModel;
+use planner::nominal::assembly_time_bound;
 use planner::{
-    AfterStop, CellKey, Evaluated, EvaluationCache, ExploreRule, Hyperparameters, LocalTwin, ModelParams, Phase1Variant,
+    AfterStop, CellKey, Evaluated, EvaluationCache, ExploreRule, Hyperparameters, ModelParams, Phase1Variant,
 };
-use robot_bridge::TimingModel;
+use planner_experiment::{
+    ExperimentConfig, LocalTwin, RunFigures, RunResult, Strategy, Summary, Truth, Variant, run_one, summarize,
+    twin_estimate_plan,
+};
 use twin_sim::{Twin, explore};
 
 use super::load_cell;
@@ -71,7 +72,8 @@ pub fn run(global: &Global, args: &ExperimentArgs) -> Outcome {
     let timing = TimingModel::new(cell, args.seed).with_noise(args.noise);
     let mut config = config;
     if args.mistake_weight.is_none() {
-        config.params.mistake_weight = Hyperparameters::for_assembly_time(assembly_time_bound(&timing)).mistake_weight;
+        config.params.mistake_weight =
+            Hyperparameters::for_assembly_time(assembly_time_bound(timing.nominal_times())).mistake_weight;
     }
     config.check().map_err(|e| Failure::BadInput(e.into()))?;
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
@@ -190,12 +192,9 @@ pub(crate) fn run_work(
 }
 
 fn config_of(args: &ExperimentArgs) -> Result<ExperimentConfig, Failure> {
-    let strategies = match &args.strategy {
+    let strategies = match args.strategy {
         None => Strategy::ALL.to_vec(),
-        Some(name) => vec![Strategy::from_name(name).ok_or_else(|| {
-            let known: Vec<&str> = Strategy::ALL.iter().map(|s| s.name()).collect();
-            Failure::BadInput(anyhow!("--strategy: there is no strategy {name:?} (strategies: {})", known.join(", ")))
-        })?],
+        Some(name) => vec![name.into()],
     };
     let variants = if args.variant.is_empty() {
         Variant::ALL.to_vec()

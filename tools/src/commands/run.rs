@@ -15,12 +15,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow};
+use controller_sim::TimingModel;
 use ipc_types::{AssemblyState, PartId};
-use planner::daemon::{PHASE2_LOG, Phase2Line};
-use planner::experiment::{CONVERGED_TOLERANCE, Truth, converged_from};
 use planner::optimum::step_costs;
-use planner::{CellKey, EvaluationCache, LocalTwin, RunSeeds};
-use robot_bridge::TimingModel;
+use planner::{CellKey, EvaluationCache, RunSeeds, Strategy};
+use planner_daemon::{PHASE2_LOG, Phase2Line};
+use planner_experiment::{CONVERGED_TOLERANCE, LocalTwin, Truth, converged_from};
 use serde::Serialize;
 use twin_sim::Twin;
 
@@ -134,7 +134,7 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
     let started = Instant::now();
     let (loaded, source) = load_cell(global)?;
     let cell = &loaded.cell;
-    let strategy = super::planner::strategy(&args.strategy)?;
+    let strategy: Strategy = args.strategy.into();
     if !(args.time_scale.is_finite() && args.time_scale > 0.0) {
         return Err(Failure::BadInput(anyhow!("--time-scale {}: give a positive factor", args.time_scale)));
     }
@@ -406,9 +406,9 @@ fn demonstrated(cell: &ipc_types::Cell, run: &crate::report::data::RunData, twin
 
 /// The journal's integrity verdict, as `twinplan journal` gives it: a result is recorded once, whichever simulator
 /// answered it, and a measured skill once, whatever was killed when.
-fn journal_integrity(data: &Path) -> Result<planner::daemon::journal::Integrity, Failure> {
-    let path = data.join(planner::daemon::journal::FILE_NAME);
-    let seen = planner::daemon::journal::inspect(&path, None)
+fn journal_integrity(data: &Path) -> Result<planner_daemon::journal::Integrity, Failure> {
+    let path = data.join(planner_daemon::journal::FILE_NAME);
+    let seen = planner_daemon::journal::inspect(&path, None)
         .with_context(|| format!("reading {}", path.display()))
         .map_err(internal)?;
     Ok(seen.integrity)

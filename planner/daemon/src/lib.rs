@@ -1,0 +1,598 @@
+//! `twinplan planner`: the planner as a process. It owns all learning state, keeps it in its data folder, and
+//! asks simulator processes (over iceoryx2) what the twin says.
+//!
+//! Start-up rebuilds the state: the snapshot (if any), then every journal record after it; journalled evaluations
+//! answer the agent's questions again without asking a simulator, so a planner killed at any moment and started
+//! on the same folder carries on exactly where it was, and records nothing twice. Then phase 1 runs until the
+//! greedy agent can no longer make a mistake (or an episode limit), journalling each result before the agent
+//! learns from it, each episode boundary after it, and a snapshot every few episodes. Status is published for
+//! operators. SIGTERM and SIGINT stop it between two requests; the episode in progress is discarded (everything it
+//! asked is in the journal, so it is replayed for free on restart).
+
+pub mod bridge_robot;
+pub mod ipc_twin;
+pub mod journal;
+pub mod operators;
+pub mod snapshot;
+
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+use ipc_services::open::{self, ServiceError, failure};
+use ipc_types::Cell;
+use ipc_types::trajectory::NominalTimes;
+use ipc_types::wire::{MAX_PLAN, PlannerPhase, PlannerStatus, ServiceNames};
+
+use bridge_robot::{BridgeRobot, BridgeRobotError, Past, RobotStats};
+use ipc_types::{AssemblyState, PartId};
+use operators::OperatorDesk;
+
+use ipc_twin::{IpcTwin, IpcTwinError, IpcTwinStats};
+use journal::{Journal, JournalError, Record};
+use planner::caches::{Evaluated, EvaluationCache};
+use planner::learning::{CellKey, LearningState};
+use planner::model_based::ModelParams;
+use planner::nominal::{assembly_time_bound, twin_duration_prior};
+use planner::params::Hyperparameters;
+use planner::phase1::{self, Phase1End};
+use planner::rng::RunSeeds;
+use planner::session::{Session, Strategy, Variant};
+use snapshot::SnapshotError;
+
+#[derive(Debug, Clone)]
+pub struct PlannerOptions {
+    pub data: PathBuf,
+    pub ipc_prefix: String,
+    pub ipc_root: Option<String>,
+    pub seed: u64,
+    pub params: Hyperparameters,
+    /// Phase 1 stops after this many twin episodes even if not settled.
+    pub phase1_max_episodes: u64,
+    /// How long to wait for a simulator's answer before asking again elsewhere.
+    pub eval_timeout: Duration,
+    /// A snapshot every this many twin episodes (and at the end).
+    pub snapshot_every: u64,
+    /// Physical episodes on the robot through the bridge; 0 runs phase 1 alone, until it settles.
+    pub episodes: u64,
+    /// The learning strategy of phase 2 (the paper's system runs phase 1 up to its first valid sequence, then
+    /// both in parallel).
+    pub strategy: Strategy,
+    /// The model strategy's settings.
+    pub model: ModelParams,
+    /// How long one skill may go unanswered by the bridge (wall clock) before the planner asks what it holds.
+    pub exec_timeout: Duration,
+    /// Who says the cell is ready for the next assembly.
+    pub reset: ResetMode,
+}
+
+/// Who takes the product off between two physical episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ResetMode {
+    /// An operator, who says so with `twinplan reset-done`.
+    Operator,
+    /// Nobody needs to: the simulated robot's products are virtual.
+    Automatic,
+}
+
+/// Why the planner daemon stopped before its end: its data folder, the bridge, a service or the lock (the core's
+/// own refusals are `planner::PlannerError`).
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+    #[error(transparent)]
+    Robot(#[from] BridgeRobotError),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Snapshot(#[from] SnapshotError),
+    #[error(transparent)]
+    Service(#[from] ServiceError),
+    #[error("the data folder does not fit together: {0}")]
+    Inconsistent(String),
+    /// Another planner works on this data folder (CONTRACT: exit status 4).
+    #[error(transparent)]
+    Locked(#[from] ipc_services::data_lock::LockError),
+}
+
+impl DaemonError {
+    /// Whether the data folder (not the machine) is at fault: the operator must look at it (exit status 2).
+    pub fn is_bad_data(&self) -> bool {
+        matches!(
+            self,
+            DaemonError::Journal(
+                JournalError::Corrupt { .. }
+                    | JournalError::NotAJournal { .. }
+                    | JournalError::Version { .. }
+                    | JournalError::OtherCell { .. }
+            ) | DaemonError::Snapshot(SnapshotError::Unreadable { .. } | SnapshotError::Version { .. })
+                | DaemonError::Inconsistent(_)
+        )
+    }
+}
+
+/// What a planner run did.
+#[derive(Debug, Clone)]
+pub struct PlannerReport {
+    pub end: PlannerEnd,
+    pub twin_episodes: u64,
+    pub journal_records: u64,
+    pub stats: IpcTwinStats,
+    /// A torn last journal record was cut off at start-up.
+    pub torn_record_dropped: bool,
+    /// The cell changed since the journal was written: what was dropped at start-up.
+    pub changed_cell: Option<journal::Dropped>,
+    pub state: LearningState,
+    /// Phase 2, when it ran.
+    pub phase2: Option<Phase2Report>,
+}
+
+/// What phase 2 did.
+#[derive(Debug, Clone)]
+pub struct Phase2Report {
+    /// Twin episodes before the first physical one.
+    pub phase1_episodes: u64,
+    /// Every pair out of the allowed set at the end: an operator's flags and those the learning set itself when a
+    /// skill failed on the robot.
+    pub flags: Vec<(AssemblyState, PartId)>,
+    pub episodes: u64,
+    /// The greedy plan after the last episode.
+    pub plan: Vec<PartId>,
+    /// Its expected time from the measurements (the timing cache's means), when every step has one.
+    pub plan_expected_time_s: Option<f64>,
+    pub robot: RobotStats,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlannerEnd {
+    Phase1(Phase1End),
+    /// Phase 1 ended without a valid sequence: there is nothing the robot may do.
+    NoValidSequence,
+    /// Every physical episode asked for has run.
+    Phase2Done,
+    TerminationRequested,
+}
+
+/// Runs the planner for `cell` until phase 1 ends or a termination request.
+pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, DaemonError> {
+    // Held for the planner's life: a second planner on this folder would write the same journal.
+    let _lock = ipc_services::data_lock::lock(&options.data.join(LOCK_FILE), "planner")?;
+    let mut opened = Journal::open(&options.data, cell)?;
+    if let Some(at) = opened.torn_at {
+        tracing::warn!(journal = %opened.journal.path().display(), offset = at, "dropped a torn last record");
+    }
+    if let Some(dropped) = opened.changed_cell {
+        tracing::warn!(
+            twin_results = dropped.twin_results,
+            timings = dropped.timings,
+            "the cell changed: what no longer applies is re-learned, flags are kept"
+        );
+        snapshot::remove(&options.data)?;
+    }
+    let records = opened.records.len() as u64;
+    let mut ls = match snapshot::read(&options.data)? {
+        Some(s) if s.cell_fingerprint != cell.fingerprint.0 => {
+            return Err(DaemonError::Inconsistent(format!(
+                "{} was written for another cell than the journal's",
+                options.data.join(snapshot::FILE_NAME).display()
+            )));
+        }
+        Some(s) if s.journal_records > records => {
+            return Err(DaemonError::Inconsistent(format!(
+                "the snapshot covers {} journal records, the journal has {records}",
+                s.journal_records
+            )));
+        }
+        Some(s) => {
+            tracing::info!(
+                records = s.journal_records,
+                episodes = s.state.counters.twin_episodes,
+                "resuming from a snapshot"
+            );
+            s.state
+        }
+        None => LearningState::new(CellKey::of(cell), options.params, options.seed),
+    };
+    // Every journalled evaluation answers again without a simulator; replaying them through the agent rebuilds
+    // exactly the state the planner had.
+    let mut recorded = EvaluationCache::default();
+    for record in &opened.records {
+        if let Record::Evaluation { query, outcome, evidence, .. } = record {
+            let result = Evaluated { outcome: *outcome, evidence: evidence.clone() };
+            let fp = cell.fingerprint.short();
+            match *query {
+                ipc_types::wire::EvalQuery::Skill { state, skill } => {
+                    recorded.insert_skill(fp, state, skill, result);
+                }
+                ipc_types::wire::EvalQuery::Transit { state, previous, skill } => {
+                    recorded.insert_transit(fp, state, previous, skill, result);
+                }
+            }
+        }
+    }
+    let torn_record_dropped = opened.torn_at.is_some();
+    let changed_cell = opened.changed_cell;
+
+    let node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner")?;
+    let names = ServiceNames::new(&cell.name);
+    let status_name = names.status();
+    let status_service = open::status(&node, &names)?;
+    let publisher = status_service.publisher_builder().create().map_err(failure("publisher", &status_name))?;
+    let journal = std::rc::Rc::new(std::cell::RefCell::new(opened.journal));
+    let mut twin = IpcTwin::new(node, cell, journal.clone(), recorded, options.eval_timeout).map_err(|e| match e {
+        IpcTwinError::Service(s) => DaemonError::Service(s),
+        IpcTwinError::Journal(j) => DaemonError::Journal(j),
+        IpcTwinError::Terminated => DaemonError::Inconsistent("terminated during start-up".into()),
+    })?;
+    tracing::info!(cell = %cell.name, journal_records = records, seed = options.seed, pid = std::process::id(), "planner started");
+    ipc_services::supervision::ready(&format!("planner learning cell {}", cell.name));
+    if options.episodes > 0 {
+        let robot_node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner-robot")?;
+        let records = std::mem::take(&mut opened.records);
+        let report = with_robot(cell, options, records, &mut twin, journal, robot_node, publisher)?;
+        return Ok(PlannerReport { torn_record_dropped, changed_cell, ..report });
+    }
+
+    let mut sequence = 0u64;
+    let mut stopped: Option<Result<(), DaemonError>> = None;
+    let mut last_good = ls.clone();
+    let end = phase1::learn(&mut ls, &mut twin, options.phase1_max_episodes, |ls, twin, episode| {
+        ipc_services::supervision::alive();
+        if let Some(failure) = twin.take_failure() {
+            // The episode learned from "the planner is stopping": forget it; its questions are journalled.
+            *ls = last_good.clone();
+            stopped = Some(match failure {
+                IpcTwinError::Terminated => Ok(()),
+                IpcTwinError::Service(e) => Err(DaemonError::Service(e)),
+                IpcTwinError::Journal(e) => Err(DaemonError::Journal(e)),
+            });
+            return ControlFlow::Break(());
+        }
+        let boundary = Record::EpisodeEnd { phase: PlannerPhase::Twin.code(), episode: ls.counters.twin_episodes };
+        if let Err(e) = twin.journal(&boundary) {
+            stopped = Some(Err(e.into()));
+            return ControlFlow::Break(());
+        }
+        if ls.counters.twin_episodes % options.snapshot_every.max(1) == 0
+            && let Err(e) = snapshot::write(&options.data, cell, twin.journal_len(), ls)
+        {
+            stopped = Some(Err(e.into()));
+            return ControlFlow::Break(());
+        }
+        sequence += 1;
+        publish(&publisher, cell, ls, twin, sequence, PlannerPhase::Twin, episode.valid);
+        last_good = ls.clone();
+        ControlFlow::Continue(())
+    });
+    if let Some(Err(e)) = stopped.take() {
+        return Err(e);
+    }
+    let end = if end == Phase1End::Stopped { PlannerEnd::TerminationRequested } else { PlannerEnd::Phase1(end) };
+    snapshot::write(&options.data, cell, twin.journal_len(), &ls)?;
+    sequence += 1;
+    publish(&publisher, cell, &ls, &twin, sequence, PlannerPhase::Finished, false);
+    tracing::info!(end = ?end, episodes = ls.counters.twin_episodes, journal_records = twin.journal_len(), "planner done");
+    Ok(PlannerReport {
+        end,
+        twin_episodes: ls.counters.twin_episodes,
+        journal_records: twin.journal_len(),
+        stats: twin.stats,
+        torn_record_dropped,
+        changed_cell,
+        state: ls,
+        phase2: None,
+    })
+}
+
+/// One line of `phase2.jsonl`: a physical episode as the report and `twinplan run` read it.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct Phase2Line {
+    pub episode: u64,
+    pub twin_episodes: u64,
+    pub physical: planner::agents::PhysicalEpisode,
+    /// The greedy plan after the episode, by part id.
+    pub plan: Vec<u8>,
+    /// When the episode ended (wall clock, milliseconds since the Unix epoch): for operators and stall figures.
+    #[serde(default)]
+    pub finished_unix_ms: u64,
+}
+
+/// Phase 1 by the strategy's rule for the paper's system (up to the first valid sequence), then `episodes`
+/// physical episodes through the bridge with the twin learning in parallel. Start-up replays everything the
+/// journal holds through the same [`Session`], so the state after a restart is the one before it.
+fn with_robot(
+    cell: &Cell,
+    options: &PlannerOptions,
+    records: Vec<Record>,
+    twin: &mut IpcTwin,
+    journal: journal::SharedJournal,
+    robot_node: open::Node,
+    publisher: Publisher<ipc::Service, PlannerStatus, ()>,
+) -> Result<PlannerReport, DaemonError> {
+    let seeds = RunSeeds::of(options.seed, 0);
+    // The twin's estimate, from the cell alone: the controller's own timing is what the robot measures.
+    let nominal = NominalTimes::new(cell);
+    let mut params = options.params;
+    params.mistake_weight = Hyperparameters::for_assembly_time(assembly_time_bound(&nominal)).mistake_weight;
+    let mut ls = LearningState::new(CellKey::of(cell), params, seeds.learning);
+    let prior = (options.strategy == Strategy::Model).then(|| twin_duration_prior(&nominal));
+    let mut session = Session::new(options.strategy, Variant::PretrainedParallel, &params, options.model, prior);
+    let done = |phase: PlannerPhase| {
+        records.iter().filter(|r| matches!(r, Record::EpisodeEnd { phase: p, .. } if *p == phase.code())).count() as u64
+    };
+    let (phase1_before, phase2_before) = (done(PlannerPhase::Twin), done(PlannerPhase::Robot));
+    let past = Past::from_journal(&records);
+    // The journal's records are all in `past` and the caches now: holding them for the run would grow with it.
+    drop(records);
+    tracing::info!(
+        executions = past.len(),
+        physical_episodes = phase2_before,
+        strategy = options.strategy.name(),
+        "replaying the journal"
+    );
+    let desk = OperatorDesk::new(&robot_node, cell, publisher)?;
+    let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout, desk)?;
+
+    let mut sequence = 0u64;
+    let mut stopped: Option<DaemonError> = None;
+    let mut terminated = false;
+    let phase1 = session.phase1(&mut ls, twin, options.phase1_max_episodes, |ls, twin, episode| {
+        ipc_services::supervision::alive();
+        match twin.take_failure() {
+            Some(IpcTwinError::Terminated) => {
+                terminated = true;
+                return ControlFlow::Break(());
+            }
+            Some(IpcTwinError::Service(e)) => stopped = Some(e.into()),
+            Some(IpcTwinError::Journal(e)) => stopped = Some(e.into()),
+            None => {}
+        }
+        if stopped.is_some() {
+            return ControlFlow::Break(());
+        }
+        if ls.counters.twin_episodes > phase1_before
+            && let Err(e) = twin
+                .journal(&Record::EpisodeEnd { phase: PlannerPhase::Twin.code(), episode: ls.counters.twin_episodes })
+        {
+            stopped = Some(e.into());
+            return ControlFlow::Break(());
+        }
+        // Operators may flag skills before the robot starts too: journalled after this episode's end, they reach
+        // the twin's next episode, live and on replay alike.
+        match robot.operator_flags_now(ls.counters.twin_episodes) {
+            Ok(changes) => changes.iter().for_each(|c| c.apply(ls)),
+            Err(e) => {
+                stopped = Some(e.into());
+                return ControlFlow::Break(());
+            }
+        }
+        sequence += 1;
+        robot.publish(status_of(cell, ls, twin, sequence, PlannerPhase::Twin, episode.valid));
+        ControlFlow::Continue(())
+    });
+    if let Some(e) = stopped.take() {
+        return Err(e);
+    }
+    let report = |end, ls: LearningState, twin: &IpcTwin, phase2| PlannerReport {
+        end,
+        twin_episodes: ls.counters.twin_episodes,
+        journal_records: twin.journal_len(),
+        stats: twin.stats,
+        torn_record_dropped: false,
+        changed_cell: None,
+        state: ls,
+        phase2,
+    };
+    if terminated || phase1.stopped {
+        return Ok(report(PlannerEnd::TerminationRequested, ls, twin, None));
+    }
+    if !phase1.ready {
+        tracing::warn!(episodes = ls.counters.twin_episodes, "phase 1 found no valid sequence: nothing for the robot");
+        return Ok(report(PlannerEnd::NoValidSequence, ls, twin, None));
+    }
+
+    // Phase 2 starts against a connected bridge, after taking in what it still holds.
+    match robot.start() {
+        Ok(()) => {}
+        Err(BridgeRobotError::Terminated) => return Ok(report(PlannerEnd::TerminationRequested, ls, twin, None)),
+        Err(e) => return Err(e.into()),
+    }
+    let phase1_episodes = ls.counters.twin_episodes;
+    let log_path = options.data.join(PHASE2_LOG);
+    let mut log = Phase2Log::open(&log_path)?;
+    let mut plan = Vec::new();
+    let mut end = PlannerEnd::Phase2Done;
+    for e in 1..=options.episodes {
+        ipc_services::supervision::alive();
+        robot.episode = e;
+        let (sent_before, replaying_before) = (robot.stats.sent, robot.replaying());
+        let step = session.physical(&mut ls, twin, &mut robot, e);
+        for past in robot.diverged.drain(..) {
+            if let planner::physical::Execution::Completed { duration_s } = past.execution {
+                ls.timings.record(ls.cell.motion_fingerprint, past.state, past.last, past.skill, duration_s);
+            }
+        }
+        let failure = robot.take_failure().map(DaemonError::from).or_else(|| match twin.take_failure() {
+            Some(IpcTwinError::Terminated) => Some(DaemonError::Robot(BridgeRobotError::Terminated)),
+            Some(IpcTwinError::Service(s)) => Some(s.into()),
+            Some(IpcTwinError::Journal(j)) => Some(j.into()),
+            None => None,
+        });
+        match failure {
+            Some(DaemonError::Robot(BridgeRobotError::Terminated)) => {
+                end = PlannerEnd::TerminationRequested;
+                break;
+            }
+            Some(e) => return Err(e),
+            None => {}
+        }
+        plan = step.plan.clone();
+        if e > phase2_before {
+            twin.journal(&Record::EpisodeEnd { phase: PlannerPhase::Robot.code(), episode: e })?;
+        }
+        log.append(&Phase2Line {
+            episode: e,
+            twin_episodes: ls.counters.twin_episodes,
+            physical: step.episode.clone(),
+            plan: step.plan.iter().map(|k| k.0).collect(),
+            finished_unix_ms: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_millis() as u64),
+        })?;
+        sequence += 1;
+        robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::Robot));
+        tracing::info!(
+            episode = e,
+            completed = step.episode.completed,
+            time_s = step.episode.total_time_s,
+            replayed = robot.replaying(),
+            "physical episode done"
+        );
+        robot.operators.plan = plan_times(&ls, &plan);
+        // The product comes off before the next assembly; after a restart, the episode the planner was in when it
+        // stopped waits too (the operator cannot know the planner caught up).
+        let ran_live = robot.stats.sent > sent_before || (replaying_before && !robot.replaying());
+        if options.reset == ResetMode::Operator && ran_live && e < options.episodes {
+            robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::WaitingForReset));
+            match robot.wait_for_reset() {
+                Ok(()) => {}
+                Err(BridgeRobotError::Terminated) => {
+                    end = PlannerEnd::TerminationRequested;
+                    break;
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+    let plan_expected_time_s = expected_time(&ls, &plan);
+    sequence += 1;
+    robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::Finished));
+    let phase2 = Phase2Report {
+        phase1_episodes,
+        flags: ls.flags.iter().collect(),
+        episodes: ls.counters.physical_episodes,
+        plan,
+        plan_expected_time_s,
+        robot: robot.stats,
+    };
+    tracing::info!(end = ?end, episodes = phase2.episodes, "planner done");
+    Ok(report(end, ls, twin, Some(phase2)))
+}
+
+/// The planner's lock file in its data folder (`ipc_services::data_lock`).
+pub const LOCK_FILE: &str = "planner.lock";
+
+/// The file of phase 2's episodes, in the data folder.
+pub const PHASE2_LOG: &str = "phase2.jsonl";
+
+/// `phase2.jsonl`, appended a line per physical episode; a restart skips the lines it already has.
+struct Phase2Log {
+    path: PathBuf,
+    lines: u64,
+}
+
+impl Phase2Log {
+    fn open(path: &std::path::Path) -> Result<Phase2Log, DaemonError> {
+        let lines = match std::fs::read_to_string(path) {
+            Ok(text) => text.lines().count() as u64,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => 0,
+            Err(source) => return Err(DaemonError::Io { path: path.to_path_buf(), source }),
+        };
+        Ok(Phase2Log { path: path.to_path_buf(), lines })
+    }
+
+    fn append(&mut self, line: &Phase2Line) -> Result<(), DaemonError> {
+        use std::io::Write;
+        if line.episode <= self.lines {
+            return Ok(());
+        }
+        let io = |source| DaemonError::Io { path: self.path.clone(), source };
+        let text = serde_json::to_string(line).map_err(|e| io(std::io::Error::other(e)))?;
+        let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&self.path).map_err(io)?;
+        writeln!(file, "{text}").map_err(io)?;
+        self.lines = line.episode;
+        Ok(())
+    }
+}
+
+/// Each step of `plan` with its measured mean, where there is one.
+fn plan_times(ls: &LearningState, plan: &[PartId]) -> Vec<(PartId, Option<f64>)> {
+    let mut at = planner::tables::EtState::START;
+    plan.iter()
+        .map(|&k| {
+            let t = ls.timings.get(ls.cell.motion_fingerprint, at.state, at.last, k).map(|w| w.mean);
+            at = at.after(k);
+            (k, t)
+        })
+        .collect()
+}
+
+/// The plan's expected time from the measured means, if every step of it was measured.
+fn expected_time(ls: &LearningState, plan: &[PartId]) -> Option<f64> {
+    let mut at = planner::tables::EtState::START;
+    let mut total = 0.0;
+    for &k in plan {
+        total += ls.timings.get(ls.cell.motion_fingerprint, at.state, at.last, k)?.mean;
+        at = at.after(k);
+    }
+    (!plan.is_empty()).then_some(total)
+}
+
+fn plan_status(
+    cell: &Cell,
+    ls: &LearningState,
+    twin: &IpcTwin,
+    sequence: u64,
+    plan: &[PartId],
+    phase: PlannerPhase,
+) -> PlannerStatus {
+    let mut status = status_of(cell, ls, twin, sequence, phase, true);
+    for (slot, k) in status.plan.iter_mut().zip(plan) {
+        *slot = k.0;
+    }
+    status.plan_len = u8::try_from(plan.len()).unwrap_or(u8::MAX);
+    status.plan_expected_time_s = expected_time(ls, plan).unwrap_or(0.0);
+    status
+}
+
+fn publish(
+    publisher: &Publisher<ipc::Service, PlannerStatus, ()>,
+    cell: &Cell,
+    ls: &LearningState,
+    twin: &IpcTwin,
+    sequence: u64,
+    phase: PlannerPhase,
+    valid: bool,
+) {
+    if let Err(e) = publisher.send_copy(status_of(cell, ls, twin, sequence, phase, valid)) {
+        tracing::warn!(error = ?e, "cannot publish the planner status");
+    }
+}
+
+fn status_of(
+    cell: &Cell,
+    ls: &LearningState,
+    twin: &IpcTwin,
+    sequence: u64,
+    phase: PlannerPhase,
+    valid: bool,
+) -> PlannerStatus {
+    PlannerStatus {
+        cell_fingerprint: cell.fingerprint.short(),
+        sequence,
+        twin_episodes: ls.counters.twin_episodes,
+        physical_episodes: ls.counters.physical_episodes,
+        evaluations: twin.journal_len(),
+        plan_expected_time_s: 0.0,
+        plan: [u8::MAX; MAX_PLAN],
+        plan_len: 0,
+        phase: phase.code(),
+        simulators_alive: u8::try_from(twin.alive()).unwrap_or(u8::MAX),
+        valid_sequence_known: u8::from(valid),
+        simulation_errors: u16::try_from(twin.simulation_errors).unwrap_or(u16::MAX),
+        reserved: [0; 2],
+    }
+}

@@ -1,0 +1,151 @@
+//! A short experiment on the reference cell, with the real twin as the truth: with pre-training, no infeasible
+//! skill and no dead end ever reaches the physical twin, and a run is a function of its seed.
+
+use std::sync::OnceLock;
+
+use controller_sim::TimingModel;
+use ipc_types::cell::builtin::cranfield;
+use planner::nominal::assembly_time_bound;
+use planner::{CellKey, DtAgent, EvaluationCache, Hyperparameters, LearningState, ModelParams, ReplayTwin};
+use planner_experiment::{ExperimentConfig, LocalTwin, RunResult, Strategy, Truth, Variant, run_one};
+use twin_sim::Twin;
+
+/// The twin's truth about the reference cell and its simulated controller, built once for every test here.
+fn world() -> &'static (Truth, TimingModel) {
+    static WORLD: OnceLock<(Truth, TimingModel)> = OnceLock::new();
+    WORLD.get_or_init(|| {
+        let cell = cranfield().unwrap_or_else(|e| panic!("{e}")).cell;
+        let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
+        let timing = TimingModel::new(&cell, 1);
+        let truth = Truth::build(CellKey::of(&cell), EvaluationCache::default(), &mut LocalTwin(&twin), &timing, 0.68);
+        (truth, timing)
+    })
+}
+
+fn config(seed: u64, episodes: usize) -> ExperimentConfig {
+    let (_, timing) = world();
+    ExperimentConfig {
+        runs: 2,
+        seed,
+        episodes,
+        params: Hyperparameters::for_assembly_time(assembly_time_bound(timing.nominal_times())),
+        phase1_max_episodes: 5000,
+        strategies: vec![Strategy::Paper],
+        variants: Variant::ALL.to_vec(),
+        model: ModelParams::default(),
+    }
+}
+
+fn run(config: &ExperimentConfig, variant: Variant, run: usize) -> RunResult {
+    let (truth, timing) = world();
+    run_one(truth, timing, config, Strategy::Paper, variant, run)
+}
+
+#[test]
+fn the_truth_is_the_twins_map() {
+    let (truth, _) = world();
+    assert_eq!(truth.results.skill_count(), 305);
+    assert_eq!(truth.reachable.len(), 72);
+    assert_eq!(truth.dead_end_states(), 40);
+    let fastest = truth.optimum.fastest.as_ref().unwrap_or_else(|| panic!("no plan"));
+    assert_eq!(fastest.skills.len(), 9);
+    assert!(truth.feasible(&fastest.skills));
+    assert!(truth.optimum.spread_pct().is_some_and(|s| s > 0.0));
+}
+
+#[test]
+fn with_pre_training_nothing_infeasible_and_no_dead_end_reaches_the_robot() {
+    let config = config(1, 40);
+    for variant in [Variant::PretrainedParallel, Variant::PretrainedSequential] {
+        for r in 0..config.runs {
+            let result = run(&config, variant, r);
+            let f = &result.figures;
+            assert_eq!(f.infeasible_executed, 0, "{variant:?} run {r}");
+            assert_eq!(f.dead_ends_entered, 0, "{variant:?} run {r}");
+            assert!(f.first_valid_episode.is_some());
+            assert_eq!(result.physical_rows.len(), 40);
+            assert!(result.physical_rows.iter().all(|p| p.completed && p.greedy_expected_s.is_some()));
+        }
+    }
+    // Without pre-training the robot makes the mistakes itself.
+    let result = run(&config, Variant::NoPretraining, 0);
+    assert!(result.figures.infeasible_executed > 0);
+    assert!(result.figures.first_valid_episode.is_none());
+}
+
+#[test]
+fn a_run_is_a_function_of_its_seed() {
+    let a = run(&config(7, 30), Variant::PretrainedParallel, 0);
+    let b = run(&config(7, 30), Variant::PretrainedParallel, 0);
+    assert_eq!(a.figures, b.figures);
+    assert_eq!(a.twin_rows, b.twin_rows);
+    assert_eq!(a.physical_rows, b.physical_rows);
+    assert_eq!(a.csv(), b.csv());
+    // Another seed breaks ties differently.
+    let c = run(&config(8, 30), Variant::PretrainedParallel, 0);
+    assert_ne!(a.twin_rows, c.twin_rows);
+}
+
+#[test]
+fn a_restored_snapshot_continues_exactly() {
+    let (truth, timing) = world();
+    let params = Hyperparameters::for_assembly_time(assembly_time_bound(timing.nominal_times()));
+    let dt = DtAgent::new(&params);
+    let mut twin = ReplayTwin::new(&truth.results, truth.cell.fingerprint);
+    let mut ls = LearningState::new(truth.cell, params, 99);
+    for _ in 0..60 {
+        dt.episode(&mut ls, &mut twin, None);
+    }
+    let json = serde_json::to_string(&ls).unwrap_or_else(|e| panic!("{e}"));
+    let mut restored: LearningState = serde_json::from_str(&json).unwrap_or_else(|e| panic!("{e}"));
+    let go_on = |ls: &mut LearningState, twin: &mut ReplayTwin<'_>| -> Vec<_> {
+        (0..60).map(|_| dt.episode(ls, twin, None)).collect()
+    };
+    let mut twin2 = ReplayTwin::new(&truth.results, truth.cell.fingerprint);
+    assert_eq!(go_on(&mut ls, &mut twin), go_on(&mut restored, &mut twin2));
+    assert_eq!(ls.pp, restored.pp);
+}
+
+fn model_config(seed: u64, episodes: usize) -> ExperimentConfig {
+    ExperimentConfig { strategies: vec![Strategy::Model], ..config(seed, episodes) }
+}
+
+#[test]
+fn the_model_strategy_never_sends_an_infeasible_skill_nor_enters_a_dead_end() {
+    let (truth, timing) = world();
+    let config = model_config(1, 25);
+    for variant in [Variant::PretrainedParallel, Variant::PretrainedSequential] {
+        for r in 0..config.runs {
+            let result = run_one(truth, timing, &config, Strategy::Model, variant, r);
+            let f = &result.figures;
+            assert_eq!(f.infeasible_executed, 0, "{variant:?} run {r}");
+            assert_eq!(f.dead_ends_entered, 0, "{variant:?} run {r}");
+            assert_eq!(result.physical_rows.len(), 25);
+            assert!(result.physical_rows.iter().all(|p| p.completed && p.greedy_expected_s.is_some()));
+            // Every pair and every transit the map needs, asked once: no more than the truth holds.
+            assert!(f.skill_evaluations <= truth.results.skill_count() as u64);
+            assert!(f.transit_evaluations <= truth.results.transit_count() as u64);
+            assert!(f.prior_regret_pct.is_some());
+        }
+    }
+    // With the complete map first, phase 1 ends before the robot moves, and every reachable pair is known.
+    let result = run_one(truth, timing, &config, Strategy::Model, Variant::PretrainedSequential, 0);
+    assert_eq!(result.figures.skill_evaluations, truth.results.skill_count() as u64);
+    assert!(result.twin_rows.iter().all(|r| r.physical_episode == 0));
+    assert!(result.figures.phase1_converged_episode.is_some());
+}
+
+#[test]
+fn a_model_run_is_a_function_of_its_seed_and_the_papers_runs_do_not_change_with_it() {
+    let (truth, timing) = world();
+    let a = run_one(truth, timing, &model_config(3, 15), Strategy::Model, Variant::PretrainedParallel, 1);
+    let b = run_one(truth, timing, &model_config(3, 15), Strategy::Model, Variant::PretrainedParallel, 1);
+    assert_eq!(a.figures, b.figures);
+    assert_eq!(a.twin_rows, b.twin_rows);
+    assert_eq!(a.physical_rows, b.physical_rows);
+    assert_eq!(a.csv(), b.csv());
+    // The paper's strategy on the same seed is the same whether the model runs beside it or not.
+    let alone = run_one(truth, timing, &config(3, 15), Strategy::Paper, Variant::PretrainedParallel, 1);
+    let beside = run_one(truth, timing, &model_config(3, 15), Strategy::Paper, Variant::PretrainedParallel, 1);
+    assert_eq!(alone.physical_rows, beside.physical_rows);
+}

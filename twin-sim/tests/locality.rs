@@ -1,0 +1,123 @@
+//! Proof by equivalence: an evaluation in the scene of its interaction set answers exactly what the full scene
+//! answers, for every reachable (state, skill) pair and every transit a learning agent can ask, on the cells of
+//! `cells/`. The full scene (`evaluate_*_in_full_scene`) is the oracle; the scenario scenes are checked the same
+//! way by `scenarios.rs`, whose every evaluation is compared with the full scene.
+
+use ipc_types::cell::{self, Cell, Embedded};
+use ipc_types::{AssemblyState, PartId};
+use twin_sim::Twin;
+
+fn load(name: &str) -> Cell {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../cells").join(name).join("cell.toml");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    cell::parse(&text, &path, &Embedded(&[])).unwrap_or_else(|e| panic!("{e}")).cell
+}
+
+/// Every reachable state's every pair and every transit into a successful skill, local against full.
+fn assert_equivalent(cell: &Cell) -> (usize, usize) {
+    let twin = Twin::new(cell).unwrap_or_else(|e| panic!("no twin: {e}"));
+    let map = twin_sim::explore(&twin, 2, &|_, _| {});
+    let mut pairs = 0;
+    for pair in &map.pairs {
+        let full = twin.evaluate_skill_in_full_scene(pair.state, pair.skill);
+        assert_eq!(
+            pair.evaluation,
+            full,
+            "{}: skill {} in state {:#x} (key {:#x})",
+            cell.name,
+            cell.part(pair.skill).name,
+            pair.state.0,
+            twin.locality().skill_key(pair.state, pair.skill).0
+        );
+        pairs += 1;
+    }
+    let transits = map.transits_into_feasible_skills(&twin);
+    for t in &transits {
+        let full = twin.evaluate_transit_in_full_scene(t.state, t.from, t.to);
+        assert_eq!(t.evaluation, full, "{}: transit {:?} -> {:?} in {:#x}", cell.name, t.from, t.to, t.state.0);
+    }
+    (pairs, transits.len())
+}
+
+#[test]
+fn the_reference_cells_answer_locally_what_the_full_scene_answers() {
+    for name in ["cranfield", "cranfield-safe-grasp"] {
+        let cell = load(name);
+        let (pairs, transits) = assert_equivalent(&cell);
+        assert!(pairs > 100 && transits > 100, "{name}: {pairs} pairs, {transits} transits compared");
+    }
+}
+
+#[test]
+fn a_set_holds_its_own_part_and_what_the_skill_needs() {
+    let cell = load("cranfield");
+    let twin = Twin::new(&cell).expect("twin");
+    let id = |name: &str| cell.part_id(name).unwrap_or_else(|| panic!("no part {name}"));
+    let names = |set: AssemblyState| set.parts().map(|p| cell.part(p).name.clone()).collect::<Vec<_>>();
+    let pendulum = twin.locality().skill_set(id("pendulum"));
+    for needed in ["pendulum", "shaft", "round_peg_left", "round_peg_right"] {
+        assert!(pendulum.contains(id(needed)), "the pendulum's set {:?} lacks {needed}", names(pendulum));
+    }
+    // Locality pays only if some set is smaller than the cell.
+    let smaller = cell.part_ids().filter(|&s| twin.locality().skill_set(s).count() < cell.part_count() as u32).count();
+    assert!(smaller > 0, "every set is the whole cell");
+    for s in cell.part_ids() {
+        let set = twin.locality().skill_set(s);
+        assert!(set.contains(s), "{}'s set lacks its own part", cell.part(s).name);
+        let key = twin.locality().skill_key(AssemblyState::full(cell.part_count()), s);
+        assert_eq!(key, set, "the key of the full state is the set");
+        let _: Option<PartId> = None;
+    }
+}
+
+/// The map by keys has the full map's figures and transits: every transit (state, from, to) of the full map is
+/// answered by a key the keyed map evaluated, with the same outcome, and every key it evaluated occurs.
+fn assert_same_map(cell: &Cell) {
+    use twin_sim::key_map::{Limits, TransitWalk};
+    let twin = Twin::new(cell).unwrap_or_else(|e| panic!("no twin: {e}"));
+    let full = twin_sim::explore(&twin, 2, &|_, _| {});
+    let summary = full.summary();
+    let keyed = twin_sim::explore_by_keys(&twin, 2, &Limits::default(), &|_, _| {});
+    let counts = keyed.counts();
+    let exact = |f: &twin_sim::key_map::Figure| f.exact.as_ref().map(|n| n.to_string());
+    assert_eq!(exact(&counts.reachable_states), Some(summary.reachable_states.to_string()), "{}", cell.name);
+    assert_eq!(exact(&counts.feasible_pairs), Some(summary.feasible_pairs.to_string()));
+    assert_eq!(exact(&counts.complete_sequences), Some(summary.complete_sequences.to_string()));
+    assert_eq!(exact(&counts.pairs_on_complete_paths), Some(summary.pairs_on_complete_paths.to_string()));
+    assert_eq!(exact(&counts.dead_end_states), Some(summary.dead_end_states.to_string()));
+    assert_eq!(exact(&counts.pairs_answered), Some(summary.evaluations.to_string()));
+    assert!(keyed.evaluations() <= summary.evaluations);
+    // Every pair of the full map is answered by its key, with the same outcome.
+    for pair in &full.pairs {
+        let key = keyed.locality.skill_key(pair.state, pair.skill);
+        let by_key = keyed.keys[pair.skill.index()].get(&key).unwrap_or_else(|| panic!("key {:#x} missing", key.0));
+        assert_eq!(by_key, &pair.evaluation);
+    }
+    for (walk, transits) in [
+        (TransitWalk::OnCompletePaths, full.transits_on_complete_paths(&twin)),
+        (TransitWalk::Reachable, full.transits_into_feasible_skills(&twin)),
+    ] {
+        let mut limited = Vec::new();
+        let by_key = keyed
+            .transits(&twin, walk, 2, &Limits::default(), &mut limited, &|_, _| {})
+            .unwrap_or_else(|| panic!("every group is walked"));
+        assert!(limited.is_empty(), "{limited:?}");
+        let index: std::collections::BTreeMap<_, _> =
+            by_key.iter().map(|t| ((t.from, t.to, t.key), &t.evaluation)).collect();
+        let mut used = std::collections::BTreeSet::new();
+        for t in &transits {
+            let key = keyed.locality.transit_key(t.state, t.from, t.to);
+            let found = index.get(&(t.from, t.to, key)).unwrap_or_else(|| panic!("{walk:?}: transit key missing"));
+            assert_eq!(*found, &t.evaluation);
+            used.insert((t.from, t.to, key));
+        }
+        assert_eq!(used.len(), by_key.len(), "{walk:?}: every keyed transit occurs in the full map");
+    }
+}
+
+#[test]
+fn the_map_by_keys_has_the_full_maps_figures_and_transits() {
+    for name in ["cranfield", "cranfield-safe-grasp"] {
+        assert_same_map(&load(name));
+    }
+}
