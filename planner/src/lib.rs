@@ -15,9 +15,9 @@
 //!
 //! What it does: the paper's agents ([`agents`]: phase 1 in the twin, phase 2a on the robot, phase 2b the twin
 //! learning in parallel); twinplan's own learner, which needs far fewer physical episodes ([`model_based`]: the
-//! twin's complete map, a timing model with the twin's estimate as prior, an optimistic dynamic program over the
-//! feasible states, a stopping rule without ground truth); the exact optimum over the feasible states as the
-//! yardstick ([`optimum`]); and what the twin's nominal times mean before the robot moves ([`nominal`]).
+//! twin's complete map, a timing model with the twin's estimate as prior, exploration by the knowledge gradient over
+//! the feasible states' plans, a stopping rule without ground truth); the exact optimum over the feasible states as
+//! the yardstick ([`optimum`]); and what the twin's nominal times mean before the robot moves ([`nominal`]).
 //!
 //! Determinism: a run is a function of its seed and its inputs. Every random choice is drawn from
 //! [`LearningState::rng`], maps are ordered (`BTreeMap`), and the agents never depend on when or in which order
@@ -46,7 +46,7 @@ pub use caches::{Evaluated, EvaluationCache, TimingCache, Welford};
 pub use error::PlannerError;
 pub use flags::OperatorFlags;
 pub use learning::{CellKey, LearningState};
-pub use model_based::{AfterStop, DurationPrior, ModelLearner, ModelParams, TwinMap};
+pub use model_based::{AfterStop, DurationPrior, ExploreRule, ModelLearner, ModelParams, TwinMap};
 pub use params::{Hyperparameters, Phase1Variant, QParams};
 pub use physical::{Execution, PhysicalTwin};
 pub use rng::{RunSeeds, SeededRng};

@@ -24,9 +24,9 @@ pub fn assembly_time_bound(nominal: &NominalTimes) -> f64 {
     1.2 * ids().map(slowest).sum::<f64>()
 }
 
-/// The twin's own duration estimate of every pair, as the model strategy's prior.
+/// The twin's own duration estimate of every pair, its transit and its motion apart, as the model strategy's prior.
 pub fn twin_duration_prior(nominal: &NominalTimes) -> DurationPrior {
-    DurationPrior::from_fn(nominal.part_count(), |last, k| nominal.after(last, k))
+    DurationPrior::new(nominal.part_count(), |last, k| nominal.transit(last, k), |k| nominal.skill(k))
 }
 
 #[cfg(test)]

@@ -381,8 +381,8 @@ pub struct PlannerArgs {
     /// Physical episodes on the robot, through the bridge (0: phase 1 alone, until it settles).
     #[arg(long, default_value_t = 0, env = "TWINPLAN_EPISODES")]
     pub episodes: u64,
-    /// The learning strategy: `model` (the twin's map, a timing model with the twin's estimate as prior, an
-    /// optimistic dynamic program) or `paper` (the paper's Q-learning).
+    /// The learning strategy: `model` (the twin's map, a timing model with the twin's estimate as prior,
+    /// exploration by the knowledge gradient) or `paper` (the paper's Q-learning).
     #[arg(long, value_enum, default_value_t = StrategyName::Model, env = "TWINPLAN_STRATEGY")]
     pub strategy: StrategyName,
     /// How long one skill may go unanswered by the bridge before the planner asks it what it holds, in seconds.
@@ -489,8 +489,8 @@ pub struct ExperimentArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Only this strategy (default: every strategy): `paper` (the paper's Q-learning) or `model` (the twin's
-    /// complete map, a timing model with the twin's estimate as prior, an optimistic dynamic program, a stopping
-    /// rule).
+    /// complete map, a timing model with the twin's estimate as prior, exploration by the knowledge gradient, a
+    /// stopping rule).
     #[arg(long, value_enum)]
     pub strategy: Option<StrategyName>,
     /// Only these variants (repeatable; default: pretrained_parallel, pretrained_sequential, no_pretraining).
@@ -546,6 +546,13 @@ pub struct ExperimentArgs {
     /// best reaches this.
     #[arg(long, value_name = "P", default_value_t = planner::ModelParams::default().confidence)]
     pub model_confidence: f64,
+    /// Model strategy: the stopping rule's tolerance, relative (0.005: within 0.5 % of the best).
+    #[arg(long, value_name = "T", default_value_t = planner::ModelParams::default().tolerance)]
+    pub model_tolerance: f64,
+    /// Model strategy: how an exploring episode chooses its plan, by the knowledge gradient (the plan whose
+    /// measurement is expected to improve the chosen plan the most) or by optimism (least mean - beta sd).
+    #[arg(long, value_enum, default_value_t = ExploreMode::KnowledgeGradient)]
+    pub model_explore: ExploreMode,
     /// Model strategy: after the stopping rule fires, follow the greedy plan (exploit) or keep exploring.
     #[arg(long, value_enum, default_value_t = AfterStopMode::Exploit)]
     pub after_stop: AfterStopMode,
@@ -559,6 +566,12 @@ pub struct ExperimentArgs {
     /// by median convergence into DIR/sweep.json. Without a value: a default grid of 36 combinations.
     #[arg(long, value_name = "GRID", num_args = 0..=1, default_missing_value = "default")]
     pub sweep: Option<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ExploreMode {
+    KnowledgeGradient,
+    Optimism,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
