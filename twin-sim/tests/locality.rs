@@ -3,8 +3,8 @@
 //! `cells/`. The full scene (`evaluate_*_in_full_scene`) is the oracle; the scenario scenes are checked the same
 //! way by `scenarios.rs`, whose every evaluation is compared with the full scene.
 
+use ipc_types::AssemblyState;
 use ipc_types::cell::{self, Cell, Embedded};
-use ipc_types::{AssemblyState, PartId};
 use twin_sim::Twin;
 
 fn load(name: &str) -> Cell {
@@ -81,7 +81,6 @@ fn a_set_holds_its_own_part_and_what_the_skill_needs() {
         assert!(set.contains(s), "{}'s set lacks its own part", cell.part(s).name);
         let key = twin.locality().skill_key(AssemblyState::full(cell.part_count()), s);
         assert_eq!(key, set, "the key of the full state is the set");
-        let _: Option<PartId> = None;
     }
 }
 

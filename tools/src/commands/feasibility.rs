@@ -7,7 +7,7 @@ use num_bigint::BigUint;
 use serde::{Serialize, Serializer};
 
 use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
-use twin_sim::key_map::{Figure, KeyedTransit, Limits, Rule, TransitWalk};
+use twin_sim::key_map::{Counts, Figure, KeyedTransit, Limits, Rule, TransitWalk};
 use twin_sim::{KeyMap, Twin, explore_by_keys};
 
 use super::load_cell;
@@ -229,7 +229,7 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
         full_scene_fallbacks: map.widened.iter().map(|s| name(*s)).collect(),
         jobs,
         wall_ms,
-        no_complete_sequence: no_complete_sequence(&map, &rules, &names),
+        no_complete_sequence: no_complete_sequence(&map, &counts, &rules, &names),
         pairs: args.list.then(|| {
             map.evaluated()
                 .map(|(skill, key, e)| PairReport {
@@ -284,10 +284,11 @@ fn rule_report(skill: &str, rule: &Rule, name: &dyn Fn(PartId) -> String) -> Rul
 /// Why a map whose groups were all walked has no complete sequence; None when it has one or is not known.
 fn no_complete_sequence(
     map: &KeyMap,
+    counts: &Counts,
     rules: &[(PartId, Rule)],
     names: &dyn Fn(AssemblyState) -> Vec<String>,
 ) -> Option<NoCompleteReport> {
-    if map.counts().complete_sequences.exact.as_ref().is_none_or(|c| *c != BigUint::ZERO) {
+    if counts.complete_sequences.exact.as_ref().is_none_or(|c| *c != BigUint::ZERO) {
         return None;
     }
     let never_succeeds = rules
