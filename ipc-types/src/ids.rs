@@ -24,6 +24,8 @@ pub struct AssemblyState(pub u64);
 
 impl AssemblyState {
     pub const EMPTY: AssemblyState = AssemblyState(0);
+    /// Every part there can be: as an interaction set, "the outcome may depend on any part" (the exact state).
+    pub const EVERY_PART: AssemblyState = AssemblyState(u64::MAX);
 
     /// Every one of `part_count` parts assembled.
     pub fn full(part_count: usize) -> AssemblyState {
@@ -37,6 +39,13 @@ impl AssemblyState {
     #[must_use]
     pub fn with(self, part: PartId) -> AssemblyState {
         AssemblyState(self.0 | (1u64 << part.0))
+    }
+
+    /// The parts of `self` that are also in `set`: a state masked by an interaction set is the key an outcome
+    /// depends on.
+    #[must_use]
+    pub fn masked(self, set: AssemblyState) -> AssemblyState {
+        AssemblyState(self.0 & set.0)
     }
 
     pub fn count(self) -> u32 {

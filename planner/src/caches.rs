@@ -1,13 +1,17 @@
 //! What the planner has been told: the twin's evaluations and the robot's measured times.
 //!
-//! The evaluation cache holds the outcome and evidence of each (cell fingerprint, state, skill) and of each
-//! transit (cell fingerprint, state, last skill, skill). The twin is deterministic, so a result is recorded once,
-//! whichever simulator answered, and never re-asked. The timing cache holds, per (motion fingerprint, state,
+//! The evaluation cache holds the outcome and evidence of each (cell fingerprint, skill, key) and of each transit
+//! (cell fingerprint, last skill, skill, key), where the key is the state masked by the *interaction set* the twin
+//! answered with: the parts whose presence the outcome can depend on (docs/wire.md, `interaction_set`). An answer
+//! for one state is then the answer for every state with the same key, so a 24-part cell needs tens of
+//! evaluations, not millions. An answer without a set (an older simulator, an older journal) holds for its exact
+//! state only ([`AssemblyState::EVERY_PART`]). The twin is deterministic, so a result is recorded once, whichever
+//! simulator answered, and never re-asked. The timing cache holds, per (motion fingerprint, state,
 //! last skill, skill), the count, mean and variance of the measured durations (Welford's online algorithm), so
 //! tightening a tolerance (a new cell fingerprint) keeps every measured time, and a changed waypoint (a new motion
 //! fingerprint) starts afresh.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
 use serde::{Deserialize, Serialize};
@@ -19,30 +23,76 @@ use crate::stamp::Stamp;
 pub struct Evaluated {
     pub outcome: Outcome,
     pub evidence: Evidence,
+    /// The parts the outcome can depend on: it holds in every state that agrees with the evaluated one on these.
+    /// [`AssemblyState::EVERY_PART`] where the twin said nothing narrower.
+    #[serde(default = "every_part")]
+    pub interaction_set: AssemblyState,
+}
+
+fn every_part() -> AssemblyState {
+    AssemblyState::EVERY_PART
 }
 
 impl Evaluated {
     pub fn success() -> Evaluated {
-        Evaluated { outcome: Outcome::Success, evidence: Evidence::none() }
+        Evaluated { outcome: Outcome::Success, evidence: Evidence::none(), interaction_set: AssemblyState::EVERY_PART }
     }
 
     pub fn failure(outcome: Outcome, evidence: Evidence) -> Evaluated {
-        Evaluated { outcome, evidence }
+        Evaluated { outcome, evidence, interaction_set: AssemblyState::EVERY_PART }
+    }
+
+    /// The same result, holding wherever the parts of `set` are as they were.
+    #[must_use]
+    pub fn within(self, set: AssemblyState) -> Evaluated {
+        Evaluated { interaction_set: set, ..self }
     }
 }
 
-type SkillKey = (u64, AssemblyState, PartId);
-type TransitKey = (u64, AssemblyState, Option<PartId>, PartId);
+/// (cell fingerprint, skill, interaction set, key).
+type SkillEntry = (u64, PartId, AssemblyState, AssemblyState);
+/// (cell fingerprint, last skill, skill, interaction set, key).
+type TransitEntry = (u64, Option<PartId>, PartId, AssemblyState, AssemblyState);
+type SetsOf<K> = BTreeMap<K, BTreeSet<AssemblyState>>;
 
-/// The twin's answers, by cell fingerprint.
+/// The twin's answers, by cell fingerprint and key.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(from = "StoredEvaluations", into = "StoredEvaluations")]
 pub struct EvaluationCache {
-    #[serde(with = "crate::entries")]
-    skills: BTreeMap<SkillKey, Evaluated>,
-    #[serde(with = "crate::entries")]
-    transits: BTreeMap<TransitKey, Evaluated>,
-    #[serde(skip)]
+    skills: BTreeMap<SkillEntry, Evaluated>,
+    transits: BTreeMap<TransitEntry, Evaluated>,
+    /// The interaction sets answered per (fingerprint, skill), so that a lookup masks the state by each.
+    skill_sets: SetsOf<(u64, PartId)>,
+    transit_sets: SetsOf<(u64, Option<PartId>, PartId)>,
     stamp: Stamp,
+}
+
+/// What a snapshot holds of the cache: the entries; the sets are rebuilt from them.
+#[derive(Serialize, Deserialize)]
+struct StoredEvaluations {
+    #[serde(with = "crate::entries")]
+    skills: BTreeMap<SkillEntry, Evaluated>,
+    #[serde(with = "crate::entries")]
+    transits: BTreeMap<TransitEntry, Evaluated>,
+}
+
+impl From<StoredEvaluations> for EvaluationCache {
+    fn from(stored: StoredEvaluations) -> EvaluationCache {
+        let mut cache = EvaluationCache::default();
+        for ((fp, skill, set, _), _) in &stored.skills {
+            cache.skill_sets.entry((*fp, *skill)).or_default().insert(*set);
+        }
+        for ((fp, last, skill, set, _), _) in &stored.transits {
+            cache.transit_sets.entry((*fp, *last, *skill)).or_default().insert(*set);
+        }
+        EvaluationCache { skills: stored.skills, transits: stored.transits, ..cache }
+    }
+}
+
+impl From<EvaluationCache> for StoredEvaluations {
+    fn from(cache: EvaluationCache) -> StoredEvaluations {
+        StoredEvaluations { skills: cache.skills, transits: cache.transits }
+    }
 }
 
 impl PartialEq for EvaluationCache {
@@ -57,10 +107,13 @@ impl EvaluationCache {
         self.stamp
     }
 
+    /// The twin's answer for `skill` in `state`: the one recorded for any state with the same key.
     pub fn skill(&self, fingerprint: u64, state: AssemblyState, skill: PartId) -> Option<&Evaluated> {
-        self.skills.get(&(fingerprint, state, skill))
+        let sets = self.skill_sets.get(&(fingerprint, skill))?;
+        sets.iter().find_map(|&set| self.skills.get(&(fingerprint, skill, set, state.masked(set))))
     }
 
+    /// The twin's answer for the transit from `last` into `skill` in `state`, likewise by key.
     pub fn transit(
         &self,
         fingerprint: u64,
@@ -68,21 +121,23 @@ impl EvaluationCache {
         last: Option<PartId>,
         skill: PartId,
     ) -> Option<&Evaluated> {
-        self.transits.get(&(fingerprint, state, last, skill))
+        let sets = self.transit_sets.get(&(fingerprint, last, skill))?;
+        sets.iter().find_map(|&set| self.transits.get(&(fingerprint, last, skill, set, state.masked(set))))
     }
 
-    /// Records a skill's evaluation; false (and the first result kept) if it was already known.
+    /// Records a skill's evaluation in `state`; false (and the first result kept) if its key was already known.
     pub fn insert_skill(&mut self, fingerprint: u64, state: AssemblyState, skill: PartId, result: Evaluated) -> bool {
-        let key = (fingerprint, state, skill);
-        if self.skills.contains_key(&key) {
+        if self.skill(fingerprint, state, skill).is_some() {
             return false;
         }
-        self.skills.insert(key, result);
+        let set = result.interaction_set;
+        self.skill_sets.entry((fingerprint, skill)).or_default().insert(set);
+        self.skills.insert((fingerprint, skill, set, state.masked(set)), result);
         self.stamp = Stamp::fresh();
         true
     }
 
-    /// Records a transit's evaluation; false (and the first result kept) if it was already known.
+    /// Records a transit's evaluation; false (and the first result kept) if its key was already known.
     pub fn insert_transit(
         &mut self,
         fingerprint: u64,
@@ -91,29 +146,33 @@ impl EvaluationCache {
         skill: PartId,
         result: Evaluated,
     ) -> bool {
-        let key = (fingerprint, state, last, skill);
-        if self.transits.contains_key(&key) {
+        if self.transit(fingerprint, state, last, skill).is_some() {
             return false;
         }
-        self.transits.insert(key, result);
+        let set = result.interaction_set;
+        self.transit_sets.entry((fingerprint, last, skill)).or_default().insert(set);
+        self.transits.insert((fingerprint, last, skill, set, state.masked(set)), result);
         self.stamp = Stamp::fresh();
         true
     }
 
+    /// Distinct skill keys recorded.
     pub fn skill_count(&self) -> usize {
         self.skills.len()
     }
 
+    /// Distinct transit keys recorded.
     pub fn transit_count(&self) -> usize {
         self.transits.len()
     }
 
-    /// Every skill evaluation of `fingerprint`, in (state, skill) order.
+    /// Every skill evaluation of `fingerprint` as (key, skill, result), in (skill, set, key) order. The key is the
+    /// evaluated state masked by the result's interaction set.
     pub fn skills_of(&self, fingerprint: u64) -> impl Iterator<Item = (AssemblyState, PartId, &Evaluated)> + '_ {
         self.skills
-            .range((fingerprint, AssemblyState(0), PartId(0))..)
+            .range((fingerprint, PartId(0), AssemblyState(0), AssemblyState(0))..)
             .take_while(move |(k, _)| k.0 == fingerprint)
-            .map(|(k, v)| (k.1, k.2, v))
+            .map(|(k, v)| (k.3, k.1, v))
     }
 }
 
@@ -158,7 +217,7 @@ impl Welford {
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct TimingCache {
     #[serde(with = "crate::entries")]
-    entries: BTreeMap<TransitKey, Welford>,
+    entries: BTreeMap<(u64, AssemblyState, Option<PartId>, PartId), Welford>,
     #[serde(skip)]
     stamp: Stamp,
 }
@@ -261,6 +320,32 @@ mod tests {
         assert_eq!(cache.skills_of(8).count(), 0);
         let json = serde_json::to_string(&cache).unwrap();
         assert_eq!(serde_json::from_str::<EvaluationCache>(&json).unwrap(), cache);
+    }
+
+    #[test]
+    fn an_answer_holds_for_every_state_with_its_key() {
+        let mut cache = EvaluationCache::default();
+        let set = AssemblyState(0b0110);
+        let hit = Evaluated::failure(Outcome::Collision, Evidence::new(EvidenceKind::Contact, "hit")).within(set);
+        assert!(cache.insert_skill(7, AssemblyState(0b1010), PartId(0), hit.clone()));
+        // Part 3 is outside the set: the same key, the same answer, nothing new recorded.
+        assert_eq!(cache.skill(7, AssemblyState(0b0010), PartId(0)), Some(&hit));
+        assert!(!cache.insert_skill(7, AssemblyState(0b0010), PartId(0), Evaluated::success()));
+        // Part 2 is inside: another key, unknown.
+        assert_eq!(cache.skill(7, AssemblyState(0b0100), PartId(0)), None);
+        // An answer without a set holds for its own state only, beside the keyed ones.
+        assert!(cache.insert_skill(7, AssemblyState(0b0100), PartId(0), Evaluated::success()));
+        assert_eq!(cache.skill(7, AssemblyState(0b0100), PartId(0)).map(|e| e.outcome), Some(Outcome::Success));
+        assert_eq!(cache.skill(7, AssemblyState(0b1100), PartId(0)), None);
+        assert!(cache.insert_transit(7, AssemblyState(0b1010), None, PartId(0), Evaluated::success().within(set)));
+        assert!(cache.transit(7, AssemblyState(0b0010), None, PartId(0)).is_some());
+        assert!(cache.transit(7, AssemblyState(0b0010), Some(PartId(1)), PartId(0)).is_none());
+        assert_eq!(cache.skill_count(), 2);
+        // A snapshot rebuilds the sets.
+        let json = serde_json::to_string(&cache).unwrap();
+        let back: EvaluationCache = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, cache);
+        assert_eq!(back.skill(7, AssemblyState(0b0010), PartId(0)), Some(&hit));
     }
 
     #[test]

@@ -5,17 +5,21 @@
 //! propagates upstream (`LearningState::flag_fail`): a state whose every completion ran through the flagged skill
 //! becomes a dead end, and the skills leading into it lose their 0. The flag stays until an operator clears it.
 
-use std::collections::BTreeSet;
+use std::collections::BTreeMap;
 
 use ipc_types::{AssemblyState, PartId};
 use serde::{Deserialize, Serialize};
 
 use crate::stamp::Stamp;
 
-/// The skills an operator has flagged as failing, by state.
+/// The skills an operator has flagged as failing. A flag covers every state with the key it was set in: the
+/// named state masked by the skill's interaction set, as the twin answered it there (docs/operators.md); with
+/// `--exact-state`, or where the twin never answered, the set is every part and the flag covers its state alone.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct OperatorFlags {
-    flagged: BTreeSet<(AssemblyState, PartId)>,
+    /// (skill, interaction set, key) → the state the operator named.
+    #[serde(with = "crate::entries")]
+    flagged: BTreeMap<(PartId, AssemblyState, AssemblyState), AssemblyState>,
     #[serde(skip)]
     stamp: Stamp,
 }
@@ -29,18 +33,21 @@ impl PartialEq for OperatorFlags {
 impl Eq for OperatorFlags {}
 
 impl OperatorFlags {
-    /// Flags `skill` in `state`; false if it already was.
-    pub fn fail(&mut self, state: AssemblyState, skill: PartId) -> bool {
-        let changed = self.flagged.insert((state, skill));
-        if changed {
-            self.stamp = Stamp::fresh();
+    /// Flags `skill` in every state that agrees with `state` on `set`; false if `state` was covered already.
+    pub fn fail(&mut self, state: AssemblyState, skill: PartId, set: AssemblyState) -> bool {
+        if self.is_flagged(state, skill) {
+            return false;
         }
-        changed
+        self.flagged.insert((skill, set, state.masked(set)), state);
+        self.stamp = Stamp::fresh();
+        true
     }
 
-    /// Clears the flag; false if there was none.
+    /// Clears every flag of `skill` that covers `state`; false if there was none.
     pub fn clear(&mut self, state: AssemblyState, skill: PartId) -> bool {
-        let changed = self.flagged.remove(&(state, skill));
+        let before = self.flagged.len();
+        self.flagged.retain(|&(k, set, key), _| k != skill || state.masked(set) != key);
+        let changed = self.flagged.len() != before;
         if changed {
             self.stamp = Stamp::fresh();
         }
@@ -52,13 +59,24 @@ impl OperatorFlags {
         self.stamp
     }
 
+    /// Whether a flag covers `skill` in `state`.
     pub fn is_flagged(&self, state: AssemblyState, skill: PartId) -> bool {
-        self.flagged.contains(&(state, skill))
+        self.flagged
+            .range(
+                (skill, AssemblyState(0), AssemblyState(0))
+                    ..=(skill, AssemblyState::EVERY_PART, AssemblyState::EVERY_PART),
+            )
+            .any(|(&(_, set, key), _)| state.masked(set) == key)
     }
 
-    /// Every flag, in (state, skill) order.
+    /// Every flag as (the state the operator named, skill), in (skill, set, key) order.
     pub fn iter(&self) -> impl Iterator<Item = (AssemblyState, PartId)> + '_ {
-        self.flagged.iter().copied()
+        self.flagged.iter().map(|(&(skill, _, _), &state)| (state, skill))
+    }
+
+    /// Every flag with the interaction set it covers: (named state, skill, set).
+    pub fn scopes(&self) -> impl Iterator<Item = (AssemblyState, PartId, AssemblyState)> + '_ {
+        self.flagged.iter().map(|(&(skill, set, _), &state)| (state, skill, set))
     }
 
     pub fn len(&self) -> usize {
@@ -76,13 +94,15 @@ pub struct FlagChange {
     pub state: AssemblyState,
     pub skill: PartId,
     pub set: bool,
+    /// The flag covers `state` alone, not every state with its key (`flag fail --exact-state`).
+    pub exact_state: bool,
 }
 
 impl FlagChange {
     /// Applies the change to the learning (set: out of the allowed set, its PP value propagated upstream).
     pub fn apply(&self, ls: &mut crate::learning::LearningState) {
         if self.set {
-            ls.flag_fail(self.state, self.skill);
+            ls.flag_fail_within(self.state, self.skill, self.exact_state);
         } else {
             ls.flag_clear(self.state, self.skill);
         }
@@ -96,12 +116,29 @@ mod tests {
     #[test]
     fn a_flag_stays_until_cleared() {
         let mut flags = OperatorFlags::default();
-        assert!(flags.fail(AssemblyState(1), PartId(2)));
-        assert!(!flags.fail(AssemblyState(1), PartId(2)));
+        let every = AssemblyState::EVERY_PART;
+        assert!(flags.fail(AssemblyState(1), PartId(2), every));
+        assert!(!flags.fail(AssemblyState(1), PartId(2), every));
         assert!(flags.is_flagged(AssemblyState(1), PartId(2)));
         assert!(!flags.is_flagged(AssemblyState(0), PartId(2)));
         assert!(flags.clear(AssemblyState(1), PartId(2)));
         assert!(!flags.clear(AssemblyState(1), PartId(2)));
+        assert!(flags.is_empty());
+    }
+
+    #[test]
+    fn a_flag_covers_every_state_with_its_key() {
+        let mut flags = OperatorFlags::default();
+        // Skill 2's set is parts 0 and 1: part 3's presence changes nothing.
+        let set = AssemblyState(0b0011);
+        assert!(flags.fail(AssemblyState(0b1001), PartId(2), set));
+        assert!(flags.is_flagged(AssemblyState(0b0001), PartId(2)));
+        assert!(!flags.fail(AssemblyState(0b0001), PartId(2), set));
+        assert!(!flags.is_flagged(AssemblyState(0b0011), PartId(2)));
+        assert!(!flags.is_flagged(AssemblyState(0b0001), PartId(4)));
+        assert_eq!(flags.iter().collect::<Vec<_>>(), vec![(AssemblyState(0b1001), PartId(2))]);
+        // Clearing from another state of the key clears it.
+        assert!(flags.clear(AssemblyState(0b0001), PartId(2)));
         assert!(flags.is_empty());
     }
 }

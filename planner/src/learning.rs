@@ -216,11 +216,22 @@ impl LearningState {
         })
     }
 
-    /// An operator flags `skill` in `state` as failing on the robot: it leaves the allowed set, its PP value
-    /// becomes `-w`, and the loss is propagated upstream through the known successes, so that a state whose every
-    /// completion used it becomes a dead end. False if it was flagged already.
+    /// An operator flags `skill` in `state` as failing on the robot, in every state with the same key (the state
+    /// masked by the skill's interaction set as the twin answered it; the state alone where the twin never
+    /// answered): it leaves the allowed set, its PP value becomes `-w`, and the loss is propagated upstream through
+    /// the known successes, so that a state whose every completion used it becomes a dead end. False if it was
+    /// flagged already.
     pub fn flag_fail(&mut self, state: AssemblyState, skill: PartId) -> bool {
-        if !self.flags.fail(state, skill) {
+        self.flag_fail_within(state, skill, false)
+    }
+
+    /// [`Self::flag_fail`], or with `exact_state` for `state` alone (for the rare cause the twin's set misses).
+    pub fn flag_fail_within(&mut self, state: AssemblyState, skill: PartId, exact_state: bool) -> bool {
+        let set = match self.evaluations.skill(self.cell.fingerprint, state, skill) {
+            Some(known) if !exact_state => known.interaction_set,
+            _ => AssemblyState::EVERY_PART,
+        };
+        if !self.flags.fail(state, skill, set) {
             return false;
         }
         self.pp.set(state, skill, -self.params.mistake_weight);

@@ -95,6 +95,12 @@ impl Locality {
         self.skills.get(skill.index()).map_or(AssemblyState::full(self.parts), |s| s.set)
     }
 
+    /// The parts a skill's answer holds over, as the twin tells the planner: the skill's set, or every part when
+    /// the answer came from the full scene (the part left its region, so the set did not bound the outcome).
+    pub fn answer_set(&self, skill: PartId, full_scene_fallback: bool) -> AssemblyState {
+        if full_scene_fallback { AssemblyState::EVERY_PART } else { self.skill_set(skill) }
+    }
+
     pub(crate) fn skill_interaction(&self, skill: PartId) -> Option<&SkillInteraction> {
         self.skills.get(skill.index())
     }

@@ -101,9 +101,12 @@ impl Past {
                 Record::Timing { .. } | Record::ExecutionEnded { .. } => {
                     executions.next().filter(|e| seen.insert(e.request_id)).map(Past::Execution)
                 }
-                Record::Flag { state, skill, set, .. } => {
-                    Some(Past::Flag(FlagChange { state: AssemblyState(*state), skill: PartId(*skill), set: *set }))
-                }
+                Record::Flag { state, skill, set, .. } => Some(Past::Flag(FlagChange {
+                    state: AssemblyState(*state),
+                    skill: PartId(*skill),
+                    set: *set,
+                    exact_state: false,
+                })),
                 Record::EpisodeEnd { phase, episode } if *phase == PlannerPhase::Twin.code() => {
                     Some(Past::TwinEpisodeEnd(*episode))
                 }
@@ -678,7 +681,10 @@ mod tests {
         assert_eq!(past[0], Past::TwinEpisodeEnd(3));
         assert!(matches!(&past[1], Past::Execution(e) if e.request_id == 10
             && e.execution == Execution::Completed { duration_s: 4.0 }));
-        assert_eq!(past[2], Past::Flag(FlagChange { state: AssemblyState(1), skill: PartId(2), set: true }));
+        assert_eq!(
+            past[2],
+            Past::Flag(FlagChange { state: AssemblyState(1), skill: PartId(2), set: true, exact_state: false })
+        );
         assert!(matches!(&past[3], Past::Execution(e) if e.request_id == 11
             && matches!(e.execution, Execution::Failed { .. }) && e.last == Some(PartId(0))));
     }

@@ -338,7 +338,7 @@ impl IpcTwin {
             if outcome == ipc_types::Outcome::Error && matches!(query, EvalQuery::Skill { .. }) {
                 self.simulation_errors += 1;
             }
-            return Ok(Evaluated { outcome, evidence });
+            return Ok(Evaluated::failure(outcome, evidence));
         }
     }
 

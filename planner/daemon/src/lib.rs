@@ -201,7 +201,7 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Daemo
     let mut recorded = EvaluationCache::default();
     for record in &opened.records {
         if let Record::Evaluation { query, outcome, evidence, .. } = record {
-            let result = Evaluated { outcome: *outcome, evidence: evidence.clone() };
+            let result = Evaluated::failure(*outcome, evidence.clone());
             let fp = cell.fingerprint.short();
             match *query {
                 ipc_types::wire::EvalQuery::Skill { state, skill } => {

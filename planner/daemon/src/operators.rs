@@ -181,7 +181,7 @@ impl OperatorDesk {
         } else {
             state.flags.remove(&(s, skill));
         }
-        state.pending.push(FlagChange { state: s, skill, set });
+        state.pending.push(FlagChange { state: s, skill, set, exact_state: false });
         tracing::info!(state = s.0, skill = skill.0, set, reason = %reason, "operator flag stored");
         Ok(reply(TransportStatus::Ok, true, if set { "flag stored" } else { "flag cleared" }))
     }

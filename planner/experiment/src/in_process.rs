@@ -16,12 +16,14 @@ pub struct LocalTwin<'t, 'c>(pub &'t twin_sim::Twin<'c>);
 impl TwinEvaluator for LocalTwin<'_, '_> {
     fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Evaluated {
         let e = self.0.evaluate_skill(state, skill);
-        Evaluated { outcome: e.outcome, evidence: e.evidence }
+        let set = self.0.locality().answer_set(skill, e.full_scene_fallback);
+        Evaluated { outcome: e.outcome, evidence: e.evidence, interaction_set: set }
     }
 
     fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated {
         let e = self.0.evaluate_transit(state, last, skill);
-        Evaluated { outcome: e.outcome, evidence: e.evidence }
+        let set = self.0.locality().transit_set(last, skill);
+        Evaluated { outcome: e.outcome, evidence: e.evidence, interaction_set: set }
     }
 }
 

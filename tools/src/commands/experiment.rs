@@ -86,7 +86,8 @@ pub fn run(global: &Global, args: &ExperimentArgs) -> Outcome {
     mapping.finish();
     let mut known = EvaluationCache::default();
     for pair in &map.pairs {
-        let result = Evaluated { outcome: pair.evaluation.outcome, evidence: pair.evaluation.evidence.clone() };
+        let result = Evaluated::failure(pair.evaluation.outcome, pair.evaluation.evidence.clone())
+            .within(twin.locality().answer_set(pair.skill, pair.evaluation.full_scene_fallback));
         known.insert_skill(key.fingerprint, pair.state, pair.skill, result);
     }
     let truth = Truth::build(key, known, &mut LocalTwin(&twin), &timing, config.params.phase2.gamma);
