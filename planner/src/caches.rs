@@ -156,6 +156,13 @@ impl EvaluationCache {
         true
     }
 
+    /// Whether the twin passed both `skill` in `at.state` and the transit into it from `at.last`: the one test of
+    /// "possible here" that every map, truth and plan applies.
+    pub fn passes(&self, fingerprint: u64, at: crate::tables::EtState, skill: PartId) -> bool {
+        self.skill(fingerprint, at.state, skill).is_some_and(|e| e.outcome.is_success())
+            && self.transit(fingerprint, at.state, at.last, skill).is_some_and(|e| e.outcome.is_success())
+    }
+
     /// Distinct skill keys recorded.
     pub fn skill_count(&self) -> usize {
         self.skills.len()

@@ -36,6 +36,7 @@ pub mod params;
 pub mod phase1;
 pub mod physical;
 pub mod rng;
+pub mod search;
 pub mod session;
 pub mod stamp;
 pub mod tables;

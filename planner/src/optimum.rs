@@ -32,6 +32,11 @@ pub struct Optimum {
 }
 
 impl Optimum {
+    /// No plan known yet, under discount `gamma`.
+    pub fn none(gamma: f64) -> Optimum {
+        Optimum { fastest: None, slowest: None, discounted: None, gamma }
+    }
+
     /// How much slower the slowest plan is than the fastest, in percent.
     pub fn spread_pct(&self) -> Option<f64> {
         match (&self.fastest, &self.slowest) {

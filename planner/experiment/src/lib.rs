@@ -24,179 +24,31 @@
 //! Every figure is defined in docs/commands.md (`experiment`); runs are pure functions of the truth, the timing model, the
 //! configuration and the run's index, so the caller may spread them over threads in any order.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::ops::ControlFlow;
 
 mod in_process;
+mod truth;
 
 use controller_sim::TimingModel;
-use ipc_types::{AssemblyState, PartId};
+use ipc_types::PartId;
 use planner::agents::TwinEpisode;
-use planner::caches::EvaluationCache;
 use planner::error::PlannerError;
-use planner::learning::{CellKey, LearningState};
-use planner::model_based::{ModelParams, StateGraph};
+use planner::learning::LearningState;
+use planner::model_based::ModelParams;
 use planner::nominal::twin_duration_prior;
-use planner::optimum::{Optimum, discounted_sum, solve, step_costs};
+use planner::optimum::{discounted_sum, step_costs};
 use planner::params::Hyperparameters;
 use planner::rng::RunSeeds;
 use planner::session::Session;
-use planner::tables::{EtState, unassembled};
-use planner::twin::{ReplayTwin, TwinEvaluator};
+use planner::tables::EtState;
+use planner::twin::ReplayTwin;
 use serde::Serialize;
 
 pub use in_process::{LocalTwin, SimulatedRobot};
 pub use planner::session::{Strategy, Variant};
-
-/// The truth about one cell: the twin's result for every reachable pair and every transit into a feasible skill,
-/// and the exact optimum under the true expected times.
-#[derive(Debug, Clone)]
-pub struct Truth {
-    pub cell: CellKey,
-    pub results: EvaluationCache,
-    /// States reachable from the empty one through successful skills (the empty and the full one included).
-    pub reachable: BTreeSet<AssemblyState>,
-    /// Reachable states that lie on a complete sequence (the dead ends are the others, the full one aside).
-    pub on_complete_path: BTreeSet<AssemblyState>,
-    /// Fastest, slowest and best-discounted plans under the true expected times, with phase 2's γ.
-    pub optimum: Optimum,
-}
-
-impl Truth {
-    /// Explores every reachable state layer by layer, taking results from `known` where it has them and asking
-    /// `twin` for the rest (each pair once), then solves the optimum with `timing`'s true expected times.
-    pub fn build(
-        cell: CellKey,
-        known: EvaluationCache,
-        twin: &mut dyn TwinEvaluator,
-        timing: &TimingModel,
-        gamma: f64,
-    ) -> Truth {
-        let fp = cell.fingerprint;
-        let mut results = known;
-        let mut reachable = BTreeSet::from([AssemblyState::EMPTY]);
-        let mut layer = vec![AssemblyState::EMPTY];
-        while !layer.is_empty() {
-            let mut next = BTreeSet::new();
-            for &state in &layer {
-                // The skills that can have been the last one into `state`.
-                let lasts: Vec<Option<PartId>> = if state == AssemblyState::EMPTY {
-                    vec![None]
-                } else {
-                    state
-                        .parts()
-                        .filter(|&j| {
-                            let before = AssemblyState(state.0 & !(1u64 << j.0));
-                            results.skill(fp, before, j).is_some_and(|e| e.outcome.is_success())
-                        })
-                        .map(Some)
-                        .collect()
-                };
-                for k in unassembled(state, cell.parts) {
-                    if results.skill(fp, state, k).is_none() {
-                        let result = twin.evaluate_skill(state, k);
-                        results.insert_skill(fp, state, k, result);
-                    }
-                    if !results.skill(fp, state, k).is_some_and(|e| e.outcome.is_success()) {
-                        continue;
-                    }
-                    next.insert(state.with(k));
-                    for &last in &lasts {
-                        if results.transit(fp, state, last, k).is_none() {
-                            let result = twin.evaluate_transit(state, last, k);
-                            results.insert_transit(fp, state, last, k, result);
-                        }
-                    }
-                }
-            }
-            reachable.extend(next.iter().copied());
-            layer = next.into_iter().collect();
-        }
-        let full = cell.full();
-        let mut on_complete_path = BTreeSet::new();
-        let mut by_size: Vec<AssemblyState> = reachable.iter().copied().collect();
-        by_size.sort_by_key(|s| std::cmp::Reverse(s.count()));
-        for state in by_size {
-            let completes = state == full
-                || unassembled(state, cell.parts).any(|k| {
-                    results.skill(fp, state, k).is_some_and(|e| e.outcome.is_success())
-                        && on_complete_path.contains(&state.with(k))
-                });
-            if completes {
-                on_complete_path.insert(state);
-            }
-        }
-        let optimum = solve(cell.parts, gamma, &mut |at: EtState| {
-            unassembled(at.state, cell.parts)
-                .filter(|&k| {
-                    results.skill(fp, at.state, k).is_some_and(|e| e.outcome.is_success())
-                        && results.transit(fp, at.state, at.last, k).is_some_and(|e| e.outcome.is_success())
-                })
-                .map(|k| (k, timing.expected(at.last, k)))
-                .collect()
-        });
-        Truth { cell, results, reachable, on_complete_path, optimum }
-    }
-
-    /// The same truth with the optimum of another discount (the fastest and slowest plans do not change).
-    #[must_use]
-    pub fn with_gamma(&self, timing: &TimingModel, gamma: f64) -> Truth {
-        let (fp, parts, results) = (self.cell.fingerprint, self.cell.parts, &self.results);
-        let optimum = solve(parts, gamma, &mut |at: EtState| {
-            unassembled(at.state, parts)
-                .filter(|&k| {
-                    results.skill(fp, at.state, k).is_some_and(|e| e.outcome.is_success())
-                        && results.transit(fp, at.state, at.last, k).is_some_and(|e| e.outcome.is_success())
-                })
-                .map(|k| (k, timing.expected(at.last, k)))
-                .collect()
-        });
-        Truth { optimum, ..self.clone() }
-    }
-
-    /// The fastest plan that avoids `excluded` (state, skill) pairs: the best a cell can still do once operators (or
-    /// the learning) flagged them.
-    pub fn fastest_without(
-        &self,
-        timing: &TimingModel,
-        excluded: &BTreeSet<(AssemblyState, PartId)>,
-    ) -> Option<planner::optimum::Plan> {
-        let (fp, parts, results) = (self.cell.fingerprint, self.cell.parts, &self.results);
-        solve(parts, self.optimum.gamma, &mut |at: EtState| {
-            unassembled(at.state, parts)
-                .filter(|&k| {
-                    !excluded.contains(&(at.state, k))
-                        && results.skill(fp, at.state, k).is_some_and(|e| e.outcome.is_success())
-                        && results.transit(fp, at.state, at.last, k).is_some_and(|e| e.outcome.is_success())
-                })
-                .map(|k| (k, timing.expected(at.last, k)))
-                .collect()
-        })
-        .fastest
-    }
-
-    pub fn dead_end_states(&self) -> usize {
-        let full = self.cell.full();
-        self.reachable.iter().filter(|s| **s != full && !self.on_complete_path.contains(s)).count()
-    }
-
-    /// Whether `plan` is a complete sequence the world allows (every skill and transit feasible).
-    pub fn feasible(&self, plan: &[PartId]) -> bool {
-        let fp = self.cell.fingerprint;
-        let mut at = EtState::START;
-        for &k in plan {
-            let ok = !at.state.contains(k)
-                && self.results.skill(fp, at.state, k).is_some_and(|e| e.outcome.is_success())
-                && self.results.transit(fp, at.state, at.last, k).is_some_and(|e| e.outcome.is_success());
-            if !ok {
-                return false;
-            }
-            at = at.after(k);
-        }
-        at.state == self.cell.full()
-    }
-}
+pub use truth::{SMALL_CELL_PARTS, Truth, keyed_truth};
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -369,11 +221,10 @@ pub fn run_one(
             let step = session.physical(&mut ls, &mut twin, &mut robot, e);
             let ep = &step.episode;
             infeasible += ep.infeasible_executed(variant.pretrained());
-            if ep
-                .steps
-                .iter()
-                .any(|s| s.duration_s.is_some() && !truth.on_complete_path.contains(&s.state.with(s.skill)))
-            {
+            if ep.steps.iter().any(|s| {
+                s.duration_s.is_some()
+                    && !truth.completes(timing, EtState { state: s.state, last: s.last }.after(s.skill))
+            }) {
                 dead_ends += 1;
             }
             for t in &step.twin_episodes {
@@ -446,19 +297,10 @@ pub struct TwinEstimatePlan {
 
 /// The [`TwinEstimatePlan`] of `truth` under `timing`; `names` are the part names by id.
 pub fn twin_estimate_plan(truth: &Truth, timing: &TimingModel, names: &[String]) -> Option<TwinEstimatePlan> {
-    let fp = truth.cell.fingerprint;
     let parts = truth.cell.parts;
-    let graph = StateGraph::build(parts, |at| {
-        unassembled(at.state, parts)
-            .filter(|&k| {
-                truth.results.skill(fp, at.state, k).is_some_and(|e| e.outcome.is_success())
-                    && truth.results.transit(fp, at.state, at.last, k).is_some_and(|e| e.outcome.is_success())
-            })
-            .map(|k| (k, true))
-            .collect()
-    });
     let prior = twin_duration_prior(timing.nominal_times());
-    let (plan, estimated) = graph.best_plan(|e: &planner::model_based::Edge| prior.by_index(e.pair as usize))?;
+    let (plan, estimated) =
+        truth.best_under(&|last, k| prior.by_index(planner::model_based::pair_index(parts, last, k)))?;
     let (expected, _) = true_times(truth, timing, &plan, 1.0);
     let optimum = truth.optimum.fastest.as_ref().map(|p| p.cost);
     let name = |k: &PartId| names.get(k.index()).cloned().unwrap_or_else(|| format!("part{}", k.0));

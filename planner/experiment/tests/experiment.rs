@@ -45,8 +45,8 @@ fn run(config: &ExperimentConfig, variant: Variant, run: usize) -> RunResult {
 fn the_truth_is_the_twins_map() {
     let (truth, _) = world();
     assert_eq!(truth.results.skill_count(), 305);
-    assert_eq!(truth.reachable.len(), 72);
-    assert_eq!(truth.dead_end_states(), 40);
+    assert_eq!(truth.reachable_states(), Some(72));
+    assert_eq!(truth.dead_end_states(), Some(40));
     let fastest = truth.optimum.fastest.as_ref().unwrap_or_else(|| panic!("no plan"));
     assert_eq!(fastest.skills.len(), 9);
     assert!(truth.feasible(&fastest.skills));

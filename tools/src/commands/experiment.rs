@@ -20,8 +20,8 @@ use planner::{
     AfterStop, CellKey, Evaluated, EvaluationCache, ExploreRule, Hyperparameters, ModelParams, Phase1Variant,
 };
 use planner_experiment::{
-    ExperimentConfig, LocalTwin, RunFigures, RunResult, Strategy, Summary, Truth, Variant, run_one, summarize,
-    twin_estimate_plan,
+    ExperimentConfig, LocalTwin, RunFigures, RunResult, SMALL_CELL_PARTS, Strategy, Summary, Truth, Variant,
+    keyed_truth, run_one, summarize, twin_estimate_plan,
 };
 use twin_sim::{Twin, explore};
 
@@ -51,8 +51,9 @@ struct RunsFile<'a> {
     episodes: usize,
     params: Hyperparameters,
     /// The twin's map the runs learned from.
-    reachable_states: usize,
-    dead_end_states: usize,
+    /// Walked states (None beyond the cells whose every state is walked: the truth is searched there).
+    reachable_states: Option<usize>,
+    dead_end_states: Option<usize>,
     evaluated_pairs: usize,
     evaluated_transits: usize,
     /// The plan that is best for the γ-discounted objective, and its true total time.
@@ -82,15 +83,22 @@ pub fn run(global: &Global, args: &ExperimentArgs) -> Outcome {
     let started = Instant::now();
     let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?;
     let mapping = counter(global, "mapping the twin");
-    let map = explore(&twin, jobs, &|done, known| mapping.update(done, known));
+    let gamma = config.params.phase2.gamma;
+    // Small cells: every state walked (the whole map over worker threads, then the transits). Beyond: the map by
+    // keys, and the optimum searched.
+    let truth = if key.parts <= SMALL_CELL_PARTS {
+        let map = explore(&twin, jobs, &|done, known| mapping.update(done, known));
+        let mut known = EvaluationCache::default();
+        for pair in &map.pairs {
+            let result = Evaluated::failure(pair.evaluation.outcome, pair.evaluation.evidence.clone())
+                .within(twin.locality().answer_set(pair.skill, pair.evaluation.full_scene_fallback));
+            known.insert_skill(key.fingerprint, pair.state, pair.skill, result);
+        }
+        Truth::build(key, known, &mut LocalTwin(&twin), &timing, gamma)
+    } else {
+        keyed_truth(&twin, key, &timing, gamma, jobs, &|done, known| mapping.update(done, known))
+    };
     mapping.finish();
-    let mut known = EvaluationCache::default();
-    for pair in &map.pairs {
-        let result = Evaluated::failure(pair.evaluation.outcome, pair.evaluation.evidence.clone())
-            .within(twin.locality().answer_set(pair.skill, pair.evaluation.full_scene_fallback));
-        known.insert_skill(key.fingerprint, pair.state, pair.skill, result);
-    }
-    let truth = Truth::build(key, known, &mut LocalTwin(&twin), &timing, config.params.phase2.gamma);
     let truth_wall_s = started.elapsed().as_secs_f64();
 
     if let Some(grid) = &args.sweep {
@@ -118,7 +126,7 @@ pub fn run(global: &Global, args: &ExperimentArgs) -> Outcome {
         runs: config.runs,
         episodes: config.episodes,
         params: config.params,
-        reachable_states: truth.reachable.len(),
+        reachable_states: truth.reachable_states(),
         dead_end_states: truth.dead_end_states(),
         evaluated_pairs: truth.results.skill_count(),
         evaluated_transits: truth.results.transit_count(),

@@ -18,9 +18,9 @@ use anyhow::{Context, anyhow};
 use controller_sim::TimingModel;
 use ipc_types::{AssemblyState, PartId};
 use planner::optimum::step_costs;
-use planner::{CellKey, EvaluationCache, RunSeeds, Strategy};
+use planner::{CellKey, EtState, RunSeeds, Strategy};
 use planner_daemon::{PHASE2_LOG, Phase2Line};
-use planner_experiment::{CONVERGED_TOLERANCE, LocalTwin, Truth, converged_from};
+use planner_experiment::{CONVERGED_TOLERANCE, converged_from, keyed_truth};
 use serde::Serialize;
 use twin_sim::Twin;
 
@@ -305,15 +305,9 @@ fn build_report(
     let demonstrated = demonstrated(cell, &run_data, &twin);
     let timing = TimingModel::new(cell, controller_seeds(args.seed).0);
     let key = CellKey::of(cell);
-    let truth = simulated.then(|| {
-        Truth::build(
-            key,
-            EvaluationCache::default(),
-            &mut LocalTwin(&twin),
-            &timing,
-            planner::Hyperparameters::default().phase2.gamma,
-        )
-    });
+    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let gamma = planner::Hyperparameters::default().phase2.gamma;
+    let truth = simulated.then(|| keyed_truth(&twin, key, &timing, gamma, jobs, &|_, _| ()));
     let true_time = |plan: &[PartId]| -> Option<f64> {
         let t = truth.as_ref()?;
         t.feasible(plan).then(|| step_costs(plan, &|at, k| timing.expected(at.last, k)).iter().sum())
@@ -333,10 +327,10 @@ fn build_report(
         lines
             .iter()
             .filter(|l| {
-                l.physical
-                    .steps
-                    .iter()
-                    .any(|s| s.duration_s.is_some() && !t.on_complete_path.contains(&s.state.with(s.skill)))
+                l.physical.steps.iter().any(|s| {
+                    s.duration_s.is_some()
+                        && !t.completes(&timing, EtState { state: s.state, last: s.last }.after(s.skill))
+                })
             })
             .count() as u64
     });

@@ -1,0 +1,270 @@
+//! The truth about one cell, which every learning figure is measured against: the twin's answer for every
+//! reachable (state, skill) and transit, and the fastest plan under the true expected times.
+//!
+//! Two ways to it, one meaning. Up to [`SMALL_CELL_PARTS`] parts, [`Truth::build`] walks every reachable state,
+//! and the exact dynamic program gives the fastest, the slowest and the best γ-discounted plan. Beyond, a cell has
+//! too many states to walk: [`keyed_truth`] takes the twin's map by keys (every reachable key of every skill and
+//! transit, evaluated once), so that the results answer any reachable state through its key, and the best-first
+//! search of `planner::search` proves the fastest plan over them without enumerating a state; the slowest and the
+//! discounted plan, which only the small cells' figures use, are not computed there.
+
+use std::collections::BTreeSet;
+
+use controller_sim::TimingModel;
+use ipc_types::{AssemblyState, PartId};
+use planner::caches::{Evaluated, EvaluationCache};
+use planner::learning::CellKey;
+use planner::optimum::{Optimum, Plan, solve};
+use planner::search::{Costs, SearchLimits, Searched, best_plan};
+use planner::tables::{EtState, unassembled};
+use planner::twin::TwinEvaluator;
+use twin_sim::Twin;
+use twin_sim::key_map::{Limits, TransitWalk};
+
+/// The most parts for which the truth walks every state and solves the dynamic program.
+pub const SMALL_CELL_PARTS: usize = 12;
+
+/// Which states lie on complete sequences, where the truth walked them all.
+#[derive(Debug, Clone)]
+pub struct Walked {
+    /// States reachable from the empty one through successful skills (the empty and the full one included).
+    pub reachable: BTreeSet<AssemblyState>,
+    /// Reachable states that lie on a complete sequence (the dead ends are the others, the full one aside).
+    pub on_complete_path: BTreeSet<AssemblyState>,
+}
+
+/// The truth about one cell.
+#[derive(Debug, Clone)]
+pub struct Truth {
+    pub cell: CellKey,
+    /// The twin's answers, by key: every reachable pair and every transit into a feasible skill.
+    pub results: EvaluationCache,
+    /// Every reachable state, on small cells; None where the truth was searched, not walked.
+    pub walked: Option<Walked>,
+    /// Fastest, slowest and best-discounted plans under the true expected times, with phase 2's γ (only the
+    /// fastest where the truth was searched).
+    pub optimum: Optimum,
+    /// How the search proved the fastest plan, where it did.
+    pub search: Option<Searched>,
+}
+
+impl Truth {
+    /// Explores every reachable state layer by layer, taking results from `known` where it has them and asking
+    /// `twin` for the rest (each key once), then solves the optimum with `timing`'s true expected times.
+    pub fn build(
+        cell: CellKey,
+        known: EvaluationCache,
+        twin: &mut dyn TwinEvaluator,
+        timing: &TimingModel,
+        gamma: f64,
+    ) -> Truth {
+        let fp = cell.fingerprint;
+        let mut results = known;
+        let mut reachable = BTreeSet::from([AssemblyState::EMPTY]);
+        let mut layer = vec![AssemblyState::EMPTY];
+        while !layer.is_empty() {
+            let mut next = BTreeSet::new();
+            for &state in &layer {
+                // The skills that can have been the last one into `state`.
+                let lasts: Vec<Option<PartId>> = if state == AssemblyState::EMPTY {
+                    vec![None]
+                } else {
+                    state
+                        .parts()
+                        .filter(|&j| {
+                            let before = AssemblyState(state.0 & !(1u64 << j.0));
+                            results.skill(fp, before, j).is_some_and(|e| e.outcome.is_success())
+                        })
+                        .map(Some)
+                        .collect()
+                };
+                for k in unassembled(state, cell.parts) {
+                    if results.skill(fp, state, k).is_none() {
+                        let result = twin.evaluate_skill(state, k);
+                        results.insert_skill(fp, state, k, result);
+                    }
+                    if !results.skill(fp, state, k).is_some_and(|e| e.outcome.is_success()) {
+                        continue;
+                    }
+                    next.insert(state.with(k));
+                    for &last in &lasts {
+                        if results.transit(fp, state, last, k).is_none() {
+                            let result = twin.evaluate_transit(state, last, k);
+                            results.insert_transit(fp, state, last, k, result);
+                        }
+                    }
+                }
+            }
+            reachable.extend(next.iter().copied());
+            layer = next.into_iter().collect();
+        }
+        let full = cell.full();
+        let mut on_complete_path = BTreeSet::new();
+        let mut by_size: Vec<AssemblyState> = reachable.iter().copied().collect();
+        by_size.sort_by_key(|s| std::cmp::Reverse(s.count()));
+        for state in by_size {
+            let completes = state == full
+                || unassembled(state, cell.parts).any(|k| {
+                    results.skill(fp, state, k).is_some_and(|e| e.outcome.is_success())
+                        && on_complete_path.contains(&state.with(k))
+                });
+            if completes {
+                on_complete_path.insert(state);
+            }
+        }
+        let walked = Some(Walked { reachable, on_complete_path });
+        let mut truth = Truth { cell, results, walked, optimum: Optimum::none(gamma), search: None };
+        truth.optimum = truth.solve(timing, gamma, &BTreeSet::new());
+        truth
+    }
+
+    /// The truth over answers that hold by key for every reachable state (the twin's map by keys): the fastest
+    /// plan proven by the search, within `limits`.
+    pub fn searched(
+        cell: CellKey,
+        results: EvaluationCache,
+        timing: &TimingModel,
+        gamma: f64,
+        limits: SearchLimits,
+    ) -> Truth {
+        let mut truth = Truth { cell, results, walked: None, optimum: Optimum::none(gamma), search: None };
+        let found = truth.search_from(EtState::START, timing, &BTreeSet::new(), limits);
+        truth.optimum.fastest = found.plan.clone().map(|(skills, cost)| Plan { skills, cost });
+        truth.search = Some(found);
+        truth
+    }
+
+    /// The skills that may be taken at `at` in this world, except `excluded` (state, skill) pairs.
+    fn steps(&self, at: EtState, excluded: &BTreeSet<(AssemblyState, PartId)>) -> Vec<PartId> {
+        let fp = self.cell.fingerprint;
+        unassembled(at.state, self.cell.parts)
+            .filter(|&k| !excluded.contains(&(at.state, k)) && self.results.passes(fp, at, k))
+            .collect()
+    }
+
+    fn solve(&self, timing: &TimingModel, gamma: f64, excluded: &BTreeSet<(AssemblyState, PartId)>) -> Optimum {
+        solve(self.cell.parts, gamma, &mut |at: EtState| {
+            self.steps(at, excluded).into_iter().map(|k| (k, timing.expected(at.last, k))).collect()
+        })
+    }
+
+    fn search_from(
+        &self,
+        from: EtState,
+        timing: &TimingModel,
+        excluded: &BTreeSet<(AssemblyState, PartId)>,
+        limits: SearchLimits,
+    ) -> Searched {
+        let cost = |last: Option<PartId>, k: PartId| timing.expected(last, k);
+        let costs = Costs::new(self.cell.parts, &cost);
+        best_plan(self.cell.parts, from, &costs, &mut |at| self.steps(at, excluded), limits)
+    }
+
+    /// The least-cost complete plan in this world under other pair costs (the twin's own estimate, say), proven
+    /// by the search.
+    pub fn best_under(&self, cost: &dyn Fn(Option<PartId>, PartId) -> f64) -> Option<(Vec<PartId>, f64)> {
+        let costs = Costs::new(self.cell.parts, cost);
+        let none = BTreeSet::new();
+        best_plan(self.cell.parts, EtState::START, &costs, &mut |at| self.steps(at, &none), SearchLimits::default())
+            .plan
+    }
+
+    /// The same truth with the optimum of another discount (the fastest and slowest plans do not change); a
+    /// searched truth has no discounted plan to change.
+    #[must_use]
+    pub fn with_gamma(&self, timing: &TimingModel, gamma: f64) -> Truth {
+        match self.walked {
+            Some(_) => Truth { optimum: self.solve(timing, gamma, &BTreeSet::new()), ..self.clone() },
+            None => Truth { optimum: Optimum { gamma, ..self.optimum.clone() }, ..self.clone() },
+        }
+    }
+
+    /// The fastest plan that avoids `excluded` (state, skill) pairs: the best a cell can still do once operators (or
+    /// the learning) flagged them.
+    pub fn fastest_without(&self, timing: &TimingModel, excluded: &BTreeSet<(AssemblyState, PartId)>) -> Option<Plan> {
+        match self.walked {
+            Some(_) => self.solve(timing, self.optimum.gamma, excluded).fastest,
+            None => {
+                let found = self.search_from(EtState::START, timing, excluded, SearchLimits::default());
+                found.plan.map(|(skills, cost)| Plan { skills, cost })
+            }
+        }
+    }
+
+    /// Whether a complete sequence leads on from `at` (a step into a state from which none does enters a dead
+    /// end). Walked: the state is on a complete path. Searched: the search finds a completion (a search stopped by
+    /// its limit without one counts as a completion not ruled out).
+    pub fn completes(&self, timing: &TimingModel, at: EtState) -> bool {
+        match &self.walked {
+            Some(w) => w.on_complete_path.contains(&at.state),
+            None => {
+                let limits = SearchLimits { expansions: 20_000, ..SearchLimits::default() };
+                let found = self.search_from(at, timing, &BTreeSet::new(), limits);
+                found.plan.is_some() || !found.proven
+            }
+        }
+    }
+
+    /// Dead-end states among the reachable ones, where the truth walked them.
+    pub fn dead_end_states(&self) -> Option<usize> {
+        let w = self.walked.as_ref()?;
+        let full = self.cell.full();
+        Some(w.reachable.iter().filter(|s| **s != full && !w.on_complete_path.contains(s)).count())
+    }
+
+    /// Reachable states, where the truth walked them.
+    pub fn reachable_states(&self) -> Option<usize> {
+        self.walked.as_ref().map(|w| w.reachable.len())
+    }
+
+    /// Whether `plan` is a complete sequence the world allows (every skill and transit feasible).
+    pub fn feasible(&self, plan: &[PartId]) -> bool {
+        let fp = self.cell.fingerprint;
+        let mut at = EtState::START;
+        for &k in plan {
+            if at.state.contains(k) || !self.results.passes(fp, at, k) {
+                return false;
+            }
+            at = at.after(k);
+        }
+        at.state == self.cell.full()
+    }
+}
+
+/// The truth of `twin`'s cell: walked up to [`SMALL_CELL_PARTS`] parts; beyond, from the twin's map by keys
+/// (`jobs` worker threads) and searched. `progress` sees evaluations done and known to be needed.
+pub fn keyed_truth(
+    twin: &Twin<'_>,
+    cell: CellKey,
+    timing: &TimingModel,
+    gamma: f64,
+    jobs: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Truth {
+    if cell.parts <= SMALL_CELL_PARTS {
+        return Truth::build(cell, EvaluationCache::default(), &mut crate::LocalTwin(twin), timing, gamma);
+    }
+    let limits = Limits::default();
+    let map = twin_sim::explore_by_keys(twin, jobs, &limits, progress);
+    let mut results = EvaluationCache::default();
+    let fp = cell.fingerprint;
+    for (skill, keys) in map.keys.iter().enumerate() {
+        let Ok(skill) = u8::try_from(skill).map(PartId) else { continue };
+        let set = map.locality.skill_set(skill);
+        for (key, e) in keys {
+            let result = Evaluated::failure(e.outcome, e.evidence.clone()).within(set);
+            results.insert_skill(fp, *key, skill, result);
+        }
+    }
+    let mut limited = Vec::new();
+    let transits = map.transits(twin, TransitWalk::Reachable, jobs, &limits, &mut limited, progress);
+    for t in transits.unwrap_or_default() {
+        let set = map.locality.transit_set(t.from, t.to);
+        let result = Evaluated::failure(t.evaluation.outcome, t.evaluation.evidence.clone()).within(set);
+        results.insert_transit(fp, t.key, t.from, t.to, result);
+    }
+    for why in map.limited.iter().chain(&limited) {
+        tracing::warn!(why = %why, "the truth's map is limited: states beyond it count as not possible");
+    }
+    Truth::searched(cell, results, timing, gamma, SearchLimits::default())
+}

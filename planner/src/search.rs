@@ -1,0 +1,463 @@
+//! The best plan without enumerating assembly states: a best-first search over (state, last skill) nodes.
+//!
+//! A step's cost depends on the skill and the one before it (a skill's motion plus the transit into it, as the
+//! timing model and the learner's estimates have it), while whether a step is possible depends on what is
+//! assembled, through any rule at all: a finger trap is "not after B", a cover "only after A and B", and some
+//! states are dead ends. So the problem is a shortest Hamiltonian path whose edges appear and vanish with the
+//! state, and the search asks `feasible` only for the nodes it reaches, which is what lets the twin answer by key.
+//!
+//! The search is A* with an admissible and consistent bound, each node expanded at most once:
+//! the larger of two relaxations of the remaining path from (state, last) through the remaining skills R.
+//! *Entry*: every skill of R is entered from `last` or from another skill of R, so it costs at least its cheapest
+//! such entry. *Exit*: `last` and every skill of R but the final one leave into a skill of R, so the path costs at
+//! least the sum of their cheapest exits less the largest one. Neither looks at feasibility, so both stay below
+//! every complete plan; both only grow as R shrinks by the step taken, which makes them consistent.
+//!
+//! Anytime: before the first expansion a greedy dive (cheapest step by cost plus bound, backtracking out of dead
+//! ends within a budget) gives an incumbent; the search then prunes every node that cannot beat it. When the
+//! expansion budget runs out, the answer is the incumbent with the proven lower bound (the least `f` still open):
+//! its gap says how far from the optimum it can be at most. Limits count expansions, never time, so a result is
+//! a function of its inputs (the core has no clocks).
+
+use std::collections::{BinaryHeap, HashMap};
+use std::hash::BuildHasherDefault;
+
+use ipc_types::PartId;
+
+use crate::tables::EtState;
+
+/// A deterministic hasher: the map below is only looked up, never iterated, so any fixed hasher keeps the search
+/// a function of its inputs.
+type Fixed = BuildHasherDefault<std::collections::hash_map::DefaultHasher>;
+
+/// How much the search may do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SearchLimits {
+    /// Nodes expanded before the search answers with its incumbent and gap.
+    pub expansions: usize,
+    /// Backtracking steps the first greedy dive may take out of dead ends.
+    pub dive_backtracks: usize,
+}
+
+impl Default for SearchLimits {
+    fn default() -> SearchLimits {
+        SearchLimits { expansions: 2_000_000, dive_backtracks: 10_000 }
+    }
+}
+
+/// What a search found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Searched {
+    /// The best complete plan found and its cost; None if none was found (none exists when `proven`).
+    pub plan: Option<(Vec<PartId>, f64)>,
+    /// The proven lower bound on every complete plan from the start node (infinite when none exists).
+    pub lower_bound: f64,
+    /// Whether `plan` is optimal (or, without a plan, whether no complete plan exists).
+    pub proven: bool,
+    /// Nodes expanded.
+    pub expanded: usize,
+    /// Nodes stored (the search's memory is this many entries).
+    pub stored: usize,
+}
+
+impl Searched {
+    /// How far above the optimum the plan can be at most, in percent; 0 when proven.
+    pub fn gap_pct(&self) -> Option<f64> {
+        let (_, cost) = self.plan.as_ref()?;
+        if self.proven {
+            return Some(0.0);
+        }
+        (self.lower_bound > 0.0).then(|| 100.0 * (cost - self.lower_bound) / self.lower_bound)
+    }
+}
+
+/// The pair costs and the bound derived from them.
+pub struct Costs<'c> {
+    parts: usize,
+    cost: &'c dyn Fn(Option<PartId>, PartId) -> f64,
+    /// For each skill, its possible predecessors (None: the start) by rising cost.
+    entries: Vec<Vec<(Option<PartId>, f64)>>,
+    /// For each predecessor (index 0: the start, i + 1: skill i), its possible successors by rising cost.
+    exits: Vec<Vec<(PartId, f64)>>,
+}
+
+impl std::fmt::Debug for Costs<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Costs").field("parts", &self.parts).finish_non_exhaustive()
+    }
+}
+
+impl<'c> Costs<'c> {
+    /// `cost(last, skill)`: the cost of `skill` right after `last` (None: first); an infinite cost is a step that
+    /// may not be taken.
+    pub fn new(parts: usize, cost: &'c dyn Fn(Option<PartId>, PartId) -> f64) -> Costs<'c> {
+        let ids: Vec<PartId> = (0..parts).filter_map(|i| u8::try_from(i).ok()).map(PartId).collect();
+        let by_cost = |a: &f64, b: &f64| a.total_cmp(b);
+        let entries = ids
+            .iter()
+            .map(|&k| {
+                let mut row: Vec<(Option<PartId>, f64)> = std::iter::once(None)
+                    .chain(ids.iter().filter(|&&j| j != k).map(|&j| Some(j)))
+                    .map(|j| (j, cost(j, k)))
+                    .filter(|(_, c)| c.is_finite())
+                    .collect();
+                row.sort_by(|a, b| by_cost(&a.1, &b.1));
+                row
+            })
+            .collect();
+        let exits = std::iter::once(None)
+            .chain(ids.iter().map(|&j| Some(j)))
+            .map(|j| {
+                let mut row: Vec<(PartId, f64)> = ids
+                    .iter()
+                    .filter(|&&k| Some(k) != j)
+                    .map(|&k| (k, cost(j, k)))
+                    .filter(|(_, c)| c.is_finite())
+                    .collect();
+                row.sort_by(|a, b| by_cost(&a.1, &b.1));
+                row
+            })
+            .collect();
+        Costs { parts, cost, entries, exits }
+    }
+
+    pub fn step(&self, last: Option<PartId>, skill: PartId) -> f64 {
+        (self.cost)(last, skill)
+    }
+
+    /// The admissible bound on the rest of a plan from `at` (see the module's text); infinite when some remaining
+    /// skill has no possible entry at all.
+    pub fn bound(&self, at: EtState) -> f64 {
+        let full = ipc_types::AssemblyState::full(self.parts);
+        let remaining = full.0 & !at.state.0;
+        if remaining == 0 {
+            return 0.0;
+        }
+        let in_rest = |j: PartId| remaining & (1u64 << j.0) != 0;
+        let mut entry = 0.0;
+        for k in (0..self.parts).filter(|&i| remaining & (1u64 << i) != 0) {
+            let cheapest = self.entries[k].iter().find(|(j, _)| match j {
+                None => at.last.is_none() && at.state.0 == 0,
+                Some(j) => Some(*j) == at.last || in_rest(*j),
+            });
+            match cheapest {
+                Some((_, c)) => entry += c,
+                None => return f64::INFINITY,
+            }
+        }
+        let mut exit = 0.0;
+        let mut largest: f64 = 0.0;
+        let leavers = std::iter::once(at.last.map(|j| j.index() + 1).unwrap_or(0))
+            .chain((0..self.parts).filter(|&i| remaining & (1u64 << i) != 0).map(|i| i + 1));
+        for from in leavers {
+            let cheapest = self.exits[from].iter().find(|(k, _)| in_rest(*k) && from != k.index() + 1);
+            if let Some((_, c)) = cheapest {
+                exit += c;
+                largest = largest.max(*c);
+            }
+            // A skill with no exit into the rest can only be the final one, which the largest term stands for.
+        }
+        entry.max(exit - largest)
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    at: EtState,
+    g: f64,
+    parent: u32,
+    skill: Option<PartId>,
+    closed: bool,
+}
+
+/// An open entry: least `f` first, then the deeper (larger `g`), then the earlier stored, so that the order of
+/// expansion is a function of the inputs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Open {
+    f: f64,
+    g: f64,
+    node: u32,
+}
+
+impl Eq for Open {}
+
+impl Ord for Open {
+    fn cmp(&self, other: &Open) -> std::cmp::Ordering {
+        other.f.total_cmp(&self.f).then(self.g.total_cmp(&other.g)).then(other.node.cmp(&self.node))
+    }
+}
+
+impl PartialOrd for Open {
+    fn partial_cmp(&self, other: &Open) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// A relative margin under which two costs count as equal: a plan must beat the incumbent by more than rounding.
+const RESOLUTION: f64 = 1e-12;
+
+/// The least-cost complete plan from `from` to the full assembly of `parts`, where `feasible(at)` lists the skills
+/// that may be taken at `at` (each node is asked at most once per search).
+pub fn best_plan(
+    parts: usize,
+    from: EtState,
+    costs: &Costs<'_>,
+    feasible: &mut dyn FnMut(EtState) -> Vec<PartId>,
+    limits: SearchLimits,
+) -> Searched {
+    let full = ipc_types::AssemblyState::full(parts);
+    let mut asked: HashMap<EtState, Vec<PartId>, Fixed> = HashMap::default();
+    let mut steps_at = |at: EtState, asked: &mut HashMap<EtState, Vec<PartId>, Fixed>| -> Vec<PartId> {
+        asked.entry(at).or_insert_with(|| feasible(at)).clone()
+    };
+    let mut incumbent = dive(full, from, costs, &mut steps_at, &mut asked, limits.dive_backtracks);
+    let mut nodes: Vec<Node> = vec![Node { at: from, g: 0.0, parent: u32::MAX, skill: None, closed: false }];
+    let mut index: HashMap<EtState, u32, Fixed> = HashMap::default();
+    index.insert(from, 0);
+    let mut open = BinaryHeap::new();
+    let root = costs.bound(from);
+    open.push(Open { f: root, g: 0.0, node: 0 });
+    let beats = |f: f64, incumbent: &Option<(Vec<PartId>, f64)>| {
+        incumbent.as_ref().is_none_or(|(_, best)| f < best - RESOLUTION * best.abs().max(1.0))
+    };
+    let mut expanded = 0usize;
+    let mut lower_bound = root;
+    while let Some(top) = open.pop() {
+        let node = nodes[top.node as usize];
+        if node.closed || top.g > node.g {
+            continue;
+        }
+        lower_bound = lower_bound.max(top.f);
+        if !beats(top.f, &incumbent) {
+            // Nothing open can beat the incumbent: it is optimal.
+            open.clear();
+            break;
+        }
+        if node.at.state == full {
+            incumbent = Some((path_to(&nodes, top.node), node.g));
+            open.clear();
+            break;
+        }
+        if expanded >= limits.expansions {
+            open.push(top);
+            break;
+        }
+        expanded += 1;
+        nodes[top.node as usize].closed = true;
+        for k in steps_at(node.at, &mut asked) {
+            let step = costs.step(node.at.last, k);
+            if !step.is_finite() {
+                continue;
+            }
+            let next = node.at.after(k);
+            let g = node.g + step;
+            let h = costs.bound(next);
+            let f = g + h;
+            if !f.is_finite() || !beats(f, &incumbent) {
+                continue;
+            }
+            match index.get(&next) {
+                Some(&i) if nodes[i as usize].closed || nodes[i as usize].g <= g => continue,
+                Some(&i) => {
+                    nodes[i as usize] = Node { at: next, g, parent: top.node, skill: Some(k), closed: false };
+                    open.push(Open { f, g, node: i });
+                }
+                None => {
+                    let i = u32::try_from(nodes.len()).unwrap_or(u32::MAX);
+                    nodes.push(Node { at: next, g, parent: top.node, skill: Some(k), closed: false });
+                    index.insert(next, i);
+                    open.push(Open { f, g, node: i });
+                }
+            }
+        }
+    }
+    let proven = open.is_empty();
+    let lower_bound = match (&incumbent, proven) {
+        (Some((_, cost)), true) => *cost,
+        (None, true) => f64::INFINITY,
+        (Some((_, cost)), false) => lower_bound.min(*cost),
+        (None, false) => lower_bound,
+    };
+    Searched { plan: incumbent, lower_bound, proven, expanded, stored: nodes.len() }
+}
+
+fn path_to(nodes: &[Node], mut at: u32) -> Vec<PartId> {
+    let mut plan = Vec::new();
+    while let Some(node) = nodes.get(at as usize) {
+        let Some(k) = node.skill else { break };
+        plan.push(k);
+        at = node.parent;
+    }
+    plan.reverse();
+    plan
+}
+
+/// A first complete plan: at each node the step of least cost plus bound (ties to the lowest id), backing out
+/// of dead ends, at most `backtracks` times.
+fn dive(
+    full: ipc_types::AssemblyState,
+    from: EtState,
+    costs: &Costs<'_>,
+    steps_at: &mut dyn FnMut(EtState, &mut HashMap<EtState, Vec<PartId>, Fixed>) -> Vec<PartId>,
+    asked: &mut HashMap<EtState, Vec<PartId>, Fixed>,
+    backtracks: usize,
+) -> Option<(Vec<PartId>, f64)> {
+    // Each level: the node, its cost so far, and its children left to try, best last.
+    let mut stack: Vec<(EtState, f64, Vec<(f64, PartId)>)> = Vec::new();
+    let children = |at: EtState, steps: Vec<PartId>| -> Vec<(f64, PartId)> {
+        let mut out: Vec<(f64, PartId)> = steps
+            .into_iter()
+            .map(|k| (costs.step(at.last, k) + costs.bound(at.after(k)), k))
+            .filter(|(f, _)| f.is_finite())
+            .collect();
+        out.sort_by(|a, b| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)));
+        out
+    };
+    let first = steps_at(from, asked);
+    stack.push((from, 0.0, children(from, first)));
+    let mut left = backtracks;
+    while let Some((at, g, rest)) = stack.last_mut() {
+        if at.state == full {
+            let plan: Vec<PartId> = stack.iter().skip(1).filter_map(|(n, _, _)| n.last).collect();
+            let cost = stack.last().map_or(0.0, |(_, g, _)| *g);
+            return Some((plan, cost));
+        }
+        let (at, g) = (*at, *g);
+        match rest.pop() {
+            Some((_, k)) => {
+                let next = at.after(k);
+                let steps = steps_at(next, asked);
+                stack.push((next, g + costs.step(at.last, k), children(next, steps)));
+            }
+            None => {
+                if left == 0 {
+                    return None;
+                }
+                left -= 1;
+                stack.pop();
+            }
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::optimum::solve;
+    use crate::rng::SeededRng;
+    use crate::tables::unassembled;
+
+    /// A seeded random problem: pair costs, and a rule per skill that depends on the state (a few parts it needs, a
+    /// few it must come before), so that some states are dead ends.
+    fn problem(parts: usize, seed: u64) -> (Vec<f64>, Vec<(u64, u64)>) {
+        let mut rng = SeededRng::from_seed(seed);
+        let costs = (0..(parts + 1) * parts).map(|_| 1.0 + 9.0 * rng.unit()).collect();
+        let rules = (0..parts)
+            .map(|k| {
+                let mut needs = 0u64;
+                let mut before = 0u64;
+                for j in 0..parts {
+                    if j == k {
+                        continue;
+                    }
+                    let r = rng.unit();
+                    if r < 0.08 && j < k {
+                        needs |= 1 << j;
+                    } else if r < 0.14 {
+                        before |= 1 << j;
+                    }
+                }
+                (needs, before)
+            })
+            .collect();
+        (costs, rules)
+    }
+
+    fn feasible_by(rules: &[(u64, u64)], parts: usize) -> impl Fn(EtState) -> Vec<PartId> + '_ {
+        move |at: EtState| {
+            unassembled(at.state, parts)
+                .filter(|k| {
+                    let (needs, before) = rules[k.index()];
+                    at.state.0 & needs == needs && at.state.0 & before == 0
+                })
+                .collect()
+        }
+    }
+
+    #[test]
+    fn the_search_finds_the_dynamic_programs_optimum() {
+        for parts in [1usize, 2, 5, 8, 10] {
+            for seed in 0..12u64 {
+                let (pair_costs, rules) = problem(parts, seed);
+                let cost =
+                    |last: Option<PartId>, k: PartId| pair_costs[last.map_or(0, |j| j.index() + 1) * parts + k.index()];
+                let feasible = feasible_by(&rules, parts);
+                let exact = solve(parts, 1.0, &mut |at: EtState| {
+                    feasible(at).into_iter().map(|k| (k, cost(at.last, k))).collect()
+                });
+                let costs = Costs::new(parts, &cost);
+                let found = best_plan(parts, EtState::START, &costs, &mut |at| feasible(at), SearchLimits::default());
+                assert!(found.proven, "{parts} parts, seed {seed}");
+                match (exact.fastest, found.plan) {
+                    (None, None) => assert_eq!(found.lower_bound, f64::INFINITY),
+                    (Some(e), Some((plan, c))) => {
+                        assert!((e.cost - c).abs() < 1e-9, "{parts} parts, seed {seed}: {} vs {c}", e.cost);
+                        let walked: f64 = crate::optimum::step_costs(&plan, &|at, k| cost(at.last, k)).iter().sum();
+                        assert!((walked - c).abs() < 1e-9);
+                        assert_eq!(plan.len(), parts);
+                    }
+                    (e, f) => panic!("{parts} parts, seed {seed}: {e:?} vs {f:?}"),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_bound_never_exceeds_the_best_completion() {
+        let parts = 7;
+        for seed in 0..6u64 {
+            let (pair_costs, rules) = problem(parts, seed);
+            let cost =
+                |last: Option<PartId>, k: PartId| pair_costs[last.map_or(0, |j| j.index() + 1) * parts + k.index()];
+            let feasible = feasible_by(&rules, parts);
+            let costs = Costs::new(parts, &cost);
+            let mut edges = |at: EtState| -> Vec<(PartId, f64)> {
+                feasible(at).into_iter().map(|k| (k, cost(at.last, k))).collect()
+            };
+            let o = solve(parts, 1.0, &mut edges);
+            if let Some(best) = o.fastest {
+                assert!(costs.bound(EtState::START) <= best.cost + 1e-9);
+                // Along the best plan, the bound of each node is below the rest of the plan.
+                let steps = crate::optimum::step_costs(&best.skills, &|at, k| cost(at.last, k));
+                let mut at = EtState::START;
+                for (i, &k) in best.skills.iter().enumerate() {
+                    let rest: f64 = steps[i..].iter().sum();
+                    assert!(costs.bound(at) <= rest + 1e-9, "seed {seed}, step {i}");
+                    at = at.after(k);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_stopped_search_answers_with_its_incumbent_and_a_true_gap() {
+        let parts = 12;
+        let (pair_costs, _) = problem(parts, 3);
+        let cost = |last: Option<PartId>, k: PartId| pair_costs[last.map_or(0, |j| j.index() + 1) * parts + k.index()];
+        let costs = Costs::new(parts, &cost);
+        let all = |at: EtState| unassembled(at.state, parts).collect::<Vec<_>>();
+        let exact = best_plan(parts, EtState::START, &costs, &mut |at| all(at), SearchLimits::default());
+        assert!(exact.proven);
+        let (_, optimum) = exact.plan.clone().unwrap();
+        let limits = SearchLimits { expansions: 50, ..SearchLimits::default() };
+        let stopped = best_plan(parts, EtState::START, &costs, &mut |at| all(at), limits);
+        assert!(!stopped.proven);
+        let (_, cost) = stopped.plan.clone().unwrap();
+        assert!(stopped.lower_bound <= optimum + 1e-9 && optimum <= cost + 1e-9);
+        assert!(stopped.gap_pct().unwrap() >= 100.0 * (cost - optimum) / optimum - 1e-9);
+        // No complete plan: proven, with an infinite bound.
+        let none = best_plan(parts, EtState::START, &costs, &mut |_| vec![], SearchLimits::default());
+        assert!(none.proven && none.plan.is_none() && none.lower_bound == f64::INFINITY);
+    }
+}
