@@ -79,10 +79,10 @@ struct StoredEvaluations {
 impl From<StoredEvaluations> for EvaluationCache {
     fn from(stored: StoredEvaluations) -> EvaluationCache {
         let mut cache = EvaluationCache::default();
-        for ((fp, skill, set, _), _) in &stored.skills {
+        for (fp, skill, set, _) in stored.skills.keys() {
             cache.skill_sets.entry((*fp, *skill)).or_default().insert(*set);
         }
-        for ((fp, last, skill, set, _), _) in &stored.transits {
+        for (fp, last, skill, set, _) in stored.transits.keys() {
             cache.transit_sets.entry((*fp, *last, *skill)).or_default().insert(*set);
         }
         EvaluationCache { skills: stored.skills, transits: stored.transits, ..cache }
@@ -161,6 +161,68 @@ impl EvaluationCache {
     pub fn passes(&self, fingerprint: u64, at: crate::tables::EtState, skill: PartId) -> bool {
         self.skill(fingerprint, at.state, skill).is_some_and(|e| e.outcome.is_success())
             && self.transit(fingerprint, at.state, at.last, skill).is_some_and(|e| e.outcome.is_success())
+    }
+
+    /// The one interaction set `skill`'s answers hold over, where they all hold over the same one (None where the
+    /// twin answered nothing for it, or with more than one set, as after a fall-back to the full scene).
+    pub fn skill_set(&self, fingerprint: u64, skill: PartId) -> Option<AssemblyState> {
+        let sets = self.skill_sets.get(&(fingerprint, skill))?;
+        if sets.len() == 1 { sets.iter().next().copied() } else { None }
+    }
+
+    /// Whether `skill` can still succeed in some state after `state`, with the parts of `later` still to come
+    /// (`state` itself included): false only when every key it can have from here on is recorded as a failure
+    /// (with `absent_fails`, a key never recorded counts as a failure too: the answers hold every reachable key,
+    /// so one that is absent is never reached). A finger trap whose neighbour is placed fails here at once, not
+    /// only when it is the last skill left. Keys beyond 2^12 per question are not tried: the answer is then true.
+    pub fn can_still_succeed(
+        &self,
+        fingerprint: u64,
+        state: AssemblyState,
+        later: AssemblyState,
+        skill: PartId,
+        absent_fails: bool,
+    ) -> bool {
+        let Some(set) = self.skill_set(fingerprint, skill) else { return true };
+        let base = state.masked(set);
+        let free = AssemblyState(later.masked(set).0 & !(1u64 << skill.0) & !state.0);
+        if free.count() > 12 {
+            return true;
+        }
+        // Every subset of the free bits, by the standard subset walk.
+        let mut subset = free.0;
+        loop {
+            let key = AssemblyState(base.0 | subset);
+            match self.skills.get(&(fingerprint, skill, set, key)) {
+                Some(e) if e.outcome.is_success() => return true,
+                None if !absent_fails => return true,
+                _ => {}
+            }
+            if subset == 0 {
+                return false;
+            }
+            subset = (subset - 1) & free.0;
+        }
+    }
+
+    /// Whether taking `skill` in `state` still leaves every other skill of the `parts` able to succeed later, as
+    /// far as the recorded answers tell ([`Self::can_still_succeed`]): only the skills whose sets hold `skill` can
+    /// lose their last way, so only those are asked. A search that drops the steps failing this never walks into
+    /// the dead end below them.
+    pub fn leaves_a_way(
+        &self,
+        fingerprint: u64,
+        state: AssemblyState,
+        skill: PartId,
+        parts: usize,
+        absent_fails: bool,
+    ) -> bool {
+        let next = state.with(skill);
+        let later = AssemblyState(AssemblyState::full(parts).0 & !next.0);
+        later.parts().all(|other| {
+            !self.skill_set(fingerprint, other).is_some_and(|set| set.contains(skill))
+                || self.can_still_succeed(fingerprint, next, later, other, absent_fails)
+        })
     }
 
     /// Distinct skill keys recorded.

@@ -26,22 +26,29 @@ use ipc_types::PartId;
 
 use crate::tables::EtState;
 
+/// The most parts of a cell whose every state is walked (the state graph, the exact dynamic programs, the truth of
+/// every reachable state); beyond, plans come from this search.
+pub const STATE_WALK_PARTS: usize = 12;
+
 /// A deterministic hasher: the map below is only looked up, never iterated, so any fixed hasher keeps the search
 /// a function of its inputs.
 type Fixed = BuildHasherDefault<std::collections::hash_map::DefaultHasher>;
 
 /// How much the search may do.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SearchLimits {
     /// Nodes expanded before the search answers with its incumbent and gap.
     pub expansions: usize,
     /// Backtracking steps the first greedy dive may take out of dead ends.
     pub dive_backtracks: usize,
+    /// The search may stop once its proven lower bound reaches this (the stopping rule needs no more than "no plan
+    /// is cheaper than this"); infinite: search to the optimum.
+    pub enough: f64,
 }
 
 impl Default for SearchLimits {
     fn default() -> SearchLimits {
-        SearchLimits { expansions: 2_000_000, dive_backtracks: 10_000 }
+        SearchLimits { expansions: 2_000_000, dive_backtracks: 10_000, enough: f64::INFINITY }
     }
 }
 
@@ -79,6 +86,12 @@ pub struct Costs<'c> {
     entries: Vec<Vec<(Option<PartId>, f64)>>,
     /// For each predecessor (index 0: the start, i + 1: skill i), its possible successors by rising cost.
     exits: Vec<Vec<(PartId, f64)>>,
+    /// The assignment relaxation's dual potentials: `entering[k] + leaving[j] <= cost(j, k)` for every pair,
+    /// `leaving <= 0` (index 0: the start, i + 1: skill i).
+    entering: Vec<f64>,
+    leaving: Vec<f64>,
+    /// For each skill, its predecessors by rising reduced cost `cost(j, k) - entering[k] - leaving[j]`.
+    reduced_entries: Vec<Vec<(Option<PartId>, f64)>>,
 }
 
 impl std::fmt::Debug for Costs<'_> {
@@ -93,7 +106,7 @@ impl<'c> Costs<'c> {
     pub fn new(parts: usize, cost: &'c dyn Fn(Option<PartId>, PartId) -> f64) -> Costs<'c> {
         let ids: Vec<PartId> = (0..parts).filter_map(|i| u8::try_from(i).ok()).map(PartId).collect();
         let by_cost = |a: &f64, b: &f64| a.total_cmp(b);
-        let entries = ids
+        let entries: Vec<Vec<(Option<PartId>, f64)>> = ids
             .iter()
             .map(|&k| {
                 let mut row: Vec<(Option<PartId>, f64)> = std::iter::once(None)
@@ -118,7 +131,20 @@ impl<'c> Costs<'c> {
                 row
             })
             .collect();
-        Costs { parts, cost, entries, exits }
+        let (entering, leaving) = assignment_potentials(parts, cost);
+        let reduced_entries = entries
+            .iter()
+            .enumerate()
+            .map(|(k, row)| {
+                let mut row: Vec<(Option<PartId>, f64)> = row
+                    .iter()
+                    .map(|&(j, c)| (j, (c - entering[k] - leaving[j.map_or(0, |j| j.index() + 1)]).max(0.0)))
+                    .collect();
+                row.sort_by(|a, b| by_cost(&a.1, &b.1));
+                row
+            })
+            .collect();
+        Costs { parts, cost, entries, exits, entering, leaving, reduced_entries }
     }
 
     pub fn step(&self, last: Option<PartId>, skill: PartId) -> f64 {
@@ -157,8 +183,101 @@ impl<'c> Costs<'c> {
             }
             // A skill with no exit into the rest can only be the final one, which the largest term stands for.
         }
-        entry.max(exit - largest)
+        // The assignment bound: every remaining skill is entered once, and every predecessor left at most once
+        // (the leaving potentials are at most 0, so counting all of them, the final one included, stays below).
+        let mut assigned = self.leaving[at.last.map_or(0, |j| j.index() + 1)];
+        for k in (0..self.parts).filter(|&i| remaining & (1u64 << i) != 0) {
+            assigned += self.entering[k] + self.leaving[k + 1];
+            let cheapest = self.reduced_entries[k].iter().find(|(j, _)| match j {
+                None => at.last.is_none() && at.state.0 == 0,
+                Some(j) => Some(*j) == at.last || in_rest(*j),
+            });
+            assigned += cheapest.map_or(0.0, |(_, c)| *c);
+        }
+        entry.max(exit - largest).max(assigned)
     }
+}
+
+/// Dual potentials of the assignment relaxation (every skill entered once, from the start or another skill, each
+/// predecessor used at most once), by the Hungarian method with potentials (Kuhn 1955; the shortest augmenting
+/// path form of Jonker and Volgenant): successors are the rows, predecessors (the start and every skill) the
+/// columns. Pairs that may not be taken cost a large finite number here, which can only weaken the bound.
+fn assignment_potentials(parts: usize, cost: &dyn Fn(Option<PartId>, PartId) -> f64) -> (Vec<f64>, Vec<f64>) {
+    let (n, m) = (parts, parts + 1);
+    if n == 0 {
+        return (Vec::new(), vec![0.0; m]);
+    }
+    let column = |c: usize| if c == 0 { None } else { u8::try_from(c - 1).ok().map(PartId) };
+    let finite_max = (0..n)
+        .flat_map(|k| (0..m).map(move |c| (k, c)))
+        .filter_map(|(k, c)| {
+            let j = column(c);
+            let k = PartId(u8::try_from(k).ok()?);
+            (j != Some(k)).then(|| cost(j, k)).filter(|x| x.is_finite())
+        })
+        .fold(0.0f64, f64::max);
+    let big = 1e3 * (finite_max + 1.0);
+    let a = |k: usize, c: usize| -> f64 {
+        let j = column(c);
+        match u8::try_from(k).ok().map(PartId) {
+            Some(k) if j != Some(k) => Some(cost(j, k)).filter(|x| x.is_finite()).unwrap_or(big),
+            _ => big,
+        }
+    };
+    // 1-based arrays, as the method is usually written: row 0 and column 0 are the sentinel.
+    let mut u = vec![0.0; n + 1];
+    let mut v = vec![0.0; m + 1];
+    let mut row_of = vec![0usize; m + 1];
+    let mut way = vec![0usize; m + 1];
+    for i in 1..=n {
+        row_of[0] = i;
+        let mut j0 = 0usize;
+        let mut min_v = vec![f64::INFINITY; m + 1];
+        let mut used = vec![false; m + 1];
+        loop {
+            used[j0] = true;
+            let i0 = row_of[j0];
+            let mut delta = f64::INFINITY;
+            let mut j1 = 0usize;
+            for j in 1..=m {
+                if !used[j] {
+                    let reduced = a(i0 - 1, j - 1) - u[i0] - v[j];
+                    if reduced < min_v[j] {
+                        min_v[j] = reduced;
+                        way[j] = j0;
+                    }
+                    if min_v[j] < delta {
+                        delta = min_v[j];
+                        j1 = j;
+                    }
+                }
+            }
+            for j in 0..=m {
+                if used[j] {
+                    u[row_of[j]] += delta;
+                    v[j] -= delta;
+                } else {
+                    min_v[j] -= delta;
+                }
+            }
+            j0 = j1;
+            if row_of[j0] == 0 {
+                break;
+            }
+        }
+        loop {
+            let j1 = way[j0];
+            row_of[j0] = row_of[j1];
+            j0 = j1;
+            if j0 == 0 {
+                break;
+            }
+        }
+    }
+    // A hair below the exact duals, so that rounding never lifts the bound above a true cost.
+    let entering: Vec<f64> = u[1..].iter().map(|x| x - 1e-9 * x.abs().max(1.0)).collect();
+    let leaving: Vec<f64> = v[1..].iter().map(|x| x.min(0.0)).collect();
+    (entering, leaving)
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -196,6 +315,9 @@ impl PartialOrd for Open {
 /// A relative margin under which two costs count as equal: a plan must beat the incumbent by more than rounding.
 const RESOLUTION: f64 = 1e-12;
 
+/// Expansions between two dives from the best open node.
+const DIVE_EVERY: usize = 20_000;
+
 /// The least-cost complete plan from `from` to the full assembly of `parts`, where `feasible(at)` lists the skills
 /// that may be taken at `at` (each node is asked at most once per search).
 pub fn best_plan(
@@ -206,11 +328,7 @@ pub fn best_plan(
     limits: SearchLimits,
 ) -> Searched {
     let full = ipc_types::AssemblyState::full(parts);
-    let mut asked: HashMap<EtState, Vec<PartId>, Fixed> = HashMap::default();
-    let mut steps_at = |at: EtState, asked: &mut HashMap<EtState, Vec<PartId>, Fixed>| -> Vec<PartId> {
-        asked.entry(at).or_insert_with(|| feasible(at)).clone()
-    };
-    let mut incumbent = dive(full, from, costs, &mut steps_at, &mut asked, limits.dive_backtracks);
+    let mut incumbent = dive(full, from, costs, feasible, limits.dive_backtracks);
     let mut nodes: Vec<Node> = vec![Node { at: from, g: 0.0, parent: u32::MAX, skill: None, closed: false }];
     let mut index: HashMap<EtState, u32, Fixed> = HashMap::default();
     index.insert(from, 0);
@@ -238,13 +356,24 @@ pub fn best_plan(
             open.clear();
             break;
         }
-        if expanded >= limits.expansions {
+        if expanded >= limits.expansions || lower_bound >= limits.enough {
             open.push(top);
             break;
         }
         expanded += 1;
         nodes[top.node as usize].closed = true;
-        for k in steps_at(node.at, &mut asked) {
+        if expanded.is_multiple_of(DIVE_EVERY) {
+            // Anytime: a dive from the most promising open node may improve the incumbent long before the search
+            // proves anything, which tightens the gap a stopped search reports.
+            if let Some((rest, cost)) = dive(full, node.at, costs, feasible, limits.dive_backtracks / 10)
+                && beats(node.g + cost, &incumbent)
+            {
+                let mut plan = path_to(&nodes, top.node);
+                plan.extend(rest);
+                incumbent = Some((plan, node.g + cost));
+            }
+        }
+        for k in feasible(node.at) {
             let step = costs.step(node.at.last, k);
             if !step.is_finite() {
                 continue;
@@ -298,12 +427,12 @@ fn dive(
     full: ipc_types::AssemblyState,
     from: EtState,
     costs: &Costs<'_>,
-    steps_at: &mut dyn FnMut(EtState, &mut HashMap<EtState, Vec<PartId>, Fixed>) -> Vec<PartId>,
-    asked: &mut HashMap<EtState, Vec<PartId>, Fixed>,
+    steps_at: &mut dyn FnMut(EtState) -> Vec<PartId>,
     backtracks: usize,
 ) -> Option<(Vec<PartId>, f64)> {
     // Each level: the node, its cost so far, and its children left to try, best last.
-    let mut stack: Vec<(EtState, f64, Vec<(f64, PartId)>)> = Vec::new();
+    type Level = (EtState, f64, Vec<(f64, PartId)>);
+    let mut stack: Vec<Level> = Vec::new();
     let children = |at: EtState, steps: Vec<PartId>| -> Vec<(f64, PartId)> {
         let mut out: Vec<(f64, PartId)> = steps
             .into_iter()
@@ -313,7 +442,7 @@ fn dive(
         out.sort_by(|a, b| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)));
         out
     };
-    let first = steps_at(from, asked);
+    let first = steps_at(from);
     stack.push((from, 0.0, children(from, first)));
     let mut left = backtracks;
     while let Some((at, g, rest)) = stack.last_mut() {
@@ -326,7 +455,7 @@ fn dive(
         match rest.pop() {
             Some((_, k)) => {
                 let next = at.after(k);
-                let steps = steps_at(next, asked);
+                let steps = steps_at(next);
                 stack.push((next, g + costs.step(at.last, k), children(next, steps)));
             }
             None => {

@@ -204,7 +204,7 @@ impl Session {
                 PhysicalStep { episode, twin_episodes, plan, review: None }
             }
             Agents::Model { map, learner } => {
-                let episode = learner.episode(ls, robot);
+                let episode = learner.episode(ls, twin, robot);
                 if parallel {
                     for _ in 0..n {
                         if map.is_complete(ls) {
@@ -214,7 +214,7 @@ impl Session {
                     }
                 }
                 let map_complete = !self.variant.pretrained() || map.is_complete(ls);
-                let review = learner.review(ls, e, map_complete);
+                let review = learner.review(ls, twin, e, map_complete);
                 let plan = review.greedy.clone().unwrap_or_default();
                 PhysicalStep { episode, twin_episodes, plan, review: Some(review) }
             }
@@ -222,10 +222,10 @@ impl Session {
     }
 
     /// The model learner's greedy plan before any physical episode (its prior alone); None for the paper's agents.
-    pub fn prior_plan(&mut self, ls: &LearningState) -> Option<Vec<PartId>> {
+    pub fn prior_plan(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator) -> Option<Vec<PartId>> {
         match &mut self.agents {
             Agents::Paper { .. } => None,
-            Agents::Model { learner, .. } => learner.greedy_plan(ls).map(|(plan, _)| plan),
+            Agents::Model { learner, .. } => learner.greedy_plan(ls, twin).map(|(plan, _)| plan),
         }
     }
 

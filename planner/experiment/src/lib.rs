@@ -48,7 +48,7 @@ use serde::Serialize;
 
 pub use in_process::{LocalTwin, SimulatedRobot};
 pub use planner::session::{Strategy, Variant};
-pub use truth::{SMALL_CELL_PARTS, Truth, keyed_truth};
+pub use truth::{SMALL_CELL_PARTS, Truth, Walked, keyed_results, keyed_truth};
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -207,7 +207,7 @@ pub fn run_one(
         if r.abs() < 1e-9 { 0.0 } else { r }
     };
     let prior_regret_pct = if pretrained && ready {
-        session.prior_plan(&ls).and_then(|plan| true_times(truth, timing, &plan, gamma).0).map(regret)
+        session.prior_plan(&mut ls, &mut twin).and_then(|plan| true_times(truth, timing, &plan, gamma).0).map(regret)
     } else {
         None
     };

@@ -22,7 +22,7 @@ use twin_sim::Twin;
 use twin_sim::key_map::{Limits, TransitWalk};
 
 /// The most parts for which the truth walks every state and solves the dynamic program.
-pub const SMALL_CELL_PARTS: usize = 12;
+pub const SMALL_CELL_PARTS: usize = planner::search::STATE_WALK_PARTS;
 
 /// Which states lie on complete sequences, where the truth walked them all.
 #[derive(Debug, Clone)]
@@ -139,6 +139,7 @@ impl Truth {
         let fp = self.cell.fingerprint;
         unassembled(at.state, self.cell.parts)
             .filter(|&k| !excluded.contains(&(at.state, k)) && self.results.passes(fp, at, k))
+            .filter(|&k| self.walked.is_some() || self.results.leaves_a_way(fp, at.state, k, self.cell.parts, true))
             .collect()
     }
 
@@ -244,6 +245,18 @@ pub fn keyed_truth(
     if cell.parts <= SMALL_CELL_PARTS {
         return Truth::build(cell, EvaluationCache::default(), &mut crate::LocalTwin(twin), timing, gamma);
     }
+    let results = keyed_results(twin, cell, jobs, progress);
+    Truth::searched(cell, results, timing, gamma, SearchLimits::default())
+}
+
+/// The twin's answers for every reachable key of every skill and transit (the map by keys), as the planner keeps
+/// answers: each with the interaction set it holds over.
+pub fn keyed_results(
+    twin: &Twin<'_>,
+    cell: CellKey,
+    jobs: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> EvaluationCache {
     let limits = Limits::default();
     let map = twin_sim::explore_by_keys(twin, jobs, &limits, progress);
     let mut results = EvaluationCache::default();
@@ -266,5 +279,5 @@ pub fn keyed_truth(
     for why in map.limited.iter().chain(&limited) {
         tracing::warn!(why = %why, "the truth's map is limited: states beyond it count as not possible");
     }
-    Truth::searched(cell, results, timing, gamma, SearchLimits::default())
+    results
 }

@@ -9,10 +9,11 @@ use crate::learning::LearningState;
 use crate::physical::PhysicalTwin;
 use crate::stamp::Stamp;
 use crate::tables::EtState;
+use crate::twin::TwinEvaluator;
 
 use super::{
     AfterStop, DurationPrior, Edge, Estimates, ExploreRule, ModelParams, StateGraph, StopCheck, most_informative_plan,
-    stop_check,
+    searched, stop_check,
 };
 
 /// What the learner concluded after a physical episode.
@@ -95,23 +96,48 @@ impl ModelLearner {
         self.prior.is_some().then(|| self.estimates(ls).mean)
     }
 
-    /// The plan of least posterior-mean time through what is known to be feasible, and that time.
-    pub fn greedy_plan(&mut self, ls: &LearningState) -> Option<(Vec<PartId>, f64)> {
+    /// The plan of least posterior-mean time through what is known to be feasible, and that time. On a cell
+    /// planned by search, the twin is asked for the keys the search reaches.
+    pub fn greedy_plan(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator) -> Option<(Vec<PartId>, f64)> {
+        self.greedy_plan_from(ls, twin, EtState::START)
+    }
+
+    fn greedy_plan_from(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator,
+        at: EtState,
+    ) -> Option<(Vec<PartId>, f64)> {
         let est = self.estimates(ls);
+        if searched::by_search(ls) {
+            return searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &est.mean, &mut 0);
+        }
         let graph = self.graph(ls);
-        graph.best_plan(|e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
+        graph.best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
     }
 
     /// The plan the next episode follows: while exploring, the most informative plan (with the twin's prior and
     /// the knowledge-gradient rule) or the optimistic one; greedy after the stop in exploit mode.
-    pub fn next_plan(&mut self, ls: &mut LearningState) -> Option<Vec<PartId>> {
-        self.next_plan_from(ls, EtState::START)
+    pub fn next_plan(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator) -> Option<Vec<PartId>> {
+        self.next_plan_from(ls, twin, EtState::START)
     }
 
-    /// The same from `at`, a state the robot is in (after an operator's flag changed the plan mid-episode).
-    pub fn next_plan_from(&mut self, ls: &mut LearningState, at: EtState) -> Option<Vec<PartId>> {
+    /// The same from `at`, a state the robot is in (after an operator's flag changed the plan mid-episode). On a
+    /// cell planned by search, an exploring episode follows the optimistic plan: the knowledge gradient's dozens
+    /// of searches per episode would cost the robot waiting time.
+    pub fn next_plan_from(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator,
+        at: EtState,
+    ) -> Option<Vec<PartId>> {
         let est = self.estimates(ls);
         let exploring = self.exploring();
+        if searched::by_search(ls) {
+            let costs = if exploring { est.optimistic(self.params.beta) } else { est.mean };
+            return searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &costs, &mut 0)
+                .map(|(p, _)| p);
+        }
         let (params, prior) = (self.params, self.prior.clone());
         let graph = self.graph(ls);
         if !exploring {
@@ -133,13 +159,18 @@ impl ModelLearner {
     /// One assembly on the robot, following [`Self::next_plan`]. Measured times go to the timing cache (exact and,
     /// through it, shared); a failure ends the episode: with pre-training the skill is flagged (the reality gap,
     /// as the paper's operator does), without it the learner remembers it failed there.
-    pub fn episode(&mut self, ls: &mut LearningState, robot: &mut dyn PhysicalTwin) -> PhysicalEpisode {
+    pub fn episode(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator,
+        robot: &mut dyn PhysicalTwin,
+    ) -> PhysicalEpisode {
         ls.counters.physical_episodes += 1;
         let mut ep = PhysicalEpisode::default();
         for change in robot.operator_flags() {
             change.apply(ls);
         }
-        let Some(plan) = self.next_plan(ls) else {
+        let Some(plan) = self.next_plan(ls, twin) else {
             ep.stuck = true;
             return ep;
         };
@@ -152,7 +183,7 @@ impl ModelLearner {
             if ls.flags.is_flagged(at.state, k) {
                 // Flagged while the episode ran: plan again from where the product is, without the pair, so the
                 // assembly goes on; only when no way on is left does the episode end (the operator resets the cell).
-                match self.next_plan_from(ls, at) {
+                match self.next_plan_from(ls, twin, at) {
                     Some(rest) if !rest.is_empty() => {
                         plan = rest.into();
                         k = plan.pop_front().unwrap_or(k);
@@ -183,19 +214,31 @@ impl ModelLearner {
     /// After physical episode `episode`: the greedy plan, and while exploring the stopping rule, which stops
     /// exploration once it reaches the confidence. With pre-training the rule waits for the twin's map to be
     /// complete (`map_complete`): over a partial map, its confidence would say nothing of the states not mapped.
-    pub fn review(&mut self, ls: &mut LearningState, episode: u64, map_complete: bool) -> Review {
+    pub fn review(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator,
+        episode: u64,
+        map_complete: bool,
+    ) -> Review {
         let est = self.estimates(ls);
-        let greedy = {
-            let graph = self.graph(ls);
-            graph.best_plan(|e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
-        };
+        let greedy = self.greedy_plan(ls, twin);
         let mut check = None;
         if self.stopped_at.is_none()
             && (map_complete || !self.pretrained)
             && let Some((plan, _)) = &greedy
         {
             let p = self.params;
-            let c = stop_check(self.graph(ls), &est, plan, p.tolerance, p.samples, Some(p.confidence), &mut ls.rng);
+            let c = if searched::by_search(ls) {
+                // The draws come from the learning's generator, which the search's twin questions leave alone.
+                let mut rng = ls.rng.clone();
+                let c =
+                    searched::stop_check(ls, twin, &est, plan, p.tolerance, p.samples, Some(p.confidence), &mut rng);
+                ls.rng = rng;
+                c
+            } else {
+                stop_check(self.graph(ls), &est, plan, p.tolerance, p.samples, Some(p.confidence), &mut ls.rng)
+            };
             if c.p_within >= p.confidence {
                 self.stopped_at = Some(episode);
             }

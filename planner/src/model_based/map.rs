@@ -17,11 +17,17 @@ use super::{Edge, StateGraph, pair_index};
 pub struct TwinMap {
     /// Nodes below which everything is known.
     done: BTreeSet<EtState>,
+    /// On a cell planned by search: a search has run, asking the twin for every key it reached. Every later
+    /// plan is searched the same way, so nothing is left for a map to learn in advance.
+    searched: bool,
 }
 
 impl TwinMap {
     /// Whether nothing reachable from the start is unknown. Asks nothing of the twin.
     pub fn is_complete(&mut self, ls: &LearningState) -> bool {
+        if super::by_search(ls) {
+            return self.searched;
+        }
         self.is_done(ls, EtState::START, &mut BTreeMap::new())
     }
 
@@ -48,6 +54,9 @@ impl TwinMap {
     }
 
     fn walk(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator, costs: Option<&[f64]>) -> TwinEpisode {
+        if super::by_search(ls) {
+            return self.search(ls, twin, costs);
+        }
         let guide = costs.map(|costs| {
             let graph = StateGraph::possible(ls);
             let (mut value, mut choice) = (Vec::new(), Vec::new());
@@ -114,6 +123,28 @@ impl TwinMap {
             at = at.after(k);
         }
         ep
+    }
+
+    /// The twin episode of a cell planned by search: the best plan over what the twin passes, under `costs` (every
+    /// pair alike without), asking the twin for each key the search reaches. Valid when a plan was found.
+    fn search(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator, costs: Option<&[f64]>) -> TwinEpisode {
+        ls.counters.twin_episodes += 1;
+        let pairs = (ls.parts() + 1) * ls.parts();
+        let uniform = vec![1.0; pairs];
+        let mut failures = 0u32;
+        let none = BTreeSet::new();
+        let found = super::searched::best_plan_from(
+            ls,
+            twin,
+            true,
+            &none,
+            EtState::START,
+            costs.unwrap_or(&uniform),
+            &mut failures,
+        );
+        self.searched = true;
+        let steps = found.as_ref().map_or(0, |(plan, _)| u32::try_from(plan.len()).unwrap_or(u32::MAX));
+        TwinEpisode { failures, valid: found.is_some(), steps, et_updates: 0 }
     }
 
     fn is_done(&mut self, ls: &LearningState, at: EtState, memo: &mut BTreeMap<EtState, bool>) -> bool {

@@ -39,6 +39,7 @@ mod learner;
 mod map;
 mod parameters;
 mod prior;
+mod searched;
 mod stopping;
 #[cfg(test)]
 mod tests;
@@ -52,6 +53,7 @@ pub use learner::{ModelLearner, Review};
 pub use map::TwinMap;
 pub use parameters::{AfterStop, ExploreRule, ModelParams};
 pub use prior::DurationPrior;
+pub use searched::by_search;
 pub use stopping::{StopCheck, stop_check};
 
 /// The index of the pair (skill after `last`) among `(parts + 1) * parts`: row 0 for the first skill (from home).

@@ -58,13 +58,17 @@ fn the_cached_graph_follows_a_flag_cleared_and_another_set_in_its_place() {
     let s0 = AssemblyState(0b001);
     // Flag A: 2 after 0 fails on the robot, so the only way is 0, 1, 2.
     assert!(ls.flag_fail(s0, P2));
-    assert_eq!(learner.greedy_plan(&ls).map(|p| p.0), Some(vec![P0, P1, P2]));
+    assert_eq!(learner.greedy_plan(&mut ls, &mut twin).map(|p| p.0), Some(vec![P0, P1, P2]));
     // Clear A, flag B (1 after 0): as many flags as before, and the only way is now 0, 2, 1. A graph cached by
     // counts still routed through B here.
     assert!(ls.flag_clear(s0, P2));
     assert!(ls.flag_fail(s0, P1));
-    assert_eq!(learner.greedy_plan(&ls).map(|p| p.0), Some(vec![P0, P2, P1]));
-    assert_eq!(learner.greedy_plan(&ls).map(|p| p.0), Some(vec![P0, P2, P1]), "and cached, it stays right");
+    assert_eq!(learner.greedy_plan(&mut ls, &mut twin).map(|p| p.0), Some(vec![P0, P2, P1]));
+    assert_eq!(
+        learner.greedy_plan(&mut ls, &mut twin).map(|p| p.0),
+        Some(vec![P0, P2, P1]),
+        "and cached, it stays right"
+    );
 }
 
 #[test]
@@ -184,13 +188,13 @@ fn learn_tiny(seed: u64) -> Learned {
     let prior = DurationPrior::new(3, |_, _| 2.0, |k| 8.0 + f64::from(k.0));
     let mut learner = ModelLearner::new(ModelParams::default(), Some(prior), true);
     // The twin's own plan: the tie goes to the lowest id.
-    assert_eq!(learner.greedy_plan(&ls).map(|(p, _)| p), Some(vec![P0, P1, P2]));
+    assert_eq!(learner.greedy_plan(&mut ls, &mut twin).map(|(p, _)| p), Some(vec![P0, P1, P2]));
     let (mut plans, mut greedy) = (Vec::new(), Vec::new());
     for e in 1..=30 {
-        let ep = learner.episode(&mut ls, &mut Robot);
+        let ep = learner.episode(&mut ls, &mut twin, &mut Robot);
         assert!(ep.completed && ep.steps.iter().all(|s| !s.unvetted && !s.failed));
         plans.push(ep.steps.iter().map(|s| s.skill).collect());
-        greedy.push(learner.review(&mut ls, e, true).greedy);
+        greedy.push(learner.review(&mut ls, &mut twin, e, true).greedy);
     }
     (plans, greedy, learner.stopped_at)
 }

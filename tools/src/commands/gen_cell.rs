@@ -21,6 +21,8 @@ use crate::output::emit;
 
 #[cfg(test)]
 mod equivalence;
+#[cfg(test)]
+mod optimum;
 mod structured;
 
 use structured::MAX_STRUCTURED_PARTS;

@@ -1,0 +1,147 @@
+//! The model strategy on cells too large for the state graph: every plan found by the best-first search of
+//! [`crate::search`], which asks the twin, by key, only for the nodes it reaches.
+//!
+//! Up to [`STATE_WALK_PARTS`] parts the learner builds the [`StateGraph`](super::StateGraph) of every feasible
+//! node and runs dynamic programs over it. Beyond, a cell has too many states for that (a 24-part cell can have
+//! millions), so here the graph is never built: the search's step function is "vetted here" (skill and transit
+//! passed by the twin, not flagged), and a key the twin has not answered yet is asked on the spot. Since the twin
+//! answers by key, a search touches tens of new keys at most, and the map the paper's phase 1 builds is never
+//! needed whole: whatever a plan needs, the search has asked. The same plan therefore never runs into a dead end,
+//! and never sends a skill the twin did not pass.
+//!
+//! The stopping rule needs only a lower bound per posterior draw: the greedy plan is within the tolerance of a
+//! draw's best plan when the draw's proven lower bound is at least greedy / (1 + tolerance). A search that stops at
+//! its limit before it can say so counts the draw as outside the tolerance (the rule stays on the safe side).
+
+use ipc_types::{Outcome, PartId};
+
+use crate::learning::LearningState;
+use crate::rng::SeededRng;
+use crate::search::{Costs, SearchLimits, best_plan};
+use crate::tables::{EtState, unassembled};
+use crate::twin::TwinEvaluator;
+
+use super::{Estimates, StopCheck, pair_index, plan_pairs};
+
+pub use crate::search::STATE_WALK_PARTS;
+
+/// Expansions one stopping-rule draw may take to prove its bound.
+const DRAW_EXPANSIONS: usize = 20_000;
+
+/// Whether `ls`'s cell is planned by search rather than over the state graph.
+pub fn by_search(ls: &LearningState) -> bool {
+    ls.parts() > STATE_WALK_PARTS
+}
+
+/// The skills that may be taken at `at`: with pre-training, those the twin passed there (asked now where the key
+/// is not known yet) and no operator flagged; without, every skill not known to have failed there.
+/// `new_failures` counts the evaluations asked now that failed.
+pub(super) fn steps(
+    ls: &mut LearningState,
+    twin: &mut dyn TwinEvaluator,
+    pretrained: bool,
+    failed: &std::collections::BTreeSet<(EtState, PartId)>,
+    at: EtState,
+    new_failures: &mut u32,
+) -> Vec<PartId> {
+    let mut out = Vec::new();
+    for k in unassembled(at.state, ls.parts()) {
+        if !pretrained {
+            if !failed.contains(&(at, k)) {
+                out.push(k);
+            }
+            continue;
+        }
+        if ls.flags.is_flagged(at.state, k) {
+            continue;
+        }
+        let new = ls.known_skill(at.state, k).is_none();
+        if ls.skill(twin, at.state, k) != Outcome::Success {
+            *new_failures += u32::from(new);
+            continue;
+        }
+        let new = ls.known_transit(at.state, at.last, k).is_none();
+        if ls.transit(twin, at.state, at.last, k) != Outcome::Success {
+            *new_failures += u32::from(new);
+            continue;
+        }
+        if !ls.evaluations.leaves_a_way(ls.cell.fingerprint, at.state, k, ls.parts(), false) {
+            continue;
+        }
+        out.push(k);
+    }
+    out
+}
+
+/// The plan of least cost from `at` under `pair_costs` (by [`pair_index`]), and that cost.
+pub(super) fn best_plan_from(
+    ls: &mut LearningState,
+    twin: &mut dyn TwinEvaluator,
+    pretrained: bool,
+    failed: &std::collections::BTreeSet<(EtState, PartId)>,
+    at: EtState,
+    pair_costs: &[f64],
+    new_failures: &mut u32,
+) -> Option<(Vec<PartId>, f64)> {
+    let parts = ls.parts();
+    let cost =
+        |last: Option<PartId>, k: PartId| pair_costs.get(pair_index(parts, last, k)).copied().unwrap_or(f64::INFINITY);
+    let costs = Costs::new(parts, &cost);
+    let found = best_plan(
+        parts,
+        at,
+        &costs,
+        &mut |node| steps(ls, twin, pretrained, failed, node, new_failures),
+        SearchLimits::default(),
+    );
+    found.plan
+}
+
+/// The stopping rule's statistic by search (see the module's text): up to `samples` joint posterior draws; in
+/// each, whether `plan` is provably within `tolerance` of the draw's best plan over what the twin passed.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn stop_check(
+    ls: &mut LearningState,
+    twin: &mut dyn TwinEvaluator,
+    estimates: &Estimates,
+    plan: &[PartId],
+    tolerance: f64,
+    samples: usize,
+    confidence: Option<f64>,
+    rng: &mut SeededRng,
+) -> StopCheck {
+    let parts = ls.parts();
+    let pairs = plan_pairs(parts, plan);
+    let mut draw = vec![0.0; estimates.mean.len()];
+    let (mut within, mut regret) = (0usize, 0.0);
+    let allowed_misses = confidence.map_or(f64::INFINITY, |c| (1.0 - c) * samples as f64);
+    let none = std::collections::BTreeSet::new();
+    let mut drawn = 0usize;
+    let mut ignored = 0u32;
+    while drawn < samples {
+        drawn += 1;
+        estimates.draw(rng, &mut draw);
+        let cost_of_plan: f64 = pairs.iter().map(|&p| draw[p]).sum();
+        let cost =
+            |last: Option<PartId>, k: PartId| draw.get(pair_index(parts, last, k)).copied().unwrap_or(f64::INFINITY);
+        let costs = Costs::new(parts, &cost);
+        // The draw's best plan is not needed, only whether any plan beats the greedy one by more than the tolerance.
+        let enough = cost_of_plan / (1.0 + tolerance) - 1e-9;
+        let limits = SearchLimits { expansions: DRAW_EXPANSIONS, enough, ..SearchLimits::default() };
+        let found =
+            best_plan(parts, EtState::START, &costs, &mut |n| steps(ls, twin, true, &none, n, &mut ignored), limits);
+        let bound = found.lower_bound;
+        if bound.is_finite() && cost_of_plan <= bound * (1.0 + tolerance) + 1e-9 {
+            within += 1;
+        }
+        let best = found.plan.as_ref().map_or(bound, |(_, c)| *c);
+        if best.is_finite() && best > 0.0 {
+            regret += (cost_of_plan - best).max(0.0) / best;
+        }
+        if (drawn - within) as f64 > allowed_misses {
+            break;
+        }
+    }
+    let n = drawn.max(1) as f64;
+    StopCheck { p_within: within as f64 / n, expected_regret_pct: 100.0 * regret / n }
+}
