@@ -26,7 +26,11 @@ use super::{Estimates, StopCheck, pair_index, plan_pairs};
 pub use crate::search::STATE_WALK_PARTS;
 
 /// Expansions one stopping-rule draw may take to prove its bound.
-const DRAW_EXPANSIONS: usize = 20_000;
+const DRAW_EXPANSIONS: usize = 50_000;
+
+/// The most posterior draws per check: each is a search here, not a pass over a graph, so a check of `samples`
+/// draws would keep the robot waiting; with 32 draws at a confidence of 0.95 a check ends at its second miss.
+pub(super) const MAX_DRAWS: usize = 32;
 
 /// Whether `ls`'s cell is planned by search rather than over the state graph.
 pub fn by_search(ls: &LearningState) -> bool {
@@ -111,6 +115,7 @@ pub(super) fn stop_check(
     rng: &mut SeededRng,
 ) -> StopCheck {
     let parts = ls.parts();
+    let samples = samples.min(MAX_DRAWS);
     let pairs = plan_pairs(parts, plan);
     let mut draw = vec![0.0; estimates.mean.len()];
     let (mut within, mut regret) = (0usize, 0.0);

@@ -343,3 +343,67 @@ fn the_guided_map_walks_the_cheap_order_first() {
         assert!(walked(cheap, dear) && !walked(dear, cheap), "{cheap:?} first");
     }
 }
+
+/// A 14-part world beyond the state graph, answered by key: every skill depends on itself alone, except part 13,
+/// which needs part 0 (set {0, 13}), and part 12, a finger trap that fails once part 11 is in (set {11, 12}).
+fn keyed_world(parts: usize) -> crate::caches::EvaluationCache {
+    use crate::caches::Evaluated;
+    use ipc_types::{Evidence, EvidenceKind, Outcome};
+    let mut w = crate::caches::EvaluationCache::default();
+    let fail = || Evaluated::failure(Outcome::Collision, Evidence::new(EvidenceKind::Contact, "hit"));
+    for k in 0..parts {
+        let k = PartId(u8::try_from(k).unwrap_or(0));
+        let own = AssemblyState::EMPTY.with(k);
+        match k.0 {
+            13 => {
+                let set = own.with(P0);
+                w.insert_skill(FP, AssemblyState::EMPTY.with(P0), k, Evaluated::success().within(set));
+                w.insert_skill(FP, AssemblyState::EMPTY, k, fail().within(set));
+            }
+            12 => {
+                let set = own.with(PartId(11));
+                w.insert_skill(FP, AssemblyState::EMPTY, k, Evaluated::success().within(set));
+                w.insert_skill(FP, AssemblyState::EMPTY.with(PartId(11)), k, fail().within(set));
+            }
+            _ => {
+                w.insert_skill(FP, AssemblyState::EMPTY, k, Evaluated::success().within(own));
+            }
+        }
+        for last in
+            std::iter::once(None).chain((0..parts).filter_map(|j| u8::try_from(j).ok()).map(|j| Some(PartId(j))))
+        {
+            if last != Some(k) {
+                w.insert_transit(FP, AssemblyState::EMPTY, last, k, Evaluated::success().within(own));
+            }
+        }
+    }
+    w
+}
+
+#[test]
+fn beyond_the_state_graph_the_learner_searches_by_key_and_never_sends_an_impossible_skill() {
+    let parts = 14;
+    let world = keyed_world(parts);
+    let key = crate::learning::CellKey { fingerprint: FP, motion_fingerprint: 1, parts };
+    let mut ls = crate::learning::LearningState::new(key, crate::params::Hyperparameters::default(), 3);
+    assert!(by_search(&ls));
+    let mut twin = ReplayTwin::new(&world, FP);
+    let mut map = TwinMap::default();
+    assert!(!map.is_complete(&ls));
+    let first = map.episode(&mut ls, &mut twin);
+    assert!(first.valid && map.is_complete(&ls));
+    let prior = DurationPrior::new(parts, |_, _| 2.0, |k| 8.0 + f64::from(k.0));
+    let mut learner = ModelLearner::new(ModelParams::default(), Some(prior), true);
+    for e in 1..=6 {
+        let ep = learner.episode(&mut ls, &mut twin, &mut Robot);
+        assert!(ep.completed, "episode {e}");
+        assert!(ep.steps.iter().all(|s| !s.unvetted && !s.failed), "episode {e}");
+        let order: Vec<PartId> = ep.steps.iter().map(|s| s.skill).collect();
+        let at = |p: u8| order.iter().position(|k| k.0 == p).unwrap_or(usize::MAX);
+        assert!(at(0) < at(13) && at(12) < at(11), "episode {e}: {order:?}");
+        let review = learner.review(&mut ls, &mut twin, e, true);
+        assert!(review.greedy.is_some_and(|g| g.len() == parts));
+    }
+    // Every answer came by key: a few dozen, not one per state.
+    assert!(twin.skill_requests <= 2 * parts, "{} skill requests", twin.skill_requests);
+}
