@@ -33,7 +33,8 @@ fn layouts() -> Vec<Layout> {
     use ipc_types::wire::{BridgeInfo, BridgeQuery, BridgeReport, BridgeState, EvalQuery, TransportStatus};
     use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
     let request = EvalRequest::new(0, 0, EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) });
-    let result = EvalResult::answer(&request, Outcome::Success, &Evidence::none(), 0.0, (0, 0));
+    let result =
+        EvalResult::answer(&request, Outcome::Success, &Evidence::none(), 0.0, AssemblyState::EVERY_PART, (0, 0));
     let bridge_request = BridgeRequest::new(0, 0, 0, 0, BridgeQuery::Home);
     let bridge = BridgeInfo { cell_fingerprint: 0, pid: 0, state: BridgeState::Idle, pending: 0 };
     let bridge_reply = BridgeReply::refusal(&bridge_request, TransportStatus::Busy, &bridge, "");
@@ -93,6 +94,7 @@ fn layouts() -> Vec<Layout> {
                 (status, "u8"),
                 (outcome, "u8"),
                 (reserved, "u8[3]"),
+                (interaction_set, "u64"),
             ]
         ),
         layout!(

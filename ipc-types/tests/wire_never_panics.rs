@@ -276,12 +276,14 @@ fn eval_result(parts: usize) -> impl Strategy<Value = EvalResult> {
         (any::<u64>(), any::<u64>(), state_bits(parts), any::<u32>(), any::<u32>(), number()),
         wire_evidence(),
         (code(2), id(parts), id(parts), code(4), code(6), any::<[u8; 3]>()),
+        state_bits(parts),
     )
         .prop_map(
             |(
                 (request_id, cell_fingerprint, state, server_pid, server_instance, sim_time_s),
                 evidence,
                 (kind, skill, previous, status, outcome, reserved),
+                interaction_set,
             )| EvalResult {
                 request_id,
                 cell_fingerprint,
@@ -296,6 +298,7 @@ fn eval_result(parts: usize) -> impl Strategy<Value = EvalResult> {
                 status,
                 outcome,
                 reserved,
+                interaction_set,
             },
         )
 }
@@ -547,6 +550,20 @@ fn expected_result(r: &EvalResult) -> Result<(Outcome, Evidence, f64), Vec<WireE
         _ => None,
     };
     o.verdict(value)
+}
+
+/// All ones, or parts of the cell only with the skill's own among them.
+fn expected_set(bits: u64, skill: u8, parts: usize) -> Result<AssemblyState, Vec<WireError>> {
+    let full = AssemblyState::full(parts).0;
+    if bits == u64::MAX {
+        Ok(AssemblyState::EVERY_PART)
+    } else if bits & !full != 0 {
+        Err(vec![WireError::SetBeyondParts { bits: bits & !full, parts }])
+    } else if skill >= 64 || bits & (1u64 << skill) == 0 {
+        Err(vec![WireError::SetWithoutSkill { bits, skill }])
+    } else {
+        Ok(AssemblyState(bits))
+    }
 }
 
 fn expected_bridge_query(r: &BridgeRequest, parts: usize) -> Result<BridgeQuery, Vec<WireError>> {
@@ -891,6 +908,7 @@ proptest! {
         check(r.status(), status)?;
         check(r.result(), expected_result(&r))?;
         check(r.query(parts), expected_query(r.kind, r.state, r.skill, r.previous, parts))?;
+        check(r.interaction_set(PartId(r.skill), parts), expected_set(r.interaction_set, r.skill, parts))?;
     }
 
     #[test]
@@ -940,6 +958,7 @@ proptest! {
         evidence in evidence(),
         time in finite(),
         refusal in transport_status(),
+        set_bits in any::<u64>(),
     ) {
         let (request_id, fingerprint, pid, instance) = ids;
         let request = EvalRequest::new(request_id, fingerprint, query);
@@ -948,10 +967,12 @@ proptest! {
             (request.request_id, request.cell_fingerprint, request.reserved),
             (request_id, fingerprint, [0; 5])
         );
-        let answer = EvalResult::answer(&request, outcome, &evidence, time, (pid, instance));
+        let set = AssemblyState(set_bits & AssemblyState::full(parts).0).with(query.skill());
+        let answer = EvalResult::answer(&request, outcome, &evidence, time, set, (pid, instance));
         prop_assert_eq!(answer.status(), Ok(TransportStatus::Ok));
         prop_assert_eq!(answer.result(), Ok((outcome, through_the_wire(&evidence), time)));
         prop_assert_eq!(answer.query(parts), Ok(query));
+        prop_assert_eq!(answer.interaction_set(query.skill(), parts), Ok(set));
         prop_assert_eq!((answer.server_pid, answer.server_instance, answer.request_id), (pid, instance, request_id));
         let refused = EvalResult::refusal(&request, refusal, fingerprint ^ 1, (pid, instance));
         prop_assert_eq!(refused.status(), Ok(refusal));
@@ -1096,7 +1117,7 @@ fn the_named_refusals() {
         EvalRequest { state: 0b11 | 1 << 9 | 1 << 63, ..skill }.query(PARTS),
         Err(WireError::StateBeyondParts { bits: 1 << 9 | 1 << 63, parts: PARTS })
     );
-    let good = EvalResult::answer(&skill, Outcome::Success, &Evidence::none(), 1.0, (1, 0));
+    let good = EvalResult::answer(&skill, Outcome::Success, &Evidence::none(), 1.0, AssemblyState::EVERY_PART, (1, 0));
     assert_eq!(EvalResult { status: 4, ..good }.status(), Err(WireError::UnknownCode { field: "status", code: 4 }));
     assert_eq!(EvalResult { outcome: 6, ..good }.result(), Err(WireError::UnknownCode { field: "outcome", code: 6 }));
     assert!(matches!(

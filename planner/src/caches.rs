@@ -79,10 +79,10 @@ struct StoredEvaluations {
 impl From<StoredEvaluations> for EvaluationCache {
     fn from(stored: StoredEvaluations) -> EvaluationCache {
         let mut cache = EvaluationCache::default();
-        for ((fp, skill, set, _), _) in &stored.skills {
+        for (fp, skill, set, _) in stored.skills.keys() {
             cache.skill_sets.entry((*fp, *skill)).or_default().insert(*set);
         }
-        for ((fp, last, skill, set, _), _) in &stored.transits {
+        for (fp, last, skill, set, _) in stored.transits.keys() {
             cache.transit_sets.entry((*fp, *last, *skill)).or_default().insert(*set);
         }
         EvaluationCache { skills: stored.skills, transits: stored.transits, ..cache }

@@ -107,8 +107,10 @@ fn killed_simulators_are_replaced_without_changing_what_is_learned() {
     let mut sim = start_sim(&world, "sim-a0", 0, None);
     let mut planner = start_planner(&world, "planner", &data, "300");
     let mut kills = 0;
+    // Phase 1 asks about 240 keys of this cell in all (an answer stands for every state with its key): six kills
+    // spread over the first 180.
     for round in 1..=6 {
-        wait_for_evaluations(&data, round * 40, &planner);
+        wait_for_evaluations(&data, round * 30, &planner);
         sim.signal(libc::SIGKILL);
         let _ = sim.wait_for_exit(Duration::from_secs(10));
         kills += 1;
@@ -166,11 +168,12 @@ fn a_killed_planner_carries_on_from_its_journal() {
     let _sims = [start_sim(&world, "sim-0", 0, None), start_sim(&world, "sim-1", 1, None)];
     let data = data_dir(&world);
     let mut first = start_planner(&world, "planner-1", &data, "2000");
-    wait_for_evaluations(&data, 250, &first);
+    // About 240 keys in all: killed past the middle.
+    wait_for_evaluations(&data, 150, &first);
     first.signal(libc::SIGKILL);
     let _ = first.wait_for_exit(Duration::from_secs(10));
     let before = journalled_evaluations(&data).len();
-    assert!(before >= 250);
+    assert!(before >= 150);
 
     let mut second = start_planner(&world, "planner-2", &data, "2000");
     finish(&mut second);

@@ -39,11 +39,10 @@ fn start_sim(world: &IpcWorld, name: &str, hooks: &[(&'static str, &str)]) -> Da
 fn journalled(data: &Path, query: EvalQuery) -> Vec<(Outcome, String)> {
     let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap_or_else(|e| panic!("{e}"));
     records
-        .into_iter()
-        .filter_map(|r| match r {
-            Record::Evaluation { query: q, outcome, evidence, .. } if q == query => Some((outcome, evidence.message)),
-            _ => None,
-        })
+        .iter()
+        .filter_map(Record::evaluation)
+        .filter(|e| e.query == query)
+        .map(|e| (e.outcome, e.evidence.message.clone()))
         .collect()
 }
 

@@ -120,10 +120,12 @@ fn phase1_through_a_python_simulator_learns_the_table_of_twinplan_sim() {
     assert!(served >= journalled as u64, "every journalled answer came from the stand-in: {served} < {journalled}");
 }
 
-/// The fields a caller reads from an ok answer.
-fn meaning(result: &EvalResult) -> (u8, u8, u8, u8, u64, u8, String) {
+/// The fields a caller reads from an ok answer, the interaction set it holds over among them.
+fn meaning(result: &EvalResult) -> (u8, u8, u8, u8, u64, u8, String, u64) {
     let (outcome, evidence, _) = result.result().unwrap_or_else(|e| panic!("a valid result: {e}"));
-    (result.kind, result.skill, result.previous, outcome.code(), result.state, evidence.kind.code(), evidence.message)
+    let (kind, skill, previous, state, set) =
+        (result.kind, result.skill, result.previous, result.state, result.interaction_set);
+    (kind, skill, previous, outcome.code(), state, evidence.kind.code(), evidence.message, set)
 }
 
 #[test]

@@ -84,8 +84,8 @@ WireEvidence = wire_type(
 )
 EvalResult = wire_type(
     "EvalResult",
-    "twinplan.EvalResult.v1",
-    680,
+    "twinplan.EvalResult.v2",
+    688,
     [
         (0, "request_id", u64),
         (8, "cell_fingerprint", u64),
@@ -100,6 +100,7 @@ EvalResult = wire_type(
         (675, "status", u8),
         (676, "outcome", u8),
         (677, "reserved", u8 * 3),
+        (680, "interaction_set", u64),
     ],
 )
 SimAnnouncement = wire_type(
@@ -115,6 +116,7 @@ OUTCOME_ERROR = 5
 STATUS_OK, STATUS_CELL_MISMATCH, STATUS_BUSY, STATUS_MALFORMED = 0, 1, 2, 3
 KIND_SKILL, KIND_TRANSIT = 0, 1
 NO_PREVIOUS = 255
+EVERY_PART = (1 << 64) - 1
 EVIDENCE_KINDS = [
     "none",
     "already assembled",
@@ -190,13 +192,16 @@ class Tables:
         self.pairs = len(pairs_doc["pairs"])
         self.transits = len(transits_doc["transits"])
 
+    def interaction_set(self, kind, skill, previous):
+        """The set an answer was keyed by: the planner is told it, so that the answer stands for every state with
+        the same key (docs/wire.md, `interaction_set`); every bit (the exact state) where the tables list none."""
+        if kind == KIND_SKILL:
+            return self.skill_sets.get(skill, EVERY_PART)
+        return self.transit_sets.get((previous, skill), EVERY_PART)
+
     def key(self, kind, state, skill, previous):
         """The request's state masked by the interaction set its answer was keyed by."""
-        if kind == KIND_SKILL:
-            mask = self.skill_sets.get(skill, ~0)
-        else:
-            mask = self.transit_sets.get((previous, skill), ~0)
-        return state & mask
+        return state & self.interaction_set(kind, skill, previous)
 
     def state(self, names):
         bits = 0
@@ -289,6 +294,7 @@ class StandIn:
             skill=request.skill,
             previous=request.previous,
             outcome=OUTCOME_ERROR,
+            interaction_set=EVERY_PART,
         )
         if request.cell_fingerprint != self.fingerprint:
             result.status = STATUS_CELL_MISMATCH
@@ -318,6 +324,7 @@ class StandIn:
             return result
         outcome, evidence_kind, message, sim_time_s = found
         result.status = STATUS_OK
+        result.interaction_set = self.tables.interaction_set(request.kind, request.skill, previous)
         result.outcome = outcome
         result.sim_time_s = sim_time_s
         result.evidence.kind = evidence_kind

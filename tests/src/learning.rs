@@ -32,13 +32,7 @@ pub fn snapshot_state(data: &Path) -> LearningState {
 /// The evaluation records of the journal in `data`, in order.
 pub fn journalled_evaluations(data: &Path) -> Vec<EvalQuery> {
     let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap_or_else(|e| panic!("{e}"));
-    records
-        .into_iter()
-        .filter_map(|r| match r {
-            Record::Evaluation { query, .. } => Some(query),
-            _ => None,
-        })
-        .collect()
+    records.iter().filter_map(Record::evaluation).map(|e| e.query).collect()
 }
 
 /// The journalled evaluations, panicking if any query was journalled twice.

@@ -28,7 +28,14 @@ fn main() {
     let root = std::env::temp_dir().join(format!("twinplan-bench-{}", std::process::id()));
     let root = format!("{}/", root.display());
     let request = EvalRequest::new(1, 42, EvalQuery::Skill { state: AssemblyState(0b1011), skill: PartId(5) });
-    let result = EvalResult::answer(&request, Outcome::Collision, &Evidence::none(), 1.5, (1, 0));
+    let result = EvalResult::answer(
+        &request,
+        Outcome::Collision,
+        &Evidence::none(),
+        1.5,
+        ipc_types::AssemblyState::EVERY_PART,
+        (1, 0),
+    );
     let request_bytes = std::mem::size_of::<EvalRequest>();
     let result_bytes = std::mem::size_of::<EvalResult>();
 

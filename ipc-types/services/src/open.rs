@@ -228,8 +228,24 @@ where
         .max_active_requests_per_client(l.in_flight)
         .max_response_buffer_size(l.in_flight)
         .open_or_create()
-        .map_err(|e| ServiceError::new("service", name, e))
+        .map_err(|e| {
+            use iceoryx2::service::builder::request_response::{
+                RequestResponseOpenError as Open, RequestResponseOpenOrCreateError as Either,
+            };
+            match e {
+                Either::RequestResponseOpenError(Open::IncompatibleRequestOrResponseType) => {
+                    ServiceError { what: "service", name: name.to_string(), why: OTHER_TYPES.to_string() }
+                }
+                other => ServiceError::new("service", name, other),
+            }
+        })
 }
+
+/// Why a service whose message types differ from ours (by name or size) cannot be opened. iceoryx2 refuses it
+/// rather than let either side read the other's bytes by its own layout.
+pub const OTHER_TYPES: &str = "the service exists with other message types than this twinplan's (a process of \
+    another twinplan version, an older wire layout: docs/wire.md names each type's version); stop that process \
+    or give this run another --ipc-prefix";
 
 fn publish_subscribe<T>(
     node: &Node,
@@ -247,7 +263,17 @@ where
         .max_subscribers(l.subscribers)
         .max_nodes(l.nodes)
         .open_or_create()
-        .map_err(|e| ServiceError::new("service", name, e))
+        .map_err(|e| {
+            use iceoryx2::service::builder::publish_subscribe::{
+                PublishSubscribeOpenError as Open, PublishSubscribeOpenOrCreateError as Either,
+            };
+            match e {
+                Either::PublishSubscribeOpenError(Open::IncompatibleTypes) => {
+                    ServiceError { what: "service", name: name.to_string(), why: OTHER_TYPES.to_string() }
+                }
+                other => ServiceError::new("service", name, other),
+            }
+        })
 }
 
 fn events(node: &Node, name: &str, l: EventLimits) -> Result<EventService, ServiceError> {

@@ -285,7 +285,9 @@ fn pose_array(p: &PoseRecord) -> [f64; 7] {
 
 /// Simulator to planner: the answer to one `EvalRequest`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("twinplan.EvalResult.v1")]
+// v2 added `interaction_set`: iceoryx2 matches a service's types by name and size, so a v1 peer's open is refused
+// (ipc_services::open says so) rather than its 680 bytes read as 688.
+#[type_name("twinplan.EvalResult.v2")]
 #[repr(C)]
 pub struct EvalResult {
     pub request_id: u64,
@@ -304,7 +306,13 @@ pub struct EvalResult {
     /// `Outcome` code.
     pub outcome: u8,
     pub reserved: [u8; 3],
+    /// The parts whose presence the answer depends on: it holds for every state that agrees with `state` on
+    /// these bits (the skill's own part among them). [`EVERY_PART`]: for `state` alone.
+    pub interaction_set: u64,
 }
+
+/// `EvalResult::interaction_set` of an answer that holds for the request's exact state only.
+pub const EVERY_PART: u64 = u64::MAX;
 
 impl EvalResult {
     /// An answer to `request` that carries no result, only a transport status.
@@ -328,15 +336,17 @@ impl EvalResult {
             status: status.code(),
             outcome: Outcome::Error.code(),
             reserved: [0; 3],
+            interaction_set: EVERY_PART,
         }
     }
 
-    /// A result for `request`.
+    /// A result for `request`, holding for every state that agrees with the request's on `interaction_set`.
     pub fn answer(
         request: &EvalRequest,
         outcome: Outcome,
         evidence: &Evidence,
         sim_time_s: f64,
+        interaction_set: AssemblyState,
         server: (u32, u32),
     ) -> EvalResult {
         EvalResult {
@@ -344,6 +354,7 @@ impl EvalResult {
             outcome: outcome.code(),
             evidence: WireEvidence::from_evidence(evidence),
             sim_time_s,
+            interaction_set: interaction_set.0,
             ..EvalResult::refusal(request, TransportStatus::Ok, request.cell_fingerprint, server)
         }
     }
@@ -360,6 +371,24 @@ impl EvalResult {
             return Err(WireError::NotFinite { field: "sim_time_s", value: self.sim_time_s });
         }
         Ok((outcome, self.evidence.to_evidence()?, self.sim_time_s))
+    }
+
+    /// The interaction set, if it makes sense for an answer about `skill` in a cell of `parts` parts: all ones, or
+    /// parts of the cell only and the skill's own among them (a set without it would let the answer for "the part
+    /// is already in place" stand for a state where it is not).
+    pub fn interaction_set(&self, skill: PartId, parts: usize) -> Result<AssemblyState, WireError> {
+        let set = self.interaction_set;
+        if set == EVERY_PART {
+            return Ok(AssemblyState::EVERY_PART);
+        }
+        let beyond = set & !AssemblyState::full(parts).0;
+        if beyond != 0 {
+            return Err(WireError::SetBeyondParts { bits: beyond, parts });
+        }
+        if !AssemblyState(set).contains(skill) {
+            return Err(WireError::SetWithoutSkill { bits: set, skill: skill.0 });
+        }
+        Ok(AssemblyState(set))
     }
 
     /// The query this answers, validated like a request.
@@ -411,8 +440,22 @@ mod tests {
     #[test]
     fn bad_results_are_refused() {
         let request = EvalRequest::new(1, 2, EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) });
-        let good = EvalResult::answer(&request, Outcome::Collision, &Evidence::none(), 1.5, (1, 0));
+        let good =
+            EvalResult::answer(&request, Outcome::Collision, &Evidence::none(), 1.5, AssemblyState(0b11), (1, 0));
         assert_eq!(good.result().map(|r| r.0), Ok(Outcome::Collision));
+        assert_eq!(good.interaction_set(PartId(0), 9), Ok(AssemblyState(0b11)));
+        assert_eq!(
+            EvalResult { interaction_set: EVERY_PART, ..good }.interaction_set(PartId(0), 9),
+            Ok(AssemblyState::EVERY_PART)
+        );
+        assert_eq!(
+            EvalResult { interaction_set: 0b10, ..good }.interaction_set(PartId(0), 9),
+            Err(WireError::SetWithoutSkill { bits: 0b10, skill: 0 })
+        );
+        assert_eq!(
+            EvalResult { interaction_set: 1 | 1 << 9, ..good }.interaction_set(PartId(0), 9),
+            Err(WireError::SetBeyondParts { bits: 1 << 9, parts: 9 })
+        );
         assert!(EvalResult { outcome: 6, ..good }.result().is_err());
         assert!(EvalResult { status: 4, ..good }.status().is_err());
         assert!(EvalResult { sim_time_s: f64::NAN, ..good }.result().is_err());

@@ -297,14 +297,18 @@ impl IpcTwin {
         let mut died: Vec<u32> = Vec::new();
         loop {
             let instance = self.pick()?;
-            let (outcome, evidence, sim_time_s) = match self.exchange(instance, request)? {
-                Exchange::Answered(result) => match result.result() {
-                    Ok(r) => r,
-                    Err(why) => {
-                        tracing::warn!(instance, request = request_id, %why, "invalid result: asking again");
-                        continue;
+            let (outcome, evidence, sim_time_s, interaction_set) = match self.exchange(instance, request)? {
+                Exchange::Answered(result) => {
+                    let set = result.interaction_set(query.skill(), self.parts);
+                    match result.result().and_then(|(o, e, t)| Ok((o, e, t, set?))) {
+                        Ok(r) => r,
+                        Err(why) => {
+                            let pid = result.server_pid;
+                            tracing::warn!(instance, pid, request = request_id, %why, "invalid result: asking again");
+                            continue;
+                        }
                     }
-                },
+                }
                 Exchange::Retry => continue,
                 Exchange::Died { pid } => {
                     self.stats.deaths += 1;
@@ -325,11 +329,13 @@ impl IpcTwin {
                     );
                     tracing::error!(request = request_id, query = ?query,
                         "simulators died twice on one pair: it is journalled as error and learning goes on");
-                    (ipc_types::Outcome::Error, evidence, 0.0)
+                    // No simulator said what the failure depends on: it holds for this state alone.
+                    (ipc_types::Outcome::Error, evidence, 0.0, AssemblyState::EVERY_PART)
                 }
             };
-            self.journal.borrow_mut().append(&Record::Evaluation {
+            self.journal.borrow_mut().append(&Record::KeyedEvaluation {
                 query,
+                interaction_set: interaction_set.0,
                 outcome,
                 evidence: evidence.clone(),
                 sim_time_s,
@@ -338,7 +344,7 @@ impl IpcTwin {
             if outcome == ipc_types::Outcome::Error && matches!(query, EvalQuery::Skill { .. }) {
                 self.simulation_errors += 1;
             }
-            return Ok(Evaluated::failure(outcome, evidence));
+            return Ok(Evaluated::failure(outcome, evidence).within(interaction_set));
         }
     }
 
@@ -471,5 +477,45 @@ impl TwinEvaluator for IpcTwin {
 
     fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated {
         self.answer(EvalQuery::Transit { state, previous: last, skill })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc_types::{Evidence, EvidenceKind, Outcome};
+
+    fn skill(state: u64, skill: u8) -> EvalQuery {
+        EvalQuery::Skill { state: AssemblyState(state), skill: PartId(skill) }
+    }
+
+    #[test]
+    fn a_journalled_keyed_answer_answers_every_state_with_its_key_and_an_old_one_its_own_state() {
+        let fp = 7;
+        let records = vec![
+            Record::Evaluation {
+                query: skill(0b0001, 2),
+                outcome: Outcome::Collision,
+                evidence: Evidence::new(EvidenceKind::Contact, "finger hits the peg"),
+                sim_time_s: 1.0,
+            },
+            // Skill 4 depends on parts 0, 1 and 4: part 3's presence changes nothing.
+            Record::KeyedEvaluation {
+                query: skill(0b1001, 4),
+                interaction_set: 0b1_0011,
+                outcome: Outcome::Success,
+                evidence: Evidence::none(),
+                sim_time_s: 2.0,
+            },
+        ];
+        let cache = crate::recorded_answers(&records, fp);
+        let outcome = |q| recorded(&cache, fp, q).map(|e| e.outcome);
+        assert_eq!(outcome(skill(0b0001, 2)), Some(Outcome::Collision));
+        assert_eq!(outcome(skill(0b0101, 2)), None, "an older planner's answer holds for its own state only");
+        assert_eq!(outcome(skill(0b0001, 4)), Some(Outcome::Success), "the same key: answered without a simulator");
+        assert_eq!(outcome(skill(0b0101, 4)), Some(Outcome::Success));
+        assert_eq!(outcome(skill(0b0011, 4)), None, "part 1 is in the set: another key");
+        let answer = recorded(&cache, fp, skill(0b1101, 4)).map(|e| e.interaction_set);
+        assert_eq!(answer, Some(AssemblyState(0b1_0011)), "the set travels with the answer");
     }
 }

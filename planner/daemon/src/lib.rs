@@ -32,7 +32,7 @@ use operators::OperatorDesk;
 
 use ipc_twin::{IpcTwin, IpcTwinError, IpcTwinStats};
 use journal::{Journal, JournalError, Record};
-use planner::caches::{Evaluated, EvaluationCache};
+use planner::caches::EvaluationCache;
 use planner::learning::{CellKey, LearningState};
 use planner::model_based::ModelParams;
 use planner::nominal::{assembly_time_bound, twin_duration_prior};
@@ -198,21 +198,16 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Daemo
     };
     // Every journalled evaluation answers again without a simulator; replaying them through the agent rebuilds
     // exactly the state the planner had.
-    let mut recorded = EvaluationCache::default();
-    for record in &opened.records {
-        if let Record::Evaluation { query, outcome, evidence, .. } = record {
-            let result = Evaluated::failure(*outcome, evidence.clone());
-            let fp = cell.fingerprint.short();
-            match *query {
-                ipc_types::wire::EvalQuery::Skill { state, skill } => {
-                    recorded.insert_skill(fp, state, skill, result);
-                }
-                ipc_types::wire::EvalQuery::Transit { state, previous, skill } => {
-                    recorded.insert_transit(fp, state, previous, skill, result);
-                }
-            }
-        }
-    }
+    let recorded = recorded_answers(&opened.records, cell.fingerprint.short());
+    let journalled_twin_episodes = opened
+        .records
+        .iter()
+        .filter_map(|r| match r {
+            Record::EpisodeEnd { phase, episode } if *phase == PlannerPhase::Twin.code() => Some(*episode),
+            _ => None,
+        })
+        .max()
+        .unwrap_or(0);
     let torn_record_dropped = opened.torn_at.is_some();
     let changed_cell = opened.changed_cell;
 
@@ -251,8 +246,12 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Daemo
             });
             return ControlFlow::Break(());
         }
+        // A state rebuilt from an older point (no snapshot, or an older format's set aside) re-runs episodes whose
+        // ends the journal holds already.
         let boundary = Record::EpisodeEnd { phase: PlannerPhase::Twin.code(), episode: ls.counters.twin_episodes };
-        if let Err(e) = twin.journal(&boundary) {
+        if ls.counters.twin_episodes > journalled_twin_episodes
+            && let Err(e) = twin.journal(&boundary)
+        {
             stopped = Some(Err(e.into()));
             return ControlFlow::Break(());
         }
@@ -285,6 +284,24 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Daemo
         state: ls,
         phase2: None,
     })
+}
+
+/// The journal's evaluations as the answers they give: a keyed answer for every state with its key, an older
+/// planner's answer for its own state only.
+pub fn recorded_answers(records: &[Record], fingerprint: u64) -> EvaluationCache {
+    let mut recorded = EvaluationCache::default();
+    for answer in records.iter().filter_map(Record::evaluation) {
+        let result = answer.evaluated();
+        match answer.query {
+            ipc_types::wire::EvalQuery::Skill { state, skill } => {
+                recorded.insert_skill(fingerprint, state, skill, result);
+            }
+            ipc_types::wire::EvalQuery::Transit { state, previous, skill } => {
+                recorded.insert_transit(fingerprint, state, previous, skill, result);
+            }
+        }
+    }
+    recorded
 }
 
 /// One line of `phase2.jsonl`: a physical episode as the report and `twinplan run` read it.

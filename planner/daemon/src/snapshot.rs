@@ -3,7 +3,8 @@
 //!
 //! A snapshot says how many journal records it covers; restart = snapshot + the journal records after it. A
 //! snapshot that does not fit the journal (another cell, more records than the journal has) is an error, never
-//! silently ignored: the data folder is not what the planner left.
+//! silently ignored: the data folder is not what the planner left. A snapshot of an older format is only derived
+//! data (the journal is the truth): it is set aside with a warning and the state is rebuilt from the journal.
 
 use std::fs::File;
 use std::io::{Read, Write};
@@ -15,7 +16,14 @@ use crate::journal::sync_dir;
 use planner::learning::LearningState;
 
 pub const FILE_NAME: &str = "snapshot.bin";
-const VERSION: u32 = 1;
+/// 2: the evaluation cache and the flags are keyed by interaction set (`planner::caches`, `planner::flags`).
+const VERSION: u32 = 2;
+
+/// What every version of the file begins with, so that an older layout is recognised before its state is read.
+#[derive(Deserialize)]
+struct VersionOnly {
+    version: u32,
+}
 
 #[derive(Debug, Serialize, Deserialize)]
 struct SnapshotFile {
@@ -73,11 +81,17 @@ pub fn read(dir: &Path) -> Result<Option<Snapshot>, SnapshotError> {
     File::open(&path)
         .and_then(|mut f| f.read_to_end(&mut bytes))
         .map_err(|source| SnapshotError::Io { path: path.clone(), source })?;
-    let file: SnapshotFile = postcard::from_bytes(&bytes)
-        .map_err(|e| SnapshotError::Unreadable { path: path.clone(), why: e.to_string() })?;
-    if file.version != VERSION {
-        return Err(SnapshotError::Version { path, found: file.version });
+    let unreadable = |e: postcard::Error| SnapshotError::Unreadable { path: path.clone(), why: e.to_string() };
+    let (VersionOnly { version }, _) = postcard::take_from_bytes::<VersionOnly>(&bytes).map_err(unreadable)?;
+    if version < VERSION {
+        tracing::warn!(snapshot = %path.display(), found = version, reads = VERSION,
+            "a snapshot of an older format: rebuilding the learning state from the journal");
+        return Ok(None);
     }
+    if version != VERSION {
+        return Err(SnapshotError::Version { path, found: version });
+    }
+    let file: SnapshotFile = postcard::from_bytes(&bytes).map_err(unreadable)?;
     Ok(Some(Snapshot {
         cell_fingerprint: file.cell_fingerprint,
         journal_records: file.journal_records,
@@ -92,5 +106,46 @@ pub fn remove(dir: &Path) -> Result<(), SnapshotError> {
         Ok(()) => sync_dir(&path).map_err(|source| SnapshotError::Io { path, source }),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
         Err(source) => Err(SnapshotError::Io { path, source }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use planner::learning::CellKey;
+
+    fn cell() -> ipc_types::Cell {
+        ipc_types::cell::builtin::cranfield().map(|l| l.cell).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn a_snapshot_reads_back_and_an_older_format_is_set_aside_for_the_journal() {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let cell = cell();
+        let state = LearningState::new(CellKey::of(&cell), planner::Hyperparameters::default(), 3);
+        write(dir.path(), &cell, 12, &state).unwrap_or_else(|e| panic!("{e}"));
+        let back = read(dir.path()).unwrap_or_else(|e| panic!("{e}")).unwrap_or_else(|| panic!("a snapshot"));
+        assert_eq!((back.journal_records, back.state.rng), (12, state.rng));
+
+        // Version 1 held the caches by exact state: its bytes after the version are not today's state.
+        #[derive(Serialize)]
+        struct Older {
+            version: u32,
+            cell_fingerprint: [u8; 32],
+            journal_records: u64,
+            stale: Vec<u8>,
+        }
+        let older = Older { version: 1, cell_fingerprint: cell.fingerprint.0, journal_records: 12, stale: vec![7; 9] };
+        let bytes = postcard::to_allocvec(&older).unwrap_or_else(|e| panic!("{e}"));
+        std::fs::write(dir.path().join(FILE_NAME), bytes).unwrap_or_else(|e| panic!("{e}"));
+        assert!(read(dir.path()).unwrap_or_else(|e| panic!("an older snapshot is no error: {e}")).is_none());
+
+        let newer = Older { version: VERSION + 1, ..older };
+        let bytes = postcard::to_allocvec(&newer).unwrap_or_else(|e| panic!("{e}"));
+        std::fs::write(dir.path().join(FILE_NAME), bytes).unwrap_or_else(|e| panic!("{e}"));
+        assert!(matches!(read(dir.path()), Err(SnapshotError::Version { found, .. }) if found == VERSION + 1));
+
+        std::fs::write(dir.path().join(FILE_NAME), b"").unwrap_or_else(|e| panic!("{e}"));
+        assert!(matches!(read(dir.path()), Err(SnapshotError::Unreadable { .. })));
     }
 }

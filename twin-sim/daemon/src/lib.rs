@@ -166,21 +166,35 @@ pub fn answer(request: &EvalRequest, twin: &Twin<'_>, cell: &Cell, server_id: (u
             return EvalResult::refusal(request, TransportStatus::Malformed, fingerprint, server_id);
         }
     };
-    let evaluation = match query {
-        EvalQuery::Skill { state, skill } => match test_hooks::sim_fault(state.0, skill.0) {
-            Some(SimFault::Crash) => test_hooks::die_by_segfault("the simulator, asked the armed pair"),
-            Some(SimFault::Panic) => {
-                twin.evaluate_skill_after(state, skill, || panic!("test hook: a panic inside the evaluation"))
-            }
-            None => twin.evaluate_skill(state, skill),
-        },
-        EvalQuery::Transit { state, previous, skill } => twin.evaluate_transit(state, previous, skill),
+    let locality = twin.locality();
+    let (evaluation, interaction_set) = match query {
+        EvalQuery::Skill { state, skill } => {
+            let evaluation = match test_hooks::sim_fault(state.0, skill.0) {
+                Some(SimFault::Crash) => test_hooks::die_by_segfault("the simulator, asked the armed pair"),
+                Some(SimFault::Panic) => {
+                    twin.evaluate_skill_after(state, skill, || panic!("test hook: a panic inside the evaluation"))
+                }
+                None => twin.evaluate_skill(state, skill),
+            };
+            let set = locality.answer_set(skill, evaluation.full_scene_fallback);
+            (evaluation, set)
+        }
+        EvalQuery::Transit { state, previous, skill } => {
+            (twin.evaluate_transit(state, previous, skill), locality.transit_set(previous, skill))
+        }
     };
     if evaluation.outcome == Outcome::Error {
         tracing::warn!(request = request.request_id, query = ?query, evidence = %evaluation.evidence.message,
             "the evaluation could not run: answered error");
     }
-    EvalResult::answer(request, evaluation.outcome, &evaluation.evidence, evaluation.sim_time_s, server_id)
+    EvalResult::answer(
+        request,
+        evaluation.outcome,
+        &evaluation.evidence,
+        evaluation.sim_time_s,
+        interaction_set,
+        server_id,
+    )
 }
 
 #[cfg(test)]
@@ -198,6 +212,14 @@ mod tests {
         let r = answer(&ok, &twin, cell, (1, 0));
         assert_eq!(r.status(), Ok(TransportStatus::Ok));
         assert_eq!(r.result().map(|r| r.0), Ok(Outcome::Success));
+        assert_eq!(r.interaction_set(PartId(0), cell.part_count()), Ok(twin.locality().skill_set(PartId(0))));
+        let transit = EvalRequest::new(
+            2,
+            fp,
+            EvalQuery::Transit { state: AssemblyState::EMPTY, previous: Some(PartId(1)), skill: PartId(0) },
+        );
+        let r = answer(&transit, &twin, cell, (1, 0));
+        assert_eq!(r.interaction_set, twin.locality().transit_set(Some(PartId(1)), PartId(0)).0);
 
         let other = EvalRequest { cell_fingerprint: fp ^ 1, ..ok };
         let r = answer(&other, &twin, cell, (1, 0));

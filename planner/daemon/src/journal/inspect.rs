@@ -109,18 +109,22 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
             duplicate_ids.insert(id);
             continue;
         }
-        match record {
-            Record::Evaluation { query, .. } => {
-                counts.evaluations += 1;
-                let key = match *query {
-                    EvalQuery::Skill { state, skill } => (state.0, None, skill.0, false),
-                    EvalQuery::Transit { state, previous, skill } => (state.0, previous.map(|p| p.0), skill.0, true),
-                };
-                if !evaluations.insert(key) {
-                    counts.evaluations_twice += 1;
-                }
-                counts.foreign += u64::from(beyond_parts(key.0, &[key.1, Some(key.2)]));
+        if let Some(answer) = record.evaluation() {
+            counts.evaluations += 1;
+            let (state, previous, skill, transit) = match answer.query {
+                EvalQuery::Skill { state, skill } => (state, None, skill.0, false),
+                EvalQuery::Transit { state, previous, skill } => (state, previous.map(|p| p.0), skill.0, true),
+            };
+            // Twice means the same key under the same set: an answer stands for every state with its key.
+            let set = answer.interaction_set;
+            if !evaluations.insert((state.masked(set).0, set.0, previous, skill, transit)) {
+                counts.evaluations_twice += 1;
             }
+            counts.foreign += u64::from(beyond_parts(state.0, &[previous, Some(skill)]));
+            continue;
+        }
+        match record {
+            Record::Evaluation { .. } | Record::KeyedEvaluation { .. } => {}
             Record::Timing { state, last, skill, seconds, .. } => {
                 counts.timings += 1;
                 counts.foreign += u64::from(beyond_parts(*state, &[*last, Some(*skill)]));

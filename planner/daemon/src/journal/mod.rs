@@ -25,7 +25,8 @@ use std::io::{self, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use ipc_types::wire::EvalQuery;
-use ipc_types::{Evidence, ExecOutcome, Outcome};
+use ipc_types::{AssemblyState, Evidence, ExecOutcome, Outcome};
+use planner::caches::Evaluated;
 use serde::{Deserialize, Serialize};
 
 /// Bumped when a record's meaning changes.
@@ -72,12 +73,57 @@ pub enum Record {
     EpisodeEnd { phase: u8, episode: u64 },
     /// A skill sent to the robot did not complete: why, so that a restart replays the same episode.
     ExecutionEnded { request_id: u64, state: u64, last: Option<u8>, skill: u8, outcome: ExecOutcome, detail: String },
+    // New variants go last: postcard numbers variants by position, so the records above keep decoding.
+    /// The twin's answer to one query and the parts it depends on: it holds for every state that agrees with the
+    /// query's on `interaction_set` (`u64::MAX`: the query's state only). What every evaluation is written as
+    /// now; an [`Record::Evaluation`] of an older planner holds for its exact state.
+    KeyedEvaluation { query: EvalQuery, interaction_set: u64, outcome: Outcome, evidence: Evidence, sim_time_s: f64 },
+}
+
+/// An evaluation record of either form, read one way.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JournalledEvaluation<'r> {
+    pub query: EvalQuery,
+    pub interaction_set: AssemblyState,
+    pub outcome: Outcome,
+    pub evidence: &'r Evidence,
+    pub sim_time_s: f64,
+}
+
+impl JournalledEvaluation<'_> {
+    /// The answer as the planner keeps it.
+    pub fn evaluated(&self) -> Evaluated {
+        Evaluated::failure(self.outcome, self.evidence.clone()).within(self.interaction_set)
+    }
 }
 
 impl Record {
     /// Whether the record is about the twin's physics (dropped when the cell's outcome fingerprint changes).
     pub fn is_twin_result(&self) -> bool {
-        matches!(self, Record::Evaluation { .. })
+        self.evaluation().is_some()
+    }
+
+    /// The twin's answer, if this is one (an old `Evaluation` as an answer for its exact state).
+    pub fn evaluation(&self) -> Option<JournalledEvaluation<'_>> {
+        match self {
+            Record::Evaluation { query, outcome, evidence, sim_time_s } => Some(JournalledEvaluation {
+                query: *query,
+                interaction_set: AssemblyState::EVERY_PART,
+                outcome: *outcome,
+                evidence,
+                sim_time_s: *sim_time_s,
+            }),
+            Record::KeyedEvaluation { query, interaction_set, outcome, evidence, sim_time_s } => {
+                Some(JournalledEvaluation {
+                    query: *query,
+                    interaction_set: AssemblyState(*interaction_set),
+                    outcome: *outcome,
+                    evidence,
+                    sim_time_s: *sim_time_s,
+                })
+            }
+            _ => None,
+        }
     }
 
     /// The request id of a record of what the robot did with one request (a timing sample, or an execution that
@@ -189,14 +235,14 @@ impl Journal {
                 .into_iter()
                 .filter(|r| {
                     let keep = match r {
-                        Record::Evaluation { .. } => physics_same,
+                        Record::Evaluation { .. } | Record::KeyedEvaluation { .. } => physics_same,
                         Record::Timing { .. } | Record::ExecutionEnded { .. } => motions_same,
                         Record::Flag { .. } => true,
                         Record::EpisodeEnd { .. } => false,
                     };
                     if !keep {
                         match r {
-                            Record::Evaluation { .. } => dropped.twin_results += 1,
+                            Record::Evaluation { .. } | Record::KeyedEvaluation { .. } => dropped.twin_results += 1,
                             Record::Timing { .. } => dropped.timings += 1,
                             _ => {}
                         }
@@ -516,6 +562,39 @@ mod tests {
             journal.append(r).expect("append");
         }
         dir.join(FILE_NAME)
+    }
+
+    /// The bytes an older planner wrote for an evaluation: `Record::Evaluation` is variant 0, and a record's
+    /// fields follow in order.
+    #[test]
+    fn an_old_evaluation_record_still_decodes_and_reads_as_an_exact_answer() {
+        #[derive(Serialize)]
+        enum OldRecord {
+            Evaluation { query: EvalQuery, outcome: Outcome, evidence: Evidence, sim_time_s: f64 },
+        }
+        let query = EvalQuery::Skill { state: AssemblyState(0b101), skill: PartId(1) };
+        let evidence = Evidence::new(EvidenceKind::Contact, "finger hits the peg");
+        let old =
+            OldRecord::Evaluation { query, outcome: Outcome::Collision, evidence: evidence.clone(), sim_time_s: 2.0 };
+        let record: Record = postcard::from_bytes(&encode(&old)).expect("an old record decodes");
+        let seen = record.evaluation().expect("an evaluation");
+        assert_eq!(
+            (seen.query, seen.outcome, seen.interaction_set),
+            (query, Outcome::Collision, AssemblyState::EVERY_PART)
+        );
+        assert_eq!(seen.evaluated(), Evaluated::failure(Outcome::Collision, evidence));
+
+        let keyed = Record::KeyedEvaluation {
+            query,
+            interaction_set: 0b011,
+            outcome: Outcome::Success,
+            evidence: Evidence::none(),
+            sim_time_s: 1.0,
+        };
+        let back: Record = postcard::from_bytes(&encode(&keyed)).expect("decodes");
+        assert_eq!(back, keyed);
+        assert_eq!(back.evaluation().map(|e| e.interaction_set), Some(AssemblyState(0b011)));
+        assert!(back.is_twin_result());
     }
 
     #[test]
