@@ -226,11 +226,16 @@ fn layouts() -> Vec<Layout> {
                 (offset, "u32"),
                 (command, "u8"),
                 (skill, "u8"),
-                (reserved, "u8[2]"),
+                (exact_state, "u8"),
+                (reserved, "u8[1]"),
                 (reason, "u8[120]"),
             ]
         ),
-        layout!(FlagEntry, operator_reply.flags[0], [(state, "u64"), (skill, "u8"), (reserved, "u8[7]")]),
+        layout!(
+            FlagEntry,
+            operator_reply.flags[0],
+            [(state, "u64"), (interaction_set, "u64"), (skill, "u8"), (reserved, "u8[7]")]
+        ),
         layout!(
             OperatorReply,
             operator_reply,

@@ -422,19 +422,28 @@ fn bridge_status() -> impl Strategy<Value = BridgeStatus> {
 fn operator_request(parts: usize) -> impl Strategy<Value = OperatorRequest> {
     (
         (any::<u64>(), any::<u64>(), state_bits(parts), any::<u32>()),
-        (code(5), id(parts), any::<[u8; 2]>(), text_field::<REASON_LEN>()),
+        (code(5), id(parts), code(2), any::<[u8; 1]>(), text_field::<REASON_LEN>()),
     )
-        .prop_map(|((request_id, cell_fingerprint, state, offset), (command, skill, reserved, reason))| {
-            OperatorRequest { request_id, cell_fingerprint, state, offset, command, skill, reserved, reason }
-        })
+        .prop_map(
+            |((request_id, cell_fingerprint, state, offset), (command, skill, exact_state, reserved, reason))| {
+                OperatorRequest {
+                    request_id,
+                    cell_fingerprint,
+                    state,
+                    offset,
+                    command,
+                    skill,
+                    exact_state,
+                    reserved,
+                    reason,
+                }
+            },
+        )
 }
 
 fn operator_reply(parts: usize) -> impl Strategy<Value = OperatorReply> {
-    let flag = (state_bits(parts), id(parts), any::<[u8; 7]>()).prop_map(|(state, skill, reserved)| FlagEntry {
-        state,
-        skill,
-        reserved,
-    });
+    let flag = (state_bits(parts), state_bits(parts), id(parts), any::<[u8; 7]>())
+        .prop_map(|(state, interaction_set, skill, reserved)| FlagEntry { state, interaction_set, skill, reserved });
     // Plan times: measured, not measured yet (NaN), or infinite.
     let time =
         prop_oneof![40 => 0.0..100.0f64, 8 => Just(f64::NAN), 1 => Just(f64::INFINITY), 1 => Just(f64::NEG_INFINITY)];
@@ -686,9 +695,11 @@ fn expected_operator_query(r: &OperatorRequest, parts: usize) -> Result<Operator
             let state = o.state(r.state, parts);
             let skill = o.part("skill", r.skill, parts);
             let reason = o.text("reason", &r.reason);
+            // Read only by `flag_fail`.
+            let exact_state = if c == OperatorCommand::FlagFail { o.flag("exact_state", r.exact_state) } else { None };
             match (state, skill, reason) {
                 (Some(state), Some(skill), Some(reason)) if c == OperatorCommand::FlagFail => {
-                    Some(OperatorQuery::FlagFail { state, skill, reason })
+                    exact_state.map(|exact_state| OperatorQuery::FlagFail { state, skill, reason, exact_state })
                 }
                 (Some(state), Some(skill), Some(reason)) => Some(OperatorQuery::FlagClear { state, skill, reason }),
                 _ => None,
@@ -713,10 +724,17 @@ fn expected_operator_answer(r: &OperatorReply, parts: usize) -> Result<OperatorA
     match command {
         Some(OperatorCommand::FlagList) => {
             for f in r.flags.iter().take(count) {
-                let state = o.state(f.state, parts);
                 let skill = o.part("flags.skill", f.skill, parts);
-                match (state, skill, flags.as_mut()) {
-                    (Some(s), Some(k), Some(all)) => all.push((s, k)),
+                let state = o.state(f.state, parts);
+                let set = skill.and_then(|k| match expected_set(f.interaction_set, k.0, parts) {
+                    Ok(set) => Some(set),
+                    Err(broken) => {
+                        o.broken.extend(broken);
+                        None
+                    }
+                });
+                match (state, skill, set, flags.as_mut()) {
+                    (Some(s), Some(k), Some(set), Some(all)) => all.push((s, k, set)),
                     _ => flags = None,
                 }
             }
@@ -875,11 +893,9 @@ fn transport_status() -> impl Strategy<Value = TransportStatus> {
 
 fn operator_query(parts: usize) -> impl Strategy<Value = OperatorQuery> {
     prop_oneof![
-        (state_within(parts), part_below(parts), text()).prop_map(|(state, skill, reason)| OperatorQuery::FlagFail {
-            state,
-            skill,
-            reason
-        }),
+        (state_within(parts), part_below(parts), text(), any::<bool>()).prop_map(
+            |(state, skill, reason, exact_state)| OperatorQuery::FlagFail { state, skill, reason, exact_state }
+        ),
         (state_within(parts), part_below(parts), text()).prop_map(|(state, skill, reason)| OperatorQuery::FlagClear {
             state,
             skill,
@@ -1058,7 +1074,7 @@ proptest! {
         (parts, query, flags, plan) in valid_parts().prop_flat_map(|n| (
             Just(n),
             operator_query(n),
-            prop::collection::vec((state_within(n), part_below(n)), 0..40),
+            prop::collection::vec((state_within(n), part_below(n), state_within(n), any::<bool>()), 0..40),
             prop::collection::vec((part_below(n), prop::option::of(0.0..1e3f64)), 0..=MAX_PARTS),
         )),
         ids in (any::<u64>(), any::<u64>()),
@@ -1070,8 +1086,8 @@ proptest! {
         let (request_id, fingerprint) = ids;
         let request = OperatorRequest::new(request_id, fingerprint, &query);
         let expected = match query.clone() {
-            OperatorQuery::FlagFail { state, skill, reason } =>
-                OperatorQuery::FlagFail { state, skill, reason: fitted(&reason, REASON_LEN) },
+            OperatorQuery::FlagFail { state, skill, reason, exact_state } =>
+                OperatorQuery::FlagFail { state, skill, reason: fitted(&reason, REASON_LEN), exact_state },
             OperatorQuery::FlagClear { state, skill, reason } =>
                 OperatorQuery::FlagClear { state, skill, reason: fitted(&reason, REASON_LEN) },
             other => other,
@@ -1090,6 +1106,11 @@ proptest! {
         prop_assert_eq!(reply.decode(parts), Ok(bare.clone()));
 
         let list = OperatorRequest::new(request_id, fingerprint, &OperatorQuery::FlagList { offset: offset as u32 });
+        // A flag's set names its skill's part, or is all ones (the named state alone).
+        let flags: Vec<_> = flags
+            .into_iter()
+            .map(|(s, k, set, exact)| (s, k, if exact { AssemblyState::EVERY_PART } else { set.with(k) }))
+            .collect();
         let page = OperatorReply::new(&list, fingerprint, status, accepted, &detail).with_flags(&flags, offset);
         let shown: Vec<_> = flags.iter().copied().skip(offset).take(FLAGS_PER_REPLY).collect();
         prop_assert_eq!(
@@ -1169,7 +1190,12 @@ fn the_named_refusals() {
     let flag = OperatorRequest::new(
         1,
         2,
-        &OperatorQuery::FlagFail { state: AssemblyState(1), skill: PartId(2), reason: "jig".into() },
+        &OperatorQuery::FlagFail {
+            state: AssemblyState(1),
+            skill: PartId(2),
+            reason: "jig".into(),
+            exact_state: false,
+        },
     );
     assert_eq!(
         OperatorRequest { skill: 99, ..flag }.decode(PARTS),

@@ -13,7 +13,7 @@ use ipc_types::wire::{
 };
 use ipc_types::{AssemblyState, Cell, PartId};
 use planner::rng::SeededRng;
-use planner_daemon::journal::{self, Record};
+use planner_daemon::journal;
 use twinplan_tests::controller::ControllerSimProcess;
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::process::Daemon;
@@ -320,7 +320,12 @@ fn the_planners_operator_desk_refuses_bad_requests_and_keeps_serving() {
     let flag = OperatorRequest::new(
         2,
         fp,
-        &OperatorQuery::FlagFail { state: AssemblyState(1), skill: PartId(5), reason: "finger hits the jig".into() },
+        &OperatorQuery::FlagFail {
+            state: AssemblyState(1),
+            skill: PartId(5),
+            reason: "finger hits the jig".into(),
+            exact_state: false,
+        },
     );
     // While the planner waits for a bridge: what is not a flag is answered at once.
     let cases = [
@@ -382,7 +387,8 @@ fn the_planners_operator_desk_refuses_bad_requests_and_keeps_serving() {
             offset: rng.below(64) as u32,
             command: rng.below(if n % 2 == 0 { 8 } else { 256 }) as u8,
             skill: rng.below(if n % 3 == 0 { 256 } else { 12 }) as u8,
-            reserved: [rng.below(256) as u8; 2],
+            exact_state: rng.below(256) as u8,
+            reserved: [rng.below(256) as u8; 1],
             reason: [0; ipc_types::wire::REASON_LEN],
         };
         for b in request.reason.iter_mut().take(rng.below(20)) {
@@ -432,5 +438,5 @@ fn the_planners_operator_desk_refuses_bad_requests_and_keeps_serving() {
     assert_eq!((answer.status, answer.total, answer.flags), (TransportStatus::Ok, 0, vec![]), "no flag was taken");
     assert_serving(&mut planner);
     let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap_or_else(|e| panic!("{e}"));
-    assert!(!records.iter().any(|r| matches!(r, Record::Flag { .. })), "no refused flag is journalled");
+    assert!(!records.iter().any(|r| r.flag_change().is_some()), "no refused flag is journalled");
 }

@@ -66,7 +66,18 @@ fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
     let (first, second) = (cell.parts[plan[0] as usize].name.clone(), cell.parts[plan[1] as usize].name.clone());
     let (code, out, err) = world.operator(
         TWINPLAN,
-        &["flag", "fail", "--skill", &second, "--assembled", &first, "--reason", "finger hits the jig"],
+        // This state alone: a flag over the skill's whole key could leave the plan no way through.
+        &[
+            "flag",
+            "fail",
+            "--skill",
+            &second,
+            "--assembled",
+            &first,
+            "--reason",
+            "finger hits the jig",
+            "--exact-state",
+        ],
     );
     assert_eq!(code, Some(0), "{out}{err}");
     let (code, out, _) = world.operator(TWINPLAN, &["flag", "list"]);
@@ -105,7 +116,7 @@ fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
     let pair = (1u64 << plan[0], plan[1] as u8);
     let at = records
         .iter()
-        .position(|r| matches!(r, Record::Flag { state, skill, set: true, .. } if (*state, *skill) == pair))
+        .position(|r| r.flag_change().is_some_and(|(c, _)| c.set && (c.state.0, c.skill.0) == pair))
         .expect("the flag is journalled");
     let ran = |r: &Record| matches!(r, Record::Timing { state, skill, .. } if (*state, *skill) == pair);
     assert!(records[..at].iter().any(ran), "the pair was on the plan before the flag");
@@ -162,4 +173,116 @@ fn with_a_real_cells_reset_every_assembly_waits_for_reset_done() {
     let doc = finish(&mut run);
     assert_eq!(doc["phase2"]["episodes"], 3);
     assert!(doc["optimal_time_s"].is_null(), "no truth for a controller the run did not start");
+}
+
+/// A flag covers every state with its key (the state masked by the skill's interaction set as the twin answered
+/// it), and with `--exact-state` the named state alone: `flag list` says which, a second state of the key is
+/// flagged already, and clearing it from there clears the flag.
+#[test]
+fn a_flag_covers_its_key_and_with_exact_state_its_state_alone() {
+    let world = IpcWorld::new("flag-scope");
+    let cell = ipc_types::cell::builtin::cranfield().unwrap().cell;
+    let check = twinplan_tests::run(TWINPLAN, &["check", "--format", "json"]);
+    let check: serde_json::Value = serde_json::from_str(&check.stdout).unwrap();
+    let id = |name: &str| cell.parts.iter().position(|p| p.name == name).unwrap();
+    let names = |v: &serde_json::Value| -> Vec<String> {
+        v.as_array().unwrap().iter().map(|n| n.as_str().unwrap().to_string()).collect()
+    };
+    let sets: Vec<u64> = check["skills"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| names(&s["interaction_set"]).iter().fold(0u64, |set, n| set | 1 << id(n)))
+        .collect();
+
+    // Which skills succeed where, from the twin in this process: a flag over a key must leave a way through, or
+    // every episode would end at once and the run with them.
+    let twin = twin_sim::Twin::new(&cell).unwrap();
+    let successes = twin_sim::feasibility::explore(&twin, 1, &|_, _| {}).successes();
+    let full = (1u64 << cell.parts.len()) - 1;
+    let completes_without = |skill: usize, set: u64, key: u64| {
+        let mut reached = std::collections::BTreeSet::from([0u64]);
+        let mut layer = vec![0u64];
+        while let Some(s) = layer.pop() {
+            for k in successes.get(&ipc_types::AssemblyState(s)).into_iter().flatten() {
+                let next = s | 1 << k.0;
+                if (k.index() == skill && s & set == key) || !reached.insert(next) {
+                    continue;
+                }
+                layer.push(next);
+            }
+        }
+        reached.contains(&full)
+    };
+
+    let mut run = start_run(&world, &["--strategy", "model", "--episodes", "30", "--time-scale", "40"]);
+    wait_until("an episode", || !lines(&run.data).is_empty());
+    let plan: Vec<usize> =
+        lines(&run.data)[0]["plan"].as_array().unwrap().iter().map(|k| k.as_u64().unwrap() as usize).collect();
+    // A step of the plan (so the twin has answered it) whose set leaves out a part not yet assembled (its presence
+    // does not change the key), and whose key, flagged, leaves a complete sequence.
+    let (state, skill, outside) = (1..plan.len())
+        .find_map(|i| {
+            let (state, skill) = (plan[..i].iter().fold(0u64, |s, k| s | 1 << k), plan[i]);
+            let free = (0..cell.parts.len()).find(|&q| q != skill && state & 1 << q == 0 && sets[skill] & 1 << q == 0);
+            free.filter(|_| completes_without(skill, sets[skill], state & sets[skill])).map(|q| (state, skill, q))
+        })
+        .expect("a plan step whose key leaves a part out and a way through");
+    let listed = |state: u64| -> String {
+        (0..cell.parts.len())
+            .filter(|k| state & 1 << k != 0)
+            .map(|k| cell.parts[k].name.clone())
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let flag = |what: &str, state: u64, skill: usize, more: &[&str]| -> serde_json::Value {
+        let (assembled, skill) = (listed(state), cell.parts[skill].name.clone());
+        let mut args = vec!["flag", what, "--skill", &skill, "--assembled", &assembled];
+        args.extend(more);
+        let (code, out, err) = world.operator(TWINPLAN, &args);
+        assert_eq!(code, Some(0), "flag {what} {skill} with {assembled}: {out}{err}");
+        serde_json::from_str(&out).unwrap()
+    };
+    let list = || -> Vec<serde_json::Value> {
+        let (code, out, err) = world.operator(TWINPLAN, &["flag", "list"]);
+        assert_eq!(code, Some(0), "{out}{err}");
+        serde_json::from_str::<serde_json::Value>(&out).unwrap()["flags"].as_array().unwrap().clone()
+    };
+
+    assert_eq!(flag("fail", state, skill, &["--reason", "a cable in the way"])["detail"], "flag stored");
+    let flags = list();
+    assert_eq!(flags.len(), 1, "{flags:?}");
+    assert_eq!(flags[0]["skill"], cell.parts[skill].name.as_str());
+    assert_eq!(flags[0]["exact_state"], false, "{flags:?}");
+    let mut key_parts = names(&flags[0]["key_parts"]);
+    let mut expected = names(&check["skills"][skill]["interaction_set"]);
+    key_parts.sort();
+    expected.sort();
+    assert_eq!(key_parts, expected, "the flag's key is the skill's interaction set");
+    // Another state with the same key is covered already, and clearing from there clears the flag.
+    let same_key = state | 1 << outside;
+    assert_eq!(flag("fail", same_key, skill, &[])["detail"], "already flagged");
+    assert_eq!(flag("clear", same_key, skill, &[])["detail"], "flag cleared");
+    assert!(list().is_empty());
+
+    // With --exact-state the named state alone.
+    assert_eq!(flag("fail", state, skill, &["--exact-state"])["exact_state"], true);
+    let flags = list();
+    assert_eq!(flags.len(), 1, "{flags:?}");
+    assert_eq!(
+        (&flags[0]["exact_state"], &flags[0]["key_parts"]),
+        (&serde_json::json!(true), &serde_json::Value::Null)
+    );
+    assert_eq!(flag("fail", same_key, skill, &[])["detail"], "flag stored", "the other state is not covered");
+    assert_eq!(list().len(), 2);
+    // The keyed flag covers the named state too: one clear there clears both.
+    flag("clear", state, skill, &[]);
+    assert!(list().is_empty());
+
+    let doc = finish(&mut run);
+    assert_eq!(doc["phase2"]["episodes"], 30);
+    let (_, records) = journal::read(&run.data.join(journal::FILE_NAME)).unwrap();
+    let scopes: Vec<(bool, bool)> =
+        records.iter().filter_map(|r| r.flag_change()).map(|(c, _)| (c.set, c.exact_state)).collect();
+    assert_eq!(scopes, vec![(true, false), (false, false), (true, true), (true, false), (false, false)], "{scopes:?}");
 }

@@ -214,7 +214,7 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
     let (state, skill) = flagged.unwrap();
     let flag_at = records
         .iter()
-        .position(|r| matches!(r, Record::Flag { state: s, skill: k, set: true, .. } if (*s, *k) == (state, skill)))
+        .position(|r| r.flag_change().is_some_and(|(c, _)| c.set && (c.state.0, c.skill.0) == (state, skill)))
         .expect("the flag is journalled");
     assert!(
         !records[flag_at..]

@@ -250,8 +250,12 @@ pub enum FlagCommand {
         /// Why, for the journal.
         #[arg(long)]
         reason: Option<String>,
+        /// Cover this state alone. Without it the flag covers every state with the same key: the parts the twin
+        /// said the skill's outcome depends on, as they are here (for the rare cause the twin's set misses).
+        #[arg(long)]
+        exact_state: bool,
     },
-    /// Allow the skill again in this state.
+    /// Allow the skill again in this state (and every state its flag covers).
     Clear {
         #[arg(long)]
         skill: String,

@@ -121,6 +121,21 @@ pub(super) fn valid_state(bits: u64, parts: usize) -> Result<AssemblyState, Wire
     Ok(AssemblyState(bits))
 }
 
+/// An interaction set of `skill`: all ones, or parts of the cell only with the skill's own among them.
+pub(super) fn valid_set(set: u64, skill: PartId, parts: usize) -> Result<AssemblyState, WireError> {
+    if set == EVERY_PART {
+        return Ok(AssemblyState::EVERY_PART);
+    }
+    let beyond = set & !AssemblyState::full(parts).0;
+    if beyond != 0 {
+        return Err(WireError::SetBeyondParts { bits: beyond, parts });
+    }
+    if !AssemblyState(set).contains(skill) {
+        return Err(WireError::SetWithoutSkill { bits: set, skill: skill.0 });
+    }
+    Ok(AssemblyState(set))
+}
+
 pub(super) fn valid_part(id: u8, field: &'static str, parts: usize) -> Result<PartId, WireError> {
     if usize::from(id) < parts.min(MAX_PARTS) {
         Ok(PartId(id))
@@ -377,18 +392,7 @@ impl EvalResult {
     /// parts of the cell only and the skill's own among them (a set without it would let the answer for "the part
     /// is already in place" stand for a state where it is not).
     pub fn interaction_set(&self, skill: PartId, parts: usize) -> Result<AssemblyState, WireError> {
-        let set = self.interaction_set;
-        if set == EVERY_PART {
-            return Ok(AssemblyState::EVERY_PART);
-        }
-        let beyond = set & !AssemblyState::full(parts).0;
-        if beyond != 0 {
-            return Err(WireError::SetBeyondParts { bits: beyond, parts });
-        }
-        if !AssemblyState(set).contains(skill) {
-            return Err(WireError::SetWithoutSkill { bits: set, skill: skill.0 });
-        }
-        Ok(AssemblyState(set))
+        valid_set(self.interaction_set, skill, parts)
     }
 
     /// The query this answers, validated like a request.

@@ -23,8 +23,8 @@ pub use bridge::{
 pub use eval::{EVERY_PART, EvalKind, EvalQuery, EvalRequest, EvalResult, NO_PREVIOUS, WireEvidence};
 pub use names::{EVENT_BRIDGE_ANSWER, EVENT_REQUEST, ServiceNames};
 pub use operator::{
-    FLAGS_PER_REPLY, FlagEntry, OPERATOR_DETAIL_LEN, OperatorAnswer, OperatorCommand, OperatorQuery, OperatorReply,
-    OperatorRequest, REASON_LEN,
+    FLAGS_PER_REPLY, FlagEntry, FlagScope, OPERATOR_DETAIL_LEN, OperatorAnswer, OperatorCommand, OperatorQuery,
+    OperatorReply, OperatorRequest, REASON_LEN,
 };
 pub use status::{MAX_PLAN, PlannerPhase, PlannerStatus, SimAnnouncement};
 pub use text::{read_text, write_text};

@@ -7,7 +7,7 @@
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
-use super::eval::{NO_PREVIOUS, valid_part, valid_state};
+use super::eval::{NO_PREVIOUS, valid_part, valid_set, valid_state};
 use super::text::{read_text, write_text};
 use super::{TransportStatus, WireError};
 use crate::ids::{AssemblyState, MAX_PARTS, PartId};
@@ -66,16 +66,31 @@ impl OperatorCommand {
 /// An operator's request, decoded.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum OperatorQuery {
-    FlagFail { state: AssemblyState, skill: PartId, reason: String },
-    FlagClear { state: AssemblyState, skill: PartId, reason: String },
-    FlagList { offset: u32 },
+    /// `exact_state`: the flag covers `state` alone; else every state with the same key (the state masked by the
+    /// skill's interaction set, as the twin answered it).
+    FlagFail {
+        state: AssemblyState,
+        skill: PartId,
+        reason: String,
+        exact_state: bool,
+    },
+    FlagClear {
+        state: AssemblyState,
+        skill: PartId,
+        reason: String,
+    },
+    FlagList {
+        offset: u32,
+    },
     ResetDone,
     Plan,
 }
 
 /// Operator to planner.
+// v2: byte 30, reserved in v1, is `exact_state`; a v1 peer's zero there would have meant "exact" before flags were
+// keyed, so the name changes and iceoryx2 refuses the older peer instead.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("twinplan.OperatorRequest.v1")]
+#[type_name("twinplan.OperatorRequest.v2")]
 #[repr(C)]
 pub struct OperatorRequest {
     pub request_id: u64,
@@ -88,7 +103,9 @@ pub struct OperatorRequest {
     pub command: u8,
     /// The flagged pair's skill (flag commands), else `NO_PREVIOUS`.
     pub skill: u8,
-    pub reserved: [u8; 2],
+    /// `flag_fail`: 1, the flag covers `state` alone; 0, every state with the same interaction key.
+    pub exact_state: u8,
+    pub reserved: [u8; 1],
     pub reason: [u8; REASON_LEN],
 }
 
@@ -101,19 +118,21 @@ impl OperatorRequest {
             offset: 0,
             command: 0,
             skill: NO_PREVIOUS,
-            reserved: [0; 2],
+            exact_state: 0,
+            reserved: [0; 1],
             reason: [0; REASON_LEN],
         };
         let (command, reason) = match query {
-            OperatorQuery::FlagFail { state, skill, reason } | OperatorQuery::FlagClear { state, skill, reason } => {
+            OperatorQuery::FlagFail { state, skill, reason, exact_state } => {
                 r.state = state.0;
                 r.skill = skill.0;
-                let c = if matches!(query, OperatorQuery::FlagFail { .. }) {
-                    OperatorCommand::FlagFail
-                } else {
-                    OperatorCommand::FlagClear
-                };
-                (c, reason.as_str())
+                r.exact_state = u8::from(*exact_state);
+                (OperatorCommand::FlagFail, reason.as_str())
+            }
+            OperatorQuery::FlagClear { state, skill, reason } => {
+                r.state = state.0;
+                r.skill = skill.0;
+                (OperatorCommand::FlagClear, reason.as_str())
             }
             OperatorQuery::FlagList { offset } => {
                 r.offset = *offset;
@@ -139,7 +158,12 @@ impl OperatorRequest {
         Ok(match command {
             OperatorCommand::FlagFail => {
                 let (state, skill, reason) = pair()?;
-                OperatorQuery::FlagFail { state, skill, reason }
+                let exact_state = match self.exact_state {
+                    0 => false,
+                    1 => true,
+                    code => return Err(WireError::UnknownCode { field: "exact_state", code }),
+                };
+                OperatorQuery::FlagFail { state, skill, reason, exact_state }
             }
             OperatorCommand::FlagClear => {
                 let (state, skill, reason) = pair()?;
@@ -152,19 +176,26 @@ impl OperatorRequest {
     }
 }
 
-/// One flagged pair.
+/// One flag: the state an operator named, the skill, and the parts of its key.
+// v2 added `interaction_set`, and so changed `OperatorReply`'s size and name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("twinplan.FlagEntry.v1")]
+#[type_name("twinplan.FlagEntry.v2")]
 #[repr(C)]
 pub struct FlagEntry {
     pub state: u64,
+    /// The flag covers every state that agrees with `state` on these parts; all ones: `state` alone.
+    pub interaction_set: u64,
     pub skill: u8,
     pub reserved: [u8; 7],
 }
 
+/// One flag as an operator reads it: (the state named, the skill, the interaction set it covers, all ones for the
+/// named state alone), as `planner::flags::OperatorFlags::scopes` gives it.
+pub type FlagScope = (AssemblyState, PartId, AssemblyState);
+
 /// Planner to operator.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("twinplan.OperatorReply.v1")]
+#[type_name("twinplan.OperatorReply.v2")]
 #[repr(C)]
 pub struct OperatorReply {
     pub request_id: u64,
@@ -193,7 +224,7 @@ pub struct OperatorAnswer {
     pub status: TransportStatus,
     pub accepted: bool,
     pub total: u32,
-    pub flags: Vec<(AssemblyState, PartId)>,
+    pub flags: Vec<FlagScope>,
     pub plan: Vec<(PartId, Option<f64>)>,
     pub detail: String,
 }
@@ -215,7 +246,7 @@ impl OperatorReply {
             accepted: u8::from(accepted),
             command: request.command,
             count: 0,
-            flags: [FlagEntry { state: 0, skill: 0, reserved: [0; 7] }; FLAGS_PER_REPLY],
+            flags: [FlagEntry { state: 0, interaction_set: 0, skill: 0, reserved: [0; 7] }; FLAGS_PER_REPLY],
             plan: [NO_PREVIOUS; MAX_PARTS],
             plan_times_s: [f64::NAN; MAX_PARTS],
             detail: [0; OPERATOR_DETAIL_LEN],
@@ -225,12 +256,12 @@ impl OperatorReply {
     }
 
     /// Fills a `flag_list` answer: `flags` from the request's offset on, at most [`FLAGS_PER_REPLY`].
-    pub fn with_flags(mut self, all: &[(AssemblyState, PartId)], offset: usize) -> OperatorReply {
+    pub fn with_flags(mut self, all: &[FlagScope], offset: usize) -> OperatorReply {
         self.total = u32::try_from(all.len()).unwrap_or(u32::MAX);
         let page = all.iter().skip(offset).take(FLAGS_PER_REPLY);
         let mut n = 0u8;
-        for (slot, (state, skill)) in self.flags.iter_mut().zip(page) {
-            *slot = FlagEntry { state: state.0, skill: skill.0, reserved: [0; 7] };
+        for (slot, (state, skill, set)) in self.flags.iter_mut().zip(page) {
+            *slot = FlagEntry { state: state.0, interaction_set: set.0, skill: skill.0, reserved: [0; 7] };
             n += 1;
         }
         self.count = n;
@@ -265,7 +296,8 @@ impl OperatorReply {
         match command {
             Some(OperatorCommand::FlagList) => {
                 for f in self.flags.iter().take(count.min(FLAGS_PER_REPLY)) {
-                    flags.push((valid_state(f.state, parts)?, valid_part(f.skill, "flags.skill", parts)?));
+                    let skill = valid_part(f.skill, "flags.skill", parts)?;
+                    flags.push((valid_state(f.state, parts)?, skill, valid_set(f.interaction_set, skill, parts)?));
                 }
             }
             Some(OperatorCommand::Plan) => {
@@ -299,18 +331,31 @@ mod tests {
 
     #[test]
     fn requests_and_answers_round_trip_and_bad_fields_are_refused() {
-        let q = OperatorQuery::FlagFail { state: AssemblyState(5), skill: PartId(6), reason: "finger hit".into() };
+        let q = OperatorQuery::FlagFail {
+            state: AssemblyState(5),
+            skill: PartId(6),
+            reason: "finger hit".into(),
+            exact_state: true,
+        };
         let r = OperatorRequest::new(1, 9, &q);
+        assert_eq!(r.exact_state, 1);
         assert_eq!(r.decode(9), Ok(q));
+        assert_eq!(
+            OperatorRequest { exact_state: 2, ..r }.decode(9),
+            Err(WireError::UnknownCode { field: "exact_state", code: 2 })
+        );
         assert_eq!(r.decode(6), Err(WireError::OutOfRange { field: "skill", value: 6, parts: 6 }));
         assert!(OperatorRequest { command: 9, ..r }.decode(9).is_err());
         assert!(OperatorRequest { state: 1 << 20, ..r }.decode(9).is_err());
 
         let list = OperatorRequest::new(2, 9, &OperatorQuery::FlagList { offset: 1 });
-        let flags: Vec<(AssemblyState, PartId)> = (0..20).map(|i| (AssemblyState(i), PartId(1))).collect();
+        let flags: Vec<FlagScope> = (0..20).map(|i| (AssemblyState(i), PartId(1), AssemblyState(0b11 | i))).collect();
         let a = OperatorReply::new(&list, 9, TransportStatus::Ok, true, "").with_flags(&flags, 1).decode(9).unwrap();
         assert_eq!((a.total, a.flags.len()), (20, FLAGS_PER_REPLY));
-        assert_eq!(a.flags[0], (AssemblyState(1), PartId(1)));
+        assert_eq!(a.flags[0], (AssemblyState(1), PartId(1), AssemblyState(0b11)));
+        let exact = [(AssemblyState(1), PartId(1), AssemblyState::EVERY_PART)];
+        let a = OperatorReply::new(&list, 9, TransportStatus::Ok, true, "").with_flags(&exact, 0).decode(9).unwrap();
+        assert_eq!(a.flags, exact.to_vec());
 
         let plan = OperatorRequest::new(3, 9, &OperatorQuery::Plan);
         let steps = [(PartId(0), Some(9.5)), (PartId(5), None)];

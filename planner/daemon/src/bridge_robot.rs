@@ -25,6 +25,7 @@ use ipc_types::wire::{
 };
 use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
+use crate::ipc_twin::SharedAnswers;
 use crate::journal::{Appended, JournalError, Record, SharedJournal};
 use crate::operators::{DeskError, FlagChange, OperatorDesk, OperatorState};
 use planner::physical::{Execution, PhysicalTwin};
@@ -101,12 +102,7 @@ impl Past {
                 Record::Timing { .. } | Record::ExecutionEnded { .. } => {
                     executions.next().filter(|e| seen.insert(e.request_id)).map(Past::Execution)
                 }
-                Record::Flag { state, skill, set, .. } => Some(Past::Flag(FlagChange {
-                    state: AssemblyState(*state),
-                    skill: PartId(*skill),
-                    set: *set,
-                    exact_state: false,
-                })),
+                Record::Flag { .. } | Record::ScopedFlag { .. } => r.flag_change().map(|(c, _)| Past::Flag(c)),
                 Record::EpisodeEnd { phase, episode } if *phase == PlannerPhase::Twin.code() => {
                     Some(Past::TwinEpisodeEnd(*episode))
                 }
@@ -162,6 +158,8 @@ pub struct BridgeRobot {
     desk: OperatorDesk,
     /// What the operators said, and the plan they may ask for.
     pub operators: OperatorState,
+    /// The twin's answers as the learning holds them: what a flag's interaction set is read from.
+    answers: SharedAnswers,
 }
 
 impl std::fmt::Debug for BridgeRobot {
@@ -191,6 +189,7 @@ impl BridgeRobot {
         past: Vec<Past>,
         exec_timeout: Duration,
         desk: OperatorDesk,
+        answers: SharedAnswers,
     ) -> Result<BridgeRobot, BridgeRobotError> {
         let names = ServiceNames::new(&cell.name);
         let service = open::bridge_exec(&node, &names)?;
@@ -235,6 +234,7 @@ impl BridgeRobot {
             diverged: Vec::new(),
             desk,
             operators: OperatorState::default(),
+            answers,
         })
     }
 
@@ -247,7 +247,7 @@ impl BridgeRobot {
     pub fn serve_operators(&mut self, flags_now: bool) -> Result<(), BridgeRobotError> {
         // Every wait of phase 2 passes here: the planner's loop is alive while it serves its operators.
         ipc_services::supervision::alive();
-        self.desk.serve(&mut self.operators, &self.journal, flags_now)?;
+        self.desk.serve(&mut self.operators, &self.journal, &self.answers.borrow(), flags_now)?;
         Ok(())
     }
 
@@ -269,12 +269,10 @@ impl BridgeRobot {
         }
         self.serve_operators(true)?;
         due.append(&mut self.operators.pending);
+        // The agent applies them right away, before anything else is evaluated: the set read now is its own.
+        let answers = self.answers.borrow();
         for f in &due {
-            if f.set {
-                self.operators.flags.insert((f.state, f.skill));
-            } else {
-                self.operators.flags.remove(&(f.state, f.skill));
-            }
+            self.operators.apply(f, &answers, self.cell_fingerprint);
         }
         Ok(due)
     }
@@ -637,7 +635,7 @@ impl PhysicalTwin for BridgeRobot {
             self.stats.diverged += 1;
             self.diverged.push(past);
         }
-        if self.operators.flags.contains(&(state, skill)) {
+        if self.operators.flags.is_flagged(state, skill) {
             // The agent chose before the flag reached it; the robot never runs a flagged pair.
             return Execution::Interrupted { why: "an operator flagged this skill here: not sent".into() };
         }
@@ -675,15 +673,21 @@ mod tests {
                 detail: "stop".into(),
             },
             Record::EpisodeEnd { phase: 2, episode: 1 },
+            Record::ScopedFlag { state: 1, skill: 2, set: false, exact_state: false, reason: String::new() },
         ];
         let past = Past::from_journal(&records);
-        assert_eq!(past.len(), 4, "a physical episode's end is not an event of the replay: {past:?}");
+        assert_eq!(past.len(), 5, "a physical episode's end is not an event of the replay: {past:?}");
+        assert_eq!(
+            past[4],
+            Past::Flag(FlagChange { state: AssemblyState(1), skill: PartId(2), set: false, exact_state: false })
+        );
         assert_eq!(past[0], Past::TwinEpisodeEnd(3));
         assert!(matches!(&past[1], Past::Execution(e) if e.request_id == 10
             && e.execution == Execution::Completed { duration_s: 4.0 }));
         assert_eq!(
             past[2],
-            Past::Flag(FlagChange { state: AssemblyState(1), skill: PartId(2), set: true, exact_state: false })
+            Past::Flag(FlagChange { state: AssemblyState(1), skill: PartId(2), set: true, exact_state: true }),
+            "an older planner's flag covered its state alone"
         );
         assert!(matches!(&past[3], Past::Execution(e) if e.request_id == 11
             && matches!(e.execution, Execution::Failed { .. }) && e.last == Some(PartId(0))));

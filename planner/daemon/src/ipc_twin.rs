@@ -32,6 +32,10 @@ use crate::journal::{JournalError, Record, SharedJournal};
 use planner::caches::{Evaluated, EvaluationCache};
 use planner::twin::TwinEvaluator;
 
+/// Every answer the evaluator has given in this process, as the learning state's cache holds them (it learns each
+/// answer it is given and nothing else): the operator desk reads a flag's interaction set from it.
+pub type SharedAnswers = std::rc::Rc<std::cell::RefCell<EvaluationCache>>;
+
 /// Why the evaluator could not answer.
 #[derive(Debug, thiserror::Error)]
 pub enum IpcTwinError {
@@ -102,6 +106,7 @@ pub struct IpcTwin {
     journal: SharedJournal,
     /// Results journalled before a restart, answered without asking.
     recorded: EvaluationCache,
+    given: SharedAnswers,
     next_request: u64,
     turn: u64,
     timeout: Duration,
@@ -157,6 +162,7 @@ impl IpcTwin {
             answered,
             journal,
             recorded,
+            given: SharedAnswers::default(),
             // Request ids only need to be unique within this planner process's life.
             next_request: 1,
             turn: 0,
@@ -165,6 +171,11 @@ impl IpcTwin {
             simulation_errors,
             failed: None,
         })
+    }
+
+    /// The answers given so far, shared.
+    pub fn answers(&self) -> SharedAnswers {
+        self.given.clone()
     }
 
     /// The error that stopped the evaluator, if any (the agent only sees failed evaluations).
@@ -445,7 +456,18 @@ impl IpcTwin {
             return stopped();
         }
         match self.ask(query) {
-            Ok(result) => result,
+            Ok(result) => {
+                let mut given = self.given.borrow_mut();
+                match query {
+                    EvalQuery::Skill { state, skill } => {
+                        given.insert_skill(self.fingerprint, state, skill, result.clone())
+                    }
+                    EvalQuery::Transit { state, previous, skill } => {
+                        given.insert_transit(self.fingerprint, state, previous, skill, result.clone())
+                    }
+                };
+                result
+            }
             Err(e) => {
                 self.failed = Some(e);
                 stopped()

@@ -351,7 +351,7 @@ fn with_robot(
         "replaying the journal"
     );
     let desk = OperatorDesk::new(&robot_node, cell, publisher)?;
-    let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout, desk)?;
+    let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout, desk, twin.answers())?;
 
     let mut sequence = 0u64;
     let mut stopped: Option<DaemonError> = None;

@@ -6,8 +6,6 @@
 //! acknowledged, so an accepted flag survives any crash; it reaches the agent before its next choice and the robot
 //! adapter refuses to send a flagged pair even if asked.
 
-use std::collections::BTreeSet;
-
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
@@ -15,24 +13,69 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, Node, OperatorService, ServiceError};
 use ipc_types::wire::{
-    OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, PlannerStatus, ServiceNames, TransportStatus,
+    FlagScope, OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, PlannerStatus, ServiceNames,
+    TransportStatus,
 };
 use ipc_types::{AssemblyState, PartId};
 
 use crate::journal::{JournalError, Record, SharedJournal};
+use planner::caches::EvaluationCache;
 pub use planner::flags::FlagChange;
+use planner::flags::OperatorFlags;
 
 /// What the operators said that the planner has not acted on yet, and what it tells them.
 #[derive(Debug, Default)]
 pub struct OperatorState {
-    /// Every flag in force.
-    pub flags: BTreeSet<(AssemblyState, PartId)>,
+    /// Every operator flag the agent has been given, each with the interaction set it covers.
+    pub flags: OperatorFlags,
     /// Flag changes the agent has not applied yet.
     pub pending: Vec<FlagChange>,
     /// An operator said the cell is reset since the last episode.
     pub reset_done: bool,
     /// The latest plan with each step's expected seconds, for `twinplan plan`.
     pub plan: Vec<(PartId, Option<f64>)>,
+}
+
+impl OperatorState {
+    /// Applies a change as the learning does (`LearningState::flag_fail_within`): the flag covers the key of the
+    /// twin's answer for the pair, or the named state alone with `exact_state` or where the twin never answered.
+    pub fn apply(&mut self, change: &FlagChange, answers: &EvaluationCache, fingerprint: u64) {
+        apply(&mut self.flags, change, answers, fingerprint);
+    }
+
+    /// Every flag with the set it covers, in force or taken and not yet given to the agent (read as it would be
+    /// applied now).
+    pub fn scopes(&self, answers: &EvaluationCache, fingerprint: u64) -> Vec<FlagScope> {
+        let mut flags = self.flags.clone();
+        for change in &self.pending {
+            apply(&mut flags, change, answers, fingerprint);
+        }
+        flags.scopes().collect()
+    }
+
+    /// Whether a flag covers the pair, counting the changes not yet given to the agent.
+    fn covers(&self, state: AssemblyState, skill: PartId, answers: &EvaluationCache, fingerprint: u64) -> bool {
+        if self.pending.is_empty() {
+            return self.flags.is_flagged(state, skill);
+        }
+        let mut flags = self.flags.clone();
+        for change in &self.pending {
+            apply(&mut flags, change, answers, fingerprint);
+        }
+        flags.is_flagged(state, skill)
+    }
+}
+
+fn apply(flags: &mut OperatorFlags, change: &FlagChange, answers: &EvaluationCache, fingerprint: u64) {
+    if !change.set {
+        flags.clear(change.state, change.skill);
+        return;
+    }
+    let set = match answers.skill(fingerprint, change.state, change.skill) {
+        Some(known) if !change.exact_state => known.interaction_set,
+        _ => AssemblyState::EVERY_PART,
+    };
+    flags.fail(change.state, change.skill, set);
 }
 
 pub struct OperatorDesk {
@@ -91,6 +134,7 @@ impl OperatorDesk {
         &mut self,
         state: &mut OperatorState,
         journal: &SharedJournal,
+        answers: &EvaluationCache,
         flags_now: bool,
     ) -> Result<(), DeskError> {
         if let Err(e) = self.status.update_connections() {
@@ -99,7 +143,7 @@ impl OperatorDesk {
         if flags_now {
             for active in std::mem::take(&mut self.deferred) {
                 let request = *active.payload();
-                let reply = self.answer(&request, state, journal)?;
+                let reply = self.answer(&request, state, journal, answers)?;
                 active.send_copy(reply).map_err(|e| ServiceError::new("respond", &self.name, e))?;
             }
         }
@@ -113,7 +157,7 @@ impl OperatorDesk {
                 self.deferred.push(active);
                 continue;
             }
-            let reply = self.answer(&request, state, journal)?;
+            let reply = self.answer(&request, state, journal, answers)?;
             active.send_copy(reply).map_err(|e| ServiceError::new("respond", &self.name, e))?;
         }
         Ok(())
@@ -124,6 +168,7 @@ impl OperatorDesk {
         request: &OperatorRequest,
         state: &mut OperatorState,
         journal: &SharedJournal,
+        answers: &EvaluationCache,
     ) -> Result<OperatorReply, DeskError> {
         let reply = |status, accepted, detail: &str| {
             OperatorReply::new(request, self.cell_fingerprint, status, accepted, detail)
@@ -137,14 +182,18 @@ impl OperatorDesk {
             Err(why) => return Ok(reply(TransportStatus::Malformed, false, &why.to_string())),
         };
         Ok(match query {
-            OperatorQuery::FlagFail { state: s, skill, reason } => {
-                self.flag(state, journal, s, skill, true, &reason, reply)?
+            OperatorQuery::FlagFail { state: s, skill, reason, exact_state } => {
+                let change = FlagChange { state: s, skill, set: true, exact_state };
+                let present = state.covers(s, skill, answers, self.cell_fingerprint);
+                self.flag(state, journal, change, present, &reason, reply)?
             }
             OperatorQuery::FlagClear { state: s, skill, reason } => {
-                self.flag(state, journal, s, skill, false, &reason, reply)?
+                let change = FlagChange { state: s, skill, set: false, exact_state: false };
+                let present = state.covers(s, skill, answers, self.cell_fingerprint);
+                self.flag(state, journal, change, present, &reason, reply)?
             }
             OperatorQuery::FlagList { offset } => {
-                let all: Vec<(AssemblyState, PartId)> = state.flags.iter().copied().collect();
+                let all = state.scopes(answers, self.cell_fingerprint);
                 reply(TransportStatus::Ok, true, "").with_flags(&all, offset as usize)
             }
             OperatorQuery::ResetDone => {
@@ -156,33 +205,28 @@ impl OperatorDesk {
         })
     }
 
-    /// Sets or clears one flag: journalled first, then in force, then the agent is told.
-    #[allow(clippy::too_many_arguments)]
+    /// Sets or clears one flag: journalled first, then the agent is told (in force from then on, with the
+    /// interaction set the agent reads for it).
     fn flag(
         &self,
         state: &mut OperatorState,
         journal: &SharedJournal,
-        s: AssemblyState,
-        skill: PartId,
-        set: bool,
+        change: FlagChange,
+        present: bool,
         reason: &str,
         reply: impl Fn(TransportStatus, bool, &str) -> OperatorReply,
     ) -> Result<OperatorReply, DeskError> {
-        let present = state.flags.contains(&(s, skill));
+        let FlagChange { state: s, skill, set, exact_state } = change;
         if !set && !present {
             return Ok(reply(TransportStatus::Ok, false, "no such flag"));
         }
         if set && present {
             return Ok(reply(TransportStatus::Ok, true, "already flagged"));
         }
-        journal.borrow_mut().append(&Record::Flag { state: s.0, skill: skill.0, set, reason: reason.to_string() })?;
-        if set {
-            state.flags.insert((s, skill));
-        } else {
-            state.flags.remove(&(s, skill));
-        }
-        state.pending.push(FlagChange { state: s, skill, set, exact_state: false });
-        tracing::info!(state = s.0, skill = skill.0, set, reason = %reason, "operator flag stored");
+        let record = Record::ScopedFlag { state: s.0, skill: skill.0, set, exact_state, reason: reason.to_string() };
+        journal.borrow_mut().append(&record)?;
+        state.pending.push(change);
+        tracing::info!(state = s.0, skill = skill.0, set, exact_state, reason = %reason, "operator flag stored");
         Ok(reply(TransportStatus::Ok, true, if set { "flag stored" } else { "flag cleared" }))
     }
 }
@@ -247,4 +291,45 @@ pub fn ask_planner(
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     Err(AskError::NoAnswer { service, waited_s: limit.as_secs() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use planner::caches::Evaluated;
+
+    #[test]
+    fn a_flag_covers_the_key_of_the_twins_answer_unless_exact_or_unanswered() {
+        let (fp, s) = (7, AssemblyState);
+        let mut answers = EvaluationCache::default();
+        // Skill 2 depends on parts 0, 1 and 2: part 3's presence changes nothing.
+        answers.insert_skill(fp, s(0b0001), PartId(2), Evaluated::success().within(s(0b0111)));
+        let mut operators = OperatorState::default();
+        let keyed = FlagChange { state: s(0b1001), skill: PartId(2), set: true, exact_state: false };
+        operators.pending.push(keyed);
+        assert_eq!(operators.scopes(&answers, fp), vec![(s(0b1001), PartId(2), s(0b0111))], "listed while pending");
+        assert!(operators.covers(s(0b0001), PartId(2), &answers, fp), "a pending flag covers its key");
+        operators.pending.clear();
+        operators.apply(&keyed, &answers, fp);
+        assert!(operators.flags.is_flagged(s(0b0001), PartId(2)));
+        assert!(!operators.flags.is_flagged(s(0b0011), PartId(2)), "part 1 is in the set: another key");
+
+        let exact = FlagChange { state: s(0b0011), skill: PartId(2), set: true, exact_state: true };
+        let unanswered = FlagChange { state: s(0b0001), skill: PartId(5), set: true, exact_state: false };
+        operators.apply(&exact, &answers, fp);
+        operators.apply(&unanswered, &answers, fp);
+        let mut scopes = operators.scopes(&answers, fp);
+        scopes.sort();
+        let every = AssemblyState::EVERY_PART;
+        assert_eq!(
+            scopes,
+            vec![(s(0b0001), PartId(5), every), (s(0b0011), PartId(2), every), (s(0b1001), PartId(2), s(0b0111))]
+        );
+        assert!(!operators.covers(s(0b1011), PartId(2), &answers, fp), "an exact flag covers its state alone");
+
+        // A clear from another state of the key clears the keyed flag.
+        operators.apply(&FlagChange { set: false, state: s(0b0001), ..keyed }, &answers, fp);
+        assert!(!operators.flags.is_flagged(s(0b1001), PartId(2)));
+        assert!(operators.flags.is_flagged(s(0b0011), PartId(2)));
+    }
 }

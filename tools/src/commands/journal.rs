@@ -54,7 +54,8 @@ fn print_text(j: &Inspection) {
     }
     for f in &j.flags_in_force {
         let assembled = if f.assembled.is_empty() { "nothing".to_string() } else { f.assembled.join(", ") };
-        println!("flag: {} with {assembled} assembled ({})", f.skill, f.reason);
+        let scope = if f.exact_state { "this state only" } else { "every state with its key" };
+        println!("flag: {} with {assembled} assembled, {scope} ({})", f.skill, f.reason);
     }
     if !j.samples.is_empty() {
         println!("samples per (previous skill, skill):");

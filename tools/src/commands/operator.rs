@@ -72,24 +72,28 @@ pub fn flag(global: &Global, args: &FlagArgs) -> Outcome {
         Ok((state, skill))
     };
     let names = |s: AssemblyState| s.parts().map(|k| cell.part(k).name.clone()).collect::<Vec<_>>();
+    // `exact_state` is None for a clear.
+    let change = |skill: &str, assembled: &str, reason: &Option<String>, exact_state: Option<bool>| -> Outcome {
+        let (state, k) = pair(skill, assembled)?;
+        let reason = reason.clone().unwrap_or_default();
+        let query = match exact_state {
+            Some(exact_state) => OperatorQuery::FlagFail { state, skill: k, reason, exact_state },
+            None => OperatorQuery::FlagClear { state, skill: k, reason },
+        };
+        let answer = ask_planner(global, &args.operator, cell, &query)?;
+        let doc = json!({"skill": cell.part(k).name, "assembled": names(state), "set": exact_state.is_some(),
+                         "exact_state": exact_state.unwrap_or(false), "accepted": answer.accepted,
+                         "detail": answer.detail});
+        emit(global, &doc, |_| {
+            println!("{}: {} with {} assembled", answer.detail, cell.part(k).name, listed(names(state), "nothing"));
+        })?;
+        if answer.accepted { Ok(()) } else { Err(Failure::shown(Failure::Refused(anyhow!("{}", answer.detail)))) }
+    };
     match &args.command {
-        FlagCommand::Fail { skill, assembled, reason } | FlagCommand::Clear { skill, assembled, reason } => {
-            let (state, k) = pair(skill, assembled)?;
-            let reason = reason.clone().unwrap_or_default();
-            let set = matches!(args.command, FlagCommand::Fail { .. });
-            let query = if set {
-                OperatorQuery::FlagFail { state, skill: k, reason }
-            } else {
-                OperatorQuery::FlagClear { state, skill: k, reason }
-            };
-            let answer = ask_planner(global, &args.operator, cell, &query)?;
-            let doc = json!({"skill": cell.part(k).name, "assembled": names(state), "set": set,
-                             "accepted": answer.accepted, "detail": answer.detail});
-            emit(global, &doc, |_| {
-                println!("{}: {} with {} assembled", answer.detail, cell.part(k).name, listed(names(state), "nothing"));
-            })?;
-            if answer.accepted { Ok(()) } else { Err(Failure::shown(Failure::Refused(anyhow!("{}", answer.detail)))) }
+        FlagCommand::Fail { skill, assembled, reason, exact_state } => {
+            change(skill, assembled, reason, Some(*exact_state))
         }
+        FlagCommand::Clear { skill, assembled, reason } => change(skill, assembled, reason, None),
         FlagCommand::List => {
             let mut flags = Vec::new();
             loop {
@@ -101,14 +105,28 @@ pub fn flag(global: &Global, args: &FlagArgs) -> Outcome {
                     break;
                 }
             }
-            let doc: Vec<_> =
-                flags.iter().map(|(s, k)| json!({"skill": cell.part(*k).name, "assembled": names(*s)})).collect();
+            // A flag covers every state that agrees with the named one on its set's parts (the key), or the named
+            // state alone.
+            let key_parts = |set: AssemblyState| {
+                (set != AssemblyState::EVERY_PART).then(|| names(set.masked(AssemblyState::full(cell.part_count()))))
+            };
+            let doc: Vec<_> = flags
+                .iter()
+                .map(|(s, k, set)| {
+                    json!({"skill": cell.part(*k).name, "assembled": names(*s),
+                           "exact_state": key_parts(*set).is_none(), "key_parts": key_parts(*set)})
+                })
+                .collect();
             emit(global, &json!({"flags": doc}), |_| {
                 if flags.is_empty() {
                     println!("no skill is flagged");
                 }
-                for (s, k) in &flags {
-                    println!("{} with {} assembled", cell.part(*k).name, listed(names(*s), "nothing"));
+                for (s, k, set) in &flags {
+                    let scope = match key_parts(*set) {
+                        None => "this state only".to_string(),
+                        Some(parts) => format!("every state where {} are as here", listed(parts, "nothing")),
+                    };
+                    println!("{} with {} assembled: {scope}", cell.part(*k).name, listed(names(*s), "nothing"));
                 }
             })
         }

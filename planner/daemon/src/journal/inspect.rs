@@ -42,6 +42,9 @@ pub struct Inspection {
 pub struct FlagInForce {
     pub skill: String,
     pub assembled: Vec<String>,
+    /// It covers `assembled` alone (`flag fail --exact-state`, or a flag of an older planner); else every state
+    /// with the same key, the set being the twin's answer's when the planner applied it.
+    pub exact_state: bool,
     pub reason: String,
 }
 
@@ -99,7 +102,7 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
     let mut executions = BTreeSet::new();
     let mut duplicate_ids = BTreeSet::new();
     let mut evaluations = BTreeSet::new();
-    let mut flags: BTreeMap<(u64, u8), (u64, String)> = BTreeMap::new();
+    let mut flags: BTreeMap<(u64, u8), (u64, bool, String)> = BTreeMap::new();
     let mut samples: BTreeMap<(Option<u8>, u8), Vec<f64>> = BTreeMap::new();
     for (index, record) in scan.records.iter().enumerate() {
         if let Some(id) = record.execution_request()
@@ -134,13 +137,15 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
                 counts.ended += 1;
                 counts.foreign += u64::from(beyond_parts(*state, &[*last, Some(*skill)]));
             }
-            Record::Flag { state, skill, set, reason } => {
+            Record::Flag { .. } | Record::ScopedFlag { .. } => {
+                let Some((change, reason)) = record.flag_change() else { continue };
+                let (state, skill) = (change.state.0, change.skill.0);
                 counts.flags += 1;
-                counts.foreign += u64::from(beyond_parts(*state, &[Some(*skill)]));
-                if *set {
-                    flags.insert((*state, *skill), (index as u64, reason.clone()));
+                counts.foreign += u64::from(beyond_parts(state, &[Some(skill)]));
+                if change.set {
+                    flags.insert((state, skill), (index as u64, change.exact_state, reason.to_string()));
                 } else {
-                    flags.remove(&(*state, *skill));
+                    flags.remove(&(state, skill));
                 }
             }
             Record::EpisodeEnd { phase: 1, .. } => counts.twin_episodes += 1,
@@ -150,8 +155,8 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
 
     let mut in_force: Vec<(u64, FlagInForce)> = flags
         .into_iter()
-        .map(|((state, skill), (at, reason))| {
-            (at, FlagInForce { skill: name(skill), assembled: assembled(state), reason })
+        .map(|((state, skill), (at, exact_state, reason))| {
+            (at, FlagInForce { skill: name(skill), assembled: assembled(state), exact_state, reason })
         })
         .collect();
     in_force.sort_by_key(|(at, _)| *at);
@@ -264,7 +269,7 @@ mod tests {
             timing(2, 5.0),
             Record::Flag { state: 1, skill: 6, set: true, reason: "finger hit the peg".into() },
             Record::Flag { state: 0, skill: 2, set: true, reason: "x".into() },
-            Record::Flag { state: 0, skill: 2, set: false, reason: String::new() },
+            Record::ScopedFlag { state: 0, skill: 2, set: false, exact_state: false, reason: String::new() },
             Record::EpisodeEnd { phase: 1, episode: 1 },
             Record::EpisodeEnd { phase: 2, episode: 1 },
         ] {
@@ -276,6 +281,7 @@ mod tests {
         assert_eq!((seen.twin_episodes, seen.physical_episodes), (1, 1));
         assert_eq!(seen.flags_in_force.len(), 1);
         assert_eq!(seen.flags_in_force[0].skill, cell().parts[6].name);
+        assert!(seen.flags_in_force[0].exact_state, "an older planner's flag covers its state alone");
         assert_eq!(seen.samples.len(), 1);
         let group = &seen.samples[0];
         assert_eq!((group.count, group.mean_s, group.min_s, group.max_s), (2, 4.5, 4.0, 5.0));

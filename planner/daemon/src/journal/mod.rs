@@ -25,8 +25,9 @@ use std::io::{self, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use ipc_types::wire::EvalQuery;
-use ipc_types::{AssemblyState, Evidence, ExecOutcome, Outcome};
+use ipc_types::{AssemblyState, Evidence, ExecOutcome, Outcome, PartId};
 use planner::caches::Evaluated;
+use planner::flags::FlagChange;
 use serde::{Deserialize, Serialize};
 
 /// Bumped when a record's meaning changes.
@@ -78,6 +79,11 @@ pub enum Record {
     /// query's on `interaction_set` (`u64::MAX`: the query's state only). What every evaluation is written as
     /// now; an [`Record::Evaluation`] of an older planner holds for its exact state.
     KeyedEvaluation { query: EvalQuery, interaction_set: u64, outcome: Outcome, evidence: Evidence, sim_time_s: f64 },
+    /// An operator set (or cleared) a failed-skill flag: with `exact_state`, for `state` alone; else for every state
+    /// with its key (the interaction set is the twin's answer's, read when the flag is applied, so a replay reads
+    /// the same one). What every flag is written as now; a [`Record::Flag`] of an older planner covered its state
+    /// alone.
+    ScopedFlag { state: u64, skill: u8, set: bool, exact_state: bool, reason: String },
 }
 
 /// An evaluation record of either form, read one way.
@@ -88,6 +94,26 @@ pub struct JournalledEvaluation<'r> {
     pub outcome: Outcome,
     pub evidence: &'r Evidence,
     pub sim_time_s: f64,
+}
+
+impl Record {
+    /// The operator's flag change, if this is one, and its reason (an older `Flag` keeps its meaning: its state
+    /// alone).
+    pub fn flag_change(&self) -> Option<(FlagChange, &str)> {
+        let change = |state: u64, skill: u8, set: bool, exact_state: bool| FlagChange {
+            state: AssemblyState(state),
+            skill: PartId(skill),
+            set,
+            exact_state,
+        };
+        match self {
+            Record::Flag { state, skill, set, reason } => Some((change(*state, *skill, *set, true), reason)),
+            Record::ScopedFlag { state, skill, set, exact_state, reason } => {
+                Some((change(*state, *skill, *set, *exact_state), reason))
+            }
+            _ => None,
+        }
+    }
 }
 
 impl JournalledEvaluation<'_> {
@@ -237,7 +263,7 @@ impl Journal {
                     let keep = match r {
                         Record::Evaluation { .. } | Record::KeyedEvaluation { .. } => physics_same,
                         Record::Timing { .. } | Record::ExecutionEnded { .. } => motions_same,
-                        Record::Flag { .. } => true,
+                        Record::Flag { .. } | Record::ScopedFlag { .. } => true,
                         Record::EpisodeEnd { .. } => false,
                     };
                     if !keep {
@@ -532,7 +558,7 @@ pub(crate) fn sync_dir(path: &Path) -> io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_types::{AssemblyState, EvidenceKind, PartId};
+    use ipc_types::EvidenceKind;
 
     fn cell() -> ipc_types::Cell {
         ipc_types::cell::builtin::cranfield().map(|l| l.cell).unwrap_or_else(|e| panic!("{e}"))
@@ -595,6 +621,18 @@ mod tests {
         assert_eq!(back, keyed);
         assert_eq!(back.evaluation().map(|e| e.interaction_set), Some(AssemblyState(0b011)));
         assert!(back.is_twin_result());
+    }
+
+    #[test]
+    fn an_old_flag_record_keeps_its_meaning_and_a_scoped_one_says_its_scope() {
+        let (old, reason) = flag().flag_change().map(|(c, r)| (c, r.to_string())).expect("a flag");
+        assert_eq!((old.state, old.skill, old.set), (AssemblyState(1), PartId(6), true));
+        assert!(old.exact_state, "an older planner's flag covered its own state only");
+        assert_eq!(reason, "finger hit the peg");
+        let keyed = Record::ScopedFlag { state: 1, skill: 6, set: true, exact_state: false, reason: String::new() };
+        let back: Record = postcard::from_bytes(&encode(&keyed)).expect("decodes");
+        assert_eq!(back.flag_change().map(|(c, _)| c.exact_state), Some(false));
+        assert!(evaluation(0).flag_change().is_none());
     }
 
     #[test]
