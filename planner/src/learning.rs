@@ -177,6 +177,11 @@ impl LearningState {
             if self.known_skill(at.state, k) != Some(Outcome::Success) || self.flags.is_flagged(at.state, k) {
                 continue;
             }
+            // A step after which some skill has no way left (every future key of it a known failure) is a dead end
+            // whatever follows: the keys' rules decide it here, without walking the states below it.
+            if !self.evaluations.leaves_a_way(self.cell.fingerprint, at.state, k, self.parts(), false) {
+                continue;
+            }
             if self.transit(twin, at.state, at.last, k) == Outcome::Success && self.completable(twin, at.after(k)) {
                 self.memo.known.insert(at);
                 return true;

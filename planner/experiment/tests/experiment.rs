@@ -44,7 +44,8 @@ fn run(config: &ExperimentConfig, variant: Variant, run: usize) -> RunResult {
 #[test]
 fn the_truth_is_the_twins_map() {
     let (truth, _) = world();
-    assert_eq!(truth.results.skill_count(), 305);
+    // 305 reachable (state, skill) pairs, answered by 156 distinct keys.
+    assert_eq!(truth.results.skill_count(), 156);
     assert_eq!(truth.reachable_states(), Some(72));
     assert_eq!(truth.dead_end_states(), Some(40));
     let fastest = truth.optimum.fastest.as_ref().unwrap_or_else(|| panic!("no plan"));
