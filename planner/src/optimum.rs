@@ -138,6 +138,12 @@ pub fn step_costs(plan: &[PartId], cost: &dyn Fn(EtState, PartId) -> f64) -> Vec
         .collect()
 }
 
+/// Whether a plan of `cost` is within `tolerance` (relative) of `best`: the one test behind every "converged" and
+/// "within the tolerance" figure, with a margin for the rounding of sums of times.
+pub fn within_tolerance(cost: f64, best: f64, tolerance: f64) -> bool {
+    cost <= best * (1.0 + tolerance) + 1e-9
+}
+
 /// `Σ γ^i c_i`.
 pub fn discounted_sum(costs: &[f64], gamma: f64) -> f64 {
     costs.iter().rev().fold(0.0, |acc, c| c + gamma * acc)

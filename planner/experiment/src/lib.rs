@@ -38,7 +38,7 @@ use planner::error::PlannerError;
 use planner::learning::LearningState;
 use planner::model_based::ModelParams;
 use planner::nominal::twin_duration_prior;
-use planner::optimum::{discounted_sum, step_costs};
+use planner::optimum::{discounted_sum, step_costs, within_tolerance};
 use planner::params::Hyperparameters;
 use planner::rng::RunSeeds;
 use planner::session::Session;
@@ -368,7 +368,7 @@ fn first_valid(rows: &[TwinRow]) -> Option<u64> {
 /// The first episode (from 1) from which every value stays within `tolerance` (relative) of `target` to the end;
 /// None if the last one is not within it. A missing value (no feasible plan) is never within.
 pub fn converged_from(values: &[Option<f64>], target: f64, tolerance: f64) -> Option<u64> {
-    let within = |v: &Option<f64>| v.is_some_and(|v| v <= target * (1.0 + tolerance) + 1e-9);
+    let within = |v: &Option<f64>| v.is_some_and(|v| within_tolerance(v, target, tolerance));
     let tail = values.iter().rev().take_while(|v| within(v)).count();
     (tail > 0).then(|| (values.len() - tail) as u64 + 1)
 }
@@ -376,7 +376,7 @@ pub fn converged_from(values: &[Option<f64>], target: f64, tolerance: f64) -> Op
 /// The share of the second half of `values` within `tolerance` of `target`; None for no values.
 pub fn share_within(values: &[Option<f64>], target: f64, tolerance: f64) -> Option<f64> {
     let half = &values[values.len() / 2..];
-    let within = half.iter().filter(|v| v.is_some_and(|v| v <= target * (1.0 + tolerance) + 1e-9)).count();
+    let within = half.iter().filter(|v| v.is_some_and(|v| within_tolerance(v, target, tolerance))).count();
     (!half.is_empty()).then(|| within as f64 / half.len() as f64)
 }
 

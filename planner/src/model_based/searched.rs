@@ -136,7 +136,7 @@ pub(super) fn stop_check(
         let found =
             best_plan(parts, EtState::START, &costs, &mut |n| steps(ls, twin, true, &none, n, &mut ignored), limits);
         let bound = found.lower_bound;
-        if bound.is_finite() && cost_of_plan <= bound * (1.0 + tolerance) + 1e-9 {
+        if bound.is_finite() && crate::optimum::within_tolerance(cost_of_plan, bound, tolerance) {
             within += 1;
         }
         let best = found.plan.as_ref().map_or(bound, |(_, c)| *c);

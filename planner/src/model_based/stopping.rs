@@ -46,7 +46,7 @@ pub fn stop_check(
         graph.solve(|e: &Edge| draw[e.pair as usize], &mut value, &mut choice);
         let best = value.get(START).copied().unwrap_or(f64::INFINITY);
         let cost: f64 = pairs.iter().map(|&p| draw[p]).sum();
-        if cost <= best * (1.0 + tolerance) + 1e-9 {
+        if crate::optimum::within_tolerance(cost, best, tolerance) {
             within += 1;
         }
         if best.is_finite() && best > 0.0 {
