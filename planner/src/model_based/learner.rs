@@ -110,7 +110,17 @@ impl ModelLearner {
     ) -> Option<(Vec<PartId>, f64)> {
         let est = self.estimates(ls);
         if searched::by_search(ls) {
-            return searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &est.mean, &mut 0);
+            let expansions = crate::search::SearchLimits::default().expansions;
+            return searched::best_plan_from(
+                ls,
+                twin,
+                self.pretrained,
+                &self.failed,
+                at,
+                &est.mean,
+                expansions,
+                &mut 0,
+            );
         }
         let graph = self.graph(ls);
         graph.best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
@@ -134,8 +144,12 @@ impl ModelLearner {
         let est = self.estimates(ls);
         let exploring = self.exploring();
         if searched::by_search(ls) {
-            let costs = if exploring { est.optimistic(self.params.beta) } else { est.mean };
-            return searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &costs, &mut 0)
+            let (costs, expansions) = if exploring {
+                (est.optimistic(self.params.beta), searched::EXPLORING_EXPANSIONS)
+            } else {
+                (est.mean, crate::search::SearchLimits::default().expansions)
+            };
+            return searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &costs, expansions, &mut 0)
                 .map(|(p, _)| p);
         }
         let (params, prior) = (self.params, self.prior.clone());

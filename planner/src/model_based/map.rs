@@ -140,6 +140,7 @@ impl TwinMap {
             &none,
             EtState::START,
             costs.unwrap_or(&uniform),
+            crate::search::SearchLimits::default().expansions,
             &mut failures,
         );
         self.searched = true;

@@ -77,7 +77,13 @@ pub(super) fn steps(
     out
 }
 
-/// The plan of least cost from `at` under `pair_costs` (by [`pair_index`]), and that cost.
+/// Expansions an exploring episode's search may take: its optimistic costs are uncertain by design, so the best
+/// plan the search holds by then is as good a plan to measure as the proven one, which can take ten times longer.
+pub(super) const EXPLORING_EXPANSIONS: usize = 60_000;
+
+/// The plan of least cost from `at` under `pair_costs` (by [`pair_index`]), and that cost; within `expansions`, the
+/// best plan the search found by then.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn best_plan_from(
     ls: &mut LearningState,
     twin: &mut dyn TwinEvaluator,
@@ -85,6 +91,7 @@ pub(super) fn best_plan_from(
     failed: &std::collections::BTreeSet<(EtState, PartId)>,
     at: EtState,
     pair_costs: &[f64],
+    expansions: usize,
     new_failures: &mut u32,
 ) -> Option<(Vec<PartId>, f64)> {
     let parts = ls.parts();
@@ -96,7 +103,7 @@ pub(super) fn best_plan_from(
         at,
         &costs,
         &mut |node| steps(ls, twin, pretrained, failed, node, new_failures),
-        SearchLimits::default(),
+        SearchLimits { expansions, ..SearchLimits::default() },
     );
     found.plan
 }
