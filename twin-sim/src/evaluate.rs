@@ -9,7 +9,7 @@
 // A failed skill is an ordinary answer here, not an exceptional path: its evidence travels by value.
 #![allow(clippy::result_large_err)]
 
-use ipc_types::cell::{Axis, Cell, GripperAction, Pose};
+use ipc_types::cell::{Axis, Cell, Part, Pose, Skill};
 use ipc_types::trajectory::Trapezoid;
 use ipc_types::{AssemblyState, Evidence, EvidenceKind, Outcome, PartId};
 use parry3d_f64::math::{Pose3, Vector};
@@ -294,171 +294,12 @@ impl<'a> Twin<'a> {
         sim_time: &mut f64,
         stage: &std::cell::Cell<Stage>,
     ) -> Result<(), Stop> {
-        let cell = self.cell;
-        self.known(id)?;
-        let part = cell.part(id);
-        let skill = cell.skill(id);
-        let tol = &cell.tolerances;
-        let pieces = &self.part_pieces[id.index()];
-        if state.contains(id) {
-            return Err(already_assembled(&part.name).into());
-        }
-        stage.set(Stage::Scene);
-        let mut scene = Scene::build(cell, state, Some(id), scope.members).map_err(simulation_error)?;
-        stage.set(Stage::InitialPose);
-        let initial = to_glam(&part.initial);
-        let goal = to_glam(&part.goal);
-        if let Some((depth, solid)) = scene.deepest_overlap(&initial, pieces)
-            && depth > tol.penetration
-        {
-            let mut e = Evidence::new(
-                EvidenceKind::InitialPoseBlocked,
-                format!(
-                    "{} cannot be at its initial pose: it overlaps {} by {:.1} mm",
-                    part.name,
-                    solid.name,
-                    depth * 1000.0
-                ),
-            );
-            e.pair = Some([part.name.clone(), solid.name.clone()]);
-            e.depth = Some(depth);
-            e.part_pose = Some(record(&initial));
-            return Err((Outcome::PreconditionFailed, e).into());
-        }
-
-        // Reach and time are known before anything moves: the controller would refuse the program.
-        stage.set(Stage::ReachAndTimes);
-        let robot = &cell.robot;
-        let mut profiles = vec![Trapezoid::new(0.0, 1.0, 1.0)];
-        for (j, w) in skill.waypoints.iter().enumerate() {
-            self.reach(&w.pose, Some(j), &format!("waypoint {j}{}", label_suffix(w.label.as_deref())))?;
-            if let (Some(m), Some(prev)) = (w.motion, j.checked_sub(1).map(|p| &skill.waypoints[p])) {
-                let length = (w.pose.translation.vector - prev.pose.translation.vector).norm();
-                let profile = Trapezoid::new(
-                    length,
-                    m.speed.min(robot.max_tool_speed),
-                    m.acceleration.min(robot.max_tool_acceleration),
-                );
-                if profile.duration() > cell.limits.segment_time {
-                    let mut e = Evidence::new(
-                        EvidenceKind::SegmentTooSlow,
-                        format!(
-                            "{}: segment {j} takes {:.2} s, longer than the limit of {:.2} s",
-                            part.name,
-                            profile.duration(),
-                            cell.limits.segment_time
-                        ),
-                    );
-                    e.segment = Some(j);
-                    e.segment_label = w.label.clone();
-                    return Err((Outcome::WaypointTimeout, e).into());
-                }
-                profiles.push(profile);
-            }
-        }
-
-        let gap = tol.goal_position;
-        let initial_supports = scene.touching(&initial, pieces, gap);
-        let goal_supports = scene.touching(&goal, pieces, gap);
-        let gripper = &cell.gripper;
-        let mut opening = gripper.open_width;
-        let mut grip: Option<Pose3> = None;
-        let tool_at = |j: usize| to_glam(&skill.waypoints[j].pose);
-
-        for (j, waypoint) in skill.waypoints.iter().enumerate() {
-            if j > 0 {
-                let path = ToolPath::new(tool_at(j - 1), tool_at(j));
-                let profile = profiles[j];
-                let movers = self.gripper_movers(&path, opening);
-                let context = Context { part: &part.name, segment: Some(j), label: waypoint.label.as_deref() };
-                stage.set(Stage::Gripper(j));
-                let hit = sweep(&movers, &scene, &|_, _| false, tol.penetration).map_err(simulation_error)?;
-                if let Some(hit) = hit {
-                    return Err(collision(&context, &hit, &scene, &path, opening, grip.as_ref()).into());
-                }
-                if let Some(held) = grip {
-                    let carried = self.part_movers(id, &path, &held);
-                    let allowed: &[Owner] = if j == skill.release {
-                        &goal_supports
-                    } else if j == skill.grasp + 1 {
-                        &initial_supports
-                    } else {
-                        &[]
-                    };
-                    let ignore = |_: usize, s: &Solid| allowed.contains(&s.owner);
-                    stage.set(Stage::Carried(j));
-                    let hit = sweep(&carried, &scene, &ignore, tol.penetration).map_err(simulation_error)?;
-                    if let Some(hit) = hit {
-                        return Err(collision(&context, &hit, &scene, &path, opening, grip.as_ref()).into());
-                    }
-                }
-                *sim_time += profile.duration();
-                if j == skill.release
-                    && let Some(held) = grip
-                {
-                    stage.set(Stage::Settling(j));
-                    let within = scope.settling.as_ref();
-                    let placement = insert_and_settle(cell, &scene, part, &held, &path, &profile, &goal, within)
-                        .map_err(|why| match why {
-                            Unsettled::LeftRegion => Stop::LeftRegion,
-                            Unsettled::Failed(why) => Stop::Failed(simulation_error(why)),
-                        })?;
-                    *sim_time += gripper.actuation_time;
-                    // The fingers open beside the part before it has settled.
-                    stage.set(Stage::Opening(j));
-                    self.finger_strokes(&tool_at(j), opening, gripper.open_width, &scene, &part.name, j, "opening")?;
-                    *sim_time += placement.settle_time;
-                    stage.set(Stage::Goal(j));
-                    self.check_goal(id, &placement, &goal, &scene)?;
-                    scene
-                        .add(Owner::Part(id), &part.name, &placement.pose, &part.shape, part.friction, part.restitution)
-                        .map_err(simulation_error)?;
-                    grip = None;
-                    opening = gripper.open_width;
-                    continue;
-                }
-            }
-            match waypoint.gripper {
-                GripperAction::Close => {
-                    stage.set(Stage::Closing(j));
-                    let tool = tool_at(j);
-                    let (width, shift) = self.close_on_part(id, &tool, opening, &initial)?;
-                    self.finger_strokes(
-                        &tool,
-                        opening,
-                        width.unwrap_or(gripper.closed_width),
-                        &scene,
-                        &part.name,
-                        j,
-                        "closing",
-                    )?;
-                    *sim_time += gripper.actuation_time;
-                    let Some(width) = width.filter(|w| *w > gripper.closed_width) else {
-                        let mut e = Evidence::new(
-                            EvidenceKind::GraspMissed,
-                            format!("{}: the part is not between the fingers at the grasp (waypoint {j})", part.name),
-                        );
-                        e.waypoint = Some(j);
-                        e.gripper_pose = Some(record(&tool));
-                        e.part_pose = Some(record(&initial));
-                        e.gripper_opening = Some(gripper.closed_width);
-                        return Err((Outcome::PostconditionFailed, e).into());
-                    };
-                    let centred =
-                        tool * Pose3::from_translation(Vector::new(0.0, shift, 0.0)) * tool.inverse() * initial;
-                    grip = Some(tool.inverse() * centred);
-                    opening = width;
-                }
-                GripperAction::Open if opening < gripper.open_width => {
-                    stage.set(Stage::Opening(j));
-                    self.finger_strokes(&tool_at(j), opening, gripper.open_width, &scene, &part.name, j, "opening")?;
-                    *sim_time += gripper.actuation_time;
-                    opening = gripper.open_width;
-                }
-                GripperAction::Open | GripperAction::Keep => {}
-            }
-        }
-        Ok(())
+        let mut walk = SkillWalk::start(self, state, id, scope, sim_time, stage)?;
+        walk.approach()?;
+        let held = walk.grasp()?;
+        walk.carry(&held)?;
+        walk.release_and_settle(&held)?;
+        walk.retreat()
     }
 
     fn known(&self, id: PartId) -> Result<(), Failure> {
@@ -511,23 +352,234 @@ impl<'a> Twin<'a> {
             })
             .collect()
     }
+}
 
-    /// How far each finger travels before touching the part: the grasp width (None if a finger misses) and how far
-    /// the closing pushes the part along the tool's y axis to centre it.
-    fn close_on_part(
-        &self,
+/// One skill's walk through one state, a method per phase in the order the robot runs them: `start` (the
+/// preconditions, reach and segment times), `approach`, `grasp`, `carry`, `release_and_settle` and `retreat`.
+/// The cell's validation makes the phases the whole skill: exactly one closing waypoint (`Skill::grasp`), the first
+/// opening one after it (`Skill::release`), so no other waypoint moves the fingers.
+struct SkillWalk<'w, 'c> {
+    twin: &'w Twin<'c>,
+    id: PartId,
+    part: &'c Part,
+    skill: &'c Skill,
+    scope: &'w Scope,
+    /// Where the walk is, for an error that a panic or a time-out becomes.
+    stage: &'w std::cell::Cell<Stage>,
+    /// The simulated time so far: the caller keeps it when a phase fails, as the time to the failure.
+    sim_time: &'w mut f64,
+    scene: Scene,
+    initial: Pose3,
+    goal: Pose3,
+    /// The motion profile of each segment, by the index of the waypoint it ends at (0 has none: a placeholder).
+    profiles: Vec<Trapezoid>,
+    /// What the part may touch as it leaves its initial pose (the first carried segment) and as it arrives at its
+    /// goal (the release segment).
+    initial_supports: Vec<Owner>,
+    goal_supports: Vec<Owner>,
+}
+
+/// The part in the fingers after the grasp.
+struct Held {
+    /// The part's pose in the tool frame, centred by the closing.
+    grip: Pose3,
+    /// How far apart the pads hold it.
+    opening: f64,
+}
+
+impl<'w, 'c> SkillWalk<'w, 'c> {
+    /// The preconditions (the part not assembled, its initial pose free), then reach and every segment's time:
+    /// all known before anything moves, as the controller would refuse the program.
+    fn start(
+        twin: &'w Twin<'c>,
+        state: AssemblyState,
         id: PartId,
-        tool: &Pose3,
-        opening: f64,
-        part_pose: &Pose3,
-    ) -> Result<(Option<f64>, f64), Failure> {
-        let gripper = &self.cell.gripper;
+        scope: &'w Scope,
+        sim_time: &'w mut f64,
+        stage: &'w std::cell::Cell<Stage>,
+    ) -> Result<SkillWalk<'w, 'c>, Stop> {
+        let cell = twin.cell;
+        twin.known(id)?;
+        let part = cell.part(id);
+        let skill = cell.skill(id);
+        let tol = &cell.tolerances;
+        let pieces = twin.part_pieces(id);
+        if state.contains(id) {
+            return Err(already_assembled(&part.name).into());
+        }
+        stage.set(Stage::Scene);
+        let scene = Scene::build(cell, state, Some(id), scope.members).map_err(simulation_error)?;
+        stage.set(Stage::InitialPose);
+        let initial = to_glam(&part.initial);
+        let goal = to_glam(&part.goal);
+        if let Some((depth, solid)) = scene.deepest_overlap(&initial, pieces)
+            && depth > tol.penetration
+        {
+            let mut e = Evidence::new(
+                EvidenceKind::InitialPoseBlocked,
+                format!(
+                    "{} cannot be at its initial pose: it overlaps {} by {:.1} mm",
+                    part.name,
+                    solid.name,
+                    depth * 1000.0
+                ),
+            );
+            e.pair = Some([part.name.clone(), solid.name.clone()]);
+            e.depth = Some(depth);
+            e.part_pose = Some(record(&initial));
+            return Err((Outcome::PreconditionFailed, e).into());
+        }
+        stage.set(Stage::ReachAndTimes);
+        let profiles = segment_profiles(twin, part, skill)?;
+        let gap = tol.goal_position;
+        let initial_supports = scene.touching(&initial, pieces, gap);
+        let goal_supports = scene.touching(&goal, pieces, gap);
+        Ok(SkillWalk {
+            twin,
+            id,
+            part,
+            skill,
+            scope,
+            stage,
+            sim_time,
+            scene,
+            initial,
+            goal,
+            profiles,
+            initial_supports,
+            goal_supports,
+        })
+    }
+
+    /// The segments up to the grasp, the fingers open and nothing held.
+    fn approach(&mut self) -> Result<(), Stop> {
+        let open = self.twin.cell.gripper.open_width;
+        for j in 1..=self.skill.grasp {
+            self.sweep_segment(j, open, None)?;
+            *self.sim_time += self.profiles[j].duration();
+        }
+        Ok(())
+    }
+
+    /// The fingers close on the part at its initial pose: their strokes swept, the part between them or the grasp
+    /// missed, and the part centred in the tool frame by how far each finger travelled.
+    fn grasp(&mut self) -> Result<Held, Stop> {
+        let j = self.skill.grasp;
+        let gripper = &self.twin.cell.gripper;
+        self.stage.set(Stage::Closing(j));
+        let tool = self.tool_at(j);
+        let (width, shift) = self.close_on_part(&tool, gripper.open_width)?;
+        self.finger_strokes(j, gripper.open_width, width.unwrap_or(gripper.closed_width), "closing")?;
+        *self.sim_time += gripper.actuation_time;
+        let Some(width) = width.filter(|w| *w > gripper.closed_width) else {
+            let mut e = Evidence::new(
+                EvidenceKind::GraspMissed,
+                format!("{}: the part is not between the fingers at the grasp (waypoint {j})", self.part.name),
+            );
+            e.waypoint = Some(j);
+            e.gripper_pose = Some(record(&tool));
+            e.part_pose = Some(record(&self.initial));
+            e.gripper_opening = Some(gripper.closed_width);
+            return Err((Outcome::PostconditionFailed, e).into());
+        };
+        let centred = tool * Pose3::from_translation(Vector::new(0.0, shift, 0.0)) * tool.inverse() * self.initial;
+        Ok(Held { grip: tool.inverse() * centred, opening: width })
+    }
+
+    /// The segments between the grasp and the release segment, the part held; on the first, the part may touch
+    /// what supported it at its initial pose.
+    fn carry(&mut self, held: &Held) -> Result<(), Stop> {
+        for j in self.skill.grasp + 1..self.skill.release {
+            let allowed: &[Owner] = if j == self.skill.grasp + 1 { &self.initial_supports } else { &[] };
+            self.sweep_segment(j, held.opening, Some((&held.grip, allowed)))?;
+            *self.sim_time += self.profiles[j].duration();
+        }
+        Ok(())
+    }
+
+    /// The release segment swept (the part may touch what supports it at its goal), the insertion along it and the
+    /// settling with dynamics, the fingers opening beside the part, the rest pose against the goal; the part then
+    /// stays in the scene where it came to rest, for the retreat.
+    fn release_and_settle(&mut self, held: &Held) -> Result<(), Stop> {
+        let j = self.skill.release;
+        let cell = self.twin.cell;
+        let gripper = &cell.gripper;
+        let path = self.sweep_segment(j, held.opening, Some((&held.grip, &self.goal_supports)))?;
+        let profile = self.profiles[j];
+        *self.sim_time += profile.duration();
+        self.stage.set(Stage::Settling(j));
+        let within = self.scope.settling.as_ref();
+        let stop = |why| match why {
+            Unsettled::LeftRegion => Stop::LeftRegion,
+            Unsettled::Failed(why) => Stop::Failed(simulation_error(why)),
+        };
+        let placement =
+            insert_and_settle(cell, &self.scene, self.part, &held.grip, &path, &profile, &self.goal, within)
+                .map_err(stop)?;
+        *self.sim_time += gripper.actuation_time;
+        // The fingers open beside the part before it has settled.
+        self.stage.set(Stage::Opening(j));
+        self.finger_strokes(j, held.opening, gripper.open_width, "opening")?;
+        *self.sim_time += placement.settle_time;
+        self.stage.set(Stage::Goal(j));
+        self.check_goal(&placement)?;
+        let part = self.part;
+        self.scene
+            .add(Owner::Part(self.id), &part.name, &placement.pose, &part.shape, part.friction, part.restitution)
+            .map_err(simulation_error)?;
+        Ok(())
+    }
+
+    /// The segments after the release, the fingers open, against the part where it came to rest.
+    fn retreat(&mut self) -> Result<(), Stop> {
+        let open = self.twin.cell.gripper.open_width;
+        for j in self.skill.release + 1..self.skill.waypoints.len() {
+            self.sweep_segment(j, open, None)?;
+            *self.sim_time += self.profiles[j].duration();
+        }
+        Ok(())
+    }
+
+    fn tool_at(&self, j: usize) -> Pose3 {
+        to_glam(&self.skill.waypoints[j].pose)
+    }
+
+    /// Sweeps the gripper, its pads `opening` apart, along segment `j`, then the held part with it (which may touch
+    /// the owners given with its grip); the path, for the dynamics of the release segment.
+    fn sweep_segment(&self, j: usize, opening: f64, held: Option<(&Pose3, &[Owner])>) -> Result<ToolPath, Failure> {
+        let tol = &self.twin.cell.tolerances;
+        let path = ToolPath::new(self.tool_at(j - 1), self.tool_at(j));
+        let grip = held.map(|(grip, _)| grip);
+        let context =
+            Context { part: &self.part.name, segment: Some(j), label: self.skill.waypoints[j].label.as_deref() };
+        self.stage.set(Stage::Gripper(j));
+        let movers = self.twin.gripper_movers(&path, opening);
+        let hit = sweep(&movers, &self.scene, &|_, _| false, tol.penetration).map_err(simulation_error)?;
+        if let Some(hit) = hit {
+            return Err(collision(&context, &hit, &self.scene, &path, opening, grip));
+        }
+        if let Some((grip, allowed)) = held {
+            let carried = self.twin.part_movers(self.id, &path, grip);
+            let ignore = |_: usize, s: &Solid| allowed.contains(&s.owner);
+            self.stage.set(Stage::Carried(j));
+            let hit = sweep(&carried, &self.scene, &ignore, tol.penetration).map_err(simulation_error)?;
+            if let Some(hit) = hit {
+                return Err(collision(&context, &hit, &self.scene, &path, opening, Some(grip)));
+            }
+        }
+        Ok(path)
+    }
+
+    /// How far each finger travels before touching the part at its initial pose: the grasp width (None if a finger
+    /// misses) and how far the closing pushes the part along the tool's y axis to centre it.
+    fn close_on_part(&self, tool: &Pose3, opening: f64) -> Result<(Option<f64>, f64), Failure> {
+        let gripper = &self.twin.cell.gripper;
         let stroke = (opening - gripper.closed_width) / 2.0;
         let mut travel = [None, None];
         for (slot, (side, _)) in travel.iter_mut().zip(SIDES) {
             let motion = finger_stroke(tool, &gripper.finger, side, opening, gripper.closed_width);
-            for (local, shape) in &self.part_pieces[id.index()] {
-                let pose = *part_pose * *local;
+            for (local, shape) in self.twin.part_pieces(self.id) {
+                let pose = self.initial * *local;
                 let options = ShapeCastOptions {
                     max_time_of_impact: 1.0,
                     target_distance: 0.0,
@@ -537,7 +589,7 @@ impl<'a> Twin<'a> {
                 let hit = query::cast_shapes(
                     &motion.start,
                     motion.linvel,
-                    &*self.finger.0,
+                    &*self.twin.finger.0,
                     &pose,
                     Vector::ZERO,
                     &*shape.0,
@@ -558,41 +610,30 @@ impl<'a> Twin<'a> {
         }
     }
 
-    /// Sweeps both fingers from one opening to another at waypoint `j`.
-    #[allow(clippy::too_many_arguments)]
-    fn finger_strokes(
-        &self,
-        tool: &Pose3,
-        from: f64,
-        to: f64,
-        scene: &Scene,
-        part: &str,
-        j: usize,
-        what: &str,
-    ) -> Result<(), Failure> {
-        let finger = &self.cell.gripper.finger;
+    /// Sweeps both fingers at waypoint `j` from one opening to another; `what` names the stroke for the evidence.
+    fn finger_strokes(&self, j: usize, from: f64, to: f64, what: &str) -> Result<(), Failure> {
+        let cell = self.twin.cell;
+        let tool = self.tool_at(j);
         let movers: Vec<Mover> = SIDES
             .iter()
             .map(|&(side, name)| Mover {
                 name: name.into(),
-                motion: finger_stroke(tool, finger, side, from, to),
-                shape: self.finger.clone(),
+                motion: finger_stroke(&tool, &cell.gripper.finger, side, from, to),
+                shape: self.twin.finger.clone(),
             })
             .collect();
-        let hit = sweep(&movers, scene, &|_, _| false, self.cell.tolerances.penetration).map_err(simulation_error)?;
+        let hit = sweep(&movers, &self.scene, &|_, _| false, cell.tolerances.penetration).map_err(simulation_error)?;
         let Some(hit) = hit else { return Ok(()) };
-        let solid = &scene.solids[hit.solid];
-        let label = self.cell.parts.iter().find(|p| p.name == part).and_then(|p| {
-            let id = self.cell.part_id(&p.name)?;
-            self.cell.skill(id).waypoints.get(j)?.label.clone()
-        });
+        let solid = &self.scene.solids[hit.solid];
+        let label = self.skill.waypoints[j].label.as_deref();
         let mut e = Evidence::new(
             EvidenceKind::Contact,
             format!(
-                "{part}: {} hits {} while {what} at waypoint {j}{}, {:.1} mm deep",
+                "{}: {} hits {} while {what} at waypoint {j}{}, {:.1} mm deep",
+                self.part.name,
                 hit.mover,
                 solid.name,
-                label_suffix(label.as_deref()),
+                label_suffix(label),
                 hit.depth * 1000.0
             ),
         );
@@ -600,7 +641,7 @@ impl<'a> Twin<'a> {
         e.waypoint = Some(j);
         e.time_of_impact = Some(hit.time_of_impact);
         e.depth = Some(hit.depth);
-        e.gripper_pose = Some(record(tool));
+        e.gripper_pose = Some(record(&tool));
         e.gripper_opening = Some(from + (to - from) * hit.exceeded_at);
         Err((Outcome::Collision, e))
     }
@@ -608,16 +649,16 @@ impl<'a> Twin<'a> {
     /// After release the part must rest at its goal, and not inside a fixed piece: the kinematic tool pushes a
     /// held part through anything in its way (the joint gives, fixed pieces do not), so a peg wider than its hole
     /// can be driven into the hole's walls and come to rest inside them, near enough to its goal to pass.
-    fn check_goal(&self, id: PartId, placement: &Placement, goal: &Pose3, scene: &Scene) -> Result<(), Failure> {
-        let cell = self.cell;
-        let part = cell.part(id);
-        let tol = &cell.tolerances;
+    fn check_goal(&self, placement: &Placement) -> Result<(), Failure> {
+        let part = self.part;
+        let goal = &self.goal;
+        let tol = &self.twin.cell.tolerances;
         let position_error = (placement.pose.translation - goal.translation).length();
         let angle_error = angle_error(&placement.pose, goal, part.symmetry_axis);
         let at_goal = position_error <= tol.goal_position && angle_error <= tol.goal_angle;
         let inside = if placement.at_rest {
-            scene
-                .deepest_overlap(&placement.pose, &self.part_pieces[id.index()])
+            self.scene
+                .deepest_overlap(&placement.pose, self.twin.part_pieces(self.id))
                 .filter(|(depth, _)| *depth > tol.penetration)
         } else {
             None
@@ -661,12 +702,47 @@ impl<'a> Twin<'a> {
             e.pair = Some([part.name.clone(), solid.name.clone()]);
             e.depth = Some(depth);
         }
-        e.waypoint = Some(cell.skill(id).release);
+        e.waypoint = Some(self.skill.release);
         e.part_pose = Some(record(&placement.pose));
         e.position_error = Some(position_error);
         e.angle_error = Some(angle_error);
         Err((Outcome::PostconditionFailed, e))
     }
+}
+
+/// Every waypoint within reach, and each segment's trapezoid within the cell's segment time: the profiles by the
+/// index of the waypoint each segment ends at, 0 a placeholder (the transit reaches the first waypoint).
+fn segment_profiles(twin: &Twin<'_>, part: &Part, skill: &Skill) -> Result<Vec<Trapezoid>, Failure> {
+    let cell = twin.cell;
+    let robot = &cell.robot;
+    let mut profiles = vec![Trapezoid::new(0.0, 1.0, 1.0)];
+    for (j, w) in skill.waypoints.iter().enumerate() {
+        twin.reach(&w.pose, Some(j), &format!("waypoint {j}{}", label_suffix(w.label.as_deref())))?;
+        if let (Some(m), Some(prev)) = (w.motion, j.checked_sub(1).map(|p| &skill.waypoints[p])) {
+            let length = (w.pose.translation.vector - prev.pose.translation.vector).norm();
+            let profile = Trapezoid::new(
+                length,
+                m.speed.min(robot.max_tool_speed),
+                m.acceleration.min(robot.max_tool_acceleration),
+            );
+            if profile.duration() > cell.limits.segment_time {
+                let mut e = Evidence::new(
+                    EvidenceKind::SegmentTooSlow,
+                    format!(
+                        "{}: segment {j} takes {:.2} s, longer than the limit of {:.2} s",
+                        part.name,
+                        profile.duration(),
+                        cell.limits.segment_time
+                    ),
+                );
+                e.segment = Some(j);
+                e.segment_label = w.label.clone();
+                return Err((Outcome::WaypointTimeout, e));
+            }
+            profiles.push(profile);
+        }
+    }
+    Ok(profiles)
 }
 
 /// The angle between two orientations, ignoring rotation about a symmetry axis of the part frame.
