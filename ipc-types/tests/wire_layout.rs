@@ -30,15 +30,19 @@ macro_rules! layout {
 }
 
 fn layouts() -> Vec<Layout> {
-    use ipc_types::wire::{BridgeInfo, BridgeQuery, BridgeReport, BridgeState, EvalQuery, TransportStatus};
+    use ipc_types::wire::{
+        BridgeInfo, BridgeQuery, BridgeReport, BridgeState, CellFingerprint, EvalQuery, MotionFingerprint,
+        TransportStatus,
+    };
     use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
-    let request = EvalRequest::new(0, 0, EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) });
+    let request =
+        EvalRequest::new(0, CellFingerprint(0), EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) });
     let result = EvalResult::answer(&request, Outcome::Success, &Evidence::none(), 0.0, (0, 0));
-    let bridge_request = BridgeRequest::new(0, 0, 0, 0, BridgeQuery::Home);
-    let bridge = BridgeInfo { cell_fingerprint: 0, pid: 0, state: BridgeState::Idle, pending: 0 };
+    let bridge_request = BridgeRequest::new(0, CellFingerprint(0), MotionFingerprint(0), 0, BridgeQuery::Home);
+    let bridge = BridgeInfo { cell_fingerprint: CellFingerprint(0), pid: 0, state: BridgeState::Idle, pending: 0 };
     let bridge_reply = BridgeReply::refusal(&bridge_request, TransportStatus::Busy, &bridge, "");
     let bridge_status = BridgeStatus::new(&BridgeReport {
-        cell_fingerprint: 0,
+        cell_fingerprint: CellFingerprint(0),
         sequence: 0,
         executed: 0,
         started_unix_ns: 0,
@@ -48,8 +52,8 @@ fn layouts() -> Vec<Layout> {
         fault: None,
     });
     let timing = TimingSample {
-        cell_fingerprint: 0,
-        motion_fingerprint: 0,
+        cell_fingerprint: CellFingerprint(0),
+        motion_fingerprint: MotionFingerprint(0),
         request_id: 0,
         episode: 0,
         assembled: 0,
@@ -60,8 +64,9 @@ fn layouts() -> Vec<Layout> {
         previous: 0,
         reserved: [0; 6],
     };
-    let operator_request = OperatorRequest::new(0, 0, &ipc_types::wire::OperatorQuery::ResetDone);
-    let operator_reply = OperatorReply::new(&operator_request, 0, ipc_types::wire::TransportStatus::Ok, true, "");
+    let operator_request = OperatorRequest::new(0, CellFingerprint(0), &ipc_types::wire::OperatorQuery::ResetDone);
+    let operator_reply =
+        OperatorReply::new(&operator_request, CellFingerprint(0), ipc_types::wire::TransportStatus::Ok, true, "");
     vec![
         layout!(
             EvalRequest,
@@ -119,13 +124,13 @@ fn layouts() -> Vec<Layout> {
         ),
         layout!(
             SimAnnouncement,
-            SimAnnouncement { cell_fingerprint: 0, started_unix_ns: 0, pid: 0, instance: 0 },
+            SimAnnouncement { cell_fingerprint: CellFingerprint(0), started_unix_ns: 0, pid: 0, instance: 0 },
             [(cell_fingerprint, "u64"), (started_unix_ns, "u64"), (pid, "u32"), (instance, "u32"),]
         ),
         layout!(
             PlannerStatus,
             PlannerStatus {
-                cell_fingerprint: 0,
+                cell_fingerprint: CellFingerprint(0),
                 sequence: 0,
                 twin_episodes: 0,
                 physical_episodes: 0,

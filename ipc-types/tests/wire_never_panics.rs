@@ -14,9 +14,10 @@ use std::fmt::Debug;
 use ipc_types::ids::MAX_PARTS;
 use ipc_types::wire::{
     BridgeAnswer, BridgeCommand, BridgeInfo, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState,
-    BridgeStatus, DETAIL_LEN, EvalQuery, EvalRequest, EvalResult, FLAGS_PER_REPLY, FlagEntry, NO_OUTCOME, NO_PREVIOUS,
-    NO_SKILL, OPERATOR_DETAIL_LEN, OperatorAnswer, OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest,
-    REASON_LEN, SkillTiming, TimingSample, TransportStatus, WireError, WireEvidence, write_text,
+    BridgeStatus, CellFingerprint, DETAIL_LEN, EvalQuery, EvalRequest, EvalResult, FLAGS_PER_REPLY, FlagEntry,
+    MotionFingerprint, NO_OUTCOME, NO_PREVIOUS, NO_SKILL, OPERATOR_DETAIL_LEN, OperatorAnswer, OperatorCommand,
+    OperatorQuery, OperatorReply, OperatorRequest, REASON_LEN, SkillTiming, TimingSample, TransportStatus, WireError,
+    WireEvidence, write_text,
 };
 use ipc_types::{AssemblyState, Evidence, EvidenceKind, ExecOutcome, ExecutionRecord, Outcome, PartId, PoseRecord};
 use proptest::prelude::*;
@@ -261,7 +262,7 @@ fn eval_request(parts: usize) -> impl Strategy<Value = EvalRequest> {
     (any::<u64>(), any::<u64>(), state_bits(parts), code(2), id(parts), id(parts), any::<[u8; 5]>()).prop_map(
         |(request_id, cell_fingerprint, state, kind, skill, previous, reserved)| EvalRequest {
             request_id,
-            cell_fingerprint,
+            cell_fingerprint: CellFingerprint(cell_fingerprint),
             state,
             kind,
             skill,
@@ -284,7 +285,7 @@ fn eval_result(parts: usize) -> impl Strategy<Value = EvalResult> {
                 (kind, skill, previous, status, outcome, reserved),
             )| EvalResult {
                 request_id,
-                cell_fingerprint,
+                cell_fingerprint: CellFingerprint(cell_fingerprint),
                 state,
                 server_pid,
                 server_instance,
@@ -311,8 +312,8 @@ fn bridge_request(parts: usize) -> impl Strategy<Value = BridgeRequest> {
                 (command, skill, previous, reserved),
             )| BridgeRequest {
                 request_id,
-                cell_fingerprint,
-                motion_fingerprint,
+                cell_fingerprint: CellFingerprint(cell_fingerprint),
+                motion_fingerprint: MotionFingerprint(motion_fingerprint),
                 episode,
                 assembled,
                 subject,
@@ -344,7 +345,7 @@ fn bridge_reply(parts: usize) -> impl Strategy<Value = BridgeReply> {
                 detail,
             )| BridgeReply {
                 request_id,
-                cell_fingerprint,
+                cell_fingerprint: CellFingerprint(cell_fingerprint),
                 result_request_id,
                 episode,
                 assembled,
@@ -379,8 +380,8 @@ fn timing_sample(parts: usize) -> impl Strategy<Value = TimingSample> {
                 (duration_s, start_s, end_s),
                 (skill, previous, reserved),
             )| TimingSample {
-                cell_fingerprint,
-                motion_fingerprint,
+                cell_fingerprint: CellFingerprint(cell_fingerprint),
+                motion_fingerprint: MotionFingerprint(motion_fingerprint),
                 request_id,
                 episode,
                 assembled,
@@ -402,7 +403,7 @@ fn bridge_status() -> impl Strategy<Value = BridgeStatus> {
         .prop_map(
             |((cell_fingerprint, sequence, executed, started_unix_ns, pid, pending), (state, fault, reserved))| {
                 BridgeStatus {
-                    cell_fingerprint,
+                    cell_fingerprint: CellFingerprint(cell_fingerprint),
                     sequence,
                     executed,
                     started_unix_ns,
@@ -422,7 +423,16 @@ fn operator_request(parts: usize) -> impl Strategy<Value = OperatorRequest> {
         (code(5), id(parts), any::<[u8; 2]>(), text_field::<REASON_LEN>()),
     )
         .prop_map(|((request_id, cell_fingerprint, state, offset), (command, skill, reserved, reason))| {
-            OperatorRequest { request_id, cell_fingerprint, state, offset, command, skill, reserved, reason }
+            OperatorRequest {
+                request_id,
+                cell_fingerprint: CellFingerprint(cell_fingerprint),
+                state,
+                offset,
+                command,
+                skill,
+                reserved,
+                reason,
+            }
         })
 }
 
@@ -454,7 +464,7 @@ fn operator_reply(parts: usize) -> impl Strategy<Value = OperatorReply> {
             )| {
                 OperatorReply {
                     request_id,
-                    cell_fingerprint,
+                    cell_fingerprint: CellFingerprint(cell_fingerprint),
                     total,
                     status,
                     accepted,
@@ -843,8 +853,14 @@ fn bridge_query(parts: usize) -> impl Strategy<Value = BridgeQuery> {
 }
 
 fn bridge_info() -> impl Strategy<Value = BridgeInfo> {
-    (any::<u64>(), any::<u32>(), (0..BridgeState::ALL.len()).prop_map(|i| BridgeState::ALL[i]), any::<u32>())
-        .prop_map(|(cell_fingerprint, pid, state, pending)| BridgeInfo { cell_fingerprint, pid, state, pending })
+    (any::<u64>(), any::<u32>(), (0..BridgeState::ALL.len()).prop_map(|i| BridgeState::ALL[i]), any::<u32>()).prop_map(
+        |(cell_fingerprint, pid, state, pending)| BridgeInfo {
+            cell_fingerprint: CellFingerprint(cell_fingerprint),
+            pid,
+            state,
+            pending,
+        },
+    )
 }
 
 fn transport_status() -> impl Strategy<Value = TransportStatus> {
@@ -942,6 +958,7 @@ proptest! {
         refusal in transport_status(),
     ) {
         let (request_id, fingerprint, pid, instance) = ids;
+        let fingerprint = CellFingerprint(fingerprint);
         let request = EvalRequest::new(request_id, fingerprint, query);
         prop_assert_eq!(request.query(parts), Ok(query));
         prop_assert_eq!(
@@ -953,10 +970,10 @@ proptest! {
         prop_assert_eq!(answer.result(), Ok((outcome, through_the_wire(&evidence), time)));
         prop_assert_eq!(answer.query(parts), Ok(query));
         prop_assert_eq!((answer.server_pid, answer.server_instance, answer.request_id), (pid, instance, request_id));
-        let refused = EvalResult::refusal(&request, refusal, fingerprint ^ 1, (pid, instance));
+        let refused = EvalResult::refusal(&request, refusal, CellFingerprint(fingerprint.0 ^ 1), (pid, instance));
         prop_assert_eq!(refused.status(), Ok(refusal));
         prop_assert_eq!(refused.query(parts), Ok(query));
-        prop_assert_eq!(refused.cell_fingerprint, fingerprint ^ 1);
+        prop_assert_eq!(refused.cell_fingerprint, CellFingerprint(fingerprint.0 ^ 1));
     }
 
     #[test]
@@ -969,6 +986,7 @@ proptest! {
         refusal in transport_status(),
     ) {
         let (request_id, cell, motion, episode) = ids;
+        let (cell, motion) = (CellFingerprint(cell), MotionFingerprint(motion));
         let request = BridgeRequest::new(request_id, cell, motion, episode, query);
         prop_assert_eq!(request.decode(parts), Ok(query));
         let detail_then = fitted(&detail, DETAIL_LEN);
@@ -1027,7 +1045,7 @@ proptest! {
         let (cell_fingerprint, sequence, executed, started_unix_ns, pid, pending) = numbers;
         let report =
             BridgeReport {
-                cell_fingerprint, sequence, executed, started_unix_ns, pid, pending, state: info.state, fault,
+                cell_fingerprint: CellFingerprint(cell_fingerprint), sequence, executed, started_unix_ns, pid, pending, state: info.state, fault,
             };
         prop_assert_eq!(BridgeStatus::new(&report).decode(), Ok(report));
     }
@@ -1047,6 +1065,7 @@ proptest! {
         offset in 0usize..50,
     ) {
         let (request_id, fingerprint) = ids;
+        let fingerprint = CellFingerprint(fingerprint);
         let request = OperatorRequest::new(request_id, fingerprint, &query);
         let expected = match query.clone() {
             OperatorQuery::FlagFail { state, skill, reason } =>
@@ -1086,7 +1105,8 @@ proptest! {
 #[test]
 fn the_named_refusals() {
     const PARTS: usize = 9;
-    let skill = EvalRequest::new(1, 2, EvalQuery::Skill { state: AssemblyState(0b11), skill: PartId(4) });
+    let skill =
+        EvalRequest::new(1, CellFingerprint(2), EvalQuery::Skill { state: AssemblyState(0b11), skill: PartId(4) });
     assert_eq!(EvalRequest { kind: 7, ..skill }.query(PARTS), Err(WireError::UnknownCode { field: "kind", code: 7 }));
     assert_eq!(
         EvalRequest { skill: 200, ..skill }.query(PARTS),
@@ -1107,15 +1127,15 @@ fn the_named_refusals() {
     text.evidence.message[..2].copy_from_slice(&[0xc3, 0x28]); // a lead byte without its continuation
     assert_eq!(text.result(), Err(WireError::NotText { field: "evidence.message" }));
 
-    let collect = BridgeRequest::new(1, 2, 3, 0, BridgeQuery::Collect);
+    let collect = BridgeRequest::new(1, CellFingerprint(2), MotionFingerprint(3), 0, BridgeQuery::Collect);
     assert_eq!(
         BridgeRequest { command: 99, ..collect }.decode(PARTS),
         Err(WireError::UnknownCode { field: "command", code: 99 })
     );
     let execute = BridgeRequest::new(
         1,
-        2,
-        3,
+        CellFingerprint(2),
+        MotionFingerprint(3),
         0,
         BridgeQuery::Execute { skill: PartId(1), previous: None, assembled: AssemblyState(1) },
     );
@@ -1140,14 +1160,14 @@ fn the_named_refusals() {
         Err(WireError::StateBeyondParts { bits: 1 << 9, parts: PARTS })
     );
 
-    let plan = OperatorRequest::new(1, 2, &OperatorQuery::Plan);
+    let plan = OperatorRequest::new(1, CellFingerprint(2), &OperatorQuery::Plan);
     assert_eq!(
         OperatorRequest { command: 5, ..plan }.decode(PARTS),
         Err(WireError::UnknownCode { field: "command", code: 5 })
     );
     let flag = OperatorRequest::new(
         1,
-        2,
+        CellFingerprint(2),
         &OperatorQuery::FlagFail { state: AssemblyState(1), skill: PartId(2), reason: "jig".into() },
     );
     assert_eq!(
@@ -1158,7 +1178,7 @@ fn the_named_refusals() {
     reason.reason[0] = 0xff;
     assert_eq!(reason.decode(PARTS), Err(WireError::NotText { field: "reason" }));
     let status = BridgeStatus::new(&BridgeReport {
-        cell_fingerprint: 1,
+        cell_fingerprint: CellFingerprint(1),
         sequence: 1,
         executed: 0,
         started_unix_ns: 0,

@@ -19,8 +19,8 @@ use iceoryx2::waitset::WaitSetRunResult;
 use ipc_services::open::{self, BridgeServer, ServeError, ServiceError, failure};
 use ipc_types::cell::Cell;
 use ipc_types::wire::{
-    BridgeInfo, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeStatus, ServiceNames, TimingSample,
-    TransportStatus,
+    BridgeInfo, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeStatus, CellFingerprint,
+    MotionFingerprint, ServiceNames, TimingSample, TransportStatus,
 };
 use ipc_types::{AssemblyState, ExecutionRecord, PartId};
 use serde::{Deserialize, Serialize};
@@ -79,8 +79,8 @@ const MAX_RECONNECT_WAIT: Duration = Duration::from_secs(10);
 pub struct Bridge<C: Controller> {
     controller: C,
     outbox: Outbox,
-    cell_fingerprint: u64,
-    motion_fingerprint: u64,
+    cell_fingerprint: CellFingerprint,
+    motion_fingerprint: MotionFingerprint,
     parts: usize,
     executed: u64,
     next_connect: Instant,
@@ -92,8 +92,8 @@ impl<C: Controller> Bridge<C> {
         Bridge {
             controller,
             outbox,
-            cell_fingerprint: cell.fingerprint.short(),
-            motion_fingerprint: cell.motion_fingerprint.short(),
+            cell_fingerprint: CellFingerprint::of(cell),
+            motion_fingerprint: MotionFingerprint::of(cell),
             parts: cell.part_count(),
             executed: 0,
             next_connect: Instant::now(),
@@ -155,14 +155,12 @@ impl<C: Controller> Bridge<C> {
         if request.cell_fingerprint != self.cell_fingerprint || request.motion_fingerprint != self.motion_fingerprint {
             tracing::warn!(
                 request = request.request_id,
-                cell = format!("{:016x}", request.cell_fingerprint),
-                motion = format!("{:016x}", request.motion_fingerprint),
+                cell = %request.cell_fingerprint,
+                motion = %request.motion_fingerprint,
                 "request for another cell or motion"
             );
-            let detail = format!(
-                "the bridge runs cell {:016x} with motion {:016x}",
-                self.cell_fingerprint, self.motion_fingerprint
-            );
+            let detail =
+                format!("the bridge runs cell {} with motion {}", self.cell_fingerprint, self.motion_fingerprint);
             return (BridgeReply::refusal(request, TransportStatus::CellMismatch, &self.info(), &detail), None);
         }
         let query = match request.decode(self.parts) {
@@ -371,7 +369,7 @@ pub fn ask_bridge(
     let requested = open::bridge_event(&node, &requested_name)?;
     let notifier = requested.notifier_builder().create().map_err(failure("notifier", &requested_name))?;
     let id = u64::from(std::process::id()) << 16;
-    let request = BridgeRequest::new(id, cell.fingerprint.short(), cell.motion_fingerprint.short(), 0, query);
+    let request = BridgeRequest::new(id, CellFingerprint::of(cell), MotionFingerprint::of(cell), 0, query);
     let pending = client.send_copy(request).map_err(failure("send", &service))?;
     notifier.notify_with_custom_event_id(EventId::new(1)).map_err(failure("notify", &requested_name))?;
     let started = Instant::now();

@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use controller_sim::run_log;
 use ipc_types::cell::builtin::cranfield;
-use ipc_types::wire::{BridgeQuery, BridgeRequest, TransportStatus};
+use ipc_types::wire::{BridgeQuery, BridgeRequest, CellFingerprint, MotionFingerprint, TransportStatus};
 use ipc_types::{AssemblyState, ExecOutcome, PartId};
 use robot_bridge::daemon::{Bridge, StoredResult};
 use robot_bridge::outbox::Outbox;
@@ -20,7 +20,7 @@ mod support;
 
 fn request(id: u64, query: BridgeQuery) -> BridgeRequest {
     let cell = cranfield().unwrap().cell;
-    BridgeRequest::new(id, cell.fingerprint.short(), cell.motion_fingerprint.short(), 1, query)
+    BridgeRequest::new(id, CellFingerprint::of(&cell), MotionFingerprint::of(&cell), 1, query)
 }
 
 fn execute(id: u64, skill: u8, previous: Option<u8>, assembled: u64) -> BridgeRequest {
@@ -84,9 +84,12 @@ fn results_are_stored_before_they_are_answered_and_never_run_twice() {
     assert_eq!((empty.result, empty.pending), (None, 0));
 
     // Another cell's request, and one that does not validate, are refused without running anything.
-    let other = BridgeRequest { cell_fingerprint: cell.fingerprint.short() ^ 1, ..execute(17, 1, None, 1) };
+    let other = BridgeRequest {
+        cell_fingerprint: CellFingerprint(CellFingerprint::of(&cell).0 ^ 1),
+        ..execute(17, 1, None, 1)
+    };
     assert_eq!(bridge.answer(&other).0.decode(cell.part_count()).unwrap().status, TransportStatus::CellMismatch);
-    let motion = BridgeRequest { motion_fingerprint: 0, ..execute(18, 1, None, 1) };
+    let motion = BridgeRequest { motion_fingerprint: MotionFingerprint(0), ..execute(18, 1, None, 1) };
     assert_eq!(bridge.answer(&motion).0.decode(cell.part_count()).unwrap().status, TransportStatus::CellMismatch);
     let bad = BridgeRequest { skill: 40, ..execute(19, 1, None, 1) };
     assert_eq!(bridge.answer(&bad).0.decode(cell.part_count()).unwrap().status, TransportStatus::Malformed);

@@ -8,8 +8,8 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, BridgeClient, Node, OperatorService};
 use ipc_types::wire::{
-    BridgeQuery, BridgeReply, BridgeRequest, EVENT_REQUEST, OperatorQuery, OperatorReply, OperatorRequest,
-    ServiceNames, TransportStatus, read_text,
+    BridgeQuery, BridgeReply, BridgeRequest, CellFingerprint, EVENT_REQUEST, MotionFingerprint, OperatorQuery,
+    OperatorReply, OperatorRequest, ServiceNames, TransportStatus, read_text,
 };
 use ipc_types::{AssemblyState, Cell, PartId};
 use planner::rng::SeededRng;
@@ -143,7 +143,7 @@ fn the_bridge_refuses_bad_requests_and_keeps_serving() {
     let world = IpcWorld::new("bad-bridge");
     let cell = reference();
     let parts = cell.part_count();
-    let (fp, motion) = (cell.fingerprint.short(), cell.motion_fingerprint.short());
+    let (fp, motion) = (CellFingerprint::of(&cell), MotionFingerprint::of(&cell));
     let data = world.path("bridge-data").display().to_string();
     let mut bridge = start(&world, "bridge", &["bridge", "--controller", UNREACHABLE, "--data", &data]);
     assert!(bridge.wait_for_log("bridge serving", Duration::from_secs(20)), "the bridge starts:\n{}", bridge.log());
@@ -184,19 +184,19 @@ fn the_bridge_refuses_bad_requests_and_keeps_serving() {
         ),
         (
             "another cell",
-            BridgeRequest { request_id: 14, cell_fingerprint: fp ^ 1, ..collect },
+            BridgeRequest { request_id: 14, cell_fingerprint: CellFingerprint(fp.0 ^ 1), ..collect },
             TransportStatus::CellMismatch,
             &format!("{fp:016x}"),
         ),
         (
             "other motions",
-            BridgeRequest { request_id: 15, motion_fingerprint: motion ^ 1, ..execute },
+            BridgeRequest { request_id: 15, motion_fingerprint: MotionFingerprint(motion.0 ^ 1), ..execute },
             TransportStatus::CellMismatch,
             &format!("{motion:016x}"),
         ),
         (
             "another cell and an unknown command",
-            BridgeRequest { request_id: 16, cell_fingerprint: fp ^ 1, command: 200, ..collect },
+            BridgeRequest { request_id: 16, cell_fingerprint: CellFingerprint(fp.0 ^ 1), command: 200, ..collect },
             TransportStatus::CellMismatch,
             "the bridge runs cell",
         ),
@@ -259,7 +259,7 @@ fn the_bridge_refuses_bad_requests_and_keeps_serving() {
 
 /// A refusal as the tests expect it: its status, its detail naming the field, nothing accepted.
 fn assert_refused(what: &str, request: &OperatorRequest, reply: &OperatorReply, status: TransportStatus, detail: &str) {
-    let fp = reference().fingerprint.short();
+    let fp = CellFingerprint::of(&reference());
     let (got, accepted, why) = refusal(reply);
     assert_eq!(got, Some(status), "{what}: {why}");
     assert!(!accepted, "{what}");
@@ -305,7 +305,7 @@ fn the_planners_operator_desk_refuses_bad_requests_and_keeps_serving() {
     let world = IpcWorld::new("bad-desk");
     let cell = reference();
     let parts = cell.part_count();
-    let fp = cell.fingerprint.short();
+    let fp = CellFingerprint::of(&cell);
     let sim = start(&world, "sim", &["sim", "--instance", "0"]);
     assert!(sim.wait_for_log("simulator serving", Duration::from_secs(20)), "the simulator starts:\n{}", sim.log());
     let data = world.path("planner-data");
@@ -332,19 +332,19 @@ fn the_planners_operator_desk_refuses_bad_requests_and_keeps_serving() {
         ),
         (
             "a plan for another cell",
-            OperatorRequest { request_id: 11, cell_fingerprint: fp ^ 1, ..plan },
+            OperatorRequest { request_id: 11, cell_fingerprint: CellFingerprint(fp.0 ^ 1), ..plan },
             TransportStatus::CellMismatch,
             &format!("{fp:016x}"),
         ),
         (
             "a flag for another cell",
-            OperatorRequest { request_id: 12, cell_fingerprint: !fp, ..flag },
+            OperatorRequest { request_id: 12, cell_fingerprint: CellFingerprint(!fp.0), ..flag },
             TransportStatus::CellMismatch,
             &format!("{fp:016x}"),
         ),
         (
             "a bad flag for another cell",
-            OperatorRequest { request_id: 13, cell_fingerprint: !fp, skill: 99, ..flag },
+            OperatorRequest { request_id: 13, cell_fingerprint: CellFingerprint(!fp.0), skill: 99, ..flag },
             TransportStatus::CellMismatch,
             &format!("{fp:016x}"),
         ),

@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use ipc_types::wire::{EvalQuery, EvalRequest, TransportStatus};
+use ipc_types::wire::{CellFingerprint, EvalQuery, EvalRequest, TransportStatus};
 use ipc_types::{AssemblyState, EvidenceKind, Outcome, PartId};
 use planner_daemon::journal::{self, Record};
 use twinplan_tests::ipc::IpcWorld;
@@ -53,7 +53,7 @@ fn a_panicking_evaluation_is_answered_error_and_the_simulator_keeps_serving() {
     let mut sim = start_sim(&world, "sim", &[("TWINPLAN_TEST_SIM_PANIC_ON", POISON)]);
     let caller = EvalCaller::new(&world, "cranfield", 0);
     let fingerprint =
-        ipc_types::cell::builtin::cranfield().map(|l| l.cell.fingerprint.short()).unwrap_or_else(|e| panic!("{e}"));
+        ipc_types::cell::builtin::cranfield().map(|l| CellFingerprint::of(&l.cell)).unwrap_or_else(|e| panic!("{e}"));
     let wait = Duration::from_secs(10);
     let answer = caller.call(EvalRequest::new(1, fingerprint, poison_query()), wait).expect("an answer, not a death");
     assert_eq!(answer.status(), Ok(TransportStatus::Ok));

@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use ipc_types::wire::{EvalQuery, EvalRequest, EvalResult, TransportStatus};
+use ipc_types::wire::{CellFingerprint, EvalQuery, EvalRequest, EvalResult, TransportStatus};
 use ipc_types::{AssemblyState, PartId};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::ipc::caller::EvalCaller;
@@ -135,7 +135,7 @@ fn the_python_simulator_answers_and_refuses_like_twinplan_sim() {
     let caller = EvalCaller::new(&world, "cranfield", 2);
     let cell = reference();
     let twin = twin_sim::Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
-    let fingerprint = cell.fingerprint.short();
+    let fingerprint = CellFingerprint::of(&cell);
     let wait = Duration::from_secs(10);
 
     let plate = AssemblyState::EMPTY.with(PartId(0));
@@ -157,7 +157,9 @@ fn the_python_simulator_answers_and_refuses_like_twinplan_sim() {
     }
 
     let request = EvalRequest::new(10, fingerprint, queries[0]);
-    let other = caller.call(EvalRequest { cell_fingerprint: fingerprint ^ 1, ..request }, wait).expect("an answer");
+    let other = caller
+        .call(EvalRequest { cell_fingerprint: CellFingerprint(fingerprint.0 ^ 1), ..request }, wait)
+        .expect("an answer");
     assert_eq!(other.status(), Ok(TransportStatus::CellMismatch));
     assert_eq!(other.cell_fingerprint, fingerprint, "a mismatch says which cell the simulator has");
     for bad in [

@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use ipc_types::wire::{EvalQuery, EvalRequest, TransportStatus};
+use ipc_types::wire::{CellFingerprint, EvalQuery, EvalRequest, TransportStatus};
 use ipc_types::{AssemblyState, Outcome, PartId};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::ipc::caller::EvalCaller;
@@ -10,8 +10,8 @@ use twinplan_tests::process::Daemon;
 
 use crate::TWINPLAN;
 
-fn reference_fingerprint() -> u64 {
-    ipc_types::cell::builtin::cranfield().map(|l| l.cell.fingerprint.short()).unwrap_or_else(|e| panic!("{e}"))
+fn reference_fingerprint() -> CellFingerprint {
+    ipc_types::cell::builtin::cranfield().map(|l| CellFingerprint::of(&l.cell)).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn start_sim(world: &IpcWorld, instance: u32) -> Daemon {
@@ -57,7 +57,8 @@ fn a_simulator_answers_refuses_and_stops_on_sigterm() {
     assert_eq!(outcome, Outcome::Collision);
     assert!(evidence.pair.as_ref().is_some_and(|p| p[1] == "round_peg_left"), "{evidence:?}");
 
-    let other_cell = caller.call(EvalRequest { request_id: 4, cell_fingerprint: fingerprint ^ 1, ..request }, wait);
+    let other_cell = caller
+        .call(EvalRequest { request_id: 4, cell_fingerprint: CellFingerprint(fingerprint.0 ^ 1), ..request }, wait);
     let other_cell = other_cell.expect("an answer");
     assert_eq!(other_cell.status(), Ok(TransportStatus::CellMismatch));
     assert_eq!(other_cell.cell_fingerprint, fingerprint);

@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use ipc_services::open;
-use ipc_types::wire::{EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames};
+use ipc_types::wire::{CellFingerprint, EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames};
 use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
 
 const WARMUP: usize = 500;
@@ -27,7 +27,8 @@ fn main() {
     let prefix = format!("bench{}_", std::process::id());
     let root = std::env::temp_dir().join(format!("twinplan-bench-{}", std::process::id()));
     let root = format!("{}/", root.display());
-    let request = EvalRequest::new(1, 42, EvalQuery::Skill { state: AssemblyState(0b1011), skill: PartId(5) });
+    let request =
+        EvalRequest::new(1, CellFingerprint(42), EvalQuery::Skill { state: AssemblyState(0b1011), skill: PartId(5) });
     let result = EvalResult::answer(&request, Outcome::Collision, &Evidence::none(), 1.5, (1, 0));
     let request_bytes = std::mem::size_of::<EvalRequest>();
     let result_bytes = std::mem::size_of::<EvalResult>();

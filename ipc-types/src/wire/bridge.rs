@@ -4,6 +4,7 @@
 //! A result can outlive the request that asked for it (the caller timed out, or restarted): the bridge keeps every
 //! result in its outbox until it is acknowledged, so `collect` returns it later under its own request id.
 
+use super::fingerprints::{CellFingerprint, MotionFingerprint};
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use serde::{Deserialize, Serialize};
@@ -160,9 +161,9 @@ impl BridgeQuery {
 pub struct BridgeRequest {
     pub request_id: u64,
     /// The 64-bit cell fingerprint the caller loaded.
-    pub cell_fingerprint: u64,
+    pub cell_fingerprint: CellFingerprint,
     /// The 64-bit motion fingerprint the caller loaded: a bridge that moves the robot differently must not run it.
-    pub motion_fingerprint: u64,
+    pub motion_fingerprint: MotionFingerprint,
     /// The physical episode, for the record.
     pub episode: u64,
     /// State before the skill, bit i = part i; 0 unless `execute`.
@@ -181,8 +182,8 @@ pub struct BridgeRequest {
 impl BridgeRequest {
     pub fn new(
         request_id: u64,
-        cell_fingerprint: u64,
-        motion_fingerprint: u64,
+        cell_fingerprint: CellFingerprint,
+        motion_fingerprint: MotionFingerprint,
         episode: u64,
         query: BridgeQuery,
     ) -> BridgeRequest {
@@ -248,7 +249,7 @@ fn flag(value: u8, field: &'static str) -> Result<bool, WireError> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BridgeInfo {
     /// The fingerprint of the cell the bridge loaded (so a mismatch says which cell it has).
-    pub cell_fingerprint: u64,
+    pub cell_fingerprint: CellFingerprint,
     pub pid: u32,
     /// The bridge's state after the request.
     pub state: BridgeState,
@@ -264,7 +265,7 @@ pub struct BridgeReply {
     /// The request's id.
     pub request_id: u64,
     /// The bridge's cell fingerprint.
-    pub cell_fingerprint: u64,
+    pub cell_fingerprint: CellFingerprint,
     /// Which execution the result belongs to: the request's own for execute and home, the collected one's for
     /// collect, 0 without a result.
     pub result_request_id: u64,
@@ -432,8 +433,8 @@ pub struct BridgeAnswer {
 #[type_name("twinplan.TimingSample.v1")]
 #[repr(C)]
 pub struct TimingSample {
-    pub cell_fingerprint: u64,
-    pub motion_fingerprint: u64,
+    pub cell_fingerprint: CellFingerprint,
+    pub motion_fingerprint: MotionFingerprint,
     pub request_id: u64,
     pub episode: u64,
     pub assembled: u64,
@@ -449,8 +450,8 @@ pub struct TimingSample {
 impl TimingSample {
     /// The sample of `record`; `None` unless it completed, since only a completed run has a time to show.
     pub fn from_record(
-        cell_fingerprint: u64,
-        motion_fingerprint: u64,
+        cell_fingerprint: CellFingerprint,
+        motion_fingerprint: MotionFingerprint,
         record: &ExecutionRecord,
     ) -> Option<TimingSample> {
         record.outcome.is_completed().then(|| TimingSample {
@@ -502,7 +503,7 @@ pub struct SkillTiming {
 #[type_name("twinplan.BridgeStatus.v1")]
 #[repr(C)]
 pub struct BridgeStatus {
-    pub cell_fingerprint: u64,
+    pub cell_fingerprint: CellFingerprint,
     /// Increases with every status the bridge publishes.
     pub sequence: u64,
     /// Skills run since the bridge started.
@@ -522,7 +523,7 @@ pub struct BridgeStatus {
 /// A validated `BridgeStatus`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BridgeReport {
-    pub cell_fingerprint: u64,
+    pub cell_fingerprint: CellFingerprint,
     pub sequence: u64,
     pub executed: u64,
     pub started_unix_ns: u64,
@@ -576,16 +577,19 @@ impl BridgeStatus {
 mod tests {
     use super::*;
 
+    const CELL: CellFingerprint = CellFingerprint(42);
+    const MOTION: MotionFingerprint = MotionFingerprint(43);
+
     const PARTS: usize = 9;
 
     fn bridge() -> BridgeInfo {
-        BridgeInfo { cell_fingerprint: 42, pid: 1234, state: BridgeState::Idle, pending: 2 }
+        BridgeInfo { cell_fingerprint: CELL, pid: 1234, state: BridgeState::Idle, pending: 2 }
     }
 
     fn execute() -> BridgeRequest {
         let query =
             BridgeQuery::Execute { skill: PartId(3), previous: Some(PartId(1)), assembled: AssemblyState(0b0000_0011) };
-        BridgeRequest::new(17, 42, 43, 5, query)
+        BridgeRequest::new(17, CELL, MOTION, 5, query)
     }
 
     fn record(request_id: u64, skill: Option<PartId>, outcome: ExecOutcome) -> ExecutionRecord {
@@ -627,10 +631,10 @@ mod tests {
             BridgeQuery::ClearFault,
         ];
         for query in queries {
-            let request = BridgeRequest::new(17, 42, 43, 5, query);
+            let request = BridgeRequest::new(17, CELL, MOTION, 5, query);
             assert_eq!(request.command, query.command().code());
             assert_eq!(request.decode(PARTS), Ok(query), "{query:?}");
-            assert_eq!((request.request_id, request.cell_fingerprint, request.motion_fingerprint), (17, 42, 43));
+            assert_eq!((request.request_id, request.cell_fingerprint, request.motion_fingerprint), (17, CELL, MOTION));
             assert_eq!(request.episode, 5);
             assert_eq!(request.reserved, [0; 5]);
         }
@@ -660,7 +664,7 @@ mod tests {
             Err(WireError::StateBeyondParts { bits: 0x200, parts: PARTS })
         ));
         // Fields a command does not use are not read.
-        let collect = BridgeRequest::new(18, 42, 43, 5, BridgeQuery::Collect);
+        let collect = BridgeRequest::new(18, CELL, MOTION, 5, BridgeQuery::Collect);
         assert_eq!(
             BridgeRequest { skill: 200, assembled: u64::MAX, ..collect }.decode(PARTS),
             Ok(BridgeQuery::Collect)
@@ -686,7 +690,7 @@ mod tests {
         );
         assert_eq!((reply.request_id, reply.result_request_id, reply.bridge_pid), (17, 17, 1234));
 
-        let home = BridgeRequest::new(18, 42, 43, 6, BridgeQuery::Home);
+        let home = BridgeRequest::new(18, CELL, MOTION, 6, BridgeQuery::Home);
         let homed = ExecutionRecord {
             previous: None,
             assembled: AssemblyState::EMPTY,
@@ -704,7 +708,7 @@ mod tests {
         assert_eq!(answer.map(|a| a.detail), Ok(why.to_string()));
 
         // A collect carries an earlier request's result under that request's id.
-        let collect = BridgeRequest::new(19, 42, 43, 6, BridgeQuery::Collect);
+        let collect = BridgeRequest::new(19, CELL, MOTION, 6, BridgeQuery::Collect);
         let reply = BridgeReply::result(&collect, &done, &bridge(), "");
         assert!(reply.answers(&collect));
         assert_eq!((reply.request_id, reply.result_request_id), (19, 17));
@@ -712,14 +716,14 @@ mod tests {
         let empty = BridgeReply::nothing_to_collect(&collect, &BridgeInfo { pending: 0, ..bridge() }).decode(PARTS);
         assert_eq!(empty.map(|a| (a.status, a.result, a.pending)), Ok((TransportStatus::Ok, None, 0)));
 
-        let ack = BridgeRequest::new(20, 42, 43, 6, BridgeQuery::Acknowledge { request_id: 17 });
+        let ack = BridgeRequest::new(20, CELL, MOTION, 6, BridgeQuery::Acknowledge { request_id: 17 });
         for found in [true, false] {
             let reply = BridgeReply::acknowledged(&ack, found, &bridge());
             assert_eq!(reply.result_request_id, 0);
             assert_eq!(reply.decode(PARTS).map(|a| (a.result, a.found)), Ok((None, found)));
         }
 
-        let clear = BridgeRequest::new(21, 42, 43, 6, BridgeQuery::ClearFault);
+        let clear = BridgeRequest::new(21, CELL, MOTION, 6, BridgeQuery::ClearFault);
         let reply = BridgeReply::fault_handled(&clear, &faulted, "emergency stop still pressed");
         let answer = reply.decode(PARTS);
         assert_eq!(
@@ -807,7 +811,7 @@ mod tests {
     #[test]
     fn timing_samples_round_trip_and_validate() {
         let done = record(17, Some(PartId(3)), ExecOutcome::Completed);
-        let sample = TimingSample::from_record(42, 43, &done);
+        let sample = TimingSample::from_record(CELL, MOTION, &done);
         let timing = sample.map(|s| s.decode(PARTS));
         assert_eq!(
             timing,
@@ -822,7 +826,7 @@ mod tests {
                 end_s: 1204.75,
             }))
         );
-        assert_eq!(TimingSample::from_record(42, 43, &record(17, Some(PartId(3)), ExecOutcome::Timeout)), None);
+        assert_eq!(TimingSample::from_record(CELL, MOTION, &record(17, Some(PartId(3)), ExecOutcome::Timeout)), None);
         let Some(s) = sample else { panic!("a completed run has a sample") };
         assert!(matches!(TimingSample { duration_s: f64::NAN, ..s }.decode(PARTS), Err(WireError::NotFinite { .. })));
         assert!(matches!(
@@ -838,7 +842,7 @@ mod tests {
     #[test]
     fn status_round_trips_and_validates() {
         let report = BridgeReport {
-            cell_fingerprint: 42,
+            cell_fingerprint: CELL,
             sequence: 9,
             executed: 31,
             started_unix_ns: 1_700_000_000_000_000_000,

@@ -1,5 +1,6 @@
 //! Evaluation requests and results: the planner asks a twin simulator about one skill or one transit.
 
+use super::fingerprints::CellFingerprint;
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
@@ -63,7 +64,7 @@ impl EvalQuery {
 pub struct EvalRequest {
     pub request_id: u64,
     /// The 64-bit cell fingerprint the planner loaded.
-    pub cell_fingerprint: u64,
+    pub cell_fingerprint: CellFingerprint,
     /// Assembled parts, bit i = part i.
     pub state: u64,
     /// `EvalKind` code: 0 skill, 1 transit.
@@ -76,7 +77,7 @@ pub struct EvalRequest {
 }
 
 impl EvalRequest {
-    pub fn new(request_id: u64, cell_fingerprint: u64, query: EvalQuery) -> EvalRequest {
+    pub fn new(request_id: u64, cell_fingerprint: CellFingerprint, query: EvalQuery) -> EvalRequest {
         let (kind, state, skill, previous) = match query {
             EvalQuery::Skill { state, skill } => (EvalKind::Skill, state, skill, NO_PREVIOUS),
             EvalQuery::Transit { state, previous, skill } => {
@@ -290,7 +291,7 @@ fn pose_array(p: &PoseRecord) -> [f64; 7] {
 pub struct EvalResult {
     pub request_id: u64,
     /// The fingerprint of the cell the simulator loaded (so a mismatch says which cell it has).
-    pub cell_fingerprint: u64,
+    pub cell_fingerprint: CellFingerprint,
     pub state: u64,
     pub server_pid: u32,
     pub server_instance: u32,
@@ -311,7 +312,7 @@ impl EvalResult {
     pub fn refusal(
         request: &EvalRequest,
         status: TransportStatus,
-        cell_fingerprint: u64,
+        cell_fingerprint: CellFingerprint,
         server: (u32, u32),
     ) -> EvalResult {
         EvalResult {
@@ -384,10 +385,10 @@ mod tests {
     #[test]
     fn requests_validate_every_field() {
         let q = EvalQuery::Transit { state: AssemblyState(0b101), previous: Some(PartId(2)), skill: PartId(1) };
-        let r = EvalRequest::new(7, 42, q);
+        let r = EvalRequest::new(7, CellFingerprint(42), q);
         assert_eq!(r.query(9), Ok(q));
         let from_home = EvalQuery::Transit { state: AssemblyState(0b101), previous: None, skill: PartId(1) };
-        assert_eq!(EvalRequest::new(7, 42, from_home).query(9), Ok(from_home));
+        assert_eq!(EvalRequest::new(7, CellFingerprint(42), from_home).query(9), Ok(from_home));
         assert!(matches!(EvalRequest { kind: 9, ..r }.query(9), Err(WireError::UnknownCode { field: "kind", .. })));
         assert!(matches!(EvalRequest { skill: 9, ..r }.query(9), Err(WireError::OutOfRange { field: "skill", .. })));
         assert!(matches!(EvalRequest { previous: 30, ..r }.query(9), Err(WireError::OutOfRange { .. })));
@@ -410,7 +411,8 @@ mod tests {
 
     #[test]
     fn bad_results_are_refused() {
-        let request = EvalRequest::new(1, 2, EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) });
+        let request =
+            EvalRequest::new(1, CellFingerprint(2), EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) });
         let good = EvalResult::answer(&request, Outcome::Collision, &Evidence::none(), 1.5, (1, 0));
         assert_eq!(good.result().map(|r| r.0), Ok(Outcome::Collision));
         assert!(EvalResult { outcome: 6, ..good }.result().is_err());

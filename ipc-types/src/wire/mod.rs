@@ -11,6 +11,7 @@
 
 mod bridge;
 mod eval;
+mod fingerprints;
 mod names;
 mod operator;
 mod status;
@@ -21,6 +22,7 @@ pub use bridge::{
     BridgeStatus, DETAIL_LEN, NO_OUTCOME, NO_SKILL, SkillTiming, TimingSample,
 };
 pub use eval::{EvalKind, EvalQuery, EvalRequest, EvalResult, NO_PREVIOUS, WireEvidence};
+pub use fingerprints::{CellFingerprint, MotionFingerprint};
 pub use names::{EVENT_BRIDGE_ANSWER, EVENT_REQUEST, ServiceNames};
 pub use operator::{
     FLAGS_PER_REPLY, FlagEntry, OPERATOR_DETAIL_LEN, OperatorAnswer, OperatorCommand, OperatorQuery, OperatorReply,

@@ -4,6 +4,7 @@
 //! One request-response service, `twinplan/<cell>/planner/command`, served by the planner. A flag is answered
 //! only once it is in the planner's journal (fsynced), so an accepted flag survives any crash.
 
+use super::fingerprints::CellFingerprint;
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
@@ -79,7 +80,7 @@ pub enum OperatorQuery {
 #[repr(C)]
 pub struct OperatorRequest {
     pub request_id: u64,
-    pub cell_fingerprint: u64,
+    pub cell_fingerprint: CellFingerprint,
     /// The flagged pair's state (flag commands).
     pub state: u64,
     /// `flag_list`: the first flag wanted.
@@ -93,7 +94,7 @@ pub struct OperatorRequest {
 }
 
 impl OperatorRequest {
-    pub fn new(request_id: u64, cell_fingerprint: u64, query: &OperatorQuery) -> OperatorRequest {
+    pub fn new(request_id: u64, cell_fingerprint: CellFingerprint, query: &OperatorQuery) -> OperatorRequest {
         let mut r = OperatorRequest {
             request_id,
             cell_fingerprint,
@@ -168,7 +169,7 @@ pub struct FlagEntry {
 #[repr(C)]
 pub struct OperatorReply {
     pub request_id: u64,
-    pub cell_fingerprint: u64,
+    pub cell_fingerprint: CellFingerprint,
     /// `flag_list`: flags in all.
     pub total: u32,
     /// `TransportStatus` code.
@@ -202,7 +203,7 @@ impl OperatorReply {
     /// An answer to `request`: `accepted` with `detail`, and nothing else yet.
     pub fn new(
         request: &OperatorRequest,
-        cell_fingerprint: u64,
+        cell_fingerprint: CellFingerprint,
         status: TransportStatus,
         accepted: bool,
         detail: &str,
@@ -297,24 +298,26 @@ impl OperatorReply {
 mod tests {
     use super::*;
 
+    const CELL: CellFingerprint = CellFingerprint(9);
+
     #[test]
     fn requests_and_answers_round_trip_and_bad_fields_are_refused() {
         let q = OperatorQuery::FlagFail { state: AssemblyState(5), skill: PartId(6), reason: "finger hit".into() };
-        let r = OperatorRequest::new(1, 9, &q);
+        let r = OperatorRequest::new(1, CELL, &q);
         assert_eq!(r.decode(9), Ok(q));
         assert_eq!(r.decode(6), Err(WireError::OutOfRange { field: "skill", value: 6, parts: 6 }));
         assert!(OperatorRequest { command: 9, ..r }.decode(9).is_err());
         assert!(OperatorRequest { state: 1 << 20, ..r }.decode(9).is_err());
 
-        let list = OperatorRequest::new(2, 9, &OperatorQuery::FlagList { offset: 1 });
+        let list = OperatorRequest::new(2, CELL, &OperatorQuery::FlagList { offset: 1 });
         let flags: Vec<(AssemblyState, PartId)> = (0..20).map(|i| (AssemblyState(i), PartId(1))).collect();
-        let a = OperatorReply::new(&list, 9, TransportStatus::Ok, true, "").with_flags(&flags, 1).decode(9).unwrap();
+        let a = OperatorReply::new(&list, CELL, TransportStatus::Ok, true, "").with_flags(&flags, 1).decode(9).unwrap();
         assert_eq!((a.total, a.flags.len()), (20, FLAGS_PER_REPLY));
         assert_eq!(a.flags[0], (AssemblyState(1), PartId(1)));
 
-        let plan = OperatorRequest::new(3, 9, &OperatorQuery::Plan);
+        let plan = OperatorRequest::new(3, CELL, &OperatorQuery::Plan);
         let steps = [(PartId(0), Some(9.5)), (PartId(5), None)];
-        let a = OperatorReply::new(&plan, 9, TransportStatus::Ok, true, "").with_plan(&steps).decode(9).unwrap();
+        let a = OperatorReply::new(&plan, CELL, TransportStatus::Ok, true, "").with_plan(&steps).decode(9).unwrap();
         assert_eq!(a.plan, steps.to_vec());
     }
 }

@@ -1,5 +1,6 @@
 //! What processes say about themselves: a simulator's announcement and the planner's status.
 
+use super::fingerprints::CellFingerprint;
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
@@ -60,7 +61,7 @@ pub const MAX_PLAN: usize = crate::ids::MAX_PARTS;
 #[type_name("twinplan.SimAnnouncement.v1")]
 #[repr(C)]
 pub struct SimAnnouncement {
-    pub cell_fingerprint: u64,
+    pub cell_fingerprint: CellFingerprint,
     /// Wall-clock start, nanoseconds since the Unix epoch (for operators; nothing is ordered by it).
     pub started_unix_ns: u64,
     pub pid: u32,
@@ -72,7 +73,7 @@ pub struct SimAnnouncement {
 #[type_name("twinplan.PlannerStatus.v1")]
 #[repr(C)]
 pub struct PlannerStatus {
-    pub cell_fingerprint: u64,
+    pub cell_fingerprint: CellFingerprint,
     /// Increases with every status the planner publishes.
     pub sequence: u64,
     pub twin_episodes: u64,

@@ -20,8 +20,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, BridgeClient, BridgeExecService, EventService, Node, ServiceError, failure};
 use ipc_types::wire::{
-    BridgeAnswer, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState, BridgeStatus, EVENT_REQUEST,
-    PlannerPhase, ServiceNames, TransportStatus,
+    BridgeAnswer, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState, BridgeStatus, CellFingerprint,
+    EVENT_REQUEST, MotionFingerprint, PlannerPhase, ServiceNames, TransportStatus,
 };
 use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
@@ -133,8 +133,8 @@ pub struct RobotStats {
 pub struct BridgeRobot {
     node: Node,
     names: ServiceNames,
-    cell_fingerprint: u64,
-    motion_fingerprint: u64,
+    cell_fingerprint: CellFingerprint,
+    motion_fingerprint: MotionFingerprint,
     parts: usize,
     _service: BridgeExecService,
     client: BridgeClient,
@@ -210,8 +210,8 @@ impl BridgeRobot {
         Ok(BridgeRobot {
             node,
             names,
-            cell_fingerprint: cell.fingerprint.short(),
-            motion_fingerprint: cell.motion_fingerprint.short(),
+            cell_fingerprint: CellFingerprint::of(cell),
+            motion_fingerprint: MotionFingerprint::of(cell),
             parts: cell.part_count(),
             _service: service,
             client,
@@ -326,7 +326,7 @@ impl BridgeRobot {
             match sample.payload().decode() {
                 Ok(report) if report.cell_fingerprint == self.cell_fingerprint => self.latest = Some(report),
                 Ok(report) => {
-                    tracing::warn!(theirs = format!("{:016x}", report.cell_fingerprint), "a bridge of another cell")
+                    tracing::warn!(theirs = %report.cell_fingerprint, "a bridge of another cell")
                 }
                 Err(why) => tracing::warn!(%why, "unreadable bridge status"),
             }

@@ -24,7 +24,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, EvalService, EventService, Node, ServiceError, failure};
 use ipc_types::wire::{
-    EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus,
+    CellFingerprint, EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus,
 };
 use ipc_types::{AssemblyState, PartId};
 
@@ -46,7 +46,7 @@ pub enum IpcTwinError {
 /// A link to one simulator.
 struct SimLink {
     pid: u32,
-    fingerprint: u64,
+    fingerprint: CellFingerprint,
     _service: EvalService,
     _requested: EventService,
     client: Client<ipc::Service, EvalRequest, (), EvalResult, ()>,
@@ -90,7 +90,7 @@ enum Exchange {
 pub struct IpcTwin {
     node: Node,
     names: ServiceNames,
-    fingerprint: u64,
+    fingerprint: CellFingerprint,
     parts: usize,
     sims: BTreeMap<u32, SimLink>,
     mismatched: BTreeMap<u32, u64>,
@@ -140,9 +140,9 @@ impl IpcTwin {
         let answered_name = names.eval_answered();
         let answered_service = open::event(&node, &answered_name)?;
         let answered = answered_service.listener_builder().create().map_err(failure("listener", &answered_name))?;
-        let fingerprint = cell.fingerprint.short();
+        let fingerprint = CellFingerprint::of(cell);
         let simulation_errors =
-            recorded.skills_of(fingerprint).filter(|(_, _, e)| e.outcome == ipc_types::Outcome::Error).count() as u64;
+            recorded.skills_of(fingerprint.0).filter(|(_, _, e)| e.outcome == ipc_types::Outcome::Error).count() as u64;
         Ok(IpcTwin {
             node,
             names,
@@ -210,8 +210,8 @@ impl IpcTwin {
                     tracing::warn!(
                         instance = a.instance,
                         pid = a.pid,
-                        theirs = format!("{:016x}", a.cell_fingerprint),
-                        ours = format!("{:016x}", self.fingerprint),
+                        theirs = %a.cell_fingerprint,
+                        ours = %self.fingerprint,
                         "simulator loaded another cell: refused"
                     );
                 }
@@ -287,7 +287,7 @@ impl IpcTwin {
 
     /// Asks until some simulator answers `query` with a result; journals it before returning it.
     fn ask(&mut self, query: EvalQuery) -> Result<Evaluated, IpcTwinError> {
-        if let Some(found) = recorded(&self.recorded, self.fingerprint, query) {
+        if let Some(found) = recorded(&self.recorded, self.fingerprint.0, query) {
             self.stats.replayed += 1;
             return Ok(found);
         }
@@ -387,7 +387,7 @@ impl IpcTwin {
                     Ok(TransportStatus::CellMismatch) => {
                         tracing::warn!(
                             instance,
-                            theirs = format!("{:016x}", result.cell_fingerprint),
+                            theirs = %result.cell_fingerprint,
                             "simulator answered for another cell"
                         );
                         self.stats.refused_cells += 1;

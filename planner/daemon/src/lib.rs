@@ -24,7 +24,7 @@ use iceoryx2::prelude::*;
 use ipc_services::open::{self, ServiceError, failure};
 use ipc_types::Cell;
 use ipc_types::trajectory::NominalTimes;
-use ipc_types::wire::{MAX_PLAN, PlannerPhase, PlannerStatus, ServiceNames};
+use ipc_types::wire::{CellFingerprint, MAX_PLAN, PlannerPhase, PlannerStatus, ServiceNames};
 
 use bridge_robot::{BridgeRobot, BridgeRobotError, Past, RobotStats};
 use ipc_types::{AssemblyState, PartId};
@@ -581,7 +581,7 @@ fn status_of(
     valid: bool,
 ) -> PlannerStatus {
     PlannerStatus {
-        cell_fingerprint: cell.fingerprint.short(),
+        cell_fingerprint: CellFingerprint::of(cell),
         sequence,
         twin_episodes: ls.counters.twin_episodes,
         physical_episodes: ls.counters.physical_episodes,

@@ -15,7 +15,8 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, Node, OperatorService, ServiceError};
 use ipc_types::wire::{
-    OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, PlannerStatus, ServiceNames, TransportStatus,
+    CellFingerprint, OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, PlannerStatus, ServiceNames,
+    TransportStatus,
 };
 use ipc_types::{AssemblyState, PartId};
 
@@ -42,7 +43,7 @@ pub struct OperatorDesk {
     _service: OperatorService,
     server: Server<ipc::Service, OperatorRequest, (), OperatorReply, ()>,
     name: String,
-    cell_fingerprint: u64,
+    cell_fingerprint: CellFingerprint,
     parts: usize,
     /// Flag requests received while a skill was out, answered at the next choice.
     deferred: Vec<ActiveRequest<ipc::Service, OperatorRequest, (), OperatorReply, ()>>,
@@ -69,7 +70,7 @@ impl OperatorDesk {
             _service: service,
             server,
             name,
-            cell_fingerprint: cell.fingerprint.short(),
+            cell_fingerprint: CellFingerprint::of(cell),
             parts: cell.part_count(),
             deferred: Vec::new(),
         })
@@ -129,7 +130,7 @@ impl OperatorDesk {
             OperatorReply::new(request, self.cell_fingerprint, status, accepted, detail)
         };
         if request.cell_fingerprint != self.cell_fingerprint {
-            let detail = format!("the planner learns cell {:016x}", self.cell_fingerprint);
+            let detail = format!("the planner learns cell {}", self.cell_fingerprint);
             return Ok(reply(TransportStatus::CellMismatch, false, &detail));
         }
         let query = match request.decode(self.parts) {
@@ -227,7 +228,7 @@ pub fn ask_planner(
     let service = names.planner_command();
     let port = open::planner_commands(&node, &names)?;
     let client = port.client_builder().create().map_err(open::failure("client", &service))?;
-    let request = OperatorRequest::new(u64::from(std::process::id()), cell.fingerprint.short(), query);
+    let request = OperatorRequest::new(u64::from(std::process::id()), CellFingerprint::of(cell), query);
     let pending = client.send_copy(request).map_err(open::failure("send", &service))?;
     let started = std::time::Instant::now();
     let limit = if flag { FLAG_TIMEOUT } else { ANSWER_TIMEOUT };

@@ -13,7 +13,8 @@ use std::time::Duration;
 use anyhow::anyhow;
 use ipc_services::open;
 use ipc_types::wire::{
-    BridgeAnswer, BridgeQuery, OperatorAnswer, OperatorQuery, PlannerPhase, ServiceNames, TransportStatus,
+    BridgeAnswer, BridgeQuery, CellFingerprint, OperatorAnswer, OperatorQuery, PlannerPhase, ServiceNames,
+    TransportStatus,
 };
 use ipc_types::{AssemblyState, Cell};
 use planner_daemon::operators;
@@ -172,11 +173,11 @@ pub fn status(global: &Global, args: &OperatorArgs) -> Outcome {
     let wait = Duration::from_millis(500);
     let planner = open::planner_status(&node, &names, wait)
         .map_err(|e| internal(&e))?
-        .filter(|s| s.cell_fingerprint == cell.fingerprint.short());
+        .filter(|s| s.cell_fingerprint == CellFingerprint::of(cell));
     let bridge = open::bridge_status_now(&node, &names, wait)
         .map_err(|e| internal(&e))?
         .and_then(|s| s.decode().ok())
-        .filter(|r| r.cell_fingerprint == cell.fingerprint.short());
+        .filter(|r| r.cell_fingerprint == CellFingerprint::of(cell));
     let me = format!("twinplan-operator-{}", std::process::id());
     let processes: Vec<_> = nodes
         .iter()

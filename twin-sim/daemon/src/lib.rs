@@ -16,7 +16,9 @@ use ipc_services::open::{self, ServiceError, failure};
 use ipc_services::test_hooks::{self, SimFault};
 use ipc_types::Outcome;
 use ipc_types::cell::Cell;
-use ipc_types::wire::{EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus};
+use ipc_types::wire::{
+    CellFingerprint, EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus,
+};
 
 use twin_sim::{Twin, TwinError};
 
@@ -75,7 +77,7 @@ pub fn serve(cell: &Cell, options: &SimOptions) -> Result<SimExit, DaemonError> 
     let announcer = announced.notifier_builder().create().map_err(failure("notifier", &announced_name))?;
 
     let announcement = SimAnnouncement {
-        cell_fingerprint: cell.fingerprint.short(),
+        cell_fingerprint: CellFingerprint::of(cell),
         started_unix_ns: SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64),
         pid: std::process::id(),
         instance,
@@ -153,9 +155,9 @@ fn stall_once_for_test() {
 
 /// The answer to one request: a refusal for another cell or an invalid request, else the twin's evaluation.
 pub fn answer(request: &EvalRequest, twin: &Twin<'_>, cell: &Cell, server_id: (u32, u32)) -> EvalResult {
-    let fingerprint = cell.fingerprint.short();
+    let fingerprint = CellFingerprint::of(cell);
     if request.cell_fingerprint != fingerprint {
-        tracing::warn!(request = request.request_id, asked = format!("{:016x}", request.cell_fingerprint),
+        tracing::warn!(request = request.request_id, asked = %request.cell_fingerprint,
             loaded = %cell.fingerprint, "request for another cell");
         return EvalResult::refusal(request, TransportStatus::CellMismatch, fingerprint, server_id);
     }
@@ -193,13 +195,13 @@ mod tests {
         let loaded = ipc_types::cell::builtin::cranfield().unwrap_or_else(|e| panic!("{e}"));
         let cell = &loaded.cell;
         let twin = Twin::new(cell).unwrap_or_else(|e| panic!("{e}"));
-        let fp = cell.fingerprint.short();
+        let fp = CellFingerprint::of(cell);
         let ok = EvalRequest::new(1, fp, EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) });
         let r = answer(&ok, &twin, cell, (1, 0));
         assert_eq!(r.status(), Ok(TransportStatus::Ok));
         assert_eq!(r.result().map(|r| r.0), Ok(Outcome::Success));
 
-        let other = EvalRequest { cell_fingerprint: fp ^ 1, ..ok };
+        let other = EvalRequest { cell_fingerprint: CellFingerprint(fp.0 ^ 1), ..ok };
         let r = answer(&other, &twin, cell, (1, 0));
         assert_eq!(r.status(), Ok(TransportStatus::CellMismatch));
         assert_eq!(r.cell_fingerprint, fp, "a mismatch says which cell the simulator has");
