@@ -105,9 +105,9 @@ fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
     let pair = (1u64 << plan[0], plan[1] as u8);
     let at = records
         .iter()
-        .position(|r| matches!(r, Record::Flag { state, skill, set: true, .. } if (*state, *skill) == pair))
+        .position(|r| matches!(r, Record::Flag { state, skill, set: true, .. } if (state.0, skill.0) == pair))
         .expect("the flag is journalled");
-    let ran = |r: &Record| matches!(r, Record::Timing { state, skill, .. } if (*state, *skill) == pair);
+    let ran = |r: &Record| matches!(r, Record::Timing { state, skill, .. } if (state.0, skill.0) == pair);
     assert!(records[..at].iter().any(ran), "the pair was on the plan before the flag");
     assert!(!records[at..].iter().any(ran), "the flagged pair ran after the flag");
 }

@@ -168,7 +168,7 @@ fn check_books(data: &Path) -> Books {
     let mut journalled: BTreeMap<u64, f64> = BTreeMap::new();
     for r in &records {
         if let Record::Timing { request_id, seconds, .. } = r {
-            assert!(journalled.insert(*request_id, *seconds).is_none(), "request {request_id} learned twice");
+            assert!(journalled.insert(request_id.0, *seconds).is_none(), "request {request_id} learned twice");
         }
     }
     let runs = run_log::read(&data.join("controller-runs.jsonl")).unwrap();

@@ -168,7 +168,7 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
     let mut journalled = BTreeMap::new();
     for r in &records {
         if let Record::Timing { request_id, seconds, .. } = r {
-            assert!(journalled.insert(*request_id, *seconds).is_none(), "request {request_id} learned twice");
+            assert!(journalled.insert(request_id.0, *seconds).is_none(), "request {request_id} learned twice");
         }
     }
     let bridge_log = std::fs::read_to_string(logs.join("bridge.log")).unwrap();
@@ -214,12 +214,12 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
     let (state, skill) = flagged.unwrap();
     let flag_at = records
         .iter()
-        .position(|r| matches!(r, Record::Flag { state: s, skill: k, set: true, .. } if (*s, *k) == (state, skill)))
+        .position(|r| matches!(r, Record::Flag { state: s, skill: k, set: true, .. } if (s.0, k.0) == (state, skill)))
         .expect("the flag is journalled");
     assert!(
         !records[flag_at..]
             .iter()
-            .any(|r| matches!(r, Record::Timing { state: s, skill: k, .. } if (*s, *k) == (state, skill))),
+            .any(|r| matches!(r, Record::Timing { state: s, skill: k, .. } if (s.0, k.0) == (state, skill))),
         "the flagged pair ran after the flag"
     );
     // Within the learning band: the learned plan against the best plan the flags still allow.

@@ -25,7 +25,7 @@ use ipc_types::wire::{
 };
 use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
-use crate::journal::{Appended, JournalError, Record, SharedJournal};
+use crate::journal::{Appended, JournalError, Record, RequestId, SharedJournal};
 use crate::operators::{DeskError, FlagChange, OperatorDesk, OperatorState};
 use planner::physical::{Execution, PhysicalTwin};
 
@@ -46,7 +46,7 @@ pub enum BridgeRobotError {
 /// One execution the journal (or the bridge's outbox, at start-up) says happened, in the order it happened.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PastExecution {
-    pub request_id: u64,
+    pub request_id: RequestId,
     pub state: AssemblyState,
     pub last: Option<PartId>,
     pub skill: PartId,
@@ -61,16 +61,16 @@ impl PastExecution {
             .filter_map(|r| match r {
                 Record::Timing { request_id, state, last, skill, seconds } => Some(PastExecution {
                     request_id: *request_id,
-                    state: AssemblyState(*state),
-                    last: last.map(PartId),
-                    skill: PartId(*skill),
+                    state: *state,
+                    last: *last,
+                    skill: *skill,
                     execution: Execution::Completed { duration_s: *seconds },
                 }),
                 Record::ExecutionEnded { request_id, state, last, skill, outcome, detail } => Some(PastExecution {
                     request_id: *request_id,
-                    state: AssemblyState(*state),
-                    last: last.map(PartId),
-                    skill: PartId(*skill),
+                    state: *state,
+                    last: *last,
+                    skill: *skill,
                     execution: Execution::from_outcome(*outcome, 0.0, detail),
                 }),
                 _ => None,
@@ -102,7 +102,7 @@ impl Past {
                     executions.next().filter(|e| seen.insert(e.request_id)).map(Past::Execution)
                 }
                 Record::Flag { state, skill, set, .. } => {
-                    Some(Past::Flag(FlagChange { state: AssemblyState(*state), skill: PartId(*skill), set: *set }))
+                    Some(Past::Flag(FlagChange { state: *state, skill: *skill, set: *set }))
                 }
                 Record::EpisodeEnd { phase, episode } if *phase == PlannerPhase::Twin.code() => {
                     Some(Past::TwinEpisodeEnd(*episode))
@@ -206,7 +206,7 @@ impl BridgeRobot {
         // the start time so that an unjournalled id of a previous life is not reused either.
         let started = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
         let last_journalled = journal.borrow().last_execution();
-        let next_request = last_journalled.map_or(0, |m| m + 1).max(started << 20);
+        let next_request = last_journalled.map_or(0, |m| m.0 + 1).max(started << 20);
         Ok(BridgeRobot {
             node,
             names,
@@ -434,18 +434,18 @@ impl BridgeRobot {
         let Some(skill) = record.skill else { return Ok(()) };
         let entry = if record.outcome == ExecOutcome::Completed {
             Record::Timing {
-                request_id: record.request_id,
-                state: record.assembled.0,
-                last: record.previous.map(|p| p.0),
-                skill: skill.0,
+                request_id: RequestId(record.request_id),
+                state: record.assembled,
+                last: record.previous,
+                skill,
                 seconds: record.duration_s,
             }
         } else {
             Record::ExecutionEnded {
-                request_id: record.request_id,
-                state: record.assembled.0,
-                last: record.previous.map(|p| p.0),
-                skill: skill.0,
+                request_id: RequestId(record.request_id),
+                state: record.assembled,
+                last: record.previous,
+                skill,
                 outcome: record.outcome,
                 detail: detail.to_string(),
             }
@@ -479,7 +479,7 @@ impl BridgeRobot {
                 // Journalled here, or already: either way its caller learns it, once.
                 self.journal_result(&record, &answer.detail)?;
                 found = Some((record.clone(), answer.detail.clone()));
-            } else if self.journal.borrow().holds_execution(id) {
+            } else if self.journal.borrow().holds_execution(RequestId(id)) {
                 self.stats.already_journalled += 1;
             } else if looking_for.is_none() {
                 // Not held (checked just above), so this writes it.
@@ -488,7 +488,13 @@ impl BridgeRobot {
                 tracing::info!(request = id, "collected a result the planner had not journalled");
                 let (skill, state, last) = (record.skill.unwrap_or(PartId(0)), record.assembled, record.previous);
                 let execution = Execution::from_outcome(record.outcome, record.duration_s, &answer.detail);
-                self.replay.push_back(Past::Execution(PastExecution { request_id: id, state, last, skill, execution }));
+                self.replay.push_back(Past::Execution(PastExecution {
+                    request_id: RequestId(id),
+                    state,
+                    last,
+                    skill,
+                    execution,
+                }));
             } else {
                 tracing::warn!(request = id, "an unjournalled result of an earlier request: acknowledged, not learned");
             }
@@ -570,10 +576,10 @@ impl BridgeRobot {
                 self.stats.lost += 1;
                 let why = "the bridge was lost while the skill ran; the skill teaches nothing".to_string();
                 let record = Record::ExecutionEnded {
-                    request_id: id,
-                    state: state.0,
-                    last: last.map(|p| p.0),
-                    skill: skill.0,
+                    request_id: RequestId(id),
+                    state,
+                    last,
+                    skill,
                     outcome: ExecOutcome::ConnectionLost,
                     detail: why.clone(),
                 };
@@ -630,7 +636,7 @@ impl PhysicalTwin for BridgeRobot {
             }
             // The journal's robot did something else here: the learning that chose it no longer exists (the
             // cell changed). What was measured is still true: the caller puts it in the timing cache.
-            tracing::warn!(request = past.request_id, "a journalled execution no longer matches the learning");
+            tracing::warn!(request = past.request_id.0, "a journalled execution no longer matches the learning");
             self.stats.diverged += 1;
             self.diverged.push(past);
         }
@@ -654,7 +660,13 @@ mod tests {
     use super::*;
 
     fn timing(request_id: u64, skill: u8, seconds: f64) -> Record {
-        Record::Timing { request_id, state: 0, last: None, skill, seconds }
+        Record::Timing {
+            request_id: RequestId(request_id),
+            state: AssemblyState(0),
+            last: None,
+            skill: PartId(skill),
+            seconds,
+        }
     }
 
     #[test]
@@ -662,12 +674,12 @@ mod tests {
         let records = vec![
             Record::EpisodeEnd { phase: 1, episode: 3 },
             timing(10, 0, 4.0),
-            Record::Flag { state: 1, skill: 2, set: true, reason: "jig".into() },
+            Record::Flag { state: AssemblyState(1), skill: PartId(2), set: true, reason: "jig".into() },
             Record::ExecutionEnded {
-                request_id: 11,
-                state: 1,
-                last: Some(0),
-                skill: 1,
+                request_id: RequestId(11),
+                state: AssemblyState(1),
+                last: Some(PartId(0)),
+                skill: PartId(1),
                 outcome: ExecOutcome::ProtectiveStop,
                 detail: "stop".into(),
             },
@@ -676,10 +688,10 @@ mod tests {
         let past = Past::from_journal(&records);
         assert_eq!(past.len(), 4, "a physical episode's end is not an event of the replay: {past:?}");
         assert_eq!(past[0], Past::TwinEpisodeEnd(3));
-        assert!(matches!(&past[1], Past::Execution(e) if e.request_id == 10
+        assert!(matches!(&past[1], Past::Execution(e) if e.request_id == RequestId(10)
             && e.execution == Execution::Completed { duration_s: 4.0 }));
         assert_eq!(past[2], Past::Flag(FlagChange { state: AssemblyState(1), skill: PartId(2), set: true }));
-        assert!(matches!(&past[3], Past::Execution(e) if e.request_id == 11
+        assert!(matches!(&past[3], Past::Execution(e) if e.request_id == RequestId(11)
             && matches!(e.execution, Execution::Failed { .. }) && e.last == Some(PartId(0))));
     }
 
@@ -690,7 +702,7 @@ mod tests {
         let ids: Vec<u64> = Past::from_journal(&records)
             .iter()
             .filter_map(|p| match p {
-                Past::Execution(e) => Some(e.request_id),
+                Past::Execution(e) => Some(e.request_id.0),
                 _ => None,
             })
             .collect();

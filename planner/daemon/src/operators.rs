@@ -176,7 +176,7 @@ impl OperatorDesk {
         if set && present {
             return Ok(reply(TransportStatus::Ok, true, "already flagged"));
         }
-        journal.borrow_mut().append(&Record::Flag { state: s.0, skill: skill.0, set, reason: reason.to_string() })?;
+        journal.borrow_mut().append(&Record::Flag { state: s, skill, set, reason: reason.to_string() })?;
         if set {
             state.flags.insert((s, skill));
         } else {

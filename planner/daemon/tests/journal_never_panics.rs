@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use ipc_types::wire::EvalQuery;
 use ipc_types::{AssemblyState, Cell, Evidence, EvidenceKind, ExecOutcome, Outcome, PartId, PoseRecord};
 use planner::rng::SeededRng;
-use planner_daemon::journal::{self, FILE_NAME, Header, Journal, JournalError, Record};
+use planner_daemon::journal::{self, FILE_NAME, Header, Journal, JournalError, Record, RequestId};
 
 fn cell() -> Cell {
     ipc_types::cell::builtin::cranfield().map(|l| l.cell).unwrap_or_else(|e| panic!("{e}"))
@@ -53,29 +53,47 @@ fn records() -> Vec<Record> {
             evidence: Evidence::new(EvidenceKind::SegmentTooSlow, "segment 3 takes 9.1 s"),
             sim_time_s: 0.0,
         },
-        Record::Timing { request_id: 9, state: 1, last: Some(0), skill: 3, seconds: 4.5 },
-        Record::Timing { request_id: u64::MAX, state: 0, last: None, skill: 0, seconds: 12.75 },
-        Record::Flag { state: 1, skill: 6, set: true, reason: "finger hit the peg".into() },
-        Record::Flag { state: 1, skill: 6, set: false, reason: String::new() },
+        Record::Timing {
+            request_id: RequestId(9),
+            state: AssemblyState(1),
+            last: Some(PartId(0)),
+            skill: PartId(3),
+            seconds: 4.5,
+        },
+        Record::Timing {
+            request_id: RequestId(u64::MAX),
+            state: AssemblyState(0),
+            last: None,
+            skill: PartId(0),
+            seconds: 12.75,
+        },
+        Record::Flag { state: AssemblyState(1), skill: PartId(6), set: true, reason: "finger hit the peg".into() },
+        Record::Flag { state: AssemblyState(1), skill: PartId(6), set: false, reason: String::new() },
         Record::EpisodeEnd { phase: 1, episode: 1 },
         Record::EpisodeEnd { phase: 2, episode: u64::MAX },
         Record::ExecutionEnded {
-            request_id: 17,
-            state: 0b11,
-            last: Some(1),
-            skill: 3,
+            request_id: RequestId(17),
+            state: AssemblyState(0b11),
+            last: Some(PartId(1)),
+            skill: PartId(3),
             outcome: ExecOutcome::ProtectiveStop,
             detail: "protective stop at waypoint 4: joint 3 force limit".into(),
         },
         Record::ExecutionEnded {
-            request_id: 18,
-            state: 0,
+            request_id: RequestId(18),
+            state: AssemblyState(0),
             last: None,
-            skill: 0,
+            skill: PartId(0),
             outcome: ExecOutcome::ConnectionLost,
             detail: String::new(),
         },
-        Record::Timing { request_id: 19, state: 0b111, last: Some(2), skill: 4, seconds: 3.0 },
+        Record::Timing {
+            request_id: RequestId(19),
+            state: AssemblyState(0b111),
+            last: Some(PartId(2)),
+            skill: PartId(4),
+            seconds: 3.0,
+        },
     ]
 }
 

@@ -10,7 +10,7 @@ use std::path::Path;
 use ipc_types::wire::EvalQuery;
 use serde::Serialize;
 
-use super::{Header, JOURNAL_VERSION, JournalError, Record, read_bytes, scan};
+use super::{Header, JOURNAL_VERSION, JournalError, Record, RequestId, read_bytes, scan};
 
 /// What a journal holds and whether it is whole.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -123,20 +123,21 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
             }
             Record::Timing { state, last, skill, seconds, .. } => {
                 counts.timings += 1;
-                counts.foreign += u64::from(beyond_parts(*state, &[*last, Some(*skill)]));
-                samples.entry((*last, *skill)).or_default().push(*seconds);
+                let last = last.map(|p| p.0);
+                counts.foreign += u64::from(beyond_parts(state.0, &[last, Some(skill.0)]));
+                samples.entry((last, skill.0)).or_default().push(*seconds);
             }
             Record::ExecutionEnded { state, last, skill, .. } => {
                 counts.ended += 1;
-                counts.foreign += u64::from(beyond_parts(*state, &[*last, Some(*skill)]));
+                counts.foreign += u64::from(beyond_parts(state.0, &[last.map(|p| p.0), Some(skill.0)]));
             }
             Record::Flag { state, skill, set, reason } => {
                 counts.flags += 1;
-                counts.foreign += u64::from(beyond_parts(*state, &[Some(*skill)]));
+                counts.foreign += u64::from(beyond_parts(state.0, &[Some(skill.0)]));
                 if *set {
-                    flags.insert((*state, *skill), (index as u64, reason.clone()));
+                    flags.insert((state.0, skill.0), (index as u64, reason.clone()));
                 } else {
-                    flags.remove(&(*state, *skill));
+                    flags.remove(&(state.0, skill.0));
                 }
             }
             Record::EpisodeEnd { phase: 1, .. } => counts.twin_episodes += 1,
@@ -171,7 +172,7 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
         corrupt: scan.corrupt.as_ref().map(ToString::to_string),
         torn_tail_at: scan.torn_at,
         samples_recorded_twice: counts.recorded_twice,
-        duplicate_request_ids: duplicate_ids.into_iter().collect(),
+        duplicate_request_ids: duplicate_ids.into_iter().map(|id: RequestId| id.0).collect(),
         evaluations_recorded_twice: counts.evaluations_twice,
         records_for_another_cell: counts.foreign,
         other_cell,
@@ -241,6 +242,7 @@ fn short_hex(fingerprint: &[u8; 32]) -> String {
 mod tests {
     use super::super::{FILE_NAME, Journal};
     use super::*;
+    use ipc_types::{AssemblyState, PartId};
     use std::io::Write;
 
     fn cell() -> ipc_types::Cell {
@@ -248,7 +250,13 @@ mod tests {
     }
 
     fn timing(request_id: u64, seconds: f64) -> Record {
-        Record::Timing { request_id, state: 1, last: Some(0), skill: 3, seconds }
+        Record::Timing {
+            request_id: RequestId(request_id),
+            state: AssemblyState(1),
+            last: Some(PartId(0)),
+            skill: PartId(3),
+            seconds,
+        }
     }
 
     #[test]
@@ -258,9 +266,9 @@ mod tests {
         for r in [
             timing(1, 4.0),
             timing(2, 5.0),
-            Record::Flag { state: 1, skill: 6, set: true, reason: "finger hit the peg".into() },
-            Record::Flag { state: 0, skill: 2, set: true, reason: "x".into() },
-            Record::Flag { state: 0, skill: 2, set: false, reason: String::new() },
+            Record::Flag { state: AssemblyState(1), skill: PartId(6), set: true, reason: "finger hit the peg".into() },
+            Record::Flag { state: AssemblyState(0), skill: PartId(2), set: true, reason: "x".into() },
+            Record::Flag { state: AssemblyState(0), skill: PartId(2), set: false, reason: String::new() },
             Record::EpisodeEnd { phase: 1, episode: 1 },
             Record::EpisodeEnd { phase: 2, episode: 1 },
         ] {
@@ -284,10 +292,10 @@ mod tests {
         let mut journal = Journal::open(dir.path(), &cell()).expect("new journal").journal;
         assert_eq!(journal.append(&timing(7, 4.0)).expect("append"), super::super::Appended::Written);
         let ended = Record::ExecutionEnded {
-            request_id: 7,
-            state: 1,
-            last: Some(0),
-            skill: 3,
+            request_id: RequestId(7),
+            state: AssemblyState(1),
+            last: Some(PartId(0)),
+            skill: PartId(3),
             outcome: ipc_types::ExecOutcome::ConnectionLost,
             detail: String::new(),
         };
@@ -296,7 +304,7 @@ mod tests {
         }
         assert_eq!(journal.len(), 1);
         drop(journal);
-        assert!(Journal::open(dir.path(), &cell()).expect("reopen").journal.holds_execution(7));
+        assert!(Journal::open(dir.path(), &cell()).expect("reopen").journal.holds_execution(RequestId(7)));
 
         // A journal written before the refusal existed: the same frame twice, appended by hand.
         let path = dir.path().join(FILE_NAME);
@@ -315,7 +323,15 @@ mod tests {
         let dir = tempfile::tempdir().expect("temp dir");
         let mut journal = Journal::open(dir.path(), &cell()).expect("new journal").journal;
         let parts = cell().parts.len() as u8;
-        journal.append(&Record::Timing { request_id: 1, state: 1, last: None, skill: parts, seconds: 1.0 }).expect("a");
+        journal
+            .append(&Record::Timing {
+                request_id: RequestId(1),
+                state: AssemblyState(1),
+                last: None,
+                skill: PartId(parts),
+                seconds: 1.0,
+            })
+            .expect("a");
         journal.append(&timing(2, 1.0)).expect("append");
         drop(journal);
         let path = dir.path().join(FILE_NAME);

@@ -25,7 +25,7 @@ use std::io::{self, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use ipc_types::wire::EvalQuery;
-use ipc_types::{Evidence, ExecOutcome, Outcome};
+use ipc_types::{AssemblyState, Evidence, ExecOutcome, Outcome, PartId};
 use serde::{Deserialize, Serialize};
 
 /// Bumped when a record's meaning changes.
@@ -57,6 +57,19 @@ impl Header {
     }
 }
 
+/// The id of the bridge request an execution record is about (the wire's `request_id`): the journal holds at most
+/// one execution record per id. Encoded as the `u64` it wraps, as ids and states are throughout the journal
+/// (`PartId` as its `u8`, `AssemblyState` as its `u64`): postcard writes a newtype as its field, so the typed records
+/// read and write the bytes of the journals written before them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct RequestId(pub u64);
+
+impl std::fmt::Display for RequestId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
 /// One thing learned.
 // Records are written one at a time and read once at start-up: their size in memory does not matter.
 #[allow(clippy::large_enum_variant)]
@@ -65,13 +78,20 @@ pub enum Record {
     /// The twin's answer to one query, whichever simulator gave it.
     Evaluation { query: EvalQuery, outcome: Outcome, evidence: Evidence, sim_time_s: f64 },
     /// A measured execution time on the robot, keyed by the motion fingerprint.
-    Timing { request_id: u64, state: u64, last: Option<u8>, skill: u8, seconds: f64 },
+    Timing { request_id: RequestId, state: AssemblyState, last: Option<PartId>, skill: PartId, seconds: f64 },
     /// An operator set (or cleared) a failed-skill flag.
-    Flag { state: u64, skill: u8, set: bool, reason: String },
+    Flag { state: AssemblyState, skill: PartId, set: bool, reason: String },
     /// An episode ended (phase 1: twin episodes; phase 2: physical episodes).
     EpisodeEnd { phase: u8, episode: u64 },
     /// A skill sent to the robot did not complete: why, so that a restart replays the same episode.
-    ExecutionEnded { request_id: u64, state: u64, last: Option<u8>, skill: u8, outcome: ExecOutcome, detail: String },
+    ExecutionEnded {
+        request_id: RequestId,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+        outcome: ExecOutcome,
+        detail: String,
+    },
 }
 
 impl Record {
@@ -82,7 +102,7 @@ impl Record {
 
     /// The request id of a record of what the robot did with one request (a timing sample, or an execution that
     /// did not complete): the id the journal holds at most once.
-    pub fn execution_request(&self) -> Option<u64> {
+    pub fn execution_request(&self) -> Option<RequestId> {
         match self {
             Record::Timing { request_id, .. } | Record::ExecutionEnded { request_id, .. } => Some(*request_id),
             _ => None,
@@ -149,10 +169,10 @@ pub struct Journal {
     records: u64,
     /// The request ids of every execution record in the file (8 bytes and the set's overhead per measured skill:
     /// each is a real assembly step, so this grows by megabytes only over years of a cell's work).
-    executions: BTreeSet<u64>,
+    executions: BTreeSet<RequestId>,
 }
 
-fn execution_ids(records: &[Record]) -> BTreeSet<u64> {
+fn execution_ids(records: &[Record]) -> BTreeSet<RequestId> {
     records.iter().filter_map(Record::execution_request).collect()
 }
 
@@ -287,7 +307,7 @@ impl Journal {
     }
 
     /// Whether the journal holds an execution record for `request_id`.
-    pub fn holds_execution(&self, request_id: u64) -> bool {
+    pub fn holds_execution(&self, request_id: RequestId) -> bool {
         self.executions.contains(&request_id)
     }
 
@@ -297,7 +317,7 @@ impl Journal {
     }
 
     /// The largest request id of an execution record, if any.
-    pub fn last_execution(&self) -> Option<u64> {
+    pub fn last_execution(&self) -> Option<RequestId> {
         self.executions.last().copied()
     }
 
@@ -492,6 +512,113 @@ mod tests {
         ipc_types::cell::builtin::cranfield().map(|l| l.cell).unwrap_or_else(|e| panic!("{e}"))
     }
 
+    /// `Record` as it was before its ids were typed: bare integers, the same variants in the same order. Journals
+    /// on disk were written with it.
+    // As `Record`: a test value's size in memory does not matter.
+    #[allow(clippy::large_enum_variant)]
+    #[derive(Debug, Serialize, Deserialize)]
+    enum UntypedRecord {
+        Evaluation {
+            query: EvalQuery,
+            outcome: Outcome,
+            evidence: Evidence,
+            sim_time_s: f64,
+        },
+        Timing {
+            request_id: u64,
+            state: u64,
+            last: Option<u8>,
+            skill: u8,
+            seconds: f64,
+        },
+        Flag {
+            state: u64,
+            skill: u8,
+            set: bool,
+            reason: String,
+        },
+        EpisodeEnd {
+            phase: u8,
+            episode: u64,
+        },
+        ExecutionEnded {
+            request_id: u64,
+            state: u64,
+            last: Option<u8>,
+            skill: u8,
+            outcome: ExecOutcome,
+            detail: String,
+        },
+    }
+
+    #[test]
+    fn records_written_before_the_ids_were_typed_decode_the_same_and_encode_to_the_same_bytes() {
+        let pairs = [
+            (
+                UntypedRecord::Timing { request_id: u64::MAX, state: 0b101, last: Some(2), skill: 7, seconds: 4.5 },
+                Record::Timing {
+                    request_id: RequestId(u64::MAX),
+                    state: AssemblyState(0b101),
+                    last: Some(PartId(2)),
+                    skill: PartId(7),
+                    seconds: 4.5,
+                },
+            ),
+            (
+                UntypedRecord::Timing { request_id: 300, state: 0, last: None, skill: 0, seconds: 0.25 },
+                Record::Timing {
+                    request_id: RequestId(300),
+                    state: AssemblyState::EMPTY,
+                    last: None,
+                    skill: PartId(0),
+                    seconds: 0.25,
+                },
+            ),
+            (
+                UntypedRecord::Flag { state: 1 << 63, skill: 63, set: true, reason: "jig".into() },
+                Record::Flag { state: AssemblyState(1 << 63), skill: PartId(63), set: true, reason: "jig".into() },
+            ),
+            (
+                UntypedRecord::EpisodeEnd { phase: 2, episode: 1 << 40 },
+                Record::EpisodeEnd { phase: 2, episode: 1 << 40 },
+            ),
+            (
+                UntypedRecord::ExecutionEnded {
+                    request_id: 1 << 52,
+                    state: 0b11,
+                    last: Some(1),
+                    skill: 3,
+                    outcome: ExecOutcome::ProtectiveStop,
+                    detail: "stop".into(),
+                },
+                Record::ExecutionEnded {
+                    request_id: RequestId(1 << 52),
+                    state: AssemblyState(0b11),
+                    last: Some(PartId(1)),
+                    skill: PartId(3),
+                    outcome: ExecOutcome::ProtectiveStop,
+                    detail: "stop".into(),
+                },
+            ),
+        ];
+        for (old, new) in pairs {
+            let bytes = postcard::to_allocvec(&old).expect("the old record encodes");
+            assert_eq!(postcard::from_bytes::<Record>(&bytes).expect("an old record decodes"), new, "{old:?}");
+            assert_eq!(encode(&new), bytes, "{new:?} is written as before");
+        }
+        // One record's bytes spelled out, so that a change to both shapes at once is caught too.
+        let timing = Record::Timing {
+            request_id: RequestId(300),
+            state: AssemblyState(5),
+            last: Some(PartId(2)),
+            skill: PartId(7),
+            seconds: 1.0,
+        };
+        let mut expected = vec![1, 0xac, 0x02, 5, 1, 2, 7];
+        expected.extend(1.0f64.to_le_bytes());
+        assert_eq!(encode(&timing), expected);
+    }
+
     fn evaluation(skill: u8) -> Record {
         Record::Evaluation {
             query: EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(skill) },
@@ -502,11 +629,17 @@ mod tests {
     }
 
     fn timing() -> Record {
-        Record::Timing { request_id: 9, state: 1, last: Some(0), skill: 3, seconds: 4.5 }
+        Record::Timing {
+            request_id: RequestId(9),
+            state: AssemblyState(1),
+            last: Some(PartId(0)),
+            skill: PartId(3),
+            seconds: 4.5,
+        }
     }
 
     fn flag() -> Record {
-        Record::Flag { state: 1, skill: 6, set: true, reason: "finger hit the peg".into() }
+        Record::Flag { state: AssemblyState(1), skill: PartId(6), set: true, reason: "finger hit the peg".into() }
     }
 
     fn written(dir: &Path, records: &[Record]) -> PathBuf {
