@@ -8,8 +8,8 @@
 //! describes, so the learning core and the twin library can depend on it without the transport (`ipc-services`,
 //! beside it, opens the services).
 //!
-//! Identities follow the contract: a part's id is its position in the cell file, a skill is named and numbered by
-//! its part, and an assembly state is a bitmask of assembled parts.
+//! Identities are fixed by the cell file (docs/wire.md): a part's id is its position in the cell file, a skill is
+//! named and numbered by its part, and an assembly state is a bitmask of assembled parts.
 
 pub mod cell;
 pub mod execution;

@@ -1,4 +1,4 @@
-//! What an evaluation says: the outcome codes of the contract and the evidence behind a failure.
+//! What an evaluation says: the outcome codes of docs/codes.md and the evidence behind a failure.
 //!
 //! Codes are fixed by docs/codes.md (they cross shared memory and land in journals): never renumber. Evidence is
 //! what an operator needs to believe a failure: which colliders, where along the skill, how deep, and the poses
@@ -41,7 +41,7 @@ impl Outcome {
         }
     }
 
-    /// The outcome of a wire code; `None` for a code the contract does not define.
+    /// The outcome of a wire code; `None` for a code docs/codes.md does not define.
     pub fn from_code(code: u8) -> Option<Outcome> {
         Outcome::ALL.into_iter().find(|o| o.code() == code)
     }

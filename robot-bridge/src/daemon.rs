@@ -50,7 +50,7 @@ pub enum BridgeDaemonError {
     AlreadyServed { name: String },
     #[error(transparent)]
     Outbox(#[from] OutboxError),
-    /// Another bridge works on this data folder (CONTRACT: exit status 4).
+    /// Another bridge works on this data folder (exit status 4, docs/codes.md).
     #[error(transparent)]
     Locked(#[from] ipc_services::data_lock::LockError),
 }

@@ -18,7 +18,7 @@ pub struct FolderLock {
 
 #[derive(Debug, thiserror::Error)]
 pub enum LockError {
-    /// Another process holds it (CONTRACT: exit status 4).
+    /// Another process holds it (exit status 4, docs/codes.md).
     #[error("{folder} is in use by {role} process {}: one {role} per data folder", holder.map_or("(pid not yet written)".to_string(), |p| p.to_string()))]
     Held { folder: PathBuf, role: &'static str, holder: Option<u32> },
     #[error("{path}: {source}")]

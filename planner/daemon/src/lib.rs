@@ -93,7 +93,7 @@ pub enum DaemonError {
     Service(#[from] ServiceError),
     #[error("the data folder does not fit together: {0}")]
     Inconsistent(String),
-    /// Another planner works on this data folder (CONTRACT: exit status 4).
+    /// Another planner works on this data folder (exit status 4, docs/codes.md).
     #[error(transparent)]
     Locked(#[from] ipc_services::data_lock::LockError),
 }

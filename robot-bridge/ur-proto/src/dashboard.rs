@@ -1,15 +1,7 @@
 //! The Dashboard server's line protocol (port 29999): one ASCII command per `\n`-terminated line, one reply line.
 //!
-//! On connect the server greets with `Connected: Universal Robots Dashboard Server`. Commands and the replies
-//! checked here are those of UR's client library (`src/ur/dashboard_client_implementation_g5.cpp`): `load <prog>` →
-//! `Loading program: <prog>`, `play` → `Starting program`, `stop` → `Stopped`, `pause` → `Pausing program`,
-//! `running` → `Program running: true|false`, `programState` → `STOPPED|PLAYING|PAUSED <name>`, `robotmode` →
-//! `Robotmode: <MODE>`, `safetymode` / `safetystatus` → `Safetymode: <MODE>` / `Safetystatus: <MODE>`,
-//! `unlock protective stop` → `Protective stop releasing`, `close safety popup` → `closing safety popup`,
-//! `restart safety` → `Restarting safety`, `power on` → `Powering on`, `power off` → `Powering off`, `brake release`
-//! → `Brake releasing`, `is in remote control` → `true|false`, `get loaded program` → `Loaded program: <path>`,
-//! `PolyscopeVersion` → `URSoftware ...`, `addToLog <text>` → `Added log message`, `quit` → `Disconnected`.
-//! An unknown command is answered `could not understand: '<line>'`.
+//! The greeting, the commands and the replies checked here are listed in docs/controller.md ("The Dashboard
+//! server"); an unknown command is answered `could not understand: '<line>'`.
 
 use crate::modes::{RobotMode, SafetyMode};
 

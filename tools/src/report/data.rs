@@ -10,7 +10,7 @@ use ipc_types::{AssemblyState, Cell, Evidence, Outcome, PartId};
 use planner_daemon::journal::{self, Header, Record};
 use planner_daemon::{PHASE2_LOG, Phase2Line};
 
-/// One evaluation as the journal recorded it (the first answer to a query; the contract records each once).
+/// One evaluation as the journal recorded it (the first answer to a query, which is the one the planner learned).
 #[derive(Debug, Clone)]
 pub struct Answer {
     pub query: EvalQuery,
