@@ -1,8 +1,12 @@
 //! The command line of docs/commands.md, as clap definitions.
 
+use std::fmt;
 use std::path::PathBuf;
+use std::str::FromStr;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use ur_proto::ControllerAddress;
+use ur_proto::address::AddressError;
 
 #[derive(Debug, Parser)]
 #[command(name = "twinplan", version, about = "Finds a robot cell's fastest collision-free assembly order")]
@@ -277,7 +281,7 @@ pub struct DoctorArgs {
 pub struct RunArgs {
     /// `sim` (the controller simulator, started here) or a controller address (ur://HOST...).
     #[arg(long, default_value = "sim", value_name = "sim|ADDR")]
-    pub robot: String,
+    pub robot: Robot,
     /// Twin simulator processes.
     #[arg(long, default_value_t = 2)]
     pub sims: u32,
@@ -413,6 +417,52 @@ pub struct GenCellArgs {
     /// The folder to write `cell.toml` into.
     #[arg(long)]
     pub out: PathBuf,
+}
+
+/// What `run --robot` drives: the controller simulator that `run` starts, or a controller at its address
+/// (docs/controller.md). Parsed by clap, so a bad address is an argument error that says what was expected.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Robot {
+    Sim,
+    Controller(ControllerAddress),
+}
+
+impl FromStr for Robot {
+    type Err = RobotError;
+
+    fn from_str(text: &str) -> Result<Robot, RobotError> {
+        if text == "sim" { Ok(Robot::Sim) } else { text.parse().map(Robot::Controller).map_err(RobotError) }
+    }
+}
+
+/// `--robot` the command line renders it: `sim`, or the address as `--controller` takes it.
+impl fmt::Display for Robot {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Robot::Sim => f.write_str("sim"),
+            Robot::Controller(address) => address.fmt(f),
+        }
+    }
+}
+
+/// A `--robot` that is neither `sim` nor a controller address.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RobotError(AddressError);
+
+impl fmt::Display for RobotError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "expected `sim` or a controller address ur://HOST[?dashboard=P&primary=P&secondary=P&rtde=P]: {}",
+            self.0
+        )
+    }
+}
+
+impl std::error::Error for RobotError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.0)
+    }
 }
 
 /// A learning strategy as the command line names it; the learning's own is `planner::Strategy`.
@@ -624,6 +674,31 @@ pub struct ControllerSimArgs {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn run_args(line: &[&str]) -> Result<RunArgs, clap::Error> {
+        let cli = Cli::try_parse_from(["twinplan", "run"].iter().chain(line))?;
+        match cli.command {
+            Command::Run(args) => Ok(args),
+            other => panic!("run parsed as {other:?}"),
+        }
+    }
+
+    #[test]
+    fn robot_is_sim_by_default_or_a_controller_address_and_anything_else_is_an_argument_error() {
+        assert_eq!(run_args(&[]).map(|a| a.robot).ok(), Some(Robot::Sim));
+        assert_eq!(run_args(&["--robot", "sim"]).map(|a| a.robot).ok(), Some(Robot::Sim));
+        let standard = run_args(&["--robot", "ur://192.0.2.10"]).map(|a| a.robot).ok();
+        assert_eq!(standard, Some(Robot::Controller(ControllerAddress::standard("192.0.2.10"))));
+        let named = "ur://127.0.0.1?dashboard=4000&primary=4001&secondary=4002&rtde=4004";
+        let parsed = run_args(&["--robot", named]).map(|a| a.robot).ok();
+        assert_eq!(parsed.as_ref().map(ToString::to_string).as_deref(), Some(named), "rendered as it was given");
+        for bad in ["simulator", "192.0.2.10", "ur://", "ur://x?rtde=70000"] {
+            let Err(e) = run_args(&["--robot", bad]) else { panic!("--robot {bad} parsed") };
+            assert_eq!(e.kind(), clap::error::ErrorKind::ValueValidation, "--robot {bad}");
+            let text = e.to_string();
+            assert!(text.contains("--robot") && text.contains("expected `sim` or a controller address"), "{text}");
+        }
+    }
 
     #[test]
     fn every_subcommand_is_listed_in_exactly_one_group() {

@@ -27,7 +27,7 @@ use twin_sim::Twin;
 use super::load_cell;
 use super::planner::PlannerSummary;
 use crate::Outcome;
-use crate::cli::{Global, RunArgs};
+use crate::cli::{Global, Robot, RunArgs};
 use crate::exit::Failure;
 use crate::output::emit;
 use crate::supervisor::{Event, Restart, Supervisor, log_path};
@@ -163,7 +163,7 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
     let stop = stop_flag()?;
     let mut sup = Supervisor::new(binary, env);
 
-    let simulated = args.robot == "sim";
+    let simulated = args.robot == Robot::Sim;
     if !simulated && !args.fault.is_empty() {
         return Err(Failure::BadInput(anyhow!("--fault: only the simulated robot (--robot sim) injects faults")));
     }
@@ -191,7 +191,7 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
             .map_err(internal)?;
         controller_address(&out, &mut sup)?
     } else {
-        args.robot.clone()
+        args.robot.to_string()
     };
     tracing::info!(cell = %source, controller = %controller, data = %data.display(), "starting the process set");
     let data_arg = data.display().to_string();
