@@ -113,6 +113,38 @@ impl Past {
     }
 }
 
+/// What the journal says about one choice of the agent while it replays.
+#[derive(Debug, Clone, PartialEq)]
+struct Replayed {
+    /// The journal's execution of this very choice: the agent learns it again, and nothing is sent.
+    execution: Option<Execution>,
+    /// Flags journalled before that execution and not taken before this choice (an agent that did not ask): they
+    /// apply after it, as they would have.
+    flags: Vec<FlagChange>,
+    /// Executions passed over on the way: the journal's robot did something else here, so the learning that chose
+    /// them no longer exists (the cell changed). What was measured is still true: the caller puts it in the timing
+    /// cache.
+    diverged: Vec<PastExecution>,
+}
+
+/// Takes from the front of `replay` up to the journal's next execution of (`state`, `last`, `skill`), or all of it
+/// when none matches: then the choice is live, and every execution left was a divergence.
+fn replay_choice(replay: &mut VecDeque<Past>, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Replayed {
+    let mut replayed = Replayed { execution: None, flags: Vec::new(), diverged: Vec::new() };
+    while let Some(event) = replay.pop_front() {
+        match event {
+            Past::Execution(past) if (past.state, past.last, past.skill) == (state, last, skill) => {
+                replayed.execution = Some(past.execution);
+                break;
+            }
+            Past::Execution(past) => replayed.diverged.push(past),
+            Past::Flag(flag) => replayed.flags.push(flag),
+            Past::TwinEpisodeEnd(_) => {}
+        }
+    }
+    replayed
+}
+
 /// Counters for the status, the report and the tests.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct RobotStats {
@@ -620,25 +652,16 @@ impl PhysicalTwin for BridgeRobot {
         if self.failed.is_some() {
             return Execution::Interrupted { why: "the planner is stopping".into() };
         }
-        while let Some(event) = self.replay.pop_front() {
-            let past = match event {
-                Past::Execution(past) => past,
-                // Not taken before this choice (an agent that did not ask): they apply after it, as they would have.
-                Past::Flag(f) => {
-                    self.operators.pending.push(f);
-                    continue;
-                }
-                Past::TwinEpisodeEnd(_) => continue,
-            };
-            if (past.state, past.last, past.skill) == (state, last, skill) {
-                self.stats.replayed += 1;
-                return past.execution;
-            }
-            // The journal's robot did something else here: the learning that chose it no longer exists (the
-            // cell changed). What was measured is still true: the caller puts it in the timing cache.
+        let replayed = replay_choice(&mut self.replay, state, last, skill);
+        self.operators.pending.extend(replayed.flags);
+        for past in replayed.diverged {
             tracing::warn!(request = past.request_id.0, "a journalled execution no longer matches the learning");
             self.stats.diverged += 1;
             self.diverged.push(past);
+        }
+        if let Some(execution) = replayed.execution {
+            self.stats.replayed += 1;
+            return execution;
         }
         if self.operators.flags.contains(&(state, skill)) {
             // The agent chose before the flag reached it; the robot never runs a flagged pair.
@@ -693,6 +716,98 @@ mod tests {
         assert_eq!(past[2], Past::Flag(FlagChange { state: AssemblyState(1), skill: PartId(2), set: true }));
         assert!(matches!(&past[3], Past::Execution(e) if e.request_id == RequestId(11)
             && matches!(e.execution, Execution::Failed { .. }) && e.last == Some(PartId(0))));
+    }
+
+    fn past(request_id: u64, state: u64, last: Option<u8>, skill: u8, seconds: f64) -> PastExecution {
+        PastExecution {
+            request_id: RequestId(request_id),
+            state: AssemblyState(state),
+            last: last.map(PartId),
+            skill: PartId(skill),
+            execution: Execution::Completed { duration_s: seconds },
+        }
+    }
+
+    #[test]
+    fn the_journals_executions_are_read_in_order_with_what_each_taught_and_nothing_else() {
+        let records = vec![
+            Record::Evaluation {
+                query: ipc_types::wire::EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) },
+                outcome: ipc_types::Outcome::Success,
+                evidence: ipc_types::Evidence::none(),
+                sim_time_s: 1.0,
+            },
+            timing(10, 0, 4.0),
+            Record::Flag { state: AssemblyState(1), skill: PartId(2), set: true, reason: "jig".into() },
+            Record::ExecutionEnded {
+                request_id: RequestId(11),
+                state: AssemblyState(1),
+                last: Some(PartId(0)),
+                skill: PartId(1),
+                outcome: ExecOutcome::ProtectiveStop,
+                detail: "stop".into(),
+            },
+            Record::EpisodeEnd { phase: 2, episode: 1 },
+            // A second record of a request is still an execution the journal holds; `Past` replays it once.
+            timing(10, 0, 4.0),
+        ];
+        let stopped = PastExecution {
+            request_id: RequestId(11),
+            state: AssemblyState(1),
+            last: Some(PartId(0)),
+            skill: PartId(1),
+            execution: Execution::from_outcome(ExecOutcome::ProtectiveStop, 0.0, "stop"),
+        };
+        assert_eq!(
+            PastExecution::from_journal(&records),
+            vec![past(10, 0, None, 0, 4.0), stopped, past(10, 0, None, 0, 4.0)]
+        );
+    }
+
+    #[test]
+    fn a_replayed_choice_gets_the_journals_execution_and_the_flags_journalled_before_it() {
+        let flag = FlagChange { state: AssemblyState(1), skill: PartId(2), set: true };
+        let mut replay = VecDeque::from([
+            Past::TwinEpisodeEnd(1),
+            Past::Flag(flag),
+            Past::Execution(past(10, 0, None, 0, 4.0)),
+            Past::Execution(past(11, 1, Some(0), 1, 5.0)),
+        ]);
+        let replayed = replay_choice(&mut replay, AssemblyState(0), None, PartId(0));
+        assert_eq!(
+            replayed,
+            Replayed {
+                execution: Some(Execution::Completed { duration_s: 4.0 }),
+                flags: vec![flag],
+                diverged: Vec::new(),
+            }
+        );
+        assert_eq!(replay, VecDeque::from([Past::Execution(past(11, 1, Some(0), 1, 5.0))]), "the rest waits");
+    }
+
+    #[test]
+    fn executions_the_agent_no_longer_chooses_are_handed_back_as_diverged() {
+        // The same skill from another state, or after another skill, is another choice.
+        let mut replay = VecDeque::from([
+            Past::Execution(past(10, 1, None, 2, 4.0)),
+            Past::Execution(past(11, 0, Some(1), 2, 4.5)),
+            Past::Execution(past(12, 0, None, 2, 5.0)),
+            Past::Execution(past(13, 4, Some(2), 0, 6.0)),
+        ]);
+        let replayed = replay_choice(&mut replay, AssemblyState(0), None, PartId(2));
+        assert_eq!(replayed.execution, Some(Execution::Completed { duration_s: 5.0 }));
+        assert_eq!(replayed.diverged, vec![past(10, 1, None, 2, 4.0), past(11, 0, Some(1), 2, 4.5)]);
+        assert_eq!(replay.len(), 1);
+
+        // No execution left matches: the whole rest is diverged, and the choice goes to the robot.
+        let replayed = replay_choice(&mut replay, AssemblyState(0), None, PartId(1));
+        assert_eq!(
+            replayed,
+            Replayed { execution: None, flags: Vec::new(), diverged: vec![past(13, 4, Some(2), 0, 6.0)] }
+        );
+        assert!(replay.is_empty());
+        let nothing = replay_choice(&mut replay, AssemblyState(0), None, PartId(1));
+        assert_eq!(nothing, Replayed { execution: None, flags: Vec::new(), diverged: Vec::new() });
     }
 
     #[test]

@@ -3,11 +3,14 @@
 //!
 //! Start-up rebuilds the state: the snapshot (if any), then every journal record after it; journalled evaluations
 //! answer the agent's questions again without asking a simulator, so a planner killed at any moment and started
-//! on the same folder carries on exactly where it was, and records nothing twice. Then phase 1 runs until the
-//! greedy agent can no longer make a mistake (or an episode limit), journalling each result before the agent
-//! learns from it, each episode boundary after it, and a snapshot every few episodes. Status is published for
-//! operators. SIGTERM and SIGINT stop it between two requests; the episode in progress is discarded (everything it
-//! asked is in the journal, so it is replayed for free on restart).
+//! on the same folder carries on exactly where it was, and records nothing twice. With `--episodes 0`, phase 1 runs
+//! alone until the greedy agent can no longer make a mistake (or an episode limit); otherwise a `planner::Session`
+//! runs the strategy's phase 1 and then the physical episodes on the robot through the bridge (`bridge_robot`), the
+//! twin learning beside them, and each physical episode is a line of `phase2.jsonl`. Every result is journalled
+//! before the agent learns from it, each episode boundary after it, with a snapshot every few episodes. Status is
+//! published for operators, whose flags reach the agent between skills (`operators`). SIGTERM and SIGINT stop it
+//! between two requests; the episode in progress is discarded (everything it asked is in the journal, so it is
+//! replayed for free on restart).
 
 pub mod bridge_robot;
 pub mod ipc_twin;
