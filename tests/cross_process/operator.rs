@@ -118,7 +118,7 @@ fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
         .iter()
         .position(|r| r.flag_change().is_some_and(|(c, _)| c.set && (c.state.0, c.skill.0) == pair))
         .expect("the flag is journalled");
-    let ran = |r: &Record| matches!(r, Record::Timing { state, skill, .. } if (*state, *skill) == pair);
+    let ran = |r: &Record| matches!(r, Record::Timing { state, skill, .. } if (state.0, skill.0) == pair);
     assert!(records[..at].iter().any(ran), "the pair was on the plan before the flag");
     assert!(!records[at..].iter().any(ran), "the flagged pair ran after the flag");
 }
