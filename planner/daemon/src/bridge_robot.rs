@@ -20,13 +20,13 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, BridgeClient, BridgeExecService, EventService, Node, ServiceError, failure};
 use ipc_types::wire::{
-    BridgeAnswer, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState, BridgeStatus, EVENT_REQUEST,
-    PlannerPhase, ServiceNames, TransportStatus,
+    BridgeAnswer, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState, BridgeStatus, CellFingerprint,
+    EVENT_REQUEST, MotionFingerprint, PlannerPhase, ServiceNames, TransportStatus,
 };
 use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
 use crate::ipc_twin::SharedAnswers;
-use crate::journal::{Appended, JournalError, Record, SharedJournal};
+use crate::journal::{Appended, JournalError, Record, RequestId, SharedJournal};
 use crate::operators::{DeskError, FlagChange, OperatorDesk, OperatorState};
 use planner::physical::{Execution, PhysicalTwin};
 
@@ -47,7 +47,7 @@ pub enum BridgeRobotError {
 /// One execution the journal (or the bridge's outbox, at start-up) says happened, in the order it happened.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PastExecution {
-    pub request_id: u64,
+    pub request_id: RequestId,
     pub state: AssemblyState,
     pub last: Option<PartId>,
     pub skill: PartId,
@@ -62,16 +62,16 @@ impl PastExecution {
             .filter_map(|r| match r {
                 Record::Timing { request_id, state, last, skill, seconds } => Some(PastExecution {
                     request_id: *request_id,
-                    state: AssemblyState(*state),
-                    last: last.map(PartId),
-                    skill: PartId(*skill),
+                    state: *state,
+                    last: *last,
+                    skill: *skill,
                     execution: Execution::Completed { duration_s: *seconds },
                 }),
                 Record::ExecutionEnded { request_id, state, last, skill, outcome, detail } => Some(PastExecution {
                     request_id: *request_id,
-                    state: AssemblyState(*state),
-                    last: last.map(PartId),
-                    skill: PartId(*skill),
+                    state: *state,
+                    last: *last,
+                    skill: *skill,
                     execution: Execution::from_outcome(*outcome, 0.0, detail),
                 }),
                 _ => None,
@@ -112,6 +112,38 @@ impl Past {
     }
 }
 
+/// What the journal says about one choice of the agent while it replays.
+#[derive(Debug, Clone, PartialEq)]
+struct Replayed {
+    /// The journal's execution of this very choice: the agent learns it again, and nothing is sent.
+    execution: Option<Execution>,
+    /// Flags journalled before that execution and not taken before this choice (an agent that did not ask): they
+    /// apply after it, as they would have.
+    flags: Vec<FlagChange>,
+    /// Executions passed over on the way: the journal's robot did something else here, so the learning that chose
+    /// them no longer exists (the cell changed). What was measured is still true: the caller puts it in the timing
+    /// cache.
+    diverged: Vec<PastExecution>,
+}
+
+/// Takes from the front of `replay` up to the journal's next execution of (`state`, `last`, `skill`), or all of it
+/// when none matches: then the choice is live, and every execution left was a divergence.
+fn replay_choice(replay: &mut VecDeque<Past>, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Replayed {
+    let mut replayed = Replayed { execution: None, flags: Vec::new(), diverged: Vec::new() };
+    while let Some(event) = replay.pop_front() {
+        match event {
+            Past::Execution(past) if (past.state, past.last, past.skill) == (state, last, skill) => {
+                replayed.execution = Some(past.execution);
+                break;
+            }
+            Past::Execution(past) => replayed.diverged.push(past),
+            Past::Flag(flag) => replayed.flags.push(flag),
+            Past::TwinEpisodeEnd(_) => {}
+        }
+    }
+    replayed
+}
+
 /// Counters for the status, the report and the tests.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct RobotStats {
@@ -132,8 +164,8 @@ pub struct RobotStats {
 pub struct BridgeRobot {
     node: Node,
     names: ServiceNames,
-    cell_fingerprint: u64,
-    motion_fingerprint: u64,
+    cell_fingerprint: CellFingerprint,
+    motion_fingerprint: MotionFingerprint,
     parts: usize,
     _service: BridgeExecService,
     client: BridgeClient,
@@ -208,12 +240,12 @@ impl BridgeRobot {
         // the start time so that an unjournalled id of a previous life is not reused either.
         let started = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
         let last_journalled = journal.borrow().last_execution();
-        let next_request = last_journalled.map_or(0, |m| m + 1).max(started << 20);
+        let next_request = last_journalled.map_or(0, |m| m.0 + 1).max(started << 20);
         Ok(BridgeRobot {
             node,
             names,
-            cell_fingerprint: cell.fingerprint.short(),
-            motion_fingerprint: cell.motion_fingerprint.short(),
+            cell_fingerprint: CellFingerprint::of(cell),
+            motion_fingerprint: MotionFingerprint::of(cell),
             parts: cell.part_count(),
             _service: service,
             client,
@@ -327,7 +359,7 @@ impl BridgeRobot {
             match sample.payload().decode() {
                 Ok(report) if report.cell_fingerprint == self.cell_fingerprint => self.latest = Some(report),
                 Ok(report) => {
-                    tracing::warn!(theirs = format!("{:016x}", report.cell_fingerprint), "a bridge of another cell")
+                    tracing::warn!(theirs = %report.cell_fingerprint, "a bridge of another cell")
                 }
                 Err(why) => tracing::warn!(%why, "unreadable bridge status"),
             }
@@ -435,18 +467,18 @@ impl BridgeRobot {
         let Some(skill) = record.skill else { return Ok(()) };
         let entry = if record.outcome == ExecOutcome::Completed {
             Record::Timing {
-                request_id: record.request_id,
-                state: record.assembled.0,
-                last: record.previous.map(|p| p.0),
-                skill: skill.0,
+                request_id: RequestId(record.request_id),
+                state: record.assembled,
+                last: record.previous,
+                skill,
                 seconds: record.duration_s,
             }
         } else {
             Record::ExecutionEnded {
-                request_id: record.request_id,
-                state: record.assembled.0,
-                last: record.previous.map(|p| p.0),
-                skill: skill.0,
+                request_id: RequestId(record.request_id),
+                state: record.assembled,
+                last: record.previous,
+                skill,
                 outcome: record.outcome,
                 detail: detail.to_string(),
             }
@@ -480,7 +512,7 @@ impl BridgeRobot {
                 // Journalled here, or already: either way its caller learns it, once.
                 self.journal_result(&record, &answer.detail)?;
                 found = Some((record.clone(), answer.detail.clone()));
-            } else if self.journal.borrow().holds_execution(id) {
+            } else if self.journal.borrow().holds_execution(RequestId(id)) {
                 self.stats.already_journalled += 1;
             } else if looking_for.is_none() {
                 // Not held (checked just above), so this writes it.
@@ -489,7 +521,13 @@ impl BridgeRobot {
                 tracing::info!(request = id, "collected a result the planner had not journalled");
                 let (skill, state, last) = (record.skill.unwrap_or(PartId(0)), record.assembled, record.previous);
                 let execution = Execution::from_outcome(record.outcome, record.duration_s, &answer.detail);
-                self.replay.push_back(Past::Execution(PastExecution { request_id: id, state, last, skill, execution }));
+                self.replay.push_back(Past::Execution(PastExecution {
+                    request_id: RequestId(id),
+                    state,
+                    last,
+                    skill,
+                    execution,
+                }));
             } else {
                 tracing::warn!(request = id, "an unjournalled result of an earlier request: acknowledged, not learned");
             }
@@ -571,10 +609,10 @@ impl BridgeRobot {
                 self.stats.lost += 1;
                 let why = "the bridge was lost while the skill ran; the skill teaches nothing".to_string();
                 let record = Record::ExecutionEnded {
-                    request_id: id,
-                    state: state.0,
-                    last: last.map(|p| p.0),
-                    skill: skill.0,
+                    request_id: RequestId(id),
+                    state,
+                    last,
+                    skill,
                     outcome: ExecOutcome::ConnectionLost,
                     detail: why.clone(),
                 };
@@ -615,25 +653,16 @@ impl PhysicalTwin for BridgeRobot {
         if self.failed.is_some() {
             return Execution::Interrupted { why: "the planner is stopping".into() };
         }
-        while let Some(event) = self.replay.pop_front() {
-            let past = match event {
-                Past::Execution(past) => past,
-                // Not taken before this choice (an agent that did not ask): they apply after it, as they would have.
-                Past::Flag(f) => {
-                    self.operators.pending.push(f);
-                    continue;
-                }
-                Past::TwinEpisodeEnd(_) => continue,
-            };
-            if (past.state, past.last, past.skill) == (state, last, skill) {
-                self.stats.replayed += 1;
-                return past.execution;
-            }
-            // The journal's robot did something else here: the learning that chose it no longer exists (the
-            // cell changed). What was measured is still true: the caller puts it in the timing cache.
-            tracing::warn!(request = past.request_id, "a journalled execution no longer matches the learning");
+        let replayed = replay_choice(&mut self.replay, state, last, skill);
+        self.operators.pending.extend(replayed.flags);
+        for past in replayed.diverged {
+            tracing::warn!(request = past.request_id.0, "a journalled execution no longer matches the learning");
             self.stats.diverged += 1;
             self.diverged.push(past);
+        }
+        if let Some(execution) = replayed.execution {
+            self.stats.replayed += 1;
+            return execution;
         }
         if self.operators.flags.is_flagged(state, skill) {
             // The agent chose before the flag reached it; the robot never runs a flagged pair.
@@ -655,7 +684,13 @@ mod tests {
     use super::*;
 
     fn timing(request_id: u64, skill: u8, seconds: f64) -> Record {
-        Record::Timing { request_id, state: 0, last: None, skill, seconds }
+        Record::Timing {
+            request_id: RequestId(request_id),
+            state: AssemblyState(0),
+            last: None,
+            skill: PartId(skill),
+            seconds,
+        }
     }
 
     #[test]
@@ -663,17 +698,23 @@ mod tests {
         let records = vec![
             Record::EpisodeEnd { phase: 1, episode: 3 },
             timing(10, 0, 4.0),
-            Record::Flag { state: 1, skill: 2, set: true, reason: "jig".into() },
+            Record::Flag { state: AssemblyState(1), skill: PartId(2), set: true, reason: "jig".into() },
             Record::ExecutionEnded {
-                request_id: 11,
-                state: 1,
-                last: Some(0),
-                skill: 1,
+                request_id: RequestId(11),
+                state: AssemblyState(1),
+                last: Some(PartId(0)),
+                skill: PartId(1),
                 outcome: ExecOutcome::ProtectiveStop,
                 detail: "stop".into(),
             },
             Record::EpisodeEnd { phase: 2, episode: 1 },
-            Record::ScopedFlag { state: 1, skill: 2, set: false, exact_state: false, reason: String::new() },
+            Record::ScopedFlag {
+                state: AssemblyState(1),
+                skill: PartId(2),
+                set: false,
+                exact_state: false,
+                reason: String::new(),
+            },
         ];
         let past = Past::from_journal(&records);
         assert_eq!(past.len(), 5, "a physical episode's end is not an event of the replay: {past:?}");
@@ -682,15 +723,107 @@ mod tests {
             Past::Flag(FlagChange { state: AssemblyState(1), skill: PartId(2), set: false, exact_state: false })
         );
         assert_eq!(past[0], Past::TwinEpisodeEnd(3));
-        assert!(matches!(&past[1], Past::Execution(e) if e.request_id == 10
+        assert!(matches!(&past[1], Past::Execution(e) if e.request_id == RequestId(10)
             && e.execution == Execution::Completed { duration_s: 4.0 }));
         assert_eq!(
             past[2],
             Past::Flag(FlagChange { state: AssemblyState(1), skill: PartId(2), set: true, exact_state: true }),
             "an older planner's flag covered its state alone"
         );
-        assert!(matches!(&past[3], Past::Execution(e) if e.request_id == 11
+        assert!(matches!(&past[3], Past::Execution(e) if e.request_id == RequestId(11)
             && matches!(e.execution, Execution::Failed { .. }) && e.last == Some(PartId(0))));
+    }
+
+    fn past(request_id: u64, state: u64, last: Option<u8>, skill: u8, seconds: f64) -> PastExecution {
+        PastExecution {
+            request_id: RequestId(request_id),
+            state: AssemblyState(state),
+            last: last.map(PartId),
+            skill: PartId(skill),
+            execution: Execution::Completed { duration_s: seconds },
+        }
+    }
+
+    #[test]
+    fn the_journals_executions_are_read_in_order_with_what_each_taught_and_nothing_else() {
+        let records = vec![
+            Record::Evaluation {
+                query: ipc_types::wire::EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) },
+                outcome: ipc_types::Outcome::Success,
+                evidence: ipc_types::Evidence::none(),
+                sim_time_s: 1.0,
+            },
+            timing(10, 0, 4.0),
+            Record::Flag { state: AssemblyState(1), skill: PartId(2), set: true, reason: "jig".into() },
+            Record::ExecutionEnded {
+                request_id: RequestId(11),
+                state: AssemblyState(1),
+                last: Some(PartId(0)),
+                skill: PartId(1),
+                outcome: ExecOutcome::ProtectiveStop,
+                detail: "stop".into(),
+            },
+            Record::EpisodeEnd { phase: 2, episode: 1 },
+            // A second record of a request is still an execution the journal holds; `Past` replays it once.
+            timing(10, 0, 4.0),
+        ];
+        let stopped = PastExecution {
+            request_id: RequestId(11),
+            state: AssemblyState(1),
+            last: Some(PartId(0)),
+            skill: PartId(1),
+            execution: Execution::from_outcome(ExecOutcome::ProtectiveStop, 0.0, "stop"),
+        };
+        assert_eq!(
+            PastExecution::from_journal(&records),
+            vec![past(10, 0, None, 0, 4.0), stopped, past(10, 0, None, 0, 4.0)]
+        );
+    }
+
+    #[test]
+    fn a_replayed_choice_gets_the_journals_execution_and_the_flags_journalled_before_it() {
+        let flag = FlagChange { state: AssemblyState(1), skill: PartId(2), set: true, exact_state: false };
+        let mut replay = VecDeque::from([
+            Past::TwinEpisodeEnd(1),
+            Past::Flag(flag),
+            Past::Execution(past(10, 0, None, 0, 4.0)),
+            Past::Execution(past(11, 1, Some(0), 1, 5.0)),
+        ]);
+        let replayed = replay_choice(&mut replay, AssemblyState(0), None, PartId(0));
+        assert_eq!(
+            replayed,
+            Replayed {
+                execution: Some(Execution::Completed { duration_s: 4.0 }),
+                flags: vec![flag],
+                diverged: Vec::new(),
+            }
+        );
+        assert_eq!(replay, VecDeque::from([Past::Execution(past(11, 1, Some(0), 1, 5.0))]), "the rest waits");
+    }
+
+    #[test]
+    fn executions_the_agent_no_longer_chooses_are_handed_back_as_diverged() {
+        // The same skill from another state, or after another skill, is another choice.
+        let mut replay = VecDeque::from([
+            Past::Execution(past(10, 1, None, 2, 4.0)),
+            Past::Execution(past(11, 0, Some(1), 2, 4.5)),
+            Past::Execution(past(12, 0, None, 2, 5.0)),
+            Past::Execution(past(13, 4, Some(2), 0, 6.0)),
+        ]);
+        let replayed = replay_choice(&mut replay, AssemblyState(0), None, PartId(2));
+        assert_eq!(replayed.execution, Some(Execution::Completed { duration_s: 5.0 }));
+        assert_eq!(replayed.diverged, vec![past(10, 1, None, 2, 4.0), past(11, 0, Some(1), 2, 4.5)]);
+        assert_eq!(replay.len(), 1);
+
+        // No execution left matches: the whole rest is diverged, and the choice goes to the robot.
+        let replayed = replay_choice(&mut replay, AssemblyState(0), None, PartId(1));
+        assert_eq!(
+            replayed,
+            Replayed { execution: None, flags: Vec::new(), diverged: vec![past(13, 4, Some(2), 0, 6.0)] }
+        );
+        assert!(replay.is_empty());
+        let nothing = replay_choice(&mut replay, AssemblyState(0), None, PartId(1));
+        assert_eq!(nothing, Replayed { execution: None, flags: Vec::new(), diverged: Vec::new() });
     }
 
     #[test]
@@ -700,7 +833,7 @@ mod tests {
         let ids: Vec<u64> = Past::from_journal(&records)
             .iter()
             .filter_map(|p| match p {
-                Past::Execution(e) => Some(e.request_id),
+                Past::Execution(e) => Some(e.request_id.0),
                 _ => None,
             })
             .collect();

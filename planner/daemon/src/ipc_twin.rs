@@ -24,7 +24,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, EvalService, EventService, Node, ServiceError, failure};
 use ipc_types::wire::{
-    EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus,
+    CellFingerprint, EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus,
 };
 use ipc_types::{AssemblyState, PartId};
 
@@ -50,7 +50,7 @@ pub enum IpcTwinError {
 /// A link to one simulator.
 struct SimLink {
     pid: u32,
-    fingerprint: u64,
+    fingerprint: CellFingerprint,
     _service: EvalService,
     _requested: EventService,
     client: Client<ipc::Service, EvalRequest, (), EvalResult, ()>,
@@ -94,7 +94,7 @@ enum Exchange {
 pub struct IpcTwin {
     node: Node,
     names: ServiceNames,
-    fingerprint: u64,
+    fingerprint: CellFingerprint,
     parts: usize,
     sims: BTreeMap<u32, SimLink>,
     mismatched: BTreeMap<u32, u64>,
@@ -145,9 +145,9 @@ impl IpcTwin {
         let answered_name = names.eval_answered();
         let answered_service = open::event(&node, &answered_name)?;
         let answered = answered_service.listener_builder().create().map_err(failure("listener", &answered_name))?;
-        let fingerprint = cell.fingerprint.short();
+        let fingerprint = CellFingerprint::of(cell);
         let simulation_errors =
-            recorded.skills_of(fingerprint).filter(|(_, _, e)| e.outcome == ipc_types::Outcome::Error).count() as u64;
+            recorded.skills_of(fingerprint.0).filter(|(_, _, e)| e.outcome == ipc_types::Outcome::Error).count() as u64;
         Ok(IpcTwin {
             node,
             names,
@@ -221,8 +221,8 @@ impl IpcTwin {
                     tracing::warn!(
                         instance = a.instance,
                         pid = a.pid,
-                        theirs = format!("{:016x}", a.cell_fingerprint),
-                        ours = format!("{:016x}", self.fingerprint),
+                        theirs = %a.cell_fingerprint,
+                        ours = %self.fingerprint,
                         "simulator loaded another cell: refused"
                     );
                 }
@@ -298,7 +298,7 @@ impl IpcTwin {
 
     /// Asks until some simulator answers `query` with a result; journals it before returning it.
     fn ask(&mut self, query: EvalQuery) -> Result<Evaluated, IpcTwinError> {
-        if let Some(found) = recorded(&self.recorded, self.fingerprint, query) {
+        if let Some(found) = recorded(&self.recorded, self.fingerprint.0, query) {
             self.stats.replayed += 1;
             return Ok(found);
         }
@@ -346,7 +346,7 @@ impl IpcTwin {
             };
             self.journal.borrow_mut().append(&Record::KeyedEvaluation {
                 query,
-                interaction_set: interaction_set.0,
+                interaction_set,
                 outcome,
                 evidence: evidence.clone(),
                 sim_time_s,
@@ -404,7 +404,7 @@ impl IpcTwin {
                     Ok(TransportStatus::CellMismatch) => {
                         tracing::warn!(
                             instance,
-                            theirs = format!("{:016x}", result.cell_fingerprint),
+                            theirs = %result.cell_fingerprint,
                             "simulator answered for another cell"
                         );
                         self.stats.refused_cells += 1;
@@ -460,10 +460,10 @@ impl IpcTwin {
                 let mut given = self.given.borrow_mut();
                 match query {
                     EvalQuery::Skill { state, skill } => {
-                        given.insert_skill(self.fingerprint, state, skill, result.clone())
+                        given.insert_skill(self.fingerprint.0, state, skill, result.clone())
                     }
                     EvalQuery::Transit { state, previous, skill } => {
-                        given.insert_transit(self.fingerprint, state, previous, skill, result.clone())
+                        given.insert_transit(self.fingerprint.0, state, previous, skill, result.clone())
                     }
                 };
                 result
@@ -524,7 +524,7 @@ mod tests {
             // Skill 4 depends on parts 0, 1 and 4: part 3's presence changes nothing.
             Record::KeyedEvaluation {
                 query: skill(0b1001, 4),
-                interaction_set: 0b1_0011,
+                interaction_set: AssemblyState(0b1_0011),
                 outcome: Outcome::Success,
                 evidence: Evidence::none(),
                 sim_time_s: 2.0,

@@ -3,11 +3,14 @@
 //!
 //! Start-up rebuilds the state: the snapshot (if any), then every journal record after it; journalled evaluations
 //! answer the agent's questions again without asking a simulator, so a planner killed at any moment and started
-//! on the same folder carries on exactly where it was, and records nothing twice. Then phase 1 runs until the
-//! greedy agent can no longer make a mistake (or an episode limit), journalling each result before the agent
-//! learns from it, each episode boundary after it, and a snapshot every few episodes. Status is published for
-//! operators. SIGTERM and SIGINT stop it between two requests; the episode in progress is discarded (everything it
-//! asked is in the journal, so it is replayed for free on restart).
+//! on the same folder carries on exactly where it was, and records nothing twice. With `--episodes 0`, phase 1 runs
+//! alone until the greedy agent can no longer make a mistake (or an episode limit); otherwise a `planner::Session`
+//! runs the strategy's phase 1 and then the physical episodes on the robot through the bridge (`bridge_robot`), the
+//! twin learning beside them, and each physical episode is a line of `phase2.jsonl`. Every result is journalled
+//! before the agent learns from it, each episode boundary after it, with a snapshot every few episodes. Status is
+//! published for operators, whose flags reach the agent between skills (`operators`). SIGTERM and SIGINT stop it
+//! between two requests; the episode in progress is discarded (everything it asked is in the journal, so it is
+//! replayed for free on restart).
 
 pub mod bridge_robot;
 pub mod ipc_twin;
@@ -24,7 +27,7 @@ use iceoryx2::prelude::*;
 use ipc_services::open::{self, ServiceError, failure};
 use ipc_types::Cell;
 use ipc_types::trajectory::NominalTimes;
-use ipc_types::wire::{MAX_PLAN, PlannerPhase, PlannerStatus, ServiceNames};
+use ipc_types::wire::{CellFingerprint, MAX_PLAN, PlannerPhase, PlannerStatus, ServiceNames};
 
 use bridge_robot::{BridgeRobot, BridgeRobotError, Past, RobotStats};
 use ipc_types::{AssemblyState, PartId};
@@ -93,7 +96,7 @@ pub enum DaemonError {
     Service(#[from] ServiceError),
     #[error("the data folder does not fit together: {0}")]
     Inconsistent(String),
-    /// Another planner works on this data folder (CONTRACT: exit status 4).
+    /// Another planner works on this data folder (exit status 4, docs/codes.md).
     #[error(transparent)]
     Locked(#[from] ipc_services::data_lock::LockError),
 }
@@ -598,7 +601,7 @@ fn status_of(
     valid: bool,
 ) -> PlannerStatus {
     PlannerStatus {
-        cell_fingerprint: cell.fingerprint.short(),
+        cell_fingerprint: CellFingerprint::of(cell),
         sequence,
         twin_episodes: ls.counters.twin_episodes,
         physical_episodes: ls.counters.physical_episodes,

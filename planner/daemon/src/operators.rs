@@ -13,8 +13,8 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, Node, OperatorService, ServiceError};
 use ipc_types::wire::{
-    FlagScope, OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, PlannerStatus, ServiceNames,
-    TransportStatus,
+    CellFingerprint, FlagScope, OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, PlannerStatus,
+    ServiceNames, TransportStatus,
 };
 use ipc_types::{AssemblyState, PartId};
 
@@ -39,13 +39,13 @@ pub struct OperatorState {
 impl OperatorState {
     /// Applies a change as the learning does (`LearningState::flag_fail_within`): the flag covers the key of the
     /// twin's answer for the pair, or the named state alone with `exact_state` or where the twin never answered.
-    pub fn apply(&mut self, change: &FlagChange, answers: &EvaluationCache, fingerprint: u64) {
+    pub fn apply(&mut self, change: &FlagChange, answers: &EvaluationCache, fingerprint: CellFingerprint) {
         apply(&mut self.flags, change, answers, fingerprint);
     }
 
     /// Every flag with the set it covers, in force or taken and not yet given to the agent (read as it would be
     /// applied now).
-    pub fn scopes(&self, answers: &EvaluationCache, fingerprint: u64) -> Vec<FlagScope> {
+    pub fn scopes(&self, answers: &EvaluationCache, fingerprint: CellFingerprint) -> Vec<FlagScope> {
         let mut flags = self.flags.clone();
         for change in &self.pending {
             apply(&mut flags, change, answers, fingerprint);
@@ -54,7 +54,13 @@ impl OperatorState {
     }
 
     /// Whether a flag covers the pair, counting the changes not yet given to the agent.
-    fn covers(&self, state: AssemblyState, skill: PartId, answers: &EvaluationCache, fingerprint: u64) -> bool {
+    fn covers(
+        &self,
+        state: AssemblyState,
+        skill: PartId,
+        answers: &EvaluationCache,
+        fingerprint: CellFingerprint,
+    ) -> bool {
         if self.pending.is_empty() {
             return self.flags.is_flagged(state, skill);
         }
@@ -66,12 +72,12 @@ impl OperatorState {
     }
 }
 
-fn apply(flags: &mut OperatorFlags, change: &FlagChange, answers: &EvaluationCache, fingerprint: u64) {
+fn apply(flags: &mut OperatorFlags, change: &FlagChange, answers: &EvaluationCache, fingerprint: CellFingerprint) {
     if !change.set {
         flags.clear(change.state, change.skill);
         return;
     }
-    let set = match answers.skill(fingerprint, change.state, change.skill) {
+    let set = match answers.skill(fingerprint.0, change.state, change.skill) {
         Some(known) if !change.exact_state => known.interaction_set,
         _ => AssemblyState::EVERY_PART,
     };
@@ -85,7 +91,7 @@ pub struct OperatorDesk {
     _service: OperatorService,
     server: Server<ipc::Service, OperatorRequest, (), OperatorReply, ()>,
     name: String,
-    cell_fingerprint: u64,
+    cell_fingerprint: CellFingerprint,
     parts: usize,
     /// Flag requests received while a skill was out, answered at the next choice.
     deferred: Vec<ActiveRequest<ipc::Service, OperatorRequest, (), OperatorReply, ()>>,
@@ -112,7 +118,7 @@ impl OperatorDesk {
             _service: service,
             server,
             name,
-            cell_fingerprint: cell.fingerprint.short(),
+            cell_fingerprint: CellFingerprint::of(cell),
             parts: cell.part_count(),
             deferred: Vec::new(),
         })
@@ -174,7 +180,7 @@ impl OperatorDesk {
             OperatorReply::new(request, self.cell_fingerprint, status, accepted, detail)
         };
         if request.cell_fingerprint != self.cell_fingerprint {
-            let detail = format!("the planner learns cell {:016x}", self.cell_fingerprint);
+            let detail = format!("the planner learns cell {}", self.cell_fingerprint);
             return Ok(reply(TransportStatus::CellMismatch, false, &detail));
         }
         let query = match request.decode(self.parts) {
@@ -223,7 +229,7 @@ impl OperatorDesk {
         if set && present {
             return Ok(reply(TransportStatus::Ok, true, "already flagged"));
         }
-        let record = Record::ScopedFlag { state: s.0, skill: skill.0, set, exact_state, reason: reason.to_string() };
+        let record = Record::ScopedFlag { state: s, skill, set, exact_state, reason: reason.to_string() };
         journal.borrow_mut().append(&record)?;
         state.pending.push(change);
         tracing::info!(state = s.0, skill = skill.0, set, exact_state, reason = %reason, "operator flag stored");
@@ -271,7 +277,7 @@ pub fn ask_planner(
     let service = names.planner_command();
     let port = open::planner_commands(&node, &names)?;
     let client = port.client_builder().create().map_err(open::failure("client", &service))?;
-    let request = OperatorRequest::new(u64::from(std::process::id()), cell.fingerprint.short(), query);
+    let request = OperatorRequest::new(u64::from(std::process::id()), CellFingerprint::of(cell), query);
     let pending = client.send_copy(request).map_err(open::failure("send", &service))?;
     let started = std::time::Instant::now();
     let limit = if flag { FLAG_TIMEOUT } else { ANSWER_TIMEOUT };
@@ -300,10 +306,10 @@ mod tests {
 
     #[test]
     fn a_flag_covers_the_key_of_the_twins_answer_unless_exact_or_unanswered() {
-        let (fp, s) = (7, AssemblyState);
+        let (fp, s) = (CellFingerprint(7), AssemblyState);
         let mut answers = EvaluationCache::default();
         // Skill 2 depends on parts 0, 1 and 2: part 3's presence changes nothing.
-        answers.insert_skill(fp, s(0b0001), PartId(2), Evaluated::success().within(s(0b0111)));
+        answers.insert_skill(fp.0, s(0b0001), PartId(2), Evaluated::success().within(s(0b0111)));
         let mut operators = OperatorState::default();
         let keyed = FlagChange { state: s(0b1001), skill: PartId(2), set: true, exact_state: false };
         operators.pending.push(keyed);
