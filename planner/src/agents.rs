@@ -302,7 +302,9 @@ impl PtAgent {
                     ls.et.set(at, k, self.params.update(q, -self.mistake_weight));
                     if self.actions == ActionSet::Allowed {
                         // The reality gap: the operator removes the skill from the allowed set (paper, §4.4).
-                        ls.flag_fail(at.state, k);
+                        // One failure on the robot is evidence about this state: the flag covers it alone (an
+                        // operator can widen it to the skill's key).
+                        ls.flag_fail_within(at.state, k, true);
                     }
                     return ep;
                 }

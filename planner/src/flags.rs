@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::stamp::Stamp;
 
 /// The skills an operator has flagged as failing. A flag covers every state with the key it was set in: the
-/// named state masked by the skill's interaction set, as the twin answered it there (docs/operators.md); with
+/// named state masked by the skill's interaction set, as the twin answered it there (docs/commands.md, `flag fail`); with
 /// `--exact-state`, or where the twin never answered, the set is every part and the flag covers its state alone.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct OperatorFlags {

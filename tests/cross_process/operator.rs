@@ -1,6 +1,7 @@
 //! The operator's commands against a running process set (issue 11): a flag set during phase 2 is obeyed from the
-//! next skill on and after a planner restart; `ack` clears a protective stop and the run goes on; with a real
-//! cell's reset, every assembly waits for `reset-done`.
+//! next skill on and after a planner restart, and one cleared with another set in its place is followed at once;
+//! `ack` clears a protective stop and the run goes on; with a real cell's reset, every assembly waits for
+//! `reset-done`.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -121,6 +122,52 @@ fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
     let ran = |r: &Record| matches!(r, Record::Timing { state, skill, .. } if (state.0, skill.0) == pair);
     assert!(records[..at].iter().any(ran), "the pair was on the plan before the flag");
     assert!(!records[at..].iter().any(ran), "the flagged pair ran after the flag");
+}
+
+/// The operator's scenario of issue 18's stale-graph bug: flag A, clear A, flag B, with as many flags in force after
+/// as before. The learner must follow B from the next skill on (a plan cached by the count of flags would still
+/// route through B), and no assembly may end early because of the change.
+#[test]
+fn a_flag_cleared_and_another_set_in_its_place_is_obeyed_and_no_episode_is_cut_short() {
+    let world = IpcWorld::new("flagswap");
+    let cell = ipc_types::cell::builtin::cranfield().unwrap().cell;
+    let mut run = start_run(&world, &["--strategy", "model", "--episodes", "10", "--time-scale", "80"]);
+    wait_until("two episodes", || lines(&run.data).len() >= 2);
+    let plan: Vec<u64> =
+        lines(&run.data).last().unwrap()["plan"].as_array().unwrap().iter().map(|k| k.as_u64().unwrap()).collect();
+    let name = |i: usize| cell.parts[plan[i] as usize].name.clone();
+    let flag = |args: &[&str]| {
+        let (code, out, err) = world.operator(TWINPLAN, args);
+        assert_eq!(code, Some(0), "{args:?}: {out}{err}");
+    };
+    // A: the plan's second skill after its first. B: its third after its first two. Each for its state alone, so
+    // that the cell keeps a way through.
+    let (first, second, third) = (name(0), name(1), name(2));
+    let after_two = format!("{first},{second}");
+    flag(&["flag", "fail", "--skill", &second, "--assembled", &first, "--reason", "A", "--exact-state"]);
+    flag(&["flag", "clear", "--skill", &second, "--assembled", &first]);
+    flag(&["flag", "fail", "--skill", &third, "--assembled", &after_two, "--reason", "B", "--exact-state"]);
+    let doc = finish(&mut run);
+    assert_eq!(doc["phase2"]["episodes"], 10);
+    assert_eq!(doc["infeasible_executed"], 0, "{doc}");
+
+    let (_, records) = journal::read(&run.data.join(journal::FILE_NAME)).unwrap();
+    let b = ((1u64 << plan[0]) | (1u64 << plan[1]), plan[2] as u8);
+    let at = records
+        .iter()
+        .position(|r| r.flag_change().is_some_and(|(c, _)| c.set && (c.state.0, c.skill.0) == b))
+        .expect("flag B is journalled");
+    let ran_b = |r: &Record| matches!(r, Record::Timing { state, skill, .. } if (state.0, skill.0) == b);
+    assert!(!records[at..].iter().any(ran_b), "B ran after it was flagged");
+    // No episode was cut short by a stale plan: a plan still routed through B would have had the bridge refuse it,
+    // a step that ends its episode with no time and no failure. (An episode may still end when the map built beside
+    // the robot has no other way yet: then the learner stops before choosing, and no step is refused.)
+    for line in lines(&run.data) {
+        let refused = line["physical"]["steps"]
+            .as_array()
+            .is_some_and(|steps| steps.iter().any(|s| s["duration_s"].is_null() && s["failed"] == false));
+        assert!(!refused, "a step was refused: {line}");
+    }
 }
 
 #[test]

@@ -131,7 +131,9 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
                 let (a, b) = (line.plan[0], line.plan[1]);
                 let (names, skill) = (cell.parts[a as usize].name.clone(), cell.parts[b as usize].name.clone());
                 let (code, out, _) =
-                    world.operator(TWINPLAN, &["flag", "fail", "--skill", &skill, "--assembled", &names]);
+                    // This state alone: over the skill's whole key the flag would leave the reference cell no
+                    // way through (docs/commands.md, `flag fail`).
+                    world.operator(TWINPLAN, &["flag", "fail", "--skill", &skill, "--assembled", &names, "--exact-state"]);
                 assert_eq!(code, Some(0), "{out}");
                 flagged = Some((1u64 << a, b));
             }

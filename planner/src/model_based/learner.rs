@@ -212,7 +212,9 @@ impl ModelLearner {
                 StepEnd::Completed { .. } => at = at.after(k),
                 StepEnd::Failed => {
                     if self.pretrained {
-                        ls.flag_fail(at.state, k);
+                        // One failure on the robot is evidence about this state: the flag covers it alone (an
+                        // operator can widen it to the skill's key).
+                        ls.flag_fail_within(at.state, k, true);
                     } else if self.failed.insert((at, k)) {
                         self.failed_stamp = Stamp::fresh();
                     }
