@@ -21,7 +21,7 @@ use crate::search::{Costs, SearchLimits, best_plan};
 use crate::tables::{EtState, unassembled};
 use crate::twin::TwinEvaluator;
 
-use super::{Estimates, StopCheck, pair_index, plan_pairs};
+use super::{Estimates, StopCheck, pair_index};
 
 pub use crate::search::STATE_WALK_PARTS;
 
@@ -122,18 +122,9 @@ pub(super) fn stop_check(
     rng: &mut SeededRng,
 ) -> StopCheck {
     let parts = ls.parts();
-    let samples = samples.min(MAX_DRAWS);
-    let pairs = plan_pairs(parts, plan);
-    let mut draw = vec![0.0; estimates.mean.len()];
-    let (mut within, mut regret) = (0usize, 0.0);
-    let allowed_misses = confidence.map_or(f64::INFINITY, |c| (1.0 - c) * samples as f64);
     let none = std::collections::BTreeSet::new();
-    let mut drawn = 0usize;
     let mut ignored = 0u32;
-    while drawn < samples {
-        drawn += 1;
-        estimates.draw(rng, &mut draw);
-        let cost_of_plan: f64 = pairs.iter().map(|&p| draw[p]).sum();
+    super::stopping::tally_draws(estimates, plan, samples.min(MAX_DRAWS), confidence, rng, |draw, cost_of_plan| {
         let cost =
             |last: Option<PartId>, k: PartId| draw.get(pair_index(parts, last, k)).copied().unwrap_or(f64::INFINITY);
         let costs = Costs::new(parts, &cost);
@@ -143,17 +134,9 @@ pub(super) fn stop_check(
         let found =
             best_plan(parts, EtState::START, &costs, &mut |n| steps(ls, twin, true, &none, n, &mut ignored), limits);
         let bound = found.lower_bound;
-        if bound.is_finite() && crate::optimum::within_tolerance(cost_of_plan, bound, tolerance) {
-            within += 1;
-        }
+        let within = bound.is_finite() && crate::optimum::within_tolerance(cost_of_plan, bound, tolerance);
+        // A draw stopped early knows a plan at most this good, and never one worse than the greedy plan itself.
         let best = found.plan.as_ref().map_or(bound, |(_, c)| *c);
-        if best.is_finite() && best > 0.0 {
-            regret += (cost_of_plan - best).max(0.0) / best;
-        }
-        if (drawn - within) as f64 > allowed_misses {
-            break;
-        }
-    }
-    let n = drawn.max(1) as f64;
-    StopCheck { p_within: within as f64 / n, expected_regret_pct: 100.0 * regret / n }
+        (within, best.min(cost_of_plan))
+    })
 }

@@ -34,19 +34,36 @@ pub fn stop_check(
     confidence: Option<f64>,
     rng: &mut SeededRng,
 ) -> StopCheck {
+    let (mut value, mut choice) = (Vec::new(), Vec::new());
+    tally_draws(estimates, plan, samples, confidence, rng, |draw, cost| {
+        graph.solve(|e: &Edge| draw[e.pair as usize], &mut value, &mut choice);
+        let best = value.get(START).copied().unwrap_or(f64::INFINITY);
+        (crate::optimum::within_tolerance(cost, best, tolerance), best)
+    })
+}
+
+/// The draws of a stopping-rule check, however each is judged: `judge(draw, cost of plan)` says whether the plan is
+/// within the tolerance in that draw and what the draw's best plan costs (for the regret estimate). The early end
+/// with `confidence` is the one of [`stop_check`].
+pub(super) fn tally_draws(
+    estimates: &Estimates,
+    plan: &[PartId],
+    samples: usize,
+    confidence: Option<f64>,
+    rng: &mut SeededRng,
+    mut judge: impl FnMut(&[f64], f64) -> (bool, f64),
+) -> StopCheck {
     let pairs = plan_pairs(estimates.parts, plan);
     let mut draw = vec![0.0; estimates.mean.len()];
-    let (mut value, mut choice) = (Vec::new(), Vec::new());
     let (mut within, mut regret) = (0usize, 0.0);
     let allowed_misses = confidence.map_or(f64::INFINITY, |c| (1.0 - c) * samples as f64);
     let mut drawn = 0usize;
     while drawn < samples {
         drawn += 1;
         estimates.draw(rng, &mut draw);
-        graph.solve(|e: &Edge| draw[e.pair as usize], &mut value, &mut choice);
-        let best = value.get(START).copied().unwrap_or(f64::INFINITY);
         let cost: f64 = pairs.iter().map(|&p| draw[p]).sum();
-        if crate::optimum::within_tolerance(cost, best, tolerance) {
+        let (is_within, best) = judge(&draw, cost);
+        if is_within {
             within += 1;
         }
         if best.is_finite() && best > 0.0 {
