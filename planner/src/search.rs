@@ -6,18 +6,23 @@
 //! states are dead ends. So the problem is a shortest Hamiltonian path whose edges appear and vanish with the
 //! state, and the search asks `feasible` only for the nodes it reaches, which is what lets the twin answer by key.
 //!
-//! The search is A* with an admissible and consistent bound, each node expanded at most once:
-//! the larger of two relaxations of the remaining path from (state, last) through the remaining skills R.
+//! The search is A* with an admissible and consistent bound, each node expanded at most once: the largest of three
+//! relaxations of the remaining path from (state, last) through the remaining skills R.
 //! *Entry*: every skill of R is entered from `last` or from another skill of R, so it costs at least its cheapest
 //! such entry. *Exit*: `last` and every skill of R but the final one leave into a skill of R, so the path costs at
-//! least the sum of their cheapest exits less the largest one. Neither looks at feasibility, so both stay below
-//! every complete plan; both only grow as R shrinks by the step taken, which makes them consistent.
+//! least the sum of their cheapest exits less the largest one. *Assignment*: with dual potentials of the
+//! assignment relaxation (`entering[k] + leaving[j] <= cost(j, k)`, `leaving <= 0`), a path costs at least the sum of
+//! its skills' entering and its predecessors' leaving potentials plus each skill's cheapest reduced entry. None looks
+//! at feasibility, so all stay below every complete plan; a step from `last` into `k` lowers each by at most its
+//! cost, which makes them consistent. Steps that would leave some skill without a way (its every future key a
+//! recorded failure) are the caller's to drop, through `feasible`.
 //!
 //! Anytime: before the first expansion a greedy dive (cheapest step by cost plus bound, backtracking out of dead
-//! ends within a budget) gives an incumbent; the search then prunes every node that cannot beat it. When the
-//! expansion budget runs out, the answer is the incumbent with the proven lower bound (the least `f` still open):
-//! its gap says how far from the optimum it can be at most. Limits count expansions, never time, so a result is
-//! a function of its inputs (the core has no clocks).
+//! ends within a budget) gives an incumbent, and another dive from the best open node every 20 000 expansions may
+//! improve it; the search prunes every node that cannot beat it. When the expansion budget runs out, the answer
+//! is the incumbent with the proven lower bound (the least `f` still open): its gap says how far from the optimum
+//! it can be at most. Limits count expansions, never time, so a result is a function of its inputs (the core has
+//! no clocks).
 
 use std::collections::{BinaryHeap, HashMap};
 use std::hash::BuildHasherDefault;
