@@ -297,10 +297,8 @@ pub struct TwinEstimatePlan {
 
 /// The [`TwinEstimatePlan`] of `truth` under `timing`; `names` are the part names by id.
 pub fn twin_estimate_plan(truth: &Truth, timing: &TimingModel, names: &[String]) -> Option<TwinEstimatePlan> {
-    let parts = truth.cell.parts;
     let prior = twin_duration_prior(timing.nominal_times());
-    let (plan, estimated) =
-        truth.best_under(&|last, k| prior.by_index(planner::model_based::pair_index(parts, last, k)))?;
+    let (plan, estimated) = truth.best_under(&|last, k| prior.get(last, k))?;
     let (expected, _) = true_times(truth, timing, &plan, 1.0);
     let optimum = truth.optimum.fastest.as_ref().map(|p| p.cost);
     let name = |k: &PartId| names.get(k.index()).cloned().unwrap_or_else(|| format!("part{}", k.0));

@@ -56,6 +56,12 @@ pub use prior::DurationPrior;
 pub use searched::by_search;
 pub use stopping::{StopCheck, stop_check};
 
+/// The cost of a step from a table by [`pair_index`], as the search takes it (a pair outside the table may not be
+/// taken).
+pub fn pair_cost(parts: usize, costs: &[f64]) -> impl Fn(Option<PartId>, PartId) -> f64 + '_ {
+    move |last, skill| costs.get(pair_index(parts, last, skill)).copied().unwrap_or(f64::INFINITY)
+}
+
 /// The index of the pair (skill after `last`) among `(parts + 1) * parts`: row 0 for the first skill (from home).
 pub fn pair_index(parts: usize, last: Option<PartId>, skill: PartId) -> usize {
     last.map_or(0, |j| j.index() + 1) * parts + skill.index()

@@ -21,7 +21,7 @@ use crate::search::{Costs, SearchLimits, best_plan};
 use crate::tables::{EtState, unassembled};
 use crate::twin::TwinEvaluator;
 
-use super::{Estimates, StopCheck, pair_index};
+use super::{Estimates, StopCheck, pair_cost};
 
 pub use crate::search::STATE_WALK_PARTS;
 
@@ -81,7 +81,7 @@ pub(super) fn steps(
 /// plan the search holds by then is as good a plan to measure as the proven one, which can take ten times longer.
 pub(super) const EXPLORING_EXPANSIONS: usize = 60_000;
 
-/// The plan of least cost from `at` under `pair_costs` (by [`pair_index`]), and that cost; within `expansions`, the
+/// The plan of least cost from `at` under `pair_costs` (by [`super::pair_index`]), and that cost; within `expansions`, the
 /// best plan the search found by then.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn best_plan_from(
@@ -95,8 +95,7 @@ pub(super) fn best_plan_from(
     new_failures: &mut u32,
 ) -> Option<(Vec<PartId>, f64)> {
     let parts = ls.parts();
-    let cost =
-        |last: Option<PartId>, k: PartId| pair_costs.get(pair_index(parts, last, k)).copied().unwrap_or(f64::INFINITY);
+    let cost = pair_cost(parts, pair_costs);
     let costs = Costs::new(parts, &cost);
     let found = best_plan(
         parts,
@@ -125,8 +124,7 @@ pub(super) fn stop_check(
     let none = std::collections::BTreeSet::new();
     let mut ignored = 0u32;
     super::stopping::tally_draws(estimates, plan, samples.min(MAX_DRAWS), confidence, rng, |draw, cost_of_plan| {
-        let cost =
-            |last: Option<PartId>, k: PartId| draw.get(pair_index(parts, last, k)).copied().unwrap_or(f64::INFINITY);
+        let cost = pair_cost(parts, draw);
         let costs = Costs::new(parts, &cost);
         // The draw's best plan is not needed, only whether any plan beats the greedy one by more than the tolerance.
         let enough = cost_of_plan / (1.0 + tolerance) - 1e-9;
