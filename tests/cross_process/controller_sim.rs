@@ -11,7 +11,7 @@ use std::net::TcpStream;
 use std::process::Command;
 use std::time::Duration;
 
-use twinplan_tests::process::Daemon;
+use twinplan_tests::process::{Daemon, Signal};
 use twinplan_tests::{provisioned, run, workspace};
 use ur_proto::ControllerAddress;
 
@@ -49,7 +49,7 @@ fn controller_sim_prints_its_address_first_and_stops_on_sigterm() {
     line.clear();
     r.read_line(&mut line).unwrap();
     assert_eq!(line.trim_end(), "Robotmode: RUNNING");
-    sim.signal(libc::SIGTERM);
+    sim.signal(Signal::TERM);
     let status = sim.wait_for_exit(Duration::from_secs(5)).expect("controller-sim did not stop on SIGTERM");
     assert_eq!(status.code(), Some(0), "{}", sim.log());
     std::fs::remove_dir_all(&dir).ok();

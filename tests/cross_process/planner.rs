@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::learning::{assert_no_evaluation_twice, journalled_evaluations, phase1_in_process, snapshot_state};
-use twinplan_tests::process::Daemon;
+use twinplan_tests::process::{Daemon, Signal};
 
 use crate::TWINPLAN;
 
@@ -88,7 +88,7 @@ fn phase1_over_two_simulators_learns_the_in_process_table() {
     assert_learned_like_in_process(&data);
     assert!(assert_no_evaluation_twice(&data) > 100);
     for sim in &mut sims {
-        sim.signal(libc::SIGTERM);
+        sim.signal(Signal::TERM);
         let status = sim.wait_for_exit(Duration::from_secs(10)).expect("the simulator stops");
         assert!(status.success());
         let served: u64 = sim
@@ -111,7 +111,7 @@ fn killed_simulators_are_replaced_without_changing_what_is_learned() {
     // spread over the first 180.
     for round in 1..=6 {
         wait_for_evaluations(&data, round * 30, &planner);
-        sim.signal(libc::SIGKILL);
+        sim.signal(Signal::KILL);
         let _ = sim.wait_for_exit(Duration::from_secs(10));
         kills += 1;
         sim = start_sim(&world, &format!("sim-b{round}"), (round % 2) as u32, None);
@@ -170,7 +170,7 @@ fn a_killed_planner_carries_on_from_its_journal() {
     let mut first = start_planner(&world, "planner-1", &data, "2000");
     // About 240 keys in all: killed past the middle.
     wait_for_evaluations(&data, 150, &first);
-    first.signal(libc::SIGKILL);
+    first.signal(Signal::KILL);
     let _ = first.wait_for_exit(Duration::from_secs(10));
     let before = journalled_evaluations(&data).len();
     assert!(before >= 150);
@@ -217,7 +217,7 @@ fn a_second_planner_on_a_data_folder_in_use_exits_4_naming_the_holder() {
     let log = second.log();
     assert!(log.contains(&format!("in use by planner process {}", first.pid())), "the holder's pid is named:\n{log}");
     // Once the holder is gone (killed: the kernel drops its lock), the folder is free.
-    first.signal(libc::SIGKILL);
+    first.signal(Signal::KILL);
     let mut first = first;
     let _ = first.wait_for_exit(Duration::from_secs(10));
     let _sim = start_sim(&world, "sim-0", 0, None);

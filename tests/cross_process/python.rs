@@ -13,7 +13,7 @@ use ipc_types::{AssemblyState, PartId};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::ipc::caller::EvalCaller;
 use twinplan_tests::learning::{assert_no_evaluation_twice, journalled_evaluations, phase1_in_process, snapshot_state};
-use twinplan_tests::process::Daemon;
+use twinplan_tests::process::{Daemon, Signal};
 use twinplan_tests::{provisioned, run, workspace};
 
 use crate::TWINPLAN;
@@ -74,7 +74,7 @@ fn start_standin(world: &IpcWorld, python: &str, instance: u32, tables: &Path) -
 
 /// Stops the stand-in with SIGTERM; returns how many requests it served.
 fn stop(sim: &mut Daemon) -> u64 {
-    sim.signal(libc::SIGTERM);
+    sim.signal(Signal::TERM);
     let status = sim.wait_for_exit(Duration::from_secs(10)).expect("the stand-in exits on SIGTERM");
     assert!(status.success(), "a clean exit: {status:?}\n{}", sim.log());
     let log = sim.log();

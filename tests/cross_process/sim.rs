@@ -6,7 +6,7 @@ use ipc_types::wire::{CellFingerprint, EvalQuery, EvalRequest, TransportStatus};
 use ipc_types::{AssemblyState, Outcome, PartId};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::ipc::caller::EvalCaller;
-use twinplan_tests::process::Daemon;
+use twinplan_tests::process::{Daemon, Signal};
 
 use crate::TWINPLAN;
 
@@ -66,7 +66,7 @@ fn a_simulator_answers_refuses_and_stops_on_sigterm() {
     let malformed = caller.call(EvalRequest { request_id: 5, skill: 200, ..request }, wait).expect("an answer");
     assert_eq!(malformed.status(), Ok(TransportStatus::Malformed));
 
-    sim.signal(libc::SIGTERM);
+    sim.signal(Signal::TERM);
     let status = sim.wait_for_exit(Duration::from_secs(10)).expect("the simulator exits on SIGTERM");
     assert!(status.success(), "a clean exit: {status:?}\n{}", sim.log());
 }

@@ -6,7 +6,7 @@ use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, Instant};
 
 use twinplan_tests::ipc::IpcWorld;
-use twinplan_tests::process::Daemon;
+use twinplan_tests::process::{Daemon, Signal};
 
 use crate::TWINPLAN;
 
@@ -52,7 +52,7 @@ fn check_role(world: &IpcWorld, name: &str, args: &[&str]) {
         after.iter().filter(|(t, m)| m.contains("WATCHDOG=1") && *t > started + Duration::from_millis(3100)).collect();
     assert!(late.is_empty(), "{name}: no ping once the loop stalled: {after:?}");
     assert!(role.wait_for_exit(Duration::ZERO).is_none(), "{name}: the process lives on; only its loop stalled");
-    role.signal(libc::SIGKILL);
+    role.signal(Signal::KILL);
     let _ = role.wait_for_exit(Duration::from_secs(5));
 }
 

@@ -1,12 +1,15 @@
 //! Child processes that cannot outlive their test.
 //!
 //! A test that fails (panics) must not leave daemons behind holding shared memory: each child asks the kernel to
-//! kill it when its parent dies (`PR_SET_PDEATHSIG`), and is killed by its own pid when its handle drops.
+//! kill it when its parent dies (`PR_SET_PDEATHSIG`, through `child_process::die_with_parent`), and is killed by its
+//! own pid when its handle drops.
 
+use child_process::{SignalError, die_with_parent, send_signal};
 use std::io::{BufRead, BufReader};
-use std::os::unix::process::CommandExt;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
+
+pub use child_process::Signal;
 
 /// A running child process, killed (by its pid) when dropped.
 #[derive(Debug)]
@@ -26,8 +29,8 @@ impl Daemon {
         for (k, v) in env {
             command.env(k, v);
         }
-        die_with_parent(&mut command);
-        let child = command.spawn().unwrap_or_else(|e| panic!("cannot start {name} ({binary}): {e}"));
+        let child =
+            die_with_parent(&mut command).spawn().unwrap_or_else(|e| panic!("cannot start {name} ({binary}): {e}"));
         Daemon { child, name: name.to_string(), log: log.to_path_buf() }
     }
 
@@ -48,8 +51,8 @@ impl Daemon {
         for (k, v) in env {
             command.env(k, v);
         }
-        die_with_parent(&mut command);
-        let child = command.spawn().unwrap_or_else(|e| panic!("cannot start {name} ({binary}): {e}"));
+        let child =
+            die_with_parent(&mut command).spawn().unwrap_or_else(|e| panic!("cannot start {name} ({binary}): {e}"));
         Daemon { child, name: name.to_string(), log: log.to_path_buf() }
     }
 
@@ -57,13 +60,11 @@ impl Daemon {
         self.child.id()
     }
 
-    /// Sends `signal` to this child, by its pid.
-    pub fn signal(&self, signal: i32) {
-        let pid = i32::try_from(self.child.id()).unwrap_or(i32::MAX);
-        #[allow(unsafe_code)]
-        // SAFETY: kill(2) with a pid we own; no memory is shared with the call.
-        unsafe {
-            libc::kill(pid, signal);
+    /// Sends `signal` to this child, by its pid; panics (failing the test) when it cannot be sent, which includes a
+    /// child already waited for: a test signals a child it expects to be running.
+    pub fn signal(&self, signal: Signal) {
+        if let Err(error) = send_signal(self.child.id(), signal) {
+            panic!("{}: {error}", self.name);
         }
     }
 
@@ -110,19 +111,6 @@ impl Drop for Daemon {
     }
 }
 
-fn die_with_parent(command: &mut Command) {
-    #[allow(unsafe_code)]
-    // SAFETY: the closure runs in the forked child before exec and only calls prctl(2), which is async-signal-safe.
-    unsafe {
-        command.pre_exec(|| {
-            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
-        });
-    }
-}
-
 /// The pid a role logged (`pid=N`) on its last line containing `marker`: the last, since a role may have restarted.
 pub fn logged_pid(log: &std::path::Path, marker: &str) -> Option<u32> {
     let text = std::fs::read_to_string(log).ok()?;
@@ -131,12 +119,12 @@ pub fn logged_pid(log: &std::path::Path, marker: &str) -> Option<u32> {
     line[at..].chars().take_while(char::is_ascii_digit).collect::<String>().parse().ok()
 }
 
-/// SIGKILLs `pid`: a role of a run under test, which logged that pid itself.
+/// SIGKILLs `pid`: a role of a run under test, which logged that pid itself. A role that is already gone (it ended
+/// and its launcher reaped it) is told on stderr and passed over: what the test then checks says whether that matters.
 pub fn kill(pid: u32) {
-    let pid = i32::try_from(pid).unwrap_or(i32::MAX);
-    #[allow(unsafe_code)]
-    // SAFETY: kill(2) with a pid; no memory is shared with the call.
-    unsafe {
-        libc::kill(pid, libc::SIGKILL);
+    match send_signal(pid, Signal::KILL) {
+        Ok(()) => {}
+        Err(gone @ SignalError::Gone { .. }) => eprintln!("{gone}"),
+        Err(error) => panic!("{error}"),
     }
 }

@@ -2,11 +2,11 @@
 //! the real binary, logging to its own file; a child that dies is started again after a back-off that doubles up to
 //! a limit, and counted; a stop ends the children by their pids, gently first.
 //!
-//! Children are asked to die with the launcher (`PR_SET_PDEATHSIG`), so a killed launcher leaves no role behind
-//! holding shared memory.
+//! Children are asked to die with the launcher (`PR_SET_PDEATHSIG`, through `child_process::die_with_parent`), so a
+//! killed launcher leaves no role behind holding shared memory.
 
+use child_process::{Signal, SignalError, die_with_parent, send_signal};
 use std::fs::File;
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -113,8 +113,7 @@ impl Supervisor {
         for (k, v) in &self.env {
             command.env(k, v);
         }
-        die_with_parent(&mut command);
-        command.spawn().map_err(err)
+        die_with_parent(&mut command).spawn().map_err(err)
     }
 
     /// Restarts counted for roles whose name starts with `prefix`.
@@ -165,10 +164,19 @@ impl Supervisor {
             role.restart = Restart::Never;
             role.start_at = None;
             let Some(child) = role.child.as_mut() else { continue };
-            if let Ok(pid) = i32::try_from(child.id()) {
-                send(pid, libc::SIGTERM);
-            }
-            let deadline = Instant::now() + STOP_GRACE;
+            let deadline = match send_signal(child.id(), Signal::TERM) {
+                Ok(()) => Instant::now() + STOP_GRACE,
+                // Not reaped yet, so not expected; whatever ended it, the wait below collects its status.
+                Err(gone @ SignalError::Gone { .. }) => {
+                    tracing::debug!(role = %role.name, "{gone}");
+                    Instant::now() + STOP_GRACE
+                }
+                // A child that cannot be asked gets no grace.
+                Err(error) => {
+                    tracing::warn!(role = %role.name, "{error}");
+                    Instant::now()
+                }
+            };
             loop {
                 match child.try_wait() {
                     Ok(Some(status)) => {
@@ -178,7 +186,9 @@ impl Supervisor {
                     Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(20)),
                     _ => {
                         tracing::warn!(role = %role.name, "did not stop on SIGTERM: killed");
-                        let _ = child.kill();
+                        if let Err(error) = child.kill() {
+                            tracing::warn!(role = %role.name, "cannot kill: {error}");
+                        }
                         role.last_exit = child.wait().ok();
                         break;
                     }
@@ -197,25 +207,6 @@ impl Drop for Supervisor {
                 let _ = child.wait();
             }
         }
-    }
-}
-
-fn send(pid: i32, signal: i32) {
-    #[allow(unsafe_code)]
-    // SAFETY: kill(2) on the pid of a child this supervisor spawned and has not reaped; no memory is shared.
-    unsafe {
-        libc::kill(pid, signal);
-    }
-}
-
-fn die_with_parent(command: &mut Command) {
-    #[allow(unsafe_code)]
-    // SAFETY: prctl(2) is async-signal-safe and touches only the child's own state, as pre_exec requires.
-    unsafe {
-        command.pre_exec(|| {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-            Ok(())
-        });
     }
 }
 
