@@ -1,6 +1,7 @@
 //! `twinplan controller-sim` as a process (issue 8): the address comes first on stdout, the interfaces answer,
-//! SIGTERM stops it with status 0, bad flags give status 2; and UR's own client library, ur_rtde from PyPI,
-//! reads `timestamp` and `actual_TCP_pose` from it (`tests/python/ur_rtde_reads_sim.py`).
+//! SIGTERM stops it with status 0, bad flags give status 2; and an RTDE client written elsewhere, the Python package
+//! ur_rtde, reads `timestamp` and `actual_TCP_pose` from it (`tests/python/ur_rtde_reads_sim.py`; what that checks of
+//! the protocols: docs/ur-protocols.md).
 //!
 //! The ur_rtde test runs the Python the test command's setup provides (`TWINPLAN_TEST_PYTHON`: a virtual
 //! environment with `tests/setup/requirements.txt`), and needs 127.0.0.9:30004 free (ur_rtde's receive interface

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""UR's own client library, ur_rtde (SDU Robotics, from PyPI), against `twinplan controller-sim`.
+"""ur_rtde, an RTDE client written outside this project (SDU Robotics), against `twinplan controller-sim`.
 
 ur_rtde's RTDEReceiveInterface always dials port 30004, so the simulator gets its own loopback address with the
 standard RTDE port and free ports for the other interfaces:

@@ -34,8 +34,8 @@ pub const PROTECTIVE_STOP_HOLD: f64 = 5.0;
 
 /// Error codes the simulator reports on the primary interface (the text says what happened).
 pub mod codes {
-    /// A program sent while the robot is in local control (UR's client library reads C210 as "this interface
-    /// does not accept programs").
+    /// A program sent while the robot is in local control: the interface does not accept programs
+    /// (docs/ur-protocols.md, "Primary and secondary client packages").
     pub const LOCAL_CONTROL: i32 = 210;
     /// A protective stop.
     pub const PROTECTIVE_STOP: i32 = 153;

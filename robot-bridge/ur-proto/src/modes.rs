@@ -1,9 +1,8 @@
 //! The controller's modes, as numbered on the wire (primary interface, RTDE) and named by the Dashboard.
 //!
-//! Codes come from UR's client library (`ur/datatypes.h`, `rtde/data_package.h` of
-//! UniversalRobots/Universal_Robots_Client_Library). A code the controller may send but this enum does not know is
-//! kept as `Other(code)` rather than rejected, so that a newer controller does not break the stream; no enum is
-//! ever read from raw bytes without this mapping.
+//! The codes, and where they are checked: docs/ur-protocols.md, "Robot and safety modes". A code the controller may
+//! send but this enum does not know is kept as `Other(code)` rather than rejected, so that a newer controller does
+//! not break the stream; no enum is ever read from raw bytes without this mapping.
 
 /// `robot_mode` (primary robot mode data, RTDE `robot_mode`, Dashboard `robotmode`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

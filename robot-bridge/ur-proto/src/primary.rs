@@ -5,8 +5,8 @@
 //! `uint8 sub-type`, body: 0 `ROBOT_MODE_DATA` and 4 `CARTESIAN_INFO` are decoded, others are kept as bytes.
 //! Type 20 `ROBOT_MESSAGE` is `uint64 timestamp`, `int8 source`, `uint8 message type`, then per message type:
 //! 0 text, 3 version, 5 safety mode, 6 error code, 7 key message (program `PROGRAM_XXX_STARTED` / `_STOPPED`, the
-//! program's name as text), 10 runtime exception (UR's client library `primary/primary_parser.h`,
-//! `primary/robot_message/*.cpp`, `tests/fake_primary_server.cpp`). Strings that end a message run to its end.
+//! program's name as text), 10 runtime exception. Strings that end a message run to its end. The layout of each,
+//! and where it is checked: docs/ur-protocols.md, "Primary and secondary client packages".
 //!
 //! The client side of this interface only sends URScript, framed by [`crate::secondary`].
 

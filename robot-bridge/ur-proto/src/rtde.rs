@@ -1,7 +1,7 @@
 //! RTDE (port 30004), protocol version 2: framing, the client's requests, the controller's replies, data packages.
 //!
 //! Every package is `uint16 size` (big-endian, the whole package including this 3-byte header), `uint8 type`,
-//! payload (UR's RTDE guide; UR's client library `rtde/package_header.h`). Types: `V` 86 request protocol version
+//! payload (docs/ur-protocols.md, "RTDE framing" and "RTDE package types"). Types: `V` 86 request protocol version
 //! (`uint16` version; reply `uint8` accepted), `v` 118 get URControl version (reply four `uint32`: major, minor,
 //! bugfix, build), `O` 79 set up outputs (`double` frequency + comma-separated names; reply `uint8` recipe id +
 //! comma-separated types, `NOT_FOUND` for an unknown name), `I` 73 set up inputs (names; reply recipe id + types,
@@ -22,7 +22,8 @@ pub const HEADER_LEN: usize = 3;
 pub const MAX_PACKAGE_LEN: usize = u16::MAX as usize;
 /// The protocol version this codec speaks.
 pub const PROTOCOL_VERSION: u16 = 2;
-/// The longest variable-name list a controller accepts in one setup request (UR's RTDE guide).
+/// The longest variable-name list a controller accepts in one setup request (docs/ur-protocols.md, "RTDE package
+/// types").
 pub const MAX_NAMES_LEN: usize = 2048;
 
 pub mod package_type {

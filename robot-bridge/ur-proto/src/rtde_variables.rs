@@ -1,10 +1,10 @@
-//! RTDE's documented variables: their names, which side may use them, and their wire types.
+//! The RTDE variables a controller knows: their names, which side may use them, and their wire types.
 //!
-//! The table follows UR's RTDE guide as transcribed by UR's client library (`src/rtde/data_package.cpp` of
-//! UniversalRobots/Universal_Robots_Client_Library), including the two tool-output inputs that real clients send
-//! although the guide omits them. Registers are numbered: `output_int_register_N` and `output_double_register_N`
-//! for N in 0..=47, `output_bit_register_N` for N in 64..=127, and the same with `input_`; input registers may also
-//! be read in an output recipe (the controller echoes their last value).
+//! The table, the register rules and where they are checked are in docs/ur-protocols.md, "RTDE variables"; it holds
+//! two inputs for the tool's digital outputs because clients write them. Registers are numbered:
+//! `output_int_register_N` and `output_double_register_N` for N in 0..=47, `output_bit_register_N` for N in
+//! 64..=127, and the same with `input_`; input registers may also be read in an output recipe (the controller echoes
+//! their last value).
 
 use crate::cursor::{Cursor, Truncated};
 
@@ -253,7 +253,7 @@ const INPUTS: &[(&str, VarType)] = &[
     ("standard_analog_output_0", VarType::Double),
     ("standard_analog_output_1", VarType::Double),
     ("external_force_torque", VarType::Vector6d),
-    // Not in the guide, sent by real clients (UR's client library, ur_rtde).
+    // Clients write these two, so a recipe that names them must not fail (docs/ur-protocols.md, "RTDE variables").
     ("tool_digital_output_mask", VarType::Uint8),
     ("tool_digital_output", VarType::Uint8),
 ];
@@ -382,7 +382,7 @@ mod tests {
     }
 
     #[test]
-    fn type_names_round_trip_and_sizes_match_the_guide() {
+    fn type_names_round_trip_and_sizes_match_the_encodings() {
         for (t, n) in VarType::NAMES {
             assert_eq!(VarType::from_name(n), Some(t));
             let mut bytes = Vec::new();

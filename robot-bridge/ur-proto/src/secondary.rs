@@ -1,11 +1,11 @@
 //! Sending URScript on the secondary (or primary) interface: plain text, one program per `def`/`sec` block.
 //!
-//! A controller executes a program once its closing `end` line has arrived with its newline ("urscripts must end
-//! with a newline, or otherwise the controller's runtime will not execute them", UR's client library
-//! `src/primary/primary_client.cpp`). [`encode_program`] gives the bytes to write; [`ScriptFramer`] is the
-//! controller's side: it cuts the byte stream into whole programs, counting the block keywords (`def`, `sec`,
-//! `thread`, `if`, `while`, `for` open, `end` closes) so that a program is handed over only when its outermost block
-//! is closed. Lines and programs are bounded; what exceeds a bound is reported and skipped, never buffered.
+//! A controller executes a program once its closing `end` line has arrived with its newline, so what is sent always
+//! ends with one (docs/ur-protocols.md, "Sending URScript"). [`encode_program`] gives the bytes to write;
+//! [`ScriptFramer`] is the controller's side: it cuts the byte stream into whole programs, counting the block
+//! keywords (`def`, `sec`, `thread`, `if`, `while`, `for` open, `end` closes) so that a program is handed over only
+//! when its outermost block is closed. Lines and programs are bounded; what exceeds a bound is reported and skipped,
+//! never buffered.
 
 /// The longest program accepted.
 pub const MAX_PROGRAM_LEN: usize = 64 * 1024;

@@ -48,6 +48,7 @@ const DOCS: &[(&str, &str)] = &[
     ("codes.md", include_str!("../../../docs/codes.md")),
     ("data-folder.md", include_str!("../../../docs/data-folder.md")),
     ("controller.md", include_str!("../../../docs/controller.md")),
+    ("ur-protocols.md", include_str!("../../../docs/ur-protocols.md")),
     ("wire.md", include_str!("../../../docs/wire.md")),
 ];
 
