@@ -5,83 +5,30 @@
 //! The world is the twin's: assembled parts at their goals, waiting parts at their initial poses, the handled part
 //! where the evidence says it was (else where the state puts it), the gripper at the recorded tool point with its
 //! fingers at the recorded opening. A mesh is drawn by the convex hull of its vertices: an outline that bounds it.
-//! The math is done here on plain arrays so that the report needs no linear-algebra crate of its own.
+//! Poses are the cell model's nalgebra isometries; points stay plain arrays, as the SVG writers take them.
 
 use ipc_types::cell::{Cell, Finger, Pose, Primitive, Shape};
 use ipc_types::wire::EvalQuery;
 use ipc_types::{AssemblyState, Evidence, EvidenceKind, PartId, PoseRecord};
+use nalgebra::{Point3, Quaternion, Translation3, UnitQuaternion};
 
-/// A rigid transform: rotation matrix and translation, metres.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Frame {
-    r: [[f64; 3]; 3],
-    t: [f64; 3],
+/// A pose the evidence recorded, as a cell-model pose.
+fn pose_of_record(record: &PoseRecord) -> Pose {
+    let [w, x, y, z] = record.quaternion_wxyz;
+    let quaternion = Quaternion::new(w, x, y, z);
+    // Evidence crosses files and shared memory: a degenerate (or NaN) quaternion must not poison the picture.
+    let rotation = if quaternion.norm() > 1e-12 {
+        UnitQuaternion::from_quaternion(quaternion)
+    } else {
+        UnitQuaternion::identity()
+    };
+    let [px, py, pz] = record.position;
+    Pose::from_parts(Translation3::new(px, py, pz), rotation)
 }
 
-impl Frame {
-    pub const IDENTITY: Frame = Frame { r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], t: [0.0; 3] };
-
-    fn from_quaternion(w: f64, x: f64, y: f64, z: f64, t: [f64; 3]) -> Frame {
-        let n = (w * w + x * x + y * y + z * z).sqrt();
-        // Evidence crosses files and shared memory: a degenerate quaternion must not poison the picture.
-        let (w, x, y, z) = if n > 1e-12 { (w / n, x / n, y / n, z / n) } else { (1.0, 0.0, 0.0, 0.0) };
-        let r = [
-            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
-            [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
-            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
-        ];
-        Frame { r, t }
-    }
-
-    pub fn of_pose(pose: &Pose) -> Frame {
-        let q = pose.rotation.quaternion();
-        let v = pose.translation.vector;
-        Frame::from_quaternion(q.w, q.i, q.j, q.k, [v.x, v.y, v.z])
-    }
-
-    pub fn of_record(record: &PoseRecord) -> Frame {
-        let [w, x, y, z] = record.quaternion_wxyz;
-        Frame::from_quaternion(w, x, y, z, record.position)
-    }
-
-    pub fn translation(t: [f64; 3]) -> Frame {
-        Frame { t, ..Frame::IDENTITY }
-    }
-
-    pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
-        let r = &self.r;
-        [
-            r[0][0] * p[0] + r[0][1] * p[1] + r[0][2] * p[2] + self.t[0],
-            r[1][0] * p[0] + r[1][1] * p[1] + r[1][2] * p[2] + self.t[1],
-            r[2][0] * p[0] + r[2][1] * p[1] + r[2][2] * p[2] + self.t[2],
-        ]
-    }
-
-    /// `self * local`: a frame given in this one, in this one's parent.
-    #[must_use]
-    pub fn then(&self, local: &Frame) -> Frame {
-        let mut r = [[0.0; 3]; 3];
-        for (i, row) in r.iter_mut().enumerate() {
-            for (j, cell) in row.iter_mut().enumerate() {
-                *cell = (0..3).map(|k| self.r[i][k] * local.r[k][j]).sum();
-            }
-        }
-        let origin = self.apply(local.t);
-        Frame { r, t: origin }
-    }
-
-    #[must_use]
-    pub fn inverse(&self) -> Frame {
-        let mut r = [[0.0; 3]; 3];
-        for (i, row) in r.iter_mut().enumerate() {
-            for (j, cell) in row.iter_mut().enumerate() {
-                *cell = self.r[j][i];
-            }
-        }
-        let t = self.t;
-        let back = Frame { r, t: [0.0; 3] }.apply(t);
-        Frame { r, t: [-back[0], -back[1], -back[2]] }
-    }
+/// `point`, given in `pose`'s frame, in the frame `pose` is given in.
+fn apply(pose: &Pose, point: [f64; 3]) -> [f64; 3] {
+    pose.transform_point(&Point3::from(point)).coords.into()
 }
 
 /// What a piece is in the scene, which decides how it is drawn.
@@ -166,7 +113,7 @@ impl FailureScene {
 /// Points a cylinder's outline is sampled with: enough that a 20 mm peg looks round at a few pixels per millimetre.
 const RING: usize = 48;
 
-fn primitive_points(frame: &Frame, p: &Primitive) -> Vec<[f64; 3]> {
+fn primitive_points(frame: &Pose, p: &Primitive) -> Vec<[f64; 3]> {
     match *p {
         Primitive::Box { size } => {
             let (hx, hy, hz) = (size.x / 2.0, size.y / 2.0, size.z / 2.0);
@@ -174,7 +121,7 @@ fn primitive_points(frame: &Frame, p: &Primitive) -> Vec<[f64; 3]> {
             for sx in [-1.0, 1.0] {
                 for sy in [-1.0, 1.0] {
                     for sz in [-1.0, 1.0] {
-                        out.push(frame.apply([sx * hx, sy * hy, sz * hz]));
+                        out.push(apply(frame, [sx * hx, sy * hy, sz * hz]));
                     }
                 }
             }
@@ -185,7 +132,7 @@ fn primitive_points(frame: &Frame, p: &Primitive) -> Vec<[f64; 3]> {
             for z in [-height / 2.0, height / 2.0] {
                 for i in 0..RING {
                     let a = std::f64::consts::TAU * i as f64 / RING as f64;
-                    out.push(frame.apply([radius * a.cos(), radius * a.sin(), z]));
+                    out.push(apply(frame, [radius * a.cos(), radius * a.sin(), z]));
                 }
             }
             out
@@ -194,35 +141,33 @@ fn primitive_points(frame: &Frame, p: &Primitive) -> Vec<[f64; 3]> {
 }
 
 /// A shape's convex pieces at `frame`, as point sets.
-pub fn shape_points(frame: &Frame, shape: &Shape) -> Vec<Vec<[f64; 3]>> {
+pub fn shape_points(frame: &Pose, shape: &Shape) -> Vec<Vec<[f64; 3]>> {
     match shape {
         Shape::Primitive(p) => vec![primitive_points(frame, p)],
-        Shape::Compound(children) => {
-            children.iter().map(|(pose, p)| primitive_points(&frame.then(&Frame::of_pose(pose)), p)).collect()
-        }
-        Shape::Mesh(mesh) => vec![mesh.vertices.iter().map(|v| frame.apply([v.x, v.y, v.z])).collect()],
+        Shape::Compound(children) => children.iter().map(|(pose, p)| primitive_points(&(frame * pose), p)).collect(),
+        Shape::Mesh(mesh) => vec![mesh.vertices.iter().map(|v| apply(frame, [v.x, v.y, v.z])).collect()],
     }
 }
 
 /// The tool-frame pose of a finger's box centre with the pads `opening` apart, as the twin places it (`side` +1
 /// for `finger_left` on the tool's +y side).
-fn finger_frame(finger: &Finger, opening: f64, side: f64) -> Frame {
-    Frame::translation([0.0, side * (opening / 2.0 + finger.size.y / 2.0), finger.tip - finger.size.z / 2.0])
+fn finger_frame(finger: &Finger, opening: f64, side: f64) -> Pose {
+    Pose::translation(0.0, side * (opening / 2.0 + finger.size.y / 2.0), finger.tip - finger.size.z / 2.0)
 }
 
 /// The gripper's palm pieces and fingers with the tool point at `tool`.
-fn gripper_pieces(cell: &Cell, tool: &Frame, opening: f64, ghost: bool) -> Vec<Piece> {
+fn gripper_pieces(cell: &Cell, tool: &Pose, opening: f64, ghost: bool) -> Vec<Piece> {
     let g = &cell.gripper;
     let colour = "#4a4e69".to_string();
     let mut out = Vec::new();
-    let palm = tool.then(&Frame::of_pose(&g.palm.0));
+    let palm = tool * g.palm.0;
     for points in shape_points(&palm, &g.palm.1) {
         out.push(Piece { owner: "palm".into(), role: Role::Gripper, colour: colour.clone(), ghost, points });
     }
     let size = g.finger.size;
     let finger = Primitive::Box { size };
     for (side, name) in [(1.0, "finger_left"), (-1.0, "finger_right")] {
-        let frame = tool.then(&finger_frame(&g.finger, opening, side));
+        let frame = tool * finger_frame(&g.finger, opening, side);
         out.push(Piece {
             owner: name.into(),
             role: Role::Gripper,
@@ -234,7 +179,7 @@ fn gripper_pieces(cell: &Cell, tool: &Frame, opening: f64, ghost: bool) -> Vec<P
     out
 }
 
-fn part_pieces(cell: &Cell, id: PartId, frame: &Frame, role: Role, ghost: bool) -> Vec<Piece> {
+fn part_pieces(cell: &Cell, id: PartId, frame: &Pose, role: Role, ghost: bool) -> Vec<Piece> {
     let part = cell.part(id);
     shape_points(frame, &part.shape)
         .into_iter()
@@ -253,7 +198,7 @@ pub fn failure_scene(cell: &Cell, query: &EvalQuery, evidence: &Evidence) -> Fai
     };
     let mut pieces = Vec::new();
     for f in &cell.fixtures {
-        for points in shape_points(&Frame::of_pose(&f.pose), &f.shape) {
+        for points in shape_points(&f.pose, &f.shape) {
             pieces.push(Piece {
                 owner: f.name.clone(),
                 role: Role::Fixture,
@@ -266,18 +211,18 @@ pub fn failure_scene(cell: &Cell, query: &EvalQuery, evidence: &Evidence) -> Fai
     for id in cell.part_ids() {
         let part = cell.part(id);
         let (frame, role) = if Some(id) == handled {
-            let at = evidence.part_pose.as_ref().map(Frame::of_record);
+            let at = evidence.part_pose.as_ref().map(pose_of_record);
             let placed = if state.contains(id) { &part.goal } else { &part.initial };
-            (at.unwrap_or_else(|| Frame::of_pose(placed)), Role::Handled)
+            (at.unwrap_or(*placed), Role::Handled)
         } else if state.contains(id) {
-            (Frame::of_pose(&part.goal), Role::Assembled)
+            (part.goal, Role::Assembled)
         } else {
-            (Frame::of_pose(&part.initial), Role::Waiting)
+            (part.initial, Role::Waiting)
         };
         pieces.extend(part_pieces(cell, id, &frame, role, false));
     }
     let opening = evidence.gripper_opening.unwrap_or(cell.gripper.open_width);
-    let tool = evidence.gripper_pose.as_ref().map(Frame::of_record);
+    let tool = evidence.gripper_pose.as_ref().map(pose_of_record);
     if let Some(tool) = &tool {
         pieces.extend(gripper_pieces(cell, tool, opening, false));
     }
@@ -294,7 +239,7 @@ fn ghosts(
     skill: PartId,
     state: AssemblyState,
     evidence: &Evidence,
-    tool: Option<&Frame>,
+    tool: Option<&Pose>,
     opening: f64,
 ) -> Vec<Piece> {
     let mut out = Vec::new();
@@ -303,16 +248,17 @@ fn ghosts(
         && let (Some(segment), Some(tool)) = (evidence.segment, tool)
         && let Some(end) = s.waypoints.get(segment)
     {
-        let end = Frame::of_pose(&end.pose);
-        out.extend(gripper_pieces(cell, &end, opening, true));
+        let end = &end.pose;
+        out.extend(gripper_pieces(cell, end, opening, true));
         let carried = segment > s.grasp && segment <= s.release;
-        if carried && let Some(part) = evidence.part_pose.as_ref().map(Frame::of_record) {
-            let grip = tool.inverse().then(&part);
-            out.extend(part_pieces(cell, skill, &end.then(&grip), Role::Handled, true));
+        if carried && let Some(part) = evidence.part_pose.as_ref().map(pose_of_record) {
+            // The part as the gripper held it, carried along to where the segment ends.
+            let grip = tool.inverse() * part;
+            out.extend(part_pieces(cell, skill, &(end * grip), Role::Handled, true));
         }
     }
     if matches!(evidence.kind, EvidenceKind::NotAtGoal | EvidenceKind::NotAtRest) && !state.contains(skill) {
-        out.extend(part_pieces(cell, skill, &Frame::of_pose(&cell.part(skill).goal), Role::Handled, true));
+        out.extend(part_pieces(cell, skill, &cell.part(skill).goal, Role::Handled, true));
     }
     out
 }
@@ -459,14 +405,38 @@ mod tests {
         assert!(overlaps(&square(), &inside), "one inside the other");
     }
 
+    fn close(a: [f64; 3], b: [f64; 3]) -> bool {
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12)
+    }
+
     #[test]
-    fn frames_compose_and_invert() {
+    fn poses_compose_apply_and_invert_as_by_hand() {
         let half = std::f64::consts::FRAC_1_SQRT_2;
-        let a = Frame::of_record(&PoseRecord { position: [1.0, 2.0, 3.0], quaternion_wxyz: [half, 0.0, 0.0, half] });
-        let p = a.apply([1.0, 0.0, 0.0]);
-        assert!((p[0] - 1.0).abs() < 1e-12 && (p[1] - 3.0).abs() < 1e-12 && (p[2] - 3.0).abs() < 1e-12, "{p:?}");
-        let back = a.inverse().then(&a).apply([0.3, -0.2, 0.1]);
-        assert!((back[0] - 0.3).abs() < 1e-12 && (back[1] + 0.2).abs() < 1e-12 && (back[2] - 0.1).abs() < 1e-12);
+        // A quarter turn about z at (1, 2, 3), in the w, x, y, z order the evidence records.
+        let a = pose_of_record(&PoseRecord { position: [1.0, 2.0, 3.0], quaternion_wxyz: [half, 0.0, 0.0, half] });
+        assert!(close(apply(&a, [1.0, 0.0, 0.0]), [1.0, 3.0, 3.0]), "{:?}", apply(&a, [1.0, 0.0, 0.0]));
+        // A quarter turn about x at (0.5, 0, 0), given in a's frame: (0, 1, 0) goes to (0.5, 0, 1) in a's frame,
+        // which a turns to (0, 0.5, 1) and moves to (1, 2.5, 4).
+        let b = pose_of_record(&PoseRecord { position: [0.5, 0.0, 0.0], quaternion_wxyz: [half, half, 0.0, 0.0] });
+        let composed = apply(&(a * b), [0.0, 1.0, 0.0]);
+        assert!(close(composed, [1.0, 2.5, 4.0]), "{composed:?}");
+        assert!(close(composed, apply(&a, apply(&b, [0.0, 1.0, 0.0]))), "composing is applying in turn");
+        let back = apply(&(a.inverse() * a), [0.3, -0.2, 0.1]);
+        assert!(close(back, [0.3, -0.2, 0.1]), "{back:?}");
+        // The carried part's ghost: the grip taken at `a` and carried to `a` again puts the part where it was.
+        let grip = a.inverse() * b;
+        assert!(close(apply(&(a * grip), [0.2, 0.4, 0.6]), apply(&b, [0.2, 0.4, 0.6])));
+    }
+
+    #[test]
+    fn a_recorded_quaternion_is_normalised_and_a_degenerate_one_is_no_turn() {
+        let doubled = pose_of_record(&PoseRecord { position: [0.0; 3], quaternion_wxyz: [0.0, 0.0, 0.0, 2.0] });
+        // Half a turn about z, whatever the quaternion's length.
+        assert!(close(apply(&doubled, [1.0, 2.0, 3.0]), [-1.0, -2.0, 3.0]));
+        for degenerate in [[0.0; 4], [f64::NAN, 0.0, 0.0, 0.0]] {
+            let pose = pose_of_record(&PoseRecord { position: [1.0, 0.0, 0.0], quaternion_wxyz: degenerate });
+            assert!(close(apply(&pose, [0.0, 1.0, 0.0]), [1.0, 1.0, 0.0]), "{degenerate:?}");
+        }
     }
 
     #[test]
@@ -519,7 +489,7 @@ mod tests {
     fn the_finger_is_placed_as_the_twin_places_it() {
         let cell = cranfield();
         let tool = PoseRecord { position: [0.0, 0.0, 0.2], quaternion_wxyz: [0.0, 1.0, 0.0, 0.0] };
-        let pieces = gripper_pieces(&cell, &Frame::of_record(&tool), 0.04, false);
+        let pieces = gripper_pieces(&cell, &pose_of_record(&tool), 0.04, false);
         let left = pieces.iter().find(|p| p.owner == "finger_left").unwrap_or_else(|| panic!("finger"));
         let ys: Vec<f64> = left.points.iter().map(|p| p[1]).collect();
         let zs: Vec<f64> = left.points.iter().map(|p| p[2]).collect();
