@@ -25,9 +25,9 @@
 //! configuration and the run's index, so the caller may spread them over threads in any order.
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::ops::ControlFlow;
 
+pub mod episode_csv;
 mod in_process;
 mod truth;
 
@@ -46,6 +46,7 @@ use planner::tables::EtState;
 use planner::twin::ReplayTwin;
 use serde::Serialize;
 
+pub use episode_csv::{EpisodeRow, Phase};
 pub use in_process::{LocalTwin, SimulatedRobot};
 pub use planner::session::{Strategy, Variant};
 pub use truth::{SMALL_CELL_PARTS, Truth, Walked, keyed_results, keyed_truth};
@@ -495,40 +496,50 @@ impl RunResult {
         format!("{}-{}-{}.csv", self.strategy.name(), self.variant.name(), self.run)
     }
 
-    /// The run's per-episode figures as CSV, in the order they happened: phase-1 twin episodes, then each physical
-    /// episode followed by the twin episodes run after it.
-    pub fn csv(&self) -> String {
-        let mut out = String::from(
-            "phase,episode,physical_episode,failures,valid,total_time_s,reward,greedy_expected_time_s,\
-             greedy_discounted_time_s,regret_pct,stop_p_within,estimated_regret_pct\n",
-        );
-        let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
-        let twin_row = |out: &mut String, r: &TwinRow| {
-            let _ =
-                writeln!(out, "twin,{},{},{},{},,,,,,,", r.episode, r.physical_episode, r.failures, u8::from(r.valid));
+    /// The run's per-episode figures as CSV (see [`episode_csv`]), in the order of [`RunResult::episode_rows`].
+    pub fn csv(&self) -> Result<String, csv::Error> {
+        episode_csv::write(&self.episode_rows())
+    }
+
+    /// The run's per-episode figures in the order they happened: phase-1 twin episodes, then each physical episode
+    /// followed by the twin episodes run after it.
+    pub fn episode_rows(&self) -> Vec<EpisodeRow> {
+        let twin_row = |r: &TwinRow| EpisodeRow {
+            phase: Phase::Twin,
+            episode: r.episode,
+            physical_episode: r.physical_episode,
+            failures: r.failures,
+            valid: u8::from(r.valid),
+            total_time_s: None,
+            reward: None,
+            greedy_expected_time_s: None,
+            greedy_discounted_time_s: None,
+            regret_pct: None,
+            stop_p_within: None,
+            estimated_regret_pct: None,
         };
+        let mut out = Vec::with_capacity(self.twin_rows.len() + self.physical_rows.len());
         let mut twin = self.twin_rows.iter().peekable();
         while let Some(r) = twin.next_if(|r| r.physical_episode == 0) {
-            twin_row(&mut out, r);
+            out.push(twin_row(r));
         }
         for p in &self.physical_rows {
-            let _ = writeln!(
-                out,
-                "physical,{},{},{},{},{:.4},{:.4},{},{},{},{},{}",
-                p.episode,
-                p.episode,
-                p.failures,
-                u8::from(p.completed),
-                p.total_time_s,
-                p.reward,
-                opt(p.greedy_expected_s),
-                opt(p.greedy_discounted_s),
-                opt(p.regret_pct),
-                opt(p.stop_p_within),
-                opt(p.estimated_regret_pct)
-            );
+            out.push(EpisodeRow {
+                phase: Phase::Physical,
+                episode: p.episode,
+                physical_episode: p.episode,
+                failures: p.failures,
+                valid: u8::from(p.completed),
+                total_time_s: Some(p.total_time_s),
+                reward: Some(p.reward),
+                greedy_expected_time_s: p.greedy_expected_s,
+                greedy_discounted_time_s: p.greedy_discounted_s,
+                regret_pct: p.regret_pct,
+                stop_p_within: p.stop_p_within,
+                estimated_regret_pct: p.estimated_regret_pct,
+            });
             while let Some(r) = twin.next_if(|r| r.physical_episode == p.episode) {
-                twin_row(&mut out, r);
+                out.push(twin_row(r));
             }
         }
         out

@@ -81,7 +81,7 @@ fn a_run_is_a_function_of_its_seed() {
     assert_eq!(a.figures, b.figures);
     assert_eq!(a.twin_rows, b.twin_rows);
     assert_eq!(a.physical_rows, b.physical_rows);
-    assert_eq!(a.csv(), b.csv());
+    assert_eq!(a.csv().unwrap(), b.csv().unwrap());
     // Another seed breaks ties differently.
     let c = run(&config(8, 30), Variant::PretrainedParallel, 0);
     assert_ne!(a.twin_rows, c.twin_rows);
@@ -144,7 +144,7 @@ fn a_model_run_is_a_function_of_its_seed_and_the_papers_runs_do_not_change_with_
     assert_eq!(a.figures, b.figures);
     assert_eq!(a.twin_rows, b.twin_rows);
     assert_eq!(a.physical_rows, b.physical_rows);
-    assert_eq!(a.csv(), b.csv());
+    assert_eq!(a.csv().unwrap(), b.csv().unwrap());
     // The paper's strategy on the same seed is the same whether the model runs beside it or not.
     let alone = run_one(truth, timing, &config(3, 15), Strategy::Paper, Variant::PretrainedParallel, 1);
     let beside = run_one(truth, timing, &model_config(3, 15), Strategy::Paper, Variant::PretrainedParallel, 1);

@@ -277,7 +277,8 @@ fn write_out(dir: &Path, summary: &Summary, runs: &RunsFile<'_>, results: &[RunR
     write(&dir.join("summary.json"), &(serde_json::to_string_pretty(summary)? + "\n"))?;
     write(&dir.join("runs.json"), &(serde_json::to_string_pretty(runs)? + "\n"))?;
     for r in results {
-        write(&runs_dir.join(r.csv_name()), &r.csv())?;
+        let text = r.csv().with_context(|| format!("cannot write {} as CSV", r.csv_name()))?;
+        write(&runs_dir.join(r.csv_name()), &text)?;
     }
     Ok(())
 }

@@ -14,10 +14,11 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{Context, anyhow};
+use planner_experiment::{EpisodeRow, Phase};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-/// One run's rows, as the CSV has them.
+/// One run's rows, as the figures use them.
 #[derive(Debug, Default)]
 struct RunRows {
     /// Failures of each phase-1 twin episode (before any physical one), in order.
@@ -49,24 +50,56 @@ fn read_runs(dir: &Path) -> anyhow::Result<Runs> {
         let (Some(strategy), Some(variant), Some(_)) = (parts.next(), parts.next(), parts.next()) else {
             continue;
         };
-        let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-        let mut rows = RunRows::default();
-        for line in text.lines().skip(1) {
-            let f: Vec<&str> = line.split(',').collect();
-            let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
-            match f.first() {
-                Some(&"twin") if num(2) == Some(0.0) => rows.phase1_failures.push(num(3).unwrap_or(0.0)),
-                Some(&"physical") => {
-                    rows.total_time_s.push(num(5).unwrap_or(f64::NAN));
-                    rows.reward.push(num(6).unwrap_or(f64::NAN));
-                    rows.regret_pct.push(num(9));
-                }
-                _ => {}
-            }
-        }
+        let rows = read_run(&path)?;
         out.entry((strategy.to_string(), variant.to_string())).or_default().push(rows);
     }
     Ok(out)
+}
+
+/// One run's CSV, read by column name (see [`EpisodeRow`]).
+fn read_run(path: &Path) -> anyhow::Result<RunRows> {
+    let mut reader = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let headers = reader.headers().with_context(|| format!("cannot read {}", path.display()))?.clone();
+    let mut rows = RunRows::default();
+    let mut record = csv::StringRecord::new();
+    while reader.read_record(&mut record).with_context(|| format!("cannot read {}", path.display()))? {
+        let row: EpisodeRow = record.deserialize(Some(&headers)).map_err(|e| row_error(path, &headers, &record, &e))?;
+        match row.phase {
+            Phase::Twin if row.physical_episode == 0 => rows.phase1_failures.push(f64::from(row.failures)),
+            Phase::Twin => {}
+            Phase::Physical => {
+                rows.total_time_s.push(row.total_time_s.unwrap_or(f64::NAN));
+                rows.reward.push(row.reward.unwrap_or(f64::NAN));
+                rows.regret_pct.push(row.regret_pct);
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// Where a row failed to read: the file, the line and, when the reader knows it, the column by name and the text
+/// found there.
+fn row_error(
+    path: &Path,
+    headers: &csv::StringRecord,
+    record: &csv::StringRecord,
+    error: &csv::Error,
+) -> anyhow::Error {
+    let line = record.position().map_or(0, csv::Position::line);
+    let csv::ErrorKind::Deserialize { err, .. } = error.kind() else {
+        return anyhow!("{}, line {line}: {error}", path.display());
+    };
+    match err.field().and_then(|i| usize::try_from(i).ok()) {
+        Some(column) => anyhow!(
+            "{}, line {line}, column `{}`: {} (found `{}`)",
+            path.display(),
+            headers.get(column).unwrap_or_default(),
+            err.kind(),
+            record.get(column).unwrap_or_default()
+        ),
+        // A missing column is told by serde, which names it.
+        None => anyhow!("{}, line {line}: {}", path.display(), err.kind()),
+    }
 }
 
 /// Mean and standard deviation at each index over `series`, padding a shorter one with `pad` (None: it does not
@@ -375,6 +408,93 @@ mod tests {
         assert_eq!(padded[1].0, 1.5);
         let skipped = mean_sd(&series, None);
         assert_eq!(skipped[1], (3.0, 0.0));
+    }
+
+    const HEADER: &str = "phase,episode,physical_episode,failures,valid,total_time_s,reward,greedy_expected_time_s,\
+                          greedy_discounted_time_s,regret_pct,stop_p_within,estimated_regret_pct";
+
+    /// `text` as a run's CSV in a fresh folder (kept alive by the returned guard), and what reading it gives.
+    fn read_text(text: &str) -> (tempfile::TempDir, std::path::PathBuf, anyhow::Result<RunRows>) {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let path = dir.path().join("model-pretrained_parallel-0.csv");
+        std::fs::write(&path, text).unwrap_or_else(|e| panic!("{e}"));
+        let rows = read_run(&path);
+        (dir, path, rows)
+    }
+
+    fn rows_of(text: &str) -> RunRows {
+        read_text(text).2.unwrap_or_else(|e| panic!("{e:#}"))
+    }
+
+    #[test]
+    fn the_run_csv_is_read_by_column_name_whatever_the_order_and_extra_columns() {
+        let written = format!(
+            "{HEADER}\ntwin,1,0,3,0,,,,,,,\ntwin,2,1,1,0,,,,,,,\nphysical,1,1,0,1,75.5000,-75.5000,75.0000,40.0000,,,\n\
+             physical,2,2,0,1,74.2500,-74.2500,74.2500,39.0000,0.2500,0.9000,0.1000\n"
+        );
+        let expected = rows_of(&written);
+        assert_eq!(expected.phase1_failures, vec![3.0], "only the twin episodes before phase 2 count");
+        assert_eq!(expected.total_time_s, vec![75.5, 74.25]);
+        assert_eq!(expected.reward, vec![-75.5, -74.25]);
+        assert_eq!(expected.regret_pct, vec![None, Some(0.25)]);
+        let reordered = "note,regret_pct,reward,total_time_s,valid,failures,physical_episode,episode,phase,\
+                         estimated_regret_pct,stop_p_within,greedy_discounted_time_s,greedy_expected_time_s\n\
+                         a,,,,0,3,0,1,twin,,,,\n\
+                         b,,,,0,1,1,2,twin,,,,\n\
+                         c,,-75.5000,75.5000,1,0,1,1,physical,,,40.0000,75.0000\n\
+                         d,0.2500,-74.2500,74.2500,1,0,2,2,physical,0.1000,0.9000,39.0000,74.2500\n";
+        let read = rows_of(reordered);
+        assert_eq!(read.phase1_failures, expected.phase1_failures);
+        assert_eq!(read.total_time_s, expected.total_time_s);
+        assert_eq!(read.reward, expected.reward);
+        assert_eq!(read.regret_pct, expected.regret_pct);
+    }
+
+    #[test]
+    fn the_writers_csv_reads_back() {
+        let row = |phase, episode, physical_episode| EpisodeRow {
+            phase,
+            episode,
+            physical_episode,
+            failures: 2,
+            valid: 1,
+            total_time_s: (phase == Phase::Physical).then_some(80.0),
+            reward: (phase == Phase::Physical).then_some(-80.0),
+            greedy_expected_time_s: None,
+            greedy_discounted_time_s: None,
+            regret_pct: (phase == Phase::Physical).then_some(1.5),
+            stop_p_within: None,
+            estimated_regret_pct: None,
+        };
+        let text = planner_experiment::episode_csv::write(&[row(Phase::Twin, 1, 0), row(Phase::Physical, 1, 1)])
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(text.starts_with(&format!("{HEADER}\n")), "{text}");
+        let read = rows_of(&text);
+        assert_eq!(
+            (read.phase1_failures, read.total_time_s, read.regret_pct),
+            (vec![2.0], vec![80.0], vec![Some(1.5)])
+        );
+    }
+
+    #[test]
+    fn a_missing_column_is_named_with_the_file_and_the_line() {
+        let without_reward = HEADER.replace(",reward,", ",");
+        let (_dir, path, rows) = read_text(&format!("{without_reward}\nphysical,1,1,0,1,75.5000,,,,,\n"));
+        let message = format!("{:#}", rows.err().unwrap_or_else(|| panic!("a missing column is an error")));
+        assert!(message.contains(&path.display().to_string()), "{message}");
+        assert!(message.contains("line 2") && message.contains("`reward`"), "{message}");
+    }
+
+    #[test]
+    fn a_bad_number_is_named_by_its_line_and_column() {
+        let text = format!("{HEADER}\ntwin,1,0,3,0,,,,,,,\nphysical,1,1,0,1,75.5000,-7x.5,,,,,\n");
+        let (_dir, path, rows) = read_text(&text);
+        let message = format!("{:#}", rows.err().unwrap_or_else(|| panic!("a bad number is an error")));
+        assert!(message.contains(&path.display().to_string()), "{message}");
+        assert!(
+            message.contains("line 3") && message.contains("column `reward`") && message.contains("-7x.5"),
+            "{message}"
+        );
     }
 
     #[test]
