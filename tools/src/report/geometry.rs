@@ -263,12 +263,20 @@ fn ghosts(
     out
 }
 
-/// The convex hull of `points`, counter-clockwise (Andrew's monotone chain); fewer than three distinct points
-/// give what there is.
+/// The grid, metres, that hull points are snapped to: far below what the report draws (a tenth of a pixel is tens
+/// of micrometres), far above the rounding noise of a turned pose.
+const SNAP: f64 = 1e-9;
+
+/// The convex hull of `points`, metres, counter-clockwise (Andrew's monotone chain); fewer than three distinct
+/// points give what there is.
 pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
-    let mut p: Vec<[f64; 2]> = points.iter().copied().filter(|q| q[0].is_finite() && q[1].is_finite()).collect();
+    // A corner met twice a rounding step apart would otherwise make nearly collinear triples, for which the chain
+    // drops a true corner; snapped, the two are one point.
+    let snap = |v: f64| (v / SNAP).round() * SNAP;
+    let mut p: Vec<[f64; 2]> =
+        points.iter().filter(|q| q[0].is_finite() && q[1].is_finite()).map(|q| [snap(q[0]), snap(q[1])]).collect();
     p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
-    p.dedup_by(|a, b| (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12);
+    p.dedup();
     if p.len() < 3 {
         return p;
     }
@@ -390,6 +398,28 @@ mod tests {
     fn hulls_are_counter_clockwise_and_drop_inner_points() {
         let hull = convex_hull(&[[0.0, 0.0], [1.0, 1.0], [0.5, 0.5], [1.0, 0.0], [0.0, 1.0], [0.2, 0.7]]);
         assert_eq!(hull, vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]);
+    }
+
+    #[test]
+    fn a_box_seen_edge_on_keeps_its_four_corners_whatever_the_rounding_noise() {
+        // A box's eight corners projected onto a plane it is square to: each corner of the outline twice, a
+        // rounding step or two apart, as a turned pose leaves them. Before snapping, the near-duplicates made
+        // nearly collinear triples that the hull dropped a true corner for.
+        let points = [
+            [-0.058, 0.092_000_000_000_000_01],
+            [-0.058, 0.091_999_999_999_999_98],
+            [-0.058_000_000_000_000_02, 0.136_999_999_999_999_98],
+            [-0.058_000_000_000_000_02, 0.137_000_000_000_000_04],
+            [-0.049_999_999_999_999_996, 0.092_000_000_000_000_01],
+            [-0.050_000_000_000_000_02, 0.092_000_000_000_000_01],
+            [-0.05, 0.137],
+            [-0.050_000_000_000_000_02, 0.136_999_999_999_999_98],
+        ];
+        let hull = convex_hull(&points);
+        assert_eq!(hull.len(), 4, "{hull:?}");
+        let near = |p: [f64; 2]| hull.iter().any(|q| (q[0] - p[0]).abs() < 1e-9 && (q[1] - p[1]).abs() < 1e-9);
+        let corners = [[-0.058, 0.092], [-0.05, 0.092], [-0.05, 0.137], [-0.058, 0.137]];
+        assert!(corners.into_iter().all(near), "{hull:?}");
     }
 
     #[test]
