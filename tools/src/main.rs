@@ -11,6 +11,7 @@ mod manuals;
 mod output;
 mod progress;
 mod report;
+mod roles;
 mod supervisor;
 
 use std::process::ExitCode;

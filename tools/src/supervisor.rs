@@ -5,6 +5,7 @@
 //! Children are asked to die with the launcher (`PR_SET_PDEATHSIG`), so a killed launcher leaves no role behind
 //! holding shared memory.
 
+use std::ffi::OsString;
 use std::fs::File;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -20,7 +21,7 @@ const STOP_GRACE: Duration = Duration::from_secs(10);
 #[derive(Debug)]
 struct Role {
     name: String,
-    args: Vec<String>,
+    args: Vec<OsString>,
     log: PathBuf,
     stdout: Option<PathBuf>,
     restart: Restart,
@@ -77,7 +78,7 @@ impl Supervisor {
     pub fn start(
         &mut self,
         name: &str,
-        args: Vec<String>,
+        args: Vec<OsString>,
         log: PathBuf,
         stdout: Option<PathBuf>,
         restart: Restart,

@@ -27,9 +27,10 @@ use twin_sim::Twin;
 use super::load_cell;
 use super::planner::PlannerSummary;
 use crate::Outcome;
-use crate::cli::{Global, Robot, RunArgs};
+use crate::cli::{Format, Global, Reset, Robot, RunArgs};
 use crate::exit::Failure;
 use crate::output::emit;
+use crate::roles::{BridgeRole, Child, ControllerSimRole, GlobalOptions, PlannerRole, Role, SimRole};
 use crate::supervisor::{Event, Restart, Supervisor, log_path};
 
 #[derive(Debug, Serialize)]
@@ -149,17 +150,12 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display())).map_err(internal)?;
     let binary = std::env::current_exe().context("cannot find this binary").map_err(internal)?;
 
-    let mut common = vec!["--ipc-prefix".to_string(), global.ipc_prefix.clone()];
-    if let Some(path) = &global.cell {
-        common.extend(["--cell".into(), path.display().to_string()]);
-    }
     let mut env: Vec<(String, String)> = Vec::new();
     if let Ok(root) = std::env::var("TWINPLAN_IPC_ROOT") {
         env.push(("TWINPLAN_IPC_ROOT".into(), root));
     }
     // The roles' logs are files: they say what each did (info), unless the user chose otherwise.
     env.push(("TWINPLAN_LOG".into(), std::env::var("TWINPLAN_LOG").unwrap_or_else(|_| "info".into())));
-    let with = |role: &[&str]| -> Vec<String> { role.iter().map(|s| s.to_string()).chain(common.clone()).collect() };
     let stop = stop_flag()?;
     let mut sup = Supervisor::new(binary, env);
 
@@ -168,25 +164,8 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
         return Err(Failure::BadInput(anyhow!("--fault: only the simulated robot (--robot sim) injects faults")));
     }
     let controller = if simulated {
-        let (seed, noise_seed) = controller_seeds(args.seed);
         let out = logs.join("controller-sim.out");
-        let run_log = data.join("controller-runs.jsonl");
-        let mut role = with(&[
-            "controller-sim",
-            "--listen",
-            "127.0.0.1:0",
-            "--time-scale",
-            &args.time_scale.to_string(),
-            "--seed",
-            &seed.to_string(),
-            "--noise-seed",
-            &noise_seed.to_string(),
-            "--log",
-            &run_log.display().to_string(),
-        ]);
-        for fault in &args.fault {
-            role.extend(["--fault".to_string(), fault.clone()]);
-        }
+        let role = controller_sim_child(global, args, &data).argv().map_err(internal)?;
         sup.start("controller-sim", role, log_path(&logs, "controller-sim"), Some(out.clone()), Restart::Never)
             .map_err(internal)?;
         controller_address(&out, &mut sup)?
@@ -194,42 +173,20 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
         args.robot.to_string()
     };
     tracing::info!(cell = %source, controller = %controller, data = %data.display(), "starting the process set");
-    let data_arg = data.display().to_string();
-    sup.start(
-        "bridge",
-        with(&["bridge", "--controller", &controller, "--data", &data_arg]),
-        log_path(&logs, "bridge"),
-        None,
-        Restart::Always,
-    )
-    .map_err(internal)?;
+    let bridge = bridge_child(global, controller, &data).argv().map_err(internal)?;
+    sup.start("bridge", bridge, log_path(&logs, "bridge"), None, Restart::Always).map_err(internal)?;
     for i in 0..args.sims {
         let name = format!("sim-{i}");
-        sup.start(&name, with(&["sim", "--instance", &i.to_string()]), log_path(&logs, &name), None, Restart::Always)
-            .map_err(internal)?;
+        let sim = sim_child(global, i).argv().map_err(internal)?;
+        sup.start(&name, sim, log_path(&logs, &name), None, Restart::Always).map_err(internal)?;
     }
     let planner_json = logs.join("planner.json");
-    let planner_args = with(&[
-        "planner",
-        "--data",
-        &data_arg,
-        "--seed",
-        &args.seed.to_string(),
-        "--episodes",
-        &args.episodes.to_string(),
-        "--strategy",
-        strategy.name(),
-        // The simulated robot's products are virtual; a real cell's come off by hand.
-        "--reset",
-        if simulated { "auto" } else { "operator" },
-        "--format",
-        "json",
-    ]);
-    sup.start("planner", planner_args, log_path(&logs, "planner"), Some(planner_json.clone()), Restart::OnFailure)
+    let planner = planner_child(global, args, &data).argv().map_err(internal)?;
+    sup.start("planner", planner, log_path(&logs, "planner"), Some(planner_json.clone()), Restart::OnFailure)
         .map_err(internal)?;
 
     let bar = crate::progress::bar(global, "physical episodes", args.episodes);
-    let terminal = global.format == crate::cli::Format::Text && std::io::stderr().is_terminal();
+    let terminal = global.format == Format::Text && std::io::stderr().is_terminal();
     let phase2_log = data.join(PHASE2_LOG);
     let planner_status = loop {
         if stop.load(Ordering::Relaxed) {
@@ -276,6 +233,54 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
         .map_err(internal)?;
     let report = build_report(cell, &data, args, strategy.name(), &summary, &sup, simulated, started)?;
     emit(global, &report, print_text)
+}
+
+/// The global options every child gets: this run's cell and prefix; a child's own output is text unless it is read
+/// as a document.
+fn child_global(global: &Global, format: Format) -> GlobalOptions {
+    GlobalOptions { cell: global.cell.clone(), format, ipc_prefix: global.ipc_prefix.clone() }
+}
+
+/// The simulated controller, on free ports, as the robot of `experiment --seed S`'s run 0.
+fn controller_sim_child(global: &Global, args: &RunArgs, data: &Path) -> Child {
+    let (seed, noise_seed) = controller_seeds(args.seed);
+    Child {
+        global: child_global(global, Format::Text),
+        role: Role::ControllerSim(ControllerSimRole {
+            listen: "127.0.0.1:0".into(),
+            time_scale: args.time_scale,
+            seed,
+            noise_seed: Some(noise_seed),
+            log: Some(data.join("controller-runs.jsonl")),
+            fault: args.fault.clone(),
+        }),
+    }
+}
+
+fn bridge_child(global: &Global, controller: String, data: &Path) -> Child {
+    Child {
+        global: child_global(global, Format::Text),
+        role: Role::Bridge(BridgeRole { controller, data: data.to_path_buf() }),
+    }
+}
+
+fn sim_child(global: &Global, instance: u32) -> Child {
+    Child { global: child_global(global, Format::Text), role: Role::Sim(SimRole { instance }) }
+}
+
+/// The planner, its summary a JSON document on stdout for the run's report.
+fn planner_child(global: &Global, args: &RunArgs, data: &Path) -> Child {
+    Child {
+        global: child_global(global, Format::Json),
+        role: Role::Planner(PlannerRole {
+            data: data.to_path_buf(),
+            seed: args.seed,
+            episodes: args.episodes,
+            strategy: args.strategy,
+            // The simulated robot's products are virtual; a real cell's come off by hand.
+            reset: if args.robot == Robot::Sim { Reset::Auto } else { Reset::Operator },
+        }),
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -467,6 +472,117 @@ fn text(r: &RunReport) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cli::{Cli, Command, StrategyName};
+    use crate::roles::parse::parse;
+
+    /// `twinplan run LINE` as parsed, with no `TWINPLAN_*` variable around.
+    fn cli(line: &[&str]) -> Cli {
+        parse(["twinplan"].iter().chain(line), &Default::default()).unwrap()
+    }
+
+    /// Every child `run` starts, as `run` builds them, for the controller at `controller` (the simulated one's
+    /// address when `run` starts it).
+    fn children(cli: &Cli, controller: &str) -> Vec<Child> {
+        let Command::Run(args) = &cli.command else { panic!("not a run: {cli:?}") };
+        let data = Path::new("/tmp/the run");
+        let mut children = Vec::new();
+        if args.robot == Robot::Sim {
+            children.push(controller_sim_child(&cli.global, args, data));
+        }
+        children.push(bridge_child(&cli.global, controller.to_string(), data));
+        children.extend((0..args.sims).map(|i| sim_child(&cli.global, i)));
+        children.push(planner_child(&cli.global, args, data));
+        children
+    }
+
+    /// Each child's argv parses back into the same role with the same options.
+    fn round_trip(children: &[Child]) {
+        for child in children {
+            let argv = child.argv().unwrap();
+            let parsed = parse(std::iter::once("twinplan".into()).chain(argv.clone()), &Default::default())
+                .unwrap_or_else(|e| panic!("{argv:?}:\n{e}"));
+            assert_eq!(Child::parsed(&parsed).as_ref(), Some(child), "{argv:?}");
+        }
+    }
+
+    #[test]
+    fn argv_of_every_child_of_a_simulated_run_with_faults_parses_back_into_its_role() {
+        let cli = cli(&[
+            "run",
+            "--sims",
+            "3",
+            "--strategy",
+            "paper",
+            "--episodes",
+            "7",
+            "--time-scale",
+            "12.5",
+            "--seed",
+            "42",
+            "--fault",
+            "protective-stop@skill=3,segment=2",
+            "--fault",
+            "drop@skill=2",
+            "--cell",
+            "cells/cranfield/cell.toml",
+            "--ipc-prefix",
+            "launcher_",
+            "--format",
+            "json",
+        ]);
+        let children = children(&cli, "ur://127.0.0.1?dashboard=4000&primary=4001&secondary=4002&rtde=4004");
+        round_trip(&children);
+
+        let roles: Vec<&Role> = children.iter().map(|c| &c.role).collect();
+        let [
+            Role::ControllerSim(controller),
+            Role::Bridge(bridge),
+            Role::Sim(_),
+            Role::Sim(_),
+            Role::Sim(last),
+            Role::Planner(planner),
+        ] = roles[..]
+        else {
+            panic!("controller, bridge, three sims, planner: {roles:?}")
+        };
+        assert_eq!(controller.fault, ["protective-stop@skill=3,segment=2", "drop@skill=2"]);
+        assert_eq!((controller.time_scale, controller.seed), (12.5, 42));
+        assert_eq!(controller.noise_seed, Some(controller_seeds(42).1));
+        assert_eq!(controller.log.as_deref(), Some(Path::new("/tmp/the run/controller-runs.jsonl")));
+        assert!(bridge.controller.starts_with("ur://127.0.0.1?dashboard=4000"));
+        assert_eq!(last.instance, 2);
+        assert_eq!(
+            (planner.seed, planner.episodes, planner.strategy, planner.reset),
+            (42, 7, StrategyName::Paper, Reset::Auto)
+        );
+        for child in &children {
+            assert_eq!(child.global.cell.as_deref(), Some(Path::new("cells/cranfield/cell.toml")));
+            assert_eq!(child.global.ipc_prefix, "launcher_");
+            // Only the planner's stdout is read as a document; the controller simulator's first line is its address.
+            let format = if matches!(child.role, Role::Planner(_)) { Format::Json } else { Format::Text };
+            assert_eq!(child.global.format, format, "{:?}", child.role);
+        }
+    }
+
+    #[test]
+    fn argv_of_every_child_of_a_run_on_a_real_controller_parses_back_into_its_role() {
+        let cli = cli(&["run", "--robot", "ur://192.0.2.10", "--sims", "1"]);
+        let children = children(&cli, &cli_robot(&cli));
+        round_trip(&children);
+        let roles: Vec<&Role> = children.iter().map(|c| &c.role).collect();
+        let [Role::Bridge(bridge), Role::Sim(_), Role::Planner(planner)] = roles[..] else {
+            panic!("bridge, one sim, planner, no controller simulator: {roles:?}")
+        };
+        assert_eq!(bridge.controller, "ur://192.0.2.10");
+        assert_eq!(planner.reset, Reset::Operator, "a real cell's products come off by hand");
+        assert!(children.iter().all(|c| c.global.cell.is_none() && c.global.ipc_prefix == "twinplan_"));
+    }
+
+    /// `--robot` as `run` hands it to the bridge.
+    fn cli_robot(cli: &Cli) -> String {
+        let Command::Run(args) = &cli.command else { panic!("not a run") };
+        args.robot.to_string()
+    }
 
     fn report(first_failure: Option<usize>, converged_episode: Option<u64>) -> RunReport {
         let names = |n: &[&str]| n.iter().map(|s| s.to_string()).collect::<Vec<_>>();
