@@ -5,11 +5,13 @@
 //! Children are asked to die with the launcher (`PR_SET_PDEATHSIG`, through `child_process::die_with_parent`), so a
 //! killed launcher leaves no role behind holding shared memory.
 
-use child_process::{Signal, SignalError, die_with_parent, send_signal};
+use std::ffi::OsString;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
+
+use child_process::{Signal, SignalError, die_with_parent, send_signal};
 
 const FIRST_BACKOFF: Duration = Duration::from_millis(250);
 const MAX_BACKOFF: Duration = Duration::from_secs(10);
@@ -20,7 +22,7 @@ const STOP_GRACE: Duration = Duration::from_secs(10);
 #[derive(Debug)]
 struct Role {
     name: String,
-    args: Vec<String>,
+    args: Vec<OsString>,
     log: PathBuf,
     stdout: Option<PathBuf>,
     restart: Restart,
@@ -77,7 +79,7 @@ impl Supervisor {
     pub fn start(
         &mut self,
         name: &str,
-        args: Vec<String>,
+        args: Vec<OsString>,
         log: PathBuf,
         stdout: Option<PathBuf>,
         restart: Restart,
