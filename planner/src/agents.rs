@@ -49,12 +49,12 @@ impl DtAgent {
     /// One episode in the twin from the empty state. With `second_rule` (phase 2b), each successful step whose
     /// (state, last, skill) the robot has measured also updates the ET table as that PT agent would, with the mean
     /// measured time as reward.
-    pub fn episode(
+    pub fn episode<S>(
         &self,
         ls: &mut LearningState,
-        twin: &mut dyn TwinEvaluator,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
         second_rule: Option<&PtAgent>,
-    ) -> TwinEpisode {
+    ) -> Result<TwinEpisode, S> {
         let parts = ls.parts();
         let full = ls.cell.full();
         let w = self.mistake_weight;
@@ -71,31 +71,31 @@ impl DtAgent {
                 break;
             };
             let s = at.state;
-            let possible = !ls.flags.is_flagged(s, k) && ls.skill(twin, s, k).is_success();
+            let possible = !ls.flags.is_flagged(s, k) && ls.skill(twin, s, k)?.is_success();
             if !possible {
                 episode.failures += 1;
                 let q = ls.pp.get(s, k);
                 match self.variant {
                     Phase1Variant::Terminal => {
                         ls.pp.set(s, k, p.update(q, -w));
-                        return episode;
+                        return Ok(episode);
                     }
                     Phase1Variant::Continue => {
                         let target = -w + p.gamma * ls.pp.value(s, parts);
                         ls.pp.set(s, k, p.update(q, target));
                         if self.all_known_to_fail(ls, at) {
-                            return episode;
+                            return Ok(episode);
                         }
                         continue;
                     }
                 }
             }
-            if !ls.transit(twin, s, at.last, k).is_success() {
+            if !ls.transit(twin, s, at.last, k)?.is_success() {
                 // The skill is possible, the move into it from this last skill is not: the PP table (state only)
                 // keeps the skill's value; the transit cache remembers, and `choose` avoids it from now on.
                 episode.failures += 1;
                 match self.variant {
-                    Phase1Variant::Terminal => return episode,
+                    Phase1Variant::Terminal => return Ok(episode),
                     Phase1Variant::Continue => continue,
                 }
             }
@@ -106,14 +106,14 @@ impl DtAgent {
             if let Some(pt) = second_rule
                 && let Some(mean) = ls.timings.mean(ls.cell.motion_fingerprint, s, at.last, k)
             {
-                pt.learn(ls, twin, at, k, -mean);
+                pt.learn(ls, twin, at, k, -mean)?;
                 episode.et_updates += 1;
             }
             episode.steps += 1;
             at = next;
         }
         episode.valid = at.state == full && episode.failures == 0;
-        episode
+        Ok(episode)
     }
 
     /// Greedy on the PP table with random ties (ε-greedy if ε > 0), among the unassembled parts' skills whose
@@ -215,17 +215,17 @@ impl PhysicalEpisode {
     /// Sends `skill` to the robot in `at` and records what it did, the same for every strategy: the step (and
     /// whether the twin had vetted it), a measured time in the episode's totals and in the timing cache (exact
     /// and shared), a failure's penalty `mistake_weight` in the reward, an interruption.
-    pub fn execute(
+    pub fn execute<S>(
         &mut self,
         ls: &mut LearningState,
-        robot: &mut dyn PhysicalTwin,
+        robot: &mut dyn PhysicalTwin<Stop = S>,
         at: EtState,
         skill: PartId,
         mistake_weight: f64,
-    ) -> StepEnd {
+    ) -> Result<StepEnd, S> {
         let unvetted = !ls.vetted(at, skill);
         let step = |duration_s, failed| Step { state: at.state, last: at.last, skill, duration_s, unvetted, failed };
-        match robot.execute(at.state, at.last, skill) {
+        Ok(match robot.execute(at.state, at.last, skill)? {
             Execution::Completed { duration_s } => {
                 ls.timings.record(ls.cell.motion_fingerprint, at.state, at.last, skill, duration_s);
                 self.steps.push(step(Some(duration_s), false));
@@ -244,7 +244,7 @@ impl PhysicalEpisode {
                 self.interrupted = true;
                 StepEnd::Interrupted
             }
-        }
+        })
     }
 }
 
@@ -254,46 +254,59 @@ impl PtAgent {
     }
 
     /// The skills this agent may choose from at `at`.
-    pub fn actions(&self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator, at: EtState) -> Vec<PartId> {
+    pub fn actions<S>(
+        &self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+        at: EtState,
+    ) -> Result<Vec<PartId>, S> {
         match self.actions {
             ActionSet::Allowed => ls.allowed(twin, at),
-            ActionSet::Unassembled => unassembled(at.state, ls.parts()).collect(),
+            ActionSet::Unassembled => Ok(unassembled(at.state, ls.parts()).collect()),
         }
     }
 
     /// The update rule on the ET table: `Q(at, k) <- (1 - α) Q + α (reward + γ max Q(at + k, ·))`, the max over
     /// the actions of the next state (0 in the full state).
-    pub fn learn(&self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator, at: EtState, k: PartId, reward: f64) {
+    pub fn learn<S>(
+        &self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+        at: EtState,
+        k: PartId,
+        reward: f64,
+    ) -> Result<(), S> {
         let next = at.after(k);
-        let next_actions = if next.state == ls.cell.full() { Vec::new() } else { self.actions(ls, twin, next) };
+        let next_actions = if next.state == ls.cell.full() { Vec::new() } else { self.actions(ls, twin, next)? };
         let target = reward + self.params.gamma * ls.et.value(next, &next_actions);
         let q = ls.et.get(at, k);
         ls.et.set(at, k, self.params.update(q, target));
+        Ok(())
     }
 
     /// One assembly on the physical twin from the empty state.
-    pub fn episode(
+    pub fn episode<S>(
         &self,
         ls: &mut LearningState,
-        twin: &mut dyn TwinEvaluator,
-        robot: &mut dyn PhysicalTwin,
-    ) -> PhysicalEpisode {
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+        robot: &mut dyn PhysicalTwin<Stop = S>,
+    ) -> Result<PhysicalEpisode, S> {
         let full = ls.cell.full();
         let mut at = EtState::START;
         let mut ep = PhysicalEpisode::default();
         ls.counters.physical_episodes += 1;
         while at.state != full {
-            for change in robot.operator_flags() {
+            for change in robot.operator_flags()? {
                 change.apply(ls);
             }
-            let actions = self.actions(ls, twin, at);
+            let actions = self.actions(ls, twin, at)?;
             let Some(k) = self.choose(ls, at, &actions) else {
                 ep.stuck = true;
-                return ep;
+                return Ok(ep);
             };
-            match ep.execute(ls, robot, at, k, self.mistake_weight) {
+            match ep.execute(ls, robot, at, k, self.mistake_weight)? {
                 StepEnd::Completed { duration_s } => {
-                    self.learn(ls, twin, at, k, -duration_s);
+                    self.learn(ls, twin, at, k, -duration_s)?;
                     at = at.after(k);
                 }
                 StepEnd::Failed => {
@@ -306,13 +319,13 @@ impl PtAgent {
                         // operator can widen it to the skill's key).
                         ls.flag_fail_within(at.state, k, true);
                     }
-                    return ep;
+                    return Ok(ep);
                 }
-                StepEnd::Interrupted => return ep,
+                StepEnd::Interrupted => return Ok(ep),
             }
         }
         ep.completed = true;
-        ep
+        Ok(ep)
     }
 
     /// ε-greedy on the ET table among `actions`, ties at random.
@@ -328,12 +341,16 @@ impl PtAgent {
     /// The plan the agent would follow without exploring: the best ET value at each step, ties to the lowest id,
     /// only through the actions it may take. Draws nothing from the generator. Ends early (incomplete) where no
     /// action is left.
-    pub fn greedy_plan(&self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator) -> Vec<PartId> {
+    pub fn greedy_plan<S>(
+        &self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+    ) -> Result<Vec<PartId>, S> {
         let full = ls.cell.full();
         let mut at = EtState::START;
         let mut plan = Vec::new();
         while at.state != full {
-            let actions = self.actions(ls, twin, at);
+            let actions = self.actions(ls, twin, at)?;
             let mut best: Option<(PartId, f64)> = None;
             for k in actions {
                 let q = ls.et.get(at, k);
@@ -347,7 +364,7 @@ impl PtAgent {
             plan.push(k);
             at = at.after(k);
         }
-        plan
+        Ok(plan)
     }
 }
 
@@ -356,15 +373,18 @@ mod tests {
     use super::*;
     use crate::learning::tests::{FP, tiny_state, tiny_world};
     use crate::physical::Execution;
+    use crate::twin::Answered;
     use crate::twin::ReplayTwin;
 
     /// A robot on which every skill takes one second more than its id, and part 2 right after part 0 is slow.
     struct Bench;
 
     impl PhysicalTwin for Bench {
-        fn execute(&mut self, _: AssemblyState, last: Option<PartId>, skill: PartId) -> Execution {
+        type Stop = std::convert::Infallible;
+
+        fn execute(&mut self, _: AssemblyState, last: Option<PartId>, skill: PartId) -> Result<Execution, Self::Stop> {
             let slow = if last == Some(PartId(0)) && skill == PartId(2) { 5.0 } else { 0.0 };
-            Execution::Completed { duration_s: 1.0 + f64::from(skill.0) + slow }
+            Ok(Execution::Completed { duration_s: 1.0 + f64::from(skill.0) + slow })
         }
     }
 
@@ -376,7 +396,7 @@ mod tests {
         let dt = DtAgent::new(&ls.params);
         let mut episodes = Vec::new();
         while !ls.phase1_settled() {
-            episodes.push(dt.episode(&mut ls, &mut twin, None));
+            episodes.push(dt.episode(&mut ls, &mut twin, None).answered());
             assert!(episodes.len() < 100);
         }
         // Two failing first skills: at least two failed episodes, each ending at its failure (terminal).
@@ -385,7 +405,7 @@ mod tests {
         assert_eq!(ls.pp.get(AssemblyState::EMPTY, PartId(1)), -1.0);
         assert_eq!(ls.pp.get(AssemblyState::EMPTY, PartId(0)), 0.0);
         for _ in 0..20 {
-            let e = dt.episode(&mut ls, &mut twin, None);
+            let e = dt.episode(&mut ls, &mut twin, None).answered();
             assert!(e.valid && e.failures == 0);
         }
     }
@@ -398,7 +418,7 @@ mod tests {
         let mut twin = ReplayTwin::new(&world, FP);
         let dt = DtAgent::new(&ls.params);
         // Whatever it tries first, the episode ends with the assembly complete.
-        let e = dt.episode(&mut ls, &mut twin, None);
+        let e = dt.episode(&mut ls, &mut twin, None).answered();
         assert_eq!(e.steps, 3);
         assert!(e.failures <= 2);
     }
@@ -410,17 +430,114 @@ mod tests {
         let mut twin = ReplayTwin::new(&world, FP);
         let dt = DtAgent::new(&ls.params);
         while !ls.phase1_settled() {
-            dt.episode(&mut ls, &mut twin, None);
+            dt.episode(&mut ls, &mut twin, None).answered();
         }
         let mut pt = PtAgent::new(&ls.params, ActionSet::Allowed);
         pt.params.epsilon = 0.0;
         for _ in 0..10 {
-            let ep = pt.episode(&mut ls, &mut twin, &mut Bench);
+            let ep = pt.episode(&mut ls, &mut twin, &mut Bench).answered();
             assert!(ep.completed && ep.steps.iter().all(|s| !s.unvetted));
         }
         // 0, 1, 2 costs 1 + 2 + 3 = 6; 0, 2, 1 costs 1 + 8 + 2 = 11.
-        assert_eq!(pt.greedy_plan(&mut ls, &mut twin), vec![PartId(0), PartId(1), PartId(2)]);
+        assert_eq!(pt.greedy_plan(&mut ls, &mut twin).answered(), vec![PartId(0), PartId(1), PartId(2)]);
         assert!(ls.timings.mean(1, AssemblyState(0b001), Some(PartId(0)), PartId(2)) == Some(8.0));
+    }
+
+    /// A twin that answers from the tiny world until it has answered `left` questions, then stops.
+    struct Stopping<'w> {
+        replay: ReplayTwin<'w>,
+        left: usize,
+    }
+
+    impl TwinEvaluator for Stopping<'_> {
+        type Stop = &'static str;
+
+        fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Result<crate::Evaluated, &'static str> {
+            self.left = self.left.checked_sub(1).ok_or("stopped")?;
+            Ok(self.replay.evaluate_skill(state, skill).answered())
+        }
+
+        fn evaluate_transit(
+            &mut self,
+            state: AssemblyState,
+            last: Option<PartId>,
+            skill: PartId,
+        ) -> Result<crate::Evaluated, &'static str> {
+            self.left = self.left.checked_sub(1).ok_or("stopped")?;
+            Ok(self.replay.evaluate_transit(state, last, skill).answered())
+        }
+    }
+
+    #[test]
+    fn a_twin_that_stops_ends_the_episode_with_its_reason_and_nothing_is_learned_from_the_question() {
+        let world = tiny_world();
+        let mut ls = tiny_state(3);
+        let dt = DtAgent::new(&ls.params);
+        let pp_before = ls.pp.clone();
+        let mut stopped_at_once = Stopping { replay: ReplayTwin::new(&world, FP), left: 0 };
+        assert_eq!(dt.episode(&mut ls, &mut stopped_at_once, None), Err("stopped"));
+        assert_eq!(ls.evaluations.skill_count() + ls.evaluations.transit_count(), 0, "the question is not recorded");
+        assert_eq!(ls.pp, pp_before, "nothing learned from a question never answered");
+        // Stopped later in the episode, what was answered before is kept: the journal has it too.
+        let mut later = Stopping { replay: ReplayTwin::new(&world, FP), left: 4 };
+        let mut episodes = 0;
+        while dt.episode(&mut ls, &mut later, None).is_ok() {
+            episodes += 1;
+        }
+        assert_eq!(ls.evaluations.skill_count() + ls.evaluations.transit_count(), 4, "after {episodes} episodes");
+    }
+
+    /// A robot that loses every skill it is sent.
+    struct Unplugged;
+
+    impl PhysicalTwin for Unplugged {
+        type Stop = std::convert::Infallible;
+
+        fn execute(&mut self, _: AssemblyState, _: Option<PartId>, _: PartId) -> Result<Execution, Self::Stop> {
+            Ok(Execution::Interrupted { why: "the bridge lost the controller".into() })
+        }
+    }
+
+    #[test]
+    fn an_interrupted_skill_ends_the_episode_and_a_stopping_robot_ends_it_with_its_reason() {
+        let world = tiny_world();
+        let mut ls = tiny_state(5);
+        let mut twin = ReplayTwin::new(&world, FP);
+        let dt = DtAgent::new(&ls.params);
+        while !ls.phase1_settled() {
+            dt.episode(&mut ls, &mut twin, None).answered();
+        }
+        let pt = PtAgent::new(&ls.params, ActionSet::Allowed);
+        let ep = pt.episode(&mut ls, &mut twin, &mut Unplugged).answered();
+        assert!(ep.interrupted && !ep.completed && ep.steps.len() == 1);
+        assert!(ls.timings.is_empty(), "an interrupted skill teaches nothing");
+
+        struct Terminated;
+        impl PhysicalTwin for Terminated {
+            type Stop = &'static str;
+            fn execute(&mut self, _: AssemblyState, _: Option<PartId>, _: PartId) -> Result<Execution, &'static str> {
+                Err("terminated")
+            }
+        }
+        struct Answering<'w>(ReplayTwin<'w>);
+        impl TwinEvaluator for Answering<'_> {
+            type Stop = &'static str;
+            fn evaluate_skill(&mut self, s: AssemblyState, k: PartId) -> Result<crate::Evaluated, &'static str> {
+                Ok(self.0.evaluate_skill(s, k).answered())
+            }
+            fn evaluate_transit(
+                &mut self,
+                s: AssemblyState,
+                last: Option<PartId>,
+                k: PartId,
+            ) -> Result<crate::Evaluated, &'static str> {
+                Ok(self.0.evaluate_transit(s, last, k).answered())
+            }
+        }
+        let et_before = format!("{:?}", ls.et);
+        let stopped = pt.episode(&mut ls, &mut Answering(ReplayTwin::new(&world, FP)), &mut Terminated);
+        assert_eq!(stopped, Err("terminated"));
+        assert_eq!(format!("{:?}", ls.et), et_before, "nothing learned from a skill that never ran");
     }
 
     #[test]

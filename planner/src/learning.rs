@@ -97,35 +97,40 @@ impl LearningState {
     }
 
     /// The outcome of `skill` in `state`, asking the twin only if it is not known yet.
-    pub fn skill(&mut self, twin: &mut dyn TwinEvaluator, state: AssemblyState, skill: PartId) -> Outcome {
+    pub fn skill<S>(
+        &mut self,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+        state: AssemblyState,
+        skill: PartId,
+    ) -> Result<Outcome, S> {
         if let Some(known) = self.known_skill(state, skill) {
-            return known;
+            return Ok(known);
         }
-        let result = twin.evaluate_skill(state, skill);
+        let result = twin.evaluate_skill(state, skill)?;
         let outcome = result.outcome;
         self.counters.skill_evaluations += 1;
         if self.evaluations.insert_skill(self.cell.fingerprint, state, skill, result) && outcome.is_success() {
             self.memo.generation += 1;
         }
-        outcome
+        Ok(outcome)
     }
 
     /// The outcome of the transit from `last` into `skill` in `state`, asking the twin only if it is not known.
-    pub fn transit(
+    pub fn transit<S>(
         &mut self,
-        twin: &mut dyn TwinEvaluator,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
         state: AssemblyState,
         last: Option<PartId>,
         skill: PartId,
-    ) -> Outcome {
+    ) -> Result<Outcome, S> {
         if let Some(known) = self.known_transit(state, last, skill) {
-            return known;
+            return Ok(known);
         }
-        let result = twin.evaluate_transit(state, last, skill);
+        let result = twin.evaluate_transit(state, last, skill)?;
         let outcome = result.outcome;
         self.counters.transit_evaluations += 1;
         self.evaluations.insert_transit(self.cell.fingerprint, state, last, skill, result);
-        outcome
+        Ok(outcome)
     }
 
     pub fn known_skill(&self, state: AssemblyState, skill: PartId) -> Option<Outcome> {
@@ -148,30 +153,30 @@ impl LearningState {
     /// passed transit from the last skill, not flagged, and leading to a state from which the twin has found a
     /// completion. A PP value of 0 alone is never enough: an untried pair reads 0 too. Transits the question needs
     /// are asked of the twin (the twin explores the physical twin's frontier first); skills are not.
-    pub fn allowed(&mut self, twin: &mut dyn TwinEvaluator, at: EtState) -> Vec<PartId> {
+    pub fn allowed<S>(&mut self, twin: &mut dyn TwinEvaluator<Stop = S>, at: EtState) -> Result<Vec<PartId>, S> {
         let mut out = Vec::new();
         for k in unassembled(at.state, self.parts()) {
             if self.known_skill(at.state, k) != Some(Outcome::Success) || self.flags.is_flagged(at.state, k) {
                 continue;
             }
-            if self.transit(twin, at.state, at.last, k) != Outcome::Success {
+            if self.transit(twin, at.state, at.last, k)? != Outcome::Success {
                 continue;
             }
-            if self.completable(twin, at.after(k)) {
+            if self.completable(twin, at.after(k))? {
                 out.push(k);
             }
         }
-        out
+        Ok(out)
     }
 
     /// Whether the twin has found a way from `at` to the full assembly: successful, unflagged skills with passed
     /// transits all the way.
-    pub fn completable(&mut self, twin: &mut dyn TwinEvaluator, at: EtState) -> bool {
+    pub fn completable<S>(&mut self, twin: &mut dyn TwinEvaluator<Stop = S>, at: EtState) -> Result<bool, S> {
         if at.state == self.cell.full() || self.memo.known.contains(&at) {
-            return true;
+            return Ok(true);
         }
         if self.memo.none.get(&at) == Some(&self.memo.generation) {
-            return false;
+            return Ok(false);
         }
         for k in unassembled(at.state, self.parts()) {
             if self.known_skill(at.state, k) != Some(Outcome::Success) || self.flags.is_flagged(at.state, k) {
@@ -182,14 +187,14 @@ impl LearningState {
             if !self.evaluations.leaves_a_way(self.cell.fingerprint, at.state, k, self.parts(), false) {
                 continue;
             }
-            if self.transit(twin, at.state, at.last, k) == Outcome::Success && self.completable(twin, at.after(k)) {
+            if self.transit(twin, at.state, at.last, k)? == Outcome::Success && self.completable(twin, at.after(k))? {
                 self.memo.known.insert(at);
-                return true;
+                return Ok(true);
             }
         }
         // Transits asked above never bump the generation: only new skill successes can change this answer.
         self.memo.none.insert(at, self.memo.generation);
-        false
+        Ok(false)
     }
 
     /// Whether phase 1's greedy agent can no longer make a mistake: from the empty state, every skill it could pick
@@ -287,6 +292,7 @@ impl LearningState {
 pub(crate) mod tests {
     use super::*;
     use crate::caches::Evaluated;
+    use crate::twin::Answered;
     use crate::twin::ReplayTwin;
     use ipc_types::{Evidence, EvidenceKind};
 
@@ -331,7 +337,7 @@ pub(crate) mod tests {
         let mut ls = tiny_state(1);
         let mut twin = ReplayTwin::new(world, FP);
         for (s, k, _) in world.skills_of(FP).map(|(s, k, e)| (s, k, e.outcome)).collect::<Vec<_>>() {
-            let outcome = ls.skill(&mut twin, s, k);
+            let outcome = ls.skill(&mut twin, s, k).answered();
             ls.pp.set(s, k, if outcome.is_success() { 0.0 } else { -1.0 });
         }
         ls
@@ -343,7 +349,7 @@ pub(crate) mod tests {
         let mut ls = learned(&world);
         let mut twin = ReplayTwin::new(&world, FP);
         let (s0, s01, s02) = (AssemblyState(0b001), AssemblyState(0b011), AssemblyState(0b101));
-        assert_eq!(ls.allowed(&mut twin, EtState::START), vec![PartId(0)]);
+        assert_eq!(ls.allowed(&mut twin, EtState::START).answered(), vec![PartId(0)]);
         // The last skill of one branch fails on the robot: that branch's state is a dead end, the other one stays.
         assert!(ls.flag_fail(s01, PartId(2)));
         assert!(!ls.flag_fail(s01, PartId(2)));
@@ -352,18 +358,18 @@ pub(crate) mod tests {
         assert_eq!(ls.pp.get(s0, PartId(2)), 0.0);
         assert_eq!(ls.pp.get(AssemblyState::EMPTY, PartId(0)), 0.0);
         let at = EtState { state: s0, last: Some(PartId(0)) };
-        assert_eq!(ls.allowed(&mut twin, at), vec![PartId(2)]);
+        assert_eq!(ls.allowed(&mut twin, at).answered(), vec![PartId(2)]);
         // The other branch fails too: now part 0's state, upstream, is a dead end and nothing is allowed at all.
         ls.flag_fail(s02, PartId(1));
         assert_eq!(ls.pp.get(s0, PartId(2)), -1.0);
         assert_eq!(ls.pp.get(AssemblyState::EMPTY, PartId(0)), -1.0);
-        assert!(ls.allowed(&mut twin, EtState::START).is_empty());
+        assert!(ls.allowed(&mut twin, EtState::START).answered().is_empty());
         // Clearing a flag gives the values back.
         assert!(ls.flag_clear(s01, PartId(2)));
         assert_eq!(ls.pp.get(s01, PartId(2)), 0.0);
         assert_eq!(ls.pp.get(s0, PartId(1)), 0.0);
         assert_eq!(ls.pp.get(AssemblyState::EMPTY, PartId(0)), 0.0);
-        assert_eq!(ls.allowed(&mut twin, EtState::START), vec![PartId(0)]);
+        assert_eq!(ls.allowed(&mut twin, EtState::START).answered(), vec![PartId(0)]);
     }
 
     #[test]
@@ -373,15 +379,15 @@ pub(crate) mod tests {
         let mut twin = ReplayTwin::new(&world, FP);
         // Only the first skill known: its next state has no known completion, so nothing is allowed yet, though
         // every PP value reads 0.
-        ls.skill(&mut twin, AssemblyState::EMPTY, PartId(0));
+        ls.skill(&mut twin, AssemblyState::EMPTY, PartId(0)).answered();
         assert_eq!(ls.pp.get(AssemblyState::EMPTY, PartId(0)), 0.0);
-        assert!(ls.allowed(&mut twin, EtState::START).is_empty());
+        assert!(ls.allowed(&mut twin, EtState::START).answered().is_empty());
         // The twin finds one completion: the first skill becomes allowed, and after it only that branch.
-        ls.skill(&mut twin, AssemblyState(0b001), PartId(2));
-        ls.skill(&mut twin, AssemblyState(0b101), PartId(1));
-        assert_eq!(ls.allowed(&mut twin, EtState::START), vec![PartId(0)]);
+        ls.skill(&mut twin, AssemblyState(0b001), PartId(2)).answered();
+        ls.skill(&mut twin, AssemblyState(0b101), PartId(1)).answered();
+        assert_eq!(ls.allowed(&mut twin, EtState::START).answered(), vec![PartId(0)]);
         let at = EtState { state: AssemblyState(0b001), last: Some(PartId(0)) };
-        assert_eq!(ls.allowed(&mut twin, at), vec![PartId(2)]);
+        assert_eq!(ls.allowed(&mut twin, at).answered(), vec![PartId(2)]);
         assert!(ls.vetted(at, PartId(2)));
         assert!(!ls.vetted(at, PartId(1)));
     }

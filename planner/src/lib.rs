@@ -53,4 +53,4 @@ pub use physical::{Execution, PhysicalTwin};
 pub use rng::{RunSeeds, SeededRng};
 pub use session::{Session, Strategy, Variant};
 pub use tables::{EtState, EtTable, PpTable};
-pub use twin::{ReplayTwin, TwinEvaluator};
+pub use twin::{Answered, ReplayTwin, TwinEvaluator};

@@ -2,9 +2,7 @@
 //!
 //! The same loop runs in-process (experiments, tests) and in the planner daemon against simulator processes, so
 //! both learn the same PP table from the same seed. The caller sees each episode as it ends (to journal the
-//! boundary, publish status, write snapshots) and may stop the loop.
-
-use std::ops::ControlFlow;
+//! boundary, publish status, write snapshots) and may stop the loop, with a reason of the twin's kind.
 
 use crate::agents::{DtAgent, TwinEpisode};
 use crate::learning::LearningState;
@@ -17,29 +15,26 @@ pub enum Phase1End {
     Settled,
     /// `max_episodes` twin episodes were run first.
     EpisodeLimit,
-    /// The caller stopped it.
-    Stopped,
 }
 
-/// Runs twin episodes until phase 1 settles, `max_episodes` have run in total, or `after_episode` says stop.
+/// Runs twin episodes until phase 1 settles or `max_episodes` have run in total. A twin that stops, or an
+/// `after_episode` that returns a reason, ends the loop with that reason.
 pub fn learn<T: TwinEvaluator + ?Sized>(
     ls: &mut LearningState,
     twin: &mut T,
     max_episodes: u64,
-    mut after_episode: impl FnMut(&mut LearningState, &mut T, &TwinEpisode) -> ControlFlow<()>,
-) -> Phase1End {
+    mut after_episode: impl FnMut(&mut LearningState, &mut T, &TwinEpisode) -> Result<(), T::Stop>,
+) -> Result<Phase1End, T::Stop> {
     let agent = DtAgent::new(&ls.params);
     loop {
         if ls.phase1_settled() {
-            return Phase1End::Settled;
+            return Ok(Phase1End::Settled);
         }
         if ls.counters.twin_episodes >= max_episodes {
-            return Phase1End::EpisodeLimit;
+            return Ok(Phase1End::EpisodeLimit);
         }
-        let episode = agent.episode(ls, &mut AsDyn(twin), None);
-        if after_episode(ls, twin, &episode).is_break() {
-            return Phase1End::Stopped;
-        }
+        let episode = agent.episode(ls, &mut AsDyn(twin), None)?;
+        after_episode(ls, twin, &episode)?;
     }
 }
 
@@ -47,7 +42,13 @@ pub fn learn<T: TwinEvaluator + ?Sized>(
 struct AsDyn<'t, T: ?Sized>(&'t mut T);
 
 impl<T: TwinEvaluator + ?Sized> TwinEvaluator for AsDyn<'_, T> {
-    fn evaluate_skill(&mut self, state: ipc_types::AssemblyState, skill: ipc_types::PartId) -> crate::Evaluated {
+    type Stop = T::Stop;
+
+    fn evaluate_skill(
+        &mut self,
+        state: ipc_types::AssemblyState,
+        skill: ipc_types::PartId,
+    ) -> Result<crate::Evaluated, T::Stop> {
         self.0.evaluate_skill(state, skill)
     }
 
@@ -56,7 +57,7 @@ impl<T: TwinEvaluator + ?Sized> TwinEvaluator for AsDyn<'_, T> {
         state: ipc_types::AssemblyState,
         last: Option<ipc_types::PartId>,
         skill: ipc_types::PartId,
-    ) -> crate::Evaluated {
+    ) -> Result<crate::Evaluated, T::Stop> {
         self.0.evaluate_transit(state, last, skill)
     }
 }

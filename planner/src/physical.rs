@@ -46,13 +46,21 @@ impl Execution {
 }
 
 /// Executes skills on a robot.
+///
+/// How a skill ended on the robot is an [`Execution`], an interruption included (the bridge lost the controller:
+/// the skill teaches nothing, the episode ends). A robot that cannot go on at all (the planner is asked to stop,
+/// the bridge refuses it, the journal failed) says why as its [`PhysicalTwin::Stop`], the same type as the twin's
+/// it runs beside, and the learning hands it up to its caller.
 pub trait PhysicalTwin {
+    /// Why this robot stopped.
+    type Stop;
+
     /// Executes `skill` in `state`, the robot standing where `last` ended (None: home).
-    fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Execution;
+    fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Result<Execution, Self::Stop>;
 
     /// Flags the cell's operators set or cleared since the last call: the agent applies them before each choice.
     /// A robot without operators (experiments) has none.
-    fn operator_flags(&mut self) -> Vec<FlagChange> {
-        Vec::new()
+    fn operator_flags(&mut self) -> Result<Vec<FlagChange>, Self::Stop> {
+        Ok(Vec::new())
     }
 }

@@ -324,16 +324,17 @@ const RESOLUTION: f64 = 1e-12;
 const DIVE_EVERY: usize = 20_000;
 
 /// The least-cost complete plan from `from` to the full assembly of `parts`, where `feasible(at)` lists the skills
-/// that may be taken at `at` (each node is asked at most once per search).
-pub fn best_plan(
+/// that may be taken at `at` (each node is asked at most once per search). A `feasible` that cannot answer (its
+/// twin stopped) ends the search with its reason.
+pub fn best_plan<S>(
     parts: usize,
     from: EtState,
     costs: &Costs<'_>,
-    feasible: &mut dyn FnMut(EtState) -> Vec<PartId>,
+    feasible: &mut dyn FnMut(EtState) -> Result<Vec<PartId>, S>,
     limits: SearchLimits,
-) -> Searched {
+) -> Result<Searched, S> {
     let full = ipc_types::AssemblyState::full(parts);
-    let mut incumbent = dive(full, from, costs, feasible, limits.dive_backtracks);
+    let mut incumbent = dive(full, from, costs, feasible, limits.dive_backtracks)?;
     let mut nodes: Vec<Node> = vec![Node { at: from, g: 0.0, parent: u32::MAX, skill: None, closed: false }];
     let mut index: HashMap<EtState, u32, Fixed> = HashMap::default();
     index.insert(from, 0);
@@ -370,7 +371,7 @@ pub fn best_plan(
         if expanded.is_multiple_of(DIVE_EVERY) {
             // Anytime: a dive from the most promising open node may improve the incumbent long before the search
             // proves anything, which tightens the gap a stopped search reports.
-            if let Some((rest, cost)) = dive(full, node.at, costs, feasible, limits.dive_backtracks / 10)
+            if let Some((rest, cost)) = dive(full, node.at, costs, feasible, limits.dive_backtracks / 10)?
                 && beats(node.g + cost, &incumbent)
             {
                 let mut plan = path_to(&nodes, top.node);
@@ -378,7 +379,7 @@ pub fn best_plan(
                 incumbent = Some((plan, node.g + cost));
             }
         }
-        for k in feasible(node.at) {
+        for k in feasible(node.at)? {
             let step = costs.step(node.at.last, k);
             if !step.is_finite() {
                 continue;
@@ -412,7 +413,19 @@ pub fn best_plan(
         (Some((_, cost)), false) => lower_bound.min(*cost),
         (None, false) => lower_bound,
     };
-    Searched { plan: incumbent, lower_bound, proven, expanded, stored: nodes.len() }
+    Ok(Searched { plan: incumbent, lower_bound, proven, expanded, stored: nodes.len() })
+}
+
+/// [`best_plan`] where `feasible` always answers (every step is known, or asked of a twin that cannot stop).
+pub fn best_plan_over_known(
+    parts: usize,
+    from: EtState,
+    costs: &Costs<'_>,
+    feasible: &mut dyn FnMut(EtState) -> Vec<PartId>,
+    limits: SearchLimits,
+) -> Searched {
+    let Ok(found) = best_plan::<std::convert::Infallible>(parts, from, costs, &mut |at| Ok(feasible(at)), limits);
+    found
 }
 
 fn path_to(nodes: &[Node], mut at: u32) -> Vec<PartId> {
@@ -428,13 +441,13 @@ fn path_to(nodes: &[Node], mut at: u32) -> Vec<PartId> {
 
 /// A first complete plan: at each node the step of least cost plus bound (ties to the lowest id), backing out
 /// of dead ends, at most `backtracks` times.
-fn dive(
+fn dive<S>(
     full: ipc_types::AssemblyState,
     from: EtState,
     costs: &Costs<'_>,
-    steps_at: &mut dyn FnMut(EtState) -> Vec<PartId>,
+    steps_at: &mut dyn FnMut(EtState) -> Result<Vec<PartId>, S>,
     backtracks: usize,
-) -> Option<(Vec<PartId>, f64)> {
+) -> Result<Option<(Vec<PartId>, f64)>, S> {
     // Each level: the node, its cost so far, and its children left to try, best last.
     type Level = (EtState, f64, Vec<(f64, PartId)>);
     let mut stack: Vec<Level> = Vec::new();
@@ -447,32 +460,32 @@ fn dive(
         out.sort_by(|a, b| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)));
         out
     };
-    let first = steps_at(from);
+    let first = steps_at(from)?;
     stack.push((from, 0.0, children(from, first)));
     let mut left = backtracks;
     while let Some((at, g, rest)) = stack.last_mut() {
         if at.state == full {
             let plan: Vec<PartId> = stack.iter().skip(1).filter_map(|(n, _, _)| n.last).collect();
             let cost = stack.last().map_or(0.0, |(_, g, _)| *g);
-            return Some((plan, cost));
+            return Ok(Some((plan, cost)));
         }
         let (at, g) = (*at, *g);
         match rest.pop() {
             Some((_, k)) => {
                 let next = at.after(k);
-                let steps = steps_at(next);
+                let steps = steps_at(next)?;
                 stack.push((next, g + costs.step(at.last, k), children(next, steps)));
             }
             None => {
                 if left == 0 {
-                    return None;
+                    return Ok(None);
                 }
                 left -= 1;
                 stack.pop();
             }
         }
     }
-    None
+    Ok(None)
 }
 
 #[cfg(test)]
@@ -531,7 +544,13 @@ mod tests {
                     feasible(at).into_iter().map(|k| (k, cost(at.last, k))).collect()
                 });
                 let costs = Costs::new(parts, &cost);
-                let found = best_plan(parts, EtState::START, &costs, &mut |at| feasible(at), SearchLimits::default());
+                let found = best_plan_over_known(
+                    parts,
+                    EtState::START,
+                    &costs,
+                    &mut |at| feasible(at),
+                    SearchLimits::default(),
+                );
                 assert!(found.proven, "{parts} parts, seed {seed}");
                 match (exact.fastest, found.plan) {
                     (None, None) => assert_eq!(found.lower_bound, f64::INFINITY),
@@ -581,17 +600,17 @@ mod tests {
         let cost = |last: Option<PartId>, k: PartId| pair_costs[last.map_or(0, |j| j.index() + 1) * parts + k.index()];
         let costs = Costs::new(parts, &cost);
         let all = |at: EtState| unassembled(at.state, parts).collect::<Vec<_>>();
-        let exact = best_plan(parts, EtState::START, &costs, &mut |at| all(at), SearchLimits::default());
+        let exact = best_plan_over_known(parts, EtState::START, &costs, &mut |at| all(at), SearchLimits::default());
         assert!(exact.proven);
         let (_, optimum) = exact.plan.clone().unwrap();
         let limits = SearchLimits { expansions: 50, ..SearchLimits::default() };
-        let stopped = best_plan(parts, EtState::START, &costs, &mut |at| all(at), limits);
+        let stopped = best_plan_over_known(parts, EtState::START, &costs, &mut |at| all(at), limits);
         assert!(!stopped.proven);
         let (_, cost) = stopped.plan.clone().unwrap();
         assert!(stopped.lower_bound <= optimum + 1e-9 && optimum <= cost + 1e-9);
         assert!(stopped.gap_pct().unwrap() >= 100.0 * (cost - optimum) / optimum - 1e-9);
         // No complete plan: proven, with an infinite bound.
-        let none = best_plan(parts, EtState::START, &costs, &mut |_| vec![], SearchLimits::default());
+        let none = best_plan_over_known(parts, EtState::START, &costs, &mut |_| vec![], SearchLimits::default());
         assert!(none.proven && none.plan.is_none() && none.lower_bound == f64::INFINITY);
     }
 }

@@ -9,8 +9,6 @@
 //! phase 1. Everything the agents learn lives in the caller's [`LearningState`]; the session adds only the agents'
 //! own memory (the model learner's failures and stop).
 
-use std::ops::ControlFlow;
-
 use ipc_types::PartId;
 
 use crate::agents::{ActionSet, DtAgent, PhysicalEpisode, PtAgent, TwinEpisode};
@@ -79,8 +77,6 @@ enum Agents {
 pub struct Phase1Outcome {
     /// Phase 2 may start: a valid sequence is known (or the variant needs none).
     pub ready: bool,
-    /// The caller stopped it.
-    pub stopped: bool,
 }
 
 /// One physical episode, the twin episodes that ran beside it, and the plan after them.
@@ -130,7 +126,12 @@ impl Session {
     }
 
     /// One twin episode; in phase 2 the paper's DT agent also applies its second rule (phase 2b).
-    pub fn twin_episode(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator, phase2: bool) -> TwinEpisode {
+    pub fn twin_episode<S>(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+        phase2: bool,
+    ) -> Result<TwinEpisode, S> {
         match &mut self.agents {
             Agents::Paper { dt, pt } => dt.episode(ls, twin, phase2.then_some(&*pt)),
             Agents::Model { map, learner } => map_episode(map, learner, ls, twin),
@@ -147,16 +148,16 @@ impl Session {
     }
 
     /// Phase 1 by the variant's rule, at most until `ls` has counted `max_episodes` twin episodes. `after` sees
-    /// each episode and may stop the loop.
+    /// each episode and may stop the loop with its reason, as the twin may.
     pub fn phase1<T: TwinEvaluator>(
         &mut self,
         ls: &mut LearningState,
         twin: &mut T,
         max_episodes: u64,
-        mut after: impl FnMut(&mut LearningState, &mut T, &TwinEpisode) -> ControlFlow<()>,
-    ) -> Phase1Outcome {
+        mut after: impl FnMut(&mut LearningState, &mut T, &TwinEpisode) -> Result<(), T::Stop>,
+    ) -> Result<Phase1Outcome, T::Stop> {
         if !self.variant.pretrained() {
-            return Phase1Outcome { ready: true, stopped: false };
+            return Ok(Phase1Outcome { ready: true });
         }
         let parallel = self.variant == Variant::PretrainedParallel;
         let mut valid = false;
@@ -169,63 +170,65 @@ impl Session {
             if finished || ls.counters.twin_episodes >= max_episodes || (parallel && valid) {
                 break;
             }
-            let episode = self.twin_episode(ls, &mut *twin, false);
+            let episode = self.twin_episode(ls, &mut *twin, false)?;
             valid |= episode.valid;
-            if after(ls, twin, &episode).is_break() {
-                return Phase1Outcome { ready: valid, stopped: true };
-            }
+            after(ls, twin, &episode)?;
             if !parallel && self.strategy == Strategy::Paper && ls.phase1_settled() {
                 break;
             }
         }
-        Phase1Outcome { ready: valid, stopped: false }
+        Ok(Phase1Outcome { ready: valid })
     }
 
     /// Physical episode `e` (from 1) on `robot`, then the twin's parallel episodes, then the plan.
-    pub fn physical(
+    pub fn physical<S>(
         &mut self,
         ls: &mut LearningState,
-        twin: &mut dyn TwinEvaluator,
-        robot: &mut dyn PhysicalTwin,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+        robot: &mut dyn PhysicalTwin<Stop = S>,
         e: u64,
-    ) -> PhysicalStep {
+    ) -> Result<PhysicalStep, S> {
         let parallel = self.variant == Variant::PretrainedParallel;
         let n = self.twin_episodes_per_physical;
         let mut twin_episodes = Vec::new();
         match &mut self.agents {
             Agents::Paper { dt, pt } => {
-                let episode = pt.episode(ls, twin, robot);
+                let episode = pt.episode(ls, twin, robot)?;
                 if parallel {
                     for _ in 0..n {
-                        twin_episodes.push(dt.episode(ls, twin, Some(&*pt)));
+                        twin_episodes.push(dt.episode(ls, twin, Some(&*pt))?);
                     }
                 }
-                let plan = pt.greedy_plan(ls, twin);
-                PhysicalStep { episode, twin_episodes, plan, review: None }
+                let plan = pt.greedy_plan(ls, twin)?;
+                Ok(PhysicalStep { episode, twin_episodes, plan, review: None })
             }
             Agents::Model { map, learner } => {
-                let episode = learner.episode(ls, twin, robot);
+                let episode = learner.episode(ls, twin, robot)?;
                 if parallel {
                     for _ in 0..n {
                         if map.is_complete(ls) {
                             break;
                         }
-                        twin_episodes.push(map_episode(map, learner, ls, twin));
+                        twin_episodes.push(map_episode(map, learner, ls, twin)?);
                     }
                 }
                 let map_complete = !self.variant.pretrained() || map.is_complete(ls);
-                let review = learner.review(ls, twin, e, map_complete);
+                let review = learner.review(ls, twin, e, map_complete)?;
                 let plan = review.greedy.clone().unwrap_or_default();
-                PhysicalStep { episode, twin_episodes, plan, review: Some(review) }
+                Ok(PhysicalStep { episode, twin_episodes, plan, review: Some(review) })
             }
         }
     }
 
     /// The model learner's greedy plan before any physical episode (its prior alone); None for the paper's agents.
-    pub fn prior_plan(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator) -> Option<Vec<PartId>> {
+    pub fn prior_plan<S>(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+    ) -> Result<Option<Vec<PartId>>, S> {
         match &mut self.agents {
-            Agents::Paper { .. } => None,
-            Agents::Model { learner, .. } => learner.greedy_plan(ls, twin).map(|(plan, _)| plan),
+            Agents::Paper { .. } => Ok(None),
+            Agents::Model { learner, .. } => Ok(learner.greedy_plan(ls, twin)?.map(|(plan, _)| plan)),
         }
     }
 
@@ -240,12 +243,12 @@ impl Session {
 
 /// One twin episode of the model strategy's map: guided by the learner's estimated times where it has the twin's
 /// prior (see [`TwinMap::guided_episode`]), at random without.
-fn map_episode(
+fn map_episode<S>(
     map: &mut TwinMap,
     learner: &ModelLearner,
     ls: &mut LearningState,
-    twin: &mut dyn TwinEvaluator,
-) -> TwinEpisode {
+    twin: &mut dyn TwinEvaluator<Stop = S>,
+) -> Result<TwinEpisode, S> {
     match learner.map_guide(ls) {
         Some(costs) => map.guided_episode(ls, twin, &costs),
         None => map.episode(ls, twin),

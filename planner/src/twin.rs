@@ -11,11 +11,38 @@ use ipc_types::{AssemblyState, Evidence, EvidenceKind, Outcome, PartId};
 use crate::caches::{Evaluated, EvaluationCache};
 
 /// Answers the planner's evaluation requests.
+///
+/// An answer is an outcome, success or a failure with its evidence. A twin that cannot answer at all (the planner
+/// is asked to stop, a service or the journal failed) says why as its [`TwinEvaluator::Stop`]: the learning then
+/// stops where it is, before it learns anything from the question, and hands the reason up to its caller. A twin
+/// that always answers (in-process, a replay) has [`std::convert::Infallible`] there.
 pub trait TwinEvaluator {
+    /// Why this twin stopped answering.
+    type Stop;
     /// The outcome of `skill` in `state`.
-    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Evaluated;
+    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Result<Evaluated, Self::Stop>;
     /// The outcome of the straight transit from the end of `last` (None: home) to the start of `skill`, in `state`.
-    fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated;
+    fn evaluate_transit(
+        &mut self,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+    ) -> Result<Evaluated, Self::Stop>;
+}
+
+/// What a call into the learning returns when its twin and robot always answer (their `Stop` is
+/// [`std::convert::Infallible`]: in-process, replayed): the value itself, with no stop to handle.
+pub trait Answered<T> {
+    fn answered(self) -> T;
+}
+
+impl<T> Answered<T> for Result<T, std::convert::Infallible> {
+    fn answered(self) -> T {
+        match self {
+            Ok(value) => value,
+            Err(never) => match never {},
+        }
+    }
 }
 
 /// A twin that answers from recorded results (an [`EvaluationCache`] filled by the real twin), counting the
@@ -44,19 +71,28 @@ fn unrecorded(what: String) -> Evaluated {
 }
 
 impl TwinEvaluator for ReplayTwin<'_> {
-    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Evaluated {
+    type Stop = std::convert::Infallible;
+
+    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Result<Evaluated, Self::Stop> {
         self.skill_requests += 1;
-        self.results
+        Ok(self
+            .results
             .skill(self.fingerprint, state, skill)
             .cloned()
-            .unwrap_or_else(|| unrecorded(format!("skill {} in state {:#x}", skill.0, state.0)))
+            .unwrap_or_else(|| unrecorded(format!("skill {} in state {:#x}", skill.0, state.0))))
     }
 
-    fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated {
+    fn evaluate_transit(
+        &mut self,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+    ) -> Result<Evaluated, Self::Stop> {
         self.transit_requests += 1;
-        self.results
+        Ok(self
+            .results
             .transit(self.fingerprint, state, last, skill)
             .cloned()
-            .unwrap_or_else(|| unrecorded(format!("transit {last:?} -> {} in state {:#x}", skill.0, state.0)))
+            .unwrap_or_else(|| unrecorded(format!("transit {last:?} -> {} in state {:#x}", skill.0, state.0))))
     }
 }

@@ -1,13 +1,12 @@
 //! The in-process learner that the process set must agree with, and readers of a planner's data folder.
 
 use std::collections::BTreeSet;
-use std::ops::ControlFlow;
 use std::path::Path;
 
 use ipc_types::Cell;
 use ipc_types::wire::EvalQuery;
-use planner::Hyperparameters;
 use planner::learning::{CellKey, LearningState};
+use planner::{Answered, Hyperparameters};
 use planner_daemon::journal::{self, Record};
 use planner_experiment::LocalTwin;
 use twin_sim::Twin;
@@ -17,7 +16,7 @@ pub fn phase1_in_process(cell: &Cell, seed: u64, max_episodes: u64) -> LearningS
     let mut ls = LearningState::new(CellKey::of(cell), Hyperparameters::default(), seed);
     let twin = Twin::new(cell).unwrap_or_else(|e| panic!("{e}"));
     let mut twin = LocalTwin(&twin);
-    planner::phase1::learn(&mut ls, &mut twin, max_episodes, |_, _, _| ControlFlow::Continue(()));
+    planner::phase1::learn(&mut ls, &mut twin, max_episodes, |_, _, _| Ok(())).answered();
     ls
 }
 

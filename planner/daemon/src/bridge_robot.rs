@@ -25,6 +25,7 @@ use ipc_types::wire::{
 };
 use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
+use crate::DaemonError;
 use crate::ipc_twin::SharedAnswers;
 use crate::journal::{Appended, JournalError, Record, RequestId, SharedJournal};
 use crate::operators::{DeskError, FlagChange, OperatorDesk, OperatorState};
@@ -184,7 +185,6 @@ pub struct BridgeRobot {
     pub episode: u64,
     exec_timeout: Duration,
     pub stats: RobotStats,
-    failed: Option<BridgeRobotError>,
     /// Executions replayed out of step with the agent, for the caller to put in the timing cache.
     pub diverged: Vec<PastExecution>,
     desk: OperatorDesk,
@@ -262,7 +262,6 @@ impl BridgeRobot {
             episode: 0,
             exec_timeout,
             stats: RobotStats::default(),
-            failed: None,
             diverged: Vec::new(),
             desk,
             operators: OperatorState::default(),
@@ -332,11 +331,6 @@ impl BridgeRobot {
             }
             std::thread::sleep(POLL * 2);
         }
-    }
-
-    /// The error that stopped the robot, if any (the agent only saw interrupted episodes).
-    pub fn take_failure(&mut self) -> Option<BridgeRobotError> {
-        self.failed.take()
     }
 
     /// Executions still to replay.
@@ -636,23 +630,15 @@ fn exit_for_test_after_journalling(journal: &crate::journal::Journal) {
 }
 
 impl PhysicalTwin for BridgeRobot {
-    fn operator_flags(&mut self) -> Vec<FlagChange> {
-        if self.failed.is_some() {
-            return Vec::new();
-        }
-        match self.flags_due(None) {
-            Ok(due) => due,
-            Err(e) => {
-                self.failed = Some(e);
-                Vec::new()
-            }
-        }
+    type Stop = DaemonError;
+
+    fn operator_flags(&mut self) -> Result<Vec<FlagChange>, DaemonError> {
+        Ok(self.flags_due(None)?)
     }
 
-    fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Execution {
-        if self.failed.is_some() {
-            return Execution::Interrupted { why: "the planner is stopping".into() };
-        }
+    /// A skill the bridge lost is an interruption (it teaches nothing); a termination request, the bridge refusing
+    /// this planner, a service or the journal failing stop the learning here.
+    fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Result<Execution, DaemonError> {
         let replayed = replay_choice(&mut self.replay, state, last, skill);
         self.operators.pending.extend(replayed.flags);
         for past in replayed.diverged {
@@ -662,20 +648,13 @@ impl PhysicalTwin for BridgeRobot {
         }
         if let Some(execution) = replayed.execution {
             self.stats.replayed += 1;
-            return execution;
+            return Ok(execution);
         }
         if self.operators.flags.is_flagged(state, skill) {
             // The agent chose before the flag reached it; the robot never runs a flagged pair.
-            return Execution::Interrupted { why: "an operator flagged this skill here: not sent".into() };
+            return Ok(Execution::Interrupted { why: "an operator flagged this skill here: not sent".into() });
         }
-        match self.live(state, last, skill) {
-            Ok(execution) => execution,
-            Err(e) => {
-                let why = e.to_string();
-                self.failed = Some(e);
-                Execution::Interrupted { why }
-            }
-        }
+        Ok(self.live(state, last, skill)?)
     }
 }
 

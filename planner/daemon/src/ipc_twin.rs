@@ -28,6 +28,7 @@ use ipc_types::wire::{
 };
 use ipc_types::{AssemblyState, PartId};
 
+use crate::DaemonError;
 use crate::journal::{JournalError, Record, SharedJournal};
 use planner::caches::{Evaluated, EvaluationCache};
 use planner::twin::TwinEvaluator;
@@ -113,7 +114,6 @@ pub struct IpcTwin {
     pub stats: IpcTwinStats,
     /// Skill pairs the journal holds as `error` (replayed and new): the status shows them.
     pub simulation_errors: u64,
-    failed: Option<IpcTwinError>,
 }
 
 impl std::fmt::Debug for IpcTwin {
@@ -169,18 +169,12 @@ impl IpcTwin {
             timeout,
             stats: IpcTwinStats::default(),
             simulation_errors,
-            failed: None,
         })
     }
 
     /// The answers given so far, shared.
     pub fn answers(&self) -> SharedAnswers {
         self.given.clone()
-    }
-
-    /// The error that stopped the evaluator, if any (the agent only sees failed evaluations).
-    pub fn take_failure(&mut self) -> Option<IpcTwinError> {
-        self.failed.take()
     }
 
     /// Appends a record that is not an evaluation (an episode boundary).
@@ -451,38 +445,19 @@ impl IpcTwin {
         }
     }
 
-    fn answer(&mut self, query: EvalQuery) -> Evaluated {
-        if self.failed.is_some() {
-            return stopped();
-        }
-        match self.ask(query) {
-            Ok(result) => {
-                let mut given = self.given.borrow_mut();
-                match query {
-                    EvalQuery::Skill { state, skill } => {
-                        given.insert_skill(self.fingerprint.0, state, skill, result.clone())
-                    }
-                    EvalQuery::Transit { state, previous, skill } => {
-                        given.insert_transit(self.fingerprint.0, state, previous, skill, result.clone())
-                    }
-                };
-                result
+    /// The answer to `query`, shared with the operator desk once given. A termination request, a service or
+    /// the journal failing stops the learning right here: the question is never answered with a made-up outcome.
+    fn answer(&mut self, query: EvalQuery) -> Result<Evaluated, DaemonError> {
+        let result = self.ask(query)?;
+        let mut given = self.given.borrow_mut();
+        match query {
+            EvalQuery::Skill { state, skill } => given.insert_skill(self.fingerprint.0, state, skill, result.clone()),
+            EvalQuery::Transit { state, previous, skill } => {
+                given.insert_transit(self.fingerprint.0, state, previous, skill, result.clone())
             }
-            Err(e) => {
-                self.failed = Some(e);
-                stopped()
-            }
-        }
+        };
+        Ok(result)
     }
-}
-
-/// What the agent sees once the evaluator has stopped: an error outcome, which never counts as a success. The
-/// caller checks `take_failure` after each episode and stops before anything is learned from it.
-fn stopped() -> Evaluated {
-    Evaluated::failure(
-        ipc_types::Outcome::Error,
-        ipc_types::Evidence::new(ipc_types::EvidenceKind::SimulationError, "the planner is stopping"),
-    )
 }
 
 fn recorded(cache: &EvaluationCache, fingerprint: u64, query: EvalQuery) -> Option<Evaluated> {
@@ -493,11 +468,18 @@ fn recorded(cache: &EvaluationCache, fingerprint: u64, query: EvalQuery) -> Opti
 }
 
 impl TwinEvaluator for IpcTwin {
-    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Evaluated {
+    type Stop = DaemonError;
+
+    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Result<Evaluated, DaemonError> {
         self.answer(EvalQuery::Skill { state, skill })
     }
 
-    fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated {
+    fn evaluate_transit(
+        &mut self,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+    ) -> Result<Evaluated, DaemonError> {
         self.answer(EvalQuery::Transit { state, previous: last, skill })
     }
 }

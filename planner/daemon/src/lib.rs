@@ -18,7 +18,6 @@ pub mod journal;
 pub mod operators;
 pub mod snapshot;
 
-use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -80,14 +79,19 @@ pub enum ResetMode {
     Automatic,
 }
 
-/// Why the planner daemon stopped before its end: its data folder, the bridge, a service or the lock (the core's
-/// own refusals are `planner::PlannerError`).
+/// Why the planner daemon stopped before its end: a termination request, its data folder, the bridge, a service or
+/// the lock (the core's own refusals are `planner::PlannerError`). It is also what the twin and the robot stop the
+/// learning with ([`planner::TwinEvaluator::Stop`], [`planner::PhysicalTwin::Stop`]): the learning hands it up
+/// unchanged, the episode it cut short discarded.
 #[derive(Debug, thiserror::Error)]
 pub enum DaemonError {
+    /// SIGTERM or SIGINT: not a failure. The planner ends as `TerminationRequested`.
+    #[error("stopped by a termination request")]
+    Terminated,
     #[error(transparent)]
     Journal(#[from] JournalError),
     #[error(transparent)]
-    Robot(#[from] BridgeRobotError),
+    Robot(BridgeRobotError),
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error(transparent)]
@@ -99,6 +103,27 @@ pub enum DaemonError {
     /// Another planner works on this data folder (exit status 4, docs/codes.md).
     #[error(transparent)]
     Locked(#[from] ipc_services::data_lock::LockError),
+}
+
+impl From<BridgeRobotError> for DaemonError {
+    fn from(e: BridgeRobotError) -> DaemonError {
+        match e {
+            BridgeRobotError::Terminated => DaemonError::Terminated,
+            BridgeRobotError::Service(e) => DaemonError::Service(e),
+            BridgeRobotError::Journal(e) => DaemonError::Journal(e),
+            e => DaemonError::Robot(e),
+        }
+    }
+}
+
+impl From<IpcTwinError> for DaemonError {
+    fn from(e: IpcTwinError) -> DaemonError {
+        match e {
+            IpcTwinError::Terminated => DaemonError::Terminated,
+            IpcTwinError::Service(e) => DaemonError::Service(e),
+            IpcTwinError::Journal(e) => DaemonError::Journal(e),
+        }
+    }
 }
 
 impl DaemonError {
@@ -114,6 +139,15 @@ impl DaemonError {
             ) | DaemonError::Snapshot(SnapshotError::Unreadable { .. } | SnapshotError::Version { .. })
                 | DaemonError::Inconsistent(_)
         )
+    }
+}
+
+/// A result that may have been cut short by a termination request: `None` then, every other error as it is.
+fn unless_terminated<T>(result: Result<T, DaemonError>) -> Result<Option<T>, DaemonError> {
+    match result {
+        Ok(value) => Ok(Some(value)),
+        Err(DaemonError::Terminated) => Ok(None),
+        Err(e) => Err(e),
     }
 }
 
@@ -159,7 +193,8 @@ pub enum PlannerEnd {
     TerminationRequested,
 }
 
-/// Runs the planner for `cell` until phase 1 ends or a termination request.
+/// Runs the planner for `cell` until phase 1 ends (`episodes` 0) or its physical episodes have run, or a
+/// termination request.
 pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, DaemonError> {
     // Held for the planner's life: a second planner on this folder would write the same journal.
     let _lock = ipc_services::data_lock::lock(&options.data.join(LOCK_FILE), "planner")?;
@@ -175,7 +210,94 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Daemo
         );
         snapshot::remove(&options.data)?;
     }
-    let records = opened.records.len() as u64;
+    // Every journalled evaluation answers again without a simulator; replaying them through the agent rebuilds
+    // exactly the state the planner had.
+    let recorded = recorded_answers(&opened.records, cell.fingerprint.short());
+    let torn_record_dropped = opened.torn_at.is_some();
+    let changed_cell = opened.changed_cell;
+
+    let node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner")?;
+    let names = ServiceNames::new(&cell.name);
+    let status_name = names.status();
+    let status_service = open::status(&node, &names)?;
+    let publisher = status_service.publisher_builder().create().map_err(failure("publisher", &status_name))?;
+    let records = std::mem::take(&mut opened.records);
+    let journal = std::rc::Rc::new(std::cell::RefCell::new(opened.journal));
+    let mut twin = IpcTwin::new(node, cell, journal.clone(), recorded, options.eval_timeout)?;
+    tracing::info!(cell = %cell.name, journal_records = records.len(), seed = options.seed, pid = std::process::id(), "planner started");
+    ipc_services::supervision::ready(&format!("planner learning cell {}", cell.name));
+    let report = if options.episodes > 0 {
+        let robot_node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner-robot")?;
+        with_robot(cell, options, records, &mut twin, journal, robot_node, publisher)?
+    } else {
+        twin_only(cell, options, &records, &mut twin, &publisher)?
+    };
+    Ok(PlannerReport { torn_record_dropped, changed_cell, ..report })
+}
+
+/// What the planner does at the end of every twin episode, in phase 1 alone and before the robot alike: the
+/// supervisor hears it is alive, the journal gets the episode's end (unless it holds it already: a state rebuilt
+/// from an older point re-runs episodes whose ends are journalled), operators see the status and, with a robot,
+/// their flags reach the twin's next episode (journalled after this end, so live and replay agree); without a
+/// robot, a snapshot every few episodes.
+struct TwinEpisodeEnd<'a> {
+    cell: &'a Cell,
+    /// The twin episodes whose ends the journal holds.
+    journalled: u64,
+    sequence: u64,
+}
+
+/// Who hears of a twin episode's end besides the journal.
+enum Listeners<'a> {
+    /// Phase 1 alone: the status, and a snapshot every `every` episodes into `data`.
+    StatusAndSnapshots { publisher: &'a StatusPublisher, data: &'a std::path::Path, every: u64 },
+    /// Before the robot: the operator desk, whose flags apply now.
+    Operators(&'a mut BridgeRobot),
+}
+
+type StatusPublisher = Publisher<ipc::Service, PlannerStatus, ()>;
+
+impl TwinEpisodeEnd<'_> {
+    fn record(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut IpcTwin,
+        listeners: &mut Listeners<'_>,
+        valid: bool,
+    ) -> Result<(), DaemonError> {
+        ipc_services::supervision::alive();
+        let episode = ls.counters.twin_episodes;
+        if episode > self.journalled {
+            twin.journal(&Record::EpisodeEnd { phase: PlannerPhase::Twin.code(), episode })?;
+        }
+        self.sequence += 1;
+        match listeners {
+            Listeners::StatusAndSnapshots { publisher, data, every } => {
+                if episode.is_multiple_of((*every).max(1)) {
+                    snapshot::write(data, self.cell, twin.journal_len(), ls)?;
+                }
+                publish(publisher, status_of(self.cell, ls, twin, self.sequence, PlannerPhase::Twin, valid));
+            }
+            Listeners::Operators(robot) => {
+                robot.operator_flags_now(episode)?.iter().for_each(|c| c.apply(ls));
+                robot.publish(status_of(self.cell, ls, twin, self.sequence, PlannerPhase::Twin, valid));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Phase 1 alone, resumed from the snapshot (if any) and the journal, until the greedy agent can no longer make a
+/// mistake or the episode limit. A termination request ends it without a last snapshot: the episode it cut short
+/// is half learned, and the last snapshot and the journal rebuild the state before it.
+fn twin_only(
+    cell: &Cell,
+    options: &PlannerOptions,
+    records: &[Record],
+    twin: &mut IpcTwin,
+    publisher: &StatusPublisher,
+) -> Result<PlannerReport, DaemonError> {
+    let journal_records = records.len() as u64;
     let mut ls = match snapshot::read(&options.data)? {
         Some(s) if s.cell_fingerprint != cell.fingerprint.0 => {
             return Err(DaemonError::Inconsistent(format!(
@@ -183,9 +305,9 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Daemo
                 options.data.join(snapshot::FILE_NAME).display()
             )));
         }
-        Some(s) if s.journal_records > records => {
+        Some(s) if s.journal_records > journal_records => {
             return Err(DaemonError::Inconsistent(format!(
-                "the snapshot covers {} journal records, the journal has {records}",
+                "the snapshot covers {} journal records, the journal has {journal_records}",
                 s.journal_records
             )));
         }
@@ -199,94 +321,42 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Daemo
         }
         None => LearningState::new(CellKey::of(cell), options.params, options.seed),
     };
-    // Every journalled evaluation answers again without a simulator; replaying them through the agent rebuilds
-    // exactly the state the planner had.
-    let recorded = recorded_answers(&opened.records, cell.fingerprint.short());
-    let journalled_twin_episodes = opened
-        .records
-        .iter()
-        .filter_map(|r| match r {
-            Record::EpisodeEnd { phase, episode } if *phase == PlannerPhase::Twin.code() => Some(*episode),
-            _ => None,
-        })
-        .max()
-        .unwrap_or(0);
-    let torn_record_dropped = opened.torn_at.is_some();
-    let changed_cell = opened.changed_cell;
-
-    let node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner")?;
-    let names = ServiceNames::new(&cell.name);
-    let status_name = names.status();
-    let status_service = open::status(&node, &names)?;
-    let publisher = status_service.publisher_builder().create().map_err(failure("publisher", &status_name))?;
-    let journal = std::rc::Rc::new(std::cell::RefCell::new(opened.journal));
-    let mut twin = IpcTwin::new(node, cell, journal.clone(), recorded, options.eval_timeout).map_err(|e| match e {
-        IpcTwinError::Service(s) => DaemonError::Service(s),
-        IpcTwinError::Journal(j) => DaemonError::Journal(j),
-        IpcTwinError::Terminated => DaemonError::Inconsistent("terminated during start-up".into()),
-    })?;
-    tracing::info!(cell = %cell.name, journal_records = records, seed = options.seed, pid = std::process::id(), "planner started");
-    ipc_services::supervision::ready(&format!("planner learning cell {}", cell.name));
-    if options.episodes > 0 {
-        let robot_node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner-robot")?;
-        let records = std::mem::take(&mut opened.records);
-        let report = with_robot(cell, options, records, &mut twin, journal, robot_node, publisher)?;
-        return Ok(PlannerReport { torn_record_dropped, changed_cell, ..report });
-    }
-
-    let mut sequence = 0u64;
-    let mut stopped: Option<Result<(), DaemonError>> = None;
-    let mut last_good = ls.clone();
-    let end = phase1::learn(&mut ls, &mut twin, options.phase1_max_episodes, |ls, twin, episode| {
-        ipc_services::supervision::alive();
-        if let Some(failure) = twin.take_failure() {
-            // The episode learned from "the planner is stopping": forget it; its questions are journalled.
-            *ls = last_good.clone();
-            stopped = Some(match failure {
-                IpcTwinError::Terminated => Ok(()),
-                IpcTwinError::Service(e) => Err(DaemonError::Service(e)),
-                IpcTwinError::Journal(e) => Err(DaemonError::Journal(e)),
-            });
-            return ControlFlow::Break(());
-        }
-        // A state rebuilt from an older point (no snapshot, or an older format's set aside) re-runs episodes whose
-        // ends the journal holds already.
-        let boundary = Record::EpisodeEnd { phase: PlannerPhase::Twin.code(), episode: ls.counters.twin_episodes };
-        if ls.counters.twin_episodes > journalled_twin_episodes
-            && let Err(e) = twin.journal(&boundary)
-        {
-            stopped = Some(Err(e.into()));
-            return ControlFlow::Break(());
-        }
-        if ls.counters.twin_episodes % options.snapshot_every.max(1) == 0
-            && let Err(e) = snapshot::write(&options.data, cell, twin.journal_len(), ls)
-        {
-            stopped = Some(Err(e.into()));
-            return ControlFlow::Break(());
-        }
-        sequence += 1;
-        publish(&publisher, cell, ls, twin, sequence, PlannerPhase::Twin, episode.valid);
-        last_good = ls.clone();
-        ControlFlow::Continue(())
+    let mut ends = TwinEpisodeEnd { cell, journalled: journalled_episodes(records, PlannerPhase::Twin), sequence: 0 };
+    let mut listeners = Listeners::StatusAndSnapshots { publisher, data: &options.data, every: options.snapshot_every };
+    let learned = phase1::learn(&mut ls, twin, options.phase1_max_episodes, |ls, twin, episode| {
+        ends.record(ls, twin, &mut listeners, episode.valid)
     });
-    if let Some(Err(e)) = stopped.take() {
-        return Err(e);
-    }
-    let end = if end == Phase1End::Stopped { PlannerEnd::TerminationRequested } else { PlannerEnd::Phase1(end) };
-    snapshot::write(&options.data, cell, twin.journal_len(), &ls)?;
-    sequence += 1;
-    publish(&publisher, cell, &ls, &twin, sequence, PlannerPhase::Finished, false);
+    let end = match unless_terminated(learned)? {
+        Some(end) => {
+            snapshot::write(&options.data, cell, twin.journal_len(), &ls)?;
+            PlannerEnd::Phase1(end)
+        }
+        None => PlannerEnd::TerminationRequested,
+    };
+    publish(publisher, status_of(cell, &ls, twin, ends.sequence + 1, PlannerPhase::Finished, false));
     tracing::info!(end = ?end, episodes = ls.counters.twin_episodes, journal_records = twin.journal_len(), "planner done");
     Ok(PlannerReport {
         end,
         twin_episodes: ls.counters.twin_episodes,
         journal_records: twin.journal_len(),
         stats: twin.stats,
-        torn_record_dropped,
-        changed_cell,
+        torn_record_dropped: false,
+        changed_cell: None,
         state: ls,
         phase2: None,
     })
+}
+
+/// The last episode of `phase` whose end the journal holds (0: none).
+fn journalled_episodes(records: &[Record], phase: PlannerPhase) -> u64 {
+    records
+        .iter()
+        .filter_map(|r| match r {
+            Record::EpisodeEnd { phase: p, episode } if *p == phase.code() => Some(*episode),
+            _ => None,
+        })
+        .max()
+        .unwrap_or(0)
 }
 
 /// The journal's evaluations as the answers they give: a keyed answer for every state with its key, an older
@@ -330,7 +400,7 @@ fn with_robot(
     twin: &mut IpcTwin,
     journal: journal::SharedJournal,
     robot_node: open::Node,
-    publisher: Publisher<ipc::Service, PlannerStatus, ()>,
+    publisher: StatusPublisher,
 ) -> Result<PlannerReport, DaemonError> {
     let seeds = RunSeeds::of(options.seed, 0);
     // The twin's estimate, from the cell alone: the controller's own timing is what the robot measures.
@@ -340,10 +410,8 @@ fn with_robot(
     let mut ls = LearningState::new(CellKey::of(cell), params, seeds.learning);
     let prior = (options.strategy == Strategy::Model).then(|| twin_duration_prior(&nominal));
     let mut session = Session::new(options.strategy, Variant::PretrainedParallel, &params, options.model, prior);
-    let done = |phase: PlannerPhase| {
-        records.iter().filter(|r| matches!(r, Record::EpisodeEnd { phase: p, .. } if *p == phase.code())).count() as u64
-    };
-    let (phase1_before, phase2_before) = (done(PlannerPhase::Twin), done(PlannerPhase::Robot));
+    let phase2_before = journalled_episodes(&records, PlannerPhase::Robot);
+    let mut ends = TwinEpisodeEnd { cell, journalled: journalled_episodes(&records, PlannerPhase::Twin), sequence: 0 };
     let past = Past::from_journal(&records);
     // The journal's records are all in `past` and the caches now: holding them for the run would grow with it.
     drop(records);
@@ -355,47 +423,6 @@ fn with_robot(
     );
     let desk = OperatorDesk::new(&robot_node, cell, publisher)?;
     let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout, desk, twin.answers())?;
-
-    let mut sequence = 0u64;
-    let mut stopped: Option<DaemonError> = None;
-    let mut terminated = false;
-    let phase1 = session.phase1(&mut ls, twin, options.phase1_max_episodes, |ls, twin, episode| {
-        ipc_services::supervision::alive();
-        match twin.take_failure() {
-            Some(IpcTwinError::Terminated) => {
-                terminated = true;
-                return ControlFlow::Break(());
-            }
-            Some(IpcTwinError::Service(e)) => stopped = Some(e.into()),
-            Some(IpcTwinError::Journal(e)) => stopped = Some(e.into()),
-            None => {}
-        }
-        if stopped.is_some() {
-            return ControlFlow::Break(());
-        }
-        if ls.counters.twin_episodes > phase1_before
-            && let Err(e) = twin
-                .journal(&Record::EpisodeEnd { phase: PlannerPhase::Twin.code(), episode: ls.counters.twin_episodes })
-        {
-            stopped = Some(e.into());
-            return ControlFlow::Break(());
-        }
-        // Operators may flag skills before the robot starts too: journalled after this episode's end, they reach
-        // the twin's next episode, live and on replay alike.
-        match robot.operator_flags_now(ls.counters.twin_episodes) {
-            Ok(changes) => changes.iter().for_each(|c| c.apply(ls)),
-            Err(e) => {
-                stopped = Some(e.into());
-                return ControlFlow::Break(());
-            }
-        }
-        sequence += 1;
-        robot.publish(status_of(cell, ls, twin, sequence, PlannerPhase::Twin, episode.valid));
-        ControlFlow::Continue(())
-    });
-    if let Some(e) = stopped.take() {
-        return Err(e);
-    }
     let report = |end, ls: LearningState, twin: &IpcTwin, phase2| PlannerReport {
         end,
         twin_episodes: ls.counters.twin_episodes,
@@ -406,48 +433,41 @@ fn with_robot(
         state: ls,
         phase2,
     };
-    if terminated || phase1.stopped {
+
+    let mut listeners = Listeners::Operators(&mut robot);
+    let phase1 = session.phase1(&mut ls, twin, options.phase1_max_episodes, |ls, twin, episode| {
+        ends.record(ls, twin, &mut listeners, episode.valid)
+    });
+    let Some(phase1) = unless_terminated(phase1)? else {
         return Ok(report(PlannerEnd::TerminationRequested, ls, twin, None));
-    }
+    };
     if !phase1.ready {
         tracing::warn!(episodes = ls.counters.twin_episodes, "phase 1 found no valid sequence: nothing for the robot");
         return Ok(report(PlannerEnd::NoValidSequence, ls, twin, None));
     }
 
     // Phase 2 starts against a connected bridge, after taking in what it still holds.
-    match robot.start() {
-        Ok(()) => {}
-        Err(BridgeRobotError::Terminated) => return Ok(report(PlannerEnd::TerminationRequested, ls, twin, None)),
-        Err(e) => return Err(e.into()),
+    if unless_terminated(robot.start().map_err(DaemonError::from))?.is_none() {
+        return Ok(report(PlannerEnd::TerminationRequested, ls, twin, None));
     }
     let phase1_episodes = ls.counters.twin_episodes;
     let log_path = options.data.join(PHASE2_LOG);
     let mut log = Phase2Log::open(&log_path)?;
     let mut plan = Vec::new();
     let mut end = PlannerEnd::Phase2Done;
+    let mut sequence = ends.sequence;
     for e in 1..=options.episodes {
         ipc_services::supervision::alive();
         robot.episode = e;
         let (sent_before, replaying_before) = (robot.stats.sent, robot.replaying());
-        let step = session.physical(&mut ls, twin, &mut robot, e);
+        let Some(step) = unless_terminated(session.physical(&mut ls, twin, &mut robot, e))? else {
+            end = PlannerEnd::TerminationRequested;
+            break;
+        };
         for past in robot.diverged.drain(..) {
             if let planner::physical::Execution::Completed { duration_s } = past.execution {
                 ls.timings.record(ls.cell.motion_fingerprint, past.state, past.last, past.skill, duration_s);
             }
-        }
-        let failure = robot.take_failure().map(DaemonError::from).or_else(|| match twin.take_failure() {
-            Some(IpcTwinError::Terminated) => Some(DaemonError::Robot(BridgeRobotError::Terminated)),
-            Some(IpcTwinError::Service(s)) => Some(s.into()),
-            Some(IpcTwinError::Journal(j)) => Some(j.into()),
-            None => None,
-        });
-        match failure {
-            Some(DaemonError::Robot(BridgeRobotError::Terminated)) => {
-                end = PlannerEnd::TerminationRequested;
-                break;
-            }
-            Some(e) => return Err(e),
-            None => {}
         }
         plan = step.plan.clone();
         if e > phase2_before {
@@ -477,13 +497,9 @@ fn with_robot(
         let ran_live = robot.stats.sent > sent_before || (replaying_before && !robot.replaying());
         if options.reset == ResetMode::Operator && ran_live && e < options.episodes {
             robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::WaitingForReset));
-            match robot.wait_for_reset() {
-                Ok(()) => {}
-                Err(BridgeRobotError::Terminated) => {
-                    end = PlannerEnd::TerminationRequested;
-                    break;
-                }
-                Err(e) => return Err(e.into()),
+            if unless_terminated(robot.wait_for_reset().map_err(DaemonError::from))?.is_none() {
+                end = PlannerEnd::TerminationRequested;
+                break;
             }
         }
     }
@@ -578,16 +594,8 @@ fn plan_status(
     status
 }
 
-fn publish(
-    publisher: &Publisher<ipc::Service, PlannerStatus, ()>,
-    cell: &Cell,
-    ls: &LearningState,
-    twin: &IpcTwin,
-    sequence: u64,
-    phase: PlannerPhase,
-    valid: bool,
-) {
-    if let Err(e) = publisher.send_copy(status_of(cell, ls, twin, sequence, phase, valid)) {
+fn publish(publisher: &StatusPublisher, status: PlannerStatus) {
+    if let Err(e) = publisher.send_copy(status) {
         tracing::warn!(error = ?e, "cannot publish the planner status");
     }
 }

@@ -3,6 +3,8 @@
 //! simulator's timing model (docs/controller.md), so that an experiment and `twinplan controller-sim` can never
 //! disagree on how long a skill takes.
 
+use std::convert::Infallible;
+
 use controller_sim::TimingModel;
 use ipc_types::{AssemblyState, Outcome, PartId};
 use planner::{Evaluated, EvaluationCache, Execution, PhysicalTwin, TwinEvaluator};
@@ -14,16 +16,23 @@ use rand::rngs::ChaCha8Rng;
 pub struct LocalTwin<'t, 'c>(pub &'t twin_sim::Twin<'c>);
 
 impl TwinEvaluator for LocalTwin<'_, '_> {
-    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Evaluated {
+    type Stop = Infallible;
+
+    fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Result<Evaluated, Infallible> {
         let e = self.0.evaluate_skill(state, skill);
         let set = self.0.locality().answer_set(skill, e.full_scene_fallback);
-        Evaluated { outcome: e.outcome, evidence: e.evidence, interaction_set: set }
+        Ok(Evaluated { outcome: e.outcome, evidence: e.evidence, interaction_set: set })
     }
 
-    fn evaluate_transit(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Evaluated {
+    fn evaluate_transit(
+        &mut self,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+    ) -> Result<Evaluated, Infallible> {
         let e = self.0.evaluate_transit(state, last, skill);
         let set = self.0.locality().transit_set(last, skill);
-        Evaluated { outcome: e.outcome, evidence: e.evidence, interaction_set: set }
+        Ok(Evaluated { outcome: e.outcome, evidence: e.evidence, interaction_set: set })
     }
 }
 
@@ -47,12 +56,14 @@ impl<'a> SimulatedRobot<'a> {
 }
 
 impl PhysicalTwin for SimulatedRobot<'_> {
-    fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Execution {
+    type Stop = Infallible;
+
+    fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Result<Execution, Infallible> {
         self.executed += 1;
         let transit = self.world.transit(self.fingerprint, state, last, skill);
         let motion = self.world.skill(self.fingerprint, state, skill);
         // The move into the skill comes first: a collision there stops the robot before the skill begins.
-        match (transit, motion) {
+        Ok(match (transit, motion) {
             (Some(t), _) if !t.outcome.is_success() => {
                 Execution::Failed { outcome: t.outcome, message: t.evidence.message.clone() }
             }
@@ -64,6 +75,6 @@ impl PhysicalTwin for SimulatedRobot<'_> {
                 outcome: Outcome::Error,
                 message: format!("the simulated world has no result for skill {} in {:#x}", skill.0, state.0),
             },
-        }
+        })
     }
 }

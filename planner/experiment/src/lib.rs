@@ -26,7 +26,6 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::ops::ControlFlow;
 
 mod in_process;
 mod truth;
@@ -43,6 +42,7 @@ use planner::params::Hyperparameters;
 use planner::rng::RunSeeds;
 use planner::session::Session;
 use planner::tables::EtState;
+use planner::twin::Answered;
 use planner::twin::ReplayTwin;
 use serde::Serialize;
 
@@ -194,8 +194,9 @@ pub fn run_one(
     let ready = session
         .phase1(&mut ls, &mut twin, max, |_, _, ep| {
             row(&mut twin_rows, ep, 0);
-            ControlFlow::Continue(())
+            Ok(())
         })
+        .answered()
         .ready;
 
     let gamma = params.phase2.gamma;
@@ -207,7 +208,11 @@ pub fn run_one(
         if r.abs() < 1e-9 { 0.0 } else { r }
     };
     let prior_regret_pct = if pretrained && ready {
-        session.prior_plan(&mut ls, &mut twin).and_then(|plan| true_times(truth, timing, &plan, gamma).0).map(regret)
+        session
+            .prior_plan(&mut ls, &mut twin)
+            .answered()
+            .and_then(|plan| true_times(truth, timing, &plan, gamma).0)
+            .map(regret)
     } else {
         None
     };
@@ -218,7 +223,7 @@ pub fn run_one(
     let mut final_plan = Vec::new();
     if ready {
         for e in 1..=config.episodes as u64 {
-            let step = session.physical(&mut ls, &mut twin, &mut robot, e);
+            let step = session.physical(&mut ls, &mut twin, &mut robot, e).answered();
             let ep = &step.episode;
             infeasible += ep.infeasible_executed(variant.pretrained());
             if ep.steps.iter().any(|s| {

@@ -15,9 +15,9 @@ use ipc_types::{AssemblyState, PartId};
 use planner::caches::{Evaluated, EvaluationCache};
 use planner::learning::CellKey;
 use planner::optimum::{Optimum, Plan, solve};
-use planner::search::{Costs, SearchLimits, Searched, best_plan};
+use planner::search::{Costs, SearchLimits, Searched, best_plan_over_known};
 use planner::tables::{EtState, unassembled};
-use planner::twin::TwinEvaluator;
+use planner::twin::{Answered, TwinEvaluator};
 use twin_sim::Twin;
 use twin_sim::key_map::{Limits, TransitWalk};
 
@@ -54,7 +54,7 @@ impl Truth {
     pub fn build(
         cell: CellKey,
         known: EvaluationCache,
-        twin: &mut dyn TwinEvaluator,
+        twin: &mut dyn TwinEvaluator<Stop = std::convert::Infallible>,
         timing: &TimingModel,
         gamma: f64,
     ) -> Truth {
@@ -80,7 +80,7 @@ impl Truth {
                 };
                 for k in unassembled(state, cell.parts) {
                     if results.skill(fp, state, k).is_none() {
-                        let result = twin.evaluate_skill(state, k);
+                        let result = twin.evaluate_skill(state, k).answered();
                         results.insert_skill(fp, state, k, result);
                     }
                     if !results.skill(fp, state, k).is_some_and(|e| e.outcome.is_success()) {
@@ -89,7 +89,7 @@ impl Truth {
                     next.insert(state.with(k));
                     for &last in &lasts {
                         if results.transit(fp, state, last, k).is_none() {
-                            let result = twin.evaluate_transit(state, last, k);
+                            let result = twin.evaluate_transit(state, last, k).answered();
                             results.insert_transit(fp, state, last, k, result);
                         }
                     }
@@ -158,7 +158,7 @@ impl Truth {
     ) -> Searched {
         let cost = |last: Option<PartId>, k: PartId| timing.expected(last, k);
         let costs = Costs::new(self.cell.parts, &cost);
-        best_plan(self.cell.parts, from, &costs, &mut |at| self.steps(at, excluded), limits)
+        best_plan_over_known(self.cell.parts, from, &costs, &mut |at| self.steps(at, excluded), limits)
     }
 
     /// The least-cost complete plan in this world under other pair costs (the twin's own estimate, say), proven
@@ -166,8 +166,14 @@ impl Truth {
     pub fn best_under(&self, cost: &dyn Fn(Option<PartId>, PartId) -> f64) -> Option<(Vec<PartId>, f64)> {
         let costs = Costs::new(self.cell.parts, cost);
         let none = BTreeSet::new();
-        best_plan(self.cell.parts, EtState::START, &costs, &mut |at| self.steps(at, &none), SearchLimits::default())
-            .plan
+        best_plan_over_known(
+            self.cell.parts,
+            EtState::START,
+            &costs,
+            &mut |at| self.steps(at, &none),
+            SearchLimits::default(),
+        )
+        .plan
     }
 
     /// The same truth with the optimum of another discount (the fastest and slowest plans do not change); a

@@ -6,7 +6,7 @@ use std::sync::OnceLock;
 use controller_sim::TimingModel;
 use ipc_types::cell::builtin::cranfield;
 use planner::nominal::assembly_time_bound;
-use planner::{CellKey, DtAgent, EvaluationCache, Hyperparameters, LearningState, ModelParams, ReplayTwin};
+use planner::{Answered, CellKey, DtAgent, EvaluationCache, Hyperparameters, LearningState, ModelParams, ReplayTwin};
 use planner_experiment::{ExperimentConfig, LocalTwin, RunResult, Strategy, Truth, Variant, run_one};
 use twin_sim::Twin;
 
@@ -95,12 +95,12 @@ fn a_restored_snapshot_continues_exactly() {
     let mut twin = ReplayTwin::new(&truth.results, truth.cell.fingerprint);
     let mut ls = LearningState::new(truth.cell, params, 99);
     for _ in 0..60 {
-        dt.episode(&mut ls, &mut twin, None);
+        dt.episode(&mut ls, &mut twin, None).answered();
     }
     let json = serde_json::to_string(&ls).unwrap_or_else(|e| panic!("{e}"));
     let mut restored: LearningState = serde_json::from_str(&json).unwrap_or_else(|e| panic!("{e}"));
     let go_on = |ls: &mut LearningState, twin: &mut ReplayTwin<'_>| -> Vec<_> {
-        (0..60).map(|_| dt.episode(ls, twin, None)).collect()
+        (0..60).map(|_| dt.episode(ls, twin, None).answered()).collect()
     };
     let mut twin2 = ReplayTwin::new(&truth.results, truth.cell.fingerprint);
     assert_eq!(go_on(&mut ls, &mut twin), go_on(&mut restored, &mut twin2));

@@ -98,16 +98,20 @@ impl ModelLearner {
 
     /// The plan of least posterior-mean time through what is known to be feasible, and that time. On a cell
     /// planned by search, the twin is asked for the keys the search reaches.
-    pub fn greedy_plan(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator) -> Option<(Vec<PartId>, f64)> {
+    pub fn greedy_plan<S>(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+    ) -> Result<Option<(Vec<PartId>, f64)>, S> {
         self.greedy_plan_from(ls, twin, EtState::START)
     }
 
-    fn greedy_plan_from(
+    fn greedy_plan_from<S>(
         &mut self,
         ls: &mut LearningState,
-        twin: &mut dyn TwinEvaluator,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
         at: EtState,
-    ) -> Option<(Vec<PartId>, f64)> {
+    ) -> Result<Option<(Vec<PartId>, f64)>, S> {
         let est = self.estimates(ls);
         if searched::by_search(ls) {
             let expansions = crate::search::SearchLimits::default().expansions;
@@ -123,24 +127,28 @@ impl ModelLearner {
             );
         }
         let graph = self.graph(ls);
-        graph.best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
+        Ok(graph.best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY }))
     }
 
     /// The plan the next episode follows: while exploring, the most informative plan (with the twin's prior and
     /// the knowledge-gradient rule) or the optimistic one; greedy after the stop in exploit mode.
-    pub fn next_plan(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator) -> Option<Vec<PartId>> {
+    pub fn next_plan<S>(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+    ) -> Result<Option<Vec<PartId>>, S> {
         self.next_plan_from(ls, twin, EtState::START)
     }
 
     /// The same from `at`, a state the robot is in (after an operator's flag changed the plan mid-episode). On a
     /// cell planned by search, an exploring episode follows the optimistic plan: the knowledge gradient's dozens
     /// of searches per episode would cost the robot waiting time.
-    pub fn next_plan_from(
+    pub fn next_plan_from<S>(
         &mut self,
         ls: &mut LearningState,
-        twin: &mut dyn TwinEvaluator,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
         at: EtState,
-    ) -> Option<Vec<PartId>> {
+    ) -> Result<Option<Vec<PartId>>, S> {
         let est = self.estimates(ls);
         let exploring = self.exploring();
         if searched::by_search(ls) {
@@ -149,17 +157,26 @@ impl ModelLearner {
             } else {
                 (est.mean, crate::search::SearchLimits::default().expansions)
             };
-            return searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &costs, expansions, &mut 0)
-                .map(|(p, _)| p);
+            return Ok(searched::best_plan_from(
+                ls,
+                twin,
+                self.pretrained,
+                &self.failed,
+                at,
+                &costs,
+                expansions,
+                &mut 0,
+            )?
+            .map(|(p, _)| p));
         }
         let (params, prior) = (self.params, self.prior.clone());
         let graph = self.graph(ls);
         if !exploring {
-            return graph
+            return Ok(graph
                 .best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
-                .map(|(p, _)| p);
+                .map(|(p, _)| p));
         }
-        match (params.explore, &prior) {
+        Ok(match (params.explore, &prior) {
             (ExploreRule::KnowledgeGradient, Some(prior)) => {
                 most_informative_plan(graph, &est, Some(prior), &params, at, &mut ls.rng)
             }
@@ -167,48 +184,48 @@ impl ModelLearner {
                 let optimistic = est.optimistic(params.beta);
                 graph.best_plan_from(at, |e: &Edge| optimistic[e.pair as usize]).map(|(p, _)| p)
             }
-        }
+        })
     }
 
     /// One assembly on the robot, following [`Self::next_plan`]. Measured times go to the timing cache (exact and,
     /// through it, shared); a failure ends the episode: with pre-training the skill is flagged (the reality gap,
     /// as the paper's operator does), without it the learner remembers it failed there.
-    pub fn episode(
+    pub fn episode<S>(
         &mut self,
         ls: &mut LearningState,
-        twin: &mut dyn TwinEvaluator,
-        robot: &mut dyn PhysicalTwin,
-    ) -> PhysicalEpisode {
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+        robot: &mut dyn PhysicalTwin<Stop = S>,
+    ) -> Result<PhysicalEpisode, S> {
         ls.counters.physical_episodes += 1;
         let mut ep = PhysicalEpisode::default();
-        for change in robot.operator_flags() {
+        for change in robot.operator_flags()? {
             change.apply(ls);
         }
-        let Some(plan) = self.next_plan(ls, twin) else {
+        let Some(plan) = self.next_plan(ls, twin)? else {
             ep.stuck = true;
-            return ep;
+            return Ok(ep);
         };
         let mut at = EtState::START;
         let mut plan: std::collections::VecDeque<PartId> = plan.into();
         while let Some(mut k) = plan.pop_front() {
-            for change in robot.operator_flags() {
+            for change in robot.operator_flags()? {
                 change.apply(ls);
             }
             if ls.flags.is_flagged(at.state, k) {
                 // Flagged while the episode ran: plan again from where the product is, without the pair, so the
                 // assembly goes on; only when no way on is left does the episode end (the operator resets the cell).
-                match self.next_plan_from(ls, twin, at) {
+                match self.next_plan_from(ls, twin, at)? {
                     Some(rest) if !rest.is_empty() => {
                         plan = rest.into();
                         k = plan.pop_front().unwrap_or(k);
                     }
                     _ => {
                         ep.interrupted = true;
-                        return ep;
+                        return Ok(ep);
                     }
                 }
             }
-            match ep.execute(ls, robot, at, k, ls.params.mistake_weight) {
+            match ep.execute(ls, robot, at, k, ls.params.mistake_weight)? {
                 StepEnd::Completed { .. } => at = at.after(k),
                 StepEnd::Failed => {
                     if self.pretrained {
@@ -218,27 +235,27 @@ impl ModelLearner {
                     } else if self.failed.insert((at, k)) {
                         self.failed_stamp = Stamp::fresh();
                     }
-                    return ep;
+                    return Ok(ep);
                 }
-                StepEnd::Interrupted => return ep,
+                StepEnd::Interrupted => return Ok(ep),
             }
         }
         ep.completed = at.state == ls.cell.full();
-        ep
+        Ok(ep)
     }
 
     /// After physical episode `episode`: the greedy plan, and while exploring the stopping rule, which stops
     /// exploration once it reaches the confidence. With pre-training the rule waits for the twin's map to be
     /// complete (`map_complete`): over a partial map, its confidence would say nothing of the states not mapped.
-    pub fn review(
+    pub fn review<S>(
         &mut self,
         ls: &mut LearningState,
-        twin: &mut dyn TwinEvaluator,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
         episode: u64,
         map_complete: bool,
-    ) -> Review {
+    ) -> Result<Review, S> {
         let est = self.estimates(ls);
-        let greedy = self.greedy_plan(ls, twin);
+        let greedy = self.greedy_plan(ls, twin)?;
         let mut check = None;
         if self.stopped_at.is_none()
             && (map_complete || !self.pretrained)
@@ -249,7 +266,7 @@ impl ModelLearner {
                 // The draws come from the learning's generator, which the search's twin questions leave alone.
                 let mut rng = ls.rng.clone();
                 let c =
-                    searched::stop_check(ls, twin, &est, plan, p.tolerance, p.samples, Some(p.confidence), &mut rng);
+                    searched::stop_check(ls, twin, &est, plan, p.tolerance, p.samples, Some(p.confidence), &mut rng)?;
                 ls.rng = rng;
                 c
             } else {
@@ -261,6 +278,6 @@ impl ModelLearner {
             check = Some(c);
         }
         let (greedy, estimated_s) = greedy.map_or((None, None), |(p, t)| (Some(p), Some(t)));
-        Review { greedy, estimated_s, check }
+        Ok(Review { greedy, estimated_s, check })
     }
 }

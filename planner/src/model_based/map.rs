@@ -36,7 +36,11 @@ impl TwinMap {
     /// something is unknown, chosen at random; until the full assembly, or a node with nothing unknown below it
     /// (a dead end the twin has now mapped, or a known part of the map). Failures are the impossible skills and
     /// transits evaluated; valid means the walk reached the full assembly.
-    pub fn episode(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator) -> TwinEpisode {
+    pub fn episode<S>(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+    ) -> Result<TwinEpisode, S> {
         self.walk(ls, twin, None)
     }
 
@@ -44,16 +48,21 @@ impl TwinMap {
     /// skill on the cheapest completion as far as the twin has not ruled anything out (every skill not known to
     /// fail counts as possible), ties to the lowest id. While the robot learns beside the twin, the map then
     /// reaches the states of the plans that are likely best first, and the robot can use them episodes earlier.
-    pub fn guided_episode(
+    pub fn guided_episode<S>(
         &mut self,
         ls: &mut LearningState,
-        twin: &mut dyn TwinEvaluator,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
         costs: &[f64],
-    ) -> TwinEpisode {
+    ) -> Result<TwinEpisode, S> {
         self.walk(ls, twin, Some(costs))
     }
 
-    fn walk(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator, costs: Option<&[f64]>) -> TwinEpisode {
+    fn walk<S>(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+        costs: Option<&[f64]>,
+    ) -> Result<TwinEpisode, S> {
         if super::by_search(ls) {
             return self.search(ls, twin, costs);
         }
@@ -75,7 +84,7 @@ impl TwinMap {
             let mut feasible = Vec::new();
             for k in unassembled(at.state, ls.parts()) {
                 let new = ls.known_skill(at.state, k).is_none();
-                let ok = ls.skill(twin, at.state, k).is_success();
+                let ok = ls.skill(twin, at.state, k)?.is_success();
                 if new && !ok {
                     ep.failures += 1;
                 }
@@ -83,7 +92,7 @@ impl TwinMap {
                     continue;
                 }
                 let new = ls.known_transit(at.state, at.last, k).is_none();
-                let ok = ls.transit(twin, at.state, at.last, k).is_success();
+                let ok = ls.transit(twin, at.state, at.last, k)?.is_success();
                 if new && !ok {
                     ep.failures += 1;
                 }
@@ -122,12 +131,17 @@ impl TwinMap {
             ep.steps += 1;
             at = at.after(k);
         }
-        ep
+        Ok(ep)
     }
 
     /// The twin episode of a cell planned by search: the best plan over what the twin passes, under `costs` (every
     /// pair alike without), asking the twin for each key the search reaches. Valid when a plan was found.
-    fn search(&mut self, ls: &mut LearningState, twin: &mut dyn TwinEvaluator, costs: Option<&[f64]>) -> TwinEpisode {
+    fn search<S>(
+        &mut self,
+        ls: &mut LearningState,
+        twin: &mut dyn TwinEvaluator<Stop = S>,
+        costs: Option<&[f64]>,
+    ) -> Result<TwinEpisode, S> {
         ls.counters.twin_episodes += 1;
         let pairs = (ls.parts() + 1) * ls.parts();
         let uniform = vec![1.0; pairs];
@@ -142,10 +156,10 @@ impl TwinMap {
             costs.unwrap_or(&uniform),
             crate::search::SearchLimits::default().expansions,
             &mut failures,
-        );
+        )?;
         self.searched = true;
         let steps = found.as_ref().map_or(0, |(plan, _)| u32::try_from(plan.len()).unwrap_or(u32::MAX));
-        TwinEpisode { failures, valid: found.is_some(), steps, et_updates: 0 }
+        Ok(TwinEpisode { failures, valid: found.is_some(), steps, et_updates: 0 })
     }
 
     fn is_done(&mut self, ls: &LearningState, at: EtState, memo: &mut BTreeMap<EtState, bool>) -> bool {

@@ -40,14 +40,14 @@ pub fn by_search(ls: &LearningState) -> bool {
 /// The skills that may be taken at `at`: with pre-training, those the twin passed there (asked now where the key
 /// is not known yet) and no operator flagged; without, every skill not known to have failed there.
 /// `new_failures` counts the evaluations asked now that failed.
-pub(super) fn steps(
+pub(super) fn steps<S>(
     ls: &mut LearningState,
-    twin: &mut dyn TwinEvaluator,
+    twin: &mut dyn TwinEvaluator<Stop = S>,
     pretrained: bool,
     failed: &std::collections::BTreeSet<(EtState, PartId)>,
     at: EtState,
     new_failures: &mut u32,
-) -> Vec<PartId> {
+) -> Result<Vec<PartId>, S> {
     let mut out = Vec::new();
     for k in unassembled(at.state, ls.parts()) {
         if !pretrained {
@@ -60,12 +60,12 @@ pub(super) fn steps(
             continue;
         }
         let new = ls.known_skill(at.state, k).is_none();
-        if ls.skill(twin, at.state, k) != Outcome::Success {
+        if ls.skill(twin, at.state, k)? != Outcome::Success {
             *new_failures += u32::from(new);
             continue;
         }
         let new = ls.known_transit(at.state, at.last, k).is_none();
-        if ls.transit(twin, at.state, at.last, k) != Outcome::Success {
+        if ls.transit(twin, at.state, at.last, k)? != Outcome::Success {
             *new_failures += u32::from(new);
             continue;
         }
@@ -74,7 +74,7 @@ pub(super) fn steps(
         }
         out.push(k);
     }
-    out
+    Ok(out)
 }
 
 /// Expansions an exploring episode's search may take: its optimistic costs are uncertain by design, so the best
@@ -84,16 +84,16 @@ pub(super) const EXPLORING_EXPANSIONS: usize = 60_000;
 /// The plan of least cost from `at` under `pair_costs` (by [`super::pair_index`]), and that cost; within `expansions`, the
 /// best plan the search found by then.
 #[allow(clippy::too_many_arguments)]
-pub(super) fn best_plan_from(
+pub(super) fn best_plan_from<S>(
     ls: &mut LearningState,
-    twin: &mut dyn TwinEvaluator,
+    twin: &mut dyn TwinEvaluator<Stop = S>,
     pretrained: bool,
     failed: &std::collections::BTreeSet<(EtState, PartId)>,
     at: EtState,
     pair_costs: &[f64],
     expansions: usize,
     new_failures: &mut u32,
-) -> Option<(Vec<PartId>, f64)> {
+) -> Result<Option<(Vec<PartId>, f64)>, S> {
     let parts = ls.parts();
     let cost = pair_cost(parts, pair_costs);
     let costs = Costs::new(parts, &cost);
@@ -103,23 +103,23 @@ pub(super) fn best_plan_from(
         &costs,
         &mut |node| steps(ls, twin, pretrained, failed, node, new_failures),
         SearchLimits { expansions, ..SearchLimits::default() },
-    );
-    found.plan
+    )?;
+    Ok(found.plan)
 }
 
 /// The stopping rule's statistic by search (see the module's text): up to `samples` joint posterior draws; in
 /// each, whether `plan` is provably within `tolerance` of the draw's best plan over what the twin passed.
 #[allow(clippy::too_many_arguments)]
-pub(super) fn stop_check(
+pub(super) fn stop_check<S>(
     ls: &mut LearningState,
-    twin: &mut dyn TwinEvaluator,
+    twin: &mut dyn TwinEvaluator<Stop = S>,
     estimates: &Estimates,
     plan: &[PartId],
     tolerance: f64,
     samples: usize,
     confidence: Option<f64>,
     rng: &mut SeededRng,
-) -> StopCheck {
+) -> Result<StopCheck, S> {
     let parts = ls.parts();
     let none = std::collections::BTreeSet::new();
     let mut ignored = 0u32;
@@ -130,11 +130,11 @@ pub(super) fn stop_check(
         let enough = cost_of_plan / (1.0 + tolerance) - 1e-9;
         let limits = SearchLimits { expansions: DRAW_EXPANSIONS, enough, ..SearchLimits::default() };
         let found =
-            best_plan(parts, EtState::START, &costs, &mut |n| steps(ls, twin, true, &none, n, &mut ignored), limits);
+            best_plan(parts, EtState::START, &costs, &mut |n| steps(ls, twin, true, &none, n, &mut ignored), limits)?;
         let bound = found.lower_bound;
         let within = bound.is_finite() && crate::optimum::within_tolerance(cost_of_plan, bound, tolerance);
         // A draw stopped early knows a plan at most this good, and never one worse than the greedy plan itself.
         let best = found.plan.as_ref().map_or(bound, |(_, c)| *c);
-        (within, best.min(cost_of_plan))
+        Ok((within, best.min(cost_of_plan)))
     })
 }

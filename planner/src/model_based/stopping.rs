@@ -35,24 +35,25 @@ pub fn stop_check(
     rng: &mut SeededRng,
 ) -> StopCheck {
     let (mut value, mut choice) = (Vec::new(), Vec::new());
-    tally_draws(estimates, plan, samples, confidence, rng, |draw, cost| {
+    let Ok(check) = tally_draws::<std::convert::Infallible>(estimates, plan, samples, confidence, rng, |draw, cost| {
         graph.solve(|e: &Edge| draw[e.pair as usize], &mut value, &mut choice);
         let best = value.get(START).copied().unwrap_or(f64::INFINITY);
-        (crate::optimum::within_tolerance(cost, best, tolerance), best)
-    })
+        Ok((crate::optimum::within_tolerance(cost, best, tolerance), best))
+    });
+    check
 }
 
 /// The draws of a stopping-rule check, however each is judged: `judge(draw, cost of plan)` says whether the plan is
-/// within the tolerance in that draw and what the draw's best plan costs (for the regret estimate). The early end
-/// with `confidence` is the one of [`stop_check`].
-pub(super) fn tally_draws(
+/// within the tolerance in that draw and what the draw's best plan costs (for the regret estimate), or why it
+/// cannot (its twin stopped). The early end with `confidence` is the one of [`stop_check`].
+pub(super) fn tally_draws<S>(
     estimates: &Estimates,
     plan: &[PartId],
     samples: usize,
     confidence: Option<f64>,
     rng: &mut SeededRng,
-    mut judge: impl FnMut(&[f64], f64) -> (bool, f64),
-) -> StopCheck {
+    mut judge: impl FnMut(&[f64], f64) -> Result<(bool, f64), S>,
+) -> Result<StopCheck, S> {
     let pairs = plan_pairs(estimates.parts, plan);
     let mut draw = vec![0.0; estimates.mean.len()];
     let (mut within, mut regret) = (0usize, 0.0);
@@ -62,7 +63,7 @@ pub(super) fn tally_draws(
         drawn += 1;
         estimates.draw(rng, &mut draw);
         let cost: f64 = pairs.iter().map(|&p| draw[p]).sum();
-        let (is_within, best) = judge(&draw, cost);
+        let (is_within, best) = judge(&draw, cost)?;
         if is_within {
             within += 1;
         }
@@ -74,5 +75,5 @@ pub(super) fn tally_draws(
         }
     }
     let n = drawn.max(1) as f64;
-    StopCheck { p_within: within as f64 / n, expected_regret_pct: 100.0 * regret / n }
+    Ok(StopCheck { p_within: within as f64 / n, expected_regret_pct: 100.0 * regret / n })
 }

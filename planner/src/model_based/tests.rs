@@ -6,7 +6,7 @@ use crate::learning::tests::{FP, tiny_state, tiny_world};
 use crate::physical::{Execution, PhysicalTwin};
 use crate::rng::SeededRng;
 use crate::tables::EtState;
-use crate::twin::ReplayTwin;
+use crate::twin::{Answered, ReplayTwin};
 
 const P0: PartId = PartId(0);
 const P1: PartId = PartId(1);
@@ -52,20 +52,20 @@ fn the_cached_graph_follows_a_flag_cleared_and_another_set_in_its_place() {
     for (state, last, k) in
         [(0b000, None, P0), (0b001, Some(P0), P1), (0b001, Some(P0), P2), (0b011, Some(P1), P2), (0b101, Some(P2), P1)]
     {
-        assert!(ls.transit(&mut twin, AssemblyState(state), last, k).is_success());
+        assert!(ls.transit(&mut twin, AssemblyState(state), last, k).answered().is_success());
     }
     let mut learner = ModelLearner::new(ModelParams::default(), None, true);
     let s0 = AssemblyState(0b001);
     // Flag A: 2 after 0 fails on the robot, so the only way is 0, 1, 2.
     assert!(ls.flag_fail(s0, P2));
-    assert_eq!(learner.greedy_plan(&mut ls, &mut twin).map(|p| p.0), Some(vec![P0, P1, P2]));
+    assert_eq!(learner.greedy_plan(&mut ls, &mut twin).answered().map(|p| p.0), Some(vec![P0, P1, P2]));
     // Clear A, flag B (1 after 0): as many flags as before, and the only way is now 0, 2, 1. A graph cached by
     // counts still routed through B here.
     assert!(ls.flag_clear(s0, P2));
     assert!(ls.flag_fail(s0, P1));
-    assert_eq!(learner.greedy_plan(&mut ls, &mut twin).map(|p| p.0), Some(vec![P0, P2, P1]));
+    assert_eq!(learner.greedy_plan(&mut ls, &mut twin).answered().map(|p| p.0), Some(vec![P0, P2, P1]));
     assert_eq!(
-        learner.greedy_plan(&mut ls, &mut twin).map(|p| p.0),
+        learner.greedy_plan(&mut ls, &mut twin).answered().map(|p| p.0),
         Some(vec![P0, P2, P1]),
         "and cached, it stays right"
     );
@@ -166,9 +166,11 @@ fn estimates_start_from_the_twin_and_follow_the_measurements() {
 struct Robot;
 
 impl PhysicalTwin for Robot {
-    fn execute(&mut self, _: AssemblyState, last: Option<PartId>, skill: PartId) -> Execution {
+    type Stop = std::convert::Infallible;
+
+    fn execute(&mut self, _: AssemblyState, last: Option<PartId>, skill: PartId) -> Result<Execution, Self::Stop> {
         let slow = if last == Some(P0) && skill == P1 { 1.0 } else { 0.0 };
-        Execution::Completed { duration_s: 10.0 + f64::from(skill.0) + slow }
+        Ok(Execution::Completed { duration_s: 10.0 + f64::from(skill.0) + slow })
     }
 }
 
@@ -183,18 +185,18 @@ fn learn_tiny(seed: u64) -> Learned {
     let mut twin = ReplayTwin::new(&world, FP);
     let mut map = TwinMap::default();
     while !map.is_complete(&ls) {
-        map.episode(&mut ls, &mut twin);
+        map.episode(&mut ls, &mut twin).answered();
     }
     let prior = DurationPrior::new(3, |_, _| 2.0, |k| 8.0 + f64::from(k.0));
     let mut learner = ModelLearner::new(ModelParams::default(), Some(prior), true);
     // The twin's own plan: the tie goes to the lowest id.
-    assert_eq!(learner.greedy_plan(&mut ls, &mut twin).map(|(p, _)| p), Some(vec![P0, P1, P2]));
+    assert_eq!(learner.greedy_plan(&mut ls, &mut twin).answered().map(|(p, _)| p), Some(vec![P0, P1, P2]));
     let (mut plans, mut greedy) = (Vec::new(), Vec::new());
     for e in 1..=30 {
-        let ep = learner.episode(&mut ls, &mut twin, &mut Robot);
+        let ep = learner.episode(&mut ls, &mut twin, &mut Robot).answered();
         assert!(ep.completed && ep.steps.iter().all(|s| !s.unvetted && !s.failed));
         plans.push(ep.steps.iter().map(|s| s.skill).collect());
-        greedy.push(learner.review(&mut ls, &mut twin, e, true).greedy);
+        greedy.push(learner.review(&mut ls, &mut twin, e, true).answered().greedy);
     }
     (plans, greedy, learner.stopped_at)
 }
@@ -241,7 +243,7 @@ fn the_map_is_complete_after_a_few_twin_episodes_and_evaluates_everything_once()
     let mut map = TwinMap::default();
     let mut episodes = Vec::new();
     while !map.is_complete(&ls) {
-        episodes.push(map.episode(&mut ls, &mut twin));
+        episodes.push(map.episode(&mut ls, &mut twin).answered());
         assert!(episodes.len() < 10);
     }
     // Every skill once, and the transits from each skill that can have come last (5 of the world's 7).
@@ -300,7 +302,7 @@ fn the_knowledge_gradient_measures_the_plan_that_could_change_the_choice() {
     let mut twin = ReplayTwin::new(&world, FP);
     let mut map = TwinMap::default();
     while !map.is_complete(&ls) {
-        map.episode(&mut ls, &mut twin);
+        map.episode(&mut ls, &mut twin).answered();
     }
     let prior = DurationPrior::new(3, |_, _| 2.0, |_| 8.0);
     let params = ModelParams::default();
@@ -335,7 +337,7 @@ fn the_guided_map_walks_the_cheap_order_first() {
         let mut costs = vec![1.0; 4 * 3];
         costs[pair_index(3, Some(P0), dear)] = 5.0;
         let mut map = TwinMap::default();
-        let ep = map.guided_episode(&mut ls, &mut twin, &costs);
+        let ep = map.guided_episode(&mut ls, &mut twin, &costs).answered();
         assert!(ep.valid, "{ep:?}");
         let walked = |first: PartId, second: PartId| {
             ls.known_transit(AssemblyState::EMPTY.with(P0).with(first), Some(first), second).is_some()
@@ -390,18 +392,18 @@ fn beyond_the_state_graph_the_learner_searches_by_key_and_never_sends_an_impossi
     let mut twin = ReplayTwin::new(&world, FP);
     let mut map = TwinMap::default();
     assert!(!map.is_complete(&ls));
-    let first = map.episode(&mut ls, &mut twin);
+    let first = map.episode(&mut ls, &mut twin).answered();
     assert!(first.valid && map.is_complete(&ls));
     let prior = DurationPrior::new(parts, |_, _| 2.0, |k| 8.0 + f64::from(k.0));
     let mut learner = ModelLearner::new(ModelParams::default(), Some(prior), true);
     for e in 1..=6 {
-        let ep = learner.episode(&mut ls, &mut twin, &mut Robot);
+        let ep = learner.episode(&mut ls, &mut twin, &mut Robot).answered();
         assert!(ep.completed, "episode {e}");
         assert!(ep.steps.iter().all(|s| !s.unvetted && !s.failed), "episode {e}");
         let order: Vec<PartId> = ep.steps.iter().map(|s| s.skill).collect();
         let at = |p: u8| order.iter().position(|k| k.0 == p).unwrap_or(usize::MAX);
         assert!(at(0) < at(13) && at(12) < at(11), "episode {e}: {order:?}");
-        let review = learner.review(&mut ls, &mut twin, e, true);
+        let review = learner.review(&mut ls, &mut twin, e, true).answered();
         assert!(review.greedy.is_some_and(|g| g.len() == parts));
     }
     // Every answer came by key: a few dozen, not one per state.

@@ -102,7 +102,6 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         end: match report.end {
             PlannerEnd::Phase1(Phase1End::Settled) => "phase1 settled".into(),
             PlannerEnd::Phase1(Phase1End::EpisodeLimit) => "phase1 episode limit".into(),
-            PlannerEnd::Phase1(Phase1End::Stopped) => "phase1 stopped".into(),
             PlannerEnd::TerminationRequested => "termination requested".into(),
             PlannerEnd::NoValidSequence => "no valid sequence".into(),
             PlannerEnd::Phase2Done => "phase2 done".into(),
