@@ -41,7 +41,6 @@ use planner::optimum::{discounted_sum, step_costs, within_tolerance};
 use planner::params::Hyperparameters;
 use planner::rng::RunSeeds;
 use planner::session::Session;
-use planner::tables::EtState;
 use planner::twin::Answered;
 use planner::twin::ReplayTwin;
 use serde::Serialize;
@@ -203,11 +202,7 @@ pub fn run_one(
     let gamma = params.phase2.gamma;
     let optimum = truth.optimum.fastest.as_ref().map_or(f64::NAN, |p| p.cost);
     let discounted_optimum = truth.optimum.discounted.as_ref().map_or(f64::NAN, |p| p.cost);
-    // The optimum's own plan, summed in another order, can differ from it in the last bits: that is no regret.
-    let regret = |t: f64| {
-        let r = 100.0 * (t - optimum) / optimum;
-        if r.abs() < 1e-9 { 0.0 } else { r }
-    };
+    let regret = |t: f64| regret_pct(t, optimum);
     let prior_regret_pct = if pretrained && ready {
         session
             .prior_plan(&mut ls, &mut twin)
@@ -227,12 +222,7 @@ pub fn run_one(
             let step = session.physical(&mut ls, &mut twin, &mut robot, e).answered();
             let ep = &step.episode;
             infeasible += ep.infeasible_executed(variant.pretrained());
-            if ep.steps.iter().any(|s| {
-                s.duration_s.is_some()
-                    && !truth.completes(timing, EtState { state: s.state, last: s.last }.after(s.skill))
-            }) {
-                dead_ends += 1;
-            }
+            dead_ends += u64::from(truth.entered_dead_end(timing, ep));
             for t in &step.twin_episodes {
                 row(&mut twin_rows, t, e);
             }
@@ -279,6 +269,14 @@ pub fn run_one(
     RunResult { strategy, variant, run, seed: seeds.run, twin_rows, physical_rows, figures }
 }
 
+/// How much slower `time` is than `best`, percent (the one definition behind every `regret_pct`, `run`'s
+/// included). The optimum's own plan, summed in another order, can differ from it in the last bits: that is no
+/// regret.
+pub fn regret_pct(time: f64, best: f64) -> f64 {
+    let r = 100.0 * (time - best) / best;
+    if r.abs() < 1e-9 { 0.0 } else { r }
+}
+
 /// The true expected time of `plan` and its γ-discounted sum, if it is a feasible complete plan.
 fn true_times(truth: &Truth, timing: &TimingModel, plan: &[PartId], gamma: f64) -> (Option<f64>, Option<f64>) {
     if !truth.feasible(plan) {
@@ -312,7 +310,7 @@ pub fn twin_estimate_plan(truth: &Truth, timing: &TimingModel, names: &[String])
         plan: plan.iter().map(name).collect(),
         estimated_time_s: estimated,
         expected_time_s: expected,
-        regret_pct: expected.zip(optimum).map(|(t, o)| 100.0 * (t - o) / o),
+        regret_pct: expected.zip(optimum).map(|(t, o)| regret_pct(t, o)),
     })
 }
 

@@ -12,9 +12,10 @@ use std::collections::BTreeSet;
 
 use controller_sim::TimingModel;
 use ipc_types::{AssemblyState, PartId};
+use planner::agents::PhysicalEpisode;
 use planner::caches::{Evaluated, EvaluationCache};
 use planner::learning::CellKey;
-use planner::optimum::{Optimum, Plan, solve};
+use planner::optimum::{Optimum, Plan, solve, step_costs};
 use planner::search::{Costs, SearchLimits, Searched, best_plan_over_known};
 use planner::tables::{EtState, unassembled};
 use planner::twin::{Answered, TwinEvaluator};
@@ -210,6 +211,19 @@ impl Truth {
                 found.plan.is_some() || !found.proven
             }
         }
+    }
+
+    /// Whether `episode` completed a skill into a state from which no completion is left: a dead end the learner
+    /// walked into (the one definition behind every `dead_ends_entered`).
+    pub fn entered_dead_end(&self, timing: &TimingModel, episode: &PhysicalEpisode) -> bool {
+        episode.steps.iter().any(|s| {
+            s.duration_s.is_some() && !self.completes(timing, EtState { state: s.state, last: s.last }.after(s.skill))
+        })
+    }
+
+    /// The true expected time of `plan` on the simulated controller, when it is a feasible complete plan here.
+    pub fn expected_time(&self, timing: &TimingModel, plan: &[PartId]) -> Option<f64> {
+        self.feasible(plan).then(|| step_costs(plan, &|at, k| timing.expected(at.last, k)).iter().sum())
     }
 
     /// Dead-end states among the reachable ones, where the truth walked them.

@@ -17,10 +17,9 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, anyhow};
 use controller_sim::TimingModel;
 use ipc_types::{AssemblyState, PartId};
-use planner::optimum::step_costs;
-use planner::{CellKey, EtState, RunSeeds, Strategy};
+use planner::{CellKey, RunSeeds, Strategy};
 use planner_daemon::{PHASE2_LOG, Phase2Line};
-use planner_experiment::{CONVERGED_TOLERANCE, converged_from, keyed_truth};
+use planner_experiment::{CONVERGED_TOLERANCE, converged_from, keyed_truth, regret_pct};
 use serde::Serialize;
 use twin_sim::Twin;
 
@@ -313,10 +312,7 @@ fn build_report(
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let gamma = planner::Hyperparameters::default().phase2.gamma;
     let truth = simulated.then(|| keyed_truth(&twin, key, &timing, gamma, jobs, &|_, _| ()));
-    let true_time = |plan: &[PartId]| -> Option<f64> {
-        let t = truth.as_ref()?;
-        t.feasible(plan).then(|| step_costs(plan, &|at, k| timing.expected(at.last, k)).iter().sum())
-    };
+    let true_time = |plan: &[PartId]| truth.as_ref()?.expected_time(&timing, plan);
     let optimal = truth.as_ref().and_then(|t| t.optimum.fastest.clone());
     let flags: std::collections::BTreeSet<(AssemblyState, PartId)> = summary
         .phase2
@@ -328,17 +324,8 @@ fn build_report(
     let first_plan: Vec<PartId> = lines.first().map(plan_of).unwrap_or_default();
     let per_episode: Vec<Option<f64>> = lines.iter().map(|l| true_time(&plan_of(l))).collect();
     let converged = optimal.as_ref().and_then(|o| converged_from(&per_episode, o.cost, CONVERGED_TOLERANCE));
-    let dead_ends = truth.as_ref().map(|t| {
-        lines
-            .iter()
-            .filter(|l| {
-                l.physical.steps.iter().any(|s| {
-                    s.duration_s.is_some()
-                        && !t.completes(&timing, EtState { state: s.state, last: s.last }.after(s.skill))
-                })
-            })
-            .count() as u64
-    });
+    let dead_ends =
+        truth.as_ref().map(|t| lines.iter().filter(|l| t.entered_dead_end(&timing, &l.physical)).count() as u64);
     // The planner's daemon always runs the pre-trained variant (the twin's map first).
     let infeasible = lines.iter().map(|l| l.physical.infeasible_executed(true)).sum();
     let (p2, first_time) = (summary.phase2.as_ref(), true_time(&first_plan));
@@ -369,9 +356,9 @@ fn build_report(
         optimal_time_s: optimal.as_ref().map(|o| o.cost),
         optimal_plan: optimal.as_ref().map(|o| names(&o.skills)),
         plan_true_time_s: plan_true,
-        regret_pct: plan_true.zip(optimal.as_ref()).map(|(t, o)| 100.0 * (t - o.cost) / o.cost),
+        regret_pct: plan_true.zip(optimal.as_ref()).map(|(t, o)| regret_pct(t, o.cost)),
         optimal_allowed_time_s: allowed.as_ref().map(|o| o.cost),
-        regret_allowed_pct: plan_true.zip(allowed.as_ref()).map(|(t, o)| 100.0 * (t - o.cost) / o.cost),
+        regret_allowed_pct: plan_true.zip(allowed.as_ref()).map(|(t, o)| regret_pct(t, o.cost)),
         flagged_pairs: flags.len(),
         demonstrated,
         infeasible_executed: infeasible,
