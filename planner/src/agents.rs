@@ -519,23 +519,9 @@ mod tests {
                 Err("terminated")
             }
         }
-        struct Answering<'w>(ReplayTwin<'w>);
-        impl TwinEvaluator for Answering<'_> {
-            type Stop = &'static str;
-            fn evaluate_skill(&mut self, s: AssemblyState, k: PartId) -> Result<crate::Evaluated, &'static str> {
-                Ok(self.0.evaluate_skill(s, k).answered())
-            }
-            fn evaluate_transit(
-                &mut self,
-                s: AssemblyState,
-                last: Option<PartId>,
-                k: PartId,
-            ) -> Result<crate::Evaluated, &'static str> {
-                Ok(self.0.evaluate_transit(s, last, k).answered())
-            }
-        }
         let et_before = format!("{:?}", ls.et);
-        let stopped = pt.episode(&mut ls, &mut Answering(ReplayTwin::new(&world, FP)), &mut Terminated);
+        let mut answering = Stopping { replay: ReplayTwin::new(&world, FP), left: usize::MAX };
+        let stopped = pt.episode(&mut ls, &mut answering, &mut Terminated);
         assert_eq!(stopped, Err("terminated"));
         assert_eq!(format!("{:?}", ls.et), et_before, "nothing learned from a skill that never ran");
     }

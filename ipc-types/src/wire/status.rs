@@ -53,6 +53,25 @@ impl PlannerPhase {
     }
 }
 
+/// A phase is stored as its code, one byte (a journal's episode boundary): a code no phase has is refused by name.
+impl serde::Serialize for PlannerPhase {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_u8(self.code())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for PlannerPhase {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<PlannerPhase, D::Error> {
+        let code = u8::deserialize(deserializer)?;
+        PlannerPhase::from_code(code).ok_or_else(|| {
+            serde::de::Error::invalid_value(
+                serde::de::Unexpected::Unsigned(code.into()),
+                &"a planner phase code, 0 to 4",
+            )
+        })
+    }
+}
+
 /// The longest plan the status carries: one skill per part.
 pub const MAX_PLAN: usize = crate::ids::MAX_PARTS;
 

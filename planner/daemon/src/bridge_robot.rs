@@ -104,9 +104,7 @@ impl Past {
                     executions.next().filter(|e| seen.insert(e.request_id)).map(Past::Execution)
                 }
                 Record::Flag { .. } | Record::ScopedFlag { .. } => r.flag_change().map(|(c, _)| Past::Flag(c)),
-                Record::EpisodeEnd { phase, episode } if *phase == PlannerPhase::Twin.code() => {
-                    Some(Past::TwinEpisodeEnd(*episode))
-                }
+                Record::EpisodeEnd { phase: PlannerPhase::Twin, episode } => Some(Past::TwinEpisodeEnd(*episode)),
                 _ => None,
             })
             .collect()
@@ -675,7 +673,7 @@ mod tests {
     #[test]
     fn the_past_keeps_the_journals_order_of_executions_flags_and_twin_episodes() {
         let records = vec![
-            Record::EpisodeEnd { phase: 1, episode: 3 },
+            Record::EpisodeEnd { phase: PlannerPhase::Twin, episode: 3 },
             timing(10, 0, 4.0),
             Record::Flag { state: AssemblyState(1), skill: PartId(2), set: true, reason: "jig".into() },
             Record::ExecutionEnded {
@@ -686,7 +684,7 @@ mod tests {
                 outcome: ExecOutcome::ProtectiveStop,
                 detail: "stop".into(),
             },
-            Record::EpisodeEnd { phase: 2, episode: 1 },
+            Record::EpisodeEnd { phase: PlannerPhase::Robot, episode: 1 },
             Record::ScopedFlag {
                 state: AssemblyState(1),
                 skill: PartId(2),
@@ -742,7 +740,7 @@ mod tests {
                 outcome: ExecOutcome::ProtectiveStop,
                 detail: "stop".into(),
             },
-            Record::EpisodeEnd { phase: 2, episode: 1 },
+            Record::EpisodeEnd { phase: PlannerPhase::Robot, episode: 1 },
             // A second record of a request is still an execution the journal holds; `Past` replays it once.
             timing(10, 0, 4.0),
         ];

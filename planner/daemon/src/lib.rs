@@ -268,7 +268,7 @@ impl TwinEpisodeEnd<'_> {
         ipc_services::supervision::alive();
         let episode = ls.counters.twin_episodes;
         if episode > self.journalled {
-            twin.journal(&Record::EpisodeEnd { phase: PlannerPhase::Twin.code(), episode })?;
+            twin.journal(&Record::EpisodeEnd { phase: PlannerPhase::Twin, episode })?;
         }
         self.sequence += 1;
         match listeners {
@@ -352,7 +352,7 @@ fn journalled_episodes(records: &[Record], phase: PlannerPhase) -> u64 {
     records
         .iter()
         .filter_map(|r| match r {
-            Record::EpisodeEnd { phase: p, episode } if *p == phase.code() => Some(*episode),
+            Record::EpisodeEnd { phase: p, episode } if *p == phase => Some(*episode),
             _ => None,
         })
         .max()
@@ -471,7 +471,7 @@ fn with_robot(
         }
         plan = step.plan.clone();
         if e > phase2_before {
-            twin.journal(&Record::EpisodeEnd { phase: PlannerPhase::Robot.code(), episode: e })?;
+            twin.journal(&Record::EpisodeEnd { phase: PlannerPhase::Robot, episode: e })?;
         }
         log.append(&Phase2Line {
             episode: e,

@@ -10,7 +10,7 @@
 
 use std::path::{Path, PathBuf};
 
-use ipc_types::wire::EvalQuery;
+use ipc_types::wire::{EvalQuery, PlannerPhase};
 use ipc_types::{AssemblyState, Cell, Evidence, EvidenceKind, ExecOutcome, Outcome, PartId, PoseRecord};
 use planner::rng::SeededRng;
 use planner_daemon::journal::{self, FILE_NAME, Header, Journal, JournalError, Record, RequestId};
@@ -83,8 +83,8 @@ fn records() -> Vec<Record> {
         },
         Record::Flag { state: AssemblyState(1), skill: PartId(6), set: true, reason: "finger hit the peg".into() },
         Record::Flag { state: AssemblyState(1), skill: PartId(6), set: false, reason: String::new() },
-        Record::EpisodeEnd { phase: 1, episode: 1 },
-        Record::EpisodeEnd { phase: 2, episode: u64::MAX },
+        Record::EpisodeEnd { phase: PlannerPhase::Twin, episode: 1 },
+        Record::EpisodeEnd { phase: PlannerPhase::Robot, episode: u64::MAX },
         Record::ExecutionEnded {
             request_id: RequestId(17),
             state: AssemblyState(0b11),
@@ -303,7 +303,7 @@ fn a_journal_cut_anywhere_opens_with_the_records_before_the_cut() {
         assert_eq!(opened.journal.len(), k as u64, "{what}");
         assert_eq!(std::fs::metadata(&path).unwrap().len(), boundary as u64, "{what}: the torn tail is cut off");
         let mut j = opened.journal;
-        let extra = Record::EpisodeEnd { phase: 2, episode: 77 };
+        let extra = Record::EpisodeEnd { phase: PlannerPhase::Robot, episode: 77 };
         j.append(&extra).unwrap_or_else(|e| panic!("{what}: append after the cut: {e}"));
         drop(j);
         let mut expected = valid.records[..k].to_vec();

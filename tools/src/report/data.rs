@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, anyhow, bail};
-use ipc_types::wire::EvalQuery;
+use ipc_types::wire::{EvalQuery, PlannerPhase};
 use ipc_types::{AssemblyState, Cell, Evidence, Outcome, PartId};
 use planner_daemon::journal::{self, Header, Record};
 use planner_daemon::{PHASE2_LOG, Phase2Line};
@@ -116,11 +116,11 @@ pub fn read(dir: &Path) -> anyhow::Result<RunData> {
                     answers.push(Answer { query: *query, outcome: *outcome, evidence: evidence.clone() });
                 }
             }
-            Record::EpisodeEnd { phase: 1, episode } => {
+            Record::EpisodeEnd { phase: PlannerPhase::Twin, episode } => {
                 phase1_episodes = phase1_episodes.max(*episode);
                 progress.push(Progress { twin_episode: *episode, evaluations, infeasible });
             }
-            Record::EpisodeEnd { phase: 2, episode } => {
+            Record::EpisodeEnd { phase: PlannerPhase::Robot, episode } => {
                 // Phase 2's twin episodes run beside the robot's; the log says how many had run at each.
                 let at = usize::try_from(*episode).ok().and_then(|e| e.checked_sub(1)).and_then(|i| phase2.get(i));
                 if let Some(line) = at {

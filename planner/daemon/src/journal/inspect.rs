@@ -7,7 +7,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use ipc_types::wire::EvalQuery;
+use ipc_types::wire::{EvalQuery, PlannerPhase};
 use serde::Serialize;
 
 use super::{Header, JOURNAL_VERSION, JournalError, Record, RequestId, read_bytes, scan};
@@ -149,7 +149,7 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
                     flags.remove(&(state, skill));
                 }
             }
-            Record::EpisodeEnd { phase: 1, .. } => counts.twin_episodes += 1,
+            Record::EpisodeEnd { phase: PlannerPhase::Twin, .. } => counts.twin_episodes += 1,
             Record::EpisodeEnd { .. } => counts.physical_episodes += 1,
         }
     }
@@ -284,8 +284,8 @@ mod tests {
                 exact_state: false,
                 reason: String::new(),
             },
-            Record::EpisodeEnd { phase: 1, episode: 1 },
-            Record::EpisodeEnd { phase: 2, episode: 1 },
+            Record::EpisodeEnd { phase: PlannerPhase::Twin, episode: 1 },
+            Record::EpisodeEnd { phase: PlannerPhase::Robot, episode: 1 },
         ] {
             assert_eq!(journal.append(&r).expect("append"), super::super::Appended::Written);
         }

@@ -24,7 +24,7 @@ use std::fs::{File, OpenOptions};
 use std::io::{self, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-use ipc_types::wire::EvalQuery;
+use ipc_types::wire::{EvalQuery, PlannerPhase};
 use ipc_types::{AssemblyState, Evidence, ExecOutcome, Outcome, PartId};
 use planner::caches::Evaluated;
 use planner::flags::FlagChange;
@@ -84,7 +84,7 @@ pub enum Record {
     /// An operator set (or cleared) a failed-skill flag.
     Flag { state: AssemblyState, skill: PartId, set: bool, reason: String },
     /// An episode ended (phase 1: twin episodes; phase 2: physical episodes).
-    EpisodeEnd { phase: u8, episode: u64 },
+    EpisodeEnd { phase: PlannerPhase, episode: u64 },
     /// A skill sent to the robot did not complete: why, so that a restart replays the same episode.
     ExecutionEnded {
         request_id: RequestId,
@@ -668,7 +668,7 @@ mod tests {
             ),
             (
                 UntypedRecord::EpisodeEnd { phase: 2, episode: 1 << 40 },
-                Record::EpisodeEnd { phase: 2, episode: 1 << 40 },
+                Record::EpisodeEnd { phase: PlannerPhase::Robot, episode: 1 << 40 },
             ),
             (
                 UntypedRecord::ExecutionEnded {
@@ -726,6 +726,9 @@ mod tests {
             assert_eq!(postcard::from_bytes::<Record>(&bytes).expect("an old record decodes"), new, "{old:?}");
             assert_eq!(encode(&new), bytes, "{new:?} is written as before");
         }
+        // The phase of an episode's end is typed now: a code no phase has is refused, not carried along.
+        let unknown = postcard::to_allocvec(&UntypedRecord::EpisodeEnd { phase: 9, episode: 1 }).expect("encodes");
+        assert!(postcard::from_bytes::<Record>(&unknown).is_err(), "phase 9 is no phase");
         // One record's bytes spelled out, so that a change to both shapes at once is caught too.
         let timing = Record::Timing {
             request_id: RequestId(300),
@@ -825,7 +828,8 @@ mod tests {
     #[test]
     fn records_survive_a_reopen_in_order() {
         let dir = tempfile::tempdir().expect("temp dir");
-        let records = vec![evaluation(0), timing(), flag(), Record::EpisodeEnd { phase: 1, episode: 1 }];
+        let records =
+            vec![evaluation(0), timing(), flag(), Record::EpisodeEnd { phase: PlannerPhase::Twin, episode: 1 }];
         written(dir.path(), &records);
         let opened = Journal::open(dir.path(), &cell()).expect("reopen");
         assert_eq!(opened.records, records);
