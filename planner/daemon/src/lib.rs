@@ -244,6 +244,8 @@ struct TwinEpisodeEnd<'a> {
     cell: &'a Cell,
     /// The twin episodes whose ends the journal holds.
     journalled: u64,
+    /// The last twin episode that ended whole: the counter of the learning counts the one a stop cut short too.
+    ended: u64,
     sequence: u64,
 }
 
@@ -267,6 +269,7 @@ impl TwinEpisodeEnd<'_> {
     ) -> Result<(), DaemonError> {
         ipc_services::supervision::alive();
         let episode = ls.counters.twin_episodes;
+        self.ended = episode;
         if episode > self.journalled {
             twin.journal(&Record::EpisodeEnd { phase: PlannerPhase::Twin, episode })?;
         }
@@ -321,7 +324,8 @@ fn twin_only(
         }
         None => LearningState::new(CellKey::of(cell), options.params, options.seed),
     };
-    let mut ends = TwinEpisodeEnd { cell, journalled: journalled_episodes(records, PlannerPhase::Twin), sequence: 0 };
+    let journalled = journalled_episodes(records, PlannerPhase::Twin);
+    let mut ends = TwinEpisodeEnd { cell, journalled, ended: ls.counters.twin_episodes, sequence: 0 };
     let mut listeners = Listeners::StatusAndSnapshots { publisher, data: &options.data, every: options.snapshot_every };
     let learned = phase1::learn(&mut ls, twin, options.phase1_max_episodes, |ls, twin, episode| {
         ends.record(ls, twin, &mut listeners, episode.valid)
@@ -334,10 +338,10 @@ fn twin_only(
         None => PlannerEnd::TerminationRequested,
     };
     publish(publisher, status_of(cell, &ls, twin, ends.sequence + 1, PlannerPhase::Finished, false));
-    tracing::info!(end = ?end, episodes = ls.counters.twin_episodes, journal_records = twin.journal_len(), "planner done");
+    tracing::info!(end = ?end, episodes = ends.ended, journal_records = twin.journal_len(), "planner done");
     Ok(PlannerReport {
         end,
-        twin_episodes: ls.counters.twin_episodes,
+        twin_episodes: ends.ended,
         journal_records: twin.journal_len(),
         stats: twin.stats,
         torn_record_dropped: false,
@@ -411,7 +415,8 @@ fn with_robot(
     let prior = (options.strategy == Strategy::Model).then(|| twin_duration_prior(&nominal));
     let mut session = Session::new(options.strategy, Variant::PretrainedParallel, &params, options.model, prior);
     let phase2_before = journalled_episodes(&records, PlannerPhase::Robot);
-    let mut ends = TwinEpisodeEnd { cell, journalled: journalled_episodes(&records, PlannerPhase::Twin), sequence: 0 };
+    let journalled = journalled_episodes(&records, PlannerPhase::Twin);
+    let mut ends = TwinEpisodeEnd { cell, journalled, ended: 0, sequence: 0 };
     let past = Past::from_journal(&records);
     // The journal's records are all in `past` and the caches now: holding them for the run would grow with it.
     drop(records);
@@ -439,6 +444,7 @@ fn with_robot(
         ends.record(ls, twin, &mut listeners, episode.valid)
     });
     let Some(phase1) = unless_terminated(phase1)? else {
+        ls.counters.twin_episodes = ends.ended;
         return Ok(report(PlannerEnd::TerminationRequested, ls, twin, None));
     };
     if !phase1.ready {
