@@ -22,7 +22,7 @@ fn a_skill_reports_the_controllers_duration_and_the_final_pose() {
     assert_eq!(out.code, Some(0), "{}", out.stderr);
     let doc = out.json();
     assert_eq!(doc["outcome"], "completed");
-    let runs = sim.runs();
+    let runs = sim.runs_at_least(2, std::time::Duration::from_secs(10));
     assert_eq!(runs.len(), 2, "home, then the skill");
     let logged = runs[1]["end"].as_f64().unwrap() - runs[1]["start"].as_f64().unwrap();
     let measured = doc["duration_s"].as_f64().unwrap();

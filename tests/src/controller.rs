@@ -32,6 +32,19 @@ impl ControllerSimProcess {
         ControllerSimProcess { daemon, address, run_log }
     }
 
+    /// The run log's records once it holds at least `count` of them (within `limit`), else those it holds: a client
+    /// may see a program end before the simulator has appended the program's record.
+    pub fn runs_at_least(&self, count: usize, limit: Duration) -> Vec<serde_json::Value> {
+        let deadline = std::time::Instant::now() + limit;
+        loop {
+            let runs = self.runs();
+            if runs.len() >= count || std::time::Instant::now() >= deadline {
+                return runs;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
     /// The run log's records so far, as JSON values.
     pub fn runs(&self) -> Vec<serde_json::Value> {
         std::fs::read_to_string(&self.run_log)

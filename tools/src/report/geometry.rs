@@ -263,16 +263,19 @@ fn ghosts(
     out
 }
 
-/// The grid, metres, that hull points are snapped to: far below what the report draws (a tenth of a pixel is tens
-/// of micrometres), far above the rounding noise of a turned pose.
+/// The grid, metres, that hull points and drawing depths are snapped to: far below what the report draws (a tenth
+/// of a pixel is tens of micrometres), far above the rounding noise of a turned pose.
 const SNAP: f64 = 1e-9;
+
+fn snap(v: f64) -> f64 {
+    (v / SNAP).round() * SNAP
+}
 
 /// The convex hull of `points`, metres, counter-clockwise (Andrew's monotone chain); fewer than three distinct
 /// points give what there is.
 pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
     // A corner met twice a rounding step apart would otherwise make nearly collinear triples, for which the chain
     // drops a true corner; snapped, the two are one point.
-    let snap = |v: f64| (v / SNAP).round() * SNAP;
     let mut p: Vec<[f64; 2]> =
         points.iter().filter(|q| q[0].is_finite() && q[1].is_finite()).map(|q| [snap(q[0]), snap(q[1])]).collect();
     p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
@@ -325,9 +328,10 @@ pub fn outlines(scene: &FailureScene, view: View) -> Vec<Outline> {
             }
         })
         .collect();
-    // Fixtures lie under everything; the colliding pair is drawn over the rest so that its overlap shows.
+    // Fixtures lie under everything; the colliding pair is drawn over the rest so that its overlap shows. Depths
+    // equal but for rounding noise (two fingers side by side) keep the scene's order: the sort is stable.
     let rank = |o: &Outline| (o.role != Role::Fixture, scene.in_pair(&o.owner) && !o.ghost);
-    out.sort_by(|a, b| rank(a).cmp(&rank(b)).then(a.depth.total_cmp(&b.depth)));
+    out.sort_by(|a, b| rank(a).cmp(&rank(b)).then(snap(a.depth).total_cmp(&snap(b.depth))));
     out
 }
 
