@@ -388,6 +388,14 @@ mod tests {
         }
     }
 
+    /// Phase 1 until the greedy agent can no longer fail.
+    fn settle(ls: &mut LearningState, twin: &mut ReplayTwin<'_>) {
+        let dt = DtAgent::new(&ls.params);
+        while !ls.phase1_settled() {
+            dt.episode(ls, twin, None).answered();
+        }
+    }
+
     #[test]
     fn phase_1_learns_the_tiny_world_and_then_never_fails() {
         let world = tiny_world();
@@ -428,10 +436,7 @@ mod tests {
         let world = tiny_world();
         let mut ls = tiny_state(5);
         let mut twin = ReplayTwin::new(&world, FP);
-        let dt = DtAgent::new(&ls.params);
-        while !ls.phase1_settled() {
-            dt.episode(&mut ls, &mut twin, None).answered();
-        }
+        settle(&mut ls, &mut twin);
         let mut pt = PtAgent::new(&ls.params, ActionSet::Allowed);
         pt.params.epsilon = 0.0;
         for _ in 0..10 {
@@ -503,10 +508,7 @@ mod tests {
         let world = tiny_world();
         let mut ls = tiny_state(5);
         let mut twin = ReplayTwin::new(&world, FP);
-        let dt = DtAgent::new(&ls.params);
-        while !ls.phase1_settled() {
-            dt.episode(&mut ls, &mut twin, None).answered();
-        }
+        settle(&mut ls, &mut twin);
         let pt = PtAgent::new(&ls.params, ActionSet::Allowed);
         let ep = pt.episode(&mut ls, &mut twin, &mut Unplugged).answered();
         assert!(ep.interrupted && !ep.completed && ep.steps.len() == 1);
