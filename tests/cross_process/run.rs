@@ -100,6 +100,15 @@ fn the_process_set_learns_the_experiments_plan_for_both_strategies() {
         assert_eq!(doc["demonstrated"]["feasible"], false);
         assert!(doc["demonstrated"]["why"].as_str().unwrap().contains("round_peg"), "{}", doc["demonstrated"]);
         assert!(doc["optimal_time_s"].as_f64().unwrap() <= doc["plan_true_time_s"].as_f64().unwrap() + 1e-9);
+        // Each episode says how long the robot waited for the planner; together that is part of the run's time.
+        let lines: Vec<Phase2Line> = std::fs::read_to_string(run.data.join("phase2.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        let planning: Vec<f64> = lines.iter().map(|l| l.planning_s.expect("planning_s is written")).collect();
+        assert!(planning.iter().all(|p| p.is_finite() && *p >= 0.0), "{planning:?}");
+        assert!(planning.iter().sum::<f64>() < doc["wall_s"].as_f64().unwrap(), "{planning:?}");
     }
 }
 

@@ -183,6 +183,9 @@ pub struct BridgeRobot {
     pub episode: u64,
     exec_timeout: Duration,
     pub stats: RobotStats,
+    /// Wall time spent waiting for the bridge on skills sent live (the move home included): the robot's share of an
+    /// episode, the rest being the planner's.
+    pub on_robot: Duration,
     /// Executions replayed out of step with the agent, for the caller to put in the timing cache.
     pub diverged: Vec<PastExecution>,
     desk: OperatorDesk,
@@ -260,6 +263,7 @@ impl BridgeRobot {
             episode: 0,
             exec_timeout,
             stats: RobotStats::default(),
+            on_robot: Duration::ZERO,
             diverged: Vec::new(),
             desk,
             operators: OperatorState::default(),
@@ -652,7 +656,10 @@ impl PhysicalTwin for BridgeRobot {
             // The agent chose before the flag reached it; the robot never runs a flagged pair.
             return Ok(Execution::Interrupted { why: "an operator flagged this skill here: not sent".into() });
         }
-        Ok(self.live(state, last, skill)?)
+        let sent = Instant::now();
+        let execution = self.live(state, last, skill);
+        self.on_robot += sent.elapsed();
+        Ok(execution?)
     }
 }
 

@@ -392,6 +392,11 @@ pub struct Phase2Line {
     /// When the episode ended (wall clock, milliseconds since the Unix epoch): for operators and stall figures.
     #[serde(default)]
     pub finished_unix_ms: u64,
+    /// Wall seconds of the episode not spent waiting for the robot: choosing and planning between its skills, the
+    /// twin's episodes beside it and the review after it; what the robot waited for. None in lines of a planner
+    /// that did not measure it.
+    #[serde(default)]
+    pub planning_s: Option<f64>,
 }
 
 /// Phase 1 by the strategy's rule for the paper's system (up to the first valid sequence), then `episodes`
@@ -466,10 +471,12 @@ fn with_robot(
         ipc_services::supervision::alive();
         robot.episode = e;
         let (sent_before, replaying_before) = (robot.stats.sent, robot.replaying());
+        let (started, on_robot_before) = (std::time::Instant::now(), robot.on_robot);
         let Some(step) = unless_terminated(session.physical(&mut ls, twin, &mut robot, e))? else {
             end = PlannerEnd::TerminationRequested;
             break;
         };
+        let planning_s = started.elapsed().saturating_sub(robot.on_robot - on_robot_before).as_secs_f64();
         for past in robot.diverged.drain(..) {
             if let planner::physical::Execution::Completed { duration_s } = past.execution {
                 ls.timings.record(ls.cell.motion_fingerprint, past.state, past.last, past.skill, duration_s);
@@ -487,6 +494,7 @@ fn with_robot(
             finished_unix_ms: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0, |d| d.as_millis() as u64),
+            planning_s: Some(planning_s),
         })?;
         sequence += 1;
         robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::Robot));
@@ -494,6 +502,7 @@ fn with_robot(
             episode = e,
             completed = step.episode.completed,
             time_s = step.episode.total_time_s,
+            planning_s,
             replayed = robot.replaying(),
             "physical episode done"
         );
