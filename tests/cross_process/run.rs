@@ -90,7 +90,9 @@ fn the_process_set_learns_the_experiments_plan_for_both_strategies() {
     let world = IpcWorld::new("run-vs-experiment");
     for (strategy, episodes, seed) in [("paper", 30u64, 3u64), ("model", 10, 5)] {
         let (e, s) = (episodes.to_string(), seed.to_string());
-        let mut run = start_run(&world, strategy, &["--strategy", strategy, "--episodes", &e, "--seed", &s]);
+        let scale = 200.0;
+        let args = ["--strategy", strategy, "--episodes", &e, "--seed", &s, "--time-scale", &scale.to_string()];
+        let mut run = start_run(&world, strategy, &args);
         let doc = finish(&mut run);
         assert_eq!(names(&doc["plan"]), experiment_plan(&world, strategy, seed, episodes), "{strategy}");
         assert_eq!(doc["phase2"]["episodes"], episodes);
@@ -100,7 +102,9 @@ fn the_process_set_learns_the_experiments_plan_for_both_strategies() {
         assert_eq!(doc["demonstrated"]["feasible"], false);
         assert!(doc["demonstrated"]["why"].as_str().unwrap().contains("round_peg"), "{}", doc["demonstrated"]);
         assert!(doc["optimal_time_s"].as_f64().unwrap() <= doc["plan_true_time_s"].as_f64().unwrap() + 1e-9);
-        // Each episode says how long the robot waited for the planner; together that is part of the run's time.
+        // Each episode says how long the robot waited for the planner, the robot's own time left out: on Cranfield
+        // that is a few percent of the robot's wall time (about 0.3 s against 11 s over these runs when measured),
+        // and it would be more than all of it if the robot's time were counted in.
         let lines: Vec<Phase2Line> = std::fs::read_to_string(run.data.join("phase2.jsonl"))
             .unwrap()
             .lines()
@@ -108,7 +112,8 @@ fn the_process_set_learns_the_experiments_plan_for_both_strategies() {
             .collect();
         let planning: Vec<f64> = lines.iter().map(|l| l.planning_s.expect("planning_s is written")).collect();
         assert!(planning.iter().all(|p| p.is_finite() && *p >= 0.0), "{planning:?}");
-        assert!(planning.iter().sum::<f64>() < doc["wall_s"].as_f64().unwrap(), "{planning:?}");
+        let robot_wall_s: f64 = lines.iter().map(|l| l.physical.total_time_s / scale).sum();
+        assert!(planning.iter().sum::<f64>() < 0.5 * robot_wall_s, "{planning:?} against {robot_wall_s} s");
     }
 }
 

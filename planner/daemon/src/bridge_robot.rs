@@ -683,14 +683,7 @@ mod tests {
             Record::EpisodeEnd { phase: PlannerPhase::Twin, episode: 3 },
             timing(10, 0, 4.0),
             Record::Flag { state: AssemblyState(1), skill: PartId(2), set: true, reason: "jig".into() },
-            Record::ExecutionEnded {
-                request_id: RequestId(11),
-                state: AssemblyState(1),
-                last: Some(PartId(0)),
-                skill: PartId(1),
-                outcome: ExecOutcome::ProtectiveStop,
-                detail: "stop".into(),
-            },
+            protective_stop(11),
             Record::EpisodeEnd { phase: PlannerPhase::Robot, episode: 1 },
             Record::ScopedFlag {
                 state: AssemblyState(1),
@@ -718,6 +711,18 @@ mod tests {
             && matches!(e.execution, Execution::Failed { .. }) && e.last == Some(PartId(0))));
     }
 
+    /// Request `request_id`, skill 1 after skill 0 in state 1, ended in a protective stop.
+    fn protective_stop(request_id: u64) -> Record {
+        Record::ExecutionEnded {
+            request_id: RequestId(request_id),
+            state: AssemblyState(1),
+            last: Some(PartId(0)),
+            skill: PartId(1),
+            outcome: ExecOutcome::ProtectiveStop,
+            detail: "stop".into(),
+        }
+    }
+
     fn past(request_id: u64, state: u64, last: Option<u8>, skill: u8, seconds: f64) -> PastExecution {
         PastExecution {
             request_id: RequestId(request_id),
@@ -739,14 +744,7 @@ mod tests {
             },
             timing(10, 0, 4.0),
             Record::Flag { state: AssemblyState(1), skill: PartId(2), set: true, reason: "jig".into() },
-            Record::ExecutionEnded {
-                request_id: RequestId(11),
-                state: AssemblyState(1),
-                last: Some(PartId(0)),
-                skill: PartId(1),
-                outcome: ExecOutcome::ProtectiveStop,
-                detail: "stop".into(),
-            },
+            protective_stop(11),
             Record::EpisodeEnd { phase: PlannerPhase::Robot, episode: 1 },
             // A second record of a request is still an execution the journal holds; `Past` replays it once.
             timing(10, 0, 4.0),

@@ -433,9 +433,11 @@ fn with_robot(
     );
     let desk = OperatorDesk::new(&robot_node, cell, publisher)?;
     let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout, desk, twin.answers())?;
-    let report = |end, ls: LearningState, twin: &IpcTwin, phase2| PlannerReport {
+    // `twin_episodes`: those that ended whole (a termination in phase 1 cuts one short, which the learning's counter
+    // counts from its start).
+    let report = |end, twin_episodes, ls: LearningState, twin: &IpcTwin, phase2| PlannerReport {
         end,
-        twin_episodes: ls.counters.twin_episodes,
+        twin_episodes,
         journal_records: twin.journal_len(),
         stats: twin.stats,
         torn_record_dropped: false,
@@ -449,17 +451,16 @@ fn with_robot(
         ends.record(ls, twin, &mut listeners, episode.valid)
     });
     let Some(phase1) = unless_terminated(phase1)? else {
-        ls.counters.twin_episodes = ends.ended;
-        return Ok(report(PlannerEnd::TerminationRequested, ls, twin, None));
+        return Ok(report(PlannerEnd::TerminationRequested, ends.ended, ls, twin, None));
     };
     if !phase1.ready {
         tracing::warn!(episodes = ls.counters.twin_episodes, "phase 1 found no valid sequence: nothing for the robot");
-        return Ok(report(PlannerEnd::NoValidSequence, ls, twin, None));
+        return Ok(report(PlannerEnd::NoValidSequence, ls.counters.twin_episodes, ls, twin, None));
     }
 
     // Phase 2 starts against a connected bridge, after taking in what it still holds.
     if unless_terminated(robot.start().map_err(DaemonError::from))?.is_none() {
-        return Ok(report(PlannerEnd::TerminationRequested, ls, twin, None));
+        return Ok(report(PlannerEnd::TerminationRequested, ls.counters.twin_episodes, ls, twin, None));
     }
     let phase1_episodes = ls.counters.twin_episodes;
     let log_path = options.data.join(PHASE2_LOG);
@@ -530,7 +531,7 @@ fn with_robot(
         robot: robot.stats,
     };
     tracing::info!(end = ?end, episodes = phase2.episodes, "planner done");
-    Ok(report(end, ls, twin, Some(phase2)))
+    Ok(report(end, ls.counters.twin_episodes, ls, twin, Some(phase2)))
 }
 
 /// The planner's lock file in its data folder (`ipc_services::data_lock`).
