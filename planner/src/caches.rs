@@ -170,11 +170,65 @@ impl EvaluationCache {
         if sets.len() == 1 { sets.iter().next().copied() } else { None }
     }
 
+    /// Every recorded answer of `skill` over `set`, by key.
+    fn keys_of(
+        &self,
+        fingerprint: u64,
+        skill: PartId,
+        set: AssemblyState,
+    ) -> impl Iterator<Item = (AssemblyState, &Evaluated)> + '_ {
+        let range = (fingerprint, skill, set, AssemblyState(0))..=(fingerprint, skill, set, AssemblyState(u64::MAX));
+        self.skills.range(range).map(|((_, _, _, key), e)| (*key, e))
+    }
+
+    /// Whether `skill` succeeds at some key that agrees with `base` outside `free` (the keys it can have once some
+    /// of the parts of `free` are added): false only when every such key is recorded as a failure (with
+    /// `absent_fails`, a key never recorded counts as a failure too: the answers hold every reachable key, so one
+    /// that is absent is never reached).
+    fn succeeds_within(
+        &self,
+        fingerprint: u64,
+        skill: PartId,
+        set: AssemblyState,
+        base: AssemblyState,
+        free: AssemblyState,
+        absent_fails: bool,
+    ) -> bool {
+        let fixed = set.0 & !free.0;
+        if free.count() <= 12 {
+            // Every subset of the free bits, by the standard subset walk.
+            let mut subset = free.0;
+            loop {
+                let key = AssemblyState(base.0 | subset);
+                match self.skills.get(&(fingerprint, skill, set, key)) {
+                    Some(e) if e.outcome.is_success() => return true,
+                    None if !absent_fails => return true,
+                    _ => {}
+                }
+                if subset == 0 {
+                    return false;
+                }
+                subset = (subset - 1) & free.0;
+            }
+        }
+        // Too many subsets to walk: the recorded keys instead (a skill's answers are far fewer than 2^13).
+        let mut recorded = 0u64;
+        for (key, e) in self.keys_of(fingerprint, skill, set) {
+            if key.0 & fixed != base.0 & fixed {
+                continue;
+            }
+            if e.outcome.is_success() {
+                return true;
+            }
+            recorded += 1;
+        }
+        !absent_fails && (free.count() >= 64 || recorded < 1u64 << free.count())
+    }
+
     /// Whether `skill` can still succeed in some state after `state`, with the parts of `later` still to come
     /// (`state` itself included): false only when every key it can have from here on is recorded as a failure
-    /// (with `absent_fails`, a key never recorded counts as a failure too: the answers hold every reachable key,
-    /// so one that is absent is never reached). A finger trap whose neighbour is placed fails here at once, not
-    /// only when it is the last skill left. Keys beyond 2^12 per question are not tried: the answer is then true.
+    /// (with `absent_fails`, absent keys count as failures: see [`Self::succeeds_within`]). A finger trap whose
+    /// neighbour is placed fails here at once, not only when it is the last skill left.
     pub fn can_still_succeed(
         &self,
         fingerprint: u64,
@@ -186,23 +240,32 @@ impl EvaluationCache {
         let Some(set) = self.skill_set(fingerprint, skill) else { return true };
         let base = state.masked(set);
         let free = AssemblyState(later.masked(set).0 & !(1u64 << skill.0) & !state.0);
-        if free.count() > 12 {
-            return true;
-        }
-        // Every subset of the free bits, by the standard subset walk.
-        let mut subset = free.0;
-        loop {
-            let key = AssemblyState(base.0 | subset);
-            match self.skills.get(&(fingerprint, skill, set, key)) {
-                Some(e) if e.outcome.is_success() => return true,
-                None if !absent_fails => return true,
-                _ => {}
-            }
-            if subset == 0 {
+        self.succeeds_within(fingerprint, skill, set, base, free, absent_fails)
+    }
+
+    /// Whether some complete plan can take `k` right after `j`, as far as the recorded answers tell: false when `j`
+    /// never succeeds without `k` in place (`j` needs `k`), or `k` never succeeds with `j` in place (`k` must come
+    /// before `j`). Both are rules of the keys, so a search may drop the pair from its relaxations (and its steps)
+    /// without losing a plan; with `absent_fails` as in [`Self::succeeds_within`].
+    pub fn may_follow(&self, fingerprint: u64, j: PartId, k: PartId, absent_fails: bool) -> bool {
+        if let Some(set) = self.skill_set(fingerprint, j)
+            && set.contains(k)
+        {
+            let free = AssemblyState(set.0 & !(1u64 << j.0) & !(1u64 << k.0));
+            if !self.succeeds_within(fingerprint, j, set, AssemblyState::EMPTY, free, absent_fails) {
                 return false;
             }
-            subset = (subset - 1) & free.0;
         }
+        if let Some(set) = self.skill_set(fingerprint, k)
+            && set.contains(j)
+        {
+            let free = AssemblyState(set.0 & !(1u64 << j.0) & !(1u64 << k.0));
+            let base = AssemblyState::EMPTY.with(j);
+            if !self.succeeds_within(fingerprint, k, set, base, free, absent_fails) {
+                return false;
+            }
+        }
+        true
     }
 
     /// Whether taking `skill` in `state` still leaves every other skill of the `parts` able to succeed later, as

@@ -133,6 +133,38 @@ impl LearningState {
         Ok(outcome)
     }
 
+    /// Asks the twin for every key of each skill whose set has at most `max_keys` of them (the subsets of its set
+    /// without its own part), so that its rule is known whole: which parts it needs and which close it off. The
+    /// searches then see every pair no plan can hold and every step into a dead end that the rule makes, which the
+    /// keys reached along one plan do not tell. Returns how many of the keys asked now failed.
+    pub fn learn_rules<S>(&mut self, twin: &mut dyn TwinEvaluator<Stop = S>, max_keys: usize) -> Result<u32, S> {
+        let mut failures = 0u32;
+        for skill in unassembled(AssemblyState::EMPTY, self.parts()) {
+            let new = self.known_skill(AssemblyState::EMPTY, skill).is_none();
+            if !self.skill(twin, AssemblyState::EMPTY, skill)?.is_success() && new {
+                failures += 1;
+            }
+            let Some(set) = self.evaluations.skill_set(self.cell.fingerprint, skill) else { continue };
+            let others = AssemblyState(set.0 & self.cell.full().0 & !(1u64 << skill.0));
+            if others.count() >= usize::BITS || 1usize << others.count() > max_keys {
+                continue;
+            }
+            let mut subset = others.0;
+            loop {
+                let key = AssemblyState(subset);
+                let new = self.known_skill(key, skill).is_none();
+                if !self.skill(twin, key, skill)?.is_success() && new {
+                    failures += 1;
+                }
+                if subset == 0 {
+                    break;
+                }
+                subset = (subset - 1) & others.0;
+            }
+        }
+        Ok(failures)
+    }
+
     pub fn known_skill(&self, state: AssemblyState, skill: PartId) -> Option<Outcome> {
         self.evaluations.skill(self.cell.fingerprint, state, skill).map(|e| e.outcome)
     }

@@ -24,7 +24,7 @@
 //! it can be at most. Limits count expansions, never time, so a result is a function of its inputs (the core has
 //! no clocks).
 
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::{BinaryHeap, HashMap, HashSet};
 use std::hash::BuildHasherDefault;
 
 use ipc_types::PartId;
@@ -44,8 +44,11 @@ type Fixed = BuildHasherDefault<std::collections::hash_map::DefaultHasher>;
 pub struct SearchLimits {
     /// Nodes expanded before the search answers with its incumbent and gap.
     pub expansions: usize,
-    /// Backtracking steps the first greedy dive may take out of dead ends.
-    pub dive_backtracks: usize,
+    /// Nodes the first dive may visit looking for an incumbent (each later dive a hundredth of it).
+    pub dive_nodes: usize,
+    /// Nodes the search may store (its memory: about [`BYTES_PER_NODE`] bytes each) before it answers with its
+    /// incumbent and gap.
+    pub stored: usize,
     /// The search may stop once its proven lower bound reaches this (the stopping rule needs no more than "no plan
     /// is cheaper than this"); infinite: search to the optimum.
     pub enough: f64,
@@ -53,7 +56,17 @@ pub struct SearchLimits {
 
 impl Default for SearchLimits {
     fn default() -> SearchLimits {
-        SearchLimits { expansions: 2_000_000, dive_backtracks: 10_000, enough: f64::INFINITY }
+        SearchLimits { expansions: 2_000_000, dive_nodes: 1_000_000, stored: 8_000_000, enough: f64::INFINITY }
+    }
+}
+
+/// What one stored node costs the search, about: the node, its index entry and its open-list entries.
+pub const BYTES_PER_NODE: usize = 112;
+
+impl SearchLimits {
+    /// Limits that keep the search's memory under `megabytes`.
+    pub fn within_memory(self, megabytes: usize) -> SearchLimits {
+        SearchLimits { stored: megabytes.saturating_mul(1 << 20) / BYTES_PER_NODE, ..self }
     }
 }
 
@@ -70,6 +83,19 @@ pub struct Searched {
     pub expanded: usize,
     /// Nodes stored (the search's memory is this many entries).
     pub stored: usize,
+    /// Which limit stopped the search before it proved its answer (None when proven, or stopped by `enough`).
+    pub stopped_by: Option<SearchLimit>,
+}
+
+/// The limit that stopped a search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SearchLimit {
+    /// [`SearchLimits::expansions`].
+    Expansions,
+    /// [`SearchLimits::stored`].
+    Memory,
+    /// The caller's `stop` (a time limit).
+    Caller,
 }
 
 impl Searched {
@@ -84,9 +110,10 @@ impl Searched {
 }
 
 /// The pair costs and the bound derived from them.
-pub struct Costs<'c> {
+pub struct Costs {
     parts: usize,
-    cost: &'c dyn Fn(Option<PartId>, PartId) -> f64,
+    /// `cost(last, skill)` by [`pair_slot`]; infinite for a step that may not be taken.
+    table: Vec<f64>,
     /// For each skill, its possible predecessors (None: the start) by rising cost.
     entries: Vec<Vec<(Option<PartId>, f64)>>,
     /// For each predecessor (index 0: the start, i + 1: skill i), its possible successors by rising cost.
@@ -99,17 +126,43 @@ pub struct Costs<'c> {
     reduced_entries: Vec<Vec<(Option<PartId>, f64)>>,
 }
 
-impl std::fmt::Debug for Costs<'_> {
+impl std::fmt::Debug for Costs {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Costs").field("parts", &self.parts).finish_non_exhaustive()
     }
 }
 
-impl<'c> Costs<'c> {
+/// Where the pair (`skill` after `last`) sits in a table of `(parts + 1) * parts`: row 0 for the first skill.
+fn pair_slot(parts: usize, last: Option<PartId>, skill: PartId) -> usize {
+    last.map_or(0, |j| j.index() + 1) * parts + skill.index()
+}
+
+impl Costs {
     /// `cost(last, skill)`: the cost of `skill` right after `last` (None: first); an infinite cost is a step that
     /// may not be taken.
-    pub fn new(parts: usize, cost: &'c dyn Fn(Option<PartId>, PartId) -> f64) -> Costs<'c> {
+    pub fn new(parts: usize, cost: &dyn Fn(Option<PartId>, PartId) -> f64) -> Costs {
+        Costs::ruled(parts, cost, &|_, _| true)
+    }
+
+    /// The same, where `may_follow(j, k)` is false for the pairs that no complete plan can hold (`k` right after
+    /// `j`), as the twin's rules say (`EvaluationCache::may_follow`): they cost nothing to a plan, and taking them
+    /// out of the relaxations is what makes the bound see that every sub-assembly must be left for another.
+    pub fn ruled(
+        parts: usize,
+        cost: &dyn Fn(Option<PartId>, PartId) -> f64,
+        may_follow: &dyn Fn(PartId, PartId) -> bool,
+    ) -> Costs {
         let ids: Vec<PartId> = (0..parts).filter_map(|i| u8::try_from(i).ok()).map(PartId).collect();
+        let mut table = vec![f64::INFINITY; (parts + 1) * parts];
+        for &k in &ids {
+            table[pair_slot(parts, None, k)] = cost(None, k);
+            for &j in ids.iter().filter(|&&j| j != k) {
+                if may_follow(j, k) {
+                    table[pair_slot(parts, Some(j), k)] = cost(Some(j), k);
+                }
+            }
+        }
+        let cost = |last: Option<PartId>, k: PartId| table[pair_slot(parts, last, k)];
         let by_cost = |a: &f64, b: &f64| a.total_cmp(b);
         let entries: Vec<Vec<(Option<PartId>, f64)>> = ids
             .iter()
@@ -136,7 +189,7 @@ impl<'c> Costs<'c> {
                 row
             })
             .collect();
-        let (entering, leaving) = assignment_potentials(parts, cost);
+        let (entering, leaving) = assignment_potentials(parts, &cost);
         let reduced_entries = entries
             .iter()
             .enumerate()
@@ -149,11 +202,11 @@ impl<'c> Costs<'c> {
                 row
             })
             .collect();
-        Costs { parts, cost, entries, exits, entering, leaving, reduced_entries }
+        Costs { parts, table, entries, exits, entering, leaving, reduced_entries }
     }
 
     pub fn step(&self, last: Option<PartId>, skill: PartId) -> f64 {
-        (self.cost)(last, skill)
+        self.table.get(pair_slot(self.parts, last, skill)).copied().unwrap_or(f64::INFINITY)
     }
 
     /// The admissible bound on the rest of a plan from `at` (see the module's text); infinite when some remaining
@@ -329,12 +382,30 @@ const DIVE_EVERY: usize = 20_000;
 pub fn best_plan<S>(
     parts: usize,
     from: EtState,
-    costs: &Costs<'_>,
+    costs: &Costs,
     feasible: &mut dyn FnMut(EtState) -> Result<Vec<PartId>, S>,
     limits: SearchLimits,
 ) -> Result<Searched, S> {
+    best_plan_until(parts, from, costs, feasible, limits, &mut || false)
+}
+
+/// Expansions between two questions to a caller's `stop`.
+const ASK_STOP_EVERY: usize = 1024;
+
+/// [`best_plan`] that also answers with its incumbent and gap once `stop()` says so (asked every
+/// [`ASK_STOP_EVERY`] expansions): a command with a time limit keeps its clock, the search has none.
+pub fn best_plan_until<S>(
+    parts: usize,
+    from: EtState,
+    costs: &Costs,
+    feasible: &mut dyn FnMut(EtState) -> Result<Vec<PartId>, S>,
+    limits: SearchLimits,
+    stop: &mut dyn FnMut() -> bool,
+) -> Result<Searched, S> {
     let full = ipc_types::AssemblyState::full(parts);
-    let mut incumbent = dive(full, from, costs, feasible, limits.dive_backtracks)?;
+    // Nodes from which nothing completes, as the dives found them: neither a dive nor the search enters them again.
+    let mut dead: HashSet<EtState, Fixed> = HashSet::default();
+    let mut incumbent = dive(full, from, costs, feasible, limits.dive_nodes, &mut dead)?;
     let mut nodes: Vec<Node> = vec![Node { at: from, g: 0.0, parent: u32::MAX, skill: None, closed: false }];
     let mut index: HashMap<EtState, u32, Fixed> = HashMap::default();
     index.insert(from, 0);
@@ -346,9 +417,10 @@ pub fn best_plan<S>(
     };
     let mut expanded = 0usize;
     let mut lower_bound = root;
+    let mut stopped_by = None;
     while let Some(top) = open.pop() {
         let node = nodes[top.node as usize];
-        if node.closed || top.g > node.g {
+        if node.closed || top.g > node.g || dead.contains(&node.at) {
             continue;
         }
         lower_bound = lower_bound.max(top.f);
@@ -362,16 +434,31 @@ pub fn best_plan<S>(
             open.clear();
             break;
         }
-        if expanded >= limits.expansions || lower_bound >= limits.enough {
+        let asked_to_stop = expanded.is_multiple_of(ASK_STOP_EVERY) && expanded > 0 && stop();
+        if expanded >= limits.expansions
+            || nodes.len() >= limits.stored
+            || lower_bound >= limits.enough
+            || asked_to_stop
+        {
+            if lower_bound < limits.enough {
+                stopped_by = Some(if asked_to_stop {
+                    SearchLimit::Caller
+                } else if expanded >= limits.expansions {
+                    SearchLimit::Expansions
+                } else {
+                    SearchLimit::Memory
+                });
+            }
             open.push(top);
             break;
         }
         expanded += 1;
         nodes[top.node as usize].closed = true;
-        if expanded.is_multiple_of(DIVE_EVERY) {
+        if expanded.is_multiple_of(DIVE_EVERY) || (incumbent.is_none() && expanded.is_multiple_of(DIVE_EVERY / 20)) {
             // Anytime: a dive from the most promising open node may improve the incumbent long before the search
-            // proves anything, which tightens the gap a stopped search reports.
-            if let Some((rest, cost)) = dive(full, node.at, costs, feasible, limits.dive_backtracks / 10)?
+            // proves anything, which tightens the gap a stopped search reports (and, while the search holds no
+            // plan yet, gives it one).
+            if let Some((rest, cost)) = dive(full, node.at, costs, feasible, limits.dive_nodes / 100, &mut dead)?
                 && beats(node.g + cost, &incumbent)
             {
                 let mut plan = path_to(&nodes, top.node);
@@ -385,6 +472,9 @@ pub fn best_plan<S>(
                 continue;
             }
             let next = node.at.after(k);
+            if dead.contains(&next) {
+                continue;
+            }
             let g = node.g + step;
             let h = costs.bound(next);
             let f = g + h;
@@ -407,20 +497,25 @@ pub fn best_plan<S>(
         }
     }
     let proven = open.is_empty();
+    if incumbent.is_none() && !proven {
+        // A search stopped without a plan still owes its caller one where one exists: one last dive, from the
+        // start, over what the search learned is dead.
+        incumbent = dive(full, from, costs, feasible, limits.dive_nodes, &mut dead)?;
+    }
     let lower_bound = match (&incumbent, proven) {
         (Some((_, cost)), true) => *cost,
         (None, true) => f64::INFINITY,
         (Some((_, cost)), false) => lower_bound.min(*cost),
         (None, false) => lower_bound,
     };
-    Ok(Searched { plan: incumbent, lower_bound, proven, expanded, stored: nodes.len() })
+    Ok(Searched { plan: incumbent, lower_bound, proven, expanded, stored: nodes.len(), stopped_by })
 }
 
 /// [`best_plan`] where `feasible` always answers (every step is known, or asked of a twin that cannot stop).
 pub fn best_plan_over_known(
     parts: usize,
     from: EtState,
-    costs: &Costs<'_>,
+    costs: &Costs,
     feasible: &mut dyn FnMut(EtState) -> Vec<PartId>,
     limits: SearchLimits,
 ) -> Searched {
@@ -439,14 +534,17 @@ fn path_to(nodes: &[Node], mut at: u32) -> Vec<PartId> {
     plan
 }
 
-/// A first complete plan: at each node the step of least cost plus bound (ties to the lowest id), backing out
-/// of dead ends, at most `backtracks` times.
+/// A first complete plan: a depth-first dive that takes, at each node, the step of least cost plus bound (ties
+/// to the lowest id), and backs out of a node whose every step was tried, remembering it in `dead` so that no
+/// later dive (nor the best-first search) enters it again. With that memory the dive is complete: it finds a plan
+/// whenever one exists, unless it visits `budget` nodes first.
 fn dive<S>(
     full: ipc_types::AssemblyState,
     from: EtState,
-    costs: &Costs<'_>,
+    costs: &Costs,
     steps_at: &mut dyn FnMut(EtState) -> Result<Vec<PartId>, S>,
-    backtracks: usize,
+    budget: usize,
+    dead: &mut HashSet<EtState, Fixed>,
 ) -> Result<Option<(Vec<PartId>, f64)>, S> {
     // Each level: the node, its cost so far, and its children left to try, best last.
     type Level = (EtState, f64, Vec<(f64, PartId)>);
@@ -460,9 +558,12 @@ fn dive<S>(
         out.sort_by(|a, b| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)));
         out
     };
+    if dead.contains(&from) {
+        return Ok(None);
+    }
     let first = steps_at(from)?;
     stack.push((from, 0.0, children(from, first)));
-    let mut left = backtracks;
+    let mut visited = 1usize;
     while let Some((at, g, rest)) = stack.last_mut() {
         if at.state == full {
             let plan: Vec<PartId> = stack.iter().skip(1).filter_map(|(n, _, _)| n.last).collect();
@@ -473,14 +574,19 @@ fn dive<S>(
         match rest.pop() {
             Some((_, k)) => {
                 let next = at.after(k);
+                if dead.contains(&next) {
+                    continue;
+                }
+                if visited >= budget {
+                    return Ok(None);
+                }
+                visited += 1;
                 let steps = steps_at(next)?;
                 stack.push((next, g + costs.step(at.last, k), children(next, steps)));
             }
             None => {
-                if left == 0 {
-                    return Ok(None);
-                }
-                left -= 1;
+                // Every way on from here was tried: nothing completes from this node.
+                dead.insert(at);
                 stack.pop();
             }
         }

@@ -158,14 +158,21 @@ impl Truth {
         limits: SearchLimits,
     ) -> Searched {
         let cost = |last: Option<PartId>, k: PartId| timing.expected(last, k);
-        let costs = Costs::new(self.cell.parts, &cost);
+        let costs = self.costs(&cost);
         best_plan_over_known(self.cell.parts, from, &costs, &mut |at| self.steps(at, excluded), limits)
+    }
+
+    /// The search's costs under `cost`, without the pairs the answers' rules leave out of every plan.
+    fn costs(&self, cost: &dyn Fn(Option<PartId>, PartId) -> f64) -> Costs {
+        let fp = self.cell.fingerprint;
+        let absent_fails = self.walked.is_none();
+        Costs::ruled(self.cell.parts, cost, &|j, k| self.results.may_follow(fp, j, k, absent_fails))
     }
 
     /// The least-cost complete plan in this world under other pair costs (the twin's own estimate, say), proven
     /// by the search.
     pub fn best_under(&self, cost: &dyn Fn(Option<PartId>, PartId) -> f64) -> Option<(Vec<PartId>, f64)> {
-        let costs = Costs::new(self.cell.parts, cost);
+        let costs = self.costs(cost);
         let none = BTreeSet::new();
         best_plan_over_known(
             self.cell.parts,

@@ -12,6 +12,9 @@ use crate::twin::TwinEvaluator;
 use super::explore::RESOLUTION;
 use super::{Edge, StateGraph, pair_index};
 
+/// The most keys of one skill that phase 1 asks the twin for, to know its rule whole, on a cell planned by search.
+pub const RULE_KEYS: usize = 1 << 10;
+
 /// Phase 1 of the model strategy: the twin's complete map, in twin episodes.
 #[derive(Debug, Clone, Default)]
 pub struct TwinMap {
@@ -143,9 +146,9 @@ impl TwinMap {
         costs: Option<&[f64]>,
     ) -> Result<TwinEpisode, S> {
         ls.counters.twin_episodes += 1;
+        let mut failures = ls.learn_rules(twin, RULE_KEYS)?;
         let pairs = (ls.parts() + 1) * ls.parts();
         let uniform = vec![1.0; pairs];
-        let mut failures = 0u32;
         let none = BTreeSet::new();
         let found = super::searched::best_plan_from(
             ls,

@@ -50,10 +50,10 @@ pub use estimates::Estimates;
 pub use explore::most_informative_plan;
 pub use graph::{Edge, StateGraph, plan_pairs, plan_pairs_after};
 pub use learner::{ModelLearner, Review};
-pub use map::TwinMap;
+pub use map::{RULE_KEYS, TwinMap};
 pub use parameters::{AfterStop, ExploreRule, ModelParams};
 pub use prior::DurationPrior;
-pub use searched::by_search;
+pub use searched::{by_search, prove};
 pub use stopping::{StopCheck, stop_check};
 
 /// The cost of a step from a table by [`pair_index`], as the search takes it (a pair outside the table may not be

@@ -17,7 +17,7 @@ use ipc_types::{Outcome, PartId};
 
 use crate::learning::LearningState;
 use crate::rng::SeededRng;
-use crate::search::{Costs, SearchLimits, best_plan};
+use crate::search::{Costs, SearchLimits, Searched, best_plan, best_plan_until};
 use crate::tables::{EtState, unassembled};
 use crate::twin::TwinEvaluator;
 
@@ -96,7 +96,7 @@ pub(super) fn best_plan_from<S>(
 ) -> Result<Option<(Vec<PartId>, f64)>, S> {
     let parts = ls.parts();
     let cost = pair_cost(parts, pair_costs);
-    let costs = Costs::new(parts, &cost);
+    let costs = ruled_costs(ls, &cost);
     let found = best_plan(
         parts,
         at,
@@ -105,6 +105,40 @@ pub(super) fn best_plan_from<S>(
         SearchLimits { expansions, ..SearchLimits::default() },
     )?;
     Ok(found.plan)
+}
+
+/// The fastest complete plan under `pair_costs` (by [`super::pair_index`]) over what the twin passes, with its
+/// proven lower bound: the rules of every skill with at most [`super::map::RULE_KEYS`] keys asked of the twin first
+/// (so that the bound sees the pairs no plan holds), then the search within `limits` or until `stop()`. The one
+/// proof behind `twinplan optimum`, for any number of parts.
+pub fn prove<S>(
+    ls: &mut LearningState,
+    twin: &mut dyn TwinEvaluator<Stop = S>,
+    pair_costs: &[f64],
+    limits: SearchLimits,
+    stop: &mut dyn FnMut() -> bool,
+) -> Result<Searched, S> {
+    ls.learn_rules(twin, super::map::RULE_KEYS)?;
+    let parts = ls.parts();
+    let cost = pair_cost(parts, pair_costs);
+    let costs = ruled_costs(ls, &cost);
+    let none = std::collections::BTreeSet::new();
+    let mut ignored = 0u32;
+    best_plan_until(
+        parts,
+        EtState::START,
+        &costs,
+        &mut |node| steps(ls, twin, true, &none, node, &mut ignored),
+        limits,
+        stop,
+    )
+}
+
+/// The search's costs under `cost`, without the pairs the twin's rules leave out of every plan (a key never
+/// answered counts as possible: the rules are only as complete as the keys the twin was asked).
+pub(super) fn ruled_costs(ls: &LearningState, cost: &dyn Fn(Option<PartId>, PartId) -> f64) -> Costs {
+    let fingerprint = ls.cell.fingerprint;
+    Costs::ruled(ls.parts(), cost, &|j, k| ls.evaluations.may_follow(fingerprint, j, k, false))
 }
 
 /// The stopping rule's statistic by search (see the module's text): up to `samples` joint posterior draws; in
@@ -125,7 +159,7 @@ pub(super) fn stop_check<S>(
     let mut ignored = 0u32;
     super::stopping::tally_draws(estimates, plan, samples.min(MAX_DRAWS), confidence, rng, |draw, cost_of_plan| {
         let cost = pair_cost(parts, draw);
-        let costs = Costs::new(parts, &cost);
+        let costs = ruled_costs(ls, &cost);
         // The draw's best plan is not needed, only whether any plan beats the greedy one by more than the tolerance.
         let enough = cost_of_plan / (1.0 + tolerance) - 1e-9;
         let limits = SearchLimits { expansions: DRAW_EXPANSIONS, enough, ..SearchLimits::default() };
