@@ -186,6 +186,9 @@ pub struct PhysicalEpisode {
     pub stuck: bool,
     /// The episode ended because the robot was lost mid-skill.
     pub interrupted: bool,
+    /// The learner held no complete plan at the episode's start, so nothing was sent (absent in older logs).
+    #[serde(default)]
+    pub no_plan: bool,
 }
 
 impl PhysicalEpisode {

@@ -52,16 +52,24 @@ pub struct SearchLimits {
     /// The search may stop once its proven lower bound reaches this (the stopping rule needs no more than "no plan
     /// is cheaper than this"); infinite: search to the optimum.
     pub enough: f64,
+    /// The search may stop once its incumbent is proven within this fraction of the optimum (0: to the optimum).
+    pub gap: f64,
 }
 
 impl Default for SearchLimits {
     fn default() -> SearchLimits {
-        SearchLimits { expansions: 2_000_000, dive_nodes: 1_000_000, stored: 8_000_000, enough: f64::INFINITY }
+        SearchLimits {
+            expansions: 2_000_000,
+            dive_nodes: 1_000_000,
+            stored: 8_000_000,
+            enough: f64::INFINITY,
+            gap: 0.0,
+        }
     }
 }
 
 /// What one stored node costs the search, about: the node, its index entry and its open-list entries.
-pub const BYTES_PER_NODE: usize = 112;
+pub const BYTES_PER_NODE: usize = 140;
 
 impl SearchLimits {
     /// Limits that keep the search's memory under `megabytes`.
@@ -83,7 +91,8 @@ pub struct Searched {
     pub expanded: usize,
     /// Nodes stored (the search's memory is this many entries).
     pub stored: usize,
-    /// Which limit stopped the search before it proved its answer (None when proven, or stopped by `enough`).
+    /// Which limit stopped the search before it proved its answer (None when proven, or stopped by `enough` or
+    /// `gap`).
     pub stopped_by: Option<SearchLimit>,
 }
 
@@ -405,7 +414,10 @@ pub fn best_plan_until<S>(
     let full = ipc_types::AssemblyState::full(parts);
     // Nodes from which nothing completes, as the dives found them: neither a dive nor the search enters them again.
     let mut dead: HashSet<EtState, Fixed> = HashSet::default();
-    let mut incumbent = dive(full, from, costs, feasible, limits.dive_nodes, &mut dead)?;
+    let mut incumbent = match dive(full, from, costs, feasible, limits.dive_nodes, &mut dead)? {
+        Some((plan, cost)) => Some(improve(from, plan, cost, costs, feasible)?),
+        None => None,
+    };
     let mut nodes: Vec<Node> = vec![Node { at: from, g: 0.0, parent: u32::MAX, skill: None, closed: false }];
     let mut index: HashMap<EtState, u32, Fixed> = HashMap::default();
     index.insert(from, 0);
@@ -435,12 +447,11 @@ pub fn best_plan_until<S>(
             break;
         }
         let asked_to_stop = expanded.is_multiple_of(ASK_STOP_EVERY) && expanded > 0 && stop();
-        if expanded >= limits.expansions
-            || nodes.len() >= limits.stored
-            || lower_bound >= limits.enough
-            || asked_to_stop
-        {
-            if lower_bound < limits.enough {
+        let close_enough =
+            limits.gap > 0.0 && incumbent.as_ref().is_some_and(|(_, best)| lower_bound * (1.0 + limits.gap) >= *best);
+        let enough = lower_bound >= limits.enough || close_enough;
+        if expanded >= limits.expansions || nodes.len() >= limits.stored || enough || asked_to_stop {
+            if !enough {
                 stopped_by = Some(if asked_to_stop {
                     SearchLimit::Caller
                 } else if expanded >= limits.expansions {
@@ -463,7 +474,7 @@ pub fn best_plan_until<S>(
             {
                 let mut plan = path_to(&nodes, top.node);
                 plan.extend(rest);
-                incumbent = Some((plan, node.g + cost));
+                incumbent = Some(improve(from, plan, node.g + cost, costs, feasible)?);
             }
         }
         for k in feasible(node.at)? {
@@ -532,6 +543,88 @@ fn path_to(nodes: &[Node], mut at: u32) -> Vec<PartId> {
     }
     plan.reverse();
     plan
+}
+
+/// The longest run of consecutive skills that [`improve`] moves as one.
+const MOVED_RUN: usize = 6;
+
+/// Feasibility checks one [`improve`] may make: a check walks the changed part of the plan.
+const IMPROVE_CHECKS: usize = 20_000;
+
+/// A better plan near `plan` (from `from`): moves of a run of up to [`MOVED_RUN`] consecutive skills to another
+/// place (Or-opt; costs are asymmetric, so no run is reversed), each kept only if it costs less and every step of
+/// the changed part is still one `steps_at` allows, until no move helps. A dive ends at the first plan it meets,
+/// often one sub-assembly out of place; this is what brings its incumbent to within rounding of the optimum on
+/// the generated cells, so that the search prunes with it.
+fn improve<S>(
+    from: EtState,
+    plan: Vec<PartId>,
+    cost: f64,
+    costs: &Costs,
+    steps_at: &mut dyn FnMut(EtState) -> Result<Vec<PartId>, S>,
+) -> Result<(Vec<PartId>, f64), S> {
+    let total = |p: &[PartId]| -> f64 {
+        let mut last = from.last;
+        let mut sum = 0.0;
+        for &k in p {
+            sum += costs.step(last, k);
+            last = Some(k);
+        }
+        sum
+    };
+    let mut known: HashMap<EtState, Vec<PartId>, Fixed> = HashMap::default();
+    let mut allows = |at: EtState, k: PartId| -> Result<bool, S> {
+        if let Some(steps) = known.get(&at) {
+            return Ok(steps.contains(&k));
+        }
+        let steps = steps_at(at)?;
+        let ok = steps.contains(&k);
+        known.insert(at, steps);
+        Ok(ok)
+    };
+    let (mut plan, mut cost) = (plan, cost);
+    let mut checks = 0usize;
+    let n = plan.len();
+    let mut improved = true;
+    while improved && checks < IMPROVE_CHECKS {
+        improved = false;
+        'moves: for run in 1..=MOVED_RUN.min(n.saturating_sub(1)) {
+            for i in 0..=n - run {
+                for j in 0..=n - run {
+                    if j == i {
+                        continue;
+                    }
+                    let mut candidate: Vec<PartId> = plan[..i].iter().chain(&plan[i + run..]).copied().collect();
+                    candidate.splice(j..j, plan[i..i + run].iter().copied());
+                    let c = total(&candidate);
+                    if c >= cost - RESOLUTION * cost.abs().max(1.0) {
+                        continue;
+                    }
+                    checks += 1;
+                    // The steps before the first changed place are the plan's own.
+                    let first = i.min(j);
+                    let mut at = plan[..first].iter().fold(from, |at, &k| at.after(k));
+                    let mut ok = true;
+                    for &k in &candidate[first..] {
+                        if !allows(at, k)? {
+                            ok = false;
+                            break;
+                        }
+                        at = at.after(k);
+                    }
+                    if ok {
+                        (plan, cost) = (candidate, c);
+                        improved = true;
+                        break 'moves;
+                    }
+                    if checks >= IMPROVE_CHECKS {
+                        break 'moves;
+                    }
+                }
+            }
+        }
+    }
+    Ok((plan, cost))
 }
 
 /// A first complete plan: a depth-first dive that takes, at each node, the step of least cost plus bound (ties

@@ -148,6 +148,7 @@ fn every_command_documents_exactly_the_keys_it_prints() {
     );
     run("twinplan eval --sequence", "", &["eval", "--sequence", "demonstrated"]);
     run("twinplan feasibility", "", &["feasibility", "--list", "--list-transits"]);
+    run("twinplan optimum", "", &["optimum"]);
     run("twinplan gen-cell", "", &["gen-cell", "pegboard", "--pegs", "3", "--out", &dir("gen")]);
     run("twinplan gen-cell", "", &["gen-cell", "structured", "--parts", "12", "--out", &dir("structured")]);
     run("twinplan install", "", &["install", "--root", &dir("root")]);

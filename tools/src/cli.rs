@@ -120,6 +120,11 @@ pub enum Command {
     /// Map every state reachable from the empty assembly, evaluating each skill there once.
     #[command(after_help = "Examples:\n  twinplan feasibility\n  twinplan feasibility --list --format json > map.json")]
     Feasibility(FeasibilityArgs),
+    /// The fastest complete plan of the cell, offline, with its proven lower bound and the gap between them.
+    #[command(
+        after_help = "Examples:\n  twinplan --cell cell.toml optimum\n  twinplan optimum --data /var/lib/twinplan --time-limit 300 --format json"
+    )]
+    Optimum(OptimumArgs),
     /// Generate a cell of a chosen size, for measuring growth.
     GenCell(GenCellArgs),
     /// The twin simulator role: serve evaluations of the cell over iceoryx2 until SIGTERM or SIGINT.
@@ -515,6 +520,23 @@ pub struct FeasibilityArgs {
     /// group's figures become bounds.
     #[arg(long, default_value_t = 1 << 21, value_name = "N")]
     pub max_states: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct OptimumArgs {
+    /// A data folder of `twinplan run --data` or `twinplan planner --data`: plan with its measured times (the
+    /// learner's estimate from them) instead of the twin's nominal estimate alone.
+    #[arg(long, value_name = "DIR")]
+    pub data: Option<PathBuf>,
+    /// Seconds the search may take before it answers with its best plan and the gap it has proven.
+    #[arg(long, default_value_t = 60.0, value_name = "S")]
+    pub time_limit: f64,
+    /// Megabytes the search may hold before it answers with its best plan and the gap it has proven.
+    #[arg(long, default_value_t = 1024, value_name = "MB")]
+    pub memory_limit: usize,
+    /// Stop once the plan is proven within this many percent of the optimum (0: prove the optimum itself).
+    #[arg(long, default_value_t = 0.0, value_name = "PCT")]
+    pub gap: f64,
 }
 
 #[derive(Debug, Args)]

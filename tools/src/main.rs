@@ -35,6 +35,7 @@ fn main() -> ExitCode {
         Command::Check => commands::check::run(&cli.global),
         Command::Eval(args) => commands::eval::run(&cli.global, args),
         Command::Feasibility(args) => commands::feasibility::run(&cli.global, args),
+        Command::Optimum(args) => commands::optimum::run(&cli.global, args),
         Command::GenCell(args) => commands::gen_cell::run(&cli.global, args),
         Command::Sim(args) => commands::sim::run(&cli.global, args),
         Command::Planner(args) => commands::planner::run(&cli.global, args),

@@ -48,7 +48,7 @@ impl Restart {
     fn after(self, status: ExitStatus) -> bool {
         match self {
             Restart::Always => true,
-            Restart::OnFailure => !status.success() && !matches!(status.code(), Some(2 | 4)),
+            Restart::OnFailure => !status.success() && !matches!(status.code(), Some(1 | 2 | 4)),
             Restart::Never => false,
         }
     }

@@ -180,6 +180,8 @@ pub struct Phase2Report {
     pub plan: Vec<PartId>,
     /// Its expected time from the measurements (the timing cache's means), when every step has one.
     pub plan_expected_time_s: Option<f64>,
+    /// Physical episodes that sent the robot no skill.
+    pub empty_episodes: u64,
     pub robot: RobotStats,
 }
 
@@ -190,6 +192,9 @@ pub enum PlannerEnd {
     NoValidSequence,
     /// Every physical episode asked for has run.
     Phase2Done,
+    /// Phase 2 found no complete plan (operators' flags or the robot's failures removed the last one): the robot
+    /// was sent nothing and the run ends.
+    NoCompletePlan,
     TerminationRequested,
 }
 
@@ -397,6 +402,13 @@ pub struct Phase2Line {
     /// that did not measure it.
     #[serde(default)]
     pub planning_s: Option<f64>,
+    /// No complete plan is faster than this under the learner's estimate after the episode (the plan's own time
+    /// when proven); None where the learner has no such bound (the paper's agents, older lines).
+    #[serde(default)]
+    pub plan_lower_bound_s: Option<f64>,
+    /// Whether the plan is proven the fastest under the learner's estimate after the episode.
+    #[serde(default)]
+    pub plan_proven: bool,
 }
 
 /// Phase 1 by the strategy's rule for the paper's system (up to the first valid sequence), then `episodes`
@@ -467,6 +479,7 @@ fn with_robot(
     let mut log = Phase2Log::open(&log_path)?;
     let mut plan = Vec::new();
     let mut end = PlannerEnd::Phase2Done;
+    let mut empty_episodes = 0u64;
     let mut sequence = ends.sequence;
     for e in 1..=options.episodes {
         ipc_services::supervision::alive();
@@ -496,7 +509,25 @@ fn with_robot(
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0, |d| d.as_millis() as u64),
             planning_s: Some(planning_s),
+            plan_lower_bound_s: step.review.as_ref().and_then(|r| r.lower_bound_s),
+            plan_proven: step.review.as_ref().is_some_and(|r| r.proven),
         })?;
+        if step.episode.steps.is_empty() {
+            empty_episodes += 1;
+            tracing::warn!(
+                episode = e,
+                no_plan = step.episode.no_plan,
+                "physical episode executed nothing: the robot got no skill"
+            );
+        }
+        if step.episode.no_plan {
+            tracing::error!(
+                episode = e,
+                "no complete plan: the twin's answers and the flags leave no order that assembles every part"
+            );
+            end = PlannerEnd::NoCompletePlan;
+            break;
+        }
         sequence += 1;
         robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::Robot));
         tracing::info!(
@@ -528,6 +559,7 @@ fn with_robot(
         episodes: ls.counters.physical_episodes,
         plan,
         plan_expected_time_s,
+        empty_episodes,
         robot: robot.stats,
     };
     tracing::info!(end = ?end, episodes = phase2.episodes, "planner done");

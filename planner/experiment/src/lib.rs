@@ -399,6 +399,10 @@ pub fn median(values: impl IntoIterator<Item = Option<f64>>) -> Option<f64> {
 pub struct Summary {
     pub optimal_time_s: Option<f64>,
     pub optimal_plan: Vec<String>,
+    /// Whether the optimum is proven (false: the best plan the search found within its limits, at most
+    /// `optimum_gap_pct` above the true optimum, against which every regret is then measured).
+    pub optimum_proven: bool,
+    pub optimum_gap_pct: Option<f64>,
     pub spread_pct: Option<f64>,
     /// The plan the twin's duration estimate alone gives over the whole map, before any physical episode.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -488,6 +492,8 @@ pub fn summarize(truth: &Truth, names: &[String], results: &[RunResult]) -> Summ
         optimal_time_s: truth.optimum.fastest.as_ref().map(|p| p.cost),
         optimal_plan: truth.optimum.fastest.as_ref().map(|p| p.skills.iter().map(name).collect()).unwrap_or_default(),
         spread_pct: truth.optimum.spread_pct(),
+        optimum_proven: truth.optimum_proven(),
+        optimum_gap_pct: truth.optimum_gap_pct(),
         twin_estimate: None,
         strategies,
     }

@@ -233,6 +233,20 @@ impl Truth {
         self.feasible(plan).then(|| step_costs(plan, &|at, k| timing.expected(at.last, k)).iter().sum())
     }
 
+    /// Whether the fastest plan is proven: always where the truth walked every state (the dynamic program is
+    /// exact); where it was searched, when the search finished.
+    pub fn optimum_proven(&self) -> bool {
+        self.search.as_ref().is_none_or(|s| s.proven)
+    }
+
+    /// How far above the true optimum the fastest plan can be at most, percent (0 when proven).
+    pub fn optimum_gap_pct(&self) -> Option<f64> {
+        match &self.search {
+            Some(s) => s.gap_pct(),
+            None => self.optimum.fastest.as_ref().map(|_| 0.0),
+        }
+    }
+
     /// Dead-end states among the reachable ones, where the truth walked them.
     pub fn dead_end_states(&self) -> Option<usize> {
         let w = self.walked.as_ref()?;

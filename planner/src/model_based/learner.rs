@@ -25,6 +25,35 @@ pub struct Review {
     pub estimated_s: Option<f64>,
     /// The stopping rule's statistic, while the learner was still exploring.
     pub check: Option<StopCheck>,
+    /// No complete plan is faster than this under the posterior means (the greedy plan's own time when proven).
+    pub lower_bound_s: Option<f64>,
+    /// Whether the greedy plan is proven the fastest under the posterior means.
+    pub proven: bool,
+}
+
+/// What the learner's last plan search proved: its lower bound, whether its plan is the best, and whether it
+/// proved that no complete plan exists at all (then an episode has nothing to send).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanProof {
+    pub lower_bound_s: f64,
+    pub proven: bool,
+    pub none_exists: bool,
+}
+
+impl PlanProof {
+    fn of(found: &crate::search::Searched) -> PlanProof {
+        PlanProof {
+            lower_bound_s: found.lower_bound,
+            proven: found.proven,
+            none_exists: found.proven && found.plan.is_none(),
+        }
+    }
+
+    /// A plan from the state graph's dynamic program: exact over what is known.
+    fn exact(plan: &Option<(Vec<PartId>, f64)>) -> PlanProof {
+        let lower_bound_s = plan.as_ref().map_or(f64::INFINITY, |(_, c)| *c);
+        PlanProof { lower_bound_s, proven: true, none_exists: plan.is_none() }
+    }
 }
 
 /// What the state graph was built from: the versions of the twin's answers, the flags, the robot's failures and
@@ -45,6 +74,9 @@ pub struct ModelLearner {
     /// The physical episode after which the stopping rule fired.
     pub stopped_at: Option<u64>,
     graph: Option<(GraphKey, StateGraph)>,
+    /// What the last search for the greedy plan, and for the plan an episode follows, proved.
+    pub greedy_proof: Option<PlanProof>,
+    pub next_proof: Option<PlanProof>,
 }
 
 impl ModelLearner {
@@ -58,6 +90,8 @@ impl ModelLearner {
             failed_stamp: Stamp::fresh(),
             stopped_at: None,
             graph: None,
+            greedy_proof: None,
+            next_proof: None,
         }
     }
 
@@ -115,19 +149,15 @@ impl ModelLearner {
         let est = self.estimates(ls);
         if searched::by_search(ls) {
             let expansions = crate::search::SearchLimits::default().expansions;
-            return searched::best_plan_from(
-                ls,
-                twin,
-                self.pretrained,
-                &self.failed,
-                at,
-                &est.mean,
-                expansions,
-                &mut 0,
-            );
+            let found =
+                searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &est.mean, expansions, &mut 0)?;
+            self.greedy_proof = Some(PlanProof::of(&found));
+            return Ok(found.plan);
         }
         let graph = self.graph(ls);
-        Ok(graph.best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY }))
+        let plan = graph.best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY });
+        self.greedy_proof = Some(PlanProof::exact(&plan));
+        Ok(plan)
     }
 
     /// The plan the next episode follows: while exploring, the most informative plan (with the twin's prior and
@@ -157,26 +187,20 @@ impl ModelLearner {
             } else {
                 (est.mean, crate::search::SearchLimits::default().expansions)
             };
-            return Ok(searched::best_plan_from(
-                ls,
-                twin,
-                self.pretrained,
-                &self.failed,
-                at,
-                &costs,
-                expansions,
-                &mut 0,
-            )?
-            .map(|(p, _)| p));
+            let found =
+                searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &costs, expansions, &mut 0)?;
+            self.next_proof = Some(PlanProof::of(&found));
+            return Ok(found.plan.map(|(p, _)| p));
         }
         let (params, prior) = (self.params, self.prior.clone());
         let graph = self.graph(ls);
         if !exploring {
-            return Ok(graph
-                .best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY })
-                .map(|(p, _)| p));
+            let plan =
+                graph.best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY });
+            self.next_proof = Some(PlanProof::exact(&plan));
+            return Ok(plan.map(|(p, _)| p));
         }
-        Ok(match (params.explore, &prior) {
+        let plan = match (params.explore, &prior) {
             (ExploreRule::KnowledgeGradient, Some(prior)) => {
                 most_informative_plan(graph, &est, Some(prior), &params, at, &mut ls.rng)
             }
@@ -184,7 +208,11 @@ impl ModelLearner {
                 let optimistic = est.optimistic(params.beta);
                 graph.best_plan_from(at, |e: &Edge| optimistic[e.pair as usize]).map(|(p, _)| p)
             }
-        })
+        };
+        // Over the state graph, no plan means no feasible node leads to the full assembly.
+        let exact = plan.as_ref().map(|p| (p.clone(), 0.0));
+        self.next_proof = Some(PlanProof { proven: false, ..PlanProof::exact(&exact) });
+        Ok(plan)
     }
 
     /// One assembly on the robot, following [`Self::next_plan`]. Measured times go to the timing cache (exact and,
@@ -202,7 +230,11 @@ impl ModelLearner {
             change.apply(ls);
         }
         let Some(plan) = self.next_plan(ls, twin)? else {
+            // No plan at the start of an episode: the search proved there is none, or found none within its
+            // limits (every search keeps the first plan it finds, so this is rare); either way the robot gets
+            // nothing, which the caller must say.
             ep.stuck = true;
+            ep.no_plan = true;
             return Ok(ep);
         };
         let mut at = EtState::START;
@@ -278,6 +310,8 @@ impl ModelLearner {
             check = Some(c);
         }
         let (greedy, estimated_s) = greedy.map_or((None, None), |(p, t)| (Some(p), Some(t)));
-        Ok(Review { greedy, estimated_s, check })
+        let proof = self.greedy_proof.filter(|p| p.lower_bound_s.is_finite());
+        let (lower_bound_s, proven) = proof.map_or((None, false), |p| (Some(p.lower_bound_s), p.proven));
+        Ok(Review { greedy, estimated_s, check, lower_bound_s, proven })
     }
 }

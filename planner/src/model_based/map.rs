@@ -159,7 +159,8 @@ impl TwinMap {
             costs.unwrap_or(&uniform),
             crate::search::SearchLimits::default().expansions,
             &mut failures,
-        )?;
+        )?
+        .plan;
         self.searched = true;
         let steps = found.as_ref().map_or(0, |(plan, _)| u32::try_from(plan.len()).unwrap_or(u32::MAX));
         Ok(TwinEpisode { failures, valid: found.is_some(), steps, et_updates: 0 })

@@ -49,7 +49,7 @@ use ipc_types::PartId;
 pub use estimates::Estimates;
 pub use explore::most_informative_plan;
 pub use graph::{Edge, StateGraph, plan_pairs, plan_pairs_after};
-pub use learner::{ModelLearner, Review};
+pub use learner::{ModelLearner, PlanProof, Review};
 pub use map::{RULE_KEYS, TwinMap};
 pub use parameters::{AfterStop, ExploreRule, ModelParams};
 pub use prior::DurationPrior;

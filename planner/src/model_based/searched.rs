@@ -81,8 +81,8 @@ pub(super) fn steps<S>(
 /// plan the search holds by then is as good a plan to measure as the proven one, which can take ten times longer.
 pub(super) const EXPLORING_EXPANSIONS: usize = 60_000;
 
-/// The plan of least cost from `at` under `pair_costs` (by [`super::pair_index`]), and that cost; within `expansions`, the
-/// best plan the search found by then.
+/// The plan of least cost from `at` under `pair_costs` (by [`super::pair_index`]), and that cost, with the proven
+/// lower bound; within `expansions`, the best plan the search found by then.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn best_plan_from<S>(
     ls: &mut LearningState,
@@ -93,18 +93,17 @@ pub(super) fn best_plan_from<S>(
     pair_costs: &[f64],
     expansions: usize,
     new_failures: &mut u32,
-) -> Result<Option<(Vec<PartId>, f64)>, S> {
+) -> Result<Searched, S> {
     let parts = ls.parts();
     let cost = pair_cost(parts, pair_costs);
     let costs = ruled_costs(ls, &cost);
-    let found = best_plan(
+    best_plan(
         parts,
         at,
         &costs,
         &mut |node| steps(ls, twin, pretrained, failed, node, new_failures),
         SearchLimits { expansions, ..SearchLimits::default() },
-    )?;
-    Ok(found.plan)
+    )
 }
 
 /// The fastest complete plan under `pair_costs` (by [`super::pair_index`]) over what the twin passes, with its

@@ -13,6 +13,7 @@ pub mod gen_cell;
 pub mod install;
 pub mod journal;
 pub mod operator;
+pub mod optimum;
 pub mod planner;
 pub mod report;
 pub mod run;

@@ -37,6 +37,9 @@ pub struct Phase2Summary {
     pub episodes: u64,
     pub plan: Vec<String>,
     pub plan_expected_time_s: Option<f64>,
+    /// Physical episodes that sent the robot no skill.
+    #[serde(default)]
+    pub empty_episodes: u64,
     pub skills_sent: u64,
     pub replayed_from_journal: u64,
     pub collected_from_bridge: u64,
@@ -105,6 +108,7 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
             PlannerEnd::TerminationRequested => "termination requested".into(),
             PlannerEnd::NoValidSequence => "no valid sequence".into(),
             PlannerEnd::Phase2Done => "phase2 done".into(),
+            PlannerEnd::NoCompletePlan => "no complete plan".into(),
         },
         phase1: Phase1Summary {
             episodes: report.twin_episodes,
@@ -124,6 +128,7 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
             episodes: p.episodes,
             plan: p.plan.iter().map(|k| names.get(k.index()).cloned().unwrap_or_default()).collect(),
             plan_expected_time_s: p.plan_expected_time_s,
+            empty_episodes: p.empty_episodes,
             skills_sent: p.robot.sent,
             replayed_from_journal: p.robot.replayed,
             collected_from_bridge: p.robot.collected,
@@ -138,6 +143,16 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         );
         if let Some(p) = &s.phase2 {
             println!("  phase 2: {} physical episodes; plan {}", p.episodes, p.plan.join(" > "));
+            if p.empty_episodes > 0 {
+                println!("  {} physical episodes sent the robot nothing", p.empty_episodes);
+            }
         }
-    })
+    })?;
+    // The job was not done where the robot got nothing to do: a supervisor and a script must see it.
+    match report.end {
+        PlannerEnd::NoValidSequence | PlannerEnd::NoCompletePlan => Err(Failure::shown(Failure::Failed(anyhow!(
+            "no complete plan: the twin found no order that assembles every part"
+        )))),
+        _ => Ok(()),
+    }
 }

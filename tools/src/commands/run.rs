@@ -19,7 +19,7 @@ use controller_sim::TimingModel;
 use ipc_types::{AssemblyState, PartId};
 use planner::{CellKey, RunSeeds, Strategy};
 use planner_daemon::{PHASE2_LOG, Phase2Line};
-use planner_experiment::{CONVERGED_TOLERANCE, converged_from, keyed_truth, regret_pct};
+use planner_experiment::{CONVERGED_TOLERANCE, Truth, converged_from, keyed_truth, regret_pct};
 use serde::Serialize;
 use twin_sim::Twin;
 
@@ -59,6 +59,16 @@ struct RunReport {
     demonstrated: Demonstrated,
     infeasible_executed: u64,
     dead_ends_entered: Option<u64>,
+    /// Physical episodes that sent the robot no skill (a run that has any exits 1).
+    empty_episodes: u64,
+    /// Simulated robot only: whether the optimum above is proven (false: the best plan the search found in its
+    /// limits, at most `optimum_gap_pct` above the true one).
+    optimum_proven: Option<bool>,
+    optimum_gap_pct: Option<f64>,
+    /// The learner's proof for its plan under its own estimate: no plan is faster than this bound, and whether the
+    /// plan is the fastest.
+    plan_lower_bound_s: Option<f64>,
+    plan_proven: Option<bool>,
     sim_restarts: u32,
     role_restarts: u32,
     evaluations_recorded_twice: u64,
@@ -219,7 +229,8 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
     };
     bar.finish_and_clear();
     sup.stop(&["bridge", "controller-sim"]);
-    if !planner_status.success() {
+    // Exit 1 is the planner's verdict that no complete plan exists; its summary says so, and so does the report.
+    if !planner_status.success() && planner_status.code() != Some(1) {
         return Err(Failure::Failed(anyhow!(
             "the planner ended {planner_status}; see {}",
             log_path(&logs, "planner").display()
@@ -231,7 +242,19 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
         .with_context(|| format!("the planner's summary {}", planner_json.display()))
         .map_err(internal)?;
     let report = build_report(cell, &data, args, strategy.name(), &summary, &sup, simulated, started)?;
-    emit(global, &report, print_text)
+    emit(global, &report, print_text)?;
+    if let Some(why) = unfinished(&report) {
+        return Err(Failure::shown(Failure::Failed(anyhow!(why))));
+    }
+    Ok(())
+}
+
+/// Why the run did not do its job, where it did not: no complete plan, or episodes that sent the robot nothing.
+fn unfinished(r: &RunReport) -> Option<String> {
+    if matches!(r.planner_end.as_str(), "no valid sequence" | "no complete plan") {
+        return Some(format!("{}: the robot has no order that assembles every part", r.planner_end));
+    }
+    (r.empty_episodes > 0).then(|| format!("{} physical episodes sent the robot nothing", r.empty_episodes))
 }
 
 /// The global options every child gets: this run's cell and prefix; a child's own output is text unless it is read
@@ -363,6 +386,11 @@ fn build_report(
         demonstrated,
         infeasible_executed: infeasible,
         dead_ends_entered: dead_ends,
+        empty_episodes: lines.iter().filter(|l| l.physical.steps.is_empty()).count() as u64,
+        optimum_proven: truth.as_ref().map(Truth::optimum_proven),
+        optimum_gap_pct: truth.as_ref().and_then(Truth::optimum_gap_pct),
+        plan_lower_bound_s: lines.last().and_then(|l| l.plan_lower_bound_s),
+        plan_proven: lines.last().map(|l| l.plan_proven),
         sim_restarts: sup.restarts("sim-"),
         role_restarts: sup.restarts(""),
         evaluations_recorded_twice: integrity.evaluations_recorded_twice,
@@ -419,7 +447,7 @@ fn text(r: &RunReport) -> String {
         "phase 1: {} twin episodes, {} evaluations; phase 2: {} physical episodes\n",
         r.phase1.episodes, r.phase1.evaluations, r.phase2.episodes
     );
-    if r.plan.is_empty() && r.planner_end == "no valid sequence" {
+    if r.plan.is_empty() && matches!(r.planner_end.as_str(), "no valid sequence" | "no complete plan") {
         out += "learned plan: none: no complete sequence (the twin found no order that assembles every part; \
                 `twinplan feasibility` names the skills that never succeed and why)\n";
     } else {
@@ -431,10 +459,24 @@ fn text(r: &RunReport) -> String {
     if let (Some(first), Some(gain)) = (r.first_plan_expected_time_s, r.improvement_over_first_pct) {
         out += &format!("  {gain:.1} % faster than the first episode's plan ({first:.2} s)\n");
     }
+    if let (Some(bound), Some(proven)) = (r.plan_lower_bound_s, r.plan_proven) {
+        out += &match proven {
+            true => "  the fastest plan under the learner's estimate (proven)\n".to_string(),
+            false => format!("  no plan is faster than {bound:.2} s under the learner's estimate\n"),
+        };
+    }
     if let (Some(opt), Some(regret)) = (r.optimal_time_s, r.regret_pct) {
         let converged =
             r.phase2.converged_episode.map_or("converged: not yet".into(), |e| format!("converged at episode {e}"));
-        out += &format!("  {regret:.2} % above the optimum ({opt:.2} s); {converged}\n");
+        let proof = match (r.optimum_proven, r.optimum_gap_pct) {
+            (Some(false), Some(gap)) => format!(", not proven: it can be up to {gap:.2} % above the true one"),
+            (Some(false), None) => ", not proven".to_string(),
+            _ => String::new(),
+        };
+        out += &format!("  {regret:.2} % above the optimum ({opt:.2} s{proof}); {converged}\n");
+    }
+    if r.empty_episodes > 0 {
+        out += &format!("warning: {} physical episodes sent the robot nothing\n", r.empty_episodes);
     }
     out += &format!(
         "infeasible skills executed: {}; dead ends entered: {}; simulator restarts: {}\n",
@@ -600,6 +642,11 @@ mod tests {
             },
             infeasible_executed: 0,
             dead_ends_entered: None,
+            empty_episodes: 0,
+            optimum_proven: None,
+            optimum_gap_pct: None,
+            plan_lower_bound_s: None,
+            plan_proven: None,
             sim_restarts: 0,
             role_restarts: 0,
             evaluations_recorded_twice: 0,
