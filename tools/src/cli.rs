@@ -27,6 +27,7 @@ pub const GROUPS: [(&str, &[&str]); 4] = [
             "check",
             "eval",
             "feasibility",
+            "optimum",
             "exec-skill",
             "teach",
             "controller-sim",
