@@ -12,6 +12,13 @@
 use crate::cell::{Cell, GripperAction, Pose};
 use crate::ids::PartId;
 
+/// The controller time a program of nominal time `nominal_s` may take before it is a timeout: generous against the
+/// hidden slowdowns, the pair terms and the noise of a real controller (together well under 1.5 of nominal), with a
+/// floor for very short programs. The bridge stops a program past it; the planner learns no time above it.
+pub fn program_budget_s(nominal_s: f64) -> f64 {
+    nominal_s * 1.5 + 2.0
+}
+
 /// The time profile of one straight move of `length` metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Trapezoid {

@@ -27,8 +27,9 @@ use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
 use crate::DaemonError;
 use crate::ipc_twin::SharedAnswers;
-use crate::journal::{Appended, JournalError, Record, RequestId, SharedJournal};
+use crate::journal::{Appended, JournalError, REQUEST_BLOCK, Record, RequestId, SharedJournal};
 use crate::operators::{DeskError, FlagChange, OperatorDesk, OperatorState};
+use crate::samples::SampleCheck;
 use planner::physical::{Execution, PhysicalTwin};
 
 #[derive(Debug, thiserror::Error)]
@@ -75,10 +76,23 @@ impl PastExecution {
                     skill: *skill,
                     execution: Execution::from_outcome(*outcome, 0.0, detail),
                 }),
+                Record::RejectedSample { request_id, state, last, skill, reason, .. } => Some(PastExecution {
+                    request_id: *request_id,
+                    state: *state,
+                    last: *last,
+                    skill: *skill,
+                    execution: rejected(reason),
+                }),
                 _ => None,
             })
             .collect()
     }
+}
+
+/// What the agent learns of a skill whose measured time was rejected: the skill ran, its time is unknown, so the
+/// episode is interrupted (as when the bridge is lost) and nothing about the skill is learned.
+fn rejected(reason: &str) -> Execution {
+    Execution::Interrupted { why: format!("the measured time was rejected: {reason}") }
 }
 
 /// What the journal says happened, in its order: the robot's executions and the operators' flags between them (and
@@ -100,7 +114,7 @@ impl Past {
         records
             .iter()
             .filter_map(|r| match r {
-                Record::Timing { .. } | Record::ExecutionEnded { .. } => {
+                Record::Timing { .. } | Record::ExecutionEnded { .. } | Record::RejectedSample { .. } => {
                     executions.next().filter(|e| seen.insert(e.request_id)).map(Past::Execution)
                 }
                 Record::Flag { .. } | Record::ScopedFlag { .. } => r.flag_change().map(|(c, _)| Past::Flag(c)),
@@ -158,6 +172,12 @@ pub struct RobotStats {
     pub lost: u64,
     /// Replayed executions that no longer matched the agent's choice (the cell changed): imported as measurements.
     pub diverged: u64,
+    /// Completed skills whose measured time failed its checks ([`crate::samples`]): journalled as rejected, not
+    /// learned.
+    pub samples_rejected: u64,
+    /// Results in the outbox this planner did not send (their id outside its blocks, or journalled for another
+    /// execution): journalled as unclaimed, not learned.
+    pub unclaimed: u64,
 }
 
 pub struct BridgeRobot {
@@ -178,7 +198,10 @@ pub struct BridgeRobot {
     /// Also what decides whether a result is new: it holds every request id it has an execution record for.
     journal: SharedJournal,
     replay: VecDeque<Past>,
+    /// The next request id, and the end of this life's block (None until the block is journalled).
     next_request: u64,
+    block_end: Option<u64>,
+    check: SampleCheck,
     /// The physical episode being run (for the bridge's records).
     pub episode: u64,
     exec_timeout: Duration,
@@ -237,11 +260,6 @@ impl BridgeRobot {
         let status_name = names.bridge_status();
         let status_service = open::bridge_status(&node, &names)?;
         let status = status_service.subscriber_builder().create().map_err(failure("subscriber", &status_name))?;
-        // Ids must not meet one the bridge may still hold from before: above everything journalled, and spread by
-        // the start time so that an unjournalled id of a previous life is not reused either.
-        let started = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
-        let last_journalled = journal.borrow().last_execution();
-        let next_request = last_journalled.map_or(0, |m| m.0 + 1).max(started << 20);
         Ok(BridgeRobot {
             node,
             names,
@@ -259,7 +277,9 @@ impl BridgeRobot {
             latest: None,
             journal,
             replay: past.into(),
-            next_request,
+            next_request: 0,
+            block_end: None,
+            check: SampleCheck::new(cell),
             episode: 0,
             exec_timeout,
             stats: RobotStats::default(),
@@ -392,10 +412,20 @@ impl BridgeRobot {
         }
     }
 
-    fn request_id(&mut self) -> u64 {
+    /// The next request id of this life's block. The block is journalled (fsynced) before its first id goes out,
+    /// above every block and execution the journal holds: an id a previous life sent, answered or not, is never
+    /// sent again, whatever the clock and however fast the restarts.
+    fn request_id(&mut self) -> Result<u64, BridgeRobotError> {
+        if self.block_end.is_none_or(|end| self.next_request >= end) {
+            let first = self.journal.borrow().next_block();
+            self.journal.borrow_mut().append(&Record::RequestBlock { first })?;
+            tracing::info!(first = first.0, "request ids reserved");
+            self.next_request = first.0;
+            self.block_end = Some(first.0.saturating_add(REQUEST_BLOCK));
+        }
         let id = self.next_request;
         self.next_request += 1;
-        id
+        Ok(id)
     }
 
     /// Sends one request and waits for its answer, for a restart of the bridge, or for `timeout`.
@@ -436,7 +466,7 @@ impl BridgeRobot {
     }
 
     fn ask(&mut self, query: BridgeQuery, timeout: Duration) -> Result<Exchange, BridgeRobotError> {
-        let id = self.request_id();
+        let id = self.request_id()?;
         let request = BridgeRequest::new(id, self.cell_fingerprint, self.motion_fingerprint, self.episode, query);
         self.exchange(request, timeout)
     }
@@ -457,31 +487,72 @@ impl BridgeRobot {
         }
     }
 
-    /// Journals a result the agent will learn from. The journal refuses it when it holds this request's result
-    /// already (the result reached the planner twice: collected after a restart of the bridge, say): learned once.
-    fn journal_result(&mut self, record: &ExecutionRecord, detail: &str) -> Result<(), BridgeRobotError> {
-        let Some(skill) = record.skill else { return Ok(()) };
-        let entry = if record.outcome == ExecOutcome::Completed {
-            Record::Timing {
-                request_id: RequestId(record.request_id),
-                state: record.assembled,
-                last: record.previous,
-                skill,
-                seconds: record.duration_s,
-            }
-        } else {
-            Record::ExecutionEnded {
-                request_id: RequestId(record.request_id),
-                state: record.assembled,
-                last: record.previous,
-                skill,
-                outcome: record.outcome,
-                detail: detail.to_string(),
-            }
+    /// Journals a result and returns what the agent learns of it. A completed skill's time is checked first
+    /// ([`crate::samples`]): one that fails is journalled as a rejected sample with its reason and learned as an
+    /// interruption. The journal refuses a record when it holds this request's result already (the result reached
+    /// the planner twice: collected after a restart of the bridge, say): learned once, and the same way, the
+    /// checks being a function of the result alone.
+    fn journal_result(&mut self, record: &ExecutionRecord, detail: &str) -> Result<Execution, BridgeRobotError> {
+        let Some(skill) = record.skill else {
+            return Ok(Execution::from_outcome(record.outcome, record.duration_s, detail));
+        };
+        let request_id = RequestId(record.request_id);
+        let (state, last) = (record.assembled, record.previous);
+        let rejection = (record.outcome == ExecOutcome::Completed)
+            .then(|| self.check.rejection(last, skill, record.duration_s, detail))
+            .flatten();
+        let (entry, execution) = match (&rejection, record.outcome) {
+            (Some(reason), _) => (
+                Record::RejectedSample {
+                    request_id,
+                    state,
+                    last,
+                    skill,
+                    seconds: record.duration_s,
+                    reason: reason.clone(),
+                },
+                rejected(reason),
+            ),
+            (None, ExecOutcome::Completed) => (
+                Record::Timing { request_id, state, last, skill, seconds: record.duration_s },
+                Execution::Completed { duration_s: record.duration_s },
+            ),
+            (None, outcome) => (
+                Record::ExecutionEnded { request_id, state, last, skill, outcome, detail: detail.to_string() },
+                Execution::from_outcome(outcome, record.duration_s, detail),
+            ),
         };
         if self.journal.borrow_mut().append(&entry)? == Appended::Written {
+            if let Some(reason) = &rejection {
+                self.stats.samples_rejected += 1;
+                tracing::warn!(request = record.request_id, skill = skill.0, seconds = record.duration_s, %reason,
+                    "a measured time was rejected: journalled as rejected, not learned");
+            }
             exit_for_test_after_journalling(&self.journal.borrow());
         }
+        Ok(execution)
+    }
+
+    /// Journals a result this planner cannot take as one of its requests', as it was found.
+    fn journal_unclaimed(
+        &mut self,
+        record: &ExecutionRecord,
+        skill: PartId,
+        reason: String,
+    ) -> Result<(), BridgeRobotError> {
+        tracing::error!(request = record.request_id, skill = skill.0, outcome = %record.outcome, %reason,
+            "a result in the bridge's outbox that this planner did not send: journalled as unclaimed, not learned");
+        self.stats.unclaimed += 1;
+        let entry = Record::UnclaimedResult {
+            request_id: RequestId(record.request_id),
+            state: record.assembled,
+            last: record.previous,
+            skill,
+            outcome: record.outcome,
+            seconds: record.duration_s,
+            reason,
+        };
+        self.journal.borrow_mut().append(&entry)?;
         Ok(())
     }
 
@@ -502,30 +573,56 @@ impl BridgeRobot {
             };
             let Some(record) = answer.result else { return Ok(found) };
             let id = record.request_id;
-            if record.skill.is_none() {
-                // A move home teaches nothing.
-            } else if Some(id) == looking_for {
-                // Journalled here, or already: either way its caller learns it, once.
-                self.journal_result(&record, &answer.detail)?;
-                found = Some((record.clone(), answer.detail.clone()));
-            } else if self.journal.borrow().holds_execution(RequestId(id)) {
-                self.stats.already_journalled += 1;
-            } else if looking_for.is_none() {
-                // Not held (checked just above), so this writes it.
-                self.journal_result(&record, &answer.detail)?;
-                self.stats.collected += 1;
-                tracing::info!(request = id, "collected a result the planner had not journalled");
-                let (skill, state, last) = (record.skill.unwrap_or(PartId(0)), record.assembled, record.previous);
-                let execution = Execution::from_outcome(record.outcome, record.duration_s, &answer.detail);
-                self.replay.push_back(Past::Execution(PastExecution {
-                    request_id: RequestId(id),
-                    state,
-                    last,
-                    skill,
-                    execution,
-                }));
-            } else {
-                tracing::warn!(request = id, "an unjournalled result of an earlier request: acknowledged, not learned");
+            if let Some(skill) = record.skill {
+                // A move home teaches nothing; every skill's result is journalled one way or another.
+                let executed = (record.assembled, record.previous, skill);
+                let held = self.journal.borrow().execution(RequestId(id));
+                match held {
+                    Some(journalled) if journalled == executed => {
+                        if Some(id) == looking_for {
+                            // Journalled by an earlier collect of this very request: its caller learns it, once.
+                            found = Some((record.clone(), answer.detail.clone()));
+                        } else {
+                            self.stats.already_journalled += 1;
+                        }
+                    }
+                    Some((state, last, journalled_skill)) => {
+                        let reason = format!(
+                            "request id {id} is journalled for skill {} after {last:?} in state {:#x}; this result is skill {} after {:?} in state {:#x}",
+                            journalled_skill.0, state.0, skill.0, record.previous, record.assembled.0
+                        );
+                        self.journal_unclaimed(&record, skill, reason)?;
+                    }
+                    None if !self.journal.borrow().claims(RequestId(id)) => {
+                        let reason =
+                            format!("request id {id} is outside every block of ids this planner's journal reserved");
+                        self.journal_unclaimed(&record, skill, reason)?;
+                    }
+                    None if Some(id) == looking_for => {
+                        self.journal_result(&record, &answer.detail)?;
+                        found = Some((record.clone(), answer.detail.clone()));
+                    }
+                    None => {
+                        // One of this planner's requests (an earlier life's) that it never journalled.
+                        let execution = self.journal_result(&record, &answer.detail)?;
+                        self.stats.collected += 1;
+                        tracing::info!(request = id, "collected a result the planner had not journalled");
+                        let past = PastExecution {
+                            request_id: RequestId(id),
+                            state: record.assembled,
+                            last: record.previous,
+                            skill,
+                            execution,
+                        };
+                        if looking_for.is_none() {
+                            self.replay.push_back(Past::Execution(past));
+                        } else {
+                            // Found while looking for another request: the learning is past it, what it measured
+                            // still goes into the timing cache.
+                            self.diverged.push(past);
+                        }
+                    }
+                }
             }
             self.acknowledge(id)?;
         }
@@ -574,7 +671,7 @@ impl BridgeRobot {
         skill: PartId,
     ) -> Result<Execution, BridgeRobotError> {
         if last.is_none() && state == AssemblyState::EMPTY {
-            let id = self.request_id();
+            let id = self.request_id()?;
             let home = self.run(id, BridgeQuery::Home)?;
             if home.is_some() {
                 // A move home teaches nothing: nothing to journal, only the outbox to empty.
@@ -591,15 +688,15 @@ impl BridgeRobot {
             }
         }
         self.stats.sent += 1;
-        let id = self.request_id();
+        let id = self.request_id()?;
         match self.run(id, BridgeQuery::Execute { skill, previous: last, assembled: state })? {
             Some((record, detail)) => {
                 // A result collected after a restart of the bridge is journalled already: the journal refuses the
                 // second record (before it did, this path wrote it again once the collect's acknowledgement had
                 // made the planner forget it).
-                self.journal_result(&record, &detail)?;
+                let execution = self.journal_result(&record, &detail)?;
                 self.acknowledge(record.request_id)?;
-                Ok(Execution::from_outcome(record.outcome, record.duration_s, &detail))
+                Ok(execution)
             }
             None => {
                 self.stats.lost += 1;
@@ -806,6 +903,36 @@ mod tests {
         assert!(replay.is_empty());
         let nothing = replay_choice(&mut replay, AssemblyState(0), None, PartId(1));
         assert_eq!(nothing, Replayed { execution: None, flags: Vec::new(), diverged: Vec::new() });
+    }
+
+    #[test]
+    fn a_rejected_sample_replays_as_the_interruption_it_was_and_blocks_and_unclaimed_results_not_at_all() {
+        let records = vec![
+            Record::RequestBlock { first: RequestId(crate::journal::FIRST_BLOCK) },
+            Record::RejectedSample {
+                request_id: RequestId(12),
+                state: AssemblyState(0),
+                last: None,
+                skill: PartId(2),
+                seconds: -9.2,
+                reason: "a duration of -9.2 s is not positive".into(),
+            },
+            Record::UnclaimedResult {
+                request_id: RequestId(u64::MAX),
+                state: AssemblyState(0),
+                last: None,
+                skill: PartId(2),
+                outcome: ExecOutcome::Completed,
+                seconds: 4.0,
+                reason: "outside every block".into(),
+            },
+            timing(13, 1, 4.0),
+        ];
+        let past = Past::from_journal(&records);
+        assert_eq!(past.len(), 2, "{past:?}");
+        assert!(matches!(&past[0], Past::Execution(e) if e.request_id == RequestId(12)
+            && matches!(&e.execution, Execution::Interrupted { why } if why.contains("-9.2"))));
+        assert!(matches!(&past[1], Past::Execution(e) if e.request_id == RequestId(13)));
     }
 
     #[test]

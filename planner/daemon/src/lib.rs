@@ -16,6 +16,7 @@ pub mod bridge_robot;
 pub mod ipc_twin;
 pub mod journal;
 pub mod operators;
+pub mod samples;
 pub mod snapshot;
 
 use std::path::PathBuf;
@@ -100,6 +101,12 @@ pub enum DaemonError {
     Service(#[from] ServiceError),
     #[error("the data folder does not fit together: {0}")]
     Inconsistent(String),
+    /// The journal is gone while what was learned with it is still there (exit status 2, docs/data-folder.md).
+    #[error(
+        "{shown} is missing, yet its folder holds what was learned with it ({listed}): a new journal would forget it. Restore the journal from a backup, or, to learn this cell afresh, move those out of the folder (docs/data-folder.md, \"A missing journal\")",
+        shown = .journal.display(), listed = .found.join(", ")
+    )]
+    JournalMissing { journal: PathBuf, found: Vec<String> },
     /// Another planner works on this data folder (exit status 4, docs/codes.md).
     #[error(transparent)]
     Locked(#[from] ipc_services::data_lock::LockError),
@@ -138,6 +145,7 @@ impl DaemonError {
                     | JournalError::OtherCell { .. }
             ) | DaemonError::Snapshot(SnapshotError::Unreadable { .. } | SnapshotError::Version { .. })
                 | DaemonError::Inconsistent(_)
+                | DaemonError::JournalMissing { .. }
         )
     }
 }
@@ -198,7 +206,18 @@ pub enum PlannerEnd {
 pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, DaemonError> {
     // Held for the planner's life: a second planner on this folder would write the same journal.
     let _lock = ipc_services::data_lock::lock(&options.data.join(LOCK_FILE), "planner")?;
+    let journal_path = options.data.join(journal::FILE_NAME);
+    if !journal_path.exists() {
+        let found = learned_without_journal(&options.data)?;
+        if !found.is_empty() {
+            return Err(DaemonError::JournalMissing { journal: journal_path, found });
+        }
+    }
     let mut opened = Journal::open(&options.data, cell)?;
+    if opened.header_torn {
+        tracing::warn!(journal = %opened.journal.path().display(),
+            "the journal held less than its header (a crash while it was created): created again, nothing was in it");
+    }
     if let Some(at) = opened.torn_at {
         tracing::warn!(journal = %opened.journal.path().display(), offset = at, "dropped a torn last record");
     }
@@ -533,6 +552,46 @@ fn with_robot(
     tracing::info!(end = ?end, episodes = phase2.episodes, "planner done");
     Ok(report(end, ls.counters.twin_episodes, ls, twin, Some(phase2)))
 }
+
+/// What in `data` was learned with a journal, for a folder whose journal is missing: the files that hold measured
+/// or learned data (non-empty), and the bridge's unacknowledged results.
+pub fn learned_without_journal(data: &std::path::Path) -> Result<Vec<String>, DaemonError> {
+    let io = |path: &std::path::Path| {
+        let path = path.to_path_buf();
+        move |source| DaemonError::Io { path, source }
+    };
+    let mut found = Vec::new();
+    for name in [PHASE2_LOG, snapshot::FILE_NAME, CONTROLLER_RUNS] {
+        let path = data.join(name);
+        match std::fs::metadata(&path) {
+            Ok(m) if m.len() > 0 => found.push(name.to_string()),
+            Ok(_) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(io(&path)(e)),
+        }
+    }
+    let outbox = data.join(OUTBOX);
+    match std::fs::read_dir(&outbox) {
+        Ok(entries) => {
+            let mut results = 0;
+            for entry in entries {
+                let entry = entry.map_err(io(&outbox))?;
+                results += usize::from(entry.path().extension().is_some_and(|e| e == "result"));
+            }
+            if results > 0 {
+                found.push(format!("{OUTBOX}/ ({results} unacknowledged results)"));
+            }
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(io(&outbox)(e)),
+    }
+    Ok(found)
+}
+
+/// The controller simulator's run log, when `run` drives the simulated robot (docs/data-folder.md).
+pub const CONTROLLER_RUNS: &str = "controller-runs.jsonl";
+/// The bridge's outbox folder when it shares the planner's data folder.
+pub const OUTBOX: &str = "outbox";
 
 /// The planner's lock file in its data folder (`ipc_services::data_lock`).
 pub const LOCK_FILE: &str = "planner.lock";

@@ -255,6 +255,11 @@ fn arbitrary_bytes_never_panic_and_errors_name_the_file() {
             }
         }
         match Journal::open(&file.dir(), &cell) {
+            // Less than a header, or zeros: a creation a crash cut short, created again empty.
+            Ok(opened) if opened.header_torn => {
+                assert!(opened.records.is_empty(), "case {case}");
+                assert!(matches!(read, Err(JournalError::NotAJournal { .. })), "case {case}: {read:?}");
+            }
             Ok(opened) => {
                 let (_, read) = read.unwrap_or_else(|e| panic!("case {case}: open succeeded where read said {e}"));
                 assert_eq!(opened.records, read, "case {case}");

@@ -13,7 +13,10 @@
 //!   powered off until `close safety popup`, `power on`, `brake release`;
 //! - `drop@skill=2`: every client connection is closed mid-move; the program goes on;
 //! - `runtime-exception@skill=0`: the program ends with a runtime exception at that `movel`'s line;
-//! - `never-ends@skill=4`: the program does its moves but never ends, until stopped or replaced.
+//! - `never-ends@skill=4`: the program does its moves but never ends, until stopped or replaced;
+//! - `clock-back@skill=2,by=9.2`: the controller's clock (RTDE `timestamp`) steps back by `by` seconds (default
+//!   10) and runs on from there, as after a clock reset; the program and its timing are unchanged;
+//! - `clock-freeze@skill=2`: the controller's clock stands still from then on, the program running on.
 //!
 //! Controller faults: `local-mode` (the robot is in local control: programs are refused, the Dashboard's `is in
 //! remote control` says false). Stream faults, counted on one connection of one interface (`conn=C`, default 1,
@@ -33,6 +36,8 @@ pub enum ProgramFaultKind {
     Drop,
     RuntimeException,
     NeverEnds,
+    ClockBack,
+    ClockFreeze,
 }
 
 /// Which program a fault waits for.
@@ -51,6 +56,8 @@ pub struct ProgramFault {
     pub repeat: bool,
     /// Armed only from the `from`-th program on (from 0): `skill=K,from=N` is skill K's first program after N.
     pub from: u64,
+    /// How far a `clock-back` steps the clock back, seconds (0 for the other kinds).
+    pub by_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -89,8 +96,8 @@ pub struct FaultError {
     pub problem: String,
 }
 
-const KINDS: &str = "protective-stop, estop, drop, runtime-exception, never-ends, local-mode, malformed-rtde, \
-                     truncated-rtde, malformed-primary, truncated-primary";
+const KINDS: &str = "protective-stop, estop, drop, runtime-exception, never-ends, clock-back, clock-freeze, \
+                     local-mode, malformed-rtde, truncated-rtde, malformed-primary, truncated-primary";
 
 impl FromStr for Fault {
     type Err = FaultError;
@@ -117,7 +124,19 @@ impl FromStr for Fault {
             get(k).map(|v| v.parse::<u64>().map_err(|_| err(format!("{k}={v:?} is not a whole number")))).transpose()
         };
         let program = |kind: ProgramFaultKind| -> Result<Fault, FaultError> {
-            allow(&["skill", "program", "from", "segment", "at", "repeat"])?;
+            if kind == ProgramFaultKind::ClockBack {
+                allow(&["skill", "program", "from", "segment", "at", "repeat", "by"])?;
+            } else {
+                allow(&["skill", "program", "from", "segment", "at", "repeat"])?;
+            }
+            let by_s = match (kind, get("by")) {
+                (ProgramFaultKind::ClockBack, None) => 10.0,
+                (_, None) => 0.0,
+                (_, Some(v)) => match v.parse::<f64>() {
+                    Ok(by) if by.is_finite() && by > 0.0 => by,
+                    _ => return Err(err(format!("by={v:?} is not a positive number of seconds"))),
+                },
+            };
             let selector = match (int("skill")?, int("program")?) {
                 (Some(k), None) => {
                     Selector::Skill(u8::try_from(k).map_err(|_| err(format!("skill={k} is not a part id")))?)
@@ -139,7 +158,7 @@ impl FromStr for Fault {
                 Some(v) => return Err(err(format!("repeat takes no value, not {v:?}"))),
             };
             let from = int("from")?.unwrap_or(0);
-            Ok(Fault::Program(ProgramFault { kind, selector, segment, at, repeat, from }))
+            Ok(Fault::Program(ProgramFault { kind, selector, segment, at, repeat, from, by_s }))
         };
         let stream = |kind: StreamFaultKind, interface: Interface| -> Result<Fault, FaultError> {
             allow(&["n", "conn"])?;
@@ -156,6 +175,8 @@ impl FromStr for Fault {
             "drop" => program(ProgramFaultKind::Drop),
             "runtime-exception" => program(ProgramFaultKind::RuntimeException),
             "never-ends" => program(ProgramFaultKind::NeverEnds),
+            "clock-back" => program(ProgramFaultKind::ClockBack),
+            "clock-freeze" => program(ProgramFaultKind::ClockFreeze),
             "local-mode" => {
                 allow(&[])?;
                 Ok(Fault::LocalMode)
@@ -177,6 +198,8 @@ impl fmt::Display for ProgramFaultKind {
             ProgramFaultKind::Drop => "drop",
             ProgramFaultKind::RuntimeException => "runtime-exception",
             ProgramFaultKind::NeverEnds => "never-ends",
+            ProgramFaultKind::ClockBack => "clock-back",
+            ProgramFaultKind::ClockFreeze => "clock-freeze",
         })
     }
 }
@@ -226,13 +249,29 @@ impl FaultPlan {
 
 /// The `--fault` values, for the command's help.
 pub const HELP: &str = "protective-stop@skill=K[,segment=S][,at=F][,repeat] | estop@... | drop@... | \
-runtime-exception@... | never-ends@... (each also with program=N instead of skill=K, and from=N to arm it from \
+runtime-exception@... | never-ends@... | clock-back@...[,by=S] | clock-freeze@... (each also with program=N instead of skill=K, and from=N to arm it from \
 the N-th program on) | local-mode | \
 malformed-rtde@n=N[,conn=C] | truncated-rtde@n=N | malformed-primary@n=N | truncated-primary@n=N";
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn clock_faults_parse_and_only_clock_back_takes_a_step() {
+        let back = "clock-back@skill=2,by=9.2".parse::<Fault>();
+        assert!(
+            matches!(back, Ok(Fault::Program(ProgramFault { kind: ProgramFaultKind::ClockBack, by_s, .. })) if by_s == 9.2)
+        );
+        let default = "clock-back@program=0".parse::<Fault>();
+        assert!(matches!(default, Ok(Fault::Program(ProgramFault { by_s, .. })) if by_s == 10.0));
+        assert!("clock-back@skill=2,by=-1".parse::<Fault>().is_err());
+        assert!("clock-freeze@skill=2,by=3".parse::<Fault>().is_err());
+        assert!(matches!(
+            "clock-freeze@skill=1".parse::<Fault>(),
+            Ok(Fault::Program(ProgramFault { kind: ProgramFaultKind::ClockFreeze, .. }))
+        ));
+    }
 
     #[test]
     fn program_faults_parse_with_their_defaults() {
@@ -244,7 +283,8 @@ mod tests {
                 segment: 2,
                 at: None,
                 repeat: false,
-                from: 0
+                from: 0,
+                by_s: 0.0
             }))
         );
         assert_eq!(
@@ -262,7 +302,8 @@ mod tests {
                 segment: 0,
                 at: Some(0.5),
                 repeat: true,
-                from: 0
+                from: 0,
+                by_s: 0.0
             }))
         );
         assert_eq!("local-mode".parse::<Fault>(), Ok(Fault::LocalMode));

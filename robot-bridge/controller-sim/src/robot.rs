@@ -223,6 +223,8 @@ enum RunState {
 #[derive(Debug, Clone, Copy)]
 struct Armed {
     kind: ProgramFaultKind,
+    /// A `clock-back`'s step, seconds.
+    by_s: f64,
     /// The step it strikes in (None: at once).
     step: Option<usize>,
     fraction: f64,
@@ -302,14 +304,25 @@ pub struct VirtualRobot {
     last_program: Option<String>,
     loaded: Option<String>,
     events: Vec<Event>,
+    /// What injected clock faults did to the clock the interfaces report: stepped back by this much, or stood
+    /// still at this reading.
+    clock_offset: f64,
+    clock_frozen: Option<f64>,
 }
 
 impl VirtualRobot {
+    /// The controller clock as the interfaces report it at true controller time `t`.
+    fn reported(&self, t: f64) -> f64 {
+        self.clock_frozen.unwrap_or(t - self.clock_offset)
+    }
+
     /// A robot at home, powered, brakes released, in normal safety mode, at controller time 0.
     pub fn new(config: &RobotConfig) -> VirtualRobot {
         let pacing = Pacing::new(&config.cell, config.seed, config.noise_seed, config.noise_sigma);
         let faults = FaultPlan::new(&config.faults);
         VirtualRobot {
+            clock_offset: 0.0,
+            clock_frozen: None,
             now: 0.0,
             pose: pacing.home(),
             pacing,
@@ -387,7 +400,7 @@ impl VirtualRobot {
         let v = (b.translation.vector - a.translation.vector) / dt;
         let w = (b.rotation * a.rotation.inverse()).scaled_axis() / dt;
         Snapshot {
-            timestamp: t,
+            timestamp: self.reported(t),
             tcp_pose: ur_pose(&pose),
             tcp_speed: [v.x, v.y, v.z, w.x, w.y, w.z],
             tcp_offset: self.tcp_offset,
@@ -452,7 +465,7 @@ impl VirtualRobot {
                 self.pose = self.live_pose(at);
                 if let Some(run) = &mut self.program {
                     let armed = run.armed.remove(i);
-                    self.strike(armed.kind);
+                    self.strike(armed.kind, armed.by_s);
                 }
                 continue;
             }
@@ -503,7 +516,7 @@ impl VirtualRobot {
         }
     }
 
-    fn strike(&mut self, kind: ProgramFaultKind) {
+    fn strike(&mut self, kind: ProgramFaultKind, by_s: f64) {
         let Some(run) = &self.program else { return };
         let name = run.name.clone();
         let (line, column) = run.steps.get(run.pc).map_or((0, 0), |s| (s.line, s.column));
@@ -555,6 +568,9 @@ impl VirtualRobot {
             }
             ProgramFaultKind::Drop => self.emit(EventKind::DropConnections),
             ProgramFaultKind::NeverEnds => {}
+            // Only the clock the interfaces report changes: what the program does, and when, does not.
+            ProgramFaultKind::ClockBack => self.clock_offset += by_s,
+            ProgramFaultKind::ClockFreeze => self.clock_frozen = Some(self.reported(self.now)),
         }
     }
 
@@ -668,7 +684,7 @@ impl VirtualRobot {
             // A segment past the program's last move strikes in the last move.
             let step = moves.get(f.segment.min(moves.len().saturating_sub(1))).copied();
             let fraction = f.at.unwrap_or_else(|| 0.25 + 0.5 * unit(&mut self.fault_rng));
-            run.armed.push(Armed { kind: f.kind, step, fraction });
+            run.armed.push(Armed { kind: f.kind, by_s: f.by_s, step, fraction });
         }
         self.last_program = Some(program.name.clone());
         self.program = Some(run);

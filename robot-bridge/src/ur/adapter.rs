@@ -27,6 +27,8 @@ use ur_proto::skill_program::{
 const POLL: Duration = Duration::from_millis(20);
 /// Wall time to wait for the first sample of a new connection, and for a fresh one in `observe`.
 const SAMPLE_TIMEOUT: Duration = Duration::from_secs(3);
+/// A turn of the watching loop longer than this means the bridge was not running (it waits at most `POLL`).
+const STOPPED_TURN: Duration = Duration::from_secs(1);
 /// Wall time a recovery step may take to show on the controller.
 const RECOVERY_TIMEOUT: Duration = Duration::from_secs(5);
 
@@ -186,9 +188,22 @@ impl UrController {
     }
 
     fn watch(&mut self, mut watch: Watch, sent: Instant) -> Verdict {
+        // The wall-clock guards count only the time this process ran: a bridge stopped (SIGSTOP, a suspended
+        // machine) and continued finds the program's edges queued with their controller times, and judges them by
+        // those, not by a deadline that passed while it could not look.
+        let mut stopped = Duration::ZERO;
+        let mut last_turn = Instant::now();
         loop {
             let event = self.next_event(POLL);
-            let wall = sent.elapsed().as_secs_f64();
+            let now = Instant::now();
+            let turn = now - last_turn;
+            last_turn = now;
+            if turn > STOPPED_TURN {
+                tracing::warn!(controller = %self.address, program = %watch.program(), stopped_s = turn.as_secs_f64(),
+                    "the bridge did not run for a while: that time does not count against the program's deadlines");
+                stopped += turn - POLL;
+            }
+            let wall = now.saturating_duration_since(sent).saturating_sub(stopped).as_secs_f64();
             let verdict = match event {
                 Some(LinkEvent::Sample(s)) => watch.on_sample(&s, wall),
                 Some(LinkEvent::Message(m)) => watch.on_message(&m, wall),

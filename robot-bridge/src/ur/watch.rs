@@ -10,7 +10,14 @@
 //! Deadlines: the program must start within [`START_GUARD_WALL_S`] of wall time (starting is the PC's and the
 //! network's latency, not robot motion); once started it must end within its budget of controller time, with a
 //! wall-clock guard in case the controller's clock stops reaching us. Every method takes the wall time elapsed
-//! since the program was sent, so the watcher itself never reads a clock.
+//! since the program was sent (the time the bridge itself was stopped left out, see the adapter), so the watcher
+//! itself never reads a clock.
+//!
+//! The controller's clock is checked against the bridge's while the program runs: a timestamp below the one
+//! before (the clock stepped back: a reboot, a reset, a hostile device), or one that stands still while samples
+//! keep arriving for [`STALL_WALL_S`] of the bridge's time, or a run that ends no later than it started, makes the
+//! measured duration doubtful. The program is still judged as it ended; a completed one carries the doubt as its
+//! detail (a completed result's detail is otherwise empty, docs/wire.md), and the planner learns no time from it.
 
 use ipc_types::ExecOutcome;
 use ipc_types::cell::Pose;
@@ -26,13 +33,14 @@ pub const START_GUARD_WALL_S: f64 = 5.0;
 pub const END_GRACE_WALL_S: f64 = 0.25;
 /// Wall seconds added to the controller-time budget for the wall-clock guard.
 pub const WALL_GUARD_MARGIN_S: f64 = 5.0;
+/// Wall seconds the controller clock may stand still, while samples keep arriving, before its time is doubted.
+pub const STALL_WALL_S: f64 = 1.0;
 /// How far (metres) from the program's last target the tool may stop and still count as having arrived.
 pub const ARRIVED: f64 = 1e-3;
 
-/// The budget of controller time a program gets: generous against the hidden slowdowns, the pair terms and the
-/// noise of a real controller (together well under 1.5 of nominal), with a floor for very short programs.
+/// The budget of controller time a program gets ([`ipc_types::trajectory::program_budget_s`], the planner's too).
 pub fn budget(nominal_s: f64) -> f64 {
-    nominal_s * 1.5 + 2.0
+    ipc_types::trajectory::program_budget_s(nominal_s)
 }
 
 /// One RTDE sample of the recipe the bridge subscribes to.
@@ -129,6 +137,10 @@ pub struct Watch {
     exception: Option<String>,
     refusal: Option<String>,
     stopped_reported: bool,
+    /// Why the controller's clock cannot be trusted for this run, once seen.
+    clock_doubt: Option<String>,
+    /// The controller time that stands still, and the wall time it was first seen.
+    standing: Option<(f64, f64)>,
 }
 
 impl Watch {
@@ -144,6 +156,36 @@ impl Watch {
             exception: None,
             refusal: None,
             stopped_reported: false,
+            clock_doubt: None,
+            standing: None,
+        }
+    }
+
+    /// Compares one sample of the running program with the one before: the controller's clock must run forward.
+    fn check_clock(&mut self, previous: Option<Sample>, sample: &Sample, wall: f64) {
+        let Some(previous) = previous else { return };
+        if sample.t < previous.t {
+            self.clock_doubt.get_or_insert_with(|| {
+                format!(
+                    "the controller clock stepped back by {:.3} s while the program ran (from {:.3} s to {:.3} s)",
+                    previous.t - sample.t,
+                    previous.t,
+                    sample.t
+                )
+            });
+            self.standing = None;
+        } else if sample.t == previous.t {
+            let (t, since) = *self.standing.get_or_insert((sample.t, wall));
+            if wall - since > STALL_WALL_S {
+                self.clock_doubt.get_or_insert_with(|| {
+                    format!(
+                        "the controller clock stood still at {t:.3} s for {:.2} s of the bridge's time while the program ran",
+                        wall - since
+                    )
+                });
+            }
+        } else {
+            self.standing = None;
         }
     }
 
@@ -175,11 +217,12 @@ impl Watch {
     }
 
     pub fn on_sample(&mut self, sample: &Sample, wall: f64) -> Option<Verdict> {
-        self.last = Some(*sample);
+        let previous = self.last.replace(*sample);
         match self.phase {
             Phase::Sent if sample.runtime == RuntimeState::Playing => self.phase = Phase::Running { start: sample.t },
             Phase::Sent => {}
             Phase::Running { start } => {
+                self.check_clock(previous, sample, wall);
                 if sample.protective_stopped() {
                     let detail = "protective stop: the program is paused; an operator must acknowledge the stop";
                     return Some(self.verdict(ExecOutcome::ProtectiveStop, start, sample, detail.into(), true));
@@ -205,6 +248,11 @@ impl Watch {
     /// The connection went while the program was out: whether the arm finished is unknown, and the program is
     /// never sent again.
     pub fn on_lost(&self, why: String) -> Verdict {
+        if let Phase::Stopped { start, sample, .. } = self.phase {
+            // The stop edge came before the connection went: the program's end is known on the controller clock
+            // (a bridge stopped for a while finds it among what was queued, the controller having given up on it).
+            return self.ended(start, &sample);
+        }
         let t = self.last.map_or(0.0, |s| s.t);
         let start_s = match self.phase {
             Phase::Running { start } | Phase::Stopped { start, .. } => start,
@@ -274,7 +322,18 @@ impl Watch {
         let tool = from_ur_pose(&sample.tcp);
         let off = (tool.translation.vector - self.target.translation.vector).norm();
         if off <= ARRIVED {
-            self.verdict(ExecOutcome::Completed, start, sample, String::new(), false)
+            let end = match self.phase {
+                Phase::Stopped { end, .. } => end,
+                _ => sample.t,
+            };
+            let doubt = self.clock_doubt.clone().or_else(|| {
+                (end <= start).then(|| {
+                    format!(
+                        "the controller clock did not run forward over the program (start {start:.3} s, end {end:.3} s)"
+                    )
+                })
+            });
+            self.verdict(ExecOutcome::Completed, start, sample, doubt.unwrap_or_default(), false)
         } else {
             let detail = format!("the program ended {:.1} mm before its last target (stopped or replaced)", off * 1e3);
             self.verdict(ExecOutcome::Interrupted, start, sample, detail, false)
@@ -423,6 +482,54 @@ mod tests {
         let v = stalled.on_wall(budget(4.0) + WALL_GUARD_MARGIN_S + 0.1).expect("guard");
         assert_eq!(v.outcome, ExecOutcome::Timeout);
         assert!(v.detail.contains("wall time"), "{}", v.detail);
+    }
+
+    #[test]
+    fn a_clock_that_steps_back_or_stands_still_makes_a_completed_time_doubtful() {
+        let run = |times: &[(f64, f64)]| {
+            let mut w = watch();
+            w.on_sample(&sample(10.5, RuntimeState::Playing, [0.1, 0.0, 0.4], RUNNING, NORMAL), 0.01);
+            for (t, wall) in times {
+                w.on_sample(&sample(*t, RuntimeState::Playing, [0.2, 0.0, 0.3], RUNNING, NORMAL), *wall);
+            }
+            let (t, wall) = times.last().copied().unwrap_or((10.5, 0.01));
+            let end = t.max(1.0) + 0.5;
+            let ended = w.on_sample(&sample(end, RuntimeState::Stopped, [0.3, 0.1, 0.2], POWERED, NORMAL), wall + 0.01);
+            ended.or_else(|| w.on_message(&stopped_key(), wall + 0.02)).expect("judged")
+        };
+        let clean = run(&[(11.0, 0.5), (12.0, 1.5)]);
+        assert_eq!((clean.outcome, clean.detail.as_str()), (ExecOutcome::Completed, ""));
+
+        let back = run(&[(11.0, 0.5), (1.8, 1.0)]);
+        assert_eq!(back.outcome, ExecOutcome::Completed);
+        assert!(back.detail.contains("stepped back by 9.200 s"), "{}", back.detail);
+        assert!(back.duration_s() < 0.0);
+
+        let standing: Vec<(f64, f64)> = (0..20).map(|i| (11.0, 0.5 + 0.1 * f64::from(i))).collect();
+        let stalled = run(&standing);
+        assert!(stalled.detail.contains("stood still"), "{}", stalled.detail);
+        // The same reading twice (an edge's package and the periodic one) is no stall.
+        assert_eq!(run(&[(11.0, 0.5), (11.0, 0.51), (12.0, 1.0)]).detail, "");
+
+        // Start and end edges on one reading: no time ran on the controller's clock.
+        let mut w = watch();
+        w.on_sample(&sample(10.5, RuntimeState::Playing, [0.1, 0.0, 0.4], RUNNING, NORMAL), 0.01);
+        w.on_sample(&sample(10.5, RuntimeState::Stopped, [0.3, 0.1, 0.2], POWERED, NORMAL), 0.02);
+        let zero = w.on_message(&stopped_key(), 0.03).expect("judged");
+        assert!(zero.detail.contains("did not run forward"), "{}", zero.detail);
+    }
+
+    #[test]
+    fn a_stop_edge_seen_before_the_connection_went_is_the_programs_end() {
+        let mut w = watch();
+        w.on_sample(&sample(10.5, RuntimeState::Playing, [0.1, 0.0, 0.4], RUNNING, NORMAL), 0.01);
+        assert_eq!(w.on_sample(&sample(14.25, RuntimeState::Stopped, [0.3, 0.1, 0.2], POWERED, NORMAL), 0.05), None);
+        let v = w.on_lost("the controller dropped a client that did not read".into());
+        assert_eq!((v.outcome, v.start_s, v.end_s), (ExecOutcome::Completed, 10.5, 14.25));
+        // Without the stop edge the end is unknown.
+        let mut running = watch();
+        running.on_sample(&sample(10.5, RuntimeState::Playing, [0.1, 0.0, 0.4], RUNNING, NORMAL), 0.01);
+        assert_eq!(running.on_lost("gone".into()).outcome, ExecOutcome::ConnectionLost);
     }
 
     #[test]

@@ -90,6 +90,9 @@ pub fn run(global: &Global, args: &ExecSkillArgs) -> Outcome {
         println!("skill {} on {}: {}", r.skill, r.controller, r.outcome);
         if r.outcome.is_completed() {
             println!("  duration {:.3} s of controller time ({:.3} .. {:.3})", r.duration_s, r.start_s, r.end_s);
+            if !r.detail.is_empty() {
+                println!("  the time is not to be trusted: {}", r.detail);
+            }
         } else {
             println!("  {}", r.detail);
         }
@@ -100,8 +103,15 @@ pub fn run(global: &Global, args: &ExecSkillArgs) -> Outcome {
             );
         }
     })?;
-    if run.outcome.is_completed() {
+    if run.outcome.is_completed() && run.detail.is_empty() {
         Ok(())
+    } else if run.outcome.is_completed() {
+        // The skill ran, but no time was measured: the job of this command was not done.
+        Err(Failure::shown(Failure::Failed(anyhow!(
+            "skill {} completed, its time unknown: {}",
+            report.skill,
+            run.detail
+        ))))
     } else {
         Err(Failure::shown(Failure::Failed(anyhow!("skill {} ended {}: {}", report.skill, run.outcome, run.detail))))
     }

@@ -67,6 +67,17 @@ fn print_text(j: &Inspection) {
             s.skill, s.count, s.mean_s, s.min_s, s.max_s
         );
     }
+    if j.samples_rejected > 0 {
+        println!("measured times not learned: {}", j.samples_rejected);
+    }
+    for r in &j.rejected {
+        let previous = r.previous.as_deref().unwrap_or("home");
+        let what = if r.unclaimed { "unclaimed" } else { "rejected" };
+        println!(
+            "  {what} request {}: {previous} > {} {} {:.3} s: {}",
+            r.request_id, r.skill, r.outcome, r.seconds, r.reason
+        );
+    }
     let i = &j.integrity;
     let mut faults = Vec::new();
     if let Some(why) = &i.corrupt {

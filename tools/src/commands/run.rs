@@ -63,6 +63,9 @@ struct RunReport {
     role_restarts: u32,
     evaluations_recorded_twice: u64,
     samples_recorded_twice: u64,
+    /// Measured times the planner did not learn (failed their checks, or results it did not send), each with its
+    /// reason in the journal (`twinplan journal`).
+    samples_rejected: u64,
     /// Pairs the journal holds as `error` (the simulation could not run them), in words, with their cause.
     simulation_errors: Vec<String>,
     /// How the planner ended (`no valid sequence` when the twin found no order that assembles every part).
@@ -329,7 +332,7 @@ fn build_report(
     // The planner's daemon always runs the pre-trained variant (the twin's map first).
     let infeasible = lines.iter().map(|l| l.physical.infeasible_executed(true)).sum();
     let (p2, first_time) = (summary.phase2.as_ref(), true_time(&first_plan));
-    let integrity = journal_integrity(data)?;
+    let (integrity, samples_rejected) = journal_integrity(data)?;
     let plan_true = true_time(&plan);
     let measured_plan_time = p2.and_then(|p| p.plan_expected_time_s);
     // The paper compares the final plan with the first episode's, both under the same clock: the truth when the
@@ -367,6 +370,7 @@ fn build_report(
         role_restarts: sup.restarts(""),
         evaluations_recorded_twice: integrity.evaluations_recorded_twice,
         samples_recorded_twice: integrity.samples_recorded_twice,
+        samples_rejected,
         simulation_errors: crate::report::simulation_errors(cell, &run_data),
         planner_end: summary.end.clone(),
         wall_s: started.elapsed().as_secs_f64(),
@@ -392,12 +396,17 @@ fn demonstrated(cell: &ipc_types::Cell, run: &crate::report::data::RunData, twin
 
 /// The journal's integrity verdict, as `twinplan journal` gives it: a result is recorded once, whichever simulator
 /// answered it, and a measured skill once, whatever was killed when.
-fn journal_integrity(data: &Path) -> Result<planner_daemon::journal::Integrity, Failure> {
+/// The journal's verdict, and how many measured times it holds as rejected.
+fn journal_integrity(data: &Path) -> Result<(planner_daemon::journal::Integrity, u64), Failure> {
     let path = data.join(planner_daemon::journal::FILE_NAME);
     let seen = planner_daemon::journal::inspect(&path, None)
         .with_context(|| format!("reading {}", path.display()))
         .map_err(internal)?;
-    Ok(seen.integrity)
+    for r in &seen.rejected {
+        tracing::warn!(request = r.request_id, skill = %r.skill, seconds = r.seconds, reason = %r.reason,
+            "a measured time was not learned");
+    }
+    Ok((seen.integrity, seen.samples_rejected))
 }
 
 fn print_text(r: &RunReport) {
@@ -442,6 +451,9 @@ fn text(r: &RunReport) -> String {
         r.dead_ends_entered.map_or("-".into(), |d| d.to_string()),
         r.sim_restarts
     );
+    if r.samples_rejected > 0 {
+        out += &format!("measured times rejected (not learned; `twinplan journal` says why): {}\n", r.samples_rejected);
+    }
     // A cell that spoils one part's every evaluation gives one line per state: the first few say it.
     const SHOWN: usize = 5;
     for e in r.simulation_errors.iter().take(SHOWN) {
@@ -604,6 +616,7 @@ mod tests {
             role_restarts: 0,
             evaluations_recorded_twice: 0,
             samples_recorded_twice: 0,
+            samples_rejected: 0,
             simulation_errors: Vec::new(),
             planner_end: "phase2 done".into(),
             wall_s: 1.0,

@@ -34,7 +34,27 @@ pub struct Inspection {
     pub flags_in_force: Vec<FlagInForce>,
     /// Timing samples by (previous skill, skill), counted once per request id.
     pub samples: Vec<SampleGroup>,
+    /// Completed skills whose measured time the planner did not learn, with results it found in the bridge's
+    /// outbox and could not take as its own: each with its reason, in journal order.
+    pub samples_rejected: u64,
+    pub rejected: Vec<Rejection>,
+    /// Blocks of request ids reserved, one per planner life that sent a request.
+    pub request_blocks: u64,
     pub integrity: Integrity,
+}
+
+/// One measured time that was not learned.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Rejection {
+    pub request_id: u64,
+    pub previous: Option<String>,
+    pub skill: String,
+    /// `completed` for a time that failed its checks; the outcome the bridge reported for an unclaimed result.
+    pub outcome: String,
+    pub seconds: f64,
+    /// The result was in the bridge's outbox under an id this planner did not send (not the request's record).
+    pub unclaimed: bool,
+    pub reason: String,
 }
 
 /// One failed-skill flag an operator set.
@@ -104,6 +124,7 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
     let mut evaluations = BTreeSet::new();
     let mut flags: BTreeMap<(u64, u8), (u64, bool, String)> = BTreeMap::new();
     let mut samples: BTreeMap<(Option<u8>, u8), Vec<f64>> = BTreeMap::new();
+    let mut rejected = Vec::new();
     for (index, record) in scan.records.iter().enumerate() {
         if let Some(id) = record.execution_request()
             && !executions.insert(id)
@@ -151,6 +172,30 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
             }
             Record::EpisodeEnd { phase: PlannerPhase::Twin, .. } => counts.twin_episodes += 1,
             Record::EpisodeEnd { .. } => counts.physical_episodes += 1,
+            Record::RequestBlock { .. } => counts.blocks += 1,
+            Record::RejectedSample { request_id, state, last, skill, seconds, reason } => {
+                counts.foreign += u64::from(beyond_parts(state.0, &[last.map(|p| p.0), Some(skill.0)]));
+                rejected.push(Rejection {
+                    request_id: request_id.0,
+                    previous: last.map(|p| name(p.0)),
+                    skill: name(skill.0),
+                    outcome: ipc_types::ExecOutcome::Completed.name().to_string(),
+                    seconds: *seconds,
+                    unclaimed: false,
+                    reason: reason.clone(),
+                });
+            }
+            Record::UnclaimedResult { request_id, last, skill, outcome, seconds, reason, .. } => {
+                rejected.push(Rejection {
+                    request_id: request_id.0,
+                    previous: last.map(|p| name(p.0)),
+                    skill: name(skill.0),
+                    outcome: outcome.name().to_string(),
+                    seconds: *seconds,
+                    unclaimed: true,
+                    reason: reason.clone(),
+                });
+            }
         }
     }
 
@@ -209,6 +254,9 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
         physical_episodes: counts.physical_episodes,
         flags_in_force: in_force.into_iter().map(|(_, f)| f).collect(),
         samples,
+        samples_rejected: rejected.len() as u64,
+        rejected,
+        request_blocks: counts.blocks,
         integrity,
     })
 }
@@ -224,6 +272,7 @@ struct Counts {
     physical_episodes: u64,
     recorded_twice: u64,
     foreign: u64,
+    blocks: u64,
 }
 
 /// Whether the header names `cell`: another cell's parts, or the same parts under changed fingerprints.

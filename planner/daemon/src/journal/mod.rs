@@ -17,9 +17,9 @@
 
 mod inspect;
 
-pub use inspect::{FlagInForce, Inspection, Integrity, SampleGroup, inspect};
+pub use inspect::{FlagInForce, Inspection, Integrity, Rejection, SampleGroup, inspect};
 
-use std::collections::BTreeSet;
+use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
 use std::io::{self, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -110,7 +110,41 @@ pub enum Record {
     /// the same one). What every flag is written as now; a [`Record::Flag`] of an older planner covered its state
     /// alone.
     ScopedFlag { state: AssemblyState, skill: PartId, set: bool, exact_state: bool, reason: String },
+    /// The block of request ids one life of the planner sends: `first` up to `first + REQUEST_BLOCK`. Journalled
+    /// before the first request of that life, and each life's block starts above every block and every execution
+    /// the journal holds, so no two lives ever send one id, however fast they follow each other.
+    RequestBlock { first: RequestId },
+    /// A skill that completed on the robot but whose measured time is not learned: `reason` says which check it
+    /// failed (see [`crate::samples`]). The request's execution record (held once, as any): the agent learns that
+    /// the episode was interrupted, and nothing about the skill's time.
+    RejectedSample {
+        request_id: RequestId,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+        seconds: f64,
+        reason: String,
+    },
+    /// A result found in the bridge's outbox that this journal cannot take as one of its own requests' (its id is
+    /// outside every block the journal reserved, or journalled for another execution): kept as found, never
+    /// learned, never the request's execution record.
+    UnclaimedResult {
+        request_id: RequestId,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+        outcome: ExecOutcome,
+        seconds: f64,
+        reason: String,
+    },
 }
+
+/// How many request ids one block holds: one life of a planner sends fewer (two per skill and one per collect);
+/// a life that used them all reserves the next block.
+pub const REQUEST_BLOCK: u64 = 1 << 32;
+/// Where the first block starts: above every id a planner that numbered requests from its start second ever sent
+/// (the second shifted by 20 bits stays below it until the year 2.2 billion).
+pub const FIRST_BLOCK: u64 = 1 << 56;
 
 /// An evaluation record of either form, read one way.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -178,7 +212,19 @@ impl Record {
     /// did not complete): the id the journal holds at most once.
     pub fn execution_request(&self) -> Option<RequestId> {
         match self {
-            Record::Timing { request_id, .. } | Record::ExecutionEnded { request_id, .. } => Some(*request_id),
+            Record::Timing { request_id, .. }
+            | Record::ExecutionEnded { request_id, .. }
+            | Record::RejectedSample { request_id, .. } => Some(*request_id),
+            _ => None,
+        }
+    }
+
+    /// What an execution record (see [`Record::execution_request`]) says was run.
+    pub fn executed(&self) -> Option<Executed> {
+        match self {
+            Record::Timing { state, last, skill, .. }
+            | Record::ExecutionEnded { state, last, skill, .. }
+            | Record::RejectedSample { state, last, skill, .. } => Some((*state, *last, *skill)),
             _ => None,
         }
     }
@@ -224,6 +270,9 @@ pub struct Opened {
     pub torn_at: Option<u64>,
     /// The cell changed (same parts): what no longer applied was dropped and the journal rewritten.
     pub changed_cell: Option<Dropped>,
+    /// The file held less than a whole header (a crash while an older planner created it, before anything was
+    /// journalled): it was created again.
+    pub header_torn: bool,
 }
 
 /// What a changed cell made obsolete.
@@ -243,11 +292,39 @@ pub struct Journal {
     records: u64,
     /// The request ids of every execution record in the file (8 bytes and the set's overhead per measured skill:
     /// each is a real assembly step, so this grows by megabytes only over years of a cell's work).
-    executions: BTreeSet<RequestId>,
+    executions: BTreeMap<RequestId, Executed>,
+    /// The first id of every request block, in journal order (ascending).
+    blocks: Vec<RequestId>,
 }
 
-fn execution_ids(records: &[Record]) -> BTreeSet<RequestId> {
-    records.iter().filter_map(Record::execution_request).collect()
+/// What an execution record says was run: the state, the skill before, the skill.
+pub type Executed = (AssemblyState, Option<PartId>, PartId);
+
+fn execution_ids(records: &[Record]) -> BTreeMap<RequestId, Executed> {
+    let mut ids = BTreeMap::new();
+    for record in records {
+        if let (Some(id), Some(executed)) = (record.execution_request(), record.executed()) {
+            ids.entry(id).or_insert(executed);
+        }
+    }
+    ids
+}
+
+fn request_blocks(records: &[Record]) -> Vec<RequestId> {
+    records
+        .iter()
+        .filter_map(|r| match r {
+            Record::RequestBlock { first } => Some(*first),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Whether `bytes` can only be a journal whose creation a crash cut short: less than a whole header frame, or
+/// nothing but zeros (what a file system may leave of an unsynced write). Nothing was ever journalled in it: the
+/// header is made durable before the first record is appended.
+fn never_written(bytes: &[u8]) -> bool {
+    bytes.iter().all(|b| *b == 0) || matches!(next_frame(bytes, 0), Frame::Torn)
 }
 
 impl Journal {
@@ -258,10 +335,16 @@ impl Journal {
         std::fs::create_dir_all(dir).map_err(io)?;
         let header = Header::of(cell);
         if !path.exists() {
-            let journal = Journal::create(&path, &header, &[])?;
-            return Ok(Opened { journal, records: Vec::new(), torn_at: None, changed_cell: None });
+            // Created aside and renamed into place: a crash at any byte of it leaves no journal, or a whole one.
+            let journal = Journal::rewrite(&path, &header, &[])?;
+            return Ok(Opened { journal, records: Vec::new(), torn_at: None, changed_cell: None, header_torn: false });
         }
-        let scan = scan(&path, &read_bytes(&path)?)?.strict()?;
+        let bytes = read_bytes(&path)?;
+        if never_written(&bytes) {
+            let journal = Journal::rewrite(&path, &header, &[])?;
+            return Ok(Opened { journal, records: Vec::new(), torn_at: None, changed_cell: None, header_torn: true });
+        }
+        let scan = scan(&path, &bytes)?.strict()?;
         let found: Header = scan.header;
         if found.magic != MAGIC {
             return Err(JournalError::NotAJournal { path, why: "wrong magic".into() });
@@ -284,8 +367,12 @@ impl Journal {
                 .filter(|r| {
                     let keep = match r {
                         Record::Evaluation { .. } | Record::KeyedEvaluation { .. } => physics_same,
-                        Record::Timing { .. } | Record::ExecutionEnded { .. } => motions_same,
-                        Record::Flag { .. } | Record::ScopedFlag { .. } => true,
+                        Record::Timing { .. }
+                        | Record::ExecutionEnded { .. }
+                        | Record::RejectedSample { .. }
+                        | Record::UnclaimedResult { .. } => motions_same,
+                        // Ids stay unique whatever else the cell's change dropped.
+                        Record::Flag { .. } | Record::ScopedFlag { .. } | Record::RequestBlock { .. } => true,
                         Record::EpisodeEnd { .. } => false,
                     };
                     if !keep {
@@ -299,7 +386,13 @@ impl Journal {
                 })
                 .collect();
             let journal = Journal::rewrite(&path, &header, &kept)?;
-            return Ok(Opened { journal, records: kept, torn_at: scan.torn_at, changed_cell: Some(dropped) });
+            return Ok(Opened {
+                journal,
+                records: kept,
+                torn_at: scan.torn_at,
+                changed_cell: Some(dropped),
+                header_torn: false,
+            });
         }
         if let Some(end) = scan.torn_at {
             let file = OpenOptions::new().write(true).open(&path).map_err(io)?;
@@ -308,11 +401,13 @@ impl Journal {
         let file = OpenOptions::new().append(true).open(&path).map_err(io)?;
         let records = scan.records.len() as u64;
         let executions = execution_ids(&scan.records);
+        let blocks = request_blocks(&scan.records);
         Ok(Opened {
-            journal: Journal { file, path, records, executions },
+            journal: Journal { file, path, records, executions, blocks },
             records: scan.records,
             torn_at: scan.torn_at,
             changed_cell: None,
+            header_torn: false,
         })
     }
 
@@ -328,7 +423,8 @@ impl Journal {
         sync_dir(path).map_err(io)?;
         file.seek(SeekFrom::End(0)).map_err(io)?;
         let executions = execution_ids(records);
-        Ok(Journal { file, path: path.to_path_buf(), records: records.len() as u64, executions })
+        let blocks = request_blocks(records);
+        Ok(Journal { file, path: path.to_path_buf(), records: records.len() as u64, executions, blocks })
     }
 
     /// Replaces the journal with `records` under a new header, atomically (write aside, fsync, rename).
@@ -340,7 +436,8 @@ impl Journal {
         sync_dir(path).map_err(io)?;
         let file = OpenOptions::new().append(true).open(path).map_err(io)?;
         let executions = execution_ids(records);
-        Ok(Journal { file, path: path.to_path_buf(), records: records.len() as u64, executions })
+        let blocks = request_blocks(records);
+        Ok(Journal { file, path: path.to_path_buf(), records: records.len() as u64, executions, blocks })
     }
 
     /// The test hook `TWINPLAN_TEST_JOURNAL_FULL_AT=N`: the append that would write record N fails as a full file
@@ -363,8 +460,8 @@ impl Journal {
     /// Appends `record` and makes it durable before returning; refuses an execution record for a request id the
     /// journal already holds.
     pub fn append(&mut self, record: &Record) -> Result<Appended, JournalError> {
-        let request = record.execution_request();
-        if request.is_some_and(|id| self.executions.contains(&id)) {
+        let request = record.execution_request().zip(record.executed());
+        if request.is_some_and(|(id, _)| self.executions.contains_key(&id)) {
             return Ok(Appended::AlreadyHeld);
         }
         self.injected_full()?;
@@ -374,15 +471,40 @@ impl Journal {
         self.file.write_all(&out).map_err(io)?;
         self.file.sync_data().map_err(|source| JournalError::Io { path: self.path.clone(), source })?;
         self.records += 1;
-        if let Some(id) = request {
-            self.executions.insert(id);
+        if let Some((id, executed)) = request {
+            self.executions.insert(id, executed);
+        }
+        if let Record::RequestBlock { first } = record {
+            self.blocks.push(*first);
         }
         Ok(Appended::Written)
     }
 
+    /// The first id of the next block of request ids: above every block and every execution the journal holds.
+    pub fn next_block(&self) -> RequestId {
+        let after_blocks = self.blocks.last().map_or(FIRST_BLOCK, |b| b.0.saturating_add(REQUEST_BLOCK));
+        let after_executions = self.last_execution().map_or(0, |id| id.0.saturating_add(1));
+        RequestId(after_blocks.max(after_executions).max(FIRST_BLOCK))
+    }
+
+    /// Whether `request_id` may be one this journal's planner sent: inside one of its blocks, or from before the
+    /// first (a planner that numbered its requests otherwise; with no block yet, every id).
+    pub fn claims(&self, request_id: RequestId) -> bool {
+        match self.blocks.first() {
+            None => true,
+            Some(first) if request_id < *first => true,
+            Some(_) => self.blocks.iter().any(|b| b.0 <= request_id.0 && request_id.0 - b.0 < REQUEST_BLOCK),
+        }
+    }
+
     /// Whether the journal holds an execution record for `request_id`.
     pub fn holds_execution(&self, request_id: RequestId) -> bool {
-        self.executions.contains(&request_id)
+        self.executions.contains_key(&request_id)
+    }
+
+    /// What the journal's execution record for `request_id` says was run, if it holds one.
+    pub fn execution(&self, request_id: RequestId) -> Option<Executed> {
+        self.executions.get(&request_id).copied()
     }
 
     /// How many execution records the journal holds (one per request id).
@@ -392,7 +514,7 @@ impl Journal {
 
     /// The largest request id of an execution record, if any.
     pub fn last_execution(&self) -> Option<RequestId> {
-        self.executions.last().copied()
+        self.executions.last_key_value().map(|(id, _)| *id)
     }
 
     /// Records after the header.
@@ -885,6 +1007,75 @@ mod tests {
 
         std::fs::write(&path, b"not a journal at all").expect("write");
         assert!(matches!(Journal::open(dir.path(), &cell()), Err(JournalError::NotAJournal { .. })));
+    }
+
+    proptest::proptest! {
+        /// A crash at any byte of a journal's creation (an older planner wrote it in place; a file system may leave
+        /// zeros of an unsynced write) leaves a folder the planner starts from, empty as it was.
+        #[test]
+        fn a_journal_cut_anywhere_in_its_header_is_created_again(cut in 0usize..400, zeros in proptest::bool::ANY) {
+            let dir = tempfile::tempdir().expect("temp dir");
+            let path = dir.path().join(FILE_NAME);
+            let mut whole = Vec::new();
+            frame(&mut whole, &encode(&Header::of(&cell())));
+            let cut = cut % whole.len();
+            let bytes = if zeros { vec![0; cut] } else { whole[..cut].to_vec() };
+            std::fs::write(&path, &bytes).expect("write");
+            let opened = Journal::open(dir.path(), &cell()).expect("the planner starts");
+            proptest::prop_assert!(opened.records.is_empty() && opened.header_torn);
+            let mut journal = opened.journal;
+            journal.append(&timing()).expect("append");
+            proptest::prop_assert_eq!(read(&path).expect("a whole journal").1, vec![timing()]);
+        }
+    }
+
+    #[test]
+    fn a_new_journal_appears_whole_or_not_at_all() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        // What a crash while writing it aside leaves: the aside file, never the journal itself.
+        std::fs::write(dir.path().join("journal.tpj.new"), b"TWP").expect("write");
+        let opened = Journal::open(dir.path(), &cell()).expect("a new journal");
+        assert!(opened.records.is_empty() && !opened.header_torn);
+        assert!(!dir.path().join("journal.tpj.new").exists(), "renamed into place");
+        assert_eq!(read(&dir.path().join(FILE_NAME)).expect("whole").0, Header::of(&cell()));
+        // A header whose bytes are all there but wrong is still not a journal: only a cut one is created again.
+        let mut whole = Vec::new();
+        frame(&mut whole, &encode(&Header::of(&cell())));
+        whole[12] ^= 0xff;
+        std::fs::write(dir.path().join(FILE_NAME), &whole).expect("write");
+        assert!(matches!(Journal::open(dir.path(), &cell()), Err(JournalError::NotAJournal { .. })));
+    }
+
+    #[test]
+    fn each_block_of_request_ids_starts_above_every_block_and_execution_and_claims_its_own() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let mut journal = Journal::open(dir.path(), &cell()).expect("new").journal;
+        assert!(journal.claims(RequestId(5)), "no block yet: an older planner's ids are its own");
+        let first = journal.next_block();
+        assert_eq!(first, RequestId(FIRST_BLOCK));
+        journal.append(&Record::RequestBlock { first }).expect("append");
+        // A life that journalled its block and died before sending anything: the next one starts above it anyway.
+        let second = journal.next_block();
+        assert_eq!(second.0, FIRST_BLOCK + REQUEST_BLOCK);
+        journal.append(&Record::RequestBlock { first: second }).expect("append");
+        let sample = Record::Timing {
+            request_id: RequestId(second.0 + REQUEST_BLOCK + 7),
+            state: AssemblyState(1),
+            last: Some(PartId(0)),
+            skill: PartId(3),
+            seconds: 4.5,
+        };
+        journal.append(&sample).expect("append");
+        assert_eq!(journal.next_block().0, second.0 + REQUEST_BLOCK + 8, "above the highest execution too");
+        assert!(journal.claims(RequestId(first.0 + 3)) && journal.claims(RequestId(second.0)));
+        assert!(journal.claims(RequestId(12)), "below the first block: an older planner's");
+        assert!(!journal.claims(RequestId(second.0 + REQUEST_BLOCK)), "beyond every block: not this planner's");
+        assert_eq!(journal.execution(sample.execution_request().expect("an id")), sample.executed());
+        drop(journal);
+        // The blocks are read back, and survive a changed cell with everything else that keeps ids unique.
+        let reopened = Journal::open(dir.path(), &cell()).expect("reopen").journal;
+        assert_eq!(reopened.next_block().0, second.0 + REQUEST_BLOCK + 8);
+        assert!(!reopened.claims(RequestId(second.0 + REQUEST_BLOCK)));
     }
 
     #[test]
