@@ -14,6 +14,7 @@ mod eval;
 mod exec_skill;
 mod feasibility;
 mod logging;
+mod measured_times;
 mod operator;
 mod planner;
 mod poison;
