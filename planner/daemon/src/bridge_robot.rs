@@ -9,6 +9,11 @@
 //! restarted bridge what it holds: the skill's result if it was stored, otherwise the skill is lost by design (it
 //! is in the controller's log, not in the journal) and the episode is interrupted. A request the bridge answers
 //! `busy` (not connected, a stop not yet acknowledged) ran nothing and is sent again once the bridge is idle.
+//!
+//! Each life of the planner sends ids from a block of its own, journalled before its first request, so an id is
+//! never sent twice however fast lives follow each other; a result in the outbox under an id this journal never
+//! reserved, or journalled for another execution, is journalled as unclaimed and never learned. A completed
+//! skill's time is checked before it is learned ([`crate::samples`]); one that fails is journalled as rejected.
 
 use std::collections::{BTreeSet, VecDeque};
 use std::time::{Duration, Instant};
@@ -236,8 +241,8 @@ enum Exchange {
 }
 
 impl BridgeRobot {
-    /// A robot behind the bridge of `cell`, replaying `past` first. `next_request` must exceed every request id
-    /// the journal holds.
+    /// A robot behind the bridge of `cell`, replaying `past` first. Its request ids come from a block it journals
+    /// before its first request.
     pub fn new(
         node: Node,
         cell: &ipc_types::Cell,
