@@ -124,6 +124,58 @@ fn a_planner_killed_and_restarted_at_once_loses_no_measured_skill() {
     );
 }
 
+/// `twinplan run` on the simulated robot for `episodes` into `data`: its summary.
+fn run_simulated(world: &IpcWorld, name: &str, data: &Path, episodes: &str, extra: &[&str]) -> serde_json::Value {
+    let data_arg = data.display().to_string();
+    let mut all = vec!["run", "--data", &data_arg, "--format", "json", "--episodes", episodes, "--time-scale", "200"];
+    all.extend(["--seed", "7"]);
+    all.extend(extra);
+    let env = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let stdout = world.path(&format!("{name}.json"));
+    let mut run = Daemon::start_split(name, TWINPLAN, &all, &env, &stdout, &world.path(&format!("{name}.log")));
+    let status = run.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
+    let out = std::fs::read_to_string(&stdout).unwrap();
+    assert!(status.success(), "{status:?}\n{out}\n{}", run.log());
+    serde_json::from_str(&out).unwrap()
+}
+
+/// A result another planner left in the bridge's outbox (its id in no block this journal reserved) is journalled
+/// as unclaimed, with why, acknowledged and never learned; the planner's own go on as before.
+#[test]
+fn a_result_in_the_outbox_this_planner_did_not_send_is_journalled_unclaimed() {
+    let world = IpcWorld::new("unclaimed");
+    let data = world.path("data");
+    run_simulated(&world, "first", &data, "1", &[]);
+    let foreign = u64::MAX / 2;
+    let record = ipc_types::ExecutionRecord {
+        request_id: foreign,
+        episode: 1,
+        assembled: ipc_types::AssemblyState::EMPTY,
+        skill: Some(ipc_types::PartId(0)),
+        previous: None,
+        outcome: ipc_types::ExecOutcome::Completed,
+        start_s: 1.0,
+        end_s: 5.0,
+        duration_s: 4.0,
+        final_pose: [0.0; 6],
+    };
+    let outbox = robot_bridge::outbox::Outbox::open(&data.join("outbox")).unwrap();
+    outbox.put(foreign, &robot_bridge::daemon::StoredResult { record, detail: String::new() }).unwrap();
+    let doc = run_simulated(&world, "second", &data, "2", &[]);
+    assert_eq!(doc["samples_rejected"], 1, "{doc:#}");
+    assert_eq!(outbox.count().unwrap(), 0, "acknowledged");
+    let (code, verdict) = journal_verdict(&data);
+    assert_eq!(code, Some(0), "{verdict:#}");
+    let rejected = verdict["rejected"].as_array().unwrap();
+    assert_eq!(rejected.len(), 1, "{verdict:#}");
+    assert_eq!(rejected[0]["request_id"].as_u64(), Some(foreign));
+    assert_eq!(rejected[0]["unclaimed"], true);
+    assert!(rejected[0]["reason"].as_str().unwrap().contains("outside every block"), "{verdict:#}");
+    let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap();
+    assert!(!records.iter().any(|r| r.execution_request().is_some_and(|id| id.0 == foreign)), "never learned");
+}
+
 /// A controller whose clock steps back while a skill runs, then one whose clock stands still: `run` learns no time
 /// from either, journals each rejected sample with its reason, and counts it in its summary and in the journal's.
 #[test]
@@ -131,18 +183,7 @@ fn a_controller_clock_that_steps_back_or_stands_still_poisons_nothing() {
     let world = IpcWorld::new("clock");
     for (name, fault) in [("back", "clock-back@skill=0,by=9.2"), ("freeze", "clock-freeze@program=12")] {
         let data = world.path(name);
-        let data_arg = data.display().to_string();
-        let args = ["run", "--data", &data_arg, "--format", "json", "--episodes", "3", "--time-scale", "200"];
-        let mut all = args.to_vec();
-        all.extend(["--seed", "7", "--fault", fault]);
-        let env = world.env();
-        let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-        let stdout = world.path(&format!("{name}.json"));
-        let mut run = Daemon::start_split(name, TWINPLAN, &all, &env, &stdout, &world.path(&format!("{name}.log")));
-        let status = run.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
-        let out = std::fs::read_to_string(&stdout).unwrap();
-        assert!(status.success(), "{status:?}\n{out}\n{}", run.log());
-        let doc: serde_json::Value = serde_json::from_str(&out).unwrap();
+        let doc = run_simulated(&world, name, &data, "3", &["--fault", fault]);
         let rejected_in_summary = doc["samples_rejected"].as_u64().unwrap();
         assert!(rejected_in_summary >= 1, "{name}: {doc:#}");
         if let Some(t) = doc["plan_expected_time_s"].as_f64() {
