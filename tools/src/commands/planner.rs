@@ -41,6 +41,12 @@ pub struct Phase2Summary {
     pub replayed_from_journal: u64,
     pub collected_from_bridge: u64,
     pub lost_with_the_bridge: u64,
+    /// Completed skills of this life whose measured time failed its checks (journalled as rejected, not learned).
+    #[serde(default)]
+    pub samples_rejected: u64,
+    /// Results in the bridge's outbox this planner did not send (journalled as unclaimed, not learned).
+    #[serde(default)]
+    pub unclaimed_results: u64,
 }
 
 #[derive(Debug, Serialize, serde::Deserialize)]
@@ -128,6 +134,8 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
             replayed_from_journal: p.robot.replayed,
             collected_from_bridge: p.robot.collected,
             lost_with_the_bridge: p.robot.lost,
+            samples_rejected: p.robot.samples_rejected,
+            unclaimed_results: p.robot.unclaimed,
         }),
     };
     emit(global, &summary, |s| {
@@ -138,6 +146,12 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         );
         if let Some(p) = &s.phase2 {
             println!("  phase 2: {} physical episodes; plan {}", p.episodes, p.plan.join(" > "));
+            if p.samples_rejected + p.unclaimed_results > 0 {
+                println!(
+                    "  measured times not learned: {} rejected, {} unclaimed (`twinplan journal` says why)",
+                    p.samples_rejected, p.unclaimed_results
+                );
+            }
         }
     })
 }
