@@ -16,6 +16,7 @@ mod feasibility;
 mod logging;
 mod measured_times;
 mod operator;
+mod optimum;
 mod planner;
 mod poison;
 mod python;

@@ -260,3 +260,19 @@ fn two_runs_at_once_with_other_prefixes_do_not_interfere() {
         assert!((x.physical.total_time_s - y.physical.total_time_s).abs() < 1e-9);
     }
 }
+
+#[test]
+fn a_cell_with_no_complete_order_ends_the_run_with_exit_1_and_says_why() {
+    let world = IpcWorld::new("run-no-order");
+    let path = crate::optimum::cell_without_a_complete_order("run");
+    let mut run = start_run(&world, "no-order", &["--cell", &path, "--episodes", "2", "--time-scale", "200"]);
+    let status = run.daemon.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.daemon.log()));
+    let stdout = std::fs::read_to_string(&run.stdout).unwrap_or_default();
+    assert_eq!(status.code(), Some(1), "{stdout}\n{}\n{}", run.daemon.log(), logs(&run.data));
+    let doc: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    assert_eq!(doc["planner_end"], "no valid sequence", "{doc}");
+    assert_eq!(doc["plan"].as_array().map(Vec::len), Some(0), "{doc}");
+    assert_eq!(doc["phase2"]["episodes"], 0, "the robot gets nothing to do: {doc}");
+    // The planner ended by its verdict, not by a crash: it was not restarted for it.
+    assert_eq!(doc["role_restarts"], 0, "{doc}");
+}
