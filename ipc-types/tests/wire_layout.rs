@@ -145,6 +145,16 @@ fn layouts() -> Vec<Layout> {
                 valid_sequence_known: 0,
                 simulation_errors: 0,
                 reserved: [0; 2],
+                episode: 0,
+                assembled: 0,
+                plan_changed_unix_ms: 0,
+                stopped_assembled: 0,
+                step: 0,
+                running_skill: 0,
+                waiting: 0,
+                stopped_skill: 0,
+                reserved_live: [0; 3],
+                plan_change_why: [0; 96],
             },
             [
                 (cell_fingerprint, "u64"),
@@ -160,6 +170,16 @@ fn layouts() -> Vec<Layout> {
                 (valid_sequence_known, "u8"),
                 (simulation_errors, "u16"),
                 (reserved, "u8[2]"),
+                (episode, "u64"),
+                (assembled, "u64"),
+                (plan_changed_unix_ms, "u64"),
+                (stopped_assembled, "u64"),
+                (step, "u16"),
+                (running_skill, "u8"),
+                (waiting, "u8"),
+                (stopped_skill, "u8"),
+                (reserved_live, "u8[3]"),
+                (plan_change_why, "u8[96]"),
             ]
         ),
         layout!(
@@ -239,7 +259,15 @@ fn layouts() -> Vec<Layout> {
         layout!(
             FlagEntry,
             operator_reply.flags[0],
-            [(state, "u64"), (interaction_set, "u64"), (skill, "u8"), (reserved, "u8[7]")]
+            [
+                (state, "u64"),
+                (interaction_set, "u64"),
+                (set_unix_ms, "u64"),
+                (after_physical_episodes, "u32"),
+                (skill, "u8"),
+                (reserved, "u8[3]"),
+                (reason, "u8[120]"),
+            ]
         ),
         layout!(
             OperatorReply,

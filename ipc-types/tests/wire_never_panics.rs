@@ -15,9 +15,9 @@ use ipc_types::ids::MAX_PARTS;
 use ipc_types::wire::{
     BridgeAnswer, BridgeCommand, BridgeInfo, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState,
     BridgeStatus, CellFingerprint, DETAIL_LEN, EvalQuery, EvalRequest, EvalResult, FLAGS_PER_REPLY, FlagEntry,
-    MotionFingerprint, NO_OUTCOME, NO_PREVIOUS, NO_SKILL, OPERATOR_DETAIL_LEN, OperatorAnswer, OperatorCommand,
-    OperatorQuery, OperatorReply, OperatorRequest, REASON_LEN, SkillTiming, TimingSample, TransportStatus, WireError,
-    WireEvidence, write_text,
+    FlagNote, MotionFingerprint, NO_OUTCOME, NO_PREVIOUS, NO_SKILL, OPERATOR_DETAIL_LEN, OperatorAnswer,
+    OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, REASON_LEN, SkillTiming, TimingSample,
+    TransportStatus, WireError, WireEvidence, write_text,
 };
 use ipc_types::{AssemblyState, Evidence, EvidenceKind, ExecOutcome, ExecutionRecord, Outcome, PartId, PoseRecord};
 use proptest::prelude::*;
@@ -443,8 +443,13 @@ fn operator_request(parts: usize) -> impl Strategy<Value = OperatorRequest> {
 }
 
 fn operator_reply(parts: usize) -> impl Strategy<Value = OperatorReply> {
-    let flag = (state_bits(parts), state_bits(parts), id(parts), any::<[u8; 7]>())
-        .prop_map(|(state, interaction_set, skill, reserved)| FlagEntry { state, interaction_set, skill, reserved });
+    let flag = (
+        (state_bits(parts), state_bits(parts), any::<u64>(), any::<u32>()),
+        (id(parts), any::<[u8; 3]>(), text_field::<REASON_LEN>()),
+    )
+        .prop_map(|((state, interaction_set, set_unix_ms, after_physical_episodes), (skill, reserved, reason))| {
+            FlagEntry { state, interaction_set, set_unix_ms, after_physical_episodes, skill, reserved, reason }
+        });
     // Plan times: measured, not measured yet (NaN), or infinite.
     let time =
         prop_oneof![40 => 0.0..100.0f64, 8 => Just(f64::NAN), 1 => Just(f64::INFINITY), 1 => Just(f64::NEG_INFINITY)];
@@ -721,10 +726,20 @@ fn expected_operator_answer(r: &OperatorReply, parts: usize) -> Result<OperatorA
     let command = OperatorCommand::from_code(r.command);
     let count = usize::from(r.count);
     let mut flags = Some(Vec::new());
+    let mut notes = Some(Vec::new());
     let mut plan = Some(Vec::new());
     match command {
         Some(OperatorCommand::FlagList) => {
             for f in r.flags.iter().take(count) {
+                // The reason is text; the time is 0 when unknown, and every count of episodes is one.
+                match (o.text("flags.reason", &f.reason), notes.as_mut()) {
+                    (Some(reason), Some(all)) => all.push(FlagNote {
+                        reason,
+                        set_unix_ms: (f.set_unix_ms > 0).then_some(f.set_unix_ms),
+                        after_physical_episodes: f.after_physical_episodes,
+                    }),
+                    _ => notes = None,
+                }
                 let skill = o.part("flags.skill", f.skill, parts);
                 let state = o.state(f.state, parts);
                 let set = skill.and_then(|k| match expected_set(f.interaction_set, k.0, parts) {
@@ -759,6 +774,7 @@ fn expected_operator_answer(r: &OperatorReply, parts: usize) -> Result<OperatorA
             accepted: accepted?,
             total: r.total,
             flags: flags?,
+            notes: notes?,
             plan: plan?,
             detail: detail?,
         })
@@ -1110,6 +1126,7 @@ proptest! {
             accepted,
             total: 0,
             flags: Vec::new(),
+            notes: Vec::new(),
             plan: Vec::new(),
             detail: fitted(&detail, OPERATOR_DETAIL_LEN),
         };
@@ -1119,13 +1136,26 @@ proptest! {
         // A flag's set names its skill's part, or is all ones (the named state alone).
         let flags: Vec<_> = flags
             .into_iter()
-            .map(|(s, k, set, exact)| (s, k, if exact { AssemblyState::EVERY_PART } else { set.with(k) }))
+            .enumerate()
+            .map(|(i, (s, k, set, exact))| {
+                let note = FlagNote {
+                    reason: fitted(&detail, REASON_LEN),
+                    set_unix_ms: (i % 3 > 0).then_some(i as u64 * 1000),
+                    after_physical_episodes: i as u32,
+                };
+                ((s, k, if exact { AssemblyState::EVERY_PART } else { set.with(k) }), note)
+            })
             .collect();
         let page = OperatorReply::new(&list, fingerprint, status, accepted, &detail).with_flags(&flags, offset);
-        let shown: Vec<_> = flags.iter().copied().skip(offset).take(FLAGS_PER_REPLY).collect();
+        let shown: Vec<_> = flags.iter().skip(offset).take(FLAGS_PER_REPLY).cloned().collect();
         prop_assert_eq!(
             page.decode(parts),
-            Ok(OperatorAnswer { total: flags.len() as u32, flags: shown, ..bare.clone() })
+            Ok(OperatorAnswer {
+                total: flags.len() as u32,
+                flags: shown.iter().map(|(scope, _)| *scope).collect(),
+                notes: shown.into_iter().map(|(_, note)| note).collect(),
+                ..bare.clone()
+            })
         );
 
         let asked = OperatorRequest::new(request_id, fingerprint, &OperatorQuery::Plan);

@@ -82,6 +82,7 @@ pub struct Bridge<C: Controller> {
     cell_fingerprint: CellFingerprint,
     motion_fingerprint: MotionFingerprint,
     parts: usize,
+    part_names: Vec<String>,
     executed: u64,
     next_connect: Instant,
     reconnect_wait: Duration,
@@ -95,6 +96,7 @@ impl<C: Controller> Bridge<C> {
             cell_fingerprint: CellFingerprint::of(cell),
             motion_fingerprint: MotionFingerprint::of(cell),
             parts: cell.part_count(),
+            part_names: cell.parts.iter().map(|p| p.name.clone()).collect(),
             executed: 0,
             next_connect: Instant::now(),
             reconnect_wait: Duration::from_millis(500),
@@ -246,7 +248,8 @@ impl<C: Controller> Bridge<C> {
             // its own fsync), but without the outbox's second copy. Say so loudly.
             tracing::error!(request = request.request_id, error = %e, "the result could not be stored in the outbox");
         }
-        tracing::info!(request = request.request_id, episode = request.episode, skill = ?skill.map(|k| k.0),
+        let skill_name = skill.map_or("home", |k| self.part_names.get(k.index()).map_or("?", String::as_str));
+        tracing::info!(request = request.request_id, episode = request.episode, skill = skill_name,
             outcome = %stored.record.outcome, duration_s = stored.record.duration_s, "result stored");
         // The test hook `TWINPLAN_TEST_BRIDGE_EXIT_AFTER_STORING=N`: the bridge ends as a kill would, with its N-th
         // motion's result stored and not yet answered (once per outbox).

@@ -1,6 +1,6 @@
 //! The interface as docs/commands.md states it: every command listed there is run, and its `--format json`
-//! document has exactly the keys the page lists, no more and no fewer (a key inside a list that came out empty
-//! cannot be seen, and is not held against the page).
+//! document has exactly the keys the page lists, no more and no fewer (a key inside a list that came out empty, or
+//! under an object that came out null, cannot be seen, and is not held against the page).
 
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -62,6 +62,10 @@ fn paths(doc: &serde_json::Value) -> (BTreeSet<String>, BTreeSet<String>) {
                     out.insert(path.clone());
                     walk(x, &path, out, empty);
                 }
+            }
+            // A null object hides its keys as an empty list does (`waiting_on_operator` while nothing waits).
+            serde_json::Value::Null => {
+                empty.insert(format!("{at}."));
             }
             serde_json::Value::Array(items) => {
                 if items.is_empty() {
@@ -151,6 +155,7 @@ fn every_command_documents_exactly_the_keys_it_prints() {
     run("twinplan gen-cell", "", &["gen-cell", "pegboard", "--pegs", "3", "--out", &dir("gen")]);
     run("twinplan gen-cell", "", &["gen-cell", "structured", "--parts", "12", "--out", &dir("structured")]);
     run("twinplan install", "", &["install", "--root", &dir("root")]);
+    run("twinplan uninstall", "", &["uninstall", "--root", &dir("root")]);
     run("twinplan experiment", "", &["experiment", "--runs", "1", "--episodes", "3", "--out", &dir("experiment")]);
 
     // A short run to its end: its document, then its data folder as journal and report read it.

@@ -23,6 +23,7 @@ mod run;
 mod security;
 mod sim;
 mod soak;
+mod status;
 mod systemd;
 mod teach;
 

@@ -9,7 +9,7 @@ use ur_proto::ControllerAddress;
 use ur_proto::address::AddressError;
 
 #[derive(Debug, Parser)]
-#[command(name = "twinplan", version, about = "Finds a robot cell's fastest collision-free assembly order")]
+#[command(name = "twinplan", version = env!("TWINPLAN_VERSION"), about = "Finds a robot cell's fastest collision-free assembly order")]
 pub struct Cli {
     #[command(flatten)]
     pub global: Global,
@@ -147,11 +147,12 @@ pub enum Command {
     Ack(OperatorArgs),
     /// Tell the planner the cell is reset (the product is off): the next assembly may start.
     ResetDone(OperatorArgs),
-    /// What runs, the phase, episodes, evaluations, the bridge's state, and the best plan.
+    /// What runs (each role once, with its pid), the phase, the episode and step, the skill the robot runs and the
+    /// parts assembled, the plan and its time, the last change of plan and why, and what waits on an operator.
     #[command(
-        after_help = "Examples:\n  twinplan status\n  sudo -u twinplan env TWINPLAN_IPC_ROOT=/run/twinplan/iceoryx2/ twinplan status --format json"
+        after_help = "Examples:\n  twinplan status\n  twinplan status --watch\n  sudo -u twinplan env TWINPLAN_IPC_ROOT=/run/twinplan/iceoryx2/ twinplan status --format json"
     )]
-    Status(OperatorArgs),
+    Status(StatusArgs),
     /// The best plan with each skill's expected time.
     Plan(OperatorArgs),
     /// Check what the process set needs: prefix and root, shared memory and its owner, the processes, the
@@ -234,6 +235,16 @@ pub struct OperatorArgs {
 }
 
 #[derive(Debug, Args)]
+pub struct StatusArgs {
+    #[command(flatten)]
+    pub operator: OperatorArgs,
+    /// Ask again every second until interrupted: on a terminal the view is redrawn in place, otherwise each view
+    /// (each JSON document with --format json) follows the last.
+    #[arg(long)]
+    pub watch: bool,
+}
+
+#[derive(Debug, Args)]
 pub struct FlagArgs {
     #[command(subcommand)]
     pub command: FlagCommand,
@@ -261,10 +272,14 @@ pub enum FlagCommand {
     },
     /// Allow the skill again in this state (and every state its flag covers).
     Clear {
+        /// The flagged skill, named by its part.
         #[arg(long)]
         skill: String,
+        /// The parts assembled in a state the flag covers, comma-separated ('' or omitted: none): every flag of
+        /// the skill that covers this state is cleared.
         #[arg(long, default_value = "")]
         assembled: String,
+        /// Why it is allowed again, for the journal.
         #[arg(long)]
         reason: Option<String>,
     },
@@ -673,6 +688,10 @@ pub struct ControllerSimArgs {
     /// simulator's robot is the one of `experiment`'s run 0.
     #[arg(long)]
     pub noise_seed: Option<u64>,
+    /// iceoryx2's root folder of the process set: the simulator holds a node under --ipc-prefix there, so that
+    /// `twinplan status` lists it with its pid.
+    #[arg(long, env = "TWINPLAN_IPC_ROOT")]
+    pub ipc_root: Option<String>,
 }
 
 #[cfg(test)]
@@ -716,5 +735,78 @@ mod tests {
                 assert!(command.find_subcommand(name).is_some(), "the help lists {name}, which is no subcommand");
             }
         }
+    }
+
+    /// docs/commands.md's sections: each `### ` heading with the text under it (and its group's introduction).
+    fn documented_sections() -> Vec<(String, String)> {
+        let page = include_str!("../../docs/commands.md");
+        let mut sections: Vec<(String, String)> = Vec::new();
+        // What a `## ` group says before its first command holds for each of them (the operator's --ipc-root).
+        let mut intro = String::new();
+        for line in page.lines() {
+            if let Some(heading) = line.strip_prefix("### ") {
+                if let Some((h, text)) = sections.last()
+                    && h.starts_with("## ")
+                {
+                    intro = text.clone();
+                }
+                sections.push((heading.to_string(), intro.clone()));
+            } else if line.starts_with("## ") {
+                intro.clear();
+                sections.push((line.to_string(), String::new()));
+            } else if let Some((_, text)) = sections.last_mut() {
+                *text += line;
+                *text += "\n";
+            }
+        }
+        sections
+    }
+
+    /// Every long option of `command` and its subcommands, as `(subcommand path, --option)`.
+    fn options_of(command: &clap::Command, path: &str, out: &mut Vec<(String, String)>) {
+        for arg in command.get_arguments().filter(|a| !a.is_global_set()) {
+            if let Some(long) = arg.get_long().filter(|l| !["help", "version"].contains(l)) {
+                out.push((path.to_string(), format!("--{long}")));
+            }
+        }
+        for sub in command.get_subcommands().filter(|s| s.get_name() != "help") {
+            out.push((path.to_string(), sub.get_name().to_string()));
+            options_of(sub, &format!("{path} {}", sub.get_name()), out);
+        }
+    }
+
+    #[test]
+    fn every_subcommand_and_option_is_in_docs_commands_md() {
+        let sections = documented_sections();
+        let mut command = command();
+        command.build();
+        let mut missing = Vec::new();
+        for (name, global) in command.get_arguments().filter_map(|a| a.get_long().map(|l| (l, a.is_global_set()))) {
+            let options = &sections.iter().find(|(h, _)| h.starts_with("## Options every command takes")).unwrap().1;
+            if global && !options.contains(&format!("`--{name}")) {
+                missing.push(format!("global option --{name}"));
+            }
+        }
+        for sub in command.get_subcommands().filter(|s| s.get_name() != "help") {
+            let top = format!("twinplan {}", sub.get_name());
+            // A subcommand's sections: those whose heading names it.
+            let text: String = sections
+                .iter()
+                .filter(|(heading, _)| heading.contains(&format!("`{top}")) || heading.contains(&format!("{top} ")))
+                .map(|(heading, text)| format!("{heading}\n{text}"))
+                .collect();
+            if text.is_empty() {
+                missing.push(format!("{top}: no section"));
+                continue;
+            }
+            let mut options = Vec::new();
+            options_of(sub, &top, &mut options);
+            for (path, option) in options {
+                if !text.contains(&option) {
+                    missing.push(format!("{path}: {option}"));
+                }
+            }
+        }
+        assert!(missing.is_empty(), "docs/commands.md lacks:\n{}", missing.join("\n"));
     }
 }

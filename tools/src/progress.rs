@@ -1,4 +1,5 @@
-//! Progress on a terminal, and silence with `--format json` or when stderr is not a terminal.
+//! Progress on a terminal; with `--format json` on a terminal, silence; when stderr is not a terminal (a log file,
+//! a pipe), plain lines for the milestones (`plain`), one per event, that read well in a file.
 //!
 //! Honest about what is known: a bar only once the total is known (episodes, runs); a spinner with a count while
 //! work is still being discovered (the twin's map grows as states are found), never a full bar that falls back.
@@ -12,6 +13,12 @@ use crate::cli::{Format, Global};
 
 fn watched(global: &Global) -> bool {
     global.format == Format::Text && std::io::stderr().is_terminal()
+}
+
+/// Whether milestones go to stderr as plain lines: stderr is not a terminal (so no bar is drawn) and `-q` was not
+/// given.
+pub fn plain(global: &Global) -> bool {
+    !global.quiet && !std::io::stderr().is_terminal()
 }
 
 /// A bar for `what`, `total` steps long, hidden unless a person is watching stderr.

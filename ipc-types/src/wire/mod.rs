@@ -25,10 +25,10 @@ pub use eval::{EVERY_PART, EvalKind, EvalQuery, EvalRequest, EvalResult, NO_PREV
 pub use fingerprints::{CellFingerprint, MotionFingerprint};
 pub use names::{EVENT_BRIDGE_ANSWER, EVENT_REQUEST, ServiceNames};
 pub use operator::{
-    FLAGS_PER_REPLY, FlagEntry, FlagScope, OPERATOR_DETAIL_LEN, OperatorAnswer, OperatorCommand, OperatorQuery,
-    OperatorReply, OperatorRequest, REASON_LEN,
+    FLAGS_PER_REPLY, FlagEntry, FlagNote, FlagScope, OPERATOR_DETAIL_LEN, OperatorAnswer, OperatorCommand,
+    OperatorQuery, OperatorReply, OperatorRequest, REASON_LEN,
 };
-pub use status::{MAX_PLAN, PlannerPhase, PlannerStatus, SimAnnouncement};
+pub use status::{MAX_PLAN, PLAN_CHANGE_WHY_LEN, PlannerPhase, PlannerStatus, SimAnnouncement, Waiting};
 pub use text::{read_text, write_text};
 
 /// Transport statuses: whether an answer carries a result at all. Never cached, never journalled as outcomes.

@@ -177,17 +177,45 @@ impl OperatorRequest {
     }
 }
 
-/// One flag: the state an operator named, the skill, and the parts of its key.
-// v2 added `interaction_set`, and so changed `OperatorReply`'s size and name.
+/// One flag: the state an operator named, the skill, the parts of its key, and why and when it was set.
+// v2 added `interaction_set`, v3 the reason and the time, and so each changed `OperatorReply`'s size and name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("twinplan.FlagEntry.v2")]
+#[type_name("twinplan.FlagEntry.v3")]
 #[repr(C)]
 pub struct FlagEntry {
     pub state: u64,
     /// The flag covers every state that agrees with `state` on these parts; all ones: `state` alone.
     pub interaction_set: u64,
+    /// When the planner took the flag, milliseconds since the Unix epoch; 0 when it does not know (a flag it
+    /// read back from its journal after a restart).
+    pub set_unix_ms: u64,
+    /// Physical episodes the journal held whole when the flag was set.
+    pub after_physical_episodes: u32,
     pub skill: u8,
-    pub reserved: [u8; 7],
+    pub reserved: [u8; 3],
+    /// The operator's reason, as journalled (text).
+    pub reason: [u8; REASON_LEN],
+}
+
+/// Why and when a flag was set, beside its scope in a `flag_list` answer.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct FlagNote {
+    pub reason: String,
+    /// None: not known (a flag read back from the journal).
+    pub set_unix_ms: Option<u64>,
+    pub after_physical_episodes: u32,
+}
+
+impl FlagEntry {
+    const EMPTY: FlagEntry = FlagEntry {
+        state: 0,
+        interaction_set: 0,
+        set_unix_ms: 0,
+        after_physical_episodes: 0,
+        skill: 0,
+        reserved: [0; 3],
+        reason: [0; REASON_LEN],
+    };
 }
 
 /// One flag as an operator reads it: (the state named, the skill, the interaction set it covers, all ones for the
@@ -196,7 +224,7 @@ pub type FlagScope = (AssemblyState, PartId, AssemblyState);
 
 /// Planner to operator.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("twinplan.OperatorReply.v2")]
+#[type_name("twinplan.OperatorReply.v3")]
 #[repr(C)]
 pub struct OperatorReply {
     pub request_id: u64,
@@ -226,6 +254,8 @@ pub struct OperatorAnswer {
     pub accepted: bool,
     pub total: u32,
     pub flags: Vec<FlagScope>,
+    /// `flag_list`: each flag's reason and time, in the order of `flags`.
+    pub notes: Vec<FlagNote>,
     pub plan: Vec<(PartId, Option<f64>)>,
     pub detail: String,
 }
@@ -247,7 +277,7 @@ impl OperatorReply {
             accepted: u8::from(accepted),
             command: request.command,
             count: 0,
-            flags: [FlagEntry { state: 0, interaction_set: 0, skill: 0, reserved: [0; 7] }; FLAGS_PER_REPLY],
+            flags: [FlagEntry::EMPTY; FLAGS_PER_REPLY],
             plan: [NO_PREVIOUS; MAX_PARTS],
             plan_times_s: [f64::NAN; MAX_PARTS],
             detail: [0; OPERATOR_DETAIL_LEN],
@@ -257,12 +287,21 @@ impl OperatorReply {
     }
 
     /// Fills a `flag_list` answer: `flags` from the request's offset on, at most [`FLAGS_PER_REPLY`].
-    pub fn with_flags(mut self, all: &[FlagScope], offset: usize) -> OperatorReply {
+    pub fn with_flags(mut self, all: &[(FlagScope, FlagNote)], offset: usize) -> OperatorReply {
         self.total = u32::try_from(all.len()).unwrap_or(u32::MAX);
         let page = all.iter().skip(offset).take(FLAGS_PER_REPLY);
         let mut n = 0u8;
-        for (slot, (state, skill, set)) in self.flags.iter_mut().zip(page) {
-            *slot = FlagEntry { state: state.0, interaction_set: set.0, skill: skill.0, reserved: [0; 7] };
+        for (slot, ((state, skill, set), note)) in self.flags.iter_mut().zip(page) {
+            *slot = FlagEntry {
+                state: state.0,
+                interaction_set: set.0,
+                set_unix_ms: note.set_unix_ms.unwrap_or(0),
+                after_physical_episodes: note.after_physical_episodes,
+                skill: skill.0,
+                reserved: [0; 3],
+                reason: [0; REASON_LEN],
+            };
+            write_text(&mut slot.reason, &note.reason);
             n += 1;
         }
         self.count = n;
@@ -293,12 +332,18 @@ impl OperatorReply {
         let command = OperatorCommand::from_code(self.command);
         let count = usize::from(self.count);
         let mut flags = Vec::new();
+        let mut notes = Vec::new();
         let mut plan = Vec::new();
         match command {
             Some(OperatorCommand::FlagList) => {
                 for f in self.flags.iter().take(count.min(FLAGS_PER_REPLY)) {
                     let skill = valid_part(f.skill, "flags.skill", parts)?;
                     flags.push((valid_state(f.state, parts)?, skill, valid_set(f.interaction_set, skill, parts)?));
+                    notes.push(FlagNote {
+                        reason: read_text(&f.reason, "flags.reason")?,
+                        set_unix_ms: (f.set_unix_ms > 0).then_some(f.set_unix_ms),
+                        after_physical_episodes: f.after_physical_episodes,
+                    });
                 }
             }
             Some(OperatorCommand::Plan) => {
@@ -320,6 +365,7 @@ impl OperatorReply {
             accepted,
             total: self.total,
             flags,
+            notes,
             plan,
             detail: read_text(&self.detail, "detail")?,
         })
@@ -352,13 +398,23 @@ mod tests {
         assert!(OperatorRequest { state: 1 << 20, ..r }.decode(9).is_err());
 
         let list = OperatorRequest::new(2, CELL, &OperatorQuery::FlagList { offset: 1 });
-        let flags: Vec<FlagScope> = (0..20).map(|i| (AssemblyState(i), PartId(1), AssemblyState(0b11 | i))).collect();
+        let note = |i: u64| FlagNote {
+            reason: format!("cable {i}"),
+            set_unix_ms: (i % 2 == 1).then_some(1_000 + i),
+            after_physical_episodes: i as u32,
+        };
+        let flags: Vec<(FlagScope, FlagNote)> =
+            (0..20).map(|i| ((AssemblyState(i), PartId(1), AssemblyState(0b11 | i)), note(i))).collect();
         let a = OperatorReply::new(&list, CELL, TransportStatus::Ok, true, "").with_flags(&flags, 1).decode(9).unwrap();
-        assert_eq!((a.total, a.flags.len()), (20, FLAGS_PER_REPLY));
+        assert_eq!((a.total, a.flags.len(), a.notes.len()), (20, FLAGS_PER_REPLY, FLAGS_PER_REPLY));
         assert_eq!(a.flags[0], (AssemblyState(1), PartId(1), AssemblyState(0b11)));
-        let exact = [(AssemblyState(1), PartId(1), AssemblyState::EVERY_PART)];
+        assert_eq!((a.notes[0].clone(), a.notes[1].set_unix_ms), (note(1), None));
+        let exact = [((AssemblyState(1), PartId(1), AssemblyState::EVERY_PART), FlagNote::default())];
         let a = OperatorReply::new(&list, CELL, TransportStatus::Ok, true, "").with_flags(&exact, 0).decode(9).unwrap();
-        assert_eq!(a.flags, exact.to_vec());
+        assert_eq!(a.flags, vec![exact[0].0]);
+        let mut broken = OperatorReply::new(&list, CELL, TransportStatus::Ok, true, "").with_flags(&exact, 0);
+        broken.flags[0].reason[0] = 0xff;
+        assert_eq!(broken.decode(9), Err(WireError::NotText { field: "flags.reason" }));
 
         let plan = OperatorRequest::new(3, CELL, &OperatorQuery::Plan);
         let steps = [(PartId(0), Some(9.5)), (PartId(5), None)];

@@ -89,7 +89,7 @@ pub struct SimAnnouncement {
 
 /// The planner's view of the run, published with history 1 so a late subscriber sees the latest.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("twinplan.PlannerStatus.v1")]
+#[type_name("twinplan.PlannerStatus.v2")]
 #[repr(C)]
 pub struct PlannerStatus {
     pub cell_fingerprint: CellFingerprint,
@@ -114,6 +114,95 @@ pub struct PlannerStatus {
     /// died twice on them); they count as infeasible.
     pub simulation_errors: u16,
     pub reserved: [u8; 2],
+    /// The physical episode in progress or last run, counted from 1; 0 before phase 2.
+    pub episode: u64,
+    /// The product's assembled parts now (an `AssemblyState`'s bits): before the running skill while one runs.
+    pub assembled: u64,
+    /// When the plan last changed, milliseconds since the Unix epoch; 0 while it never did.
+    pub plan_changed_unix_ms: u64,
+    /// With `waiting` = ack: the state the stopped skill ran in (an `AssemblyState`'s bits); else 0.
+    pub stopped_assembled: u64,
+    /// Skills sent to the robot in this episode, the running one included.
+    pub step: u16,
+    /// The skill the robot runs now (its part id), `NO_SKILL` between skills.
+    pub running_skill: u8,
+    /// A [`Waiting`] code: what waits on an operator.
+    pub waiting: u8,
+    /// With `waiting` = ack: the skill the controller stopped (its part id, in the state `stopped_assembled`);
+    /// else `NO_SKILL`.
+    pub stopped_skill: u8,
+    pub reserved_live: [u8; 3],
+    /// Why the plan last changed, in words (text).
+    pub plan_change_why: [u8; PLAN_CHANGE_WHY_LEN],
+}
+
+/// Bytes of `PlannerStatus.plan_change_why`.
+pub const PLAN_CHANGE_WHY_LEN: usize = 96;
+
+/// What the planner waits for from an operator (`PlannerStatus.waiting`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Waiting {
+    Nothing,
+    /// The product must come off the cell: `twinplan reset-done`.
+    ResetDone,
+    /// The controller stopped the arm: an operator inspects the cell and says `twinplan ack`.
+    Acknowledge,
+}
+
+impl Waiting {
+    pub const ALL: [Waiting; 3] = [Waiting::Nothing, Waiting::ResetDone, Waiting::Acknowledge];
+
+    pub const fn code(self) -> u8 {
+        match self {
+            Waiting::Nothing => 0,
+            Waiting::ResetDone => 1,
+            Waiting::Acknowledge => 2,
+        }
+    }
+
+    pub fn from_code(code: u8) -> Option<Waiting> {
+        Waiting::ALL.into_iter().find(|w| w.code() == code)
+    }
+
+    /// The operator's command that ends the wait.
+    pub fn command(self) -> Option<&'static str> {
+        match self {
+            Waiting::Nothing => None,
+            Waiting::ResetDone => Some("twinplan reset-done"),
+            Waiting::Acknowledge => Some("twinplan ack"),
+        }
+    }
+}
+
+impl PlannerStatus {
+    /// A status with nothing known yet: no plan, no episode, nothing running.
+    pub fn empty(cell_fingerprint: CellFingerprint) -> PlannerStatus {
+        PlannerStatus {
+            cell_fingerprint,
+            sequence: 0,
+            twin_episodes: 0,
+            physical_episodes: 0,
+            evaluations: 0,
+            plan_expected_time_s: 0.0,
+            plan: [u8::MAX; MAX_PLAN],
+            plan_len: 0,
+            phase: PlannerPhase::Starting.code(),
+            simulators_alive: 0,
+            valid_sequence_known: 0,
+            simulation_errors: 0,
+            reserved: [0; 2],
+            episode: 0,
+            assembled: 0,
+            plan_changed_unix_ms: 0,
+            stopped_assembled: 0,
+            step: 0,
+            running_skill: super::NO_SKILL,
+            waiting: Waiting::Nothing.code(),
+            stopped_skill: super::NO_SKILL,
+            reserved_live: [0; 3],
+            plan_change_why: [0; PLAN_CHANGE_WHY_LEN],
+        }
+    }
 }
 
 #[cfg(test)]
@@ -128,5 +217,14 @@ mod tests {
             assert_eq!(PlannerPhase::from_code(phase.code()), Some(phase));
         }
         assert_eq!(PlannerPhase::from_code(5), None);
+    }
+
+    #[test]
+    fn every_wait_has_its_own_code_and_only_a_real_wait_names_a_command() {
+        for wait in Waiting::ALL {
+            assert_eq!(Waiting::from_code(wait.code()), Some(wait));
+            assert_eq!(wait.command().is_some(), wait != Waiting::Nothing);
+        }
+        assert_eq!(Waiting::from_code(3), None);
     }
 }

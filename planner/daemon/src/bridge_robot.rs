@@ -21,7 +21,7 @@ use iceoryx2::prelude::*;
 use ipc_services::open::{self, BridgeClient, BridgeExecService, EventService, Node, ServiceError, failure};
 use ipc_types::wire::{
     BridgeAnswer, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState, BridgeStatus, CellFingerprint,
-    EVENT_REQUEST, MotionFingerprint, PlannerPhase, ServiceNames, TransportStatus,
+    EVENT_REQUEST, MotionFingerprint, PlannerPhase, ServiceNames, TransportStatus, Waiting,
 };
 use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
@@ -193,6 +193,11 @@ pub struct BridgeRobot {
     pub operators: OperatorState,
     /// The twin's answers as the learning holds them: what a flag's interaction set is read from.
     answers: SharedAnswers,
+    /// Every protective stop of this run, as (state, skill): the skill the controller stopped, in that state.
+    pub stops: Vec<(AssemblyState, PartId)>,
+    /// Skills sent to the robot in the current episode, and the episode they were counted for.
+    step: (u64, u16),
+    part_names: Vec<String>,
 }
 
 impl std::fmt::Debug for BridgeRobot {
@@ -268,6 +273,9 @@ impl BridgeRobot {
             desk,
             operators: OperatorState::default(),
             answers,
+            stops: Vec::new(),
+            step: (0, 0),
+            part_names: cell.parts.iter().map(|p| p.name.clone()).collect(),
         })
     }
 
@@ -318,10 +326,12 @@ impl BridgeRobot {
     /// Waits until an operator says the cell is reset (the product taken off), answering other requests meanwhile.
     pub fn wait_for_reset(&mut self) -> Result<(), BridgeRobotError> {
         let mut said = false;
+        self.desk.board().waiting(Waiting::ResetDone, None);
         loop {
             // Between episodes: flags are taken now, and reach the agent before the next episode's first choice.
             self.serve_operators(true)?;
             if std::mem::take(&mut self.operators.reset_done) {
+                self.desk.board().waiting(Waiting::Nothing, None);
                 return Ok(());
             }
             if !said {
@@ -374,10 +384,25 @@ impl BridgeRobot {
                     BridgeState::Disconnected | BridgeState::Connecting => false,
                 };
                 if ready {
+                    if said == Some(BridgeState::Faulted) {
+                        self.desk.board().waiting(Waiting::Nothing, None);
+                    }
                     return Ok(r);
                 }
                 if said != Some(r.state) {
-                    tracing::info!(state = %r.state, pid = r.pid, "waiting for the bridge to be ready");
+                    if r.state == BridgeState::Faulted {
+                        // The controller holds the arm until an operator has looked: say which skill it stopped.
+                        let stopped = self.stops.last().copied();
+                        self.desk.board().waiting(Waiting::Acknowledge, stopped);
+                        tracing::warn!(
+                            fault = r.fault.map_or("none", |f| f.name()),
+                            skill = stopped.map_or("none", |(_, k)| self.part_name(k)),
+                            assembled = %stopped.map_or("unknown".into(), |(s, _)| self.parts_text(s)),
+                            "the bridge is faulted: waiting for an operator's `twinplan ack`"
+                        );
+                    } else {
+                        tracing::info!(state = %r.state, pid = r.pid, "waiting for the bridge to be ready");
+                    }
                     said = Some(r.state);
                 }
             } else if said.is_none() {
@@ -390,6 +415,15 @@ impl BridgeRobot {
             self.serve_operators(false)?;
             std::thread::sleep(POLL * 4);
         }
+    }
+
+    fn part_name(&self, skill: PartId) -> &str {
+        self.part_names.get(skill.index()).map_or("?", String::as_str)
+    }
+
+    fn parts_text(&self, state: AssemblyState) -> String {
+        let names: Vec<&str> = state.parts().map(|k| self.part_name(k)).collect();
+        if names.is_empty() { "nothing".into() } else { names.join(", ") }
     }
 
     fn request_id(&mut self) -> u64 {
@@ -592,8 +626,26 @@ impl BridgeRobot {
         }
         self.stats.sent += 1;
         let id = self.request_id();
+        // Named as running once the bridge is free to run it: while a stop holds the bridge, nothing runs.
+        self.wait_for_bridge(true)?;
+        if self.step.0 != self.episode {
+            self.step = (self.episode, 0);
+        }
+        self.step.1 = self.step.1.saturating_add(1);
+        self.desk.board().running(self.episode, self.step.1, state, skill);
         match self.run(id, BridgeQuery::Execute { skill, previous: last, assembled: state })? {
             Some((record, detail)) => {
+                if record.outcome == ExecOutcome::ProtectiveStop {
+                    self.stops.push((state, skill));
+                    tracing::warn!(
+                        request = record.request_id,
+                        episode = self.episode,
+                        skill = self.part_name(skill),
+                        assembled = %self.parts_text(state),
+                        %detail,
+                        "protective stop"
+                    );
+                }
                 // A result collected after a restart of the bridge is journalled already: the journal refuses the
                 // second record (before it did, this path wrote it again once the collect's acknowledgement had
                 // made the planner forget it).
@@ -658,6 +710,11 @@ impl PhysicalTwin for BridgeRobot {
         }
         let sent = Instant::now();
         let execution = self.live(state, last, skill);
+        let after = match &execution {
+            Ok(Execution::Completed { .. }) => state.with(skill),
+            _ => state,
+        };
+        self.desk.board().between_skills(after);
         self.on_robot += sent.elapsed();
         Ok(execution?)
     }

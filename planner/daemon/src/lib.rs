@@ -17,20 +17,20 @@ pub mod ipc_twin;
 pub mod journal;
 pub mod operators;
 pub mod snapshot;
+pub mod status_board;
 
 use std::path::PathBuf;
 use std::time::Duration;
 
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::prelude::*;
-use ipc_services::open::{self, ServiceError, failure};
+use ipc_services::open::{self, ServiceError};
 use ipc_types::Cell;
 use ipc_types::trajectory::NominalTimes;
-use ipc_types::wire::{CellFingerprint, MAX_PLAN, PlannerPhase, PlannerStatus, ServiceNames};
+use ipc_types::wire::{CellFingerprint, MAX_PLAN, PlannerPhase, PlannerStatus};
 
 use bridge_robot::{BridgeRobot, BridgeRobotError, Past, RobotStats};
 use ipc_types::{AssemblyState, PartId};
 use operators::OperatorDesk;
+use status_board::StatusBoard;
 
 use ipc_twin::{IpcTwin, IpcTwinError, IpcTwinStats};
 use journal::{Journal, JournalError, Record};
@@ -193,6 +193,19 @@ pub enum PlannerEnd {
     TerminationRequested,
 }
 
+impl PlannerEnd {
+    /// The end in words, as the planner's summary and its log write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlannerEnd::Phase1(Phase1End::Settled) => "phase1 settled",
+            PlannerEnd::Phase1(Phase1End::EpisodeLimit) => "phase1 episode limit",
+            PlannerEnd::TerminationRequested => "termination requested",
+            PlannerEnd::NoValidSequence => "no valid sequence",
+            PlannerEnd::Phase2Done => "phase2 done",
+        }
+    }
+}
+
 /// Runs the planner for `cell` until phase 1 ends (`episodes` 0) or its physical episodes have run, or a
 /// termination request.
 pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, DaemonError> {
@@ -217,10 +230,7 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Daemo
     let changed_cell = opened.changed_cell;
 
     let node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner")?;
-    let names = ServiceNames::new(&cell.name);
-    let status_name = names.status();
-    let status_service = open::status(&node, &names)?;
-    let publisher = status_service.publisher_builder().create().map_err(failure("publisher", &status_name))?;
+    let board = StatusBoard::start(&options.ipc_prefix, options.ipc_root.as_deref(), cell)?;
     let records = std::mem::take(&mut opened.records);
     let journal = std::rc::Rc::new(std::cell::RefCell::new(opened.journal));
     let mut twin = IpcTwin::new(node, cell, journal.clone(), recorded, options.eval_timeout)?;
@@ -228,9 +238,9 @@ pub fn run(cell: &Cell, options: &PlannerOptions) -> Result<PlannerReport, Daemo
     ipc_services::supervision::ready(&format!("planner learning cell {}", cell.name));
     let report = if options.episodes > 0 {
         let robot_node = open::node(&options.ipc_prefix, options.ipc_root.as_deref(), "twinplan-planner-robot")?;
-        with_robot(cell, options, records, &mut twin, journal, robot_node, publisher)?
+        with_robot(cell, options, records, &mut twin, journal, robot_node, &board)?
     } else {
-        twin_only(cell, options, &records, &mut twin, &publisher)?
+        twin_only(cell, options, &records, &mut twin, &board)?
     };
     Ok(PlannerReport { torn_record_dropped, changed_cell, ..report })
 }
@@ -252,12 +262,10 @@ struct TwinEpisodeEnd<'a> {
 /// Who hears of a twin episode's end besides the journal.
 enum Listeners<'a> {
     /// Phase 1 alone: the status, and a snapshot every `every` episodes into `data`.
-    StatusAndSnapshots { publisher: &'a StatusPublisher, data: &'a std::path::Path, every: u64 },
+    StatusAndSnapshots { board: &'a StatusBoard, data: &'a std::path::Path, every: u64 },
     /// Before the robot: the operator desk, whose flags apply now.
     Operators(&'a mut BridgeRobot),
 }
-
-type StatusPublisher = Publisher<ipc::Service, PlannerStatus, ()>;
 
 impl TwinEpisodeEnd<'_> {
     fn record(
@@ -275,11 +283,11 @@ impl TwinEpisodeEnd<'_> {
         }
         self.sequence += 1;
         match listeners {
-            Listeners::StatusAndSnapshots { publisher, data, every } => {
+            Listeners::StatusAndSnapshots { board, data, every } => {
                 if episode.is_multiple_of((*every).max(1)) {
                     snapshot::write(data, self.cell, twin.journal_len(), ls)?;
                 }
-                publish(publisher, status_of(self.cell, ls, twin, self.sequence, PlannerPhase::Twin, valid));
+                board.counts(&status_of(self.cell, ls, twin, self.sequence, PlannerPhase::Twin, valid), String::new);
             }
             Listeners::Operators(robot) => {
                 robot.operator_flags_now(episode)?.iter().for_each(|c| c.apply(ls));
@@ -298,7 +306,7 @@ fn twin_only(
     options: &PlannerOptions,
     records: &[Record],
     twin: &mut IpcTwin,
-    publisher: &StatusPublisher,
+    board: &StatusBoard,
 ) -> Result<PlannerReport, DaemonError> {
     let journal_records = records.len() as u64;
     let mut ls = match snapshot::read(&options.data)? {
@@ -326,7 +334,7 @@ fn twin_only(
     };
     let journalled = journalled_episodes(records, PlannerPhase::Twin);
     let mut ends = TwinEpisodeEnd { cell, journalled, ended: ls.counters.twin_episodes, sequence: 0 };
-    let mut listeners = Listeners::StatusAndSnapshots { publisher, data: &options.data, every: options.snapshot_every };
+    let mut listeners = Listeners::StatusAndSnapshots { board, data: &options.data, every: options.snapshot_every };
     let learned = phase1::learn(&mut ls, twin, options.phase1_max_episodes, |ls, twin, episode| {
         ends.record(ls, twin, &mut listeners, episode.valid)
     });
@@ -337,8 +345,8 @@ fn twin_only(
         }
         None => PlannerEnd::TerminationRequested,
     };
-    publish(publisher, status_of(cell, &ls, twin, ends.sequence + 1, PlannerPhase::Finished, false));
-    tracing::info!(end = ?end, episodes = ends.ended, journal_records = twin.journal_len(), "planner done");
+    board.counts(&status_of(cell, &ls, twin, ends.sequence + 1, PlannerPhase::Finished, false), String::new);
+    tracing::info!(end = end.name(), episodes = ends.ended, journal_records = twin.journal_len(), "planner done");
     Ok(PlannerReport {
         end,
         twin_episodes: ends.ended,
@@ -409,7 +417,7 @@ fn with_robot(
     twin: &mut IpcTwin,
     journal: journal::SharedJournal,
     robot_node: open::Node,
-    publisher: StatusPublisher,
+    board: &StatusBoard,
 ) -> Result<PlannerReport, DaemonError> {
     let seeds = RunSeeds::of(options.seed, 0);
     // The twin's estimate, from the cell alone: the controller's own timing is what the robot measures.
@@ -423,6 +431,7 @@ fn with_robot(
     let journalled = journalled_episodes(&records, PlannerPhase::Twin);
     let mut ends = TwinEpisodeEnd { cell, journalled, ended: 0, sequence: 0 };
     let past = Past::from_journal(&records);
+    let flag_notes = operators::notes_from_journal(&records);
     // The journal's records are all in `past` and the caches now: holding them for the run would grow with it.
     drop(records);
     tracing::info!(
@@ -431,8 +440,9 @@ fn with_robot(
         strategy = options.strategy.name(),
         "replaying the journal"
     );
-    let desk = OperatorDesk::new(&robot_node, cell, publisher)?;
+    let desk = OperatorDesk::new(&robot_node, cell, board.clone())?;
     let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout, desk, twin.answers())?;
+    robot.operators.notes = flag_notes;
     // `twin_episodes`: those that ended whole (a termination in phase 1 cuts one short, which the learning's counter
     // counts from its start).
     let report = |end, twin_episodes, ls: LearningState, twin: &IpcTwin, phase2| PlannerReport {
@@ -467,10 +477,14 @@ fn with_robot(
     let mut log = Phase2Log::open(&log_path)?;
     let mut plan = Vec::new();
     let mut end = PlannerEnd::Phase2Done;
-    let mut sequence = ends.sequence;
+    let mut sequence = ends.sequence + 1;
+    board.counts(&status_of(cell, &ls, twin, sequence, PlannerPhase::Robot, true), String::new);
     for e in 1..=options.episodes {
         ipc_services::supervision::alive();
         robot.episode = e;
+        board.episode_starts(e);
+        let flags_before: std::collections::BTreeSet<_> = ls.flags.iter().collect();
+        let stops_before = robot.stops.len();
         let (sent_before, replaying_before) = (robot.stats.sent, robot.replaying());
         let (started, on_robot_before) = (std::time::Instant::now(), robot.on_robot);
         let Some(step) = unless_terminated(session.physical(&mut ls, twin, &mut robot, e))? else {
@@ -498,13 +512,18 @@ fn with_robot(
             planning_s: Some(planning_s),
         })?;
         sequence += 1;
-        robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::Robot));
+        let why = || {
+            let flags_after: std::collections::BTreeSet<_> = ls.flags.iter().collect();
+            plan_change_why(cell, e, &robot.stops[stops_before..], &flags_before, &flags_after)
+        };
+        board.counts(&plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::Robot), why);
         tracing::info!(
             episode = e,
             completed = step.episode.completed,
             time_s = step.episode.total_time_s,
             planning_s,
             replayed = robot.replaying(),
+            plan = %plan_text(cell, &plan),
             "physical episode done"
         );
         robot.operators.plan = plan_times(&ls, &plan);
@@ -512,7 +531,7 @@ fn with_robot(
         // stopped waits too (the operator cannot know the planner caught up).
         let ran_live = robot.stats.sent > sent_before || (replaying_before && !robot.replaying());
         if options.reset == ResetMode::Operator && ran_live && e < options.episodes {
-            robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::WaitingForReset));
+            board.counts(&plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::WaitingForReset), String::new);
             if unless_terminated(robot.wait_for_reset().map_err(DaemonError::from))?.is_none() {
                 end = PlannerEnd::TerminationRequested;
                 break;
@@ -521,7 +540,7 @@ fn with_robot(
     }
     let plan_expected_time_s = expected_time(&ls, &plan);
     sequence += 1;
-    robot.publish(plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::Finished));
+    board.counts(&plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::Finished), String::new);
     let phase2 = Phase2Report {
         phase1_episodes,
         flags: ls.flags.iter().collect(),
@@ -530,7 +549,7 @@ fn with_robot(
         plan_expected_time_s,
         robot: robot.stats,
     };
-    tracing::info!(end = ?end, episodes = phase2.episodes, "planner done");
+    tracing::info!(end = end.name(), episodes = phase2.episodes, "planner done");
     Ok(report(end, ls.counters.twin_episodes, ls, twin, Some(phase2)))
 }
 
@@ -593,6 +612,51 @@ fn expected_time(ls: &LearningState, plan: &[PartId]) -> Option<f64> {
     (!plan.is_empty()).then_some(total)
 }
 
+/// A plan as every twinplan text writes it: its skills' part names joined by " > " (docs/commands.md).
+pub fn plan_text(cell: &Cell, plan: &[PartId]) -> String {
+    let names: Vec<&str> = plan.iter().filter_map(|k| cell.parts.get(k.index())).map(|p| p.name.as_str()).collect();
+    if names.is_empty() { "no plan".to_string() } else { names.join(PLAN_SEPARATOR) }
+}
+
+/// What separates the skills of a plan in every text twinplan writes.
+pub const PLAN_SEPARATOR: &str = " > ";
+
+/// Parts in words: "a, b" or "nothing".
+fn parts_text(cell: &Cell, state: AssemblyState) -> String {
+    let names: Vec<&str> = state.parts().filter_map(|k| cell.parts.get(k.index())).map(|p| p.name.as_str()).collect();
+    if names.is_empty() { "nothing".to_string() } else { names.join(", ") }
+}
+
+/// Why the plan changed after physical episode `episode`, in words: a protective stop in it, the flags it brought,
+/// or the times it measured.
+fn plan_change_why(
+    cell: &Cell,
+    episode: u64,
+    stops: &[(AssemblyState, PartId)],
+    flags_before: &std::collections::BTreeSet<(AssemblyState, PartId)>,
+    flags_after: &std::collections::BTreeSet<(AssemblyState, PartId)>,
+) -> String {
+    let name = |k: PartId| cell.parts.get(k.index()).map_or("?", |p| p.name.as_str());
+    if let Some((state, skill)) = stops.first() {
+        return format!(
+            "episode {episode}: protective stop of {} with {} assembled",
+            name(*skill),
+            parts_text(cell, *state)
+        );
+    }
+    if let Some((state, skill)) = flags_after.difference(flags_before).next() {
+        return format!("episode {episode}: {} flagged with {} assembled", name(*skill), parts_text(cell, *state));
+    }
+    if let Some((state, skill)) = flags_before.difference(flags_after).next() {
+        return format!(
+            "episode {episode}: the flag on {} with {} assembled cleared",
+            name(*skill),
+            parts_text(cell, *state)
+        );
+    }
+    format!("episode {episode}: the times it measured")
+}
+
 fn plan_status(
     cell: &Cell,
     ls: &LearningState,
@@ -608,12 +672,6 @@ fn plan_status(
     status.plan_len = u8::try_from(plan.len()).unwrap_or(u8::MAX);
     status.plan_expected_time_s = expected_time(ls, plan).unwrap_or(0.0);
     status
-}
-
-fn publish(publisher: &StatusPublisher, status: PlannerStatus) {
-    if let Err(e) = publisher.send_copy(status) {
-        tracing::warn!(error = ?e, "cannot publish the planner status");
-    }
 }
 
 fn status_of(
@@ -637,6 +695,6 @@ fn status_of(
         simulators_alive: u8::try_from(twin.alive()).unwrap_or(u8::MAX),
         valid_sequence_known: u8::from(valid),
         simulation_errors: u16::try_from(twin.simulation_errors).unwrap_or(u16::MAX),
-        reserved: [0; 2],
+        ..PlannerStatus::empty(CellFingerprint::of(cell))
     }
 }

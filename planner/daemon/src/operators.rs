@@ -7,18 +7,18 @@
 //! adapter refuses to send a flagged pair even if asked.
 
 use iceoryx2::active_request::ActiveRequest;
-use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
-use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, Node, OperatorService, ServiceError};
 use ipc_types::wire::{
-    CellFingerprint, FlagScope, OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, PlannerStatus,
-    ServiceNames, TransportStatus,
+    CellFingerprint, FlagNote, FlagScope, OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest,
+    PlannerStatus, ServiceNames, TransportStatus,
 };
 use ipc_types::{AssemblyState, PartId};
+use std::collections::BTreeMap;
 
 use crate::journal::{JournalError, Record, SharedJournal};
+use crate::status_board::StatusBoard;
 use planner::caches::EvaluationCache;
 pub use planner::flags::FlagChange;
 use planner::flags::OperatorFlags;
@@ -34,6 +34,27 @@ pub struct OperatorState {
     pub reset_done: bool,
     /// The latest plan with each step's expected seconds, for `twinplan plan`.
     pub plan: Vec<(PartId, Option<f64>)>,
+    /// Why and when each flag was set, by the state and skill it was set with (`flag list`).
+    pub notes: BTreeMap<(AssemblyState, PartId), FlagNote>,
+}
+
+/// Each flag's reason and the physical episodes before it, as the journal holds them (their times are not
+/// journalled: a flag read back is listed without one).
+pub fn notes_from_journal(records: &[Record]) -> BTreeMap<(AssemblyState, PartId), FlagNote> {
+    let mut notes = BTreeMap::new();
+    let mut episodes = 0u32;
+    for record in records {
+        if let Record::EpisodeEnd { phase: ipc_types::wire::PlannerPhase::Robot, .. } = record {
+            episodes += 1;
+        }
+        if let Some((change, reason)) = record.flag_change()
+            && change.set
+        {
+            let note = FlagNote { reason: reason.to_string(), set_unix_ms: None, after_physical_episodes: episodes };
+            notes.insert((change.state, change.skill), note);
+        }
+    }
+    notes
 }
 
 impl OperatorState {
@@ -85,9 +106,8 @@ fn apply(flags: &mut OperatorFlags, change: &FlagChange, answers: &EvaluationCac
 }
 
 pub struct OperatorDesk {
-    /// The planner's status: published through the desk, whose polling also serves late subscribers their
-    /// history (iceoryx2 hands it over when the publisher next looks at its connections).
-    status: Publisher<ipc::Service, PlannerStatus, ()>,
+    /// The planner's status, published by its own thread.
+    board: StatusBoard,
     _service: OperatorService,
     server: Server<ipc::Service, OperatorRequest, (), OperatorReply, ()>,
     name: String,
@@ -104,17 +124,13 @@ impl std::fmt::Debug for OperatorDesk {
 }
 
 impl OperatorDesk {
-    pub fn new(
-        node: &Node,
-        cell: &ipc_types::Cell,
-        status: Publisher<ipc::Service, PlannerStatus, ()>,
-    ) -> Result<OperatorDesk, ServiceError> {
+    pub fn new(node: &Node, cell: &ipc_types::Cell, board: StatusBoard) -> Result<OperatorDesk, ServiceError> {
         let names = ServiceNames::new(&cell.name);
         let name = names.planner_command();
         let service = open::planner_commands(node, &names)?;
         let server = service.server_builder().create().map_err(open::failure("server", &name))?;
         Ok(OperatorDesk {
-            status,
+            board,
             _service: service,
             server,
             name,
@@ -124,11 +140,14 @@ impl OperatorDesk {
         })
     }
 
-    /// Publishes the planner's status.
+    /// Publishes the planner's counters, phase and plan.
     pub fn publish(&self, status: PlannerStatus) {
-        if let Err(e) = self.status.send_copy(status) {
-            tracing::warn!(error = ?e, "cannot publish the planner status");
-        }
+        self.board.counts(&status, String::new);
+    }
+
+    /// The board the planner's status is published from.
+    pub fn board(&self) -> &StatusBoard {
+        &self.board
     }
 
     /// Answers every waiting request, changing `state` (and the journal) as they say.
@@ -143,9 +162,6 @@ impl OperatorDesk {
         answers: &EvaluationCache,
         flags_now: bool,
     ) -> Result<(), DeskError> {
-        if let Err(e) = self.status.update_connections() {
-            tracing::warn!(error = ?e, "cannot reach the status subscribers");
-        }
         if flags_now {
             for active in std::mem::take(&mut self.deferred) {
                 let request = *active.payload();
@@ -199,7 +215,14 @@ impl OperatorDesk {
                 self.flag(state, journal, change, present, &reason, reply)?
             }
             OperatorQuery::FlagList { offset } => {
-                let all = state.scopes(answers, self.cell_fingerprint);
+                let all: Vec<_> = state
+                    .scopes(answers, self.cell_fingerprint)
+                    .into_iter()
+                    .map(|scope| {
+                        let note = state.notes.get(&(scope.0, scope.1)).cloned().unwrap_or_default();
+                        (scope, note)
+                    })
+                    .collect();
                 reply(TransportStatus::Ok, true, "").with_flags(&all, offset as usize)
             }
             OperatorQuery::ResetDone => {
@@ -232,6 +255,15 @@ impl OperatorDesk {
         let record = Record::ScopedFlag { state: s, skill, set, exact_state, reason: reason.to_string() };
         journal.borrow_mut().append(&record)?;
         state.pending.push(change);
+        if set {
+            let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_millis());
+            let note = FlagNote {
+                reason: reason.to_string(),
+                set_unix_ms: Some(u64::try_from(now).unwrap_or(u64::MAX)),
+                after_physical_episodes: u32::try_from(self.board.now().physical_episodes).unwrap_or(u32::MAX),
+            };
+            state.notes.insert((s, skill), note);
+        }
         tracing::info!(state = s.0, skill = skill.0, set, exact_state, reason = %reason, "operator flag stored");
         Ok(reply(TransportStatus::Ok, true, if set { "flag stored" } else { "flag cleared" }))
     }

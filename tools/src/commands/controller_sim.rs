@@ -12,6 +12,9 @@ use crate::Outcome;
 use crate::cli::{ControllerSimArgs, Global};
 use crate::exit::Failure;
 
+/// The node the controller simulator holds under the set's prefix.
+pub const NODE_NAME: &str = "twinplan-controller-sim";
+
 pub fn run(global: &Global, args: &ControllerSimArgs) -> Outcome {
     let (loaded, source) = load_cell(global)?;
     let listen: ListenAddress = args.listen.parse().map_err(|e: SimError| Failure::BadInput(anyhow!(e)))?;
@@ -38,6 +41,14 @@ pub fn run(global: &Global, args: &ControllerSimArgs) -> Outcome {
         SimError::Bind { .. } | SimError::Log { .. } => Failure::Failed(anyhow!(e)),
         _ => Failure::BadInput(anyhow!(e)),
     })?;
+    // Only so that `twinplan status` lists the controller simulator among the set's processes: nothing is served.
+    let _node = match ipc_services::open::node(&global.ipc_prefix, args.ipc_root.as_deref(), NODE_NAME) {
+        Ok(node) => Some(node),
+        Err(e) => {
+            tracing::warn!(error = %e, "no iceoryx2 node: `twinplan status` will not list the controller simulator");
+            None
+        }
+    };
     stop_on_signals(&sim.stop_flag()).map_err(|e| Failure::Internal(anyhow!("cannot handle SIGTERM: {e}")))?;
     let mut out = std::io::stdout().lock();
     writeln!(out, "{}", sim.address()).and_then(|()| out.flush()).map_err(crate::exit::output_error)?;

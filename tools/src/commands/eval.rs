@@ -96,7 +96,7 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
             wall_ms: started.elapsed().as_secs_f64() * 1000.0,
         };
         emit(global, &report, |r| {
-            println!("sequence {}", r.sequence.join(" -> "));
+            println!("sequence {}", r.sequence.join(planner_daemon::PLAN_SEPARATOR));
             for (i, step) in r.steps.iter().enumerate() {
                 let detail =
                     if step.outcome.is_success() { String::new() } else { format!(": {}", step.evidence.message) };

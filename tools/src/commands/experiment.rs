@@ -288,7 +288,7 @@ fn print_text(s: &Summary, out: &Path, wall_s: f64) {
     println!(
         "optimum {} s ({}), spread {} %",
         fmt(s.optimal_time_s),
-        s.optimal_plan.join(" "),
+        s.optimal_plan.join(planner_daemon::PLAN_SEPARATOR),
         s.spread_pct.map_or("-".into(), |x| format!("{x:.2}"))
     );
     println!(
@@ -328,7 +328,7 @@ fn print_text(s: &Summary, out: &Path, wall_s: f64) {
             t.estimated_time_s,
             fmt(t.expected_time_s),
             t.regret_pct.map_or("-".into(), |x| format!("{x:.2}")),
-            t.plan.join(" ")
+            t.plan.join(planner_daemon::PLAN_SEPARATOR)
         );
     }
     let stops: Vec<_> = s

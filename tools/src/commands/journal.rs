@@ -57,6 +57,32 @@ fn print_text(j: &Inspection) {
         let scope = if f.exact_state { "this state only" } else { "every state with its key" };
         println!("flag: {} with {assembled} assembled, {scope} ({})", f.skill, f.reason);
     }
+    for f in &j.flag_history {
+        let assembled = if f.assembled.is_empty() { "nothing".to_string() } else { f.assembled.join(", ") };
+        let what = if f.set { "set" } else { "cleared" };
+        let scope = if !f.set {
+            ""
+        } else if f.exact_state {
+            ", this state only"
+        } else {
+            ", every state with its key"
+        };
+        let reason = if f.reason.is_empty() { "no reason given".to_string() } else { format!("reason {:?}", f.reason) };
+        println!(
+            "flag {what}: {} with {assembled} assembled{scope}; {reason}; after {} twin and {} physical episodes",
+            f.skill, f.after_twin_episodes, f.after_physical_episodes
+        );
+    }
+    if j.protective_stops.is_empty() {
+        println!("protective stops: none");
+    }
+    for p in &j.protective_stops {
+        let assembled = if p.assembled.is_empty() { "nothing".to_string() } else { p.assembled.join(", ") };
+        println!(
+            "protective stop: {} with {assembled} assembled, in physical episode {} ({})",
+            p.skill, p.episode, p.detail
+        );
+    }
     if !j.samples.is_empty() {
         println!("samples per (previous skill, skill):");
     }

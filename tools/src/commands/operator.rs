@@ -5,7 +5,7 @@
 //! Exit statuses: 3 when nothing answers (the planner or the bridge is not running under this prefix, or runs as
 //! another user), 4 when the planner or the bridge refuses (a flag that is not set, nothing to acknowledge).
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader, IsTerminal, Write};
 use std::net::TcpStream;
 use std::os::unix::fs::MetadataExt;
 use std::time::Duration;
@@ -14,9 +14,10 @@ use anyhow::anyhow;
 use ipc_services::open;
 use ipc_types::wire::{
     BridgeAnswer, BridgeQuery, CellFingerprint, OperatorAnswer, OperatorQuery, PlannerPhase, ServiceNames,
-    TransportStatus,
+    TransportStatus, Waiting,
 };
 use ipc_types::{AssemblyState, Cell};
+use planner_daemon::PLAN_SEPARATOR;
 use planner_daemon::operators;
 use robot_bridge::daemon;
 use serde::Serialize;
@@ -24,7 +25,7 @@ use serde_json::json;
 
 use super::{load_cell, part_list};
 use crate::Outcome;
-use crate::cli::{DoctorArgs, FlagArgs, FlagCommand, Global, OperatorArgs};
+use crate::cli::{DoctorArgs, FlagArgs, FlagCommand, Global, OperatorArgs, StatusArgs};
 use crate::exit::Failure;
 use crate::output::{emit, listed};
 
@@ -34,10 +35,13 @@ fn ask_planner(
     cell: &Cell,
     query: &OperatorQuery,
 ) -> Result<OperatorAnswer, Failure> {
+    role_running(global, args, "planner")?;
     let slow = || eprintln!("waiting for the planner: it takes a flag between two skills");
     let answer = operators::ask_planner(&global.ipc_prefix, args.ipc_root.as_deref(), cell, query, slow).map_err(
         |e| match e {
-            operators::AskError::NoAnswer { .. } => Failure::Unreachable(anyhow!(e)),
+            operators::AskError::NoAnswer { .. } => {
+                Failure::Unreachable(anyhow!("{e} (prefix {:?}, {})", global.ipc_prefix, root_text(args)))
+            }
             _ => Failure::Internal(anyhow!(e)),
         },
     )?;
@@ -51,11 +55,37 @@ fn ask_planner(
 }
 
 fn ask_bridge(global: &Global, args: &OperatorArgs, cell: &Cell, query: BridgeQuery) -> Result<BridgeAnswer, Failure> {
+    role_running(global, args, "bridge")?;
     daemon::ask_bridge(&global.ipc_prefix, args.ipc_root.as_deref(), cell, query, operators::ANSWER_TIMEOUT * 3)
         .map_err(|e| match e {
-            daemon::AskError::NoAnswer { .. } => Failure::Unreachable(anyhow!(e)),
+            daemon::AskError::NoAnswer { .. } => {
+                Failure::Unreachable(anyhow!("{e} (prefix {:?}, {})", global.ipc_prefix, root_text(args)))
+            }
             _ => Failure::Internal(anyhow!(e)),
         })
+}
+
+fn root_text(args: &OperatorArgs) -> String {
+    match &args.ipc_root {
+        Some(root) => format!("iceoryx2 root {root}"),
+        None => "iceoryx2's default root (TWINPLAN_IPC_ROOT not set)".into(),
+    }
+}
+
+/// Fails at once, naming the prefix and root, when no live process of `role` holds a node there: asking would
+/// only wait out the answer's time-out.
+fn role_running(global: &Global, args: &OperatorArgs, role: &str) -> Result<(), Failure> {
+    let nodes =
+        open::nodes(&global.ipc_prefix, args.ipc_root.as_deref()).map_err(|e| Failure::Internal(anyhow!("{e}")))?;
+    if processes(&nodes).iter().any(|p| p.alive && p.role == role) {
+        return Ok(());
+    }
+    Err(Failure::Unreachable(anyhow!(
+        "no {role} runs under prefix {:?} ({}): start the process set, or give its --ipc-prefix \
+         (TWINPLAN_IPC_PREFIX) and TWINPLAN_IPC_ROOT; and run as its user",
+        global.ipc_prefix,
+        root_text(args)
+    )))
 }
 
 pub fn flag(global: &Global, args: &FlagArgs) -> Outcome {
@@ -81,12 +111,56 @@ pub fn flag(global: &Global, args: &FlagArgs) -> Outcome {
             Some(exact_state) => OperatorQuery::FlagFail { state, skill: k, reason, exact_state },
             None => OperatorQuery::FlagClear { state, skill: k, reason },
         };
+        // What the flag changes: the plan and its time before, and after the planner has planned with it.
+        let before = ask_planner(global, &args.operator, cell, &OperatorQuery::Plan)?;
+        let episodes_before = planner_now(global, &args.operator, cell)?;
         let answer = ask_planner(global, &args.operator, cell, &query)?;
+        let changed = answer.accepted && (answer.detail == "flag stored" || answer.detail == "flag cleared");
+        let covers = match exact_state {
+            Some(_) if answer.accepted => flag_scope(global, &args.operator, cell, state, k)?,
+            _ => None,
+        };
+        let after = match episodes_before {
+            Some((episodes, phase)) if changed && phase == PlannerPhase::Robot => {
+                eprintln!(
+                    "{}; waiting for the planner's plan with it (it plans again when the episode in progress ends)",
+                    answer.detail
+                );
+                wait_for_episode(global, &args.operator, cell, episodes)?;
+                Some(ask_planner(global, &args.operator, cell, &OperatorQuery::Plan)?)
+            }
+            _ => None,
+        };
+        let plan_names =
+            |a: &OperatorAnswer| a.plan.iter().map(|(k, _)| cell.part(*k).name.clone()).collect::<Vec<_>>();
+        let total = |a: &OperatorAnswer| a.plan.iter().map(|(_, t)| *t).sum::<Option<f64>>();
+        let (plan_before, time_before) = (plan_names(&before), total(&before));
+        let (plan_after, time_after) = match &after {
+            Some(a) => (Some(plan_names(a)), total(a)),
+            None => (None, None),
+        };
         let doc = json!({"skill": cell.part(k).name, "assembled": names(state), "set": exact_state.is_some(),
                          "exact_state": exact_state.unwrap_or(false), "accepted": answer.accepted,
-                         "detail": answer.detail});
+                         "detail": answer.detail, "covers": covers, "plan_before": plan_before,
+                         "time_before_s": time_before, "plan_after": plan_after, "time_after_s": time_after});
         emit(global, &doc, |_| {
             println!("{}: {} with {} assembled", answer.detail, cell.part(k).name, listed(names(state), "nothing"));
+            if let Some(covers) = &covers {
+                println!("  covers {covers}");
+            }
+            let plan_text = |plan: &[String], t: Option<f64>| {
+                let plan = if plan.is_empty() { "none".to_string() } else { plan.join(PLAN_SEPARATOR) };
+                match t {
+                    Some(t) => format!("{plan} ({t:.2} s expected)"),
+                    None => format!("{plan} (not every step measured yet)"),
+                }
+            };
+            println!("  plan before: {}", plan_text(&plan_before, time_before));
+            match &plan_after {
+                Some(plan) => println!("  plan after:  {}", plan_text(plan, time_after)),
+                None if changed => println!("  plan after:  not known yet (the planner plans with it in phase 2)"),
+                None => {}
+            }
         })?;
         if answer.accepted { Ok(()) } else { Err(Failure::shown(Failure::Refused(anyhow!("{}", answer.detail)))) }
     };
@@ -101,37 +175,107 @@ pub fn flag(global: &Global, args: &FlagArgs) -> Outcome {
                 let offset = u32::try_from(flags.len()).unwrap_or(u32::MAX);
                 let answer = ask_planner(global, &args.operator, cell, &OperatorQuery::FlagList { offset })?;
                 let got = answer.flags.len();
-                flags.extend(answer.flags);
+                flags.extend(answer.flags.into_iter().zip(answer.notes));
                 if got == 0 || flags.len() >= answer.total as usize {
                     break;
                 }
             }
             // A flag covers every state that agrees with the named one on its set's parts (the key), or the named
             // state alone.
-            let key_parts = |set: AssemblyState| {
-                (set != AssemblyState::EVERY_PART).then(|| names(set.masked(AssemblyState::full(cell.part_count()))))
-            };
+            let full = AssemblyState::full(cell.part_count());
+            // A set of every part covers the named state alone, as an exact flag does.
+            let key_parts = |set: AssemblyState| (set.masked(full) != full).then(|| names(set.masked(full)));
             let doc: Vec<_> = flags
                 .iter()
-                .map(|(s, k, set)| {
+                .map(|((s, k, set), note)| {
                     json!({"skill": cell.part(*k).name, "assembled": names(*s),
-                           "exact_state": key_parts(*set).is_none(), "key_parts": key_parts(*set)})
+                           "exact_state": key_parts(*set).is_none(), "key_parts": key_parts(*set),
+                           "covers": covers_in_words(cell, *s, *set), "reason": note.reason,
+                           "set_at": note.set_unix_ms.map(utc_text),
+                           "after_physical_episodes": note.after_physical_episodes})
                 })
                 .collect();
             emit(global, &json!({"flags": doc}), |_| {
                 if flags.is_empty() {
                     println!("no skill is flagged");
                 }
-                for (s, k, set) in &flags {
-                    let scope = match key_parts(*set) {
-                        None => "this state only".to_string(),
-                        Some(parts) => format!("every state where {} are as here", listed(parts, "nothing")),
-                    };
-                    println!("{} with {} assembled: {scope}", cell.part(*k).name, listed(names(*s), "nothing"));
+                for ((s, k, set), note) in &flags {
+                    let reason = if note.reason.is_empty() { "no reason given".into() } else { note.reason.clone() };
+                    let at = note.set_unix_ms.map_or("at a time not journalled".into(), utc_text);
+                    println!(
+                        "{} flagged ({reason}; {at}, after {} physical episodes): covers {}",
+                        cell.part(*k).name,
+                        note.after_physical_episodes,
+                        covers_in_words(cell, *s, *set)
+                    );
                 }
             })
         }
     }
+}
+
+/// The planner's physical episodes so far and its phase, from its status; None when it publishes none.
+fn planner_now(global: &Global, args: &OperatorArgs, cell: &Cell) -> Result<Option<(u64, PlannerPhase)>, Failure> {
+    let internal = |e: &dyn std::fmt::Display| Failure::Internal(anyhow!("{e}"));
+    let me = format!("twinplan-operator-{}", std::process::id());
+    let node = open::node(&global.ipc_prefix, args.ipc_root.as_deref(), &me).map_err(|e| internal(&e))?;
+    let names = ServiceNames::new(&cell.name);
+    let status = open::planner_status(&node, &names, Duration::from_millis(1000)).map_err(|e| internal(&e))?;
+    Ok(status
+        .filter(|s| s.cell_fingerprint == CellFingerprint::of(cell))
+        .and_then(|s| PlannerPhase::from_code(s.phase).map(|p| (s.physical_episodes, p))))
+}
+
+/// Waits until the planner has ended a physical episode after `episodes` (or stopped planning).
+fn wait_for_episode(global: &Global, args: &OperatorArgs, cell: &Cell, episodes: u64) -> Result<(), Failure> {
+    let started = std::time::Instant::now();
+    while started.elapsed() < operators::FLAG_TIMEOUT {
+        match planner_now(global, args, cell)? {
+            Some((now, PlannerPhase::Robot)) if now <= episodes => {}
+            _ => return Ok(()),
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    Err(Failure::Unreachable(anyhow!(
+        "the flag is stored, but the planner ended no episode within {} s",
+        operators::FLAG_TIMEOUT.as_secs()
+    )))
+}
+
+/// The states a flag of `skill` set in `state` covers, in words, from the planner's list.
+fn flag_scope(
+    global: &Global,
+    args: &OperatorArgs,
+    cell: &Cell,
+    state: AssemblyState,
+    skill: ipc_types::PartId,
+) -> Result<Option<String>, Failure> {
+    let answer = ask_planner(global, args, cell, &OperatorQuery::FlagList { offset: 0 })?;
+    let set = answer
+        .flags
+        .iter()
+        .find(|(s, k, set)| *k == skill && s.masked(*set) == state.masked(*set))
+        .map(|(_, _, set)| *set);
+    Ok(set.map(|set| covers_in_words(cell, state, set)))
+}
+
+/// Which states a flag in `state` over `set` covers, for people.
+fn covers_in_words(cell: &Cell, state: AssemblyState, set: AssemblyState) -> String {
+    let full = AssemblyState::full(cell.part_count());
+    let key = set.masked(full);
+    let parts = |s: AssemblyState| listed(names_of(cell, s), "nothing");
+    if key == full {
+        return format!("this state alone: {} assembled", parts(state));
+    }
+    let present = state.masked(key);
+    let absent = AssemblyState(key.0 & !state.0);
+    let free = full.0.count_ones() - key.0.count_ones();
+    format!(
+        "every state with {} assembled and {} not ({} states: the other {free} parts may be either way)",
+        parts(present),
+        parts(absent),
+        1u128 << free
+    )
 }
 
 pub fn reset_done(global: &Global, args: &OperatorArgs) -> Outcome {
@@ -174,101 +318,273 @@ pub fn plan(global: &Global, args: &OperatorArgs) -> Outcome {
 #[derive(Debug, Serialize)]
 struct StatusDoc {
     prefix: String,
-    processes: Vec<serde_json::Value>,
+    processes: Vec<Process>,
     planner: Option<serde_json::Value>,
+    robot: Option<serde_json::Value>,
+    last_plan_change: Option<serde_json::Value>,
+    waiting_on_operator: Option<serde_json::Value>,
     bridge: Option<serde_json::Value>,
 }
 
-pub fn status(global: &Global, args: &OperatorArgs) -> Outcome {
+/// One role of the set, as `status` lists it: a process may hold several nodes (the planner holds three).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+struct Process {
+    role: String,
+    pid: i32,
+    alive: bool,
+}
+
+/// The role a node belongs to, from its name; None for an operator command's node.
+fn role_of(node: &str) -> Option<String> {
+    if node.starts_with("twinplan-operator-") {
+        return None;
+    }
+    Some(match node {
+        n if n.starts_with("twinplan-planner") => "planner".into(),
+        "twinplan-bridge" => "bridge".into(),
+        n if n == super::controller_sim::NODE_NAME => "controller simulator".into(),
+        n => match n.strip_prefix("twinplan-sim-") {
+            Some(instance) => format!("simulator {instance}"),
+            None => n.to_string(),
+        },
+    })
+}
+
+/// Each role once per process, alive if any of its nodes is; in the order a set is started.
+fn processes(nodes: &[open::NodeEntry]) -> Vec<Process> {
+    let mut found: Vec<Process> = Vec::new();
+    for node in nodes {
+        let Some(role) = role_of(&node.name) else { continue };
+        match found.iter_mut().find(|p| p.role == role && p.pid == node.pid) {
+            Some(p) => p.alive |= node.alive,
+            None => found.push(Process { role, pid: node.pid, alive: node.alive }),
+        }
+    }
+    let rank = |role: &str| match role {
+        "controller simulator" => 0,
+        "bridge" => 1,
+        r if r.starts_with("simulator ") => 2,
+        "planner" => 3,
+        _ => 4,
+    };
+    found.sort_by(|a, b| {
+        (rank(&a.role), a.role.len(), &a.role, a.pid).cmp(&(rank(&b.role), b.role.len(), &b.role, b.pid))
+    });
+    found
+}
+
+/// `unix_ms` as UTC, `2026-12-24T06:40:12Z`.
+fn utc_text(unix_ms: u64) -> String {
+    let seconds = unix_ms / 1000;
+    let (days, in_day) = (seconds / 86_400, seconds % 86_400);
+    // Howard Hinnant's days-to-civil, for days since 1970-01-01.
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z", in_day / 3600, in_day % 3600 / 60, in_day % 60)
+}
+
+pub fn status(global: &Global, args: &StatusArgs) -> Outcome {
     let (loaded, _) = load_cell(global)?;
     let cell = &loaded.cell;
-    let internal = |e: &dyn std::fmt::Debug| Failure::Internal(anyhow!("{e:?}"));
+    if !args.watch {
+        let doc = status_now(global, &args.operator, cell)?;
+        return emit(global, &doc, print_status);
+    }
+    let terminal = std::io::stdout().is_terminal();
+    loop {
+        // A set that is not (or no longer) running is shown as such while watching, not an end.
+        let doc = status_now(global, &args.operator, cell);
+        if terminal {
+            // Home and clear, then the view: redrawn in place.
+            print!("\x1b[H\x1b[2J");
+        }
+        match doc {
+            Ok(doc) => match global.format {
+                crate::cli::Format::Json => {
+                    let line = serde_json::to_string(&doc).map_err(|e| Failure::Internal(e.into()))?;
+                    println!("{line}");
+                }
+                crate::cli::Format::Text => print_status(&doc),
+            },
+            Err(Failure::Unreachable(e)) => println!("{e:#}"),
+            Err(e) => return Err(e),
+        }
+        std::io::stdout().flush().map_err(crate::exit::output_error)?;
+        std::thread::sleep(Duration::from_secs(1));
+    }
+}
+
+fn status_now(global: &Global, args: &OperatorArgs, cell: &Cell) -> Result<StatusDoc, Failure> {
+    let internal = |e: &dyn std::fmt::Display| Failure::Internal(anyhow!("{e}"));
     let nodes = open::nodes(&global.ipc_prefix, args.ipc_root.as_deref()).map_err(|e| internal(&e))?;
-    let node =
-        open::node(&global.ipc_prefix, args.ipc_root.as_deref(), &format!("twinplan-operator-{}", std::process::id()))
-            .map_err(|e| internal(&e))?;
-    let names = ServiceNames::new(&cell.name);
-    let wait = Duration::from_millis(500);
-    let planner = open::planner_status(&node, &names, wait)
-        .map_err(|e| internal(&e))?
-        .filter(|s| s.cell_fingerprint == CellFingerprint::of(cell));
-    let bridge = open::bridge_status_now(&node, &names, wait)
-        .map_err(|e| internal(&e))?
-        .and_then(|s| s.decode().ok())
-        .filter(|r| r.cell_fingerprint == CellFingerprint::of(cell));
     let me = format!("twinplan-operator-{}", std::process::id());
-    let processes: Vec<_> = nodes
-        .iter()
-        .filter(|n| n.name != me)
-        .map(|n| json!({"name": n.name, "pid": n.pid, "alive": n.alive}))
-        .collect();
+    let node = open::node(&global.ipc_prefix, args.ipc_root.as_deref(), &me).map_err(|e| internal(&e))?;
+    let names = ServiceNames::new(&cell.name);
+    let processes = processes(&nodes);
+    let running = |role: &str| processes.iter().any(|p| p.alive && p.role == role);
+    // The planner publishes every 100 ms from a thread of its own, whatever its work waits on; a role that is not
+    // running is not waited for.
+    let planner = if running("planner") {
+        open::planner_status(&node, &names, Duration::from_millis(1000))
+            .map_err(|e| internal(&e))?
+            .filter(|s| s.cell_fingerprint == CellFingerprint::of(cell))
+    } else {
+        None
+    };
+    let bridge = if running("bridge") {
+        open::bridge_status_now(&node, &names, Duration::from_millis(300))
+            .map_err(|e| internal(&e))?
+            .and_then(|s| s.decode().ok())
+            .filter(|r| r.cell_fingerprint == CellFingerprint::of(cell))
+    } else {
+        None
+    };
+    let part = |k: u8| cell.parts.get(usize::from(k)).map(|p| p.name.clone());
+    let parts = |bits: u64| names_of(cell, AssemblyState(bits));
     let phase = |code: u8| PlannerPhase::from_code(code).map_or("unknown", PlannerPhase::name);
     let planner_doc = planner.map(|s| {
-        let plan: Vec<String> = s.plan.iter().take(usize::from(s.plan_len)).filter_map(|&k| cell.parts.get(usize::from(k))).map(|p| p.name.clone()).collect();
+        let plan: Vec<String> = s.plan.iter().take(usize::from(s.plan_len)).filter_map(|&k| part(k)).collect();
         json!({"phase": phase(s.phase), "twin_episodes": s.twin_episodes, "physical_episodes": s.physical_episodes,
                "evaluations": s.evaluations, "simulators_alive": s.simulators_alive,
                "simulation_errors": s.simulation_errors, "plan": plan,
                "plan_expected_time_s": (s.plan_len > 0 && s.plan_expected_time_s > 0.0).then_some(s.plan_expected_time_s)})
     });
+    let robot = planner.filter(|s| s.episode > 0).map(|s| {
+        json!({"episode": s.episode, "step": s.step, "running_skill": part(s.running_skill),
+               "assembled": parts(s.assembled)})
+    });
+    let last_plan_change = planner.filter(|s| s.plan_changed_unix_ms > 0).map(|s| {
+        json!({"at": utc_text(s.plan_changed_unix_ms),
+               "why": ipc_types::wire::read_text(&s.plan_change_why, "plan_change_why").unwrap_or_default()})
+    });
+    let waiting = planner.and_then(|s| Waiting::from_code(s.waiting)).unwrap_or(Waiting::Nothing);
+    let waiting_on_operator = match (waiting, planner) {
+        (Waiting::Acknowledge, Some(s)) => {
+            let what = match part(s.stopped_skill) {
+                Some(skill) => format!(
+                    "the controller stopped {skill} with {} assembled: inspect the cell, then acknowledge",
+                    listed(parts(s.stopped_assembled), "nothing")
+                ),
+                None => "the controller stopped the arm: inspect the cell, then acknowledge".into(),
+            };
+            Some(json!({"what": what, "command": waiting.command()}))
+        }
+        (Waiting::ResetDone, Some(s)) => Some(json!({
+            "what": format!("episode {} is done: take the product off the cell", s.episode),
+            "command": waiting.command()})),
+        // Before the planner has taken the result in (or without a planner), the bridge's own state: a fault holds
+        // it until acknowledged, and the skill the planner has out is the one it stopped.
+        _ => bridge.and_then(|b| b.fault).map(|f| {
+            let what = match planner.and_then(|s| part(s.running_skill).map(|k| (k, s.assembled))) {
+                Some((skill, assembled)) => format!(
+                    "the controller stopped {skill} with {} assembled ({}): inspect the cell, then acknowledge",
+                    listed(parts(assembled), "nothing"),
+                    f.name()
+                ),
+                None => format!("the bridge is held by a {}: inspect the cell, then acknowledge", f.name()),
+            };
+            json!({"what": what, "command": Waiting::Acknowledge.command()})
+        }),
+    };
     let bridge_doc = bridge.map(|r| {
         json!({"state": r.state.name(), "fault": r.fault.map(|f| f.name()), "pending": r.pending,
                "executed": r.executed, "pid": r.pid})
     });
-    let doc = StatusDoc { prefix: global.ipc_prefix.clone(), processes, planner: planner_doc, bridge: bridge_doc };
+    let doc = StatusDoc {
+        prefix: global.ipc_prefix.clone(),
+        processes,
+        planner: planner_doc,
+        robot,
+        last_plan_change,
+        waiting_on_operator,
+        bridge: bridge_doc,
+    };
     if doc.processes.is_empty() && doc.planner.is_none() && doc.bridge.is_none() {
         return Err(Failure::Unreachable(anyhow!(
             "nothing runs under prefix {:?}: no process, no status (are you the set's user?)",
             global.ipc_prefix
         )));
     }
-    emit(global, &doc, |d| {
-        println!("prefix {:?}", d.prefix);
-        for p in &d.processes {
-            println!(
-                "  {:<28} pid {:<8} {}",
-                p["name"].as_str().unwrap_or("?"),
-                p["pid"],
-                if p["alive"] == true { "alive" } else { "dead" }
-            );
-        }
-        match &d.planner {
-            Some(p) => {
-                // The JSON document's values, written for people: no brackets, quotes or nulls.
-                let steps = p["plan"].as_array().into_iter().flatten().filter_map(|s| s.as_str());
-                let plan = steps.collect::<Vec<_>>().join(" > ");
-                let plan = match p["plan_expected_time_s"].as_f64() {
-                    Some(t) if !plan.is_empty() => format!("{plan} ({t:.2} s)"),
-                    _ if !plan.is_empty() => plan,
-                    _ => "none yet".into(),
-                };
-                println!(
-                    "planner: {}, {} twin and {} physical episodes, {} evaluations, {} simulators; plan {plan}",
-                    p["phase"].as_str().unwrap_or("?"),
-                    p["twin_episodes"],
-                    p["physical_episodes"],
-                    p["evaluations"],
-                    p["simulators_alive"],
-                )
+    Ok(doc)
+}
+
+fn names_of(cell: &Cell, state: AssemblyState) -> Vec<String> {
+    state.parts().filter_map(|k| cell.parts.get(k.index())).map(|p| p.name.clone()).collect()
+}
+
+/// The status for people: the JSON document's values, with no brackets, quotes or nulls.
+fn print_status(d: &StatusDoc) {
+    let text = |v: &serde_json::Value| match v {
+        serde_json::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    };
+    println!("prefix {:?}", d.prefix);
+    for p in &d.processes {
+        println!("  {:<22} pid {:<8} {}", p.role, p.pid, if p.alive { "alive" } else { "dead" });
+    }
+    match &d.planner {
+        Some(p) => {
+            let steps: Vec<&str> = p["plan"].as_array().into_iter().flatten().filter_map(|s| s.as_str()).collect();
+            let plan = match p["plan_expected_time_s"].as_f64() {
+                Some(t) if !steps.is_empty() => format!("{} ({t:.2} s expected)", steps.join(PLAN_SEPARATOR)),
+                _ if !steps.is_empty() => format!("{} (not every step measured yet)", steps.join(PLAN_SEPARATOR)),
+                _ => "none yet".into(),
+            };
+            println!("{}", text(&p["phase"]));
+            match &d.robot {
+                Some(r) => {
+                    let assembled = r["assembled"].as_array().into_iter().flatten().filter_map(|s| s.as_str());
+                    let assembled = listed(assembled, "nothing");
+                    let doing = match r["running_skill"].as_str() {
+                        Some(skill) => format!("the robot runs {skill} with {assembled} assembled"),
+                        None => format!("between skills, {assembled} assembled"),
+                    };
+                    println!("  episode {}, step {}: {doing}", r["episode"], r["step"]);
+                }
+                None => println!("  the robot has not started"),
             }
-            None => println!("planner: no status"),
-        }
-        if let Some(n) = d.planner.as_ref().and_then(|p| p["simulation_errors"].as_u64()).filter(|n| *n > 0) {
+            println!("  plan: {plan}");
+            match &d.last_plan_change {
+                Some(c) => println!("  last change of plan: {}, {}", text(&c["at"]), text(&c["why"])),
+                None => println!("  last change of plan: none yet"),
+            }
             println!(
-                "simulation errors: {n} pairs could not be simulated and count as infeasible (`twinplan report` shows
-                 each with its cause)"
+                "  {} twin and {} physical episodes, {} evaluations, {} simulators alive",
+                p["twin_episodes"], p["physical_episodes"], p["evaluations"], p["simulators_alive"],
             );
+            if let Some(n) = p["simulation_errors"].as_u64().filter(|n| *n > 0) {
+                println!(
+                    "  simulation errors: {n} pairs could not be simulated and count as infeasible (`twinplan \
+                     report` shows each with its cause)"
+                );
+            }
         }
-        match &d.bridge {
-            Some(b) => println!(
-                "bridge: {} (fault {}), {} results pending, {} executed",
-                b["state"].as_str().unwrap_or("?"),
-                b["fault"].as_str().unwrap_or("none"),
-                b["pending"],
-                b["executed"]
-            ),
-            None => println!("bridge: no status"),
+        None => println!("planner: no status (not running under this prefix, or another cell)"),
+    }
+    match &d.waiting_on_operator {
+        Some(w) => println!("waiting on the operator: {}; give `{}`", text(&w["what"]), text(&w["command"])),
+        None => println!("waiting on the operator: nothing"),
+    }
+    match &d.bridge {
+        Some(b) => println!(
+            "bridge: {}{}, {} results pending, {} skills executed",
+            text(&b["state"]),
+            b["fault"].as_str().map_or(String::new(), |f| format!(" (held by a {f})")),
+            b["pending"],
+            b["executed"]
+        ),
+        None if d.processes.iter().any(|p| p.alive && p.role == "bridge") => {
+            println!("bridge: no status within 0.3 s (it publishes between motions: busy with one, or hung)")
         }
-    })
+        None => println!("bridge: not running"),
+    }
 }
 
 #[derive(Debug, Serialize)]
@@ -386,5 +702,73 @@ fn dashboard_remote(address: &ur_proto::ControllerAddress) -> (bool, String) {
         Ok(_) if answer.trim() == "true" => (true, format!("dashboard {socket}: remote control on")),
         Ok(_) => (false, format!("dashboard {socket}: remote control is off ({})", answer.trim())),
         Err(e) => (false, format!("dashboard {socket}: {e}")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn node(name: &str, pid: i32, alive: bool) -> open::NodeEntry {
+        open::NodeEntry { name: name.into(), pid, alive }
+    }
+
+    #[test]
+    fn each_role_is_listed_once_per_process_and_operators_not_at_all() {
+        let nodes = [
+            node("twinplan-bridge", 20, true),
+            node("twinplan-controller-sim", 10, true),
+            node("twinplan-operator-99", 99, true),
+            node("twinplan-planner", 40, true),
+            node("twinplan-planner-robot", 40, true),
+            node("twinplan-planner-status", 40, true),
+            node("twinplan-sim-0", 30, true),
+            node("twinplan-sim-1", 31, false),
+            node("twinplan-sim-10", 32, true),
+        ];
+        let listed: Vec<(String, i32, bool)> =
+            processes(&nodes).into_iter().map(|p| (p.role, p.pid, p.alive)).collect();
+        let expected = [
+            ("controller simulator", 10, true),
+            ("bridge", 20, true),
+            ("simulator 0", 30, true),
+            ("simulator 1", 31, false),
+            ("simulator 10", 32, true),
+            ("planner", 40, true),
+        ];
+        assert_eq!(listed, expected.map(|(r, p, a)| (r.to_string(), p, a)));
+        // A restarted planner beside its dead predecessor: two processes, each listed.
+        let restarted = [node("twinplan-planner", 40, false), node("twinplan-planner-status", 41, true)];
+        assert_eq!(processes(&restarted).len(), 2);
+    }
+
+    #[test]
+    fn times_are_written_in_utc() {
+        assert_eq!(utc_text(0), "1970-01-01T00:00:00Z");
+        assert_eq!(utc_text(951_782_400_000), "2000-02-29T00:00:00Z");
+        assert_eq!(utc_text(1_798_094_412_345), "2026-12-24T06:40:12Z");
+    }
+
+    #[test]
+    fn what_a_flag_covers_reads_as_words() {
+        let cell = ipc_types::cell::builtin::cranfield().unwrap().cell;
+        let id = |name: &str| cell.parts.iter().position(|p| p.name == name).unwrap();
+        let state = AssemblyState(1 << id("faceplate_bottom"));
+        let full = AssemblyState::full(cell.part_count());
+        assert_eq!(
+            covers_in_words(&cell, state, AssemblyState::EVERY_PART),
+            "this state alone: faceplate_bottom assembled"
+        );
+        assert_eq!(covers_in_words(&cell, state, full), "this state alone: faceplate_bottom assembled");
+        let set = AssemblyState(1 << id("faceplate_bottom") | 1 << id("shaft"));
+        let free = cell.part_count() - 2;
+        assert_eq!(
+            covers_in_words(&cell, state, set),
+            format!(
+                "every state with faceplate_bottom assembled and shaft not ({} states: the other {free} parts may be \
+                 either way)",
+                1u128 << free
+            )
+        );
     }
 }

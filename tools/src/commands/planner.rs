@@ -3,9 +3,8 @@
 use std::time::Duration;
 
 use anyhow::anyhow;
-use planner::phase1::Phase1End;
 use planner::{Hyperparameters, ModelParams};
-use planner_daemon::{DaemonError, PlannerEnd, PlannerOptions, ResetMode, run as run_planner};
+use planner_daemon::{DaemonError, PlannerOptions, ResetMode, run as run_planner};
 use serde::Serialize;
 
 use super::load_cell;
@@ -99,13 +98,7 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         e => Failure::Internal(anyhow!(e)),
     })?;
     let summary = PlannerSummary {
-        end: match report.end {
-            PlannerEnd::Phase1(Phase1End::Settled) => "phase1 settled".into(),
-            PlannerEnd::Phase1(Phase1End::EpisodeLimit) => "phase1 episode limit".into(),
-            PlannerEnd::TerminationRequested => "termination requested".into(),
-            PlannerEnd::NoValidSequence => "no valid sequence".into(),
-            PlannerEnd::Phase2Done => "phase2 done".into(),
-        },
+        end: report.end.name().into(),
         phase1: Phase1Summary {
             episodes: report.twin_episodes,
             evaluations: report.state.evaluations.skill_count() + report.state.evaluations.transit_count(),
@@ -137,7 +130,11 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
             s.journal_records, s.requests_sent, s.timeouts, s.answered_from_journal
         );
         if let Some(p) = &s.phase2 {
-            println!("  phase 2: {} physical episodes; plan {}", p.episodes, p.plan.join(" > "));
+            println!(
+                "  phase 2: {} physical episodes; plan {}",
+                p.episodes,
+                p.plan.join(planner_daemon::PLAN_SEPARATOR)
+            );
         }
     })
 }

@@ -65,9 +65,18 @@ struct RunReport {
     samples_recorded_twice: u64,
     /// Pairs the journal holds as `error` (the simulation could not run them), in words, with their cause.
     simulation_errors: Vec<String>,
+    /// Every skill the controller stopped, in the order they happened.
+    protective_stops: Vec<StopKeys>,
     /// How the planner ended (`no valid sequence` when the twin found no order that assembles every part).
     planner_end: String,
     wall_s: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct StopKeys {
+    skill: String,
+    assembled: Vec<String>,
+    episode: u64,
 }
 
 #[derive(Debug, Serialize)]
@@ -186,7 +195,12 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
 
     let bar = crate::progress::bar(global, "physical episodes", args.episodes);
     let terminal = global.format == Format::Text && std::io::stderr().is_terminal();
+    let plain = crate::progress::plain(global);
     let phase2_log = data.join(PHASE2_LOG);
+    if plain {
+        eprintln!("twinplan run: phase 1: the twin learns which skill is possible where (logs in {})", logs.display());
+    }
+    let mut told = 0usize;
     let planner_status = loop {
         if stop.load(Ordering::Relaxed) {
             bar.finish_and_clear();
@@ -214,6 +228,9 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
         if terminal {
             let done = std::fs::read_to_string(&phase2_log).map_or(0, |t| t.lines().count() as u64);
             bar.set_position(done);
+        }
+        if plain {
+            told = tell_episodes(cell, &phase2_log, told, args.episodes);
         }
         std::thread::sleep(Duration::from_millis(100));
     };
@@ -329,7 +346,8 @@ fn build_report(
     // The planner's daemon always runs the pre-trained variant (the twin's map first).
     let infeasible = lines.iter().map(|l| l.physical.infeasible_executed(true)).sum();
     let (p2, first_time) = (summary.phase2.as_ref(), true_time(&first_plan));
-    let integrity = journal_integrity(data)?;
+    let inspection = journal_integrity(data)?;
+    let integrity = &inspection.integrity;
     let plan_true = true_time(&plan);
     let measured_plan_time = p2.and_then(|p| p.plan_expected_time_s);
     // The paper compares the final plan with the first episode's, both under the same clock: the truth when the
@@ -368,9 +386,37 @@ fn build_report(
         evaluations_recorded_twice: integrity.evaluations_recorded_twice,
         samples_recorded_twice: integrity.samples_recorded_twice,
         simulation_errors: crate::report::simulation_errors(cell, &run_data),
+        protective_stops: inspection
+            .protective_stops
+            .iter()
+            .map(|p| StopKeys { skill: p.skill.clone(), assembled: p.assembled.clone(), episode: p.episode })
+            .collect(),
         planner_end: summary.end.clone(),
         wall_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// Writes one plain line on stderr per physical episode in `phase2.jsonl` after the first `told` (and the start of
+/// phase 2 before the first); returns how many are told. A line being written is left for the next look.
+fn tell_episodes(cell: &ipc_types::Cell, phase2_log: &Path, told: usize, episodes: u64) -> usize {
+    let Ok(text) = std::fs::read_to_string(phase2_log) else { return told };
+    let whole = text.lines().take(text.matches('\n').count()).collect::<Vec<_>>();
+    for line in whole.iter().skip(told) {
+        let Ok(line) = serde_json::from_str::<Phase2Line>(line) else { continue };
+        if line.episode == 1 {
+            eprintln!("twinplan run: phase 2: the robot assembles, {episodes} episodes");
+        }
+        let plan: Vec<&str> =
+            line.plan.iter().filter_map(|&k| cell.parts.get(usize::from(k))).map(|p| p.name.as_str()).collect();
+        let how = if line.physical.completed { "assembled" } else { "not assembled" };
+        eprintln!(
+            "twinplan run: episode {} of {episodes}: {how} in {:.2} s; plan {}",
+            line.episode,
+            line.physical.total_time_s,
+            plan.join(planner_daemon::PLAN_SEPARATOR)
+        );
+    }
+    whole.len().max(told)
 }
 
 /// The demonstrated order, judged as the report judges it: the journal's answers, the twin's where it has none.
@@ -392,12 +438,11 @@ fn demonstrated(cell: &ipc_types::Cell, run: &crate::report::data::RunData, twin
 
 /// The journal's integrity verdict, as `twinplan journal` gives it: a result is recorded once, whichever simulator
 /// answered it, and a measured skill once, whatever was killed when.
-fn journal_integrity(data: &Path) -> Result<planner_daemon::journal::Integrity, Failure> {
+fn journal_integrity(data: &Path) -> Result<planner_daemon::journal::Inspection, Failure> {
     let path = data.join(planner_daemon::journal::FILE_NAME);
-    let seen = planner_daemon::journal::inspect(&path, None)
+    planner_daemon::journal::inspect(&path, None)
         .with_context(|| format!("reading {}", path.display()))
-        .map_err(internal)?;
-    Ok(seen.integrity)
+        .map_err(internal)
 }
 
 fn print_text(r: &RunReport) {
@@ -411,9 +456,13 @@ fn text(r: &RunReport) -> String {
     let d = &r.demonstrated;
     out += &match (&d.why, d.first_failure) {
         (Some(why), Some(i)) => {
-            format!("demonstrated order {}: fails at step {} ({why})\n", d.order.join(" > "), i + 1)
+            format!(
+                "demonstrated order {}: fails at step {} ({why})\n",
+                d.order.join(planner_daemon::PLAN_SEPARATOR),
+                i + 1
+            )
         }
-        _ => format!("demonstrated order {}: feasible\n", d.order.join(" > ")),
+        _ => format!("demonstrated order {}: feasible\n", d.order.join(planner_daemon::PLAN_SEPARATOR)),
     };
     out += &format!(
         "phase 1: {} twin episodes, {} evaluations; phase 2: {} physical episodes\n",
@@ -423,7 +472,7 @@ fn text(r: &RunReport) -> String {
         out += "learned plan: none: no complete sequence (the twin found no order that assembles every part; \
                 `twinplan feasibility` names the skills that never succeed and why)\n";
     } else {
-        out += &format!("learned plan: {}\n", r.plan.join(" > "));
+        out += &format!("learned plan: {}\n", r.plan.join(planner_daemon::PLAN_SEPARATOR));
     }
     if let Some(t) = r.plan_expected_time_s {
         out += &format!("  expected {t:.2} s (measured)\n");
@@ -442,6 +491,13 @@ fn text(r: &RunReport) -> String {
         r.dead_ends_entered.map_or("-".into(), |d| d.to_string()),
         r.sim_restarts
     );
+    for p in &r.protective_stops {
+        let assembled = if p.assembled.is_empty() { "nothing".to_string() } else { p.assembled.join(", ") };
+        out += &format!(
+            "protective stop in episode {}: {} with {assembled} assembled (the skill is flagged there)\n",
+            p.episode, p.skill
+        );
+    }
     // A cell that spoils one part's every evaluation gives one line per state: the first few say it.
     const SHOWN: usize = 5;
     for e in r.simulation_errors.iter().take(SHOWN) {
@@ -605,6 +661,7 @@ mod tests {
             evaluations_recorded_twice: 0,
             samples_recorded_twice: 0,
             simulation_errors: Vec::new(),
+            protective_stops: Vec::new(),
             planner_end: "phase2 done".into(),
             wall_s: 1.0,
         }

@@ -32,6 +32,10 @@ pub struct Inspection {
     pub physical_episodes: u64,
     /// The flags set and not cleared, in journal order.
     pub flags_in_force: Vec<FlagInForce>,
+    /// Every flag an operator set or cleared, in journal order.
+    pub flag_history: Vec<FlagEvent>,
+    /// Every skill the controller stopped (a protective stop), in journal order.
+    pub protective_stops: Vec<ProtectiveStop>,
     /// Timing samples by (previous skill, skill), counted once per request id.
     pub samples: Vec<SampleGroup>,
     pub integrity: Integrity,
@@ -46,6 +50,30 @@ pub struct FlagInForce {
     /// with the same key, the set being the twin's answer's when the planner applied it.
     pub exact_state: bool,
     pub reason: String,
+}
+
+/// One flag set or cleared, where the journal holds it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FlagEvent {
+    /// True: set (`flag fail`); false: cleared.
+    pub set: bool,
+    pub skill: String,
+    pub assembled: Vec<String>,
+    pub exact_state: bool,
+    pub reason: String,
+    /// The physical episodes journalled whole before it (0: during or before the first), and the twin episodes.
+    pub after_physical_episodes: u64,
+    pub after_twin_episodes: u64,
+}
+
+/// One protective stop: the skill the controller stopped and the state it ran in.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProtectiveStop {
+    pub skill: String,
+    pub assembled: Vec<String>,
+    /// The physical episode it happened in, counted from 1.
+    pub episode: u64,
+    pub detail: String,
 }
 
 /// The measured times of one (previous skill, skill) pair.
@@ -104,6 +132,8 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
     let mut evaluations = BTreeSet::new();
     let mut flags: BTreeMap<(u64, u8), (u64, bool, String)> = BTreeMap::new();
     let mut samples: BTreeMap<(Option<u8>, u8), Vec<f64>> = BTreeMap::new();
+    let mut flag_history = Vec::new();
+    let mut protective_stops = Vec::new();
     for (index, record) in scan.records.iter().enumerate() {
         if let Some(id) = record.execution_request()
             && !executions.insert(id)
@@ -134,8 +164,16 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
                 counts.foreign += u64::from(beyond_parts(state.0, &[last, Some(skill.0)]));
                 samples.entry((last, skill.0)).or_default().push(*seconds);
             }
-            Record::ExecutionEnded { state, last, skill, .. } => {
+            Record::ExecutionEnded { state, last, skill, outcome, detail, .. } => {
                 counts.ended += 1;
+                if *outcome == ipc_types::ExecOutcome::ProtectiveStop {
+                    protective_stops.push(ProtectiveStop {
+                        skill: name(skill.0),
+                        assembled: assembled(state.0),
+                        episode: counts.physical_episodes + 1,
+                        detail: detail.clone(),
+                    });
+                }
                 counts.foreign += u64::from(beyond_parts(state.0, &[last.map(|p| p.0), Some(skill.0)]));
             }
             Record::Flag { .. } | Record::ScopedFlag { .. } => {
@@ -143,6 +181,15 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
                 let (state, skill) = (change.state.0, change.skill.0);
                 counts.flags += 1;
                 counts.foreign += u64::from(beyond_parts(state, &[Some(skill)]));
+                flag_history.push(FlagEvent {
+                    set: change.set,
+                    skill: name(skill),
+                    assembled: assembled(state),
+                    exact_state: change.exact_state,
+                    reason: reason.to_string(),
+                    after_physical_episodes: counts.physical_episodes,
+                    after_twin_episodes: counts.twin_episodes,
+                });
                 if change.set {
                     flags.insert((state, skill), (index as u64, change.exact_state, reason.to_string()));
                 } else {
@@ -208,6 +255,8 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
         twin_episodes: counts.twin_episodes,
         physical_episodes: counts.physical_episodes,
         flags_in_force: in_force.into_iter().map(|(_, f)| f).collect(),
+        flag_history,
+        protective_stops,
         samples,
         integrity,
     })
