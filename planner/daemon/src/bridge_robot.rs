@@ -384,7 +384,8 @@ impl BridgeRobot {
                     BridgeState::Disconnected | BridgeState::Connecting => false,
                 };
                 if ready {
-                    if said == Some(BridgeState::Faulted) {
+                    if r.state != BridgeState::Faulted && self.desk.board().now().waiting == Waiting::Acknowledge.code()
+                    {
                         self.desk.board().waiting(Waiting::Nothing, None);
                     }
                     return Ok(r);
@@ -637,6 +638,8 @@ impl BridgeRobot {
             Some((record, detail)) => {
                 if record.outcome == ExecOutcome::ProtectiveStop {
                     self.stops.push((state, skill));
+                    // The bridge holds the stop from its answer on, until an operator acknowledges it.
+                    self.desk.board().waiting(Waiting::Acknowledge, Some((state, skill)));
                     tracing::warn!(
                         request = record.request_id,
                         episode = self.episode,
