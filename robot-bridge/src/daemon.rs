@@ -5,13 +5,16 @@
 //! there until the planner acknowledges it, so that a result survives the bridge, the planner or the message being
 //! lost; `collect` hands back the oldest one still there. A request whose id already has a result in the outbox is
 //! answered from it and never run twice. Each completed run is also published as a timing sample for observers
-//! (learning never takes samples from there), and the bridge's state every tick on `bridge/status`.
+//! (learning never takes samples from there), and the bridge's state on `bridge/status`, from a thread of its own
+//! (a motion holds the serving loop for its whole length, and a status is wanted most then).
 //!
 //! While disconnected the bridge keeps trying to connect, with back-off, and answers `busy`; it never exits over
 //! a missing controller (systemd would only restart it into the same state). SIGTERM or SIGINT ends the loop after
 //! the motion in progress, if any, has ended: a skill is never abandoned half-watched.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use iceoryx2::prelude::*;
@@ -84,6 +87,8 @@ pub struct Bridge<C: Controller> {
     parts: usize,
     part_names: Vec<String>,
     executed: u64,
+    /// Where the status thread reads the bridge's state from; told before a motion holds the loop.
+    live: Option<Arc<Mutex<BridgeReport>>>,
     next_connect: Instant,
     reconnect_wait: Duration,
 }
@@ -98,6 +103,7 @@ impl<C: Controller> Bridge<C> {
             parts: cell.part_count(),
             part_names: cell.parts.iter().map(|p| p.name.clone()).collect(),
             executed: 0,
+            live: None,
             next_connect: Instant::now(),
             reconnect_wait: Duration::from_millis(500),
         }
@@ -105,6 +111,11 @@ impl<C: Controller> Bridge<C> {
 
     pub fn controller(&self) -> &C {
         &self.controller
+    }
+
+    /// Tells `live` that a motion starts before it holds the serving loop (the status thread publishes it).
+    pub fn publish_to(&mut self, live: Arc<Mutex<BridgeReport>>) {
+        self.live = Some(live);
     }
 
     fn pending(&self) -> u32 {
@@ -224,6 +235,11 @@ impl<C: Controller> Bridge<C> {
             Ok(None) => {}
             Err(e) => return (self.busy(request, &e.to_string()), None),
         }
+        if let Some(live) = &self.live {
+            let mut report = lock(live);
+            report.state = ipc_types::wire::BridgeState::Executing;
+            report.sequence += 1;
+        }
         let execution: Execution = match self.controller.execute(motion, request.request_id) {
             Ok(e) => e,
             // Nothing ran: the caller asks again once the bridge says it is idle.
@@ -290,13 +306,12 @@ pub fn serve<C: Controller>(
     let timing_name = names.timing();
     let timing = open::timing(&node, &names)?;
     let timing_publisher = timing.publisher_builder().create().map_err(failure("publisher", &timing_name))?;
-    let status_name = names.bridge_status();
-    let status = open::bridge_status(&node, &names)?;
-    let status_publisher = status.publisher_builder().create().map_err(failure("publisher", &status_name))?;
-
     let outbox = Outbox::open(&options.outbox)?;
     let mut bridge = Bridge::new(controller, outbox, cell);
     let started_unix_ns = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
+    let live = Arc::new(Mutex::new(bridge.report(0, started_unix_ns)));
+    let _status = StatusThread::start(options, &names, live.clone())?;
+    bridge.publish_to(live.clone());
     tracing::info!(cell = %cell.name, outbox = %options.outbox.display(), pending = bridge.pending(), pid = std::process::id(), "bridge serving");
 
     let waitset = WaitSetBuilder::new().create::<ipc::Service>().map_err(failure("waitset", &requested_name))?;
@@ -308,9 +323,13 @@ pub fn serve<C: Controller>(
         ipc_services::supervision::alive();
         bridge.keep_connected();
         sequence += 1;
-        status_publisher
-            .send_copy(BridgeStatus::new(&bridge.report(sequence, started_unix_ns)))
-            .map_err(|e| ServiceError::new("publish", &status_name, e))?;
+        {
+            // Past the motion's own counts: the sequence only grows.
+            let mut report = lock(&live);
+            let next = sequence.max(report.sequence + 1);
+            *report = bridge.report(next, started_unix_ns);
+            sequence = next;
+        }
         let mut answered_any = false;
         while let Some(active) = server.receive().map_err(|e| ServiceError::new("receive", &exec_name, e))? {
             let request = *active.payload();
@@ -341,6 +360,93 @@ pub fn serve<C: Controller>(
                 "bridge stopping on a termination request"
             );
             return Ok(BridgeExit::TerminationRequested);
+        }
+    }
+}
+
+/// The bridge's status lock: the report is plain data, whole even if a holder panicked.
+fn lock(live: &Mutex<BridgeReport>) -> MutexGuard<'_, BridgeReport> {
+    live.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// The node of the thread that publishes the bridge's status (`twinplan status` lists the bridge once).
+pub const STATUS_NODE_NAME: &str = "twinplan-bridge-status";
+
+/// How often the status thread publishes.
+const PUBLISH_EVERY: Duration = Duration::from_millis(100);
+
+/// Publishes the bridge's latest report from a node of its own until dropped.
+#[derive(Debug)]
+struct StatusThread {
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl StatusThread {
+    fn start(
+        options: &BridgeOptions,
+        names: &ServiceNames,
+        live: Arc<Mutex<BridgeReport>>,
+    ) -> Result<StatusThread, ServiceError> {
+        let (prefix, root, names) = (options.ipc_prefix.clone(), options.ipc_root.clone(), names.clone());
+        let stop = Arc::new(AtomicBool::new(false));
+        let (ready_sender, ready) = std::sync::mpsc::channel::<Result<(), ServiceError>>();
+        let thread = {
+            let stop = stop.clone();
+            std::thread::Builder::new()
+                .name("status".into())
+                .spawn(move || {
+                    use iceoryx2::port::update_connections::UpdateConnections;
+                    let name = names.bridge_status();
+                    // The node and its ports stay on the thread that made them.
+                    let opened = open::node(&prefix, root.as_deref(), STATUS_NODE_NAME).and_then(|node| {
+                        let service = open::bridge_status(&node, &names)?;
+                        let publisher = service.publisher_builder().create().map_err(failure("publisher", &name))?;
+                        Ok((node, service, publisher))
+                    });
+                    let (_node, _service, publisher) = match opened {
+                        Ok(ports) => {
+                            let _ = ready_sender.send(Ok(()));
+                            ports
+                        }
+                        Err(e) => {
+                            let _ = ready_sender.send(Err(e));
+                            return;
+                        }
+                    };
+                    let mut sent = None;
+                    while !stop.load(Ordering::Relaxed) {
+                        let report = *lock(&live);
+                        if sent != Some(report.sequence) {
+                            match publisher.send_copy(BridgeStatus::new(&report)) {
+                                Ok(_) => sent = Some(report.sequence),
+                                Err(e) => tracing::warn!(error = ?e, service = %name, "cannot publish the status"),
+                            }
+                        }
+                        if let Err(e) = publisher.update_connections() {
+                            tracing::warn!(error = ?e, service = %name, "cannot reach the status subscribers");
+                        }
+                        std::thread::sleep(PUBLISH_EVERY);
+                    }
+                })
+                .map_err(|e| ServiceError::new("thread", "status", e))?
+        };
+        let started = StatusThread { stop, thread: Some(thread) };
+        match ready.recv() {
+            Ok(Ok(())) => Ok(started),
+            Ok(Err(e)) => Err(e),
+            Err(e) => Err(ServiceError::new("thread", "status", e)),
+        }
+    }
+}
+
+impl Drop for StatusThread {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(thread) = self.thread.take()
+            && thread.join().is_err()
+        {
+            tracing::warn!("the status thread panicked");
         }
     }
 }

@@ -94,6 +94,7 @@ fn status_names_the_running_skill_in_most_polls_of_phase_2_and_answers_while_the
     // Polled through phase 2: most polls find a skill running, and each names a part, an episode, a step, and the
     // parts assembled without the running one.
     let (mut polls, mut running, mut steps) = (0, 0, std::collections::BTreeSet::new());
+    let mut bridge_executing = 0;
     let mut hung_checked = false;
     while episodes_done(&run.data) < episodes {
         let Some(s) = status(&world) else { continue };
@@ -114,6 +115,8 @@ fn status_names_the_running_skill_in_most_polls_of_phase_2_and_answers_while_the
             assert!(step >= 1 && step as usize <= part_names.len(), "{s:#}");
             assert_eq!(step as usize, assembled.len() + 1, "step k runs with k - 1 parts assembled: {s:#}");
             steps.insert((episode, step));
+            // The bridge publishes from its own thread: during a motion it says so.
+            bridge_executing += usize::from(s["bridge"]["state"] == "executing");
         }
         assert!(s["waiting_on_operator"].is_null(), "the simulated cell resets itself: {s:#}");
         if !hung_checked && s["planner"]["physical_episodes"].as_u64().is_some_and(|n| n >= 1) {
@@ -133,6 +136,8 @@ fn status_names_the_running_skill_in_most_polls_of_phase_2_and_answers_while_the
         }
     }
     assert!(hung_checked, "the bridge was stopped once");
+    eprintln!("running skill named in {running} of {polls} polls of phase 2; bridge executing in {bridge_executing}");
+    assert!(bridge_executing > 0, "the bridge's status during a motion says executing");
     assert!(polls >= 10, "polled phase 2 often enough: {polls}");
     assert!(2 * running > polls, "the running skill is named in most polls: {running} of {polls}");
     assert!(steps.len() >= 3, "several steps seen running: {steps:?}");
@@ -281,4 +286,17 @@ fn a_flag_answers_with_what_it_changed_and_its_history_is_listed_and_journalled(
         .unwrap();
     let text = String::from_utf8_lossy(&text.stdout);
     assert!(text.contains("flag set: ") && text.contains("flag cleared: ") && text.contains("peg jams"), "{text}");
+}
+
+#[test]
+fn operator_commands_with_nothing_running_fail_at_once_naming_the_prefix() {
+    let world = IpcWorld::new("nothing-runs");
+    for args in [&["plan"][..], &["ack"], &["reset-done"], &["flag", "list"], &["status"]] {
+        let (code, out, err) = world.operator(TWINPLAN, args);
+        assert_eq!(code, Some(3), "{args:?}: {out}{err}");
+        let doc: serde_json::Value = serde_json::from_str(&out).unwrap_or_else(|e| panic!("{args:?}: {e}: {out}"));
+        let message = doc.to_string();
+        assert!(message.contains(&world.prefix), "{args:?} names the prefix in use: {message}");
+        assert!(!message.contains("within 5 s") && !message.contains("within 15 s"), "{args:?} waited: {message}");
+    }
 }

@@ -341,7 +341,7 @@ fn role_of(node: &str) -> Option<String> {
     }
     Some(match node {
         n if n.starts_with("twinplan-planner") => "planner".into(),
-        "twinplan-bridge" => "bridge".into(),
+        n if n.starts_with("twinplan-bridge") => "bridge".into(),
         n if n == super::controller_sim::NODE_NAME => "controller simulator".into(),
         n => match n.strip_prefix("twinplan-sim-") {
             Some(instance) => format!("simulator {instance}"),
@@ -581,7 +581,7 @@ fn print_status(d: &StatusDoc) {
             b["executed"]
         ),
         None if d.processes.iter().any(|p| p.alive && p.role == "bridge") => {
-            println!("bridge: no status within 0.3 s (it publishes between motions: busy with one, or hung)")
+            println!("bridge: no status within 0.3 s (it publishes every 100 ms: is it hung?)")
         }
         None => println!("bridge: not running"),
     }
@@ -717,6 +717,7 @@ mod tests {
     fn each_role_is_listed_once_per_process_and_operators_not_at_all() {
         let nodes = [
             node("twinplan-bridge", 20, true),
+            node("twinplan-bridge-status", 20, true),
             node("twinplan-controller-sim", 10, true),
             node("twinplan-operator-99", 99, true),
             node("twinplan-planner", 40, true),
