@@ -184,7 +184,9 @@ fn every_command_documents_exactly_the_keys_it_prints() {
     run("twinplan status", "", &["status"]);
     run("twinplan plan", "", &["plan"]);
     let flag = ["--skill", "shaft", "--assembled", "faceplate_bottom"];
-    run("twinplan flag", "(`fail`, `clear`)", &[&["flag", "fail"], &flag[..], &["--reason", "docs"]].concat());
+    // The state alone: a flag over shaft's whole key would leave no way through, and the run would race to its end.
+    let fail = [&["flag", "fail"], &flag[..], &["--reason", "docs", "--exact-state"]].concat();
+    run("twinplan flag", "(`fail`, `clear`)", &fail);
     run("twinplan flag", "(`list`)", &["flag", "list"]);
     run("twinplan flag", "(`fail`, `clear`)", &[&["flag", "clear"], &flag[..]].concat());
     run("twinplan ack", "", &["ack"]);

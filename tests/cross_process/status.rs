@@ -196,6 +196,11 @@ fn a_protective_stop_is_named_by_skill_in_status_log_journal_and_summary() {
     let after = wait_for("the wait over", || status(&world).filter(|s| s["waiting_on_operator"].is_null()));
     assert!(after["planner"].is_object(), "{after:#}");
     let doc = finish(&mut run);
+    // Its stderr is a file: a plain line per phase and per episode, the stopped one included.
+    let progress = run.daemon.log();
+    for line in ["phase 1: ", "phase 2: ", "episode 1 of 3: not assembled", "episode 3 of 3: "] {
+        assert!(progress.contains(line), "{line:?} on stderr:\n{progress}");
+    }
     let stops = doc["protective_stops"].as_array().unwrap();
     assert_eq!(stops.len(), 1, "{doc:#}");
     assert_eq!(stops[0]["skill"], stopped.as_str());

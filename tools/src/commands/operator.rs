@@ -127,13 +127,23 @@ pub fn flag(global: &Global, args: &FlagArgs) -> Outcome {
                     answer.detail
                 );
                 wait_for_episode(global, &args.operator, cell, episodes)?;
-                Some(ask_planner(global, &args.operator, cell, &OperatorQuery::Plan)?)
+                match ask_planner(global, &args.operator, cell, &OperatorQuery::Plan) {
+                    Ok(plan) => Some(plan),
+                    // The change is journalled either way; only the plan after it is not known.
+                    Err(Failure::Unreachable(e)) => {
+                        eprintln!("the planner ended before it planned with the change: {e:#}");
+                        None
+                    }
+                    Err(e) => return Err(e),
+                }
             }
             _ => None,
         };
         let plan_names =
             |a: &OperatorAnswer| a.plan.iter().map(|(k, _)| cell.part(*k).name.clone()).collect::<Vec<_>>();
-        let total = |a: &OperatorAnswer| a.plan.iter().map(|(_, t)| *t).sum::<Option<f64>>();
+        let total = |a: &OperatorAnswer| {
+            (!a.plan.is_empty()).then(|| a.plan.iter().map(|(_, t)| *t).sum::<Option<f64>>()).flatten()
+        };
         let (plan_before, time_before) = (plan_names(&before), total(&before));
         let (plan_after, time_after) = match &after {
             Some(a) => (Some(plan_names(a)), total(a)),
@@ -298,7 +308,7 @@ pub fn plan(global: &Global, args: &OperatorArgs) -> Outcome {
     let (loaded, _) = load_cell(global)?;
     let cell = &loaded.cell;
     let answer = ask_planner(global, args, cell, &OperatorQuery::Plan)?;
-    let total: Option<f64> = answer.plan.iter().map(|(_, t)| *t).sum();
+    let total: Option<f64> = (!answer.plan.is_empty()).then(|| answer.plan.iter().map(|(_, t)| *t).sum()).flatten();
     let steps: Vec<_> =
         answer.plan.iter().map(|(k, t)| json!({"skill": cell.part(*k).name, "expected_s": t})).collect();
     emit(global, &json!({"plan": steps, "expected_time_s": total}), |_| {

@@ -235,6 +235,10 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
         std::thread::sleep(Duration::from_millis(100));
     };
     bar.finish_and_clear();
+    if plain {
+        // The last episode's line may have come with the planner's end.
+        tell_episodes(cell, &phase2_log, told, args.episodes);
+    }
     sup.stop(&["bridge", "controller-sim"]);
     if !planner_status.success() {
         return Err(Failure::Failed(anyhow!(
