@@ -265,7 +265,7 @@ impl<C: Controller> Bridge<C> {
             tracing::error!(request = request.request_id, error = %e, "the result could not be stored in the outbox");
         }
         let skill_name = skill.map_or("home", |k| self.part_names.get(k.index()).map_or("?", String::as_str));
-        tracing::info!(request = request.request_id, episode = request.episode, skill = skill_name,
+        tracing::info!(request = request.request_id, episode = request.episode, skill = %skill_name,
             outcome = %stored.record.outcome, duration_s = stored.record.duration_s, "result stored");
         // The test hook `TWINPLAN_TEST_BRIDGE_EXIT_AFTER_STORING=N`: the bridge ends as a kill would, with its N-th
         // motion's result stored and not yet answered (once per outbox).

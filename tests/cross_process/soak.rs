@@ -176,7 +176,7 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
     let bridge_log = std::fs::read_to_string(logs.join("bridge.log")).unwrap();
     let mut reported = 0;
     for line in bridge_log.lines().filter(|l| l.contains("result stored") && l.contains("outcome=completed")) {
-        if field(line, "skill") == Some("None") {
+        if field(line, "skill") == Some("home") {
             continue;
         }
         let id: u64 = field(line, "request").unwrap().parse().unwrap();

@@ -397,7 +397,7 @@ impl BridgeRobot {
                         self.desk.board().waiting(Waiting::Acknowledge, stopped);
                         tracing::warn!(
                             fault = r.fault.map_or("none", |f| f.name()),
-                            skill = stopped.map_or("none", |(_, k)| self.part_name(k)),
+                            skill = %stopped.map_or("none", |(_, k)| self.part_name(k)),
                             assembled = %stopped.map_or("unknown".into(), |(s, _)| self.parts_text(s)),
                             "the bridge is faulted: waiting for an operator's `twinplan ack`"
                         );
@@ -643,7 +643,7 @@ impl BridgeRobot {
                     tracing::warn!(
                         request = record.request_id,
                         episode = self.episode,
-                        skill = self.part_name(skill),
+                        skill = %self.part_name(skill),
                         assembled = %self.parts_text(state),
                         %detail,
                         "protective stop"
