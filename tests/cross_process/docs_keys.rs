@@ -1,6 +1,6 @@
 //! The interface as docs/commands.md states it: every command listed there is run, and its `--format json`
-//! document has exactly the keys the page lists, no more and no fewer (a key inside a list that came out empty
-//! cannot be seen, and is not held against the page).
+//! document has exactly the keys the page lists, no more and no fewer (a key inside a list that came out empty, or
+//! under an object that came out null, cannot be seen, and is not held against the page).
 
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -62,6 +62,10 @@ fn paths(doc: &serde_json::Value) -> (BTreeSet<String>, BTreeSet<String>) {
                     out.insert(path.clone());
                     walk(x, &path, out, empty);
                 }
+            }
+            // A null object hides its keys as an empty list does (`waiting_on_operator` while nothing waits).
+            serde_json::Value::Null => {
+                empty.insert(format!("{at}."));
             }
             serde_json::Value::Array(items) => {
                 if items.is_empty() {
@@ -152,6 +156,7 @@ fn every_command_documents_exactly_the_keys_it_prints() {
     run("twinplan gen-cell", "", &["gen-cell", "pegboard", "--pegs", "3", "--out", &dir("gen")]);
     run("twinplan gen-cell", "", &["gen-cell", "structured", "--parts", "12", "--out", &dir("structured")]);
     run("twinplan install", "", &["install", "--root", &dir("root")]);
+    run("twinplan uninstall", "", &["uninstall", "--root", &dir("root")]);
     run("twinplan experiment", "", &["experiment", "--runs", "1", "--episodes", "3", "--out", &dir("experiment")]);
 
     // A short run to its end: its document, then its data folder as journal and report read it.
@@ -180,7 +185,9 @@ fn every_command_documents_exactly_the_keys_it_prints() {
     run("twinplan status", "", &["status"]);
     run("twinplan plan", "", &["plan"]);
     let flag = ["--skill", "shaft", "--assembled", "faceplate_bottom"];
-    run("twinplan flag", "(`fail`, `clear`)", &[&["flag", "fail"], &flag[..], &["--reason", "docs"]].concat());
+    // The state alone: a flag over shaft's whole key would leave no way through, and the run would race to its end.
+    let fail = [&["flag", "fail"], &flag[..], &["--reason", "docs", "--exact-state"]].concat();
+    run("twinplan flag", "(`fail`, `clear`)", &fail);
     run("twinplan flag", "(`list`)", &["flag", "list"]);
     run("twinplan flag", "(`fail`, `clear`)", &[&["flag", "clear"], &flag[..]].concat());
     run("twinplan ack", "", &["ack"]);

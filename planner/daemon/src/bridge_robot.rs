@@ -26,7 +26,7 @@ use iceoryx2::prelude::*;
 use ipc_services::open::{self, BridgeClient, BridgeExecService, EventService, Node, ServiceError, failure};
 use ipc_types::wire::{
     BridgeAnswer, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState, BridgeStatus, CellFingerprint,
-    EVENT_REQUEST, MotionFingerprint, PlannerPhase, ServiceNames, TransportStatus,
+    EVENT_REQUEST, MotionFingerprint, PlannerPhase, ServiceNames, TransportStatus, Waiting,
 };
 use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
@@ -221,6 +221,11 @@ pub struct BridgeRobot {
     pub operators: OperatorState,
     /// The twin's answers as the learning holds them: what a flag's interaction set is read from.
     answers: SharedAnswers,
+    /// Every protective stop of this run, as (state, skill): the skill the controller stopped, in that state.
+    pub stops: Vec<(AssemblyState, PartId)>,
+    /// Skills sent to the robot in the current episode, and the episode they were counted for.
+    step: (u64, u16),
+    part_names: Vec<String>,
 }
 
 impl std::fmt::Debug for BridgeRobot {
@@ -293,6 +298,9 @@ impl BridgeRobot {
             desk,
             operators: OperatorState::default(),
             answers,
+            stops: Vec::new(),
+            step: (0, 0),
+            part_names: cell.parts.iter().map(|p| p.name.clone()).collect(),
         })
     }
 
@@ -343,10 +351,12 @@ impl BridgeRobot {
     /// Waits until an operator says the cell is reset (the product taken off), answering other requests meanwhile.
     pub fn wait_for_reset(&mut self) -> Result<(), BridgeRobotError> {
         let mut said = false;
+        self.desk.board().waiting(Waiting::ResetDone, None);
         loop {
             // Between episodes: flags are taken now, and reach the agent before the next episode's first choice.
             self.serve_operators(true)?;
             if std::mem::take(&mut self.operators.reset_done) {
+                self.desk.board().waiting(Waiting::Nothing, None);
                 return Ok(());
             }
             if !said {
@@ -399,10 +409,26 @@ impl BridgeRobot {
                     BridgeState::Disconnected | BridgeState::Connecting => false,
                 };
                 if ready {
+                    if r.state != BridgeState::Faulted && self.desk.board().now().waiting == Waiting::Acknowledge.code()
+                    {
+                        self.desk.board().waiting(Waiting::Nothing, None);
+                    }
                     return Ok(r);
                 }
                 if said != Some(r.state) {
-                    tracing::info!(state = %r.state, pid = r.pid, "waiting for the bridge to be ready");
+                    if r.state == BridgeState::Faulted {
+                        // The controller holds the arm until an operator has looked: say which skill it stopped.
+                        let stopped = self.stops.last().copied();
+                        self.desk.board().waiting(Waiting::Acknowledge, stopped);
+                        tracing::warn!(
+                            fault = r.fault.map_or("none", |f| f.name()),
+                            skill = %stopped.map_or("none", |(_, k)| self.part_name(k)),
+                            assembled = %stopped.map_or("unknown".into(), |(s, _)| self.parts_text(s)),
+                            "the bridge is faulted: waiting for an operator's `twinplan ack`"
+                        );
+                    } else {
+                        tracing::info!(state = %r.state, pid = r.pid, "waiting for the bridge to be ready");
+                    }
                     said = Some(r.state);
                 }
             } else if said.is_none() {
@@ -415,6 +441,15 @@ impl BridgeRobot {
             self.serve_operators(false)?;
             std::thread::sleep(POLL * 4);
         }
+    }
+
+    fn part_name(&self, skill: PartId) -> &str {
+        self.part_names.get(skill.index()).map_or("?", String::as_str)
+    }
+
+    fn parts_text(&self, state: AssemblyState) -> String {
+        let names: Vec<&str> = state.parts().map(|k| self.part_name(k)).collect();
+        if names.is_empty() { "nothing".into() } else { names.join(", ") }
     }
 
     /// The next request id of this life's block. The block is journalled (fsynced) before its first id goes out,
@@ -694,8 +729,28 @@ impl BridgeRobot {
         }
         self.stats.sent += 1;
         let id = self.request_id()?;
+        // Named as running once the bridge is free to run it: while a stop holds the bridge, nothing runs.
+        self.wait_for_bridge(true)?;
+        if self.step.0 != self.episode {
+            self.step = (self.episode, 0);
+        }
+        self.step.1 = self.step.1.saturating_add(1);
+        self.desk.board().running(self.episode, self.step.1, state, skill);
         match self.run(id, BridgeQuery::Execute { skill, previous: last, assembled: state })? {
             Some((record, detail)) => {
+                if record.outcome == ExecOutcome::ProtectiveStop {
+                    self.stops.push((state, skill));
+                    // The bridge holds the stop from its answer on, until an operator acknowledges it.
+                    self.desk.board().waiting(Waiting::Acknowledge, Some((state, skill)));
+                    tracing::warn!(
+                        request = record.request_id,
+                        episode = self.episode,
+                        skill = %self.part_name(skill),
+                        assembled = %self.parts_text(state),
+                        %detail,
+                        "protective stop"
+                    );
+                }
                 // A result collected after a restart of the bridge is journalled already: the journal refuses the
                 // second record (before it did, this path wrote it again once the collect's acknowledgement had
                 // made the planner forget it).
@@ -760,6 +815,11 @@ impl PhysicalTwin for BridgeRobot {
         }
         let sent = Instant::now();
         let execution = self.live(state, last, skill);
+        let after = match &execution {
+            Ok(Execution::Completed { .. }) => state.with(skill),
+            _ => state,
+        };
+        self.desk.board().between_skills(after);
         self.on_robot += sent.elapsed();
         Ok(execution?)
     }

@@ -3,9 +3,8 @@
 use std::time::Duration;
 
 use anyhow::anyhow;
-use planner::phase1::Phase1End;
 use planner::{Hyperparameters, ModelParams};
-use planner_daemon::{DaemonError, PlannerEnd, PlannerOptions, ResetMode, run as run_planner};
+use planner_daemon::{DaemonError, PlannerOptions, ResetMode, run as run_planner};
 use serde::Serialize;
 
 use super::load_cell;
@@ -108,14 +107,7 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
         e => Failure::Internal(anyhow!(e)),
     })?;
     let summary = PlannerSummary {
-        end: match report.end {
-            PlannerEnd::Phase1(Phase1End::Settled) => "phase1 settled".into(),
-            PlannerEnd::Phase1(Phase1End::EpisodeLimit) => "phase1 episode limit".into(),
-            PlannerEnd::TerminationRequested => "termination requested".into(),
-            PlannerEnd::NoValidSequence => "no valid sequence".into(),
-            PlannerEnd::Phase2Done => "phase2 done".into(),
-            PlannerEnd::NoCompletePlan => "no complete plan".into(),
-        },
+        end: report.end.name().into(),
         phase1: Phase1Summary {
             episodes: report.twin_episodes,
             evaluations: report.state.evaluations.skill_count() + report.state.evaluations.transit_count(),
@@ -150,7 +142,11 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
             s.journal_records, s.requests_sent, s.timeouts, s.answered_from_journal
         );
         if let Some(p) = &s.phase2 {
-            println!("  phase 2: {} physical episodes; plan {}", p.episodes, p.plan.join(" > "));
+            println!(
+                "  phase 2: {} physical episodes; plan {}",
+                p.episodes,
+                p.plan.join(planner_daemon::PLAN_SEPARATOR)
+            );
             if p.empty_episodes > 0 {
                 println!("  {} physical episodes sent the robot nothing", p.empty_episodes);
             }
@@ -164,9 +160,11 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
     })?;
     // The job was not done where the robot got nothing to do: a supervisor and a script must see it.
     match report.end {
-        PlannerEnd::NoValidSequence | PlannerEnd::NoCompletePlan => Err(Failure::shown(Failure::Failed(anyhow!(
-            "no complete plan: the twin found no order that assembles every part"
-        )))),
+        planner_daemon::PlannerEnd::NoValidSequence | planner_daemon::PlannerEnd::NoCompletePlan => {
+            Err(Failure::shown(Failure::Failed(anyhow!(
+                "no complete plan: the twin found no order that assembles every part"
+            ))))
+        }
         _ => Ok(()),
     }
 }
