@@ -148,9 +148,9 @@ impl ModelLearner {
     ) -> Result<Option<(Vec<PartId>, f64)>, S> {
         let est = self.estimates(ls);
         if searched::by_search(ls) {
-            let expansions = crate::search::SearchLimits::default().expansions;
+            let limits = searched::greedy_limits();
             let found =
-                searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &est.mean, expansions, &mut 0)?;
+                searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &est.mean, limits, &mut 0)?;
             self.greedy_proof = Some(PlanProof::of(&found));
             return Ok(found.plan);
         }
@@ -182,13 +182,13 @@ impl ModelLearner {
         let est = self.estimates(ls);
         let exploring = self.exploring();
         if searched::by_search(ls) {
-            let (costs, expansions) = if exploring {
-                (est.optimistic(self.params.beta), searched::EXPLORING_EXPANSIONS)
+            let (costs, limits) = if exploring {
+                (est.optimistic(self.params.beta), searched::exploring_limits())
             } else {
-                (est.mean, crate::search::SearchLimits::default().expansions)
+                (est.mean, searched::greedy_limits())
             };
             let found =
-                searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &costs, expansions, &mut 0)?;
+                searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &costs, limits, &mut 0)?;
             self.next_proof = Some(PlanProof::of(&found));
             return Ok(found.plan.map(|(p, _)| p));
         }

@@ -157,7 +157,7 @@ impl TwinMap {
             &none,
             EtState::START,
             costs.unwrap_or(&uniform),
-            crate::search::SearchLimits::default().expansions,
+            crate::search::SearchLimits::default(),
             &mut failures,
         )?
         .plan;

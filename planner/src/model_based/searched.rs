@@ -77,12 +77,22 @@ pub(super) fn steps<S>(
     Ok(out)
 }
 
-/// Expansions an exploring episode's search may take: its optimistic costs are uncertain by design, so the best
-/// plan the search holds by then is as good a plan to measure as the proven one, which can take ten times longer.
-pub(super) const EXPLORING_EXPANSIONS: usize = 60_000;
+/// What an exploring episode's search may take: its optimistic costs are uncertain by design, so the best plan the
+/// search holds by then (or once it is within 0.1 % of the best) is as good a plan to measure as the proven one,
+/// which can take ten times longer.
+pub(super) fn exploring_limits() -> SearchLimits {
+    SearchLimits { expansions: 60_000, gap: 0.001, ..SearchLimits::default() }
+}
+
+/// What the search for the greedy plan (posterior means) may take: within 0.05 % of the best plan, a tenth of the
+/// stopping rule's tolerance, it stops; at its budget it answers with its plan and the gap it proved (the review
+/// says both), so that the robot does not wait on a proof that changes nothing it would do.
+pub(super) fn greedy_limits() -> SearchLimits {
+    SearchLimits { expansions: 200_000, gap: 0.000_5, ..SearchLimits::default() }
+}
 
 /// The plan of least cost from `at` under `pair_costs` (by [`super::pair_index`]), and that cost, with the proven
-/// lower bound; within `expansions`, the best plan the search found by then.
+/// lower bound; within `limits`, the best plan the search found by then.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn best_plan_from<S>(
     ls: &mut LearningState,
@@ -91,7 +101,7 @@ pub(super) fn best_plan_from<S>(
     failed: &std::collections::BTreeSet<(EtState, PartId)>,
     at: EtState,
     pair_costs: &[f64],
-    expansions: usize,
+    limits: SearchLimits,
     new_failures: &mut u32,
 ) -> Result<Searched, S> {
     let parts = ls.parts();
@@ -102,7 +112,7 @@ pub(super) fn best_plan_from<S>(
         at,
         &costs,
         &mut |node| steps(ls, twin, pretrained, failed, node, new_failures),
-        SearchLimits { expansions, ..SearchLimits::default() },
+        limits,
     )
 }
 
