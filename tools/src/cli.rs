@@ -404,18 +404,20 @@ pub struct PlannerArgs {
 
 #[derive(Debug, Args)]
 pub struct GenCellArgs {
-    /// The kind of cell: `pegboard` (a plate, pegs and a cover) or `structured` (independent groups of stacks,
-    /// pins with caps, covers on posts and finger traps).
+    /// The kind of cell: `pegboard` (a plate, pegs and a cover), `structured` (independent groups of stacks,
+    /// pins with caps, covers on posts and finger traps), `bridged` (one row of posts bridged by beams with
+    /// stacks on them, every part in one interaction group) or `capped` (the same row with caps over the beams'
+    /// ends on the inner posts, trapping the fingers that place the stacks).
     #[arg(value_enum)]
     pub kind: GeneratedCell,
     /// How many pegs (pegboard only).
     #[arg(long)]
     pub pegs: Option<usize>,
-    /// How many parts, 1 to 48 (structured only).
+    /// How many parts: 1 to 48 (structured), 12 to 64 (bridged, capped).
     #[arg(long)]
     pub parts: Option<usize>,
-    /// The seed that chooses the structures and their places (structured only; the same seed writes the same
-    /// text).
+    /// The seed that chooses the structures and their places (structured, bridged and capped; the same seed writes the
+    /// same text).
     #[arg(long)]
     pub seed: Option<u64>,
     /// The folder to write `cell.toml` into.
@@ -495,6 +497,8 @@ pub enum Reset {
 pub enum GeneratedCell {
     Pegboard,
     Structured,
+    Bridged,
+    Capped,
 }
 
 #[derive(Debug, Args)]

@@ -4,7 +4,9 @@
 //! pegs. Physics gives its relations (pegs stand on the plate, the cover needs its pegs and closes the board), so
 //! its map has K! complete sequences and about 2^K states: the growth the paper's 9-part benchmark hides. The
 //! structured kind (`structured`) is made of small structures with real dependencies, each in its own tile of the
-//! bench. Every kind's text is validated like any cell file before it is written; beside the cell the command
+//! bench. The bridged kind (`bridged`) chains every part into one interaction group: a row of posts bridged by
+//! beams that rest on neighbouring posts, stacks on the beams; the capped kind (`capped`) adds a cap on each inner
+//! post over the two beams' ends, where the fingers placing the stacks come down. Every kind's text is validated like any cell file before it is written; beside the cell the command
 //! prints (never writes into the cell) the precedences that the physics of the generated geometry implies, so
 //! that a test can hold the twin's map against them.
 
@@ -19,12 +21,14 @@ use crate::cli::{GenCellArgs, GeneratedCell, Global};
 use crate::exit::Failure;
 use crate::output::emit;
 
+mod coupled;
 #[cfg(test)]
 mod equivalence;
 #[cfg(test)]
 mod optimum;
 mod structured;
 
+use coupled::{Coupled, MAX_COUPLED_PARTS, MIN_COUPLED_PARTS};
 use structured::MAX_STRUCTURED_PARTS;
 
 const SPACING: f64 = 0.07;
@@ -103,6 +107,26 @@ pub fn run(global: &Global, args: &GenCellArgs) -> Outcome {
                 )));
             }
             structured::structured(parts, args.seed.unwrap_or(0))
+        }
+        GeneratedCell::Bridged | GeneratedCell::Capped => {
+            let (kind, name) = match args.kind {
+                GeneratedCell::Capped => (Coupled::Capped, "capped"),
+                _ => (Coupled::Bridged, "bridged"),
+            };
+            refuse(args.pegs.is_some(), "--pegs", name, "--parts")?;
+            let parts = args.parts.ok_or_else(|| {
+                Failure::BadInput(anyhow!(
+                    "a {name} cell needs --parts N: how many parts, between {MIN_COUPLED_PARTS} and \
+                     {MAX_COUPLED_PARTS}"
+                ))
+            })?;
+            if !(MIN_COUPLED_PARTS..=MAX_COUPLED_PARTS).contains(&parts) {
+                return Err(Failure::BadInput(anyhow!(
+                    "--parts must be between {MIN_COUPLED_PARTS} (fewer do not chain into one another) and \
+                     {MAX_COUPLED_PARTS} (assembly states are 64-bit sets, one bit a part), got {parts}"
+                )));
+            }
+            coupled::coupled(kind, parts, args.seed.unwrap_or(0))
         }
     };
     let path = args.out.join("cell.toml");

@@ -29,10 +29,10 @@ use super::{Generated, Header, Move, Precedence, Why, header, skill};
 /// The most parts a structured cell has: the bench, the kits and the reach are laid out for this many.
 pub const MAX_STRUCTURED_PARTS: usize = 48;
 
-const BLOCK: f64 = 0.04;
-const BLOCK_HEIGHT: f64 = 0.03;
+pub(super) const BLOCK: f64 = 0.04;
+pub(super) const BLOCK_HEIGHT: f64 = 0.03;
 /// The tool point at the middle of a block: the fingertips reach no lower, so they never touch the block below.
-const BLOCK_GRASP: f64 = 0.015;
+pub(super) const BLOCK_GRASP: f64 = 0.015;
 const POST: f64 = 0.03;
 const POST_HEIGHT: f64 = 0.06;
 const POST_GRASP: f64 = 0.04;
@@ -63,12 +63,12 @@ const BOSS: f64 = 0.02;
 /// Less than a finger's thickness (8 mm): a finger that comes down in the gap lands on the neighbour.
 const TRAP_GAP: f64 = 0.004;
 /// Clear distance between neighbouring parts of a kit: the open gripper reaches 45 mm from its axis.
-const KIT_CLEARANCE: f64 = 0.07;
+pub(super) const KIT_CLEARANCE: f64 = 0.07;
 /// Clear distance between a kit and the structure built behind it.
-const KIT_SEPARATION: f64 = 0.1;
+pub(super) const KIT_SEPARATION: f64 = 0.1;
 /// How far the gripper reaches beyond a part it handles (its palm is 90 mm long): a tile's parts plus this is
 /// everything a skill of the tile can touch below the travel height.
-const GRIPPER_FOOTPRINT: f64 = 0.05;
+pub(super) const GRIPPER_FOOTPRINT: f64 = 0.05;
 /// Clear distance between the reaches of two tiles.
 const TILE_GAP: f64 = 0.1;
 
@@ -102,18 +102,18 @@ impl Kind {
 }
 
 /// One part of a structure, relative to the centre of where the structure is built.
-struct Piece {
-    name: String,
-    mass: f64,
-    colour: &'static str,
-    round: bool,
+pub(super) struct Piece {
+    pub(super) name: String,
+    pub(super) mass: f64,
+    pub(super) colour: &'static str,
+    pub(super) round: bool,
     /// Shapes (cell-file syntax) and their offsets from the part frame, which is at the part's base.
-    children: Vec<(String, [f64; 3])>,
-    goal: [f64; 3],
+    pub(super) children: Vec<(String, [f64; 3])>,
+    pub(super) goal: [f64; 3],
     /// Half the part's extent along x and y.
-    half: [f64; 2],
-    grasp: f64,
-    yaw: f64,
+    pub(super) half: [f64; 2],
+    pub(super) grasp: f64,
+    pub(super) yaw: f64,
 }
 
 struct Structure {
@@ -122,7 +122,7 @@ struct Structure {
     precedences: Vec<(usize, usize, Why)>,
 }
 
-fn cuboid(size: [f64; 3]) -> String {
+pub(super) fn cuboid(size: [f64; 3]) -> String {
     format!("{{ type = \"box\", size = [{:.4}, {:.4}, {:.4}] }}", size[0], size[1], size[2])
 }
 
@@ -130,7 +130,7 @@ fn cylinder(radius: f64, height: f64) -> String {
     format!("{{ type = \"cylinder\", radius = {radius:.4}, height = {height:.4} }}")
 }
 
-fn block(name: String, x: f64, z: f64, yaw: f64) -> Piece {
+pub(super) fn block(name: String, x: f64, z: f64, yaw: f64) -> Piece {
     Piece {
         name,
         mass: 0.05,
@@ -317,15 +317,15 @@ pub fn structured(parts: usize, seed: u64) -> Generated {
 }
 
 /// Millimetres are the grid of the layout: positions print exactly, and parts of one structure line up.
-fn millimetres(v: f64) -> f64 {
+pub(super) fn millimetres(v: f64) -> f64 {
     (v * 1000.0).round() / 1000.0
 }
 
 /// A part where it lies in its kit and where it goes, in world coordinates.
-struct Placed<'s> {
-    piece: &'s Piece,
-    initial: [f64; 2],
-    goal: [f64; 3],
+pub(super) struct Placed<'s> {
+    pub(super) piece: &'s Piece,
+    pub(super) initial: [f64; 2],
+    pub(super) goal: [f64; 3],
 }
 
 /// The cell of `kinds`, one tile each, in rows; `command` is how it was asked for.
@@ -431,7 +431,7 @@ fn points<'a>(placed: &'a [Vec<Placed<'_>>]) -> impl Iterator<Item = [f64; 2]> +
     placed.iter().flatten().flat_map(|p| [p.initial, [p.goal[0], p.goal[1]]])
 }
 
-fn part(s: &mut String, p: &Placed<'_>) {
+pub(super) fn part(s: &mut String, p: &Placed<'_>) {
     let piece = p.piece;
     let [ix, iy] = p.initial;
     let [gx, gy, gz] = p.goal;
@@ -457,7 +457,7 @@ fn part(s: &mut String, p: &Placed<'_>) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use std::collections::{BTreeSet, HashMap};
     use std::path::Path;
 
@@ -467,7 +467,7 @@ mod tests {
 
     use super::*;
 
-    fn load(generated: &Generated) -> Cell {
+    pub(in super::super) fn load(generated: &Generated) -> Cell {
         match ipc_types::cell::parse(&generated.text, Path::new("structured.toml"), &Embedded(&[])) {
             Ok(loaded) => {
                 assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
@@ -477,12 +477,12 @@ mod tests {
         }
     }
 
-    fn id(cell: &Cell, name: &str) -> PartId {
+    pub(in super::super) fn id(cell: &Cell, name: &str) -> PartId {
         cell.part_id(name).unwrap_or_else(|| panic!("no part {name}"))
     }
 
     /// For each part, the mask of the parts the precedences put before it.
-    fn before_masks(cell: &Cell, precedences: &[Precedence]) -> Vec<u64> {
+    pub(in super::super) fn before_masks(cell: &Cell, precedences: &[Precedence]) -> Vec<u64> {
         let mut masks = vec![0u64; cell.part_count()];
         for p in precedences {
             masks[id(cell, &p.after).index()] |= 1 << id(cell, &p.before).index();
@@ -491,14 +491,14 @@ mod tests {
     }
 
     /// Every state closed under the precedences (each part in it has what must precede it).
-    fn closed_states(masks: &[u64]) -> BTreeSet<u64> {
+    pub(in super::super) fn closed_states(masks: &[u64]) -> BTreeSet<u64> {
         (0..1u64 << masks.len())
             .filter(|&s| (0..masks.len()).all(|i| s & (1 << i) == 0 || masks[i] & !s == 0))
             .collect()
     }
 
     /// The orders of all parts that keep the precedences, counted over the closed states.
-    fn linear_extensions(masks: &[u64]) -> u128 {
+    pub(in super::super) fn linear_extensions(masks: &[u64]) -> u128 {
         let full = (1u64 << masks.len()) - 1;
         let mut count: HashMap<u64, u128> = HashMap::from([(0, 1)]);
         let mut states: Vec<u64> = closed_states(masks).into_iter().collect();
@@ -518,7 +518,7 @@ mod tests {
     /// exactly the closed ones, the complete sequences are the linear extensions, and each precedence is seen in
     /// the map as the physics that makes it (a support's absence fails the part on it, a placed neighbour fails
     /// the trapped part's release with a finger on it).
-    fn check_map(generated: &Generated) {
+    pub(in super::super) fn check_map(generated: &Generated) {
         let cell = load(generated);
         let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
         let map = twin_sim::explore(&twin, 2, &|_, _| {});

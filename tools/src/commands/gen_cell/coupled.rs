@@ -1,0 +1,391 @@
+//! `twinplan gen-cell bridged|capped --parts N --seed S`: cells whose parts all chain into one interaction group.
+//!
+//! A real product is not a set of independent towers: a beam spans two sub-assemblies, a cap rests on two beams,
+//! a part stands where a neighbour's finger comes down. A bridged cell is one row of posts on the bench, each
+//! neighbouring pair bridged by a beam whose ends rest on the two posts, and on each beam a stack of up to three
+//! blocks. Every post carries the ends of the beams on either side of it (10 mm apart on its top), so the
+//! interaction sets chain from one end of the row to the other: the whole cell is one group. A capped cell is the
+//! same row with a cap on each inner post, standing on the ends of both beams there, and stacks of at most two.
+//! Nothing in the cell is a precedence table; each relation below comes from the geometry, and the twin finds it
+//! by simulating.
+//!
+//! | part | expected precedence, and the physics behind it |
+//! | --- | --- |
+//! | `post_I` | none: it stands on the bench |
+//! | `beam_I` (between `post_I` and `post_I+1`) | after both posts: each end rests 20 mm deep on a post top; on one post its centre of mass is 25 mm past the post's edge and it tips off, on none it falls |
+//! | `beam_I_block_K` | after `beam_I` (K = 0) or `beam_I_block_K-1`: it rests on it, and falls without it |
+//! | `cap_I` (capped) | after `beam_I-1` and `beam_I`: on one beam end its centre of mass is 5 mm past the end and it tips onto the post, on none it falls onto the post 10 mm below |
+//! | `cap_I` (capped) | after `beam_I-1_block_0` and `beam_I_block_0`: those blocks' fingers close along the row, and opening they come down 8 mm into the cap |
+//!
+//! Those are all: otherwise the grippers that place a post, a beam or a block come down where nothing of a
+//! neighbour can be yet (a beam needs both its posts, a block its beam). In a bridged cell no skill is ever
+//! blocked: the reachable states are the states closed under the precedences, all on a complete path, and the
+//! complete sequences are their linear extensions. With `p` posts and stack heights `h_i`, a transfer over the
+//! posts counts the states: each pair of neighbouring posts both in place multiplies by `2 + h_i`. In a capped
+//! cell a cap placed before a block it traps leaves that block, and the stack above it, out for good: the
+//! reachable states are those closed under the resting precedences, those on a complete path the ones closed
+//! under all, and the rest are dead ends. The seed chooses which beams carry the taller stacks.
+//!
+//! The parts wait in a kit in front of the row, on a grid whose neighbours are apart by more than the open
+//! gripper's reach, and every move between the kit and the row happens 25 cm up, above the tallest stack.
+
+use planner::SeededRng;
+
+use super::structured::{
+    BLOCK_HEIGHT, GRIPPER_FOOTPRINT, KIT_CLEARANCE, KIT_SEPARATION, Piece, Placed, block, cuboid, millimetres, part,
+};
+use super::{Generated, Header, Move, Precedence, Why, header, skill};
+
+/// The fewest parts a coupled cell has: fewer would not chain structures into one another.
+pub const MIN_COUPLED_PARTS: usize = 12;
+/// The most parts a cell has: assembly states are 64-bit sets.
+pub const MAX_COUPLED_PARTS: usize = ipc_types::ids::MAX_PARTS;
+
+/// The distance between neighbouring posts.
+const PITCH: f64 = 0.1;
+/// Along the row: two beam ends of 20 mm each and the 10 mm between them.
+const POST_WIDTH: f64 = 0.05;
+const POST_DEPTH: f64 = 0.03;
+const POST_HEIGHT: f64 = 0.06;
+/// The fingers close across the row on the post's upper third, below the beams' ends.
+const POST_GRASP: f64 = 0.04;
+/// A beam ends 5 mm past each post's centre, leaving this much between the ends of two beams on one post.
+const BEAM_END_GAP: f64 = 0.01;
+const BEAM_LENGTH: f64 = PITCH - BEAM_END_GAP;
+const BEAM_WIDTH: f64 = 0.03;
+const BEAM_THICKNESS: f64 = 0.01;
+const BEAM_GRASP: f64 = 0.002;
+
+/// Which of the coupled kinds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Coupled {
+    /// Posts, beams between them, stacks on the beams.
+    Bridged,
+    /// The same row with a cap on each inner post, resting on the ends of both beams there.
+    Capped,
+}
+
+impl Coupled {
+    fn name(self) -> &'static str {
+        match self {
+            Coupled::Bridged => "bridged",
+            Coupled::Capped => "capped",
+        }
+    }
+
+    /// How many posts a row of `parts` parts has: about one block a beam with caps, two without.
+    fn posts(self, parts: usize) -> usize {
+        match self {
+            // Posts p and beams p − 1 take 2p − 1 parts; two blocks a beam make 4p − 3 in all.
+            Coupled::Bridged => (((parts + 3) as f64 / 4.0).round() as usize).max(2),
+            // Posts, beams and caps take 3p − 3; one block a beam makes 4p − 4.
+            Coupled::Capped => (((parts + 4) as f64 / 4.0).round() as usize).max(3),
+        }
+    }
+
+    /// The tallest stack on a beam: its top stays below the travel height, and with caps below the palm of the
+    /// gripper that places a cap beside it.
+    fn max_stack(self) -> usize {
+        match self {
+            Coupled::Bridged => 3,
+            Coupled::Capped => 2,
+        }
+    }
+}
+
+/// The coupled cell of `kind` with `parts` parts chosen by `seed`.
+pub fn coupled(kind: Coupled, parts: usize, seed: u64) -> Generated {
+    let heights = stack_heights(kind, parts, &mut SeededRng::from_seed(seed));
+    build_row(
+        kind,
+        &format!("{}-{parts}-{seed}", kind.name()),
+        &format!("gen-cell {} --parts {parts} --seed {seed}", kind.name()),
+        &heights,
+    )
+}
+
+/// The stack height on each beam for `parts` parts, evenly spread, the seed choosing which beams carry one more
+/// and moving a block from one beam to another now and then: the same size, another product.
+pub(crate) fn stack_heights(kind: Coupled, parts: usize, rng: &mut SeededRng) -> Vec<usize> {
+    let posts = kind.posts(parts);
+    let beams = posts - 1;
+    let fixed = match kind {
+        Coupled::Bridged => posts + beams,
+        Coupled::Capped => posts + beams + posts - 2,
+    };
+    let blocks = parts.saturating_sub(fixed);
+    let mut heights = vec![blocks / beams; beams];
+    let mut extra = blocks % beams;
+    while extra > 0 {
+        let i = rng.below(beams);
+        if heights[i] == blocks / beams {
+            heights[i] += 1;
+            extra -= 1;
+        }
+    }
+    for _ in 0..beams / 3 {
+        let (from, to) = (rng.below(beams), rng.below(beams));
+        if from != to && heights[from] > 0 && heights[to] < kind.max_stack() {
+            heights[from] -= 1;
+            heights[to] += 1;
+        }
+    }
+    heights
+}
+
+/// The row whose beam `i` carries `heights[i]` blocks; `command` is how it was asked for.
+pub(crate) fn build_row(kind: Coupled, name: &str, command: &str, heights: &[usize]) -> Generated {
+    let posts = heights.len() + 1;
+    let x = |i: f64| (i - (posts as f64 - 1.0) / 2.0) * PITCH;
+    let mut pieces: Vec<Piece> = (0..posts)
+        .map(|i| Piece {
+            name: format!("post_{i}"),
+            mass: 0.05,
+            colour: "#c8553d",
+            round: false,
+            children: vec![(cuboid([POST_WIDTH, POST_DEPTH, POST_HEIGHT]), [0.0, 0.0, POST_HEIGHT / 2.0])],
+            goal: [x(i as f64), 0.0, 0.0],
+            half: [POST_WIDTH / 2.0, POST_DEPTH / 2.0],
+            grasp: POST_GRASP,
+            // Fingers across the row: they never reach into the space between two posts.
+            yaw: 0.0,
+        })
+        .collect();
+    let mut precedences = Vec::new();
+    for i in 0..heights.len() {
+        precedences.push((i, pieces.len(), Why::RestsOn));
+        precedences.push((i + 1, pieces.len(), Why::RestsOn));
+        pieces.push(Piece {
+            name: format!("beam_{i}"),
+            mass: 0.05,
+            colour: "#3b6ea5",
+            round: false,
+            children: vec![(cuboid([BEAM_LENGTH, BEAM_WIDTH, BEAM_THICKNESS]), [0.0, 0.0, BEAM_THICKNESS / 2.0])],
+            goal: [x(i as f64 + 0.5), 0.0, POST_HEIGHT],
+            half: [BEAM_LENGTH / 2.0, BEAM_WIDTH / 2.0],
+            grasp: BEAM_GRASP,
+            yaw: 0.0,
+        });
+    }
+    for (i, &height) in heights.iter().enumerate() {
+        let mut below = posts + i;
+        for k in 0..height {
+            let z = POST_HEIGHT + BEAM_THICKNESS + k as f64 * BLOCK_HEIGHT;
+            let mut piece = block(format!("beam_{i}_block_{k}"), x(i as f64 + 0.5), z, 90.0);
+            piece.colour = "#e0a458";
+            precedences.push((below, pieces.len(), Why::RestsOn));
+            below = pieces.len();
+            pieces.push(piece);
+        }
+    }
+    let mut caps = "";
+    if kind == Coupled::Capped {
+        caps = ", a cap on each inner post";
+        for i in 1..posts - 1 {
+            // The cap stands on the ends of the beams either side of post i, where the fingers that place the
+            // bottom block of either beam's stack come down.
+            let z = POST_HEIGHT + BEAM_THICKNESS;
+            let mut piece = block(format!("cap_{i}"), x(i as f64), z, 0.0);
+            piece.colour = "#2a9d8f";
+            let cap = pieces.len();
+            for beam in [i - 1, i] {
+                precedences.push((posts + beam, cap, Why::RestsOn));
+                if let Some(bottom) = pieces.iter().position(|p| p.name == format!("beam_{beam}_block_0")) {
+                    precedences.push((bottom, cap, Why::FingerTrap));
+                }
+            }
+            pieces.push(piece);
+        }
+    }
+    let description = format!(
+        "{} parts in one row: {posts} posts bridged by beams, stacks on the beams{caps}; every part interacts",
+        pieces.len()
+    );
+    let comment = format!(
+        "A generated {kind} cell: {} parts in one row of {posts} posts, each neighbouring pair bridged by a beam \
+         resting on both, a stack of blocks on each beam{caps}.\nWritten by `twinplan {command}`; edit the \
+         generator, not this file. The precedences its geometry implies are in the generator's documentation.",
+        pieces.len(),
+        kind = kind.name(),
+    );
+    lay_out(name, &comment, &description, &pieces, &precedences)
+}
+
+/// The cell of `pieces` (their goals about the bench's centre, in an order that keeps `precedences`) with their
+/// kit on a grid in front of them: one group, since every coupled kind chains its parts into one.
+fn lay_out(
+    name: &str,
+    comment: &str,
+    description: &str,
+    pieces: &[Piece],
+    precedences: &[(usize, usize, Why)],
+) -> Generated {
+    let extent = |axis: usize| pieces.iter().map(|p| p.goal[axis].abs() + p.half[axis]).fold(0.0, f64::max);
+    let widest = |axis: usize| pieces.iter().map(|p| 2.0 * p.half[axis]).fold(0.0, f64::max);
+    let (pitch_x, pitch_y) = (widest(0) + KIT_CLEARANCE, widest(1) + KIT_CLEARANCE);
+    let columns = (((2.0 * extent(0) + KIT_CLEARANCE) / pitch_x).floor() as usize).max(1);
+    let first_row = -(extent(1) + KIT_SEPARATION + widest(1) / 2.0 + GRIPPER_FOOTPRINT);
+    let placed: Vec<Placed<'_>> = pieces
+        .iter()
+        .enumerate()
+        .map(|(i, piece)| {
+            let (row, column) = (i / columns, i % columns);
+            let kit_x = (column as f64 - (columns as f64 - 1.0) / 2.0) * pitch_x;
+            let kit_y = first_row - row as f64 * pitch_y;
+            Placed { piece, initial: [millimetres(kit_x), millimetres(kit_y)], goal: piece.goal }
+        })
+        .collect();
+    // Centre the bench on the robot: the row behind, the kit in front.
+    let low_y = placed.iter().map(|p| p.initial[1] - p.piece.half[1]).fold(f64::MAX, f64::min);
+    let high_y = extent(1);
+    let shift = millimetres((low_y + high_y) / 2.0);
+    let placed: Vec<Placed<'_>> = placed
+        .into_iter()
+        .map(|p| Placed {
+            piece: p.piece,
+            initial: [p.initial[0], p.initial[1] - shift],
+            goal: [p.goal[0], p.goal[1] - shift, p.goal[2]],
+        })
+        .collect();
+    let points = || placed.iter().flat_map(|p| [p.initial, [p.goal[0], p.goal[1]]]);
+    let farthest =
+        points().map(|[x, y]| (x * x + y * y + super::TRAVEL_Z * super::TRAVEL_Z).sqrt()).fold(0.0, f64::max);
+    let reach = ((farthest + 0.1) * 10.0).ceil() / 10.0;
+    let span = |axis: usize| {
+        let (low, high) = points().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p[axis]), h.max(p[axis])));
+        ((high - low + 0.4) * 10.0).ceil() / 10.0
+    };
+    let order: Vec<String> = pieces.iter().map(|p| p.name.clone()).collect();
+    let mut s = header(&Header {
+        comment,
+        name,
+        description,
+        order: &order,
+        model: "gantry",
+        base: [0.0, 0.0, 0.0],
+        reach,
+        home: [0.0, 0.0, 0.4],
+        bench: [span(0), span(1)],
+    });
+    for p in &placed {
+        part(&mut s, p);
+    }
+    for p in &placed {
+        let piece = p.piece;
+        let from = (p.initial[0], p.initial[1]);
+        let to = (p.goal[0], p.goal[1]);
+        skill(&mut s, &Move { part: &piece.name, from, to, grasp_z: piece.grasp, goal_z: p.goal[2], yaw: piece.yaw });
+    }
+    let precedences = precedences
+        .iter()
+        .map(|&(before, after, why)| Precedence {
+            before: pieces[before].name.clone(),
+            after: pieces[after].name.clone(),
+            why,
+        })
+        .collect();
+    Generated { text: s, groups: vec![order], precedences }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeSet;
+
+    use num_bigint::BigUint;
+    use twin_sim::Twin;
+
+    use super::super::structured::tests::{before_masks, check_map, closed_states, linear_extensions, load};
+    use super::*;
+
+    /// The closed states of a bridged row by the transfer over its posts, as the module's documentation says.
+    fn transfer(heights: &[usize]) -> u128 {
+        let (mut absent, mut present) = (1u128, 1u128);
+        for &h in heights {
+            (absent, present) = (absent + present, absent + present * (2 + h as u128));
+        }
+        absent + present
+    }
+
+    #[test]
+    fn every_size_is_a_valid_cell_of_one_group_with_its_part_count() {
+        for kind in [Coupled::Bridged, Coupled::Capped] {
+            for parts in MIN_COUPLED_PARTS..=MAX_COUPLED_PARTS {
+                for seed in [0, 1] {
+                    let generated = coupled(kind, parts, seed);
+                    let cell = load(&generated);
+                    assert_eq!(cell.part_count(), parts);
+                    assert_eq!(generated.groups.len(), 1);
+                    // The demonstrated order keeps every precedence: the cell has a complete sequence.
+                    let position = |name: &str| generated.groups[0].iter().position(|n| n == name);
+                    for p in &generated.precedences {
+                        assert!(position(&p.before) < position(&p.after), "{p:?}");
+                    }
+                    // Kit parts apart by more than the open gripper's reach, every move within one segment's time.
+                    for (i, a) in cell.parts.iter().enumerate() {
+                        for b in &cell.parts[i + 1..] {
+                            let gap = (a.initial.translation.vector - b.initial.translation.vector).norm();
+                            assert!(
+                                gap >= KIT_CLEARANCE,
+                                "{}: {} and {} lie {gap:.3} m apart",
+                                cell.name,
+                                a.name,
+                                b.name
+                            );
+                        }
+                    }
+                    let ends: Vec<_> =
+                        cell.skills.iter().flat_map(|k| [k.waypoints.first(), k.waypoints.last()]).flatten().collect();
+                    let longest = ends
+                        .iter()
+                        .flat_map(|a| {
+                            ends.iter().map(move |b| (a.pose.translation.vector - b.pose.translation.vector).norm())
+                        })
+                        .fold(0.0, f64::max);
+                    let robot = &cell.robot;
+                    let profile =
+                        ipc_types::trajectory::Trapezoid::new(longest, robot.transit_speed, robot.transit_acceleration);
+                    assert!(profile.duration() < cell.limits.segment_time, "{}: {longest:.2} m", cell.name);
+                }
+            }
+        }
+        assert_eq!(coupled(Coupled::Bridged, 40, 3).text, coupled(Coupled::Bridged, 40, 3).text);
+        assert_ne!(coupled(Coupled::Capped, 40, 3).text, coupled(Coupled::Capped, 40, 4).text);
+    }
+
+    #[test]
+    fn the_transfer_counts_the_closed_states_of_small_rows() {
+        for heights in [vec![0], vec![2, 1], vec![1, 0, 3], vec![2, 2, 1]] {
+            let generated = build_row(Coupled::Bridged, "row", "test", &heights);
+            let cell = load(&generated);
+            let masks = before_masks(&cell, &generated.precedences);
+            assert_eq!(closed_states(&masks).len() as u128, transfer(&heights), "{heights:?}");
+        }
+    }
+
+    /// The key map of a 12-part row of each kind against what its precedences imply: one group; the reachable
+    /// states are the states closed under the resting precedences (a cap placed before a block it traps is still
+    /// reached), those on a complete path the states closed under all, the complete sequences their linear
+    /// extensions; and the full map shows every precedence as the physics that makes it.
+    #[test]
+    fn the_twin_finds_one_group_whose_counts_follow_the_precedences() {
+        for (kind, seed) in [(Coupled::Bridged, 0), (Coupled::Capped, 1)] {
+            let generated = coupled(kind, 12, seed);
+            let cell = load(&generated);
+            let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
+            let map = twin_sim::explore_by_keys(&twin, 2, &twin_sim::key_map::Limits::default(), &|_, _| {});
+            assert_eq!(map.groups.len(), 1, "{}: one interaction group", cell.name);
+            let all = before_masks(&cell, &generated.precedences);
+            let resting: Vec<Precedence> =
+                generated.precedences.iter().filter(|p| p.why == Why::RestsOn).cloned().collect();
+            let reachable: BTreeSet<u64> = closed_states(&before_masks(&cell, &resting));
+            let on_path = closed_states(&all);
+            let counts = map.counts();
+            assert_eq!(counts.reachable_states.exact, Some(BigUint::from(reachable.len())), "{}", cell.name);
+            let dead_ends = reachable.len() - on_path.len();
+            assert_eq!(counts.dead_end_states.exact, Some(BigUint::from(dead_ends)), "{}", cell.name);
+            assert_eq!(kind == Coupled::Capped, dead_ends > 0, "{}: caps make dead ends", cell.name);
+            assert_eq!(counts.complete_sequences.exact, Some(BigUint::from(linear_extensions(&all))), "{}", cell.name);
+            check_map(&generated);
+        }
+    }
+}
