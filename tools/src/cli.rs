@@ -515,9 +515,9 @@ pub struct FeasibilityArgs {
     /// --list, a twin's every answer.
     #[arg(long)]
     pub list_transits: bool,
-    /// The most reachable states one group of interacting parts may have for its states to be walked; a larger
-    /// group's figures become bounds.
-    #[arg(long, default_value_t = 1 << 21, value_name = "N")]
+    /// The most reachable states one group of interacting parts may have for its states to be walked and counted
+    /// exactly (16 bytes a state while it is counted); a larger group's figures become bounds.
+    #[arg(long, default_value_t = twin_sim::key_map::STATES_PER_GROUP, value_name = "N")]
     pub max_states: usize,
 }
 

@@ -277,7 +277,9 @@ pub fn keyed_results(
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> EvaluationCache {
-    let limits = Limits::default();
+    // A group whose states are too many to keep has no transits to answer: walking it only to count it would cost
+    // the planner the walk, so such a group is left unwalked and its skills answered on the subsets of their sets.
+    let limits = Limits { states_per_group: twin_sim::key_map::STATES_KEPT_PER_GROUP, ..Limits::default() };
     let map = twin_sim::explore_by_keys(twin, jobs, &limits, progress);
     let mut results = EvaluationCache::default();
     let fp = cell.fingerprint;

@@ -78,6 +78,9 @@ struct FeasibilityReport {
     full_scene_fallbacks: Vec<String>,
     jobs: usize,
     wall_ms: f64,
+    /// Of `wall_ms`: the map of skills by keys, and within it the evaluations (the rest walks and counts states).
+    map_ms: f64,
+    evaluating_ms: f64,
     /// Without a complete sequence: why (null when there is one).
     no_complete_sequence: Option<NoCompleteReport>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -165,6 +168,7 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
     let progress = counter(global, "evaluating");
     let started = Instant::now();
     let map = explore_by_keys(&twin, jobs, &limits, &|done, known| progress.update(done, known));
+    let map_ms = started.elapsed().as_secs_f64() * 1000.0;
     let mut limited = map.limited.clone();
     let transits = map.transits(&twin, TransitWalk::OnCompletePaths, jobs, &limits, &mut limited, &|done, known| {
         progress.update(done, known)
@@ -229,6 +233,8 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
         full_scene_fallbacks: map.widened.iter().map(|s| name(*s)).collect(),
         jobs,
         wall_ms,
+        map_ms,
+        evaluating_ms: map.evaluating_s * 1000.0,
         no_complete_sequence: no_complete_sequence(&map, &counts, &rules, &names),
         pairs: args.list.then(|| {
             map.evaluated()
@@ -319,13 +325,17 @@ fn print_text(r: &FeasibilityReport) {
         None => format!("unknown (at most {bound})"),
     };
     println!(
-        "cell {} ({} parts, {} groups), {} evaluations in {:.0} ms with {} jobs",
+        "cell {} ({} parts, {} groups), {} evaluations in {:.0} ms with {} jobs (map {:.0} ms: {:.0} ms evaluating, \
+         {:.0} ms walking and counting states)",
         r.cell,
         r.parts,
         r.groups.len(),
         r.evaluations,
         r.wall_ms,
-        r.jobs
+        r.jobs,
+        r.map_ms,
+        r.evaluating_ms,
+        r.map_ms - r.evaluating_ms,
     );
     println!("  reachable states        {}", figure(&r.reachable_states, &r.reachable_states_bound));
     println!("  feasible pairs          {}", figure(&r.feasible_pairs, &r.feasible_pairs_bound));
@@ -338,7 +348,7 @@ fn print_text(r: &FeasibilityReport) {
     }
     match r.transits_checked {
         Some(n) => println!("  transits on complete paths: {n} keys checked, {} failed", r.transit_failures.len()),
-        None => println!("  transits on complete paths: not checked (a group was too large to walk)"),
+        None => println!("  transits on complete paths: not checked (a group's states were not walked or not kept)"),
     }
     for t in &r.transit_failures {
         println!("    {}", t.evidence.message);

@@ -1,5 +1,10 @@
-//! The map's figures, exact: within a group by a dynamic program over its walked states, for the cell by
-//! composition of groups that never interact.
+//! The map's figures, exact: within a group by a dynamic program over its walked states layer by layer, for the
+//! cell by composition of groups that never interact.
+//!
+//! A group's walk keeps each layer (the states with k parts) as a sorted list of states and, for each, the mask of
+//! its skills that succeed: 16 bytes a state. The counts then run from the fullest layer back to the empty state,
+//! holding the completions (orders that complete the group from a state) of two layers only, so a group of tens of
+//! millions of states is counted exactly without a map per state.
 //!
 //! A state of the cell is a state of each group, reachable exactly when each is, and on a complete path exactly
 //! when each is; a complete sequence interleaves one complete sequence of each group, so the cell has the
@@ -11,7 +16,7 @@ use std::collections::BTreeMap;
 
 use ipc_types::AssemblyState;
 use num_bigint::BigUint;
-use num_traits::{One, Zero};
+use num_traits::{One, ToPrimitive, Zero};
 
 use super::{Group, GroupState, KeyMap};
 
@@ -35,69 +40,177 @@ pub struct Counts {
     pub pairs_answered: Figure,
 }
 
-/// Fills in each walked state's number of completions, the fullest states first (a state's successors all have
-/// one more part).
-pub(crate) fn complete(states: &mut BTreeMap<AssemblyState, GroupState>, group: AssemblyState) {
-    let mut order: Vec<AssemblyState> = states.keys().copied().collect();
-    order.sort_by_key(|s| std::cmp::Reverse(s.count()));
-    for state in order {
-        let completions = if state == group {
-            BigUint::one()
-        } else {
-            let successes = states.get(&state).map_or(AssemblyState::EMPTY, |s| s.successes);
-            successes
-                .parts()
-                .filter_map(|k| states.get(&state.with(k)).map(|s| s.completions.clone()))
-                .fold(BigUint::zero(), |sum, c| sum + c)
-        };
-        if let Some(s) = states.get_mut(&state) {
-            s.completions = completions;
-        }
+/// One layer of a group's walk: its states in ascending order and, for each, the skills that succeed there.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Layer {
+    pub states: Vec<u64>,
+    pub successes: Vec<u64>,
+}
+
+/// The most states where no skill succeeds that a group keeps (the most assembled first), for `stuck_states`.
+pub(crate) const IDLE_KEPT: usize = 4096;
+
+/// One group's figures (or its bounds when it was not walked).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct GroupFigures {
+    pub size: u32,
+    pub reachable: BigUint,
+    pub feasible: BigUint,
+    pub complete: BigUint,
+    pub on_path: BigUint,
+    pub pairs_on_path: BigUint,
+    pub answered: BigUint,
+    /// Up to `IDLE_KEPT` reachable states where none of the group's skills succeeds, the most assembled first
+    /// (then ascending); the group's full state among them when it is reached.
+    pub idle: Vec<AssemblyState>,
+}
+
+/// Completions of one layer: machine integers while they fit, which they do but for groups with astronomically
+/// many orders; then the pass runs again in big integers.
+trait Tally: Clone + Zero + One {
+    fn checked_sum(&self, other: &Self) -> Option<Self>;
+    fn to_big(&self) -> BigUint;
+}
+
+impl Tally for u128 {
+    fn checked_sum(&self, other: &u128) -> Option<u128> {
+        self.checked_add(*other)
+    }
+
+    fn to_big(&self) -> BigUint {
+        BigUint::from(*self)
     }
 }
 
-/// One group's figures (or its bounds when it was not walked).
-struct GroupFigures {
-    size: u32,
-    reachable: BigUint,
-    feasible: BigUint,
-    complete: BigUint,
-    on_path: BigUint,
-    pairs_on_path: BigUint,
-    answered: BigUint,
+impl Tally for BigUint {
+    fn checked_sum(&self, other: &BigUint) -> Option<BigUint> {
+        Some(self + other)
+    }
+
+    fn to_big(&self) -> BigUint {
+        self.clone()
+    }
+}
+
+/// The exact figures of a walked group from its layers (the empty state's first), and, when `keep` is set, its map
+/// of states with their completions.
+pub(crate) fn count_layers(
+    layers: &[Layer],
+    group: AssemblyState,
+    keep: bool,
+) -> (GroupFigures, Option<BTreeMap<AssemblyState, GroupState>>) {
+    match backwards::<u128>(layers, group, keep) {
+        Some(counted) => counted,
+        None => backwards::<BigUint>(layers, group, keep).unwrap_or_else(|| unreachable_figures(group)),
+    }
+}
+
+/// What a pass in big integers cannot fail to give (they do not overflow): the bounds, rather than a panic.
+fn unreachable_figures(group: AssemblyState) -> (GroupFigures, Option<BTreeMap<AssemblyState, GroupState>>) {
+    (bounds(group.count()), None)
+}
+
+/// The pass from the fullest layer back to the empty state in `T`; None when a count overflows `T`.
+fn backwards<T: Tally>(
+    layers: &[Layer],
+    group: AssemblyState,
+    keep: bool,
+) -> Option<(GroupFigures, Option<BTreeMap<AssemblyState, GroupState>>)> {
+    let size = group.count();
+    let mut figures = GroupFigures {
+        size,
+        reachable: BigUint::zero(),
+        feasible: BigUint::zero(),
+        complete: BigUint::zero(),
+        on_path: BigUint::zero(),
+        pairs_on_path: BigUint::zero(),
+        answered: BigUint::zero(),
+        idle: Vec::new(),
+    };
+    let mut map = keep.then(BTreeMap::new);
+    // Sums in u64 per layer: a layer has far fewer than 2^64 / 64 states.
+    let (mut reachable, mut on_path, mut feasible, mut pairs_on_path, mut answered) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let mut next: (&[u64], Vec<T>) = (&[], Vec::new());
+    for layer in layers.iter().rev() {
+        let mut completions: Vec<T> = Vec::with_capacity(layer.states.len());
+        // The successors through one skill rise with the states (adding one bit keeps the order of the states
+        // without it), so each skill's place in the next layer only moves forward.
+        let mut cursors = [0usize; 64];
+        for (&state, &successes) in layer.states.iter().zip(&layer.successes) {
+            let mut sum = if state == group.0 { T::one() } else { T::zero() };
+            let mut bits = successes;
+            while bits != 0 {
+                let k = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let target = state | 1 << k;
+                cursors[k] = gallop(next.0, cursors[k], target);
+                if next.0.get(cursors[k]) == Some(&target) {
+                    let after = &next.1[cursors[k]];
+                    if !after.is_zero() {
+                        pairs_on_path += 1;
+                        sum = sum.checked_sum(after)?;
+                    }
+                }
+            }
+            reachable += 1;
+            feasible += u64::from(successes.count_ones());
+            answered += u64::from(size - state.count_ones());
+            if !sum.is_zero() {
+                on_path += 1;
+            }
+            if successes == 0 && figures.idle.len() < IDLE_KEPT {
+                figures.idle.push(AssemblyState(state));
+            }
+            if let Some(map) = map.as_mut() {
+                let completions = sum.to_big();
+                map.insert(AssemblyState(state), GroupState { successes: AssemblyState(successes), completions });
+            }
+            completions.push(sum);
+        }
+        if layer.states.first() == Some(&0) {
+            figures.complete = completions.first().map_or_else(BigUint::zero, Tally::to_big);
+        }
+        next = (&layer.states, completions);
+    }
+    figures.reachable = BigUint::from(reachable);
+    figures.on_path = BigUint::from(on_path);
+    figures.feasible = BigUint::from(feasible);
+    figures.pairs_on_path = BigUint::from(pairs_on_path);
+    figures.answered = BigUint::from(answered);
+    Some((figures, map))
+}
+
+/// The first index at or after `from` whose state is at least `target` (all before `from` are less): steps that
+/// double, then a binary search within the last one.
+fn gallop(states: &[u64], from: usize, target: u64) -> usize {
+    let (mut low, mut high, mut step) = (from, from, 1);
+    while high < states.len() && states[high] < target {
+        low = high + 1;
+        high += step;
+        step *= 2;
+    }
+    let high = high.min(states.len());
+    low + states[low..high].partition_point(|&s| s < target)
+}
+
+/// The bounds of a group that was not walked: every subset reachable, every order complete.
+pub(crate) fn bounds(size: u32) -> GroupFigures {
+    let subsets = BigUint::one() << size;
+    let pairs = BigUint::from(size) * (BigUint::one() << size.saturating_sub(1));
+    GroupFigures {
+        size,
+        reachable: subsets.clone(),
+        feasible: pairs.clone(),
+        complete: factorial(size),
+        on_path: subsets,
+        pairs_on_path: pairs.clone(),
+        answered: pairs,
+        idle: Vec::new(),
+    }
 }
 
 fn figures(group: &Group) -> GroupFigures {
-    let size = group.parts.count();
-    let Some(states) = &group.states else {
-        let subsets = BigUint::one() << size;
-        let pairs = BigUint::from(size) * (BigUint::one() << size.saturating_sub(1));
-        return GroupFigures {
-            size,
-            reachable: subsets.clone(),
-            feasible: pairs.clone(),
-            complete: factorial(size),
-            on_path: subsets,
-            pairs_on_path: pairs.clone(),
-            answered: pairs,
-        };
-    };
-    let on_path = |s: &AssemblyState| states.get(s).is_some_and(|g| !g.completions.is_zero());
-    let mut f = GroupFigures {
-        size,
-        reachable: BigUint::from(states.len()),
-        feasible: BigUint::zero(),
-        complete: states.get(&AssemblyState::EMPTY).map_or_else(BigUint::zero, |s| s.completions.clone()),
-        on_path: BigUint::from(states.keys().filter(|s| on_path(s)).count()),
-        pairs_on_path: BigUint::zero(),
-        answered: BigUint::zero(),
-    };
-    for (state, s) in states {
-        f.feasible += s.successes.count();
-        f.pairs_on_path += s.successes.parts().filter(|k| on_path(&state.with(*k))).count();
-        f.answered += size - state.count();
-    }
-    f
+    group.figures.clone().unwrap_or_else(|| bounds(group.parts.count()))
 }
 
 fn factorial(n: u32) -> BigUint {
@@ -141,6 +254,13 @@ impl KeyMap {
     }
 }
 
+impl GroupFigures {
+    /// The group's reachable states as a machine integer (a walked group has far fewer than 2^64).
+    pub(crate) fn reachable_states(&self) -> Option<usize> {
+        self.reachable.to_usize()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -152,15 +272,23 @@ mod tests {
         assert_eq!(factorial(0), BigUint::one());
     }
 
+    /// The layers of a group given as (state, successes) pairs.
+    fn layers(states: &[(u64, u64)]) -> Vec<Layer> {
+        let deepest = states.iter().map(|(s, _)| s.count_ones()).max().unwrap_or(0);
+        let mut layers = vec![Layer::default(); deepest as usize + 1];
+        let mut sorted = states.to_vec();
+        sorted.sort_unstable();
+        for (s, ok) in sorted {
+            let layer = &mut layers[s.count_ones() as usize];
+            layer.states.push(s);
+            layer.successes.push(ok);
+        }
+        layers
+    }
+
     fn group(parts: u64, states: &[(u64, u64)]) -> Group {
-        let mut map: BTreeMap<AssemblyState, GroupState> = states
-            .iter()
-            .map(|&(s, ok)| {
-                (AssemblyState(s), GroupState { successes: AssemblyState(ok), completions: BigUint::zero() })
-            })
-            .collect();
-        complete(&mut map, AssemblyState(parts));
-        Group { parts: AssemblyState(parts), states: Some(map) }
+        let (figures, states) = count_layers(&layers(states), AssemblyState(parts), true);
+        Group { parts: AssemblyState(parts), states, figures: Some(figures) }
     }
 
     #[test]
@@ -175,6 +303,7 @@ mod tests {
             keys: vec![BTreeMap::new(); 3],
             limited: vec![],
             widened: vec![],
+            evaluating_s: 0.0,
         };
         let counts = map.counts();
         assert_eq!(counts.complete_sequences.exact, Some(BigUint::from(3u32)));
@@ -191,6 +320,7 @@ mod tests {
     fn a_dead_end_is_a_reachable_state_on_no_complete_path() {
         // Parts 0 and 1: 1 first blocks 0 for good. States: {}, {0}, {1}, {0,1}; {1} is a dead end.
         let a = group(0b11, &[(0b00, 0b11), (0b01, 0b10), (0b10, 0), (0b11, 0)]);
+        assert_eq!(a.figures.as_ref().map(|f| f.idle.clone()), Some(vec![AssemblyState(0b11), AssemblyState(0b10)]));
         let map = KeyMap {
             parts: 2,
             locality: crate::locality::Locality::everything(2),
@@ -198,10 +328,55 @@ mod tests {
             keys: vec![BTreeMap::new(); 2],
             limited: vec![],
             widened: vec![],
+            evaluating_s: 0.0,
         };
         let counts = map.counts();
         assert_eq!(counts.complete_sequences.exact, Some(BigUint::one()));
         assert_eq!(counts.dead_end_states.exact, Some(BigUint::one()));
         assert_eq!(counts.pairs_on_complete_paths.exact, Some(BigUint::from(2u32)));
+    }
+
+    #[test]
+    fn gallop_finds_the_first_state_not_below_the_target() {
+        let states: Vec<u64> = (0..100).map(|i| 3 * i).collect();
+        for from in [0, 1, 7, 50, 99, 100] {
+            for target in [0, 1, 3, 29, 30, 31, 150, 297, 298, 1000] {
+                let expected = states.partition_point(|&s| s < target).max(from);
+                assert_eq!(gallop(&states, from, target), expected, "from {from}, target {target}");
+            }
+        }
+    }
+
+    /// Machine integers of a tiny width, to see the switch to big integers without 2^35 states.
+    impl Tally for u8 {
+        fn checked_sum(&self, other: &u8) -> Option<u8> {
+            self.checked_add(*other)
+        }
+
+        fn to_big(&self) -> BigUint {
+            BigUint::from(*self)
+        }
+    }
+
+    /// Six parts in any order: 720 orders, past a u8; the pass that overflows says so, the figures are exact in
+    /// big integers, and each state's completions are the orders of its missing parts.
+    #[test]
+    fn a_count_past_the_machine_integer_goes_on_in_big_integers() {
+        let full = 0b11_1111u64;
+        let states: Vec<(u64, u64)> = (0..=full).map(|s| (s, !s & full)).collect();
+        assert!(backwards::<u8>(&layers(&states), AssemblyState(full), false).is_none());
+        let (figures, map) = count_layers(&layers(&states), AssemblyState(full), true);
+        assert_eq!(figures.complete, BigUint::from(720u32));
+        assert_eq!(figures.reachable, BigUint::from(64u32));
+        assert_eq!(figures.feasible, BigUint::from(6u32 * 32));
+        let map = map.unwrap_or_default();
+        for (state, s) in &map {
+            let missing = 6 - state.count();
+            assert_eq!(s.completions, factorial(missing), "{state:?}");
+        }
+        // Against the small type where it fits: four parts, 24 orders.
+        let four: Vec<(u64, u64)> = (0..16u64).map(|s| (s, !s & 0b1111)).collect();
+        let small = backwards::<u8>(&layers(&four), AssemblyState(0b1111), false).map(|(f, _)| f);
+        assert_eq!(small, Some(count_layers(&layers(&four), AssemblyState(0b1111), false).0));
     }
 }

@@ -24,14 +24,18 @@ use crate::evaluate::{Evaluation, Twin};
 use crate::locality::Locality;
 
 pub use counts::{Counts, Figure};
+use counts::{GroupFigures, Layer};
 pub use rules::{Literal, Rule, rule_of};
 pub use transits::{KeyedTransit, TransitWalk};
 
 /// How much the map may hold and try.
 #[derive(Debug, Clone, Copy)]
 pub struct Limits {
-    /// The most states one group's walk may hold; a larger group is not walked.
+    /// The most states one group's walk may hold (16 bytes each, in layers); a larger group is not walked.
     pub states_per_group: usize,
+    /// The most states of one group kept as a map of states (what transits and the planner's truth read); a
+    /// group with more is counted exactly but its states are not kept.
+    pub states_kept_per_group: usize,
     /// The most keys one skill may need: in a group's walk (beyond it the group is not walked), and in a group
     /// that is not walked (the subsets of its set).
     pub keys_per_skill: usize,
@@ -39,9 +43,23 @@ pub struct Limits {
     pub keys_per_transit: usize,
 }
 
+/// The default most states of one group's walk: 2^27, about 134 million. The layers hold 16 bytes a state (2 GiB
+/// at the limit) and the largest layer's successors and completions a few GiB more while it is built and counted:
+/// within a 24 GiB machine that the map shares with the planner and the twin's workers.
+pub const STATES_PER_GROUP: usize = 1 << 27;
+
+/// The default most states of one group kept as a map: 2^21, about 2 million, some 100 bytes each with their
+/// completions as big integers, and what the transits' walk over pairs of skills can go through.
+pub const STATES_KEPT_PER_GROUP: usize = 1 << 21;
+
 impl Default for Limits {
     fn default() -> Limits {
-        Limits { states_per_group: 1 << 21, keys_per_skill: 1 << 14, keys_per_transit: 1 << 12 }
+        Limits {
+            states_per_group: STATES_PER_GROUP,
+            states_kept_per_group: STATES_KEPT_PER_GROUP,
+            keys_per_skill: 1 << 14,
+            keys_per_transit: 1 << 12,
+        }
     }
 }
 
@@ -53,21 +71,30 @@ pub(crate) struct GroupState {
     pub completions: num_bigint::BigUint,
 }
 
-/// Parts that never interact with the rest, and their reachable states when they were walked.
+/// Parts that never interact with the rest, their exact figures when they were walked, and their reachable states
+/// when there were few enough to keep.
 #[derive(Debug, Clone)]
 pub struct Group {
     pub parts: AssemblyState,
-    /// Every reachable state of the group (its parts only), None when there were too many to walk.
+    /// Every reachable state of the group (its parts only), None when there were too many to walk or to keep.
     pub(crate) states: Option<BTreeMap<AssemblyState, GroupState>>,
+    /// The group's exact figures, None when it was not walked.
+    pub(crate) figures: Option<GroupFigures>,
 }
 
 impl Group {
+    /// Whether the group's states were walked, so that its figures are exact.
     pub fn walked(&self) -> bool {
+        self.figures.is_some()
+    }
+
+    /// Whether its states are kept as a map (what transits need), not only counted.
+    pub fn kept(&self) -> bool {
         self.states.is_some()
     }
 
     pub fn reachable_states(&self) -> Option<usize> {
-        self.states.as_ref().map(BTreeMap::len)
+        self.figures.as_ref().and_then(GroupFigures::reachable_states)
     }
 }
 
@@ -84,6 +111,8 @@ pub struct KeyMap {
     pub limited: Vec<String>,
     /// Evaluations whose part left its region, so that their skill's set was widened to the whole cell.
     pub widened: Vec<PartId>,
+    /// Wall seconds spent evaluating keys (the rest of the map's time walks and counts states).
+    pub evaluating_s: f64,
 }
 
 /// Progress: evaluations done, evaluations known to be needed so far.
@@ -95,7 +124,8 @@ pub fn explore_by_keys(twin: &Twin<'_>, jobs: usize, limits: &Limits, progress: 
     let mut locality = twin.locality().clone();
     let mut keys: Vec<BTreeMap<AssemblyState, Evaluation>> = vec![BTreeMap::new(); parts];
     let mut widened = Vec::new();
-    let counter = Counter { done: AtomicUsize::new(0), known: AtomicUsize::new(0), progress };
+    let counter =
+        Counter { done: AtomicUsize::new(0), known: AtomicUsize::new(0), progress, evaluating: Mutex::new(0.0) };
     // A widened set changes the groups: walk again with it (a part leaving its region is rare; each pass widens at
     // least one more skill, so this ends).
     loop {
@@ -113,7 +143,8 @@ pub fn explore_by_keys(twin: &Twin<'_>, jobs: usize, limits: &Limits, progress: 
         }
         let new: Vec<PartId> = fell_back.into_iter().filter(|s| !widened.contains(s)).collect();
         if new.is_empty() {
-            return KeyMap { parts, locality, groups, keys, limited, widened };
+            let evaluating_s = counter.evaluating.into_inner().unwrap_or(0.0);
+            return KeyMap { parts, locality, groups, keys, limited, widened, evaluating_s };
         }
         for skill in new {
             tracing::info!(skill = skill.0, "a part left its interaction region: its set is the whole cell");
@@ -128,10 +159,12 @@ struct Counter<'p> {
     done: AtomicUsize,
     known: AtomicUsize,
     progress: Progress<'p>,
+    /// Wall seconds inside `in_parallel`.
+    evaluating: Mutex<f64>,
 }
 
-/// Walks one group's reachable states, evaluating the keys each layer needs; a group with more states than the
-/// limit is left unwalked and its skills' keys are the subsets of their sets.
+/// Walks one group's reachable states layer by layer, evaluating the keys each layer needs, and counts them; a
+/// group with more states than the limit is left unwalked and its skills' keys are the subsets of their sets.
 #[allow(clippy::too_many_arguments)]
 fn walk_group(
     twin: &Twin<'_>,
@@ -145,46 +178,72 @@ fn walk_group(
 ) -> Group {
     let cell = twin.cell();
     let skills: Vec<PartId> = group.parts().collect();
-    let mut states: BTreeMap<AssemblyState, GroupState> = BTreeMap::new();
-    let mut layer = vec![AssemblyState::EMPTY];
+    let mut outcomes: Vec<Outcomes> =
+        skills.iter().map(|&s| Outcomes::of(locality.skill_set(s), &keys[s.index()])).collect();
+    let mut layers: Vec<Layer> = Vec::new();
+    let mut walked = 0usize;
+    let mut layer: Vec<u64> = vec![0];
     let mut stopped: Option<String> = None;
     while !layer.is_empty() {
-        let mut needed: BTreeSet<(PartId, AssemblyState)> = BTreeSet::new();
-        for &state in &layer {
-            for &skill in skills.iter().filter(|s| !state.contains(**s)) {
-                let key = locality.skill_key(state, skill);
-                if !keys[skill.index()].contains_key(&key) {
-                    needed.insert((skill, key));
+        // One pass over the layer: the successes its known keys give, and the keys it still needs.
+        let mut needed: Vec<(PartId, AssemblyState)> = Vec::new();
+        let mut pending: Vec<(usize, usize)> = Vec::new();
+        let mut successes: Vec<u64> = Vec::with_capacity(layer.len());
+        for (i, &state) in layer.iter().enumerate() {
+            let mut succeeding = 0u64;
+            for (s, &skill) in skills.iter().enumerate() {
+                let bit = 1u64 << skill.0;
+                if state & bit != 0 {
+                    continue;
+                }
+                match outcomes[s].look(state) {
+                    SUCCEEDS => succeeding |= bit,
+                    FAILS => {}
+                    UNKNOWN => {
+                        outcomes[s].mark(state, REQUESTED);
+                        needed.push((skill, AssemblyState(state & locality.skill_set(skill).0)));
+                        pending.push((i, s));
+                    }
+                    _ => pending.push((i, s)),
                 }
             }
+            successes.push(succeeding);
         }
         // Checked before the layer is evaluated: a skill whose outcome depends on most of the group (a cover on
         // every peg) has as many keys as the group has states, and the walk would cost what the full map costs.
-        let crowded = skills
-            .iter()
-            .find(|s| keys[s.index()].len() + needed.iter().filter(|(k, _)| k == *s).count() > limits.keys_per_skill);
-        if let Some(skill) = crowded {
+        let crowded = skills.iter().zip(&outcomes).find(|(_, o)| o.known > limits.keys_per_skill);
+        if let Some((skill, _)) = crowded {
             stopped = Some(format!("{} needs more than {} keys in it", cell.part(*skill).name, limits.keys_per_skill));
             break;
         }
-        if states.len() + layer.len() > limits.states_per_group {
+        if walked + layer.len() > limits.states_per_group {
             stopped = Some(format!("it has more than {} reachable states", limits.states_per_group));
             break;
         }
-        evaluate_keys(twin, needed.into_iter().collect(), jobs, keys, counter);
-        let mut next = BTreeSet::new();
-        for &state in &layer {
-            let mut successes = AssemblyState::EMPTY;
-            for &skill in skills.iter().filter(|s| !state.contains(**s)) {
-                let key = locality.skill_key(state, skill);
-                if keys[skill.index()].get(&key).is_some_and(|e| e.outcome.is_success()) {
-                    successes = successes.with(skill);
-                    next.insert(state.with(skill));
-                }
+        needed.sort_unstable();
+        evaluate_keys(twin, needed.clone(), jobs, keys, counter);
+        for (skill, key) in needed {
+            if let (Some(s), Some(e)) = (skills.iter().position(|k| *k == skill), keys[skill.index()].get(&key)) {
+                outcomes[s].mark(key.0, if e.outcome.is_success() { SUCCEEDS } else { FAILS });
             }
-            states.insert(state, GroupState { successes, completions: num_bigint::BigUint::default() });
         }
-        layer = next.into_iter().collect();
+        for (i, s) in pending {
+            if outcomes[s].look(layer[i]) == SUCCEEDS {
+                successes[i] |= 1 << skills[s].0;
+            }
+        }
+        let mut next: Vec<u64> = Vec::with_capacity(layer.len() * 2);
+        for (&state, &succeeding) in layer.iter().zip(&successes) {
+            let mut bits = succeeding;
+            while bits != 0 {
+                next.push(state | 1 << bits.trailing_zeros());
+                bits &= bits - 1;
+            }
+        }
+        next.sort_unstable();
+        next.dedup();
+        walked += layer.len();
+        layers.push(Layer { states: std::mem::replace(&mut layer, next), successes });
     }
     if let Some(why) = stopped {
         limited.push(format!(
@@ -192,11 +251,106 @@ fn walk_group(
             group.count(),
             names(cell, group),
         ));
+        drop(layers);
         evaluate_subsets(twin, locality, &skills, jobs, limits, keys, limited, counter);
-        return Group { parts: group, states: None };
+        return Group { parts: group, states: None, figures: None };
     }
-    counts::complete(&mut states, group);
-    Group { parts: group, states: Some(states) }
+    let keep = walked <= limits.states_kept_per_group;
+    if !keep {
+        limited.push(format!(
+            "the group of {} parts ({}) is counted exactly but its {walked} states are not kept (more than {}): \
+             its transits are not checked",
+            group.count(),
+            names(cell, group),
+            limits.states_kept_per_group,
+        ));
+    }
+    let (figures, states) = counts::count_layers(&layers, group, keep);
+    Group { parts: group, states, figures: Some(figures) }
+}
+
+/// One skill's evaluated outcomes by key, for the walk's millions of look-ups: a table indexed by the key's bits
+/// within the skill's set when the set is small, a hash map otherwise.
+struct Outcomes {
+    set: u64,
+    /// For each byte of a state that the set reaches: its shift, and for each value of that byte its bits of the
+    /// table's index (the set's parts numbered from its lowest).
+    bytes: Vec<(u32, Box<[u32; 256]>)>,
+    table: OutcomeTable,
+    /// Keys evaluated or requested.
+    known: usize,
+}
+
+enum OutcomeTable {
+    Dense(Vec<u8>),
+    Sparse(std::collections::HashMap<u64, u8>),
+}
+
+const UNKNOWN: u8 = 0;
+const REQUESTED: u8 = 1;
+const SUCCEEDS: u8 = 2;
+const FAILS: u8 = 3;
+
+/// The widest set whose outcomes are a dense table (a byte each of its 2^20 keys: 1 MiB).
+const DENSE_BITS: u32 = 20;
+
+impl Outcomes {
+    fn of(set: AssemblyState, evaluated: &BTreeMap<AssemblyState, Evaluation>) -> Outcomes {
+        let table = if set.count() <= DENSE_BITS {
+            OutcomeTable::Dense(vec![UNKNOWN; 1 << set.count()])
+        } else {
+            OutcomeTable::Sparse(std::collections::HashMap::new())
+        };
+        let mut bytes = Vec::new();
+        let mut rank = 0u32;
+        for byte in 0..8u32 {
+            let mask = (set.0 >> (8 * byte)) & 0xff;
+            if mask == 0 {
+                continue;
+            }
+            let mut bits = Box::new([0u32; 256]);
+            for (value, index) in bits.iter_mut().enumerate() {
+                let mut r = rank;
+                for bit in (0..8).filter(|b| mask & 1 << b != 0) {
+                    if value & 1 << bit != 0 {
+                        *index |= 1 << r;
+                    }
+                    r += 1;
+                }
+            }
+            rank += mask.count_ones();
+            bytes.push((8 * byte, bits));
+        }
+        let mut outcomes = Outcomes { set: set.0, bytes, table, known: 0 };
+        for (key, e) in evaluated {
+            outcomes.mark(key.0, if e.outcome.is_success() { SUCCEEDS } else { FAILS });
+        }
+        outcomes
+    }
+
+    fn index(&self, state: u64) -> usize {
+        self.bytes.iter().fold(0usize, |i, (shift, bits)| i | bits[((state >> shift) & 0xff) as usize] as usize)
+    }
+
+    /// What is known of the key of `state`.
+    fn look(&self, state: u64) -> u8 {
+        match &self.table {
+            OutcomeTable::Dense(table) => table[self.index(state)],
+            OutcomeTable::Sparse(map) => map.get(&(state & self.set)).copied().unwrap_or(UNKNOWN),
+        }
+    }
+
+    fn mark(&mut self, state: u64, value: u8) {
+        let index = self.index(state);
+        let slot = match &mut self.table {
+            OutcomeTable::Dense(table) => &mut table[index],
+            OutcomeTable::Sparse(map) => map.entry(state & self.set).or_insert(UNKNOWN),
+        };
+        if *slot == UNKNOWN {
+            self.known += 1;
+        }
+        *slot = value;
+    }
 }
 
 /// The keys of the skills of an unwalked group: every subset of each set without the skill's own part, up to the
@@ -263,6 +417,7 @@ fn in_parallel<T: Sync>(
     counter: &Counter<'_>,
     evaluate: impl Fn(&T) -> Evaluation + Sync,
 ) -> Vec<Evaluation> {
+    let started = std::time::Instant::now();
     let known = counter.known.fetch_add(work.len(), Ordering::Relaxed) + work.len();
     let results: Vec<Mutex<Option<Evaluation>>> = work.iter().map(|_| Mutex::new(None)).collect();
     let next = AtomicUsize::new(0);
@@ -281,6 +436,9 @@ fn in_parallel<T: Sync>(
             });
         }
     });
+    if let Ok(mut evaluating) = counter.evaluating.lock() {
+        *evaluating += started.elapsed().as_secs_f64();
+    }
     results
         .into_iter()
         .map(|slot| slot.into_inner().ok().flatten().unwrap_or_else(Evaluation::did_not_finish))
@@ -314,20 +472,11 @@ impl KeyMap {
 impl KeyMap {
     /// Up to `limit` reachable, incomplete states where no skill succeeds, the most assembled first: in each group
     /// a state where none of its skills succeeds (its full state among them), not all of them full. Empty when
-    /// some group was not walked.
+    /// some group was not walked; each group keeps its first `IDLE_KEPT` such states, so a `limit` beyond that may
+    /// list fewer.
     pub fn stuck_states(&self, limit: usize) -> Vec<AssemblyState> {
-        let Some(per_group) = self
-            .groups
-            .iter()
-            .map(|g| {
-                g.states.as_ref().map(|states| {
-                    let mut idle: Vec<AssemblyState> =
-                        states.iter().filter(|(_, s)| s.successes.count() == 0).map(|(k, _)| *k).collect();
-                    idle.sort_by_key(|s| (std::cmp::Reverse(s.count()), s.0));
-                    idle
-                })
-            })
-            .collect::<Option<Vec<_>>>()
+        let Some(per_group) =
+            self.groups.iter().map(|g| g.figures.as_ref().map(|f| f.idle.clone())).collect::<Option<Vec<_>>>()
         else {
             return Vec::new();
         };

@@ -9,6 +9,7 @@
 //! enough.
 
 use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Mutex;
 use std::sync::atomic::AtomicUsize;
 
 use ipc_types::{AssemblyState, PartId};
@@ -70,8 +71,8 @@ impl Ends {
 }
 
 impl KeyMap {
-    /// Every transit key of `walk`, evaluated once each; None when some group was not walked (its states are not
-    /// known, so neither are the keys that occur).
+    /// Every transit key of `walk`, evaluated once each; None when some group's states were not walked or not kept
+    /// (they are not known, so neither are the keys that occur).
     pub fn transits(
         &self,
         twin: &Twin<'_>,
@@ -136,7 +137,8 @@ impl KeyMap {
             }
         }
         let work: Vec<(Option<PartId>, PartId, AssemblyState)> = needed.into_iter().collect();
-        let counter = Counter { done: AtomicUsize::new(0), known: AtomicUsize::new(0), progress };
+        let counter =
+            Counter { done: AtomicUsize::new(0), known: AtomicUsize::new(0), progress, evaluating: Mutex::new(0.0) };
         let results = in_parallel(&work, jobs, &counter, |&(from, to, key)| twin.evaluate_transit(key, from, to));
         Some(
             work.into_iter()

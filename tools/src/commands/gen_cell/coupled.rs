@@ -385,6 +385,13 @@ mod tests {
             assert_eq!(counts.dead_end_states.exact, Some(BigUint::from(dead_ends)), "{}", cell.name);
             assert_eq!(kind == Coupled::Capped, dead_ends > 0, "{}: caps make dead ends", cell.name);
             assert_eq!(counts.complete_sequences.exact, Some(BigUint::from(linear_extensions(&all))), "{}", cell.name);
+            // Counted without keeping a map of states, the figures are the same: what a group too large to keep
+            // gets.
+            let counted = twin_sim::key_map::Limits { states_kept_per_group: 0, ..Default::default() };
+            let unkept = twin_sim::explore_by_keys(&twin, 2, &counted, &|_, _| {});
+            assert!(unkept.groups.iter().all(|g| g.walked() && !g.kept()));
+            assert_eq!(unkept.counts(), counts, "{}", cell.name);
+            assert_eq!(unkept.stuck_states(1000), map.stuck_states(1000), "{}", cell.name);
             check_map(&generated);
         }
     }
