@@ -99,23 +99,15 @@ pub(crate) fn count_layers(
     group: AssemblyState,
     keep: bool,
 ) -> (GroupFigures, Option<BTreeMap<AssemblyState, GroupState>>) {
-    match backwards::<u128>(layers, group, keep) {
-        Some(counted) => counted,
-        None => backwards::<BigUint>(layers, group, keep).unwrap_or_else(|| unreachable_figures(group)),
-    }
+    count_with::<u128>(layers, group, keep)
 }
 
-/// What a pass in big integers cannot fail to give (they do not overflow): the bounds, rather than a panic.
-fn unreachable_figures(group: AssemblyState) -> (GroupFigures, Option<BTreeMap<AssemblyState, GroupState>>) {
-    (bounds(group.count()), None)
-}
-
-/// The pass from the fullest layer back to the empty state in `T`; None when a count overflows `T`.
-fn backwards<T: Tally>(
+/// `count_layers` with `S` as the machine integer of the fuller layers.
+fn count_with<S: Tally>(
     layers: &[Layer],
     group: AssemblyState,
     keep: bool,
-) -> Option<(GroupFigures, Option<BTreeMap<AssemblyState, GroupState>>)> {
+) -> (GroupFigures, Option<BTreeMap<AssemblyState, GroupState>>) {
     let size = group.count();
     let mut figures = GroupFigures {
         size,
@@ -128,56 +120,124 @@ fn backwards<T: Tally>(
         idle: Vec::new(),
     };
     let mut map = keep.then(BTreeMap::new);
-    // Sums in u64 per layer: a layer has far fewer than 2^64 / 64 states.
-    let (mut reachable, mut on_path, mut feasible, mut pairs_on_path, mut answered) = (0u64, 0u64, 0u64, 0u64, 0u64);
-    let mut next: (&[u64], Vec<T>) = (&[], Vec::new());
+    let mut tally = LayerTally::default();
+    // The completions of the layer after the current one: machine integers while they fit (the fuller layers,
+    // where most states are), big integers from the first layer whose counts overflow on.
+    let mut next: (&[u64], Completions<S>) = (&[], Completions::Small(Vec::new()));
     for layer in layers.iter().rev() {
-        let mut completions: Vec<T> = Vec::with_capacity(layer.states.len());
-        // The successors through one skill rise with the states (adding one bit keeps the order of the states
-        // without it), so each skill's place in the next layer only moves forward.
-        let mut cursors = [0usize; 64];
-        for (&state, &successes) in layer.states.iter().zip(&layer.successes) {
-            let mut sum = if state == group.0 { T::one() } else { T::zero() };
-            let mut bits = successes;
-            while bits != 0 {
-                let k = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let target = state | 1 << k;
-                cursors[k] = gallop(next.0, cursors[k], target);
-                if next.0.get(cursors[k]) == Some(&target) {
-                    let after = &next.1[cursors[k]];
-                    if !after.is_zero() {
-                        pairs_on_path += 1;
-                        sum = sum.checked_sum(after)?;
-                    }
+        let completions = match &next.1 {
+            Completions::Small(after) => match pass::<S>(layer, next.0, after, group.0) {
+                Some((counts, t)) => (Completions::Small(counts), t),
+                None => {
+                    let after: Vec<BigUint> = after.iter().map(Tally::to_big).collect();
+                    let (counts, t) = big_pass(layer, next.0, &after, group.0);
+                    (Completions::Big(counts), t)
                 }
+            },
+            Completions::Big(after) => {
+                let (counts, t) = big_pass(layer, next.0, after, group.0);
+                (Completions::Big(counts), t)
             }
-            reachable += 1;
-            feasible += u64::from(successes.count_ones());
-            answered += u64::from(size - state.count_ones());
-            if !sum.is_zero() {
-                on_path += 1;
-            }
+        };
+        let (completions, t) = completions;
+        tally.add(&t);
+        for (i, (&state, &successes)) in layer.states.iter().zip(&layer.successes).enumerate() {
             if successes == 0 && figures.idle.len() < IDLE_KEPT {
                 figures.idle.push(AssemblyState(state));
             }
             if let Some(map) = map.as_mut() {
-                let completions = sum.to_big();
+                let completions = completions.big(i);
                 map.insert(AssemblyState(state), GroupState { successes: AssemblyState(successes), completions });
             }
-            completions.push(sum);
         }
         if layer.states.first() == Some(&0) {
-            figures.complete = completions.first().map_or_else(BigUint::zero, Tally::to_big);
+            figures.complete = completions.big(0);
         }
         next = (&layer.states, completions);
     }
-    figures.reachable = BigUint::from(reachable);
-    figures.on_path = BigUint::from(on_path);
-    figures.feasible = BigUint::from(feasible);
-    figures.pairs_on_path = BigUint::from(pairs_on_path);
-    figures.answered = BigUint::from(answered);
-    Some((figures, map))
+    figures.reachable = BigUint::from(tally.reachable);
+    figures.on_path = BigUint::from(tally.on_path);
+    figures.feasible = BigUint::from(tally.feasible);
+    figures.pairs_on_path = BigUint::from(tally.pairs_on_path);
+    figures.answered = BigUint::from(tally.answered);
+    (figures, map)
+}
+
+/// One layer's completions.
+enum Completions<S> {
+    Small(Vec<S>),
+    Big(Vec<BigUint>),
+}
+
+impl<S: Tally> Completions<S> {
+    fn big(&self, i: usize) -> BigUint {
+        match self {
+            Completions::Small(counts) => counts.get(i).map_or_else(BigUint::zero, Tally::to_big),
+            Completions::Big(counts) => counts.get(i).cloned().unwrap_or_default(),
+        }
+    }
+}
+
+/// A layer's part of the group's figures (u64: a group has far fewer than 2^64 / 64 states).
+#[derive(Debug, Default, Clone, Copy)]
+struct LayerTally {
+    reachable: u64,
+    on_path: u64,
+    feasible: u64,
+    pairs_on_path: u64,
+    answered: u64,
+}
+
+impl LayerTally {
+    fn add(&mut self, other: &LayerTally) {
+        self.reachable += other.reachable;
+        self.on_path += other.on_path;
+        self.feasible += other.feasible;
+        self.pairs_on_path += other.pairs_on_path;
+        self.answered += other.answered;
+    }
+}
+
+fn big_pass(layer: &Layer, next: &[u64], after: &[BigUint], group: u64) -> (Vec<BigUint>, LayerTally) {
+    // Big integers do not overflow, so the pass always gives its counts.
+    pass::<BigUint>(layer, next, after, group)
+        .unwrap_or_else(|| (vec![BigUint::zero(); layer.states.len()], LayerTally::default()))
+}
+
+/// The completions of each state of `layer` from those of the next layer (`next`, `after`), and the layer's
+/// tally; None when a count overflows `T`.
+fn pass<T: Tally>(layer: &Layer, next: &[u64], after: &[T], group: u64) -> Option<(Vec<T>, LayerTally)> {
+    let size = group.count_ones();
+    let mut tally = LayerTally::default();
+    let mut completions: Vec<T> = Vec::with_capacity(layer.states.len());
+    // The successors through one skill rise with the states (adding one bit keeps the order of the states without
+    // it), so each skill's place in the next layer only moves forward.
+    let mut cursors = [0usize; 64];
+    for (&state, &successes) in layer.states.iter().zip(&layer.successes) {
+        let mut sum = if state == group { T::one() } else { T::zero() };
+        let mut bits = successes;
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let target = state | 1 << k;
+            cursors[k] = gallop(next, cursors[k], target);
+            if next.get(cursors[k]) == Some(&target) {
+                let count = &after[cursors[k]];
+                if !count.is_zero() {
+                    tally.pairs_on_path += 1;
+                    sum = sum.checked_sum(count)?;
+                }
+            }
+        }
+        tally.reachable += 1;
+        tally.feasible += u64::from(successes.count_ones());
+        tally.answered += u64::from(size - state.count_ones());
+        if !sum.is_zero() {
+            tally.on_path += 1;
+        }
+        completions.push(sum);
+    }
+    Some((completions, tally))
 }
 
 /// The first index at or after `from` whose state is at least `target` (all before `from` are less): steps that
@@ -358,14 +418,19 @@ mod tests {
         }
     }
 
-    /// Six parts in any order: 720 orders, past a u8; the pass that overflows says so, the figures are exact in
-    /// big integers, and each state's completions are the orders of its missing parts.
+    /// Six parts in any order: 720 orders, past a u8 in the layers nearest the empty state; the pass in the small
+    /// type says so, the figures are exact in big integers from there on, and each state's completions are the
+    /// orders of its missing parts.
     #[test]
     fn a_count_past_the_machine_integer_goes_on_in_big_integers() {
         let full = 0b11_1111u64;
         let states: Vec<(u64, u64)> = (0..=full).map(|s| (s, !s & full)).collect();
-        assert!(backwards::<u8>(&layers(&states), AssemblyState(full), false).is_none());
-        let (figures, map) = count_layers(&layers(&states), AssemblyState(full), true);
+        let layers = layers(&states);
+        // The layer of one part placed completes in 5! = 120 orders each, within a u8; the empty state's 720 not.
+        let ones: Vec<u8> = vec![120; layers[1].states.len()];
+        assert!(pass::<u8>(&layers[0], &layers[1].states, &ones, full).is_none());
+        let (figures, map) = count_with::<u8>(&layers, AssemblyState(full), true);
+        assert_eq!(figures, count_layers(&layers, AssemblyState(full), false).0);
         assert_eq!(figures.complete, BigUint::from(720u32));
         assert_eq!(figures.reachable, BigUint::from(64u32));
         assert_eq!(figures.feasible, BigUint::from(6u32 * 32));
@@ -374,9 +439,15 @@ mod tests {
             let missing = 6 - state.count();
             assert_eq!(s.completions, factorial(missing), "{state:?}");
         }
-        // Against the small type where it fits: four parts, 24 orders.
-        let four: Vec<(u64, u64)> = (0..16u64).map(|s| (s, !s & 0b1111)).collect();
-        let small = backwards::<u8>(&layers(&four), AssemblyState(0b1111), false).map(|(f, _)| f);
-        assert_eq!(small, Some(count_layers(&layers(&four), AssemblyState(0b1111), false).0));
+    }
+
+    /// Eight parts in any order: 8! orders.
+    #[test]
+    fn eight_free_parts_have_eight_factorial_orders() {
+        let full = 0b1111_1111u64;
+        let states: Vec<(u64, u64)> = (0..=full).map(|s| (s, !s & full)).collect();
+        let layers = layers(&states);
+        let (figures, _) = count_layers(&layers, AssemblyState(full), false);
+        assert_eq!(figures.complete, factorial(8));
     }
 }

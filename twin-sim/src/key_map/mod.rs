@@ -185,29 +185,15 @@ fn walk_group(
     let mut layer: Vec<u64> = vec![0];
     let mut stopped: Option<String> = None;
     while !layer.is_empty() {
-        // One pass over the layer: the successes its known keys give, and the keys it still needs.
+        // One pass over the layer: the successes its known keys give, and the pairs whose keys are not known yet.
+        let (mut successes, pending) = known_successes(&layer, &skills, &outcomes, jobs);
         let mut needed: Vec<(PartId, AssemblyState)> = Vec::new();
-        let mut pending: Vec<(usize, usize)> = Vec::new();
-        let mut successes: Vec<u64> = Vec::with_capacity(layer.len());
-        for (i, &state) in layer.iter().enumerate() {
-            let mut succeeding = 0u64;
-            for (s, &skill) in skills.iter().enumerate() {
-                let bit = 1u64 << skill.0;
-                if state & bit != 0 {
-                    continue;
-                }
-                match outcomes[s].look(state) {
-                    SUCCEEDS => succeeding |= bit,
-                    FAILS => {}
-                    UNKNOWN => {
-                        outcomes[s].mark(state, REQUESTED);
-                        needed.push((skill, AssemblyState(state & locality.skill_set(skill).0)));
-                        pending.push((i, s));
-                    }
-                    _ => pending.push((i, s)),
-                }
+        for &(i, s) in &pending {
+            if outcomes[s].look(layer[i]) == UNKNOWN {
+                let skill = skills[s];
+                outcomes[s].mark(layer[i], REQUESTED);
+                needed.push((skill, AssemblyState(layer[i] & locality.skill_set(skill).0)));
             }
-            successes.push(succeeding);
         }
         // Checked before the layer is evaluated: a skill whose outcome depends on most of the group (a cover on
         // every peg) has as many keys as the group has states, and the walk would cost what the full map costs.
@@ -232,16 +218,18 @@ fn walk_group(
                 successes[i] |= 1 << skills[s].0;
             }
         }
-        let mut next: Vec<u64> = Vec::with_capacity(layer.len() * 2);
+        // The successors through one skill are in ascending order already (adding one bit keeps the order of the
+        // states without it): the next layer merges one run a skill.
+        let mut runs: Vec<Vec<u64>> = vec![Vec::new(); 64];
         for (&state, &succeeding) in layer.iter().zip(&successes) {
             let mut bits = succeeding;
             while bits != 0 {
-                next.push(state | 1 << bits.trailing_zeros());
+                let k = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
+                runs[k].push(state | 1 << k);
             }
         }
-        next.sort_unstable();
-        next.dedup();
+        let next = merge_runs(runs, jobs);
         walked += layer.len();
         layers.push(Layer { states: std::mem::replace(&mut layer, next), successes });
     }
@@ -269,13 +257,122 @@ fn walk_group(
     Group { parts: group, states, figures: Some(figures) }
 }
 
+/// The skills of `skills` that succeed in each state of `layer` as far as `outcomes` knows, and the (state index,
+/// skill index) pairs whose keys are not known yet; over `jobs` threads, each a contiguous part of the layer, so
+/// the result is the same for any number.
+fn known_successes(
+    layer: &[u64],
+    skills: &[PartId],
+    outcomes: &[Outcomes],
+    jobs: usize,
+) -> (Vec<u64>, Vec<(usize, usize)>) {
+    let mut index_of = [usize::MAX; 64];
+    for (s, skill) in skills.iter().enumerate() {
+        index_of[skill.index() % 64] = s;
+    }
+    let group = skills.iter().fold(0u64, |g, s| g | 1 << s.0);
+    let chunk = layer.len().div_ceil(jobs.max(1)).max(1 << 14);
+    let parts: Vec<(usize, &[u64])> = layer.chunks(chunk).enumerate().map(|(c, states)| (c * chunk, states)).collect();
+    let answers = map_in_threads(parts, jobs, |(first, states)| {
+        let mut successes = Vec::with_capacity(states.len());
+        let mut pending = Vec::new();
+        for (i, &state) in states.iter().enumerate() {
+            let mut succeeding = 0u64;
+            let mut missing = group & !state;
+            while missing != 0 {
+                let k = missing.trailing_zeros();
+                missing &= missing - 1;
+                let s = index_of[k as usize];
+                match outcomes[s].look(state) {
+                    SUCCEEDS => succeeding |= 1 << k,
+                    FAILS => {}
+                    _ => pending.push((first + i, s)),
+                }
+            }
+            successes.push(succeeding);
+        }
+        (successes, pending)
+    });
+    let mut successes = Vec::with_capacity(layer.len());
+    let mut pending = Vec::new();
+    for (s, p) in answers {
+        successes.extend(s);
+        pending.extend(p);
+    }
+    (successes, pending)
+}
+
+/// The ascending, distinct union of ascending runs: merged two by two, the pairs of each round over `jobs`
+/// threads.
+fn merge_runs(mut runs: Vec<Vec<u64>>, jobs: usize) -> Vec<u64> {
+    runs.retain(|r| !r.is_empty());
+    while runs.len() > 1 {
+        let mut pairs = Vec::with_capacity(runs.len() / 2);
+        let mut left_over = None;
+        let mut rest = runs.into_iter();
+        while let Some(a) = rest.next() {
+            match rest.next() {
+                Some(b) => pairs.push((a, b)),
+                None => left_over = Some(a),
+            }
+        }
+        runs = map_in_threads(pairs, jobs, |(a, b)| merge_two(&a, &b));
+        runs.extend(left_over);
+    }
+    // Each run holds distinct states (one skill's successors of distinct states), so the last one is the union.
+    runs.pop().unwrap_or_default()
+}
+
+fn merge_two(a: &[u64], b: &[u64]) -> Vec<u64> {
+    let mut merged = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        let (x, y) = (a[i], b[j]);
+        if x <= y {
+            merged.push(x);
+            i += 1;
+            if x == y {
+                j += 1;
+            }
+        } else {
+            merged.push(y);
+            j += 1;
+        }
+    }
+    merged.extend_from_slice(&a[i..]);
+    merged.extend_from_slice(&b[j..]);
+    merged
+}
+
+/// `work` mapped by `f` over up to `jobs` threads, each a contiguous share, the results in the order of `work`.
+fn map_in_threads<T: Send, R: Send>(work: Vec<T>, jobs: usize, f: impl Fn(T) -> R + Sync) -> Vec<R> {
+    let threads = jobs.max(1).min(work.len());
+    if threads <= 1 {
+        return work.into_iter().map(f).collect();
+    }
+    let share = work.len().div_ceil(threads);
+    let mut shares: Vec<Vec<T>> = Vec::with_capacity(threads);
+    let mut rest = work;
+    while !rest.is_empty() {
+        let tail = rest.split_off(share.min(rest.len()));
+        shares.push(std::mem::replace(&mut rest, tail));
+    }
+    let f = &f;
+    std::thread::scope(|scope| {
+        let handles: Vec<_> =
+            shares.into_iter().map(|share| scope.spawn(move || share.into_iter().map(f).collect::<Vec<R>>())).collect();
+        // A worker that panicked loses its share: the panic goes on in this thread rather than a short result.
+        handles.into_iter().flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    })
+}
+
 /// One skill's evaluated outcomes by key, for the walk's millions of look-ups: a table indexed by the key's bits
 /// within the skill's set when the set is small, a hash map otherwise.
 struct Outcomes {
     set: u64,
     /// For each byte of a state that the set reaches: its shift, and for each value of that byte its bits of the
     /// table's index (the set's parts numbered from its lowest).
-    bytes: Vec<(u32, Box<[u32; 256]>)>,
+    bytes: Vec<(u32, [u32; 256])>,
     table: OutcomeTable,
     /// Keys evaluated or requested.
     known: usize,
@@ -308,7 +405,7 @@ impl Outcomes {
             if mask == 0 {
                 continue;
             }
-            let mut bits = Box::new([0u32; 256]);
+            let mut bits = [0u32; 256];
             for (value, index) in bits.iter_mut().enumerate() {
                 let mut r = rank;
                 for bit in (0..8).filter(|b| mask & 1 << b != 0) {
