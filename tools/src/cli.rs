@@ -416,6 +416,10 @@ pub struct GenCellArgs {
     /// How many parts: 1 to 48 (structured), 12 to 64 (bridged, capped).
     #[arg(long)]
     pub parts: Option<usize>,
+    /// How many rows, each one group of at least 12 parts (bridged and capped; default: one row for up to 48
+    /// parts, else as many as keep each within 48).
+    #[arg(long)]
+    pub rows: Option<usize>,
     /// The seed that chooses the structures and their places (structured, bridged and capped; the same seed writes the
     /// same text).
     #[arg(long)]

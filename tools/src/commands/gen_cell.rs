@@ -83,6 +83,7 @@ pub fn run(global: &Global, args: &GenCellArgs) -> Outcome {
         GeneratedCell::Pegboard => {
             refuse(args.parts.is_some(), "--parts", "pegboard", "--pegs")?;
             refuse(args.seed.is_some(), "--seed", "pegboard", "--pegs")?;
+            refuse(args.rows.is_some(), "--rows", "pegboard", "--pegs")?;
             let pegs = args.pegs.ok_or_else(|| {
                 Failure::BadInput(anyhow!("a pegboard needs --pegs K: how many pegs, between 1 and 62"))
             })?;
@@ -95,6 +96,7 @@ pub fn run(global: &Global, args: &GenCellArgs) -> Outcome {
         }
         GeneratedCell::Structured => {
             refuse(args.pegs.is_some(), "--pegs", "structured", "--parts")?;
+            refuse(args.rows.is_some(), "--rows", "structured", "--parts")?;
             let parts = args.parts.ok_or_else(|| {
                 Failure::BadInput(anyhow!(
                     "a structured cell needs --parts N: how many parts, between 1 and {MAX_STRUCTURED_PARTS}"
@@ -126,7 +128,15 @@ pub fn run(global: &Global, args: &GenCellArgs) -> Outcome {
                      {MAX_COUPLED_PARTS} (assembly states are 64-bit sets, one bit a part), got {parts}"
                 )));
             }
-            coupled::coupled(kind, parts, args.seed.unwrap_or(0))
+            let rows = args.rows.unwrap_or_else(|| coupled::default_rows(parts));
+            let most = parts / MIN_COUPLED_PARTS;
+            if !(1..=most).contains(&rows) {
+                return Err(Failure::BadInput(anyhow!(
+                    "--rows must be between 1 and {most} for {parts} parts (a row has at least {MIN_COUPLED_PARTS}), \
+                     got {rows}"
+                )));
+            }
+            coupled::coupled(kind, parts, rows, args.seed.unwrap_or(0))
         }
     };
     let path = args.out.join("cell.toml");

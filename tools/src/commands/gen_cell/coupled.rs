@@ -32,7 +32,8 @@
 use planner::SeededRng;
 
 use super::structured::{
-    BLOCK_HEIGHT, GRIPPER_FOOTPRINT, KIT_CLEARANCE, KIT_SEPARATION, Piece, Placed, block, cuboid, millimetres, part,
+    BLOCK_HEIGHT, GRIPPER_FOOTPRINT, KIT_CLEARANCE, KIT_SEPARATION, Piece, Placed, TILE_GAP, block, cuboid,
+    millimetres, part,
 };
 use super::{Generated, Header, Move, Precedence, Why, header, skill};
 
@@ -93,13 +94,26 @@ impl Coupled {
     }
 }
 
-/// The coupled cell of `kind` with `parts` parts chosen by `seed`.
-pub fn coupled(kind: Coupled, parts: usize, seed: u64) -> Generated {
-    let heights = stack_heights(kind, parts, &mut SeededRng::from_seed(seed));
-    build_row(
+/// The most parts one row holds by default: a longer cell is split into rows of about equal size.
+pub const PARTS_PER_ROW: usize = 48;
+
+/// How many rows a cell of `parts` parts has unless asked: one, or as many as keep each within `PARTS_PER_ROW`.
+pub fn default_rows(parts: usize) -> usize {
+    parts.div_ceil(PARTS_PER_ROW).max(1)
+}
+
+/// The coupled cell of `kind` with `parts` parts in `rows` rows (each at least `MIN_COUPLED_PARTS`), chosen by
+/// `seed`.
+pub fn coupled(kind: Coupled, parts: usize, rows: usize, seed: u64) -> Generated {
+    let mut rng = SeededRng::from_seed(seed);
+    let rows = rows.max(1);
+    let heights: Vec<Vec<usize>> =
+        (0..rows).map(|r| stack_heights(kind, parts / rows + usize::from(r < parts % rows), &mut rng)).collect();
+    let rows_flag = if rows == default_rows(parts) { String::new() } else { format!(" --rows {rows}") };
+    build(
         kind,
         &format!("{}-{parts}-{seed}", kind.name()),
-        &format!("gen-cell {} --parts {parts} --seed {seed}", kind.name()),
+        &format!("gen-cell {} --parts {parts}{rows_flag} --seed {seed}", kind.name()),
         &heights,
     )
 }
@@ -133,13 +147,38 @@ pub(crate) fn stack_heights(kind: Coupled, parts: usize, rng: &mut SeededRng) ->
     heights
 }
 
-/// The row whose beam `i` carries `heights[i]` blocks; `command` is how it was asked for.
-pub(crate) fn build_row(kind: Coupled, name: &str, command: &str, heights: &[usize]) -> Generated {
+/// One row's parts, their goals about the row's centre, in an order that keeps its precedences (indices into
+/// `pieces`).
+pub(crate) struct Row {
+    pieces: Vec<Piece>,
+    precedences: Vec<(usize, usize, Why)>,
+}
+
+/// The cell of rows whose row `r` has beams carrying `heights[r][i]` blocks; `command` is how it was asked for.
+pub(crate) fn build(kind: Coupled, name: &str, command: &str, heights: &[Vec<usize>]) -> Generated {
+    let prefix = |r: usize| if heights.len() == 1 { String::new() } else { format!("row_{r}_") };
+    let rows: Vec<Row> = heights.iter().enumerate().map(|(r, h)| row(kind, &prefix(r), h)).collect();
+    let parts: usize = rows.iter().map(|r| r.pieces.len()).sum();
+    let caps = if kind == Coupled::Capped { ", a cap on each inner post" } else { "" };
+    let in_rows = if rows.len() == 1 { "one row".to_string() } else { format!("{} rows", rows.len()) };
+    let description =
+        format!("{parts} parts in {in_rows} of posts bridged by beams, stacks on the beams{caps}; each row one group");
+    let comment = format!(
+        "A generated {kind} cell: {parts} parts in {in_rows} of posts, each neighbouring pair bridged by a beam \
+         resting on both, a stack of blocks on each beam{caps}.\nWritten by `twinplan {command}`; edit the \
+         generator, not this file. The precedences its geometry implies are in the generator's documentation.",
+        kind = kind.name(),
+    );
+    lay_out(name, &comment, &description, &rows)
+}
+
+/// The row whose beam `i` carries `heights[i]` blocks, its parts' names after `prefix`.
+fn row(kind: Coupled, prefix: &str, heights: &[usize]) -> Row {
     let posts = heights.len() + 1;
     let x = |i: f64| (i - (posts as f64 - 1.0) / 2.0) * PITCH;
     let mut pieces: Vec<Piece> = (0..posts)
         .map(|i| Piece {
-            name: format!("post_{i}"),
+            name: format!("{prefix}post_{i}"),
             mass: 0.05,
             colour: "#c8553d",
             round: false,
@@ -156,7 +195,7 @@ pub(crate) fn build_row(kind: Coupled, name: &str, command: &str, heights: &[usi
         precedences.push((i, pieces.len(), Why::RestsOn));
         precedences.push((i + 1, pieces.len(), Why::RestsOn));
         pieces.push(Piece {
-            name: format!("beam_{i}"),
+            name: format!("{prefix}beam_{i}"),
             mass: 0.05,
             colour: "#3b6ea5",
             round: false,
@@ -171,73 +210,64 @@ pub(crate) fn build_row(kind: Coupled, name: &str, command: &str, heights: &[usi
         let mut below = posts + i;
         for k in 0..height {
             let z = POST_HEIGHT + BEAM_THICKNESS + k as f64 * BLOCK_HEIGHT;
-            let mut piece = block(format!("beam_{i}_block_{k}"), x(i as f64 + 0.5), z, 90.0);
+            let mut piece = block(format!("{prefix}beam_{i}_block_{k}"), x(i as f64 + 0.5), z, 90.0);
             piece.colour = "#e0a458";
             precedences.push((below, pieces.len(), Why::RestsOn));
             below = pieces.len();
             pieces.push(piece);
         }
     }
-    let mut caps = "";
     if kind == Coupled::Capped {
-        caps = ", a cap on each inner post";
         for i in 1..posts - 1 {
             // The cap stands on the ends of the beams either side of post i, where the fingers that place the
             // bottom block of either beam's stack come down.
             let z = POST_HEIGHT + BEAM_THICKNESS;
-            let mut piece = block(format!("cap_{i}"), x(i as f64), z, 0.0);
+            let mut piece = block(format!("{prefix}cap_{i}"), x(i as f64), z, 0.0);
             piece.colour = "#2a9d8f";
             let cap = pieces.len();
             for beam in [i - 1, i] {
                 precedences.push((posts + beam, cap, Why::RestsOn));
-                if let Some(bottom) = pieces.iter().position(|p| p.name == format!("beam_{beam}_block_0")) {
+                if let Some(bottom) = pieces.iter().position(|p| p.name == format!("{prefix}beam_{beam}_block_0")) {
                     precedences.push((bottom, cap, Why::FingerTrap));
                 }
             }
             pieces.push(piece);
         }
     }
-    let description = format!(
-        "{} parts in one row: {posts} posts bridged by beams, stacks on the beams{caps}; every part interacts",
-        pieces.len()
-    );
-    let comment = format!(
-        "A generated {kind} cell: {} parts in one row of {posts} posts, each neighbouring pair bridged by a beam \
-         resting on both, a stack of blocks on each beam{caps}.\nWritten by `twinplan {command}`; edit the \
-         generator, not this file. The precedences its geometry implies are in the generator's documentation.",
-        pieces.len(),
-        kind = kind.name(),
-    );
-    lay_out(name, &comment, &description, &pieces, &precedences)
+    Row { pieces, precedences }
 }
 
-/// The cell of `pieces` (their goals about the bench's centre, in an order that keeps `precedences`) with their
-/// kit on a grid in front of them: one group, since every coupled kind chains its parts into one.
-fn lay_out(
-    name: &str,
-    comment: &str,
-    description: &str,
-    pieces: &[Piece],
-    precedences: &[(usize, usize, Why)],
-) -> Generated {
-    let extent = |axis: usize| pieces.iter().map(|p| p.goal[axis].abs() + p.half[axis]).fold(0.0, f64::max);
-    let widest = |axis: usize| pieces.iter().map(|p| 2.0 * p.half[axis]).fold(0.0, f64::max);
-    let (pitch_x, pitch_y) = (widest(0) + KIT_CLEARANCE, widest(1) + KIT_CLEARANCE);
-    let columns = (((2.0 * extent(0) + KIT_CLEARANCE) / pitch_x).floor() as usize).max(1);
-    let first_row = -(extent(1) + KIT_SEPARATION + widest(1) / 2.0 + GRIPPER_FOOTPRINT);
-    let placed: Vec<Placed<'_>> = pieces
-        .iter()
-        .enumerate()
-        .map(|(i, piece)| {
-            let (row, column) = (i / columns, i % columns);
+/// The cell of `rows`, each with its kit on a grid in front of it, the rows one behind the other far enough apart
+/// that no skill of one row can touch a part of another: each row one group, since every coupled kind chains its
+/// row's parts into one.
+fn lay_out(name: &str, comment: &str, description: &str, rows: &[Row]) -> Generated {
+    let mut placed: Vec<Placed<'_>> = Vec::new();
+    // The top edge of the next row's block (its structure, then its kit below it).
+    let mut top = 0.0_f64;
+    for row in rows {
+        let pieces = &row.pieces;
+        let extent = |axis: usize| pieces.iter().map(|p| p.goal[axis].abs() + p.half[axis]).fold(0.0, f64::max);
+        let widest = |axis: usize| pieces.iter().map(|p| 2.0 * p.half[axis]).fold(0.0, f64::max);
+        let (pitch_x, pitch_y) = (widest(0) + KIT_CLEARANCE, widest(1) + KIT_CLEARANCE);
+        let columns = (((2.0 * extent(0) + KIT_CLEARANCE) / pitch_x).floor() as usize).max(1);
+        let centre = millimetres(top - extent(1));
+        let first_row = centre - (extent(1) + KIT_SEPARATION + widest(1) / 2.0 + GRIPPER_FOOTPRINT);
+        let mut bottom = centre - extent(1);
+        for (i, piece) in pieces.iter().enumerate() {
+            let (kit_row, column) = (i / columns, i % columns);
             let kit_x = (column as f64 - (columns as f64 - 1.0) / 2.0) * pitch_x;
-            let kit_y = first_row - row as f64 * pitch_y;
-            Placed { piece, initial: [millimetres(kit_x), millimetres(kit_y)], goal: piece.goal }
-        })
-        .collect();
-    // Centre the bench on the robot: the row behind, the kit in front.
-    let low_y = placed.iter().map(|p| p.initial[1] - p.piece.half[1]).fold(f64::MAX, f64::min);
-    let high_y = extent(1);
+            let kit_y = millimetres(first_row - kit_row as f64 * pitch_y);
+            bottom = bottom.min(kit_y - piece.half[1]);
+            let goal = [piece.goal[0], piece.goal[1] + centre, piece.goal[2]];
+            placed.push(Placed { piece, initial: [millimetres(kit_x), kit_y], goal });
+        }
+        top = bottom - (TILE_GAP + 2.0 * GRIPPER_FOOTPRINT);
+    }
+    // Centre the bench on the robot.
+    let (low_y, high_y) = placed
+        .iter()
+        .flat_map(|p| [p.initial[1] - p.piece.half[1], p.goal[1] + p.piece.half[1]])
+        .fold((f64::MAX, f64::MIN), |(l, h), y| (l.min(y), h.max(y)));
     let shift = millimetres((low_y + high_y) / 2.0);
     let placed: Vec<Placed<'_>> = placed
         .into_iter()
@@ -255,7 +285,7 @@ fn lay_out(
         let (low, high) = points().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p[axis]), h.max(p[axis])));
         ((high - low + 0.4) * 10.0).ceil() / 10.0
     };
-    let order: Vec<String> = pieces.iter().map(|p| p.name.clone()).collect();
+    let order: Vec<String> = placed.iter().map(|p| p.piece.name.clone()).collect();
     let mut s = header(&Header {
         comment,
         name,
@@ -276,15 +306,18 @@ fn lay_out(
         let to = (p.goal[0], p.goal[1]);
         skill(&mut s, &Move { part: &piece.name, from, to, grasp_z: piece.grasp, goal_z: p.goal[2], yaw: piece.yaw });
     }
-    let precedences = precedences
+    let precedences = rows
         .iter()
-        .map(|&(before, after, why)| Precedence {
-            before: pieces[before].name.clone(),
-            after: pieces[after].name.clone(),
-            why,
+        .flat_map(|row| {
+            row.precedences.iter().map(|&(before, after, why)| Precedence {
+                before: row.pieces[before].name.clone(),
+                after: row.pieces[after].name.clone(),
+                why,
+            })
         })
         .collect();
-    Generated { text: s, groups: vec![order], precedences }
+    let groups = rows.iter().map(|row| row.pieces.iter().map(|p| p.name.clone()).collect()).collect();
+    Generated { text: s, groups, precedences }
 }
 
 #[cfg(test)]
@@ -311,12 +344,12 @@ mod tests {
         for kind in [Coupled::Bridged, Coupled::Capped] {
             for parts in MIN_COUPLED_PARTS..=MAX_COUPLED_PARTS {
                 for seed in [0, 1] {
-                    let generated = coupled(kind, parts, seed);
+                    let generated = coupled(kind, parts, default_rows(parts), seed);
                     let cell = load(&generated);
                     assert_eq!(cell.part_count(), parts);
-                    assert_eq!(generated.groups.len(), 1);
+                    assert_eq!(generated.groups.len(), default_rows(parts));
                     // The demonstrated order keeps every precedence: the cell has a complete sequence.
-                    let position = |name: &str| generated.groups[0].iter().position(|n| n == name);
+                    let position = |name: &str| cell.parts.iter().position(|p| p.name == name);
                     for p in &generated.precedences {
                         assert!(position(&p.before) < position(&p.after), "{p:?}");
                     }
@@ -348,14 +381,40 @@ mod tests {
                 }
             }
         }
-        assert_eq!(coupled(Coupled::Bridged, 40, 3).text, coupled(Coupled::Bridged, 40, 3).text);
-        assert_ne!(coupled(Coupled::Capped, 40, 3).text, coupled(Coupled::Capped, 40, 4).text);
+        assert_eq!(coupled(Coupled::Bridged, 40, 1, 3).text, coupled(Coupled::Bridged, 40, 1, 3).text);
+        assert_ne!(coupled(Coupled::Capped, 40, 1, 3).text, coupled(Coupled::Capped, 40, 1, 4).text);
+    }
+
+    /// Rows apart by more than two grippers' reach and the gap between tiles: no skill of one row touches another.
+    #[test]
+    fn rows_are_apart_and_each_is_one_group() {
+        for (kind, parts, rows) in [(Coupled::Bridged, 64, 2), (Coupled::Capped, 48, 4), (Coupled::Bridged, 36, 3)] {
+            let generated = coupled(kind, parts, rows, 5);
+            let cell = load(&generated);
+            assert_eq!(generated.groups.len(), rows);
+            assert!(generated.groups.iter().all(|g| g.len() >= MIN_COUPLED_PARTS), "{:?}", generated.groups);
+            let group_of = |name: &str| generated.groups.iter().position(|g| g.iter().any(|n| n == name));
+            for p in &generated.precedences {
+                assert_eq!(group_of(&p.before), group_of(&p.after), "{p:?}");
+            }
+            let places: Vec<_> = cell
+                .parts
+                .iter()
+                .flat_map(|p| [p.initial, p.goal].map(|pose| (group_of(&p.name), pose.translation.vector)))
+                .collect();
+            for (i, (g, a)) in places.iter().enumerate() {
+                for (h, b) in &places[i + 1..] {
+                    let distance = (a.xy() - b.xy()).norm();
+                    assert!(g == h || distance >= TILE_GAP + 2.0 * GRIPPER_FOOTPRINT, "{}: {distance:.3} m", cell.name);
+                }
+            }
+        }
     }
 
     #[test]
     fn the_transfer_counts_the_closed_states_of_small_rows() {
         for heights in [vec![0], vec![2, 1], vec![1, 0, 3], vec![2, 2, 1]] {
-            let generated = build_row(Coupled::Bridged, "row", "test", &heights);
+            let generated = build(Coupled::Bridged, "row", "test", std::slice::from_ref(&heights));
             let cell = load(&generated);
             let masks = before_masks(&cell, &generated.precedences);
             assert_eq!(closed_states(&masks).len() as u128, transfer(&heights), "{heights:?}");
@@ -369,7 +428,7 @@ mod tests {
     #[test]
     fn the_twin_finds_one_group_whose_counts_follow_the_precedences() {
         for (kind, seed) in [(Coupled::Bridged, 0), (Coupled::Capped, 1)] {
-            let generated = coupled(kind, 12, seed);
+            let generated = coupled(kind, 12, 1, seed);
             let cell = load(&generated);
             let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
             let map = twin_sim::explore_by_keys(&twin, 2, &twin_sim::key_map::Limits::default(), &|_, _| {});

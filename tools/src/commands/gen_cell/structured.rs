@@ -70,7 +70,7 @@ pub(super) const KIT_SEPARATION: f64 = 0.1;
 /// everything a skill of the tile can touch below the travel height.
 pub(super) const GRIPPER_FOOTPRINT: f64 = 0.05;
 /// Clear distance between the reaches of two tiles.
-const TILE_GAP: f64 = 0.1;
+pub(super) const TILE_GAP: f64 = 0.1;
 
 /// One kind of structure, with what the seed chose for it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
