@@ -67,7 +67,7 @@ pub(crate) struct GroupFigures {
 
 /// Completions of one layer: machine integers while they fit, which they do but for groups with astronomically
 /// many orders; then the pass runs again in big integers.
-trait Tally: Clone + Zero + One {
+trait Tally: Clone + Zero + One + Send + Sync {
     fn checked_sum(&self, other: &Self) -> Option<Self>;
     fn to_big(&self) -> BigUint;
 }
@@ -98,8 +98,9 @@ pub(crate) fn count_layers(
     layers: &[Layer],
     group: AssemblyState,
     keep: bool,
+    jobs: usize,
 ) -> (GroupFigures, Option<BTreeMap<AssemblyState, GroupState>>) {
-    count_with::<u128>(layers, group, keep)
+    count_with::<u128>(layers, group, keep, jobs)
 }
 
 /// `count_layers` with `S` as the machine integer of the fuller layers.
@@ -107,6 +108,7 @@ fn count_with<S: Tally>(
     layers: &[Layer],
     group: AssemblyState,
     keep: bool,
+    jobs: usize,
 ) -> (GroupFigures, Option<BTreeMap<AssemblyState, GroupState>>) {
     let size = group.count();
     let mut figures = GroupFigures {
@@ -126,16 +128,16 @@ fn count_with<S: Tally>(
     let mut next: (&[u64], Completions<S>) = (&[], Completions::Small(Vec::new()));
     for layer in layers.iter().rev() {
         let completions = match &next.1 {
-            Completions::Small(after) => match pass::<S>(layer, next.0, after, group.0) {
+            Completions::Small(after) => match layer_pass::<S>(layer, next.0, after, group.0, jobs) {
                 Some((counts, t)) => (Completions::Small(counts), t),
                 None => {
                     let after: Vec<BigUint> = after.iter().map(Tally::to_big).collect();
-                    let (counts, t) = big_pass(layer, next.0, &after, group.0);
+                    let (counts, t) = big_pass(layer, next.0, &after, group.0, jobs);
                     (Completions::Big(counts), t)
                 }
             },
             Completions::Big(after) => {
-                let (counts, t) = big_pass(layer, next.0, after, group.0);
+                let (counts, t) = big_pass(layer, next.0, after, group.0, jobs);
                 (Completions::Big(counts), t)
             }
         };
@@ -198,22 +200,50 @@ impl LayerTally {
     }
 }
 
-fn big_pass(layer: &Layer, next: &[u64], after: &[BigUint], group: u64) -> (Vec<BigUint>, LayerTally) {
+fn big_pass(layer: &Layer, next: &[u64], after: &[BigUint], group: u64, jobs: usize) -> (Vec<BigUint>, LayerTally) {
     // Big integers do not overflow, so the pass always gives its counts.
-    pass::<BigUint>(layer, next, after, group)
+    layer_pass::<BigUint>(layer, next, after, group, jobs)
         .unwrap_or_else(|| (vec![BigUint::zero(); layer.states.len()], LayerTally::default()))
 }
 
-/// The completions of each state of `layer` from those of the next layer (`next`, `after`), and the layer's
-/// tally; None when a count overflows `T`.
-fn pass<T: Tally>(layer: &Layer, next: &[u64], after: &[T], group: u64) -> Option<(Vec<T>, LayerTally)> {
+/// `pass` over `jobs` threads, each a contiguous part of the layer; the same result for any number.
+fn layer_pass<T: Tally>(
+    layer: &Layer,
+    next: &[u64],
+    after: &[T],
+    group: u64,
+    jobs: usize,
+) -> Option<(Vec<T>, LayerTally)> {
+    let chunk = layer.states.len().div_ceil(jobs.max(1)).max(1 << 14);
+    let parts: Vec<(&[u64], &[u64])> = layer.states.chunks(chunk).zip(layer.successes.chunks(chunk)).collect();
+    let passes = super::map_in_threads(parts, jobs, |(states, successes)| pass(states, successes, next, after, group));
+    let mut completions = Vec::with_capacity(layer.states.len());
+    let mut tally = LayerTally::default();
+    for part in passes {
+        let (counts, t) = part?;
+        completions.extend(counts);
+        tally.add(&t);
+    }
+    Some((completions, tally))
+}
+
+/// The completions of each of `states` (with their `successes`) from those of the next layer (`next`, `after`),
+/// and their tally; None when a count overflows `T`.
+fn pass<T: Tally>(
+    states: &[u64],
+    successes: &[u64],
+    next: &[u64],
+    after: &[T],
+    group: u64,
+) -> Option<(Vec<T>, LayerTally)> {
     let size = group.count_ones();
     let mut tally = LayerTally::default();
-    let mut completions: Vec<T> = Vec::with_capacity(layer.states.len());
+    let mut completions: Vec<T> = Vec::with_capacity(states.len());
     // The successors through one skill rise with the states (adding one bit keeps the order of the states without
-    // it), so each skill's place in the next layer only moves forward.
-    let mut cursors = [0usize; 64];
-    for (&state, &successes) in layer.states.iter().zip(&layer.successes) {
+    // it), so each skill's place in the next layer only moves forward, from where the first state would stand.
+    let start = states.first().map_or(0, |first| next.partition_point(|s| s < first));
+    let mut cursors = [start; 64];
+    for (&state, &successes) in states.iter().zip(successes) {
         let mut sum = if state == group { T::one() } else { T::zero() };
         let mut bits = successes;
         while bits != 0 {
@@ -347,7 +377,7 @@ mod tests {
     }
 
     fn group(parts: u64, states: &[(u64, u64)]) -> Group {
-        let (figures, states) = count_layers(&layers(states), AssemblyState(parts), true);
+        let (figures, states) = count_layers(&layers(states), AssemblyState(parts), true, 2);
         Group { parts: AssemblyState(parts), states, figures: Some(figures) }
     }
 
@@ -428,9 +458,9 @@ mod tests {
         let layers = layers(&states);
         // The layer of one part placed completes in 5! = 120 orders each, within a u8; the empty state's 720 not.
         let ones: Vec<u8> = vec![120; layers[1].states.len()];
-        assert!(pass::<u8>(&layers[0], &layers[1].states, &ones, full).is_none());
-        let (figures, map) = count_with::<u8>(&layers, AssemblyState(full), true);
-        assert_eq!(figures, count_layers(&layers, AssemblyState(full), false).0);
+        assert!(pass::<u8>(&layers[0].states, &layers[0].successes, &layers[1].states, &ones, full).is_none());
+        let (figures, map) = count_with::<u8>(&layers, AssemblyState(full), true, 1);
+        assert_eq!(figures, count_layers(&layers, AssemblyState(full), false, 2).0);
         assert_eq!(figures.complete, BigUint::from(720u32));
         assert_eq!(figures.reachable, BigUint::from(64u32));
         assert_eq!(figures.feasible, BigUint::from(6u32 * 32));
@@ -441,13 +471,27 @@ mod tests {
         }
     }
 
+    /// Seventeen parts in any order: its middle layers are split between threads, and the figures do not depend
+    /// on how.
+    #[test]
+    fn a_layer_split_between_threads_counts_the_same() {
+        let full = (1u64 << 17) - 1;
+        let states: Vec<(u64, u64)> = (0..=full).map(|s| (s, !s & full)).collect();
+        let layers = layers(&states);
+        assert!(layers.iter().any(|l| l.states.len() > 1 << 14), "a layer large enough to split");
+        let (one, _) = count_layers(&layers, AssemblyState(full), false, 1);
+        let (three, _) = count_layers(&layers, AssemblyState(full), false, 3);
+        assert_eq!(one.complete, factorial(17));
+        assert_eq!(one, three);
+    }
+
     /// Eight parts in any order: 8! orders.
     #[test]
     fn eight_free_parts_have_eight_factorial_orders() {
         let full = 0b1111_1111u64;
         let states: Vec<(u64, u64)> = (0..=full).map(|s| (s, !s & full)).collect();
         let layers = layers(&states);
-        let (figures, _) = count_layers(&layers, AssemblyState(full), false);
+        let (figures, _) = count_layers(&layers, AssemblyState(full), false, 2);
         assert_eq!(figures.complete, factorial(8));
     }
 }

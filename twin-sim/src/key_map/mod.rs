@@ -253,7 +253,7 @@ fn walk_group(
             limits.states_kept_per_group,
         ));
     }
-    let (figures, states) = counts::count_layers(&layers, group, keep);
+    let (figures, states) = counts::count_layers(&layers, group, keep, jobs);
     Group { parts: group, states, figures: Some(figures) }
 }
 
@@ -345,7 +345,7 @@ fn merge_two(a: &[u64], b: &[u64]) -> Vec<u64> {
 }
 
 /// `work` mapped by `f` over up to `jobs` threads, each a contiguous share, the results in the order of `work`.
-fn map_in_threads<T: Send, R: Send>(work: Vec<T>, jobs: usize, f: impl Fn(T) -> R + Sync) -> Vec<R> {
+pub(crate) fn map_in_threads<T: Send, R: Send>(work: Vec<T>, jobs: usize, f: impl Fn(T) -> R + Sync) -> Vec<R> {
     let threads = jobs.max(1).min(work.len());
     if threads <= 1 {
         return work.into_iter().map(f).collect();
@@ -407,12 +407,10 @@ impl Outcomes {
             }
             let mut bits = [0u32; 256];
             for (value, index) in bits.iter_mut().enumerate() {
-                let mut r = rank;
-                for bit in (0..8).filter(|b| mask & 1 << b != 0) {
+                for (r, bit) in (rank..).zip((0..8).filter(|b| mask & 1 << b != 0)) {
                     if value & 1 << bit != 0 {
                         *index |= 1 << r;
                     }
-                    r += 1;
                 }
             }
             rank += mask.count_ones();

@@ -109,10 +109,14 @@ pub fn coupled(kind: Coupled, parts: usize, rows: usize, seed: u64) -> Generated
     let rows = rows.max(1);
     let heights: Vec<Vec<usize>> =
         (0..rows).map(|r| stack_heights(kind, parts / rows + usize::from(r < parts % rows), &mut rng)).collect();
-    let rows_flag = if rows == default_rows(parts) { String::new() } else { format!(" --rows {rows}") };
+    let (rows_flag, rows_name) = if rows == default_rows(parts) {
+        (String::new(), String::new())
+    } else {
+        (format!(" --rows {rows}"), format!("-{rows}rows"))
+    };
     build(
         kind,
-        &format!("{}-{parts}-{seed}", kind.name()),
+        &format!("{}-{parts}{rows_name}-{seed}", kind.name()),
         &format!("gen-cell {} --parts {parts}{rows_flag} --seed {seed}", kind.name()),
         &heights,
     )
