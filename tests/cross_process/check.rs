@@ -157,6 +157,12 @@ fn gen_cell_says_which_flag_is_wrong_and_why() {
         (&["structured", "--parts", "4", "--pegs", "3"], &["--pegs is not an option of a structured cell"]),
         (&["pegboard", "--pegs", "63"], &["--pegs", "between 1 and 62", "got 63"]),
         (&["pegboard", "--pegs", "3", "--seed", "1"], &["--seed is not an option of a pegboard cell"]),
+        (&["bridged", "--parts", "11"], &["--parts", "between 12", "and 64", "got 11"]),
+        (&["capped", "--parts", "65"], &["--parts", "between 12", "and 64", "got 65"]),
+        (&["capped", "--rows", "2"], &["a capped cell needs --parts N"]),
+        (&["bridged", "--parts", "24", "--rows", "3"], &["--rows must be between 1 and 2 for 24 parts", "got 3"]),
+        (&["bridged", "--parts", "24", "--pegs", "3"], &["--pegs is not an option of a bridged cell"]),
+        (&["structured", "--parts", "24", "--rows", "2"], &["--rows is not an option of a structured cell"]),
     ] {
         let result = run(TWINPLAN, &[&["gen-cell"], args, &["--out", &out]].concat());
         assert_eq!(result.code, Some(2), "{args:?}: {}", result.stderr);
@@ -175,5 +181,14 @@ fn gen_cell_says_which_flag_is_wrong_and_why() {
     assert_eq!(std::fs::read(dir.join("cell.toml")).expect("the cell again"), text);
     let check = run(TWINPLAN, &["check", "--cell", &dir.join("cell.toml").display().to_string()]);
     assert_eq!(check.code, Some(0), "{}", check.stderr);
+    // The coupled kinds' cells pass check too, in one row and in several.
+    for args in
+        [&["bridged", "--parts", "64", "--rows", "1"][..], &["capped", "--parts", "64"], &["bridged", "--parts", "12"]]
+    {
+        let written = run(TWINPLAN, &[&["gen-cell"], args, &["--out", &out]].concat());
+        assert_eq!(written.code, Some(0), "{args:?}: {}", written.stderr);
+        let check = run(TWINPLAN, &["check", "--cell", &dir.join("cell.toml").display().to_string()]);
+        assert_eq!(check.code, Some(0), "{args:?}: {}", check.stderr);
+    }
     let _ = std::fs::remove_dir_all(dir);
 }
