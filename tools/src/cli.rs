@@ -523,6 +523,10 @@ pub struct FeasibilityArgs {
     /// exactly (16 bytes a state while it is counted); a larger group's figures become bounds.
     #[arg(long, default_value_t = twin_sim::key_map::STATES_PER_GROUP, value_name = "N")]
     pub max_states: usize,
+    /// The most states of one group kept to check the transits on its complete paths (the check goes through the
+    /// group's states once for each pair of its skills); a larger group is counted exactly, its transits unchecked.
+    #[arg(long, default_value_t = twin_sim::key_map::STATES_KEPT_FOR_TRANSITS, value_name = "N")]
+    pub kept_states: usize,
 }
 
 #[derive(Debug, Args)]

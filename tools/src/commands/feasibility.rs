@@ -164,7 +164,8 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
     let cell = &loaded.cell;
     let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?;
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
-    let limits = Limits { states_per_group: args.max_states, ..Limits::default() };
+    let limits =
+        Limits { states_per_group: args.max_states, states_kept_per_group: args.kept_states, ..Limits::default() };
     let progress = counter(global, "evaluating");
     let started = Instant::now();
     let map = explore_by_keys(&twin, jobs, &limits, &|done, known| progress.update(done, known));

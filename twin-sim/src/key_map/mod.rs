@@ -49,8 +49,13 @@ pub struct Limits {
 pub const STATES_PER_GROUP: usize = 1 << 27;
 
 /// The default most states of one group kept as a map: 2^21, about 2 million, some 100 bytes each with their
-/// completions as big integers, and what the transits' walk over pairs of skills can go through.
+/// completions as big integers; what the planner's truth walks.
 pub const STATES_KEPT_PER_GROUP: usize = 1 << 21;
+
+/// The most states of one group that `feasibility` keeps by default to check its transits: the transits' walk goes
+/// through the group's states once for each pair of its skills, so a group of 32 parts and 150 000 states takes
+/// about a minute on two cores, one of 40 parts and 2 million states several.
+pub const STATES_KEPT_FOR_TRANSITS: usize = 1 << 16;
 
 impl Default for Limits {
     fn default() -> Limits {
