@@ -27,7 +27,10 @@
 //! under all, and the rest are dead ends. The seed chooses which beams carry the taller stacks.
 //!
 //! The parts wait in a kit in front of the row, on a grid whose neighbours are apart by more than the open
-//! gripper's reach, and every move between the kit and the row happens 25 cm up, above the tallest stack.
+//! gripper's reach, and every move between the kit and the row happens 25 cm up, above the tallest stack. A cell
+//! of several rows (`--rows`) puts them one behind the other, each with its kit, apart by more than two grippers'
+//! reach and the gap between tiles: each row is then its own group, and the cell's counts are the composition of
+//! the rows'.
 
 use planner::SeededRng;
 
