@@ -425,18 +425,24 @@ pub struct PlannerArgs {
 
 #[derive(Debug, Args)]
 pub struct GenCellArgs {
-    /// The kind of cell: `pegboard` (a plate, pegs and a cover) or `structured` (independent groups of stacks,
-    /// pins with caps, covers on posts and finger traps).
+    /// The kind of cell: `pegboard` (a plate, pegs and a cover), `structured` (independent groups of stacks,
+    /// pins with caps, covers on posts and finger traps), `bridged` (one row of posts bridged by beams with
+    /// stacks on them, every part in one interaction group) or `capped` (the same row with caps over the beams'
+    /// ends on the inner posts, trapping the fingers that place the stacks).
     #[arg(value_enum)]
     pub kind: GeneratedCell,
     /// How many pegs (pegboard only).
     #[arg(long)]
     pub pegs: Option<usize>,
-    /// How many parts, 1 to 48 (structured only).
+    /// How many parts: 1 to 48 (structured), 12 to 64 (bridged, capped).
     #[arg(long)]
     pub parts: Option<usize>,
-    /// The seed that chooses the structures and their places (structured only; the same seed writes the same
-    /// text).
+    /// How many rows, each one group of at least 12 parts (bridged and capped; default: one row for up to 48
+    /// parts, else as many as keep each within 48).
+    #[arg(long)]
+    pub rows: Option<usize>,
+    /// The seed that chooses the structures and their places (structured, bridged and capped; the same seed writes the
+    /// same text).
     #[arg(long)]
     pub seed: Option<u64>,
     /// The folder to write `cell.toml` into.
@@ -516,6 +522,8 @@ pub enum Reset {
 pub enum GeneratedCell {
     Pegboard,
     Structured,
+    Bridged,
+    Capped,
 }
 
 #[derive(Debug, Args)]
@@ -532,10 +540,14 @@ pub struct FeasibilityArgs {
     /// --list, a twin's every answer.
     #[arg(long)]
     pub list_transits: bool,
-    /// The most reachable states one group of interacting parts may have for its states to be walked; a larger
-    /// group's figures become bounds.
-    #[arg(long, default_value_t = 1 << 21, value_name = "N")]
+    /// The most reachable states one group of interacting parts may have for its states to be walked and counted
+    /// exactly (16 bytes a state while it is counted); a larger group's figures become bounds.
+    #[arg(long, default_value_t = twin_sim::key_map::STATES_PER_GROUP, value_name = "N")]
     pub max_states: usize,
+    /// The most states of one group kept to check the transits on its complete paths (the check goes through the
+    /// group's states once for each pair of its skills); a larger group is counted exactly, its transits unchecked.
+    #[arg(long, default_value_t = twin_sim::key_map::STATES_KEPT_FOR_TRANSITS, value_name = "N")]
+    pub kept_states: usize,
 }
 
 #[derive(Debug, Args)]
