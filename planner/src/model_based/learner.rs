@@ -187,8 +187,7 @@ impl ModelLearner {
             } else {
                 (est.mean, searched::greedy_limits())
             };
-            let found =
-                searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &costs, limits, &mut 0)?;
+            let found = searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &costs, limits, &mut 0)?;
             self.next_proof = Some(PlanProof::of(&found));
             return Ok(found.plan.map(|(p, _)| p));
         }

@@ -107,13 +107,7 @@ pub(super) fn best_plan_from<S>(
     let parts = ls.parts();
     let cost = pair_cost(parts, pair_costs);
     let costs = ruled_costs(ls, &cost);
-    best_plan(
-        parts,
-        at,
-        &costs,
-        &mut |node| steps(ls, twin, pretrained, failed, node, new_failures),
-        limits,
-    )
+    best_plan(parts, at, &costs, &mut |node| steps(ls, twin, pretrained, failed, node, new_failures), limits)
 }
 
 /// The fastest complete plan under `pair_costs` (by [`super::pair_index`]) over what the twin passes, with its
