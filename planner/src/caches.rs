@@ -408,6 +408,83 @@ mod tests {
     use super::*;
     use ipc_types::EvidenceKind;
 
+    /// A world of `parts` skills whose every key is recorded: skill `k` needs the parts of `needs[k]` and fails
+    /// once any part of `closed_by[k]` is in place.
+    fn ruled_world(parts: usize, needs: &[u64], closed_by: &[u64]) -> EvaluationCache {
+        let mut cache = EvaluationCache::default();
+        let set = AssemblyState::full(parts);
+        for k in 0..parts {
+            let skill = PartId(k as u8);
+            for bits in 0..(1u64 << parts) {
+                if bits & (1 << k) != 0 {
+                    continue;
+                }
+                let ok = bits & needs[k] == needs[k] && bits & closed_by[k] == 0;
+                let result = if ok {
+                    Evaluated::success()
+                } else {
+                    Evaluated::failure(Outcome::Collision, Evidence::new(EvidenceKind::Contact, "ruled"))
+                };
+                cache.insert_skill(1, AssemblyState(bits), skill, result.within(set));
+            }
+        }
+        cache
+    }
+
+    #[test]
+    fn a_pair_ruled_out_by_the_keys_is_in_no_complete_order() {
+        let parts = 6;
+        let mut ruled_out = 0;
+        for seed in 0..20u64 {
+            let mut rng = crate::rng::SeededRng::from_seed(seed);
+            let (mut needs, mut closed_by) = (vec![0u64; parts], vec![0u64; parts]);
+            for k in 0..parts {
+                for j in 0..parts {
+                    let r = rng.unit();
+                    if j < k && r < 0.2 {
+                        needs[k] |= 1 << j;
+                    } else if j != k && r > 0.85 {
+                        closed_by[k] |= 1 << j;
+                    }
+                }
+            }
+            let cache = ruled_world(parts, &needs, &closed_by);
+            // Every complete order, by brute force over the permutations.
+            let mut adjacent = std::collections::BTreeSet::new();
+            let mut order: Vec<usize> = (0..parts).collect();
+            permutations(&mut order, 0, &mut |p: &[usize]| {
+                let mut state = 0u64;
+                for &k in p {
+                    if state & needs[k] != needs[k] || state & closed_by[k] != 0 {
+                        return;
+                    }
+                    state |= 1 << k;
+                }
+                adjacent.extend(p.windows(2).map(|w| (w[0], w[1])));
+            });
+            for j in 0..parts {
+                for k in (0..parts).filter(|&k| k != j) {
+                    let may = cache.may_follow(1, PartId(j as u8), PartId(k as u8), false);
+                    assert!(may || !adjacent.contains(&(j, k)), "seed {seed}: {j} then {k} is in a complete order");
+                    ruled_out += usize::from(!may);
+                }
+            }
+        }
+        assert!(ruled_out > 0, "the rules ruled no pair out: the test shows nothing");
+    }
+
+    fn permutations(items: &mut Vec<usize>, from: usize, visit: &mut dyn FnMut(&[usize])) {
+        if from == items.len() {
+            visit(items);
+            return;
+        }
+        for i in from..items.len() {
+            items.swap(from, i);
+            permutations(items, from + 1, visit);
+            items.swap(from, i);
+        }
+    }
+
     #[test]
     fn welford_matches_the_two_pass_figures() {
         let xs = [4.0, 7.0, 13.0, 16.0, 1e-3, 5.5];

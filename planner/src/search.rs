@@ -793,6 +793,39 @@ mod tests {
     }
 
     #[test]
+    fn a_search_with_no_budget_still_answers_with_a_plan_wherever_one_exists() {
+        for parts in [6usize, 10, 14] {
+            for seed in 0..10u64 {
+                let (pair_costs, rules) = problem(parts, seed);
+                let cost =
+                    |last: Option<PartId>, k: PartId| pair_costs[last.map_or(0, |j| j.index() + 1) * parts + k.index()];
+                let feasible = feasible_by(&rules, parts);
+                let costs = Costs::new(parts, &cost);
+                let full = best_plan_over_known(
+                    parts,
+                    EtState::START,
+                    &costs,
+                    &mut |at| feasible(at),
+                    SearchLimits::default(),
+                );
+                assert!(full.proven);
+                let none = SearchLimits { expansions: 0, ..SearchLimits::default() };
+                let stopped = best_plan_over_known(parts, EtState::START, &costs, &mut |at| feasible(at), none);
+                // The dive alone is complete: it has a plan exactly where one exists, and a feasible one.
+                assert_eq!(stopped.plan.is_some(), full.plan.is_some(), "{parts} parts, seed {seed}");
+                if let (Some((plan, c)), Some((_, best))) = (&stopped.plan, &full.plan) {
+                    let mut at = EtState::START;
+                    for &k in plan {
+                        assert!(feasible(at).contains(&k), "{parts} parts, seed {seed}: {plan:?}");
+                        at = at.after(k);
+                    }
+                    assert!(*c >= best - 1e-9 && stopped.lower_bound <= best + 1e-9);
+                }
+            }
+        }
+    }
+
+    #[test]
     fn a_stopped_search_answers_with_its_incumbent_and_a_true_gap() {
         let parts = 12;
         let (pair_costs, _) = problem(parts, 3);
