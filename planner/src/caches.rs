@@ -63,6 +63,10 @@ pub struct EvaluationCache {
     transits: BTreeMap<TransitEntry, Evaluated>,
     /// The interaction sets answered per (fingerprint, skill), so that a lookup masks the state by each.
     skill_sets: SetsOf<(u64, PartId)>,
+    /// Per fingerprint, each skill's one set (by skill id; None: no answer yet, or more than one set), derived from
+    /// `skill_sets`: the searches ask it for every step of every node, where a map look-up per skill would cost
+    /// more than the rest of the step.
+    single_sets: BTreeMap<u64, Vec<Option<AssemblyState>>>,
     transit_sets: SetsOf<(u64, Option<PartId>, PartId)>,
     stamp: Stamp,
 }
@@ -81,6 +85,10 @@ impl From<StoredEvaluations> for EvaluationCache {
         let mut cache = EvaluationCache::default();
         for (fp, skill, set, _) in stored.skills.keys() {
             cache.skill_sets.entry((*fp, *skill)).or_default().insert(*set);
+        }
+        let keys: Vec<(u64, PartId)> = cache.skill_sets.keys().copied().collect();
+        for (fp, skill) in keys {
+            cache.update_single_set(fp, skill);
         }
         for (fp, last, skill, set, _) in stored.transits.keys() {
             cache.transit_sets.entry((*fp, *last, *skill)).or_default().insert(*set);
@@ -131,7 +139,9 @@ impl EvaluationCache {
             return false;
         }
         let set = result.interaction_set;
-        self.skill_sets.entry((fingerprint, skill)).or_default().insert(set);
+        if self.skill_sets.entry((fingerprint, skill)).or_default().insert(set) {
+            self.update_single_set(fingerprint, skill);
+        }
         self.skills.insert((fingerprint, skill, set, state.masked(set)), result);
         self.stamp = Stamp::fresh();
         true
@@ -166,8 +176,16 @@ impl EvaluationCache {
     /// The one interaction set `skill`'s answers hold over, where they all hold over the same one (None where the
     /// twin answered nothing for it, or with more than one set, as after a fall-back to the full scene).
     pub fn skill_set(&self, fingerprint: u64, skill: PartId) -> Option<AssemblyState> {
-        let sets = self.skill_sets.get(&(fingerprint, skill))?;
-        if sets.len() == 1 { sets.iter().next().copied() } else { None }
+        self.single_sets.get(&fingerprint)?.get(skill.index()).copied().flatten()
+    }
+
+    fn update_single_set(&mut self, fingerprint: u64, skill: PartId) {
+        let single = self.skill_sets.get(&(fingerprint, skill)).filter(|s| s.len() == 1).and_then(|s| s.first());
+        let sets = self.single_sets.entry(fingerprint).or_default();
+        if sets.len() <= skill.index() {
+            sets.resize(skill.index() + 1, None);
+        }
+        sets[skill.index()] = single.copied();
     }
 
     /// Every recorded answer of `skill` over `set`, by key.
@@ -282,8 +300,9 @@ impl EvaluationCache {
     ) -> bool {
         let next = state.with(skill);
         let later = AssemblyState(AssemblyState::full(parts).0 & !next.0);
+        let Some(sets) = self.single_sets.get(&fingerprint) else { return true };
         later.parts().all(|other| {
-            !self.skill_set(fingerprint, other).is_some_and(|set| set.contains(skill))
+            !sets.get(other.index()).copied().flatten().is_some_and(|set| set.contains(skill))
                 || self.can_still_succeed(fingerprint, next, later, other, absent_fails)
         })
     }
