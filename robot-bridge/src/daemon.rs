@@ -330,7 +330,9 @@ pub fn serve<C: Controller>(
                 options.tick,
             )
             .map_err(failure("waitset wait", &requested_name))?;
-        if matches!(run, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+        // `Interrupt` is any signal cutting the wait short, a SIGCONT after a SIGSTOP included: a wake-up. A
+        // SIGTERM or SIGINT among them is seen as `TerminationRequest` by the next wait, before it blocks.
+        if run == WaitSetRunResult::TerminationRequest {
             ipc_services::supervision::stopping();
             tracing::info!(
                 executed = bridge.executed,

@@ -22,6 +22,7 @@ mod python;
 mod report;
 mod run;
 mod security;
+mod signals;
 mod sim;
 mod soak;
 mod systemd;

@@ -31,6 +31,9 @@ fn main() -> ExitCode {
         Ok(filter) => logging::init(filter),
         Err(why) => return Failure::BadInput(anyhow::anyhow!(why)).report(&cli.global),
     }
+    if matches!(cli.command, Command::Planner(_) | Command::Bridge(_) | Command::Sim(_) | Command::Run(_)) {
+        private_files();
+    }
     let result = match &cli.command {
         Command::Check => commands::check::run(&cli.global),
         Command::Eval(args) => commands::eval::run(&cli.global, args),
@@ -65,3 +68,10 @@ fn main() -> ExitCode {
 
 // `Failure` is the binary's error type; commands return it so the exit code is decided in one place.
 type Outcome = Result<(), Failure>;
+
+/// The daemon roles and `run` keep what was learned (journal, outbox, snapshot, logs) readable by their own user
+/// only, however they are started: by the units (whose `UMask=0077` says the same), by `run`, or by hand. Every
+/// folder they create is 0700 and every file 0600; the children `run` starts inherit the mask.
+fn private_files() {
+    rustix::process::umask(rustix::fs::Mode::from_raw_mode(0o077));
+}

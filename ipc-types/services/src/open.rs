@@ -61,6 +61,20 @@ pub enum ServeError {
     Service(#[from] ServiceError),
 }
 
+/// Waits on `listener` up to `timeout`. A signal that cuts the wait short (SIGTERM or SIGINT, whose request the
+/// caller's next termination check sees; SIGCONT after a SIGSTOP) is an early wake-up, never an error: only a
+/// broken listener is.
+pub fn wait_on(
+    listener: &iceoryx2::port::listener::Listener<ipc::Service>,
+    timeout: std::time::Duration,
+    name: &str,
+) -> Result<(), ServiceError> {
+    match listener.timed_wait(|_| {}, timeout) {
+        Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
+        Err(e) => Err(ServiceError::new("wait", name, e)),
+    }
+}
+
 /// A `map_err` adapter: `port.create().map_err(failure("listener", &name))?`.
 pub fn failure<'a, E: std::fmt::Debug>(what: &'static str, name: &'a str) -> impl FnOnce(E) -> ServiceError + 'a {
     move |e| ServiceError::new(what, name, e)

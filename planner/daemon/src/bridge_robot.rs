@@ -466,7 +466,7 @@ impl BridgeRobot {
                 return Ok(Exchange::TimedOut);
             }
             let listen = self.names.bridge_answered();
-            self.answered.timed_wait(|_| {}, (deadline - now).min(POLL)).map_err(failure("wait", &listen))?;
+            ipc_services::open::wait_on(&self.answered, (deadline - now).min(POLL), &listen)?;
         }
     }
 

@@ -286,7 +286,7 @@ impl IpcTwin {
                 waiting_since = Some(Instant::now());
             }
             let name = self.names.announced();
-            self.announced.timed_wait(|_| {}, Duration::from_millis(200)).map_err(failure("wait", &name))?;
+            open::wait_on(&self.announced, Duration::from_millis(200), &name)?;
         }
     }
 
@@ -439,9 +439,7 @@ impl IpcTwin {
                 }
                 return Ok(Exchange::Retry);
             }
-            self.answered
-                .timed_wait(|_| {}, (deadline - now).min(Duration::from_millis(50)))
-                .map_err(failure("wait", &answered_name))?;
+            open::wait_on(&self.answered, (deadline - now).min(Duration::from_millis(50)), &answered_name)?;
         }
     }
 

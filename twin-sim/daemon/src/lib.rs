@@ -108,7 +108,9 @@ pub fn serve(cell: &Cell, options: &SimOptions) -> Result<SimExit, DaemonError> 
                 options.tick,
             )
             .map_err(failure("waitset wait", &requested_name))?;
-        if matches!(run, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+        // `Interrupt` is any signal cutting the wait short, a SIGCONT after a SIGSTOP included: a wake-up. A
+        // SIGTERM or SIGINT among them is seen as `TerminationRequest` by the next wait, before it blocks.
+        if run == WaitSetRunResult::TerminationRequest {
             ipc_services::supervision::stopping();
             tracing::info!(instance, served, "simulator stopping on a termination request");
             return Ok(SimExit::TerminationRequested);

@@ -1,0 +1,103 @@
+//! Clean ends: SIGTERM and SIGINT end a role with status 0 in whatever it waits for, a SIGSTOP then SIGCONT only
+//! delays it, and what a role started by hand writes is readable by its user only.
+
+use std::os::unix::fs::PermissionsExt;
+use std::path::Path;
+use std::time::Duration;
+
+use twinplan_tests::ipc::IpcWorld;
+use twinplan_tests::process::{Daemon, Signal};
+
+use crate::TWINPLAN;
+
+fn start(world: &IpcWorld, name: &str, args: &[&str]) -> Daemon {
+    let mut env = world.env();
+    env.push(("TWINPLAN_LOG", "info".to_string()));
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    Daemon::start(name, TWINPLAN, args, &env, &world.path(&format!("{name}.log")))
+}
+
+/// A planner with no simulator: it waits for one, in an iceoryx2 wait, for as long as it lives.
+fn waiting_planner(world: &IpcWorld) -> Daemon {
+    let data = world.path("data").display().to_string();
+    let planner = start(world, "planner", &["planner", "--data", &data, "--seed", "3"]);
+    assert!(
+        planner.wait_for_log("waiting for a simulator of this cell", Duration::from_secs(30)),
+        "the planner waits for a simulator:\n{}",
+        planner.log()
+    );
+    planner
+}
+
+fn assert_ends_cleanly(role: &mut Daemon) {
+    let status =
+        role.wait_for_exit(Duration::from_secs(20)).unwrap_or_else(|| panic!("{} ends:\n{}", role.name, role.log()));
+    let log = role.log();
+    assert_eq!(status.code(), Some(0), "{} ends with status 0: {status:?}\n{log}", role.name);
+    assert!(!log.contains("this is a bug"), "an end by a signal is no bug:\n{log}");
+}
+
+#[test]
+fn sigterm_and_sigint_end_a_planner_waiting_for_simulators_with_status_0() {
+    for signal in [Signal::TERM, Signal::INT] {
+        let world = IpcWorld::new(&format!("signal-{}", signal.as_raw()));
+        let mut planner = waiting_planner(&world);
+        // Inside the wait, not between two of them: a wait lasts 200 ms and the signal lands at a random point.
+        std::thread::sleep(Duration::from_millis(350));
+        planner.signal(signal);
+        assert_ends_cleanly(&mut planner);
+    }
+}
+
+#[test]
+fn a_stop_and_a_continue_only_delay_the_planner_and_the_simulator() {
+    let world = IpcWorld::new("stop-continue");
+    let mut planner = waiting_planner(&world);
+    // The simulator in a world of its own, so that the planner goes on waiting.
+    let sim_world = IpcWorld::new("stop-continue-sim");
+    let mut sim = start(&sim_world, "sim", &["sim", "--instance", "0"]);
+    assert!(sim.wait_for_log("simulator serving", Duration::from_secs(30)), "the simulator serves:\n{}", sim.log());
+    for role in [&planner, &sim] {
+        for _ in 0..3 {
+            role.signal(Signal::STOP);
+            std::thread::sleep(Duration::from_millis(300));
+            role.signal(Signal::CONT);
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+    for role in [&mut planner, &mut sim] {
+        assert!(
+            role.wait_for_exit(Duration::from_secs(1)).is_none(),
+            "{} goes on after SIGCONT:\n{}",
+            role.name,
+            role.log()
+        );
+        role.signal(Signal::TERM);
+        assert_ends_cleanly(role);
+    }
+}
+
+fn mode(path: &Path) -> u32 {
+    std::fs::metadata(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())).permissions().mode() & 0o777
+}
+
+#[test]
+fn a_planner_started_by_hand_keeps_its_data_folder_to_its_user() {
+    let world = IpcWorld::new("private-data");
+    let mut planner = waiting_planner(&world);
+    planner.signal(Signal::TERM);
+    assert_ends_cleanly(&mut planner);
+    let data = world.path("data");
+    assert_eq!(mode(&data), 0o700, "the data folder is its user's only");
+    let mut files = 0;
+    for entry in std::fs::read_dir(&data).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_file() {
+            files += 1;
+            assert_eq!(mode(&path), 0o600, "{} is its user's only", path.display());
+        } else if path.is_dir() {
+            assert_eq!(mode(&path), 0o700, "{} is its user's only", path.display());
+        }
+    }
+    assert!(data.join("journal.tpj").exists() && files >= 2, "the planner wrote its journal and more: {files} files");
+}
