@@ -101,3 +101,23 @@ fn a_planner_started_by_hand_keeps_its_data_folder_to_its_user() {
     }
     assert!(data.join("journal.tpj").exists() && files >= 2, "the planner wrote its journal and more: {files} files");
 }
+
+#[test]
+fn a_planner_whose_log_and_output_cannot_be_written_ends_without_a_panic() {
+    let world = IpcWorld::new("full-log");
+    let data = world.path("data").display().to_string();
+    let mut env = world.env();
+    env.push(("TWINPLAN_LOG", "debug".to_string()));
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    // /dev/full: every write fails with ENOSPC, as on a full disk.
+    let full = Path::new("/dev/full");
+    let mut planner =
+        Daemon::start_split("planner", TWINPLAN, &["planner", "--data", &data, "--seed", "3"], &env, full, full);
+    // Long enough to reach its wait for a simulator, logging all the way.
+    std::thread::sleep(Duration::from_secs(3));
+    assert!(planner.wait_for_exit(Duration::ZERO).is_none(), "a log that cannot be written does not stop the planner");
+    planner.signal(Signal::TERM);
+    let status = planner.wait_for_exit(Duration::from_secs(20)).expect("the planner ends on SIGTERM");
+    assert_eq!(status.code(), Some(5), "its summary could not be written: a resource ran out, not a panic: {status:?}");
+    assert!(world.path("data").join("journal.tpj").exists(), "what it keeps is written");
+}

@@ -1,5 +1,6 @@
 //! The exit statuses of docs/codes.md, decided in one place.
 
+use std::io::Write;
 use std::process::ExitCode;
 
 use ipc_types::CellError;
@@ -21,6 +22,9 @@ pub enum Failure {
     /// 4: refused, with the reason (an operator command the planner will not take, a second bridge, a controller
     /// that holds a stop).
     Refused(anyhow::Error),
+    /// 5: a resource ran out (a full disk, a quota, memory, open files): named in the error; starting again cannot
+    /// help until someone makes room.
+    Exhausted(anyhow::Error),
     /// 70: a bug.
     Internal(anyhow::Error),
     /// The command's own document (text or JSON) already says what failed: exit with the inner failure's code
@@ -42,6 +46,7 @@ impl Failure {
             Failure::BadInput(_) | Failure::BadCell(_) => 2,
             Failure::Unreachable(_) => 3,
             Failure::Refused(_) => 4,
+            Failure::Exhausted(_) => EXHAUSTED,
             Failure::Internal(_) => 70,
         }
     }
@@ -54,12 +59,16 @@ impl Failure {
             | Failure::BadInput(e)
             | Failure::Unreachable(e)
             | Failure::Refused(e)
+            | Failure::Exhausted(e)
             | Failure::Internal(e) => format!("{e:#}"),
             Failure::BadCell(e) => e.to_string(),
         };
-        eprintln!("error: {message}");
+        // The error is told on a stderr that may be a file on a full disk: a line that cannot be written is lost,
+        // and the exit code still says what happened.
+        let mut stderr = std::io::stderr();
+        let _ = writeln!(stderr, "error: {message}");
         if let Failure::Internal(_) = self {
-            eprintln!("this is a bug in twinplan: please report it with the command that caused it");
+            let _ = writeln!(stderr, "this is a bug in twinplan: please report it with the command that caused it");
         }
         if global.format == Format::Json {
             let diagnostics: Vec<_> = match self {
@@ -74,9 +83,33 @@ impl Failure {
                 _ => Vec::new(),
             };
             let doc = json!({"error": message, "exit_code": self.code(), "diagnostics": diagnostics});
-            println!("{doc}");
+            let _ = writeln!(std::io::stdout(), "{doc}");
         }
         ExitCode::from(self.code())
+    }
+}
+
+/// The exit status of a process that ran out of a resource (docs/codes.md); `run` does not restart a role that
+/// ends with it.
+pub const EXHAUSTED: u8 = 5;
+
+/// Whether `e` comes of a resource that ran out: a full disk or quota, a file grown past its limit, no memory, no
+/// file descriptor left.
+pub fn is_exhaustion(e: &std::io::Error) -> bool {
+    use rustix::io::Errno;
+    Errno::from_io_error(e).is_some_and(|n| {
+        matches!(n, Errno::NOSPC | Errno::DQUOT | Errno::FBIG | Errno::NOMEM | Errno::MFILE | Errno::NFILE)
+    })
+}
+
+impl Failure {
+    /// A failure the program did not expect: a resource that ran out somewhere under it (exit 5) or a bug (70).
+    pub fn unexpected(e: anyhow::Error) -> Failure {
+        if e.chain().any(|cause| cause.downcast_ref::<std::io::Error>().is_some_and(is_exhaustion)) {
+            Failure::Exhausted(e)
+        } else {
+            Failure::Internal(e)
+        }
     }
 }
 
@@ -94,6 +127,16 @@ pub fn quiet_on_broken_pipe() {
         // std's message for a failed print: "failed printing to stdout: Broken pipe (os error 32)".
         if message.starts_with("failed printing to std") && message.contains("(os error 32)") {
             end_on_broken_pipe();
+        }
+        // A print to a file on a full disk: the output is lost, which the exit status says; no panic report, which
+        // could not be written either.
+        if message.starts_with("failed printing to std")
+            && [rustix::io::Errno::NOSPC, rustix::io::Errno::DQUOT, rustix::io::Errno::FBIG]
+                .iter()
+                .any(|n| message.contains(&format!("(os error {})", n.raw_os_error())))
+        {
+            let _ = writeln!(std::io::stderr(), "error: the output could not be written: {message}");
+            std::process::exit(i32::from(EXHAUSTED));
         }
         previous(info)
     }));

@@ -37,7 +37,7 @@ pub fn filter(verbose: u8, quiet: bool) -> Result<EnvFilter, String> {
 
 /// Installs the subscriber for `filter`.
 pub fn init(filter: EnvFilter) {
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false);
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(|| LossyStderr).with_target(false);
     if stderr_is_the_journal() {
         builder
             .with_ansi(false)
@@ -48,6 +48,23 @@ pub fn init(filter: EnvFilter) {
     } else {
         // Colour only for a person at a terminal: logs in files stay plain text.
         builder.with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr())).init();
+    }
+}
+
+/// stderr for the logs, where a line that cannot be written (a full disk under a log file, a closed pipe) is lost
+/// rather than an error: a log must never stop a role, and tracing would report the error on stderr itself, by
+/// `eprintln!`, which panics. What the role keeps (journal, outbox) does not go through here and still fails loudly.
+struct LossyStderr;
+
+impl std::io::Write for LossyStderr {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let _ = std::io::stderr().write_all(buf);
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        let _ = std::io::stderr().flush();
+        Ok(())
     }
 }
 

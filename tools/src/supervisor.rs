@@ -13,6 +13,8 @@ use std::time::{Duration, Instant};
 
 use child_process::{Signal, SignalError, die_with_parent, send_signal};
 
+use crate::exit::EXHAUSTED;
+
 const FIRST_BACKOFF: Duration = Duration::from_millis(250);
 const MAX_BACKOFF: Duration = Duration::from_secs(10);
 /// How long a child has to end after SIGTERM before it is killed.
@@ -36,9 +38,11 @@ struct Role {
 /// When a role that ended is started again.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Restart {
-    /// Whatever its exit (simulators, the bridge: they only end when asked).
+    /// Whatever its exit (simulators, the bridge: they only end when asked), but for a resource that ran out
+    /// (status 5).
     Always,
-    /// Unless it succeeded or exited with a status that says starting again cannot help (2 bad input, 4 refused),
+    /// Unless it succeeded or exited with a status that says starting again cannot help (2 bad input, 4 refused,
+    /// 5 a resource ran out),
     /// as systemd's `Restart=on-failure` with `RestartPreventExitStatus=`.
     OnFailure,
     Never,
@@ -47,8 +51,13 @@ pub enum Restart {
 impl Restart {
     fn after(self, status: ExitStatus) -> bool {
         match self {
-            Restart::Always => true,
-            Restart::OnFailure => !status.success() && !matches!(status.code(), Some(1 | 2 | 4)),
+            // A role out of a resource (a full disk) would only fail again, in a loop that never says why.
+            Restart::Always => status.code() != Some(i32::from(EXHAUSTED)),
+            Restart::OnFailure => {
+                !status.success()
+                    && !matches!(status.code(), Some(1 | 2 | 4))
+                    && status.code() != Some(i32::from(EXHAUSTED))
+            }
             Restart::Never => false,
         }
     }
@@ -215,4 +224,25 @@ impl Drop for Supervisor {
 /// Where a role's log goes.
 pub fn log_path(dir: &Path, role: &str) -> PathBuf {
     dir.join(format!("{role}.log"))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::ExitStatus;
+
+    use super::Restart;
+
+    fn exited(code: i32) -> ExitStatus {
+        ExitStatus::from_raw(code << 8)
+    }
+
+    #[test]
+    fn a_role_out_of_a_resource_is_not_restarted() {
+        assert!(!Restart::Always.after(exited(5)), "a full disk is not retried in a loop");
+        assert!(!Restart::OnFailure.after(exited(5)));
+        assert!(Restart::Always.after(exited(70)) && Restart::Always.after(exited(0)));
+        assert!(Restart::OnFailure.after(exited(70)) && Restart::OnFailure.after(ExitStatus::from_raw(9)));
+        assert!(!Restart::OnFailure.after(exited(2)) && !Restart::OnFailure.after(exited(0)));
+    }
 }

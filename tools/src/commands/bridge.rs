@@ -32,7 +32,10 @@ pub fn run(global: &Global, args: &BridgeArgs) -> Outcome {
         Err(e @ BridgeDaemonError::Locked(ipc_services::data_lock::LockError::Held { .. })) => {
             Err(Failure::Refused(anyhow!(e)))
         }
-        Err(e @ BridgeDaemonError::Outbox(_)) => Err(Failure::Failed(anyhow!(e))),
-        Err(e) => Err(Failure::Internal(anyhow!(e))),
+        Err(e @ BridgeDaemonError::Outbox(_)) => match Failure::unexpected(anyhow!(e)) {
+            Failure::Internal(e) => Err(Failure::Failed(e)),
+            exhausted => Err(exhausted),
+        },
+        Err(e) => Err(Failure::unexpected(anyhow!(e))),
     }
 }

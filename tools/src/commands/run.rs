@@ -216,7 +216,14 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
                 Event::Ended { role, status } => {
                     bar.finish_and_clear();
                     sup.stop(&["planner", "bridge"]);
-                    return Err(Failure::Failed(anyhow!("{role} ended ({status}); see {}", logs.display())));
+                    let log = log_path(&logs, &role);
+                    if status.code() == Some(i32::from(crate::exit::EXHAUSTED)) {
+                        return Err(Failure::Exhausted(anyhow!(
+                            "{role} ran out of a resource (a full disk, memory or open files) and was not restarted; see {}",
+                            log.display()
+                        )));
+                    }
+                    return Err(Failure::Failed(anyhow!("{role} ended ({status}); see {}", log.display())));
                 }
                 Event::Died { .. } => {}
             }
@@ -233,6 +240,12 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
     bar.finish_and_clear();
     sup.stop(&["bridge", "controller-sim"]);
     // Exit 1 is the planner's verdict that no complete plan exists; its summary says so, and so does the report.
+    if planner_status.code() == Some(i32::from(crate::exit::EXHAUSTED)) {
+        return Err(Failure::Exhausted(anyhow!(
+            "the planner ran out of a resource (a full disk, memory or open files); what it journalled is kept; see {}",
+            log_path(&logs, "planner").display()
+        )));
+    }
     if !planner_status.success() && planner_status.code() != Some(1) {
         return Err(Failure::Failed(anyhow!(
             "the planner ended {planner_status}; see {}",
