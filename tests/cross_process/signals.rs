@@ -121,3 +121,38 @@ fn a_planner_whose_log_and_output_cannot_be_written_ends_without_a_panic() {
     assert_eq!(status.code(), Some(5), "its summary could not be written: a resource ran out, not a panic: {status:?}");
     assert!(world.path("data").join("journal.tpj").exists(), "what it keeps is written");
 }
+
+/// `chattr +i` on a file, taken back on drop so that the test's folder can be removed.
+struct Immutable(std::path::PathBuf);
+
+impl Immutable {
+    fn set(path: &Path) -> Option<Immutable> {
+        let done = std::process::Command::new("chattr").arg("+i").arg(path).status().is_ok_and(|s| s.success());
+        done.then(|| Immutable(path.to_path_buf()))
+    }
+}
+
+impl Drop for Immutable {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("chattr").arg("-i").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn an_immutable_journal_is_a_bad_environment_not_a_bug() {
+    let world = IpcWorld::new("immutable-journal");
+    let mut planner = waiting_planner(&world);
+    planner.signal(Signal::TERM);
+    assert_ends_cleanly(&mut planner);
+    let journal = world.path("data").join("journal.tpj");
+    let Some(_immutable) = Immutable::set(&journal) else {
+        eprintln!("chattr +i is refused here (not root, or a file system without the flag): the check runs in CI");
+        return;
+    };
+    let data = world.path("data").display().to_string();
+    let mut again = start(&world, "planner-again", &["planner", "--data", &data, "--seed", "3"]);
+    let status = again.wait_for_exit(Duration::from_secs(30)).unwrap_or_else(|| panic!("it ends:\n{}", again.log()));
+    let log = again.log();
+    assert_eq!(status.code(), Some(2), "exit 2, a bad environment: {status:?}\n{log}");
+    assert!(log.contains("journal.tpj") && !log.contains("this is a bug"), "the journal is named:\n{log}");
+}

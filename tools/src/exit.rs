@@ -3,6 +3,7 @@
 use std::io::Write;
 use std::process::ExitCode;
 
+use ipc_services::open::ServiceError;
 use ipc_types::CellError;
 use serde_json::json;
 
@@ -93,6 +94,11 @@ impl Failure {
 /// ends with it.
 pub const EXHAUSTED: u8 = 5;
 
+/// Whether the environment forbids the access: permissions, an immutable file (EPERM), a read-only file system.
+pub fn is_refused_by_the_environment(e: &std::io::Error) -> bool {
+    matches!(e.kind(), std::io::ErrorKind::PermissionDenied | std::io::ErrorKind::ReadOnlyFilesystem)
+}
+
 /// Whether `e` comes of a resource that ran out: a full disk or quota, a file grown past its limit, no memory, no
 /// file descriptor left.
 pub fn is_exhaustion(e: &std::io::Error) -> bool {
@@ -104,12 +110,38 @@ pub fn is_exhaustion(e: &std::io::Error) -> bool {
 
 impl Failure {
     /// A failure the program did not expect: a resource that ran out somewhere under it (exit 5) or a bug (70).
+    /// A failure the program did not expect: a resource that ran out somewhere under it (exit 5), a file the
+    /// environment will not let it write (an immutable file, a read-only file system, another user's file: exit 2),
+    /// or a bug (70).
     pub fn unexpected(e: anyhow::Error) -> Failure {
-        if e.chain().any(|cause| cause.downcast_ref::<std::io::Error>().is_some_and(is_exhaustion)) {
+        let io = |test: fn(&std::io::Error) -> bool| {
+            e.chain().any(|cause| cause.downcast_ref::<std::io::Error>().is_some_and(test))
+        };
+        if io(is_exhaustion) {
             Failure::Exhausted(e)
+        } else if io(is_refused_by_the_environment) {
+            Failure::BadInput(
+                e.context("the environment refused it (permissions, an immutable file, a read-only file system)"),
+            )
         } else {
             Failure::Internal(e)
         }
+    }
+
+    /// An iceoryx2 service that failed: one the environment refuses (another Unix user's services: exit 2), one that
+    /// another live process of this prefix already holds (exit 4), or `None` for a service failing otherwise.
+    pub fn of_service(e: &ServiceError) -> Option<Failure> {
+        if e.why.contains("InsufficientPermissions") || e.why.contains("PermissionDenied") {
+            return Some(Failure::BadInput(anyhow::anyhow!(
+                "{e}: its files belong to another Unix user (run as the process set's user, or with another prefix)"
+            )));
+        }
+        if e.why.contains("ExceedsMaxSupported") {
+            return Some(Failure::Refused(anyhow::anyhow!(
+                "{e}: another live process on this prefix already holds it (a second planner or `run` on the same prefix?)"
+            )));
+        }
+        None
     }
 }
 

@@ -36,6 +36,9 @@ pub fn run(global: &Global, args: &BridgeArgs) -> Outcome {
             Failure::Internal(e) => Err(Failure::Failed(e)),
             exhausted => Err(exhausted),
         },
+        Err(BridgeDaemonError::Service(e)) => {
+            Err(Failure::of_service(&e).unwrap_or_else(|| Failure::Internal(anyhow!(e))))
+        }
         Err(e) => Err(Failure::unexpected(anyhow!(e))),
     }
 }

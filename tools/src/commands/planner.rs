@@ -105,6 +105,7 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
     let report = run_planner(&loaded.cell, &options).map_err(|e| match e {
         DaemonError::Locked(ipc_services::data_lock::LockError::Held { .. }) => Failure::Refused(anyhow!(e)),
         e if e.is_bad_data() => Failure::BadInput(anyhow!(e)),
+        DaemonError::Service(e) => Failure::of_service(&e).unwrap_or_else(|| Failure::Internal(anyhow!(e))),
         e => Failure::unexpected(anyhow!(e)),
     })?;
     let summary = PlannerSummary {

@@ -22,6 +22,7 @@ pub fn run(global: &Global, args: &SimArgs) -> Outcome {
     match serve(&loaded.cell, &options) {
         Ok(_) => Ok(()),
         Err(DaemonError::Instance(n)) => Err(Failure::BadInput(anyhow!("--instance {n} is out of range"))),
+        Err(DaemonError::Service(e)) => Err(Failure::of_service(&e).unwrap_or_else(|| Failure::Internal(anyhow!(e)))),
         Err(e) => Err(Failure::unexpected(anyhow!(e))),
     }
 }
