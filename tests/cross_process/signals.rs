@@ -156,3 +156,18 @@ fn an_immutable_journal_is_a_bad_environment_not_a_bug() {
     assert_eq!(status.code(), Some(2), "exit 2, a bad environment: {status:?}\n{log}");
     assert!(log.contains("journal.tpj") && !log.contains("this is a bug"), "the journal is named:\n{log}");
 }
+
+#[test]
+fn a_second_planner_on_a_prefix_is_refused_with_the_first_ones_pid() {
+    let world = IpcWorld::new("second-planner");
+    let mut first = waiting_planner(&world);
+    let other = world.path("other-data").display().to_string();
+    let mut second = start(&world, "second", &["planner", "--data", &other, "--seed", "3"]);
+    let status = second.wait_for_exit(Duration::from_secs(30)).unwrap_or_else(|| panic!("refused:\n{}", second.log()));
+    let log = second.log();
+    assert_eq!(status.code(), Some(4), "a second planner on the prefix is refused: {status:?}\n{log}");
+    assert!(log.contains(&format!("pid {}", first.pid())), "the holder is named:\n{log}");
+    assert!(!world.path("other-data").join("journal.tpj").exists(), "nothing was learned beside the first");
+    first.signal(Signal::TERM);
+    assert_ends_cleanly(&mut first);
+}

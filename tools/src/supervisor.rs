@@ -38,8 +38,8 @@ struct Role {
 /// When a role that ended is started again.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Restart {
-    /// Whatever its exit (simulators, the bridge: they only end when asked), but for a resource that ran out
-    /// (status 5).
+    /// Whatever its exit (simulators, the bridge: they only end when asked), but for a refusal (status 4: another
+    /// process holds its service) and a resource that ran out (status 5).
     Always,
     /// Unless it succeeded or exited with a status that says starting again cannot help (2 bad input, 4 refused,
     /// 5 a resource ran out),
@@ -52,7 +52,8 @@ impl Restart {
     fn after(self, status: ExitStatus) -> bool {
         match self {
             // A role out of a resource (a full disk) would only fail again, in a loop that never says why.
-            Restart::Always => status.code() != Some(i32::from(EXHAUSTED)),
+            // A role refused (4: another live process holds its service) would be refused again.
+            Restart::Always => !matches!(status.code(), Some(4)) && status.code() != Some(i32::from(EXHAUSTED)),
             Restart::OnFailure => {
                 !status.success()
                     && !matches!(status.code(), Some(1 | 2 | 4))
@@ -241,6 +242,7 @@ mod tests {
     fn a_role_out_of_a_resource_is_not_restarted() {
         assert!(!Restart::Always.after(exited(5)), "a full disk is not retried in a loop");
         assert!(!Restart::OnFailure.after(exited(5)));
+        assert!(!Restart::Always.after(exited(4)), "nor a refusal");
         assert!(Restart::Always.after(exited(70)) && Restart::Always.after(exited(0)));
         assert!(Restart::OnFailure.after(exited(70)) && Restart::OnFailure.after(ExitStatus::from_raw(9)));
         assert!(!Restart::OnFailure.after(exited(2)) && !Restart::OnFailure.after(exited(0)));

@@ -80,6 +80,14 @@ pub fn failure<'a, E: std::fmt::Debug>(what: &'static str, name: &'a str) -> imp
     move |e| ServiceError::new(what, name, e)
 }
 
+/// The folder that holds iceoryx2's files: `root`, or iceoryx2's default.
+pub fn root_folder(root: Option<&str>) -> std::path::PathBuf {
+    match root {
+        Some(root) => root.into(),
+        None => Config::default().global.root_path().to_string().into(),
+    }
+}
+
 /// A node whose every file carries `prefix`, so runs with different prefixes never meet; `root` overrides
 /// iceoryx2's root folder (the systemd units use `/run/twinplan/iceoryx2/`).
 pub fn node(prefix: &str, root: Option<&str>, name: &str) -> Result<Node, ServiceError> {

@@ -84,8 +84,6 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
             crate::cli::Reset::Auto => ResetMode::Automatic,
         },
     };
-    // The data folder keeps the cell its journal was learned for (a journal of another cell is refused below, and
-    // its kept cell stays as it was).
     // A folder another planner holds is refused before anything is written into it (the planner takes the lock for
     // its life below; this look only spares the kept cell).
     drop(ipc_services::data_lock::lock(&args.data.join(planner_daemon::LOCK_FILE), "planner").map_err(
@@ -94,6 +92,22 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
             e => Failure::BadInput(anyhow!(e)),
         },
     )?);
+    // One planner per prefix, whatever its data folder (a second one on the same folder was told so above): two
+    // would both learn from the same simulators and send the same bridge their skills. The lock is in iceoryx2's
+    // folder, beside the prefix's services, and held for this process's life.
+    let prefix_lock =
+        ipc_services::open::root_folder(args.ipc_root.as_deref()).join(format!("{}planner.lock", global.ipc_prefix));
+    let _prefix_lock = ipc_services::data_lock::lock(&prefix_lock, "planner").map_err(|e| match e {
+        ipc_services::data_lock::LockError::Held { holder, .. } => Failure::Refused(anyhow!(
+            "another planner (pid {}) runs on the prefix {:?} ({}): one planner per prefix",
+            holder.map_or("not yet written".to_string(), |p| p.to_string()),
+            global.ipc_prefix,
+            prefix_lock.display()
+        )),
+        e => Failure::unexpected(anyhow!(e)),
+    })?;
+    // The data folder keeps the cell its journal was learned for (a journal of another cell is refused below, and
+    // its kept cell stays as it was).
     let journal = args.data.join(planner_daemon::journal::FILE_NAME);
     let same_parts = |h: planner_daemon::journal::Header| h.parts.iter().eq(loaded.cell.parts.iter().map(|p| &p.name));
     if !journal.exists() || planner_daemon::journal::read_header(&journal).is_ok_and(same_parts) {

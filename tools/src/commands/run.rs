@@ -223,6 +223,12 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
                             log.display()
                         )));
                     }
+                    if status.code() == Some(4) {
+                        return Err(Failure::Refused(anyhow!(
+                            "{role} was refused (another process holds its service: a second run on this prefix?); see {}",
+                            log.display()
+                        )));
+                    }
                     return Err(Failure::Failed(anyhow!("{role} ended ({status}); see {}", log.display())));
                 }
                 Event::Died { .. } => {}
@@ -243,6 +249,12 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
     if planner_status.code() == Some(i32::from(crate::exit::EXHAUSTED)) {
         return Err(Failure::Exhausted(anyhow!(
             "the planner ran out of a resource (a full disk, memory or open files); what it journalled is kept; see {}",
+            log_path(&logs, "planner").display()
+        )));
+    }
+    if planner_status.code() == Some(4) {
+        return Err(Failure::Refused(anyhow!(
+            "the planner was refused (another planner runs on this prefix or data folder); see {}",
             log_path(&logs, "planner").display()
         )));
     }
