@@ -749,3 +749,19 @@ fn a_mesh_triangle_with_flipped_winding_is_rejected_with_its_index() {
     let d = rejected_with(&edit.text, &in_folder(&dir));
     check(only(&d), edit.line(), "parts[7].shape.path", &["\"x.stl\"", "normals inwards"]);
 }
+
+#[test]
+fn a_mesh_path_to_an_endless_file_is_refused_at_the_bound() {
+    let edit = separator_as_mesh("x.obj");
+    let dir = folder(&[]);
+    std::os::unix::fs::symlink("/dev/zero", dir.path().join("x.obj")).unwrap_or_else(|e| panic!("symlink: {e}"));
+    let d = rejected_with(&edit.text, &in_folder(&dir));
+    check(only(&d), edit.line(), "parts[7].shape.path", &["cannot read mesh file \"x.obj\"", "larger than the 64 MiB"]);
+}
+
+#[test]
+fn a_cell_file_that_never_ends_is_refused_at_the_bound() {
+    let e = cell::load(std::path::Path::new("/dev/zero")).err().unwrap_or_else(|| panic!("/dev/zero is no cell"));
+    let message = e.to_string();
+    assert!(message.contains("/dev/zero") && message.contains("larger than the 4 MiB"), "{message}");
+}

@@ -41,8 +41,29 @@ pub struct Directory(pub PathBuf);
 
 impl CellFiles for Directory {
     fn read(&self, relative: &str) -> io::Result<Vec<u8>> {
-        std::fs::read(self.0.join(relative))
+        read_bounded(&self.0.join(relative), MAX_MESH_BYTES)
     }
+}
+
+/// The largest cell file read: far beyond any cell (64 parts), small enough that a path to an endless file
+/// (`/dev/zero`, a pipe) is refused rather than read until memory runs out.
+pub const MAX_CELL_BYTES: u64 = 4 << 20;
+/// The largest mesh file read: a fine STL of a few hundred thousand triangles.
+pub const MAX_MESH_BYTES: u64 = 64 << 20;
+
+/// The contents of `path`, or an error (`InvalidData`, naming the bound) when it holds more than `limit` bytes; at
+/// most `limit + 1` bytes are ever read, whatever the file is.
+pub fn read_bounded(path: &Path, limit: u64) -> io::Result<Vec<u8>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)?.take(limit + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("larger than the {} MiB a file of a cell may hold", limit >> 20),
+        ));
+    }
+    Ok(bytes)
 }
 
 /// Files compiled into the binary, as `(relative path, contents)`.
@@ -68,7 +89,9 @@ pub struct LoadedCell {
 
 /// Loads and validates the cell file at `path`, with meshes relative to its folder.
 pub fn load(path: &Path) -> Result<LoadedCell, CellError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CellError::Read { path: path.to_path_buf(), source })?;
+    let read = |source| CellError::Read { path: path.to_path_buf(), source };
+    let bytes = read_bounded(path, MAX_CELL_BYTES).map_err(read)?;
+    let text = String::from_utf8(bytes).map_err(|e| read(io::Error::new(io::ErrorKind::InvalidData, e)))?;
     let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
     parse(&text, path, &Directory(folder))
 }
