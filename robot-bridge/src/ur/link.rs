@@ -205,11 +205,23 @@ impl Drop for Link {
 fn read_line(reader: &mut BufReader<TcpStream>, timeout: Duration) -> io::Result<String> {
     reader.get_ref().set_read_timeout(Some(timeout))?;
     let mut line = String::new();
-    let n = reader.by_ref().take(dashboard::MAX_LINE_LEN as u64).read_line(&mut line)?;
+    let n =
+        reader.by_ref().take(dashboard::MAX_LINE_LEN as u64).read_line(&mut line).map_err(|e| silent(e, timeout))?;
     if n == 0 {
         return Err(io::Error::new(io::ErrorKind::UnexpectedEof, "the Dashboard closed the connection"));
     }
     Ok(line.trim_end_matches(['\n', '\r']).to_string())
+}
+
+/// A read that timed out says so, with the time it waited, rather than as the socket's `EAGAIN` ("Resource
+/// temporarily unavailable (os error 11)"); any other error is kept as it is.
+fn silent(e: io::Error, waited: Duration) -> io::Error {
+    match e.kind() {
+        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut => {
+            io::Error::new(io::ErrorKind::TimedOut, format!("no answer within {} s", waited.as_secs_f64()))
+        }
+        _ => e,
+    }
 }
 
 /// Reads frames until one decodes as a reply other than a data package or a text message.
@@ -224,7 +236,7 @@ fn next_reply(stream: &mut TcpStream, frames: &mut FrameBuffer) -> Result<rtde::
             Err(e) => return Err(e.to_string()),
         }
         let mut buf = [0u8; 4096];
-        let n = stream.read(&mut buf).map_err(|e| format!("while setting up: {e}"))?;
+        let n = stream.read(&mut buf).map_err(|e| format!("while setting up: {}", silent(e, SETUP_TIMEOUT)))?;
         if n == 0 {
             return Err("the controller closed the connection while setting up".into());
         }
@@ -420,5 +432,23 @@ fn drain(interface: &'static str, mut stream: TcpStream, generation: u64, tx: &S
             Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
             Err(e) => return lost(tx, generation, interface, e.to_string()),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dashboard_that_never_answers_is_told_with_the_time_waited() {
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap_or_else(|e| panic!("{e}"));
+        let address = listener.local_addr().unwrap_or_else(|e| panic!("{e}"));
+        let stream = TcpStream::connect(address).unwrap_or_else(|e| panic!("{e}"));
+        // Accepted, and never written to: a server that is there and silent.
+        let (_silent, _) = listener.accept().unwrap_or_else(|e| panic!("{e}"));
+        let mut reader = BufReader::new(stream);
+        let e = read_line(&mut reader, Duration::from_millis(200)).err().unwrap_or_else(|| panic!("no line came"));
+        assert_eq!(e.kind(), io::ErrorKind::TimedOut);
+        assert_eq!(e.to_string(), "no answer within 0.2 s");
     }
 }
