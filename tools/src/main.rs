@@ -1,7 +1,8 @@
 //! `twinplan`: one binary for every role and every operator command.
 //!
-//! This file only parses arguments, sets up logging and turns results into the exit codes of docs/codes.md; each
-//! command's logic lives in its crate, and `commands/` holds the thin glue that calls it and prints.
+//! This file only parses arguments, sets up logging (and the daemon roles' umask) and turns results into the exit
+//! codes of docs/codes.md; each command's logic lives in its crate, and `commands/` holds the thin glue that calls it
+//! and prints.
 
 mod cli;
 mod commands;
