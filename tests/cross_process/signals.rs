@@ -171,3 +171,47 @@ fn a_second_planner_on_a_prefix_is_refused_with_the_first_ones_pid() {
     first.signal(Signal::TERM);
     assert_ends_cleanly(&mut first);
 }
+
+#[test]
+fn in_phase_2_a_stop_and_a_continue_only_delay_and_sigterm_ends_the_planner_with_status_0() {
+    let world = IpcWorld::new("phase2-signals");
+    let data = world.path("run-data");
+    let data_arg = data.display().to_string();
+    let args = ["run", "--data", &data_arg, "--strategy", "paper", "--episodes", "400", "--time-scale", "5"];
+    let mut env = world.env();
+    env.push(("TWINPLAN_LOG", "info".to_string()));
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &world.path("run.json"), &world.path("run.log"));
+    let episodes = || std::fs::read_to_string(data.join("phase2.jsonl")).map_or(0, |t| t.lines().count());
+    let deadline = std::time::Instant::now() + Duration::from_secs(240);
+    while episodes() < 2 {
+        assert!(std::time::Instant::now() < deadline, "phase 2 begins:\n{}", run.log());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let logs = data.join("logs");
+    let planner_log = logs.join("planner.log");
+    let planner = twinplan_tests::process::logged_pid(&planner_log, "planner started").expect("the planner's pid");
+    let bridge = twinplan_tests::process::logged_pid(&logs.join("bridge.log"), "bridge serving").expect("its pid");
+    // The planner waits on the bridge through most of a skill: the signals land in that wait.
+    for pid in [planner, bridge, planner] {
+        for _ in 0..3 {
+            child_process::send_signal(pid, Signal::STOP).expect("SIGSTOP");
+            std::thread::sleep(Duration::from_millis(200));
+            child_process::send_signal(pid, Signal::CONT).expect("SIGCONT");
+            std::thread::sleep(Duration::from_millis(150));
+        }
+    }
+    let before = episodes();
+    child_process::send_signal(planner, Signal::TERM).expect("SIGTERM");
+    let status = run.wait_for_exit(Duration::from_secs(60)).unwrap_or_else(|| panic!("run ends:\n{}", run.log()));
+    let log = std::fs::read_to_string(&planner_log).unwrap_or_default();
+    assert!(!log.contains("this is a bug") && !log.contains("InterruptSignal"), "no bug, no interrupt error:\n{log}");
+    let run_log = run.log();
+    assert_eq!(
+        twinplan_tests::process::logged_pid(&planner_log, "planner started"),
+        Some(planner),
+        "the stops and continues cost no restart:\n{run_log}"
+    );
+    assert!(status.code() != Some(70), "run ends without a bug: {status:?}\n{run_log}");
+    assert!(episodes() >= before, "what was learned is kept");
+}

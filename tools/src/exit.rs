@@ -84,7 +84,13 @@ impl Failure {
                 _ => Vec::new(),
             };
             let doc = json!({"error": message, "exit_code": self.code(), "diagnostics": diagnostics});
-            let _ = writeln!(std::io::stdout(), "{doc}");
+            // A reader that went away ends the command by SIGPIPE, as every print does; a full disk loses the
+            // document, and the exit code still says what failed.
+            if let Err(e) = writeln!(std::io::stdout(), "{doc}")
+                && e.kind() == std::io::ErrorKind::BrokenPipe
+            {
+                end_on_broken_pipe();
+            }
         }
         ExitCode::from(self.code())
     }
