@@ -23,6 +23,7 @@ mod python;
 mod report;
 mod run;
 mod security;
+mod signals;
 mod sim;
 mod soak;
 mod status;

@@ -1,7 +1,9 @@
 //! The exit statuses of docs/codes.md, decided in one place.
 
+use std::io::Write;
 use std::process::ExitCode;
 
+use ipc_services::open::ServiceError;
 use ipc_types::CellError;
 use serde_json::json;
 
@@ -21,6 +23,9 @@ pub enum Failure {
     /// 4: refused, with the reason (an operator command the planner will not take, a second bridge, a controller
     /// that holds a stop).
     Refused(anyhow::Error),
+    /// 5: a resource ran out (a full disk, a quota, memory, open files): named in the error; starting again cannot
+    /// help until someone makes room.
+    Exhausted(anyhow::Error),
     /// 70: a bug.
     Internal(anyhow::Error),
     /// The command's own document (text or JSON) already says what failed: exit with the inner failure's code
@@ -42,6 +47,7 @@ impl Failure {
             Failure::BadInput(_) | Failure::BadCell(_) => 2,
             Failure::Unreachable(_) => 3,
             Failure::Refused(_) => 4,
+            Failure::Exhausted(_) => EXHAUSTED,
             Failure::Internal(_) => 70,
         }
     }
@@ -54,12 +60,16 @@ impl Failure {
             | Failure::BadInput(e)
             | Failure::Unreachable(e)
             | Failure::Refused(e)
+            | Failure::Exhausted(e)
             | Failure::Internal(e) => format!("{e:#}"),
             Failure::BadCell(e) => e.to_string(),
         };
-        eprintln!("error: {message}");
+        // The error is told on a stderr that may be a file on a full disk: a line that cannot be written is lost,
+        // and the exit code still says what happened.
+        let mut stderr = std::io::stderr();
+        let _ = writeln!(stderr, "error: {message}");
         if let Failure::Internal(_) = self {
-            eprintln!("this is a bug in twinplan: please report it with the command that caused it");
+            let _ = writeln!(stderr, "this is a bug in twinplan: please report it with the command that caused it");
         }
         if global.format == Format::Json {
             let diagnostics: Vec<_> = match self {
@@ -74,9 +84,70 @@ impl Failure {
                 _ => Vec::new(),
             };
             let doc = json!({"error": message, "exit_code": self.code(), "diagnostics": diagnostics});
-            println!("{doc}");
+            // A reader that went away ends the command by SIGPIPE, as every print does; a full disk loses the
+            // document, and the exit code still says what failed.
+            if let Err(e) = writeln!(std::io::stdout(), "{doc}")
+                && e.kind() == std::io::ErrorKind::BrokenPipe
+            {
+                end_on_broken_pipe();
+            }
         }
         ExitCode::from(self.code())
+    }
+}
+
+/// The exit status of a process that ran out of a resource (docs/codes.md); `run` does not restart a role that
+/// ends with it.
+pub const EXHAUSTED: u8 = 5;
+
+/// Whether the environment forbids the access: permissions, an immutable file (EPERM), a read-only file system.
+pub fn is_refused_by_the_environment(e: &std::io::Error) -> bool {
+    matches!(e.kind(), std::io::ErrorKind::PermissionDenied | std::io::ErrorKind::ReadOnlyFilesystem)
+}
+
+/// Whether `e` comes of a resource that ran out: a full disk or quota, a file grown past its limit, no memory, no
+/// file descriptor left.
+pub fn is_exhaustion(e: &std::io::Error) -> bool {
+    use rustix::io::Errno;
+    Errno::from_io_error(e).is_some_and(|n| {
+        matches!(n, Errno::NOSPC | Errno::DQUOT | Errno::FBIG | Errno::NOMEM | Errno::MFILE | Errno::NFILE)
+    })
+}
+
+impl Failure {
+    /// A failure the program did not expect: a resource that ran out somewhere under it (exit 5) or a bug (70).
+    /// A failure the program did not expect: a resource that ran out somewhere under it (exit 5), a file the
+    /// environment will not let it write (an immutable file, a read-only file system, another user's file: exit 2),
+    /// or a bug (70).
+    pub fn unexpected(e: anyhow::Error) -> Failure {
+        let io = |test: fn(&std::io::Error) -> bool| {
+            e.chain().any(|cause| cause.downcast_ref::<std::io::Error>().is_some_and(test))
+        };
+        if io(is_exhaustion) {
+            Failure::Exhausted(e)
+        } else if io(is_refused_by_the_environment) {
+            Failure::BadInput(
+                e.context("the environment refused it (permissions, an immutable file, a read-only file system)"),
+            )
+        } else {
+            Failure::Internal(e)
+        }
+    }
+
+    /// An iceoryx2 service that failed: one the environment refuses (another Unix user's services: exit 2), one that
+    /// another live process of this prefix already holds (exit 4), or `None` for a service failing otherwise.
+    pub fn of_service(e: &ServiceError) -> Option<Failure> {
+        if e.why.contains("InsufficientPermissions") || e.why.contains("PermissionDenied") {
+            return Some(Failure::BadInput(anyhow::anyhow!(
+                "{e}: its files belong to another Unix user (run as the process set's user, or with another prefix)"
+            )));
+        }
+        if e.why.contains("ExceedsMaxSupported") {
+            return Some(Failure::Refused(anyhow::anyhow!(
+                "{e}: another live process on this prefix already holds it (a second planner or `run` on the same prefix?)"
+            )));
+        }
+        None
     }
 }
 
@@ -94,6 +165,16 @@ pub fn quiet_on_broken_pipe() {
         // std's message for a failed print: "failed printing to stdout: Broken pipe (os error 32)".
         if message.starts_with("failed printing to std") && message.contains("(os error 32)") {
             end_on_broken_pipe();
+        }
+        // A print to a file on a full disk: the output is lost, which the exit status says; no panic report, which
+        // could not be written either.
+        if message.starts_with("failed printing to std")
+            && [rustix::io::Errno::NOSPC, rustix::io::Errno::DQUOT, rustix::io::Errno::FBIG]
+                .iter()
+                .any(|n| message.contains(&format!("(os error {})", n.raw_os_error())))
+        {
+            let _ = writeln!(std::io::stderr(), "error: the output could not be written: {message}");
+            std::process::exit(i32::from(EXHAUSTED));
         }
         previous(info)
     }));
