@@ -15,14 +15,20 @@
 //! its skills' entering and its predecessors' leaving potentials plus each skill's cheapest reduced entry. None looks
 //! at feasibility, so all stay below every complete plan; a step from `last` into `k` lowers each by at most its
 //! cost, which makes them consistent. Steps that would leave some skill without a way (its every future key a
-//! recorded failure) are the caller's to drop, through `feasible`.
+//! recorded failure) are the caller's to drop, through `feasible`. What the relaxations may see is the caller's
+//! too: [`Costs::ruled`] leaves out the pairs no complete plan holds (from the twin's rules), and that is what
+//! makes them tight, since otherwise every sub-assembly closes into a cycle of its own and the moves between
+//! sub-assemblies, most of what the bound misses, cost it nothing.
 //!
-//! Anytime: before the first expansion a greedy dive (cheapest step by cost plus bound, backtracking out of dead
-//! ends within a budget) gives an incumbent, and another dive from the best open node every 20 000 expansions may
-//! improve it; the search prunes every node that cannot beat it. When the expansion budget runs out, the answer
-//! is the incumbent with the proven lower bound (the least `f` still open): its gap says how far from the optimum
-//! it can be at most. Limits count expansions, never time, so a result is a function of its inputs (the core has
-//! no clocks).
+//! Anytime: before the first expansion a depth-first dive (cheapest step by cost plus bound) gives an incumbent;
+//! it remembers every node it left with no way on, so within its node budget it finds a plan whenever one exists,
+//! and neither later dives nor the search enter such a node again. `improve` then moves runs of skills where
+//! that is cheaper and still allowed; another dive from the best open node every 20 000 expansions may improve
+//! the incumbent again, and the search prunes every node that cannot beat it. When a limit stops the search
+//! (expansions, stored nodes, a target gap, or the caller's `stop`), the answer is the incumbent with the proven
+//! lower bound (the least `f` still open): its gap says how far from the optimum it can be at most. The search
+//! counts expansions and nodes, never time: a caller with a time limit keeps the clock and says `stop` (the core
+//! has no clocks).
 
 use std::collections::{BinaryHeap, HashMap, HashSet};
 use std::hash::BuildHasherDefault;
