@@ -136,6 +136,21 @@ impl Failure {
 
     /// An iceoryx2 service that failed: one the environment refuses (another Unix user's services: exit 2), one that
     /// another live process of this prefix already holds (exit 4), or `None` for a service failing otherwise.
+    /// A failure of iceoryx2 that the environment caused (another user's services, a prefix in use), from any error
+    /// that names it; otherwise a bug.
+    pub fn of_environment(e: &dyn std::fmt::Display) -> Failure {
+        let text = e.to_string();
+        if text.contains("InsufficientPermissions") || text.contains("PermissionDenied") {
+            return Failure::BadInput(anyhow::anyhow!(
+                "{text}: its files belong to another Unix user (run as the process set's user, or with another prefix)"
+            ));
+        }
+        if text.contains("ExceedsMaxSupported") {
+            return Failure::Refused(anyhow::anyhow!("{text}: another live process on this prefix already holds it"));
+        }
+        Failure::Internal(anyhow::anyhow!("{text}"))
+    }
+
     pub fn of_service(e: &ServiceError) -> Option<Failure> {
         if e.why.contains("InsufficientPermissions") || e.why.contains("PermissionDenied") {
             return Some(Failure::BadInput(anyhow::anyhow!(

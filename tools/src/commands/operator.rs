@@ -42,7 +42,7 @@ fn ask_planner(
             operators::AskError::NoAnswer { .. } => {
                 Failure::Unreachable(anyhow!("{e} (prefix {:?}, {})", global.ipc_prefix, root_text(args)))
             }
-            _ => Failure::Internal(anyhow!(e)),
+            _ => Failure::of_environment(&e),
         },
     )?;
     match answer.status {
@@ -61,7 +61,7 @@ fn ask_bridge(global: &Global, args: &OperatorArgs, cell: &Cell, query: BridgeQu
             daemon::AskError::NoAnswer { .. } => {
                 Failure::Unreachable(anyhow!("{e} (prefix {:?}, {})", global.ipc_prefix, root_text(args)))
             }
-            _ => Failure::Internal(anyhow!(e)),
+            _ => Failure::of_environment(&e),
         })
 }
 
@@ -75,8 +75,7 @@ fn root_text(args: &OperatorArgs) -> String {
 /// Fails at once, naming the prefix and root, when no live process of `role` holds a node there: asking would
 /// only wait out the answer's time-out.
 fn role_running(global: &Global, args: &OperatorArgs, role: &str) -> Result<(), Failure> {
-    let nodes =
-        open::nodes(&global.ipc_prefix, args.ipc_root.as_deref()).map_err(|e| Failure::Internal(anyhow!("{e}")))?;
+    let nodes = open::nodes(&global.ipc_prefix, args.ipc_root.as_deref()).map_err(|e| Failure::of_environment(&e))?;
     if processes(&nodes).iter().any(|p| p.alive && p.role == role) {
         return Ok(());
     }
@@ -226,7 +225,7 @@ pub fn flag(global: &Global, args: &FlagArgs) -> Outcome {
 
 /// The planner's physical episodes so far and its phase, from its status; None when it publishes none.
 fn planner_now(global: &Global, args: &OperatorArgs, cell: &Cell) -> Result<Option<(u64, PlannerPhase)>, Failure> {
-    let internal = |e: &dyn std::fmt::Display| Failure::Internal(anyhow!("{e}"));
+    let internal = |e: &dyn std::fmt::Display| Failure::of_environment(e);
     let me = format!("twinplan-operator-{}", std::process::id());
     let node = open::node(&global.ipc_prefix, args.ipc_root.as_deref(), &me).map_err(|e| internal(&e))?;
     let names = ServiceNames::new(&cell.name);
@@ -432,7 +431,7 @@ pub fn status(global: &Global, args: &StatusArgs) -> Outcome {
 }
 
 fn status_now(global: &Global, args: &OperatorArgs, cell: &Cell) -> Result<StatusDoc, Failure> {
-    let internal = |e: &dyn std::fmt::Display| Failure::Internal(anyhow!("{e}"));
+    let internal = |e: &dyn std::fmt::Display| Failure::of_environment(e);
     let nodes = open::nodes(&global.ipc_prefix, args.ipc_root.as_deref()).map_err(|e| internal(&e))?;
     let me = format!("twinplan-operator-{}", std::process::id());
     let node = open::node(&global.ipc_prefix, args.ipc_root.as_deref(), &me).map_err(|e| internal(&e))?;
