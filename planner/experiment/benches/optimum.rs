@@ -11,7 +11,7 @@ use std::time::Instant;
 use controller_sim::TimingModel;
 use planner::search::SearchLimits;
 use planner::{CellKey, EvaluationCache};
-use planner_experiment::{LocalTwin, SMALL_CELL_PARTS, Truth, keyed_results};
+use planner_experiment::{LocalTwin, SMALL_CELL_PARTS, Truth, World, keyed_results};
 use twin_sim::Twin;
 
 const JOBS: usize = 2;
@@ -50,10 +50,11 @@ fn main() {
             (truth.optimum.fastest.map(|p| p.cost), started.elapsed().as_secs_f64())
         });
         let started = Instant::now();
-        let results = keyed_results(&twin, key, JOBS, &|_, _| {});
+        let (results, skills_complete) = keyed_results(&twin, key, JOBS, &|_, _| {});
         let map_s = started.elapsed().as_secs_f64();
         let started = Instant::now();
-        let truth = Truth::searched(key, results, &timing, 1.0, SearchLimits::default());
+        let world = std::sync::Arc::new(World::asking(&twin, results, skills_complete));
+        let truth = Truth::searched_in(key, world, &timing, 1.0, SearchLimits::default());
         let search_s = started.elapsed().as_secs_f64();
         let Some(found) = truth.search.as_ref() else { continue };
         let optimum = truth.optimum.fastest.as_ref().map(|p| p.cost);

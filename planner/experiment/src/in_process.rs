@@ -1,13 +1,15 @@
 //! The twin and the robot served in this process, for experiments and tests: the twin library itself, and a
-//! simulated robot whose physics is the twin's recorded results and whose times come from the controller
+//! simulated robot whose physics is the twin's answers (the experiment's [`World`]) and whose times come from the controller
 //! simulator's timing model (docs/controller.md), so that an experiment and `twinplan controller-sim` can never
 //! disagree on how long a skill takes.
 
 use std::convert::Infallible;
 
 use controller_sim::TimingModel;
-use ipc_types::{AssemblyState, Outcome, PartId};
-use planner::{Evaluated, EvaluationCache, Execution, PhysicalTwin, TwinEvaluator};
+use ipc_types::{AssemblyState, PartId};
+use planner::{Evaluated, Execution, PhysicalTwin, TwinEvaluator};
+
+use crate::world::World;
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 
@@ -40,8 +42,7 @@ impl TwinEvaluator for LocalTwin<'_, '_> {
 /// model, noise from its own generator (the controller's, not the planner's).
 #[derive(Debug)]
 pub struct SimulatedRobot<'a> {
-    world: &'a EvaluationCache,
-    fingerprint: u64,
+    world: &'a World<'a>,
     timing: &'a TimingModel,
     rng: ChaCha8Rng,
     /// Skills executed so far.
@@ -49,9 +50,9 @@ pub struct SimulatedRobot<'a> {
 }
 
 impl<'a> SimulatedRobot<'a> {
-    /// A robot in the world of `world`'s results for cell `fingerprint`, its noise seeded by `noise_seed`.
-    pub fn new(world: &'a EvaluationCache, fingerprint: u64, timing: &'a TimingModel, noise_seed: u64) -> Self {
-        SimulatedRobot { world, fingerprint, timing, rng: ChaCha8Rng::seed_from_u64(noise_seed), executed: 0 }
+    /// A robot in `world`, its noise seeded by `noise_seed`.
+    pub fn new(world: &'a World<'a>, timing: &'a TimingModel, noise_seed: u64) -> Self {
+        SimulatedRobot { world, timing, rng: ChaCha8Rng::seed_from_u64(noise_seed), executed: 0 }
     }
 }
 
@@ -60,21 +61,16 @@ impl PhysicalTwin for SimulatedRobot<'_> {
 
     fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Result<Execution, Infallible> {
         self.executed += 1;
-        let transit = self.world.transit(self.fingerprint, state, last, skill);
-        let motion = self.world.skill(self.fingerprint, state, skill);
-        // The move into the skill comes first: a collision there stops the robot before the skill begins.
-        Ok(match (transit, motion) {
-            (Some(t), _) if !t.outcome.is_success() => {
-                Execution::Failed { outcome: t.outcome, message: t.evidence.message.clone() }
-            }
-            (_, Some(m)) if !m.outcome.is_success() => {
-                Execution::Failed { outcome: m.outcome, message: m.evidence.message.clone() }
-            }
-            (Some(_), Some(_)) => Execution::Completed { duration_s: self.timing.sample(last, skill, &mut self.rng) },
-            _ => Execution::Failed {
-                outcome: Outcome::Error,
-                message: format!("the simulated world has no result for skill {} in {:#x}", skill.0, state.0),
-            },
-        })
+        // The move into the skill comes first: a collision there stops the robot before the skill begins. A world
+        // without a twin answers a key it has no record of with an error, which fails here like any collision.
+        let transit = self.world.transit(state, last, skill);
+        if !transit.outcome.is_success() {
+            return Ok(Execution::Failed { outcome: transit.outcome, message: transit.evidence.message });
+        }
+        let motion = self.world.skill(state, skill);
+        if !motion.outcome.is_success() {
+            return Ok(Execution::Failed { outcome: motion.outcome, message: motion.evidence.message });
+        }
+        Ok(Execution::Completed { duration_s: self.timing.sample(last, skill, &mut self.rng) })
     }
 }

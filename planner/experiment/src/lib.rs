@@ -4,9 +4,9 @@
 //! An experiment needs the truth about one cell: every (state, skill) reachable from the empty state and every
 //! transit into a feasible skill, as the twin evaluates them ([`Truth`], built once per process and shared by every
 //! run, since results depend only on the cell, the state and the skill), and the controller's timing model. Each
-//! run then learns from scratch with its own seed: a [`ReplayTwin`] answers the planner's evaluation requests from
-//! the truth (so each pair is simulated once per process, not once per run), and a [`SimulatedRobot`] executes its
-//! skills with times from the timing model.
+//! run then learns from scratch with its own seed: a [`WorldTwin`] answers the planner's evaluation requests from
+//! the truth's [`World`] (so each key is simulated once per process, not once per run, and a key the map did not
+//! hold is asked of the twin then), and a [`SimulatedRobot`] executes its skills with times from the timing model.
 //!
 //! Strategies: `paper`, the paper's Q-learning agents ([`planner::agents`]); `model`, the model-based learner
 //! ([`planner::model_based`]: the twin's complete map, a timing model with the twin's estimate as prior, exploration
@@ -29,6 +29,7 @@ use std::collections::BTreeMap;
 pub mod episode_csv;
 mod in_process;
 mod truth;
+mod world;
 
 use controller_sim::TimingModel;
 use ipc_types::PartId;
@@ -42,13 +43,13 @@ use planner::params::Hyperparameters;
 use planner::rng::RunSeeds;
 use planner::session::Session;
 use planner::twin::Answered;
-use planner::twin::ReplayTwin;
 use serde::Serialize;
 
 pub use episode_csv::{EpisodeRow, Phase};
 pub use in_process::{LocalTwin, SimulatedRobot};
 pub use planner::session::{Strategy, Variant};
-pub use truth::{SMALL_CELL_PARTS, Truth, Walked, keyed_results, keyed_truth};
+pub use truth::{SMALL_CELL_PARTS, Truth, Walked, keyed_results, keyed_results_within, keyed_truth};
+pub use world::{World, WorldTwin};
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -173,11 +174,10 @@ pub fn run_one(
 ) -> RunResult {
     let seeds = RunSeeds::of(config.seed, run as u64);
     let params = config.params;
-    let fp = truth.cell.fingerprint;
     let pretrained = variant.pretrained();
     let mut ls = LearningState::new(truth.cell, params, seeds.learning);
-    let mut twin = ReplayTwin::new(&truth.results, fp);
-    let mut robot = SimulatedRobot::new(&truth.results, fp, timing, seeds.robot_noise);
+    let mut twin = WorldTwin(&truth.world);
+    let mut robot = SimulatedRobot::new(&truth.world, timing, seeds.robot_noise);
     let prior = (strategy == Strategy::Model).then(|| twin_duration_prior(timing.nominal_times()));
     let mut session = Session::new(strategy, variant, &params, config.model, prior);
     let mut twin_rows: Vec<TwinRow> = Vec::new();

@@ -3,12 +3,14 @@
 //!
 //! Two ways to it, one meaning. Up to [`SMALL_CELL_PARTS`] parts, [`Truth::build`] walks every reachable state,
 //! and the exact dynamic program gives the fastest, the slowest and the best γ-discounted plan. Beyond, a cell has
-//! too many states to walk: [`keyed_truth`] takes the twin's map by keys (every reachable key of every skill and
-//! transit, evaluated once), so that the results answer any reachable state through its key, and the best-first
-//! search of `planner::search` proves the fastest plan over them without enumerating a state; the slowest and the
-//! discounted plan, which only the small cells' figures use, are not computed there.
+//! too many states to walk: [`keyed_truth`] starts from the twin's map by keys (the reachable keys of every skill,
+//! and of every transit where the groups' states were few enough to keep) and asks the twin for any other key the
+//! moment a search, a learner or the robot needs it ([`World`]), so that no limit of the map makes a state look
+//! impossible; the best-first search of `planner::search` proves the fastest plan without enumerating a state. The
+//! slowest and the discounted plan, which only the small cells' figures use, are not computed there.
 
 use std::collections::BTreeSet;
+use std::sync::Arc;
 
 use controller_sim::TimingModel;
 use ipc_types::{AssemblyState, PartId};
@@ -21,6 +23,8 @@ use planner::tables::{EtState, unassembled};
 use planner::twin::{Answered, TwinEvaluator};
 use twin_sim::Twin;
 use twin_sim::key_map::{Limits, TransitWalk};
+
+use crate::world::World;
 
 /// The most parts for which the truth walks every state and solves the dynamic program.
 pub const SMALL_CELL_PARTS: usize = planner::search::STATE_WALK_PARTS;
@@ -36,10 +40,10 @@ pub struct Walked {
 
 /// The truth about one cell.
 #[derive(Debug, Clone)]
-pub struct Truth {
+pub struct Truth<'t> {
     pub cell: CellKey,
-    /// The twin's answers, by key: every reachable pair and every transit into a feasible skill.
-    pub results: EvaluationCache,
+    /// The twin's answers, by key: every reachable pair and transit, recorded or asked when first needed.
+    pub world: Arc<World<'t>>,
     /// Every reachable state, on small cells; None where the truth was searched, not walked.
     pub walked: Option<Walked>,
     /// Fastest, slowest and best-discounted plans under the true expected times, with phase 2's γ (only the
@@ -49,7 +53,7 @@ pub struct Truth {
     pub search: Option<Searched>,
 }
 
-impl Truth {
+impl Truth<'static> {
     /// Explores every reachable state layer by layer, taking results from `known` where it has them and asking
     /// `twin` for the rest (each key once), then solves the optimum with `timing`'s true expected times.
     pub fn build(
@@ -58,7 +62,7 @@ impl Truth {
         twin: &mut dyn TwinEvaluator<Stop = std::convert::Infallible>,
         timing: &TimingModel,
         gamma: f64,
-    ) -> Truth {
+    ) -> Truth<'static> {
         let fp = cell.fingerprint;
         let mut results = known;
         let mut reachable = BTreeSet::from([AssemblyState::EMPTY]);
@@ -114,21 +118,36 @@ impl Truth {
             }
         }
         let walked = Some(Walked { reachable, on_complete_path });
-        let mut truth = Truth { cell, results, walked, optimum: Optimum::none(gamma), search: None };
+        let world = Arc::new(World::recorded(fp, results, true));
+        let mut truth = Truth { cell, world, walked, optimum: Optimum::none(gamma), search: None };
         truth.optimum = truth.solve(timing, gamma, &BTreeSet::new());
         truth
     }
 
-    /// The truth over answers that hold by key for every reachable state (the twin's map by keys): the fastest
-    /// plan proven by the search, within `limits`.
+    /// The truth over recorded answers that hold by key for every reachable state (the twin's map by keys, whole):
+    /// the fastest plan proven by the search, within `limits`.
     pub fn searched(
         cell: CellKey,
         results: EvaluationCache,
         timing: &TimingModel,
         gamma: f64,
         limits: SearchLimits,
-    ) -> Truth {
-        let mut truth = Truth { cell, results, walked: None, optimum: Optimum::none(gamma), search: None };
+    ) -> Truth<'static> {
+        let world = Arc::new(World::recorded(cell.fingerprint, results, true));
+        Truth::searched_in(cell, world, timing, gamma, limits)
+    }
+}
+
+impl<'t> Truth<'t> {
+    /// The truth over `world`: the fastest plan proven by the search, within `limits`.
+    pub fn searched_in(
+        cell: CellKey,
+        world: Arc<World<'t>>,
+        timing: &TimingModel,
+        gamma: f64,
+        limits: SearchLimits,
+    ) -> Truth<'t> {
+        let mut truth = Truth { cell, world, walked: None, optimum: Optimum::none(gamma), search: None };
         let found = truth.search_from(EtState::START, timing, &BTreeSet::new(), limits);
         truth.optimum.fastest = found.plan.clone().map(|(skills, cost)| Plan { skills, cost });
         truth.search = Some(found);
@@ -138,10 +157,19 @@ impl Truth {
     /// The skills that may be taken at `at` in this world, except `excluded` (state, skill) pairs.
     fn steps(&self, at: EtState, excluded: &BTreeSet<(AssemblyState, PartId)>) -> Vec<PartId> {
         let fp = self.cell.fingerprint;
-        unassembled(at.state, self.cell.parts)
-            .filter(|&k| !excluded.contains(&(at.state, k)) && self.results.passes(fp, at, k))
-            .filter(|&k| self.walked.is_some() || self.results.leaves_a_way(fp, at.state, k, self.cell.parts, true))
+        let (parts, absent_fails) = (self.cell.parts, self.absent_fails());
+        unassembled(at.state, parts)
+            .filter(|&k| !excluded.contains(&(at.state, k)) && self.world.passes(at, k))
+            .filter(|&k| {
+                self.walked.is_some() || self.world.read(|a| a.leaves_a_way(fp, at.state, k, parts, absent_fails))
+            })
             .collect()
+    }
+
+    /// Whether a skill key the answers lack counts as a failure in the rules: where every reachable one is
+    /// recorded (a walk, or a map whose skills were all answered), a missing one is never reached.
+    fn absent_fails(&self) -> bool {
+        self.walked.is_none() && self.world.skills_complete()
     }
 
     fn solve(&self, timing: &TimingModel, gamma: f64, excluded: &BTreeSet<(AssemblyState, PartId)>) -> Optimum {
@@ -165,8 +193,8 @@ impl Truth {
     /// The search's costs under `cost`, without the pairs the answers' rules leave out of every plan.
     fn costs(&self, cost: &dyn Fn(Option<PartId>, PartId) -> f64) -> Costs {
         let fp = self.cell.fingerprint;
-        let absent_fails = self.walked.is_none();
-        Costs::ruled(self.cell.parts, cost, &|j, k| self.results.may_follow(fp, j, k, absent_fails))
+        let absent_fails = self.absent_fails();
+        self.world.read(|a| Costs::ruled(self.cell.parts, cost, &|j, k| a.may_follow(fp, j, k, absent_fails)))
     }
 
     /// The least-cost complete plan in this world under other pair costs (the twin's own estimate, say), proven
@@ -187,7 +215,7 @@ impl Truth {
     /// The same truth with the optimum of another discount (the fastest and slowest plans do not change); a
     /// searched truth has no discounted plan to change.
     #[must_use]
-    pub fn with_gamma(&self, timing: &TimingModel, gamma: f64) -> Truth {
+    pub fn with_gamma(&self, timing: &TimingModel, gamma: f64) -> Truth<'t> {
         match self.walked {
             Some(_) => Truth { optimum: self.solve(timing, gamma, &BTreeSet::new()), ..self.clone() },
             None => Truth { optimum: Optimum { gamma, ..self.optimum.clone() }, ..self.clone() },
@@ -261,10 +289,9 @@ impl Truth {
 
     /// Whether `plan` is a complete sequence the world allows (every skill and transit feasible).
     pub fn feasible(&self, plan: &[PartId]) -> bool {
-        let fp = self.cell.fingerprint;
         let mut at = EtState::START;
         for &k in plan {
-            if at.state.contains(k) || !self.results.passes(fp, at, k) {
+            if at.state.contains(k) || !self.world.passes(at, k) {
                 return false;
             }
             at = at.after(k);
@@ -274,34 +301,49 @@ impl Truth {
 }
 
 /// The truth of `twin`'s cell: walked up to [`SMALL_CELL_PARTS`] parts; beyond, from the twin's map by keys
-/// (`jobs` worker threads) and searched. `progress` sees evaluations done and known to be needed.
-pub fn keyed_truth(
-    twin: &Twin<'_>,
+/// (`jobs` worker threads), asking the twin for whatever else is needed, and searched. `progress` sees evaluations
+/// done and known to be needed.
+pub fn keyed_truth<'t>(
+    twin: &'t Twin<'t>,
     cell: CellKey,
     timing: &TimingModel,
     gamma: f64,
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Truth {
+) -> Truth<'t> {
     if cell.parts <= SMALL_CELL_PARTS {
         return Truth::build(cell, EvaluationCache::default(), &mut crate::LocalTwin(twin), timing, gamma);
     }
-    let results = keyed_results(twin, cell, jobs, progress);
-    Truth::searched(cell, results, timing, gamma, SearchLimits::default())
+    let (results, skills_complete) = keyed_results(twin, cell, jobs, progress);
+    let world = Arc::new(World::asking(twin, results, skills_complete));
+    Truth::searched_in(cell, world, timing, gamma, SearchLimits::default())
 }
 
-/// The twin's answers for every reachable key of every skill and transit (the map by keys), as the planner keeps
-/// answers: each with the interaction set it holds over.
+/// The twin's answers for the reachable keys of every skill, and of every transit where each group's states were
+/// few enough to keep (the map by keys), as the planner keeps answers: each with the interaction set it holds over;
+/// and whether every skill's keys are there (false where a skill's set had more subsets than the map may try).
 pub fn keyed_results(
     twin: &Twin<'_>,
     cell: CellKey,
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> EvaluationCache {
-    // A group whose states are too many to keep has no transits to answer: walking it only to count it would cost
-    // the planner the walk, so such a group is left unwalked and its skills answered on the subsets of their sets.
-    let limits = Limits { states_per_group: twin_sim::key_map::STATES_KEPT_PER_GROUP, ..Limits::default() };
-    let map = twin_sim::explore_by_keys(twin, jobs, &limits, progress);
+) -> (EvaluationCache, bool) {
+    // A group with more states than the transits' walk keeps is not walked at all: its skills are answered on the
+    // subsets of their sets (fewer evaluations than its states), its transits when a search reaches them.
+    let limits = Limits { states_per_group: twin_sim::key_map::STATES_KEPT_FOR_TRANSITS, ..Limits::default() };
+    keyed_results_within(twin, cell, jobs, &limits, progress)
+}
+
+/// [`keyed_results`] under other limits of the map: whatever they are, the answers mean the same, only fewer of
+/// them are recorded up front.
+pub fn keyed_results_within(
+    twin: &Twin<'_>,
+    cell: CellKey,
+    jobs: usize,
+    limits: &Limits,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> (EvaluationCache, bool) {
+    let map = twin_sim::explore_by_keys(twin, jobs, limits, progress);
     let mut results = EvaluationCache::default();
     let fp = cell.fingerprint;
     for (skill, keys) in map.keys.iter().enumerate() {
@@ -313,14 +355,24 @@ pub fn keyed_results(
         }
     }
     let mut limited = Vec::new();
-    let transits = map.transits(twin, TransitWalk::Reachable, jobs, &limits, &mut limited, progress);
-    for t in transits.unwrap_or_default() {
-        let set = map.locality.transit_set(t.from, t.to);
-        let result = Evaluated::failure(t.evaluation.outcome, t.evaluation.evidence.clone()).within(set);
-        results.insert_transit(fp, t.key, t.from, t.to, result);
+    if let Some(transits) = map.transits(twin, TransitWalk::Reachable, jobs, limits, &mut limited, progress) {
+        for t in transits {
+            let set = map.locality.transit_set(t.from, t.to);
+            let result = Evaluated::failure(t.evaluation.outcome, t.evaluation.evidence.clone()).within(set);
+            results.insert_transit(fp, t.key, t.from, t.to, result);
+        }
     }
+    // What the map could not hold is asked of the twin when needed: a limit here costs time, never a state.
     for why in map.limited.iter().chain(&limited) {
-        tracing::warn!(why = %why, "the truth's map is limited: states beyond it count as not possible");
+        tracing::info!(why = %why, "the truth asks the twin for what its map by keys does not hold");
     }
-    results
+    // A walked group has every reachable key of its skills; an unwalked one every subset of each set, unless the set
+    // had more subsets than the map may try. A skill widened to the whole cell has keys that are whole states.
+    let subsets_tried = |k: PartId| {
+        let others = map.locality.skill_set(k).count().saturating_sub(1);
+        others < usize::BITS && 1usize << others <= limits.keys_per_skill
+    };
+    let skills_complete =
+        map.widened.is_empty() && map.groups.iter().all(|g| g.walked() || g.parts.parts().all(subsets_tried));
+    (results, skills_complete)
 }

@@ -1,18 +1,21 @@
 //! A short experiment on the reference cell, with the real twin as the truth: with pre-training, no infeasible
 //! skill and no dead end ever reaches the physical twin, and a run is a function of its seed.
 
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use controller_sim::TimingModel;
 use ipc_types::cell::builtin::cranfield;
 use planner::nominal::assembly_time_bound;
+use planner::search::SearchLimits;
 use planner::{Answered, CellKey, DtAgent, EvaluationCache, Hyperparameters, LearningState, ModelParams, ReplayTwin};
-use planner_experiment::{ExperimentConfig, LocalTwin, RunResult, Strategy, Truth, Variant, run_one};
+use planner_experiment::{
+    ExperimentConfig, LocalTwin, RunResult, Strategy, Truth, Variant, World, keyed_results_within, run_one,
+};
 use twin_sim::Twin;
 
 /// The twin's truth about the reference cell and its simulated controller, built once for every test here.
-fn world() -> &'static (Truth, TimingModel) {
-    static WORLD: OnceLock<(Truth, TimingModel)> = OnceLock::new();
+fn world() -> &'static (Truth<'static>, TimingModel) {
+    static WORLD: OnceLock<(Truth<'static>, TimingModel)> = OnceLock::new();
     WORLD.get_or_init(|| {
         let cell = cranfield().unwrap_or_else(|e| panic!("{e}")).cell;
         let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
@@ -45,13 +48,40 @@ fn run(config: &ExperimentConfig, variant: Variant, run: usize) -> RunResult {
 fn the_truth_is_the_twins_map() {
     let (truth, _) = world();
     // 305 reachable (state, skill) pairs, answered by 156 distinct keys.
-    assert_eq!(truth.results.skill_count(), 156);
+    assert_eq!(truth.world.read(EvaluationCache::skill_count), 156);
     assert_eq!(truth.reachable_states(), Some(72));
     assert_eq!(truth.dead_end_states(), Some(40));
     let fastest = truth.optimum.fastest.as_ref().unwrap_or_else(|| panic!("no plan"));
     assert_eq!(fastest.skills.len(), 9);
     assert!(truth.feasible(&fastest.skills));
     assert!(truth.optimum.spread_pct().is_some_and(|s| s > 0.0));
+}
+
+#[test]
+fn a_map_that_walks_no_group_leaves_the_truth_unchanged() {
+    // The map may walk no state at all: every skill is then answered on the subsets of its set, and no transit is
+    // recorded up front. The truth asks the twin for each transit its search reaches, and proves the same optimum
+    // as the walk of every state; a world that could not ask would find no plan at all.
+    let (walked, timing) = world();
+    let cell = cranfield().unwrap_or_else(|e| panic!("{e}")).cell;
+    let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
+    let key = CellKey::of(&cell);
+    let limits = twin_sim::key_map::Limits { states_per_group: 1, ..twin_sim::key_map::Limits::default() };
+    let (results, skills_complete) = keyed_results_within(&twin, key, 2, &limits, &|_, _| {});
+    assert_eq!(results.transit_count(), 0);
+    assert!(skills_complete);
+    let limits = SearchLimits::default();
+    let blind = Truth::searched(key, results.clone(), timing, 0.68, limits);
+    assert!(blind.optimum.fastest.is_none());
+    let world = Arc::new(World::asking(&twin, results, skills_complete));
+    let asked = Truth::searched_in(key, world, timing, 0.68, limits);
+    let (fastest, expected) = (asked.optimum.fastest.as_ref(), walked.optimum.fastest.as_ref());
+    let (fastest, expected) =
+        (fastest.unwrap_or_else(|| panic!("no plan")), expected.unwrap_or_else(|| panic!("none")));
+    assert!(asked.optimum_proven());
+    assert!((fastest.cost - expected.cost).abs() < 1e-9, "{} against {}", fastest.cost, expected.cost);
+    assert!(walked.feasible(&fastest.skills));
+    assert!(asked.world.read(EvaluationCache::transit_count) > 0);
 }
 
 #[test]
@@ -92,7 +122,8 @@ fn a_restored_snapshot_continues_exactly() {
     let (truth, timing) = world();
     let params = Hyperparameters::for_assembly_time(assembly_time_bound(timing.nominal_times()));
     let dt = DtAgent::new(&params);
-    let mut twin = ReplayTwin::new(&truth.results, truth.cell.fingerprint);
+    let results = truth.world.snapshot();
+    let mut twin = ReplayTwin::new(&results, truth.cell.fingerprint);
     let mut ls = LearningState::new(truth.cell, params, 99);
     for _ in 0..60 {
         dt.episode(&mut ls, &mut twin, None).answered();
@@ -102,7 +133,7 @@ fn a_restored_snapshot_continues_exactly() {
     let go_on = |ls: &mut LearningState, twin: &mut ReplayTwin<'_>| -> Vec<_> {
         (0..60).map(|_| dt.episode(ls, twin, None).answered()).collect()
     };
-    let mut twin2 = ReplayTwin::new(&truth.results, truth.cell.fingerprint);
+    let mut twin2 = ReplayTwin::new(&results, truth.cell.fingerprint);
     assert_eq!(go_on(&mut ls, &mut twin), go_on(&mut restored, &mut twin2));
     assert_eq!(ls.pp, restored.pp);
 }
@@ -124,14 +155,14 @@ fn the_model_strategy_never_sends_an_infeasible_skill_nor_enters_a_dead_end() {
             assert_eq!(result.physical_rows.len(), 25);
             assert!(result.physical_rows.iter().all(|p| p.completed && p.greedy_expected_s.is_some()));
             // Every pair and every transit the map needs, asked once: no more than the truth holds.
-            assert!(f.skill_evaluations <= truth.results.skill_count() as u64);
-            assert!(f.transit_evaluations <= truth.results.transit_count() as u64);
+            assert!(f.skill_evaluations <= truth.world.read(EvaluationCache::skill_count) as u64);
+            assert!(f.transit_evaluations <= truth.world.read(EvaluationCache::transit_count) as u64);
             assert!(f.prior_regret_pct.is_some());
         }
     }
     // With the complete map first, phase 1 ends before the robot moves, and every reachable pair is known.
     let result = run_one(truth, timing, &config, Strategy::Model, Variant::PretrainedSequential, 0);
-    assert_eq!(result.figures.skill_evaluations, truth.results.skill_count() as u64);
+    assert_eq!(result.figures.skill_evaluations, truth.world.read(EvaluationCache::skill_count) as u64);
     assert!(result.twin_rows.iter().all(|r| r.physical_episode == 0));
     assert!(result.figures.phase1_converged_episode.is_some());
 }

@@ -128,8 +128,8 @@ pub fn run(global: &Global, args: &ExperimentArgs) -> Outcome {
         params: config.params,
         reachable_states: truth.reachable_states(),
         dead_end_states: truth.dead_end_states(),
-        evaluated_pairs: truth.results.skill_count(),
-        evaluated_transits: truth.results.transit_count(),
+        evaluated_pairs: truth.world.read(EvaluationCache::skill_count),
+        evaluated_transits: truth.world.read(EvaluationCache::transit_count),
         discounted_optimal_plan: discounted
             .map(|p| p.skills.iter().map(|k| names[k.index()].clone()).collect())
             .unwrap_or_default(),

@@ -23,7 +23,7 @@ fn same_optimum(cell: &Cell) {
         let timing = TimingModel::new(cell, seed);
         let key = CellKey::of(cell);
         let walked = Truth::build(key, EvaluationCache::default(), &mut LocalTwin(&twin), &timing, 0.9);
-        let searched = Truth::searched(key, walked.results.clone(), &timing, 0.9, SearchLimits::default());
+        let searched = Truth::searched(key, walked.world.snapshot(), &timing, 0.9, SearchLimits::default());
         let proof = searched.search.as_ref().unwrap_or_else(|| panic!("{}: no search", cell.name));
         assert!(proof.proven, "{}: the search stopped at its limit", cell.name);
         match (&walked.optimum.fastest, &searched.optimum.fastest) {
