@@ -60,6 +60,9 @@ pub struct SearchLimits {
     pub enough: f64,
     /// The search may stop once its incumbent is proven within this fraction of the optimum (0: to the optimum).
     pub gap: f64,
+    /// The search may stop once it holds a plan cheaper than this (the stopping rule's "some plan beats the greedy
+    /// one by more than the tolerance" needs no more); minus infinity: never.
+    pub beaten: f64,
 }
 
 impl Default for SearchLimits {
@@ -70,6 +73,7 @@ impl Default for SearchLimits {
             stored: 8_000_000,
             enough: f64::INFINITY,
             gap: 0.0,
+            beaten: f64::NEG_INFINITY,
         }
     }
 }
@@ -401,38 +405,48 @@ pub fn best_plan<S>(
     feasible: &mut dyn FnMut(EtState) -> Result<Vec<PartId>, S>,
     limits: SearchLimits,
 ) -> Result<Searched, S> {
-    best_plan_until(parts, from, costs, feasible, limits, &mut || false)
+    best_plan_until(parts, from, costs, feasible, limits, &[], &mut || false)
 }
 
 /// Expansions between two questions to a caller's `stop`.
 const ASK_STOP_EVERY: usize = 1024;
 
-/// [`best_plan`] that also answers with its incumbent and gap once `stop()` says so (asked every
-/// [`ASK_STOP_EVERY`] expansions): a command with a time limit keeps its clock, the search has none.
+/// [`best_plan`] that starts from `hint` too and also answers with its incumbent and gap once `stop()` says so
+/// (asked every [`ASK_STOP_EVERY`] expansions): a command with a time limit keeps its clock, the search has none.
+///
+/// `hint` is a plan the caller expects to be good (the one it followed before its costs moved a little): its
+/// order of the skills still to come, where `feasible` allows every step, competes with the first dive's plan as
+/// the incumbent. It changes what the search returns only where a limit stops it, never the bound it proves.
 pub fn best_plan_until<S>(
     parts: usize,
     from: EtState,
     costs: &Costs,
     feasible: &mut dyn FnMut(EtState) -> Result<Vec<PartId>, S>,
     limits: SearchLimits,
+    hint: &[PartId],
     stop: &mut dyn FnMut() -> bool,
 ) -> Result<Searched, S> {
     let full = ipc_types::AssemblyState::full(parts);
+    let beats = |f: f64, incumbent: &Option<(Vec<PartId>, f64)>| {
+        incumbent.as_ref().is_none_or(|(_, best)| f < best - RESOLUTION * best.abs().max(1.0))
+    };
     // Nodes from which nothing completes, as the dives found them: neither a dive nor the search enters them again.
     let mut dead: HashSet<EtState, Fixed> = HashSet::default();
     let mut incumbent = match dive(full, from, costs, feasible, limits.dive_nodes, &mut dead)? {
         Some((plan, cost)) => Some(improve(from, plan, cost, costs, feasible)?),
         None => None,
     };
+    if let Some((plan, cost)) = follow(full, from, hint, costs, feasible)?
+        && beats(cost, &incumbent)
+    {
+        incumbent = Some(improve(from, plan, cost, costs, feasible)?);
+    }
     let mut nodes: Vec<Node> = vec![Node { at: from, g: 0.0, parent: u32::MAX, skill: None, closed: false }];
     let mut index: HashMap<EtState, u32, Fixed> = HashMap::default();
     index.insert(from, 0);
     let mut open = BinaryHeap::new();
     let root = costs.bound(from);
     open.push(Open { f: root, g: 0.0, node: 0 });
-    let beats = |f: f64, incumbent: &Option<(Vec<PartId>, f64)>| {
-        incumbent.as_ref().is_none_or(|(_, best)| f < best - RESOLUTION * best.abs().max(1.0))
-    };
     let mut expanded = 0usize;
     let mut lower_bound = root;
     let mut stopped_by = None;
@@ -455,7 +469,8 @@ pub fn best_plan_until<S>(
         let asked_to_stop = expanded.is_multiple_of(ASK_STOP_EVERY) && expanded > 0 && stop();
         let close_enough =
             limits.gap > 0.0 && incumbent.as_ref().is_some_and(|(_, best)| lower_bound * (1.0 + limits.gap) >= *best);
-        let enough = lower_bound >= limits.enough || close_enough;
+        let beaten = incumbent.as_ref().is_some_and(|(_, best)| *best < limits.beaten);
+        let enough = lower_bound >= limits.enough || close_enough || beaten;
         if expanded >= limits.expansions || nodes.len() >= limits.stored || enough || asked_to_stop {
             if !enough {
                 stopped_by = Some(if asked_to_stop {
@@ -631,6 +646,30 @@ fn improve<S>(
         }
     }
     Ok((plan, cost))
+}
+
+/// `hint`'s order of the skills not yet assembled at `from`, and its cost, where every step of it is one
+/// `steps_at` allows and it completes the assembly.
+fn follow<S>(
+    full: ipc_types::AssemblyState,
+    from: EtState,
+    hint: &[PartId],
+    costs: &Costs,
+    steps_at: &mut dyn FnMut(EtState) -> Result<Vec<PartId>, S>,
+) -> Result<Option<(Vec<PartId>, f64)>, S> {
+    if hint.is_empty() {
+        return Ok(None);
+    }
+    let plan: Vec<PartId> = hint.iter().copied().filter(|&k| !from.state.contains(k)).collect();
+    let (mut at, mut cost) = (from, 0.0);
+    for &k in &plan {
+        if at.state.contains(k) || !steps_at(at)?.contains(&k) {
+            return Ok(None);
+        }
+        cost += costs.step(at.last, k);
+        at = at.after(k);
+    }
+    Ok((at.state == full && cost.is_finite()).then_some((plan, cost)))
 }
 
 /// A first complete plan: a depth-first dive that takes, at each node, the step of least cost plus bound (ties

@@ -77,6 +77,9 @@ pub struct ModelLearner {
     /// What the last search for the greedy plan, and for the plan an episode follows, proved.
     pub greedy_proof: Option<PlanProof>,
     pub next_proof: Option<PlanProof>,
+    /// The last greedy plan found by search: where the next searches start (the posterior moves a little per
+    /// episode, so it is near their answer), which keeps their budgets small without losing what was found.
+    hint: Vec<PartId>,
 }
 
 impl ModelLearner {
@@ -92,6 +95,7 @@ impl ModelLearner {
             graph: None,
             greedy_proof: None,
             next_proof: None,
+            hint: Vec::new(),
         }
     }
 
@@ -149,9 +153,14 @@ impl ModelLearner {
         let est = self.estimates(ls);
         if searched::by_search(ls) {
             let limits = searched::greedy_limits();
-            let found =
-                searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &est.mean, limits, &mut 0)?;
+            let (pretrained, failed, hint) = (self.pretrained, &self.failed, &self.hint);
+            let found = searched::best_plan_from(ls, twin, pretrained, failed, at, &est.mean, limits, hint, &mut 0)?;
             self.greedy_proof = Some(PlanProof::of(&found));
+            if at == EtState::START
+                && let Some((plan, _)) = &found.plan
+            {
+                self.hint.clone_from(plan);
+            }
             return Ok(found.plan);
         }
         let graph = self.graph(ls);
@@ -187,7 +196,8 @@ impl ModelLearner {
             } else {
                 (est.mean, searched::greedy_limits())
             };
-            let found = searched::best_plan_from(ls, twin, self.pretrained, &self.failed, at, &costs, limits, &mut 0)?;
+            let (pretrained, failed, hint) = (self.pretrained, &self.failed, &self.hint);
+            let found = searched::best_plan_from(ls, twin, pretrained, failed, at, &costs, limits, hint, &mut 0)?;
             self.next_proof = Some(PlanProof::of(&found));
             return Ok(found.plan.map(|(p, _)| p));
         }

@@ -158,6 +158,7 @@ impl TwinMap {
             EtState::START,
             costs.unwrap_or(&uniform),
             crate::search::SearchLimits::default(),
+            &[],
             &mut failures,
         )?
         .plan;

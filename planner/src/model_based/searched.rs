@@ -17,7 +17,7 @@ use ipc_types::{Outcome, PartId};
 
 use crate::learning::LearningState;
 use crate::rng::SeededRng;
-use crate::search::{Costs, SearchLimits, Searched, best_plan, best_plan_until};
+use crate::search::{Costs, SearchLimits, Searched, best_plan_until};
 use crate::tables::{EtState, unassembled};
 use crate::twin::TwinEvaluator;
 
@@ -92,7 +92,8 @@ pub(super) fn greedy_limits() -> SearchLimits {
 }
 
 /// The plan of least cost from `at` under `pair_costs` (by [`super::pair_index`]), and that cost, with the proven
-/// lower bound; within `limits`, the best plan the search found by then.
+/// lower bound; within `limits`, the best plan the search found by then, `hint` (the plan followed before) among
+/// the candidates.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn best_plan_from<S>(
     ls: &mut LearningState,
@@ -102,12 +103,14 @@ pub(super) fn best_plan_from<S>(
     at: EtState,
     pair_costs: &[f64],
     limits: SearchLimits,
+    hint: &[PartId],
     new_failures: &mut u32,
 ) -> Result<Searched, S> {
     let parts = ls.parts();
     let cost = pair_cost(parts, pair_costs);
     let costs = ruled_costs(ls, &cost);
-    best_plan(parts, at, &costs, &mut |node| steps(ls, twin, pretrained, failed, node, new_failures), limits)
+    let steps_at = &mut |node| steps(ls, twin, pretrained, failed, node, new_failures);
+    best_plan_until(parts, at, &costs, steps_at, limits, hint, &mut || false)
 }
 
 /// The fastest complete plan under `pair_costs` (by [`super::pair_index`]) over what the twin passes, with its
@@ -133,6 +136,7 @@ pub fn prove<S>(
         &costs,
         &mut |node| steps(ls, twin, true, &none, node, &mut ignored),
         limits,
+        &[],
         stop,
     )
 }
@@ -163,11 +167,13 @@ pub(super) fn stop_check<S>(
     super::stopping::tally_draws(estimates, plan, samples.min(MAX_DRAWS), confidence, rng, |draw, cost_of_plan| {
         let cost = pair_cost(parts, draw);
         let costs = ruled_costs(ls, &cost);
-        // The draw's best plan is not needed, only whether any plan beats the greedy one by more than the tolerance.
+        // The draw's best plan is not needed, only whether any plan beats the greedy one by more than the tolerance:
+        // a bound that proves none does, or a plan that does (then the draw is a miss at once). The greedy plan
+        // itself starts the search, so that only plans cheaper than it are looked at.
         let enough = cost_of_plan / (1.0 + tolerance) - 1e-9;
-        let limits = SearchLimits { expansions: DRAW_EXPANSIONS, enough, ..SearchLimits::default() };
-        let found =
-            best_plan(parts, EtState::START, &costs, &mut |n| steps(ls, twin, true, &none, n, &mut ignored), limits)?;
+        let limits = SearchLimits { expansions: DRAW_EXPANSIONS, enough, beaten: enough, ..SearchLimits::default() };
+        let steps_at = &mut |n| steps(ls, twin, true, &none, n, &mut ignored);
+        let found = best_plan_until(parts, EtState::START, &costs, steps_at, limits, plan, &mut || false)?;
         let bound = found.lower_bound;
         let within = bound.is_finite() && crate::optimum::within_tolerance(cost_of_plan, bound, tolerance);
         // A draw stopped early knows a plan at most this good, and never one worse than the greedy plan itself.
