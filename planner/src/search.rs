@@ -738,6 +738,7 @@ mod tests {
     use crate::optimum::solve;
     use crate::rng::SeededRng;
     use crate::tables::unassembled;
+    use crate::twin::Answered;
 
     /// A seeded random problem: pair costs, and a rule per skill that depends on the state (a few parts it needs, a
     /// few it must come before), so that some states are dead ends.
@@ -867,6 +868,48 @@ mod tests {
                     assert!(*c >= best - 1e-9 && stopped.lower_bound <= best + 1e-9);
                 }
             }
+        }
+    }
+
+    #[test]
+    fn a_hint_is_taken_where_it_is_allowed_and_better_and_ignored_where_it_is_not() {
+        for seed in 0..10u64 {
+            let parts = 12;
+            let (pair_costs, rules) = problem(parts, seed);
+            let cost =
+                |last: Option<PartId>, k: PartId| pair_costs[last.map_or(0, |j| j.index() + 1) * parts + k.index()];
+            let feasible = feasible_by(&rules, parts);
+            let costs = Costs::new(parts, &cost);
+            let exact =
+                best_plan_over_known(parts, EtState::START, &costs, &mut |at| feasible(at), SearchLimits::default());
+            let Some((optimal, best)) = exact.plan else { continue };
+            // No expansion and a dive of one node: only the hint can give the search its plan.
+            let starved = SearchLimits { expansions: 0, dive_nodes: 1, ..SearchLimits::default() };
+            let mut steps = |at: EtState| Ok::<_, std::convert::Infallible>(feasible(at));
+            let hinted =
+                best_plan_until(parts, EtState::START, &costs, &mut steps, starved, &optimal, &mut || false).answered();
+            let (plan, c) = hinted.plan.unwrap_or_else(|| panic!("seed {seed}: the optimal hint was not taken"));
+            assert!((c - best).abs() < 1e-9 && plan.len() == parts, "seed {seed}");
+            // The same order with its first two skills swapped is not always allowed; where it is not, it must not
+            // become the plan.
+            let mut swapped = optimal.clone();
+            swapped.swap(0, 1);
+            let allowed = {
+                let mut at = EtState::START;
+                swapped.iter().all(|&k| {
+                    let ok = feasible(at).contains(&k);
+                    at = at.after(k);
+                    ok
+                })
+            };
+            let answer =
+                best_plan_until(parts, EtState::START, &costs, &mut steps, starved, &swapped, &mut || false).answered();
+            assert_eq!(answer.plan.is_some(), allowed, "seed {seed}");
+            // However good the hint, the bound a search proves is its own.
+            let full = SearchLimits::default();
+            let proven =
+                best_plan_until(parts, EtState::START, &costs, &mut steps, full, &swapped, &mut || false).answered();
+            assert!(proven.proven && (proven.lower_bound - best).abs() < 1e-9, "seed {seed}");
         }
     }
 
