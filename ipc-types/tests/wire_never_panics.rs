@@ -16,7 +16,7 @@ use ipc_types::wire::{
     BridgeAnswer, BridgeCommand, BridgeInfo, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState,
     BridgeStatus, CellFingerprint, DETAIL_LEN, EvalQuery, EvalRequest, EvalResult, FLAGS_PER_REPLY, FlagEntry,
     FlagNote, MotionFingerprint, NO_OUTCOME, NO_PREVIOUS, NO_SKILL, OPERATOR_DETAIL_LEN, OperatorAnswer,
-    OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, REASON_LEN, SkillTiming, TimingSample,
+    OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, PlanBound, REASON_LEN, SkillTiming, TimingSample,
     TransportStatus, WireError, WireEvidence, write_text,
 };
 use ipc_types::{AssemblyState, Evidence, EvidenceKind, ExecOutcome, ExecutionRecord, Outcome, PartId, PoseRecord};
@@ -458,7 +458,8 @@ fn operator_reply(parts: usize) -> impl Strategy<Value = OperatorReply> {
         (code(4), code(2), code(5), prop_oneof![6 => 0u8..=4, 2 => 0u8..=20, 1 => 0u8..=70, 1 => any::<u8>()]),
         prop::collection::vec(flag, FLAGS_PER_REPLY),
         prop::collection::vec(id(parts), MAX_PARTS),
-        prop::collection::vec(time, MAX_PARTS),
+        prop::collection::vec(time.clone(), MAX_PARTS),
+        (time, code(2)),
         text_field::<OPERATOR_DETAIL_LEN>(),
     )
         .prop_map(
@@ -468,6 +469,7 @@ fn operator_reply(parts: usize) -> impl Strategy<Value = OperatorReply> {
                 flags,
                 plan,
                 times,
+                (plan_lower_bound_s, plan_proven),
                 detail,
             )| {
                 OperatorReply {
@@ -481,6 +483,9 @@ fn operator_reply(parts: usize) -> impl Strategy<Value = OperatorReply> {
                     flags: flags.try_into().unwrap(),
                     plan: plan.try_into().unwrap(),
                     plan_times_s: times.try_into().unwrap(),
+                    plan_lower_bound_s,
+                    plan_proven,
+                    reserved_proof: [0; 7],
                     detail,
                 }
             },
@@ -767,6 +772,16 @@ fn expected_operator_answer(r: &OperatorReply, parts: usize) -> Result<OperatorA
         }
         _ => {}
     }
+    // The proof is read with a plan: a bound (NaN: none) that must be finite, and whether it is proven; its flag
+    // is checked whatever the command.
+    let proven = o.flag("plan_proven", r.plan_proven);
+    let proof = match (command, r.plan_lower_bound_s) {
+        (Some(OperatorCommand::Plan), b) if !b.is_nan() => {
+            let bound = o.finite("plan_lower_bound_s", b);
+            bound.zip(proven).map(|(lower_bound_s, proven)| Some(PlanBound { lower_bound_s, proven }))
+        }
+        _ => proven.map(|_| None),
+    };
     let detail = o.text("detail", &r.detail);
     let value = (|| {
         Some(OperatorAnswer {
@@ -776,6 +791,7 @@ fn expected_operator_answer(r: &OperatorReply, parts: usize) -> Result<OperatorA
             flags: flags?,
             notes: notes?,
             plan: plan?,
+            proof: proof?,
             detail: detail?,
         })
     })();
@@ -1128,6 +1144,7 @@ proptest! {
             flags: Vec::new(),
             notes: Vec::new(),
             plan: Vec::new(),
+            proof: None,
             detail: fitted(&detail, OPERATOR_DETAIL_LEN),
         };
         prop_assert_eq!(reply.decode(parts), Ok(bare.clone()));

@@ -26,7 +26,7 @@ pub use fingerprints::{CellFingerprint, MotionFingerprint};
 pub use names::{EVENT_BRIDGE_ANSWER, EVENT_REQUEST, ServiceNames};
 pub use operator::{
     FLAGS_PER_REPLY, FlagEntry, FlagNote, FlagScope, OPERATOR_DETAIL_LEN, OperatorAnswer, OperatorCommand,
-    OperatorQuery, OperatorReply, OperatorRequest, REASON_LEN,
+    OperatorQuery, OperatorReply, OperatorRequest, PlanBound, REASON_LEN,
 };
 pub use status::{MAX_PLAN, PLAN_CHANGE_WHY_LEN, PlannerPhase, PlannerStatus, SimAnnouncement, Waiting};
 pub use text::{read_text, write_text};

@@ -224,7 +224,7 @@ pub type FlagScope = (AssemblyState, PartId, AssemblyState);
 
 /// Planner to operator.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("twinplan.OperatorReply.v3")]
+#[type_name("twinplan.OperatorReply.v4")]
 #[repr(C)]
 pub struct OperatorReply {
     pub request_id: u64,
@@ -244,6 +244,12 @@ pub struct OperatorReply {
     pub plan: [u8; MAX_PARTS],
     /// `plan`: each step's expected seconds (NaN: not measured yet).
     pub plan_times_s: [f64; MAX_PARTS],
+    /// `plan`: no complete plan is faster than this under the planner's estimate, seconds (the plan's own time
+    /// when proven); NaN where the planner has no such bound.
+    pub plan_lower_bound_s: f64,
+    /// `plan`: 1 when the plan is proven the fastest under the planner's estimate, else 0.
+    pub plan_proven: u8,
+    pub reserved_proof: [u8; 7],
     pub detail: [u8; OPERATOR_DETAIL_LEN],
 }
 
@@ -257,7 +263,24 @@ pub struct OperatorAnswer {
     /// `flag_list`: each flag's reason and time, in the order of `flags`.
     pub notes: Vec<FlagNote>,
     pub plan: Vec<(PartId, Option<f64>)>,
+    /// `plan`: what the planner proved of it, where it proved a bound.
+    pub proof: Option<PlanBound>,
     pub detail: String,
+}
+
+/// What a planner proved of its plan: no complete plan is faster than `lower_bound_s` under its estimate, and
+/// whether the plan itself is the fastest.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanBound {
+    pub lower_bound_s: f64,
+    pub proven: bool,
+}
+
+impl PlanBound {
+    /// How far above the fastest possible `plan_s` can be at most, percent.
+    pub fn gap_pct(&self, plan_s: f64) -> f64 {
+        if self.proven || plan_s <= self.lower_bound_s { 0.0 } else { 100.0 * (plan_s - self.lower_bound_s) / plan_s }
+    }
 }
 
 impl OperatorReply {
@@ -280,6 +303,9 @@ impl OperatorReply {
             flags: [FlagEntry::EMPTY; FLAGS_PER_REPLY],
             plan: [NO_PREVIOUS; MAX_PARTS],
             plan_times_s: [f64::NAN; MAX_PARTS],
+            plan_lower_bound_s: f64::NAN,
+            plan_proven: 0,
+            reserved_proof: [0; 7],
             detail: [0; OPERATOR_DETAIL_LEN],
         };
         write_text(&mut r.detail, detail);
@@ -305,6 +331,15 @@ impl OperatorReply {
             n += 1;
         }
         self.count = n;
+        self
+    }
+
+    /// Adds to a `plan` answer what the planner proved of it.
+    pub fn with_proof(mut self, proof: Option<PlanBound>) -> OperatorReply {
+        if let Some(p) = proof {
+            self.plan_lower_bound_s = p.lower_bound_s;
+            self.plan_proven = u8::from(p.proven);
+        }
         self
     }
 
@@ -360,6 +395,17 @@ impl OperatorReply {
             }
             _ => {}
         }
+        let proof = match (command, self.plan_proven) {
+            (Some(OperatorCommand::Plan), proven @ (0 | 1)) if !self.plan_lower_bound_s.is_nan() => {
+                let lower_bound_s = self.plan_lower_bound_s;
+                if !lower_bound_s.is_finite() {
+                    return Err(WireError::NotFinite { field: "plan_lower_bound_s", value: lower_bound_s });
+                }
+                Some(PlanBound { lower_bound_s, proven: proven == 1 })
+            }
+            (_, 0 | 1) => None,
+            (_, code) => return Err(WireError::UnknownCode { field: "plan_proven", code }),
+        };
         Ok(OperatorAnswer {
             status,
             accepted,
@@ -367,6 +413,7 @@ impl OperatorReply {
             flags,
             notes,
             plan,
+            proof,
             detail: read_text(&self.detail, "detail")?,
         })
     }

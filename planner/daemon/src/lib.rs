@@ -578,6 +578,9 @@ fn with_robot(
             "physical episode done"
         );
         robot.operators.plan = plan_times(&ls, &plan);
+        robot.operators.plan_proof = step.review.as_ref().and_then(|r| {
+            r.lower_bound_s.map(|lower_bound_s| ipc_types::wire::PlanBound { lower_bound_s, proven: r.proven })
+        });
         // The product comes off before the next assembly; after a restart, the episode the planner was in when it
         // stopped waits too (the operator cannot know the planner caught up).
         let ran_live = robot.stats.sent > sent_before || (replaying_before && !robot.replaying());

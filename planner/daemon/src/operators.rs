@@ -34,6 +34,8 @@ pub struct OperatorState {
     pub reset_done: bool,
     /// The latest plan with each step's expected seconds, for `twinplan plan`.
     pub plan: Vec<(PartId, Option<f64>)>,
+    /// What the learner proved of that plan, where it proved a bound.
+    pub plan_proof: Option<ipc_types::wire::PlanBound>,
     /// Why and when each flag was set, by the state and skill it was set with (`flag list`).
     pub notes: BTreeMap<(AssemblyState, PartId), FlagNote>,
 }
@@ -230,7 +232,9 @@ impl OperatorDesk {
                 tracing::info!("an operator says the cell is reset");
                 reply(TransportStatus::Ok, true, "reset taken")
             }
-            OperatorQuery::Plan => reply(TransportStatus::Ok, true, "").with_plan(&state.plan),
+            OperatorQuery::Plan => {
+                reply(TransportStatus::Ok, true, "").with_plan(&state.plan).with_proof(state.plan_proof)
+            }
         })
     }
 

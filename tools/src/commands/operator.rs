@@ -310,7 +310,12 @@ pub fn plan(global: &Global, args: &OperatorArgs) -> Outcome {
     let total: Option<f64> = (!answer.plan.is_empty()).then(|| answer.plan.iter().map(|(_, t)| *t).sum()).flatten();
     let steps: Vec<_> =
         answer.plan.iter().map(|(k, t)| json!({"skill": cell.part(*k).name, "expected_s": t})).collect();
-    emit(global, &json!({"plan": steps, "expected_time_s": total}), |_| {
+    let lower_bound_s = answer.proof.map(|p| p.lower_bound_s);
+    let proven = answer.proof.is_some_and(|p| p.proven);
+    let gap_pct = answer.proof.zip(total).map(|(p, t)| p.gap_pct(t));
+    let doc = json!({"plan": steps, "expected_time_s": total, "lower_bound_s": lower_bound_s, "gap_pct": gap_pct,
+        "proven": proven});
+    emit(global, &doc, |_| {
         if answer.plan.is_empty() {
             println!("no plan yet (phase 2 has not run an episode)");
         }
@@ -320,6 +325,15 @@ pub fn plan(global: &Global, args: &OperatorArgs) -> Outcome {
         }
         if let Some(t) = total {
             println!("    expected {t:.2} s in all");
+        }
+        match (answer.proof, gap_pct) {
+            (Some(p), _) if p.proven => println!("    proven the fastest under the planner's estimate"),
+            (Some(p), Some(gap)) => println!(
+                "    no complete plan is faster than {:.2} s under the planner's estimate: at most {gap:.2} % above the \
+                 fastest",
+                p.lower_bound_s
+            ),
+            _ => println!("    not proven the fastest (the planner proved no bound yet)"),
         }
     })
 }
