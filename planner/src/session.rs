@@ -232,6 +232,15 @@ impl Session {
         }
     }
 
+    /// What the model learner's last search for an episode's plan proved (None for the paper's agents, and before
+    /// any search): whether "no plan" means that none exists or that none was found within the limits.
+    pub fn next_proof(&self) -> Option<crate::model_based::PlanProof> {
+        match &self.agents {
+            Agents::Paper { .. } => None,
+            Agents::Model { learner, .. } => learner.next_proof,
+        }
+    }
+
     /// The physical episode after which the model learner's stopping rule fired.
     pub fn stopped_at(&self) -> Option<u64> {
         match &self.agents {

@@ -555,10 +555,18 @@ fn with_robot(
             );
         }
         if step.episode.no_plan {
-            tracing::error!(
-                episode = e,
-                "no complete plan: the twin's answers and the flags leave no order that assembles every part"
-            );
+            if session.next_proof().is_none_or(|p| p.none_exists) {
+                tracing::error!(
+                    episode = e,
+                    "no complete plan: the twin's answers and the flags leave no order that assembles every part"
+                );
+            } else {
+                tracing::error!(
+                    episode = e,
+                    "no complete plan found within the search's limits (that none exists is not proven): \
+                     `twinplan optimum` searches longer"
+                );
+            }
             end = PlannerEnd::NoCompletePlan;
             break;
         }
