@@ -92,10 +92,21 @@ fn a_cells_services_are_closed_to_other_users() {
         assert!(out.contains("Permission denied"), "{out}");
     }
     assert!(segments.len() > management, "payload and port segments were tried");
-    // Through twinplan itself: the other user sees no planner, no bridge and cannot join the services.
+    // Through twinplan itself: the other user sees no planner, no bridge and cannot join the services. The binary
+    // is copied where that user may run it (the build's own folder may be private, as in a clean clone), so that
+    // what refuses it is the services' permissions: an environment error, exit 2, never a bug.
+    let binary = world.root.join("twinplan");
+    std::fs::copy(TWINPLAN, &binary).unwrap();
+    std::fs::set_permissions(&binary, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
     let env = world.env();
-    let (code, out) = other.run(TWINPLAN, &["status", "--format", "json"], &env);
-    assert_ne!(code, Some(0), "another user got a status: {out}");
+    let binary = binary.display().to_string();
+    let (code, out) = other.run(&binary, &["--version"], &env);
+    assert_eq!(code, Some(0), "the other user can run the copied binary: {out}");
+    for command in [&["status", "--format", "json"][..], &["flag", "list", "--format", "json"]] {
+        let (code, out) = other.run(&binary, command, &env);
+        assert_eq!(code, Some(2), "another user's {command:?} is refused as an environment error: {out}");
+        assert!(!out.contains("bug"), "{out}");
+    }
 }
 
 /// The remote ports of `pid`'s TCP sockets (from /proc: its socket inodes, looked up in the kernel's tables).
