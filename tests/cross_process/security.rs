@@ -160,7 +160,8 @@ fn one_controller_has_one_bridge_and_a_second_refuses_with_status_4() {
     let mut second = start(&world, "bridge-2", &["bridge", "--controller", &sim.address, "--data", &data]);
     let status = second.wait_for_exit(Duration::from_secs(20)).expect("the second bridge stops by itself");
     assert_eq!(status.code(), Some(4), "{}", second.log());
-    assert!(second.log().contains("another bridge already serves"), "{}", second.log());
+    let holder = format!("another bridge (pid {}) runs on the prefix", first.pid());
+    assert!(second.log().contains(&holder), "{}", second.log());
     // A bridge under another prefix (so another service) on the same data folder is refused too, naming the holder.
     let mut env = world.env();
     env[0].1 = format!("{}other_", world.prefix);
