@@ -17,16 +17,20 @@ pub enum Outcome {
     PostconditionFailed,
     /// The simulation could not run; counts as infeasible.
     Error,
+    /// Nothing touched, but a moving piece came closer than the cell's clearance margin to something it must not
+    /// touch: infeasible, as a collision would be on a real cell that is not the nominal one.
+    Tight,
 }
 
 impl Outcome {
-    pub const ALL: [Outcome; 6] = [
+    pub const ALL: [Outcome; 7] = [
         Outcome::Success,
         Outcome::PreconditionFailed,
         Outcome::Collision,
         Outcome::WaypointTimeout,
         Outcome::PostconditionFailed,
         Outcome::Error,
+        Outcome::Tight,
     ];
 
     /// The wire code of docs/codes.md.
@@ -38,6 +42,7 @@ impl Outcome {
             Outcome::WaypointTimeout => 3,
             Outcome::PostconditionFailed => 4,
             Outcome::Error => 5,
+            Outcome::Tight => 6,
         }
     }
 
@@ -54,6 +59,7 @@ impl Outcome {
             Outcome::WaypointTimeout => "waypoint_timeout",
             Outcome::PostconditionFailed => "postcondition_failed",
             Outcome::Error => "error",
+            Outcome::Tight => "tight",
         }
     }
 
@@ -92,10 +98,12 @@ pub enum EvidenceKind {
     SimulationError,
     /// A transit after a skill whose part is not assembled in this state (so that skill cannot have come before).
     PreviousNotAssembled,
+    /// A moving piece passed closer than the cell's clearance margin to something it must not touch.
+    Clearance,
 }
 
 impl EvidenceKind {
-    pub const ALL: [EvidenceKind; 11] = [
+    pub const ALL: [EvidenceKind; 12] = [
         EvidenceKind::None,
         EvidenceKind::AlreadyAssembled,
         EvidenceKind::InitialPoseBlocked,
@@ -107,6 +115,7 @@ impl EvidenceKind {
         EvidenceKind::NotAtRest,
         EvidenceKind::SimulationError,
         EvidenceKind::PreviousNotAssembled,
+        EvidenceKind::Clearance,
     ];
 
     /// The wire code (docs/wire.md): the position in `ALL`. Never renumbered; new kinds are appended.
@@ -153,6 +162,8 @@ pub struct Evidence {
     pub position_error: Option<f64>,
     /// Angle of the part's final orientation from its goal (symmetry ignored), radians.
     pub angle_error: Option<f64>,
+    /// The smallest distance between the pair along the segment, metres, when it is under the clearance margin.
+    pub clearance: Option<f64>,
 }
 
 impl Evidence {
@@ -171,6 +182,7 @@ impl Evidence {
             gripper_opening: None,
             position_error: None,
             angle_error: None,
+            clearance: None,
         }
     }
 
@@ -186,11 +198,12 @@ mod tests {
     #[test]
     fn codes_are_the_contracts_and_round_trip() {
         let codes: Vec<u8> = Outcome::ALL.iter().map(|o| o.code()).collect();
-        assert_eq!(codes, vec![0, 1, 2, 3, 4, 5]);
+        assert_eq!(codes, vec![0, 1, 2, 3, 4, 5, 6]);
         for o in Outcome::ALL {
             assert_eq!(Outcome::from_code(o.code()), Some(o));
         }
-        assert_eq!(Outcome::from_code(6), None);
+        assert_eq!(Outcome::from_code(7), None);
+        assert_eq!(Outcome::Tight.name(), "tight");
         assert_eq!(Outcome::PostconditionFailed.name(), "postcondition_failed");
     }
 

@@ -122,6 +122,7 @@ fn layouts() -> Vec<Layout> {
                 (pair_second, "u8[48]"),
                 (segment_label, "u8[48]"),
                 (message, "u8[320]"),
+                (clearance, "f64"),
             ]
         ),
         layout!(

@@ -24,7 +24,7 @@ use proptest::prelude::*;
 
 // ---- The rules of docs/wire.md, written out again -------------------------------------------------------------
 
-/// `WireEvidence.present` bits (docs/wire.md): 0 time_of_impact ... 10 segment_label.
+/// `WireEvidence.present` bits (docs/wire.md): 0 time_of_impact ... 10 segment_label, 11 clearance.
 const TIME_OF_IMPACT: u32 = 1 << 0;
 const DEPTH: u32 = 1 << 1;
 const GRIPPER_OPENING: u32 = 1 << 2;
@@ -36,7 +36,8 @@ const SEGMENT: u32 = 1 << 7;
 const WAYPOINT: u32 = 1 << 8;
 const PAIR: u32 = 1 << 9;
 const SEGMENT_LABEL: u32 = 1 << 10;
-const ALL_PRESENT: u32 = (1 << 11) - 1;
+const CLEARANCE: u32 = 1 << 11;
+const ALL_PRESENT: u32 = (1 << 12) - 1;
 
 /// Collects what an input breaks while the expected value is built.
 #[derive(Default)]
@@ -228,11 +229,11 @@ fn text() -> impl Strategy<Value = String> {
 
 fn wire_evidence() -> impl Strategy<Value = WireEvidence> {
     (
-        prop::array::uniform5(number()),
+        prop::array::uniform6(number()),
         prop::array::uniform7(number()),
         prop::array::uniform7(number()),
         prop_oneof![12 => 0..=ALL_PRESENT, 1 => any::<u32>()],
-        (any::<u16>(), any::<u16>(), code(10), any::<[u8; 7]>()),
+        (any::<u16>(), any::<u16>(), code(12), any::<[u8; 7]>()),
         (text_field::<48>(), text_field::<48>(), text_field::<48>(), text_field::<320>()),
     )
         .prop_map(|(n, gripper_pose, part_pose, present, (segment, waypoint, kind, reserved), texts)| {
@@ -254,6 +255,7 @@ fn wire_evidence() -> impl Strategy<Value = WireEvidence> {
                 pair_second,
                 segment_label,
                 message,
+                clearance: n[5],
             }
         })
 }
@@ -276,7 +278,7 @@ fn eval_result(parts: usize) -> impl Strategy<Value = EvalResult> {
     (
         (any::<u64>(), any::<u64>(), state_bits(parts), any::<u32>(), any::<u32>(), number()),
         wire_evidence(),
-        (code(2), id(parts), id(parts), code(4), code(6), any::<[u8; 3]>()),
+        (code(2), id(parts), id(parts), code(4), code(7), any::<[u8; 3]>()),
         state_bits(parts),
     )
         .prop_map(
@@ -522,6 +524,7 @@ fn expected_evidence(w: &WireEvidence, o: &mut Oracle) -> Option<Evidence> {
     let gripper_opening = number(o, GRIPPER_OPENING, w.gripper_opening, "evidence.gripper_opening");
     let position_error = number(o, POSITION_ERROR, w.position_error, "evidence.position_error");
     let angle_error = number(o, ANGLE_ERROR, w.angle_error, "evidence.angle_error");
+    let clearance = number(o, CLEARANCE, w.clearance, "evidence.clearance");
     let pose = |o: &mut Oracle, bit: u32, p: &[f64; 7], field: &'static str| -> Option<Option<PoseRecord>> {
         if !has(bit) {
             return Some(None);
@@ -546,6 +549,7 @@ fn expected_evidence(w: &WireEvidence, o: &mut Oracle) -> Option<Evidence> {
     e.gripper_opening = gripper_opening?;
     e.position_error = position_error?;
     e.angle_error = angle_error?;
+    e.clearance = clearance?;
     e.gripper_pose = gripper_pose?;
     e.part_pose = part_pose?;
     e.segment = has(SEGMENT).then_some(usize::from(w.segment));
@@ -824,7 +828,7 @@ fn evidence() -> impl Strategy<Value = Evidence> {
         text(),
         prop::option::of((text(), text())),
         (prop::option::of(0usize..70_000), prop::option::of(0usize..70_000), prop::option::of(text())),
-        prop::array::uniform5(prop::option::of(finite())),
+        prop::array::uniform6(prop::option::of(finite())),
         (prop::option::of(pose()), prop::option::of(pose())),
     )
         .prop_map(|(kind, message, pair, (segment, waypoint, label), n, (gripper_pose, part_pose))| {
@@ -833,7 +837,7 @@ fn evidence() -> impl Strategy<Value = Evidence> {
             e.segment = segment;
             e.waypoint = waypoint;
             e.segment_label = label;
-            [e.time_of_impact, e.depth, e.gripper_opening, e.position_error, e.angle_error] = n;
+            [e.time_of_impact, e.depth, e.gripper_opening, e.position_error, e.angle_error, e.clearance] = n;
             e.gripper_pose = gripper_pose;
             e.part_pose = part_pose;
             e

@@ -61,8 +61,8 @@ EvalRequest = wire_type(
 )
 WireEvidence = wire_type(
     "WireEvidence",
-    "twinplan.WireEvidence.v1",
-    632,
+    "twinplan.WireEvidence.v2",
+    640,
     [
         (0, "time_of_impact", f64),
         (8, "depth", f64),
@@ -80,12 +80,13 @@ WireEvidence = wire_type(
         (216, "pair_second", u8 * 48),
         (264, "segment_label", u8 * 48),
         (312, "message", u8 * 320),
+        (632, "clearance", f64),
     ],
 )
 EvalResult = wire_type(
     "EvalResult",
-    "twinplan.EvalResult.v2",
-    688,
+    "twinplan.EvalResult.v3",
+    696,
     [
         (0, "request_id", u64),
         (8, "cell_fingerprint", u64),
@@ -94,13 +95,13 @@ EvalResult = wire_type(
         (28, "server_instance", u32),
         (32, "sim_time_s", f64),
         (40, "evidence", WireEvidence),
-        (672, "kind", u8),
-        (673, "skill", u8),
-        (674, "previous", u8),
-        (675, "status", u8),
-        (676, "outcome", u8),
-        (677, "reserved", u8 * 3),
-        (680, "interaction_set", u64),
+        (680, "kind", u8),
+        (681, "skill", u8),
+        (682, "previous", u8),
+        (683, "status", u8),
+        (684, "outcome", u8),
+        (685, "reserved", u8 * 3),
+        (688, "interaction_set", u64),
     ],
 )
 SimAnnouncement = wire_type(
@@ -111,7 +112,15 @@ SimAnnouncement = wire_type(
 )
 
 # docs/wire.md, "Codes".
-OUTCOMES = ["success", "precondition failed", "collision", "waypoint timeout", "postcondition failed", "error"]
+OUTCOMES = [
+    "success",
+    "precondition failed",
+    "collision",
+    "waypoint timeout",
+    "postcondition failed",
+    "error",
+    "tight",
+]
 OUTCOME_ERROR = 5
 STATUS_OK, STATUS_CELL_MISMATCH, STATUS_BUSY, STATUS_MALFORMED = 0, 1, 2, 3
 KIND_SKILL, KIND_TRANSIT = 0, 1
@@ -129,6 +138,7 @@ EVIDENCE_KINDS = [
     "not at rest",
     "simulation error",
     "previous not assembled",
+    "clearance",
 ]
 MAX_SIMULATORS = 32
 

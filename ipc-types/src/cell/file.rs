@@ -33,6 +33,9 @@ pub(crate) struct TolerancesFile {
     pub penetration: f64,
     pub rest_speed: f64,
     pub rest_angular_speed_deg: f64,
+    /// The distance every moving piece keeps from what it must not touch, metres (optional: 0 asks for none).
+    #[serde(default)]
+    pub clearance: f64,
 }
 
 #[derive(Debug, Clone, Deserialize)]

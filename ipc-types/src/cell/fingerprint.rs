@@ -106,6 +106,11 @@ pub(crate) fn outcome_fingerprint(cell: &Cell) -> Fingerprint {
     for v in s.gravity.iter() {
         e.f64(*v);
     }
+    // Last and only when asked for: a cell without a margin keeps the name it had before margins existed, so its
+    // journals and caches stay its own.
+    if t.clearance > 0.0 {
+        e.f64(t.clearance);
+    }
     e.finish()
 }
 

@@ -234,6 +234,9 @@ pub struct Tolerances {
     pub rest_speed: f64,
     /// Radians per second.
     pub rest_angular_speed: f64,
+    /// The distance the fingers, the palm and the carried part keep along every motion from what they must not
+    /// touch, metres; a skill that comes closer is `tight`. 0: no margin, nothing measured.
+    pub clearance: f64,
 }
 
 #[derive(Debug, Clone, Copy)]

@@ -18,6 +18,7 @@
 //! | a mass above the robot's payload | error |
 //! | a mass below a gram | warning |
 //! | the gripper's opening or a finger larger than the reach | error |
+//! | a clearance margin wider than the gripper opens | error |
 
 use nalgebra::{Point3, Vector3};
 
@@ -147,6 +148,18 @@ pub(crate) fn check(c: &mut Checker<'_>, file: &CellFile, cell: &Cell) {
                 "the cell is in metres; an opening of {} m is larger than the robot's reach {} m",
                 number(gripper.open_width),
                 number(reach)
+            ),
+        );
+    }
+    let clearance = cell.tolerances.clearance;
+    if clearance > gripper.open_width {
+        c.error(
+            &root.key("tolerances").key("clearance"),
+            format!(
+                "the cell is in metres; a clearance of {} m is wider than the gripper opens (gripper.open_width {} \
+                 m): a margin is a few millimetres, 0.002 for 2 mm",
+                number(clearance),
+                number(gripper.open_width)
             ),
         );
     }

@@ -293,6 +293,7 @@ fn tolerances(c: &mut Checker<'_>, t: &TolerancesFile) -> Tolerances {
         penetration: c.positive(&path.key("penetration"), t.penetration),
         rest_speed: c.positive(&path.key("rest_speed"), t.rest_speed),
         rest_angular_speed: c.positive(&path.key("rest_angular_speed_deg"), t.rest_angular_speed_deg).to_radians(),
+        clearance: c.non_negative(&path.key("clearance"), t.clearance),
     }
 }
 

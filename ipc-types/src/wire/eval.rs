@@ -158,12 +158,14 @@ pub mod present {
     pub const WAYPOINT: u32 = 1 << 8;
     pub const PAIR: u32 = 1 << 9;
     pub const SEGMENT_LABEL: u32 = 1 << 10;
-    pub const ALL: u32 = (1 << 11) - 1;
+    pub const CLEARANCE: u32 = 1 << 11;
+    pub const ALL: u32 = (1 << 12) - 1;
 }
 
 /// The evidence of an evaluation in fixed-size form (`Evidence` on the wire).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("twinplan.WireEvidence.v1")]
+// v2 appended `clearance`: a v1 peer's 632 bytes are refused by name and size, never read as 640.
+#[type_name("twinplan.WireEvidence.v2")]
 #[repr(C)]
 pub struct WireEvidence {
     pub time_of_impact: f64,
@@ -185,6 +187,8 @@ pub struct WireEvidence {
     pub pair_second: [u8; 48],
     pub segment_label: [u8; 48],
     pub message: [u8; 320],
+    /// The smallest distance under the clearance margin, metres (`tight`).
+    pub clearance: f64,
 }
 
 impl WireEvidence {
@@ -206,6 +210,7 @@ impl WireEvidence {
             pair_second: [0; 48],
             segment_label: [0; 48],
             message: [0; 320],
+            clearance: 0.0,
         };
         let mut put = |bit: u32, value: Option<f64>, slot: &mut f64| {
             if let Some(v) = value {
@@ -218,6 +223,7 @@ impl WireEvidence {
         put(present::GRIPPER_OPENING, e.gripper_opening, &mut w.gripper_opening);
         put(present::POSITION_ERROR, e.position_error, &mut w.position_error);
         put(present::ANGLE_ERROR, e.angle_error, &mut w.angle_error);
+        put(present::CLEARANCE, e.clearance, &mut w.clearance);
         if let Some(p) = e.gripper_pose {
             w.gripper_pose = pose_array(&p);
             w.present |= present::GRIPPER_POSE;
@@ -276,6 +282,7 @@ impl WireEvidence {
         e.gripper_opening = number(present::GRIPPER_OPENING, self.gripper_opening, "evidence.gripper_opening")?;
         e.position_error = number(present::POSITION_ERROR, self.position_error, "evidence.position_error")?;
         e.angle_error = number(present::ANGLE_ERROR, self.angle_error, "evidence.angle_error")?;
+        e.clearance = number(present::CLEARANCE, self.clearance, "evidence.clearance")?;
         e.gripper_pose = pose(present::GRIPPER_POSE, &self.gripper_pose, "evidence.gripper_pose")?;
         e.part_pose = pose(present::PART_POSE, &self.part_pose, "evidence.part_pose")?;
         e.segment = has(present::SEGMENT).then_some(usize::from(self.segment));
@@ -302,8 +309,9 @@ fn pose_array(p: &PoseRecord) -> [f64; 7] {
 /// Simulator to planner: the answer to one `EvalRequest`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 // v2 added `interaction_set`: iceoryx2 matches a service's types by name and size, so a v1 peer's open is refused
-// (ipc_services::open says so) rather than its 680 bytes read as 688.
-#[type_name("twinplan.EvalResult.v2")]
+// (ipc_services::open says so) rather than its 680 bytes read as 688. v3 carries `WireEvidence.v2` (its
+// `clearance`) and the outcome `tight`: 696 bytes.
+#[type_name("twinplan.EvalResult.v3")]
 #[repr(C)]
 pub struct EvalResult {
     pub request_id: u64,
@@ -436,6 +444,7 @@ mod tests {
         e.segment_label = Some("descend to goal".into());
         e.depth = Some(0.005);
         e.time_of_impact = Some(0.25);
+        e.clearance = Some(0.0005);
         e.gripper_pose = Some(PoseRecord { position: [0.1, 0.2, 0.3], quaternion_wxyz: [0.0, 1.0, 0.0, 0.0] });
         let w = WireEvidence::from_evidence(&e);
         assert_eq!(w.to_evidence(), Ok(e));
@@ -462,7 +471,8 @@ mod tests {
             EvalResult { interaction_set: 1 | 1 << 9, ..good }.interaction_set(PartId(0), 9),
             Err(WireError::SetBeyondParts { bits: 1 << 9, parts: 9 })
         );
-        assert!(EvalResult { outcome: 6, ..good }.result().is_err());
+        assert_eq!(EvalResult { outcome: 6, ..good }.result().map(|r| r.0), Ok(Outcome::Tight));
+        assert!(EvalResult { outcome: 7, ..good }.result().is_err());
         assert!(EvalResult { status: 4, ..good }.status().is_err());
         assert!(EvalResult { sim_time_s: f64::NAN, ..good }.result().is_err());
         let mut bad_text = good;
