@@ -338,7 +338,7 @@ impl IpcTwin {
                     (ipc_types::Outcome::Error, evidence, 0.0, AssemblyState::EVERY_PART)
                 }
             };
-            self.journal.borrow_mut().append(&Record::KeyedEvaluation {
+            self.journal.borrow_mut().append(&Record::KeyedEvaluationWithClearance {
                 query,
                 interaction_set,
                 outcome,

@@ -17,7 +17,8 @@ use planner::learning::LearningState;
 
 pub const FILE_NAME: &str = "snapshot.bin";
 /// 2: the evaluation cache and the flags are keyed by interaction set (`planner::caches`, `planner::flags`).
-const VERSION: u32 = 2;
+/// 3: the evidence of a cached answer carries its clearance (the outcome `tight`).
+const VERSION: u32 = 3;
 
 /// What every version of the file begins with, so that an older layout is recognised before its state is read.
 #[derive(Deserialize)]

@@ -178,7 +178,9 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
             continue;
         }
         match record {
-            Record::Evaluation { .. } | Record::KeyedEvaluation { .. } => {}
+            Record::Evaluation { .. }
+            | Record::KeyedEvaluation { .. }
+            | Record::KeyedEvaluationWithClearance { .. } => {}
             Record::Timing { state, last, skill, seconds, .. } => {
                 counts.timings += 1;
                 let last = last.map(|p| p.0);

@@ -15,6 +15,7 @@
 //! execution that did not complete) for a request id it already holds, at append time, whichever path of the
 //! planner offers it ([`Appended::AlreadyHeld`]). [`inspect`] is the journal as operators and tests see it.
 
+mod evidence_v1;
 mod inspect;
 
 pub use inspect::{FlagInForce, Inspection, Integrity, Rejection, SampleGroup, inspect};
@@ -78,7 +79,13 @@ impl std::fmt::Display for RequestId {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Record {
     /// The twin's answer to one query, whichever simulator gave it.
-    Evaluation { query: EvalQuery, outcome: Outcome, evidence: Evidence, sim_time_s: f64 },
+    Evaluation {
+        query: EvalQuery,
+        outcome: Outcome,
+        #[serde(with = "evidence_v1")]
+        evidence: Evidence,
+        sim_time_s: f64,
+    },
     /// A measured execution time on the robot, keyed by the motion fingerprint.
     Timing { request_id: RequestId, state: AssemblyState, last: Option<PartId>, skill: PartId, seconds: f64 },
     /// An operator set (or cleared) a failed-skill flag.
@@ -102,6 +109,7 @@ pub enum Record {
         query: EvalQuery,
         interaction_set: AssemblyState,
         outcome: Outcome,
+        #[serde(with = "evidence_v1")]
         evidence: Evidence,
         sim_time_s: f64,
     },
@@ -136,6 +144,15 @@ pub enum Record {
         outcome: ExecOutcome,
         seconds: f64,
         reason: String,
+    },
+    /// A [`Record::KeyedEvaluation`] whose evidence can carry the clearance under the cell's margin (`tight`):
+    /// what every evaluation is written as now. The older forms hold the evidence without it.
+    KeyedEvaluationWithClearance {
+        query: EvalQuery,
+        interaction_set: AssemblyState,
+        outcome: Outcome,
+        evidence: Evidence,
+        sim_time_s: f64,
     },
 }
 
@@ -195,7 +212,8 @@ impl Record {
                 evidence,
                 sim_time_s: *sim_time_s,
             }),
-            Record::KeyedEvaluation { query, interaction_set, outcome, evidence, sim_time_s } => {
+            Record::KeyedEvaluation { query, interaction_set, outcome, evidence, sim_time_s }
+            | Record::KeyedEvaluationWithClearance { query, interaction_set, outcome, evidence, sim_time_s } => {
                 Some(JournalledEvaluation {
                     query: *query,
                     interaction_set: *interaction_set,
@@ -366,7 +384,9 @@ impl Journal {
                 .into_iter()
                 .filter(|r| {
                     let keep = match r {
-                        Record::Evaluation { .. } | Record::KeyedEvaluation { .. } => physics_same,
+                        Record::Evaluation { .. }
+                        | Record::KeyedEvaluation { .. }
+                        | Record::KeyedEvaluationWithClearance { .. } => physics_same,
                         Record::Timing { .. }
                         | Record::ExecutionEnded { .. }
                         | Record::RejectedSample { .. }
@@ -377,7 +397,9 @@ impl Journal {
                     };
                     if !keep {
                         match r {
-                            Record::Evaluation { .. } | Record::KeyedEvaluation { .. } => dropped.twin_results += 1,
+                            Record::Evaluation { .. }
+                            | Record::KeyedEvaluation { .. }
+                            | Record::KeyedEvaluationWithClearance { .. } => dropped.twin_results += 1,
                             Record::Timing { .. } => dropped.timings += 1,
                             _ => {}
                         }
@@ -717,6 +739,7 @@ mod tests {
         Evaluation {
             query: EvalQuery,
             outcome: Outcome,
+            #[serde(with = "super::evidence_v1")]
             evidence: Evidence,
             sim_time_s: f64,
         },
@@ -749,6 +772,7 @@ mod tests {
             query: EvalQuery,
             interaction_set: u64,
             outcome: Outcome,
+            #[serde(with = "super::evidence_v1")]
             evidence: Evidence,
             sim_time_s: f64,
         },
@@ -900,14 +924,45 @@ mod tests {
     /// fields follow in order.
     #[test]
     fn an_old_evaluation_record_still_decodes_and_reads_as_an_exact_answer() {
+        /// The evidence as it was then: every field before `clearance`, in order.
+        #[derive(Serialize)]
+        struct OldEvidence {
+            kind: EvidenceKind,
+            message: String,
+            pair: Option<[String; 2]>,
+            segment: Option<usize>,
+            segment_label: Option<String>,
+            waypoint: Option<usize>,
+            time_of_impact: Option<f64>,
+            depth: Option<f64>,
+            gripper_pose: Option<ipc_types::PoseRecord>,
+            part_pose: Option<ipc_types::PoseRecord>,
+            gripper_opening: Option<f64>,
+            position_error: Option<f64>,
+            angle_error: Option<f64>,
+        }
         #[derive(Serialize)]
         enum OldRecord {
-            Evaluation { query: EvalQuery, outcome: Outcome, evidence: Evidence, sim_time_s: f64 },
+            Evaluation { query: EvalQuery, outcome: Outcome, evidence: OldEvidence, sim_time_s: f64 },
         }
         let query = EvalQuery::Skill { state: AssemblyState(0b101), skill: PartId(1) };
         let evidence = Evidence::new(EvidenceKind::Contact, "finger hits the peg");
-        let old =
-            OldRecord::Evaluation { query, outcome: Outcome::Collision, evidence: evidence.clone(), sim_time_s: 2.0 };
+        let old_evidence = OldEvidence {
+            kind: EvidenceKind::Contact,
+            message: "finger hits the peg".into(),
+            pair: None,
+            segment: None,
+            segment_label: None,
+            waypoint: None,
+            time_of_impact: None,
+            depth: None,
+            gripper_pose: None,
+            part_pose: None,
+            gripper_opening: None,
+            position_error: None,
+            angle_error: None,
+        };
+        let old = OldRecord::Evaluation { query, outcome: Outcome::Collision, evidence: old_evidence, sim_time_s: 2.0 };
         let record: Record = postcard::from_bytes(&encode(&old)).expect("an old record decodes");
         let seen = record.evaluation().expect("an evaluation");
         assert_eq!(
@@ -927,6 +982,19 @@ mod tests {
         assert_eq!(back, keyed);
         assert_eq!(back.evaluation().map(|e| e.interaction_set), Some(AssemblyState(0b011)));
         assert!(back.is_twin_result());
+
+        // Today's record keeps a tight answer's clearance; the older forms never held one.
+        let mut tight = Evidence::new(EvidenceKind::Clearance, "finger_left passes 0.5 mm from block_c");
+        tight.clearance = Some(0.0005);
+        let cleared = Record::KeyedEvaluationWithClearance {
+            query,
+            interaction_set: AssemblyState(0b011),
+            outcome: Outcome::Tight,
+            evidence: tight.clone(),
+            sim_time_s: 1.0,
+        };
+        let back: Record = postcard::from_bytes(&encode(&cleared)).expect("decodes");
+        assert_eq!(back.evaluation().map(|e| e.evidence.clone()), Some(tight));
     }
 
     #[test]
