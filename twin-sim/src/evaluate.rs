@@ -4,7 +4,9 @@
 //! preconditions, reach and segment times, then each segment swept (gripper, and the carried part once grasped),
 //! the fingers' closing and opening strokes swept at their waypoints, the grasp checked geometrically, the release
 //! segment and the settling simulated with dynamics, the rest pose compared with the goal, and the retreat swept
-//! against the part where it came to rest. Everything depends only on the cell, the state and the skill.
+//! against the part where it came to rest. With a clearance margin, every motion is also measured (`clearance.rs`)
+//! and a piece passing closer than the margin to what it must not touch ends the walk as `tight`. Everything
+//! depends only on the cell, the state and the skill.
 
 // A failed skill is an ordinary answer here, not an exceptional path: its evidence travels by value.
 #![allow(clippy::result_large_err)]
@@ -16,6 +18,7 @@ use parry3d_f64::math::{Pose3, Vector};
 use parry3d_f64::query::{self, ShapeCastOptions};
 use parry3d_f64::shape::{Cuboid, SharedShape};
 
+use crate::clearance::{Near, nearest};
 use crate::dynamics::{Placement, Unsettled, insert_and_settle};
 use crate::geometry::{pieces, record, to_glam};
 use crate::guard::{self, Stage};
@@ -34,6 +37,34 @@ pub struct Evaluation {
     /// The skill's part left the region its interaction set bounds (`Locality`) while it settled, so this
     /// answer comes from the full scene, and the skill's set does not hold (the evidence says so too).
     pub full_scene_fallback: bool,
+    /// The smallest distance measured between a moving piece and what it must not touch, when one came within
+    /// the twin's clearance horizon (`Twin::clearance_horizon`) on the way to the answer.
+    pub clearance: Option<Clearance>,
+}
+
+/// Where a moving piece came closest to something it must not touch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Clearance {
+    /// Metres.
+    pub distance: f64,
+    /// The moving piece (`finger_left`, `palm`, or the carried part's name) and what it passed.
+    pub pair: [String; 2],
+    /// The segment (the move that ends at waypoint `segment`), or None for a finger stroke or a transit.
+    pub segment: Option<usize>,
+    pub segment_label: Option<String>,
+    /// The waypoint of a finger stroke.
+    pub waypoint: Option<usize>,
+}
+
+impl Clearance {
+    /// Where it was, in words: "on segment 3 (descend)", "while closing at waypoint 2", "on the transit ...".
+    pub fn place(&self) -> String {
+        match (self.segment, self.waypoint) {
+            (Some(s), _) => format!("on segment {s}{}", label_suffix(self.segment_label.as_deref())),
+            (None, Some(w)) => format!("at waypoint {w}{}", label_suffix(self.segment_label.as_deref())),
+            (None, None) => format!("on the {}", self.segment_label.as_deref().unwrap_or("transit")),
+        }
+    }
 }
 
 impl Evaluation {
@@ -44,6 +75,7 @@ impl Evaluation {
             evidence: Evidence::new(EvidenceKind::SimulationError, "the evaluation did not finish"),
             sim_time_s: 0.0,
             full_scene_fallback: false,
+            clearance: None,
         }
     }
 }
@@ -65,6 +97,8 @@ pub struct Twin<'a> {
     locality: Locality,
     /// The longest one evaluation may take (`guard`): past it, the evaluation is an error.
     time_bound: std::time::Duration,
+    /// Distances under this are measured and reported (0: nothing is measured).
+    clearance_horizon: f64,
 }
 
 impl std::fmt::Debug for Twin<'_> {
@@ -106,7 +140,11 @@ impl<'a> Twin<'a> {
             finger,
             locality: Locality::everything(cell.part_count()),
             time_bound: guard::TIME_BOUND,
+            clearance_horizon: 0.0,
         };
+        if cell.tolerances.clearance > 0.0 {
+            twin = twin.reporting_clearance();
+        }
         twin.locality = Locality::compute(&twin);
         Ok(twin)
     }
@@ -122,6 +160,20 @@ impl<'a> Twin<'a> {
 
     pub fn cell(&self) -> &Cell {
         self.cell
+    }
+
+    /// The same twin measuring every evaluation's clearance up to the cell's margin plus the locality's own margin
+    /// (`locality::MARGIN`), even when the cell asks for no margin: what `eval` and `feasibility` show a worker.
+    /// Only a clearance under the cell's margin is a failure; the horizon stops where the interaction sets do, so
+    /// that a measured clearance is a function of the key too.
+    pub fn reporting_clearance(mut self) -> Twin<'a> {
+        self.clearance_horizon = self.cell.tolerances.clearance + crate::locality::MARGIN;
+        self
+    }
+
+    /// Distances under this are measured (0: none).
+    pub fn clearance_horizon(&self) -> f64 {
+        self.clearance_horizon
     }
 
     /// The same twin with another time bound per evaluation (the default, [`TIME_BOUND`](crate::TIME_BOUND), is
@@ -180,9 +232,10 @@ impl<'a> Twin<'a> {
     ) -> Option<Evaluation> {
         let stage = std::cell::Cell::new(Stage::Scene);
         let mut sim_time = 0.0;
+        let closest = std::cell::RefCell::new(None);
         let run = guard::catch(self.time_bound, || {
             first();
-            self.run_skill(state, skill, scope, &mut sim_time, &stage)
+            self.run_skill(state, skill, scope, &mut sim_time, &stage, &closest)
         });
         let run = match run {
             Ok(Err(Stop::LeftRegion)) => return None,
@@ -190,7 +243,7 @@ impl<'a> Twin<'a> {
             Ok(Ok(())) => Ok(Ok(())),
             Err(panic) => Err(panic),
         };
-        Some(conclude(run, sim_time, stage.get()))
+        Some(conclude(run, sim_time, stage.get(), closest.into_inner()))
     }
 
     /// Evaluates the straight transit from the end of `from` (or from home) to the start of `to`, in `state`, in
@@ -213,8 +266,10 @@ impl<'a> Twin<'a> {
         members: AssemblyState,
     ) -> Evaluation {
         let mut sim_time = 0.0;
-        let run = guard::catch(self.time_bound, || self.run_transit(state, from, to, members, &mut sim_time));
-        conclude(run, sim_time, Stage::Transit)
+        let mut closest = None;
+        let run =
+            guard::catch(self.time_bound, || self.run_transit(state, from, to, members, &mut sim_time, &mut closest));
+        conclude(run, sim_time, Stage::Transit, closest)
     }
 
     fn run_transit(
@@ -224,6 +279,7 @@ impl<'a> Twin<'a> {
         to: PartId,
         members: AssemblyState,
         sim_time: &mut f64,
+        closest: &mut Option<Clearance>,
     ) -> Result<(), Failure> {
         let cell = self.cell;
         self.known(to)?;
@@ -282,7 +338,65 @@ impl<'a> Twin<'a> {
             e.segment_label = Some(label);
             return Err((Outcome::Collision, e));
         }
+        let near = nearest(&movers, &scene, &|_, _| false, self.clearance_horizon).map_err(simulation_error)?;
+        if let Some(near) = near {
+            let solid = &scene.solids[near.solid];
+            let found = Clearance {
+                distance: near.distance,
+                pair: [near.mover.clone(), solid.name.clone()],
+                segment: None,
+                segment_label: Some(label),
+                waypoint: None,
+            };
+            let context = Context { part: &cell.part(to).name, segment: None, label: None };
+            self.judge(found, closest, &context, &path, near.at, cell.gripper.open_width, None)?;
+        }
         *sim_time = profile.duration();
+        Ok(())
+    }
+
+    /// Keeps `found` if it is the closest so far, and fails the evaluation as `tight` when it is under the cell's
+    /// margin; `at` is the fraction of `path` where it is.
+    #[allow(clippy::too_many_arguments)]
+    fn judge(
+        &self,
+        found: Clearance,
+        closest: &mut Option<Clearance>,
+        context: &Context<'_>,
+        path: &ToolPath,
+        at: f64,
+        opening: f64,
+        grip: Option<&Pose3>,
+    ) -> Result<(), Failure> {
+        let margin = self.cell.tolerances.clearance;
+        if found.distance < margin {
+            let [mover, solid] = &found.pair;
+            let mut e = Evidence::new(
+                EvidenceKind::Clearance,
+                format!(
+                    "{}: {mover} passes {:.2} mm from {solid} {}; margin {:.2} mm",
+                    context.part,
+                    found.distance * 1000.0,
+                    found.place(),
+                    margin * 1000.0
+                ),
+            );
+            e.pair = Some(found.pair.clone());
+            e.segment = found.segment;
+            e.segment_label = found.segment_label.clone();
+            e.waypoint = found.waypoint;
+            e.clearance = Some(found.distance);
+            e.gripper_pose = Some(record(&path.at(at)));
+            e.gripper_opening = Some(opening);
+            if let Some(grip) = grip {
+                e.part_pose = Some(record(&(path.at(at) * *grip)));
+            }
+            *closest = Some(found);
+            return Err((Outcome::Tight, e));
+        }
+        if closest.as_ref().is_none_or(|c| found.distance < c.distance) {
+            *closest = Some(found);
+        }
         Ok(())
     }
 
@@ -293,8 +407,9 @@ impl<'a> Twin<'a> {
         scope: &Scope,
         sim_time: &mut f64,
         stage: &std::cell::Cell<Stage>,
+        closest: &std::cell::RefCell<Option<Clearance>>,
     ) -> Result<(), Stop> {
-        let mut walk = SkillWalk::start(self, state, id, scope, sim_time, stage)?;
+        let mut walk = SkillWalk::start(self, state, id, scope, sim_time, stage, closest)?;
         walk.approach()?;
         let held = walk.grasp()?;
         walk.carry(&held)?;
@@ -368,6 +483,8 @@ struct SkillWalk<'w, 'c> {
     stage: &'w std::cell::Cell<Stage>,
     /// The simulated time so far: the caller keeps it when a phase fails, as the time to the failure.
     sim_time: &'w mut f64,
+    /// The smallest clearance measured so far: the caller keeps it, whatever the answer.
+    closest: &'w std::cell::RefCell<Option<Clearance>>,
     scene: Scene,
     initial: Pose3,
     goal: Pose3,
@@ -377,6 +494,11 @@ struct SkillWalk<'w, 'c> {
     /// goal (the release segment).
     initial_supports: Vec<Owner>,
     goal_supports: Vec<Owner>,
+    /// What the part comes within the clearance horizon of at its initial pose or at its goal: where the cell puts
+    /// it, not where the motion takes it, so the carried part is not measured against them (a ring over its pin
+    /// from the descent on, a peg in its hole, a part beside its neighbour in the kit); how exactly it must be
+    /// placed there is not a clearance.
+    placed_near: Vec<Owner>,
 }
 
 /// The part in the fingers after the grasp.
@@ -397,6 +519,7 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
         scope: &'w Scope,
         sim_time: &'w mut f64,
         stage: &'w std::cell::Cell<Stage>,
+        closest: &'w std::cell::RefCell<Option<Clearance>>,
     ) -> Result<SkillWalk<'w, 'c>, Stop> {
         let cell = twin.cell;
         twin.known(id)?;
@@ -434,6 +557,14 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
         let gap = tol.goal_position;
         let initial_supports = scene.touching(&initial, pieces, gap);
         let goal_supports = scene.touching(&goal, pieces, gap);
+        let placed_near = if twin.clearance_horizon > 0.0 {
+            let near = gap.max(twin.clearance_horizon);
+            let mut owners = scene.touching(&initial, pieces, near);
+            owners.extend(scene.touching(&goal, pieces, near));
+            owners
+        } else {
+            Vec::new()
+        };
         Ok(SkillWalk {
             twin,
             id,
@@ -448,6 +579,8 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
             profiles,
             initial_supports,
             goal_supports,
+            placed_near,
+            closest,
         })
     }
 
@@ -491,7 +624,7 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
     fn carry(&mut self, held: &Held) -> Result<(), Stop> {
         for j in self.skill.grasp + 1..self.skill.release {
             let allowed: &[Owner] = if j == self.skill.grasp + 1 { &self.initial_supports } else { &[] };
-            self.sweep_segment(j, held.opening, Some((&held.grip, allowed)))?;
+            self.sweep_segment(j, held.opening, Some((&held.grip, allowed, &self.placed_near)))?;
             *self.sim_time += self.profiles[j].duration();
         }
         Ok(())
@@ -504,7 +637,7 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
         let j = self.skill.release;
         let cell = self.twin.cell;
         let gripper = &cell.gripper;
-        let path = self.sweep_segment(j, held.opening, Some((&held.grip, &self.goal_supports)))?;
+        let path = self.sweep_segment(j, held.opening, Some((&held.grip, &self.goal_supports, &self.placed_near)))?;
         let profile = self.profiles[j];
         *self.sim_time += profile.duration();
         self.stage.set(Stage::Settling(j));
@@ -545,11 +678,17 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
     }
 
     /// Sweeps the gripper, its pads `opening` apart, along segment `j`, then the held part with it (which may touch
-    /// the owners given with its grip); the path, for the dynamics of the release segment.
-    fn sweep_segment(&self, j: usize, opening: f64, held: Option<(&Pose3, &[Owner])>) -> Result<ToolPath, Failure> {
+    /// the first owners given with its grip, and come near the second), then measures their clearance; the path,
+    /// for the dynamics of the release segment.
+    fn sweep_segment(
+        &self,
+        j: usize,
+        opening: f64,
+        held: Option<(&Pose3, &[Owner], &[Owner])>,
+    ) -> Result<ToolPath, Failure> {
         let tol = &self.twin.cell.tolerances;
         let path = ToolPath::new(self.tool_at(j - 1), self.tool_at(j));
-        let grip = held.map(|(grip, _)| grip);
+        let grip = held.map(|(grip, _, _)| grip);
         let context =
             Context { part: &self.part.name, segment: Some(j), label: self.skill.waypoints[j].label.as_deref() };
         self.stage.set(Stage::Gripper(j));
@@ -558,8 +697,9 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
         if let Some(hit) = hit {
             return Err(collision(&context, &hit, &self.scene, &path, opening, grip));
         }
-        if let Some((grip, allowed)) = held {
-            let carried = self.twin.part_movers(self.id, &path, grip);
+        let mut carried = Vec::new();
+        if let Some((grip, allowed, _)) = held {
+            carried = self.twin.part_movers(self.id, &path, grip);
             let ignore = |_: usize, s: &Solid| allowed.contains(&s.owner);
             self.stage.set(Stage::Carried(j));
             let hit = sweep(&carried, &self.scene, &ignore, tol.penetration).map_err(simulation_error)?;
@@ -567,7 +707,38 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
                 return Err(collision(&context, &hit, &self.scene, &path, opening, Some(grip)));
             }
         }
+        let horizon = self.twin.clearance_horizon;
+        if horizon > 0.0 {
+            self.stage.set(Stage::Gripper(j));
+            // After the release the part is in the scene where it rests: the fingers leave it, as they took it.
+            let own = Owner::Part(self.id);
+            let mut near = nearest(&movers, &self.scene, &|_, s| s.owner == own, horizon).map_err(simulation_error)?;
+            if let Some((_, _, near_ok)) = held {
+                self.stage.set(Stage::Carried(j));
+                let below = near.as_ref().map_or(horizon, |n| n.distance);
+                let ignore = |_: usize, s: &Solid| near_ok.contains(&s.owner);
+                if let Some(n) = nearest(&carried, &self.scene, &ignore, below).map_err(simulation_error)? {
+                    near = Some(n);
+                }
+            }
+            if let Some(near) = near {
+                let found = self.clearance_of(&near, Some(j), None);
+                self.twin.judge(found, &mut self.closest.borrow_mut(), &context, &path, near.at, opening, grip)?;
+            }
+        }
         Ok(path)
+    }
+
+    fn clearance_of(&self, near: &Near, segment: Option<usize>, waypoint: Option<usize>) -> Clearance {
+        let solid = &self.scene.solids[near.solid];
+        let label = segment.or(waypoint).and_then(|j| self.skill.waypoints[j].label.clone());
+        Clearance {
+            distance: near.distance,
+            pair: [near.mover.clone(), solid.name.clone()],
+            segment,
+            segment_label: label,
+            waypoint,
+        }
     }
 
     /// How far each finger travels before touching the part at its initial pose: the grasp width (None if a finger
@@ -623,7 +794,19 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
             })
             .collect();
         let hit = sweep(&movers, &self.scene, &|_, _| false, cell.tolerances.penetration).map_err(simulation_error)?;
-        let Some(hit) = hit else { return Ok(()) };
+        let Some(hit) = hit else {
+            let near = nearest(&movers, &self.scene, &|_, _| false, self.twin.clearance_horizon)
+                .map_err(simulation_error)?;
+            if let Some(near) = near {
+                let mut found = self.clearance_of(&near, None, Some(j));
+                found.segment_label = Some(format!("while {what}"));
+                let context = Context { part: &self.part.name, segment: None, label: None };
+                let standing = ToolPath::new(tool, tool);
+                let opening = from + (to - from) * near.at;
+                self.twin.judge(found, &mut self.closest.borrow_mut(), &context, &standing, 0.0, opening, None)?;
+            }
+            return Ok(());
+        };
         let solid = &self.scene.solids[hit.solid];
         let label = self.skill.waypoints[j].label.as_deref();
         let mut e = Evidence::new(
@@ -786,6 +969,7 @@ fn unreachable_region() -> Evaluation {
         evidence: Evidence::new(EvidenceKind::SimulationError, "the full scene's evaluation asked for a wider scene"),
         sim_time_s: 0.0,
         full_scene_fallback: true,
+        clearance: None,
     }
 }
 
@@ -847,7 +1031,12 @@ fn already_assembled(name: &str) -> Failure {
 
 /// The evaluation's answer from how its run ended: a panic, or a non-finite number in what it would answer, is an
 /// `error` that names the stage, never a result built on it.
-fn conclude(run: Result<Result<(), Failure>, String>, sim_time_s: f64, stage: Stage) -> Evaluation {
+fn conclude(
+    run: Result<Result<(), Failure>, String>,
+    sim_time_s: f64,
+    stage: Stage,
+    clearance: Option<Clearance>,
+) -> Evaluation {
     if let Some(bound) = guard::timed_out() {
         let mut e = Evidence::new(
             EvidenceKind::SimulationError,
@@ -855,7 +1044,13 @@ fn conclude(run: Result<Result<(), Failure>, String>, sim_time_s: f64, stage: St
         );
         e.segment = stage.segment();
         e.waypoint = stage.waypoint();
-        return Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0, full_scene_fallback: false };
+        return Evaluation {
+            outcome: Outcome::Error,
+            evidence: e,
+            sim_time_s: 0.0,
+            full_scene_fallback: false,
+            clearance: None,
+        };
     }
     let (outcome, evidence) = match run {
         Ok(Ok(())) => (Outcome::Success, Evidence::none()),
@@ -865,7 +1060,13 @@ fn conclude(run: Result<Result<(), Failure>, String>, sim_time_s: f64, stage: St
                 Evidence::new(EvidenceKind::SimulationError, format!("the simulation panicked while {stage}: {panic}"));
             e.segment = stage.segment();
             e.waypoint = stage.waypoint();
-            return Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0, full_scene_fallback: false };
+            return Evaluation {
+            outcome: Outcome::Error,
+            evidence: e,
+            sim_time_s: 0.0,
+            full_scene_fallback: false,
+            clearance: None,
+        };
         }
     };
     if let Some((name, value)) = guard::first_non_finite(numbers(sim_time_s, &evidence)) {
@@ -875,9 +1076,32 @@ fn conclude(run: Result<Result<(), Failure>, String>, sim_time_s: f64, stage: St
         );
         e.segment = stage.segment();
         e.waypoint = stage.waypoint();
-        return Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0, full_scene_fallback: false };
+        return Evaluation {
+            outcome: Outcome::Error,
+            evidence: e,
+            sim_time_s: 0.0,
+            full_scene_fallback: false,
+            clearance: None,
+        };
     }
-    Evaluation { outcome, evidence, sim_time_s, full_scene_fallback: false }
+    if let Some(c) = &clearance
+        && !c.distance.is_finite()
+    {
+        let mut e = Evidence::new(
+            EvidenceKind::SimulationError,
+            format!("the simulation produced a non-finite clearance ({}) while {stage}", c.distance),
+        );
+        e.segment = stage.segment();
+        e.waypoint = stage.waypoint();
+        return Evaluation {
+            outcome: Outcome::Error,
+            evidence: e,
+            sim_time_s: 0.0,
+            full_scene_fallback: false,
+            clearance: None,
+        };
+    }
+    Evaluation { outcome, evidence, sim_time_s, full_scene_fallback: false, clearance }
 }
 
 /// Every number an evaluation answers, named as an operator reads it.
@@ -889,6 +1113,7 @@ fn numbers(sim_time_s: f64, e: &Evidence) -> Vec<(&'static str, f64)> {
         ("gripper opening", e.gripper_opening),
         ("position error", e.position_error),
         ("angle error", e.angle_error),
+        ("clearance", e.clearance),
     ];
     out.extend(optional.into_iter().filter_map(|(name, v)| v.map(|v| (name, v))));
     for (name, pose) in [("gripper pose", e.gripper_pose), ("part pose", e.part_pose)] {

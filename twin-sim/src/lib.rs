@@ -3,13 +3,15 @@
 //! An evaluation builds its world from scratch from the cell and the state: assembled parts fixed at their goals,
 //! waiting parts fixed at their initial poses, fixtures, the handled part, and the gripper following the
 //! demonstrated waypoints. Collisions are found by exact continuous sweeps of the gripper and the carried part
-//! (parry3d-f64), and the moments where contact decides the result (the insertion at release and the settling)
+//! (parry3d-f64), how close they pass to what they must not touch by distance queries along the motion (when the
+//! cell asks for a clearance margin), and the moments where contact decides the result (the insertion at release and the settling)
 //! are simulated with rapier3d-f64. The twin holds nothing between evaluations, so a simulator process can be
 //! killed or replaced at any time, and the same cell, state and skill always give the same outcome, bit for bit,
 //! on one build.
 //!
 //! This crate does no IO: cells arrive as values, results leave as values.
 
+mod clearance;
 mod dynamics;
 mod evaluate;
 pub mod feasibility;
@@ -21,7 +23,7 @@ mod motion;
 mod scene;
 mod sweep;
 
-pub use evaluate::{Evaluation, Twin, TwinError};
+pub use evaluate::{Clearance, Evaluation, Twin, TwinError};
 pub use feasibility::{
     FeasibilityMap, MapSummary, NeverSucceeds, NoCompleteSequence, Transit, explore, explore_in_full_scene,
 };

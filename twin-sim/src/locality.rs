@@ -32,7 +32,10 @@ use crate::sweep::swept_aabb;
 
 /// Added to every box of a region: a part this close to the region is taken in. It covers rounding between the
 /// region's computation and the evaluation's, which compute the same poses along slightly different paths.
-const MARGIN: f64 = 0.001;
+/// The cell's clearance margin is added to it, and the clearance the twin measures stops at the margin plus this
+/// (`evaluate::Twin::clearance_horizon`): a part outside the set is farther than that from every moving piece, so
+/// a clearance, measured or not, is a function of the key as the outcome is.
+pub(crate) const MARGIN: f64 = 0.001;
 
 /// Added to the settling box when parts are chosen, beyond the part's own box checked at every step: rapier makes
 /// contacts a little before bodies touch (its prediction distance), so a part must be in the scene before it can
@@ -253,7 +256,8 @@ fn skill_interaction(twin: &Twin<'_>, boxes: &PartBoxes, id: PartId) -> SkillInt
         settling = Some(around_goal);
         region.push(around_goal.loosened(CONTACT_REACH));
     }
-    let region: Vec<Aabb> = region.into_iter().map(|b| b.loosened(MARGIN)).collect();
+    let reach = MARGIN + tolerances.clearance;
+    let region: Vec<Aabb> = region.into_iter().map(|b| b.loosened(reach)).collect();
     SkillInteraction { set: boxes.meeting(cell, &[id], &region), settling }
 }
 
@@ -261,8 +265,9 @@ fn transit_set(twin: &Twin<'_>, boxes: &PartBoxes, from: Option<PartId>, to: Par
     let cell = twin.cell();
     let (start, end) = crate::evaluate::transit_ends(cell, from, to);
     let path = ToolPath::new(to_glam(&start), to_glam(&end));
+    let reach = MARGIN + cell.tolerances.clearance;
     let region: Vec<Aabb> =
-        twin.gripper_movers(&path, cell.gripper.open_width).iter().map(|m| swept_aabb(m).0.loosened(MARGIN)).collect();
+        twin.gripper_movers(&path, cell.gripper.open_width).iter().map(|m| swept_aabb(m).0.loosened(reach)).collect();
     let own: Vec<PartId> = from.into_iter().chain(std::iter::once(to)).collect();
     boxes.meeting(cell, &own, &region)
 }

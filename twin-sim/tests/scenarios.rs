@@ -118,6 +118,8 @@ fn part(name: &'static str, initial: [f64; 3], goal: [f64; 3], shape: Vec<String
 struct Scene {
     fixtures: Vec<(&'static str, [f64; 3], Vec<String>)>,
     parts: Vec<PartSpec>,
+    /// `tolerances.clearance`, written only when above 0.
+    clearance: f64,
 }
 
 impl Scene {
@@ -135,6 +137,11 @@ impl Scene {
         self
     }
 
+    fn clearance(mut self, margin: f64) -> Scene {
+        self.clearance = margin;
+        self
+    }
+
     /// The cell file: the reference cell's tolerances, robot and gripper, a 600 x 600 mm bench top at z = 0.
     fn toml(&self) -> String {
         let names: Vec<String> = self.parts.iter().map(|p| format!("{:?}", p.name)).collect();
@@ -149,7 +156,7 @@ goal_angle_deg = 1.0
 penetration = {PENETRATION:?}
 rest_speed = 0.005
 rest_angular_speed_deg = 3.0
-
+{clearance}
 {rig}[robot]
 model = "ur5e"
 base = {{ position = [0.0, -0.45, 0.0] }}
@@ -170,6 +177,7 @@ pose = {{ position = [0.0, 0.0, -0.02] }}
 shape = {{ type = "box", size = [0.6, 0.6, 0.04] }}
 "##,
             names.join(", "),
+            clearance = if self.clearance > 0.0 { format!("clearance = {:?}\n", self.clearance) } else { String::new() },
             rig = ipc_types::cell::builtin::STANDARD_SIMULATION_TOML,
             gripper = ipc_types::cell::builtin::STANDARD_GRIPPER_TOML,
         );
@@ -547,4 +555,98 @@ fn pegs_far_apart_form_groups_whose_figures_compose() {
     assert_eq!(exact(&counts.feasible_pairs), Some(full.feasible_pairs.to_string()));
     assert_eq!(exact(&counts.pairs_on_complete_paths), Some(full.pairs_on_complete_paths.to_string()));
     assert_eq!(exact(&counts.pairs_answered), Some(full.evaluations.to_string()));
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// The clearance margin.
+
+/// A peg waiting beside a block in the kit: the block stands on the +y side of the peg's initial pose, its face
+/// `gap` beyond the outer face of the open left finger as the gripper comes down on the peg, so the finger passes
+/// the block at exactly `gap` on the grasp segment while the block is still there. The gripper's opening and finger
+/// are read from the cell itself. The block (40 mm high, 50 mm deep along y) is held across its depth, its own
+/// fingers 16 mm from the peg, and goes far away.
+fn peg_beside_a_block(gap: f64, margin: f64) -> Cell {
+    let bare = Scene::new().part(part("peg", PEG_START, PEG_GOAL, square_peg(), PEG_GRIP)).cell();
+    let gripper = &bare.gripper;
+    let finger_outer = gripper.open_width / 2.0 + gripper.finger.size.y;
+    let depth = 0.05;
+    let block_y = PEG_START[1] + finger_outer + gap + depth / 2.0;
+    let block = part(
+        "block",
+        [PEG_START[0], block_y, 0.0],
+        [0.0, 0.2, 0.0],
+        vec![cuboid([0.04, depth, 0.04], [0.0, 0.0, 0.02])],
+        0.02,
+    );
+    let peg = part("peg", PEG_START, PEG_GOAL, square_peg(), PEG_GRIP);
+    Scene::new().part(peg).part(block).clearance(margin).cell()
+}
+
+fn clearance_of(e: &Evaluation) -> f64 {
+    e.clearance.as_ref().map(|c| c.distance).unwrap_or_else(|| panic!("no clearance measured: {e:#?}"))
+}
+
+#[test]
+fn a_finger_passing_a_neighbour_closer_than_the_margin_is_tight_and_further_passes() {
+    let gap = 0.0005;
+    // Without a margin nothing is measured and the skill passes, as before margins existed.
+    let e = evaluate(&peg_beside_a_block(gap, 0.0), &[], "peg");
+    assert_outcome(&e, Outcome::Success, EvidenceKind::None);
+    assert_eq!(e.clearance, None, "{e:#?}");
+
+    // A margin under the gap: a success that says how close it came, to the micrometre of the geometry.
+    let e = evaluate(&peg_beside_a_block(gap, 0.0004), &[], "peg");
+    assert_outcome(&e, Outcome::Success, EvidenceKind::None);
+    assert!((clearance_of(&e) - gap).abs() < 1e-6, "{e:#?}");
+    let c = e.clearance.as_ref().unwrap_or_else(|| panic!("measured"));
+    assert_eq!((c.pair[0].as_str(), c.pair[1].as_str(), c.segment), ("finger_left", "block", Some(GRASP)));
+
+    // A margin over it: tight, with the clearance, the pair and the segment in the evidence.
+    let e = evaluate(&peg_beside_a_block(gap, 0.002), &[], "peg");
+    assert_outcome(&e, Outcome::Tight, EvidenceKind::Clearance);
+    assert_pair(&e, "finger_left", "block");
+    assert_eq!(e.evidence.segment, Some(GRASP), "{e:#?}");
+    let measured = e.evidence.clearance.unwrap_or_else(|| panic!("no clearance in the evidence: {e:#?}"));
+    assert!((measured - gap).abs() < 1e-6, "{e:#?}");
+    assert_eq!(
+        e.evidence.message,
+        "peg: finger_left passes 0.50 mm from block on segment 2 (grasp); margin 2.00 mm",
+        "{e:#?}"
+    );
+
+    // The same pair in the same state answers the same, bit for bit, from a twin made afresh.
+    let cell = peg_beside_a_block(gap, 0.002);
+    let again = Twin::new(&cell).unwrap_or_else(|e| panic!("no twin: {e}"));
+    assert_eq!(again.evaluate_skill(AssemblyState::EMPTY, id(&cell, "peg")), e);
+}
+
+#[test]
+fn intended_contacts_are_not_clearances() {
+    // With the block gone, nothing is near the peg's path but what the cell puts it on: the fingers on the peg
+    // they hold, the peg on the bench it is lifted from and set down on.
+    let e = evaluate(&peg_beside_a_block(0.0005, 0.002), &["block"], "peg");
+    assert_outcome(&e, Outcome::Success, EvidenceKind::None);
+    assert_eq!(e.clearance, None, "{e:#?}");
+    // The block's own skill, its fingers 16 mm from the peg whether the peg is still there or not.
+    for assembled in [&[][..], &["peg"][..]] {
+        let e = evaluate(&peg_beside_a_block(0.0005, 0.002), assembled, "block");
+        assert_outcome(&e, Outcome::Success, EvidenceKind::None);
+    }
+}
+
+#[test]
+fn under_a_margin_the_neighbour_decides_the_order_in_the_map() {
+    let sequences = |margin: f64| {
+        let cell = peg_beside_a_block(0.0005, margin);
+        let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("no twin: {e}"));
+        let map = twin_sim::explore_by_keys(&twin, 2, &twin_sim::key_map::Limits::default(), &|_, _| {});
+        let name = |p: PartId| cell.part(p).name.clone();
+        let words: Vec<String> = map.rules().iter().map(|(skill, rule)| rule.words(&name(*skill), &name)).collect();
+        (map.counts().complete_sequences.exact.map(|n| n.to_string()), words)
+    };
+    let (free, _) = sequences(0.0004);
+    assert_eq!(free, Some("2".to_string()), "either order clears the margin");
+    let (tight, words) = sequences(0.002);
+    assert_eq!(tight, Some("1".to_string()), "only the block before the peg: {words:?}");
+    assert!(words.iter().any(|w| w.starts_with("peg") && w.contains("block")), "{words:?}");
 }

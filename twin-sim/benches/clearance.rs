@@ -1,0 +1,78 @@
+//! What measuring clearance costs: the map by keys of each cell given as an argument, without a margin, with one,
+//! and without one but reporting clearance as `feasibility` and `eval` do, in the same run.
+//!
+//! Run with `cargo bench -p twin-sim --bench clearance -- CELL.toml...` (cells of `twinplan gen-cell`, or `cells/`).
+//! The margin is `MARGIN` written into the loaded cell. A margin can change outcomes, so the keys the map needs
+//! differ: the cost is compared per evaluation as well as per map. It measures; it asserts nothing.
+
+use std::time::Instant;
+
+use ipc_types::cell::Cell;
+use twin_sim::key_map::Limits;
+use twin_sim::{Twin, explore_by_keys};
+
+const MARGIN: f64 = 0.002;
+const JOBS: usize = 2;
+
+/// The map's wall seconds, its evaluations, its complete sequences and its tight keys.
+fn map(twin: &Twin<'_>) -> (f64, usize, String, usize) {
+    let started = Instant::now();
+    let keyed = explore_by_keys(twin, JOBS, &Limits::default(), &|_, _| {});
+    let seconds = started.elapsed().as_secs_f64();
+    let complete = keyed.counts().complete_sequences;
+    let sequences = complete.exact.map_or_else(|| format!("at most {}", complete.bound), |n| n.to_string());
+    let tight = keyed.evaluated().filter(|(_, _, e)| e.outcome == ipc_types::Outcome::Tight).count();
+    (seconds, keyed.evaluations(), sequences, tight)
+}
+
+fn twin(cell: &Cell) -> Twin<'_> {
+    Twin::new(cell).unwrap_or_else(|e| {
+        eprintln!("no twin: {e}");
+        std::process::exit(2);
+    })
+}
+
+fn main() {
+    let paths: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    if paths.is_empty() {
+        eprintln!("usage: cargo bench -p twin-sim --bench clearance -- CELL.toml...");
+        std::process::exit(2);
+    }
+    println!(
+        "| cell | parts | variant | evaluations | map s | evaluations/s | per evaluation vs none | tight keys | \
+         complete sequences |"
+    );
+    println!("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: |");
+    for path in paths {
+        let path = std::path::PathBuf::from(path);
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+            eprintln!("{}: {e}", path.display());
+            std::process::exit(2);
+        });
+        let folder = path.parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+        let loaded = ipc_types::cell::parse(&text, &path, &ipc_types::cell::Directory(folder)).unwrap_or_else(|e| {
+            eprintln!("{e}");
+            std::process::exit(2);
+        });
+        let none = loaded.cell;
+        let mut with_margin = none.clone();
+        with_margin.tolerances.clearance = MARGIN;
+        let variants: [(&str, Twin<'_>); 3] = [
+            ("no margin", twin(&none)),
+            ("no margin, reporting under 1 mm", twin(&none).reporting_clearance()),
+            ("margin 2 mm", twin(&with_margin)),
+        ];
+        let mut base_per_evaluation = None;
+        for (name, twin) in &variants {
+            let (seconds, evaluations, sequences, tight) = map(twin);
+            let per = seconds / evaluations.max(1) as f64;
+            let ratio = per / *base_per_evaluation.get_or_insert(per);
+            println!(
+                "| {} | {} | {name} | {evaluations} | {seconds:.2} | {:.0} | {ratio:.2} | {tight} | {sequences} |",
+                none.name,
+                none.part_count(),
+                evaluations as f64 / seconds
+            );
+        }
+    }
+}
