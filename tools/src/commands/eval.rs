@@ -6,13 +6,44 @@ use anyhow::anyhow;
 use serde::Serialize;
 
 use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
-use twin_sim::{Evaluation, Twin};
+use twin_sim::{Clearance, Evaluation, Twin};
 
 use super::{load_cell, part_list};
 use crate::Outcome as CommandOutcome;
 use crate::cli::{EvalArgs, Global};
 use crate::exit::Failure;
 use crate::output::emit;
+
+/// Where a moving piece came closest to something it must not touch, as `eval` and `feasibility` print it.
+#[derive(Debug, Clone, Serialize)]
+pub(super) struct ClearanceReport {
+    /// Metres.
+    pub distance: f64,
+    pub pair: [String; 2],
+    pub segment: Option<usize>,
+    pub segment_label: Option<String>,
+    pub waypoint: Option<usize>,
+    /// In words: "on segment 3 (descend)".
+    pub place: String,
+}
+
+impl ClearanceReport {
+    pub(super) fn of(c: &Clearance) -> ClearanceReport {
+        ClearanceReport {
+            distance: c.distance,
+            pair: c.pair.clone(),
+            segment: c.segment,
+            segment_label: c.segment_label.clone(),
+            waypoint: c.waypoint,
+            place: c.place(),
+        }
+    }
+
+    /// "0.42 mm, finger_left from shaft on segment 5 (descend)".
+    pub(super) fn words(&self) -> String {
+        format!("{:.2} mm, {} from {} {}", self.distance * 1000.0, self.pair[0], self.pair[1], self.place)
+    }
+}
 
 #[derive(Debug, Serialize)]
 struct SingleReport {
@@ -21,6 +52,10 @@ struct SingleReport {
     assembled: Vec<String>,
     outcome: Outcome,
     evidence: Evidence,
+    /// The closest pass measured, when one came within `clearance_horizon_m`.
+    clearance: Option<ClearanceReport>,
+    clearance_margin_m: f64,
+    clearance_horizon_m: f64,
     sim_time_s: f64,
     wall_ms: f64,
 }
@@ -33,6 +68,7 @@ struct Step {
     transit: StepPart,
     outcome: Outcome,
     evidence: Evidence,
+    clearance: Option<ClearanceReport>,
     sim_time_s: f64,
 }
 
@@ -40,6 +76,17 @@ struct Step {
 struct StepPart {
     outcome: Outcome,
     evidence: Evidence,
+    clearance: Option<ClearanceReport>,
+}
+
+/// One closest pass of a sequence: the skill's (or its transit's), in the list sorted closest first.
+#[derive(Debug, Serialize)]
+struct Closest {
+    /// The 0-based index in `steps`.
+    step: usize,
+    skill: String,
+    transit: bool,
+    clearance: ClearanceReport,
 }
 
 #[derive(Debug, Serialize)]
@@ -47,14 +94,26 @@ struct SequenceReport {
     sequence: Vec<String>,
     steps: Vec<Step>,
     first_failure: Option<usize>,
+    /// Every measured closest pass of the steps, the closest first: the skills a worker must place most exactly.
+    closest: Vec<Closest>,
+    clearance_margin_m: f64,
+    clearance_horizon_m: f64,
     sim_time_s: f64,
     wall_ms: f64,
+}
+
+/// The margin and the horizon, in words, with what was measured under the horizon.
+fn clearance_heading(margin: f64, horizon: f64) -> String {
+    let margin = if margin > 0.0 { format!("margin {:.2} mm", margin * 1000.0) } else { "no margin".to_string() };
+    format!("clearance ({margin}; passes under {:.2} mm are measured)", horizon * 1000.0)
 }
 
 pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
     let (loaded, _) = load_cell(global)?;
     let cell = &loaded.cell;
-    let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?;
+    // A worker sees how close each skill passes, with or without a margin (docs/commands.md, `eval`).
+    let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?.reporting_clearance();
+    let (margin, horizon) = (cell.tolerances.clearance, twin.clearance_horizon());
     let names = |state: AssemblyState| state.parts().map(|id| cell.part(id).name.clone()).collect::<Vec<_>>();
 
     if let Some(sequence) = &args.sequence {
@@ -73,12 +132,19 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
             let transit = twin.evaluate_transit(state, previous, id);
             let skill = if transit.outcome.is_success() { twin.evaluate_skill(state, id) } else { transit.clone() };
             total += transit.sim_time_s + if transit.outcome.is_success() { skill.sim_time_s } else { 0.0 };
+            let skill_clearance =
+                if transit.outcome.is_success() { skill.clearance.as_ref().map(ClearanceReport::of) } else { None };
             steps.push(Step {
                 skill: cell.part(id).name.clone(),
                 assembled: names(state),
-                transit: StepPart { outcome: transit.outcome, evidence: transit.evidence },
+                transit: StepPart {
+                    outcome: transit.outcome,
+                    evidence: transit.evidence,
+                    clearance: transit.clearance.as_ref().map(ClearanceReport::of),
+                },
                 outcome: skill.outcome,
                 evidence: skill.evidence,
+                clearance: skill_clearance,
                 sim_time_s: skill.sim_time_s,
             });
             if !skill.outcome.is_success() {
@@ -88,10 +154,25 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
             state = state.with(id);
             previous = Some(id);
         }
+        let mut closest: Vec<Closest> = steps
+            .iter()
+            .enumerate()
+            .flat_map(|(i, step)| {
+                let of = move |transit: bool, c: &Option<ClearanceReport>| {
+                    c.clone().map(|clearance| Closest { step: i, skill: step.skill.clone(), transit, clearance })
+                };
+                [of(true, &step.transit.clearance), of(false, &step.clearance)].into_iter().flatten()
+            })
+            .collect();
+        // Closest first; equal distances in the order they ran.
+        closest.sort_by(|a, b| a.clearance.distance.total_cmp(&b.clearance.distance));
         let report = SequenceReport {
             sequence: order.iter().map(|&id| cell.part(id).name.clone()).collect(),
             steps,
             first_failure,
+            closest,
+            clearance_margin_m: margin,
+            clearance_horizon_m: horizon,
             sim_time_s: total,
             wall_ms: started.elapsed().as_secs_f64() * 1000.0,
         };
@@ -106,6 +187,14 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
             match r.first_failure {
                 Some(i) => println!("fails at step {} ({})", i + 1, r.steps[i].skill),
                 None => println!("feasible: {:.2} s simulated", r.sim_time_s),
+            }
+            println!("{}, closest first:", clearance_heading(r.clearance_margin_m, r.clearance_horizon_m));
+            if r.closest.is_empty() {
+                println!("  no step passes that close");
+            }
+            for c in &r.closest {
+                let what = if c.transit { format!("transit to {}", c.skill) } else { c.skill.clone() };
+                println!("  {}. {what:<18} {}", c.step + 1, c.clearance.words());
             }
         })?;
         return match report.first_failure {
@@ -136,6 +225,9 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
         assembled: names(state),
         outcome: evaluation.outcome,
         evidence: evaluation.evidence,
+        clearance: evaluation.clearance.as_ref().map(ClearanceReport::of),
+        clearance_margin_m: margin,
+        clearance_horizon_m: horizon,
         sim_time_s: evaluation.sim_time_s,
         wall_ms: started.elapsed().as_secs_f64() * 1000.0,
     };
@@ -149,6 +241,8 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
         if !r.outcome.is_success() {
             println!("  {}", r.evidence.message);
         }
+        let closest = r.clearance.as_ref().map_or("nothing passes that close".to_string(), ClearanceReport::words);
+        println!("  {}: {closest}", clearance_heading(r.clearance_margin_m, r.clearance_horizon_m));
         println!("  {:.3} s simulated in {:.1} ms", r.sim_time_s, r.wall_ms);
     })?;
     if report.outcome.is_success() {

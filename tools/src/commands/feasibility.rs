@@ -10,6 +10,7 @@ use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
 use twin_sim::key_map::{Counts, Figure, KeyedTransit, Limits, Rule, TransitWalk};
 use twin_sim::{KeyMap, Twin, explore_by_keys};
 
+use super::eval::ClearanceReport;
 use super::load_cell;
 use crate::Outcome as CommandOutcome;
 use crate::cli::{FeasibilityArgs, Global};
@@ -83,12 +84,27 @@ struct FeasibilityReport {
     evaluating_ms: f64,
     /// Without a complete sequence: why (null when there is one).
     no_complete_sequence: Option<NoCompleteReport>,
+    clearance_margin_m: f64,
+    clearance_horizon_m: f64,
+    /// Each skill that passed within the horizon, or was `tight`, the least room first.
+    clearances: Vec<SkillClearance>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pairs: Option<Vec<PairReport>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     transits: Option<Vec<TransitReport>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     transit_sets: Option<Vec<TransitSetReport>>,
+}
+
+#[derive(Debug, Serialize)]
+struct SkillClearance {
+    skill: String,
+    /// The closest pass among the skill's successful keys (null: none came within the horizon).
+    closest: Option<ClearanceReport>,
+    /// The key of that pass.
+    closest_assembled: Vec<String>,
+    /// Keys where the skill was `tight`.
+    tight_keys: usize,
 }
 
 #[derive(Debug, Serialize)]
@@ -162,7 +178,8 @@ const STUCK_LISTED: usize = 1000;
 pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
     let (loaded, _) = load_cell(global)?;
     let cell = &loaded.cell;
-    let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?;
+    // A worker sees how close each skill passes, with or without a margin (docs/commands.md, `feasibility`).
+    let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?.reporting_clearance();
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     let limits =
         Limits { states_per_group: args.max_states, states_kept_per_group: args.kept_states, ..Limits::default() };
@@ -198,6 +215,7 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
         *failures_by_outcome.entry(e.outcome.name()).or_insert(0) += 1;
     }
     let rules = map.rules();
+    let clearances = skill_clearances(&map, &names, &name);
     let report = FeasibilityReport {
         cell: cell.name.clone(),
         fingerprint: cell.fingerprint.hex16(),
@@ -237,6 +255,9 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
         map_ms,
         evaluating_ms: map.evaluating_s * 1000.0,
         no_complete_sequence: no_complete_sequence(&map, &counts, &rules, &names),
+        clearance_margin_m: cell.tolerances.clearance,
+        clearance_horizon_m: twin.clearance_horizon(),
+        clearances,
         pairs: args.list.then(|| {
             map.evaluated()
                 .map(|(skill, key, e)| PairReport {
@@ -286,6 +307,43 @@ fn rule_report(skill: &str, rule: &Rule, name: &dyn Fn(PartId) -> String) -> Rul
         never_succeeds: matches!(rule, Rule::Never { .. }),
         known: !matches!(rule, Rule::Unknown),
     }
+}
+
+/// Each skill's closest pass over its successful keys and its count of `tight` keys, the least room first: a
+/// skill that is only ever tight, then by distance; skills that never came within the horizon are left out.
+fn skill_clearances(
+    map: &KeyMap,
+    names: &dyn Fn(AssemblyState) -> Vec<String>,
+    name: &dyn Fn(PartId) -> String,
+) -> Vec<SkillClearance> {
+    let mut out: Vec<SkillClearance> = Vec::new();
+    for (skill, keys) in map.keys.iter().enumerate() {
+        let skill = PartId(u8::try_from(skill).unwrap_or(u8::MAX));
+        let tight_keys = keys.values().filter(|e| e.outcome == Outcome::Tight).count();
+        // Keys ascend: of equal distances the first key is kept.
+        let closest = keys
+            .iter()
+            .filter(|(_, e)| e.outcome.is_success())
+            .filter_map(|(key, e)| e.clearance.as_ref().map(|c| (*key, c)))
+            .fold(None, |best: Option<(AssemblyState, &twin_sim::Clearance)>, (key, c)| match best {
+                Some((_, b)) if b.distance <= c.distance => best,
+                _ => Some((key, c)),
+            });
+        if closest.is_none() && tight_keys == 0 {
+            continue;
+        }
+        out.push(SkillClearance {
+            skill: name(skill),
+            closest: closest.map(|(_, c)| ClearanceReport::of(c)),
+            closest_assembled: closest.map_or_else(Vec::new, |(key, _)| names(key)),
+            tight_keys,
+        });
+    }
+    out.sort_by(|a, b| {
+        let room = |s: &SkillClearance| s.closest.as_ref().map_or(f64::NEG_INFINITY, |c| c.distance);
+        room(a).total_cmp(&room(b))
+    });
+    out
 }
 
 /// Why a map whose groups were all walked has no complete sequence; None when it has one or is not known.
@@ -357,6 +415,26 @@ fn print_text(r: &FeasibilityReport) {
     println!("rules:");
     for rule in &r.rules {
         println!("  {}", rule.words);
+    }
+    let margin = if r.clearance_margin_m > 0.0 {
+        format!("margin {:.2} mm", r.clearance_margin_m * 1000.0)
+    } else {
+        "no margin".to_string()
+    };
+    println!(
+        "clearance ({margin}; passes under {:.2} mm are measured), the least room first:",
+        r.clearance_horizon_m * 1000.0
+    );
+    if r.clearances.is_empty() {
+        println!("  no skill passes that close");
+    }
+    for c in &r.clearances {
+        let closest = c.closest.as_ref().map_or("never succeeds with room".to_string(), |p| {
+            let state = if c.closest_assembled.is_empty() { "-".to_string() } else { c.closest_assembled.join(",") };
+            format!("{} with [{state}] assembled", p.words())
+        });
+        let tight = if c.tight_keys > 0 { format!("; tight in {} keys", c.tight_keys) } else { String::new() };
+        println!("  {:<18} {closest}{tight}", c.skill);
     }
     for why in &r.limited {
         println!("limit: {why}");

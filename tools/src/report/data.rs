@@ -100,7 +100,9 @@ pub fn read(dir: &Path) -> anyhow::Result<RunData> {
     let (mut evaluations, mut infeasible, mut phase1_episodes) = (0u64, 0u64, 0u64);
     for record in &records {
         match record {
-            Record::Evaluation { .. } | Record::KeyedEvaluation { .. } => {
+            Record::Evaluation { .. }
+            | Record::KeyedEvaluation { .. }
+            | Record::KeyedEvaluationWithClearance { .. } => {
                 let Some(answer) = record.evaluation() else { continue };
                 let (query, outcome, evidence) = (&answer.query, &answer.outcome, answer.evidence);
                 let index = answers.len();
