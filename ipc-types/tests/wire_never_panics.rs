@@ -1185,7 +1185,7 @@ fn the_named_refusals() {
     );
     let good = EvalResult::answer(&skill, Outcome::Success, &Evidence::none(), 1.0, AssemblyState::EVERY_PART, (1, 0));
     assert_eq!(EvalResult { status: 4, ..good }.status(), Err(WireError::UnknownCode { field: "status", code: 4 }));
-    assert_eq!(EvalResult { outcome: 6, ..good }.result(), Err(WireError::UnknownCode { field: "outcome", code: 6 }));
+    assert_eq!(EvalResult { outcome: 7, ..good }.result(), Err(WireError::UnknownCode { field: "outcome", code: 7 }));
     assert!(matches!(
         EvalResult { sim_time_s: f64::NAN, ..good }.result(),
         Err(WireError::NotFinite { field: "sim_time_s", .. })

@@ -170,7 +170,7 @@ mod tests {
     #[test]
     fn conservative_advancement_does_not_step_over_a_narrow_dip() {
         // A dip 0.5 mm deep and 1 mm wide in a motion of 100 mm: slopes of 1, as fast as the points move.
-        let dip = |t: f64| -> Result<f64, String> { Ok(0.002f64.max(0.0015 + ((t - 0.6) * 0.1).abs())) };
+        let dip = |t: f64| -> Result<f64, String> { Ok(0.002f64.min(0.0015 + ((t - 0.6) * 0.1).abs())) };
         let found = turning(&dip, 0.1, 0.01).unwrap_or_else(|e| panic!("{e}"));
         let (d, at) = found.unwrap_or_else(|| panic!("the dip is under the horizon"));
         assert!(d - 0.0015 <= TURNING_ACCURACY && d >= 0.0015, "{d}");
