@@ -795,8 +795,8 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
             .collect();
         let hit = sweep(&movers, &self.scene, &|_, _| false, cell.tolerances.penetration).map_err(simulation_error)?;
         let Some(hit) = hit else {
-            let near = nearest(&movers, &self.scene, &|_, _| false, self.twin.clearance_horizon)
-                .map_err(simulation_error)?;
+            let near =
+                nearest(&movers, &self.scene, &|_, _| false, self.twin.clearance_horizon).map_err(simulation_error)?;
             if let Some(near) = near {
                 let mut found = self.clearance_of(&near, None, Some(j));
                 found.segment_label = Some(format!("while {what}"));
@@ -1061,12 +1061,12 @@ fn conclude(
             e.segment = stage.segment();
             e.waypoint = stage.waypoint();
             return Evaluation {
-            outcome: Outcome::Error,
-            evidence: e,
-            sim_time_s: 0.0,
-            full_scene_fallback: false,
-            clearance: None,
-        };
+                outcome: Outcome::Error,
+                evidence: e,
+                sim_time_s: 0.0,
+                full_scene_fallback: false,
+                clearance: None,
+            };
         }
     };
     if let Some((name, value)) = guard::first_non_finite(numbers(sim_time_s, &evidence)) {

@@ -177,7 +177,8 @@ pose = {{ position = [0.0, 0.0, -0.02] }}
 shape = {{ type = "box", size = [0.6, 0.6, 0.04] }}
 "##,
             names.join(", "),
-            clearance = if self.clearance > 0.0 { format!("clearance = {:?}\n", self.clearance) } else { String::new() },
+            clearance =
+                if self.clearance > 0.0 { format!("clearance = {:?}\n", self.clearance) } else { String::new() },
             rig = ipc_types::cell::builtin::STANDARD_SIMULATION_TOML,
             gripper = ipc_types::cell::builtin::STANDARD_GRIPPER_TOML,
         );
@@ -609,8 +610,7 @@ fn a_finger_passing_a_neighbour_closer_than_the_margin_is_tight_and_further_pass
     let measured = e.evidence.clearance.unwrap_or_else(|| panic!("no clearance in the evidence: {e:#?}"));
     assert!((measured - gap).abs() < 1e-6, "{e:#?}");
     assert_eq!(
-        e.evidence.message,
-        "peg: finger_left passes 0.50 mm from block on segment 2 (grasp); margin 2.00 mm",
+        e.evidence.message, "peg: finger_left passes 0.50 mm from block on segment 2 (grasp); margin 2.00 mm",
         "{e:#?}"
     );
 
