@@ -3,7 +3,8 @@
 //!
 //! Run with `cargo bench -p twin-sim --bench clearance -- CELL.toml...` (cells of `twinplan gen-cell`, or `cells/`).
 //! The margin is `MARGIN` written into the loaded cell. A margin can change outcomes, so the keys the map needs
-//! differ: the cost is compared per evaluation as well as per map. It measures; it asserts nothing.
+//! may differ: the cost is compared per evaluation as well as per map. Each variant's map is made `REPEATS` times,
+//! the variants taking turns, and the fastest of each is kept. It measures; it asserts nothing.
 
 use std::time::Instant;
 
@@ -12,7 +13,9 @@ use twin_sim::key_map::Limits;
 use twin_sim::{Twin, explore_by_keys};
 
 const MARGIN: f64 = 0.002;
-const JOBS: usize = 2;
+// One worker: the cost of an evaluation, less disturbed by whatever else shares the machine.
+const JOBS: usize = 1;
+const REPEATS: usize = 7;
 
 /// The map's wall seconds, its evaluations, its complete sequences and its tight keys.
 fn map(twin: &Twin<'_>) -> (f64, usize, String, usize) {
@@ -62,13 +65,22 @@ fn main() {
             ("no margin, reporting under 1 mm", twin(&none).reporting_clearance()),
             ("margin 2 mm", twin(&with_margin)),
         ];
+        let mut runs: Vec<Option<(f64, usize, String, usize)>> = vec![None; variants.len()];
+        for _ in 0..REPEATS {
+            for ((_, twin), best) in variants.iter().zip(runs.iter_mut()) {
+                let run = map(twin);
+                if best.as_ref().is_none_or(|b| run.0 < b.0) {
+                    *best = Some(run);
+                }
+            }
+        }
         let mut base_per_evaluation = None;
-        for (name, twin) in &variants {
-            let (seconds, evaluations, sequences, tight) = map(twin);
+        for ((name, _), run) in variants.iter().zip(runs) {
+            let Some((seconds, evaluations, sequences, tight)) = run else { continue };
             let per = seconds / evaluations.max(1) as f64;
             let ratio = per / *base_per_evaluation.get_or_insert(per);
             println!(
-                "| {} | {} | {name} | {evaluations} | {seconds:.2} | {:.0} | {ratio:.2} | {tight} | {sequences} |",
+                "| {} | {} | {name} | {evaluations} | {seconds:.3} | {:.0} | {ratio:.2} | {tight} | {sequences} |",
                 none.name,
                 none.part_count(),
                 evaluations as f64 / seconds

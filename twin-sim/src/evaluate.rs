@@ -110,6 +110,10 @@ impl std::fmt::Debug for Twin<'_> {
 /// A failure on the way through a skill: the outcome and its evidence.
 type Failure = (Outcome, Evidence);
 
+/// How much closer than the margin a pass must be to be tight, metres: far below any tolerance a cell can hold, far
+/// above the rounding of a distance query.
+const CLEARANCE_ROUNDING: f64 = 1e-9;
+
 impl<'a> Twin<'a> {
     pub fn new(cell: &'a Cell) -> Result<Twin<'a>, TwinError> {
         // Convex decomposition happens in parry: a shape it cannot handle is this cell's error, not a crash.
@@ -369,7 +373,9 @@ impl<'a> Twin<'a> {
         grip: Option<&Pose3>,
     ) -> Result<(), Failure> {
         let margin = self.cell.tolerances.clearance;
-        if found.distance < margin {
+        // A pass designed at the margin (fingertips stopping 2 mm over the bench for a 2 mm margin) is measured a
+        // few ulps either side of it: only a pass closer by more than rounding is tight.
+        if found.distance < margin - CLEARANCE_ROUNDING {
             let [mover, solid] = &found.pair;
             let mut e = Evidence::new(
                 EvidenceKind::Clearance,
