@@ -615,9 +615,9 @@ fn a_finger_passing_a_neighbour_closer_than_the_margin_is_tight_and_further_pass
     );
 
     // A pass designed at the margin itself clears it, whatever the rounding of the distance.
-    let e = evaluate(&peg_beside_a_block(0.002, 0.002), &[], "peg");
-    assert_outcome(&e, Outcome::Success, EvidenceKind::None);
-    assert!((clearance_of(&e) - 0.002).abs() < 1e-6, "{e:#?}");
+    let at_margin = evaluate(&peg_beside_a_block(0.002, 0.002), &[], "peg");
+    assert_outcome(&at_margin, Outcome::Success, EvidenceKind::None);
+    assert!((clearance_of(&at_margin) - 0.002).abs() < 1e-6, "{at_margin:#?}");
 
     // The same pair in the same state answers the same, bit for bit, from a twin made afresh.
     let cell = peg_beside_a_block(gap, 0.002);
