@@ -105,6 +105,8 @@ struct SkillClearance {
     closest_assembled: Vec<String>,
     /// Keys where the skill was `tight`.
     tight_keys: usize,
+    /// Keys where it succeeded (with `closest` null: each with more room than the horizon).
+    successful_keys: usize,
 }
 
 #[derive(Debug, Serialize)]
@@ -320,6 +322,7 @@ fn skill_clearances(
     for (skill, keys) in map.keys.iter().enumerate() {
         let skill = PartId(u8::try_from(skill).unwrap_or(u8::MAX));
         let tight_keys = keys.values().filter(|e| e.outcome == Outcome::Tight).count();
+        let successful_keys = keys.values().filter(|e| e.outcome.is_success()).count();
         // Keys ascend: of equal distances the first key is kept.
         let closest = keys
             .iter()
@@ -337,10 +340,16 @@ fn skill_clearances(
             closest: closest.map(|(_, c)| ClearanceReport::of(c)),
             closest_assembled: closest.map_or_else(Vec::new, |(key, _)| names(key)),
             tight_keys,
+            successful_keys,
         });
     }
+    // Never succeeding first, then by the closest pass, then succeeding with more room than the horizon.
     out.sort_by(|a, b| {
-        let room = |s: &SkillClearance| s.closest.as_ref().map_or(f64::NEG_INFINITY, |c| c.distance);
+        let room = |s: &SkillClearance| match &s.closest {
+            Some(c) => c.distance,
+            None if s.successful_keys == 0 => f64::NEG_INFINITY,
+            None => f64::INFINITY,
+        };
         room(a).total_cmp(&room(b))
     });
     out
@@ -429,11 +438,20 @@ fn print_text(r: &FeasibilityReport) {
         println!("  no skill passes that close");
     }
     for c in &r.clearances {
-        let closest = c.closest.as_ref().map_or("never succeeds with room".to_string(), |p| {
-            let state = if c.closest_assembled.is_empty() { "-".to_string() } else { c.closest_assembled.join(",") };
-            format!("{} with [{state}] assembled", p.words())
-        });
-        let tight = if c.tight_keys > 0 { format!("; tight in {} keys", c.tight_keys) } else { String::new() };
+        let closest = match &c.closest {
+            Some(p) => {
+                let state =
+                    if c.closest_assembled.is_empty() { "-".to_string() } else { c.closest_assembled.join(",") };
+                format!("{} with [{state}] assembled", p.words())
+            }
+            None if c.successful_keys == 0 => "never succeeds".to_string(),
+            None => format!("more room in its {} successful keys", c.successful_keys),
+        };
+        let tight = match c.tight_keys {
+            0 => String::new(),
+            1 => "; tight in 1 key".to_string(),
+            n => format!("; tight in {n} keys"),
+        };
         println!("  {:<18} {closest}{tight}", c.skill);
     }
     for why in &r.limited {
