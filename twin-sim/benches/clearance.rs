@@ -1,7 +1,8 @@
 //! What measuring clearance costs: the map by keys of each cell given as an argument, without a margin, with one,
 //! and without one but reporting clearance as `feasibility` and `eval` do, in the same run.
 //!
-//! Run with `cargo bench -p twin-sim --bench clearance -- CELL.toml...` (cells of `twinplan gen-cell`, or `cells/`).
+//! Run with `cargo bench -p twin-sim --bench clearance -- CELL.toml...` (cells of `twinplan gen-cell`, or `cells/`;
+//! absolute paths: a bench runs in its package's folder).
 //! The margin is `MARGIN` written into the loaded cell. A margin can change outcomes, so the keys the map needs
 //! may differ: the cost is compared per evaluation as well as per map. Each variant's map is made `REPEATS` times,
 //! the variants taking turns, and the fastest of each is kept. It measures; it asserts nothing.
@@ -42,7 +43,7 @@ fn main() {
         std::process::exit(2);
     }
     println!(
-        "| cell | parts | variant | evaluations | map s | evaluations/s | per evaluation vs none | tight keys | \
+        "| cell | parts | variant | evaluations | map s | evaluations/s | per evaluation vs no margin | tight keys | \
          complete sequences |"
     );
     println!("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: |");
@@ -62,7 +63,7 @@ fn main() {
         with_margin.tolerances.clearance = MARGIN;
         let variants: [(&str, Twin<'_>); 3] = [
             ("no margin", twin(&none)),
-            ("no margin, reporting under 1 mm", twin(&none).reporting_clearance()),
+            ("no margin, measuring under 1 mm", twin(&none).reporting_clearance()),
             ("margin 2 mm", twin(&with_margin)),
         ];
         let mut runs: Vec<Option<(f64, usize, String, usize)>> = vec![None; variants.len()];
