@@ -655,3 +655,43 @@ fn under_a_margin_the_neighbour_decides_the_order_in_the_map() {
     assert_eq!(tight, Some("1".to_string()), "only the block before the peg: {words:?}");
     assert!(words.iter().any(|w| w.starts_with("peg") && w.contains("block")), "{words:?}");
 }
+
+#[test]
+fn a_transit_passing_over_a_post_closer_than_the_margin_is_tight() {
+    // The transit from the peg's retreat (200 mm up at x = 0.1) to the cube's approach (200 mm up at x = -0.2) is
+    // level: the open left finger's bottom face slides over a post under its path, the post's top `gap` below it.
+    let gap = 0.0005;
+    let scene = |margin: f64| {
+        let bare = Scene::new().part(part("peg", PEG_START, PEG_GOAL, square_peg(), PEG_GRIP)).cell();
+        let gripper = &bare.gripper;
+        let finger_y = gripper.open_width / 2.0 + gripper.finger.size.y / 2.0;
+        let height = CLEAR - gripper.finger.tip - gap;
+        let post = vec![cuboid([0.02, 0.004, height], [0.0, 0.0, height / 2.0])];
+        let cube = part("cube", [-0.2, 0.0, 0.0], [-0.2, 0.15, 0.0], square_peg(), PEG_GRIP);
+        Scene::new()
+            .fixture("post", [0.0, finger_y, 0.0], post)
+            .part(part("peg", PEG_START, PEG_GOAL, square_peg(), PEG_GRIP))
+            .part(cube)
+            .clearance(margin)
+            .cell()
+    };
+    for (margin, tight) in [(0.0004, false), (0.002, true)] {
+        let cell = scene(margin);
+        let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("no twin: {e}"));
+        let (peg, cube) = (id(&cell, "peg"), id(&cell, "cube"));
+        let placed = state(&cell, &["peg"]);
+        let e = twin.evaluate_transit(placed, Some(peg), cube);
+        assert_eq!(e, twin.evaluate_transit_in_full_scene(placed, Some(peg), cube), "local and full differ");
+        assert!((clearance_of(&e) - gap).abs() < 1e-6, "{e:#?}");
+        if tight {
+            assert_outcome(&e, Outcome::Tight, EvidenceKind::Clearance);
+            assert_pair(&e, "finger_left", "post");
+            assert_eq!(
+                e.evidence.message,
+                "cube: finger_left passes 0.50 mm from post on the transit from the end of peg to cube; margin 2.00 mm"
+            );
+        } else {
+            assert_outcome(&e, Outcome::Success, EvidenceKind::None);
+        }
+    }
+}
