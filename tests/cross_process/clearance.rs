@@ -1,0 +1,137 @@
+//! The clearance margin through the whole process set: the simulators answer `tight` over the wire, the planner
+//! journals it with its clearance and never sends that skill to the robot, and plans the order that clears it.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use ipc_types::cell::builtin::{STANDARD_GRIPPER_TOML, STANDARD_SIMULATION_TOML};
+use ipc_types::{EvidenceKind, Outcome};
+use planner_daemon::journal;
+use twinplan_tests::ipc::IpcWorld;
+use twinplan_tests::process::Daemon;
+
+use crate::TWINPLAN;
+
+/// A peg waiting in the kit beside a block, the block's face `gap` beyond the open left finger as the gripper comes
+/// down on the peg (the gripper's opening and finger read from the standard gripper), with `clearance = margin`.
+/// The block goes far away; the demonstrated order takes the peg first.
+fn peg_beside_a_block(dir: &Path, gap: f64, margin: f64) -> String {
+    let write = |block_y: f64| {
+        let v = |[x, y, z]: [f64; 3]| format!("[{x:?}, {y:?}, {z:?}]");
+        let skill = |[px, py, pz]: [f64; 3], [gx, gy, gz]: [f64; 3]| {
+            let steps: [(&str, [f64; 3], &str, &str); 8] = [
+                ("approach", [px, py, 0.2], "open", ""),
+                ("descend", [px, py, pz + 0.03], "keep", ", speed = 0.25, acceleration = 1.2"),
+                ("grasp", [px, py, pz], "close", ", speed = 0.05, acceleration = 0.5"),
+                ("lift", [px, py, 0.2], "keep", ", speed = 0.25, acceleration = 1.2"),
+                ("above goal", [gx, gy, 0.2], "keep", ", speed = 0.5, acceleration = 1.5"),
+                ("descend to goal", [gx, gy, gz + 0.03], "keep", ", speed = 0.25, acceleration = 1.2"),
+                ("release", [gx, gy, gz], "open", ", speed = 0.05, acceleration = 0.5"),
+                ("retreat", [gx, gy, 0.2], "keep", ", speed = 0.25, acceleration = 1.2"),
+            ];
+            let mut out = String::new();
+            for (label, at, action, motion) in steps {
+                let _ = writeln!(
+                    out,
+                    "  {{ label = {label:?}, position = {}, rpy_deg = [180.0, 0.0, 180.0], gripper = {action:?}{motion} }},",
+                    v(at)
+                );
+            }
+            out
+        };
+        let clearance = if margin > 0.0 { format!("clearance = {margin:?}\n") } else { String::new() };
+        let mut t = format!(
+            "format = 1\nname = \"peg-beside-block\"\ndemonstrated_order = [\"peg\", \"block\"]\n\n[tolerances]\n\
+             goal_position = 0.001\ngoal_angle_deg = 1.0\npenetration = 0.0005\nrest_speed = 0.005\n\
+             rest_angular_speed_deg = 3.0\n{clearance}\n{STANDARD_SIMULATION_TOML}[robot]\nmodel = \"ur5e\"\n\
+             base = {{ position = [0.0, -0.45, 0.0] }}\nreach = 0.85\nmax_tool_speed = 1.0\n\
+             max_tool_acceleration = 4.0\ntransit_speed = 0.5\ntransit_acceleration = 1.5\n\
+             home = {{ position = [0.0, -0.25, 0.40], rpy_deg = [180.0, 0.0, 0.0] }}\n\n{STANDARD_GRIPPER_TOML}\n\
+             [[fixtures]]\nname = \"bench\"\nfriction = 0.6\nrestitution = 0.0\ncolour = \"#9c8b73\"\n\
+             pose = {{ position = [0.0, 0.0, -0.02] }}\nshape = {{ type = \"box\", size = [0.6, 0.6, 0.04] }}\n"
+        );
+        let parts: [(&str, [f64; 3], [f64; 3], [f64; 3], f64); 2] = [
+            ("peg", [-0.1, 0.0, 0.0], [0.1, 0.0, 0.0], [0.02, 0.02, 0.05], 0.03),
+            ("block", [-0.1, block_y, 0.0], [0.0, 0.2, 0.0], [0.04, 0.05, 0.04], 0.02),
+        ];
+        for (name, initial, goal, size, _) in parts {
+            let _ = write!(
+                t,
+                "\n[[parts]]\nname = {name:?}\nmass = 0.05\nfriction = 0.5\nrestitution = 0.0\ncolour = \"#c8553d\"\n\
+                 initial = {{ position = {} }}\ngoal = {{ position = {} }}\nshape = {{ type = \"compound\", \
+                 children = [{{ shape = {{ type = \"box\", size = {} }}, pose = {{ position = {} }} }}] }}\n",
+                v(initial),
+                v(goal),
+                v(size),
+                v([0.0, 0.0, size[2] / 2.0])
+            );
+        }
+        for (name, [ix, iy, iz], [gx, gy, gz], _, grip) in parts {
+            let _ = write!(
+                t,
+                "\n[[skills]]\npart = {name:?}\nwaypoints = [\n{}]\n",
+                skill([ix, iy, iz + grip], [gx, gy, gz + grip])
+            );
+        }
+        let path = dir.join("cell.toml");
+        std::fs::write(&path, t).expect("the cell is written");
+        path
+    };
+    // Written once to read the gripper back, then with the block where the gap puts it.
+    let first = write(0.2);
+    let cell = ipc_types::cell::load(&first).unwrap_or_else(|e| panic!("the cell loads: {e}")).cell;
+    let finger_outer = cell.gripper.open_width / 2.0 + cell.gripper.finger.size.y;
+    let path = write(finger_outer + gap + 0.05 / 2.0);
+    path.display().to_string()
+}
+
+#[test]
+fn the_process_set_never_sends_a_tight_skill_and_plans_the_order_that_clears_the_margin() {
+    let world = IpcWorld::new("clearance-run");
+    let dir = world.path("cell");
+    std::fs::create_dir_all(&dir).expect("cell folder");
+    let cell = peg_beside_a_block(&dir, 0.0005, 0.002);
+    let data = world.path("data");
+    let data_arg = data.display().to_string();
+    let args = ["--cell", &cell, "run", "--data", &data_arg, "--episodes", "3", "--time-scale", "200"];
+    let env: Vec<(&str, String)> = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let stdout = world.path("run.json");
+    let mut all: Vec<&str> = args.to_vec();
+    all.extend(["--format", "json"]);
+    let mut run = Daemon::start_split("clearance", TWINPLAN, &all, &env, &stdout, &world.path("run.log"));
+    let status = run
+        .wait_for_exit(std::time::Duration::from_secs(240))
+        .unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
+    let text = std::fs::read_to_string(&stdout).unwrap_or_default();
+    assert!(status.success(), "{status:?}\n{text}\n{}", run.log());
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}: {text}"));
+    assert_eq!(doc["demonstrated"]["feasible"], false, "{doc}");
+    let why = doc["demonstrated"]["why"].as_str().unwrap_or_default();
+    assert!(why.contains("finger_left passes 0.50 mm from block") && why.contains("margin 2.00 mm"), "{why}");
+    let plan: Vec<&str> = doc["plan"].as_array().into_iter().flatten().filter_map(|s| s.as_str()).collect();
+    assert_eq!(plan, ["block", "peg"], "{doc}");
+    assert_eq!(doc["infeasible_executed"], 0, "{doc}");
+
+    // The planner journalled the simulators' `tight` answer with its clearance, as they sent it.
+    let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap_or_else(|e| panic!("{e}"));
+    let tight: Vec<f64> = records
+        .iter()
+        .filter_map(|r| r.evaluation())
+        .filter(|e| e.outcome == Outcome::Tight)
+        .map(|e| {
+            assert_eq!(e.evidence.kind, EvidenceKind::Clearance, "{:?}", e.evidence);
+            e.evidence.clearance.unwrap_or_else(|| panic!("no clearance: {:?}", e.evidence))
+        })
+        .collect();
+    assert!(!tight.is_empty(), "no tight answer journalled");
+    assert!(tight.iter().all(|c| (c - 0.0005).abs() < 1e-6), "{tight:?}");
+
+    // Without the margin the same cell plans either order: the peg first is feasible again.
+    let free = peg_beside_a_block(&dir, 0.0005, 0.0);
+    let out =
+        twinplan_tests::run(TWINPLAN, &["--cell", &free, "--format", "json", "eval", "--sequence", "demonstrated"]);
+    let doc = out.json();
+    assert_eq!(doc["first_failure"], serde_json::Value::Null, "{doc}");
+    assert_eq!(doc["closest"][0]["clearance"]["pair"], serde_json::json!(["finger_left", "block"]), "{doc}");
+}
