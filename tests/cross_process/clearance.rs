@@ -50,11 +50,32 @@ fn peg_beside_a_block(dir: &Path, gap: f64, margin: f64) -> String {
              [[fixtures]]\nname = \"bench\"\nfriction = 0.6\nrestitution = 0.0\ncolour = \"#9c8b73\"\n\
              pose = {{ position = [0.0, 0.0, -0.02] }}\nshape = {{ type = \"box\", size = [0.6, 0.6, 0.04] }}\n"
         );
-        let parts: [(&str, [f64; 3], [f64; 3], [f64; 3], f64); 2] = [
-            ("peg", [-0.1, 0.0, 0.0], [0.1, 0.0, 0.0], [0.02, 0.02, 0.05], 0.03),
-            ("block", [-0.1, block_y, 0.0], [0.0, 0.2, 0.0], [0.04, 0.05, 0.04], 0.02),
+        /// A box part standing on the bench, held `grip` above its bottom.
+        struct Spec {
+            name: &'static str,
+            initial: [f64; 3],
+            goal: [f64; 3],
+            size: [f64; 3],
+            grip: f64,
+        }
+        let parts = [
+            Spec {
+                name: "peg",
+                initial: [-0.1, 0.0, 0.0],
+                goal: [0.1, 0.0, 0.0],
+                size: [0.02, 0.02, 0.05],
+                grip: 0.03,
+            },
+            Spec {
+                name: "block",
+                initial: [-0.1, block_y, 0.0],
+                goal: [0.0, 0.2, 0.0],
+                size: [0.04, 0.05, 0.04],
+                grip: 0.02,
+            },
         ];
-        for (name, initial, goal, size, _) in parts {
+        for Spec { name, initial, goal, size, .. } in &parts {
+            let (initial, goal, size) = (*initial, *goal, *size);
             let _ = write!(
                 t,
                 "\n[[parts]]\nname = {name:?}\nmass = 0.05\nfriction = 0.5\nrestitution = 0.0\ncolour = \"#c8553d\"\n\
@@ -66,7 +87,8 @@ fn peg_beside_a_block(dir: &Path, gap: f64, margin: f64) -> String {
                 v([0.0, 0.0, size[2] / 2.0])
             );
         }
-        for (name, [ix, iy, iz], [gx, gy, gz], _, grip) in parts {
+        for Spec { name, initial: [ix, iy, iz], goal: [gx, gy, gz], grip, .. } in &parts {
+            let (ix, iy, iz, gx, gy, gz, grip) = (*ix, *iy, *iz, *gx, *gy, *gz, *grip);
             let _ = write!(
                 t,
                 "\n[[skills]]\npart = {name:?}\nwaypoints = [\n{}]\n",
