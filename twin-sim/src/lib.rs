@@ -26,5 +26,5 @@ pub use feasibility::{
     FeasibilityMap, MapSummary, NeverSucceeds, NoCompleteSequence, Transit, explore, explore_in_full_scene,
 };
 pub use guard::TIME_BOUND;
-pub use key_map::{KeyMap, explore_by_keys};
+pub use key_map::{KeyMap, explore_by_keys, explore_by_keys_from};
 pub use locality::Locality;

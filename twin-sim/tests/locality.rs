@@ -101,6 +101,23 @@ fn assert_same_map(cell: &Cell) {
     assert_eq!(exact(&counts.dead_end_states), Some(summary.dead_end_states.to_string()));
     assert_eq!(exact(&counts.pairs_answered), Some(summary.evaluations.to_string()));
     assert!(keyed.evaluations() <= summary.evaluations);
+    // The states a picture draws: the full map's, each with the skills that succeed there, its dead ends marked.
+    let states = keyed.cell_states(usize::MAX).unwrap_or_else(|| panic!("every group is kept"));
+    assert_eq!(states.len().to_string(), summary.reachable_states.to_string());
+    assert_eq!(states.iter().filter(|s| !s.on_complete_path).count().to_string(), summary.dead_end_states.to_string());
+    let successes = full.successes();
+    for s in &states {
+        let expected = successes.get(&s.state).unwrap_or_else(|| panic!("{:#x} is not reachable", s.state.0));
+        assert_eq!(s.successes, expected.iter().fold(AssemblyState::EMPTY, |a, k| a.with(*k)), "{:#x}", s.state.0);
+    }
+    assert!(keyed.cell_states(states.len() - 1).is_none(), "a limit below the count draws nothing");
+    // Seeded with its own answers, the map evaluates nothing and comes out the same.
+    let asked = std::sync::atomic::AtomicUsize::new(0);
+    let again = twin_sim::explore_by_keys_from(&twin, keyed.keys.clone(), 2, &Limits::default(), &|done, _| {
+        asked.fetch_max(done, std::sync::atomic::Ordering::Relaxed);
+    });
+    assert_eq!(asked.into_inner(), 0, "nothing evaluated again");
+    assert_eq!(again.counts(), counts);
     // Every pair of the full map is answered by its key, with the same outcome.
     for pair in &full.pairs {
         let key = keyed.locality.skill_key(pair.state, pair.skill);

@@ -45,6 +45,9 @@ struct RunReport {
     /// The first physical episode's greedy plan and its time: the paper's comparison.
     first_plan: Vec<String>,
     first_plan_expected_time_s: Option<f64>,
+    /// Simulated robot only: the first plan's true expected time (what the improvement compares, with the final
+    /// plan's true time).
+    first_plan_true_time_s: Option<f64>,
     improvement_over_first_pct: Option<f64>,
     /// Simulated robot only: the fastest feasible plan's true expected time, and the learned plan's.
     optimal_time_s: Option<f64>,
@@ -406,11 +409,13 @@ fn build_report(
     let samples_rejected = inspection.samples_rejected;
     let plan_true = true_time(&plan);
     let measured_plan_time = p2.and_then(|p| p.plan_expected_time_s);
+    // The first plan's time as the final one's: the planner's means of every time measured (the report's figure).
+    let measured_first_time = crate::report::data::expected_time(&run_data.timings(u64::MAX), &first_plan);
     // The paper compares the final plan with the first episode's, both under the same clock: the truth when the
     // robot is simulated, the planner's measurements otherwise.
     let (final_t, first_t) = match (plan_true, first_time) {
         (Some(a), Some(b)) => (Some(a), Some(b)),
-        _ => (measured_plan_time, None),
+        _ => (measured_plan_time, measured_first_time),
     };
     Ok(RunReport {
         cell: cell.name.clone(),
@@ -425,7 +430,8 @@ fn build_report(
         plan: names(&plan),
         plan_expected_time_s: measured_plan_time,
         first_plan: names(&first_plan),
-        first_plan_expected_time_s: first_t,
+        first_plan_expected_time_s: measured_first_time,
+        first_plan_true_time_s: first_time,
         improvement_over_first_pct: final_t.zip(first_t).map(|(a, b)| 100.0 * (b - a) / b),
         optimal_time_s: optimal.as_ref().map(|o| o.cost),
         optimal_plan: optimal.as_ref().map(|o| names(&o.skills)),
@@ -544,8 +550,16 @@ fn text(r: &RunReport) -> String {
     if let Some(t) = r.plan_expected_time_s {
         out += &format!("  expected {t:.2} s (measured)\n");
     }
-    if let (Some(first), Some(gain)) = (r.first_plan_expected_time_s, r.improvement_over_first_pct) {
-        out += &format!("  {gain:.1} % faster than the first episode's plan ({first:.2} s)\n");
+    match (r.first_plan_true_time_s, r.plan_true_time_s, r.first_plan_expected_time_s, r.improvement_over_first_pct) {
+        (Some(first), Some(last), _, Some(gain)) => {
+            out += &format!(
+                "  {gain:.1} % faster than the first episode's plan (true times: {last:.2} s against {first:.2} s)\n"
+            );
+        }
+        (None, _, Some(first), Some(gain)) => {
+            out += &format!("  {gain:.1} % faster than the first episode's plan ({first:.2} s, measured)\n");
+        }
+        _ => {}
     }
     if let (Some(bound), Some(proven)) = (r.plan_lower_bound_s, r.plan_proven) {
         out += &match proven {
@@ -724,6 +738,7 @@ mod tests {
             plan_expected_time_s: Some(20.0),
             first_plan: names(&["b", "a"]),
             first_plan_expected_time_s: Some(22.0),
+            first_plan_true_time_s: Some(22.0),
             improvement_over_first_pct: Some(9.1),
             optimal_time_s: Some(20.0),
             optimal_plan: Some(names(&["a", "b"])),
@@ -762,6 +777,7 @@ mod tests {
         let t = text(&report(Some(1), Some(1)));
         assert!(t.contains("demonstrated order b > a: fails at step 2 (a (collision)"), "{t}");
         assert!(t.contains("converged at episode 1\n"), "{t}");
+        assert!(t.contains("9.1 % faster than the first episode's plan (true times: 20.00 s against 22.00 s)"), "{t}");
         assert!(!t.contains("Some(") && !t.contains("None"), "{t}");
 
         let t = text(&report(None, None));

@@ -122,30 +122,35 @@ where
 
 fn svg(chart: &Chart<'_>) -> anyhow::Result<String> {
     let mut out = String::new();
+    // Sized by what it holds: a point or two (or nothing) needs no full-height plot.
+    let points = chart.series.iter().map(|s| s.points.iter().flatten().count()).max().unwrap_or(0);
+    let height = if points <= 2 { 240 } else { 380 };
     {
-        let root = SVGBackend::with_string(&mut out, (640, 380)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut out, (640, height)).into_drawing_area();
         draw(&root, chart)?;
     }
     Ok(out)
 }
 
-/// The greedy plan's expected time after each episode, from the means measured up to it (None where a step of
-/// it had never been measured).
+/// The greedy plan's expected time after each episode, from the planner's means of the times measured up to it
+/// (None where a step of it had never been measured): the figure the planner's status gave after that episode.
 fn plan_expected(data: &RunData) -> Vec<Option<f64>> {
-    (1..=data.phase2.len())
-        .map(|e| {
-            let means = data.means(e);
-            let line = data.phase2.get(e - 1)?;
-            let mut at = planner::EtState::START;
-            let mut total = 0.0;
-            for &k in &line.plan {
-                let k = ipc_types::PartId(k);
-                total += means.get(&(at.state, at.last, k))?;
-                at = at.after(k);
-            }
-            (!line.plan.is_empty()).then_some(total)
+    data.phase2
+        .iter()
+        .map(|line| {
+            let plan: Vec<ipc_types::PartId> = line.plan.iter().map(|&k| ipc_types::PartId(k)).collect();
+            super::data::expected_time(&data.timings(line.episode), &plan)
         })
         .collect()
+}
+
+/// A chart with nothing but zeros, said in a line instead of a full-size empty plot.
+fn all_zero(title: &str, says: &str, episodes: usize) -> String {
+    format!(
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="640" height="74" viewBox="0 0 640 74" font-family="sans-serif" data-all-zero="true"><rect width="640" height="74" fill="#fff"/><text x="20" y="24" font-size="16">{}</text><text x="20" y="52" font-size="14" fill="#1b6e3a">{}</text><line x1="20" y1="62" x2="620" y2="62" stroke="#ddd"/><text x="20" y="72" font-size="9" fill="#777">episode 1</text><text x="620" y="72" font-size="9" fill="#777" text-anchor="end">episode {episodes}</text></svg>"##,
+        super::svg::esc(title),
+        super::svg::esc(says)
+    )
 }
 
 /// The three charts, as SVG elements with their captions.
@@ -198,7 +203,7 @@ pub fn render(data: &RunData) -> anyhow::Result<Vec<(&'static str, String, Strin
     let per = |f: &dyn Fn(&planner::PhysicalEpisode) -> f64| -> Vec<Option<(f64, f64)>> {
         data.phase2.iter().zip(&episodes).map(|(l, &x)| Some((x, f(&l.physical)))).collect()
     };
-    let mistakes = svg(&Chart {
+    let mistakes_chart = Chart {
         title: "Mistakes on the robot per physical episode",
         x_desc: "physical episode",
         y_desc: "count",
@@ -222,7 +227,18 @@ pub fn render(data: &RunData) -> anyhow::Result<Vec<(&'static str, String, Strin
         empty: "no physical episode in this data folder (phase 1 only)",
         counts: true,
         legend: SeriesLabelPosition::UpperRight,
-    })?;
+    };
+    let zero = !data.phase2.is_empty()
+        && mistakes_chart.series.iter().all(|s| s.points.iter().flatten().all(|(_, y)| *y == 0.0));
+    let mistakes = if zero {
+        all_zero(
+            mistakes_chart.title,
+            &format!("none in {} physical episodes: no failure, none unvetted, no dead end", data.phase2.len()),
+            data.phase2.len(),
+        )
+    } else {
+        svg(&mistakes_chart)?
+    };
     Ok(vec![
         (
             "time",

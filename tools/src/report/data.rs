@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, anyhow, bail};
 use ipc_types::wire::{EvalQuery, PlannerPhase};
-use ipc_types::{AssemblyState, Cell, Evidence, Outcome, PartId};
+use ipc_types::{AssemblyState, Cell, Evidence, ExecOutcome, Outcome, PartId};
+use planner::TimingCache;
 use planner_daemon::journal::{self, Header, Record};
 use planner_daemon::{PHASE2_LOG, Phase2Line};
 
@@ -14,8 +15,11 @@ use planner_daemon::{PHASE2_LOG, Phase2Line};
 #[derive(Debug, Clone)]
 pub struct Answer {
     pub query: EvalQuery,
+    /// The parts the answer depends on (`AssemblyState::EVERY_PART`: its state alone).
+    pub interaction_set: AssemblyState,
     pub outcome: Outcome,
     pub evidence: Evidence,
+    pub sim_time_s: f64,
 }
 
 /// The twin's map as it grew: after each episode boundary, how many evaluations and infeasible answers.
@@ -29,6 +33,32 @@ pub struct Progress {
 /// An ordered step key of the timing model: (state, last skill, skill), as the planner keys its measured means.
 pub type StepKey = (AssemblyState, Option<PartId>, PartId);
 
+/// One measured time the planner learned (the journal's timing record), and the physical episode it came in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub episode: u64,
+    pub step: StepKey,
+    pub seconds: f64,
+}
+
+/// Something that happened on the robot's side, in journal order, with the physical episode it happened in (a flag
+/// set between two episodes belongs to the next: it is the one it changes).
+#[derive(Debug, Clone, PartialEq)]
+pub enum RobotEvent {
+    /// An operator raised (`set`) or cleared a flag on a skill, for `state`'s key or (`exact_state`) `state` alone.
+    Flag { episode: u64, state: AssemblyState, skill: PartId, set: bool, exact_state: bool, reason: String },
+    /// A skill sent to the robot did not complete: a protective stop, a timeout, a lost connection...
+    Failure { episode: u64, state: AssemblyState, skill: PartId, outcome: ExecOutcome, detail: String },
+}
+
+impl RobotEvent {
+    pub fn episode(&self) -> u64 {
+        match self {
+            RobotEvent::Flag { episode, .. } | RobotEvent::Failure { episode, .. } => *episode,
+        }
+    }
+}
+
 #[derive(Debug)]
 pub struct RunData {
     pub dir: PathBuf,
@@ -41,7 +71,14 @@ pub struct RunData {
     pub progress: Vec<Progress>,
     pub phase1_episodes: u64,
     pub phase2: Vec<Phase2Line>,
+    /// Every measured time the planner learned, in journal order.
+    pub samples: Vec<Sample>,
+    /// Flags and failures on the robot, in journal order.
+    pub robot_events: Vec<RobotEvent>,
 }
+
+/// The motion fingerprint the report's timing caches are kept under: one journal holds one cell's measurements.
+const MOTION: u64 = 0;
 
 impl RunData {
     pub fn skill(&self, state: AssemblyState, skill: PartId) -> Option<&Answer> {
@@ -52,19 +89,16 @@ impl RunData {
         self.transits.get(&(state, last, skill)).and_then(|&i| self.answers.get(i))
     }
 
-    /// The mean measured duration of each step over the first `episodes` physical episodes (all: `usize::MAX`).
-    pub fn means(&self, episodes: usize) -> BTreeMap<StepKey, f64> {
-        let mut sums: BTreeMap<StepKey, (f64, u32)> = BTreeMap::new();
-        for line in self.phase2.iter().take(episodes) {
-            for s in &line.physical.steps {
-                if let Some(d) = s.duration_s.filter(|d| d.is_finite()) {
-                    let e = sums.entry((s.state, s.last, s.skill)).or_insert((0.0, 0));
-                    e.0 += d;
-                    e.1 += 1;
-                }
-            }
+    /// The planner's measured means after the first `episodes` physical episodes (all: `u64::MAX`): the journal's
+    /// timing records in their order into the planner's own timing cache, so that every time the page shows is the
+    /// one `run`, `plan` and the planner's status give.
+    pub fn timings(&self, episodes: u64) -> TimingCache {
+        let mut cache = TimingCache::default();
+        for s in self.samples.iter().filter(|s| s.episode <= episodes) {
+            let (state, last, skill) = s.step;
+            cache.record(MOTION, state, last, skill, s.seconds);
         }
-        sums.into_iter().map(|(k, (sum, n))| (k, sum / f64::from(n))).collect()
+        cache
     }
 
     /// The plan of the last physical episode, and the first's.
@@ -72,6 +106,23 @@ impl RunData {
         let plan = |l: &Phase2Line| l.plan.iter().map(|&k| PartId(k)).collect::<Vec<_>>();
         (self.phase2.last().map(plan), self.phase2.first().map(plan))
     }
+}
+
+/// The mean measured time of one step in a cache of [`RunData::timings`].
+pub fn mean(cache: &TimingCache, step: StepKey) -> Option<f64> {
+    cache.mean(MOTION, step.0, step.1, step.2)
+}
+
+/// An order's expected time from the measured means, when every step of it was measured (what the planner's
+/// `plan_expected_time_s` is).
+pub fn expected_time(cache: &TimingCache, order: &[PartId]) -> Option<f64> {
+    let mut at = planner::EtState::START;
+    let mut total = 0.0;
+    for &k in order {
+        total += mean(cache, (at.state, at.last, k))?;
+        at = at.after(k);
+    }
+    (!order.is_empty()).then_some(total)
 }
 
 /// Reads the data folder `dir`; every error says which file and why.
@@ -98,7 +149,23 @@ pub fn read(dir: &Path) -> anyhow::Result<RunData> {
     let mut transits = BTreeMap::new();
     let mut progress = Vec::new();
     let (mut evaluations, mut infeasible, mut phase1_episodes) = (0u64, 0u64, 0u64);
+    let (mut samples, mut robot_events) = (Vec::new(), Vec::new());
+    // The physical episode under way: one after the last that ended.
+    let mut episode = 1u64;
+    // A request's second execution record (a journal written before the journal refused them) was not learned.
+    let mut executed = std::collections::BTreeSet::new();
     for record in &records {
+        if let Some((change, reason)) = record.flag_change() {
+            robot_events.push(RobotEvent::Flag {
+                episode,
+                state: change.state,
+                skill: change.skill,
+                set: change.set,
+                exact_state: change.exact_state,
+                reason: reason.to_string(),
+            });
+            continue;
+        }
         match record {
             Record::Evaluation { .. } | Record::KeyedEvaluation { .. } => {
                 let Some(answer) = record.evaluation() else { continue };
@@ -113,19 +180,43 @@ pub fn read(dir: &Path) -> anyhow::Result<RunData> {
                 if fresh {
                     evaluations += 1;
                     infeasible += u64::from(!outcome.is_success());
-                    answers.push(Answer { query: *query, outcome: *outcome, evidence: evidence.clone() });
+                    answers.push(Answer {
+                        query: *query,
+                        interaction_set: answer.interaction_set,
+                        outcome: *outcome,
+                        evidence: evidence.clone(),
+                        sim_time_s: answer.sim_time_s,
+                    });
                 }
             }
             Record::EpisodeEnd { phase: PlannerPhase::Twin, episode } => {
                 phase1_episodes = phase1_episodes.max(*episode);
                 progress.push(Progress { twin_episode: *episode, evaluations, infeasible });
             }
-            Record::EpisodeEnd { phase: PlannerPhase::Robot, episode } => {
+            Record::EpisodeEnd { phase: PlannerPhase::Robot, episode: ended } => {
                 // Phase 2's twin episodes run beside the robot's; the log says how many had run at each.
-                let at = usize::try_from(*episode).ok().and_then(|e| e.checked_sub(1)).and_then(|i| phase2.get(i));
+                let at = usize::try_from(*ended).ok().and_then(|e| e.checked_sub(1)).and_then(|i| phase2.get(i));
                 if let Some(line) = at {
                     progress.push(Progress { twin_episode: line.twin_episodes, evaluations, infeasible });
                 }
+                episode = ended.saturating_add(1);
+            }
+            Record::RejectedSample { request_id, .. } => {
+                executed.insert(*request_id);
+            }
+            Record::Timing { request_id, .. } | Record::ExecutionEnded { request_id, .. }
+                if !executed.insert(*request_id) => {}
+            Record::Timing { state, last, skill, seconds, .. } => {
+                samples.push(Sample { episode, step: (*state, *last, *skill), seconds: *seconds });
+            }
+            Record::ExecutionEnded { state, skill, outcome, detail, .. } if *outcome != ExecOutcome::Completed => {
+                robot_events.push(RobotEvent::Failure {
+                    episode,
+                    state: *state,
+                    skill: *skill,
+                    outcome: *outcome,
+                    detail: detail.clone(),
+                });
             }
             _ => {}
         }
@@ -140,6 +231,8 @@ pub fn read(dir: &Path) -> anyhow::Result<RunData> {
         progress,
         phase1_episodes,
         phase2,
+        samples,
+        robot_events,
     })
 }
 

@@ -1,8 +1,10 @@
 //! `twinplan report`: what a run learned, as one self-contained HTML page (inline SVG, no script, nothing fetched).
 //!
-//! The page has, in order: the demonstrated order against the learned plan as timelines with each skill's expected
-//! time, and the picture of why the demonstrated order fails; the learning curves; the feasibility map; and a
-//! picture of every infeasible pair the journal holds, each with its colliding pair, depth and segment. Every
+//! The page has, in order: the demonstrated order against the learned plan (and the first episode's plan) as
+//! timelines with each skill's expected time, and the picture of why the demonstrated order fails; the learning
+//! curves; the robot's history (flags, protective stops and other failures, by skill and state); the feasibility
+//! map of the twin's keys with `feasibility`'s figures; and a picture of every infeasible pair the journal holds,
+//! each with its colliding pair, depth and segment. Every
 //! figure is a `<figure data-figure="KIND">` holding one `<svg>`, so that a test (or a person with a browser's
 //! inspector) can find them; failure pictures mark their pieces with `data-piece`, `data-pair` and `data-ghost`.
 //!
@@ -23,7 +25,8 @@ use std::fmt::Write;
 use ipc_types::wire::EvalQuery;
 use ipc_types::{AssemblyState, Cell, Evidence, Outcome, PartId};
 use serde::Serialize;
-use twin_sim::Twin;
+use twin_sim::key_map::{Limits, STATES_KEPT_FOR_TRANSITS};
+use twin_sim::{KeyMap, Twin};
 
 use data::RunData;
 use svg::{esc, seconds};
@@ -48,17 +51,56 @@ pub struct Summary {
     pub failure_figures: usize,
     pub infeasible_pairs: usize,
     pub transit_failures: usize,
-    pub states: usize,
-    pub feasible_pairs: usize,
-    pub dead_ends: usize,
+    /// The map's figures as `feasibility` counts them (null: a limit left only a bound).
+    pub states: Option<u128>,
+    pub feasible_pairs: Option<u128>,
+    pub dead_ends: Option<u128>,
+    /// How the map is drawn: `states` one by one, or `precedence` (the rules, for a cell of many parts).
+    pub map_picture: &'static str,
+    /// How many steps of the learned plan the map follows (its length: it reaches the complete assembly).
+    pub plan_steps_in_map: Option<usize>,
+    /// How many steps of the demonstrated order the map draws before it fails.
+    pub demonstrated_steps_in_map: usize,
     pub physical_episodes: usize,
     pub plan: Vec<String>,
+    /// From the planner's measured means, when every step has one: `run`'s and `plan`'s figure.
     pub plan_expected_time_s: Option<f64>,
+    pub first_plan: Vec<String>,
+    pub first_plan_expected_time_s: Option<f64>,
+    /// The demonstrated order's time up to the step where it fails, measured where it can be, else estimated.
+    pub demonstrated_expected_time_s: Option<f64>,
+    pub demonstrated_estimated_steps: usize,
+    pub flag_changes: Vec<FlagChangeKeys>,
+    pub robot_failures: Vec<RobotFailureKeys>,
     pub demonstrated_feasible: bool,
     pub demonstrated_first_failure: Option<usize>,
     pub demonstrated_why: Option<String>,
     /// Every pair the journal holds as `error` (the simulation could not run it), in words, with its cause.
     pub simulation_errors: Vec<String>,
+}
+
+/// A flag raised or cleared by an operator.
+#[derive(Debug, Clone, Serialize)]
+pub struct FlagChangeKeys {
+    pub skill: String,
+    pub assembled: Vec<String>,
+    pub reason: String,
+    /// `raised` or `cleared`.
+    pub change: &'static str,
+    pub episode: u64,
+    /// For the named state alone (else every state with its key).
+    pub exact_state: bool,
+}
+
+/// A skill sent to the robot that did not complete.
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotFailureKeys {
+    pub skill: String,
+    pub assembled: Vec<String>,
+    /// The execution outcome (docs/codes.md): `protective_stop`, `timeout`...
+    pub kind: &'static str,
+    pub episode: u64,
+    pub detail: String,
 }
 
 #[derive(Debug)]
@@ -164,12 +206,14 @@ fn kind_name(kind: ipc_types::EvidenceKind) -> String {
     serde_json::to_value(kind).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_else(|| format!("{kind:?}"))
 }
 
-/// One order as a timeline row: each step's expected time, and where it fails.
+/// One order as a timeline row: each step's expected time, and where it fails. A step's time is the planner's
+/// mean measured on the robot in that step (state and previous skill) where it has one, else the twin's nominal
+/// estimate: the one definition of a time on the page, the one `run` and `plan` give.
 fn row(
     cell: &Cell,
     label: &str,
     order: &[PartId],
-    means: &BTreeMap<data::StepKey, f64>,
+    timings: &planner::TimingCache,
     fails_at: Option<usize>,
     why: Option<String>,
 ) -> Row {
@@ -177,7 +221,7 @@ fn row(
     let mut bars = Vec::new();
     for (i, &k) in order.iter().enumerate() {
         let reached = fails_at.is_none_or(|f| i < f);
-        let measured = means.get(&(at.state, at.last, k)).copied().filter(|_| reached);
+        let measured = data::mean(timings, (at.state, at.last, k)).filter(|_| reached);
         let estimate =
             ipc_types::trajectory::transit_nominal(cell, at.last, k) + ipc_types::trajectory::skill_nominal(cell, k);
         bars.push(Bar {
@@ -202,48 +246,165 @@ figure svg{display:block;max-width:100%;height:auto}figcaption{font-size:13px;li
 th,td{text-align:left;padding:3px 10px;border-bottom:1px solid #e4e4e4;vertical-align:top}\
 .bad{color:#a00000}.ok{color:#1b6e3a}.note{color:#555;font-size:13px}code{font-size:12px}";
 
-/// Builds the page for `data`, whose journal was written for `cell` (checked by [`data::check_cell`]).
-/// Each skill's rule in words, read off the journal's answers by key (the state masked by the skill's interaction
-/// set): what the map shows state by state, said once per skill.
-fn rules(body: &mut String, cell: &Cell, data: &RunData, twin: &Twin<'_>) {
-    let mut outcomes: BTreeMap<PartId, BTreeMap<AssemblyState, Outcome>> = BTreeMap::new();
-    for answer in &data.answers {
-        if let EvalQuery::Skill { state, skill } = answer.query {
-            let key = twin.locality().skill_key(state, skill);
-            outcomes.entry(skill).or_default().insert(key, answer.outcome);
-        }
-    }
+/// Each skill's rule in words, read off the twin's keys (the map `feasibility` walks): what the map shows state
+/// by state, said once per skill.
+fn rules(body: &mut String, cell: &Cell, map: &KeyMap) {
     body.push_str(
-        "<h3 id=\"rules\">The rules</h3><p>Each skill's rule as the twin's answers in the journal show it: the parts it \
-         needs, the parts that block it, and combinations only where those do not say it all.</p><ul class=\"rules\">",
+        "<h3 id=\"rules\">The rules</h3><p>Each skill's rule as the twin's keys show it: the parts it needs, the \
+         parts that block it, and combinations only where those do not say it all.</p><ul class=\"rules\">",
     );
     let name = |p: PartId| cell.part(p).name.clone();
-    for skill in cell.part_ids() {
-        let rule = twin_sim::key_map::rule_of(
-            outcomes.get(&skill).unwrap_or(&BTreeMap::new()),
-            twin.locality().skill_set(skill),
-            skill,
-        );
+    for (skill, rule) in map.rules() {
         let _ = write!(body, "<li data-skill=\"{}\">{}</li>", esc(&name(skill)), esc(&rule.words(&name(skill), &name)));
     }
     body.push_str("</ul>");
 }
 
+/// The twin's map by keys, as `twinplan feasibility` makes it, taking the journal's answers for the keys the run
+/// asked (the twin is deterministic: the same map, fewer evaluations).
+pub fn key_map(data: &RunData, twin: &Twin<'_>) -> KeyMap {
+    let mut known: Vec<BTreeMap<AssemblyState, twin_sim::Evaluation>> = vec![BTreeMap::new(); twin.cell().part_count()];
+    for a in &data.answers {
+        if let EvalQuery::Skill { state, skill } = a.query {
+            let set = twin.locality().skill_set(skill);
+            // Only an answer that holds for the whole key stands for it; an older journal's exact states do not.
+            if a.interaction_set == set
+                && let Some(keys) = known.get_mut(skill.index())
+            {
+                keys.entry(state.masked(set)).or_insert_with(|| twin_sim::Evaluation {
+                    outcome: a.outcome,
+                    evidence: a.evidence.clone(),
+                    sim_time_s: a.sim_time_s,
+                    full_scene_fallback: false,
+                });
+            }
+        }
+    }
+    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let limits = Limits { states_kept_per_group: STATES_KEPT_FOR_TRANSITS, ..Limits::default() };
+    let started = std::time::Instant::now();
+    let map = twin_sim::explore_by_keys_from(twin, known, jobs, &limits, &|_, _| {});
+    tracing::info!(evaluations = map.evaluations(), wall_s = started.elapsed().as_secs_f64(), "the twin's map by keys");
+    for why in &map.limited {
+        tracing::warn!(why = %why, "the map is limited: its figures are bounds");
+    }
+    map
+}
+
+/// A state's parts by name.
+fn assembled(cell: &Cell, state: AssemblyState) -> Vec<String> {
+    state.parts().filter(|k| k.index() < cell.parts.len()).map(|k| cell.part(k).name.clone()).collect()
+}
+
+/// What a change on the robot's side did to the plan: the plan after the episode before it against the plan after
+/// its own episode.
+fn plan_change(cell: &Cell, data: &RunData, episode: u64) -> String {
+    let plan = |e: u64| {
+        usize::try_from(e).ok().and_then(|e| e.checked_sub(1)).and_then(|i| data.phase2.get(i)).map(|l| l.plan.clone())
+    };
+    let (before, after) = (plan(episode.saturating_sub(1)), plan(episode));
+    let name = |k: u8| cell.parts.get(usize::from(k)).map_or("?", |p| p.name.as_str());
+    match (before, after) {
+        (_, None) => "the run ended before the episode did".to_string(),
+        (None, Some(_)) => "the first plan".to_string(),
+        (Some(b), Some(a)) if a == b => "the plan stayed the same".to_string(),
+        (Some(b), Some(a)) => match a.iter().zip(&b).position(|(x, y)| x != y) {
+            Some(i) => format!("the plan changed from step {}: {} instead of {}", i + 1, name(a[i]), name(b[i])),
+            None => format!("the plan changed: {} steps instead of {}", a.len(), b.len()),
+        },
+    }
+}
+
+/// The robot's history: every flag raised or cleared, every skill that did not complete, by skill and state.
+fn history(cell: &Cell, data: &RunData) -> (String, Vec<FlagChangeKeys>, Vec<RobotFailureKeys>) {
+    let mut flags = Vec::new();
+    let mut failures = Vec::new();
+    let mut rows = String::new();
+    for event in &data.robot_events {
+        let (what, skill, state, words, scope) = match event {
+            data::RobotEvent::Flag { state, skill, set, exact_state, reason, episode } => {
+                let change = if *set { "raised" } else { "cleared" };
+                flags.push(FlagChangeKeys {
+                    skill: cell.part(*skill).name.clone(),
+                    assembled: assembled(cell, *state),
+                    reason: reason.clone(),
+                    change,
+                    episode: *episode,
+                    exact_state: *exact_state,
+                });
+                let scope = if *exact_state { "this state alone" } else { "every state with its key" };
+                (format!("flag {change}"), *skill, *state, reason.clone(), scope)
+            }
+            data::RobotEvent::Failure { state, skill, outcome, detail, episode } => {
+                failures.push(RobotFailureKeys {
+                    skill: cell.part(*skill).name.clone(),
+                    assembled: assembled(cell, *state),
+                    kind: outcome.name(),
+                    episode: *episode,
+                    detail: detail.clone(),
+                });
+                (outcome.name().replace('_', " "), *skill, *state, detail.clone(), "the learning flags this state")
+            }
+        };
+        let _ = write!(
+            rows,
+            "<tr data-event=\"{}\" data-skill=\"{}\"><td>{}</td><td class=\"bad\">{}</td><td>{}</td><td>{}</td>\
+             <td>{}</td><td>{}; {}</td></tr>",
+            esc(&what),
+            esc(&cell.part(skill).name),
+            event.episode(),
+            esc(&what),
+            esc(&cell.part(skill).name),
+            esc(&state_names(cell, state)),
+            esc(if words.is_empty() { "(none given)" } else { &words }),
+            esc(scope),
+            esc(&plan_change(cell, data, event.episode()))
+        );
+    }
+    let mut html = String::from("<h2 id=\"robot\">What happened on the robot</h2>");
+    if data.robot_events.is_empty() {
+        let _ = write!(
+            html,
+            "<p class=\"ok\">In {} physical episodes no flag was raised or cleared and every skill sent to the robot \
+             completed.</p>",
+            data.phase2.len()
+        );
+        return (html, flags, failures);
+    }
+    // By skill first: what an operator looks for.
+    let mut by_skill: BTreeMap<&str, BTreeMap<String, usize>> = BTreeMap::new();
+    for f in &flags {
+        *by_skill.entry(&f.skill).or_default().entry(format!("flag {}", f.change)).or_insert(0) += 1;
+    }
+    for f in &failures {
+        *by_skill.entry(&f.skill).or_default().entry(f.kind.replace('_', " ")).or_insert(0) += 1;
+    }
+    html.push_str("<p>By skill: ");
+    let listed: Vec<String> = by_skill
+        .iter()
+        .map(|(skill, kinds)| {
+            let kinds: Vec<String> = kinds.iter().map(|(k, n)| format!("{n} {k}")).collect();
+            format!("<b>{}</b> ({})", esc(skill), esc(&kinds.join(", ")))
+        })
+        .collect();
+    let _ = write!(
+        html,
+        "{}.</p><table class=\"history\"><tr><th>episode</th><th>what</th><th>skill</th><th>with assembled</th>\
+         <th>reason</th><th>what it changed</th></tr>{rows}</table>",
+        listed.join("; ")
+    );
+    (html, flags, failures)
+}
+
 pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Page> {
-    let means = data.means(usize::MAX);
+    let timings = data.timings(u64::MAX);
     let (plan, first_plan) = data.plans();
     let demo = demonstrated(cell, data, twin);
     let names = |order: &[PartId]| order.iter().map(|k| cell.part(*k).name.clone()).collect::<Vec<_>>();
-    let plan_expected = plan.as_ref().and_then(|p| {
-        let mut at = planner::EtState::START;
-        let mut total = 0.0;
-        for &k in p {
-            total += means.get(&(at.state, at.last, k))?;
-            at = at.after(k);
-        }
-        Some(total)
-    });
+    let plan_expected = plan.as_ref().and_then(|p| data::expected_time(&timings, p));
+    let first_plan_expected = first_plan.as_ref().and_then(|p| data::expected_time(&timings, p));
     let why = demo.as_ref().map(|d| format!("{} ({}): {}", query_words(cell, &d.query), d.outcome, d.evidence.message));
+    let map = key_map(data, twin);
 
     let mut figures = 0usize;
     let mut failure_figures = 0usize;
@@ -271,20 +432,27 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
         let _ = write!(body, "<tr><th>{}</th><td>{v}</td></tr>", esc(k));
     };
     let demo_text = match (&demo, &why) {
-        (Some(d), Some(w)) => format!("<span class=\"bad\">fails at step {} ({})</span>", d.index + 1, esc(w)),
+        (Some(d), Some(w)) => {
+            format!("<span class=\"bad\">fails at step {} with {} parts in ({})</span>", d.index + 1, d.index, esc(w))
+        }
         _ => "<span class=\"ok\">feasible</span>".to_string(),
     };
     fact("demonstrated order", format!("{}: {demo_text}", esc(&names(&cell.demonstrated_order).join(" \u{203a} "))));
+    let timed = |order: &[PartId], t: Option<f64>| {
+        format!(
+            "{} ({})",
+            esc(&names(order).join(" \u{203a} ")),
+            t.map_or("not every step measured".to_string(), |t| format!("{} expected, measured", seconds(t)))
+        )
+    };
     match &plan {
-        Some(p) => fact(
-            "learned plan",
-            format!(
-                "{} ({})",
-                esc(&names(p).join(" \u{203a} ")),
-                plan_expected.map_or("not every step measured".to_string(), |t| format!("{} expected", seconds(t)))
-            ),
-        ),
+        Some(p) => fact("learned plan", timed(p, plan_expected)),
         None => fact("learned plan", "none yet: the data folder has no physical episode".into()),
+    }
+    if let (Some(first), Some(last)) = (&first_plan, &plan)
+        && first != last
+    {
+        fact("first episode's plan", timed(first, first_plan_expected));
     }
     let infeasible = data.answers.iter().filter(|a| !a.outcome.is_success()).count();
     let transit_failures =
@@ -307,14 +475,26 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
             format!("{} pairs could not be simulated and count as infeasible: {}", errors.len(), list.join("; ")),
         );
     }
+    let (history_html, flag_changes, robot_failures) = history(cell, data);
     let failed_on_robot: u32 = data.phase2.iter().map(|l| l.physical.failed).sum();
+    let failed_words = if robot_failures.is_empty() {
+        format!("{failed_on_robot} skills failed on the robot")
+    } else {
+        let list: Vec<String> = robot_failures
+            .iter()
+            .map(|f| format!("{} ({}, episode {})", f.skill, f.kind.replace('_', " "), f.episode))
+            .collect();
+        format!("{failed_on_robot} skills failed on the robot: {}", esc(&list.join(", ")))
+    };
     fact(
         "phase 2 (robot)",
         format!(
-            "{} physical episodes, {} twin episodes in all; {} skills failed on the robot",
+            "{} physical episodes, {} twin episodes in all; {failed_words}; {} flags raised, {} cleared \
+             (<a href=\"#robot\">history</a>)",
             data.phase2.len(),
             data.phase2.last().map_or(data.phase1_episodes, |l| l.twin_episodes),
-            failed_on_robot
+            flag_changes.iter().filter(|f| f.change == "raised").count(),
+            flag_changes.iter().filter(|f| f.change == "cleared").count(),
         ),
     );
     body.push_str("</table>");
@@ -325,17 +505,17 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
         cell,
         "demonstrated",
         &cell.demonstrated_order,
-        &means,
+        &timings,
         demo.as_ref().map(|d| d.index),
-        demo.as_ref().map(|d| format!("\u{2715} {} ({})", d.evidence.message, d.outcome)),
+        demo.as_ref().map(|d| format!("\u{2715} step {}: {} ({})", d.index + 1, d.evidence.message, d.outcome)),
     )];
     if let (Some(first), Some(last)) = (&first_plan, &plan)
         && first != last
     {
-        rows.push(row(cell, "first episode's plan", first, &means, None, None));
+        rows.push(row(cell, "first episode's plan", first, &timings, None, None));
     }
     if let Some(p) = &plan {
-        rows.push(row(cell, "learned plan", p, &means, None, None));
+        rows.push(row(cell, "learned plan", p, &timings, None, None));
     }
     figure(
         &mut body,
@@ -344,8 +524,9 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
         "",
         &timeline::render(cell, &rows),
         "Each order as a timeline of its skills. A bar is as long as the skill's expected time in that step (after \
-         that previous skill, in that state): the mean measured on the robot where the robot ran it, else the \
-         twin's nominal estimate. The demonstrated order stops at the skill that fails.",
+         that previous skill, in that state): the planner's mean of the times measured on the robot in that step \
+         where it ran there (the times `run` and `plan` add up), else the twin's nominal estimate, hatched and \
+         marked est. An order's total is its bars' sum. The demonstrated order stops at the step that fails.",
     );
     if let Some(d) = &demo {
         let source = if d.journalled { "as the journal recorded it" } else { "evaluated now by the twin" };
@@ -374,25 +555,56 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
         figure(&mut body, "curve", &format!("fig-curve-{name}"), "", &svg, &esc(&caption));
     }
     body.push_str("</div>");
+    body.push_str(&history_html);
 
     // The map.
     body.push_str("<h2 id=\"map\">The feasibility map</h2>");
-    let (map_svg, counts) =
-        map::render(cell, data, plan.as_deref(), &cell.demonstrated_order, demo.as_ref().map(|d| d.index));
-    let map_caption = format!(
-        "{} states reachable from the empty one through the {} skills the twin passed (left to right: how many parts \
-         are in); {} of them are dead ends{}. Colours are skills; the thick line is the learned plan.",
-        counts.states,
-        counts.feasible_pairs,
-        counts.dead_ends,
-        if counts.unexplored > 0 {
-            format!(", and {} the journal has not explored to the end", counts.unexplored)
-        } else {
-            String::new()
-        }
+    let orders = map::Orders {
+        plan: plan.as_deref(),
+        demonstrated: &cell.demonstrated_order,
+        fails_at: demo.as_ref().map(|d| d.index),
+    };
+    let (map_svg, counts) = map::render(cell, &map, orders);
+    let count = |n: Option<u128>| n.map_or("(beyond the map's limits)".to_string(), |n| n.to_string());
+    let mut map_caption = format!(
+        "{} states reachable from the empty one through skills whose keys the twin passes, {} feasible (state, \
+         skill) pairs, {} complete sequences, {} dead ends (states on no complete sequence): the figures of \
+         `twinplan feasibility`. ",
+        count(counts.states),
+        count(counts.feasible_pairs),
+        counts.complete_sequences.as_deref().unwrap_or("(beyond the map's limits)"),
+        count(counts.dead_ends),
     );
-    figure(&mut body, "map", "fig-map", "", &map_svg, &esc(&map_caption));
-    rules(&mut body, cell, data, twin);
+    map_caption.push_str(&match counts.picture {
+        "states" => "Every state is drawn, left to right by how many parts are in; colours are skills; the thick \
+                     line is the learned plan, the dashed one the demonstrated order up to the step that fails."
+            .to_string(),
+        _ => format!(
+            "A cell of more than {} parts has too many states to draw one by one: this is its rules as a \
+             precedence picture. Parts stand left to right in the learned plan's order, each row one step deeper \
+             in the chains of parts that must come before; an arrow points from a part to one that must come after \
+             it, solid where the later part needs it, dashed where it blocks the later part's skill. The numbers \
+             above the names are the demonstrated order's steps; red lines lead to where it fails.",
+            map::MOST_PARTS_DRAWN
+        ),
+    });
+    if let Some(plan_steps) = counts.plan_steps
+        && plan.as_ref().is_some_and(|p| plan_steps < p.len())
+    {
+        let _ = write!(map_caption, " The learned plan leaves the twin's map after {plan_steps} steps.");
+    }
+    for why in &counts.limited {
+        let _ = write!(map_caption, " Limited: {why}.");
+    }
+    let map_extra = format!(
+        " data-picture=\"{}\" data-states=\"{}\" data-plan-steps=\"{}\" data-demonstrated-steps=\"{}\"",
+        counts.picture,
+        counts.states.map_or(String::new(), |n| n.to_string()),
+        counts.plan_steps.map_or(String::new(), |n| n.to_string()),
+        counts.demonstrated_steps
+    );
+    figure(&mut body, "map", "fig-map", &map_extra, &map_svg, &esc(&map_caption));
+    rules(&mut body, cell, &map);
 
     // Every infeasible pair.
     body.push_str("<h2 id=\"failures\">Why skills fail: every infeasible pair</h2>");
@@ -491,9 +703,18 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
         states: counts.states,
         feasible_pairs: counts.feasible_pairs,
         dead_ends: counts.dead_ends,
+        map_picture: counts.picture,
+        plan_steps_in_map: counts.plan_steps,
+        demonstrated_steps_in_map: counts.demonstrated_steps,
         physical_episodes: data.phase2.len(),
         plan: plan.as_deref().map(names).unwrap_or_default(),
         plan_expected_time_s: plan_expected,
+        first_plan: first_plan.as_deref().map(names).unwrap_or_default(),
+        first_plan_expected_time_s: first_plan_expected,
+        demonstrated_expected_time_s: rows.first().map(Row::total),
+        demonstrated_estimated_steps: rows.first().map_or(0, Row::estimated),
+        flag_changes,
+        robot_failures,
         demonstrated_feasible: demo.is_none(),
         demonstrated_first_failure: demo.as_ref().map(|d| d.index),
         demonstrated_why: why,
@@ -524,6 +745,8 @@ mod tests {
             progress: Vec::new(),
             phase1_episodes: 0,
             phase2: Vec::new(),
+            samples: Vec::new(),
+            robot_events: Vec::new(),
         }
     }
 
@@ -533,7 +756,13 @@ mod tests {
             EvalQuery::Skill { state, skill } => data.skills.insert((state, skill), i),
             EvalQuery::Transit { state, previous, skill } => data.transits.insert((state, previous, skill), i),
         };
-        data.answers.push(data::Answer { query, outcome, evidence });
+        data.answers.push(data::Answer {
+            query,
+            interaction_set: AssemblyState::EVERY_PART,
+            outcome,
+            evidence,
+            sim_time_s: 0.0,
+        });
         data.records += 1;
     }
 
@@ -603,5 +832,137 @@ mod tests {
         assert!(html.contains("no physical episode in this data folder"));
         assert!(html.contains("data-demonstrated=\"true\" data-skill=\"pendulum\""));
         assert!(!html.contains("<script"));
+        // The map is the twin's by keys, whatever the journal asked: feasibility's 72 states, every one drawn, and
+        // the demonstrated order drawn through its six steps to the pendulum.
+        assert_eq!(s.states, Some(72));
+        assert_eq!(s.map_picture, "states");
+        assert_eq!(html.matches("data-layer=\"states\"").count(), 1);
+        assert_eq!(html.matches("<circle cx=").count() - html.matches("<circle cx=\"15\"").count(), 72);
+        assert_eq!(s.demonstrated_steps_in_map, 6);
+        assert!(html.contains("data-fails=\"pendulum\""));
+        assert!(s.flag_changes.is_empty() && s.robot_failures.is_empty());
+    }
+
+    /// A complete order through the map: at each state the lowest skill that succeeds and stays on a complete path.
+    fn a_complete_order(cell: &Cell, twin: &Twin<'_>) -> Vec<PartId> {
+        let states = key_map(&empty_run(cell), twin).cell_states(1 << 12).unwrap_or_else(|| panic!("states"));
+        let alive: BTreeMap<AssemblyState, ipc_types::AssemblyState> =
+            states.iter().filter(|s| s.on_complete_path).map(|s| (s.state, s.successes)).collect();
+        let mut state = AssemblyState::EMPTY;
+        let mut order = Vec::new();
+        while order.len() < cell.part_count() {
+            let next = alive[&state]
+                .parts()
+                .find(|k| alive.contains_key(&state.with(*k)))
+                .unwrap_or_else(|| panic!("a way on"));
+            order.push(next);
+            state = state.with(next);
+        }
+        order
+    }
+
+    #[test]
+    fn the_page_times_every_order_as_the_planner_does_and_tells_the_robots_history() {
+        let cell = cranfield();
+        let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
+        let plan = a_complete_order(&cell, &twin);
+        let mut first = plan.clone();
+        first.swap(cell.part_count() - 2, cell.part_count() - 1);
+        let mut data = empty_run(&cell);
+        // Two episodes: the first plan, then the learned one, each step measured twice in the second episode.
+        let line = |episode: u64, order: &[PartId], next: &[PartId], data: &mut RunData| {
+            let mut at = planner::EtState::START;
+            let mut steps = Vec::new();
+            for (i, &k) in order.iter().enumerate() {
+                let seconds = 5.0 + i as f64 + episode as f64 / 4.0;
+                data.samples.push(data::Sample { episode, step: (at.state, at.last, k), seconds });
+                steps.push(planner::agents::Step {
+                    state: at.state,
+                    last: at.last,
+                    skill: k,
+                    duration_s: Some(seconds),
+                    unvetted: false,
+                    failed: false,
+                });
+                at = at.after(k);
+            }
+            let physical = planner::PhysicalEpisode { steps, completed: true, ..Default::default() };
+            data.phase2.push(planner_daemon::Phase2Line {
+                episode,
+                twin_episodes: 10 * episode,
+                physical,
+                plan: next.iter().map(|k| k.0).collect(),
+                finished_unix_ms: 0,
+                planning_s: None,
+                plan_lower_bound_s: None,
+                plan_proven: false,
+            });
+        };
+        line(1, &first, &first, &mut data);
+        let pendulum = cell.part_id("pendulum").unwrap_or_else(|| panic!("pendulum"));
+        let at_pendulum = plan.iter().position(|k| *k == pendulum).unwrap_or(0);
+        let before: AssemblyState = plan[..at_pendulum].iter().fold(AssemblyState::EMPTY, |s, k| s.with(*k));
+        data.robot_events.push(data::RobotEvent::Flag {
+            episode: 2,
+            state: before,
+            skill: pendulum,
+            set: true,
+            exact_state: false,
+            reason: "gripper slipped".into(),
+        });
+        data.robot_events.push(data::RobotEvent::Failure {
+            episode: 2,
+            state: before,
+            skill: pendulum,
+            outcome: ipc_types::ExecOutcome::ProtectiveStop,
+            detail: "force limit".into(),
+        });
+        line(2, &plan, &plan, &mut data);
+        line(2, &plan, &plan, &mut data);
+        data.phase2.pop();
+
+        let page = build(&cell, &data, &twin).unwrap_or_else(|e| panic!("{e:#}"));
+        let s = &page.summary;
+        // The planner's own figure: the journal's samples into its timing cache, each step's mean summed.
+        let mut cache = planner::TimingCache::default();
+        for sample in &data.samples {
+            cache.record(cell.fingerprint.0, sample.step.0, sample.step.1, sample.step.2, sample.seconds);
+        }
+        let planner_time = |order: &[PartId]| {
+            let mut at = planner::EtState::START;
+            let mut total = 0.0;
+            for &k in order {
+                total += cache.mean(cell.fingerprint.0, at.state, at.last, k).unwrap_or(f64::NAN);
+                at = at.after(k);
+            }
+            total
+        };
+        assert_eq!(s.plan_expected_time_s, Some(planner_time(&plan)));
+        assert_eq!(s.first_plan_expected_time_s, Some(planner_time(&first)));
+        // The first plan ran in episode 1 only; the learned one's steps twice in episode 2 (and its shared first
+        // steps in episode 1 too), so the two totals differ.
+        assert_ne!(s.plan_expected_time_s, s.first_plan_expected_time_s);
+        let html = &page.html;
+        let total = |label: &str| -> f64 {
+            let at = html.find(&format!(">{label}</text>")).unwrap_or_else(|| panic!("{label}'s row"));
+            let tag = &html[html[..at].rfind("<g data-row=").unwrap_or(0)..at];
+            let v = tag.split("data-total=\"").nth(1).and_then(|t| t.split('"').next()).unwrap_or_default();
+            v.parse().unwrap_or_else(|_| panic!("{label}'s total: {v}"))
+        };
+        assert_eq!(total("learned plan"), (planner_time(&plan) * 100.0).round() / 100.0);
+        assert_eq!(total("first episode&#39;s plan"), (planner_time(&first) * 100.0).round() / 100.0);
+        // The map draws the learned plan to the complete assembly.
+        assert_eq!(s.plan_steps_in_map, Some(cell.part_count()));
+        assert!(html.contains(&format!("data-path=\"plan\" data-steps=\"{}\"", cell.part_count())));
+        // The robot's history: the flag and the protective stop, by skill and state, on the page and in the summary.
+        assert_eq!(s.flag_changes.len(), 1);
+        assert_eq!((s.flag_changes[0].skill.as_str(), s.flag_changes[0].change), ("pendulum", "raised"));
+        assert_eq!(s.flag_changes[0].assembled, assembled(&cell, before));
+        assert_eq!(s.robot_failures.len(), 1);
+        assert_eq!((s.robot_failures[0].skill.as_str(), s.robot_failures[0].kind), ("pendulum", "protective_stop"));
+        assert!(html.contains("<tr data-event=\"flag raised\" data-skill=\"pendulum\">"), "the flag's row");
+        assert!(html.contains("<tr data-event=\"protective stop\" data-skill=\"pendulum\">"), "the stop's row");
+        assert!(html.contains("gripper slipped") && html.contains("force limit"));
+        assert!(html.contains("the plan changed from step"), "what the flag changed");
     }
 }

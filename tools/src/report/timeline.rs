@@ -1,11 +1,14 @@
 //! The demonstrated order against the learned plan: one row per order, one bar per skill as long as its expected
-//! time (the mean measured on the robot for that step, else the twin's nominal estimate), and where an order fails.
+//! time (the planner's mean measured on the robot for that step, else the twin's nominal estimate, hatched), and
+//! where an order fails. Every bar is named on itself where the name fits; where any does not (many parts, short
+//! skills), each bar's name is written below it, upright, in full, and the bar carries its time where that fits:
+//! colours alone never have to tell skills apart.
 
 use std::fmt::Write;
 
 use ipc_types::{Cell, PartId};
 
-use super::svg::{esc, px, seconds, skill_colour};
+use super::svg::{esc, px, seconds, skill_colour, text_on, text_width};
 
 /// One skill of an order.
 #[derive(Debug, Clone)]
@@ -29,70 +32,112 @@ pub struct Row {
 }
 
 impl Row {
+    /// The order's expected time up to where it fails: the sum of its bars.
     pub fn total(&self) -> f64 {
         self.bars.iter().filter(|b| b.reached && !b.fails).map(|b| b.seconds).sum()
+    }
+
+    /// Bars of reached steps that are the twin's estimate, not measured.
+    pub fn estimated(&self) -> usize {
+        self.bars.iter().filter(|b| b.reached && !b.fails && !b.measured).count()
+    }
+
+    /// How much of the row's total was measured: "all measured", "3 of 24 estimated".
+    pub fn how_measured(&self) -> String {
+        let counted = self.bars.iter().filter(|b| b.reached && !b.fails).count();
+        match self.estimated() {
+            0 => "all measured".to_string(),
+            e if e == counted => "all estimated".to_string(),
+            e => format!("{e} of {counted} estimated"),
+        }
     }
 }
 
 const WIDTH: f64 = 1300.0;
-const LABEL: f64 = 190.0;
-const ROW_H: f64 = 58.0;
+const LABEL: f64 = 200.0;
 const BAR_H: f64 = 30.0;
 const TOP: f64 = 34.0;
+const NAME_SIZE: f64 = 11.0;
+const TIME_SIZE: f64 = 10.0;
+
+/// Tick spacing: the smallest of 1, 2, 5, 10, 20, 30, 60... seconds at least 70 pixels apart.
+fn tick_step(scale: f64) -> f64 {
+    const STEPS: [f64; 12] = [1.0, 2.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0, 300.0, 600.0, 1200.0, 3600.0];
+    STEPS.iter().copied().find(|s| s * scale >= 70.0).unwrap_or(7200.0)
+}
 
 pub fn render(cell: &Cell, rows: &[Row]) -> String {
     let longest = rows.iter().map(|r| r.bars.iter().map(|b| b.seconds).sum::<f64>()).fold(1.0, f64::max);
     let scale = (WIDTH - LABEL - 30.0) / longest;
-    let height = TOP + ROW_H * rows.len() as f64 + 56.0;
+    let name = |k: PartId| cell.part(k).name.clone();
+    // Names on the bars when every one fits; else upright below them.
+    let fits =
+        rows.iter().flat_map(|r| &r.bars).all(|b| text_width(&name(b.skill), NAME_SIZE) + 8.0 <= b.seconds * scale);
+    let below = if fits {
+        14.0
+    } else {
+        let widest =
+            rows.iter().flat_map(|r| &r.bars).map(|b| text_width(&format!("{}. {}", 64, name(b.skill)), NAME_SIZE));
+        widest.fold(0.0, f64::max) + 14.0
+    };
+    let row_h = |r: &Row| (BAR_H + below).max(46.0) + if r.failure.is_some() { 22.0 } else { 12.0 };
+    let body: f64 = rows.iter().map(row_h).sum();
+    let height = TOP + body + 30.0;
     let mut s = String::new();
     let _ = write!(
         s,
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"timeline\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" \
-         font-family=\"sans-serif\" font-size=\"12\">\
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"timeline\" data-names=\"{}\" width=\"{w}\" height=\"{h}\" \
+         viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"12\">\
          <defs><pattern id=\"timeline-estimate\" width=\"6\" height=\"6\" patternUnits=\"userSpaceOnUse\" \
-         patternTransform=\"rotate(45)\"><rect width=\"6\" height=\"6\" fill=\"#fff\" fill-opacity=\"0.0\"/>\
-         <line x1=\"0\" y1=\"0\" x2=\"0\" y2=\"6\" stroke=\"#fff\" stroke-width=\"2.5\" stroke-opacity=\"0.6\"/></pattern></defs>",
+         patternTransform=\"rotate(45)\"><line x1=\"0\" y1=\"0\" x2=\"0\" y2=\"6\" stroke=\"#fff\" stroke-width=\"2.5\" \
+         stroke-opacity=\"0.6\"/></pattern></defs>",
+        if fits { "on-bars" } else { "below-bars" },
         w = px(WIDTH),
         h = px(height)
     );
-    // A time axis every 5 or 10 seconds.
-    let step = if longest > 60.0 { 10.0 } else { 5.0 };
+    let step = tick_step(scale);
     let mut t = 0.0;
     while t <= longest + 1e-9 {
         let x = LABEL + t * scale;
         let _ = write!(
             s,
-            "<line x1=\"{x}\" y1=\"{y1}\" x2=\"{x}\" y2=\"{y2}\" stroke=\"#ddd\"/>\
-             <text x=\"{x}\" y=\"{ty}\" text-anchor=\"middle\" fill=\"#555\">{t:.0} s</text>",
+            "<line x1=\"{x}\" y1=\"{y1}\" x2=\"{x}\" y2=\"{y2}\" stroke=\"#e4e4e4\"/>\
+             <text x=\"{x}\" y=\"{ty}\" text-anchor=\"middle\" fill=\"#555\" data-tick=\"{t}\">{t:.0} s</text>",
             x = px(x),
             y1 = px(TOP - 8.0),
-            y2 = px(TOP + ROW_H * rows.len() as f64),
+            y2 = px(TOP + body),
             ty = px(TOP - 14.0)
         );
         t += step;
     }
+    let mut y = TOP;
     for (i, row) in rows.iter().enumerate() {
-        let y = TOP + ROW_H * i as f64 + 8.0;
-        let total = if row.failure.is_some() {
-            "infeasible".to_string()
-        } else {
-            let est = if row.bars.iter().all(|b| b.measured) { "" } else { ", partly estimated" };
-            format!("{}{est}", seconds(row.total()))
+        let total = match row.failure {
+            Some(_) => format!("{} to the failure", seconds(row.total())),
+            None => format!("{} expected", seconds(row.total())),
         };
         let _ = write!(
             s,
-            "<g data-row=\"{i}\"><text x=\"4\" y=\"{ly}\" font-weight=\"bold\">{}</text>\
-             <text x=\"4\" y=\"{ly2}\" fill=\"#555\">{}</text>",
+            "<g data-row=\"{i}\" data-total=\"{:.2}\" data-estimated=\"{}\"><text x=\"4\" y=\"{}\" font-weight=\"bold\">{}</text>\
+             <text x=\"4\" y=\"{}\" fill=\"#555\" font-size=\"11\">{}</text>\
+             <text x=\"4\" y=\"{}\" fill=\"#555\" font-size=\"11\">{}</text>",
+            row.total(),
+            row.estimated(),
+            px(y + 12.0),
             esc(&row.label),
+            px(y + 27.0),
             esc(&total),
-            ly = px(y + 12.0),
-            ly2 = px(y + 27.0)
+            px(y + 41.0),
+            esc(&row.how_measured())
         );
+        // Upright names below the bars, each at its bar's middle unless the one before it is too close: then just
+        // after it, with a leader from its bar.
+        let mut next_free = LABEL;
         let mut x = LABEL;
-        for bar in &row.bars {
+        for (step_index, bar) in row.bars.iter().enumerate() {
             let w = bar.seconds * scale;
-            let name = &cell.part(bar.skill).name;
-            let colour = if bar.reached { skill_colour(bar.skill) } else { "#cccccc" };
+            let name = name(bar.skill);
+            let colour = if bar.reached { skill_colour(bar.skill) } else { "#cccccc".to_string() };
             let (stroke, dash) = if bar.fails {
                 ("#d00000", " stroke-width=\"2.5\"")
             } else if bar.measured {
@@ -105,11 +150,14 @@ pub fn render(cell: &Cell, rows: &[Row]) -> String {
             let _ = write!(
                 s,
                 "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{BAR_H}\" fill=\"{colour}\" fill-opacity=\"{opacity}\" \
-                 stroke=\"{stroke}\"{dash}><title>{}: {} ({how})</title></rect>",
+                 stroke=\"{stroke}\"{dash} data-skill=\"{}\" data-measured=\"{}\"><title>{}. {}: {} ({how})</title></rect>",
                 px(x),
                 px(y),
                 px(w.max(0.5)),
-                esc(name),
+                esc(&name),
+                bar.measured,
+                step_index + 1,
+                esc(&name),
                 seconds(bar.seconds)
             );
             if !bar.measured && bar.reached {
@@ -121,26 +169,49 @@ pub fn render(cell: &Cell, rows: &[Row]) -> String {
                     px(w.max(0.5))
                 );
             }
-            // Names are cut to what fits; the tooltip has the whole of it.
-            let fits = ((w - 6.0) / 6.6).floor().max(0.0) as usize;
-            let label: String = if name.chars().count() <= fits {
-                name.clone()
-            } else {
-                name.chars().take(fits.saturating_sub(1)).chain(std::iter::once('\u{2026}')).collect()
-            };
+            let ink = if bar.reached && !bar.fails { text_on(&colour) } else { "#333" };
             let mark = if bar.fails { "\u{2715} " } else { "" };
-            if fits >= 2 {
+            let time = format!("{:.1}{}", bar.seconds, if bar.measured { "" } else { " est." });
+            let short = format!("{:.1}", bar.seconds);
+            if fits {
                 let _ = write!(
                     s,
-                    "<text x=\"{}\" y=\"{}\" font-size=\"11\" fill=\"{}\">{mark}{}</text>\
-                     <text x=\"{}\" y=\"{}\" font-size=\"10\" fill=\"#222\">{}</text>",
+                    "<text x=\"{}\" y=\"{}\" font-size=\"{NAME_SIZE}\" fill=\"{ink}\" data-label=\"{}\">{mark}{}</text>",
                     px(x + 3.0),
                     px(y + 13.0),
-                    if bar.reached && !bar.fails { "#fff" } else { "#333" },
-                    esc(&label),
+                    esc(&name),
+                    esc(&name)
+                );
+            } else {
+                let centre = (x + w / 2.0).max(next_free);
+                next_free = centre + NAME_SIZE + 2.0;
+                let _ = write!(
+                    s,
+                    "<line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#999\" stroke-width=\"0.8\"/>\
+                     <text transform=\"translate({},{}) rotate(-90)\" text-anchor=\"end\" font-size=\"{NAME_SIZE}\" \
+                     fill=\"{}\" data-label=\"{}\">{mark}{}. {}</text>",
+                    px(x + w / 2.0),
+                    px(y + BAR_H),
+                    px(centre),
+                    px(y + BAR_H + 6.0),
+                    px(centre + 4.0),
+                    px(y + BAR_H + 8.0),
+                    if bar.fails { "#d00000" } else { "#222" },
+                    esc(&name),
+                    step_index + 1,
+                    esc(&name)
+                );
+            }
+            // The time on the bar where it fits, to the tenth; the tooltip has it to the hundredth.
+            let shown = [time, short].into_iter().find(|t| text_width(t, TIME_SIZE) + 5.0 <= w);
+            if let Some(t) = shown {
+                let _ = write!(
+                    s,
+                    "<text x=\"{}\" y=\"{}\" font-size=\"{TIME_SIZE}\" fill=\"{ink}\" data-time=\"{}\">{}</text>",
                     px(x + 3.0),
-                    px(y + BAR_H + 11.0),
-                    esc(&format!("{:.1} s{}", bar.seconds, if bar.measured { "" } else { " est." }))
+                    px(y + if fits { 26.0 } else { 19.0 }),
+                    bar.seconds,
+                    esc(&t)
                 );
             }
             x += w;
@@ -150,33 +221,47 @@ pub fn render(cell: &Cell, rows: &[Row]) -> String {
                 s,
                 "<text x=\"{}\" y=\"{}\" fill=\"#a00000\" font-size=\"11\">{}</text>",
                 px(LABEL),
-                px(y + BAR_H + 24.0),
+                px(y + (BAR_H + below).max(46.0) + 10.0),
                 esc(why)
             );
         }
         s.push_str("</g>");
+        y += row_h(row);
     }
-    let ly = TOP + ROW_H * rows.len() as f64 + 26.0;
+    let ly = TOP + body + 8.0;
     let _ = write!(
         s,
         "<g font-size=\"11\" fill=\"#333\"><rect x=\"{LABEL}\" y=\"{}\" width=\"26\" height=\"12\" fill=\"#1f77b4\"/>\
-         <text x=\"{}\" y=\"{}\">mean measured on the robot in that step</text>\
+         <text x=\"{}\" y=\"{}\">the planner's mean measured on the robot in that step</text>\
          <rect x=\"{}\" y=\"{}\" width=\"26\" height=\"12\" fill=\"#1f77b4\" fill-opacity=\"0.35\" stroke=\"#333\" \
-         stroke-dasharray=\"3 2\"/><text x=\"{}\" y=\"{}\">the twin's estimate (never measured in that step)</text>\
+         stroke-dasharray=\"3 2\"/><text x=\"{}\" y=\"{}\">the twin's estimate (est.: never measured in that step)</text>\
          <rect x=\"{}\" y=\"{}\" width=\"26\" height=\"12\" fill=\"#ccc\" stroke=\"#d00000\" stroke-width=\"2\"/>\
          <text x=\"{}\" y=\"{}\">the step that fails, and the steps never reached</text></g>",
         px(ly),
         px(LABEL + 32.0),
         px(ly + 10.0),
-        px(LABEL + 310.0),
+        px(LABEL + 350.0),
         px(ly),
-        px(LABEL + 342.0),
+        px(LABEL + 382.0),
         px(ly + 10.0),
-        px(LABEL + 660.0),
+        px(LABEL + 700.0),
         px(ly),
-        px(LABEL + 692.0),
+        px(LABEL + 732.0),
         px(ly + 10.0)
     );
     s.push_str("</svg>");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_stay_apart_at_any_length() {
+        for longest in [3.0, 40.0, 75.0, 200.0, 1000.0, 5000.0] {
+            let scale = (WIDTH - LABEL - 30.0) / longest;
+            assert!(tick_step(scale) * scale >= 70.0, "{longest} s");
+        }
+    }
 }

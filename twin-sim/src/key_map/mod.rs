@@ -125,9 +125,29 @@ pub type Progress<'p> = &'p (dyn Fn(usize, usize) + Sync);
 
 /// Maps `twin`'s cell by keys with `jobs` worker threads.
 pub fn explore_by_keys(twin: &Twin<'_>, jobs: usize, limits: &Limits, progress: Progress<'_>) -> KeyMap {
+    explore_by_keys_from(twin, Vec::new(), jobs, limits, progress)
+}
+
+/// Maps `twin`'s cell by keys as [`explore_by_keys`] does, taking the answers of `known` (each skill's keys under
+/// its set in `twin`'s locality, as a journal holds them) instead of evaluating them again: a report of a run
+/// re-evaluates only the keys the run never asked. The twin is deterministic, so the map is the one
+/// `explore_by_keys` makes.
+pub fn explore_by_keys_from(
+    twin: &Twin<'_>,
+    known: Vec<BTreeMap<AssemblyState, Evaluation>>,
+    jobs: usize,
+    limits: &Limits,
+    progress: Progress<'_>,
+) -> KeyMap {
     let parts = twin.cell().part_count();
     let mut locality = twin.locality().clone();
     let mut keys: Vec<BTreeMap<AssemblyState, Evaluation>> = vec![BTreeMap::new(); parts];
+    for (skill, answers) in known.into_iter().enumerate().take(parts) {
+        let set = locality.skill_set(PartId(u8::try_from(skill).unwrap_or(u8::MAX)));
+        // An answer that does not stand for its key (another set, a part that left its region) is asked again.
+        keys[skill] =
+            answers.into_iter().filter(|(key, e)| key.masked(set) == *key && !e.full_scene_fallback).collect();
+    }
     let mut widened = Vec::new();
     let counter =
         Counter { done: AtomicUsize::new(0), known: AtomicUsize::new(0), progress, evaluating: Mutex::new(0.0) };
@@ -566,6 +586,46 @@ impl KeyMap {
             let skill = PartId(u8::try_from(skill).unwrap_or(u8::MAX));
             keys.iter().map(move |(key, e)| (skill, *key, e))
         })
+    }
+}
+
+/// One reachable state of the cell as the map holds it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MapState {
+    pub state: AssemblyState,
+    /// The skills that succeed there.
+    pub successes: AssemblyState,
+    /// Some complete sequence passes through it (else it is a dead end).
+    pub on_complete_path: bool,
+}
+
+impl KeyMap {
+    /// Every reachable state of the cell, ascending, composed from its groups' kept states (a state of the cell is
+    /// one state of each group): what a picture of the map draws. None when some group's states were not kept, or
+    /// when the cell has more than `limit` states.
+    pub fn cell_states(&self, limit: usize) -> Option<Vec<MapState>> {
+        let kept: Vec<&BTreeMap<AssemblyState, GroupState>> =
+            self.groups.iter().map(|g| g.states.as_ref()).collect::<Option<_>>()?;
+        let total = kept.iter().try_fold(1usize, |n, g| n.checked_mul(g.len()))?;
+        if total > limit {
+            return None;
+        }
+        let mut states =
+            vec![MapState { state: AssemblyState::EMPTY, successes: AssemblyState::EMPTY, on_complete_path: true }];
+        for group in kept {
+            states = states
+                .iter()
+                .flat_map(|s| {
+                    group.iter().map(move |(g, gs)| MapState {
+                        state: AssemblyState(s.state.0 | g.0),
+                        successes: AssemblyState(s.successes.0 | gs.successes.0),
+                        on_complete_path: s.on_complete_path && !num_traits::Zero::is_zero(&gs.completions),
+                    })
+                })
+                .collect();
+        }
+        states.sort_by_key(|s| s.state);
+        Some(states)
     }
 }
 
