@@ -926,13 +926,13 @@ mod tests {
         // The planner's own figure: the journal's samples into its timing cache, each step's mean summed.
         let mut cache = planner::TimingCache::default();
         for sample in &data.samples {
-            cache.record(cell.fingerprint.0, sample.step.0, sample.step.1, sample.step.2, sample.seconds);
+            cache.record(7, sample.step.0, sample.step.1, sample.step.2, sample.seconds);
         }
         let planner_time = |order: &[PartId]| {
             let mut at = planner::EtState::START;
             let mut total = 0.0;
             for &k in order {
-                total += cache.mean(cell.fingerprint.0, at.state, at.last, k).unwrap_or(f64::NAN);
+                total += cache.mean(7, at.state, at.last, k).unwrap_or(f64::NAN);
                 at = at.after(k);
             }
             total
