@@ -196,11 +196,132 @@ fn report_of(data: &str, out: &Path) -> std::process::Output {
         .unwrap()
 }
 
+/// `twinplan feasibility` of a cell (None: the built-in Cranfield cell), as JSON.
+fn feasibility_of(cell: Option<&str>) -> serde_json::Value {
+    let mut command = Command::new(TWINPLAN);
+    command.args(["feasibility", "--format", "json"]).env_remove("TWINPLAN_CELL");
+    if let Some(cell) = cell {
+        command.args(["--cell", cell]);
+    }
+    let out = command.output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn wait_until(what: &str, mut done: impl FnMut() -> bool) {
+    let deadline = std::time::Instant::now() + RUN_LIMIT;
+    while !done() {
+        assert!(std::time::Instant::now() < deadline, "{what} in time");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn phase2_lines(data: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(data.join("phase2.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
+
+/// The page with a script that measures, in Chromium's own layout, every two labels of one timeline or map that
+/// overlap (names, times, ticks, column headers, the legend) and every column of the map with no state, and
+/// writes what it found into the page as JSON (`<pre id="layout">`). The report itself has no script: this is a
+/// copy for the test.
+fn with_layout_check(html: &str) -> String {
+    const SCRIPT: &str = r#"<script>
+window.addEventListener('load', () => {
+  const found = [];
+  const figures = 'figure[data-figure="timeline"] svg, figure[data-figure="map"] svg';
+  for (const svg of document.querySelectorAll(figures)) {
+    const labels = [...svg.querySelectorAll('[data-label],[data-time],[data-tick],[data-column],[data-legend]')]
+      .map(e => [e.textContent, e.getBoundingClientRect()]).filter(([, r]) => r.width > 0);
+    for (let i = 0; i < labels.length; i++) {
+      for (let j = i + 1; j < labels.length; j++) {
+        const [a, p] = labels[i], [b, q] = labels[j];
+        const w = Math.min(p.right, q.right) - Math.max(p.left, q.left);
+        const h = Math.min(p.bottom, q.bottom) - Math.max(p.top, q.top);
+        if (w > 0.5 && h > 0.5) found.push(a + ' overlaps ' + b);
+      }
+    }
+    for (const c of svg.querySelectorAll('[data-column]')) {
+      if (c.dataset.states === '0') found.push('column ' + c.textContent + ' is empty');
+    }
+  }
+  const out = document.createElement('pre');
+  out.id = 'layout';
+  out.textContent = JSON.stringify(found);
+  document.body.appendChild(out);
+});
+</script>"#;
+    html.replace("</body>", &format!("{SCRIPT}</body>"))
+}
+
+/// Opens `html` in Chromium with the layout check: the overlapping labels and empty columns it found.
+fn layout_problems(world: &IpcWorld, name: &str, html: &str) -> Vec<String> {
+    let page = world.path(&format!("{name}.html"));
+    std::fs::write(&page, with_layout_check(html)).unwrap();
+    let dom = browse(world, name, &page, &["--dump-dom", "--window-size=1400,3000", "--virtual-time-budget=10000"]);
+    let start = dom.find("<pre id=\"layout\">").unwrap_or_else(|| panic!("the layout check ran:\n{dom}"));
+    let text = &dom[start + "<pre id=\"layout\">".len()..];
+    let text = &text[..text.find("</pre>").expect("the check's end")];
+    let text = text.replace("&quot;", "\"").replace("&amp;", "&").replace("&lt;", "<").replace("&gt;", ">");
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("the check's output {text}: {e}"))
+}
+
+/// The opening tag of the map's figure, and one attribute of it.
+fn map_attr<'a>(figs: &[Figure<'a>], name: &str) -> Option<&'a str> {
+    figs.iter().find(|f| f.attr("data-figure") == Some("map")).and_then(|f| attr(f.tag, name))
+}
+
 #[test]
 fn the_report_of_a_cranfield_run_shows_the_finger_inside_the_round_peg_and_loads_in_chromium() {
     let browser = chromium();
     let world = IpcWorld::new("report");
-    let data_arg = run_to_end(&world, &["--strategy", "model", "--episodes", "5"]);
+    let cell = ipc_types::cell::builtin::cranfield().unwrap().cell;
+    // A run with a protective stop (acknowledged) and an operator's flag raised in it.
+    let data = world.path("data");
+    let data_arg = data.display().to_string();
+    let env = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let args = [
+        "run",
+        "--strategy",
+        "model",
+        "--episodes",
+        "8",
+        "--time-scale",
+        "50",
+        "--fault",
+        "protective-stop@skill=3,segment=2",
+        "--data",
+        &data_arg,
+        "--format",
+        "json",
+    ];
+    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &world.path("run.json"), &world.path("run.log"));
+    wait_until("the protective stop", || {
+        let (code, out, _) = world.operator(TWINPLAN, &["status"]);
+        code == Some(0) && out.contains("\"faulted\"")
+    });
+    wait_until("ack accepted", || world.operator(TWINPLAN, &["ack"]).0 == Some(0));
+    wait_until("two episodes", || phase2_lines(&data).len() >= 2);
+    let plan: Vec<usize> = phase2_lines(&data).last().unwrap()["plan"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| k.as_u64().unwrap() as usize)
+        .collect();
+    let (first, second) = (cell.parts[plan[0]].name.clone(), cell.parts[plan[1]].name.clone());
+    let flag =
+        ["flag", "fail", "--skill", &second, "--assembled", &first, "--reason", "finger hits the jig", "--exact-state"];
+    let (code, out, err) = world.operator(TWINPLAN, &flag);
+    assert_eq!(code, Some(0), "{out}{err}");
+    let status = run.wait_for_exit(RUN_LIMIT).unwrap_or_else(|| panic!("the run ends:\n{}", run.log()));
+    assert!(status.success(), "the run succeeds: {status:?}\n{}", run.log());
+    let run_doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(world.path("run.json")).unwrap()).unwrap();
+
     let out = world.path("report");
     let report = report_of(&data_arg, &out);
     assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
@@ -208,6 +329,52 @@ fn the_report_of_a_cranfield_run_shows_the_finger_inside_the_round_peg_and_loads
     let page = out.join("report.html");
     assert_eq!(summary["report"].as_str(), Some(page.to_str().unwrap()));
     let html = std::fs::read_to_string(&page).unwrap();
+
+    // The map is `feasibility`'s: 72 states; the learned plan's path reaches the complete assembly, and the
+    // demonstrated order's goes six steps, to the pendulum at step 7.
+    let feasibility = feasibility_of(None);
+    assert_eq!(summary["states"], feasibility["reachable_states"]);
+    assert_eq!(summary["states"], 72);
+    assert_eq!(summary["feasible_pairs"], feasibility["feasible_pairs"]);
+    assert_eq!(summary["dead_ends"], feasibility["dead_end_states"]);
+    assert_eq!(summary["map_picture"], "states");
+    assert_eq!(summary["plan_steps_in_map"], cell.parts.len());
+    assert_eq!(summary["demonstrated_steps_in_map"], 6);
+    assert_eq!(summary["demonstrated_first_failure"], 6);
+    let figs = figures(&html);
+    let map = figs.iter().find(|f| f.attr("data-figure") == Some("map")).expect("the map");
+    assert_eq!(map.body.matches(" data-state=\"").count(), 72, "every state drawn once");
+    assert_eq!(map_attr(&figs, "data-states"), Some("72"));
+    assert!(html.contains(&format!("data-path=\"plan\" data-steps=\"{}\"", cell.parts.len())));
+    assert!(html.contains("data-path=\"demonstrated\" data-steps=\"6\""));
+    assert!(html.contains("data-fails=\"pendulum\""));
+    assert!(html.contains(">9 (complete)</text>"));
+    // The times are `run`'s: the planner's means.
+    assert_eq!(summary["plan"], run_doc["plan"]);
+    assert_eq!(summary["plan_expected_time_s"], run_doc["plan_expected_time_s"]);
+    // Where a step of the learned plan was never measured, both say null and the page says how many it estimates.
+    let learned_row = html.find(">learned plan</text>").expect("the learned plan's row");
+    let row_tag = &html[html[..learned_row].rfind("<g data-row=").unwrap()..learned_row];
+    let estimated: usize = attr(row_tag, "data-estimated").unwrap().parse().unwrap();
+    assert_eq!(estimated == 0, summary["plan_expected_time_s"].is_f64(), "{row_tag}");
+    assert_eq!(summary["first_plan"], run_doc["first_plan"]);
+    assert_eq!(summary["first_plan_expected_time_s"], run_doc["first_plan_expected_time_s"]);
+    // The robot's history: the protective stop and the flag, by skill and state, in the summary and on the page.
+    let failures = summary["robot_failures"].as_array().unwrap();
+    assert!(failures.iter().any(|f| f["kind"] == "protective_stop"), "{summary}");
+    let stops = run_doc["protective_stops"].as_array().unwrap();
+    assert_eq!(failures.iter().filter(|f| f["kind"] == "protective_stop").count(), stops.len());
+    for (f, stop) in failures.iter().filter(|f| f["kind"] == "protective_stop").zip(stops) {
+        assert_eq!((&f["skill"], &f["assembled"]), (&stop["skill"], &stop["assembled"]));
+        let row = format!("<tr data-event=\"protective stop\" data-skill=\"{}\">", f["skill"].as_str().unwrap());
+        assert!(html.contains(&row), "the stop's row {row}");
+    }
+    let flags = summary["flag_changes"].as_array().unwrap();
+    assert_eq!(flags.len(), 1, "{summary}");
+    assert_eq!(flags[0]["skill"], second.as_str());
+    assert_eq!(flags[0]["assembled"], serde_json::json!([first]));
+    assert_eq!((&flags[0]["change"], &flags[0]["reason"]), (&"raised".into(), &"finger hits the jig".into()));
+    assert!(html.contains(&format!("<tr data-event=\"flag raised\" data-skill=\"{second}\">")));
 
     // One file that needs nothing else: no script, nothing fetched.
     check_well_formed(&html);
@@ -266,6 +433,8 @@ fn the_report_of_a_cranfield_run_shows_the_finger_inside_the_round_peg_and_loads
     for f in figures(&dom) {
         assert!(drawn(f.body) >= 5, "{} is not empty in chromium's DOM", f.tag);
     }
+    let problems = layout_problems(&world, "layout", &html);
+    assert!(problems.is_empty(), "as Chromium lays the page out: {problems:#?}");
     let artefacts = Path::new(env!("CARGO_TARGET_TMPDIR")).join("report");
     std::fs::create_dir_all(&artefacts).unwrap();
     let shot = artefacts.join("report.png");
@@ -328,4 +497,45 @@ fn the_report_reads_the_runs_own_cell_from_its_data_folder() {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     assert!(summary["cell"].as_str().is_some_and(|c| c.starts_with("pegboard")), "{summary}");
+}
+
+/// A generated cell of 48 parts: too many states to draw, so the map is the rules' precedence picture, with the
+/// plan through every part; its figures are `feasibility`'s; and Chromium lays the page out with no two labels
+/// over each other.
+#[test]
+fn the_report_of_a_48_part_cell_draws_its_rules_and_reads_well_in_chromium() {
+    let world = IpcWorld::new("report-48");
+    let cell_dir = world.path("cell");
+    let generated = Command::new(TWINPLAN)
+        .args(["gen-cell", "structured", "--parts", "48", "--seed", "3", "--out"])
+        .arg(&cell_dir)
+        .output()
+        .unwrap();
+    assert!(generated.status.success(), "{}", String::from_utf8_lossy(&generated.stderr));
+    let cell_arg = cell_dir.join("cell.toml").display().to_string();
+    let data_arg = run_to_end(&world, &["--cell", &cell_arg, "--episodes", "2"]);
+    let out = world.path("out");
+    let r = report_of(&data_arg, &out);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let feasibility = feasibility_of(Some(&cell_arg));
+    assert_eq!(summary["states"], feasibility["reachable_states"]);
+    assert_eq!(summary["map_picture"], "precedence");
+    let plan_len = summary["plan"].as_array().unwrap().len();
+    assert_eq!(plan_len, 48);
+    assert_eq!(summary["plan_steps_in_map"], 48, "the rules allow every step of the learned plan");
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    check_well_formed(&html);
+    let figs = figures(&html);
+    assert_eq!(map_attr(&figs, "data-picture"), Some("precedence"));
+    let map = figs.iter().find(|f| f.attr("data-figure") == Some("map")).unwrap();
+    assert_eq!(map.body.matches("<circle").count(), 48, "one mark per part");
+    assert_eq!(map.body.matches(" data-label=\"").count(), 48, "every part named");
+    assert!(map.body.contains("data-path=\"plan\" data-steps=\"48\""));
+    // 48 skills are more than colours tell apart: the timeline names every bar.
+    let timeline = figs.iter().find(|f| f.attr("data-figure") == Some("timeline")).unwrap();
+    let rows = timeline.body.matches("<g data-row=").count();
+    assert_eq!(timeline.body.matches(" data-label=\"").count(), 48 * rows, "every bar of every row named");
+    let problems = layout_problems(&world, "layout-48", &html);
+    assert!(problems.is_empty(), "as Chromium lays the page out: {problems:#?}");
 }
