@@ -168,7 +168,7 @@ fn states_picture(cell: &Cell, states: &[MapState], orders: Orders<'_>) -> (Stri
         }
     }
     let mut out = String::new();
-    for l in 0..layers {
+    for (l, column) in columns.iter().enumerate() {
         let label = match l {
             0 => "empty".to_string(),
             l if l + 1 == layers => format!("{l} (complete)"),
@@ -180,7 +180,7 @@ fn states_picture(cell: &Cell, states: &[MapState], orders: Orders<'_>) -> (Stri
             out,
             "<text x=\"{}\" y=\"20\" text-anchor=\"{anchor}\" fill=\"#555\" data-column=\"{l}\" data-states=\"{}\">{label}</text>",
             px(x),
-            columns[l].len()
+            column.len()
         );
     }
     out.push_str("<g data-layer=\"edges\">");

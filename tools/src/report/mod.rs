@@ -61,6 +61,8 @@ pub struct Summary {
     pub plan_steps_in_map: Option<usize>,
     /// How many steps of the demonstrated order the map draws before it fails.
     pub demonstrated_steps_in_map: usize,
+    /// What the map's limits stopped, one sentence each (its figures are then bounds, and null here).
+    pub map_limits: Vec<String>,
     pub physical_episodes: usize,
     pub plan: Vec<String>,
     /// From the planner's measured means, when every step has one: `run`'s and `plan`'s figure.
@@ -621,17 +623,28 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
              parts where they wait, the gripper and the part it carries at the recorded poses. The colliding pair is \
              outlined in red; dashed is where the failing motion was going (the end of its segment, or the part's \
              goal). A skill's failures are grouped by cause, one picture each, with every state it happens in; \
-             open a group to see it.</p><table><tr><th>skill</th><th>infeasible in</th><th>why</th></tr>",
+             open a group to see it. The journal holds the states the run asked about; the map's count is every \
+             reachable state where the skill fails, as the twin's keys say.</p><table><tr><th>skill</th>\
+             <th>infeasible in (journal)</th><th>in the map</th><th>why</th></tr>",
         );
+        // Each skill's failing states among the map's reachable ones, where the map has its states.
+        let map_states = map.cell_states(1 << map::MOST_PARTS_DRAWN);
+        let in_map = |k: PartId| {
+            map_states.as_ref().map_or("-".to_string(), |states| {
+                let n = states.iter().filter(|s| !s.state.contains(k) && !s.successes.contains(k)).count();
+                format!("{n} of {} states", states.len())
+            })
+        };
         for (k, list) in &by_skill {
             let causes: Vec<String> =
                 by_cause(list).into_iter().map(|(c, answers)| format!("{}\u{d7} {}", answers.len(), esc(&c))).collect();
             let _ = write!(
                 body,
-                "<tr><td><a href=\"#skill-{}\">{}</a></td><td>{} states</td><td>{}</td></tr>",
+                "<tr><td><a href=\"#skill-{}\">{}</a></td><td>{} states</td><td>{}</td><td>{}</td></tr>",
                 k.0,
                 esc(&cell.part(*k).name),
                 list.len(),
+                in_map(*k),
                 causes.join("; ")
             );
         }
@@ -706,6 +719,7 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
         map_picture: counts.picture,
         plan_steps_in_map: counts.plan_steps,
         demonstrated_steps_in_map: counts.demonstrated_steps,
+        map_limits: counts.limited.clone(),
         physical_episodes: data.phase2.len(),
         plan: plan.as_deref().map(names).unwrap_or_default(),
         plan_expected_time_s: plan_expected,
