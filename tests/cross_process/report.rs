@@ -375,6 +375,17 @@ fn the_report_of_a_cranfield_run_shows_the_finger_inside_the_round_peg_and_loads
     assert_eq!(flags[0]["assembled"], serde_json::json!([first]));
     assert_eq!((&flags[0]["change"], &flags[0]["reason"]), (&"raised".into(), &"finger hits the jig".into()));
     assert!(html.contains(&format!("<tr data-event=\"flag raised\" data-skill=\"{second}\">")));
+    // What the flag changed: the plan after its episode against the one before, and that plan obeys the flag.
+    let episode = flags[0]["episode"].as_u64().unwrap() as usize;
+    let lines = phase2_lines(&data);
+    let (before, after) = (&lines[episode - 2]["plan"], &lines[episode - 1]["plan"]);
+    assert_ne!(
+        (&after[0], &after[1]),
+        (&serde_json::json!(plan[0]), &serde_json::json!(plan[1])),
+        "the flag is obeyed"
+    );
+    let changed = flags[0]["plan_change"].as_str().unwrap();
+    assert_eq!(changed.starts_with("the plan changed from step"), before != after, "{changed}");
 
     // One file that needs nothing else: no script, nothing fetched.
     check_well_formed(&html);

@@ -92,6 +92,8 @@ pub struct FlagChangeKeys {
     pub episode: u64,
     /// For the named state alone (else every state with its key).
     pub exact_state: bool,
+    /// What the plan did after the episode it came in, in words.
+    pub plan_change: String,
 }
 
 /// A skill sent to the robot that did not complete.
@@ -103,6 +105,8 @@ pub struct RobotFailureKeys {
     pub kind: &'static str,
     pub episode: u64,
     pub detail: String,
+    /// What the plan did after the episode it came in, in words.
+    pub plan_change: String,
 }
 
 #[derive(Debug)]
@@ -333,6 +337,7 @@ fn history(cell: &Cell, data: &RunData) -> (String, Vec<FlagChangeKeys>, Vec<Rob
                     change,
                     episode: *episode,
                     exact_state: *exact_state,
+                    plan_change: plan_change(cell, data, *episode),
                 });
                 let scope = if *exact_state { "this state alone" } else { "every state with its key" };
                 (format!("flag {change}"), *skill, *state, reason.clone(), scope)
@@ -344,6 +349,7 @@ fn history(cell: &Cell, data: &RunData) -> (String, Vec<FlagChangeKeys>, Vec<Rob
                     kind: outcome.name(),
                     episode: *episode,
                     detail: detail.clone(),
+                    plan_change: plan_change(cell, data, *episode),
                 });
                 (outcome.name().replace('_', " "), *skill, *state, detail.clone(), "the learning flags this state")
             }
@@ -978,5 +984,16 @@ mod tests {
         assert!(html.contains("<tr data-event=\"protective stop\" data-skill=\"pendulum\">"), "the stop's row");
         assert!(html.contains("gripper slipped") && html.contains("force limit"));
         assert!(html.contains("the plan changed from step"), "what the flag changed");
+        let changed = &s.flag_changes[0].plan_change;
+        let at = plan.iter().zip(&first).position(|(a, b)| a != b).unwrap_or(0);
+        assert_eq!(
+            changed,
+            &format!(
+                "the plan changed from step {}: {} instead of {}",
+                at + 1,
+                cell.part(plan[at]).name,
+                cell.part(first[at]).name
+            )
+        );
     }
 }
