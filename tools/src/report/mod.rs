@@ -233,6 +233,7 @@ fn row(
         bars.push(Bar {
             skill: k,
             seconds: measured.unwrap_or(estimate),
+            nominal: estimate,
             measured: measured.is_some(),
             reached,
             fails: fails_at == Some(i),
@@ -525,17 +526,28 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
     if let Some(p) = &plan {
         rows.push(row(cell, "learned plan", p, &timings, None, None));
     }
-    figure(
-        &mut body,
-        "timeline",
-        "fig-timeline",
-        "",
-        &timeline::render(cell, &rows),
+    let mut timeline_caption = String::from(
         "Each order as a timeline of its skills. A bar is as long as the skill's expected time in that step (after \
          that previous skill, in that state): the planner's mean of the times measured on the robot in that step \
          where it ran there (the times `run` and `plan` add up), else the twin's nominal estimate, hatched and \
          marked est. An order's total is its bars' sum. The demonstrated order stops at the step that fails.",
     );
+    // How far the estimates are from what the robot measured, where both exist: an order with estimated steps
+    // compares with a measured one only through this.
+    let (measured_sum, nominal_sum) = rows
+        .iter()
+        .flat_map(|r| r.bars.iter())
+        .filter(|b| b.measured)
+        .fold((0.0, 0.0), |(m, n), b| (m + b.seconds, n + b.nominal));
+    if rows.iter().any(|r| r.estimated() > 0) && nominal_sum > 0.0 {
+        let _ = write!(
+            timeline_caption,
+            " On the measured steps drawn here the robot took {:+.1} % against the twin's estimate of them: the \
+             estimated steps of an order likely take about that much more (or less) than drawn.",
+            100.0 * (measured_sum / nominal_sum - 1.0)
+        );
+    }
+    figure(&mut body, "timeline", "fig-timeline", "", &timeline::render(cell, &rows), &esc(&timeline_caption));
     if let Some(d) = &demo {
         let source = if d.journalled { "as the journal recorded it" } else { "evaluated now by the twin" };
         let caption = format!(

@@ -15,6 +15,8 @@ use super::svg::{esc, px, seconds, skill_colour, text_on, text_width};
 pub struct Bar {
     pub skill: PartId,
     pub seconds: f64,
+    /// The twin's nominal estimate of the step (what `seconds` is when it was not measured).
+    pub nominal: f64,
     /// Measured on the robot in this very step (state and previous skill); otherwise the twin's estimate.
     pub measured: bool,
     /// The order never gets here: an earlier step (or this one) fails.
