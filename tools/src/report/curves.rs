@@ -146,10 +146,15 @@ fn plan_expected(data: &RunData) -> Vec<Option<f64>> {
 
 /// A chart with nothing but zeros, said in a line instead of a full-size empty plot.
 fn all_zero(title: &str, says: &str, episodes: usize) -> String {
+    let (title, says) = (super::svg::esc(title), super::svg::esc(says));
     format!(
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="640" height="74" viewBox="0 0 640 74" font-family="sans-serif" data-all-zero="true"><rect width="640" height="74" fill="#fff"/><text x="20" y="24" font-size="16">{}</text><text x="20" y="52" font-size="14" fill="#1b6e3a">{}</text><line x1="20" y1="62" x2="620" y2="62" stroke="#ddd"/><text x="20" y="72" font-size="9" fill="#777">episode 1</text><text x="620" y="72" font-size="9" fill="#777" text-anchor="end">episode {episodes}</text></svg>"##,
-        super::svg::esc(title),
-        super::svg::esc(says)
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"640\" height=\"74\" viewBox=\"0 0 640 74\" \
+         font-family=\"sans-serif\" data-all-zero=\"true\"><rect width=\"640\" height=\"74\" fill=\"#fff\"/>\
+         <text x=\"20\" y=\"24\" font-size=\"16\">{title}</text>\
+         <text x=\"20\" y=\"52\" font-size=\"14\" fill=\"#1b6e3a\">{says}</text>\
+         <line x1=\"20\" y1=\"62\" x2=\"620\" y2=\"62\" stroke=\"#ddd\"/>\
+         <text x=\"20\" y=\"72\" font-size=\"9\" fill=\"#777\">episode 1</text>\
+         <text x=\"620\" y=\"72\" font-size=\"9\" fill=\"#777\" text-anchor=\"end\">episode {episodes}</text></svg>"
     )
 }
 

@@ -178,7 +178,8 @@ fn states_picture(cell: &Cell, states: &[MapState], orders: Orders<'_>) -> (Stri
         let (x, anchor) = if l + 1 == layers { (WIDTH - 8.0, "end") } else { (col_x(l), "middle") };
         let _ = write!(
             out,
-            "<text x=\"{}\" y=\"20\" text-anchor=\"{anchor}\" fill=\"#555\" data-column=\"{l}\" data-states=\"{}\">{label}</text>",
+            "<text x=\"{}\" y=\"20\" text-anchor=\"{anchor}\" fill=\"#555\" data-column=\"{l}\" \
+             data-states=\"{}\">{label}</text>",
             px(x),
             column.len()
         );
@@ -529,7 +530,8 @@ fn precedence_picture(cell: &Cell, rules: &[(PartId, Rule)], orders: Orders<'_>)
         for p in w.blocking.parts().chain(w.missing.parts()) {
             let _ = write!(
                 out,
-                "<line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#d00000\" stroke-width=\"3\"{} data-breaks=\"{}\"/>",
+                "<line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#d00000\" \
+                 stroke-width=\"3\"{} data-breaks=\"{}\"/>",
                 px(x_of(p)),
                 px(y_of(p)),
                 px(x_of(k)),
@@ -627,11 +629,13 @@ fn precedence_picture(cell: &Cell, rules: &[(PartId, Rule)], orders: Orders<'_>)
                 "the part at the arrow's head needs the other",
             ),
             (
-                "<line x1=\"0\" y1=\"0\" x2=\"30\" y2=\"0\" stroke=\"#e76f51\" stroke-width=\"1.4\" stroke-dasharray=\"5 3\"/>",
+                "<line x1=\"0\" y1=\"0\" x2=\"30\" y2=\"0\" stroke=\"#e76f51\" stroke-width=\"1.4\" \
+                 stroke-dasharray=\"5 3\"/>",
                 "the part at the head blocks the other: the other first",
             ),
             (
-                "<line x1=\"0\" y1=\"0\" x2=\"30\" y2=\"0\" stroke=\"#1d3557\" stroke-width=\"3\" stroke-opacity=\"0.45\"/>",
+                "<line x1=\"0\" y1=\"0\" x2=\"30\" y2=\"0\" stroke=\"#1d3557\" stroke-width=\"3\" \
+                 stroke-opacity=\"0.45\"/>",
                 "learned plan, left to right",
             ),
             (

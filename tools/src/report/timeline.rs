@@ -120,7 +120,8 @@ pub fn render(cell: &Cell, rows: &[Row]) -> String {
         };
         let _ = write!(
             s,
-            "<g data-row=\"{i}\" data-total=\"{:.2}\" data-estimated=\"{}\"><text x=\"4\" y=\"{}\" font-weight=\"bold\">{}</text>\
+            "<g data-row=\"{i}\" data-total=\"{:.2}\" data-estimated=\"{}\"><text x=\"4\" y=\"{}\" \
+             font-weight=\"bold\">{}</text>\
              <text x=\"4\" y=\"{}\" fill=\"#555\" font-size=\"11\">{}</text>\
              <text x=\"4\" y=\"{}\" fill=\"#555\" font-size=\"11\">{}</text>",
             row.total(),
@@ -152,7 +153,8 @@ pub fn render(cell: &Cell, rows: &[Row]) -> String {
             let _ = write!(
                 s,
                 "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{BAR_H}\" fill=\"{colour}\" fill-opacity=\"{opacity}\" \
-                 stroke=\"{stroke}\"{dash} data-skill=\"{}\" data-measured=\"{}\"><title>{}. {}: {} ({how})</title></rect>",
+                 stroke=\"{stroke}\"{dash} data-skill=\"{}\" \
+                          data-measured=\"{}\"><title>{}. {}: {} ({how})</title></rect>",
                 px(x),
                 px(y),
                 px(w.max(0.5)),
@@ -178,7 +180,8 @@ pub fn render(cell: &Cell, rows: &[Row]) -> String {
             if fits {
                 let _ = write!(
                     s,
-                    "<text x=\"{}\" y=\"{}\" font-size=\"{NAME_SIZE}\" fill=\"{ink}\" data-label=\"{}\">{mark}{}</text>",
+                    "<text x=\"{}\" y=\"{}\" font-size=\"{NAME_SIZE}\" fill=\"{ink}\" \
+                     data-label=\"{}\">{mark}{}</text>",
                     px(x + 3.0),
                     px(y + 13.0),
                     esc(&name),
