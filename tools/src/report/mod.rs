@@ -290,6 +290,14 @@ pub fn key_map(data: &RunData, twin: &Twin<'_>) -> KeyMap {
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let limits = Limits { states_kept_per_group: STATES_KEPT_FOR_TRANSITS, ..Limits::default() };
     let started = std::time::Instant::now();
+    let unsimulated: usize =
+        known.iter().map(|keys| keys.values().filter(|e| e.outcome == Outcome::Error).count()).sum();
+    if unsimulated > 0 {
+        tracing::warn!(
+            keys = unsimulated,
+            "keys the run could not simulate count as infeasible in the map, as they did for the planner"
+        );
+    }
     let map = twin_sim::explore_by_keys_from(twin, known, jobs, &limits, &|_, _| {});
     tracing::info!(evaluations = map.evaluations(), wall_s = started.elapsed().as_secs_f64(), "the twin's map by keys");
     for why in &map.limited {
@@ -615,6 +623,16 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
     }
     for why in &counts.limited {
         let _ = write!(map_caption, " Limited: {why}.");
+    }
+    // A key the run could not simulate is infeasible here as it was for the planner; `feasibility`, simulating it
+    // afresh, may find it feasible.
+    let unsimulated = map.evaluated().filter(|(_, _, e)| e.outcome == Outcome::Error).count();
+    if unsimulated > 0 {
+        let _ = write!(
+            map_caption,
+            " {unsimulated} keys could not be simulated in this run and count as infeasible, as they did for the \
+             planner: where `feasibility` simulates them afresh its figures can be larger."
+        );
     }
     let map_extra = format!(
         " data-picture=\"{}\" data-states=\"{}\" data-plan-steps=\"{}\" data-demonstrated-steps=\"{}\"",
