@@ -423,12 +423,12 @@ enum Why {
 fn precedence_picture(cell: &Cell, rules: &[(PartId, Rule)], orders: Orders<'_>) -> (String, Option<usize>, usize) {
     let n = cell.part_count();
     let by_skill: BTreeMap<PartId, Rule> = rules.iter().cloned().collect();
-    // Every "a before b", with why; a pair both needed and blocking is drawn once.
+    // Every "a before b", with why; a pair both needed and blocking is drawn once, as needed (the plainer reading).
     let mut before: BTreeMap<(PartId, PartId), Why> = BTreeMap::new();
     for (skill, rule) in rules {
         if let Rule::Succeeds { needs, blocked_by, .. } = rule {
             for p in needs.parts().filter(|p| p.index() < n) {
-                before.entry((p, *skill)).or_insert(Why::Needs);
+                before.insert((p, *skill), Why::Needs);
             }
             for p in blocked_by.parts().filter(|p| p.index() < n) {
                 before.entry((*skill, p)).or_insert(Why::Blocks);
@@ -594,7 +594,8 @@ fn precedence_picture(cell: &Cell, rules: &[(PartId, Rule)], orders: Orders<'_>)
                     |s: AssemblyState| s.parts().map(|p| cell.part(p).name.as_str()).collect::<Vec<_>>().join(", ");
                 let mut r = Vec::new();
                 if w.blocking.count() > 0 {
-                    r.push(format!("{} already in place blocks it", list(w.blocking)));
+                    let verb = if w.blocking.count() == 1 { "blocks" } else { "block" };
+                    r.push(format!("{} already in place {verb} it", list(w.blocking)));
                 }
                 if w.missing.count() > 0 {
                     r.push(format!("it needs {}, not yet in place", list(w.missing)));
@@ -672,4 +673,55 @@ fn topological(cell: &Cell, before: &BTreeMap<(PartId, PartId), Why>) -> Vec<Par
         order.push(k);
     }
     order
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use twin_sim::Twin;
+    use twin_sim::key_map::Limits;
+
+    /// The Cranfield cell drawn as its rules (as a cell of many parts would be): the demonstrated order breaks the
+    /// pendulum's rule at step 7, with both round pegs already in place, and the learned plan keeps every rule.
+    #[test]
+    fn the_precedence_picture_shows_where_the_demonstrated_order_breaks_a_rule() {
+        let cell = ipc_types::cell::builtin::cranfield().unwrap_or_else(|e| panic!("{e}")).cell;
+        let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
+        let map = twin_sim::explore_by_keys(&twin, 2, &Limits::default(), &|_, _| {});
+        let name = |n: &str| cell.part_id(n).unwrap_or_else(|| panic!("{n}"));
+        let plan: Vec<PartId> = [
+            "faceplate_bottom",
+            "shaft",
+            "square_peg_left",
+            "pendulum",
+            "round_peg_right",
+            "round_peg_left",
+            "square_peg_right",
+            "separator",
+            "faceplate_top",
+        ]
+        .into_iter()
+        .map(name)
+        .collect();
+        let orders = Orders { plan: Some(&plan), demonstrated: &cell.demonstrated_order, fails_at: Some(6) };
+        let (svg, plan_steps, demonstrated_steps) = precedence_picture(&cell, &map.rules(), orders);
+        assert_eq!(plan_steps, Some(plan.len()), "the plan keeps every rule");
+        assert_eq!(demonstrated_steps, 6);
+        assert!(
+            svg.contains(
+                "fails at step 7 (pendulum, 6 parts in): round_peg_left, round_peg_right already in place block it"
+            ),
+            "{svg}"
+        );
+        assert_eq!(svg.matches(" data-breaks=\"").count(), 2);
+        assert!(svg.contains(" data-breaks=\"round_peg_left\"") && svg.contains(" data-breaks=\"round_peg_right\""));
+        assert_eq!(svg.matches("<circle").count(), cell.part_count());
+        // The pendulum needs the shaft: an arrow from it.
+        assert!(svg.contains("<title>pendulum needs shaft</title>"), "{svg}");
+        // A demonstrated order that keeps every rule says so.
+        let kept = Orders { plan: Some(&plan), demonstrated: &plan, fails_at: None };
+        let (svg, _, steps) = precedence_picture(&cell, &map.rules(), kept);
+        assert_eq!(steps, plan.len());
+        assert!(svg.contains("The demonstrated order keeps every rule."));
+    }
 }
