@@ -49,5 +49,8 @@ pub fn run(global: &Global, args: &ReportArgs) -> Outcome {
             w.summary.failure_figures,
             w.bytes as f64 / 1e6
         );
+        for why in &w.summary.map_limits {
+            println!("the map is limited, its figures are bounds: {why}");
+        }
     })
 }

@@ -1,5 +1,7 @@
 //! What a data folder holds, read once: the planner's journal (every twin answer, episode boundary and measured
-//! time) and `phase2.jsonl` (one line per physical episode), and what the report derives from them.
+//! time, every operator's flag and every skill that did not complete on the robot) and `phase2.jsonl` (one line per
+//! physical episode), and what the report derives from them. Measured times go through the planner's own timing
+//! cache, so that the page's times are the planner's.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
