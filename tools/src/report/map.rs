@@ -2,7 +2,8 @@
 //! figures. A cell of up to [`MOST_PARTS_DRAWN`] parts is drawn state by state, every state reachable from the
 //! empty one through skills whose keys succeed, in columns by how many parts are in, the skills between them; the
 //! learned plan's and the demonstrated order's paths through it to where they end; the dead ends (states on no
-//! complete sequence). A larger cell has too many states to draw: it is drawn as its rules, a precedence picture
+//! complete sequence). A larger cell (or one with more than [`TALLEST_COLUMN`] states of one size) has too many
+//! states to draw: it is drawn as its rules, a precedence picture
 //! (part A before part B because B needs A, or because A blocks B), the parts along the learned plan from left to
 //! right, deeper rows for parts with longer chains before them, and where the demonstrated order breaks a rule.
 
@@ -18,7 +19,7 @@ use super::svg::{esc, px, skill_colour, text_width};
 /// The most parts a cell may have to be drawn state by state.
 pub const MOST_PARTS_DRAWN: usize = 12;
 /// The most states a column may hold to be drawn (beyond it the circles would overlap).
-const TALLEST_COLUMN: usize = 80;
+pub const TALLEST_COLUMN: usize = 80;
 const WIDTH: f64 = 1300.0;
 const TOP: f64 = 44.0;
 

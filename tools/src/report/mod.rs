@@ -608,12 +608,13 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
                      line is the learned plan, the dashed one the demonstrated order up to the step that fails."
             .to_string(),
         _ => format!(
-            "A cell of more than {} parts has too many states to draw one by one: this is its rules as a \
-             precedence picture. Parts stand left to right in the learned plan's order, each row one step deeper \
+            "Too many states to draw one by one (more than {} parts, or more than {} states with as many parts \
+             in): this is the cell's rules as a precedence picture. Parts stand left to right in the learned plan's order, each row one step deeper \
              in the chains of parts that must come before; an arrow points from a part to one that must come after \
              it, solid where the later part needs it, dashed where it blocks the later part's skill. The numbers \
              above the names are the demonstrated order's steps; red lines lead to where it fails.",
-            map::MOST_PARTS_DRAWN
+            map::MOST_PARTS_DRAWN,
+            map::TALLEST_COLUMN
         ),
     });
     if let Some(plan_steps) = counts.plan_steps
