@@ -283,6 +283,9 @@ pub fn key_map(data: &RunData, twin: &Twin<'_>) -> KeyMap {
                     evidence: a.evidence.clone(),
                     sim_time_s: a.sim_time_s,
                     full_scene_fallback: false,
+                    // The page draws no closest passes (`feasibility` and `eval` list them); a `tight` answer keeps
+                    // its outcome and evidence, which is all the map reads.
+                    clearance: None,
                 });
             }
         }
