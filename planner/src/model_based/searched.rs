@@ -26,7 +26,7 @@ use super::{Estimates, StopCheck, pair_cost};
 pub use crate::search::STATE_WALK_PARTS;
 
 /// Expansions one stopping-rule draw may take to prove its bound.
-const DRAW_EXPANSIONS: usize = 50_000;
+const DRAW_EXPANSIONS: usize = 20_000;
 
 /// The most posterior draws per check: each is a search here, not a pass over a graph, so a check of `samples`
 /// draws would keep the robot waiting; with 32 draws at a confidence of 0.95 a check ends at its second miss.
@@ -81,14 +81,14 @@ pub(super) fn steps<S>(
 /// search holds by then (or once it is within 0.1 % of the best) is as good a plan to measure as the proven one,
 /// which can take ten times longer.
 pub(super) fn exploring_limits() -> SearchLimits {
-    SearchLimits { expansions: 60_000, gap: 0.001, ..SearchLimits::default() }
+    SearchLimits { expansions: 30_000, gap: 0.001, ..SearchLimits::default() }
 }
 
 /// What the search for the greedy plan (posterior means) may take: within 0.05 % of the best plan, a tenth of the
 /// stopping rule's tolerance, it stops; at its budget it answers with its plan and the gap it proved (the review
 /// says both), so that the robot does not wait on a proof that changes nothing it would do.
 pub(super) fn greedy_limits() -> SearchLimits {
-    SearchLimits { expansions: 200_000, gap: 0.000_5, ..SearchLimits::default() }
+    SearchLimits { expansions: 100_000, gap: 0.000_5, ..SearchLimits::default() }
 }
 
 /// The plan of least cost from `at` under `pair_costs` (by [`super::pair_index`]), and that cost, with the proven
