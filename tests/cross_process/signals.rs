@@ -215,3 +215,55 @@ fn in_phase_2_a_stop_and_a_continue_only_delay_and_sigterm_ends_the_planner_with
     assert!(status.code() != Some(70), "run ends without a bug: {status:?}\n{run_log}");
     assert!(episodes() >= before, "what was learned is kept");
 }
+
+/// A small RAM file system mounted for one test, unmounted on drop.
+struct SmallDisk(std::path::PathBuf);
+
+impl SmallDisk {
+    /// None where mounting is refused (not root, or no such capability here): the check runs in CI, as root.
+    fn mount(at: std::path::PathBuf, size: &str) -> Option<SmallDisk> {
+        std::fs::create_dir_all(&at).ok()?;
+        let status = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(&at)
+            .stderr(std::process::Stdio::null())
+            .status()
+            .ok()?;
+        status.success().then_some(SmallDisk(at))
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("umount").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn a_full_disk_ends_run_with_the_resource_status_naming_the_disk_and_keeps_what_was_journalled() {
+    let world = IpcWorld::new("full-disk");
+    let Some(disk) = SmallDisk::mount(world.path("small"), "384k") else {
+        eprintln!("mounting a tmpfs is refused here (not root): the check runs in CI");
+        return;
+    };
+    let data = disk.0.join("data");
+    let data_arg = data.display().to_string();
+    let mut env = world.env();
+    env.push(("TWINPLAN_LOG", "info".to_string()));
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let args = ["--format", "json", "run", "--episodes", "5000", "--time-scale", "400", "--data", &data_arg];
+    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &world.path("run.json"), &world.path("run.log"));
+    let status = run
+        .wait_for_exit(Duration::from_secs(420))
+        .unwrap_or_else(|| panic!("run ends by itself once the disk is full:\n{}", run.log()));
+    let doc = std::fs::read_to_string(world.path("run.json")).unwrap_or_default();
+    assert_eq!(status.code(), Some(5), "the resource status: {status:?}\n{doc}\n{}", run.log());
+    assert!(doc.contains("disk space") && doc.contains("bytes left"), "the disk is named: {doc}");
+    assert!(!run.log().contains("panicked"), "no role panics:\n{}", run.log());
+    // What was journalled before the disk filled reads back whole.
+    let out = std::process::Command::new(TWINPLAN)
+        .args(["journal", "--data", &data_arg, "--format", "json"])
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+}

@@ -236,7 +236,8 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
                     let log = log_path(&logs, &role);
                     if status.code() == Some(i32::from(crate::exit::EXHAUSTED)) {
                         return Err(Failure::Exhausted(anyhow!(
-                            "{role} ran out of a resource (a full disk, memory or open files) and was not restarted; see {}",
+                            "{role} ran out of {} and was not restarted; see {}",
+                            exhausted_resource(&data),
                             log.display()
                         )));
                     }
@@ -271,7 +272,8 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
     sup.stop(&["bridge", "controller-sim"]);
     if planner_status.code() == Some(i32::from(crate::exit::EXHAUSTED)) {
         return Err(Failure::Exhausted(anyhow!(
-            "the planner ran out of a resource (a full disk, memory or open files); what it journalled is kept; see {}",
+            "the planner ran out of {}; what it journalled is kept; see {}",
+            exhausted_resource(&data),
             log_path(&logs, "planner").display()
         )));
     }
@@ -343,6 +345,22 @@ fn sim_child(global: &Global, instance: u32) -> Child {
 }
 
 /// The planner, its summary a JSON document on stdout for the run's report.
+/// Which resource a role that exited with the resource status most likely ran out of, in words: the disk when
+/// the data folder's file system has (next to) nothing left, which the role itself may have had no room to log.
+fn exhausted_resource(data: &Path) -> String {
+    match rustix::fs::statvfs(data) {
+        Ok(fs) if fs.f_bavail.saturating_mul(fs.f_frsize) < FULL_BELOW_BYTES => format!(
+            "disk space: the file system of {} has {} bytes left",
+            data.display(),
+            fs.f_bavail.saturating_mul(fs.f_frsize)
+        ),
+        _ => "a resource (memory or open files; the data folder's disk has room)".to_string(),
+    }
+}
+
+/// Free bytes under which a data folder's disk counts as full: less than a journal record and a log line need.
+const FULL_BELOW_BYTES: u64 = 64 * 1024;
+
 fn planner_child(global: &Global, args: &RunArgs, data: &Path) -> Child {
     Child {
         global: child_global(global, Format::Json),
