@@ -173,6 +173,24 @@ fn a_second_planner_on_a_prefix_is_refused_with_the_first_ones_pid() {
 }
 
 #[test]
+fn a_second_simulator_of_one_instance_is_refused_with_the_first_ones_pid_and_another_instance_is_not() {
+    let world = IpcWorld::new("second-sim");
+    let mut first = start(&world, "sim-0", &["sim", "--instance", "0"]);
+    assert!(first.wait_for_log("simulator serving", Duration::from_secs(30)), "{}", first.log());
+    let mut second = start(&world, "sim-0-again", &["sim", "--instance", "0"]);
+    let status = second.wait_for_exit(Duration::from_secs(30)).unwrap_or_else(|| panic!("refused:\n{}", second.log()));
+    let log = second.log();
+    assert_eq!(status.code(), Some(4), "a second simulator of instance 0 is refused: {status:?}\n{log}");
+    assert!(log.contains(&format!("another simulator (pid {})", first.pid())), "the holder is named:\n{log}");
+    let mut other = start(&world, "sim-1", &["sim", "--instance", "1"]);
+    assert!(other.wait_for_log("simulator serving", Duration::from_secs(30)), "{}", other.log());
+    for sim in [&mut first, &mut other] {
+        sim.signal(Signal::TERM);
+        assert_ends_cleanly(sim);
+    }
+}
+
+#[test]
 fn in_phase_2_a_stop_and_a_continue_only_delay_and_sigterm_ends_the_planner_with_status_0() {
     let world = IpcWorld::new("phase2-signals");
     let data = world.path("run-data");

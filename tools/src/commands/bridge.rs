@@ -23,18 +23,8 @@ pub fn run(global: &Global, args: &BridgeArgs) -> Outcome {
         tick: Duration::from_millis(100),
     };
     // One bridge per prefix, whatever its data folder or controller (the services refuse a second server too, but
-    // cannot say who holds them): the lock sits beside the prefix's services and names its holder's pid.
-    let prefix_lock =
-        ipc_services::open::root_folder(args.ipc_root.as_deref()).join(format!("{}bridge.lock", global.ipc_prefix));
-    let _prefix_lock = ipc_services::data_lock::lock(&prefix_lock, "bridge").map_err(|e| match e {
-        ipc_services::data_lock::LockError::Held { holder, .. } => Failure::Refused(anyhow!(
-            "another bridge (pid {}) runs on the prefix {:?} ({}): one bridge per prefix",
-            holder.map_or("not yet written".to_string(), |p| p.to_string()),
-            global.ipc_prefix,
-            prefix_lock.display()
-        )),
-        e => Failure::unexpected(anyhow!(e)),
-    })?;
+    // cannot say who holds them).
+    let _prefix_lock = super::hold_prefix_lock(global, args.ipc_root.as_deref(), "bridge", "bridge")?;
     tracing::info!(cell = %source, controller = %address, prefix = %global.ipc_prefix, "starting bridge");
     // Few attempts per round: the daemon retries with its own, longer back-off and keeps serving meanwhile.
     let backoff = Backoff { first: Duration::from_millis(100), max: Duration::from_millis(400), attempts: 3 };

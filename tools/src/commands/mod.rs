@@ -39,6 +39,26 @@ pub fn load_cell(global: &Global) -> Result<(LoadedCell, String), Failure> {
 pub const KEPT_CELL: &str = "cell";
 
 /// Keeps the cell of `global` in `data/cell/` (the file and its meshes), replacing an older copy whole.
+/// Holds `NAME.lock` beside the prefix's services for the caller's life: one `role` (a planner, a bridge, a
+/// simulator instance) per prefix, whatever its data folder. A second is refused (exit 4) naming the holder's pid.
+pub fn hold_prefix_lock(
+    global: &Global,
+    ipc_root: Option<&str>,
+    name: &str,
+    role: &'static str,
+) -> Result<ipc_services::data_lock::FolderLock, Failure> {
+    let path = ipc_services::open::root_folder(ipc_root).join(format!("{}{name}.lock", global.ipc_prefix));
+    ipc_services::data_lock::lock(&path, role).map_err(|e| match e {
+        ipc_services::data_lock::LockError::Held { holder, .. } => Failure::Refused(anyhow::anyhow!(
+            "another {role} (pid {}) runs on the prefix {:?} ({}): one {role} per prefix",
+            holder.map_or("not yet written".to_string(), |p| p.to_string()),
+            global.ipc_prefix,
+            path.display()
+        )),
+        e => Failure::unexpected(anyhow::anyhow!(e)),
+    })
+}
+
 pub fn keep_cell(global: &Global, cell: &ipc_types::Cell, data: &std::path::Path) -> Result<(), Failure> {
     let failed =
         |what: &str, e: std::io::Error| Failure::Failed(anyhow::anyhow!("cannot keep the cell in {what}: {e}"));

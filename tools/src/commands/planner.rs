@@ -94,17 +94,7 @@ pub fn run(global: &Global, args: &PlannerArgs) -> Outcome {
     // One planner per prefix, whatever its data folder (a second one on the same folder was told so above): two
     // would both learn from the same simulators and send the same bridge their skills. The lock is in iceoryx2's
     // folder, beside the prefix's services, and held for this process's life.
-    let prefix_lock =
-        ipc_services::open::root_folder(args.ipc_root.as_deref()).join(format!("{}planner.lock", global.ipc_prefix));
-    let _prefix_lock = ipc_services::data_lock::lock(&prefix_lock, "planner").map_err(|e| match e {
-        ipc_services::data_lock::LockError::Held { holder, .. } => Failure::Refused(anyhow!(
-            "another planner (pid {}) runs on the prefix {:?} ({}): one planner per prefix",
-            holder.map_or("not yet written".to_string(), |p| p.to_string()),
-            global.ipc_prefix,
-            prefix_lock.display()
-        )),
-        e => Failure::unexpected(anyhow!(e)),
-    })?;
+    let _prefix_lock = super::hold_prefix_lock(global, args.ipc_root.as_deref(), "planner", "planner")?;
     // The data folder keeps the cell its journal was learned for (a journal of another cell is refused below, and
     // its kept cell stays as it was).
     let journal = args.data.join(planner_daemon::journal::FILE_NAME);

@@ -18,6 +18,10 @@ pub fn run(global: &Global, args: &SimArgs) -> Outcome {
         ipc_root: args.ipc_root.clone(),
         tick: Duration::from_millis(250),
     };
+    // One simulator per instance and prefix: two would both take the instance's requests (a unit and a copy
+    // started by hand, say), each costing the other's work.
+    let lock = format!("sim-{}", args.instance);
+    let _instance_lock = super::hold_prefix_lock(global, args.ipc_root.as_deref(), &lock, "simulator")?;
     tracing::info!(cell = %source, instance = args.instance, prefix = %global.ipc_prefix, "starting simulator");
     match serve(&loaded.cell, &options) {
         Ok(_) => Ok(()),
