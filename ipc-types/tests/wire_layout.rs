@@ -285,6 +285,7 @@ fn layouts() -> Vec<Layout> {
                 (plan, "u8[64]"),
                 (plan_times_s, "f64[64]"),
                 (plan_lower_bound_s, "f64"),
+                (plan_estimated_s, "f64"),
                 (plan_proven, "u8"),
                 (reserved_proof, "u8[7]"),
                 (detail, "u8[160]"),

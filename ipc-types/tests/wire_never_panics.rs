@@ -461,7 +461,7 @@ fn operator_reply(parts: usize) -> impl Strategy<Value = OperatorReply> {
         prop::collection::vec(flag, FLAGS_PER_REPLY),
         prop::collection::vec(id(parts), MAX_PARTS),
         prop::collection::vec(time.clone(), MAX_PARTS),
-        (time, code(2)),
+        (time.clone(), time, code(2)),
         text_field::<OPERATOR_DETAIL_LEN>(),
     )
         .prop_map(
@@ -471,7 +471,7 @@ fn operator_reply(parts: usize) -> impl Strategy<Value = OperatorReply> {
                 flags,
                 plan,
                 times,
-                (plan_lower_bound_s, plan_proven),
+                (plan_lower_bound_s, plan_estimated_s, plan_proven),
                 detail,
             )| {
                 OperatorReply {
@@ -486,6 +486,7 @@ fn operator_reply(parts: usize) -> impl Strategy<Value = OperatorReply> {
                     plan: plan.try_into().unwrap(),
                     plan_times_s: times.try_into().unwrap(),
                     plan_lower_bound_s,
+                    plan_estimated_s,
                     plan_proven,
                     reserved_proof: [0; 7],
                     detail,
@@ -782,7 +783,13 @@ fn expected_operator_answer(r: &OperatorReply, parts: usize) -> Result<OperatorA
     let proof = match (command, r.plan_lower_bound_s) {
         (Some(OperatorCommand::Plan), b) if !b.is_nan() => {
             let bound = o.finite("plan_lower_bound_s", b);
-            bound.zip(proven).map(|(lower_bound_s, proven)| Some(PlanBound { lower_bound_s, proven }))
+            let estimated = o.finite("plan_estimated_s", r.plan_estimated_s);
+            match (bound, estimated, proven) {
+                (Some(lower_bound_s), Some(estimated_s), Some(proven)) => {
+                    Some(Some(PlanBound { lower_bound_s, estimated_s, proven }))
+                }
+                _ => None,
+            }
         }
         _ => proven.map(|_| None),
     };

@@ -94,7 +94,8 @@ fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
     // its own time and its gap nothing.
     assert_eq!(plan_doc["proven"], serde_json::json!(true), "{out}");
     assert!(plan_doc["lower_bound_s"].as_f64().is_some_and(|t| t > 0.0), "{out}");
-    assert_eq!(plan_doc["gap_pct"].as_f64(), plan_doc["expected_time_s"].as_f64().map(|_| 0.0), "{out}");
+    assert_eq!(plan_doc["lower_bound_s"], plan_doc["estimated_time_s"], "{out}");
+    assert_eq!(plan_doc["gap_pct"].as_f64(), Some(0.0), "{out}");
     // Clearing a flag that is not set is refused.
     let (code, _, _) = world.operator(TWINPLAN, &["flag", "clear", "--skill", &first]);
     assert_eq!(code, Some(4));

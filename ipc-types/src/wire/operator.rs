@@ -247,6 +247,8 @@ pub struct OperatorReply {
     /// `plan`: no complete plan is faster than this under the planner's estimate, seconds (the plan's own time
     /// when proven); NaN where the planner has no such bound.
     pub plan_lower_bound_s: f64,
+    /// `plan`: the plan's own time under that estimate, seconds (what the bound bounds); NaN with the bound.
+    pub plan_estimated_s: f64,
     /// `plan`: 1 when the plan is proven the fastest under the planner's estimate, else 0.
     pub plan_proven: u8,
     pub reserved_proof: [u8; 7],
@@ -268,18 +270,20 @@ pub struct OperatorAnswer {
     pub detail: String,
 }
 
-/// What a planner proved of its plan: no complete plan is faster than `lower_bound_s` under its estimate, and
-/// whether the plan itself is the fastest.
+/// What a planner proved of its plan: no complete plan is faster than `lower_bound_s` under its estimate, the
+/// plan's own time `estimated_s` under the same estimate, and whether the plan itself is the fastest.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanBound {
     pub lower_bound_s: f64,
+    pub estimated_s: f64,
     pub proven: bool,
 }
 
 impl PlanBound {
-    /// How far above the fastest possible `plan_s` can be at most, percent.
-    pub fn gap_pct(&self, plan_s: f64) -> f64 {
-        if self.proven || plan_s <= self.lower_bound_s { 0.0 } else { 100.0 * (plan_s - self.lower_bound_s) / plan_s }
+    /// How far above the fastest complete plan the plan can be at most, percent of its own time.
+    pub fn gap_pct(&self) -> f64 {
+        let (plan, bound) = (self.estimated_s, self.lower_bound_s);
+        if self.proven || plan <= bound { 0.0 } else { 100.0 * (plan - bound) / plan }
     }
 }
 
@@ -304,6 +308,7 @@ impl OperatorReply {
             plan: [NO_PREVIOUS; MAX_PARTS],
             plan_times_s: [f64::NAN; MAX_PARTS],
             plan_lower_bound_s: f64::NAN,
+            plan_estimated_s: f64::NAN,
             plan_proven: 0,
             reserved_proof: [0; 7],
             detail: [0; OPERATOR_DETAIL_LEN],
@@ -338,6 +343,7 @@ impl OperatorReply {
     pub fn with_proof(mut self, proof: Option<PlanBound>) -> OperatorReply {
         if let Some(p) = proof {
             self.plan_lower_bound_s = p.lower_bound_s;
+            self.plan_estimated_s = p.estimated_s;
             self.plan_proven = u8::from(p.proven);
         }
         self
@@ -397,11 +403,14 @@ impl OperatorReply {
         }
         let proof = match (command, self.plan_proven) {
             (Some(OperatorCommand::Plan), proven @ (0 | 1)) if !self.plan_lower_bound_s.is_nan() => {
-                let lower_bound_s = self.plan_lower_bound_s;
+                let (lower_bound_s, estimated_s) = (self.plan_lower_bound_s, self.plan_estimated_s);
                 if !lower_bound_s.is_finite() {
                     return Err(WireError::NotFinite { field: "plan_lower_bound_s", value: lower_bound_s });
                 }
-                Some(PlanBound { lower_bound_s, proven: proven == 1 })
+                if !estimated_s.is_finite() {
+                    return Err(WireError::NotFinite { field: "plan_estimated_s", value: estimated_s });
+                }
+                Some(PlanBound { lower_bound_s, estimated_s, proven: proven == 1 })
             }
             (_, 0 | 1) => None,
             (_, code) => return Err(WireError::UnknownCode { field: "plan_proven", code }),

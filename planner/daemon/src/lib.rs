@@ -437,6 +437,18 @@ pub struct Phase2Line {
     /// Whether the plan is proven the fastest under the learner's estimate after the episode.
     #[serde(default)]
     pub plan_proven: bool,
+    /// The plan's own time under that estimate (what `plan_lower_bound_s` bounds); None as above.
+    #[serde(default)]
+    pub plan_estimated_s: Option<f64>,
+}
+
+impl Phase2Line {
+    /// How far above the fastest complete plan the plan can be at most under the learner's estimate, percent (0
+    /// when proven); None without a bound.
+    pub fn plan_gap_pct(&self) -> Option<f64> {
+        let (lower_bound_s, estimated_s) = (self.plan_lower_bound_s?, self.plan_estimated_s?);
+        Some(ipc_types::wire::PlanBound { lower_bound_s, estimated_s, proven: self.plan_proven }.gap_pct())
+    }
 }
 
 /// Phase 1 by the strategy's rule for the paper's system (up to the first valid sequence), then `episodes`
@@ -545,6 +557,7 @@ fn with_robot(
             planning_s: Some(planning_s),
             plan_lower_bound_s: step.review.as_ref().and_then(|r| r.lower_bound_s),
             plan_proven: step.review.as_ref().is_some_and(|r| r.proven),
+            plan_estimated_s: step.review.as_ref().and_then(|r| r.estimated_s),
         })?;
         if step.episode.steps.is_empty() {
             empty_episodes += 1;
@@ -587,7 +600,8 @@ fn with_robot(
         );
         robot.operators.plan = plan_times(&ls, &plan);
         robot.operators.plan_proof = step.review.as_ref().and_then(|r| {
-            r.lower_bound_s.map(|lower_bound_s| ipc_types::wire::PlanBound { lower_bound_s, proven: r.proven })
+            let (lower_bound_s, estimated_s) = (r.lower_bound_s?, r.estimated_s?);
+            Some(ipc_types::wire::PlanBound { lower_bound_s, estimated_s, proven: r.proven })
         });
         // The product comes off before the next assembly; after a restart, the episode the planner was in when it
         // stopped waits too (the operator cannot know the planner caught up).

@@ -312,9 +312,10 @@ pub fn plan(global: &Global, args: &OperatorArgs) -> Outcome {
         answer.plan.iter().map(|(k, t)| json!({"skill": cell.part(*k).name, "expected_s": t})).collect();
     let lower_bound_s = answer.proof.map(|p| p.lower_bound_s);
     let proven = answer.proof.is_some_and(|p| p.proven);
-    let gap_pct = answer.proof.zip(total).map(|(p, t)| p.gap_pct(t));
-    let doc = json!({"plan": steps, "expected_time_s": total, "lower_bound_s": lower_bound_s, "gap_pct": gap_pct,
-        "proven": proven});
+    let gap_pct = answer.proof.map(|p| p.gap_pct());
+    let estimated_s = answer.proof.map(|p| p.estimated_s);
+    let doc = json!({"plan": steps, "expected_time_s": total, "estimated_time_s": estimated_s,
+        "lower_bound_s": lower_bound_s, "gap_pct": gap_pct, "proven": proven});
     emit(global, &doc, |_| {
         if answer.plan.is_empty() {
             println!("no plan yet (phase 2 has not run an episode)");

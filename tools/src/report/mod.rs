@@ -24,6 +24,7 @@ use std::fmt::Write;
 
 use ipc_types::wire::EvalQuery;
 use ipc_types::{AssemblyState, Cell, Evidence, Outcome, PartId};
+use planner_daemon::Phase2Line;
 use serde::Serialize;
 use twin_sim::key_map::{Limits, STATES_KEPT_FOR_TRANSITS};
 use twin_sim::{KeyMap, Twin};
@@ -67,6 +68,12 @@ pub struct Summary {
     pub plan: Vec<String>,
     /// From the planner's measured means, when every step has one: `run`'s and `plan`'s figure.
     pub plan_expected_time_s: Option<f64>,
+    /// What the planner proved of the learned plan after the last episode, under its own estimate (`plan`'s
+    /// figures): no complete plan is faster than `plan_lower_bound_s`; the plan is at most `plan_gap_pct` above
+    /// the fastest; `plan_proven` when it is the fastest.
+    pub plan_lower_bound_s: Option<f64>,
+    pub plan_gap_pct: Option<f64>,
+    pub plan_proven: bool,
     pub first_plan: Vec<String>,
     pub first_plan_expected_time_s: Option<f64>,
     /// The demonstrated order's time up to the step where it fails, measured where it can be, else estimated.
@@ -469,6 +476,23 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
         Some(p) => fact("learned plan", timed(p, plan_expected)),
         None => fact("learned plan", "none yet: the data folder has no physical episode".into()),
     }
+    let last = data.phase2.last();
+    match (last.and_then(|l| l.plan_lower_bound_s), last.and_then(Phase2Line::plan_gap_pct)) {
+        (Some(_), _) if last.is_some_and(|l| l.plan_proven) => {
+            fact("its proof", "proven the fastest under the planner's estimate".into());
+        }
+        (Some(bound), Some(gap)) => fact(
+            "its proof",
+            format!(
+                "at most {gap:.2} % above the fastest: no complete plan is faster than {} under the planner's \
+                 estimate (its search stops at a budget so that the robot does not wait; <code>twinplan optimum</code> \
+                 searches longer)",
+                seconds(bound)
+            ),
+        ),
+        _ if plan.is_some() => fact("its proof", "none: this planner proves no bound".into()),
+        _ => {}
+    }
     if let (Some(first), Some(last)) = (&first_plan, &plan)
         && first != last
     {
@@ -763,6 +787,9 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Pag
         physical_episodes: data.phase2.len(),
         plan: plan.as_deref().map(names).unwrap_or_default(),
         plan_expected_time_s: plan_expected,
+        plan_lower_bound_s: data.phase2.last().and_then(|l| l.plan_lower_bound_s),
+        plan_gap_pct: data.phase2.last().and_then(Phase2Line::plan_gap_pct),
+        plan_proven: data.phase2.last().is_some_and(|l| l.plan_proven),
         first_plan: first_plan.as_deref().map(names).unwrap_or_default(),
         first_plan_expected_time_s: first_plan_expected,
         demonstrated_expected_time_s: rows.first().map(Row::total),
@@ -950,6 +977,7 @@ mod tests {
                 planning_s: None,
                 plan_lower_bound_s: None,
                 plan_proven: false,
+                plan_estimated_s: None,
             });
         };
         line(1, &first, &first, &mut data);
