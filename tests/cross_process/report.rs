@@ -352,6 +352,11 @@ fn the_report_of_a_cranfield_run_shows_the_finger_inside_the_round_peg_and_loads
     // The times are `run`'s: the planner's means.
     assert_eq!(summary["plan"], run_doc["plan"]);
     assert_eq!(summary["plan_expected_time_s"], run_doc["plan_expected_time_s"]);
+    // Nine parts: the learner's dynamic program is exact, so the plan of the last episode is proven, as `plan`
+    // would say, and the header says so in words.
+    assert_eq!(summary["plan_proven"], serde_json::json!(true), "{summary}");
+    assert_eq!(summary["plan_gap_pct"].as_f64(), Some(0.0), "{summary}");
+    assert!(html.contains("proven the fastest under the planner's estimate"), "the header says it");
     // Where a step of the learned plan was never measured, both say null and the page says how many it estimates.
     let learned_row = html.find(">learned plan</text>").expect("the learned plan's row");
     let row_tag = &html[html[..learned_row].rfind("<g data-row=").unwrap()..learned_row];
