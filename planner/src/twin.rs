@@ -63,7 +63,7 @@ impl<'a> ReplayTwin<'a> {
 
 /// What a replay answers for a request it has no record of: an error, which counts as infeasible and never as a
 /// success.
-fn unrecorded(what: String) -> Evaluated {
+pub fn unrecorded(what: String) -> Evaluated {
     Evaluated::failure(
         Outcome::Error,
         Evidence::new(EvidenceKind::SimulationError, format!("no recorded result for {what}")),

@@ -9,10 +9,10 @@
 
 use std::sync::{PoisonError, RwLock};
 
-use ipc_types::{AssemblyState, Evidence, EvidenceKind, Outcome, PartId};
+use ipc_types::{AssemblyState, PartId};
 use planner::caches::{Evaluated, EvaluationCache};
 use planner::tables::EtState;
-use planner::twin::TwinEvaluator;
+use planner::twin::{TwinEvaluator, unrecorded};
 use twin_sim::Twin;
 
 /// The twin's answers for one cell, asked on demand where a twin is at hand.
@@ -111,14 +111,6 @@ impl<'t> World<'t> {
     fn record(&self, write: impl FnOnce(&mut EvaluationCache)) {
         write(&mut self.answers.write().unwrap_or_else(PoisonError::into_inner));
     }
-}
-
-/// What a world without a twin answers for a key it has no record of.
-fn unrecorded(what: String) -> Evaluated {
-    Evaluated::failure(
-        Outcome::Error,
-        Evidence::new(EvidenceKind::SimulationError, format!("no recorded result for {what}")),
-    )
 }
 
 /// The world as a twin to a learner: every request answered from it (and through it, by the twin).
