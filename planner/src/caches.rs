@@ -67,8 +67,25 @@ pub struct EvaluationCache {
     /// `skill_sets`: the searches ask it for every step of every node, where a map look-up per skill would cost
     /// more than the rest of the step.
     single_sets: BTreeMap<u64, Vec<Option<AssemblyState>>>,
+    /// Per (fingerprint, skill, set), the recorded keys as bits, split by outcome, derived from `skills`: whether a
+    /// skill can still succeed is asked for every step of every node, and a scan of a few hundred words answers it
+    /// where a look-up per subset of the free parts (thousands, each in `skills`) cost most of the search.
+    key_index: BTreeMap<(u64, PartId, AssemblyState), KeyIndex>,
     transit_sets: SetsOf<(u64, Option<PartId>, PartId)>,
     stamp: Stamp,
+}
+
+/// One skill's recorded keys over one set, as bits.
+#[derive(Debug, Clone, Default)]
+struct KeyIndex {
+    successes: Vec<u64>,
+    failures: Vec<u64>,
+}
+
+impl KeyIndex {
+    fn push(&mut self, key: AssemblyState, success: bool) {
+        if success { self.successes.push(key.0) } else { self.failures.push(key.0) }
+    }
 }
 
 /// What a snapshot holds of the cache: the entries; the sets are rebuilt from them.
@@ -83,8 +100,9 @@ struct StoredEvaluations {
 impl From<StoredEvaluations> for EvaluationCache {
     fn from(stored: StoredEvaluations) -> EvaluationCache {
         let mut cache = EvaluationCache::default();
-        for (fp, skill, set, _) in stored.skills.keys() {
+        for ((fp, skill, set, key), e) in &stored.skills {
             cache.skill_sets.entry((*fp, *skill)).or_default().insert(*set);
+            cache.key_index.entry((*fp, *skill, *set)).or_default().push(*key, e.outcome.is_success());
         }
         let keys: Vec<(u64, PartId)> = cache.skill_sets.keys().copied().collect();
         for (fp, skill) in keys {
@@ -142,6 +160,8 @@ impl EvaluationCache {
         if self.skill_sets.entry((fingerprint, skill)).or_default().insert(set) {
             self.update_single_set(fingerprint, skill);
         }
+        let index = self.key_index.entry((fingerprint, skill, set)).or_default();
+        index.push(state.masked(set), result.outcome.is_success());
         self.skills.insert((fingerprint, skill, set, state.masked(set)), result);
         self.stamp = Stamp::fresh();
         true
@@ -188,21 +208,11 @@ impl EvaluationCache {
         sets[skill.index()] = single.copied();
     }
 
-    /// Every recorded answer of `skill` over `set`, by key.
-    fn keys_of(
-        &self,
-        fingerprint: u64,
-        skill: PartId,
-        set: AssemblyState,
-    ) -> impl Iterator<Item = (AssemblyState, &Evaluated)> + '_ {
-        let range = (fingerprint, skill, set, AssemblyState(0))..=(fingerprint, skill, set, AssemblyState(u64::MAX));
-        self.skills.range(range).map(|((_, _, _, key), e)| (*key, e))
-    }
-
     /// Whether `skill` succeeds at some key that agrees with `base` outside `free` (the keys it can have once some
     /// of the parts of `free` are added): false only when every such key is recorded as a failure (with
     /// `absent_fails`, a key never recorded counts as a failure too: the answers hold every reachable key, so one
-    /// that is absent is never reached).
+    /// that is absent is never reached). `base` holds no part of `free`, so the keys that agree with it are exactly
+    /// `base` with a subset of `free` added: some is absent when fewer than 2^|free| of them are recorded.
     fn succeeds_within(
         &self,
         fingerprint: u64,
@@ -212,35 +222,17 @@ impl EvaluationCache {
         free: AssemblyState,
         absent_fails: bool,
     ) -> bool {
+        let Some(index) = self.key_index.get(&(fingerprint, skill, set)) else { return !absent_fails };
         let fixed = set.0 & !free.0;
-        if free.count() <= 12 {
-            // Every subset of the free bits, by the standard subset walk.
-            let mut subset = free.0;
-            loop {
-                let key = AssemblyState(base.0 | subset);
-                match self.skills.get(&(fingerprint, skill, set, key)) {
-                    Some(e) if e.outcome.is_success() => return true,
-                    None if !absent_fails => return true,
-                    _ => {}
-                }
-                if subset == 0 {
-                    return false;
-                }
-                subset = (subset - 1) & free.0;
-            }
+        let agrees = |key: &&u64| **key & fixed == base.0 & fixed;
+        if index.successes.iter().any(|k| agrees(&k)) {
+            return true;
         }
-        // Too many subsets to walk: the recorded keys instead (a skill's answers are far fewer than 2^13).
-        let mut recorded = 0u64;
-        for (key, e) in self.keys_of(fingerprint, skill, set) {
-            if key.0 & fixed != base.0 & fixed {
-                continue;
-            }
-            if e.outcome.is_success() {
-                return true;
-            }
-            recorded += 1;
+        if absent_fails {
+            return false;
         }
-        !absent_fails && (free.count() >= 64 || recorded < 1u64 << free.count())
+        let recorded = index.failures.iter().filter(agrees).count() as u64;
+        free.count() >= 64 || recorded < 1u64 << free.count()
     }
 
     /// Whether `skill` can still succeed in some state after `state`, with the parts of `later` still to come
