@@ -105,7 +105,15 @@ impl<'t> World<'t> {
     /// Whether the twin passes both `skill` at `at` and the transit into it: the one "possible here" of
     /// [`EvaluationCache::passes`], asked where it is not recorded.
     pub fn passes(&self, at: EtState, skill: PartId) -> bool {
-        self.skill(at.state, skill).outcome.is_success() && self.transit(at.state, at.last, skill).outcome.is_success()
+        // Recorded answers are read in place (the searches ask this for every step of every node); only a key not
+        // recorded yet goes to the twin.
+        let fp = self.fingerprint;
+        let skill_passes = self.read(|a| a.skill(fp, at.state, skill).map(|e| e.outcome.is_success()));
+        if !skill_passes.unwrap_or_else(|| self.skill(at.state, skill).outcome.is_success()) {
+            return false;
+        }
+        let transit_passes = self.read(|a| a.transit(fp, at.state, at.last, skill).map(|e| e.outcome.is_success()));
+        transit_passes.unwrap_or_else(|| self.transit(at.state, at.last, skill).outcome.is_success())
     }
 
     fn record(&self, write: impl FnOnce(&mut EvaluationCache)) {
