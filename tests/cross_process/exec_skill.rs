@@ -51,8 +51,15 @@ fn failures_stops_and_missing_controllers_have_their_exit_statuses() {
     let stopped = exec("square_peg_right");
     assert_eq!(stopped.code, Some(1), "{}", stopped.stderr);
     assert_eq!(stopped.json()["outcome"], "protective_stop");
-    // The stop stays until acknowledged: the next exec-skill refuses without sending anything.
+    // The stop stays until acknowledged: the next exec-skill refuses without sending anything. The simulated
+    // controller logs a program's run as it ends, which may come just after exec-skill has its verdict: both runs
+    // so far are waited for, so that a late line is not taken for a new program.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while sim.runs().len() < 2 && std::time::Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
     let before = sim.runs().len();
+    assert_eq!(before, 2, "the failed and the stopped program are logged");
     let refused = exec("faceplate_bottom");
     assert_eq!(refused.code, Some(4), "{}", refused.stderr);
     assert!(refused.stderr.contains("protective stop"), "{}", refused.stderr);
