@@ -1,4 +1,4 @@
-//! Plausibility (issue 17, finding 2): every length, position and mass has a range that follows from the cell's
+//! Plausibility: every length, position and mass has a range that follows from the cell's
 //! own robot and gripper. Each test changes one value of the reference cell (the kind of mistake a new user makes:
 //! millimetres in a file in metres, grams for kilograms) and checks the finding: error or warning, line, field,
 //! and the likely cause.

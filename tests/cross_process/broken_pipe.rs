@@ -1,5 +1,5 @@
 //! A reader that goes away ends a command quietly, by SIGPIPE as `yes | head` ends, never with a panic or status
-//! 101 (issue 17, finding 4). The pipe's read end is closed before the command writes anything, so every run
+//! 101. The pipe's read end is closed before the command writes anything, so every run
 //! meets the broken pipe, whatever the timing.
 
 use std::os::unix::process::ExitStatusExt;

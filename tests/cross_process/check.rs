@@ -88,7 +88,7 @@ fn edited_cell(name: &str, old: &str, new: &str) -> (std::path::PathBuf, usize) 
 
 #[test]
 fn a_units_mistake_exits_2_with_the_likely_cause_and_an_unusual_value_only_warns() {
-    // A 40 mm peg written in millimetres (issue 17, finding 2): refused where it is written, with why.
+    // A 40 mm peg written in millimetres: refused where it is written, with why.
     let (path, line) = edited_cell("mm", "size = [0.040, 0.040, 0.080]", "size = [40.0, 40.0, 40.0]");
     let out = run(TWINPLAN, &["check", "--cell", &path.display().to_string()]);
     assert_eq!(out.code, Some(2), "{}", out.stderr);

@@ -1,4 +1,4 @@
-//! `twinplan controller-sim` as a process (issue 8): the address comes first on stdout, the interfaces answer,
+//! `twinplan controller-sim` as a process: the address comes first on stdout, the interfaces answer,
 //! SIGTERM stops it with status 0, bad flags give status 2; and an RTDE client written elsewhere, the Python package
 //! ur_rtde, reads `timestamp` and `actual_TCP_pose` from it (`tests/python/ur_rtde_reads_sim.py`; what that checks of
 //! the protocols: docs/ur-protocols.md).

@@ -1,4 +1,4 @@
-//! The shipped configuration works both ways it is read (issue 17, finding 5): systemd's `EnvironmentFile=` and
+//! The shipped configuration works both ways it is read: systemd's `EnvironmentFile=` and
 //! the README's operator command `sudo -u twinplan env $(cat /etc/twinplan/twinplan.env) twinplan status`, which
 //! splits the file into words (a comment line there became the command `#`, exit 127). And the controller's
 //! address comes from the file too, so `doctor` and `exec-skill` need no retyping.

@@ -109,7 +109,7 @@ fn the_listed_transits_are_keys_of_their_sets() {
 
 #[test]
 fn a_map_with_no_complete_sequence_says_which_skill_never_succeeds_and_where_it_got_stuck() {
-    // The separator's goal 100 mm above the pegs it must rest on (issue 17, finding 2's second half): it can never
+    // The separator's goal 100 mm above the pegs it must rest on (a goal no support can reach): it can never
     // come to rest there, so no order completes.
     let dir = std::env::temp_dir().join(format!("twinplan-feasibility-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");

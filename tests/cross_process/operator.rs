@@ -1,4 +1,4 @@
-//! The operator's commands against a running process set (issue 11): a flag set during phase 2 is obeyed from the
+//! The operator's commands against a running process set: a flag set during phase 2 is obeyed from the
 //! next skill on and after a planner restart, and one cleared with another set in its place is followed at once;
 //! `ack` clears a protective stop and the run goes on; with a real cell's reset, every assembly waits for
 //! `reset-done`.
@@ -130,7 +130,7 @@ fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
     assert!(!records[at..].iter().any(ran), "the flagged pair ran after the flag");
 }
 
-/// The operator's scenario of issue 18's stale-graph bug: flag A, clear A, flag B, with as many flags in force after
+/// The operator's scenario that once left the learner on a stale state graph: flag A, clear A, flag B, with as many flags in force after
 /// as before. The learner must follow B from the next skill on (a plan cached by the count of flags would still
 /// route through B), and no assembly may end early because of the change.
 #[test]

@@ -1,4 +1,4 @@
-//! A poison evaluation is an outcome, not a crash (issue 17, finding 1): a simulator whose evaluation panics
+//! A poison evaluation is an outcome, not a crash: a simulator whose evaluation panics
 //! answers `error` and keeps serving; a pair that kills every simulator it reaches (SIGSEGV, by test hook, every
 //! time it is asked) is journalled `error` after the second death, and phase 1 finishes.
 

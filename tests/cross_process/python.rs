@@ -1,4 +1,4 @@
-//! A simulator in another language (issue 7): `tests/python/sim_standin.py`, written from docs/wire.md alone with
+//! A simulator in another language: `tests/python/sim_standin.py`, written from docs/wire.md alone with
 //! iceoryx2's Python package, answers from the tables of `twinplan feasibility --list --list-transits`, and phase 1
 //! through it learns what it learns through `twinplan sim`.
 //!

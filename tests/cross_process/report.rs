@@ -1,4 +1,4 @@
-//! `twinplan report` on the data folder of a real `twinplan run` of the Cranfield cell (issue 12): the page holds
+//! `twinplan report` on the data folder of a real `twinplan run` of the Cranfield cell: the page holds
 //! every figure, each drawing something; the picture of why the demonstrated order fails shows the pendulum's
 //! finger inside a round peg (their top-view outlines overlap); and headless Chromium loads the page without an
 //! error and takes its screenshot, kept as a test artefact (`target/test-artefacts/report.png`). The Chromium is the

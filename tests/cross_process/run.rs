@@ -1,4 +1,4 @@
-//! `twinplan run`, the whole process set started by the real binary (issue 10): it learns the plan the in-process
+//! `twinplan run`, the whole process set started by the real binary: it learns the plan the in-process
 //! experiment learns from the same seed, loses no timing sample and learns none twice when the bridge or the
 //! planner is killed mid-phase-2, and two runs side by side (other prefixes) do not meet.
 

@@ -1,4 +1,4 @@
-//! The security model of SECURITY.md, checked (issue 13): a cell's services are reachable only by the cell's user,
+//! The security model of SECURITY.md, checked: a cell's services are reachable only by the cell's user,
 //! and the bridge talks to its configured controller and nothing else.
 
 use std::collections::BTreeSet;

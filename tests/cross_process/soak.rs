@@ -1,4 +1,4 @@
-//! The soak (issue 13): `twinplan run` for many physical episodes on loopback while a fault schedule fires, then
+//! The soak: `twinplan run` for many physical episodes on loopback while a fault schedule fires, then
 //! the books are checked: every result the bridge reported is journalled exactly once, no infeasible or flagged
 //! skill ran, the plan is within the learning band, and the planner's memory did not grow with the episodes.
 //!

@@ -1,4 +1,4 @@
-//! Generated bad input for the evaluator (issue 17): the reference cells perturbed as a new user's mistakes and a
+//! Generated bad input for the evaluator: the reference cells perturbed as a new user's mistakes and a
 //! fuzzer's extremes would perturb them (sizes and positions scaled by 1e-6 to 1e6, poses rotated, masses and
 //! frictions extreme, shapes made degenerate). For every such cell, `check` (the loader) refuses it with a finding,
 //! or every evaluation of it returns an outcome within the time bound: never a panic, never a hang.

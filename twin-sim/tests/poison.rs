@@ -1,5 +1,5 @@
 //! A part that makes the physics library panic is an `error` outcome of the evaluations it spoils, never a crash
-//! (issue 17, finding 1). The cell is built past the loader (which now refuses a part this large): the twin must
+//!. The cell is built past the loader (which now refuses a part this large): the twin must
 //! hold even for a model nobody checked.
 
 use ipc_types::cell::{Primitive, Shape};

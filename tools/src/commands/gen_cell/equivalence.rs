@@ -1,4 +1,4 @@
-//! Proof by equivalence on the generated kinds (issue 20): each skill and transit answered in the scene of its
+//! Proof by equivalence on the generated kinds: each skill and transit answered in the scene of its
 //! interaction set equals the full scene's answer, to the bit. Cells of up to 9 parts are checked on every
 //! reachable (state, skill) pair and every transit a learning agent can ask; 12-part cells, whose full maps take
 //! minutes, on seeded random walks through their reachable states (every skill in every state walked through).

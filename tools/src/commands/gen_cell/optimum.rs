@@ -1,4 +1,4 @@
-//! The search's optimum is the dynamic program's (issue 21): on every cell of `cells/` and on generated cells of
+//! The search's optimum is the dynamic program's: on every cell of `cells/` and on generated cells of
 //! both kinds up to 12 parts, the truth walked state by state and solved by the dynamic program has the same
 //! fastest time as the best-first search over the same answers, which the search proves; and the keyed truth of a
 //! cell beyond the walk (the map by keys, then the search) finds a plan the walked world would allow too.
