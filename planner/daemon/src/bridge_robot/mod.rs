@@ -14,6 +14,10 @@
 //! never sent twice however fast lives follow each other; a result in the outbox under an id this journal never
 //! reserved, or journalled for another execution, is journalled as unclaimed and never learned. A completed
 //! skill's time is checked before it is learned ([`crate::samples`]); one that fails is journalled as rejected.
+//!
+//! Here: the bridge's client (status, requests, the outbox, the live run of a skill). Apart: `replay` (the journal's
+//! past and how a choice is matched to it), `journalled` (a result made durable before anything learns from it),
+//! `desk` (the operators' side: status, flags, reset-done).
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -32,11 +36,13 @@ use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
 use crate::DaemonError;
 use crate::ipc_twin::SharedAnswers;
-use crate::journal::{Appended, JournalError, REQUEST_BLOCK, Record, RequestId, SharedJournal};
+use crate::journal::{JournalError, REQUEST_BLOCK, Record, RequestId, SharedJournal};
 use crate::operators::{DeskError, FlagChange, OperatorDesk, OperatorState};
 use crate::samples::SampleCheck;
 use planner::physical::{Execution, PhysicalTwin};
 
+mod desk;
+mod journalled;
 mod replay;
 
 pub use replay::{Past, PastExecution};
@@ -198,72 +204,6 @@ impl BridgeRobot {
         })
     }
 
-    /// Publishes the planner's status through the operator desk.
-    pub fn publish(&self, status: ipc_types::wire::PlannerStatus) {
-        self.desk.publish(status);
-    }
-
-    /// Answers the operators' waiting requests; flags only when `flags_now` (see [`OperatorDesk::serve`]).
-    pub fn serve_operators(&mut self, flags_now: bool) -> Result<(), BridgeRobotError> {
-        // Every wait of phase 2 passes here: the planner's loop is alive while it serves its operators.
-        ipc_services::supervision::alive();
-        self.desk.serve(&mut self.operators, &self.journal, &self.answers.borrow(), flags_now)?;
-        Ok(())
-    }
-
-    /// Replayed flags at the head of the journal's events (up to twin episode `twin_episodes`, when given), then
-    /// the operators' new ones.
-    fn flags_due(&mut self, twin_episodes: Option<u64>) -> Result<Vec<FlagChange>, BridgeRobotError> {
-        let mut due = Vec::new();
-        loop {
-            match self.replay.front() {
-                Some(Past::Flag(f)) => {
-                    due.push(*f);
-                    self.replay.pop_front();
-                }
-                Some(Past::TwinEpisodeEnd(t)) if twin_episodes.is_none_or(|now| *t <= now) => {
-                    self.replay.pop_front();
-                }
-                _ => break,
-            }
-        }
-        self.serve_operators(true)?;
-        due.append(&mut self.operators.pending);
-        // The agent applies them right away, before anything else is evaluated: the set read now is its own.
-        let answers = self.answers.borrow();
-        for f in &due {
-            self.operators.apply(f, &answers, self.cell_fingerprint);
-        }
-        Ok(due)
-    }
-
-    /// The flag changes due after twin episode `twin_episodes` of phase 1.
-    pub fn operator_flags_now(&mut self, twin_episodes: u64) -> Result<Vec<FlagChange>, BridgeRobotError> {
-        self.flags_due(Some(twin_episodes))
-    }
-
-    /// Waits until an operator says the cell is reset (the product taken off), answering other requests meanwhile.
-    pub fn wait_for_reset(&mut self) -> Result<(), BridgeRobotError> {
-        let mut said = false;
-        self.desk.board().waiting(Waiting::ResetDone, None);
-        loop {
-            // Between episodes: flags are taken now, and reach the agent before the next episode's first choice.
-            self.serve_operators(true)?;
-            if std::mem::take(&mut self.operators.reset_done) {
-                self.desk.board().waiting(Waiting::Nothing, None);
-                return Ok(());
-            }
-            if !said {
-                tracing::info!(episode = self.episode, "waiting for an operator's reset-done");
-                said = true;
-            }
-            if self.terminated() {
-                return Err(BridgeRobotError::Terminated);
-            }
-            std::thread::sleep(POLL * 2);
-        }
-    }
-
     /// Executions still to replay.
     pub fn replaying(&self) -> bool {
         self.replay.iter().any(|p| matches!(p, Past::Execution(_)))
@@ -419,75 +359,6 @@ impl BridgeRobot {
                 Ok(())
             }
         }
-    }
-
-    /// Journals a result and returns what the agent learns of it. A completed skill's time is checked first
-    /// ([`crate::samples`]): one that fails is journalled as a rejected sample with its reason and learned as an
-    /// interruption. The journal refuses a record when it holds this request's result already (the result reached
-    /// the planner twice: collected after a restart of the bridge, say): learned once, and the same way, the
-    /// checks being a function of the result alone.
-    fn journal_result(&mut self, record: &ExecutionRecord, detail: &str) -> Result<Execution, BridgeRobotError> {
-        let Some(skill) = record.skill else {
-            return Ok(Execution::from_outcome(record.outcome, record.duration_s, detail));
-        };
-        let request_id = RequestId(record.request_id);
-        let (state, last) = (record.assembled, record.previous);
-        let rejection = (record.outcome == ExecOutcome::Completed)
-            .then(|| self.check.rejection(last, skill, record.duration_s, detail))
-            .flatten();
-        let (entry, execution) = match (&rejection, record.outcome) {
-            (Some(reason), _) => (
-                Record::RejectedSample {
-                    request_id,
-                    state,
-                    last,
-                    skill,
-                    seconds: record.duration_s,
-                    reason: reason.clone(),
-                },
-                rejected(reason),
-            ),
-            (None, ExecOutcome::Completed) => (
-                Record::Timing { request_id, state, last, skill, seconds: record.duration_s },
-                Execution::Completed { duration_s: record.duration_s },
-            ),
-            (None, outcome) => (
-                Record::ExecutionEnded { request_id, state, last, skill, outcome, detail: detail.to_string() },
-                Execution::from_outcome(outcome, record.duration_s, detail),
-            ),
-        };
-        if self.journal.borrow_mut().append(&entry)? == Appended::Written {
-            if let Some(reason) = &rejection {
-                self.stats.samples_rejected += 1;
-                tracing::warn!(request = record.request_id, skill = skill.0, seconds = record.duration_s, %reason,
-                    "a measured time was rejected: journalled as rejected, not learned");
-            }
-            exit_for_test_after_journalling(&self.journal.borrow());
-        }
-        Ok(execution)
-    }
-
-    /// Journals a result this planner cannot take as one of its requests', as it was found.
-    fn journal_unclaimed(
-        &mut self,
-        record: &ExecutionRecord,
-        skill: PartId,
-        reason: String,
-    ) -> Result<(), BridgeRobotError> {
-        tracing::error!(request = record.request_id, skill = skill.0, outcome = %record.outcome, %reason,
-            "a result in the bridge's outbox that this planner did not send: journalled as unclaimed, not learned");
-        self.stats.unclaimed += 1;
-        let entry = Record::UnclaimedResult {
-            request_id: RequestId(record.request_id),
-            state: record.assembled,
-            last: record.previous,
-            skill,
-            outcome: record.outcome,
-            seconds: record.duration_s,
-            reason,
-        };
-        self.journal.borrow_mut().append(&entry)?;
-        Ok(())
     }
 
     /// Empties the bridge's outbox. Results this planner never journalled are journalled and replayed after the
@@ -668,17 +539,6 @@ impl BridgeRobot {
                 Ok(Execution::Interrupted { why })
             }
         }
-    }
-}
-
-/// The test hook `TWINPLAN_TEST_PLANNER_EXIT_AFTER_JOURNALLING=N`: the planner ends as a kill would, right after it
-/// journalled its N-th execution record of this data folder and before it acknowledged it to the bridge; once per
-/// data folder (a marker beside the journal).
-fn exit_for_test_after_journalling(journal: &crate::journal::Journal) {
-    let marker = journal.path().with_extension("tpj.exit-fired");
-    let count = || journal.execution_count() as u64;
-    if ipc_services::test_hooks::fires("TWINPLAN_TEST_PLANNER_EXIT_AFTER_JOURNALLING", count, &marker) {
-        ipc_services::test_hooks::exit_as_killed("the planner, after journalling a result and before acknowledging it");
     }
 }
 
