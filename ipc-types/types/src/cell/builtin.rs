@@ -5,7 +5,7 @@ use std::path::Path;
 use super::{CellError, Embedded, LoadedCell, parse};
 
 /// `cells/cranfield/cell.toml`, as it was when this binary was built.
-pub const CRANFIELD_TOML: &str = include_str!("../../../cells/cranfield/cell.toml");
+pub const CRANFIELD_TOML: &str = include_str!("../../../../cells/cranfield/cell.toml");
 
 /// Files the reference cell names (it uses no meshes).
 const CRANFIELD_FILES: Embedded = Embedded(&[]);

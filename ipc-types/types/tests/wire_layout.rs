@@ -338,7 +338,7 @@ fn declared_type_name(name: &str) -> String {
 
 #[test]
 fn docs_wire_md_describes_every_wire_type_exactly() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/wire.md");
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/wire.md");
     let doc = std::fs::read_to_string(&path).expect("docs/wire.md exists");
     let mut missing = Vec::new();
     for layout in layouts() {
