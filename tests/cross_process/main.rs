@@ -14,6 +14,7 @@ mod env_file;
 mod eval;
 mod exec_skill;
 mod feasibility;
+mod layout;
 mod logging;
 mod measured_times;
 mod operator;
