@@ -12,8 +12,7 @@ use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::math::Pose3;
 use rapier3d_f64::prelude::{ColliderBuilder, FixedJointBuilder, PhysicsWorld, RigidBodyBuilder, SharedShape};
 
-use crate::evaluate::angle_error;
-use crate::geometry::pieces;
+use crate::geometry::{angle_error, pieces, vector_to_glam};
 use crate::motion::ToolPath;
 use crate::scene::Scene;
 
@@ -68,7 +67,7 @@ pub(crate) fn insert_and_settle(
     let sim = &cell.simulation;
     let dt = 1.0 / sim.steps_per_second;
     let mut world = PhysicsWorld::new();
-    world.gravity = glam_vector(sim.gravity);
+    world.gravity = vector_to_glam(&sim.gravity);
     world.integration_parameters.dt = dt;
     world.integration_parameters.length_unit = sim.length_unit;
     world.integration_parameters.num_solver_iterations = sim.solver_iterations as usize;
@@ -158,10 +157,6 @@ pub(crate) fn insert_and_settle(
         speed,
         angular_speed,
     })
-}
-
-fn glam_vector(v: nalgebra::Vector3<f64>) -> rapier3d_f64::math::Vector {
-    rapier3d_f64::math::Vector::new(v.x, v.y, v.z)
 }
 
 fn check_finite(world: &PhysicsWorld, body: rapier3d_f64::prelude::RigidBodyHandle) -> Result<(), String> {

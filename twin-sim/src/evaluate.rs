@@ -11,20 +11,21 @@
 // A failed skill is an ordinary answer here, not an exceptional path: its evidence travels by value.
 #![allow(clippy::result_large_err)]
 
-use ipc_types::cell::{Axis, Cell, Part, Pose, Skill};
+use ipc_types::cell::{Cell, Part, Pose, Skill};
 use ipc_types::trajectory::Trapezoid;
 use ipc_types::{AssemblyState, Evidence, EvidenceKind, Outcome, PartId};
 use parry3d_f64::math::{Pose3, Vector};
 use parry3d_f64::query::{self, ShapeCastOptions};
-use parry3d_f64::shape::{Cuboid, SharedShape};
+use parry3d_f64::shape::SharedShape;
 
 use crate::clearance::{Near, nearest};
 use crate::dynamics::{Placement, Unsettled, insert_and_settle};
-use crate::geometry::{pieces, record, to_glam};
+use crate::geometry::{angle_error, record, to_glam};
 use crate::guard::{self, Stage};
 use crate::locality::Locality;
-use crate::motion::{PALM, SIDES, ToolPath, finger_pose, finger_stroke};
+use crate::motion::{SIDES, ToolPath, finger_stroke, transit_ends};
 use crate::scene::{Owner, Scene, Solid};
+use crate::shapes::{Shapes, TwinError};
 use crate::sweep::{Hit, Mover, sweep};
 
 /// What the twin says about one skill or transit.
@@ -80,19 +81,10 @@ impl Evaluation {
     }
 }
 
-/// Why a twin could not be made for a cell.
-#[derive(Debug, thiserror::Error)]
-pub enum TwinError {
-    #[error("cannot build the shape of {name}: {why}")]
-    Shape { name: String, why: String },
-}
-
 /// The digital twin of one cell: shapes are prepared once, every evaluation builds its world afresh.
 pub struct Twin<'a> {
     cell: &'a Cell,
-    part_pieces: Vec<Vec<(Pose3, SharedShape)>>,
-    palm_pieces: Vec<(Pose3, SharedShape)>,
-    finger: SharedShape,
+    shapes: Shapes<'a>,
     /// The interaction sets: which parts each evaluation's scene holds.
     locality: Locality,
     /// The longest one evaluation may take (`guard`): past it, the evaluation is an error.
@@ -123,33 +115,12 @@ impl<'a> Twin<'a> {
     }
 
     fn prepare(cell: &'a Cell) -> Result<Twin<'a>, TwinError> {
-        let part_pieces = cell
-            .parts
-            .iter()
-            .map(|p| pieces(&p.shape).map_err(|why| TwinError::Shape { name: p.name.clone(), why }))
-            .collect::<Result<Vec<_>, _>>()?;
-        let (palm_pose, palm_shape) = &cell.gripper.palm;
-        let palm_pose = to_glam(palm_pose);
-        let palm_pieces = pieces(palm_shape)
-            .map_err(|why| TwinError::Shape { name: "gripper palm".into(), why })?
-            .into_iter()
-            .map(|(local, shape)| (palm_pose * local, shape))
-            .collect();
-        let size = cell.gripper.finger.size;
-        let finger = SharedShape::new(Cuboid::new(Vector::new(size.x / 2.0, size.y / 2.0, size.z / 2.0)));
-        let mut twin = Twin {
-            cell,
-            part_pieces,
-            palm_pieces,
-            finger,
-            locality: Locality::everything(cell.part_count()),
-            time_bound: guard::TIME_BOUND,
-            clearance_horizon: 0.0,
-        };
+        let shapes = Shapes::prepare(cell)?;
+        let locality = Locality::compute(&shapes);
+        let mut twin = Twin { cell, shapes, locality, time_bound: guard::TIME_BOUND, clearance_horizon: 0.0 };
         if cell.tolerances.clearance > 0.0 {
             twin = twin.reporting_clearance();
         }
-        twin.locality = Locality::compute(&twin);
         Ok(twin)
     }
 
@@ -159,7 +130,7 @@ impl<'a> Twin<'a> {
     }
 
     pub(crate) fn part_pieces(&self, id: PartId) -> &[(Pose3, SharedShape)] {
-        &self.part_pieces[id.index()]
+        self.shapes.part_pieces(id)
     }
 
     pub fn cell(&self) -> &Cell {
@@ -446,32 +417,12 @@ impl<'a> Twin<'a> {
         Err((Outcome::WaypointTimeout, e))
     }
 
-    /// The gripper's pieces moving along `path` with the pads `opening` apart.
     pub(crate) fn gripper_movers(&self, path: &ToolPath, opening: f64) -> Vec<Mover> {
-        let finger = &self.cell.gripper.finger;
-        let mut movers: Vec<Mover> = self
-            .palm_pieces
-            .iter()
-            .map(|(local, shape)| Mover { name: PALM.into(), motion: path.carrying(local), shape: shape.clone() })
-            .collect();
-        for (side, name) in SIDES {
-            let local = finger_pose(finger, opening, side);
-            movers.push(Mover { name: name.into(), motion: path.carrying(&local), shape: self.finger.clone() });
-        }
-        movers
+        self.shapes.gripper_movers(path, opening)
     }
 
-    /// The handled part's pieces carried along `path` at `grip`.
     pub(crate) fn part_movers(&self, id: PartId, path: &ToolPath, grip: &Pose3) -> Vec<Mover> {
-        let name = &self.cell.part(id).name;
-        self.part_pieces[id.index()]
-            .iter()
-            .map(|(local, shape)| Mover {
-                name: name.clone(),
-                motion: path.carrying(&(*grip * *local)),
-                shape: shape.clone(),
-            })
-            .collect()
+        self.shapes.part_movers(id, path, grip)
     }
 }
 
@@ -766,7 +717,7 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
                 let hit = query::cast_shapes(
                     &motion.start,
                     motion.linvel,
-                    &*self.twin.finger.0,
+                    &*self.twin.shapes.finger().0,
                     &pose,
                     Vector::ZERO,
                     &*shape.0,
@@ -796,7 +747,7 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
             .map(|&(side, name)| Mover {
                 name: name.into(),
                 motion: finger_stroke(&tool, &cell.gripper.finger, side, from, to),
-                shape: self.twin.finger.clone(),
+                shape: self.twin.shapes.finger().clone(),
             })
             .collect();
         let hit = sweep(&movers, &self.scene, &|_, _| false, cell.tolerances.penetration).map_err(simulation_error)?;
@@ -934,20 +885,6 @@ fn segment_profiles(twin: &Twin<'_>, part: &Part, skill: &Skill) -> Result<Vec<T
     Ok(profiles)
 }
 
-/// The angle between two orientations, ignoring rotation about a symmetry axis of the part frame.
-pub(crate) fn angle_error(pose: &Pose3, goal: &Pose3, symmetry: Option<Axis>) -> f64 {
-    match symmetry {
-        Some(axis) => {
-            let a = axis.unit();
-            let local = Vector::new(a.x, a.y, a.z);
-            let now = pose.rotation * local;
-            let want = goal.rotation * local;
-            now.dot(want).clamp(-1.0, 1.0).acos()
-        }
-        None => pose.rotation.angle_between(goal.rotation),
-    }
-}
-
 /// Which parts an evaluation's scene holds, and the box the handled part must stay in while it settles.
 struct Scope {
     members: AssemblyState,
@@ -977,16 +914,6 @@ fn unreachable_region() -> Evaluation {
         full_scene_fallback: true,
         clearance: None,
     }
-}
-
-/// Where a transit starts and ends: the last waypoint of `from` (or home) and the first of `to`.
-pub(crate) fn transit_ends(cell: &Cell, from: Option<PartId>, to: PartId) -> (Pose, Pose) {
-    let start = match from {
-        Some(from) => cell.skill(from).waypoints.last().map(|w| w.pose).unwrap_or(cell.robot.home),
-        None => cell.robot.home,
-    };
-    let end = cell.skill(to).waypoints.first().map(|w| w.pose).unwrap_or(cell.robot.home);
-    (start, end)
 }
 
 struct Context<'a> {

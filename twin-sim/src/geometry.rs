@@ -2,7 +2,7 @@
 //! y): poses and shapes are converted here and nowhere else.
 
 use ipc_types::PoseRecord;
-use ipc_types::cell::{Pose, Primitive, Shape};
+use ipc_types::cell::{Axis, Pose, Primitive, Shape};
 use parry3d_f64::math::{Pose3, Rot3, Vector};
 use parry3d_f64::shape::{SharedShape, TriMeshFlags};
 
@@ -11,6 +11,24 @@ pub(crate) fn to_glam(pose: &Pose) -> Pose3 {
     let t = pose.translation.vector;
     let q = pose.rotation.quaternion();
     Pose3::from_parts(Vector::new(t.x, t.y, t.z), Rot3::from_xyzw(q.i, q.j, q.k, q.w).normalize())
+}
+
+/// A cell vector (gravity, an axis) as parry's and rapier's.
+pub(crate) fn vector_to_glam(v: &nalgebra::Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+/// The angle between two orientations, ignoring rotation about a symmetry axis of the part frame.
+pub(crate) fn angle_error(pose: &Pose3, goal: &Pose3, symmetry: Option<Axis>) -> f64 {
+    match symmetry {
+        Some(axis) => {
+            let local = vector_to_glam(&axis.unit());
+            let now = pose.rotation * local;
+            let want = goal.rotation * local;
+            now.dot(want).clamp(-1.0, 1.0).acos()
+        }
+        None => pose.rotation.angle_between(goal.rotation),
+    }
 }
 
 /// A parry pose as evidence records it.

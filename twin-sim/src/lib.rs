@@ -21,12 +21,14 @@ pub mod key_map;
 pub mod locality;
 mod motion;
 mod scene;
+mod shapes;
 mod sweep;
 
-pub use evaluate::{Clearance, Evaluation, Twin, TwinError};
+pub use evaluate::{Clearance, Evaluation, Twin};
 pub use feasibility::{
     FeasibilityMap, MapSummary, NeverSucceeds, NoCompleteSequence, Transit, explore, explore_in_full_scene,
 };
 pub use guard::TIME_BOUND;
 pub use key_map::{KeyMap, explore_by_keys, explore_by_keys_from};
 pub use locality::Locality;
+pub use shapes::TwinError;

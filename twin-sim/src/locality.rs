@@ -25,9 +25,9 @@ use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::math::Pose3;
 
 use crate::dynamics::GONE_FACTOR;
-use crate::evaluate::Twin;
 use crate::geometry::to_glam;
-use crate::motion::ToolPath;
+use crate::motion::{ToolPath, transit_ends};
+use crate::shapes::Shapes;
 use crate::sweep::swept_aabb;
 
 /// Added to every box of a region: a part this close to the region is taken in. It covers rounding between the
@@ -64,8 +64,8 @@ pub struct Locality {
 }
 
 impl Locality {
-    /// Every set the whole cell: what the twin uses before its sets are computed, and for a skill whose part
-    /// left its region.
+    /// Every set the whole cell: a locality for tests that have no cell's geometry.
+    #[cfg(test)]
     pub(crate) fn everything(parts: usize) -> Locality {
         let full = AssemblyState::full(parts);
         Locality {
@@ -75,15 +75,15 @@ impl Locality {
         }
     }
 
-    pub(crate) fn compute(twin: &Twin<'_>) -> Locality {
-        let cell = twin.cell();
+    pub(crate) fn compute(shapes: &Shapes<'_>) -> Locality {
+        let cell = shapes.cell();
         let parts = cell.part_count();
-        let boxes = PartBoxes::of(twin);
-        let skills = cell.part_ids().map(|id| skill_interaction(twin, &boxes, id)).collect();
+        let boxes = PartBoxes::of(shapes);
+        let skills = cell.part_ids().map(|id| skill_interaction(shapes, &boxes, id)).collect();
         let mut transits = Vec::with_capacity(parts * (parts + 1));
         for from in std::iter::once(None).chain(cell.part_ids().map(Some)) {
             for to in cell.part_ids() {
-                transits.push(transit_set(twin, &boxes, from, to));
+                transits.push(transit_set(shapes, &boxes, from, to));
             }
         }
         Locality { parts, skills, transits }
@@ -169,10 +169,10 @@ struct PartBoxes {
 }
 
 impl PartBoxes {
-    fn of(twin: &Twin<'_>) -> PartBoxes {
-        let cell = twin.cell();
+    fn of(shapes: &Shapes<'_>) -> PartBoxes {
+        let cell = shapes.cell();
         let boxes = |id: PartId, pose: &Pose3| -> Vec<Aabb> {
-            twin.part_pieces(id).iter().map(|(local, shape)| shape.compute_aabb(&(*pose * *local))).collect()
+            shapes.part_pieces(id).iter().map(|(local, shape)| shape.compute_aabb(&(*pose * *local))).collect()
         };
         PartBoxes {
             at_goal: cell.part_ids().map(|id| boxes(id, &to_glam(&cell.part(id).goal))).collect(),
@@ -193,13 +193,13 @@ impl PartBoxes {
     }
 }
 
-fn skill_interaction(twin: &Twin<'_>, boxes: &PartBoxes, id: PartId) -> SkillInteraction {
-    let cell = twin.cell();
+fn skill_interaction(shapes: &Shapes<'_>, boxes: &PartBoxes, id: PartId) -> SkillInteraction {
+    let cell = shapes.cell();
     let part = cell.part(id);
     let skill = cell.skill(id);
     let gripper = &cell.gripper;
     let tolerances = &cell.tolerances;
-    let pieces = twin.part_pieces(id);
+    let pieces = shapes.part_pieces(id);
     let initial = to_glam(&part.initial);
     let goal = to_glam(&part.goal);
     let tool_at = |j: usize| to_glam(&skill.waypoints[j].pose);
@@ -224,13 +224,13 @@ fn skill_interaction(twin: &Twin<'_>, boxes: &PartBoxes, id: PartId) -> SkillInt
         let moving = (j > 0).then(|| ToolPath::new(tool_at(j - 1), tool_at(j)));
         for path in std::iter::once(&standing).chain(moving.as_ref()) {
             for width in widths {
-                region.extend(twin.gripper_movers(path, width).iter().map(|m| swept_aabb(m).0));
+                region.extend(shapes.gripper_movers(path, width).iter().map(|m| swept_aabb(m).0));
             }
         }
         let Some(path) = moving else { continue };
         if j > skill.grasp && j <= skill.release {
             let carried: Vec<Aabb> =
-                twin.part_movers(id, &path, &grip).iter().map(|m| swept_aabb(m).0.loosened(centring)).collect();
+                shapes.part_movers(id, &path, &grip).iter().map(|m| swept_aabb(m).0.loosened(centring)).collect();
             if j == skill.release {
                 let mut held = carried.iter().fold(None, |acc: Option<Aabb>, b| Some(acc.map_or(*b, |a| a.merged(b))));
                 held = held.map(|h| h.loosened(SLIP_ALLOWANCE));
@@ -261,13 +261,13 @@ fn skill_interaction(twin: &Twin<'_>, boxes: &PartBoxes, id: PartId) -> SkillInt
     SkillInteraction { set: boxes.meeting(cell, &[id], &region), settling }
 }
 
-fn transit_set(twin: &Twin<'_>, boxes: &PartBoxes, from: Option<PartId>, to: PartId) -> AssemblyState {
-    let cell = twin.cell();
-    let (start, end) = crate::evaluate::transit_ends(cell, from, to);
+fn transit_set(shapes: &Shapes<'_>, boxes: &PartBoxes, from: Option<PartId>, to: PartId) -> AssemblyState {
+    let cell = shapes.cell();
+    let (start, end) = transit_ends(cell, from, to);
     let path = ToolPath::new(to_glam(&start), to_glam(&end));
     let reach = MARGIN + cell.tolerances.clearance;
     let region: Vec<Aabb> =
-        twin.gripper_movers(&path, cell.gripper.open_width).iter().map(|m| swept_aabb(m).0.loosened(reach)).collect();
+        shapes.gripper_movers(&path, cell.gripper.open_width).iter().map(|m| swept_aabb(m).0.loosened(reach)).collect();
     let own: Vec<PartId> = from.into_iter().chain(std::iter::once(to)).collect();
     boxes.meeting(cell, &own, &region)
 }

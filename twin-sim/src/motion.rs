@@ -5,7 +5,8 @@
 //! tool, so the sweep casts use it directly and the kinematic gripper's targets in the dynamic phase are taken from
 //! the same object: what is swept is what is simulated.
 
-use ipc_types::cell::Finger;
+use ipc_types::PartId;
+use ipc_types::cell::{Cell, Finger, Pose};
 use parry3d_f64::math::{Pose3, Vector};
 use parry3d_f64::query::NonlinearRigidMotion;
 
@@ -71,6 +72,16 @@ pub(crate) const PALM: &str = "palm";
 
 /// Which side of the tool a finger is on.
 pub(crate) const SIDES: [(f64, &str); 2] = [(1.0, FINGER_LEFT), (-1.0, FINGER_RIGHT)];
+
+/// Where a transit starts and ends: the last waypoint of `from` (or home) and the first of `to`.
+pub(crate) fn transit_ends(cell: &Cell, from: Option<PartId>, to: PartId) -> (Pose, Pose) {
+    let start = match from {
+        Some(from) => cell.skill(from).waypoints.last().map(|w| w.pose).unwrap_or(cell.robot.home),
+        None => cell.robot.home,
+    };
+    let end = cell.skill(to).waypoints.first().map(|w| w.pose).unwrap_or(cell.robot.home);
+    (start, end)
+}
 
 #[cfg(test)]
 mod tests {
