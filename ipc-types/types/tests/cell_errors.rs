@@ -712,7 +712,8 @@ fn an_unknown_shape_type_is_rejected() {
     check(only(&d), edit.line(), "fixtures[0].shape.type", &["unknown variant `sphere`"]);
 }
 
-// Issue 17, finding 3: what used to pass or be refused wrongly.
+// What used to pass or be refused wrongly: a mesh vertex that is not a number, minus zero, a flipped triangle, and
+// files that never end.
 
 #[test]
 fn a_mesh_vertex_that_is_not_a_number_is_rejected_with_its_index() {
