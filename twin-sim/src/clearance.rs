@@ -14,6 +14,7 @@
 use parry3d_f64::bounding_volume::BoundingVolume;
 use parry3d_f64::query;
 
+use crate::motion::label_suffix;
 use crate::scene::{Scene, Solid};
 use crate::sweep::{Mover, swept_aabb};
 
@@ -25,6 +26,33 @@ const STRAIGHT_ACCURACY: f64 = 1e-8;
 /// on a segment of a few metres.
 const MAX_STRAIGHT_STEPS: usize = 200;
 const MAX_TURNING_STEPS: usize = 200_000;
+
+/// Where a moving piece came closest to something it must not touch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Clearance {
+    /// Metres.
+    pub distance: f64,
+    /// The moving piece (`finger_left`, `palm`, or the carried part's name) and what it passed.
+    pub pair: [String; 2],
+    /// The segment (the move that ends at waypoint `segment`), or None for a finger stroke or a transit.
+    pub segment: Option<usize>,
+    pub segment_label: Option<String>,
+    /// The waypoint of a finger stroke.
+    pub waypoint: Option<usize>,
+}
+
+impl Clearance {
+    /// Where it was, in words: "on segment 3 (descend)", "while closing at waypoint 2", "on the transit ...".
+    pub fn place(&self) -> String {
+        match (self.segment, self.waypoint) {
+            (Some(s), _) => format!("on segment {s}{}", label_suffix(self.segment_label.as_deref())),
+            (None, Some(w)) => {
+                format!("at waypoint {w}{}", label_suffix(self.segment_label.as_deref()))
+            }
+            (None, None) => format!("on the {}", self.segment_label.as_deref().unwrap_or("transit")),
+        }
+    }
+}
 
 /// The closest a moving piece came to a fixed one.
 #[derive(Debug, Clone)]

@@ -14,6 +14,7 @@
 mod clearance;
 mod dynamics;
 mod evaluate;
+mod failure;
 pub mod feasibility;
 mod geometry;
 mod guard;
@@ -23,8 +24,11 @@ mod motion;
 mod scene;
 mod shapes;
 mod sweep;
+mod transit;
+mod walk;
 
-pub use evaluate::{Clearance, Evaluation, Twin};
+pub use clearance::Clearance;
+pub use evaluate::{Evaluation, Twin};
 pub use feasibility::{
     FeasibilityMap, MapSummary, NeverSucceeds, NoCompleteSequence, Transit, explore, explore_in_full_scene,
 };

@@ -83,6 +83,11 @@ pub(crate) fn transit_ends(cell: &Cell, from: Option<PartId>, to: PartId) -> (Po
     (start, end)
 }
 
+/// A waypoint's label as it follows the waypoint's or segment's number in words: " (descend)", or nothing.
+pub(crate) fn label_suffix(label: Option<&str>) -> String {
+    label.map_or(String::new(), |l| format!(" ({l})"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
