@@ -222,70 +222,36 @@ fn conclude(
     clearance: Option<Clearance>,
 ) -> Evaluation {
     if let Some(bound) = guard::timed_out() {
-        let mut e = Evidence::new(
-            EvidenceKind::SimulationError,
+        return stage_error(
+            stage,
             format!("the evaluation ran past its time bound of {} s while {stage}", bound.as_secs_f64()),
         );
-        e.segment = stage.segment();
-        e.waypoint = stage.waypoint();
-        return Evaluation {
-            outcome: Outcome::Error,
-            evidence: e,
-            sim_time_s: 0.0,
-            full_scene_fallback: false,
-            clearance: None,
-        };
     }
     let (outcome, evidence) = match run {
         Ok(Ok(())) => (Outcome::Success, Evidence::none()),
         Ok(Err(failure)) => failure,
-        Err(panic) => {
-            let mut e =
-                Evidence::new(EvidenceKind::SimulationError, format!("the simulation panicked while {stage}: {panic}"));
-            e.segment = stage.segment();
-            e.waypoint = stage.waypoint();
-            return Evaluation {
-                outcome: Outcome::Error,
-                evidence: e,
-                sim_time_s: 0.0,
-                full_scene_fallback: false,
-                clearance: None,
-            };
-        }
+        Err(panic) => return stage_error(stage, format!("the simulation panicked while {stage}: {panic}")),
     };
     if let Some((name, value)) = guard::first_non_finite(numbers(sim_time_s, &evidence)) {
-        let mut e = Evidence::new(
-            EvidenceKind::SimulationError,
-            format!("the simulation produced a non-finite {name} ({value}) while {stage}"),
-        );
-        e.segment = stage.segment();
-        e.waypoint = stage.waypoint();
-        return Evaluation {
-            outcome: Outcome::Error,
-            evidence: e,
-            sim_time_s: 0.0,
-            full_scene_fallback: false,
-            clearance: None,
-        };
+        return stage_error(stage, format!("the simulation produced a non-finite {name} ({value}) while {stage}"));
     }
     if let Some(c) = &clearance
         && !c.distance.is_finite()
     {
-        let mut e = Evidence::new(
-            EvidenceKind::SimulationError,
+        return stage_error(
+            stage,
             format!("the simulation produced a non-finite clearance ({}) while {stage}", c.distance),
         );
-        e.segment = stage.segment();
-        e.waypoint = stage.waypoint();
-        return Evaluation {
-            outcome: Outcome::Error,
-            evidence: e,
-            sim_time_s: 0.0,
-            full_scene_fallback: false,
-            clearance: None,
-        };
     }
     Evaluation { outcome, evidence, sim_time_s, full_scene_fallback: false, clearance }
+}
+
+/// An `error` whose evidence names the stage where the simulation could not go on: no time, no clearance.
+fn stage_error(stage: Stage, message: String) -> Evaluation {
+    let mut e = Evidence::new(EvidenceKind::SimulationError, message);
+    e.segment = stage.segment();
+    e.waypoint = stage.waypoint();
+    Evaluation { outcome: Outcome::Error, evidence: e, sim_time_s: 0.0, full_scene_fallback: false, clearance: None }
 }
 
 /// Every number an evaluation answers, named as an operator reads it.

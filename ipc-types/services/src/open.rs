@@ -254,13 +254,18 @@ where
             use iceoryx2::service::builder::request_response::{
                 RequestResponseOpenError as Open, RequestResponseOpenOrCreateError as Either,
             };
-            match e {
-                Either::RequestResponseOpenError(Open::IncompatibleRequestOrResponseType) => {
-                    ServiceError { what: "service", name: name.to_string(), why: OTHER_TYPES.to_string() }
-                }
-                other => ServiceError::new("service", name, other),
-            }
+            let other_types = matches!(e, Either::RequestResponseOpenError(Open::IncompatibleRequestOrResponseType));
+            open_error(name, other_types, e)
         })
+}
+
+/// Why a service could not be opened: its message types differ from ours (`OTHER_TYPES`), or iceoryx2's own reason.
+fn open_error(name: &str, other_types: bool, why: impl std::fmt::Debug) -> ServiceError {
+    if other_types {
+        ServiceError { what: "service", name: name.to_string(), why: OTHER_TYPES.to_string() }
+    } else {
+        ServiceError::new("service", name, why)
+    }
 }
 
 /// Why a service whose message types differ from ours (by name or size) cannot be opened. iceoryx2 refuses it
@@ -289,12 +294,8 @@ where
             use iceoryx2::service::builder::publish_subscribe::{
                 PublishSubscribeOpenError as Open, PublishSubscribeOpenOrCreateError as Either,
             };
-            match e {
-                Either::PublishSubscribeOpenError(Open::IncompatibleTypes) => {
-                    ServiceError { what: "service", name: name.to_string(), why: OTHER_TYPES.to_string() }
-                }
-                other => ServiceError::new("service", name, other),
-            }
+            let other_types = matches!(e, Either::PublishSubscribeOpenError(Open::IncompatibleTypes));
+            open_error(name, other_types, e)
         })
 }
 
