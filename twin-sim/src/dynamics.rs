@@ -36,6 +36,11 @@ const REST_STEPS: u32 = 12;
 /// goal (a peg falling over, a plate tipping off its supports) does not come back, so simulating on is wasted.
 pub(crate) const GONE_FACTOR: f64 = 10.0;
 
+/// Added to the settling box when parts are chosen, beyond the part's own box checked at every step: rapier makes
+/// contacts a little before bodies touch (its prediction distance), so a part must be in the scene before it can
+/// be touched.
+pub(crate) const CONTACT_REACH: f64 = 0.01;
+
 /// Why the dynamics gave no placement.
 #[derive(Debug)]
 pub(crate) enum Unsettled {
@@ -81,7 +86,7 @@ pub(crate) fn insert_and_settle(
     // the box's parts (the interaction set's, or the full one) then gives rapier the same bodies in the same
     // order, and the same answer to the last bit (the fixed body's colliders change its mass properties, and with
     // them the rounding of every contact).
-    let reach = within.map(|b| b.loosened(crate::locality::CONTACT_REACH));
+    let reach = within.map(|b| b.loosened(CONTACT_REACH));
     for solid in scene.solids.iter().filter(|s| reach.is_none_or(|r| r.intersects(&s.aabb))) {
         let collider = ColliderBuilder::new(solid.shape.clone())
             .position(solid.pose)

@@ -24,7 +24,7 @@ use ipc_types::{AssemblyState, PartId};
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::math::Pose3;
 
-use crate::dynamics::GONE_FACTOR;
+use crate::dynamics::{CONTACT_REACH, GONE_FACTOR};
 use crate::geometry::to_glam;
 use crate::motion::{ToolPath, transit_ends};
 use crate::shapes::Shapes;
@@ -36,11 +36,6 @@ use crate::sweep::swept_aabb;
 /// (`evaluate::Twin::clearance_horizon`): a part outside the set is farther than that from every moving piece, so
 /// a clearance, measured or not, is a function of the key as the outcome is.
 pub(crate) const MARGIN: f64 = 0.001;
-
-/// Added to the settling box when parts are chosen, beyond the part's own box checked at every step: rapier makes
-/// contacts a little before bodies touch (its prediction distance), so a part must be in the scene before it can
-/// be touched.
-pub(crate) const CONTACT_REACH: f64 = 0.01;
 
 /// How far a part may slip in the grasp during the insertion before the settling box no longer holds it: beyond
 /// it the runtime check sends the evaluation to the full scene.
