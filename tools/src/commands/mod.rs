@@ -17,6 +17,7 @@ pub mod optimum;
 pub mod planner;
 pub mod report;
 pub mod run;
+pub mod runs;
 pub mod sim;
 pub mod sweep;
 pub mod teach;

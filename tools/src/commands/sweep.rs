@@ -17,7 +17,7 @@ use serde::Serialize;
 use controller_sim::TimingModel;
 use planner_experiment::{ExperimentConfig, RunFigures, RunResult, Strategy, Truth, Variant, median};
 
-use super::experiment::{Work, run_work};
+use super::runs::{Work, run_work};
 use crate::Outcome;
 use crate::cli::{ExperimentArgs, Global};
 use crate::exit::Failure;
