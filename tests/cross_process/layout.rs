@@ -4,7 +4,7 @@
 //! the layers it joins.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use serde_json::Value;
@@ -33,13 +33,15 @@ fn layer_of(folder: &str) -> Option<Layer> {
     LAYERS.iter().find(|(name, _)| *name == folder).map(|(_, layer)| *layer)
 }
 
-/// Each workspace crate's top-level folder, and the workspace crates among its normal dependencies.
-struct Workspace {
-    folder: BTreeMap<String, String>,
-    depends_on: BTreeMap<String, BTreeSet<String>>,
+/// Each workspace crate's top-level folder, the workspace crates among its normal dependencies, and the folder of
+/// its library's or binary's root file.
+pub(crate) struct Workspace {
+    pub folder: BTreeMap<String, String>,
+    pub depends_on: BTreeMap<String, BTreeSet<String>>,
+    pub source_root: BTreeMap<String, PathBuf>,
 }
 
-fn workspace() -> Workspace {
+pub(crate) fn workspace() -> Workspace {
     let manifest = concat!(env!("CARGO_MANIFEST_DIR"), "/../Cargo.toml");
     // The cargo that built these tests; --no-deps: the workspace's own packages, nothing resolved or fetched.
     let output = Command::new(env!("CARGO"))
@@ -54,6 +56,7 @@ fn workspace() -> Workspace {
         packages.iter().map(|package| package["name"].as_str().expect("a package name").to_string()).collect();
     let mut folder = BTreeMap::new();
     let mut depends_on = BTreeMap::new();
+    let mut source_root = BTreeMap::new();
     for package in packages {
         let name = package["name"].as_str().expect("a package name").to_string();
         let manifest = Path::new(package["manifest_path"].as_str().expect("a manifest path"));
@@ -71,10 +74,22 @@ fn workspace() -> Workspace {
             .map(|dependency| dependency["name"].as_str().expect("a dependency name").to_string())
             .filter(|dependency| names.contains(dependency))
             .collect();
+        // The library's root when there is one, else the binary's: the file its modules hang from.
+        let targets = package["targets"].as_array().expect("a list of targets");
+        let kind_of =
+            |target: &Value, kind: &str| target["kind"].as_array().is_some_and(|k| k.iter().any(|x| x == kind));
+        let root = targets
+            .iter()
+            .find(|t| kind_of(t, "lib"))
+            .or_else(|| targets.iter().find(|t| kind_of(t, "bin")))
+            .and_then(|t| t["src_path"].as_str())
+            .and_then(|path| Path::new(path).parent())
+            .unwrap_or_else(|| panic!("{name} has neither a library nor a binary"));
+        source_root.insert(name.clone(), root.to_path_buf());
         folder.insert(name.clone(), top);
         depends_on.insert(name, dependencies);
     }
-    Workspace { folder, depends_on }
+    Workspace { folder, depends_on, source_root }
 }
 
 /// Why `package`, in its folder, may not depend on what it does; `None` when its folder is the layer its

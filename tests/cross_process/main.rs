@@ -14,6 +14,7 @@ mod env_file;
 mod eval;
 mod exec_skill;
 mod feasibility;
+mod imports;
 mod layout;
 mod logging;
 mod measured_times;
