@@ -4,10 +4,10 @@
 
 use ipc_types::PartId;
 use ipc_types::cell::Cell;
-use parry3d_f64::math::{Pose3, Vector};
+use parry3d_f64::math::Pose3;
 use parry3d_f64::shape::{Cuboid, SharedShape};
 
-use crate::geometry::{pieces, to_glam};
+use crate::geometry::{pieces, to_glam, vector_to_glam};
 use crate::motion::{PALM, SIDES, ToolPath, finger_pose};
 use crate::sweep::Mover;
 
@@ -40,8 +40,7 @@ impl<'a> Shapes<'a> {
             .into_iter()
             .map(|(local, shape)| (palm_pose * local, shape))
             .collect();
-        let size = cell.gripper.finger.size;
-        let finger = SharedShape::new(Cuboid::new(Vector::new(size.x / 2.0, size.y / 2.0, size.z / 2.0)));
+        let finger = SharedShape::new(Cuboid::new(vector_to_glam(&(cell.gripper.finger.size / 2.0))));
         Ok(Shapes { cell, part_pieces, palm_pieces, finger })
     }
 
