@@ -30,7 +30,7 @@ const ONE_WAY: [&str; 11] = [
 type Module = Vec<String>;
 
 /// Every `.rs` file below `dir`.
-fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
+pub(crate) fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
     let entries = std::fs::read_dir(dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
     for entry in entries {
         let path = entry.expect("a directory entry").path();
@@ -56,7 +56,7 @@ fn module_of(root: &Path, file: &Path) -> Module {
 }
 
 /// The file's code without its comments and without its test module, which may reach anything.
-fn production_code(text: &str) -> String {
+pub(crate) fn production_code(text: &str) -> String {
     let code = text.find("\n#[cfg(test)]\nmod ").map_or(text, |end| &text[..end]);
     code.lines().filter(|line| !line.trim_start().starts_with("//")).collect::<Vec<_>>().join("\n")
 }

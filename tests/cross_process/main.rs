@@ -7,6 +7,7 @@ mod bad_input;
 mod boundaries;
 mod broken_pipe;
 mod check;
+mod claims;
 mod clearance;
 mod controller_sim;
 mod docs_keys;
