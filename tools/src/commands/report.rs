@@ -31,10 +31,10 @@ pub fn run(global: &Global, args: &ReportArgs) -> Outcome {
         _ => load_cell(global)?,
     };
     let cell = &loaded.cell;
-    let data = report::data::read(&args.data).map_err(Failure::BadInput)?;
-    report::data::check_cell(&data, cell, &origin).map_err(Failure::BadInput)?;
+    let data = report::data::read(&args.data).map_err(|e| Failure::BadInput(e.into()))?;
+    report::data::check_cell(&data, cell, &origin).map_err(|e| Failure::BadInput(e.into()))?;
     let twin = twin_sim::Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?;
-    let page = report::build(cell, &data, &twin).map_err(Failure::Internal)?;
+    let page = report::build(cell, &data, &twin).map_err(|e| Failure::Internal(e.into()))?;
     std::fs::create_dir_all(&args.out)
         .map_err(|e| Failure::BadInput(anyhow!("--out {}: cannot create the folder: {e}", args.out.display())))?;
     let path = args.out.join(PAGE);

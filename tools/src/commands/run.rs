@@ -398,7 +398,7 @@ fn build_report(
 
     // The twin's own verdict on the demonstrated order, and (simulated robot) the truth to measure against.
     let twin = Twin::new(cell).map_err(|e| internal(e.into()))?;
-    let run_data = crate::report::data::read(data).map_err(internal)?;
+    let run_data = crate::report::data::read(data).map_err(|e| internal(e.into()))?;
     let demonstrated = demonstrated(cell, &run_data, &twin);
     let timing = TimingModel::new(cell, controller_seeds(args.seed).0);
     let key = CellKey::of(cell);

@@ -2,10 +2,10 @@
 //! each physical episode against the greedy plan's expected time, the twin's map as it grew, and the mistakes on
 //! the robot.
 
-use anyhow::anyhow;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::ReportError;
 use super::data::RunData;
 
 /// One line of a chart; a `None` point breaks it.
@@ -51,11 +51,14 @@ fn ranges(chart: &Chart<'_>) -> Option<((f64, f64), (f64, f64))> {
     Some(((x0, x1), ((y0 - pad).max(if y0 >= 0.0 { 0.0 } else { f64::NEG_INFINITY }), y1 + pad)))
 }
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, chart: &Chart<'_>) -> anyhow::Result<()>
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, chart: &Chart<'_>) -> Result<(), ReportError>
 where
     DB::ErrorType: 'static,
 {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{}: {e}", chart.title);
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| ReportError::Figure {
+        title: chart.title.to_string(),
+        why: e.to_string(),
+    };
     root.fill(&WHITE).map_err(err)?;
     let Some(((x0, x1), (y0, y1))) = ranges(chart) else {
         root.draw(&Text::new(chart.title, (20, 24), ("sans-serif", 16))).map_err(err)?;
@@ -120,7 +123,7 @@ where
     Ok(())
 }
 
-fn svg(chart: &Chart<'_>) -> anyhow::Result<String> {
+fn svg(chart: &Chart<'_>) -> Result<String, ReportError> {
     let mut out = String::new();
     // Sized by what it holds: a point or two (or nothing) needs no full-height plot.
     let points = chart.series.iter().map(|s| s.points.iter().flatten().count()).max().unwrap_or(0);
@@ -159,7 +162,7 @@ fn all_zero(title: &str, says: &str, episodes: usize) -> String {
 }
 
 /// The three charts, as SVG elements with their captions.
-pub fn render(data: &RunData) -> anyhow::Result<Vec<(&'static str, String, String)>> {
+pub fn render(data: &RunData) -> Result<Vec<(&'static str, String, String)>, ReportError> {
     let episodes: Vec<f64> = (1..=data.phase2.len()).map(|e| e as f64).collect();
     let measured: Vec<Option<(f64, f64)>> = data
         .phase2

@@ -6,12 +6,13 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, anyhow, bail};
 use ipc_types::wire::{EvalQuery, PlannerPhase};
 use ipc_types::{AssemblyState, Cell, Evidence, ExecOutcome, Outcome, PartId};
 use planner::TimingCache;
 use planner_daemon::journal::{self, Header, Record};
 use planner_daemon::{PHASE2_LOG, Phase2Line};
+
+use super::ReportError;
 
 /// One evaluation as the journal recorded it (the first answer to a query, which is the one the planner learned).
 #[derive(Debug, Clone)]
@@ -128,22 +129,22 @@ pub fn expected_time(cache: &TimingCache, order: &[PartId]) -> Option<f64> {
 }
 
 /// Reads the data folder `dir`; every error says which file and why.
-pub fn read(dir: &Path) -> anyhow::Result<RunData> {
+pub fn read(dir: &Path) -> Result<RunData, ReportError> {
     match std::fs::metadata(dir) {
         Ok(m) if m.is_dir() => {}
-        Ok(_) => bail!("--data {}: not a folder", dir.display()),
-        Err(e) => bail!("--data {}: {e}", dir.display()),
+        Ok(_) => return Err(ReportError::Data(format!("--data {}: not a folder", dir.display()))),
+        Err(e) => return Err(ReportError::Data(format!("--data {}: {e}", dir.display()))),
     }
     let path = dir.join(journal::FILE_NAME);
     if !path.exists() {
-        bail!(
+        return Err(ReportError::Data(format!(
             "--data {}: there is no {} in it, so it is not a twinplan data folder (give the folder of `twinplan run \
              --data` or `twinplan planner --data`)",
             dir.display(),
             journal::FILE_NAME
-        );
+        )));
     }
-    let (header, records) = journal::read(&path).map_err(|e| anyhow!("{e}"))?;
+    let (header, records) = journal::read(&path).map_err(|e| ReportError::Data(e.to_string()))?;
     let phase2 = read_phase2(&dir.join(PHASE2_LOG))?;
 
     let mut answers = Vec::new();
@@ -251,40 +252,46 @@ fn first<K: Ord>(map: &mut BTreeMap<K, usize>, key: K, index: usize) -> bool {
     }
 }
 
-fn read_phase2(path: &Path) -> anyhow::Result<Vec<Phase2Line>> {
+fn read_phase2(path: &Path) -> Result<Vec<Phase2Line>, ReportError> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         // Phase 1 alone (`twinplan planner --episodes 0`) writes no such file: a report without physical episodes.
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
+        Err(source) => return Err(ReportError::Read { path: path.display().to_string(), source }),
     };
     text.lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| serde_json::from_str(l).with_context(|| format!("{} line {}", path.display(), i + 1)))
+        .map(|(i, l)| {
+            serde_json::from_str(l).map_err(|source| ReportError::Line {
+                path: path.display().to_string(),
+                line: i + 1,
+                source,
+            })
+        })
         .collect()
 }
 
 /// Whether the journal was written for `cell`: the same parts and the same physics (evidence is only true of the
 /// cell that produced it).
-pub fn check_cell(data: &RunData, cell: &Cell, origin: &str) -> anyhow::Result<()> {
+pub fn check_cell(data: &RunData, cell: &Cell, origin: &str) -> Result<(), ReportError> {
     let names: Vec<String> = cell.parts.iter().map(|p| p.name.clone()).collect();
     let path = data.dir.join(journal::FILE_NAME);
     if data.header.parts != names {
-        bail!(
+        return Err(ReportError::Data(format!(
             "{} belongs to another cell than {origin} (its parts: {}); give the run's cell with --cell",
             path.display(),
             data.header.parts.join(", ")
-        );
+        )));
     }
     if data.header.cell_fingerprint != cell.fingerprint.0 {
         let written = ipc_types::cell::Fingerprint(data.header.cell_fingerprint);
-        bail!(
+        return Err(ReportError::Data(format!(
             "{} was written for cell fingerprint {written}, {origin} has {}: the cell changed since the run; give \
              the run's cell with --cell",
             path.display(),
             cell.fingerprint
-        );
+        )));
     }
     Ok(())
 }

@@ -33,6 +33,30 @@ use data::RunData;
 use svg::{esc, seconds};
 use timeline::{Bar, Row};
 
+/// Why a report could not be made: what a data folder holds that a report cannot read (each error names the file
+/// and why), or a figure that could not be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// The folder, its journal or the cell given for it, in words that name the file.
+    #[error("{0}")]
+    Data(String),
+    #[error("cannot read {path}")]
+    Read {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path} line {line}")]
+    Line {
+        path: String,
+        line: usize,
+        #[source]
+        source: serde_json::Error,
+    },
+    #[error("{title}: {why}")]
+    Figure { title: String, why: String },
+}
+
 /// Where and why the demonstrated order fails.
 #[derive(Debug, Clone)]
 pub struct DemonstratedFailure {
@@ -423,7 +447,7 @@ fn history(cell: &Cell, data: &RunData) -> (String, Vec<FlagChangeKeys>, Vec<Rob
     (html, flags, failures)
 }
 
-pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> anyhow::Result<Page> {
+pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, ReportError> {
     let timings = data.timings(u64::MAX);
     let (plan, first_plan) = data.plans();
     let demo = demonstrated(cell, data, twin);
