@@ -11,7 +11,6 @@ mod logging;
 mod manuals;
 mod output;
 mod progress;
-mod report;
 mod roles;
 mod supervisor;
 

@@ -67,8 +67,8 @@ pub fn run(global: &Global, args: &OptimumArgs) -> Outcome {
     let mut ls = LearningState::new(CellKey::of(cell), Hyperparameters::default(), 0);
     let measured_steps = match &args.data {
         Some(dir) => {
-            let data = crate::report::data::read(dir).map_err(|e| Failure::BadInput(e.into()))?;
-            crate::report::data::check_cell(&data, cell, &origin).map_err(|e| Failure::BadInput(e.into()))?;
+            let data = run_report::data::read(dir).map_err(|e| Failure::BadInput(e.into()))?;
+            run_report::data::check_cell(&data, cell, &origin).map_err(|e| Failure::BadInput(e.into()))?;
             let mut steps = 0;
             for line in &data.phase2 {
                 for s in &line.physical.steps {

@@ -10,7 +10,7 @@ use crate::Outcome;
 use crate::cli::{Global, ReportArgs};
 use crate::exit::Failure;
 use crate::output::emit;
-use crate::report;
+use run_report as report;
 
 /// The page's file name in the output folder.
 pub const PAGE: &str = "report.html";

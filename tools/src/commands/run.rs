@@ -398,7 +398,7 @@ fn build_report(
 
     // The twin's own verdict on the demonstrated order, and (simulated robot) the truth to measure against.
     let twin = Twin::new(cell).map_err(|e| internal(e.into()))?;
-    let run_data = crate::report::data::read(data).map_err(|e| internal(e.into()))?;
+    let run_data = run_report::data::read(data).map_err(|e| internal(e.into()))?;
     let demonstrated = demonstrated(cell, &run_data, &twin);
     let timing = TimingModel::new(cell, controller_seeds(args.seed).0);
     let key = CellKey::of(cell);
@@ -428,7 +428,7 @@ fn build_report(
     let plan_true = true_time(&plan);
     let measured_plan_time = p2.and_then(|p| p.plan_expected_time_s);
     // The first plan's time as the final one's: the planner's means of every time measured (the report's figure).
-    let measured_first_time = crate::report::data::expected_time(&run_data.timings(u64::MAX), &first_plan);
+    let measured_first_time = run_report::data::expected_time(&run_data.timings(u64::MAX), &first_plan);
     // The paper compares the final plan with the first episode's, both under the same clock: the truth when the
     // robot is simulated, the planner's measurements otherwise.
     let (final_t, first_t) = match (plan_true, first_time) {
@@ -471,7 +471,7 @@ fn build_report(
         evaluations_recorded_twice: integrity.evaluations_recorded_twice,
         samples_recorded_twice: integrity.samples_recorded_twice,
         samples_rejected,
-        simulation_errors: crate::report::simulation_errors(cell, &run_data),
+        simulation_errors: run_report::simulation_errors(cell, &run_data),
         protective_stops: inspection
             .protective_stops
             .iter()
@@ -506,9 +506,9 @@ fn tell_episodes(cell: &ipc_types::Cell, phase2_log: &Path, told: usize, episode
 }
 
 /// The demonstrated order, judged as the report judges it: the journal's answers, the twin's where it has none.
-fn demonstrated(cell: &ipc_types::Cell, run: &crate::report::data::RunData, twin: &Twin<'_>) -> Demonstrated {
+fn demonstrated(cell: &ipc_types::Cell, run: &run_report::data::RunData, twin: &Twin<'_>) -> Demonstrated {
     let order: Vec<String> = cell.demonstrated_order.iter().map(|k| cell.part(*k).name.clone()).collect();
-    match crate::report::demonstrated(cell, run, twin) {
+    match run_report::demonstrated(cell, run, twin) {
         Some(f) => {
             let k = cell.demonstrated_order[f.index];
             Demonstrated {
