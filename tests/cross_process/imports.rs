@@ -13,7 +13,8 @@ use std::path::{Path, PathBuf};
 use crate::layout::workspace;
 
 /// The crates whose files import one way.
-const ONE_WAY: [&str; 12] = [
+const ONE_WAY: [&str; 13] = [
+    "cell-gen",
     "run-report",
     "twin-sim",
     "twin-sim-daemon",

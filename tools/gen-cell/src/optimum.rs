@@ -45,7 +45,7 @@ fn same_optimum(cell: &Cell) {
 
 #[test]
 fn the_search_has_the_dynamic_programs_optimum_on_every_reference_cell() {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../cells");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../cells");
     let mut seen = 0;
     for entry in std::fs::read_dir(&root).unwrap_or_else(|e| panic!("{}: {e}", root.display())) {
         let path = entry.map(|e| e.path().join("cell.toml")).unwrap_or_default();
