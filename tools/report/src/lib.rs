@@ -456,21 +456,106 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
     let first_plan_expected = first_plan.as_ref().and_then(|p| data::expected_time(&timings, p));
     let why = demo.as_ref().map(|d| format!("{} ({}): {}", query_words(cell, &d.query), d.outcome, d.evidence.message));
     let map = key_map(data, twin);
+    let plans = Plans { plan, first_plan, plan_expected, first_plan_expected, demo, why };
 
-    let mut figures = 0usize;
-    let mut failure_figures = 0usize;
-    let mut body = String::new();
-    let mut figure = |body: &mut String, kind: &str, id: &str, extra: &str, svg: &str, caption: &str| {
-        figures += 1;
+    let mut page = Body::default();
+    let Header { infeasible, transit_failures, history_html, flag_changes, robot_failures } =
+        header(&mut page, cell, data, &plans);
+    let rows = plan_section(&mut page, cell, &timings, &plans);
+    learning_section(&mut page, data, &history_html)?;
+    let counts = map_section(&mut page, cell, &map, &plans);
+    failures_section(&mut page, cell, data, &map, plans.demo.as_ref());
+    let Body { html: body, figures, failure_figures } = page;
+    let Plans { plan, first_plan, plan_expected, first_plan_expected, demo, why } = plans;
+
+    let html = format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"/><meta name=\"viewport\" \
+         content=\"width=device-width, initial-scale=1\"/><title>twinplan report: {}</title><style>{STYLE}</style>\
+         </head><body>{body}</body></html>\n",
+        esc(&cell.name)
+    );
+    let summary = Summary {
+        cell: cell.name.clone(),
+        figures,
+        failure_figures,
+        infeasible_pairs: infeasible - transit_failures,
+        transit_failures,
+        states: counts.states,
+        feasible_pairs: counts.feasible_pairs,
+        dead_ends: counts.dead_ends,
+        map_picture: counts.picture,
+        plan_steps_in_map: counts.plan_steps,
+        demonstrated_steps_in_map: counts.demonstrated_steps,
+        map_limits: counts.limited.clone(),
+        physical_episodes: data.phase2.len(),
+        plan: plan.as_deref().map(names).unwrap_or_default(),
+        plan_expected_time_s: plan_expected,
+        plan_lower_bound_s: data.phase2.last().and_then(|l| l.plan_lower_bound_s),
+        plan_gap_pct: data.phase2.last().and_then(Phase2Line::plan_gap_pct),
+        plan_proven: data.phase2.last().is_some_and(|l| l.plan_proven),
+        first_plan: first_plan.as_deref().map(names).unwrap_or_default(),
+        first_plan_expected_time_s: first_plan_expected,
+        demonstrated_expected_time_s: rows.first().map(Row::total),
+        demonstrated_estimated_steps: rows.first().map_or(0, Row::estimated),
+        flag_changes,
+        robot_failures,
+        demonstrated_feasible: demo.is_none(),
+        demonstrated_first_failure: demo.as_ref().map(|d| d.index),
+        demonstrated_why: why,
+        simulation_errors: simulation_errors(cell, data),
+    };
+    Ok(Page { html, summary })
+}
+
+/// The page as it is written: its HTML so far and how many figures it holds.
+#[derive(Default)]
+struct Body {
+    html: String,
+    figures: usize,
+    failure_figures: usize,
+}
+
+impl Body {
+    /// One `<figure data-figure="KIND">` holding one SVG, counted (a failure's among the failure figures too).
+    fn figure(&mut self, kind: &str, id: &str, extra: &str, svg: &str, caption: &str) {
+        self.figures += 1;
+        if kind == "failure" {
+            self.failure_figures += 1;
+        }
         let _ = write!(
-            body,
+            self.html,
             "<figure id=\"{id}\" data-figure=\"{kind}\"{extra}>{svg}<figcaption>{caption}</figcaption></figure>"
         );
-    };
+    }
+}
 
-    // The header: what this run is and what it found.
+/// The run's plans and their expected times, and where and why the demonstrated order fails: what every section
+/// of the page reads.
+struct Plans {
+    plan: Option<Vec<PartId>>,
+    first_plan: Option<Vec<PartId>>,
+    plan_expected: Option<f64>,
+    first_plan_expected: Option<f64>,
+    demo: Option<DemonstratedFailure>,
+    why: Option<String>,
+}
+
+/// What the page's head read that the summary says too.
+struct Header {
+    infeasible: usize,
+    transit_failures: usize,
+    history_html: String,
+    flag_changes: Vec<FlagChangeKeys>,
+    robot_failures: Vec<RobotFailureKeys>,
+}
+
+/// The page's head: what this run is and what it found, as a table of facts; the robot's history, drawn further
+/// down, and the flags and failures the summary lists come from the same reading.
+fn header(page: &mut Body, cell: &Cell, data: &RunData, plans: &Plans) -> Header {
+    let Plans { plan, first_plan, plan_expected, first_plan_expected, demo, why } = plans;
+    let names = |order: &[PartId]| order.iter().map(|k| cell.part(*k).name.clone()).collect::<Vec<_>>();
     let _ = write!(
-        body,
+        page.html,
         "<h1>twinplan report: {}</h1><p class=\"note\">{} \u{b7} cell fingerprint {} \u{b7} data folder <code>{}</code> \
          \u{b7} {} journal records</p><table>",
         esc(&cell.name),
@@ -480,9 +565,9 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
         data.records
     );
     let mut fact = |k: &str, v: String| {
-        let _ = write!(body, "<tr><th>{}</th><td>{v}</td></tr>", esc(k));
+        let _ = write!(page.html, "<tr><th>{}</th><td>{v}</td></tr>", esc(k));
     };
-    let demo_text = match (&demo, &why) {
+    let demo_text = match (demo, why) {
         (Some(d), Some(w)) => {
             format!("<span class=\"bad\">fails at step {} with {} parts in ({})</span>", d.index + 1, d.index, esc(w))
         }
@@ -497,7 +582,7 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
         )
     };
     match &plan {
-        Some(p) => fact("learned plan", timed(p, plan_expected)),
+        Some(p) => fact("learned plan", timed(p, *plan_expected)),
         None => fact("learned plan", "none yet: the data folder has no physical episode".into()),
     }
     let last = data.phase2.last();
@@ -517,10 +602,10 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
         _ if plan.is_some() => fact("its proof", "none: this planner proves no bound".into()),
         _ => {}
     }
-    if let (Some(first), Some(last)) = (&first_plan, &plan)
+    if let (Some(first), Some(last)) = (first_plan, plan)
         && first != last
     {
-        fact("first episode's plan", timed(first, first_plan_expected));
+        fact("first episode's plan", timed(first, *first_plan_expected));
     }
     let infeasible = data.answers.iter().filter(|a| !a.outcome.is_success()).count();
     let transit_failures =
@@ -565,25 +650,30 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
             flag_changes.iter().filter(|f| f.change == "cleared").count(),
         ),
     );
-    body.push_str("</table>");
+    page.html.push_str("</table>");
+    Header { infeasible, transit_failures, history_html, flag_changes, robot_failures }
+}
 
-    // The plan against the demonstrated order.
-    body.push_str("<h2 id=\"plan\">The demonstrated order against the learned plan</h2>");
+/// The demonstrated order against the learned plan as timelines, and the picture of why the demonstrated order
+/// fails; the rows, for the summary's figures of the demonstrated order.
+fn plan_section(page: &mut Body, cell: &Cell, timings: &planner::TimingCache, plans: &Plans) -> Vec<Row> {
+    let Plans { plan, first_plan, demo, .. } = plans;
+    page.html.push_str("<h2 id=\"plan\">The demonstrated order against the learned plan</h2>");
     let mut rows = vec![row(
         cell,
         "demonstrated",
         &cell.demonstrated_order,
-        &timings,
+        timings,
         demo.as_ref().map(|d| d.index),
         demo.as_ref().map(|d| format!("\u{2715} step {}: {} ({})", d.index + 1, d.evidence.message, d.outcome)),
     )];
-    if let (Some(first), Some(last)) = (&first_plan, &plan)
+    if let (Some(first), Some(last)) = (first_plan, plan)
         && first != last
     {
-        rows.push(row(cell, "first episode's plan", first, &timings, None, None));
+        rows.push(row(cell, "first episode's plan", first, timings, None, None));
     }
     if let Some(p) = &plan {
-        rows.push(row(cell, "learned plan", p, &timings, None, None));
+        rows.push(row(cell, "learned plan", p, timings, None, None));
     }
     let mut timeline_caption = String::from(
         "Each order as a timeline of its skills. A bar is as long as the skill's expected time in that step (after \
@@ -606,7 +696,7 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
             100.0 * (measured_sum / nominal_sum - 1.0)
         );
     }
-    figure(&mut body, "timeline", "fig-timeline", "", &timeline::render(cell, &rows), &esc(&timeline_caption));
+    page.figure("timeline", "fig-timeline", "", &timeline::render(cell, &rows), &esc(&timeline_caption));
     if let Some(d) = &demo {
         let source = if d.journalled { "as the journal recorded it" } else { "evaluated now by the twin" };
         let caption = format!(
@@ -616,7 +706,6 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
             esc(&d.evidence.message)
         );
         let svg = scene::render(cell, &d.query, d.outcome, &d.evidence, "fig-demonstrated", 600.0);
-        failure_figures += 1;
         let skill = cell.part(d.query.skill()).name.clone();
         let overlap = pair_overlaps_from_above(cell, &d.query, &d.evidence);
         let extra = format!(
@@ -625,25 +714,32 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
             d.query.state().0,
             overlap.map_or(String::new(), |o| format!(" data-pair-overlaps-top=\"{o}\""))
         );
-        figure(&mut body, "failure", "fig-demonstrated", &extra, &svg, &caption);
+        page.figure("failure", "fig-demonstrated", &extra, &svg, &caption);
     }
+    rows
+}
 
-    // Learning.
-    body.push_str("<h2 id=\"learning\">Learning</h2><div class=\"grid\">");
+/// The learning curves and the robot's history.
+fn learning_section(page: &mut Body, data: &RunData, history_html: &str) -> Result<(), ReportError> {
+    page.html.push_str("<h2 id=\"learning\">Learning</h2><div class=\"grid\">");
     for (name, svg, caption) in curves::render(data)? {
-        figure(&mut body, "curve", &format!("fig-curve-{name}"), "", &svg, &esc(&caption));
+        page.figure("curve", &format!("fig-curve-{name}"), "", &svg, &esc(&caption));
     }
-    body.push_str("</div>");
-    body.push_str(&history_html);
+    page.html.push_str("</div>");
+    page.html.push_str(history_html);
+    Ok(())
+}
 
-    // The map.
-    body.push_str("<h2 id=\"map\">The feasibility map</h2>");
+/// The feasibility map of the twin's keys with `feasibility`'s figures, and each skill's rule in words.
+fn map_section(page: &mut Body, cell: &Cell, map: &KeyMap, plans: &Plans) -> map::MapFigures {
+    let Plans { plan, demo, .. } = plans;
+    page.html.push_str("<h2 id=\"map\">The feasibility map</h2>");
     let orders = map::Orders {
         plan: plan.as_deref(),
         demonstrated: &cell.demonstrated_order,
         fails_at: demo.as_ref().map(|d| d.index),
     };
-    let (map_svg, counts) = map::render(cell, &map, orders);
+    let (map_svg, counts) = map::render(cell, map, orders);
     let count = |n: Option<u128>| n.map_or("(beyond the map's limits)".to_string(), |n| n.to_string());
     let mut map_caption = format!(
         "{} states reachable from the empty one through skills whose keys the twin passes, {} feasible (state, \
@@ -693,20 +789,23 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
         counts.plan_steps.map_or(String::new(), |n| n.to_string()),
         counts.demonstrated_steps
     );
-    figure(&mut body, "map", "fig-map", &map_extra, &map_svg, &esc(&map_caption));
-    rules(&mut body, cell, &map);
+    page.figure("map", "fig-map", &map_extra, &map_svg, &esc(&map_caption));
+    rules(&mut page.html, cell, map);
+    counts
+}
 
-    // Every infeasible pair.
-    body.push_str("<h2 id=\"failures\">Why skills fail: every infeasible pair</h2>");
+/// Every infeasible pair the journal holds: a table by skill, then one picture per skill and cause.
+fn failures_section(page: &mut Body, cell: &Cell, data: &RunData, map: &KeyMap, demo: Option<&DemonstratedFailure>) {
+    page.html.push_str("<h2 id=\"failures\">Why skills fail: every infeasible pair</h2>");
     let failures: Vec<&data::Answer> = data.answers.iter().filter(|a| !a.outcome.is_success()).collect();
     let mut by_skill: BTreeMap<PartId, Vec<&data::Answer>> = BTreeMap::new();
     for a in &failures {
         by_skill.entry(a.query.skill()).or_default().push(a);
     }
     if failures.is_empty() {
-        body.push_str("<p>The journal records no infeasible pair.</p>");
+        page.html.push_str("<p>The journal records no infeasible pair.</p>");
     } else {
-        body.push_str(
+        page.html.push_str(
             "<p>Each picture is the twin's scene at the moment it stopped: parts in place at their goals, waiting \
              parts where they wait, the gripper and the part it carries at the recorded poses. The colliding pair is \
              outlined in red; dashed is where the failing motion was going (the end of its segment, or the part's \
@@ -727,7 +826,7 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
             let causes: Vec<String> =
                 by_cause(list).into_iter().map(|(c, answers)| format!("{}\u{d7} {}", answers.len(), esc(&c))).collect();
             let _ = write!(
-                body,
+                page.html,
                 "<tr><td><a href=\"#skill-{}\">{}</a></td><td>{} states</td><td>{}</td><td>{}</td></tr>",
                 k.0,
                 esc(&cell.part(*k).name),
@@ -736,17 +835,17 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
                 causes.join("; ")
             );
         }
-        body.push_str("</table>");
+        page.html.push_str("</table>");
     }
     // One picture per skill and cause (the same pair touching the same way looks alike in every state it happens
     // in), the states it happens in listed beside it, each group collapsed: a cell of many parts fails in many
     // states, and a picture per state made the page megabytes long without showing more.
-    let shown = demo.as_ref().filter(|d| d.journalled).map(|d| d.query);
+    let shown = demo.filter(|d| d.journalled).map(|d| d.query);
     for (k, list) in &by_skill {
-        let _ = write!(body, "<h3 id=\"skill-{}\">{}</h3>", k.0, esc(&cell.part(*k).name));
+        let _ = write!(page.html, "<h3 id=\"skill-{}\">{}</h3>", k.0, esc(&cell.part(*k).name));
         for (g, (cause, answers)) in by_cause(list).into_iter().enumerate() {
             let _ = write!(
-                body,
+                page.html,
                 "<details data-group=\"{}\"><summary>{} in {} state{}</summary>",
                 esc(&cause),
                 esc(&cause),
@@ -770,62 +869,23 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
                         if matches!(a.query, EvalQuery::Transit { .. }) { "transit" } else { "skill" },
                         answers.len()
                     );
-                    failure_figures += 1;
-                    figure(&mut body, "failure", &id, &extra, &svg, &caption);
+                    page.figure("failure", &id, &extra, &svg, &caption);
                 }
                 None => {
                     let _ = write!(
-                        body,
+                        page.html,
                         "<p class=\"note\">The demonstrated order's failure, <a href=\"#fig-demonstrated\">drawn \
                          above</a>.</p>"
                     );
                 }
             }
-            body.push_str("<ul class=\"states\">");
+            page.html.push_str("<ul class=\"states\">");
             for a in &answers {
-                let _ = write!(body, "<li>{}</li>", esc(&query_words(cell, &a.query)));
+                let _ = write!(page.html, "<li>{}</li>", esc(&query_words(cell, &a.query)));
             }
-            body.push_str("</ul></details>");
+            page.html.push_str("</ul></details>");
         }
     }
-
-    let html = format!(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"/><meta name=\"viewport\" \
-         content=\"width=device-width, initial-scale=1\"/><title>twinplan report: {}</title><style>{STYLE}</style>\
-         </head><body>{body}</body></html>\n",
-        esc(&cell.name)
-    );
-    let summary = Summary {
-        cell: cell.name.clone(),
-        figures,
-        failure_figures,
-        infeasible_pairs: infeasible - transit_failures,
-        transit_failures,
-        states: counts.states,
-        feasible_pairs: counts.feasible_pairs,
-        dead_ends: counts.dead_ends,
-        map_picture: counts.picture,
-        plan_steps_in_map: counts.plan_steps,
-        demonstrated_steps_in_map: counts.demonstrated_steps,
-        map_limits: counts.limited.clone(),
-        physical_episodes: data.phase2.len(),
-        plan: plan.as_deref().map(names).unwrap_or_default(),
-        plan_expected_time_s: plan_expected,
-        plan_lower_bound_s: data.phase2.last().and_then(|l| l.plan_lower_bound_s),
-        plan_gap_pct: data.phase2.last().and_then(Phase2Line::plan_gap_pct),
-        plan_proven: data.phase2.last().is_some_and(|l| l.plan_proven),
-        first_plan: first_plan.as_deref().map(names).unwrap_or_default(),
-        first_plan_expected_time_s: first_plan_expected,
-        demonstrated_expected_time_s: rows.first().map(Row::total),
-        demonstrated_estimated_steps: rows.first().map_or(0, Row::estimated),
-        flag_changes,
-        robot_failures,
-        demonstrated_feasible: demo.is_none(),
-        demonstrated_first_failure: demo.as_ref().map(|d| d.index),
-        demonstrated_why: why,
-        simulation_errors: simulation_errors(cell, data),
-    };
-    Ok(Page { html, summary })
 }
 
 #[cfg(test)]
