@@ -144,39 +144,96 @@ const DEMO_MARK: &str =
     "<line x1=\"0\" y1=\"0\" x2=\"30\" y2=\"0\" stroke=\"#e76f51\" stroke-width=\"3\" stroke-dasharray=\"7 4\"/>";
 
 /// The map state by state; with how many steps of the plan and of the demonstrated order it follows.
+/// Where each state of the picture stands: columns by how many parts are in, rows spread over the tallest column.
+struct StateLayout {
+    columns: Vec<Vec<AssemblyState>>,
+    at: BTreeMap<AssemblyState, (f64, f64)>,
+    /// The height of a row, a state's radius, the height of the columns and the gap between them.
+    row: f64,
+    radius: f64,
+    body: f64,
+    gap: f64,
+}
+
+impl StateLayout {
+    fn of(cell: &Cell, states: &[MapState], by_state: &BTreeMap<AssemblyState, MapState>) -> StateLayout {
+        let layers = cell.part_count() + 1;
+        let mut columns: Vec<Vec<AssemblyState>> = vec![Vec::new(); layers];
+        for s in states {
+            if let Some(c) = columns.get_mut(s.state.count() as usize) {
+                c.push(s.state);
+            }
+        }
+        order_columns(&mut columns, by_state);
+        let tallest = columns.iter().map(Vec::len).max().unwrap_or(1).max(1) as f64;
+        let row = if tallest <= 24.0 { 24.0 } else { (640.0 / tallest).max(10.0) };
+        let radius = (row / 4.4).clamp(3.0, 5.5);
+        let body = (tallest * row).max(200.0);
+        let gap = (WIDTH - 140.0) / (layers.max(2) - 1) as f64;
+        let mut layout = StateLayout { columns: Vec::new(), at: BTreeMap::new(), row, radius, body, gap };
+        for (l, col) in columns.iter().enumerate() {
+            let n = col.len().max(1) as f64;
+            for (i, s) in col.iter().enumerate() {
+                let x = layout.column_x(l);
+                layout.at.insert(*s, (x, TOP + (i as f64 + 0.5) * body / n));
+            }
+        }
+        layout.columns = columns;
+        layout
+    }
+
+    fn column_x(&self, l: usize) -> f64 {
+        70.0 + l as f64 * self.gap
+    }
+}
+
 fn states_picture(cell: &Cell, states: &[MapState], orders: Orders<'_>) -> (String, Option<usize>, usize) {
-    let full = AssemblyState::full(cell.part_count());
     let by_state: BTreeMap<AssemblyState, MapState> = states.iter().map(|s| (s.state, *s)).collect();
-    let layers = cell.part_count() + 1;
-    let mut columns: Vec<Vec<AssemblyState>> = vec![Vec::new(); layers];
-    for s in states {
-        if let Some(c) = columns.get_mut(s.state.count() as usize) {
-            c.push(s.state);
-        }
-    }
-    order_columns(&mut columns, &by_state);
-    let tallest = columns.iter().map(Vec::len).max().unwrap_or(1).max(1) as f64;
-    let row = if tallest <= 24.0 { 24.0 } else { (640.0 / tallest).max(10.0) };
-    let radius = (row / 4.4).clamp(3.0, 5.5);
-    let body = (tallest * row).max(200.0);
-    let gap = (WIDTH - 140.0) / (layers.max(2) - 1) as f64;
-    let col_x = |l: usize| 70.0 + l as f64 * gap;
-    let mut at: BTreeMap<AssemblyState, (f64, f64)> = BTreeMap::new();
-    for (l, col) in columns.iter().enumerate() {
-        let n = col.len().max(1) as f64;
-        for (i, s) in col.iter().enumerate() {
-            at.insert(*s, (col_x(l), TOP + (i as f64 + 0.5) * body / n));
-        }
-    }
+    let layout = StateLayout::of(cell, states, &by_state);
+    let body = layout.body;
+    let mut out = column_headers(&layout);
+    out.push_str(&state_edges(cell, states, &by_state, &layout));
+    let (plan_steps, demo_steps) = order_paths(&mut out, cell, orders, &by_state, &layout);
+    out.push_str(&state_circles(cell, states, &layout));
+    let (colours, colours_h) = legend(cell, TOP + body + 26.0, WIDTH);
+    out.push_str(&colours);
+    let y = TOP + body + 26.0 + colours_h + 8.0;
+    out.push_str(&key_line(
+        y,
+        &[
+            (PLAN_MARK, "learned plan"),
+            (DEMO_MARK, "demonstrated order (\u{2715}: the step that fails)"),
+            ("<circle cx=\"15\" cy=\"0\" r=\"5.5\" fill=\"#bbb\" stroke=\"#777\"/>", "dead end"),
+            ("<circle cx=\"15\" cy=\"0\" r=\"5.5\" fill=\"#2a9d8f\" stroke=\"#1b5e55\"/>", "complete"),
+            (
+                "<text x=\"12\" y=\"4\" fill=\"#d00000\">n</text>",
+                "skills that fail in that state (hover a state for its parts)",
+            ),
+        ],
+    ));
+    let height = y + 22.0;
+    let svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"map\" data-picture=\"states\" data-states=\"{}\" \
+         width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"12\">{out}</svg>",
+        states.len(),
+        w = px(WIDTH),
+        h = px(height)
+    );
+    (svg, plan_steps, demo_steps)
+}
+
+/// Each column's header: how many parts are in its states.
+fn column_headers(layout: &StateLayout) -> String {
+    let layers = layout.columns.len();
     let mut out = String::new();
-    for (l, column) in columns.iter().enumerate() {
+    for (l, column) in layout.columns.iter().enumerate() {
         let label = match l {
             0 => "empty".to_string(),
             l if l + 1 == layers => format!("{l} (complete)"),
             l => format!("{l} in"),
         };
         // The last column's header ends at the figure's edge, clear of the one before it.
-        let (x, anchor) = if l + 1 == layers { (WIDTH - 8.0, "end") } else { (col_x(l), "middle") };
+        let (x, anchor) = if l + 1 == layers { (WIDTH - 8.0, "end") } else { (layout.column_x(l), "middle") };
         let _ = write!(
             out,
             "<text x=\"{}\" y=\"20\" text-anchor=\"{anchor}\" fill=\"#555\" data-column=\"{l}\" \
@@ -185,6 +242,18 @@ fn states_picture(cell: &Cell, states: &[MapState], orders: Orders<'_>) -> (Stri
             column.len()
         );
     }
+    out
+}
+
+/// A line for every skill that succeeds, from its state to the next, faint where it leads to a dead end.
+fn state_edges(
+    cell: &Cell,
+    states: &[MapState],
+    by_state: &BTreeMap<AssemblyState, MapState>,
+    layout: &StateLayout,
+) -> String {
+    let at = &layout.at;
+    let mut out = String::new();
     out.push_str("<g data-layer=\"edges\">");
     for s in states {
         for k in s.successes.parts() {
@@ -206,10 +275,22 @@ fn states_picture(cell: &Cell, states: &[MapState], orders: Orders<'_>) -> (Stri
         }
     }
     out.push_str("</g>");
+    out
+}
+
+/// The demonstrated order's path to where it fails and the learned plan's; how many steps of each the map holds.
+fn order_paths(
+    out: &mut String,
+    cell: &Cell,
+    orders: Orders<'_>,
+    by_state: &BTreeMap<AssemblyState, MapState>,
+    layout: &StateLayout,
+) -> (Option<usize>, usize) {
+    let (at, gap) = (&layout.at, layout.gap);
     // An order's path: from the empty state while each skill succeeds in the map.
     let walk = |order: &[PartId], upto: usize| -> Vec<(f64, f64)> {
         let mut s = AssemblyState::EMPTY;
-        let mut pts = vec![at.get(&s).copied().unwrap_or((col_x(0), TOP))];
+        let mut pts = vec![at.get(&s).copied().unwrap_or((layout.column_x(0), TOP))];
         for &k in order.iter().take(upto) {
             let Some(&p) = by_state.get(&s).filter(|m| m.successes.contains(k)).and_then(|_| at.get(&s.with(k))) else {
                 break;
@@ -262,6 +343,14 @@ fn states_picture(cell: &Cell, states: &[MapState], orders: Orders<'_>) -> (Stri
             poly(&pts).join(" ")
         );
     }
+    (plan_steps, demo_steps)
+}
+
+/// Every state as a circle: dead ends grey, the complete assembly green, with how many skills fail there.
+fn state_circles(cell: &Cell, states: &[MapState], layout: &StateLayout) -> String {
+    let full = AssemblyState::full(cell.part_count());
+    let (at, row, radius) = (&layout.at, layout.row, layout.radius);
+    let mut out = String::new();
     out.push_str("<g data-layer=\"states\">");
     for s in states {
         let Some(&(x, y)) = at.get(&s.state) else { continue };
@@ -307,31 +396,7 @@ fn states_picture(cell: &Cell, states: &[MapState], orders: Orders<'_>) -> (Stri
         }
     }
     out.push_str("</g>");
-    let (colours, colours_h) = legend(cell, TOP + body + 26.0, WIDTH);
-    out.push_str(&colours);
-    let y = TOP + body + 26.0 + colours_h + 8.0;
-    out.push_str(&key_line(
-        y,
-        &[
-            (PLAN_MARK, "learned plan"),
-            (DEMO_MARK, "demonstrated order (\u{2715}: the step that fails)"),
-            ("<circle cx=\"15\" cy=\"0\" r=\"5.5\" fill=\"#bbb\" stroke=\"#777\"/>", "dead end"),
-            ("<circle cx=\"15\" cy=\"0\" r=\"5.5\" fill=\"#2a9d8f\" stroke=\"#1b5e55\"/>", "complete"),
-            (
-                "<text x=\"12\" y=\"4\" fill=\"#d00000\">n</text>",
-                "skills that fail in that state (hover a state for its parts)",
-            ),
-        ],
-    ));
-    let height = y + 22.0;
-    let svg = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"map\" data-picture=\"states\" data-states=\"{}\" \
-         width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"12\">{out}</svg>",
-        states.len(),
-        w = px(WIDTH),
-        h = px(height)
-    );
-    (svg, plan_steps, demo_steps)
+    out
 }
 
 /// Orders each column by the mean position of its neighbours in the columns before and after (a few sweeps of
