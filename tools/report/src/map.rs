@@ -483,13 +483,9 @@ enum Why {
     Blocks,
 }
 
-/// The rules as a precedence picture: the parts along the learned plan (or an order the rules allow), each row
-/// one step deeper in the chains of "before"; the rules' arrows, the plan through them and the demonstrated
-/// order's failure.
-fn precedence_picture(cell: &Cell, rules: &[(PartId, Rule)], orders: Orders<'_>) -> (String, Option<usize>, usize) {
-    let n = cell.part_count();
-    let by_skill: BTreeMap<PartId, Rule> = rules.iter().cloned().collect();
-    // Every "a before b", with why; a pair both needed and blocking is drawn once, as needed (the plainer reading).
+/// Every "a before b" the skills' rules say, with why; a pair both needed and blocking is drawn once, as needed
+/// (the plainer reading).
+fn precedences(n: usize, rules: &[(PartId, Rule)]) -> BTreeMap<(PartId, PartId), Why> {
     let mut before: BTreeMap<(PartId, PartId), Why> = BTreeMap::new();
     for (skill, rule) in rules {
         if let Rule::Succeeds { needs, blocked_by, .. } = rule {
@@ -501,35 +497,67 @@ fn precedence_picture(cell: &Cell, rules: &[(PartId, Rule)], orders: Orders<'_>)
             }
         }
     }
-    // Left to right: the learned plan when it holds every part, else an order the arrows allow.
-    let along: Vec<PartId> = match orders.plan {
-        Some(plan) if plan.len() == n && plan.iter().collect::<BTreeSet<_>>().len() == n => plan.to_vec(),
-        _ => topological(cell, &before),
-    };
-    let position: BTreeMap<PartId, usize> = along.iter().enumerate().map(|(i, k)| (*k, i)).collect();
-    // Depth: the longest chain of arrows into a part, over the arrows that point right.
-    let mut depth = vec![0usize; n];
-    for &b in &along {
-        let d = before
-            .keys()
-            .filter(|(a, t)| *t == b && position.get(a) < position.get(&b))
-            .map(|(a, _)| depth[a.index()] + 1)
-            .max()
-            .unwrap_or(0);
-        depth[b.index()] = d;
-    }
-    // Drawn arrows: those no longer chain implies (the transitive reduction), over parts in order along.
-    let mut reach = vec![0u64; n];
-    for &a in along.iter().rev() {
-        for (_, b) in before.keys().filter(|(x, b)| *x == a && position.get(b) > position.get(&a)) {
-            reach[a.index()] |= (1u64 << b.0) | reach[b.index()];
+    before
+}
+
+/// Where the precedence picture puts each part: along the x axis, at a depth, and which arrows a longer chain
+/// already implies.
+struct PrecedenceLayout {
+    /// Left to right: the learned plan when it holds every part, else an order the arrows allow.
+    along: Vec<PartId>,
+    position: BTreeMap<PartId, usize>,
+    /// The longest chain of arrows into a part, over the arrows that point right.
+    depth: Vec<usize>,
+    /// The parts each part reaches by arrows that point right, as bits.
+    reach: Vec<u64>,
+}
+
+impl PrecedenceLayout {
+    fn of(cell: &Cell, orders: Orders<'_>, before: &BTreeMap<(PartId, PartId), Why>) -> PrecedenceLayout {
+        let n = cell.part_count();
+        let along: Vec<PartId> = match orders.plan {
+            Some(plan) if plan.len() == n && plan.iter().collect::<BTreeSet<_>>().len() == n => plan.to_vec(),
+            _ => topological(cell, before),
+        };
+        let position: BTreeMap<PartId, usize> = along.iter().enumerate().map(|(i, k)| (*k, i)).collect();
+        let mut depth = vec![0usize; n];
+        for &b in &along {
+            let d = before
+                .keys()
+                .filter(|(a, t)| *t == b && position.get(a) < position.get(&b))
+                .map(|(a, _)| depth[a.index()] + 1)
+                .max()
+                .unwrap_or(0);
+            depth[b.index()] = d;
         }
+        let mut reach = vec![0u64; n];
+        for &a in along.iter().rev() {
+            for (_, b) in before.keys().filter(|(x, b)| *x == a && position.get(b) > position.get(&a)) {
+                reach[a.index()] |= (1u64 << b.0) | reach[b.index()];
+            }
+        }
+        PrecedenceLayout { along, position, depth, reach }
     }
-    let implied = |a: PartId, b: PartId| {
+
+    /// Whether a longer chain implies "a before b": the arrow is not drawn (the transitive reduction).
+    fn implied(&self, before: &BTreeMap<(PartId, PartId), Why>, a: PartId, b: PartId) -> bool {
+        let position = &self.position;
         before.keys().any(|(x, c)| {
-            *x == a && *c != b && position.get(c) > position.get(&a) && reach[c.index()] & (1u64 << b.0) != 0
+            *x == a && *c != b && position.get(c) > position.get(&a) && self.reach[c.index()] & (1u64 << b.0) != 0
         })
-    };
+    }
+}
+
+/// The rules as a precedence picture: the parts along the learned plan (or an order the rules allow), each row
+/// one step deeper in the chains of "before"; the rules' arrows, the plan through them and the demonstrated
+/// order's failure.
+fn precedence_picture(cell: &Cell, rules: &[(PartId, Rule)], orders: Orders<'_>) -> (String, Option<usize>, usize) {
+    let n = cell.part_count();
+    let by_skill: BTreeMap<PartId, Rule> = rules.iter().cloned().collect();
+    let before = precedences(n, rules);
+    let layout = PrecedenceLayout::of(cell, orders, &before);
+    let implied = |a: PartId, b: PartId| layout.implied(&before, a, b);
+    let (along, position, depth) = (&layout.along, &layout.position, &layout.depth);
     let levels = depth.iter().copied().max().unwrap_or(0) + 1;
     let step = (1200.0 / n.max(1) as f64).clamp(18.0, 60.0);
     let left = 30.0;
@@ -610,7 +638,7 @@ fn precedence_picture(cell: &Cell, rules: &[(PartId, Rule)], orders: Orders<'_>)
     let demo_index: BTreeMap<PartId, usize> = orders.demonstrated.iter().enumerate().map(|(i, k)| (*k, i)).collect();
     out.push_str("<g data-layer=\"parts\">");
     let longest = cell.parts.iter().map(|p| text_width(&p.name, 11.0)).fold(0.0, f64::max);
-    for &k in &along {
+    for &k in along {
         let (x, y) = (x_of(k), y_of(k));
         let colour = skill_colour(k);
         let rule =
