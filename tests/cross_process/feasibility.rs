@@ -1,4 +1,5 @@
-//! `twinplan feasibility`: the Cranfield cell proved by physics (issue: the feasibility map).
+//! `twinplan feasibility`: the Cranfield cell proved by physics: the relations its map shows, how the safe grasp
+//! changes them, its transits, and a map with no complete sequence.
 
 use twinplan_tests::{cell, run};
 

@@ -1,5 +1,5 @@
 //! `twinplan planner` with `twinplan sim` processes: phase 1 over iceoryx2, through kills and restarts, with a
-//! journal that loses nothing and records nothing twice (issue: the process set, part 1).
+//! journal that loses nothing and records nothing twice.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

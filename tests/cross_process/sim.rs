@@ -1,4 +1,4 @@
-//! `twinplan sim`: the twin as a process, over iceoryx2 (issue: the process set, part 1).
+//! `twinplan sim`: the twin as a process, over iceoryx2: it answers, refuses what it must, and stops on SIGTERM.
 
 use std::time::Duration;
 

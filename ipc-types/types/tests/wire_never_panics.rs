@@ -1192,7 +1192,8 @@ proptest! {
     }
 }
 
-/// The examples of the issue, one by one, with the error each must give.
+/// Each kind of bad field, one example each (an unknown code, a part out of range, a state beyond the cell's
+/// parts, a number that is not finite, bytes that are not text), with the error it must give.
 #[test]
 fn the_named_refusals() {
     const PARTS: usize = 9;
