@@ -334,7 +334,9 @@ mod tests {
     use num_bigint::BigUint;
     use twin_sim::Twin;
 
-    use super::super::structured::tests::{before_masks, check_map, closed_states, linear_extensions, load};
+    use super::super::structured::tests::{
+        before_masks, check_map, closed_states, linear_extensions, load, moves_fit_in_a_segment,
+    };
     use super::*;
 
     /// The closed states of a bridged row by the transfer over its posts, as the module's documentation says.
@@ -373,18 +375,7 @@ mod tests {
                             );
                         }
                     }
-                    let ends: Vec<_> =
-                        cell.skills.iter().flat_map(|k| [k.waypoints.first(), k.waypoints.last()]).flatten().collect();
-                    let longest = ends
-                        .iter()
-                        .flat_map(|a| {
-                            ends.iter().map(move |b| (a.pose.translation.vector - b.pose.translation.vector).norm())
-                        })
-                        .fold(0.0, f64::max);
-                    let robot = &cell.robot;
-                    let profile =
-                        ipc_types::trajectory::Trapezoid::new(longest, robot.transit_speed, robot.transit_acceleration);
-                    assert!(profile.duration() < cell.limits.segment_time, "{}: {longest:.2} m", cell.name);
+                    moves_fit_in_a_segment(&cell);
                 }
             }
         }

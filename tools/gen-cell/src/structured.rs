@@ -625,21 +625,23 @@ pub(super) mod tests {
                         );
                     }
                 }
-                // Every move between two skills is within the cell's time limit for one segment.
-                let starts: Vec<_> =
-                    cell.skills.iter().flat_map(|k| [k.waypoints.first(), k.waypoints.last()]).flatten().collect();
-                let longest = starts
-                    .iter()
-                    .flat_map(|a| {
-                        starts.iter().map(move |b| (a.pose.translation.vector - b.pose.translation.vector).norm())
-                    })
-                    .fold(0.0, f64::max);
-                let robot = &cell.robot;
-                let profile =
-                    ipc_types::trajectory::Trapezoid::new(longest, robot.transit_speed, robot.transit_acceleration);
-                assert!(profile.duration() < cell.limits.segment_time, "{}: {longest:.2} m", cell.name);
+                moves_fit_in_a_segment(&cell);
             }
         }
+    }
+
+    /// Every move between two skills (from any skill's first or last waypoint to any other's) is within the
+    /// cell's time limit for one segment.
+    pub(in super::super) fn moves_fit_in_a_segment(cell: &Cell) {
+        let ends: Vec<_> =
+            cell.skills.iter().flat_map(|k| [k.waypoints.first(), k.waypoints.last()]).flatten().collect();
+        let longest = ends
+            .iter()
+            .flat_map(|a| ends.iter().map(move |b| (a.pose.translation.vector - b.pose.translation.vector).norm()))
+            .fold(0.0, f64::max);
+        let robot = &cell.robot;
+        let profile = ipc_types::trajectory::Trapezoid::new(longest, robot.transit_speed, robot.transit_acceleration);
+        assert!(profile.duration() < cell.limits.segment_time, "{}: {longest:.2} m", cell.name);
     }
 
     /// The groups the twin's interaction sets find are the generator's structures, and the key map's exact count
