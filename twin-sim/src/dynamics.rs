@@ -12,8 +12,7 @@ use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::math::Pose3;
 use rapier3d_f64::prelude::{ColliderBuilder, FixedJointBuilder, PhysicsWorld, RigidBodyBuilder, SharedShape};
 
-use crate::evaluate::angle_error;
-use crate::geometry::pieces;
+use crate::geometry::{angle_error, pieces, vector_to_glam};
 use crate::motion::ToolPath;
 use crate::scene::Scene;
 
@@ -36,6 +35,11 @@ const REST_STEPS: u32 = 12;
 /// How far past its tolerances a part may stray while settling before it counts as gone: a part this far off its
 /// goal (a peg falling over, a plate tipping off its supports) does not come back, so simulating on is wasted.
 pub(crate) const GONE_FACTOR: f64 = 10.0;
+
+/// Added to the settling box when parts are chosen, beyond the part's own box checked at every step: rapier makes
+/// contacts a little before bodies touch (its prediction distance), so a part must be in the scene before it can
+/// be touched.
+pub(crate) const CONTACT_REACH: f64 = 0.01;
 
 /// Why the dynamics gave no placement.
 #[derive(Debug)]
@@ -68,7 +72,7 @@ pub(crate) fn insert_and_settle(
     let sim = &cell.simulation;
     let dt = 1.0 / sim.steps_per_second;
     let mut world = PhysicsWorld::new();
-    world.gravity = glam_vector(sim.gravity);
+    world.gravity = vector_to_glam(&sim.gravity);
     world.integration_parameters.dt = dt;
     world.integration_parameters.length_unit = sim.length_unit;
     world.integration_parameters.num_solver_iterations = sim.solver_iterations as usize;
@@ -82,7 +86,7 @@ pub(crate) fn insert_and_settle(
     // the box's parts (the interaction set's, or the full one) then gives rapier the same bodies in the same
     // order, and the same answer to the last bit (the fixed body's colliders change its mass properties, and with
     // them the rounding of every contact).
-    let reach = within.map(|b| b.loosened(crate::locality::CONTACT_REACH));
+    let reach = within.map(|b| b.loosened(CONTACT_REACH));
     for solid in scene.solids.iter().filter(|s| reach.is_none_or(|r| r.intersects(&s.aabb))) {
         let collider = ColliderBuilder::new(solid.shape.clone())
             .position(solid.pose)
@@ -158,10 +162,6 @@ pub(crate) fn insert_and_settle(
         speed,
         angular_speed,
     })
-}
-
-fn glam_vector(v: nalgebra::Vector3<f64>) -> rapier3d_f64::math::Vector {
-    rapier3d_f64::math::Vector::new(v.x, v.y, v.z)
 }
 
 fn check_finite(world: &PhysicsWorld, body: rapier3d_f64::prelude::RigidBodyHandle) -> Result<(), String> {

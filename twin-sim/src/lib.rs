@@ -14,6 +14,7 @@
 mod clearance;
 mod dynamics;
 mod evaluate;
+mod failure;
 pub mod feasibility;
 mod geometry;
 mod guard;
@@ -21,12 +22,17 @@ pub mod key_map;
 pub mod locality;
 mod motion;
 mod scene;
+mod shapes;
 mod sweep;
+mod transit;
+mod walk;
 
-pub use evaluate::{Clearance, Evaluation, Twin, TwinError};
+pub use clearance::Clearance;
+pub use evaluate::{Evaluation, Twin};
 pub use feasibility::{
     FeasibilityMap, MapSummary, NeverSucceeds, NoCompleteSequence, Transit, explore, explore_in_full_scene,
 };
 pub use guard::TIME_BOUND;
 pub use key_map::{KeyMap, explore_by_keys, explore_by_keys_from};
 pub use locality::Locality;
+pub use shapes::TwinError;
