@@ -195,6 +195,9 @@ pub(crate) struct PartFile {
     pub initial: PoseFile,
     pub goal: PoseFile,
     pub shape: ShapeFile,
+    /// Seconds after an assembly starts at which the part is in its kit (optional: 0, there from the start).
+    #[serde(default)]
+    pub available_at: f64,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

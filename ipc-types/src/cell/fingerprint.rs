@@ -4,6 +4,10 @@
 //! order, comments, whitespace or whether a rotation was written as roll-pitch-yaw or as a quaternion. Mesh
 //! contents are part of the encoding (their vertices, not their file names). Names, colours, descriptions and the
 //! demonstrated order change no outcome and are left out, so renaming a colour keeps every cached evaluation.
+//! A part's `available_at` is in neither: when a part arrives changes no simulated outcome (the twin judges physics,
+//! not supply) and no skill's execution time (the robot waits before the skill starts, and measured times exclude
+//! the wait), so a cell whose supply changes keeps every evaluation and every measured time; the plan's objective
+//! adds the waits from the cell itself.
 //!
 //! The evaluation cache is keyed by `cell`, the timing cache by `motion`: tightening a tolerance re-learns
 //! feasibility but keeps every measured time.

@@ -88,6 +88,9 @@ pub struct Part {
     pub initial: Pose,
     pub goal: Pose,
     pub shape: Shape,
+    /// Seconds after an assembly starts at which the part is in its kit (0: there from the start). Its skill
+    /// cannot start before then: the robot waits. Supply, not physics: in neither fingerprint.
+    pub available_at: f64,
 }
 
 #[derive(Debug, Clone)]

@@ -227,6 +227,7 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
             initial: c.pose(&path.key("initial"), &p.initial),
             goal: c.pose(&path.key("goal"), &p.goal),
             shape: c.shape(&path.key("shape"), &p.shape),
+            available_at: c.non_negative(&path.key("available_at"), p.available_at),
         });
     }
 

@@ -1,0 +1,102 @@
+//! A part's `available_at`: optional, 0 when absent; any value that is not a finite, non-negative number of
+//! seconds is refused, pointed at its file, line and field; and it changes neither fingerprint.
+
+use std::path::Path;
+
+use ipc_types::cell::builtin::CRANFIELD_TOML;
+use ipc_types::cell::{self, CellError, Embedded, LoadedCell};
+use proptest::prelude::*;
+
+const ORIGIN: &str = "supply.toml";
+const PART: &str = "pendulum";
+
+/// The reference cell with `available_at = value` right after the pendulum's name, and that line's number.
+fn with_arrival(value: &str) -> (String, usize) {
+    let anchor = format!("name = \"{PART}\"\n");
+    let Some(at) = CRANFIELD_TOML.find(&anchor) else { panic!("the reference cell has no {anchor:?}") };
+    let end = at + anchor.len();
+    let text = format!("{}available_at = {value}\n{}", &CRANFIELD_TOML[..end], &CRANFIELD_TOML[end..]);
+    let line = CRANFIELD_TOML[..end].matches('\n').count() + 1;
+    (text, line)
+}
+
+fn parse(text: &str) -> Result<LoadedCell, CellError> {
+    cell::parse(text, Path::new(ORIGIN), &Embedded(&[]))
+}
+
+fn reference() -> LoadedCell {
+    parse(CRANFIELD_TOML).unwrap_or_else(|e| panic!("the reference cell loads: {e}"))
+}
+
+fn field() -> String {
+    let loaded = reference();
+    let Some(index) = loaded.cell.part_id(PART) else { panic!("no {PART}") };
+    format!("parts[{}].available_at", index.index())
+}
+
+/// The one finding about the arrival: in the file, on its line, naming its field.
+fn refused(value: &str) -> Result<String, TestCaseError> {
+    let (text, line) = with_arrival(value);
+    match parse(&text) {
+        Ok(_) => Err(TestCaseError::fail(format!("available_at = {value} was accepted"))),
+        Err(CellError::Invalid { diagnostics }) => {
+            prop_assert_eq!(diagnostics.len(), 1, "{:?}", diagnostics);
+            let d = &diagnostics[0];
+            prop_assert_eq!(d.file.as_path(), Path::new(ORIGIN));
+            prop_assert_eq!(d.line, line, "{}", d);
+            let expected = field();
+            prop_assert_eq!(d.field.as_str(), expected.as_str(), "{}", d);
+            Ok(d.message.clone())
+        }
+        Err(e) => Err(TestCaseError::fail(format!("expected a finding, got {e}"))),
+    }
+}
+
+#[test]
+fn without_the_line_every_part_is_there_from_the_start_and_an_arrival_changes_no_fingerprint() {
+    let before = reference().cell;
+    assert!(before.parts.iter().all(|p| p.available_at == 0.0));
+    let (text, _) = with_arrival("50.0");
+    let late = parse(&text).unwrap_or_else(|e| panic!("{e}")).cell;
+    let Some(id) = late.part_id(PART) else { panic!("no {PART}") };
+    assert_eq!(late.part(id).available_at, 50.0);
+    assert!(late.parts.iter().filter(|p| p.name != PART).all(|p| p.available_at == 0.0));
+    assert_eq!(late.fingerprint, before.fingerprint, "supply changes no simulated outcome");
+    assert_eq!(late.motion_fingerprint, before.motion_fingerprint, "nor any skill's execution time");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn a_negative_arrival_is_refused(seconds in -1e6f64..-1e-12) {
+        let message = refused(&format!("{seconds:?}"))?;
+        prop_assert!(message.contains("must not be negative"), "{}", message);
+    }
+
+    #[test]
+    fn an_arrival_that_is_not_finite_is_refused(value in prop_oneof![
+        Just("nan"), Just("+nan"), Just("-nan"), Just("inf"), Just("+inf"), Just("-inf"),
+    ]) {
+        let message = refused(value)?;
+        prop_assert!(message.contains("finite"), "{}", message);
+    }
+
+    #[test]
+    fn an_arrival_that_is_not_a_number_is_refused(value in prop_oneof![
+        Just("\"50 s\"".to_string()),
+        Just("true".to_string()),
+        Just("[50.0]".to_string()),
+    ]) {
+        let message = refused(&value)?;
+        prop_assert!(message.contains("invalid type") || message.contains("expected"), "{}", message);
+    }
+
+    #[test]
+    fn a_finite_non_negative_arrival_is_taken_as_seconds(seconds in 0.0f64..1e5) {
+        let (text, _) = with_arrival(&format!("{seconds:?}"));
+        let loaded = parse(&text).map_err(|e| TestCaseError::fail(e.to_string()))?;
+        let id = loaded.cell.part_id(PART).ok_or_else(|| TestCaseError::fail("no part"))?;
+        prop_assert_eq!(loaded.cell.part(id).available_at, seconds);
+    }
+}
