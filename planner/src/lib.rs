@@ -17,7 +17,8 @@
 //! learning in parallel); twinplan's own learner, which needs far fewer physical episodes ([`model_based`]: the
 //! twin's complete map, a timing model with the twin's estimate as prior, exploration by the knowledge gradient over
 //! the feasible states' plans, a stopping rule without ground truth); the exact optimum over the feasible states as
-//! the yardstick ([`optimum`]); and what the twin's nominal times mean before the robot moves ([`nominal`]).
+//! the yardstick ([`optimum`]); when each part is in its kit, which makes a plan's time its completion time, waits
+//! included ([`supply`]); and what the twin's nominal times mean before the robot moves ([`nominal`]).
 //!
 //! Determinism: a run is a function of its seed and its inputs. Every random choice is drawn from
 //! [`LearningState::rng`], maps are ordered (`BTreeMap`), and the agents never depend on when or in which order
@@ -39,6 +40,7 @@ pub mod rng;
 pub mod search;
 pub mod session;
 pub mod stamp;
+pub mod supply;
 pub mod tables;
 pub mod twin;
 
@@ -52,5 +54,6 @@ pub use params::{Hyperparameters, Phase1Variant, QParams};
 pub use physical::{Execution, PhysicalTwin};
 pub use rng::{RunSeeds, SeededRng};
 pub use session::{Session, Strategy, Variant};
+pub use supply::Supply;
 pub use tables::{EtState, EtTable, PpTable};
 pub use twin::{Answered, ReplayTwin, TwinEvaluator};

@@ -10,6 +10,7 @@ use std::collections::BTreeMap;
 
 use ipc_types::PartId;
 
+use crate::supply::Supply;
 use crate::tables::EtState;
 
 /// A complete plan and its cost.
@@ -124,6 +125,91 @@ pub fn solve(parts: usize, gamma: f64, edges: &mut dyn FnMut(EtState) -> Vec<(Pa
         discounted: solver.plan(|n| n.discounted),
         gamma,
     }
+}
+
+/// [`solve`] where skills wait for their parts (`supply`): the fastest and the slowest plan by completion time,
+/// waits included, from a forward pass that keeps the earliest (and the latest) completion of every node, which is
+/// exact because finishing a prefix earlier never makes the rest finish later ([`crate::supply`]). The discounted
+/// plan stays on the skills' own times: it is the paper's agents' objective, which knows no supply. Without any
+/// late part, exactly [`solve`].
+pub fn solve_supplied(
+    parts: usize,
+    gamma: f64,
+    supply: &Supply,
+    edges: &mut dyn FnMut(EtState) -> Vec<(PartId, f64)>,
+) -> Optimum {
+    let mut optimum = solve(parts, gamma, edges);
+    if supply.waits() {
+        let (fastest, slowest) = by_completion(parts, supply, edges);
+        optimum.fastest = fastest;
+        optimum.slowest = slowest;
+    }
+    optimum
+}
+
+/// The earliest and the latest completion of each node reached, with the step that reached it so.
+#[derive(Debug, Clone, Copy)]
+struct Reached {
+    earliest: (f64, Option<(EtState, PartId)>),
+    latest: (f64, Option<(EtState, PartId)>),
+}
+
+/// The fastest and the slowest complete plan by completion time under `supply`, layer by layer from the empty
+/// state (each step adds one part, so a layer is every node of one size). Ties go to the node first in order and
+/// then to the lowest skill id.
+fn by_completion(
+    parts: usize,
+    supply: &Supply,
+    edges: &mut dyn FnMut(EtState) -> Vec<(PartId, f64)>,
+) -> (Option<Plan>, Option<Plan>) {
+    let start = Reached { earliest: (0.0, None), latest: (0.0, None) };
+    let mut reached: BTreeMap<EtState, Reached> = BTreeMap::from([(EtState::START, start)]);
+    let mut layer = vec![EtState::START];
+    for _ in 0..parts {
+        let mut next: BTreeMap<EtState, Reached> = BTreeMap::new();
+        for &at in &layer {
+            let Some(here) = reached.get(&at).copied() else { continue };
+            for (k, cost) in edges(at) {
+                let to = at.after(k);
+                let early = supply.after(here.earliest.0, k, cost);
+                let late = supply.after(here.latest.0, k, cost);
+                let node = next
+                    .entry(to)
+                    .or_insert(Reached { earliest: (early, Some((at, k))), latest: (late, Some((at, k))) });
+                if early < node.earliest.0 {
+                    node.earliest = (early, Some((at, k)));
+                }
+                if late > node.latest.0 {
+                    node.latest = (late, Some((at, k)));
+                }
+            }
+        }
+        layer = next.keys().copied().collect();
+        reached.extend(next);
+    }
+    let full = ipc_types::AssemblyState::full(parts);
+    let complete: Vec<(EtState, Reached)> =
+        reached.iter().filter(|(at, _)| at.state == full).map(|(at, r)| (*at, *r)).collect();
+    let walk_back = |end: EtState, pick: fn(&Reached) -> Option<(EtState, PartId)>| {
+        let mut skills = Vec::new();
+        let mut at = end;
+        while let Some((from, k)) = reached.get(&at).and_then(pick) {
+            skills.push(k);
+            at = from;
+        }
+        skills.reverse();
+        skills
+    };
+    let fastest = complete
+        .iter()
+        .min_by(|a, b| a.1.earliest.0.total_cmp(&b.1.earliest.0))
+        .map(|(at, r)| Plan { skills: walk_back(*at, |r| r.earliest.1), cost: r.earliest.0 });
+    let slowest = complete
+        .iter()
+        .rev()
+        .max_by(|a, b| a.1.latest.0.total_cmp(&b.1.latest.0))
+        .map(|(at, r)| Plan { skills: walk_back(*at, |r| r.latest.1), cost: r.latest.0 });
+    (fastest, slowest)
 }
 
 /// The cost of each step of `plan` from the empty state.

@@ -35,6 +35,7 @@ use std::hash::BuildHasherDefault;
 
 use ipc_types::PartId;
 
+use crate::supply::Supply;
 use crate::tables::EtState;
 
 /// The most parts of a cell whose every state is walked (the state graph, the exact dynamic programs, the truth of
@@ -143,6 +144,8 @@ pub struct Costs {
     leaving: Vec<f64>,
     /// For each skill, its predecessors by rising reduced cost `cost(j, k) - entering[k] - leaving[j]`.
     reduced_entries: Vec<Vec<(Option<PartId>, f64)>>,
+    /// When each skill's part arrives, seconds after the search's start node; empty when nothing waits.
+    arrivals: Vec<f64>,
 }
 
 impl std::fmt::Debug for Costs {
@@ -221,7 +224,56 @@ impl Costs {
                 row
             })
             .collect();
-        Costs { parts, table, entries, exits, entering, leaving, reduced_entries }
+        Costs { parts, table, entries, exits, entering, leaving, reduced_entries, arrivals: Vec::new() }
+    }
+
+    /// The same costs where each skill waits for its part: `supply` as seen from the search's start node
+    /// ([`Supply::since`] the time the product has been in the cell). A plan's cost is then its completion time.
+    #[must_use]
+    pub fn with_supply(self, supply: &Supply) -> Costs {
+        let arrivals = if supply.waits() { supply.arrivals(self.parts) } else { Vec::new() };
+        Costs { arrivals, ..self }
+    }
+
+    /// Whether some skill may wait for its part.
+    pub fn waits(&self) -> bool {
+        !self.arrivals.is_empty()
+    }
+
+    /// When `skill` right after `last` ends, the robot free at `g`: its start is the later of `g` and its part's
+    /// arrival. Without waits, `g + step` to the last bit.
+    pub fn advance(&self, g: f64, last: Option<PartId>, skill: PartId) -> f64 {
+        let step = self.step(last, skill);
+        match self.arrivals.get(skill.index()) {
+            Some(&arrival) => g.max(arrival) + step,
+            None => g + step,
+        }
+    }
+
+    /// The least completion time of any plan through `at`, reached at `g`: `g` plus the bound on the rest, and,
+    /// where skills wait, no less than any remaining part's arrival plus its skill's cheapest entry (it cannot end
+    /// before). That second term never decreases along a plan (a step that takes a part ends after that term, and
+    /// the cheapest entries of the rest can only rise), so the estimate stays admissible and never falls from a
+    /// node to its successor.
+    pub fn estimate(&self, at: EtState, g: f64) -> f64 {
+        let rest = g + self.bound(at);
+        if self.arrivals.is_empty() {
+            return rest;
+        }
+        let remaining = ipc_types::AssemblyState::full(self.parts).0 & !at.state.0;
+        let in_rest = |j: PartId| remaining & (1u64 << j.0) != 0;
+        let mut latest: f64 = 0.0;
+        for k in (0..self.parts).filter(|&i| remaining & (1u64 << i) != 0) {
+            let cheapest = self.entries[k].iter().find(|(j, _)| match j {
+                None => at.last.is_none() && at.state.0 == 0,
+                Some(j) => Some(*j) == at.last || in_rest(*j),
+            });
+            match cheapest {
+                Some((_, c)) => latest = latest.max(self.arrivals[k] + c),
+                None => return f64::INFINITY,
+            }
+        }
+        rest.max(latest)
     }
 
     pub fn step(&self, last: Option<PartId>, skill: PartId) -> f64 {
@@ -432,7 +484,7 @@ pub fn best_plan_until<S>(
     };
     // Nodes from which nothing completes, as the dives found them: neither a dive nor the search enters them again.
     let mut dead: HashSet<EtState, Fixed> = HashSet::default();
-    let mut incumbent = match dive(full, from, costs, feasible, limits.dive_nodes, &mut dead)? {
+    let mut incumbent = match dive(full, from, 0.0, costs, feasible, limits.dive_nodes, &mut dead)? {
         Some((plan, cost)) => Some(improve(from, plan, cost, costs, feasible)?),
         None => None,
     };
@@ -445,7 +497,7 @@ pub fn best_plan_until<S>(
     let mut index: HashMap<EtState, u32, Fixed> = HashMap::default();
     index.insert(from, 0);
     let mut open = BinaryHeap::new();
-    let root = costs.bound(from);
+    let root = costs.estimate(from, 0.0);
     open.push(Open { f: root, g: 0.0, node: 0 });
     let mut expanded = 0usize;
     let mut lower_bound = root;
@@ -490,12 +542,15 @@ pub fn best_plan_until<S>(
             // Anytime: a dive from the most promising open node may improve the incumbent long before the search
             // proves anything, which tightens the gap a stopped search reports (and, while the search holds no
             // plan yet, gives it one).
-            if let Some((rest, cost)) = dive(full, node.at, costs, feasible, limits.dive_nodes / 100, &mut dead)?
-                && beats(node.g + cost, &incumbent)
+            let budget = limits.dive_nodes / 100;
+            let dived = dive(full, node.at, node.g, costs, feasible, budget, &mut dead)?;
+            // A dive that waits counts from the node's time; one that does not, from 0.
+            if let Some((rest, cost)) = dived.map(|(rest, c)| (rest, if costs.waits() { c } else { node.g + c }))
+                && beats(cost, &incumbent)
             {
                 let mut plan = path_to(&nodes, top.node);
                 plan.extend(rest);
-                incumbent = Some(improve(from, plan, node.g + cost, costs, feasible)?);
+                incumbent = Some(improve(from, plan, cost, costs, feasible)?);
             }
         }
         for k in feasible(node.at)? {
@@ -507,14 +562,16 @@ pub fn best_plan_until<S>(
             if dead.contains(&next) {
                 continue;
             }
-            let g = node.g + step;
-            let h = costs.bound(next);
-            let f = g + h;
+            let g = costs.advance(node.g, node.at.last, k);
+            let f = costs.estimate(next, g);
             if !f.is_finite() || !beats(f, &incumbent) {
                 continue;
             }
             match index.get(&next) {
-                Some(&i) if nodes[i as usize].closed || nodes[i as usize].g <= g => continue,
+                // Where skills wait, two ways into a node with the same estimate (the arrival term above both)
+                // may be expanded in either order, so a closed node reached earlier is opened again: exact with
+                // an admissible estimate. Without waits the bound is consistent and a closed node is final.
+                Some(&i) if nodes[i as usize].g <= g || (nodes[i as usize].closed && !costs.waits()) => continue,
                 Some(&i) => {
                     nodes[i as usize] = Node { at: next, g, parent: top.node, skill: Some(k), closed: false };
                     open.push(Open { f, g, node: i });
@@ -532,7 +589,7 @@ pub fn best_plan_until<S>(
     if incumbent.is_none() && !proven {
         // A search stopped without a plan still owes its caller one where one exists: one last dive, from the
         // start, over what the search learned is dead.
-        incumbent = dive(full, from, costs, feasible, limits.dive_nodes, &mut dead)?;
+        incumbent = dive(full, from, 0.0, costs, feasible, limits.dive_nodes, &mut dead)?;
     }
     let lower_bound = match (&incumbent, proven) {
         (Some((_, cost)), true) => *cost,
@@ -588,7 +645,7 @@ fn improve<S>(
         let mut last = from.last;
         let mut sum = 0.0;
         for &k in p {
-            sum += costs.step(last, k);
+            sum = costs.advance(sum, last, k);
             last = Some(k);
         }
         sum
@@ -666,7 +723,7 @@ fn follow<S>(
         if at.state.contains(k) || !steps_at(at)?.contains(&k) {
             return Ok(None);
         }
-        cost += costs.step(at.last, k);
+        cost = costs.advance(cost, at.last, k);
         at = at.after(k);
     }
     Ok((at.state == full && cost.is_finite()).then_some((plan, cost)))
@@ -675,10 +732,12 @@ fn follow<S>(
 /// A first complete plan: a depth-first dive that takes, at each node, the step of least cost plus bound (ties
 /// to the lowest id), and backs out of a node whose every step was tried, remembering it in `dead` so that no
 /// later dive (nor the best-first search) enters it again. With that memory the dive is complete: it finds a plan
-/// whenever one exists, unless it visits `budget` nodes first.
+/// whenever one exists, unless it visits `budget` nodes first. `g` is the time at `from`: the plan's cost is its
+/// completion time from the search's start.
 fn dive<S>(
     full: ipc_types::AssemblyState,
     from: EtState,
+    g: f64,
     costs: &Costs,
     steps_at: &mut dyn FnMut(EtState) -> Result<Vec<PartId>, S>,
     budget: usize,
@@ -687,10 +746,17 @@ fn dive<S>(
     // Each level: the node, its cost so far, and its children left to try, best last.
     type Level = (EtState, f64, Vec<(f64, PartId)>);
     let mut stack: Vec<Level> = Vec::new();
-    let children = |at: EtState, steps: Vec<PartId>| -> Vec<(f64, PartId)> {
+    let children = |at: EtState, g: f64, steps: Vec<PartId>| -> Vec<(f64, PartId)> {
         let mut out: Vec<(f64, PartId)> = steps
             .into_iter()
-            .map(|k| (costs.step(at.last, k) + costs.bound(at.after(k)), k))
+            .map(|k| {
+                let f = if costs.waits() {
+                    costs.estimate(at.after(k), costs.advance(g, at.last, k))
+                } else {
+                    costs.step(at.last, k) + costs.bound(at.after(k))
+                };
+                (f, k)
+            })
             .filter(|(f, _)| f.is_finite())
             .collect();
         out.sort_by(|a, b| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)));
@@ -700,7 +766,9 @@ fn dive<S>(
         return Ok(None);
     }
     let first = steps_at(from)?;
-    stack.push((from, 0.0, children(from, first)));
+    // Without waits the dive counts from 0 and the caller's time is added once, as it always was.
+    let g = if costs.waits() { g } else { 0.0 };
+    stack.push((from, g, children(from, g, first)));
     let mut visited = 1usize;
     while let Some((at, g, rest)) = stack.last_mut() {
         if at.state == full {
@@ -720,7 +788,8 @@ fn dive<S>(
                 }
                 visited += 1;
                 let steps = steps_at(next)?;
-                stack.push((next, g + costs.step(at.last, k), children(next, steps)));
+                let g = costs.advance(g, at.last, k);
+                stack.push((next, g, children(next, g, steps)));
             }
             None => {
                 // Every way on from here was tried: nothing completes from this node.
@@ -737,6 +806,7 @@ mod tests {
     use super::*;
     use crate::optimum::solve;
     use crate::rng::SeededRng;
+    use crate::supply::Supply;
     use crate::tables::unassembled;
     use crate::twin::Answered;
 
@@ -807,6 +877,121 @@ mod tests {
                     }
                     (e, f) => panic!("{parts} parts, seed {seed}: {e:?} vs {f:?}"),
                 }
+            }
+        }
+    }
+
+    /// Every complete plan the rules allow, by enumeration: the brute force the exact planners are checked against.
+    fn every_plan(parts: usize, feasible: &dyn Fn(EtState) -> Vec<PartId>) -> Vec<Vec<PartId>> {
+        fn extend(
+            parts: usize,
+            at: EtState,
+            prefix: &mut Vec<PartId>,
+            feasible: &dyn Fn(EtState) -> Vec<PartId>,
+            out: &mut Vec<Vec<PartId>>,
+        ) {
+            if prefix.len() == parts {
+                out.push(prefix.clone());
+                return;
+            }
+            for k in feasible(at) {
+                prefix.push(k);
+                extend(parts, at.after(k), prefix, feasible, out);
+                prefix.pop();
+            }
+        }
+        let mut out = Vec::new();
+        extend(parts, EtState::START, &mut Vec::new(), feasible, &mut out);
+        out
+    }
+
+    /// Arrivals for a seeded problem: about a third of the parts late, by up to half of a plan's typical time.
+    fn arrivals(parts: usize, seed: u64) -> Supply {
+        let mut rng = SeededRng::from_seed(seed ^ 0x5eed_5u64);
+        Supply::new((0..parts).map(|_| if rng.unit() < 0.35 { 2.5 * parts as f64 * rng.unit() } else { 0.0 }).collect())
+    }
+
+    #[test]
+    fn with_waits_the_dynamic_program_and_the_search_find_the_enumerations_fastest_plan() {
+        let mut arrival_aware_wins = 0;
+        for parts in [1usize, 2, 4, 6, 7] {
+            for seed in 0..12u64 {
+                let (pair_costs, rules) = problem(parts, seed);
+                let cost =
+                    |last: Option<PartId>, k: PartId| pair_costs[last.map_or(0, |j| j.index() + 1) * parts + k.index()];
+                let feasible = feasible_by(&rules, parts);
+                let supply = arrivals(parts, seed);
+                let completion = |plan: &[PartId]| {
+                    let durations = crate::optimum::step_costs(plan, &|at, k| cost(at.last, k));
+                    supply.completion(plan.iter().copied().zip(durations))
+                };
+                let plans = every_plan(parts, &feasible);
+                let brute_fastest = plans.iter().map(|p| completion(p)).fold(f64::INFINITY, f64::min);
+                let brute_slowest = plans.iter().map(|p| completion(p)).fold(f64::NEG_INFINITY, f64::max);
+                let mut edges = |at: EtState| -> Vec<(PartId, f64)> {
+                    feasible(at).into_iter().map(|k| (k, cost(at.last, k))).collect()
+                };
+                let exact = crate::optimum::solve_supplied(parts, 1.0, &supply, &mut edges);
+                let costs = Costs::new(parts, &cost).with_supply(&supply);
+                let found = best_plan_over_known(
+                    parts,
+                    EtState::START,
+                    &costs,
+                    &mut |at| feasible(at),
+                    SearchLimits::default(),
+                );
+                assert!(found.proven, "{parts} parts, seed {seed}");
+                let Some(fastest) = exact.fastest else {
+                    assert!(plans.is_empty() && found.plan.is_none(), "{parts} parts, seed {seed}");
+                    continue;
+                };
+                let at = format!("{parts} parts, seed {seed}, arrivals {:?}", supply.arrivals(parts));
+                assert!((fastest.cost - brute_fastest).abs() < 1e-9, "{at}: {} vs {brute_fastest}", fastest.cost);
+                assert!((completion(&fastest.skills) - fastest.cost).abs() < 1e-9, "{at}");
+                let slowest = exact.slowest.unwrap_or_else(|| panic!("{at}: no slowest plan"));
+                assert!((slowest.cost - brute_slowest).abs() < 1e-9, "{at}: {} vs {brute_slowest}", slowest.cost);
+                let (plan, c) = found.plan.unwrap_or_else(|| panic!("{at}: the search found no plan"));
+                assert!((c - brute_fastest).abs() < 1e-9, "{at}: the search's {c} vs {brute_fastest}");
+                assert!((completion(&plan) - c).abs() < 1e-9, "{at}");
+                // The static optimum (skills' times alone) followed blindly never beats the arrival-aware one.
+                let blind = solve(parts, 1.0, &mut edges).fastest.map(|p| completion(&p.skills));
+                let blind = blind.unwrap_or_else(|| panic!("{at}: no static plan"));
+                assert!(blind >= brute_fastest - 1e-9, "{at}");
+                if blind > brute_fastest + 1e-6 {
+                    arrival_aware_wins += 1;
+                }
+            }
+        }
+        // The check above means something only where the orders differ: some of these cells must wait less by
+        // planning around the supply.
+        assert!(arrival_aware_wins >= 5, "only {arrival_aware_wins} cells gain from knowing the supply");
+    }
+
+    #[test]
+    fn with_waits_a_search_from_a_later_state_plans_for_the_supply_as_seen_from_then() {
+        let parts = 7;
+        for seed in 0..8u64 {
+            let (pair_costs, rules) = problem(parts, seed);
+            let cost =
+                |last: Option<PartId>, k: PartId| pair_costs[last.map_or(0, |j| j.index() + 1) * parts + k.index()];
+            let feasible = feasible_by(&rules, parts);
+            let supply = arrivals(parts, seed);
+            let Some(first) = feasible(EtState::START).first().copied() else { continue };
+            let elapsed = supply.after(0.0, first, cost(None, first));
+            let from = EtState::START.after(first);
+            let costs = Costs::new(parts, &cost).with_supply(&supply.since(elapsed));
+            let found = best_plan_over_known(parts, from, &costs, &mut |at| feasible(at), SearchLimits::default());
+            let best_rest = every_plan(parts, &feasible)
+                .into_iter()
+                .filter(|p| p[0] == first)
+                .map(|p| {
+                    let durations = crate::optimum::step_costs(&p, &|at, k| cost(at.last, k));
+                    supply.completion(p.iter().copied().zip(durations))
+                })
+                .fold(f64::INFINITY, f64::min);
+            match found.plan {
+                Some((_, c)) => assert!((elapsed + c - best_rest).abs() < 1e-9, "seed {seed}: {c} vs {best_rest}"),
+                None => assert_eq!(best_rest, f64::INFINITY, "seed {seed}"),
             }
         }
     }
