@@ -175,8 +175,11 @@ pub struct Step {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PhysicalEpisode {
     pub steps: Vec<Step>,
-    /// Sum of the measured durations.
+    /// Sum of the measured durations, and of the waits for parts not yet in their kits: the assembly's duration.
     pub total_time_s: f64,
+    /// Of `total_time_s`, the time the robot waited for parts (`LearningState::supply`; absent in older logs).
+    #[serde(default)]
+    pub waited_s: f64,
     /// Sum of the rewards received.
     pub reward: f64,
     pub completed: bool,
@@ -232,7 +235,13 @@ impl PhysicalEpisode {
             Execution::Completed { duration_s } => {
                 ls.timings.record(ls.cell.motion_fingerprint, at.state, at.last, skill, duration_s);
                 self.steps.push(step(Some(duration_s), false));
-                self.total_time_s += duration_s;
+                if ls.supply.waits() {
+                    // The skill started once its part was there: the wait is the assembly's, not the skill's.
+                    self.waited_s += ls.supply.wait(self.total_time_s, skill);
+                    self.total_time_s = ls.supply.after(self.total_time_s, skill, duration_s);
+                } else {
+                    self.total_time_s += duration_s;
+                }
                 self.reward -= duration_s;
                 StepEnd::Completed { duration_s }
             }

@@ -72,6 +72,10 @@ pub struct LearningState {
     pub flags: OperatorFlags,
     pub rng: SeededRng,
     pub counters: Counters,
+    /// When each part is in its kit: the cell's, set by whoever loads the cell (never snapshotted, so a changed
+    /// supply line takes effect at the next start). Every plan's time is its completion time under it.
+    #[serde(skip)]
+    pub supply: crate::supply::Supply,
     #[serde(skip)]
     memo: CompletionMemo,
 }
@@ -88,8 +92,15 @@ impl LearningState {
             flags: OperatorFlags::default(),
             rng: SeededRng::from_seed(seed),
             counters: Counters::default(),
+            supply: crate::supply::Supply::none(),
             memo: CompletionMemo::default(),
         }
+    }
+
+    /// The same learning where skills wait for their parts as `supply` says.
+    #[must_use]
+    pub fn with_supply(self, supply: crate::supply::Supply) -> LearningState {
+        LearningState { supply, ..self }
     }
 
     pub fn parts(&self) -> usize {

@@ -907,7 +907,7 @@ mod tests {
 
     /// Arrivals for a seeded problem: about a third of the parts late, by up to half of a plan's typical time.
     fn arrivals(parts: usize, seed: u64) -> Supply {
-        let mut rng = SeededRng::from_seed(seed ^ 0x5eed_5u64);
+        let mut rng = SeededRng::from_seed(seed ^ 0x5eed_u64);
         Supply::new((0..parts).map(|_| if rng.unit() < 0.35 { 2.5 * parts as f64 * rng.unit() } else { 0.0 }).collect())
     }
 

@@ -43,6 +43,7 @@ use planner::params::Hyperparameters;
 use planner::phase1::{self, Phase1End};
 use planner::rng::RunSeeds;
 use planner::session::{Session, Strategy, Variant};
+use planner::supply::Supply;
 use snapshot::SnapshotError;
 
 #[derive(Debug, Clone)]
@@ -468,7 +469,7 @@ fn with_robot(
     let nominal = NominalTimes::new(cell);
     let mut params = options.params;
     params.mistake_weight = Hyperparameters::for_assembly_time(assembly_time_bound(&nominal)).mistake_weight;
-    let mut ls = LearningState::new(CellKey::of(cell), params, seeds.learning);
+    let mut ls = LearningState::new(CellKey::of(cell), params, seeds.learning).with_supply(Supply::of(cell));
     let prior = (options.strategy == Strategy::Model).then(|| twin_duration_prior(&nominal));
     let mut session = Session::new(options.strategy, Variant::PretrainedParallel, &params, options.model, prior);
     let phase2_before = journalled_episodes(&records, PlannerPhase::Robot);
@@ -718,12 +719,14 @@ fn plan_times(ls: &LearningState, plan: &[PartId]) -> Vec<(PartId, Option<f64>)>
         .collect()
 }
 
-/// The plan's expected time from the measured means, if every step of it was measured.
+/// The plan's expected time from the measured means, if every step of it was measured: its completion time, the
+/// waits for parts included.
 fn expected_time(ls: &LearningState, plan: &[PartId]) -> Option<f64> {
     let mut at = planner::tables::EtState::START;
     let mut total = 0.0;
     for &k in plan {
-        total += ls.timings.get(ls.cell.motion_fingerprint, at.state, at.last, k)?.mean;
+        let mean = ls.timings.get(ls.cell.motion_fingerprint, at.state, at.last, k)?.mean;
+        total = ls.supply.after(total, k, mean);
         at = at.after(k);
     }
     (!plan.is_empty()).then_some(total)

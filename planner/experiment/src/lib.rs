@@ -175,7 +175,7 @@ pub fn run_one(
     let seeds = RunSeeds::of(config.seed, run as u64);
     let params = config.params;
     let pretrained = variant.pretrained();
-    let mut ls = LearningState::new(truth.cell, params, seeds.learning);
+    let mut ls = LearningState::new(truth.cell, params, seeds.learning).with_supply(truth.supply.clone());
     let mut twin = WorldTwin(&truth.world);
     let mut robot = SimulatedRobot::new(&truth.world, timing, seeds.robot_noise);
     let prior = (strategy == Strategy::Model).then(|| twin_duration_prior(timing.nominal_times()));
@@ -277,13 +277,14 @@ pub fn regret_pct(time: f64, best: f64) -> f64 {
     if r.abs() < 1e-9 { 0.0 } else { r }
 }
 
-/// The true expected time of `plan` and its γ-discounted sum, if it is a feasible complete plan.
+/// The true expected time of `plan` (its completion time, waits for parts included) and its γ-discounted sum of
+/// the skills' times, if it is a feasible complete plan.
 fn true_times(truth: &Truth, timing: &TimingModel, plan: &[PartId], gamma: f64) -> (Option<f64>, Option<f64>) {
     if !truth.feasible(plan) {
         return (None, None);
     }
     let costs = step_costs(plan, &|at, k| timing.expected(at.last, k));
-    (Some(costs.iter().sum::<f64>()), Some(discounted_sum(&costs, gamma)))
+    (Some(truth.completion(timing, plan)), Some(discounted_sum(&costs, gamma)))
 }
 
 /// The plan of the twin's duration estimate alone over the twin's whole map, before any physical episode: what

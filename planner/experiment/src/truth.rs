@@ -17,8 +17,9 @@ use ipc_types::{AssemblyState, PartId};
 use planner::agents::PhysicalEpisode;
 use planner::caches::{Evaluated, EvaluationCache};
 use planner::learning::CellKey;
-use planner::optimum::{Optimum, Plan, solve, step_costs};
+use planner::optimum::{Optimum, Plan, solve_supplied, step_costs};
 use planner::search::{Costs, SearchLimits, Searched, best_plan_over_known};
+use planner::supply::Supply;
 use planner::tables::{EtState, unassembled};
 use planner::twin::{Answered, TwinEvaluator};
 use twin_sim::Twin;
@@ -51,6 +52,9 @@ pub struct Truth<'t> {
     pub optimum: Optimum,
     /// How the search proved the fastest plan, where it did.
     pub search: Option<Searched>,
+    /// When each part is in its kit: the fastest plan, every plan's expected time and so every regret are by
+    /// completion time, waits included ([`Truth::with_supply`]; none by default).
+    pub supply: Supply,
 }
 
 impl Truth<'static> {
@@ -119,7 +123,8 @@ impl Truth<'static> {
         }
         let walked = Some(Walked { reachable, on_complete_path });
         let world = Arc::new(World::recorded(fp, results, true));
-        let mut truth = Truth { cell, world, walked, optimum: Optimum::none(gamma), search: None };
+        let mut truth =
+            Truth { cell, world, walked, optimum: Optimum::none(gamma), search: None, supply: Supply::none() };
         truth.optimum = truth.solve(timing, gamma, &BTreeSet::new());
         truth
     }
@@ -147,10 +152,30 @@ impl<'t> Truth<'t> {
         gamma: f64,
         limits: SearchLimits,
     ) -> Truth<'t> {
-        let mut truth = Truth { cell, world, walked: None, optimum: Optimum::none(gamma), search: None };
+        let mut truth =
+            Truth { cell, world, walked: None, optimum: Optimum::none(gamma), search: None, supply: Supply::none() };
         let found = truth.search_from(EtState::START, timing, &BTreeSet::new(), limits);
         truth.optimum.fastest = found.plan.clone().map(|(skills, cost)| Plan { skills, cost });
         truth.search = Some(found);
+        truth
+    }
+
+    /// The same truth where skills wait for their parts as `supply` says: the fastest (and, walked, the slowest)
+    /// plan by completion time, solved or searched again. Without any late part, the truth as it was.
+    #[must_use]
+    pub fn with_supply(self, supply: Supply, timing: &TimingModel) -> Truth<'t> {
+        if !supply.waits() {
+            return self;
+        }
+        let mut truth = Truth { supply, ..self };
+        match truth.walked {
+            Some(_) => truth.optimum = truth.solve(timing, truth.optimum.gamma, &BTreeSet::new()),
+            None => {
+                let found = truth.search_from(EtState::START, timing, &BTreeSet::new(), SearchLimits::default());
+                truth.optimum.fastest = found.plan.clone().map(|(skills, cost)| Plan { skills, cost });
+                truth.search = Some(found);
+            }
+        }
         truth
     }
 
@@ -173,7 +198,7 @@ impl<'t> Truth<'t> {
     }
 
     fn solve(&self, timing: &TimingModel, gamma: f64, excluded: &BTreeSet<(AssemblyState, PartId)>) -> Optimum {
-        solve(self.cell.parts, gamma, &mut |at: EtState| {
+        solve_supplied(self.cell.parts, gamma, &self.supply, &mut |at: EtState| {
             self.steps(at, excluded).into_iter().map(|k| (k, timing.expected(at.last, k))).collect()
         })
     }
@@ -194,7 +219,9 @@ impl<'t> Truth<'t> {
     fn costs(&self, cost: &dyn Fn(Option<PartId>, PartId) -> f64) -> Costs {
         let fp = self.cell.fingerprint;
         let absent_fails = self.absent_fails();
-        self.world.read(|a| Costs::ruled(self.cell.parts, cost, &|j, k| a.may_follow(fp, j, k, absent_fails)))
+        let costs =
+            self.world.read(|a| Costs::ruled(self.cell.parts, cost, &|j, k| a.may_follow(fp, j, k, absent_fails)));
+        costs.with_supply(&self.supply)
     }
 
     /// The least-cost complete plan in this world under other pair costs (the twin's own estimate, say), proven
@@ -256,9 +283,23 @@ impl<'t> Truth<'t> {
         })
     }
 
-    /// The true expected time of `plan` on the simulated controller, when it is a feasible complete plan here.
+    /// The true expected time of `plan` on the simulated controller, when it is a feasible complete plan here:
+    /// its completion time, the waits for parts included.
     pub fn expected_time(&self, timing: &TimingModel, plan: &[PartId]) -> Option<f64> {
-        self.feasible(plan).then(|| step_costs(plan, &|at, k| timing.expected(at.last, k)).iter().sum())
+        self.feasible(plan).then(|| self.completion(timing, plan))
+    }
+
+    /// The completion time of `plan` under the true expected times and the supply (the sum of the skills' times
+    /// where nothing waits).
+    pub fn completion(&self, timing: &TimingModel, plan: &[PartId]) -> f64 {
+        let costs = step_costs(plan, &|at, k| timing.expected(at.last, k));
+        if self.supply.waits() { self.supply.completion(plan.iter().copied().zip(costs)) } else { costs.iter().sum() }
+    }
+
+    /// The time `plan` waits for parts under the true expected times.
+    pub fn waited(&self, timing: &TimingModel, plan: &[PartId]) -> f64 {
+        let costs = step_costs(plan, &|at, k| timing.expected(at.last, k));
+        self.supply.waited(plan.iter().copied().zip(costs))
     }
 
     /// Whether the fastest plan is proven: always where the truth walked every state (the dynamic program is

@@ -15,6 +15,7 @@ use std::collections::BTreeSet;
 use ipc_types::PartId;
 
 use crate::rng::SeededRng;
+use crate::supply::Supply;
 use crate::tables::EtState;
 
 use super::estimates::standard_normal;
@@ -29,23 +30,25 @@ fn usable(costs: &[f64]) -> impl Fn(&Edge) -> f64 + '_ {
 }
 
 /// The plan from `at` whose measurement is expected to improve the chosen plan the most (see the module's docs),
-/// or the optimistic one where no measurement is expected to change anything; None if no plan is usable.
+/// or the optimistic one where no measurement is expected to change anything; None if no plan is usable. Plans are
+/// compared by completion time under `supply` (as seen from the product's time at `at`).
 pub fn most_informative_plan(
     graph: &StateGraph,
     estimates: &Estimates,
     prior: Option<&DurationPrior>,
     params: &ModelParams,
     at: EtState,
+    supply: &Supply,
     rng: &mut SeededRng,
 ) -> Option<Vec<PartId>> {
     let optimistic = estimates.optimistic(params.beta);
-    let (fallback, _) = graph.best_plan_from(at, usable(&optimistic))?;
-    let (greedy, _) = graph.best_plan_from(at, usable(&estimates.mean))?;
+    let (fallback, _) = graph.best_plan_supplied(at, supply, usable(&optimistic))?;
+    let (greedy, _) = graph.best_plan_supplied(at, supply, usable(&estimates.mean))?;
     let mut candidates = BTreeSet::from([greedy.clone(), fallback.clone()]);
     let mut draw = vec![0.0; estimates.mean.len()];
     for _ in 0..params.candidate_draws {
         estimates.draw(rng, &mut draw);
-        if let Some((plan, _)) = graph.best_plan_from(at, usable(&draw)) {
+        if let Some((plan, _)) = graph.best_plan_supplied(at, supply, usable(&draw)) {
             candidates.insert(plan);
         }
     }
@@ -69,10 +72,14 @@ pub fn most_informative_plan(
         let mut gain = 0.0;
         for outcome in &outcomes {
             let after = estimates.with_measured(pairs.iter().map(|&p| (p, outcome[p])), prior, params);
-            let Some((_, best_after)) = graph.best_plan_from(at, usable(&after.mean)) else {
+            let Some((_, best_after)) = graph.best_plan_supplied(at, supply, usable(&after.mean)) else {
                 continue;
             };
-            let greedy_after: f64 = greedy_pairs.iter().map(|&p| after.mean[p]).sum();
+            let greedy_after: f64 = if supply.waits() {
+                supply.completion(greedy.iter().zip(&greedy_pairs).map(|(&k, &p)| (k, after.mean[p])))
+            } else {
+                greedy_pairs.iter().map(|&p| after.mean[p]).sum()
+            };
             gain += greedy_after - best_after;
         }
         let gain = gain / outcomes.len().max(1) as f64;

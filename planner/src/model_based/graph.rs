@@ -5,6 +5,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use ipc_types::{AssemblyState, PartId};
 
 use crate::learning::LearningState;
+use crate::supply::Supply;
 use crate::tables::{EtState, unassembled};
 
 use super::pair_index;
@@ -151,6 +152,80 @@ impl StateGraph {
         let (mut value, mut choice) = (Vec::new(), Vec::new());
         self.solve(cost, &mut value, &mut choice);
         self.follow(from, &value, &choice)
+    }
+
+    /// The plan of least completion time from node `at` where skills wait for their parts (`supply` as seen from
+    /// the product's time at `at`), and that time; [`Self::best_plan_from`] where nothing waits.
+    pub fn best_plan_supplied(
+        &self,
+        at: EtState,
+        supply: &Supply,
+        cost: impl Fn(&Edge) -> f64,
+    ) -> Option<(Vec<PartId>, f64)> {
+        if !supply.waits() {
+            return self.best_plan_from(at, cost);
+        }
+        let from = self.node_of(at)?;
+        let (mut time, mut reached_by) = (Vec::new(), Vec::new());
+        let end = self.earliest(from, supply, cost, &mut time, &mut reached_by)?;
+        let mut plan = Vec::new();
+        let mut node = end;
+        while node != from {
+            let (before, e) = reached_by[node];
+            plan.push(self.edges[e].skill);
+            node = before;
+        }
+        plan.reverse();
+        Some((plan, time[end]))
+    }
+
+    /// The least completion time from node `from` to the full assembly where skills wait for their parts: the
+    /// forward pass over the nodes in discovery order (each edge adds a part, so every node is reached only from
+    /// earlier ones), keeping each node's earliest completion, which is exact (`crate::supply`). Ties go to the
+    /// node discovered first and to the lowest skill id.
+    pub fn least_completion(&self, from: EtState, supply: &Supply, cost: impl Fn(&Edge) -> f64) -> f64 {
+        let Some(from) = self.node_of(from) else { return f64::INFINITY };
+        let (mut time, mut reached_by) = (Vec::new(), Vec::new());
+        self.earliest(from, supply, cost, &mut time, &mut reached_by).map_or(f64::INFINITY, |end| time[end])
+    }
+
+    /// The forward pass of [`Self::least_completion`] into reused buffers; the full node reached first, if any.
+    fn earliest(
+        &self,
+        from: usize,
+        supply: &Supply,
+        cost: impl Fn(&Edge) -> f64,
+        time: &mut Vec<f64>,
+        reached_by: &mut Vec<(usize, usize)>,
+    ) -> Option<usize> {
+        let full = AssemblyState::full(self.parts);
+        time.clear();
+        time.resize(self.nodes.len(), f64::INFINITY);
+        reached_by.clear();
+        reached_by.resize(self.nodes.len(), (NONE, NONE));
+        time[from] = 0.0;
+        let mut end: Option<usize> = None;
+        for i in from..self.nodes.len() {
+            if !time[i].is_finite() {
+                continue;
+            }
+            if self.nodes[i].state == full {
+                if end.is_none_or(|e| time[i] < time[e]) {
+                    end = Some(i);
+                }
+                continue;
+            }
+            let base = self.first[i];
+            for (j, e) in self.edges_of(i).iter().enumerate() {
+                let t = supply.after(time[i], e.skill, cost(e));
+                let to = e.to as usize;
+                if t < time[to] {
+                    time[to] = t;
+                    reached_by[to] = (i, base + j);
+                }
+            }
+        }
+        end
     }
 
     fn follow(&self, from: usize, value: &[f64], choice: &[usize]) -> Option<(Vec<PartId>, f64)> {

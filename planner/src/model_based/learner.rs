@@ -134,8 +134,9 @@ impl ModelLearner {
         self.prior.is_some().then(|| self.estimates(ls).mean)
     }
 
-    /// The plan of least posterior-mean time through what is known to be feasible, and that time. On a cell
-    /// planned by search, the twin is asked for the keys the search reaches.
+    /// The plan of least posterior-mean time through what is known to be feasible, and that time (its completion
+    /// time, waits for parts included, under `ls.supply`). On a cell planned by search, the twin is asked for the
+    /// keys the search reaches.
     pub fn greedy_plan<S>(
         &mut self,
         ls: &mut LearningState,
@@ -151,10 +152,12 @@ impl ModelLearner {
         at: EtState,
     ) -> Result<Option<(Vec<PartId>, f64)>, S> {
         let est = self.estimates(ls);
+        let supply = ls.supply.clone();
         if searched::by_search(ls) {
             let limits = searched::greedy_limits();
             let (pretrained, failed, hint) = (self.pretrained, &self.failed, &self.hint);
-            let found = searched::best_plan_from(ls, twin, pretrained, failed, at, &est.mean, limits, hint, &mut 0)?;
+            let found =
+                searched::best_plan_from(ls, twin, pretrained, failed, at, &est.mean, &supply, limits, hint, &mut 0)?;
             self.greedy_proof = Some(PlanProof::of(&found));
             if at == EtState::START
                 && let Some((plan, _)) = &found.plan
@@ -164,7 +167,8 @@ impl ModelLearner {
             return Ok(found.plan);
         }
         let graph = self.graph(ls);
-        let plan = graph.best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY });
+        let known = |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY };
+        let plan = graph.best_plan_supplied(at, &supply, known);
         self.greedy_proof = Some(PlanProof::exact(&plan));
         Ok(plan)
     }
@@ -176,20 +180,23 @@ impl ModelLearner {
         ls: &mut LearningState,
         twin: &mut dyn TwinEvaluator<Stop = S>,
     ) -> Result<Option<Vec<PartId>>, S> {
-        self.next_plan_from(ls, twin, EtState::START)
+        self.next_plan_from(ls, twin, EtState::START, 0.0)
     }
 
-    /// The same from `at`, a state the robot is in (after an operator's flag changed the plan mid-episode). On a
-    /// cell planned by search, an exploring episode follows the optimistic plan: the knowledge gradient's dozens
-    /// of searches per episode would cost the robot waiting time.
+    /// The same from `at`, a state the robot is in `elapsed` seconds into the assembly (after an operator's flag
+    /// changed the plan mid-episode): the supply as seen from then. On a cell planned by search, an exploring
+    /// episode follows the optimistic plan: the knowledge gradient's dozens of searches per episode would cost the
+    /// robot waiting time.
     pub fn next_plan_from<S>(
         &mut self,
         ls: &mut LearningState,
         twin: &mut dyn TwinEvaluator<Stop = S>,
         at: EtState,
+        elapsed: f64,
     ) -> Result<Option<Vec<PartId>>, S> {
         let est = self.estimates(ls);
         let exploring = self.exploring();
+        let supply = ls.supply.since(elapsed);
         if searched::by_search(ls) {
             let (costs, limits) = if exploring {
                 (est.optimistic(self.params.beta), searched::exploring_limits())
@@ -197,25 +204,26 @@ impl ModelLearner {
                 (est.mean, searched::greedy_limits())
             };
             let (pretrained, failed, hint) = (self.pretrained, &self.failed, &self.hint);
-            let found = searched::best_plan_from(ls, twin, pretrained, failed, at, &costs, limits, hint, &mut 0)?;
+            let found =
+                searched::best_plan_from(ls, twin, pretrained, failed, at, &costs, &supply, limits, hint, &mut 0)?;
             self.next_proof = Some(PlanProof::of(&found));
             return Ok(found.plan.map(|(p, _)| p));
         }
         let (params, prior) = (self.params, self.prior.clone());
         let graph = self.graph(ls);
         if !exploring {
-            let plan =
-                graph.best_plan_from(at, |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY });
+            let known = |e: &Edge| if e.known { est.mean[e.pair as usize] } else { f64::INFINITY };
+            let plan = graph.best_plan_supplied(at, &supply, known);
             self.next_proof = Some(PlanProof::exact(&plan));
             return Ok(plan.map(|(p, _)| p));
         }
         let plan = match (params.explore, &prior) {
             (ExploreRule::KnowledgeGradient, Some(prior)) => {
-                most_informative_plan(graph, &est, Some(prior), &params, at, &mut ls.rng)
+                most_informative_plan(graph, &est, Some(prior), &params, at, &supply, &mut ls.rng)
             }
             _ => {
                 let optimistic = est.optimistic(params.beta);
-                graph.best_plan_from(at, |e: &Edge| optimistic[e.pair as usize]).map(|(p, _)| p)
+                graph.best_plan_supplied(at, &supply, |e: &Edge| optimistic[e.pair as usize]).map(|(p, _)| p)
             }
         };
         // Over the state graph, no plan means no feasible node leads to the full assembly.
@@ -255,7 +263,7 @@ impl ModelLearner {
             if ls.flags.is_flagged(at.state, k) {
                 // Flagged while the episode ran: plan again from where the product is, without the pair, so the
                 // assembly goes on; only when no way on is left does the episode end (the operator resets the cell).
-                match self.next_plan_from(ls, twin, at)? {
+                match self.next_plan_from(ls, twin, at, ep.total_time_s)? {
                     Some(rest) if !rest.is_empty() => {
                         plan = rest.into();
                         k = plan.pop_front().unwrap_or(k);
@@ -311,7 +319,9 @@ impl ModelLearner {
                 ls.rng = rng;
                 c
             } else {
-                stop_check(self.graph(ls), &est, plan, p.tolerance, p.samples, Some(p.confidence), &mut ls.rng)
+                let supply = ls.supply.clone();
+                let graph = self.graph(ls);
+                stop_check(graph, &est, &supply, plan, p.tolerance, p.samples, Some(p.confidence), &mut ls.rng)
             };
             if c.p_within >= p.confidence {
                 self.stopped_at = Some(episode);

@@ -77,6 +77,10 @@ impl TwinMap {
         });
         let full = ls.cell.full();
         let mut at = EtState::START;
+        // Where skills wait for their parts, the cheapest completion depends on when a node is reached: the walk
+        // keeps the time of its guide's costs and asks the forward pass for the rest.
+        let supply = ls.supply.clone();
+        let mut elapsed = 0.0;
         let mut ep = TwinEpisode { failures: 0, valid: false, steps: 0, et_updates: 0 };
         ls.counters.twin_episodes += 1;
         loop {
@@ -114,8 +118,14 @@ impl TwinMap {
                     .iter()
                     .map(|&k| {
                         let pair = pair_index(ls.parts(), at.last, k);
+                        let step = costs.get(pair).copied().unwrap_or(0.0);
+                        if supply.waits() {
+                            let then = supply.after(elapsed, k, step);
+                            let cost = |e: &Edge| costs.get(e.pair as usize).copied().unwrap_or(0.0);
+                            return (then + graph.least_completion(at.after(k), &supply.since(then), cost), k);
+                        }
                         let rest = graph.node_of(at.after(k)).map_or(f64::INFINITY, |n| value[n]);
-                        (costs.get(pair).copied().unwrap_or(0.0) + rest, k)
+                        (step + rest, k)
                     })
                     // Within rounding of each other (symmetric parts, times that differ in their last bits
                     // between a run and its replay) the lower id goes first.
@@ -132,6 +142,10 @@ impl TwinMap {
                 break;
             };
             ep.steps += 1;
+            if let Some((_, _, costs)) = &guide {
+                elapsed =
+                    supply.after(elapsed, k, costs.get(pair_index(ls.parts(), at.last, k)).copied().unwrap_or(0.0));
+            }
             at = at.after(k);
         }
         Ok(ep)
@@ -157,6 +171,8 @@ impl TwinMap {
             &none,
             EtState::START,
             costs.unwrap_or(&uniform),
+            // The map looks for what the twin has not answered: the supply does not change which keys those are.
+            &crate::supply::Supply::none(),
             crate::search::SearchLimits::default(),
             &[],
             &mut failures,

@@ -18,6 +18,7 @@ use ipc_types::{Outcome, PartId};
 use crate::learning::LearningState;
 use crate::rng::SeededRng;
 use crate::search::{Costs, SearchLimits, Searched, best_plan_until};
+use crate::supply::Supply;
 use crate::tables::{EtState, unassembled};
 use crate::twin::TwinEvaluator;
 
@@ -93,7 +94,8 @@ pub(super) fn greedy_limits() -> SearchLimits {
 
 /// The plan of least cost from `at` under `pair_costs` (by [`super::pair_index`]), and that cost, with the proven
 /// lower bound; within `limits`, the best plan the search found by then, `hint` (the plan followed before) among
-/// the candidates.
+/// the candidates. Skills wait for their parts as `supply` says (as seen from the product's time at `at`): the
+/// cost is then the completion time.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn best_plan_from<S>(
     ls: &mut LearningState,
@@ -102,13 +104,14 @@ pub(super) fn best_plan_from<S>(
     failed: &std::collections::BTreeSet<(EtState, PartId)>,
     at: EtState,
     pair_costs: &[f64],
+    supply: &Supply,
     limits: SearchLimits,
     hint: &[PartId],
     new_failures: &mut u32,
 ) -> Result<Searched, S> {
     let parts = ls.parts();
     let cost = pair_cost(parts, pair_costs);
-    let costs = ruled_costs(ls, &cost);
+    let costs = ruled_costs(ls, &cost).with_supply(supply);
     let steps_at = &mut |node| steps(ls, twin, pretrained, failed, node, new_failures);
     best_plan_until(parts, at, &costs, steps_at, limits, hint, &mut || false)
 }
@@ -127,7 +130,7 @@ pub fn prove<S>(
     ls.learn_rules(twin, super::map::RULE_KEYS)?;
     let parts = ls.parts();
     let cost = pair_cost(parts, pair_costs);
-    let costs = ruled_costs(ls, &cost);
+    let costs = ruled_costs(ls, &cost).with_supply(&ls.supply);
     let none = std::collections::BTreeSet::new();
     let mut ignored = 0u32;
     best_plan_until(
@@ -164,9 +167,11 @@ pub(super) fn stop_check<S>(
     let parts = ls.parts();
     let none = std::collections::BTreeSet::new();
     let mut ignored = 0u32;
-    super::stopping::tally_draws(estimates, plan, samples.min(MAX_DRAWS), confidence, rng, |draw, cost_of_plan| {
+    let supply = ls.supply.clone();
+    let draws = samples.min(MAX_DRAWS);
+    super::stopping::tally_draws(estimates, &supply, plan, draws, confidence, rng, |draw, cost_of_plan| {
         let cost = pair_cost(parts, draw);
-        let costs = ruled_costs(ls, &cost);
+        let costs = ruled_costs(ls, &cost).with_supply(&supply);
         // The draw's best plan is not needed, only whether any plan beats the greedy one by more than the tolerance:
         // a bound that proves none does, or a plan that does (then the draw is a miss at once). The greedy plan
         // itself starts the search, so that only plans cheaper than it are looked at.

@@ -4,6 +4,7 @@ use ipc_types::PartId;
 use serde::Serialize;
 
 use crate::rng::SeededRng;
+use crate::supply::Supply;
 
 use super::graph::START;
 use super::{Edge, Estimates, StateGraph, plan_pairs};
@@ -20,14 +21,16 @@ pub struct StopCheck {
 
 /// The stopping rule's statistic, from the learner's own estimates only: up to `samples` draws of every pair's
 /// time from the posterior ([`Estimates::draw`]: jointly where pairs share what the robot shows); in each, the best plan over `graph` (every edge
-/// usable: what is untried counts as possible) and the cost of `plan`.
+/// usable: what is untried counts as possible) and the cost of `plan`, both by completion time under `supply`.
 ///
 /// With `confidence`, the draws end as soon as more than `(1 - confidence) * samples` of them have the plan
 /// outside the tolerance: the rule cannot fire then, whatever the remaining draws say, and the figures are those
 /// of the draws made. Without, all `samples` are drawn.
+#[allow(clippy::too_many_arguments)]
 pub fn stop_check(
     graph: &StateGraph,
     estimates: &Estimates,
+    supply: &Supply,
     plan: &[PartId],
     tolerance: f64,
     samples: usize,
@@ -35,11 +38,17 @@ pub fn stop_check(
     rng: &mut SeededRng,
 ) -> StopCheck {
     let (mut value, mut choice) = (Vec::new(), Vec::new());
-    let Ok(check) = tally_draws::<std::convert::Infallible>(estimates, plan, samples, confidence, rng, |draw, cost| {
-        graph.solve(|e: &Edge| draw[e.pair as usize], &mut value, &mut choice);
-        let best = value.get(START).copied().unwrap_or(f64::INFINITY);
-        Ok((crate::optimum::within_tolerance(cost, best, tolerance), best))
-    });
+    let judged =
+        tally_draws::<std::convert::Infallible>(estimates, supply, plan, samples, confidence, rng, |draw, cost| {
+            let best = if supply.waits() {
+                graph.least_completion(crate::tables::EtState::START, supply, |e: &Edge| draw[e.pair as usize])
+            } else {
+                graph.solve(|e: &Edge| draw[e.pair as usize], &mut value, &mut choice);
+                value.get(START).copied().unwrap_or(f64::INFINITY)
+            };
+            Ok((crate::optimum::within_tolerance(cost, best, tolerance), best))
+        });
+    let Ok(check) = judged;
     check
 }
 
@@ -48,6 +57,7 @@ pub fn stop_check(
 /// cannot (its twin stopped). The early end with `confidence` is the one of [`stop_check`].
 pub(super) fn tally_draws<S>(
     estimates: &Estimates,
+    supply: &Supply,
     plan: &[PartId],
     samples: usize,
     confidence: Option<f64>,
@@ -62,7 +72,11 @@ pub(super) fn tally_draws<S>(
     while drawn < samples {
         drawn += 1;
         estimates.draw(rng, &mut draw);
-        let cost: f64 = pairs.iter().map(|&p| draw[p]).sum();
+        let cost: f64 = if supply.waits() {
+            supply.completion(plan.iter().zip(&pairs).map(|(&k, &p)| (k, draw[p])))
+        } else {
+            pairs.iter().map(|&p| draw[p]).sum()
+        };
         let (is_within, best) = judge(&draw, cost)?;
         if is_within {
             within += 1;

@@ -5,6 +5,7 @@ use crate::caches::TimingCache;
 use crate::learning::tests::{FP, tiny_state, tiny_world};
 use crate::physical::{Execution, PhysicalTwin};
 use crate::rng::SeededRng;
+use crate::supply::Supply;
 use crate::tables::EtState;
 use crate::twin::{Answered, ReplayTwin};
 
@@ -110,11 +111,11 @@ fn the_stopping_rule_waits_for_the_evidence() {
         (Some(P1), P2, 1.0, 0.01),
         (Some(P2), P1, 4.0, 0.01),
     ]);
-    let c = stop_check(&g, &sure, &[P0, P1, P2], 0.005, 200, None, &mut rng);
+    let c = stop_check(&g, &sure, &Supply::none(), &[P0, P1, P2], 0.005, 200, None, &mut rng);
     assert!(c.p_within > 0.99, "{c:?}");
     assert!(c.expected_regret_pct < 0.01);
     // The wrong plan: certainly 0.5 s worse.
-    let c = stop_check(&g, &sure, &[P0, P2, P1], 0.005, 200, None, &mut rng);
+    let c = stop_check(&g, &sure, &Supply::none(), &[P0, P2, P1], 0.005, 200, None, &mut rng);
     assert!(c.p_within < 0.01, "{c:?}");
     assert!((c.expected_regret_pct - 100.0 * 0.5 / 7.0).abs() < 0.1);
     // The same means, but the pair that decides (2 after 0) barely known: the rule cannot stop yet.
@@ -125,7 +126,7 @@ fn the_stopping_rule_waits_for_the_evidence() {
         (Some(P1), P2, 1.0, 0.01),
         (Some(P2), P1, 4.0, 0.01),
     ]);
-    let c = stop_check(&g, &unsure, &[P0, P1, P2], 0.005, 400, None, &mut rng);
+    let c = stop_check(&g, &unsure, &Supply::none(), &[P0, P1, P2], 0.005, 400, None, &mut rng);
     assert!(c.p_within > 0.5 && c.p_within < 0.8, "{c:?}");
 }
 
@@ -228,8 +229,8 @@ fn the_stopping_rule_stops_drawing_once_it_cannot_fire() {
         (Some(P2), P1, 4.0, 0.01),
     ]);
     let (mut a, mut b) = (SeededRng::from_seed(9), SeededRng::from_seed(9));
-    let all = stop_check(&g, &est, &[P0, P2, P1], 0.005, 200, None, &mut a);
-    let early = stop_check(&g, &est, &[P0, P2, P1], 0.005, 200, Some(0.95), &mut b);
+    let all = stop_check(&g, &est, &Supply::none(), &[P0, P2, P1], 0.005, 200, None, &mut a);
+    let early = stop_check(&g, &est, &Supply::none(), &[P0, P2, P1], 0.005, 200, Some(0.95), &mut b);
     assert_eq!((all.p_within, early.p_within), (0.0, 0.0));
     // Eleven draws outside the tolerance are more than 5 % of 200 may be: the rule has its answer.
     assert!(b.position() < a.position() / 10, "{} {}", b.position(), a.position());
@@ -314,7 +315,8 @@ fn the_knowledge_gradient_measures_the_plan_that_could_change_the_choice() {
         }
     }
     let est = Estimates::new(&ls.timings, 1, 3, Some(&prior), &params);
-    let chosen = most_informative_plan(&graph, &est, Some(&prior), &params, EtState::START, &mut ls.rng);
+    let chosen =
+        most_informative_plan(&graph, &est, Some(&prior), &params, EtState::START, &Supply::none(), &mut ls.rng);
     assert_eq!(chosen, Some(vec![P0, P2, P1]), "measuring the known order again changes nothing");
     // Once the other order is known to be 5 % slower, no measurement is expected to change the choice: the
     // optimistic plan, which is the known order.
@@ -324,7 +326,8 @@ fn the_knowledge_gradient_measures_the_plan_that_could_change_the_choice() {
         }
     }
     let est = Estimates::new(&ls.timings, 1, 3, Some(&prior), &params);
-    let chosen = most_informative_plan(&graph, &est, Some(&prior), &params, EtState::START, &mut ls.rng);
+    let chosen =
+        most_informative_plan(&graph, &est, Some(&prior), &params, EtState::START, &Supply::none(), &mut ls.rng);
     assert_eq!(chosen, Some(vec![P0, P1, P2]));
 }
 

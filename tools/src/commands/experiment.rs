@@ -98,6 +98,8 @@ pub fn run(global: &Global, args: &ExperimentArgs) -> Outcome {
     } else {
         keyed_truth(&twin, key, &timing, gamma, jobs, &|done, known| mapping.update(done, known))
     };
+    // With supply lines every figure is by completion time, waits for parts included.
+    let truth = truth.with_supply(planner::Supply::of(cell), &timing);
     mapping.finish();
     let truth_wall_s = started.elapsed().as_secs_f64();
 

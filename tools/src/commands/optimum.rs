@@ -64,7 +64,8 @@ pub fn run(global: &Global, args: &OptimumArgs) -> Outcome {
     let (loaded, origin) = load_cell(global)?;
     let cell = &loaded.cell;
     let twin = twin_sim::Twin::new(cell).map_err(|e| Failure::Failed(anyhow!("cannot build the twin: {e}")))?;
-    let mut ls = LearningState::new(CellKey::of(cell), Hyperparameters::default(), 0);
+    let mut ls =
+        LearningState::new(CellKey::of(cell), Hyperparameters::default(), 0).with_supply(planner::Supply::of(cell));
     let measured_steps = match &args.data {
         Some(dir) => {
             let data = crate::report::data::read(dir).map_err(Failure::BadInput)?;

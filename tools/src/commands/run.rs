@@ -58,6 +58,12 @@ struct RunReport {
     /// learning when a skill failed on the robot), and the learned plan against it: the learning band.
     optimal_allowed_time_s: Option<f64>,
     regret_allowed_pct: Option<f64>,
+    /// Simulated robot, with supply lines only: the time the learned plan waits for parts per assembly, and the
+    /// same for the plan that ignores arrivals (the fastest by the skills' times alone, followed blindly), with its
+    /// time waits included.
+    plan_waited_s: Option<f64>,
+    ignoring_arrivals_waited_s: Option<f64>,
+    ignoring_arrivals_time_s: Option<f64>,
     flagged_pairs: usize,
     demonstrated: Demonstrated,
     infeasible_executed: u64,
@@ -404,7 +410,11 @@ fn build_report(
     let key = CellKey::of(cell);
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let gamma = planner::Hyperparameters::default().phase2.gamma;
+    let supply = planner::Supply::of(cell);
     let truth = simulated.then(|| keyed_truth(&twin, key, &timing, gamma, jobs, &|_, _| ()));
+    // The plan that ignores arrivals: the fastest by the skills' times alone, before the supply is known.
+    let ignoring_arrivals = truth.as_ref().filter(|_| supply.waits()).and_then(|t| t.optimum.fastest.clone());
+    let truth = truth.map(|t| t.with_supply(supply, &timing));
     let true_time = |plan: &[PartId]| truth.as_ref()?.expected_time(&timing, plan);
     let optimal = truth.as_ref().and_then(|t| t.optimum.fastest.clone());
     let flags: std::collections::BTreeSet<(AssemblyState, PartId)> = summary
@@ -457,6 +467,15 @@ fn build_report(
         regret_pct: plan_true.zip(optimal.as_ref()).map(|(t, o)| regret_pct(t, o.cost)),
         optimal_allowed_time_s: allowed.as_ref().map(|o| o.cost),
         regret_allowed_pct: plan_true.zip(allowed.as_ref()).map(|(t, o)| regret_pct(t, o.cost)),
+        plan_waited_s: truth.as_ref().filter(|_| ignoring_arrivals.is_some()).map(|t| t.waited(&timing, &plan)),
+        ignoring_arrivals_waited_s: truth
+            .as_ref()
+            .zip(ignoring_arrivals.as_ref())
+            .map(|(t, p)| t.waited(&timing, &p.skills)),
+        ignoring_arrivals_time_s: truth
+            .as_ref()
+            .zip(ignoring_arrivals.as_ref())
+            .map(|(t, p)| t.completion(&timing, &p.skills)),
         flagged_pairs: flags.len(),
         demonstrated,
         infeasible_executed: infeasible,
@@ -594,6 +613,14 @@ fn text(r: &RunReport) -> String {
             _ => String::new(),
         };
         out += &format!("  {regret:.2} % above the optimum ({opt:.2} s{proof}); {converged}\n");
+    }
+    if let (Some(waited), Some(blind_waited), Some(blind)) =
+        (r.plan_waited_s, r.ignoring_arrivals_waited_s, r.ignoring_arrivals_time_s)
+    {
+        out += &format!(
+            "  waits {waited:.2} s per assembly for parts; the plan that ignores arrivals waits {blind_waited:.2} s \
+             ({blind:.2} s in all)\n"
+        );
     }
     if r.empty_episodes > 0 {
         out += &format!("warning: {} physical episodes sent the robot nothing\n", r.empty_episodes);
@@ -764,6 +791,9 @@ mod tests {
             regret_pct: Some(0.0),
             optimal_allowed_time_s: Some(20.0),
             regret_allowed_pct: Some(0.0),
+            plan_waited_s: None,
+            ignoring_arrivals_waited_s: None,
+            ignoring_arrivals_time_s: None,
             flagged_pairs: 0,
             demonstrated: Demonstrated {
                 order: names(&["b", "a"]),
