@@ -86,6 +86,10 @@ pub struct Bridge<C: Controller> {
     motion_fingerprint: MotionFingerprint,
     parts: usize,
     part_names: Vec<String>,
+    /// When each part is in its kit, seconds after an assembly's first skill was asked for (the cell's
+    /// `available_at`), and that moment on the controller clock.
+    arrivals: Vec<f64>,
+    assembly_start: Option<f64>,
     executed: u64,
     /// Where the status thread reads the bridge's state from; told before a motion holds the loop.
     live: Option<Arc<Mutex<BridgeReport>>>,
@@ -102,6 +106,8 @@ impl<C: Controller> Bridge<C> {
             motion_fingerprint: MotionFingerprint::of(cell),
             parts: cell.part_count(),
             part_names: cell.parts.iter().map(|p| p.name.clone()).collect(),
+            arrivals: cell.parts.iter().map(|p| p.available_at).collect(),
+            assembly_start: None,
             executed: 0,
             live: None,
             next_connect: Instant::now(),
@@ -215,6 +221,41 @@ impl<C: Controller> Bridge<C> {
         }
     }
 
+    /// Holds the skill of `part` until the part is in its kit: its `available_at` after the assembly's first skill
+    /// was asked for, on the controller clock (so that a simulated controller's time scale holds for the wait as
+    /// for the motions). The program is sent only then, so its measured time, from its start edge to its stop
+    /// edge, never includes the wait: the timing model learns the skill, the planner adds the waits. A controller
+    /// that cannot be observed is not waited for (the motion then says what is wrong with it).
+    fn wait_for_part(&mut self, part: PartId, assembled: AssemblyState, request: u64) {
+        if !self.arrivals.iter().any(|&a| a > 0.0) {
+            return;
+        }
+        let arrival = self.arrivals.get(part.index()).copied().unwrap_or(0.0);
+        if assembled == AssemblyState::EMPTY || self.assembly_start.is_none() {
+            self.assembly_start = self.controller.observe().ok().map(|o| o.t);
+        }
+        let Some(start) = self.assembly_start.filter(|_| arrival > 0.0) else { return };
+        let mut waited = None;
+        loop {
+            let now = match self.controller.observe() {
+                Ok(o) => o.t,
+                Err(e) => {
+                    tracing::warn!(request, error = %e, "cannot read the controller clock: not waiting for the part");
+                    return;
+                }
+            };
+            let first = *waited.get_or_insert(now);
+            if now >= start + arrival {
+                if now > first {
+                    let name = self.part_names.get(part.index()).map_or("?", String::as_str);
+                    tracing::info!(request, part = %name, waited_s = now - first, "waited for the part to arrive");
+                }
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
     fn busy(&self, request: &BridgeRequest, detail: &str) -> BridgeReply {
         BridgeReply::refusal(request, TransportStatus::Busy, &self.info(), detail)
     }
@@ -239,6 +280,9 @@ impl<C: Controller> Bridge<C> {
             let mut report = lock(live);
             report.state = ipc_types::wire::BridgeState::Executing;
             report.sequence += 1;
+        }
+        if let Some(k) = skill {
+            self.wait_for_part(k, assembled, request.request_id);
         }
         let execution: Execution = match self.controller.execute(motion, request.request_id) {
             Ok(e) => e,

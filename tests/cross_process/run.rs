@@ -276,3 +276,53 @@ fn a_cell_with_no_complete_order_ends_the_run_with_exit_1_and_says_why() {
     // The planner ended by its verdict, not by a crash: it was not restarted for it.
     assert_eq!(doc["role_restarts"], 0, "{doc}");
 }
+
+/// The reference cell where the base plate reaches its kit 30 s and the pendulum 80 s after an assembly starts.
+fn cell_with_late_parts() -> String {
+    let dir = std::env::temp_dir().join(format!("twinplan-late-parts-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("cell.toml");
+    let mut text = std::fs::read_to_string(twinplan_tests::cell("cranfield")).expect("the reference cell");
+    for (part, seconds) in [("faceplate_bottom", 30.0), ("pendulum", 80.0)] {
+        let line = format!("name = \"{part}\"\n");
+        assert!(text.contains(&line), "{part}");
+        text = text.replacen(&line, &format!("{line}available_at = {seconds:?}\n"), 1);
+    }
+    std::fs::write(&path, text).expect("write");
+    path.display().to_string()
+}
+
+#[test]
+fn with_late_parts_the_bridge_waits_for_them_and_the_planner_learns_a_plan_that_fills_the_wait() {
+    let world = IpcWorld::new("run-late-parts");
+    let path = cell_with_late_parts();
+    let args = ["--cell", &path, "--episodes", "6", "--time-scale", "200"];
+    let mut run = start_run(&world, "late-parts", &args);
+    let doc = finish(&mut run);
+    // The regret is against the optimum with waits, and the learned plan waits less than the order that is fastest
+    // by the skills' times alone.
+    let regret = doc["regret_pct"].as_f64().unwrap_or_else(|| panic!("no regret: {doc}"));
+    assert!(regret <= 0.5, "{doc}");
+    let (waited, blind) = (doc["plan_waited_s"].as_f64().unwrap(), doc["ignoring_arrivals_waited_s"].as_f64().unwrap());
+    assert!(waited + 5.0 < blind, "{doc}");
+    assert!(doc["optimal_time_s"].as_f64().unwrap() + 5.0 < doc["ignoring_arrivals_time_s"].as_f64().unwrap());
+    // Every assembly starts with the base plate, which is not there yet: the bridge waits for it on the controller
+    // clock in every episode, and its measured time (about 9 s) holds none of the 30 s wait.
+    let bridge = std::fs::read_to_string(run.data.join("logs").join("bridge.log")).unwrap();
+    let waits = bridge.lines().filter(|l| l.contains("waited for the part") && l.contains("faceplate_bottom")).count();
+    assert_eq!(waits, 6, "{}", logs(&run.data));
+    let lines: Vec<Phase2Line> = std::fs::read_to_string(run.data.join("phase2.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    for line in &lines {
+        let first = line.physical.steps.first().unwrap_or_else(|| panic!("an empty episode"));
+        let measured = first.duration_s.unwrap_or_else(|| panic!("the base plate failed"));
+        assert!(measured < 20.0, "the wait was measured as the skill's time: {measured} s");
+        // The episode's time is the assembly's: the wait is in it, beside the skills' times.
+        assert!(line.physical.waited_s >= 30.0 - 1e-9, "{:?}", line.physical);
+        let skills: f64 = line.physical.steps.iter().filter_map(|s| s.duration_s).sum();
+        assert!((line.physical.total_time_s - skills - line.physical.waited_s).abs() < 1e-6);
+    }
+}

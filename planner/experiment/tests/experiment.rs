@@ -181,3 +181,36 @@ fn a_model_run_is_a_function_of_its_seed_and_the_papers_runs_do_not_change_with_
     let beside = run_one(truth, timing, &model_config(3, 15), Strategy::Paper, Variant::PretrainedParallel, 1);
     assert_eq!(alone.physical_rows, beside.physical_rows);
 }
+
+#[test]
+fn with_a_late_part_the_model_learns_a_plan_that_fills_the_wait() {
+    // The pendulum reaches its kit 50 s into the assembly. The fastest order by the skills' times alone places it
+    // fourth and then stands still; the learner, planning by completion time, ends within the tolerance of the
+    // optimum with waits, and waits less than that order followed blindly.
+    let (static_truth, timing) = world();
+    let cell = cranfield().unwrap_or_else(|e| panic!("{e}")).cell;
+    let Some(pendulum) = cell.part_id("pendulum") else { panic!("no pendulum") };
+    let mut arrivals = vec![0.0; cell.part_count()];
+    arrivals[pendulum.index()] = 50.0;
+    let supply = planner::Supply::new(arrivals);
+    let truth = static_truth.clone().with_supply(supply, timing);
+    let blind = static_truth.optimum.fastest.as_ref().unwrap_or_else(|| panic!("no static optimum"));
+    let optimum = truth.optimum.fastest.as_ref().unwrap_or_else(|| panic!("no optimum with waits"));
+    let blind_time = truth.completion(timing, &blind.skills);
+    assert!(truth.waited(timing, &blind.skills) > 10.0, "the static optimum must wait for the pendulum");
+    assert!(optimum.cost < blind_time - 5.0, "{} against {blind_time}", optimum.cost);
+    assert!((truth.completion(timing, &optimum.skills) - optimum.cost).abs() < 1e-9);
+    let config = model_config(1, 25);
+    for variant in [Variant::PretrainedParallel, Variant::PretrainedSequential] {
+        let result = run_one(&truth, timing, &config, Strategy::Model, variant, 0);
+        let f = &result.figures;
+        let regret = f.final_regret_pct.unwrap_or_else(|| panic!("{variant:?}: no final regret"));
+        assert!(regret <= 0.5, "{variant:?}: {regret} % above the optimum with waits");
+        assert!(f.stopped_episode.is_some(), "{variant:?}: the stopping rule never fired");
+        let plan: Vec<ipc_types::PartId> = f.final_plan.iter().map(|&k| ipc_types::PartId(k)).collect();
+        assert!(truth.waited(timing, &plan) < truth.waited(timing, &blind.skills) - 5.0, "{variant:?}: {plan:?}");
+        // Every episode's time is the assembly's, waits included.
+        let last = result.physical_rows.last().unwrap_or_else(|| panic!("no episodes"));
+        assert!(last.completed && last.total_time_s >= optimum.cost * 0.9, "{}", last.total_time_s);
+    }
+}
