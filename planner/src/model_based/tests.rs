@@ -73,6 +73,40 @@ fn the_cached_graph_follows_a_flag_cleared_and_another_set_in_its_place() {
 }
 
 #[test]
+fn with_a_late_part_the_graph_plans_by_completion_time() {
+    let g = tiny_graph();
+    // 0, 1, 2 costs 1 + 5 + 1 = 7 by the skills' times; 0, 2, 1 costs 1 + 2 + 4.5 = 7.5. With part 2 in its kit
+    // only at 6 s, 0, 1, 2 ends at max(6, 6) + 1 = 7 and 0, 2, 1 at max(1, 6) + 2 + 4.5 = 12.5: the order stays.
+    // With part 1 late instead (at 6 s), 0, 1, 2 ends at 6 + 5 + 1 = 12 and 0, 2, 1 at max(3, 6) + 4.5 = 10.5: the
+    // order turns, filling the wait with part 2.
+    let cost = |e: &Edge| match e.pair as usize {
+        p if p == pair_index(3, None, P0) => 1.0,
+        p if p == pair_index(3, Some(P0), P1) => 5.0,
+        p if p == pair_index(3, Some(P0), P2) => 2.0,
+        p if p == pair_index(3, Some(P1), P2) => 1.0,
+        _ => 4.5,
+    };
+    let late = |part: PartId| {
+        let mut arrivals = vec![0.0; 3];
+        arrivals[part.index()] = 6.0;
+        Supply::new(arrivals)
+    };
+    let (plan, time) = g.best_plan_supplied(EtState::START, &late(P2), cost).unwrap();
+    assert_eq!((plan, time), (vec![P0, P1, P2], 7.0));
+    let (plan, time) = g.best_plan_supplied(EtState::START, &late(P1), cost).unwrap();
+    assert_eq!((plan, time), (vec![P0, P2, P1], 10.5));
+    assert_eq!(g.least_completion(EtState::START, &late(P1), cost), 10.5);
+    // From the state after 0 (1 s in), the supply as seen from then.
+    let after = EtState::START.after(P0);
+    assert_eq!(
+        g.best_plan_supplied(after, &late(P1).since(1.0), cost).map(|(p, t)| (p, t + 1.0)),
+        Some((vec![P2, P1], 10.5))
+    );
+    // Without a late part, the sums of before.
+    assert_eq!(g.best_plan_supplied(EtState::START, &Supply::none(), cost), g.best_plan(cost));
+}
+
+#[test]
 fn the_dynamic_program_finds_the_cheapest_order_on_the_estimates() {
     let g = tiny_graph();
     // 0, 1, 2 costs 1 + 5 + 1 = 7; 0, 2, 1 costs 1 + 2 + 4.5 = 7.5.
