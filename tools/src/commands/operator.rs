@@ -307,7 +307,10 @@ pub fn plan(global: &Global, args: &OperatorArgs) -> Outcome {
     let (loaded, _) = load_cell(global)?;
     let cell = &loaded.cell;
     let answer = ask_planner(global, args, cell, &OperatorQuery::Plan)?;
-    let total: Option<f64> = (!answer.plan.is_empty()).then(|| answer.plan.iter().map(|(_, t)| *t).sum()).flatten();
+    // The plan's time is its completion time: with parts that arrive late, the waits are in it.
+    let supply = planner::Supply::of(cell);
+    let measured = || answer.plan.iter().map(|&(k, t)| t.map(|t| (k, t))).collect::<Option<Vec<_>>>();
+    let total: Option<f64> = (!answer.plan.is_empty()).then(measured).flatten().map(|steps| supply.completion(steps));
     let steps: Vec<_> =
         answer.plan.iter().map(|(k, t)| json!({"skill": cell.part(*k).name, "expected_s": t})).collect();
     let lower_bound_s = answer.proof.map(|p| p.lower_bound_s);
