@@ -5,6 +5,7 @@ use crate::caches::TimingCache;
 use crate::learning::tests::{FP, tiny_state, tiny_world};
 use crate::physical::{Execution, PhysicalTwin};
 use crate::rng::SeededRng;
+use crate::supply::Supply;
 use crate::tables::EtState;
 use crate::twin::{Answered, ReplayTwin};
 
@@ -72,6 +73,40 @@ fn the_cached_graph_follows_a_flag_cleared_and_another_set_in_its_place() {
 }
 
 #[test]
+fn with_a_late_part_the_graph_plans_by_completion_time() {
+    let g = tiny_graph();
+    // 0, 1, 2 costs 1 + 5 + 1 = 7 by the skills' times; 0, 2, 1 costs 1 + 2 + 4.5 = 7.5. With part 2 in its kit
+    // only at 6 s, 0, 1, 2 ends at max(6, 6) + 1 = 7 and 0, 2, 1 at max(1, 6) + 2 + 4.5 = 12.5: the order stays.
+    // With part 1 late instead (at 6 s), 0, 1, 2 ends at 6 + 5 + 1 = 12 and 0, 2, 1 at max(3, 6) + 4.5 = 10.5: the
+    // order turns, filling the wait with part 2.
+    let cost = |e: &Edge| match e.pair as usize {
+        p if p == pair_index(3, None, P0) => 1.0,
+        p if p == pair_index(3, Some(P0), P1) => 5.0,
+        p if p == pair_index(3, Some(P0), P2) => 2.0,
+        p if p == pair_index(3, Some(P1), P2) => 1.0,
+        _ => 4.5,
+    };
+    let late = |part: PartId| {
+        let mut arrivals = vec![0.0; 3];
+        arrivals[part.index()] = 6.0;
+        Supply::new(arrivals)
+    };
+    let (plan, time) = g.best_plan_supplied(EtState::START, &late(P2), cost).unwrap();
+    assert_eq!((plan, time), (vec![P0, P1, P2], 7.0));
+    let (plan, time) = g.best_plan_supplied(EtState::START, &late(P1), cost).unwrap();
+    assert_eq!((plan, time), (vec![P0, P2, P1], 10.5));
+    assert_eq!(g.least_completion(EtState::START, &late(P1), cost), 10.5);
+    // From the state after 0 (1 s in), the supply as seen from then.
+    let after = EtState::START.after(P0);
+    assert_eq!(
+        g.best_plan_supplied(after, &late(P1).since(1.0), cost).map(|(p, t)| (p, t + 1.0)),
+        Some((vec![P2, P1], 10.5))
+    );
+    // Without a late part, the sums of before.
+    assert_eq!(g.best_plan_supplied(EtState::START, &Supply::none(), cost), g.best_plan(cost));
+}
+
+#[test]
 fn the_dynamic_program_finds_the_cheapest_order_on_the_estimates() {
     let g = tiny_graph();
     // 0, 1, 2 costs 1 + 5 + 1 = 7; 0, 2, 1 costs 1 + 2 + 4.5 = 7.5.
@@ -110,11 +145,11 @@ fn the_stopping_rule_waits_for_the_evidence() {
         (Some(P1), P2, 1.0, 0.01),
         (Some(P2), P1, 4.0, 0.01),
     ]);
-    let c = stop_check(&g, &sure, &[P0, P1, P2], 0.005, 200, None, &mut rng);
+    let c = stop_check(&g, &sure, &Supply::none(), &[P0, P1, P2], 0.005, 200, None, &mut rng);
     assert!(c.p_within > 0.99, "{c:?}");
     assert!(c.expected_regret_pct < 0.01);
     // The wrong plan: certainly 0.5 s worse.
-    let c = stop_check(&g, &sure, &[P0, P2, P1], 0.005, 200, None, &mut rng);
+    let c = stop_check(&g, &sure, &Supply::none(), &[P0, P2, P1], 0.005, 200, None, &mut rng);
     assert!(c.p_within < 0.01, "{c:?}");
     assert!((c.expected_regret_pct - 100.0 * 0.5 / 7.0).abs() < 0.1);
     // The same means, but the pair that decides (2 after 0) barely known: the rule cannot stop yet.
@@ -125,7 +160,7 @@ fn the_stopping_rule_waits_for_the_evidence() {
         (Some(P1), P2, 1.0, 0.01),
         (Some(P2), P1, 4.0, 0.01),
     ]);
-    let c = stop_check(&g, &unsure, &[P0, P1, P2], 0.005, 400, None, &mut rng);
+    let c = stop_check(&g, &unsure, &Supply::none(), &[P0, P1, P2], 0.005, 400, None, &mut rng);
     assert!(c.p_within > 0.5 && c.p_within < 0.8, "{c:?}");
 }
 
@@ -228,8 +263,8 @@ fn the_stopping_rule_stops_drawing_once_it_cannot_fire() {
         (Some(P2), P1, 4.0, 0.01),
     ]);
     let (mut a, mut b) = (SeededRng::from_seed(9), SeededRng::from_seed(9));
-    let all = stop_check(&g, &est, &[P0, P2, P1], 0.005, 200, None, &mut a);
-    let early = stop_check(&g, &est, &[P0, P2, P1], 0.005, 200, Some(0.95), &mut b);
+    let all = stop_check(&g, &est, &Supply::none(), &[P0, P2, P1], 0.005, 200, None, &mut a);
+    let early = stop_check(&g, &est, &Supply::none(), &[P0, P2, P1], 0.005, 200, Some(0.95), &mut b);
     assert_eq!((all.p_within, early.p_within), (0.0, 0.0));
     // Eleven draws outside the tolerance are more than 5 % of 200 may be: the rule has its answer.
     assert!(b.position() < a.position() / 10, "{} {}", b.position(), a.position());
@@ -314,7 +349,8 @@ fn the_knowledge_gradient_measures_the_plan_that_could_change_the_choice() {
         }
     }
     let est = Estimates::new(&ls.timings, 1, 3, Some(&prior), &params);
-    let chosen = most_informative_plan(&graph, &est, Some(&prior), &params, EtState::START, &mut ls.rng);
+    let chosen =
+        most_informative_plan(&graph, &est, Some(&prior), &params, EtState::START, &Supply::none(), &mut ls.rng);
     assert_eq!(chosen, Some(vec![P0, P2, P1]), "measuring the known order again changes nothing");
     // Once the other order is known to be 5 % slower, no measurement is expected to change the choice: the
     // optimistic plan, which is the known order.
@@ -324,7 +360,8 @@ fn the_knowledge_gradient_measures_the_plan_that_could_change_the_choice() {
         }
     }
     let est = Estimates::new(&ls.timings, 1, 3, Some(&prior), &params);
-    let chosen = most_informative_plan(&graph, &est, Some(&prior), &params, EtState::START, &mut ls.rng);
+    let chosen =
+        most_informative_plan(&graph, &est, Some(&prior), &params, EtState::START, &Supply::none(), &mut ls.rng);
     assert_eq!(chosen, Some(vec![P0, P1, P2]));
 }
 
