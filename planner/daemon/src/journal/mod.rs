@@ -16,20 +16,20 @@
 //! planner offers it ([`Appended::AlreadyHeld`]). [`inspect`] is the journal as operators and tests see it.
 
 mod evidence_v1;
+mod format;
 mod inspect;
+mod record;
 
+pub(crate) use format::sync_dir;
+use format::{Frame, encode, frame, next_frame, read_bytes, scan};
+pub use format::{read, read_header};
 pub use inspect::{FlagInForce, Inspection, Integrity, Rejection, SampleGroup, inspect};
+pub use record::*;
 
 use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
-use std::io::{self, Read, Seek, SeekFrom, Write};
+use std::io::{self, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
-
-use ipc_types::wire::{EvalQuery, PlannerPhase};
-use ipc_types::{AssemblyState, Evidence, ExecOutcome, Outcome, PartId};
-use planner::caches::Evaluated;
-use planner::flags::FlagChange;
-use serde::{Deserialize, Serialize};
 
 /// Bumped when a record's meaning changes.
 pub const JOURNAL_VERSION: u32 = 1;
@@ -37,216 +37,6 @@ const MAGIC: [u8; 8] = *b"TWPLJRNL";
 /// No record is larger than this; a length beyond it is corruption, not a reason to allocate.
 const MAX_RECORD: u32 = 1 << 20;
 pub const FILE_NAME: &str = "journal.tpj";
-
-/// The first record: which cell this journal belongs to.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Header {
-    pub magic: [u8; 8],
-    pub version: u32,
-    pub cell_fingerprint: [u8; 32],
-    pub motion_fingerprint: [u8; 32],
-    pub parts: Vec<String>,
-}
-
-impl Header {
-    pub fn of(cell: &ipc_types::Cell) -> Header {
-        Header {
-            magic: MAGIC,
-            version: JOURNAL_VERSION,
-            cell_fingerprint: cell.fingerprint.0,
-            motion_fingerprint: cell.motion_fingerprint.0,
-            parts: cell.parts.iter().map(|p| p.name.clone()).collect(),
-        }
-    }
-}
-
-/// The id of the bridge request an execution record is about (the wire's `request_id`): the journal holds at most
-/// one execution record per id. Encoded as the `u64` it wraps, as ids and states are throughout the journal
-/// (`PartId` as its `u8`, `AssemblyState` as its `u64`): postcard writes a newtype as its field, so the typed records
-/// read and write the bytes of the journals written before them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-pub struct RequestId(pub u64);
-
-impl std::fmt::Display for RequestId {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        self.0.fmt(f)
-    }
-}
-
-/// One thing learned.
-// Records are written one at a time and read once at start-up: their size in memory does not matter.
-#[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum Record {
-    /// The twin's answer to one query, whichever simulator gave it.
-    Evaluation {
-        query: EvalQuery,
-        outcome: Outcome,
-        #[serde(with = "evidence_v1")]
-        evidence: Evidence,
-        sim_time_s: f64,
-    },
-    /// A measured execution time on the robot, keyed by the motion fingerprint.
-    Timing { request_id: RequestId, state: AssemblyState, last: Option<PartId>, skill: PartId, seconds: f64 },
-    /// An operator set (or cleared) a failed-skill flag.
-    Flag { state: AssemblyState, skill: PartId, set: bool, reason: String },
-    /// An episode ended (phase 1: twin episodes; phase 2: physical episodes).
-    EpisodeEnd { phase: PlannerPhase, episode: u64 },
-    /// A skill sent to the robot did not complete: why, so that a restart replays the same episode.
-    ExecutionEnded {
-        request_id: RequestId,
-        state: AssemblyState,
-        last: Option<PartId>,
-        skill: PartId,
-        outcome: ExecOutcome,
-        detail: String,
-    },
-    // New variants go last: postcard numbers variants by position, so the records above keep decoding.
-    /// The twin's answer to one query and the parts it depends on: it holds for every state that agrees with the
-    /// query's on `interaction_set` (`AssemblyState::EVERY_PART`: the query's state only). What every evaluation is
-    /// written as now; an [`Record::Evaluation`] of an older planner holds for its exact state.
-    KeyedEvaluation {
-        query: EvalQuery,
-        interaction_set: AssemblyState,
-        outcome: Outcome,
-        #[serde(with = "evidence_v1")]
-        evidence: Evidence,
-        sim_time_s: f64,
-    },
-    /// An operator set (or cleared) a failed-skill flag: with `exact_state`, for `state` alone; else for every state
-    /// with its key (the interaction set is the twin's answer's, read when the flag is applied, so a replay reads
-    /// the same one). What every flag is written as now; a [`Record::Flag`] of an older planner covered its state
-    /// alone.
-    ScopedFlag { state: AssemblyState, skill: PartId, set: bool, exact_state: bool, reason: String },
-    /// The block of request ids one life of the planner sends: `first` up to `first + REQUEST_BLOCK`. Journalled
-    /// before the first request of that life, and each life's block starts above every block and every execution
-    /// the journal holds, so no two lives ever send one id, however fast they follow each other.
-    RequestBlock { first: RequestId },
-    /// A skill that completed on the robot but whose measured time is not learned: `reason` says which check it
-    /// failed (see [`crate::samples`]). The request's execution record (held once, as any): the agent learns that
-    /// the episode was interrupted, and nothing about the skill's time.
-    RejectedSample {
-        request_id: RequestId,
-        state: AssemblyState,
-        last: Option<PartId>,
-        skill: PartId,
-        seconds: f64,
-        reason: String,
-    },
-    /// A result found in the bridge's outbox that this journal cannot take as one of its own requests' (its id is
-    /// outside every block the journal reserved, or journalled for another execution): kept as found, never
-    /// learned, never the request's execution record.
-    UnclaimedResult {
-        request_id: RequestId,
-        state: AssemblyState,
-        last: Option<PartId>,
-        skill: PartId,
-        outcome: ExecOutcome,
-        seconds: f64,
-        reason: String,
-    },
-    /// A [`Record::KeyedEvaluation`] whose evidence can carry the clearance under the cell's margin (`tight`):
-    /// what every evaluation is written as now. The older forms hold the evidence without it.
-    KeyedEvaluationWithClearance {
-        query: EvalQuery,
-        interaction_set: AssemblyState,
-        outcome: Outcome,
-        evidence: Evidence,
-        sim_time_s: f64,
-    },
-}
-
-/// How many request ids one block holds: one life of a planner sends fewer (two per skill and one per collect);
-/// a life that used them all reserves the next block.
-pub const REQUEST_BLOCK: u64 = 1 << 32;
-/// Where the first block starts: above every id a planner that numbered requests from its start second ever sent
-/// (the second shifted by 20 bits stays below it until the year 2.2 billion).
-pub const FIRST_BLOCK: u64 = 1 << 56;
-
-/// An evaluation record of either form, read one way.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JournalledEvaluation<'r> {
-    pub query: EvalQuery,
-    pub interaction_set: AssemblyState,
-    pub outcome: Outcome,
-    pub evidence: &'r Evidence,
-    pub sim_time_s: f64,
-}
-
-impl Record {
-    /// The operator's flag change, if this is one, and its reason (an older `Flag` keeps its meaning: its state
-    /// alone).
-    pub fn flag_change(&self) -> Option<(FlagChange, &str)> {
-        match self {
-            Record::Flag { state, skill, set, reason } => {
-                Some((FlagChange { state: *state, skill: *skill, set: *set, exact_state: true }, reason))
-            }
-            Record::ScopedFlag { state, skill, set, exact_state, reason } => {
-                Some((FlagChange { state: *state, skill: *skill, set: *set, exact_state: *exact_state }, reason))
-            }
-            _ => None,
-        }
-    }
-}
-
-impl JournalledEvaluation<'_> {
-    /// The answer as the planner keeps it.
-    pub fn evaluated(&self) -> Evaluated {
-        Evaluated::failure(self.outcome, self.evidence.clone()).within(self.interaction_set)
-    }
-}
-
-impl Record {
-    /// Whether the record is about the twin's physics (dropped when the cell's outcome fingerprint changes).
-    pub fn is_twin_result(&self) -> bool {
-        self.evaluation().is_some()
-    }
-
-    /// The twin's answer, if this is one (an old `Evaluation` as an answer for its exact state).
-    pub fn evaluation(&self) -> Option<JournalledEvaluation<'_>> {
-        match self {
-            Record::Evaluation { query, outcome, evidence, sim_time_s } => Some(JournalledEvaluation {
-                query: *query,
-                interaction_set: AssemblyState::EVERY_PART,
-                outcome: *outcome,
-                evidence,
-                sim_time_s: *sim_time_s,
-            }),
-            Record::KeyedEvaluation { query, interaction_set, outcome, evidence, sim_time_s }
-            | Record::KeyedEvaluationWithClearance { query, interaction_set, outcome, evidence, sim_time_s } => {
-                Some(JournalledEvaluation {
-                    query: *query,
-                    interaction_set: *interaction_set,
-                    outcome: *outcome,
-                    evidence,
-                    sim_time_s: *sim_time_s,
-                })
-            }
-            _ => None,
-        }
-    }
-
-    /// The request id of a record of what the robot did with one request (a timing sample, or an execution that
-    /// did not complete): the id the journal holds at most once.
-    pub fn execution_request(&self) -> Option<RequestId> {
-        match self {
-            Record::Timing { request_id, .. }
-            | Record::ExecutionEnded { request_id, .. }
-            | Record::RejectedSample { request_id, .. } => Some(*request_id),
-            _ => None,
-        }
-    }
-
-    /// What an execution record (see [`Record::execution_request`]) says was run.
-    pub fn executed(&self) -> Option<Executed> {
-        match self {
-            Record::Timing { state, last, skill, .. }
-            | Record::ExecutionEnded { state, last, skill, .. }
-            | Record::RejectedSample { state, last, skill, .. } => Some((*state, *last, *skill)),
-            _ => None,
-        }
-    }
-}
 
 /// What [`Journal::append`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -314,9 +104,6 @@ pub struct Journal {
     /// The first id of every request block, in journal order (ascending).
     blocks: Vec<RequestId>,
 }
-
-/// What an execution record says was run: the state, the skill before, the skill.
-pub type Executed = (AssemblyState, Option<PartId>, PartId);
 
 fn execution_ids(records: &[Record]) -> BTreeMap<RequestId, Executed> {
     let mut ids = BTreeMap::new();
@@ -553,178 +340,14 @@ impl Journal {
     }
 }
 
-/// Reads a journal file's records without opening it for writing (for tests and reports).
-pub fn read(path: &Path) -> Result<(Header, Vec<Record>), JournalError> {
-    let scan = scan(path, &read_bytes(path)?)?.strict()?;
-    Ok((scan.header, scan.records))
-}
-
-/// Reads only a journal's header (which cell it belongs to), without reading its records.
-pub fn read_header(path: &Path) -> Result<Header, JournalError> {
-    let io = |source| JournalError::Io { path: path.to_path_buf(), source };
-    let not_a_journal = |why: String| JournalError::NotAJournal { path: path.to_path_buf(), why };
-    let mut file = File::open(path).map_err(io)?;
-    let mut head = [0u8; 8];
-    file.read_exact(&mut head).map_err(|_| not_a_journal("the header is incomplete".into()))?;
-    let length = u32::from_le_bytes([head[0], head[1], head[2], head[3]]);
-    if length > MAX_RECORD {
-        return Err(not_a_journal(format!("header length {length}")));
-    }
-    let mut frame = head.to_vec();
-    frame.resize(8 + length as usize, 0);
-    file.read_exact(&mut frame[8..]).map_err(|_| not_a_journal("the header is incomplete".into()))?;
-    match next_frame(&frame, 0) {
-        Frame::Complete { body, .. } => postcard::from_bytes(body).map_err(|e| not_a_journal(e.to_string())),
-        Frame::Torn => Err(not_a_journal("the header is incomplete".into())),
-        Frame::Bad(why) => Err(not_a_journal(why)),
-    }
-}
-
-fn read_bytes(path: &Path) -> Result<Vec<u8>, JournalError> {
-    let mut bytes = Vec::new();
-    File::open(path)
-        .and_then(|mut f| f.read_to_end(&mut bytes))
-        .map_err(|source| JournalError::Io { path: path.to_path_buf(), source })?;
-    Ok(bytes)
-}
-
-/// What a pass over a journal's bytes found: the records up to the end, a torn tail, or a corrupt record.
-struct Scan {
-    header: Header,
-    /// Every intact record before the end (or before the corrupt one).
-    records: Vec<Record>,
-    torn_at: Option<u64>,
-    /// A damaged record with intact records after it: where the scan stopped.
-    corrupt: Option<JournalError>,
-}
-
-impl Scan {
-    /// The scan, unless it stopped at a corrupt record: the planner never acts on a journal it cannot read whole.
-    fn strict(self) -> Result<Scan, JournalError> {
-        match self.corrupt {
-            Some(e) => Err(e),
-            None => Ok(self),
-        }
-    }
-}
-
-/// Reads every record after the header. Only an unreadable header is an error here; a corrupt record ends the
-/// scan with what came before it (see [`Scan::strict`]).
-fn scan(path: &Path, bytes: &[u8]) -> Result<Scan, JournalError> {
-    let not_a_journal = |why: String| JournalError::NotAJournal { path: path.to_path_buf(), why };
-    let (header, mut offset) = match next_frame(bytes, 0) {
-        Frame::Complete { body, next } => {
-            let header: Header = postcard::from_bytes(body).map_err(|e| not_a_journal(e.to_string()))?;
-            (header, next)
-        }
-        Frame::Torn => return Err(not_a_journal("the header is incomplete".into())),
-        Frame::Bad(why) => return Err(not_a_journal(why)),
-    };
-    let mut records = Vec::new();
-    let corrupt = |records, index, offset: usize, why| Scan {
-        header: header.clone(),
-        records,
-        torn_at: None,
-        corrupt: Some(JournalError::Corrupt { path: path.to_path_buf(), index, offset: offset as u64, why }),
-    };
-    while offset < bytes.len() {
-        let index = records.len() as u64 + 1;
-        let frame = next_frame(bytes, offset);
-        // A frame that runs past the end, or a bad frame that ends the file, is a torn write (a crash can leave zeros
-        // there), unless an intact record follows: then the damage is in the middle (a flipped length byte makes a
-        // frame look torn), and cutting the file there would lose every record after it.
-        let torn = match &frame {
-            Frame::Torn => true,
-            Frame::Bad(_) => is_last_frame(bytes, offset),
-            Frame::Complete { .. } => false,
-        };
-        if torn {
-            if let Some(at) = intact_record_after(bytes, offset) {
-                let why = format!("its frame is damaged, yet an intact record follows at byte {at}");
-                return Ok(corrupt(records, index, offset, why));
-            }
-            return Ok(Scan { header, records, torn_at: Some(offset as u64), corrupt: None });
-        }
-        match frame {
-            Frame::Complete { body, next } => match postcard::from_bytes::<Record>(body) {
-                Ok(record) => {
-                    records.push(record);
-                    offset = next;
-                }
-                Err(e) => return Ok(corrupt(records, index, offset, format!("undecodable body: {e}"))),
-            },
-            Frame::Torn => return Ok(Scan { header, records, torn_at: Some(offset as u64), corrupt: None }),
-            Frame::Bad(why) => return Ok(corrupt(records, index, offset, why)),
-        }
-    }
-    Ok(Scan { header, records, torn_at: None, corrupt: None })
-}
-
-enum Frame<'a> {
-    Complete {
-        body: &'a [u8],
-        next: usize,
-    },
-    /// The bytes end inside the frame.
-    Torn,
-    Bad(String),
-}
-
-fn next_frame(bytes: &[u8], offset: usize) -> Frame<'_> {
-    let Some(head) = bytes.get(offset..offset + 8) else { return Frame::Torn };
-    let length = u32::from_le_bytes([head[0], head[1], head[2], head[3]]);
-    let crc = u32::from_le_bytes([head[4], head[5], head[6], head[7]]);
-    if length > MAX_RECORD {
-        return Frame::Bad(format!("length {length} exceeds the largest record ({MAX_RECORD})"));
-    }
-    let start = offset + 8;
-    let end = start + length as usize;
-    let Some(body) = bytes.get(start..end) else { return Frame::Torn };
-    if crc32fast::hash(body) != crc {
-        return Frame::Bad("checksum mismatch".into());
-    }
-    Frame::Complete { body, next: end }
-}
-
-/// The offset of the first intact record (its checksum matches and it decodes) after `offset`, if any.
-fn intact_record_after(bytes: &[u8], offset: usize) -> Option<usize> {
-    (offset + 1..bytes.len().saturating_sub(8)).find(|&p| match next_frame(bytes, p) {
-        Frame::Complete { body, .. } => !body.is_empty() && postcard::from_bytes::<Record>(body).is_ok(),
-        _ => false,
-    })
-}
-
-/// Whether the bad frame at `offset` is the file's last: nothing decodable follows where its length says it ends.
-fn is_last_frame(bytes: &[u8], offset: usize) -> bool {
-    let Some(head) = bytes.get(offset..offset + 8) else { return true };
-    let length = u32::from_le_bytes([head[0], head[1], head[2], head[3]]) as usize;
-    offset.saturating_add(8).saturating_add(length) >= bytes.len()
-}
-
-fn encode<T: Serialize>(value: &T) -> Vec<u8> {
-    // Serialising our own plain types into a Vec cannot fail.
-    postcard::to_allocvec(value).unwrap_or_default()
-}
-
-fn frame(out: &mut Vec<u8>, body: &[u8]) {
-    let length = u32::try_from(body.len()).unwrap_or(u32::MAX);
-    out.extend_from_slice(&length.to_le_bytes());
-    out.extend_from_slice(&crc32fast::hash(body).to_le_bytes());
-    out.extend_from_slice(body);
-}
-
-/// Makes a rename or a creation in `path`'s folder durable.
-pub(crate) fn sync_dir(path: &Path) -> io::Result<()> {
-    match path.parent() {
-        Some(dir) if !dir.as_os_str().is_empty() => File::open(dir)?.sync_all(),
-        _ => Ok(()),
-    }
-}
-
 #[cfg(test)]
 mod tests {
+    use ipc_types::wire::{EvalQuery, PlannerPhase};
+    use ipc_types::{AssemblyState, Evidence, EvidenceKind, ExecOutcome, Outcome, PartId};
+    use planner::caches::Evaluated;
+    use serde::{Deserialize, Serialize};
+
     use super::*;
-    use ipc_types::EvidenceKind;
 
     fn cell() -> ipc_types::Cell {
         ipc_types::cell::builtin::cranfield().map(|l| l.cell).unwrap_or_else(|e| panic!("{e}"))
