@@ -309,7 +309,7 @@ impl PtAgent {
         ls.counters.physical_episodes += 1;
         while at.state != full {
             for change in robot.operator_flags()? {
-                change.apply(ls);
+                ls.apply_flag(&change);
             }
             let actions = self.actions(ls, twin, at)?;
             let Some(k) = self.choose(ls, at, &actions) else {

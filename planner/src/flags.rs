@@ -98,17 +98,6 @@ pub struct FlagChange {
     pub exact_state: bool,
 }
 
-impl FlagChange {
-    /// Applies the change to the learning (set: out of the allowed set, its PP value propagated upstream).
-    pub fn apply(&self, ls: &mut crate::learning::LearningState) {
-        if self.set {
-            ls.flag_fail_within(self.state, self.skill, self.exact_state);
-        } else {
-            ls.flag_clear(self.state, self.skill);
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -11,7 +11,7 @@ use ipc_types::{AssemblyState, Outcome, PartId};
 use serde::{Deserialize, Serialize};
 
 use crate::caches::{EvaluationCache, TimingCache};
-use crate::flags::OperatorFlags;
+use crate::flags::{FlagChange, OperatorFlags};
 use crate::params::Hyperparameters;
 use crate::rng::SeededRng;
 use crate::tables::{EtState, EtTable, PpTable, unassembled};
@@ -81,6 +81,15 @@ pub struct LearningState {
 }
 
 impl LearningState {
+    /// Applies an operator's flag change (set: out of the allowed set, its PP value propagated upstream).
+    pub fn apply_flag(&mut self, change: &FlagChange) {
+        if change.set {
+            self.flag_fail_within(change.state, change.skill, change.exact_state);
+        } else {
+            self.flag_clear(change.state, change.skill);
+        }
+    }
+
     pub fn new(cell: CellKey, params: Hyperparameters, seed: u64) -> LearningState {
         LearningState {
             cell,

@@ -316,7 +316,7 @@ impl TwinEpisodeEnd<'_> {
                 board.counts(&status_of(self.cell, ls, twin, self.sequence, PlannerPhase::Twin, valid), String::new);
             }
             Listeners::Operators(robot) => {
-                robot.operator_flags_now(episode)?.iter().for_each(|c| c.apply(ls));
+                robot.operator_flags_now(episode)?.iter().for_each(|c| ls.apply_flag(c));
                 robot.publish(status_of(self.cell, ls, twin, self.sequence, PlannerPhase::Twin, valid));
             }
         }

@@ -244,7 +244,7 @@ impl ModelLearner {
         ls.counters.physical_episodes += 1;
         let mut ep = PhysicalEpisode::default();
         for change in robot.operator_flags()? {
-            change.apply(ls);
+            ls.apply_flag(&change);
         }
         let Some(plan) = self.next_plan(ls, twin)? else {
             // No plan at the start of an episode: the search proved there is none, or found none within its
@@ -258,7 +258,7 @@ impl ModelLearner {
         let mut plan: std::collections::VecDeque<PartId> = plan.into();
         while let Some(mut k) = plan.pop_front() {
             for change in robot.operator_flags()? {
-                change.apply(ls);
+                ls.apply_flag(&change);
             }
             if ls.flags.is_flagged(at.state, k) {
                 // Flagged while the episode ran: plan again from where the product is, without the pair, so the

@@ -10,10 +10,8 @@ use crate::tables::{EtState, unassembled};
 use crate::twin::TwinEvaluator;
 
 use super::explore::RESOLUTION;
+use super::searched::RULE_KEYS;
 use super::{Edge, StateGraph, pair_index};
-
-/// The most keys of one skill that phase 1 asks the twin for, to know its rule whole, on a cell planned by search.
-pub const RULE_KEYS: usize = 1 << 10;
 
 /// Phase 1 of the model strategy: the twin's complete map, in twin episodes.
 #[derive(Debug, Clone, Default)]

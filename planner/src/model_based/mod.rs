@@ -50,9 +50,10 @@ pub use estimates::Estimates;
 pub use explore::most_informative_plan;
 pub use graph::{Edge, StateGraph, plan_pairs, plan_pairs_after};
 pub use learner::{ModelLearner, PlanProof, Review};
-pub use map::{RULE_KEYS, TwinMap};
+pub use map::TwinMap;
 pub use parameters::{AfterStop, ExploreRule, ModelParams};
 pub use prior::DurationPrior;
+pub use searched::RULE_KEYS;
 pub use searched::{by_search, prove};
 pub use stopping::{StopCheck, stop_check};
 

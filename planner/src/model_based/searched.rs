@@ -26,6 +26,9 @@ use super::{Estimates, StopCheck, pair_cost};
 
 pub use crate::search::STATE_WALK_PARTS;
 
+/// The most keys of one skill that phase 1 asks the twin for, to know its rule whole, on a cell planned by search.
+pub const RULE_KEYS: usize = 1 << 10;
+
 /// Expansions one stopping-rule draw may take to prove its bound.
 const DRAW_EXPANSIONS: usize = 20_000;
 
@@ -117,7 +120,7 @@ pub(super) fn best_plan_from<S>(
 }
 
 /// The fastest complete plan under `pair_costs` (by [`super::pair_index`]) over what the twin passes, with its
-/// proven lower bound: the rules of every skill with at most [`super::map::RULE_KEYS`] keys asked of the twin first
+/// proven lower bound: the rules of every skill with at most [`RULE_KEYS`] keys asked of the twin first
 /// (so that the bound sees the pairs no plan holds), then the search within `limits` or until `stop()`. The one
 /// proof behind `twinplan optimum`, for any number of parts.
 pub fn prove<S>(
@@ -127,7 +130,7 @@ pub fn prove<S>(
     limits: SearchLimits,
     stop: &mut dyn FnMut() -> bool,
 ) -> Result<Searched, S> {
-    ls.learn_rules(twin, super::map::RULE_KEYS)?;
+    ls.learn_rules(twin, RULE_KEYS)?;
     let parts = ls.parts();
     let cost = pair_cost(parts, pair_costs);
     let costs = ruled_costs(ls, &cost).with_supply(&ls.supply);
