@@ -2,10 +2,7 @@
 //! it back, so each file can be read knowing only the files below it. A module's use of the modules it declares
 //! itself (`mod walk;` then `walk::...`) is how Rust nests files and is not an import between rooms.
 //!
-//! Checked here for every crate whose files already import one way. Two crates still hold circles, between files
-//! being reworked for other reasons: `ipc-types` (the cell model's `model.rs` and `fingerprint.rs`, `validate.rs`
-//! and `plausible.rs`) and `planner` (`flags.rs` and `learning.rs`, `model_based/searched.rs` and
-//! `model_based/map.rs`).
+//! Checked here for every crate of the workspace.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -13,7 +10,9 @@ use std::path::{Path, PathBuf};
 use crate::layout::workspace;
 
 /// The crates whose files import one way.
-const ONE_WAY: [&str; 13] = [
+const ONE_WAY: [&str; 15] = [
+    "ipc-types",
+    "planner",
     "cell-gen",
     "run-report",
     "twin-sim",

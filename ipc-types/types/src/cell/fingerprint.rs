@@ -12,9 +12,7 @@
 //! The evaluation cache is keyed by `cell`, the timing cache by `motion`: tightening a tolerance re-learns
 //! feasibility but keeps every measured time.
 
-use std::fmt;
-
-use super::model::{Cell, Finger, GripperAction, Pose, Primitive, Shape, Skill};
+use super::model::{Cell, Finger, Fingerprint, GripperAction, Pose, Primitive, Shape, Skill};
 
 /// Bumped whenever the encoding below changes meaning.
 const OUTCOME_ENCODING: &str = "twinplan/cell-outcome/v2";
@@ -22,42 +20,6 @@ const MOTION_ENCODING: &str = "twinplan/cell-motion/v2";
 
 /// Rotations are encoded as quaternion components rounded to this many steps per unit.
 const ROTATION_STEPS: f64 = 1e9;
-
-/// A BLAKE3 hash; the wire carries its first 8 bytes (big-endian, so the hex of the `u64` is the hash's prefix).
-#[derive(Clone, Copy, PartialEq, Eq, Hash)]
-pub struct Fingerprint(pub [u8; 32]);
-
-impl Fingerprint {
-    /// The 64-bit truncation used on the wire.
-    pub fn short(&self) -> u64 {
-        let mut head = [0u8; 8];
-        head.copy_from_slice(&self.0[..8]);
-        u64::from_be_bytes(head)
-    }
-
-    /// The truncation as 16 hex digits, as every command prints it.
-    pub fn hex16(&self) -> String {
-        format!("{:016x}", self.short())
-    }
-
-    /// The whole hash, named: `blake3:` and 64 hex digits.
-    pub fn full(&self) -> String {
-        let hex: String = self.0.iter().map(|b| format!("{b:02x}")).collect();
-        format!("blake3:{hex}")
-    }
-}
-
-impl fmt::Debug for Fingerprint {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "Fingerprint({})", self.hex16())
-    }
-}
-
-impl fmt::Display for Fingerprint {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.hex16())
-    }
-}
 
 /// Everything that can change a simulated outcome.
 pub(crate) fn outcome_fingerprint(cell: &Cell) -> Fingerprint {

@@ -6,6 +6,7 @@
 //! last, from the model, so they name what the file means rather than how it is written.
 
 pub mod builtin;
+mod checker;
 mod diagnostic;
 mod file;
 mod fingerprint;
@@ -23,12 +24,13 @@ use serde::Deserialize;
 use toml::de::DeTable;
 
 pub use diagnostic::{CellError, Diagnostic};
-pub use fingerprint::Fingerprint;
+pub use model::Fingerprint;
 pub use model::*;
 
+use checker::Checker;
 use diagnostic::line_column;
 use locate::Document;
-use validate::{Checker, validate};
+use validate::validate;
 
 /// Where the files a cell names (meshes) are found, relative to the cell file.
 pub trait CellFiles {

@@ -6,7 +6,6 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use serde::Serialize;
 
-use super::fingerprint::Fingerprint;
 use crate::ids::PartId;
 
 /// A rigid transform in the world (or a parent) frame, in metres.
@@ -256,4 +255,40 @@ pub struct Simulation {
     pub length_unit: f64,
     pub solver_iterations: u32,
     pub gravity: Vector3<f64>,
+}
+
+/// A BLAKE3 hash; the wire carries its first 8 bytes (big-endian, so the hex of the `u64` is the hash's prefix).
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Fingerprint(pub [u8; 32]);
+
+impl Fingerprint {
+    /// The 64-bit truncation used on the wire.
+    pub fn short(&self) -> u64 {
+        let mut head = [0u8; 8];
+        head.copy_from_slice(&self.0[..8]);
+        u64::from_be_bytes(head)
+    }
+
+    /// The truncation as 16 hex digits, as every command prints it.
+    pub fn hex16(&self) -> String {
+        format!("{:016x}", self.short())
+    }
+
+    /// The whole hash, named: `blake3:` and 64 hex digits.
+    pub fn full(&self) -> String {
+        let hex: String = self.0.iter().map(|b| format!("{b:02x}")).collect();
+        format!("blake3:{hex}")
+    }
+}
+
+impl std::fmt::Debug for Fingerprint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Fingerprint({})", self.hex16())
+    }
+}
+
+impl std::fmt::Display for Fingerprint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.hex16())
+    }
 }

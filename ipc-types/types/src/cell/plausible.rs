@@ -22,10 +22,10 @@
 
 use nalgebra::{Point3, Vector3};
 
+use super::checker::Checker;
 use super::file::CellFile;
 use super::locate::FieldPath;
 use super::model::{Cell, Pose, Primitive, Shape};
-use super::validate::Checker;
 
 /// Beyond this multiple of the reach a position is a units mistake rather than a misplaced waypoint.
 const FAR: f64 = 2.0;

@@ -4,45 +4,26 @@
 //! integrator has to fix. A model is only built when there is no finding at all.
 
 use std::collections::HashMap;
-use std::path::PathBuf;
 
 use nalgebra::Vector3;
 
-use super::CellFiles;
+use super::checker::Checker;
 use super::diagnostic::{Diagnostic, line_column};
 use super::file::*;
-use super::locate::{Document, FieldPath};
+use super::locate::FieldPath;
 use super::mesh::load_mesh;
 use super::model::*;
 use super::pose::pose_from;
 use crate::ids::{MAX_PARTS, PartId};
 
-pub(crate) struct Checker<'a> {
-    pub file: PathBuf,
-    pub text: &'a str,
-    pub doc: &'a Document<'a>,
-    pub files: &'a dyn CellFiles,
-    pub errors: Vec<Diagnostic>,
-    pub warnings: Vec<Diagnostic>,
+fn is_name(s: &str, extra: &[char]) -> bool {
+    let mut chars = s.chars();
+    matches!(chars.next(), Some('a'..='z'))
+        && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_' || extra.contains(&c))
 }
 
+/// The checks of single values that the file's sections share.
 impl Checker<'_> {
-    fn diagnostic(&self, path: &FieldPath, message: String) -> Diagnostic {
-        let span = self.doc.span_of(path);
-        let (line, column) = line_column(self.text, span.start);
-        Diagnostic { file: self.file.clone(), line, column, field: path.render(), message }
-    }
-
-    pub(super) fn error(&mut self, path: &FieldPath, message: impl Into<String>) {
-        let d = self.diagnostic(path, message.into());
-        self.errors.push(d);
-    }
-
-    pub(super) fn warn(&mut self, path: &FieldPath, message: impl Into<String>) {
-        let d = self.diagnostic(path, message.into());
-        self.warnings.push(d);
-    }
-
     fn positive(&mut self, path: &FieldPath, value: f64) -> f64 {
         if value.is_finite() && value <= 0.0 {
             self.error(path, format!("must be greater than zero, got {value}"));
@@ -151,12 +132,6 @@ impl Checker<'_> {
             }
         }
     }
-}
-
-fn is_name(s: &str, extra: &[char]) -> bool {
-    let mut chars = s.chars();
-    matches!(chars.next(), Some('a'..='z'))
-        && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_' || extra.contains(&c))
 }
 
 /// Checks `file` and, when nothing is wrong, builds the model (fingerprints still unset: `mod.rs` adds them).
