@@ -1,0 +1,324 @@
+//! One group's walk: its reachable states layer by layer as sorted runs merged over worker threads, each key a
+//! layer needs evaluated once, and, for a group too large to walk, its skills' keys on the subsets of their sets.
+
+use super::*;
+
+/// Walks one group's reachable states layer by layer, evaluating the keys each layer needs, and counts them; a
+/// group with more states than the limit is left unwalked and its skills' keys are the subsets of their sets.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn walk_group(
+    twin: &Twin<'_>,
+    locality: &Locality,
+    group: AssemblyState,
+    jobs: usize,
+    limits: &Limits,
+    keys: &mut [BTreeMap<AssemblyState, Evaluation>],
+    limited: &mut Vec<String>,
+    counter: &Counter<'_>,
+) -> Group {
+    let cell = twin.cell();
+    let skills: Vec<PartId> = group.parts().collect();
+    let mut outcomes: Vec<Outcomes> =
+        skills.iter().map(|&s| Outcomes::of(locality.skill_set(s), &keys[s.index()])).collect();
+    let mut layers: Vec<Layer> = Vec::new();
+    let mut walked = 0usize;
+    let mut layer: Vec<u64> = vec![0];
+    let mut stopped: Option<String> = None;
+    while !layer.is_empty() {
+        // One pass over the layer: the successes its known keys give, and the pairs whose keys are not known yet.
+        let (mut successes, pending) = known_successes(&layer, &skills, &outcomes, jobs);
+        let mut needed: Vec<(PartId, AssemblyState)> = Vec::new();
+        for &(i, s) in &pending {
+            if outcomes[s].look(layer[i]) == UNKNOWN {
+                let skill = skills[s];
+                outcomes[s].mark(layer[i], REQUESTED);
+                needed.push((skill, AssemblyState(layer[i] & locality.skill_set(skill).0)));
+            }
+        }
+        // Checked before the layer is evaluated: a skill whose outcome depends on most of the group (a cover on
+        // every peg) has as many keys as the group has states, and the walk would cost what the full map costs.
+        let crowded = skills.iter().zip(&outcomes).find(|(_, o)| o.known > limits.keys_per_skill);
+        if let Some((skill, _)) = crowded {
+            stopped = Some(format!("{} needs more than {} keys in it", cell.part(*skill).name, limits.keys_per_skill));
+            break;
+        }
+        if walked + layer.len() > limits.states_per_group {
+            stopped = Some(format!("it has more than {} reachable states", limits.states_per_group));
+            break;
+        }
+        needed.sort_unstable();
+        evaluate_keys(twin, needed.clone(), jobs, keys, counter);
+        for (skill, key) in needed {
+            if let (Some(s), Some(e)) = (skills.iter().position(|k| *k == skill), keys[skill.index()].get(&key)) {
+                outcomes[s].mark(key.0, if e.outcome.is_success() { SUCCEEDS } else { FAILS });
+            }
+        }
+        for (i, s) in pending {
+            if outcomes[s].look(layer[i]) == SUCCEEDS {
+                successes[i] |= 1 << skills[s].0;
+            }
+        }
+        // The successors through one skill are in ascending order already (adding one bit keeps the order of the
+        // states without it): the next layer merges one run a skill.
+        let mut runs: Vec<Vec<u64>> = vec![Vec::new(); 64];
+        for (&state, &succeeding) in layer.iter().zip(&successes) {
+            let mut bits = succeeding;
+            while bits != 0 {
+                let k = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                runs[k].push(state | 1 << k);
+            }
+        }
+        let next = merge_runs(runs, jobs);
+        walked += layer.len();
+        layers.push(Layer { states: std::mem::replace(&mut layer, next), successes });
+    }
+    if let Some(why) = stopped {
+        limited.push(format!(
+            "the group of {} parts ({}) is not walked: {why}; the figures that need it are bounds",
+            group.count(),
+            names(cell, group),
+        ));
+        drop(layers);
+        evaluate_subsets(twin, locality, &skills, jobs, limits, keys, limited, counter);
+        return Group { parts: group, states: None, figures: None };
+    }
+    let keep = walked <= limits.states_kept_per_group;
+    if !keep {
+        limited.push(format!(
+            "the group of {} parts ({}) is counted exactly but its {walked} states are not kept (more than {}): \
+             its transits are not checked",
+            group.count(),
+            names(cell, group),
+            limits.states_kept_per_group,
+        ));
+    }
+    let (figures, states) = counts::count_layers(&layers, group, keep, jobs);
+    Group { parts: group, states, figures: Some(figures) }
+}
+
+/// The skills of `skills` that succeed in each state of `layer` as far as `outcomes` knows, and the (state index,
+/// skill index) pairs whose keys are not known yet; over `jobs` threads, each a contiguous part of the layer, so
+/// the result is the same for any number.
+fn known_successes(
+    layer: &[u64],
+    skills: &[PartId],
+    outcomes: &[Outcomes],
+    jobs: usize,
+) -> (Vec<u64>, Vec<(usize, usize)>) {
+    let mut index_of = [usize::MAX; 64];
+    for (s, skill) in skills.iter().enumerate() {
+        index_of[skill.index() % 64] = s;
+    }
+    let group = skills.iter().fold(0u64, |g, s| g | 1 << s.0);
+    let chunk = layer.len().div_ceil(jobs.max(1)).max(1 << 14);
+    let parts: Vec<(usize, &[u64])> = layer.chunks(chunk).enumerate().map(|(c, states)| (c * chunk, states)).collect();
+    let answers = map_in_threads(parts, jobs, |(first, states)| {
+        let mut successes = Vec::with_capacity(states.len());
+        let mut pending = Vec::new();
+        for (i, &state) in states.iter().enumerate() {
+            let mut succeeding = 0u64;
+            let mut missing = group & !state;
+            while missing != 0 {
+                let k = missing.trailing_zeros();
+                missing &= missing - 1;
+                let s = index_of[k as usize];
+                match outcomes[s].look(state) {
+                    SUCCEEDS => succeeding |= 1 << k,
+                    FAILS => {}
+                    _ => pending.push((first + i, s)),
+                }
+            }
+            successes.push(succeeding);
+        }
+        (successes, pending)
+    });
+    let mut successes = Vec::with_capacity(layer.len());
+    let mut pending = Vec::new();
+    for (s, p) in answers {
+        successes.extend(s);
+        pending.extend(p);
+    }
+    (successes, pending)
+}
+
+/// The ascending, distinct union of ascending runs: merged two by two, the pairs of each round over `jobs`
+/// threads.
+fn merge_runs(mut runs: Vec<Vec<u64>>, jobs: usize) -> Vec<u64> {
+    runs.retain(|r| !r.is_empty());
+    while runs.len() > 1 {
+        let mut pairs = Vec::with_capacity(runs.len() / 2);
+        let mut left_over = None;
+        let mut rest = runs.into_iter();
+        while let Some(a) = rest.next() {
+            match rest.next() {
+                Some(b) => pairs.push((a, b)),
+                None => left_over = Some(a),
+            }
+        }
+        runs = map_in_threads(pairs, jobs, |(a, b)| merge_two(&a, &b));
+        runs.extend(left_over);
+    }
+    // Each run holds distinct states (one skill's successors of distinct states), so the last one is the union.
+    runs.pop().unwrap_or_default()
+}
+
+fn merge_two(a: &[u64], b: &[u64]) -> Vec<u64> {
+    let mut merged = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        let (x, y) = (a[i], b[j]);
+        if x <= y {
+            merged.push(x);
+            i += 1;
+            if x == y {
+                j += 1;
+            }
+        } else {
+            merged.push(y);
+            j += 1;
+        }
+    }
+    merged.extend_from_slice(&a[i..]);
+    merged.extend_from_slice(&b[j..]);
+    merged
+}
+
+/// One skill's evaluated outcomes by key, for the walk's millions of look-ups: a table indexed by the key's bits
+/// within the skill's set when the set is small, a hash map otherwise.
+struct Outcomes {
+    set: u64,
+    /// For each byte of a state that the set reaches: its shift, and for each value of that byte its bits of the
+    /// table's index (the set's parts numbered from its lowest).
+    bytes: Vec<(u32, [u32; 256])>,
+    table: OutcomeTable,
+    /// Keys evaluated or requested.
+    known: usize,
+}
+
+enum OutcomeTable {
+    Dense(Vec<u8>),
+    Sparse(std::collections::HashMap<u64, u8>),
+}
+
+const UNKNOWN: u8 = 0;
+const REQUESTED: u8 = 1;
+const SUCCEEDS: u8 = 2;
+const FAILS: u8 = 3;
+
+/// The widest set whose outcomes are a dense table (a byte each of its 2^20 keys: 1 MiB).
+const DENSE_BITS: u32 = 20;
+
+impl Outcomes {
+    fn of(set: AssemblyState, evaluated: &BTreeMap<AssemblyState, Evaluation>) -> Outcomes {
+        let table = if set.count() <= DENSE_BITS {
+            OutcomeTable::Dense(vec![UNKNOWN; 1 << set.count()])
+        } else {
+            OutcomeTable::Sparse(std::collections::HashMap::new())
+        };
+        let mut bytes = Vec::new();
+        let mut rank = 0u32;
+        for byte in 0..8u32 {
+            let mask = (set.0 >> (8 * byte)) & 0xff;
+            if mask == 0 {
+                continue;
+            }
+            let mut bits = [0u32; 256];
+            for (value, index) in bits.iter_mut().enumerate() {
+                for (r, bit) in (rank..).zip((0..8).filter(|b| mask & 1 << b != 0)) {
+                    if value & 1 << bit != 0 {
+                        *index |= 1 << r;
+                    }
+                }
+            }
+            rank += mask.count_ones();
+            bytes.push((8 * byte, bits));
+        }
+        let mut outcomes = Outcomes { set: set.0, bytes, table, known: 0 };
+        for (key, e) in evaluated {
+            outcomes.mark(key.0, if e.outcome.is_success() { SUCCEEDS } else { FAILS });
+        }
+        outcomes
+    }
+
+    fn index(&self, state: u64) -> usize {
+        self.bytes.iter().fold(0usize, |i, (shift, bits)| i | bits[((state >> shift) & 0xff) as usize] as usize)
+    }
+
+    /// What is known of the key of `state`.
+    fn look(&self, state: u64) -> u8 {
+        match &self.table {
+            OutcomeTable::Dense(table) => table[self.index(state)],
+            OutcomeTable::Sparse(map) => map.get(&(state & self.set)).copied().unwrap_or(UNKNOWN),
+        }
+    }
+
+    fn mark(&mut self, state: u64, value: u8) {
+        let index = self.index(state);
+        let slot = match &mut self.table {
+            OutcomeTable::Dense(table) => &mut table[index],
+            OutcomeTable::Sparse(map) => map.entry(state & self.set).or_insert(UNKNOWN),
+        };
+        if *slot == UNKNOWN {
+            self.known += 1;
+        }
+        *slot = value;
+    }
+}
+
+/// The keys of the skills of an unwalked group: every subset of each set without the skill's own part, up to the
+/// limit per skill.
+#[allow(clippy::too_many_arguments)]
+fn evaluate_subsets(
+    twin: &Twin<'_>,
+    locality: &Locality,
+    skills: &[PartId],
+    jobs: usize,
+    limits: &Limits,
+    keys: &mut [BTreeMap<AssemblyState, Evaluation>],
+    limited: &mut Vec<String>,
+    counter: &Counter<'_>,
+) {
+    let cell = twin.cell();
+    let mut needed = Vec::new();
+    for &skill in skills {
+        let others: Vec<PartId> = locality.skill_set(skill).parts().filter(|p| *p != skill).collect();
+        let subsets = 1u128 << others.len().min(127);
+        if subsets > limits.keys_per_skill as u128 {
+            limited.push(format!(
+                "{}'s interaction set has {} other parts: its {} subsets cannot all be tried (at most {})",
+                cell.part(skill).name,
+                others.len(),
+                subsets,
+                limits.keys_per_skill
+            ));
+            continue;
+        }
+        for bits in 0..subsets as u64 {
+            let key = others
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| bits & (1 << i) != 0)
+                .fold(AssemblyState::EMPTY, |k, (_, p)| k.with(*p));
+            if !keys[skill.index()].contains_key(&key) {
+                needed.push((skill, key));
+            }
+        }
+    }
+    evaluate_keys(twin, needed, jobs, keys, counter);
+}
+
+/// Evaluates `needed` over `jobs` threads into `keys`; results are stored by key, so the map is the same for any
+/// number of threads.
+fn evaluate_keys(
+    twin: &Twin<'_>,
+    needed: Vec<(PartId, AssemblyState)>,
+    jobs: usize,
+    keys: &mut [BTreeMap<AssemblyState, Evaluation>],
+    counter: &Counter<'_>,
+) {
+    let results = in_parallel(&needed, jobs, counter, |&(skill, key)| twin.evaluate_skill(key, skill));
+    for ((skill, key), evaluation) in needed.into_iter().zip(results) {
+        keys[skill.index()].insert(key, evaluation);
+    }
+}
