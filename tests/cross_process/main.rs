@@ -29,6 +29,7 @@ mod run;
 mod security;
 mod signals;
 mod sim;
+mod sizes;
 mod soak;
 mod status;
 mod systemd;

@@ -1,4 +1,6 @@
-//! The command line of docs/commands.md, as clap definitions.
+//! The command line of docs/commands.md, as clap definitions. One job, kept in one file on purpose: the whole
+//! command line's shape (every command, its arguments and their help texts) read at once; each command's work is in
+//! `commands/`.
 
 use std::fmt;
 use std::path::PathBuf;

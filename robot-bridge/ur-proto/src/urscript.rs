@@ -8,6 +8,9 @@
 //! (metres, rotation vector in radians); `#` starts a comment. Anything else is refused with the line and column
 //! and a text in the form a controller's runtime exception uses (`compile_error_name_not_found:movej:`,
 //! `syntax_error_on_line:3:...:`), so the controller simulator can report it the way a real controller does.
+//!
+//! One job, in one file on purpose: the grammar both sides share, so that what the bridge writes and what the
+//! controller simulator parses cannot drift apart.
 
 /// URScript's default tool acceleration and speed for `movel`.
 pub const DEFAULT_ACCELERATION: f64 = 1.2;
