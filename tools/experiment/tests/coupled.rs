@@ -1,4 +1,4 @@
-//! Learning on a coupled product the learner was never tuned on: `cells/capped-24-21` (`twinplan gen-cell capped
+//! Learning on a coupled product the learner was never tuned on: `tests/cells/capped-24-21` (`twinplan gen-cell capped
 //! --parts 24 --seed 21`, one interaction group of 24 parts with caps that trap neighbours' fingers), planned by
 //! search, against the twin's map by keys as the truth.
 //!
@@ -17,7 +17,7 @@ use twin_sim::Twin;
 
 #[test]
 fn a_coupled_cell_not_tuned_on_is_learned_to_within_half_a_percent_without_an_infeasible_skill() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../cells/capped-24-21/cell.toml");
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/cells/capped-24-21/cell.toml");
     let cell = cell::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())).cell;
     assert_eq!(cell.part_count(), 24);
     let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
