@@ -13,13 +13,13 @@
 //! the motion in progress, if any, has ended: a skill is never abandoned half-watched.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use ipc_services::open::{self, BridgeServer, ServeError, ServiceError, failure};
+use ipc_services::publish::{LatestPublisher, Publishing};
 use ipc_types::cell::Cell;
 use ipc_types::wire::{
     BridgeInfo, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeStatus, CellFingerprint,
@@ -354,7 +354,7 @@ pub fn serve<C: Controller>(
     let mut bridge = Bridge::new(controller, outbox, cell);
     let started_unix_ns = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
     let live = Arc::new(Mutex::new(bridge.report(0, started_unix_ns)));
-    let _status = StatusThread::start(options, &names, live.clone())?;
+    let _status = start_status_thread(options, &names, live.clone())?;
     bridge.publish_to(live.clone());
     tracing::info!(cell = %cell.name, outbox = %options.outbox.display(), pending = bridge.pending(), pid = std::process::id(), "bridge serving");
 
@@ -422,79 +422,25 @@ pub const STATUS_NODE_NAME: &str = "twinplan-bridge-status";
 const PUBLISH_EVERY: Duration = Duration::from_millis(100);
 
 /// Publishes the bridge's latest report from a node of its own until dropped.
-#[derive(Debug)]
-struct StatusThread {
-    stop: Arc<AtomicBool>,
-    thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl StatusThread {
-    fn start(
-        options: &BridgeOptions,
-        names: &ServiceNames,
-        live: Arc<Mutex<BridgeReport>>,
-    ) -> Result<StatusThread, ServiceError> {
-        let (prefix, root, names) = (options.ipc_prefix.clone(), options.ipc_root.clone(), names.clone());
-        let stop = Arc::new(AtomicBool::new(false));
-        let (ready_sender, ready) = std::sync::mpsc::channel::<Result<(), ServiceError>>();
-        let thread = {
-            let stop = stop.clone();
-            std::thread::Builder::new()
-                .name("status".into())
-                .spawn(move || {
-                    use iceoryx2::port::update_connections::UpdateConnections;
-                    let name = names.bridge_status();
-                    // The node and its ports stay on the thread that made them.
-                    let opened = open::node(&prefix, root.as_deref(), STATUS_NODE_NAME).and_then(|node| {
-                        let service = open::bridge_status(&node, &names)?;
-                        let publisher = service.publisher_builder().create().map_err(failure("publisher", &name))?;
-                        Ok((node, service, publisher))
-                    });
-                    let (_node, _service, publisher) = match opened {
-                        Ok(ports) => {
-                            let _ = ready_sender.send(Ok(()));
-                            ports
-                        }
-                        Err(e) => {
-                            let _ = ready_sender.send(Err(e));
-                            return;
-                        }
-                    };
-                    let mut sent = None;
-                    while !stop.load(Ordering::Relaxed) {
-                        let report = *lock(&live);
-                        if sent != Some(report.sequence) {
-                            match publisher.send_copy(BridgeStatus::new(&report)) {
-                                Ok(_) => sent = Some(report.sequence),
-                                Err(e) => tracing::warn!(error = ?e, service = %name, "cannot publish the status"),
-                            }
-                        }
-                        if let Err(e) = publisher.update_connections() {
-                            tracing::warn!(error = ?e, service = %name, "cannot reach the status subscribers");
-                        }
-                        std::thread::sleep(PUBLISH_EVERY);
-                    }
-                })
-                .map_err(|e| ServiceError::new("thread", "status", e))?
-        };
-        let started = StatusThread { stop, thread: Some(thread) };
-        match ready.recv() {
-            Ok(Ok(())) => Ok(started),
-            Ok(Err(e)) => Err(e),
-            Err(e) => Err(ServiceError::new("thread", "status", e)),
-        }
-    }
-}
-
-impl Drop for StatusThread {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(thread) = self.thread.take()
-            && thread.join().is_err()
-        {
-            tracing::warn!("the status thread panicked");
-        }
-    }
+fn start_status_thread(
+    options: &BridgeOptions,
+    names: &ServiceNames,
+    live: Arc<Mutex<BridgeReport>>,
+) -> Result<LatestPublisher, ServiceError> {
+    let publishing = Publishing {
+        prefix: options.ipc_prefix.clone(),
+        root: options.ipc_root.clone(),
+        node_name: STATUS_NODE_NAME,
+        service_name: names.bridge_status(),
+        every: PUBLISH_EVERY,
+    };
+    let names = names.clone();
+    LatestPublisher::start(
+        publishing,
+        move |node| open::bridge_status(node, &names),
+        live,
+        |report: &BridgeReport| (report.sequence, BridgeStatus::new(report)),
+    )
 }
 
 /// Why a question to the bridge got no usable answer.

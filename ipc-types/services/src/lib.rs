@@ -10,5 +10,6 @@
 
 pub mod data_lock;
 pub mod open;
+pub mod publish;
 pub mod supervision;
 pub mod test_hooks;

@@ -5,13 +5,11 @@
 //! hangs). So the work loop only writes what it knows into the board, and a thread with its own node publishes the
 //! latest every [`PUBLISH_EVERY`]: `twinplan status` answers whatever the loop is waiting on.
 
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
-use iceoryx2::port::update_connections::UpdateConnections;
 use ipc_services::open::{self, ServiceError};
+use ipc_services::publish::{LatestPublisher, Publishing};
 use ipc_types::wire::{CellFingerprint, NO_SKILL, PlannerStatus, ServiceNames, Waiting, write_text};
 use ipc_types::{AssemblyState, PartId};
 
@@ -26,81 +24,28 @@ pub const NODE_NAME: &str = "twinplan-planner-status";
 pub struct StatusBoard {
     latest: Arc<Mutex<PlannerStatus>>,
     /// Held by every clone: the thread ends when the last clone is dropped.
-    _publisher: Arc<PublisherThread>,
-}
-
-#[derive(Debug)]
-struct PublisherThread {
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
-}
-
-impl Drop for PublisherThread {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(thread) = self.thread.take()
-            && thread.join().is_err()
-        {
-            tracing::warn!("the status thread panicked");
-        }
-    }
+    _publisher: Option<Arc<LatestPublisher>>,
 }
 
 impl StatusBoard {
     /// Opens the status service under `prefix` (and `root`) on a node of its own and starts publishing.
     pub fn start(prefix: &str, root: Option<&str>, cell: &ipc_types::Cell) -> Result<StatusBoard, ServiceError> {
         let latest = Arc::new(Mutex::new(PlannerStatus::empty(CellFingerprint::of(cell))));
-        let stop = Arc::new(AtomicBool::new(false));
         let names = ServiceNames::new(&cell.name);
-        let (prefix, root) = (prefix.to_string(), root.map(str::to_string));
-        // The node and its ports are made inside the thread (iceoryx2's ipc ports stay on the thread that made
-        // them); whether that worked comes back before `start` returns.
-        let (ready_sender, ready) = std::sync::mpsc::channel::<Result<(), ServiceError>>();
-        let thread = {
-            let (latest, stop) = (latest.clone(), stop.clone());
-            std::thread::Builder::new()
-                .name("status".into())
-                .spawn(move || {
-                    let name = names.status();
-                    let opened = open::node(&prefix, root.as_deref(), NODE_NAME).and_then(|node| {
-                        let service = open::status(&node, &names)?;
-                        let publisher =
-                            service.publisher_builder().create().map_err(open::failure("publisher", &name))?;
-                        Ok((node, service, publisher))
-                    });
-                    let (_node, _service, publisher) = match opened {
-                        Ok(ports) => {
-                            let _ = ready_sender.send(Ok(()));
-                            ports
-                        }
-                        Err(e) => {
-                            let _ = ready_sender.send(Err(e));
-                            return;
-                        }
-                    };
-                    let mut sent = None;
-                    while !stop.load(Ordering::Relaxed) {
-                        let status = *lock(&latest);
-                        if sent != Some(status.sequence) {
-                            match publisher.send_copy(status) {
-                                Ok(_) => sent = Some(status.sequence),
-                                Err(e) => tracing::warn!(error = ?e, service = %name, "cannot publish the status"),
-                            }
-                        }
-                        if let Err(e) = publisher.update_connections() {
-                            tracing::warn!(error = ?e, service = %name, "cannot reach the status subscribers");
-                        }
-                        std::thread::sleep(PUBLISH_EVERY);
-                    }
-                })
-                .map_err(|e| ServiceError::new("thread", "status", e))?
+        let publishing = Publishing {
+            prefix: prefix.to_string(),
+            root: root.map(str::to_string),
+            node_name: NODE_NAME,
+            service_name: names.status(),
+            every: PUBLISH_EVERY,
         };
-        let publisher = Arc::new(PublisherThread { stop, thread: Some(thread) });
-        match ready.recv() {
-            Ok(Ok(())) => Ok(StatusBoard { latest, _publisher: publisher }),
-            Ok(Err(e)) => Err(e),
-            Err(e) => Err(ServiceError::new("thread", "status", e)),
-        }
+        let publisher = LatestPublisher::start(
+            publishing,
+            move |node| open::status(node, &names),
+            latest.clone(),
+            |status: &PlannerStatus| (status.sequence, *status),
+        )?;
+        Ok(StatusBoard { latest, _publisher: Some(Arc::new(publisher)) })
     }
 
     /// Changes the status; the thread publishes it next.
@@ -198,8 +143,8 @@ mod tests {
     #[test]
     fn a_plan_change_is_stamped_with_its_reason_and_a_same_plan_is_not() {
         let latest = Arc::new(Mutex::new(PlannerStatus::empty(CellFingerprint(1))));
-        let stop = Arc::new(AtomicBool::new(true));
-        let board = StatusBoard { latest, _publisher: Arc::new(PublisherThread { stop, thread: None }) };
+        // A board without its thread: what the work loop writes is all this test reads.
+        let board = StatusBoard { latest, _publisher: None };
         board.running(2, 3, AssemblyState(0b11), PartId(4));
         board.counts(&board_state(&[0, 1]), || "first plan".into());
         let first = board.now();
