@@ -192,6 +192,22 @@ pub struct PhysicalEpisode {
     /// The learner held no complete plan at the episode's start, so nothing was sent (absent in older logs).
     #[serde(default)]
     pub no_plan: bool,
+    /// What the operators said of the supply during the episode, in the order taken (absent in older logs).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub supply_changes: Vec<SupplyTaken>,
+}
+
+/// A supply change as an episode took it: the part, when it is (or was) in its kit on the episode's clock, and
+/// after how many of the episode's steps.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SupplyTaken {
+    pub part: PartId,
+    /// Seconds after the assembly's start.
+    pub arrival_s: f64,
+    /// The operator said it arrived (else: it is late, expected then).
+    pub arrived: bool,
+    /// Steps the episode had sent when the change was taken.
+    pub after_steps: u32,
 }
 
 impl PhysicalEpisode {
@@ -218,9 +234,35 @@ pub enum StepEnd {
 }
 
 impl PhysicalEpisode {
+    /// Takes the operators' supply changes at this point of the episode into `ls.supply` (each part's arrival on
+    /// the episode's clock, from its time so far), so that the waits of the skills to come and every plan made from
+    /// here count with them; whether there was any.
+    pub fn take_supply<S>(
+        &mut self,
+        ls: &mut LearningState,
+        robot: &mut dyn PhysicalTwin<Stop = S>,
+    ) -> Result<bool, S> {
+        let changes = robot.supply_changes(self.total_time_s)?;
+        for change in &changes {
+            let arrival_s = self.total_time_s + change.eta_s;
+            ls.supply = ls.supply.with_arrival(change.part, arrival_s, ls.parts());
+            let after_steps = u32::try_from(self.steps.len()).unwrap_or(u32::MAX);
+            self.supply_changes.push(SupplyTaken {
+                part: change.part,
+                arrival_s,
+                arrived: change.arrived(),
+                after_steps,
+            });
+        }
+        Ok(!changes.is_empty())
+    }
+
     /// Sends `skill` to the robot in `at` and records what it did, the same for every strategy: the step (and
     /// whether the twin had vetted it), a measured time in the episode's totals and in the timing cache (exact
-    /// and shared), a failure's penalty `mistake_weight` in the reward, an interruption.
+    /// and shared), a failure's penalty `mistake_weight` in the reward, an interruption. What the operators said of
+    /// the supply while the robot held the skill for its part is taken before the skill's wait is counted: the
+    /// skill started once they said so (counted from the skill's start on the episode's clock, which is all it
+    /// knows of that moment).
     pub fn execute<S>(
         &mut self,
         ls: &mut LearningState,
@@ -231,7 +273,9 @@ impl PhysicalEpisode {
     ) -> Result<StepEnd, S> {
         let unvetted = !ls.vetted(at, skill);
         let step = |duration_s, failed| Step { state: at.state, last: at.last, skill, duration_s, unvetted, failed };
-        Ok(match robot.execute(at.state, at.last, skill)? {
+        let execution = robot.execute(ls, at.state, at.last, skill)?;
+        self.take_supply(ls, robot)?;
+        Ok(match execution {
             Execution::Completed { duration_s } => {
                 ls.timings.record(ls.cell.motion_fingerprint, at.state, at.last, skill, duration_s);
                 self.steps.push(step(Some(duration_s), false));
@@ -308,9 +352,10 @@ impl PtAgent {
         let mut ep = PhysicalEpisode::default();
         ls.counters.physical_episodes += 1;
         while at.state != full {
-            for change in robot.operator_flags()? {
+            for change in robot.operator_flags(ls)? {
                 ls.apply_flag(&change);
             }
+            ep.take_supply(ls, robot)?;
             let actions = self.actions(ls, twin, at)?;
             let Some(k) = self.choose(ls, at, &actions) else {
                 ep.stuck = true;
@@ -394,7 +439,13 @@ mod tests {
     impl PhysicalTwin for Bench {
         type Stop = std::convert::Infallible;
 
-        fn execute(&mut self, _: AssemblyState, last: Option<PartId>, skill: PartId) -> Result<Execution, Self::Stop> {
+        fn execute(
+            &mut self,
+            _: &LearningState,
+            _: AssemblyState,
+            last: Option<PartId>,
+            skill: PartId,
+        ) -> Result<Execution, Self::Stop> {
             let slow = if last == Some(PartId(0)) && skill == PartId(2) { 5.0 } else { 0.0 };
             Ok(Execution::Completed { duration_s: 1.0 + f64::from(skill.0) + slow })
         }
@@ -510,7 +561,13 @@ mod tests {
     impl PhysicalTwin for Unplugged {
         type Stop = std::convert::Infallible;
 
-        fn execute(&mut self, _: AssemblyState, _: Option<PartId>, _: PartId) -> Result<Execution, Self::Stop> {
+        fn execute(
+            &mut self,
+            _: &LearningState,
+            _: AssemblyState,
+            _: Option<PartId>,
+            _: PartId,
+        ) -> Result<Execution, Self::Stop> {
             Ok(Execution::Interrupted { why: "the bridge lost the controller".into() })
         }
     }
@@ -529,7 +586,13 @@ mod tests {
         struct Terminated;
         impl PhysicalTwin for Terminated {
             type Stop = &'static str;
-            fn execute(&mut self, _: AssemblyState, _: Option<PartId>, _: PartId) -> Result<Execution, &'static str> {
+            fn execute(
+                &mut self,
+                _: &LearningState,
+                _: AssemblyState,
+                _: Option<PartId>,
+                _: PartId,
+            ) -> Result<Execution, &'static str> {
                 Err("terminated")
             }
         }

@@ -10,6 +10,7 @@ use std::collections::BTreeMap;
 use ipc_types::{AssemblyState, PartId};
 use serde::{Deserialize, Serialize};
 
+use crate::caches::EvaluationCache;
 use crate::stamp::Stamp;
 
 /// The skills an operator has flagged as failing. A flag covers every state with the key it was set in: the
@@ -41,6 +42,16 @@ impl OperatorFlags {
         self.flagged.insert((skill, set, state.masked(set)), state);
         self.stamp = Stamp::fresh();
         true
+    }
+
+    /// Applies an operator's change, setting a flag over the set [`covered_set`] reads; false if it changed nothing.
+    pub fn apply(&mut self, change: &FlagChange, evaluations: &EvaluationCache, fingerprint: u64) -> bool {
+        if change.set {
+            let set = covered_set(evaluations, fingerprint, change.state, change.skill, change.exact_state);
+            self.fail(change.state, change.skill, set)
+        } else {
+            self.clear(change.state, change.skill)
+        }
     }
 
     /// Clears every flag of `skill` that covers `state`; false if there was none.
@@ -85,6 +96,22 @@ impl OperatorFlags {
 
     pub fn is_empty(&self) -> bool {
         self.flagged.is_empty()
+    }
+}
+
+/// The interaction set a flag on `skill` set in `state` covers: the set of the twin's answer for the pair (every
+/// state with its key), or every part (the state alone) with `exact_state` or where the twin never answered. The
+/// one place this rule is written: the learning and the operators' desk both read it here.
+pub fn covered_set(
+    evaluations: &EvaluationCache,
+    fingerprint: u64,
+    state: AssemblyState,
+    skill: PartId,
+    exact_state: bool,
+) -> AssemblyState {
+    match evaluations.skill(fingerprint, state, skill) {
+        Some(known) if !exact_state => known.interaction_set,
+        _ => AssemblyState::EVERY_PART,
     }
 }
 

@@ -289,10 +289,7 @@ impl LearningState {
 
     /// [`Self::flag_fail`], or with `exact_state` for `state` alone (for the rare cause the twin's set misses).
     pub fn flag_fail_within(&mut self, state: AssemblyState, skill: PartId, exact_state: bool) -> bool {
-        let set = match self.evaluations.skill(self.cell.fingerprint, state, skill) {
-            Some(known) if !exact_state => known.interaction_set,
-            _ => AssemblyState::EVERY_PART,
-        };
+        let set = crate::flags::covered_set(&self.evaluations, self.cell.fingerprint, state, skill, exact_state);
         if !self.flags.fail(state, skill, set) {
             return false;
         }

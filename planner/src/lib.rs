@@ -54,6 +54,6 @@ pub use params::{Hyperparameters, Phase1Variant, QParams};
 pub use physical::{Execution, PhysicalTwin};
 pub use rng::{RunSeeds, SeededRng};
 pub use session::{Session, Strategy, Variant};
-pub use supply::Supply;
+pub use supply::{Supply, SupplyChange};
 pub use tables::{EtState, EtTable, PpTable};
 pub use twin::{Answered, ReplayTwin, TwinEvaluator};

@@ -8,6 +8,8 @@
 use ipc_types::{AssemblyState, ExecOutcome, Outcome, PartId};
 
 pub use crate::flags::FlagChange;
+use crate::learning::LearningState;
+pub use crate::supply::SupplyChange;
 
 /// How one skill ended on the robot.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,12 +57,29 @@ pub trait PhysicalTwin {
     /// Why this robot stopped.
     type Stop;
 
-    /// Executes `skill` in `state`, the robot standing where `last` ended (None: home).
-    fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Result<Execution, Self::Stop>;
+    /// Executes `skill` in `state`, the robot standing where `last` ended (None: home). `known` is what the
+    /// learner knows as it sends the skill: a robot with operators answers them from it (the flags in force, the
+    /// twin's answers a flag's set is read from) rather than keeping a copy of its own.
+    fn execute(
+        &mut self,
+        known: &LearningState,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+    ) -> Result<Execution, Self::Stop>;
 
     /// Flags the cell's operators set or cleared since the last call: the agent applies them before each choice.
     /// A robot without operators (experiments) has none.
-    fn operator_flags(&mut self) -> Result<Vec<FlagChange>, Self::Stop> {
+    fn operator_flags(&mut self, known: &LearningState) -> Result<Vec<FlagChange>, Self::Stop> {
+        let _ = known;
+        Ok(Vec::new())
+    }
+
+    /// What the cell's operators said of the supply since the last call (a part late, a part arrived), the
+    /// assembly `elapsed_s` seconds in on the learning's clock: the agent applies them before each choice, right
+    /// after the flags, and plans the rest of the assembly with them. A robot without operators has none.
+    fn supply_changes(&mut self, elapsed_s: f64) -> Result<Vec<SupplyChange>, Self::Stop> {
+        let _ = elapsed_s;
         Ok(Vec::new())
     }
 }

@@ -193,7 +193,11 @@ impl Session {
         let mut twin_episodes = Vec::new();
         match &mut self.agents {
             Agents::Paper { dt, pt } => {
-                let episode = pt.episode(ls, twin, robot)?;
+                // An operator's supply change holds for its assembly: the cell's supply again after it.
+                let supply = ls.supply.clone();
+                let episode = pt.episode(ls, twin, robot);
+                ls.supply = supply;
+                let episode = episode?;
                 if parallel {
                     for _ in 0..n {
                         twin_episodes.push(dt.episode(ls, twin, Some(&*pt))?);
@@ -203,7 +207,10 @@ impl Session {
                 Ok(PhysicalStep { episode, twin_episodes, plan, review: None })
             }
             Agents::Model { map, learner } => {
-                let episode = learner.episode(ls, twin, robot)?;
+                let supply = ls.supply.clone();
+                let episode = learner.episode(ls, twin, robot);
+                ls.supply = supply;
+                let episode = episode?;
                 if parallel {
                     for _ in 0..n {
                         if map.is_complete(ls) {

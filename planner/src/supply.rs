@@ -75,6 +75,14 @@ impl Supply {
         waited
     }
 
+    /// The same supply with `part` in its kit at `arrival` (seconds after the origin), every other part as before.
+    #[must_use]
+    pub fn with_arrival(&self, part: PartId, arrival: f64, parts: usize) -> Supply {
+        let mut arrivals = self.arrivals(parts.max(part.index() + 1));
+        arrivals[part.index()] = arrival;
+        Supply::new(arrivals)
+    }
+
     /// The same supply seen from `elapsed` seconds into the assembly: what a plan from the product's current state
     /// waits for.
     #[must_use]
@@ -83,6 +91,23 @@ impl Supply {
             return self.clone();
         }
         Supply::new(self.arrivals.iter().map(|a| a - elapsed).collect())
+    }
+}
+
+/// An operator's word on one part during an assembly: it is expected `eta_s` seconds from the moment the learning
+/// takes the change (between two skills), 0 when it arrived. It holds for the assembly in progress, or for the next
+/// one when taken between two; the cell's `available_at` holds again after it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupplyChange {
+    pub part: PartId,
+    /// Seconds from the moment the change is taken; 0: the part is there.
+    pub eta_s: f64,
+}
+
+impl SupplyChange {
+    /// Whether the operator said the part is there.
+    pub fn arrived(&self) -> bool {
+        self.eta_s == 0.0
     }
 }
 
@@ -101,6 +126,9 @@ mod tests {
         assert_eq!(s.waited([(PartId(0), 5.0), (PartId(1), 2.0)]), 5.0);
         assert_eq!(s.since(4.0).arrival(PartId(1)), 6.0);
         assert!(!s.since(10.0).waits(), "from the arrival on nothing waits");
+        let later = s.with_arrival(PartId(0), 20.0, 2);
+        assert_eq!((later.arrival(PartId(0)), later.arrival(PartId(1))), (20.0, 10.0));
+        assert!(!s.with_arrival(PartId(1), 0.0, 2).waits(), "the late part arrived: nothing waits");
     }
 
     #[test]

@@ -27,7 +27,7 @@ pub struct Execution {
 impl Execution {
     /// The measured duration: meaningful (and learned from) only when the outcome is `completed`.
     pub fn duration_s(&self) -> f64 {
-        self.end_s - self.start_s
+        ipc_types::execution::measured_duration_s(self.start_s, self.end_s)
     }
 }
 

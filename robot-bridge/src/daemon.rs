@@ -17,15 +17,15 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 use ipc_services::open::{self, BridgeServer, ServeError, ServiceError, failure};
 use ipc_services::publish::{LatestPublisher, Publishing};
+use ipc_services::serve::serve_until_terminated;
 use ipc_types::cell::Cell;
-use ipc_types::wire::{
+use ipc_types::{AssemblyState, ExecutionRecord, PartId};
+use ipc_wire::{
     BridgeInfo, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeStatus, CellFingerprint,
     MotionFingerprint, ServiceNames, TimingSample, TransportStatus,
 };
-use ipc_types::{AssemblyState, ExecutionRecord, PartId};
 use serde::{Deserialize, Serialize};
 
 use crate::controller::{Controller, Execution};
@@ -87,9 +87,12 @@ pub struct Bridge<C: Controller> {
     parts: usize,
     part_names: Vec<String>,
     /// When each part is in its kit, seconds after an assembly's first skill was asked for (the cell's
-    /// `available_at`), and that moment on the controller clock.
+    /// `available_at`; a request may say otherwise), and that moment on the controller clock with the request that
+    /// was the first skill.
     arrivals: Vec<f64>,
-    assembly_start: Option<f64>,
+    assembly_start: Option<(u64, f64)>,
+    /// The request held for its part, and when its hold began on the controller clock.
+    held: Option<(u64, f64)>,
     executed: u64,
     /// Where the status thread reads the bridge's state from; told before a motion holds the loop.
     live: Option<Arc<Mutex<BridgeReport>>>,
@@ -108,6 +111,7 @@ impl<C: Controller> Bridge<C> {
             part_names: cell.parts.iter().map(|p| p.name.clone()).collect(),
             arrivals: cell.parts.iter().map(|p| p.available_at).collect(),
             assembly_start: None,
+            held: None,
             executed: 0,
             live: None,
             next_connect: Instant::now(),
@@ -221,39 +225,60 @@ impl<C: Controller> Bridge<C> {
         }
     }
 
-    /// Holds the skill of `part` until the part is in its kit: its `available_at` after the assembly's first skill
-    /// was asked for, on the controller clock (so that a simulated controller's time scale holds for the wait as
-    /// for the motions). The program is sent only then, so its measured time, from its start edge to its stop
-    /// edge, never includes the wait: the timing model learns the skill, the planner adds the waits. A controller
-    /// that cannot be observed is not waited for (the motion then says what is wrong with it).
-    fn wait_for_part(&mut self, part: PartId, assembled: AssemblyState, request: u64) {
-        if !self.arrivals.iter().any(|&a| a > 0.0) {
-            return;
+    /// Holds the skill of `part` until the part is in its kit: its arrival (the request's, else the cell's
+    /// `available_at`) after the assembly's first skill was asked for, on the controller clock (so that a simulated
+    /// controller's time scale holds for the wait as for the motions). The program is sent only then, so its
+    /// measured time, from its start edge to its stop edge, never includes the wait: the timing model learns the
+    /// skill, the planner adds the waits. A controller that cannot be observed is not waited for (the motion then
+    /// says what is wrong with it).
+    ///
+    /// The hold lasts at most [`HOLD_SLICE`] of wall time per request: a part still missing then is answered
+    /// `busy` with the part (and the assembly's time so far), so that the planner, which sends the request again at
+    /// once, can take what its operators say meanwhile (the part arrived, or is later still).
+    fn wait_for_part(&mut self, part: PartId, arrival: Option<f64>, assembled: AssemblyState, request: u64) -> Held {
+        let arrival = arrival.unwrap_or_else(|| self.arrivals.get(part.index()).copied().unwrap_or(0.0));
+        if arrival <= 0.0 {
+            // Nothing to wait for, nothing read: a first skill's start edge starts the assembly (`run`).
+            return Held::Arrived;
         }
-        let arrival = self.arrivals.get(part.index()).copied().unwrap_or(0.0);
-        if assembled == AssemblyState::EMPTY || self.assembly_start.is_none() {
-            self.assembly_start = self.controller.observe().ok().map(|o| o.t);
+        if self.first_of_an_assembly(assembled, request) || self.assembly_start.is_none() {
+            self.assembly_start = self.controller.observe().ok().map(|o| (request, o.t));
         }
-        let Some(start) = self.assembly_start.filter(|_| arrival > 0.0) else { return };
-        let mut waited = None;
+        let Some((_, start)) = self.assembly_start else { return Held::Arrived };
+        let slice = Instant::now() + HOLD_SLICE;
         loop {
             let now = match self.controller.observe() {
                 Ok(o) => o.t,
                 Err(e) => {
                     tracing::warn!(request, error = %e, "cannot read the controller clock: not waiting for the part");
-                    return;
+                    return Held::Arrived;
                 }
             };
-            let first = *waited.get_or_insert(now);
+            let first = match self.held {
+                Some((id, since)) if id == request => since,
+                _ => {
+                    self.held = Some((request, now));
+                    now
+                }
+            };
             if now >= start + arrival {
+                self.held = None;
                 if now > first {
                     let name = self.part_names.get(part.index()).map_or("?", String::as_str);
                     tracing::info!(request, part = %name, waited_s = now - first, "waited for the part to arrive");
                 }
-                return;
+                return Held::Arrived;
+            }
+            if Instant::now() >= slice {
+                return Held::Missing { elapsed_s: now - start, left_s: start + arrival - now };
             }
             std::thread::sleep(Duration::from_millis(5));
         }
+    }
+
+    /// Whether `request`, in state `assembled`, is the first skill of an assembly the bridge has not started yet.
+    fn first_of_an_assembly(&self, assembled: AssemblyState, request: u64) -> bool {
+        assembled == AssemblyState::EMPTY && self.assembly_start.is_none_or(|(id, _)| id != request)
     }
 
     fn busy(&self, request: &BridgeRequest, detail: &str) -> BridgeReply {
@@ -278,11 +303,17 @@ impl<C: Controller> Bridge<C> {
         }
         if let Some(live) = &self.live {
             let mut report = lock(live);
-            report.state = ipc_types::wire::BridgeState::Executing;
+            report.state = ipc_wire::BridgeState::Executing;
             report.sequence += 1;
         }
         if let Some(k) = skill {
-            self.wait_for_part(k, assembled, request.request_id);
+            // Validated with the request (`decode`).
+            let arrival = request.part_arrival().ok().flatten();
+            if let Held::Missing { elapsed_s, left_s } = self.wait_for_part(k, arrival, assembled, request.request_id) {
+                let name = self.part_names.get(k.index()).map_or("?", String::as_str);
+                let detail = format!("part {name} is not in its kit: {left_s:.1} s to go on the controller clock");
+                return (BridgeReply::waiting_for_part(request, k, elapsed_s, &self.info(), &detail), None);
+            }
         }
         let execution: Execution = match self.controller.execute(motion, request.request_id) {
             Ok(e) => e,
@@ -290,6 +321,9 @@ impl<C: Controller> Bridge<C> {
             Err(e) => return (self.busy(request, &e.to_string()), None),
         };
         self.executed += 1;
+        if skill.is_some() && self.first_of_an_assembly(assembled, request.request_id) {
+            self.assembly_start = Some((request.request_id, execution.start_s));
+        }
         let record = ExecutionRecord {
             request_id: request.request_id,
             episode: request.episode,
@@ -320,6 +354,19 @@ impl<C: Controller> Bridge<C> {
         let sample = TimingSample::from_record(self.cell_fingerprint, self.motion_fingerprint, &stored.record);
         (BridgeReply::result(request, &stored.record, &self.info(), &stored.detail), sample)
     }
+}
+
+/// How long the bridge holds a request for its part before it answers `busy` and the planner asks again.
+const HOLD_SLICE: Duration = Duration::from_millis(100);
+
+/// Whether a skill's part is there.
+enum Held {
+    Arrived,
+    /// Not yet: the assembly's time so far and how long the part still is away, controller clock.
+    Missing {
+        elapsed_s: f64,
+        left_s: f64,
+    },
 }
 
 /// Why the serving loop ended.
@@ -358,13 +405,9 @@ pub fn serve<C: Controller>(
     bridge.publish_to(live.clone());
     tracing::info!(cell = %cell.name, outbox = %options.outbox.display(), pending = bridge.pending(), pid = std::process::id(), "bridge serving");
 
-    let waitset = WaitSetBuilder::new().create::<ipc::Service>().map_err(failure("waitset", &requested_name))?;
-    let _wake = waitset.attach_notification(&listener).map_err(failure("waitset attach", &requested_name))?;
-    let _tick = waitset.attach_interval(options.tick).map_err(failure("waitset interval", &requested_name))?;
     let mut sequence = 0u64;
     ipc_services::supervision::ready(&format!("bridge serving cell {}", cell.name));
-    loop {
-        ipc_services::supervision::alive();
+    serve_until_terminated(&listener, &requested_name, options.tick, || -> Result<(), BridgeDaemonError> {
         bridge.keep_connected();
         sequence += 1;
         {
@@ -387,27 +430,10 @@ pub fn serve<C: Controller>(
         if answered_any {
             notifier.notify_with_custom_event_id(EventId::new(1)).map_err(failure("notify", &answered_name))?;
         }
-        let run = waitset
-            .wait_and_process_once_with_timeout(
-                |_| {
-                    let _ = listener.try_wait(|_| {});
-                    CallbackProgression::Continue
-                },
-                options.tick,
-            )
-            .map_err(failure("waitset wait", &requested_name))?;
-        // `Interrupt` is any signal cutting the wait short, a SIGCONT after a SIGSTOP included: a wake-up. A
-        // SIGTERM or SIGINT among them is seen as `TerminationRequest` by the next wait, before it blocks.
-        if run == WaitSetRunResult::TerminationRequest {
-            ipc_services::supervision::stopping();
-            tracing::info!(
-                executed = bridge.executed,
-                pending = bridge.pending(),
-                "bridge stopping on a termination request"
-            );
-            return Ok(BridgeExit::TerminationRequested);
-        }
-    }
+        Ok(())
+    })?;
+    tracing::info!(executed = bridge.executed, pending = bridge.pending(), "bridge stopping on a termination request");
+    Ok(BridgeExit::TerminationRequested)
 }
 
 /// The bridge's status lock: the report is plain data, whole even if a holder panicked.
@@ -451,7 +477,7 @@ pub enum AskError {
     #[error("no bridge answered on {service} within {waited_s} s: is it running, and are you its user?")]
     NoAnswer { service: String, waited_s: u64 },
     #[error("an unreadable answer on {service}: {why}")]
-    Unreadable { service: String, why: ipc_types::wire::WireError },
+    Unreadable { service: String, why: ipc_wire::WireError },
 }
 
 /// Asks the bridge of `cell` under `prefix` (and `root`) one thing, as an operator command does (`ack`).
@@ -461,7 +487,7 @@ pub fn ask_bridge(
     cell: &Cell,
     query: BridgeQuery,
     limit: Duration,
-) -> Result<ipc_types::wire::BridgeAnswer, AskError> {
+) -> Result<ipc_wire::BridgeAnswer, AskError> {
     let node = open::node(prefix, root, &format!("twinplan-operator-{}", std::process::id()))?;
     let names = ServiceNames::new(&cell.name);
     let service = names.bridge_exec();

@@ -50,8 +50,8 @@ pub enum BridgeState {
 
 impl BridgeState {
     /// The state as the wire codes tell it (without the attempt, motion or fault).
-    pub fn wire(&self) -> ipc_types::wire::BridgeState {
-        use ipc_types::wire::BridgeState as Wire;
+    pub fn wire(&self) -> ipc_wire::BridgeState {
+        use ipc_wire::BridgeState as Wire;
         match self {
             BridgeState::Disconnected => Wire::Disconnected,
             BridgeState::Connecting { .. } => Wire::Connecting,

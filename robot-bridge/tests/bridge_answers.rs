@@ -8,8 +8,8 @@ use std::time::Duration;
 
 use controller_sim::run_log;
 use ipc_types::cell::builtin::cranfield;
-use ipc_types::wire::{BridgeQuery, BridgeRequest, CellFingerprint, MotionFingerprint, TransportStatus};
 use ipc_types::{AssemblyState, ExecOutcome, PartId};
+use ipc_wire::{BridgeQuery, BridgeRequest, CellFingerprint, MotionFingerprint, TransportStatus};
 use robot_bridge::daemon::{Bridge, StoredResult};
 use robot_bridge::outbox::Outbox;
 use robot_bridge::state::Backoff;

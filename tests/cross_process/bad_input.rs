@@ -7,11 +7,11 @@ use std::time::{Duration, Instant};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, BridgeClient, Node, OperatorService};
-use ipc_types::wire::{
+use ipc_types::{AssemblyState, Cell, PartId};
+use ipc_wire::{
     BridgeQuery, BridgeReply, BridgeRequest, CellFingerprint, EVENT_REQUEST, MotionFingerprint, OperatorQuery,
     OperatorReply, OperatorRequest, ServiceNames, TransportStatus, read_text,
 };
-use ipc_types::{AssemblyState, Cell, PartId};
 use planner::rng::SeededRng;
 use planner_daemon::journal;
 use twinplan_tests::controller::ControllerSimProcess;
@@ -226,6 +226,8 @@ fn the_bridge_refuses_bad_requests_and_keeps_serving() {
             skill: byte(&mut rng) % 12,
             previous: byte(&mut rng),
             reserved: [byte(&mut rng); 5],
+            // Now and then an arrival no part has: a malformed execute.
+            part_arrival_s: if n % 5 == 0 { -1.0 } else { f64::NAN },
         };
         let reply = caller.ask(request, &bridge);
         let answer = reply.decode(parts).unwrap_or_else(|e| panic!("{request:?}: an unreadable reply ({e})"));
@@ -375,8 +377,8 @@ fn the_planners_operator_desk_refuses_bad_requests_and_keeps_serving() {
         drop(gone.send(OperatorRequest { request_id: 151, ..plan }));
     }
 
-    // Arbitrary fields under the right fingerprint, leaving out flags (they wait) and resets (they would be
-    // obeyed): each is answered, malformed unless it decodes.
+    // Arbitrary fields under the right fingerprint, leaving out flags and supply changes that could be taken (they
+    // wait) and resets (they would be obeyed): each is answered, malformed unless it decodes.
     let mut rng = SeededRng::from_seed(0xde5c);
     let mut sent = 0;
     for n in 0..400u64 {
@@ -389,12 +391,14 @@ fn the_planners_operator_desk_refuses_bad_requests_and_keeps_serving() {
             skill: rng.below(if n % 3 == 0 { 256 } else { 12 }) as u8,
             exact_state: rng.below(256) as u8,
             reserved: [rng.below(256) as u8; 1],
-            reason: [0; ipc_types::wire::REASON_LEN],
+            reason: [0; ipc_wire::REASON_LEN],
+            // A supply change with a negative time is malformed, answered at once; a valid one would wait.
+            eta_s: -1.0,
         };
         for b in request.reason.iter_mut().take(rng.below(20)) {
             *b = rng.below(256) as u8;
         }
-        if [0, 1, 3].contains(&request.command) {
+        if [0, 1, 3, 6].contains(&request.command) {
             continue;
         }
         sent += 1;

@@ -34,7 +34,8 @@ const PHYSICS: [&str; 2] = ["rapier3d-f64", "parry3d-f64"];
 
 #[test]
 fn the_learning_core_knows_no_physics_engine_no_ipc_and_no_controller() {
-    let mut forbidden = vec!["iceoryx2", "ipc-services", "twin-sim", "robot-bridge", "ur-proto", "controller-sim"];
+    let mut forbidden =
+        vec!["iceoryx2", "ipc-wire", "ipc-services", "twin-sim", "robot-bridge", "ur-proto", "controller-sim"];
     forbidden.extend(PHYSICS);
     forbidden.extend(["planner-daemon", "planner-experiment"]);
     holds("planner", "ipc-types", &forbidden);
@@ -51,13 +52,17 @@ fn the_planner_daemon_does_not_depend_on_the_experiment_harness_or_the_simulator
 fn the_shared_descriptions_carry_no_transport() {
     let mut forbidden = vec!["iceoryx2", "iceoryx2-cal", "iceoryx2-bb-posix", "sd-notify", "ipc-services"];
     forbidden.extend(PHYSICS);
+    holds("ipc-wire", "ipc-types", &forbidden);
+    // The cell model knows no message at all, not even iceoryx2's marker trait.
+    forbidden.extend(["ipc-wire", "iceoryx2-bb-elementary-traits", "iceoryx2-bb-derive-macros"]);
     holds("ipc-types", "blake3", &forbidden);
 }
 
 #[test]
 fn the_ur_codecs_the_bridge_and_the_controller_simulator_stay_apart() {
-    holds("ur-proto", "ipc-types", &["iceoryx2", "ipc-services", "robot-bridge", "controller-sim", "signal-hook"]);
-    holds("controller-sim", "ur-proto", &["iceoryx2", "ipc-services", "robot-bridge", "planner"]);
+    let apart = ["iceoryx2", "ipc-wire", "ipc-services", "robot-bridge", "controller-sim", "signal-hook"];
+    holds("ur-proto", "ipc-types", &apart);
+    holds("controller-sim", "ur-proto", &["iceoryx2", "ipc-wire", "ipc-services", "robot-bridge", "planner"]);
     holds("robot-bridge", "ur-proto", &["controller-sim", "planner", "twin-sim", "rapier3d-f64"]);
 }
 
@@ -68,6 +73,6 @@ fn the_twin_knows_no_planner_and_no_controller() {
 
 #[test]
 fn the_twin_does_no_io_its_daemon_does() {
-    holds("twin-sim", "parry3d-f64", &["iceoryx2", "ipc-services", "twin-sim-daemon"]);
+    holds("twin-sim", "parry3d-f64", &["iceoryx2", "ipc-wire", "ipc-services", "twin-sim-daemon"]);
     holds("twin-sim-daemon", "iceoryx2", &["planner", "robot-bridge", "controller-sim"]);
 }

@@ -104,3 +104,29 @@ fn only_the_binary_uses_anyhow() {
         .collect();
     assert_eq!(users, ["twinplan"], "anyhow is for the binary's edge; libraries say their errors with thiserror");
 }
+
+#[test]
+fn the_daemons_serve_loop_is_written_once() {
+    // The WaitSet, its tick and the end on a termination request: `ipc-services`' serve loop, which the simulator
+    // and the bridge call; neither builds a WaitSet of its own.
+    only_in("ipc-services", &["serve.rs"], "a WaitSet", |line| line.contains("WaitSetBuilder"));
+    for daemon in ["twin-sim-daemon", "robot-bridge", "planner-daemon"] {
+        let found: Vec<String> = code_of(daemon)
+            .into_iter()
+            .filter(|(_, code)| code.contains("WaitSetBuilder"))
+            .map(|(file, _)| file)
+            .collect();
+        assert!(found.is_empty(), "{daemon} builds its own WaitSet in {found:?} (ARCHITECTURE.md: serve.rs)");
+    }
+}
+
+#[test]
+fn which_states_a_flag_covers_is_decided_in_one_place() {
+    // The rule reads the twin's answer for the pair unless the flag is for its state alone: `covered_set`, which
+    // the learning and the operators' desk both call; the desk keeps no flags of its own.
+    let decides = |line: &str| line.contains("if !exact_state =>");
+    only_in("planner", &["flags.rs"], "the rule of a flag's set", decides);
+    let desk: String = code_of("planner-daemon").into_values().collect();
+    assert!(!desk.lines().any(decides), "the planner daemon decides no flag's set");
+    assert!(!desk.contains("OperatorFlags::default()"), "the planner daemon keeps no flags of its own");
+}

@@ -157,3 +157,100 @@ fn the_process_set_never_sends_a_tight_skill_and_plans_the_order_that_clears_the
     assert_eq!(doc["first_failure"], serde_json::Value::Null, "{doc}");
     assert_eq!(doc["closest"][0]["clearance"]["pair"], serde_json::json!(["finger_left", "block"]), "{doc}");
 }
+
+/// Cranfield at a 2.5 mm margin: the separator's fingertips stop 2 mm over the bench, so it is tight in every key and
+/// the cell has no complete sequence; `feasibility` names it as the one tight skill to allow, with its room.
+#[test]
+fn without_a_complete_sequence_feasibility_names_the_fewest_tight_skills_to_allow() {
+    let dir = tempfile::Builder::new().prefix("twinplan-fewest-tight-").tempdir().expect("a folder");
+    let anchor = "\n[limits]";
+    let text = ipc_types::cell::builtin::CRANFIELD_TOML.replacen(anchor, &format!("clearance = 0.0025\n{anchor}"), 1);
+    assert!(text.contains("clearance = 0.0025"), "the anchor moved");
+    let cell = dir.path().join("cell.toml");
+    std::fs::write(&cell, text).expect("the cell file");
+    let cell = cell.display().to_string();
+    let out = twinplan_tests::run(TWINPLAN, &["--cell", &cell, "--format", "json", "feasibility", "--jobs", "2"]);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    let doc = out.json();
+    assert_eq!(doc["complete_sequences"], 0, "{doc}");
+    let fewest = &doc["no_complete_sequence"]["fewest_tight"];
+    let skills: Vec<&str> =
+        fewest["skills"].as_array().into_iter().flatten().filter_map(|s| s["skill"].as_str()).collect();
+    assert_eq!(skills, ["separator"], "{fewest}");
+    // Allowed, the separator's passes give the cell its 140 orders back.
+    assert_eq!(fewest["complete_sequences"], 140, "{fewest}");
+    let separator = &fewest["skills"][0];
+    assert!(separator["tight_keys"].as_u64().is_some_and(|n| n > 0), "{separator}");
+    let room = separator["clearance_m"].as_f64().unwrap_or_else(|| panic!("no clearance: {separator}"));
+    assert!((room - 0.002).abs() < 1e-5, "{separator}");
+    assert!(separator["message"].as_str().is_some_and(|m| m.contains("margin 2.50 mm")), "{separator}");
+
+    // The reference cell as shipped has a complete sequence, so nothing to allow.
+    let out = twinplan_tests::run(TWINPLAN, &["--format", "json", "feasibility", "--jobs", "2"]);
+    assert!(out.json()["no_complete_sequence"].is_null());
+}
+
+/// `twinplan run` on `text` in `world` (3 episodes): its exit status and its JSON document.
+fn run_cell(world: &IpcWorld, name: &str, text: &str) -> (std::process::ExitStatus, serde_json::Value, String) {
+    let cell = world.path(&format!("{name}.toml"));
+    std::fs::write(&cell, text).expect("the cell file");
+    let cell = cell.display().to_string();
+    let data = world.path(&format!("{name}-data"));
+    let data_arg = data.display().to_string();
+    let all =
+        ["--cell", &cell, "run", "--data", &data_arg, "--episodes", "3", "--time-scale", "200", "--format", "json"];
+    let env: Vec<(&str, String)> = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let stdout = world.path(&format!("{name}.json"));
+    let mut run = Daemon::start_split(name, TWINPLAN, &all, &env, &stdout, &world.path(&format!("{name}.log")));
+    let status = run
+        .wait_for_exit(std::time::Duration::from_secs(240))
+        .unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
+    let text = std::fs::read_to_string(&stdout).unwrap_or_default();
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}: {text}\n{}", run.log()));
+    (status, doc, data_arg)
+}
+
+/// Cranfield at the 2.5 mm margin: `run` has no complete plan and names the separator as the one tight skill to
+/// allow; the worker accepts it (`allow_tight = ["separator"]`), `feasibility` has its 140 orders back, and the
+/// process set learns one with the separator in it, and says so.
+#[test]
+fn a_skill_the_cell_allows_to_be_tight_is_planned_and_named() {
+    let world = IpcWorld::new("allow-tight");
+    let anchor = "\n[limits]";
+    let margin = ipc_types::cell::builtin::CRANFIELD_TOML.replacen(anchor, &format!("clearance = 0.0025\n{anchor}"), 1);
+    let (status, doc, _) = run_cell(&world, "margin", &margin);
+    assert!(!status.success(), "no complete plan is a job not done: {doc}");
+    let fewest: Vec<&str> =
+        doc["fewest_tight"]["skills"].as_array().into_iter().flatten().filter_map(|s| s["skill"].as_str()).collect();
+    assert_eq!(fewest, ["separator"], "{doc}");
+    assert_eq!(doc["allowed_tight"], serde_json::json!([]), "{doc}");
+
+    let allowed = margin.replacen("clearance = 0.0025\n", "clearance = 0.0025\nallow_tight = [\"separator\"]\n", 1);
+    assert!(allowed.contains("allow_tight"), "the anchor moved");
+    let cell = world.path("allowed.toml");
+    std::fs::write(&cell, &allowed).expect("the cell file");
+    let cell = cell.display().to_string();
+    let out = twinplan_tests::run(TWINPLAN, &["--cell", &cell, "--format", "json", "feasibility", "--jobs", "2"]);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    let feasibility = out.json();
+    assert_eq!(feasibility["complete_sequences"], 140, "{feasibility}");
+    assert!(feasibility["no_complete_sequence"].is_null(), "{feasibility}");
+
+    let (status, doc, data) = run_cell(&world, "allowed", &allowed);
+    assert!(status.success(), "{status:?}\n{doc}");
+    assert_eq!(doc["allowed_tight"], serde_json::json!(["separator"]), "{doc}");
+    assert!(doc["fewest_tight"].is_null(), "{doc}");
+    assert_eq!(doc["plan"].as_array().map(Vec::len), Some(9), "a complete plan: {doc}");
+    assert_eq!(doc["infeasible_executed"], 0, "{doc}");
+    // The journal holds the separator's passes as successes, and none of its answers (nor of the transits into
+    // it) as tight.
+    let (_, records) = journal::read(&Path::new(&data).join(journal::FILE_NAME)).unwrap_or_else(|e| panic!("{e}"));
+    let cell = ipc_types::cell::load(Path::new(&cell)).unwrap_or_else(|e| panic!("{e}")).cell;
+    let separator = cell.part_id("separator").unwrap_or_else(|| panic!("separator"));
+    let answers: Vec<_> = records.iter().filter_map(|r| r.evaluation()).collect();
+    let tight_separator = answers.iter().filter(|e| e.outcome == Outcome::Tight && e.query.skill() == separator);
+    assert_eq!(tight_separator.count(), 0, "the separator and the transits into it are allowed under the margin");
+    let passed = answers.iter().filter(|e| e.outcome == Outcome::Success && e.query.skill() == separator).count();
+    assert!(passed > 0, "the separator passed somewhere");
+}

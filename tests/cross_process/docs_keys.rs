@@ -191,6 +191,8 @@ fn every_command_documents_exactly_the_keys_it_prints() {
     run("twinplan flag", "(`fail`, `clear`)", &fail);
     run("twinplan flag", "(`list`)", &["flag", "list"]);
     run("twinplan flag", "(`fail`, `clear`)", &[&["flag", "clear"], &flag[..]].concat());
+    run("twinplan supply", "", &["supply", "late", "--part", "pendulum", "--eta", "5"]);
+    run("twinplan supply", "", &["supply", "arrived", "--part", "pendulum"]);
     run("twinplan ack", "", &["ack"]);
     run("twinplan reset-done", "", &["reset-done"]);
     run("twinplan doctor", "", &["doctor"]);

@@ -32,8 +32,10 @@ mod sim;
 mod sizes;
 mod soak;
 mod status;
+mod supply;
 mod systemd;
 mod teach;
+mod uncertainty;
 
 /// The binary Cargo built for these tests.
 pub const TWINPLAN: &str = env!("CARGO_BIN_EXE_twinplan");

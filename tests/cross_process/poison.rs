@@ -5,8 +5,8 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use ipc_types::wire::{CellFingerprint, EvalQuery, EvalRequest, TransportStatus};
 use ipc_types::{AssemblyState, EvidenceKind, Outcome, PartId};
+use ipc_wire::{CellFingerprint, EvalQuery, EvalRequest, TransportStatus};
 use planner_daemon::journal::{self, Record};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::ipc::caller::EvalCaller;

@@ -8,8 +8,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use ipc_types::wire::{CellFingerprint, EvalQuery, EvalRequest, EvalResult, TransportStatus};
 use ipc_types::{AssemblyState, PartId};
+use ipc_wire::{CellFingerprint, EvalQuery, EvalRequest, EvalResult, TransportStatus};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::ipc::caller::EvalCaller;
 use twinplan_tests::learning::{assert_no_evaluation_twice, journalled_evaluations, phase1_in_process, snapshot_state};

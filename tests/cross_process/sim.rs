@@ -2,8 +2,8 @@
 
 use std::time::Duration;
 
-use ipc_types::wire::{CellFingerprint, EvalQuery, EvalRequest, TransportStatus};
 use ipc_types::{AssemblyState, Outcome, PartId};
+use ipc_wire::{CellFingerprint, EvalQuery, EvalRequest, TransportStatus};
 use twinplan_tests::ipc::IpcWorld;
 use twinplan_tests::ipc::caller::EvalCaller;
 use twinplan_tests::process::{Daemon, Signal};

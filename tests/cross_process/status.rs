@@ -165,10 +165,13 @@ fn a_protective_stop_is_named_by_skill_in_status_log_journal_and_summary() {
         ],
     );
     // The bridge holds the fault from the moment it answers; once the planner has taken the result in, nothing
-    // runs and the planner itself waits for the acknowledgement.
+    // runs and the planner itself waits for the acknowledgement. Until the planner's own status says so (it is
+    // published on its own period), `status` can only give the bridge's word, which names no skill: wait for the
+    // planner's ("the controller stopped ...").
     let waiting = wait_for("the planner waiting for ack", || {
         status(&world).filter(|s| {
             s["waiting_on_operator"]["command"] == "twinplan ack"
+                && s["waiting_on_operator"]["what"].as_str().is_some_and(|w| w.starts_with("the controller stopped"))
                 && s["planner"].is_object()
                 && s["robot"]["running_skill"].is_null()
         })

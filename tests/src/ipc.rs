@@ -76,7 +76,7 @@ pub mod caller {
     use iceoryx2::port::notifier::Notifier;
     use iceoryx2::prelude::*;
     use ipc_services::open::{self, EvalService, EventService, Node};
-    use ipc_types::wire::{EVENT_REQUEST, EvalRequest, EvalResult, ServiceNames};
+    use ipc_wire::{EVENT_REQUEST, EvalRequest, EvalResult, ServiceNames};
 
     /// Sends requests to simulator `instance` and waits for the answers, without spinning.
     pub struct EvalCaller {

@@ -4,7 +4,7 @@ use std::collections::BTreeSet;
 use std::path::Path;
 
 use ipc_types::Cell;
-use ipc_types::wire::EvalQuery;
+use ipc_wire::EvalQuery;
 use planner::learning::{CellKey, LearningState};
 use planner::{Answered, Hyperparameters};
 use planner_daemon::journal::{self, Record};

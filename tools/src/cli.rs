@@ -22,7 +22,10 @@ pub struct Cli {
 /// Who uses which subcommand: the top-level `--help` lists them in these groups, in this order (clap lists
 /// subcommands in one block; a test checks that every one is in exactly one group).
 pub const GROUPS: [(&str, &[&str]); 4] = [
-    ("The operator's commands", &["status", "plan", "flag", "ack", "reset-done", "doctor", "journal", "report"]),
+    (
+        "The operator's commands",
+        &["status", "plan", "flag", "supply", "ack", "reset-done", "doctor", "journal", "report"],
+    ),
     (
         "The integrator's tools",
         &[
@@ -151,6 +154,12 @@ pub enum Command {
         after_help = "Examples:\n  twinplan flag fail --skill pendulum --assembled faceplate_bottom,shaft --reason \"finger hits the peg\"\n  twinplan flag list\n  twinplan flag clear --skill pendulum --assembled faceplate_bottom,shaft"
     )]
     Flag(FlagArgs),
+    /// Tell the running planner that a part is late (and when it is expected) or has arrived: it plans the rest of
+    /// the assembly in progress with it, and the bridge holds the part's skill until then.
+    #[command(
+        after_help = "Examples:\n  twinplan supply late --part pendulum --eta 40\n  twinplan supply arrived --part pendulum"
+    )]
+    Supply(SupplyArgs),
     /// Acknowledge the protective (or emergency) stop that holds the bridge, once the cause is inspected.
     Ack(OperatorArgs),
     /// Tell the planner the cell is reset (the product is off): the next assembly may start.
@@ -293,6 +302,34 @@ pub enum FlagCommand {
     },
     /// Every flag in force.
     List,
+}
+
+#[derive(Debug, Args)]
+pub struct SupplyArgs {
+    #[command(subcommand)]
+    pub command: SupplyCommand,
+    #[command(flatten)]
+    pub operator: OperatorArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SupplyCommand {
+    /// The part is not in its kit: it is expected this many seconds from now (from when the planner takes the
+    /// word, between two skills), for the assembly in progress, or the next one between two.
+    Late {
+        /// The part, by name.
+        #[arg(long)]
+        part: String,
+        /// Seconds from now, 0 or more.
+        #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+        eta: f64,
+    },
+    /// The part is in its kit now.
+    Arrived {
+        /// The part, by name.
+        #[arg(long)]
+        part: String,
+    },
 }
 
 #[derive(Debug, Args)]

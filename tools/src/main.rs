@@ -47,6 +47,7 @@ fn main() -> ExitCode {
         Command::Install(args) => commands::install::run(&cli.global, args),
         Command::Uninstall(args) => commands::install::uninstall(&cli.global, args),
         Command::Flag(args) => commands::operator::flag(&cli.global, args),
+        Command::Supply(args) => commands::operator::supply(&cli.global, args),
         Command::Ack(args) => commands::operator::ack(&cli.global, args),
         Command::ResetDone(args) => commands::operator::reset_done(&cli.global, args),
         Command::Status(args) => commands::operator::status(&cli.global, args),

@@ -1,10 +1,13 @@
-//! What measuring clearance costs: the map by keys of each cell given as an argument, without a margin, with one,
-//! and without one but reporting clearance as `feasibility` and `eval` do, in the same run.
+//! What measuring clearance and judging placement error cost: the map by keys of each cell given as an argument,
+//! without a margin, with one, without one but reporting clearance as `feasibility` and `eval` do, and under a
+//! placement error of `SAMPLES` perturbations (with and without the margin), in the same run.
 //!
 //! Run with `cargo bench -p twin-sim --bench clearance -- CELL.toml...` (cells of `twinplan gen-cell`, or `cells/`;
 //! absolute paths: a bench runs in its package's folder).
-//! The margin is `MARGIN` written into the loaded cell. A margin can change outcomes, so the keys the map needs
-//! may differ: the cost is compared per evaluation as well as per map. Each variant's map is made `REPEATS` times,
+//! The margin is `MARGIN` and the error `POSITION` with `SAMPLES` samples, written into the loaded cell. Either can
+//! change outcomes, and the error dilates the interaction sets, so the keys the map needs may differ: the cost is
+//! compared per evaluated key as well as per map (a key under the error is the nominal evaluation and, when that
+//! succeeds, one per sample). Each variant's map is made `REPEATS` times,
 //! the variants taking turns, and the fastest of each is kept. It measures; it asserts nothing.
 
 use std::time::Instant;
@@ -14,6 +17,8 @@ use twin_sim::key_map::Limits;
 use twin_sim::{Twin, explore_by_keys};
 
 const MARGIN: f64 = 0.002;
+const POSITION: f64 = 0.001;
+const SAMPLES: u32 = 8;
 // One worker: the cost of an evaluation, less disturbed by whatever else shares the machine.
 const JOBS: usize = 1;
 const REPEATS: usize = 7;
@@ -43,10 +48,10 @@ fn main() {
         std::process::exit(2);
     }
     println!(
-        "| cell | parts | variant | evaluations | map s | evaluations/s | per evaluation vs no margin | tight keys | \
-         complete sequences |"
+        "| cell | parts | variant | evaluations | map s | evaluations/s | per evaluation vs no margin | map vs no \
+         margin | tight keys | complete sequences |"
     );
-    println!("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: |");
+    println!("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |");
     for path in paths {
         let path = std::path::PathBuf::from(path);
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
@@ -61,10 +66,23 @@ fn main() {
         let none = loaded.cell;
         let mut with_margin = none.clone();
         with_margin.tolerances.clearance = MARGIN;
-        let variants: [(&str, Twin<'_>); 3] = [
+        let error = ipc_types::cell::Uncertainty {
+            position: POSITION,
+            angle: 0.0,
+            samples: SAMPLES,
+            required_fraction: 1.0,
+            seed: 0,
+        };
+        let mut uncertain = none.clone();
+        uncertain.uncertainty = Some(error);
+        let mut both = with_margin.clone();
+        both.uncertainty = Some(error);
+        let variants: [(&str, Twin<'_>); 5] = [
             ("no margin", twin(&none)),
             ("no margin, measuring under 1 mm", twin(&none).reporting_clearance()),
             ("margin 2 mm", twin(&with_margin)),
+            ("8 perturbations of 1 mm", twin(&uncertain)),
+            ("margin 2 mm, 8 perturbations of 1 mm", twin(&both)),
         ];
         let mut runs: Vec<Option<(f64, usize, String, usize)>> = vec![None; variants.len()];
         for _ in 0..REPEATS {
@@ -76,12 +94,15 @@ fn main() {
             }
         }
         let mut base_per_evaluation = None;
+        let mut base_map = None;
         for ((name, _), run) in variants.iter().zip(runs) {
             let Some((seconds, evaluations, sequences, tight)) = run else { continue };
             let per = seconds / evaluations.max(1) as f64;
             let ratio = per / *base_per_evaluation.get_or_insert(per);
+            let map_ratio = seconds / *base_map.get_or_insert(seconds);
             println!(
-                "| {} | {} | {name} | {evaluations} | {seconds:.3} | {:.0} | {ratio:.2} | {tight} | {sequences} |",
+                "| {} | {} | {name} | {evaluations} | {seconds:.3} | {:.0} | {ratio:.2} | {map_ratio:.2} | {tight} | \
+                 {sequences} |",
                 none.name,
                 none.part_count(),
                 evaluations as f64 / seconds

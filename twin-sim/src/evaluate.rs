@@ -46,6 +46,7 @@ impl Evaluation {
 }
 
 /// The digital twin of one cell: shapes are prepared once, every evaluation builds its world afresh.
+#[derive(Clone)]
 pub struct Twin<'a> {
     cell: &'a Cell,
     shapes: Shapes<'a>,
@@ -55,6 +56,9 @@ pub struct Twin<'a> {
     time_bound: std::time::Duration,
     /// Distances under this are measured and reported (0: nothing is measured).
     clearance_horizon: f64,
+    /// The cell's perturbed copies (`uncertainty.rs`), in sample order: empty without an uncertainty, and then
+    /// every evaluation is the nominal one alone.
+    samples: Vec<Shapes<'a>>,
 }
 
 impl std::fmt::Debug for Twin<'_> {
@@ -74,7 +78,13 @@ impl<'a> Twin<'a> {
     fn prepare(cell: &'a Cell) -> Result<Twin<'a>, TwinError> {
         let shapes = Shapes::prepare(cell)?;
         let locality = Locality::compute(&shapes);
-        let mut twin = Twin { cell, shapes, locality, time_bound: guard::TIME_BOUND, clearance_horizon: 0.0 };
+        let samples = match &cell.uncertainty {
+            Some(u) => (0..u.samples)
+                .map(|i| shapes.with_initial(crate::uncertainty::perturbed_initials(&shapes, u, i, 1.0)))
+                .collect(),
+            None => Vec::new(),
+        };
+        let mut twin = Twin { cell, shapes, locality, time_bound: guard::TIME_BOUND, clearance_horizon: 0.0, samples };
         if cell.tolerances.clearance > 0.0 {
             twin = twin.reporting_clearance();
         }
@@ -99,9 +109,31 @@ impl<'a> Twin<'a> {
         self
     }
 
+    /// The same twin measuring clearance up to `horizon` (never below [`Self::reporting_clearance`]'s): for one
+    /// state in the full scene (`evaluate_skill_in_full_scene`), where no interaction set bounds what is near,
+    /// as a report asks how near a flagged skill came. Outcomes do not change: only a pass under the cell's
+    /// margin fails.
+    pub fn measuring_clearance_up_to(self, horizon: f64) -> Twin<'a> {
+        let mut twin = self.reporting_clearance();
+        twin.clearance_horizon = twin.clearance_horizon.max(horizon);
+        twin
+    }
+
     /// Distances under this are measured (0: none).
     pub fn clearance_horizon(&self) -> f64 {
         self.clearance_horizon
+    }
+
+    /// The same twin judging the nominal cell alone, whatever its uncertainty: what the cell's figures were
+    /// without one. Its interaction sets stay dilated by the uncertainty, so its keys are the uncertain twin's.
+    pub fn nominal(mut self) -> Twin<'a> {
+        self.samples.clear();
+        self
+    }
+
+    /// Whether evaluations are also judged under the cell's placement error.
+    pub fn judges_uncertainty(&self) -> bool {
+        !self.samples.is_empty()
     }
 
     /// The same twin with another time bound per evaluation (the default, [`TIME_BOUND`](crate::TIME_BOUND), is
@@ -119,27 +151,145 @@ impl<'a> Twin<'a> {
 
     /// Evaluates `skill` in `state` in the scene of every part: the reference that locality is proved against.
     pub fn evaluate_skill_in_full_scene(&self, state: AssemblyState, skill: PartId) -> Evaluation {
+        let nominal = self.full_scene_skill(&self.shapes, state, skill);
+        self.under_samples(skill, nominal, |shapes| self.full_scene_skill(shapes, state, skill))
+    }
+
+    fn full_scene_skill(&self, shapes: &Shapes<'_>, state: AssemblyState, skill: PartId) -> Evaluation {
         let settling = self.locality.skill_interaction(skill).and_then(|i| i.settling);
         let scope = Scope { members: AssemblyState::full(self.cell.part_count()), settling };
-        self.evaluate_skill_scoped(state, skill, &scope, || {}).unwrap_or_else(|| self.unbounded(state, skill))
+        self.evaluate_skill_scoped(shapes, state, skill, &scope, || {})
+            .unwrap_or_else(|| self.unbounded(shapes, state, skill))
     }
 
     /// Evaluates `skill` in `state` with `first` run inside the evaluation's guard, before the scene is built: the
     /// simulator's test hook that panics there, as a library's bug would.
     pub fn evaluate_skill_after(&self, state: AssemblyState, skill: PartId, first: impl FnOnce()) -> Evaluation {
+        let nominal = self.keyed_skill(&self.shapes, state, skill, first);
+        self.under_samples(skill, nominal, |shapes| self.keyed_skill(shapes, state, skill, || {}))
+    }
+
+    /// Every sample's evaluation of `skill` in `state`, whatever the nominal one answers, with the skill's part's
+    /// offset in words: what `eval` shows. Empty without an uncertainty.
+    pub fn sample_evaluations(&self, state: AssemblyState, skill: PartId) -> Vec<SampleEvaluation> {
+        let Some(u) = &self.cell.uncertainty else { return Vec::new() };
+        (0u32..)
+            .zip(&self.samples)
+            .map(|(index, shapes)| SampleEvaluation {
+                index,
+                offset: crate::uncertainty::describe(u, index, skill.index(), 1.0),
+                evaluation: self.keyed_skill(shapes, state, skill, || {}),
+            })
+            .collect()
+    }
+
+    /// The largest position error `skill` survives in `state`, found by bisection of the scale of the declared
+    /// error (position and angle alike) over the same seeded samples (`Accuracy`); None without an uncertainty.
+    pub fn needs_accuracy(&self, state: AssemblyState, skill: PartId) -> Option<Accuracy> {
+        let u = self.cell.uncertainty?;
+        let survives = |scale: f64| -> bool {
+            let nominal = self.keyed_skill(&self.shapes, state, skill, || {});
+            if !nominal.outcome.is_success() || scale == 0.0 {
+                return nominal.outcome.is_success();
+            }
+            let scaled: Vec<Shapes<'_>> = (0..u.samples)
+                .map(|i| self.shapes.with_initial(crate::uncertainty::perturbed_initials(&self.shapes, &u, i, scale)))
+                .collect();
+            let passed = scaled
+                .iter()
+                .filter(|shapes| self.keyed_skill(shapes, state, skill, || {}).outcome.is_success())
+                .count();
+            passed >= u.required_samples() as usize
+        };
+        if !survives(0.0) {
+            return Some(Accuracy { position_m: 0.0, resolution_m: 0.0, survives_declared: false });
+        }
+        if survives(1.0) {
+            return Some(Accuracy { position_m: u.position, resolution_m: 0.0, survives_declared: true });
+        }
+        let (mut good, mut bad) = (0.0f64, 1.0f64);
+        for _ in 0..ACCURACY_STEPS {
+            let mid = (good + bad) / 2.0;
+            if survives(mid) {
+                good = mid;
+            } else {
+                bad = mid;
+            }
+        }
+        Some(Accuracy {
+            position_m: good * u.position,
+            resolution_m: (bad - good) * u.position,
+            survives_declared: false,
+        })
+    }
+
+    /// The nominal evaluation judged again in every sample: it stands when enough samples succeed, and is
+    /// otherwise the first failing sample's answer, saying so. A nominal failure is the answer as it is.
+    fn under_samples(
+        &self,
+        skill: PartId,
+        nominal: Evaluation,
+        each: impl Fn(&Shapes<'a>) -> Evaluation,
+    ) -> Evaluation {
+        let Some(u) = &self.cell.uncertainty else { return nominal };
+        if self.samples.is_empty() || !nominal.outcome.is_success() {
+            return nominal;
+        }
+        let results: Vec<Evaluation> = self.samples.iter().map(each).collect();
+        let fallback = nominal.full_scene_fallback || results.iter().any(|e| e.full_scene_fallback);
+        let failed: Vec<(usize, &Evaluation)> =
+            results.iter().enumerate().filter(|(_, e)| !e.outcome.is_success()).collect();
+        let passed = results.len() - failed.len();
+        if passed >= u.required_samples() as usize {
+            // The least room among the nominal and the succeeding samples: the first of equal ones.
+            let clearance = std::iter::once(&nominal)
+                .chain(results.iter().filter(|e| e.outcome.is_success()))
+                .filter_map(|e| e.clearance.clone())
+                .fold(None, |best: Option<Clearance>, c| match best {
+                    Some(b) if b.distance <= c.distance => Some(b),
+                    _ => Some(c),
+                });
+            return Evaluation { full_scene_fallback: fallback, clearance, ..nominal };
+        }
+        let Some((index, first)) = failed.first() else { return nominal };
+        let mut evaluation = (*first).clone();
+        evaluation.full_scene_fallback = fallback;
+        evaluation.evidence.message = format!(
+            "under placement error, sample {} of {} ({}'s {}): {} ({} of {} samples failed; {} must succeed)",
+            index + 1,
+            u.samples,
+            self.cell.parts.get(skill.index()).map_or("the part", |p| p.name.as_str()),
+            crate::uncertainty::describe(u, *index as u32, skill.index(), 1.0),
+            evaluation.evidence.message,
+            failed.len(),
+            u.samples,
+            u.required_samples(),
+        );
+        evaluation
+    }
+
+    fn keyed_skill(
+        &self,
+        shapes: &Shapes<'_>,
+        state: AssemblyState,
+        skill: PartId,
+        first: impl FnOnce(),
+    ) -> Evaluation {
         let scope = match self.locality.skill_interaction(skill) {
             Some(interaction) => Scope { members: interaction.set, settling: interaction.settling },
             None => Scope { members: AssemblyState::full(self.cell.part_count()), settling: None },
         };
         let key = AssemblyState(state.0 & scope.members.0);
-        self.evaluate_skill_scoped(key, skill, &scope, first).unwrap_or_else(|| self.unbounded(state, skill))
+        self.evaluate_skill_scoped(shapes, key, skill, &scope, first)
+            .unwrap_or_else(|| self.unbounded(shapes, state, skill))
     }
 
     /// The evaluation of a part that left its settling box: the full scene, and a settling world of every solid.
-    fn unbounded(&self, state: AssemblyState, skill: PartId) -> Evaluation {
+    fn unbounded(&self, shapes: &Shapes<'_>, state: AssemblyState, skill: PartId) -> Evaluation {
         tracing::debug!(skill = skill.0, state = state.0, "the part left its interaction region: full scene");
         let scope = Scope { members: AssemblyState::full(self.cell.part_count()), settling: None };
-        let mut evaluation = self.evaluate_skill_scoped(state, skill, &scope, || {}).unwrap_or_else(unreachable_region);
+        let mut evaluation =
+            self.evaluate_skill_scoped(shapes, state, skill, &scope, || {}).unwrap_or_else(unreachable_region);
         evaluation.full_scene_fallback = true;
         let note = "simulated in the full scene: the part left the region its interaction set bounds";
         if evaluation.evidence.kind == EvidenceKind::None {
@@ -153,6 +303,7 @@ impl<'a> Twin<'a> {
     /// None when the part left `scope`'s settling box: the answer needs a wider scene.
     fn evaluate_skill_scoped(
         &self,
+        shapes: &Shapes<'_>,
         state: AssemblyState,
         skill: PartId,
         scope: &Scope,
@@ -163,7 +314,7 @@ impl<'a> Twin<'a> {
         let closest = std::cell::RefCell::new(None);
         let run = guard::catch(self.time_bound, || {
             first();
-            walk_skill(&self.shapes, self.clearance_horizon, state, skill, scope, &mut sim_time, &stage, &closest)
+            walk_skill(shapes, self.clearance_horizon, state, skill, scope, &mut sim_time, &stage, &closest)
         });
         let run = match run {
             Ok(Err(Stop::LeftRegion)) => return None,
@@ -178,16 +329,21 @@ impl<'a> Twin<'a> {
     /// the scene of its interaction set.
     pub fn evaluate_transit(&self, state: AssemblyState, from: Option<PartId>, to: PartId) -> Evaluation {
         let members = self.locality.transit_set(from, to);
-        self.evaluate_transit_scoped(AssemblyState(state.0 & members.0), from, to, members)
+        let key = AssemblyState(state.0 & members.0);
+        let nominal = self.evaluate_transit_scoped(&self.shapes, key, from, to, members);
+        self.under_samples(to, nominal, |shapes| self.evaluate_transit_scoped(shapes, key, from, to, members))
     }
 
     /// Evaluates the transit in the scene of every part: the reference that locality is proved against.
     pub fn evaluate_transit_in_full_scene(&self, state: AssemblyState, from: Option<PartId>, to: PartId) -> Evaluation {
-        self.evaluate_transit_scoped(state, from, to, AssemblyState::full(self.cell.part_count()))
+        let members = AssemblyState::full(self.cell.part_count());
+        let nominal = self.evaluate_transit_scoped(&self.shapes, state, from, to, members);
+        self.under_samples(to, nominal, |shapes| self.evaluate_transit_scoped(shapes, state, from, to, members))
     }
 
     fn evaluate_transit_scoped(
         &self,
+        shapes: &Shapes<'_>,
         state: AssemblyState,
         from: Option<PartId>,
         to: PartId,
@@ -196,11 +352,35 @@ impl<'a> Twin<'a> {
         let mut sim_time = 0.0;
         let mut closest = None;
         let run = guard::catch(self.time_bound, || {
-            walk_transit(&self.shapes, self.clearance_horizon, state, from, to, members, &mut sim_time, &mut closest)
+            walk_transit(shapes, self.clearance_horizon, state, from, to, members, &mut sim_time, &mut closest)
         });
         conclude(run, sim_time, Stage::Transit, closest)
     }
 }
+
+/// One sample's evaluation, for a worker reading which perturbation a skill does not survive.
+#[derive(Debug, Clone)]
+pub struct SampleEvaluation {
+    /// From 0, in the order the cell's seed draws them.
+    pub index: u32,
+    /// The skill's part's offset in this sample, in words.
+    pub offset: String,
+    pub evaluation: Evaluation,
+}
+
+/// How much placement error one skill in one key survives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Accuracy {
+    /// The largest position error (the declared one scaled, the angle with it) under which enough samples
+    /// succeed, metres; the declared position when the skill survives all of it, 0 when it fails nominally.
+    pub position_m: f64,
+    /// How far above `position_m` the bisection could not tell (0 at either end).
+    pub resolution_m: f64,
+    pub survives_declared: bool,
+}
+
+/// Halvings of the declared error's scale `needs_accuracy` makes: to 1/64 of the declared position.
+const ACCURACY_STEPS: usize = 6;
 
 /// The full scene has no settling box, so its evaluation always answers.
 fn unreachable_region() -> Evaluation {

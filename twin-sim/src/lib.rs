@@ -8,6 +8,8 @@
 //! are simulated with rapier3d-f64. The twin holds nothing between evaluations, so a simulator process can be
 //! killed or replaced at any time, and the same cell, state and skill always give the same outcome, bit for bit,
 //! on one build.
+//! A cell that declares a placement error (`[uncertainty]`) is also judged in seeded, perturbed copies of itself
+//! (`uncertainty.rs`), and a skill succeeds when enough of them do.
 //!
 //! This crate does no IO: cells arrive as values, results leave as values.
 
@@ -25,10 +27,11 @@ mod scene;
 mod shapes;
 mod sweep;
 mod transit;
+mod uncertainty;
 mod walk;
 
 pub use clearance::Clearance;
-pub use evaluate::{Evaluation, Twin};
+pub use evaluate::{Accuracy, Evaluation, SampleEvaluation, Twin};
 pub use feasibility::{
     FeasibilityMap, MapSummary, NeverSucceeds, NoCompleteSequence, Transit, explore, explore_in_full_scene,
 };

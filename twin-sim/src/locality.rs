@@ -251,8 +251,13 @@ fn skill_interaction(shapes: &Shapes<'_>, boxes: &PartBoxes, id: PartId) -> Skil
         settling = Some(around_goal);
         region.push(around_goal.loosened(CONTACT_REACH));
     }
-    let reach = MARGIN + tolerances.clearance;
+    let reach = MARGIN + tolerances.clearance + placement_reach(shapes);
     let region: Vec<Aabb> = region.into_iter().map(|b| b.loosened(reach)).collect();
+    // A perturbed kit pose carries the part off the nominal path by up to the error: its box goes with it.
+    let settling = match cell.uncertainty {
+        Some(u) => settling.map(|b| b.loosened(crate::uncertainty::reach(shapes, &u))),
+        None => settling,
+    };
     SkillInteraction { set: boxes.meeting(cell, &[id], &region), settling }
 }
 
@@ -260,9 +265,16 @@ fn transit_set(shapes: &Shapes<'_>, boxes: &PartBoxes, from: Option<PartId>, to:
     let cell = shapes.cell();
     let (start, end) = transit_ends(cell, from, to);
     let path = ToolPath::new(to_glam(&start), to_glam(&end));
-    let reach = MARGIN + cell.tolerances.clearance;
+    let reach = MARGIN + cell.tolerances.clearance + placement_reach(shapes);
     let region: Vec<Aabb> =
         shapes.gripper_movers(&path, cell.gripper.open_width).iter().map(|m| swept_aabb(m).0.loosened(reach)).collect();
     let own: Vec<PartId> = from.into_iter().chain(std::iter::once(to)).collect();
     boxes.meeting(cell, &own, &region)
+}
+
+/// How much farther a region reaches under the cell's placement error (0 without one): the boxes of the parts are
+/// the nominal ones and the region's moving pieces are the nominal ones, and each may be off by the largest
+/// displacement of a perturbation (`uncertainty::reach`), so the two together by twice it.
+fn placement_reach(shapes: &Shapes<'_>) -> f64 {
+    shapes.cell().uncertainty.map_or(0.0, |u| 2.0 * crate::uncertainty::reach(shapes, &u))
 }

@@ -47,8 +47,10 @@ pub(crate) struct Scene {
 impl Scene {
     /// The fixed world in `state` of the parts in `members` (every fixture, whatever the members), without
     /// `handled` (the part the skill moves).
+    /// `initial` is each part's kit pose, by id: the file's, or a perturbed copy's (`uncertainty.rs`).
     pub fn build(
         cell: &Cell,
+        initial: &[Pose3],
         state: AssemblyState,
         handled: Option<PartId>,
         members: AssemblyState,
@@ -69,8 +71,8 @@ impl Scene {
                 continue;
             }
             let part = cell.part(id);
-            let pose = if state.contains(id) { part.goal } else { part.initial };
-            scene.add(Owner::Part(id), &part.name, &to_glam(&pose), &part.shape, part.friction, part.restitution)?;
+            let pose = if state.contains(id) { to_glam(&part.goal) } else { initial[id.index()] };
+            scene.add(Owner::Part(id), &part.name, &pose, &part.shape, part.friction, part.restitution)?;
         }
         Ok(scene)
     }

@@ -18,9 +18,12 @@ pub enum TwinError {
     Shape { name: String, why: String },
 }
 
-/// A cell and its shapes as parry's convex pieces.
+/// A cell and its shapes as parry's convex pieces, and where the parts wait in the kit.
+#[derive(Clone)]
 pub(crate) struct Shapes<'a> {
     cell: &'a Cell,
+    /// Each part's kit pose: the file's, or a perturbed copy's (`uncertainty.rs`); pieces are shared between copies.
+    initial: Vec<Pose3>,
     part_pieces: Vec<Vec<(Pose3, SharedShape)>>,
     palm_pieces: Vec<(Pose3, SharedShape)>,
     finger: SharedShape,
@@ -41,7 +44,23 @@ impl<'a> Shapes<'a> {
             .map(|(local, shape)| (palm_pose * local, shape))
             .collect();
         let finger = SharedShape::new(Cuboid::new(vector_to_glam(&(cell.gripper.finger.size / 2.0))));
-        Ok(Shapes { cell, part_pieces, palm_pieces, finger })
+        let initial = cell.parts.iter().map(|p| to_glam(&p.initial)).collect();
+        Ok(Shapes { cell, initial, part_pieces, palm_pieces, finger })
+    }
+
+    /// The same shapes with the parts waiting at `initial` (one pose a part, in id order).
+    pub(crate) fn with_initial(&self, initial: Vec<Pose3>) -> Shapes<'a> {
+        Shapes { initial, ..self.clone() }
+    }
+
+    /// Where a part waits in the kit.
+    pub(crate) fn initial(&self, id: PartId) -> &Pose3 {
+        &self.initial[id.index()]
+    }
+
+    /// Where every part waits in the kit, by id.
+    pub(crate) fn initials(&self) -> &[Pose3] {
+        &self.initial
     }
 
     pub(crate) fn cell(&self) -> &'a Cell {

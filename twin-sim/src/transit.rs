@@ -65,7 +65,7 @@ pub(crate) fn walk_transit(
         e.segment_label = Some(label);
         return Err((Outcome::WaypointTimeout, e));
     }
-    let scene = Scene::build(cell, state, None, members).map_err(simulation_error)?;
+    let scene = Scene::build(cell, shapes.initials(), state, None, members).map_err(simulation_error)?;
     let movers = shapes.gripper_movers(&path, cell.gripper.open_width);
     if let Some(hit) = sweep(&movers, &scene, &|_, _| false, cell.tolerances.penetration).map_err(simulation_error)? {
         let solid = &scene.solids[hit.solid];
@@ -94,7 +94,8 @@ pub(crate) fn walk_transit(
             waypoint: None,
         };
         let context = Context { part: &cell.part(to).name, segment: None, label: None };
-        judge(cell.tolerances.clearance, found, closest, &context, &path, near.at, cell.gripper.open_width, None)?;
+        let margin = cell.tolerances.margin_of(to);
+        judge(margin, found, closest, &context, &path, near.at, cell.gripper.open_width, None)?;
     }
     *sim_time = profile.duration();
     Ok(())

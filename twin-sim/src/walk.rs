@@ -131,9 +131,9 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
             return Err(already_assembled(&part.name).into());
         }
         stage.set(Stage::Scene);
-        let scene = Scene::build(cell, state, Some(id), scope.members).map_err(simulation_error)?;
+        let scene = Scene::build(cell, shapes.initials(), state, Some(id), scope.members).map_err(simulation_error)?;
         stage.set(Stage::InitialPose);
-        let initial = to_glam(&part.initial);
+        let initial = *shapes.initial(id);
         let goal = to_glam(&part.goal);
         if let Some((depth, solid)) = scene.deepest_overlap(&initial, pieces)
             && depth > tol.penetration
@@ -325,7 +325,7 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
             if let Some(near) = near {
                 let found = self.clearance_of(&near, Some(j), None);
                 judge(
-                    self.shapes.cell().tolerances.clearance,
+                    self.shapes.cell().tolerances.margin_of(self.skill.part),
                     found,
                     &mut self.closest.borrow_mut(),
                     &context,
@@ -413,7 +413,7 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
                 let standing = ToolPath::new(tool, tool);
                 let opening = from + (to - from) * near.at;
                 judge(
-                    self.shapes.cell().tolerances.clearance,
+                    self.shapes.cell().tolerances.margin_of(self.skill.part),
                     found,
                     &mut self.closest.borrow_mut(),
                     &context,

@@ -623,6 +623,14 @@ fn a_finger_passing_a_neighbour_closer_than_the_margin_is_tight_and_further_pass
     let cell = peg_beside_a_block(gap, 0.002);
     let again = Twin::new(&cell).unwrap_or_else(|e| panic!("no twin: {e}"));
     assert_eq!(again.evaluate_skill(AssemblyState::EMPTY, id(&cell, "peg")), e);
+
+    // The worker allows the peg under the margin: it passes, still measured; the block keeps the margin.
+    let mut allowed = peg_beside_a_block(gap, 0.002);
+    allowed.tolerances.allow_tight = AssemblyState::EMPTY.with(id(&allowed, "peg"));
+    let e = evaluate(&allowed, &[], "peg");
+    assert_outcome(&e, Outcome::Success, EvidenceKind::None);
+    assert!((clearance_of(&e) - gap).abs() < 1e-6, "{e:#?}");
+    assert_eq!(allowed.tolerances.margin_of(id(&allowed, "block")), 0.002);
 }
 
 #[test]

@@ -17,8 +17,8 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use ipc_services::open;
-use ipc_types::wire::{CellFingerprint, EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames};
 use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
+use ipc_wire::{CellFingerprint, EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames};
 
 const WARMUP: usize = 500;
 const ROUNDS: usize = 5_000;

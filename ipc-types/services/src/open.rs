@@ -10,7 +10,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::server::ServerCreateError;
 use iceoryx2::service::port_factory::{event, publish_subscribe, request_response};
 
-use ipc_types::wire::{
+use ipc_wire::{
     BridgeReply, BridgeRequest, BridgeStatus, EvalRequest, EvalResult, OperatorReply, OperatorRequest, PlannerStatus,
     ServiceNames, SimAnnouncement, TimingSample,
 };

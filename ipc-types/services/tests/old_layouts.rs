@@ -6,7 +6,7 @@
 
 use iceoryx2::prelude::*;
 use ipc_services::open;
-use ipc_types::wire::{EvalRequest, ServiceNames};
+use ipc_wire::{EvalRequest, ServiceNames};
 
 /// `EvalResult` as version 1 had it: 680 bytes, no interaction set.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]

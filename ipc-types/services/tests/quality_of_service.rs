@@ -7,7 +7,7 @@
 fn qos_rows() -> Vec<String> {
     use iceoryx2::prelude::PortFactory;
     use ipc_services::open;
-    use ipc_types::wire::ServiceNames;
+    use ipc_wire::ServiceNames;
 
     let root = tempfile::tempdir().expect("a root folder");
     let prefix = format!("tpqos{}_", std::process::id());

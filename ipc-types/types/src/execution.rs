@@ -5,87 +5,56 @@
 //! other outcome teaches the planner nothing about durations. The codes cross shared memory and land in the bridge's
 //! outbox and the planner's journal: never renumber.
 
+use crate::coded_enum;
 use serde::{Deserialize, Serialize};
 
 use crate::ids::{AssemblyState, PartId};
 
-/// How one skill's run on a controller ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ExecOutcome {
-    /// Ran from its start to its end; the measured duration is valid.
-    Completed,
-    /// The controller stopped the arm (a collision or a force limit); the bridge stays faulted until an operator
-    /// acknowledges the stop.
-    ProtectiveStop,
-    /// Someone pressed an emergency stop; the arm is powered off until an operator recovers it.
-    EmergencyStop,
-    /// The controller refused or aborted the program (a runtime exception at a line of it).
-    RuntimeException,
-    /// The bridge lost the controller while the skill ran; whether the arm finished is unknown.
-    ConnectionLost,
-    /// The program did not end within its deadline on the controller clock (or its wall-clock guard); it was stopped.
-    Timeout,
-    /// The controller would not start the program (local control, not powered, a stop not yet cleared).
-    Rejected,
-    /// The program ended before its last motion without an error: stopped from the pendant or the Dashboard, or
-    /// replaced by another program.
-    Interrupted,
+coded_enum! {
+    /// How one skill's run on a controller ended.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum ExecOutcome: u8 {
+        /// Ran from its start to its end; the measured duration is valid.
+        Completed = 0 as "completed",
+        /// The controller stopped the arm (a collision or a force limit); the bridge stays faulted until an operator
+        /// acknowledges the stop.
+        ProtectiveStop = 1 as "protective_stop",
+        /// Someone pressed an emergency stop; the arm is powered off until an operator recovers it.
+        EmergencyStop = 2 as "emergency_stop",
+        /// The controller refused or aborted the program (a runtime exception at a line of it).
+        RuntimeException = 3 as "runtime_exception",
+        /// The bridge lost the controller while the skill ran; whether the arm finished is unknown.
+        ConnectionLost = 4 as "connection_lost",
+        /// The program did not end within its deadline on the controller clock (or its wall-clock guard); it was stopped.
+        Timeout = 5 as "timeout",
+        /// The controller would not start the program (local control, not powered, a stop not yet cleared).
+        Rejected = 6 as "rejected",
+        /// The program ended before its last motion without an error: stopped from the pendant or the Dashboard, or
+        /// replaced by another program.
+        Interrupted = 7 as "interrupted",
+    }
 }
 
 impl ExecOutcome {
-    pub const ALL: [ExecOutcome; 8] = [
-        ExecOutcome::Completed,
-        ExecOutcome::ProtectiveStop,
-        ExecOutcome::EmergencyStop,
-        ExecOutcome::RuntimeException,
-        ExecOutcome::ConnectionLost,
-        ExecOutcome::Timeout,
-        ExecOutcome::Rejected,
-        ExecOutcome::Interrupted,
-    ];
-
-    /// The wire code (`docs/wire.md`).
-    pub fn code(self) -> u8 {
-        match self {
-            ExecOutcome::Completed => 0,
-            ExecOutcome::ProtectiveStop => 1,
-            ExecOutcome::EmergencyStop => 2,
-            ExecOutcome::RuntimeException => 3,
-            ExecOutcome::ConnectionLost => 4,
-            ExecOutcome::Timeout => 5,
-            ExecOutcome::Rejected => 6,
-            ExecOutcome::Interrupted => 7,
-        }
-    }
-
-    /// The outcome of a wire code; `None` for a code nobody defined.
-    pub fn from_code(code: u8) -> Option<ExecOutcome> {
-        ExecOutcome::ALL.into_iter().find(|o| o.code() == code)
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            ExecOutcome::Completed => "completed",
-            ExecOutcome::ProtectiveStop => "protective_stop",
-            ExecOutcome::EmergencyStop => "emergency_stop",
-            ExecOutcome::RuntimeException => "runtime_exception",
-            ExecOutcome::ConnectionLost => "connection_lost",
-            ExecOutcome::Timeout => "timeout",
-            ExecOutcome::Rejected => "rejected",
-            ExecOutcome::Interrupted => "interrupted",
-        }
-    }
-
     pub fn is_completed(self) -> bool {
         self == ExecOutcome::Completed
     }
 }
 
-impl std::fmt::Display for ExecOutcome {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
+/// How finely a duration on the controller's clock is measured: one microsecond, far below any skill's noise.
+pub const CLOCK_RESOLUTION_S: f64 = 1e-6;
+
+/// `seconds` to the nearest [`CLOCK_RESOLUTION_S`].
+pub fn to_clock_resolution(seconds: f64) -> f64 {
+    (seconds / CLOCK_RESOLUTION_S).round() * CLOCK_RESOLUTION_S
+}
+
+/// The duration between two readings of the controller's clock, to its resolution. The difference of two floating
+/// point readings carries their rounding, which depends on how long the controller has been up; to the microsecond,
+/// the same motion measures the same whenever it ran, so a run learns the same from the same robot.
+pub fn measured_duration_s(start_s: f64, end_s: f64) -> f64 {
+    to_clock_resolution(end_s - start_s)
 }
 
 /// One run on the controller as the bridge reports it: what it keeps in its outbox until the planner acknowledges
@@ -130,5 +99,16 @@ mod tests {
         }
         assert_eq!(ExecOutcome::from_code(8), None);
         assert_eq!(ExecOutcome::from_code(255), None);
+    }
+
+    #[test]
+    fn a_duration_measures_the_same_whenever_the_clock_started() {
+        let duration = to_clock_resolution(8.419_660_375_998_319);
+        // The same motion, started after the controller had been up for a second, half an hour and a day.
+        for start in [1.0, 2_104.523_672_6, 86_400.123_457] {
+            assert_eq!(measured_duration_s(start, start + duration).to_bits(), duration.to_bits(), "{start}");
+        }
+        // Without the resolution, the readings' rounding shows.
+        assert_ne!((2_104.523_672_6 + duration) - 2_104.523_672_6, duration);
     }
 }

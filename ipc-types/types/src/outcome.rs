@@ -4,81 +4,39 @@
 //! what an operator needs to believe a failure: which colliders, where along the skill, how deep, and the poses
 //! of gripper and part at that moment (the report draws them).
 
+use crate::coded_enum;
 use serde::{Deserialize, Serialize};
 
-/// The outcome of one skill (or one transit) in one assembly state.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Outcome {
-    Success,
-    PreconditionFailed,
-    Collision,
-    WaypointTimeout,
-    PostconditionFailed,
-    /// The simulation could not run; counts as infeasible.
-    Error,
-    /// Nothing touched, but a moving piece came closer than the cell's clearance margin to something it must not
-    /// touch: infeasible, as a collision would be on a real cell that is not the nominal one.
-    Tight,
+coded_enum! {
+    /// The outcome of one skill (or one transit) in one assembly state.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum Outcome: u8 {
+        Success = 0 as "success",
+        PreconditionFailed = 1 as "precondition_failed",
+        Collision = 2 as "collision",
+        WaypointTimeout = 3 as "waypoint_timeout",
+        PostconditionFailed = 4 as "postcondition_failed",
+        /// The simulation could not run; counts as infeasible.
+        Error = 5 as "error",
+        /// Nothing touched, but a moving piece came closer than the cell's clearance margin to something it must not
+        /// touch: infeasible, as a collision would be on a real cell that is not the nominal one.
+        Tight = 6 as "tight",
+    }
 }
 
 impl Outcome {
-    pub const ALL: [Outcome; 7] = [
-        Outcome::Success,
-        Outcome::PreconditionFailed,
-        Outcome::Collision,
-        Outcome::WaypointTimeout,
-        Outcome::PostconditionFailed,
-        Outcome::Error,
-        Outcome::Tight,
-    ];
-
-    /// The wire code of docs/codes.md.
-    pub fn code(self) -> u8 {
-        match self {
-            Outcome::Success => 0,
-            Outcome::PreconditionFailed => 1,
-            Outcome::Collision => 2,
-            Outcome::WaypointTimeout => 3,
-            Outcome::PostconditionFailed => 4,
-            Outcome::Error => 5,
-            Outcome::Tight => 6,
-        }
-    }
-
-    /// The outcome of a wire code; `None` for a code docs/codes.md does not define.
-    pub fn from_code(code: u8) -> Option<Outcome> {
-        Outcome::ALL.into_iter().find(|o| o.code() == code)
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Outcome::Success => "success",
-            Outcome::PreconditionFailed => "precondition_failed",
-            Outcome::Collision => "collision",
-            Outcome::WaypointTimeout => "waypoint_timeout",
-            Outcome::PostconditionFailed => "postcondition_failed",
-            Outcome::Error => "error",
-            Outcome::Tight => "tight",
-        }
-    }
-
     pub fn is_success(self) -> bool {
         self == Outcome::Success
     }
 }
 
-impl std::fmt::Display for Outcome {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
 /// What kind of fact a piece of evidence records.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EvidenceKind {
     /// The outcome is a success: nothing to explain.
+    #[default]
     None,
     /// The skill's own part is already assembled in this state.
     AlreadyAssembled,
@@ -135,8 +93,8 @@ pub struct PoseRecord {
     pub quaternion_wxyz: [f64; 4],
 }
 
-/// Why an evaluation ended as it did.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// Why an evaluation ended as it did (the default: a success's, which explains nothing).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Evidence {
     pub kind: EvidenceKind,
     /// One sentence for an operator.
@@ -168,22 +126,7 @@ pub struct Evidence {
 
 impl Evidence {
     pub fn new(kind: EvidenceKind, message: impl Into<String>) -> Evidence {
-        Evidence {
-            kind,
-            message: message.into(),
-            pair: None,
-            segment: None,
-            segment_label: None,
-            waypoint: None,
-            time_of_impact: None,
-            depth: None,
-            gripper_pose: None,
-            part_pose: None,
-            gripper_opening: None,
-            position_error: None,
-            angle_error: None,
-            clearance: None,
-        }
+        Evidence { kind, message: message.into(), ..Evidence::default() }
     }
 
     pub fn none() -> Evidence {

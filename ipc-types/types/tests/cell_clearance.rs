@@ -102,3 +102,46 @@ proptest! {
         prop_assert_eq!(loaded.cell.tolerances.clearance, metres);
     }
 }
+
+/// The reference cell with `clearance = margin` and `allow_tight = list` ending its `[tolerances]`, and the
+/// `allow_tight` line's number.
+fn allowing(margin: &str, list: &str) -> (String, usize) {
+    let (text, line) = with_clearance(margin);
+    let anchor = format!("clearance = {margin}\n");
+    let Some(at) = text.find(&anchor).map(|i| i + anchor.len()) else { panic!("no clearance line") };
+    (format!("{}allow_tight = {list}\n{}", &text[..at], &text[at..]), line + 1)
+}
+
+#[test]
+fn a_skill_allowed_tight_names_another_cell_and_one_without_keeps_its_name() {
+    let (text, _) = with_clearance("0.0025");
+    let margin = parse(&text).unwrap_or_else(|e| panic!("{e}")).cell;
+    let (text, _) = allowing("0.0025", "[]");
+    let none = parse(&text).unwrap_or_else(|e| panic!("{e}")).cell;
+    assert_eq!(none.fingerprint, margin.fingerprint, "an empty list allows nothing: the same cell");
+    let (text, _) = allowing("0.0025", "[\"separator\"]");
+    let allowed = parse(&text).unwrap_or_else(|e| panic!("{e}")).cell;
+    let separator = allowed.part_id("separator").unwrap_or_else(|| panic!("separator"));
+    assert!(allowed.tolerances.allow_tight.contains(separator));
+    assert_eq!(allowed.tolerances.margin_of(separator), 0.0, "no margin for the allowed skill");
+    let shaft = allowed.part_id("shaft").unwrap_or_else(|| panic!("shaft"));
+    assert_eq!(allowed.tolerances.margin_of(shaft), 0.0025, "the others keep the cell's");
+    assert_ne!(allowed.fingerprint, margin.fingerprint, "allowing changes outcomes: another cell");
+    assert_eq!(allowed.motion_fingerprint, margin.motion_fingerprint);
+}
+
+#[test]
+fn allow_tight_names_parts_of_the_cell_once_and_only_under_a_margin() {
+    for (margin, list, field, says) in [
+        ("0.0025", "[\"spearator\"]", "tolerances.allow_tight[0]", "there is no part called \"spearator\""),
+        ("0.0025", "[\"separator\", \"separator\"]", "tolerances.allow_tight[1]", "appears twice"),
+        ("0.0", "[\"separator\"]", "tolerances.allow_tight", "the cell keeps none"),
+    ] {
+        let (text, line) = allowing(margin, list);
+        let Err(CellError::Invalid { diagnostics }) = parse(&text) else { panic!("{list} under {margin} accepted") };
+        assert_eq!(diagnostics.len(), 1, "{diagnostics:?}");
+        let d = &diagnostics[0];
+        assert_eq!((d.field.as_str(), d.line), (field, line), "{d}");
+        assert!(d.message.contains(says), "{d}");
+    }
+}

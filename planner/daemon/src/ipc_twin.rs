@@ -23,19 +23,15 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, EvalService, EventService, Node, ServiceError, failure};
-use ipc_types::wire::{
+use ipc_types::{AssemblyState, PartId};
+use ipc_wire::{
     CellFingerprint, EVENT_REQUEST, EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus,
 };
-use ipc_types::{AssemblyState, PartId};
 
 use crate::DaemonError;
 use crate::journal::{JournalError, Record, SharedJournal};
 use planner::caches::{Evaluated, EvaluationCache};
 use planner::twin::TwinEvaluator;
-
-/// Every answer the evaluator has given in this process, as the learning state's cache holds them (it learns each
-/// answer it is given and nothing else): the operator desk reads a flag's interaction set from it.
-pub type SharedAnswers = std::rc::Rc<std::cell::RefCell<EvaluationCache>>;
 
 /// Why the evaluator could not answer.
 #[derive(Debug, thiserror::Error)]
@@ -107,7 +103,6 @@ pub struct IpcTwin {
     journal: SharedJournal,
     /// Results journalled before a restart, answered without asking.
     recorded: EvaluationCache,
-    given: SharedAnswers,
     next_request: u64,
     turn: u64,
     timeout: Duration,
@@ -162,7 +157,6 @@ impl IpcTwin {
             answered,
             journal,
             recorded,
-            given: SharedAnswers::default(),
             // Request ids only need to be unique within this planner process's life.
             next_request: 1,
             turn: 0,
@@ -170,11 +164,6 @@ impl IpcTwin {
             stats: IpcTwinStats::default(),
             simulation_errors,
         })
-    }
-
-    /// The answers given so far, shared.
-    pub fn answers(&self) -> SharedAnswers {
-        self.given.clone()
     }
 
     /// Appends a record that is not an evaluation (an episode boundary).
@@ -442,20 +431,6 @@ impl IpcTwin {
             open::wait_on(&self.answered, (deadline - now).min(Duration::from_millis(50)), &answered_name)?;
         }
     }
-
-    /// The answer to `query`, shared with the operator desk once given. A termination request, a service or
-    /// the journal failing stops the learning right here: the question is never answered with a made-up outcome.
-    fn answer(&mut self, query: EvalQuery) -> Result<Evaluated, DaemonError> {
-        let result = self.ask(query)?;
-        let mut given = self.given.borrow_mut();
-        match query {
-            EvalQuery::Skill { state, skill } => given.insert_skill(self.fingerprint.0, state, skill, result.clone()),
-            EvalQuery::Transit { state, previous, skill } => {
-                given.insert_transit(self.fingerprint.0, state, previous, skill, result.clone())
-            }
-        };
-        Ok(result)
-    }
 }
 
 fn recorded(cache: &EvaluationCache, fingerprint: u64, query: EvalQuery) -> Option<Evaluated> {
@@ -469,7 +444,9 @@ impl TwinEvaluator for IpcTwin {
     type Stop = DaemonError;
 
     fn evaluate_skill(&mut self, state: AssemblyState, skill: PartId) -> Result<Evaluated, DaemonError> {
-        self.answer(EvalQuery::Skill { state, skill })
+        // A termination request, a service or the journal failing stops the learning right here: the question is
+        // never answered with a made-up outcome.
+        Ok(self.ask(EvalQuery::Skill { state, skill })?)
     }
 
     fn evaluate_transit(
@@ -478,7 +455,7 @@ impl TwinEvaluator for IpcTwin {
         last: Option<PartId>,
         skill: PartId,
     ) -> Result<Evaluated, DaemonError> {
-        self.answer(EvalQuery::Transit { state, previous: last, skill })
+        Ok(self.ask(EvalQuery::Transit { state, previous: last, skill })?)
     }
 }
 

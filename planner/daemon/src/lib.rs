@@ -24,32 +24,27 @@ mod twin_phase;
 
 pub use robot_phase::Phase2Line;
 use robot_phase::with_robot;
-use twin_phase::{journalled_episodes, twin_only};
+use twin_phase::twin_only;
 
 use std::path::PathBuf;
 use std::time::Duration;
 
 use ipc_services::open::{self, ServiceError};
 use ipc_types::Cell;
-use ipc_types::trajectory::NominalTimes;
-use ipc_types::wire::{CellFingerprint, MAX_PLAN, PlannerPhase, PlannerStatus};
+use ipc_wire::{CellFingerprint, MAX_PLAN, PlannerPhase, PlannerStatus};
 
-use bridge_robot::{BridgeRobot, BridgeRobotError, Past, RobotStats};
+use bridge_robot::{BridgeRobotError, RobotStats};
 use ipc_types::{AssemblyState, PartId};
-use operators::OperatorDesk;
 use status_board::StatusBoard;
 
 use ipc_twin::{IpcTwin, IpcTwinError, IpcTwinStats};
 use journal::{Journal, JournalError, Record};
 use planner::caches::EvaluationCache;
-use planner::learning::{CellKey, LearningState};
+use planner::learning::LearningState;
 use planner::model_based::ModelParams;
-use planner::nominal::{assembly_time_bound, twin_duration_prior};
 use planner::params::Hyperparameters;
-use planner::phase1::{self, Phase1End};
-use planner::rng::RunSeeds;
-use planner::session::{Session, Strategy, Variant};
-use planner::supply::Supply;
+use planner::phase1::Phase1End;
+use planner::session::Strategy;
 use snapshot::SnapshotError;
 
 #[derive(Debug, Clone)]
@@ -284,10 +279,10 @@ pub fn recorded_answers(records: &[Record], fingerprint: u64) -> EvaluationCache
     for answer in records.iter().filter_map(Record::evaluation) {
         let result = answer.evaluated();
         match answer.query {
-            ipc_types::wire::EvalQuery::Skill { state, skill } => {
+            ipc_wire::EvalQuery::Skill { state, skill } => {
                 recorded.insert_skill(fingerprint, state, skill, result);
             }
-            ipc_types::wire::EvalQuery::Transit { state, previous, skill } => {
+            ipc_wire::EvalQuery::Transit { state, previous, skill } => {
                 recorded.insert_transit(fingerprint, state, previous, skill, result);
             }
         }

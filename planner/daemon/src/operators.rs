@@ -10,24 +10,25 @@ use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, Node, OperatorService, ServiceError};
-use ipc_types::wire::{
+use ipc_types::{AssemblyState, PartId};
+use ipc_wire::{
     CellFingerprint, FlagNote, FlagScope, OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest,
     PlannerStatus, ServiceNames, TransportStatus,
 };
-use ipc_types::{AssemblyState, PartId};
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 
 use crate::journal::{JournalError, Record, SharedJournal};
 use crate::status_board::StatusBoard;
-use planner::caches::EvaluationCache;
 pub use planner::flags::FlagChange;
 use planner::flags::OperatorFlags;
+use planner::learning::LearningState;
+use planner::supply::SupplyChange;
 
-/// What the operators said that the planner has not acted on yet, and what it tells them.
+/// What the operators said that the planner has not acted on yet, and what it tells them. The flags in force are
+/// the learner's own ([`LearningState::flags`]): the desk reads them from it, never from a copy.
 #[derive(Debug, Default)]
 pub struct OperatorState {
-    /// Every operator flag the agent has been given, each with the interaction set it covers.
-    pub flags: OperatorFlags,
     /// Flag changes the agent has not applied yet.
     pub pending: Vec<FlagChange>,
     /// An operator said the cell is reset since the last episode.
@@ -35,9 +36,12 @@ pub struct OperatorState {
     /// The latest plan with each step's expected seconds, for `twinplan plan`.
     pub plan: Vec<(PartId, Option<f64>)>,
     /// What the learner proved of that plan, where it proved a bound.
-    pub plan_proof: Option<ipc_types::wire::PlanBound>,
+    pub plan_proof: Option<ipc_wire::PlanBound>,
     /// Why and when each flag was set, by the state and skill it was set with (`flag list`).
     pub notes: BTreeMap<(AssemblyState, PartId), FlagNote>,
+    /// Supply changes journalled and not yet given to the learning, each with whether it was taken while the
+    /// bridge held a skill for its part.
+    pub supply_pending: Vec<(SupplyChange, bool)>,
 }
 
 /// Each flag's reason and the physical episodes before it, as the journal holds them (their times are not
@@ -46,7 +50,7 @@ pub fn notes_from_journal(records: &[Record]) -> BTreeMap<(AssemblyState, PartId
     let mut notes = BTreeMap::new();
     let mut episodes = 0u32;
     for record in records {
-        if let Record::EpisodeEnd { phase: ipc_types::wire::PlannerPhase::Robot, .. } = record {
+        if let Record::EpisodeEnd { phase: ipc_wire::PlannerPhase::Robot, .. } = record {
             episodes += 1;
         }
         if let Some((change, reason)) = record.flag_change()
@@ -60,51 +64,32 @@ pub fn notes_from_journal(records: &[Record]) -> BTreeMap<(AssemblyState, PartId
 }
 
 impl OperatorState {
-    /// Applies a change as the learning does (`LearningState::flag_fail_within`): the flag covers the key of the
-    /// twin's answer for the pair, or the named state alone with `exact_state` or where the twin never answered.
-    pub fn apply(&mut self, change: &FlagChange, answers: &EvaluationCache, fingerprint: CellFingerprint) {
-        apply(&mut self.flags, change, answers, fingerprint);
+    /// The learner's flags as they will be once it has the changes it has not been given yet.
+    fn flags_after_pending<'a>(&self, known: &'a LearningState) -> Cow<'a, OperatorFlags> {
+        if self.pending.is_empty() {
+            return Cow::Borrowed(&known.flags);
+        }
+        let mut flags = known.flags.clone();
+        for change in &self.pending {
+            flags.apply(change, &known.evaluations, known.cell.fingerprint);
+        }
+        Cow::Owned(flags)
     }
 
-    /// Every flag with the set it covers, in force or taken and not yet given to the agent (read as it would be
-    /// applied now).
-    pub fn scopes(&self, answers: &EvaluationCache, fingerprint: CellFingerprint) -> Vec<FlagScope> {
-        let mut flags = self.flags.clone();
-        for change in &self.pending {
-            apply(&mut flags, change, answers, fingerprint);
-        }
-        flags.scopes().collect()
+    /// Every flag with the set it covers, in force or taken and not yet given to the agent.
+    pub fn scopes(&self, known: &LearningState) -> Vec<FlagScope> {
+        self.flags_after_pending(known).scopes().collect()
     }
 
     /// Whether a flag covers the pair, counting the changes not yet given to the agent.
-    fn covers(
-        &self,
-        state: AssemblyState,
-        skill: PartId,
-        answers: &EvaluationCache,
-        fingerprint: CellFingerprint,
-    ) -> bool {
-        if self.pending.is_empty() {
-            return self.flags.is_flagged(state, skill);
-        }
-        let mut flags = self.flags.clone();
-        for change in &self.pending {
-            apply(&mut flags, change, answers, fingerprint);
-        }
-        flags.is_flagged(state, skill)
+    fn covers(&self, state: AssemblyState, skill: PartId, known: &LearningState) -> bool {
+        self.flags_after_pending(known).is_flagged(state, skill)
     }
 }
 
-fn apply(flags: &mut OperatorFlags, change: &FlagChange, answers: &EvaluationCache, fingerprint: CellFingerprint) {
-    if !change.set {
-        flags.clear(change.state, change.skill);
-        return;
-    }
-    let set = match answers.skill(fingerprint.0, change.state, change.skill) {
-        Some(known) if !change.exact_state => known.interaction_set,
-        _ => AssemblyState::EVERY_PART,
-    };
-    flags.fail(change.state, change.skill, set);
+/// Whether `command` is one of the supply commands.
+fn is_supply(command: u8) -> bool {
+    [OperatorCommand::SupplyLate.code(), OperatorCommand::SupplyArrived.code()].contains(&command)
 }
 
 pub struct OperatorDesk {
@@ -115,7 +100,9 @@ pub struct OperatorDesk {
     name: String,
     cell_fingerprint: CellFingerprint,
     parts: usize,
-    /// Flag requests received while a skill was out, answered at the next choice.
+    /// Part names, for the answers.
+    part_names: Vec<String>,
+    /// Flag and supply requests received while a skill was out, answered at the next choice.
     deferred: Vec<ActiveRequest<ipc::Service, OperatorRequest, (), OperatorReply, ()>>,
 }
 
@@ -138,6 +125,7 @@ impl OperatorDesk {
             name,
             cell_fingerprint: CellFingerprint::of(cell),
             parts: cell.part_count(),
+            part_names: cell.parts.iter().map(|p| p.name.clone()).collect(),
             deferred: Vec::new(),
         })
     }
@@ -154,20 +142,28 @@ impl OperatorDesk {
 
     /// Answers every waiting request, changing `state` (and the journal) as they say.
     ///
-    /// Flags are taken only when `flags_now` (the agent is about to choose, or between episodes): a flag that
-    /// arrives while a skill is out waits, unanswered, until then. So every flag in the journal sits right before
-    /// the choice it changed, and a restart that replays the journal applies it at the same point.
+    /// Flags and supply changes are taken only when `flags_now` (the agent is about to choose, or between
+    /// episodes): one that arrives while a skill is out waits, unanswered, until then. So every flag in the journal
+    /// sits right before the choice it changed, and a restart that replays the journal applies it at the same
+    /// point. `supply_held`: the bridge holds the next skill for its part (nothing runs), so supply changes are
+    /// taken now too, and the bridge hears of them at once.
     pub fn serve(
         &mut self,
         state: &mut OperatorState,
         journal: &SharedJournal,
-        answers: &EvaluationCache,
+        known: &LearningState,
         flags_now: bool,
+        supply_held: bool,
     ) -> Result<(), DeskError> {
-        if flags_now {
+        let takes = |command: u8| flags_now || (supply_held && is_supply(command));
+        if flags_now || supply_held {
             for active in std::mem::take(&mut self.deferred) {
                 let request = *active.payload();
-                let reply = self.answer(&request, state, journal, answers)?;
+                if !takes(request.command) {
+                    self.deferred.push(active);
+                    continue;
+                }
+                let reply = self.answer(&request, state, journal, known, flags_now)?;
                 active.send_copy(reply).map_err(|e| ServiceError::new("respond", &self.name, e))?;
             }
         }
@@ -177,11 +173,11 @@ impl OperatorDesk {
                 [OperatorCommand::FlagFail.code(), OperatorCommand::FlagClear.code()].contains(&request.command);
             // Only a flag that could be taken waits: a malformed one (or another cell's) is refused at once.
             let valid = request.cell_fingerprint == self.cell_fingerprint && request.decode(self.parts).is_ok();
-            if is_flag && !flags_now && valid {
+            if (is_flag || is_supply(request.command)) && !takes(request.command) && valid {
                 self.deferred.push(active);
                 continue;
             }
-            let reply = self.answer(&request, state, journal, answers)?;
+            let reply = self.answer(&request, state, journal, known, flags_now)?;
             active.send_copy(reply).map_err(|e| ServiceError::new("respond", &self.name, e))?;
         }
         Ok(())
@@ -192,7 +188,8 @@ impl OperatorDesk {
         request: &OperatorRequest,
         state: &mut OperatorState,
         journal: &SharedJournal,
-        answers: &EvaluationCache,
+        known: &LearningState,
+        at_choice: bool,
     ) -> Result<OperatorReply, DeskError> {
         let reply = |status, accepted, detail: &str| {
             OperatorReply::new(request, self.cell_fingerprint, status, accepted, detail)
@@ -208,17 +205,17 @@ impl OperatorDesk {
         Ok(match query {
             OperatorQuery::FlagFail { state: s, skill, reason, exact_state } => {
                 let change = FlagChange { state: s, skill, set: true, exact_state };
-                let present = state.covers(s, skill, answers, self.cell_fingerprint);
+                let present = state.covers(s, skill, known);
                 self.flag(state, journal, change, present, &reason, reply)?
             }
             OperatorQuery::FlagClear { state: s, skill, reason } => {
                 let change = FlagChange { state: s, skill, set: false, exact_state: false };
-                let present = state.covers(s, skill, answers, self.cell_fingerprint);
+                let present = state.covers(s, skill, known);
                 self.flag(state, journal, change, present, &reason, reply)?
             }
             OperatorQuery::FlagList { offset } => {
                 let all: Vec<_> = state
-                    .scopes(answers, self.cell_fingerprint)
+                    .scopes(known)
                     .into_iter()
                     .map(|scope| {
                         let note = state.notes.get(&(scope.0, scope.1)).cloned().unwrap_or_default();
@@ -235,7 +232,35 @@ impl OperatorDesk {
             OperatorQuery::Plan => {
                 reply(TransportStatus::Ok, true, "").with_plan(&state.plan).with_proof(state.plan_proof)
             }
+            OperatorQuery::SupplyLate { part, eta_s } => {
+                self.supply(state, journal, SupplyChange { part, eta_s }, !at_choice, reply)?
+            }
+            OperatorQuery::SupplyArrived { part } => {
+                self.supply(state, journal, SupplyChange { part, eta_s: 0.0 }, !at_choice, reply)?
+            }
         })
+    }
+
+    /// Takes one supply change: journalled first, then the learning and the bridge are told.
+    fn supply(
+        &self,
+        state: &mut OperatorState,
+        journal: &SharedJournal,
+        change: SupplyChange,
+        while_held: bool,
+        reply: impl Fn(TransportStatus, bool, &str) -> OperatorReply,
+    ) -> Result<OperatorReply, DeskError> {
+        let SupplyChange { part, eta_s } = change;
+        journal.borrow_mut().append(&Record::SupplyChange { part, eta_s, while_held })?;
+        state.supply_pending.push((change, while_held));
+        let name = self.part_names.get(part.index()).map_or("?", String::as_str);
+        tracing::info!(part = %name, eta_s, while_held, "operator's supply change stored");
+        let detail = if change.arrived() {
+            format!("taken: {name} arrived")
+        } else {
+            format!("taken: {name} expected in {eta_s} s")
+        };
+        Ok(reply(TransportStatus::Ok, true, &detail))
     }
 
     /// Sets or clears one flag: journalled first, then the agent is told (in force from then on, with the
@@ -289,7 +314,7 @@ pub enum AskError {
     #[error("no planner answered on {service} within {waited_s} s: is it running, and are you its user?")]
     NoAnswer { service: String, waited_s: u64 },
     #[error("an unreadable answer on {service}: {why}")]
-    Unreadable { service: String, why: ipc_types::wire::WireError },
+    Unreadable { service: String, why: ipc_wire::WireError },
 }
 
 /// How long an operator waits for most answers.
@@ -306,8 +331,15 @@ pub fn ask_planner(
     cell: &ipc_types::Cell,
     query: &OperatorQuery,
     slow: impl FnOnce(),
-) -> Result<ipc_types::wire::OperatorAnswer, AskError> {
-    let flag = matches!(query, OperatorQuery::FlagFail { .. } | OperatorQuery::FlagClear { .. });
+) -> Result<ipc_wire::OperatorAnswer, AskError> {
+    // A flag or a supply change waits for the end of a skill.
+    let flag = matches!(
+        query,
+        OperatorQuery::FlagFail { .. }
+            | OperatorQuery::FlagClear { .. }
+            | OperatorQuery::SupplyLate { .. }
+            | OperatorQuery::SupplyArrived { .. }
+    );
     let node = open::node(prefix, root, &format!("twinplan-operator-{}", std::process::id()))?;
     let names = ServiceNames::new(&cell.name);
     let service = names.planner_command();
@@ -342,36 +374,37 @@ mod tests {
 
     #[test]
     fn a_flag_covers_the_key_of_the_twins_answer_unless_exact_or_unanswered() {
-        let (fp, s) = (CellFingerprint(7), AssemblyState);
-        let mut answers = EvaluationCache::default();
+        let s = AssemblyState;
+        let cell = planner::learning::CellKey { fingerprint: 7, motion_fingerprint: 8, parts: 6 };
+        let mut known = LearningState::new(cell, planner::params::Hyperparameters::default(), 1);
         // Skill 2 depends on parts 0, 1 and 2: part 3's presence changes nothing.
-        answers.insert_skill(fp.0, s(0b0001), PartId(2), Evaluated::success().within(s(0b0111)));
+        known.evaluations.insert_skill(7, s(0b0001), PartId(2), Evaluated::success().within(s(0b0111)));
         let mut operators = OperatorState::default();
         let keyed = FlagChange { state: s(0b1001), skill: PartId(2), set: true, exact_state: false };
         operators.pending.push(keyed);
-        assert_eq!(operators.scopes(&answers, fp), vec![(s(0b1001), PartId(2), s(0b0111))], "listed while pending");
-        assert!(operators.covers(s(0b0001), PartId(2), &answers, fp), "a pending flag covers its key");
+        assert_eq!(operators.scopes(&known), vec![(s(0b1001), PartId(2), s(0b0111))], "listed while pending");
+        assert!(operators.covers(s(0b0001), PartId(2), &known), "a pending flag covers its key");
+        assert!(!known.flags.is_flagged(s(0b0001), PartId(2)), "pending: not the learner's yet");
         operators.pending.clear();
-        operators.apply(&keyed, &answers, fp);
-        assert!(operators.flags.is_flagged(s(0b0001), PartId(2)));
-        assert!(!operators.flags.is_flagged(s(0b0011), PartId(2)), "part 1 is in the set: another key");
+        known.apply_flag(&keyed);
+        assert!(operators.covers(s(0b0001), PartId(2), &known), "the learner's flag, read from the learner");
+        assert!(!operators.covers(s(0b0011), PartId(2), &known), "part 1 is in the set: another key");
 
         let exact = FlagChange { state: s(0b0011), skill: PartId(2), set: true, exact_state: true };
         let unanswered = FlagChange { state: s(0b0001), skill: PartId(5), set: true, exact_state: false };
-        operators.apply(&exact, &answers, fp);
-        operators.apply(&unanswered, &answers, fp);
-        let mut scopes = operators.scopes(&answers, fp);
+        operators.pending.extend([exact, unanswered]);
+        let mut scopes = operators.scopes(&known);
         scopes.sort();
         let every = AssemblyState::EVERY_PART;
         assert_eq!(
             scopes,
             vec![(s(0b0001), PartId(5), every), (s(0b0011), PartId(2), every), (s(0b1001), PartId(2), s(0b0111))]
         );
-        assert!(!operators.covers(s(0b1011), PartId(2), &answers, fp), "an exact flag covers its state alone");
+        assert!(!operators.covers(s(0b1011), PartId(2), &known), "an exact flag covers its state alone");
 
-        // A clear from another state of the key clears the keyed flag.
-        operators.apply(&FlagChange { set: false, state: s(0b0001), ..keyed }, &answers, fp);
-        assert!(!operators.flags.is_flagged(s(0b1001), PartId(2)));
-        assert!(operators.flags.is_flagged(s(0b0011), PartId(2)));
+        // A clear from another state of the key clears the keyed flag, and not the exact one.
+        operators.pending.push(FlagChange { set: false, state: s(0b0001), ..keyed });
+        assert!(!operators.covers(s(0b1001), PartId(2), &known));
+        assert!(operators.covers(s(0b0011), PartId(2), &known));
     }
 }

@@ -1,8 +1,30 @@
 //! The physical episodes on the robot through the bridge, the twin learning beside them: each episode's plan,
 //! what changed it and why, its line of `phase2.jsonl`, and the status operators read.
 
-use super::*;
+use std::path::PathBuf;
+
+use ipc_services::open;
+use ipc_types::trajectory::NominalTimes;
+use ipc_types::{AssemblyState, Cell, PartId};
+use ipc_wire::{PlannerPhase, PlannerStatus};
+use planner::learning::{CellKey, LearningState};
+use planner::nominal::{assembly_time_bound, twin_duration_prior};
+use planner::params::Hyperparameters;
+use planner::rng::RunSeeds;
+use planner::session::{Session, Strategy, Variant};
+use planner::supply::Supply;
+
+use crate::bridge_robot::{BridgeRobot, Past};
+use crate::ipc_twin::IpcTwin;
+use crate::journal::Record;
+use crate::operators::OperatorDesk;
+use crate::status_board::StatusBoard;
+use crate::twin_phase::journalled_episodes;
 use crate::twin_phase::{Listeners, TwinEpisodeEnd};
+use crate::{
+    DaemonError, PHASE2_LOG, Phase2Report, PlannerEnd, PlannerOptions, PlannerReport, ResetMode, journal, operators,
+    parts_text, plan_text, status_of, unless_terminated,
+};
 
 /// One line of `phase2.jsonl`: a physical episode as the report and `twinplan run` read it.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
@@ -37,7 +59,7 @@ impl Phase2Line {
     /// when proven); None without a bound.
     pub fn plan_gap_pct(&self) -> Option<f64> {
         let (lower_bound_s, estimated_s) = (self.plan_lower_bound_s?, self.plan_estimated_s?);
-        Some(ipc_types::wire::PlanBound { lower_bound_s, estimated_s, proven: self.plan_proven }.gap_pct())
+        Some(ipc_wire::PlanBound { lower_bound_s, estimated_s, proven: self.plan_proven }.gap_pct())
     }
 }
 
@@ -75,7 +97,7 @@ pub(super) fn with_robot(
         "replaying the journal"
     );
     let desk = OperatorDesk::new(&robot_node, cell, board.clone())?;
-    let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout, desk, twin.answers())?;
+    let mut robot = BridgeRobot::new(robot_node, cell, journal, past, options.exec_timeout, desk)?;
     robot.operators.notes = flag_notes;
     // `twin_episodes`: those that ended whole (a termination in phase 1 cuts one short, which the learning's counter
     // counts from its start).
@@ -103,7 +125,7 @@ pub(super) fn with_robot(
     }
 
     // Phase 2 starts against a connected bridge, after taking in what it still holds.
-    if unless_terminated(robot.start().map_err(DaemonError::from))?.is_none() {
+    if unless_terminated(robot.start(&ls).map_err(DaemonError::from))?.is_none() {
         return Ok(report(PlannerEnd::TerminationRequested, ls.counters.twin_episodes, ls, twin, None));
     }
     let phase1_episodes = ls.counters.twin_episodes;
@@ -191,14 +213,14 @@ pub(super) fn with_robot(
         robot.operators.plan = plan_times(&ls, &plan);
         robot.operators.plan_proof = step.review.as_ref().and_then(|r| {
             let (lower_bound_s, estimated_s) = (r.lower_bound_s?, r.estimated_s?);
-            Some(ipc_types::wire::PlanBound { lower_bound_s, estimated_s, proven: r.proven })
+            Some(ipc_wire::PlanBound { lower_bound_s, estimated_s, proven: r.proven })
         });
         // The product comes off before the next assembly; after a restart, the episode the planner was in when it
         // stopped waits too (the operator cannot know the planner caught up).
         let ran_live = robot.stats.sent > sent_before || (replaying_before && !robot.replaying());
         if options.reset == ResetMode::Operator && ran_live && e < options.episodes {
             board.counts(&plan_status(cell, &ls, twin, sequence, &plan, PlannerPhase::WaitingForReset), String::new);
-            if unless_terminated(robot.wait_for_reset().map_err(DaemonError::from))?.is_none() {
+            if unless_terminated(robot.wait_for_reset(&ls).map_err(DaemonError::from))?.is_none() {
                 end = PlannerEnd::TerminationRequested;
                 break;
             }

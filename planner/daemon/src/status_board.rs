@@ -10,8 +10,8 @@ use std::time::Duration;
 
 use ipc_services::open::{self, ServiceError};
 use ipc_services::publish::{LatestPublisher, Publishing};
-use ipc_types::wire::{CellFingerprint, NO_SKILL, PlannerStatus, ServiceNames, Waiting, write_text};
 use ipc_types::{AssemblyState, PartId};
+use ipc_wire::{CellFingerprint, NO_SKILL, PlannerStatus, ServiceNames, Waiting, write_text};
 
 /// How often the thread publishes the latest status.
 pub const PUBLISH_EVERY: Duration = Duration::from_millis(100);
@@ -109,6 +109,19 @@ impl StatusBoard {
         });
     }
 
+    /// The supply of the assembly in progress: each part's arrival (seconds after its start), the parts an
+    /// operator changed and, of those, the ones said arrived.
+    pub fn supply(&self, arrivals: &[f64], changed: u64, arrived: u64) {
+        self.update(|s| {
+            s.arrivals_s = [0.0; ipc_wire::MAX_PLAN];
+            for (slot, a) in s.arrivals_s.iter_mut().zip(arrivals) {
+                *slot = *a;
+            }
+            s.supply_changed = changed;
+            s.supply_arrived = arrived;
+        });
+    }
+
     /// What waits on an operator now, and for an acknowledgement the skill that was stopped and its state.
     pub fn waiting(&self, waiting: Waiting, stopped: Option<(AssemblyState, PartId)>) {
         self.update(|s| {
@@ -131,7 +144,7 @@ fn unix_ms() -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_types::wire::MAX_PLAN;
+    use ipc_wire::MAX_PLAN;
 
     fn board_state(plan: &[u8]) -> PlannerStatus {
         let mut counts = PlannerStatus::empty(CellFingerprint(1));
@@ -149,12 +162,12 @@ mod tests {
         board.counts(&board_state(&[0, 1]), || "first plan".into());
         let first = board.now();
         assert!(first.plan_changed_unix_ms > 0);
-        assert_eq!(ipc_types::wire::read_text(&first.plan_change_why, "why").unwrap(), "first plan");
+        assert_eq!(ipc_wire::read_text(&first.plan_change_why, "why").unwrap(), "first plan");
         assert_eq!((first.episode, first.step, first.running_skill, first.assembled), (2, 3, 4, 0b11));
         board.counts(&board_state(&[0, 1]), || "not asked".into());
-        assert_eq!(ipc_types::wire::read_text(&board.now().plan_change_why, "why").unwrap(), "first plan");
+        assert_eq!(ipc_wire::read_text(&board.now().plan_change_why, "why").unwrap(), "first plan");
         board.counts(&board_state(&[1, 0]), || "measured".into());
-        assert_eq!(ipc_types::wire::read_text(&board.now().plan_change_why, "why").unwrap(), "measured");
+        assert_eq!(ipc_wire::read_text(&board.now().plan_change_why, "why").unwrap(), "measured");
         board.between_skills(AssemblyState(0b111));
         assert_eq!((board.now().running_skill, board.now().assembled), (NO_SKILL, 0b111));
         board.waiting(Waiting::Acknowledge, Some((AssemblyState(0b101), PartId(3))));

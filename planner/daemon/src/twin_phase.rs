@@ -1,7 +1,16 @@
 //! Phase 1 alone (`twinplan planner --episodes 0`): twin episodes over the simulator processes until the greedy
 //! agent can no longer make a mistake, each episode's end journalled, the operators' flags taken between them.
 
-use super::*;
+use ipc_types::Cell;
+use ipc_wire::PlannerPhase;
+use planner::learning::{CellKey, LearningState};
+use planner::phase1;
+
+use crate::bridge_robot::BridgeRobot;
+use crate::ipc_twin::IpcTwin;
+use crate::journal::Record;
+use crate::status_board::StatusBoard;
+use crate::{DaemonError, PlannerEnd, PlannerOptions, PlannerReport, snapshot, status_of, unless_terminated};
 
 /// What the planner does at the end of every twin episode, in phase 1 alone and before the robot alike: the
 /// supervisor hears it is alive, the journal gets the episode's end (unless it holds it already: a state rebuilt
@@ -48,7 +57,7 @@ impl TwinEpisodeEnd<'_> {
                 board.counts(&status_of(self.cell, ls, twin, self.sequence, PlannerPhase::Twin, valid), String::new);
             }
             Listeners::Operators(robot) => {
-                robot.operator_flags_now(episode)?.iter().for_each(|c| ls.apply_flag(c));
+                robot.operator_flags_now(ls, episode)?.iter().for_each(|c| ls.apply_flag(c));
                 robot.publish(status_of(self.cell, ls, twin, self.sequence, PlannerPhase::Twin, valid));
             }
         }

@@ -10,8 +10,8 @@
 
 use std::path::{Path, PathBuf};
 
-use ipc_types::wire::{EvalQuery, PlannerPhase};
 use ipc_types::{AssemblyState, Cell, Evidence, EvidenceKind, ExecOutcome, Outcome, PartId, PoseRecord};
+use ipc_wire::{EvalQuery, PlannerPhase};
 use planner::rng::SeededRng;
 use planner_daemon::journal::{self, FILE_NAME, Header, Journal, JournalError, Record, RequestId};
 

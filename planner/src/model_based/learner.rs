@@ -12,8 +12,8 @@ use crate::tables::EtState;
 use crate::twin::TwinEvaluator;
 
 use super::{
-    AfterStop, DurationPrior, Edge, Estimates, ExploreRule, ModelParams, StateGraph, StopCheck, most_informative_plan,
-    searched, stop_check,
+    AfterStop, DurationPrior, Edge, Estimates, ExploreRule, ModelParams, StateGraph, StopCheck, StopQuestion,
+    most_informative_plan, searched, stop_check,
 };
 
 /// What the learner concluded after a physical episode.
@@ -243,9 +243,10 @@ impl ModelLearner {
     ) -> Result<PhysicalEpisode, S> {
         ls.counters.physical_episodes += 1;
         let mut ep = PhysicalEpisode::default();
-        for change in robot.operator_flags()? {
+        for change in robot.operator_flags(ls)? {
             ls.apply_flag(&change);
         }
+        ep.take_supply(ls, robot)?;
         let Some(plan) = self.next_plan(ls, twin)? else {
             // No plan at the start of an episode: the search proved there is none, or found none within its
             // limits (every search keeps the first plan it finds, so this is rare); either way the robot gets
@@ -256,18 +257,27 @@ impl ModelLearner {
         };
         let mut at = EtState::START;
         let mut plan: std::collections::VecDeque<PartId> = plan.into();
+        // The supply changes the plan in hand was made with.
+        let mut planned_with = ep.supply_changes.len();
         while let Some(mut k) = plan.pop_front() {
-            for change in robot.operator_flags()? {
+            for change in robot.operator_flags(ls)? {
                 ls.apply_flag(&change);
             }
-            if ls.flags.is_flagged(at.state, k) {
+            ep.take_supply(ls, robot)?;
+            let supply_changed = ep.supply_changes.len() > planned_with;
+            planned_with = ep.supply_changes.len();
+            let flagged = ls.flags.is_flagged(at.state, k);
+            if flagged || supply_changed {
                 // Flagged while the episode ran: plan again from where the product is, without the pair, so the
                 // assembly goes on; only when no way on is left does the episode end (the operator resets the cell).
+                // A part late or arrived: plan the rest again from here with its new arrival, the plan in hand
+                // still valid if the search finds nothing.
                 match self.next_plan_from(ls, twin, at, ep.total_time_s)? {
                     Some(rest) if !rest.is_empty() => {
                         plan = rest.into();
                         k = plan.pop_front().unwrap_or(k);
                     }
+                    _ if !flagged => {}
                     _ => {
                         ep.interrupted = true;
                         return Ok(ep);
@@ -311,17 +321,18 @@ impl ModelLearner {
             && let Some((plan, _)) = &greedy
         {
             let p = self.params;
+            let question =
+                StopQuestion { plan, tolerance: p.tolerance, samples: p.samples, confidence: Some(p.confidence) };
             let c = if searched::by_search(ls) {
                 // The draws come from the learning's generator, which the search's twin questions leave alone.
                 let mut rng = ls.rng.clone();
-                let c =
-                    searched::stop_check(ls, twin, &est, plan, p.tolerance, p.samples, Some(p.confidence), &mut rng)?;
+                let c = searched::stop_check(ls, twin, &est, question, &mut rng)?;
                 ls.rng = rng;
                 c
             } else {
                 let supply = ls.supply.clone();
                 let graph = self.graph(ls);
-                stop_check(graph, &est, &supply, plan, p.tolerance, p.samples, Some(p.confidence), &mut ls.rng)
+                stop_check(graph, &est, &supply, question, &mut ls.rng)
             };
             if c.p_within >= p.confidence {
                 self.stopped_at = Some(episode);

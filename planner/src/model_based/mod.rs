@@ -55,7 +55,7 @@ pub use parameters::{AfterStop, ExploreRule, ModelParams};
 pub use prior::DurationPrior;
 pub use searched::RULE_KEYS;
 pub use searched::{by_search, prove};
-pub use stopping::{StopCheck, stop_check};
+pub use stopping::{StopCheck, StopQuestion, stop_check};
 
 /// The cost of a step from a table by [`pair_index`], as the search takes it (a pair outside the table may not be
 /// taken).

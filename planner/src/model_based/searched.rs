@@ -22,7 +22,7 @@ use crate::supply::Supply;
 use crate::tables::{EtState, unassembled};
 use crate::twin::TwinEvaluator;
 
-use super::{Estimates, StopCheck, pair_cost};
+use super::{Estimates, StopCheck, StopQuestion, pair_cost};
 
 pub use crate::search::STATE_WALK_PARTS;
 
@@ -154,25 +154,23 @@ pub(super) fn ruled_costs(ls: &LearningState, cost: &dyn Fn(Option<PartId>, Part
     Costs::ruled(ls.parts(), cost, &|j, k| ls.evaluations.may_follow(fingerprint, j, k, false))
 }
 
-/// The stopping rule's statistic by search (see the module's text): up to `samples` joint posterior draws; in
-/// each, whether `plan` is provably within `tolerance` of the draw's best plan over what the twin passed.
-#[allow(clippy::too_many_arguments)]
+/// The stopping rule's statistic by search (see the module's text): up to the question's samples (at most
+/// `MAX_DRAWS`) of joint posterior draws; in each, whether the plan is provably within the tolerance of the draw's
+/// best plan over what the twin passed.
 pub(super) fn stop_check<S>(
     ls: &mut LearningState,
     twin: &mut dyn TwinEvaluator<Stop = S>,
     estimates: &Estimates,
-    plan: &[PartId],
-    tolerance: f64,
-    samples: usize,
-    confidence: Option<f64>,
+    question: StopQuestion<'_>,
     rng: &mut SeededRng,
 ) -> Result<StopCheck, S> {
     let parts = ls.parts();
     let none = std::collections::BTreeSet::new();
     let mut ignored = 0u32;
     let supply = ls.supply.clone();
-    let draws = samples.min(MAX_DRAWS);
-    super::stopping::tally_draws(estimates, &supply, plan, draws, confidence, rng, |draw, cost_of_plan| {
+    let (plan, tolerance) = (question.plan, question.tolerance);
+    let question = StopQuestion { samples: question.samples.min(MAX_DRAWS), ..question };
+    super::stopping::tally_draws(estimates, &supply, question, rng, |draw, cost_of_plan| {
         let cost = pair_cost(parts, draw);
         let costs = ruled_costs(ls, &cost).with_supply(&supply);
         // The draw's best plan is not needed, only whether any plan beats the greedy one by more than the tolerance:

@@ -6,6 +6,11 @@ use crate::learning::tests::{FP, tiny_state, tiny_world};
 use crate::physical::{Execution, PhysicalTwin};
 use crate::rng::SeededRng;
 use crate::supply::Supply;
+
+/// The stopping rule's question at a tolerance of 0.5 %.
+fn ask(plan: &[PartId], samples: usize, confidence: Option<f64>) -> StopQuestion<'_> {
+    StopQuestion { plan, tolerance: 0.005, samples, confidence }
+}
 use crate::tables::EtState;
 use crate::twin::{Answered, ReplayTwin};
 
@@ -145,11 +150,11 @@ fn the_stopping_rule_waits_for_the_evidence() {
         (Some(P1), P2, 1.0, 0.01),
         (Some(P2), P1, 4.0, 0.01),
     ]);
-    let c = stop_check(&g, &sure, &Supply::none(), &[P0, P1, P2], 0.005, 200, None, &mut rng);
+    let c = stop_check(&g, &sure, &Supply::none(), ask(&[P0, P1, P2], 200, None), &mut rng);
     assert!(c.p_within > 0.99, "{c:?}");
     assert!(c.expected_regret_pct < 0.01);
     // The wrong plan: certainly 0.5 s worse.
-    let c = stop_check(&g, &sure, &Supply::none(), &[P0, P2, P1], 0.005, 200, None, &mut rng);
+    let c = stop_check(&g, &sure, &Supply::none(), ask(&[P0, P2, P1], 200, None), &mut rng);
     assert!(c.p_within < 0.01, "{c:?}");
     assert!((c.expected_regret_pct - 100.0 * 0.5 / 7.0).abs() < 0.1);
     // The same means, but the pair that decides (2 after 0) barely known: the rule cannot stop yet.
@@ -160,7 +165,7 @@ fn the_stopping_rule_waits_for_the_evidence() {
         (Some(P1), P2, 1.0, 0.01),
         (Some(P2), P1, 4.0, 0.01),
     ]);
-    let c = stop_check(&g, &unsure, &Supply::none(), &[P0, P1, P2], 0.005, 400, None, &mut rng);
+    let c = stop_check(&g, &unsure, &Supply::none(), ask(&[P0, P1, P2], 400, None), &mut rng);
     assert!(c.p_within > 0.5 && c.p_within < 0.8, "{c:?}");
 }
 
@@ -203,7 +208,13 @@ struct Robot;
 impl PhysicalTwin for Robot {
     type Stop = std::convert::Infallible;
 
-    fn execute(&mut self, _: AssemblyState, last: Option<PartId>, skill: PartId) -> Result<Execution, Self::Stop> {
+    fn execute(
+        &mut self,
+        _: &crate::learning::LearningState,
+        _: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+    ) -> Result<Execution, Self::Stop> {
         let slow = if last == Some(P0) && skill == P1 { 1.0 } else { 0.0 };
         Ok(Execution::Completed { duration_s: 10.0 + f64::from(skill.0) + slow })
     }
@@ -263,8 +274,8 @@ fn the_stopping_rule_stops_drawing_once_it_cannot_fire() {
         (Some(P2), P1, 4.0, 0.01),
     ]);
     let (mut a, mut b) = (SeededRng::from_seed(9), SeededRng::from_seed(9));
-    let all = stop_check(&g, &est, &Supply::none(), &[P0, P2, P1], 0.005, 200, None, &mut a);
-    let early = stop_check(&g, &est, &Supply::none(), &[P0, P2, P1], 0.005, 200, Some(0.95), &mut b);
+    let all = stop_check(&g, &est, &Supply::none(), ask(&[P0, P2, P1], 200, None), &mut a);
+    let early = stop_check(&g, &est, &Supply::none(), ask(&[P0, P2, P1], 200, Some(0.95)), &mut b);
     assert_eq!((all.p_within, early.p_within), (0.0, 0.0));
     // Eleven draws outside the tolerance are more than 5 % of 200 may be: the rule has its answer.
     assert!(b.position() < a.position() / 10, "{} {}", b.position(), a.position());
@@ -445,4 +456,68 @@ fn beyond_the_state_graph_the_learner_searches_by_key_and_never_sends_an_impossi
     }
     // Every answer came by key: a few dozen, not one per state.
     assert!(twin.skill_requests <= 2 * parts, "{} skill requests", twin.skill_requests);
+}
+
+/// The noise-free robot whose operators say, once the first skill is done, that part 2 is `eta_s` seconds away.
+struct LateRobot {
+    eta_s: f64,
+    told: bool,
+}
+
+impl PhysicalTwin for LateRobot {
+    type Stop = std::convert::Infallible;
+
+    fn execute(
+        &mut self,
+        known: &crate::learning::LearningState,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+    ) -> Result<Execution, Self::Stop> {
+        Robot.execute(known, state, last, skill)
+    }
+
+    fn supply_changes(&mut self, elapsed_s: f64) -> Result<Vec<crate::supply::SupplyChange>, Self::Stop> {
+        if elapsed_s == 0.0 || self.told {
+            return Ok(Vec::new());
+        }
+        self.told = true;
+        Ok(vec![crate::supply::SupplyChange { part: P2, eta_s: self.eta_s }])
+    }
+}
+
+#[test]
+fn a_part_said_late_mid_episode_re_plans_the_rest_of_that_episode_around_it() {
+    let world = tiny_world();
+    let mut ls = tiny_state(4);
+    let mut twin = ReplayTwin::new(&world, FP);
+    let mut map = TwinMap::default();
+    while !map.is_complete(&ls) {
+        map.episode(&mut ls, &mut twin).answered();
+    }
+    let prior = DurationPrior::new(3, |_, _| 2.0, |k| 8.0 + f64::from(k.0));
+    let mut learner = ModelLearner::new(ModelParams::default(), Some(prior), true);
+    for e in 1..=30 {
+        learner.episode(&mut ls, &mut twin, &mut Robot).answered();
+        learner.review(&mut ls, &mut twin, e, true).answered();
+    }
+    let learned = learner.greedy_plan(&mut ls, &mut twin).answered().map(|(p, _)| p);
+    assert_eq!(learned, Some(vec![P0, P2, P1]), "the learned order puts part 2 second");
+    // Part 2 is 100 s away once part 0 is in (10 s in): part 1 fills the wait, then part 2 arrives at 110 s.
+    let mut robot = LateRobot { eta_s: 100.0, told: false };
+    let cell_supply = ls.supply.clone();
+    let ep = learner.episode(&mut ls, &mut twin, &mut robot).answered();
+    assert!(ls.supply.waits(), "the change holds to the episode's end");
+    // What `Session::physical` does after each episode: the next assembly starts from the cell's supply.
+    ls.supply = cell_supply;
+    let order: Vec<PartId> = ep.steps.iter().map(|s| s.skill).collect();
+    assert_eq!(order, vec![P0, P1, P2], "the rest of the episode re-planned");
+    assert!(ep.completed);
+    assert_eq!(ep.supply_changes.len(), 1);
+    assert_eq!((ep.supply_changes[0].arrival_s, ep.supply_changes[0].after_steps), (110.0, 1));
+    assert!((ep.total_time_s - (110.0 + 12.0)).abs() < 1e-9, "{}", ep.total_time_s);
+    assert!((ep.waited_s - (110.0 - 10.0 - 12.0)).abs() < 1e-9, "{}", ep.waited_s);
+    // Told nothing, the same learner follows its order.
+    let ep = learner.episode(&mut ls, &mut twin, &mut Robot).answered();
+    assert_eq!(ep.steps.iter().map(|s| s.skill).collect::<Vec<_>>(), vec![P0, P2, P1]);
 }

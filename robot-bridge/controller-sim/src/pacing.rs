@@ -109,7 +109,8 @@ mod tests {
         let mut quiet = Pacing::new(&cell, 3, None, 0.0);
         let k = PartId(2);
         let expected = quiet.model().expected(Some(PartId(0)), k) / quiet.model().nominal(Some(PartId(0)), k);
-        assert!((quiet.stretch(Some(k), Some(PartId(0))) - expected).abs() < 1e-12);
+        // The observed time is on the controller clock's microsecond grid.
+        assert!((quiet.stretch(Some(k), Some(PartId(0))) - expected).abs() < 1e-6);
         assert_eq!(quiet.stretch(None, None), 1.0);
         assert_eq!(quiet.stretch(Some(PartId(200)), None), 1.0);
         // The same seed draws the same noise in the same order.

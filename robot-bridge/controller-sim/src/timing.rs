@@ -18,6 +18,7 @@
 
 use ipc_types::PartId;
 use ipc_types::cell::Cell;
+use ipc_types::execution::to_clock_resolution;
 use ipc_types::trajectory::NominalTimes;
 use rand::rngs::ChaCha8Rng;
 use rand::{Rng, SeedableRng};
@@ -123,11 +124,13 @@ impl TimingModel {
             + h.pair_term[row(prev)][k]
     }
 
-    /// One observed duration: the expected one times `1 + noise`, the noise drawn from `rng`.
+    /// One observed duration: the expected one times `1 + noise`, the noise drawn from `rng`, on the controller's
+    /// clock (to its microsecond: what a bridge measures of it, `ipc_types::execution::measured_duration_s`).
     pub fn sample<R: Rng + ?Sized>(&self, prev: Option<PartId>, skill: PartId, rng: &mut R) -> f64 {
         let expected = self.expected(prev, skill);
         // Never below a tenth of the expected time: a 5-sigma draw must not make a skill free.
-        (expected * (1.0 + self.noise_sigma * standard_normal(rng))).max(0.1 * expected)
+        let observed = (expected * (1.0 + self.noise_sigma * standard_normal(rng))).max(0.1 * expected);
+        to_clock_resolution(observed)
     }
 }
 
@@ -222,6 +225,8 @@ mod tests {
         assert!((mean / expected - 1.0).abs() < 0.002, "mean {mean} expected {expected}");
         assert!((sd / expected - DEFAULT_NOISE_SIGMA).abs() < 0.002, "sd {sd}");
         let quiet = model.clone().with_noise(0.0);
-        assert_eq!(quiet.sample(prev, k, &mut rng), expected);
+        let measured = quiet.sample(prev, k, &mut rng);
+        assert!((measured - expected).abs() <= 0.5e-6, "{measured} {expected}: to the microsecond");
+        assert_eq!(measured, ipc_types::execution::to_clock_resolution(measured), "on the clock's grid");
     }
 }

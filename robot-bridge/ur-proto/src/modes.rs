@@ -4,118 +4,109 @@
 //! send but this enum does not know is kept as `Other(code)` rather than rejected, so that a newer controller does
 //! not break the stream; no enum is ever read from raw bytes without this mapping.
 
-/// `robot_mode` (primary robot mode data, RTDE `robot_mode`, Dashboard `robotmode`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum RobotMode {
-    NoController,
-    Disconnected,
-    ConfirmSafety,
-    Booting,
-    PowerOff,
-    PowerOn,
-    Idle,
-    Backdrive,
-    Running,
-    UpdatingFirmware,
-    Other(i8),
-}
-
-impl RobotMode {
-    const TABLE: [(RobotMode, i8, &'static str); 10] = [
-        (RobotMode::NoController, -1, "NO_CONTROLLER"),
-        (RobotMode::Disconnected, 0, "DISCONNECTED"),
-        (RobotMode::ConfirmSafety, 1, "CONFIRM_SAFETY"),
-        (RobotMode::Booting, 2, "BOOTING"),
-        (RobotMode::PowerOff, 3, "POWER_OFF"),
-        (RobotMode::PowerOn, 4, "POWER_ON"),
-        (RobotMode::Idle, 5, "IDLE"),
-        (RobotMode::Backdrive, 6, "BACKDRIVE"),
-        (RobotMode::Running, 7, "RUNNING"),
-        (RobotMode::UpdatingFirmware, 8, "UPDATING_FIRMWARE"),
-    ];
-
-    pub fn code(self) -> i8 {
-        match self {
-            RobotMode::Other(c) => c,
-            known => Self::TABLE.iter().find(|(m, _, _)| *m == known).map_or(0, |(_, c, _)| *c),
+/// Declares a controller enumeration with each value once, beside its code (and, in a `named` enum, the name the
+/// Dashboard gives it), plus `Other(code)` for a code this enum does not know: `code`, `from_code` (never refuses),
+/// and with names `name` (the code's digits for `Other`) and `from_name`.
+macro_rules! controller_enum {
+    (
+        $(#[$meta:meta])*
+        pub named enum $name:ident: $repr:ty {
+            $( $(#[$value_meta:meta])* $value:ident = $code:literal as $text:literal, )+
         }
-    }
+    ) => {
+        controller_enum! {
+            $(#[$meta])*
+            pub enum $name: $repr {
+                $( $(#[$value_meta])* $value = $code, )+
+            }
+        }
 
-    pub fn from_code(code: i8) -> RobotMode {
-        Self::TABLE.iter().find(|(_, c, _)| *c == code).map_or(RobotMode::Other(code), |(m, _, _)| *m)
-    }
+        impl $name {
+            /// The Dashboard's name (`Robotmode: RUNNING`).
+            pub fn name(self) -> String {
+                match self {
+                    $( $name::$value => $text.to_string(), )+
+                    $name::Other(code) => code.to_string(),
+                }
+            }
 
-    /// The Dashboard's name (`Robotmode: RUNNING`).
-    pub fn name(self) -> String {
-        Self::TABLE
-            .iter()
-            .find(|(m, _, _)| *m == self)
-            .map_or_else(|| self.code().to_string(), |(_, _, n)| n.to_string())
-    }
+            pub fn from_name(name: &str) -> Option<$name> {
+                match name {
+                    $( $text => Some($name::$value), )+
+                    _ => None,
+                }
+            }
+        }
+    };
+    (
+        $(#[$meta:meta])*
+        pub enum $name:ident: $repr:ty {
+            $( $(#[$value_meta:meta])* $value:ident = $code:literal, )+
+        }
+    ) => {
+        $(#[$meta])*
+        pub enum $name {
+            $( $(#[$value_meta])* $value, )+
+            /// A code this enum does not know, as the controller sent it.
+            Other($repr),
+        }
 
-    pub fn from_name(name: &str) -> Option<RobotMode> {
-        Self::TABLE.iter().find(|(_, _, n)| *n == name).map(|(m, _, _)| *m)
+        impl $name {
+            pub fn code(self) -> $repr {
+                match self {
+                    $( $name::$value => $code, )+
+                    $name::Other(code) => code,
+                }
+            }
+
+            pub fn from_code(code: $repr) -> $name {
+                match code {
+                    $( $code => $name::$value, )+
+                    other => $name::Other(other),
+                }
+            }
+        }
+    };
+}
+
+controller_enum! {
+    /// `robot_mode` (primary robot mode data, RTDE `robot_mode`, Dashboard `robotmode`).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+    pub named enum RobotMode: i8 {
+        NoController = -1 as "NO_CONTROLLER",
+        Disconnected = 0 as "DISCONNECTED",
+        ConfirmSafety = 1 as "CONFIRM_SAFETY",
+        Booting = 2 as "BOOTING",
+        PowerOff = 3 as "POWER_OFF",
+        PowerOn = 4 as "POWER_ON",
+        Idle = 5 as "IDLE",
+        Backdrive = 6 as "BACKDRIVE",
+        Running = 7 as "RUNNING",
+        UpdatingFirmware = 8 as "UPDATING_FIRMWARE",
     }
 }
 
-/// `safety_mode` (primary safety mode message, RTDE `safety_mode`, Dashboard `safetymode` / `safetystatus`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum SafetyMode {
-    Normal,
-    Reduced,
-    ProtectiveStop,
-    Recovery,
-    SafeguardStop,
-    SystemEmergencyStop,
-    RobotEmergencyStop,
-    Violation,
-    Fault,
-    ValidateJointId,
-    Undefined,
-    AutomaticModeSafeguardStop,
-    SystemThreePositionEnablingStop,
-    Other(u8),
+controller_enum! {
+    /// `safety_mode` (primary safety mode message, RTDE `safety_mode`, Dashboard `safetymode` / `safetystatus`).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+    pub named enum SafetyMode: u8 {
+        Normal = 1 as "NORMAL",
+        Reduced = 2 as "REDUCED",
+        ProtectiveStop = 3 as "PROTECTIVE_STOP",
+        Recovery = 4 as "RECOVERY",
+        SafeguardStop = 5 as "SAFEGUARD_STOP",
+        SystemEmergencyStop = 6 as "SYSTEM_EMERGENCY_STOP",
+        RobotEmergencyStop = 7 as "ROBOT_EMERGENCY_STOP",
+        Violation = 8 as "VIOLATION",
+        Fault = 9 as "FAULT",
+        ValidateJointId = 10 as "VALIDATE_JOINT_ID",
+        Undefined = 11 as "UNDEFINED_SAFETY_MODE",
+        AutomaticModeSafeguardStop = 12 as "AUTOMATIC_MODE_SAFEGUARD_STOP",
+        SystemThreePositionEnablingStop = 13 as "SYSTEM_THREE_POSITION_ENABLING_STOP",
+    }
 }
 
 impl SafetyMode {
-    const TABLE: [(SafetyMode, u8, &'static str); 13] = [
-        (SafetyMode::Normal, 1, "NORMAL"),
-        (SafetyMode::Reduced, 2, "REDUCED"),
-        (SafetyMode::ProtectiveStop, 3, "PROTECTIVE_STOP"),
-        (SafetyMode::Recovery, 4, "RECOVERY"),
-        (SafetyMode::SafeguardStop, 5, "SAFEGUARD_STOP"),
-        (SafetyMode::SystemEmergencyStop, 6, "SYSTEM_EMERGENCY_STOP"),
-        (SafetyMode::RobotEmergencyStop, 7, "ROBOT_EMERGENCY_STOP"),
-        (SafetyMode::Violation, 8, "VIOLATION"),
-        (SafetyMode::Fault, 9, "FAULT"),
-        (SafetyMode::ValidateJointId, 10, "VALIDATE_JOINT_ID"),
-        (SafetyMode::Undefined, 11, "UNDEFINED_SAFETY_MODE"),
-        (SafetyMode::AutomaticModeSafeguardStop, 12, "AUTOMATIC_MODE_SAFEGUARD_STOP"),
-        (SafetyMode::SystemThreePositionEnablingStop, 13, "SYSTEM_THREE_POSITION_ENABLING_STOP"),
-    ];
-
-    pub fn code(self) -> u8 {
-        match self {
-            SafetyMode::Other(c) => c,
-            known => Self::TABLE.iter().find(|(m, _, _)| *m == known).map_or(0, |(_, c, _)| *c),
-        }
-    }
-
-    pub fn from_code(code: u8) -> SafetyMode {
-        Self::TABLE.iter().find(|(_, c, _)| *c == code).map_or(SafetyMode::Other(code), |(m, _, _)| *m)
-    }
-
-    pub fn name(self) -> String {
-        Self::TABLE
-            .iter()
-            .find(|(m, _, _)| *m == self)
-            .map_or_else(|| self.code().to_string(), |(_, _, n)| n.to_string())
-    }
-
-    pub fn from_name(name: &str) -> Option<SafetyMode> {
-        Self::TABLE.iter().find(|(_, _, n)| *n == name).map(|(m, _, _)| *m)
-    }
-
     /// Whether the robot may move (and so start a program) in this mode.
     pub fn allows_motion(self) -> bool {
         matches!(self, SafetyMode::Normal | SafetyMode::Reduced)
@@ -126,41 +117,16 @@ impl SafetyMode {
     }
 }
 
-/// RTDE `runtime_state`: the program's state.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum RuntimeState {
-    Stopping,
-    Stopped,
-    Playing,
-    Pausing,
-    Paused,
-    Resuming,
-    Other(u32),
-}
-
-impl RuntimeState {
-    pub fn code(self) -> u32 {
-        match self {
-            RuntimeState::Stopping => 0,
-            RuntimeState::Stopped => 1,
-            RuntimeState::Playing => 2,
-            RuntimeState::Pausing => 3,
-            RuntimeState::Paused => 4,
-            RuntimeState::Resuming => 5,
-            RuntimeState::Other(c) => c,
-        }
-    }
-
-    pub fn from_code(code: u32) -> RuntimeState {
-        match code {
-            0 => RuntimeState::Stopping,
-            1 => RuntimeState::Stopped,
-            2 => RuntimeState::Playing,
-            3 => RuntimeState::Pausing,
-            4 => RuntimeState::Paused,
-            5 => RuntimeState::Resuming,
-            c => RuntimeState::Other(c),
-        }
+controller_enum! {
+    /// RTDE `runtime_state`: the program's state.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+    pub enum RuntimeState: u32 {
+        Stopping = 0,
+        Stopped = 1,
+        Playing = 2,
+        Pausing = 3,
+        Paused = 4,
+        Resuming = 5,
     }
 }
 

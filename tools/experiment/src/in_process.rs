@@ -59,7 +59,13 @@ impl<'a> SimulatedRobot<'a> {
 impl PhysicalTwin for SimulatedRobot<'_> {
     type Stop = Infallible;
 
-    fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Result<Execution, Infallible> {
+    fn execute(
+        &mut self,
+        _: &planner::learning::LearningState,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+    ) -> Result<Execution, Infallible> {
         self.executed += 1;
         // The move into the skill comes first: a collision there stops the robot before the skill begins. A world
         // without a twin answers a key it has no record of with an error, which fails here like any collision.

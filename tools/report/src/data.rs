@@ -6,8 +6,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use ipc_types::wire::{EvalQuery, PlannerPhase};
 use ipc_types::{AssemblyState, Cell, Evidence, ExecOutcome, Outcome, PartId};
+use ipc_wire::{EvalQuery, PlannerPhase};
 use planner::TimingCache;
 use planner_daemon::journal::{self, Header, Record};
 use planner_daemon::{PHASE2_LOG, Phase2Line};

@@ -8,8 +8,8 @@
 //! Poses are the cell model's nalgebra isometries; points stay plain arrays, as the SVG writers take them.
 
 use ipc_types::cell::{Cell, Finger, Pose, Primitive, Shape};
-use ipc_types::wire::EvalQuery;
 use ipc_types::{AssemblyState, Evidence, EvidenceKind, PartId, PoseRecord};
+use ipc_wire::EvalQuery;
 use nalgebra::{Point3, Quaternion, Translation3, UnitQuaternion};
 
 /// A pose the evidence recorded, as a cell-model pose.

@@ -13,6 +13,7 @@
 
 pub mod curves;
 pub mod data;
+pub mod flagged;
 pub mod geometry;
 pub mod map;
 pub mod scene;
@@ -23,8 +24,8 @@ pub mod timeline;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
-use ipc_types::wire::EvalQuery;
 use ipc_types::{AssemblyState, Cell, Evidence, Outcome, PartId};
+use ipc_wire::EvalQuery;
 use planner_daemon::Phase2Line;
 use serde::Serialize;
 use twin_sim::key_map::{Limits, STATES_KEPT_FOR_TRANSITS};
@@ -127,6 +128,8 @@ pub struct FlagChangeKeys {
     pub exact_state: bool,
     /// What the plan did after the episode it came in, in words.
     pub plan_change: String,
+    /// For a raised flag: how close the twin came to the failure the robot met.
+    pub twin: Option<flagged::TwinOnFlag>,
 }
 
 /// A skill sent to the robot that did not complete.
@@ -367,7 +370,8 @@ fn plan_change(cell: &Cell, data: &RunData, episode: u64) -> String {
 }
 
 /// The robot's history: every flag raised or cleared, every skill that did not complete, by skill and state.
-fn history(cell: &Cell, data: &RunData) -> (String, Vec<FlagChangeKeys>, Vec<RobotFailureKeys>) {
+fn history(twin: &Twin<'_>, data: &RunData) -> (String, Vec<FlagChangeKeys>, Vec<RobotFailureKeys>) {
+    let cell = twin.cell();
     let mut flags = Vec::new();
     let mut failures = Vec::new();
     let mut rows = String::new();
@@ -375,6 +379,7 @@ fn history(cell: &Cell, data: &RunData) -> (String, Vec<FlagChangeKeys>, Vec<Rob
         let (what, skill, state, words, scope) = match event {
             data::RobotEvent::Flag { state, skill, set, exact_state, reason, episode } => {
                 let change = if *set { "raised" } else { "cleared" };
+                let on_twin = set.then(|| flagged::twin_on_flag(twin, *state, *skill));
                 flags.push(FlagChangeKeys {
                     skill: cell.part(*skill).name.clone(),
                     assembled: assembled(cell, *state),
@@ -383,9 +388,12 @@ fn history(cell: &Cell, data: &RunData) -> (String, Vec<FlagChangeKeys>, Vec<Rob
                     episode: *episode,
                     exact_state: *exact_state,
                     plan_change: plan_change(cell, data, *episode),
+                    twin: on_twin.clone(),
                 });
                 let scope = if *exact_state { "this state alone" } else { "every state with its key" };
-                (format!("flag {change}"), *skill, *state, reason.clone(), scope)
+                let reason = if reason.is_empty() { "(none given)".to_string() } else { reason.clone() };
+                let words = on_twin.map_or(reason.clone(), |t| format!("{reason}; {}", t.words));
+                (format!("flag {change}"), *skill, *state, words, scope)
             }
             data::RobotEvent::Failure { state, skill, outcome, detail, episode } => {
                 failures.push(RobotFailureKeys {
@@ -462,7 +470,7 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
 
     let mut page = Body::default();
     let Header { infeasible, transit_failures, history_html, flag_changes, robot_failures } =
-        header(&mut page, cell, data, &plans);
+        header(&mut page, twin, data, &plans);
     let rows = plan_section(&mut page, cell, &timings, &plans);
     learning_section(&mut page, data, &history_html)?;
     let counts = map_section(&mut page, cell, &map, &plans);
@@ -745,6 +753,12 @@ mod tests {
         assert_eq!(s.flag_changes.len(), 1);
         assert_eq!((s.flag_changes[0].skill.as_str(), s.flag_changes[0].change), ("pendulum", "raised"));
         assert_eq!(s.flag_changes[0].assembled, assembled(&cell, before));
+        // What the twin said of the flagged pendulum: it passed, and nothing it must not touch came near (its shaft is
+        // the fit it slides onto, not a clearance), so no margin would have caught it (`flagged.rs` has a close one).
+        let on_twin = s.flag_changes[0].twin.as_ref().unwrap_or_else(|| panic!("a raised flag says what the twin did"));
+        assert_eq!((on_twin.outcome, on_twin.clearance_m), ("success", None), "{on_twin:?}");
+        assert!(on_twin.words.contains("no clearance margin up to that"), "{}", on_twin.words);
+        assert!(html.contains(&esc(&on_twin.words)), "the history row says it");
         assert_eq!(s.robot_failures.len(), 1);
         assert_eq!((s.robot_failures[0].skill.as_str(), s.robot_failures[0].kind), ("pendulum", "protective_stop"));
         assert!(html.contains("<tr data-event=\"flag raised\" data-skill=\"pendulum\">"), "the flag's row");

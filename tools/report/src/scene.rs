@@ -4,8 +4,8 @@
 use std::fmt::Write;
 
 use ipc_types::Cell;
-use ipc_types::wire::EvalQuery;
 use ipc_types::{Evidence, Outcome};
+use ipc_wire::EvalQuery;
 
 use super::geometry::{FailureScene, Outline, Role, View, bounds, failure_scene, outlines};
 use super::svg::{darker, esc, points, px};
@@ -17,7 +17,7 @@ const GAP: f64 = 16.0;
 const MARGIN: f64 = 0.025;
 const MIN_EXTENT: f64 = 0.12;
 
-/// The pair, depth and segment in one line, as written beside the picture.
+/// The pair, depth (or a tight pass's clearance) and segment in one line, as written beside the picture.
 pub fn detail(evidence: &Evidence) -> String {
     let mut parts = Vec::new();
     if let Some([a, b]) = &evidence.pair {
@@ -39,6 +39,9 @@ pub fn detail(evidence: &Evidence) -> String {
     }
     if let Some(a) = evidence.angle_error {
         parts.push(format!("{:.1}\u{b0} off", a.to_degrees()));
+    }
+    if let Some(c) = evidence.clearance {
+        parts.push(format!("{:.1} mm apart, under the margin", c * 1000.0));
     }
     parts.join(" \u{b7} ")
 }

@@ -5,10 +5,10 @@
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
-use ipc_types::wire::EvalQuery;
 use ipc_types::{Cell, Outcome, PartId};
+use ipc_wire::EvalQuery;
 use planner_daemon::Phase2Line;
-use twin_sim::KeyMap;
+use twin_sim::{KeyMap, Twin};
 
 use crate::data::{self, RunData};
 use crate::svg::{esc, seconds};
@@ -62,7 +62,8 @@ pub(crate) struct Header {
 
 /// The page's head: what this run is and what it found, as a table of facts; the robot's history, drawn further
 /// down, and the flags and failures the summary lists come from the same reading.
-pub(crate) fn header(page: &mut Body, cell: &Cell, data: &RunData, plans: &Plans) -> Header {
+pub(crate) fn header(page: &mut Body, twin: &Twin<'_>, data: &RunData, plans: &Plans) -> Header {
+    let cell = twin.cell();
     let Plans { plan, first_plan, plan_expected, first_plan_expected, demo, why } = plans;
     let names = |order: &[PartId]| order.iter().map(|k| cell.part(*k).name.clone()).collect::<Vec<_>>();
     let _ = write!(
@@ -139,7 +140,7 @@ pub(crate) fn header(page: &mut Body, cell: &Cell, data: &RunData, plans: &Plans
             format!("{} pairs could not be simulated and count as infeasible: {}", errors.len(), list.join("; ")),
         );
     }
-    let (history_html, flag_changes, robot_failures) = history(cell, data);
+    let (history_html, flag_changes, robot_failures) = history(twin, data);
     let failed_on_robot: u32 = data.phase2.iter().map(|l| l.physical.failed).sum();
     let failed_words = if robot_failures.is_empty() {
         format!("{failed_on_robot} skills failed on the robot")

@@ -58,6 +58,20 @@ struct SingleReport {
     clearance_horizon_m: f64,
     sim_time_s: f64,
     wall_ms: f64,
+    /// A skill's evaluation in each of the cell's perturbed copies (`[uncertainty]`), whatever the nominal
+    /// answer; empty without an uncertainty and for a transit.
+    samples: Vec<SampleReport>,
+}
+
+/// One perturbed copy's answer.
+#[derive(Debug, Serialize)]
+struct SampleReport {
+    /// From 1, as the evidence counts them.
+    sample: u32,
+    /// The skill's part's offset, in words.
+    offset: String,
+    outcome: Outcome,
+    evidence: Evidence,
 }
 
 #[derive(Debug, Serialize)]
@@ -219,6 +233,20 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
         Some(from) => twin.evaluate_transit(state, Some(from), skill),
         None => twin.evaluate_skill(state, skill),
     };
+    let wall_ms = started.elapsed().as_secs_f64() * 1000.0;
+    let samples = match from {
+        Some(_) => Vec::new(),
+        None => twin
+            .sample_evaluations(state, skill)
+            .into_iter()
+            .map(|s| SampleReport {
+                sample: s.index + 1,
+                offset: s.offset,
+                outcome: s.evaluation.outcome,
+                evidence: s.evaluation.evidence,
+            })
+            .collect(),
+    };
     let report = SingleReport {
         skill: skill_name.clone(),
         from: args.from.clone(),
@@ -229,7 +257,8 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
         clearance_margin_m: margin,
         clearance_horizon_m: horizon,
         sim_time_s: evaluation.sim_time_s,
-        wall_ms: started.elapsed().as_secs_f64() * 1000.0,
+        wall_ms,
+        samples,
     };
     emit(global, &report, |r| {
         let what = match &r.from {
@@ -244,6 +273,14 @@ pub fn run(global: &Global, args: &EvalArgs) -> CommandOutcome {
         let closest = r.clearance.as_ref().map_or("nothing passes that close".to_string(), ClearanceReport::words);
         println!("  {}: {closest}", clearance_heading(r.clearance_margin_m, r.clearance_horizon_m));
         println!("  {:.3} s simulated in {:.1} ms", r.sim_time_s, r.wall_ms);
+        if !r.samples.is_empty() {
+            let samples = &r.samples;
+            let failed: Vec<&SampleReport> = samples.iter().filter(|s| !s.outcome.is_success()).collect();
+            println!("  under placement error: {} of {} samples failed", failed.len(), samples.len());
+            for s in failed {
+                println!("    sample {} ({}): {} {}", s.sample, s.offset, s.outcome, s.evidence.message);
+            }
+        }
     })?;
     if report.outcome.is_success() {
         Ok(())

@@ -10,6 +10,9 @@ use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
 use twin_sim::key_map::{Counts, Figure, KeyedTransit, Limits, Rule, TransitWalk};
 use twin_sim::{KeyMap, Twin, explore_by_keys};
 
+mod robust;
+pub(crate) mod tight;
+
 use super::eval::ClearanceReport;
 use super::load_cell;
 use crate::Outcome as CommandOutcome;
@@ -21,7 +24,7 @@ use crate::progress::counter;
 /// An exact count as a JSON number of any size (a reader such as Python's `json` reads it exactly; 24
 /// independent parts have more orders than 2^64).
 #[derive(Debug, Clone, PartialEq, Eq)]
-struct Count(BigUint);
+pub(crate) struct Count(BigUint);
 
 impl Serialize for Count {
     fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
@@ -55,6 +58,11 @@ struct FeasibilityReport {
     feasible_pairs_bound: Count,
     complete_sequences: Option<Count>,
     complete_sequences_bound: Count,
+    /// Complete sequences whose every skill also succeeds under the cell's placement error (null without an
+    /// `[uncertainty]`, or when the map under it was limited).
+    robust_sequences: Option<Count>,
+    /// The placement error the robust figures are judged under (null: none declared).
+    uncertainty: Option<robust::UncertaintyReport>,
     pairs_on_complete_paths: Option<Count>,
     pairs_on_complete_paths_bound: Count,
     dead_end_states: Option<Count>,
@@ -131,6 +139,14 @@ struct RuleReport {
     also_fails_with: Vec<Vec<LiteralReport>>,
     never_succeeds: bool,
     known: bool,
+    /// Keys where the skill succeeds in the nominal cell and fails under the declared placement error.
+    fragile_keys: usize,
+    /// The largest position error the skill survives in all its fragile keys, metres (null: no fragile key, or
+    /// no uncertainty declared); `needs_accuracy_resolution_m` above it the bisection could not tell.
+    needs_accuracy_m: Option<f64>,
+    needs_accuracy_resolution_m: Option<f64>,
+    /// The first fragile key's evidence under the error: which sample failed, and how.
+    fragile_evidence: Option<String>,
 }
 
 #[derive(Debug, Serialize)]
@@ -154,6 +170,9 @@ struct NoCompleteReport {
     never_succeeds: Vec<NeverSucceedsReport>,
     /// Reachable, incomplete states where no skill succeeds, the most assembled first.
     stuck_states: Vec<Vec<String>>,
+    /// With a margin and tight keys: the fewest tight skills that, allowed, give a complete sequence (null when
+    /// none do, or there is no tight key).
+    fewest_tight: Option<tight::FewestTight>,
 }
 
 #[derive(Debug, Serialize)]
@@ -181,7 +200,9 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
     let (loaded, _) = load_cell(global)?;
     let cell = &loaded.cell;
     // A worker sees how close each skill passes, with or without a margin (docs/commands.md, `feasibility`).
-    let twin = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?.reporting_clearance();
+    let uncertain = Twin::new(cell).map_err(|e| Failure::Internal(e.into()))?.reporting_clearance();
+    // Every figure is the nominal cell's, as without an uncertainty; the robust ones come from a second map.
+    let twin = uncertain.clone().nominal();
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     let limits =
         Limits { states_per_group: args.max_states, states_kept_per_group: args.kept_states, ..Limits::default() };
@@ -196,6 +217,7 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
     let listed_transits = args.list_transits.then(|| {
         map.transits(&twin, TransitWalk::Reachable, jobs, &limits, &mut limited, &|d, k| progress.update(d, k))
     });
+    let robust = robust::map(&uncertain, &map, jobs, &limits, &|done, known| progress.update(done, known));
     let wall_ms = started.elapsed().as_secs_f64() * 1000.0;
     progress.finish();
     limited.dedup();
@@ -217,6 +239,7 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
         *failures_by_outcome.entry(e.outcome.name()).or_insert(0) += 1;
     }
     let rules = map.rules();
+    let robust_counts = robust.as_ref().map(|r| r.map.counts());
     let clearances = skill_clearances(&map, &names, &name);
     let report = FeasibilityReport {
         cell: cell.name.clone(),
@@ -229,6 +252,8 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
         feasible_pairs_bound: bound(&counts.feasible_pairs),
         complete_sequences: exact(&counts.complete_sequences),
         complete_sequences_bound: bound(&counts.complete_sequences),
+        robust_sequences: robust_counts.as_ref().and_then(|c| exact(&c.complete_sequences)),
+        uncertainty: robust.as_ref().and_then(|r| robust::report(cell, r)),
         pairs_on_complete_paths: exact(&counts.pairs_on_complete_paths),
         pairs_on_complete_paths_bound: bound(&counts.pairs_on_complete_paths),
         dead_end_states: exact(&counts.dead_end_states),
@@ -249,14 +274,21 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
             .part_ids()
             .map(|s| SetReport { skill: name(s), parts: names(map.locality.skill_set(s)) })
             .collect(),
-        rules: rules.iter().map(|(skill, rule)| rule_report(&name(*skill), rule, &name)).collect(),
+        rules: rules
+            .iter()
+            .map(|(skill, rule)| {
+                let fragile = robust.as_ref().and_then(|r| r.fragility.get(skill.index())).cloned().unwrap_or_default();
+                rule_report(&name(*skill), rule, &name, fragile)
+            })
+            .collect(),
         limited,
         full_scene_fallbacks: map.widened.iter().map(|s| name(*s)).collect(),
         jobs,
         wall_ms,
         map_ms,
         evaluating_ms: map.evaluating_s * 1000.0,
-        no_complete_sequence: no_complete_sequence(&map, &counts, &rules, &names),
+        no_complete_sequence: no_complete_sequence(&map, &counts, &rules, &names)
+            .map(|why| NoCompleteReport { fewest_tight: tight::fewest(&twin, &map, jobs, &limits), ..why }),
         clearance_margin_m: cell.tolerances.clearance,
         clearance_horizon_m: twin.clearance_horizon(),
         clearances,
@@ -287,7 +319,7 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
     emit(global, &report, print_text)
 }
 
-fn rule_report(skill: &str, rule: &Rule, name: &dyn Fn(PartId) -> String) -> RuleReport {
+fn rule_report(skill: &str, rule: &Rule, name: &dyn Fn(PartId) -> String, fragile: robust::Fragility) -> RuleReport {
     let names = |set: AssemblyState| set.parts().map(name).collect::<Vec<_>>();
     let (needs, blocked_by, also_fails_with) = match rule {
         Rule::Succeeds { needs, blocked_by, also_fails } => (
@@ -308,6 +340,10 @@ fn rule_report(skill: &str, rule: &Rule, name: &dyn Fn(PartId) -> String) -> Rul
         also_fails_with,
         never_succeeds: matches!(rule, Rule::Never { .. }),
         known: !matches!(rule, Rule::Unknown),
+        fragile_keys: fragile.keys,
+        needs_accuracy_m: fragile.needs.map(|n| n.position_m),
+        needs_accuracy_resolution_m: fragile.needs.map(|n| n.resolution_m),
+        fragile_evidence: fragile.evidence,
     }
 }
 
@@ -384,6 +420,7 @@ fn no_complete_sequence(
     Some(NoCompleteReport {
         never_succeeds,
         stuck_states: map.stuck_states(STUCK_LISTED).into_iter().map(names).collect(),
+        fewest_tight: None,
     })
 }
 
@@ -408,6 +445,7 @@ fn print_text(r: &FeasibilityReport) {
     println!("  reachable states        {}", figure(&r.reachable_states, &r.reachable_states_bound));
     println!("  feasible pairs          {}", figure(&r.feasible_pairs, &r.feasible_pairs_bound));
     println!("  complete sequences      {}", figure(&r.complete_sequences, &r.complete_sequences_bound));
+    robust::print_sequences(r);
     println!("  pairs on complete paths {}", figure(&r.pairs_on_complete_paths, &r.pairs_on_complete_paths_bound));
     println!("  dead-end states         {}", figure(&r.dead_end_states, &r.dead_end_states_bound));
     println!("  pairs answered          {}", figure(&r.pairs_answered, &r.pairs_answered_bound));
@@ -425,6 +463,7 @@ fn print_text(r: &FeasibilityReport) {
     for rule in &r.rules {
         println!("  {}", rule.words);
     }
+    robust::print_fragile(&r.rules);
     let margin = if r.clearance_margin_m > 0.0 {
         format!("margin {:.2} mm", r.clearance_margin_m * 1000.0)
     } else {
@@ -480,6 +519,17 @@ fn print_text(r: &FeasibilityReport) {
         }
         if why.stuck_states.len() > SHOWN {
             println!("  and {} more stuck states (`--format json` lists them)", why.stuck_states.len() - SHOWN);
+        }
+        if let Some(fewest) = &why.fewest_tight {
+            let sequences = fewest.complete_sequences.as_ref().map_or("some".to_string(), Count::to_string);
+            let names: Vec<&str> = fewest.skills.iter().map(|s| s.skill.as_str()).collect();
+            println!("  the fewest tight skills to allow: {} ({sequences} complete sequences then)", names.join(", "));
+            for s in &fewest.skills {
+                let room = s.clearance_m.map_or(String::new(), |c| format!(", {:.2} mm at the closest", c * 1000.0));
+                println!("    {}: tight in {} keys{room}: {}", s.skill, s.tight_keys, s.message);
+            }
+            let listed: Vec<String> = names.iter().map(|n| format!("{n:?}")).collect();
+            println!("  to accept them as they are: `allow_tight = [{}]` under [tolerances]", listed.join(", "));
         }
     }
     if let Some(pairs) = &r.pairs {

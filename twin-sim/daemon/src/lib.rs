@@ -11,14 +11,12 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 use ipc_services::open::{self, ServiceError, failure};
+use ipc_services::serve::serve_until_terminated;
 use ipc_services::test_hooks::{self, SimFault};
 use ipc_types::Outcome;
 use ipc_types::cell::Cell;
-use ipc_types::wire::{
-    CellFingerprint, EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus,
-};
+use ipc_wire::{CellFingerprint, EvalQuery, EvalRequest, EvalResult, ServiceNames, SimAnnouncement, TransportStatus};
 
 use twin_sim::{Twin, TwinError};
 
@@ -92,36 +90,20 @@ pub fn serve(cell: &Cell, options: &SimOptions) -> Result<SimExit, DaemonError> 
     tracing::info!(instance, cell = %cell.name, fingerprint = %cell.fingerprint, pid = announcement.pid, "simulator serving");
     ipc_services::supervision::ready(&format!("simulator {instance} serving cell {}", cell.name));
 
-    let waitset = WaitSetBuilder::new().create::<ipc::Service>().map_err(failure("waitset", &requested_name))?;
-    let _wake = waitset.attach_notification(&listener).map_err(failure("waitset attach", &requested_name))?;
-    let _tick = waitset.attach_interval(options.tick).map_err(failure("waitset interval", &requested_name))?;
     let server_id = (announcement.pid, instance);
     let mut served: u64 = 0;
-    loop {
-        let run = waitset
-            .wait_and_process_once_with_timeout(
-                |_| {
-                    // Empty the listener; the requests themselves are drained below either way.
-                    let _ = listener.try_wait(|_| {});
-                    CallbackProgression::Continue
-                },
-                options.tick,
-            )
-            .map_err(failure("waitset wait", &requested_name))?;
-        // `Interrupt` is any signal cutting the wait short, a SIGCONT after a SIGSTOP included: a wake-up. A
-        // SIGTERM or SIGINT among them is seen as `TerminationRequest` by the next wait, before it blocks.
-        if run == WaitSetRunResult::TerminationRequest {
-            ipc_services::supervision::stopping();
-            tracing::info!(instance, served, "simulator stopping on a termination request");
-            return Ok(SimExit::TerminationRequested);
-        }
-        ipc_services::supervision::alive();
-        served += drain(&server, &twin, cell, server_id, &eval_name)?;
-        if served > 0 {
+    serve_until_terminated(&listener, &requested_name, options.tick, || -> Result<(), DaemonError> {
+        let answered = drain(&server, &twin, cell, server_id, &eval_name)?;
+        if answered > 0 {
+            served += answered;
             notifier.notify_with_custom_event_id(event_id).map_err(failure("notify", &answered_name))?;
         }
+        // Again every turn: a planner started after this simulator hears of it within a tick.
         announce()?;
-    }
+        Ok(())
+    })?;
+    tracing::info!(instance, served, "simulator stopping on a termination request");
+    Ok(SimExit::TerminationRequested)
 }
 
 /// Answers every waiting request; returns how many.

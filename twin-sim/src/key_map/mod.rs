@@ -24,8 +24,8 @@ use ipc_types::{AssemblyState, PartId};
 use crate::evaluate::{Evaluation, Twin};
 use crate::locality::Locality;
 
+use counts::GroupFigures;
 pub use counts::{Counts, Figure};
-use counts::{GroupFigures, Layer};
 pub use rules::{Literal, Rule, rule_of};
 pub use transits::{KeyedTransit, TransitWalk};
 use walk::walk_group;

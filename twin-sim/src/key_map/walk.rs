@@ -1,7 +1,14 @@
 //! One group's walk: its reachable states layer by layer as sorted runs merged over worker threads, each key a
 //! layer needs evaluated once, and, for a group too large to walk, its skills' keys on the subsets of their sets.
 
-use super::*;
+use std::collections::BTreeMap;
+
+use ipc_types::{AssemblyState, PartId};
+
+use super::counts::{self, Layer};
+use super::{Counter, Group, Limits, in_parallel, map_in_threads, names};
+use crate::evaluate::{Evaluation, Twin};
+use crate::locality::Locality;
 
 /// Walks one group's reachable states layer by layer, evaluating the keys each layer needs, and counts them; a
 /// group with more states than the limit is left unwalked and its skills' keys are the subsets of their sets.

@@ -14,6 +14,9 @@ pub(crate) struct CellFile {
     #[serde(default)]
     pub description: String,
     pub tolerances: TolerancesFile,
+    /// How far the real cell may be from the nominal one (optional: without it, only the nominal cell is judged).
+    #[serde(default)]
+    pub uncertainty: Option<UncertaintyFile>,
     pub limits: LimitsFile,
     pub simulation: SimulationFile,
     pub robot: RobotFile,
@@ -36,6 +39,30 @@ pub(crate) struct TolerancesFile {
     /// The distance every moving piece keeps from what it must not touch, metres (optional: 0 asks for none).
     #[serde(default)]
     pub clearance: f64,
+    /// Parts whose skills may pass under the margin: the worker's choice where no order keeps it (optional).
+    #[serde(default)]
+    pub allow_tight: Vec<String>,
+}
+
+/// The placement error a skill must survive: each evaluation is repeated under `samples` seeded perturbations of
+/// the parts' kit poses, by up to `position` metres in x and y and `angle_deg` about the vertical.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct UncertaintyFile {
+    pub position: f64,
+    #[serde(default)]
+    pub angle_deg: f64,
+    pub samples: u32,
+    /// The share of samples that must succeed (optional: all of them).
+    #[serde(default = "every_sample")]
+    pub required_fraction: f64,
+    /// The perturbations' seed (optional: 0).
+    #[serde(default)]
+    pub seed: u64,
+}
+
+fn every_sample() -> f64 {
+    1.0
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -77,6 +77,21 @@ pub(crate) fn outcome_fingerprint(cell: &Cell) -> Fingerprint {
     if t.clearance > 0.0 {
         e.f64(t.clearance);
     }
+    // The skills allowed under it answer otherwise: another cell, and one without any keeps its name.
+    if t.allow_tight != crate::ids::AssemblyState::EMPTY {
+        e.str("allow_tight");
+        e.u64(t.allow_tight.0);
+    }
+    // Likewise an uncertainty: it changes which skills are feasible, so it names another cell, and a cell without
+    // one keeps its name.
+    if let Some(u) = &cell.uncertainty {
+        e.str("uncertainty");
+        e.f64(u.position);
+        e.f64(u.angle);
+        e.u64(u64::from(u.samples));
+        e.f64(u.required_fraction);
+        e.u64(u.seed);
+    }
     e.finish()
 }
 

@@ -6,7 +6,7 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use serde::Serialize;
 
-use crate::ids::PartId;
+use crate::ids::{AssemblyState, PartId};
 
 /// A rigid transform in the world (or a parent) frame, in metres.
 pub type Pose = Isometry3<f64>;
@@ -24,6 +24,8 @@ pub struct Cell {
     pub skills: Vec<Skill>,
     pub demonstrated_order: Vec<PartId>,
     pub tolerances: Tolerances,
+    /// The placement error every skill must survive (None: the nominal cell alone is judged).
+    pub uncertainty: Option<Uncertainty>,
     pub limits: Limits,
     pub simulation: Simulation,
     /// Names everything that can change a simulated outcome (`cell_fingerprint`, docs/codes.md).
@@ -239,6 +241,41 @@ pub struct Tolerances {
     /// The distance the fingers, the palm and the carried part keep along every motion from what they must not
     /// touch, metres; a skill that comes closer is `tight`. 0: no margin, nothing measured.
     pub clearance: f64,
+    /// The parts whose skills (and the transits into them) may come closer than the margin: allowed by the worker
+    /// where no order keeps it (`feasibility` names the fewest). Their passes are still measured and reported.
+    pub allow_tight: AssemblyState,
+}
+
+impl Tolerances {
+    /// The margin `skill` must keep: the cell's, or none for a skill the cell allows to be tight.
+    pub fn margin_of(&self, skill: PartId) -> f64 {
+        if self.allow_tight.contains(skill) { 0.0 } else { self.clearance }
+    }
+}
+
+/// How far the real cell's kit poses may be from the file's: the twin judges each skill in `samples` perturbed
+/// copies of the cell as well as in the nominal one, and it is feasible when the nominal one and at least
+/// `required_fraction` of the samples succeed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Uncertainty {
+    /// Each part's kit position is off by up to this in x and in y, metres.
+    pub position: f64,
+    /// And turned about the vertical through its origin by up to this, radians.
+    pub angle: f64,
+    pub samples: u32,
+    /// In (0, 1].
+    pub required_fraction: f64,
+    pub seed: u64,
+}
+
+impl Uncertainty {
+    /// How many of the samples must succeed.
+    pub fn required_samples(&self) -> u32 {
+        // The smallest count whose share is the fraction, with a rounding allowance so that 0.75 of 8 is 6.
+        let exact = self.required_fraction * f64::from(self.samples);
+        let count = (exact - 1e-9).ceil().max(0.0);
+        (count as u32).min(self.samples)
+    }
 }
 
 #[derive(Debug, Clone, Copy)]

@@ -19,6 +19,7 @@
 //! | a mass below a gram | warning |
 //! | the gripper's opening or a finger larger than the reach | error |
 //! | a clearance margin wider than the gripper opens | error |
+//! | a placement error wider than the gripper opens | error |
 
 use nalgebra::{Point3, Vector3};
 
@@ -159,6 +160,19 @@ pub(crate) fn check(c: &mut Checker<'_>, file: &CellFile, cell: &Cell) {
                 "the cell is in metres; a clearance of {} m is wider than the gripper opens (gripper.open_width {} \
                  m): a margin is a few millimetres, 0.002 for 2 mm",
                 number(clearance),
+                number(gripper.open_width)
+            ),
+        );
+    }
+    if let Some(u) = &cell.uncertainty
+        && u.position > gripper.open_width
+    {
+        c.error(
+            &root.key("uncertainty").key("position"),
+            format!(
+                "the cell is in metres; a placement error of {} m is wider than the gripper opens (gripper.open_width \
+                 {} m): a kit's error is a millimetre or so, 0.001 for 1 mm",
+                number(u.position),
                 number(gripper.open_width)
             ),
         );

@@ -14,7 +14,7 @@ use super::locate::FieldPath;
 use super::mesh::load_mesh;
 use super::model::*;
 use super::pose::pose_from;
-use crate::ids::{MAX_PARTS, PartId};
+use crate::ids::{AssemblyState, MAX_PARTS, PartId};
 
 fn is_name(s: &str, extra: &[char]) -> bool {
     let mut chars = s.chars();
@@ -154,7 +154,8 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
         c.error(&root.key("name"), format!("a cell name is [a-z][a-z0-9_-]*, got {:?}", file.name));
     }
 
-    let tolerances = tolerances(c, &file.tolerances);
+    let tolerances = Tolerances { allow_tight: allowed_tight(c, file), ..tolerances(c, &file.tolerances) };
+    let uncertainty = file.uncertainty.as_ref().map(|u| uncertainty(c, u));
     let limits = limits(c, &file.limits);
     let simulation = simulation(c, &file.simulation);
     let robot = robot(c, &file.robot);
@@ -244,6 +245,7 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
         skills: skills?,
         demonstrated_order,
         tolerances,
+        uncertainty,
         limits,
         simulation,
         fingerprint: super::Fingerprint([0; 32]),
@@ -270,8 +272,62 @@ fn tolerances(c: &mut Checker<'_>, t: &TolerancesFile) -> Tolerances {
         rest_speed: c.positive(&path.key("rest_speed"), t.rest_speed),
         rest_angular_speed: c.positive(&path.key("rest_angular_speed_deg"), t.rest_angular_speed_deg).to_radians(),
         clearance: c.non_negative(&path.key("clearance"), t.clearance),
+        allow_tight: AssemblyState::EMPTY,
     }
 }
+
+/// The parts named in `tolerances.allow_tight`, each once, under a margin that is there to allow.
+fn allowed_tight(c: &mut Checker<'_>, file: &CellFile) -> AssemblyState {
+    let path = FieldPath::root().key("tolerances").key("allow_tight");
+    let t = &file.tolerances;
+    if !t.allow_tight.is_empty() && t.clearance <= 0.0 {
+        c.error(&path, "allows skills under a clearance margin, but the cell keeps none (`clearance` is 0)");
+    }
+    let mut allowed = AssemblyState::EMPTY;
+    for (i, name) in t.allow_tight.iter().enumerate() {
+        match file.parts.iter().position(|p| &p.name == name).and_then(|id| u8::try_from(id).ok()) {
+            None => c.error(&path.index(i), format!("there is no part called {name:?}")),
+            Some(id) if allowed.contains(PartId(id)) => c.error(&path.index(i), format!("{name:?} appears twice")),
+            Some(id) => allowed = allowed.with(PartId(id)),
+        }
+    }
+    allowed
+}
+
+fn uncertainty(c: &mut Checker<'_>, u: &UncertaintyFile) -> Uncertainty {
+    let path = FieldPath::root().key("uncertainty");
+    let position = c.non_negative(&path.key("position"), u.position);
+    let angle_deg = c.non_negative(&path.key("angle_deg"), u.angle_deg);
+    if angle_deg.is_finite() && angle_deg > 45.0 {
+        c.error(
+            &path.key("angle_deg"),
+            format!("a kit pose off by more than 45 degrees is not a placement error, got {angle_deg}"),
+        );
+    }
+    if u.samples == 0 {
+        c.error(&path.key("samples"), "must be at least 1: an uncertainty is judged on its samples");
+    }
+    if u.samples > MAX_SAMPLES {
+        c.error(
+            &path.key("samples"),
+            format!("at most {MAX_SAMPLES} samples: each multiplies every evaluation, got {}", u.samples),
+        );
+    }
+    let fraction = u.required_fraction;
+    if fraction.is_finite() && !(fraction > 0.0 && fraction <= 1.0) {
+        c.error(&path.key("required_fraction"), format!("a fraction of the samples lies in (0, 1], got {fraction}"));
+    }
+    Uncertainty {
+        position,
+        angle: angle_deg.to_radians(),
+        samples: u.samples,
+        required_fraction: fraction,
+        seed: u.seed,
+    }
+}
+
+/// Each sample is a whole evaluation more for every key: past this a map would take days.
+const MAX_SAMPLES: u32 = 256;
 
 fn limits(c: &mut Checker<'_>, l: &LimitsFile) -> Limits {
     let path = FieldPath::root().key("limits");

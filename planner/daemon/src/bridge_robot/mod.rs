@@ -15,9 +15,10 @@
 //! reserved, or journalled for another execution, is journalled as unclaimed and never learned. A completed
 //! skill's time is checked before it is learned ([`crate::samples`]); one that fails is journalled as rejected.
 //!
-//! Here: the bridge's client (status, requests, the outbox, the live run of a skill). Apart: `replay` (the journal's
-//! past and how a choice is matched to it), `journalled` (a result made durable before anything learns from it),
-//! `desk` (the operators' side: status, flags, reset-done).
+//! Here: the bridge's client (status, requests). Apart: `live` (the live run of a skill), `outbox` (what the
+//! bridge holds until the planner acknowledges it), `replay` (the journal's past and how a choice is matched to it),
+//! `journalled` (a result made durable before anything learns from it), `desk` (the operators' side: status,
+//! flags, reset-done), `supply` (the assembly's supply as the bridge is told it).
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -28,22 +29,26 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use ipc_services::open::{self, BridgeClient, BridgeExecService, EventService, Node, ServiceError, failure};
-use ipc_types::wire::{
+use ipc_types::{AssemblyState, PartId};
+use ipc_wire::{
     BridgeAnswer, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState, BridgeStatus, CellFingerprint,
-    EVENT_REQUEST, MotionFingerprint, ServiceNames, TransportStatus, Waiting,
+    EVENT_REQUEST, MotionFingerprint, ServiceNames, Waiting,
 };
-use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
 
 use crate::DaemonError;
-use crate::ipc_twin::SharedAnswers;
-use crate::journal::{JournalError, REQUEST_BLOCK, Record, RequestId, SharedJournal};
+use crate::journal::{JournalError, REQUEST_BLOCK, Record, SharedJournal};
 use crate::operators::{DeskError, FlagChange, OperatorDesk, OperatorState};
 use crate::samples::SampleCheck;
+use planner::learning::LearningState;
 use planner::physical::{Execution, PhysicalTwin};
+use planner::supply::SupplyChange;
 
 mod desk;
 mod journalled;
+mod live;
+mod outbox;
 mod replay;
+mod supply;
 
 pub use replay::{Past, PastExecution};
 use replay::{rejected, replay_choice};
@@ -119,13 +124,13 @@ pub struct BridgeRobot {
     desk: OperatorDesk,
     /// What the operators said, and the plan they may ask for.
     pub operators: OperatorState,
-    /// The twin's answers as the learning holds them: what a flag's interaction set is read from.
-    answers: SharedAnswers,
     /// Every protective stop of this run, as (state, skill): the skill the controller stopped, in that state.
     pub stops: Vec<(AssemblyState, PartId)>,
     /// Skills sent to the robot in the current episode, and the episode they were counted for.
     step: (u64, u16),
     part_names: Vec<String>,
+    /// The supply of the assembly in progress as the bridge is told it ([`supply`]).
+    supply: supply::LiveSupply,
 }
 
 impl std::fmt::Debug for BridgeRobot {
@@ -155,7 +160,6 @@ impl BridgeRobot {
         past: Vec<Past>,
         exec_timeout: Duration,
         desk: OperatorDesk,
-        answers: SharedAnswers,
     ) -> Result<BridgeRobot, BridgeRobotError> {
         let names = ServiceNames::new(&cell.name);
         let service = open::bridge_exec(&node, &names)?;
@@ -170,7 +174,7 @@ impl BridgeRobot {
         let status_name = names.bridge_status();
         let status_service = open::bridge_status(&node, &names)?;
         let status = status_service.subscriber_builder().create().map_err(failure("subscriber", &status_name))?;
-        Ok(BridgeRobot {
+        let robot = BridgeRobot {
             node,
             names,
             cell_fingerprint: CellFingerprint::of(cell),
@@ -197,11 +201,13 @@ impl BridgeRobot {
             diverged: Vec::new(),
             desk,
             operators: OperatorState::default(),
-            answers,
             stops: Vec::new(),
             step: (0, 0),
             part_names: cell.parts.iter().map(|p| p.name.clone()).collect(),
-        })
+            supply: supply::LiveSupply::of(cell),
+        };
+        robot.publish_supply();
+        Ok(robot)
     }
 
     /// Executions still to replay.
@@ -232,7 +238,11 @@ impl BridgeRobot {
     }
 
     /// Waits until a bridge of this cell is connected to its controller and free to run a motion.
-    pub fn wait_for_bridge(&mut self, idle_only: bool) -> Result<BridgeReport, BridgeRobotError> {
+    pub fn wait_for_bridge(
+        &mut self,
+        known: &LearningState,
+        idle_only: bool,
+    ) -> Result<BridgeReport, BridgeRobotError> {
         let mut said = None;
         loop {
             self.read_status();
@@ -272,7 +282,7 @@ impl BridgeRobot {
             if self.terminated() {
                 return Err(BridgeRobotError::Terminated);
             }
-            self.serve_operators(false)?;
+            self.serve_operators(known, false)?;
             std::thread::sleep(POLL * 4);
         }
     }
@@ -303,7 +313,12 @@ impl BridgeRobot {
     }
 
     /// Sends one request and waits for its answer, for a restart of the bridge, or for `timeout`.
-    fn exchange(&mut self, request: BridgeRequest, timeout: Duration) -> Result<Exchange, BridgeRobotError> {
+    fn exchange(
+        &mut self,
+        known: &LearningState,
+        request: BridgeRequest,
+        timeout: Duration,
+    ) -> Result<Exchange, BridgeRobotError> {
         let name = self.names.bridge_exec();
         let pid = self.latest.map(|r| r.pid);
         let pending = self.client.send_copy(request).map_err(failure("send", &name))?;
@@ -328,7 +343,7 @@ impl BridgeRobot {
             if self.terminated() {
                 return Err(BridgeRobotError::Terminated);
             }
-            self.serve_operators(false)?;
+            self.serve_operators(known, false)?;
             let now = Instant::now();
             if now >= deadline {
                 self.node.try_cleanup_dead_nodes();
@@ -339,221 +354,41 @@ impl BridgeRobot {
         }
     }
 
-    fn ask(&mut self, query: BridgeQuery, timeout: Duration) -> Result<Exchange, BridgeRobotError> {
-        let id = self.request_id()?;
-        let request = BridgeRequest::new(id, self.cell_fingerprint, self.motion_fingerprint, self.episode, query);
-        self.exchange(request, timeout)
-    }
-
-    /// Tells the bridge that `request_id`'s result is journalled. A lost acknowledgement only leaves the result in
-    /// the outbox, where the next collect finds it already journalled.
-    fn acknowledge(&mut self, request_id: u64) -> Result<(), BridgeRobotError> {
-        match self.ask(BridgeQuery::Acknowledge { request_id }, BOOKKEEPING_TIMEOUT)? {
-            Exchange::Answer(a) if a.status == TransportStatus::Ok => Ok(()),
-            Exchange::Answer(a) => {
-                tracing::warn!(request = request_id, status = ?a.status, detail = %a.detail, "acknowledgement refused");
-                Ok(())
-            }
-            Exchange::BridgeRestarted | Exchange::TimedOut => {
-                tracing::warn!(request = request_id, "acknowledgement unanswered; the outbox keeps the result");
-                Ok(())
-            }
-        }
-    }
-
-    /// Empties the bridge's outbox. Results this planner never journalled are journalled and replayed after the
-    /// journal's own; `looking_for`'s result, if found, is returned instead.
-    fn collect(&mut self, looking_for: Option<u64>) -> Result<Option<(ExecutionRecord, String)>, BridgeRobotError> {
-        let mut found = None;
-        loop {
-            let answer = match self.ask(BridgeQuery::Collect, BOOKKEEPING_TIMEOUT)? {
-                Exchange::Answer(a) if a.status == TransportStatus::Ok => a,
-                Exchange::Answer(a) => {
-                    return Err(BridgeRobotError::Refused(format!("collect: {:?}: {}", a.status, a.detail)));
-                }
-                Exchange::BridgeRestarted | Exchange::TimedOut => {
-                    self.wait_for_bridge(false)?;
-                    continue;
-                }
-            };
-            let Some(record) = answer.result else { return Ok(found) };
-            let id = record.request_id;
-            if let Some(skill) = record.skill {
-                // A move home teaches nothing; every skill's result is journalled one way or another.
-                let executed = (record.assembled, record.previous, skill);
-                let held = self.journal.borrow().execution(RequestId(id));
-                match held {
-                    Some(journalled) if journalled == executed => {
-                        if Some(id) == looking_for {
-                            // Journalled by an earlier collect of this very request: its caller learns it, once.
-                            found = Some((record.clone(), answer.detail.clone()));
-                        } else {
-                            self.stats.already_journalled += 1;
-                        }
-                    }
-                    Some((state, last, journalled_skill)) => {
-                        let reason = format!(
-                            "request id {id} is journalled for skill {} after {last:?} in state {:#x}; this result is skill {} after {:?} in state {:#x}",
-                            journalled_skill.0, state.0, skill.0, record.previous, record.assembled.0
-                        );
-                        self.journal_unclaimed(&record, skill, reason)?;
-                    }
-                    None if !self.journal.borrow().claims(RequestId(id)) => {
-                        let reason =
-                            format!("request id {id} is outside every block of ids this planner's journal reserved");
-                        self.journal_unclaimed(&record, skill, reason)?;
-                    }
-                    None if Some(id) == looking_for => {
-                        self.journal_result(&record, &answer.detail)?;
-                        found = Some((record.clone(), answer.detail.clone()));
-                    }
-                    None => {
-                        // One of this planner's requests (an earlier life's) that it never journalled.
-                        let execution = self.journal_result(&record, &answer.detail)?;
-                        self.stats.collected += 1;
-                        tracing::info!(request = id, "collected a result the planner had not journalled");
-                        let past = PastExecution {
-                            request_id: RequestId(id),
-                            state: record.assembled,
-                            last: record.previous,
-                            skill,
-                            execution,
-                        };
-                        if looking_for.is_none() {
-                            self.replay.push_back(Past::Execution(past));
-                        } else {
-                            // Found while looking for another request: the learning is past it, what it measured
-                            // still goes into the timing cache.
-                            self.diverged.push(past);
-                        }
-                    }
-                }
-            }
-            self.acknowledge(id)?;
-        }
-    }
-
-    /// Before acting: wait for the bridge and take in what its outbox holds.
-    pub fn start(&mut self) -> Result<(), BridgeRobotError> {
-        self.wait_for_bridge(false)?;
-        self.collect(None)?;
-        Ok(())
-    }
-
-    /// Runs one motion to its result, sending it again only when the bridge ran nothing (`busy`).
-    fn run(&mut self, id: u64, query: BridgeQuery) -> Result<Option<(ExecutionRecord, String)>, BridgeRobotError> {
-        let request = BridgeRequest::new(id, self.cell_fingerprint, self.motion_fingerprint, self.episode, query);
-        loop {
-            self.wait_for_bridge(true)?;
-            match self.exchange(request, self.exec_timeout)? {
-                Exchange::Answer(a) => match a.status {
-                    TransportStatus::Ok => {
-                        return match a.result {
-                            Some(record) => Ok(Some((record, a.detail))),
-                            None => Err(BridgeRobotError::Refused(format!("an answer without a result: {}", a.detail))),
-                        };
-                    }
-                    TransportStatus::Busy => {
-                        tracing::info!(request = id, detail = %a.detail, "the bridge ran nothing; waiting to send again");
-                        std::thread::sleep(POLL * 4);
-                    }
-                    TransportStatus::CellMismatch | TransportStatus::Malformed => {
-                        return Err(BridgeRobotError::Refused(format!("{:?}: {}", a.status, a.detail)));
-                    }
-                },
-                Exchange::BridgeRestarted | Exchange::TimedOut => {
-                    self.wait_for_bridge(false)?;
-                    return self.collect(Some(id));
-                }
-            }
-        }
-    }
-
-    fn live(
+    fn ask(
         &mut self,
-        state: AssemblyState,
-        last: Option<PartId>,
-        skill: PartId,
-    ) -> Result<Execution, BridgeRobotError> {
-        if last.is_none() && state == AssemblyState::EMPTY {
-            let id = self.request_id()?;
-            let home = self.run(id, BridgeQuery::Home)?;
-            if home.is_some() {
-                // A move home teaches nothing: nothing to journal, only the outbox to empty.
-                self.acknowledge(id)?;
-            }
-            match home {
-                Some((home, _)) if home.outcome == ExecOutcome::Completed => {}
-                Some((home, detail)) => {
-                    return Ok(Execution::Interrupted {
-                        why: format!("the move home ended {}: {detail}", home.outcome),
-                    });
-                }
-                None => return Ok(Execution::Interrupted { why: "the move home was lost with the bridge".into() }),
-            }
-        }
-        self.stats.sent += 1;
+        known: &LearningState,
+        query: BridgeQuery,
+        timeout: Duration,
+    ) -> Result<Exchange, BridgeRobotError> {
         let id = self.request_id()?;
-        // Named as running once the bridge is free to run it: while a stop holds the bridge, nothing runs.
-        self.wait_for_bridge(true)?;
-        if self.step.0 != self.episode {
-            self.step = (self.episode, 0);
-        }
-        self.step.1 = self.step.1.saturating_add(1);
-        self.desk.board().running(self.episode, self.step.1, state, skill);
-        match self.run(id, BridgeQuery::Execute { skill, previous: last, assembled: state })? {
-            Some((record, detail)) => {
-                if record.outcome == ExecOutcome::ProtectiveStop {
-                    self.stops.push((state, skill));
-                    // The bridge holds the stop from its answer on, until an operator acknowledges it.
-                    self.desk.board().waiting(Waiting::Acknowledge, Some((state, skill)));
-                    tracing::warn!(
-                        request = record.request_id,
-                        episode = self.episode,
-                        skill = %self.part_name(skill),
-                        assembled = %self.parts_text(state),
-                        %detail,
-                        "protective stop"
-                    );
-                }
-                // A result collected after a restart of the bridge is journalled already: the journal refuses the
-                // second record (before it did, this path wrote it again once the collect's acknowledgement had
-                // made the planner forget it).
-                let execution = self.journal_result(&record, &detail)?;
-                self.acknowledge(record.request_id)?;
-                Ok(execution)
-            }
-            None => {
-                self.stats.lost += 1;
-                let why = "the bridge was lost while the skill ran; the skill teaches nothing".to_string();
-                let record = Record::ExecutionEnded {
-                    request_id: RequestId(id),
-                    state,
-                    last,
-                    skill,
-                    outcome: ExecOutcome::ConnectionLost,
-                    detail: why.clone(),
-                };
-                // A result that reaches the outbox later is refused by the journal: this request ended as lost.
-                let _ = self.journal.borrow_mut().append(&record)?;
-                Ok(Execution::Interrupted { why })
-            }
-        }
+        let request = BridgeRequest::new(id, self.cell_fingerprint, self.motion_fingerprint, self.episode, query);
+        self.exchange(known, request, timeout)
     }
 }
 
 impl PhysicalTwin for BridgeRobot {
     type Stop = DaemonError;
 
-    fn operator_flags(&mut self) -> Result<Vec<FlagChange>, DaemonError> {
-        Ok(self.flags_due(None)?)
+    fn operator_flags(&mut self, known: &LearningState) -> Result<Vec<FlagChange>, DaemonError> {
+        Ok(self.flags_due(known, None)?)
+    }
+
+    fn supply_changes(&mut self, elapsed_s: f64) -> Result<Vec<SupplyChange>, DaemonError> {
+        Ok(self.supply_due(elapsed_s))
     }
 
     /// A skill the bridge lost is an interruption (it teaches nothing); a termination request, the bridge refusing
     /// this planner, a service or the journal failing stop the learning here.
-    fn execute(&mut self, state: AssemblyState, last: Option<PartId>, skill: PartId) -> Result<Execution, DaemonError> {
+    fn execute(
+        &mut self,
+        known: &LearningState,
+        state: AssemblyState,
+        last: Option<PartId>,
+        skill: PartId,
+    ) -> Result<Execution, DaemonError> {
         let replayed = replay_choice(&mut self.replay, state, last, skill);
         self.operators.pending.extend(replayed.flags);
+        self.supply.due.extend(replayed.supply);
         for past in replayed.diverged {
             tracing::warn!(request = past.request_id.0, "a journalled execution no longer matches the learning");
             self.stats.diverged += 1;
@@ -563,12 +398,12 @@ impl PhysicalTwin for BridgeRobot {
             self.stats.replayed += 1;
             return Ok(execution);
         }
-        if self.operators.flags.is_flagged(state, skill) {
+        if known.flags.is_flagged(state, skill) {
             // The agent chose before the flag reached it; the robot never runs a flagged pair.
             return Ok(Execution::Interrupted { why: "an operator flagged this skill here: not sent".into() });
         }
         let sent = Instant::now();
-        let execution = self.live(state, last, skill);
+        let execution = self.live(known, state, last, skill);
         let after = match &execution {
             Ok(Execution::Completed { .. }) => state.with(skill),
             _ => state,

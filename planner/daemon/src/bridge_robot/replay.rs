@@ -8,12 +8,13 @@
 
 use std::collections::{BTreeSet, VecDeque};
 
-use ipc_types::wire::PlannerPhase;
 use ipc_types::{AssemblyState, PartId};
+use ipc_wire::PlannerPhase;
 use planner::physical::Execution;
 
 use crate::journal::{Record, RequestId};
 use crate::operators::FlagChange;
+use planner::supply::SupplyChange;
 
 /// One execution the journal (or the bridge's outbox, at start-up) says happened, in the order it happened.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,6 +72,12 @@ pub enum Past {
     Execution(PastExecution),
     Flag(FlagChange),
     TwinEpisodeEnd(u64),
+    /// An operator's supply change; `while_held`: taken while the bridge held the next skill for its part, so the
+    /// learning took it after that skill's execution, which follows it in the journal.
+    Supply {
+        change: SupplyChange,
+        while_held: bool,
+    },
 }
 
 impl Past {
@@ -88,6 +95,9 @@ impl Past {
                 }
                 Record::Flag { .. } | Record::ScopedFlag { .. } => r.flag_change().map(|(c, _)| Past::Flag(c)),
                 Record::EpisodeEnd { phase: PlannerPhase::Twin, episode } => Some(Past::TwinEpisodeEnd(*episode)),
+                Record::SupplyChange { .. } => {
+                    r.supply_change().map(|(change, while_held)| Past::Supply { change, while_held })
+                }
                 _ => None,
             })
             .collect()
@@ -102,6 +112,9 @@ pub(super) struct Replayed {
     /// Flags journalled before that execution and not taken before this choice (an agent that did not ask): they
     /// apply after it, as they would have.
     pub(super) flags: Vec<FlagChange>,
+    /// Supply changes journalled before that execution and not taken before this choice (those taken while the
+    /// bridge held the skill for its part): they reach the learning as the execution returns, as they did.
+    pub(super) supply: Vec<SupplyChange>,
     /// Executions passed over on the way: the journal's robot did something else here, so the learning that chose
     /// them no longer exists (the cell changed). What was measured is still true: the caller puts it in the timing
     /// cache.
@@ -116,7 +129,7 @@ pub(super) fn replay_choice(
     last: Option<PartId>,
     skill: PartId,
 ) -> Replayed {
-    let mut replayed = Replayed { execution: None, flags: Vec::new(), diverged: Vec::new() };
+    let mut replayed = Replayed { execution: None, flags: Vec::new(), supply: Vec::new(), diverged: Vec::new() };
     while let Some(event) = replay.pop_front() {
         match event {
             Past::Execution(past) if (past.state, past.last, past.skill) == (state, last, skill) => {
@@ -125,6 +138,7 @@ pub(super) fn replay_choice(
             }
             Past::Execution(past) => replayed.diverged.push(past),
             Past::Flag(flag) => replayed.flags.push(flag),
+            Past::Supply { change, .. } => replayed.supply.push(change),
             Past::TwinEpisodeEnd(_) => {}
         }
     }
@@ -207,7 +221,7 @@ mod tests {
     fn the_journals_executions_are_read_in_order_with_what_each_taught_and_nothing_else() {
         let records = vec![
             Record::Evaluation {
-                query: ipc_types::wire::EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) },
+                query: ipc_wire::EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) },
                 outcome: ipc_types::Outcome::Success,
                 evidence: ipc_types::Evidence::none(),
                 sim_time_s: 1.0,
@@ -235,9 +249,11 @@ mod tests {
     #[test]
     fn a_replayed_choice_gets_the_journals_execution_and_the_flags_journalled_before_it() {
         let flag = FlagChange { state: AssemblyState(1), skill: PartId(2), set: true, exact_state: false };
+        let held = SupplyChange { part: PartId(0), eta_s: 0.0 };
         let mut replay = VecDeque::from([
             Past::TwinEpisodeEnd(1),
             Past::Flag(flag),
+            Past::Supply { change: held, while_held: true },
             Past::Execution(past(10, 0, None, 0, 4.0)),
             Past::Execution(past(11, 1, Some(0), 1, 5.0)),
         ]);
@@ -247,6 +263,7 @@ mod tests {
             Replayed {
                 execution: Some(Execution::Completed { duration_s: 4.0 }),
                 flags: vec![flag],
+                supply: vec![held],
                 diverged: Vec::new(),
             }
         );
@@ -271,11 +288,16 @@ mod tests {
         let replayed = replay_choice(&mut replay, AssemblyState(0), None, PartId(1));
         assert_eq!(
             replayed,
-            Replayed { execution: None, flags: Vec::new(), diverged: vec![past(13, 4, Some(2), 0, 6.0)] }
+            Replayed {
+                execution: None,
+                flags: Vec::new(),
+                supply: Vec::new(),
+                diverged: vec![past(13, 4, Some(2), 0, 6.0)]
+            }
         );
         assert!(replay.is_empty());
         let nothing = replay_choice(&mut replay, AssemblyState(0), None, PartId(1));
-        assert_eq!(nothing, Replayed { execution: None, flags: Vec::new(), diverged: Vec::new() });
+        assert_eq!(nothing, Replayed { execution: None, flags: Vec::new(), supply: Vec::new(), diverged: Vec::new() });
     }
 
     #[test]

@@ -7,7 +7,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use ipc_types::wire::{EvalQuery, PlannerPhase};
+use ipc_wire::{EvalQuery, PlannerPhase};
 use serde::Serialize;
 
 use super::{Header, JOURNAL_VERSION, JournalError, Record, RequestId, read_bytes, scan};
@@ -222,6 +222,8 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
             Record::EpisodeEnd { phase: PlannerPhase::Twin, .. } => counts.twin_episodes += 1,
             Record::EpisodeEnd { .. } => counts.physical_episodes += 1,
             Record::RequestBlock { .. } => counts.blocks += 1,
+            // Where the run's summary and the status show them; the verdict on the journal does not depend on them.
+            Record::SupplyChange { .. } => {}
             Record::RejectedSample { request_id, state, last, skill, seconds, reason } => {
                 counts.foreign += u64::from(beyond_parts(state.0, &[last.map(|p| p.0), Some(skill.0)]));
                 rejected.push(Rejection {

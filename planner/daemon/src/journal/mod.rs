@@ -179,7 +179,10 @@ impl Journal {
                         | Record::RejectedSample { .. }
                         | Record::UnclaimedResult { .. } => motions_same,
                         // Ids stay unique whatever else the cell's change dropped.
-                        Record::Flag { .. } | Record::ScopedFlag { .. } | Record::RequestBlock { .. } => true,
+                        Record::Flag { .. }
+                        | Record::ScopedFlag { .. }
+                        | Record::RequestBlock { .. }
+                        | Record::SupplyChange { .. } => true,
                         Record::EpisodeEnd { .. } => false,
                     };
                     if !keep {
@@ -342,8 +345,8 @@ impl Journal {
 
 #[cfg(test)]
 mod tests {
-    use ipc_types::wire::{EvalQuery, PlannerPhase};
     use ipc_types::{AssemblyState, Evidence, EvidenceKind, ExecOutcome, Outcome, PartId};
+    use ipc_wire::{EvalQuery, PlannerPhase};
     use planner::caches::Evaluated;
     use serde::{Deserialize, Serialize};
 

@@ -1,10 +1,11 @@
 //! What the journal holds: its header (which cell), and one record per evaluation result, timing sample, operator
 //! flag and episode boundary, in postcard; a record's meaning never changes without a new journal version.
 
-use ipc_types::wire::{EvalQuery, PlannerPhase};
 use ipc_types::{AssemblyState, Evidence, ExecOutcome, Outcome, PartId};
+use ipc_wire::{EvalQuery, PlannerPhase};
 use planner::caches::Evaluated;
 use planner::flags::FlagChange;
+use planner::supply::SupplyChange;
 use serde::{Deserialize, Serialize};
 
 use super::{JOURNAL_VERSION, MAGIC, evidence_v1};
@@ -125,6 +126,11 @@ pub enum Record {
         evidence: Evidence,
         sim_time_s: f64,
     },
+    /// An operator said part `part` is late, expected `eta_s` seconds from when the learning takes it (0: it
+    /// arrived), for the assembly in progress (or the next, between two). Journalled when the planner takes it: at
+    /// a choice, like a flag, or (`while_held`) while the bridge held the next skill for its part: the word reaches
+    /// the learning as that skill's execution returns (a replay puts it there).
+    SupplyChange { part: PartId, eta_s: f64, while_held: bool },
 }
 
 /// How many request ids one block holds: one life of a planner sends fewer (two per skill and one per collect);
@@ -154,6 +160,18 @@ impl Record {
             }
             Record::ScopedFlag { state, skill, set, exact_state, reason } => {
                 Some((FlagChange { state: *state, skill: *skill, set: *set, exact_state: *exact_state }, reason))
+            }
+            _ => None,
+        }
+    }
+}
+
+impl Record {
+    /// The operator's supply change, if this is one, and whether it was taken while the bridge held a skill.
+    pub fn supply_change(&self) -> Option<(SupplyChange, bool)> {
+        match self {
+            Record::SupplyChange { part, eta_s, while_held } => {
+                Some((SupplyChange { part: *part, eta_s: *eta_s }, *while_held))
             }
             _ => None,
         }

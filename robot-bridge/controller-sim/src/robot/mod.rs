@@ -601,8 +601,9 @@ mod tests {
         assert!(rec.iter().all(|x| x.outcome == RunOutcome::Completed));
         let first = rec[0].end - rec[0].start;
         let second = rec[1].end - rec[1].start;
-        assert!((first - model.expected(None, PartId(0))).abs() < 1e-9, "{first}");
-        assert!((second - model.expected(Some(PartId(0)), PartId(1))).abs() < 1e-9, "{second}");
+        // The model's time, measured to the controller clock's microsecond.
+        assert!((first - model.expected(None, PartId(0))).abs() < 1e-6, "{first}");
+        assert!((second - model.expected(Some(PartId(0)), PartId(1))).abs() < 1e-6, "{second}");
         assert_eq!(rec[1].start, 1000.0);
         // With noise, the sequence of durations is the model's sample sequence for the seed.
         let mut noisy = robot_with(&cell, 0.02, &[]);
@@ -831,6 +832,6 @@ mod tests {
         send(&mut r, &cell, 1, 2);
         r.advance_to(300.0);
         let rec = records(&r.drain_events());
-        assert!((rec[2].end - rec[2].start - model.expected(None, PartId(1))).abs() < 1e-9, "from home again");
+        assert!((rec[2].end - rec[2].start - model.expected(None, PartId(1))).abs() < 1e-6, "from home again");
     }
 }

@@ -9,11 +9,11 @@ use std::time::Duration;
 
 use anyhow::anyhow;
 use ipc_services::open;
-use ipc_types::wire::{
+use ipc_types::{AssemblyState, Cell};
+use ipc_wire::{
     BridgeAnswer, BridgeQuery, CellFingerprint, OperatorAnswer, OperatorQuery, PlannerPhase, ServiceNames,
     TransportStatus,
 };
-use ipc_types::{AssemblyState, Cell};
 use planner_daemon::PLAN_SEPARATOR;
 use planner_daemon::operators;
 use robot_bridge::daemon;
@@ -21,10 +21,12 @@ use serde_json::json;
 
 mod doctor;
 mod status;
+mod supply;
 
 pub use doctor::doctor;
 pub use status::status;
 use status::{names_of, processes, utc_text};
+pub use supply::supply;
 
 use super::{load_cell, part_list};
 use crate::Outcome;

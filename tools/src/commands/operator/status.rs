@@ -6,8 +6,8 @@ use std::time::Duration;
 
 use anyhow::anyhow;
 use ipc_services::open;
-use ipc_types::wire::{CellFingerprint, PlannerPhase, ServiceNames, Waiting};
 use ipc_types::{AssemblyState, Cell};
+use ipc_wire::{CellFingerprint, PlannerPhase, ServiceNames, Waiting};
 use planner_daemon::PLAN_SEPARATOR;
 use serde::Serialize;
 use serde_json::json;
@@ -26,6 +26,9 @@ struct StatusDoc {
     robot: Option<serde_json::Value>,
     last_plan_change: Option<serde_json::Value>,
     waiting_on_operator: Option<serde_json::Value>,
+    /// The parts not in their kits at the start of the assembly in progress, or whose arrival an operator changed
+    /// for it.
+    supply: Vec<serde_json::Value>,
     bridge: Option<serde_json::Value>,
 }
 
@@ -165,7 +168,7 @@ fn status_now(global: &Global, args: &OperatorArgs, cell: &Cell) -> Result<Statu
     });
     let last_plan_change = planner.filter(|s| s.plan_changed_unix_ms > 0).map(|s| {
         json!({"at": utc_text(s.plan_changed_unix_ms),
-               "why": ipc_types::wire::read_text(&s.plan_change_why, "plan_change_why").unwrap_or_default()})
+               "why": ipc_wire::read_text(&s.plan_change_why, "plan_change_why").unwrap_or_default()})
     });
     let waiting = planner.and_then(|s| Waiting::from_code(s.waiting)).unwrap_or(Waiting::Nothing);
     let waiting_on_operator = match (waiting, planner) {
@@ -196,6 +199,16 @@ fn status_now(global: &Global, args: &OperatorArgs, cell: &Cell) -> Result<Statu
             json!({"what": what, "command": Waiting::Acknowledge.command()})
         }),
     };
+    let supply = planner.map_or_else(Vec::new, |s| {
+        let bit = |mask: u64, i: usize| mask >> i & 1 == 1;
+        (0..cell.part_count().min(s.arrivals_s.len()))
+            .filter(|&i| s.arrivals_s[i] > 0.0 || bit(s.supply_changed, i))
+            .map(|i| {
+                json!({"part": cell.parts[i].name, "arrival_s": s.arrivals_s[i],
+                       "changed": bit(s.supply_changed, i), "arrived": bit(s.supply_arrived, i)})
+            })
+            .collect()
+    });
     let bridge_doc = bridge.map(|r| {
         json!({"state": r.state.name(), "fault": r.fault.map(|f| f.name()), "pending": r.pending,
                "executed": r.executed, "pid": r.pid})
@@ -207,6 +220,7 @@ fn status_now(global: &Global, args: &OperatorArgs, cell: &Cell) -> Result<Statu
         robot,
         last_plan_change,
         waiting_on_operator,
+        supply,
         bridge: bridge_doc,
     };
     if doc.processes.is_empty() && doc.planner.is_none() && doc.bridge.is_none() {
@@ -270,6 +284,15 @@ fn print_status(d: &StatusDoc) {
             }
         }
         None => println!("planner: no status (not running under this prefix, or another cell)"),
+    }
+    for s in &d.supply {
+        let said = match (s["changed"].as_bool(), s["arrived"].as_bool()) {
+            (Some(true), Some(true)) => "an operator said it arrived",
+            (Some(true), _) => "an operator said it is late",
+            _ => "the cell's available_at",
+        };
+        let at = s["arrival_s"].as_f64().unwrap_or(0.0);
+        println!("supply: {} in its kit {at:.1} s into the assembly ({said})", text(&s["part"]));
     }
     match &d.waiting_on_operator {
         Some(w) => println!("waiting on the operator: {}; give `{}`", text(&w["what"]), text(&w["command"])),

@@ -15,13 +15,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow};
-use controller_sim::TimingModel;
-use ipc_types::{AssemblyState, PartId};
-use planner::{CellKey, RunSeeds, Strategy};
+use planner::{RunSeeds, Strategy};
 use planner_daemon::{PHASE2_LOG, Phase2Line};
-use planner_experiment::{CONVERGED_TOLERANCE, Truth, converged_from, keyed_truth, regret_pct};
-use serde::Serialize;
-use twin_sim::Twin;
 
 use super::load_cell;
 use super::planner::PlannerSummary;

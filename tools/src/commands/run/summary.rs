@@ -1,7 +1,36 @@
 //! What `run` says at the end: the demonstrated order and why it fails, the learned plan and its time against the
 //! first episode's and the optimum, every limit and fault counted, in words or as one JSON document.
 
-use super::*;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::Context;
+use controller_sim::TimingModel;
+use ipc_types::{AssemblyState, PartId};
+use planner::CellKey;
+use planner_daemon::{PHASE2_LOG, Phase2Line};
+use planner_experiment::{CONVERGED_TOLERANCE, Truth, converged_from, keyed_truth, regret_pct};
+use serde::Serialize;
+use twin_sim::Twin;
+
+use super::{controller_seeds, internal};
+use crate::cli::RunArgs;
+use crate::commands::feasibility::tight::{FewestTight, fewest};
+use crate::commands::planner::PlannerSummary;
+use crate::exit::Failure;
+use crate::supervisor::Supervisor;
+
+/// One operator's supply change as an episode took it.
+#[derive(Debug, Serialize)]
+struct SupplyChangeKeys {
+    episode: u64,
+    part: String,
+    /// Seconds after the assembly's start on the planner's clock.
+    arrival_s: f64,
+    arrived: bool,
+    /// Skills the episode had done when it took the change.
+    after_steps: u32,
+}
 
 #[derive(Debug, Serialize)]
 pub(super) struct RunReport {
@@ -13,6 +42,12 @@ pub(super) struct RunReport {
     phase2: Phase2Keys,
     plan: Vec<String>,
     plan_expected_time_s: Option<f64>,
+    /// The parts whose skills the cell lets pass under its clearance margin (`[tolerances] allow_tight`), in plan
+    /// order where the plan has them.
+    allowed_tight: Vec<String>,
+    /// Without a complete plan under a clearance margin: the fewest tight skills that, allowed, give one (as
+    /// `feasibility` names them).
+    fewest_tight: Option<FewestTight>,
     /// The first physical episode's greedy plan and its time: the paper's comparison.
     first_plan: Vec<String>,
     first_plan_expected_time_s: Option<f64>,
@@ -35,6 +70,8 @@ pub(super) struct RunReport {
     plan_waited_s: Option<f64>,
     ignoring_arrivals_waited_s: Option<f64>,
     ignoring_arrivals_time_s: Option<f64>,
+    /// The operators' supply changes (`twinplan supply`) each episode took, in order.
+    supply_changes: Vec<SupplyChangeKeys>,
     flagged_pairs: usize,
     demonstrated: Demonstrated,
     infeasible_executed: u64,
@@ -175,6 +212,19 @@ pub(super) fn build_report(
             episodes: p2.map_or(summary.phase1.episodes, |p| p.phase1_episodes),
         },
         phase2: Phase2Keys { episodes: p2.map_or(0, |p| p.episodes), converged_episode: converged },
+        fewest_tight: (plan.is_empty() && cell.tolerances.clearance > 0.0)
+            .then(|| {
+                let limits = twin_sim::key_map::Limits::default();
+                let map = twin_sim::explore_by_keys(&twin, jobs, &limits, &|_, _| ());
+                fewest(&twin, &map, jobs, &limits)
+            })
+            .flatten(),
+        allowed_tight: {
+            let allowed = cell.tolerances.allow_tight;
+            let mut order: Vec<PartId> = plan.iter().copied().filter(|k| allowed.contains(*k)).collect();
+            order.extend(allowed.parts().filter(|k| !plan.contains(k)));
+            names(&order)
+        },
         plan: names(&plan),
         plan_expected_time_s: measured_plan_time,
         first_plan: names(&first_plan),
@@ -196,6 +246,18 @@ pub(super) fn build_report(
             .as_ref()
             .zip(ignoring_arrivals.as_ref())
             .map(|(t, p)| t.completion(&timing, &p.skills)),
+        supply_changes: lines
+            .iter()
+            .flat_map(|l| {
+                l.physical.supply_changes.iter().map(|c| SupplyChangeKeys {
+                    episode: l.episode,
+                    part: cell.parts.get(c.part.index()).map_or_else(|| "?".into(), |p| p.name.clone()),
+                    arrival_s: c.arrival_s,
+                    arrived: c.arrived,
+                    after_steps: c.after_steps,
+                })
+            })
+            .collect(),
         flagged_pairs: flags.len(),
         demonstrated,
         infeasible_executed: infeasible,
@@ -277,9 +339,31 @@ pub(super) fn text(r: &RunReport) -> String {
     );
     if r.plan.is_empty() && matches!(r.planner_end.as_str(), "no valid sequence" | "no complete plan") {
         out += "learned plan: none: no complete sequence (the twin found no order that assembles every part; \
-                `twinplan feasibility` names the skills that never succeed and why)\n";
+                `twinplan feasibility` names the skills that never succeed and why, and under a clearance margin \
+                the fewest tight skills that, allowed, would give one)\n";
     } else {
         out += &format!("learned plan: {}\n", r.plan.join(planner_daemon::PLAN_SEPARATOR));
+    }
+    if let Some(fewest) = &r.fewest_tight {
+        let names: Vec<String> = fewest.skills.iter().map(|s| format!("{:?}", s.skill)).collect();
+        let rooms: Vec<String> = fewest
+            .skills
+            .iter()
+            .map(|s| {
+                s.clearance_m.map_or(s.skill.clone(), |c| format!("{} ({:.2} mm at the closest)", s.skill, c * 1000.0))
+            })
+            .collect();
+        out += &format!(
+            "  the fewest tight skills to allow: {}; to accept them as they are: `allow_tight = [{}]` under [tolerances]\n",
+            rooms.join(", "),
+            names.join(", ")
+        );
+    }
+    if !r.allowed_tight.is_empty() {
+        out += &format!(
+            "  passing under the clearance margin, as the cell allows ([tolerances] allow_tight): {}\n",
+            r.allowed_tight.join(", ")
+        );
     }
     if let Some(t) = r.plan_expected_time_s {
         out += &format!("  expected {t:.2} s (measured)\n");
@@ -317,6 +401,13 @@ pub(super) fn text(r: &RunReport) -> String {
         out += &format!(
             "  waits {waited:.2} s per assembly for parts; the plan that ignores arrivals waits {blind_waited:.2} s \
              ({blind:.2} s in all)\n"
+        );
+    }
+    for c in &r.supply_changes {
+        let said = if c.arrived { "arrived" } else { "late" };
+        out += &format!(
+            "  episode {}: an operator said {} is {said}, in its kit {:.2} s into the assembly (after {} skills)\n",
+            c.episode, c.part, c.arrival_s, c.after_steps
         );
     }
     if r.empty_episodes > 0 {
@@ -367,6 +458,8 @@ mod tests {
             phase2: Phase2Keys { episodes: 5, converged_episode },
             plan: names(&["a", "b"]),
             plan_expected_time_s: Some(20.0),
+            allowed_tight: Vec::new(),
+            fewest_tight: None,
             first_plan: names(&["b", "a"]),
             first_plan_expected_time_s: Some(22.0),
             first_plan_true_time_s: Some(22.0),
@@ -380,6 +473,7 @@ mod tests {
             plan_waited_s: None,
             ignoring_arrivals_waited_s: None,
             ignoring_arrivals_time_s: None,
+            supply_changes: Vec::new(),
             flagged_pairs: 0,
             demonstrated: Demonstrated {
                 order: names(&["b", "a"]),

@@ -5,7 +5,7 @@
 
 use std::mem::{align_of, offset_of, size_of, size_of_val};
 
-use ipc_types::wire::{
+use ipc_wire::{
     BridgeReply, BridgeRequest, BridgeStatus, EvalRequest, EvalResult, FlagEntry, OperatorReply, OperatorRequest,
     PlannerStatus, SimAnnouncement, TimingSample, WireEvidence,
 };
@@ -30,11 +30,11 @@ macro_rules! layout {
 }
 
 fn layouts() -> Vec<Layout> {
-    use ipc_types::wire::{
+    use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
+    use ipc_wire::{
         BridgeInfo, BridgeQuery, BridgeReport, BridgeState, CellFingerprint, EvalQuery, MotionFingerprint,
         TransportStatus,
     };
-    use ipc_types::{AssemblyState, Evidence, Outcome, PartId};
     let request =
         EvalRequest::new(0, CellFingerprint(0), EvalQuery::Skill { state: AssemblyState::EMPTY, skill: PartId(0) });
     let result =
@@ -65,9 +65,9 @@ fn layouts() -> Vec<Layout> {
         previous: 0,
         reserved: [0; 6],
     };
-    let operator_request = OperatorRequest::new(0, CellFingerprint(0), &ipc_types::wire::OperatorQuery::ResetDone);
+    let operator_request = OperatorRequest::new(0, CellFingerprint(0), &ipc_wire::OperatorQuery::ResetDone);
     let operator_reply =
-        OperatorReply::new(&operator_request, CellFingerprint(0), ipc_types::wire::TransportStatus::Ok, true, "");
+        OperatorReply::new(&operator_request, CellFingerprint(0), ipc_wire::TransportStatus::Ok, true, "");
     vec![
         layout!(
             EvalRequest,
@@ -156,6 +156,9 @@ fn layouts() -> Vec<Layout> {
                 stopped_skill: 0,
                 reserved_live: [0; 3],
                 plan_change_why: [0; 96],
+                supply_changed: 0,
+                supply_arrived: 0,
+                arrivals_s: [0.0; 64],
             },
             [
                 (cell_fingerprint, "u64"),
@@ -181,6 +184,9 @@ fn layouts() -> Vec<Layout> {
                 (stopped_skill, "u8"),
                 (reserved_live, "u8[3]"),
                 (plan_change_why, "u8[96]"),
+                (supply_changed, "u64"),
+                (supply_arrived, "u64"),
+                (arrivals_s, "f64[64]"),
             ]
         ),
         layout!(
@@ -197,6 +203,7 @@ fn layouts() -> Vec<Layout> {
                 (skill, "u8"),
                 (previous, "u8"),
                 (reserved, "u8[5]"),
+                (part_arrival_s, "f64"),
             ]
         ),
         layout!(
@@ -222,6 +229,9 @@ fn layouts() -> Vec<Layout> {
                 (has_result, "u8"),
                 (bridge_state, "u8"),
                 (found, "u8"),
+                (waiting_for_part, "u8"),
+                (reserved, "u8[7]"),
+                (assembly_elapsed_s, "f64"),
                 (detail, "u8[160]"),
             ]
         ),
@@ -255,6 +265,7 @@ fn layouts() -> Vec<Layout> {
                 (exact_state, "u8"),
                 (reserved, "u8[1]"),
                 (reason, "u8[120]"),
+                (eta_s, "f64"),
             ]
         ),
         layout!(
@@ -323,7 +334,7 @@ fn render(layout: &Layout, type_name: &str) -> String {
 
 /// The `#[type_name]` written above `pub struct NAME` in the wire sources.
 fn declared_type_name(name: &str) -> String {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/wire");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     for entry in std::fs::read_dir(&dir).expect("wire sources") {
         let text = std::fs::read_to_string(entry.expect("entry").path()).expect("source");
         if let Some(at) = text.find(&format!("pub struct {name} {{")) {

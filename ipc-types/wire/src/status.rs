@@ -73,7 +73,7 @@ impl<'de> serde::Deserialize<'de> for PlannerPhase {
 }
 
 /// The longest plan the status carries: one skill per part.
-pub const MAX_PLAN: usize = crate::ids::MAX_PARTS;
+pub const MAX_PLAN: usize = ipc_types::ids::MAX_PARTS;
 
 /// A twin simulator says it serves `twinplan/<cell>/twin/<instance>/eval` for this cell.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
@@ -89,7 +89,8 @@ pub struct SimAnnouncement {
 
 /// The planner's view of the run, published with history 1 so a late subscriber sees the latest.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("twinplan.PlannerStatus.v2")]
+// v3 added the supply of the assembly in progress (`supply_changed`, `supply_arrived`, `arrivals_s`).
+#[type_name("twinplan.PlannerStatus.v3")]
 #[repr(C)]
 pub struct PlannerStatus {
     pub cell_fingerprint: CellFingerprint,
@@ -134,6 +135,15 @@ pub struct PlannerStatus {
     pub reserved_live: [u8; 3],
     /// Why the plan last changed, in words (text).
     pub plan_change_why: [u8; PLAN_CHANGE_WHY_LEN],
+    /// The parts (bits by part id) whose arrival an operator changed for the assembly in progress
+    /// (`twinplan supply late|arrived`).
+    pub supply_changed: u64,
+    /// Of those, the parts an operator said arrived.
+    pub supply_arrived: u64,
+    /// Each part's arrival in force for the assembly in progress, seconds after its start (the cell's
+    /// `available_at` unless changed; 0: there from the start); `MAX_PLAN` entries, the cell's part count of them
+    /// meaningful.
+    pub arrivals_s: [f64; MAX_PLAN],
 }
 
 /// Bytes of `PlannerStatus.plan_change_why`.
@@ -201,6 +211,9 @@ impl PlannerStatus {
             stopped_skill: super::NO_SKILL,
             reserved_live: [0; 3],
             plan_change_why: [0; PLAN_CHANGE_WHY_LEN],
+            supply_changed: 0,
+            supply_arrived: 0,
+            arrivals_s: [0.0; MAX_PLAN],
         }
     }
 }

@@ -1,5 +1,8 @@
 //! The messages that cross iceoryx2 services, and the names of those services.
 //!
+//! Only the processes that talk to each other use this crate: the daemons, the operator's commands and the report
+//! (which reads journalled queries); the cell model they describe is `ipc-types`'.
+//!
 //! Every message is a fixed-size `#[repr(C)]` value of plain integers, floats and byte arrays, with explicit
 //! reserved bytes where alignment would otherwise leave padding, and an explicit `#[type_name]`: so a process
 //! written in C, C++ or Python can serve or call the same service from `docs/wire.md` alone, which lists every
@@ -9,12 +12,15 @@
 //! Every request carries a request id and the fingerprint of the cell it is about; an answer for another cell is a
 //! transport status (`cell_mismatch`), never a result.
 
+use ipc_types::coded_enum;
+
 mod bridge;
 mod eval;
 mod fingerprints;
 mod names;
 mod operator;
 mod status;
+mod supply;
 mod text;
 
 pub use bridge::{
@@ -31,41 +37,17 @@ pub use operator::{
 pub use status::{MAX_PLAN, PLAN_CHANGE_WHY_LEN, PlannerPhase, PlannerStatus, SimAnnouncement, Waiting};
 pub use text::{read_text, write_text};
 
-/// Transport statuses: whether an answer carries a result at all. Never cached, never journalled as outcomes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum TransportStatus {
-    Ok,
-    /// The server loaded another cell (its fingerprint is in the answer).
-    CellMismatch,
-    /// The server cannot take the request now; ask again or elsewhere.
-    Busy,
-    /// The request did not validate (unknown code, id out of range, state bits beyond the part count).
-    Malformed,
-}
-
-impl TransportStatus {
-    pub fn code(self) -> u8 {
-        match self {
-            TransportStatus::Ok => 0,
-            TransportStatus::CellMismatch => 1,
-            TransportStatus::Busy => 2,
-            TransportStatus::Malformed => 3,
-        }
-    }
-
-    pub fn from_code(code: u8) -> Option<TransportStatus> {
-        [TransportStatus::Ok, TransportStatus::CellMismatch, TransportStatus::Busy, TransportStatus::Malformed]
-            .into_iter()
-            .find(|s| s.code() == code)
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            TransportStatus::Ok => "ok",
-            TransportStatus::CellMismatch => "cell_mismatch",
-            TransportStatus::Busy => "busy",
-            TransportStatus::Malformed => "malformed",
-        }
+coded_enum! {
+    /// Transport statuses: whether an answer carries a result at all. Never cached, never journalled as outcomes.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+    pub enum TransportStatus: u8 {
+        Ok = 0 as "ok",
+        /// The server loaded another cell (its fingerprint is in the answer).
+        CellMismatch = 1 as "cell_mismatch",
+        /// The server cannot take the request now; ask again or elsewhere.
+        Busy = 2 as "busy",
+        /// The request did not validate (unknown code, id out of range, state bits beyond the part count).
+        Malformed = 3 as "malformed",
     }
 }
 
@@ -86,4 +68,6 @@ pub enum WireError {
     NotText { field: &'static str },
     #[error("field {field}: {value} is not a finite number")]
     NotFinite { field: &'static str, value: f64 },
+    #[error("field {field}: {value} is negative (seconds from now, 0 or more)")]
+    Negative { field: &'static str, value: f64 },
 }

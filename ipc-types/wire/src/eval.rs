@@ -3,36 +3,22 @@
 use super::fingerprints::CellFingerprint;
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use ipc_types::coded_enum;
 
 use super::text::{read_text, write_text};
 use super::{TransportStatus, WireError};
-use crate::ids::{AssemblyState, MAX_PARTS, PartId};
-use crate::outcome::{Evidence, EvidenceKind, Outcome, PoseRecord};
+use ipc_types::ids::{AssemblyState, MAX_PARTS, PartId};
+use ipc_types::outcome::{Evidence, EvidenceKind, Outcome, PoseRecord};
 
 /// `previous` of a transit that starts at the robot's home pose.
 pub const NO_PREVIOUS: u8 = u8::MAX;
 
-/// What is evaluated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum EvalKind {
-    Skill,
-    Transit,
-}
-
-impl EvalKind {
-    pub fn code(self) -> u8 {
-        match self {
-            EvalKind::Skill => 0,
-            EvalKind::Transit => 1,
-        }
-    }
-
-    pub fn from_code(code: u8) -> Option<EvalKind> {
-        match code {
-            0 => Some(EvalKind::Skill),
-            1 => Some(EvalKind::Transit),
-            _ => None,
-        }
+coded_enum! {
+    /// What is evaluated.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+    pub enum EvalKind: u8 {
+        Skill = 0 as "skill",
+        Transit = 1 as "transit",
     }
 }
 

@@ -7,7 +7,7 @@ use std::fmt;
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
-use crate::cell::Cell;
+use ipc_types::cell::Cell;
 
 /// Names what can change a simulated outcome (`Cell::fingerprint`, truncated).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default, ZeroCopySend)]

@@ -7,11 +7,12 @@
 use super::fingerprints::CellFingerprint;
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use ipc_types::coded_enum;
 
 use super::eval::{NO_PREVIOUS, valid_part, valid_set, valid_state};
 use super::text::{read_text, write_text};
 use super::{TransportStatus, WireError};
-use crate::ids::{AssemblyState, MAX_PARTS, PartId};
+use ipc_types::ids::{AssemblyState, MAX_PARTS, PartId};
 
 /// Bytes of an operator's reason.
 pub const REASON_LEN: usize = 120;
@@ -20,52 +21,22 @@ pub const OPERATOR_DETAIL_LEN: usize = 160;
 /// Flags per `flag_list` answer; ask again from `offset` for more.
 pub const FLAGS_PER_REPLY: usize = 16;
 
-/// What an operator asks of the planner.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum OperatorCommand {
-    FlagFail,
-    FlagClear,
-    FlagList,
-    ResetDone,
-    Plan,
-}
-
-impl OperatorCommand {
-    pub const ALL: [OperatorCommand; 5] = [
-        OperatorCommand::FlagFail,
-        OperatorCommand::FlagClear,
-        OperatorCommand::FlagList,
-        OperatorCommand::ResetDone,
-        OperatorCommand::Plan,
-    ];
-
-    pub fn code(self) -> u8 {
-        match self {
-            OperatorCommand::FlagFail => 0,
-            OperatorCommand::FlagClear => 1,
-            OperatorCommand::FlagList => 2,
-            OperatorCommand::ResetDone => 3,
-            OperatorCommand::Plan => 4,
-        }
-    }
-
-    pub fn from_code(code: u8) -> Option<OperatorCommand> {
-        OperatorCommand::ALL.into_iter().find(|c| c.code() == code)
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            OperatorCommand::FlagFail => "flag_fail",
-            OperatorCommand::FlagClear => "flag_clear",
-            OperatorCommand::FlagList => "flag_list",
-            OperatorCommand::ResetDone => "reset_done",
-            OperatorCommand::Plan => "plan",
-        }
+coded_enum! {
+    /// What an operator asks of the planner.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum OperatorCommand: u8 {
+        FlagFail = 0 as "flag_fail",
+        FlagClear = 1 as "flag_clear",
+        FlagList = 2 as "flag_list",
+        ResetDone = 3 as "reset_done",
+        Plan = 4 as "plan",
+        SupplyLate = 5 as "supply_late",
+        SupplyArrived = 6 as "supply_arrived",
     }
 }
 
 /// An operator's request, decoded.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum OperatorQuery {
     /// `exact_state`: the flag covers `state` alone; else every state with the same key (the state masked by the
     /// skill's interaction set, as the twin answered it).
@@ -85,13 +56,23 @@ pub enum OperatorQuery {
     },
     ResetDone,
     Plan,
+    /// Part `part` is not in its kit: it is expected `eta_s` seconds (finite, 0 or more) from when the planner takes
+    /// the word, between two skills.
+    SupplyLate {
+        part: PartId,
+        eta_s: f64,
+    },
+    /// Part `part` is in its kit now.
+    SupplyArrived {
+        part: PartId,
+    },
 }
 
 /// Operator to planner.
 // v2: byte 30, reserved in v1, is `exact_state`; a v1 peer's zero there would have meant "exact" before flags were
-// keyed, so the name changes and iceoryx2 refuses the older peer instead.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("twinplan.OperatorRequest.v2")]
+// keyed, so the name changes and iceoryx2 refuses the older peer instead. v3 added `eta_s` (the supply commands).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("twinplan.OperatorRequest.v3")]
 #[repr(C)]
 pub struct OperatorRequest {
     pub request_id: u64,
@@ -108,6 +89,8 @@ pub struct OperatorRequest {
     pub exact_state: u8,
     pub reserved: [u8; 1],
     pub reason: [u8; REASON_LEN],
+    /// `supply_late`: seconds from now until the part is in its kit; else 0.
+    pub eta_s: f64,
 }
 
 impl OperatorRequest {
@@ -122,6 +105,7 @@ impl OperatorRequest {
             exact_state: 0,
             reserved: [0; 1],
             reason: [0; REASON_LEN],
+            eta_s: 0.0,
         };
         let (command, reason) = match query {
             OperatorQuery::FlagFail { state, skill, reason, exact_state } => {
@@ -141,6 +125,15 @@ impl OperatorRequest {
             }
             OperatorQuery::ResetDone => (OperatorCommand::ResetDone, ""),
             OperatorQuery::Plan => (OperatorCommand::Plan, ""),
+            OperatorQuery::SupplyLate { part, eta_s } => {
+                r.skill = part.0;
+                r.eta_s = *eta_s;
+                (OperatorCommand::SupplyLate, "")
+            }
+            OperatorQuery::SupplyArrived { part } => {
+                r.skill = part.0;
+                (OperatorCommand::SupplyArrived, "")
+            }
         };
         r.command = command.code();
         write_text(&mut r.reason, reason);
@@ -173,6 +166,19 @@ impl OperatorRequest {
             OperatorCommand::FlagList => OperatorQuery::FlagList { offset: self.offset },
             OperatorCommand::ResetDone => OperatorQuery::ResetDone,
             OperatorCommand::Plan => OperatorQuery::Plan,
+            OperatorCommand::SupplyLate => {
+                let eta_s = self.eta_s;
+                if !eta_s.is_finite() {
+                    return Err(WireError::NotFinite { field: "eta_s", value: eta_s });
+                }
+                if eta_s < 0.0 {
+                    return Err(WireError::Negative { field: "eta_s", value: eta_s });
+                }
+                OperatorQuery::SupplyLate { part: valid_part(self.skill, "part", parts)?, eta_s }
+            }
+            OperatorCommand::SupplyArrived => {
+                OperatorQuery::SupplyArrived { part: valid_part(self.skill, "part", parts)? }
+            }
         })
     }
 }
@@ -471,6 +477,21 @@ mod tests {
         let mut broken = OperatorReply::new(&list, CELL, TransportStatus::Ok, true, "").with_flags(&exact, 0);
         broken.flags[0].reason[0] = 0xff;
         assert_eq!(broken.decode(9), Err(WireError::NotText { field: "flags.reason" }));
+
+        let late = OperatorQuery::SupplyLate { part: PartId(2), eta_s: 40.0 };
+        assert_eq!(OperatorRequest::new(4, CELL, &late).decode(9), Ok(late.clone()));
+        let r = OperatorRequest::new(4, CELL, &late);
+        assert_eq!(
+            OperatorRequest { eta_s: -1.0, ..r }.decode(9),
+            Err(WireError::Negative { field: "eta_s", value: -1.0 })
+        );
+        assert!(matches!(
+            OperatorRequest { eta_s: f64::NAN, ..r }.decode(9),
+            Err(WireError::NotFinite { field: "eta_s", .. })
+        ));
+        assert_eq!(r.decode(2), Err(WireError::OutOfRange { field: "part", value: 2, parts: 2 }));
+        let arrived = OperatorQuery::SupplyArrived { part: PartId(8) };
+        assert_eq!(OperatorRequest::new(5, CELL, &arrived).decode(9), Ok(arrived));
 
         let plan = OperatorRequest::new(3, CELL, &OperatorQuery::Plan);
         let steps = [(PartId(0), Some(9.5)), (PartId(5), None)];

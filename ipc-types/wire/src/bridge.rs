@@ -7,13 +7,14 @@
 use super::fingerprints::{CellFingerprint, MotionFingerprint};
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use ipc_types::coded_enum;
 use serde::{Deserialize, Serialize};
 
 use super::eval::{NO_PREVIOUS, valid_part, valid_state};
 use super::text::{read_text, write_text};
 use super::{TransportStatus, WireError};
-use crate::execution::{ExecOutcome, ExecutionRecord};
-use crate::ids::{AssemblyState, PartId};
+use ipc_types::execution::{ExecOutcome, ExecutionRecord};
+use ipc_types::ids::{AssemblyState, PartId};
 
 /// `skill` of a home move, and of a request or reply that names no skill.
 pub const NO_SKILL: u8 = u8::MAX;
@@ -22,108 +23,30 @@ pub const NO_OUTCOME: u8 = u8::MAX;
 /// Bytes of `BridgeReply::detail`.
 pub const DETAIL_LEN: usize = 160;
 
-/// What a caller asks the bridge.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BridgeCommand {
-    Execute,
-    Home,
-    Acknowledge,
-    Collect,
-    ClearFault,
-}
-
-impl BridgeCommand {
-    pub const ALL: [BridgeCommand; 5] = [
-        BridgeCommand::Execute,
-        BridgeCommand::Home,
-        BridgeCommand::Acknowledge,
-        BridgeCommand::Collect,
-        BridgeCommand::ClearFault,
-    ];
-
-    /// The wire code (`docs/wire.md`).
-    pub fn code(self) -> u8 {
-        match self {
-            BridgeCommand::Execute => 0,
-            BridgeCommand::Home => 1,
-            BridgeCommand::Acknowledge => 2,
-            BridgeCommand::Collect => 3,
-            BridgeCommand::ClearFault => 4,
-        }
-    }
-
-    pub fn from_code(code: u8) -> Option<BridgeCommand> {
-        BridgeCommand::ALL.into_iter().find(|c| c.code() == code)
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            BridgeCommand::Execute => "execute",
-            BridgeCommand::Home => "home",
-            BridgeCommand::Acknowledge => "acknowledge",
-            BridgeCommand::Collect => "collect",
-            BridgeCommand::ClearFault => "clear_fault",
-        }
+coded_enum! {
+    /// What a caller asks the bridge.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum BridgeCommand: u8 {
+        Execute = 0 as "execute",
+        Home = 1 as "home",
+        Acknowledge = 2 as "acknowledge",
+        Collect = 3 as "collect",
+        ClearFault = 4 as "clear_fault",
     }
 }
 
-impl std::fmt::Display for BridgeCommand {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// Where the bridge stands with its controller.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BridgeState {
-    Disconnected,
-    Connecting,
-    Idle,
-    Executing,
-    /// A protective or emergency stop holds the bridge until an operator clears it.
-    Faulted,
-}
-
-impl BridgeState {
-    pub const ALL: [BridgeState; 5] = [
-        BridgeState::Disconnected,
-        BridgeState::Connecting,
-        BridgeState::Idle,
-        BridgeState::Executing,
-        BridgeState::Faulted,
-    ];
-
-    /// The wire code (`docs/wire.md`).
-    pub fn code(self) -> u8 {
-        match self {
-            BridgeState::Disconnected => 0,
-            BridgeState::Connecting => 1,
-            BridgeState::Idle => 2,
-            BridgeState::Executing => 3,
-            BridgeState::Faulted => 4,
-        }
-    }
-
-    pub fn from_code(code: u8) -> Option<BridgeState> {
-        BridgeState::ALL.into_iter().find(|s| s.code() == code)
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            BridgeState::Disconnected => "disconnected",
-            BridgeState::Connecting => "connecting",
-            BridgeState::Idle => "idle",
-            BridgeState::Executing => "executing",
-            BridgeState::Faulted => "faulted",
-        }
-    }
-}
-
-impl std::fmt::Display for BridgeState {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+coded_enum! {
+    /// Where the bridge stands with its controller.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum BridgeState: u8 {
+        Disconnected = 0 as "disconnected",
+        Connecting = 1 as "connecting",
+        Idle = 2 as "idle",
+        Executing = 3 as "executing",
+        /// A protective or emergency stop holds the bridge until an operator clears it.
+        Faulted = 4 as "faulted",
     }
 }
 
@@ -155,8 +78,9 @@ impl BridgeQuery {
 }
 
 /// Planner or operator to bridge: one command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("twinplan.BridgeRequest.v1")]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+// v2 added `part_arrival_s`.
+#[type_name("twinplan.BridgeRequest.v2")]
 #[repr(C)]
 pub struct BridgeRequest {
     pub request_id: u64,
@@ -177,6 +101,9 @@ pub struct BridgeRequest {
     /// For `execute`, the skill before it (`NO_PREVIOUS`: from home); else `NO_PREVIOUS`.
     pub previous: u8,
     pub reserved: [u8; 5],
+    /// For `execute`, when the skill's part is in its kit, seconds after the assembly's first skill was asked for
+    /// (0: there from the start); NaN: the bridge's own cell says (`available_at`).
+    pub part_arrival_s: f64,
 }
 
 impl BridgeRequest {
@@ -205,6 +132,7 @@ impl BridgeRequest {
             skill,
             previous,
             reserved: [0; 5],
+            part_arrival_s: f64::NAN,
         }
     }
 
@@ -214,6 +142,9 @@ impl BridgeRequest {
     pub fn decode(&self, parts: usize) -> Result<BridgeQuery, WireError> {
         let command = BridgeCommand::from_code(self.command)
             .ok_or(WireError::UnknownCode { field: "command", code: self.command })?;
+        if command == BridgeCommand::Execute {
+            self.part_arrival()?;
+        }
         Ok(match command {
             BridgeCommand::Execute => BridgeQuery::Execute {
                 skill: valid_part(self.skill, "skill", parts)?,
@@ -259,7 +190,8 @@ pub struct BridgeInfo {
 
 /// Bridge to caller: the answer to one `BridgeRequest`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("twinplan.BridgeReply.v1")]
+// v2 added `waiting_for_part`.
+#[type_name("twinplan.BridgeReply.v2")]
 #[repr(C)]
 pub struct BridgeReply {
     /// The request's id.
@@ -297,12 +229,17 @@ pub struct BridgeReply {
     pub bridge_state: u8,
     /// For acknowledge: 1 if the result was still in the outbox.
     pub found: u8,
+    /// With `busy` for an `execute`: its part (id) is not in its kit yet, nothing ran (send again); else `NO_SKILL`.
+    pub waiting_for_part: u8,
+    pub reserved: [u8; 7],
+    /// With `waiting_for_part`: seconds since the assembly's first skill, controller clock; else 0.
+    pub assembly_elapsed_s: f64,
     /// Why a skill failed or a request was refused.
     pub detail: [u8; DETAIL_LEN],
 }
 
 impl BridgeReply {
-    fn without_result(
+    pub(super) fn without_result(
         request: &BridgeRequest,
         status: TransportStatus,
         bridge: &BridgeInfo,
@@ -328,6 +265,9 @@ impl BridgeReply {
             has_result: 0,
             bridge_state: bridge.state.code(),
             found: 0,
+            waiting_for_part: NO_SKILL,
+            reserved: [0; 7],
+            assembly_elapsed_s: 0.0,
             detail: [0; DETAIL_LEN],
         };
         write_text(&mut reply.detail, detail);
@@ -388,7 +328,10 @@ impl BridgeReply {
         let found = flag(self.found, "found")?;
         let detail = read_text(&self.detail, "detail")?;
         let result = if status == TransportStatus::Ok && has_result { Some(self.record(parts)?) } else { None };
-        Ok(BridgeAnswer { status, result, pending: self.pending, state, found, detail })
+        let waiting_for = optional_part(self.waiting_for_part, "waiting_for_part", parts)?
+            .map(|part| finite(self.assembly_elapsed_s, "assembly_elapsed_s").map(|t| (part, t)))
+            .transpose()?;
+        Ok(BridgeAnswer { status, result, pending: self.pending, state, found, waiting_for, detail })
     }
 
     fn record(&self, parts: usize) -> Result<ExecutionRecord, WireError> {
@@ -424,6 +367,9 @@ pub struct BridgeAnswer {
     pub state: BridgeState,
     /// For acknowledge: the result was still there.
     pub found: bool,
+    /// `busy` because the skill's part is not in its kit yet (nothing ran): the part, and the seconds since the
+    /// assembly's first skill on the controller clock.
+    pub waiting_for: Option<(PartId, f64)>,
     pub detail: String,
 }
 
@@ -685,9 +631,16 @@ mod tests {
                 pending: 2,
                 state: BridgeState::Idle,
                 found: false,
+                waiting_for: None,
                 detail: String::new(),
             })
         );
+        let late = request.with_part_arrival(12.5);
+        assert_eq!(late.part_arrival(), Ok(Some(12.5)));
+        assert_eq!(request.part_arrival(), Ok(None), "NaN: as the bridge's cell says");
+        assert!(late.with_part_arrival(-1.0).decode(PARTS).is_err());
+        let waiting = BridgeReply::waiting_for_part(&late, PartId(2), 3.0, &bridge(), "20 s to go").decode(PARTS);
+        assert_eq!(waiting.map(|a| (a.status, a.waiting_for)), Ok((TransportStatus::Busy, Some((PartId(2), 3.0)))));
         assert_eq!((reply.request_id, reply.result_request_id, reply.bridge_pid), (17, 17, 1234));
 
         let home = BridgeRequest::new(18, CELL, MOTION, 6, BridgeQuery::Home);

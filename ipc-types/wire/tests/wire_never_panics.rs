@@ -12,14 +12,14 @@
 use std::fmt::Debug;
 
 use ipc_types::ids::MAX_PARTS;
-use ipc_types::wire::{
+use ipc_types::{AssemblyState, Evidence, EvidenceKind, ExecOutcome, ExecutionRecord, Outcome, PartId, PoseRecord};
+use ipc_wire::{
     BridgeAnswer, BridgeCommand, BridgeInfo, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState,
     BridgeStatus, CellFingerprint, DETAIL_LEN, EvalQuery, EvalRequest, EvalResult, FLAGS_PER_REPLY, FlagEntry,
     FlagNote, MotionFingerprint, NO_OUTCOME, NO_PREVIOUS, NO_SKILL, OPERATOR_DETAIL_LEN, OperatorAnswer,
     OperatorCommand, OperatorQuery, OperatorReply, OperatorRequest, PlanBound, REASON_LEN, SkillTiming, TimingSample,
     TransportStatus, WireError, WireEvidence, write_text,
 };
-use ipc_types::{AssemblyState, Evidence, EvidenceKind, ExecOutcome, ExecutionRecord, Outcome, PartId, PoseRecord};
 use proptest::prelude::*;
 
 // ---- The rules of docs/wire.md, written out again -------------------------------------------------------------
@@ -92,6 +92,19 @@ impl Oracle {
             self.broken.push(WireError::NotFinite { field, value });
             None
         }
+    }
+
+    /// A number of seconds that is NaN ("not said"), or finite and 0 or more.
+    fn seconds_or_nan(&mut self, field: &'static str, value: f64) -> Option<Option<f64>> {
+        if value.is_nan() {
+            return Some(None);
+        }
+        let value = self.finite(field, value)?;
+        if value < 0.0 {
+            self.broken.push(WireError::Negative { field, value });
+            return None;
+        }
+        Some(Some(value))
     }
 
     /// Every non-finite value of an array is a reason the decoder may give.
@@ -309,12 +322,12 @@ fn eval_result(parts: usize) -> impl Strategy<Value = EvalResult> {
 fn bridge_request(parts: usize) -> impl Strategy<Value = BridgeRequest> {
     (
         (any::<u64>(), any::<u64>(), any::<u64>(), any::<u64>(), state_bits(parts), any::<u64>()),
-        (code(5), id(parts), id(parts), any::<[u8; 5]>()),
+        (code(5), id(parts), id(parts), any::<[u8; 5]>(), number()),
     )
         .prop_map(
             |(
                 (request_id, cell_fingerprint, motion_fingerprint, episode, assembled, subject),
-                (command, skill, previous, reserved),
+                (command, skill, previous, reserved, part_arrival_s),
             )| BridgeRequest {
                 request_id,
                 cell_fingerprint: CellFingerprint(cell_fingerprint),
@@ -326,6 +339,7 @@ fn bridge_request(parts: usize) -> impl Strategy<Value = BridgeRequest> {
                 skill,
                 previous,
                 reserved,
+                part_arrival_s,
             },
         )
 }
@@ -337,7 +351,7 @@ fn bridge_reply(parts: usize) -> impl Strategy<Value = BridgeReply> {
         (any::<u32>(), any::<u32>()),
         // A result is read only with status ok and has_result 1: make that common.
         (prop_oneof![3 => Just(0u8), 1 => code(4)], code(8), code(5), id(parts), id(parts)),
-        (prop_oneof![3 => Just(1u8), 1 => code(2)], code(5), code(2)),
+        (prop_oneof![3 => Just(1u8), 1 => code(2)], code(5), code(2), id(parts), any::<[u8; 7]>(), number()),
         text_field::<DETAIL_LEN>(),
     )
         .prop_map(
@@ -346,7 +360,7 @@ fn bridge_reply(parts: usize) -> impl Strategy<Value = BridgeReply> {
                 (start_s, end_s, duration_s, final_pose),
                 (pending, bridge_pid),
                 (status, outcome, command, skill, previous),
-                (has_result, bridge_state, found),
+                (has_result, bridge_state, found, waiting_for_part, reserved, assembly_elapsed_s),
                 detail,
             )| BridgeReply {
                 request_id,
@@ -368,6 +382,9 @@ fn bridge_reply(parts: usize) -> impl Strategy<Value = BridgeReply> {
                 has_result,
                 bridge_state,
                 found,
+                waiting_for_part,
+                reserved,
+                assembly_elapsed_s,
                 detail,
             },
         )
@@ -425,10 +442,13 @@ fn bridge_status() -> impl Strategy<Value = BridgeStatus> {
 fn operator_request(parts: usize) -> impl Strategy<Value = OperatorRequest> {
     (
         (any::<u64>(), any::<u64>(), state_bits(parts), any::<u32>()),
-        (code(5), id(parts), code(2), any::<[u8; 1]>(), text_field::<REASON_LEN>()),
+        (code(7), id(parts), code(2), any::<[u8; 1]>(), text_field::<REASON_LEN>(), number()),
     )
         .prop_map(
-            |((request_id, cell_fingerprint, state, offset), (command, skill, exact_state, reserved, reason))| {
+            |(
+                (request_id, cell_fingerprint, state, offset),
+                (command, skill, exact_state, reserved, reason, eta_s),
+            )| {
                 OperatorRequest {
                     request_id,
                     cell_fingerprint: CellFingerprint(cell_fingerprint),
@@ -439,6 +459,7 @@ fn operator_request(parts: usize) -> impl Strategy<Value = OperatorRequest> {
                     exact_state,
                     reserved,
                     reason,
+                    eta_s,
                 }
             },
         )
@@ -596,11 +617,12 @@ fn expected_bridge_query(r: &BridgeRequest, parts: usize) -> Result<BridgeQuery,
     let value = match o.code("command", r.command, BridgeCommand::from_code) {
         None => None,
         Some(BridgeCommand::Execute) => {
+            let arrival = o.seconds_or_nan("part_arrival_s", r.part_arrival_s);
             let skill = o.part("skill", r.skill, parts);
             let previous = o.optional_part("previous", r.previous, parts);
             let assembled = o.state(r.assembled, parts);
-            match (skill, previous, assembled) {
-                (Some(skill), Some(previous), Some(assembled)) => {
+            match (skill, previous, assembled, arrival) {
+                (Some(skill), Some(previous), Some(assembled), Some(_)) => {
                     Some(BridgeQuery::Execute { skill, previous, assembled })
                 }
                 _ => None,
@@ -620,6 +642,11 @@ fn expected_bridge_answer(r: &BridgeReply, parts: usize) -> Result<BridgeAnswer,
     let state = o.code("bridge_state", r.bridge_state, BridgeState::from_code);
     let has_result = o.flag("has_result", r.has_result);
     let found = o.flag("found", r.found);
+    let waiting_for = match o.optional_part("waiting_for_part", r.waiting_for_part, parts) {
+        Some(Some(part)) => o.finite("assembly_elapsed_s", r.assembly_elapsed_s).map(|t| Some((part, t))),
+        Some(None) => Some(None),
+        None => None,
+    };
     let detail = o.text("detail", &r.detail);
     let result = if status == Some(TransportStatus::Ok) && has_result == Some(true) {
         let outcome = o.code("outcome", r.outcome, ExecOutcome::from_code);
@@ -654,6 +681,7 @@ fn expected_bridge_answer(r: &BridgeReply, parts: usize) -> Result<BridgeAnswer,
             pending: r.pending,
             state: state?,
             found: found?,
+            waiting_for: waiting_for?,
             detail: detail?,
         })
     })();
@@ -724,6 +752,21 @@ fn expected_operator_query(r: &OperatorRequest, parts: usize) -> Result<Operator
         Some(OperatorCommand::FlagList) => Some(OperatorQuery::FlagList { offset: r.offset }),
         Some(OperatorCommand::ResetDone) => Some(OperatorQuery::ResetDone),
         Some(OperatorCommand::Plan) => Some(OperatorQuery::Plan),
+        Some(OperatorCommand::SupplyLate) => {
+            let eta = o.seconds_or_nan("eta_s", r.eta_s);
+            let part = o.part("part", r.skill, parts);
+            match (eta, part) {
+                (Some(Some(eta_s)), Some(part)) => Some(OperatorQuery::SupplyLate { part, eta_s }),
+                (Some(None), _) => {
+                    o.broken.push(WireError::NotFinite { field: "eta_s", value: r.eta_s });
+                    None
+                }
+                _ => None,
+            }
+        }
+        Some(OperatorCommand::SupplyArrived) => {
+            o.part("part", r.skill, parts).map(|part| OperatorQuery::SupplyArrived { part })
+        }
     };
     o.verdict(value)
 }
@@ -954,6 +997,8 @@ fn operator_query(parts: usize) -> impl Strategy<Value = OperatorQuery> {
         any::<u32>().prop_map(|offset| OperatorQuery::FlagList { offset }),
         Just(OperatorQuery::ResetDone),
         Just(OperatorQuery::Plan),
+        (part_below(parts), 0.0..1e5f64).prop_map(|(part, eta_s)| OperatorQuery::SupplyLate { part, eta_s }),
+        part_below(parts).prop_map(|part| OperatorQuery::SupplyArrived { part }),
     ]
 }
 
@@ -1070,6 +1115,7 @@ proptest! {
             pending: info.pending,
             state: info.state,
             found: false,
+            waiting_for: None,
             detail: detail_then.clone(),
         };
         prop_assert_eq!(reply.decode(parts), Ok(answer.clone()));
@@ -1254,8 +1300,17 @@ fn the_named_refusals() {
 
     let plan = OperatorRequest::new(1, CellFingerprint(2), &OperatorQuery::Plan);
     assert_eq!(
-        OperatorRequest { command: 5, ..plan }.decode(PARTS),
-        Err(WireError::UnknownCode { field: "command", code: 5 })
+        OperatorRequest { command: 7, ..plan }.decode(PARTS),
+        Err(WireError::UnknownCode { field: "command", code: 7 })
+    );
+    let late = OperatorRequest::new(1, CellFingerprint(2), &OperatorQuery::SupplyLate { part: PartId(3), eta_s: 9.0 });
+    assert_eq!(
+        OperatorRequest { eta_s: f64::INFINITY, ..late }.decode(PARTS),
+        Err(WireError::NotFinite { field: "eta_s", value: f64::INFINITY })
+    );
+    assert_eq!(
+        OperatorRequest { eta_s: -0.5, ..late }.decode(PARTS),
+        Err(WireError::Negative { field: "eta_s", value: -0.5 })
     );
     let flag = OperatorRequest::new(
         1,

@@ -1,0 +1,207 @@
+//! `twinplan supply late|arrived` against a running process set: the word reaches the planner mid-run, is refused
+//! when it names no part or no time, is journalled before it is acknowledged, shows in `twinplan status`, re-plans
+//! the episode in progress with the part's new arrival (the bridge holds the part's skill until then), and a
+//! planner killed right after taking it replays it at the same point.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use planner_daemon::Phase2Line;
+use planner_daemon::journal::{self, Record};
+use twinplan_tests::ipc::IpcWorld;
+use twinplan_tests::process::{Daemon, kill, logged_pid};
+
+use crate::TWINPLAN;
+
+const LIMIT: Duration = Duration::from_secs(300);
+const ETA_S: f64 = 120.0;
+
+fn lines(data: &Path) -> Vec<Phase2Line> {
+    std::fs::read_to_string(data.join("phase2.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
+
+fn logs(data: &Path) -> String {
+    ["planner", "bridge"]
+        .iter()
+        .map(|role| {
+            let text = std::fs::read_to_string(data.join("logs").join(format!("{role}.log"))).unwrap_or_default();
+            let tail: Vec<&str> = text.lines().rev().take(20).collect();
+            format!("--- {role}\n{}\n", tail.into_iter().rev().collect::<Vec<_>>().join("\n"))
+        })
+        .collect()
+}
+
+#[test]
+fn a_part_said_late_mid_run_re_plans_that_episode_is_held_by_the_bridge_and_survives_a_planner_restart() {
+    let world = IpcWorld::new("supply-late");
+    let data = world.path("data");
+    let data_arg = data.display().to_string();
+    let args = ["run", "--episodes", "10", "--time-scale", "20", "--data", &data_arg, "--format", "json"];
+    let env = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let stdout = world.path("run.json");
+    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &stdout, &world.path("run.log"));
+    let deadline = Instant::now() + LIMIT;
+    while lines(&data).len() < 3 {
+        assert!(Instant::now() < deadline, "three episodes in time:\n{}\n{}", run.log(), logs(&data));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+
+    // Bad input is refused before anything is asked, naming the option.
+    for (bad, option) in [
+        (&["--part", "nosuch", "--eta", "5"][..], "--part"),
+        (&["--part", "pendulum", "--eta", "-3"][..], "--eta"),
+        (&["--part", "pendulum", "--eta", "NaN"][..], "--eta"),
+    ] {
+        let (code, _, err) = world.operator(TWINPLAN, &[&["supply", "late"][..], bad].concat());
+        assert_eq!(code, Some(2), "{bad:?}: {err}");
+        assert!(err.contains(option), "{bad:?} names {option}: {err}");
+    }
+
+    // The part the learned plan puts last: whatever step the planner is at, it is still to come.
+    let cell = ipc_types::cell::builtin::cranfield().unwrap().cell;
+    let plan = lines(&data).last().unwrap().plan.clone();
+    let late = *plan.last().unwrap();
+    let name = cell.parts[usize::from(late)].name.clone();
+    let (code, out, err) = world.operator(TWINPLAN, &["supply", "late", "--part", &name, "--eta", &ETA_S.to_string()]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    let answer: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!((answer["accepted"].as_bool(), answer["part"].as_str()), (Some(true), Some(name.as_str())), "{answer}");
+
+    // Acknowledged means journalled.
+    let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap();
+    let journalled: Vec<_> = records.iter().filter_map(Record::supply_change).collect();
+    assert_eq!(journalled.len(), 1, "{journalled:?}");
+    assert_eq!((journalled[0].0.part.0, journalled[0].0.eta_s), (late, ETA_S));
+
+    // The status shows the part's new arrival while the assembly waits for it.
+    let mut shown = None;
+    while shown.is_none() {
+        assert!(Instant::now() < deadline, "the status shows the change:\n{}", logs(&data));
+        let (_, out, _) = world.operator(TWINPLAN, &["status"]);
+        let status: serde_json::Value = serde_json::from_str(&out).unwrap_or_default();
+        shown = status["supply"]
+            .as_array()
+            .and_then(|all| all.iter().find(|s| s["part"] == name.as_str() && s["changed"] == true).cloned());
+    }
+    let shown = shown.unwrap();
+    assert!(shown["arrival_s"].as_f64().unwrap() >= ETA_S, "{shown}");
+    assert_eq!(shown["arrived"], false);
+
+    // Killed with the change taken and (most likely) its episode not done: the next life replays it.
+    let planner = logged_pid(&data.join("logs").join("planner.log"), "planner started").unwrap();
+    kill(planner);
+
+    let status = run.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
+    let text = std::fs::read_to_string(&stdout).unwrap_or_default();
+    assert!(status.success(), "{status:?}\n{text}\n{}\n{}", run.log(), logs(&data));
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert!(doc["role_restarts"].as_u64().unwrap() >= 1, "{doc}");
+    assert_eq!(doc["samples_recorded_twice"], 0, "{doc}");
+    let changes = doc["supply_changes"].as_array().unwrap();
+    assert_eq!(changes.len(), 1, "one change, taken once whatever the restart: {doc}");
+    assert_eq!((changes[0]["part"].as_str(), changes[0]["arrived"].as_bool()), (Some(name.as_str()), Some(false)));
+
+    // The episode that took it planned the rest with it: its time and waits are the part's new arrival's.
+    let episode = changes[0]["episode"].as_u64().unwrap();
+    let all = lines(&data);
+    let line = all.iter().find(|l| l.episode == episode).unwrap();
+    let taken = line.physical.supply_changes.first().unwrap_or_else(|| panic!("{:?}", line.physical));
+    let steps = &line.physical.steps;
+    assert!(line.physical.completed, "{:?}", line.physical);
+    let before: f64 = steps[..taken.after_steps as usize].iter().filter_map(|s| s.duration_s).sum();
+    assert!((taken.arrival_s - (before + ETA_S)).abs() < 1e-6, "{taken:?} after {before} s");
+    let (mut t, mut waited) = (0.0, 0.0);
+    for (i, s) in steps.iter().enumerate() {
+        let d = s.duration_s.unwrap();
+        if s.skill.0 == late && i >= taken.after_steps as usize {
+            waited += (taken.arrival_s - t).max(0.0);
+            t = t.max(taken.arrival_s);
+        }
+        t += d;
+    }
+    assert!(waited > 1.0, "the part waited for: {:?}", line.physical);
+    assert!((line.physical.waited_s - waited).abs() < 1e-6, "{} against {waited}", line.physical.waited_s);
+    assert!((line.physical.total_time_s - t).abs() < 1e-6, "{} against {t}", line.physical.total_time_s);
+    // Only that assembly: the cell's supply holds again in the next one.
+    assert!(all.iter().filter(|l| l.episode != episode).all(|l| l.physical.waited_s == 0.0));
+
+    // The bridge was told: it held the part's skill on the controller clock.
+    let bridge = std::fs::read_to_string(data.join("logs").join("bridge.log")).unwrap();
+    let held = bridge.lines().filter(|l| l.contains("waited for the part") && l.contains(name.as_str()));
+    assert!(held.count() >= 1, "{}", logs(&data));
+}
+
+/// The reference cell where the pendulum reaches its kit 400 s after an assembly starts.
+fn cell_with_a_very_late_pendulum(world: &IpcWorld) -> String {
+    let mut text = std::fs::read_to_string(twinplan_tests::cell("cranfield")).expect("the reference cell");
+    let line = "name = \"pendulum\"\n";
+    assert!(text.contains(line));
+    text = text.replacen(line, &format!("{line}available_at = 400.0\n"), 1);
+    let path = world.path("cell.toml");
+    std::fs::write(&path, text).expect("write");
+    path.display().to_string()
+}
+
+/// The controller-clock seconds each "waited for the part" line of the bridge's log gives for the pendulum.
+fn bridge_waits(data: &Path) -> Vec<f64> {
+    let bridge = std::fs::read_to_string(data.join("logs").join("bridge.log")).unwrap_or_default();
+    bridge
+        .lines()
+        .filter(|l| l.contains("waited for the part") && l.contains("pendulum"))
+        .filter_map(|l| {
+            let at = l.find("waited_s=")? + "waited_s=".len();
+            l[at..].split(|c: char| c != '.' && !c.is_ascii_digit()).next()?.parse().ok()
+        })
+        .collect()
+}
+
+#[test]
+fn a_part_said_arrived_while_the_bridge_holds_its_skill_is_run_at_once_and_only_that_assembly_is_changed() {
+    let world = IpcWorld::new("supply-arrived");
+    let cell = cell_with_a_very_late_pendulum(&world);
+    let data = world.path("data");
+    let data_arg = data.display().to_string();
+    let args =
+        ["run", "--cell", &cell, "--episodes", "2", "--time-scale", "20", "--data", &data_arg, "--format", "json"];
+    let env = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let stdout = world.path("run.json");
+    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &stdout, &world.path("run.log"));
+    let deadline = Instant::now() + LIMIT;
+    let planner_log = data.join("logs").join("planner.log");
+    while !std::fs::read_to_string(&planner_log).unwrap_or_default().contains("the bridge holds the skill") {
+        assert!(Instant::now() < deadline, "the bridge holds the pendulum:\n{}\n{}", run.log(), logs(&data));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let (code, out, err) = world.operator(TWINPLAN, &["--cell", &cell, "supply", "arrived", "--part", "pendulum"]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+
+    let status = run.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
+    let text = std::fs::read_to_string(&stdout).unwrap_or_default();
+    assert!(status.success(), "{status:?}\n{text}\n{}\n{}", run.log(), logs(&data));
+
+    // Taken while the bridge held the skill, and journalled so.
+    let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap();
+    let journalled: Vec<_> = records.iter().filter_map(Record::supply_change).collect();
+    assert_eq!(journalled.len(), 1, "{journalled:?}");
+    assert!(journalled[0].0.arrived() && journalled[0].1, "{journalled:?}");
+
+    // The bridge stopped holding the first assembly's pendulum when told, well before its 400 s (the skills before
+    // it take about 40 s); the second assembly's waited for the cell's arrival again.
+    let waits = bridge_waits(&data);
+    assert_eq!(waits.len(), 2, "{waits:?}\n{}", logs(&data));
+    assert!(waits[0] < 300.0 && waits[1] > 300.0, "{waits:?}");
+    let all = lines(&data);
+    assert_eq!(all.len(), 2);
+    let (first, second) = (&all[0].physical, &all[1].physical);
+    assert_eq!(first.supply_changes.len(), 1, "{first:?}");
+    assert!(first.supply_changes[0].arrived);
+    // Told while the skill was held, the episode counts the part there when the skill started.
+    assert_eq!(first.waited_s, 0.0, "{first:?}");
+    assert!(second.supply_changes.is_empty() && second.waited_s > 300.0, "{second:?}");
+}
