@@ -42,6 +42,8 @@ pub struct Observation {
     pub program_running: bool,
     pub protective_stopped: bool,
     pub emergency_stopped: bool,
+    /// The digital inputs (bit n = input n; UR: standard 0-7, configurable 8-15, tool 16-17).
+    pub inputs: u64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -88,4 +90,8 @@ pub trait Controller {
 
     /// An operator acknowledged the stop that holds the bridge: recover the controller and become idle.
     fn clear_fault(&mut self) -> Result<(), ControllerError>;
+
+    /// When digital input `input` last rose, controller clock, if it is high and the rise was seen (None: low, or
+    /// high since before the connection).
+    fn input_rose_at(&self, input: u8) -> Option<f64>;
 }

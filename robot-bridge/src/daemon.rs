@@ -72,6 +72,9 @@ impl From<ServeError> for BridgeDaemonError {
 pub struct StoredResult {
     pub record: ExecutionRecord,
     pub detail: String,
+    /// When the skill's part's presence input rose, seconds after the assembly's first skill (None: no input).
+    #[serde(default)]
+    pub part_arrived_s: Option<f64>,
 }
 
 /// Reconnection waits grow to this.
@@ -90,6 +93,8 @@ pub struct Bridge<C: Controller> {
     /// `available_at`; a request may say otherwise), and that moment on the controller clock with the request that
     /// was the first skill.
     arrivals: Vec<f64>,
+    /// Each part's `present_input`: the controller's digital input that is high while the part is in its kit.
+    inputs: Vec<Option<u8>>,
     assembly_start: Option<(u64, f64)>,
     /// The request held for its part, and when its hold began on the controller clock.
     held: Option<(u64, f64)>,
@@ -110,6 +115,7 @@ impl<C: Controller> Bridge<C> {
             parts: cell.part_count(),
             part_names: cell.parts.iter().map(|p| p.name.clone()).collect(),
             arrivals: cell.parts.iter().map(|p| p.available_at).collect(),
+            inputs: cell.parts.iter().map(|p| p.present_input).collect(),
             assembly_start: None,
             held: None,
             executed: 0,
@@ -209,7 +215,8 @@ impl<C: Controller> Bridge<C> {
             BridgeQuery::Collect => match self.outbox.pending::<StoredResult>() {
                 Ok(pending) => match pending.first() {
                     Some((_, stored)) => {
-                        (BridgeReply::result(request, &stored.record, &self.info(), &stored.detail), None)
+                        let reply = BridgeReply::result(request, &stored.record, &self.info(), &stored.detail);
+                        (reply.with_part_arrived(stored.part_arrived_s), None)
                     }
                     None => (BridgeReply::nothing_to_collect(request, &self.info()), None),
                 },
@@ -227,31 +234,33 @@ impl<C: Controller> Bridge<C> {
 
     /// Holds the skill of `part` until the part is in its kit: its arrival (the request's, else the cell's
     /// `available_at`) after the assembly's first skill was asked for, on the controller clock (so that a simulated
-    /// controller's time scale holds for the wait as for the motions). The program is sent only then, so its
-    /// measured time, from its start edge to its stop edge, never includes the wait: the timing model learns the
-    /// skill, the planner adds the waits. A controller that cannot be observed is not waited for (the motion then
-    /// says what is wrong with it).
+    /// controller's time scale holds for the wait as for the motions); for a part with a `present_input`, until
+    /// that digital input is high, whatever the expected arrival, and the arrival measured is when it rose. The
+    /// program is sent only then, so its measured time, from its start edge to its stop edge, never includes the
+    /// wait: the timing model learns the skill, the planner adds the waits. A controller that cannot be observed is
+    /// not waited for (the motion then says what is wrong with it).
     ///
     /// The hold lasts at most [`HOLD_SLICE`] of wall time per request: a part still missing then is answered
     /// `busy` with the part (and the assembly's time so far), so that the planner, which sends the request again at
     /// once, can take what its operators say meanwhile (the part arrived, or is later still).
     fn wait_for_part(&mut self, part: PartId, arrival: Option<f64>, assembled: AssemblyState, request: u64) -> Held {
         let arrival = arrival.unwrap_or_else(|| self.arrivals.get(part.index()).copied().unwrap_or(0.0));
-        if arrival <= 0.0 {
+        let signal = self.inputs.get(part.index()).copied().flatten();
+        if arrival <= 0.0 && signal.is_none() {
             // Nothing to wait for, nothing read: a first skill's start edge starts the assembly (`run`).
-            return Held::Arrived;
+            return Held::Arrived { measured: None };
         }
         if self.first_of_an_assembly(assembled, request) || self.assembly_start.is_none() {
             self.assembly_start = self.controller.observe().ok().map(|o| (request, o.t));
         }
-        let Some((_, start)) = self.assembly_start else { return Held::Arrived };
+        let Some((_, start)) = self.assembly_start else { return Held::Arrived { measured: None } };
         let slice = Instant::now() + HOLD_SLICE;
         loop {
-            let now = match self.controller.observe() {
-                Ok(o) => o.t,
+            let (now, inputs) = match self.controller.observe() {
+                Ok(o) => (o.t, o.inputs),
                 Err(e) => {
                     tracing::warn!(request, error = %e, "cannot read the controller clock: not waiting for the part");
-                    return Held::Arrived;
+                    return Held::Arrived { measured: None };
                 }
             };
             let first = match self.held {
@@ -261,16 +270,25 @@ impl<C: Controller> Bridge<C> {
                     now
                 }
             };
-            if now >= start + arrival {
+            let there = match signal {
+                Some(input) => inputs >> input & 1 == 1,
+                None => now >= start + arrival,
+            };
+            if there {
                 self.held = None;
+                let name = self.part_names.get(part.index()).map_or("?", String::as_str);
                 if now > first {
-                    let name = self.part_names.get(part.index()).map_or("?", String::as_str);
                     tracing::info!(request, part = %name, waited_s = now - first, "waited for the part to arrive");
                 }
-                return Held::Arrived;
+                let measured = signal.map(|input| {
+                    let rose = self.controller.input_rose_at(input).map_or(0.0, |t| (t - start).max(0.0));
+                    tracing::info!(request, part = %name, input, arrived_s = rose, "the part's input rose");
+                    rose
+                });
+                return Held::Arrived { measured };
             }
             if Instant::now() >= slice {
-                return Held::Missing { elapsed_s: now - start, left_s: start + arrival - now };
+                return Held::Missing { elapsed_s: now - start, left_s: (start + arrival - now).max(0.0), signal };
             }
             std::thread::sleep(Duration::from_millis(5));
         }
@@ -296,7 +314,8 @@ impl<C: Controller> Bridge<C> {
         match self.outbox.get::<StoredResult>(request.request_id) {
             // Asked again (the caller timed out or restarted): the answer it missed, never a second run.
             Ok(Some(stored)) => {
-                return (BridgeReply::result(request, &stored.record, &self.info(), &stored.detail), None);
+                let reply = BridgeReply::result(request, &stored.record, &self.info(), &stored.detail);
+                return (reply.with_part_arrived(stored.part_arrived_s), None);
             }
             Ok(None) => {}
             Err(e) => return (self.busy(request, &e.to_string()), None),
@@ -306,13 +325,20 @@ impl<C: Controller> Bridge<C> {
             report.state = ipc_wire::BridgeState::Executing;
             report.sequence += 1;
         }
+        let mut part_arrived_s = None;
         if let Some(k) = skill {
             // Validated with the request (`decode`).
             let arrival = request.part_arrival().ok().flatten();
-            if let Held::Missing { elapsed_s, left_s } = self.wait_for_part(k, arrival, assembled, request.request_id) {
-                let name = self.part_names.get(k.index()).map_or("?", String::as_str);
-                let detail = format!("part {name} is not in its kit: {left_s:.1} s to go on the controller clock");
-                return (BridgeReply::waiting_for_part(request, k, elapsed_s, &self.info(), &detail), None);
+            match self.wait_for_part(k, arrival, assembled, request.request_id) {
+                Held::Missing { elapsed_s, left_s, signal } => {
+                    let name = self.part_names.get(k.index()).map_or("?", String::as_str);
+                    let detail = match signal {
+                        Some(input) => format!("part {name} is not in its kit: its input {input} is low"),
+                        None => format!("part {name} is not in its kit: {left_s:.1} s to go on the controller clock"),
+                    };
+                    return (BridgeReply::waiting_for_part(request, k, elapsed_s, &self.info(), &detail), None);
+                }
+                Held::Arrived { measured } => part_arrived_s = measured,
             }
         }
         let execution: Execution = match self.controller.execute(motion, request.request_id) {
@@ -336,7 +362,7 @@ impl<C: Controller> Bridge<C> {
             duration_s: execution.duration_s(),
             final_pose: execution.final_pose.as_ref().map_or([0.0; 6], ur_pose),
         };
-        let stored = StoredResult { record, detail: execution.detail };
+        let stored = StoredResult { record, detail: execution.detail, part_arrived_s };
         if let Err(e) = self.outbox.put(request.request_id, &stored) {
             // The run happened and cost a real assembly: the result still goes out (the planner journals it with
             // its own fsync), but without the outbox's second copy. Say so loudly.
@@ -352,7 +378,8 @@ impl<C: Controller> Bridge<C> {
             ipc_services::test_hooks::exit_as_killed("the bridge, with a result stored and not yet answered");
         }
         let sample = TimingSample::from_record(self.cell_fingerprint, self.motion_fingerprint, &stored.record);
-        (BridgeReply::result(request, &stored.record, &self.info(), &stored.detail), sample)
+        let reply = BridgeReply::result(request, &stored.record, &self.info(), &stored.detail);
+        (reply.with_part_arrived(stored.part_arrived_s), sample)
     }
 }
 
@@ -361,12 +388,11 @@ const HOLD_SLICE: Duration = Duration::from_millis(100);
 
 /// Whether a skill's part is there.
 enum Held {
-    Arrived,
-    /// Not yet: the assembly's time so far and how long the part still is away, controller clock.
-    Missing {
-        elapsed_s: f64,
-        left_s: f64,
-    },
+    /// There: with a presence input, when it rose (seconds after the assembly's start, 0 if before).
+    Arrived { measured: Option<f64> },
+    /// Not yet: the assembly's time so far and how long the part still is expected away, controller clock, and
+    /// the input that says when it is there.
+    Missing { elapsed_s: f64, left_s: f64, signal: Option<u8> },
 }
 
 /// Why the serving loop ended.

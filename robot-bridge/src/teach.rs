@@ -346,6 +346,7 @@ mod tests {
             program_running: false,
             protective_stopped: false,
             emergency_stopped: false,
+            inputs: 0,
         }
     }
 

@@ -161,7 +161,9 @@ fn a_result_in_the_outbox_this_planner_did_not_send_is_journalled_unclaimed() {
         final_pose: [0.0; 6],
     };
     let outbox = robot_bridge::outbox::Outbox::open(&data.join("outbox")).unwrap();
-    outbox.put(foreign, &robot_bridge::daemon::StoredResult { record, detail: String::new() }).unwrap();
+    outbox
+        .put(foreign, &robot_bridge::daemon::StoredResult { record, detail: String::new(), part_arrived_s: None })
+        .unwrap();
     let doc = run_simulated(&world, "second", &data, "2", &[]);
     assert_eq!(doc["samples_rejected"], 1, "{doc:#}");
     assert_eq!(outbox.count().unwrap(), 0, "acknowledged");

@@ -205,3 +205,101 @@ fn a_part_said_arrived_while_the_bridge_holds_its_skill_is_run_at_once_and_only_
     assert_eq!(first.waited_s, 0.0, "{first:?}");
     assert!(second.supply_changes.is_empty() && second.waited_s > 300.0, "{second:?}");
 }
+
+/// The reference cell with the pendulum's kit signalled on the controller's digital input 2.
+fn cell_with_a_signalled_pendulum(world: &IpcWorld) -> String {
+    let mut text = std::fs::read_to_string(twinplan_tests::cell("cranfield")).expect("the reference cell");
+    let line = "name = \"pendulum\"\n";
+    assert!(text.contains(line));
+    text = text.replacen(line, &format!("{line}present_input = 2\n"), 1);
+    let path = world.path("cell.toml");
+    std::fs::write(&path, text).expect("write");
+    path.display().to_string()
+}
+
+/// The simulated controller's pendulum arrivals in assemblies 1..=n under `arrivals` (assembly 0 is before the
+/// first move home), as `controller-sim` draws them.
+fn simulated_arrivals(cell: &str, arrivals: controller_sim::Arrivals, n: usize) -> Vec<f64> {
+    let text = std::fs::read_to_string(cell).expect("the cell");
+    let loaded = ipc_types::cell::parse(&text, Path::new(cell), &ipc_types::cell::Embedded(&[])).expect("it loads");
+    let mut kits = controller_sim::Kits::new(&loaded.cell, arrivals);
+    (1..=n)
+        .map(|i| {
+            kits.new_cycle(i as f64 * 1e4);
+            kits.cycle().1[0].1
+        })
+        .collect()
+}
+
+#[test]
+fn a_part_with_a_presence_input_is_held_until_the_controller_raises_it_and_its_measured_arrival_is_journalled() {
+    const EPISODES: usize = 3;
+    let world = IpcWorld::new("supply-input");
+    let cell = cell_with_a_signalled_pendulum(&world);
+    // The planner expects the pendulum from the start (no available_at); the simulated supply brings it late in
+    // every assembly, by an exponential delay. A seed whose draws include a pendulum far later than the skills
+    // before it take (about 40 s) and none so late that the run takes long.
+    let random = |seed| controller_sim::Arrivals::Random { seed, late_probability: 1.0, late_mean_s: 60.0 };
+    let (seed, expected) = (1..1000)
+        .map(|seed| (seed, simulated_arrivals(&cell, random(seed), EPISODES)))
+        .find(|(_, a)| a.iter().any(|t| *t > 80.0) && a.iter().all(|t| *t < 160.0))
+        .expect("a seed among a thousand");
+    let data = world.path("data");
+    let data_arg = data.display().to_string();
+    let seed_arg = seed.to_string();
+    let episodes = EPISODES.to_string();
+    let args = [
+        "run",
+        "--cell",
+        &cell,
+        "--episodes",
+        &episodes,
+        "--time-scale",
+        "20",
+        "--data",
+        &data_arg,
+        "--format",
+        "json",
+        "--arrivals",
+        "random",
+        "--arrival-seed",
+        &seed_arg,
+        "--late-probability",
+        "1",
+        "--late-mean",
+        "60",
+    ];
+    let env = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let stdout = world.path("run.json");
+    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &stdout, &world.path("run.log"));
+    let status = run.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
+    let text = std::fs::read_to_string(&stdout).unwrap_or_default();
+    assert!(status.success(), "{status:?}\n{text}\n{}\n{}", run.log(), logs(&data));
+
+    // One measured arrival per assembly, journalled, each the controller's: the input rose at the drawn arrival
+    // after the move home, which the bridge counts from the assembly's first skill a little later (the planner's
+    // turn between the two, at 20 times wall time), and reads within an RTDE sample. Had the bridge not waited for
+    // the input, the rise would be unseen and the arrival 0.
+    let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap();
+    let measured: Vec<f64> = records.iter().filter_map(Record::part_arrival).map(|(_, t)| t).collect();
+    assert_eq!(measured.len(), EPISODES, "{measured:?}\n{}", logs(&data));
+    for (m, e) in measured.iter().zip(&expected) {
+        assert!(*m <= e + 0.5 && *m >= e - 8.0, "measured {measured:?} against the controller's {expected:?}");
+    }
+    assert!(records.iter().filter_map(Record::part_arrival).all(|(p, _)| p.index() == 6), "the pendulum's");
+
+    // The bridge held the pendulum's skill in the assembly whose pendulum came late, and said why.
+    let late = expected.iter().filter(|t| **t > 80.0).count();
+    assert!(bridge_waits(&data).len() >= late, "{:?} against {expected:?}\n{}", bridge_waits(&data), logs(&data));
+    let planner = std::fs::read_to_string(data.join("logs").join("planner.log")).unwrap_or_default();
+    assert!(planner.contains("its input 2 is low"), "{}", logs(&data));
+
+    // The summary lists them as the journal holds them.
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let listed = &doc["measured_arrivals"];
+    assert_eq!(listed.as_array().map(Vec::len), Some(1), "{doc}");
+    assert_eq!(listed[0]["part"], "pendulum");
+    let listed: Vec<f64> = listed[0]["arrival_s"].as_array().unwrap().iter().filter_map(|v| v.as_f64()).collect();
+    assert_eq!(listed, measured);
+}

@@ -364,6 +364,20 @@ pub struct RunArgs {
     /// The data folder (journal, outbox, logs); default: a new `twinplan-run-PID` folder here.
     #[arg(long, env = "TWINPLAN_DATA")]
     pub data: Option<PathBuf>,
+    /// For the simulated controller: when a part's presence input (`present_input`) rises: `fixed` (the cell's available_at after each move home)
+    /// or `random` (that, each part of each assembly late with --late-probability by an exponential delay of mean
+    /// --late-mean seconds, drawn from --arrival-seed).
+    #[arg(long, value_enum, default_value_t = ArrivalsName::Fixed)]
+    pub arrivals: ArrivalsName,
+    /// The seed of `--arrivals random`.
+    #[arg(long, default_value_t = 1)]
+    pub arrival_seed: u64,
+    /// With `--arrivals random`: the probability that a part is late in an assembly.
+    #[arg(long, default_value_t = 0.3)]
+    pub late_probability: f64,
+    /// With `--arrivals random`: a late part's mean delay, seconds (exponentially distributed).
+    #[arg(long, default_value_t = 30.0)]
+    pub late_mean: f64,
     /// A fault for the simulated controller to inject (repeatable; `twinplan controller-sim --help` lists them).
     #[arg(long, value_name = "FAULT")]
     pub fault: Vec<String>,
@@ -533,6 +547,17 @@ impl std::error::Error for RobotError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         Some(&self.0)
     }
+}
+
+/// When the simulated controller raises a part's `present_input`, counted from the move home that starts each
+/// assembly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ArrivalsName {
+    /// At the cell's `available_at`.
+    Fixed,
+    /// At `available_at`, each part of each assembly late with --late-probability by an exponential delay of mean
+    /// --late-mean seconds, drawn from --arrival-seed.
+    Random,
 }
 
 /// A learning strategy as the command line names it; the learning's own is `planner::Strategy`.
@@ -762,6 +787,20 @@ pub struct ControllerSimArgs {
     /// simulator's robot is the one of `experiment`'s run 0.
     #[arg(long)]
     pub noise_seed: Option<u64>,
+    /// When a part's presence input (`present_input`) rises: `fixed` (the cell's available_at after each move home)
+    /// or `random` (that, each part of each assembly late with --late-probability by an exponential delay of mean
+    /// --late-mean seconds, drawn from --arrival-seed).
+    #[arg(long, value_enum, default_value_t = ArrivalsName::Fixed)]
+    pub arrivals: ArrivalsName,
+    /// The seed of `--arrivals random`.
+    #[arg(long, default_value_t = 1)]
+    pub arrival_seed: u64,
+    /// With `--arrivals random`: the probability that a part is late in an assembly.
+    #[arg(long, default_value_t = 0.3)]
+    pub late_probability: f64,
+    /// With `--arrivals random`: a late part's mean delay, seconds (exponentially distributed).
+    #[arg(long, default_value_t = 30.0)]
+    pub late_mean: f64,
     /// iceoryx2's root folder of the process set: the simulator holds a node under --ipc-prefix there, so that
     /// `twinplan status` lists it with its pid.
     #[arg(long, env = "TWINPLAN_IPC_ROOT")]

@@ -10,7 +10,9 @@ use std::path::PathBuf;
 
 use anyhow::anyhow;
 
-use crate::cli::{BridgeArgs, Command, ControllerSimArgs, Format, Global, PlannerArgs, Reset, SimArgs, StrategyName};
+use crate::cli::{
+    ArrivalsName, BridgeArgs, Command, ControllerSimArgs, Format, Global, PlannerArgs, Reset, SimArgs, StrategyName,
+};
 
 /// A value as the command line takes it: one word per occurrence of its flag (none for an absent `Option`, one
 /// per element of a repeatable option).
@@ -49,7 +51,7 @@ macro_rules! value_enum_words {
     )*};
 }
 
-value_enum_words!(StrategyName, Reset, Format);
+value_enum_words!(StrategyName, Reset, Format, ArrivalsName);
 
 impl<T: Words> Words for Option<T> {
     fn words(&self) -> anyhow::Result<Vec<OsString>> {
@@ -190,6 +192,10 @@ role! {
         noise_seed: Option<u64>,
         log: Option<PathBuf>,
         fault: Vec<String>,
+        arrivals: ArrivalsName,
+        arrival_seed: u64,
+        late_probability: f64,
+        late_mean: f64,
     }
 }
 

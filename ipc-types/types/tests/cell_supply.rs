@@ -1,5 +1,7 @@
 //! A part's `available_at`: optional, 0 when absent; any value that is not a finite, non-negative number of
-//! seconds is refused, pointed at its file, line and field; and it changes neither fingerprint.
+//! seconds is refused, pointed at its file, line and field; and it changes neither fingerprint. A part's
+//! `present_input`: optional, one of the controller's digital inputs 0-17, no two parts on one, in neither
+//! fingerprint.
 
 use std::path::Path;
 
@@ -12,12 +14,64 @@ const PART: &str = "pendulum";
 
 /// The reference cell with `available_at = value` right after the pendulum's name, and that line's number.
 fn with_arrival(value: &str) -> (String, usize) {
-    let anchor = format!("name = \"{PART}\"\n");
-    let Some(at) = CRANFIELD_TOML.find(&anchor) else { panic!("the reference cell has no {anchor:?}") };
+    with_line(CRANFIELD_TOML, PART, &format!("available_at = {value}"))
+}
+
+/// `text` with `line` right after part `part`'s name, and that line's number.
+fn with_line(text: &str, part: &str, line: &str) -> (String, usize) {
+    let anchor = format!("name = \"{part}\"\n");
+    let Some(at) = text.find(&anchor) else { panic!("the reference cell has no {anchor:?}") };
     let end = at + anchor.len();
-    let text = format!("{}available_at = {value}\n{}", &CRANFIELD_TOML[..end], &CRANFIELD_TOML[end..]);
-    let line = CRANFIELD_TOML[..end].matches('\n').count() + 1;
-    (text, line)
+    let number = text[..end].matches('\n').count() + 1;
+    (format!("{}{line}\n{}", &text[..end], &text[end..]), number)
+}
+
+/// The one finding of `text`: its line, field and message.
+fn finding(text: &str) -> (usize, String, String) {
+    match parse(text) {
+        Ok(_) => panic!("accepted"),
+        Err(CellError::Invalid { diagnostics }) => {
+            assert_eq!(diagnostics.len(), 1, "{diagnostics:?}");
+            let d = &diagnostics[0];
+            assert_eq!(d.file.as_path(), Path::new(ORIGIN));
+            (d.line, d.field.clone(), d.message.clone())
+        }
+        Err(e) => panic!("expected a finding, got {e}"),
+    }
+}
+
+#[test]
+fn a_present_input_is_one_of_the_controllers_inputs_used_by_one_part_and_changes_no_fingerprint() {
+    let before = reference().cell;
+    assert!(before.parts.iter().all(|p| p.present_input.is_none()));
+    let (text, _) = with_line(CRANFIELD_TOML, PART, "present_input = 17");
+    let signalled = parse(&text).unwrap_or_else(|e| panic!("{e}")).cell;
+    let Some(id) = signalled.part_id(PART) else { panic!("no {PART}") };
+    assert_eq!(signalled.part(id).present_input, Some(17));
+    assert_eq!(signalled.fingerprint, before.fingerprint);
+    assert_eq!(signalled.motion_fingerprint, before.motion_fingerprint);
+    let index = id.index();
+
+    for (bad, says) in [("18", "0 to 17"), ("-1", "0 to 17"), ("300", "0 to 17")] {
+        let (text, line) = with_line(CRANFIELD_TOML, PART, &format!("present_input = {bad}"));
+        let (at, field, message) = finding(&text);
+        assert_eq!((at, field.as_str()), (line, format!("parts[{index}].present_input").as_str()), "{message}");
+        assert!(message.contains(says), "{bad}: {message}");
+    }
+    let (text, line) = with_line(CRANFIELD_TOML, PART, "present_input = 1.5");
+    let Err(e) = parse(&text) else { panic!("present_input = 1.5 was accepted") };
+    let message = e.to_string();
+    assert!(message.contains(ORIGIN) && message.contains(&format!(":{line}")), "{message}");
+    assert!(message.contains("expected i64"), "{message}");
+
+    // Two parts on one input: the second is named, with the first.
+    let other = &before.parts[0].name;
+    assert_ne!(other, PART);
+    let (once, _) = with_line(CRANFIELD_TOML, other, "present_input = 3");
+    let (twice, line) = with_line(&once, PART, "present_input = 3");
+    let (at, field, message) = finding(&twice);
+    assert_eq!((at, field.as_str()), (line, format!("parts[{index}].present_input").as_str()), "{message}");
+    assert!(message.contains("parts[0].present_input"), "{message}");
 }
 
 fn parse(text: &str) -> Result<LoadedCell, CellError> {

@@ -168,6 +168,11 @@ fn finite(value: f64, field: &'static str) -> Result<f64, WireError> {
     if value.is_finite() { Ok(value) } else { Err(WireError::NotFinite { field, value }) }
 }
 
+fn non_negative(value: f64, field: &'static str) -> Result<f64, WireError> {
+    let value = finite(value, field)?;
+    if value < 0.0 { Err(WireError::Negative { field, value }) } else { Ok(value) }
+}
+
 fn flag(value: u8, field: &'static str) -> Result<bool, WireError> {
     match value {
         0 => Ok(false),
@@ -190,8 +195,8 @@ pub struct BridgeInfo {
 
 /// Bridge to caller: the answer to one `BridgeRequest`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-// v2 added `waiting_for_part`.
-#[type_name("twinplan.BridgeReply.v2")]
+// v2 added `waiting_for_part`, v3 `part_arrived_s`.
+#[type_name("twinplan.BridgeReply.v3")]
 #[repr(C)]
 pub struct BridgeReply {
     /// The request's id.
@@ -234,6 +239,9 @@ pub struct BridgeReply {
     pub reserved: [u8; 7],
     /// With `waiting_for_part`: seconds since the assembly's first skill, controller clock; else 0.
     pub assembly_elapsed_s: f64,
+    /// With a skill's result: when its part's `present_input` rose, seconds after the assembly's first skill on the
+    /// controller clock (0: it was there before); NaN when the part has no input or the reply has no result.
+    pub part_arrived_s: f64,
     /// Why a skill failed or a request was refused.
     pub detail: [u8; DETAIL_LEN],
 }
@@ -268,6 +276,7 @@ impl BridgeReply {
             waiting_for_part: NO_SKILL,
             reserved: [0; 7],
             assembly_elapsed_s: 0.0,
+            part_arrived_s: f64::NAN,
             detail: [0; DETAIL_LEN],
         };
         write_text(&mut reply.detail, detail);
@@ -331,7 +340,11 @@ impl BridgeReply {
         let waiting_for = optional_part(self.waiting_for_part, "waiting_for_part", parts)?
             .map(|part| finite(self.assembly_elapsed_s, "assembly_elapsed_s").map(|t| (part, t)))
             .transpose()?;
-        Ok(BridgeAnswer { status, result, pending: self.pending, state, found, waiting_for, detail })
+        let part_arrived_s = match (&result, self.part_arrived_s) {
+            (Some(_), t) if !t.is_nan() => Some(non_negative(t, "part_arrived_s")?),
+            _ => None,
+        };
+        Ok(BridgeAnswer { status, result, pending: self.pending, state, found, waiting_for, part_arrived_s, detail })
     }
 
     fn record(&self, parts: usize) -> Result<ExecutionRecord, WireError> {
@@ -370,6 +383,9 @@ pub struct BridgeAnswer {
     /// `busy` because the skill's part is not in its kit yet (nothing ran): the part, and the seconds since the
     /// assembly's first skill on the controller clock.
     pub waiting_for: Option<(PartId, f64)>,
+    /// With a skill's result: when its part's presence input rose, seconds after the assembly's first skill on the
+    /// controller clock (0: before it); None when the part signals nothing.
+    pub part_arrived_s: Option<f64>,
     pub detail: String,
 }
 
@@ -632,9 +648,15 @@ mod tests {
                 state: BridgeState::Idle,
                 found: false,
                 waiting_for: None,
+                part_arrived_s: None,
                 detail: String::new(),
             })
         );
+        let measured = reply.with_part_arrived(Some(31.25)).decode(PARTS).map(|a| a.part_arrived_s);
+        assert_eq!(measured, Ok(Some(31.25)));
+        assert!(reply.with_part_arrived(Some(-2.0)).decode(PARTS).is_err(), "an arrival before the start is 0");
+        let busy = BridgeReply::refusal(&request, TransportStatus::Busy, &bridge(), "").with_part_arrived(Some(-2.0));
+        assert_eq!(busy.decode(PARTS).map(|a| a.part_arrived_s), Ok(None), "read only with a result");
         let late = request.with_part_arrival(12.5);
         assert_eq!(late.part_arrival(), Ok(Some(12.5)));
         assert_eq!(request.part_arrival(), Ok(None), "NaN: as the bridge's cell says");

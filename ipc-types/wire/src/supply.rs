@@ -1,5 +1,6 @@
-//! The supply on the bridge's wire: when an `execute`'s part is in its kit (`BridgeRequest.part_arrival_s`), and
-//! the `busy` answer of a skill the bridge holds until its part is there (`BridgeReply.waiting_for_part`).
+//! The supply on the bridge's wire: when an `execute`'s part is in its kit (`BridgeRequest.part_arrival_s`), the
+//! `busy` answer of a skill the bridge holds until its part is there (`BridgeReply.waiting_for_part`), and when the
+//! part's presence input rose, measured (`BridgeReply.part_arrived_s`).
 
 use super::bridge::{BridgeInfo, BridgeReply, BridgeRequest};
 use super::{TransportStatus, WireError};
@@ -30,6 +31,12 @@ impl BridgeRequest {
 }
 
 impl BridgeReply {
+    /// The same result with when its part's presence input rose (None: the part signals nothing).
+    #[must_use]
+    pub fn with_part_arrived(self, seconds: Option<f64>) -> BridgeReply {
+        BridgeReply { part_arrived_s: seconds.unwrap_or(f64::NAN), ..self }
+    }
+
     /// `busy` for an `execute` whose part is not in its kit yet: nothing ran, `detail` says how long it still is.
     pub fn waiting_for_part(
         request: &BridgeRequest,

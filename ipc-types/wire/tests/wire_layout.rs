@@ -232,6 +232,7 @@ fn layouts() -> Vec<Layout> {
                 (waiting_for_part, "u8"),
                 (reserved, "u8[7]"),
                 (assembly_elapsed_s, "f64"),
+                (part_arrived_s, "f64"),
                 (detail, "u8[160]"),
             ]
         ),

@@ -352,7 +352,7 @@ fn bridge_reply(parts: usize) -> impl Strategy<Value = BridgeReply> {
         // A result is read only with status ok and has_result 1: make that common.
         (prop_oneof![3 => Just(0u8), 1 => code(4)], code(8), code(5), id(parts), id(parts)),
         (prop_oneof![3 => Just(1u8), 1 => code(2)], code(5), code(2), id(parts), any::<[u8; 7]>(), number()),
-        text_field::<DETAIL_LEN>(),
+        (number(), text_field::<DETAIL_LEN>()),
     )
         .prop_map(
             |(
@@ -361,7 +361,7 @@ fn bridge_reply(parts: usize) -> impl Strategy<Value = BridgeReply> {
                 (pending, bridge_pid),
                 (status, outcome, command, skill, previous),
                 (has_result, bridge_state, found, waiting_for_part, reserved, assembly_elapsed_s),
-                detail,
+                (part_arrived_s, detail),
             )| BridgeReply {
                 request_id,
                 cell_fingerprint: CellFingerprint(cell_fingerprint),
@@ -385,6 +385,7 @@ fn bridge_reply(parts: usize) -> impl Strategy<Value = BridgeReply> {
                 waiting_for_part,
                 reserved,
                 assembly_elapsed_s,
+                part_arrived_s,
                 detail,
             },
         )
@@ -674,6 +675,8 @@ fn expected_bridge_answer(r: &BridgeReply, parts: usize) -> Result<BridgeAnswer,
     } else {
         Some(None)
     };
+    let part_arrived_s =
+        if matches!(result, Some(Some(_))) { o.seconds_or_nan("part_arrived_s", r.part_arrived_s) } else { Some(None) };
     let value = (|| {
         Some(BridgeAnswer {
             status: status?,
@@ -682,6 +685,7 @@ fn expected_bridge_answer(r: &BridgeReply, parts: usize) -> Result<BridgeAnswer,
             state: state?,
             found: found?,
             waiting_for: waiting_for?,
+            part_arrived_s: part_arrived_s?,
             detail: detail?,
         })
     })();
@@ -1116,9 +1120,15 @@ proptest! {
             state: info.state,
             found: false,
             waiting_for: None,
+            part_arrived_s: None,
             detail: detail_then.clone(),
         };
         prop_assert_eq!(reply.decode(parts), Ok(answer.clone()));
+        let arrived = reply.with_part_arrived(Some(f64::from(episode as u32)));
+        prop_assert_eq!(
+            arrived.decode(parts),
+            Ok(BridgeAnswer { part_arrived_s: Some(f64::from(episode as u32)), ..answer.clone() })
+        );
 
         let without = BridgeAnswer { result: None, ..answer.clone() };
         let refused = BridgeReply::refusal(&request, refusal, &info, &detail);

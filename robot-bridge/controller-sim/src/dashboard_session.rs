@@ -107,6 +107,7 @@ mod tests {
             noise_seed: None,
             noise_sigma: 0.0,
             faults: faults.iter().map(|f| f.parse::<Fault>().unwrap()).collect(),
+            arrivals: Default::default(),
         })
     }
 

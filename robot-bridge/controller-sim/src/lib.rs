@@ -15,6 +15,7 @@
 
 pub mod dashboard_session;
 pub mod faults;
+pub mod kits;
 pub mod outgoing;
 pub mod pacing;
 pub mod primary_session;
@@ -25,6 +26,7 @@ pub mod server;
 pub mod timing;
 
 pub use faults::Fault;
+pub use kits::{Arrivals, Kits};
 pub use robot::{RobotConfig, VirtualRobot};
 pub use run_log::{RunOutcome, RunRecord};
 pub use server::{ControllerSim, ListenAddress, SimConfig, SimError, stop_on_signals};

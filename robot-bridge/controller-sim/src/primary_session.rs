@@ -170,6 +170,7 @@ mod tests {
             noise_seed: None,
             noise_sigma: 0.0,
             faults: Vec::new(),
+            arrivals: Default::default(),
         })
     }
 

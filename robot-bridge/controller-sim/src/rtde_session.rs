@@ -55,6 +55,7 @@ enum Source {
     RobotStatusBits,
     SafetyStatusBits,
     DigitalOutputBits,
+    DigitalInputBits,
     SpeedScaling,
     TargetSpeedFraction,
     ExecutionTime,
@@ -82,6 +83,7 @@ fn source(name: &str, t: VarType) -> Source {
         "robot_status_bits" => Source::RobotStatusBits,
         "safety_status_bits" => Source::SafetyStatusBits,
         "actual_digital_output_bits" => Source::DigitalOutputBits,
+        "actual_digital_input_bits" => Source::DigitalInputBits,
         "speed_scaling" => Source::SpeedScaling,
         "target_speed_fraction" => Source::TargetSpeedFraction,
         "actual_execution_time" | "target_execution_time" => Source::ExecutionTime,
@@ -130,6 +132,7 @@ fn value(src: Source, s: &Snapshot) -> Value {
         ),
         Source::SafetyStatusBits => Value::Uint32(safety_bits(s.safety_mode)),
         Source::DigitalOutputBits => Value::Uint64(s.outputs.bits()),
+        Source::DigitalInputBits => Value::Uint64(s.inputs),
         Source::SpeedScaling => Value::Double(1.0),
         Source::TargetSpeedFraction => Value::Double(s.speed_slider),
         Source::ExecutionTime => Value::Double(0.3),
@@ -437,6 +440,7 @@ mod tests {
             noise_seed: None,
             noise_sigma: 0.0,
             faults: Vec::new(),
+            arrivals: Default::default(),
         })
     }
 

@@ -99,6 +99,8 @@ pub struct SimConfig {
     /// The run log (JSON lines), if any.
     pub log: Option<PathBuf>,
     pub cell: Arc<Cell>,
+    /// When parts with a `present_input` reach their kits.
+    pub arrivals: crate::kits::Arrivals,
 }
 
 /// Stops the simulator when the process gets SIGTERM or SIGINT.
@@ -299,6 +301,7 @@ impl ControllerSim {
             noise_seed: config.noise_seed,
             noise_sigma: config.noise_sigma,
             faults: config.faults.clone(),
+            arrivals: config.arrivals,
         });
         let shared = Arc::new(Mutex::new(Shared {
             robot,

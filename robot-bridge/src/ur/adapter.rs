@@ -42,6 +42,8 @@ pub struct UrController {
     sender: Sender<Tagged>,
     generation: u64,
     last: Option<Sample>,
+    /// When each digital input rose, controller clock, while high and seen rising on this connection.
+    rose_at: [Option<f64>; 64],
 }
 
 impl UrController {
@@ -57,6 +59,7 @@ impl UrController {
             sender,
             generation: 0,
             last: None,
+            rose_at: [None; 64],
         }
     }
 
@@ -86,7 +89,17 @@ impl UrController {
                 continue;
             }
             match &tagged.event {
-                LinkEvent::Sample(s) => self.last = Some(*s),
+                LinkEvent::Sample(s) => {
+                    let before = self.last.map_or(s.inputs, |l| l.inputs);
+                    for (bit, rose) in self.rose_at.iter_mut().enumerate() {
+                        match (before >> bit & 1, s.inputs >> bit & 1) {
+                            (0, 1) => *rose = Some(s.t),
+                            (_, 0) => *rose = None,
+                            _ => {}
+                        }
+                    }
+                    self.last = Some(*s);
+                }
                 LinkEvent::Lost { interface, why } => {
                     tracing::warn!(controller = %self.address, interface, why = %why, "connection lost");
                     self.drop_link();
@@ -147,6 +160,9 @@ impl UrController {
         self.generation += 1;
         let link = Link::open(&self.address, self.generation, &self.sender).map_err(|e| e.to_string())?;
         self.link = Some(link);
+        // A rise is known only if seen: what is high on connecting rose at a time no sample showed.
+        self.last = None;
+        self.rose_at = [None; 64];
         let first =
             self.wait_for(SAMPLE_TIMEOUT, |_| true).ok_or_else(|| "no RTDE data after connecting".to_string())?;
         let holding = if first.protective_stopped() {
@@ -312,7 +328,12 @@ impl Controller for UrController {
             program_running: s.runtime == RuntimeState::Playing,
             protective_stopped: s.protective_stopped(),
             emergency_stopped: s.emergency_stopped(),
+            inputs: s.inputs,
         })
+    }
+
+    fn input_rose_at(&self, input: u8) -> Option<f64> {
+        self.rose_at.get(usize::from(input)).copied().flatten()
     }
 
     fn clear_fault(&mut self) -> Result<(), ControllerError> {

@@ -23,13 +23,14 @@ use ur_proto::rtde_variables::{Value, VarType};
 use ur_proto::secondary::encode_program;
 
 /// The RTDE outputs the bridge subscribes to, in recipe order.
-pub const RECIPE: [(&str, VarType); 6] = [
+pub const RECIPE: [(&str, VarType); 7] = [
     ("timestamp", VarType::Double),
     ("runtime_state", VarType::Uint32),
     ("actual_TCP_pose", VarType::Vector6d),
     ("robot_status_bits", VarType::Uint32),
     ("safety_status_bits", VarType::Uint32),
     ("actual_digital_output_bits", VarType::Uint64),
+    ("actual_digital_input_bits", VarType::Uint64),
 ];
 
 /// Samples per second asked of RTDE (e-Series controllers give up to 500).
@@ -285,6 +286,7 @@ fn sample(data: &DataPackage) -> Result<Sample, String> {
             Value::Uint32(robot_bits),
             Value::Uint32(safety_bits),
             Value::Uint64(outputs),
+            Value::Uint64(inputs),
         ] => {
             if !t.is_finite() || tcp.iter().any(|x| !x.is_finite()) {
                 return Err(format!("a data package carries a non-finite value (timestamp {t}, pose {tcp:?})"));
@@ -296,6 +298,7 @@ fn sample(data: &DataPackage) -> Result<Sample, String> {
                 robot_bits: *robot_bits,
                 safety_bits: *safety_bits,
                 outputs: *outputs,
+                inputs: *inputs,
             })
         }
         other => Err(format!("a data package does not match the recipe: {other:?}")),

@@ -55,6 +55,8 @@ pub struct Sample {
     pub safety_bits: u32,
     /// `actual_digital_output_bits`.
     pub outputs: u64,
+    /// `actual_digital_input_bits`: standard 0-7, configurable 8-15, tool 16-17.
+    pub inputs: u64,
 }
 
 impl Sample {
@@ -354,7 +356,15 @@ fn is_refusal(level: ReportLevel) -> bool {
 }
 
 fn empty_sample(t: f64) -> Sample {
-    Sample { t, runtime: RuntimeState::Other(u32::MAX), tcp: [0.0; 6], robot_bits: 0, safety_bits: 0, outputs: 0 }
+    Sample {
+        t,
+        runtime: RuntimeState::Other(u32::MAX),
+        tcp: [0.0; 6],
+        robot_bits: 0,
+        safety_bits: 0,
+        outputs: 0,
+        inputs: 0,
+    }
 }
 
 #[cfg(test)]
@@ -371,7 +381,7 @@ mod tests {
     }
 
     fn sample(t: f64, runtime: RuntimeState, at: [f64; 3], robot_bits: u32, safety_bits: u32) -> Sample {
-        Sample { t, runtime, tcp: [at[0], at[1], at[2], 0.0, 0.0, 0.0], robot_bits, safety_bits, outputs: 0 }
+        Sample { t, runtime, tcp: [at[0], at[1], at[2], 0.0, 0.0, 0.0], robot_bits, safety_bits, outputs: 0, inputs: 0 }
     }
 
     fn watch() -> Watch {

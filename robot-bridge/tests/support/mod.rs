@@ -33,6 +33,7 @@ impl Sim {
             faults: faults.iter().map(|f| f.parse().unwrap()).collect(),
             log: Some(log.clone()),
             cell: Arc::new(cranfield().unwrap().cell),
+            arrivals: Default::default(),
         })
         .unwrap();
         Sim { sim: Some(sim), log, _dir: dir }

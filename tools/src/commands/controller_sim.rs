@@ -5,11 +5,11 @@ use std::io::Write;
 use std::sync::Arc;
 
 use anyhow::anyhow;
-use controller_sim::{ControllerSim, Fault, ListenAddress, SimConfig, SimError, stop_on_signals};
+use controller_sim::{Arrivals, ControllerSim, Fault, ListenAddress, SimConfig, SimError, stop_on_signals};
 
 use super::load_cell;
 use crate::Outcome;
-use crate::cli::{ControllerSimArgs, Global};
+use crate::cli::{ArrivalsName, ControllerSimArgs, Global};
 use crate::exit::Failure;
 
 /// The node the controller simulator holds under the set's prefix.
@@ -27,6 +27,7 @@ pub fn run(global: &Global, args: &ControllerSimArgs) -> Outcome {
     if !(args.noise.is_finite() && args.noise >= 0.0) {
         return Err(Failure::BadInput(anyhow!("--noise {}: give a standard deviation of 0 or more", args.noise)));
     }
+    let arrivals = arrivals(args)?;
     let config = SimConfig {
         listen,
         time_scale: args.time_scale,
@@ -36,6 +37,7 @@ pub fn run(global: &Global, args: &ControllerSimArgs) -> Outcome {
         faults,
         log: args.log.clone(),
         cell: Arc::new(loaded.cell),
+        arrivals,
     };
     let sim = ControllerSim::start(config).map_err(|e| match e {
         SimError::Bind { .. } | SimError::Log { .. } => Failure::Failed(anyhow!(e)),
@@ -54,7 +56,25 @@ pub fn run(global: &Global, args: &ControllerSimArgs) -> Outcome {
     writeln!(out, "{}", sim.address()).and_then(|()| out.flush()).map_err(crate::exit::output_error)?;
     drop(out);
     tracing::info!(cell = %source, address = %sim.address(), time_scale = args.time_scale, seed = args.seed,
-                   faults = args.fault.len(), "controller simulator listening");
+                   faults = args.fault.len(), arrivals = ?arrivals, "controller simulator listening");
     sim.wait();
     Ok(())
+}
+
+/// The simulated supply the options ask for: a probability in [0, 1] and a mean delay of 0 or more seconds.
+fn arrivals(args: &ControllerSimArgs) -> Result<Arrivals, Failure> {
+    match args.arrivals {
+        ArrivalsName::Fixed => Ok(Arrivals::Fixed),
+        ArrivalsName::Random => {
+            let p = args.late_probability;
+            if !(0.0..=1.0).contains(&p) {
+                return Err(Failure::BadInput(anyhow!("--late-probability {p}: give a probability from 0 to 1")));
+            }
+            let mean = args.late_mean;
+            if !(mean.is_finite() && mean >= 0.0) {
+                return Err(Failure::BadInput(anyhow!("--late-mean {mean}: give 0 or more seconds")));
+            }
+            Ok(Arrivals::Random { seed: args.arrival_seed, late_probability: p, late_mean_s: mean })
+        }
+    }
 }

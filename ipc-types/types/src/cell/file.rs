@@ -225,6 +225,8 @@ pub(crate) struct PartFile {
     /// Seconds after an assembly starts at which the part is in its kit (optional: 0, there from the start).
     #[serde(default)]
     pub available_at: f64,
+    /// The controller's digital input that is high while the part is in its kit (optional: no signal).
+    pub present_input: Option<i64>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

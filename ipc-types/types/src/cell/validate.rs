@@ -177,6 +177,7 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
         );
     }
     let mut names: HashMap<&str, FieldPath> = HashMap::new();
+    let mut inputs: HashMap<u8, FieldPath> = HashMap::new();
     let mut parts = Vec::with_capacity(file.parts.len());
     for (i, p) in file.parts.iter().enumerate() {
         let path = parts_path.index(i);
@@ -204,6 +205,7 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
             goal: c.pose(&path.key("goal"), &p.goal),
             shape: c.shape(&path.key("shape"), &p.shape),
             available_at: c.non_negative(&path.key("available_at"), p.available_at),
+            present_input: present_input(c, &path.key("present_input"), p.present_input, &mut inputs),
         });
     }
 
@@ -254,6 +256,38 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
     // Plausibility needs finite, positive numbers and resolved poses: it runs on the model, once it exists.
     super::plausible::check(c, file, &cell);
     c.errors.is_empty().then_some(cell)
+}
+
+/// The highest digital input a part's presence can be read on: RTDE's `actual_digital_input_bits` holds the
+/// standard inputs 0-7, the configurable 8-15 and the tool's 16-17.
+pub const MAX_PRESENT_INPUT: u8 = 17;
+
+/// A part's `present_input`: one input of the controller, and no two parts on one (a high input would say two
+/// kits are full).
+fn present_input(
+    c: &mut Checker<'_>,
+    path: &FieldPath,
+    value: Option<i64>,
+    taken: &mut HashMap<u8, FieldPath>,
+) -> Option<u8> {
+    let value = value?;
+    let Some(input) = u8::try_from(value).ok().filter(|n| *n <= MAX_PRESENT_INPUT) else {
+        c.error(
+            path,
+            format!(
+                "a digital input of the controller is 0 to {MAX_PRESENT_INPUT} (standard 0-7, configurable 8-15, \
+                 tool 16-17), got {value}"
+            ),
+        );
+        return None;
+    };
+    if let Some(first) = taken.get(&input) {
+        let first = first.render();
+        c.error(path, format!("input {input} already signals the part of {first}: one input, one kit"));
+    } else {
+        taken.insert(input, path.clone());
+    }
+    Some(input)
 }
 
 fn restitution(c: &mut Checker<'_>, path: &FieldPath, value: f64) -> f64 {

@@ -1,6 +1,6 @@
 //! A result from the bridge made durable before anything learns from it: checked ([`crate::samples`]), written to
-//! the journal (fsynced) as a timing, an ended execution, a rejected sample or an unclaimed result, and only then
-//! handed to the agent and acknowledged.
+//! the journal (fsynced) as a timing, an ended execution, a rejected sample or an unclaimed result, with the part's
+//! measured arrival when its presence input said it, and only then handed to the agent and acknowledged.
 
 use ipc_types::{ExecOutcome, ExecutionRecord, PartId};
 use planner::physical::Execution;
@@ -18,6 +18,7 @@ impl BridgeRobot {
         &mut self,
         record: &ExecutionRecord,
         detail: &str,
+        part_arrived_s: Option<f64>,
     ) -> Result<Execution, BridgeRobotError> {
         let Some(skill) = record.skill else {
             return Ok(Execution::from_outcome(record.outcome, record.duration_s, detail));
@@ -49,6 +50,13 @@ impl BridgeRobot {
             ),
         };
         if self.journal.borrow_mut().append(&entry)? == Appended::Written {
+            if let Some(arrival_s) = part_arrived_s {
+                // Measured, so kept: whatever the skill's outcome, the part was in its kit then.
+                self.journal.borrow_mut().append(&Record::PartArrival { request_id, part: skill, arrival_s })?;
+                self.stats.arrivals_measured += 1;
+                tracing::info!(request = record.request_id, part = %self.part_name(skill), arrival_s,
+                    "measured the part's arrival: journalled");
+            }
             if let Some(reason) = &rejection {
                 self.stats.samples_rejected += 1;
                 tracing::warn!(request = record.request_id, skill = skill.0, seconds = record.duration_s, %reason,

@@ -2,12 +2,12 @@
 //! its part is in its kit), sent again while the bridge ran nothing, its result journalled before anything learns
 //! it, a protective stop named for the operator, and a skill lost with the bridge journalled as such.
 
-use ipc_types::{AssemblyState, ExecOutcome, ExecutionRecord, PartId};
+use ipc_types::{AssemblyState, ExecOutcome, PartId};
 use ipc_wire::{BridgeQuery, BridgeRequest, TransportStatus, Waiting};
 use planner::learning::LearningState;
 use planner::physical::Execution;
 
-use super::{BridgeRobot, BridgeRobotError, Exchange, POLL};
+use super::{BridgeRobot, BridgeRobotError, Collected, Exchange, POLL};
 use crate::journal::{Record, RequestId};
 
 impl BridgeRobot {
@@ -19,7 +19,7 @@ impl BridgeRobot {
         known: &LearningState,
         id: u64,
         query: BridgeQuery,
-    ) -> Result<Option<(ExecutionRecord, String)>, BridgeRobotError> {
+    ) -> Result<Option<Collected>, BridgeRobotError> {
         let mut held = false;
         loop {
             let mut request =
@@ -35,7 +35,7 @@ impl BridgeRobot {
                 Exchange::Answer(a) => match a.status {
                     TransportStatus::Ok => {
                         return match a.result {
-                            Some(record) => Ok(Some((record, a.detail))),
+                            Some(record) => Ok(Some((record, a.detail, a.part_arrived_s))),
                             None => Err(BridgeRobotError::Refused(format!("an answer without a result: {}", a.detail))),
                         };
                     }
@@ -76,8 +76,8 @@ impl BridgeRobot {
                 self.acknowledge(known, id)?;
             }
             match home {
-                Some((home, _)) if home.outcome == ExecOutcome::Completed => {}
-                Some((home, detail)) => {
+                Some((home, _, _)) if home.outcome == ExecOutcome::Completed => {}
+                Some((home, detail, _)) => {
                     return Ok(Execution::Interrupted {
                         why: format!("the move home ended {}: {detail}", home.outcome),
                     });
@@ -95,7 +95,7 @@ impl BridgeRobot {
         self.step.1 = self.step.1.saturating_add(1);
         self.desk.board().running(self.episode, self.step.1, state, skill);
         match self.run(known, id, BridgeQuery::Execute { skill, previous: last, assembled: state })? {
-            Some((record, detail)) => {
+            Some((record, detail, arrived)) => {
                 if record.outcome == ExecOutcome::ProtectiveStop {
                     self.stops.push((state, skill));
                     // The bridge holds the stop from its answer on, until an operator acknowledges it.
@@ -112,7 +112,7 @@ impl BridgeRobot {
                 // A result collected after a restart of the bridge is journalled already: the journal refuses the
                 // second record (before it did, this path wrote it again once the collect's acknowledgement had
                 // made the planner forget it).
-                let execution = self.journal_result(&record, &detail)?;
+                let execution = self.journal_result(&record, &detail, arrived)?;
                 self.acknowledge(known, record.request_id)?;
                 Ok(execution)
             }

@@ -88,7 +88,13 @@ pub struct RobotStats {
     /// Results in the outbox this planner did not send (their id outside its blocks, or journalled for another
     /// execution): journalled as unclaimed, not learned.
     pub unclaimed: u64,
+    /// Parts' arrivals measured by their presence inputs and journalled.
+    pub arrivals_measured: u64,
 }
+
+/// A result as the bridge gave it: the record, the controller's words, and when the skill's part's presence input
+/// rose (seconds after the assembly's first skill; None: the part has no input).
+pub(super) type Collected = (ipc_types::ExecutionRecord, String, Option<f64>);
 
 pub struct BridgeRobot {
     node: Node,

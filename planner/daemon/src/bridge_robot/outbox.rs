@@ -2,11 +2,10 @@
 //! (learned, already journalled, or unclaimed) and only then acknowledged, so a result is never lost and never
 //! learned twice.
 
-use ipc_types::ExecutionRecord;
 use ipc_wire::{BridgeQuery, TransportStatus};
 use planner::learning::LearningState;
 
-use super::{BOOKKEEPING_TIMEOUT, BridgeRobot, BridgeRobotError, Exchange, Past, PastExecution};
+use super::{BOOKKEEPING_TIMEOUT, BridgeRobot, BridgeRobotError, Collected, Exchange, Past, PastExecution};
 use crate::journal::RequestId;
 
 impl BridgeRobot {
@@ -32,7 +31,7 @@ impl BridgeRobot {
         &mut self,
         known: &LearningState,
         looking_for: Option<u64>,
-    ) -> Result<Option<(ExecutionRecord, String)>, BridgeRobotError> {
+    ) -> Result<Option<Collected>, BridgeRobotError> {
         let mut found = None;
         loop {
             let answer = match self.ask(known, BridgeQuery::Collect, BOOKKEEPING_TIMEOUT)? {
@@ -55,7 +54,7 @@ impl BridgeRobot {
                     Some(journalled) if journalled == executed => {
                         if Some(id) == looking_for {
                             // Journalled by an earlier collect of this very request: its caller learns it, once.
-                            found = Some((record.clone(), answer.detail.clone()));
+                            found = Some((record.clone(), answer.detail.clone(), answer.part_arrived_s));
                         } else {
                             self.stats.already_journalled += 1;
                         }
@@ -73,12 +72,12 @@ impl BridgeRobot {
                         self.journal_unclaimed(&record, skill, reason)?;
                     }
                     None if Some(id) == looking_for => {
-                        self.journal_result(&record, &answer.detail)?;
-                        found = Some((record.clone(), answer.detail.clone()));
+                        self.journal_result(&record, &answer.detail, answer.part_arrived_s)?;
+                        found = Some((record.clone(), answer.detail.clone(), answer.part_arrived_s));
                     }
                     None => {
                         // One of this planner's requests (an earlier life's) that it never journalled.
-                        let execution = self.journal_result(&record, &answer.detail)?;
+                        let execution = self.journal_result(&record, &answer.detail, answer.part_arrived_s)?;
                         self.stats.collected += 1;
                         tracing::info!(request = id, "collected a result the planner had not journalled");
                         let past = PastExecution {

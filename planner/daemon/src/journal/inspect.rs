@@ -223,7 +223,7 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
             Record::EpisodeEnd { .. } => counts.physical_episodes += 1,
             Record::RequestBlock { .. } => counts.blocks += 1,
             // Where the run's summary and the status show them; the verdict on the journal does not depend on them.
-            Record::SupplyChange { .. } => {}
+            Record::SupplyChange { .. } | Record::PartArrival { .. } => {}
             Record::RejectedSample { request_id, state, last, skill, seconds, reason } => {
                 counts.foreign += u64::from(beyond_parts(state.0, &[last.map(|p| p.0), Some(skill.0)]));
                 rejected.push(Rejection {

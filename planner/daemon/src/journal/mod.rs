@@ -182,7 +182,8 @@ impl Journal {
                         Record::Flag { .. }
                         | Record::ScopedFlag { .. }
                         | Record::RequestBlock { .. }
-                        | Record::SupplyChange { .. } => true,
+                        | Record::SupplyChange { .. }
+                        | Record::PartArrival { .. } => true,
                         Record::EpisodeEnd { .. } => false,
                     };
                     if !keep {

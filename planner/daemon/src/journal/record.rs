@@ -131,6 +131,11 @@ pub enum Record {
     /// a choice, like a flag, or (`while_held`) while the bridge held the next skill for its part: the word reaches
     /// the learning as that skill's execution returns (a replay puts it there).
     SupplyChange { part: PartId, eta_s: f64, while_held: bool },
+    /// When part `part` was measured in its kit for request `request_id`'s skill: its `present_input` rose
+    /// `arrival_s` seconds after the assembly's first skill on the controller clock (0: before). Journalled with
+    /// the skill's result, before it is acknowledged; kept whatever the cell's change (supply is in neither
+    /// fingerprint).
+    PartArrival { request_id: RequestId, part: PartId, arrival_s: f64 },
 }
 
 /// How many request ids one block holds: one life of a planner sends fewer (two per skill and one per collect);
@@ -173,6 +178,16 @@ impl Record {
             Record::SupplyChange { part, eta_s, while_held } => {
                 Some((SupplyChange { part: *part, eta_s: *eta_s }, *while_held))
             }
+            _ => None,
+        }
+    }
+}
+
+impl Record {
+    /// A measured arrival, if this is one: the part and its seconds after the assembly's start.
+    pub fn part_arrival(&self) -> Option<(PartId, f64)> {
+        match self {
+            Record::PartArrival { part, arrival_s, .. } => Some((*part, *arrival_s)),
             _ => None,
         }
     }

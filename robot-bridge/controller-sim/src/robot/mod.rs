@@ -21,6 +21,7 @@ use rand::rngs::ChaCha8Rng;
 use rand::{Rng, SeedableRng};
 
 use crate::faults::{Fault, FaultPlan, ProgramFaultKind};
+use crate::kits::{Arrivals, Kits};
 use crate::pacing::Pacing;
 use crate::run_log::{RunOutcome, RunRecord};
 use ur_proto::modes::{RobotMode, RuntimeState, SafetyMode};
@@ -65,6 +66,8 @@ pub struct RobotConfig {
     pub noise_seed: Option<u64>,
     pub noise_sigma: f64,
     pub faults: Vec<Fault>,
+    /// When parts with a `present_input` reach their kits.
+    pub arrivals: Arrivals,
 }
 
 /// A Dashboard action the robot refused, with the reply a controller gives.
@@ -84,6 +87,7 @@ pub struct VirtualRobot {
     tcp_offset: UrPose,
     payload: f64,
     outputs: Outputs,
+    kits: Kits,
     speed_slider: f64,
     registers: Registers,
     program: Option<Running>,
@@ -122,6 +126,7 @@ impl VirtualRobot {
             tcp_offset: [0.0; 6],
             payload: 0.0,
             outputs: Outputs::default(),
+            kits: Kits::new(&config.cell, config.arrivals),
             speed_slider: 1.0,
             registers: Registers::default(),
             program: None,
@@ -155,6 +160,10 @@ impl VirtualRobot {
 
     pub fn pacing(&self) -> &Pacing {
         &self.pacing
+    }
+
+    pub fn kits(&self) -> &Kits {
+        &self.kits
     }
 
     /// Everything that happened since the last call, in order.
@@ -196,6 +205,7 @@ impl VirtualRobot {
             safety_mode: self.safety,
             runtime_state: self.runtime_state(),
             outputs: self.outputs,
+            inputs: self.kits.inputs(t),
             speed_slider: self.speed_slider,
             payload: self.payload,
             script_line: self.program.as_ref().and_then(|r| r.steps.get(r.pc)).map_or(0, |s| s.line),
@@ -297,6 +307,11 @@ impl VirtualRobot {
         let Some(run) = self.program.take() else { return };
         if outcome == RunOutcome::Completed {
             self.last_completed_skill = run.skill;
+            match run.skill {
+                Some(k) => self.kits.picked(k),
+                None if run.name.starts_with("home_") => self.kits.new_cycle(self.now),
+                None => {}
+            }
         }
         self.emit(EventKind::ProgramStopped { name: run.name.clone() });
         if !run.recorded {
@@ -575,6 +590,7 @@ mod tests {
             noise_seed: None,
             noise_sigma: noise,
             faults: faults.iter().map(|f| f.parse().unwrap()).collect(),
+            arrivals: Default::default(),
         })
     }
 

@@ -57,6 +57,8 @@ pub struct Snapshot {
     pub safety_mode: SafetyMode,
     pub runtime_state: RuntimeState,
     pub outputs: Outputs,
+    /// RTDE `actual_digital_input_bits`: the kits' presence signals (bit n = input n).
+    pub inputs: u64,
     pub speed_slider: f64,
     pub payload: f64,
     /// The line of the statement running (0: none).

@@ -237,6 +237,10 @@ fn controller_sim_child(global: &Global, args: &RunArgs, data: &Path) -> Child {
             noise_seed: Some(noise_seed),
             log: Some(data.join("controller-runs.jsonl")),
             fault: args.fault.clone(),
+            arrivals: args.arrivals,
+            arrival_seed: args.arrival_seed,
+            late_probability: args.late_probability,
+            late_mean: args.late_mean,
         }),
     }
 }

@@ -32,6 +32,14 @@ struct SupplyChangeKeys {
     after_steps: u32,
 }
 
+/// A part's arrivals as its presence input measured them, journalled.
+#[derive(Debug, Serialize)]
+struct MeasuredArrivalKeys {
+    part: String,
+    /// Seconds after each assembly's first skill on the controller clock (0: there before), in journal order.
+    arrival_s: Vec<f64>,
+}
+
 #[derive(Debug, Serialize)]
 pub(super) struct RunReport {
     cell: String,
@@ -72,6 +80,8 @@ pub(super) struct RunReport {
     ignoring_arrivals_time_s: Option<f64>,
     /// The operators' supply changes (`twinplan supply`) each episode took, in order.
     supply_changes: Vec<SupplyChangeKeys>,
+    /// Parts with a `present_input`: when the bridge measured each in its kit, assembly by assembly.
+    measured_arrivals: Vec<MeasuredArrivalKeys>,
     flagged_pairs: usize,
     demonstrated: Demonstrated,
     infeasible_executed: u64,
@@ -258,6 +268,7 @@ pub(super) fn build_report(
                 })
             })
             .collect(),
+        measured_arrivals: measured_arrivals(data, cell),
         flagged_pairs: flags.len(),
         demonstrated,
         infeasible_executed: infeasible,
@@ -298,6 +309,26 @@ pub(super) fn demonstrated(cell: &ipc_types::Cell, run: &run_report::data::RunDa
         }
         None => Demonstrated { order, feasible: true, first_failure: None, why: None },
     }
+}
+
+/// The arrivals the journal holds, by part in the cell's order (a journal that cannot be read holds none here: its
+/// integrity is judged, and reported, by [`journal_integrity`]).
+fn measured_arrivals(data: &Path, cell: &ipc_types::Cell) -> Vec<MeasuredArrivalKeys> {
+    let Ok((_, records)) = planner_daemon::journal::read(&data.join(planner_daemon::journal::FILE_NAME)) else {
+        return Vec::new();
+    };
+    let mut by_part: Vec<Vec<f64>> = vec![Vec::new(); cell.parts.len()];
+    for (part, arrival_s) in records.iter().filter_map(planner_daemon::journal::Record::part_arrival) {
+        if let Some(list) = by_part.get_mut(part.index()) {
+            list.push(arrival_s);
+        }
+    }
+    cell.parts
+        .iter()
+        .zip(by_part)
+        .filter(|(_, a)| !a.is_empty())
+        .map(|(p, arrival_s)| MeasuredArrivalKeys { part: p.name.clone(), arrival_s })
+        .collect()
 }
 
 /// The journal's integrity verdict, as `twinplan journal` gives it: a result is recorded once, whichever simulator
@@ -410,6 +441,15 @@ pub(super) fn text(r: &RunReport) -> String {
             c.episode, c.part, c.arrival_s, c.after_steps
         );
     }
+    for m in &r.measured_arrivals {
+        let (n, mean) = (m.arrival_s.len(), m.arrival_s.iter().sum::<f64>() / m.arrival_s.len().max(1) as f64);
+        let latest = m.arrival_s.iter().copied().fold(0.0, f64::max);
+        out += &format!(
+            "  {}: in its kit {mean:.2} s into the assembly on average, {latest:.2} s at the latest ({n} measured by \
+             its input)\n",
+            m.part
+        );
+    }
     if r.empty_episodes > 0 {
         out += &format!("warning: {} physical episodes sent the robot nothing\n", r.empty_episodes);
     }
@@ -474,6 +514,7 @@ mod tests {
             ignoring_arrivals_waited_s: None,
             ignoring_arrivals_time_s: None,
             supply_changes: Vec::new(),
+            measured_arrivals: Vec::new(),
             flagged_pairs: 0,
             demonstrated: Demonstrated {
                 order: names(&["b", "a"]),
