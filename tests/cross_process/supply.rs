@@ -303,3 +303,92 @@ fn a_part_with_a_presence_input_is_held_until_the_controller_raises_it_and_its_m
     let listed: Vec<f64> = listed[0]["arrival_s"].as_array().unwrap().iter().filter_map(|v| v.as_f64()).collect();
     assert_eq!(listed, measured);
 }
+
+#[test]
+fn a_learned_arrival_is_planned_for_from_the_measured_ones_changes_the_plan_and_is_replayed_after_a_restart() {
+    const EPISODES: usize = 3;
+    let world = IpcWorld::new("supply-learned");
+    let mut text = std::fs::read_to_string(twinplan_tests::cell("cranfield")).expect("the reference cell");
+    let line = "name = \"pendulum\"\n";
+    text = text.replacen(line, &format!("{line}available_at = \"learned\"\npresent_input = 2\n"), 1);
+    let cell = world.path("cell.toml").display().to_string();
+    std::fs::write(&cell, &text).expect("write");
+    // The first assembly's pendulum comes far later than the skills that may go before it take (about 45 s).
+    let random = |seed| controller_sim::Arrivals::Random { seed, late_probability: 1.0, late_mean_s: 60.0 };
+    let (seed, drawn) = (1..1000)
+        .map(|seed| (seed, simulated_arrivals(&cell, random(seed), EPISODES)))
+        .find(|(_, a)| a[0] > 100.0 && a.iter().all(|t| *t < 160.0))
+        .expect("a seed among a thousand");
+    let data = world.path("data");
+    let (data_arg, seed_arg, episodes) = (data.display().to_string(), seed.to_string(), EPISODES.to_string());
+    let args = [
+        "run",
+        "--cell",
+        &cell,
+        "--episodes",
+        &episodes,
+        "--time-scale",
+        "20",
+        "--data",
+        &data_arg,
+        "--format",
+        "json",
+        "--arrivals",
+        "random",
+        "--arrival-seed",
+        &seed_arg,
+        "--late-probability",
+        "1",
+        "--late-mean",
+        "60",
+    ];
+    let env = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let stdout = world.path("run.json");
+    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &stdout, &world.path("run.log"));
+    // Killed once the second assembly is done: the third is planned by the next life, from the journal.
+    let deadline = Instant::now() + LIMIT;
+    while lines(&data).len() < 2 {
+        assert!(Instant::now() < deadline, "two episodes in time:\n{}\n{}", run.log(), logs(&data));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    kill(logged_pid(&data.join("logs").join("planner.log"), "planner started").unwrap());
+    let status = run.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
+    let out = std::fs::read_to_string(&stdout).unwrap_or_default();
+    assert!(status.success(), "{status:?}\n{out}\n{}\n{}", run.log(), logs(&data));
+    let doc: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(doc["role_restarts"].as_u64().unwrap() >= 1, "{doc}");
+
+    let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap();
+    let measured: Vec<f64> = records.iter().filter_map(Record::part_arrival).map(|(_, t)| t).collect();
+    assert!(measured.len() >= EPISODES, "{measured:?}");
+    assert!(measured[0] > drawn[0] - 8.0, "the first pendulum came late: {measured:?} against {drawn:?}");
+    let all = lines(&data);
+    let episode = |e: u64| all.iter().find(|l| l.episode == e).unwrap_or_else(|| panic!("episode {e}: {all:?}"));
+    let assumed = |e: u64| {
+        let a = &episode(e).assumed_arrivals;
+        assert_eq!(a.len(), 1, "{a:?}");
+        (a[0].arrival_s, a[0].measured)
+    };
+    // Nothing measured: planned from 0, so nothing waited on the planner's clock.
+    assert_eq!(assumed(1), (0.0, 0));
+    assert_eq!(episode(1).physical.waited_s, 0.0, "{:?}", episode(1).physical);
+    // Then the mean of what was measured, the restart's replay included.
+    assert_eq!(assumed(2), (measured[0], 1));
+    let (third, n) = assumed(3);
+    assert_eq!(n, 2);
+    assert!((third - (measured[0] + measured[1]) / 2.0).abs() < 1e-9, "{third} against {measured:?}");
+
+    // The plan after each episode is made for that episode's arrival: a pendulum expected that late goes after
+    // every part that may go before it (five of them). The episode itself may explore another order; it waits for
+    // the pendulum on the planner's clock either way.
+    let pendulum = 6u8;
+    let at = |e: u64| episode(e).plan.iter().position(|k| *k == pendulum).unwrap();
+    assert!(at(1) < 5 && at(2) == 5, "pendulum at step {} then {}", at(1), at(2));
+    assert!(episode(2).physical.waited_s > 1.0, "{:?}", episode(2).physical);
+
+    // The summary says what was assumed, episode by episode.
+    let listed = doc["assumed_arrivals"].as_array().unwrap();
+    assert_eq!(listed.len(), EPISODES, "{doc}");
+    assert_eq!((listed[1]["part"].as_str(), listed[1]["arrival_s"].as_f64()), (Some("pendulum"), Some(measured[0])));
+}

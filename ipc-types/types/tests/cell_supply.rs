@@ -154,3 +154,29 @@ proptest! {
         prop_assert_eq!(loaded.cell.part(id).available_at, seconds);
     }
 }
+
+#[test]
+fn a_learned_arrival_needs_a_presence_input_and_plans_from_zero_until_measured() {
+    let (signalled, _) = with_line(CRANFIELD_TOML, PART, "present_input = 2");
+    let (text, _) = with_line(&signalled, PART, "available_at = \"learned\"");
+    let learned = parse(&text).unwrap_or_else(|e| panic!("{e}")).cell;
+    let Some(id) = learned.part_id(PART) else { panic!("no {PART}") };
+    assert!(learned.part(id).learned_arrival);
+    assert_eq!(learned.part(id).available_at, 0.0);
+    assert!(learned.parts.iter().filter(|p| p.name != PART).all(|p| !p.learned_arrival));
+
+    let (alone, line) = with_line(CRANFIELD_TOML, PART, "available_at = \"learned\"");
+    let (at, field, message) = finding(&alone);
+    assert_eq!((at, field), (line, field_of("available_at")), "{message}");
+    assert!(message.contains("present_input"), "{message}");
+
+    let (word, _) = with_line(&signalled, PART, "available_at = \"soon\"");
+    let Err(e) = parse(&word) else { panic!("\"soon\" was accepted") };
+    assert!(e.to_string().contains("\"learned\""), "{e}");
+}
+
+fn field_of(key: &str) -> String {
+    let loaded = reference();
+    let Some(index) = loaded.cell.part_id(PART) else { panic!("no {PART}") };
+    format!("parts[{}].{key}", index.index())
+}

@@ -15,6 +15,7 @@
 pub mod bridge_robot;
 pub mod ipc_twin;
 pub mod journal;
+pub mod learned_arrivals;
 pub mod operators;
 mod robot_phase;
 pub mod samples;

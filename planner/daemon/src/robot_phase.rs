@@ -52,6 +52,9 @@ pub struct Phase2Line {
     /// The plan's own time under that estimate (what `plan_lower_bound_s` bounds); None as above.
     #[serde(default)]
     pub plan_estimated_s: Option<f64>,
+    /// `available_at = "learned"`: the arrival the episode was planned for, part by part (empty without).
+    #[serde(default)]
+    pub assumed_arrivals: Vec<crate::learned_arrivals::Assumed>,
 }
 
 impl Phase2Line {
@@ -87,6 +90,8 @@ pub(super) fn with_robot(
     let journalled = journalled_episodes(&records, PlannerPhase::Twin);
     let mut ends = TwinEpisodeEnd { cell, journalled, ended: 0, sequence: 0 };
     let past = Past::from_journal(&records);
+    let journalled_arrivals = crate::learned_arrivals::arrivals_by_episode(&records);
+    let mut learned = crate::learned_arrivals::LearnedArrivals::of(cell);
     let flag_notes = operators::notes_from_journal(&records);
     // The journal's records are all in `past` and the caches now: holding them for the run would grow with it.
     drop(records);
@@ -134,6 +139,7 @@ pub(super) fn with_robot(
     let mut plan = Vec::new();
     let mut end = PlannerEnd::Phase2Done;
     let mut empty_episodes = 0u64;
+    let mut assumed_arrivals = Vec::new();
     let mut sequence = ends.sequence + 1;
     board.counts(&status_of(cell, &ls, twin, sequence, PlannerPhase::Robot, true), String::new);
     for e in 1..=options.episodes {
@@ -144,6 +150,31 @@ pub(super) fn with_robot(
         let stops_before = robot.stops.len();
         let (sent_before, replaying_before) = (robot.stats.sent, robot.replaying());
         let (started, on_robot_before) = (std::time::Instant::now(), robot.on_robot);
+        if learned.any() {
+            let (arrivals, assumed) = learned.supply();
+            for a in &assumed {
+                let part = cell.parts.get(a.part.index()).map_or("?", |p| p.name.as_str());
+                if a.measured == 0 {
+                    tracing::info!(
+                        episode = e,
+                        part,
+                        arrival_s = a.arrival_s,
+                        "no measured arrival of the part yet: planning for the cell's available_at"
+                    );
+                } else {
+                    tracing::info!(
+                        episode = e,
+                        part,
+                        arrival_s = a.arrival_s,
+                        measured = a.measured,
+                        "planning for the part's learned arrival (the mean of its measured ones)"
+                    );
+                }
+            }
+            ls.supply = Supply::new(arrivals.clone());
+            robot.plan_supply(arrivals);
+            assumed_arrivals = assumed;
+        }
         let Some(step) = unless_terminated(session.physical(&mut ls, twin, &mut robot, e))? else {
             end = PlannerEnd::TerminationRequested;
             break;
@@ -155,6 +186,11 @@ pub(super) fn with_robot(
             }
         }
         plan = step.plan.clone();
+        // This assembly's measured arrivals count from the next on: the journal's (a replay, or the part of it
+        // before a restart) and this life's.
+        let index = usize::try_from(e - 1).unwrap_or(usize::MAX);
+        learned.add(journalled_arrivals.get(index).into_iter().flatten().copied());
+        learned.add(robot.measured.drain(..));
         if e > phase2_before {
             twin.journal(&Record::EpisodeEnd { phase: PlannerPhase::Robot, episode: e })?;
         }
@@ -170,6 +206,7 @@ pub(super) fn with_robot(
             plan_lower_bound_s: step.review.as_ref().and_then(|r| r.lower_bound_s),
             plan_proven: step.review.as_ref().is_some_and(|r| r.proven),
             plan_estimated_s: step.review.as_ref().and_then(|r| r.estimated_s),
+            assumed_arrivals: std::mem::take(&mut assumed_arrivals),
         })?;
         if step.episode.steps.is_empty() {
             empty_episodes += 1;

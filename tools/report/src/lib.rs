@@ -691,6 +691,7 @@ mod tests {
                 plan_lower_bound_s: None,
                 plan_proven: false,
                 plan_estimated_s: None,
+                assumed_arrivals: Vec::new(),
             });
         };
         line(1, &first, &first, &mut data);

@@ -222,9 +222,10 @@ pub(crate) struct PartFile {
     pub initial: PoseFile,
     pub goal: PoseFile,
     pub shape: ShapeFile,
-    /// Seconds after an assembly starts at which the part is in its kit (optional: 0, there from the start).
+    /// Seconds after an assembly starts at which the part is in its kit (optional: 0, there from the start), or
+    /// `"learned"`: from the arrivals its `present_input` measured.
     #[serde(default)]
-    pub available_at: f64,
+    pub available_at: AvailableAtFile,
     /// The controller's digital input that is high while the part is in its kit (optional: no signal).
     pub present_input: Option<i64>,
 }
@@ -273,4 +274,46 @@ pub(crate) enum GripperActionFile {
     Open,
     Close,
     Keep,
+}
+
+/// `available_at` as written: seconds, or the word `"learned"`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum AvailableAtFile {
+    Seconds(f64),
+    Learned,
+}
+
+impl Default for AvailableAtFile {
+    fn default() -> AvailableAtFile {
+        AvailableAtFile::Seconds(0.0)
+    }
+}
+
+impl<'de> Deserialize<'de> for AvailableAtFile {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<AvailableAtFile, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = AvailableAtFile;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a number of seconds or \"learned\"")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<AvailableAtFile, E> {
+                Ok(AvailableAtFile::Seconds(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<AvailableAtFile, E> {
+                Ok(AvailableAtFile::Seconds(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<AvailableAtFile, E> {
+                Ok(AvailableAtFile::Seconds(v as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<AvailableAtFile, E> {
+                if v == "learned" {
+                    Ok(AvailableAtFile::Learned)
+                } else {
+                    Err(E::invalid_value(serde::de::Unexpected::Str(v), &self))
+                }
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
 }

@@ -92,6 +92,9 @@ pub struct Part {
     /// Seconds after an assembly starts at which the part is in its kit (0: there from the start). Its skill
     /// cannot start before then: the robot waits. Supply, not physics: in neither fingerprint.
     pub available_at: f64,
+    /// `available_at = "learned"`: the planner plans for the arrival the part's `present_input` measured in past
+    /// assemblies (the mean of them; `available_at`, 0, before any). Needs a `present_input`.
+    pub learned_arrival: bool,
     /// The controller's digital input (bit of RTDE `actual_digital_input_bits`: standard 0-7, configurable 8-15,
     /// tool 16-17) that is high while the part is in its kit: the real cell's signal of its arrival, which the
     /// bridge holds the part's skill for. Supply, not physics: in neither fingerprint.

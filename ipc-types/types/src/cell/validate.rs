@@ -204,7 +204,11 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
             initial: c.pose(&path.key("initial"), &p.initial),
             goal: c.pose(&path.key("goal"), &p.goal),
             shape: c.shape(&path.key("shape"), &p.shape),
-            available_at: c.non_negative(&path.key("available_at"), p.available_at),
+            available_at: match p.available_at {
+                AvailableAtFile::Seconds(s) => c.non_negative(&path.key("available_at"), s),
+                AvailableAtFile::Learned => 0.0,
+            },
+            learned_arrival: learned_arrival(c, &path, p),
             present_input: present_input(c, &path.key("present_input"), p.present_input, &mut inputs),
         });
     }
@@ -256,6 +260,18 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
     // Plausibility needs finite, positive numbers and resolved poses: it runs on the model, once it exists.
     super::plausible::check(c, file, &cell);
     c.errors.is_empty().then_some(cell)
+}
+
+/// `available_at = "learned"` learns from what the part's presence input measured: without one nothing would.
+fn learned_arrival(c: &mut Checker<'_>, path: &FieldPath, p: &PartFile) -> bool {
+    let learned = p.available_at == AvailableAtFile::Learned;
+    if learned && p.present_input.is_none() {
+        c.error(
+            &path.key("available_at"),
+            "\"learned\" learns from the arrivals the part's `present_input` measures: give the part one",
+        );
+    }
+    learned
 }
 
 /// The highest digital input a part's presence can be read on: RTDE's `actual_digital_input_bits` holds the

@@ -54,6 +54,7 @@ impl BridgeRobot {
                 // Measured, so kept: whatever the skill's outcome, the part was in its kit then.
                 self.journal.borrow_mut().append(&Record::PartArrival { request_id, part: skill, arrival_s })?;
                 self.stats.arrivals_measured += 1;
+                self.measured.push((skill, arrival_s));
                 tracing::info!(request = record.request_id, part = %self.part_name(skill), arrival_s,
                     "measured the part's arrival: journalled");
             }

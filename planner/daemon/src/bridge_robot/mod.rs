@@ -127,6 +127,8 @@ pub struct BridgeRobot {
     pub on_robot: Duration,
     /// Executions replayed out of step with the agent, for the caller to put in the timing cache.
     pub diverged: Vec<PastExecution>,
+    /// Parts' arrivals measured and journalled by this life since the caller last took them.
+    pub measured: Vec<(PartId, f64)>,
     desk: OperatorDesk,
     /// What the operators said, and the plan they may ask for.
     pub operators: OperatorState,
@@ -205,6 +207,7 @@ impl BridgeRobot {
             stats: RobotStats::default(),
             on_robot: Duration::ZERO,
             diverged: Vec::new(),
+            measured: Vec::new(),
             desk,
             operators: OperatorState::default(),
             stops: Vec::new(),

@@ -36,6 +36,12 @@ impl LiveSupply {
         LiveSupply { cell: arrivals.clone(), arrivals, episode: 0, changed: 0, arrived: 0, due: Vec::new(), held: None }
     }
 
+    /// The arrivals each assembly starts from (the cell's, with the learned parts' expected ones), from the next
+    /// assembly on.
+    pub fn set_planned(&mut self, arrivals: Vec<f64>) {
+        self.cell = arrivals;
+    }
+
     /// When `part` is in its kit in this assembly, seconds after its start.
     pub fn arrival(&self, part: PartId) -> f64 {
         self.arrivals.get(part.index()).copied().unwrap_or(0.0)
@@ -110,6 +116,11 @@ impl BridgeRobot {
             return Err(BridgeRobotError::Terminated);
         }
         Ok(())
+    }
+
+    /// The arrivals the next assemblies start from (`available_at = "learned"`'s expected ones among them).
+    pub fn plan_supply(&mut self, arrivals: Vec<f64>) {
+        self.supply.set_planned(arrivals);
     }
 
     pub(super) fn publish_supply(&self) {

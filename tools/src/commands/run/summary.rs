@@ -40,6 +40,17 @@ struct MeasuredArrivalKeys {
     arrival_s: Vec<f64>,
 }
 
+/// The arrival an episode was planned for, of one part whose arrival is learned.
+#[derive(Debug, Serialize)]
+struct AssumedArrivalKeys {
+    episode: u64,
+    part: String,
+    /// Seconds after the assembly's start.
+    arrival_s: f64,
+    /// How many measured arrivals it is the mean of (0: none yet, the cell's fallback of 0).
+    measured: u32,
+}
+
 #[derive(Debug, Serialize)]
 pub(super) struct RunReport {
     cell: String,
@@ -82,6 +93,8 @@ pub(super) struct RunReport {
     supply_changes: Vec<SupplyChangeKeys>,
     /// Parts with a `present_input`: when the bridge measured each in its kit, assembly by assembly.
     measured_arrivals: Vec<MeasuredArrivalKeys>,
+    /// Parts with `available_at = "learned"`: the arrival each episode was planned for.
+    assumed_arrivals: Vec<AssumedArrivalKeys>,
     flagged_pairs: usize,
     demonstrated: Demonstrated,
     infeasible_executed: u64,
@@ -269,6 +282,17 @@ pub(super) fn build_report(
             })
             .collect(),
         measured_arrivals: measured_arrivals(data, cell),
+        assumed_arrivals: lines
+            .iter()
+            .flat_map(|l| {
+                l.assumed_arrivals.iter().map(|a| AssumedArrivalKeys {
+                    episode: l.episode,
+                    part: cell.parts.get(a.part.index()).map_or_else(|| "?".into(), |p| p.name.clone()),
+                    arrival_s: a.arrival_s,
+                    measured: a.measured,
+                })
+            })
+            .collect(),
         flagged_pairs: flags.len(),
         demonstrated,
         infeasible_executed: infeasible,
@@ -450,6 +474,15 @@ pub(super) fn text(r: &RunReport) -> String {
             m.part
         );
     }
+    let last = r.assumed_arrivals.last().map(|a| a.episode);
+    for a in r.assumed_arrivals.iter().filter(|a| Some(a.episode) == last) {
+        let from = match a.measured {
+            0 => "nothing measured yet: the cell's available_at".to_string(),
+            n => format!("the mean of {n} measured"),
+        };
+        out +=
+            &format!("  episode {}: planned for {} in its kit at {:.2} s ({from})\n", a.episode, a.part, a.arrival_s);
+    }
     if r.empty_episodes > 0 {
         out += &format!("warning: {} physical episodes sent the robot nothing\n", r.empty_episodes);
     }
@@ -515,6 +548,7 @@ mod tests {
             ignoring_arrivals_time_s: None,
             supply_changes: Vec::new(),
             measured_arrivals: Vec::new(),
+            assumed_arrivals: Vec::new(),
             flagged_pairs: 0,
             demonstrated: Demonstrated {
                 order: names(&["b", "a"]),
