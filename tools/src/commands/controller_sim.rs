@@ -27,7 +27,7 @@ pub fn run(global: &Global, args: &ControllerSimArgs) -> Outcome {
     if !(args.noise.is_finite() && args.noise >= 0.0) {
         return Err(Failure::BadInput(anyhow!("--noise {}: give a standard deviation of 0 or more", args.noise)));
     }
-    let arrivals = arrivals(args)?;
+    let arrivals = arrivals(args.arrivals, args.arrival_seed, args.late_probability, args.late_mean)?;
     let config = SimConfig {
         listen,
         time_scale: args.time_scale,
@@ -62,19 +62,17 @@ pub fn run(global: &Global, args: &ControllerSimArgs) -> Outcome {
 }
 
 /// The simulated supply the options ask for: a probability in [0, 1] and a mean delay of 0 or more seconds.
-fn arrivals(args: &ControllerSimArgs) -> Result<Arrivals, Failure> {
-    match args.arrivals {
+pub fn arrivals(name: ArrivalsName, seed: u64, p: f64, mean: f64) -> Result<Arrivals, Failure> {
+    match name {
         ArrivalsName::Fixed => Ok(Arrivals::Fixed),
         ArrivalsName::Random => {
-            let p = args.late_probability;
             if !(0.0..=1.0).contains(&p) {
                 return Err(Failure::BadInput(anyhow!("--late-probability {p}: give a probability from 0 to 1")));
             }
-            let mean = args.late_mean;
             if !(mean.is_finite() && mean >= 0.0) {
                 return Err(Failure::BadInput(anyhow!("--late-mean {mean}: give 0 or more seconds")));
             }
-            Ok(Arrivals::Random { seed: args.arrival_seed, late_probability: p, late_mean_s: mean })
+            Ok(Arrivals::Random { seed, late_probability: p, late_mean_s: mean })
         }
     }
 }

@@ -27,6 +27,7 @@ use crate::output::emit;
 use crate::roles::{BridgeRole, Child, ControllerSimRole, GlobalOptions, PlannerRole, Role, SimRole};
 use crate::supervisor::{Event, Restart, Supervisor, log_path};
 
+mod random_arrivals;
 mod summary;
 
 use summary::{build_report, print_text, unfinished};
@@ -76,6 +77,8 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
     let (loaded, source) = load_cell(global)?;
     let cell = &loaded.cell;
     let strategy: Strategy = args.strategy.into();
+    // The simulated supply's spread, refused before anything starts rather than by the simulator's child.
+    super::controller_sim::arrivals(args.arrivals, args.arrival_seed, args.late_probability, args.late_mean)?;
     if !(args.time_scale.is_finite() && args.time_scale > 0.0) {
         return Err(Failure::BadInput(anyhow!("--time-scale {}: give a positive factor", args.time_scale)));
     }

@@ -95,6 +95,8 @@ pub(super) struct RunReport {
     measured_arrivals: Vec<MeasuredArrivalKeys>,
     /// Parts with `available_at = "learned"`: the arrival each episode was planned for.
     assumed_arrivals: Vec<AssumedArrivalKeys>,
+    /// Simulated robot with `--arrivals random`: the learned plan and the static optimum under the random supply.
+    random_arrivals: Option<super::random_arrivals::RandomArrivals>,
     flagged_pairs: usize,
     demonstrated: Demonstrated,
     infeasible_executed: u64,
@@ -282,6 +284,7 @@ pub(super) fn build_report(
             })
             .collect(),
         measured_arrivals: measured_arrivals(data, cell),
+        random_arrivals: random_arrivals(cell, args, &timing, &plan, truth.as_ref(), ignoring_arrivals.as_ref())?,
         assumed_arrivals: lines
             .iter()
             .flat_map(|l| {
@@ -333,6 +336,27 @@ pub(super) fn demonstrated(cell: &ipc_types::Cell, run: &run_report::data::RunDa
         }
         None => Demonstrated { order, feasible: true, first_failure: None, why: None },
     }
+}
+
+/// `--arrivals random` on the simulated robot: the final plan and the static optimum (the fastest by the skills'
+/// true times alone) under the simulated supply.
+fn random_arrivals(
+    cell: &ipc_types::Cell,
+    args: &RunArgs,
+    timing: &TimingModel,
+    plan: &[PartId],
+    truth: Option<&Truth<'_>>,
+    ignoring_arrivals: Option<&planner::optimum::Plan>,
+) -> Result<Option<super::random_arrivals::RandomArrivals>, Failure> {
+    let Some(truth) = truth else { return Ok(None) };
+    let arrivals = crate::commands::controller_sim::arrivals(
+        args.arrivals,
+        args.arrival_seed,
+        args.late_probability,
+        args.late_mean,
+    )?;
+    let Some(fastest) = ignoring_arrivals.or(truth.optimum.fastest.as_ref()) else { return Ok(None) };
+    Ok(super::random_arrivals::judge(cell, arrivals, timing, plan, &fastest.skills))
 }
 
 /// The arrivals the journal holds, by part in the cell's order (a journal that cannot be read holds none here: its
@@ -474,6 +498,13 @@ pub(super) fn text(r: &RunReport) -> String {
             m.part
         );
     }
+    if let Some(a) = &r.random_arrivals {
+        out += &format!(
+            "  under random arrivals ({} draws): the plan takes {:.2} s with {:.2} s of waits; the static optimum \
+             followed blindly {:.2} s with {:.2} s\n",
+            a.draws, a.plan_time_s, a.plan_waited_s, a.static_optimum_time_s, a.static_optimum_waited_s
+        );
+    }
     let last = r.assumed_arrivals.last().map(|a| a.episode);
     for a in r.assumed_arrivals.iter().filter(|a| Some(a.episode) == last) {
         let from = match a.measured {
@@ -549,6 +580,7 @@ mod tests {
             supply_changes: Vec::new(),
             measured_arrivals: Vec::new(),
             assumed_arrivals: Vec::new(),
+            random_arrivals: None,
             flagged_pairs: 0,
             demonstrated: Demonstrated {
                 order: names(&["b", "a"]),
