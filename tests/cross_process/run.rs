@@ -325,4 +325,29 @@ fn with_late_parts_the_bridge_waits_for_them_and_the_planner_learns_a_plan_that_
         let skills: f64 = line.physical.steps.iter().filter_map(|s| s.duration_s).sum();
         assert!((line.physical.total_time_s - skills - line.physical.waited_s).abs() < 1e-6);
     }
+    // The report's timelines draw the waits: the learned plan's row waits for the base plate before its first bar,
+    // and its total is the plan's completion time with them.
+    let out = world.path("report");
+    let report = Command::new(TWINPLAN)
+        .args(["report", "--data"])
+        .arg(&run.data)
+        .arg("--out")
+        .arg(&out)
+        .args(["--format", "json"])
+        .output()
+        .unwrap();
+    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let timeline = html.split("class=\"timeline\"").nth(1).and_then(|t| t.split("</svg>").next()).unwrap_or_default();
+    let learned =
+        timeline.split("<g data-row=").find(|r| r.contains("learned plan")).unwrap_or_else(|| panic!("{timeline}"));
+    let first_wait =
+        learned.split("data-wait=\"").nth(1).and_then(|t| t.split('"').next()).and_then(|t| t.parse().ok());
+    assert!(first_wait.is_some_and(|w: f64| w >= 30.0 - 1e-6), "{learned}");
+    assert!(learned.contains("data-waits-for=\"faceplate_bottom\""), "{learned}");
+    assert!(learned.contains("data-waited=\""), "{learned}");
+    // The page's plan time is the planner's: the completion time, the waits included.
+    let page: serde_json::Value = serde_json::from_slice(&report.stdout).unwrap();
+    let (drawn, planned) = (page["plan_expected_time_s"].as_f64(), doc["plan_expected_time_s"].as_f64());
+    assert!(drawn.zip(planned).is_some_and(|(a, b)| (a - b).abs() < 1e-6), "{page} against {doc}");
 }

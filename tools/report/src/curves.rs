@@ -137,12 +137,12 @@ fn svg(chart: &Chart<'_>) -> Result<String, ReportError> {
 
 /// The greedy plan's expected time after each episode, from the planner's means of the times measured up to it
 /// (None where a step of it had never been measured): the figure the planner's status gave after that episode.
-fn plan_expected(data: &RunData) -> Vec<Option<f64>> {
+fn plan_expected(data: &RunData, supply: &planner::Supply) -> Vec<Option<f64>> {
     data.phase2
         .iter()
         .map(|line| {
             let plan: Vec<ipc_types::PartId> = line.plan.iter().map(|&k| ipc_types::PartId(k)).collect();
-            super::data::expected_time(&data.timings(line.episode), &plan)
+            super::data::expected_time(&data.timings(line.episode), &plan, supply)
         })
         .collect()
 }
@@ -162,7 +162,7 @@ fn all_zero(title: &str, says: &str, episodes: usize) -> String {
 }
 
 /// The three charts, as SVG elements with their captions.
-pub fn render(data: &RunData) -> Result<Vec<(&'static str, String, String)>, ReportError> {
+pub fn render(data: &RunData, supply: &planner::Supply) -> Result<Vec<(&'static str, String, String)>, ReportError> {
     let episodes: Vec<f64> = (1..=data.phase2.len()).map(|e| e as f64).collect();
     let measured: Vec<Option<(f64, f64)>> = data
         .phase2
@@ -171,7 +171,7 @@ pub fn render(data: &RunData) -> Result<Vec<(&'static str, String, String)>, Rep
         .map(|(l, &x)| l.physical.completed.then_some((x, l.physical.total_time_s)))
         .collect();
     let expected: Vec<Option<(f64, f64)>> =
-        plan_expected(data).into_iter().zip(&episodes).map(|(t, &x)| t.map(|t| (x, t))).collect();
+        plan_expected(data, supply).into_iter().zip(&episodes).map(|(t, &x)| t.map(|t| (x, t))).collect();
     let time = svg(&Chart {
         title: "Assembly time per physical episode",
         x_desc: "physical episode",

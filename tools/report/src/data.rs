@@ -116,25 +116,14 @@ pub fn mean(cache: &TimingCache, step: StepKey) -> Option<f64> {
     cache.mean(MOTION, step.0, step.1, step.2)
 }
 
-/// An order's completion time from the measured means where skills wait for their parts (`supply`), when every
-/// step of it was measured (what the planner's `plan_expected_time_s` is on a cell with supply lines).
-pub fn completion_time(cache: &TimingCache, order: &[PartId], supply: &planner::Supply) -> Option<f64> {
+/// An order's expected time from the measured means, when every step of it was measured: its completion time, each
+/// skill waiting for its part (`supply`), what the planner's `plan_expected_time_s` is (without supply lines, the
+/// sum of the means).
+pub fn expected_time(cache: &TimingCache, order: &[PartId], supply: &planner::Supply) -> Option<f64> {
     let mut at = planner::EtState::START;
     let mut total = 0.0;
     for &k in order {
         total = supply.after(total, k, mean(cache, (at.state, at.last, k))?);
-        at = at.after(k);
-    }
-    (!order.is_empty()).then_some(total)
-}
-
-/// An order's expected time from the measured means, when every step of it was measured (what the planner's
-/// `plan_expected_time_s` is on a cell without supply lines).
-pub fn expected_time(cache: &TimingCache, order: &[PartId]) -> Option<f64> {
-    let mut at = planner::EtState::START;
-    let mut total = 0.0;
-    for &k in order {
-        total += mean(cache, (at.state, at.last, k))?;
         at = at.after(k);
     }
     (!order.is_empty()).then_some(total)

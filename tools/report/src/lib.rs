@@ -250,7 +250,8 @@ fn kind_name(kind: ipc_types::EvidenceKind) -> String {
 
 /// One order as a timeline row: each step's expected time, and where it fails. A step's time is the planner's
 /// mean measured on the robot in that step (state and previous skill) where it has one, else the twin's nominal
-/// estimate: the one definition of a time on the page, the one `run` and `plan` give.
+/// estimate: the one definition of a time on the page, the one `run` and `plan` give. A step whose part reaches its
+/// kit after the robot is free waits for it (the cell's `available_at`), as the planner's objective counts it.
 fn row(
     cell: &Cell,
     label: &str,
@@ -259,16 +260,22 @@ fn row(
     fails_at: Option<usize>,
     why: Option<String>,
 ) -> Row {
+    let supply = planner::supply::Supply::of(cell);
     let mut at = planner::EtState::START;
+    let mut free = 0.0;
     let mut bars = Vec::new();
     for (i, &k) in order.iter().enumerate() {
         let reached = fails_at.is_none_or(|f| i < f);
         let measured = data::mean(timings, (at.state, at.last, k)).filter(|_| reached);
         let estimate =
             ipc_types::trajectory::transit_nominal(cell, at.last, k) + ipc_types::trajectory::skill_nominal(cell, k);
+        let seconds = measured.unwrap_or(estimate);
+        let wait = supply.wait(free, k);
+        free = supply.after(free, k, seconds);
         bars.push(Bar {
             skill: k,
-            seconds: measured.unwrap_or(estimate),
+            seconds,
+            wait,
             nominal: estimate,
             measured: measured.is_some(),
             reached,
@@ -462,8 +469,9 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
     let (plan, first_plan) = data.plans();
     let demo = demonstrated(cell, data, twin);
     let names = |order: &[PartId]| order.iter().map(|k| cell.part(*k).name.clone()).collect::<Vec<_>>();
-    let plan_expected = plan.as_ref().and_then(|p| data::expected_time(&timings, p));
-    let first_plan_expected = first_plan.as_ref().and_then(|p| data::expected_time(&timings, p));
+    let supply = planner::Supply::of(cell);
+    let plan_expected = plan.as_ref().and_then(|p| data::expected_time(&timings, p, &supply));
+    let first_plan_expected = first_plan.as_ref().and_then(|p| data::expected_time(&timings, p, &supply));
     let why = demo.as_ref().map(|d| format!("{} ({}): {}", query_words(cell, &d.query), d.outcome, d.evidence.message));
     let map = key_map(data, twin);
     let plans = Plans { plan, first_plan, plan_expected, first_plan_expected, demo, why };
@@ -472,7 +480,7 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
     let Header { infeasible, transit_failures, history_html, flag_changes, robot_failures } =
         header(&mut page, twin, data, &plans);
     let rows = plan_section(&mut page, cell, &timings, &plans);
-    learning_section(&mut page, data, &history_html)?;
+    learning_section(&mut page, data, &supply, &history_html)?;
     let counts = map_section(&mut page, cell, &map, &plans);
     failures_section(&mut page, cell, data, &map, plans.demo.as_ref());
     let Body { html: body, figures, failure_figures } = page;

@@ -193,6 +193,12 @@ pub(crate) fn plan_section(page: &mut Body, cell: &Cell, timings: &planner::Timi
          where it ran there (the times `run` and `plan` add up), else the twin's nominal estimate, hatched and \
          marked est. An order's total is its bars' sum. The demonstrated order stops at the step that fails.",
     );
+    if rows.iter().any(|r| r.waited() > 0.0) {
+        timeline_caption.push_str(
+            " Where a part reaches its kit after the robot is free for it (the cell's available_at), the robot waits: \
+             a grey gap before that part's bar, counted in the order's total, as the planner counts it.",
+        );
+    }
     // How far the estimates are from what the robot measured, where both exist: an order with estimated steps
     // compares with a measured one only through this.
     let (measured_sum, nominal_sum) = rows
@@ -232,9 +238,14 @@ pub(crate) fn plan_section(page: &mut Body, cell: &Cell, timings: &planner::Timi
 }
 
 /// The learning curves and the robot's history.
-pub(crate) fn learning_section(page: &mut Body, data: &RunData, history_html: &str) -> Result<(), ReportError> {
+pub(crate) fn learning_section(
+    page: &mut Body,
+    data: &RunData,
+    supply: &planner::Supply,
+    history_html: &str,
+) -> Result<(), ReportError> {
     page.html.push_str("<h2 id=\"learning\">Learning</h2><div class=\"grid\">");
-    for (name, svg, caption) in curves::render(data)? {
+    for (name, svg, caption) in curves::render(data, supply)? {
         page.figure("curve", &format!("fig-curve-{name}"), "", &svg, &esc(&caption));
     }
     page.html.push_str("</div>");

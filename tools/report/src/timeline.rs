@@ -2,7 +2,9 @@
 //! time (the planner's mean measured on the robot for that step, else the twin's nominal estimate, hatched), and
 //! where an order fails. Every bar is named on itself where the name fits; where any does not (many parts, short
 //! skills), each bar's name is written below it, upright, in full, and the bar carries its time where that fits:
-//! colours alone never have to tell skills apart.
+//! colours alone never have to tell skills apart. Where a part reaches its kit after the robot is free for it
+//! (the cell's `available_at`), the robot stands still: the bar starts after a grey gap as long as the wait, and
+//! an order's total is its completion time, the waits included, the objective the planner minimises.
 
 use std::fmt::Write;
 
@@ -23,6 +25,8 @@ pub struct Bar {
     pub reached: bool,
     /// This step is where the order fails.
     pub fails: bool,
+    /// Seconds the robot waits for this skill's part before the step (0 when the part is there in time).
+    pub wait: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -34,9 +38,19 @@ pub struct Row {
 }
 
 impl Row {
-    /// The order's expected time up to where it fails: the sum of its bars.
+    /// The order's expected time up to where it fails: the sum of its bars and of the waits before them.
     pub fn total(&self) -> f64 {
-        self.bars.iter().filter(|b| b.reached && !b.fails).map(|b| b.seconds).sum()
+        self.bars.iter().filter(|b| b.reached && !b.fails).map(|b| b.wait + b.seconds).sum()
+    }
+
+    /// Seconds waited for parts up to where the order fails.
+    pub fn waited(&self) -> f64 {
+        self.bars.iter().filter(|b| b.reached && !b.fails).map(|b| b.wait).sum()
+    }
+
+    /// The row's length on the time axis: every bar and wait, reached or not.
+    fn length(&self) -> f64 {
+        self.bars.iter().map(|b| b.wait + b.seconds).sum()
     }
 
     /// Bars of reached steps that are the twin's estimate, not measured.
@@ -69,7 +83,8 @@ fn tick_step(scale: f64) -> f64 {
 }
 
 pub fn render(cell: &Cell, rows: &[Row]) -> String {
-    let longest = rows.iter().map(|r| r.bars.iter().map(|b| b.seconds).sum::<f64>()).fold(1.0, f64::max);
+    let longest = rows.iter().map(Row::length).fold(1.0, f64::max);
+    let waits = rows.iter().flat_map(|r| &r.bars).any(|b| b.wait > 0.0);
     let scale = (WIDTH - LABEL - 30.0) / longest;
     let name = |k: PartId| cell.part(k).name.clone();
     // Names on the bars when every one fits; else upright below them.
@@ -84,7 +99,7 @@ pub fn render(cell: &Cell, rows: &[Row]) -> String {
     };
     let row_h = |r: &Row| (BAR_H + below).max(46.0) + if r.failure.is_some() { 22.0 } else { 12.0 };
     let body: f64 = rows.iter().map(row_h).sum();
-    let height = TOP + body + 30.0;
+    let height = TOP + body + if waits { 48.0 } else { 30.0 };
     let mut s = String::new();
     let _ = write!(
         s,
@@ -114,18 +129,22 @@ pub fn render(cell: &Cell, rows: &[Row]) -> String {
     }
     let mut y = TOP;
     for (i, row) in rows.iter().enumerate() {
-        let total = match row.failure {
+        let mut total = match row.failure {
             Some(_) => format!("{} to the failure", seconds(row.total())),
             None => format!("{} expected", seconds(row.total())),
         };
+        if row.waited() > 0.0 {
+            let _ = write!(total, ", {} waiting", seconds(row.waited()));
+        }
         let _ = write!(
             s,
-            "<g data-row=\"{i}\" data-total=\"{:.2}\" data-estimated=\"{}\"><text x=\"4\" y=\"{}\" \
+            "<g data-row=\"{i}\" data-total=\"{:.2}\" data-estimated=\"{}\"{}><text x=\"4\" y=\"{}\" \
              font-weight=\"bold\">{}</text>\
              <text x=\"4\" y=\"{}\" fill=\"#555\" font-size=\"11\">{}</text>\
              <text x=\"4\" y=\"{}\" fill=\"#555\" font-size=\"11\">{}</text>",
             row.total(),
             row.estimated(),
+            if row.waited() > 0.0 { format!(" data-waited=\"{:.2}\"", row.waited()) } else { String::new() },
             px(y + 12.0),
             esc(&row.label),
             px(y + 27.0),
@@ -140,6 +159,36 @@ pub fn render(cell: &Cell, rows: &[Row]) -> String {
         for (step_index, bar) in row.bars.iter().enumerate() {
             let w = bar.seconds * scale;
             let name = name(bar.skill);
+            if bar.wait > 0.0 {
+                let gap = bar.wait * scale;
+                let _ = write!(
+                    s,
+                    "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"#eeeeee\" stroke=\"#999\" \
+                     stroke-dasharray=\"2 2\" data-wait=\"{:.2}\" data-waits-for=\"{}\"><title>{}. waiting {} for \
+                     {}</title></rect>",
+                    px(x),
+                    px(y + BAR_H / 3.0),
+                    px(gap.max(0.5)),
+                    px(BAR_H / 3.0),
+                    bar.wait,
+                    esc(&name),
+                    step_index + 1,
+                    seconds(bar.wait),
+                    esc(&name)
+                );
+                let words = format!("waits {}", seconds(bar.wait));
+                if text_width(&words, TIME_SIZE) + 6.0 <= gap {
+                    let _ = write!(
+                        s,
+                        "<text x=\"{}\" y=\"{}\" font-size=\"{TIME_SIZE}\" fill=\"#555\">{}</text>",
+                        px(x + 3.0),
+                        px(y + BAR_H / 3.0 - 3.0),
+                        esc(&words)
+                    );
+                }
+                x += gap;
+                next_free = next_free.max(x);
+            }
             let colour = if bar.reached { skill_colour(bar.skill) } else { "#cccccc".to_string() };
             let (stroke, dash) = if bar.fails {
                 ("#d00000", " stroke-width=\"2.5\"")
@@ -241,7 +290,7 @@ pub fn render(cell: &Cell, rows: &[Row]) -> String {
          <rect x=\"{}\" y=\"{}\" width=\"26\" height=\"12\" fill=\"#1f77b4\" fill-opacity=\"0.35\" stroke=\"#333\" \
          stroke-dasharray=\"3 2\"/><text x=\"{}\" y=\"{}\">the twin's estimate (est.: never measured in that step)</text>\
          <rect x=\"{}\" y=\"{}\" width=\"26\" height=\"12\" fill=\"#ccc\" stroke=\"#d00000\" stroke-width=\"2\"/>\
-         <text x=\"{}\" y=\"{}\">the step that fails, and the steps never reached</text></g>",
+         <text x=\"{}\" y=\"{}\">the step that fails, and the steps never reached</text>{}</g>",
         px(ly),
         px(LABEL + 32.0),
         px(ly + 10.0),
@@ -252,7 +301,19 @@ pub fn render(cell: &Cell, rows: &[Row]) -> String {
         px(LABEL + 700.0),
         px(ly),
         px(LABEL + 732.0),
-        px(ly + 10.0)
+        px(ly + 10.0),
+        if waits {
+            format!(
+                "<rect x=\"{}\" y=\"{}\" width=\"26\" height=\"8\" fill=\"#eeeeee\" stroke=\"#999\" \
+                 stroke-dasharray=\"2 2\"/><text x=\"{}\" y=\"{}\">waiting for a part</text>",
+                px(LABEL),
+                px(ly + 20.0),
+                px(LABEL + 32.0),
+                px(ly + 28.0)
+            )
+        } else {
+            String::new()
+        }
     );
     s.push_str("</svg>");
     s
@@ -261,6 +322,34 @@ pub fn render(cell: &Cell, rows: &[Row]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn bar(skill: usize, seconds: f64, wait: f64) -> Bar {
+        Bar { skill: PartId(skill as u8), seconds, nominal: seconds, measured: true, reached: true, fails: false, wait }
+    }
+
+    #[test]
+    fn a_wait_is_drawn_before_its_bar_and_counted_in_the_total() {
+        let cell = ipc_types::cell::builtin::cranfield().unwrap_or_else(|e| panic!("{e}")).cell;
+        let waiting = Row { label: "late".into(), bars: vec![bar(0, 10.0, 0.0), bar(1, 8.0, 12.5)], failure: None };
+        assert_eq!(waiting.total(), 30.5);
+        assert_eq!(waiting.waited(), 12.5);
+        let svg = render(&cell, std::slice::from_ref(&waiting));
+        assert_eq!(svg.matches("data-wait=\"").count(), 1, "{svg}");
+        assert!(svg.contains("data-wait=\"12.50\""), "{svg}");
+        assert!(svg.contains("data-waited=\"12.50\""), "{svg}");
+        assert!(svg.contains("waiting for a part"), "the legend says what the gap is");
+        // The waited-for bar starts after the gap: to the right of where the first bar ends.
+        let first_end = LABEL + 10.0 * (WIDTH - LABEL - 30.0) / 30.5;
+        let second = format!("data-skill=\"{}\"", esc(&cell.part(PartId(1)).name));
+        let at = svg.find(&second).unwrap_or_else(|| panic!("no bar for the second skill: {svg}"));
+        let rect = svg[..at].rfind("<rect x=\"").map(|i| &svg[i + 9..at]).unwrap_or_default();
+        let x: f64 = rect.split('"').next().and_then(|t| t.parse().ok()).unwrap_or(0.0);
+        assert!(x > first_end + 1.0, "{x} {first_end}");
+
+        let on_time = Row { label: "on time".into(), bars: vec![bar(0, 10.0, 0.0), bar(1, 8.0, 0.0)], failure: None };
+        let svg = render(&cell, &[on_time]);
+        assert!(!svg.contains("data-wait") && !svg.contains("waiting for a part"), "{svg}");
+    }
 
     #[test]
     fn ticks_stay_apart_at_any_length() {

@@ -195,7 +195,7 @@ pub(super) fn build_report(
     let measured_plan_time = p2.and_then(|p| p.plan_expected_time_s);
     // The first plan's time as the final one's: the planner's means of every time measured (the report's figure).
     let measured_first_time =
-        run_report::data::completion_time(&run_data.timings(u64::MAX), &first_plan, &planner::Supply::of(cell));
+        run_report::data::expected_time(&run_data.timings(u64::MAX), &first_plan, &planner::Supply::of(cell));
     // The paper compares the final plan with the first episode's, both under the same clock: the truth when the
     // robot is simulated, the planner's measurements otherwise.
     let (final_t, first_t) = match (plan_true, first_time) {
