@@ -134,6 +134,24 @@ fn a_part_said_late_mid_run_re_plans_that_episode_is_held_by_the_bridge_and_surv
     let bridge = std::fs::read_to_string(data.join("logs").join("bridge.log")).unwrap();
     let held = bridge.lines().filter(|l| l.contains("waited for the part") && l.contains(name.as_str()));
     assert!(held.count() >= 1, "{}", logs(&data));
+
+    // The report's history lists the word in its episode, with what the episode did next.
+    let out = world.path("report");
+    let report = std::process::Command::new(TWINPLAN)
+        .args(["report", "--data", &data_arg, "--out"])
+        .arg(&out)
+        .args(["--format", "json"])
+        .output()
+        .unwrap();
+    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    let page: serde_json::Value = serde_json::from_slice(&report.stdout).unwrap();
+    let listed = page["supply_changes"].as_array().unwrap_or_else(|| panic!("{page}"));
+    assert_eq!(listed.len(), 1, "{page}");
+    assert_eq!((listed[0]["part"].as_str(), listed[0]["episode"].as_u64()), (Some(name.as_str()), Some(episode)));
+    assert!((listed[0]["arrival_s"].as_f64().unwrap() - taken.arrival_s).abs() < 1e-9, "{page}");
+    assert_eq!(listed[0]["assembled"].as_array().map(Vec::len), Some(taken.after_steps as usize), "{page}");
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains(&format!("data-event=\"part late\" data-skill=\"{name}\"")), "the history's row");
 }
 
 /// The reference cell where the pendulum reaches its kit 400 s after an assembly starts.

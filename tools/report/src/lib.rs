@@ -2,7 +2,8 @@
 //!
 //! The page has, in order: the demonstrated order against the learned plan (and the first episode's plan) as
 //! timelines with each skill's expected time, and the picture of why the demonstrated order fails; the learning
-//! curves; the robot's history (flags, protective stops and other failures, by skill and state); the feasibility
+//! curves; the robot's history (flags, protective stops and other failures, the operators' words on the supply,
+//! by skill and state; `history.rs`); the feasibility
 //! map of the twin's keys with `feasibility`'s figures; and a picture of every infeasible pair the journal holds,
 //! each with its colliding pair, depth and segment. Every
 //! figure is a `<figure data-figure="KIND">` holding one `<svg>`, so that a test (or a person with a browser's
@@ -15,6 +16,7 @@ pub mod curves;
 pub mod data;
 pub mod flagged;
 pub mod geometry;
+pub mod history;
 pub mod map;
 pub mod scene;
 mod sections;
@@ -32,6 +34,7 @@ use twin_sim::key_map::{Limits, STATES_KEPT_FOR_TRANSITS};
 use twin_sim::{KeyMap, Twin};
 
 use data::RunData;
+use history::{FlagChangeKeys, RobotFailureKeys, SupplyChangeKeys};
 use sections::{Body, Header, Plans, failures_section, header, learning_section, map_section, plan_section};
 use svg::esc;
 use timeline::{Bar, Row};
@@ -108,41 +111,12 @@ pub struct Summary {
     pub demonstrated_estimated_steps: usize,
     pub flag_changes: Vec<FlagChangeKeys>,
     pub robot_failures: Vec<RobotFailureKeys>,
+    pub supply_changes: Vec<SupplyChangeKeys>,
     pub demonstrated_feasible: bool,
     pub demonstrated_first_failure: Option<usize>,
     pub demonstrated_why: Option<String>,
     /// Every pair the journal holds as `error` (the simulation could not run it), in words, with its cause.
     pub simulation_errors: Vec<String>,
-}
-
-/// A flag raised or cleared by an operator.
-#[derive(Debug, Clone, Serialize)]
-pub struct FlagChangeKeys {
-    pub skill: String,
-    pub assembled: Vec<String>,
-    pub reason: String,
-    /// `raised` or `cleared`.
-    pub change: &'static str,
-    pub episode: u64,
-    /// For the named state alone (else every state with its key).
-    pub exact_state: bool,
-    /// What the plan did after the episode it came in, in words.
-    pub plan_change: String,
-    /// For a raised flag: how close the twin came to the failure the robot met.
-    pub twin: Option<flagged::TwinOnFlag>,
-}
-
-/// A skill sent to the robot that did not complete.
-#[derive(Debug, Clone, Serialize)]
-pub struct RobotFailureKeys {
-    pub skill: String,
-    pub assembled: Vec<String>,
-    /// The execution outcome (docs/codes.md): `protective_stop`, `timeout`...
-    pub kind: &'static str,
-    pub episode: u64,
-    pub detail: String,
-    /// What the plan did after the episode it came in, in words.
-    pub plan_change: String,
 }
 
 #[derive(Debug)]
@@ -185,7 +159,7 @@ pub fn demonstrated(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Option<Demo
     None
 }
 
-fn state_names(cell: &Cell, state: AssemblyState) -> String {
+pub(crate) fn state_names(cell: &Cell, state: AssemblyState) -> String {
     let n: Vec<&str> =
         state.parts().filter(|k| k.index() < cell.parts.len()).map(|k| cell.part(k).name.as_str()).collect();
     if n.is_empty() { "nothing".into() } else { n.join(", ") }
@@ -352,118 +326,6 @@ pub fn key_map(data: &RunData, twin: &Twin<'_>) -> KeyMap {
     map
 }
 
-/// A state's parts by name.
-fn assembled(cell: &Cell, state: AssemblyState) -> Vec<String> {
-    state.parts().filter(|k| k.index() < cell.parts.len()).map(|k| cell.part(k).name.clone()).collect()
-}
-
-/// What a change on the robot's side did to the plan: the plan after the episode before it against the plan after
-/// its own episode.
-fn plan_change(cell: &Cell, data: &RunData, episode: u64) -> String {
-    let plan = |e: u64| {
-        usize::try_from(e).ok().and_then(|e| e.checked_sub(1)).and_then(|i| data.phase2.get(i)).map(|l| l.plan.clone())
-    };
-    let (before, after) = (plan(episode.saturating_sub(1)), plan(episode));
-    let name = |k: u8| cell.parts.get(usize::from(k)).map_or("?", |p| p.name.as_str());
-    match (before, after) {
-        (_, None) => "the run ended before the episode did".to_string(),
-        (None, Some(_)) => "the first plan".to_string(),
-        (Some(b), Some(a)) if a == b => "the plan stayed the same".to_string(),
-        (Some(b), Some(a)) => match a.iter().zip(&b).position(|(x, y)| x != y) {
-            Some(i) => format!("the plan changed from step {}: {} instead of {}", i + 1, name(a[i]), name(b[i])),
-            None => format!("the plan changed: {} steps instead of {}", a.len(), b.len()),
-        },
-    }
-}
-
-/// The robot's history: every flag raised or cleared, every skill that did not complete, by skill and state.
-fn history(twin: &Twin<'_>, data: &RunData) -> (String, Vec<FlagChangeKeys>, Vec<RobotFailureKeys>) {
-    let cell = twin.cell();
-    let mut flags = Vec::new();
-    let mut failures = Vec::new();
-    let mut rows = String::new();
-    for event in &data.robot_events {
-        let (what, skill, state, words, scope) = match event {
-            data::RobotEvent::Flag { state, skill, set, exact_state, reason, episode } => {
-                let change = if *set { "raised" } else { "cleared" };
-                let on_twin = set.then(|| flagged::twin_on_flag(twin, *state, *skill));
-                flags.push(FlagChangeKeys {
-                    skill: cell.part(*skill).name.clone(),
-                    assembled: assembled(cell, *state),
-                    reason: reason.clone(),
-                    change,
-                    episode: *episode,
-                    exact_state: *exact_state,
-                    plan_change: plan_change(cell, data, *episode),
-                    twin: on_twin.clone(),
-                });
-                let scope = if *exact_state { "this state alone" } else { "every state with its key" };
-                let reason = if reason.is_empty() { "(none given)".to_string() } else { reason.clone() };
-                let words = on_twin.map_or(reason.clone(), |t| format!("{reason}; {}", t.words));
-                (format!("flag {change}"), *skill, *state, words, scope)
-            }
-            data::RobotEvent::Failure { state, skill, outcome, detail, episode } => {
-                failures.push(RobotFailureKeys {
-                    skill: cell.part(*skill).name.clone(),
-                    assembled: assembled(cell, *state),
-                    kind: outcome.name(),
-                    episode: *episode,
-                    detail: detail.clone(),
-                    plan_change: plan_change(cell, data, *episode),
-                });
-                (outcome.name().replace('_', " "), *skill, *state, detail.clone(), "the learning flags this state")
-            }
-        };
-        let _ = write!(
-            rows,
-            "<tr data-event=\"{}\" data-skill=\"{}\"><td>{}</td><td class=\"bad\">{}</td><td>{}</td><td>{}</td>\
-             <td>{}</td><td>{}; {}</td></tr>",
-            esc(&what),
-            esc(&cell.part(skill).name),
-            event.episode(),
-            esc(&what),
-            esc(&cell.part(skill).name),
-            esc(&state_names(cell, state)),
-            esc(if words.is_empty() { "(none given)" } else { &words }),
-            esc(scope),
-            esc(&plan_change(cell, data, event.episode()))
-        );
-    }
-    let mut html = String::from("<h2 id=\"robot\">What happened on the robot</h2>");
-    if data.robot_events.is_empty() {
-        let _ = write!(
-            html,
-            "<p class=\"ok\">In {} physical episodes no flag was raised or cleared and every skill sent to the robot \
-             completed.</p>",
-            data.phase2.len()
-        );
-        return (html, flags, failures);
-    }
-    // By skill first: what an operator looks for.
-    let mut by_skill: BTreeMap<&str, BTreeMap<String, usize>> = BTreeMap::new();
-    for f in &flags {
-        *by_skill.entry(&f.skill).or_default().entry(format!("flag {}", f.change)).or_insert(0) += 1;
-    }
-    for f in &failures {
-        *by_skill.entry(&f.skill).or_default().entry(f.kind.replace('_', " ")).or_insert(0) += 1;
-    }
-    html.push_str("<p>By skill: ");
-    let listed: Vec<String> = by_skill
-        .iter()
-        .map(|(skill, kinds)| {
-            let kinds: Vec<String> = kinds.iter().map(|(k, n)| format!("{n} {k}")).collect();
-            format!("<b>{}</b> ({})", esc(skill), esc(&kinds.join(", ")))
-        })
-        .collect();
-    let _ = write!(
-        html,
-        "{}.</p><table class=\"history\"><tr><th>episode</th><th>what</th><th>skill</th><th>with assembled</th>\
-         <th>reason</th><th>what it changed</th></tr>{rows}</table>",
-        listed.join("; ")
-    );
-    (html, flags, failures)
-}
-
 pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, ReportError> {
     let timings = data.timings(u64::MAX);
     let (plan, first_plan) = data.plans();
@@ -477,7 +339,7 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
     let plans = Plans { plan, first_plan, plan_expected, first_plan_expected, demo, why };
 
     let mut page = Body::default();
-    let Header { infeasible, transit_failures, history_html, flag_changes, robot_failures } =
+    let Header { infeasible, transit_failures, history_html, flag_changes, robot_failures, supply_changes } =
         header(&mut page, twin, data, &plans);
     let rows = plan_section(&mut page, cell, &timings, &plans);
     learning_section(&mut page, data, &supply, &history_html)?;
@@ -517,6 +379,7 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
         demonstrated_estimated_steps: rows.first().map_or(0, Row::estimated),
         flag_changes,
         robot_failures,
+        supply_changes,
         demonstrated_feasible: demo.is_none(),
         demonstrated_first_failure: demo.as_ref().map(|d| d.index),
         demonstrated_why: why,

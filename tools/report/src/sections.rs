@@ -11,11 +11,12 @@ use planner_daemon::Phase2Line;
 use twin_sim::{KeyMap, Twin};
 
 use crate::data::{self, RunData};
+use crate::history::{FlagChangeKeys, History, RobotFailureKeys, SupplyChangeKeys, history};
 use crate::svg::{esc, seconds};
 use crate::timeline::Row;
 use crate::{
-    DemonstratedFailure, FlagChangeKeys, ReportError, RobotFailureKeys, by_cause, curves, history, map,
-    pair_overlaps_from_above, query_words, row, rules, scene, simulation_errors, timeline,
+    DemonstratedFailure, ReportError, by_cause, curves, map, pair_overlaps_from_above, query_words, row, rules, scene,
+    simulation_errors, timeline,
 };
 
 /// The page as it is written: its HTML so far and how many figures it holds.
@@ -58,6 +59,7 @@ pub(crate) struct Header {
     pub history_html: String,
     pub flag_changes: Vec<FlagChangeKeys>,
     pub robot_failures: Vec<RobotFailureKeys>,
+    pub supply_changes: Vec<SupplyChangeKeys>,
 }
 
 /// The page's head: what this run is and what it found, as a table of facts; the robot's history, drawn further
@@ -140,7 +142,8 @@ pub(crate) fn header(page: &mut Body, twin: &Twin<'_>, data: &RunData, plans: &P
             format!("{} pairs could not be simulated and count as infeasible: {}", errors.len(), list.join("; ")),
         );
     }
-    let (history_html, flag_changes, robot_failures) = history(twin, data);
+    let History { html: history_html, flags: flag_changes, failures: robot_failures, supply: supply_changes } =
+        history(twin, data);
     let failed_on_robot: u32 = data.phase2.iter().map(|l| l.physical.failed).sum();
     let failed_words = if robot_failures.is_empty() {
         format!("{failed_on_robot} skills failed on the robot")
@@ -163,7 +166,7 @@ pub(crate) fn header(page: &mut Body, twin: &Twin<'_>, data: &RunData, plans: &P
         ),
     );
     page.html.push_str("</table>");
-    Header { infeasible, transit_failures, history_html, flag_changes, robot_failures }
+    Header { infeasible, transit_failures, history_html, flag_changes, robot_failures, supply_changes }
 }
 
 /// The demonstrated order against the learned plan as timelines, and the picture of why the demonstrated order
