@@ -1,6 +1,7 @@
 //! What measuring clearance and judging placement error cost: the map by keys of each cell given as an argument,
 //! without a margin, with one, without one but reporting clearance as `feasibility` and `eval` do, and under a
-//! placement error of `SAMPLES` perturbations (with and without the margin), in the same run.
+//! placement error of `SAMPLES` perturbations (with and without the margin, and of kit and placed poses), in the
+//! same run.
 //!
 //! Run with `cargo bench -p twin-sim --bench clearance -- CELL.toml...` (cells of `twinplan gen-cell`, or `cells/`;
 //! absolute paths: a bench runs in its package's folder).
@@ -69,6 +70,7 @@ fn main() {
         let error = ipc_types::cell::Uncertainty {
             position: POSITION,
             angle: 0.0,
+            placed_position: 0.0,
             samples: SAMPLES,
             required_fraction: 1.0,
             seed: 0,
@@ -77,12 +79,19 @@ fn main() {
         uncertain.uncertainty = Some(error);
         let mut both = with_margin.clone();
         both.uncertainty = Some(error);
-        let variants: [(&str, Twin<'_>); 5] = [
+        // Placed parts off by as much, within the goal tolerance as a cell file must be.
+        let mut placed = none.clone();
+        placed.uncertainty = Some(ipc_types::cell::Uncertainty {
+            placed_position: POSITION.min(none.tolerances.goal_position),
+            ..error
+        });
+        let variants: [(&str, Twin<'_>); 6] = [
             ("no margin", twin(&none)),
             ("no margin, measuring under 1 mm", twin(&none).reporting_clearance()),
             ("margin 2 mm", twin(&with_margin)),
             ("8 perturbations of 1 mm", twin(&uncertain)),
             ("margin 2 mm, 8 perturbations of 1 mm", twin(&both)),
+            ("8 perturbations of 1 mm, placed parts too", twin(&placed)),
         ];
         let mut runs: Vec<Option<(f64, usize, String, usize)>> = vec![None; variants.len()];
         for _ in 0..REPEATS {

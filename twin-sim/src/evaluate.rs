@@ -79,9 +79,7 @@ impl<'a> Twin<'a> {
         let shapes = Shapes::prepare(cell)?;
         let locality = Locality::compute(&shapes);
         let samples = match &cell.uncertainty {
-            Some(u) => (0..u.samples)
-                .map(|i| shapes.with_initial(crate::uncertainty::perturbed_initials(&shapes, u, i, 1.0)))
-                .collect(),
+            Some(u) => (0..u.samples).map(|i| crate::uncertainty::perturbed(&shapes, u, i, 1.0)).collect(),
             None => Vec::new(),
         };
         let mut twin = Twin { cell, shapes, locality, time_bound: guard::TIME_BOUND, clearance_horizon: 0.0, samples };
@@ -152,7 +150,8 @@ impl<'a> Twin<'a> {
     /// Evaluates `skill` in `state` in the scene of every part: the reference that locality is proved against.
     pub fn evaluate_skill_in_full_scene(&self, state: AssemblyState, skill: PartId) -> Evaluation {
         let nominal = self.full_scene_skill(&self.shapes, state, skill);
-        self.under_samples(skill, nominal, |shapes| self.full_scene_skill(shapes, state, skill))
+        let placed = self.skill_key(state, skill);
+        self.under_samples(skill, placed, nominal, |shapes| self.full_scene_skill(shapes, state, skill))
     }
 
     fn full_scene_skill(&self, shapes: &Shapes<'_>, state: AssemblyState, skill: PartId) -> Evaluation {
@@ -166,19 +165,25 @@ impl<'a> Twin<'a> {
     /// simulator's test hook that panics there, as a library's bug would.
     pub fn evaluate_skill_after(&self, state: AssemblyState, skill: PartId, first: impl FnOnce()) -> Evaluation {
         let nominal = self.keyed_skill(&self.shapes, state, skill, first);
-        self.under_samples(skill, nominal, |shapes| self.keyed_skill(shapes, state, skill, || {}))
+        let placed = self.skill_key(state, skill);
+        self.under_samples(skill, placed, nominal, |shapes| self.keyed_skill(shapes, state, skill, || {}))
     }
 
     /// Every sample's evaluation of `skill` in `state`, whatever the nominal one answers, with the skill's part's
-    /// offset in words: what `eval` shows. Empty without an uncertainty.
+    /// offset (and the key's placed parts', under a placed error) in words: what `eval` shows. Empty without an
+    /// uncertainty.
     pub fn sample_evaluations(&self, state: AssemblyState, skill: PartId) -> Vec<SampleEvaluation> {
         let Some(u) = &self.cell.uncertainty else { return Vec::new() };
+        let placed = self.skill_key(state, skill);
         (0u32..)
             .zip(&self.samples)
-            .map(|(index, shapes)| SampleEvaluation {
-                index,
-                offset: crate::uncertainty::describe(u, index, skill.index(), 1.0),
-                evaluation: self.keyed_skill(shapes, state, skill, || {}),
+            .map(|(index, shapes)| {
+                let mut offset = crate::uncertainty::describe(u, index, skill.index(), 1.0);
+                let moved = crate::uncertainty::describe_placed(self.cell, u, index, placed);
+                if !moved.is_empty() {
+                    offset = format!("{offset}; {moved}");
+                }
+                SampleEvaluation { index, offset, evaluation: self.keyed_skill(shapes, state, skill, || {}) }
             })
             .collect()
     }
@@ -187,19 +192,26 @@ impl<'a> Twin<'a> {
     /// error (position and angle alike) over the same seeded samples (`Accuracy`); None without an uncertainty.
     pub fn needs_accuracy(&self, state: AssemblyState, skill: PartId) -> Option<Accuracy> {
         let u = self.cell.uncertainty?;
+        let nominal = self.keyed_skill(&self.shapes, state, skill, || {}).outcome.is_success();
+        let required = u.required_samples();
         let survives = |scale: f64| -> bool {
-            let nominal = self.keyed_skill(&self.shapes, state, skill, || {});
-            if !nominal.outcome.is_success() || scale == 0.0 {
-                return nominal.outcome.is_success();
+            if !nominal || scale == 0.0 {
+                return nominal;
             }
-            let scaled: Vec<Shapes<'_>> = (0..u.samples)
-                .map(|i| self.shapes.with_initial(crate::uncertainty::perturbed_initials(&self.shapes, &u, i, scale)))
-                .collect();
-            let passed = scaled
-                .iter()
-                .filter(|shapes| self.keyed_skill(shapes, state, skill, || {}).outcome.is_success())
-                .count();
-            passed >= u.required_samples() as usize
+            // In sample order, stopping as soon as the count is decided either way: the answer is all samples'.
+            let (mut passed, mut failed) = (0u32, 0u32);
+            for i in 0..u.samples {
+                let shapes = crate::uncertainty::perturbed(&self.shapes, &u, i, scale);
+                if self.keyed_skill(&shapes, state, skill, || {}).outcome.is_success() {
+                    passed += 1;
+                } else {
+                    failed += 1;
+                }
+                if passed >= required || failed > u.samples - required {
+                    break;
+                }
+            }
+            passed >= required
         };
         if !survives(0.0) {
             return Some(Accuracy { position_m: 0.0, resolution_m: 0.0, survives_declared: false });
@@ -223,11 +235,21 @@ impl<'a> Twin<'a> {
         })
     }
 
+    /// The placed parts `skill`'s evaluation in `state` sees: those of its key.
+    fn skill_key(&self, state: AssemblyState, skill: PartId) -> AssemblyState {
+        match self.locality.skill_interaction(skill) {
+            Some(interaction) => AssemblyState(state.0 & interaction.set.0),
+            None => state,
+        }
+    }
+
     /// The nominal evaluation judged again in every sample: it stands when enough samples succeed, and is
-    /// otherwise the first failing sample's answer, saying so. A nominal failure is the answer as it is.
+    /// otherwise the first failing sample's answer, saying so (with where the key's `placed` parts sit in it). A
+    /// nominal failure is the answer as it is.
     fn under_samples(
         &self,
         skill: PartId,
+        placed: AssemblyState,
         nominal: Evaluation,
         each: impl Fn(&Shapes<'a>) -> Evaluation,
     ) -> Evaluation {
@@ -235,12 +257,27 @@ impl<'a> Twin<'a> {
         if self.samples.is_empty() || !nominal.outcome.is_success() {
             return nominal;
         }
-        let results: Vec<Evaluation> = self.samples.iter().map(each).collect();
+        // In sample order, stopping once so many have failed that the required share cannot be reached: the
+        // outcome and the first failing sample are those of all samples, only the count of failures is of the
+        // samples evaluated. A success needs every sample: its clearance is the least over all of them.
+        let required = u.required_samples() as usize;
+        let may_fail = self.samples.len().saturating_sub(required);
+        let mut results: Vec<Evaluation> = Vec::with_capacity(self.samples.len());
+        let mut failures = 0;
+        for shapes in &self.samples {
+            let e = each(shapes);
+            failures += usize::from(!e.outcome.is_success());
+            results.push(e);
+            if failures > may_fail {
+                break;
+            }
+        }
+        let evaluated = results.len();
         let fallback = nominal.full_scene_fallback || results.iter().any(|e| e.full_scene_fallback);
         let failed: Vec<(usize, &Evaluation)> =
             results.iter().enumerate().filter(|(_, e)| !e.outcome.is_success()).collect();
         let passed = results.len() - failed.len();
-        if passed >= u.required_samples() as usize {
+        if passed >= required {
             // The least room among the nominal and the succeeding samples: the first of equal ones.
             let clearance = std::iter::once(&nominal)
                 .chain(results.iter().filter(|e| e.outcome.is_success()))
@@ -254,16 +291,29 @@ impl<'a> Twin<'a> {
         let Some((index, first)) = failed.first() else { return nominal };
         let mut evaluation = (*first).clone();
         evaluation.full_scene_fallback = fallback;
-        evaluation.evidence.message = format!(
-            "under placement error, sample {} of {} ({}'s {}): {} ({} of {} samples failed; {} must succeed)",
-            index + 1,
-            u.samples,
+        let mut offsets = format!(
+            "{}'s {}",
             self.cell.parts.get(skill.index()).map_or("the part", |p| p.name.as_str()),
             crate::uncertainty::describe(u, *index as u32, skill.index(), 1.0),
-            evaluation.evidence.message,
-            failed.len(),
+        );
+        let placed = crate::uncertainty::describe_placed(self.cell, u, *index as u32, placed);
+        if !placed.is_empty() {
+            offsets = format!("{offsets}; {placed}");
+        }
+        let count = if evaluated < self.samples.len() {
+            format!(
+                "stopped after {evaluated} of {} samples: {} failed, so fewer than {required} can succeed",
+                u.samples,
+                failed.len()
+            )
+        } else {
+            format!("{} of {} samples failed; {required} must succeed", failed.len(), u.samples)
+        };
+        evaluation.evidence.message = format!(
+            "under placement error, sample {} of {} ({offsets}): {} ({count})",
+            index + 1,
             u.samples,
-            u.required_samples(),
+            evaluation.evidence.message,
         );
         evaluation
     }
@@ -331,14 +381,15 @@ impl<'a> Twin<'a> {
         let members = self.locality.transit_set(from, to);
         let key = AssemblyState(state.0 & members.0);
         let nominal = self.evaluate_transit_scoped(&self.shapes, key, from, to, members);
-        self.under_samples(to, nominal, |shapes| self.evaluate_transit_scoped(shapes, key, from, to, members))
+        self.under_samples(to, key, nominal, |shapes| self.evaluate_transit_scoped(shapes, key, from, to, members))
     }
 
     /// Evaluates the transit in the scene of every part: the reference that locality is proved against.
     pub fn evaluate_transit_in_full_scene(&self, state: AssemblyState, from: Option<PartId>, to: PartId) -> Evaluation {
         let members = AssemblyState::full(self.cell.part_count());
         let nominal = self.evaluate_transit_scoped(&self.shapes, state, from, to, members);
-        self.under_samples(to, nominal, |shapes| self.evaluate_transit_scoped(shapes, state, from, to, members))
+        let placed = AssemblyState(state.0 & self.locality.transit_set(from, to).0);
+        self.under_samples(to, placed, nominal, |shapes| self.evaluate_transit_scoped(shapes, state, from, to, members))
     }
 
     fn evaluate_transit_scoped(
@@ -363,7 +414,7 @@ impl<'a> Twin<'a> {
 pub struct SampleEvaluation {
     /// From 0, in the order the cell's seed draws them.
     pub index: u32,
-    /// The skill's part's offset in this sample, in words.
+    /// The skill's part's offset in this sample, and the key's placed parts' under a placed error, in words.
     pub offset: String,
     pub evaluation: Evaluation,
 }

@@ -1,4 +1,5 @@
-//! The fixed world of one evaluation: fixtures, assembled parts at their goals, waiting parts at their initial poses.
+//! The fixed world of one evaluation: fixtures, assembled parts at their goals (or where a perturbed copy of the
+//! cell has them), waiting parts at their initial poses.
 //!
 //! During a skill nothing but the handled part moves, so everything else is a list of fixed convex pieces with
 //! their world poses and bounding boxes. Pieces are listed in a fixed order (fixtures, then parts by id), which
@@ -47,10 +48,12 @@ pub(crate) struct Scene {
 impl Scene {
     /// The fixed world in `state` of the parts in `members` (every fixture, whatever the members), without
     /// `handled` (the part the skill moves).
-    /// `initial` is each part's kit pose, by id: the file's, or a perturbed copy's (`uncertainty.rs`).
+    /// `initial` is each part's kit pose, by id, and `placed` its pose once assembled: the file's (its goal), or a
+    /// perturbed copy's (`uncertainty.rs`).
     pub fn build(
         cell: &Cell,
         initial: &[Pose3],
+        placed: &[Pose3],
         state: AssemblyState,
         handled: Option<PartId>,
         members: AssemblyState,
@@ -71,7 +74,7 @@ impl Scene {
                 continue;
             }
             let part = cell.part(id);
-            let pose = if state.contains(id) { to_glam(&part.goal) } else { initial[id.index()] };
+            let pose = if state.contains(id) { placed[id.index()] } else { initial[id.index()] };
             scene.add(Owner::Part(id), &part.name, &pose, &part.shape, part.friction, part.restitution)?;
         }
         Ok(scene)

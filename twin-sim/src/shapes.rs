@@ -24,6 +24,8 @@ pub(crate) struct Shapes<'a> {
     cell: &'a Cell,
     /// Each part's kit pose: the file's, or a perturbed copy's (`uncertainty.rs`); pieces are shared between copies.
     initial: Vec<Pose3>,
+    /// Where each part sits once assembled: its goal, or a perturbed copy's pose near it.
+    placed: Vec<Pose3>,
     part_pieces: Vec<Vec<(Pose3, SharedShape)>>,
     palm_pieces: Vec<(Pose3, SharedShape)>,
     finger: SharedShape,
@@ -45,12 +47,14 @@ impl<'a> Shapes<'a> {
             .collect();
         let finger = SharedShape::new(Cuboid::new(vector_to_glam(&(cell.gripper.finger.size / 2.0))));
         let initial = cell.parts.iter().map(|p| to_glam(&p.initial)).collect();
-        Ok(Shapes { cell, initial, part_pieces, palm_pieces, finger })
+        let placed = cell.parts.iter().map(|p| to_glam(&p.goal)).collect();
+        Ok(Shapes { cell, initial, placed, part_pieces, palm_pieces, finger })
     }
 
-    /// The same shapes with the parts waiting at `initial` (one pose a part, in id order).
-    pub(crate) fn with_initial(&self, initial: Vec<Pose3>) -> Shapes<'a> {
-        Shapes { initial, ..self.clone() }
+    /// The same shapes with the parts waiting at `initial` and sitting, once assembled, at `placed` (one pose a
+    /// part each, in id order).
+    pub(crate) fn with_poses(&self, initial: Vec<Pose3>, placed: Vec<Pose3>) -> Shapes<'a> {
+        Shapes { initial, placed, ..self.clone() }
     }
 
     /// Where a part waits in the kit.
@@ -61,6 +65,16 @@ impl<'a> Shapes<'a> {
     /// Where every part waits in the kit, by id.
     pub(crate) fn initials(&self) -> &[Pose3] {
         &self.initial
+    }
+
+    /// Where a part sits once assembled.
+    pub(crate) fn placed(&self, id: PartId) -> &Pose3 {
+        &self.placed[id.index()]
+    }
+
+    /// Where every part sits once assembled, by id.
+    pub(crate) fn placeds(&self) -> &[Pose3] {
+        &self.placed
     }
 
     pub(crate) fn cell(&self) -> &'a Cell {

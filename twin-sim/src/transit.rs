@@ -65,7 +65,8 @@ pub(crate) fn walk_transit(
         e.segment_label = Some(label);
         return Err((Outcome::WaypointTimeout, e));
     }
-    let scene = Scene::build(cell, shapes.initials(), state, None, members).map_err(simulation_error)?;
+    let scene =
+        Scene::build(cell, shapes.initials(), shapes.placeds(), state, None, members).map_err(simulation_error)?;
     let movers = shapes.gripper_movers(&path, cell.gripper.open_width);
     if let Some(hit) = sweep(&movers, &scene, &|_, _| false, cell.tolerances.penetration).map_err(simulation_error)? {
         let solid = &scene.solids[hit.solid];

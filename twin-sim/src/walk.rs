@@ -131,7 +131,8 @@ impl<'w, 'c> SkillWalk<'w, 'c> {
             return Err(already_assembled(&part.name).into());
         }
         stage.set(Stage::Scene);
-        let scene = Scene::build(cell, shapes.initials(), state, Some(id), scope.members).map_err(simulation_error)?;
+        let scene = Scene::build(cell, shapes.initials(), shapes.placeds(), state, Some(id), scope.members)
+            .map_err(simulation_error)?;
         stage.set(Stage::InitialPose);
         let initial = *shapes.initial(id);
         let goal = to_glam(&part.goal);

@@ -57,6 +57,19 @@ fn without_the_table_the_cell_is_the_one_it_was_and_with_it_another() {
     let (text, _) = with_uncertainty("0.001", "0.5", "8", "required_fraction = 0.75\n");
     let lenient = parse(&text).unwrap_or_else(|e| panic!("{e}")).cell;
     assert_eq!(lenient.uncertainty.map(|u| u.required_samples()), Some(6));
+    assert_eq!(
+        uncertain.uncertainty.map(|u| u.placed_position),
+        Some(0.0),
+        "placed parts at their goals unless declared"
+    );
+    let (text, _) = with_uncertainty("0.001", "0.5", "8", "placed_position = 0.0\n");
+    let zero = parse(&text).unwrap_or_else(|e| panic!("{e}")).cell;
+    assert_eq!(zero.fingerprint, uncertain.fingerprint, "a placed error of 0 is the cell without the key");
+    let (text, _) = with_uncertainty("0.001", "0.5", "8", "placed_position = 0.0005\n");
+    let placed = parse(&text).unwrap_or_else(|e| panic!("{e}")).cell;
+    assert_eq!(placed.uncertainty.map(|u| u.placed_position), Some(0.0005));
+    assert_ne!(placed.fingerprint, uncertain.fingerprint, "a placed error changes outcomes: another cell");
+    assert_eq!(placed.motion_fingerprint, uncertain.motion_fingerprint);
 }
 
 #[test]
@@ -123,6 +136,17 @@ proptest! {
         let (text, line) = with_uncertainty("0.001", "0.0", "8", &format!("required_fraction = {fraction:?}\n"));
         let message = refused(&text, line + 3, "uncertainty.required_fraction")?;
         prop_assert!(message.contains("(0, 1]"), "{}", message);
+    }
+
+    #[test]
+    fn a_placed_error_negative_or_past_the_goal_tolerance_is_refused(metres in prop_oneof![-1.0f64..-1e-12, 0.001f64 + 1e-9..1.0]) {
+        // The reference cell's goal tolerance is 1 mm: a placed part farther off would have failed its own skill.
+        let (text, line) = with_uncertainty("0.001", "0.0", "8", &format!("placed_position = {metres:?}\n"));
+        let message = refused(&text, line + 3, "uncertainty.placed_position")?;
+        prop_assert!(
+            message.contains("must not be negative") || message.contains("tolerances.goal_position"),
+            "{}", message
+        );
     }
 
     #[test]

@@ -45,13 +45,17 @@ pub(crate) struct TolerancesFile {
 }
 
 /// The placement error a skill must survive: each evaluation is repeated under `samples` seeded perturbations of
-/// the parts' kit poses, by up to `position` metres in x and y and `angle_deg` about the vertical.
+/// the parts' kit poses, by up to `position` metres in x and y and `angle_deg` about the vertical, and of the
+/// placed parts' goals, by up to `placed_position` in x and y.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct UncertaintyFile {
     pub position: f64,
     #[serde(default)]
     pub angle_deg: f64,
+    /// How far a part assembled before may sit from its goal (optional: 0, placed parts at their goals).
+    #[serde(default)]
+    pub placed_position: f64,
     pub samples: u32,
     /// The share of samples that must succeed (optional: all of them).
     #[serde(default = "every_sample")]

@@ -91,6 +91,11 @@ pub(crate) fn outcome_fingerprint(cell: &Cell) -> Fingerprint {
         e.u64(u64::from(u.samples));
         e.f64(u.required_fraction);
         e.u64(u.seed);
+        // Only when declared: an uncertainty of kit poses alone keeps the name it had before placed parts moved.
+        if u.placed_position > 0.0 {
+            e.str("placed_position");
+            e.f64(u.placed_position);
+        }
     }
     e.finish()
 }

@@ -253,15 +253,17 @@ impl Tolerances {
     }
 }
 
-/// How far the real cell's kit poses may be from the file's: the twin judges each skill in `samples` perturbed
-/// copies of the cell as well as in the nominal one, and it is feasible when the nominal one and at least
-/// `required_fraction` of the samples succeed.
+/// How far the real cell's kit poses, and the poses of the parts placed before, may be from the file's: the twin
+/// judges each skill in `samples` perturbed copies of the cell as well as in the nominal one, and it is feasible
+/// when the nominal one and at least `required_fraction` of the samples succeed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Uncertainty {
     /// Each part's kit position is off by up to this in x and in y, metres.
     pub position: f64,
     /// And turned about the vertical through its origin by up to this, radians.
     pub angle: f64,
+    /// Each placed part sits off its goal by up to this in x and in y, metres (0: at its goal).
+    pub placed_position: f64,
     pub samples: u32,
     /// In (0, 1].
     pub required_fraction: f64,

@@ -155,7 +155,7 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
     }
 
     let tolerances = Tolerances { allow_tight: allowed_tight(c, file), ..tolerances(c, &file.tolerances) };
-    let uncertainty = file.uncertainty.as_ref().map(|u| uncertainty(c, u));
+    let uncertainty = file.uncertainty.as_ref().map(|u| uncertainty(c, u, tolerances.goal_position));
     let limits = limits(c, &file.limits);
     let simulation = simulation(c, &file.simulation);
     let robot = robot(c, &file.robot);
@@ -294,7 +294,7 @@ fn allowed_tight(c: &mut Checker<'_>, file: &CellFile) -> AssemblyState {
     allowed
 }
 
-fn uncertainty(c: &mut Checker<'_>, u: &UncertaintyFile) -> Uncertainty {
+fn uncertainty(c: &mut Checker<'_>, u: &UncertaintyFile, goal_position: f64) -> Uncertainty {
     let path = FieldPath::root().key("uncertainty");
     let position = c.non_negative(&path.key("position"), u.position);
     let angle_deg = c.non_negative(&path.key("angle_deg"), u.angle_deg);
@@ -302,6 +302,16 @@ fn uncertainty(c: &mut Checker<'_>, u: &UncertaintyFile) -> Uncertainty {
         c.error(
             &path.key("angle_deg"),
             format!("a kit pose off by more than 45 degrees is not a placement error, got {angle_deg}"),
+        );
+    }
+    let placed_position = c.non_negative(&path.key("placed_position"), u.placed_position);
+    if placed_position.is_finite() && goal_position.is_finite() && placed_position > goal_position {
+        c.error(
+            &path.key("placed_position"),
+            format!(
+                "a placed part off its goal by more than tolerances.goal_position ({goal_position} m) would have \
+                 failed its own skill, got {placed_position}"
+            ),
         );
     }
     if u.samples == 0 {
@@ -320,6 +330,7 @@ fn uncertainty(c: &mut Checker<'_>, u: &UncertaintyFile) -> Uncertainty {
     Uncertainty {
         position,
         angle: angle_deg.to_radians(),
+        placed_position,
         samples: u.samples,
         required_fraction: fraction,
         seed: u.seed,

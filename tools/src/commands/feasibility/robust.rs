@@ -16,6 +16,8 @@ use super::{FeasibilityReport, RuleReport};
 pub(super) struct UncertaintyReport {
     position_m: f64,
     angle_deg: f64,
+    /// How far a placed part may sit off its goal (0: at its goal).
+    placed_position_m: f64,
     samples: u32,
     required_samples: u32,
     seed: u64,
@@ -27,8 +29,9 @@ pub(super) struct UncertaintyReport {
 }
 
 /// How `needs_accuracy_m` is found.
-const ACCURACY_METHOD: &str = "bisection over the scale of the declared error (position and angle together), six \
-                               halvings, with the same seeded samples; the smallest over the skill's fragile keys";
+const ACCURACY_METHOD: &str = "bisection over the scale of the declared error (kit position, angle and placed position \
+                               together), six halvings, with the same seeded samples; the kit position at the scale \
+                               survived, the smallest over the skill's fragile keys";
 
 /// The map under the placement error and what it says of each skill.
 pub(super) struct Robust {
@@ -82,6 +85,7 @@ pub(super) fn report(cell: &Cell, robust: &Robust) -> Option<UncertaintyReport> 
     Some(UncertaintyReport {
         position_m: u.position,
         angle_deg: u.angle.to_degrees(),
+        placed_position_m: u.placed_position,
         samples: u.samples,
         required_samples: u.required_samples(),
         seed: u.seed,
@@ -129,8 +133,14 @@ pub(super) fn print_sequences(r: &FeasibilityReport) {
             .robust_sequences
             .as_ref()
             .map_or("unknown (the map under the error was limited)".into(), |n| n.to_string());
+        let placed = if u.placed_position_m > 0.0 {
+            format!(", placed parts by up to {:.2} mm", u.placed_position_m * 1000.0)
+        } else {
+            String::new()
+        };
         println!(
-            "  robust sequences        {robust} (kit poses off by up to {:.2} mm, {:.2}°; {} of {} samples must succeed)",
+            "  robust sequences        {robust} (kit poses off by up to {:.2} mm, {:.2}°{placed}; {} of {} samples must \
+             succeed)",
             u.position_m * 1000.0,
             u.angle_deg,
             u.required_samples,
