@@ -1,6 +1,8 @@
 //! Placement error through the command line: on the twin's own test cell (a peg into a hole with 0.2 mm of play),
 //! `feasibility` with an `[uncertainty]` of 1 mm says the peg is fragile, how much accuracy it needs and that no
 //! complete sequence is robust, and without the table says nothing of the kind; `eval` names the failing samples.
+//! On the cell with a wall placed beside the peg's hole, a kit error alone leaves both orders robust and the placed
+//! parts' error leaves none, the wall named in the evidence.
 
 use std::path::Path;
 
@@ -10,6 +12,8 @@ use crate::TWINPLAN;
 
 const PEG_IN_BLOCK: &str = include_str!("../../twin-sim/tests/cells/peg-in-block.toml");
 const ONE_MILLIMETRE: &str = "[uncertainty]\nposition = 0.001\nsamples = 8\n";
+const PEG_BESIDE_WALL: &str = include_str!("../../twin-sim/tests/cells/peg-beside-wall.toml");
+const KIT_ONLY: &str = "[uncertainty]\nposition = 0.0002\nsamples = 8\nseed = 1\n";
 
 fn write(dir: &Path, name: &str, uncertainty: &str) -> String {
     let path = dir.join(name);
@@ -46,6 +50,7 @@ fn feasibility_names_the_fragile_skill_only_under_an_uncertainty() {
     assert_ne!(uncertain["fingerprint"], nominal["fingerprint"]);
     assert_eq!(uncertain["uncertainty"]["samples"], 8);
     assert_eq!(uncertain["uncertainty"]["position_m"], 0.001);
+    assert_eq!(uncertain["uncertainty"]["placed_position_m"], 0.0);
     let peg = rule(&uncertain, "peg");
     assert!(peg["fragile_keys"].as_u64().is_some_and(|n| n >= 1), "{peg}");
     let needs = peg["needs_accuracy_m"].as_f64().unwrap_or_else(|| panic!("no accuracy: {peg}"));
@@ -84,4 +89,34 @@ fn eval_names_each_failing_sample_and_how_it_failed() {
     let out = run(TWINPLAN, &["eval", "--skill", "peg", "--format", "json", "--cell", &nominal]);
     assert_eq!(out.code, Some(0), "{}", out.stderr);
     assert_eq!(out.json()["samples"].as_array().map(Vec::len), Some(0));
+}
+
+#[test]
+fn feasibility_finds_no_robust_order_once_placed_parts_are_off_their_goals() {
+    let dir = tempfile::Builder::new().prefix("twinplan-uncertainty-").tempdir().expect("a folder");
+    let write_wall = |name: &str, table: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, format!("{PEG_BESIDE_WALL}\n{table}")).expect("the cell file");
+        path.display().to_string()
+    };
+    let kit = feasibility(&write_wall("kit.toml", KIT_ONLY));
+    assert_eq!(kit["complete_sequences"], 2, "{kit}");
+    assert_eq!(kit["robust_sequences"], 2, "{kit}");
+    let placed = feasibility(&write_wall("placed.toml", &format!("{KIT_ONLY}placed_position = 0.001\n")));
+    assert_eq!(placed["complete_sequences"], 2, "{placed}");
+    assert_eq!(placed["robust_sequences"], 0, "{placed}");
+    assert_eq!(placed["uncertainty"]["placed_position_m"], 0.001);
+    assert_ne!(placed["fingerprint"], kit["fingerprint"]);
+    let peg = rule(&placed, "peg");
+    let evidence = peg["fragile_evidence"].as_str().unwrap_or_default();
+    assert!(evidence.contains("wall placed ") && evidence.contains("off its goal"), "{peg}");
+    let needs = peg["needs_accuracy_m"].as_f64().unwrap_or_else(|| panic!("no accuracy: {peg}"));
+    assert!(needs > 0.0 && needs < 0.0002, "{peg}");
+
+    let out = run(
+        TWINPLAN,
+        &["feasibility", "--cell", &write_wall("text.toml", &format!("{KIT_ONLY}placed_position = 0.001\n"))],
+    );
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    assert!(out.stdout.contains("placed parts by up to 1.00 mm"), "{}", out.stdout);
 }
