@@ -8,7 +8,8 @@
 //! The margin is `MARGIN` and the error `POSITION` with `SAMPLES` samples, written into the loaded cell. Either can
 //! change outcomes, and the error dilates the interaction sets, so the keys the map needs may differ: the cost is
 //! compared per evaluated key as well as per map (a key under the error is the nominal evaluation and, when that
-//! succeeds, one per sample). Each variant's map is made `REPEATS` times,
+//! succeeds, one per sample, until the required share is out of reach: `walks` counts them). Each variant's map is
+//! made `REPEATS` times,
 //! the variants taking turns, and the fastest of each is kept. It measures; it asserts nothing.
 
 use std::time::Instant;
@@ -24,15 +25,18 @@ const SAMPLES: u32 = 8;
 const JOBS: usize = 1;
 const REPEATS: usize = 7;
 
-/// The map's wall seconds, its evaluations, its complete sequences and its tight keys.
-fn map(twin: &Twin<'_>) -> (f64, usize, String, usize) {
+/// The map's wall seconds, its evaluations, its complete sequences, its tight keys and the walks it simulated.
+type Run = (f64, usize, String, usize, usize);
+
+fn map(twin: &Twin<'_>) -> Run {
+    let walks = twin.walks();
     let started = Instant::now();
     let keyed = explore_by_keys(twin, JOBS, &Limits::default(), &|_, _| {});
     let seconds = started.elapsed().as_secs_f64();
     let complete = keyed.counts().complete_sequences;
     let sequences = complete.exact.map_or_else(|| format!("at most {}", complete.bound), |n| n.to_string());
     let tight = keyed.evaluated().filter(|(_, _, e)| e.outcome == ipc_types::Outcome::Tight).count();
-    (seconds, keyed.evaluations(), sequences, tight)
+    (seconds, keyed.evaluations(), sequences, tight, twin.walks() - walks)
 }
 
 fn twin(cell: &Cell) -> Twin<'_> {
@@ -49,10 +53,10 @@ fn main() {
         std::process::exit(2);
     }
     println!(
-        "| cell | parts | variant | evaluations | map s | evaluations/s | per evaluation vs no margin | map vs no \
-         margin | tight keys | complete sequences |"
+        "| cell | parts | variant | evaluations | walks | map s | evaluations/s | per evaluation vs no margin | map vs \
+         no margin | tight keys | complete sequences |"
     );
-    println!("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |");
+    println!("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |");
     for path in paths {
         let path = std::path::PathBuf::from(path);
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
@@ -93,7 +97,7 @@ fn main() {
             ("margin 2 mm, 8 perturbations of 1 mm", twin(&both)),
             ("8 perturbations of 1 mm, placed parts too", twin(&placed)),
         ];
-        let mut runs: Vec<Option<(f64, usize, String, usize)>> = vec![None; variants.len()];
+        let mut runs: Vec<Option<Run>> = vec![None; variants.len()];
         for _ in 0..REPEATS {
             for ((_, twin), best) in variants.iter().zip(runs.iter_mut()) {
                 let run = map(twin);
@@ -105,12 +109,12 @@ fn main() {
         let mut base_per_evaluation = None;
         let mut base_map = None;
         for ((name, _), run) in variants.iter().zip(runs) {
-            let Some((seconds, evaluations, sequences, tight)) = run else { continue };
+            let Some((seconds, evaluations, sequences, tight, walks)) = run else { continue };
             let per = seconds / evaluations.max(1) as f64;
             let ratio = per / *base_per_evaluation.get_or_insert(per);
             let map_ratio = seconds / *base_map.get_or_insert(seconds);
             println!(
-                "| {} | {} | {name} | {evaluations} | {seconds:.3} | {:.0} | {ratio:.2} | {map_ratio:.2} | {tight} | \
+                "| {} | {} | {name} | {evaluations} | {walks} | {seconds:.3} | {:.0} | {ratio:.2} | {map_ratio:.2} | {tight} | \
                  {sequences} |",
                 none.name,
                 none.part_count(),

@@ -59,6 +59,8 @@ pub struct Twin<'a> {
     /// The cell's perturbed copies (`uncertainty.rs`), in sample order: empty without an uncertainty, and then
     /// every evaluation is the nominal one alone.
     samples: Vec<Shapes<'a>>,
+    /// Walks simulated by this twin and its clones: what a sample costs, counted rather than timed.
+    walks: std::sync::Arc<std::sync::atomic::AtomicUsize>,
 }
 
 impl std::fmt::Debug for Twin<'_> {
@@ -82,7 +84,15 @@ impl<'a> Twin<'a> {
             Some(u) => (0..u.samples).map(|i| crate::uncertainty::perturbed(&shapes, u, i, 1.0)).collect(),
             None => Vec::new(),
         };
-        let mut twin = Twin { cell, shapes, locality, time_bound: guard::TIME_BOUND, clearance_horizon: 0.0, samples };
+        let mut twin = Twin {
+            cell,
+            shapes,
+            locality,
+            time_bound: guard::TIME_BOUND,
+            clearance_horizon: 0.0,
+            samples,
+            walks: Default::default(),
+        };
         if cell.tolerances.clearance > 0.0 {
             twin = twin.reporting_clearance();
         }
@@ -127,6 +137,12 @@ impl<'a> Twin<'a> {
     pub fn nominal(mut self) -> Twin<'a> {
         self.samples.clear();
         self
+    }
+
+    /// How many walks (a skill or a transit in one copy of the cell, nominal or perturbed) this twin and its
+    /// clones have simulated: a key under placement error is one or more of them.
+    pub fn walks(&self) -> usize {
+        self.walks.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// Whether evaluations are also judged under the cell's placement error.
@@ -359,6 +375,7 @@ impl<'a> Twin<'a> {
         scope: &Scope,
         first: impl FnOnce(),
     ) -> Option<Evaluation> {
+        self.walks.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let stage = std::cell::Cell::new(Stage::Scene);
         let mut sim_time = 0.0;
         let closest = std::cell::RefCell::new(None);
@@ -400,6 +417,7 @@ impl<'a> Twin<'a> {
         to: PartId,
         members: AssemblyState,
     ) -> Evaluation {
+        self.walks.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let mut sim_time = 0.0;
         let mut closest = None;
         let run = guard::catch(self.time_bound, || {
