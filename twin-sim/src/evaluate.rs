@@ -205,7 +205,8 @@ impl<'a> Twin<'a> {
     }
 
     /// The largest position error `skill` survives in `state`, found by bisection of the scale of the declared
-    /// error (position and angle alike) over the same seeded samples (`Accuracy`); None without an uncertainty.
+    /// error (kit position, angle and placed position alike) over the same seeded samples (`Accuracy`); None without an
+    /// uncertainty.
     pub fn needs_accuracy(&self, state: AssemblyState, skill: PartId) -> Option<Accuracy> {
         let u = self.cell.uncertainty?;
         let nominal = self.keyed_skill(&self.shapes, state, skill, || {}).outcome.is_success();
@@ -440,7 +441,8 @@ pub struct SampleEvaluation {
 /// How much placement error one skill in one key survives.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Accuracy {
-    /// The largest position error (the declared one scaled, the angle with it) under which enough samples
+    /// The largest kit position error (the declared one scaled, the angle and the placed position with it) under
+    /// which enough samples
     /// succeed, metres; the declared position when the skill survives all of it, 0 when it fails nominally.
     pub position_m: f64,
     /// How far above `position_m` the bisection could not tell (0 at either end).

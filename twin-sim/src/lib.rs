@@ -9,7 +9,7 @@
 //! killed or replaced at any time, and the same cell, state and skill always give the same outcome, bit for bit,
 //! on one build.
 //! A cell that declares a placement error (`[uncertainty]`) is also judged in seeded, perturbed copies of itself
-//! (`uncertainty.rs`), and a skill succeeds when enough of them do.
+//! (`uncertainty.rs`: kit poses off, and placed parts off their goals), and a skill succeeds when enough of them do.
 //!
 //! This crate does no IO: cells arrive as values, results leave as values.
 
