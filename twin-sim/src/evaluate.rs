@@ -442,8 +442,8 @@ pub struct SampleEvaluation {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Accuracy {
     /// The largest kit position error (the declared one scaled, the angle and the placed position with it) under
-    /// which enough samples
-    /// succeed, metres; the declared position when the skill survives all of it, 0 when it fails nominally.
+    /// which enough samples succeed, metres; the declared position when the skill survives all of it, 0 when it
+    /// fails nominally.
     pub position_m: f64,
     /// How far above `position_m` the bisection could not tell (0 at either end).
     pub resolution_m: f64,
