@@ -55,6 +55,7 @@ fn feasibility_names_the_fragile_skill_only_under_an_uncertainty() {
     assert!(peg["fragile_keys"].as_u64().is_some_and(|n| n >= 1), "{peg}");
     let needs = peg["needs_accuracy_m"].as_f64().unwrap_or_else(|| panic!("no accuracy: {peg}"));
     assert!(needs > 0.0002 && needs < 0.001, "{peg}");
+    assert_eq!(peg["needs_placed_accuracy_m"], 0.0, "no placed error declared: {peg}");
     let evidence = peg["fragile_evidence"].as_str().unwrap_or_default();
     assert!(evidence.starts_with("under placement error, sample "), "{peg}");
     let post = rule(&uncertain, "post");
@@ -112,6 +113,9 @@ fn feasibility_finds_no_robust_order_once_placed_parts_are_off_their_goals() {
     assert!(evidence.contains("wall placed ") && evidence.contains("off its goal"), "{peg}");
     let needs = peg["needs_accuracy_m"].as_f64().unwrap_or_else(|| panic!("no accuracy: {peg}"));
     assert!(needs > 0.0 && needs < 0.0002, "{peg}");
+    // The wall's error at the same share of the declared error: its millimetre against the kit's 0.2 mm, five times.
+    let placed_needs = peg["needs_placed_accuracy_m"].as_f64().unwrap_or_else(|| panic!("no placed accuracy: {peg}"));
+    assert!((placed_needs - 5.0 * needs).abs() < 1e-12 && placed_needs < 0.001, "{peg}");
 
     let out = run(
         TWINPLAN,
@@ -119,4 +123,5 @@ fn feasibility_finds_no_robust_order_once_placed_parts_are_off_their_goals() {
     );
     assert_eq!(out.code, Some(0), "{}", out.stderr);
     assert!(out.stdout.contains("placed parts by up to 1.00 mm"), "{}", out.stdout);
+    assert!(out.stdout.contains("with placed parts off by up to "), "{}", out.stdout);
 }

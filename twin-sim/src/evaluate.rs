@@ -231,10 +231,10 @@ impl<'a> Twin<'a> {
             passed >= required
         };
         if !survives(0.0) {
-            return Some(Accuracy { position_m: 0.0, resolution_m: 0.0, survives_declared: false });
+            return Some(Accuracy::at(&u, 0.0, 0.0, false));
         }
         if survives(1.0) {
-            return Some(Accuracy { position_m: u.position, resolution_m: 0.0, survives_declared: true });
+            return Some(Accuracy::at(&u, 1.0, 0.0, true));
         }
         let (mut good, mut bad) = (0.0f64, 1.0f64);
         for _ in 0..ACCURACY_STEPS {
@@ -245,11 +245,7 @@ impl<'a> Twin<'a> {
                 bad = mid;
             }
         }
-        Some(Accuracy {
-            position_m: good * u.position,
-            resolution_m: (bad - good) * u.position,
-            survives_declared: false,
-        })
+        Some(Accuracy::at(&u, good, bad - good, false))
     }
 
     /// The placed parts `skill`'s evaluation in `state` sees: those of its key.
@@ -447,7 +443,25 @@ pub struct Accuracy {
     pub position_m: f64,
     /// How far above `position_m` the bisection could not tell (0 at either end).
     pub resolution_m: f64,
+    /// The placed parts' error at the same scale, metres (0 without a placed error).
+    pub placed_position_m: f64,
+    /// The share of the declared error survived, in [0, 1]: what tells two keys' needs apart whichever of the
+    /// errors is declared.
+    pub scale: f64,
     pub survives_declared: bool,
+}
+
+impl Accuracy {
+    /// The declared error `u` scaled by `scale`, the bisection unable to tell `resolution` (a scale) above it.
+    fn at(u: &ipc_types::cell::Uncertainty, scale: f64, resolution: f64, survives_declared: bool) -> Accuracy {
+        Accuracy {
+            position_m: scale * u.position,
+            resolution_m: resolution * u.position,
+            placed_position_m: scale * u.placed_position,
+            scale,
+            survives_declared,
+        }
+    }
 }
 
 /// Halvings of the declared error's scale `needs_accuracy` makes: to 1/64 of the declared position.

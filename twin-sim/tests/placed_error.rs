@@ -56,6 +56,8 @@ fn the_peg_survives_the_kit_error_and_fails_beside_a_wall_placed_a_millimetre_of
     let needs = twin.needs_accuracy(after_wall, peg).unwrap_or_else(|| panic!("declared"));
     assert!(!needs.survives_declared, "{needs:?}");
     assert!(needs.position_m < kit_needs.position_m && needs.position_m > 0.0, "{needs:?} against {kit_needs:?}");
+    assert!(needs.scale < 1.0 && (needs.placed_position_m - needs.scale * 0.001).abs() < 1e-15, "{needs:?}");
+    assert_eq!(kit_needs.placed_position_m, 0.0);
 
     // Before the wall is placed nothing but kit poses move: the peg goes in as under the kit error alone.
     let e = twin.evaluate_skill(AssemblyState::EMPTY, peg);

@@ -145,6 +145,8 @@ struct RuleReport {
     /// no uncertainty declared); `needs_accuracy_resolution_m` above it the bisection could not tell.
     needs_accuracy_m: Option<f64>,
     needs_accuracy_resolution_m: Option<f64>,
+    /// The placed parts' error at the same share of the declared error, metres (0 without a placed error).
+    needs_placed_accuracy_m: Option<f64>,
     /// The first fragile key's evidence under the error: which sample failed, and how.
     fragile_evidence: Option<String>,
 }
@@ -343,6 +345,7 @@ fn rule_report(skill: &str, rule: &Rule, name: &dyn Fn(PartId) -> String, fragil
         fragile_keys: fragile.keys,
         needs_accuracy_m: fragile.needs.map(|n| n.position_m),
         needs_accuracy_resolution_m: fragile.needs.map(|n| n.resolution_m),
+        needs_placed_accuracy_m: fragile.needs.map(|n| n.placed_position_m),
         fragile_evidence: fragile.evidence,
     }
 }

@@ -116,7 +116,7 @@ fn fragility(uncertain: &Twin<'_>, nominal: &KeyMap, robust: &KeyMap) -> Vec<Fra
                 out.keys += 1;
                 out.evidence.get_or_insert(under.evidence.message.clone());
                 if let Some(needs) = uncertain.needs_accuracy(*key, id)
-                    && out.needs.is_none_or(|n| needs.position_m < n.position_m)
+                    && out.needs.is_none_or(|n| needs.scale < n.scale)
                 {
                     out.needs = Some(needs);
                 }
@@ -154,7 +154,12 @@ pub(super) fn print_fragile(rules: &[RuleReport]) {
     for rule in rules.iter().filter(|rule| rule.fragile_keys > 0) {
         let needs = match (rule.needs_accuracy_m, rule.needs_accuracy_resolution_m) {
             (Some(m), Some(res)) => {
-                format!("survives a position error up to {:.2} mm (±{:.2} mm)", m * 1000.0, res * 1000.0)
+                let mut words =
+                    format!("survives a position error up to {:.2} mm (±{:.2} mm)", m * 1000.0, res * 1000.0);
+                if let Some(placed) = rule.needs_placed_accuracy_m.filter(|p| *p > 0.0) {
+                    words.push_str(&format!(" with placed parts off by up to {:.2} mm", placed * 1000.0));
+                }
+                words
             }
             _ => "its accuracy was not found".into(),
         };
