@@ -2,7 +2,7 @@
 //! of 0.2 mm (it moves the peg inside the fingers, not the fingers) and fails once the wall may sit a millimetre
 //! off its goal, with the wall's offset in its evidence and a smaller accuracy needed; a part not yet placed is
 //! not moved by it; the answers are the full scene's, the same twice, and a cell that declares no placed error
-//! keeps its fingerprint and its answers.
+//! keeps its fingerprint and its answers. A key stops judging samples once the required share is out of reach.
 
 use std::path::Path;
 
@@ -64,6 +64,36 @@ fn the_peg_survives_the_kit_error_and_fails_beside_a_wall_placed_a_millimetre_of
     assert_eq!(e.outcome, Outcome::Success, "{e:#?}");
     // And the nominal twin of the same cell still passes the peg beside the wall.
     assert_eq!(twin.clone().nominal().evaluate_skill(after_wall, peg).outcome, Outcome::Success);
+}
+
+#[test]
+fn a_key_stops_at_its_first_failing_sample_when_every_sample_must_succeed() {
+    let kit_only = load(KIT_ONLY);
+    let (peg, wall) = (part(&kit_only, "peg"), part(&kit_only, "wall"));
+    let after_wall = AssemblyState::EMPTY.with(wall);
+    let twin = Twin::new(&kit_only).unwrap_or_else(|e| panic!("{e}"));
+    let before = twin.walks();
+    assert!(twin.evaluate_skill(after_wall, peg).outcome.is_success());
+    assert_eq!(twin.walks() - before, 9, "a success is the nominal walk and all 8 samples");
+
+    let placed = load(KIT_AND_PLACED);
+    let twin = Twin::new(&placed).unwrap_or_else(|e| panic!("{e}"));
+    let first = twin
+        .sample_evaluations(after_wall, peg)
+        .iter()
+        .position(|s| !s.evaluation.outcome.is_success())
+        .unwrap_or_else(|| panic!("a failing sample"));
+    let before = twin.walks();
+    let e = twin.evaluate_skill(after_wall, peg);
+    assert_eq!(twin.walks() - before, 1 + first + 1, "the nominal walk and the samples up to the first failure");
+    assert!(first + 1 < 8, "the test's seed fails before the last sample, so stopping saves walks");
+    let stopped = format!("stopped after {} of 8 samples: 1 failed, so fewer than 8 can succeed", first + 1);
+    assert!(e.evidence.message.contains(&stopped), "{}", e.evidence.message);
+    // With half the samples allowed to fail, more are judged, and the outcome still follows the count of all.
+    let lenient = load(&format!("{KIT_AND_PLACED}required_fraction = 0.5\n"));
+    let twin = Twin::new(&lenient).unwrap_or_else(|e| panic!("{e}"));
+    let passed = twin.sample_evaluations(after_wall, peg).iter().filter(|s| s.evaluation.outcome.is_success()).count();
+    assert_eq!(twin.evaluate_skill(after_wall, peg).outcome.is_success(), passed >= 4, "{passed} of 8 passed");
 }
 
 #[test]
