@@ -391,6 +391,7 @@ pub fn build(cell: &Cell, data: &RunData, twin: &Twin<'_>) -> Result<Page, Repor
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::history::assembled;
     use ipc_types::cell::builtin;
     use ipc_types::{EvidenceKind, PoseRecord};
     use planner_daemon::journal::Header;
