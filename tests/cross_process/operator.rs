@@ -3,41 +3,21 @@
 //! `ack` clears a protective stop and the run goes on; with a real cell's reset, every assembly waits for
 //! `reset-done`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use planner_daemon::journal::{self, Record};
 use twinplan_tests::controller::ControllerSimProcess;
 use twinplan_tests::ipc::IpcWorld;
-use twinplan_tests::process::{Daemon, kill, logged_pid};
+use twinplan_tests::process::{kill, logged_pid};
+use twinplan_tests::run_process::RunProcess;
 
 use crate::TWINPLAN;
 
 const LIMIT: Duration = Duration::from_secs(180);
 
-struct Run {
-    daemon: Daemon,
-    stdout: PathBuf,
-    data: PathBuf,
-}
-
-fn start_run(world: &IpcWorld, args: &[&str]) -> Run {
-    let data = world.path("data");
-    let data_arg = data.display().to_string();
-    let mut all = vec!["run", "--data", &data_arg, "--format", "json"];
-    all.extend(args);
-    let env = world.env();
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let stdout = world.path("run.json");
-    Run { daemon: Daemon::start_split("run", TWINPLAN, &all, &env, &stdout, &world.path("run.log")), stdout, data }
-}
-
-fn finish(run: &mut Run) -> serde_json::Value {
-    let status = run.daemon.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.daemon.log()));
-    let out = std::fs::read_to_string(&run.stdout).unwrap_or_default();
-    let planner = std::fs::read_to_string(run.data.join("logs/planner.log")).unwrap_or_default();
-    assert!(status.success(), "run succeeds: {status:?}\n{out}\n{}\n{planner}", run.daemon.log());
-    serde_json::from_str(&out).unwrap()
+fn start_run(world: &IpcWorld, args: &[&str]) -> RunProcess {
+    RunProcess::start(world, TWINPLAN, "run", args, &[])
 }
 
 fn lines(data: &Path) -> Vec<serde_json::Value> {
@@ -115,7 +95,7 @@ fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
         let (code, out, _) = world.operator(TWINPLAN, &["flag", "list"]);
         code == Some(0) && out.contains(&second)
     });
-    let doc = finish(&mut run);
+    let doc = run.finish(LIMIT);
     assert_eq!(doc["phase2"]["episodes"], 14);
 
     // In the journal's order: after the flag, the flagged pair never ran again.
@@ -153,7 +133,7 @@ fn a_flag_cleared_and_another_set_in_its_place_is_obeyed_and_no_episode_is_cut_s
     flag(&["flag", "fail", "--skill", &second, "--assembled", &first, "--reason", "A", "--exact-state"]);
     flag(&["flag", "clear", "--skill", &second, "--assembled", &first]);
     flag(&["flag", "fail", "--skill", &third, "--assembled", &after_two, "--reason", "B", "--exact-state"]);
-    let doc = finish(&mut run);
+    let doc = run.finish(LIMIT);
     assert_eq!(doc["phase2"]["episodes"], 10);
     assert_eq!(doc["infeasible_executed"], 0, "{doc}");
 
@@ -199,7 +179,7 @@ fn ack_clears_a_protective_stop_and_the_run_goes_on() {
     wait_until("ack accepted", || world.operator(TWINPLAN, &["ack"]).0 == Some(0));
     let (code, _, err) = world.operator(TWINPLAN, &["ack"]);
     assert_eq!(code, Some(4), "nothing left to acknowledge: {err}");
-    let doc = finish(&mut run);
+    let doc = run.finish(LIMIT);
     assert_eq!(doc["phase2"]["episodes"], 4);
 }
 
@@ -223,7 +203,7 @@ fn with_a_real_cells_reset_every_assembly_waits_for_reset_done() {
         assert_eq!(code, Some(0), "{out}{err}");
         wait_until("the next assembly starts", || sim.runs().len() > 10 * e);
     }
-    let doc = finish(&mut run);
+    let doc = run.finish(LIMIT);
     assert_eq!(doc["phase2"]["episodes"], 3);
     assert!(doc["optimal_time_s"].is_null(), "no truth for a controller the run did not start");
 }
@@ -332,7 +312,7 @@ fn a_flag_covers_its_key_and_with_exact_state_its_state_alone() {
     flag("clear", state, skill, &[]);
     assert!(list().is_empty());
 
-    let doc = finish(&mut run);
+    let doc = run.finish(LIMIT);
     assert_eq!(doc["phase2"]["episodes"], 30);
     let (_, records) = journal::read(&run.data.join(journal::FILE_NAME)).unwrap();
     let scopes: Vec<(bool, bool)> =

@@ -3,7 +3,7 @@
 //! planner is killed mid-phase-2, and two runs side by side (other prefixes) do not meet.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -11,51 +11,15 @@ use controller_sim::{RunOutcome, run_log};
 use planner_daemon::Phase2Line;
 use planner_daemon::journal::{self, Record};
 use twinplan_tests::ipc::IpcWorld;
-use twinplan_tests::process::{Daemon, kill, logged_pid};
+use twinplan_tests::process::{kill, logged_pid};
+use twinplan_tests::run_process::{RunProcess, role_logs as logs};
 
 use crate::TWINPLAN;
 
 const LIMIT: Duration = Duration::from_secs(240);
 
-struct RunProcess {
-    daemon: Daemon,
-    stdout: PathBuf,
-    data: PathBuf,
-}
-
 fn start_run(world: &IpcWorld, name: &str, args: &[&str]) -> RunProcess {
-    start_run_with(world, name, args, &[])
-}
-
-/// `twinplan run` with test hooks (or other variables) in its environment, which its children inherit.
-fn start_run_with(world: &IpcWorld, name: &str, args: &[&str], hooks: &[(&'static str, String)]) -> RunProcess {
-    let data = world.path(&format!("{name}-data"));
-    let data_arg = data.display().to_string();
-    let mut all = vec!["run", "--data", &data_arg, "--format", "json"];
-    all.extend(args);
-    let mut env = world.env();
-    env.extend(hooks.iter().cloned());
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let stdout = world.path(&format!("{name}.json"));
-    let daemon = Daemon::start_split(name, TWINPLAN, &all, &env, &stdout, &world.path(&format!("{name}.log")));
-    RunProcess { daemon, stdout, data }
-}
-
-fn finish(run: &mut RunProcess) -> serde_json::Value {
-    let status = run.daemon.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.daemon.log()));
-    let stdout = std::fs::read_to_string(&run.stdout).unwrap_or_default();
-    assert!(status.success(), "run succeeds: {status:?}\n{stdout}\n{}\n{}", run.daemon.log(), logs(&run.data));
-    serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("run prints one JSON document ({e}):\n{stdout}"))
-}
-
-fn logs(data: &Path) -> String {
-    let mut out = String::new();
-    for role in ["planner", "bridge", "controller-sim"] {
-        let text = std::fs::read_to_string(data.join("logs").join(format!("{role}.log"))).unwrap_or_default();
-        let tail: Vec<&str> = text.lines().rev().take(15).collect();
-        out += &format!("--- {role}\n{}\n", tail.into_iter().rev().collect::<Vec<_>>().join("\n"));
-    }
-    out
+    RunProcess::start(world, TWINPLAN, name, args, &[])
 }
 
 /// The final plan of `twinplan experiment`'s run 0 of the paper's system with this seed and episode count.
@@ -93,7 +57,7 @@ fn the_process_set_learns_the_experiments_plan_for_both_strategies() {
         let scale = 200.0;
         let args = ["--strategy", strategy, "--episodes", &e, "--seed", &s, "--time-scale", &scale.to_string()];
         let mut run = start_run(&world, strategy, &args);
-        let doc = finish(&mut run);
+        let doc = run.finish(LIMIT);
         assert_eq!(names(&doc["plan"]), experiment_plan(&world, strategy, seed, episodes), "{strategy}");
         assert_eq!(doc["phase2"]["episodes"], episodes);
         assert_eq!(doc["infeasible_executed"], 0, "{strategy}");
@@ -154,7 +118,7 @@ fn killed_bridge_and_planner_lose_no_timing_sample_and_learn_none_twice() {
     wait_for_a_program_end(&run.data);
     let planner = logged_pid(&logs_dir.join("planner.log"), "planner started").expect("the planner logged its pid");
     kill(planner);
-    let doc = finish(&mut run);
+    let doc = run.finish(LIMIT);
     assert_eq!(doc["phase2"]["episodes"], 30);
     assert!(doc["role_restarts"].as_u64().unwrap() >= 2, "{doc}");
 
@@ -221,8 +185,8 @@ fn a_result_collected_after_a_bridge_restart_and_one_journalled_before_a_planner
         ("TWINPLAN_TEST_PLANNER_EXIT_AFTER_JOURNALLING", "45".to_string()),
     ];
     let args = ["--strategy", "paper", "--episodes", "8", "--time-scale", "150"];
-    let mut run = start_run_with(&world, "hooks", &args, &hooks);
-    let doc = finish(&mut run);
+    let mut run = RunProcess::start(&world, TWINPLAN, "hooks", &args, &hooks);
+    let doc = run.finish(LIMIT);
     assert!(run.data.join("outbox.exit-fired").exists(), "the bridge's hook fired");
     assert!(run.data.join("journal.tpj.exit-fired").exists(), "the planner's hook fired");
     assert!(doc["role_restarts"].as_u64().unwrap() >= 2, "{doc}");
@@ -240,7 +204,7 @@ fn two_runs_at_once_with_other_prefixes_do_not_interfere() {
     let args = ["--strategy", "model", "--episodes", "8", "--seed", "9"];
     let mut first = start_run(&a, "a", &args);
     let mut second = start_run(&b, "b", &args);
-    let (da, db) = (finish(&mut first), finish(&mut second));
+    let (da, db) = (first.finish(LIMIT), second.finish(LIMIT));
     assert_eq!(da["plan"], db["plan"]);
     // Both learned the same, episode by episode: the same skills, the same times (up to the last bits, since a
     // program's start and end times on the controller clock depend on when it arrived).
@@ -298,7 +262,7 @@ fn with_late_parts_the_bridge_waits_for_them_and_the_planner_learns_a_plan_that_
     let path = cell_with_late_parts();
     let args = ["--cell", &path, "--episodes", "6", "--time-scale", "200"];
     let mut run = start_run(&world, "late-parts", &args);
-    let doc = finish(&mut run);
+    let doc = run.finish(LIMIT);
     // The regret is against the optimum with waits, and the learned plan waits less than the order that is fastest
     // by the skills' times alone.
     let regret = doc["regret_pct"].as_f64().unwrap_or_else(|| panic!("no regret: {doc}"));

@@ -5,39 +5,20 @@
 //! journalled with its history.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use child_process::{Signal, send_signal};
 use twinplan_tests::ipc::IpcWorld;
-use twinplan_tests::process::{Daemon, logged_pid};
+use twinplan_tests::process::logged_pid;
+use twinplan_tests::run_process::RunProcess;
 
 use crate::TWINPLAN;
 
 const LIMIT: Duration = Duration::from_secs(240);
 
-struct Run {
-    daemon: Daemon,
-    stdout: PathBuf,
-    data: PathBuf,
-}
-
-fn start_run(world: &IpcWorld, args: &[&str]) -> Run {
-    let data = world.path("data");
-    let data_arg = data.display().to_string();
-    let mut all = vec!["run", "--data", &data_arg, "--format", "json"];
-    all.extend(args);
-    let env = world.env();
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let stdout = world.path("run.json");
-    Run { daemon: Daemon::start_split("run", TWINPLAN, &all, &env, &stdout, &world.path("run.log")), stdout, data }
-}
-
-fn finish(run: &mut Run) -> serde_json::Value {
-    let status = run.daemon.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.daemon.log()));
-    let out = std::fs::read_to_string(&run.stdout).unwrap_or_default();
-    assert!(status.success(), "run succeeds: {status:?}\n{out}\n{}", run.daemon.log());
-    serde_json::from_str(&out).unwrap()
+fn start_run(world: &IpcWorld, args: &[&str]) -> RunProcess {
+    RunProcess::start(world, TWINPLAN, "run", args, &[])
 }
 
 fn episodes_done(data: &Path) -> usize {
@@ -141,7 +122,7 @@ fn status_names_the_running_skill_in_most_polls_of_phase_2_and_answers_while_the
     assert!(polls >= 10, "polled phase 2 often enough: {polls}");
     assert!(2 * running > polls, "the running skill is named in most polls: {running} of {polls}");
     assert!(steps.len() >= 3, "several steps seen running: {steps:?}");
-    let doc = finish(&mut run);
+    let doc = run.finish(LIMIT);
     assert_eq!(doc["phase2"]["episodes"], episodes);
     assert_eq!(doc["protective_stops"], serde_json::json!([]));
 }
@@ -198,7 +179,7 @@ fn a_protective_stop_is_named_by_skill_in_status_log_journal_and_summary() {
     }
     let after = wait_for("the wait over", || status(&world).filter(|s| s["waiting_on_operator"].is_null()));
     assert!(after["planner"].is_object(), "{after:#}");
-    let doc = finish(&mut run);
+    let doc = run.finish(LIMIT);
     // Its stderr is a file: a plain line per phase and per episode, the stopped one included.
     let progress = run.daemon.log();
     for line in ["phase 1: ", "phase 2: ", "episode 1 of 3: not assembled", "episode 3 of 3: "] {
@@ -270,7 +251,7 @@ fn a_flag_answers_with_what_it_changed_and_its_history_is_listed_and_journalled(
     assert!(flag["after_physical_episodes"].as_u64().is_some_and(|n| n >= 1), "{list:#}");
     let (code, out, err) = world.operator(TWINPLAN, &["flag", "clear", "--skill", &second, "--assembled", &first]);
     assert_eq!(code, Some(0), "{out}{err}");
-    finish(&mut run);
+    run.finish(LIMIT);
 
     let out = std::process::Command::new(TWINPLAN)
         .args(["journal", "--data"])

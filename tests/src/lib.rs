@@ -65,3 +65,4 @@ pub mod controller;
 pub mod ipc;
 pub mod learning;
 pub mod process;
+pub mod run_process;
