@@ -88,7 +88,13 @@ pub struct RobotStats {
     /// Results in the outbox this planner did not send (their id outside its blocks, or journalled for another
     /// execution): journalled as unclaimed, not learned.
     pub unclaimed: u64,
+    /// Parts' arrivals measured by their presence inputs and journalled.
+    pub arrivals_measured: u64,
 }
+
+/// A result as the bridge gave it: the record, the controller's words, and when the skill's part's presence input
+/// rose (seconds after the assembly's first skill; None: the part has no input).
+pub(super) type Collected = (ipc_types::ExecutionRecord, String, Option<f64>);
 
 pub struct BridgeRobot {
     node: Node,
@@ -121,6 +127,8 @@ pub struct BridgeRobot {
     pub on_robot: Duration,
     /// Executions replayed out of step with the agent, for the caller to put in the timing cache.
     pub diverged: Vec<PastExecution>,
+    /// Parts' arrivals measured and journalled by this life since the caller last took them.
+    pub measured: Vec<(PartId, f64)>,
     desk: OperatorDesk,
     /// What the operators said, and the plan they may ask for.
     pub operators: OperatorState,
@@ -199,6 +207,7 @@ impl BridgeRobot {
             stats: RobotStats::default(),
             on_robot: Duration::ZERO,
             diverged: Vec::new(),
+            measured: Vec::new(),
             desk,
             operators: OperatorState::default(),
             stops: Vec::new(),

@@ -32,6 +32,25 @@ struct SupplyChangeKeys {
     after_steps: u32,
 }
 
+/// A part's arrivals as its presence input measured them, journalled.
+#[derive(Debug, Serialize)]
+struct MeasuredArrivalKeys {
+    part: String,
+    /// Seconds after each assembly's first skill on the controller clock (0: there before), in journal order.
+    arrival_s: Vec<f64>,
+}
+
+/// The arrival an episode was planned for, of one part whose arrival is learned.
+#[derive(Debug, Serialize)]
+struct AssumedArrivalKeys {
+    episode: u64,
+    part: String,
+    /// Seconds after the assembly's start.
+    arrival_s: f64,
+    /// How many measured arrivals it is the mean of (0: none yet, the cell's fallback of 0).
+    measured: u32,
+}
+
 #[derive(Debug, Serialize)]
 pub(super) struct RunReport {
     cell: String,
@@ -72,6 +91,12 @@ pub(super) struct RunReport {
     ignoring_arrivals_time_s: Option<f64>,
     /// The operators' supply changes (`twinplan supply`) each episode took, in order.
     supply_changes: Vec<SupplyChangeKeys>,
+    /// Parts with a `present_input`: when the bridge measured each in its kit, assembly by assembly.
+    measured_arrivals: Vec<MeasuredArrivalKeys>,
+    /// Parts with `available_at = "learned"`: the arrival each episode was planned for.
+    assumed_arrivals: Vec<AssumedArrivalKeys>,
+    /// Simulated robot with `--arrivals random`: the learned plan and the static optimum under the random supply.
+    random_arrivals: Option<super::random_arrivals::RandomArrivals>,
     flagged_pairs: usize,
     demonstrated: Demonstrated,
     infeasible_executed: u64,
@@ -258,6 +283,19 @@ pub(super) fn build_report(
                 })
             })
             .collect(),
+        measured_arrivals: measured_arrivals(data, cell),
+        random_arrivals: random_arrivals(cell, args, &timing, &plan, truth.as_ref(), ignoring_arrivals.as_ref())?,
+        assumed_arrivals: lines
+            .iter()
+            .flat_map(|l| {
+                l.assumed_arrivals.iter().map(|a| AssumedArrivalKeys {
+                    episode: l.episode,
+                    part: cell.parts.get(a.part.index()).map_or_else(|| "?".into(), |p| p.name.clone()),
+                    arrival_s: a.arrival_s,
+                    measured: a.measured,
+                })
+            })
+            .collect(),
         flagged_pairs: flags.len(),
         demonstrated,
         infeasible_executed: infeasible,
@@ -298,6 +336,47 @@ pub(super) fn demonstrated(cell: &ipc_types::Cell, run: &run_report::data::RunDa
         }
         None => Demonstrated { order, feasible: true, first_failure: None, why: None },
     }
+}
+
+/// `--arrivals random` on the simulated robot: the final plan and the static optimum (the fastest by the skills'
+/// true times alone) under the simulated supply.
+fn random_arrivals(
+    cell: &ipc_types::Cell,
+    args: &RunArgs,
+    timing: &TimingModel,
+    plan: &[PartId],
+    truth: Option<&Truth<'_>>,
+    ignoring_arrivals: Option<&planner::optimum::Plan>,
+) -> Result<Option<super::random_arrivals::RandomArrivals>, Failure> {
+    let Some(truth) = truth else { return Ok(None) };
+    let arrivals = crate::commands::controller_sim::arrivals(
+        args.arrivals,
+        args.arrival_seed,
+        args.late_probability,
+        args.late_mean,
+    )?;
+    let Some(fastest) = ignoring_arrivals.or(truth.optimum.fastest.as_ref()) else { return Ok(None) };
+    Ok(super::random_arrivals::judge(cell, arrivals, timing, plan, &fastest.skills))
+}
+
+/// The arrivals the journal holds, by part in the cell's order (a journal that cannot be read holds none here: its
+/// integrity is judged, and reported, by [`journal_integrity`]).
+fn measured_arrivals(data: &Path, cell: &ipc_types::Cell) -> Vec<MeasuredArrivalKeys> {
+    let Ok((_, records)) = planner_daemon::journal::read(&data.join(planner_daemon::journal::FILE_NAME)) else {
+        return Vec::new();
+    };
+    let mut by_part: Vec<Vec<f64>> = vec![Vec::new(); cell.parts.len()];
+    for (part, arrival_s) in records.iter().filter_map(planner_daemon::journal::Record::part_arrival) {
+        if let Some(list) = by_part.get_mut(part.index()) {
+            list.push(arrival_s);
+        }
+    }
+    cell.parts
+        .iter()
+        .zip(by_part)
+        .filter(|(_, a)| !a.is_empty())
+        .map(|(p, arrival_s)| MeasuredArrivalKeys { part: p.name.clone(), arrival_s })
+        .collect()
 }
 
 /// The journal's integrity verdict, as `twinplan journal` gives it: a result is recorded once, whichever simulator
@@ -410,6 +489,31 @@ pub(super) fn text(r: &RunReport) -> String {
             c.episode, c.part, c.arrival_s, c.after_steps
         );
     }
+    for m in &r.measured_arrivals {
+        let (n, mean) = (m.arrival_s.len(), m.arrival_s.iter().sum::<f64>() / m.arrival_s.len().max(1) as f64);
+        let latest = m.arrival_s.iter().copied().fold(0.0, f64::max);
+        out += &format!(
+            "  {}: in its kit {mean:.2} s into the assembly on average, {latest:.2} s at the latest ({n} measured by \
+             its input)\n",
+            m.part
+        );
+    }
+    if let Some(a) = &r.random_arrivals {
+        out += &format!(
+            "  under random arrivals ({} draws): the plan takes {:.2} s with {:.2} s of waits; the static optimum \
+             followed blindly {:.2} s with {:.2} s\n",
+            a.draws, a.plan_time_s, a.plan_waited_s, a.static_optimum_time_s, a.static_optimum_waited_s
+        );
+    }
+    let last = r.assumed_arrivals.last().map(|a| a.episode);
+    for a in r.assumed_arrivals.iter().filter(|a| Some(a.episode) == last) {
+        let from = match a.measured {
+            0 => "nothing measured yet: the cell's available_at".to_string(),
+            n => format!("the mean of {n} measured"),
+        };
+        out +=
+            &format!("  episode {}: planned for {} in its kit at {:.2} s ({from})\n", a.episode, a.part, a.arrival_s);
+    }
     if r.empty_episodes > 0 {
         out += &format!("warning: {} physical episodes sent the robot nothing\n", r.empty_episodes);
     }
@@ -474,6 +578,9 @@ mod tests {
             ignoring_arrivals_waited_s: None,
             ignoring_arrivals_time_s: None,
             supply_changes: Vec::new(),
+            measured_arrivals: Vec::new(),
+            assumed_arrivals: Vec::new(),
+            random_arrivals: None,
             flagged_pairs: 0,
             demonstrated: Demonstrated {
                 order: names(&["b", "a"]),
