@@ -235,7 +235,8 @@ impl<C: Controller> Bridge<C> {
     /// Holds the skill of `part` until the part is in its kit: its arrival (the request's, else the cell's
     /// `available_at`) after the assembly's first skill was asked for, on the controller clock (so that a simulated
     /// controller's time scale holds for the wait as for the motions); for a part with a `present_input`, until
-    /// that digital input is high, whatever the expected arrival, and the arrival measured is when it rose. The
+    /// that digital input is high, whatever the expected arrival, and the arrival measured is when it rose, or
+    /// until an operator says it is there (the request then carries an arrival: a sensor stuck low). The
     /// program is sent only then, so its measured time, from its start edge to its stop edge, never includes the
     /// wait: the timing model learns the skill, the planner adds the waits. A controller that cannot be observed is
     /// not waited for (the motion then says what is wrong with it).
@@ -244,8 +245,10 @@ impl<C: Controller> Bridge<C> {
     /// `busy` with the part (and the assembly's time so far), so that the planner, which sends the request again at
     /// once, can take what its operators say meanwhile (the part arrived, or is later still).
     fn wait_for_part(&mut self, part: PartId, arrival: Option<f64>, assembled: AssemblyState, request: u64) -> Held {
-        let arrival = arrival.unwrap_or_else(|| self.arrivals.get(part.index()).copied().unwrap_or(0.0));
         let signal = self.inputs.get(part.index()).copied().flatten();
+        // For a signalled part the planner sends an arrival only when an operator said the part is there.
+        let said_there = signal.is_some() && arrival.is_some();
+        let arrival = arrival.unwrap_or_else(|| self.arrivals.get(part.index()).copied().unwrap_or(0.0));
         if arrival <= 0.0 && signal.is_none() {
             // Nothing to wait for, nothing read: a first skill's start edge starts the assembly (`run`).
             return Held::Arrived { measured: None };
@@ -274,6 +277,19 @@ impl<C: Controller> Bridge<C> {
                 Some(input) => inputs >> input & 1 == 1,
                 None => now >= start + arrival,
             };
+            if !there && said_there {
+                // The operator's eyes over a sensor that says otherwise: run it, and measure no arrival (the input
+                // never rose, and a 0 would teach a learned arrival that the part was early).
+                self.held = None;
+                let name = self.part_names.get(part.index()).map_or("?", String::as_str);
+                tracing::warn!(
+                    request,
+                    part = %name,
+                    input = ?signal,
+                    "an operator said the part is in its kit while its input is low: running its skill, no arrival measured"
+                );
+                return Held::Arrived { measured: None };
+            }
             if there {
                 self.held = None;
                 let name = self.part_names.get(part.index()).map_or("?", String::as_str);

@@ -410,3 +410,66 @@ fn a_learned_arrival_is_planned_for_from_the_measured_ones_changes_the_plan_and_
     assert_eq!(listed.len(), EPISODES, "{doc}");
     assert_eq!((listed[1]["part"].as_str(), listed[1]["arrival_s"].as_f64()), (Some("pendulum"), Some(measured[0])));
 }
+
+#[test]
+fn an_operators_word_runs_a_signalled_part_whose_input_stays_low_and_no_arrival_is_measured() {
+    let world = IpcWorld::new("supply-stuck");
+    let cell = cell_with_a_signalled_pendulum(&world);
+    // A supply whose first pendulum comes after hours: to the bridge, an input that stays low.
+    let random = |seed| controller_sim::Arrivals::Random { seed, late_probability: 1.0, late_mean_s: 1.0e6 };
+    let seed =
+        (1..1000).find(|&seed| simulated_arrivals(&cell, random(seed), 1)[0] > 1.0e4).expect("a seed among a thousand");
+    let data = world.path("data");
+    let data_arg = data.display().to_string();
+    let seed_arg = seed.to_string();
+    let args = [
+        "run",
+        "--cell",
+        &cell,
+        "--episodes",
+        "1",
+        "--time-scale",
+        "20",
+        "--data",
+        &data_arg,
+        "--format",
+        "json",
+        "--arrivals",
+        "random",
+        "--arrival-seed",
+        &seed_arg,
+        "--late-probability",
+        "1",
+        "--late-mean",
+        "1000000",
+    ];
+    let env = world.env();
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let stdout = world.path("run.json");
+    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &stdout, &world.path("run.log"));
+    let deadline = Instant::now() + LIMIT;
+    let planner_log = data.join("logs").join("planner.log");
+    while !std::fs::read_to_string(&planner_log).unwrap_or_default().contains("its input 2 is low") {
+        assert!(Instant::now() < deadline, "the bridge holds the pendulum:\n{}\n{}", run.log(), logs(&data));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // Held, it stays held: a late word changes the plan, not the input the bridge waits for.
+    let (code, out, err) =
+        world.operator(TWINPLAN, &["--cell", &cell, "supply", "late", "--part", "pendulum", "--eta", "0"]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(lines(&data).is_empty(), "the assembly still waits for the pendulum:\n{}", logs(&data));
+    let (code, out, err) = world.operator(TWINPLAN, &["--cell", &cell, "supply", "arrived", "--part", "pendulum"]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+
+    let status = run.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
+    let text = std::fs::read_to_string(&stdout).unwrap_or_default();
+    assert!(status.success(), "{status:?}\n{text}\n{}\n{}", run.log(), logs(&data));
+    let all = lines(&data);
+    assert!(all.len() == 1 && all[0].physical.completed, "{:?}", all.first().map(|l| &l.physical));
+    let bridge = std::fs::read_to_string(data.join("logs").join("bridge.log")).unwrap_or_default();
+    assert!(bridge.contains("while its input is low"), "the bridge says it ran on the operator's word:\n{bridge}");
+    // The input never rose: nothing measured, so a learned arrival learns nothing false.
+    let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap();
+    assert_eq!(records.iter().filter_map(Record::part_arrival).count(), 0, "{}", logs(&data));
+}

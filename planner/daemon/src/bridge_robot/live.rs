@@ -24,8 +24,10 @@ impl BridgeRobot {
         loop {
             let mut request =
                 BridgeRequest::new(id, self.cell_fingerprint, self.motion_fingerprint, self.episode, query);
-            if let BridgeQuery::Execute { skill, .. } = query {
-                request = request.with_part_arrival(self.supply.arrival(skill));
+            if let BridgeQuery::Execute { skill, .. } = query
+                && let Some(arrival) = self.supply.request_arrival(skill)
+            {
+                request = request.with_part_arrival(arrival);
             }
             // Held for its part, the bridge is free again at once: no need to hear it say so.
             if !std::mem::take(&mut held) {

@@ -24,6 +24,8 @@ pub struct LiveSupply {
     /// Parts (bits) whose arrival an operator changed in this assembly, and of those the ones said arrived.
     changed: u64,
     arrived: u64,
+    /// Parts (bits) whose kit signals them (`present_input`): the bridge waits for the input, not for a time.
+    signalled: u64,
     /// Taken and not yet given to the learning, in the order taken.
     pub due: Vec<SupplyChange>,
     /// The request the bridge last said it holds for its part (logged once).
@@ -33,7 +35,22 @@ pub struct LiveSupply {
 impl LiveSupply {
     pub fn of(cell: &ipc_types::Cell) -> LiveSupply {
         let arrivals: Vec<f64> = cell.parts.iter().map(|p| p.available_at).collect();
-        LiveSupply { cell: arrivals.clone(), arrivals, episode: 0, changed: 0, arrived: 0, due: Vec::new(), held: None }
+        let signalled = cell
+            .parts
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.present_input.is_some())
+            .fold(0, |bits, (i, _)| bits | 1u64 << i);
+        LiveSupply {
+            cell: arrivals.clone(),
+            arrivals,
+            episode: 0,
+            changed: 0,
+            arrived: 0,
+            signalled,
+            due: Vec::new(),
+            held: None,
+        }
     }
 
     /// The arrivals each assembly starts from (the cell's, with the learned parts' expected ones), from the next
@@ -45,6 +62,19 @@ impl LiveSupply {
     /// When `part` is in its kit in this assembly, seconds after its start.
     pub fn arrival(&self, part: PartId) -> f64 {
         self.arrivals.get(part.index()).copied().unwrap_or(0.0)
+    }
+
+    /// What an `execute` of `part` tells the bridge of the part's arrival: when it is expected; for a part whose kit
+    /// signals it, only that an operator said it is there (None until then). The bridge waits for a signalled part's
+    /// input whatever time is expected, so the one word it takes instead is an operator's "arrived": the part is in
+    /// its kit though its input is low (a sensor stuck or unplugged), and the skill runs.
+    pub fn request_arrival(&self, part: PartId) -> Option<f64> {
+        let bit = 1u64 << part.index();
+        if self.signalled & bit == 0 {
+            Some(self.arrival(part))
+        } else {
+            (self.arrived & bit != 0).then(|| self.arrival(part))
+        }
     }
 
     /// A new assembly starts from the cell's supply.
@@ -142,14 +172,18 @@ mod tests {
             episode: 0,
             changed: 0,
             arrived: 0,
+            signalled: 0b10,
             due: Vec::new(),
             held: None,
         };
         live.start(1);
+        assert_eq!(live.request_arrival(PartId(0)), Some(0.0), "a part without a signal: its expected arrival");
+        assert_eq!(live.request_arrival(PartId(1)), None, "a signalled part: nothing until an operator's word");
         live.apply(SupplyChange { part: PartId(0), eta_s: 40.0 }, 10.0);
         assert_eq!((live.arrival(PartId(0)), live.arrival(PartId(1))), (50.0, 30.0));
         live.apply(SupplyChange { part: PartId(1), eta_s: 0.0 }, 12.0);
         assert_eq!((live.arrival(PartId(1)), live.changed, live.arrived), (12.0, 0b11, 0b10));
+        assert_eq!(live.request_arrival(PartId(1)), Some(12.0), "said arrived: the bridge runs it");
         live.start(1);
         assert_eq!(live.arrival(PartId(0)), 50.0, "the same assembly keeps its changes");
         live.start(2);
