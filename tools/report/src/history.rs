@@ -156,7 +156,14 @@ pub(crate) fn history(twin: &Twin<'_>, data: &RunData) -> History {
         );
         rows.push((
             change.episode,
-            row_html(what, &change.part, change.episode, &change.assembled.join(", "), &words, &change.plan_change),
+            row_html(
+                what,
+                &change.part,
+                change.episode,
+                &assembled_words(&change.assembled),
+                &words,
+                &change.plan_change,
+            ),
         ));
     }
     rows.sort_by_key(|(episode, _)| *episode);
@@ -198,6 +205,11 @@ pub(crate) fn history(twin: &Twin<'_>, data: &RunData) -> History {
         listed.join("; ")
     );
     History { html, flags, failures, supply }
+}
+
+/// Parts by name as the table writes a state: "nothing" for the empty one.
+fn assembled_words(parts: &[String]) -> String {
+    if parts.is_empty() { "nothing".to_string() } else { parts.join(", ") }
 }
 
 /// One row of the history table.
