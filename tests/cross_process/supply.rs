@@ -453,12 +453,11 @@ fn an_operators_word_runs_a_signalled_part_whose_input_stays_low_and_no_arrival_
         assert!(Instant::now() < deadline, "the bridge holds the pendulum:\n{}\n{}", run.log(), logs(&data));
         std::thread::sleep(Duration::from_millis(50));
     }
-    // Held, it stays held: a late word changes the plan, not the input the bridge waits for.
+    // A late word changes the plan, not the input the bridge waits for (checked below: the pendulum ran only after
+    // the operator's "arrived"; `--eta 0` would be an "arrived").
     let (code, out, err) =
-        world.operator(TWINPLAN, &["--cell", &cell, "supply", "late", "--part", "pendulum", "--eta", "0"]);
+        world.operator(TWINPLAN, &["--cell", &cell, "supply", "late", "--part", "pendulum", "--eta", "5"]);
     assert_eq!(code, Some(0), "{out}\n{err}");
-    std::thread::sleep(Duration::from_millis(500));
-    assert!(lines(&data).is_empty(), "the assembly still waits for the pendulum:\n{}", logs(&data));
     let (code, out, err) = world.operator(TWINPLAN, &["--cell", &cell, "supply", "arrived", "--part", "pendulum"]);
     assert_eq!(code, Some(0), "{out}\n{err}");
 
@@ -467,6 +466,11 @@ fn an_operators_word_runs_a_signalled_part_whose_input_stays_low_and_no_arrival_
     assert!(status.success(), "{status:?}\n{text}\n{}\n{}", run.log(), logs(&data));
     let all = lines(&data);
     assert!(all.len() == 1 && all[0].physical.completed, "{:?}", all.first().map(|l| &l.physical));
+    let episode = &all[0].physical;
+    let said: Vec<(bool, u32)> = episode.supply_changes.iter().map(|c| (c.arrived, c.after_steps)).collect();
+    let pendulum_step = episode.steps.iter().position(|s| s.skill.index() == 6).expect("the pendulum ran");
+    assert_eq!(said.iter().map(|c| c.0).collect::<Vec<_>>(), [false, true], "late, then arrived: {episode:?}");
+    assert!(said.iter().all(|c| c.1 as usize == pendulum_step), "both taken while it was held: {episode:?}");
     let bridge = std::fs::read_to_string(data.join("logs").join("bridge.log")).unwrap_or_default();
     assert!(bridge.contains("while its input is low"), "the bridge says it ran on the operator's word:\n{bridge}");
     // The input never rose: nothing measured, so a learned arrival learns nothing false.
