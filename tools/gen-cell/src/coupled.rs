@@ -67,6 +67,10 @@ pub enum Coupled {
     Bridged,
     /// The same row with a cap on each inner post, resting on the ends of both beams there.
     Capped,
+    /// A row of housings, each a roof on two walls closing over a stack inside; neighbours share a wall.
+    Housed,
+    /// Posts on a grid, beams along its rows, ties across from a beam to the next row's, stacks on the ties.
+    Grid,
 }
 
 impl Coupled {
@@ -74,26 +78,26 @@ impl Coupled {
         match self {
             Coupled::Bridged => "bridged",
             Coupled::Capped => "capped",
+            Coupled::Housed => "housed",
+            Coupled::Grid => "grid",
         }
     }
 
     /// How many posts a row of `parts` parts has: about one block a beam with caps, two without.
     fn posts(self, parts: usize) -> usize {
-        match self {
-            // Posts p and beams p − 1 take 2p − 1 parts; two blocks a beam make 4p − 3 in all.
-            Coupled::Bridged => (((parts + 3) as f64 / 4.0).round() as usize).max(2),
+        if self == Coupled::Capped {
             // Posts, beams and caps take 3p − 3; one block a beam makes 4p − 4.
-            Coupled::Capped => (((parts + 4) as f64 / 4.0).round() as usize).max(3),
+            (((parts + 4) as f64 / 4.0).round() as usize).max(3)
+        } else {
+            // Posts p and beams p − 1 take 2p − 1 parts; two blocks a beam make 4p − 3 in all.
+            (((parts + 3) as f64 / 4.0).round() as usize).max(2)
         }
     }
 
     /// The tallest stack on a beam: its top stays below the travel height, and with caps below the palm of the
     /// gripper that places a cap beside it.
     fn max_stack(self) -> usize {
-        match self {
-            Coupled::Bridged => 3,
-            Coupled::Capped => 2,
-        }
+        if self == Coupled::Capped { 2 } else { 3 }
     }
 }
 
@@ -110,19 +114,27 @@ pub fn default_rows(parts: usize) -> usize {
 pub fn coupled(kind: Coupled, parts: usize, rows: usize, seed: u64) -> Generated {
     let mut rng = SeededRng::from_seed(seed);
     let rows = rows.max(1);
-    let heights: Vec<Vec<usize>> =
-        (0..rows).map(|r| stack_heights(kind, parts / rows + usize::from(r < parts % rows), &mut rng)).collect();
+    let sizes: Vec<usize> = (0..rows).map(|r| parts / rows + usize::from(r < parts % rows)).collect();
     let (rows_flag, rows_name) = if rows == default_rows(parts) {
         (String::new(), String::new())
     } else {
         (format!(" --rows {rows}"), format!("-{rows}rows"))
     };
-    build(
-        kind,
-        &format!("{}-{parts}{rows_name}-{seed}", kind.name()),
-        &format!("gen-cell {} --parts {parts}{rows_flag} --seed {seed}", kind.name()),
-        &heights,
-    )
+    let name = format!("{}-{parts}{rows_name}-{seed}", kind.name());
+    let command = format!("gen-cell {} --parts {parts}{rows_flag} --seed {seed}", kind.name());
+    match kind {
+        Coupled::Bridged | Coupled::Capped => {
+            let heights: Vec<Vec<usize>> = sizes.iter().map(|&n| stack_heights(kind, n, &mut rng)).collect();
+            build(kind, &name, &command, &heights)
+        }
+        Coupled::Housed => super::housed::build(&name, &command, &sizes, &mut rng),
+        Coupled::Grid => super::grid::build(&name, &command, &sizes, &mut rng),
+    }
+}
+
+/// The names of the parts of group `g` of `groups` begin with this: nothing when the cell is one group.
+pub(super) fn prefix(groups: usize, g: usize, word: &str) -> String {
+    if groups == 1 { String::new() } else { format!("{word}_{g}_") }
 }
 
 /// The stack height on each beam for `parts` parts, evenly spread, the seed choosing which beams carry one more
@@ -130,23 +142,26 @@ pub fn coupled(kind: Coupled, parts: usize, rows: usize, seed: u64) -> Generated
 pub(crate) fn stack_heights(kind: Coupled, parts: usize, rng: &mut SeededRng) -> Vec<usize> {
     let posts = kind.posts(parts);
     let beams = posts - 1;
-    let fixed = match kind {
-        Coupled::Bridged => posts + beams,
-        Coupled::Capped => posts + beams + posts - 2,
-    };
-    let blocks = parts.saturating_sub(fixed);
-    let mut heights = vec![blocks / beams; beams];
-    let mut extra = blocks % beams;
+    let caps = if kind == Coupled::Capped { posts - 2 } else { 0 };
+    let fixed = posts + beams + caps;
+    spread(parts.saturating_sub(fixed), beams, kind.max_stack(), rng)
+}
+
+/// `blocks` blocks over `stacks` stacks of at most `tallest` (`blocks` is at most `stacks · tallest`): evenly, the
+/// seed choosing which stacks carry one more and moving a block from one stack to another now and then.
+pub(super) fn spread(blocks: usize, stacks: usize, tallest: usize, rng: &mut SeededRng) -> Vec<usize> {
+    let mut heights = vec![blocks / stacks; stacks];
+    let mut extra = blocks % stacks;
     while extra > 0 {
-        let i = rng.below(beams);
-        if heights[i] == blocks / beams {
+        let i = rng.below(stacks);
+        if heights[i] == blocks / stacks {
             heights[i] += 1;
             extra -= 1;
         }
     }
-    for _ in 0..beams / 3 {
-        let (from, to) = (rng.below(beams), rng.below(beams));
-        if from != to && heights[from] > 0 && heights[to] < kind.max_stack() {
+    for _ in 0..stacks / 3 {
+        let (from, to) = (rng.below(stacks), rng.below(stacks));
+        if from != to && heights[from] > 0 && heights[to] < tallest {
             heights[from] -= 1;
             heights[to] += 1;
         }
@@ -157,14 +172,16 @@ pub(crate) fn stack_heights(kind: Coupled, parts: usize, rng: &mut SeededRng) ->
 /// One row's parts, their goals about the row's centre, in an order that keeps its precedences (indices into
 /// `pieces`).
 pub(crate) struct Row {
-    pieces: Vec<Piece>,
-    precedences: Vec<(usize, usize, Why)>,
+    pub(super) pieces: Vec<Piece>,
+    pub(super) precedences: Vec<(usize, usize, Why)>,
+    /// The fewest columns of its kit: a structure deep along y would otherwise get a kit too deep to cross.
+    pub(super) kit_columns: usize,
 }
 
 /// The cell of rows whose row `r` has beams carrying `heights[r][i]` blocks; `command` is how it was asked for.
 pub(crate) fn build(kind: Coupled, name: &str, command: &str, heights: &[Vec<usize>]) -> Generated {
-    let prefix = |r: usize| if heights.len() == 1 { String::new() } else { format!("row_{r}_") };
-    let rows: Vec<Row> = heights.iter().enumerate().map(|(r, h)| row(kind, &prefix(r), h)).collect();
+    let rows: Vec<Row> =
+        heights.iter().enumerate().map(|(r, h)| row(kind, &prefix(heights.len(), r, "row"), h)).collect();
     let parts: usize = rows.iter().map(|r| r.pieces.len()).sum();
     let caps = if kind == Coupled::Capped { ", a cap on each inner post" } else { "" };
     let in_rows = if rows.len() == 1 { "one row".to_string() } else { format!("{} rows", rows.len()) };
@@ -241,13 +258,13 @@ fn row(kind: Coupled, prefix: &str, heights: &[usize]) -> Row {
             pieces.push(piece);
         }
     }
-    Row { pieces, precedences }
+    Row { pieces, precedences, kit_columns: 1 }
 }
 
 /// The cell of `rows`, each with its kit on a grid in front of it, the rows one behind the other far enough apart
 /// that no skill of one row can touch a part of another: each row one group, since every coupled kind chains its
 /// row's parts into one.
-fn lay_out(name: &str, comment: &str, description: &str, rows: &[Row]) -> Generated {
+pub(super) fn lay_out(name: &str, comment: &str, description: &str, rows: &[Row]) -> Generated {
     let mut placed: Vec<Placed<'_>> = Vec::new();
     // The top edge of the next row's block (its structure, then its kit below it).
     let mut top = 0.0_f64;
@@ -256,7 +273,7 @@ fn lay_out(name: &str, comment: &str, description: &str, rows: &[Row]) -> Genera
         let extent = |axis: usize| pieces.iter().map(|p| p.goal[axis].abs() + p.half[axis]).fold(0.0, f64::max);
         let widest = |axis: usize| pieces.iter().map(|p| 2.0 * p.half[axis]).fold(0.0, f64::max);
         let (pitch_x, pitch_y) = (widest(0) + KIT_CLEARANCE, widest(1) + KIT_CLEARANCE);
-        let columns = (((2.0 * extent(0) + KIT_CLEARANCE) / pitch_x).floor() as usize).max(1);
+        let columns = (((2.0 * extent(0) + KIT_CLEARANCE) / pitch_x).floor() as usize).max(row.kit_columns);
         let centre = millimetres(top - extent(1));
         let first_row = centre - (extent(1) + KIT_SEPARATION + widest(1) / 2.0 + GRIPPER_FOOTPRINT);
         let mut bottom = centre - extent(1);
@@ -328,14 +345,14 @@ fn lay_out(name: &str, comment: &str, description: &str, rows: &[Row]) -> Genera
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use std::collections::BTreeSet;
 
     use num_bigint::BigUint;
     use twin_sim::Twin;
 
     use super::super::structured::tests::{
-        before_masks, check_map, closed_states, linear_extensions, load, moves_fit_in_a_segment,
+        before_masks, check_map, closed_states, id, linear_extensions, load, moves_fit_in_a_segment,
     };
     use super::*;
 
@@ -348,9 +365,42 @@ mod tests {
         absent + present
     }
 
+    /// The key map of `generated` (one group a row) against what its precedences imply: the reachable states are
+    /// the states closed under the resting precedences (a cap or a roof placed before what it traps or covers is
+    /// still reached), those on a complete path the states closed under all, the rest dead ends (there are some
+    /// exactly when some precedence is not a resting one), the complete sequences their linear extensions; counted
+    /// without keeping a map of states, the figures are the same. It returns the reachable states' count.
+    pub(in super::super) fn check_key_map(generated: &Generated) -> usize {
+        let cell = load(generated);
+        let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
+        let map = twin_sim::explore_by_keys(&twin, 2, &twin_sim::key_map::Limits::default(), &|_, _| {});
+        let mask = |names: &[String]| names.iter().fold(0u64, |m, n| m | 1 << id(&cell, n).index());
+        let found: BTreeSet<u64> = map.groups.iter().map(|g| g.parts.0).collect();
+        let built: BTreeSet<u64> = generated.groups.iter().map(|g| mask(g)).collect();
+        assert_eq!(found, built, "{}: the twin's interaction groups are the generator's", cell.name);
+        let all = before_masks(&cell, &generated.precedences);
+        let resting: Vec<Precedence> =
+            generated.precedences.iter().filter(|p| p.why == Why::RestsOn).cloned().collect();
+        let reachable: BTreeSet<u64> = closed_states(&before_masks(&cell, &resting));
+        let on_path = closed_states(&all);
+        let counts = map.counts();
+        assert_eq!(counts.reachable_states.exact, Some(BigUint::from(reachable.len())), "{}", cell.name);
+        let dead_ends = reachable.len() - on_path.len();
+        assert_eq!(counts.dead_end_states.exact, Some(BigUint::from(dead_ends)), "{}", cell.name);
+        assert_eq!(resting.len() < generated.precedences.len(), dead_ends > 0, "{}: traps make dead ends", cell.name);
+        assert_eq!(counts.complete_sequences.exact, Some(BigUint::from(linear_extensions(&all))), "{}", cell.name);
+        // Counted without keeping a map of states, the figures are the same: what a group too large to keep gets.
+        let counted = twin_sim::key_map::Limits { states_kept_per_group: 0, ..Default::default() };
+        let unkept = twin_sim::explore_by_keys(&twin, 2, &counted, &|_, _| {});
+        assert!(unkept.groups.iter().all(|g| g.walked() && !g.kept()));
+        assert_eq!(unkept.counts(), counts, "{}", cell.name);
+        assert_eq!(unkept.stuck_states(1000), map.stuck_states(1000), "{}", cell.name);
+        reachable.len()
+    }
+
     #[test]
     fn every_size_is_a_valid_cell_of_one_group_with_its_part_count() {
-        for kind in [Coupled::Bridged, Coupled::Capped] {
+        for kind in [Coupled::Bridged, Coupled::Capped, Coupled::Housed, Coupled::Grid] {
             for parts in MIN_COUPLED_PARTS..=MAX_COUPLED_PARTS {
                 for seed in [0, 1] {
                     let generated = coupled(kind, parts, default_rows(parts), seed);
@@ -386,7 +436,14 @@ mod tests {
     /// Rows apart by more than two grippers' reach and the gap between tiles: no skill of one row touches another.
     #[test]
     fn rows_are_apart_and_each_is_one_group() {
-        for (kind, parts, rows) in [(Coupled::Bridged, 64, 2), (Coupled::Capped, 48, 4), (Coupled::Bridged, 36, 3)] {
+        for (kind, parts, rows) in [
+            (Coupled::Bridged, 64, 2),
+            (Coupled::Capped, 48, 4),
+            (Coupled::Bridged, 36, 3),
+            (Coupled::Housed, 64, 3),
+            (Coupled::Grid, 64, 2),
+            (Coupled::Grid, 36, 3),
+        ] {
             let generated = coupled(kind, parts, rows, 5);
             let cell = load(&generated);
             assert_eq!(generated.groups.len(), rows);
@@ -419,36 +476,13 @@ mod tests {
         }
     }
 
-    /// The key map of a 12-part row of each kind against what its precedences imply: one group; the reachable
-    /// states are the states closed under the resting precedences (a cap placed before a block it traps is still
-    /// reached), those on a complete path the states closed under all, the complete sequences their linear
-    /// extensions; and the full map shows every precedence as the physics that makes it.
+    /// The key map of a 12-part row of each kind against what its precedences imply (`check_key_map`), and the full
+    /// map against every precedence (`check_map`).
     #[test]
     fn the_twin_finds_one_group_whose_counts_follow_the_precedences() {
         for (kind, seed) in [(Coupled::Bridged, 0), (Coupled::Capped, 1)] {
             let generated = coupled(kind, 12, 1, seed);
-            let cell = load(&generated);
-            let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
-            let map = twin_sim::explore_by_keys(&twin, 2, &twin_sim::key_map::Limits::default(), &|_, _| {});
-            assert_eq!(map.groups.len(), 1, "{}: one interaction group", cell.name);
-            let all = before_masks(&cell, &generated.precedences);
-            let resting: Vec<Precedence> =
-                generated.precedences.iter().filter(|p| p.why == Why::RestsOn).cloned().collect();
-            let reachable: BTreeSet<u64> = closed_states(&before_masks(&cell, &resting));
-            let on_path = closed_states(&all);
-            let counts = map.counts();
-            assert_eq!(counts.reachable_states.exact, Some(BigUint::from(reachable.len())), "{}", cell.name);
-            let dead_ends = reachable.len() - on_path.len();
-            assert_eq!(counts.dead_end_states.exact, Some(BigUint::from(dead_ends)), "{}", cell.name);
-            assert_eq!(kind == Coupled::Capped, dead_ends > 0, "{}: caps make dead ends", cell.name);
-            assert_eq!(counts.complete_sequences.exact, Some(BigUint::from(linear_extensions(&all))), "{}", cell.name);
-            // Counted without keeping a map of states, the figures are the same: what a group too large to keep
-            // gets.
-            let counted = twin_sim::key_map::Limits { states_kept_per_group: 0, ..Default::default() };
-            let unkept = twin_sim::explore_by_keys(&twin, 2, &counted, &|_, _| {});
-            assert!(unkept.groups.iter().all(|g| g.walked() && !g.kept()));
-            assert_eq!(unkept.counts(), counts, "{}", cell.name);
-            assert_eq!(unkept.stuck_states(1000), map.stuck_states(1000), "{}", cell.name);
+            check_key_map(&generated);
             check_map(&generated);
         }
     }

@@ -17,6 +17,8 @@ use serde::Serialize;
 mod coupled;
 #[cfg(test)]
 mod equivalence;
+mod grid;
+mod housed;
 #[cfg(test)]
 mod optimum;
 mod structured;
