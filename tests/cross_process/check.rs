@@ -163,6 +163,14 @@ fn gen_cell_says_which_flag_is_wrong_and_why() {
         (&["bridged", "--parts", "24", "--rows", "3"], &["--rows must be between 1 and 2 for 24 parts", "got 3"]),
         (&["bridged", "--parts", "24", "--pegs", "3"], &["--pegs is not an option of a bridged cell"]),
         (&["structured", "--parts", "24", "--rows", "2"], &["--rows is not an option of a structured cell"]),
+        (&["housed", "--parts", "11"], &["--parts", "between 12", "and 64", "got 11"]),
+        (&["grid", "--parts", "65"], &["--parts", "between 12", "and 64", "got 65"]),
+        (&["grid", "--seed", "2"], &["a grid cell needs --parts N"]),
+        (&["housed", "--parts", "24", "--pegs", "3"], &["--pegs is not an option of a housed cell"]),
+        (
+            &["grid", "--parts", "36", "--rows", "4"],
+            &["--rows must be between 1 and 3 for 36 parts", "a grid has at least 12", "got 4"],
+        ),
     ] {
         let result = run(TWINPLAN, &[&["gen-cell"], args, &["--out", &out]].concat());
         assert_eq!(result.code, Some(2), "{args:?}: {}", result.stderr);
@@ -182,9 +190,14 @@ fn gen_cell_says_which_flag_is_wrong_and_why() {
     let check = run(TWINPLAN, &["check", "--cell", &dir.join("cell.toml").display().to_string()]);
     assert_eq!(check.code, Some(0), "{}", check.stderr);
     // The coupled kinds' cells pass check too, in one row and in several.
-    for args in
-        [&["bridged", "--parts", "64", "--rows", "1"][..], &["capped", "--parts", "64"], &["bridged", "--parts", "12"]]
-    {
+    for args in [
+        &["bridged", "--parts", "64", "--rows", "1"][..],
+        &["capped", "--parts", "64"],
+        &["bridged", "--parts", "12"],
+        &["housed", "--parts", "64", "--rows", "1"],
+        &["grid", "--parts", "64", "--rows", "1", "--seed", "3"],
+        &["housed", "--parts", "12", "--seed", "2"],
+    ] {
         let written = run(TWINPLAN, &[&["gen-cell"], args, &["--out", &out]].concat());
         assert_eq!(written.code, Some(0), "{args:?}: {}", written.stderr);
         let check = run(TWINPLAN, &["check", "--cell", &dir.join("cell.toml").display().to_string()]);

@@ -156,6 +156,7 @@ fn every_command_documents_exactly_the_keys_it_prints() {
     run("twinplan gen-cell", "", &["gen-cell", "pegboard", "--pegs", "3", "--out", &dir("gen")]);
     run("twinplan gen-cell", "", &["gen-cell", "structured", "--parts", "12", "--out", &dir("structured")]);
     run("twinplan gen-cell", "", &["gen-cell", "capped", "--parts", "24", "--rows", "2", "--out", &dir("capped")]);
+    run("twinplan gen-cell", "", &["gen-cell", "grid", "--parts", "14", "--seed", "1", "--out", &dir("grid")]);
     run("twinplan install", "", &["install", "--root", &dir("root")]);
     run("twinplan uninstall", "", &["uninstall", "--root", &dir("root")]);
     run("twinplan experiment", "", &["experiment", "--runs", "1", "--episodes", "3", "--out", &dir("experiment")]);

@@ -480,22 +480,24 @@ pub struct PlannerArgs {
 pub struct GenCellArgs {
     /// The kind of cell: `pegboard` (a plate, pegs and a cover), `structured` (independent groups of stacks,
     /// pins with caps, covers on posts and finger traps), `bridged` (one row of posts bridged by beams with
-    /// stacks on them, every part in one interaction group) or `capped` (the same row with caps over the beams'
-    /// ends on the inner posts, trapping the fingers that place the stacks).
+    /// stacks on them, every part in one interaction group), `capped` (the same row with caps over the beams'
+    /// ends on the inner posts, trapping the fingers that place the stacks), `housed` (a row of walls roofed in
+    /// pairs, each roof closing over a stack between its walls) or `grid` (posts on a grid, beams along its lines,
+    /// ties across from a beam to the next line's, stacks on the ties).
     #[arg(value_enum)]
     pub kind: GeneratedCell,
     /// How many pegs (pegboard only).
     #[arg(long)]
     pub pegs: Option<usize>,
-    /// How many parts: 1 to 48 (structured), 12 to 64 (bridged, capped).
+    /// How many parts: 1 to 48 (structured), 12 to 64 (bridged, capped, housed, grid).
     #[arg(long)]
     pub parts: Option<usize>,
-    /// How many rows, each one group of at least 12 parts (bridged and capped; default: one row for up to 48
-    /// parts, else as many as keep each within 48).
+    /// How many rows (grids, for `grid`), each one group of at least 12 parts, one behind the other (the coupled
+    /// kinds; default: one for up to 48 parts, else as many as keep each within 48).
     #[arg(long)]
     pub rows: Option<usize>,
-    /// The seed that chooses the structures and their places (structured, bridged and capped; the same seed writes the
-    /// same text).
+    /// The seed that chooses the structures and their places (structured and the coupled kinds; the same seed
+    /// writes the same text).
     #[arg(long)]
     pub seed: Option<u64>,
     /// The folder to write `cell.toml` into.
@@ -588,6 +590,8 @@ pub enum GeneratedCell {
     Structured,
     Bridged,
     Capped,
+    Housed,
+    Grid,
 }
 
 #[derive(Debug, Args)]

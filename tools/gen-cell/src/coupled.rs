@@ -31,6 +31,9 @@
 //! of several rows (`--rows`) puts them one behind the other, each with its kit, apart by more than two grippers'
 //! reach and the gap between tiles: each row is then its own group, and the cell's counts are the composition of
 //! the rows'.
+//!
+//! The layout of rows and kits here is shared with the other coupled kinds: `housed.rs` (housings closing over
+//! stacks) and `grid.rs` (a grid of posts, beams and ties), each with its own precedences in its documentation.
 
 use planner::SeededRng;
 
@@ -428,6 +431,16 @@ pub(super) mod tests {
                     moves_fit_in_a_segment(&cell);
                 }
             }
+        }
+        // The largest in one group: its kit still within one segment's move.
+        for kind in [Coupled::Bridged, Coupled::Capped, Coupled::Housed, Coupled::Grid] {
+            let generated = coupled(kind, MAX_COUPLED_PARTS, 1, 0);
+            assert_eq!(generated.groups.len(), 1);
+            moves_fit_in_a_segment(&load(&generated));
+        }
+        for kind in [Coupled::Housed, Coupled::Grid] {
+            assert_eq!(coupled(kind, 40, 1, 3).text, coupled(kind, 40, 1, 3).text);
+            assert_ne!(coupled(kind, 40, 1, 3).text, coupled(kind, 40, 1, 4).text);
         }
         assert_eq!(coupled(Coupled::Bridged, 40, 1, 3).text, coupled(Coupled::Bridged, 40, 1, 3).text);
         assert_ne!(coupled(Coupled::Capped, 40, 1, 3).text, coupled(Coupled::Capped, 40, 1, 4).text);

@@ -1,7 +1,8 @@
 //! Proof by equivalence on the generated kinds: each skill and transit answered in the scene of its
 //! interaction set equals the full scene's answer, to the bit. Cells of up to 9 parts are checked on every
 //! reachable (state, skill) pair and every transit a learning agent can ask; 12-part cells, whose full maps take
-//! minutes, on seeded random walks through their reachable states (every skill in every state walked through).
+//! minutes, on seeded random walks through their reachable states (every skill in every state walked through),
+//! among them a housed and a grid cell.
 //! The reference cells and the twin's scenario scenes are checked the same way in twin-sim's own tests.
 
 use std::path::Path;
@@ -84,4 +85,7 @@ fn generated_cells_answer_locally_what_the_full_scene_answers() {
     }
     random_walks(&super::structured::structured(12, 0).text, 6, 1);
     random_walks(&super::pegboard(10), 2, 2);
+    // The coupled kinds whose parts are closest: walls 5 mm from the blocks between them, ties 2 mm past the posts.
+    random_walks(&super::coupled(super::Coupled::Housed, 12, 1, 0).text, 3, 3);
+    random_walks(&super::coupled(super::Coupled::Grid, 14, 1, 1).text, 3, 4);
 }

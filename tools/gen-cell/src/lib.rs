@@ -7,8 +7,11 @@
 //! structured kind (`structured`) is made of small structures with real dependencies, each in its own tile of the
 //! bench. The bridged kind (`bridged`) chains every part into one interaction group: a row of posts bridged by
 //! beams that rest on neighbouring posts, stacks on the beams; the capped kind (`capped`) adds a cap on each inner
-//! post over the two beams' ends, where the fingers placing the stacks come down. The precedences are said beside
-//! the cell, never written into it: no cell holds a table of which part goes before which.
+//! post over the two beams' ends, where the fingers placing the stacks come down. The housed kind (`housed`) is a
+//! row of housings, each a roof on two walls closing over a stack between them, neighbours sharing a wall; the
+//! grid kind (`grid`) is posts on a 2-D grid, beams along its lines and ties across from one line's beam to the
+//! next's, stacks on the ties, so its one group is a grid rather than a chain. The precedences are said beside the
+//! cell, never written into it: no cell holds a table of which part goes before which.
 
 use std::fmt::Write as _;
 

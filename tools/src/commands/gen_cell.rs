@@ -56,10 +56,12 @@ pub fn run(global: &Global, args: &GenCellArgs) -> Outcome {
             }
             cell_gen::structured(parts, args.seed.unwrap_or(0))
         }
-        GeneratedCell::Bridged | GeneratedCell::Capped => {
-            let (kind, name) = match args.kind {
-                GeneratedCell::Capped => (Coupled::Capped, "capped"),
-                _ => (Coupled::Bridged, "bridged"),
+        GeneratedCell::Bridged | GeneratedCell::Capped | GeneratedCell::Housed | GeneratedCell::Grid => {
+            let (kind, name, row) = match args.kind {
+                GeneratedCell::Capped => (Coupled::Capped, "capped", "a row"),
+                GeneratedCell::Housed => (Coupled::Housed, "housed", "a row"),
+                GeneratedCell::Grid => (Coupled::Grid, "grid", "a grid"),
+                _ => (Coupled::Bridged, "bridged", "a row"),
             };
             refuse(args.pegs.is_some(), "--pegs", name, "--parts")?;
             let parts = args.parts.ok_or_else(|| {
@@ -71,15 +73,16 @@ pub fn run(global: &Global, args: &GenCellArgs) -> Outcome {
             if !(MIN_COUPLED_PARTS..=MAX_COUPLED_PARTS).contains(&parts) {
                 return Err(Failure::BadInput(anyhow!(
                     "--parts must be between {MIN_COUPLED_PARTS} (fewer do not chain into one another) and \
-                     {MAX_COUPLED_PARTS} (assembly states are 64-bit sets, one bit a part), got {parts}"
+                     {MAX_COUPLED_PARTS} (a cell has at most {MAX_COUPLED_PARTS} parts, one bit each of an assembly \
+                     state), got {parts}"
                 )));
             }
             let rows = args.rows.unwrap_or_else(|| cell_gen::default_rows(parts));
             let most = parts / MIN_COUPLED_PARTS;
             if !(1..=most).contains(&rows) {
                 return Err(Failure::BadInput(anyhow!(
-                    "--rows must be between 1 and {most} for {parts} parts (a row has at least {MIN_COUPLED_PARTS}), \
-                     got {rows}"
+                    "--rows must be between 1 and {most} for {parts} parts ({row} has at least \
+                     {MIN_COUPLED_PARTS}), got {rows}"
                 )));
             }
             cell_gen::coupled(kind, parts, rows, args.seed.unwrap_or(0))
