@@ -199,8 +199,66 @@ pub(super) fn grid(prefix: &str, shape: Shape, stacks: &[usize]) -> Row {
 mod tests {
     use super::super::coupled::tests::check_key_map;
     use super::super::structured::tests::check_map;
-    use super::super::{Coupled, MAX_COUPLED_PARTS, MIN_COUPLED_PARTS, coupled};
+    use super::super::structured::tests::{before_masks, closed_states, load};
+    use super::super::{Coupled, Generated, MAX_COUPLED_PARTS, MIN_COUPLED_PARTS, coupled};
     use super::*;
+
+    /// (parts, seed, reachable states) of the grid cells in `BENCHMARKS.md`, each one group.
+    const BENCHMARKED: [(usize, u64, u128); 4] =
+        [(24, 0, 3_880), (24, 2, 3_838), (48, 0, 6_878_656), (48, 2, 6_907_816)];
+
+    /// The states of a one-group grid cell by a transfer over its columns of posts: for each column the set of its
+    /// posts in place; between two columns, over the beams that can stand there (those whose two posts are in
+    /// place) in or out, each tie whose two beams are in adds its absence or its stack at any height, `2 + h`
+    /// states.
+    fn transfer(generated: &Generated) -> u128 {
+        let names = &generated.groups[0];
+        let count = |prefix: &str| names.iter().filter(|n| n.starts_with(prefix)).count();
+        let lines = count("post_") / (count("beam_0_") + 1);
+        let gaps = count("beam_0_");
+        let masks = 1usize << lines;
+        let mut ways = vec![1u128; masks];
+        for i in 0..gaps {
+            let stack = |l: usize| count(&format!("tie_{l}_{i}_block_")) as u128;
+            let mut next = vec![0u128; masks];
+            for (a, &w) in ways.iter().enumerate() {
+                for (b, slot) in next.iter_mut().enumerate() {
+                    let standing = a & b;
+                    // Every subset of the beams that can stand, with the ties each allows.
+                    let mut beams = standing;
+                    loop {
+                        let ties: u128 =
+                            (0..lines - 1).filter(|&l| beams >> l & 0b11 == 0b11).map(|l| 2 + stack(l)).product();
+                        *slot += w * ties;
+                        if beams == 0 {
+                            break;
+                        }
+                        beams = (beams - 1) & standing;
+                    }
+                }
+            }
+            ways = next;
+        }
+        ways.iter().sum()
+    }
+
+    #[test]
+    fn the_transfer_counts_the_closed_states_of_small_grids() {
+        for (parts, seed) in [(12, 0), (13, 1), (15, 2), (19, 0)] {
+            let generated = coupled(Coupled::Grid, parts, 1, seed);
+            let cell = load(&generated);
+            let masks = before_masks(&cell, &generated.precedences);
+            assert_eq!(closed_states(&masks).len() as u128, transfer(&generated), "{parts} parts, seed {seed}");
+        }
+    }
+
+    /// The reachable states `BENCHMARKS.md` gives for the grid cells it measures, by the transfer.
+    #[test]
+    fn the_transfer_counts_the_measured_grids() {
+        for (parts, seed, reachable) in BENCHMARKED {
+            assert_eq!(transfer(&coupled(Coupled::Grid, parts, 1, seed)), reachable, "{parts} parts, seed {seed}");
+        }
+    }
 
     #[test]
     fn every_size_has_a_grid_whose_ties_carry_its_blocks() {
@@ -226,6 +284,6 @@ mod tests {
         let generated = coupled(Coupled::Grid, 24, 1, 2);
         assert_eq!(Shape::of(24).lines, 3);
         assert_eq!(generated.groups.len(), 1);
-        check_key_map(&generated);
+        assert_eq!(check_key_map(&generated) as u128, transfer(&generated));
     }
 }

@@ -151,6 +151,15 @@ mod tests {
     use super::super::{Coupled, MAX_COUPLED_PARTS, MIN_COUPLED_PARTS, Precedence, coupled};
     use super::*;
 
+    /// (parts, rows, seed, reachable states, states on a complete path) of the housed cells in `BENCHMARKS.md`.
+    const BENCHMARKED: [(usize, usize, u64, u128, u128); 5] = [
+        (24, 1, 0, 459_936, 166_768),
+        (24, 1, 3, 344_952, 134_698),
+        (32, 1, 0, 21_279_024, 5_745_355),
+        (48, 2, 0, 211_541_124_096, 27_937_475_664),
+        (48, 2, 3, 158_655_843_072, 22_472_206_132),
+    ];
+
     /// The states of a housed row by a transfer over its walls: a housing of `h` blocks has `h + 1` states of its
     /// stack while either wall is missing; with both walls in place its roof may go on too, over a stack of any
     /// height when only the resting precedences count (`open_roofs`), over the whole stack only when all do.
@@ -198,6 +207,32 @@ mod tests {
         }
         let generated = coupled(Coupled::Housed, 24, 1, 3);
         assert_eq!(generated.groups.len(), 1);
-        check_key_map(&generated);
+        let reachable = check_key_map(&generated);
+        assert_eq!(reachable, transfer(&inner_heights(&generated, 0), true));
+    }
+
+    /// How many blocks each housing of row `r` holds, read from its parts' names.
+    fn inner_heights(generated: &Generated, r: usize) -> Vec<usize> {
+        let prefix = prefix(generated.groups.len(), r, "row");
+        let names: Vec<&str> = generated.groups[r].iter().filter_map(|n| n.strip_prefix(&prefix)).collect();
+        let housings = names.iter().filter(|n| n.starts_with("roof_")).count();
+        (0..housings).map(|i| names.iter().filter(|n| n.starts_with(&format!("housing_{i}_block_"))).count()).collect()
+    }
+
+    /// The counts `BENCHMARKS.md` gives for the housed cells it measures, by the transfer (a cell of several rows
+    /// has the product of its rows'): reachable states and those on a complete path.
+    #[test]
+    fn the_transfer_counts_the_measured_rows() {
+        for (parts, rows, seed, reachable, on_path) in BENCHMARKED {
+            let generated = coupled(Coupled::Housed, parts, rows, seed);
+            let rows: Vec<Vec<usize>> = (0..rows).map(|r| inner_heights(&generated, r)).collect();
+            let count = |open: bool| rows.iter().map(|inner| transfer(inner, open) as u128).product::<u128>();
+            assert_eq!(
+                (count(true), count(false)),
+                (reachable, on_path),
+                "{parts} parts, {} rows, seed {seed}",
+                rows.len()
+            );
+        }
     }
 }
