@@ -195,8 +195,8 @@ mod tests {
         }
     }
 
-    /// Two seeds of 12 parts against their precedences, by the key map and by the full map; and a 24-part row,
-    /// one group whose counts follow them as well.
+    /// Two seeds of 12 parts against their precedences, by the key map and by the full map; a cell of two rows,
+    /// two groups; and a 24-part row, one group whose counts follow its precedences and the transfer.
     #[test]
     fn the_twin_finds_one_group_whose_counts_follow_the_precedences() {
         for seed in [0, 1] {
@@ -205,6 +205,10 @@ mod tests {
             check_key_map(&generated);
             check_map(&generated);
         }
+        // Two rows of 12: the twin's groups are the rows.
+        let generated = coupled(Coupled::Housed, 24, 2, 5);
+        assert_eq!(generated.groups.len(), 2);
+        check_key_map(&generated);
         let generated = coupled(Coupled::Housed, 24, 1, 3);
         assert_eq!(generated.groups.len(), 1);
         let reachable = check_key_map(&generated);
