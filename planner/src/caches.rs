@@ -78,8 +78,8 @@ pub struct EvaluationCache {
 /// One skill's recorded keys over one set, as bits.
 #[derive(Debug, Clone, Default)]
 struct KeyIndex {
-    successes: Vec<u64>,
-    failures: Vec<u64>,
+    successes: Vec<u128>,
+    failures: Vec<u128>,
 }
 
 impl KeyIndex {
@@ -224,7 +224,7 @@ impl EvaluationCache {
     ) -> bool {
         let Some(index) = self.key_index.get(&(fingerprint, skill, set)) else { return !absent_fails };
         let fixed = set.0 & !free.0;
-        let agrees = |key: &&u64| **key & fixed == base.0 & fixed;
+        let agrees = |key: &&u128| **key & fixed == base.0 & fixed;
         if index.successes.iter().any(|k| agrees(&k)) {
             return true;
         }
@@ -249,7 +249,7 @@ impl EvaluationCache {
     ) -> bool {
         let Some(set) = self.skill_set(fingerprint, skill) else { return true };
         let base = state.masked(set);
-        let free = AssemblyState(later.masked(set).0 & !(1u64 << skill.0) & !state.0);
+        let free = AssemblyState(later.masked(set).0 & !(1u128 << skill.0) & !state.0);
         self.succeeds_within(fingerprint, skill, set, base, free, absent_fails)
     }
 
@@ -261,7 +261,7 @@ impl EvaluationCache {
         if let Some(set) = self.skill_set(fingerprint, j)
             && set.contains(k)
         {
-            let free = AssemblyState(set.0 & !(1u64 << j.0) & !(1u64 << k.0));
+            let free = AssemblyState(set.0 & !(1u128 << j.0) & !(1u128 << k.0));
             if !self.succeeds_within(fingerprint, j, set, AssemblyState::EMPTY, free, absent_fails) {
                 return false;
             }
@@ -269,7 +269,7 @@ impl EvaluationCache {
         if let Some(set) = self.skill_set(fingerprint, k)
             && set.contains(j)
         {
-            let free = AssemblyState(set.0 & !(1u64 << j.0) & !(1u64 << k.0));
+            let free = AssemblyState(set.0 & !(1u128 << j.0) & !(1u128 << k.0));
             let base = AssemblyState::EMPTY.with(j);
             if !self.succeeds_within(fingerprint, k, set, base, free, absent_fails) {
                 return false;
@@ -421,12 +421,12 @@ mod tests {
 
     /// A world of `parts` skills whose every key is recorded: skill `k` needs the parts of `needs[k]` and fails
     /// once any part of `closed_by[k]` is in place.
-    fn ruled_world(parts: usize, needs: &[u64], closed_by: &[u64]) -> EvaluationCache {
+    fn ruled_world(parts: usize, needs: &[u128], closed_by: &[u128]) -> EvaluationCache {
         let mut cache = EvaluationCache::default();
         let set = AssemblyState::full(parts);
         for k in 0..parts {
             let skill = PartId(k as u8);
-            for bits in 0..(1u64 << parts) {
+            for bits in 0..(1u128 << parts) {
                 if bits & (1 << k) != 0 {
                     continue;
                 }
@@ -448,7 +448,7 @@ mod tests {
         let mut ruled_out = 0;
         for seed in 0..20u64 {
             let mut rng = crate::rng::SeededRng::from_seed(seed);
-            let (mut needs, mut closed_by) = (vec![0u64; parts], vec![0u64; parts]);
+            let (mut needs, mut closed_by) = (vec![0u128; parts], vec![0u128; parts]);
             for k in 0..parts {
                 for j in 0..parts {
                     let r = rng.unit();
@@ -464,7 +464,7 @@ mod tests {
             let mut adjacent = std::collections::BTreeSet::new();
             let mut order: Vec<usize> = (0..parts).collect();
             permutations(&mut order, 0, &mut |p: &[usize]| {
-                let mut state = 0u64;
+                let mut state = 0u128;
                 for &k in p {
                     if state & needs[k] != needs[k] || state & closed_by[k] != 0 {
                         return;

@@ -165,7 +165,7 @@ impl LearningState {
                 failures += 1;
             }
             let Some(set) = self.evaluations.skill_set(self.cell.fingerprint, skill) else { continue };
-            let others = AssemblyState(set.0 & self.cell.full().0 & !(1u64 << skill.0));
+            let others = AssemblyState(set.0 & self.cell.full().0 & !(1u128 << skill.0));
             if others.count() >= usize::BITS || 1usize << others.count() > max_keys {
                 continue;
             }
@@ -324,7 +324,7 @@ impl LearningState {
         while let Some(state) = work.pop() {
             let value = gamma * self.pp.value(state, parts);
             for j in state.parts() {
-                let before = AssemblyState(state.0 & !(1u64 << j.0));
+                let before = AssemblyState(state.0 & !(1u128 << j.0));
                 if self.known_skill(before, j) != Some(Outcome::Success) || self.flags.is_flagged(before, j) {
                     continue;
                 }
@@ -353,7 +353,7 @@ pub(crate) mod tests {
         let mut w = EvaluationCache::default();
         let fail = || Evaluated::failure(Outcome::PostconditionFailed, Evidence::new(EvidenceKind::NotAtGoal, "fell"));
         let ok = Evaluated::success;
-        let table: [(u64, u8, bool); 7] = [
+        let table: [(u128, u8, bool); 7] = [
             (0b000, 0, true),
             (0b000, 1, false),
             (0b000, 2, false),

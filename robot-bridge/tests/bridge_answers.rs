@@ -23,7 +23,7 @@ fn request(id: u64, query: BridgeQuery) -> BridgeRequest {
     BridgeRequest::new(id, CellFingerprint::of(&cell), MotionFingerprint::of(&cell), 1, query)
 }
 
-fn execute(id: u64, skill: u8, previous: Option<u8>, assembled: u64) -> BridgeRequest {
+fn execute(id: u64, skill: u8, previous: Option<u8>, assembled: u128) -> BridgeRequest {
     request(
         id,
         BridgeQuery::Execute {

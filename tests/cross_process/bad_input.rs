@@ -178,7 +178,7 @@ fn the_bridge_refuses_bad_requests_and_keeps_serving() {
         ),
         (
             "state bits beyond the parts",
-            BridgeRequest { request_id: 13, assembled: 1 | 1 << 9 | 1 << 63, ..execute },
+            BridgeRequest { request_id: 13, assembled: [1 | 1 << 9 | 1 << 63, 1 << 40], ..execute },
             TransportStatus::Malformed,
             "field state: bits 0x8000000000000200",
         ),
@@ -220,7 +220,10 @@ fn the_bridge_refuses_bad_requests_and_keeps_serving() {
             cell_fingerprint: fp,
             motion_fingerprint: motion,
             episode: rng.below(usize::MAX) as u64,
-            assembled: (rng.below(usize::MAX) as u64) >> rng.below(64),
+            assembled: [
+                (rng.below(usize::MAX) as u64) >> rng.below(64),
+                (rng.below(usize::MAX) as u64) >> rng.below(64),
+            ],
             subject: rng.below(usize::MAX) as u64,
             command: if n % 2 == 0 { byte(&mut rng) % 8 } else { byte(&mut rng) },
             skill: byte(&mut rng) % 12,
@@ -290,7 +293,7 @@ fn bad_flags(flag: &OperatorRequest, first_id: u64) -> Vec<(&'static str, Operat
         ),
         (
             "a flag with state bits beyond the parts",
-            OperatorRequest { request_id: first_id + 1, state: 1 << 9, ..*flag },
+            OperatorRequest { request_id: first_id + 1, state: [1 << 9, 0], ..*flag },
             "field state: bits 0x200",
         ),
         ("a flag whose reason is not text", not_text, "field reason: not UTF-8"),
@@ -385,7 +388,7 @@ fn the_planners_operator_desk_refuses_bad_requests_and_keeps_serving() {
         let mut request = OperatorRequest {
             request_id: 1000 + n,
             cell_fingerprint: fp,
-            state: (rng.below(usize::MAX) as u64) >> rng.below(64),
+            state: [(rng.below(usize::MAX) as u64) >> rng.below(64), (rng.below(usize::MAX) as u64) >> rng.below(64)],
             offset: rng.below(64) as u32,
             command: rng.below(if n % 2 == 0 { 8 } else { 256 }) as u8,
             skill: rng.below(if n % 3 == 0 { 256 } else { 12 }) as u8,

@@ -100,7 +100,7 @@ fn a_flag_set_in_phase_2_is_obeyed_from_the_next_skill_and_after_a_restart() {
 
     // In the journal's order: after the flag, the flagged pair never ran again.
     let (_, records) = journal::read(&run.data.join(journal::FILE_NAME)).unwrap();
-    let pair = (1u64 << plan[0], plan[1] as u8);
+    let pair = (1u128 << plan[0], plan[1] as u8);
     let at = records
         .iter()
         .position(|r| r.flag_change().is_some_and(|(c, _)| c.set && (c.state.0, c.skill.0) == pair))
@@ -138,7 +138,7 @@ fn a_flag_cleared_and_another_set_in_its_place_is_obeyed_and_no_episode_is_cut_s
     assert_eq!(doc["infeasible_executed"], 0, "{doc}");
 
     let (_, records) = journal::read(&run.data.join(journal::FILE_NAME)).unwrap();
-    let b = ((1u64 << plan[0]) | (1u64 << plan[1]), plan[2] as u8);
+    let b = ((1u128 << plan[0]) | (1u128 << plan[1]), plan[2] as u8);
     let at = records
         .iter()
         .position(|r| r.flag_change().is_some_and(|(c, _)| c.set && (c.state.0, c.skill.0) == b))
@@ -221,21 +221,21 @@ fn a_flag_covers_its_key_and_with_exact_state_its_state_alone() {
     let names = |v: &serde_json::Value| -> Vec<String> {
         v.as_array().unwrap().iter().map(|n| n.as_str().unwrap().to_string()).collect()
     };
-    let sets: Vec<u64> = check["skills"]
+    let sets: Vec<u128> = check["skills"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|s| names(&s["interaction_set"]).iter().fold(0u64, |set, n| set | 1 << id(n)))
+        .map(|s| names(&s["interaction_set"]).iter().fold(0u128, |set, n| set | 1 << id(n)))
         .collect();
 
     // Which skills succeed where, from the twin in this process: a flag over a key must leave a way through, or
     // every episode would end at once and the run with them.
     let twin = twin_sim::Twin::new(&cell).unwrap();
     let successes = twin_sim::feasibility::explore(&twin, 1, &|_, _| {}).successes();
-    let full = (1u64 << cell.parts.len()) - 1;
-    let completes_without = |skill: usize, set: u64, key: u64| {
-        let mut reached = std::collections::BTreeSet::from([0u64]);
-        let mut layer = vec![0u64];
+    let full = (1u128 << cell.parts.len()) - 1;
+    let completes_without = |skill: usize, set: u128, key: u128| {
+        let mut reached = std::collections::BTreeSet::from([0u128]);
+        let mut layer = vec![0u128];
         while let Some(s) = layer.pop() {
             for k in successes.get(&ipc_types::AssemblyState(s)).into_iter().flatten() {
                 let next = s | 1 << k.0;
@@ -256,19 +256,19 @@ fn a_flag_covers_its_key_and_with_exact_state_its_state_alone() {
     // does not change the key), and whose key, flagged, leaves a complete sequence.
     let (state, skill, outside) = (1..plan.len())
         .find_map(|i| {
-            let (state, skill) = (plan[..i].iter().fold(0u64, |s, k| s | 1 << k), plan[i]);
+            let (state, skill) = (plan[..i].iter().fold(0u128, |s, k| s | 1 << k), plan[i]);
             let free = (0..cell.parts.len()).find(|&q| q != skill && state & 1 << q == 0 && sets[skill] & 1 << q == 0);
             free.filter(|_| completes_without(skill, sets[skill], state & sets[skill])).map(|q| (state, skill, q))
         })
         .expect("a plan step whose key leaves a part out and a way through");
-    let listed = |state: u64| -> String {
+    let listed = |state: u128| -> String {
         (0..cell.parts.len())
             .filter(|k| state & 1 << k != 0)
             .map(|k| cell.parts[k].name.clone())
             .collect::<Vec<_>>()
             .join(",")
     };
-    let flag = |what: &str, state: u64, skill: usize, more: &[&str]| -> serde_json::Value {
+    let flag = |what: &str, state: u128, skill: usize, more: &[&str]| -> serde_json::Value {
         let (assembled, skill) = (listed(state), cell.parts[skill].name.clone());
         let mut args = vec!["flag", what, "--skill", &skill, "--assembled", &assembled];
         args.extend(more);

@@ -121,7 +121,7 @@ fn phase1_through_a_python_simulator_learns_the_table_of_twinplan_sim() {
 }
 
 /// The fields a caller reads from an ok answer, the interaction set it holds over among them.
-fn meaning(result: &EvalResult) -> (u8, u8, u8, u8, u64, u8, String, u64) {
+fn meaning(result: &EvalResult) -> (u8, u8, u8, u8, [u64; 2], u8, String, [u64; 2]) {
     let (outcome, evidence, _) = result.result().unwrap_or_else(|e| panic!("a valid result: {e}"));
     let (kind, skill, previous, state, set) =
         (result.kind, result.skill, result.previous, result.state, result.interaction_set);
@@ -167,7 +167,7 @@ fn the_python_simulator_answers_and_refuses_like_twinplan_sim() {
     for bad in [
         EvalRequest { skill: 9, ..request },
         EvalRequest { kind: 7, ..request },
-        EvalRequest { state: 1 << 40, ..request },
+        EvalRequest { state: [1 << 40, 0], ..request },
     ] {
         let refused = caller.call(bad, wait).expect("an answer");
         assert_eq!(refused.status(), Ok(TransportStatus::Malformed), "{bad:?}");

@@ -135,7 +135,7 @@ fn a_long_run_under_a_fault_schedule_loses_nothing_and_learns_nothing_twice() {
                     // way through (docs/commands.md, `flag fail`).
                     world.operator(TWINPLAN, &["flag", "fail", "--skill", &skill, "--assembled", &names, "--exact-state"]);
                 assert_eq!(code, Some(0), "{out}");
-                flagged = Some((1u64 << a, b));
+                flagged = Some((1u128 << a, b));
             }
             role => {
                 let (log, marker) = match role {

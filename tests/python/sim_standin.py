@@ -47,16 +47,16 @@ def wire_type(name, type_name, size, fields):
 # docs/wire.md, "Types". (offset, field, type)
 EvalRequest = wire_type(
     "EvalRequest",
-    "twinplan.EvalRequest.v1",
-    32,
+    "twinplan.EvalRequest.v2",
+    40,
     [
         (0, "request_id", u64),
         (8, "cell_fingerprint", u64),
-        (16, "state", u64),
-        (24, "kind", u8),
-        (25, "skill", u8),
-        (26, "previous", u8),
-        (27, "reserved", u8 * 5),
+        (16, "state", u64 * 2),
+        (32, "kind", u8),
+        (33, "skill", u8),
+        (34, "previous", u8),
+        (35, "reserved", u8 * 5),
     ],
 )
 WireEvidence = wire_type(
@@ -85,23 +85,23 @@ WireEvidence = wire_type(
 )
 EvalResult = wire_type(
     "EvalResult",
-    "twinplan.EvalResult.v3",
-    696,
+    "twinplan.EvalResult.v4",
+    712,
     [
         (0, "request_id", u64),
         (8, "cell_fingerprint", u64),
-        (16, "state", u64),
-        (24, "server_pid", u32),
-        (28, "server_instance", u32),
-        (32, "sim_time_s", f64),
-        (40, "evidence", WireEvidence),
-        (680, "kind", u8),
-        (681, "skill", u8),
-        (682, "previous", u8),
-        (683, "status", u8),
-        (684, "outcome", u8),
-        (685, "reserved", u8 * 3),
-        (688, "interaction_set", u64),
+        (16, "state", u64 * 2),
+        (32, "server_pid", u32),
+        (36, "server_instance", u32),
+        (40, "sim_time_s", f64),
+        (48, "evidence", WireEvidence),
+        (688, "kind", u8),
+        (689, "skill", u8),
+        (690, "previous", u8),
+        (691, "status", u8),
+        (692, "outcome", u8),
+        (693, "reserved", u8 * 3),
+        (696, "interaction_set", u64 * 2),
     ],
 )
 SimAnnouncement = wire_type(
@@ -125,7 +125,7 @@ OUTCOME_ERROR = 5
 STATUS_OK, STATUS_CELL_MISMATCH, STATUS_BUSY, STATUS_MALFORMED = 0, 1, 2, 3
 KIND_SKILL, KIND_TRANSIT = 0, 1
 NO_PREVIOUS = 255
-EVERY_PART = (1 << 64) - 1
+EVERY_PART = (1 << 128) - 1
 EVIDENCE_KINDS = [
     "none",
     "already assembled",
@@ -141,6 +141,15 @@ EVIDENCE_KINDS = [
     "clearance",
 ]
 MAX_SIMULATORS = 32
+
+
+def from_words(words):
+    """A set of parts from the wire's two words, the low one first (docs/wire.md, "Conventions")."""
+    return words[0] | words[1] << 64
+
+
+def to_words(bits):
+    return (u64 * 2)(bits & (1 << 64) - 1, bits >> 64)
 
 # docs/wire.md, "Quality of service".
 EVAL_QOS = dict(
@@ -293,6 +302,7 @@ class StandIn:
 
     def respond(self, request):
         """The EvalResult for one request: it echoes the query, and carries a status (and, if ok, a result)."""
+        state = from_words(request.state)
         result = EvalResult(
             request_id=request.request_id,
             cell_fingerprint=self.fingerprint,
@@ -304,7 +314,7 @@ class StandIn:
             skill=request.skill,
             previous=request.previous,
             outcome=OUTCOME_ERROR,
-            interaction_set=EVERY_PART,
+            interaction_set=to_words(EVERY_PART),
         )
         if request.cell_fingerprint != self.fingerprint:
             result.status = STATUS_CELL_MISMATCH
@@ -312,7 +322,7 @@ class StandIn:
         full = (1 << self.parts) - 1
         valid = (
             request.kind in (KIND_SKILL, KIND_TRANSIT)
-            and request.state & ~full == 0
+            and state & ~full == 0
             and request.skill < self.parts
             and (request.kind == KIND_SKILL or request.previous == NO_PREVIOUS or request.previous < self.parts)
         )
@@ -322,19 +332,19 @@ class StandIn:
             return result
         # `previous` means nothing for a skill.
         previous = NO_PREVIOUS if request.kind == KIND_SKILL else request.previous
-        key = self.tables.key(request.kind, request.state, request.skill, previous)
+        key = self.tables.key(request.kind, state, request.skill, previous)
         found = self.tables.answers.get((request.kind, key, request.skill, previous))
         if found is None:
             self.unknown += 1
             sys.stderr.write(
-                f"sim_standin: not in the table: kind {request.kind} state {request.state:#x} "
+                f"sim_standin: not in the table: kind {request.kind} state {state:#x} "
                 f"skill {request.skill} previous {request.previous}\n"
             )
             result.status = STATUS_BUSY
             return result
         outcome, evidence_kind, message, sim_time_s = found
         result.status = STATUS_OK
-        result.interaction_set = self.tables.interaction_set(request.kind, request.skill, previous)
+        result.interaction_set = to_words(self.tables.interaction_set(request.kind, request.skill, previous))
         result.outcome = outcome
         result.sim_time_s = sim_time_s
         result.evidence.kind = evidence_kind

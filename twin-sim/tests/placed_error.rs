@@ -107,7 +107,7 @@ fn a_placed_error_names_another_cell_and_none_declared_keeps_the_name() {
     // Answers of a zero placed error are those of the cell without the key, sample for sample.
     let (a, b) = (Twin::new(&kit_only), Twin::new(&zero));
     let (Ok(a), Ok(b)) = (a, b) else { panic!("twins") };
-    for state in 0..4u64 {
+    for state in 0..4u128 {
         for skill in kit_only.part_ids() {
             let state = AssemblyState(state);
             assert_eq!(a.evaluate_skill(state, skill), b.evaluate_skill(state, skill), "{state:?} {skill:?}");
@@ -122,7 +122,7 @@ fn under_a_placed_error_every_answer_is_the_full_scenes_and_the_same_twice() {
     let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
     let again = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
     let mut failed = 0;
-    for state in 0..4u64 {
+    for state in 0..4u128 {
         let state = AssemblyState(state);
         for skill in cell.part_ids() {
             let local = twin.evaluate_skill(state, skill);

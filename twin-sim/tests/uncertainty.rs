@@ -78,7 +78,7 @@ fn under_uncertainty_every_answer_is_the_full_scenes_and_the_same_twice() {
     let cell = load("[uncertainty]\nposition = 0.001\nangle_deg = 0.5\nsamples = 4\nseed = 11\n");
     let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
     let again = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
-    for state in 0..4u64 {
+    for state in 0..4u128 {
         let state = AssemblyState(state);
         for skill in cell.part_ids() {
             let local = twin.evaluate_skill(state, skill);

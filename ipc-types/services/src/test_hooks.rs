@@ -61,7 +61,7 @@ pub enum SimFault {
 }
 
 /// The fault armed for the skill evaluation (`state`, `skill`), if any.
-pub fn sim_fault(state: u64, skill: u8) -> Option<SimFault> {
+pub fn sim_fault(state: u128, skill: u8) -> Option<SimFault> {
     let matches = |variable: &str| armed(variable).and_then(|v| parse_pair(&v)) == Some((state, skill));
     if matches("TWINPLAN_TEST_SIM_CRASH_ON") {
         Some(SimFault::Crash)
@@ -73,9 +73,9 @@ pub fn sim_fault(state: u64, skill: u8) -> Option<SimFault> {
 }
 
 /// `STATE:SKILL` as written in a hook's variable.
-fn parse_pair(text: &str) -> Option<(u64, u8)> {
+fn parse_pair(text: &str) -> Option<(u128, u8)> {
     let (state, skill) = text.trim().split_once(':')?;
-    let state = u64::from_str_radix(state.trim_start_matches("0x"), 16).ok()?;
+    let state = u128::from_str_radix(state.trim_start_matches("0x"), 16).ok()?;
     Some((state, skill.parse().ok()?))
 }
 

@@ -205,17 +205,19 @@ fn cell_with_parts(total: usize) -> String {
     let mut skills = String::new();
     let mut names = String::new();
     for i in 9..total {
-        let x = -0.3 + 0.01 * (i as f64 - 9.0);
+        // Rows of 55 boxes 1 cm apart, 3 cm between rows: all within the robot's reach.
+        let x = -0.3 + 0.01 * ((i - 9) % 55) as f64;
+        let y = 0.3 - 0.03 * ((i - 9) / 55) as f64;
         parts.push_str(&format!(
             "[[parts]]\nname = \"extra_{i}\"\nmass = 0.01\nfriction = 0.5\nrestitution = 0.0\n\
-             colour = \"#123456\"\ninitial = {{ position = [{x}, 0.3, 0.0] }}\n\
-             goal = {{ position = [{x}, 0.3, 0.2] }}\nshape = {{ type = \"box\", size = [0.005, 0.005, 0.005] }}\n\n"
+             colour = \"#123456\"\ninitial = {{ position = [{x}, {y}, 0.0] }}\n\
+             goal = {{ position = [{x}, {y}, 0.2] }}\nshape = {{ type = \"box\", size = [0.005, 0.005, 0.005] }}\n\n"
         ));
         skills.push_str(&format!(
             "\n[[skills]]\npart = \"extra_{i}\"\nwaypoints = [\n\
-             \x20 {{ position = [{x}, 0.3, 0.1], gripper = \"open\" }},\n\
-             \x20 {{ position = [{x}, 0.3, 0.0025], gripper = \"close\", speed = 0.1, acceleration = 1.0 }},\n\
-             \x20 {{ position = [{x}, 0.3, 0.2025], gripper = \"open\", speed = 0.1, acceleration = 1.0 }},\n]\n"
+             \x20 {{ position = [{x}, {y}, 0.1], gripper = \"open\" }},\n\
+             \x20 {{ position = [{x}, {y}, 0.0025], gripper = \"close\", speed = 0.1, acceleration = 1.0 }},\n\
+             \x20 {{ position = [{x}, {y}, 0.2025], gripper = \"open\", speed = 0.1, acceleration = 1.0 }},\n]\n"
         ));
         names.push_str(&format!(" \"extra_{i}\","));
     }
@@ -408,20 +410,20 @@ fn a_skill_that_grasps_twice_is_rejected() {
 }
 
 #[test]
-fn more_than_64_parts_are_rejected_at_the_65th() {
-    let text = cell_with_parts(65);
-    let Some((header, _)) = text.match_indices("[[parts]]").nth(64) else {
-        panic!("the generated cell does not have 65 parts");
+fn more_than_128_parts_are_rejected_at_the_129th() {
+    let text = cell_with_parts(129);
+    let Some((header, _)) = text.match_indices("[[parts]]").nth(128) else {
+        panic!("the generated cell does not have 129 parts");
     };
     let d = rejected(&text);
-    check(only(&d), line_at(&text, header), "parts[64]", &["at most 64 parts", "64-bit sets", "this one has 65"]);
+    check(only(&d), line_at(&text, header), "parts[128]", &["at most 128 parts", "128-bit sets", "this one has 129"]);
 }
 
 #[test]
-fn sixty_four_parts_are_allowed() {
-    let loaded = parse_with(&cell_with_parts(64), &Embedded(&[])).unwrap();
-    assert_eq!(loaded.cell.parts.len(), 64);
-    assert_eq!(loaded.cell.skills.len(), 64);
+fn a_hundred_and_twenty_eight_parts_are_allowed() {
+    let loaded = parse_with(&cell_with_parts(128), &Embedded(&[])).unwrap();
+    assert_eq!(loaded.cell.parts.len(), 128);
+    assert_eq!(loaded.cell.skills.len(), 128);
     assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
 }
 

@@ -10,7 +10,7 @@ use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use ipc_types::coded_enum;
 use serde::{Deserialize, Serialize};
 
-use super::eval::{NO_PREVIOUS, valid_part, valid_state};
+use super::eval::{NO_PREVIOUS, WireState, valid_part, valid_state};
 use super::text::{read_text, write_text};
 use super::{TransportStatus, WireError};
 use ipc_types::execution::{ExecOutcome, ExecutionRecord};
@@ -79,8 +79,8 @@ impl BridgeQuery {
 
 /// Planner or operator to bridge: one command.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-// v2 added `part_arrival_s`.
-#[type_name("twinplan.BridgeRequest.v2")]
+// v2 added `part_arrival_s`, v3 states of 128 parts (`WireState`).
+#[type_name("twinplan.BridgeRequest.v3")]
 #[repr(C)]
 pub struct BridgeRequest {
     pub request_id: u64,
@@ -91,7 +91,7 @@ pub struct BridgeRequest {
     /// The physical episode, for the record.
     pub episode: u64,
     /// State before the skill, bit i = part i; 0 unless `execute`.
-    pub assembled: u64,
+    pub assembled: WireState,
     /// For `acknowledge`, the request id being acknowledged; else 0.
     pub subject: u64,
     /// `BridgeCommand` code.
@@ -116,10 +116,10 @@ impl BridgeRequest {
     ) -> BridgeRequest {
         let (assembled, subject, skill, previous) = match query {
             BridgeQuery::Execute { skill, previous, assembled } => {
-                (assembled.0, 0, skill.0, previous.map_or(NO_PREVIOUS, |p| p.0))
+                (assembled.words(), 0, skill.0, previous.map_or(NO_PREVIOUS, |p| p.0))
             }
-            BridgeQuery::Acknowledge { request_id } => (0, request_id, NO_SKILL, NO_PREVIOUS),
-            BridgeQuery::Home | BridgeQuery::Collect | BridgeQuery::ClearFault => (0, 0, NO_SKILL, NO_PREVIOUS),
+            BridgeQuery::Acknowledge { request_id } => ([0; 2], request_id, NO_SKILL, NO_PREVIOUS),
+            BridgeQuery::Home | BridgeQuery::Collect | BridgeQuery::ClearFault => ([0; 2], 0, NO_SKILL, NO_PREVIOUS),
         };
         BridgeRequest {
             request_id,
@@ -195,8 +195,8 @@ pub struct BridgeInfo {
 
 /// Bridge to caller: the answer to one `BridgeRequest`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-// v2 added `waiting_for_part`, v3 `part_arrived_s`.
-#[type_name("twinplan.BridgeReply.v3")]
+// v2 added `waiting_for_part`, v3 `part_arrived_s`, v4 states of 128 parts (`WireState`).
+#[type_name("twinplan.BridgeReply.v4")]
 #[repr(C)]
 pub struct BridgeReply {
     /// The request's id.
@@ -209,7 +209,7 @@ pub struct BridgeReply {
     /// With a result, the result's episode; else the request's.
     pub episode: u64,
     /// With a result, the state before that run; else the request's.
-    pub assembled: u64,
+    pub assembled: WireState,
     /// Controller clock, seconds, at the program's start edge.
     pub start_s: f64,
     /// Controller clock, seconds, at the program's stop edge.
@@ -293,7 +293,7 @@ impl BridgeReply {
         BridgeReply {
             result_request_id: record.request_id,
             episode: record.episode,
-            assembled: record.assembled.0,
+            assembled: record.assembled.words(),
             start_s: record.start_s,
             end_s: record.end_s,
             duration_s: record.duration_s,
@@ -392,14 +392,15 @@ pub struct BridgeAnswer {
 /// A completed run's measured time, published for observers. Learning takes times only from replies, whose
 /// results are journalled and acknowledged; a sample here may be missed or seen twice.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("twinplan.TimingSample.v1")]
+// v2: states of 128 parts (`WireState`).
+#[type_name("twinplan.TimingSample.v2")]
 #[repr(C)]
 pub struct TimingSample {
     pub cell_fingerprint: CellFingerprint,
     pub motion_fingerprint: MotionFingerprint,
     pub request_id: u64,
     pub episode: u64,
-    pub assembled: u64,
+    pub assembled: WireState,
     pub duration_s: f64,
     pub start_s: f64,
     pub end_s: f64,
@@ -421,7 +422,7 @@ impl TimingSample {
             motion_fingerprint,
             request_id: record.request_id,
             episode: record.episode,
-            assembled: record.assembled.0,
+            assembled: record.assembled.words(),
             duration_s: record.duration_s,
             start_s: record.start_s,
             end_s: record.end_s,
@@ -622,13 +623,13 @@ mod tests {
             Err(WireError::OutOfRange { field: "previous", .. })
         ));
         assert!(matches!(
-            BridgeRequest { assembled: 1 << 9, ..r }.decode(PARTS),
+            BridgeRequest { assembled: [1 << 9, 0], ..r }.decode(PARTS),
             Err(WireError::StateBeyondParts { bits: 0x200, parts: PARTS })
         ));
         // Fields a command does not use are not read.
         let collect = BridgeRequest::new(18, CELL, MOTION, 5, BridgeQuery::Collect);
         assert_eq!(
-            BridgeRequest { skill: 200, assembled: u64::MAX, ..collect }.decode(PARTS),
+            BridgeRequest { skill: 200, assembled: [u64::MAX; 2], ..collect }.decode(PARTS),
             Ok(BridgeQuery::Collect)
         );
     }
@@ -757,7 +758,7 @@ mod tests {
             Some(WireError::OutOfRange { field: "previous", .. })
         ));
         assert!(matches!(
-            refused(BridgeReply { assembled: 1 << 12, ..good }),
+            refused(BridgeReply { assembled: [0, 1 << 12], ..good }),
             Some(WireError::StateBeyondParts { .. })
         ));
         assert!(matches!(
@@ -809,7 +810,7 @@ mod tests {
             Err(WireError::OutOfRange { field: "skill", .. })
         ));
         assert!(matches!(
-            TimingSample { assembled: 1 << 9, ..s }.decode(PARTS),
+            TimingSample { assembled: [1 << 9, 0], ..s }.decode(PARTS),
             Err(WireError::StateBeyondParts { .. })
         ));
     }

@@ -45,14 +45,15 @@ impl EvalQuery {
 
 /// Planner to simulator: evaluate one skill (or one transit) in one state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("twinplan.EvalRequest.v1")]
+// v2 carries states of 128 parts (`WireState`, two words).
+#[type_name("twinplan.EvalRequest.v2")]
 #[repr(C)]
 pub struct EvalRequest {
     pub request_id: u64,
     /// The 64-bit cell fingerprint the planner loaded.
     pub cell_fingerprint: CellFingerprint,
     /// Assembled parts, bit i = part i.
-    pub state: u64,
+    pub state: WireState,
     /// `EvalKind` code: 0 skill, 1 transit.
     pub kind: u8,
     /// The skill (its part id).
@@ -73,7 +74,7 @@ impl EvalRequest {
         EvalRequest {
             request_id,
             cell_fingerprint,
-            state: state.0,
+            state: state.words(),
             kind: kind.code(),
             skill: skill.0,
             previous,
@@ -100,7 +101,11 @@ impl EvalRequest {
     }
 }
 
-pub(super) fn valid_state(bits: u64, parts: usize) -> Result<AssemblyState, WireError> {
+/// A set of parts as the wire carries it: two words, the low one (parts 0 to 63) first.
+pub type WireState = [u64; 2];
+
+pub(super) fn valid_state(words: WireState, parts: usize) -> Result<AssemblyState, WireError> {
+    let bits = AssemblyState::from_words(words).0;
     let full = AssemblyState::full(parts).0;
     if bits & !full != 0 {
         return Err(WireError::StateBeyondParts { bits: bits & !full, parts });
@@ -109,10 +114,11 @@ pub(super) fn valid_state(bits: u64, parts: usize) -> Result<AssemblyState, Wire
 }
 
 /// An interaction set of `skill`: all ones, or parts of the cell only with the skill's own among them.
-pub(super) fn valid_set(set: u64, skill: PartId, parts: usize) -> Result<AssemblyState, WireError> {
-    if set == EVERY_PART {
+pub(super) fn valid_set(words: WireState, skill: PartId, parts: usize) -> Result<AssemblyState, WireError> {
+    if words == EVERY_PART {
         return Ok(AssemblyState::EVERY_PART);
     }
+    let set = AssemblyState::from_words(words).0;
     let beyond = set & !AssemblyState::full(parts).0;
     if beyond != 0 {
         return Err(WireError::SetBeyondParts { bits: beyond, parts });
@@ -297,13 +303,14 @@ fn pose_array(p: &PoseRecord) -> [f64; 7] {
 // v2 added `interaction_set`: iceoryx2 matches a service's types by name and size, so a v1 peer's open is refused
 // (ipc_services::open says so) rather than its 680 bytes read as 688. v3 carries `WireEvidence.v2` (its
 // `clearance`) and the outcome `tight`: 696 bytes.
-#[type_name("twinplan.EvalResult.v3")]
+// v4: states and sets of 128 parts (`WireState`), 712 bytes.
+#[type_name("twinplan.EvalResult.v4")]
 #[repr(C)]
 pub struct EvalResult {
     pub request_id: u64,
     /// The fingerprint of the cell the simulator loaded (so a mismatch says which cell it has).
     pub cell_fingerprint: CellFingerprint,
-    pub state: u64,
+    pub state: WireState,
     pub server_pid: u32,
     pub server_instance: u32,
     pub sim_time_s: f64,
@@ -318,11 +325,11 @@ pub struct EvalResult {
     pub reserved: [u8; 3],
     /// The parts whose presence the answer depends on: it holds for every state that agrees with `state` on
     /// these bits (the skill's own part among them). [`EVERY_PART`]: for `state` alone.
-    pub interaction_set: u64,
+    pub interaction_set: WireState,
 }
 
-/// `EvalResult::interaction_set` of an answer that holds for the request's exact state only.
-pub const EVERY_PART: u64 = u64::MAX;
+/// `EvalResult::interaction_set` of an answer that holds for the request's exact state only: all ones.
+pub const EVERY_PART: WireState = [u64::MAX; 2];
 
 impl EvalResult {
     /// An answer to `request` that carries no result, only a transport status.
@@ -364,7 +371,7 @@ impl EvalResult {
             outcome: outcome.code(),
             evidence: WireEvidence::from_evidence(evidence),
             sim_time_s,
-            interaction_set: interaction_set.0,
+            interaction_set: interaction_set.words(),
             ..EvalResult::refusal(request, TransportStatus::Ok, request.cell_fingerprint, server)
         }
     }
@@ -419,7 +426,7 @@ mod tests {
         assert!(matches!(EvalRequest { kind: 9, ..r }.query(9), Err(WireError::UnknownCode { field: "kind", .. })));
         assert!(matches!(EvalRequest { skill: 9, ..r }.query(9), Err(WireError::OutOfRange { field: "skill", .. })));
         assert!(matches!(EvalRequest { previous: 30, ..r }.query(9), Err(WireError::OutOfRange { .. })));
-        assert!(matches!(EvalRequest { state: 1 << 9, ..r }.query(9), Err(WireError::StateBeyondParts { .. })));
+        assert!(matches!(EvalRequest { state: [1 << 9, 0], ..r }.query(9), Err(WireError::StateBeyondParts { .. })));
     }
 
     #[test]
@@ -450,12 +457,21 @@ mod tests {
             Ok(AssemblyState::EVERY_PART)
         );
         assert_eq!(
-            EvalResult { interaction_set: 0b10, ..good }.interaction_set(PartId(0), 9),
+            EvalResult { interaction_set: [0b10, 0], ..good }.interaction_set(PartId(0), 9),
             Err(WireError::SetWithoutSkill { bits: 0b10, skill: 0 })
         );
         assert_eq!(
-            EvalResult { interaction_set: 1 | 1 << 9, ..good }.interaction_set(PartId(0), 9),
+            EvalResult { interaction_set: [1 | 1 << 9, 0], ..good }.interaction_set(PartId(0), 9),
             Err(WireError::SetBeyondParts { bits: 1 << 9, parts: 9 })
+        );
+        // A set of all ones in the low word only is no "every part": it names parts past the cell's.
+        assert_eq!(
+            EvalResult { interaction_set: [u64::MAX, 0], ..good }.interaction_set(PartId(0), 9),
+            Err(WireError::SetBeyondParts { bits: u128::from(u64::MAX) & !0x1ff, parts: 9 })
+        );
+        assert_eq!(
+            EvalResult { interaction_set: [1, 1 << 36], ..good }.interaction_set(PartId(0), 120),
+            Ok(AssemblyState(1 | 1 << 100))
         );
         assert_eq!(EvalResult { outcome: 6, ..good }.result().map(|r| r.0), Ok(Outcome::Tight));
         assert!(EvalResult { outcome: 7, ..good }.result().is_err());

@@ -27,7 +27,7 @@ pub use bridge::{
     BridgeAnswer, BridgeCommand, BridgeInfo, BridgeQuery, BridgeReply, BridgeReport, BridgeRequest, BridgeState,
     BridgeStatus, DETAIL_LEN, NO_OUTCOME, NO_SKILL, SkillTiming, TimingSample,
 };
-pub use eval::{EVERY_PART, EvalKind, EvalQuery, EvalRequest, EvalResult, NO_PREVIOUS, WireEvidence};
+pub use eval::{EVERY_PART, EvalKind, EvalQuery, EvalRequest, EvalResult, NO_PREVIOUS, WireEvidence, WireState};
 pub use fingerprints::{CellFingerprint, MotionFingerprint};
 pub use names::{EVENT_BRIDGE_ANSWER, EVENT_REQUEST, ServiceNames};
 pub use operator::{
@@ -59,11 +59,11 @@ pub enum WireError {
     #[error("field {field}: {value} is out of range (the cell has {parts} parts)")]
     OutOfRange { field: &'static str, value: u64, parts: usize },
     #[error("field state: bits {bits:#x} name parts beyond the cell's {parts}")]
-    StateBeyondParts { bits: u64, parts: usize },
+    StateBeyondParts { bits: u128, parts: usize },
     #[error("field interaction_set: bits {bits:#x} name parts beyond the cell's {parts} (only all ones may)")]
-    SetBeyondParts { bits: u64, parts: usize },
+    SetBeyondParts { bits: u128, parts: usize },
     #[error("field interaction_set: {bits:#x} lacks the skill's own part {skill}")]
-    SetWithoutSkill { bits: u64, skill: u8 },
+    SetWithoutSkill { bits: u128, skill: u8 },
     #[error("field {field}: not UTF-8 text")]
     NotText { field: &'static str },
     #[error("field {field}: {value} is not a finite number")]

@@ -9,7 +9,7 @@ use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use ipc_types::coded_enum;
 
-use super::eval::{NO_PREVIOUS, valid_part, valid_set, valid_state};
+use super::eval::{NO_PREVIOUS, WireState, valid_part, valid_set, valid_state};
 use super::text::{read_text, write_text};
 use super::{TransportStatus, WireError};
 use ipc_types::ids::{AssemblyState, MAX_PARTS, PartId};
@@ -70,15 +70,16 @@ pub enum OperatorQuery {
 
 /// Operator to planner.
 // v2: byte 30, reserved in v1, is `exact_state`; a v1 peer's zero there would have meant "exact" before flags were
-// keyed, so the name changes and iceoryx2 refuses the older peer instead. v3 added `eta_s` (the supply commands).
+// keyed, so the name changes and iceoryx2 refuses the older peer instead. v3 added `eta_s` (the supply commands), v4
+// carries states of 128 parts (`WireState`).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("twinplan.OperatorRequest.v3")]
+#[type_name("twinplan.OperatorRequest.v4")]
 #[repr(C)]
 pub struct OperatorRequest {
     pub request_id: u64,
     pub cell_fingerprint: CellFingerprint,
     /// The flagged pair's state (flag commands).
-    pub state: u64,
+    pub state: WireState,
     /// `flag_list`: the first flag wanted.
     pub offset: u32,
     /// `OperatorCommand` code.
@@ -98,7 +99,7 @@ impl OperatorRequest {
         let mut r = OperatorRequest {
             request_id,
             cell_fingerprint,
-            state: 0,
+            state: [0; 2],
             offset: 0,
             command: 0,
             skill: NO_PREVIOUS,
@@ -109,13 +110,13 @@ impl OperatorRequest {
         };
         let (command, reason) = match query {
             OperatorQuery::FlagFail { state, skill, reason, exact_state } => {
-                r.state = state.0;
+                r.state = state.words();
                 r.skill = skill.0;
                 r.exact_state = u8::from(*exact_state);
                 (OperatorCommand::FlagFail, reason.as_str())
             }
             OperatorQuery::FlagClear { state, skill, reason } => {
-                r.state = state.0;
+                r.state = state.words();
                 r.skill = skill.0;
                 (OperatorCommand::FlagClear, reason.as_str())
             }
@@ -184,14 +185,15 @@ impl OperatorRequest {
 }
 
 /// One flag: the state an operator named, the skill, the parts of its key, and why and when it was set.
-// v2 added `interaction_set`, v3 the reason and the time, and so each changed `OperatorReply`'s size and name.
+// v2 added `interaction_set`, v3 the reason and the time, v4 states of 128 parts, and so each changed
+// `OperatorReply`'s size and name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("twinplan.FlagEntry.v3")]
+#[type_name("twinplan.FlagEntry.v4")]
 #[repr(C)]
 pub struct FlagEntry {
-    pub state: u64,
+    pub state: WireState,
     /// The flag covers every state that agrees with `state` on these parts; all ones: `state` alone.
-    pub interaction_set: u64,
+    pub interaction_set: WireState,
     /// When the planner took the flag, milliseconds since the Unix epoch; 0 when it does not know (a flag it
     /// read back from its journal after a restart).
     pub set_unix_ms: u64,
@@ -214,8 +216,8 @@ pub struct FlagNote {
 
 impl FlagEntry {
     const EMPTY: FlagEntry = FlagEntry {
-        state: 0,
-        interaction_set: 0,
+        state: [0; 2],
+        interaction_set: [0; 2],
         set_unix_ms: 0,
         after_physical_episodes: 0,
         skill: 0,
@@ -230,7 +232,7 @@ pub type FlagScope = (AssemblyState, PartId, AssemblyState);
 
 /// Planner to operator.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("twinplan.OperatorReply.v4")]
+#[type_name("twinplan.OperatorReply.v5")]
 #[repr(C)]
 pub struct OperatorReply {
     pub request_id: u64,
@@ -330,8 +332,8 @@ impl OperatorReply {
         let mut n = 0u8;
         for (slot, ((state, skill, set), note)) in self.flags.iter_mut().zip(page) {
             *slot = FlagEntry {
-                state: state.0,
-                interaction_set: set.0,
+                state: state.words(),
+                interaction_set: set.words(),
                 set_unix_ms: note.set_unix_ms.unwrap_or(0),
                 after_physical_episodes: note.after_physical_episodes,
                 skill: skill.0,
@@ -457,7 +459,7 @@ mod tests {
         );
         assert_eq!(r.decode(6), Err(WireError::OutOfRange { field: "skill", value: 6, parts: 6 }));
         assert!(OperatorRequest { command: 9, ..r }.decode(9).is_err());
-        assert!(OperatorRequest { state: 1 << 20, ..r }.decode(9).is_err());
+        assert!(OperatorRequest { state: [1 << 20, 0], ..r }.decode(9).is_err());
 
         let list = OperatorRequest::new(2, CELL, &OperatorQuery::FlagList { offset: 1 });
         let note = |i: u64| FlagNote {
@@ -465,8 +467,9 @@ mod tests {
             set_unix_ms: (i % 2 == 1).then_some(1_000 + i),
             after_physical_episodes: i as u32,
         };
-        let flags: Vec<(FlagScope, FlagNote)> =
-            (0..20).map(|i| ((AssemblyState(i), PartId(1), AssemblyState(0b11 | i)), note(i))).collect();
+        let flags: Vec<(FlagScope, FlagNote)> = (0..20)
+            .map(|i| ((AssemblyState(u128::from(i)), PartId(1), AssemblyState(0b11 | u128::from(i))), note(i)))
+            .collect();
         let a = OperatorReply::new(&list, CELL, TransportStatus::Ok, true, "").with_flags(&flags, 1).decode(9).unwrap();
         assert_eq!((a.total, a.flags.len(), a.notes.len()), (20, FLAGS_PER_REPLY, FLAGS_PER_REPLY));
         assert_eq!(a.flags[0], (AssemblyState(1), PartId(1), AssemblyState(0b11)));

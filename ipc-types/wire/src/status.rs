@@ -1,5 +1,6 @@
 //! What processes say about themselves: a simulator's announcement and the planner's status.
 
+use super::eval::WireState;
 use super::fingerprints::CellFingerprint;
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
@@ -89,8 +90,9 @@ pub struct SimAnnouncement {
 
 /// The planner's view of the run, published with history 1 so a late subscriber sees the latest.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-// v3 added the supply of the assembly in progress (`supply_changed`, `supply_arrived`, `arrivals_s`).
-#[type_name("twinplan.PlannerStatus.v3")]
+// v3 added the supply of the assembly in progress (`supply_changed`, `supply_arrived`, `arrivals_s`), v4 widened
+// every set of parts to 128 (`WireState`) and the plan and arrivals with them.
+#[type_name("twinplan.PlannerStatus.v4")]
 #[repr(C)]
 pub struct PlannerStatus {
     pub cell_fingerprint: CellFingerprint,
@@ -118,11 +120,11 @@ pub struct PlannerStatus {
     /// The physical episode in progress or last run, counted from 1; 0 before phase 2.
     pub episode: u64,
     /// The product's assembled parts now (an `AssemblyState`'s bits): before the running skill while one runs.
-    pub assembled: u64,
+    pub assembled: WireState,
     /// When the plan last changed, milliseconds since the Unix epoch; 0 while it never did.
     pub plan_changed_unix_ms: u64,
     /// With `waiting` = ack: the state the stopped skill ran in (an `AssemblyState`'s bits); else 0.
-    pub stopped_assembled: u64,
+    pub stopped_assembled: WireState,
     /// Skills sent to the robot in this episode, the running one included.
     pub step: u16,
     /// The skill the robot runs now (its part id), `NO_SKILL` between skills.
@@ -137,9 +139,9 @@ pub struct PlannerStatus {
     pub plan_change_why: [u8; PLAN_CHANGE_WHY_LEN],
     /// The parts (bits by part id) whose arrival an operator changed for the assembly in progress
     /// (`twinplan supply late|arrived`).
-    pub supply_changed: u64,
+    pub supply_changed: WireState,
     /// Of those, the parts an operator said arrived.
-    pub supply_arrived: u64,
+    pub supply_arrived: WireState,
     /// Each part's arrival in force for the assembly in progress, seconds after its start (the cell's
     /// `available_at` unless changed; 0: there from the start); `MAX_PLAN` entries, the cell's part count of them
     /// meaningful.
@@ -202,17 +204,17 @@ impl PlannerStatus {
             simulation_errors: 0,
             reserved: [0; 2],
             episode: 0,
-            assembled: 0,
+            assembled: [0; 2],
             plan_changed_unix_ms: 0,
-            stopped_assembled: 0,
+            stopped_assembled: [0; 2],
             step: 0,
             running_skill: super::NO_SKILL,
             waiting: Waiting::Nothing.code(),
             stopped_skill: super::NO_SKILL,
             reserved_live: [0; 3],
             plan_change_why: [0; PLAN_CHANGE_WHY_LEN],
-            supply_changed: 0,
-            supply_arrived: 0,
+            supply_changed: [0; 2],
+            supply_arrived: [0; 2],
             arrivals_s: [0.0; MAX_PLAN],
         }
     }

@@ -62,8 +62,9 @@ impl Oracle {
         })
     }
 
-    fn state(&mut self, bits: u64, parts: usize) -> Option<AssemblyState> {
-        let beyond = if parts >= 64 { 0 } else { bits >> parts << parts };
+    fn state(&mut self, words: [u64; 2], parts: usize) -> Option<AssemblyState> {
+        let bits = u128::from(words[0]) | u128::from(words[1]) << 64;
+        let beyond = if parts >= 128 { 0 } else { bits >> parts << parts };
         if beyond != 0 {
             self.broken.push(WireError::StateBeyondParts { bits: beyond, parts });
             return None;
@@ -195,15 +196,17 @@ fn id(parts: usize) -> impl Strategy<Value = u8> {
     prop_oneof![12 => 0..n, 1 => Just(u8::MAX), 1 => n..=n + 2, 1 => any::<u8>()]
 }
 
-/// A state for a cell of `parts` parts: mostly within it, sometimes with a bit at or beyond its part count.
-fn state_bits(parts: usize) -> impl Strategy<Value = u64> {
+/// A state for a cell of `parts` parts, as the wire's two words: mostly within it, sometimes with a bit at or beyond
+/// its part count (in either word).
+fn state_bits(parts: usize) -> impl Strategy<Value = [u64; 2]> {
     let full = AssemblyState::full(parts).0;
-    let beyond = parts.min(63) as u32;
+    let beyond = parts.min(127) as u32;
     prop_oneof![
-        12 => any::<u64>().prop_map(move |b| b & full),
-        2 => (beyond..64).prop_map(|b| 1u64 << b),
-        1 => Just(u64::MAX),
-        1 => any::<u64>(),
+        12 => any::<u128>().prop_map(move |b| AssemblyState(b & full).words()),
+        2 => (beyond..128).prop_map(|b| AssemblyState(1u128 << b).words()),
+        1 => Just([u64::MAX; 2]),
+        1 => Just([u64::MAX, 0]),
+        1 => any::<[u64; 2]>(),
     ]
 }
 
@@ -519,7 +522,13 @@ fn operator_reply(parts: usize) -> impl Strategy<Value = OperatorReply> {
 
 // ---- The oracles ----------------------------------------------------------------------------------------------
 
-fn expected_query(kind: u8, bits: u64, skill: u8, previous: u8, parts: usize) -> Result<EvalQuery, Vec<WireError>> {
+fn expected_query(
+    kind: u8,
+    bits: [u64; 2],
+    skill: u8,
+    previous: u8,
+    parts: usize,
+) -> Result<EvalQuery, Vec<WireError>> {
     let mut o = Oracle::default();
     let transit = o.code("kind", kind, |c| match c {
         0 => Some(false),
@@ -600,13 +609,14 @@ fn expected_result(r: &EvalResult) -> Result<(Outcome, Evidence, f64), Vec<WireE
 }
 
 /// All ones, or parts of the cell only with the skill's own among them.
-fn expected_set(bits: u64, skill: u8, parts: usize) -> Result<AssemblyState, Vec<WireError>> {
+fn expected_set(words: [u64; 2], skill: u8, parts: usize) -> Result<AssemblyState, Vec<WireError>> {
     let full = AssemblyState::full(parts).0;
-    if bits == u64::MAX {
+    let bits = u128::from(words[0]) | u128::from(words[1]) << 64;
+    if bits == u128::MAX {
         Ok(AssemblyState::EVERY_PART)
     } else if bits & !full != 0 {
         Err(vec![WireError::SetBeyondParts { bits: bits & !full, parts }])
-    } else if skill >= 64 || bits & (1u64 << skill) == 0 {
+    } else if skill >= 128 || bits & (1u128 << skill) == 0 {
         Err(vec![WireError::SetWithoutSkill { bits, skill }])
     } else {
         Ok(AssemblyState(bits))
@@ -868,7 +878,7 @@ fn part_below(parts: usize) -> impl Strategy<Value = PartId> {
 }
 
 fn state_within(parts: usize) -> impl Strategy<Value = AssemblyState> {
-    any::<u64>().prop_map(move |b| AssemblyState(b & AssemblyState::full(parts).0))
+    any::<u128>().prop_map(move |b| AssemblyState(b & AssemblyState::full(parts).0))
 }
 
 fn finite() -> impl Strategy<Value = f64> {
@@ -1073,7 +1083,7 @@ proptest! {
         evidence in evidence(),
         time in finite(),
         refusal in transport_status(),
-        set_bits in any::<u64>(),
+        set_bits in any::<u128>(),
     ) {
         let (request_id, fingerprint, pid, instance) = ids;
         let fingerprint = CellFingerprint(fingerprint);
@@ -1261,8 +1271,8 @@ fn the_named_refusals() {
         Err(WireError::OutOfRange { field: "skill", value: 200, parts: PARTS })
     );
     assert_eq!(
-        EvalRequest { state: 0b11 | 1 << 9 | 1 << 63, ..skill }.query(PARTS),
-        Err(WireError::StateBeyondParts { bits: 1 << 9 | 1 << 63, parts: PARTS })
+        EvalRequest { state: [0b11 | 1 << 9 | 1 << 63, 1], ..skill }.query(PARTS),
+        Err(WireError::StateBeyondParts { bits: 1 << 9 | 1 << 63 | 1 << 64, parts: PARTS })
     );
     let good = EvalResult::answer(&skill, Outcome::Success, &Evidence::none(), 1.0, AssemblyState::EVERY_PART, (1, 0));
     assert_eq!(EvalResult { status: 4, ..good }.status(), Err(WireError::UnknownCode { field: "status", code: 4 }));
@@ -1304,7 +1314,7 @@ fn the_named_refusals() {
         Ok(BridgeCommand::Execute)
     );
     assert_eq!(
-        BridgeRequest { assembled: 1 << 9, ..execute }.decode(PARTS),
+        BridgeRequest { assembled: [1 << 9, 0], ..execute }.decode(PARTS),
         Err(WireError::StateBeyondParts { bits: 1 << 9, parts: PARTS })
     );
 

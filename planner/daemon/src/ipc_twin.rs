@@ -464,7 +464,7 @@ mod tests {
     use super::*;
     use ipc_types::{Evidence, EvidenceKind, Outcome};
 
-    fn skill(state: u64, skill: u8) -> EvalQuery {
+    fn skill(state: u128, skill: u8) -> EvalQuery {
         EvalQuery::Skill { state: AssemblyState(state), skill: PartId(skill) }
     }
 

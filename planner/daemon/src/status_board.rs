@@ -86,7 +86,7 @@ impl StatusBoard {
         self.update(|s| {
             s.episode = episode;
             s.step = step;
-            s.assembled = state.0;
+            s.assembled = state.words();
             s.running_skill = skill.0;
         });
     }
@@ -95,7 +95,7 @@ impl StatusBoard {
     pub fn between_skills(&self, state: AssemblyState) {
         self.update(|s| {
             s.running_skill = NO_SKILL;
-            s.assembled = state.0;
+            s.assembled = state.words();
         });
     }
 
@@ -105,20 +105,20 @@ impl StatusBoard {
             s.episode = episode;
             s.step = 0;
             s.running_skill = NO_SKILL;
-            s.assembled = AssemblyState::EMPTY.0;
+            s.assembled = AssemblyState::EMPTY.words();
         });
     }
 
     /// The supply of the assembly in progress: each part's arrival (seconds after its start), the parts an
     /// operator changed and, of those, the ones said arrived.
-    pub fn supply(&self, arrivals: &[f64], changed: u64, arrived: u64) {
+    pub fn supply(&self, arrivals: &[f64], changed: AssemblyState, arrived: AssemblyState) {
         self.update(|s| {
             s.arrivals_s = [0.0; ipc_wire::MAX_PLAN];
             for (slot, a) in s.arrivals_s.iter_mut().zip(arrivals) {
                 *slot = *a;
             }
-            s.supply_changed = changed;
-            s.supply_arrived = arrived;
+            s.supply_changed = changed.words();
+            s.supply_arrived = arrived.words();
         });
     }
 
@@ -127,7 +127,7 @@ impl StatusBoard {
         self.update(|s| {
             s.waiting = waiting.code();
             s.stopped_skill = stopped.map_or(NO_SKILL, |(_, k)| k.0);
-            s.stopped_assembled = stopped.map_or(0, |(state, _)| state.0);
+            s.stopped_assembled = stopped.map_or([0; 2], |(state, _)| state.words());
         });
     }
 }
@@ -163,15 +163,15 @@ mod tests {
         let first = board.now();
         assert!(first.plan_changed_unix_ms > 0);
         assert_eq!(ipc_wire::read_text(&first.plan_change_why, "why").unwrap(), "first plan");
-        assert_eq!((first.episode, first.step, first.running_skill, first.assembled), (2, 3, 4, 0b11));
+        assert_eq!((first.episode, first.step, first.running_skill, first.assembled), (2, 3, 4, [0b11, 0]));
         board.counts(&board_state(&[0, 1]), || "not asked".into());
         assert_eq!(ipc_wire::read_text(&board.now().plan_change_why, "why").unwrap(), "first plan");
         board.counts(&board_state(&[1, 0]), || "measured".into());
         assert_eq!(ipc_wire::read_text(&board.now().plan_change_why, "why").unwrap(), "measured");
         board.between_skills(AssemblyState(0b111));
-        assert_eq!((board.now().running_skill, board.now().assembled), (NO_SKILL, 0b111));
+        assert_eq!((board.now().running_skill, board.now().assembled), (NO_SKILL, [0b111, 0]));
         board.waiting(Waiting::Acknowledge, Some((AssemblyState(0b101), PartId(3))));
-        assert_eq!((board.now().waiting, board.now().stopped_skill, board.now().stopped_assembled), (2, 3, 0b101));
+        assert_eq!((board.now().waiting, board.now().stopped_skill, board.now().stopped_assembled), (2, 3, [0b101, 0]));
         assert!(board.now().sequence > first.sequence);
         assert_eq!(board.now().plan.len(), MAX_PLAN);
     }

@@ -148,9 +148,9 @@ impl Costs {
             return rest;
         }
         let remaining = ipc_types::AssemblyState::full(self.parts).0 & !at.state.0;
-        let in_rest = |j: PartId| remaining & (1u64 << j.0) != 0;
+        let in_rest = |j: PartId| remaining & (1u128 << j.0) != 0;
         let mut latest: f64 = 0.0;
-        for k in (0..self.parts).filter(|&i| remaining & (1u64 << i) != 0) {
+        for k in (0..self.parts).filter(|&i| remaining & (1u128 << i) != 0) {
             let cheapest = self.entries[k].iter().find(|(j, _)| match j {
                 None => at.last.is_none() && at.state.0 == 0,
                 Some(j) => Some(*j) == at.last || in_rest(*j),
@@ -175,9 +175,9 @@ impl Costs {
         if remaining == 0 {
             return 0.0;
         }
-        let in_rest = |j: PartId| remaining & (1u64 << j.0) != 0;
+        let in_rest = |j: PartId| remaining & (1u128 << j.0) != 0;
         let mut entry = 0.0;
-        for k in (0..self.parts).filter(|&i| remaining & (1u64 << i) != 0) {
+        for k in (0..self.parts).filter(|&i| remaining & (1u128 << i) != 0) {
             let cheapest = self.entries[k].iter().find(|(j, _)| match j {
                 None => at.last.is_none() && at.state.0 == 0,
                 Some(j) => Some(*j) == at.last || in_rest(*j),
@@ -190,7 +190,7 @@ impl Costs {
         let mut exit = 0.0;
         let mut largest: f64 = 0.0;
         let leavers = std::iter::once(at.last.map(|j| j.index() + 1).unwrap_or(0))
-            .chain((0..self.parts).filter(|&i| remaining & (1u64 << i) != 0).map(|i| i + 1));
+            .chain((0..self.parts).filter(|&i| remaining & (1u128 << i) != 0).map(|i| i + 1));
         for from in leavers {
             let cheapest = self.exits[from].iter().find(|(k, _)| in_rest(*k) && from != k.index() + 1);
             if let Some((_, c)) = cheapest {
@@ -202,7 +202,7 @@ impl Costs {
         // The assignment bound: every remaining skill is entered once, and every predecessor left at most once
         // (the leaving potentials are at most 0, so counting all of them, the final one included, stays below).
         let mut assigned = self.leaving[at.last.map_or(0, |j| j.index() + 1)];
-        for k in (0..self.parts).filter(|&i| remaining & (1u64 << i) != 0) {
+        for k in (0..self.parts).filter(|&i| remaining & (1u128 << i) != 0) {
             assigned += self.entering[k] + self.leaving[k + 1];
             let cheapest = self.reduced_entries[k].iter().find(|(j, _)| match j {
                 None => at.last.is_none() && at.state.0 == 0,

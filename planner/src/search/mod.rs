@@ -352,13 +352,13 @@ mod tests {
 
     /// A seeded random problem: pair costs, and a rule per skill that depends on the state (a few parts it needs, a
     /// few it must come before), so that some states are dead ends.
-    fn problem(parts: usize, seed: u64) -> (Vec<f64>, Vec<(u64, u64)>) {
+    fn problem(parts: usize, seed: u64) -> (Vec<f64>, Vec<(u128, u128)>) {
         let mut rng = SeededRng::from_seed(seed);
         let costs = (0..(parts + 1) * parts).map(|_| 1.0 + 9.0 * rng.unit()).collect();
         let rules = (0..parts)
             .map(|k| {
-                let mut needs = 0u64;
-                let mut before = 0u64;
+                let mut needs = 0u128;
+                let mut before = 0u128;
                 for j in 0..parts {
                     if j == k {
                         continue;
@@ -376,7 +376,7 @@ mod tests {
         (costs, rules)
     }
 
-    fn feasible_by(rules: &[(u64, u64)], parts: usize) -> impl Fn(EtState) -> Vec<PartId> + '_ {
+    fn feasible_by(rules: &[(u128, u128)], parts: usize) -> impl Fn(EtState) -> Vec<PartId> + '_ {
         move |at: EtState| {
             unassembled(at.state, parts)
                 .filter(|k| {

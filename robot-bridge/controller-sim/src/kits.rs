@@ -12,8 +12,8 @@
 //! as a punctual one was). Two draws per part and cycle, in part order, from a seed of its own, so a cycle's
 //! arrivals are a function of the seed and the cycle's number alone.
 
-use ipc_types::PartId;
 use ipc_types::cell::Cell;
+use ipc_types::{AssemblyState, PartId};
 use rand::rngs::ChaCha8Rng;
 use rand::{Rng, SeedableRng};
 
@@ -52,8 +52,8 @@ pub struct Kits {
     cycle: u64,
     start: f64,
     due: Vec<f64>,
-    /// Parts (bits by id) taken from their kits in this cycle.
-    picked: u64,
+    /// Parts taken from their kits in this cycle.
+    picked: AssemblyState,
 }
 
 impl Kits {
@@ -78,7 +78,7 @@ impl Kits {
             cycle: 0,
             start: 0.0,
             due: Vec::new(),
-            picked: 0,
+            picked: AssemblyState::EMPTY,
         };
         kits.draw();
         kits
@@ -103,15 +103,13 @@ impl Kits {
     pub fn new_cycle(&mut self, at: f64) {
         self.cycle += 1;
         self.start = at;
-        self.picked = 0;
+        self.picked = AssemblyState::EMPTY;
         self.draw();
     }
 
     /// `part`'s skill completed: its kit is empty for the rest of the cycle.
     pub fn picked(&mut self, part: PartId) {
-        if part.index() < 64 {
-            self.picked |= 1 << part.index();
-        }
+        self.picked = self.picked.with(part);
     }
 
     /// The digital inputs at controller time `t` (bit n = input n).
@@ -119,7 +117,7 @@ impl Kits {
         self.parts
             .iter()
             .zip(&self.due)
-            .filter(|(p, due)| self.picked >> p.part.index() & 1 == 0 && t >= self.start + **due)
+            .filter(|(p, due)| !self.picked.contains(p.part) && t >= self.start + **due)
             .fold(0, |bits, (p, _)| bits | 1 << p.input)
     }
 

@@ -81,7 +81,7 @@ impl Truth<'static> {
                     state
                         .parts()
                         .filter(|&j| {
-                            let before = AssemblyState(state.0 & !(1u64 << j.0));
+                            let before = state.without(j);
                             results.skill(fp, before, j).is_some_and(|e| e.outcome.is_success())
                         })
                         .map(Some)

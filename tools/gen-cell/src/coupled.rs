@@ -434,7 +434,7 @@ mod tests {
             let all = before_masks(&cell, &generated.precedences);
             let resting: Vec<Precedence> =
                 generated.precedences.iter().filter(|p| p.why == Why::RestsOn).cloned().collect();
-            let reachable: BTreeSet<u64> = closed_states(&before_masks(&cell, &resting));
+            let reachable: BTreeSet<u128> = closed_states(&before_masks(&cell, &resting));
             let on_path = closed_states(&all);
             let counts = map.counts();
             assert_eq!(counts.reachable_states.exact, Some(BigUint::from(reachable.len())), "{}", cell.name);

@@ -482,8 +482,8 @@ pub(super) mod tests {
     }
 
     /// For each part, the mask of the parts the precedences put before it.
-    pub(in super::super) fn before_masks(cell: &Cell, precedences: &[Precedence]) -> Vec<u64> {
-        let mut masks = vec![0u64; cell.part_count()];
+    pub(in super::super) fn before_masks(cell: &Cell, precedences: &[Precedence]) -> Vec<u128> {
+        let mut masks = vec![0u128; cell.part_count()];
         for p in precedences {
             masks[id(cell, &p.after).index()] |= 1 << id(cell, &p.before).index();
         }
@@ -491,17 +491,17 @@ pub(super) mod tests {
     }
 
     /// Every state closed under the precedences (each part in it has what must precede it).
-    pub(in super::super) fn closed_states(masks: &[u64]) -> BTreeSet<u64> {
-        (0..1u64 << masks.len())
+    pub(in super::super) fn closed_states(masks: &[u128]) -> BTreeSet<u128> {
+        (0..1u128 << masks.len())
             .filter(|&s| (0..masks.len()).all(|i| s & (1 << i) == 0 || masks[i] & !s == 0))
             .collect()
     }
 
     /// The orders of all parts that keep the precedences, counted over the closed states.
-    pub(in super::super) fn linear_extensions(masks: &[u64]) -> u128 {
-        let full = (1u64 << masks.len()) - 1;
-        let mut count: HashMap<u64, u128> = HashMap::from([(0, 1)]);
-        let mut states: Vec<u64> = closed_states(masks).into_iter().collect();
+    pub(in super::super) fn linear_extensions(masks: &[u128]) -> u128 {
+        let full = (1u128 << masks.len()) - 1;
+        let mut count: HashMap<u128, u128> = HashMap::from([(0, 1)]);
+        let mut states: Vec<u128> = closed_states(masks).into_iter().collect();
         states.sort_by_key(|s| s.count_ones());
         for s in states {
             let Some(&n) = count.get(&s) else { continue };
@@ -523,9 +523,9 @@ pub(super) mod tests {
         let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
         let map = twin_sim::explore(&twin, 2, &|_, _| {});
         let masks = before_masks(&cell, &generated.precedences);
-        let on_path: BTreeSet<u64> = map.completions().into_iter().filter(|(_, n)| *n > 0).map(|(s, _)| s.0).collect();
+        let on_path: BTreeSet<u128> = map.completions().into_iter().filter(|(_, n)| *n > 0).map(|(s, _)| s.0).collect();
         let closed = closed_states(&masks);
-        let name = |s: u64| AssemblyState(s).parts().map(|p| cell.part(p).name.clone()).collect::<Vec<_>>();
+        let name = |s: u128| AssemblyState(s).parts().map(|p| cell.part(p).name.clone()).collect::<Vec<_>>();
         let unexpected: Vec<Vec<String>> = on_path.difference(&closed).map(|&s| name(s)).take(3).collect();
         assert!(
             unexpected.is_empty(),
@@ -540,11 +540,11 @@ pub(super) mod tests {
         );
         assert_eq!(map.summary().complete_sequences, linear_extensions(&masks), "{}", cell.name);
 
-        let reachable: BTreeSet<u64> = map.successes().keys().map(|s| s.0).collect();
-        let outcome = |s: u64, part: PartId| twin.evaluate_skill(AssemblyState(s), part);
+        let reachable: BTreeSet<u128> = map.successes().keys().map(|s| s.0).collect();
+        let outcome = |s: u128, part: PartId| twin.evaluate_skill(AssemblyState(s), part);
         for p in &generated.precedences {
             let (before, after) = (id(&cell, &p.before), id(&cell, &p.after));
-            let (b, a) = (1u64 << before.index(), 1u64 << after.index());
+            let (b, a) = (1u128 << before.index(), 1u128 << after.index());
             // Some reachable state without the support fails the part on it and succeeds once it is added.
             let supported = || {
                 reachable.iter().any(|&s| {
@@ -653,9 +653,9 @@ pub(super) mod tests {
         let cell = load(&generated);
         let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
         let map = twin_sim::explore_by_keys(&twin, 2, &twin_sim::key_map::Limits::default(), &|_, _| {});
-        let mask = |names: &[String]| names.iter().fold(0u64, |m, n| m | 1 << id(&cell, n).index());
-        let found: BTreeSet<u64> = map.groups.iter().map(|g| g.parts.0).collect();
-        let built: BTreeSet<u64> = generated.groups.iter().map(|g| mask(g)).collect();
+        let mask = |names: &[String]| names.iter().fold(0u128, |m, n| m | 1 << id(&cell, n).index());
+        let found: BTreeSet<u128> = map.groups.iter().map(|g| g.parts.0).collect();
+        let built: BTreeSet<u128> = generated.groups.iter().map(|g| mask(g)).collect();
         assert_eq!(found, built, "the twin's groups are the structures");
 
         let masks = before_masks(&cell, &generated.precedences);
@@ -664,7 +664,7 @@ pub(super) mod tests {
         for group in &generated.groups {
             // Orders within the group, renumbered to its own parts.
             let ids: Vec<usize> = group.iter().map(|n| id(&cell, n).index()).collect();
-            let local: Vec<u64> = ids
+            let local: Vec<u128> = ids
                 .iter()
                 .map(|&i| {
                     ids.iter().enumerate().filter(|(_, j)| masks[i] & 1 << **j != 0).fold(0, |m, (k, _)| m | 1 << k)

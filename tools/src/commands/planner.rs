@@ -32,7 +32,7 @@ pub struct PlannerSummary {
 pub struct Phase2Summary {
     pub phase1_episodes: u64,
     /// The pairs out of the allowed set at the end (operators' and learned), as state bits and skill ids.
-    pub flags: Vec<(u64, u8)>,
+    pub flags: Vec<(u128, u8)>,
     pub episodes: u64,
     pub plan: Vec<String>,
     pub plan_expected_time_s: Option<f64>,

@@ -205,14 +205,15 @@ mod tests {
             EvalQuery::Transit { state: AssemblyState::EMPTY, previous: Some(PartId(1)), skill: PartId(0) },
         );
         let r = answer(&transit, &twin, cell, (1, 0));
-        assert_eq!(r.interaction_set, twin.locality().transit_set(Some(PartId(1)), PartId(0)).0);
+        assert_eq!(r.interaction_set, twin.locality().transit_set(Some(PartId(1)), PartId(0)).words());
 
         let other = EvalRequest { cell_fingerprint: CellFingerprint(fp.0 ^ 1), ..ok };
         let r = answer(&other, &twin, cell, (1, 0));
         assert_eq!(r.status(), Ok(TransportStatus::CellMismatch));
         assert_eq!(r.cell_fingerprint, fp, "a mismatch says which cell the simulator has");
 
-        for bad in [EvalRequest { skill: 9, ..ok }, EvalRequest { kind: 7, ..ok }, EvalRequest { state: 1 << 40, ..ok }]
+        for bad in
+            [EvalRequest { skill: 9, ..ok }, EvalRequest { kind: 7, ..ok }, EvalRequest { state: [0, 1 << 40], ..ok }]
         {
             assert_eq!(answer(&bad, &twin, cell, (1, 0)).status(), Ok(TransportStatus::Malformed));
         }

@@ -18,6 +18,7 @@ use ipc_types::AssemblyState;
 use num_bigint::BigUint;
 use num_traits::{One, ToPrimitive, Zero};
 
+use super::local::GroupBits;
 use super::{Group, GroupState, KeyMap};
 
 /// One figure of the map: exact when every group it needs was walked, and always an upper bound.
@@ -40,7 +41,8 @@ pub struct Counts {
     pub pairs_answered: Figure,
 }
 
-/// One layer of a group's walk: its states in ascending order and, for each, the skills that succeed there.
+/// One layer of a group's walk: its states in ascending order and, for each, the skills that succeed there, both
+/// in the group's own numbering (`GroupBits`).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Layer {
     pub states: Vec<u64>,
@@ -96,7 +98,7 @@ impl Tally for BigUint {
 /// of states with their completions.
 pub(crate) fn count_layers(
     layers: &[Layer],
-    group: AssemblyState,
+    group: &GroupBits,
     keep: bool,
     jobs: usize,
 ) -> (GroupFigures, Option<BTreeMap<AssemblyState, GroupState>>) {
@@ -106,11 +108,12 @@ pub(crate) fn count_layers(
 /// `count_layers` with `S` as the machine integer of the fuller layers.
 fn count_with<S: Tally>(
     layers: &[Layer],
-    group: AssemblyState,
+    bits: &GroupBits,
     keep: bool,
     jobs: usize,
 ) -> (GroupFigures, Option<BTreeMap<AssemblyState, GroupState>>) {
-    let size = group.count();
+    let group = bits.full();
+    let size = group.count_ones();
     let mut figures = GroupFigures {
         size,
         reachable: BigUint::zero(),
@@ -128,16 +131,16 @@ fn count_with<S: Tally>(
     let mut next: (&[u64], Completions<S>) = (&[], Completions::Small(Vec::new()));
     for layer in layers.iter().rev() {
         let completions = match &next.1 {
-            Completions::Small(after) => match layer_pass::<S>(layer, next.0, after, group.0, jobs) {
+            Completions::Small(after) => match layer_pass::<S>(layer, next.0, after, group, jobs) {
                 Some((counts, t)) => (Completions::Small(counts), t),
                 None => {
                     let after: Vec<BigUint> = after.iter().map(Tally::to_big).collect();
-                    let (counts, t) = big_pass(layer, next.0, &after, group.0, jobs);
+                    let (counts, t) = big_pass(layer, next.0, &after, group, jobs);
                     (Completions::Big(counts), t)
                 }
             },
             Completions::Big(after) => {
-                let (counts, t) = big_pass(layer, next.0, after, group.0, jobs);
+                let (counts, t) = big_pass(layer, next.0, after, group, jobs);
                 (Completions::Big(counts), t)
             }
         };
@@ -145,11 +148,11 @@ fn count_with<S: Tally>(
         tally.add(&t);
         for (i, (&state, &successes)) in layer.states.iter().zip(&layer.successes).enumerate() {
             if successes == 0 && figures.idle.len() < IDLE_KEPT {
-                figures.idle.push(AssemblyState(state));
+                figures.idle.push(bits.global(state));
             }
             if let Some(map) = map.as_mut() {
                 let completions = completions.big(i);
-                map.insert(AssemblyState(state), GroupState { successes: AssemblyState(successes), completions });
+                map.insert(bits.global(state), GroupState { successes: bits.global(successes), completions });
             }
         }
         if layer.states.first() == Some(&0) {
@@ -376,8 +379,19 @@ mod tests {
         layers
     }
 
-    fn group(parts: u64, states: &[(u64, u64)]) -> Group {
-        let (figures, states) = count_layers(&layers(states), AssemblyState(parts), true, 2);
+    /// The group-local numbering of the parts `parts` (a group of at most 64).
+    fn bits(parts: u128) -> GroupBits {
+        GroupBits::of(AssemblyState(parts)).unwrap_or_else(|| panic!("{parts:#x}: too many parts"))
+    }
+
+    /// The group of `parts` with its reachable `states` and their successes, in the cell's numbering.
+    fn group(parts: u128, states: &[(u128, u128)]) -> Group {
+        let numbering = bits(parts);
+        let local: Vec<(u64, u64)> = states
+            .iter()
+            .map(|&(s, ok)| (numbering.local(AssemblyState(s)), numbering.local(AssemblyState(ok))))
+            .collect();
+        let (figures, states) = count_layers(&layers(&local), &numbering, true, 2);
         Group { parts: AssemblyState(parts), states, figures: Some(figures) }
     }
 
@@ -459,8 +473,8 @@ mod tests {
         // The layer of one part placed completes in 5! = 120 orders each, within a u8; the empty state's 720 not.
         let ones: Vec<u8> = vec![120; layers[1].states.len()];
         assert!(pass::<u8>(&layers[0].states, &layers[0].successes, &layers[1].states, &ones, full).is_none());
-        let (figures, map) = count_with::<u8>(&layers, AssemblyState(full), true, 1);
-        assert_eq!(figures, count_layers(&layers, AssemblyState(full), false, 2).0);
+        let (figures, map) = count_with::<u8>(&layers, &bits(full.into()), true, 1);
+        assert_eq!(figures, count_layers(&layers, &bits(full.into()), false, 2).0);
         assert_eq!(figures.complete, BigUint::from(720u32));
         assert_eq!(figures.reachable, BigUint::from(64u32));
         assert_eq!(figures.feasible, BigUint::from(6u32 * 32));
@@ -479,8 +493,8 @@ mod tests {
         let states: Vec<(u64, u64)> = (0..=full).map(|s| (s, !s & full)).collect();
         let layers = layers(&states);
         assert!(layers.iter().any(|l| l.states.len() > 1 << 14), "a layer large enough to split");
-        let (one, _) = count_layers(&layers, AssemblyState(full), false, 1);
-        let (three, _) = count_layers(&layers, AssemblyState(full), false, 3);
+        let (one, _) = count_layers(&layers, &bits(full.into()), false, 1);
+        let (three, _) = count_layers(&layers, &bits(full.into()), false, 3);
         assert_eq!(one.complete, factorial(17));
         assert_eq!(one, three);
     }
@@ -491,7 +505,7 @@ mod tests {
         let full = 0b1111_1111u64;
         let states: Vec<(u64, u64)> = (0..=full).map(|s| (s, !s & full)).collect();
         let layers = layers(&states);
-        let (figures, _) = count_layers(&layers, AssemblyState(full), false, 2);
+        let (figures, _) = count_layers(&layers, &bits(full.into()), false, 2);
         assert_eq!(figures.complete, factorial(8));
     }
 }

@@ -11,6 +11,7 @@
 //! its keys (`rules`).
 
 mod counts;
+mod local;
 mod rules;
 mod transits;
 mod walk;

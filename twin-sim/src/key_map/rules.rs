@@ -49,11 +49,11 @@ impl KeyMap {
 /// The rule of `skill` from the outcomes of its keys (states masked by its interaction set `set`, or any states:
 /// they are masked here); the report reads one from a journal's answers this way.
 pub fn rule_of(outcomes: &BTreeMap<AssemblyState, Outcome>, set: AssemblyState, skill: PartId) -> Rule {
-    let others = AssemblyState(set.0 & !(1u64 << skill.0));
+    let others = AssemblyState(set.0 & !(1u128 << skill.0));
     if outcomes.is_empty() {
         return Rule::Unknown;
     }
-    let successes: Vec<u64> = outcomes.iter().filter(|(_, o)| o.is_success()).map(|(k, _)| k.0 & others.0).collect();
+    let successes: Vec<u128> = outcomes.iter().filter(|(_, o)| o.is_success()).map(|(k, _)| k.0 & others.0).collect();
     if successes.is_empty() {
         let mut by_outcome: BTreeMap<u8, usize> = BTreeMap::new();
         for o in outcomes.values() {
@@ -142,7 +142,7 @@ impl Rule {
 mod tests {
     use super::*;
 
-    fn keys(table: &[(u64, bool)]) -> BTreeMap<AssemblyState, Outcome> {
+    fn keys(table: &[(u128, bool)]) -> BTreeMap<AssemblyState, Outcome> {
         table
             .iter()
             .map(|&(k, ok)| (AssemblyState(k), if ok { Outcome::Success } else { Outcome::Collision }))
@@ -161,7 +161,7 @@ mod tests {
     #[test]
     fn needs_and_blockers_are_read_off_the_keys() {
         // Parts 0 (shaft), 1, 2 (pegs); succeeds with the shaft and neither peg.
-        let table: Vec<(u64, bool)> = (0..8).map(|k| (k, k == 0b001)).collect();
+        let table: Vec<(u128, bool)> = (0..8).map(|k| (k, k == 0b001)).collect();
         let r = rule(&keys(&table), AssemblyState(0b111));
         assert_eq!(r, Rule::Succeeds { needs: AssemblyState(1), blocked_by: AssemblyState(0b110), also_fails: vec![] });
         assert_eq!(r.words("pendulum", &name), "pendulum needs shaft; fails if left or right is in place");
@@ -170,7 +170,7 @@ mod tests {
     #[test]
     fn a_combination_is_named_only_where_needs_and_blockers_do_not_say_it_all() {
         // Succeeds with the shaft unless both pegs are in place.
-        let table: Vec<(u64, bool)> = (0..8).map(|k| (k, k & 1 == 1 && k & 0b110 != 0b110)).collect();
+        let table: Vec<(u128, bool)> = (0..8).map(|k| (k, k & 1 == 1 && k & 0b110 != 0b110)).collect();
         let r = rule(&keys(&table), AssemblyState(0b111));
         let Rule::Succeeds { needs, blocked_by, also_fails } = &r else { panic!("{r:?}") };
         assert_eq!((*needs, *blocked_by), (AssemblyState(1), AssemblyState(0)));

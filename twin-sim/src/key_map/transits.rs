@@ -98,10 +98,10 @@ impl KeyMap {
             for from in cell.part_ids().filter(|f| *f != to) {
                 let Some(gf) = group_index(from) else { continue };
                 let set = self.locality.transit_set(Some(from), to);
-                let project = |states: &mut dyn Iterator<Item = &AssemblyState>| -> BTreeSet<u64> {
+                let project = |states: &mut dyn Iterator<Item = &AssemblyState>| -> BTreeSet<u128> {
                     states.map(|s| s.0 & set.0).collect()
                 };
-                let mut factors: Vec<BTreeSet<u64>> = Vec::new();
+                let mut factors: Vec<BTreeSet<u128>> = Vec::new();
                 if gf == gt {
                     factors.push(project(
                         &mut ends[gf].states.iter().filter(|s| ends[gf].last(**s, from) && ends[gf].next(**s, to)),
@@ -129,7 +129,7 @@ impl KeyMap {
                     ));
                     continue;
                 }
-                let mut keys = vec![0u64];
+                let mut keys = vec![0u128];
                 for factor in &factors {
                     keys = keys.iter().flat_map(|k| factor.iter().map(move |f| k | f)).collect();
                 }

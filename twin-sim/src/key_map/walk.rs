@@ -6,12 +6,15 @@ use std::collections::BTreeMap;
 use ipc_types::{AssemblyState, PartId};
 
 use super::counts::{self, Layer};
+use super::local::GroupBits;
 use super::{Counter, Group, Limits, in_parallel, map_in_threads, names};
 use crate::evaluate::{Evaluation, Twin};
 use crate::locality::Locality;
 
 /// Walks one group's reachable states layer by layer, evaluating the keys each layer needs, and counts them; a
-/// group with more states than the limit is left unwalked and its skills' keys are the subsets of their sets.
+/// group with more states than the limit (or more parts than a local state holds) is left unwalked and its skills'
+/// keys are the subsets of their sets. The walk's states are local to the group (`GroupBits`): bit `s` is
+/// `skills[s]`.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn walk_group(
     twin: &Twin<'_>,
@@ -25,21 +28,24 @@ pub(super) fn walk_group(
 ) -> Group {
     let cell = twin.cell();
     let skills: Vec<PartId> = group.parts().collect();
+    let Some(bits) = GroupBits::of(group) else {
+        let why = format!("it has more than {} parts, the most a walk holds in one word a state", GroupBits::MAX_PARTS);
+        return unwalked(twin, locality, group, &skills, &why, jobs, limits, keys, limited, counter);
+    };
     let mut outcomes: Vec<Outcomes> =
-        skills.iter().map(|&s| Outcomes::of(locality.skill_set(s), &keys[s.index()])).collect();
+        skills.iter().map(|&s| Outcomes::of(&bits, locality.skill_set(s), &keys[s.index()])).collect();
     let mut layers: Vec<Layer> = Vec::new();
     let mut walked = 0usize;
     let mut layer: Vec<u64> = vec![0];
     let mut stopped: Option<String> = None;
     while !layer.is_empty() {
         // One pass over the layer: the successes its known keys give, and the pairs whose keys are not known yet.
-        let (mut successes, pending) = known_successes(&layer, &skills, &outcomes, jobs);
+        let (mut successes, pending) = known_successes(&layer, bits.full(), &outcomes, jobs);
         let mut needed: Vec<(PartId, AssemblyState)> = Vec::new();
         for &(i, s) in &pending {
             if outcomes[s].look(layer[i]) == UNKNOWN {
-                let skill = skills[s];
                 outcomes[s].mark(layer[i], REQUESTED);
-                needed.push((skill, AssemblyState(layer[i] & locality.skill_set(skill).0)));
+                needed.push((skills[s], bits.global(layer[i] & outcomes[s].set)));
             }
         }
         // Checked before the layer is evaluated: a skill whose outcome depends on most of the group (a cover on
@@ -57,12 +63,12 @@ pub(super) fn walk_group(
         evaluate_keys(twin, needed.clone(), jobs, keys, counter);
         for (skill, key) in needed {
             if let (Some(s), Some(e)) = (skills.iter().position(|k| *k == skill), keys[skill.index()].get(&key)) {
-                outcomes[s].mark(key.0, if e.outcome.is_success() { SUCCEEDS } else { FAILS });
+                outcomes[s].mark(bits.local(key), if e.outcome.is_success() { SUCCEEDS } else { FAILS });
             }
         }
         for (i, s) in pending {
             if outcomes[s].look(layer[i]) == SUCCEEDS {
-                successes[i] |= 1 << skills[s].0;
+                successes[i] |= 1 << s;
             }
         }
         // The successors through one skill are in ascending order already (adding one bit keeps the order of the
@@ -81,14 +87,8 @@ pub(super) fn walk_group(
         layers.push(Layer { states: std::mem::replace(&mut layer, next), successes });
     }
     if let Some(why) = stopped {
-        limited.push(format!(
-            "the group of {} parts ({}) is not walked: {why}; the figures that need it are bounds",
-            group.count(),
-            names(cell, group),
-        ));
         drop(layers);
-        evaluate_subsets(twin, locality, &skills, jobs, limits, keys, limited, counter);
-        return Group { parts: group, states: None, figures: None };
+        return unwalked(twin, locality, group, &skills, &why, jobs, limits, keys, limited, counter);
     }
     let keep = walked <= limits.states_kept_per_group;
     if !keep {
@@ -100,24 +100,37 @@ pub(super) fn walk_group(
             limits.states_kept_per_group,
         ));
     }
-    let (figures, states) = counts::count_layers(&layers, group, keep, jobs);
+    let (figures, states) = counts::count_layers(&layers, &bits, keep, jobs);
     Group { parts: group, states, figures: Some(figures) }
 }
 
-/// The skills of `skills` that succeed in each state of `layer` as far as `outcomes` knows, and the (state index,
-/// skill index) pairs whose keys are not known yet; over `jobs` threads, each a contiguous part of the layer, so
-/// the result is the same for any number.
-fn known_successes(
-    layer: &[u64],
+/// A group that is not walked, and why: said in `limited`, its skills' keys the subsets of their sets.
+#[allow(clippy::too_many_arguments)]
+fn unwalked(
+    twin: &Twin<'_>,
+    locality: &Locality,
+    group: AssemblyState,
     skills: &[PartId],
-    outcomes: &[Outcomes],
+    why: &str,
     jobs: usize,
-) -> (Vec<u64>, Vec<(usize, usize)>) {
-    let mut index_of = [usize::MAX; 64];
-    for (s, skill) in skills.iter().enumerate() {
-        index_of[skill.index() % 64] = s;
-    }
-    let group = skills.iter().fold(0u64, |g, s| g | 1 << s.0);
+    limits: &Limits,
+    keys: &mut [BTreeMap<AssemblyState, Evaluation>],
+    limited: &mut Vec<String>,
+    counter: &Counter<'_>,
+) -> Group {
+    limited.push(format!(
+        "the group of {} parts ({}) is not walked: {why}; the figures that need it are bounds",
+        group.count(),
+        names(twin.cell(), group),
+    ));
+    evaluate_subsets(twin, locality, skills, jobs, limits, keys, limited, counter);
+    Group { parts: group, states: None, figures: None }
+}
+
+/// The skills of the group (local bits of `group`) that succeed in each state of `layer` as far as `outcomes`
+/// knows, and the (state index, skill index) pairs whose keys are not known yet; over `jobs` threads, each a
+/// contiguous part of the layer, so the result is the same for any number.
+fn known_successes(layer: &[u64], group: u64, outcomes: &[Outcomes], jobs: usize) -> (Vec<u64>, Vec<(usize, usize)>) {
     let chunk = layer.len().div_ceil(jobs.max(1)).max(1 << 14);
     let parts: Vec<(usize, &[u64])> = layer.chunks(chunk).enumerate().map(|(c, states)| (c * chunk, states)).collect();
     let answers = map_in_threads(parts, jobs, |(first, states)| {
@@ -127,11 +140,10 @@ fn known_successes(
             let mut succeeding = 0u64;
             let mut missing = group & !state;
             while missing != 0 {
-                let k = missing.trailing_zeros();
+                let s = missing.trailing_zeros() as usize;
                 missing &= missing - 1;
-                let s = index_of[k as usize];
                 match outcomes[s].look(state) {
-                    SUCCEEDS => succeeding |= 1 << k,
+                    SUCCEEDS => succeeding |= 1 << s,
                     FAILS => {}
                     _ => pending.push((first + i, s)),
                 }
@@ -191,9 +203,10 @@ fn merge_two(a: &[u64], b: &[u64]) -> Vec<u64> {
     merged
 }
 
-/// One skill's evaluated outcomes by key, for the walk's millions of look-ups: a table indexed by the key's bits
-/// within the skill's set when the set is small, a hash map otherwise.
+/// One skill's evaluated outcomes by key (group-local), for the walk's millions of look-ups: a table indexed by the
+/// key's bits within the skill's set when the set is small, a hash map otherwise.
 struct Outcomes {
+    /// The skill's interaction set, locally.
     set: u64,
     /// For each byte of a state that the set reaches: its shift, and for each value of that byte its bits of the
     /// table's index (the set's parts numbered from its lowest).
@@ -217,16 +230,17 @@ const FAILS: u8 = 3;
 const DENSE_BITS: u32 = 20;
 
 impl Outcomes {
-    fn of(set: AssemblyState, evaluated: &BTreeMap<AssemblyState, Evaluation>) -> Outcomes {
-        let table = if set.count() <= DENSE_BITS {
-            OutcomeTable::Dense(vec![UNKNOWN; 1 << set.count()])
+    fn of(bits: &GroupBits, set: AssemblyState, evaluated: &BTreeMap<AssemblyState, Evaluation>) -> Outcomes {
+        let set = bits.local(set);
+        let table = if set.count_ones() <= DENSE_BITS {
+            OutcomeTable::Dense(vec![UNKNOWN; 1 << set.count_ones()])
         } else {
             OutcomeTable::Sparse(std::collections::HashMap::new())
         };
         let mut bytes = Vec::new();
         let mut rank = 0u32;
         for byte in 0..8u32 {
-            let mask = (set.0 >> (8 * byte)) & 0xff;
+            let mask = (set >> (8 * byte)) & 0xff;
             if mask == 0 {
                 continue;
             }
@@ -241,9 +255,9 @@ impl Outcomes {
             rank += mask.count_ones();
             bytes.push((8 * byte, bits));
         }
-        let mut outcomes = Outcomes { set: set.0, bytes, table, known: 0 };
+        let mut outcomes = Outcomes { set, bytes, table, known: 0 };
         for (key, e) in evaluated {
-            outcomes.mark(key.0, if e.outcome.is_success() { SUCCEEDS } else { FAILS });
+            outcomes.mark(bits.local(*key), if e.outcome.is_success() { SUCCEEDS } else { FAILS });
         }
         outcomes
     }

@@ -80,7 +80,13 @@ pub(crate) fn outcome_fingerprint(cell: &Cell) -> Fingerprint {
     // The skills allowed under it answer otherwise: another cell, and one without any keeps its name.
     if t.allow_tight != crate::ids::AssemblyState::EMPTY {
         e.str("allow_tight");
-        e.u64(t.allow_tight.0);
+        let [low, high] = t.allow_tight.words();
+        e.u64(low);
+        // Parts past the 64th were added with wide states: a cell without them keeps its name.
+        if high != 0 {
+            e.str("allow_tight_high");
+            e.u64(high);
+        }
     }
     // Likewise an uncertainty: it changes which skills are feasible, so it names another cell, and a cell without
     // one keeps its name.

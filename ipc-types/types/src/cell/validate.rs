@@ -170,7 +170,7 @@ pub(crate) fn validate(c: &mut Checker<'_>, file: &CellFile) -> Option<Cell> {
         c.error(
             &parts_path.index(MAX_PARTS),
             format!(
-                "a cell has at most {MAX_PARTS} parts: assembly states are 64-bit sets, one bit a part; this one \
+                "a cell has at most {MAX_PARTS} parts: assembly states are 128-bit sets, one bit a part; this one \
                  has {}",
                 file.parts.len()
             ),

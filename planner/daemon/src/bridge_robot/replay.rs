@@ -207,7 +207,7 @@ mod tests {
         }
     }
 
-    fn past(request_id: u64, state: u64, last: Option<u8>, skill: u8, seconds: f64) -> PastExecution {
+    fn past(request_id: u64, state: u128, last: Option<u8>, skill: u8, seconds: f64) -> PastExecution {
         PastExecution {
             request_id: RequestId(request_id),
             state: AssemblyState(state),

@@ -7,7 +7,7 @@
 //! bridge hears of it at once, counted from the bridge's own clock of the assembly; the learning takes it as that
 //! skill's execution returns, before it counts the skill's wait, where a replay of the journal puts it too.
 
-use ipc_types::PartId;
+use ipc_types::{AssemblyState, PartId};
 use planner::supply::SupplyChange;
 
 use super::{BridgeRobot, BridgeRobotError};
@@ -21,11 +21,11 @@ pub struct LiveSupply {
     arrivals: Vec<f64>,
     /// The physical episode `arrivals` belong to.
     episode: u64,
-    /// Parts (bits) whose arrival an operator changed in this assembly, and of those the ones said arrived.
-    changed: u64,
-    arrived: u64,
-    /// Parts (bits) whose kit signals them (`present_input`): the bridge waits for the input, not for a time.
-    signalled: u64,
+    /// Parts whose arrival an operator changed in this assembly, and of those the ones said arrived.
+    changed: AssemblyState,
+    arrived: AssemblyState,
+    /// Parts whose kit signals them (`present_input`): the bridge waits for the input, not for a time.
+    signalled: AssemblyState,
     /// Taken and not yet given to the learning, in the order taken.
     pub due: Vec<SupplyChange>,
     /// The request the bridge last said it holds for its part (logged once).
@@ -36,17 +36,15 @@ impl LiveSupply {
     pub fn of(cell: &ipc_types::Cell) -> LiveSupply {
         let arrivals: Vec<f64> = cell.parts.iter().map(|p| p.available_at).collect();
         let signalled = cell
-            .parts
-            .iter()
-            .enumerate()
-            .filter(|(_, p)| p.present_input.is_some())
-            .fold(0, |bits, (i, _)| bits | 1u64 << i);
+            .part_ids()
+            .filter(|&k| cell.part(k).present_input.is_some())
+            .fold(AssemblyState::EMPTY, AssemblyState::with);
         LiveSupply {
             cell: arrivals.clone(),
             arrivals,
             episode: 0,
-            changed: 0,
-            arrived: 0,
+            changed: AssemblyState::EMPTY,
+            arrived: AssemblyState::EMPTY,
             signalled,
             due: Vec::new(),
             held: None,
@@ -69,11 +67,10 @@ impl LiveSupply {
     /// input whatever time is expected, so the one word it takes instead is an operator's "arrived": the part is in
     /// its kit though its input is low (a sensor stuck or unplugged), and the skill runs.
     pub fn request_arrival(&self, part: PartId) -> Option<f64> {
-        let bit = 1u64 << part.index();
-        if self.signalled & bit == 0 {
+        if !self.signalled.contains(part) {
             Some(self.arrival(part))
         } else {
-            (self.arrived & bit != 0).then(|| self.arrival(part))
+            self.arrived.contains(part).then(|| self.arrival(part))
         }
     }
 
@@ -82,8 +79,8 @@ impl LiveSupply {
         if self.episode != episode {
             self.episode = episode;
             self.arrivals.clone_from(&self.cell);
-            self.changed = 0;
-            self.arrived = 0;
+            self.changed = AssemblyState::EMPTY;
+            self.arrived = AssemblyState::EMPTY;
         }
     }
 
@@ -91,13 +88,9 @@ impl LiveSupply {
     fn apply(&mut self, change: SupplyChange, now_s: f64) {
         if let Some(slot) = self.arrivals.get_mut(change.part.index()) {
             *slot = now_s + change.eta_s;
-            let bit = 1u64 << change.part.index();
-            self.changed |= bit;
-            if change.arrived() {
-                self.arrived |= bit;
-            } else {
-                self.arrived &= !bit;
-            }
+            self.changed = self.changed.with(change.part);
+            self.arrived =
+                if change.arrived() { self.arrived.with(change.part) } else { self.arrived.without(change.part) };
         }
     }
 }
@@ -170,9 +163,9 @@ mod tests {
             cell: vec![0.0, 30.0],
             arrivals: vec![0.0, 30.0],
             episode: 0,
-            changed: 0,
-            arrived: 0,
-            signalled: 0b10,
+            changed: AssemblyState::EMPTY,
+            arrived: AssemblyState::EMPTY,
+            signalled: AssemblyState(0b10),
             due: Vec::new(),
             held: None,
         };
@@ -182,11 +175,17 @@ mod tests {
         live.apply(SupplyChange { part: PartId(0), eta_s: 40.0 }, 10.0);
         assert_eq!((live.arrival(PartId(0)), live.arrival(PartId(1))), (50.0, 30.0));
         live.apply(SupplyChange { part: PartId(1), eta_s: 0.0 }, 12.0);
-        assert_eq!((live.arrival(PartId(1)), live.changed, live.arrived), (12.0, 0b11, 0b10));
+        assert_eq!(
+            (live.arrival(PartId(1)), live.changed, live.arrived),
+            (12.0, AssemblyState(0b11), AssemblyState(0b10))
+        );
         assert_eq!(live.request_arrival(PartId(1)), Some(12.0), "said arrived: the bridge runs it");
         live.start(1);
         assert_eq!(live.arrival(PartId(0)), 50.0, "the same assembly keeps its changes");
         live.start(2);
-        assert_eq!((live.arrivals.clone(), live.changed, live.arrived), (vec![0.0, 30.0], 0, 0));
+        assert_eq!(
+            (live.arrivals.clone(), live.changed, live.arrived),
+            (vec![0.0, 30.0], AssemblyState::EMPTY, AssemblyState::EMPTY)
+        );
     }
 }

@@ -7,6 +7,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
+use ipc_types::AssemblyState;
 use ipc_wire::{EvalQuery, PlannerPhase};
 use serde::Serialize;
 
@@ -140,17 +141,16 @@ pub fn inspect(path: &Path, cell: Option<&ipc_types::Cell>) -> Result<Inspection
     let header = &scan.header;
     let parts = header.parts.len();
     let name = |k: u8| header.parts.get(usize::from(k)).cloned().unwrap_or_else(|| format!("#{k}"));
-    let assembled = |state: u64| -> Vec<String> { (0..64u8).filter(|k| state & (1u64 << k) != 0).map(name).collect() };
-    let beyond_parts = |state: u64, skills: &[Option<u8>]| {
-        let mask = if parts >= 64 { u64::MAX } else { (1u64 << parts) - 1 };
-        state & !mask != 0 || skills.iter().flatten().any(|k| usize::from(*k) >= parts)
+    let assembled = |state: u128| -> Vec<String> { AssemblyState(state).parts().map(|p| name(p.0)).collect() };
+    let beyond_parts = |state: u128, skills: &[Option<u8>]| {
+        state & !AssemblyState::full(parts).0 != 0 || skills.iter().flatten().any(|k| usize::from(*k) >= parts)
     };
 
     let mut counts = Counts::default();
     let mut executions = BTreeSet::new();
     let mut duplicate_ids = BTreeSet::new();
     let mut evaluations = BTreeSet::new();
-    let mut flags: BTreeMap<(u64, u8), (u64, bool, String)> = BTreeMap::new();
+    let mut flags: BTreeMap<(u128, u8), (u64, bool, String)> = BTreeMap::new();
     let mut samples: BTreeMap<(Option<u8>, u8), Vec<f64>> = BTreeMap::new();
     let mut rejected = Vec::new();
     let mut flag_history = Vec::new();

@@ -494,6 +494,17 @@ mod tests {
                 },
             ),
         ];
+        // An answer for its state alone was journalled with 64 ones when states were 64 bits: it still is one.
+        let every = UntypedRecord::KeyedEvaluation {
+            query: EvalQuery::Skill { state: AssemblyState(0b110), skill: PartId(4) },
+            interaction_set: u64::MAX,
+            outcome: Outcome::Success,
+            evidence: Evidence::none(),
+            sim_time_s: 0.5,
+        };
+        let bytes = postcard::to_allocvec(&every).expect("the old record encodes");
+        let read: Record = postcard::from_bytes(&bytes).expect("an old record decodes");
+        assert_eq!(read.evaluation().map(|e| e.interaction_set), Some(AssemblyState::EVERY_PART));
         for (old, new) in pairs {
             let bytes = postcard::to_allocvec(&old).expect("the old record encodes");
             assert_eq!(postcard::from_bytes::<Record>(&bytes).expect("an old record decodes"), new, "{old:?}");

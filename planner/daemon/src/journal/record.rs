@@ -145,6 +145,14 @@ pub const REQUEST_BLOCK: u64 = 1 << 32;
 /// (the second shifted by 20 bits stays below it until the year 2.2 billion).
 pub const FIRST_BLOCK: u64 = 1 << 56;
 
+/// An interaction set as journalled: before states were 128 bits wide, "every part" (the query's state alone) was
+/// written as 64 ones, which reads back as the first 64 parts; it means every part still. (A set of exactly the
+/// first 64 parts of a larger cell reads so too: its answer then holds for its state alone, which asks the twin
+/// again where the set would have shared the answer, and is never wrong.)
+fn widened(set: AssemblyState) -> AssemblyState {
+    if set.0 == u128::from(u64::MAX) { AssemblyState::EVERY_PART } else { set }
+}
+
 /// An evaluation record of either form, read one way.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JournalledEvaluation<'r> {
@@ -220,7 +228,7 @@ impl Record {
             | Record::KeyedEvaluationWithClearance { query, interaction_set, outcome, evidence, sim_time_s } => {
                 Some(JournalledEvaluation {
                     query: *query,
-                    interaction_set: *interaction_set,
+                    interaction_set: widened(*interaction_set),
                     outcome: *outcome,
                     evidence,
                     sim_time_s: *sim_time_s,

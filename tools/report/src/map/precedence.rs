@@ -89,7 +89,7 @@ struct PrecedenceLayout {
     /// The longest chain of arrows into a part, over the arrows that point right.
     depth: Vec<usize>,
     /// The parts each part reaches by arrows that point right, as bits.
-    reach: Vec<u64>,
+    reach: Vec<u128>,
 }
 
 impl PrecedenceLayout {
@@ -110,10 +110,10 @@ impl PrecedenceLayout {
                 .unwrap_or(0);
             depth[b.index()] = d;
         }
-        let mut reach = vec![0u64; n];
+        let mut reach = vec![0u128; n];
         for &a in along.iter().rev() {
             for (_, b) in before.keys().filter(|(x, b)| *x == a && position.get(b) > position.get(&a)) {
-                reach[a.index()] |= (1u64 << b.0) | reach[b.index()];
+                reach[a.index()] |= (1u128 << b.0) | reach[b.index()];
             }
         }
         PrecedenceLayout { along, position, depth, reach }
@@ -123,7 +123,7 @@ impl PrecedenceLayout {
     fn implied(&self, before: &BTreeMap<(PartId, PartId), Why>, a: PartId, b: PartId) -> bool {
         let position = &self.position;
         before.keys().any(|(x, c)| {
-            *x == a && *c != b && position.get(c) > position.get(&a) && self.reach[c.index()] & (1u64 << b.0) != 0
+            *x == a && *c != b && position.get(c) > position.get(&a) && self.reach[c.index()] & (1u128 << b.0) != 0
         })
     }
 }

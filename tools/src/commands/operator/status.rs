@@ -153,7 +153,7 @@ fn status_now(global: &Global, args: &OperatorArgs, cell: &Cell) -> Result<Statu
         None
     };
     let part = |k: u8| cell.parts.get(usize::from(k)).map(|p| p.name.clone());
-    let parts = |bits: u64| names_of(cell, AssemblyState(bits));
+    let parts = |words: [u64; 2]| names_of(cell, AssemblyState::from_words(words));
     let phase = |code: u8| PlannerPhase::from_code(code).map_or("unknown", PlannerPhase::name);
     let planner_doc = planner.map(|s| {
         let plan: Vec<String> = s.plan.iter().take(usize::from(s.plan_len)).filter_map(|&k| part(k)).collect();
@@ -200,7 +200,7 @@ fn status_now(global: &Global, args: &OperatorArgs, cell: &Cell) -> Result<Statu
         }),
     };
     let supply = planner.map_or_else(Vec::new, |s| {
-        let bit = |mask: u64, i: usize| mask >> i & 1 == 1;
+        let bit = |words: [u64; 2], i: usize| AssemblyState::from_words(words).0 >> i & 1 == 1;
         (0..cell.part_count().min(s.arrivals_s.len()))
             .filter(|&i| s.arrivals_s[i] > 0.0 || bit(s.supply_changed, i))
             .map(|i| {
