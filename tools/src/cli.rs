@@ -489,7 +489,7 @@ pub struct GenCellArgs {
     /// How many pegs (pegboard only).
     #[arg(long)]
     pub pegs: Option<usize>,
-    /// How many parts: 1 to 48 (structured), 12 to 64 (bridged, capped, housed, grid).
+    /// How many parts: 1 to 48 (structured), 12 to 128 (bridged, capped, housed, grid).
     #[arg(long)]
     pub parts: Option<usize>,
     /// How many rows (grids, for `grid`), each one group of at least 12 parts, one behind the other (the coupled

@@ -45,7 +45,7 @@ use super::{Generated, Header, Move, Precedence, Why, header, skill};
 
 /// The fewest parts a coupled cell has: fewer would not chain structures into one another.
 pub const MIN_COUPLED_PARTS: usize = 12;
-/// The most parts a cell has: assembly states are 64-bit sets.
+/// The most parts a cell has: one bit each of an assembly state.
 pub const MAX_COUPLED_PARTS: usize = ipc_types::ids::MAX_PARTS;
 
 /// The distance between neighbouring posts.
@@ -377,14 +377,14 @@ pub(super) mod tests {
         let cell = load(generated);
         let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
         let map = twin_sim::explore_by_keys(&twin, 2, &twin_sim::key_map::Limits::default(), &|_, _| {});
-        let mask = |names: &[String]| names.iter().fold(0u64, |m, n| m | 1 << id(&cell, n).index());
-        let found: BTreeSet<u64> = map.groups.iter().map(|g| g.parts.0).collect();
-        let built: BTreeSet<u64> = generated.groups.iter().map(|g| mask(g)).collect();
+        let mask = |names: &[String]| names.iter().fold(0u128, |m, n| m | 1 << id(&cell, n).index());
+        let found: BTreeSet<u128> = map.groups.iter().map(|g| g.parts.0).collect();
+        let built: BTreeSet<u128> = generated.groups.iter().map(|g| mask(g)).collect();
         assert_eq!(found, built, "{}: the twin's interaction groups are the generator's", cell.name);
         let all = before_masks(&cell, &generated.precedences);
         let resting: Vec<Precedence> =
             generated.precedences.iter().filter(|p| p.why == Why::RestsOn).cloned().collect();
-        let reachable: BTreeSet<u64> = closed_states(&before_masks(&cell, &resting));
+        let reachable: BTreeSet<u128> = closed_states(&before_masks(&cell, &resting));
         let on_path = closed_states(&all);
         let counts = map.counts();
         assert_eq!(counts.reachable_states.exact, Some(BigUint::from(reachable.len())), "{}", cell.name);
