@@ -115,23 +115,25 @@ fn a_units_mistake_exits_2_with_the_likely_cause_and_an_unusual_value_only_warns
 }
 
 #[test]
-fn a_cell_of_65_parts_exits_2_at_the_65th_with_why() {
-    let dir = std::env::temp_dir().join(format!("twinplan-check-{}-65", std::process::id()));
-    let generated = run(TWINPLAN, &["gen-cell", "pegboard", "--pegs", "62", "--out", &dir.display().to_string()]);
+fn a_cell_of_129_parts_exits_2_at_the_129th_with_why() {
+    let dir = std::env::temp_dir().join(format!("twinplan-check-{}-129", std::process::id()));
+    let out = dir.display().to_string();
+    let generated = run(TWINPLAN, &["gen-cell", "grid", "--parts", "128", "--rows", "1", "--out", &out]);
     assert_eq!(generated.code, Some(0), "{}", generated.stderr);
     let path = dir.join("cell.toml");
-    let sixty_four = std::fs::read_to_string(&path).expect("the generated cell");
-    // One more peg: a copy of the first one's part and skill, under another name, in the demonstrated order too.
+    let full = std::fs::read_to_string(&path).expect("the generated cell");
+    // One more post: a copy of the first one's part and skill, under another name, in the demonstrated order too.
     let block = |header: &str| {
-        let start = sixty_four.find(header).expect("peg_0's block");
-        let end = sixty_four[start + 1..].find("\n[[").map_or(sixty_four.len(), |e| start + 1 + e);
-        sixty_four[start..end].trim_end().to_string()
+        let start = full.find(header).expect("post_0_0's block");
+        let end = full[start + 1..].find("\n[[").map_or(full.len(), |e| start + 1 + e);
+        full[start..end].trim_end().to_string()
     };
-    let part = block("[[parts]]\nname = \"peg_0\"").replace("\"peg_0\"", "\"extra_peg\"");
-    let skill = block("[[skills]]\npart = \"peg_0\"").replace("\"peg_0\"", "\"extra_peg\"");
-    let text = format!("{}\n{part}\n\n{skill}\n", sixty_four.replacen("\"cover\"]", "\"cover\", \"extra_peg\"]", 1));
-    std::fs::write(&path, &text).expect("write the 65-part cell");
-    let line = text.find("name = \"extra_peg\"").map(|at| text[..at].lines().count()).expect("the 65th part");
+    let part = block("[[parts]]\nname = \"post_0_0\"").replace("\"post_0_0\"", "\"extra_post\"");
+    let skill = block("[[skills]]\npart = \"post_0_0\"").replace("\"post_0_0\"", "\"extra_post\"");
+    let order = "demonstrated_order = [";
+    let text = format!("{}\n{part}\n\n{skill}\n", full.replacen(order, &format!("{order}\"extra_post\", "), 1));
+    std::fs::write(&path, &text).expect("write the 129-part cell");
+    let line = text.find("name = \"extra_post\"").map(|at| text[..at].lines().count()).expect("the 129th part");
 
     let out = run(TWINPLAN, &["check", "--format", "json", "--cell", &path.display().to_string()]);
     assert_eq!(out.code, Some(2), "{}", out.stderr);
@@ -139,9 +141,12 @@ fn a_cell_of_65_parts_exits_2_at_the_65th_with_why() {
     let diagnostics = doc["diagnostics"].as_array().expect("diagnostics");
     assert_eq!(diagnostics.len(), 1, "{doc:#}");
     let d = &diagnostics[0];
-    assert_eq!((d["line"].as_u64(), d["field"].as_str()), (Some(line as u64), Some("parts[64]")), "{d}");
+    assert_eq!((d["line"].as_u64(), d["field"].as_str()), (Some(line as u64), Some("parts[128]")), "{d}");
     let message = d["message"].as_str().unwrap_or("");
-    assert!(message.contains("at most 64 parts: assembly states are 64-bit sets") && message.contains("has 65"), "{d}");
+    assert!(
+        message.contains("at most 128 parts: assembly states are 128-bit sets") && message.contains("has 129"),
+        "{d}"
+    );
     assert!(out.stderr.contains(&format!("cell.toml:{line}:")), "stderr says where: {}", out.stderr);
     let _ = std::fs::remove_dir_all(dir);
 }
