@@ -493,7 +493,7 @@ pub struct GenCellArgs {
     #[arg(long)]
     pub parts: Option<usize>,
     /// How many rows (grids, for `grid`), each one group of at least 12 parts, one behind the other (the coupled
-    /// kinds; default: one for up to 48 parts, else as many as keep each within 48).
+    /// kinds; default: one for up to 48 parts, else as many as keep each within 48; 32 for housed).
     #[arg(long)]
     pub rows: Option<usize>,
     /// The seed that chooses the structures and their places (structured and the coupled kinds; the same seed

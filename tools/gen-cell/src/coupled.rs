@@ -104,12 +104,17 @@ impl Coupled {
     }
 }
 
-/// The most parts one row holds by default: a longer cell is split into rows of about equal size.
+/// The most parts one row (or grid) holds by default: a longer cell is split into rows of about equal size.
 pub const PARTS_PER_ROW: usize = 48;
+/// The most parts one housed row holds by default: its stacks stand free of its walls, so it has far more states
+/// than a bridged row of its size, and one of 48 parts (about 10^11) is beyond what the key map walks.
+pub const PARTS_PER_HOUSED_ROW: usize = 32;
 
-/// How many rows a cell of `parts` parts has unless asked: one, or as many as keep each within `PARTS_PER_ROW`.
-pub fn default_rows(parts: usize) -> usize {
-    parts.div_ceil(PARTS_PER_ROW).max(1)
+/// How many rows a cell of `kind` with `parts` parts has unless asked: one, or as many as keep each within
+/// `PARTS_PER_ROW` (`PARTS_PER_HOUSED_ROW` for a housed one).
+pub fn default_rows(kind: Coupled, parts: usize) -> usize {
+    let most = if kind == Coupled::Housed { PARTS_PER_HOUSED_ROW } else { PARTS_PER_ROW };
+    parts.div_ceil(most).max(1)
 }
 
 /// The coupled cell of `kind` with `parts` parts in `rows` rows (each at least `MIN_COUPLED_PARTS`), chosen by
@@ -118,7 +123,7 @@ pub fn coupled(kind: Coupled, parts: usize, rows: usize, seed: u64) -> Generated
     let mut rng = SeededRng::from_seed(seed);
     let rows = rows.max(1);
     let sizes: Vec<usize> = (0..rows).map(|r| parts / rows + usize::from(r < parts % rows)).collect();
-    let (rows_flag, rows_name) = if rows == default_rows(parts) {
+    let (rows_flag, rows_name) = if rows == default_rows(kind, parts) {
         (String::new(), String::new())
     } else {
         (format!(" --rows {rows}"), format!("-{rows}rows"))
@@ -406,10 +411,10 @@ pub(super) mod tests {
         for kind in [Coupled::Bridged, Coupled::Capped, Coupled::Housed, Coupled::Grid] {
             for parts in MIN_COUPLED_PARTS..=MAX_COUPLED_PARTS {
                 for seed in [0, 1] {
-                    let generated = coupled(kind, parts, default_rows(parts), seed);
+                    let generated = coupled(kind, parts, default_rows(kind, parts), seed);
                     let cell = load(&generated);
                     assert_eq!(cell.part_count(), parts);
-                    assert_eq!(generated.groups.len(), default_rows(parts));
+                    assert_eq!(generated.groups.len(), default_rows(kind, parts));
                     // The demonstrated order keeps every precedence: the cell has a complete sequence.
                     let position = |name: &str| cell.parts.iter().position(|p| p.name == name);
                     for p in &generated.precedences {

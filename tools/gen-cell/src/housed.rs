@@ -21,7 +21,9 @@
 //! in in any order. A roof placed before its housing's stack is complete leaves the rest of the stack out for good:
 //! the reachable states are those closed under the resting precedences, those on a complete path the ones closed
 //! under all, and the rest are dead ends. The seed chooses which housings hold the taller stacks. Rows, kits and
-//! the travel height are as in the bridged kind (`coupled.rs`).
+//! the travel height are as in the bridged kind (`coupled.rs`), but a row holds at most 32 parts unless asked: its
+//! stacks stand free of its walls, so its states grow about 1.7-fold a part, and one row of 48 (about 10^11 states)
+//! is more than the key map walks.
 
 use planner::SeededRng;
 

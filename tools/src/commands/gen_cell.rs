@@ -77,7 +77,7 @@ pub fn run(global: &Global, args: &GenCellArgs) -> Outcome {
                      state), got {parts}"
                 )));
             }
-            let rows = args.rows.unwrap_or_else(|| cell_gen::default_rows(parts));
+            let rows = args.rows.unwrap_or_else(|| cell_gen::default_rows(kind, parts));
             let most = parts / MIN_COUPLED_PARTS;
             if !(1..=most).contains(&rows) {
                 return Err(Failure::BadInput(anyhow!(
