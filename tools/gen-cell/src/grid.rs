@@ -200,20 +200,27 @@ mod tests {
     use super::super::coupled::tests::check_key_map;
     use super::super::structured::tests::check_map;
     use super::super::structured::tests::{before_masks, closed_states, load};
-    use super::super::{Coupled, Generated, MAX_COUPLED_PARTS, MIN_COUPLED_PARTS, coupled};
+    use super::super::{Coupled, Generated, MAX_COUPLED_PARTS, MIN_COUPLED_PARTS, coupled, default_rows};
     use super::*;
 
-    /// (parts, seed, reachable states) of the grid cells in `BENCHMARKS.md`, each one group.
-    const BENCHMARKED: [(usize, u64, u128); 4] =
-        [(24, 0, 3_880), (24, 2, 3_838), (48, 0, 6_878_656), (48, 2, 6_907_816)];
+    /// (parts, seed, reachable states) of the grid cells in `BENCHMARKS.md`.
+    const BENCHMARKED: [(usize, u64, u128); 6] = [
+        (24, 0, 3_880),
+        (24, 2, 3_838),
+        (48, 0, 6_878_656),
+        (48, 2, 6_907_816),
+        (96, 0, 45_486_240_899_584),
+        (96, 2, 46_530_026_219_232),
+    ];
 
-    /// The states of a one-group grid cell by a transfer over its columns of posts: for each column the set of its
+    /// The states of grid `g` of a cell by a transfer over its columns of posts: for each column the set of its
     /// posts in place; between two columns, over the beams that can stand there (those whose two posts are in
     /// place) in or out, each tie whose two beams are in adds its absence or its stack at any height, `2 + h`
     /// states.
-    fn transfer(generated: &Generated) -> u128 {
-        let names = &generated.groups[0];
-        let count = |prefix: &str| names.iter().filter(|n| n.starts_with(prefix)).count();
+    fn transfer(generated: &Generated, g: usize) -> u128 {
+        let own = prefix(generated.groups.len(), g, "grid");
+        let names: Vec<&str> = generated.groups[g].iter().filter_map(|n| n.strip_prefix(&own)).collect();
+        let count = |start: &str| names.iter().filter(|n| n.starts_with(start)).count();
         let lines = count("post_") / (count("beam_0_") + 1);
         let gaps = count("beam_0_");
         let masks = 1usize << lines;
@@ -248,15 +255,18 @@ mod tests {
             let generated = coupled(Coupled::Grid, parts, 1, seed);
             let cell = load(&generated);
             let masks = before_masks(&cell, &generated.precedences);
-            assert_eq!(closed_states(&masks).len() as u128, transfer(&generated), "{parts} parts, seed {seed}");
+            assert_eq!(closed_states(&masks).len() as u128, transfer(&generated, 0), "{parts} parts, seed {seed}");
         }
     }
 
-    /// The reachable states `BENCHMARKS.md` gives for the grid cells it measures, by the transfer.
+    /// The reachable states `BENCHMARKS.md` gives for the grid cells it measures (each with its default grids), by
+    /// the transfer: a cell of several grids has the product of theirs.
     #[test]
     fn the_transfer_counts_the_measured_grids() {
         for (parts, seed, reachable) in BENCHMARKED {
-            assert_eq!(transfer(&coupled(Coupled::Grid, parts, 1, seed)), reachable, "{parts} parts, seed {seed}");
+            let generated = coupled(Coupled::Grid, parts, default_rows(Coupled::Grid, parts), seed);
+            let product: u128 = (0..generated.groups.len()).map(|g| transfer(&generated, g)).product();
+            assert_eq!(product, reachable, "{parts} parts, seed {seed}");
         }
     }
 
@@ -284,6 +294,6 @@ mod tests {
         let generated = coupled(Coupled::Grid, 24, 1, 2);
         assert_eq!(Shape::of(24).lines, 3);
         assert_eq!(generated.groups.len(), 1);
-        assert_eq!(check_key_map(&generated) as u128, transfer(&generated));
+        assert_eq!(check_key_map(&generated) as u128, transfer(&generated, 0));
     }
 }

@@ -154,12 +154,14 @@ mod tests {
     use super::*;
 
     /// (parts, rows, seed, reachable states, states on a complete path) of the housed cells in `BENCHMARKS.md`.
-    const BENCHMARKED: [(usize, usize, u64, u128, u128); 5] = [
+    const BENCHMARKED: [(usize, usize, u64, u128, u128); 7] = [
         (24, 1, 0, 459_936, 166_768),
         (24, 1, 3, 344_952, 134_698),
         (32, 1, 0, 21_279_024, 5_745_355),
         (48, 2, 0, 211_541_124_096, 27_937_475_664),
         (48, 2, 3, 158_655_843_072, 22_472_206_132),
+        (96, 3, 0, 9_635_075_301_976_322_125_824, 189_870_396_126_136_508_475),
+        (96, 3, 3, 17_129_022_759_069_017_112_576, 292_302_437_631_780_343_104),
     ];
 
     /// The states of a housed row by a transfer over its walls: a housing of `h` blocks has `h + 1` states of its
