@@ -180,7 +180,7 @@ fn the_bridge_refuses_bad_requests_and_keeps_serving() {
             "state bits beyond the parts",
             BridgeRequest { request_id: 13, assembled: [1 | 1 << 9 | 1 << 63, 1 << 40], ..execute },
             TransportStatus::Malformed,
-            "field state: bits 0x8000000000000200",
+            "field state: bits 0x100000000008000000000000200",
         ),
         (
             "another cell",

@@ -115,33 +115,40 @@ fn a_units_mistake_exits_2_with_the_likely_cause_and_an_unusual_value_only_warns
 }
 
 #[test]
-fn a_cell_of_65_parts_exits_2_at_the_65th_with_why() {
-    let dir = std::env::temp_dir().join(format!("twinplan-check-{}-65", std::process::id()));
-    let generated = run(TWINPLAN, &["gen-cell", "pegboard", "--pegs", "62", "--out", &dir.display().to_string()]);
+fn a_cell_of_129_parts_exits_2_at_the_129th_with_why() {
+    let dir = std::env::temp_dir().join(format!("twinplan-check-{}-129", std::process::id()));
+    let generated =
+        run(TWINPLAN, &["gen-cell", "bridged", "--parts", "128", "--rows", "4", "--out", &dir.display().to_string()]);
     assert_eq!(generated.code, Some(0), "{}", generated.stderr);
     let path = dir.join("cell.toml");
-    let sixty_four = std::fs::read_to_string(&path).expect("the generated cell");
-    // One more peg: a copy of the first one's part and skill, under another name, in the demonstrated order too.
+    let most = std::fs::read_to_string(&path).expect("the generated cell");
+    // One more part: a copy of the first post's part and skill, under another name, in the demonstrated order too.
     let block = |header: &str| {
-        let start = sixty_four.find(header).expect("peg_0's block");
-        let end = sixty_four[start + 1..].find("\n[[").map_or(sixty_four.len(), |e| start + 1 + e);
-        sixty_four[start..end].trim_end().to_string()
+        let start = most.find(header).expect("row_0_post_0's block");
+        let end = most[start + 1..].find("\n[[").map_or(most.len(), |e| start + 1 + e);
+        most[start..end].trim_end().to_string()
     };
-    let part = block("[[parts]]\nname = \"peg_0\"").replace("\"peg_0\"", "\"extra_peg\"");
-    let skill = block("[[skills]]\npart = \"peg_0\"").replace("\"peg_0\"", "\"extra_peg\"");
-    let text = format!("{}\n{part}\n\n{skill}\n", sixty_four.replacen("\"cover\"]", "\"cover\", \"extra_peg\"]", 1));
-    std::fs::write(&path, &text).expect("write the 65-part cell");
-    let line = text.find("name = \"extra_peg\"").map(|at| text[..at].lines().count()).expect("the 65th part");
+    let part = block("[[parts]]\nname = \"row_0_post_0\"").replace("\"row_0_post_0\"", "\"extra_post\"");
+    let skill = block("[[skills]]\npart = \"row_0_post_0\"").replace("\"row_0_post_0\"", "\"extra_post\"");
+    let order = "\"row_3_beam_7_block_1\"]";
+    assert!(most.contains(order), "the demonstrated order ends with the last block");
+    let text = format!("{}\n{part}\n\n{skill}\n", most.replacen(order, "\"row_3_beam_7_block_1\", \"extra_post\"]", 1));
+    std::fs::write(&path, &text).expect("write the 129-part cell");
+    let line = text.find("name = \"extra_post\"").map(|at| text[..at].lines().count()).expect("the 129th part");
 
     let out = run(TWINPLAN, &["check", "--format", "json", "--cell", &path.display().to_string()]);
     assert_eq!(out.code, Some(2), "{}", out.stderr);
     let doc = out.json();
     let diagnostics = doc["diagnostics"].as_array().expect("diagnostics");
-    assert_eq!(diagnostics.len(), 1, "{doc:#}");
-    let d = &diagnostics[0];
-    assert_eq!((d["line"].as_u64(), d["field"].as_str()), (Some(line as u64), Some("parts[64]")), "{d}");
+    let limit: Vec<_> = diagnostics.iter().filter(|d| d["field"].as_str() == Some("parts[128]")).collect();
+    assert_eq!(limit.len(), 1, "{doc:#}");
+    let d = limit[0];
+    assert_eq!(d["line"].as_u64(), Some(line as u64), "{d}");
     let message = d["message"].as_str().unwrap_or("");
-    assert!(message.contains("at most 64 parts: assembly states are 64-bit sets") && message.contains("has 65"), "{d}");
+    assert!(
+        message.contains("at most 128 parts: assembly states are 128-bit sets") && message.contains("has 129"),
+        "{d}"
+    );
     assert!(out.stderr.contains(&format!("cell.toml:{line}:")), "stderr says where: {}", out.stderr);
     let _ = std::fs::remove_dir_all(dir);
 }
@@ -157,8 +164,8 @@ fn gen_cell_says_which_flag_is_wrong_and_why() {
         (&["structured", "--parts", "4", "--pegs", "3"], &["--pegs is not an option of a structured cell"]),
         (&["pegboard", "--pegs", "63"], &["--pegs", "between 1 and 62", "got 63"]),
         (&["pegboard", "--pegs", "3", "--seed", "1"], &["--seed is not an option of a pegboard cell"]),
-        (&["bridged", "--parts", "11"], &["--parts", "between 12", "and 64", "got 11"]),
-        (&["capped", "--parts", "65"], &["--parts", "between 12", "and 64", "got 65"]),
+        (&["bridged", "--parts", "11"], &["--parts", "between 12", "and 128", "got 11"]),
+        (&["capped", "--parts", "129"], &["--parts", "between 12", "and 128", "got 129"]),
         (&["capped", "--rows", "2"], &["a capped cell needs --parts N"]),
         (&["bridged", "--parts", "24", "--rows", "3"], &["--rows must be between 1 and 2 for 24 parts", "got 3"]),
         (&["bridged", "--parts", "24", "--pegs", "3"], &["--pegs is not an option of a bridged cell"]),
@@ -182,9 +189,13 @@ fn gen_cell_says_which_flag_is_wrong_and_why() {
     let check = run(TWINPLAN, &["check", "--cell", &dir.join("cell.toml").display().to_string()]);
     assert_eq!(check.code, Some(0), "{}", check.stderr);
     // The coupled kinds' cells pass check too, in one row and in several.
-    for args in
-        [&["bridged", "--parts", "64", "--rows", "1"][..], &["capped", "--parts", "64"], &["bridged", "--parts", "12"]]
-    {
+    for args in [
+        &["bridged", "--parts", "64", "--rows", "1"][..],
+        &["capped", "--parts", "64"],
+        &["bridged", "--parts", "12"],
+        &["capped", "--parts", "96"],
+        &["bridged", "--parts", "128", "--rows", "4"],
+    ] {
         let written = run(TWINPLAN, &[&["gen-cell"], args, &["--out", &out]].concat());
         assert_eq!(written.code, Some(0), "{args:?}: {}", written.stderr);
         let check = run(TWINPLAN, &["check", "--cell", &dir.join("cell.toml").display().to_string()]);

@@ -1,5 +1,5 @@
 //! `twinplan feasibility`: the Cranfield cell proved by physics: the relations its map shows, how the safe grasp
-//! changes them, its transits, and a map with no complete sequence.
+//! changes them, its transits, and a map with no complete sequence; and cells past 64 parts.
 
 use twinplan_tests::{cell, run};
 
@@ -144,4 +144,38 @@ fn a_map_with_no_complete_sequence_says_which_skill_never_succeeds_and_where_it_
     assert!(out.stdout.contains("stuck with ["), "{}", out.stdout);
     // The reference map has complete sequences and no such explanation.
     assert!(map("cranfield")["no_complete_sequence"].is_null());
+}
+
+/// A cell past 64 parts (states of 128 bits): four coupled rows of 24 parts are four groups, each walked in its own
+/// numbering and counted exactly, the parts past the 64th with rules like the others. The text stays rules, not
+/// states. (A group of more than 64 parts is not walked: `local.rs`'s test, and BENCHMARKS.md for its bounds.)
+#[test]
+fn a_cell_past_64_parts_is_counted_exactly_by_its_rows() {
+    let dir = std::env::temp_dir().join(format!("twinplan-feasibility-wide-{}", std::process::id()));
+    let out = dir.display().to_string();
+    let written = run(TWINPLAN, &["gen-cell", "bridged", "--parts", "96", "--rows", "4", "--seed", "3", "--out", &out]);
+    assert_eq!(written.code, Some(0), "{}", written.stderr);
+    let path = dir.join("cell.toml").display().to_string();
+    let result = run(TWINPLAN, &["feasibility", "--format", "json", "--jobs", "2", "--cell", &path]);
+    assert_eq!(result.code, Some(0), "{}", result.stderr);
+    let doc = result.json();
+    assert_eq!(doc["parts"], 96);
+    let sizes: Option<Vec<usize>> =
+        doc["groups"].as_array().map(|g| g.iter().map(|p| p.as_array().map_or(0, Vec::len)).collect());
+    assert_eq!(sizes, Some(vec![24; 4]));
+    let limited = doc["limited"].as_array().expect("limited");
+    assert!(limited.iter().all(|l| l.as_str().is_some_and(|l| !l.contains("not walked"))), "{limited:?}");
+    for figure in ["reachable_states", "complete_sequences", "pairs_on_complete_paths"] {
+        assert!(doc[figure].is_number(), "{figure} is exact: {}", doc[figure]);
+        assert_eq!(doc[figure], doc[format!("{figure}_bound")], "{figure}");
+    }
+    // Parts past the 64th have rules like the others: each block needs what it rests on.
+    let rules = doc["rules"].as_array().expect("rules");
+    assert_eq!(rules.len(), 96);
+    let last = rules.iter().find(|r| r["skill"] == "row_3_beam_0_block_0").expect("a block of the last row");
+    assert!(last["needs"].as_array().is_some_and(|n| n.iter().any(|p| p == "row_3_beam_0")), "{last}");
+    let text = run(TWINPLAN, &["feasibility", "--jobs", "2", "--cell", &path]);
+    assert_eq!(text.code, Some(0), "{}", text.stderr);
+    assert!(text.stdout.lines().count() < 300, "rules, not states: {} lines", text.stdout.lines().count());
+    let _ = std::fs::remove_dir_all(dir);
 }

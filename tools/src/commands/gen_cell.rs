@@ -34,9 +34,7 @@ pub fn run(global: &Global, args: &GenCellArgs) -> Outcome {
                 Failure::BadInput(anyhow!("a pegboard needs --pegs K: how many pegs, between 1 and 62"))
             })?;
             if !(1..=62).contains(&pegs) {
-                return Err(Failure::BadInput(anyhow!(
-                    "--pegs must be between 1 and 62 (a cell has at most 64 parts), got {pegs}"
-                )));
+                return Err(Failure::BadInput(anyhow!("--pegs must be between 1 and 62, got {pegs}")));
             }
             cell_gen::pegboard_cell(pegs)
         }
