@@ -117,21 +117,22 @@ fn a_units_mistake_exits_2_with_the_likely_cause_and_an_unusual_value_only_warns
 #[test]
 fn a_cell_of_129_parts_exits_2_at_the_129th_with_why() {
     let dir = std::env::temp_dir().join(format!("twinplan-check-{}-129", std::process::id()));
-    let out = dir.display().to_string();
-    let generated = run(TWINPLAN, &["gen-cell", "grid", "--parts", "128", "--rows", "1", "--out", &out]);
+    let generated =
+        run(TWINPLAN, &["gen-cell", "bridged", "--parts", "128", "--rows", "4", "--out", &dir.display().to_string()]);
     assert_eq!(generated.code, Some(0), "{}", generated.stderr);
     let path = dir.join("cell.toml");
-    let full = std::fs::read_to_string(&path).expect("the generated cell");
-    // One more post: a copy of the first one's part and skill, under another name, in the demonstrated order too.
+    let most = std::fs::read_to_string(&path).expect("the generated cell");
+    // One more part: a copy of the first post's part and skill, under another name, in the demonstrated order too.
     let block = |header: &str| {
-        let start = full.find(header).expect("post_0_0's block");
-        let end = full[start + 1..].find("\n[[").map_or(full.len(), |e| start + 1 + e);
-        full[start..end].trim_end().to_string()
+        let start = most.find(header).expect("row_0_post_0's block");
+        let end = most[start + 1..].find("\n[[").map_or(most.len(), |e| start + 1 + e);
+        most[start..end].trim_end().to_string()
     };
-    let part = block("[[parts]]\nname = \"post_0_0\"").replace("\"post_0_0\"", "\"extra_post\"");
-    let skill = block("[[skills]]\npart = \"post_0_0\"").replace("\"post_0_0\"", "\"extra_post\"");
-    let order = "demonstrated_order = [";
-    let text = format!("{}\n{part}\n\n{skill}\n", full.replacen(order, &format!("{order}\"extra_post\", "), 1));
+    let part = block("[[parts]]\nname = \"row_0_post_0\"").replace("\"row_0_post_0\"", "\"extra_post\"");
+    let skill = block("[[skills]]\npart = \"row_0_post_0\"").replace("\"row_0_post_0\"", "\"extra_post\"");
+    let order = "\"row_3_beam_7_block_1\"]";
+    assert!(most.contains(order), "the demonstrated order ends with the last block");
+    let text = format!("{}\n{part}\n\n{skill}\n", most.replacen(order, "\"row_3_beam_7_block_1\", \"extra_post\"]", 1));
     std::fs::write(&path, &text).expect("write the 129-part cell");
     let line = text.find("name = \"extra_post\"").map(|at| text[..at].lines().count()).expect("the 129th part");
 
@@ -139,9 +140,10 @@ fn a_cell_of_129_parts_exits_2_at_the_129th_with_why() {
     assert_eq!(out.code, Some(2), "{}", out.stderr);
     let doc = out.json();
     let diagnostics = doc["diagnostics"].as_array().expect("diagnostics");
-    assert_eq!(diagnostics.len(), 1, "{doc:#}");
-    let d = &diagnostics[0];
-    assert_eq!((d["line"].as_u64(), d["field"].as_str()), (Some(line as u64), Some("parts[128]")), "{d}");
+    let limit: Vec<_> = diagnostics.iter().filter(|d| d["field"].as_str() == Some("parts[128]")).collect();
+    assert_eq!(limit.len(), 1, "{doc:#}");
+    let d = limit[0];
+    assert_eq!(d["line"].as_u64(), Some(line as u64), "{d}");
     let message = d["message"].as_str().unwrap_or("");
     assert!(
         message.contains("at most 128 parts: assembly states are 128-bit sets") && message.contains("has 129"),
@@ -203,6 +205,8 @@ fn gen_cell_says_which_flag_is_wrong_and_why() {
         &["grid", "--parts", "128", "--rows", "1", "--seed", "3"],
         &["grid", "--parts", "96"],
         &["housed", "--parts", "12", "--seed", "2"],
+        &["capped", "--parts", "96"],
+        &["bridged", "--parts", "128", "--rows", "4"],
     ] {
         let written = run(TWINPLAN, &[&["gen-cell"], args, &["--out", &out]].concat());
         assert_eq!(written.code, Some(0), "{args:?}: {}", written.stderr);
