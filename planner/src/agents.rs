@@ -65,7 +65,7 @@ impl DtAgent {
         let max_attempts = parts * (parts + 1);
         let mut attempts = 0;
         ls.counters.twin_episodes += 1;
-        while at.state != full && attempts < max_attempts {
+        while at.assembled() != full && attempts < max_attempts {
             attempts += 1;
             let Some(k) = self.choose(ls, at) else {
                 break;
@@ -112,7 +112,7 @@ impl DtAgent {
             episode.steps += 1;
             at = next;
         }
-        episode.valid = at.state == full && episode.failures == 0;
+        episode.valid = at.assembled() == full && episode.failures == 0;
         Ok(episode)
     }
 
@@ -333,7 +333,7 @@ impl PtAgent {
         reward: f64,
     ) -> Result<(), S> {
         let next = at.after(k);
-        let next_actions = if next.state == ls.cell.full() { Vec::new() } else { self.actions(ls, twin, next)? };
+        let next_actions = if next.assembled() == ls.cell.full() { Vec::new() } else { self.actions(ls, twin, next)? };
         let target = reward + self.params.gamma * ls.et.value(next, &next_actions);
         let q = ls.et.get(at, k);
         ls.et.set(at, k, self.params.update(q, target));
@@ -351,7 +351,7 @@ impl PtAgent {
         let mut at = EtState::START;
         let mut ep = PhysicalEpisode::default();
         ls.counters.physical_episodes += 1;
-        while at.state != full {
+        while at.assembled() != full {
             for change in robot.operator_flags(ls)? {
                 ls.apply_flag(&change);
             }
@@ -406,7 +406,7 @@ impl PtAgent {
         let full = ls.cell.full();
         let mut at = EtState::START;
         let mut plan = Vec::new();
-        while at.state != full {
+        while at.assembled() != full {
             let actions = self.actions(ls, twin, at)?;
             let mut best: Option<(PartId, f64)> = None;
             for k in actions {

@@ -224,7 +224,7 @@ impl LearningState {
     /// Whether the twin has found a way from `at` to the full assembly: successful, unflagged skills with passed
     /// transits all the way.
     pub fn completable<S>(&mut self, twin: &mut dyn TwinEvaluator<Stop = S>, at: EtState) -> Result<bool, S> {
-        if at.state == self.cell.full() || self.memo.known.contains(&at) {
+        if at.assembled() == self.cell.full() || self.memo.known.contains(&at) {
             return Ok(true);
         }
         if self.memo.none.get(&at) == Some(&self.memo.generation) {
@@ -258,7 +258,7 @@ impl LearningState {
     }
 
     fn settled_from(&self, at: EtState, seen: &mut BTreeSet<EtState>) -> bool {
-        if at.state == self.cell.full() || !seen.insert(at) {
+        if at.assembled() == self.cell.full() || !seen.insert(at) {
             return true;
         }
         let candidates: Vec<PartId> = unassembled(at.state, self.parts())

@@ -65,7 +65,7 @@ struct Solver<'e> {
 impl Solver<'_> {
     /// The node's values, None if no complete plan leaves it.
     fn node(&mut self, at: EtState) -> Option<Node> {
-        if at.state == ipc_types::AssemblyState::full(self.parts) {
+        if at.assembled() == ipc_types::AssemblyState::full(self.parts) {
             return Some(Node { fastest: (0.0, None), slowest: (0.0, None), discounted: (0.0, None) });
         }
         if let Some(known) = self.memo.get(&at) {
@@ -189,7 +189,7 @@ fn by_completion(
     }
     let full = ipc_types::AssemblyState::full(parts);
     let complete: Vec<(EtState, Reached)> =
-        reached.iter().filter(|(at, _)| at.state == full).map(|(at, r)| (*at, *r)).collect();
+        reached.iter().filter(|(at, _)| at.assembled() == full).map(|(at, r)| (*at, *r)).collect();
     let walk_back = |end: EtState, pick: fn(&Reached) -> Option<(EtState, PartId)>| {
         let mut skills = Vec::new();
         let mut at = end;
@@ -253,7 +253,7 @@ mod tests {
             (Some(2), 1) => 4.5,
             _ => f64::NAN,
         };
-        if at.state == AssemblyState::EMPTY {
+        if at.assembled() == AssemblyState::EMPTY {
             return vec![(PartId(0), cost(None, 0))];
         }
         (0..3u8).filter(|&k| !at.state.contains(PartId(k))).map(|k| (PartId(k), cost(at.last, k))).collect()

@@ -12,7 +12,10 @@ use serde::{Deserialize, Serialize};
 
 /// The state of phase 2: what is assembled, and which skill was performed last (None at the start of an episode,
 /// when the robot comes from home).
+// Aligned to 8 rather than the state's 16: the searches store millions of these (in their nodes and indexes), and at
+// 24 bytes instead of 32 a node costs what it did when states were 64 bits plus one word.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[repr(C, packed(8))]
 pub struct EtState {
     pub state: AssemblyState,
     pub last: Option<PartId>,
@@ -20,6 +23,11 @@ pub struct EtState {
 
 impl EtState {
     pub const START: EtState = EtState { state: AssemblyState::EMPTY, last: None };
+
+    /// The assembled parts, by value (the struct is packed: a comparison of its field would take a reference).
+    pub fn assembled(self) -> AssemblyState {
+        self.state
+    }
 
     /// The state after performing `skill` here.
     #[must_use]

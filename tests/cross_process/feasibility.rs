@@ -156,7 +156,10 @@ fn a_cell_past_64_parts_is_counted_exactly_by_its_rows() {
     let written = run(TWINPLAN, &["gen-cell", "bridged", "--parts", "96", "--rows", "4", "--seed", "3", "--out", &out]);
     assert_eq!(written.code, Some(0), "{}", written.stderr);
     let path = dir.join("cell.toml").display().to_string();
-    let result = run(TWINPLAN, &["feasibility", "--format", "json", "--jobs", "2", "--cell", &path]);
+    // Its rows' states are counted, not kept: the transits between rows (a million keys, most of the command's
+    // time, BENCHMARKS.md) are another test's.
+    let args = ["feasibility", "--format", "json", "--jobs", "2", "--kept-states", "1000", "--cell", &path];
+    let result = run(TWINPLAN, &args);
     assert_eq!(result.code, Some(0), "{}", result.stderr);
     let doc = result.json();
     assert_eq!(doc["parts"], 96);
@@ -174,7 +177,7 @@ fn a_cell_past_64_parts_is_counted_exactly_by_its_rows() {
     assert_eq!(rules.len(), 96);
     let last = rules.iter().find(|r| r["skill"] == "row_3_beam_0_block_0").expect("a block of the last row");
     assert!(last["needs"].as_array().is_some_and(|n| n.iter().any(|p| p == "row_3_beam_0")), "{last}");
-    let text = run(TWINPLAN, &["feasibility", "--jobs", "2", "--cell", &path]);
+    let text = run(TWINPLAN, &["feasibility", "--jobs", "2", "--kept-states", "1000", "--cell", &path]);
     assert_eq!(text.code, Some(0), "{}", text.stderr);
     assert!(text.stdout.lines().count() < 300, "rules, not states: {} lines", text.stdout.lines().count());
     let _ = std::fs::remove_dir_all(dir);

@@ -49,7 +49,7 @@ impl StateGraph {
         while i < nodes.len() {
             let at = nodes[i];
             first.push(edges.len());
-            if at.state != full {
+            if at.assembled() != full {
                 for (k, known) in edges_of(at) {
                     let next = at.after(k);
                     let to = *index.entry(next).or_insert_with(|| {
@@ -126,7 +126,7 @@ impl StateGraph {
         choice.clear();
         choice.resize(self.nodes.len(), NONE);
         for i in (0..self.nodes.len()).rev() {
-            if self.nodes[i].state == full {
+            if self.nodes[i].assembled() == full {
                 value[i] = 0.0;
                 continue;
             }
@@ -209,7 +209,7 @@ impl StateGraph {
             if !time[i].is_finite() {
                 continue;
             }
-            if self.nodes[i].state == full {
+            if self.nodes[i].assembled() == full {
                 if end.is_none_or(|e| time[i] < time[e]) {
                     end = Some(i);
                 }

@@ -299,7 +299,7 @@ impl ModelLearner {
                 StepEnd::Interrupted => return Ok(ep),
             }
         }
-        ep.completed = at.state == ls.cell.full();
+        ep.completed = at.assembled() == ls.cell.full();
         Ok(ep)
     }
 

@@ -82,7 +82,7 @@ impl TwinMap {
         let mut ep = TwinEpisode { failures: 0, valid: false, steps: 0, et_updates: 0 };
         ls.counters.twin_episodes += 1;
         loop {
-            if at.state == full {
+            if at.assembled() == full {
                 ep.valid = true;
                 break;
             }
@@ -109,7 +109,7 @@ impl TwinMap {
             // The last skill completes the assembly even where nothing is left to learn.
             let open: Vec<PartId> = feasible
                 .into_iter()
-                .filter(|&k| at.after(k).state == full || !self.is_done(ls, at.after(k), &mut memo))
+                .filter(|&k| at.after(k).assembled() == full || !self.is_done(ls, at.after(k), &mut memo))
                 .collect();
             let next = match &guide {
                 Some((graph, value, costs)) => open
@@ -182,7 +182,7 @@ impl TwinMap {
     }
 
     fn is_done(&mut self, ls: &LearningState, at: EtState, memo: &mut BTreeMap<EtState, bool>) -> bool {
-        if at.state == ls.cell.full() || self.done.contains(&at) {
+        if at.assembled() == ls.cell.full() || self.done.contains(&at) {
             return true;
         }
         if let Some(&known) = memo.get(&at) {

@@ -111,7 +111,7 @@ pub(super) fn follow<S>(
         cost = costs.advance(cost, at.last, k);
         at = at.after(k);
     }
-    Ok((at.state == full && cost.is_finite()).then_some((plan, cost)))
+    Ok((at.assembled() == full && cost.is_finite()).then_some((plan, cost)))
 }
 
 /// A first complete plan: a depth-first dive that takes, at each node, the step of least cost plus bound (ties
@@ -156,7 +156,7 @@ pub(super) fn dive<S>(
     stack.push((from, g, children(from, g, first)));
     let mut visited = 1usize;
     while let Some((at, g, rest)) = stack.last_mut() {
-        if at.state == full {
+        if at.assembled() == full {
             let plan: Vec<PartId> = stack.iter().skip(1).filter_map(|(n, _, _)| n.last).collect();
             let cost = stack.last().map_or(0.0, |(_, g, _)| *g);
             return Ok(Some((plan, cost)));

@@ -80,8 +80,9 @@ impl Default for SearchLimits {
     }
 }
 
-/// What one stored node costs the search, about: the node, its index entry and its open-list entries.
-pub const BYTES_PER_NODE: usize = 140;
+/// What one stored node costs the search, about: the node, its index entry and its open-list entries (measured:
+/// 164 bytes a node on `bridged --parts 48 --rows 2` at 8 million nodes, BENCHMARKS.md "Assembly states of 128 parts").
+pub const BYTES_PER_NODE: usize = 170;
 
 impl SearchLimits {
     /// Limits that keep the search's memory under `megabytes`.
@@ -231,7 +232,7 @@ pub fn best_plan_until<S>(
             open.clear();
             break;
         }
-        if node.at.state == full {
+        if node.at.assembled() == full {
             incumbent = Some((path_to(&nodes, top.node), node.g));
             open.clear();
             break;

@@ -266,7 +266,7 @@ impl<'t> Truth<'t> {
     /// its limit without one counts as a completion not ruled out).
     pub fn completes(&self, timing: &TimingModel, at: EtState) -> bool {
         match &self.walked {
-            Some(w) => w.on_complete_path.contains(&at.state),
+            Some(w) => w.on_complete_path.contains(&at.assembled()),
             None => {
                 let limits = SearchLimits { expansions: 20_000, ..SearchLimits::default() };
                 let found = self.search_from(at, timing, &BTreeSet::new(), limits);
@@ -337,7 +337,7 @@ impl<'t> Truth<'t> {
             }
             at = at.after(k);
         }
-        at.state == self.cell.full()
+        at.assembled() == self.cell.full()
     }
 }
 

@@ -35,11 +35,14 @@ pub struct KeyedTransit {
 }
 
 /// One group's states seen from its transits: for each state, the skills that can have been last into it and the
-/// skills that can come next.
+/// skills that can come next; and for each skill, the states (ascending) where it can have been last and where it
+/// can come next, so that a pair's keys come from those lists and not from every state of the group (a cell of
+/// four 24-part rows has 9 216 pairs).
 struct Ends {
     states: Vec<AssemblyState>,
-    lasts: BTreeMap<AssemblyState, AssemblyState>,
     nexts: BTreeMap<AssemblyState, AssemblyState>,
+    last_in: BTreeMap<PartId, Vec<AssemblyState>>,
+    next_in: BTreeMap<PartId, Vec<AssemblyState>>,
 }
 
 impl Ends {
@@ -47,22 +50,36 @@ impl Ends {
         let valid = |s: &AssemblyState| {
             states.get(s).is_some_and(|g| walk == TransitWalk::Reachable || !num_traits::Zero::is_zero(&g.completions))
         };
-        let mut ends = Ends { states: Vec::new(), lasts: BTreeMap::new(), nexts: BTreeMap::new() };
+        let mut ends =
+            Ends { states: Vec::new(), nexts: BTreeMap::new(), last_in: BTreeMap::new(), next_in: BTreeMap::new() };
+        let mut lasts: BTreeMap<AssemblyState, AssemblyState> = BTreeMap::new();
         for (state, group_state) in states.iter().filter(|(s, _)| valid(s)) {
             ends.states.push(*state);
             let nexts = group_state.successes.parts().filter(|k| valid(&state.with(*k)));
-            ends.nexts.insert(*state, nexts.fold(AssemblyState::EMPTY, |n, k| n.with(k)));
-            for k in group_state.successes.parts().filter(|k| valid(&state.with(*k))) {
-                let after = state.with(k);
-                let lasts = ends.lasts.entry(after).or_insert(AssemblyState::EMPTY);
-                *lasts = lasts.with(k);
+            let nexts = nexts.fold(AssemblyState::EMPTY, AssemblyState::with);
+            ends.nexts.insert(*state, nexts);
+            for k in nexts.parts() {
+                ends.next_in.entry(k).or_default().push(*state);
+                let into = lasts.entry(state.with(k)).or_insert(AssemblyState::EMPTY);
+                *into = into.with(k);
+            }
+        }
+        for (state, into) in lasts {
+            for k in into.parts() {
+                ends.last_in.entry(k).or_default().push(state);
             }
         }
         ends
     }
 
-    fn last(&self, state: AssemblyState, part: PartId) -> bool {
-        self.lasts.get(&state).is_some_and(|l| l.contains(part))
+    /// The states where `part` can have been last (ascending).
+    fn last_in(&self, part: PartId) -> &[AssemblyState] {
+        self.last_in.get(&part).map_or(&[], Vec::as_slice)
+    }
+
+    /// The states where `part` can come next (ascending).
+    fn next_in(&self, part: PartId) -> &[AssemblyState] {
+        self.next_in.get(&part).map_or(&[], Vec::as_slice)
     }
 
     fn next(&self, state: AssemblyState, part: PartId) -> bool {
@@ -90,6 +107,9 @@ impl KeyMap {
         }
         let group_index = |p: PartId| self.groups.iter().position(|g| g.parts.contains(p));
         let mut needed: BTreeSet<(Option<PartId>, PartId, AssemblyState)> = BTreeSet::new();
+        // A group that a transit's set meets but neither of its skills belongs to gives all its states, masked: the
+        // same projection for every transit whose set meets the group in the same parts.
+        let mut passed_over: BTreeMap<(usize, u128), BTreeSet<u128>> = BTreeMap::new();
         for to in cell.part_ids() {
             let Some(gt) = group_index(to) else { continue };
             if ends[gt].next(AssemblyState::EMPTY, to) {
@@ -97,22 +117,27 @@ impl KeyMap {
             }
             for from in cell.part_ids().filter(|f| *f != to) {
                 let Some(gf) = group_index(from) else { continue };
+                if ends[gf].last_in(from).is_empty() {
+                    continue;
+                }
                 let set = self.locality.transit_set(Some(from), to);
                 let project = |states: &mut dyn Iterator<Item = &AssemblyState>| -> BTreeSet<u128> {
                     states.map(|s| s.0 & set.0).collect()
                 };
                 let mut factors: Vec<BTreeSet<u128>> = Vec::new();
                 if gf == gt {
-                    factors.push(project(
-                        &mut ends[gf].states.iter().filter(|s| ends[gf].last(**s, from) && ends[gf].next(**s, to)),
-                    ));
+                    factors.push(project(&mut ends[gf].last_in(from).iter().filter(|s| ends[gf].next(**s, to))));
                 } else {
-                    factors.push(project(&mut ends[gf].states.iter().filter(|s| ends[gf].last(**s, from))));
-                    factors.push(project(&mut ends[gt].states.iter().filter(|s| ends[gt].next(**s, to))));
+                    factors.push(project(&mut ends[gf].last_in(from).iter()));
+                    factors.push(project(&mut ends[gt].next_in(to).iter()));
                 }
                 for (h, group) in self.groups.iter().enumerate() {
-                    if h != gf && h != gt && group.parts.0 & set.0 != 0 {
-                        factors.push(project(&mut ends[h].states.iter()));
+                    let met = group.parts.0 & set.0;
+                    if h != gf && h != gt && met != 0 {
+                        let states = passed_over
+                            .entry((h, met))
+                            .or_insert_with(|| ends[h].states.iter().map(|s| s.0 & met).collect());
+                        factors.push(states.clone());
                     }
                 }
                 if factors.iter().any(BTreeSet::is_empty) {
