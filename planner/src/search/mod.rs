@@ -81,7 +81,7 @@ impl Default for SearchLimits {
 }
 
 /// What one stored node costs the search, about: the node, its index entry and its open-list entries (measured:
-/// 164 bytes a node on `bridged --parts 48 --rows 2` at 8 million nodes, BENCHMARKS.md "Assembly states of 128 parts").
+/// 168 bytes a node on `bridged --parts 48 --rows 2` at 8 million nodes, BENCHMARKS.md "Assembly states of 128 parts").
 pub const BYTES_PER_NODE: usize = 170;
 
 impl SearchLimits {

@@ -77,7 +77,7 @@ pub enum Coupled {
 }
 
 impl Coupled {
-    fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             Coupled::Bridged => "bridged",
             Coupled::Capped => "capped",
@@ -115,29 +115,6 @@ pub const PARTS_PER_HOUSED_ROW: usize = 32;
 pub fn default_rows(kind: Coupled, parts: usize) -> usize {
     let most = if kind == Coupled::Housed { PARTS_PER_HOUSED_ROW } else { PARTS_PER_ROW };
     parts.div_ceil(most).max(1)
-}
-
-/// The coupled cell of `kind` with `parts` parts in `rows` rows (each at least `MIN_COUPLED_PARTS`), chosen by
-/// `seed`.
-pub fn coupled(kind: Coupled, parts: usize, rows: usize, seed: u64) -> Generated {
-    let mut rng = SeededRng::from_seed(seed);
-    let rows = rows.max(1);
-    let sizes: Vec<usize> = (0..rows).map(|r| parts / rows + usize::from(r < parts % rows)).collect();
-    let (rows_flag, rows_name) = if rows == default_rows(kind, parts) {
-        (String::new(), String::new())
-    } else {
-        (format!(" --rows {rows}"), format!("-{rows}rows"))
-    };
-    let name = format!("{}-{parts}{rows_name}-{seed}", kind.name());
-    let command = format!("gen-cell {} --parts {parts}{rows_flag} --seed {seed}", kind.name());
-    match kind {
-        Coupled::Bridged | Coupled::Capped => {
-            let heights: Vec<Vec<usize>> = sizes.iter().map(|&n| stack_heights(kind, n, &mut rng)).collect();
-            build(kind, &name, &command, &heights)
-        }
-        Coupled::Housed => super::housed::build(&name, &command, &sizes, &mut rng),
-        Coupled::Grid => super::grid::build(&name, &command, &sizes, &mut rng),
-    }
 }
 
 /// The names of the parts of group `g` of `groups` begin with this: nothing when the cell is one group.
@@ -359,6 +336,7 @@ pub(super) mod tests {
     use num_bigint::BigUint;
     use twin_sim::Twin;
 
+    use super::super::coupled;
     use super::super::structured::tests::{
         before_masks, check_map, closed_states, id, linear_extensions, load, moves_fit_in_a_segment,
     };

@@ -15,6 +15,7 @@
 
 use std::fmt::Write as _;
 
+use planner::SeededRng;
 use serde::Serialize;
 
 mod coupled;
@@ -26,8 +27,31 @@ mod housed;
 mod optimum;
 mod structured;
 
-pub use coupled::{Coupled, MAX_COUPLED_PARTS, MIN_COUPLED_PARTS, coupled, default_rows};
+pub use coupled::{Coupled, MAX_COUPLED_PARTS, MIN_COUPLED_PARTS, default_rows};
 pub use structured::{MAX_STRUCTURED_PARTS, structured};
+
+/// The coupled cell of `kind` with `parts` parts in `rows` rows (each at least `MIN_COUPLED_PARTS`), chosen by
+/// `seed`. Here, above the kinds' modules, since it chooses among them and they share `coupled`'s row layout.
+pub fn coupled(kind: Coupled, parts: usize, rows: usize, seed: u64) -> Generated {
+    let mut rng = SeededRng::from_seed(seed);
+    let rows = rows.max(1);
+    let sizes: Vec<usize> = (0..rows).map(|r| parts / rows + usize::from(r < parts % rows)).collect();
+    let (rows_flag, rows_name) = if rows == default_rows(kind, parts) {
+        (String::new(), String::new())
+    } else {
+        (format!(" --rows {rows}"), format!("-{rows}rows"))
+    };
+    let name = format!("{}-{parts}{rows_name}-{seed}", kind.name());
+    let command = format!("gen-cell {} --parts {parts}{rows_flag} --seed {seed}", kind.name());
+    match kind {
+        Coupled::Bridged | Coupled::Capped => {
+            let heights: Vec<Vec<usize>> = sizes.iter().map(|&n| coupled::stack_heights(kind, n, &mut rng)).collect();
+            coupled::build(kind, &name, &command, &heights)
+        }
+        Coupled::Housed => housed::build(&name, &command, &sizes, &mut rng),
+        Coupled::Grid => grid::build(&name, &command, &sizes, &mut rng),
+    }
+}
 
 const SPACING: f64 = 0.07;
 const COLUMNS: usize = 5;
