@@ -165,7 +165,7 @@ impl LearningState {
                 failures += 1;
             }
             let Some(set) = self.evaluations.skill_set(self.cell.fingerprint, skill) else { continue };
-            let others = AssemblyState(set.0 & self.cell.full().0 & !(1u128 << skill.0));
+            let others = set.masked(self.cell.full()).without(skill);
             if others.count() >= usize::BITS || 1usize << others.count() > max_keys {
                 continue;
             }
@@ -324,7 +324,7 @@ impl LearningState {
         while let Some(state) = work.pop() {
             let value = gamma * self.pp.value(state, parts);
             for j in state.parts() {
-                let before = AssemblyState(state.0 & !(1u128 << j.0));
+                let before = state.without(j);
                 if self.known_skill(before, j) != Some(Outcome::Success) || self.flags.is_flagged(before, j) {
                     continue;
                 }

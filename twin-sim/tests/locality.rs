@@ -152,3 +152,24 @@ fn the_map_by_keys_has_the_full_maps_figures_and_transits() {
         assert_same_map(&load(&name));
     }
 }
+
+/// The walk's state limit is exact: a group of exactly the limit's states is walked, one state fewer allowed and it
+/// is not (said in `limited`, its figures bounds), however early the walk can tell that the next layer is too many.
+#[test]
+fn a_group_is_walked_up_to_exactly_its_state_limit() {
+    use twin_sim::key_map::Limits;
+    let cell = load("cranfield");
+    let twin = Twin::new(&cell).unwrap_or_else(|e| panic!("{e}"));
+    let full = twin_sim::explore_by_keys(&twin, 2, &Limits::default(), &|_, _| {});
+    let largest = full.groups.iter().filter_map(|g| g.reachable_states()).max().unwrap_or(0);
+    assert!(largest > 10, "a group of some size: {largest}");
+    let within = Limits { states_per_group: largest, ..Limits::default() };
+    let map = twin_sim::explore_by_keys(&twin, 2, &within, &|_, _| {});
+    assert!(map.groups.iter().all(|g| g.walked()), "{:?}", map.limited);
+    assert_eq!(map.counts(), full.counts());
+    let beyond = Limits { states_per_group: largest - 1, ..Limits::default() };
+    let map = twin_sim::explore_by_keys(&twin, 2, &beyond, &|_, _| {});
+    assert!(map.groups.iter().any(|g| !g.walked()));
+    let said = format!("it has more than {} reachable states", largest - 1);
+    assert!(map.limited.iter().any(|l| l.contains(&said)), "{:?}", map.limited);
+}

@@ -49,7 +49,7 @@ impl KeyMap {
 /// The rule of `skill` from the outcomes of its keys (states masked by its interaction set `set`, or any states:
 /// they are masked here); the report reads one from a journal's answers this way.
 pub fn rule_of(outcomes: &BTreeMap<AssemblyState, Outcome>, set: AssemblyState, skill: PartId) -> Rule {
-    let others = AssemblyState(set.0 & !(1u128 << skill.0));
+    let others = set.without(skill);
     if outcomes.is_empty() {
         return Rule::Unknown;
     }

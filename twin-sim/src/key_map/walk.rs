@@ -71,6 +71,15 @@ pub(super) fn walk_group(
                 successes[i] |= 1 << s;
             }
         }
+        // A state of the next layer has at most one parent per part it holds (`layers.len() + 1` of them), so these
+        // successors make at least `successors / (layers.len() + 1)` distinct states. When that alone passes the
+        // limit, the next turn would stop the walk for certain: it stops here instead, before the runs are built
+        // (one entry per success, several times the next layer's states, gigabytes in a group far beyond).
+        let successors: usize = successes.iter().map(|s| s.count_ones() as usize).sum();
+        if walked + layer.len() + successors.div_ceil(layers.len() + 1) > limits.states_per_group {
+            stopped = Some(format!("it has more than {} reachable states", limits.states_per_group));
+            break;
+        }
         // The successors through one skill are in ascending order already (adding one bit keeps the order of the
         // states without it): the next layer merges one run a skill.
         let mut runs: Vec<Vec<u64>> = vec![Vec::new(); 64];
