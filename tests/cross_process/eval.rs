@@ -86,6 +86,13 @@ fn a_failing_evaluation_is_told_once_and_bad_arguments_are_one_json_document() {
     let doc = bad.json();
     assert_eq!(doc["exit_code"], 2);
     assert!(doc["error"].as_str().is_some_and(|e| e.contains("--no-such-option")), "{doc}");
+    // A message of several lines keeps them: which argument is missing, not only that one is.
+    let missing = run(TWINPLAN, &["experiment", "--runs", "1", "--format", "json"]);
+    assert_eq!(missing.code, Some(2));
+    let doc = missing.json();
+    let error = doc["error"].as_str().unwrap_or_default();
+    assert!(error.contains("were not provided") && error.contains("--out <DIR>"), "{doc}");
+    assert!(!error.contains("Usage"), "without clap's usage block: {doc}");
     // Help is still help.
     let help = run(TWINPLAN, &["eval", "--help", "--format", "json"]);
     assert_eq!(help.code, Some(0));

@@ -230,9 +230,17 @@ pub fn argument_error(e: clap::Error) -> ExitCode {
     if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) || !wants_json {
         e.exit()
     }
-    // clap's rendering without its usage block: the first line says what is wrong.
+    // clap's rendering without its usage block: the first paragraph says what is wrong, on one line. It may run over
+    // several lines (the missing arguments are listed under "were not provided:"), so it ends at the blank line.
     let rendered = e.render().to_string();
-    let message = rendered.lines().next().unwrap_or_default().trim_start_matches("error: ").to_string();
+    let message = rendered
+        .lines()
+        .take_while(|line| !line.trim().is_empty())
+        .map(str::trim)
+        .collect::<Vec<_>>()
+        .join(" ")
+        .trim_start_matches("error: ")
+        .to_string();
     println!("{}", json!({"error": message, "exit_code": 2, "diagnostics": []}));
     eprintln!("error: {message}");
     ExitCode::from(2)

@@ -13,6 +13,7 @@
 mod counts;
 mod local;
 mod rules;
+mod successors;
 mod transits;
 mod walk;
 

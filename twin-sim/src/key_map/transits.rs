@@ -8,6 +8,7 @@
 //! (`OnCompletePaths`) every state must lie on one; for what a learning agent can ask (`Reachable`) reaching it is
 //! enough.
 
+use std::borrow::Cow;
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Mutex;
 use std::sync::atomic::AtomicUsize;
@@ -124,23 +125,23 @@ impl KeyMap {
                 let project = |states: &mut dyn Iterator<Item = &AssemblyState>| -> BTreeSet<u128> {
                     states.map(|s| s.0 & set.0).collect()
                 };
-                let mut factors: Vec<BTreeSet<u128>> = Vec::new();
+                let mut factors: Vec<Cow<'_, BTreeSet<u128>>> = Vec::new();
                 if gf == gt {
-                    factors.push(project(&mut ends[gf].last_in(from).iter().filter(|s| ends[gf].next(**s, to))));
+                    let ends = &ends[gf];
+                    factors.push(Cow::Owned(project(&mut ends.last_in(from).iter().filter(|s| ends.next(**s, to)))));
                 } else {
-                    factors.push(project(&mut ends[gf].last_in(from).iter()));
-                    factors.push(project(&mut ends[gt].next_in(to).iter()));
+                    factors.push(Cow::Owned(project(&mut ends[gf].last_in(from).iter())));
+                    factors.push(Cow::Owned(project(&mut ends[gt].next_in(to).iter())));
                 }
-                for (h, group) in self.groups.iter().enumerate() {
-                    let met = group.parts.0 & set.0;
-                    if h != gf && h != gt && met != 0 {
-                        let states = passed_over
-                            .entry((h, met))
-                            .or_insert_with(|| ends[h].states.iter().map(|s| s.0 & met).collect());
-                        factors.push(states.clone());
-                    }
+                let over: Vec<(usize, u128)> = (self.groups.iter().enumerate())
+                    .map(|(h, group)| (h, group.parts.0 & set.0))
+                    .filter(|&(h, met)| h != gf && h != gt && met != 0)
+                    .collect();
+                for &(h, met) in &over {
+                    passed_over.entry((h, met)).or_insert_with(|| ends[h].states.iter().map(|s| s.0 & met).collect());
                 }
-                if factors.iter().any(BTreeSet::is_empty) {
+                factors.extend(over.iter().filter_map(|key| passed_over.get(key)).map(Cow::Borrowed));
+                if factors.iter().any(|f| f.is_empty()) {
                     continue;
                 }
                 let combinations = factors.iter().try_fold(1usize, |n, f| n.checked_mul(f.len()));

@@ -1,4 +1,4 @@
-//! One group's walk: its reachable states layer by layer as sorted runs merged over worker threads, each key a
+//! One group's walk: its reachable states layer by layer (each next layer from `successors`), each key a
 //! layer needs evaluated once, and, for a group too large to walk, its skills' keys on the subsets of their sets.
 
 use std::collections::BTreeMap;
@@ -7,6 +7,7 @@ use ipc_types::{AssemblyState, PartId};
 
 use super::counts::{self, Layer};
 use super::local::GroupBits;
+use super::successors::Successors;
 use super::{Counter, Group, Limits, in_parallel, map_in_threads, names};
 use crate::evaluate::{Evaluation, Twin};
 use crate::locality::Locality;
@@ -38,6 +39,7 @@ pub(super) fn walk_group(
     let mut walked = 0usize;
     let mut layer: Vec<u64> = vec![0];
     let mut stopped: Option<String> = None;
+    let mut successors = Successors::default();
     while !layer.is_empty() {
         // One pass over the layer: the successes its known keys give, and the pairs whose keys are not known yet.
         let (mut successes, pending) = known_successes(&layer, bits.full(), &outcomes, jobs);
@@ -72,26 +74,15 @@ pub(super) fn walk_group(
             }
         }
         // A state of the next layer has at most one parent per part it holds (`layers.len() + 1` of them), so these
-        // successors make at least `successors / (layers.len() + 1)` distinct states. When that alone passes the
+        // successors (`edges`) make at least `edges / (layers.len() + 1)` distinct states. When that alone passes the
         // limit, the next turn would stop the walk for certain: it stops here instead, before the runs are built
         // (one entry per success, several times the next layer's states, gigabytes in a group far beyond).
-        let successors: usize = successes.iter().map(|s| s.count_ones() as usize).sum();
-        if walked + layer.len() + successors.div_ceil(layers.len() + 1) > limits.states_per_group {
+        let edges: usize = successes.iter().map(|s| s.count_ones() as usize).sum();
+        if walked + layer.len() + edges.div_ceil(layers.len() + 1) > limits.states_per_group {
             stopped = Some(format!("it has more than {} reachable states", limits.states_per_group));
             break;
         }
-        // The successors through one skill are in ascending order already (adding one bit keeps the order of the
-        // states without it): the next layer merges one run a skill.
-        let mut runs: Vec<Vec<u64>> = vec![Vec::new(); 64];
-        for (&state, &succeeding) in layer.iter().zip(&successes) {
-            let mut bits = succeeding;
-            while bits != 0 {
-                let k = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                runs[k].push(state | 1 << k);
-            }
-        }
-        let next = merge_runs(runs, jobs);
+        let next = successors.next_layer(&layer, &successes, jobs);
         walked += layer.len();
         layers.push(Layer { states: std::mem::replace(&mut layer, next), successes });
     }
@@ -143,22 +134,32 @@ fn known_successes(layer: &[u64], group: u64, outcomes: &[Outcomes], jobs: usize
     let chunk = layer.len().div_ceil(jobs.max(1)).max(1 << 14);
     let parts: Vec<(usize, &[u64])> = layer.chunks(chunk).enumerate().map(|(c, states)| (c * chunk, states)).collect();
     let answers = map_in_threads(parts, jobs, |(first, states)| {
-        let mut successes = Vec::with_capacity(states.len());
+        let mut successes = vec![0u64; states.len()];
         let mut pending = Vec::new();
-        for (i, &state) in states.iter().enumerate() {
-            let mut succeeding = 0u64;
-            let mut missing = group & !state;
-            while missing != 0 {
-                let s = missing.trailing_zeros() as usize;
-                missing &= missing - 1;
-                match outcomes[s].look(state) {
-                    SUCCEEDS => succeeding |= 1 << s,
-                    FAILS => {}
-                    _ => pending.push((first + i, s)),
+        // Skill by skill over a block of states that stays in the first-level cache: one skill's table is then read
+        // for a whole block at a time (sorted states give nearby keys), instead of every table for every state.
+        for (b, block) in states.chunks(LOOK_UP_BLOCK).enumerate() {
+            let offset = b * LOOK_UP_BLOCK;
+            let succeeding = &mut successes[offset..offset + block.len()];
+            let mut skills = group;
+            while skills != 0 {
+                let s = skills.trailing_zeros() as usize;
+                skills &= skills - 1;
+                let bit = 1u64 << s;
+                let outcomes = &outcomes[s];
+                for (i, &state) in block.iter().enumerate() {
+                    if state & bit != 0 {
+                        continue;
+                    }
+                    match outcomes.look(state) {
+                        SUCCEEDS => succeeding[i] |= bit,
+                        FAILS => {}
+                        _ => pending.push((first + offset + i, s)),
+                    }
                 }
             }
-            successes.push(succeeding);
         }
+        // `pending` is in the blocks' skill-by-skill order: nothing depends on it, the keys it asks for are sorted.
         (successes, pending)
     });
     let mut successes = Vec::with_capacity(layer.len());
@@ -170,47 +171,8 @@ fn known_successes(layer: &[u64], group: u64, outcomes: &[Outcomes], jobs: usize
     (successes, pending)
 }
 
-/// The ascending, distinct union of ascending runs: merged two by two, the pairs of each round over `jobs`
-/// threads.
-fn merge_runs(mut runs: Vec<Vec<u64>>, jobs: usize) -> Vec<u64> {
-    runs.retain(|r| !r.is_empty());
-    while runs.len() > 1 {
-        let mut pairs = Vec::with_capacity(runs.len() / 2);
-        let mut left_over = None;
-        let mut rest = runs.into_iter();
-        while let Some(a) = rest.next() {
-            match rest.next() {
-                Some(b) => pairs.push((a, b)),
-                None => left_over = Some(a),
-            }
-        }
-        runs = map_in_threads(pairs, jobs, |(a, b)| merge_two(&a, &b));
-        runs.extend(left_over);
-    }
-    // Each run holds distinct states (one skill's successors of distinct states), so the last one is the union.
-    runs.pop().unwrap_or_default()
-}
-
-fn merge_two(a: &[u64], b: &[u64]) -> Vec<u64> {
-    let mut merged = Vec::with_capacity(a.len() + b.len());
-    let (mut i, mut j) = (0, 0);
-    while i < a.len() && j < b.len() {
-        let (x, y) = (a[i], b[j]);
-        if x <= y {
-            merged.push(x);
-            i += 1;
-            if x == y {
-                j += 1;
-            }
-        } else {
-            merged.push(y);
-            j += 1;
-        }
-    }
-    merged.extend_from_slice(&a[i..]);
-    merged.extend_from_slice(&b[j..]);
-    merged
-}
+/// States a block of `known_successes` holds: 32 KiB, a first-level cache.
+const LOOK_UP_BLOCK: usize = 4096;
 
 /// One skill's evaluated outcomes by key (group-local), for the walk's millions of look-ups: a table indexed by the
 /// key's bits within the skill's set when the set is small, a hash map otherwise.
