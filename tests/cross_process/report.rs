@@ -408,6 +408,24 @@ fn the_report_of_a_cranfield_run_shows_the_finger_inside_the_round_peg_and_loads
     // One picture per cause, not per state: the reference run's page stays small enough to mail.
     assert!(html.len() < 500_000, "the page is {} bytes", html.len());
     assert_eq!(kinds("failure") as u64, summary["failure_figures"].as_u64().unwrap());
+    // Each group lists its first 20 states, and says how many more its skill's rule covers.
+    let mut longest = 0;
+    for group in html.split("<details data-group=").skip(1) {
+        let group = &group[..group.find("</details>").expect("a group ends")];
+        let summary_text = &group[group.find("<summary>").expect("a summary")..];
+        let in_states: usize = summary_text
+            .split(" in ")
+            .nth(1)
+            .and_then(|t| t.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("a count of states: {summary_text}"));
+        let listed = group.matches("<li>").count();
+        assert_eq!(listed, in_states.min(20), "{summary_text}");
+        let unlisted = group.split("data-states-unlisted=\"").nth(1).and_then(|t| t.split('"').next());
+        assert_eq!(unlisted.map(|n| n.parse::<usize>().unwrap()), (in_states > 20).then(|| in_states - 20));
+        longest = longest.max(in_states);
+    }
+    assert!(longest > 0, "failure groups with states");
     for f in &figs {
         assert_eq!(f.body.matches("<svg").count().min(1), 1, "{} holds an svg", f.tag);
         assert!(drawn(f.body) >= 5, "{} draws something: {} elements", f.tag, drawn(f.body));

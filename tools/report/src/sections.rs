@@ -320,6 +320,10 @@ pub(crate) fn map_section(page: &mut Body, cell: &Cell, map: &KeyMap, plans: &Pl
     counts
 }
 
+/// The most states a failure group lists: a skill of a large product fails in thousands (a 96-part grid's journal
+/// held 15 075 failing pairs, 4 MB of part names), which the skill's rule says in one line.
+const STATES_LISTED: usize = 20;
+
 /// Every infeasible pair the journal holds: a table by skill, then one picture per skill and cause.
 pub(crate) fn failures_section(
     page: &mut Body,
@@ -341,8 +345,8 @@ pub(crate) fn failures_section(
             "<p>Each picture is the twin's scene at the moment it stopped: parts in place at their goals, waiting \
              parts where they wait, the gripper and the part it carries at the recorded poses. The colliding pair is \
              outlined in red; dashed is where the failing motion was going (the end of its segment, or the part's \
-             goal). A skill's failures are grouped by cause, one picture each, with every state it happens in; \
-             open a group to see it. The journal holds the states the run asked about; the map's count is every \
+             goal). A skill's failures are grouped by cause, one picture each, with the states it happens in (the \
+             first 20, the rule says the rest); open a group to see it. The journal holds the states the run asked about; the map's count is every \
              reachable state where the skill fails, as the twin's keys say.</p><table><tr><th>skill</th>\
              <th>infeasible in (journal)</th><th>in the map</th><th>why</th></tr>",
         );
@@ -412,10 +416,21 @@ pub(crate) fn failures_section(
                 }
             }
             page.html.push_str("<ul class=\"states\">");
-            for a in &answers {
+            for a in answers.iter().take(STATES_LISTED) {
                 let _ = write!(page.html, "<li>{}</li>", esc(&query_words(cell, &a.query)));
             }
-            page.html.push_str("</ul></details>");
+            page.html.push_str("</ul>");
+            if answers.len() > STATES_LISTED {
+                let _ = write!(
+                    page.html,
+                    "<p class=\"note\" data-states-unlisted=\"{}\">and {} more states: <a href=\"#rules\">the \
+                     rule</a> of {} says in which.</p>",
+                    answers.len() - STATES_LISTED,
+                    answers.len() - STATES_LISTED,
+                    esc(&cell.part(*k).name)
+                );
+            }
+            page.html.push_str("</details>");
         }
     }
 }
