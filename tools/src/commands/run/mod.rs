@@ -214,7 +214,19 @@ pub fn run(global: &Global, args: &RunArgs) -> Outcome {
         .and_then(|t| serde_json::from_str(&t).map_err(anyhow::Error::from))
         .with_context(|| format!("the planner's summary {}", planner_json.display()))
         .map_err(internal)?;
-    let report = build_report(cell, &data, args, strategy.name(), &summary, &sup, simulated, started)?;
+    // On the simulated robot the summary measures the plan against the controller's optimum: the twin's map and a
+    // search, seconds on a small cell, minutes at 96 parts (BENCHMARKS.md), after the robot's work is done.
+    if simulated && plain {
+        eprintln!(
+            "twinplan run: the robot is done; searching the simulated controller's optimum to measure the plan by"
+        );
+    }
+    let optimum = simulated
+        .then(|| crate::progress::counter(global, "the simulated controller's optimum, to measure the plan by"));
+    let progress = |done: usize, found: usize| optimum.iter().for_each(|o| o.update(done, found));
+    let report = build_report(cell, &data, args, strategy.name(), &summary, &sup, simulated, started, &progress);
+    optimum.iter().for_each(crate::progress::Found::finish);
+    let report = report?;
     emit(global, &report, print_text)?;
     if let Some(why) = unfinished(&report) {
         return Err(Failure::shown(Failure::Failed(anyhow!(why))));

@@ -172,6 +172,7 @@ pub(super) fn build_report(
     sup: &Supervisor,
     simulated: bool,
     started: Instant,
+    progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<RunReport, Failure> {
     let names = |plan: &[PartId]| plan.iter().map(|k| cell.part(*k).name.clone()).collect::<Vec<_>>();
     let lines: Vec<Phase2Line> = std::fs::read_to_string(data.join(PHASE2_LOG))
@@ -192,7 +193,7 @@ pub(super) fn build_report(
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let gamma = planner::Hyperparameters::default().phase2.gamma;
     let supply = planner::Supply::of(cell);
-    let truth = simulated.then(|| keyed_truth(&twin, key, &timing, gamma, jobs, &|_, _| ()));
+    let truth = simulated.then(|| keyed_truth(&twin, key, &timing, gamma, jobs, progress));
     // The plan that ignores arrivals: the fastest by the skills' times alone, before the supply is known.
     let ignoring_arrivals = truth.as_ref().filter(|_| supply.waits()).and_then(|t| t.optimum.fastest.clone());
     let truth = truth.map(|t| t.with_supply(supply, &timing));
