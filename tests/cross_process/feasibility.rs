@@ -182,3 +182,27 @@ fn a_cell_past_64_parts_is_counted_exactly_by_its_rows() {
     assert!(text.stdout.lines().count() < 300, "rules, not states: {} lines", text.stdout.lines().count());
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A group the walk may not hold is not counted: its figures are null with their bounds, `limited` says why, the log
+/// warns, and the exit status says the count was not done. The same cell within the limit is counted and exits 0.
+#[test]
+fn a_group_past_the_state_limit_gives_bounds_a_warning_and_exit_1() {
+    let dir = std::env::temp_dir().join(format!("twinplan-feasibility-limit-{}", std::process::id()));
+    let out = dir.display().to_string();
+    let written = run(TWINPLAN, &["gen-cell", "bridged", "--parts", "24", "--out", &out]);
+    assert_eq!(written.code, Some(0), "{}", written.stderr);
+    let path = dir.join("cell.toml").display().to_string();
+    // The row has 7 486 reachable states (docs/commands.md).
+    let beyond = run(TWINPLAN, &["feasibility", "--format", "json", "--max-states", "1000", "--cell", &path]);
+    assert_eq!(beyond.code, Some(1), "{}", beyond.stderr);
+    let doc = beyond.json();
+    assert!(doc["reachable_states"].is_null() && doc["complete_sequences"].is_null(), "{doc}");
+    assert_eq!(doc["reachable_states_bound"], 1 << 24, "every subset of the row");
+    let limited = doc["limited"].as_array().expect("limited");
+    assert!(limited.iter().any(|l| l.as_str().is_some_and(|l| l.contains("more than 1000 reachable states"))));
+    assert!(beyond.stderr.contains("WARN") && beyond.stderr.contains("not walked"), "{}", beyond.stderr);
+    let within = run(TWINPLAN, &["feasibility", "--format", "json", "--max-states", "7486", "--cell", &path]);
+    assert_eq!(within.code, Some(0), "{}", within.stderr);
+    assert_eq!(within.json()["reachable_states"], 7486);
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -318,7 +318,16 @@ pub fn run(global: &Global, args: &FeasibilityArgs) -> CommandOutcome {
                 .collect()
         }),
     };
-    emit(global, &report, print_text)
+    for why in &report.limited {
+        tracing::warn!(why = %why, "the map reached a limit");
+    }
+    emit(global, &report, print_text)?;
+    // A figure that needs a group the walk could not hold is only a bound: the document says which and why, and the
+    // exit status says the count was not done (docs/commands.md).
+    if report.reachable_states.is_none() {
+        return Err(Failure::shown(Failure::Failed(anyhow::anyhow!("a group was not walked: the figures are bounds"))));
+    }
+    Ok(())
 }
 
 fn rule_report(skill: &str, rule: &Rule, name: &dyn Fn(PartId) -> String, fragile: robust::Fragility) -> RuleReport {
