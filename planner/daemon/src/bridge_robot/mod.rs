@@ -279,6 +279,10 @@ impl BridgeRobot {
                             assembled = %stopped.map_or("unknown".into(), |(s, _)| self.parts_text(s)),
                             "the bridge is faulted: waiting for an operator's `twinplan ack`"
                         );
+                    } else if r.state == BridgeState::Executing {
+                        // The bridge's status lags its answer by up to a publishing period: after every skill the
+                        // next one waits for it, an event too ordinary for the info log (one line a skill).
+                        tracing::debug!(state = %r.state, pid = r.pid, "waiting for the bridge to be ready");
                     } else {
                         tracing::info!(state = %r.state, pid = r.pid, "waiting for the bridge to be ready");
                     }
