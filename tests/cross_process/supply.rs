@@ -9,7 +9,8 @@ use std::time::{Duration, Instant};
 use planner_daemon::Phase2Line;
 use planner_daemon::journal::{self, Record};
 use twinplan_tests::ipc::IpcWorld;
-use twinplan_tests::process::{Daemon, kill, logged_pid};
+use twinplan_tests::process::{kill, logged_pid};
+use twinplan_tests::run_process::{RunProcess, role_logs};
 
 use crate::TWINPLAN;
 
@@ -24,30 +25,15 @@ fn lines(data: &Path) -> Vec<Phase2Line> {
         .collect()
 }
 
-fn logs(data: &Path) -> String {
-    ["planner", "bridge"]
-        .iter()
-        .map(|role| {
-            let text = std::fs::read_to_string(data.join("logs").join(format!("{role}.log"))).unwrap_or_default();
-            let tail: Vec<&str> = text.lines().rev().take(20).collect();
-            format!("--- {role}\n{}\n", tail.into_iter().rev().collect::<Vec<_>>().join("\n"))
-        })
-        .collect()
-}
-
 #[test]
 fn a_part_said_late_mid_run_re_plans_that_episode_is_held_by_the_bridge_and_survives_a_planner_restart() {
     let world = IpcWorld::new("supply-late");
-    let data = world.path("data");
-    let data_arg = data.display().to_string();
-    let args = ["run", "--episodes", "10", "--time-scale", "20", "--data", &data_arg, "--format", "json"];
-    let env = world.env();
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let stdout = world.path("run.json");
-    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &stdout, &world.path("run.log"));
+    let args = ["--episodes", "10", "--time-scale", "20"];
+    let mut run = RunProcess::start(&world, TWINPLAN, "run", &args, &[]);
+    let data = run.data.clone();
     let deadline = Instant::now() + LIMIT;
     while lines(&data).len() < 3 {
-        assert!(Instant::now() < deadline, "three episodes in time:\n{}\n{}", run.log(), logs(&data));
+        assert!(Instant::now() < deadline, "three episodes in time:\n{}\n{}", run.daemon.log(), role_logs(&data));
         std::thread::sleep(Duration::from_millis(50));
     }
 
@@ -81,7 +67,7 @@ fn a_part_said_late_mid_run_re_plans_that_episode_is_held_by_the_bridge_and_surv
     // The status shows the part's new arrival while the assembly waits for it.
     let mut shown = None;
     while shown.is_none() {
-        assert!(Instant::now() < deadline, "the status shows the change:\n{}", logs(&data));
+        assert!(Instant::now() < deadline, "the status shows the change:\n{}", role_logs(&data));
         let (_, out, _) = world.operator(TWINPLAN, &["status"]);
         let status: serde_json::Value = serde_json::from_str(&out).unwrap_or_default();
         shown = status["supply"]
@@ -96,10 +82,7 @@ fn a_part_said_late_mid_run_re_plans_that_episode_is_held_by_the_bridge_and_surv
     let planner = logged_pid(&data.join("logs").join("planner.log"), "planner started").unwrap();
     kill(planner);
 
-    let status = run.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
-    let text = std::fs::read_to_string(&stdout).unwrap_or_default();
-    assert!(status.success(), "{status:?}\n{text}\n{}\n{}", run.log(), logs(&data));
-    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let doc = run.finish(LIMIT);
     assert!(doc["role_restarts"].as_u64().unwrap() >= 1, "{doc}");
     assert_eq!(doc["samples_recorded_twice"], 0, "{doc}");
     let changes = doc["supply_changes"].as_array().unwrap();
@@ -133,12 +116,14 @@ fn a_part_said_late_mid_run_re_plans_that_episode_is_held_by_the_bridge_and_surv
     // The bridge was told: it held the part's skill on the controller clock.
     let bridge = std::fs::read_to_string(data.join("logs").join("bridge.log")).unwrap();
     let held = bridge.lines().filter(|l| l.contains("waited for the part") && l.contains(name.as_str()));
-    assert!(held.count() >= 1, "{}", logs(&data));
+    assert!(held.count() >= 1, "{}", role_logs(&data));
 
     // The report's history lists the word in its episode, with what the episode did next.
     let out = world.path("report");
     let report = std::process::Command::new(TWINPLAN)
-        .args(["report", "--data", &data_arg, "--out"])
+        .args(["report", "--data"])
+        .arg(&data)
+        .arg("--out")
         .arg(&out)
         .args(["--format", "json"])
         .output()
@@ -182,26 +167,24 @@ fn bridge_waits(data: &Path) -> Vec<f64> {
 fn a_part_said_arrived_while_the_bridge_holds_its_skill_is_run_at_once_and_only_that_assembly_is_changed() {
     let world = IpcWorld::new("supply-arrived");
     let cell = cell_with_a_very_late_pendulum(&world);
-    let data = world.path("data");
-    let data_arg = data.display().to_string();
-    let args =
-        ["run", "--cell", &cell, "--episodes", "2", "--time-scale", "20", "--data", &data_arg, "--format", "json"];
-    let env = world.env();
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let stdout = world.path("run.json");
-    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &stdout, &world.path("run.log"));
+    let args = ["--cell", &cell, "--episodes", "2", "--time-scale", "20"];
+    let mut run = RunProcess::start(&world, TWINPLAN, "run", &args, &[]);
+    let data = run.data.clone();
     let deadline = Instant::now() + LIMIT;
     let planner_log = data.join("logs").join("planner.log");
     while !std::fs::read_to_string(&planner_log).unwrap_or_default().contains("the bridge holds the skill") {
-        assert!(Instant::now() < deadline, "the bridge holds the pendulum:\n{}\n{}", run.log(), logs(&data));
+        assert!(
+            Instant::now() < deadline,
+            "the bridge holds the pendulum:\n{}\n{}",
+            run.daemon.log(),
+            role_logs(&data)
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
     let (code, out, err) = world.operator(TWINPLAN, &["--cell", &cell, "supply", "arrived", "--part", "pendulum"]);
     assert_eq!(code, Some(0), "{out}\n{err}");
 
-    let status = run.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
-    let text = std::fs::read_to_string(&stdout).unwrap_or_default();
-    assert!(status.success(), "{status:?}\n{text}\n{}\n{}", run.log(), logs(&data));
+    run.finish(LIMIT);
 
     // Taken while the bridge held the skill, and journalled so.
     let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap();
@@ -212,7 +195,7 @@ fn a_part_said_arrived_while_the_bridge_holds_its_skill_is_run_at_once_and_only_
     // The bridge stopped holding the first assembly's pendulum when told, well before its 400 s (the skills before
     // it take about 40 s); the second assembly's waited for the cell's arrival again.
     let waits = bridge_waits(&data);
-    assert_eq!(waits.len(), 2, "{waits:?}\n{}", logs(&data));
+    assert_eq!(waits.len(), 2, "{waits:?}\n{}", role_logs(&data));
     assert!(waits[0] < 300.0 && waits[1] > 300.0, "{waits:?}");
     let all = lines(&data);
     assert_eq!(all.len(), 2);
@@ -262,22 +245,15 @@ fn a_part_with_a_presence_input_is_held_until_the_controller_raises_it_and_its_m
         .map(|seed| (seed, simulated_arrivals(&cell, random(seed), EPISODES)))
         .find(|(_, a)| a.iter().any(|t| *t > 80.0) && a.iter().all(|t| *t < 160.0))
         .expect("a seed among a thousand");
-    let data = world.path("data");
-    let data_arg = data.display().to_string();
     let seed_arg = seed.to_string();
     let episodes = EPISODES.to_string();
     let args = [
-        "run",
         "--cell",
         &cell,
         "--episodes",
         &episodes,
         "--time-scale",
         "20",
-        "--data",
-        &data_arg,
-        "--format",
-        "json",
         "--arrivals",
         "random",
         "--arrival-seed",
@@ -287,13 +263,9 @@ fn a_part_with_a_presence_input_is_held_until_the_controller_raises_it_and_its_m
         "--late-mean",
         "60",
     ];
-    let env = world.env();
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let stdout = world.path("run.json");
-    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &stdout, &world.path("run.log"));
-    let status = run.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
-    let text = std::fs::read_to_string(&stdout).unwrap_or_default();
-    assert!(status.success(), "{status:?}\n{text}\n{}\n{}", run.log(), logs(&data));
+    let mut run = RunProcess::start(&world, TWINPLAN, "run", &args, &[]);
+    let data = run.data.clone();
+    let doc = run.finish(LIMIT);
 
     // One measured arrival per assembly, journalled, each the controller's: the input rose at the drawn arrival
     // after the move home, which the bridge counts from the assembly's first skill a little later (the planner's
@@ -301,7 +273,7 @@ fn a_part_with_a_presence_input_is_held_until_the_controller_raises_it_and_its_m
     // the input, the rise would be unseen and the arrival 0.
     let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap();
     let measured: Vec<f64> = records.iter().filter_map(Record::part_arrival).map(|(_, t)| t).collect();
-    assert_eq!(measured.len(), EPISODES, "{measured:?}\n{}", logs(&data));
+    assert_eq!(measured.len(), EPISODES, "{measured:?}\n{}", role_logs(&data));
     for (m, e) in measured.iter().zip(&expected) {
         assert!(*m <= e + 0.5 && *m >= e - 8.0, "measured {measured:?} against the controller's {expected:?}");
     }
@@ -309,12 +281,11 @@ fn a_part_with_a_presence_input_is_held_until_the_controller_raises_it_and_its_m
 
     // The bridge held the pendulum's skill in the assembly whose pendulum came late, and said why.
     let late = expected.iter().filter(|t| **t > 80.0).count();
-    assert!(bridge_waits(&data).len() >= late, "{:?} against {expected:?}\n{}", bridge_waits(&data), logs(&data));
+    assert!(bridge_waits(&data).len() >= late, "{:?} against {expected:?}\n{}", bridge_waits(&data), role_logs(&data));
     let planner = std::fs::read_to_string(data.join("logs").join("planner.log")).unwrap_or_default();
-    assert!(planner.contains("its input 2 is low"), "{}", logs(&data));
+    assert!(planner.contains("its input 2 is low"), "{}", role_logs(&data));
 
     // The summary lists them as the journal holds them.
-    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
     let listed = &doc["measured_arrivals"];
     assert_eq!(listed.as_array().map(Vec::len), Some(1), "{doc}");
     assert_eq!(listed[0]["part"], "pendulum");
@@ -337,20 +308,14 @@ fn a_learned_arrival_is_planned_for_from_the_measured_ones_changes_the_plan_and_
         .map(|seed| (seed, simulated_arrivals(&cell, random(seed), EPISODES)))
         .find(|(_, a)| a[0] > 100.0 && a.iter().all(|t| *t < 160.0))
         .expect("a seed among a thousand");
-    let data = world.path("data");
-    let (data_arg, seed_arg, episodes) = (data.display().to_string(), seed.to_string(), EPISODES.to_string());
+    let (seed_arg, episodes) = (seed.to_string(), EPISODES.to_string());
     let args = [
-        "run",
         "--cell",
         &cell,
         "--episodes",
         &episodes,
         "--time-scale",
         "20",
-        "--data",
-        &data_arg,
-        "--format",
-        "json",
         "--arrivals",
         "random",
         "--arrival-seed",
@@ -360,21 +325,16 @@ fn a_learned_arrival_is_planned_for_from_the_measured_ones_changes_the_plan_and_
         "--late-mean",
         "60",
     ];
-    let env = world.env();
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let stdout = world.path("run.json");
-    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &stdout, &world.path("run.log"));
+    let mut run = RunProcess::start(&world, TWINPLAN, "run", &args, &[]);
+    let data = run.data.clone();
     // Killed once the second assembly is done: the third is planned by the next life, from the journal.
     let deadline = Instant::now() + LIMIT;
     while lines(&data).len() < 2 {
-        assert!(Instant::now() < deadline, "two episodes in time:\n{}\n{}", run.log(), logs(&data));
+        assert!(Instant::now() < deadline, "two episodes in time:\n{}\n{}", run.daemon.log(), role_logs(&data));
         std::thread::sleep(Duration::from_millis(20));
     }
     kill(logged_pid(&data.join("logs").join("planner.log"), "planner started").unwrap());
-    let status = run.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
-    let out = std::fs::read_to_string(&stdout).unwrap_or_default();
-    assert!(status.success(), "{status:?}\n{out}\n{}\n{}", run.log(), logs(&data));
-    let doc: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let doc = run.finish(LIMIT);
     assert!(doc["role_restarts"].as_u64().unwrap() >= 1, "{doc}");
 
     let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap();
@@ -419,21 +379,14 @@ fn an_operators_word_runs_a_signalled_part_whose_input_stays_low_and_no_arrival_
     let random = |seed| controller_sim::Arrivals::Random { seed, late_probability: 1.0, late_mean_s: 1.0e6 };
     let seed =
         (1..1000).find(|&seed| simulated_arrivals(&cell, random(seed), 1)[0] > 1.0e4).expect("a seed among a thousand");
-    let data = world.path("data");
-    let data_arg = data.display().to_string();
     let seed_arg = seed.to_string();
     let args = [
-        "run",
         "--cell",
         &cell,
         "--episodes",
         "1",
         "--time-scale",
         "20",
-        "--data",
-        &data_arg,
-        "--format",
-        "json",
         "--arrivals",
         "random",
         "--arrival-seed",
@@ -443,14 +396,17 @@ fn an_operators_word_runs_a_signalled_part_whose_input_stays_low_and_no_arrival_
         "--late-mean",
         "1000000",
     ];
-    let env = world.env();
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let stdout = world.path("run.json");
-    let mut run = Daemon::start_split("run", TWINPLAN, &args, &env, &stdout, &world.path("run.log"));
+    let mut run = RunProcess::start(&world, TWINPLAN, "run", &args, &[]);
+    let data = run.data.clone();
     let deadline = Instant::now() + LIMIT;
     let planner_log = data.join("logs").join("planner.log");
     while !std::fs::read_to_string(&planner_log).unwrap_or_default().contains("its input 2 is low") {
-        assert!(Instant::now() < deadline, "the bridge holds the pendulum:\n{}\n{}", run.log(), logs(&data));
+        assert!(
+            Instant::now() < deadline,
+            "the bridge holds the pendulum:\n{}\n{}",
+            run.daemon.log(),
+            role_logs(&data)
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
     // A late word changes the plan, not the input the bridge waits for (checked below: the pendulum ran only after
@@ -461,9 +417,7 @@ fn an_operators_word_runs_a_signalled_part_whose_input_stays_low_and_no_arrival_
     let (code, out, err) = world.operator(TWINPLAN, &["--cell", &cell, "supply", "arrived", "--part", "pendulum"]);
     assert_eq!(code, Some(0), "{out}\n{err}");
 
-    let status = run.wait_for_exit(LIMIT).unwrap_or_else(|| panic!("run finishes:\n{}", run.log()));
-    let text = std::fs::read_to_string(&stdout).unwrap_or_default();
-    assert!(status.success(), "{status:?}\n{text}\n{}\n{}", run.log(), logs(&data));
+    run.finish(LIMIT);
     let all = lines(&data);
     assert!(all.len() == 1 && all[0].physical.completed, "{:?}", all.first().map(|l| &l.physical));
     let episode = &all[0].physical;
@@ -475,5 +429,5 @@ fn an_operators_word_runs_a_signalled_part_whose_input_stays_low_and_no_arrival_
     assert!(bridge.contains("while its input is low"), "the bridge says it ran on the operator's word:\n{bridge}");
     // The input never rose: nothing measured, so a learned arrival learns nothing false.
     let (_, records) = journal::read(&data.join(journal::FILE_NAME)).unwrap();
-    assert_eq!(records.iter().filter_map(Record::part_arrival).count(), 0, "{}", logs(&data));
+    assert_eq!(records.iter().filter_map(Record::part_arrival).count(), 0, "{}", role_logs(&data));
 }
